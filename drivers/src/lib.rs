@@ -1,0 +1,1 @@
+//! Iver2 Remote Helm sentence codec, transports, frontseat link, simulated frontseat, and the UDP fleet link.

@@ -1,0 +1,9 @@
+//! One module per subcommand: its arguments and the wiring to the crates.
+
+pub mod calibrate;
+pub mod check;
+pub mod demo;
+pub mod replay;
+pub mod run;
+pub mod sim;
+pub mod uvc_sim;
