@@ -1,0 +1,548 @@
+//! An extended Kalman filter on the unicycle state (x, y, yaw, v, omega) that fuses fixes and
+//! headings at their own times of validity (late samples roll the filter back and re-propagate)
+//! and predicts ahead from the commands already issued.
+//!
+//! Command model: after a delay `delay_s`, v and omega approach the commanded values as a first
+//! order lag with time constant `time_constant_s` (dv/dt = (v_cmd(t - delay) - v) / tau). With
+//! `delay_s = 0` it is a pure first-order lag; with a small tau it is a delayed step. The filter's own
+//! propagation uses it only when `fuse_commands` is set (by default v and omega are random walks,
+//! so a vehicle that is not obeying our commands cannot bias the estimate); `predict` always uses it.
+
+use std::collections::VecDeque;
+
+use nalgebra::{Matrix2, Matrix5, RowVector5, SMatrix, Vector2, Vector5};
+use serde::{Deserialize, Serialize};
+
+use super::{
+    non_negative, positive, ConfigError, HeadingSample, MotionEstimate, MotionEstimator,
+    PositionFix, Rejected,
+};
+use crate::heading::wrap_pi;
+
+/// Longest propagation step (s); longer intervals are split.
+const MAX_STEP_S: f64 = 0.25;
+/// Headings seen before the first fix that are kept to be fused once the filter starts.
+const MAX_PENDING_HEADINGS: usize = 32;
+
+const X: usize = 0;
+const Y: usize = 1;
+const YAW: usize = 2;
+const V: usize = 3;
+const OMEGA: usize = 4;
+
+/// How the vehicle responds to a command (see the module doc).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CommandResponse {
+    /// Dead time (s) before a command starts to act.
+    pub delay_s: f64,
+    /// First-order time constant (s) of v and omega approaching the command.
+    pub time_constant_s: f64,
+}
+
+impl Default for CommandResponse {
+    fn default() -> Self {
+        Self {
+            delay_s: 0.0,
+            time_constant_s: 3.0,
+        }
+    }
+}
+
+/// Settings of [`Kalman`]. TOML keys are the field names; all have defaults.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct KalmanConfig {
+    /// Standard deviation of a fix, each axis (m).
+    pub fix_sigma_m: f64,
+    /// Standard deviation of a heading (rad).
+    pub heading_sigma_rad: f64,
+    /// Subtracted from a fix's stamp to get its time of validity (s); 0 when stamps are validity times.
+    pub fix_latency_s: f64,
+    /// Subtracted from a heading's stamp to get its time of validity (s).
+    pub heading_latency_s: f64,
+    /// Spectral density of white noise on dv/dt (m^2/s^3).
+    pub speed_noise: f64,
+    /// Spectral density of white noise on d(omega)/dt (rad^2/s^3).
+    pub turn_rate_noise: f64,
+    /// Spectral density of white noise on the position (m^2/s): currents, side slip.
+    pub position_noise: f64,
+    /// Spectral density of white noise on the yaw (rad^2/s).
+    pub yaw_noise: f64,
+    /// Largest believable speed (m/s); sets the initial uncertainty of v.
+    pub max_speed_mps: f64,
+    /// Largest believable turn rate (rad/s); sets the initial uncertainty of omega.
+    pub max_turn_rate_rps: f64,
+    /// A sample further than this many standard deviations from the prediction is rejected (0: no gate).
+    pub gate_sigma: f64,
+    /// After this many consecutive rejected samples of one kind, the next one is taken anyway
+    /// (with the prior widened), so a filter that went wrong recovers.
+    pub reset_after_rejections: u32,
+    /// How far back (s) late samples can still be fused; must exceed the largest latency.
+    pub history_s: f64,
+    /// Whether the filter's own propagation uses the commands (predict always does).
+    pub fuse_commands: bool,
+    pub command: CommandResponse,
+}
+
+impl Default for KalmanConfig {
+    fn default() -> Self {
+        Self {
+            fix_sigma_m: 1.5,
+            heading_sigma_rad: 0.03,
+            fix_latency_s: 0.0,
+            heading_latency_s: 0.0,
+            speed_noise: 0.002,
+            turn_rate_noise: 2e-5,
+            position_noise: 0.01,
+            yaw_noise: 1e-4,
+            max_speed_mps: 3.0,
+            max_turn_rate_rps: 0.5,
+            gate_sigma: 5.0,
+            reset_after_rejections: 5,
+            history_s: 10.0,
+            fuse_commands: false,
+            command: CommandResponse::default(),
+        }
+    }
+}
+
+impl KalmanConfig {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        positive("fix_sigma_m", self.fix_sigma_m)?;
+        positive("heading_sigma_rad", self.heading_sigma_rad)?;
+        non_negative("fix_latency_s", self.fix_latency_s)?;
+        non_negative("heading_latency_s", self.heading_latency_s)?;
+        non_negative("speed_noise", self.speed_noise)?;
+        non_negative("turn_rate_noise", self.turn_rate_noise)?;
+        non_negative("position_noise", self.position_noise)?;
+        non_negative("yaw_noise", self.yaw_noise)?;
+        positive("max_speed_mps", self.max_speed_mps)?;
+        positive("max_turn_rate_rps", self.max_turn_rate_rps)?;
+        non_negative("gate_sigma", self.gate_sigma)?;
+        positive("history_s", self.history_s)?;
+        non_negative("command.delay_s", self.command.delay_s)?;
+        positive("command.time_constant_s", self.command.time_constant_s)?;
+        let latency = self.fix_latency_s.max(self.heading_latency_s);
+        if self.history_s <= latency {
+            return Err(ConfigError {
+                key: "history_s",
+                value: self.history_s,
+                expected: "more than the larger of fix_latency_s and heading_latency_s",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The filter's mean and covariance at time `t`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Snapshot {
+    t: f64,
+    x: Vector5<f64>,
+    p: Matrix5<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Measurement {
+    Fix { x: f64, y: f64 },
+    Heading { yaw: f64 },
+}
+
+/// A fused measurement (at its validity time) and the filter state just after it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Entry {
+    t: f64,
+    m: Measurement,
+    /// The prior was widened before this update (a forced acceptance); replays must do the same.
+    widened: bool,
+    post: Snapshot,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Command {
+    t: f64,
+    v: f64,
+    omega: f64,
+}
+
+/// The EKF (see the module doc).
+#[derive(Debug, Clone)]
+pub struct Kalman {
+    config: KalmanConfig,
+    /// The state before the oldest entry; `None` until the first fix.
+    base: Option<Snapshot>,
+    entries: VecDeque<Entry>,
+    commands: VecDeque<Command>,
+    pending_headings: Vec<HeadingSample>,
+    rejected: u64,
+    forced: u64,
+    fix_rejections_in_row: u32,
+    heading_rejections_in_row: u32,
+    last_fix_t: f64,
+    last_heading_t: f64,
+}
+
+impl Kalman {
+    pub fn new(config: KalmanConfig) -> Result<Self, ConfigError> {
+        config.validate()?;
+        Ok(Self {
+            config,
+            base: None,
+            entries: VecDeque::new(),
+            commands: VecDeque::new(),
+            pending_headings: Vec::new(),
+            rejected: 0,
+            forced: 0,
+            fix_rejections_in_row: 0,
+            heading_rejections_in_row: 0,
+            last_fix_t: f64::NEG_INFINITY,
+            last_heading_t: f64::NEG_INFINITY,
+        })
+    }
+
+    pub fn config(&self) -> &KalmanConfig {
+        &self.config
+    }
+
+    /// How many samples were taken despite the gate to recover from a run of rejections.
+    pub fn forced_acceptances(&self) -> u64 {
+        self.forced
+    }
+
+    /// The command acting at time `t` (before the response delay), if any.
+    fn command_at(&self, t: f64) -> Option<Command> {
+        let i = self.commands.partition_point(|c| c.t <= t);
+        (i > 0).then(|| self.commands[i - 1])
+    }
+
+    /// Propagates `s` to `t1` (>= s.t) through the unicycle model.
+    fn propagate(&self, s: &Snapshot, t1: f64, use_commands: bool) -> Snapshot {
+        let c = &self.config;
+        let mut out = *s;
+        while out.t < t1 {
+            let dt = (t1 - out.t).min(MAX_STEP_S);
+            let cmd = if use_commands {
+                self.command_at(out.t - c.command.delay_s)
+            } else {
+                None
+            };
+            let (x, p) = (&out.x, &out.p);
+            let (yaw, v, omega) = (x[YAW], x[V], x[OMEGA]);
+            let (s_m, c_m) = (yaw + 0.5 * omega * dt).sin_cos();
+            let lag = if cmd.is_some() {
+                (-dt / c.command.time_constant_s).exp()
+            } else {
+                1.0
+            };
+            let (v_target, omega_target) = cmd.map_or((v, omega), |k| (k.v, k.omega));
+            let next = Vector5::new(
+                x[X] + v * dt * c_m,
+                x[Y] + v * dt * s_m,
+                wrap_pi(yaw + omega * dt),
+                v_target + (v - v_target) * lag,
+                omega_target + (omega - omega_target) * lag,
+            );
+            let mut f = Matrix5::identity();
+            f[(X, YAW)] = -v * dt * s_m;
+            f[(X, V)] = dt * c_m;
+            f[(X, OMEGA)] = -0.5 * v * dt * dt * s_m;
+            f[(Y, YAW)] = v * dt * c_m;
+            f[(Y, V)] = dt * s_m;
+            f[(Y, OMEGA)] = 0.5 * v * dt * dt * c_m;
+            f[(YAW, OMEGA)] = dt;
+            f[(V, V)] = lag;
+            f[(OMEGA, OMEGA)] = lag;
+            let mut q = Matrix5::zeros();
+            q[(X, X)] = c.position_noise * dt;
+            q[(Y, Y)] = c.position_noise * dt;
+            // omega's white noise integrates into the yaw: the usual integrated random-walk block
+            q[(YAW, YAW)] = c.yaw_noise * dt + c.turn_rate_noise * dt * dt * dt / 3.0;
+            q[(YAW, OMEGA)] = c.turn_rate_noise * dt * dt / 2.0;
+            q[(OMEGA, YAW)] = q[(YAW, OMEGA)];
+            q[(V, V)] = c.speed_noise * dt;
+            q[(OMEGA, OMEGA)] = c.turn_rate_noise * dt;
+            out.p = f * p * f.transpose() + q;
+            out.x = next;
+            out.t += dt;
+        }
+        out
+    }
+
+    /// The initial state at the first fix; the yaw from the newest heading seen before it, if any.
+    fn initial(&self, t: f64, x: f64, y: f64) -> Snapshot {
+        let c = &self.config;
+        let (yaw, yaw_var) = match self.pending_headings.last() {
+            Some(h) => {
+                let drift = c.max_turn_rate_rps * (t - h.t).abs();
+                (
+                    wrap_pi(h.yaw),
+                    (c.heading_sigma_rad.powi(2) + drift * drift).min(std::f64::consts::PI.powi(2)),
+                )
+            }
+            None => (0.0, std::f64::consts::PI.powi(2)),
+        };
+        let mut p = Matrix5::zeros();
+        p[(X, X)] = c.fix_sigma_m.powi(2);
+        p[(Y, Y)] = c.fix_sigma_m.powi(2);
+        p[(YAW, YAW)] = yaw_var;
+        p[(V, V)] = (0.5 * c.max_speed_mps).powi(2);
+        p[(OMEGA, OMEGA)] = (0.5 * c.max_turn_rate_rps).powi(2);
+        Snapshot {
+            t,
+            x: Vector5::new(x, y, yaw, 0.0, 0.0),
+            p,
+        }
+    }
+
+    /// Widens the prior on what `m` measures, so a forced acceptance can move the state.
+    fn widen(&self, s: &mut Snapshot, m: &Measurement) {
+        let idx: &[usize] = match m {
+            Measurement::Fix { .. } => &[X, Y],
+            Measurement::Heading { .. } => &[YAW],
+        };
+        for &i in idx {
+            for j in 0..5 {
+                s.p[(i, j)] = 0.0;
+                s.p[(j, i)] = 0.0;
+            }
+            s.p[(i, i)] = match m {
+                Measurement::Fix { .. } => 1e4,
+                Measurement::Heading { .. } => std::f64::consts::PI.powi(2),
+            };
+        }
+    }
+
+    /// The Kalman update of `prior` by `m`; returns the posterior and the Mahalanobis distance.
+    fn update(&self, prior: &Snapshot, m: &Measurement) -> (Snapshot, f64) {
+        let c = &self.config;
+        let p = &prior.p;
+        let mut post = *prior;
+        let d = match *m {
+            Measurement::Fix { x, y } => {
+                let h = SMatrix::<f64, 2, 5>::new(
+                    1.0, 0.0, 0.0, 0.0, 0.0, //
+                    0.0, 1.0, 0.0, 0.0, 0.0,
+                );
+                let r = Matrix2::identity() * c.fix_sigma_m.powi(2);
+                let innovation = Vector2::new(x - prior.x[X], y - prior.x[Y]);
+                let s = h * p * h.transpose() + r;
+                let Some(s_inv) = s.try_inverse() else {
+                    return (post, f64::INFINITY);
+                };
+                let k = p * h.transpose() * s_inv;
+                let ikh = Matrix5::identity() - k * h;
+                post.x = prior.x + k * innovation;
+                post.p = ikh * p * ikh.transpose() + k * r * k.transpose();
+                (innovation.transpose() * s_inv * innovation)[(0, 0)]
+                    .max(0.0)
+                    .sqrt()
+            }
+            Measurement::Heading { yaw } => {
+                let mut h = RowVector5::zeros();
+                h[YAW] = 1.0;
+                let r = c.heading_sigma_rad.powi(2);
+                let innovation = wrap_pi(yaw - prior.x[YAW]);
+                let s = p[(YAW, YAW)] + r;
+                let k = p.column(YAW) / s;
+                let ikh = Matrix5::identity() - k * h;
+                post.x = prior.x + k * innovation;
+                post.p = ikh * p * ikh.transpose() + k * k.transpose() * r;
+                innovation.abs() / s.sqrt()
+            }
+        };
+        post.x[YAW] = wrap_pi(post.x[YAW]);
+        (post, d)
+    }
+
+    /// Fuses `m`, valid at `t`, wherever it falls in the history, then re-fuses the later entries.
+    fn fuse(&mut self, t: f64, m: Measurement) -> Result<(), Rejected> {
+        let Some(base) = self.base else {
+            return Ok(());
+        };
+        if t < base.t {
+            self.rejected += 1;
+            return Err(Rejected::TooOld {
+                t,
+                oldest_t: base.t,
+            });
+        }
+        let idx = self.entries.partition_point(|e| e.t <= t);
+        let before = if idx == 0 {
+            base
+        } else {
+            self.entries[idx - 1].post
+        };
+        let mut prior = self.propagate(&before, t, self.config.fuse_commands);
+        let (mut post, d) = self.update(&prior, &m);
+        let mut widened = false;
+        let gate = self.config.gate_sigma;
+        let in_row = match m {
+            Measurement::Fix { .. } => &mut self.fix_rejections_in_row,
+            Measurement::Heading { .. } => &mut self.heading_rejections_in_row,
+        };
+        if gate > 0.0 && !(d <= gate) {
+            if *in_row < self.config.reset_after_rejections {
+                *in_row += 1;
+                self.rejected += 1;
+                return Err(Rejected::Gated {
+                    t,
+                    mahalanobis: d,
+                    gate_sigma: gate,
+                });
+            }
+            *in_row = 0;
+            self.forced += 1;
+            widened = true;
+            self.widen(&mut prior, &m);
+            post = self.update(&prior, &m).0;
+        } else {
+            *in_row = 0;
+        }
+        self.entries.insert(
+            idx,
+            Entry {
+                t,
+                m,
+                widened,
+                post,
+            },
+        );
+        for i in idx + 1..self.entries.len() {
+            let e = self.entries[i];
+            let mut prior =
+                self.propagate(&self.entries[i - 1].post, e.t, self.config.fuse_commands);
+            if e.widened {
+                self.widen(&mut prior, &e.m);
+            }
+            self.entries[i].post = self.update(&prior, &e.m).0;
+        }
+        self.trim();
+        Ok(())
+    }
+
+    /// Forgets entries (and commands) older than the history window.
+    fn trim(&mut self) {
+        let Some(newest_t) = self.entries.back().map(|e| e.t) else {
+            return;
+        };
+        let horizon = newest_t - self.config.history_s;
+        while self.entries.len() > 1 && self.entries[0].t < horizon {
+            if let Some(e) = self.entries.pop_front() {
+                self.base = Some(e.post);
+            }
+        }
+        if let Some(base) = &self.base {
+            // keep the command acting at the base time (minus the delay) and all later ones
+            let keep_from = base.t - self.config.command.delay_s;
+            while self.commands.len() > 1 && self.commands[1].t <= keep_from {
+                self.commands.pop_front();
+            }
+        }
+    }
+
+    fn snapshot_at(&self, t: f64, use_commands: bool) -> Option<Snapshot> {
+        let base = self.base.as_ref()?;
+        let idx = self.entries.partition_point(|e| e.t <= t);
+        let from = if idx == 0 {
+            if t < base.t {
+                return None;
+            }
+            base
+        } else {
+            &self.entries[idx - 1].post
+        };
+        Some(self.propagate(from, t, use_commands))
+    }
+
+    fn to_estimate(&self, s: &Snapshot) -> MotionEstimate {
+        let mut covariance = [[0.0; 5]; 5];
+        for (i, row) in covariance.iter_mut().enumerate() {
+            for (j, cell) in row.iter_mut().enumerate() {
+                *cell = 0.5 * (s.p[(i, j)] + s.p[(j, i)]);
+            }
+        }
+        MotionEstimate {
+            t: s.t,
+            x: s.x[X],
+            y: s.x[Y],
+            yaw: s.x[YAW],
+            v: s.x[V],
+            omega: s.x[OMEGA],
+            covariance: Some(covariance),
+            last_fix_t: self.last_fix_t,
+            last_heading_t: self.last_heading_t,
+        }
+    }
+}
+
+impl MotionEstimator for Kalman {
+    fn on_fix(&mut self, fix: PositionFix) -> Result<(), Rejected> {
+        if !(fix.t.is_finite() && fix.x.is_finite() && fix.y.is_finite()) {
+            self.rejected += 1;
+            return Err(Rejected::NonFinite { t: fix.t });
+        }
+        let t = fix.t - self.config.fix_latency_s;
+        if self.base.is_none() {
+            self.base = Some(self.initial(t, fix.x, fix.y));
+            self.last_fix_t = t;
+            let pending = std::mem::take(&mut self.pending_headings);
+            for h in pending.into_iter().filter(|h| h.t >= t) {
+                // a heading that fails the gate here is counted like any other
+                if self.fuse(h.t, Measurement::Heading { yaw: h.yaw }).is_ok() {
+                    self.last_heading_t = self.last_heading_t.max(h.t);
+                }
+            }
+            return Ok(());
+        }
+        self.fuse(t, Measurement::Fix { x: fix.x, y: fix.y })?;
+        self.last_fix_t = self.last_fix_t.max(t);
+        Ok(())
+    }
+
+    fn on_heading(&mut self, h: HeadingSample) -> Result<(), Rejected> {
+        if !(h.t.is_finite() && h.yaw.is_finite()) {
+            self.rejected += 1;
+            return Err(Rejected::NonFinite { t: h.t });
+        }
+        let t = h.t - self.config.heading_latency_s;
+        if self.base.is_none() {
+            if self.pending_headings.len() >= MAX_PENDING_HEADINGS {
+                self.pending_headings.remove(0);
+            }
+            self.pending_headings.push(HeadingSample { t, yaw: h.yaw });
+            return Ok(());
+        }
+        self.fuse(t, Measurement::Heading { yaw: h.yaw })?;
+        self.last_heading_t = self.last_heading_t.max(t);
+        Ok(())
+    }
+
+    fn on_command(&mut self, t: f64, v: f64, omega: f64) {
+        if !(t.is_finite() && v.is_finite() && omega.is_finite()) {
+            return;
+        }
+        let i = self.commands.partition_point(|c| c.t <= t);
+        self.commands.insert(i, Command { t, v, omega });
+    }
+
+    fn estimate(&self, t: f64) -> Option<MotionEstimate> {
+        if !self.last_heading_t.is_finite() {
+            return None;
+        }
+        let s = self.snapshot_at(t, self.config.fuse_commands)?;
+        Some(self.to_estimate(&s))
+    }
+
+    fn predict(&self, t_future: f64) -> Option<MotionEstimate> {
+        if !self.last_heading_t.is_finite() {
+            return None;
+        }
+        let s = self.snapshot_at(t_future, true)?;
+        Some(self.to_estimate(&s))
+    }
+
+    fn rejected(&self) -> u64 {
+        self.rejected
+    }
+}
