@@ -39,7 +39,7 @@ impl Default for DecayingWeightsConfig {
             max_secant_s: 20.0,
             heading_span_s: 2.0,
             max_speed_mps: 3.0,
-            jump_allowance_m: 3.0,
+            jump_allowance_m: 8.0,
             max_turn_rate_rps: 1.0,
         }
     }

@@ -5,8 +5,9 @@
 //! Command model: after a delay `delay_s`, v and omega approach the commanded values as a first
 //! order lag with time constant `time_constant_s` (dv/dt = (v_cmd(t - delay) - v) / tau). With
 //! `delay_s = 0` it is a pure first-order lag; with a small tau it is a delayed step. The filter's own
-//! propagation uses it only when `fuse_commands` is set (by default v and omega are random walks,
-//! so a vehicle that is not obeying our commands cannot bias the estimate); `predict` always uses it.
+//! propagation uses it when `fuse_commands` is set (the default), `predict` always. With no command
+//! acting (none yet, or released by `on_command(t, NAN, NAN)` when the frontseat takes over) v and
+//! omega are random walks; process noise lets the fixes and headings correct an imperfect actuator map.
 
 use std::collections::VecDeque;
 
@@ -92,16 +93,16 @@ impl Default for KalmanConfig {
             heading_sigma_rad: 0.03,
             fix_latency_s: 0.0,
             heading_latency_s: 0.0,
-            speed_noise: 0.002,
-            turn_rate_noise: 2e-5,
+            speed_noise: 1e-3,
+            turn_rate_noise: 1e-6,
             position_noise: 0.01,
-            yaw_noise: 1e-4,
+            yaw_noise: 1e-6,
             max_speed_mps: 3.0,
             max_turn_rate_rps: 0.5,
             gate_sigma: 5.0,
             reset_after_rejections: 5,
             history_s: 10.0,
-            fuse_commands: false,
+            fuse_commands: true,
             command: CommandResponse::default(),
         }
     }
@@ -159,11 +160,11 @@ struct Entry {
     post: Snapshot,
 }
 
+/// A command sent at `t`; `None` when commanding stopped (the vehicle is on its own).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Command {
     t: f64,
-    v: f64,
-    omega: f64,
+    target: Option<(f64, f64)>,
 }
 
 /// The EKF (see the module doc).
@@ -210,10 +211,14 @@ impl Kalman {
         self.forced
     }
 
-    /// The command acting at time `t` (before the response delay), if any.
-    fn command_at(&self, t: f64) -> Option<Command> {
+    /// The (v, omega) commanded at time `t` (before the response delay), if any.
+    fn command_at(&self, t: f64) -> Option<(f64, f64)> {
         let i = self.commands.partition_point(|c| c.t <= t);
-        (i > 0).then(|| self.commands[i - 1])
+        if i == 0 {
+            None
+        } else {
+            self.commands[i - 1].target
+        }
     }
 
     /// Propagates `s` to `t1` (>= s.t) through the unicycle model.
@@ -235,7 +240,7 @@ impl Kalman {
             } else {
                 1.0
             };
-            let (v_target, omega_target) = cmd.map_or((v, omega), |k| (k.v, k.omega));
+            let (v_target, omega_target) = cmd.unwrap_or((v, omega));
             let next = Vector5::new(
                 x[X] + v * dt * c_m,
                 x[Y] + v * dt * s_m,
@@ -381,7 +386,7 @@ impl Kalman {
             Measurement::Fix { .. } => &mut self.fix_rejections_in_row,
             Measurement::Heading { .. } => &mut self.heading_rejections_in_row,
         };
-        if gate > 0.0 && !(d <= gate) {
+        if gate > 0.0 && (d.is_nan() || d > gate) {
             if *in_row < self.config.reset_after_rejections {
                 *in_row += 1;
                 self.rejected += 1;
@@ -518,12 +523,14 @@ impl MotionEstimator for Kalman {
         Ok(())
     }
 
+    /// A non-finite v or omega releases the commands: from `t` on, v and omega are random walks.
     fn on_command(&mut self, t: f64, v: f64, omega: f64) {
-        if !(t.is_finite() && v.is_finite() && omega.is_finite()) {
+        if !t.is_finite() {
             return;
         }
+        let target = (v.is_finite() && omega.is_finite()).then_some((v, omega));
         let i = self.commands.partition_point(|c| c.t <= t);
-        self.commands.insert(i, Command { t, v, omega });
+        self.commands.insert(i, Command { t, target });
     }
 
     fn estimate(&self, t: f64) -> Option<MotionEstimate> {

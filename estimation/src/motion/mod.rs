@@ -80,7 +80,8 @@ pub trait MotionEstimator: Send {
     fn on_fix(&mut self, fix: PositionFix) -> Result<(), Rejected>;
     /// Fuses a heading sample.
     fn on_heading(&mut self, h: HeadingSample) -> Result<(), Rejected>;
-    /// Records a command (v in m/s, omega in rad/s) sent at time `t`.
+    /// Records a command (v in m/s, omega in rad/s) sent at time `t`. A non-finite v or omega
+    /// means commanding stopped (the frontseat drives): no command acts from `t` on.
     fn on_command(&mut self, t: f64, v: f64, omega: f64);
     /// The state at time `t` (usually now) as the estimator believes it; `None` until it has enough data.
     fn estimate(&self, t: f64) -> Option<MotionEstimate>;

@@ -1,0 +1,547 @@
+//! The motion estimators on synthetic trajectories (straight, constant turn, the paper's circle)
+//! with seeded noise, 10 s dropouts and fixes that arrive 1 s late.
+//!
+//! Sensors (see `common::Sensors::field_like`): fixes at 1 Hz with sigma = 1 m per axis, stamped
+//! with their time of validity but delivered 1 s late; headings at 2 Hz, sigma = 1 deg; a 10 s
+//! dropout of everything at t = 100 s and a 10 s dropout of fixes at t = 200 s. Errors are
+//! `estimate(now)` against the truth at every arrival after a 30 s warm-up.
+//!
+//! Bounds, and why:
+//! - decaying weights, v: a secant over T = 4 s has noise sqrt(2) sigma / T = 0.35 m/s per axis;
+//!   the cross-track part biases |chord| upwards by about (sqrt(2) sigma)^2 / (2 v T^2) = 0.11 m/s
+//!   at 0.56 m/s (the paper's circle), 0.08 m/s at 0.8 m/s. Bias plus averaged noise: RMS < 0.2 m/s.
+//! - decaying weights, omega: a heading difference over 2 s has noise sqrt(2) 1 deg / 2 s =
+//!   0.012 rad/s; the half-life of 5 s at 2 Hz averages about 29 samples, overlapping in fours, so
+//!   0.012 / sqrt(29 / 4) = 0.0046: RMS < 0.005 rad/s.
+//! - decaying weights, position: the last fix (1 m per axis, so 1.41 m in the plane) extrapolated
+//!   over the 1 s latency with the estimated v: RMS < 2 m.
+//! - Kalman: its own steady-state standard deviations for this tuning (double integrator with
+//!   white-noise acceleration q observed with noise density r: sigma_rate^2 = sqrt(2) q^(3/4) r^(1/4))
+//!   are 0.07 m/s for v (q = 5e-4, r = 1 m^2 s) and 0.0014 rad/s for omega (q = 3e-7,
+//!   r = (1 deg)^2 x 0.5 s). The truth is steadier than the model assumes, so the RMS errors must
+//!   be below those: v < 0.07 m/s, omega < 0.0014 rad/s; position < 1 m (it averages fixes).
+//! - And on the same data the Kalman filter's RMS errors in v and omega are below the decaying
+//!   weights' (asserted per trajectory and seed).
+
+mod common;
+
+use common::{feed, run, Arc, Delivery, Sample, Sensors};
+use estimation::motion::{
+    DecayingWeights, DecayingWeightsConfig, EstimatorConfig, HeadingSample, Kalman, KalmanConfig,
+    MotionEstimator, PositionFix, Rejected,
+};
+
+const WARM_UP_S: f64 = 30.0;
+const SEEDS: [u64; 3] = [1, 2, 3];
+const TRAJECTORIES: [(&str, Arc); 3] = [
+    ("straight", Arc::STRAIGHT),
+    ("constant turn", Arc::TURN),
+    ("paper circle", Arc::PAPER_CIRCLE),
+];
+
+fn ekf_config() -> KalmanConfig {
+    KalmanConfig {
+        fix_sigma_m: 1.0,
+        heading_sigma_rad: 1f64.to_radians(),
+        speed_noise: 5e-4,
+        turn_rate_noise: 3e-7,
+        yaw_noise: 1e-6,
+        ..KalmanConfig::default()
+    }
+}
+
+fn dw() -> DecayingWeights {
+    DecayingWeights::new(DecayingWeightsConfig::default()).unwrap()
+}
+
+fn ekf() -> Kalman {
+    Kalman::new(ekf_config()).unwrap()
+}
+
+#[test]
+fn both_estimators_stay_within_their_bounds_and_the_kalman_filter_wins() {
+    for (name, arc) in TRAJECTORIES {
+        for seed in SEEDS {
+            let stream = Sensors::field_like(seed).stream(&arc);
+            let a = run(&mut dw(), &arc, &stream, WARM_UP_S);
+            let b = run(&mut ekf(), &arc, &stream, WARM_UP_S);
+            let ctx = format!("{name}, seed {seed}:\n  decaying {a:?}\n  kalman   {b:?}");
+            assert!(a.samples > 700 && b.samples == a.samples, "{ctx}");
+            assert!(a.v_rms < 0.2, "{ctx}");
+            assert!(a.omega_rms < 0.005, "{ctx}");
+            assert!(a.position_rms < 2.0, "{ctx}");
+            assert!(b.v_rms < 0.07, "{ctx}");
+            assert!(b.omega_rms < 0.0014, "{ctx}");
+            assert!(b.position_rms < 1.0, "{ctx}");
+            assert!(b.yaw_rms < 1f64.to_radians(), "{ctx}");
+            assert!(b.v_rms < a.v_rms, "kalman v not better: {ctx}");
+            assert!(b.omega_rms < a.omega_rms, "kalman omega not better: {ctx}");
+            assert_eq!((a.rejected, b.rejected), (0, 0), "{ctx}");
+        }
+    }
+}
+
+#[test]
+fn kalman_covariance_is_consistent_with_its_errors() {
+    // the reported sigma of v must cover the actual error most of the time (the truth is steadier
+    // than the model, so the filter may be conservative but must not be overconfident)
+    let arc = Arc::PAPER_CIRCLE;
+    let stream = Sensors::field_like(7).stream(&arc);
+    let mut f = ekf();
+    let (mut inside, mut total) = (0, 0);
+    for d in &stream {
+        feed(&mut f, d);
+        if d.arrival < WARM_UP_S {
+            continue;
+        }
+        let m = f.estimate(d.arrival).unwrap();
+        let p = m.covariance.unwrap();
+        for (i, row) in p.iter().enumerate() {
+            assert!(row[i] > 0.0);
+            for (j, cell) in row.iter().enumerate() {
+                assert_eq!(*cell, p[j][i]);
+            }
+        }
+        let (x, y, _) = arc.pose(d.arrival);
+        let err2 = (m.x - x).powi(2) + (m.y - y).powi(2);
+        total += 1;
+        // 2-D: the 2-sigma ellipse of a circular Gaussian holds 86 %
+        if err2 < 4.0 * 0.5 * (p[0][0] + p[1][1]) {
+            inside += 1;
+        }
+        assert!(
+            (m.v - arc.v).abs() < 4.0 * p[3][3].sqrt(),
+            "v at {}: {m:?}",
+            d.arrival
+        );
+    }
+    let share = inside as f64 / total as f64;
+    assert!(
+        share > 0.8,
+        "only {share} of position errors inside 2 sigma"
+    );
+}
+
+#[test]
+fn a_late_fix_is_fused_at_its_own_time() {
+    // the same samples fed in arrival order (fixes 1 s late) and in order of validity must give
+    // the same filter: the late fix rolls the filter back and the later headings are re-fused
+    let arc = Arc::PAPER_CIRCLE;
+    let stream = Sensors::field_like(3).stream(&arc);
+    let mut by_validity = stream.clone();
+    let valid_at = |d: &Delivery| match d.sample {
+        Sample::Fix(f) => f.t,
+        Sample::Heading(h) => h.t,
+    };
+    by_validity.sort_by(|a, b| valid_at(a).total_cmp(&valid_at(b)));
+    let (mut late, mut ordered) = (ekf(), ekf());
+    for d in &stream {
+        feed(&mut late, d);
+    }
+    for d in &by_validity {
+        feed(&mut ordered, d);
+    }
+    let (a, b) = (
+        late.estimate(301.0).unwrap(),
+        ordered.estimate(301.0).unwrap(),
+    );
+    for (u, w) in [
+        (a.x, b.x),
+        (a.y, b.y),
+        (a.yaw, b.yaw),
+        (a.v, b.v),
+        (a.omega, b.omega),
+    ] {
+        assert!((u - w).abs() < 1e-9, "{a:?}\n{b:?}");
+    }
+    // the decaying-weight estimator uses the fix's own time in its secants, so latency does not
+    // bias its speed; it would only bias a position that was not extrapolated
+    assert_eq!(late.rejected(), 0);
+}
+
+#[test]
+fn configured_fix_latency_moves_arrival_stamps_to_validity() {
+    // fixes stamped with their arrival time, and the filter told they are 1 s late, give the
+    // same result as fixes stamped with their validity time
+    let arc = Arc::TURN;
+    let stream = Sensors::field_like(4).stream(&arc);
+    let arrival_stamped: Vec<Delivery> = stream
+        .iter()
+        .map(|d| match d.sample {
+            Sample::Fix(f) => Delivery {
+                arrival: d.arrival,
+                sample: Sample::Fix(PositionFix { t: d.arrival, ..f }),
+            },
+            _ => *d,
+        })
+        .collect();
+    let mut told = Kalman::new(KalmanConfig {
+        fix_latency_s: 1.0,
+        ..ekf_config()
+    })
+    .unwrap();
+    let mut plain = ekf();
+    let mut naive = ekf();
+    for (d, s) in arrival_stamped.iter().zip(&stream) {
+        feed(&mut told, d);
+        feed(&mut naive, d);
+        feed(&mut plain, s);
+    }
+    let t = 300.5;
+    let (a, b, c) = (
+        told.estimate(t).unwrap(),
+        plain.estimate(t).unwrap(),
+        naive.estimate(t).unwrap(),
+    );
+    assert!(
+        (a.x - b.x).abs() < 1e-9 && (a.y - b.y).abs() < 1e-9,
+        "{a:?}\n{b:?}"
+    );
+    // ignoring the latency puts the vehicle about v x 1 s behind
+    let (x, y, _) = arc.pose(t);
+    let naive_err = (c.x - x).hypot(c.y - y);
+    let told_err = (a.x - x).hypot(a.y - y);
+    assert!(
+        naive_err > told_err + 0.4,
+        "naive {naive_err} m, told {told_err} m"
+    );
+}
+
+/// The circle stream with five fixes moved 40 m away, at t = 50, 80, 130, 170, 250 s.
+fn with_outliers(seed: u64) -> Vec<Delivery> {
+    let mut stream = Sensors::field_like(seed).stream(&Arc::PAPER_CIRCLE);
+    for d in stream.iter_mut() {
+        if let Sample::Fix(f) = &mut d.sample {
+            if [50.0, 80.0, 130.0, 170.0, 250.0].contains(&f.t) {
+                f.x += 40.0;
+            }
+        }
+    }
+    stream
+}
+
+#[test]
+fn outliers_are_rejected_and_counted() {
+    let arc = Arc::PAPER_CIRCLE;
+    let stream = with_outliers(5);
+    let (mut a, mut b) = (dw(), ekf());
+    let ea = run(&mut a, &arc, &stream, WARM_UP_S);
+    let eb = run(&mut b, &arc, &stream, WARM_UP_S);
+    assert_eq!(ea.rejected, 5, "{ea:?}");
+    assert_eq!(eb.rejected, 5, "{eb:?}");
+    assert_eq!(b.forced_acceptances(), 0);
+    // and the estimates are as good as without them
+    assert!(ea.v_rms < 0.2 && ea.position_rms < 2.0, "{ea:?}");
+    assert!(eb.v_rms < 0.07 && eb.position_rms < 1.0, "{eb:?}");
+
+    let mut fresh = dw();
+    fresh
+        .on_fix(PositionFix {
+            t: 0.0,
+            x: 0.0,
+            y: 0.0,
+        })
+        .unwrap();
+    let why = fresh
+        .on_fix(PositionFix {
+            t: 1.0,
+            x: 30.0,
+            y: 0.0,
+        })
+        .unwrap_err();
+    assert!(matches!(why, Rejected::TooFast { speed_mps, .. } if (speed_mps - 30.0).abs() < 1e-9));
+    assert!(why.to_string().contains("max_speed_mps = 3"), "{why}");
+    let why = fresh
+        .on_fix(PositionFix {
+            t: 0.0,
+            x: 0.0,
+            y: 0.0,
+        })
+        .unwrap_err();
+    assert!(matches!(why, Rejected::OutOfOrder { .. }));
+    let why = fresh
+        .on_fix(PositionFix {
+            t: 2.0,
+            x: f64::NAN,
+            y: 0.0,
+        })
+        .unwrap_err();
+    assert!(matches!(why, Rejected::NonFinite { .. }));
+    let why = fresh
+        .on_heading(HeadingSample {
+            t: 2.0,
+            yaw: f64::INFINITY,
+        })
+        .unwrap_err();
+    assert!(matches!(why, Rejected::NonFinite { .. }));
+    assert_eq!(fresh.rejected(), 4);
+}
+
+#[test]
+fn kalman_recovers_from_a_lasting_jump() {
+    // from t = 150 s every fix is 60 m east (say the GPS switched datum): after five rejections
+    // the filter takes a fix with its position widened, and follows the new positions
+    let arc = Arc::STRAIGHT;
+    let mut stream = Sensors::field_like(6).stream(&arc);
+    for d in stream.iter_mut() {
+        if let Sample::Fix(f) = &mut d.sample {
+            if f.t >= 150.0 {
+                f.x += 60.0;
+            }
+        }
+    }
+    let mut f = ekf();
+    for d in stream.iter().filter(|d| d.arrival <= 180.0) {
+        feed(&mut f, d);
+    }
+    assert_eq!(f.rejected(), 5);
+    assert_eq!(f.forced_acceptances(), 1);
+    let m = f.estimate(180.0).unwrap();
+    let (x, y, _) = arc.pose(180.0);
+    assert!((m.x - (x + 60.0)).hypot(m.y - y) < 3.0, "{m:?}");
+    assert!((m.v - arc.v).abs() < 0.3, "{m:?}");
+}
+
+#[test]
+fn predict_uses_the_commands_already_issued() {
+    // The vehicle runs straight at 0.5 m/s; at t = 100 s it is commanded 1.5 m/s and 0.1 rad/s and
+    // responds as a first-order lag with tau = 3 s (the filter's configured response). Sensors are
+    // noise free. At t = 100.5 s, predict(103.5) must land where the vehicle will be; the estimate
+    // at constant v and omega (what the decaying weights give) misses by metres.
+    let tau: f64 = 3.0;
+    let (t_cmd, v0, v1, w1) = (100.0, 0.5, 1.5, 0.1);
+    // the truth, integrated finely
+    let mut truth = vec![(0.0f64, 0.0f64, 0.0f64, 0.3f64)]; // (t, x, y, yaw)
+    let (mut v, mut w) = (v0, 0.0);
+    let dt = 0.001;
+    for k in 1..=110_000 {
+        let t = k as f64 * dt;
+        if t > t_cmd {
+            let lag = (-dt / tau).exp();
+            v = v1 + (v - v1) * lag;
+            w = w1 + (w - w1) * lag;
+        }
+        let &(_, x, y, yaw) = truth.last().unwrap();
+        truth.push((
+            t,
+            x + v * dt * yaw.cos(),
+            y + v * dt * yaw.sin(),
+            yaw + w * dt,
+        ));
+    }
+    let at = |t: f64| truth[(t / dt).round() as usize];
+    let mut f = Kalman::new(KalmanConfig {
+        command: estimation::motion::CommandResponse {
+            delay_s: 0.0,
+            time_constant_s: tau,
+        },
+        ..ekf_config()
+    })
+    .unwrap();
+    let mut d = dw();
+    f.on_command(0.0, v0, 0.0);
+    f.on_command(t_cmd, v1, w1);
+    for k in 0..=201 {
+        let t = k as f64 * 0.5;
+        let (_, x, y, yaw) = at(t);
+        let h = HeadingSample { t, yaw };
+        let _ = f.on_heading(h);
+        let _ = d.on_heading(h);
+        if k % 2 == 0 {
+            let fix = PositionFix { t, x, y };
+            let _ = f.on_fix(fix);
+            let _ = d.on_fix(fix);
+        }
+    }
+    let (now, ahead) = (100.5, 103.5);
+    let (_, x, y, yaw) = at(ahead);
+    let p = f.predict(ahead).unwrap();
+    let c = d.predict(ahead).unwrap();
+    let e_pred = (p.x - x).hypot(p.y - y);
+    let e_const = (c.x - x).hypot(c.y - y);
+    assert!(
+        e_pred < 0.15,
+        "predicted {p:?}, truth ({x}, {y}), error {e_pred}"
+    );
+    assert!((p.yaw - yaw).abs() < 0.02, "{p:?} yaw {yaw}");
+    assert!(e_const > 1.0, "constant-velocity error {e_const}");
+    // predict's v follows the lag: 1.5 - 1.0 exp(-3.5 / 3) = 1.19 m/s at 103.5 s
+    let v_expected = v1 + (v0 - v1) * (-(ahead - t_cmd) / tau).exp();
+    assert!((p.v - v_expected).abs() < 0.05, "{p:?} v {v_expected}");
+    // the filter anticipated the response before any fix could show it: v at 100.5 s is
+    // 1.5 - exp(-0.5 / 3) = 0.65 m/s
+    let e = f.estimate(now).unwrap();
+    assert!(
+        (e.v - (v1 + (v0 - v1) * (-(now - t_cmd) / tau).exp())).abs() < 0.02,
+        "{e:?}"
+    );
+    // with fuse_commands off, only predict() applies the commands (from a state that has not seen
+    // the response yet): worse, but still much better than constant velocity
+    let e_unfused = {
+        let mut g = Kalman::new(KalmanConfig {
+            fuse_commands: false,
+            ..f.config().clone()
+        })
+        .unwrap();
+        g.on_command(0.0, v0, 0.0);
+        g.on_command(t_cmd, v1, w1);
+        for k in 0..=201 {
+            let t = k as f64 * 0.5;
+            let (_, x, y, yaw) = at(t);
+            let _ = g.on_heading(HeadingSample { t, yaw });
+            if k % 2 == 0 {
+                let _ = g.on_fix(PositionFix { t, x, y });
+            }
+        }
+        let q = g.predict(ahead).unwrap();
+        (q.x - x).hypot(q.y - y)
+    };
+    assert!(
+        e_unfused < 0.5 * e_const,
+        "unfused {e_unfused}, constant {e_const}"
+    );
+    // releasing the commands (NaN) returns estimate() to constant v and omega
+    f.on_command(now, f64::NAN, f64::NAN);
+    let released = f.predict(ahead).unwrap();
+    assert!((released.v - e.v).abs() < 1e-9, "{released:?}");
+}
+
+#[test]
+fn nothing_is_estimated_before_enough_data() {
+    for mut e in [
+        Box::new(dw()) as Box<dyn MotionEstimator>,
+        Box::new(ekf()) as Box<dyn MotionEstimator>,
+    ] {
+        assert!(e.estimate(0.0).is_none());
+        e.on_fix(PositionFix {
+            t: 0.0,
+            x: 1.0,
+            y: 2.0,
+        })
+        .unwrap();
+        assert!(e.estimate(0.0).is_none(), "a fix alone gives no heading");
+        e.on_heading(HeadingSample { t: 0.0, yaw: 1.0 }).unwrap();
+        e.on_heading(HeadingSample { t: 2.0, yaw: 1.2 }).unwrap();
+        e.on_fix(PositionFix {
+            t: 4.0,
+            x: 3.0,
+            y: 2.0,
+        })
+        .unwrap();
+        let m = e.estimate(4.0).expect("enough data now");
+        assert_eq!((m.last_fix_t, m.last_heading_t), (4.0, 2.0));
+    }
+}
+
+#[test]
+fn decaying_weights_hand_worked() {
+    // Headings at 0, 2, 4 s: 0, 0.2, 0.8 rad, so turn-rate samples (span 2 s) of 0.1 rad/s at 2 s
+    // and 0.3 rad/s at 4 s; with a 4 s half-life the first weighs 0.5^(1/2) at 4 s:
+    // omega = (0.5^(1/2) x 0.1 + 0.3) / (0.5^(1/2) + 1).
+    // Fixes at 0, 4, 8 s moving 4 m then 8 m: secants of 1 and 2 m/s (span 4 s), each lengthened
+    // from chord to arc by (d/2) / sin(d/2), d = omega x 4 s; the first weighs 0.5 at 8 s:
+    // v = (0.5 x 1 + 2) / 1.5 x (d/2) / sin(d/2).
+    let mut e = DecayingWeights::new(DecayingWeightsConfig {
+        half_life_s: 4.0,
+        ..DecayingWeightsConfig::default()
+    })
+    .unwrap();
+    for (t, yaw) in [(0.0, 0.0), (2.0, 0.2), (4.0, 0.8)] {
+        e.on_heading(HeadingSample { t, yaw }).unwrap();
+    }
+    for (t, x) in [(0.0, 0.0), (4.0, 4.0), (8.0, 12.0)] {
+        e.on_fix(PositionFix { t, x, y: 0.0 }).unwrap();
+    }
+    let m = e.estimate(8.0).unwrap();
+    let w = 0.5f64.sqrt();
+    let omega = (w * 0.1 + 0.3) / (w + 1.0);
+    assert!((m.omega - omega).abs() < 1e-12, "{m:?}");
+    let half = 0.5 * omega * 4.0;
+    let v = (0.5 * 1.0 + 2.0) / 1.5 * half / half.sin();
+    assert!((m.v - v).abs() < 1e-12, "{m:?} vs {v}");
+    // the yaw at the last fix (8 s): the last heading (0.8 at 4 s) advanced by omega x 4 s
+    assert!((m.yaw - (0.8 + omega * 4.0)).abs() < 1e-12, "{m:?}");
+    assert_eq!((m.x, m.y), (12.0, 0.0));
+    // 2 s later: along the arc at (v, omega)
+    let later = e.estimate(10.0).unwrap();
+    let yaw_mid = m.yaw + omega;
+    let chord = v * 2.0 * omega.sin() / omega;
+    assert!(
+        (later.x - (12.0 + chord * yaw_mid.cos())).abs() < 1e-9,
+        "{later:?}"
+    );
+    assert!((later.y - chord * yaw_mid.sin()).abs() < 1e-9, "{later:?}");
+}
+
+#[test]
+fn config_from_toml() {
+    #[derive(serde::Deserialize)]
+    struct Mission {
+        estimator: EstimatorConfig,
+    }
+    let m: Mission = toml::from_str(
+        r#"
+        [estimator]
+        kind = "decaying_weights"
+        half_life_s = 8.0
+        max_speed_mps = 2.5
+        "#,
+    )
+    .unwrap();
+    match &m.estimator {
+        EstimatorConfig::DecayingWeights(c) => {
+            assert_eq!(c.half_life_s, 8.0);
+            assert_eq!(c.max_speed_mps, 2.5);
+            assert_eq!(
+                c.secant_span_s,
+                DecayingWeightsConfig::default().secant_span_s
+            );
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(m.estimator.build().is_ok());
+
+    let k: Mission = toml::from_str(
+        r#"
+        [estimator]
+        kind = "kalman"
+        fix_sigma_m = 2.0
+        fix_latency_s = 1.0
+        [estimator.command]
+        delay_s = 1.0
+        time_constant_s = 2.0
+        "#,
+    )
+    .unwrap();
+    let EstimatorConfig::Kalman(c) = &k.estimator else {
+        panic!("not kalman");
+    };
+    assert_eq!((c.fix_sigma_m, c.fix_latency_s), (2.0, 1.0));
+    assert_eq!((c.command.delay_s, c.command.time_constant_s), (1.0, 2.0));
+    assert!(k.estimator.build().is_ok());
+
+    let unknown = toml::from_str::<Mission>("[estimator]\nkind = \"kalman\"\nfix_sigma = 2.0\n")
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(unknown.contains("fix_sigma"), "{unknown}");
+    let bad_kind = toml::from_str::<Mission>("[estimator]\nkind = \"particle\"\n")
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(bad_kind.contains("particle"), "{bad_kind}");
+
+    let out_of_range = EstimatorConfig::Kalman(KalmanConfig {
+        history_s: 0.5,
+        fix_latency_s: 1.0,
+        ..KalmanConfig::default()
+    });
+    let err = out_of_range.build().err().unwrap().to_string();
+    assert!(err.contains("history_s") && err.contains("0.5"), "{err}");
+    let negative = EstimatorConfig::DecayingWeights(DecayingWeightsConfig {
+        half_life_s: -1.0,
+        ..DecayingWeightsConfig::default()
+    });
+    let err = negative.validate().unwrap_err().to_string();
+    assert!(err.contains("half_life_s") && err.contains("-1"), "{err}");
+}
