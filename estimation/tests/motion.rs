@@ -303,6 +303,67 @@ fn kalman_recovers_from_a_lasting_jump() {
 }
 
 #[test]
+fn decaying_weights_restart_after_a_lasting_jump() {
+    let arc = Arc::STRAIGHT;
+    let mut stream = Sensors::field_like(6).stream(&arc);
+    for d in stream.iter_mut() {
+        if let Sample::Fix(f) = &mut d.sample {
+            if f.t >= 150.0 {
+                f.x += 60.0;
+            }
+        }
+    }
+    let mut e = dw();
+    for d in stream.iter().filter(|d| d.arrival <= 180.0) {
+        feed(&mut e, d);
+    }
+    // fixes 150..154 rejected, 155 restarts the secants
+    assert_eq!((e.rejected(), e.restarts()), (5, 1));
+    let m = e.estimate(180.0).unwrap();
+    let (x, y, _) = arc.pose(180.0);
+    assert!((m.x - (x + 60.0)).hypot(m.y - y) < 3.0, "{m:?}");
+    assert!((m.v - arc.v).abs() < 0.3, "{m:?}");
+}
+
+#[test]
+fn a_clock_stepping_back_restarts_both() {
+    // samples up to t = 1000 s, then the clock restarts at 0: after five rejections each
+    // estimator starts again from the new times
+    let arc = Arc::STRAIGHT;
+    let first = Sensors::field_like(8).stream(&arc);
+    let mut ests: Vec<Box<dyn MotionEstimator>> = vec![Box::new(dw()), Box::new(ekf())];
+    for e in ests.iter_mut() {
+        for d in first.iter().filter(|d| d.arrival < 60.0) {
+            let shifted = match d.sample {
+                Sample::Fix(f) => Sample::Fix(PositionFix {
+                    t: f.t + 1000.0,
+                    ..f
+                }),
+                Sample::Heading(h) => Sample::Heading(HeadingSample {
+                    t: h.t + 1000.0,
+                    ..h
+                }),
+            };
+            feed(
+                e.as_mut(),
+                &Delivery {
+                    arrival: d.arrival + 1000.0,
+                    sample: shifted,
+                },
+            );
+        }
+        for d in first.iter().filter(|d| (60.0..120.0).contains(&d.arrival)) {
+            feed(e.as_mut(), d);
+        }
+        let m = e.estimate(119.0).expect("restarted");
+        let (x, y, _) = arc.pose(119.0);
+        assert!((m.x - x).hypot(m.y - y) < 3.0, "{m:?}");
+        assert!(m.last_fix_t < 200.0, "{m:?}");
+        assert!(e.rejected() >= 5);
+    }
+}
+
+#[test]
 fn predict_uses_the_commands_already_issued() {
     // The vehicle runs straight at 0.5 m/s; at t = 100 s it is commanded 1.5 m/s and 0.1 rad/s and
     // responds as a first-order lag with tau = 3 s (the filter's configured response). Sensors are

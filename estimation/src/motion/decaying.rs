@@ -29,6 +29,9 @@ pub struct DecayingWeightsConfig {
     pub jump_allowance_m: f64,
     /// Fastest believable turn rate (rad/s); also limits the heading span so the difference is unambiguous.
     pub max_turn_rate_rps: f64,
+    /// After this many consecutive rejected fixes (or headings), the next one restarts the secants
+    /// from itself, so a lasting jump or a clock step cannot lock the estimator out.
+    pub reset_after_rejections: u32,
 }
 
 impl Default for DecayingWeightsConfig {
@@ -41,6 +44,7 @@ impl Default for DecayingWeightsConfig {
             max_speed_mps: 3.0,
             jump_allowance_m: 8.0,
             max_turn_rate_rps: 1.0,
+            reset_after_rejections: 5,
         }
     }
 }
@@ -114,6 +118,9 @@ pub struct DecayingWeights {
     speed: DecayingMean,
     turn_rate: DecayingMean,
     rejected: u64,
+    fix_rejections_in_row: u32,
+    heading_rejections_in_row: u32,
+    restarts: u64,
 }
 
 impl DecayingWeights {
@@ -126,11 +133,19 @@ impl DecayingWeights {
             speed: DecayingMean::EMPTY,
             turn_rate: DecayingMean::EMPTY,
             rejected: 0,
+            fix_rejections_in_row: 0,
+            heading_rejections_in_row: 0,
+            restarts: 0,
         })
     }
 
     pub fn config(&self) -> &DecayingWeightsConfig {
         &self.config
+    }
+
+    /// How many times a run of rejections restarted the secants.
+    pub fn restarts(&self) -> u64 {
+        self.restarts
     }
 
     fn reject(&mut self, why: Rejected) -> Result<(), Rejected> {
@@ -174,8 +189,15 @@ impl DecayingWeights {
 impl MotionEstimator for DecayingWeights {
     fn on_fix(&mut self, fix: PositionFix) -> Result<(), Rejected> {
         if let Err(why) = self.check_fix(&fix) {
-            return self.reject(why);
+            let finite = !matches!(why, Rejected::NonFinite { .. });
+            if !finite || self.fix_rejections_in_row < self.config.reset_after_rejections {
+                self.fix_rejections_in_row += u32::from(finite);
+                return self.reject(why);
+            }
+            self.restarts += 1;
+            self.fixes.clear();
         }
+        self.fix_rejections_in_row = 0;
         let c = &self.config;
         while self
             .fixes
@@ -209,9 +231,15 @@ impl MotionEstimator for DecayingWeights {
         if !(h.t.is_finite() && h.yaw.is_finite()) {
             return self.reject(Rejected::NonFinite { t: h.t });
         }
+        let restart = self.heading_rejections_in_row >= self.config.reset_after_rejections;
+        if restart {
+            self.restarts += 1;
+            self.headings.clear();
+        }
         if let Some(last) = self.headings.back() {
             if h.t <= last.t {
                 let last_t = last.t;
+                self.heading_rejections_in_row += 1;
                 return self.reject(Rejected::OutOfOrder { t: h.t, last_t });
             }
         }
@@ -225,6 +253,7 @@ impl MotionEstimator for DecayingWeights {
             let rate = angle_diff(h.yaw, base.yaw) / (h.t - base.t);
             if rate.abs() > self.config.max_turn_rate_rps {
                 let max_turn_rate_rps = self.config.max_turn_rate_rps;
+                self.heading_rejections_in_row += 1;
                 return self.reject(Rejected::TurnTooFast {
                     t: h.t,
                     rate_rps: rate,
@@ -233,6 +262,7 @@ impl MotionEstimator for DecayingWeights {
             }
             self.turn_rate.add(h.t, rate, self.config.half_life_s);
         }
+        self.heading_rejections_in_row = 0;
         self.headings.push_back(HeadingSample {
             t: h.t,
             yaw: wrap_pi(h.yaw),

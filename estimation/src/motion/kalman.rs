@@ -24,6 +24,8 @@ use crate::heading::wrap_pi;
 const MAX_STEP_S: f64 = 0.25;
 /// Headings seen before the first fix that are kept to be fused once the filter starts.
 const MAX_PENDING_HEADINGS: usize = 32;
+/// Commands kept at most (a long fix outage stops the history trimming them).
+const MAX_COMMANDS: usize = 4096;
 
 const X: usize = 0;
 const Y: usize = 1;
@@ -366,6 +368,14 @@ impl Kalman {
             return Ok(());
         };
         if t < base.t {
+            if let Measurement::Fix { x, y } = m {
+                if self.fix_rejections_in_row >= self.config.reset_after_rejections {
+                    // a run of fixes all older than the history: the clock stepped back, restart
+                    self.restart(t, x, y);
+                    return Ok(());
+                }
+                self.fix_rejections_in_row += 1;
+            }
             self.rejected += 1;
             return Err(Rejected::TooOld {
                 t,
@@ -424,6 +434,22 @@ impl Kalman {
         }
         self.trim();
         Ok(())
+    }
+
+    /// Starts again from a fix, keeping the yaw of the newest state as the heading hint.
+    fn restart(&mut self, t: f64, x: f64, y: f64) {
+        self.forced += 1;
+        self.fix_rejections_in_row = 0;
+        self.pending_headings.clear();
+        if let Some(s) = self.entries.back().map(|e| e.post).or(self.base) {
+            self.pending_headings
+                .push(HeadingSample { t, yaw: s.x[YAW] });
+        }
+        self.entries.clear();
+        self.base = Some(self.initial(t, x, y));
+        self.pending_headings.clear();
+        self.last_fix_t = t;
+        self.last_heading_t = f64::NEG_INFINITY;
     }
 
     /// Forgets entries (and commands) older than the history window.
@@ -531,6 +557,14 @@ impl MotionEstimator for Kalman {
         let target = (v.is_finite() && omega.is_finite()).then_some((v, omega));
         let i = self.commands.partition_point(|c| c.t <= t);
         self.commands.insert(i, Command { t, target });
+        // without fixes nothing trims the history, so bound it here
+        if self.base.is_none() {
+            let newest = self.commands.len() - 1;
+            self.commands.drain(..newest);
+        }
+        while self.commands.len() > MAX_COMMANDS {
+            self.commands.pop_front();
+        }
     }
 
     fn estimate(&self, t: f64) -> Option<MotionEstimate> {
