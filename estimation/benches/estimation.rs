@@ -101,7 +101,7 @@ fn estimators(c: &mut Criterion) {
         },
     );
     c.bench_function("kalman estimate 0.5 s ahead", |b| {
-        b.iter(|| ekf.estimate(black_box(59.5)))
+        b.iter(|| ekf.estimate(black_box(60.0)))
     });
     c.bench_function("kalman predict 3 s ahead", |b| {
         b.iter(|| ekf.predict(black_box(62.0)))

@@ -66,6 +66,7 @@ fn both_estimators_stay_within_their_bounds_and_the_kalman_filter_wins() {
             let a = run(&mut dw(), &arc, &stream, WARM_UP_S);
             let b = run(&mut ekf(), &arc, &stream, WARM_UP_S);
             let ctx = format!("{name}, seed {seed}:\n  decaying {a:?}\n  kalman   {b:?}");
+            println!("{ctx}");
             assert!(a.samples > 700 && b.samples == a.samples, "{ctx}");
             assert!(a.v_rms < 0.2, "{ctx}");
             assert!(a.omega_rms < 0.005, "{ctx}");
