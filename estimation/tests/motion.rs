@@ -607,3 +607,123 @@ fn config_from_toml() {
     let err = negative.validate().unwrap_err().to_string();
     assert!(err.contains("half_life_s") && err.contains("-1"), "{err}");
 }
+
+/// The paper's circle until t = 100 s, then speed 0.56 -> 1.0 m/s and turn rate -0.07 -> -0.12
+/// rad/s as a first-order lag (tau = 3 s), with field-like noise; returns the truth (t, x, y, yaw,
+/// v, omega) every 1 ms.
+fn manoeuvre_truth() -> Vec<[f64; 6]> {
+    let (tau, dt) = (3.0f64, 0.001);
+    let mut s = [0.0, 8.0, 0.0, -std::f64::consts::FRAC_PI_2, 0.56, -0.07];
+    let mut out = vec![s];
+    for k in 1..=200_000 {
+        let t = k as f64 * dt;
+        let [_, x, y, yaw, v, w] = s;
+        let (v, w) = if t > 100.0 {
+            let lag = (-dt / tau).exp();
+            (1.0 + (v - 1.0) * lag, -0.12 + (w + 0.12) * lag)
+        } else {
+            (v, w)
+        };
+        s = [
+            t,
+            x + v * dt * yaw.cos(),
+            y + v * dt * yaw.sin(),
+            yaw + w * dt,
+            v,
+            w,
+        ];
+        out.push(s);
+    }
+    out
+}
+
+#[test]
+fn both_follow_a_change_of_speed_and_turn_rate() {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+    let truth = manoeuvre_truth();
+    let at = |t: f64| truth[(t / 0.001).round() as usize];
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let fix_noise = Normal::new(0.0, 1.0).unwrap();
+    let heading_noise = Normal::new(0.0, 1f64.to_radians()).unwrap();
+    // the executive commands the change at 100 s; the filter that knows it anticipates
+    // the default process noise (tuned for a vehicle that manoeuvres, unlike the steady test above)
+    let tuned = || {
+        Kalman::new(KalmanConfig {
+            fix_sigma_m: 1.0,
+            heading_sigma_rad: 1f64.to_radians(),
+            ..KalmanConfig::default()
+        })
+        .unwrap()
+    };
+    let mut informed = tuned();
+    informed.on_command(0.0, 0.56, -0.07);
+    informed.on_command(100.0, 1.0, -0.12);
+    let mut ests: Vec<Box<dyn MotionEstimator>> =
+        vec![Box::new(dw()), Box::new(tuned()), Box::new(informed)];
+    let mut worst_after = [[0.0f64; 2]; 3];
+    let mut err_at_105 = [0.0f64; 3];
+    for k in 0..=399 {
+        let t = k as f64 * 0.5;
+        let [_, x, y, yaw, _, _] = at(t);
+        let h = HeadingSample {
+            t,
+            yaw: estimation::heading::wrap_pi(yaw + heading_noise.sample(&mut rng)),
+        };
+        let fix = PositionFix {
+            t,
+            x: x + fix_noise.sample(&mut rng),
+            y: y + fix_noise.sample(&mut rng),
+        };
+        for (i, e) in ests.iter_mut().enumerate() {
+            let _ = e.on_heading(h);
+            if k % 2 == 0 {
+                let _ = e.on_fix(fix);
+            }
+            let Some(m) = e.estimate(t) else {
+                assert!(t < 10.0, "no estimate at {t} s");
+                continue;
+            };
+            let [_, _, _, _, v, w] = at(t);
+            if t == 105.0 {
+                err_at_105[i] = (m.v - v).abs();
+            }
+            // 30 s after the change (10 time constants of the vehicle) each has settled
+            if t >= 130.0 {
+                worst_after[i][0] = worst_after[i][0].max((m.v - v).abs());
+                worst_after[i][1] = worst_after[i][1].max((m.omega - w).abs());
+            }
+        }
+    }
+    // settled bounds: the steady-state ones of the main test, at the new speed, with margin for
+    // the max over 70 s rather than the RMS
+    assert!(
+        worst_after[0][0] < 0.4 && worst_after[0][1] < 0.01,
+        "{worst_after:?}"
+    );
+    assert!(
+        worst_after[1][0] < 0.2 && worst_after[1][1] < 0.01,
+        "{worst_after:?}"
+    );
+    assert!(
+        worst_after[2][0] < 0.2 && worst_after[2][1] < 0.01,
+        "{worst_after:?}"
+    );
+    // 5 s after the command the truth is at 1 - 0.44 exp(-5/3) = 0.92 m/s: the filter told of the
+    // command is within 0.1 m/s, the others still lag
+    assert!(err_at_105[2] < 0.1, "{err_at_105:?}");
+    assert!(
+        err_at_105[2] < err_at_105[1] && err_at_105[2] < err_at_105[0],
+        "{err_at_105:?}"
+    );
+    let rejected: Vec<u64> = ests.iter().map(|e| e.rejected()).collect();
+    // the uninformed filter may gate a heading or two while its model lags the turn; the
+    // informed one must not
+    assert!(
+        rejected[0] == 0 && rejected[1] <= 2 && rejected[2] == 0,
+        "{rejected:?}"
+    );
+    println!(
+        "max |error| (v, omega) after 130 s {worst_after:?}; |v error| at 105 s {err_at_105:?}"
+    );
+}
