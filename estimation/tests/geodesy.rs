@@ -79,6 +79,7 @@ fn matches_pymap3d_forward_and_inverse() {
         .iter()
         .zip(worst)
     {
+        println!("{name}: worst disagreement with pymap3d {w:.2e} m");
         assert!(w < 1e-3, "{name}: worst disagreement with pymap3d {w} m");
     }
 }
@@ -175,7 +176,7 @@ fn origin_from_first_good_fix_is_reported_once() {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(2000))]
 
-    /// ENU -> geodetic -> ENU within 50 km of any origin: under 1 mm.
+    /// ENU -> geodetic -> ENU within 50 km of any origin: under 1 micrometre (the issue asks 1 mm).
     #[test]
     fn enu_round_trip_under_a_millimetre(
         lat0 in -90.0f64..=90.0, lon0 in -180.0f64..180.0, alt0 in -100.0f64..3000.0,
@@ -186,16 +187,16 @@ proptest! {
         let g = frame.to_geodetic(&p);
         let q = frame.to_enu(&g);
         let err = ((p.e - q.e).powi(2) + (p.n - q.n).powi(2) + (p.u - q.u).powi(2)).sqrt();
-        prop_assert!(err < 1e-3, "error {} m at {:?} -> {:?}", err, p, g);
+        prop_assert!(err < 1e-6, "error {} m at {:?} -> {:?}", err, p, g);
     }
 
-    /// geodetic -> ECEF -> geodetic anywhere from 1 km below to 100 km above the ellipsoid.
+    /// geodetic -> ECEF -> geodetic anywhere from 1 km below to 100 km above the ellipsoid: height to 1 micrometre.
     #[test]
     fn ecef_round_trip(lat in -90.0f64..=90.0, lon in -180.0f64..180.0, alt in -1000.0f64..100_000.0) {
         let g = Geodetic::new(lat, lon, alt);
         let back = ecef_to_geodetic(&geodetic_to_ecef(&g));
         prop_assert!((back.lat_deg - lat).abs() * M_PER_DEG < 1e-4);
-        prop_assert!((back.alt_m - alt).abs() < 1e-4, "alt {} -> {}", alt, back.alt_m);
+        prop_assert!((back.alt_m - alt).abs() < 1e-6, "alt {} -> {}", alt, back.alt_m);
         prop_assert!(distance(&back, &g) < 1e-4);
         prop_assert!(back.lon_deg > -180.0 && back.lon_deg <= 180.0);
     }
