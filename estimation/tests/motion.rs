@@ -252,6 +252,9 @@ fn outliers_are_rejected_and_counted() {
         .unwrap_err();
     assert!(matches!(why, Rejected::TooFast { speed_mps, .. } if (speed_mps - 30.0).abs() < 1e-9));
     assert!(why.to_string().contains("max_speed_mps = 3"), "{why}");
+    let json = serde_json::to_value(&why).unwrap();
+    assert_eq!(json["reason"], "too_fast");
+    assert_eq!(json["speed_mps"], 30.0);
     let why = fresh
         .on_fix(PositionFix {
             t: 0.0,

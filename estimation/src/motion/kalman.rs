@@ -229,6 +229,9 @@ impl Kalman {
         let mut out = *s;
         while out.t < t1 {
             let dt = (t1 - out.t).min(MAX_STEP_S);
+            if dt < 1e-9 {
+                break;
+            }
             let cmd = if use_commands {
                 self.command_at(out.t - c.command.delay_s)
             } else {
@@ -273,6 +276,8 @@ impl Kalman {
             out.x = next;
             out.t += dt;
         }
+        // the summed steps may miss t1 by round-off
+        out.t = out.t.max(t1);
         out
     }
 

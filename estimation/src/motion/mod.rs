@@ -43,7 +43,9 @@ pub struct MotionEstimate {
 }
 
 /// Why a sample was not used. Every rejection is also counted ([`MotionEstimator::rejected`]).
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+/// Serialises as `{"reason": "too_fast", "t": .., ..}` for the log.
+#[derive(Debug, Clone, PartialEq, thiserror::Error, Serialize, Deserialize)]
+#[serde(tag = "reason", rename_all = "snake_case")]
 pub enum Rejected {
     #[error("sample at t = {t} s has a non-finite value")]
     NonFinite { t: f64 },
