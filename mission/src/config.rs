@@ -1,0 +1,1 @@
+//! The mission TOML configuration and its validation (placeholder; owned by the sim branch).

@@ -1,0 +1,1 @@
+//! The MCAP log writer (placeholder; owned by the log branch).

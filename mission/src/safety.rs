@@ -1,0 +1,1 @@
+//! The executive safety envelope (placeholder; owned by a later branch).

@@ -1,0 +1,1 @@
+//! The pure kinematic simulator (placeholder; owned by the sim branch).

@@ -1,0 +1,218 @@
+//! Targets (eq. 27) moving with their own (v, omega), and nearest-target search (sec. 2.4)
+//! over groups of targets (clusters), by a k-d tree (kiddo) once a group is large.
+
+use crate::geometry::Pose;
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use serde::{Deserialize, Serialize};
+
+/// One target point (eq. 27): position, heading, speed and turn rate.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Target {
+    pub x: f64,
+    pub y: f64,
+    #[serde(default)]
+    pub theta: f64,
+    #[serde(default)]
+    pub v: f64,
+    #[serde(default)]
+    pub omega: f64,
+}
+
+impl Target {
+    /// A stationary target.
+    pub fn at(x: f64, y: f64) -> Self {
+        Self {
+            x,
+            y,
+            ..Self::default()
+        }
+    }
+
+    /// One Euler step with the same kinematics as the vehicles (eq. 2-4).
+    pub fn step(&mut self, dt: f64) {
+        self.x += self.v * self.theta.cos() * dt;
+        self.y += self.v * self.theta.sin() * dt;
+        self.theta += self.omega * dt;
+    }
+
+    fn is_finite(&self) -> bool {
+        self.x.is_finite() && self.y.is_finite()
+    }
+}
+
+/// Groups at most this large are searched by brute force (faster than a tree for few points).
+pub const BRUTE_FORCE_MAX: usize = 64;
+
+/// The nearest-neighbour structure of one group.
+enum Search {
+    Brute,
+    Tree(Box<ImmutableKdTree<f64, 2>>),
+}
+
+/// One group of targets (a cluster): member indices into the target list, centroid, search.
+struct Group {
+    members: Vec<usize>,
+    centroid: Option<(f64, f64)>,
+    search: Search,
+}
+
+impl Group {
+    fn new(targets: &[Target], candidates: &[usize]) -> Self {
+        // Non-finite coordinates (bad external data) are left out of every search.
+        let members: Vec<usize> = candidates
+            .iter()
+            .copied()
+            .filter(|&j| targets.get(j).is_some_and(Target::is_finite))
+            .collect();
+        let centroid = if members.is_empty() {
+            None
+        } else {
+            let n = members.len() as f64;
+            let (sx, sy) = members.iter().fold((0.0, 0.0), |(sx, sy), &j| {
+                (sx + targets[j].x, sy + targets[j].y)
+            });
+            Some((sx / n, sy / n))
+        };
+        let search = if members.len() <= BRUTE_FORCE_MAX {
+            Search::Brute
+        } else {
+            let points: Vec<[f64; 2]> = members
+                .iter()
+                .map(|&j| [targets[j].x, targets[j].y])
+                .collect();
+            match ImmutableKdTree::new_from_slice(&points) {
+                Ok(tree) => Search::Tree(Box::new(tree)),
+                Err(_) => Search::Brute,
+            }
+        };
+        Self {
+            members,
+            centroid,
+            search,
+        }
+    }
+
+    fn nearest(&self, targets: &[Target], x: f64, y: f64) -> Option<usize> {
+        if !(x.is_finite() && y.is_finite()) {
+            return None;
+        }
+        match &self.search {
+            Search::Brute => nearest_brute_force(targets, &self.members, x, y),
+            Search::Tree(tree) => {
+                let found = tree
+                    .query(&[x, y])
+                    .nearest_one::<SquaredEuclidean<f64>>()
+                    .execute();
+                self.members.get(found.item as usize).copied()
+            }
+        }
+    }
+}
+
+/// The brute-force nearest of `members` to (x, y) (ties: the lowest position in `members`).
+pub fn nearest_brute_force(targets: &[Target], members: &[usize], x: f64, y: f64) -> Option<usize> {
+    let mut best: Option<(usize, f64)> = None;
+    for &j in members {
+        let Some(t) = targets.get(j) else { continue };
+        let d2 = (t.x - x).powi(2) + (t.y - y).powi(2);
+        if d2.is_finite() && best.is_none_or(|(_, b)| d2 < b) {
+            best = Some((j, d2));
+        }
+    }
+    best.map(|(j, _)| j)
+}
+
+/// A target list with one search structure per group (cluster). Build it once per step after
+/// the targets moved; every vehicle then queries it.
+pub struct TargetSet {
+    targets: Vec<Target>,
+    groups: Vec<Group>,
+    /// All targets as one group, built on first use (the fallback for an unknown group).
+    all: std::sync::OnceLock<Group>,
+}
+
+impl std::fmt::Debug for TargetSet {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TargetSet")
+            .field("targets", &self.targets.len())
+            .field("groups", &self.groups.len())
+            .finish()
+    }
+}
+
+impl TargetSet {
+    /// All targets in one group (group 0).
+    pub fn new(targets: Vec<Target>) -> Self {
+        let all_idx: Vec<usize> = (0..targets.len()).collect();
+        Self::with_groups(targets, &[all_idx])
+    }
+
+    /// Targets split into groups (e.g. the clusters of `allocation::clusters`), by index.
+    /// Out-of-range indices are ignored.
+    pub fn with_groups(targets: Vec<Target>, groups: &[Vec<usize>]) -> Self {
+        let groups = groups.iter().map(|g| Group::new(&targets, g)).collect();
+        Self {
+            targets,
+            groups,
+            all: std::sync::OnceLock::new(),
+        }
+    }
+
+    pub fn targets(&self) -> &[Target] {
+        &self.targets
+    }
+
+    pub fn len(&self) -> usize {
+        self.targets.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.targets.is_empty()
+    }
+
+    pub fn group_count(&self) -> usize {
+        self.groups.len()
+    }
+
+    fn group(&self, group: usize) -> &Group {
+        // An unknown group (targets replaced by a new set) falls back to all targets.
+        match self.groups.get(group) {
+            Some(g) => g,
+            None => self.all.get_or_init(|| {
+                let all_idx: Vec<usize> = (0..self.targets.len()).collect();
+                Group::new(&self.targets, &all_idx)
+            }),
+        }
+    }
+
+    /// Index (into `targets()`) of the target of `group` nearest to (x, y).
+    pub fn nearest(&self, group: usize, x: f64, y: f64) -> Option<usize> {
+        self.group(group).nearest(&self.targets, x, y)
+    }
+
+    /// The target of `group` nearest to the pose predicted `tau` steps ahead at constant
+    /// (v, omega) (sec. 2.4).
+    pub fn nearest_predicted(
+        &self,
+        group: usize,
+        pose: &Pose,
+        v: f64,
+        omega: f64,
+        dt: f64,
+        tau: u32,
+    ) -> Option<usize> {
+        let p = pose.predict(v, omega, dt, tau);
+        self.nearest(group, p.x, p.y)
+    }
+
+    /// The centroid of `group`'s targets (X_o of Alg. 1, recomputed as targets move).
+    pub fn centroid(&self, group: usize) -> Option<(f64, f64)> {
+        self.group(group).centroid
+    }
+
+    /// Member indices of `group`.
+    pub fn members(&self, group: usize) -> &[usize] {
+        &self.group(group).members
+    }
+}

@@ -1,0 +1,1 @@
+//! Typed telemetry records logged on MCAP topics (placeholder; owned by the log branch).
