@@ -216,11 +216,16 @@ pub fn chain_eigenvalues(k_gamma: f64, n: usize) -> Vec<f64> {
         .collect()
 }
 
+/// Eigenvalues closer than this to +-1 are refused as marginal.
+pub const CHAIN_BOUNDARY_TOL: f64 = 1e-12;
+
 /// The phase chain for n vehicles: every eigenvalue strictly inside (-1, 1).
 pub fn check_chain(k_gamma: f64, n: usize) -> Result<ChainReport, StabilityError> {
     let mut spectral_radius: f64 = 0.0;
     for (i, lambda) in chain_eigenvalues(k_gamma, n).into_iter().enumerate() {
-        if !(lambda > -1.0 && lambda < 1.0) {
+        // Within 1e-12 of +-1 counts as on the boundary: the closed form's cos rounding
+        // (cos(pi/2) is 6e-17, not 0) must not accept a marginal chain.
+        if !(lambda.abs() < 1.0 - CHAIN_BOUNDARY_TOL) {
             return Err(StabilityError::PhaseChain {
                 k_gamma,
                 n,
