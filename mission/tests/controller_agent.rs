@@ -436,9 +436,7 @@ fn check_converged(direction: Direction, n: usize) {
     }
     // Every vehicle went through transit first, and all but the last to arrive waited (the
     // last one finds everyone waiting and starts in the step it arrives).
-    for i in 0..n {
-        assert_eq!(h[0][i].state, MissionState::Transit);
-    }
+    assert!(h[0].iter().all(|o| o.state == MissionState::Transit));
     let waited = (0..n)
         .filter(|&i| h.iter().any(|s| s[i].state == MissionState::Wait))
         .count();
