@@ -2,7 +2,9 @@
 //! plus hold and abort) and its one pure step, shared by the simulator and the executive.
 
 use crate::allocation::Assignment;
-use crate::control::{circle_command, heading_law, CircleSettings, Gains, Guard};
+use crate::control::{
+    circle_command, default_rho_saturation, heading_law, CircleSettings, Gains, Guard,
+};
 use crate::geometry::{bearing, circle_errors, phase_error, Direction, Pose};
 use crate::targets::TargetSet;
 use serde::{Deserialize, Serialize};
@@ -94,13 +96,18 @@ pub struct AgentConfig {
     pub peer_timeout: f64,
     /// Inside this distance of the tracked target the vehicle steers away.
     pub min_standoff: f64,
+    /// Saturation (m) of eq. 16's rho feedback term (`control::turn_rate`); None: the paper's
+    /// law exactly, which from far starts (|rho| >> K_beta / K_rho) commands turns that alias.
+    pub rho_saturation: Option<f64>,
     pub start: StartMode,
     pub turn_rate_speed: TurnRateSpeed,
 }
 
 impl AgentConfig {
     /// Defaults around the given gains, radius and cluster size: Delta gamma = 2 pi / n_c,
-    /// transit at v_nom, tau = 1, rho_o = R_des / 4, min standoff R_des / 4.
+    /// transit at v_nom, tau = 1, rho_o = R_des / 4, min standoff R_des / 4, heading gain 1/s,
+    /// no turn-rate limit, stop while waiting, start timeout 120 s, peer timeout 5 s, the
+    /// default rho saturation, eq. 16 with the commanded v.
     pub fn new(gains: Gains, r_des: f64, n_c: usize) -> Self {
         Self {
             gains,
@@ -116,6 +123,7 @@ impl AgentConfig {
             start_timeout: 120.0,
             peer_timeout: 5.0,
             min_standoff: r_des / 4.0,
+            rho_saturation: default_rho_saturation(&gains),
             start: StartMode::Initialise,
             turn_rate_speed: TurnRateSpeed::Commanded,
         }
@@ -375,6 +383,7 @@ impl VehicleAgent {
             min_standoff: cfg.min_standoff,
             heading_gain: cfg.heading_gain,
             omega_max: cfg.omega_max,
+            rho_saturation: cfg.rho_saturation,
         };
         let v_turn = match cfg.turn_rate_speed {
             TurnRateSpeed::Commanded => None,

@@ -79,6 +79,32 @@ pub fn eq16_turn_rate(g: &Gains, v: f64, rho: f64, beta: f64, r_des: f64) -> f64
     -v * beta.cos() / r + g.k_beta / g.dt * beta + g.k_rho / g.dt * rho
 }
 
+/// Eq. 16 with the rho feedback term saturated at +-rho_saturation (None: eq. 16 exactly).
+/// The feed-forward term keeps the true r; only K_rho/dt rho is limited, so inside the band
+/// this is the paper's law and far from the circle the vehicle approaches at a bounded angle
+/// instead of commanding turn rates whose per-step turn aliases (|omega dt| near 2 pi).
+pub fn turn_rate(
+    g: &Gains,
+    v: f64,
+    rho: f64,
+    beta: f64,
+    r_des: f64,
+    rho_saturation: Option<f64>,
+) -> f64 {
+    let rho_fb = match rho_saturation {
+        Some(s) => rho.clamp(-s.abs(), s.abs()),
+        None => rho,
+    };
+    eq16_turn_rate(g, v, rho, beta, r_des) + g.k_rho / g.dt * (rho_fb - rho)
+}
+
+/// The default rho saturation: the rho at which the steady approach angle of the saturated
+/// law, beta = K_rho rho / K_beta, reaches pi/3 (60 degrees). Table 1 simulation: 5.24 m.
+pub fn default_rho_saturation(g: &Gains) -> Option<f64> {
+    let s = std::f64::consts::FRAC_PI_3 * g.k_beta / g.k_rho;
+    (s.is_finite() && s > 0.0).then_some(s)
+}
+
 /// Eq. 22 as written, unclamped: v = (R_des - rho)/(R_des cos(beta)) (v_nom + R_des K_gamma/dt
 /// (e_{i+1} - e_i)). A missing e (chain ends: order 0 has no e_i, order n-1 no e_{i+1}; or a
 /// missing peer) is dropped, i.e. counts as 0.
@@ -147,6 +173,8 @@ pub struct CircleSettings {
     /// Heading P-gain (1/s) for the standoff escape.
     pub heading_gain: f64,
     pub omega_max: Option<f64>,
+    /// Saturation of eq. 16's rho feedback (see `turn_rate`); None for the paper's law.
+    pub rho_saturation: Option<f64>,
 }
 
 /// A (v, omega) command and the guard that shaped it.
@@ -183,7 +211,15 @@ pub fn circle_command(
     let (v, cos_guard) = speed(g, errors.rho, errors.beta, s.r_des, e_own, e_next);
     let v_eq16 = v_turn.unwrap_or(v);
     // Eq. 16 uses the measured r (= R_des - rho), which the guard above keeps >= standoff > 0.
-    let omega = s.direction.sign() * eq16_turn_rate(g, v_eq16, errors.rho, errors.beta, s.r_des);
+    let omega = s.direction.sign()
+        * turn_rate(
+            g,
+            v_eq16,
+            errors.rho,
+            errors.beta,
+            s.r_des,
+            s.rho_saturation,
+        );
     Command {
         v,
         omega: clamp_omega(omega, s.omega_max),

@@ -540,3 +540,39 @@ fn per_vehicle_radius_circles_its_own_radius() {
     // Different radii with a common v_nom: the phase chain settles with v inside its limits.
     assert!(last[1].e.unwrap().abs() < 0.05, "{:?}", last[1]);
 }
+
+/// One vehicle circling from `start` with start = circumnavigate; returns the final |rho|.
+fn final_rho(start: Pose, rho_saturation: Option<f64>) -> f64 {
+    let g = Gains::table1_simulation();
+    let set = TargetSet::new(vec![Target::at(0.0, 0.0)]);
+    let cfg = AgentConfig {
+        start: StartMode::Circumnavigate,
+        rho_saturation,
+        ..AgentConfig::new(g, 8.0, 1)
+    };
+    let mut agents = vec![VehicleAgent::new(
+        0,
+        cfg,
+        Some(assignment(0, 1, (8.0, 0.0))),
+    )];
+    let mut poses = vec![start];
+    let h = simulate(&mut agents, &mut poses, &set, 1200);
+    h.last().unwrap()[0].rho.unwrap().abs()
+}
+
+#[test]
+fn far_starts_converge_with_the_rho_saturation() {
+    // 30 m out (rho = -22 m): the saturated law brings the vehicle to the circle within 120 s
+    // (the Euler offset is 0.078 m); the paper's law alone, |K_rho rho| = 6.6 rad per step,
+    // aliases and stays far out, which is why the saturation is the default.
+    let g = Gains::table1_simulation();
+    let sat = mission::control::default_rho_saturation(&g);
+    for start in [
+        Pose::new(30.0, 0.0, FRAC_PI_2),
+        Pose::new(-12.0, 27.0, 0.3),
+        Pose::new(3.0, 1.0, 2.0),
+    ] {
+        assert!(final_rho(start, sat) < 0.2, "{start:?}");
+    }
+    assert!(final_rho(Pose::new(30.0, 0.0, FRAC_PI_2), None) > 5.0);
+}

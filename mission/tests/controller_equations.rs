@@ -21,6 +21,7 @@ fn settings(direction: Direction) -> CircleSettings {
         min_standoff: 2.0,
         heading_gain: 1.0,
         omega_max: None,
+        rho_saturation: None,
     }
 }
 
@@ -347,4 +348,32 @@ fn heading_law_wraps_and_limits() {
     ));
     assert_eq!(heading_law(0.0, 2.0, 1.0, Some(0.5)), 0.5);
     assert_eq!(heading_law(0.0, -2.0, 1.0, Some(0.5)), -0.5);
+}
+
+#[test]
+fn rho_saturation_limits_only_the_feedback_term() {
+    use mission::control::{default_rho_saturation, turn_rate};
+    let g = Gains::table1_simulation();
+    // Default: (pi/3) K_beta / K_rho = 1.047197551 * 5 = 5.235987756 m.
+    let s = default_rho_saturation(&g).unwrap();
+    assert!(close(s, 5.235_987_756, 1e-8));
+    // Inside the band it is eq. 16 exactly.
+    assert_eq!(
+        turn_rate(&g, 2.0, 1.0, 0.2, 8.0, Some(s)),
+        eq16_turn_rate(&g, 2.0, 1.0, 0.2, 8.0)
+    );
+    // rho = -20 (r = 28), beta = 0.1: -2 cos(0.1)/28 + 15 * 0.1 + 3 * (-5.235987756)
+    // = -0.071071 + 1.5 - 15.707963 = -14.279034; the feed-forward keeps the true r = 28.
+    assert!(close(
+        turn_rate(&g, 2.0, -20.0, 0.1, 8.0, Some(s)),
+        -14.279_034_4,
+        1e-6
+    ));
+    assert!(close(
+        turn_rate(&g, 2.0, -20.0, 0.1, 8.0, None),
+        -58.571_071,
+        1e-5
+    ));
+    // No saturation for a gain set where it is meaningless.
+    assert_eq!(default_rho_saturation(&Gains { k_rho: 0.0, ..g }), None);
 }
