@@ -576,3 +576,71 @@ fn far_starts_converge_with_the_rho_saturation() {
     }
     assert!(final_rho(Pose::new(30.0, 0.0, FRAC_PI_2), None) > 5.0);
 }
+
+#[test]
+fn two_particle_clouds_each_get_an_evenly_phased_team() {
+    // Cloud A: 40 particles within 4 m of (0, 0); cloud B: 20 within 3 m of (80, 0).
+    // 6 vehicles: 4 to A, 2 to B (proportional). Phase is about each cloud's centroid.
+    let g = Gains::table1_simulation();
+    let mut targets = Vec::new();
+    for k in 0..40 {
+        let a = k as f64 * 2.399_963; // golden angle: an even, deterministic spread
+        let r = 4.0 * ((k as f64 + 0.5) / 40.0).sqrt();
+        targets.push(Target::at(r * a.cos(), r * a.sin()));
+    }
+    for k in 0..20 {
+        let a = k as f64 * 2.399_963;
+        let r = 3.0 * ((k as f64 + 0.5) / 20.0).sqrt();
+        targets.push(Target::at(80.0 + r * a.cos(), r * a.sin()));
+    }
+    let mut poses = vec![
+        Pose::new(-30.0, 5.0, 0.0),
+        Pose::new(5.0, 30.0, 1.0),
+        Pose::new(10.0, -35.0, 2.0),
+        Pose::new(-20.0, -20.0, 3.0),
+        Pose::new(110.0, 10.0, 4.0),
+        Pose::new(70.0, -30.0, 5.0),
+    ];
+    let starts: Vec<(f64, f64)> = poses.iter().map(|p| (p.x, p.y)).collect();
+    let alloc = allocate(&starts, &targets, 8.0, Direction::CounterClockwise);
+    assert_eq!(alloc.clusters.len(), 2);
+    let sizes: Vec<usize> = alloc
+        .assignments
+        .iter()
+        .map(|a| a.unwrap().cluster_size)
+        .collect();
+    assert_eq!(sizes, vec![4, 4, 4, 4, 2, 2]);
+    let mut agents: Vec<VehicleAgent> = (0..6)
+        .map(|i| {
+            let n_c = sizes[i];
+            let cfg = AgentConfig {
+                direction: Direction::CounterClockwise,
+                omega_max: Some(1.0),
+                tau: 5,
+                ..AgentConfig::new(g, 8.0, n_c)
+            };
+            VehicleAgent::new(i as u32, cfg, alloc.assignments[i])
+        })
+        .collect();
+    let set = TargetSet::with_groups(targets.clone(), &alloc.groups());
+    let h = simulate(&mut agents, &mut poses, &set, 3000);
+    // The last 50 s: every phase error settled, nobody closer than R_des - 0.5 m to any
+    // particle (the tracked particle switches as the vehicle goes round, so rho about the
+    // nearest one jitters a little more than about a single target).
+    for s in &h[2500..] {
+        for o in s {
+            assert_eq!(o.state, MissionState::Circumnavigate);
+            assert!(o.rho.unwrap() < 0.5, "{o:?}");
+            if let Some(e) = o.e {
+                assert!(e.abs() < 0.05, "{o:?}");
+            }
+        }
+    }
+    for (i, p) in poses.iter().enumerate() {
+        let closest = targets
+            .iter()
+            .map(|t| (t.x - p.x).hypot(t.y - p.y))
+            .fold(f64::INFINITY, f64::min);
+        assert!(closest > 7.5, "vehicle {i} at {closest} m from a particle");
+    }
+}
