@@ -284,10 +284,15 @@ impl VehicleAgent {
             }
         }
         if self.state == MissionState::Wait {
-            let ready = 1 + self
+            // Distinct peers ready (a peer may appear in several reports).
+            let mut ready_ids: Vec<VehicleId> = self
                 .fresh(now, peers)
                 .filter(|p| matches!(p.state, MissionState::Wait | MissionState::Circumnavigate))
-                .count();
+                .map(|p| p.id)
+                .collect();
+            ready_ids.sort_unstable();
+            ready_ids.dedup();
+            let ready = 1 + ready_ids.len();
             let since = *self.wait_since.get_or_insert(now);
             if ready >= asg.cluster_size || now - since >= cfg.start_timeout {
                 self.state = MissionState::Circumnavigate;
