@@ -157,8 +157,9 @@ fn starts_when_the_whole_cluster_is_waiting() {
     let me = own(0.0, Pose::new(8.0, 0.0, -FRAC_PI_2), 0.0);
     let p1 = Pose::new(-4.0, 6.9, 0.0);
     let p2 = Pose::new(-4.0, -6.9, 0.0);
-    // One peer still in transit: keep waiting.
+    // One peer still in transit: keep waiting, even if the other peer reported twice.
     let peers = [
+        peer(1, 1, p1, MissionState::Wait, 0.0),
         peer(1, 1, p1, MissionState::Wait, 0.0),
         peer(2, 2, p2, MissionState::Transit, 0.0),
     ];
