@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 pub type VehicleId = u32;
 
 /// The mission state of one vehicle.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum MissionState {
     /// Driving straight to the boundary point.
@@ -42,7 +42,9 @@ impl MissionState {
 
 /// What a waiting (or holding) vehicle does: the paper pauses motion (`stop`); an AUV that
 /// cannot stop loiters at v_min, steering back towards its hold point.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum WaitMode {
     #[default]
@@ -51,7 +53,9 @@ pub enum WaitMode {
 }
 
 /// Where a vehicle starts: with the initialisation of Alg. 1 (transit, wait) or circling at once.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum StartMode {
     #[default]
@@ -60,7 +64,9 @@ pub enum StartMode {
 }
 
 /// Which speed eq. 16's feedback-linearisation term uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum TurnRateSpeed {
     /// The v commanded in the same step (the paper's simulation).
@@ -71,7 +77,7 @@ pub enum TurnRateSpeed {
 }
 
 /// Everything that configures one vehicle's agent (the config builds it).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct AgentConfig {
     pub gains: Gains,
     /// This vehicle's desired radius.
@@ -131,7 +137,7 @@ impl AgentConfig {
 }
 
 /// This vehicle's own state: pose and estimated motion at time t.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct OwnState {
     pub t: f64,
     pub pose: Pose,
@@ -142,7 +148,7 @@ pub struct OwnState {
 }
 
 /// A peer's last report.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct PeerState {
     pub id: VehicleId,
     pub cluster: usize,
@@ -154,7 +160,7 @@ pub struct PeerState {
 }
 
 /// One step's result: the command and everything worth logging about it.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct AgentOutput {
     pub t: f64,
     pub v: f64,

@@ -20,7 +20,7 @@ pub struct Cluster {
 }
 
 /// What Alg. 1 gives one vehicle; fixed for the whole mission.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Assignment {
     /// Index into `Allocation::clusters` (and the group of `TargetSet::with_groups`).
     pub cluster: usize,

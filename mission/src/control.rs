@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 /// Controller gains and limits (the paper's Table 1 names). The gains are per-step gains:
 /// eq. 16 and 22 divide them by the control period `dt` (the configured one, not a measured one).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Gains {
     pub k_rho: f64,
@@ -61,7 +61,9 @@ pub const COS_BETA_EPS: f64 = 0.05;
 pub const MIN_STANDOFF_FLOOR: f64 = 1e-3;
 
 /// Which guard, if any, shaped a command (logged with every step).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Guard {
     #[default]
@@ -178,7 +180,7 @@ pub struct CircleSettings {
 }
 
 /// A (v, omega) command and the guard that shaped it.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Command {
     pub v: f64,
     pub omega: f64,

@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
 /// A planar pose in the local ENU frame: metres, yaw counter-clockwise from east (rad).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Pose {
     pub x: f64,
     pub y: f64,
@@ -37,7 +37,9 @@ impl Pose {
 }
 
 /// The circling direction. The paper circles clockwise (theta_des = gamma - pi/2, eq. 7).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Direction {
     #[default]
@@ -77,7 +79,7 @@ pub fn wrap_two_pi(a: f64) -> f64 {
 }
 
 /// The errors of one vehicle about one centre (eq. 5-9).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct CircleErrors {
     /// Distance to the centre (eq. 5).
     pub r: f64,

@@ -367,6 +367,17 @@ fn agent_types_serialize() {
     let back: VehicleAgent = serde_json::from_str(&json).unwrap();
     assert_eq!(back, a);
     assert!(json.contains("\"transit\""), "{json}");
+    // The logged types carry JSON schemas (for the MCAP channels).
+    let schema = serde_json::to_string(&schemars::schema_for!(AgentOutput)).unwrap();
+    for field in [
+        "\"rho\"",
+        "\"e_next\"",
+        "\"guard\"",
+        "\"circumnavigate\"",
+        "\"cos_beta\"",
+    ] {
+        assert!(schema.contains(field), "{field} missing from {schema}");
+    }
 }
 
 /// Starts n vehicles scattered around one target, runs Alg. 1 + the full state machine, and
