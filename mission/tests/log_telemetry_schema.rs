@@ -1,0 +1,164 @@
+//! The generated JSON schemas carry Foxglove's field names and shapes, and records round-trip.
+
+use mission::telemetry::*;
+use serde_json::Value;
+
+fn required(schema: &Value) -> Vec<String> {
+    let mut names: Vec<String> = schema["required"]
+        .as_array()
+        .expect("required list")
+        .iter()
+        .map(|v| v.as_str().expect("name").to_string())
+        .collect();
+    names.sort();
+    names
+}
+
+fn sorted(names: &[&str]) -> Vec<String> {
+    let mut v: Vec<String> = names.iter().map(|s| s.to_string()).collect();
+    v.sort();
+    v
+}
+
+fn has_type(prop: &Value, ty: &str) -> bool {
+    match &prop["type"] {
+        Value::String(s) => s == ty,
+        Value::Array(a) => a.iter().any(|t| t == ty),
+        _ => false,
+    }
+}
+
+#[test]
+fn location_fix_schema_matches_foxglove_fields() {
+    let s = LocationFix::schema_json();
+    assert_eq!(s["title"], "foxglove.LocationFix");
+    assert_eq!(
+        required(&s),
+        sorted(&[
+            "timestamp",
+            "frame_id",
+            "latitude",
+            "longitude",
+            "altitude",
+            "position_covariance",
+            "position_covariance_type"
+        ])
+    );
+    let p = &s["properties"];
+    assert_eq!(required(&p["timestamp"]), sorted(&["sec", "nsec"]));
+    assert!(has_type(&p["timestamp"]["properties"]["sec"], "integer"));
+    assert!(has_type(&p["latitude"], "number"));
+    assert!(has_type(&p["frame_id"], "string"));
+    assert!(has_type(&p["position_covariance"], "array"));
+    assert_eq!(p["position_covariance"]["minItems"], 9);
+    assert_eq!(p["position_covariance"]["maxItems"], 9);
+    assert!(has_type(&p["position_covariance_type"], "integer"));
+}
+
+#[test]
+fn pose_in_frame_schema_matches_foxglove_fields() {
+    let s = PoseInFrame::schema_json();
+    assert_eq!(s["title"], "foxglove.PoseInFrame");
+    assert_eq!(required(&s), sorted(&["timestamp", "frame_id", "pose"]));
+    let pose = &s["properties"]["pose"];
+    assert_eq!(required(pose), sorted(&["position", "orientation"]));
+    assert_eq!(
+        required(&pose["properties"]["position"]),
+        sorted(&["x", "y", "z"])
+    );
+    assert_eq!(
+        required(&pose["properties"]["orientation"]),
+        sorted(&["x", "y", "z", "w"])
+    );
+    // No $ref anywhere: simple viewers need the subschemas inline.
+    assert!(!s.to_string().contains("$ref"));
+}
+
+#[test]
+fn log_schema_matches_foxglove_fields() {
+    let s = LogEvent::schema_json();
+    assert_eq!(s["title"], "foxglove.Log");
+    assert_eq!(
+        required(&s),
+        sorted(&["timestamp", "level", "message", "name", "file", "line"])
+    );
+    assert!(has_type(&s["properties"]["level"], "integer"));
+    assert!(has_type(&s["properties"]["line"], "integer"));
+    let e = LogEvent::new(3.5, LogLevel::Error, "safety", "left the operating region");
+    assert_eq!(e.level, 4);
+    assert_eq!(
+        e.timestamp,
+        Timestamp {
+            sec: 3,
+            nsec: 500_000_000
+        }
+    );
+    assert!(e.file.ends_with("log_telemetry_schema.rs"));
+}
+
+#[test]
+fn pose_json_has_foxglove_shape() {
+    let p = PoseInFrame::enu(1.0, 3.0, -4.0, std::f64::consts::FRAC_PI_2);
+    let v = serde_json::to_value(&p).unwrap();
+    assert_eq!(v["frame_id"], "enu");
+    assert_eq!(v["pose"]["position"]["x"], 3.0);
+    assert_eq!(v["pose"]["position"]["y"], -4.0);
+    let w = v["pose"]["orientation"]["w"].as_f64().unwrap();
+    let z = v["pose"]["orientation"]["z"].as_f64().unwrap();
+    assert!((w - 0.5f64.sqrt()).abs() < 1e-12 && (z - 0.5f64.sqrt()).abs() < 1e-12);
+}
+
+#[test]
+fn direction_picks_topic_and_decode_round_trips() {
+    let rx = FrontseatSentence {
+        direction: Direction::Rx,
+        text: "$OSI,8080*00".into(),
+    };
+    let tx = FrontseatSentence {
+        direction: Direction::Tx,
+        text: "$OMP,1*00".into(),
+    };
+    assert_eq!(rx.topic(), "/frontseat/rx");
+    assert_eq!(tx.topic(), "/frontseat/tx");
+    let json = serde_json::to_vec(&tx).unwrap();
+    assert_eq!(
+        String::from_utf8(json.clone()).unwrap(),
+        r#"{"direction":"tx","text":"$OMP,1*00"}"#
+    );
+    assert_eq!(
+        Telemetry::decode("/frontseat/tx", &json).unwrap(),
+        Telemetry::FrontseatSentence(tx)
+    );
+    assert!(matches!(
+        Telemetry::decode("/nope", b"{}"),
+        Err(DecodeError::UnknownTopic { .. })
+    ));
+    assert!(matches!(
+        Telemetry::decode("/control", b"{\"t\":1}"),
+        Err(DecodeError::Json {
+            schema: "circum.ControlState",
+            ..
+        })
+    ));
+}
+
+#[test]
+fn every_schema_is_an_object_schema_with_its_title() {
+    fn check<R: Record>() {
+        let s = R::schema_json();
+        assert_eq!(s["title"], R::SCHEMA_NAME);
+        assert_eq!(s["type"], "object", "{}", R::SCHEMA_NAME);
+    }
+    check::<FrontseatSentence>();
+    check::<EnuFix>();
+    check::<CompassHeading>();
+    check::<MotionEstimate>();
+    check::<ControlState>();
+    check::<Command>();
+    check::<PeerReport>();
+    check::<TargetSet>();
+    check::<LinkState>();
+    check::<LinkCounters>();
+    check::<Truth>();
+    assert_eq!(topic_table().len(), 16);
+}
