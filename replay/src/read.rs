@@ -1,0 +1,675 @@
+//! Streaming, truncation-tolerant reading of circum's MCAP logs, one file or several merged by time.
+//!
+//! The file is read front to back through the mcap crate's sans-IO linear reader, one top-level
+//! record at a time, so memory is bounded by the largest record (a chunk), not the file. Records
+//! are only yielded from whole chunks whose CRC checks, so a file cut off anywhere (a power loss)
+//! gives every complete chunk before the cut and nothing after, and a longer prefix never gives
+//! fewer records. What could not be read is reported in a [`ReadReport`] (offset, bytes, records),
+//! never as a failure. A file that is not MCAP, or not one of ours (header profile `circum`), is a
+//! [`ReadError`].
+
+use std::cmp::Reverse;
+use std::collections::{BTreeMap, BinaryHeap, HashMap, VecDeque};
+use std::fmt;
+use std::fs::File;
+use std::io::{BufReader, Read};
+use std::path::Path;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+
+use mcap::records::{op, Record as McapRecord};
+use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+use mission::log::{keys, GeoOrigin, CONFIG_ATTACHMENT, METADATA_NAME, PROFILE};
+use mission::telemetry::{ns_to_secs, DecodeError, Telemetry};
+use serde::de::DeserializeOwned;
+
+/// Largest record (a chunk, compressed or not) the reader will hold in memory.
+pub const RECORD_LENGTH_LIMIT: usize = 256 * 1024 * 1024;
+/// Bytes asked of the source per read.
+const READ_SIZE: usize = 256 * 1024;
+/// Opcode and length prefix of every MCAP record.
+const RECORD_PREFIX: u64 = 9;
+const MAGIC_LEN: u64 = 8;
+
+/// Why a log could not be read at all.
+#[derive(Debug, thiserror::Error)]
+pub enum ReadError {
+    #[error("cannot open {path}: {source}")]
+    Open {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("reading {name} at byte {offset}: {source}")]
+    Io {
+        name: String,
+        offset: u64,
+        source: std::io::Error,
+    },
+    #[error("{name} is not an MCAP file: {detail}")]
+    NotMcap { name: String, detail: String },
+    #[error("{name} is an MCAP file but not a circum log (profile {profile:?}, written by {library:?}; ours have profile \"circum\")")]
+    Foreign {
+        name: String,
+        profile: String,
+        library: String,
+    },
+    #[error("{name}: {source}")]
+    Decode { name: String, source: DecodeError },
+    #[error("{name}: message on {topic} is not a valid {target}: {source}")]
+    Json {
+        name: String,
+        topic: String,
+        target: &'static str,
+        source: serde_json::Error,
+    },
+}
+
+/// What a log says about its run (from its `circum` metadata and `mission.toml` attachment).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LogInfo {
+    pub profile: String,
+    pub library: String,
+    pub vehicle: Option<String>,
+    pub start_utc: Option<String>,
+    pub start_unix_ns: Option<u64>,
+    /// Rotation part: 0 for the first file of a run.
+    pub part: Option<u32>,
+    pub origin: Option<GeoOrigin>,
+    /// The mission config as TOML text.
+    pub config_toml: Option<String>,
+    /// Every key of the `circum` metadata record.
+    pub metadata: BTreeMap<String, String>,
+}
+
+/// One logged message.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LogMessage {
+    pub topic: Arc<str>,
+    pub schema_name: Arc<str>,
+    pub sequence: u32,
+    /// When the executive received or produced it, ns (mission time).
+    pub log_time: u64,
+    /// The source's own time, ns.
+    pub publish_time: u64,
+    /// The JSON message.
+    pub data: Vec<u8>,
+}
+
+impl LogMessage {
+    pub fn log_time_s(&self) -> f64 {
+        ns_to_secs(self.log_time)
+    }
+
+    pub fn publish_time_s(&self) -> f64 {
+        ns_to_secs(self.publish_time)
+    }
+
+    /// Decode the JSON into any serde type.
+    pub fn decode<T: DeserializeOwned>(&self) -> Result<T, serde_json::Error> {
+        serde_json::from_slice(&self.data)
+    }
+
+    /// Decode into the telemetry record of its topic.
+    pub fn telemetry(&self) -> Result<Telemetry, DecodeError> {
+        Telemetry::decode(&self.topic, &self.data)
+    }
+}
+
+/// Why a stretch of the file was skipped.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SkipReason {
+    /// The file ends inside a record (a power loss or crash while writing).
+    Truncated,
+    /// A whole chunk that failed to decompress or failed its CRC.
+    BadChunk(String),
+    /// A record the reader could not frame or parse; nothing after it can be read.
+    Corrupt(String),
+}
+
+/// A stretch of the file that could not be read.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Skipped {
+    /// Byte offset where the unreadable stretch starts.
+    pub offset: u64,
+    /// How many bytes were skipped.
+    pub bytes: u64,
+    /// Top-level MCAP records skipped (a chunk counts as one; an incomplete record as one).
+    pub records: u64,
+    pub reason: SkipReason,
+}
+
+/// What was read from a log and what could not be.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ReadReport {
+    pub name: String,
+    /// Bytes taken from the source.
+    pub bytes_read: u64,
+    /// Offset just past the last record read whole.
+    pub good_bytes: u64,
+    pub messages: u64,
+    /// True once the file's end (footer and end magic) was read: it was closed cleanly.
+    pub complete: bool,
+    /// True once the data section's end was reached (all messages of the file were seen).
+    pub data_end_seen: bool,
+    pub skipped: Vec<Skipped>,
+    /// Messages on a channel never defined (its definition was in a skipped chunk).
+    pub unknown_channel_messages: u64,
+}
+
+impl ReadReport {
+    /// Nothing was lost: every message of the file was read.
+    pub fn is_clean(&self) -> bool {
+        self.data_end_seen && self.skipped.is_empty() && self.unknown_channel_messages == 0
+    }
+}
+
+impl fmt::Display for ReadReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{}: {} messages, {} of {} bytes read",
+            self.name, self.messages, self.good_bytes, self.bytes_read
+        )?;
+        if !self.complete {
+            write!(f, ", not closed cleanly (no summary)")?;
+        }
+        for s in &self.skipped {
+            let why = match &s.reason {
+                SkipReason::Truncated => "file ends inside a record".to_string(),
+                SkipReason::BadChunk(e) => format!("bad chunk: {e}"),
+                SkipReason::Corrupt(e) => format!("unreadable record: {e}"),
+            };
+            write!(
+                f,
+                "; could not read {} bytes at offset {} ({} record{}: {why})",
+                s.bytes,
+                s.offset,
+                s.records,
+                if s.records == 1 { "" } else { "s" }
+            )?;
+        }
+        if self.unknown_channel_messages > 0 {
+            write!(
+                f,
+                "; {} messages on undefined channels dropped",
+                self.unknown_channel_messages
+            )?;
+        }
+        Ok(())
+    }
+}
+
+struct ChannelInfo {
+    topic: Arc<str>,
+    schema_name: Arc<str>,
+}
+
+/// Streams the messages of one circum log, in file order.
+pub struct LogReader<R> {
+    name: String,
+    src: R,
+    linear: LinearReader,
+    /// Offset of the next top-level record.
+    offset: u64,
+    header_seen: bool,
+    in_summary: bool,
+    done: bool,
+    schemas: HashMap<u16, Arc<str>>,
+    channels: HashMap<u16, ChannelInfo>,
+    pending: VecDeque<LogMessage>,
+    info: LogInfo,
+    report: ReadReport,
+    progress: Option<Arc<AtomicU64>>,
+}
+
+impl LogReader<BufReader<File>> {
+    /// Open a log file and read its header and run info.
+    pub fn open(path: impl AsRef<Path>) -> Result<Self, ReadError> {
+        let path = path.as_ref();
+        let file = File::open(path).map_err(|source| ReadError::Open {
+            path: path.display().to_string(),
+            source,
+        })?;
+        LogReader::new(
+            path.display().to_string(),
+            BufReader::with_capacity(READ_SIZE, file),
+        )
+    }
+}
+
+impl<R: Read> LogReader<R> {
+    /// Read a log from any byte source (`name` is used in messages). Reads up to the first
+    /// messages, so the header and run info are known when this returns.
+    pub fn new(name: impl Into<String>, src: R) -> Result<Self, ReadError> {
+        let name = name.into();
+        let options = LinearReaderOptions::default()
+            .with_emit_chunks(true)
+            .with_record_length_limit(RECORD_LENGTH_LIMIT);
+        let mut reader = LogReader {
+            report: ReadReport {
+                name: name.clone(),
+                ..ReadReport::default()
+            },
+            name,
+            src,
+            linear: LinearReader::new_with_options(options),
+            offset: 0,
+            header_seen: false,
+            in_summary: false,
+            done: false,
+            schemas: HashMap::new(),
+            channels: HashMap::new(),
+            pending: VecDeque::new(),
+            info: LogInfo::default(),
+            progress: None,
+        };
+        // The metadata and config come right after the header, before any chunk.
+        while reader.pending.is_empty() && reader.pump()? {}
+        Ok(reader)
+    }
+
+    /// Add every byte read from now on to `counter` (shared by several readers for one bar).
+    pub fn with_progress(mut self, counter: Arc<AtomicU64>) -> Self {
+        counter.fetch_add(self.report.bytes_read, Ordering::Relaxed);
+        self.progress = Some(counter);
+        self
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    pub fn info(&self) -> &LogInfo {
+        &self.info
+    }
+
+    /// What was read and skipped so far (final once `next_message` returned `None`).
+    pub fn report(&self) -> &ReadReport {
+        &self.report
+    }
+
+    pub fn bytes_read(&self) -> u64 {
+        self.report.bytes_read
+    }
+
+    /// The next message, or `None` at the end of what could be read.
+    pub fn next_message(&mut self) -> Result<Option<LogMessage>, ReadError> {
+        loop {
+            if let Some(m) = self.pending.pop_front() {
+                return Ok(Some(m));
+            }
+            if !self.pump()? {
+                return Ok(None);
+            }
+        }
+    }
+
+    /// Handle one top-level record. False once nothing more can be read.
+    fn pump(&mut self) -> Result<bool, ReadError> {
+        if self.done {
+            return Ok(false);
+        }
+        loop {
+            let event = match self.linear.next_event() {
+                None => {
+                    self.done = true;
+                    self.report.complete = true;
+                    self.report.good_bytes = self.offset + MAGIC_LEN;
+                    return Ok(false);
+                }
+                Some(event) => event,
+            };
+            match event {
+                Ok(LinearReadEvent::ReadRequest(need)) => {
+                    let want = need.clamp(1, READ_SIZE);
+                    let buf = self.linear.insert(want);
+                    let n = loop {
+                        match self.src.read(buf) {
+                            Ok(n) => break n,
+                            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                            Err(source) => {
+                                return Err(ReadError::Io {
+                                    name: self.name.clone(),
+                                    offset: self.report.bytes_read,
+                                    source,
+                                })
+                            }
+                        }
+                    };
+                    self.linear.notify_read(n);
+                    self.report.bytes_read += n as u64;
+                    if let Some(p) = &self.progress {
+                        p.fetch_add(n as u64, Ordering::Relaxed);
+                    }
+                }
+                Ok(LinearReadEvent::Record { opcode, data }) => {
+                    let start = if self.header_seen {
+                        self.offset
+                    } else {
+                        MAGIC_LEN
+                    };
+                    let len = data.len() as u64;
+                    self.offset = start + RECORD_PREFIX + len;
+                    // Copy out so the linear reader's buffer is free for the next read.
+                    let data = data.to_vec();
+                    self.handle_record(opcode, &data, start)?;
+                    self.report.good_bytes = self.offset;
+                    return Ok(true);
+                }
+                Err(err) => {
+                    if !self.header_seen {
+                        return Err(self.not_mcap(&err));
+                    }
+                    let reason = match err {
+                        mcap::McapError::UnexpectedEof => SkipReason::Truncated,
+                        other => SkipReason::Corrupt(other.to_string()),
+                    };
+                    let bytes = self.report.bytes_read.saturating_sub(self.offset);
+                    // Ending cleanly between records (a crash between chunks) loses nothing.
+                    if bytes > 0 || reason != SkipReason::Truncated {
+                        self.report.skipped.push(Skipped {
+                            offset: self.offset,
+                            bytes,
+                            records: 1,
+                            reason,
+                        });
+                    }
+                    self.done = true;
+                    return Ok(false);
+                }
+            }
+        }
+    }
+
+    fn not_mcap(&self, err: &mcap::McapError) -> ReadError {
+        let detail = match err {
+            mcap::McapError::BadMagic => "it does not start with the MCAP magic bytes".to_string(),
+            mcap::McapError::UnexpectedEof => format!(
+                "it ends after {} bytes, before its header record",
+                self.report.bytes_read
+            ),
+            other => format!("its header cannot be read: {other}"),
+        };
+        ReadError::NotMcap {
+            name: self.name.clone(),
+            detail,
+        }
+    }
+
+    fn handle_record(&mut self, opcode: u8, data: &[u8], start: u64) -> Result<(), ReadError> {
+        if !self.header_seen {
+            if opcode != op::HEADER {
+                return Err(ReadError::NotMcap {
+                    name: self.name.clone(),
+                    detail: format!("its first record has opcode {opcode:#04x}, not a header"),
+                });
+            }
+            let header = match mcap::parse_record(opcode, data) {
+                Ok(McapRecord::Header(h)) => h,
+                Ok(_) | Err(_) => {
+                    return Err(ReadError::NotMcap {
+                        name: self.name.clone(),
+                        detail: "its header record cannot be parsed".into(),
+                    })
+                }
+            };
+            if header.profile != PROFILE {
+                return Err(ReadError::Foreign {
+                    name: self.name.clone(),
+                    profile: header.profile,
+                    library: header.library,
+                });
+            }
+            self.info.profile = header.profile;
+            self.info.library = header.library;
+            self.header_seen = true;
+            return Ok(());
+        }
+        match opcode {
+            op::DATA_END => {
+                self.in_summary = true;
+                self.report.data_end_seen = true;
+            }
+            // The summary repeats schemas and channels already seen in the data section.
+            _ if self.in_summary => {}
+            op::CHUNK => self.handle_chunk(data, start),
+            op::ATTACHMENT if !attachment_well_formed(data) => {
+                self.skip_record(start, data.len(), "malformed attachment record".into())
+            }
+            op::SCHEMA | op::CHANNEL | op::MESSAGE | op::METADATA | op::ATTACHMENT => {
+                match mcap::parse_record(opcode, data) {
+                    Ok(record) => self.apply(record),
+                    Err(e) => self.skip_record(start, data.len(), e.to_string()),
+                }
+            }
+            // Message indexes, private records: nothing for us.
+            _ => {}
+        }
+        Ok(())
+    }
+
+    /// A whole record that did not parse: skip it and go on.
+    fn skip_record(&mut self, start: u64, len: usize, why: String) {
+        self.report.skipped.push(Skipped {
+            offset: start,
+            bytes: RECORD_PREFIX + len as u64,
+            records: 1,
+            reason: SkipReason::Corrupt(why),
+        });
+    }
+
+    /// Decode a whole chunk; apply its records only if all of it (and its CRC) is good.
+    fn handle_chunk(&mut self, data: &[u8], start: u64) {
+        let bad = |this: &mut Self, why: String| {
+            this.report.skipped.push(Skipped {
+                offset: start,
+                bytes: RECORD_PREFIX + data.len() as u64,
+                records: 1,
+                reason: SkipReason::BadChunk(why),
+            })
+        };
+        let (header, body) = match mcap::parse_record(op::CHUNK, data) {
+            Ok(McapRecord::Chunk { header, data }) => (header, data),
+            Ok(_) => return bad(self, "not a chunk".into()),
+            Err(e) => return bad(self, e.to_string()),
+        };
+        if header.uncompressed_size > RECORD_LENGTH_LIMIT as u64 {
+            return bad(
+                self,
+                format!(
+                    "uncompressed size {} exceeds the limit {RECORD_LENGTH_LIMIT}",
+                    header.uncompressed_size
+                ),
+            );
+        }
+        let mut records = Vec::new();
+        let reader = match mcap::read::ChunkReader::new(header, &body) {
+            Ok(r) => r,
+            Err(e) => return bad(self, e.to_string()),
+        };
+        // The CRC is checked after the last record, so collect before applying any.
+        for record in reader {
+            match record {
+                Ok(r) => records.push(r),
+                Err(e) => return bad(self, e.to_string()),
+            }
+        }
+        for record in records {
+            self.apply(record);
+        }
+    }
+
+    fn apply(&mut self, record: McapRecord<'_>) {
+        match record {
+            McapRecord::Schema { header, .. } => {
+                self.schemas.insert(header.id, header.name.into());
+            }
+            McapRecord::Channel(c) => {
+                let schema_name = self
+                    .schemas
+                    .get(&c.schema_id)
+                    .cloned()
+                    .unwrap_or_else(|| Arc::from(""));
+                self.channels.insert(
+                    c.id,
+                    ChannelInfo {
+                        topic: c.topic.into(),
+                        schema_name,
+                    },
+                );
+            }
+            McapRecord::Message { header, data } => match self.channels.get(&header.channel_id) {
+                Some(ch) => {
+                    self.report.messages += 1;
+                    self.pending.push_back(LogMessage {
+                        topic: ch.topic.clone(),
+                        schema_name: ch.schema_name.clone(),
+                        sequence: header.sequence,
+                        log_time: header.log_time,
+                        publish_time: header.publish_time,
+                        data: data.into_owned(),
+                    });
+                }
+                None => self.report.unknown_channel_messages += 1,
+            },
+            McapRecord::Metadata(m) if m.name == METADATA_NAME => self.read_metadata(m.metadata),
+            McapRecord::Attachment { header, data, .. } if header.name == CONFIG_ATTACHMENT => {
+                self.info.config_toml = Some(String::from_utf8_lossy(&data).into_owned());
+            }
+            _ => {}
+        }
+    }
+
+    fn read_metadata(&mut self, m: BTreeMap<String, String>) {
+        let get = |k: &str| m.get(k).cloned();
+        let num = |k: &str| m.get(k).and_then(|v| v.parse::<f64>().ok());
+        self.info.vehicle = get(keys::VEHICLE);
+        self.info.start_utc = get(keys::START_UTC);
+        self.info.start_unix_ns = m.get(keys::START_UNIX_NS).and_then(|v| v.parse().ok());
+        self.info.part = m.get(keys::PART).and_then(|v| v.parse().ok());
+        self.info.origin = match (
+            num(keys::ORIGIN_LAT_DEG),
+            num(keys::ORIGIN_LON_DEG),
+            num(keys::ORIGIN_ALT_M),
+        ) {
+            (Some(lat_deg), Some(lon_deg), Some(alt_m)) => Some(GeoOrigin {
+                lat_deg,
+                lon_deg,
+                alt_m,
+            }),
+            _ => None,
+        };
+        self.info.metadata = m;
+    }
+}
+
+impl<R: Read> Iterator for LogReader<R> {
+    type Item = Result<LogMessage, ReadError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        self.next_message().transpose()
+    }
+}
+
+/// The mcap crate slices an attachment's body assuming its lengths are consistent; check first.
+fn attachment_well_formed(body: &[u8]) -> bool {
+    let u32_at = |at: usize| -> Option<usize> {
+        Some(u32::from_le_bytes(body.get(at..at + 4)?.try_into().ok()?) as usize)
+    };
+    let u64_at = |at: usize| -> Option<u64> {
+        Some(u64::from_le_bytes(body.get(at..at + 8)?.try_into().ok()?))
+    };
+    let check = || -> Option<bool> {
+        // log_time, create_time, name, media_type, data length, data, crc.
+        let name_end = 20usize.checked_add(u32_at(16)?)?;
+        let media_end = name_end.checked_add(4)?.checked_add(u32_at(name_end)?)?;
+        let data_len = u64_at(media_end)?;
+        let need = (media_end as u64)
+            .checked_add(8)?
+            .checked_add(data_len)?
+            .checked_add(4)?;
+        Some(need <= body.len() as u64)
+    };
+    check().unwrap_or(false)
+}
+
+/// Read a whole log into memory (for tests and small files): info, messages, report.
+pub fn read_all(
+    path: impl AsRef<Path>,
+) -> Result<(LogInfo, Vec<LogMessage>, ReadReport), ReadError> {
+    let mut reader = LogReader::open(path)?;
+    let mut messages = Vec::new();
+    while let Some(m) = reader.next_message()? {
+        messages.push(m);
+    }
+    Ok((reader.info.clone(), messages, reader.report.clone()))
+}
+
+/// Several logs (one per vehicle, or the parts of a run) merged by log time: a k-way merge
+/// holding one message per log. Ties go to the log given first.
+pub struct MergedReader<R> {
+    readers: Vec<LogReader<R>>,
+    heads: Vec<Option<LogMessage>>,
+    heap: BinaryHeap<Reverse<(u64, usize)>>,
+}
+
+impl MergedReader<BufReader<File>> {
+    /// Open every path (all must be circum logs).
+    pub fn open<P: AsRef<Path>>(paths: &[P]) -> Result<Self, ReadError> {
+        let readers = paths
+            .iter()
+            .map(LogReader::open)
+            .collect::<Result<Vec<_>, _>>()?;
+        MergedReader::new(readers)
+    }
+}
+
+impl<R: Read> MergedReader<R> {
+    pub fn new(readers: Vec<LogReader<R>>) -> Result<Self, ReadError> {
+        let mut merged = MergedReader {
+            heads: (0..readers.len()).map(|_| None).collect(),
+            readers,
+            heap: BinaryHeap::new(),
+        };
+        for i in 0..merged.readers.len() {
+            merged.refill(i)?;
+        }
+        Ok(merged)
+    }
+
+    fn refill(&mut self, i: usize) -> Result<(), ReadError> {
+        if let Some(m) = self.readers[i].next_message()? {
+            self.heap.push(Reverse((m.log_time, i)));
+            self.heads[i] = Some(m);
+        }
+        Ok(())
+    }
+
+    /// The next message of all logs by log time, with the index of the log it came from.
+    pub fn next_message(&mut self) -> Result<Option<(usize, LogMessage)>, ReadError> {
+        let Some(Reverse((_, i))) = self.heap.pop() else {
+            return Ok(None);
+        };
+        let m = self.heads[i].take();
+        self.refill(i)?;
+        Ok(m.map(|m| (i, m)))
+    }
+
+    /// The logs, in the order given (for their info and reports).
+    pub fn readers(&self) -> &[LogReader<R>] {
+        &self.readers
+    }
+
+    /// Bytes read from all logs.
+    pub fn bytes_read(&self) -> u64 {
+        self.readers.iter().map(|r| r.bytes_read()).sum()
+    }
+}
+
+impl<R: Read> Iterator for MergedReader<R> {
+    type Item = Result<(usize, LogMessage), ReadError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        self.next_message().transpose()
+    }
+}
