@@ -13,6 +13,13 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution as _, Normal};
 use serde::{Deserialize, Serialize};
 
+use crate::agent::{AgentConfig, StartMode, VehicleAgent, WaitMode};
+use crate::allocation::{allocate, Allocation};
+use crate::control::Gains;
+use crate::geometry::{Direction, Pose};
+use crate::stability::{self, ChainReport, LoopReport, StabilityError};
+use crate::targets::Target;
+
 /// The whole mission file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -26,7 +33,7 @@ pub struct MissionConfig {
     #[serde(default)]
     pub seed: u64,
     /// Gains and limits (the paper's Table 1 names) and the control period.
-    pub control: ControlConfig,
+    pub control: Gains,
     /// The circle: radius, phase offset, direction, look-ahead, arrival distance.
     pub formation: FormationConfig,
     /// When a vehicle counts as converged, for the summary.
@@ -36,37 +43,6 @@ pub struct MissionConfig {
     pub vehicles: Vec<VehicleConfig>,
     /// Groups of targets.
     pub targets: Vec<TargetGroupConfig>,
-}
-
-/// Gains and limits, named as in the paper's Table 1.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ControlConfig {
-    /// K_rho (per step; eq. 16 divides by dt).
-    pub k_rho: f64,
-    /// K_beta (per step).
-    pub k_beta: f64,
-    /// K_gamma (per step; eq. 22).
-    pub k_gamma: f64,
-    /// Nominal speed v_nom, m/s.
-    pub v_nom: f64,
-    /// Lowest commanded speed v_min, m/s.
-    pub v_min: f64,
-    /// Highest commanded speed v_max, m/s.
-    pub v_max: f64,
-    /// Control period Delta t, s.
-    pub dt: f64,
-}
-
-/// Which way the vehicles circle.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum CircleDirection {
-    /// The paper's direction (theta_des = gamma - pi/2).
-    #[default]
-    Clockwise,
-    /// Mirrored (theta_des = gamma + pi/2).
-    CounterClockwise,
 }
 
 /// The circle every vehicle flies and how the team gets onto it.
@@ -80,7 +56,7 @@ pub struct FormationConfig {
     pub phase_offset: Option<f64>,
     /// Circling direction.
     #[serde(default)]
-    pub direction: CircleDirection,
+    pub direction: Direction,
     /// Look-ahead tau, in control steps, for choosing the tracked target (sec. 2.4).
     #[serde(default)]
     pub tau: u32,
@@ -89,6 +65,18 @@ pub struct FormationConfig {
     /// Seconds a cluster waits for a missing vehicle before starting without it.
     #[serde(default = "default_wait_timeout")]
     pub wait_timeout: f64,
+    /// What a waiting vehicle does: `stop` (the paper) or `loiter` (an AUV that cannot stop).
+    #[serde(default)]
+    pub wait_mode: WaitMode,
+    /// Transit speed to the boundary point, m/s (default v_nom; clamped to [v_min, v_max]).
+    #[serde(default)]
+    pub transit_speed: Option<f64>,
+    /// Turn-rate limit, rad/s, applied to every command (the paper has none).
+    #[serde(default)]
+    pub omega_max: Option<f64>,
+    /// Inside this distance of the tracked target a vehicle steers away, m (default R_des / 4).
+    #[serde(default)]
+    pub min_standoff: Option<f64>,
 }
 
 fn default_wait_timeout() -> f64 {
@@ -115,17 +103,6 @@ impl Default for Tolerances {
             e: 0.05,
         }
     }
-}
-
-/// How a vehicle begins the mission.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum StartMode {
-    /// Alg. 1 initialisation: transit to the boundary point, wait, then circle.
-    #[default]
-    Transit,
-    /// Skip the initialisation and circle at once (the paper's Fig. 2).
-    Circumnavigate,
 }
 
 /// A pose in the local ENU frame (m, m, rad counter-clockwise from east).
@@ -258,6 +235,9 @@ pub enum ConfigError {
     /// Values out of range; each problem names its key.
     #[error("{}", join_problems(.0))]
     Invalid(Vec<Problem>),
+    /// The gains break a stability bound (the error names the bound and its numbers).
+    #[error("control: {0}")]
+    Unstable(#[from] StabilityError),
 }
 
 fn join_problems(problems: &[Problem]) -> String {
@@ -277,6 +257,10 @@ impl ConfigError {
                 message: message.clone(),
             }],
             ConfigError::Invalid(problems) => problems.clone(),
+            ConfigError::Unstable(e) => vec![Problem {
+                key: "control".into(),
+                message: e.to_string(),
+            }],
         }
     }
 }
@@ -377,6 +361,24 @@ impl MissionConfig {
             }
         }
         p.positive("formation.wait_timeout", f.wait_timeout);
+        if let Some(v) = f.transit_speed {
+            p.positive("formation.transit_speed", v);
+        }
+        if let Some(w) = f.omega_max {
+            p.positive("formation.omega_max", w);
+        }
+        if let Some(d) = f.min_standoff {
+            p.positive("formation.min_standoff", d);
+            if d.is_finite() && f.radius.is_finite() && d >= f.radius {
+                p.push(
+                    "formation.min_standoff",
+                    format!(
+                        "min_standoff = {d} must be below formation.radius = {}",
+                        f.radius
+                    ),
+                );
+            }
+        }
 
         p.positive("tolerances.rho", self.tolerances.rho);
         p.positive("tolerances.beta", self.tolerances.beta);
@@ -668,5 +670,222 @@ impl Problems {
         if !(q[0].is_finite() && q[1].is_finite()) {
             self.push(key, format!("[{}, {}] is not a finite point", q[0], q[1]));
         }
+    }
+}
+
+/// What `check` derives from a valid mission: allocation, stability margins, warnings, agents.
+#[derive(Debug, Clone)]
+pub struct Facts {
+    /// Number of vehicles n.
+    pub n: usize,
+    /// Every target at time 0 (groups concatenated in file order), with its motion.
+    pub targets: Vec<Target>,
+    /// For each target, the index of its `[[targets]]` group in the file.
+    pub target_group: Vec<usize>,
+    /// The initial pose of every vehicle (given, or placed with the seed).
+    pub initial_poses: Vec<Pose>,
+    /// Which vehicles were placed with the seed (no `pose` in the file).
+    pub placed: Vec<bool>,
+    /// Clusters and the Alg. 1 assignment of every vehicle (fixed for the mission).
+    pub allocation: Allocation,
+    /// The (rho, beta) loop's margins over [v_min, v_max].
+    pub loop_report: LoopReport,
+    /// The phase chain's margins for each cluster size in use.
+    pub chains: Vec<ChainReport>,
+    /// Things that are allowed but worth knowing (eq. 21, clusters without vehicles, ...).
+    pub warnings: Vec<String>,
+    /// One agent configuration per vehicle.
+    pub agent_configs: Vec<AgentConfig>,
+}
+
+impl Facts {
+    /// The agents, one per vehicle, in file order.
+    pub fn agents(&self, config: &MissionConfig) -> Vec<VehicleAgent> {
+        config
+            .vehicles
+            .iter()
+            .zip(&self.agent_configs)
+            .zip(&self.allocation.assignments)
+            .map(|((v, c), a)| VehicleAgent::new(v.id, *c, *a))
+            .collect()
+    }
+}
+
+/// Seed stream for placing vehicles without a pose (distinct from every target group's stream).
+const PLACEMENT_STREAM: u64 = u64::MAX;
+
+impl MissionConfig {
+    /// Parses, checks values and stability, and derives the facts, in one call.
+    pub fn load(text: &str) -> Result<(Self, Facts), ConfigError> {
+        let config = Self::from_toml_str(text)?;
+        let facts = config.check()?;
+        Ok((config, facts))
+    }
+
+    /// Every target at time 0 with its group's motion, and the group index of each.
+    pub fn initial_targets(&self) -> (Vec<Target>, Vec<usize>) {
+        let mut targets = Vec::new();
+        let mut group = Vec::new();
+        for (i, (g, points)) in self
+            .targets
+            .iter()
+            .zip(self.initial_target_points())
+            .enumerate()
+        {
+            let m = g.motion.unwrap_or(MotionConfig {
+                v: 0.0,
+                theta: 0.0,
+                omega: 0.0,
+            });
+            for [x, y] in points {
+                targets.push(Target {
+                    x,
+                    y,
+                    theta: m.theta,
+                    v: m.v,
+                    omega: m.omega,
+                });
+                group.push(i);
+            }
+        }
+        (targets, group)
+    }
+
+    /// Initial poses: as given, or drawn with the seed in the annulus between r_max + R_des and
+    /// r_max + 3 R_des around the centroid of all targets (r_max = spread + R_des, as Alg. 1),
+    /// heading uniform. Returns the poses and which were drawn.
+    pub fn initial_poses(&self, targets: &[Target]) -> (Vec<Pose>, Vec<bool>) {
+        let r_des = self.formation.radius;
+        let n = targets.len().max(1) as f64;
+        let cx = targets.iter().map(|t| t.x).sum::<f64>() / n;
+        let cy = targets.iter().map(|t| t.y).sum::<f64>() / n;
+        let spread = targets
+            .iter()
+            .map(|t| (t.x - cx).hypot(t.y - cy))
+            .fold(0.0, f64::max);
+        let r_max = spread + r_des;
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
+        rng.set_stream(PLACEMENT_STREAM);
+        self.vehicles
+            .iter()
+            .map(|v| match v.pose {
+                Some(p) => (Pose::new(p.x, p.y, p.theta), false),
+                None => {
+                    let r = r_max + r_des + 2.0 * r_des * rng.random::<f64>();
+                    let a = 2.0 * PI * rng.random::<f64>();
+                    let th = 2.0 * PI * rng.random::<f64>() - PI;
+                    (Pose::new(cx + r * a.cos(), cy + r * a.sin(), th), true)
+                }
+            })
+            .unzip()
+    }
+
+    /// Validates stability and derives allocation, margins, warnings and agent configurations.
+    /// Assumes `value_problems()` is empty (as after `from_toml_str`).
+    pub fn check(&self) -> Result<Facts, ConfigError> {
+        let problems = self.value_problems();
+        if !problems.is_empty() {
+            return Err(ConfigError::Invalid(problems));
+        }
+        let f = &self.formation;
+        let (targets, target_group) = self.initial_targets();
+        let (initial_poses, placed) = self.initial_poses(&targets);
+        let positions: Vec<(f64, f64)> = initial_poses.iter().map(|p| (p.x, p.y)).collect();
+        let allocation = allocate(&positions, &targets, f.radius, f.direction);
+
+        let mut sizes: Vec<usize> = allocation
+            .assignments
+            .iter()
+            .flatten()
+            .map(|a| a.cluster_size)
+            .collect();
+        sizes.sort_unstable();
+        sizes.dedup();
+        let (loop_report, chains) = stability::check(&self.control, &sizes)?;
+
+        let mut warnings: Vec<String> =
+            loop_report.warnings.iter().map(|w| w.to_string()).collect();
+        let mut served = vec![false; allocation.clusters.len()];
+        for a in allocation.assignments.iter().flatten() {
+            if let Some(s) = served.get_mut(a.cluster) {
+                *s = true;
+            }
+        }
+        for (c, cl) in allocation.clusters.iter().enumerate() {
+            if !served[c] {
+                warnings.push(format!(
+                    "cluster {c} ({} targets around ({:.1}, {:.1})) gets no vehicle: {} clusters, {} vehicles",
+                    cl.members.len(),
+                    cl.centroid.0,
+                    cl.centroid.1,
+                    allocation.clusters.len(),
+                    self.n()
+                ));
+            }
+        }
+        for (i, a) in allocation.assignments.iter().enumerate() {
+            if a.is_none() {
+                warnings.push(format!(
+                    "vehicles[{i}] (id {}) has no cluster and will hold where it starts",
+                    self.vehicles[i].id
+                ));
+            }
+        }
+        if let Some(offset) = f.phase_offset {
+            for &n_c in &sizes {
+                if offset * n_c as f64 > 2.0 * PI + 1e-9 {
+                    warnings.push(format!(
+                        "formation.phase_offset = {offset:.4} times {n_c} vehicles of a cluster exceeds 2 pi: the chain cannot close evenly"
+                    ));
+                }
+            }
+        }
+        if f.tau == 0 && targets.len() > 1 {
+            warnings.push(format!(
+                "formation.tau = 0 with {} targets: the tracked target may switch abruptly (sec. 2.4 predicts tau steps ahead)",
+                targets.len()
+            ));
+        }
+
+        let agent_configs = self
+            .vehicles
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let n_c = allocation.assignments[i].map_or(1, |a| a.cluster_size);
+                let r_des = self.vehicle_radius(i);
+                let mut c = AgentConfig::new(self.control, r_des, n_c);
+                if let Some(offset) = f.phase_offset {
+                    c.delta_gamma = offset;
+                }
+                c.direction = f.direction;
+                c.tau = f.tau;
+                c.rho_o = f.rho_o;
+                c.start_timeout = f.wait_timeout;
+                c.wait_mode = f.wait_mode;
+                if let Some(s) = f.transit_speed {
+                    c.transit_speed = s;
+                }
+                c.omega_max = f.omega_max;
+                if let Some(d) = f.min_standoff {
+                    c.min_standoff = d;
+                }
+                c.start = v.start;
+                c
+            })
+            .collect();
+
+        Ok(Facts {
+            n: self.n(),
+            targets,
+            target_group,
+            initial_poses,
+            placed,
+            allocation,
+            loop_report,
+            chains,
+            warnings,
+            agent_configs,
+        })
     }
 }

@@ -1,1 +1,499 @@
-//! The pure kinematic simulator (placeholder; owned by the sim branch).
+//! The pure kinematic simulator: every vehicle's agent stepped against the paper's model (eq. 2-4, Euler, as written), targets moving by eq. 27.
+//!
+//! Deterministic for a config (and its seed): no clock, no threads, no files. Every agent sees the
+//! others as peers with their poses and states at the same time t (perfect, instant links, as
+//! in the paper's simulation). The CLI writes what this returns.
+
+use std::io::{self, Write};
+
+use serde::{Deserialize, Serialize};
+
+use crate::agent::{MissionState, OwnState, PeerState, VehicleAgent};
+use crate::allocation::Allocation;
+use crate::config::{ConfigError, Facts, MissionConfig, Tolerances};
+use crate::geometry::{wrap_pi, Pose};
+use crate::targets::{Target, TargetSet};
+
+/// The header of trajectory.csv.
+pub const CSV_HEADER: &str = "t,vehicle,x,y,theta,v,omega,rho,beta,e,target,state";
+
+/// One vehicle at one step: the pose at t, the command computed at t and the errors at t.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Row {
+    /// Mission time, s.
+    pub t: f64,
+    /// Vehicle id.
+    pub vehicle: u32,
+    pub x: f64,
+    pub y: f64,
+    /// Yaw wrapped to (-pi, pi].
+    pub theta: f64,
+    /// Commanded speed, m/s.
+    pub v: f64,
+    /// Commanded turn rate, rad/s.
+    pub omega: f64,
+    /// rho about the tracked target (None outside circling).
+    pub rho: Option<f64>,
+    /// beta about the tracked target (None outside circling).
+    pub beta: Option<f64>,
+    /// e_i to the predecessor (None for the first of the chain or outside circling).
+    pub e: Option<f64>,
+    /// Index of the tracked target.
+    pub target: Option<usize>,
+    /// State machine state.
+    pub state: MissionState,
+}
+
+impl Row {
+    /// The CSV line (no newline); empty fields where there is no value.
+    pub fn csv_line(&self) -> String {
+        fn opt(v: Option<f64>) -> String {
+            v.map(|x| x.to_string()).unwrap_or_default()
+        }
+        format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{}",
+            self.t,
+            self.vehicle,
+            self.x,
+            self.y,
+            self.theta,
+            self.v,
+            self.omega,
+            opt(self.rho),
+            opt(self.beta),
+            opt(self.e),
+            self.target.map(|j| j.to_string()).unwrap_or_default(),
+            self.state.as_str()
+        )
+    }
+}
+
+/// Writes trajectory.csv (header, then one line per row).
+pub fn write_csv<W: Write>(mut w: W, rows: &[Row]) -> io::Result<()> {
+    writeln!(w, "{CSV_HEADER}")?;
+    for r in rows {
+        writeln!(w, "{}", r.csv_line())?;
+    }
+    w.flush()
+}
+
+/// Why a simulation could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// The config was refused.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+}
+
+/// Per-vehicle results in summary.json.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VehicleSummary {
+    pub id: u32,
+    /// Cluster and order from Alg. 1 (None: not assigned).
+    pub cluster: Option<usize>,
+    pub order: Option<usize>,
+    /// The last row's state.
+    pub final_state: MissionState,
+    /// The last row's rho, beta, e (e None for the first of a chain).
+    pub final_rho: Option<f64>,
+    pub final_beta: Option<f64>,
+    pub final_e: Option<f64>,
+    /// The first time after which the vehicle circles with |rho|, |beta| and |e| within the
+    /// tolerances up to the end; None when the last row is outside them.
+    pub settled_at: Option<f64>,
+    /// The same for each error alone.
+    pub rho_settled_at: Option<f64>,
+    pub beta_settled_at: Option<f64>,
+    pub e_settled_at: Option<f64>,
+    /// Smallest distance to any target over the whole run, m.
+    pub closest_approach: f64,
+    /// Smallest distance to any target from `settled_at` on, m (None when not settled).
+    pub closest_approach_settled: Option<f64>,
+}
+
+/// summary.json.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub name: Option<String>,
+    pub seed: u64,
+    pub dt: f64,
+    pub steps: u64,
+    pub duration: f64,
+    pub tolerances: Tolerances,
+    pub vehicles: Vec<VehicleSummary>,
+    /// When the last vehicle settled (None if any did not).
+    pub all_settled_at: Option<f64>,
+}
+
+/// Streaming settle-time tracker for one quantity: remembers the row after the last violation.
+#[derive(Debug, Clone, Copy, Default)]
+struct Settle {
+    since: Option<f64>,
+}
+
+impl Settle {
+    fn update(&mut self, t: f64, within: bool) {
+        if !within {
+            self.since = None;
+        } else if self.since.is_none() {
+            self.since = Some(t);
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+struct Tracker {
+    all: Settle,
+    rho: Settle,
+    beta: Settle,
+    e: Settle,
+    closest: f64,
+    closest_settled: f64,
+    last: Option<Row>,
+}
+
+impl Tracker {
+    fn new() -> Self {
+        Self {
+            all: Settle::default(),
+            rho: Settle::default(),
+            beta: Settle::default(),
+            e: Settle::default(),
+            closest: f64::INFINITY,
+            closest_settled: f64::INFINITY,
+            last: None,
+        }
+    }
+
+    fn update(&mut self, row: &Row, tol: &Tolerances, distance: f64) {
+        let circling = row.state == MissionState::Circumnavigate;
+        let ok = |v: Option<f64>, tol: f64| v.is_some_and(|v| v.abs() <= tol);
+        let rho_ok = circling && ok(row.rho, tol.rho);
+        let beta_ok = circling && ok(row.beta, tol.beta);
+        // The first of a chain has no e_i: nothing to violate.
+        let e_ok = circling && row.e.is_none_or(|e| e.abs() <= tol.e);
+        self.rho.update(row.t, rho_ok);
+        self.beta.update(row.t, beta_ok);
+        self.e.update(row.t, e_ok);
+        let was = self.all.since.is_some();
+        self.all.update(row.t, rho_ok && beta_ok && e_ok);
+        if self.all.since.is_none() || !was {
+            self.closest_settled = f64::INFINITY;
+        }
+        if self.all.since.is_some() {
+            self.closest_settled = self.closest_settled.min(distance);
+        }
+        self.closest = self.closest.min(distance);
+        self.last = Some(*row);
+    }
+}
+
+/// The simulation: agents, poses and targets, stepped one control period at a time.
+pub struct Simulation {
+    config: MissionConfig,
+    facts: Facts,
+    agents: Vec<VehicleAgent>,
+    poses: Vec<Pose>,
+    /// The last command (v, omega): the pure sim's "estimate" of the vehicle's motion.
+    motion: Vec<(f64, f64)>,
+    states: Vec<MissionState>,
+    targets: TargetSet,
+    /// For each target, its group in the file (jumps move a group).
+    target_group: Vec<usize>,
+    /// Pending jumps (t, group, to), by time.
+    jumps: Vec<(f64, usize, [f64; 2])>,
+    next_jump: usize,
+    moving: bool,
+    groups: Vec<Vec<usize>>,
+    step: u64,
+    rows: Vec<Row>,
+    trackers: Vec<Tracker>,
+    peers: Vec<PeerState>,
+}
+
+impl Simulation {
+    /// A simulation of a checked config (runs `check`: a refused config is an error).
+    pub fn new(config: &MissionConfig) -> Result<Self, SimError> {
+        let facts = config.check()?;
+        Ok(Self::with_facts(config, facts))
+    }
+
+    /// A simulation from a config and the facts `config.check()` gave.
+    pub fn with_facts(config: &MissionConfig, facts: Facts) -> Self {
+        let agents = facts.agents(config);
+        let groups = facts.allocation.groups();
+        let targets = TargetSet::with_groups(facts.targets.clone(), &groups);
+        let moving = facts.targets.iter().any(|t| t.v != 0.0);
+        let mut jumps: Vec<(f64, usize, [f64; 2])> = config
+            .targets
+            .iter()
+            .enumerate()
+            .flat_map(|(g, tg)| tg.jumps.iter().map(move |j| (j.t, g, j.to)))
+            .collect();
+        jumps.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let n = config.n();
+        let states = agents.iter().map(|a| a.state()).collect();
+        Self {
+            config: config.clone(),
+            target_group: facts.target_group.clone(),
+            poses: facts.initial_poses.clone(),
+            facts,
+            agents,
+            motion: vec![(0.0, 0.0); n],
+            states,
+            targets,
+            jumps,
+            next_jump: 0,
+            moving,
+            groups,
+            step: 0,
+            rows: Vec::with_capacity(n),
+            trackers: vec![Tracker::new(); n],
+            peers: Vec::with_capacity(n),
+        }
+    }
+
+    /// Mission time of the next step, s.
+    pub fn time(&self) -> f64 {
+        self.step as f64 * self.config.control.dt
+    }
+
+    /// Steps taken so far.
+    pub fn steps_done(&self) -> u64 {
+        self.step
+    }
+
+    /// Steps in the configured duration.
+    pub fn steps_total(&self) -> u64 {
+        self.config.steps()
+    }
+
+    /// True once the configured duration has been simulated.
+    pub fn is_done(&self) -> bool {
+        self.step >= self.steps_total()
+    }
+
+    /// Current poses, one per vehicle in file order.
+    pub fn poses(&self) -> &[Pose] {
+        &self.poses
+    }
+
+    /// Current targets and their search structure.
+    pub fn targets(&self) -> &TargetSet {
+        &self.targets
+    }
+
+    /// The derived facts (allocation, margins, initial state).
+    pub fn facts(&self) -> &Facts {
+        &self.facts
+    }
+
+    /// The allocation of Alg. 1.
+    pub fn allocation(&self) -> &Allocation {
+        &self.facts.allocation
+    }
+
+    /// The distance from (x, y) to the nearest target of any cluster.
+    pub fn nearest_target_distance(&self, x: f64, y: f64) -> f64 {
+        (0..self.targets.group_count())
+            .filter_map(|g| self.targets.nearest(g, x, y))
+            .map(|j| {
+                let t = self.targets.targets()[j];
+                (t.x - x).hypot(t.y - y)
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    fn apply_jumps(&mut self, now: f64) -> bool {
+        let mut changed = false;
+        while let Some(&(t, g, to)) = self.jumps.get(self.next_jump) {
+            // Half a step of slack so a jump at t lands on the step nearest t.
+            if t > now + 0.5 * self.config.control.dt {
+                break;
+            }
+            self.next_jump += 1;
+            let mut pts: Vec<Target> = self.targets.targets().to_vec();
+            let idx: Vec<usize> = (0..pts.len())
+                .filter(|&j| self.target_group[j] == g)
+                .collect();
+            if idx.is_empty() {
+                continue;
+            }
+            let n = idx.len() as f64;
+            let cx = idx.iter().map(|&j| pts[j].x).sum::<f64>() / n;
+            let cy = idx.iter().map(|&j| pts[j].y).sum::<f64>() / n;
+            for &j in &idx {
+                pts[j].x += to[0] - cx;
+                pts[j].y += to[1] - cy;
+            }
+            self.targets = TargetSet::with_groups(pts, &self.groups);
+            changed = true;
+        }
+        changed
+    }
+
+    /// One control period: jumps due, every agent's step at time t (all seeing the same peer
+    /// poses at t), the Euler step of eq. 2-4 for every vehicle, targets moved by eq. 27.
+    /// Returns the rows of time t, one per vehicle.
+    pub fn step(&mut self) -> &[Row] {
+        let dt = self.config.control.dt;
+        let now = self.time();
+        self.apply_jumps(now);
+
+        self.peers.clear();
+        for (i, agent) in self.agents.iter().enumerate() {
+            if let Some(a) = agent.assignment {
+                self.peers.push(PeerState {
+                    id: agent.id,
+                    cluster: a.cluster,
+                    order: a.order,
+                    pose: self.poses[i],
+                    state: self.states[i],
+                    t: now,
+                });
+            }
+        }
+
+        self.rows.clear();
+        for i in 0..self.agents.len() {
+            let pose = self.poses[i];
+            let (v_est, omega_est) = self.motion[i];
+            let own = OwnState {
+                t: now,
+                pose,
+                v: v_est,
+                omega: omega_est,
+            };
+            let out = self.agents[i].step(now, &own, &self.peers, &self.targets);
+            let row = Row {
+                t: now,
+                vehicle: self.agents[i].id,
+                x: pose.x,
+                y: pose.y,
+                theta: wrap_pi(pose.theta),
+                v: out.v,
+                omega: out.omega,
+                rho: out.rho,
+                beta: out.beta,
+                e: out.e,
+                target: out.target,
+                state: out.state,
+            };
+            self.rows.push(row);
+            self.motion[i] = (out.v, out.omega);
+        }
+        for (i, row) in self.rows.iter().enumerate() {
+            let distance = self.nearest_target_distance(row.x, row.y);
+            self.trackers[i].update(row, &self.config.tolerances, distance);
+            self.states[i] = row.state;
+            // Eq. 2-4 exactly: position with the old heading, then the heading.
+            let p = self.poses[i];
+            self.poses[i] = Pose {
+                x: p.x + row.v * p.theta.cos() * dt,
+                y: p.y + row.v * p.theta.sin() * dt,
+                theta: p.theta + row.omega * dt,
+            };
+        }
+        if self.moving {
+            let mut pts = self.targets.targets().to_vec();
+            for t in &mut pts {
+                t.step(dt);
+            }
+            self.targets = TargetSet::with_groups(pts, &self.groups);
+        }
+        self.step += 1;
+        &self.rows
+    }
+
+    /// The summary of what has been simulated so far.
+    pub fn summary(&self) -> Summary {
+        let vehicles: Vec<VehicleSummary> = self
+            .agents
+            .iter()
+            .zip(&self.trackers)
+            .map(|(a, tr)| {
+                let last = tr.last;
+                VehicleSummary {
+                    id: a.id,
+                    cluster: a.assignment.map(|s| s.cluster),
+                    order: a.assignment.map(|s| s.order),
+                    final_state: last.map_or(a.state(), |r| r.state),
+                    final_rho: last.and_then(|r| r.rho),
+                    final_beta: last.and_then(|r| r.beta),
+                    final_e: last.and_then(|r| r.e),
+                    settled_at: tr.all.since,
+                    rho_settled_at: tr.rho.since,
+                    beta_settled_at: tr.beta.since,
+                    e_settled_at: tr.e.since,
+                    closest_approach: tr.closest,
+                    closest_approach_settled: tr.all.since.map(|_| tr.closest_settled),
+                }
+            })
+            .collect();
+        let all_settled_at = vehicles
+            .iter()
+            .map(|v| v.settled_at)
+            .try_fold(0.0f64, |acc, s| s.map(|s| acc.max(s)));
+        Summary {
+            name: self.config.name.clone(),
+            seed: self.config.seed,
+            dt: self.config.control.dt,
+            steps: self.step,
+            duration: self.config.duration,
+            tolerances: self.config.tolerances,
+            vehicles,
+            all_settled_at,
+        }
+    }
+}
+
+/// Everything a whole run gives: the rows, the summary and the targets at start and end.
+#[derive(Debug, Clone)]
+pub struct SimOutput {
+    /// One row per vehicle per step, by time then vehicle (file order).
+    pub rows: Vec<Row>,
+    pub summary: Summary,
+    /// Targets at time 0 and at the end.
+    pub targets_start: Vec<Target>,
+    pub targets_end: Vec<Target>,
+    /// The centroid of each cluster at every step (tracks of moving distributions).
+    pub centroid_tracks: Vec<Vec<(f64, f64)>>,
+    /// Each vehicle's desired radius (for drawing circles).
+    pub radii: Vec<f64>,
+    pub allocation: Allocation,
+}
+
+/// Runs a config to its duration; `progress(done, total)` is called every `every` steps.
+pub fn run(
+    config: &MissionConfig,
+    every: u64,
+    mut progress: impl FnMut(u64, u64),
+) -> Result<SimOutput, SimError> {
+    let mut sim = Simulation::new(config)?;
+    let total = sim.steps_total();
+    let mut rows = Vec::with_capacity(total as usize * config.n());
+    let clusters = sim.targets().group_count();
+    let mut centroid_tracks = vec![Vec::new(); clusters];
+    let targets_start = sim.targets().targets().to_vec();
+    while !sim.is_done() {
+        for (c, track) in centroid_tracks.iter_mut().enumerate() {
+            if let Some(p) = sim.targets().centroid(c) {
+                track.push(p);
+            }
+        }
+        rows.extend_from_slice(sim.step());
+        if every > 0 && sim.steps_done() % every == 0 {
+            progress(sim.steps_done(), total);
+        }
+    }
+    progress(total, total);
+    Ok(SimOutput {
+        rows,
+        summary: sim.summary(),
+        targets_start,
+        targets_end: sim.targets().targets().to_vec(),
+        centroid_tracks,
+        radii: (0..config.n()).map(|i| config.vehicle_radius(i)).collect(),
+        allocation: sim.allocation().clone(),
+    })
+}

@@ -1,6 +1,7 @@
 //! Mission-file parsing: every error names its key; distributions are seeded and land where asked.
 
-use mission::config::{ConfigError, DistributionConfig, MissionConfig, StartMode};
+use mission::agent::StartMode;
+use mission::config::{ConfigError, DistributionConfig, MissionConfig};
 
 const BASE: &str = r#"
 duration = 60.0
@@ -64,7 +65,7 @@ fn base_parses_with_defaults() {
     assert_eq!(c.steps(), 600);
     assert_eq!(c.formation.phase_offset, None);
     assert_eq!(c.formation.tau, 0);
-    assert_eq!(c.vehicles[0].start, StartMode::Transit);
+    assert_eq!(c.vehicles[0].start, StartMode::Initialise);
     assert_eq!(c.vehicles[1].start, StartMode::Circumnavigate);
     assert_eq!(c.vehicle_radius(0), 8.0);
     assert_eq!(c.vehicle_radius(1), 10.0);

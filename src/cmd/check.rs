@@ -1,13 +1,134 @@
-//! `circum check`.
+//! `circum check`: validate a mission file and print what follows from it.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use anyhow::Context;
+use mission::config::{Facts, MissionConfig};
 
 /// Arguments of `circum check`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Remaining arguments (this subcommand is being built).
-    #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
-    rest: Vec<String>,
+    /// The mission file (TOML).
+    pub config: PathBuf,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("circum check is not built yet (arguments: {:?})", args.rest)
+    let text = std::fs::read_to_string(&args.config)
+        .with_context(|| format!("reading {}", args.config.display()))?;
+    match MissionConfig::load(&text) {
+        Ok((config, facts)) => {
+            print!(
+                "{}",
+                report(&args.config.display().to_string(), &config, &facts)
+            );
+            Ok(())
+        }
+        Err(err) => {
+            let mut msg = format!("{} is refused:", args.config.display());
+            for p in err.problems() {
+                let _ = write!(msg, "\n  {p}");
+            }
+            anyhow::bail!(msg)
+        }
+    }
+}
+
+/// The derived facts as text.
+pub fn report(path: &str, config: &MissionConfig, facts: &Facts) -> String {
+    let mut s = String::new();
+    let c = &config.control;
+    let _ = writeln!(s, "{path}: ok");
+    if let Some(name) = &config.name {
+        let _ = writeln!(s, "  mission: {name}");
+    }
+    let _ = writeln!(
+        s,
+        "  n = {} vehicles, p = {} targets in {} group(s), {} cluster(s)",
+        facts.n,
+        facts.targets.len(),
+        config.targets.len(),
+        facts.allocation.clusters.len()
+    );
+    let _ = writeln!(
+        s,
+        "  duration {} s at dt = {} s: {} steps, seed {}",
+        config.duration,
+        c.dt,
+        config.steps(),
+        config.seed
+    );
+    for (k, cl) in facts.allocation.clusters.iter().enumerate() {
+        let members: Vec<String> = facts
+            .allocation
+            .assignments
+            .iter()
+            .enumerate()
+            .filter_map(|(i, a)| {
+                a.filter(|a| a.cluster == k).map(|a| {
+                    let (bx, by) = a.boundary_point;
+                    format!(
+                        "id {} (order {}, boundary point ({bx:.1}, {by:.1}), delta_gamma {:.4} rad)",
+                        config.vehicles[i].id,
+                        a.order,
+                        facts.agent_configs[i].delta_gamma
+                    )
+                })
+            })
+            .collect();
+        let _ = writeln!(
+            s,
+            "  cluster {k}: {} targets, centroid ({:.2}, {:.2}), r_max {:.2} m, {} vehicle(s)",
+            cl.members.len(),
+            cl.centroid.0,
+            cl.centroid.1,
+            cl.r_max,
+            members.len()
+        );
+        for m in members {
+            let _ = writeln!(s, "    {m}");
+        }
+    }
+    for (i, placed) in facts.placed.iter().enumerate() {
+        if *placed {
+            let p = facts.initial_poses[i];
+            let _ = writeln!(
+                s,
+                "  vehicles[{i}] (id {}) placed by the seed at ({:.2}, {:.2}), theta {:.3}",
+                config.vehicles[i].id, p.x, p.y, p.theta
+            );
+        }
+    }
+    let l = &facts.loop_report;
+    let _ = writeln!(
+        s,
+        "  (rho, beta) loop: a = K_rho v dt in [{:.4}, {:.4}]; exact bounds 0 < a < K_beta = {}, a > K_beta - 2 = {}, a > 2 K_beta - 4 = {}; spectral radius {:.4} (margin {:.4})",
+        l.a_min,
+        l.a_max,
+        c.k_beta,
+        c.k_beta - 2.0,
+        2.0 * c.k_beta - 4.0,
+        l.spectral_radius,
+        1.0 - l.spectral_radius
+    );
+    let _ = writeln!(
+        s,
+        "  eq. 21 real-eigenvalue bound: v <= K_beta^2 / (4 K_rho dt) = {:.4} m/s (v_max = {})",
+        c.k_beta * c.k_beta / (4.0 * c.k_rho * c.dt),
+        c.v_max
+    );
+    for ch in &facts.chains {
+        let _ = writeln!(
+            s,
+            "  phase chain, n_c = {}: K_gamma = {}, spectral radius {:.4} (margin {:.4})",
+            ch.n,
+            c.k_gamma,
+            ch.spectral_radius,
+            1.0 - ch.spectral_radius
+        );
+    }
+    for w in &facts.warnings {
+        let _ = writeln!(s, "  warning: {w}");
+    }
+    s
 }

@@ -1,13 +1,95 @@
-//! `circum sim`.
+//! `circum sim`: run the pure simulation of a mission and write its CSV, summary and figures.
+
+use std::fs::File;
+use std::io::{BufWriter, IsTerminal};
+use std::path::PathBuf;
+
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use mission::config::MissionConfig;
+use mission::sim;
+use replay::figures;
 
 /// Arguments of `circum sim`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Remaining arguments (this subcommand is being built).
-    #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
-    rest: Vec<String>,
+    /// The mission file (TOML).
+    pub config: PathBuf,
+    /// Directory for trajectory.csv, summary.json, trajectories.png and errors.png.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Skip the figures.
+    #[arg(long)]
+    pub no_figures: bool,
 }
 
+/// Runs shorter than this many vehicle-steps get no progress bar.
+const PROGRESS_MIN: u64 = 200_000;
+
 pub fn run(args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("circum sim is not built yet (arguments: {:?})", args.rest)
+    let text = std::fs::read_to_string(&args.config)
+        .with_context(|| format!("reading {}", args.config.display()))?;
+    let config = MissionConfig::from_toml_str(&text)
+        .with_context(|| format!("{} is refused", args.config.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+
+    let total = config.steps();
+    let bar = if std::io::stderr().is_terminal() && total * config.n() as u64 >= PROGRESS_MIN {
+        ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr())
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} steps ({eta} left)")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let out = sim::run(&config, (total / 200).max(1), |done, _| {
+        bar.set_position(done)
+    })
+    .with_context(|| format!("{} is refused", args.config.display()))?;
+    bar.finish_and_clear();
+
+    let csv = args.out.join("trajectory.csv");
+    let file = File::create(&csv).with_context(|| format!("creating {}", csv.display()))?;
+    sim::write_csv(BufWriter::new(file), &out.rows)
+        .with_context(|| format!("writing {}", csv.display()))?;
+
+    let summary = args.out.join("summary.json");
+    let json = serde_json::to_string_pretty(&out.summary)?;
+    std::fs::write(&summary, json + "\n")
+        .with_context(|| format!("writing {}", summary.display()))?;
+
+    if !args.no_figures {
+        let title = config.name.clone().unwrap_or_else(|| {
+            args.config
+                .file_stem()
+                .map(|s| s.to_string_lossy().to_string())
+                .unwrap_or_default()
+        });
+        let plan = figures::sim_trajectory_figure(&out, &title);
+        figures::draw_trajectories(&args.out.join("trajectories.png"), &plan, (1000, 900))?;
+        let panels = figures::sim_error_panels(&out);
+        figures::draw_time_series(
+            &args.out.join("errors.png"),
+            &format!("{title}: errors"),
+            "t (s)",
+            &panels,
+            (1100, 900),
+        )?;
+    }
+
+    let s = &out.summary;
+    let settled = s
+        .all_settled_at
+        .map_or("not all vehicles settled".to_string(), |t| {
+            format!("all vehicles settled by t = {t:.1} s")
+        });
+    println!(
+        "{} steps, {} vehicles: {settled}; wrote {}",
+        s.steps,
+        s.vehicles.len(),
+        args.out.display()
+    );
+    Ok(())
 }
