@@ -840,6 +840,17 @@ impl MissionConfig {
                 }
             }
         }
+        let c = &self.control;
+        let alias_rate = PI / c.dt;
+        if f.omega_max.is_none_or(|w| w >= alias_rate) {
+            // Eq. 16's K_rho rho / dt term alone reaches pi / dt at |rho| = pi / K_rho; beyond it
+            // the Euler step turns by more than half a revolution and can lock into a spurious
+            // orbit (omega dt near -2 pi) far outside the circle.
+            warnings.push(format!(
+                "formation.omega_max is not set below pi / dt = {alias_rate:.2} rad/s: eq. 16 exceeds it once |rho| > pi / K_rho = {:.2} m, and the Euler model then aliases the turn",
+                PI / c.k_rho
+            ));
+        }
         if f.tau == 0 && targets.len() > 1 {
             warnings.push(format!(
                 "formation.tau = 0 with {} targets: the tracked target may switch abruptly (sec. 2.4 predicts tau steps ahead)",

@@ -271,3 +271,84 @@ fn shipped_configs_parse() {
     }
     assert!(seen >= 6, "only {seen} mission configs found");
 }
+
+fn check_error(text: &str) -> String {
+    let config = parse(text).expect("values are fine");
+    match config.check() {
+        Ok(_) => panic!("an unstable config was accepted:\n{text}"),
+        Err(e) => {
+            assert!(matches!(e, ConfigError::Unstable(_)), "{e}");
+            e.to_string()
+        }
+    }
+}
+
+#[test]
+fn unstable_gains_are_refused_naming_the_bound() {
+    // a = K_rho v_max dt = 20 * 3 * 0.1 = 6 >= K_beta = 1.5: the (rho, beta) determinant bound.
+    let msg = check_error(&edited("k_rho = 0.3", "k_rho = 20.0"));
+    assert!(
+        msg.contains("K_beta") && msg.contains("a = K_rho v dt < K_beta"),
+        "{msg}"
+    );
+    assert!(msg.contains("v = 3"), "{msg}");
+
+    // K_gamma = 0.9 with two vehicles: eigenvalue 1 - 2 * 0.9 = -0.8 is fine, but with the
+    // ten of Fig. 2 the chain has 1 - 1.8 + 1.8 cos(9 pi / 10) = -2.51: refused.
+    let mut ten = BASE.replacen("k_gamma = 0.5", "k_gamma = 0.9", 1);
+    for id in 2..10 {
+        ten.push_str(&format!(
+            "\n[[vehicles]]\nid = {id}\npose = {{ x = {}.0, y = 5.0 }}\n",
+            id * 3
+        ));
+    }
+    let msg = check_error(&ten);
+    assert!(
+        msg.contains("phase-chain") && msg.contains("n = 10"),
+        "{msg}"
+    );
+    let two = BASE.replacen("k_gamma = 0.5", "k_gamma = 0.9", 1);
+    parse(&two)
+        .unwrap()
+        .check()
+        .expect("n = 2 with K_gamma = 0.9 is stable");
+}
+
+#[test]
+fn check_derives_facts_and_warnings() {
+    let (config, facts) = MissionConfig::load(BASE).unwrap();
+    assert_eq!(facts.n, 2);
+    assert_eq!(facts.allocation.clusters.len(), 1);
+    assert_eq!(facts.placed, [true, false]);
+    // The placed vehicle lands in the annulus [r_max + R, r_max + 3 R] = [16, 32] m.
+    let p = facts.initial_poses[0];
+    let r = p.x.hypot(p.y);
+    assert!((16.0..=32.0).contains(&r), "placed at r = {r}");
+    // Default phase offset 2 pi / n_c, own radius per vehicle.
+    assert!((facts.agent_configs[0].delta_gamma - std::f64::consts::PI).abs() < 1e-12);
+    assert_eq!(facts.agent_configs[1].r_des, 10.0);
+    assert_eq!(facts.agent_configs[1].start, StartMode::Circumnavigate);
+    assert_eq!(config.steps(), 600);
+    // No turn-rate limit: the eq. 16 aliasing warning names the radius where it starts.
+    assert!(
+        facts.warnings.iter().any(|w| w.contains("omega_max")),
+        "{:?}",
+        facts.warnings
+    );
+    let limited = edited("rho_o = 2.0", "rho_o = 2.0\nomega_max = 1.0");
+    let (_, facts) = MissionConfig::load(&limited).unwrap();
+    assert!(facts.warnings.is_empty(), "{:?}", facts.warnings);
+    assert_eq!(facts.agent_configs[0].omega_max, Some(1.0));
+
+    // eq. 21: v_max above K_beta^2 / (4 K_rho dt) = 2.25 / (4 * 0.3 * 1.0) = 1.875 warns.
+    let slow = limited.replacen("dt = 0.1", "dt = 1.0", 1);
+    let (_, facts) = MissionConfig::load(&slow).unwrap();
+    assert!(
+        facts
+            .warnings
+            .iter()
+            .any(|w| w.contains("eq. 21") && w.contains("1.875")),
+        "{:?}",
+        facts.warnings
+    );
+}
