@@ -13,6 +13,20 @@
 //! that it releases (nothing has been commanded yet) and `resume = "never"` does not latch, so the
 //! wait for the first fix does not end the mission. Once armed, `resume = "auto"` commands again as
 //! soon as every condition has cleared; `resume = "never"` latches the breach action for good.
+//!
+//! ```toml
+//! [safety]
+//! region = [[41.50, -70.70], [41.50, -70.60], [41.60, -70.60], [41.60, -70.70]]  # [lat, lon]
+//! min_standoff_m = 10.0
+//! max_mission_time_s = 3600.0
+//! fix_stale_s = 5.0
+//! heading_stale_s = 2.0
+//! peer_stale_s = 10.0
+//! on_breach = "safe_command"      # or "release" (default)
+//! safe_command = { kind = "heading_speed", heading_deg = 90.0, depth_ft = 0.0, max_pitch_deg = 20.0, speed_kn = 1.0 }
+//! # or { kind = "actuators", yaw_top = 128, yaw_bottom = 128, pitch_left = 128, pitch_right = 128, motor = 128 }
+//! resume = "auto"                 # or "never"
+//! ```
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt;
