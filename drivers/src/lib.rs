@@ -1,1 +1,8 @@
 //! Iver2 Remote Helm sentence codec, transports, frontseat link, simulated frontseat, and the UDP fleet link.
+
+pub mod codec;
+pub mod fleet;
+pub mod frontseat;
+pub mod sentence;
+pub mod transport;
+pub mod uvc_sim;

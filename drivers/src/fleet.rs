@@ -1,0 +1,1 @@
+//! UDP fleet link (placeholder; owned by the fleet branch).

@@ -1,0 +1,1 @@
+//! Simulated Iver2 frontseat (placeholder; owned by the uvc branch).
