@@ -127,6 +127,18 @@ fn same_datagram_twice_and_older_sequence_are_replays() {
     ));
     let c = rx.counters();
     assert_eq!((c.accepted, c.replayed, c.dropped()), (2, 2, 2));
+    assert_eq!(
+        c.named(),
+        [
+            ("accepted", 2),
+            ("forged", 0),
+            ("replayed", 2),
+            ("late", 0),
+            ("future", 0),
+            ("malformed", 0),
+            ("from_self", 0)
+        ]
+    );
 }
 
 #[test]

@@ -240,6 +240,19 @@ impl RxCounters {
         self.forged + self.replayed + self.late + self.future + self.malformed + self.from_self
     }
 
+    /// Each counter with its name, for a log record of named counts.
+    pub fn named(&self) -> [(&'static str, u64); 7] {
+        [
+            ("accepted", self.accepted),
+            ("forged", self.forged),
+            ("replayed", self.replayed),
+            ("late", self.late),
+            ("future", self.future),
+            ("malformed", self.malformed),
+            ("from_self", self.from_self),
+        ]
+    }
+
     fn count(&mut self, outcome: Result<(), &Dropped>) {
         let counter = match outcome {
             Ok(()) => &mut self.accepted,
