@@ -2,7 +2,13 @@
 //! server that puts vehicles on TCP ports and pseudo-terminals.
 
 pub mod actuator;
+pub mod config;
+pub mod faults;
+pub mod uvc;
 pub mod vehicle;
 
 pub use actuator::{ActuatorMap, ActuatorMapError, SpeedMap, TurnMap};
+pub use config::{AfterOverride, Autopilot, ConfigError, Origin, SimConfig, Start, VehicleConfig};
+pub use faults::{Fault, FaultError, FaultSchedule};
+pub use uvc::{Reply, Request, SimVehicle, TruthRow, UvcMode};
 pub use vehicle::{Actuators, GpsFix, ModelParams, Pose, TrueState, VehicleModel};

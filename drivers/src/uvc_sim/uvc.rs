@@ -1,0 +1,892 @@
+//! The UVC emulation (pure): what a simulated Iver2 frontseat answers to each backseat request,
+//! its modes and override timeouts, its own heading/speed autopilot, and the faults it shows.
+//!
+//! Requests and replies here are plain data; `wire` turns them to and from sentences.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::config::{AfterOverride, ConfigError, VehicleConfig};
+use super::faults::FaultSchedule;
+use super::vehicle::{wrap_pi, Actuators, Pose, TrueState, VehicleModel};
+
+/// Metres per second in one knot.
+pub const MPS_PER_KNOT: f64 = 1852.0 / 3600.0;
+
+/// `$ACK` types (the protocol page's table).
+pub mod ack_type {
+    pub const OMSTOP: u8 = 1;
+    pub const OMSTART: u8 = 3;
+    pub const OPOS: u8 = 6;
+    pub const OJW: u8 = 7;
+    pub const OSD: u8 = 8;
+    pub const OMS: u8 = 9;
+    pub const OMP: u8 = 10;
+}
+
+/// `$ACK` error codes this simulator gives.
+pub mod ack_error {
+    pub const NONE: u16 = 0;
+    pub const BAD_OPOS: u16 = 18;
+    pub const BAD_OJW: u16 = 19;
+    pub const BAD_OMS: u16 = 20;
+    pub const BAD_OMP: u16 = 21;
+    pub const SAFETY_RULE: u16 = 26;
+    pub const MUST_BE_RUNNING: u16 = 45;
+}
+
+/// The UVC's mode, as `$OSI` field 2 spells it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum UvcMode {
+    /// `P`: parked, the frontseat in control; commands refused until a mission starts.
+    Park,
+    /// `N`: the backseat mission is running and the backseat may command.
+    Normal,
+    /// `S`: stopped by `$OMSTOP`.
+    Stopped,
+    /// `M`: a `$OMP` override is live.
+    ManualOverride,
+    /// `A`: a `$OMS` override is live (the UVC's autopilot holds heading and speed).
+    Servo,
+}
+
+impl UvcMode {
+    /// The `$OSI` letter.
+    pub fn letter(self) -> &'static str {
+        match self {
+            UvcMode::Park => "P",
+            UvcMode::Normal => "N",
+            UvcMode::Stopped => "S",
+            UvcMode::ManualOverride => "M",
+            UvcMode::Servo => "A",
+        }
+    }
+}
+
+/// A backseat request, already parsed.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Request {
+    /// `$OSD`: which data to send.
+    Data {
+        compass: bool,
+        gps: bool,
+        state: bool,
+        power: bool,
+    },
+    /// `$OMP`: raw fins and motor.
+    Primitive {
+        actuators: Actuators,
+        timeout_s: f64,
+    },
+    /// `$OMS`: heading (magnetic deg), depth (ft), max pitch (deg), speed (kn).
+    Servo {
+        heading_deg: f64,
+        depth_ft: f64,
+        max_pitch_deg: f64,
+        speed_kn: f64,
+        timeout_s: f64,
+    },
+    /// `$OMSTART`.
+    Start,
+    /// `$OMSTOP`.
+    Stop,
+    /// `$OJW`.
+    JumpToWaypoint { waypoint: i64 },
+    /// `$OPOS`.
+    Position { lat_deg: f64, lon_deg: f64 },
+    /// A command of this `$ACK` type whose fields did not parse: refused as bad values.
+    Unreadable { ack_type: u8 },
+}
+
+/// `$C` data.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CompassReply {
+    /// Magnetic heading, [0, 360).
+    pub heading_deg: f64,
+    pub pitch_deg: f64,
+    pub roll_deg: f64,
+    pub temp_c: f64,
+    pub depth_ft: f64,
+}
+
+/// `$GPRMC` data.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GpsReply {
+    /// Simulation time of the fix (s).
+    pub t: f64,
+    /// False during a dropout (status V).
+    pub valid: bool,
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub speed_kn: f64,
+    /// True course over ground, [0, 360).
+    pub course_deg: f64,
+}
+
+/// `$OSI` data.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StateReply {
+    pub actuators: Actuators,
+    pub mode: UvcMode,
+    pub next_waypoint: i64,
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub speed_kn: f64,
+    pub distance_to_next_m: f64,
+    /// None, or a safety error such as `Sle`.
+    pub error: Option<String>,
+    pub altimeter_ft: f64,
+    pub park_time_s: f64,
+    pub declination_deg: f64,
+}
+
+/// `$OPI` data.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PowerReply {
+    pub percent: f64,
+    pub wh_remaining: f64,
+    pub watts: f64,
+    pub volts: f64,
+    pub amps: f64,
+    pub minutes_to_empty: f64,
+    /// 'D' discharging.
+    pub state: char,
+    pub leak: bool,
+}
+
+/// `$ACK` data.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct AckReply {
+    pub ack_type: u8,
+    /// 0 ok, 1 error.
+    pub status: u8,
+    pub error: u16,
+}
+
+/// One reply to the backseat.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Reply {
+    Compass(CompassReply),
+    Gps(GpsReply),
+    State(StateReply),
+    Power(PowerReply),
+    Ack(AckReply),
+}
+
+/// The override in force.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Override {
+    Primitive(Actuators),
+    /// Magnetic heading (deg) and motor byte.
+    Servo {
+        heading_deg: f64,
+        motor: u8,
+    },
+}
+
+/// Ground truth of one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TruthRow {
+    pub state: TrueState,
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub actuators: Actuators,
+    /// Speed and turn rate the actuators drive towards.
+    pub target_v: f64,
+    pub target_omega: f64,
+    pub mode: UvcMode,
+    pub gps_out: bool,
+    pub safety_error: bool,
+}
+
+impl TruthRow {
+    /// CSV header matching `csv_line`.
+    pub const CSV_HEADER: &'static str = "t,x,y,yaw,v,omega,lat_deg,lon_deg,yaw_top,yaw_bottom,pitch_left,pitch_right,motor,target_v,target_omega,mode,gps_out,safety_error\n";
+
+    /// One CSV line (with newline).
+    pub fn csv_line(&self) -> String {
+        let s = &self.state;
+        let a = &self.actuators;
+        format!(
+            "{:.3},{:.4},{:.4},{:.6},{:.5},{:.6},{:.8},{:.8},{},{},{},{},{},{:.5},{:.6},{},{},{}\n",
+            s.t,
+            s.x,
+            s.y,
+            s.yaw,
+            s.v,
+            s.omega,
+            self.lat_deg,
+            self.lon_deg,
+            a.yaw_top,
+            a.yaw_bottom,
+            a.pitch_left,
+            a.pitch_right,
+            a.motor,
+            self.target_v,
+            self.target_omega,
+            self.mode.letter(),
+            u8::from(self.gps_out),
+            u8::from(self.safety_error)
+        )
+    }
+}
+
+/// Local ENU (m) -> latitude, longitude (deg) about an origin: flat earth on the WGS84 radii of
+/// curvature at the origin (sub-centimetre over the few hundred metres a lab mission spans).
+pub fn enu_to_lat_lon(origin_lat_deg: f64, origin_lon_deg: f64, e: f64, n: f64) -> (f64, f64) {
+    const A: f64 = 6_378_137.0;
+    const E2: f64 = 6.694_379_990_14e-3;
+    let lat0 = origin_lat_deg.to_radians();
+    let s = 1.0 - E2 * lat0.sin().powi(2);
+    let meridian = A * (1.0 - E2) / s.powf(1.5);
+    let normal = A / s.sqrt();
+    let lat = origin_lat_deg + (n / meridian).to_degrees();
+    let lon = origin_lon_deg + (e / (normal * lat0.cos())).to_degrees();
+    (lat, lon)
+}
+
+/// Compass (magnetic, deg) for an ENU yaw (rad): true heading = 90 deg - yaw, magnetic = true - declination.
+pub fn yaw_to_compass_deg(yaw: f64, declination_deg: f64) -> f64 {
+    (90.0 - yaw.to_degrees() - declination_deg).rem_euclid(360.0)
+}
+
+/// ENU yaw (rad, wrapped) for a compass heading (magnetic, deg).
+pub fn compass_deg_to_yaw(compass_deg: f64, declination_deg: f64) -> f64 {
+    wrap_pi((90.0 - compass_deg - declination_deg).to_radians())
+}
+
+/// One simulated Iver2: UVC state machine + vehicle model + faults.
+#[derive(Debug, Clone)]
+pub struct SimVehicle {
+    config: VehicleConfig,
+    model: VehicleModel,
+    faults: FaultSchedule,
+    rng: ChaCha8Rng,
+    mode: UvcMode,
+    live: Option<(Override, f64)>,
+    /// Heading (magnetic deg) and motor held after a lapse with `hold_course`.
+    hold: Option<(f64, u8)>,
+    stuck_at: Option<u8>,
+    /// Battery energy left (Wh).
+    energy_wh: f64,
+}
+
+/// Battery capacity of the simulated vehicle (Wh).
+const BATTERY_WH: f64 = 600.0;
+/// Hotel load (W): computers, sensors.
+const HOTEL_W: f64 = 12.0;
+/// Motor power at 2 m/s (W), scaling with v cubed.
+const MOTOR_W_AT_2MPS: f64 = 60.0;
+
+impl SimVehicle {
+    /// A vehicle at its configured start at t = 0.
+    pub fn new(config: VehicleConfig) -> Result<SimVehicle, ConfigError> {
+        config.validate()?;
+        let faults =
+            FaultSchedule::new(config.faults.clone()).map_err(|source| ConfigError::Fault {
+                vehicle: config.name.clone(),
+                source,
+            })?;
+        let start = Pose {
+            x: config.start.x_m,
+            y: config.start.y_m,
+            yaw: config.start.yaw_deg.to_radians(),
+        };
+        let model = VehicleModel::new(
+            config.model.clone(),
+            config.actuator.clone(),
+            start,
+            0.0,
+            config.seed,
+        );
+        let mode = if config.start_in_mission {
+            UvcMode::Normal
+        } else {
+            UvcMode::Park
+        };
+        Ok(SimVehicle {
+            rng: ChaCha8Rng::seed_from_u64(config.seed.wrapping_add(0x5eed)),
+            config,
+            model,
+            faults,
+            mode,
+            live: None,
+            hold: None,
+            stuck_at: None,
+            energy_wh: BATTERY_WH,
+        })
+    }
+
+    pub fn config(&self) -> &VehicleConfig {
+        &self.config
+    }
+
+    pub fn name(&self) -> &str {
+        &self.config.name
+    }
+
+    /// Simulation time now (s).
+    pub fn time(&self) -> f64 {
+        self.model.state().t
+    }
+
+    pub fn mode(&self) -> UvcMode {
+        self.mode
+    }
+
+    pub fn model(&self) -> &VehicleModel {
+        &self.model
+    }
+
+    /// Changes the water current (m/s, [east, north]).
+    pub fn set_current(&mut self, current_mps: [f64; 2]) {
+        self.model.set_current(current_mps);
+    }
+
+    /// Whether the link is down now (connection-drop fault).
+    pub fn link_down(&self) -> bool {
+        self.faults.link_down(self.time())
+    }
+
+    fn safety_error(&self) -> Option<&str> {
+        self.faults.safety_error(self.time())
+    }
+
+    /// The compass now (magnetic deg, [0, 360)), noise and any spike included.
+    fn read_compass_deg(&mut self) -> f64 {
+        let yaw = self.model.measure_yaw();
+        let offset = self.faults.compass_offset_deg(self.time());
+        (yaw_to_compass_deg(yaw, self.config.declination_deg) + offset).rem_euclid(360.0)
+    }
+
+    /// Fin and motor bytes from the autopilot holding a magnetic heading at a motor byte.
+    fn autopilot(&mut self, heading_deg: f64, motor: u8) -> Actuators {
+        let measured = compass_deg_to_yaw(self.read_compass_deg(), self.config.declination_deg);
+        let wanted = compass_deg_to_yaw(heading_deg, self.config.declination_deg);
+        let error = wrap_pi(wanted - measured);
+        let ap = &self.config.autopilot;
+        let omega = ap.heading_kp_per_s * error - ap.heading_kd * self.model.state().omega;
+        let fin = self.config.actuator.fin_for(motor, omega);
+        Actuators::with_motor_and_fin(motor, fin)
+    }
+
+    /// Advances the simulation one step of `dt` s and returns the ground truth after it.
+    pub fn step(&mut self, dt: f64) -> TruthRow {
+        let t = self.time();
+        // Overrides lapse at their deadline.
+        if let Some((_, until)) = self.live {
+            // Tolerance: steps summed in floating point land a hair before the deadline.
+            if t + 1e-9 >= until {
+                self.lapse();
+            }
+        }
+        // A safety rule takes the vehicle from the backseat.
+        if self.safety_error().is_some() && self.live.is_some() {
+            self.live = None;
+            self.hold = None;
+            self.mode = self.base_mode();
+        }
+        let wanted = match (self.live, self.hold) {
+            (Some((Override::Primitive(a), _)), _) => a,
+            (Some((Override::Servo { heading_deg, motor }, _)), _) => {
+                self.autopilot(heading_deg, motor)
+            }
+            (None, Some((heading_deg, motor))) => self.autopilot(heading_deg, motor),
+            (None, None) => Actuators::NEUTRAL,
+        };
+        let mut applied = wanted;
+        match self.faults.stuck_motor(t) {
+            Some(byte) => {
+                let stuck = *self
+                    .stuck_at
+                    .get_or_insert(byte.unwrap_or(self.model.actuators().motor));
+                applied.motor = stuck;
+            }
+            None => self.stuck_at = None,
+        }
+        self.model.set_actuators(applied);
+        self.model.set_gps_available(!self.faults.gps_out(t));
+        self.model.step(dt);
+        let state = self.model.state();
+        let power = HOTEL_W + MOTOR_W_AT_2MPS * (state.v.abs() / 2.0).powi(3);
+        self.energy_wh = (self.energy_wh - power * dt / 3600.0).max(0.0);
+        let (lat_deg, lon_deg) = self.lat_lon(state.x, state.y);
+        TruthRow {
+            state,
+            lat_deg,
+            lon_deg,
+            actuators: applied,
+            target_v: self.model.target_speed(),
+            target_omega: self.model.target_turn_rate(),
+            mode: self.mode,
+            gps_out: self.faults.gps_out(state.t),
+            safety_error: self.safety_error().is_some(),
+        }
+    }
+
+    fn base_mode(&self) -> UvcMode {
+        match self.mode {
+            UvcMode::ManualOverride | UvcMode::Servo => UvcMode::Normal,
+            other => other,
+        }
+    }
+
+    fn lapse(&mut self) {
+        let last = self.live.take();
+        self.mode = self.base_mode();
+        self.hold = match self.config.after_override {
+            AfterOverride::Park => None,
+            AfterOverride::HoldCourse => {
+                let heading = match last {
+                    Some((Override::Servo { heading_deg, .. }, _)) => heading_deg,
+                    _ => yaw_to_compass_deg(self.model.state().yaw, self.config.declination_deg),
+                };
+                Some((heading, self.model.actuators().motor))
+            }
+        };
+    }
+
+    fn lat_lon(&self, x: f64, y: f64) -> (f64, f64) {
+        enu_to_lat_lon(self.config.origin.lat_deg, self.config.origin.lon_deg, x, y)
+    }
+
+    fn ack(ack_type: u8, error: u16) -> Reply {
+        Reply::Ack(AckReply {
+            ack_type,
+            status: u8::from(error != ack_error::NONE),
+            error,
+        })
+    }
+
+    /// Why a helm command would be refused now, if it would.
+    fn refusal(&self) -> Option<u16> {
+        if self.safety_error().is_some() {
+            Some(ack_error::SAFETY_RULE)
+        } else if matches!(self.mode, UvcMode::Park | UvcMode::Stopped) {
+            Some(ack_error::MUST_BE_RUNNING)
+        } else {
+            None
+        }
+    }
+
+    /// Answers one request at the present time.
+    pub fn handle(&mut self, request: &Request) -> Vec<Reply> {
+        let t = self.time();
+        let max_timeout = self.config.max_timeout_s;
+        let timeout_ok = |s: f64| s.is_finite() && s >= 0.0 && s <= max_timeout;
+        match *request {
+            Request::Data {
+                compass,
+                gps,
+                state,
+                power,
+            } => {
+                let mut out = Vec::new();
+                if compass {
+                    out.push(self.compass_reply());
+                }
+                if gps {
+                    out.push(self.gps_reply());
+                }
+                if state {
+                    out.push(self.state_reply());
+                }
+                if power {
+                    out.push(self.power_reply());
+                }
+                out.push(Self::ack(ack_type::OSD, ack_error::NONE));
+                out
+            }
+            Request::Primitive {
+                actuators,
+                timeout_s,
+            } => {
+                if !timeout_ok(timeout_s) {
+                    return vec![Self::ack(ack_type::OMP, ack_error::BAD_OMP)];
+                }
+                if let Some(err) = self.refusal() {
+                    return vec![Self::ack(ack_type::OMP, err)];
+                }
+                self.live = Some((Override::Primitive(actuators), t + timeout_s));
+                self.hold = None;
+                self.mode = UvcMode::ManualOverride;
+                vec![Self::ack(ack_type::OMP, ack_error::NONE)]
+            }
+            Request::Servo {
+                heading_deg,
+                depth_ft,
+                max_pitch_deg,
+                speed_kn,
+                timeout_s,
+            } => {
+                let max_kn = self.config.actuator.speed.max_mps / MPS_PER_KNOT;
+                let good = (0.0..360.0).contains(&heading_deg)
+                    && depth_ft.is_finite()
+                    && depth_ft >= 0.0
+                    && max_pitch_deg.is_finite()
+                    && (0.0..=max_kn + 1e-9).contains(&speed_kn)
+                    && timeout_ok(timeout_s);
+                if !good {
+                    return vec![Self::ack(ack_type::OMS, ack_error::BAD_OMS)];
+                }
+                if let Some(err) = self.refusal() {
+                    return vec![Self::ack(ack_type::OMS, err)];
+                }
+                let motor = self.config.actuator.motor_for(speed_kn * MPS_PER_KNOT);
+                self.live = Some((Override::Servo { heading_deg, motor }, t + timeout_s));
+                self.hold = None;
+                self.mode = UvcMode::Servo;
+                vec![Self::ack(ack_type::OMS, ack_error::NONE)]
+            }
+            Request::Start => {
+                if self.safety_error().is_some() {
+                    return vec![Self::ack(ack_type::OMSTART, ack_error::SAFETY_RULE)];
+                }
+                if matches!(self.mode, UvcMode::Park | UvcMode::Stopped) {
+                    self.mode = UvcMode::Normal;
+                }
+                vec![Self::ack(ack_type::OMSTART, ack_error::NONE)]
+            }
+            Request::Stop => {
+                self.live = None;
+                self.hold = None;
+                self.mode = UvcMode::Stopped;
+                vec![Self::ack(ack_type::OMSTOP, ack_error::NONE)]
+            }
+            Request::JumpToWaypoint { waypoint } => {
+                if waypoint < 0 {
+                    return vec![Self::ack(ack_type::OJW, ack_error::BAD_OJW)];
+                }
+                let err = self.refusal().unwrap_or(ack_error::NONE);
+                vec![Self::ack(ack_type::OJW, err)]
+            }
+            Request::Position { lat_deg, lon_deg } => {
+                let good = lat_deg.abs() <= 90.0 && lon_deg.abs() <= 180.0;
+                let err = if good {
+                    ack_error::NONE
+                } else {
+                    ack_error::BAD_OPOS
+                };
+                vec![Self::ack(ack_type::OPOS, err)]
+            }
+            Request::Unreadable { ack_type } => {
+                let err = match ack_type {
+                    ack_type::OMS => ack_error::BAD_OMS,
+                    ack_type::OMP => ack_error::BAD_OMP,
+                    ack_type::OJW => ack_error::BAD_OJW,
+                    ack_type::OPOS => ack_error::BAD_OPOS,
+                    _ => ack_error::BAD_OMP,
+                };
+                vec![Self::ack(ack_type, err)]
+            }
+        }
+    }
+
+    fn compass_reply(&mut self) -> Reply {
+        let heading_deg = self.read_compass_deg();
+        let sd = self.config.model.compass_noise_deg;
+        let mut small = || {
+            if sd > 0.0 {
+                self.rng.random_range(-sd..sd) * 0.2
+            } else {
+                0.0
+            }
+        };
+        let pitch_deg = small();
+        let roll_deg = small();
+        Reply::Compass(CompassReply {
+            heading_deg,
+            pitch_deg,
+            roll_deg,
+            temp_c: 20.0,
+            depth_ft: 0.0,
+        })
+    }
+
+    /// Speed and course over ground now (kn, true deg).
+    fn over_ground(&self) -> (f64, f64) {
+        let s = self.model.state();
+        let [ce, cn] = self.model.params().current_mps;
+        let ve = s.v * s.yaw.cos() + ce;
+        let vn = s.v * s.yaw.sin() + cn;
+        let course = ve.atan2(vn).to_degrees().rem_euclid(360.0);
+        (ve.hypot(vn) / MPS_PER_KNOT, course)
+    }
+
+    /// Latitude and longitude of the last fix (the start before the first).
+    fn fix_lat_lon(&self) -> (f64, f64, f64) {
+        match self.model.last_fix() {
+            Some(f) => {
+                let (lat, lon) = self.lat_lon(f.x, f.y);
+                (f.t_valid, lat, lon)
+            }
+            None => {
+                let (lat, lon) = self.lat_lon(self.config.start.x_m, self.config.start.y_m);
+                (0.0, lat, lon)
+            }
+        }
+    }
+
+    fn gps_reply(&self) -> Reply {
+        let (t, lat_deg, lon_deg) = self.fix_lat_lon();
+        let (speed_kn, course_deg) = self.over_ground();
+        let valid = !self.faults.gps_out(self.time()) && self.model.last_fix().is_some();
+        Reply::Gps(GpsReply {
+            t,
+            valid,
+            lat_deg,
+            lon_deg,
+            speed_kn,
+            course_deg,
+        })
+    }
+
+    fn state_reply(&self) -> Reply {
+        let (_, lat_deg, lon_deg) = self.fix_lat_lon();
+        let (speed_kn, _) = self.over_ground();
+        Reply::State(StateReply {
+            actuators: self.model.actuators(),
+            mode: self.mode,
+            next_waypoint: 0,
+            lat_deg,
+            lon_deg,
+            speed_kn,
+            distance_to_next_m: 0.0,
+            error: self.safety_error().map(str::to_string),
+            altimeter_ft: 0.0,
+            park_time_s: 0.0,
+            declination_deg: self.config.declination_deg,
+        })
+    }
+
+    fn power_reply(&self) -> Reply {
+        let v = self.model.state().v;
+        let watts = HOTEL_W + MOTOR_W_AT_2MPS * (v.abs() / 2.0).powi(3);
+        let volts = 24.0 + 4.0 * self.energy_wh / BATTERY_WH;
+        Reply::Power(PowerReply {
+            percent: 100.0 * self.energy_wh / BATTERY_WH,
+            wh_remaining: self.energy_wh,
+            watts,
+            volts,
+            amps: watts / volts,
+            minutes_to_empty: 60.0 * self.energy_wh / watts,
+            state: 'D',
+            leak: self.safety_error() == Some("Sle"),
+        })
+    }
+
+    /// Applies the output faults active now to formatted lines: a wrong checksum on each, random
+    /// bytes (never `$`, so the next sentence still frames) before them.
+    pub fn corrupt_output(&mut self, lines: &[String]) -> Vec<u8> {
+        let t = self.time();
+        let mut out = Vec::new();
+        let garbage = self.faults.garbage_bytes(t);
+        if garbage > 0 && !lines.is_empty() {
+            for _ in 0..garbage {
+                let b: u8 = self.rng.random();
+                out.push(if b == b'$' { b'#' } else { b });
+            }
+        }
+        let bad = self.faults.bad_checksum(t);
+        for line in lines {
+            if bad {
+                out.extend_from_slice(spoil_checksum(line).as_bytes());
+            } else {
+                out.extend_from_slice(line.as_bytes());
+            }
+        }
+        out
+    }
+}
+
+/// The same line with its two checksum digits replaced by a different valid hex value.
+fn spoil_checksum(line: &str) -> String {
+    let Some(star) = line.rfind('*') else {
+        return line.to_string();
+    };
+    let digits = line.get(star + 1..star + 3).unwrap_or("");
+    let good = u8::from_str_radix(digits, 16).unwrap_or(0);
+    format!("{}*{:02X}{}", &line[..star], good ^ 0x5A, &line[star + 3..])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn quiet(start_in_mission: bool) -> VehicleConfig {
+        let mut c = VehicleConfig {
+            start_in_mission,
+            ..VehicleConfig::default()
+        };
+        c.model.gps_noise_m = 0.0;
+        c.model.compass_noise_deg = 0.0;
+        c
+    }
+
+    fn acks(replies: &[Reply]) -> Vec<AckReply> {
+        replies
+            .iter()
+            .filter_map(|r| match r {
+                Reply::Ack(a) => Some(*a),
+                _ => None,
+            })
+            .collect()
+    }
+
+    fn omp(motor: u8, fin: u8, timeout_s: f64) -> Request {
+        Request::Primitive {
+            actuators: Actuators::with_motor_and_fin(motor, fin),
+            timeout_s,
+        }
+    }
+
+    #[test]
+    fn parked_until_started() {
+        let mut v = SimVehicle::new(quiet(false)).unwrap();
+        assert_eq!(v.mode(), UvcMode::Park);
+        let a = acks(&v.handle(&omp(189, 128, 5.0)));
+        assert_eq!(
+            a,
+            vec![AckReply {
+                ack_type: 10,
+                status: 1,
+                error: 45
+            }]
+        );
+        assert_eq!(acks(&v.handle(&Request::Start))[0].error, 0);
+        assert_eq!(v.mode(), UvcMode::Normal);
+        assert_eq!(acks(&v.handle(&omp(189, 128, 5.0)))[0].error, 0);
+        assert_eq!(v.mode(), UvcMode::ManualOverride);
+    }
+
+    #[test]
+    fn bad_values_are_refused_with_their_codes() {
+        let mut v = SimVehicle::new(quiet(true)).unwrap();
+        assert_eq!(acks(&v.handle(&omp(189, 128, 121.0)))[0].error, 21);
+        let oms = |heading_deg, speed_kn| Request::Servo {
+            heading_deg,
+            depth_ft: 0.0,
+            max_pitch_deg: 20.0,
+            speed_kn,
+            timeout_s: 5.0,
+        };
+        assert_eq!(acks(&v.handle(&oms(360.0, 2.0)))[0].error, 20);
+        assert_eq!(acks(&v.handle(&oms(-1.0, 2.0)))[0].error, 20);
+        assert_eq!(acks(&v.handle(&oms(90.0, 9.0)))[0].error, 20); // 2.0 m/s = 3.9 kn max
+        assert_eq!(acks(&v.handle(&oms(90.0, 2.0)))[0].error, 0);
+        assert_eq!(v.mode(), UvcMode::Servo);
+        let a = acks(&v.handle(&Request::Unreadable { ack_type: 10 }));
+        assert_eq!(
+            a,
+            vec![AckReply {
+                ack_type: 10,
+                status: 1,
+                error: 21
+            }]
+        );
+    }
+
+    #[test]
+    fn override_lapses_then_parks() {
+        let mut v = SimVehicle::new(quiet(true)).unwrap();
+        v.handle(&omp(189, 128, 4.0));
+        for _ in 0..79 {
+            v.step(0.05);
+        }
+        assert_eq!(v.mode(), UvcMode::ManualOverride);
+        assert_eq!(v.model().actuators().motor, 189);
+        for _ in 0..2 {
+            v.step(0.05);
+        }
+        assert_eq!(v.mode(), UvcMode::Normal);
+        assert_eq!(v.model().actuators(), Actuators::NEUTRAL);
+    }
+
+    #[test]
+    fn override_lapses_then_holds_course() {
+        let mut c = quiet(true);
+        c.after_override = AfterOverride::HoldCourse;
+        let mut v = SimVehicle::new(c).unwrap();
+        v.handle(&omp(189, 128, 2.0));
+        for _ in 0..400 {
+            v.step(0.05);
+        }
+        assert_eq!(v.mode(), UvcMode::Normal);
+        assert_eq!(v.model().actuators().motor, 189);
+        // Started facing north (yaw 90 deg) with straight fins: still north.
+        assert!((v.model().state().yaw - std::f64::consts::FRAC_PI_2).abs() < 0.01);
+    }
+
+    #[test]
+    fn servo_turns_to_the_heading() {
+        let mut v = SimVehicle::new(quiet(true)).unwrap();
+        // Facing north (compass 0); ask for east (compass 90) at 2 kn.
+        let oms = Request::Servo {
+            heading_deg: 90.0,
+            depth_ft: 0.0,
+            max_pitch_deg: 20.0,
+            speed_kn: 2.0,
+            timeout_s: 100.0,
+        };
+        v.handle(&oms);
+        for _ in 0..(80 * 20) {
+            v.step(0.05);
+        }
+        let heading = yaw_to_compass_deg(v.model().state().yaw, 0.0);
+        assert!((heading - 90.0).abs() < 2.0, "{heading}");
+    }
+
+    #[test]
+    fn safety_error_refuses_and_shows_in_state() {
+        let mut c = quiet(true);
+        c.faults = vec![super::super::faults::Fault::SafetyError {
+            start_s: 1.0,
+            end_s: 2.0,
+            code: "Sle".into(),
+        }];
+        let mut v = SimVehicle::new(c).unwrap();
+        v.handle(&omp(189, 128, 10.0));
+        for _ in 0..21 {
+            v.step(0.05);
+        }
+        assert_eq!(acks(&v.handle(&omp(189, 128, 5.0)))[0].error, 26);
+        assert_eq!(v.model().actuators(), Actuators::NEUTRAL);
+        let data = v.handle(&Request::Data {
+            compass: false,
+            gps: false,
+            state: true,
+            power: false,
+        });
+        match &data[0] {
+            Reply::State(s) => assert_eq!(s.error.as_deref(), Some("Sle")),
+            other => panic!("{other:?}"),
+        }
+        for _ in 0..20 {
+            v.step(0.05);
+        }
+        assert_eq!(acks(&v.handle(&omp(189, 128, 5.0)))[0].error, 0);
+    }
+
+    #[test]
+    fn headings_convert_both_ways() {
+        assert!((yaw_to_compass_deg(std::f64::consts::FRAC_PI_2, 0.0) - 0.0).abs() < 1e-9);
+        assert!((yaw_to_compass_deg(0.0, 0.0) - 90.0).abs() < 1e-9);
+        // declination 10 E: true 100 reads magnetic 90
+        assert!((yaw_to_compass_deg((-10.0f64).to_radians(), 10.0) - 90.0).abs() < 1e-9);
+        assert!((compass_deg_to_yaw(90.0, 10.0) - (-10.0f64).to_radians()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn lat_lon_steps_match_wgs84_degree_lengths() {
+        // At 40 N one degree of latitude is 111_035 m and of longitude 85_395 m (WGS84).
+        let (lat, lon) = enu_to_lat_lon(40.0, -74.0, 85_395.0 / 1000.0, 111_035.0 / 1000.0);
+        assert!((lat - 40.001).abs() < 2e-8, "{lat}");
+        assert!((lon + 73.999).abs() < 2e-8, "{lon}");
+    }
+
+    #[test]
+    fn spoiled_checksum_differs() {
+        assert_eq!(spoil_checksum("$ACK,8,0,0*5D\r\n"), "$ACK,8,0,0*07\r\n");
+    }
+}
