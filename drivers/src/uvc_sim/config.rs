@@ -35,6 +35,11 @@ pub enum ConfigError {
         value: f64,
         what: &'static str,
     },
+    #[error("vehicle {vehicle:?}: origin: {source}")]
+    Origin {
+        vehicle: String,
+        source: estimation::geodesy::GeodesyError,
+    },
     #[error("vehicle name {0:?} is used twice")]
     DuplicateName(String),
 }

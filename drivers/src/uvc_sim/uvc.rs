@@ -9,7 +9,9 @@ use serde::{Deserialize, Serialize};
 
 use super::config::{AfterOverride, ConfigError, VehicleConfig};
 use super::faults::FaultSchedule;
-use super::vehicle::{wrap_pi, Actuators, Pose, TrueState, VehicleModel};
+use super::vehicle::{Actuators, Pose, TrueState, VehicleModel};
+use estimation::geodesy::{Enu, Geodetic, LocalFrame};
+use estimation::heading::{compass_to_yaw, wrap_pi, yaw_to_compass};
 
 /// Metres per second in one knot.
 pub const MPS_PER_KNOT: f64 = 1852.0 / 3600.0;
@@ -232,34 +234,21 @@ impl TruthRow {
     }
 }
 
-/// Local ENU (m) -> latitude, longitude (deg) about an origin: flat earth on the WGS84 radii of
-/// curvature at the origin (sub-centimetre over the few hundred metres a lab mission spans).
-pub fn enu_to_lat_lon(origin_lat_deg: f64, origin_lon_deg: f64, e: f64, n: f64) -> (f64, f64) {
-    const A: f64 = 6_378_137.0;
-    const E2: f64 = 6.694_379_990_14e-3;
-    let lat0 = origin_lat_deg.to_radians();
-    let s = 1.0 - E2 * lat0.sin().powi(2);
-    let meridian = A * (1.0 - E2) / s.powf(1.5);
-    let normal = A / s.sqrt();
-    let lat = origin_lat_deg + (n / meridian).to_degrees();
-    let lon = origin_lon_deg + (e / (normal * lat0.cos())).to_degrees();
-    (lat, lon)
-}
-
-/// Compass (magnetic, deg) for an ENU yaw (rad): true heading = 90 deg - yaw, magnetic = true - declination.
+/// Compass (magnetic, deg, [0, 360)) for an ENU yaw (rad); the estimation crate's convention.
 pub fn yaw_to_compass_deg(yaw: f64, declination_deg: f64) -> f64 {
-    (90.0 - yaw.to_degrees() - declination_deg).rem_euclid(360.0)
+    yaw_to_compass(yaw, declination_deg)
 }
 
 /// ENU yaw (rad, wrapped) for a compass heading (magnetic, deg).
 pub fn compass_deg_to_yaw(compass_deg: f64, declination_deg: f64) -> f64 {
-    wrap_pi((90.0 - compass_deg - declination_deg).to_radians())
+    compass_to_yaw(compass_deg, declination_deg)
 }
 
 /// One simulated Iver2: UVC state machine + vehicle model + faults.
 #[derive(Debug, Clone)]
 pub struct SimVehicle {
     config: VehicleConfig,
+    frame: LocalFrame,
     model: VehicleModel,
     faults: FaultSchedule,
     rng: ChaCha8Rng,
@@ -283,6 +272,11 @@ impl SimVehicle {
     /// A vehicle at its configured start at t = 0.
     pub fn new(config: VehicleConfig) -> Result<SimVehicle, ConfigError> {
         config.validate()?;
+        let origin = Geodetic::new(config.origin.lat_deg, config.origin.lon_deg, 0.0);
+        let frame = LocalFrame::new(origin).map_err(|source| ConfigError::Origin {
+            vehicle: config.name.clone(),
+            source,
+        })?;
         let faults =
             FaultSchedule::new(config.faults.clone()).map_err(|source| ConfigError::Fault {
                 vehicle: config.name.clone(),
@@ -308,6 +302,7 @@ impl SimVehicle {
         Ok(SimVehicle {
             rng: ChaCha8Rng::seed_from_u64(config.seed.wrapping_add(0x5eed)),
             config,
+            frame,
             model,
             faults,
             mode,
@@ -448,7 +443,8 @@ impl SimVehicle {
     }
 
     fn lat_lon(&self, x: f64, y: f64) -> (f64, f64) {
-        enu_to_lat_lon(self.config.origin.lat_deg, self.config.origin.lon_deg, x, y)
+        let g = self.frame.to_geodetic(&Enu::new(x, y, 0.0));
+        (g.lat_deg, g.lon_deg)
     }
 
     fn ack(ack_type: u8, error: u16) -> Reply {
@@ -878,11 +874,37 @@ mod tests {
     }
 
     #[test]
-    fn lat_lon_steps_match_wgs84_degree_lengths() {
-        // At 40 N one degree of latitude is 111_035 m and of longitude 85_395 m (WGS84).
-        let (lat, lon) = enu_to_lat_lon(40.0, -74.0, 85_395.0 / 1000.0, 111_035.0 / 1000.0);
-        assert!((lat - 40.001).abs() < 2e-8, "{lat}");
-        assert!((lon + 73.999).abs() < 2e-8, "{lon}");
+    fn state_reports_lat_lon_of_the_fix() {
+        // At 40 N one degree of latitude is 111_035 m (WGS84): drift north 0.1 m/s for 10 s.
+        let mut c = quiet(true);
+        c.origin = super::super::config::Origin {
+            lat_deg: 40.0,
+            lon_deg: -74.0,
+        };
+        c.model.current_mps = [0.0, 0.1];
+        c.model.gps_latency_s = 0.0;
+        let mut v = SimVehicle::new(c).unwrap();
+        for _ in 0..200 {
+            v.step(0.05);
+        }
+        let data = v.handle(&Request::Data {
+            compass: false,
+            gps: false,
+            state: true,
+            power: false,
+        });
+        match &data[0] {
+            Reply::State(s) => {
+                assert!(
+                    (s.lat_deg - (40.0 + 1.0 / 111_035.0)).abs() < 1e-8,
+                    "{}",
+                    s.lat_deg
+                );
+                assert!((s.lon_deg + 74.0).abs() < 1e-9);
+                assert!((s.speed_kn - 0.1 / MPS_PER_KNOT).abs() < 1e-9);
+            }
+            other => panic!("{other:?}"),
+        }
     }
 
     #[test]

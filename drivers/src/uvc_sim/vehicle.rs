@@ -8,6 +8,8 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
+use estimation::heading::wrap_pi;
+
 use super::actuator::ActuatorMap;
 
 /// Why model parameters are unusable.
@@ -194,16 +196,6 @@ pub struct VehicleModel {
     next_fix_valid: f64,
     last_fix: Option<GpsFix>,
     gps_available: bool,
-}
-
-/// Wraps an angle to (-pi, pi].
-pub fn wrap_pi(a: f64) -> f64 {
-    let w = a.rem_euclid(std::f64::consts::TAU);
-    if w > std::f64::consts::PI {
-        w - std::f64::consts::TAU
-    } else {
-        w
-    }
 }
 
 /// Fraction of the way a first-order lag with time constant `tau` moves in `dt`.
