@@ -4,11 +4,14 @@
 pub mod actuator;
 pub mod config;
 pub mod faults;
+pub mod server;
 pub mod uvc;
 pub mod vehicle;
+pub mod wire;
 
 pub use actuator::{ActuatorMap, ActuatorMapError, SpeedMap, TurnMap};
 pub use config::{AfterOverride, Autopilot, ConfigError, Origin, SimConfig, Start, VehicleConfig};
 pub use faults::{Fault, FaultError, FaultSchedule};
+pub use server::{Endpoint, ServeOptions, Server, ServerError};
 pub use uvc::{Reply, Request, SimVehicle, TruthRow, UvcMode};
 pub use vehicle::{Actuators, GpsFix, ModelParams, Pose, TrueState, VehicleModel};

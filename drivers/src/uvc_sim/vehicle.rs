@@ -122,26 +122,10 @@ pub struct Pose {
     pub yaw: f64,
 }
 
-/// The five `$OMP` bytes as the actuators hold them (0x80 neutral).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Actuators {
-    pub yaw_top: u8,
-    pub yaw_bottom: u8,
-    pub pitch_left: u8,
-    pub pitch_right: u8,
-    pub motor: u8,
-}
+/// The five `$OMP`/`$OSI` bytes (0x80 neutral): the codec's type, so sentences carry it as is.
+pub use crate::sentence::Actuators;
 
 impl Actuators {
-    /// Everything at 0x80: fins straight, motor off.
-    pub const NEUTRAL: Actuators = Actuators {
-        yaw_top: 0x80,
-        yaw_bottom: 0x80,
-        pitch_left: 0x80,
-        pitch_right: 0x80,
-        motor: 0x80,
-    };
-
     /// Fins and motor for a motor byte and one yaw-fin byte sent to both yaw fins.
     pub fn with_motor_and_fin(motor: u8, fin: u8) -> Actuators {
         Actuators {
@@ -150,12 +134,6 @@ impl Actuators {
             motor,
             ..Actuators::NEUTRAL
         }
-    }
-}
-
-impl Default for Actuators {
-    fn default() -> Self {
-        Actuators::NEUTRAL
     }
 }
 

@@ -1,0 +1,451 @@
+//! The simulator's async shell: one task per vehicle steps its `SimVehicle` at the time scale and
+//! answers lines from any number of TCP connections (and a pty); ground truth goes to CSV.
+
+use std::collections::HashMap;
+use std::io::Write;
+use std::net::{Ipv4Addr, SocketAddr};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use futures::StreamExt;
+use tokio::io::{AsyncRead, AsyncWrite, AsyncWriteExt};
+use tokio::net::TcpListener;
+use tokio::sync::{mpsc, watch};
+use tokio::task::JoinHandle;
+use tokio::time::Instant;
+use tokio_util::codec::FramedRead;
+
+use crate::codec::{Decoded, SentenceCodec};
+
+use super::config::{ConfigError, SimConfig};
+use super::faults::Fault;
+use super::uvc::{SimVehicle, TruthRow};
+use super::wire;
+
+/// Why the server could not start or finish.
+#[derive(Debug, thiserror::Error)]
+pub enum ServerError {
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error("vehicle {vehicle:?}: cannot listen on {address}: {source}")]
+    Bind {
+        vehicle: String,
+        address: SocketAddr,
+        source: std::io::Error,
+    },
+    #[error("vehicle {vehicle:?}: cannot open a pseudo-terminal: {source}")]
+    Pty {
+        vehicle: String,
+        source: tokio_serial::Error,
+    },
+    #[error("vehicle {vehicle:?}: ground truth file {path}: {source}")]
+    Truth {
+        vehicle: String,
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("vehicle task failed: {0}")]
+    Task(String),
+}
+
+/// Overrides from the command line.
+#[derive(Debug, Clone, Default)]
+pub struct ServeOptions {
+    /// Vehicle i listens on `port + i` (0: every port picked by the OS).
+    pub port: Option<u16>,
+    /// Replaces the config's time scale.
+    pub time_scale: Option<f64>,
+    /// Also serve each vehicle on a pseudo-terminal.
+    pub pty: bool,
+    /// Write each vehicle's ground truth to `DIR/<name>-truth.csv`.
+    pub truth_dir: Option<PathBuf>,
+    /// Faults added to every vehicle.
+    pub faults: Vec<Fault>,
+}
+
+/// Where one vehicle is served.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Endpoint {
+    pub vehicle: String,
+    pub tcp: SocketAddr,
+    /// The pty slave's path, for a backseat to open as a serial port.
+    pub pty: Option<PathBuf>,
+    pub truth_csv: Option<PathBuf>,
+}
+
+impl Endpoint {
+    /// `listening vehicle=auv1 tcp=127.0.0.1:5000[ pty=/dev/pts/3][ truth=path]`: one line, no spaces
+    /// inside values (a path with spaces is printed as is; don't use one).
+    pub fn listening_line(&self) -> String {
+        let mut line = format!("listening vehicle={} tcp={}", self.vehicle, self.tcp);
+        if let Some(p) = &self.pty {
+            line.push_str(&format!(" pty={}", p.display()));
+        }
+        if let Some(p) = &self.truth_csv {
+            line.push_str(&format!(" truth={}", p.display()));
+        }
+        line
+    }
+}
+
+/// A running simulator.
+pub struct Server {
+    endpoints: Vec<Endpoint>,
+    shutdown: watch::Sender<bool>,
+    tasks: Vec<JoinHandle<Result<(), ServerError>>>,
+}
+
+enum ToVehicle {
+    Open { id: u64, tx: mpsc::Sender<Vec<u8>> },
+    Line { id: u64, decoded: Decoded },
+    Closed { id: u64 },
+}
+
+/// How a connection behaves while the link is down.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum LinkKind {
+    /// Closed at once.
+    Tcp,
+    /// Kept open, deaf and mute.
+    Pty,
+}
+
+impl Server {
+    /// Binds every vehicle's port (and pty) and starts simulating; time 0 is now.
+    pub async fn start(config: SimConfig, options: ServeOptions) -> Result<Server, ServerError> {
+        let mut config = config;
+        if let Some(scale) = options.time_scale {
+            config.time_scale = scale;
+        }
+        for v in &mut config.vehicle {
+            v.faults.extend(options.faults.iter().cloned());
+            if let Some(dir) = &options.truth_dir {
+                v.truth_csv = Some(dir.join(format!("{}-truth.csv", v.name)));
+            }
+        }
+        config.validate()?;
+        let (shutdown, _) = watch::channel(false);
+        let mut endpoints = Vec::new();
+        let mut tasks = Vec::new();
+        for (i, vc) in config.vehicle.iter().enumerate() {
+            let offset = u16::try_from(i).unwrap_or(u16::MAX);
+            let port = match (options.port, vc.port) {
+                (Some(0), _) => 0,
+                (Some(p), _) => p.saturating_add(offset),
+                (None, Some(p)) => p,
+                (None, None) => 5000u16.saturating_add(offset),
+            };
+            let address = SocketAddr::from((Ipv4Addr::LOCALHOST, port));
+            let listener =
+                TcpListener::bind(address)
+                    .await
+                    .map_err(|source| ServerError::Bind {
+                        vehicle: vc.name.clone(),
+                        address,
+                        source,
+                    })?;
+            let tcp = listener.local_addr().map_err(|source| ServerError::Bind {
+                vehicle: vc.name.clone(),
+                address,
+                source,
+            })?;
+            let truth = match &vc.truth_csv {
+                Some(path) => Some(open_truth(&vc.name, path)?),
+                None => None,
+            };
+            let vehicle = SimVehicle::new(vc.clone())?;
+            let (to_vehicle, from_conns) = mpsc::channel(256);
+            let (link_tx, link_rx) = watch::channel(false);
+            let mut pty_path = None;
+            if options.pty {
+                let (master, slave) =
+                    tokio_serial::SerialStream::pair().map_err(|source| ServerError::Pty {
+                        vehicle: vc.name.clone(),
+                        source,
+                    })?;
+                pty_path = tokio_serial::SerialPort::name(&slave).map(PathBuf::from);
+                tasks.push(tokio::spawn(serve_pty(
+                    master,
+                    slave,
+                    to_vehicle.clone(),
+                    link_rx.clone(),
+                    shutdown.subscribe(),
+                )));
+            }
+            endpoints.push(Endpoint {
+                vehicle: vc.name.clone(),
+                tcp,
+                pty: pty_path,
+                truth_csv: vc.truth_csv.clone(),
+            });
+            tasks.push(tokio::spawn(accept_loop(
+                listener,
+                to_vehicle,
+                link_rx,
+                shutdown.subscribe(),
+            )));
+            tasks.push(tokio::spawn(run_vehicle(
+                vehicle,
+                config.time_scale,
+                config.step_s,
+                truth,
+                from_conns,
+                link_tx,
+                shutdown.subscribe(),
+            )));
+        }
+        Ok(Server {
+            endpoints,
+            shutdown,
+            tasks,
+        })
+    }
+
+    pub fn endpoints(&self) -> &[Endpoint] {
+        &self.endpoints
+    }
+
+    /// Stops every task and flushes the ground truth files.
+    pub async fn shutdown(self) -> Result<(), ServerError> {
+        let _ = self.shutdown.send(true);
+        let mut first_error = None;
+        for task in self.tasks {
+            let result = match task.await {
+                Ok(r) => r,
+                Err(e) => Err(ServerError::Task(e.to_string())),
+            };
+            if let Err(e) = result {
+                first_error.get_or_insert(e);
+            }
+        }
+        first_error.map_or(Ok(()), Err)
+    }
+}
+
+struct Truth {
+    vehicle: String,
+    path: PathBuf,
+    out: std::io::BufWriter<std::fs::File>,
+}
+
+fn open_truth(vehicle: &str, path: &Path) -> Result<Truth, ServerError> {
+    let err = |source| ServerError::Truth {
+        vehicle: vehicle.to_string(),
+        path: path.to_path_buf(),
+        source,
+    };
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(err)?;
+    }
+    let file = std::fs::File::create(path).map_err(err)?;
+    let mut out = std::io::BufWriter::new(file);
+    out.write_all(TruthRow::CSV_HEADER.as_bytes())
+        .map_err(err)?;
+    Ok(Truth {
+        vehicle: vehicle.to_string(),
+        path: path.to_path_buf(),
+        out,
+    })
+}
+
+impl Truth {
+    fn error(&self, source: std::io::Error) -> ServerError {
+        ServerError::Truth {
+            vehicle: self.vehicle.clone(),
+            path: self.path.clone(),
+            source,
+        }
+    }
+    fn write(&mut self, row: &TruthRow) -> Result<(), ServerError> {
+        let line = row.csv_line();
+        self.out
+            .write_all(line.as_bytes())
+            .map_err(|e| self.error(e))
+    }
+    fn flush(&mut self) -> Result<(), ServerError> {
+        self.out.flush().map_err(|e| self.error(e))
+    }
+}
+
+/// Steps the vehicle to `target` simulation time in whole steps, writing truth rows.
+fn advance(
+    vehicle: &mut SimVehicle,
+    target: f64,
+    step_s: f64,
+    truth: &mut Option<Truth>,
+) -> Result<(), ServerError> {
+    while vehicle.time() + step_s <= target + 1e-9 {
+        let row = vehicle.step(step_s);
+        if let Some(t) = truth.as_mut() {
+            t.write(&row)?;
+        }
+    }
+    Ok(())
+}
+
+async fn run_vehicle(
+    mut vehicle: SimVehicle,
+    time_scale: f64,
+    step_s: f64,
+    mut truth: Option<Truth>,
+    mut from_conns: mpsc::Receiver<ToVehicle>,
+    link: watch::Sender<bool>,
+    mut shutdown: watch::Receiver<bool>,
+) -> Result<(), ServerError> {
+    let started = Instant::now();
+    let sim_now = |at: Instant| at.duration_since(started).as_secs_f64() * time_scale;
+    let tick = Duration::from_secs_f64((step_s / time_scale).clamp(0.001, 0.02));
+    let mut ticker = tokio::time::interval(tick);
+    ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut flush_at = Instant::now();
+    let mut conns: HashMap<u64, mpsc::Sender<Vec<u8>>> = HashMap::new();
+    let result = loop {
+        tokio::select! {
+            _ = shutdown.changed() => break Ok(()),
+            _ = ticker.tick() => {
+                if let Err(e) = advance(&mut vehicle, sim_now(Instant::now()), step_s, &mut truth) {
+                    break Err(e);
+                }
+                link.send_if_modified(|down| {
+                    let now = vehicle.link_down();
+                    let changed = *down != now;
+                    *down = now;
+                    changed
+                });
+                if flush_at.elapsed() > Duration::from_millis(500) {
+                    flush_at = Instant::now();
+                    if let Some(t) = truth.as_mut() {
+                        if let Err(e) = t.flush() {
+                            break Err(e);
+                        }
+                    }
+                }
+            }
+            message = from_conns.recv() => match message {
+                None => break Ok(()),
+                Some(ToVehicle::Open { id, tx }) => { conns.insert(id, tx); }
+                Some(ToVehicle::Closed { id }) => { conns.remove(&id); }
+                Some(ToVehicle::Line { id, decoded }) => {
+                    if let Err(e) = advance(&mut vehicle, sim_now(Instant::now()), step_s, &mut truth) {
+                        break Err(e);
+                    }
+                    if vehicle.link_down() {
+                        continue;
+                    }
+                    let Some(request) = wire::request_of(&decoded) else { continue };
+                    let replies = vehicle.handle(&request);
+                    let bytes = vehicle.corrupt_output(&wire::lines_of(&replies));
+                    if let Some(tx) = conns.get(&id) {
+                        // A backseat that does not read loses replies, as on a serial line.
+                        let _ = tx.try_send(bytes);
+                    }
+                }
+            },
+        }
+    };
+    if let Some(t) = truth.as_mut() {
+        t.flush()?;
+    }
+    result
+}
+
+async fn accept_loop(
+    listener: TcpListener,
+    to_vehicle: mpsc::Sender<ToVehicle>,
+    link: watch::Receiver<bool>,
+    mut shutdown: watch::Receiver<bool>,
+) -> Result<(), ServerError> {
+    let mut next_id = 1u64;
+    loop {
+        tokio::select! {
+            _ = shutdown.changed() => return Ok(()),
+            accepted = listener.accept() => {
+                let Ok((stream, _)) = accepted else { continue };
+                if *link.borrow() {
+                    // The link is down: the connection is dropped at once.
+                    drop(stream);
+                    continue;
+                }
+                let _ = stream.set_nodelay(true);
+                let id = next_id;
+                next_id += 1;
+                tokio::spawn(serve_stream(
+                    stream,
+                    id,
+                    LinkKind::Tcp,
+                    to_vehicle.clone(),
+                    link.clone(),
+                    shutdown.clone(),
+                ));
+            }
+        }
+    }
+}
+
+async fn serve_pty(
+    master: tokio_serial::SerialStream,
+    slave: tokio_serial::SerialStream,
+    to_vehicle: mpsc::Sender<ToVehicle>,
+    link: watch::Receiver<bool>,
+    shutdown: watch::Receiver<bool>,
+) -> Result<(), ServerError> {
+    // Holding the slave open keeps the pty alive while backseats open and close it.
+    let mut slave = slave;
+    let _ = slave.set_exclusive(false);
+    serve_stream(master, 0, LinkKind::Pty, to_vehicle, link, shutdown).await;
+    drop(slave);
+    Ok(())
+}
+
+async fn serve_stream<S>(
+    stream: S,
+    id: u64,
+    kind: LinkKind,
+    to_vehicle: mpsc::Sender<ToVehicle>,
+    mut link: watch::Receiver<bool>,
+    mut shutdown: watch::Receiver<bool>,
+) where
+    S: AsyncRead + AsyncWrite + Send + 'static,
+{
+    let (read, mut write) = tokio::io::split(stream);
+    let mut lines = FramedRead::new(read, SentenceCodec::new());
+    let (tx, mut rx) = mpsc::channel::<Vec<u8>>(64);
+    if to_vehicle.send(ToVehicle::Open { id, tx }).await.is_err() {
+        return;
+    }
+    loop {
+        tokio::select! {
+            _ = shutdown.changed() => break,
+            changed = link.changed() => {
+                if changed.is_err() || (kind == LinkKind::Tcp && *link.borrow()) {
+                    break;
+                }
+            }
+            item = lines.next() => match item {
+                Some(Ok(decoded)) => {
+                    if *link.borrow() {
+                        continue;
+                    }
+                    if to_vehicle.send(ToVehicle::Line { id, decoded }).await.is_err() {
+                        break;
+                    }
+                }
+                // End of stream or an I/O error (the held slave keeps a pty from reading EIO).
+                _ => break,
+            },
+            bytes = rx.recv() => match bytes {
+                Some(bytes) => {
+                    if *link.borrow() {
+                        continue;
+                    }
+                    if write.write_all(&bytes).await.is_err() {
+                        break;
+                    }
+                }
+                None => break,
+            },
+        }
+    }
+    let _ = write.shutdown().await;
+    let _ = to_vehicle.send(ToVehicle::Closed { id }).await;
+}

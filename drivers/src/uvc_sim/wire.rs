@@ -1,0 +1,178 @@
+//! Between sentences (the codec's types) and the UVC emulation's requests and replies.
+
+use crate::codec::Decoded;
+use crate::sentence::{
+    Ack, AckError, AckStatus, AckType, BatteryState, Compass, DataRequest, Gprmc, Mode, NmeaDate,
+    NmeaTime, Opi, Osi, SafetyError, Sentence, SentenceError,
+};
+
+use super::uvc::{ack_type, Reply, Request, UvcMode};
+
+/// The `$ACK` type that answers a sentence address, for the commands the UVC acknowledges.
+fn ack_type_of(address: &str) -> Option<u8> {
+    match address {
+        "OMSTOP" => Some(ack_type::OMSTOP),
+        "OMSTART" => Some(ack_type::OMSTART),
+        "OPOS" => Some(ack_type::OPOS),
+        "OJW" => Some(ack_type::OJW),
+        "OSD" => Some(ack_type::OSD),
+        "OMS" => Some(ack_type::OMS),
+        "OMP" => Some(ack_type::OMP),
+        _ => None,
+    }
+}
+
+/// What the UVC makes of one decoded line: a request, or nothing (other talkers, framing noise).
+/// A command whose checksum was right but whose fields were wrong is refused as bad values.
+pub fn request_of(decoded: &Decoded) -> Option<Request> {
+    match &decoded.result {
+        Ok(sentence) => request_of_sentence(sentence),
+        Err(
+            SentenceError::FieldCount { sentence, .. }
+            | SentenceError::BadNumber { sentence, .. }
+            | SentenceError::BadField { sentence, .. },
+        ) => ack_type_of(sentence).map(|ack_type| Request::Unreadable { ack_type }),
+        Err(_) => None,
+    }
+}
+
+/// The request a parsed sentence makes, if it is one the UVC answers.
+pub fn request_of_sentence(sentence: &Sentence) -> Option<Request> {
+    Some(match sentence {
+        Sentence::Osd(osd) => {
+            let asks = |d: DataRequest| osd.requests.contains(&d);
+            Request::Data {
+                compass: asks(DataRequest::Compass),
+                gps: asks(DataRequest::Gps),
+                state: asks(DataRequest::State),
+                power: asks(DataRequest::Power),
+            }
+        }
+        Sentence::Omp(omp) => Request::Primitive {
+            actuators: omp.actuators(),
+            timeout_s: f64::from(omp.timeout_s),
+        },
+        Sentence::Oms(oms) => Request::Servo {
+            heading_deg: oms.heading_deg,
+            depth_ft: oms.depth_ft,
+            max_pitch_deg: oms.max_pitch_deg,
+            speed_kn: oms.speed_kn,
+            timeout_s: f64::from(oms.timeout_s),
+        },
+        Sentence::OmStart(_) => Request::Start,
+        Sentence::OmStop(_) => Request::Stop,
+        Sentence::Ojw(ojw) => Request::JumpToWaypoint {
+            waypoint: i64::from(ojw.waypoint),
+        },
+        Sentence::Opos(p) => Request::Position {
+            lat_deg: p.lat_deg,
+            lon_deg: p.lon_deg,
+        },
+        _ => return None,
+    })
+}
+
+fn mode_of(mode: UvcMode) -> Mode {
+    match mode {
+        UvcMode::Park => Mode::Park,
+        UvcMode::Normal => Mode::Normal,
+        UvcMode::Stopped => Mode::Stopped,
+        UvcMode::ManualOverride => Mode::ManualOverride,
+        UvcMode::Servo => Mode::Servo,
+    }
+}
+
+/// NMEA time and date of a simulation time (s from 2026-01-01 00:00 UTC; the date is nominal).
+fn nmea_time(t: f64) -> (NmeaTime, NmeaDate) {
+    let t = t.max(0.0);
+    let day_s = t.rem_euclid(86_400.0);
+    let days = (t / 86_400.0).floor() as u64;
+    let hour = (day_s / 3600.0).floor();
+    let minute = ((day_s - hour * 3600.0) / 60.0).floor();
+    let second = day_s - hour * 3600.0 - minute * 60.0;
+    let time = NmeaTime {
+        hour: hour as u8,
+        minute: minute as u8,
+        second: (second * 100.0).floor() / 100.0,
+    };
+    // Day of a 28-day nominal month is enough for a simulated date.
+    let date = NmeaDate {
+        day: (days % 28 + 1) as u8,
+        month: 1,
+        year: 26,
+    };
+    (time, date)
+}
+
+/// The sentence a reply goes out as.
+pub fn sentence_of(reply: &Reply) -> Sentence {
+    match reply {
+        Reply::Compass(c) => Sentence::Compass(Compass {
+            heading_deg: c.heading_deg,
+            pitch_deg: c.pitch_deg,
+            roll_deg: c.roll_deg,
+            temp_c: c.temp_c,
+            depth_ft: c.depth_ft,
+        }),
+        Reply::Gps(g) => {
+            let (time, date) = nmea_time(g.t);
+            let some = |x: f64| if g.valid { Some(x) } else { None };
+            Sentence::Gprmc(Gprmc {
+                time: Some(time),
+                valid: g.valid,
+                lat_deg: some(g.lat_deg),
+                lon_deg: some(g.lon_deg),
+                speed_kn: some(g.speed_kn),
+                course_deg: some(g.course_deg),
+                date: Some(date),
+                magnetic_variation_deg: None,
+                extra: Vec::new(),
+            })
+        }
+        Reply::State(s) => Sentence::Osi(Osi {
+            actuators: s.actuators,
+            mode: mode_of(s.mode),
+            next_waypoint: s
+                .next_waypoint
+                .clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32,
+            lat_deg: s.lat_deg,
+            lon_deg: s.lon_deg,
+            speed_kn: s.speed_kn,
+            distance_to_next_m: s.distance_to_next_m,
+            error: match &s.error {
+                None => SafetyError::None,
+                Some(code) => SafetyError::from_code(code),
+            },
+            altimeter_ft: s.altimeter_ft,
+            park_time_s: s.park_time_s,
+            declination_deg: Some(s.declination_deg),
+            extra: vec!["backseat".to_string(), "0".to_string()],
+        }),
+        Reply::Power(p) => Sentence::Opi(Opi {
+            battery_percent: p.percent,
+            energy_wh: p.wh_remaining,
+            power_w: p.watts,
+            voltage_v: p.volts,
+            current_a: -p.amps,
+            minutes: p.minutes_to_empty,
+            state: match p.state {
+                'C' => BatteryState::Charging,
+                'F' => BatteryState::Full,
+                _ => BatteryState::Discharging,
+            },
+            leak: p.leak,
+            extra: Vec::new(),
+        }),
+        Reply::Ack(a) => Sentence::Ack(Ack {
+            command: AckType::from_code(u16::from(a.ack_type)),
+            status: AckStatus::from_code(u16::from(a.status)),
+            error: AckError::from_code(a.error),
+            extra: Vec::new(),
+        }),
+    }
+}
+
+/// The lines (`$...*hh\r\n`) of a batch of replies.
+pub fn lines_of(replies: &[Reply]) -> Vec<String> {
+    replies.iter().map(|r| sentence_of(r).to_line()).collect()
+}
