@@ -1,13 +1,120 @@
-//! `circum uvc-sim`.
+//! `circum uvc-sim`: serve simulated Iver2 frontseats on TCP ports (and pseudo-terminals).
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use anyhow::Context;
+use drivers::uvc_sim::{Fault, ServeOptions, Server, SimConfig};
 
 /// Arguments of `circum uvc-sim`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Remaining arguments (this subcommand is being built).
-    #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
-    rest: Vec<String>,
+    /// Simulator TOML (`[[vehicle]]` tables); none: one Iver2-like vehicle with defaults.
+    config: Option<PathBuf>,
+    /// TCP port of the first vehicle on 127.0.0.1 (vehicle i gets PORT + i; 0: OS-assigned).
+    #[arg(long)]
+    port: Option<u16>,
+    /// Simulation seconds per wall second (20: twenty times faster than real time).
+    #[arg(long)]
+    time_scale: Option<f64>,
+    /// Also serve each vehicle on a pseudo-terminal (its path is printed).
+    #[arg(long)]
+    pty: bool,
+    /// Write each vehicle's ground truth to DIR/<name>-truth.csv.
+    #[arg(long)]
+    truth_dir: Option<PathBuf>,
+    /// A fault for every vehicle, as a TOML inline table, e.g.
+    /// '{kind = "gps_dropout", start_s = 10.0, end_s = 20.0}' (repeatable).
+    #[arg(long = "fault")]
+    faults: Vec<String>,
+    /// Start every vehicle with its backseat mission running (mode N) instead of parked.
+    #[arg(long)]
+    start_in_mission: bool,
+    /// Exit after this many wall-clock seconds (default: run until Ctrl-C).
+    #[arg(long)]
+    stop_after: Option<f64>,
+}
+
+#[derive(serde::Deserialize)]
+struct FaultArg {
+    fault: Fault,
+}
+
+/// One `--fault` value.
+fn parse_fault(text: &str) -> anyhow::Result<Fault> {
+    let wrapped: FaultArg = toml::from_str(&format!("fault = {text}"))
+        .with_context(|| format!("--fault {text:?}"))?;
+    Ok(wrapped.fault)
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("circum uvc-sim is not built yet (arguments: {:?})", args.rest)
+    let mut config = match &args.config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            SimConfig::from_toml(&text).with_context(|| format!("in {}", path.display()))?
+        }
+        None => SimConfig::default(),
+    };
+    if args.start_in_mission {
+        for v in &mut config.vehicle {
+            v.start_in_mission = true;
+        }
+    }
+    let faults = args
+        .faults
+        .iter()
+        .map(|f| parse_fault(f))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    if let Some(s) = args.stop_after {
+        anyhow::ensure!(s > 0.0 && s.is_finite(), "--stop-after {s} must be > 0");
+    }
+    let options = ServeOptions {
+        port: args.port,
+        time_scale: args.time_scale,
+        pty: args.pty,
+        truth_dir: args.truth_dir.clone(),
+        faults,
+    };
+    let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+    runtime.block_on(async move {
+        let server = Server::start(config, options).await?;
+        let mut stdout = std::io::stdout().lock();
+        for endpoint in server.endpoints() {
+            writeln!(stdout, "{}", endpoint.listening_line())?;
+        }
+        stdout.flush()?;
+        drop(stdout);
+        match args.stop_after {
+            Some(s) => {
+                tokio::select! {
+                    _ = tokio::time::sleep(std::time::Duration::from_secs_f64(s)) => {}
+                    _ = tokio::signal::ctrl_c() => {}
+                }
+            }
+            None => {
+                tokio::signal::ctrl_c().await.context("waiting for Ctrl-C")?;
+            }
+        }
+        server.shutdown().await?;
+        anyhow::Ok(())
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fault_argument_is_a_toml_inline_table() {
+        let f = parse_fault("{kind = \"gps_dropout\", start_s = 10.0, end_s = 20.0}").unwrap();
+        assert_eq!(
+            f,
+            Fault::GpsDropout {
+                start_s: 10.0,
+                end_s: 20.0
+            }
+        );
+        assert!(parse_fault("{kind = \"gps_dropout\", start = 1.0}").is_err());
+    }
 }

@@ -141,6 +141,8 @@ pub struct StateReply {
     pub altimeter_ft: f64,
     pub park_time_s: f64,
     pub declination_deg: f64,
+    /// The simulation clock (s) when the reply was made (sent as an extra field, simulator only).
+    pub sim_time_s: f64,
 }
 
 /// `$OPI` data.
@@ -653,6 +655,7 @@ impl SimVehicle {
             altimeter_ft: 0.0,
             park_time_s: 0.0,
             declination_deg: self.config.declination_deg,
+            sim_time_s: self.time(),
         })
     }
 

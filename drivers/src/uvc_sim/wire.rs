@@ -146,7 +146,13 @@ pub fn sentence_of(reply: &Reply) -> Sentence {
             altimeter_ft: s.altimeter_ft,
             park_time_s: s.park_time_s,
             declination_deg: Some(s.declination_deg),
-            extra: vec!["backseat".to_string(), "0".to_string()],
+            // Fields 12-14: mission name, remaining mission time, and (simulator only) the
+            // simulation clock in seconds, so scripted backseats can time what they see.
+            extra: vec![
+                "backseat".to_string(),
+                "0".to_string(),
+                format!("{:.3}", s.sim_time_s),
+            ],
         }),
         Reply::Power(p) => Sentence::Opi(Opi {
             battery_percent: p.percent,
