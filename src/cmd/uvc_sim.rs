@@ -42,8 +42,8 @@ struct FaultArg {
 
 /// One `--fault` value.
 fn parse_fault(text: &str) -> anyhow::Result<Fault> {
-    let wrapped: FaultArg = toml::from_str(&format!("fault = {text}"))
-        .with_context(|| format!("--fault {text:?}"))?;
+    let wrapped: FaultArg =
+        toml::from_str(&format!("fault = {text}")).with_context(|| format!("--fault {text:?}"))?;
     Ok(wrapped.fault)
 }
 
@@ -93,7 +93,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 }
             }
             None => {
-                tokio::signal::ctrl_c().await.context("waiting for Ctrl-C")?;
+                tokio::signal::ctrl_c()
+                    .await
+                    .context("waiting for Ctrl-C")?;
             }
         }
         server.shutdown().await?;
