@@ -97,7 +97,8 @@ pub enum Request {
     JumpToWaypoint { waypoint: i64 },
     /// `$OPOS`.
     Position { lat_deg: f64, lon_deg: f64 },
-    /// A command of this `$ACK` type whose fields did not parse: refused as bad values.
+    /// A command of this `$ACK` type whose fields did not parse: refused as bad values
+    /// (`$OMS` 20, `$OMP` 21, `$OJW` 19, `$OPOS` 18; other types get no answer).
     Unreadable { ack_type: u8 },
 }
 
@@ -574,7 +575,8 @@ impl SimVehicle {
                     ack_type::OMP => ack_error::BAD_OMP,
                     ack_type::OJW => ack_error::BAD_OJW,
                     ack_type::OPOS => ack_error::BAD_OPOS,
-                    _ => ack_error::BAD_OMP,
+                    // No bad-value code is known for other commands: they go unanswered.
+                    _ => return Vec::new(),
                 };
                 vec![Self::ack(ack_type, err)]
             }
@@ -706,7 +708,8 @@ fn spoil_checksum(line: &str) -> String {
     };
     let digits = line.get(star + 1..star + 3).unwrap_or("");
     let good = u8::from_str_radix(digits, 16).unwrap_or(0);
-    format!("{}*{:02X}{}", &line[..star], good ^ 0x5A, &line[star + 3..])
+    let rest = line.get(star + 3..).unwrap_or("");
+    format!("{}*{:02X}{}", &line[..star], good ^ 0x5A, rest)
 }
 
 #[cfg(test)]

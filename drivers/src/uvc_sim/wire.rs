@@ -31,7 +31,9 @@ pub fn request_of(decoded: &Decoded) -> Option<Request> {
             SentenceError::FieldCount { sentence, .. }
             | SentenceError::BadNumber { sentence, .. }
             | SentenceError::BadField { sentence, .. },
-        ) => ack_type_of(sentence).map(|ack_type| Request::Unreadable { ack_type }),
+        ) => ack_type_of(sentence)
+            .filter(|t| [ack_type::OMS, ack_type::OMP, ack_type::OJW, ack_type::OPOS].contains(t))
+            .map(|ack_type| Request::Unreadable { ack_type }),
         Err(_) => None,
     }
 }
