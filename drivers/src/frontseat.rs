@@ -4,6 +4,27 @@
 //! The state machine decides what to send and when (the `$OSD` poll, re-sending the held
 //! `$OMP`/`$OMS` before its timeout lapses, never re-sending a refused command) and keeps the
 //! link's state and its named conditions. Time is an argument (f64 seconds).
+//!
+//! The executive's use of the async part:
+//!
+//! ```no_run
+//! # async fn demo() {
+//! use drivers::frontseat::{FrontseatClient, FrontseatConfig, FrontseatEvent, HelmCommand};
+//! use drivers::sentence::{Actuators, Omp};
+//! use drivers::transport::TransportConfig;
+//!
+//! let config = FrontseatConfig::new(TransportConfig::Tcp { address: "127.0.0.1:5000".into() });
+//! let mut client = FrontseatClient::spawn(config, tokio::time::Instant::now());
+//! let omp = Omp::from_actuators(Actuators { motor: 0xA0, ..Actuators::NEUTRAL }, 4);
+//! client.hold(HelmCommand::Primitive(omp)).await.unwrap();
+//! while let Some(event) = client.next_event().await {
+//!     if let FrontseatEvent::Osi { t, osi } = event {
+//!         println!("{t}: mode {:?} at {} {}", osi.mode, osi.lat_deg, osi.lon_deg);
+//!     }
+//! }
+//! client.shutdown().await;
+//! # }
+//! ```
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -117,7 +138,8 @@ pub enum Condition {
     /// An `$ACK` with status error for the held command's type. Clears when a different command
     /// is given or the command is released, or (except for bad-value errors 18-22, which only a
     /// different command can fix) when `$OSI` reports a different mode or safety error than
-    /// when the refusal came: the command is then tried once more, never blindly.
+    /// when the refusal came: the command is then tried once more, never blindly. A reconnect
+    /// does not clear it.
     CommandRefused { command: AckType, error: AckError },
 }
 
@@ -328,7 +350,8 @@ impl FrontseatLink {
         }
         let mut t = self.next_poll;
         if !self.has(&Condition::NoData) {
-            t = t.min(self.last_rx + self.config.no_data_timeout_s);
+            // just past the limit: the condition needs strictly more than it
+            t = t.min(self.last_rx + self.config.no_data_timeout_s + 1e-3);
         }
         if let Some(due) = self.command_due() {
             t = t.min(due);

@@ -1122,6 +1122,10 @@ fn nmea_angle(
         return Err(bad());
     }
     let magnitude = degrees + minutes / 60.0;
+    let limit = if degree_digits == 2 { 90.0 } else { 180.0 };
+    if magnitude > limit {
+        return Err(bad());
+    }
     let h = f.text(hemisphere);
     if h.len() == 1 && h.starts_with(positive) {
         Ok(Some(magnitude))
@@ -1295,7 +1299,9 @@ impl Sentence {
             Sentence::Gprmc(g) => {
                 b.push_str("GPRMC,");
                 if let Some(t) = g.time {
-                    let _ = write!(b, "{:02}{:02}{:05.2}", t.hour, t.minute, t.second);
+                    // 60.996 would round to "61.00", which is no second; a leap second ends at 60.99
+                    let second = if t.second >= 60.995 { 60.99 } else { t.second };
+                    let _ = write!(b, "{:02}{:02}{:05.2}", t.hour, t.minute, second);
                 }
                 b.push(',');
                 b.push(if g.valid { 'A' } else { 'V' });

@@ -525,7 +525,7 @@ fn mode() -> impl Strategy<Value = Mode> {
         Just(Mode::ManualOverride),
         Just(Mode::Servo),
         Just(Mode::Mission),
-        "[B-LO-RT-VX-Z][a-z]{0,2}".prop_map(Mode::Other),
+        "[B-LOQRT-VX-Z][a-z]{0,2}".prop_map(Mode::Other),
     ]
 }
 
@@ -787,4 +787,32 @@ proptest! {
         let last = items.last().unwrap();
         prop_assert!(matches!(last.result, Ok(Sentence::Ack(_))), "{:?}", items);
     }
+}
+
+#[test]
+fn gprmc_edges_stay_canonical() {
+    // a leap second close to its end does not round to "61.00"
+    let Sentence::Gprmc(g) = Sentence::parse(&frame("GPRMC,235960.999,A,,,,,,,,,")).unwrap() else {
+        panic!()
+    };
+    assert_eq!(g.time.unwrap().second, 60.999);
+    let line = Sentence::Gprmc(g).to_line();
+    assert!(line.starts_with("$GPRMC,235960.99,A,"), "{line}");
+    assert!(Sentence::parse(&line).is_ok());
+    // minutes that round up carry into the degrees
+    let Sentence::Gprmc(g) = Sentence::parse(&frame("GPRMC,,A,4759.9999999,S,,,,,,,")).unwrap()
+    else {
+        panic!()
+    };
+    let line = Sentence::Gprmc(g).to_line();
+    assert!(line.starts_with("$GPRMC,,A,4800.00000,S,"), "{line}");
+    // latitudes past the pole are not numbers a GPS sends
+    assert!(matches!(
+        Sentence::parse(&frame("GPRMC,,A,9100.000,N,,,,,,,")),
+        Err(SentenceError::BadNumber { field: "lat", .. })
+    ));
+    assert!(matches!(
+        Sentence::parse(&frame("GPRMC,,A,,,18100.000,E,,,,,")),
+        Err(SentenceError::BadNumber { field: "lon", .. })
+    ));
 }
