@@ -246,6 +246,10 @@ async fn constant_omp_gives_the_mapped_v_and_omega(via: Via) {
     let ve = slope(&fixes.iter().map(|f| (f.0, f.1)).collect::<Vec<_>>());
     let vn = slope(&fixes.iter().map(|f| (f.0, f.2)).collect::<Vec<_>>());
     let v_gps = ve.hypot(vn);
+    eprintln!(
+        "{via:?}: v from {} GPS fixes = {v_gps:.4} m/s (map {v_map})",
+        fixes.len()
+    );
     assert!(
         (v_gps - v_map).abs() < 0.1,
         "v from GPS {v_gps} vs map {v_map}"
@@ -257,6 +261,10 @@ async fn constant_omp_gives_the_mapped_v_and_omega(via: Via) {
     unwrap_deg(&mut headings);
     assert!(headings.len() >= 20, "only {} headings", headings.len());
     let omega = -slope(&headings).to_radians();
+    eprintln!(
+        "{via:?}: omega from {} compass readings = {omega:.5} rad/s (map {omega_map})",
+        headings.len()
+    );
     assert!(
         (omega - omega_map).abs() < 0.004,
         "omega from compass {omega} vs map {omega_map}"

@@ -168,7 +168,9 @@ pub struct VehicleModel {
     map: ActuatorMap,
     state: TrueState,
     actuators: Actuators,
-    rng: ChaCha8Rng,
+    /// GPS noise, on its own stream so fixes do not depend on how often the compass is read.
+    gps_rng: ChaCha8Rng,
+    compass_rng: ChaCha8Rng,
     /// Recent true positions (t, x, y), oldest first, long enough to look back one latency.
     history: VecDeque<(f64, f64, f64)>,
     next_fix_valid: f64,
@@ -209,7 +211,8 @@ impl VehicleModel {
                 omega: 0.0,
             },
             actuators: Actuators::NEUTRAL,
-            rng: ChaCha8Rng::seed_from_u64(seed),
+            gps_rng: ChaCha8Rng::seed_from_u64(seed),
+            compass_rng: ChaCha8Rng::seed_from_u64(seed ^ 0xC0A5_5EED),
             history,
             last_fix: None,
             gps_available: true,
@@ -310,7 +313,7 @@ impl VehicleModel {
             };
             let noise = Normal::new(0.0, self.params.gps_noise_m).ok();
             let (nx, ny) = match noise {
-                Some(n) => (n.sample(&mut self.rng), n.sample(&mut self.rng)),
+                Some(n) => (n.sample(&mut self.gps_rng), n.sample(&mut self.gps_rng)),
                 None => (0.0, 0.0),
             };
             self.last_fix = Some(GpsFix {
@@ -354,7 +357,7 @@ impl VehicleModel {
     pub fn measure_yaw(&mut self) -> f64 {
         let sd = self.params.compass_noise_deg.to_radians();
         let noise = Normal::new(0.0, sd)
-            .map(|n| n.sample(&mut self.rng))
+            .map(|n| n.sample(&mut self.compass_rng))
             .unwrap_or(0.0);
         wrap_pi(self.state.yaw + noise)
     }
@@ -477,6 +480,27 @@ mod tests {
         };
         assert_eq!(run(7), run(7));
         assert_ne!(run(7), run(8));
+    }
+
+    #[test]
+    fn gps_noise_does_not_depend_on_compass_reads() {
+        let run = |reads: usize| {
+            let mut m = VehicleModel::new(
+                ModelParams::default(),
+                ActuatorMap::default(),
+                start(),
+                0.0,
+                3,
+            );
+            for _ in 0..40 {
+                for _ in 0..reads {
+                    m.measure_yaw();
+                }
+                m.step(0.05);
+            }
+            m.last_fix().unwrap()
+        };
+        assert_eq!(run(0), run(3));
     }
 
     #[test]
