@@ -184,3 +184,77 @@ pub fn sentence_of(reply: &Reply) -> Sentence {
 pub fn lines_of(replies: &[Reply]) -> Vec<String> {
     replies.iter().map(|r| sentence_of(r).to_line()).collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::uvc_sim::uvc::{AckReply, StateReply};
+    use crate::uvc_sim::Actuators;
+
+    #[test]
+    fn nmea_time_of_a_simulation_time() {
+        let (time, date) = nmea_time(3_723.456);
+        assert_eq!((time.hour, time.minute), (1, 2));
+        assert!((time.second - 3.45).abs() < 1e-9);
+        assert_eq!((date.day, date.month, date.year), (1, 1, 26));
+        assert_eq!(nmea_time(86_400.0 * 2.0 + 1.0).1.day, 3);
+    }
+
+    #[test]
+    fn state_reply_goes_out_as_an_osi_the_codec_reads_back() {
+        let reply = Reply::State(StateReply {
+            actuators: Actuators::with_motor_and_fin(189, 148),
+            mode: UvcMode::Servo,
+            next_waypoint: 0,
+            lat_deg: 40.3377972,
+            lon_deg: -74.6335917,
+            speed_kn: 2.43,
+            distance_to_next_m: 0.0,
+            error: Some("Sle".to_string()),
+            altimeter_ft: 0.0,
+            park_time_s: 0.0,
+            declination_deg: -12.5,
+            sim_time_s: 12.25,
+        });
+        let line = sentence_of(&reply).to_line();
+        assert!(
+            line.starts_with("$OSI,94948080BD,A,0,40.3377972,-74.6335917,2.43,"),
+            "{line}"
+        );
+        match Sentence::parse(&line).unwrap() {
+            Sentence::Osi(osi) => {
+                assert_eq!(osi.mode, Mode::Servo);
+                assert_eq!(osi.error, SafetyError::Leak);
+                assert_eq!(osi.declination_deg, Some(-12.5));
+                assert_eq!(osi.extra[2], "12.250");
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn commands_become_requests_and_malformed_ones_bad_values() {
+        let decode = |line: &str| Decoded {
+            line: line.to_string(),
+            result: Sentence::parse(line),
+        };
+        let omp = decode(&crate::sentence::frame("OMP,94948080BD,00,5"));
+        assert_eq!(
+            request_of(&omp),
+            Some(Request::Primitive {
+                actuators: Actuators::with_motor_and_fin(189, 148),
+                timeout_s: 5.0
+            })
+        );
+        let bad = decode(&crate::sentence::frame("OMP,94948080ZZ,00,5"));
+        assert_eq!(request_of(&bad), Some(Request::Unreadable { ack_type: 10 }));
+        let bad_sum = decode("$OMP,94948080BD,00,5*00");
+        assert_eq!(request_of(&bad_sum), None);
+        let ack = Reply::Ack(AckReply {
+            ack_type: 10,
+            status: 1,
+            error: 26,
+        });
+        assert_eq!(lines_of(&[ack]), vec!["$ACK,10,1,26*51\r\n".to_string()]);
+    }
+}
