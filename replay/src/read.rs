@@ -460,42 +460,18 @@ impl<R: Read> LogReader<R> {
 
     /// Decode a whole chunk; apply its records only if all of it (and its CRC) is good.
     fn handle_chunk(&mut self, data: &[u8], start: u64) {
-        let bad = |this: &mut Self, why: String| {
-            this.report.skipped.push(Skipped {
+        match decode_chunk(data) {
+            Ok(records) => {
+                for record in records {
+                    self.apply(record);
+                }
+            }
+            Err(e) => self.report.skipped.push(Skipped {
                 offset: start,
                 bytes: RECORD_PREFIX + data.len() as u64,
                 records: 1,
-                reason: SkipReason::BadChunk(why),
-            })
-        };
-        let (header, body) = match mcap::parse_record(op::CHUNK, data) {
-            Ok(McapRecord::Chunk { header, data }) => (header, data),
-            Ok(_) => return bad(self, "not a chunk".into()),
-            Err(e) => return bad(self, e.to_string()),
-        };
-        if header.uncompressed_size > RECORD_LENGTH_LIMIT as u64 {
-            return bad(
-                self,
-                format!(
-                    "uncompressed size {} exceeds the limit {RECORD_LENGTH_LIMIT}",
-                    header.uncompressed_size
-                ),
-            );
-        }
-        let mut records = Vec::new();
-        let reader = match mcap::read::ChunkReader::new(header, &body) {
-            Ok(r) => r,
-            Err(e) => return bad(self, e.to_string()),
-        };
-        // The CRC is checked after the last record, so collect before applying any.
-        for record in reader {
-            match record {
-                Ok(r) => records.push(r),
-                Err(e) => return bad(self, e.to_string()),
-            }
-        }
-        for record in records {
-            self.apply(record);
+                reason: SkipReason::BadChunk(e.to_string()),
+            }),
         }
     }
 
@@ -569,6 +545,37 @@ impl<R: Read> Iterator for LogReader<R> {
     fn next(&mut self) -> Option<Self::Item> {
         self.next_message().transpose()
     }
+}
+
+/// The records of one chunk record (its body `data`), all or none.
+///
+/// The mcap crate's `ChunkReader` trusts the lengths inside a chunk (a corrupt one can ask for
+/// exabytes), so the chunk goes through a linear reader of its own, which checks the CRC of the
+/// whole decompressed chunk before yielding anything and bounds every length.
+fn decode_chunk(data: &[u8]) -> Result<Vec<McapRecord<'static>>, mcap::McapError> {
+    let options = LinearReaderOptions::default()
+        .with_skip_start_magic(true)
+        .with_skip_end_magic(true)
+        .with_prevalidate_chunk_crcs(true)
+        .with_record_length_limit(RECORD_LENGTH_LIMIT);
+    let mut reader = LinearReader::new_with_options(options);
+    let mut prefix = [0u8; RECORD_PREFIX as usize];
+    prefix[0] = op::CHUNK;
+    prefix[1..].copy_from_slice(&(data.len() as u64).to_le_bytes());
+    let mut src = (&prefix[..]).chain(data);
+    let mut records = Vec::new();
+    while let Some(event) = reader.next_event() {
+        match event? {
+            LinearReadEvent::ReadRequest(need) => {
+                let n = src.read(reader.insert(need.clamp(1, READ_SIZE)))?;
+                reader.notify_read(n);
+            }
+            LinearReadEvent::Record { opcode, data } => {
+                records.push(mcap::parse_record(opcode, data)?.into_owned());
+            }
+        }
+    }
+    Ok(records)
 }
 
 /// The mcap crate slices an attachment's body assuming its lengths are consistent; check first.
