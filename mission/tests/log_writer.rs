@@ -53,10 +53,12 @@ fn finished_file_is_fully_indexed_for_the_mcap_crate() {
     for k in 0..200 {
         let t = 100.0 + k as f64 * 0.05;
         w.write_now(t, &control(t)).unwrap();
-        w.write(t, t - 0.2, &LocationFix::new(t - 0.2, 41.5, -70.25, 0.0)).unwrap();
+        w.write(t, t - 0.2, &LocationFix::new(t - 0.2, 41.5, -70.25, 0.0))
+            .unwrap();
         n += 2;
         if k % 20 == 0 {
-            w.write_now(t, &LogEvent::new(t, LogLevel::Info, "test", "tick")).unwrap();
+            w.write_now(t, &LogEvent::new(t, LogLevel::Info, "test", "tick"))
+                .unwrap();
             n += 1;
         }
         w.maybe_flush(t).unwrap();
@@ -70,7 +72,9 @@ fn finished_file_is_fully_indexed_for_the_mcap_crate() {
     assert!(path.ends_with("auv1_20261213T141500Z.mcap"));
 
     let bytes = std::fs::read(path).unwrap();
-    let index = mcap::Summary::read(&bytes).unwrap().expect("a summary section");
+    let index = mcap::Summary::read(&bytes)
+        .unwrap()
+        .expect("a summary section");
     let stats = index.stats.as_ref().expect("statistics");
     assert_eq!(stats.message_count, n);
     assert_eq!(stats.channel_count, 3);
@@ -90,11 +94,23 @@ fn finished_file_is_fully_indexed_for_the_mcap_crate() {
         .values()
         .map(|c| {
             let s = c.schema.as_ref().unwrap();
-            (c.topic.clone(), c.message_encoding.clone(), s.name.clone(), s.encoding.clone())
+            (
+                c.topic.clone(),
+                c.message_encoding.clone(),
+                s.name.clone(),
+                s.encoding.clone(),
+            )
         })
         .collect();
     topics.sort();
-    let j = |a: &str, b: &str| (a.to_string(), "json".to_string(), b.to_string(), "jsonschema".to_string());
+    let j = |a: &str, b: &str| {
+        (
+            a.to_string(),
+            "json".to_string(),
+            b.to_string(),
+            "jsonschema".to_string(),
+        )
+    };
     assert_eq!(
         topics,
         vec![
@@ -104,7 +120,11 @@ fn finished_file_is_fully_indexed_for_the_mcap_crate() {
         ]
     );
     // The schema stored is the one generated from the type.
-    let fix_schema = index.schemas.values().find(|s| s.name == "foxglove.LocationFix").unwrap();
+    let fix_schema = index
+        .schemas
+        .values()
+        .find(|s| s.name == "foxglove.LocationFix")
+        .unwrap();
     let stored: serde_json::Value = serde_json::from_slice(&fix_schema.data).unwrap();
     assert_eq!(stored, LocationFix::schema_json());
 
@@ -113,7 +133,10 @@ fn finished_file_is_fully_indexed_for_the_mcap_crate() {
     assert_eq!(md.metadata["vehicle"], "auv1");
     assert_eq!(md.metadata["start_utc"], "2026-12-13T14:15:00Z");
     assert_eq!(md.metadata["origin_lat_deg"].parse::<f64>().unwrap(), 41.5);
-    assert_eq!(md.metadata["origin_lon_deg"].parse::<f64>().unwrap(), -70.25);
+    assert_eq!(
+        md.metadata["origin_lon_deg"].parse::<f64>().unwrap(),
+        -70.25
+    );
     assert_eq!(md.metadata["origin_alt_m"].parse::<f64>().unwrap(), 1.5);
     assert_eq!(md.metadata["part"], "0");
     let att = mcap::read::attachment(&bytes, &index.attachment_indexes[0]).unwrap();
@@ -129,7 +152,10 @@ fn finished_file_is_fully_indexed_for_the_mcap_crate() {
     assert!(messages.windows(2).all(|m| m[0].log_time <= m[1].log_time));
     let first: ControlState = serde_json::from_slice(&messages[0].data).unwrap();
     assert_eq!(first, control(100.0));
-    let fix = messages.iter().find(|m| m.channel.topic == "/gps/fix").unwrap();
+    let fix = messages
+        .iter()
+        .find(|m| m.channel.topic == "/gps/fix")
+        .unwrap();
     assert_eq!(fix.publish_time, 99_800_000_000);
     assert_eq!(fix.sequence, 1);
 }
@@ -155,9 +181,16 @@ fn chunks_close_at_their_size_limit() {
     let expected = 1000u64.div_ceil(4096u64.div_ceil(record));
     let got = index.chunk_indexes.len() as u64;
     // The first chunk also carries the schema and channel, so it closes a little early.
-    assert!(got == expected || got == expected + 1, "{got} chunks, about {expected} expected");
+    assert!(
+        got == expected || got == expected + 1,
+        "{got} chunks, about {expected} expected"
+    );
     for c in &index.chunk_indexes {
-        assert!(c.uncompressed_size <= 4096 + record + 2048, "chunk of {}", c.uncompressed_size);
+        assert!(
+            c.uncompressed_size <= 4096 + record + 2048,
+            "chunk of {}",
+            c.uncompressed_size
+        );
     }
 }
 
@@ -191,7 +224,11 @@ fn rotation_by_size_makes_parts_each_complete() {
     for (part, path) in summary.files.iter().enumerate() {
         let bytes = std::fs::read(path).unwrap();
         // Each part stays near its limit: it is cut at the first chunk boundary past it.
-        assert!(bytes.len() < 20_000 + 2048 + 4096, "part {part} is {} bytes", bytes.len());
+        assert!(
+            bytes.len() < 20_000 + 2048 + 4096,
+            "part {part} is {} bytes",
+            bytes.len()
+        );
         let index = mcap::Summary::read(&bytes).unwrap().unwrap();
         let md = mcap::read::metadata(&bytes, &index.metadata_indexes[0]).unwrap();
         assert_eq!(md.metadata["part"], part.to_string());
@@ -201,7 +238,10 @@ fn rotation_by_size_makes_parts_each_complete() {
             .unwrap()
             .collect::<Result<_, _>>()
             .unwrap();
-        assert_eq!(index.stats.as_ref().unwrap().message_count, messages.len() as u64);
+        assert_eq!(
+            index.stats.as_ref().unwrap().message_count,
+            messages.len() as u64
+        );
         // Parts follow each other in time, without gaps or overlap.
         assert!(messages[0].log_time > last_time || part == 0);
         last_time = messages.last().unwrap().log_time;
@@ -214,8 +254,13 @@ fn rotation_by_size_makes_parts_each_complete() {
 #[test]
 fn bad_inputs_give_errors_that_name_them() {
     let dir = tempfile::tempdir().unwrap();
-    let err = LogWriter::create(config(dir.path()), run_info("auv/1")).err().unwrap();
-    assert!(matches!(err, LogError::BadVehicleId(ref id) if id == "auv/1"), "{err}");
+    let err = LogWriter::create(config(dir.path()), run_info("auv/1"))
+        .err()
+        .unwrap();
+    assert!(
+        matches!(err, LogError::BadVehicleId(ref id) if id == "auv/1"),
+        "{err}"
+    );
     let cfg = LogConfig {
         flush_interval_s: 0.0,
         ..config(dir.path())
@@ -231,7 +276,9 @@ fn bad_inputs_give_errors_that_name_them() {
         Err(LogError::BadTime { .. })
     ));
     // A second run in the same second must not overwrite the first.
-    let err = LogWriter::create(config(dir.path()), run_info("auv1")).err().unwrap();
+    let err = LogWriter::create(config(dir.path()), run_info("auv1"))
+        .err()
+        .unwrap();
     assert!(matches!(err, LogError::CreateFile { .. }), "{err}");
     w.write_now(1.0, &control(1.0)).unwrap();
     assert_eq!(w.finish().unwrap().messages, 1);
@@ -239,11 +286,21 @@ fn bad_inputs_give_errors_that_name_them() {
 
 #[test]
 fn log_config_reads_from_toml_and_refuses_unknown_keys() {
-    let cfg: LogConfig = toml::from_str("dir = \"/var/log/circum\"\nflush_interval_s = 0.25\ncompression = \"lz4\"\n").unwrap();
+    let cfg: LogConfig = toml::from_str(
+        "dir = \"/var/log/circum\"\nflush_interval_s = 0.25\ncompression = \"lz4\"\n",
+    )
+    .unwrap();
     assert_eq!(cfg.dir, std::path::PathBuf::from("/var/log/circum"));
     assert_eq!(cfg.flush_interval_s, 0.25);
     assert_eq!(cfg.compression, LogCompression::Lz4);
     assert_eq!(cfg.chunk_bytes, LogConfig::default().chunk_bytes);
     let err = toml::from_str::<LogConfig>("flush_interval = 1.0\n").unwrap_err();
     assert!(err.to_string().contains("flush_interval"), "{err}");
+}
+
+#[test]
+fn the_writer_can_move_into_a_logger_task() {
+    fn assert_send<T: Send + 'static>() {}
+    assert_send::<LogWriter>();
+    assert_send::<LogError>();
 }

@@ -76,9 +76,16 @@ fn every_cut_of_the_last_chunks(compression: LogCompression) {
             .map(|c| c.2)
             .max()
             .unwrap();
-        let expected = f.messages.iter().filter(|m| m.log_time <= last_time).count();
+        let expected = f
+            .messages
+            .iter()
+            .filter(|m| m.log_time <= last_time)
+            .count();
         assert_eq!(got.len(), expected, "cut at {cut}");
-        assert!(got.len() >= previous, "cut at {cut}: fewer messages than a shorter prefix");
+        assert!(
+            got.len() >= previous,
+            "cut at {cut}: fewer messages than a shorter prefix"
+        );
         previous = got.len();
         assert_eq!(got[..], f.messages[..got.len()], "cut at {cut}");
         // The report says where reading stopped and how much was left.
@@ -90,7 +97,11 @@ fn every_cut_of_the_last_chunks(compression: LogCompression) {
             assert!(!report.complete, "cut at {cut}");
             assert!(report.skipped.len() <= 1, "cut at {cut}: {report}");
             let lost: u64 = report.skipped.iter().map(|s| s.bytes).sum();
-            assert_eq!(report.good_bytes + lost, cut as u64, "cut at {cut}: {report}");
+            assert_eq!(
+                report.good_bytes + lost,
+                cut as u64,
+                "cut at {cut}: {report}"
+            );
             for s in &report.skipped {
                 assert_eq!(s.offset, report.good_bytes);
                 assert_eq!(s.reason, SkipReason::Truncated, "cut at {cut}: {report}");
@@ -128,7 +139,10 @@ fn cuts_in_the_file_head_give_an_error_or_nothing_never_a_panic() {
                 assert!(info.config_toml.is_none() || cut == first_chunk);
             }
             Err(ReadError::NotMcap { .. }) => {
-                assert!(!opened, "cut at {cut}: a longer head failed after a shorter one opened")
+                assert!(
+                    !opened,
+                    "cut at {cut}: a longer head failed after a shorter one opened"
+                )
             }
             Err(e) => panic!("cut at {cut}: {e}"),
         }
@@ -140,7 +154,10 @@ fn cuts_in_the_file_head_give_an_error_or_nothing_never_a_panic() {
     assert_eq!(r.info().origin, Some(ORIGIN));
 }
 
-fn corrupt_chunk(compression: LogCompression, which: usize) -> (Fixture, replay::read::ReadReport, Vec<LogMessage>) {
+fn corrupt_chunk(
+    compression: LogCompression,
+    which: usize,
+) -> (Fixture, replay::read::ReadReport, Vec<LogMessage>) {
     let mut f = fixture(compression);
     let (start, end, _) = f.chunks[which];
     let mid = ((start + end) / 2) as usize;
@@ -175,7 +192,10 @@ fn a_corrupt_chunk_is_skipped_and_the_rest_read() {
         assert!(matches!(s.reason, SkipReason::BadChunk(_)), "{report}");
         assert!(report.complete);
         assert!(!report.is_clean());
-        assert!(report.to_string().contains(&format!("at offset {start}")), "{report}");
+        assert!(
+            report.to_string().contains(&format!("at offset {start}")),
+            "{report}"
+        );
     }
 }
 
@@ -183,7 +203,11 @@ fn a_corrupt_chunk_is_skipped_and_the_rest_read() {
 fn losing_the_chunk_that_defines_the_channels_is_reported() {
     let (f, report, got) = corrupt_chunk(LogCompression::Zstd, 0);
     assert_eq!(report.skipped.len(), 1);
-    let in_first = f.messages.iter().filter(|m| m.log_time <= f.chunks[0].2).count() as u64;
+    let in_first = f
+        .messages
+        .iter()
+        .filter(|m| m.log_time <= f.chunks[0].2)
+        .count() as u64;
     // The first chunk holds the first record and its channel; later records on that channel
     // cannot be attributed, and are counted.
     assert!(report.unknown_channel_messages > 0, "{report}");
