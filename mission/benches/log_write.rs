@@ -22,6 +22,9 @@ fn control(t: f64) -> ControlState {
         omega: 0.0754,
         order_index: Some(1),
         compute_us: 42.0,
+        e_next: None,
+        cluster: None,
+        guard: None,
     }
 }
 

@@ -7,6 +7,23 @@
 //!
 //! Times: `t` fields are mission time in f64 seconds (the record's own time of validity);
 //! Foxglove `timestamp` fields carry the same time as `{sec, nsec}`.
+//!
+//! | topic | type | schema name |
+//! |---|---|---|
+//! | `/frontseat/rx`, `/frontseat/tx` | [`FrontseatSentence`] | `circum.FrontseatSentence` |
+//! | `/gps/fix` | [`LocationFix`] | `foxglove.LocationFix` |
+//! | `/gps/enu` | [`EnuFix`] | `circum.EnuFix` |
+//! | `/compass` | [`CompassHeading`] | `circum.CompassHeading` |
+//! | `/estimate/pose` | [`PoseInFrame`] (frame `enu`) | `foxglove.PoseInFrame` |
+//! | `/estimate/motion` | [`MotionEstimate`] | `circum.MotionEstimate` |
+//! | `/control` | [`ControlState`] | `circum.ControlState` |
+//! | `/command` | [`Command`] | `circum.Command` |
+//! | `/fleet/tx`, `/fleet/rx` | [`PeerReport`] | `circum.PeerReport` |
+//! | `/targets` | [`TargetSet`] | `circum.TargetSet` |
+//! | `/link/state` | [`LinkState`] | `circum.LinkState` |
+//! | `/link/counters` | [`LinkCounters`] | `circum.LinkCounters` |
+//! | `/events` | [`LogEvent`] | `foxglove.Log` |
+//! | `/truth` | [`Truth`] | `circum.Truth` |
 
 use std::collections::BTreeMap;
 
@@ -315,10 +332,19 @@ pub struct ControlState {
     pub rho: Option<f64>,
     /// Heading error, rad.
     pub beta: Option<f64>,
-    /// Phase difference to the preceding vehicle, rad (none without a neighbour).
+    /// Phase: bearing about the cluster centroid, rad (paper eq. 10).
     pub gamma: Option<f64>,
-    /// Phase error term of the speed law, rad (none without a neighbour).
+    /// Phase error to the predecessor in the order, rad (none without one).
     pub e: Option<f64>,
+    /// The successor's phase error as seen here, rad (none without one).
+    #[serde(default)]
+    pub e_next: Option<f64>,
+    /// Index of the cluster this vehicle is assigned to.
+    #[serde(default)]
+    pub cluster: Option<u32>,
+    /// Which guard of the control law is active, if any (e.g. a clamp), in words.
+    #[serde(default)]
+    pub guard: Option<String>,
     /// Speed asked for, m/s.
     pub v: f64,
     /// Turn rate asked for, rad/s.

@@ -33,6 +33,9 @@ fn control(t: f64) -> ControlState {
         omega: 0.075,
         order_index: Some(1),
         compute_us: 12.0,
+        e_next: None,
+        cluster: None,
+        guard: None,
     }
 }
 

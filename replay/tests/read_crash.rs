@@ -86,6 +86,9 @@ fn crash_child_writer() {
             omega: 0.0,
             order_index: None,
             compute_us: 1.0,
+            e_next: None,
+            cluster: None,
+            guard: None,
         };
         w.write_now(t, &rec).unwrap();
         w.maybe_flush(t).unwrap();

@@ -103,6 +103,9 @@ pub fn record(i: usize, t: f64) -> Telemetry {
             omega: -0.05,
             order_index: Some(2),
             compute_us: 37.5,
+            e_next: None,
+            cluster: None,
+            guard: None,
         }),
         7 => Telemetry::Command(Command {
             t,
