@@ -203,3 +203,40 @@ fn merge_orders_by_log_time_across_vehicles_with_shared_progress() {
     assert_eq!(merged.bytes_read(), total);
     assert_eq!(merged.readers()[1].info().vehicle.as_deref(), Some("b"));
 }
+
+#[test]
+fn rotated_parts_read_alone_and_merge_back_into_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = LogConfig {
+        max_file_bytes: 30_000,
+        chunk_bytes: 4096,
+        ..config(dir.path(), LogCompression::Zstd)
+    };
+    let (summary, written) = write_log(cfg, "auv3", 2000, 0.01);
+    assert!(summary.files.len() >= 3, "{} parts", summary.files.len());
+    let mut total = 0;
+    for (k, path) in summary.files.iter().enumerate() {
+        let (info, messages, report) = read_all(path).unwrap();
+        assert!(report.is_clean() && report.complete, "{report}");
+        assert_eq!(info.part, Some(k as u32));
+        assert_eq!(info.vehicle.as_deref(), Some("auv3"));
+        assert_eq!(info.origin, Some(ORIGIN));
+        assert_eq!(info.config_toml.as_deref(), Some(CONFIG_TOML));
+        // Each part alone decodes: its schemas and channels are in it.
+        for m in &messages {
+            m.telemetry().unwrap();
+        }
+        total += messages.len();
+    }
+    assert_eq!(total, 2000);
+    let mut merged = MergedReader::open(&summary.files).unwrap();
+    let mut i = 0;
+    while let Some((_, m)) = merged.next_message().unwrap() {
+        assert_eq!(
+            (m.log_time, &m.data),
+            (written[i].log_time, &written[i].json)
+        );
+        i += 1;
+    }
+    assert_eq!(i, 2000);
+}
