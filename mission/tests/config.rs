@@ -352,3 +352,15 @@ fn check_derives_facts_and_warnings() {
         facts.warnings
     );
 }
+
+#[test]
+fn readme_example_is_a_valid_mission() {
+    let readme =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../README.md")).unwrap();
+    let start = readme.find("```toml\n").expect("README has a toml example") + "```toml\n".len();
+    let len = readme[start..].find("```").unwrap();
+    let (config, facts) = MissionConfig::load(&readme[start..start + len]).unwrap();
+    assert_eq!(config.n(), 1);
+    assert_eq!(facts.targets.len(), 500);
+    assert_eq!(config.targets[0].jumps.len(), 1);
+}

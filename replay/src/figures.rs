@@ -178,7 +178,8 @@ pub fn draw_trajectories(
         .y_desc("y north (m)")
         .label_style((FONT, 14))
         .axis_desc_style((FONT, 16))
-        .light_line_style(RGBColor(235, 235, 235))
+        .max_light_lines(1)
+        .light_line_style(RGBColor(242, 242, 242))
         .bold_line_style(RGBColor(215, 215, 215))
         .draw()
         .map_err(|x| e(&x))?;
@@ -366,7 +367,8 @@ pub fn draw_time_series(
         mesh.y_desc(panel.y_label.as_str())
             .label_style((FONT, 13))
             .axis_desc_style((FONT, 16))
-            .light_line_style(RGBColor(235, 235, 235))
+            .max_light_lines(1)
+            .light_line_style(RGBColor(242, 242, 242))
             .bold_line_style(RGBColor(215, 215, 215));
         if last {
             mesh.x_desc(x_label);
