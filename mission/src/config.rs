@@ -237,7 +237,13 @@ pub enum ConfigError {
     Invalid(Vec<Problem>),
     /// The gains break a stability bound (the error names the bound and its numbers).
     #[error("control: {0}")]
-    Unstable(#[from] StabilityError),
+    Unstable(StabilityError),
+}
+
+impl From<StabilityError> for ConfigError {
+    fn from(e: StabilityError) -> Self {
+        ConfigError::Unstable(e)
+    }
 }
 
 fn join_problems(problems: &[Problem]) -> String {

@@ -497,3 +497,160 @@ pub fn run(
         allocation: sim.allocation().clone(),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config(extra_vehicle: &str, targets: &str) -> MissionConfig {
+        let text = format!(
+            r#"
+duration = 1.0
+seed = 4
+[control]
+k_rho = 0.3
+k_beta = 1.5
+k_gamma = 0.5
+v_nom = 2.5
+v_min = 1.0
+v_max = 3.0
+dt = 0.1
+[formation]
+radius = 8.0
+rho_o = 2.0
+[[vehicles]]
+id = 7
+{extra_vehicle}
+[[targets]]
+{targets}
+"#
+        );
+        MissionConfig::from_toml_str(&text).unwrap()
+    }
+
+    #[test]
+    fn euler_step_is_eq_2_to_4_exactly() {
+        // On the circle, tangent (clockwise: theta = gamma - pi/2 = -pi/2 at (8, 0)).
+        let c = config(
+            "pose = { x = 8.0, y = 0.0, theta = -1.5707963267948966 }\nstart = \"circumnavigate\"",
+            "points = [[0.0, 0.0]]",
+        );
+        let mut sim = Simulation::new(&c).unwrap();
+        let row = sim.step()[0];
+        assert_eq!(row.t, 0.0);
+        assert_eq!(row.vehicle, 7);
+        assert_eq!(row.state, MissionState::Circumnavigate);
+        // rho = beta = 0: eq. 22 gives v_nom, eq. 16 gives -v / R (clockwise).
+        assert!(row.rho.unwrap().abs() < 1e-12 && row.beta.unwrap().abs() < 1e-12);
+        assert!((row.v - 2.5).abs() < 1e-12, "v {}", row.v);
+        assert!((row.omega + 2.5 / 8.0).abs() < 1e-12, "omega {}", row.omega);
+        assert_eq!(row.e, None, "a single vehicle has no e");
+        assert_eq!(row.target, Some(0));
+        // x += v cos(theta) dt, y += v sin(theta) dt, theta += omega dt, with the old theta.
+        let p = sim.poses()[0];
+        let th = -std::f64::consts::FRAC_PI_2;
+        assert_eq!(p.x, 8.0 + row.v * th.cos() * 0.1);
+        assert_eq!(p.y, row.v * th.sin() * 0.1);
+        assert_eq!(p.theta, th + row.omega * 0.1);
+        assert!((sim.time() - 0.1).abs() < 1e-15);
+    }
+
+    #[test]
+    fn csv_rows_leave_missing_values_empty() {
+        let row = Row {
+            t: 0.5,
+            vehicle: 3,
+            x: 1.0,
+            y: -2.0,
+            theta: 0.25,
+            v: 2.5,
+            omega: -0.3,
+            rho: None,
+            beta: None,
+            e: None,
+            target: None,
+            state: MissionState::Transit,
+        };
+        assert_eq!(row.csv_line(), "0.5,3,1,-2,0.25,2.5,-0.3,,,,,transit");
+        let row = Row {
+            rho: Some(0.1),
+            beta: Some(-0.02),
+            e: Some(0.003),
+            target: Some(12),
+            state: MissionState::Circumnavigate,
+            ..row
+        };
+        assert_eq!(
+            row.csv_line(),
+            "0.5,3,1,-2,0.25,2.5,-0.3,0.1,-0.02,0.003,12,circumnavigate"
+        );
+        let mut buf = Vec::new();
+        write_csv(&mut buf, &[row]).unwrap();
+        let text = String::from_utf8(buf).unwrap();
+        assert_eq!(text.lines().next(), Some(CSV_HEADER));
+        assert_eq!(text.lines().count(), 2);
+    }
+
+    #[test]
+    fn targets_move_by_eq_27_and_jump_to_the_given_centroid() {
+        let c = config(
+            "pose = { x = 30.0, y = 0.0 }",
+            "points = [[0.0, 0.0], [2.0, 0.0]]\nmotion = { v = 1.0, theta = 0.0, omega = 0.0 }\njumps = [{ t = 0.5, to = [10.0, 20.0] }]",
+        );
+        let mut sim = Simulation::new(&c).unwrap();
+        for _ in 0..5 {
+            sim.step();
+        }
+        // Five steps of 0.1 s at 1 m/s east.
+        let t = sim.targets().targets();
+        assert!((t[0].x - 0.5).abs() < 1e-12 && (t[1].x - 2.5).abs() < 1e-12);
+        sim.step(); // t = 0.5: the jump lands, then the step moves them 0.1 m on.
+        let t = sim.targets().targets();
+        let (cx, cy) = ((t[0].x + t[1].x) / 2.0, (t[0].y + t[1].y) / 2.0);
+        assert!(
+            (cx - 10.1).abs() < 1e-9 && (cy - 20.0).abs() < 1e-9,
+            "({cx}, {cy})"
+        );
+        assert!(
+            (t[1].x - t[0].x - 2.0).abs() < 1e-12,
+            "the group keeps its shape"
+        );
+    }
+
+    #[test]
+    fn settle_time_is_the_start_of_the_last_run_within() {
+        let mut s = Settle::default();
+        for (t, ok) in [
+            (0.0, false),
+            (0.1, true),
+            (0.2, false),
+            (0.3, true),
+            (0.4, true),
+        ] {
+            s.update(t, ok);
+        }
+        assert_eq!(s.since, Some(0.3));
+        s.update(0.5, false);
+        assert_eq!(s.since, None);
+    }
+
+    #[test]
+    fn summary_reports_settling_and_closest_approach() {
+        let c = config(
+            "pose = { x = 8.0, y = 0.0, theta = -1.5707963267948966 }\nstart = \"circumnavigate\"",
+            "points = [[0.0, 0.0]]",
+        );
+        let out = run(&c, 0, |_, _| {}).unwrap();
+        assert_eq!(out.rows.len(), 10);
+        let v = &out.summary.vehicles[0];
+        assert_eq!(v.id, 7);
+        assert_eq!(v.settled_at, Some(0.0), "it starts on the circle");
+        assert!(
+            (v.closest_approach - 8.0).abs() < 0.05,
+            "{}",
+            v.closest_approach
+        );
+        assert_eq!(out.summary.all_settled_at, Some(0.0));
+        assert_eq!(out.summary.steps, 10);
+    }
+}
