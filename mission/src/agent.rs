@@ -2,7 +2,9 @@
 //! plus hold and abort) and its one pure step, shared by the simulator and the executive.
 
 use crate::allocation::Assignment;
-use crate::control::{circle_command, heading_law, CircleSettings, Gains, Guard};
+use crate::control::{
+    circle_command, default_rho_saturation, heading_law, CircleSettings, Gains, Guard,
+};
 use crate::geometry::{bearing, circle_errors, phase_error, Direction, Pose};
 use crate::targets::TargetSet;
 use serde::{Deserialize, Serialize};
@@ -11,7 +13,7 @@ use serde::{Deserialize, Serialize};
 pub type VehicleId = u32;
 
 /// The mission state of one vehicle.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum MissionState {
     /// Driving straight to the boundary point.
@@ -40,7 +42,9 @@ impl MissionState {
 
 /// What a waiting (or holding) vehicle does: the paper pauses motion (`stop`); an AUV that
 /// cannot stop loiters at v_min, steering back towards its hold point.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum WaitMode {
     #[default]
@@ -49,7 +53,9 @@ pub enum WaitMode {
 }
 
 /// Where a vehicle starts: with the initialisation of Alg. 1 (transit, wait) or circling at once.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum StartMode {
     #[default]
@@ -58,7 +64,9 @@ pub enum StartMode {
 }
 
 /// Which speed eq. 16's feedback-linearisation term uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum TurnRateSpeed {
     /// The v commanded in the same step (the paper's simulation).
@@ -69,7 +77,7 @@ pub enum TurnRateSpeed {
 }
 
 /// Everything that configures one vehicle's agent (the config builds it).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct AgentConfig {
     pub gains: Gains,
     /// This vehicle's desired radius.
@@ -94,13 +102,18 @@ pub struct AgentConfig {
     pub peer_timeout: f64,
     /// Inside this distance of the tracked target the vehicle steers away.
     pub min_standoff: f64,
+    /// Saturation (m) of eq. 16's rho feedback term (`control::turn_rate`); None: the paper's
+    /// law exactly, which from far starts (|rho| >> K_beta / K_rho) commands turns that alias.
+    pub rho_saturation: Option<f64>,
     pub start: StartMode,
     pub turn_rate_speed: TurnRateSpeed,
 }
 
 impl AgentConfig {
     /// Defaults around the given gains, radius and cluster size: Delta gamma = 2 pi / n_c,
-    /// transit at v_nom, tau = 1, rho_o = R_des / 4, min standoff R_des / 4.
+    /// transit at v_nom, tau = 1, rho_o = R_des / 4, min standoff R_des / 4, heading gain 1/s,
+    /// no turn-rate limit, stop while waiting, start timeout 120 s, peer timeout 5 s, the
+    /// default rho saturation, eq. 16 with the commanded v.
     pub fn new(gains: Gains, r_des: f64, n_c: usize) -> Self {
         Self {
             gains,
@@ -116,6 +129,7 @@ impl AgentConfig {
             start_timeout: 120.0,
             peer_timeout: 5.0,
             min_standoff: r_des / 4.0,
+            rho_saturation: default_rho_saturation(&gains),
             start: StartMode::Initialise,
             turn_rate_speed: TurnRateSpeed::Commanded,
         }
@@ -123,7 +137,7 @@ impl AgentConfig {
 }
 
 /// This vehicle's own state: pose and estimated motion at time t.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct OwnState {
     pub t: f64,
     pub pose: Pose,
@@ -134,7 +148,7 @@ pub struct OwnState {
 }
 
 /// A peer's last report.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct PeerState {
     pub id: VehicleId,
     pub cluster: usize,
@@ -146,7 +160,7 @@ pub struct PeerState {
 }
 
 /// One step's result: the command and everything worth logging about it.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct AgentOutput {
     pub t: f64,
     pub v: f64,
@@ -276,10 +290,15 @@ impl VehicleAgent {
             }
         }
         if self.state == MissionState::Wait {
-            let ready = 1 + self
+            // Distinct peers ready (a peer may appear in several reports).
+            let mut ready_ids: Vec<VehicleId> = self
                 .fresh(now, peers)
                 .filter(|p| matches!(p.state, MissionState::Wait | MissionState::Circumnavigate))
-                .count();
+                .map(|p| p.id)
+                .collect();
+            ready_ids.sort_unstable();
+            ready_ids.dedup();
+            let ready = 1 + ready_ids.len();
             let since = *self.wait_since.get_or_insert(now);
             if ready >= asg.cluster_size || now - since >= cfg.start_timeout {
                 self.state = MissionState::Circumnavigate;
@@ -375,6 +394,7 @@ impl VehicleAgent {
             min_standoff: cfg.min_standoff,
             heading_gain: cfg.heading_gain,
             omega_max: cfg.omega_max,
+            rho_saturation: cfg.rho_saturation,
         };
         let v_turn = match cfg.turn_rate_speed {
             TurnRateSpeed::Commanded => None,

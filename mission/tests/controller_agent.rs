@@ -157,8 +157,9 @@ fn starts_when_the_whole_cluster_is_waiting() {
     let me = own(0.0, Pose::new(8.0, 0.0, -FRAC_PI_2), 0.0);
     let p1 = Pose::new(-4.0, 6.9, 0.0);
     let p2 = Pose::new(-4.0, -6.9, 0.0);
-    // One peer still in transit: keep waiting.
+    // One peer still in transit: keep waiting, even if the other peer reported twice.
     let peers = [
+        peer(1, 1, p1, MissionState::Wait, 0.0),
         peer(1, 1, p1, MissionState::Wait, 0.0),
         peer(2, 2, p2, MissionState::Transit, 0.0),
     ];
@@ -366,6 +367,17 @@ fn agent_types_serialize() {
     let back: VehicleAgent = serde_json::from_str(&json).unwrap();
     assert_eq!(back, a);
     assert!(json.contains("\"transit\""), "{json}");
+    // The logged types carry JSON schemas (for the MCAP channels).
+    let schema = serde_json::to_string(&schemars::schema_for!(AgentOutput)).unwrap();
+    for field in [
+        "\"rho\"",
+        "\"e_next\"",
+        "\"guard\"",
+        "\"circumnavigate\"",
+        "\"cos_beta\"",
+    ] {
+        assert!(schema.contains(field), "{field} missing from {schema}");
+    }
 }
 
 /// Starts n vehicles scattered around one target, runs Alg. 1 + the full state machine, and
@@ -539,4 +551,108 @@ fn per_vehicle_radius_circles_its_own_radius() {
     );
     // Different radii with a common v_nom: the phase chain settles with v inside its limits.
     assert!(last[1].e.unwrap().abs() < 0.05, "{:?}", last[1]);
+}
+
+/// One vehicle circling from `start` with start = circumnavigate; returns the final |rho|.
+fn final_rho(start: Pose, rho_saturation: Option<f64>) -> f64 {
+    let g = Gains::table1_simulation();
+    let set = TargetSet::new(vec![Target::at(0.0, 0.0)]);
+    let cfg = AgentConfig {
+        start: StartMode::Circumnavigate,
+        rho_saturation,
+        ..AgentConfig::new(g, 8.0, 1)
+    };
+    let mut agents = vec![VehicleAgent::new(
+        0,
+        cfg,
+        Some(assignment(0, 1, (8.0, 0.0))),
+    )];
+    let mut poses = vec![start];
+    let h = simulate(&mut agents, &mut poses, &set, 1200);
+    h.last().unwrap()[0].rho.unwrap().abs()
+}
+
+#[test]
+fn far_starts_converge_with_the_rho_saturation() {
+    // 30 m out (rho = -22 m): the saturated law brings the vehicle to the circle within 120 s
+    // (the Euler offset is 0.078 m); the paper's law alone, |K_rho rho| = 6.6 rad per step,
+    // aliases and stays far out, which is why the saturation is the default.
+    let g = Gains::table1_simulation();
+    let sat = mission::control::default_rho_saturation(&g);
+    for start in [
+        Pose::new(30.0, 0.0, FRAC_PI_2),
+        Pose::new(-12.0, 27.0, 0.3),
+        Pose::new(3.0, 1.0, 2.0),
+    ] {
+        assert!(final_rho(start, sat) < 0.2, "{start:?}");
+    }
+    assert!(final_rho(Pose::new(30.0, 0.0, FRAC_PI_2), None) > 5.0);
+}
+
+#[test]
+fn two_particle_clouds_each_get_an_evenly_phased_team() {
+    // Cloud A: 40 particles within 4 m of (0, 0); cloud B: 20 within 3 m of (80, 0).
+    // 6 vehicles: 4 to A, 2 to B (proportional). Phase is about each cloud's centroid.
+    let g = Gains::table1_simulation();
+    let mut targets = Vec::new();
+    for k in 0..40 {
+        let a = k as f64 * 2.399_963; // golden angle: an even, deterministic spread
+        let r = 4.0 * ((k as f64 + 0.5) / 40.0).sqrt();
+        targets.push(Target::at(r * a.cos(), r * a.sin()));
+    }
+    for k in 0..20 {
+        let a = k as f64 * 2.399_963;
+        let r = 3.0 * ((k as f64 + 0.5) / 20.0).sqrt();
+        targets.push(Target::at(80.0 + r * a.cos(), r * a.sin()));
+    }
+    let mut poses = vec![
+        Pose::new(-30.0, 5.0, 0.0),
+        Pose::new(5.0, 30.0, 1.0),
+        Pose::new(10.0, -35.0, 2.0),
+        Pose::new(-20.0, -20.0, 3.0),
+        Pose::new(110.0, 10.0, 4.0),
+        Pose::new(70.0, -30.0, 5.0),
+    ];
+    let starts: Vec<(f64, f64)> = poses.iter().map(|p| (p.x, p.y)).collect();
+    let alloc = allocate(&starts, &targets, 8.0, Direction::CounterClockwise);
+    assert_eq!(alloc.clusters.len(), 2);
+    let sizes: Vec<usize> = alloc
+        .assignments
+        .iter()
+        .map(|a| a.unwrap().cluster_size)
+        .collect();
+    assert_eq!(sizes, vec![4, 4, 4, 4, 2, 2]);
+    let mut agents: Vec<VehicleAgent> = (0..6)
+        .map(|i| {
+            let n_c = sizes[i];
+            let cfg = AgentConfig {
+                direction: Direction::CounterClockwise,
+                omega_max: Some(1.0),
+                tau: 5,
+                ..AgentConfig::new(g, 8.0, n_c)
+            };
+            VehicleAgent::new(i as u32, cfg, alloc.assignments[i])
+        })
+        .collect();
+    let set = TargetSet::with_groups(targets.clone(), &alloc.groups());
+    let h = simulate(&mut agents, &mut poses, &set, 3000);
+    // The last 50 s: every phase error settled, nobody closer than R_des - 0.5 m to any
+    // particle (the tracked particle switches as the vehicle goes round, so rho about the
+    // nearest one jitters a little more than about a single target).
+    for s in &h[2500..] {
+        for o in s {
+            assert_eq!(o.state, MissionState::Circumnavigate);
+            assert!(o.rho.unwrap() < 0.5, "{o:?}");
+            if let Some(e) = o.e {
+                assert!(e.abs() < 0.05, "{o:?}");
+            }
+        }
+    }
+    for (i, p) in poses.iter().enumerate() {
+        let closest = targets
+            .iter()
+            .map(|t| (t.x - p.x).hypot(t.y - p.y))
+            .fold(f64::INFINITY, f64::min);
+        assert!(closest > 7.5, "vehicle {i} at {closest} m from a particle");
+    }
 }
