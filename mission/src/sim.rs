@@ -253,9 +253,11 @@ impl Simulation {
         }
     }
 
-    /// Mission time of the next step, s.
+    /// Mission time of the next step, s: step * dt rounded to the microsecond, so times read
+    /// as 7.3 rather than 7.300000000000001 in the CSV and summary.
     pub fn time(&self) -> f64 {
-        self.step as f64 * self.config.control.dt
+        let t = self.step as f64 * self.config.control.dt;
+        (t * 1e6).round() / 1e6
     }
 
     /// Steps taken so far.
