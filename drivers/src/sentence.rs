@@ -803,6 +803,10 @@ fn fixed(x: f64, decimals: usize) -> String {
     }
 }
 
+fn has_nonzero_digit(text: &str) -> bool {
+    text.bytes().any(|b| (b'1'..=b'9').contains(&b))
+}
+
 fn fixed_opt(x: Option<f64>, decimals: usize) -> String {
     x.map(|x| fixed(x, decimals)).unwrap_or_default()
 }
@@ -1150,7 +1154,6 @@ fn nmea_angle_text(
     degree_digits: usize,
     (positive, negative): (char, char),
 ) -> (String, char) {
-    let hemisphere = if deg < 0.0 { negative } else { positive };
     let magnitude = deg.abs();
     let mut whole = magnitude.trunc();
     let mut minutes_text = format!("{:08.5}", (magnitude - whole) * 60.0);
@@ -1159,14 +1162,18 @@ fn nmea_angle_text(
         whole += 1.0;
         minutes_text = "00.00000".to_string();
     }
-    (
-        format!(
-            "{:0width$}{minutes_text}",
-            whole as u64,
-            width = degree_digits
-        ),
-        hemisphere,
-    )
+    let text = format!(
+        "{:0width$}{minutes_text}",
+        whole as u64,
+        width = degree_digits
+    );
+    // What rounds to zero is written with the positive letter (it parses back as +0).
+    let hemisphere = if deg < 0.0 && has_nonzero_digit(&text) {
+        negative
+    } else {
+        positive
+    };
+    (text, hemisphere)
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1327,12 +1334,9 @@ impl Sentence {
                 }
                 match g.magnetic_variation_deg {
                     Some(v) => {
-                        let _ = write!(
-                            b,
-                            ",{},{}",
-                            fixed(v.abs(), 1),
-                            if v < 0.0 { 'W' } else { 'E' }
-                        );
+                        let magnitude = fixed(v.abs(), 1);
+                        let west = v < 0.0 && has_nonzero_digit(&magnitude);
+                        let _ = write!(b, ",{magnitude},{}", if west { 'W' } else { 'E' });
                     }
                     None => b.push_str(",,"),
                 }

@@ -816,3 +816,21 @@ fn gprmc_edges_stay_canonical() {
         Err(SentenceError::BadNumber { field: "lon", .. })
     ));
 }
+
+#[test]
+fn values_that_round_to_zero_take_the_positive_letter() {
+    // found by the fuzzer: "0.01,W" wrote "0.0,W", which parses as -0 and then writes "0.0,E"
+    let Sentence::Gprmc(g) =
+        Sentence::parse(&frame("GPRMC,,A,0000.000001,S,00000.000001,W,,,,0.01,W")).unwrap()
+    else {
+        panic!()
+    };
+    assert!(
+        g.lat_deg.unwrap() < 0.0
+            && g.lon_deg.unwrap() < 0.0
+            && g.magnetic_variation_deg.unwrap() < 0.0
+    );
+    let line = Sentence::Gprmc(g).to_line();
+    assert_eq!(line, frame("GPRMC,,A,0000.00000,N,00000.00000,E,,,,0.0,E"));
+    assert_eq!(Sentence::parse(&line).unwrap().to_line(), line);
+}
