@@ -1306,8 +1306,12 @@ impl Sentence {
             Sentence::Gprmc(g) => {
                 b.push_str("GPRMC,");
                 if let Some(t) = g.time {
-                    // 60.996 would round to "61.00", which is no second; a leap second ends at 60.99
-                    let second = if t.second >= 60.995 { 60.99 } else { t.second };
+                    // 60.996 would round to "61.00" (no such second); abs() writes -0 as 0
+                    let second = if t.second >= 60.995 {
+                        60.99
+                    } else {
+                        t.second.abs()
+                    };
                     let _ = write!(b, "{:02}{:02}{:05.2}", t.hour, t.minute, second);
                 }
                 b.push(',');

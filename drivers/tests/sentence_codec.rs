@@ -834,3 +834,13 @@ fn values_that_round_to_zero_take_the_positive_letter() {
     assert_eq!(line, frame("GPRMC,,A,0000.00000,N,00000.00000,E,,,,0.0,E"));
     assert_eq!(Sentence::parse(&line).unwrap().to_line(), line);
 }
+
+#[test]
+fn negative_zero_seconds_are_written_as_zero() {
+    let Sentence::Gprmc(g) = Sentence::parse(&frame("GPRMC,1235-0,A,,,,,,,,,")).unwrap() else {
+        panic!()
+    };
+    assert!(Sentence::Gprmc(g)
+        .to_line()
+        .starts_with("$GPRMC,123500.00,A"));
+}
