@@ -1,1 +1,6 @@
 //! Reading field logs: tolerant MCAP reading, Table 2/3 statistics, figures, CSV export, actuator calibration.
+
+pub mod calibrate;
+pub mod export;
+mod geom;
+pub mod stats;

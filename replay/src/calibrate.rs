@@ -1,0 +1,428 @@
+//! Actuator calibration (paper sec. 3): speed and turn rate at held motor / yaw-fin settings, and
+//! the linear maps v -> motor and (motor, omega) -> yaw fin fitted to them.
+//!
+//! Method. The logged commands are cut into stretches where (motor, yaw fin) stayed the same. The
+//! first `settle_s` seconds of each stretch are dropped (the vehicle needs ~3 s of actuation lag plus
+//! its speed and turn-rate time constants to reach steady state). For a lag T in 1..=8 fixes, v is
+//! the secant |p_k - p_(k-T)| / (t_k - t_(k-T)) and omega the heading secant
+//! (yaw_k - yaw_(k-T)) / (t_k - t_(k-T)) (yaw unwrapped, headings interpolated to fix times), both
+//! averaged over the stretch: one (motor, fin, v, omega) point per stretch. The paper writes "between
+//! t-1 and t-T"; with T = 1 that would be no secant at all, so we read it as the fixes T apart.
+//! Each map is fitted by least squares for every T and the T with the best r^2 is kept, per map.
+
+use thiserror::Error;
+
+/// How stretches are found and used.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CalibrationOptions {
+    /// Seconds dropped at the start of each stretch while the vehicle settles.
+    pub settle_s: f64,
+    /// Fewest fixes a stretch needs after settling (must exceed the largest T).
+    pub min_fixes: usize,
+    /// Largest secant lag T tried (the paper: 8).
+    pub max_lag: usize,
+}
+
+impl Default for CalibrationOptions {
+    fn default() -> Self {
+        CalibrationOptions {
+            settle_s: 8.0,
+            min_fixes: 12,
+            max_lag: 8,
+        }
+    }
+}
+
+/// A logged command: the motor and yaw-fin values sent at time `t` (s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Setting {
+    pub t: f64,
+    pub motor: f64,
+    pub fin: f64,
+}
+
+/// A position fix in ENU metres at its time of validity.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fix {
+    pub t: f64,
+    pub x: f64,
+    pub y: f64,
+}
+
+/// A heading (yaw, rad, counter-clockwise from east) at its time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Heading {
+    pub t: f64,
+    pub yaw: f64,
+}
+
+/// A time span over which the setting was held, with the fixes (after settling) inside it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Stretch {
+    pub motor: f64,
+    pub fin: f64,
+    pub start: f64,
+    pub end: f64,
+    pub fixes: Vec<Fix>,
+    /// Unwrapped yaw at each fix's time.
+    pub yaws: Vec<f64>,
+}
+
+/// A stretch's mean speed and turn rate for one lag T.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StretchVelocity {
+    pub motor: f64,
+    pub fin: f64,
+    pub v: f64,
+    pub omega: f64,
+    /// Secants averaged.
+    pub secants: usize,
+}
+
+/// A fitted linear map y = c0 + c1 x1 + c2 x2 + ...
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinearFit {
+    pub coefficients: Vec<f64>,
+    pub r2: f64,
+    /// The secant lag (fixes) that gave the best r^2.
+    pub lag: usize,
+    /// Points fitted (one per stretch).
+    pub points: usize,
+    /// Secants behind the points.
+    pub secants: usize,
+}
+
+/// Both fits.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Calibration {
+    /// motor = c0 + c1 v
+    pub motor_from_speed: LinearFit,
+    /// fin = c0 + c1 motor + c2 omega
+    pub fin_from_motor_and_turn_rate: LinearFit,
+    pub stretches: usize,
+}
+
+#[derive(Debug, Error, PartialEq)]
+pub enum CalibrationError {
+    #[error("no commands logged: calibration needs the motor and yaw-fin settings")]
+    NoCommands,
+    #[error("no headings logged: the turn rate comes from heading secants")]
+    NoHeadings,
+    #[error(
+        "only {usable} usable stretches of held settings (of {found} found; each needs {min_fixes} fixes after {settle_s} s of settling); the {map} fit needs at least {needed} with distinct values"
+    )]
+    TooFewStretches {
+        usable: usize,
+        found: usize,
+        min_fixes: usize,
+        settle_s: f64,
+        map: &'static str,
+        needed: usize,
+    },
+    #[error("the {map} fit is degenerate: the settings do not vary enough ({points} points)")]
+    Degenerate { map: &'static str, points: usize },
+}
+
+/// Cuts the log into stretches of held (motor, fin) settings. `settings`, `fixes` and `headings`
+/// must each be in time order. A stretch ends at the next different setting, or at the last
+/// command (the frontseat stops acting on a setting that is no longer repeated).
+pub fn find_stretches(
+    settings: &[Setting],
+    fixes: &[Fix],
+    headings: &[Heading],
+    options: &CalibrationOptions,
+) -> Vec<Stretch> {
+    let mut spans: Vec<(f64, f64, f64, f64)> = Vec::new(); // motor, fin, start, end
+    for s in settings {
+        match spans.last_mut() {
+            Some(last) if last.0 == s.motor && last.1 == s.fin => last.3 = s.t,
+            Some(last) => {
+                last.3 = s.t;
+                spans.push((s.motor, s.fin, s.t, s.t));
+            }
+            None => spans.push((s.motor, s.fin, s.t, s.t)),
+        }
+    }
+    let unwrapped = unwrap_headings(headings);
+    spans
+        .into_iter()
+        .map(|(motor, fin, start, end)| {
+            let settled = start + options.settle_s;
+            let lo = fixes.partition_point(|f| f.t < settled);
+            let hi = fixes.partition_point(|f| f.t <= end);
+            let mut kept = Vec::new();
+            let mut yaws = Vec::new();
+            for fix in fixes.get(lo..hi.max(lo)).unwrap_or(&[]) {
+                if let Some(yaw) = yaw_at(&unwrapped, fix.t) {
+                    kept.push(*fix);
+                    yaws.push(yaw);
+                }
+            }
+            Stretch {
+                motor,
+                fin,
+                start,
+                end,
+                fixes: kept,
+                yaws,
+            }
+        })
+        .collect()
+}
+
+/// Headings with 2 pi jumps removed, in time order.
+fn unwrap_headings(headings: &[Heading]) -> Vec<Heading> {
+    let mut out: Vec<Heading> = Vec::with_capacity(headings.len());
+    for h in headings {
+        let yaw = match out.last() {
+            Some(prev) => prev.yaw + crate::geom::wrap_to_pi(h.yaw - prev.yaw),
+            None => h.yaw,
+        };
+        out.push(Heading { t: h.t, yaw });
+    }
+    out
+}
+
+/// Unwrapped yaw interpolated linearly to `t`; `None` outside the headings' span.
+fn yaw_at(unwrapped: &[Heading], t: f64) -> Option<f64> {
+    let at = unwrapped.partition_point(|h| h.t <= t);
+    let before = unwrapped.get(at.checked_sub(1)?)?;
+    match unwrapped.get(at) {
+        Some(after) if after.t > before.t => {
+            Some(before.yaw + (after.yaw - before.yaw) * (t - before.t) / (after.t - before.t))
+        }
+        _ => (t - before.t < 1.0).then_some(before.yaw),
+    }
+}
+
+/// The stretch's mean secant speed and turn rate for lag `lag` (fixes), `None` if too short.
+pub fn stretch_velocity(stretch: &Stretch, lag: usize) -> Option<StretchVelocity> {
+    let n = stretch.fixes.len();
+    if lag == 0 || n <= lag {
+        return None;
+    }
+    let (mut sv, mut sw, mut count) = (0.0, 0.0, 0usize);
+    for k in lag..n {
+        let (a, b) = (stretch.fixes[k - lag], stretch.fixes[k]);
+        let dt = b.t - a.t;
+        if dt <= 0.0 {
+            continue;
+        }
+        sv += (b.x - a.x).hypot(b.y - a.y) / dt;
+        sw += (stretch.yaws[k] - stretch.yaws[k - lag]) / dt;
+        count += 1;
+    }
+    (count > 0).then(|| StretchVelocity {
+        motor: stretch.motor,
+        fin: stretch.fin,
+        v: sv / count as f64,
+        omega: sw / count as f64,
+        secants: count,
+    })
+}
+
+/// Least squares y = c0 + c . x; returns the coefficients and r^2. `None` if singular.
+pub fn least_squares(rows: &[(Vec<f64>, f64)]) -> Option<(Vec<f64>, f64)> {
+    let k = rows.first()?.0.len() + 1;
+    if rows.len() < k {
+        return None;
+    }
+    // Normal equations A^T A c = A^T y with a leading column of ones.
+    let mut m = vec![vec![0.0; k + 1]; k];
+    for (x, y) in rows {
+        let a: Vec<f64> = std::iter::once(1.0).chain(x.iter().copied()).collect();
+        for i in 0..k {
+            for j in 0..k {
+                m[i][j] += a[i] * a[j];
+            }
+            m[i][k] += a[i] * y;
+        }
+    }
+    let c = solve(m)?;
+    let mean = rows.iter().map(|r| r.1).sum::<f64>() / rows.len() as f64;
+    let (mut ss_res, mut ss_tot) = (0.0, 0.0);
+    for (x, y) in rows {
+        let fit = c[0] + x.iter().zip(&c[1..]).map(|(xi, ci)| xi * ci).sum::<f64>();
+        ss_res += (y - fit).powi(2);
+        ss_tot += (y - mean).powi(2);
+    }
+    let r2 = if ss_tot > 0.0 {
+        1.0 - ss_res / ss_tot
+    } else {
+        1.0
+    };
+    Some((c, r2))
+}
+
+/// Gaussian elimination with partial pivoting on an augmented k x (k+1) matrix.
+fn solve(mut m: Vec<Vec<f64>>) -> Option<Vec<f64>> {
+    let k = m.len();
+    let scale = m
+        .iter()
+        .flat_map(|row| row.iter().take(k))
+        .fold(0.0f64, |a, v| a.max(v.abs()));
+    for col in 0..k {
+        let pivot = (col..k).max_by(|&a, &b| m[a][col].abs().total_cmp(&m[b][col].abs()))?;
+        if m[pivot][col].abs() <= 1e-12 * scale.max(1e-300) {
+            return None;
+        }
+        m.swap(col, pivot);
+        let pivot_row = m[col].clone();
+        for (row, values) in m.iter_mut().enumerate() {
+            if row != col {
+                let f = values[col] / pivot_row[col];
+                for (value, p) in values.iter_mut().zip(&pivot_row).skip(col) {
+                    *value -= f * p;
+                }
+            }
+        }
+    }
+    Some((0..k).map(|i| m[i][k] / m[i][i]).collect())
+}
+
+/// Fits both maps, choosing the lag T per map by r^2.
+pub fn calibrate(
+    settings: &[Setting],
+    fixes: &[Fix],
+    headings: &[Heading],
+    options: &CalibrationOptions,
+) -> Result<Calibration, CalibrationError> {
+    if settings.is_empty() {
+        return Err(CalibrationError::NoCommands);
+    }
+    if headings.is_empty() {
+        return Err(CalibrationError::NoHeadings);
+    }
+    let stretches = find_stretches(settings, fixes, headings, options);
+    let found = stretches.len();
+    let usable: Vec<&Stretch> = stretches
+        .iter()
+        .filter(|s| s.fixes.len() >= options.min_fixes.max(options.max_lag + 1))
+        .collect();
+    let too_few = |map, needed| CalibrationError::TooFewStretches {
+        usable: usable.len(),
+        found,
+        min_fixes: options.min_fixes.max(options.max_lag + 1),
+        settle_s: options.settle_s,
+        map,
+        needed,
+    };
+
+    let mut best_speed: Option<LinearFit> = None;
+    let mut best_fin: Option<LinearFit> = None;
+    for lag in 1..=options.max_lag {
+        let points: Vec<StretchVelocity> = usable
+            .iter()
+            .filter_map(|s| stretch_velocity(s, lag))
+            .collect();
+        let secants = points.iter().map(|p| p.secants).sum();
+        // The speed map: straight or turning runs alike (the fin barely changes speed).
+        let speed_rows: Vec<(Vec<f64>, f64)> =
+            points.iter().map(|p| (vec![p.v], p.motor)).collect();
+        if let Some((coefficients, r2)) = least_squares(&speed_rows) {
+            if best_speed.as_ref().is_none_or(|b| r2 > b.r2) {
+                best_speed = Some(LinearFit {
+                    coefficients,
+                    r2,
+                    lag,
+                    points: speed_rows.len(),
+                    secants,
+                });
+            }
+        }
+        let fin_rows: Vec<(Vec<f64>, f64)> = points
+            .iter()
+            .map(|p| (vec![p.motor, p.omega], p.fin))
+            .collect();
+        if let Some((coefficients, r2)) = least_squares(&fin_rows) {
+            if best_fin.as_ref().is_none_or(|b| r2 > b.r2) {
+                best_fin = Some(LinearFit {
+                    coefficients,
+                    r2,
+                    lag,
+                    points: fin_rows.len(),
+                    secants,
+                });
+            }
+        }
+    }
+    let motor_from_speed = match best_speed {
+        Some(fit) => fit,
+        None if usable.len() < 2 => return Err(too_few("v -> motor", 2)),
+        None => {
+            return Err(CalibrationError::Degenerate {
+                map: "v -> motor",
+                points: usable.len(),
+            })
+        }
+    };
+    let fin_from_motor_and_turn_rate = match best_fin {
+        Some(fit) => fit,
+        None if usable.len() < 3 => return Err(too_few("(motor, omega) -> fin", 3)),
+        None => {
+            return Err(CalibrationError::Degenerate {
+                map: "(motor, omega) -> fin",
+                points: usable.len(),
+            })
+        }
+    };
+    Ok(Calibration {
+        motor_from_speed,
+        fin_from_motor_and_turn_rate,
+        stretches: usable.len(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn least_squares_recovers_an_exact_plane() {
+        let rows: Vec<(Vec<f64>, f64)> = [(1.0, 2.0), (2.0, 0.5), (3.0, 1.0), (0.0, 4.0)]
+            .iter()
+            .map(|&(a, b)| (vec![a, b], 5.0 + 2.0 * a - 3.0 * b))
+            .collect();
+        let (c, r2) = least_squares(&rows).unwrap();
+        assert!(
+            (c[0] - 5.0).abs() < 1e-9 && (c[1] - 2.0).abs() < 1e-9 && (c[2] + 3.0).abs() < 1e-9
+        );
+        assert!((r2 - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn least_squares_refuses_collinear_inputs() {
+        let rows: Vec<(Vec<f64>, f64)> = (0..5)
+            .map(|i| (vec![i as f64, 2.0 * i as f64], i as f64))
+            .collect();
+        assert!(least_squares(&rows).is_none());
+    }
+
+    #[test]
+    fn secants_on_a_circle_give_speed_and_turn_rate() {
+        // R = 10 m, omega = 0.1 rad/s, fixes every second: v = 1 m/s along the arc.
+        let fixes: Vec<Fix> = (0..30)
+            .map(|k| {
+                let a = 0.1 * k as f64;
+                Fix {
+                    t: k as f64,
+                    x: 10.0 * a.cos(),
+                    y: 10.0 * a.sin(),
+                }
+            })
+            .collect();
+        let stretch = Stretch {
+            motor: 100.0,
+            fin: 140.0,
+            start: 0.0,
+            end: 29.0,
+            yaws: fixes.iter().map(|f| 0.1 * f.t + 1.5).collect(),
+            fixes,
+        };
+        let sv = stretch_velocity(&stretch, 2).unwrap();
+        // chord over 0.2 rad: 2 R sin(0.1) / 2 s
+        assert!((sv.v - 10.0 * 0.1f64.sin()).abs() < 1e-12, "{sv:?}");
+        assert!((sv.omega - 0.1).abs() < 1e-12);
+        assert_eq!(sv.secants, 28);
+    }
+}

@@ -1,0 +1,621 @@
+//! Table 2/3 statistics: rho, beta and gamma recomputed from logged fixes, headings, targets and peers.
+//!
+//! Pure and streaming: [`StatsEngine`] takes time-ordered [`Input`]s of one or many vehicles and keeps
+//! only a few seconds of history, so memory does not grow with the log.
+//!
+//! Time alignment. Every sample is taken at a fix's own time of validity `t`:
+//! - the heading is interpolated to `t` (shortest way round) between the headings just before and
+//!   just after it, if both lie within `heading_max_gap_s`; a heading that exists on one side only
+//!   is used if within `heading_hold_s`; otherwise the fix is skipped (counted as `no_heading`);
+//! - the neighbour's position is interpolated linearly to `t` between its positions just before and
+//!   just after (within `peer_max_gap_s`), or held if one side only and within `peer_hold_s`;
+//!   otherwise that sample has no gamma;
+//! - the target set is the latest logged before `t`, each target moved to `t` by eq. 27 kinematics;
+//! - the control state (is the vehicle circumnavigating, its order) is the latest logged before `t`.
+//!
+//! A fix is evaluated once the merged log clock has passed `t + horizon_s`, so headings and peer
+//! reports that arrive late (GPS lags the compass) are still used.
+
+use std::collections::{HashMap, VecDeque};
+
+pub use crate::geom::Direction;
+use crate::geom::{self as geometry, Pose};
+
+/// Which part of the log counts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Window {
+    /// Only while the logged control state says the vehicle is circumnavigating (default).
+    Circumnavigating,
+    /// Seconds from the start of the vehicle's log, inclusive, whatever the state.
+    Range { from: f64, to: f64 },
+    /// Everything.
+    All,
+}
+
+/// How statistics are taken and samples aligned.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StatsOptions {
+    pub window: Window,
+    /// Average absolute values instead of signed ones.
+    pub abs: bool,
+    /// Longest gap between the two headings a fix is interpolated between (s).
+    pub heading_max_gap_s: f64,
+    /// Longest time a heading on one side only is held (s).
+    pub heading_hold_s: f64,
+    /// Longest gap between the two neighbour positions interpolated between (s).
+    pub peer_max_gap_s: f64,
+    /// Longest time a neighbour position on one side only is held (s).
+    pub peer_hold_s: f64,
+    /// How long after a fix's time it is evaluated, waiting for late data (s).
+    pub horizon_s: f64,
+    /// Keep every sample (for plots); statistics alone need none.
+    pub keep_samples: bool,
+}
+
+impl Default for StatsOptions {
+    fn default() -> Self {
+        StatsOptions {
+            window: Window::Circumnavigating,
+            abs: false,
+            heading_max_gap_s: 3.0,
+            heading_hold_s: 1.0,
+            peer_max_gap_s: 5.0,
+            peer_hold_s: 2.0,
+            horizon_s: 5.0,
+            keep_samples: false,
+        }
+    }
+}
+
+/// One target as logged: position, heading, speed, turn rate (eq. 27).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TargetPoint {
+    pub x: f64,
+    pub y: f64,
+    pub theta: f64,
+    pub v: f64,
+    pub omega: f64,
+}
+
+impl TargetPoint {
+    /// The target moved `dt` seconds ahead by eq. 27 (constant v, omega, exact arc).
+    pub fn advanced(&self, dt: f64) -> TargetPoint {
+        let (x, y) = if self.omega.abs() < 1e-9 {
+            (
+                self.x + self.v * self.theta.cos() * dt,
+                self.y + self.v * self.theta.sin() * dt,
+            )
+        } else {
+            let th1 = self.theta + self.omega * dt;
+            let k = self.v / self.omega;
+            (
+                self.x + k * (th1.sin() - self.theta.sin()),
+                self.y - k * (th1.cos() - self.theta.cos()),
+            )
+        };
+        TargetPoint {
+            x,
+            y,
+            theta: self.theta + self.omega * dt,
+            ..*self
+        }
+    }
+}
+
+/// Fixed facts about a vehicle, from its log's stored config.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VehicleParams {
+    /// The vehicle's name (peer reports name their sender by it).
+    pub name: String,
+    /// Desired standoff radius R_des (m).
+    pub r_des: f64,
+    /// Desired phase gap to the preceding vehicle, Delta gamma_des (rad).
+    pub delta_gamma_des: f64,
+    pub direction: Direction,
+}
+
+/// One logged datum of a vehicle, in ENU metres and radians, at its own time of validity `t` (s).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Input {
+    Fix {
+        t: f64,
+        x: f64,
+        y: f64,
+    },
+    Heading {
+        t: f64,
+        yaw: f64,
+    },
+    Targets {
+        t: f64,
+        targets: Vec<TargetPoint>,
+    },
+    /// The controller's state: circumnavigating or not, and the vehicle's place in the order.
+    Control {
+        t: f64,
+        circumnavigating: bool,
+        order: Option<usize>,
+    },
+    /// A neighbour's reported position and place in the order.
+    Peer {
+        t: f64,
+        name: String,
+        x: f64,
+        y: f64,
+        order: Option<usize>,
+    },
+}
+
+/// One evaluated sample of a vehicle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    /// Seconds from the start of the vehicle's log.
+    pub t: f64,
+    pub x: f64,
+    pub y: f64,
+    pub yaw: f64,
+    pub rho: f64,
+    pub beta: f64,
+    /// Phase difference to the preceding vehicle (rad): Delta gamma_des - e, so it sits around the
+    /// desired gap with no seam there.
+    pub gamma: Option<f64>,
+    /// Phase error e (eq. 10, wrapped to (-pi, pi]).
+    pub e: Option<f64>,
+    /// The tracked (nearest) target's position.
+    pub target: (f64, f64),
+    pub circumnavigating: bool,
+}
+
+/// Mean and standard deviation, accumulated in one pass (Welford).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Moments {
+    pub count: u64,
+    mean: f64,
+    m2: f64,
+}
+
+impl Moments {
+    pub fn push(&mut self, value: f64) {
+        self.count += 1;
+        let delta = value - self.mean;
+        self.mean += delta / self.count as f64;
+        self.m2 += delta * (value - self.mean);
+    }
+
+    /// The mean, `None` without samples.
+    pub fn mean(&self) -> Option<f64> {
+        (self.count > 0).then_some(self.mean)
+    }
+
+    /// Population standard deviation (divides by N), `None` without samples.
+    pub fn std_population(&self) -> Option<f64> {
+        (self.count > 0).then(|| (self.m2 / self.count as f64).max(0.0).sqrt())
+    }
+}
+
+/// Why fixes gave no sample.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Skipped {
+    pub no_heading: u64,
+    pub no_targets: u64,
+    pub outside_window: u64,
+    /// Samples without a neighbour position (no gamma) although the vehicle has a predecessor.
+    pub no_neighbour: u64,
+}
+
+/// The result for one vehicle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VehicleStats {
+    pub name: String,
+    pub rho: Moments,
+    pub beta: Moments,
+    pub gamma: Moments,
+    pub skipped: Skipped,
+    pub samples: Vec<Sample>,
+}
+
+/// The items just before and just after a time.
+type Bracket<'a, T> = (Option<&'a (f64, T)>, Option<&'a (f64, T)>);
+
+/// A value at a time, in a short time-ordered history.
+#[derive(Debug, Clone)]
+struct History<T> {
+    items: VecDeque<(f64, T)>,
+}
+
+impl<T> Default for History<T> {
+    fn default() -> Self {
+        History {
+            items: VecDeque::new(),
+        }
+    }
+}
+
+impl<T> History<T> {
+    /// Adds in time order; an out-of-order item is inserted at its place.
+    fn push(&mut self, t: f64, value: T) {
+        if self.items.back().is_none_or(|(last, _)| *last <= t) {
+            self.items.push_back((t, value));
+        } else {
+            let at = self.items.partition_point(|(ti, _)| *ti <= t);
+            self.items.insert(at, (t, value));
+        }
+    }
+
+    /// The latest item at or before `t`, and the first after it.
+    fn bracket(&self, t: f64) -> Bracket<'_, T> {
+        let at = self.items.partition_point(|(ti, _)| *ti <= t);
+        let before = at.checked_sub(1).and_then(|i| self.items.get(i));
+        (before, self.items.get(at))
+    }
+
+    /// Drops items older than `t`, keeping the latest one at or before it.
+    fn prune_before(&mut self, t: f64) {
+        while self.items.len() > 1 && self.items[1].0 <= t {
+            self.items.pop_front();
+        }
+    }
+}
+
+/// Interpolates between two bracketing values, or holds one; `None` if too far.
+fn interpolate<T: Copy>(
+    t: f64,
+    (before, after): Bracket<'_, T>,
+    max_gap: f64,
+    hold: f64,
+    lerp: impl Fn(T, T, f64) -> T,
+) -> Option<T> {
+    match (before, after) {
+        (Some(&(t0, a)), Some(&(t1, b))) if t1 - t0 <= max_gap => {
+            let s = if t1 > t0 { (t - t0) / (t1 - t0) } else { 0.0 };
+            Some(lerp(a, b, s))
+        }
+        (Some(&(t0, a)), after) => {
+            let held_after = after.filter(|&&(t1, _)| t1 - t <= hold && t1 - t < t - t0);
+            match held_after {
+                Some(&(_, b)) => Some(b),
+                None => (t - t0 <= hold).then_some(a),
+            }
+        }
+        (None, Some(&(t1, b))) => (t1 - t <= hold).then_some(b),
+        (None, None) => None,
+    }
+}
+
+fn lerp_angle(a: f64, b: f64, s: f64) -> f64 {
+    geometry::wrap_to_pi(a + s * geometry::wrap_to_pi(b - a))
+}
+
+fn lerp_point(a: (f64, f64), b: (f64, f64), s: f64) -> (f64, f64) {
+    (a.0 + s * (b.0 - a.0), a.1 + s * (b.1 - a.1))
+}
+
+/// The mean position of the targets linked to `tracked` by chains of links shorter than
+/// 2 R_des (its cluster, sec. 2.5): the centre gamma is measured about.
+fn cluster_centre(targets: &[TargetPoint], tracked: usize, r_des: f64) -> (f64, f64) {
+    let link = 2.0 * r_des;
+    let mut in_cluster = vec![false; targets.len()];
+    let mut stack = vec![tracked];
+    in_cluster[tracked] = true;
+    while let Some(i) = stack.pop() {
+        for (j, other) in targets.iter().enumerate() {
+            if !in_cluster[j] && (other.x - targets[i].x).hypot(other.y - targets[i].y) < link {
+                in_cluster[j] = true;
+                stack.push(j);
+            }
+        }
+    }
+    let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
+    for (target, _) in targets.iter().zip(&in_cluster).filter(|(_, c)| **c) {
+        sx += target.x;
+        sy += target.y;
+        n += 1.0;
+    }
+    (sx / n, sy / n)
+}
+
+#[derive(Debug, Clone, Copy)]
+struct ControlState {
+    circumnavigating: bool,
+    order: Option<usize>,
+}
+
+/// Per-vehicle state of the engine.
+#[derive(Debug)]
+struct VehicleState {
+    params: VehicleParams,
+    start: Option<f64>,
+    pending: VecDeque<(f64, f64, f64)>,
+    headings: History<f64>,
+    targets: History<Vec<TargetPoint>>,
+    control: History<ControlState>,
+    stats: VehicleStats,
+}
+
+/// Streaming statistics over the time-merged records of one or many vehicles.
+#[derive(Debug)]
+pub struct StatsEngine {
+    options: StatsOptions,
+    vehicles: Vec<VehicleState>,
+    /// Where each vehicle (by name) is, from its own fixes when its log is given, else peer reports.
+    positions: HashMap<String, History<(f64, f64)>>,
+    /// Each vehicle's latest known place in the order, by name.
+    orders: HashMap<String, usize>,
+    clock: f64,
+}
+
+impl StatsEngine {
+    pub fn new(options: StatsOptions) -> Self {
+        StatsEngine {
+            options,
+            vehicles: Vec::new(),
+            positions: HashMap::new(),
+            orders: HashMap::new(),
+            clock: f64::NEG_INFINITY,
+        }
+    }
+
+    /// Registers a vehicle with a log; returns its index for [`StatsEngine::push`].
+    /// Register every vehicle before pushing, so peer reports about a vehicle whose own log is
+    /// given are ignored in favour of its own fixes.
+    pub fn add_vehicle(&mut self, params: VehicleParams) -> usize {
+        self.vehicles.push(VehicleState {
+            stats: VehicleStats {
+                name: params.name.clone(),
+                rho: Moments::default(),
+                beta: Moments::default(),
+                gamma: Moments::default(),
+                skipped: Skipped::default(),
+                samples: Vec::new(),
+            },
+            params,
+            start: None,
+            pending: VecDeque::new(),
+            headings: History::default(),
+            targets: History::default(),
+            control: History::default(),
+        });
+        self.vehicles.len() - 1
+    }
+
+    fn has_log(&self, name: &str) -> bool {
+        self.vehicles.iter().any(|v| v.params.name == name)
+    }
+
+    /// Feeds one record of vehicle `vehicle`, logged at `log_time` (s). Records must come in
+    /// `log_time` order across all vehicles (merge the logs by time); their own times may lag.
+    pub fn push(&mut self, vehicle: usize, log_time: f64, input: Input) {
+        let Some(state) = self.vehicles.get_mut(vehicle) else {
+            return;
+        };
+        if state.start.is_none() {
+            state.start = Some(log_time);
+        }
+        match input {
+            Input::Fix { t, x, y } => {
+                state.pending.push_back((t, x, y));
+                let name = state.params.name.clone();
+                self.positions.entry(name).or_default().push(t, (x, y));
+            }
+            Input::Heading { t, yaw } => state.headings.push(t, yaw),
+            Input::Targets { t, targets } => state.targets.push(t, targets),
+            Input::Control {
+                t,
+                circumnavigating,
+                order,
+            } => {
+                state.control.push(
+                    t,
+                    ControlState {
+                        circumnavigating,
+                        order,
+                    },
+                );
+                if let Some(order) = order {
+                    let name = state.params.name.clone();
+                    self.orders.insert(name, order);
+                }
+            }
+            Input::Peer {
+                t,
+                name,
+                x,
+                y,
+                order,
+            } => {
+                if !self.has_log(&name) {
+                    if let Some(order) = order {
+                        self.orders.insert(name.clone(), order);
+                    }
+                    self.positions.entry(name).or_default().push(t, (x, y));
+                }
+            }
+        }
+        if log_time > self.clock {
+            self.clock = log_time;
+            self.evaluate_until(self.clock - self.options.horizon_s);
+        }
+    }
+
+    /// Evaluates every pending fix up to time `until`, then forgets history no longer needed.
+    fn evaluate_until(&mut self, until: f64) {
+        for index in 0..self.vehicles.len() {
+            while let Some(&(t, x, y)) = self.vehicles[index].pending.front() {
+                if t > until {
+                    break;
+                }
+                self.vehicles[index].pending.pop_front();
+                self.evaluate(index, t, x, y);
+            }
+        }
+        let keep = until
+            - self
+                .options
+                .peer_max_gap_s
+                .max(self.options.heading_max_gap_s);
+        for state in &mut self.vehicles {
+            let oldest = state.pending.front().map_or(keep, |p| p.0.min(keep));
+            state.headings.prune_before(oldest);
+            state.targets.prune_before(oldest);
+            state.control.prune_before(oldest);
+        }
+        for track in self.positions.values_mut() {
+            track.prune_before(keep);
+        }
+    }
+
+    fn evaluate(&mut self, index: usize, t: f64, x: f64, y: f64) {
+        let options = &self.options;
+        let state = &self.vehicles[index];
+        let start = state.start.unwrap_or(t);
+        let control = state.control.bracket(t).0.map(|(_, c)| *c);
+        let circumnavigating = control.is_some_and(|c| c.circumnavigating);
+        let inside = match options.window {
+            Window::Circumnavigating => circumnavigating,
+            Window::Range { from, to } => (from..=to).contains(&(t - start)),
+            Window::All => true,
+        };
+        let heading = interpolate(
+            t,
+            state.headings.bracket(t),
+            options.heading_max_gap_s,
+            options.heading_hold_s,
+            lerp_angle,
+        );
+        let targets = state.targets.bracket(t).0.map(|(t_set, set)| {
+            set.iter()
+                .map(|target| target.advanced(t - t_set))
+                .collect::<Vec<_>>()
+        });
+        let params = state.params.clone();
+        let own_order = control.and_then(|c| c.order);
+        let predecessor = own_order
+            .and_then(|k| k.checked_sub(1))
+            .and_then(|k| self.orders.iter().find(|(_, o)| **o == k))
+            .map(|(name, _)| name.clone());
+        let neighbour = predecessor.as_ref().and_then(|name| {
+            let track = self.positions.get(name)?;
+            interpolate(
+                t,
+                track.bracket(t),
+                options.peer_max_gap_s,
+                options.peer_hold_s,
+                lerp_point,
+            )
+        });
+
+        let stats = &mut self.vehicles[index].stats;
+        let Some(yaw) = heading else {
+            stats.skipped.no_heading += 1;
+            return;
+        };
+        let Some(targets) = targets.filter(|set| !set.is_empty()) else {
+            stats.skipped.no_targets += 1;
+            return;
+        };
+        let pose = Pose { x, y, theta: yaw };
+        let tracked = nearest(&targets, x, y);
+        let target = targets[tracked];
+        let errors =
+            geometry::circle_errors(&pose, (target.x, target.y), params.r_des, params.direction);
+        let centre = cluster_centre(&targets, tracked, params.r_des);
+        let e = neighbour.map(|(nx, ny)| {
+            let own_bearing = (y - centre.1).atan2(x - centre.0);
+            let prev_bearing = (ny - centre.1).atan2(nx - centre.0);
+            geometry::phase_error(
+                own_bearing,
+                prev_bearing,
+                params.delta_gamma_des,
+                params.direction,
+            )
+        });
+        let gamma = e.map(|e| params.delta_gamma_des - e);
+        if !inside {
+            stats.skipped.outside_window += 1;
+        } else {
+            let value = |v: f64| if options.abs { v.abs() } else { v };
+            stats.rho.push(value(errors.rho));
+            stats.beta.push(value(errors.beta));
+            if let Some(gamma) = gamma {
+                stats.gamma.push(value(gamma));
+            } else if predecessor.is_some() {
+                stats.skipped.no_neighbour += 1;
+            }
+        }
+        if options.keep_samples {
+            stats.samples.push(Sample {
+                t: t - start,
+                x,
+                y,
+                yaw,
+                rho: errors.rho,
+                beta: errors.beta,
+                gamma,
+                e,
+                target: (target.x, target.y),
+                circumnavigating,
+            });
+        }
+    }
+
+    /// Evaluates what is still pending and returns each vehicle's statistics, in registration order.
+    pub fn finish(mut self) -> Vec<VehicleStats> {
+        self.evaluate_until(f64::INFINITY);
+        self.vehicles.into_iter().map(|v| v.stats).collect()
+    }
+}
+
+/// Index of the target nearest to (x, y); `targets` is not empty.
+fn nearest(targets: &[TargetPoint], x: f64, y: f64) -> usize {
+    let mut best = 0;
+    let mut best_d2 = f64::INFINITY;
+    for (i, target) in targets.iter().enumerate() {
+        let d2 = (target.x - x).powi(2) + (target.y - y).powi(2);
+        if d2 < best_d2 {
+            best = i;
+            best_d2 = d2;
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn moments_match_hand_computation() {
+        let mut m = Moments::default();
+        for v in [1.0, 2.0, 3.0, 4.0] {
+            m.push(v);
+        }
+        assert_eq!(m.mean(), Some(2.5));
+        // population variance of 1..4 = 1.25
+        assert!((m.std_population().unwrap() - 1.25f64.sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn heading_interpolates_across_the_seam() {
+        let mut h = History::default();
+        h.push(0.0, 3.0);
+        h.push(1.0, -3.0);
+        // 3.0 -> -3.0 the short way passes pi; halfway is pi (or -pi).
+        let mid = interpolate(0.5, h.bracket(0.5), 3.0, 1.0, lerp_angle).unwrap();
+        assert!((mid.abs() - std::f64::consts::PI).abs() < 1e-12, "{mid}");
+    }
+
+    #[test]
+    fn target_advances_on_its_arc() {
+        let t = TargetPoint {
+            x: 0.0,
+            y: 0.0,
+            theta: 0.0,
+            v: 1.0,
+            omega: std::f64::consts::FRAC_PI_2,
+        };
+        // A quarter turn of radius 2/pi ends at (2/pi, 2/pi).
+        let a = t.advanced(1.0);
+        let r = 2.0 / std::f64::consts::PI;
+        assert!((a.x - r).abs() < 1e-12 && (a.y - r).abs() < 1e-12, "{a:?}");
+    }
+}

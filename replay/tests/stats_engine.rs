@@ -1,0 +1,195 @@
+//! Stats engine on synthetic inputs with closed-form answers.
+
+use std::f64::consts::{FRAC_PI_2, PI};
+
+use replay::stats::{Input, StatsEngine, StatsOptions, TargetPoint, VehicleParams, Window};
+
+const R_DES: f64 = 8.0;
+
+fn params(name: &str, delta: f64) -> VehicleParams {
+    VehicleParams {
+        name: name.into(),
+        r_des: R_DES,
+        delta_gamma_des: delta,
+        direction: replay_direction(),
+    }
+}
+
+fn replay_direction() -> replay::stats::Direction {
+    replay::stats::Direction::Clockwise
+}
+
+/// Clockwise circle of radius `r` about the origin, angular rate `w` (rad/s), starting at phase `phi0`.
+fn circle(r: f64, w: f64, phi0: f64, t: f64) -> (f64, f64, f64) {
+    let phi = phi0 - w * t;
+    (r * phi.cos(), r * phi.sin(), phi - FRAC_PI_2)
+}
+
+fn target_at_origin() -> Vec<TargetPoint> {
+    vec![TargetPoint {
+        x: 0.0,
+        y: 0.0,
+        theta: 0.0,
+        v: 0.0,
+        omega: 0.0,
+    }]
+}
+
+#[test]
+fn exact_circle_gives_the_radius_error_and_zero_beta() {
+    let r = R_DES - 1.5;
+    let mut engine = StatsEngine::new(StatsOptions {
+        window: Window::All,
+        ..StatsOptions::default()
+    });
+    let a = engine.add_vehicle(params("a", FRAC_PI_2));
+    engine.push(
+        a,
+        0.0,
+        Input::Targets {
+            t: 0.0,
+            targets: target_at_origin(),
+        },
+    );
+    // fixes at 1 Hz, headings at 4 Hz offset by 0.1 s: the heading is interpolated to the fix time.
+    for k in 0..400 {
+        let t = k as f64 * 0.25 + 0.1;
+        let (_, _, yaw) = circle(r, 0.1, 0.3, t);
+        engine.push(
+            a,
+            t,
+            Input::Heading {
+                t,
+                yaw: replay_wrap(yaw),
+            },
+        );
+        if k % 4 == 0 && k > 0 {
+            let tf = k as f64 * 0.25;
+            let (x, y, _) = circle(r, 0.1, 0.3, tf);
+            engine.push(a, t, Input::Fix { t: tf, x, y });
+        }
+    }
+    let stats = engine.finish();
+    let s = &stats[0];
+    assert_eq!(s.rho.count, 99);
+    assert!((s.rho.mean().unwrap() - 1.5).abs() < 1e-9, "{:?}", s.rho);
+    assert!(s.rho.std_population().unwrap() < 1e-9);
+    // linear interpolation of yaw over 0.25 s at 0.1 rad/s is exact for a constant turn rate
+    assert!(s.beta.mean().unwrap().abs() < 1e-9, "{:?}", s.beta);
+    assert!(s.beta.std_population().unwrap() < 1e-9);
+    assert_eq!(s.gamma.count, 0);
+}
+
+fn replay_wrap(a: f64) -> f64 {
+    (a + PI).rem_euclid(2.0 * PI) - PI
+}
+
+#[test]
+fn fixed_phase_offset_to_the_predecessor_gives_that_gamma() {
+    let offset = 1.2; // rad behind... measured as gamma = Delta gamma_des - e
+    let mut engine = StatsEngine::new(StatsOptions {
+        window: Window::All,
+        ..StatsOptions::default()
+    });
+    let lead = engine.add_vehicle(params("lead", FRAC_PI_2));
+    let follow = engine.add_vehicle(params("follow", FRAC_PI_2));
+    for v in [lead, follow] {
+        engine.push(
+            v,
+            0.0,
+            Input::Targets {
+                t: 0.0,
+                targets: target_at_origin(),
+            },
+        );
+    }
+    engine.push(
+        lead,
+        0.0,
+        Input::Control {
+            t: 0.0,
+            circumnavigating: true,
+            order: Some(0),
+        },
+    );
+    engine.push(
+        follow,
+        0.0,
+        Input::Control {
+            t: 0.0,
+            circumnavigating: true,
+            order: Some(1),
+        },
+    );
+    for k in 0..200 {
+        let t = k as f64 * 0.5;
+        // the follower's fixes come 0.2 s after the leader's: the leader is interpolated.
+        let (x, y, yaw) = circle(R_DES, 0.05, 0.0, t);
+        engine.push(lead, t, Input::Heading { t, yaw });
+        engine.push(lead, t, Input::Fix { t, x, y });
+        let tf = t + 0.2;
+        let (x, y, yaw) = circle(R_DES, 0.05, offset, tf);
+        engine.push(follow, tf, Input::Heading { t: tf, yaw });
+        engine.push(follow, tf, Input::Fix { t: tf, x, y });
+    }
+    let stats = engine.finish();
+    let f = &stats[1];
+    assert!(f.gamma.count > 190, "{:?} {:?}", f.gamma, f.skipped);
+    // chord interpolation over 0.5 s at 0.05 rad/s shifts the bearing by < 1e-3 rad
+    assert!(
+        (f.gamma.mean().unwrap() - offset).abs() < 1e-3,
+        "{:?}",
+        f.gamma
+    );
+    assert!(f.gamma.std_population().unwrap() < 1e-3);
+    assert!(f.rho.mean().unwrap().abs() < 1e-9);
+    assert_eq!(
+        stats[0].gamma.count, 0,
+        "the first in the order has no predecessor"
+    );
+}
+
+#[test]
+fn default_window_counts_only_circumnavigation() {
+    let mut engine = StatsEngine::new(StatsOptions::default());
+    let a = engine.add_vehicle(params("a", FRAC_PI_2));
+    engine.push(
+        a,
+        0.0,
+        Input::Targets {
+            t: 0.0,
+            targets: target_at_origin(),
+        },
+    );
+    engine.push(
+        a,
+        0.0,
+        Input::Control {
+            t: 0.0,
+            circumnavigating: false,
+            order: Some(0),
+        },
+    );
+    for k in 0..100 {
+        let t = k as f64;
+        if k == 40 {
+            engine.push(
+                a,
+                t,
+                Input::Control {
+                    t,
+                    circumnavigating: true,
+                    order: Some(0),
+                },
+            );
+        }
+        let r = if k < 40 { 20.0 } else { R_DES - 0.5 };
+        let (x, y, yaw) = circle(r, 0.1, 0.0, t);
+        engine.push(a, t, Input::Heading { t, yaw });
+        engine.push(a, t, Input::Fix { t, x, y });
+    }
+    let s = &engine.finish()[0];
+    assert_eq!(s.rho.count, 60);
+    assert_eq!(s.skipped.outside_window, 40);
+    assert!((s.rho.mean().unwrap() - 0.5).abs() < 1e-9);
+}
