@@ -5,7 +5,11 @@ mod cmd;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "circum", version, about = "Multi-AUV circumnavigation of target distributions")]
+#[command(
+    name = "circum",
+    version,
+    about = "Multi-AUV circumnavigation of target distributions"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -193,3 +193,33 @@ fn default_window_counts_only_circumnavigation() {
     assert_eq!(s.skipped.outside_window, 40);
     assert!((s.rho.mean().unwrap() - 0.5).abs() < 1e-9);
 }
+
+#[test]
+fn json_has_exactly_the_issue_shape_and_nulls_without_a_neighbour() {
+    use replay::stats::{rows_to_json, rows_to_table, TestRow};
+    let row = TestRow {
+        name: "single target".into(),
+        vehicle: "iver-1".into(),
+        samples: 3,
+        rho_avg: Some(2.5),
+        sigma_rho: Some(0.5),
+        beta_avg: Some(-0.25),
+        sigma_beta: Some(0.125),
+        gamma_avg: None,
+        sigma_gamma: None,
+    };
+    assert_eq!(
+        rows_to_json(std::slice::from_ref(&row)),
+        r#"{"tests":[{"name":"single target","vehicle":"iver-1","samples":3,"rho_avg":2.5,"sigma_rho":0.5,"beta_avg":-0.25,"sigma_beta":0.125,"gamma_avg":null,"sigma_gamma":null}]}"#
+    );
+    let table = rows_to_table(&[row], false);
+    assert!(
+        table.contains("rho_avg (m)") && !table.contains("gamma_avg"),
+        "{table}"
+    );
+    assert!(
+        table.contains("2.5000") && table.contains("-0.2500"),
+        "{table}"
+    );
+    assert!(table.contains("population standard deviation"));
+}

@@ -9,5 +9,8 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("circum calibrate is not built yet (arguments: {:?})", args.rest)
+    anyhow::bail!(
+        "circum calibrate is not built yet (arguments: {:?})",
+        args.rest
+    )
 }
