@@ -2,5 +2,6 @@
 
 pub mod calibrate;
 pub mod export;
+pub mod figures;
 mod geom;
 pub mod stats;
