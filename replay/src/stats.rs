@@ -211,7 +211,13 @@ pub struct VehicleStats {
     pub beta: Moments,
     pub gamma: Moments,
     pub skipped: Skipped,
+    /// Every sample, if [`StatsOptions::keep_samples`].
     pub samples: Vec<Sample>,
+    /// The first and the last target set seen (positions), for figures.
+    pub first_targets: Vec<(f64, f64)>,
+    pub last_targets: Vec<(f64, f64)>,
+    /// The vehicle's R_des.
+    pub r_des: f64,
 }
 
 /// The items just before and just after a time.
@@ -367,6 +373,9 @@ impl StatsEngine {
                 gamma: Moments::default(),
                 skipped: Skipped::default(),
                 samples: Vec::new(),
+                first_targets: Vec::new(),
+                last_targets: Vec::new(),
+                r_des: params.r_des,
             },
             params,
             start: None,
@@ -398,7 +407,14 @@ impl StatsEngine {
                 self.positions.entry(name).or_default().push(t, (x, y));
             }
             Input::Heading { t, yaw } => state.headings.push(t, yaw),
-            Input::Targets { t, targets } => state.targets.push(t, targets),
+            Input::Targets { t, targets } => {
+                let points: Vec<(f64, f64)> = targets.iter().map(|p| (p.x, p.y)).collect();
+                if state.stats.first_targets.is_empty() {
+                    state.stats.first_targets = points.clone();
+                }
+                state.stats.last_targets = points;
+                state.targets.push(t, targets);
+            }
             Input::Control {
                 t,
                 circumnavigating,
