@@ -6,7 +6,9 @@
 //! its speed and turn-rate time constants to reach steady state). For a lag T in 1..=8 fixes, v is
 //! the secant |p_k - p_(k-T)| / (t_k - t_(k-T)) and omega the heading secant
 //! (yaw_k - yaw_(k-T)) / (t_k - t_(k-T)) (yaw unwrapped, headings interpolated to fix times), both
-//! averaged over the stretch: one (motor, fin, v, omega) point per stretch. The paper writes "between
+//! averaged over the stretch: one (motor, fin, v, omega) point per stretch. A secant across a turn
+//! is a chord, shorter than the arc travelled: v is corrected by (phi/2)/sin(phi/2), phi the yaw
+//! turned over the secant (exact on a circle), so a large T does not bias v low. The paper writes "between
 //! t-1 and t-T"; with T = 1 that would be no secant at all, so we read it as the fixes T apart.
 //! Each map is fitted by least squares for every T and the T with the best r^2 is kept, per map.
 
@@ -208,8 +210,9 @@ pub fn stretch_velocity(stretch: &Stretch, lag: usize) -> Option<StretchVelocity
         if dt <= 0.0 {
             continue;
         }
-        sv += (b.x - a.x).hypot(b.y - a.y) / dt;
-        sw += (stretch.yaws[k] - stretch.yaws[k - lag]) / dt;
+        let turned = stretch.yaws[k] - stretch.yaws[k - lag];
+        sv += (b.x - a.x).hypot(b.y - a.y) / dt * arc_over_chord(turned);
+        sw += turned / dt;
         count += 1;
     }
     (count > 0).then(|| StretchVelocity {
@@ -219,6 +222,17 @@ pub fn stretch_velocity(stretch: &Stretch, lag: usize) -> Option<StretchVelocity
         omega: sw / count as f64,
         secants: count,
     })
+}
+
+/// Arc length over chord length for a constant-curvature path that turned `angle` (rad):
+/// (phi/2) / sin(phi/2). A secant across a turn is a chord; this makes it the distance travelled.
+fn arc_over_chord(angle: f64) -> f64 {
+    let half = (angle / 2.0).abs();
+    if half < 1e-6 || half >= std::f64::consts::FRAC_PI_2 {
+        1.0
+    } else {
+        half / half.sin()
+    }
 }
 
 /// Least squares y = c0 + c . x; returns the coefficients and r^2. `None` if singular.
@@ -420,8 +434,8 @@ mod tests {
             fixes,
         };
         let sv = stretch_velocity(&stretch, 2).unwrap();
-        // chord over 0.2 rad: 2 R sin(0.1) / 2 s
-        assert!((sv.v - 10.0 * 0.1f64.sin()).abs() < 1e-12, "{sv:?}");
+        // the chord over 0.2 rad, 2 R sin(0.1) / 2 s, corrected back to the arc: R omega = 1 m/s
+        assert!((sv.v - 1.0).abs() < 1e-12, "{sv:?}");
         assert!((sv.omega - 0.1).abs() < 1e-12);
         assert_eq!(sv.secants, 28);
     }
