@@ -94,14 +94,110 @@ pub struct LinearFit {
     pub secants: usize,
 }
 
-/// Both fits.
+/// The fits.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Calibration {
-    /// motor = c0 + c1 v
+    /// motor = c0 + c1 v (the paper's v -> u_v).
     pub motor_from_speed: LinearFit,
-    /// fin = c0 + c1 motor + c2 omega
+    /// fin = c0 + c1 motor + c2 omega (the paper's (u_v, omega) -> u_omega, literally linear).
     pub fin_from_motor_and_turn_rate: LinearFit,
+    /// fin = c0 + c1 omega / v (v = the speed the motor value gives): the shape of the vehicle's
+    /// turn map (turn rate proportional to fin deflection times speed), which the TOML carries.
+    pub fin_from_turn_per_speed: LinearFit,
+    /// Usable stretches.
     pub stretches: usize,
+    /// The per-stretch points at the speed fit's lag.
+    pub points: Vec<StretchVelocity>,
+    /// Highest and lowest stretch speed seen (m/s): the range the speed map is known over.
+    pub speed_range: (f64, f64),
+}
+
+/// The executive's and the simulator's actuator-map TOML (`[actuator.speed]`, `[actuator.turn]`),
+/// same keys as `drivers::uvc_sim::ActuatorMap`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ActuatorSection {
+    pub actuator: ActuatorMapValues,
+}
+
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ActuatorMapValues {
+    pub speed: SpeedMapValues,
+    pub turn: TurnMapValues,
+}
+
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SpeedMapValues {
+    pub neutral: u8,
+    pub deadband: u8,
+    pub start_mps: f64,
+    pub mps_per_count: f64,
+    pub max_mps: f64,
+    pub max_reverse_mps: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct TurnMapValues {
+    pub neutral: u8,
+    pub rad_per_count_per_mps: f64,
+    pub max_counts: u8,
+    pub max_rate_radps: f64,
+}
+
+/// Facts the fits cannot identify (no run reaches them): taken as given.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MapAssumptions {
+    /// Motor byte of no thrust and the deadband around it (the line is anchored past it).
+    pub motor_neutral: u8,
+    pub motor_deadband: u8,
+    pub max_reverse_mps: f64,
+    /// Fin travel and turn-rate cap.
+    pub fin_max_counts: u8,
+    pub max_rate_radps: f64,
+}
+
+impl Default for MapAssumptions {
+    /// The Iver2's: 0x80 neutral, 10 counts deadband, 0.5 m/s astern, 60 counts of fin, 0.4 rad/s.
+    fn default() -> Self {
+        MapAssumptions {
+            motor_neutral: 0x80,
+            motor_deadband: 10,
+            max_reverse_mps: 0.5,
+            fin_max_counts: 60,
+            max_rate_radps: 0.4,
+        }
+    }
+}
+
+impl Calibration {
+    /// The actuator maps the fits give. The speed line motor = c0 + c1 v becomes
+    /// mps_per_count = 1 / c1 and start_mps = the speed at the first byte past the deadband;
+    /// max_mps is the fastest stretch seen (the map is not extrapolated beyond what was measured).
+    /// The turn line fin = c0 + c1 omega / v becomes neutral = c0 and rad_per_count_per_mps = 1 / c1.
+    pub fn actuator_section(&self, assume: &MapAssumptions) -> ActuatorSection {
+        let c = &self.motor_from_speed.coefficients;
+        let first_forward =
+            f64::from(assume.motor_neutral) + f64::from(assume.motor_deadband) + 1.0;
+        let start_mps = ((first_forward - c[0]) / c[1]).max(0.0);
+        let t = &self.fin_from_turn_per_speed.coefficients;
+        ActuatorSection {
+            actuator: ActuatorMapValues {
+                speed: SpeedMapValues {
+                    neutral: assume.motor_neutral,
+                    deadband: assume.motor_deadband,
+                    start_mps,
+                    mps_per_count: 1.0 / c[1],
+                    max_mps: self.speed_range.1.max(start_mps),
+                    max_reverse_mps: assume.max_reverse_mps,
+                },
+                turn: TurnMapValues {
+                    neutral: t[0].round().clamp(0.0, 255.0) as u8,
+                    rad_per_count_per_mps: 1.0 / t[1],
+                    max_counts: assume.fin_max_counts,
+                    max_rate_radps: assume.max_rate_radps,
+                },
+            },
+        }
+    }
 }
 
 #[derive(Debug, Error, PartialEq)]
@@ -228,7 +324,7 @@ pub fn stretch_velocity(stretch: &Stretch, lag: usize) -> Option<StretchVelocity
 /// (phi/2) / sin(phi/2). A secant across a turn is a chord; this makes it the distance travelled.
 fn arc_over_chord(angle: f64) -> f64 {
     let half = (angle / 2.0).abs();
-    if half < 1e-6 || half >= std::f64::consts::FRAC_PI_2 {
+    if !(1e-6..std::f64::consts::FRAC_PI_2).contains(&half) {
         1.0
     } else {
         half / half.sin()
@@ -294,7 +390,10 @@ fn solve(mut m: Vec<Vec<f64>>) -> Option<Vec<f64>> {
     Some((0..k).map(|i| m[i][k] / m[i][i]).collect())
 }
 
-/// Fits both maps, choosing the lag T per map by r^2.
+/// Slowest stretch speed (m/s) used for the turn-per-speed fit.
+pub const MIN_SPEED: f64 = 0.2;
+
+/// Fits the maps, choosing the lag T per map by r^2.
 pub fn calibrate(
     settings: &[Setting],
     fixes: &[Fix],
@@ -322,8 +421,9 @@ pub fn calibrate(
         needed,
     };
 
-    let mut best_speed: Option<LinearFit> = None;
+    let mut best_speed: Option<(LinearFit, Vec<StretchVelocity>)> = None;
     let mut best_fin: Option<LinearFit> = None;
+    let mut best_shaped: Option<LinearFit> = None;
     for lag in 1..=options.max_lag {
         let points: Vec<StretchVelocity> = usable
             .iter()
@@ -334,12 +434,30 @@ pub fn calibrate(
         let speed_rows: Vec<(Vec<f64>, f64)> =
             points.iter().map(|p| (vec![p.v], p.motor)).collect();
         if let Some((coefficients, r2)) = least_squares(&speed_rows) {
-            if best_speed.as_ref().is_none_or(|b| r2 > b.r2) {
-                best_speed = Some(LinearFit {
+            if best_speed.as_ref().is_none_or(|b| r2 > b.0.r2) {
+                let fit = LinearFit {
                     coefficients,
                     r2,
                     lag,
                     points: speed_rows.len(),
+                    secants,
+                };
+                best_speed = Some((fit, points.clone()));
+            }
+        }
+        // Turn per speed needs way on: below MIN_SPEED the fins do nothing measurable.
+        let shaped_rows: Vec<(Vec<f64>, f64)> = points
+            .iter()
+            .filter(|p| p.v > MIN_SPEED)
+            .map(|p| (vec![p.omega / p.v], p.fin))
+            .collect();
+        if let Some((coefficients, r2)) = least_squares(&shaped_rows) {
+            if best_shaped.as_ref().is_none_or(|b| r2 > b.r2) {
+                best_shaped = Some(LinearFit {
+                    coefficients,
+                    r2,
+                    lag,
+                    points: shaped_rows.len(),
                     secants,
                 });
             }
@@ -360,8 +478,8 @@ pub fn calibrate(
             }
         }
     }
-    let motor_from_speed = match best_speed {
-        Some(fit) => fit,
+    let (motor_from_speed, points) = match best_speed {
+        Some(best) => best,
         None if usable.len() < 2 => return Err(too_few("v -> motor", 2)),
         None => {
             return Err(CalibrationError::Degenerate {
@@ -380,10 +498,22 @@ pub fn calibrate(
             })
         }
     };
+    let fin_from_turn_per_speed = best_shaped.ok_or(CalibrationError::Degenerate {
+        map: "omega / v -> fin",
+        points: usable.len(),
+    })?;
+    let speeds = points.iter().map(|p| p.v);
+    let speed_range = (
+        speeds.clone().fold(f64::INFINITY, f64::min),
+        speeds.fold(f64::NEG_INFINITY, f64::max),
+    );
     Ok(Calibration {
         motor_from_speed,
         fin_from_motor_and_turn_rate,
+        fin_from_turn_per_speed,
         stretches: usable.len(),
+        points,
+        speed_range,
     })
 }
 
