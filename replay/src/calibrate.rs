@@ -273,7 +273,7 @@ fn unwrap_headings(headings: &[Heading]) -> Vec<Heading> {
     let mut out: Vec<Heading> = Vec::with_capacity(headings.len());
     for h in headings {
         let yaw = match out.last() {
-            Some(prev) => prev.yaw + crate::geom::wrap_to_pi(h.yaw - prev.yaw),
+            Some(prev) => prev.yaw + mission::geometry::wrap_pi(h.yaw - prev.yaw),
             None => h.yaw,
         };
         out.push(Heading { t: h.t, yaw });

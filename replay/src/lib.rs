@@ -3,6 +3,5 @@
 pub mod calibrate;
 pub mod export;
 pub mod figures;
-mod geom;
 pub mod plots;
 pub mod stats;

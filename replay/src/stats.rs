@@ -18,8 +18,10 @@
 
 use std::collections::{HashMap, VecDeque};
 
-pub use crate::geom::Direction;
-use crate::geom::{self as geometry, Pose};
+use mission::allocation::clusters;
+pub use mission::geometry::Direction;
+use mission::geometry::{self, Pose};
+use mission::targets::{Target, TargetSet};
 
 /// Which part of the log counts.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -67,40 +69,8 @@ impl Default for StatsOptions {
     }
 }
 
-/// One target as logged: position, heading, speed, turn rate (eq. 27).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TargetPoint {
-    pub x: f64,
-    pub y: f64,
-    pub theta: f64,
-    pub v: f64,
-    pub omega: f64,
-}
-
-impl TargetPoint {
-    /// The target moved `dt` seconds ahead by eq. 27 (constant v, omega, exact arc).
-    pub fn advanced(&self, dt: f64) -> TargetPoint {
-        let (x, y) = if self.omega.abs() < 1e-9 {
-            (
-                self.x + self.v * self.theta.cos() * dt,
-                self.y + self.v * self.theta.sin() * dt,
-            )
-        } else {
-            let th1 = self.theta + self.omega * dt;
-            let k = self.v / self.omega;
-            (
-                self.x + k * (th1.sin() - self.theta.sin()),
-                self.y - k * (th1.cos() - self.theta.cos()),
-            )
-        };
-        TargetPoint {
-            x,
-            y,
-            theta: self.theta + self.omega * dt,
-            ..*self
-        }
-    }
-}
+/// One target as logged (eq. 27): the controller's own type.
+pub type TargetPoint = Target;
 
 /// Fixed facts about a vehicle, from its log's stored config.
 #[derive(Debug, Clone, PartialEq)]
@@ -289,35 +259,65 @@ fn interpolate<T: Copy>(
 }
 
 fn lerp_angle(a: f64, b: f64, s: f64) -> f64 {
-    geometry::wrap_to_pi(a + s * geometry::wrap_to_pi(b - a))
+    geometry::wrap_pi(a + s * geometry::wrap_pi(b - a))
 }
 
 fn lerp_point(a: (f64, f64), b: (f64, f64), s: f64) -> (f64, f64) {
     (a.0 + s * (b.0 - a.0), a.1 + s * (b.1 - a.1))
 }
 
-/// The mean position of the targets linked to `tracked` by chains of links shorter than
-/// 2 R_des (its cluster, sec. 2.5): the centre gamma is measured about.
-fn cluster_centre(targets: &[TargetPoint], tracked: usize, r_des: f64) -> (f64, f64) {
-    let link = 2.0 * r_des;
-    let mut in_cluster = vec![false; targets.len()];
-    let mut stack = vec![tracked];
-    in_cluster[tracked] = true;
-    while let Some(i) = stack.pop() {
-        for (j, other) in targets.iter().enumerate() {
-            if !in_cluster[j] && (other.x - targets[i].x).hypot(other.y - targets[i].y) < link {
-                in_cluster[j] = true;
-                stack.push(j);
+/// A logged target set made ready for lookups: a search structure (the controller's), each
+/// target's cluster (links < 2 R_des, sec. 2.5), and per cluster its centroid and mean velocity,
+/// so the centroid at a later time is one Euler step away (exact for eq. 2-4 targets).
+#[derive(Debug)]
+struct PreparedTargets {
+    set: TargetSet,
+    cluster_of: Vec<usize>,
+    /// (centroid x, centroid y, mean vx, mean vy) per cluster.
+    clusters: Vec<(f64, f64, f64, f64)>,
+}
+
+impl PreparedTargets {
+    fn new(targets: Vec<Target>, r_des: f64) -> Self {
+        let groups = clusters(&targets, r_des);
+        let mut cluster_of = vec![usize::MAX; targets.len()];
+        let mut info = Vec::with_capacity(groups.len());
+        for (c, members) in groups.iter().enumerate() {
+            let (mut sx, mut sy, mut svx, mut svy) = (0.0, 0.0, 0.0, 0.0);
+            for &j in members {
+                cluster_of[j] = c;
+                let t = &targets[j];
+                sx += t.x;
+                sy += t.y;
+                svx += t.v * t.theta.cos();
+                svy += t.v * t.theta.sin();
             }
+            let n = members.len().max(1) as f64;
+            info.push((sx / n, sy / n, svx / n, svy / n));
+        }
+        PreparedTargets {
+            set: TargetSet::new(targets),
+            cluster_of,
+            clusters: info,
         }
     }
-    let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
-    for (target, _) in targets.iter().zip(&in_cluster).filter(|(_, c)| **c) {
-        sx += target.x;
-        sy += target.y;
-        n += 1.0;
+
+    /// The target nearest to (x, y) moved `dt` ahead, and its cluster's centroid then.
+    /// The search runs on the logged positions: sets are logged every few periods, so `dt` is small.
+    fn tracked(&self, x: f64, y: f64, dt: f64) -> Option<(Target, (f64, f64))> {
+        let index = self.set.nearest(0, x, y)?;
+        let mut target = *self.set.targets().get(index)?;
+        target.step(dt);
+        let centre = match self
+            .cluster_of
+            .get(index)
+            .and_then(|&c| self.clusters.get(c))
+        {
+            Some(&(cx, cy, vx, vy)) => (cx + vx * dt, cy + vy * dt),
+            None => (target.x, target.y),
+        };
+        Some((target, centre))
     }
-    (sx / n, sy / n)
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -333,7 +333,7 @@ struct VehicleState {
     start: Option<f64>,
     pending: VecDeque<(f64, f64, f64)>,
     headings: History<f64>,
-    targets: History<Vec<TargetPoint>>,
+    targets: History<PreparedTargets>,
     control: History<ControlState>,
     stats: VehicleStats,
 }
@@ -413,7 +413,8 @@ impl StatsEngine {
                     state.stats.first_targets = points.clone();
                 }
                 state.stats.last_targets = points;
-                state.targets.push(t, targets);
+                let prepared = PreparedTargets::new(targets, state.params.r_des);
+                state.targets.push(t, prepared);
             }
             Input::Control {
                 t,
@@ -498,11 +499,11 @@ impl StatsEngine {
             options.heading_hold_s,
             lerp_angle,
         );
-        let targets = state.targets.bracket(t).0.map(|(t_set, set)| {
-            set.iter()
-                .map(|target| target.advanced(t - t_set))
-                .collect::<Vec<_>>()
-        });
+        let tracked = state
+            .targets
+            .bracket(t)
+            .0
+            .and_then(|(t_set, set)| set.tracked(x, y, t - t_set));
         let params = state.params.clone();
         let own_order = control.and_then(|c| c.order);
         let predecessor = own_order
@@ -525,19 +526,16 @@ impl StatsEngine {
             stats.skipped.no_heading += 1;
             return;
         };
-        let Some(targets) = targets.filter(|set| !set.is_empty()) else {
+        let Some((target, centre)) = tracked else {
             stats.skipped.no_targets += 1;
             return;
         };
         let pose = Pose { x, y, theta: yaw };
-        let tracked = nearest(&targets, x, y);
-        let target = targets[tracked];
         let errors =
-            geometry::circle_errors(&pose, (target.x, target.y), params.r_des, params.direction);
-        let centre = cluster_centre(&targets, tracked, params.r_des);
+            geometry::circle_errors(&pose, target.x, target.y, params.r_des, params.direction);
         let e = neighbour.map(|(nx, ny)| {
-            let own_bearing = (y - centre.1).atan2(x - centre.0);
-            let prev_bearing = (ny - centre.1).atan2(nx - centre.0);
+            let own_bearing = geometry::bearing(centre.0, centre.1, x, y);
+            let prev_bearing = geometry::bearing(centre.0, centre.1, nx, ny);
             geometry::phase_error(
                 own_bearing,
                 prev_bearing,
@@ -711,20 +709,6 @@ impl<T, I: Iterator<Item = (f64, T)>> Iterator for MergeByTime<T, I> {
     }
 }
 
-/// Index of the target nearest to (x, y); `targets` is not empty.
-fn nearest(targets: &[TargetPoint], x: f64, y: f64) -> usize {
-    let mut best = 0;
-    let mut best_d2 = f64::INFINITY;
-    for (i, target) in targets.iter().enumerate() {
-        let d2 = (target.x - x).powi(2) + (target.y - y).powi(2);
-        if d2 < best_d2 {
-            best = i;
-            best_d2 = d2;
-        }
-    }
-    best
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -761,20 +745,5 @@ mod tests {
         // 3.0 -> -3.0 the short way passes pi; halfway is pi (or -pi).
         let mid = interpolate(0.5, h.bracket(0.5), 3.0, 1.0, lerp_angle).unwrap();
         assert!((mid.abs() - std::f64::consts::PI).abs() < 1e-12, "{mid}");
-    }
-
-    #[test]
-    fn target_advances_on_its_arc() {
-        let t = TargetPoint {
-            x: 0.0,
-            y: 0.0,
-            theta: 0.0,
-            v: 1.0,
-            omega: std::f64::consts::FRAC_PI_2,
-        };
-        // A quarter turn of radius 2/pi ends at (2/pi, 2/pi).
-        let a = t.advanced(1.0);
-        let r = 2.0 / std::f64::consts::PI;
-        assert!((a.x - r).abs() < 1e-12 && (a.y - r).abs() < 1e-12, "{a:?}");
     }
 }
