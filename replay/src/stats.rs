@@ -678,6 +678,162 @@ pub fn rows_to_table(rows: &[TestRow], abs: bool) -> String {
     out
 }
 
+/// Why a log cannot give statistics.
+#[derive(Debug, thiserror::Error)]
+pub enum StatsError {
+    #[error("{log}: no mission config stored in the log (the mission.toml attachment): R_des is unknown")]
+    NoConfig { log: String },
+    #[error("{log}: the stored mission config does not parse: {message}")]
+    BadConfig { log: String, message: String },
+    #[error("{log}: the stored ENU origin is unusable: {source}")]
+    BadOrigin {
+        log: String,
+        source: estimation::geodesy::GeodesyError,
+    },
+}
+
+/// The vehicle's parameters from its log's stored mission config. The vehicle is found in the
+/// config by id: the log's vehicle name equal to the id, or ending in it ("iver-2" is id 2).
+/// Delta gamma_des is `formation.phase_offset`, else 2 pi / n (one cluster of all n vehicles).
+pub fn vehicle_params(
+    log: &str,
+    vehicle: &str,
+    config_toml: Option<&str>,
+) -> Result<VehicleParams, StatsError> {
+    let text = config_toml.ok_or_else(|| StatsError::NoConfig { log: log.into() })?;
+    let config =
+        mission::config::MissionConfig::from_toml_str(text).map_err(|e| StatsError::BadConfig {
+            log: log.into(),
+            message: e.to_string(),
+        })?;
+    let digits: String = vehicle
+        .chars()
+        .rev()
+        .take_while(char::is_ascii_digit)
+        .collect::<Vec<_>>()
+        .into_iter()
+        .rev()
+        .collect();
+    let index = config
+        .vehicles
+        .iter()
+        .position(|v| v.id.to_string() == vehicle || digits.parse() == Ok(v.id))
+        .or((config.vehicles.len() == 1).then_some(0));
+    let r_des = match index {
+        Some(i) => config.vehicle_radius(i),
+        None => config.formation.radius,
+    };
+    let n = config.vehicles.len().max(1) as f64;
+    Ok(VehicleParams {
+        name: vehicle.to_string(),
+        r_des,
+        delta_gamma_des: config
+            .formation
+            .phase_offset
+            .unwrap_or(std::f64::consts::TAU / n),
+        direction: match config.formation.direction {
+            mission::config::CircleDirection::Clockwise => Direction::Clockwise,
+            mission::config::CircleDirection::CounterClockwise => Direction::CounterClockwise,
+        },
+    })
+}
+
+/// Turns logged telemetry into stats inputs: GPS fixes to ENU with the log's stored origin (or,
+/// without one, the executive's own /gps/enu fixes), compass yaw, target sets, control states, and
+/// peer reports received (/fleet/rx; our own /fleet/tx reports are not neighbours).
+#[derive(Debug, Clone)]
+pub struct Converter {
+    frame: Option<estimation::geodesy::LocalFrame>,
+}
+
+impl Converter {
+    /// `origin` is the log's stored (lat_deg, lon_deg, alt_m).
+    pub fn new(log: &str, origin: Option<(f64, f64, f64)>) -> Result<Self, StatsError> {
+        let frame = origin
+            .map(|(lat, lon, alt)| {
+                estimation::geodesy::LocalFrame::new(estimation::geodesy::Geodetic::new(
+                    lat, lon, alt,
+                ))
+            })
+            .transpose()
+            .map_err(|source| StatsError::BadOrigin {
+                log: log.into(),
+                source,
+            })?;
+        Ok(Converter { frame })
+    }
+
+    /// True if fixes come from lat/lon through the stored origin.
+    pub fn has_origin(&self) -> bool {
+        self.frame.is_some()
+    }
+
+    /// The stats input a record gives, if any.
+    pub fn input(&self, record: &mission::telemetry::Telemetry) -> Option<Input> {
+        use mission::telemetry::{Direction as Way, Telemetry as T};
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        match record {
+            T::LocationFix(fix) => {
+                let frame = self.frame.as_ref()?;
+                let geo =
+                    estimation::geodesy::Geodetic::new(fix.latitude, fix.longitude, fix.altitude);
+                geo.validate().ok()?;
+                let enu = frame.to_enu(&geo);
+                Some(Input::Fix {
+                    t: fix.timestamp.as_secs(),
+                    x: enu.e,
+                    y: enu.n,
+                })
+            }
+            T::EnuFix(fix)
+                if self.frame.is_none() && fix.accepted && finite(&[fix.t, fix.x, fix.y]) =>
+            {
+                Some(Input::Fix {
+                    t: fix.t,
+                    x: fix.x,
+                    y: fix.y,
+                })
+            }
+            T::CompassHeading(h) if finite(&[h.t, h.yaw]) => {
+                Some(Input::Heading { t: h.t, yaw: h.yaw })
+            }
+            T::TargetSet(set) if set.t.is_finite() => Some(Input::Targets {
+                t: set.t,
+                targets: set
+                    .targets
+                    .iter()
+                    .filter(|p| finite(&[p.x, p.y, p.theta, p.v, p.omega]))
+                    .map(|p| Target {
+                        x: p.x,
+                        y: p.y,
+                        theta: p.theta,
+                        v: p.v,
+                        omega: p.omega,
+                    })
+                    .collect(),
+            }),
+            T::ControlState(c) if c.t.is_finite() => Some(Input::Control {
+                t: c.t,
+                circumnavigating: c.state == CIRCUMNAVIGATE,
+                order: c.order_index.map(|o| o as usize),
+            }),
+            T::PeerReport(p) if p.direction == Way::Rx && finite(&[p.t, p.x, p.y]) => {
+                Some(Input::Peer {
+                    t: p.t,
+                    name: p.id.clone(),
+                    x: p.x,
+                    y: p.y,
+                    order: p.order_index.map(|o| o as usize),
+                })
+            }
+            _ => None,
+        }
+    }
+}
+
+/// The control state's name while circumnavigating.
+pub const CIRCUMNAVIGATE: &str = "circumnavigate";
+
 /// Merges time-ordered streams (one per log) into one, by time; yields (stream index, time, item).
 /// Ties keep the stream order. Holds one item per stream.
 pub struct MergeByTime<T, I: Iterator<Item = (f64, T)>> {
