@@ -407,10 +407,19 @@ pub fn calibrate(
         return Err(CalibrationError::NoHeadings);
     }
     let stretches = find_stretches(settings, fixes, headings, options);
-    let found = stretches.len();
+    fit_stretches(&stretches, options)
+}
+
+/// Fits the maps to stretches (from one log or pooled from several), choosing T per map by r^2.
+/// Stretches with a negative motor value (commanding stopped) are left out.
+pub fn fit_stretches(
+    stretches: &[Stretch],
+    options: &CalibrationOptions,
+) -> Result<Calibration, CalibrationError> {
+    let found = stretches.iter().filter(|s| s.motor >= 0.0).count();
     let usable: Vec<&Stretch> = stretches
         .iter()
-        .filter(|s| s.fixes.len() >= options.min_fixes.max(options.max_lag + 1))
+        .filter(|s| s.motor >= 0.0 && s.fixes.len() >= options.min_fixes.max(options.max_lag + 1))
         .collect();
     let too_few = |map, needed| CalibrationError::TooFewStretches {
         usable: usable.len(),

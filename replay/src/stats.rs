@@ -834,6 +834,21 @@ impl Converter {
 /// The control state's name while circumnavigating.
 pub const CIRCUMNAVIGATE: &str = "circumnavigate";
 
+/// A progress bar over `total_bytes` of logs on stderr, hidden when stderr is not a terminal.
+pub fn progress_bar(total_bytes: u64) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    if !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(total_bytes);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{spinner} [{elapsed_precise}] {wide_bar} {bytes}/{total_bytes} ({bytes_per_sec}, eta {eta})",
+    ) {
+        bar.set_style(style);
+    }
+    bar
+}
+
 /// Merges time-ordered streams (one per log) into one, by time; yields (stream index, time, item).
 /// Ties keep the stream order. Holds one item per stream.
 pub struct MergeByTime<T, I: Iterator<Item = (f64, T)>> {

@@ -1,16 +1,339 @@
-//! `circum replay`.
+//! `circum replay`: the paper's tables (stats), figures (plot) and CSV exports from MCAP logs.
+
+use std::collections::HashMap;
+use std::fs::File;
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+
+use anyhow::{bail, Context};
+use replay::export::{topic_file_name, Columns, CsvTable};
+use replay::read::{LogReader, MergedReader};
+use replay::stats::{
+    progress_bar, rows_to_json, rows_to_table, vehicle_params, Converter, StatsEngine,
+    StatsOptions, TestRow, VehicleStats, Window,
+};
 
 /// Arguments of `circum replay`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Remaining arguments (this subcommand is being built).
-    #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
-    rest: Vec<String>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(clap::Subcommand)]
+enum Command {
+    /// Table 2/3 statistics (rho, beta, gamma) recomputed from what was logged.
+    Stats(StatsArgs),
+    /// PNG figures: trajectory with headings and targets, rho/beta/e against time, all vehicles.
+    Plot(PlotArgs),
+    /// One CSV per topic with flat columns.
+    Export(ExportArgs),
+}
+
+#[derive(clap::Args)]
+struct WindowArgs {
+    /// Start of the window, seconds from the start of each log (default: circumnavigation only).
+    #[arg(long, value_name = "S")]
+    from: Option<f64>,
+    /// End of the window, seconds from the start of each log.
+    #[arg(long, value_name = "S")]
+    to: Option<f64>,
+    /// Take everything, whatever the mission state.
+    #[arg(long, conflicts_with_all = ["from", "to"])]
+    all: bool,
+}
+
+impl WindowArgs {
+    fn window(&self) -> anyhow::Result<Window> {
+        Ok(match (self.all, self.from, self.to) {
+            (true, _, _) => Window::All,
+            (false, None, None) => Window::Circumnavigating,
+            (false, from, to) => {
+                let (from, to) = (from.unwrap_or(0.0), to.unwrap_or(f64::INFINITY));
+                if from.is_nan() || to.is_nan() || from > to {
+                    bail!("--from {from} must not be after --to {to}");
+                }
+                Window::Range { from, to }
+            }
+        })
+    }
+}
+
+#[derive(clap::Args)]
+struct StatsArgs {
+    /// Logs (one per vehicle; merged by time).
+    #[arg(required = true)]
+    logs: Vec<PathBuf>,
+    /// Test name for the table: once for all logs, or once per log in order (default: file name).
+    #[arg(long)]
+    name: Vec<String>,
+    /// Print {"tests":[...]} JSON instead of the table.
+    #[arg(long)]
+    json: bool,
+    /// Average absolute values instead of signed ones.
+    #[arg(long)]
+    abs: bool,
+    #[command(flatten)]
+    window: WindowArgs,
+}
+
+#[derive(clap::Args)]
+struct PlotArgs {
+    #[arg(required = true)]
+    logs: Vec<PathBuf>,
+    /// Directory for the PNGs (created if missing).
+    #[arg(long)]
+    out: PathBuf,
+    #[arg(long)]
+    name: Vec<String>,
+    #[command(flatten)]
+    window: WindowArgs,
+}
+
+#[derive(clap::Args)]
+struct ExportArgs {
+    #[arg(required = true)]
+    logs: Vec<PathBuf>,
+    /// Directory for the CSVs (one subdirectory per log when several are given).
+    #[arg(long)]
+    out: PathBuf,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    anyhow::bail!(
-        "circum replay is not built yet (arguments: {:?})",
-        args.rest
-    )
+    match args.command {
+        Command::Stats(a) => {
+            let options = StatsOptions {
+                window: a.window.window()?,
+                abs: a.abs,
+                ..StatsOptions::default()
+            };
+            let tests = compute(&a.logs, &a.name, options)?;
+            let rows: Vec<TestRow> = tests
+                .iter()
+                .map(|(name, s)| TestRow::new(name, s))
+                .collect();
+            if a.json {
+                println!("{}", rows_to_json(&rows));
+            } else {
+                print!("{}", rows_to_table(&rows, a.abs));
+            }
+            Ok(())
+        }
+        Command::Plot(a) => {
+            let options = StatsOptions {
+                window: a.window.window()?,
+                keep_samples: true,
+                ..StatsOptions::default()
+            };
+            let tests = compute(&a.logs, &a.name, options)?;
+            std::fs::create_dir_all(&a.out)
+                .with_context(|| format!("creating {}", a.out.display()))?;
+            let inputs: Vec<replay::plots::PlotInput<'_>> = tests
+                .iter()
+                .map(|(test, stats)| replay::plots::PlotInput { test, stats })
+                .collect();
+            let written = replay::plots::draw_all(&a.out, &inputs)?;
+            if written.is_empty() {
+                bail!("no samples to plot (try --all: by default only circumnavigation counts)");
+            }
+            for path in written {
+                println!("{}", path.display());
+            }
+            Ok(())
+        }
+        Command::Export(a) => export(&a.logs, &a.out),
+    }
+}
+
+fn stem(path: &Path) -> String {
+    path.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| path.display().to_string())
+}
+
+fn test_names(logs: &[PathBuf], names: &[String]) -> anyhow::Result<Vec<String>> {
+    match names.len() {
+        0 => Ok(logs.iter().map(|p| stem(p)).collect()),
+        1 => Ok(vec![names[0].clone(); logs.len()]),
+        n if n == logs.len() => Ok(names.to_vec()),
+        n => bail!(
+            "--name given {n} times for {} logs: give it once, or once per log",
+            logs.len()
+        ),
+    }
+}
+
+/// Opens the logs with one shared byte counter for the progress bar.
+fn open_logs(
+    logs: &[PathBuf],
+    counter: &Arc<AtomicU64>,
+) -> anyhow::Result<Vec<LogReader<BufReader<File>>>> {
+    logs.iter()
+        .map(|p| Ok(LogReader::open(p)?.with_progress(counter.clone())))
+        .collect()
+}
+
+fn total_bytes(logs: &[PathBuf]) -> u64 {
+    logs.iter()
+        .filter_map(|p| std::fs::metadata(p).ok())
+        .map(|m| m.len())
+        .sum()
+}
+
+/// Runs the stats engine over the logs; returns (test name, stats) per vehicle per test.
+fn compute(
+    logs: &[PathBuf],
+    names: &[String],
+    options: StatsOptions,
+) -> anyhow::Result<Vec<(String, VehicleStats)>> {
+    let names = test_names(logs, names)?;
+    let counter = Arc::new(AtomicU64::new(0));
+    let readers = open_logs(logs, &counter)?;
+    let mut engine = StatsEngine::new(options);
+    // Parts of one vehicle's run given together (same test, same vehicle) feed one entry.
+    let mut slots: HashMap<(String, String), usize> = HashMap::new();
+    let mut order: Vec<(String, usize)> = Vec::new();
+    let mut per_log = Vec::new();
+    for (reader, test) in readers.iter().zip(&names) {
+        let info = reader.info();
+        let vehicle = info
+            .vehicle
+            .clone()
+            .unwrap_or_else(|| stem(Path::new(reader.name())));
+        let origin = info
+            .origin
+            .as_ref()
+            .map(|o| (o.lat_deg, o.lon_deg, o.alt_m));
+        let converter = Converter::new(reader.name(), origin)?;
+        if !converter.has_origin() {
+            eprintln!(
+                "{}: no ENU origin stored; using the logged /gps/enu fixes",
+                reader.name()
+            );
+        }
+        let key = (test.clone(), vehicle.clone());
+        let slot = match slots.get(&key) {
+            Some(&slot) => slot,
+            None => {
+                let params = vehicle_params(reader.name(), &vehicle, info.config_toml.as_deref())?;
+                let slot = engine.add_vehicle(params);
+                slots.insert(key, slot);
+                order.push((test.clone(), slot));
+                slot
+            }
+        };
+        per_log.push((slot, converter));
+    }
+    let bar = progress_bar(total_bytes(logs));
+    let mut merged = MergedReader::new(readers)?;
+    let mut undecodable: u64 = 0;
+    let mut count: u64 = 0;
+    while let Some((log, message)) = merged.next_message()? {
+        count += 1;
+        if count % 4096 == 0 {
+            bar.set_position(counter.load(Ordering::Relaxed));
+        }
+        let (slot, converter) = &per_log[log];
+        let record = match message.telemetry() {
+            Ok(record) => record,
+            Err(mission::telemetry::DecodeError::UnknownTopic { .. }) => continue,
+            Err(_) => {
+                undecodable += 1;
+                continue;
+            }
+        };
+        if let Some(input) = converter.input(&record) {
+            engine.push(*slot, message.log_time_s(), input);
+        }
+    }
+    bar.finish_and_clear();
+    for reader in merged.readers() {
+        if !reader.report().is_clean() {
+            eprintln!("{}", reader.report());
+        }
+    }
+    if undecodable > 0 {
+        eprintln!("{undecodable} messages did not decode and were skipped");
+    }
+    let stats = engine.finish();
+    let mut out = Vec::new();
+    for (test, slot) in order {
+        let s = &stats[slot];
+        let k = s.skipped;
+        if k.no_heading + k.no_targets + k.no_neighbour > 0 {
+            eprintln!(
+                "{test} {}: fixes without a heading {}, without targets {}; samples without a neighbour position {}",
+                s.name, k.no_heading, k.no_targets, k.no_neighbour
+            );
+        }
+        out.push((test, s.clone()));
+    }
+    Ok(out)
+}
+
+/// Two passes per log: collect each topic's columns, then write the rows.
+fn export(logs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
+    for log in logs {
+        let dir = if logs.len() > 1 {
+            out.join(stem(log))
+        } else {
+            out.to_path_buf()
+        };
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        let mut columns: HashMap<String, Columns> = HashMap::new();
+        let mut bad = 0u64;
+        let mut reader = LogReader::open(log)?;
+        let bar = progress_bar(2 * total_bytes(std::slice::from_ref(log)));
+        while let Some(m) = reader.next_message()? {
+            match serde_json::from_slice::<serde_json::Value>(&m.data) {
+                Ok(v) => columns.entry(m.topic.to_string()).or_default().observe(&v),
+                Err(_) => bad += 1,
+            }
+            bar.set_position(reader.bytes_read());
+        }
+        if !reader.report().is_clean() {
+            eprintln!("{}", reader.report());
+        }
+        let first_pass = reader.bytes_read();
+        let mut tables: HashMap<String, CsvTable<std::io::BufWriter<File>>> = HashMap::new();
+        let mut reader = LogReader::open(log)?;
+        while let Some(m) = reader.next_message()? {
+            let Ok(value) = serde_json::from_slice::<serde_json::Value>(&m.data) else {
+                continue;
+            };
+            let topic = m.topic.to_string();
+            if !tables.contains_key(&topic) {
+                let path = dir.join(topic_file_name(&topic));
+                let file =
+                    File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+                let cols = columns.get(&topic).cloned().unwrap_or_default();
+                tables.insert(
+                    topic.clone(),
+                    CsvTable::new(std::io::BufWriter::new(file), cols)?,
+                );
+            }
+            if let Some(table) = tables.get_mut(&topic) {
+                table.write_row(m.log_time_s(), &value)?;
+            }
+            bar.set_position(first_pass + reader.bytes_read());
+        }
+        bar.finish_and_clear();
+        let mut topics: Vec<String> = tables.keys().cloned().collect();
+        topics.sort();
+        for topic in topics {
+            if let Some(table) = tables.remove(&topic) {
+                table.finish()?;
+                println!("{}", dir.join(topic_file_name(&topic)).display());
+            }
+        }
+        if bad > 0 {
+            eprintln!(
+                "{}: {bad} messages were not JSON and were skipped",
+                log.display()
+            );
+        }
+    }
+    Ok(())
 }
