@@ -731,10 +731,7 @@ pub fn vehicle_params(
             .formation
             .phase_offset
             .unwrap_or(std::f64::consts::TAU / n),
-        direction: match config.formation.direction {
-            mission::config::CircleDirection::Clockwise => Direction::Clockwise,
-            mission::config::CircleDirection::CounterClockwise => Direction::CounterClockwise,
-        },
+        direction: config.formation.direction,
     })
 }
 
