@@ -685,6 +685,10 @@ pub enum StatsError {
     NoConfig { log: String },
     #[error("{log}: the stored mission config does not parse: {message}")]
     BadConfig { log: String, message: String },
+    #[error(transparent)]
+    Read(#[from] crate::read::ReadError),
+    #[error("--name given {names} times for {logs} logs: give it once, or once per log")]
+    Names { names: usize, logs: usize },
     #[error("{log}: the stored ENU origin is unusable: {source}")]
     BadOrigin {
         log: String,
@@ -830,6 +834,135 @@ impl Converter {
 
 /// The control state's name while circumnavigating.
 pub const CIRCUMNAVIGATE: &str = "circumnavigate";
+
+/// What [`stats_from_logs`] found.
+#[derive(Debug, Clone)]
+pub struct LogsStats {
+    /// (test name, stats) per vehicle per test, in the order the logs were given.
+    pub tests: Vec<(String, VehicleStats)>,
+    /// Each log's read report (what was skipped).
+    pub reports: Vec<crate::read::ReadReport>,
+    /// Logs without a stored origin (their /gps/enu fixes were used).
+    pub without_origin: Vec<String>,
+    /// Messages on our topics that did not decode.
+    pub undecodable: u64,
+    /// Messages read.
+    pub messages: u64,
+}
+
+fn file_stem(path: &std::path::Path) -> String {
+    path.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| path.display().to_string())
+}
+
+/// Reads the logs (merged by log time, streaming) through the engine. `names` gives the test
+/// name: none (each log's file name), one for all, or one per log. Parts of one vehicle's run
+/// given together (same test and vehicle) make one entry. `progress` shows a bar on a terminal.
+pub fn stats_from_logs<P: AsRef<std::path::Path>>(
+    logs: &[P],
+    names: &[String],
+    options: StatsOptions,
+    progress: bool,
+) -> Result<LogsStats, StatsError> {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    let names: Vec<String> = match names.len() {
+        0 => logs.iter().map(|p| file_stem(p.as_ref())).collect(),
+        1 => vec![names[0].clone(); logs.len()],
+        n if n == logs.len() => names.to_vec(),
+        n => {
+            return Err(StatsError::Names {
+                names: n,
+                logs: logs.len(),
+            })
+        }
+    };
+    let counter = std::sync::Arc::new(AtomicU64::new(0));
+    let mut readers = Vec::with_capacity(logs.len());
+    for path in logs {
+        readers.push(crate::read::LogReader::open(path)?.with_progress(counter.clone()));
+    }
+    let mut engine = StatsEngine::new(options);
+    let mut slots: HashMap<(String, String), usize> = HashMap::new();
+    let mut order: Vec<(String, usize)> = Vec::new();
+    let mut per_log = Vec::new();
+    let mut without_origin = Vec::new();
+    for (reader, test) in readers.iter().zip(&names) {
+        let info = reader.info();
+        let vehicle = info
+            .vehicle
+            .clone()
+            .unwrap_or_else(|| file_stem(std::path::Path::new(reader.name())));
+        let origin = info
+            .origin
+            .as_ref()
+            .map(|o| (o.lat_deg, o.lon_deg, o.alt_m));
+        let converter = Converter::new(reader.name(), origin)?;
+        if !converter.has_origin() {
+            without_origin.push(reader.name().to_string());
+        }
+        let key = (test.clone(), vehicle.clone());
+        let slot = match slots.get(&key) {
+            Some(&slot) => slot,
+            None => {
+                let params = vehicle_params(reader.name(), &vehicle, info.config_toml.as_deref())?;
+                let slot = engine.add_vehicle(params);
+                slots.insert(key, slot);
+                order.push((test.clone(), slot));
+                slot
+            }
+        };
+        per_log.push((slot, converter));
+    }
+    let total: u64 = logs
+        .iter()
+        .filter_map(|p| std::fs::metadata(p).ok())
+        .map(|m| m.len())
+        .sum();
+    let bar = if progress {
+        progress_bar(total)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let mut merged = crate::read::MergedReader::new(readers)?;
+    let (mut undecodable, mut messages) = (0u64, 0u64);
+    while let Some((log, message)) = merged.next_message()? {
+        messages += 1;
+        if messages % 8192 == 0 {
+            bar.set_position(counter.load(Ordering::Relaxed));
+        }
+        let Some((slot, converter)) = per_log.get(log) else {
+            continue;
+        };
+        match message.telemetry() {
+            Ok(record) => {
+                if let Some(input) = converter.input(&record) {
+                    engine.push(*slot, message.log_time_s(), input);
+                }
+            }
+            Err(mission::telemetry::DecodeError::UnknownTopic { .. }) => {}
+            Err(_) => undecodable += 1,
+        }
+    }
+    bar.finish_and_clear();
+    let reports = merged
+        .readers()
+        .iter()
+        .map(|r| r.report().clone())
+        .collect();
+    let stats = engine.finish();
+    let tests = order
+        .into_iter()
+        .map(|(test, slot)| (test, stats[slot].clone()))
+        .collect();
+    Ok(LogsStats {
+        tests,
+        reports,
+        without_origin,
+        undecodable,
+        messages,
+    })
+}
 
 /// A progress bar over `total_bytes` of logs on stderr, hidden when stderr is not a terminal.
 pub fn progress_bar(total_bytes: u64) -> indicatif::ProgressBar {

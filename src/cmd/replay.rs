@@ -2,17 +2,14 @@
 
 use std::collections::HashMap;
 use std::fs::File;
-use std::io::BufReader;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::Arc;
 
 use anyhow::{bail, Context};
 use replay::export::{topic_file_name, Columns, CsvTable};
-use replay::read::{LogReader, MergedReader};
+use replay::read::LogReader;
 use replay::stats::{
-    progress_bar, rows_to_json, rows_to_table, vehicle_params, Converter, StatsEngine,
-    StatsOptions, TestRow, VehicleStats, Window,
+    progress_bar, rows_to_json, rows_to_table, stats_from_logs, StatsOptions, TestRow,
+    VehicleStats, Window,
 };
 
 /// Arguments of `circum replay`.
@@ -153,28 +150,6 @@ fn stem(path: &Path) -> String {
         .unwrap_or_else(|| path.display().to_string())
 }
 
-fn test_names(logs: &[PathBuf], names: &[String]) -> anyhow::Result<Vec<String>> {
-    match names.len() {
-        0 => Ok(logs.iter().map(|p| stem(p)).collect()),
-        1 => Ok(vec![names[0].clone(); logs.len()]),
-        n if n == logs.len() => Ok(names.to_vec()),
-        n => bail!(
-            "--name given {n} times for {} logs: give it once, or once per log",
-            logs.len()
-        ),
-    }
-}
-
-/// Opens the logs with one shared byte counter for the progress bar.
-fn open_logs(
-    logs: &[PathBuf],
-    counter: &Arc<AtomicU64>,
-) -> anyhow::Result<Vec<LogReader<BufReader<File>>>> {
-    logs.iter()
-        .map(|p| Ok(LogReader::open(p)?.with_progress(counter.clone())))
-        .collect()
-}
-
 fn total_bytes(logs: &[PathBuf]) -> u64 {
     logs.iter()
         .filter_map(|p| std::fs::metadata(p).ok())
@@ -182,85 +157,28 @@ fn total_bytes(logs: &[PathBuf]) -> u64 {
         .sum()
 }
 
-/// Runs the stats engine over the logs; returns (test name, stats) per vehicle per test.
+/// Runs the stats over the logs and says on stderr what could not be used.
 fn compute(
     logs: &[PathBuf],
     names: &[String],
     options: StatsOptions,
 ) -> anyhow::Result<Vec<(String, VehicleStats)>> {
-    let names = test_names(logs, names)?;
-    let counter = Arc::new(AtomicU64::new(0));
-    let readers = open_logs(logs, &counter)?;
-    let mut engine = StatsEngine::new(options);
-    // Parts of one vehicle's run given together (same test, same vehicle) feed one entry.
-    let mut slots: HashMap<(String, String), usize> = HashMap::new();
-    let mut order: Vec<(String, usize)> = Vec::new();
-    let mut per_log = Vec::new();
-    for (reader, test) in readers.iter().zip(&names) {
-        let info = reader.info();
-        let vehicle = info
-            .vehicle
-            .clone()
-            .unwrap_or_else(|| stem(Path::new(reader.name())));
-        let origin = info
-            .origin
-            .as_ref()
-            .map(|o| (o.lat_deg, o.lon_deg, o.alt_m));
-        let converter = Converter::new(reader.name(), origin)?;
-        if !converter.has_origin() {
-            eprintln!(
-                "{}: no ENU origin stored; using the logged /gps/enu fixes",
-                reader.name()
-            );
-        }
-        let key = (test.clone(), vehicle.clone());
-        let slot = match slots.get(&key) {
-            Some(&slot) => slot,
-            None => {
-                let params = vehicle_params(reader.name(), &vehicle, info.config_toml.as_deref())?;
-                let slot = engine.add_vehicle(params);
-                slots.insert(key, slot);
-                order.push((test.clone(), slot));
-                slot
-            }
-        };
-        per_log.push((slot, converter));
-    }
-    let bar = progress_bar(total_bytes(logs));
-    let mut merged = MergedReader::new(readers)?;
-    let mut undecodable: u64 = 0;
-    let mut count: u64 = 0;
-    while let Some((log, message)) = merged.next_message()? {
-        count += 1;
-        if count % 4096 == 0 {
-            bar.set_position(counter.load(Ordering::Relaxed));
-        }
-        let (slot, converter) = &per_log[log];
-        let record = match message.telemetry() {
-            Ok(record) => record,
-            Err(mission::telemetry::DecodeError::UnknownTopic { .. }) => continue,
-            Err(_) => {
-                undecodable += 1;
-                continue;
-            }
-        };
-        if let Some(input) = converter.input(&record) {
-            engine.push(*slot, message.log_time_s(), input);
+    let found = stats_from_logs(logs, names, options, true)?;
+    for report in &found.reports {
+        if !report.is_clean() {
+            eprintln!("{report}");
         }
     }
-    bar.finish_and_clear();
-    for reader in merged.readers() {
-        if !reader.report().is_clean() {
-            eprintln!("{}", reader.report());
-        }
+    for log in &found.without_origin {
+        eprintln!("{log}: no ENU origin stored; used the logged /gps/enu fixes");
     }
-    if undecodable > 0 {
-        eprintln!("{undecodable} messages did not decode and were skipped");
+    if found.undecodable > 0 {
+        eprintln!(
+            "{} messages did not decode and were skipped",
+            found.undecodable
+        );
     }
-    let stats = engine.finish();
-    let mut out = Vec::new();
-    for (test, slot) in order {
-        let s = &stats[slot];
+    for (test, s) in &found.tests {
         let k = s.skipped;
         if k.no_heading + k.no_targets + k.no_neighbour > 0 {
             eprintln!(
@@ -268,9 +186,8 @@ fn compute(
                 s.name, k.no_heading, k.no_targets, k.no_neighbour
             );
         }
-        out.push((test, s.clone()));
     }
-    Ok(out)
+    Ok(found.tests)
 }
 
 /// Two passes per log: collect each topic's columns, then write the rows.
