@@ -17,7 +17,8 @@ use thiserror::Error;
 /// How stretches are found and used.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CalibrationOptions {
-    /// Seconds dropped at the start of each stretch while the vehicle settles.
+    /// Seconds dropped at the start of each stretch while the vehicle settles (default 12 s: four
+    /// time constants of the Iver2's ~3 s actuation lag).
     pub settle_s: f64,
     /// Fewest fixes a stretch needs after settling (must exceed the largest T).
     pub min_fixes: usize,
@@ -28,7 +29,7 @@ pub struct CalibrationOptions {
 impl Default for CalibrationOptions {
     fn default() -> Self {
         CalibrationOptions {
-            settle_s: 8.0,
+            settle_s: 12.0,
             min_fixes: 12,
             max_lag: 8,
         }
@@ -219,6 +220,73 @@ pub enum CalibrationError {
     },
     #[error("the {map} fit is degenerate: the settings do not vary enough ({points} points)")]
     Degenerate { map: &'static str, points: usize },
+}
+
+/// What one calibration log holds, in time order.
+#[derive(Debug, Clone, Default)]
+pub struct CalibrationLog {
+    pub settings: Vec<Setting>,
+    pub fixes: Vec<Fix>,
+    pub headings: Vec<Heading>,
+    pub report: crate::read::ReadReport,
+}
+
+/// Reads the commanded settings (`$OMP` motor and the mean of the two yaw fins; any other command
+/// ends a held setting), the fixes (ENU through the stored origin) and headings of a log.
+pub fn read_calibration_log(
+    path: impl AsRef<std::path::Path>,
+    progress: bool,
+) -> Result<CalibrationLog, crate::stats::StatsError> {
+    use mission::telemetry::{CommandKind, Telemetry as T};
+    let path = path.as_ref();
+    let mut reader = crate::read::LogReader::open(path)?;
+    let bar = if progress {
+        crate::stats::progress_bar(std::fs::metadata(path).map(|m| m.len()).unwrap_or(0))
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let origin = reader
+        .info()
+        .origin
+        .as_ref()
+        .map(|o| (o.lat_deg, o.lon_deg, o.alt_m));
+    let converter = crate::stats::Converter::new(reader.name(), origin)?;
+    let mut log = CalibrationLog::default();
+    while let Some(message) = reader.next_message()? {
+        bar.set_position(reader.bytes_read());
+        let Ok(record) = message.telemetry() else {
+            continue;
+        };
+        match &record {
+            T::Command(c) => match (c.kind, &c.omp) {
+                (CommandKind::Omp, Some(omp)) => log.settings.push(Setting {
+                    t: c.t,
+                    motor: f64::from(omp.motor),
+                    fin: (f64::from(omp.yaw_top) + f64::from(omp.yaw_bottom)) / 2.0,
+                }),
+                // a stop or an $OMS: a stretch of its own, left out of the fits
+                _ => log.settings.push(Setting {
+                    t: c.t,
+                    motor: -1.0,
+                    fin: -1.0,
+                }),
+            },
+            _ => match converter.input(&record) {
+                Some(crate::stats::Input::Fix { t, x, y }) => log.fixes.push(Fix { t, x, y }),
+                Some(crate::stats::Input::Heading { t, yaw }) => {
+                    log.headings.push(Heading { t, yaw })
+                }
+                _ => {}
+            },
+        }
+    }
+    bar.finish_and_clear();
+    log.report = reader.report().clone();
+    // file order is log-time order; the fits need each stream in its own time order
+    log.settings.sort_by(|a, b| a.t.total_cmp(&b.t));
+    log.fixes.sort_by(|a, b| a.t.total_cmp(&b.t));
+    log.headings.sort_by(|a, b| a.t.total_cmp(&b.t));
+    Ok(log)
 }
 
 /// Cuts the log into stretches of held (motor, fin) settings. `settings`, `fixes` and `headings`

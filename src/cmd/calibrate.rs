@@ -5,11 +5,9 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use replay::calibrate::{
-    find_stretches, fit_stretches, CalibrationOptions, Fix, Heading, LinearFit, MapAssumptions,
-    Setting,
+    find_stretches, fit_stretches, read_calibration_log, CalibrationLog, CalibrationOptions,
+    LinearFit, MapAssumptions,
 };
-use replay::read::LogReader;
-use replay::stats::progress_bar;
 
 /// Arguments of `circum calibrate`.
 #[derive(clap::Args)]
@@ -26,66 +24,6 @@ pub struct Args {
 }
 
 /// The logged settings, fixes and headings of one log.
-/// What one calibration log holds: commanded settings, fixes (ENU), headings.
-struct CalibrationLog {
-    settings: Vec<Setting>,
-    fixes: Vec<Fix>,
-    headings: Vec<Heading>,
-}
-
-fn read_log(path: &PathBuf) -> anyhow::Result<CalibrationLog> {
-    use mission::telemetry::{CommandKind, Telemetry as T};
-    let mut reader = LogReader::open(path)?;
-    let bar = progress_bar(std::fs::metadata(path).map(|m| m.len()).unwrap_or(0));
-    let origin = reader
-        .info()
-        .origin
-        .as_ref()
-        .map(|o| (o.lat_deg, o.lon_deg, o.alt_m));
-    let converter = replay::stats::Converter::new(reader.name(), origin)?;
-    let (mut settings, mut fixes, mut headings) = (Vec::new(), Vec::new(), Vec::new());
-    while let Some(message) = reader.next_message()? {
-        bar.set_position(reader.bytes_read());
-        let Ok(record) = message.telemetry() else {
-            continue;
-        };
-        match &record {
-            T::Command(c) => match (c.kind, &c.omp) {
-                (CommandKind::Omp, Some(omp)) => settings.push(Setting {
-                    t: c.t,
-                    motor: f64::from(omp.motor),
-                    // the vehicle turns by the mean deflection of its two yaw fins
-                    fin: (f64::from(omp.yaw_top) + f64::from(omp.yaw_bottom)) / 2.0,
-                }),
-                // anything else ends the held setting: a stretch of its own, left out of the fits
-                _ => settings.push(Setting {
-                    t: c.t,
-                    motor: -1.0,
-                    fin: -1.0,
-                }),
-            },
-            _ => match converter.input(&record) {
-                Some(replay::stats::Input::Fix { t, x, y }) => fixes.push(Fix { t, x, y }),
-                Some(replay::stats::Input::Heading { t, yaw }) => headings.push(Heading { t, yaw }),
-                _ => {}
-            },
-        }
-    }
-    bar.finish_and_clear();
-    if !reader.report().is_clean() {
-        eprintln!("{}", reader.report());
-    }
-    // the reader gives file order; the fits need time order
-    settings.sort_by(|a, b| a.t.total_cmp(&b.t));
-    fixes.sort_by(|a, b| a.t.total_cmp(&b.t));
-    headings.sort_by(|a, b| a.t.total_cmp(&b.t));
-    Ok(CalibrationLog {
-        settings,
-        fixes,
-        headings,
-    })
-}
-
 fn print_fit(what: &str, fit: &LinearFit) {
     let c: Vec<String> = fit.coefficients.iter().map(|c| format!("{c:.6}")).collect();
     println!(
@@ -109,7 +47,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             settings,
             fixes,
             headings,
-        } = read_log(log)?;
+            report,
+        } = read_calibration_log(log, true)?;
+        if !report.is_clean() {
+            eprintln!("{report}");
+        }
         if settings.is_empty() {
             anyhow::bail!(
                 "{}: no $OMP commands logged: nothing to calibrate",
