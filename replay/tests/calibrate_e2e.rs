@@ -1,0 +1,162 @@
+//! Calibration end to end: the simulated Iver2's vehicle model (drivers::uvc_sim, pure, with actuation
+//! lag, GPS latency and noise, compass noise) is driven through held motor / yaw-fin settings with
+//! known actuator maps, logged with the real writer, read back, and the maps recovered.
+
+mod stats_support;
+
+use drivers::uvc_sim::{
+    ActuatorMap, Actuators, ModelParams, Pose, SpeedMap, TurnMap, VehicleModel,
+};
+use mission::telemetry::{ActuatorBytes, Command, CommandKind};
+use replay::calibrate::{
+    find_stretches, fit_stretches, read_calibration_log, CalibrationOptions, MapAssumptions,
+};
+use stats_support::*;
+
+fn true_map() -> ActuatorMap {
+    ActuatorMap {
+        speed: SpeedMap {
+            neutral: 128,
+            deadband: 10,
+            start_mps: 0.45,
+            mps_per_count: 0.013,
+            max_mps: 2.0,
+            max_reverse_mps: 0.5,
+        },
+        turn: TurnMap {
+            neutral: 128,
+            rad_per_count_per_mps: 0.0035,
+            max_counts: 60,
+            max_rate_radps: 0.4,
+        },
+    }
+}
+
+/// Holds each setting 60 s (commands at 2 Hz), logs fixes as they are reported and the compass at 4 Hz.
+fn calibration_run(dir: &std::path::Path, params: ModelParams, seed: u64) -> std::path::PathBuf {
+    let frame = frame();
+    let mut model = VehicleModel::new(
+        params,
+        true_map(),
+        Pose {
+            x: 0.0,
+            y: 0.0,
+            yaw: 0.0,
+        },
+        0.0,
+        seed,
+    );
+    let mut w = writer(
+        dir,
+        "iver-cal",
+        &config_toml(8.0, std::f64::consts::FRAC_PI_2),
+        256 * 1024,
+    );
+    let mut settings = Vec::new();
+    for motor in [150u8, 170, 190, 210] {
+        for fin in [128u8, 108, 148, 98, 158] {
+            settings.push((motor, fin));
+        }
+    }
+    let dt = 0.05;
+    let mut last_fix_t = f64::NEG_INFINITY;
+    let mut step: u64 = 0;
+    for (motor, fin) in settings {
+        model.set_actuators(Actuators::with_motor_and_fin(motor, fin));
+        for _ in 0..(60.0 / dt) as usize {
+            let t = step as f64 * dt;
+            if step % 10 == 0 {
+                let command = Command {
+                    t,
+                    kind: CommandKind::Omp,
+                    v: 0.0,
+                    omega: 0.0,
+                    omp: Some(ActuatorBytes {
+                        yaw_top: fin,
+                        yaw_bottom: fin,
+                        pitch_left: 128,
+                        pitch_right: 128,
+                        motor,
+                    }),
+                    oms: None,
+                    timeout_s: Some(2.0),
+                };
+                w.write(t, t, &command).unwrap();
+            }
+            if step % 5 == 0 {
+                let yaw = model.measure_yaw();
+                w.write(t, t, &heading(t, yaw)).unwrap();
+            }
+            model.step(dt);
+            step += 1;
+            if let Some(f) = model.last_fix() {
+                if f.t_valid > last_fix_t {
+                    last_fix_t = f.t_valid;
+                    w.write(f.t_reported, f.t_valid, &fix(&frame, f.t_valid, f.x, f.y))
+                        .unwrap();
+                }
+            }
+        }
+    }
+    finish(w)
+}
+
+#[test]
+fn calibrate_recovers_the_simulated_maps() {
+    let dir = tempfile::tempdir().unwrap();
+    // The Iver2-like defaults: 3 s speed and turn lag, 1 s GPS latency, 0.5 m GPS noise, 0.5 deg compass.
+    let log = calibration_run(dir.path(), ModelParams::default(), 7);
+    let data = read_calibration_log(&log, false).unwrap();
+    assert!(data.report.is_clean());
+    let options = CalibrationOptions::default();
+    let stretches = find_stretches(&data.settings, &data.fixes, &data.headings, &options);
+    let cal = fit_stretches(&stretches, &options).unwrap();
+    assert_eq!(cal.stretches, 20);
+    let section = cal.actuator_section(&MapAssumptions::default());
+    let text = toml::to_string(&section).unwrap();
+    // the TOML is exactly what the simulator and the executive read
+    #[derive(serde::Deserialize)]
+    struct Wrapper {
+        actuator: ActuatorMap,
+    }
+    let map = toml::from_str::<Wrapper>(&text).unwrap().actuator;
+    map.validate().unwrap();
+    let truth = true_map();
+    eprintln!(
+        "{text}\nspeed fit {:?}\nturn fit {:?}",
+        cal.motor_from_speed, cal.fin_from_turn_per_speed
+    );
+    // Tolerances. Each stretch gives one point from ~48 s of 1 Hz fixes after 12 s of settling
+    // (four 3 s time constants: the lag transient left is e^-4 = 2 % at the first kept fix and
+    // averages to < 0.1 % over the stretch). The mean secant speed over 48 s has a GPS-noise error
+    // of about sqrt(2) 0.5 m / 48 s ~ 0.015 m/s per stretch; over 20 points spanning 0.78 m/s, the
+    // slope error is ~ 0.015 / (0.78 sqrt(20/2)) ~ 0.6 %. Allow 3 % on the slope, 0.03 m/s on the
+    // intercept speed. The turn gain: omega from 0.5 deg compass noise over 48 s is ~2e-4 rad/s per
+    // stretch against 0.03..0.2 rad/s, and v enters as omega/v (~1 %): allow 4 %; neutral +- 1 count.
+    let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
+    assert!(
+        rel(map.speed.mps_per_count, truth.speed.mps_per_count) < 0.03,
+        "{map:?}"
+    );
+    assert!(
+        (map.speed.start_mps - truth.speed.start_mps).abs() < 0.03,
+        "{map:?}"
+    );
+    assert!(
+        rel(
+            map.turn.rad_per_count_per_mps,
+            truth.turn.rad_per_count_per_mps
+        ) < 0.04,
+        "{map:?}"
+    );
+    assert!((i32::from(map.turn.neutral) - 128).abs() <= 1, "{map:?}");
+    assert!(cal.motor_from_speed.r2 > 0.99 && cal.fin_from_turn_per_speed.r2 > 0.99);
+    // the recovered inverse maps command what the true ones would, to within a byte or two
+    for v in [0.7, 1.0, 1.3] {
+        let (ours, theirs) = (map.motor_for(v), truth.motor_for(v));
+        assert!(
+            (i32::from(ours) - i32::from(theirs)).abs() <= 2,
+            "v {v}: {ours} vs {theirs}"
+        );
+    }
+}
