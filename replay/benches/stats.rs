@@ -191,7 +191,7 @@ fn bench_stats(c: &mut Criterion) {
     }
     let mut group = c.benchmark_group("stats");
     group.sample_size(10);
-    group.measurement_time(Duration::from_secs(20));
+    group.measurement_time(Duration::from_secs(60));
     group.throughput(Throughput::Elements(large_n));
     group.bench_function("stats_from_logs_1M", |b| {
         b.iter(|| stats_from_logs(&[&large], &[], StatsOptions::default(), false).unwrap())
