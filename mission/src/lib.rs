@@ -11,3 +11,4 @@ pub mod sim;
 pub mod stability;
 pub mod targets;
 pub mod telemetry;
+pub mod truth;

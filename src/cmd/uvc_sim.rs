@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use drivers::uvc_sim::{Fault, ServeOptions, Server, SimConfig};
+use mission::truth::TruthLog;
 
 /// Arguments of `circum uvc-sim`.
 #[derive(clap::Args)]
@@ -23,6 +24,9 @@ pub struct Args {
     /// Write each vehicle's ground truth to DIR/<name>-truth.csv.
     #[arg(long)]
     truth_dir: Option<PathBuf>,
+    /// Also log each vehicle's ground truth as MCAP (`/truth`) in DIR/<name>-truth_<UTC>.mcap.
+    #[arg(long)]
+    truth_mcap: Option<PathBuf>,
     /// A fault for every vehicle, as a TOML inline table, e.g.
     /// '{kind = "gps_dropout", start_s = 10.0, end_s = 20.0}' (repeatable).
     #[arg(long = "fault")]
@@ -69,16 +73,28 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(s) = args.stop_after {
         anyhow::ensure!(s > 0.0 && s.is_finite(), "--stop-after {s} must be > 0");
     }
+    let (truth_tx, truth_rx) = tokio::sync::mpsc::unbounded_channel();
+    let truth_log = match &args.truth_mcap {
+        Some(dir) => {
+            let scale = args.time_scale.unwrap_or(config.time_scale);
+            let log = TruthLog::create(dir, &config, std::time::SystemTime::now(), 0.5 * scale)
+                .with_context(|| format!("creating truth logs in {}", dir.display()))?;
+            Some(log)
+        }
+        None => None,
+    };
     let options = ServeOptions {
         port: args.port,
         time_scale: args.time_scale,
         pty: args.pty,
         truth_dir: args.truth_dir.clone(),
         faults,
+        truth_tx: truth_log.as_ref().map(|_| truth_tx),
     };
     let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
     runtime.block_on(async move {
         let server = Server::start(config, options).await?;
+        let truth_task = truth_log.map(|log| tokio::spawn(write_truth(log, truth_rx)));
         let mut stdout = std::io::stdout().lock();
         for endpoint in server.endpoints() {
             writeln!(stdout, "{}", endpoint.listening_line())?;
@@ -99,8 +115,30 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }
         }
         server.shutdown().await?;
+        if let Some(task) = truth_task {
+            for summary in task.await.context("truth logger")?? {
+                for f in summary.files {
+                    println!("truth {}", f.display());
+                }
+            }
+        }
         anyhow::Ok(())
     })
+}
+
+/// Drains the server's truth rows into the MCAP logs until the server is gone.
+async fn write_truth(
+    mut log: TruthLog,
+    mut rows: tokio::sync::mpsc::UnboundedReceiver<(usize, drivers::uvc_sim::TruthRow)>,
+) -> anyhow::Result<Vec<mission::log::LogSummary>> {
+    let mut latest = 0.0;
+    while let Some((index, row)) = rows.recv().await {
+        latest = row.state.t;
+        log.write(index, &row)?;
+        log.maybe_flush(latest)?;
+    }
+    log.maybe_flush(latest)?;
+    Ok(log.finish()?)
 }
 
 #[cfg(test)]

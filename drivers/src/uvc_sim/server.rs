@@ -61,6 +61,9 @@ pub struct ServeOptions {
     pub truth_dir: Option<PathBuf>,
     /// Faults added to every vehicle.
     pub faults: Vec<Fault>,
+    /// Every vehicle's ground truth rows, tagged with its index in the config (for a logger that
+    /// writes them elsewhere, e.g. MCAP).
+    pub truth_tx: Option<mpsc::UnboundedSender<(usize, TruthRow)>>,
 }
 
 /// Where one vehicle is served.
@@ -149,9 +152,13 @@ impl Server {
                 address,
                 source,
             })?;
-            let truth = match &vc.truth_csv {
+            let csv = match &vc.truth_csv {
                 Some(path) => Some(open_truth(&vc.name, path)?),
                 None => None,
+            };
+            let truth = TruthSinks {
+                csv,
+                tx: options.truth_tx.clone().map(|tx| (i, tx)),
             };
             let vehicle = SimVehicle::new(vc.clone())?;
             let (to_vehicle, from_conns) = mpsc::channel(256);
@@ -267,17 +274,33 @@ impl Truth {
     }
 }
 
+/// Where a vehicle's ground truth goes: its CSV file, and the server's truth channel.
+struct TruthSinks {
+    csv: Option<Truth>,
+    tx: Option<(usize, mpsc::UnboundedSender<(usize, TruthRow)>)>,
+}
+
+impl TruthSinks {
+    fn as_mut(&mut self) -> Option<&mut Truth> {
+        self.csv.as_mut()
+    }
+}
+
 /// Steps the vehicle to `target` simulation time in whole steps, writing truth rows.
 fn advance(
     vehicle: &mut SimVehicle,
     target: f64,
     step_s: f64,
-    truth: &mut Option<Truth>,
+    truth: &mut TruthSinks,
 ) -> Result<(), ServerError> {
     while vehicle.time() + step_s <= target + 1e-9 {
         let row = vehicle.step(step_s);
-        if let Some(t) = truth.as_mut() {
+        if let Some(t) = truth.csv.as_mut() {
             t.write(&row)?;
+        }
+        if let Some((index, tx)) = &truth.tx {
+            // A logger that has gone away loses the rest; the simulation goes on.
+            let _ = tx.send((*index, row.clone()));
         }
     }
     Ok(())
@@ -287,7 +310,7 @@ async fn run_vehicle(
     mut vehicle: SimVehicle,
     time_scale: f64,
     step_s: f64,
-    mut truth: Option<Truth>,
+    mut truth: TruthSinks,
     mut from_conns: mpsc::Receiver<ToVehicle>,
     link: watch::Sender<bool>,
     mut shutdown: watch::Receiver<bool>,
