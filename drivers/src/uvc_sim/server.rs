@@ -300,7 +300,7 @@ fn advance(
         }
         if let Some((index, tx)) = &truth.tx {
             // A logger that has gone away loses the rest; the simulation goes on.
-            let _ = tx.send((*index, row.clone()));
+            let _ = tx.send((*index, row));
         }
     }
     Ok(())
