@@ -8,6 +8,7 @@ pub mod geometry;
 pub mod log;
 pub mod safety;
 pub mod sim;
+pub mod sim_log;
 pub mod stability;
 pub mod targets;
 pub mod telemetry;

@@ -469,7 +469,17 @@ pub struct SimOutput {
 pub fn run(
     config: &MissionConfig,
     every: u64,
+    progress: impl FnMut(u64, u64),
+) -> Result<SimOutput, SimError> {
+    run_observed(config, every, progress, |_, _| {})
+}
+
+/// [`run`], showing `observe` every step's rows and the targets after the step.
+pub fn run_observed(
+    config: &MissionConfig,
+    every: u64,
     mut progress: impl FnMut(u64, u64),
+    mut observe: impl FnMut(&[Row], &[Target]),
 ) -> Result<SimOutput, SimError> {
     let mut sim = Simulation::new(config)?;
     let total = sim.steps_total();
@@ -483,7 +493,10 @@ pub fn run(
                 track.push(p);
             }
         }
-        rows.extend_from_slice(sim.step());
+        let step = sim.step();
+        rows.extend_from_slice(step);
+        let n = step.len();
+        observe(&rows[rows.len() - n..], sim.targets().targets());
         if every > 0 && sim.steps_done() % every == 0 {
             progress(sim.steps_done(), total);
         }

@@ -8,6 +8,7 @@ use anyhow::Context;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use mission::config::MissionConfig;
 use mission::sim;
+use mission::sim_log::SimLog;
 use replay::figures;
 
 /// Arguments of `circum sim`.
@@ -21,6 +22,9 @@ pub struct Args {
     /// Skip the figures.
     #[arg(long)]
     pub no_figures: bool,
+    /// Skip the MCAP logs (one per vehicle in DIR, the executive's topics, for replay).
+    #[arg(long)]
+    pub no_log: bool,
 }
 
 /// Runs shorter than this many vehicle-steps get no progress bar.
@@ -44,11 +48,46 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ProgressStyle::with_template("{bar:40} {pos}/{len} steps ({eta} left)")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let out = sim::run(&config, (total / 200).max(1), |done, _| {
-        bar.set_position(done)
-    })
+    let facts = config
+        .check()
+        .with_context(|| format!("{} is refused", args.config.display()))?;
+    let mut log = if args.no_log {
+        None
+    } else {
+        let mut log = SimLog::create(
+            &args.out,
+            &config,
+            &text,
+            &facts.allocation,
+            mission::sim_log::DEFAULT_ORIGIN,
+            std::time::SystemTime::now(),
+        )?;
+        log.targets(0.0, &facts.targets)?;
+        Some(log)
+    };
+    let mut log_error = None;
+    let out = sim::run_observed(
+        &config,
+        (total / 200).max(1),
+        |done, _| bar.set_position(done),
+        |rows, targets| {
+            if let (Some(l), None) = (log.as_mut(), &log_error) {
+                if let Err(e) = l.step(rows, targets) {
+                    log_error = Some(e);
+                }
+            }
+        },
+    )
     .with_context(|| format!("{} is refused", args.config.display()))?;
     bar.finish_and_clear();
+    if let Some(e) = log_error {
+        return Err(e).context("writing the simulation's MCAP logs");
+    }
+    if let Some(log) = log {
+        for f in log.finish()? {
+            println!("log {}", f.display());
+        }
+    }
 
     let csv = args.out.join("trajectory.csv");
     let file = File::create(&csv).with_context(|| format!("creating {}", csv.display()))?;

@@ -1,0 +1,60 @@
+//! `circum sim` writes the executive's MCAP topics, and `circum replay stats` reads them back:
+//! the Fig. 2 run's recomputed statistics match what the simulator's own rows say.
+
+use std::process::Command;
+
+#[test]
+fn replay_of_the_fig2_simulation_gives_its_phase_spacing_and_radius() {
+    let out = tempfile::tempdir().unwrap();
+    let sim = Command::new(env!("CARGO_BIN_EXE_circum"))
+        .args([
+            "sim",
+            "configs/fig2-ten-robots.toml",
+            "--no-figures",
+            "--out",
+        ])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(
+        sim.status.success(),
+        "{}",
+        String::from_utf8_lossy(&sim.stderr)
+    );
+    let mut logs: Vec<_> = std::fs::read_dir(out.path())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .collect();
+    logs.sort();
+    assert_eq!(logs.len(), 10, "one log per vehicle");
+    let stats = Command::new(env!("CARGO_BIN_EXE_circum"))
+        .args(["replay", "stats", "--json"])
+        .args(&logs)
+        .output()
+        .unwrap();
+    assert!(
+        stats.status.success(),
+        "{}",
+        String::from_utf8_lossy(&stats.stderr)
+    );
+    let json: serde_json::Value = serde_json::from_slice(&stats.stdout).unwrap();
+    let tests = json["tests"].as_array().unwrap();
+    assert_eq!(tests.len(), 10);
+    let spacing = std::f64::consts::TAU / 10.0;
+    let mut with_neighbour = 0;
+    for t in tests {
+        // Fig. 2 converges within ~9 s of 300 s; the Euler offset is -0.08 m (paper-notes).
+        let rho = t["rho_avg"].as_f64().unwrap();
+        assert!(rho.abs() < 0.2, "rho_avg {rho} in {t}");
+        if let Some(gamma) = t["gamma_avg"].as_f64() {
+            with_neighbour += 1;
+            assert!(
+                (gamma - spacing).abs() < 0.02,
+                "gamma_avg {gamma} vs {spacing} in {t}"
+            );
+        }
+    }
+    // Robot 0 heads the chain: it has no predecessor.
+    assert_eq!(with_neighbour, 9);
+}
