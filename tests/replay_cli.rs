@@ -80,6 +80,9 @@ fn circle_log(dir: &Path) -> PathBuf {
                 v: 0.5,
                 omega: 0.0,
                 order_index: Some(0),
+                e_next: None,
+                cluster: None,
+                guard: None,
                 compute_us: 1.0,
             };
             w.write(t, t, &c).unwrap();

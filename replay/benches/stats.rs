@@ -94,6 +94,9 @@ fn write_log(dir: &Path, seconds: usize) -> (PathBuf, u64) {
                 v: 0.56,
                 omega: -0.08,
                 order_index: Some(1),
+                e_next: None,
+                cluster: None,
+                guard: None,
                 compute_us: 3.0,
             };
             w.write(t, t, &control).unwrap();

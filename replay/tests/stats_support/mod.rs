@@ -112,6 +112,9 @@ pub fn control(t: f64, state: &str, order: Option<u32>) -> ControlState {
         v: 0.5,
         omega: 0.0,
         order_index: order,
+        e_next: None,
+        cluster: None,
+        guard: None,
         compute_us: 1.0,
     }
 }
