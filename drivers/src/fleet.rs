@@ -1,1 +1,0 @@
-//! UDP fleet link (placeholder; owned by the fleet branch).
