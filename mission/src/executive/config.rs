@@ -1,0 +1,298 @@
+//! The `[executive]` table of a mission file: how one vehicle's backseat runs the mission
+//! (frontseat link, estimator, command mode, actuator map, fleet link, safety, logging).
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+
+use drivers::fleet::{FleetConfig, MulticastConfig};
+use drivers::frontseat::FrontseatConfig;
+use drivers::uvc_sim::ActuatorMap;
+use estimation::geodesy::Geodetic;
+use estimation::motion::EstimatorConfig;
+use serde::{Deserialize, Serialize};
+
+use crate::safety::SafetyConfig;
+
+/// Everything the executive needs beyond the mission itself.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExecutiveConfig {
+    /// The local ENU origin; absent: the first good fix (one vehicle alone only, since a fleet
+    /// must share one frame).
+    #[serde(default)]
+    pub origin: Option<Geodetic>,
+    /// The v / omega estimator.
+    #[serde(default)]
+    pub estimator: EstimatorConfig,
+    /// How (v, omega) becomes a helm command.
+    #[serde(default)]
+    pub command: CommandConfig,
+    /// v -> motor byte and (motor, omega) -> yaw-fin byte, as `circum calibrate` writes it.
+    #[serde(default)]
+    pub actuator: ActuatorMap,
+    /// Seconds a fix lags the moment it describes (the paper saw GPS lag the compass).
+    #[serde(default)]
+    pub fix_latency_s: f64,
+    /// Act on the pose predicted this far ahead from the commands already issued (0: off).
+    #[serde(default)]
+    pub lag_compensation_s: f64,
+    /// The safety envelope; without it only the frontseat link's own conditions stop commanding.
+    #[serde(default)]
+    pub safety: Option<SafetyConfig>,
+    #[serde(default)]
+    pub log: LogSettings,
+    /// The fleet link's shared settings; each vehicle's address is in `vehicles`.
+    #[serde(default)]
+    pub fleet: Option<FleetSettings>,
+    /// A shore station's feed of target sets (replaces the configured targets while it talks).
+    #[serde(default)]
+    pub target_feed: Option<FleetConfig>,
+    /// Per-vehicle settings, by the mission's vehicle id.
+    #[serde(default)]
+    pub vehicles: Vec<ExecutiveVehicle>,
+}
+
+/// Which helm sentence carries the controller's output.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CommandMode {
+    /// `$OMP`: motor and yaw-fin bytes through the actuator map (the paper's way).
+    #[default]
+    Omp,
+    /// `$OMS`: heading and speed for the frontseat's own autopilot.
+    Oms,
+}
+
+/// Helm command settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CommandConfig {
+    pub mode: CommandMode,
+    /// The override timeout carried in each command (s); the link re-sends before it lapses.
+    pub timeout_s: u32,
+    /// `$OMS`: the commanded heading leads the present one by omega times this (s).
+    pub heading_lead_s: f64,
+    /// `$OMS` depth (ft; 0 = surface, where GPS works).
+    pub depth_ft: f64,
+    /// `$OMS` maximum pitch (deg).
+    pub max_pitch_deg: f64,
+}
+
+impl Default for CommandConfig {
+    fn default() -> Self {
+        CommandConfig {
+            mode: CommandMode::Omp,
+            timeout_s: 5,
+            heading_lead_s: 2.0,
+            depth_ft: 0.0,
+            max_pitch_deg: 20.0,
+        }
+    }
+}
+
+/// The MCAP log.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LogSettings {
+    pub dir: PathBuf,
+    /// A new file is started past this size.
+    pub rotate_bytes: u64,
+    /// The open chunk is written out at least this often (s of wall time): a crash loses less.
+    pub flush_interval_s: f64,
+}
+
+impl Default for LogSettings {
+    fn default() -> Self {
+        LogSettings {
+            dir: PathBuf::from("logs"),
+            rotate_bytes: 256 * 1024 * 1024,
+            flush_interval_s: 0.5,
+        }
+    }
+}
+
+/// Fleet link settings shared by every vehicle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FleetSettings {
+    /// Reports sent per second.
+    #[serde(default = "default_rate")]
+    pub rate_hz: f64,
+    #[serde(default)]
+    pub key_file: Option<PathBuf>,
+    #[serde(default)]
+    pub key_env: Option<String>,
+    /// Datagrams older than this are dropped as late (s).
+    #[serde(default = "default_max_age")]
+    pub max_age_s: f64,
+    /// Multicast instead of unicast to every other vehicle's address.
+    #[serde(default)]
+    pub multicast: Option<MulticastConfig>,
+}
+
+fn default_rate() -> f64 {
+    2.0
+}
+fn default_max_age() -> f64 {
+    5.0
+}
+
+/// One vehicle's own settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExecutiveVehicle {
+    /// The mission's vehicle id.
+    pub id: u32,
+    /// Its frontseat (absent for a virtual vehicle).
+    #[serde(default)]
+    pub frontseat: Option<FrontseatConfig>,
+    /// Its fleet link address (absent for a virtual vehicle).
+    #[serde(default)]
+    pub fleet_address: Option<SocketAddr>,
+    /// Simulated in-process by every real vehicle's executive (the paper's Table 3 setup).
+    #[serde(default, rename = "virtual")]
+    pub is_virtual: bool,
+}
+
+/// A bad `[executive]` table; each names the key.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ExecutiveConfigError {
+    #[error("the mission file has no [executive] table")]
+    Missing,
+    #[error("vehicle {id} is not in [[vehicles]] (known: {known:?})")]
+    UnknownVehicle { id: u32, known: Vec<u32> },
+    #[error("executive.vehicles: vehicle {id} has no frontseat (a real vehicle needs one)")]
+    NoFrontseat { id: u32 },
+    #[error("executive.vehicles: vehicle {id} is listed twice")]
+    Duplicate { id: u32 },
+    #[error("executive.vehicles: id {id} is not a mission vehicle (known: {known:?})")]
+    NotInMission { id: u32, known: Vec<u32> },
+    #[error("executive.{key} = {value} must be {expected}")]
+    BadValue {
+        key: &'static str,
+        value: f64,
+        expected: &'static str,
+    },
+    #[error("executive.fleet is set but vehicle {id} has no fleet_address")]
+    NoFleetAddress { id: u32 },
+    #[error("executive.origin must be set when {real} real vehicles share the mission: every vehicle needs the same ENU frame")]
+    FleetNeedsOrigin { real: usize },
+    #[error("executive.safety: {0}")]
+    Safety(String),
+    #[error("executive.estimator: {0}")]
+    Estimator(String),
+    #[error("executive.actuator: {0}")]
+    Actuator(String),
+}
+
+impl ExecutiveConfig {
+    /// Checks the table against the mission's vehicle ids.
+    pub fn validate(&self, mission_ids: &[u32]) -> Result<(), ExecutiveConfigError> {
+        let finite_non_negative = |key, value: f64| {
+            if value.is_finite() && value >= 0.0 {
+                Ok(())
+            } else {
+                Err(ExecutiveConfigError::BadValue {
+                    key,
+                    value,
+                    expected: "finite and >= 0",
+                })
+            }
+        };
+        finite_non_negative("fix_latency_s", self.fix_latency_s)?;
+        finite_non_negative("lag_compensation_s", self.lag_compensation_s)?;
+        finite_non_negative("command.heading_lead_s", self.command.heading_lead_s)?;
+        if !(self.log.flush_interval_s > 0.0 && self.log.flush_interval_s.is_finite()) {
+            return Err(ExecutiveConfigError::BadValue {
+                key: "log.flush_interval_s",
+                value: self.log.flush_interval_s,
+                expected: "finite and > 0",
+            });
+        }
+        if self.command.timeout_s == 0 || self.command.timeout_s > 120 {
+            return Err(ExecutiveConfigError::BadValue {
+                key: "command.timeout_s",
+                value: self.command.timeout_s as f64,
+                expected: "in 1..=120 (the Iver2's limit)",
+            });
+        }
+        self.estimator
+            .validate()
+            .map_err(|e| ExecutiveConfigError::Estimator(e.to_string()))?;
+        self.actuator
+            .validate()
+            .map_err(|e| ExecutiveConfigError::Actuator(e.to_string()))?;
+        if let Some(s) = &self.safety {
+            s.validate()
+                .map_err(|e| ExecutiveConfigError::Safety(e.to_string()))?;
+        }
+        let real = self.vehicles.iter().filter(|v| !v.is_virtual).count();
+        if self.origin.is_none() && real > 1 {
+            return Err(ExecutiveConfigError::FleetNeedsOrigin { real });
+        }
+        let mut seen = Vec::new();
+        for v in &self.vehicles {
+            if seen.contains(&v.id) {
+                return Err(ExecutiveConfigError::Duplicate { id: v.id });
+            }
+            seen.push(v.id);
+            if !mission_ids.contains(&v.id) {
+                return Err(ExecutiveConfigError::NotInMission {
+                    id: v.id,
+                    known: mission_ids.to_vec(),
+                });
+            }
+            if !v.is_virtual && v.frontseat.is_none() {
+                return Err(ExecutiveConfigError::NoFrontseat { id: v.id });
+            }
+            if self.fleet.is_some() && !v.is_virtual && v.fleet_address.is_none() {
+                return Err(ExecutiveConfigError::NoFleetAddress { id: v.id });
+            }
+        }
+        Ok(())
+    }
+
+    /// This vehicle's own settings.
+    pub fn vehicle(&self, id: u32) -> Result<&ExecutiveVehicle, ExecutiveConfigError> {
+        self.vehicles
+            .iter()
+            .find(|v| v.id == id)
+            .ok_or_else(|| ExecutiveConfigError::UnknownVehicle {
+                id,
+                known: self.vehicles.iter().map(|v| v.id).collect(),
+            })
+    }
+
+    /// The ids simulated in-process.
+    pub fn virtual_ids(&self) -> Vec<u32> {
+        self.vehicles
+            .iter()
+            .filter(|v| v.is_virtual)
+            .map(|v| v.id)
+            .collect()
+    }
+
+    /// The fleet link of vehicle `id`: bound to its address, sending to every other real vehicle.
+    pub fn fleet_link(&self, id: u32) -> Option<FleetConfig> {
+        let settings = self.fleet.as_ref()?;
+        let own = self.vehicle(id).ok()?.fleet_address?;
+        let peers = if settings.multicast.is_some() {
+            Vec::new()
+        } else {
+            self.vehicles
+                .iter()
+                .filter(|v| v.id != id && !v.is_virtual)
+                .filter_map(|v| v.fleet_address)
+                .collect()
+        };
+        Some(FleetConfig {
+            bind: own,
+            peers,
+            multicast: settings.multicast.clone(),
+            rate_hz: settings.rate_hz,
+            key_file: settings.key_file.clone(),
+            key_env: settings.key_env.clone(),
+            max_age_s: settings.max_age_s,
+        })
+    }
+}
