@@ -43,6 +43,9 @@ pub struct MissionConfig {
     pub vehicles: Vec<VehicleConfig>,
     /// Groups of targets.
     pub targets: Vec<TargetGroupConfig>,
+    /// How each vehicle's backseat runs the mission (`circum run`); the simulator ignores it.
+    #[serde(default)]
+    pub executive: Option<crate::executive::ExecutiveConfig>,
 }
 
 /// The circle every vehicle flies and how the team gets onto it.

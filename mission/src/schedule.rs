@@ -12,7 +12,7 @@ pub struct Jump {
 }
 
 /// The configured targets, advanced in time.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct TargetSchedule {
     set: TargetSet,
     /// For each target, its group in the file (jumps move a group).

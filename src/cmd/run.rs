@@ -1,13 +1,85 @@
-//! `circum run`.
+//! `circum run`: the mission executive of one vehicle (backseat computer).
+
+use std::path::PathBuf;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use anyhow::Context;
+use mission::config::MissionConfig;
+use mission::executive::{self, RunOptions};
 
 /// Arguments of `circum run`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Remaining arguments (this subcommand is being built).
-    #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
-    rest: Vec<String>,
+    /// The mission file (with an [executive] table).
+    config: PathBuf,
+    /// This vehicle's id in the mission.
+    #[arg(long)]
+    vehicle: u32,
+    /// Mission seconds per wall second (match `circum uvc-sim --time-scale`).
+    #[arg(long, default_value_t = 1.0)]
+    time_scale: f64,
+    /// Stop after this many mission seconds (default: the mission's duration).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Write logs here instead of the config's directory.
+    #[arg(long)]
+    log_dir: Option<PathBuf>,
+    /// Mission time zero as Unix seconds; executives exchanging reports at a time scale share it
+    /// (default: now).
+    #[arg(long)]
+    epoch_unix: Option<f64>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("circum run is not built yet (arguments: {:?})", args.rest)
+    let text = std::fs::read_to_string(&args.config)
+        .with_context(|| format!("cannot read {}", args.config.display()))?;
+    let mission = MissionConfig::from_toml_str(&text)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", args.config.display()))?;
+    let epoch = match args.epoch_unix {
+        Some(s) if s.is_finite() && s >= 0.0 => UNIX_EPOCH + Duration::from_secs_f64(s),
+        Some(s) => anyhow::bail!("--epoch-unix {s} must be a non-negative number of seconds"),
+        None => SystemTime::now(),
+    };
+    let options = RunOptions {
+        vehicle: args.vehicle,
+        time_scale: args.time_scale,
+        duration: args.duration,
+        log_dir: args.log_dir,
+        config_text: text,
+        epoch,
+    };
+    let runtime = tokio::runtime::Runtime::new().context("cannot start the tokio runtime")?;
+    let report = runtime.block_on(executive::run(&mission, options, shutdown_signal()))?;
+    for f in &report.log.files {
+        println!("log {}", f.display());
+    }
+    println!(
+        "periods {} overruns {} messages {}",
+        report.periods, report.overruns, report.log.messages
+    );
+    Ok(())
+}
+
+/// SIGINT or SIGTERM.
+async fn shutdown_signal() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{signal, SignalKind};
+        let mut term = match signal(SignalKind::terminate()) {
+            Ok(s) => s,
+            Err(e) => {
+                tracing::warn!(error = %e, "cannot listen for SIGTERM");
+                let _ = tokio::signal::ctrl_c().await;
+                return;
+            }
+        };
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => {}
+            _ = term.recv() => {}
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+    }
 }

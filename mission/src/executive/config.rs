@@ -11,6 +11,7 @@ use estimation::geodesy::Geodetic;
 use estimation::motion::EstimatorConfig;
 use serde::{Deserialize, Serialize};
 
+use crate::log::LogConfig;
 use crate::safety::SafetyConfig;
 
 /// Everything the executive needs beyond the mission itself.
@@ -39,8 +40,9 @@ pub struct ExecutiveConfig {
     /// The safety envelope; without it only the frontseat link's own conditions stop commanding.
     #[serde(default)]
     pub safety: Option<SafetyConfig>,
+    /// The MCAP log; `flush_interval_s` is wall-clock seconds (scaled with `--time-scale`).
     #[serde(default)]
-    pub log: LogSettings,
+    pub log: LogConfig,
     /// The fleet link's shared settings; each vehicle's address is in `vehicles`.
     #[serde(default)]
     pub fleet: Option<FleetSettings>,
@@ -86,27 +88,6 @@ impl Default for CommandConfig {
             heading_lead_s: 2.0,
             depth_ft: 0.0,
             max_pitch_deg: 20.0,
-        }
-    }
-}
-
-/// The MCAP log.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct LogSettings {
-    pub dir: PathBuf,
-    /// A new file is started past this size.
-    pub rotate_bytes: u64,
-    /// The open chunk is written out at least this often (s of wall time): a crash loses less.
-    pub flush_interval_s: f64,
-}
-
-impl Default for LogSettings {
-    fn default() -> Self {
-        LogSettings {
-            dir: PathBuf::from("logs"),
-            rotate_bytes: 256 * 1024 * 1024,
-            flush_interval_s: 0.5,
         }
     }
 }
@@ -202,11 +183,11 @@ impl ExecutiveConfig {
         finite_non_negative("fix_latency_s", self.fix_latency_s)?;
         finite_non_negative("lag_compensation_s", self.lag_compensation_s)?;
         finite_non_negative("command.heading_lead_s", self.command.heading_lead_s)?;
-        if !(self.log.flush_interval_s > 0.0 && self.log.flush_interval_s.is_finite()) {
+        if !(self.log.flush_interval_s > 0.0 && self.log.flush_interval_s <= 1.0) {
             return Err(ExecutiveConfigError::BadValue {
                 key: "log.flush_interval_s",
                 value: self.log.flush_interval_s,
-                expected: "finite and > 0",
+                expected: "in (0, 1] s: a crash may lose at most the last second",
             });
         }
         if self.command.timeout_s == 0 || self.command.timeout_s > 120 {

@@ -300,7 +300,7 @@ impl ExecutiveCore {
                 }));
             }
             FrontseatEvent::Ack { ack, .. } => {
-                if ack.status != 0 {
+                if !ack.is_ok() {
                     out.push(event(now, LogLevel::Warning, "frontseat.ack", format!("{ack:?}")));
                 }
             }
@@ -499,8 +499,22 @@ impl ExecutiveCore {
                 })
             })
             .collect();
-        let targets = self.feed.as_ref().unwrap_or(self.schedule.set()).clone();
-        self.step_virtuals(now, own.as_ref(), &targets, &mut records);
+        let targets = match &self.feed {
+            Some(feed) => feed,
+            None => self.schedule.set(),
+        };
+        let own_peer = match (own.as_ref(), self.agent.assignment) {
+            (Some(own), Some(a)) => Some(PeerState {
+                id: self.me,
+                cluster: a.cluster,
+                order: a.order,
+                pose: own.pose,
+                state: self.agent.state(),
+                t: now,
+            }),
+            _ => None,
+        };
+        step_virtuals(&mut self.virtuals, self.dt, now, own_peer, targets, &mut records);
         for vp in &self.virtuals {
             if let Some(a) = vp.agent.assignment {
                 peer_states.push(PeerState {
@@ -515,6 +529,7 @@ impl ExecutiveCore {
         }
 
         // The safety envelope.
+        let frontseat = self.frontseat_status();
         let verdict = match &mut self.safety {
             None => Verdict::Command,
             Some(envelope) => {
@@ -536,10 +551,7 @@ impl ExecutiveCore {
                     own_enu: estimate.map(|e| [e.x, e.y]),
                     targets: &target_points,
                     peers: &seen,
-                    frontseat: {
-                        let s = &self;
-                        s.frontseat_status()
-                    },
+                    frontseat,
                 };
                 let report = envelope.check(&inputs);
                 for tr in &report.transitions {
@@ -563,7 +575,7 @@ impl ExecutiveCore {
                 records,
             };
         };
-        let out = self.agent.step(now, &own, &peer_states, &targets);
+        let out = self.agent.step(now, &own, &peer_states, targets);
         let helm = match &verdict {
             Verdict::Command => HelmAction::Hold(self.helm_command(&own, out.v, out.omega)),
             Verdict::Release => HelmAction::Release,
@@ -603,75 +615,6 @@ impl ExecutiveCore {
             helm,
             report: Some(report),
             records,
-        }
-    }
-
-    fn step_virtuals(
-        &mut self,
-        now: f64,
-        own: Option<&OwnState>,
-        targets: &TargetSet,
-        records: &mut Vec<Telemetry>,
-    ) {
-        if self.virtuals.is_empty() {
-            return;
-        }
-        let dt = self.dt;
-        let mut seen: Vec<PeerState> = Vec::with_capacity(self.virtuals.len() + 1);
-        if let (Some(own), Some(a)) = (own, self.agent.assignment) {
-            seen.push(PeerState {
-                id: self.me,
-                cluster: a.cluster,
-                order: a.order,
-                pose: own.pose,
-                state: self.agent.state(),
-                t: now,
-            });
-        }
-        for vp in &self.virtuals {
-            if let Some(a) = vp.agent.assignment {
-                seen.push(PeerState {
-                    id: vp.agent.id,
-                    cluster: a.cluster,
-                    order: a.order,
-                    pose: vp.pose,
-                    state: vp.agent.state(),
-                    t: now,
-                });
-            }
-        }
-        for vp in &mut self.virtuals {
-            let state = OwnState {
-                t: now,
-                pose: vp.pose,
-                v: vp.motion.0,
-                omega: vp.motion.1,
-            };
-            let out = vp.agent.step(now, &state, &seen, targets);
-            vp.motion = (out.v, out.omega);
-            records.push(peer_record(
-                &FleetReport {
-                    id: vp.agent.id,
-                    t: now,
-                    x: vp.pose.x,
-                    y: vp.pose.y,
-                    yaw: wrap_pi(vp.pose.theta),
-                    v: out.v,
-                    omega: out.omega,
-                    cluster: out.cluster,
-                    order: out.order,
-                    state: out.state,
-                },
-                tm::Direction::Rx,
-                true,
-            ));
-            // Eq. 2-4, the same Euler step as the pure simulator.
-            let p = vp.pose;
-            vp.pose = Pose::new(
-                p.x + out.v * p.theta.cos() * dt,
-                p.y + out.v * p.theta.sin() * dt,
-                p.theta + out.omega * dt,
-            );
         }
     }
 
@@ -740,6 +683,66 @@ impl ExecutiveCore {
     /// Fix outliers the estimator refused so far.
     pub fn fixes_rejected(&self) -> u64 {
         self.fixes_rejected
+    }
+}
+
+/// Steps every virtual vehicle once: each sees this vehicle (`own`) and the other virtual ones.
+fn step_virtuals(
+    virtuals: &mut [VirtualPeer],
+    dt: f64,
+    now: f64,
+    own: Option<PeerState>,
+    targets: &TargetSet,
+    records: &mut Vec<Telemetry>,
+) {
+    if virtuals.is_empty() {
+        return;
+    }
+    let mut seen: Vec<PeerState> = own.into_iter().collect();
+    for vp in virtuals.iter() {
+        if let Some(a) = vp.agent.assignment {
+            seen.push(PeerState {
+                id: vp.agent.id,
+                cluster: a.cluster,
+                order: a.order,
+                pose: vp.pose,
+                state: vp.agent.state(),
+                t: now,
+            });
+        }
+    }
+    for vp in virtuals.iter_mut() {
+        let state = OwnState {
+            t: now,
+            pose: vp.pose,
+            v: vp.motion.0,
+            omega: vp.motion.1,
+        };
+        let out = vp.agent.step(now, &state, &seen, targets);
+        vp.motion = (out.v, out.omega);
+        records.push(peer_record(
+            &FleetReport {
+                id: vp.agent.id,
+                t: now,
+                x: vp.pose.x,
+                y: vp.pose.y,
+                yaw: wrap_pi(vp.pose.theta),
+                v: out.v,
+                omega: out.omega,
+                cluster: out.cluster,
+                order: out.order,
+                state: out.state,
+            },
+            tm::Direction::Rx,
+            true,
+        ));
+        // Eq. 2-4, the same Euler step as the pure simulator.
+        let p = vp.pose;
+        vp.pose = Pose::new(
+            p.x + out.v * p.theta.cos() * dt,
+            p.y + out.v * p.theta.sin() * dt,
+            p.theta + out.omega * dt,
+        );
     }
 }
 

@@ -1,0 +1,10 @@
+//! The mission executive that runs on the backseat computer: a pure core ([`core`]) and the
+//! async shell ([`run`]) that moves frontseat sentences, fleet datagrams, time and log records.
+
+pub mod config;
+pub mod core;
+pub mod run;
+
+pub use self::config::{ExecutiveConfig, ExecutiveConfigError};
+pub use self::core::{ExecutiveCore, FeedTargets, FleetReport, HelmAction, Period};
+pub use self::run::{run, MissionClock, RunError, RunOptions, RunReport};

@@ -1,0 +1,443 @@
+//! The async shell of the executive: it owns the frontseat task, the fleet and target-feed
+//! sockets, the control timer and the log writer, and moves their bytes and times into the core.
+
+use std::future::Future;
+use std::path::PathBuf;
+use std::time::{Duration, SystemTime};
+
+use drivers::fleet::{boot_epoch_now, FleetConfig, FleetLink, FleetRx};
+use drivers::frontseat::{FrontseatClient, FrontseatConfig, FrontseatEvent};
+use tokio::sync::mpsc;
+use tokio::time::{Instant, MissedTickBehavior};
+
+use crate::config::MissionConfig;
+use crate::executive::core::{ExecutiveCore, FeedTargets, FleetReport, HelmAction};
+use crate::executive::core::peer_record;
+use crate::log::{GeoOrigin, LogConfig, LogSummary, LogWriter, RunInfo};
+use crate::telemetry::{self as tm, LogLevel, Telemetry};
+
+/// How one run is started.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// The mission's vehicle id this executive drives.
+    pub vehicle: u32,
+    /// Mission seconds per wall second (match `circum uvc-sim --time-scale`).
+    pub time_scale: f64,
+    /// Stop after this many mission seconds (default: the mission's duration).
+    pub duration: Option<f64>,
+    /// Log directory (default: the config's).
+    pub log_dir: Option<PathBuf>,
+    /// The mission file's text, stored in the log.
+    pub config_text: String,
+    /// Mission time zero as wall-clock time; executives that exchange reports share it.
+    pub epoch: SystemTime,
+}
+
+/// What a finished run did.
+#[derive(Debug, Clone)]
+pub struct RunReport {
+    pub log: LogSummary,
+    pub periods: u64,
+    /// Mission time at the end (s).
+    pub end_time: f64,
+    /// Periods whose computation took longer than the period.
+    pub overruns: u64,
+}
+
+/// Why a run could not start or had to end.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error("mission: {0}")]
+    Mission(String),
+    #[error("the mission file has no [executive] table")]
+    NoExecutive,
+    #[error("executive: {0}")]
+    Executive(#[from] crate::executive::ExecutiveConfigError),
+    #[error("executive core: {0}")]
+    Core(#[from] crate::executive::core::CoreError),
+    #[error("fleet link: {0}")]
+    Fleet(String),
+    #[error("log: {0}")]
+    Log(#[from] crate::log::LogError),
+    #[error("--time-scale {0} must be finite and > 0")]
+    TimeScale(f64),
+}
+
+/// Mission time from a shared wall-clock epoch, at a time scale.
+#[derive(Debug, Clone, Copy)]
+pub struct MissionClock {
+    epoch: SystemTime,
+    scale: f64,
+}
+
+impl MissionClock {
+    pub fn new(epoch: SystemTime, scale: f64) -> Self {
+        MissionClock { epoch, scale }
+    }
+    /// Mission seconds now (negative before the epoch).
+    pub fn now(&self) -> f64 {
+        let wall = match SystemTime::now().duration_since(self.epoch) {
+            Ok(d) => d.as_secs_f64(),
+            Err(e) => -e.duration().as_secs_f64(),
+        };
+        wall * self.scale
+    }
+    /// Wall time for `mission_s` mission seconds.
+    pub fn wall(&self, mission_s: f64) -> Duration {
+        Duration::from_secs_f64((mission_s / self.scale).max(0.0))
+    }
+}
+
+/// The frontseat link runs on wall time: at time scale N every duration it keeps is N times shorter,
+/// and the held command is re-sent N times sooner (its timeout is in mission seconds).
+pub fn scale_frontseat(mut c: FrontseatConfig, scale: f64) -> FrontseatConfig {
+    let l = &mut c.link;
+    l.poll_period_s /= scale;
+    l.no_data_timeout_s /= scale;
+    l.resend_fraction /= scale;
+    l.min_command_interval_s /= scale;
+    c.reconnect_initial_s /= scale;
+    c.reconnect_max_s /= scale;
+    c.silence_reconnect_s = c.silence_reconnect_s.map(|s| s / scale);
+    c
+}
+
+enum LogMsg {
+    Record { t: f64, record: Telemetry },
+    Origin(GeoOrigin),
+}
+
+/// Writes records as they come; holds them until the ENU origin is known (first-fix origin).
+async fn log_task(
+    mut rx: mpsc::Receiver<LogMsg>,
+    config: LogConfig,
+    vehicle: String,
+    config_text: String,
+    start: SystemTime,
+    mut origin: Option<GeoOrigin>,
+    clock: MissionClock,
+) -> Result<LogSummary, crate::log::LogError> {
+    let mut pending: Vec<(f64, Telemetry)> = Vec::new();
+    let mut writer: Option<LogWriter> = None;
+    let open = |origin: GeoOrigin| {
+        LogWriter::create(
+            config.clone(),
+            RunInfo {
+                vehicle: vehicle.clone(),
+                start,
+                config_toml: config_text.clone(),
+                origin,
+            },
+        )
+    };
+    if let Some(o) = origin {
+        writer = Some(open(o)?);
+    }
+    let mut flush = tokio::time::interval(Duration::from_millis(100));
+    flush.set_missed_tick_behavior(MissedTickBehavior::Delay);
+    loop {
+        tokio::select! {
+            msg = rx.recv() => match msg {
+                None => break,
+                Some(LogMsg::Origin(o)) => {
+                    if writer.is_none() {
+                        origin = Some(o);
+                        let mut w = open(o)?;
+                        for (t, r) in pending.drain(..) {
+                            w.write_telemetry(t, t, &r)?;
+                        }
+                        writer = Some(w);
+                    }
+                }
+                Some(LogMsg::Record { t, record }) => match writer.as_mut() {
+                    Some(w) => w.write_telemetry(t, t, &record)?,
+                    None => pending.push((t, record)),
+                },
+            },
+            _ = flush.tick() => {
+                if let Some(w) = writer.as_mut() {
+                    w.maybe_flush(clock.now())?;
+                }
+            }
+        }
+    }
+    let w = match writer {
+        Some(w) => w,
+        // No fix ever came: keep what was seen, with an unknown origin.
+        None => {
+            let mut w = open(origin.unwrap_or(GeoOrigin {
+                lat_deg: f64::NAN,
+                lon_deg: f64::NAN,
+                alt_m: f64::NAN,
+            }))?;
+            for (t, r) in pending.drain(..) {
+                w.write_telemetry(t, t, &r)?;
+            }
+            w
+        }
+    };
+    w.finish()
+}
+
+fn counters_record(link: &str, c: &drivers::fleet::RxCounters) -> Telemetry {
+    let counts = [
+        ("accepted", c.accepted),
+        ("forged", c.forged),
+        ("replayed", c.replayed),
+        ("late", c.late),
+        ("future", c.future),
+        ("malformed", c.malformed),
+        ("from_self", c.from_self),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect();
+    Telemetry::LinkCounters(tm::LinkCounters {
+        link: link.into(),
+        counts,
+    })
+}
+
+async fn bind_fleet<T>(
+    config: &FleetConfig,
+    me: u32,
+) -> Result<(drivers::fleet::FleetTx, FleetRx<T>), RunError> {
+    let key = config
+        .load_key()
+        .map_err(|e| RunError::Fleet(e.to_string()))?;
+    let link = FleetLink::bind(config, me, boot_epoch_now(), &key)
+        .await
+        .map_err(|e| RunError::Fleet(e.to_string()))?;
+    Ok(link.split())
+}
+
+/// Runs vehicle `options.vehicle`'s mission until its duration ends or `shutdown` resolves;
+/// then stops commanding and closes the log (with its index).
+pub async fn run(
+    mission: &MissionConfig,
+    options: RunOptions,
+    shutdown: impl Future<Output = ()>,
+) -> Result<RunReport, RunError> {
+    let scale = options.time_scale;
+    if !(scale.is_finite() && scale > 0.0) {
+        return Err(RunError::TimeScale(scale));
+    }
+    let exec = mission.executive.clone().ok_or(RunError::NoExecutive)?;
+    let ids: Vec<u32> = mission.vehicles.iter().map(|v| v.id).collect();
+    exec.validate(&ids)?;
+    let me = options.vehicle;
+    let own = exec.vehicle(me)?.clone();
+    let frontseat_config = own
+        .frontseat
+        .clone()
+        .ok_or(crate::executive::ExecutiveConfigError::NoFrontseat { id: me })?;
+    let facts = mission
+        .check()
+        .map_err(|e| RunError::Mission(e.to_string()))?;
+    let clock = MissionClock::new(options.epoch, scale);
+    let t0 = clock.now();
+    let mut core = ExecutiveCore::new(mission, &facts, &exec, me, t0)?;
+    let duration = options.duration.unwrap_or(mission.duration);
+    let dt = mission.control.dt;
+
+    // Logger.
+    let mut log_config = exec.log.clone();
+    if let Some(dir) = &options.log_dir {
+        log_config.dir = dir.clone();
+    }
+    log_config.flush_interval_s *= scale;
+    let origin = exec.origin.map(|o| GeoOrigin {
+        lat_deg: o.lat_deg,
+        lon_deg: o.lon_deg,
+        alt_m: o.alt_m,
+    });
+    let (log_tx, log_rx) = mpsc::channel::<LogMsg>(65_536);
+    let logger = tokio::spawn(log_task(
+        log_rx,
+        log_config,
+        me.to_string(),
+        options.config_text.clone(),
+        SystemTime::now(),
+        origin,
+        clock,
+    ));
+    let log = |t: f64, record: Telemetry| LogMsg::Record { t, record };
+    let mut origin_sent = origin.is_some();
+    let _ = log_tx
+        .send(log(
+            t0,
+            Telemetry::LogEvent(tm::LogEvent::new(
+                t0,
+                LogLevel::Info,
+                "executive",
+                format!("vehicle {me} starting; time scale {scale}, period {dt} s, duration {duration} s"),
+            )),
+        ))
+        .await;
+
+    // Frontseat.
+    let mut frontseat = FrontseatClient::spawn(scale_frontseat(frontseat_config, scale), Instant::now());
+
+    // Fleet link and target feed: their receive loops forward accepted payloads.
+    let (peer_tx, mut peer_rx) = mpsc::channel::<FleetReport>(1024);
+    let (feed_tx, mut feed_rx) = mpsc::channel::<FeedTargets>(16);
+    let (counters_tx, mut counters_rx) = mpsc::channel::<Telemetry>(64);
+    let mut fleet_tx = None;
+    let mut receivers = Vec::new();
+    if let Some(fc) = exec.fleet_link(me) {
+        let (tx, mut rx) = bind_fleet::<FleetReport>(&fc, me).await?;
+        fleet_tx = Some((tx, 1.0 / fc.rate_hz.max(1e-3)));
+        let counters = counters_tx.clone();
+        receivers.push(tokio::spawn(async move {
+            let mut last = rx.counters();
+            loop {
+                match rx.recv(|| clock.now()).await {
+                    Ok(a) => {
+                        if peer_tx.send(a.datagram.payload).await.is_err() {
+                            break;
+                        }
+                    }
+                    Err(e) => tracing::warn!(error = %e, "fleet receive failed"),
+                }
+                let now = rx.counters();
+                if now != last {
+                    last = now;
+                    let _ = counters.try_send(counters_record("fleet", &now));
+                }
+            }
+        }));
+    }
+    if let Some(fc) = &exec.target_feed {
+        let (_tx, mut rx) = bind_fleet::<FeedTargets>(fc, me).await?;
+        let counters = counters_tx.clone();
+        receivers.push(tokio::spawn(async move {
+            loop {
+                match rx.recv(|| clock.now()).await {
+                    Ok(a) => {
+                        if feed_tx.send(a.datagram.payload).await.is_err() {
+                            break;
+                        }
+                    }
+                    Err(e) => tracing::warn!(error = %e, "target feed receive failed"),
+                }
+                let _ = counters.try_send(counters_record("targets", &rx.counters()));
+            }
+        }));
+    }
+    drop(counters_tx);
+
+    let mut ticker = tokio::time::interval(clock.wall(dt));
+    ticker.set_missed_tick_behavior(MissedTickBehavior::Skip);
+    let period_wall = clock.wall(dt);
+    let mut last_report_t = f64::NEG_INFINITY;
+    let mut last_helm: Option<HelmAction> = None;
+    let mut periods = 0u64;
+    let mut overruns = 0u64;
+    tokio::pin!(shutdown);
+    let end_reason;
+    loop {
+        tokio::select! {
+            _ = &mut shutdown => { end_reason = "shutdown requested"; break; }
+            ev = frontseat.next_event() => {
+                let Some(ev) = ev else { end_reason = "frontseat task ended"; break; };
+                let now = clock.now();
+                for r in core.on_frontseat(now, &ev) {
+                    let _ = log_tx.send(log(now, r)).await;
+                }
+                if !origin_sent {
+                    if let Some(frame) = core.frame() {
+                        let o = frame.origin();
+                        origin_sent = true;
+                        let _ = log_tx.send(LogMsg::Origin(GeoOrigin { lat_deg: o.lat_deg, lon_deg: o.lon_deg, alt_m: o.alt_m })).await;
+                    }
+                }
+                if let FrontseatEvent::Disconnected { .. } = ev { last_helm = None; }
+            }
+            Some(report) = peer_rx.recv() => {
+                let now = clock.now();
+                for r in core.on_peer_report(now, report) {
+                    let _ = log_tx.send(log(now, r)).await;
+                }
+            }
+            Some(feed) = feed_rx.recv() => {
+                let now = clock.now();
+                for r in core.on_target_set(now, feed) {
+                    let _ = log_tx.send(log(now, r)).await;
+                }
+            }
+            Some(rec) = counters_rx.recv() => {
+                let _ = log_tx.send(log(clock.now(), rec)).await;
+            }
+            _ = ticker.tick() => {
+                let now = clock.now();
+                if now - t0 >= duration { end_reason = "mission duration reached"; break; }
+                let started = std::time::Instant::now();
+                let mut period = core.period(now);
+                let compute = started.elapsed();
+                if compute > period_wall { overruns += 1; }
+                periods += 1;
+                for r in &mut period.records {
+                    if let Telemetry::ControlState(c) = r {
+                        c.compute_us = compute.as_secs_f64() * 1e6;
+                    }
+                }
+                if last_helm != Some(period.helm) {
+                    let sent = match period.helm {
+                        HelmAction::Hold(c) => frontseat.hold(c).await,
+                        HelmAction::Release => frontseat.release().await,
+                    };
+                    if sent.is_err() { end_reason = "frontseat task ended"; break; }
+                    last_helm = Some(period.helm);
+                }
+                for r in period.records {
+                    let _ = log_tx.send(log(now, r)).await;
+                }
+                if let (Some((tx, report_period)), Some(report)) = (fleet_tx.as_mut(), period.report) {
+                    if now - last_report_t >= *report_period {
+                        last_report_t = now;
+                        if let Err(e) = tx.send(now, &report).await {
+                            tracing::warn!(error = %e, "fleet report not sent");
+                        }
+                        let _ = log_tx.send(log(now, peer_record(&report, tm::Direction::Tx, false))).await;
+                    }
+                }
+            }
+        }
+    }
+    // Stop commanding first: the frontseat's own mission takes over.
+    let end = clock.now();
+    let _ = frontseat.release().await;
+    let _ = log_tx
+        .send(log(
+            end,
+            Telemetry::LogEvent(tm::LogEvent::new(
+                end,
+                LogLevel::Info,
+                "executive",
+                format!("stopping: {end_reason}; commanding released after {periods} periods"),
+            )),
+        ))
+        .await;
+    // Let the release go out, then drain what the link still reports.
+    let drain_until = tokio::time::Instant::now() + Duration::from_millis(200);
+    while let Ok(Some(ev)) = tokio::time::timeout_at(drain_until, frontseat.next_event()).await {
+        let now = clock.now();
+        for r in core.on_frontseat(now, &ev) {
+            let _ = log_tx.send(log(now, r)).await;
+        }
+    }
+    frontseat.shutdown().await;
+    for r in receivers {
+        r.abort();
+    }
+    drop(log_tx);
+    let summary = logger
+        .await
+        .map_err(|e| RunError::Mission(format!("log task failed: {e}")))??;
+    Ok(RunReport {
+        log: summary,
+        periods,
+        end_time: end,
+        overruns,
+    })
+}
