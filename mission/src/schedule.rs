@@ -116,13 +116,21 @@ mod tests {
 
     #[test]
     fn a_jump_moves_its_group_centroid_and_nothing_else() {
-        let targets = vec![Target::at(0.0, 0.0), Target::at(2.0, 0.0), Target::at(50.0, 50.0)];
+        let targets = vec![
+            Target::at(0.0, 0.0),
+            Target::at(2.0, 0.0),
+            Target::at(50.0, 50.0),
+        ];
         let mut s = TargetSchedule::new(
             0.0,
             targets,
             vec![0, 0, 1],
             vec![vec![0, 1], vec![2]],
-            vec![Jump { t: 10.0, group: 0, to: [101.0, 20.0] }],
+            vec![Jump {
+                t: 10.0,
+                group: 0,
+                to: [101.0, 20.0],
+            }],
         );
         assert!(!s.advance_to(9.9));
         assert!(s.advance_to(10.0));
@@ -135,7 +143,13 @@ mod tests {
 
     #[test]
     fn moving_targets_follow_eq_27() {
-        let t = Target { x: 0.0, y: 0.0, theta: 0.0, v: 0.5, omega: 0.0 };
+        let t = Target {
+            x: 0.0,
+            y: 0.0,
+            theta: 0.0,
+            v: 0.5,
+            omega: 0.0,
+        };
         let mut s = TargetSchedule::new(0.0, vec![t], vec![0], vec![vec![0]], vec![]);
         for _ in 0..10 {
             s.step(1.0);

@@ -11,6 +11,7 @@ use estimation::geodesy::Geodetic;
 use estimation::motion::EstimatorConfig;
 use serde::{Deserialize, Serialize};
 
+use crate::agent::TurnRateSpeed;
 use crate::log::LogConfig;
 use crate::safety::SafetyConfig;
 
@@ -37,6 +38,9 @@ pub struct ExecutiveConfig {
     /// Act on the pose predicted this far ahead from the commands already issued (0: off).
     #[serde(default)]
     pub lag_compensation_s: f64,
+    /// Which speed eq. 16's feed-forward term uses; the paper's field tests used the estimate.
+    #[serde(default = "default_turn_rate_speed")]
+    pub turn_rate_speed: TurnRateSpeed,
     /// The safety envelope; without it only the frontseat link's own conditions stop commanding.
     #[serde(default)]
     pub safety: Option<SafetyConfig>,
@@ -111,6 +115,10 @@ pub struct FleetSettings {
     pub multicast: Option<MulticastConfig>,
 }
 
+fn default_turn_rate_speed() -> TurnRateSpeed {
+    TurnRateSpeed::Estimated
+}
+
 fn default_rate() -> f64 {
     2.0
 }
@@ -158,6 +166,8 @@ pub enum ExecutiveConfigError {
     NoFleetAddress { id: u32 },
     #[error("executive.origin must be set when {real} real vehicles share the mission: every vehicle needs the same ENU frame")]
     FleetNeedsOrigin { real: usize },
+    #[error("executive.fix_latency_s = {executive} and executive.estimator.fix_latency_s = {estimator} are both set: the fix's latency would be subtracted twice; set only one")]
+    LatencyTwice { executive: f64, estimator: f64 },
     #[error("executive.safety: {0}")]
     Safety(String),
     #[error("executive.estimator: {0}")]
@@ -197,6 +207,14 @@ impl ExecutiveConfig {
                 expected: "in 1..=120 (the Iver2's limit)",
             });
         }
+        if let EstimatorConfig::Kalman(k) = &self.estimator {
+            if self.fix_latency_s > 0.0 && k.fix_latency_s > 0.0 {
+                return Err(ExecutiveConfigError::LatencyTwice {
+                    executive: self.fix_latency_s,
+                    estimator: k.fix_latency_s,
+                });
+            }
+        }
         self.estimator
             .validate()
             .map_err(|e| ExecutiveConfigError::Estimator(e.to_string()))?;
@@ -235,13 +253,12 @@ impl ExecutiveConfig {
 
     /// This vehicle's own settings.
     pub fn vehicle(&self, id: u32) -> Result<&ExecutiveVehicle, ExecutiveConfigError> {
-        self.vehicles
-            .iter()
-            .find(|v| v.id == id)
-            .ok_or_else(|| ExecutiveConfigError::UnknownVehicle {
+        self.vehicles.iter().find(|v| v.id == id).ok_or_else(|| {
+            ExecutiveConfigError::UnknownVehicle {
                 id,
                 known: self.vehicles.iter().map(|v| v.id).collect(),
-            })
+            }
+        })
     }
 
     /// The ids simulated in-process.

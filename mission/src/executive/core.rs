@@ -107,6 +107,8 @@ pub struct ExecutiveCore {
     safety_error: Option<SafetyError>,
     start_t: f64,
     commanding: bool,
+    /// Whether the estimator was last told of a command of ours.
+    commands_fused: bool,
     fixes_rejected: u64,
 }
 
@@ -148,7 +150,8 @@ impl ExecutiveCore {
             known: known.clone(),
         };
         let index = agents.iter().position(|a| a.id == me).ok_or_else(unknown)?;
-        let agent = agents[index].clone();
+        let mut agent = agents[index].clone();
+        agent.config.turn_rate_speed = exec.turn_rate_speed;
         let virtual_ids = exec.virtual_ids();
         let virtuals = agents
             .iter()
@@ -171,7 +174,9 @@ impl ExecutiveCore {
             .build()
             .map_err(|e| CoreError::Config(e.to_string()))?;
         let safety = match &exec.safety {
-            Some(s) => Some(SafetyEnvelope::new(s.clone()).map_err(|e| CoreError::Config(e.to_string()))?),
+            Some(s) => {
+                Some(SafetyEnvelope::new(s.clone()).map_err(|e| CoreError::Config(e.to_string()))?)
+            }
             None => None,
         };
         let jumps = mission
@@ -216,6 +221,7 @@ impl ExecutiveCore {
             safety_error: None,
             start_t: t0,
             commanding: false,
+            commands_fused: false,
             fixes_rejected: 0,
         })
     }
@@ -251,9 +257,12 @@ impl ExecutiveCore {
                 },
                 text: line.clone(),
             })),
-            FrontseatEvent::DecodeError { error, .. } => {
-                out.push(event(now, LogLevel::Warning, "frontseat.decode", error.to_string()))
-            }
+            FrontseatEvent::DecodeError { error, .. } => out.push(event(
+                now,
+                LogLevel::Warning,
+                "frontseat.decode",
+                error.to_string(),
+            )),
             FrontseatEvent::Osi { osi, .. } => {
                 if let Some(d) = osi.declination_deg {
                     self.declination_deg = d;
@@ -290,7 +299,12 @@ impl ExecutiveCore {
                 let yaw = compass_to_yaw(compass.heading_deg, self.declination_deg);
                 self.heading_t = Some(now);
                 if let Err(e) = self.estimator.on_heading(HeadingSample { t: now, yaw }) {
-                    out.push(event(now, LogLevel::Warning, "estimator.heading", e.to_string()));
+                    out.push(event(
+                        now,
+                        LogLevel::Warning,
+                        "estimator.heading",
+                        e.to_string(),
+                    ));
                 }
                 out.push(Telemetry::CompassHeading(tm::CompassHeading {
                     t: now,
@@ -301,54 +315,69 @@ impl ExecutiveCore {
             }
             FrontseatEvent::Ack { ack, .. } => {
                 if !ack.is_ok() {
-                    out.push(event(now, LogLevel::Warning, "frontseat.ack", format!("{ack:?}")));
+                    out.push(event(
+                        now,
+                        LogLevel::Warning,
+                        "frontseat.ack",
+                        format!("{ack:?}"),
+                    ));
                 }
             }
             FrontseatEvent::Opi { .. } => {}
-            FrontseatEvent::Link(link) => {
-                match link {
-                    LinkEvent::StateChanged { from, to, .. } => {
-                        out.push(Telemetry::LinkState(tm::LinkState {
-                            link: "frontseat".into(),
-                            state: format!("{to:?}"),
-                            previous: Some(format!("{from:?}")),
-                            detail: String::new(),
-                        }))
-                    }
-                    LinkEvent::ConditionRaised { condition, .. } => {
-                        if matches!(condition, fs::Condition::NoData) {
-                            self.data_fresh = false;
-                        }
-                        out.push(event(
-                            now,
-                            LogLevel::Warning,
-                            "frontseat.condition",
-                            format!("raised: {condition:?}"),
-                        ))
-                    }
-                    LinkEvent::ConditionCleared { condition, .. } => {
-                        if matches!(condition, fs::Condition::NoData) {
-                            self.data_fresh = true;
-                        }
-                        out.push(event(
-                            now,
-                            LogLevel::Info,
-                            "frontseat.condition",
-                            format!("cleared: {condition:?}"),
-                        ))
-                    }
+            FrontseatEvent::Link(link) => match link {
+                LinkEvent::StateChanged { from, to, .. } => {
+                    out.push(Telemetry::LinkState(tm::LinkState {
+                        link: "frontseat".into(),
+                        state: format!("{to:?}"),
+                        previous: Some(format!("{from:?}")),
+                        detail: String::new(),
+                    }))
                 }
-            }
+                LinkEvent::ConditionRaised { condition, .. } => {
+                    if matches!(condition, fs::Condition::NoData) {
+                        self.data_fresh = false;
+                    }
+                    out.push(event(
+                        now,
+                        LogLevel::Warning,
+                        "frontseat.condition",
+                        format!("raised: {condition:?}"),
+                    ))
+                }
+                LinkEvent::ConditionCleared { condition, .. } => {
+                    if matches!(condition, fs::Condition::NoData) {
+                        self.data_fresh = true;
+                    }
+                    out.push(event(
+                        now,
+                        LogLevel::Info,
+                        "frontseat.condition",
+                        format!("cleared: {condition:?}"),
+                    ))
+                }
+            },
             FrontseatEvent::Connected { target, .. } => {
                 self.link_up = true;
                 self.data_fresh = true;
-                out.push(event(now, LogLevel::Info, "frontseat.link", format!("connected to {target}")));
+                out.push(event(
+                    now,
+                    LogLevel::Info,
+                    "frontseat.link",
+                    format!("connected to {target}"),
+                ));
             }
             FrontseatEvent::Disconnected { reason, .. } => {
                 self.link_up = false;
-                out.push(event(now, LogLevel::Warning, "frontseat.link", format!("disconnected: {reason}")));
+                out.push(event(
+                    now,
+                    LogLevel::Warning,
+                    "frontseat.link",
+                    format!("disconnected: {reason}"),
+                ));
             }
-            FrontseatEvent::Reconnecting { attempt, delay_s, .. } => out.push(event(
+            FrontseatEvent::Reconnecting {
+                attempt, delay_s, ..
+            } => out.push(event(
                 now,
                 LogLevel::Info,
                 "frontseat.link",
@@ -361,7 +390,9 @@ impl ExecutiveCore {
     fn take_fix(&mut self, now: f64, lat: f64, lon: f64, source: &str, out: &mut Vec<Telemetry>) {
         let t = now - self.exec.fix_latency_s;
         let geo = Geodetic::new(lat, lon, 0.0);
-        out.push(Telemetry::LocationFix(tm::LocationFix::new(t, lat, lon, 0.0)));
+        out.push(Telemetry::LocationFix(tm::LocationFix::new(
+            t, lat, lon, 0.0,
+        )));
         if self.frame.is_none() {
             match LocalFrame::from_first_fix(&geo) {
                 Ok(frame) => {
@@ -381,11 +412,20 @@ impl ExecutiveCore {
         }
         let Some(frame) = &self.frame else { return };
         let enu = frame.to_enu(&geo);
-        let accepted = match self.estimator.on_fix(PositionFix { t, x: enu.e, y: enu.n }) {
+        let accepted = match self.estimator.on_fix(PositionFix {
+            t,
+            x: enu.e,
+            y: enu.n,
+        }) {
             Ok(()) => true,
             Err(e) => {
                 self.fixes_rejected += 1;
-                out.push(event(now, LogLevel::Warning, "estimator.fix", e.to_string()));
+                out.push(event(
+                    now,
+                    LogLevel::Warning,
+                    "estimator.fix",
+                    e.to_string(),
+                ));
                 false
             }
         };
@@ -441,7 +481,11 @@ impl ExecutiveCore {
                         | Mode::Mission
                 )
             ),
-            mode: self.mode.as_ref().map(|m| format!("{m:?}")).unwrap_or_default(),
+            mode: self
+                .mode
+                .as_ref()
+                .map(|m| format!("{m:?}"))
+                .unwrap_or_default(),
             safety_error: self.safety_error.as_ref().map(|e| format!("{e:?}")),
         }
     }
@@ -468,7 +512,9 @@ impl ExecutiveCore {
             omega: e.omega,
         });
         if let Some(e) = &estimate {
-            records.push(Telemetry::PoseInFrame(tm::PoseInFrame::enu(now, e.x, e.y, e.yaw)));
+            records.push(Telemetry::PoseInFrame(tm::PoseInFrame::enu(
+                now, e.x, e.y, e.yaw,
+            )));
             records.push(Telemetry::MotionEstimate(tm::MotionEstimate {
                 t: now,
                 v: e.v,
@@ -514,7 +560,14 @@ impl ExecutiveCore {
             }),
             _ => None,
         };
-        step_virtuals(&mut self.virtuals, self.dt, now, own_peer, targets, &mut records);
+        step_virtuals(
+            &mut self.virtuals,
+            self.dt,
+            now,
+            own_peer,
+            targets,
+            &mut records,
+        );
         for vp in &self.virtuals {
             if let Some(a) = vp.agent.assignment {
                 peer_states.push(PeerState {
@@ -556,12 +609,21 @@ impl ExecutiveCore {
                 let report = envelope.check(&inputs);
                 for tr in &report.transitions {
                     records.push(match tr {
-                        Transition::Raised(b) => event(now, LogLevel::Error, "safety", format!("breach: {b}")),
-                        Transition::Cleared(b) => event(now, LogLevel::Info, "safety", format!("cleared: {b}")),
+                        Transition::Raised(b) => {
+                            event(now, LogLevel::Error, "safety", format!("breach: {b}"))
+                        }
+                        Transition::Cleared(b) => {
+                            event(now, LogLevel::Info, "safety", format!("cleared: {b}"))
+                        }
                     });
                 }
                 for tr in &report.peer_transitions {
-                    records.push(event(now, LogLevel::Warning, "safety.peer", format!("{tr:?}")));
+                    records.push(event(
+                        now,
+                        LogLevel::Warning,
+                        "safety.peer",
+                        format!("{tr:?}"),
+                    ));
                 }
                 report.verdict
             }
@@ -569,6 +631,10 @@ impl ExecutiveCore {
 
         let Some(own) = own else {
             self.commanding = false;
+            if self.commands_fused {
+                self.estimator.on_command(now, f64::NAN, f64::NAN);
+                self.commands_fused = false;
+            }
             return Period {
                 helm: HelmAction::Release,
                 report: None,
@@ -576,15 +642,23 @@ impl ExecutiveCore {
             };
         };
         let out = self.agent.step(now, &own, &peer_states, targets);
+        let (command, v_real, omega_real) = self.helm_command(&own, out.v, out.omega);
         let helm = match &verdict {
-            Verdict::Command => HelmAction::Hold(self.helm_command(&own, out.v, out.omega)),
+            Verdict::Command => HelmAction::Hold(command),
             Verdict::Release => HelmAction::Release,
             Verdict::SafeCommand(c) => HelmAction::Hold(self.safe_command(c)),
         };
         self.commanding = matches!(helm, HelmAction::Hold(_));
         if matches!(verdict, Verdict::Command) {
-            self.estimator.on_command(now, out.v, out.omega);
+            // The estimator's command model (and lag compensation) must see what the actuators
+            // can do, not what the controller asked: an unreachable omega predicts a turn that
+            // never happens.
+            self.estimator.on_command(now, v_real, omega_real);
+        } else if self.commands_fused {
+            // Not ours any more (released or a safe command): v and omega go back to random walks.
+            self.estimator.on_command(now, f64::NAN, f64::NAN);
         }
+        self.commands_fused = matches!(verdict, Verdict::Command);
         records.push(Telemetry::ControlState(tm::ControlState {
             t: now,
             state: out.state.as_str().into(),
@@ -598,7 +672,13 @@ impl ExecutiveCore {
             order_index: out.order.map(|o| o as u32),
             compute_us: 0.0,
         }));
-        records.push(Telemetry::Command(command_record(now, &helm, out.v, out.omega)));
+        let (v_log, omega_log) = match helm {
+            HelmAction::Hold(_) if matches!(verdict, Verdict::Command) => (v_real, omega_real),
+            _ => (out.v, out.omega),
+        };
+        records.push(Telemetry::Command(command_record(
+            now, &helm, v_log, omega_log,
+        )));
         let report = FleetReport {
             id: self.me,
             t: now,
@@ -618,32 +698,43 @@ impl ExecutiveCore {
         }
     }
 
-    /// (v, omega) as the configured helm sentence.
-    fn helm_command(&self, own: &OwnState, v: f64, omega: f64) -> HelmCommand {
+    /// (v, omega) as the configured helm sentence, and the (v, omega) the actuators will reach
+    /// with it: the speed of the motor byte and the turn rate of the fin byte at that speed
+    /// (`$OMP`), or the speed and the turn rate clamped to what the fins can do (`$OMS`).
+    fn helm_command(&self, own: &OwnState, v: f64, omega: f64) -> (HelmCommand, f64, f64) {
         let c = &self.exec.command;
+        let map = &self.exec.actuator;
         match c.mode {
             CommandMode::Omp => {
-                let map = &self.exec.actuator;
                 let motor = map.motor_for(v);
                 let fin = map.fin_for(motor, omega);
-                HelmCommand::Primitive(Omp {
+                let command = HelmCommand::Primitive(Omp {
                     yaw_top: fin,
                     yaw_bottom: fin,
                     pitch_left: 0x80,
                     pitch_right: 0x80,
                     motor,
                     timeout_s: c.timeout_s,
-                })
+                });
+                (command, map.speed(motor), map.turn_rate(motor, fin))
             }
             CommandMode::Oms => {
+                let v = v.max(0.0);
+                let limit = map.turn.max_turn_rate(v);
+                let omega = if omega.is_finite() {
+                    omega.clamp(-limit, limit)
+                } else {
+                    0.0
+                };
                 let heading = own.pose.theta + omega * c.heading_lead_s;
-                HelmCommand::Servo(Oms {
+                let command = HelmCommand::Servo(Oms {
                     heading_deg: yaw_to_compass(heading, self.declination_deg),
                     depth_ft: c.depth_ft,
                     max_pitch_deg: c.max_pitch_deg,
-                    speed_kn: v.max(0.0) * KNOTS_PER_MPS,
+                    speed_kn: v * KNOTS_PER_MPS,
                     timeout_s: c.timeout_s,
-                })
+                });
+                (command, v, omega)
             }
         }
     }

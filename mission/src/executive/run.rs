@@ -11,8 +11,8 @@ use tokio::sync::mpsc;
 use tokio::time::{Instant, MissedTickBehavior};
 
 use crate::config::MissionConfig;
-use crate::executive::core::{ExecutiveCore, FeedTargets, FleetReport, HelmAction};
 use crate::executive::core::peer_record;
+use crate::executive::core::{ExecutiveCore, FeedTargets, FleetReport, HelmAction};
 use crate::log::{GeoOrigin, LogConfig, LogSummary, LogWriter, RunInfo};
 use crate::telemetry::{self as tm, LogLevel, Telemetry};
 
@@ -276,7 +276,8 @@ pub async fn run(
         .await;
 
     // Frontseat.
-    let mut frontseat = FrontseatClient::spawn(scale_frontseat(frontseat_config, scale), Instant::now());
+    let mut frontseat =
+        FrontseatClient::spawn(scale_frontseat(frontseat_config, scale), Instant::now());
 
     // Fleet link and target feed: their receive loops forward accepted payloads.
     let (peer_tx, mut peer_rx) = mpsc::channel::<FleetReport>(1024);
