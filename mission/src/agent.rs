@@ -5,8 +5,8 @@ use crate::allocation::Assignment;
 use crate::control::{
     circle_command, default_rho_saturation, heading_law, CircleSettings, Gains, Guard,
 };
-use crate::geometry::{bearing, circle_errors, phase_error, Direction, Pose};
-use crate::targets::TargetSet;
+use crate::geometry::{bearing, circle_errors, phase_error, wrap_pi, Direction, Pose};
+use crate::targets::{Target, TargetSet};
 use serde::{Deserialize, Serialize};
 
 /// A vehicle's identifier within the fleet.
@@ -309,9 +309,14 @@ impl VehicleAgent {
             MissionState::Abort => {}
             MissionState::Hold => self.hold_at(own, &mut out),
             MissionState::Transit => {
-                let (bx, by) = asg.boundary_point;
                 out.v = g.clamp_speed(cfg.transit_speed);
-                let heading = bearing(own.pose.x, own.pose.y, bx, by);
+                let clearance = cfg.min_standoff.max(cfg.r_des - cfg.rho_o);
+                let heading = transit_heading(
+                    (own.pose.x, own.pose.y),
+                    asg.boundary_point,
+                    targets.targets(),
+                    clearance,
+                );
                 out.omega = heading_law(own.pose.theta, heading, cfg.heading_gain, cfg.omega_max);
             }
             MissionState::Wait => self.wait_at(own, asg.boundary_point, &mut out),
@@ -404,5 +409,137 @@ impl VehicleAgent {
         out.v = cmd.v;
         out.omega = cmd.omega;
         out.guard = cmd.guard;
+    }
+}
+
+/// The heading of a transit leg from `from` to `goal` that keeps `clearance` from every target
+/// (a boundary point can lie beyond a target): straight at the goal when the segment clears every
+/// target; else along the tangent to the clearance circle of the nearest target the segment cuts,
+/// on the side nearer the goal; from inside a circle, tangentially and outwards (radially out at
+/// its centre), so the vehicle spirals out instead of crossing the target.
+pub fn transit_heading(
+    from: (f64, f64),
+    goal: (f64, f64),
+    targets: &[Target],
+    clearance: f64,
+) -> f64 {
+    let (x, y) = from;
+    let to_goal = bearing(x, y, goal.0, goal.1);
+    let (gx, gy) = (goal.0 - x, goal.1 - y);
+    let len2 = gx * gx + gy * gy;
+    // The nearest target whose clearance circle the straight leg cuts.
+    let blocking = targets
+        .iter()
+        .filter(|t| {
+            let s = if len2 > 0.0 {
+                (((t.x - x) * gx + (t.y - y) * gy) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (x + s * gx - t.x).hypot(y + s * gy - t.y) < clearance
+        })
+        .map(|t| (t, (t.x - x).hypot(t.y - y)))
+        .min_by(|a, b| a.1.total_cmp(&b.1));
+    let Some((t, d)) = blocking else {
+        return to_goal;
+    };
+    // Of two candidate headings, the one that turns less away from the goal.
+    let nearer_goal = |a: f64, b: f64| {
+        if wrap_pi(a - to_goal).abs() <= wrap_pi(b - to_goal).abs() {
+            a
+        } else {
+            b
+        }
+    };
+    if d > clearance {
+        let to_target = bearing(x, y, t.x, t.y);
+        let half = (clearance / d).asin();
+        nearer_goal(to_target + half, to_target - half)
+    } else {
+        let away = bearing(t.x, t.y, x, y);
+        let swing = std::f64::consts::FRAC_PI_2 * (d / clearance);
+        wrap_pi(nearer_goal(away + swing, away - swing))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn transit_heading_is_straight_when_clear() {
+        let t = [Target::at(10.0, 10.0)];
+        let h = transit_heading((0.0, 0.0), (20.0, 0.0), &t, 5.0);
+        assert!(h.abs() < 1e-12, "{h}");
+    }
+
+    #[test]
+    fn transit_heading_takes_the_tangent_past_a_blocking_target() {
+        // Target 0.5 m left of the leg, 10 m ahead, clearance 5 m: the tangents are at
+        // atan2(0.5, 10) +- asin(5 / |(10, 0.5)|) = 2.86 deg +- 29.9 deg; the right one turns less.
+        let t = [Target::at(10.0, 0.5)];
+        let h = transit_heading((0.0, 0.0), (20.0, 0.0), &t, 5.0);
+        let expected = 0.5f64.atan2(10.0) - (5.0 / 100.25f64.sqrt()).asin();
+        assert!((expected + 0.4729).abs() < 1e-4, "{expected}");
+        assert!((h - expected).abs() < 1e-9, "{h} vs {expected}");
+    }
+
+    #[test]
+    fn transit_heading_spirals_out_from_inside() {
+        let t = [Target::at(0.0, 0.0)];
+        // At the centre side (1 m out on +x, goal far on -x): mostly radially out, swung 18 deg.
+        let h = transit_heading((1.0, 0.0), (-30.0, 0.0), &t, 5.0);
+        assert!(
+            (h.abs() - std::f64::consts::FRAC_PI_2 * 0.2).abs() < 1e-9,
+            "{h}"
+        );
+    }
+
+    /// The lab geometry: start at (0, 0) heading north, one target at (20, 10), R_des = 8 m, its
+    /// boundary point (28, 10) beyond it. Euler-steps the Table 1 field gains with a turn-rate
+    /// limit like the Iver2's (0.13 rad/s) and checks the transit never comes within the
+    /// clearance (R_des - rho_o = 5 m) less a 1 m allowance for the turning radius.
+    #[test]
+    fn transit_routes_around_the_target_to_a_far_boundary_point() {
+        use crate::allocation::Assignment;
+        use crate::control::Gains;
+        let mut cfg = AgentConfig::new(Gains::table1_field(), 8.0, 1);
+        cfg.rho_o = 3.0;
+        cfg.omega_max = Some(0.13);
+        let asg = Assignment {
+            cluster: 0,
+            order: 0,
+            cluster_size: 1,
+            boundary_point: (28.0, 10.0),
+        };
+        let mut agent = VehicleAgent::new(0, cfg, Some(asg));
+        let targets = TargetSet::new(vec![Target::at(20.0, 10.0)]);
+        let mut pose = Pose::new(0.0, 0.0, std::f64::consts::FRAC_PI_2);
+        let mut min_d = f64::INFINITY;
+        let mut arrived = false;
+        for k in 0..400 {
+            let own = OwnState {
+                t: k as f64,
+                pose,
+                v: 0.56,
+                omega: 0.0,
+            };
+            let out = agent.step(k as f64, &own, &[], &targets);
+            if out.state != MissionState::Transit {
+                arrived = true;
+                break;
+            }
+            min_d = min_d.min(pose.distance_to(20.0, 10.0));
+            pose = Pose::new(
+                pose.x + out.v * pose.theta.cos(),
+                pose.y + out.v * pose.theta.sin(),
+                pose.theta + out.omega,
+            );
+        }
+        assert!(arrived, "never reached the boundary point");
+        assert!(
+            min_d >= 4.0,
+            "came within {min_d:.2} m of the target in transit"
+        );
     }
 }
