@@ -1,0 +1,245 @@
+//! End to end: `circum run` against `circum uvc-sim` over loopback at a high time scale, judged
+//! by the simulator's ground truth and by the executive's MCAP log read with `replay::read`.
+
+mod common;
+
+use std::time::Duration;
+
+use common::*;
+
+const SCALE: f64 = 40.0;
+
+/// Runs one executive against one simulated vehicle for `duration` mission seconds; returns the
+/// truth rows and the log.
+fn lab_run(
+    formation_extra: &str,
+    executive_extra: &str,
+    duration: f64,
+    faults: &[&str],
+) -> (
+    Vec<TruthRow>,
+    Vec<replay::read::LogMessage>,
+    tempfile::TempDir,
+) {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let wall = duration / SCALE;
+    let extra: Vec<String> = faults
+        .iter()
+        .flat_map(|f| ["--fault".to_string(), f.to_string()])
+        .collect();
+    let (mut sim, vehicles) = spawn_sim(1, SCALE, wall + 3.0, dir.path(), &extra);
+    let config = lab_config(
+        formation_extra,
+        VEHICLE_0,
+        executive_extra,
+        &real_vehicle(0, &vehicles[0].tcp, None),
+    );
+    let path = dir.path().join("mission.toml");
+    std::fs::write(&path, config).expect("write config");
+    let logs = dir.path().join("logs");
+    let mut run = spawn_run(&path, 0, SCALE, duration, &logs, unix_now(), &[]);
+    let status = run.wait_for(Duration::from_secs_f64(wall + 20.0));
+    assert!(status.success(), "circum run failed: {status:?}");
+    let status = sim.wait_for(Duration::from_secs(20));
+    assert!(status.success(), "uvc-sim failed: {status:?}");
+    let truth = read_truth(&vehicles[0].truth);
+    let (messages, report) = read_log(&logs);
+    assert!(
+        report.complete,
+        "the log was not closed cleanly: {report:?}"
+    );
+    (truth, messages, dir)
+}
+
+/// One vehicle circles one target. Tolerance: over the last 150 s of commanding, the mean true
+/// |rho| must be below 1.0 m and its sd below 0.5 m. The GPS noise is 0.5 m per axis and the
+/// paper's field result with this controller was mean rho 2.7 m, sd 1.5 m; a run at time scale
+/// 20 measured 0.25 m / 0.09 m, so 1.0 m / 0.5 m leaves room for a loaded machine's jitter while
+/// failing the limit cycle this replaced (5.4 m / 3.1 m). The transit must stay outside the
+/// clearance circle (R_des - rho_o = 5 m) less 1 m for the turning radius.
+#[test]
+fn one_vehicle_circles_one_target_at_r_des() {
+    let (truth, messages, _dir) = lab_run("", "", 420.0, &[]);
+    let rows = commanded_rows(&truth, 10.0);
+    let end = rows.last().expect("commanded rows").t;
+    let r = |row: &TruthRow| (row.x - 20.0).hypot(row.y - 10.0);
+    let closest = rows.iter().map(r).fold(f64::INFINITY, f64::min);
+    assert!(closest >= 4.0, "came within {closest:.2} m of the target");
+    let rho: Vec<f64> = rows
+        .iter()
+        .filter(|row| row.t >= end - 150.0)
+        .map(|row| (8.0 - r(row)).abs())
+        .collect();
+    assert!(
+        rho.len() > 1000,
+        "only {} truth rows in the window",
+        rho.len()
+    );
+    let (mean, sd) = mean_sd(&rho);
+    assert!(
+        mean < 1.0 && sd < 0.5,
+        "true |rho| mean {mean:.2} m, sd {sd:.2} m"
+    );
+    // The controller logged its compute time and circled.
+    let control = topic(&messages, "/control");
+    assert!(control.iter().any(|c| c["state"] == "circumnavigate"));
+    assert!(control
+        .iter()
+        .all(|c| c["compute_us"].as_f64().unwrap_or(0.0) > 0.0));
+}
+
+const REGION_ALL: &str =
+    "region = [[40.3370, -74.6346], [40.3370, -74.6320], [40.3390, -74.6320], [40.3390, -74.6346]]";
+
+fn safety_table(region: &str, min_standoff: f64, resume: &str) -> String {
+    format!(
+        "[executive.safety]\n{region}\nmin_standoff_m = {min_standoff}\nmax_mission_time_s = 100000.0\nfix_stale_s = 4.0\nheading_stale_s = 4.0\npeer_stale_s = 10.0\nresume = \"{resume}\"\n"
+    )
+}
+
+/// Whether a breach whose message starts with `what` was raised and (if `cleared`) cleared later,
+/// with the commanding stopped in between; returns the raise and clear times.
+fn breach_window(messages: &[replay::read::LogMessage], what: &str) -> (f64, Option<f64>) {
+    let ev = events(messages);
+    let raised = ev
+        .iter()
+        .find(|(_, n, m)| n == "safety" && m.starts_with(&format!("breach: {what}")))
+        .unwrap_or_else(|| panic!("no breach {what:?} logged; events: {ev:?}"))
+        .0;
+    let cleared = ev
+        .iter()
+        .find(|(t, n, m)| {
+            *t >= raised && n == "safety" && m.starts_with(&format!("cleared: {what}"))
+        })
+        .map(|e| e.0);
+    let cmds = commands(messages);
+    let during: Vec<&(f64, String)> = cmds
+        .iter()
+        .filter(|(t, _)| *t > raised + 1.5 && cleared.is_none_or(|c| *t < c - 0.5))
+        .collect();
+    assert!(!during.is_empty(), "no periods during the {what:?} breach");
+    assert!(
+        during.iter().all(|(_, k)| k == "stop"),
+        "commanded during the {what:?} breach: {during:?}"
+    );
+    (raised, cleared)
+}
+
+/// A stale fix (GPS dropout) and a frontseat safety error (simulator faults): each stops the
+/// commanding, is logged, clears when its cause ends, and commanding resumes (resume = "auto").
+#[test]
+fn stale_fix_and_frontseat_error_stop_commanding_and_clear() {
+    let faults = [
+        r#"{kind = "gps_dropout", start_s = 120.0, end_s = 150.0}"#,
+        r#"{kind = "safety_error", start_s = 220.0, end_s = 250.0}"#,
+    ];
+    let safety = safety_table(REGION_ALL, 2.0, "auto");
+    let (_, messages, _dir) = lab_run("", &safety, 320.0, &faults);
+    for what in ["fix stale", "frontseat safety error"] {
+        let (raised, cleared) = breach_window(&messages, what);
+        let cleared = cleared.unwrap_or_else(|| panic!("{what:?} never cleared"));
+        let resumed = commands(&messages)
+            .iter()
+            .any(|(t, k)| *t > cleared && k == "omp");
+        assert!(
+            resumed,
+            "commanding did not resume after {what:?} ({raised:.1}..{cleared:.1})"
+        );
+    }
+}
+
+/// Leaving the operating region (its east edge at x = 26 m cuts the circle) stops the commanding
+/// and, with resume = "never", it stays stopped.
+#[test]
+fn leaving_the_region_stops_commanding_for_good() {
+    // 26 m east of the origin: 26 / (111320 cos 40.3378 deg) = 0.000306 deg of longitude.
+    let region = "region = [[40.3370, -74.6346], [40.3370, -74.633294], [40.3390, -74.633294], [40.3390, -74.6346]]";
+    let (_, messages, _dir) = lab_run("", &safety_table(region, 2.0, "never"), 300.0, &[]);
+    let (raised, _) = breach_window(&messages, "outside operating region");
+    let after: Vec<(f64, String)> = commands(&messages)
+        .into_iter()
+        .filter(|(t, k)| *t > raised + 1.5 && k != "stop")
+        .collect();
+    assert!(
+        after.is_empty(),
+        "commanded after the latched breach: {after:?}"
+    );
+}
+
+/// A standoff breach (min standoff 9 m > R_des: the circle itself breaches it) stops commanding.
+#[test]
+fn standoff_breach_stops_commanding() {
+    let (_, messages, _dir) = lab_run("", &safety_table(REGION_ALL, 9.0, "never"), 300.0, &[]);
+    let (raised, _) = breach_window(&messages, "standoff");
+    let after: Vec<(f64, String)> = commands(&messages)
+        .into_iter()
+        .filter(|(t, k)| *t > raised + 1.5 && k != "stop")
+        .collect();
+    assert!(
+        after.is_empty(),
+        "commanded after the latched breach: {after:?}"
+    );
+}
+
+/// SIGKILL mid-run: everything older than one wall second before the kill is in the file.
+/// SIGTERM: the executive stops commanding, closes the log with its summary and exits 0.
+#[test]
+fn sigkill_loses_at_most_a_second_and_sigterm_closes_the_log() {
+    for signal in ["KILL", "TERM"] {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let scale = 20.0;
+        let (_sim, vehicles) = spawn_sim(1, scale, 30.0, dir.path(), &[]);
+        let path = dir.path().join("mission.toml");
+        let config = lab_config("", VEHICLE_0, "", &real_vehicle(0, &vehicles[0].tcp, None));
+        std::fs::write(&path, config).expect("write config");
+        let logs = dir.path().join("logs");
+        let epoch = unix_now();
+        let mut run = spawn_run(&path, 0, scale, 600.0, &logs, epoch, &[]);
+        std::thread::sleep(Duration::from_secs(4));
+        let killed_at = (unix_now() - epoch) * scale;
+        let status = std::process::Command::new("kill")
+            .args([format!("-{signal}"), run.pid().to_string()])
+            .status()
+            .expect("kill");
+        assert!(status.success());
+        let exit = run.wait_for(Duration::from_secs(10));
+        let (messages, report) = read_log(&logs);
+        let control: Vec<f64> = messages
+            .iter()
+            .filter(|m| &*m.topic == "/control")
+            .map(|m| m.log_time_s())
+            .collect();
+        let last = control.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        assert!(
+            last >= killed_at - scale * 1.0,
+            "SIG{signal}: last control record at {last:.1} s, killed at {killed_at:.1} s (mission)"
+        );
+        // No period is missing before that: consecutive records at most 1.5 periods apart.
+        for w in control.windows(2) {
+            assert!(
+                w[1] - w[0] < 1.5,
+                "gap in /control: {:.2} -> {:.2}",
+                w[0],
+                w[1]
+            );
+        }
+        if signal == "TERM" {
+            assert!(exit.success(), "SIGTERM exit {exit:?}");
+            assert!(
+                report.complete,
+                "SIGTERM: log not closed with its summary: {report:?}"
+            );
+            assert!(
+                commands(&messages).last().is_some_and(|(_, k)| k == "stop")
+                    || events(&messages)
+                        .iter()
+                        .any(|(_, _, m)| m.contains("stopping: shutdown requested"))
+            );
+        } else {
+            assert!(
+                !report.complete,
+                "a killed run cannot have written its summary"
+            );
+        }
+    }
+}
