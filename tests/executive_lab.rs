@@ -76,6 +76,7 @@ fn one_vehicle_circles_one_target_at_r_des() {
         rho.len()
     );
     let (mean, sd) = mean_sd(&rho);
+    eprintln!("one vehicle: true |rho| mean {mean:.3} m, sd {sd:.3} m, closest {closest:.2} m");
     assert!(
         mean < 1.0 && sd < 0.5,
         "true |rho| mean {mean:.2} m, sd {sd:.2} m"
