@@ -117,8 +117,7 @@ fn two_executives_with_a_fleet_link_settle_in_antiphase() {
     let counters = topic(&messages, "/link/counters");
     let last = counters
         .iter()
-        .filter(|c| c["link"] == "fleet")
-        .last()
+        .rfind(|c| c["link"] == "fleet")
         .expect("fleet counters logged");
     let refused = last["counts"]["malformed"].as_u64().unwrap_or(0)
         + last["counts"]["forged"].as_u64().unwrap_or(0);
