@@ -525,7 +525,7 @@ fn mode() -> impl Strategy<Value = Mode> {
         Just(Mode::ManualOverride),
         Just(Mode::Servo),
         Just(Mode::Mission),
-        "[B-LO-RT-VX-Z][a-z]{0,2}".prop_map(Mode::Other),
+        "[B-LOQRT-VX-Z][a-z]{0,2}".prop_map(Mode::Other),
     ]
 }
 
@@ -787,4 +787,60 @@ proptest! {
         let last = items.last().unwrap();
         prop_assert!(matches!(last.result, Ok(Sentence::Ack(_))), "{:?}", items);
     }
+}
+
+#[test]
+fn gprmc_edges_stay_canonical() {
+    // a leap second close to its end does not round to "61.00"
+    let Sentence::Gprmc(g) = Sentence::parse(&frame("GPRMC,235960.999,A,,,,,,,,,")).unwrap() else {
+        panic!()
+    };
+    assert_eq!(g.time.unwrap().second, 60.999);
+    let line = Sentence::Gprmc(g).to_line();
+    assert!(line.starts_with("$GPRMC,235960.99,A,"), "{line}");
+    assert!(Sentence::parse(&line).is_ok());
+    // minutes that round up carry into the degrees
+    let Sentence::Gprmc(g) = Sentence::parse(&frame("GPRMC,,A,4759.9999999,S,,,,,,,")).unwrap()
+    else {
+        panic!()
+    };
+    let line = Sentence::Gprmc(g).to_line();
+    assert!(line.starts_with("$GPRMC,,A,4800.00000,S,"), "{line}");
+    // latitudes past the pole are not numbers a GPS sends
+    assert!(matches!(
+        Sentence::parse(&frame("GPRMC,,A,9100.000,N,,,,,,,")),
+        Err(SentenceError::BadNumber { field: "lat", .. })
+    ));
+    assert!(matches!(
+        Sentence::parse(&frame("GPRMC,,A,,,18100.000,E,,,,,")),
+        Err(SentenceError::BadNumber { field: "lon", .. })
+    ));
+}
+
+#[test]
+fn values_that_round_to_zero_take_the_positive_letter() {
+    // found by the fuzzer: "0.01,W" wrote "0.0,W", which parses as -0 and then writes "0.0,E"
+    let Sentence::Gprmc(g) =
+        Sentence::parse(&frame("GPRMC,,A,0000.000001,S,00000.000001,W,,,,0.01,W")).unwrap()
+    else {
+        panic!()
+    };
+    assert!(
+        g.lat_deg.unwrap() < 0.0
+            && g.lon_deg.unwrap() < 0.0
+            && g.magnetic_variation_deg.unwrap() < 0.0
+    );
+    let line = Sentence::Gprmc(g).to_line();
+    assert_eq!(line, frame("GPRMC,,A,0000.00000,N,00000.00000,E,,,,0.0,E"));
+    assert_eq!(Sentence::parse(&line).unwrap().to_line(), line);
+}
+
+#[test]
+fn negative_zero_seconds_are_written_as_zero() {
+    let Sentence::Gprmc(g) = Sentence::parse(&frame("GPRMC,1235-0,A,,,,,,,,,")).unwrap() else {
+        panic!()
+    };
+    assert!(Sentence::Gprmc(g)
+        .to_line()
+        .starts_with("$GPRMC,123500.00,A"));
 }
