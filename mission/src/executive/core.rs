@@ -667,6 +667,12 @@ impl ExecutiveCore {
             beta: out.beta,
             gamma: out.gamma,
             e: out.e,
+            e_next: out.e_next,
+            cluster: out.cluster.map(|c| c as u32),
+            guard: match out.guard {
+                crate::control::Guard::None => None,
+                g => Some(format!("{g:?}")),
+            },
             v: out.v,
             omega: out.omega,
             order_index: out.order.map(|o| o as u32),
