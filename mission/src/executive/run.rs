@@ -42,7 +42,13 @@ pub struct RunReport {
     pub end_time: f64,
     /// Periods whose computation took longer than the period.
     pub overruns: u64,
+    /// Wall seconds from a frontseat answer (`$OSI`) arriving to the command computed from it
+    /// being written (first `MAX_LATENCY_SAMPLES` new commands).
+    pub answer_to_command_s: Vec<f64>,
 }
+
+/// Latency samples kept by a run (bounded, so a long mission's memory stays flat).
+pub const MAX_LATENCY_SAMPLES: usize = 100_000;
 
 /// Why a run could not start or had to end.
 #[derive(Debug, thiserror::Error)]
@@ -327,16 +333,24 @@ pub async fn run(
     }
     drop(counters_tx);
 
-    let mut ticker = tokio::time::interval(clock.wall(dt));
-    ticker.set_missed_tick_behavior(MissedTickBehavior::Skip);
+    // A period runs when the frontseat's answer to the poll (its `$OSI`) arrives, so the command
+    // acts on the freshest data; the ticker runs one anyway when no answer came for 1.5 periods.
     let period_wall = clock.wall(dt);
+    let mut ticker = tokio::time::interval(period_wall / 4);
+    ticker.set_missed_tick_behavior(MissedTickBehavior::Skip);
+    let mut last_period: Option<Instant> = None;
     let mut last_report_t = f64::NEG_INFINITY;
     let mut last_helm: Option<HelmAction> = None;
     let mut periods = 0u64;
     let mut overruns = 0u64;
+    // Link time of the answer a period acted on, until the command it produced is written.
+    let mut answer_t: Option<f64> = None;
+    let mut pending_answer: Option<f64> = None;
+    let mut latencies: Vec<f64> = Vec::new();
     tokio::pin!(shutdown);
     let end_reason;
     loop {
+        let mut run_period = false;
         tokio::select! {
             _ = &mut shutdown => { end_reason = "shutdown requested"; break; }
             ev = frontseat.next_event() => {
@@ -352,7 +366,25 @@ pub async fn run(
                         let _ = log_tx.send(LogMsg::Origin(GeoOrigin { lat_deg: o.lat_deg, lon_deg: o.lon_deg, alt_m: o.alt_m })).await;
                     }
                 }
-                if let FrontseatEvent::Disconnected { .. } = ev { last_helm = None; }
+                match &ev {
+                    FrontseatEvent::Disconnected { .. } => last_helm = None,
+                    FrontseatEvent::Osi { t, .. }
+                        if last_period.is_none_or(|p| p.elapsed() >= period_wall / 2) =>
+                    {
+                        run_period = true;
+                        answer_t = Some(*t);
+                    }
+                    FrontseatEvent::Line { t, direction: drivers::frontseat::Direction::Out, line }
+                        if line.starts_with("$OMP") || line.starts_with("$OMS") =>
+                    {
+                        if let Some(a) = pending_answer.take() {
+                            if latencies.len() < MAX_LATENCY_SAMPLES {
+                                latencies.push(t - a);
+                            }
+                        }
+                    }
+                    _ => {}
+                }
             }
             Some(report) = peer_rx.recv() => {
                 let now = clock.now();
@@ -370,38 +402,59 @@ pub async fn run(
                 let _ = log_tx.send(log(clock.now(), rec)).await;
             }
             _ = ticker.tick() => {
-                let now = clock.now();
-                if now - t0 >= duration { end_reason = "mission duration reached"; break; }
-                let started = std::time::Instant::now();
-                let mut period = core.period(now);
-                let compute = started.elapsed();
-                if compute > period_wall { overruns += 1; }
-                periods += 1;
-                for r in &mut period.records {
-                    if let Telemetry::ControlState(c) = r {
-                        c.compute_us = compute.as_secs_f64() * 1e6;
-                    }
+                if last_period.is_none_or(|p| p.elapsed() >= period_wall * 3 / 2) {
+                    run_period = true;
+                    answer_t = None;
                 }
-                if last_helm != Some(period.helm) {
-                    let sent = match period.helm {
-                        HelmAction::Hold(c) => frontseat.hold(c).await,
-                        HelmAction::Release => frontseat.release().await,
-                    };
-                    if sent.is_err() { end_reason = "frontseat task ended"; break; }
-                    last_helm = Some(period.helm);
+            }
+        }
+        if clock.now() - t0 >= duration {
+            end_reason = "mission duration reached";
+            break;
+        }
+        if !run_period {
+            continue;
+        }
+        last_period = Some(Instant::now());
+        let now = clock.now();
+        let started = std::time::Instant::now();
+        let mut period = core.period(now);
+        let compute = started.elapsed();
+        if compute > period_wall {
+            overruns += 1;
+        }
+        periods += 1;
+        for r in &mut period.records {
+            if let Telemetry::ControlState(c) = r {
+                c.compute_us = compute.as_secs_f64() * 1e6;
+            }
+        }
+        if last_helm != Some(period.helm) {
+            let sent = match period.helm {
+                HelmAction::Hold(c) => frontseat.hold(c).await,
+                HelmAction::Release => frontseat.release().await,
+            };
+            if sent.is_err() {
+                end_reason = "frontseat task ended";
+                break;
+            }
+            if matches!(period.helm, HelmAction::Hold(_)) {
+                pending_answer = answer_t;
+            }
+            last_helm = Some(period.helm);
+        }
+        for r in period.records {
+            let _ = log_tx.send(log(now, r)).await;
+        }
+        if let (Some((tx, report_period)), Some(report)) = (fleet_tx.as_mut(), period.report) {
+            if now - last_report_t >= *report_period {
+                last_report_t = now;
+                if let Err(e) = tx.send(now, &report).await {
+                    tracing::warn!(error = %e, "fleet report not sent");
                 }
-                for r in period.records {
-                    let _ = log_tx.send(log(now, r)).await;
-                }
-                if let (Some((tx, report_period)), Some(report)) = (fleet_tx.as_mut(), period.report) {
-                    if now - last_report_t >= *report_period {
-                        last_report_t = now;
-                        if let Err(e) = tx.send(now, &report).await {
-                            tracing::warn!(error = %e, "fleet report not sent");
-                        }
-                        let _ = log_tx.send(log(now, peer_record(&report, tm::Direction::Tx, false))).await;
-                    }
-                }
+                let _ = log_tx
+                    .send(log(now, peer_record(&report, tm::Direction::Tx, false)))
+                    .await;
             }
         }
     }
@@ -440,5 +493,6 @@ pub async fn run(
         periods,
         end_time: end,
         overruns,
+        answer_to_command_s: latencies,
     })
 }
