@@ -1,0 +1,96 @@
+//! The executive's pure core on the lab mission: commands within what the actuators can do, and
+//! the fix latency subtracted in one place only.
+
+use drivers::frontseat::FrontseatEvent;
+use drivers::sentence::Sentence;
+use mission::config::MissionConfig;
+use mission::executive::{ExecutiveConfigError, ExecutiveCore};
+use mission::telemetry::Telemetry;
+
+const LAB: &str = include_str!("../../configs/lab-one-vehicle.toml");
+
+/// The frontseat's answer for a vehicle at ENU (x, y) with yaw `yaw` at time `t`.
+fn answer(t: f64, x: f64, y: f64, yaw: f64) -> [FrontseatEvent; 2] {
+    let lat = 40.3378 + y / 111_034.0;
+    let lon = -74.6336 + x / 84_852.0;
+    let compass = (90.0 - yaw.to_degrees()).rem_euclid(360.0);
+    let osi =
+        format!("OSI,8080808F80,N,0,{lat:.7},{lon:.7},1.09,0.0,N,0.0,P0.0,0.00,backseat,0,{t:.3}");
+    let c = format!("C{compass:.1}P0.0R0.0T20.0D0.0");
+    let (Ok(Sentence::Osi(osi)), Ok(Sentence::Compass(compass))) =
+        (Sentence::parse_body(&osi), Sentence::parse_body(&c))
+    else {
+        panic!("test sentences do not parse");
+    };
+    [
+        FrontseatEvent::Compass { t, compass },
+        FrontseatEvent::Osi { t, osi },
+    ]
+}
+
+#[test]
+fn commands_stay_within_the_actuator_map() {
+    let mission = MissionConfig::from_toml_str(LAB).expect("lab config");
+    let facts = mission.check().expect("checks");
+    let exec = mission.executive.clone().expect("[executive]");
+    let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    let mut saw_clamp = false;
+    // Heading south, away from the boundary point (28, 10): transit asks for a hard turn.
+    for k in 0..6 {
+        let t = k as f64;
+        for ev in answer(t, 0.0, -0.5 * t, -std::f64::consts::FRAC_PI_2) {
+            core.on_frontseat(t, &ev);
+        }
+        let period = core.period(t);
+        let asked = period.records.iter().find_map(|r| match r {
+            Telemetry::ControlState(c) => Some(c.omega),
+            _ => None,
+        });
+        let sent = period.records.iter().find_map(|r| match r {
+            Telemetry::Command(c) => Some(c.clone()),
+            _ => None,
+        });
+        let (Some(asked), Some(sent)) = (asked, sent) else {
+            continue;
+        };
+        let Some(omp) = sent.omp else { continue };
+        let map = &exec.actuator;
+        // What was logged (and fed to the estimator) is what the bytes do.
+        assert!((sent.v - map.speed(omp.motor)).abs() < 1e-12);
+        assert!((sent.omega - map.turn_rate(omp.motor, omp.yaw_top)).abs() < 1e-12);
+        let limit = map.turn.max_turn_rate(map.speed(omp.motor));
+        assert!(
+            sent.omega.abs() <= limit + 1e-12,
+            "{} > {limit}",
+            sent.omega
+        );
+        if asked.abs() > limit + 0.1 {
+            saw_clamp = true;
+            // Clockwise from south towards the east-north-east goal is a left (positive) turn.
+            assert!(
+                sent.omega > 0.0 && (sent.omega - limit).abs() < 0.01,
+                "{sent:?}"
+            );
+        }
+    }
+    assert!(saw_clamp, "the test never asked beyond the map");
+}
+
+#[test]
+fn fix_latency_subtracted_twice_is_refused() {
+    let text = LAB.replace(
+        "turn_rate_noise = 1e-3",
+        "turn_rate_noise = 1e-3\nfix_latency_s = 0.5",
+    );
+    let mission = MissionConfig::from_toml_str(&text).expect("parses");
+    let exec = mission.executive.clone().expect("[executive]");
+    let err = exec.validate(&[0]).expect_err("both latencies set");
+    assert_eq!(
+        err,
+        ExecutiveConfigError::LatencyTwice {
+            executive: 1.0,
+            estimator: 0.5
+        }
+    );
+    assert!(err.to_string().contains("subtracted twice"), "{err}");
+}
