@@ -12,6 +12,7 @@ const SCALE: f64 = 40.0;
 /// Runs one executive against one simulated vehicle for `duration` mission seconds; returns the
 /// truth rows and the log.
 fn lab_run(
+    lag: f64,
     formation_extra: &str,
     executive_extra: &str,
     duration: f64,
@@ -33,6 +34,10 @@ fn lab_run(
         VEHICLE_0,
         executive_extra,
         &real_vehicle(0, &vehicles[0].tcp, None),
+    )
+    .replace(
+        "fix_latency_s = 1.0",
+        &format!("fix_latency_s = 1.0\nlag_compensation_s = {lag}"),
     );
     let path = dir.path().join("mission.toml");
     std::fs::write(&path, config).expect("write config");
@@ -59,7 +64,19 @@ fn lab_run(
 /// clearance circle (R_des - rho_o = 5 m) less 1 m for the turning radius.
 #[test]
 fn one_vehicle_circles_one_target_at_r_des() {
-    let (truth, messages, _dir) = lab_run("", "", 420.0, &[]);
+    circles_at_r_des(0.0, 1.0, 0.5);
+}
+
+/// Lag compensation (act on the pose predicted 3 s ahead, the simulated fins' lag) must stay
+/// sound: it once drove the vehicle 150 m off. Measured 0.04 m / 0.06 m at time scale 20 against
+/// 0.17 m / 0.16 m without it; the bound is half the uncompensated test's.
+#[test]
+fn lag_compensated_vehicle_circles_at_r_des() {
+    circles_at_r_des(3.0, 0.5, 0.25);
+}
+
+fn circles_at_r_des(lag: f64, max_mean: f64, max_sd: f64) {
+    let (truth, messages, _dir) = lab_run(lag, "", "", 420.0, &[]);
     let rows = commanded_rows(&truth, 10.0);
     let end = rows.last().expect("commanded rows").t;
     let r = |row: &TruthRow| (row.x - 20.0).hypot(row.y - 10.0);
@@ -76,9 +93,9 @@ fn one_vehicle_circles_one_target_at_r_des() {
         rho.len()
     );
     let (mean, sd) = mean_sd(&rho);
-    eprintln!("one vehicle: true |rho| mean {mean:.3} m, sd {sd:.3} m, closest {closest:.2} m");
+    eprintln!("one vehicle, lag compensation {lag} s: true |rho| mean {mean:.3} m, sd {sd:.3} m, closest {closest:.2} m");
     assert!(
-        mean < 1.0 && sd < 0.5,
+        mean < max_mean && sd < max_sd,
         "true |rho| mean {mean:.2} m, sd {sd:.2} m"
     );
     // The controller logged its compute time and circled.
@@ -135,7 +152,7 @@ fn stale_fix_and_frontseat_error_stop_commanding_and_clear() {
         r#"{kind = "safety_error", start_s = 220.0, end_s = 250.0}"#,
     ];
     let safety = safety_table(REGION_ALL, 2.0, "auto");
-    let (_, messages, _dir) = lab_run("", &safety, 320.0, &faults);
+    let (_, messages, _dir) = lab_run(0.0, "", &safety, 320.0, &faults);
     for what in ["fix stale", "frontseat safety error"] {
         let (raised, cleared) = breach_window(&messages, what);
         let cleared = cleared.unwrap_or_else(|| panic!("{what:?} never cleared"));
@@ -155,7 +172,7 @@ fn stale_fix_and_frontseat_error_stop_commanding_and_clear() {
 fn leaving_the_region_stops_commanding_for_good() {
     // 26 m east of the origin: 26 / (111320 cos 40.3378 deg) = 0.000306 deg of longitude.
     let region = "region = [[40.3370, -74.6346], [40.3370, -74.633294], [40.3390, -74.633294], [40.3390, -74.6346]]";
-    let (_, messages, _dir) = lab_run("", &safety_table(region, 2.0, "never"), 300.0, &[]);
+    let (_, messages, _dir) = lab_run(0.0, "", &safety_table(region, 2.0, "never"), 300.0, &[]);
     let (raised, _) = breach_window(&messages, "outside operating region");
     let after: Vec<(f64, String)> = commands(&messages)
         .into_iter()
@@ -170,7 +187,7 @@ fn leaving_the_region_stops_commanding_for_good() {
 /// A standoff breach (min standoff 9 m > R_des: the circle itself breaches it) stops commanding.
 #[test]
 fn standoff_breach_stops_commanding() {
-    let (_, messages, _dir) = lab_run("", &safety_table(REGION_ALL, 9.0, "never"), 300.0, &[]);
+    let (_, messages, _dir) = lab_run(0.0, "", &safety_table(REGION_ALL, 9.0, "never"), 300.0, &[]);
     let (raised, _) = breach_window(&messages, "standoff");
     let after: Vec<(f64, String)> = commands(&messages)
         .into_iter()
