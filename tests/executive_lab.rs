@@ -58,9 +58,9 @@ fn lab_run(
 
 /// One vehicle circles one target. Tolerance: over the last 150 s of commanding, the mean true
 /// |rho| must be below 1.0 m and its sd below 0.5 m. The GPS noise is 0.5 m per axis and the
-/// paper's field result with this controller was mean rho 2.7 m, sd 1.5 m; a run at time scale
-/// 20 measured 0.25 m / 0.09 m, so 1.0 m / 0.5 m leaves room for a loaded machine's jitter while
-/// failing the limit cycle this replaced (5.4 m / 3.1 m). The transit must stay outside the
+/// paper's field result with this controller was mean rho 2.7 m, sd 1.5 m; runs here measured
+/// 0.07 to 0.17 m mean and 0.05 to 0.16 m sd, so 1.0 m / 0.5 m leaves room for a loaded machine's
+/// jitter while failing the limit cycle this replaced (5.4 m / 3.1 m). The transit must stay outside the
 /// clearance circle (R_des - rho_o = 5 m) less 1 m for the turning radius.
 #[test]
 fn one_vehicle_circles_one_target_at_r_des() {
