@@ -61,6 +61,9 @@ fn bench_period(c: &mut Criterion) {
                     }
                     core.period(t);
                 }
+                // Measure the real work: circling with an estimate, not an early release.
+                assert_eq!(core.state(), mission::agent::MissionState::Circumnavigate);
+                assert!(core.is_commanding());
                 let mut total = Duration::ZERO;
                 for _ in 0..iters {
                     t += 1.0;
