@@ -334,7 +334,9 @@ pub async fn run(
     drop(counters_tx);
 
     // A period runs when the frontseat's answer to the poll (its `$OSI`) arrives, so the command
-    // acts on the freshest data; the ticker runs one anyway when no answer came for 1.5 periods.
+    // acts on the freshest data, but never sooner than 3/4 of a period after the last (the gains
+    // are per period: a faster poll must not speed the loop up); the ticker runs one anyway when
+    // no answer came for 1.5 periods.
     let period_wall = clock.wall(dt);
     let mut ticker = tokio::time::interval(period_wall / 4);
     ticker.set_missed_tick_behavior(MissedTickBehavior::Skip);
@@ -369,7 +371,7 @@ pub async fn run(
                 match &ev {
                     FrontseatEvent::Disconnected { .. } => last_helm = None,
                     FrontseatEvent::Osi { t, .. }
-                        if last_period.is_none_or(|p| p.elapsed() >= period_wall / 2) =>
+                        if last_period.is_none_or(|p| p.elapsed() >= period_wall * 3 / 4) =>
                     {
                         run_period = true;
                         answer_t = Some(*t);
