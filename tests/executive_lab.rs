@@ -232,10 +232,11 @@ fn sigkill_loses_at_most_a_second_and_sigterm_closes_the_log() {
             last >= killed_at - scale * 1.0,
             "SIG{signal}: last control record at {last:.1} s, killed at {killed_at:.1} s (mission)"
         );
-        // No period is missing before that: consecutive records at most 1.5 periods apart.
+        // Nothing lost before that: periods follow the frontseat's answers (at least 0.75 s
+        // apart, at most 1.75 s without one), so a gap of 2.5 s or more means lost records.
         for w in control.windows(2) {
             assert!(
-                w[1] - w[0] < 1.5,
+                w[1] - w[0] < 2.5,
                 "gap in /control: {:.2} -> {:.2}",
                 w[0],
                 w[1]
