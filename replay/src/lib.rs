@@ -1,4 +1,8 @@
 //! Reading field logs: tolerant MCAP reading, Table 2/3 statistics, figures, CSV export, actuator calibration.
 
+pub mod calibrate;
+pub mod export;
 pub mod figures;
+pub mod plots;
 pub mod read;
+pub mod stats;

@@ -1,16 +1,99 @@
-//! `circum calibrate`.
+//! `circum calibrate`: fit the actuator maps (v -> motor, (motor, omega) -> yaw fin) from logs of
+//! runs at held settings, print the fits and write the `[actuator]` TOML section.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use replay::calibrate::{
+    find_stretches, fit_stretches, read_calibration_log, CalibrationLog, CalibrationOptions,
+    LinearFit, MapAssumptions,
+};
 
 /// Arguments of `circum calibrate`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Remaining arguments (this subcommand is being built).
-    #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
-    rest: Vec<String>,
+    /// Calibration logs (runs at constant motor and yaw-fin settings).
+    #[arg(required = true)]
+    logs: Vec<PathBuf>,
+    /// Write the `[actuator.speed]` / `[actuator.turn]` TOML here (default: print it).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Seconds dropped at the start of each held setting while the vehicle settles.
+    #[arg(long, default_value_t = CalibrationOptions::default().settle_s)]
+    settle: f64,
+}
+
+/// The logged settings, fixes and headings of one log.
+fn print_fit(what: &str, fit: &LinearFit) {
+    let c: Vec<String> = fit.coefficients.iter().map(|c| format!("{c:.6}")).collect();
+    println!(
+        "{what}: coefficients [{}], r^2 = {:.6}, T = {}, points = {}, secants = {}",
+        c.join(", "),
+        fit.r2,
+        fit.lag,
+        fit.points,
+        fit.secants
+    );
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    anyhow::bail!(
-        "circum calibrate is not built yet (arguments: {:?})",
-        args.rest
-    )
+    let options = CalibrationOptions {
+        settle_s: args.settle,
+        ..CalibrationOptions::default()
+    };
+    let mut stretches = Vec::new();
+    for log in &args.logs {
+        let CalibrationLog {
+            settings,
+            fixes,
+            headings,
+            report,
+        } = read_calibration_log(log, true)?;
+        if !report.is_clean() {
+            eprintln!("{report}");
+        }
+        if settings.is_empty() {
+            anyhow::bail!(
+                "{}: no $OMP commands logged: nothing to calibrate",
+                log.display()
+            );
+        }
+        if headings.is_empty() {
+            anyhow::bail!(
+                "{}: no compass headings logged: the turn rate cannot be measured",
+                log.display()
+            );
+        }
+        stretches.extend(find_stretches(&settings, &fixes, &headings, &options));
+    }
+    let cal = fit_stretches(&stretches, &options)?;
+    println!("{} stretches of held settings used", cal.stretches);
+    println!("motor      fin        v (m/s)    omega (rad/s)  secants");
+    for p in &cal.points {
+        println!(
+            "{:<10} {:<10} {:<10.4} {:<14.5} {}",
+            p.motor, p.fin, p.v, p.omega, p.secants
+        );
+    }
+    print_fit("motor = c0 + c1 v", &cal.motor_from_speed);
+    print_fit(
+        "fin = c0 + c1 motor + c2 omega",
+        &cal.fin_from_motor_and_turn_rate,
+    );
+    print_fit("fin = c0 + c1 omega / v", &cal.fin_from_turn_per_speed);
+    let section = cal.actuator_section(&MapAssumptions::default());
+    let text = format!(
+        "# circum calibrate: fitted from {} stretches; neutral bytes, deadband, reverse speed, fin travel and\n\
+         # rate cap are not identified by the runs (Iver2 values assumed); max_mps is the fastest run.\n{}",
+        cal.stretches,
+        toml::to_string(&section).context("writing the actuator TOML")?
+    );
+    match &args.out {
+        Some(path) => {
+            std::fs::write(path, &text).with_context(|| format!("writing {}", path.display()))?;
+            println!("wrote {}", path.display());
+        }
+        None => print!("{text}"),
+    }
+    Ok(())
 }

@@ -1,0 +1,1050 @@
+//! Table 2/3 statistics: rho, beta and gamma recomputed from logged fixes, headings, targets and peers.
+//!
+//! Pure and streaming: [`StatsEngine`] takes time-ordered [`Input`]s of one or many vehicles and keeps
+//! only a few seconds of history, so memory does not grow with the log.
+//!
+//! Time alignment. Every sample is taken at a fix's own time of validity `t`:
+//! - the heading is interpolated to `t` (shortest way round) between the headings just before and
+//!   just after it, if both lie within `heading_max_gap_s`; a heading that exists on one side only
+//!   is used if within `heading_hold_s`; otherwise the fix is skipped (counted as `no_heading`);
+//! - the neighbour's position is interpolated linearly to `t` between its positions just before and
+//!   just after (within `peer_max_gap_s`), or held if one side only and within `peer_hold_s`;
+//!   otherwise that sample has no gamma;
+//! - the target set is the latest logged before `t`, each target moved to `t` by eq. 27 kinematics;
+//! - the control state (is the vehicle circumnavigating, its order) is the latest logged before `t`.
+//!
+//! A fix is evaluated once the merged log clock has passed `t + horizon_s`, so headings and peer
+//! reports that arrive late (GPS lags the compass) are still used.
+
+use std::collections::{HashMap, VecDeque};
+
+use mission::allocation::clusters;
+pub use mission::geometry::Direction;
+use mission::geometry::{self, Pose};
+use mission::targets::{Target, TargetSet};
+
+/// Which part of the log counts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Window {
+    /// Only while the logged control state says the vehicle is circumnavigating (default).
+    Circumnavigating,
+    /// Seconds from the start of the vehicle's log, inclusive, whatever the state.
+    Range { from: f64, to: f64 },
+    /// Everything.
+    All,
+}
+
+/// How statistics are taken and samples aligned.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StatsOptions {
+    pub window: Window,
+    /// Average absolute values instead of signed ones.
+    pub abs: bool,
+    /// Longest gap between the two headings a fix is interpolated between (s).
+    pub heading_max_gap_s: f64,
+    /// Longest time a heading on one side only is held (s).
+    pub heading_hold_s: f64,
+    /// Longest gap between the two neighbour positions interpolated between (s).
+    pub peer_max_gap_s: f64,
+    /// Longest time a neighbour position on one side only is held (s).
+    pub peer_hold_s: f64,
+    /// How long after a fix's time it is evaluated, waiting for late data (s).
+    pub horizon_s: f64,
+    /// Keep every sample (for plots); statistics alone need none.
+    pub keep_samples: bool,
+}
+
+impl Default for StatsOptions {
+    fn default() -> Self {
+        StatsOptions {
+            window: Window::Circumnavigating,
+            abs: false,
+            heading_max_gap_s: 3.0,
+            heading_hold_s: 1.0,
+            peer_max_gap_s: 5.0,
+            peer_hold_s: 2.0,
+            horizon_s: 5.0,
+            keep_samples: false,
+        }
+    }
+}
+
+/// One target as logged (eq. 27): the controller's own type.
+pub type TargetPoint = Target;
+
+/// Fixed facts about a vehicle, from its log's stored config.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VehicleParams {
+    /// The vehicle's name (peer reports name their sender by it).
+    pub name: String,
+    /// Desired standoff radius R_des (m).
+    pub r_des: f64,
+    /// Desired phase gap to the preceding vehicle, Delta gamma_des (rad).
+    pub delta_gamma_des: f64,
+    pub direction: Direction,
+}
+
+/// One logged datum of a vehicle, in ENU metres and radians, at its own time of validity `t` (s).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Input {
+    Fix {
+        t: f64,
+        x: f64,
+        y: f64,
+    },
+    Heading {
+        t: f64,
+        yaw: f64,
+    },
+    Targets {
+        t: f64,
+        targets: Vec<TargetPoint>,
+    },
+    /// The controller's state: circumnavigating or not, and the vehicle's place in the order.
+    Control {
+        t: f64,
+        circumnavigating: bool,
+        order: Option<usize>,
+    },
+    /// A neighbour's reported position and place in the order.
+    Peer {
+        t: f64,
+        name: String,
+        x: f64,
+        y: f64,
+        order: Option<usize>,
+    },
+}
+
+/// One evaluated sample of a vehicle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    /// Seconds from the start of the vehicle's log.
+    pub t: f64,
+    pub x: f64,
+    pub y: f64,
+    pub yaw: f64,
+    pub rho: f64,
+    pub beta: f64,
+    /// Phase difference to the preceding vehicle (rad): Delta gamma_des - e, so it sits around the
+    /// desired gap with no seam there.
+    pub gamma: Option<f64>,
+    /// Phase error e (eq. 10, wrapped to (-pi, pi]).
+    pub e: Option<f64>,
+    /// The tracked (nearest) target's position.
+    pub target: (f64, f64),
+    pub circumnavigating: bool,
+}
+
+/// Mean and standard deviation, accumulated in one pass (Welford).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Moments {
+    pub count: u64,
+    mean: f64,
+    m2: f64,
+}
+
+impl Moments {
+    pub fn push(&mut self, value: f64) {
+        self.count += 1;
+        let delta = value - self.mean;
+        self.mean += delta / self.count as f64;
+        self.m2 += delta * (value - self.mean);
+    }
+
+    /// The mean, `None` without samples.
+    pub fn mean(&self) -> Option<f64> {
+        (self.count > 0).then_some(self.mean)
+    }
+
+    /// Population standard deviation (divides by N), `None` without samples.
+    pub fn std_population(&self) -> Option<f64> {
+        (self.count > 0).then(|| (self.m2 / self.count as f64).max(0.0).sqrt())
+    }
+}
+
+/// Why fixes gave no sample.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Skipped {
+    pub no_heading: u64,
+    pub no_targets: u64,
+    pub outside_window: u64,
+    /// Samples without a neighbour position (no gamma) although the vehicle has a predecessor.
+    pub no_neighbour: u64,
+}
+
+/// The result for one vehicle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VehicleStats {
+    pub name: String,
+    pub rho: Moments,
+    pub beta: Moments,
+    pub gamma: Moments,
+    pub skipped: Skipped,
+    /// Every sample, if [`StatsOptions::keep_samples`].
+    pub samples: Vec<Sample>,
+    /// The first and the last target set seen (positions), for figures.
+    pub first_targets: Vec<(f64, f64)>,
+    pub last_targets: Vec<(f64, f64)>,
+    /// The vehicle's R_des.
+    pub r_des: f64,
+}
+
+/// The items just before and just after a time.
+type Bracket<'a, T> = (Option<&'a (f64, T)>, Option<&'a (f64, T)>);
+
+/// A value at a time, in a short time-ordered history.
+#[derive(Debug, Clone)]
+struct History<T> {
+    items: VecDeque<(f64, T)>,
+}
+
+impl<T> Default for History<T> {
+    fn default() -> Self {
+        History {
+            items: VecDeque::new(),
+        }
+    }
+}
+
+impl<T> History<T> {
+    /// Adds in time order; an out-of-order item is inserted at its place.
+    fn push(&mut self, t: f64, value: T) {
+        if self.items.back().is_none_or(|(last, _)| *last <= t) {
+            self.items.push_back((t, value));
+        } else {
+            let at = self.items.partition_point(|(ti, _)| *ti <= t);
+            self.items.insert(at, (t, value));
+        }
+    }
+
+    /// The latest item at or before `t`, and the first after it.
+    fn bracket(&self, t: f64) -> Bracket<'_, T> {
+        let at = self.items.partition_point(|(ti, _)| *ti <= t);
+        let before = at.checked_sub(1).and_then(|i| self.items.get(i));
+        (before, self.items.get(at))
+    }
+
+    /// Drops items older than `t`, keeping the latest one at or before it.
+    fn prune_before(&mut self, t: f64) {
+        while self.items.len() > 1 && self.items[1].0 <= t {
+            self.items.pop_front();
+        }
+    }
+}
+
+/// Interpolates between two bracketing values, or holds one; `None` if too far.
+fn interpolate<T: Copy>(
+    t: f64,
+    (before, after): Bracket<'_, T>,
+    max_gap: f64,
+    hold: f64,
+    lerp: impl Fn(T, T, f64) -> T,
+) -> Option<T> {
+    match (before, after) {
+        (Some(&(t0, a)), Some(&(t1, b))) if t1 - t0 <= max_gap => {
+            let s = if t1 > t0 { (t - t0) / (t1 - t0) } else { 0.0 };
+            Some(lerp(a, b, s))
+        }
+        (Some(&(t0, a)), after) => {
+            let held_after = after.filter(|&&(t1, _)| t1 - t <= hold && t1 - t < t - t0);
+            match held_after {
+                Some(&(_, b)) => Some(b),
+                None => (t - t0 <= hold).then_some(a),
+            }
+        }
+        (None, Some(&(t1, b))) => (t1 - t <= hold).then_some(b),
+        (None, None) => None,
+    }
+}
+
+fn lerp_angle(a: f64, b: f64, s: f64) -> f64 {
+    geometry::wrap_pi(a + s * geometry::wrap_pi(b - a))
+}
+
+fn lerp_point(a: (f64, f64), b: (f64, f64), s: f64) -> (f64, f64) {
+    (a.0 + s * (b.0 - a.0), a.1 + s * (b.1 - a.1))
+}
+
+/// A logged target set made ready for lookups: a search structure (the controller's), each
+/// target's cluster (links < 2 R_des, sec. 2.5), and per cluster its centroid and mean velocity,
+/// so the centroid at a later time is one Euler step away (exact for eq. 2-4 targets).
+#[derive(Debug)]
+struct PreparedTargets {
+    set: TargetSet,
+    cluster_of: Vec<usize>,
+    /// (centroid x, centroid y, mean vx, mean vy) per cluster.
+    clusters: Vec<(f64, f64, f64, f64)>,
+}
+
+impl PreparedTargets {
+    fn new(targets: Vec<Target>, r_des: f64) -> Self {
+        let groups = clusters(&targets, r_des);
+        let mut cluster_of = vec![usize::MAX; targets.len()];
+        let mut info = Vec::with_capacity(groups.len());
+        for (c, members) in groups.iter().enumerate() {
+            let (mut sx, mut sy, mut svx, mut svy) = (0.0, 0.0, 0.0, 0.0);
+            for &j in members {
+                cluster_of[j] = c;
+                let t = &targets[j];
+                sx += t.x;
+                sy += t.y;
+                svx += t.v * t.theta.cos();
+                svy += t.v * t.theta.sin();
+            }
+            let n = members.len().max(1) as f64;
+            info.push((sx / n, sy / n, svx / n, svy / n));
+        }
+        PreparedTargets {
+            set: TargetSet::new(targets),
+            cluster_of,
+            clusters: info,
+        }
+    }
+
+    /// The target nearest to (x, y) moved `dt` ahead, and its cluster's centroid then.
+    /// The search runs on the logged positions: sets are logged every few periods, so `dt` is small.
+    fn tracked(&self, x: f64, y: f64, dt: f64) -> Option<(Target, (f64, f64))> {
+        let index = self.set.nearest(0, x, y)?;
+        let mut target = *self.set.targets().get(index)?;
+        target.step(dt);
+        let centre = match self
+            .cluster_of
+            .get(index)
+            .and_then(|&c| self.clusters.get(c))
+        {
+            Some(&(cx, cy, vx, vy)) => (cx + vx * dt, cy + vy * dt),
+            None => (target.x, target.y),
+        };
+        Some((target, centre))
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct ControlState {
+    circumnavigating: bool,
+    order: Option<usize>,
+}
+
+/// Per-vehicle state of the engine.
+#[derive(Debug)]
+struct VehicleState {
+    params: VehicleParams,
+    start: Option<f64>,
+    pending: VecDeque<(f64, f64, f64)>,
+    headings: History<f64>,
+    targets: History<PreparedTargets>,
+    control: History<ControlState>,
+    stats: VehicleStats,
+}
+
+/// Streaming statistics over the time-merged records of one or many vehicles.
+#[derive(Debug)]
+pub struct StatsEngine {
+    options: StatsOptions,
+    vehicles: Vec<VehicleState>,
+    /// Where each vehicle (by name) is, from its own fixes when its log is given, else peer reports.
+    positions: HashMap<String, History<(f64, f64)>>,
+    /// Each vehicle's latest known place in the order, by name.
+    orders: HashMap<String, usize>,
+    clock: f64,
+}
+
+impl StatsEngine {
+    pub fn new(options: StatsOptions) -> Self {
+        StatsEngine {
+            options,
+            vehicles: Vec::new(),
+            positions: HashMap::new(),
+            orders: HashMap::new(),
+            clock: f64::NEG_INFINITY,
+        }
+    }
+
+    /// Registers a vehicle with a log; returns its index for [`StatsEngine::push`].
+    /// Register every vehicle before pushing, so peer reports about a vehicle whose own log is
+    /// given are ignored in favour of its own fixes.
+    pub fn add_vehicle(&mut self, params: VehicleParams) -> usize {
+        self.vehicles.push(VehicleState {
+            stats: VehicleStats {
+                name: params.name.clone(),
+                rho: Moments::default(),
+                beta: Moments::default(),
+                gamma: Moments::default(),
+                skipped: Skipped::default(),
+                samples: Vec::new(),
+                first_targets: Vec::new(),
+                last_targets: Vec::new(),
+                r_des: params.r_des,
+            },
+            params,
+            start: None,
+            pending: VecDeque::new(),
+            headings: History::default(),
+            targets: History::default(),
+            control: History::default(),
+        });
+        self.vehicles.len() - 1
+    }
+
+    fn has_log(&self, name: &str) -> bool {
+        self.vehicles.iter().any(|v| v.params.name == name)
+    }
+
+    /// Feeds one record of vehicle `vehicle`, logged at `log_time` (s). Records must come in
+    /// `log_time` order across all vehicles (merge the logs by time); their own times may lag.
+    pub fn push(&mut self, vehicle: usize, log_time: f64, input: Input) {
+        let Some(state) = self.vehicles.get_mut(vehicle) else {
+            return;
+        };
+        if state.start.is_none() {
+            state.start = Some(log_time);
+        }
+        match input {
+            Input::Fix { t, x, y } => {
+                state.pending.push_back((t, x, y));
+                let name = state.params.name.clone();
+                self.positions.entry(name).or_default().push(t, (x, y));
+            }
+            Input::Heading { t, yaw } => state.headings.push(t, yaw),
+            Input::Targets { t, targets } => {
+                let points: Vec<(f64, f64)> = targets.iter().map(|p| (p.x, p.y)).collect();
+                if state.stats.first_targets.is_empty() {
+                    state.stats.first_targets = points.clone();
+                }
+                state.stats.last_targets = points;
+                let prepared = PreparedTargets::new(targets, state.params.r_des);
+                state.targets.push(t, prepared);
+            }
+            Input::Control {
+                t,
+                circumnavigating,
+                order,
+            } => {
+                state.control.push(
+                    t,
+                    ControlState {
+                        circumnavigating,
+                        order,
+                    },
+                );
+                if let Some(order) = order {
+                    let name = state.params.name.clone();
+                    self.orders.insert(name, order);
+                }
+            }
+            Input::Peer {
+                t,
+                name,
+                x,
+                y,
+                order,
+            } => {
+                if !self.has_log(&name) {
+                    if let Some(order) = order {
+                        self.orders.insert(name.clone(), order);
+                    }
+                    self.positions.entry(name).or_default().push(t, (x, y));
+                }
+            }
+        }
+        if log_time > self.clock {
+            self.clock = log_time;
+            self.evaluate_until(self.clock - self.options.horizon_s);
+        }
+    }
+
+    /// Evaluates every pending fix up to time `until`, then forgets history no longer needed.
+    fn evaluate_until(&mut self, until: f64) {
+        for index in 0..self.vehicles.len() {
+            while let Some(&(t, x, y)) = self.vehicles[index].pending.front() {
+                if t > until {
+                    break;
+                }
+                self.vehicles[index].pending.pop_front();
+                self.evaluate(index, t, x, y);
+            }
+        }
+        let keep = until
+            - self
+                .options
+                .peer_max_gap_s
+                .max(self.options.heading_max_gap_s);
+        for state in &mut self.vehicles {
+            let oldest = state.pending.front().map_or(keep, |p| p.0.min(keep));
+            state.headings.prune_before(oldest);
+            state.targets.prune_before(oldest);
+            state.control.prune_before(oldest);
+        }
+        for track in self.positions.values_mut() {
+            track.prune_before(keep);
+        }
+    }
+
+    fn evaluate(&mut self, index: usize, t: f64, x: f64, y: f64) {
+        let options = &self.options;
+        let state = &self.vehicles[index];
+        let start = state.start.unwrap_or(t);
+        let control = state.control.bracket(t).0.map(|(_, c)| *c);
+        let circumnavigating = control.is_some_and(|c| c.circumnavigating);
+        let inside = match options.window {
+            Window::Circumnavigating => circumnavigating,
+            Window::Range { from, to } => (from..=to).contains(&(t - start)),
+            Window::All => true,
+        };
+        let heading = interpolate(
+            t,
+            state.headings.bracket(t),
+            options.heading_max_gap_s,
+            options.heading_hold_s,
+            lerp_angle,
+        );
+        let tracked = state
+            .targets
+            .bracket(t)
+            .0
+            .and_then(|(t_set, set)| set.tracked(x, y, t - t_set));
+        let params = state.params.clone();
+        let own_order = control.and_then(|c| c.order);
+        let predecessor = own_order
+            .and_then(|k| k.checked_sub(1))
+            .and_then(|k| self.orders.iter().find(|(_, o)| **o == k))
+            .map(|(name, _)| name.clone());
+        let neighbour = predecessor.as_ref().and_then(|name| {
+            let track = self.positions.get(name)?;
+            interpolate(
+                t,
+                track.bracket(t),
+                options.peer_max_gap_s,
+                options.peer_hold_s,
+                lerp_point,
+            )
+        });
+
+        let stats = &mut self.vehicles[index].stats;
+        let Some(yaw) = heading else {
+            stats.skipped.no_heading += 1;
+            return;
+        };
+        let Some((target, centre)) = tracked else {
+            stats.skipped.no_targets += 1;
+            return;
+        };
+        let pose = Pose { x, y, theta: yaw };
+        let errors =
+            geometry::circle_errors(&pose, target.x, target.y, params.r_des, params.direction);
+        let e = neighbour.map(|(nx, ny)| {
+            let own_bearing = geometry::bearing(centre.0, centre.1, x, y);
+            let prev_bearing = geometry::bearing(centre.0, centre.1, nx, ny);
+            geometry::phase_error(
+                own_bearing,
+                prev_bearing,
+                params.delta_gamma_des,
+                params.direction,
+            )
+        });
+        let gamma = e.map(|e| params.delta_gamma_des - e);
+        if !inside {
+            stats.skipped.outside_window += 1;
+        } else {
+            let value = |v: f64| if options.abs { v.abs() } else { v };
+            stats.rho.push(value(errors.rho));
+            stats.beta.push(value(errors.beta));
+            if let Some(gamma) = gamma {
+                stats.gamma.push(value(gamma));
+            } else if predecessor.is_some() {
+                stats.skipped.no_neighbour += 1;
+            }
+        }
+        if options.keep_samples {
+            stats.samples.push(Sample {
+                t: t - start,
+                x,
+                y,
+                yaw,
+                rho: errors.rho,
+                beta: errors.beta,
+                gamma,
+                e,
+                target: (target.x, target.y),
+                circumnavigating,
+            });
+        }
+    }
+
+    /// Evaluates what is still pending and returns each vehicle's statistics, in registration order.
+    pub fn finish(mut self) -> Vec<VehicleStats> {
+        self.evaluate_until(f64::INFINITY);
+        self.vehicles.into_iter().map(|v| v.stats).collect()
+    }
+}
+
+/// One line of Table 2/3: a vehicle in a test (one log).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct TestRow {
+    pub name: String,
+    pub vehicle: String,
+    pub samples: u64,
+    pub rho_avg: Option<f64>,
+    pub sigma_rho: Option<f64>,
+    pub beta_avg: Option<f64>,
+    pub sigma_beta: Option<f64>,
+    pub gamma_avg: Option<f64>,
+    pub sigma_gamma: Option<f64>,
+}
+
+impl TestRow {
+    pub fn new(name: &str, stats: &VehicleStats) -> Self {
+        TestRow {
+            name: name.to_string(),
+            vehicle: stats.name.clone(),
+            samples: stats.rho.count,
+            rho_avg: stats.rho.mean(),
+            sigma_rho: stats.rho.std_population(),
+            beta_avg: stats.beta.mean(),
+            sigma_beta: stats.beta.std_population(),
+            gamma_avg: stats.gamma.mean(),
+            sigma_gamma: stats.gamma.std_population(),
+        }
+    }
+}
+
+/// `{"tests":[...]}` exactly as the issue asks (absent values are null).
+pub fn rows_to_json(rows: &[TestRow]) -> String {
+    #[derive(serde::Serialize)]
+    struct Tests<'a> {
+        tests: &'a [TestRow],
+    }
+    // Serializing plain structs of strings and numbers cannot fail; NaN/inf become null.
+    serde_json::to_string(&Tests { tests: rows }).unwrap_or_else(|_| String::from("{\"tests\":[]}"))
+}
+
+/// The table in the paper's format (Tables 2 and 3); gamma columns only if some row has gamma.
+pub fn rows_to_table(rows: &[TestRow], abs: bool) -> String {
+    let with_gamma = rows.iter().any(|r| r.gamma_avg.is_some());
+    let mut header = vec![
+        "Test".to_string(),
+        "vehicle".into(),
+        "samples".into(),
+        "rho_avg (m)".into(),
+        "sigma_rho (m)".into(),
+        "beta_avg (rad)".into(),
+        "sigma_beta (rad)".into(),
+    ];
+    if with_gamma {
+        header.push("gamma_avg (rad)".into());
+        header.push("sigma_gamma (rad)".into());
+    }
+    let cell = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{v:.4}"));
+    let mut lines: Vec<Vec<String>> = vec![header];
+    for r in rows {
+        let mut line = vec![
+            r.name.clone(),
+            r.vehicle.clone(),
+            r.samples.to_string(),
+            cell(r.rho_avg),
+            cell(r.sigma_rho),
+            cell(r.beta_avg),
+            cell(r.sigma_beta),
+        ];
+        if with_gamma {
+            line.push(cell(r.gamma_avg));
+            line.push(cell(r.sigma_gamma));
+        }
+        lines.push(line);
+    }
+    let widths: Vec<usize> = (0..lines[0].len())
+        .map(|c| {
+            lines
+                .iter()
+                .map(|l| l[c].chars().count())
+                .max()
+                .unwrap_or(0)
+        })
+        .collect();
+    let mut out = format!(
+        "# {} values; sigma = population standard deviation (divides by N); gamma = phase difference to the preceding vehicle (Delta gamma_des - e)\n",
+        if abs { "absolute" } else { "signed" }
+    );
+    for line in lines {
+        let padded: Vec<String> = line
+            .iter()
+            .zip(&widths)
+            .map(|(c, w)| format!("{c:<w$}"))
+            .collect();
+        out.push_str(padded.join("  ").trim_end());
+        out.push('\n');
+    }
+    out
+}
+
+/// Why a log cannot give statistics.
+#[derive(Debug, thiserror::Error)]
+pub enum StatsError {
+    #[error("{log}: no mission config stored in the log (the mission.toml attachment): R_des is unknown")]
+    NoConfig { log: String },
+    #[error("{log}: the stored mission config does not parse: {message}")]
+    BadConfig { log: String, message: String },
+    #[error(transparent)]
+    Read(#[from] crate::read::ReadError),
+    #[error("--name given {names} times for {logs} logs: give it once, or once per log")]
+    Names { names: usize, logs: usize },
+    #[error("{log}: the stored ENU origin is unusable: {source}")]
+    BadOrigin {
+        log: String,
+        source: estimation::geodesy::GeodesyError,
+    },
+}
+
+/// The vehicle's parameters from its log's stored mission config. The vehicle is found in the
+/// config by id: the log's vehicle name equal to the id, or ending in it ("iver-2" is id 2).
+/// Delta gamma_des is `formation.phase_offset`, else 2 pi / n (one cluster of all n vehicles).
+pub fn vehicle_params(
+    log: &str,
+    vehicle: &str,
+    config_toml: Option<&str>,
+) -> Result<VehicleParams, StatsError> {
+    let text = config_toml.ok_or_else(|| StatsError::NoConfig { log: log.into() })?;
+    let config =
+        mission::config::MissionConfig::from_toml_str(text).map_err(|e| StatsError::BadConfig {
+            log: log.into(),
+            message: e.to_string(),
+        })?;
+    let digits: String = vehicle
+        .chars()
+        .rev()
+        .take_while(char::is_ascii_digit)
+        .collect::<Vec<_>>()
+        .into_iter()
+        .rev()
+        .collect();
+    let index = config
+        .vehicles
+        .iter()
+        .position(|v| v.id.to_string() == vehicle || digits.parse() == Ok(v.id))
+        .or((config.vehicles.len() == 1).then_some(0));
+    let r_des = match index {
+        Some(i) => config.vehicle_radius(i),
+        None => config.formation.radius,
+    };
+    let n = config.vehicles.len().max(1) as f64;
+    Ok(VehicleParams {
+        name: vehicle.to_string(),
+        r_des,
+        delta_gamma_des: config
+            .formation
+            .phase_offset
+            .unwrap_or(std::f64::consts::TAU / n),
+        direction: config.formation.direction,
+    })
+}
+
+/// Turns logged telemetry into stats inputs: GPS fixes to ENU with the log's stored origin (or,
+/// without one, the executive's own /gps/enu fixes), compass yaw, target sets, control states, and
+/// peer reports received (/fleet/rx; our own /fleet/tx reports are not neighbours).
+#[derive(Debug, Clone)]
+pub struct Converter {
+    frame: Option<estimation::geodesy::LocalFrame>,
+}
+
+impl Converter {
+    /// `origin` is the log's stored (lat_deg, lon_deg, alt_m).
+    pub fn new(log: &str, origin: Option<(f64, f64, f64)>) -> Result<Self, StatsError> {
+        let frame = origin
+            .map(|(lat, lon, alt)| {
+                estimation::geodesy::LocalFrame::new(estimation::geodesy::Geodetic::new(
+                    lat, lon, alt,
+                ))
+            })
+            .transpose()
+            .map_err(|source| StatsError::BadOrigin {
+                log: log.into(),
+                source,
+            })?;
+        Ok(Converter { frame })
+    }
+
+    /// True if fixes come from lat/lon through the stored origin.
+    pub fn has_origin(&self) -> bool {
+        self.frame.is_some()
+    }
+
+    /// The stats input a record gives, if any.
+    pub fn input(&self, record: &mission::telemetry::Telemetry) -> Option<Input> {
+        use mission::telemetry::{Direction as Way, Telemetry as T};
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        match record {
+            T::LocationFix(fix) => {
+                let frame = self.frame.as_ref()?;
+                let geo =
+                    estimation::geodesy::Geodetic::new(fix.latitude, fix.longitude, fix.altitude);
+                geo.validate().ok()?;
+                let enu = frame.to_enu(&geo);
+                Some(Input::Fix {
+                    t: fix.timestamp.as_secs(),
+                    x: enu.e,
+                    y: enu.n,
+                })
+            }
+            T::EnuFix(fix)
+                if self.frame.is_none() && fix.accepted && finite(&[fix.t, fix.x, fix.y]) =>
+            {
+                Some(Input::Fix {
+                    t: fix.t,
+                    x: fix.x,
+                    y: fix.y,
+                })
+            }
+            T::CompassHeading(h) if finite(&[h.t, h.yaw]) => {
+                Some(Input::Heading { t: h.t, yaw: h.yaw })
+            }
+            T::TargetSet(set) if set.t.is_finite() => Some(Input::Targets {
+                t: set.t,
+                targets: set
+                    .targets
+                    .iter()
+                    .filter(|p| finite(&[p.x, p.y, p.theta, p.v, p.omega]))
+                    .map(|p| Target {
+                        x: p.x,
+                        y: p.y,
+                        theta: p.theta,
+                        v: p.v,
+                        omega: p.omega,
+                    })
+                    .collect(),
+            }),
+            T::ControlState(c) if c.t.is_finite() => Some(Input::Control {
+                t: c.t,
+                circumnavigating: c.state == CIRCUMNAVIGATE,
+                order: c.order_index.map(|o| o as usize),
+            }),
+            T::PeerReport(p) if p.direction == Way::Rx && finite(&[p.t, p.x, p.y]) => {
+                Some(Input::Peer {
+                    t: p.t,
+                    name: p.id.clone(),
+                    x: p.x,
+                    y: p.y,
+                    order: p.order_index.map(|o| o as usize),
+                })
+            }
+            _ => None,
+        }
+    }
+}
+
+/// The control state's name while circumnavigating.
+pub const CIRCUMNAVIGATE: &str = "circumnavigate";
+
+/// What [`stats_from_logs`] found.
+#[derive(Debug, Clone)]
+pub struct LogsStats {
+    /// (test name, stats) per vehicle per test, in the order the logs were given.
+    pub tests: Vec<(String, VehicleStats)>,
+    /// Each log's read report (what was skipped).
+    pub reports: Vec<crate::read::ReadReport>,
+    /// Logs without a stored origin (their /gps/enu fixes were used).
+    pub without_origin: Vec<String>,
+    /// Messages on our topics that did not decode.
+    pub undecodable: u64,
+    /// Messages read.
+    pub messages: u64,
+}
+
+fn file_stem(path: &std::path::Path) -> String {
+    path.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| path.display().to_string())
+}
+
+/// Reads the logs (merged by log time, streaming) through the engine. `names` gives the test
+/// name: none (each log's file name), one for all, or one per log. Parts of one vehicle's run
+/// given together (same test and vehicle) make one entry. `progress` shows a bar on a terminal.
+pub fn stats_from_logs<P: AsRef<std::path::Path>>(
+    logs: &[P],
+    names: &[String],
+    options: StatsOptions,
+    progress: bool,
+) -> Result<LogsStats, StatsError> {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    let names: Vec<String> = match names.len() {
+        0 => logs.iter().map(|p| file_stem(p.as_ref())).collect(),
+        1 => vec![names[0].clone(); logs.len()],
+        n if n == logs.len() => names.to_vec(),
+        n => {
+            return Err(StatsError::Names {
+                names: n,
+                logs: logs.len(),
+            })
+        }
+    };
+    let counter = std::sync::Arc::new(AtomicU64::new(0));
+    let mut readers = Vec::with_capacity(logs.len());
+    for path in logs {
+        readers.push(crate::read::LogReader::open(path)?.with_progress(counter.clone()));
+    }
+    let mut engine = StatsEngine::new(options);
+    let mut slots: HashMap<(String, String), usize> = HashMap::new();
+    let mut order: Vec<(String, usize)> = Vec::new();
+    let mut per_log = Vec::new();
+    let mut without_origin = Vec::new();
+    for (reader, test) in readers.iter().zip(&names) {
+        let info = reader.info();
+        let vehicle = info
+            .vehicle
+            .clone()
+            .unwrap_or_else(|| file_stem(std::path::Path::new(reader.name())));
+        let origin = info
+            .origin
+            .as_ref()
+            .map(|o| (o.lat_deg, o.lon_deg, o.alt_m));
+        let converter = Converter::new(reader.name(), origin)?;
+        if !converter.has_origin() {
+            without_origin.push(reader.name().to_string());
+        }
+        let key = (test.clone(), vehicle.clone());
+        let slot = match slots.get(&key) {
+            Some(&slot) => slot,
+            None => {
+                let params = vehicle_params(reader.name(), &vehicle, info.config_toml.as_deref())?;
+                let slot = engine.add_vehicle(params);
+                slots.insert(key, slot);
+                order.push((test.clone(), slot));
+                slot
+            }
+        };
+        per_log.push((slot, converter));
+    }
+    let total: u64 = logs
+        .iter()
+        .filter_map(|p| std::fs::metadata(p).ok())
+        .map(|m| m.len())
+        .sum();
+    let bar = if progress {
+        progress_bar(total)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let mut merged = crate::read::MergedReader::new(readers)?;
+    let (mut undecodable, mut messages) = (0u64, 0u64);
+    while let Some((log, message)) = merged.next_message()? {
+        messages += 1;
+        if messages % 8192 == 0 {
+            bar.set_position(counter.load(Ordering::Relaxed));
+        }
+        let Some((slot, converter)) = per_log.get(log) else {
+            continue;
+        };
+        match message.telemetry() {
+            Ok(record) => {
+                if let Some(input) = converter.input(&record) {
+                    engine.push(*slot, message.log_time_s(), input);
+                }
+            }
+            Err(mission::telemetry::DecodeError::UnknownTopic { .. }) => {}
+            Err(_) => undecodable += 1,
+        }
+    }
+    bar.finish_and_clear();
+    let reports = merged
+        .readers()
+        .iter()
+        .map(|r| r.report().clone())
+        .collect();
+    let stats = engine.finish();
+    let tests = order
+        .into_iter()
+        .map(|(test, slot)| (test, stats[slot].clone()))
+        .collect();
+    Ok(LogsStats {
+        tests,
+        reports,
+        without_origin,
+        undecodable,
+        messages,
+    })
+}
+
+/// A progress bar over `total_bytes` of logs on stderr, hidden when stderr is not a terminal.
+pub fn progress_bar(total_bytes: u64) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    if !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(total_bytes);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{spinner} [{elapsed_precise}] {wide_bar} {bytes}/{total_bytes} ({bytes_per_sec}, eta {eta})",
+    ) {
+        bar.set_style(style);
+    }
+    bar
+}
+
+/// Merges time-ordered streams (one per log) into one, by time; yields (stream index, time, item).
+/// Ties keep the stream order. Holds one item per stream.
+pub struct MergeByTime<T, I: Iterator<Item = (f64, T)>> {
+    streams: Vec<I>,
+    heads: Vec<Option<(f64, T)>>,
+}
+
+impl<T, I: Iterator<Item = (f64, T)>> MergeByTime<T, I> {
+    pub fn new(mut streams: Vec<I>) -> Self {
+        let heads = streams.iter_mut().map(Iterator::next).collect();
+        MergeByTime { streams, heads }
+    }
+}
+
+impl<T, I: Iterator<Item = (f64, T)>> Iterator for MergeByTime<T, I> {
+    type Item = (usize, f64, T);
+
+    fn next(&mut self) -> Option<Self::Item> {
+        let index = self
+            .heads
+            .iter()
+            .enumerate()
+            .filter_map(|(i, h)| h.as_ref().map(|(t, _)| (i, *t)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))?
+            .0;
+        let next = self.streams[index].next();
+        let (t, item) = std::mem::replace(&mut self.heads[index], next)?;
+        Some((index, t, item))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn merge_interleaves_by_time() {
+        let a = vec![(0.0, 'a'), (2.0, 'b'), (4.0, 'c')].into_iter();
+        let b = vec![(1.0, 'x'), (2.0, 'y'), (5.0, 'z')].into_iter();
+        let merged: Vec<(usize, char)> = MergeByTime::new(vec![a, b])
+            .map(|(i, _, c)| (i, c))
+            .collect();
+        assert_eq!(
+            merged,
+            [(0, 'a'), (1, 'x'), (0, 'b'), (1, 'y'), (0, 'c'), (1, 'z')]
+        );
+    }
+
+    #[test]
+    fn moments_match_hand_computation() {
+        let mut m = Moments::default();
+        for v in [1.0, 2.0, 3.0, 4.0] {
+            m.push(v);
+        }
+        assert_eq!(m.mean(), Some(2.5));
+        // population variance of 1..4 = 1.25
+        assert!((m.std_population().unwrap() - 1.25f64.sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn heading_interpolates_across_the_seam() {
+        let mut h = History::default();
+        h.push(0.0, 3.0);
+        h.push(1.0, -3.0);
+        // 3.0 -> -3.0 the short way passes pi; halfway is pi (or -pi).
+        let mid = interpolate(0.5, h.bracket(0.5), 3.0, 1.0, lerp_angle).unwrap();
+        assert!((mid.abs() - std::f64::consts::PI).abs() < 1e-12, "{mid}");
+    }
+}
