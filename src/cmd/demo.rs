@@ -1,13 +1,479 @@
-//! `circum demo`.
+//! `circum demo`: the lab demo in one process: simulated Iver2 frontseats, one executive per
+//! vehicle with the fleet link on loopback, all at a time scale; then replay's statistics and figures.
+//!
+//! Everything runs as tasks of one tokio runtime (no child processes), so stopping is one signal:
+//! the executives release the helm and close their logs, then the simulator shuts down and every
+//! socket is closed with the runtime, on the mission's end or on Ctrl-C alike.
+
+use std::fmt::Write as _;
+use std::net::{SocketAddr, UdpSocket};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::{Duration, Instant, SystemTime};
+
+use anyhow::{bail, Context};
+use drivers::frontseat::FrontseatConfig;
+use drivers::transport::TransportConfig;
+use drivers::uvc_sim::{self, ServeOptions, Server, SimConfig};
+use mission::config::{Facts, MissionConfig};
+use mission::executive::{self, RunOptions, RunReport};
+use rand::Rng;
+use replay::stats::{rows_to_table, stats_from_logs, StatsOptions, TestRow, Window};
+use tokio::sync::watch;
+
+/// The demo mission, built in so that `circum demo` needs nothing but the binary.
+pub const DEMO_CONFIG: &str = include_str!("../../configs/demo.toml");
 
 /// Arguments of `circum demo`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Remaining arguments (this subcommand is being built).
-    #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
-    rest: Vec<String>,
+    /// Directory for the logs, the simulator's ground truth and the figures.
+    #[arg(long, default_value = "logs")]
+    out: PathBuf,
+    /// Mission seconds per wall second, for the simulator and the executives alike.
+    #[arg(long, default_value_t = 40.0)]
+    time_scale: f64,
+    /// Mission seconds to run (default: the mission's duration).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Another mission file with an [executive] table (default: the built-in configs/demo.toml).
+    #[arg(long)]
+    config: Option<PathBuf>,
 }
 
+/// The test name in the statistics table and the figure names.
+const TEST_NAME: &str = "demo";
+
+/// Wall seconds allowed beyond the mission's own before the demo stops the executives itself.
+const OVERRUN_GRACE_S: f64 = 20.0;
+
 pub fn run(args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("circum demo is not built yet (arguments: {:?})", args.rest)
+    let started = Instant::now();
+    if !(args.time_scale.is_finite() && args.time_scale > 0.0) {
+        bail!(
+            "--time-scale {} must be a finite number > 0",
+            args.time_scale
+        );
+    }
+    let (source, text) = match &args.config {
+        Some(path) => (
+            path.display().to_string(),
+            std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read {}", path.display()))?,
+        ),
+        None => (
+            "built-in configs/demo.toml".to_string(),
+            DEMO_CONFIG.to_string(),
+        ),
+    };
+    let mission =
+        MissionConfig::from_toml_str(&text).map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
+    let facts = mission
+        .check()
+        .map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
+    let duration = args.duration.unwrap_or(mission.duration);
+    if !(duration.is_finite() && duration > 0.0) {
+        bail!("--duration {duration} must be a finite number of seconds > 0");
+    }
+    let plan = Plan::new(mission, &facts, args.time_scale)?;
+
+    // The key goes only into this process's environment, before any thread starts.
+    let key = random_key();
+    // SAFETY of the call: no other thread exists yet (the runtime is built below).
+    std::env::set_var(&plan.key_env, &key);
+
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("cannot start the tokio runtime")?;
+    let outcome = runtime.block_on(run_fleet(plan, &args.out, args.time_scale, duration));
+    // Whatever is left (a stuck task) goes with the runtime; its sockets close with it.
+    runtime.shutdown_timeout(Duration::from_secs(2));
+    let outcome = outcome?;
+
+    for (id, report) in &outcome.reports {
+        let files: Vec<String> = report
+            .log
+            .files
+            .iter()
+            .map(|f| f.display().to_string())
+            .collect();
+        println!(
+            "vehicle {id}: {} control periods ({} overruns), {} messages logged to {}",
+            report.periods,
+            report.overruns,
+            report.log.messages,
+            files.join(", ")
+        );
+    }
+    for path in &outcome.truth {
+        println!("ground truth: {}", path.display());
+    }
+    if outcome.interrupted {
+        bail!("interrupted: stopped every vehicle and closed the logs above");
+    }
+
+    let logs: Vec<PathBuf> = outcome
+        .reports
+        .iter()
+        .flat_map(|(_, r)| r.log.files.iter().cloned())
+        .collect();
+    let summary = replay_logs(&logs, &args.out.join("figures"))?;
+    print!("{summary}");
+    println!(
+        "wall time {:.1} s ({} mission s at {}x)",
+        started.elapsed().as_secs_f64(),
+        duration,
+        args.time_scale
+    );
+    Ok(())
+}
+
+/// The mission made concrete for this run: real vehicles, their simulator, ports and key.
+struct Plan {
+    mission: MissionConfig,
+    sim: SimConfig,
+    /// The real vehicles' ids, in the simulator's vehicle order.
+    ids: Vec<u32>,
+    key_env: String,
+}
+
+impl Plan {
+    fn new(mission: MissionConfig, facts: &Facts, time_scale: f64) -> anyhow::Result<Plan> {
+        let exec = mission
+            .executive
+            .as_ref()
+            .context("the mission has no [executive] table")?;
+        let key_env = exec
+            .fleet
+            .as_ref()
+            .and_then(|f| f.key_env.clone())
+            .context("the demo needs [executive.fleet] with key_env (it puts a fresh key there)")?;
+        let sim = sim_config(&mission, facts, time_scale)?;
+        let ids = real_vehicle_ids(&mission);
+        Ok(Plan {
+            mission,
+            sim,
+            ids,
+            key_env,
+        })
+    }
+}
+
+/// The ids of the vehicles with a frontseat (not virtual), in the executive table's order.
+fn real_vehicle_ids(mission: &MissionConfig) -> Vec<u32> {
+    mission
+        .executive
+        .iter()
+        .flat_map(|e| e.vehicles.iter())
+        .filter(|v| !v.is_virtual)
+        .map(|v| v.id)
+        .collect()
+}
+
+/// The simulator's name of vehicle `id`.
+pub fn sim_name(id: u32) -> String {
+    format!("auv{id}")
+}
+
+/// One simulated Iver2 per real vehicle, derived from the mission so the two cannot disagree:
+/// the ENU origin is the executive's, each start is the vehicle's initial pose (as the
+/// allocation saw it), the actuator map is the one the executive commands through.
+pub fn sim_config(
+    mission: &MissionConfig,
+    facts: &Facts,
+    time_scale: f64,
+) -> anyhow::Result<SimConfig> {
+    let exec = mission
+        .executive
+        .as_ref()
+        .context("the mission has no [executive] table")?;
+    let origin = exec
+        .origin
+        .context("the demo needs executive.origin (the simulator and every executive share it)")?;
+    if origin.alt_m != 0.0 {
+        bail!(
+            "executive.origin.alt_m = {} must be 0: the simulated vehicles are at the surface",
+            origin.alt_m
+        );
+    }
+    let mut vehicles = Vec::new();
+    for id in real_vehicle_ids(mission) {
+        let index = mission
+            .vehicles
+            .iter()
+            .position(|v| v.id == id)
+            .with_context(|| format!("executive vehicle {id} is not in [[vehicles]]"))?;
+        let pose = facts.initial_poses[index];
+        vehicles.push(uvc_sim::VehicleConfig {
+            name: sim_name(id),
+            port: Some(0),
+            origin: uvc_sim::Origin {
+                lat_deg: origin.lat_deg,
+                lon_deg: origin.lon_deg,
+            },
+            start: uvc_sim::Start {
+                x_m: pose.x,
+                y_m: pose.y,
+                yaw_deg: pose.theta.to_degrees(),
+            },
+            start_in_mission: true,
+            seed: mission.seed.wrapping_add(u64::from(id)),
+            actuator: exec.actuator.clone(),
+            ..uvc_sim::VehicleConfig::default()
+        });
+    }
+    if vehicles.is_empty() {
+        bail!("the mission has no real vehicle in [[executive.vehicles]]");
+    }
+    let sim = SimConfig {
+        time_scale,
+        vehicle: vehicles,
+        ..SimConfig::default()
+    };
+    sim.validate()?;
+    Ok(sim)
+}
+
+/// `bytes` random bytes as hex: a fresh fleet key for one run.
+fn random_key() -> String {
+    let bytes: [u8; 32] = rand::rng().random();
+    bytes.iter().fold(String::new(), |mut s, b| {
+        let _ = write!(s, "{b:02x}");
+        s
+    })
+}
+
+/// `n` distinct free UDP ports on 127.0.0.1 (held together while picked, then released).
+fn free_udp_addresses(n: usize) -> anyhow::Result<Vec<SocketAddr>> {
+    let sockets = (0..n)
+        .map(|_| UdpSocket::bind("127.0.0.1:0"))
+        .collect::<Result<Vec<_>, _>>()
+        .context("cannot find a free UDP port on 127.0.0.1")?;
+    sockets
+        .iter()
+        .map(|s| s.local_addr().context("UDP socket address"))
+        .collect()
+}
+
+/// What the fleet run left.
+struct Outcome {
+    reports: Vec<(u32, RunReport)>,
+    truth: Vec<PathBuf>,
+    interrupted: bool,
+}
+
+/// Points every real vehicle's frontseat at its simulator endpoint and its fleet link at a
+/// fresh loopback port.
+fn wire_addresses(
+    mission: &mut MissionConfig,
+    ids: &[u32],
+    frontseats: &[SocketAddr],
+    fleet: &[SocketAddr],
+) -> anyhow::Result<()> {
+    let exec = mission
+        .executive
+        .as_mut()
+        .context("the mission has no [executive] table")?;
+    for ((id, tcp), udp) in ids.iter().zip(frontseats).zip(fleet) {
+        let v = exec
+            .vehicles
+            .iter_mut()
+            .find(|v| v.id == *id)
+            .with_context(|| format!("vehicle {id} vanished from [[executive.vehicles]]"))?;
+        let transport = TransportConfig::Tcp {
+            address: tcp.to_string(),
+        };
+        v.frontseat = Some(match v.frontseat.take() {
+            Some(f) => FrontseatConfig { transport, ..f },
+            None => bail!("vehicle {id} has no frontseat table to point at the simulator"),
+        });
+        v.fleet_address = Some(*udp);
+    }
+    Ok(())
+}
+
+async fn run_fleet(
+    plan: Plan,
+    out: &Path,
+    time_scale: f64,
+    duration: f64,
+) -> anyhow::Result<Outcome> {
+    let Plan {
+        mut mission,
+        sim,
+        ids,
+        ..
+    } = plan;
+    let server = Server::start(
+        sim,
+        ServeOptions {
+            truth_dir: Some(out.to_path_buf()),
+            ..ServeOptions::default()
+        },
+    )
+    .await
+    .context("cannot start the simulated frontseats")?;
+    // The simulator's time 0 is now; the executives' mission time starts with it.
+    let epoch = SystemTime::now();
+    let endpoints = server.endpoints().to_vec();
+    let frontseats: Vec<SocketAddr> = endpoints.iter().map(|e| e.tcp).collect();
+    let fleet = free_udp_addresses(ids.len())?;
+    wire_addresses(&mut mission, &ids, &frontseats, &fleet)?;
+    let config_text = toml::to_string(&mission).context("cannot write the run's mission TOML")?;
+    let mission = Arc::new(mission);
+
+    println!(
+        "circum demo: {} vehicles around {} targets, {duration} mission s at {time_scale}x (about {:.0} s)",
+        ids.len(),
+        mission
+            .initial_target_points()
+            .iter()
+            .map(Vec::len)
+            .sum::<usize>(),
+        duration / time_scale
+    );
+    for ((id, e), udp) in ids.iter().zip(&endpoints).zip(&fleet) {
+        println!(
+            "  vehicle {id}: frontseat {} tcp={} fleet udp={udp}",
+            e.vehicle, e.tcp
+        );
+    }
+
+    let (stop_tx, stop_rx) = watch::channel(false);
+    let mut tasks = tokio::task::JoinSet::new();
+    for &id in &ids {
+        let mission = Arc::clone(&mission);
+        let options = RunOptions {
+            vehicle: id,
+            time_scale,
+            duration: Some(duration),
+            log_dir: Some(out.to_path_buf()),
+            config_text: config_text.clone(),
+            epoch,
+        };
+        let mut stop = stop_rx.clone();
+        tasks.spawn(async move {
+            let stopped = async move {
+                let _ = stop.wait_for(|s| *s).await;
+            };
+            (id, executive::run(&mission, options, stopped).await)
+        });
+    }
+
+    let deadline = tokio::time::sleep(Duration::from_secs_f64(
+        duration / time_scale + OVERRUN_GRACE_S,
+    ));
+    tokio::pin!(deadline);
+    let interrupt = interrupted();
+    tokio::pin!(interrupt);
+    let mut interrupted_by_user = false;
+    let mut reports = Vec::new();
+    let mut failures = Vec::new();
+    loop {
+        tokio::select! {
+            joined = tasks.join_next() => match joined {
+                None => break,
+                Some(Ok((id, Ok(report)))) => reports.push((id, report)),
+                Some(Ok((id, Err(e)))) => {
+                    failures.push(format!("vehicle {id}: {e}"));
+                    let _ = stop_tx.send(true);
+                }
+                Some(Err(e)) => {
+                    failures.push(format!("an executive task failed: {e}"));
+                    let _ = stop_tx.send(true);
+                }
+            },
+            _ = &mut interrupt, if !interrupted_by_user => {
+                eprintln!("circum demo: interrupted; stopping every vehicle");
+                interrupted_by_user = true;
+                let _ = stop_tx.send(true);
+            }
+            _ = &mut deadline, if !*stop_tx.borrow() => {
+                failures.push(format!(
+                    "the executives ran {OVERRUN_GRACE_S} s past the mission's end; stopped them"
+                ));
+                let _ = stop_tx.send(true);
+            }
+        }
+    }
+    let truth = endpoints
+        .iter()
+        .filter_map(|e| e.truth_csv.clone())
+        .collect();
+    server
+        .shutdown()
+        .await
+        .context("the simulated frontseats did not shut down cleanly")?;
+    if !failures.is_empty() {
+        bail!("{}", failures.join("; "));
+    }
+    reports.sort_by_key(|(id, _)| *id);
+    Ok(Outcome {
+        reports,
+        truth,
+        interrupted: interrupted_by_user,
+    })
+}
+
+/// Ctrl-C, or SIGTERM on Unix.
+async fn interrupted() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{signal, SignalKind};
+        match signal(SignalKind::terminate()) {
+            Ok(mut term) => {
+                tokio::select! {
+                    _ = tokio::signal::ctrl_c() => {}
+                    _ = term.recv() => {}
+                }
+            }
+            Err(_) => {
+                let _ = tokio::signal::ctrl_c().await;
+            }
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+    }
+}
+
+/// Replay's Table 3-style statistics over the logs (circumnavigation only) and its figures.
+fn replay_logs(logs: &[PathBuf], figures: &Path) -> anyhow::Result<String> {
+    let options = StatsOptions {
+        window: Window::Circumnavigating,
+        keep_samples: true,
+        ..StatsOptions::default()
+    };
+    let found = stats_from_logs(logs, &[TEST_NAME.to_string()], options, false)?;
+    let mut text = String::new();
+    for report in &found.reports {
+        if !report.is_clean() {
+            let _ = writeln!(text, "{report}");
+        }
+    }
+    let rows: Vec<TestRow> = found
+        .tests
+        .iter()
+        .map(|(name, s)| TestRow::new(name, s))
+        .collect();
+    let _ = writeln!(text, "\nstatistics (replay, circumnavigation only):");
+    text.push_str(&rows_to_table(&rows, false));
+    std::fs::create_dir_all(figures)
+        .with_context(|| format!("cannot create {}", figures.display()))?;
+    let inputs: Vec<replay::plots::PlotInput<'_>> = found
+        .tests
+        .iter()
+        .map(|(test, stats)| replay::plots::PlotInput { test, stats })
+        .collect();
+    let written = replay::plots::draw_all(figures, &inputs)?;
+    let _ = writeln!(text, "figures:");
+    for path in written {
+        let _ = writeln!(text, "  {}", path.display());
+    }
+    Ok(text)
 }
