@@ -41,7 +41,7 @@ pub struct Args {
     config: Option<PathBuf>,
 }
 
-/// The test name in the statistics table and the figure names.
+/// The test name in the statistics table and the figure names, for the built-in mission.
 const TEST_NAME: &str = "demo";
 
 /// Wall seconds allowed beyond the mission's own before the demo stops the executives itself.
@@ -77,10 +77,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let plan = Plan::new(mission, &facts, args.time_scale)?;
 
-    // The key goes only into this process's environment, before any thread starts.
-    let key = random_key();
-    // SAFETY of the call: no other thread exists yet (the runtime is built below).
-    std::env::set_var(&plan.key_env, &key);
+    // The key goes only into this process's environment, before any other thread starts.
+    if let Some(name) = &plan.key_env {
+        std::env::set_var(name, random_key());
+    }
 
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
@@ -121,7 +121,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .iter()
         .flat_map(|(_, r)| r.log.files.iter().cloned())
         .collect();
-    let summary = replay_logs(&logs, &args.out.join("figures"))?;
+    // The statistics table names the test after the mission file.
+    let test = args
+        .config
+        .as_ref()
+        .and_then(|p| p.file_stem())
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| TEST_NAME.to_string());
+    let summary = replay_logs(&logs, &test, &args.out.join("figures"))?;
     print!("{summary}");
     println!(
         "wall time {:.1} s ({} mission s at {}x)",
@@ -138,7 +145,8 @@ struct Plan {
     sim: SimConfig,
     /// The real vehicles' ids, in the simulator's vehicle order.
     ids: Vec<u32>,
-    key_env: String,
+    /// Where the fleet key goes (no fleet link: none).
+    key_env: Option<String>,
 }
 
 impl Plan {
@@ -147,11 +155,12 @@ impl Plan {
             .executive
             .as_ref()
             .context("the mission has no [executive] table")?;
-        let key_env = exec
-            .fleet
-            .as_ref()
-            .and_then(|f| f.key_env.clone())
-            .context("the demo needs [executive.fleet] with key_env (it puts a fresh key there)")?;
+        let key_env = match &exec.fleet {
+            None => None,
+            Some(f) => Some(f.key_env.clone().context(
+                "the demo needs key_env in [executive.fleet] (it puts a fresh key there)",
+            )?),
+        };
         let sim = sim_config(&mission, facts, time_scale)?;
         let ids = real_vehicle_ids(&mission);
         Ok(Plan {
@@ -238,7 +247,7 @@ pub fn sim_config(
     Ok(sim)
 }
 
-/// `bytes` random bytes as hex: a fresh fleet key for one run.
+/// 32 random bytes as hex: a fresh fleet key for one run.
 fn random_key() -> String {
     let bytes: [u8; 32] = rand::rng().random();
     bytes.iter().fold(String::new(), |mut s, b| {
@@ -336,9 +345,18 @@ async fn run_fleet(
             .sum::<usize>(),
         duration / time_scale
     );
+    let has_fleet = mission
+        .executive
+        .as_ref()
+        .is_some_and(|e| e.fleet.is_some());
     for ((id, e), udp) in ids.iter().zip(&endpoints).zip(&fleet) {
+        let fleet = if has_fleet {
+            format!(" fleet udp={udp}")
+        } else {
+            String::new()
+        };
         println!(
-            "  vehicle {id}: frontseat {} tcp={} fleet udp={udp}",
+            "  vehicle {id}: frontseat {} tcp={}{fleet}",
             e.vehicle, e.tcp
         );
     }
@@ -443,13 +461,13 @@ async fn interrupted() {
 }
 
 /// Replay's Table 3-style statistics over the logs (circumnavigation only) and its figures.
-fn replay_logs(logs: &[PathBuf], figures: &Path) -> anyhow::Result<String> {
+fn replay_logs(logs: &[PathBuf], test: &str, figures: &Path) -> anyhow::Result<String> {
     let options = StatsOptions {
         window: Window::Circumnavigating,
         keep_samples: true,
         ..StatsOptions::default()
     };
-    let found = stats_from_logs(logs, &[TEST_NAME.to_string()], options, false)?;
+    let found = stats_from_logs(logs, &[test.to_string()], options, false)?;
     let mut text = String::new();
     for report in &found.reports {
         if !report.is_clean() {
@@ -476,4 +494,141 @@ fn replay_logs(logs: &[PathBuf], figures: &Path) -> anyhow::Result<String> {
         let _ = writeln!(text, "  {}", path.display());
     }
     Ok(text)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use drivers::uvc_sim::SimVehicle;
+    use estimation::geodesy::{Geodetic, LocalFrame};
+
+    /// The simulator's own first truth row, read back through the executive's ENU frame, is the
+    /// mission's initial pose: position to a millimetre, heading to a microradian.
+    fn assert_sim_starts_at_mission_poses(text: &str) {
+        let (mission, facts) = MissionConfig::load(text).expect("mission");
+        let sim = sim_config(&mission, &facts, 40.0).expect("sim config");
+        let exec = mission.executive.as_ref().expect("executive");
+        let frame = LocalFrame::new(exec.origin.expect("origin")).expect("frame");
+        let ids = real_vehicle_ids(&mission);
+        assert_eq!(sim.vehicle.len(), ids.len());
+        assert_eq!(sim.time_scale, 40.0);
+        for (id, vc) in ids.iter().zip(&sim.vehicle) {
+            assert_eq!(vc.name, sim_name(*id));
+            assert!(vc.start_in_mission, "the executive commands from the start");
+            let index = mission.vehicles.iter().position(|v| v.id == *id).unwrap();
+            let pose = facts.initial_poses[index];
+            let mut vehicle = SimVehicle::new(vc.clone()).expect("sim vehicle");
+            // Motor off: a millisecond step moves it by nothing measurable.
+            let row = vehicle.step(1e-3);
+            let enu = frame.to_enu(&Geodetic::new(row.lat_deg, row.lon_deg, 0.0));
+            assert!(
+                (enu.e - pose.x).abs() < 1e-3 && (enu.n - pose.y).abs() < 1e-3,
+                "vehicle {id}: simulator at ({}, {}), mission pose ({}, {})",
+                enu.e,
+                enu.n,
+                pose.x,
+                pose.y
+            );
+            let yaw_error = (row.state.yaw - pose.theta).sin().abs();
+            assert!(
+                yaw_error < 1e-6,
+                "vehicle {id}: yaw {} vs {}",
+                row.state.yaw,
+                pose.theta
+            );
+        }
+    }
+
+    #[test]
+    fn built_in_demo_simulator_agrees_with_the_mission() {
+        assert_sim_starts_at_mission_poses(DEMO_CONFIG);
+    }
+
+    #[test]
+    fn a_vehicle_placed_by_the_seed_starts_where_the_allocation_put_it() {
+        let text = DEMO_CONFIG.replace("pose = { x = 14.0, y = -26.0, theta = 2.0 }\n", "");
+        assert_ne!(
+            text, DEMO_CONFIG,
+            "the demo config changed; update this test"
+        );
+        let (_, facts) = MissionConfig::load(&text).expect("mission");
+        assert_eq!(facts.placed, vec![false, false, true]);
+        assert_sim_starts_at_mission_poses(&text);
+    }
+
+    #[test]
+    fn virtual_vehicles_get_no_simulator() {
+        let text = include_str!("../../configs/table3-stationary.toml");
+        let (mission, facts) = MissionConfig::load(text).expect("mission");
+        let sim = sim_config(&mission, &facts, 10.0).expect("sim config");
+        let names: Vec<&str> = sim.vehicle.iter().map(|v| v.name.as_str()).collect();
+        assert_eq!(names, ["auv0"]);
+        assert_sim_starts_at_mission_poses(text);
+    }
+
+    #[test]
+    fn refuses_what_would_make_the_simulator_disagree() {
+        // One vehicle may take its origin from the first fix; the simulator needs it given.
+        let single = include_str!("../../configs/table2-single-target.toml");
+        let no_origin = single.replace(
+            "origin = { lat_deg = 40.3378, lon_deg = -74.6336, alt_m = 0.0 }",
+            "",
+        );
+        assert_ne!(
+            no_origin, single,
+            "the table2 config changed; update this test"
+        );
+        let (m, f) = MissionConfig::load(&no_origin).expect("mission");
+        let err = sim_config(&m, &f, 1.0).unwrap_err().to_string();
+        assert!(err.contains("executive.origin"), "{err}");
+        let high = DEMO_CONFIG.replace("alt_m = 0.0", "alt_m = 12.0");
+        let (m, f) = MissionConfig::load(&high).expect("mission");
+        let err = sim_config(&m, &f, 1.0).unwrap_err().to_string();
+        assert!(err.contains("alt_m = 12"), "{err}");
+    }
+
+    #[test]
+    fn wiring_points_each_vehicle_at_its_own_endpoints() {
+        let (mut mission, _) = MissionConfig::load(DEMO_CONFIG).expect("mission");
+        let ids = real_vehicle_ids(&mission);
+        assert_eq!(ids, [0, 1, 2]);
+        let tcp: Vec<SocketAddr> = ["127.0.0.1:41000", "127.0.0.1:41001", "127.0.0.1:41002"]
+            .iter()
+            .map(|a| a.parse().unwrap())
+            .collect();
+        let udp = free_udp_addresses(3).expect("ports");
+        let distinct: std::collections::BTreeSet<_> = udp.iter().collect();
+        assert_eq!(distinct.len(), 3, "{udp:?}");
+        wire_addresses(&mut mission, &ids, &tcp, &udp).expect("wire");
+        let exec = mission.executive.as_ref().unwrap();
+        for (i, id) in ids.iter().enumerate() {
+            let v = exec.vehicle(*id).unwrap();
+            assert_eq!(v.fleet_address, Some(udp[i]));
+            let fs = v.frontseat.as_ref().unwrap();
+            assert_eq!(
+                fs.transport,
+                TransportConfig::Tcp {
+                    address: tcp[i].to_string()
+                }
+            );
+        }
+        // Vehicle 1 sends to 0 and 2, at their new addresses.
+        let link = exec.fleet_link(1).expect("fleet link");
+        assert_eq!(link.bind, udp[1]);
+        assert_eq!(link.peers, vec![udp[0], udp[2]]);
+        // The run's TOML (stored in each log) reads back as the same mission, and holds no key.
+        let text = toml::to_string(&mission).expect("toml");
+        let back = MissionConfig::from_toml_str(&text).expect("reads back");
+        assert_eq!(back, mission);
+        assert!(text.contains("key_env"));
+    }
+
+    #[test]
+    fn keys_are_fresh_and_long() {
+        let (a, b) = (random_key(), random_key());
+        assert_eq!(a.len(), 64);
+        assert!(a.chars().all(|c| c.is_ascii_hexdigit()));
+        assert_ne!(a, b);
+        drivers::fleet::FleetKey::from_text(&a, "test").expect("a valid fleet key");
+    }
 }
