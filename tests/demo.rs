@@ -255,6 +255,26 @@ fn demo_runs_replays_and_cleans_up() {
             "vehicle {id}: sigma_rho {sigma_rho}"
         );
     }
+    // The ground-truth table: per vehicle, mean |rho| from the logs and from the simulator's
+    // true positions; GPS noise (0.5 m) makes the logged one no smaller than about the true one.
+    let truth_at = stdout
+        .iter()
+        .position(|l| l.starts_with("ground truth (simulator)"))
+        .unwrap_or_else(|| panic!("no ground-truth table in {stdout:#?}"));
+    for (i, id) in VEHICLES.iter().enumerate() {
+        let cols: Vec<&str> = stdout[truth_at + 2 + i].split_whitespace().collect();
+        assert_eq!(cols[0], id.to_string(), "{stdout:#?}");
+        let logged: f64 = cols[2].parse().expect("mean |rho| logged");
+        let truth: f64 = cols[3].parse().expect("mean |rho| true");
+        assert!(
+            truth.is_finite() && truth < 8.0,
+            "vehicle {id}: true mean |rho| {truth}"
+        );
+        assert!(
+            logged > 0.5 * truth,
+            "vehicle {id}: logged {logged} vs true {truth}"
+        );
+    }
     let figures: Vec<&String> = stdout.iter().filter(|l| l.ends_with(".png")).collect();
     assert!(!figures.is_empty(), "{stdout:#?}");
     for f in figures {

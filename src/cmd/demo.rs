@@ -109,7 +109,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             files.join(", ")
         );
     }
-    for path in &outcome.truth {
+    for (_, path) in &outcome.truth {
         println!("ground truth: {}", path.display());
     }
     if outcome.interrupted {
@@ -128,7 +128,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .and_then(|p| p.file_stem())
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| TEST_NAME.to_string());
-    let summary = replay_logs(&logs, &test, &args.out.join("figures"))?;
+    let summary = replay_logs(&logs, &test, &args.out.join("figures"), &outcome.truth)?;
     print!("{summary}");
     println!(
         "wall time {:.1} s ({} mission s at {}x)",
@@ -271,7 +271,8 @@ fn free_udp_addresses(n: usize) -> anyhow::Result<Vec<SocketAddr>> {
 /// What the fleet run left.
 struct Outcome {
     reports: Vec<(u32, RunReport)>,
-    truth: Vec<PathBuf>,
+    /// Each real vehicle's ground-truth CSV, by id.
+    truth: Vec<(u32, PathBuf)>,
     interrupted: bool,
 }
 
@@ -418,9 +419,10 @@ async fn run_fleet(
             }
         }
     }
-    let truth = endpoints
+    let truth = ids
         .iter()
-        .filter_map(|e| e.truth_csv.clone())
+        .zip(&endpoints)
+        .filter_map(|(id, e)| Some((*id, e.truth_csv.clone()?)))
         .collect();
     server
         .shutdown()
@@ -461,7 +463,12 @@ async fn interrupted() {
 }
 
 /// Replay's Table 3-style statistics over the logs (circumnavigation only) and its figures.
-fn replay_logs(logs: &[PathBuf], test: &str, figures: &Path) -> anyhow::Result<String> {
+fn replay_logs(
+    logs: &[PathBuf],
+    test: &str,
+    figures: &Path,
+    truth: &[(u32, PathBuf)],
+) -> anyhow::Result<String> {
     let options = StatsOptions {
         window: Window::Circumnavigating,
         keep_samples: true,
@@ -481,6 +488,7 @@ fn replay_logs(logs: &[PathBuf], test: &str, figures: &Path) -> anyhow::Result<S
         .collect();
     let _ = writeln!(text, "\nstatistics (replay, circumnavigation only):");
     text.push_str(&rows_to_table(&rows, false));
+    text.push_str(&truth_table(&found.tests, truth)?);
     std::fs::create_dir_all(figures)
         .with_context(|| format!("cannot create {}", figures.display()))?;
     let inputs: Vec<replay::plots::PlotInput<'_>> = found
@@ -492,6 +500,79 @@ fn replay_logs(logs: &[PathBuf], test: &str, figures: &Path) -> anyhow::Result<S
     let _ = writeln!(text, "figures:");
     for path in written {
         let _ = writeln!(text, "  {}", path.display());
+    }
+    Ok(text)
+}
+
+/// The simulator's true path of one vehicle: (t, x, y) from its ground-truth CSV.
+fn read_truth(path: &Path) -> anyhow::Result<Vec<(f64, f64, f64)>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut rows = Vec::new();
+    for (i, line) in text.lines().enumerate().skip(1) {
+        let mut cols = line.split(',').map(str::parse::<f64>);
+        match (cols.next(), cols.next(), cols.next()) {
+            (Some(Ok(t)), Some(Ok(x)), Some(Ok(y))) => rows.push((t, x, y)),
+            _ => bail!("{} line {}: not t,x,y,...: {line:?}", path.display(), i + 1),
+        }
+    }
+    Ok(rows)
+}
+
+/// The true position at `t`, linear between the two rows around it (rows are time-ordered).
+fn true_position(track: &[(f64, f64, f64)], t: f64) -> Option<(f64, f64)> {
+    let i = track.partition_point(|r| r.0 < t);
+    let (t1, x1, y1) = *track.get(i)?;
+    if t1 == t {
+        return Some((x1, y1));
+    }
+    let (t0, x0, y0) = *track.get(i.checked_sub(1)?)?;
+    let s = if t1 > t0 { (t - t0) / (t1 - t0) } else { 0.0 };
+    Some((x0 + s * (x1 - x0), y0 + s * (y1 - y0)))
+}
+
+/// Measured against true radius error at the same samples: replay's rho comes from the logged
+/// (noisy, late) fixes; the true one from the simulator's position at the fix's time of validity,
+/// to the same target. (Sample times count from each log's first record, a few milliseconds
+/// after the simulator's time 0: under a centimetre at these speeds.)
+fn truth_table(
+    tests: &[(String, replay::stats::VehicleStats)],
+    truth: &[(u32, PathBuf)],
+) -> anyhow::Result<String> {
+    use replay::stats::Moments;
+    let mut text = String::new();
+    let _ = writeln!(
+        text,
+        "\nground truth (simulator), same samples and targets:\n{:<8} {:>8} {:>20} {:>16} {:>18}",
+        "vehicle", "samples", "mean |rho| logged", "mean |rho| true", "sigma_rho true"
+    );
+    for (_, stats) in tests {
+        let Some((_, path)) = truth.iter().find(|(id, _)| id.to_string() == stats.name) else {
+            continue;
+        };
+        let track = read_truth(path)?;
+        let (mut logged, mut true_rho, mut true_abs) =
+            (Moments::default(), Moments::default(), Moments::default());
+        for sample in stats.samples.iter().filter(|s| s.circumnavigating) {
+            let Some((x, y)) = true_position(&track, sample.t) else {
+                continue;
+            };
+            let (tx, ty) = sample.target;
+            let rho = (x - tx).hypot(y - ty) - stats.r_des;
+            logged.push(sample.rho.abs());
+            true_rho.push(rho);
+            true_abs.push(rho.abs());
+        }
+        let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
+        let _ = writeln!(
+            text,
+            "{:<8} {:>8} {:>20} {:>16} {:>18}",
+            stats.name,
+            true_rho.count,
+            f(logged.mean()),
+            f(true_abs.mean()),
+            f(true_rho.std_population())
+        );
     }
     Ok(text)
 }
@@ -621,6 +702,29 @@ mod tests {
         let back = MissionConfig::from_toml_str(&text).expect("reads back");
         assert_eq!(back, mission);
         assert!(text.contains("key_env"));
+    }
+
+    #[test]
+    fn truth_is_read_and_interpolated() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("auv0-truth.csv");
+        std::fs::write(
+            &path,
+            "t,x,y,yaw\n0.0,1.0,2.0,0\n0.5,2.0,4.0,0\n1.0,2.0,6.0,0\n",
+        )
+        .unwrap();
+        let track = read_truth(&path).expect("truth");
+        assert_eq!(track.len(), 3);
+        assert_eq!(true_position(&track, 0.25), Some((1.5, 3.0)));
+        assert_eq!(true_position(&track, 0.75), Some((2.0, 5.0)));
+        assert_eq!(true_position(&track, 0.5), Some((2.0, 4.0)));
+        assert_eq!(true_position(&track, 0.0), Some((1.0, 2.0)));
+        // Outside the recorded span there is no truth.
+        assert_eq!(true_position(&track, -0.1), None);
+        assert_eq!(true_position(&track, 1.1), None);
+        std::fs::write(&path, "t,x,y\n0.0,nope,2.0\n").unwrap();
+        let err = read_truth(&path).unwrap_err().to_string();
+        assert!(err.contains("line 2"), "{err}");
     }
 
     #[test]
