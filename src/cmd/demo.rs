@@ -89,10 +89,29 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .enable_all()
         .build()
         .context("cannot start the tokio runtime")?;
-    let outcome = runtime.block_on(run_fleet(plan, &args.out, args.time_scale, duration));
+    let result = replay_after_run(&runtime, plan, &args, duration);
     // Whatever is left (a stuck task) goes with the runtime; its sockets close with it.
     runtime.shutdown_timeout(Duration::from_secs(2));
-    let outcome = outcome?;
+    let summary = result?;
+    print!("{summary}");
+    println!(
+        "wall time {:.1} s ({} mission s at {}x)",
+        started.elapsed().as_secs_f64(),
+        duration,
+        args.time_scale
+    );
+    Ok(())
+}
+
+/// Runs the fleet, prints what it left, then replays the logs; Ctrl-C stops either stage
+/// (the signal handler stays installed once taken, so the replay must listen for it too).
+fn replay_after_run(
+    runtime: &tokio::runtime::Runtime,
+    plan: Plan,
+    args: &Args,
+    duration: f64,
+) -> anyhow::Result<String> {
+    let outcome = runtime.block_on(run_fleet(plan, &args.out, args.time_scale, duration))?;
 
     for (id, report) in &outcome.reports {
         let files: Vec<String> = report
@@ -128,15 +147,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .and_then(|p| p.file_stem())
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| TEST_NAME.to_string());
-    let summary = replay_logs(&logs, &test, &args.out.join("figures"), &outcome.truth)?;
-    print!("{summary}");
-    println!(
-        "wall time {:.1} s ({} mission s at {}x)",
-        started.elapsed().as_secs_f64(),
-        duration,
-        args.time_scale
-    );
-    Ok(())
+    let figures = args.out.join("figures");
+    let truth = outcome.truth;
+    runtime.block_on(async move {
+        let replay =
+            tokio::task::spawn_blocking(move || replay_logs(&logs, &test, &figures, &truth));
+        tokio::select! {
+            done = replay => done.context("the replay task failed")?,
+            _ = interrupted() => bail!("interrupted during replay; the logs above are complete"),
+        }
+    })
 }
 
 /// The mission made concrete for this run: real vehicles, their simulator, ports and key.
