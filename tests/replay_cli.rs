@@ -77,9 +77,12 @@ fn circle_log(dir: &Path) -> PathBuf {
                 beta: None,
                 gamma: None,
                 e: None,
+                e_next: None,
                 v: 0.5,
                 omega: 0.0,
                 order_index: Some(0),
+                cluster: Some(0),
+                guard: None,
                 compute_us: 1.0,
             };
             w.write(t, t, &c).unwrap();
