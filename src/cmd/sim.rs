@@ -59,7 +59,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             &config,
             &text,
             &facts.allocation,
-            mission::sim_log::DEFAULT_ORIGIN,
+            config
+                .executive
+                .as_ref()
+                .and_then(|e| e.origin)
+                .unwrap_or(mission::sim_log::DEFAULT_ORIGIN),
             std::time::SystemTime::now(),
         )?;
         log.targets(0.0, &facts.targets)?;
