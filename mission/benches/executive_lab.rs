@@ -51,6 +51,7 @@ fn main() {
                 pty: false,
                 truth_dir: None,
                 faults: Vec::new(),
+                truth_tx: None,
             },
         )
         .await
