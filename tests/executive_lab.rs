@@ -135,7 +135,6 @@ fn breach_window(messages: &[replay::read::LogMessage], what: &str) -> (f64, Opt
         .iter()
         .filter(|(t, _)| *t > raised + 1.5 && cleared.is_none_or(|c| *t < c - 0.5))
         .collect();
-    assert!(!during.is_empty(), "no periods during the {what:?} breach");
     assert!(
         during.iter().all(|(_, k)| k == "stop"),
         "commanded during the {what:?} breach: {during:?}"
@@ -156,6 +155,11 @@ fn stale_fix_and_frontseat_error_stop_commanding_and_clear() {
     for what in ["fix stale", "frontseat safety error"] {
         let (raised, cleared) = breach_window(&messages, what);
         let cleared = cleared.unwrap_or_else(|| panic!("{what:?} never cleared"));
+        // The faults last 30 s: the breach must have spanned many periods.
+        assert!(
+            cleared - raised > 10.0,
+            "{what:?} lasted only {raised:.1}..{cleared:.1}"
+        );
         let resumed = commands(&messages)
             .iter()
             .any(|(t, k)| *t > cleared && k == "omp");
@@ -182,6 +186,14 @@ fn leaving_the_region_stops_commanding_for_good() {
         after.is_empty(),
         "commanded after the latched breach: {after:?}"
     );
+    let periods_after = commands(&messages)
+        .iter()
+        .filter(|(t, _)| *t > raised + 1.5)
+        .count();
+    assert!(
+        periods_after > 20,
+        "only {periods_after} periods after the breach"
+    );
 }
 
 /// A standoff breach (min standoff 9 m > R_des: the circle itself breaches it) stops commanding.
@@ -196,6 +208,14 @@ fn standoff_breach_stops_commanding() {
     assert!(
         after.is_empty(),
         "commanded after the latched breach: {after:?}"
+    );
+    let periods_after = commands(&messages)
+        .iter()
+        .filter(|(t, _)| *t > raised + 1.5)
+        .count();
+    assert!(
+        periods_after > 20,
+        "only {periods_after} periods after the breach"
     );
 }
 
