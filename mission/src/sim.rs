@@ -12,6 +12,7 @@ use crate::agent::{MissionState, OwnState, PeerState, VehicleAgent};
 use crate::allocation::Allocation;
 use crate::config::{ConfigError, Facts, MissionConfig, Tolerances};
 use crate::geometry::{wrap_pi, Pose};
+use crate::schedule::{Jump, TargetSchedule};
 use crate::targets::{Target, TargetSet};
 
 /// The header of trajectory.csv.
@@ -197,14 +198,8 @@ pub struct Simulation {
     /// The last command (v, omega): the pure sim's "estimate" of the vehicle's motion.
     motion: Vec<(f64, f64)>,
     states: Vec<MissionState>,
-    targets: TargetSet,
-    /// For each target, its group in the file (jumps move a group).
-    target_group: Vec<usize>,
-    /// Pending jumps (t, group, to), by time.
-    jumps: Vec<(f64, usize, [f64; 2])>,
-    next_jump: usize,
-    moving: bool,
-    groups: Vec<Vec<usize>>,
+    /// The targets over time (eq. 27 motion and the configured jumps), shared with the executive.
+    schedule: TargetSchedule,
     step: u64,
     rows: Vec<Row>,
     trackers: Vec<Tracker>,
@@ -221,31 +216,35 @@ impl Simulation {
     /// A simulation from a config and the facts `config.check()` gave.
     pub fn with_facts(config: &MissionConfig, facts: Facts) -> Self {
         let agents = facts.agents(config);
-        let groups = facts.allocation.groups();
-        let targets = TargetSet::with_groups(facts.targets.clone(), &groups);
-        let moving = facts.targets.iter().any(|t| t.v != 0.0);
-        let mut jumps: Vec<(f64, usize, [f64; 2])> = config
+        let jumps = config
             .targets
             .iter()
             .enumerate()
-            .flat_map(|(g, tg)| tg.jumps.iter().map(move |j| (j.t, g, j.to)))
+            .flat_map(|(g, tg)| {
+                tg.jumps.iter().map(move |j| Jump {
+                    t: j.t,
+                    group: g,
+                    to: j.to,
+                })
+            })
             .collect();
-        jumps.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let schedule = TargetSchedule::new(
+            0.0,
+            facts.targets.clone(),
+            facts.target_group.clone(),
+            facts.allocation.groups(),
+            jumps,
+        );
         let n = config.n();
         let states = agents.iter().map(|a| a.state()).collect();
         Self {
             config: config.clone(),
-            target_group: facts.target_group.clone(),
             poses: facts.initial_poses.clone(),
             facts,
             agents,
             motion: vec![(0.0, 0.0); n],
             states,
-            targets,
-            jumps,
-            next_jump: 0,
-            moving,
-            groups,
+            schedule,
             step: 0,
             rows: Vec::with_capacity(n),
             trackers: vec![Tracker::new(); n],
@@ -282,7 +281,7 @@ impl Simulation {
 
     /// Current targets and their search structure.
     pub fn targets(&self) -> &TargetSet {
-        &self.targets
+        self.schedule.set()
     }
 
     /// The derived facts (allocation, margins, initial state).
@@ -297,41 +296,14 @@ impl Simulation {
 
     /// The distance from (x, y) to the nearest target of any cluster.
     pub fn nearest_target_distance(&self, x: f64, y: f64) -> f64 {
-        (0..self.targets.group_count())
-            .filter_map(|g| self.targets.nearest(g, x, y))
+        let targets = self.schedule.set();
+        (0..targets.group_count())
+            .filter_map(|g| targets.nearest(g, x, y))
             .map(|j| {
-                let t = self.targets.targets()[j];
+                let t = targets.targets()[j];
                 (t.x - x).hypot(t.y - y)
             })
             .fold(f64::INFINITY, f64::min)
-    }
-
-    fn apply_jumps(&mut self, now: f64) -> bool {
-        let mut changed = false;
-        while let Some(&(t, g, to)) = self.jumps.get(self.next_jump) {
-            // Half a step of slack so a jump at t lands on the step nearest t.
-            if t > now + 0.5 * self.config.control.dt {
-                break;
-            }
-            self.next_jump += 1;
-            let mut pts: Vec<Target> = self.targets.targets().to_vec();
-            let idx: Vec<usize> = (0..pts.len())
-                .filter(|&j| self.target_group[j] == g)
-                .collect();
-            if idx.is_empty() {
-                continue;
-            }
-            let n = idx.len() as f64;
-            let cx = idx.iter().map(|&j| pts[j].x).sum::<f64>() / n;
-            let cy = idx.iter().map(|&j| pts[j].y).sum::<f64>() / n;
-            for &j in &idx {
-                pts[j].x += to[0] - cx;
-                pts[j].y += to[1] - cy;
-            }
-            self.targets = TargetSet::with_groups(pts, &self.groups);
-            changed = true;
-        }
-        changed
     }
 
     /// One control period: jumps due, every agent's step at time t (all seeing the same peer
@@ -340,7 +312,8 @@ impl Simulation {
     pub fn step(&mut self) -> &[Row] {
         let dt = self.config.control.dt;
         let now = self.time();
-        self.apply_jumps(now);
+        // Half a step of slack so a jump at t lands on the step nearest t.
+        self.schedule.apply_jumps(now, 0.5 * dt);
 
         self.peers.clear();
         for (i, agent) in self.agents.iter().enumerate() {
@@ -366,7 +339,7 @@ impl Simulation {
                 v: v_est,
                 omega: omega_est,
             };
-            let out = self.agents[i].step(now, &own, &self.peers, &self.targets);
+            let out = self.agents[i].step(now, &own, &self.peers, self.schedule.set());
             let row = Row {
                 t: now,
                 vehicle: self.agents[i].id,
@@ -396,13 +369,7 @@ impl Simulation {
                 theta: p.theta + row.omega * dt,
             };
         }
-        if self.moving {
-            let mut pts = self.targets.targets().to_vec();
-            for t in &mut pts {
-                t.step(dt);
-            }
-            self.targets = TargetSet::with_groups(pts, &self.groups);
-        }
+        self.schedule.step(dt);
         self.step += 1;
         &self.rows
     }
