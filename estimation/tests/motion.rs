@@ -730,3 +730,103 @@ fn both_follow_a_change_of_speed_and_turn_rate() {
         "max |error| (v, omega) after 130 s {worst_after:?}; |v error| at 105 s {err_at_105:?}"
     );
 }
+
+/// A water current carries the paper's circle: fixes see the circle through the water plus
+/// the drift c t, the compass only the heading. Sensors as `field_like` without dropouts.
+/// With `max_current_mps` set the EKF finds the current (measured errors at most 0.02 m/s after
+/// 150 s over three seeds; bound 0.03 m/s, under a third of the 0.1 m/s current) and its course
+/// over ground follows the true one (measured RMS 0.019-0.022 rad, bound 0.035, against up to
+/// 0.18 rad between heading and course); without it the current stays exactly zero, and the
+/// position 3 s ahead (what lag compensation acts on) is worse (measured 1.0-1.1 m against
+/// 0.5-0.7 m with it). The streams are seeded, so the run is deterministic.
+#[test]
+fn the_kalman_filter_estimates_a_water_current() {
+    let current = [0.08, 0.06];
+    let truth = Arc::PAPER_CIRCLE;
+    let ground = |t: f64| {
+        let (x, y, yaw) = truth.pose(t);
+        let velocity = (
+            truth.v * yaw.cos() + current[0],
+            truth.v * yaw.sin() + current[1],
+        );
+        (x + current[0] * t, y + current[1] * t, velocity)
+    };
+    let with_current = KalmanConfig {
+        max_current_mps: 0.5,
+        current_noise: 1e-6,
+        ..ekf_config()
+    };
+    for seed in SEEDS {
+        let sensors = Sensors {
+            full_dropouts: Vec::new(),
+            fix_dropouts: Vec::new(),
+            ..Sensors::field_like(seed)
+        };
+        let stream: Vec<Delivery> = sensors
+            .stream(&truth)
+            .into_iter()
+            .map(|mut d| {
+                if let Sample::Fix(f) = &mut d.sample {
+                    f.x += current[0] * f.t;
+                    f.y += current[1] * f.t;
+                }
+                d
+            })
+            .collect();
+        let mut plain = ekf();
+        let mut drifting = Kalman::new(with_current.clone()).unwrap();
+        let (mut course_sq, mut ahead_plain_sq, mut ahead_drifting_sq, mut n) =
+            (0.0, 0.0, 0.0, 0usize);
+        for d in &stream {
+            feed(&mut plain, d);
+            feed(&mut drifting, d);
+            if d.arrival < 150.0 || d.arrival > sensors.duration_s - 3.0 {
+                continue;
+            }
+            let (Some(p), Some(m)) = (plain.estimate(d.arrival), drifting.estimate(d.arrival))
+            else {
+                continue;
+            };
+            assert_eq!(
+                p.current,
+                [0.0, 0.0],
+                "seed {seed}: unestimated current moved"
+            );
+            let error =
+                ((m.current[0] - current[0]).powi(2) + (m.current[1] - current[1]).powi(2)).sqrt();
+            assert!(
+                error < 0.03,
+                "seed {seed}, t = {:.1}: current {:?} against {current:?}",
+                d.arrival,
+                m.current
+            );
+            let (_, _, (ve, vn)) = ground(d.arrival);
+            let (course, _) = m.course_over_ground();
+            course_sq += estimation::heading::angle_diff(course, vn.atan2(ve)).powi(2);
+            let (x3, y3, _) = ground(d.arrival + 3.0);
+            let miss = |e: estimation::motion::MotionEstimate| (e.x - x3).hypot(e.y - y3);
+            ahead_plain_sq += miss(plain.predict(d.arrival + 3.0).unwrap()).powi(2);
+            ahead_drifting_sq += miss(drifting.predict(d.arrival + 3.0).unwrap()).powi(2);
+            n += 1;
+        }
+        assert!(n > 100, "seed {seed}: only {n} samples");
+        let rms = |sq: f64| (sq / n as f64).sqrt();
+        eprintln!(
+            "seed {seed}: course RMS {:.4} rad; 3 s ahead RMS {:.3} m with the current, {:.3} m without",
+            rms(course_sq),
+            rms(ahead_drifting_sq),
+            rms(ahead_plain_sq)
+        );
+        assert!(
+            rms(course_sq) < 0.035,
+            "seed {seed}: course RMS {:.4}",
+            rms(course_sq)
+        );
+        assert!(
+            rms(ahead_drifting_sq) < rms(ahead_plain_sq),
+            "seed {seed}: 3 s ahead {:.3} m with the current, {:.3} m without",
+            rms(ahead_drifting_sq),
+            rms(ahead_plain_sq)
+        );
+    }
+}

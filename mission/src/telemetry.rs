@@ -310,6 +310,10 @@ pub struct MotionEstimate {
     pub omega: f64,
     /// Covariance of (x, y, yaw, v, omega), row-major 25 values, if the estimator has one.
     pub covariance: Option<Vec<f64>>,
+    /// Estimated water current [east, north], m/s ([0, 0] when not estimated); the speed over
+    /// ground is v along the heading plus this.
+    #[serde(default)]
+    pub current_mps: [f64; 2],
     /// Estimator kind ("decaying_weights", "kalman").
     pub estimator: String,
 }

@@ -1,4 +1,5 @@
-//! Reading field logs: tolerant MCAP reading, Table 2/3 statistics, figures, CSV export, actuator calibration.
+//! Reading field logs: tolerant MCAP reading, Table 2/3 statistics, figures, CSV export, actuator
+//! calibration, and comparison with a simulator's ground truth.
 
 pub mod calibrate;
 pub mod export;
@@ -6,3 +7,4 @@ pub mod figures;
 pub mod plots;
 pub mod read;
 pub mod stats;
+pub mod truth;

@@ -28,6 +28,9 @@ use mission::targets::{Target, TargetSet};
 pub enum Window {
     /// Only while the logged control state says the vehicle is circumnavigating (default).
     Circumnavigating,
+    /// While circumnavigating and at least `from` seconds after the start of the log (the
+    /// settled part of a run, without the first approach's transient).
+    CircumnavigatingFrom { from: f64 },
     /// Seconds from the start of the vehicle's log, inclusive, whatever the state.
     Range { from: f64, to: f64 },
     /// Everything.
@@ -188,6 +191,8 @@ pub struct VehicleStats {
     pub last_targets: Vec<(f64, f64)>,
     /// The vehicle's R_des.
     pub r_des: f64,
+    /// Its circling direction.
+    pub direction: Direction,
 }
 
 /// The items just before and just after a time.
@@ -376,6 +381,7 @@ impl StatsEngine {
                 first_targets: Vec::new(),
                 last_targets: Vec::new(),
                 r_des: params.r_des,
+                direction: params.direction,
             },
             params,
             start: None,
@@ -489,6 +495,7 @@ impl StatsEngine {
         let circumnavigating = control.is_some_and(|c| c.circumnavigating);
         let inside = match options.window {
             Window::Circumnavigating => circumnavigating,
+            Window::CircumnavigatingFrom { from } => circumnavigating && t - start >= from,
             Window::Range { from, to } => (from..=to).contains(&(t - start)),
             Window::All => true,
         };

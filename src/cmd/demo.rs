@@ -39,6 +39,15 @@ pub struct Args {
     /// Another mission file with an [executive] table (default: the built-in configs/demo.toml).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// The simulated vehicles' physics and sensors (a TOML file of uvc-sim's `[vehicle.model]`
+    /// keys: lags, current, GPS period, latency and noise, compass noise), for every vehicle;
+    /// default: uvc-sim's defaults (3 s lags, 1 Hz GPS 1 s late with 0.5 m noise, no current).
+    #[arg(long)]
+    sim_model: Option<PathBuf>,
+    /// Statistics only from this many mission seconds on (still only while circling), to leave
+    /// out the first approach's transient.
+    #[arg(long, default_value_t = 0.0)]
+    settle: f64,
 }
 
 /// The test name in the statistics table and the figure names, for the built-in mission.
@@ -72,10 +81,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .check()
         .map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
     let duration = args.duration.unwrap_or(mission.duration);
+    if !(args.settle.is_finite() && args.settle >= 0.0 && args.settle < duration) {
+        bail!(
+            "--settle {} must be a number of seconds in [0, {duration}) (the run's duration)",
+            args.settle
+        );
+    }
     if !(duration.is_finite() && duration > 0.0) {
         bail!("--duration {duration} must be a finite number of seconds > 0");
     }
-    let plan = Plan::new(mission, &facts, args.time_scale)?;
+    let model = match &args.sim_model {
+        Some(path) => read_sim_model(path)?,
+        None => uvc_sim::ModelParams::default(),
+    };
+    let plan = Plan::new(mission, &facts, args.time_scale, model)?;
 
     // The key goes only into this process's environment, before any other thread starts.
     if let Some(name) = &plan.key_env {
@@ -149,9 +168,11 @@ fn replay_after_run(
         .unwrap_or_else(|| TEST_NAME.to_string());
     let figures = args.out.join("figures");
     let truth = outcome.truth;
+    let settle = args.settle;
     runtime.block_on(async move {
-        let replay =
-            tokio::task::spawn_blocking(move || replay_logs(&logs, &test, &figures, &truth));
+        let replay = tokio::task::spawn_blocking(move || {
+            replay_logs(&logs, &test, &figures, &truth, settle)
+        });
         tokio::select! {
             done = replay => done.context("the replay task failed")?,
             _ = interrupted() => bail!("interrupted during replay; the logs above are complete"),
@@ -170,7 +191,12 @@ struct Plan {
 }
 
 impl Plan {
-    fn new(mission: MissionConfig, facts: &Facts, time_scale: f64) -> anyhow::Result<Plan> {
+    fn new(
+        mission: MissionConfig,
+        facts: &Facts,
+        time_scale: f64,
+        model: uvc_sim::ModelParams,
+    ) -> anyhow::Result<Plan> {
         let exec = mission
             .executive
             .as_ref()
@@ -181,7 +207,7 @@ impl Plan {
                 "the demo needs key_env in [executive.fleet] (it puts a fresh key there)",
             )?),
         };
-        let sim = sim_config(&mission, facts, time_scale)?;
+        let sim = sim_config(&mission, facts, time_scale, model)?;
         let ids = real_vehicle_ids(&mission);
         Ok(Plan {
             mission,
@@ -215,6 +241,7 @@ pub fn sim_config(
     mission: &MissionConfig,
     facts: &Facts,
     time_scale: f64,
+    model: uvc_sim::ModelParams,
 ) -> anyhow::Result<SimConfig> {
     let exec = mission
         .executive
@@ -252,6 +279,7 @@ pub fn sim_config(
             start_in_mission: true,
             seed: mission.seed.wrapping_add(u64::from(id)),
             actuator: exec.actuator.clone(),
+            model: model.clone(),
             ..uvc_sim::VehicleConfig::default()
         });
     }
@@ -265,6 +293,18 @@ pub fn sim_config(
     };
     sim.validate()?;
     Ok(sim)
+}
+
+/// The `--sim-model` file: uvc-sim's `[vehicle.model]` keys, every one checked.
+fn read_sim_model(path: &Path) -> anyhow::Result<uvc_sim::ModelParams> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let model: uvc_sim::ModelParams = toml::from_str(&text)
+        .with_context(|| format!("{}: not a simulator model", path.display()))?;
+    model
+        .validate()
+        .with_context(|| format!("{}: bad simulator model", path.display()))?;
+    Ok(model)
 }
 
 /// 32 random bytes as hex: a fresh fleet key for one run.
@@ -482,15 +522,21 @@ async fn interrupted() {
     }
 }
 
-/// Replay's Table 3-style statistics over the logs (circumnavigation only) and its figures.
+/// Replay's Table 3-style statistics over the logs (circumnavigation only, from `settle_s` on)
+/// and its figures.
 fn replay_logs(
     logs: &[PathBuf],
     test: &str,
     figures: &Path,
     truth: &[(u32, PathBuf)],
+    settle_s: f64,
 ) -> anyhow::Result<String> {
     let options = StatsOptions {
-        window: Window::Circumnavigating,
+        window: if settle_s > 0.0 {
+            Window::CircumnavigatingFrom { from: settle_s }
+        } else {
+            Window::Circumnavigating
+        },
         keep_samples: true,
         ..StatsOptions::default()
     };
@@ -506,9 +552,14 @@ fn replay_logs(
         .iter()
         .map(|(name, s)| TestRow::new(name, s))
         .collect();
-    let _ = writeln!(text, "\nstatistics (replay, circumnavigation only):");
+    let window = if settle_s > 0.0 {
+        format!("circumnavigation from {settle_s} s on")
+    } else {
+        "circumnavigation only".to_string()
+    };
+    let _ = writeln!(text, "\nstatistics (replay, {window}):");
     text.push_str(&rows_to_table(&rows, false));
-    text.push_str(&truth_table(&found.tests, truth)?);
+    text.push_str(&truth_table(&found.tests, truth, settle_s)?);
     std::fs::create_dir_all(figures)
         .with_context(|| format!("cannot create {}", figures.display()))?;
     let inputs: Vec<replay::plots::PlotInput<'_>> = found
@@ -524,74 +575,43 @@ fn replay_logs(
     Ok(text)
 }
 
-/// The simulator's true path of one vehicle: (t, x, y) from its ground-truth CSV.
-fn read_truth(path: &Path) -> anyhow::Result<Vec<(f64, f64, f64)>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let mut rows = Vec::new();
-    for (i, line) in text.lines().enumerate().skip(1) {
-        let mut cols = line.split(',').map(str::parse::<f64>);
-        match (cols.next(), cols.next(), cols.next()) {
-            (Some(Ok(t)), Some(Ok(x)), Some(Ok(y))) => rows.push((t, x, y)),
-            _ => bail!("{} line {}: not t,x,y,...: {line:?}", path.display(), i + 1),
-        }
-    }
-    Ok(rows)
-}
-
-/// The true position at `t`, linear between the two rows around it (rows are time-ordered).
-fn true_position(track: &[(f64, f64, f64)], t: f64) -> Option<(f64, f64)> {
-    let i = track.partition_point(|r| r.0 < t);
-    let (t1, x1, y1) = *track.get(i)?;
-    if t1 == t {
-        return Some((x1, y1));
-    }
-    let (t0, x0, y0) = *track.get(i.checked_sub(1)?)?;
-    let s = if t1 > t0 { (t - t0) / (t1 - t0) } else { 0.0 };
-    Some((x0 + s * (x1 - x0), y0 + s * (y1 - y0)))
-}
-
-/// Measured against true radius error at the same samples: replay's rho comes from the logged
-/// (noisy, late) fixes; the true one from the simulator's position at the fix's time of validity,
-/// to the same target. (Sample times count from each log's first record, a few milliseconds
-/// after the simulator's time 0: under a centimetre at these speeds.)
+/// Replay's samples against the simulator's ground truth ([`replay::truth`]): the same samples
+/// and targets, the true pose at the fix's time of validity. (Sample times count from each log's
+/// first record, a few milliseconds after the simulator's time 0: under a centimetre here.)
 fn truth_table(
     tests: &[(String, replay::stats::VehicleStats)],
     truth: &[(u32, PathBuf)],
+    settle_s: f64,
 ) -> anyhow::Result<String> {
-    use replay::stats::Moments;
     let mut text = String::new();
     let _ = writeln!(
         text,
-        "\nground truth (simulator), same samples and targets:\n{:<8} {:>8} {:>20} {:>16} {:>18}",
-        "vehicle", "samples", "mean |rho| logged", "mean |rho| true", "sigma_rho true"
+        "\nground truth (simulator), same samples and targets:\n{:<8} {:>8} {:>18} {:>16} {:>15} {:>16} {:>13}",
+        "vehicle",
+        "samples",
+        "mean |rho| logged",
+        "mean |rho| true",
+        "sigma_rho true",
+        "mean |beta| true",
+        "mean |e|"
     );
     for (_, stats) in tests {
         let Some((_, path)) = truth.iter().find(|(id, _)| id.to_string() == stats.name) else {
             continue;
         };
-        let track = read_truth(path)?;
-        let (mut logged, mut true_rho, mut true_abs) =
-            (Moments::default(), Moments::default(), Moments::default());
-        for sample in stats.samples.iter().filter(|s| s.circumnavigating) {
-            let Some((x, y)) = true_position(&track, sample.t) else {
-                continue;
-            };
-            let (tx, ty) = sample.target;
-            let rho = (x - tx).hypot(y - ty) - stats.r_des;
-            logged.push(sample.rho.abs());
-            true_rho.push(rho);
-            true_abs.push(rho.abs());
-        }
+        let track = replay::truth::TruthTrack::read_csv(path)?;
+        let c = replay::truth::compare(stats, &track, settle_s);
         let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
         let _ = writeln!(
             text,
-            "{:<8} {:>8} {:>20} {:>16} {:>18}",
+            "{:<8} {:>8} {:>18} {:>16} {:>15} {:>16} {:>13}",
             stats.name,
-            true_rho.count,
-            f(logged.mean()),
-            f(true_abs.mean()),
-            f(true_rho.std_population())
+            c.true_rho.count,
+            f(c.logged_abs_rho.mean()),
+            f(c.true_abs_rho.mean()),
+            f(c.true_rho.std_population()),
+            f(c.true_abs_beta.mean()),
+            f(c.abs_phase_error.mean())
         );
     }
     Ok(text)
@@ -607,7 +627,7 @@ mod tests {
     /// mission's initial pose: position to a millimetre, heading to a microradian.
     fn assert_sim_starts_at_mission_poses(text: &str) {
         let (mission, facts) = MissionConfig::load(text).expect("mission");
-        let sim = sim_config(&mission, &facts, 40.0).expect("sim config");
+        let sim = sim_config(&mission, &facts, 40.0, Default::default()).expect("sim config");
         let exec = mission.executive.as_ref().expect("executive");
         let frame = LocalFrame::new(exec.origin.expect("origin")).expect("frame");
         let ids = real_vehicle_ids(&mission);
@@ -661,7 +681,7 @@ mod tests {
     fn virtual_vehicles_get_no_simulator() {
         let text = include_str!("../../configs/table3-stationary.toml");
         let (mission, facts) = MissionConfig::load(text).expect("mission");
-        let sim = sim_config(&mission, &facts, 10.0).expect("sim config");
+        let sim = sim_config(&mission, &facts, 10.0, Default::default()).expect("sim config");
         let names: Vec<&str> = sim.vehicle.iter().map(|v| v.name.as_str()).collect();
         assert_eq!(names, ["auv0"]);
         assert_sim_starts_at_mission_poses(text);
@@ -680,11 +700,15 @@ mod tests {
             "the table2 config changed; update this test"
         );
         let (m, f) = MissionConfig::load(&no_origin).expect("mission");
-        let err = sim_config(&m, &f, 1.0).unwrap_err().to_string();
+        let err = sim_config(&m, &f, 1.0, Default::default())
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("executive.origin"), "{err}");
         let high = DEMO_CONFIG.replace("alt_m = 0.0", "alt_m = 12.0");
         let (m, f) = MissionConfig::load(&high).expect("mission");
-        let err = sim_config(&m, &f, 1.0).unwrap_err().to_string();
+        let err = sim_config(&m, &f, 1.0, Default::default())
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("alt_m = 12"), "{err}");
     }
 
@@ -722,29 +746,6 @@ mod tests {
         let back = MissionConfig::from_toml_str(&text).expect("reads back");
         assert_eq!(back, mission);
         assert!(text.contains("key_env"));
-    }
-
-    #[test]
-    fn truth_is_read_and_interpolated() {
-        let dir = tempfile::tempdir().expect("tempdir");
-        let path = dir.path().join("auv0-truth.csv");
-        std::fs::write(
-            &path,
-            "t,x,y,yaw\n0.0,1.0,2.0,0\n0.5,2.0,4.0,0\n1.0,2.0,6.0,0\n",
-        )
-        .unwrap();
-        let track = read_truth(&path).expect("truth");
-        assert_eq!(track.len(), 3);
-        assert_eq!(true_position(&track, 0.25), Some((1.5, 3.0)));
-        assert_eq!(true_position(&track, 0.75), Some((2.0, 5.0)));
-        assert_eq!(true_position(&track, 0.5), Some((2.0, 4.0)));
-        assert_eq!(true_position(&track, 0.0), Some((1.0, 2.0)));
-        // Outside the recorded span there is no truth.
-        assert_eq!(true_position(&track, -0.1), None);
-        assert_eq!(true_position(&track, 1.1), None);
-        std::fs::write(&path, "t,x,y\n0.0,nope,2.0\n").unwrap();
-        let err = read_truth(&path).unwrap_err().to_string();
-        assert!(err.contains("line 2"), "{err}");
     }
 
     #[test]

@@ -288,6 +288,8 @@ impl MotionEstimator for DecayingWeights {
             v,
             omega,
             covariance: None,
+            // the secants measure speed over ground: any current is already in v
+            current: [0.0, 0.0],
             last_fix_t: fix.t,
             last_heading_t: heading.t,
         })

@@ -1,6 +1,12 @@
-//! An extended Kalman filter on the unicycle state (x, y, yaw, v, omega) that fuses fixes and
-//! headings at their own times of validity (late samples roll the filter back and re-propagate)
-//! and predicts ahead from the commands already issued.
+//! An extended Kalman filter on the unicycle state (x, y, yaw, v, omega), optionally with the
+//! water current (east, north) that carries the vehicle, that fuses fixes and headings at their own
+//! times of validity (late samples roll the filter back and re-propagate) and predicts ahead from
+//! the commands already issued.
+//!
+//! Current model: the vehicle moves at v along its heading through the water, and the water moves
+//! at a slowly varying (random-walk) current; fixes see the sum, the compass only the heading, so
+//! circling makes the current observable. With `max_current_mps = 0` (the default) the current
+//! states stay exactly zero and the filter is the plain unicycle one.
 //!
 //! Command model: after a delay `delay_s`, v and omega approach the commanded values as a first
 //! order lag with time constant `time_constant_s` (dv/dt = (v_cmd(t - delay) - v) / tau). With
@@ -11,7 +17,7 @@
 
 use std::collections::VecDeque;
 
-use nalgebra::{Matrix2, Matrix5, RowVector5, SMatrix, Vector2, Vector5};
+use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 use serde::{Deserialize, Serialize};
 
 use super::{
@@ -32,6 +38,13 @@ const Y: usize = 1;
 const YAW: usize = 2;
 const V: usize = 3;
 const OMEGA: usize = 4;
+const CURRENT_E: usize = 5;
+const CURRENT_N: usize = 6;
+/// The state's size: the unicycle's five plus the current's two.
+const N: usize = 7;
+
+type State = SVector<f64, N>;
+type Covariance = SMatrix<f64, N, N>;
 
 /// How the vehicle responds to a command (see the module doc).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -86,6 +99,11 @@ pub struct KalmanConfig {
     /// Whether the filter's own propagation uses the commands (predict always does).
     pub fuse_commands: bool,
     pub command: CommandResponse,
+    /// Largest believable water current (m/s); sets the current's initial uncertainty. 0: the
+    /// current is not estimated (taken as zero).
+    pub max_current_mps: f64,
+    /// Spectral density of white noise on the current's rate of change (m^2/s^3).
+    pub current_noise: f64,
 }
 
 impl Default for KalmanConfig {
@@ -106,6 +124,8 @@ impl Default for KalmanConfig {
             history_s: 10.0,
             fuse_commands: true,
             command: CommandResponse::default(),
+            max_current_mps: 0.0,
+            current_noise: 1e-6,
         }
     }
 }
@@ -126,6 +146,8 @@ impl KalmanConfig {
         positive("history_s", self.history_s)?;
         non_negative("command.delay_s", self.command.delay_s)?;
         positive("command.time_constant_s", self.command.time_constant_s)?;
+        non_negative("max_current_mps", self.max_current_mps)?;
+        non_negative("current_noise", self.current_noise)?;
         let latency = self.fix_latency_s.max(self.heading_latency_s);
         if self.history_s <= latency {
             return Err(ConfigError {
@@ -142,8 +164,8 @@ impl KalmanConfig {
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Snapshot {
     t: f64,
-    x: Vector5<f64>,
-    p: Matrix5<f64>,
+    x: State,
+    p: Covariance,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -246,14 +268,19 @@ impl Kalman {
                 1.0
             };
             let (v_target, omega_target) = cmd.unwrap_or((v, omega));
-            let next = Vector5::new(
-                x[X] + v * dt * c_m,
-                x[Y] + v * dt * s_m,
+            let (current_e, current_n) = (x[CURRENT_E], x[CURRENT_N]);
+            let next = State::from([
+                x[X] + (v * c_m + current_e) * dt,
+                x[Y] + (v * s_m + current_n) * dt,
                 wrap_pi(yaw + omega * dt),
                 v_target + (v - v_target) * lag,
                 omega_target + (omega - omega_target) * lag,
-            );
-            let mut f = Matrix5::identity();
+                current_e,
+                current_n,
+            ]);
+            let mut f = Covariance::identity();
+            f[(X, CURRENT_E)] = dt;
+            f[(Y, CURRENT_N)] = dt;
             f[(X, YAW)] = -v * dt * s_m;
             f[(X, V)] = dt * c_m;
             f[(X, OMEGA)] = -0.5 * v * dt * dt * s_m;
@@ -263,7 +290,7 @@ impl Kalman {
             f[(YAW, OMEGA)] = dt;
             f[(V, V)] = lag;
             f[(OMEGA, OMEGA)] = lag;
-            let mut q = Matrix5::zeros();
+            let mut q = Covariance::zeros();
             q[(X, X)] = c.position_noise * dt;
             q[(Y, Y)] = c.position_noise * dt;
             // omega's white noise integrates into the yaw: the usual integrated random-walk block
@@ -272,6 +299,10 @@ impl Kalman {
             q[(OMEGA, YAW)] = q[(YAW, OMEGA)];
             q[(V, V)] = c.speed_noise * dt;
             q[(OMEGA, OMEGA)] = c.turn_rate_noise * dt;
+            if c.max_current_mps > 0.0 {
+                q[(CURRENT_E, CURRENT_E)] = c.current_noise * dt;
+                q[(CURRENT_N, CURRENT_N)] = c.current_noise * dt;
+            }
             out.p = f * p * f.transpose() + q;
             out.x = next;
             out.t += dt;
@@ -294,15 +325,18 @@ impl Kalman {
             }
             None => (0.0, std::f64::consts::PI.powi(2)),
         };
-        let mut p = Matrix5::zeros();
+        let mut p = Covariance::zeros();
         p[(X, X)] = c.fix_sigma_m.powi(2);
         p[(Y, Y)] = c.fix_sigma_m.powi(2);
         p[(YAW, YAW)] = yaw_var;
         p[(V, V)] = (0.5 * c.max_speed_mps).powi(2);
         p[(OMEGA, OMEGA)] = (0.5 * c.max_turn_rate_rps).powi(2);
+        // zero variance keeps an unestimated current at exactly zero
+        p[(CURRENT_E, CURRENT_E)] = (0.5 * c.max_current_mps).powi(2);
+        p[(CURRENT_N, CURRENT_N)] = (0.5 * c.max_current_mps).powi(2);
         Snapshot {
             t,
-            x: Vector5::new(x, y, yaw, 0.0, 0.0),
+            x: State::from([x, y, yaw, 0.0, 0.0, 0.0, 0.0]),
             p,
         }
     }
@@ -314,7 +348,7 @@ impl Kalman {
             Measurement::Heading { .. } => &[YAW],
         };
         for &i in idx {
-            for j in 0..5 {
+            for j in 0..N {
                 s.p[(i, j)] = 0.0;
                 s.p[(j, i)] = 0.0;
             }
@@ -332,10 +366,9 @@ impl Kalman {
         let mut post = *prior;
         let d = match *m {
             Measurement::Fix { x, y } => {
-                let h = SMatrix::<f64, 2, 5>::new(
-                    1.0, 0.0, 0.0, 0.0, 0.0, //
-                    0.0, 1.0, 0.0, 0.0, 0.0,
-                );
+                let mut h = SMatrix::<f64, 2, N>::zeros();
+                h[(0, X)] = 1.0;
+                h[(1, Y)] = 1.0;
                 let r = Matrix2::identity() * c.fix_sigma_m.powi(2);
                 let innovation = Vector2::new(x - prior.x[X], y - prior.x[Y]);
                 let s = h * p * h.transpose() + r;
@@ -343,7 +376,7 @@ impl Kalman {
                     return (post, f64::INFINITY);
                 };
                 let k = p * h.transpose() * s_inv;
-                let ikh = Matrix5::identity() - k * h;
+                let ikh = Covariance::identity() - k * h;
                 post.x = prior.x + k * innovation;
                 post.p = ikh * p * ikh.transpose() + k * r * k.transpose();
                 (innovation.transpose() * s_inv * innovation)[(0, 0)]
@@ -351,13 +384,13 @@ impl Kalman {
                     .sqrt()
             }
             Measurement::Heading { yaw } => {
-                let mut h = RowVector5::zeros();
+                let mut h = SMatrix::<f64, 1, N>::zeros();
                 h[YAW] = 1.0;
                 let r = c.heading_sigma_rad.powi(2);
                 let innovation = wrap_pi(yaw - prior.x[YAW]);
                 let s = p[(YAW, YAW)] + r;
                 let k = p.column(YAW) / s;
-                let ikh = Matrix5::identity() - k * h;
+                let ikh = Covariance::identity() - k * h;
                 post.x = prior.x + k * innovation;
                 post.p = ikh * p * ikh.transpose() + k * k.transpose() * r;
                 innovation.abs() / s.sqrt()
@@ -506,6 +539,7 @@ impl Kalman {
             v: s.x[V],
             omega: s.x[OMEGA],
             covariance: Some(covariance),
+            current: [s.x[CURRENT_E], s.x[CURRENT_N]],
             last_fix_t: self.last_fix_t,
             last_heading_t: self.last_heading_t,
         }

@@ -27,6 +27,8 @@ pub struct HeadingSample {
 /// The estimated unicycle state at time `t`.
 ///
 /// `covariance` (when the estimator has one) is over (x, y, yaw, v, omega) in that order, SI units.
+/// `v` is the speed through the water along `yaw` (the heading); `current` the water's velocity
+/// [east, north] (m/s; zero when not estimated), so the velocity over ground is their sum.
 /// `last_fix_t` / `last_heading_t` are the validity times of the newest fix and heading used, so
 /// the caller can apply its staleness limits.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -38,8 +40,28 @@ pub struct MotionEstimate {
     pub v: f64,
     pub omega: f64,
     pub covariance: Option<[[f64; 5]; 5]>,
+    pub current: [f64; 2],
     pub last_fix_t: f64,
     pub last_heading_t: f64,
+}
+
+impl MotionEstimate {
+    /// The direction (rad, CCW from east) and speed (m/s) of the motion over ground: exactly the
+    /// heading and v when there is no current.
+    pub fn course_over_ground(&self) -> (f64, f64) {
+        if self.current == [0.0, 0.0] {
+            return (self.yaw, self.v);
+        }
+        let (s, c) = self.yaw.sin_cos();
+        let east = self.v * c + self.current[0];
+        let north = self.v * s + self.current[1];
+        let speed = east.hypot(north);
+        if speed > 1e-9 {
+            (north.atan2(east), speed)
+        } else {
+            (self.yaw, speed)
+        }
+    }
 }
 
 /// Why a sample was not used. Every rejection is also counted ([`MotionEstimator::rejected`]).
@@ -164,7 +186,7 @@ impl EstimatorConfig {
 }
 
 /// Pose after moving at constant v, omega for `dt` from (x, y, yaw): the exact unicycle arc.
-pub(crate) fn arc(x: f64, y: f64, yaw: f64, v: f64, omega: f64, dt: f64) -> (f64, f64, f64) {
+pub fn arc(x: f64, y: f64, yaw: f64, v: f64, omega: f64, dt: f64) -> (f64, f64, f64) {
     let dyaw = omega * dt;
     // chord length over arc length, sin(d/2)/(d/2), evaluated stably near d = 0
     let half = 0.5 * dyaw;

@@ -500,17 +500,17 @@ impl ExecutiveCore {
             self.targets_logged_t = now;
         }
         let lag = self.exec.lag_compensation_s;
+        let present = self.estimator.estimate(now);
+        // With lag compensation the controller sees the whole geometry `lag` ahead: its own pose
+        // predicted from the commands issued, every peer's carried along its reported motion.
         let estimate = if lag > 0.0 {
             self.estimator.predict(now + lag)
         } else {
-            self.estimator.estimate(now)
+            present
         };
-        let own = estimate.map(|e| OwnState {
-            t: now,
-            pose: Pose::new(e.x, e.y, e.yaw),
-            v: e.v,
-            omega: e.omega,
-        });
+        let own = estimate.map(|e| own_state(now, &e));
+        // What the others see of us (reports, virtual peers) is the pose now.
+        let own_now = present.map(|e| own_state(now, &e));
         if let Some(e) = &estimate {
             records.push(Telemetry::PoseInFrame(tm::PoseInFrame::enu(
                 now, e.x, e.y, e.yaw,
@@ -522,6 +522,7 @@ impl ExecutiveCore {
                 covariance: e
                     .covariance
                     .map(|c| c.iter().flat_map(|row| row.iter().copied()).collect()),
+                current_mps: e.current,
                 estimator: if lag > 0.0 {
                     format!("{} (predicted {lag} s ahead)", estimator_name(&self.exec))
                 } else {
@@ -535,11 +536,16 @@ impl ExecutiveCore {
             .peers
             .values()
             .filter_map(|r| {
+                let pose = if lag > 0.0 {
+                    carried(Pose::new(r.x, r.y, r.yaw), r.v, r.omega, now + lag - r.t)
+                } else {
+                    Pose::new(r.x, r.y, r.yaw)
+                };
                 Some(PeerState {
                     id: r.id,
                     cluster: r.cluster?,
                     order: r.order?,
-                    pose: Pose::new(r.x, r.y, r.yaw),
+                    pose,
                     state: r.state,
                     t: r.t,
                 })
@@ -549,7 +555,7 @@ impl ExecutiveCore {
             Some(feed) => feed,
             None => self.schedule.set(),
         };
-        let own_peer = match (own.as_ref(), self.agent.assignment) {
+        let own_peer = match (own_now.as_ref(), self.agent.assignment) {
             (Some(own), Some(a)) => Some(PeerState {
                 id: self.me,
                 cluster: a.cluster,
@@ -574,7 +580,7 @@ impl ExecutiveCore {
                     id: vp.agent.id,
                     cluster: a.cluster,
                     order: a.order,
-                    pose: vp.pose,
+                    pose: carried(vp.pose, vp.motion.0, vp.motion.1, lag),
                     state: vp.agent.state(),
                     t: now,
                 });
@@ -685,14 +691,15 @@ impl ExecutiveCore {
         records.push(Telemetry::Command(command_record(
             now, &helm, v_log, omega_log,
         )));
+        let reported = own_now.unwrap_or(own);
         let report = FleetReport {
             id: self.me,
             t: now,
-            x: own.pose.x,
-            y: own.pose.y,
-            yaw: wrap_pi(own.pose.theta),
-            v: own.v,
-            omega: own.omega,
+            x: reported.pose.x,
+            y: reported.pose.y,
+            yaw: wrap_pi(reported.pose.theta),
+            v: reported.v,
+            omega: reported.omega,
             cluster: out.cluster,
             order: out.order,
             state: out.state,
@@ -784,6 +791,28 @@ impl ExecutiveCore {
 }
 
 /// Steps every virtual vehicle once: each sees this vehicle (`own`) and the other virtual ones.
+/// The controller's view of the vehicle from an estimate. The kinematics of eq. 2-4 are over
+/// ground, so in a current it steers the course and speed over ground, not the heading and the
+/// speed through the water.
+fn own_state(now: f64, e: &estimation::motion::MotionEstimate) -> OwnState {
+    let (course, ground_speed) = e.course_over_ground();
+    OwnState {
+        t: now,
+        pose: Pose::new(e.x, e.y, course),
+        v: ground_speed,
+        omega: e.omega,
+    }
+}
+
+/// A pose carried `dt` seconds along the unicycle arc of (v, omega); not backwards.
+fn carried(pose: Pose, v: f64, omega: f64, dt: f64) -> Pose {
+    if !(dt > 0.0 && v.is_finite() && omega.is_finite()) {
+        return pose;
+    }
+    let (x, y, theta) = estimation::motion::arc(pose.x, pose.y, pose.theta, v, omega, dt);
+    Pose::new(x, y, theta)
+}
+
 fn step_virtuals(
     virtuals: &mut [VirtualPeer],
     dt: f64,

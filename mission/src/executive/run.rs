@@ -233,7 +233,7 @@ pub async fn run(
     exec.validate(&ids)?;
     let me = options.vehicle;
     let own = exec.vehicle(me)?.clone();
-    let frontseat_config = own
+    let mut frontseat_config = own
         .frontseat
         .clone()
         .ok_or(crate::executive::ExecutiveConfigError::NoFrontseat { id: me })?;
@@ -281,7 +281,25 @@ pub async fn run(
         ))
         .await;
 
-    // Frontseat.
+    // Frontseat. A period runs on the answer to the poll, so the poll runs at the control period:
+    // a slower poll would stretch the periods the gains and virtual peers assume.
+    if frontseat_config.link.poll_period_s != dt {
+        let _ = log_tx
+            .send(log(
+                t0,
+                Telemetry::LogEvent(tm::LogEvent::new(
+                    t0,
+                    LogLevel::Info,
+                    "executive",
+                    format!(
+                        "frontseat poll period {} s set to the control period {dt} s",
+                        frontseat_config.link.poll_period_s
+                    ),
+                )),
+            ))
+            .await;
+        frontseat_config.link.poll_period_s = dt;
+    }
     let mut frontseat =
         FrontseatClient::spawn(scale_frontseat(frontseat_config, scale), Instant::now());
 

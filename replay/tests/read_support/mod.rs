@@ -89,6 +89,7 @@ pub fn record(i: usize, t: f64) -> Telemetry {
             v: 1.5,
             omega: q(a / 1000.0),
             covariance: (i % 3 == 0).then(|| (0..25).map(|k| k as f64 * 0.5).collect()),
+            current_mps: [0.05, q(b / 1000.0)],
             estimator: "kalman".into(),
         }),
         6 => Telemetry::ControlState(ControlState {
