@@ -1,0 +1,591 @@
+//! The paper's experiments in the lab: each shipped config of Table 2, Table 3 and Fig. 5 runs
+//! unchanged through `circum demo` against the simulated Iver2, and the result is checked from
+//! the logs it wrote (replay's statistics) and from the simulator's ground truth.
+//!
+//! Bounds were measured over several runs (debug build, 2 cores, sometimes loaded); each
+//! comment gives the measured spread. True values use the simulator's positions and the targets
+//! worked out here from the config (eq. 27, jumps), not from anything the executive logged.
+
+mod common;
+
+use std::f64::consts::{FRAC_PI_2, PI};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use common::{read_truth, Proc, TruthRow, BIN};
+use mission::config::MissionConfig;
+use replay::stats::{stats_from_logs, Sample, StatsOptions, TestRow, VehicleStats};
+
+/// Wall time one demo may take: 600 mission s at 40x is 15 s, plus start-up and replay, on a
+/// loaded 2-core machine (measured 15.4-16 s alone).
+const DEMO_LIMIT: Duration = Duration::from_secs(120);
+
+/// The mission time from which the Table 2/3 runs count as settled (s): they reach the circle
+/// by about 120 s.
+const SETTLED_FROM: f64 = 300.0;
+
+/// One real vehicle's run: replay's view of its log and the simulator's truth.
+struct VehicleRun {
+    id: u32,
+    r_des: f64,
+    stats: VehicleStats,
+    row: TestRow,
+    truth: Vec<TruthRow>,
+}
+
+/// A finished `circum demo` of one shipped config.
+struct Experiment {
+    mission: MissionConfig,
+    vehicles: Vec<VehicleRun>,
+    /// Holds the logs until the checks are done.
+    _out: tempfile::TempDir,
+}
+
+fn config_path(stem: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("configs")
+        .join(format!("{stem}.toml"))
+}
+
+/// Runs `circum demo --config configs/STEM.toml` (bounded, killed on drop) and reads what it left.
+fn run_experiment(stem: &str) -> Experiment {
+    let path = config_path(stem);
+    let text = std::fs::read_to_string(&path).expect("shipped config");
+    let mission = MissionConfig::from_toml_str(&text).expect("shipped config parses");
+    let out = tempfile::tempdir().expect("tempdir");
+    let console = tempfile::tempdir().expect("tempdir");
+    let stdout_path = console.path().join("stdout.txt");
+    let stderr_path = console.path().join("stderr.txt");
+    // Files, not pipes: nothing can block on a full pipe while we wait.
+    let child = Command::new(BIN)
+        .arg("demo")
+        .arg("--config")
+        .arg(&path)
+        .arg("--out")
+        .arg(out.path())
+        .env("RUST_LOG", "warn")
+        .stdout(Stdio::from(
+            std::fs::File::create(&stdout_path).expect("stdout file"),
+        ))
+        .stderr(Stdio::from(
+            std::fs::File::create(&stderr_path).expect("stderr file"),
+        ))
+        .spawn()
+        .expect("start circum demo");
+    let status = Proc(child).wait_for(DEMO_LIMIT);
+    let stdout = std::fs::read_to_string(&stdout_path).unwrap_or_default();
+    let stderr = std::fs::read_to_string(&stderr_path).unwrap_or_default();
+    assert!(
+        status.success(),
+        "{stem}: exit {status}\nstdout:\n{stdout}\nstderr:\n{stderr}"
+    );
+
+    let exec = mission.executive.as_ref().expect("an [executive] table");
+    let ids: Vec<u32> = exec
+        .vehicles
+        .iter()
+        .filter(|v| !v.is_virtual)
+        .map(|v| v.id)
+        .collect();
+    let logs: Vec<PathBuf> = ids.iter().map(|&id| log_of(out.path(), id)).collect();
+    let options = StatsOptions {
+        keep_samples: true,
+        ..StatsOptions::default()
+    };
+    let found = stats_from_logs(&logs, &[stem.to_string()], options, false).expect("replay");
+    for report in &found.reports {
+        assert!(report.is_clean() && report.complete, "{report}");
+    }
+    assert_eq!(found.undecodable, 0, "{stem}: undecodable records");
+    let mut vehicles = Vec::new();
+    for (&id, (_, stats)) in ids.iter().zip(found.tests) {
+        assert_eq!(stats.name, id.to_string());
+        let index = mission
+            .vehicles
+            .iter()
+            .position(|v| v.id == id)
+            .expect("vehicle in [[vehicles]]");
+        let r_des = mission.vehicle_radius(index);
+        assert_eq!(stats.r_des, r_des, "replay read another R_des from the log");
+        let truth = read_truth(&out.path().join(format!("auv{id}-truth.csv")));
+        let row = TestRow::new(stem, &stats);
+        vehicles.push(VehicleRun {
+            id,
+            r_des,
+            stats,
+            row,
+            truth,
+        });
+    }
+    let experiment = Experiment {
+        mission,
+        vehicles,
+        _out: out,
+    };
+    experiment.print(stem);
+    experiment
+}
+
+/// The one log vehicle `id` wrote in `dir` (`<id>_<start>.mcap`).
+fn log_of(dir: &Path, id: u32) -> PathBuf {
+    let prefix = format!("{id}_");
+    let found: Vec<PathBuf> = std::fs::read_dir(dir)
+        .expect("out dir")
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|e| e == "mcap"))
+        .filter(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with(&prefix))
+        })
+        .collect();
+    assert_eq!(found.len(), 1, "vehicle {id}: logs {found:?}");
+    found[0].clone()
+}
+
+/// The true position at `t`, linear between the truth rows around it.
+fn true_position(truth: &[TruthRow], t: f64) -> Option<(f64, f64)> {
+    let i = truth.partition_point(|r| r.t < t);
+    let after = truth.get(i)?;
+    let before = truth.get(i.checked_sub(1)?)?;
+    let s = (t - before.t) / (after.t - before.t);
+    Some((
+        before.x + s * (after.x - before.x),
+        before.y + s * (after.y - before.y),
+    ))
+}
+
+/// Mean and population standard deviation.
+fn mean_sd(values: &[f64]) -> (f64, f64) {
+    assert!(!values.is_empty(), "no values to average");
+    common::mean_sd(values)
+}
+
+impl Experiment {
+    /// Where the targets truly are at mission time `t`, from the config alone: eq. 27 straight
+    /// motion (omega = 0) from the given points, or the group moved so its centroid is at the
+    /// last jump's place.
+    fn true_targets(&self, t: f64) -> Vec<(f64, f64)> {
+        let mut all = Vec::new();
+        for group in &self.mission.targets {
+            let points = group.points.as_ref().expect("given points");
+            let (mut dx, mut dy) = (0.0, 0.0);
+            if let Some(m) = group.motion {
+                assert_eq!(m.omega, 0.0, "only straight motion is worked out here");
+                dx = m.v * t * m.theta.cos();
+                dy = m.v * t * m.theta.sin();
+            }
+            if let Some(jump) = group
+                .jumps
+                .iter()
+                .filter(|j| j.t <= t)
+                .max_by(|a, b| a.t.total_cmp(&b.t))
+            {
+                assert!(group.motion.is_none(), "jumps of a moving group");
+                let n = points.len() as f64;
+                dx = jump.to[0] - points.iter().map(|p| p[0]).sum::<f64>() / n;
+                dy = jump.to[1] - points.iter().map(|p| p[1]).sum::<f64>() / n;
+            }
+            all.extend(points.iter().map(|p| (p[0] + dx, p[1] + dy)));
+        }
+        all
+    }
+
+    fn vehicle(&self, id: u32) -> &VehicleRun {
+        self.vehicles
+            .iter()
+            .find(|v| v.id == id)
+            .unwrap_or_else(|| panic!("no vehicle {id}"))
+    }
+
+    /// The true radius error at each logged sample: the simulator's position at the fix's time,
+    /// to the nearest true target, less R_des.
+    fn true_rho(&self, v: &VehicleRun) -> Vec<(Sample, f64)> {
+        v.stats
+            .samples
+            .iter()
+            .filter_map(|s| {
+                let (x, y) = true_position(&v.truth, s.t)?;
+                let distance = self
+                    .true_targets(s.t)
+                    .iter()
+                    .map(|&(tx, ty)| (x - tx).hypot(y - ty))
+                    .fold(f64::INFINITY, f64::min);
+                Some((*s, distance - v.r_des))
+            })
+            .collect()
+    }
+
+    /// True mean |rho| and sigma_rho over the circumnavigation window (replay's samples).
+    fn true_circling(&self, v: &VehicleRun) -> (f64, f64) {
+        let rho = self.true_rho(v);
+        let circling: Vec<f64> = rho
+            .iter()
+            .filter(|(s, _)| s.circumnavigating)
+            .map(|(_, r)| *r)
+            .collect();
+        let abs: Vec<f64> = circling.iter().map(|r| r.abs()).collect();
+        (mean_sd(&abs).0, mean_sd(&circling).1)
+    }
+
+    /// The true rho of the samples in mission time [from, to).
+    fn true_rho_between(&self, v: &VehicleRun, from: f64, to: f64) -> Vec<f64> {
+        self.true_rho(v)
+            .into_iter()
+            .filter(|(s, _)| (from..to).contains(&s.t))
+            .map(|(_, r)| r)
+            .collect()
+    }
+
+    /// Replay's row and the true numbers, for the report (`--nocapture` shows them).
+    fn print(&self, stem: &str) {
+        for v in &self.vehicles {
+            let (mean_abs, sigma) = self.true_circling(v);
+            let settled: Vec<f64> = self
+                .true_rho_between(v, SETTLED_FROM, f64::INFINITY)
+                .iter()
+                .map(|r| r.abs())
+                .collect();
+            let f = |x: Option<f64>| x.map_or("-".into(), |x| format!("{x:.3}"));
+            let r = &v.row;
+            eprintln!(
+                "{stem} vehicle {}: samples {} rho_avg {} sigma_rho {} beta_avg {} sigma_beta {} gamma_avg {} sigma_gamma {} | true mean|rho| {mean_abs:.3} sigma {sigma:.3} settled mean|rho| {:.3} max {:.3} | reached {}",
+                v.id,
+                r.samples,
+                f(r.rho_avg),
+                f(r.sigma_rho),
+                f(r.beta_avg),
+                f(r.sigma_beta),
+                f(r.gamma_avg),
+                f(r.sigma_gamma),
+                mean_sd(&settled).0,
+                settled.iter().fold(0.0_f64, |a, b| a.max(*b)),
+                f(first_circling(v)),
+            );
+            let e = phase_errors(v, SETTLED_FROM, f64::INFINITY);
+            if !e.is_empty() {
+                let (mean, sd) = mean_sd(&e);
+                eprintln!(
+                    "{stem} vehicle {}: settled e mean {mean:.3} sd {sd:.3} max |e| {:.3}",
+                    v.id,
+                    max_abs(&e)
+                );
+            }
+        }
+    }
+}
+
+/// When the vehicle first circumnavigated (mission s), from its logged control state.
+fn first_circling(v: &VehicleRun) -> Option<f64> {
+    v.stats
+        .samples
+        .iter()
+        .find(|s| s.circumnavigating)
+        .map(|s| s.t)
+}
+
+/// What a one-vehicle experiment (Table 2, Table 3) must show, in mission seconds and metres.
+struct CircleBounds {
+    /// The vehicle circumnavigates by then (s), and from then on it stays so.
+    reach_by: f64,
+    /// Replay's |rho_avg| and sigma_rho over the circumnavigation window (logged fixes).
+    rho_avg: f64,
+    sigma_rho: f64,
+    /// True mean |rho| and sigma_rho at the same samples.
+    true_mean_abs_rho: f64,
+    true_sigma_rho: f64,
+    /// Largest true |rho| once settled (from [`SETTLED_FROM`]).
+    settled_max_rho: f64,
+}
+
+/// Replay's gamma over the circumnavigation window and once settled (rad), Table 3.
+struct PhaseBounds {
+    /// |gamma_avg - Delta gamma_des| and sigma_gamma, over the circumnavigation window.
+    gamma_avg: f64,
+    sigma_gamma: f64,
+    /// Largest |e| once settled.
+    settled_max_e: f64,
+}
+
+/// Table 2 and 3: vehicle 0 reaches the circle and keeps to it, in the log and in truth.
+fn check_circling(ex: &Experiment, v: &VehicleRun, b: &CircleBounds) {
+    let id = v.id;
+    let reached = first_circling(v).unwrap_or_else(|| panic!("vehicle {id} never circled"));
+    assert!(
+        reached < b.reach_by,
+        "vehicle {id} circled only at {reached} s"
+    );
+    let after: Vec<&Sample> = v
+        .stats
+        .samples
+        .iter()
+        .filter(|s| s.t > b.reach_by)
+        .collect();
+    let left = after.iter().filter(|s| !s.circumnavigating).count();
+    assert_eq!(
+        left, 0,
+        "vehicle {id} left the circle {left} times after {} s",
+        b.reach_by
+    );
+    // GPS at 1 Hz: about one sample a second of circling, a few lost at most.
+    let circling_s = ex.mission.duration - b.reach_by;
+    assert!(
+        v.row.samples as f64 > 0.9 * circling_s,
+        "vehicle {id}: {} samples",
+        v.row.samples
+    );
+
+    let rho_avg = v.row.rho_avg.expect("rho_avg");
+    let sigma_rho = v.row.sigma_rho.expect("sigma_rho");
+    assert!(rho_avg.abs() < b.rho_avg, "vehicle {id}: rho_avg {rho_avg}");
+    assert!(
+        sigma_rho < b.sigma_rho,
+        "vehicle {id}: sigma_rho {sigma_rho}"
+    );
+    let (true_abs, true_sigma) = ex.true_circling(v);
+    assert!(
+        true_abs < b.true_mean_abs_rho,
+        "vehicle {id}: true mean |rho| {true_abs}"
+    );
+    assert!(
+        true_sigma < b.true_sigma_rho,
+        "vehicle {id}: true sigma_rho {true_sigma}"
+    );
+    let settled = max_abs(&ex.true_rho_between(v, SETTLED_FROM, f64::INFINITY));
+    assert!(
+        settled < b.settled_max_rho,
+        "vehicle {id}: settled true |rho| up to {settled}"
+    );
+}
+
+/// Table 3: the phase gap to the (virtual) predecessor holds at Delta gamma_des.
+fn check_phase(ex: &Experiment, v: &VehicleRun, b: &PhaseBounds) {
+    let id = v.id;
+    let wanted = ex.mission.formation.phase_offset.expect("phase_offset");
+    let gamma_avg = v
+        .row
+        .gamma_avg
+        .unwrap_or_else(|| panic!("vehicle {id} has no gamma"));
+    let sigma_gamma = v.row.sigma_gamma.expect("sigma_gamma");
+    assert!(
+        (gamma_avg - wanted).abs() < b.gamma_avg,
+        "vehicle {id}: gamma_avg {gamma_avg}"
+    );
+    assert!(
+        sigma_gamma < b.sigma_gamma,
+        "vehicle {id}: sigma_gamma {sigma_gamma}"
+    );
+    let settled = max_abs(&phase_errors(v, SETTLED_FROM, f64::INFINITY));
+    assert!(
+        settled < b.settled_max_e,
+        "vehicle {id}: settled |e| up to {settled}"
+    );
+}
+
+/// The phase errors e of the samples in mission time [from, to).
+fn phase_errors(v: &VehicleRun, from: f64, to: f64) -> Vec<f64> {
+    v.stats
+        .samples
+        .iter()
+        .filter(|s| (from..to).contains(&s.t))
+        .filter_map(|s| s.e)
+        .collect()
+}
+
+fn max_abs(values: &[f64]) -> f64 {
+    assert!(!values.is_empty(), "no values");
+    values.iter().fold(0.0, |m, v| v.abs().max(m))
+}
+
+/// The experiment's own facts, as the issue states them: R_des and Delta gamma_des.
+fn assert_setup(ex: &Experiment, radii: &[f64], phase_offset: Option<f64>) {
+    let own: Vec<f64> = (0..ex.mission.vehicles.len())
+        .map(|i| ex.mission.vehicle_radius(i))
+        .collect();
+    assert_eq!(own, radii, "the config's R_des");
+    assert_eq!(
+        ex.mission.formation.phase_offset, phase_offset,
+        "the config's Delta gamma_des"
+    );
+}
+
+// Bounds: each comment gives the spread measured over 4-7 runs (debug, 2 cores, two tests at
+// once). The simulator is seeded, so the spread comes from timing alone; the margins are for a
+// loaded CI machine. A wrong R_des by 1 m would break the settled bounds (0.2-0.9 m measured).
+
+#[test]
+fn table2_single_target() {
+    let ex = run_experiment("table2-single-target");
+    assert_setup(&ex, &[8.0], None);
+    let bounds = CircleBounds {
+        reach_by: 120.0,        // 59.0-60.1 s
+        rho_avg: 1.0,           // -0.37 to -0.41 m
+        sigma_rho: 2.0,         // 1.40-1.42 m
+        true_mean_abs_rho: 0.8, // 0.42-0.44 m
+        true_sigma_rho: 2.0,    // 1.29-1.31 m
+        settled_max_rho: 0.6,   // 0.22-0.25 m
+    };
+    check_circling(&ex, ex.vehicle(0), &bounds);
+}
+
+#[test]
+fn table2_three_targets() {
+    let ex = run_experiment("table2-three-targets");
+    assert_setup(&ex, &[8.0], None);
+    // The nearest target changes round the triangle: the path has corners the vehicle cuts.
+    let bounds = CircleBounds {
+        reach_by: 120.0,        // 75.0-76.0 s
+        rho_avg: 1.5,           // -0.75 to -0.85 m
+        sigma_rho: 3.0,         // 2.25-2.34 m
+        true_mean_abs_rho: 2.2, // 1.43-1.58 m
+        true_sigma_rho: 3.0,    // 2.18-2.27 m
+        settled_max_rho: 5.0,   // 3.08-3.79 m
+    };
+    check_circling(&ex, ex.vehicle(0), &bounds);
+}
+
+#[test]
+fn table2_moving_target() {
+    let ex = run_experiment("table2-moving-target");
+    assert_setup(&ex, &[8.0], None);
+    let v = ex.vehicle(0);
+    let bounds = CircleBounds {
+        reach_by: 120.0,        // 57.1-58.2 s
+        rho_avg: 1.0,           // -0.28 to -0.30 m
+        sigma_rho: 2.0,         // 1.34-1.35 m
+        true_mean_abs_rho: 1.0, // 0.69-0.70 m
+        true_sigma_rho: 2.0,    // 1.25 m
+        settled_max_rho: 1.5,   // 0.91-0.99 m
+    };
+    check_circling(&ex, v, &bounds);
+    assert_follows_moving_target(&ex, v);
+}
+
+/// The settled check measured distance to the moving target; had the vehicle stayed where the
+/// target started, it would be tens of metres off (the target drifts 0.1 m/s, 60 m in all).
+fn assert_follows_moving_target(ex: &Experiment, v: &VehicleRun) {
+    let start = ex.true_targets(0.0)[0];
+    let off_start: Vec<f64> = v
+        .stats
+        .samples
+        .iter()
+        .filter(|s| s.t > SETTLED_FROM)
+        .filter_map(|s| true_position(&v.truth, s.t))
+        .map(|(x, y)| ((x - start.0).hypot(y - start.1) - v.r_des).abs())
+        .collect();
+    let off = mean_sd(&off_start).0;
+    assert!(
+        off > 15.0,
+        "vehicle {}: only {off} m off a circle about the target's start",
+        v.id
+    );
+}
+
+#[test]
+fn table3_stationary() {
+    let ex = run_experiment("table3-stationary");
+    assert_setup(&ex, &[8.0, 8.0], Some(FRAC_PI_2));
+    let v = ex.vehicle(0);
+    let circle = CircleBounds {
+        reach_by: 120.0,        // 28.0-29.1 s
+        rho_avg: 1.0,           // -0.09 to -0.13 m
+        sigma_rho: 1.5,         // 0.64-0.66 m
+        true_mean_abs_rho: 0.6, // 0.17-0.19 m
+        true_sigma_rho: 1.2,    // 0.37-0.39 m
+        settled_max_rho: 0.8,   // 0.27-0.44 m
+    };
+    check_circling(&ex, v, &circle);
+    let phase = PhaseBounds {
+        gamma_avg: 0.2,     // gamma_avg 1.569-1.573 rad
+        sigma_gamma: 0.5,   // 0.251-0.256 rad
+        settled_max_e: 0.5, // 0.25-0.27 rad
+    };
+    check_phase(&ex, v, &phase);
+}
+
+#[test]
+fn table3_moving() {
+    let ex = run_experiment("table3-moving");
+    assert_setup(&ex, &[8.0, 8.0], Some(FRAC_PI_2));
+    let v = ex.vehicle(0);
+    let circle = CircleBounds {
+        reach_by: 120.0,        // 28.0-30.0 s
+        rho_avg: 1.0,           // -0.15 to -0.21 m
+        sigma_rho: 1.5,         // 0.75-0.79 m
+        true_mean_abs_rho: 1.0, // 0.45-0.49 m
+        true_sigma_rho: 1.2,    // 0.58-0.62 m
+        settled_max_rho: 1.5,   // 0.84-0.93 m
+    };
+    check_circling(&ex, v, &circle);
+    // With the target moving, e settles 0.14-0.25 rad off zero (mean over the settled part).
+    let phase = PhaseBounds {
+        gamma_avg: 0.35,    // gamma_avg 1.44-1.54 rad
+        sigma_gamma: 0.8,   // 0.465-0.483 rad
+        settled_max_e: 1.0, // 0.42-0.64 rad
+    };
+    check_phase(&ex, v, &phase);
+    assert_follows_moving_target(&ex, v);
+}
+
+/// Fig. 5: settled before the jump from this mission time (s); they circle from about 60 s.
+const FIG5_SETTLED_FROM: f64 = 150.0;
+/// Fig. 5: how long after the jump the circles and the phase have settled again (s).
+const FIG5_RESETTLE_S: f64 = 150.0;
+
+#[test]
+fn fig5_two_vehicles() {
+    let ex = run_experiment("fig5-two-vehicles");
+    assert_setup(&ex, &[10.0, 12.0], Some(PI));
+    let jumps = &ex.mission.targets[0].jumps;
+    assert_eq!(jumps.len(), 1, "one jump");
+    let jump = jumps[0].t;
+    // Each at its own radius, before the jump and after it: the other's radius is 2 m away.
+    for v in &ex.vehicles {
+        let before = max_abs(&ex.true_rho_between(v, FIG5_SETTLED_FROM, jump));
+        let after = max_abs(&ex.true_rho_between(v, jump + FIG5_RESETTLE_S, f64::INFINITY));
+        // Measured 0.26-0.27 m before, 0.22-0.30 m after.
+        assert!(
+            before < 0.8,
+            "vehicle {}: true |rho| up to {before} m before the jump",
+            v.id
+        );
+        assert!(
+            after < 0.8,
+            "vehicle {}: true |rho| up to {after} m after the jump",
+            v.id
+        );
+    }
+
+    // The chain has one follower: the vehicle with a predecessor, hence a phase error.
+    let followers: Vec<&VehicleRun> = ex
+        .vehicles
+        .iter()
+        .filter(|v| v.stats.samples.iter().any(|s| s.e.is_some()))
+        .collect();
+    assert_eq!(followers.len(), 1, "one vehicle follows the other in phase");
+    let f = followers[0];
+    let gamma_before: Vec<f64> = f
+        .stats
+        .samples
+        .iter()
+        .filter(|s| (FIG5_SETTLED_FROM..jump).contains(&s.t))
+        .filter_map(|s| s.gamma)
+        .collect();
+    let gamma_before = mean_sd(&gamma_before).0;
+    // Measured 3.162.
+    assert!(
+        (gamma_before - PI).abs() < 0.2,
+        "gamma {gamma_before} before the jump"
+    );
+    let e_before = max_abs(&phase_errors(f, FIG5_SETTLED_FROM, jump));
+    let e_jump = max_abs(&phase_errors(f, jump, jump + 60.0));
+    let e_end = max_abs(&phase_errors(f, jump + FIG5_RESETTLE_S, f64::INFINITY));
+    // Measured |e| up to 0.14 before, 2.15 just after, 0.19 at the end.
+    assert!(e_before < 0.4, "|e| up to {e_before} before the jump");
+    assert!(
+        e_jump > 1.0 && e_jump > 3.0 * e_before,
+        "|e| only up to {e_jump} after the jump (before: {e_before})"
+    );
+    assert!(e_end < 0.4, "|e| up to {e_end} at the end");
+}
