@@ -242,15 +242,10 @@ impl Experiment {
     fn print(&self, stem: &str) {
         for v in &self.vehicles {
             let (mean_abs, sigma) = self.true_circling(v);
-            let settled: Vec<f64> = self
-                .true_rho_between(v, SETTLED_FROM, f64::INFINITY)
-                .iter()
-                .map(|r| r.abs())
-                .collect();
             let f = |x: Option<f64>| x.map_or("-".into(), |x| format!("{x:.3}"));
             let r = &v.row;
             eprintln!(
-                "{stem} vehicle {}: samples {} rho_avg {} sigma_rho {} beta_avg {} sigma_beta {} gamma_avg {} sigma_gamma {} | true mean|rho| {mean_abs:.3} sigma {sigma:.3} settled mean|rho| {:.3} max {:.3} | reached {}",
+                "{stem} vehicle {}: samples {} rho_avg {} sigma_rho {} beta_avg {} sigma_beta {} gamma_avg {} sigma_gamma {} | true mean|rho| {mean_abs:.3} sigma {sigma:.3} | reached {}",
                 v.id,
                 r.samples,
                 f(r.rho_avg),
@@ -259,8 +254,6 @@ impl Experiment {
                 f(r.sigma_beta),
                 f(r.gamma_avg),
                 f(r.sigma_gamma),
-                mean_sd(&settled).0,
-                settled.iter().fold(0.0_f64, |a, b| a.max(*b)),
                 f(first_circling(v)),
             );
             let e = phase_errors(v, SETTLED_FROM, f64::INFINITY);
@@ -295,8 +288,34 @@ struct CircleBounds {
     /// True mean |rho| and sigma_rho at the same samples.
     true_mean_abs_rho: f64,
     true_sigma_rho: f64,
-    /// Largest true |rho| once settled (from [`SETTLED_FROM`]).
-    settled_max_rho: f64,
+    /// The true path once settled (from [`SETTLED_FROM`]).
+    settled: Settled,
+}
+
+/// How the true path keeps to R_des in a window where it has settled (m).
+struct Settled {
+    /// Range of the mean true rho (signed): the circle flown less R_des.
+    mean: (f64, f64),
+    /// Largest true |rho|.
+    max: f64,
+}
+
+/// Vehicle `v` flies a circle of radius R_des about the true target in mission time [from, to).
+fn assert_on_circle(ex: &Experiment, v: &VehicleRun, from: f64, to: f64, b: &Settled) {
+    let rho = ex.true_rho_between(v, from, to);
+    let (mean, _) = mean_sd(&rho);
+    let max = max_abs(&rho);
+    let (id, r_des) = (v.id, v.r_des);
+    eprintln!("vehicle {id}: {from}-{to} s: true rho mean {mean:.3} m, max |rho| {max:.3} m");
+    assert!(
+        (b.mean.0..b.mean.1).contains(&mean),
+        "vehicle {id}: in {from}-{to} s it circles at {} m, not R_des = {r_des} m",
+        r_des + mean
+    );
+    assert!(
+        max < b.max,
+        "vehicle {id}: in {from}-{to} s true |rho| up to {max} m"
+    );
 }
 
 /// Replay's gamma over the circumnavigation window and once settled (rad), Table 3.
@@ -352,11 +371,7 @@ fn check_circling(ex: &Experiment, v: &VehicleRun, b: &CircleBounds) {
         true_sigma < b.true_sigma_rho,
         "vehicle {id}: true sigma_rho {true_sigma}"
     );
-    let settled = max_abs(&ex.true_rho_between(v, SETTLED_FROM, f64::INFINITY));
-    assert!(
-        settled < b.settled_max_rho,
-        "vehicle {id}: settled true |rho| up to {settled}"
-    );
+    assert_on_circle(ex, v, SETTLED_FROM, f64::INFINITY, &b.settled);
 }
 
 /// Table 3: the phase gap to the (virtual) predecessor holds at Delta gamma_des.
@@ -410,21 +425,26 @@ fn assert_setup(ex: &Experiment, radii: &[f64], phase_offset: Option<f64>) {
     );
 }
 
-// Bounds: each comment gives the spread measured over 4-7 runs (debug, 2 cores, two tests at
-// once). The simulator is seeded, so the spread comes from timing alone; the margins are for a
-// loaded CI machine. A wrong R_des by 1 m would break the settled bounds (0.2-0.9 m measured).
+// Bounds: each comment gives the spread measured over 7 runs, 4 of them two tests at once (the
+// harness default on 2 cores) and 3 with all six at once (a loaded machine: the wall-clock
+// delays, scaled 40x, push the circle out by up to 0.4 m). The simulator is seeded, so the
+// spread comes from timing alone. The settled mean catches a circle 1 m off R_des either way
+// (checked by shifting R_des 1 m in the truth: every test fails).
 
 #[test]
 fn table2_single_target() {
     let ex = run_experiment("table2-single-target");
     assert_setup(&ex, &[8.0], None);
     let bounds = CircleBounds {
-        reach_by: 120.0,        // 59.0-60.1 s
-        rho_avg: 1.0,           // -0.37 to -0.41 m
-        sigma_rho: 2.0,         // 1.40-1.42 m
-        true_mean_abs_rho: 0.8, // 0.42-0.44 m
-        true_sigma_rho: 2.0,    // 1.29-1.31 m
-        settled_max_rho: 0.6,   // 0.22-0.25 m
+        reach_by: 120.0,        // 58.0-60.1 s
+        rho_avg: 1.0,           // -0.32 to -0.41 m
+        sigma_rho: 2.0,         // 1.31-1.45 m
+        true_mean_abs_rho: 1.0, // 0.40-0.47 m (0.66 once, loaded)
+        true_sigma_rho: 2.0,    // 1.20-1.37 m
+        settled: Settled {
+            mean: (-0.5, 0.8), // 0.04-0.09 m (to 0.32 loaded)
+            max: 1.0,          // 0.22-0.29 m (to 0.52 loaded)
+        },
     };
     check_circling(&ex, ex.vehicle(0), &bounds);
 }
@@ -435,12 +455,15 @@ fn table2_three_targets() {
     assert_setup(&ex, &[8.0], None);
     // The nearest target changes round the triangle: the path has corners the vehicle cuts.
     let bounds = CircleBounds {
-        reach_by: 120.0,        // 75.0-76.0 s
-        rho_avg: 1.5,           // -0.75 to -0.85 m
-        sigma_rho: 3.0,         // 2.25-2.34 m
-        true_mean_abs_rho: 2.2, // 1.43-1.58 m
-        true_sigma_rho: 3.0,    // 2.18-2.27 m
-        settled_max_rho: 5.0,   // 3.08-3.79 m
+        reach_by: 120.0,        // 75.0-77.1 s
+        rho_avg: 1.5,           // -0.72 to -0.88 m
+        sigma_rho: 3.0,         // 2.24-2.39 m
+        true_mean_abs_rho: 2.2, // 1.40-1.60 m
+        true_sigma_rho: 3.0,    // 2.17-2.33 m
+        settled: Settled {
+            mean: (-0.4, 1.0), // 0.23-0.41 m
+            max: 5.0,          // 3.23-3.79 m
+        },
     };
     check_circling(&ex, ex.vehicle(0), &bounds);
 }
@@ -451,12 +474,15 @@ fn table2_moving_target() {
     assert_setup(&ex, &[8.0], None);
     let v = ex.vehicle(0);
     let bounds = CircleBounds {
-        reach_by: 120.0,        // 57.1-58.2 s
-        rho_avg: 1.0,           // -0.28 to -0.30 m
-        sigma_rho: 2.0,         // 1.34-1.35 m
-        true_mean_abs_rho: 1.0, // 0.69-0.70 m
-        true_sigma_rho: 2.0,    // 1.25 m
-        settled_max_rho: 1.5,   // 0.91-0.99 m
+        reach_by: 120.0,        // 57.0-58.2 s
+        rho_avg: 1.0,           // -0.28 to -0.44 m
+        sigma_rho: 2.0,         // 1.32-1.35 m
+        true_mean_abs_rho: 1.1, // 0.69-0.70 m
+        true_sigma_rho: 2.0,    // 1.22-1.25 m
+        settled: Settled {
+            mean: (-0.5, 0.8), // -0.02 to 0.17 m
+            max: 1.5,          // 0.91-1.03 m
+        },
     };
     check_circling(&ex, v, &bounds);
     assert_follows_moving_target(&ex, v);
@@ -489,17 +515,20 @@ fn table3_stationary() {
     let v = ex.vehicle(0);
     let circle = CircleBounds {
         reach_by: 120.0,        // 28.0-29.1 s
-        rho_avg: 1.0,           // -0.09 to -0.13 m
-        sigma_rho: 1.5,         // 0.64-0.66 m
-        true_mean_abs_rho: 0.6, // 0.17-0.19 m
-        true_sigma_rho: 1.2,    // 0.37-0.39 m
-        settled_max_rho: 0.8,   // 0.27-0.44 m
+        rho_avg: 1.0,           // -0.09 to -0.16 m
+        sigma_rho: 1.5,         // 0.64-0.67 m
+        true_mean_abs_rho: 0.6, // 0.17-0.21 m (0.37 once, loaded)
+        true_sigma_rho: 1.2,    // 0.37-0.41 m
+        settled: Settled {
+            mean: (-0.5, 0.8), // 0.03-0.14 m (0.28 once, loaded)
+            max: 1.0,          // 0.27-0.54 m
+        },
     };
     check_circling(&ex, v, &circle);
     let phase = PhaseBounds {
-        gamma_avg: 0.2,     // gamma_avg 1.569-1.573 rad
+        gamma_avg: 0.2,     // gamma_avg 1.564-1.573 rad
         sigma_gamma: 0.5,   // 0.251-0.256 rad
-        settled_max_e: 0.5, // 0.25-0.27 rad
+        settled_max_e: 0.6, // 0.20-0.30 rad
     };
     check_phase(&ex, v, &phase);
 }
@@ -511,17 +540,20 @@ fn table3_moving() {
     let v = ex.vehicle(0);
     let circle = CircleBounds {
         reach_by: 120.0,        // 28.0-30.0 s
-        rho_avg: 1.0,           // -0.15 to -0.21 m
+        rho_avg: 1.0,           // -0.15 to -0.30 m
         sigma_rho: 1.5,         // 0.75-0.79 m
-        true_mean_abs_rho: 1.0, // 0.45-0.49 m
+        true_mean_abs_rho: 1.0, // 0.45-0.50 m
         true_sigma_rho: 1.2,    // 0.58-0.62 m
-        settled_max_rho: 1.5,   // 0.84-0.93 m
+        settled: Settled {
+            mean: (-0.5, 0.8), // 0.13-0.38 m
+            max: 1.6,          // 0.84-1.12 m
+        },
     };
     check_circling(&ex, v, &circle);
-    // With the target moving, e settles 0.14-0.25 rad off zero (mean over the settled part).
+    // With the target moving, e settles 0.14-0.27 rad off zero (mean over the settled part).
     let phase = PhaseBounds {
-        gamma_avg: 0.35,    // gamma_avg 1.44-1.54 rad
-        sigma_gamma: 0.8,   // 0.465-0.483 rad
+        gamma_avg: 0.35,    // gamma_avg 1.43-1.54 rad
+        sigma_gamma: 0.8,   // 0.458-0.485 rad
         settled_max_e: 1.0, // 0.42-0.64 rad
     };
     check_phase(&ex, v, &phase);
@@ -541,20 +573,13 @@ fn fig5_two_vehicles() {
     assert_eq!(jumps.len(), 1, "one jump");
     let jump = jumps[0].t;
     // Each at its own radius, before the jump and after it: the other's radius is 2 m away.
+    let circle = Settled {
+        mean: (-0.5, 0.8), // -0.00 to 0.16 m (to 0.45 loaded)
+        max: 1.2,          // 0.21-0.42 m (to 0.67 loaded)
+    };
     for v in &ex.vehicles {
-        let before = max_abs(&ex.true_rho_between(v, FIG5_SETTLED_FROM, jump));
-        let after = max_abs(&ex.true_rho_between(v, jump + FIG5_RESETTLE_S, f64::INFINITY));
-        // Measured 0.26-0.27 m before, 0.22-0.30 m after.
-        assert!(
-            before < 0.8,
-            "vehicle {}: true |rho| up to {before} m before the jump",
-            v.id
-        );
-        assert!(
-            after < 0.8,
-            "vehicle {}: true |rho| up to {after} m after the jump",
-            v.id
-        );
+        assert_on_circle(&ex, v, FIG5_SETTLED_FROM, jump, &circle);
+        assert_on_circle(&ex, v, jump + FIG5_RESETTLE_S, f64::INFINITY, &circle);
     }
 
     // The chain has one follower: the vehicle with a predecessor, hence a phase error.
@@ -573,7 +598,7 @@ fn fig5_two_vehicles() {
         .filter_map(|s| s.gamma)
         .collect();
     let gamma_before = mean_sd(&gamma_before).0;
-    // Measured 3.162.
+    // Measured 3.162-3.177 rad.
     assert!(
         (gamma_before - PI).abs() < 0.2,
         "gamma {gamma_before} before the jump"
@@ -581,7 +606,12 @@ fn fig5_two_vehicles() {
     let e_before = max_abs(&phase_errors(f, FIG5_SETTLED_FROM, jump));
     let e_jump = max_abs(&phase_errors(f, jump, jump + 60.0));
     let e_end = max_abs(&phase_errors(f, jump + FIG5_RESETTLE_S, f64::INFINITY));
-    // Measured |e| up to 0.14 before, 2.15 just after, 0.19 at the end.
+    eprintln!(
+        "vehicle {}: gamma {gamma_before:.3} before the jump; max |e| {e_before:.3} before, \
+         {e_jump:.3} after, {e_end:.3} at the end",
+        f.id
+    );
+    // Measured |e| up to 0.14-0.17 rad before, 2.15-2.21 just after, 0.17-0.20 at the end.
     assert!(e_before < 0.4, "|e| up to {e_before} before the jump");
     assert!(
         e_jump > 1.0 && e_jump > 3.0 * e_before,
