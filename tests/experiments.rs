@@ -2,9 +2,8 @@
 //! unchanged through `circum demo` against the simulated Iver2, and the result is checked from
 //! the logs it wrote (replay's statistics) and from the simulator's ground truth.
 //!
-//! Bounds were measured over several runs (debug build, 2 cores, sometimes loaded); each
-//! comment gives the measured spread. True values use the simulator's positions and the targets
-//! worked out here from the config (eq. 27, jumps), not from anything the executive logged.
+//! True values use the simulator's positions and the targets worked out here from the config
+//! (eq. 27, jumps), not from anything the executive logged. `--nocapture` prints the numbers.
 
 mod common;
 
@@ -200,7 +199,8 @@ impl Experiment {
     }
 
     /// The true radius error at each logged sample: the simulator's position at the fix's time,
-    /// to the nearest true target, less R_des.
+    /// to the nearest true target, less R_des. (Sample times count from the log's first record;
+    /// logged fixes lie closest to the truth with no shift, within 0.2 s, so the clocks agree.)
     fn true_rho(&self, v: &VehicleRun) -> Vec<(Sample, f64)> {
         v.stats
             .samples
@@ -425,6 +425,31 @@ fn assert_setup(ex: &Experiment, radii: &[f64], phase_offset: Option<f64>) {
     );
 }
 
+/// Table 2 and 3: runs one of the one-vehicle experiments (R_des = 8 m; Table 3 adds a virtual
+/// peer at Delta gamma_des = pi / 2, with its phase bounds) and checks vehicle 0.
+fn one_vehicle_experiment(
+    stem: &str,
+    moving: bool,
+    circle: &CircleBounds,
+    phase: Option<&PhaseBounds>,
+) {
+    let ex = run_experiment(stem);
+    match phase {
+        None => assert_setup(&ex, &[8.0], None),
+        Some(_) => assert_setup(&ex, &[8.0, 8.0], Some(FRAC_PI_2)),
+    }
+    let has_motion = ex.mission.targets.iter().any(|g| g.motion.is_some());
+    assert_eq!(has_motion, moving, "{stem}: a moving target or not");
+    let v = ex.vehicle(0);
+    check_circling(&ex, v, circle);
+    if let Some(phase) = phase {
+        check_phase(&ex, v, phase);
+    }
+    if moving {
+        assert_follows_moving_target(&ex, v);
+    }
+}
+
 // Bounds: each comment gives the spread measured over 7 runs, 4 of them two tests at once (the
 // harness default on 2 cores) and 3 with all six at once (a loaded machine: the wall-clock
 // delays, scaled 40x, push the circle out by up to 0.4 m). The simulator is seeded, so the
@@ -433,8 +458,6 @@ fn assert_setup(ex: &Experiment, radii: &[f64], phase_offset: Option<f64>) {
 
 #[test]
 fn table2_single_target() {
-    let ex = run_experiment("table2-single-target");
-    assert_setup(&ex, &[8.0], None);
     let bounds = CircleBounds {
         reach_by: 120.0,        // 58.0-60.1 s
         rho_avg: 1.0,           // -0.32 to -0.41 m
@@ -446,13 +469,11 @@ fn table2_single_target() {
             max: 1.0,          // 0.22-0.29 m (to 0.52 loaded)
         },
     };
-    check_circling(&ex, ex.vehicle(0), &bounds);
+    one_vehicle_experiment("table2-single-target", false, &bounds, None);
 }
 
 #[test]
 fn table2_three_targets() {
-    let ex = run_experiment("table2-three-targets");
-    assert_setup(&ex, &[8.0], None);
     // The nearest target changes round the triangle: the path has corners the vehicle cuts.
     let bounds = CircleBounds {
         reach_by: 120.0,        // 75.0-77.1 s
@@ -465,14 +486,11 @@ fn table2_three_targets() {
             max: 5.0,          // 3.23-3.79 m
         },
     };
-    check_circling(&ex, ex.vehicle(0), &bounds);
+    one_vehicle_experiment("table2-three-targets", false, &bounds, None);
 }
 
 #[test]
 fn table2_moving_target() {
-    let ex = run_experiment("table2-moving-target");
-    assert_setup(&ex, &[8.0], None);
-    let v = ex.vehicle(0);
     let bounds = CircleBounds {
         reach_by: 120.0,        // 57.0-58.2 s
         rho_avg: 1.0,           // -0.28 to -0.44 m
@@ -484,8 +502,7 @@ fn table2_moving_target() {
             max: 1.5,          // 0.91-1.03 m
         },
     };
-    check_circling(&ex, v, &bounds);
-    assert_follows_moving_target(&ex, v);
+    one_vehicle_experiment("table2-moving-target", true, &bounds, None);
 }
 
 /// The settled check measured distance to the moving target; had the vehicle stayed where the
@@ -510,9 +527,6 @@ fn assert_follows_moving_target(ex: &Experiment, v: &VehicleRun) {
 
 #[test]
 fn table3_stationary() {
-    let ex = run_experiment("table3-stationary");
-    assert_setup(&ex, &[8.0, 8.0], Some(FRAC_PI_2));
-    let v = ex.vehicle(0);
     let circle = CircleBounds {
         reach_by: 120.0,        // 28.0-29.1 s
         rho_avg: 1.0,           // -0.09 to -0.16 m
@@ -524,20 +538,16 @@ fn table3_stationary() {
             max: 1.0,          // 0.27-0.54 m
         },
     };
-    check_circling(&ex, v, &circle);
     let phase = PhaseBounds {
         gamma_avg: 0.2,     // gamma_avg 1.564-1.573 rad
         sigma_gamma: 0.5,   // 0.251-0.256 rad
         settled_max_e: 0.6, // 0.20-0.30 rad
     };
-    check_phase(&ex, v, &phase);
+    one_vehicle_experiment("table3-stationary", false, &circle, Some(&phase));
 }
 
 #[test]
 fn table3_moving() {
-    let ex = run_experiment("table3-moving");
-    assert_setup(&ex, &[8.0, 8.0], Some(FRAC_PI_2));
-    let v = ex.vehicle(0);
     let circle = CircleBounds {
         reach_by: 120.0,        // 28.0-30.0 s
         rho_avg: 1.0,           // -0.15 to -0.30 m
@@ -549,15 +559,13 @@ fn table3_moving() {
             max: 1.6,          // 0.84-1.12 m
         },
     };
-    check_circling(&ex, v, &circle);
     // With the target moving, e settles 0.14-0.27 rad off zero (mean over the settled part).
     let phase = PhaseBounds {
         gamma_avg: 0.35,    // gamma_avg 1.43-1.54 rad
         sigma_gamma: 0.8,   // 0.458-0.485 rad
         settled_max_e: 1.0, // 0.42-0.64 rad
     };
-    check_phase(&ex, v, &phase);
-    assert_follows_moving_target(&ex, v);
+    one_vehicle_experiment("table3-moving", true, &circle, Some(&phase));
 }
 
 /// Fig. 5: settled before the jump from this mission time (s); they circle from about 60 s.
