@@ -344,7 +344,7 @@ fn check_circling(ex: &Experiment, v: &VehicleRun, b: &CircleBounds) {
     let left = after.iter().filter(|s| !s.circumnavigating).count();
     assert_eq!(
         left, 0,
-        "vehicle {id} left the circle {left} times after {} s",
+        "vehicle {id} left the circumnavigate state at {left} samples after {} s",
         b.reach_by
     );
     // GPS at 1 Hz: about one sample a second of circling, a few lost at most.
