@@ -586,6 +586,13 @@ fn fig5_two_vehicles() {
         max: 1.2,          // 0.21-0.42 m (to 0.67 loaded)
     };
     for v in &ex.vehicles {
+        let reached = first_circling(v).unwrap_or(f64::INFINITY);
+        // Measured 59.0-61.1 s.
+        assert!(
+            reached < 120.0,
+            "vehicle {} circled only at {reached} s",
+            v.id
+        );
         assert_on_circle(&ex, v, FIG5_SETTLED_FROM, jump, &circle);
         assert_on_circle(&ex, v, jump + FIG5_RESETTLE_S, f64::INFINITY, &circle);
     }
