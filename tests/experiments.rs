@@ -37,8 +37,8 @@ struct VehicleRun {
 struct Experiment {
     mission: MissionConfig,
     vehicles: Vec<VehicleRun>,
-    /// Holds the logs until the checks are done.
-    _out: tempfile::TempDir,
+    /// The logs and the truth, kept until the checks are done.
+    out: tempfile::TempDir,
 }
 
 fn config_path(stem: &str) -> PathBuf {
@@ -47,8 +47,9 @@ fn config_path(stem: &str) -> PathBuf {
         .join(format!("{stem}.toml"))
 }
 
-/// Runs `circum demo --config configs/STEM.toml` (bounded, killed on drop) and reads what it left.
-fn run_experiment(stem: &str) -> Experiment {
+/// Runs `circum demo --config configs/STEM.toml [EXTRA...]` (bounded, killed on drop) and reads
+/// what it left.
+fn run_experiment(stem: &str, extra: &[&str]) -> Experiment {
     let path = config_path(stem);
     let text = std::fs::read_to_string(&path).expect("shipped config");
     let mission = MissionConfig::from_toml_str(&text).expect("shipped config parses");
@@ -63,6 +64,7 @@ fn run_experiment(stem: &str) -> Experiment {
         .arg(&path)
         .arg("--out")
         .arg(out.path())
+        .args(extra)
         .env("RUST_LOG", "warn")
         .stdout(Stdio::from(
             std::fs::File::create(&stdout_path).expect("stdout file"),
@@ -120,7 +122,7 @@ fn run_experiment(stem: &str) -> Experiment {
     let experiment = Experiment {
         mission,
         vehicles,
-        _out: out,
+        out,
     };
     experiment.print(stem);
     experiment
@@ -433,7 +435,7 @@ fn one_vehicle_experiment(
     circle: &CircleBounds,
     phase: Option<&PhaseBounds>,
 ) {
-    let ex = run_experiment(stem);
+    let ex = run_experiment(stem, &[]);
     match phase {
         None => assert_setup(&ex, &[8.0], None),
         Some(_) => assert_setup(&ex, &[8.0, 8.0], Some(FRAC_PI_2)),
@@ -575,7 +577,7 @@ const FIG5_RESETTLE_S: f64 = 150.0;
 
 #[test]
 fn fig5_two_vehicles() {
-    let ex = run_experiment("fig5-two-vehicles");
+    let ex = run_experiment("fig5-two-vehicles", &[]);
     assert_setup(&ex, &[10.0, 12.0], Some(PI));
     let jumps = &ex.mission.targets[0].jumps;
     assert_eq!(jumps.len(), 1, "one jump");
@@ -633,4 +635,68 @@ fn fig5_two_vehicles() {
         "|e| only up to {e_jump} after the jump (before: {e_before})"
     );
     assert!(e_end < 0.4, "|e| up to {e_end} at the end");
+}
+
+/// The lag experiment counts from this mission time (s): both runs circle from about 30 s and
+/// have settled by 150 s; the first approach's transient is not what compensation is about.
+const LAG_SETTLED_FROM: f64 = 200.0;
+
+/// Lag compensation against the paper-faithful executive, side by side on the same simulated
+/// field conditions (`configs/uvc-sim-model-field.toml`: 3 s actuation lag, 1 Hz GPS 1 s late
+/// with 0.5 m noise, a 0.1 m/s current), one Iver2 and a virtual peer at pi / 2, judged at
+/// replay's samples against the simulator's ground truth. The aim: a mean true |rho| at least
+/// three times lower. Measured: paper-faithful 0.60-0.62 m, compensated 0.10-0.11 m (5.6-6x);
+/// sigma_rho 0.53 against 0.11 m; mean |beta| 0.15 against 0.09 rad; mean |e| 0.06 both.
+#[test]
+fn lag_compensation_beats_the_paper_faithful_run_threefold() {
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/uvc-sim-model-field.toml");
+    let model = model.to_str().expect("a UTF-8 path");
+    let field = ["--sim-model", model];
+    let (faithful, compensated) = std::thread::scope(|s| {
+        let faithful = s.spawn(|| run_experiment("lag-paper-faithful", &field));
+        let compensated = s.spawn(|| run_experiment("lag-compensated", &field));
+        (
+            faithful.join().expect("paper-faithful run"),
+            compensated.join().expect("compensated run"),
+        )
+    });
+    let judged = |ex: &Experiment| {
+        let v = &ex.vehicles[0];
+        let truth = replay::truth::TruthTrack::read_csv(
+            &ex.out.path().join(format!("auv{}-truth.csv", v.id)),
+        )
+        .expect("truth");
+        let c = replay::truth::compare(&v.stats, &truth, LAG_SETTLED_FROM);
+        assert!(
+            c.true_abs_rho.count > 300,
+            "only {} settled samples",
+            c.true_abs_rho.count
+        );
+        let m = |x: &replay::stats::Moments| x.mean().expect("samples");
+        (
+            m(&c.true_abs_rho),
+            c.true_rho.std_population().expect("samples"),
+            m(&c.true_abs_beta),
+            m(&c.abs_phase_error),
+        )
+    };
+    let (rho_f, sigma_f, beta_f, e_f) = judged(&faithful);
+    let (rho_c, sigma_c, beta_c, e_c) = judged(&compensated);
+    eprintln!(
+        "lag experiment from {LAG_SETTLED_FROM} s: mean |rho| true {rho_f:.3} -> {rho_c:.3} m ({:.1}x), sigma_rho {sigma_f:.3} -> {sigma_c:.3} m, mean |beta| {beta_f:.3} -> {beta_c:.3} rad, mean |e| {e_f:.3} -> {e_c:.3} rad",
+        rho_f / rho_c
+    );
+    assert!(
+        rho_c * 3.0 <= rho_f,
+        "compensated mean true |rho| {rho_c:.3} m is not a third of the paper-faithful {rho_f:.3} m"
+    );
+    assert!(
+        sigma_c < sigma_f && beta_c < beta_f,
+        "sigma_rho {sigma_c:.3} vs {sigma_f:.3} m, mean |beta| {beta_c:.3} vs {beta_f:.3} rad"
+    );
+    // The phase holds in both (the chain is the same); 0.15 rad is over twice what was measured.
+    assert!(
+        e_f < 0.15 && e_c < 0.15,
+        "mean |e| {e_f:.3} (paper-faithful), {e_c:.3} (compensated)"
+    );
 }
