@@ -222,11 +222,14 @@ pub fn draw_trajectories(
     };
     for (i, path) in fig.paths.iter().enumerate() {
         let color = series_color(i);
+        // One element per segment: plotters joins a wide polyline with unbounded miters, so a
+        // noisy path that doubles back drew long spikes across the figure.
         let drawn = chart
-            .draw_series(std::iter::once(PathElement::new(
-                path.points.clone(),
-                color.stroke_width(2),
-            )))
+            .draw_series(
+                path.points
+                    .windows(2)
+                    .map(|w| PathElement::new(w.to_vec(), color.stroke_width(2))),
+            )
             .map_err(|x| e(&x))?;
         if !path.label.is_empty() && fig.paths.len() <= 12 {
             drawn.label(path.label.clone()).legend(move |(x, y)| {
