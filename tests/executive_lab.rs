@@ -7,55 +7,6 @@ use std::time::Duration;
 
 use common::*;
 
-const SCALE: f64 = 40.0;
-
-/// Runs one executive against one simulated vehicle for `duration` mission seconds; returns the
-/// truth rows and the log.
-fn lab_run(
-    lag: f64,
-    formation_extra: &str,
-    executive_extra: &str,
-    duration: f64,
-    faults: &[&str],
-) -> (
-    Vec<TruthRow>,
-    Vec<replay::read::LogMessage>,
-    tempfile::TempDir,
-) {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let wall = duration / SCALE;
-    let extra: Vec<String> = faults
-        .iter()
-        .flat_map(|f| ["--fault".to_string(), f.to_string()])
-        .collect();
-    let (mut sim, vehicles) = spawn_sim(1, SCALE, wall + 3.0, dir.path(), &extra);
-    let config = lab_config(
-        formation_extra,
-        VEHICLE_0,
-        executive_extra,
-        &real_vehicle(0, &vehicles[0].tcp, None),
-    )
-    .replace(
-        "fix_latency_s = 1.0",
-        &format!("fix_latency_s = 1.0\nlag_compensation_s = {lag}"),
-    );
-    let path = dir.path().join("mission.toml");
-    std::fs::write(&path, config).expect("write config");
-    let logs = dir.path().join("logs");
-    let mut run = spawn_run(&path, 0, SCALE, duration, &logs, unix_now(), &[]);
-    let status = run.wait_for(Duration::from_secs_f64(wall + 20.0));
-    assert!(status.success(), "circum run failed: {status:?}");
-    let status = sim.wait_for(Duration::from_secs(20));
-    assert!(status.success(), "uvc-sim failed: {status:?}");
-    let truth = read_truth(&vehicles[0].truth);
-    let (messages, report) = read_log(&logs);
-    assert!(
-        report.complete,
-        "the log was not closed cleanly: {report:?}"
-    );
-    (truth, messages, dir)
-}
-
 /// One vehicle circles one target. Tolerance: over the last 150 s of commanding, the mean true
 /// |rho| must be below 1.0 m and its sd below 0.5 m. The GPS noise is 0.5 m per axis and the
 /// paper's field result with this controller was mean rho 2.7 m, sd 1.5 m; runs here measured
@@ -104,42 +55,6 @@ fn circles_at_r_des(lag: f64, max_mean: f64, max_sd: f64) {
     assert!(control
         .iter()
         .all(|c| c["compute_us"].as_f64().unwrap_or(0.0) > 0.0));
-}
-
-const REGION_ALL: &str =
-    "region = [[40.3370, -74.6346], [40.3370, -74.6320], [40.3390, -74.6320], [40.3390, -74.6346]]";
-
-fn safety_table(region: &str, min_standoff: f64, resume: &str) -> String {
-    format!(
-        "[executive.safety]\n{region}\nmin_standoff_m = {min_standoff}\nmax_mission_time_s = 100000.0\nfix_stale_s = 4.0\nheading_stale_s = 4.0\npeer_stale_s = 10.0\nresume = \"{resume}\"\n"
-    )
-}
-
-/// Whether a breach whose message starts with `what` was raised and (if `cleared`) cleared later,
-/// with the commanding stopped in between; returns the raise and clear times.
-fn breach_window(messages: &[replay::read::LogMessage], what: &str) -> (f64, Option<f64>) {
-    let ev = events(messages);
-    let raised = ev
-        .iter()
-        .find(|(_, n, m)| n == "safety" && m.starts_with(&format!("breach: {what}")))
-        .unwrap_or_else(|| panic!("no breach {what:?} logged; events: {ev:?}"))
-        .0;
-    let cleared = ev
-        .iter()
-        .find(|(t, n, m)| {
-            *t >= raised && n == "safety" && m.starts_with(&format!("cleared: {what}"))
-        })
-        .map(|e| e.0);
-    let cmds = commands(messages);
-    let during: Vec<&(f64, String)> = cmds
-        .iter()
-        .filter(|(t, _)| *t > raised + 1.5 && cleared.is_none_or(|c| *t < c - 0.5))
-        .collect();
-    assert!(
-        during.iter().all(|(_, k)| k == "stop"),
-        "commanded during the {what:?} breach: {during:?}"
-    );
-    (raised, cleared)
 }
 
 /// A stale fix (GPS dropout) and a frontseat safety error (simulator faults): each stops the

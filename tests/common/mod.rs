@@ -112,6 +112,28 @@ pub fn spawn_run(
     epoch_unix: f64,
     envs: &[(&str, &str)],
 ) -> Proc {
+    spawn_run_to(
+        config, vehicle, scale, duration, log_dir, epoch_unix, envs, None,
+    )
+}
+
+/// `spawn_run`, with the executive's stdout (its log paths and message count) written to
+/// `stdout` when given.
+#[allow(clippy::too_many_arguments)]
+pub fn spawn_run_to(
+    config: &Path,
+    vehicle: u32,
+    scale: f64,
+    duration: f64,
+    log_dir: &Path,
+    epoch_unix: f64,
+    envs: &[(&str, &str)],
+    stdout: Option<&Path>,
+) -> Proc {
+    let out = match stdout {
+        Some(path) => Stdio::from(std::fs::File::create(path).expect("create stdout file")),
+        None => Stdio::null(),
+    };
     let mut cmd = Command::new(BIN);
     cmd.arg("run")
         .arg(config)
@@ -121,7 +143,7 @@ pub fn spawn_run(
         .arg("--log-dir")
         .arg(log_dir)
         .args(["--epoch-unix", &format!("{epoch_unix:.6}")])
-        .stdout(Stdio::null())
+        .stdout(out)
         .stderr(Stdio::null());
     for (k, v) in envs {
         cmd.env(k, v);
@@ -142,6 +164,8 @@ pub struct TruthRow {
     pub t: f64,
     pub x: f64,
     pub y: f64,
+    /// ENU yaw (rad).
+    pub yaw: f64,
     pub motor: u32,
 }
 
@@ -155,7 +179,7 @@ pub fn read_truth(path: &Path) -> Vec<TruthRow> {
             .position(|h| *h == name)
             .unwrap_or_else(|| panic!("no column {name}"))
     };
-    let (ct, cx, cy, cm) = (col("t"), col("x"), col("y"), col("motor"));
+    let (ct, cx, cy, cw, cm) = (col("t"), col("x"), col("y"), col("yaw"), col("motor"));
     lines
         .filter_map(|l| {
             let f: Vec<&str> = l.split(',').collect();
@@ -163,6 +187,7 @@ pub fn read_truth(path: &Path) -> Vec<TruthRow> {
                 t: f.get(ct)?.parse().ok()?,
                 x: f.get(cx)?.parse().ok()?,
                 y: f.get(cy)?.parse().ok()?,
+                yaw: f.get(cw)?.parse().ok()?,
                 motor: f.get(cm)?.parse().ok()?,
             })
         })
@@ -308,4 +333,320 @@ pub fn real_vehicle(id: u32, tcp: &str, fleet: Option<&str>) -> String {
     format!(
         "[[executive.vehicles]]\nid = {id}\nfrontseat = {{ transport = {{ kind = \"tcp\", address = \"{tcp}\" }} }}\n{fleet}"
     )
+}
+
+/// Sends `signal` ("INT", "STOP", "CONT", ...) to a process with `kill`.
+pub fn signal(pid: u32, signal: &str) {
+    let status = Command::new("kill")
+        .args([format!("-{signal}"), pid.to_string()])
+        .status()
+        .expect("kill");
+    assert!(status.success(), "kill -{signal} {pid} failed");
+}
+
+/// An operating region around the whole lab mission (the origin and the target at (20, 10)).
+pub const REGION_ALL: &str =
+    "region = [[40.3370, -74.6346], [40.3370, -74.6320], [40.3390, -74.6320], [40.3390, -74.6346]]";
+
+/// An `[executive.safety]` table: fix and heading stale after 4 s, peers after 10 s.
+pub fn safety_table(region: &str, min_standoff: f64, resume: &str) -> String {
+    format!(
+        "[executive.safety]\n{region}\nmin_standoff_m = {min_standoff}\nmax_mission_time_s = 100000.0\nfix_stale_s = 4.0\nheading_stale_s = 4.0\npeer_stale_s = 10.0\nresume = \"{resume}\"\n"
+    )
+}
+
+/// Whether a breach whose message starts with `what` was raised and (if `cleared`) cleared later,
+/// with the commanding stopped in between; returns the raise and clear times.
+pub fn breach_window(messages: &[LogMessage], what: &str) -> (f64, Option<f64>) {
+    breach_window_after(messages, what, f64::NEG_INFINITY)
+}
+
+/// `breach_window` for the first such breach raised at or after `after` (log time).
+pub fn breach_window_after(messages: &[LogMessage], what: &str, after: f64) -> (f64, Option<f64>) {
+    let ev = events(messages);
+    let raised = ev
+        .iter()
+        .find(|(t, n, m)| *t >= after && n == "safety" && m.starts_with(&format!("breach: {what}")))
+        .unwrap_or_else(|| panic!("no breach {what:?} logged after {after:.1}; events: {ev:?}"))
+        .0;
+    let cleared = ev
+        .iter()
+        .find(|(t, n, m)| {
+            *t >= raised && n == "safety" && m.starts_with(&format!("cleared: {what}"))
+        })
+        .map(|e| e.0);
+    let cmds = commands(messages);
+    let during: Vec<&(f64, String)> = cmds
+        .iter()
+        .filter(|(t, _)| *t > raised + 1.5 && cleared.is_none_or(|c| *t < c - 0.5))
+        .collect();
+    assert!(
+        during.iter().all(|(_, k)| k == "stop"),
+        "commanded during the {what:?} breach: {during:?}"
+    );
+    (raised, cleared)
+}
+
+/// One lab run: one executive against one simulated vehicle (see `lab_config`).
+#[derive(Debug, Clone, Default)]
+pub struct LabSpec<'a> {
+    pub scale: f64,
+    /// Mission seconds the executive runs.
+    pub duration: f64,
+    /// `lag_compensation_s`.
+    pub lag: f64,
+    pub formation_extra: &'a str,
+    pub executive_extra: &'a str,
+    /// `--fault` values for the simulator (times are simulation seconds).
+    pub faults: &'a [&'a str],
+    /// Lines added to the `[[targets]]` table (e.g. `jumps = [...]`).
+    pub target_extra: &'a str,
+}
+
+/// What a lab run left: the simulator's truth, the executive's log and what it printed.
+pub struct LabRun {
+    pub truth: Vec<TruthRow>,
+    pub messages: Vec<LogMessage>,
+    pub report: ReadReport,
+    /// `circum run`'s stdout.
+    pub stdout: String,
+    pub log: PathBuf,
+    pub dir: tempfile::TempDir,
+}
+
+/// Runs `spec`: both processes must exit 0 and the log must be closed cleanly.
+pub fn lab_run_with(spec: &LabSpec) -> LabRun {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let wall = spec.duration / spec.scale;
+    let extra: Vec<String> = spec
+        .faults
+        .iter()
+        .flat_map(|f| ["--fault".to_string(), f.to_string()])
+        .collect();
+    let (mut sim, vehicles) = spawn_sim(1, spec.scale, wall + 3.0, dir.path(), &extra);
+    let config = lab_config(
+        spec.formation_extra,
+        VEHICLE_0,
+        spec.executive_extra,
+        &real_vehicle(0, &vehicles[0].tcp, None),
+    )
+    .replace(
+        "fix_latency_s = 1.0",
+        &format!("fix_latency_s = 1.0\nlag_compensation_s = {}", spec.lag),
+    )
+    .replace(
+        "points = [[20.0, 10.0]]",
+        &format!("points = [[20.0, 10.0]]\n{}", spec.target_extra),
+    );
+    let path = dir.path().join("mission.toml");
+    std::fs::write(&path, config).expect("write config");
+    let logs = dir.path().join("logs");
+    let out = dir.path().join("run.stdout");
+    let mut run = spawn_run_to(
+        &path,
+        0,
+        spec.scale,
+        spec.duration,
+        &logs,
+        unix_now(),
+        &[],
+        Some(&out),
+    );
+    let status = run.wait_for(Duration::from_secs_f64(wall + 20.0));
+    assert!(status.success(), "circum run failed: {status:?}");
+    // The run is over: stop the simulator now (SIGINT flushes its truth) rather than wait.
+    signal(sim.pid(), "INT");
+    let status = sim.wait_for(Duration::from_secs(20));
+    assert!(status.success(), "uvc-sim failed: {status:?}");
+    let truth = read_truth(&vehicles[0].truth);
+    let log = log_file(&logs);
+    let (messages, report) = read_log(&logs);
+    assert!(
+        report.complete,
+        "the log was not closed cleanly: {report:?}"
+    );
+    LabRun {
+        truth,
+        messages,
+        report,
+        stdout: std::fs::read_to_string(&out).expect("run stdout"),
+        log,
+        dir,
+    }
+}
+
+/// Runs one executive against one simulated vehicle for `duration` mission seconds at time
+/// scale 40; returns the truth rows and the log.
+pub fn lab_run(
+    lag: f64,
+    formation_extra: &str,
+    executive_extra: &str,
+    duration: f64,
+    faults: &[&str],
+) -> (Vec<TruthRow>, Vec<LogMessage>, tempfile::TempDir) {
+    let run = lab_run_with(&LabSpec {
+        scale: 40.0,
+        duration,
+        lag,
+        formation_extra,
+        executive_extra,
+        faults,
+        target_extra: "",
+    });
+    (run.truth, run.messages, run.dir)
+}
+
+/// The message count in an MCAP file's Statistics record (read from its summary section by hand,
+/// so it is checked independently of the reader under test).
+pub fn mcap_statistics_message_count(path: &Path) -> u64 {
+    const MAGIC: &[u8] = b"\x89MCAP0\r\n";
+    let bytes = std::fs::read(path).expect("read mcap");
+    let n = bytes.len();
+    assert!(n > 8 + 29 && bytes.ends_with(MAGIC), "no end magic");
+    let footer = n - 8 - 29;
+    let u64_at = |i: usize| u64::from_le_bytes(bytes[i..i + 8].try_into().expect("8 bytes"));
+    assert_eq!(bytes[footer], 0x02, "no footer record");
+    let summary_start = u64_at(footer + 9) as usize;
+    let summary_offset_start = u64_at(footer + 17) as usize;
+    assert!(summary_start > 0, "the file has no summary section");
+    let summary_end = if summary_offset_start > 0 {
+        summary_offset_start
+    } else {
+        footer
+    };
+    let mut i = summary_start;
+    while i + 9 <= summary_end {
+        let (op, len) = (bytes[i], u64_at(i + 1) as usize);
+        if op == 0x0B {
+            return u64_at(i + 9);
+        }
+        i += 9 + len;
+    }
+    panic!("no Statistics record in the summary of {}", path.display());
+}
+
+/// Log times of the `/control` records.
+pub fn control_times(messages: &[LogMessage]) -> Vec<f64> {
+    messages
+        .iter()
+        .filter(|m| &*m.topic == "/control")
+        .map(|m| m.log_time_s())
+        .collect()
+}
+
+/// The longest gap between consecutive times inside [from, to], with where it starts.
+pub fn longest_gap(times: &[f64], from: f64, to: f64) -> (f64, f64) {
+    times
+        .windows(2)
+        .filter(|w| w[0] >= from && w[1] <= to)
+        .map(|w| (w[1] - w[0], w[0]))
+        .fold((0.0, from), |a, b| if b.0 > a.0 { b } else { a })
+}
+
+/// When the executive started and stopped (its own `/events`), and why it stopped.
+pub fn run_span(messages: &[LogMessage]) -> (f64, f64, String) {
+    let ev = events(messages);
+    let start = ev
+        .iter()
+        .find(|(_, n, m)| n == "executive" && m.contains("starting"))
+        .expect("no start event")
+        .0;
+    let (end, why) = ev
+        .iter()
+        .rfind(|(_, n, m)| n == "executive" && m.starts_with("stopping:"))
+        .map(|(t, _, m)| (*t, m.clone()))
+        .expect("no stopping event");
+    (start, end, why)
+}
+
+/// The log is whole: closed with its summary, nothing skipped, as many messages read as the
+/// executive says it wrote and as the file's Statistics record counts, and `/control` records
+/// up to within `period_s` of the end (a mission that ran its `duration`). Returns the end.
+pub fn assert_log_complete(
+    messages: &[LogMessage],
+    report: &ReadReport,
+    stdout: &str,
+    log: &Path,
+    duration: f64,
+    period_s: f64,
+) -> f64 {
+    assert!(
+        report.complete && report.is_clean(),
+        "log not whole: {report}"
+    );
+    let printed: u64 = stdout
+        .lines()
+        .find_map(|l| l.split(" messages ").nth(1)?.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no message count in the executive's stdout: {stdout:?}"));
+    let logs: Vec<&str> = stdout.lines().filter(|l| l.starts_with("log ")).collect();
+    assert_eq!(logs.len(), 1, "one log file expected: {logs:?}");
+    let stats = mcap_statistics_message_count(log);
+    assert_eq!(
+        (printed, stats),
+        (messages.len() as u64, messages.len() as u64),
+        "messages: executive says {printed}, Statistics {stats}, read {}",
+        messages.len()
+    );
+    let (start, end, why) = run_span(messages);
+    assert!(
+        why.contains("mission duration reached"),
+        "the run stopped early: {why}"
+    );
+    // The duration is checked after each event; the last one comes within a period.
+    assert!(
+        end - start >= duration && end - start < duration + period_s,
+        "ran {start:.1}..{end:.1} for a duration of {duration}"
+    );
+    let last = control_times(messages)
+        .last()
+        .copied()
+        .expect("no /control records");
+    assert!(
+        end - last < period_s,
+        "last /control at {last:.1}, end at {end:.1}"
+    );
+    end
+}
+
+/// Mission time minus simulation time, from the simulator clock each `$OSI` carries (its last
+/// field) and the log time it was received: the least difference (the least delivery delay).
+pub fn sim_offset(messages: &[LogMessage]) -> f64 {
+    let offsets: Vec<f64> = messages
+        .iter()
+        .filter(|m| &*m.topic == "/frontseat/rx")
+        .filter_map(|m| {
+            let v: serde_json::Value = m.decode().ok()?;
+            let text = v["text"].as_str()?;
+            let body = text.strip_prefix("$OSI,")?.split('*').next()?;
+            let sim_t: f64 = body.rsplit(',').next()?.parse().ok()?;
+            Some(m.log_time_s() - sim_t)
+        })
+        .collect();
+    assert!(offsets.len() > 10, "only {} $OSI lines", offsets.len());
+    offsets.into_iter().fold(f64::INFINITY, f64::min)
+}
+
+/// True |rho| (m) about (cx, cy) at radius r for the truth rows with `from <= t < to`
+/// (simulation time).
+pub fn true_rho(rows: &[TruthRow], (cx, cy): (f64, f64), r: f64, from: f64, to: f64) -> Vec<f64> {
+    rows.iter()
+        .filter(|row| row.t >= from && row.t < to)
+        .map(|row| (r - (row.x - cx).hypot(row.y - cy)).abs())
+        .collect()
+}
+
+/// A free UDP address on loopback (bound and released: an executive binds it again at once).
+pub fn free_loopback_udp() -> String {
+    let s = std::net::UdpSocket::bind("127.0.0.1:0").expect("bind");
+    s.local_addr().expect("addr").to_string()
+}
+
+/// An angle wrapped to (-pi, pi].
+pub fn wrap_angle(a: f64) -> f64 {
+    let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    if w <= -std::f64::consts::PI {
+        w + std::f64::consts::TAU
+    } else {
+        w
+    }
 }
