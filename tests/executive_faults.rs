@@ -83,6 +83,33 @@ fn first_command_after(messages: &[LogMessage], kind: &str, t: f64) -> Option<f6
         .map(|c| c.0)
 }
 
+/// The numbers a stale breach was logged with, "breach: fix stale: 4.5 s > 4.0 s", when raised
+/// at `raised` and when cleared at `cleared`: (age raised, age cleared, limit).
+fn stale_numbers(
+    messages: &[LogMessage],
+    what: &str,
+    raised: f64,
+    cleared: f64,
+) -> (f64, f64, f64) {
+    let numbers = |verb: &str, at: f64| {
+        let (_, text) = events_like(messages, "safety", &format!("{verb}: {what}: "), at, at)
+            .pop()
+            .unwrap_or_else(|| panic!("no {verb} {what:?} event at {at}"));
+        let rest = text.rsplit(": ").next().unwrap_or("");
+        let mut it = rest.split(" s > ");
+        let age: f64 = it.next().and_then(|a| a.parse().ok()).expect("age");
+        let limit: f64 = it
+            .next()
+            .and_then(|l| l.trim_end_matches(" s").parse().ok())
+            .expect("limit");
+        (age, limit)
+    };
+    let (age_raised, limit) = numbers("breach", raised);
+    let (age_cleared, limit_cleared) = numbers("cleared", cleared);
+    assert_eq!(limit, limit_cleared);
+    (age_raised, age_cleared, limit)
+}
+
 /// Mean true |rho| about the lab target over the last `window_s` simulation seconds commanded.
 fn final_rho(run: &LabRun, center: (f64, f64), window_s: f64) -> f64 {
     let rows = commanded_rows(&run.truth, 5.0);
@@ -211,6 +238,14 @@ fn garbage_is_counted_and_ignored_and_bad_checksums_stop_commanding_until_they_e
     // data (10 s); commanding stops until good sentences come back.
     let (b0, b1) = (250.0 + off, 275.0 + off);
     let bad = events_like(m, "frontseat.decode", "bad checksum", b0, b1).len();
+    // Inside the window (less half a second at each edge for the clock offset's error) every
+    // line received failed to decode.
+    let rx_inside = m
+        .iter()
+        .filter(|x| &*x.topic == "/frontseat/rx")
+        .filter(|x| x.log_time_s() > b0 + 0.5 && x.log_time_s() < b1 - 0.5)
+        .count();
+    let bad_inside = events_like(m, "frontseat.decode", "bad checksum", b0 + 0.5, b1 - 0.5).len();
     let (fix_raised, fix_cleared) = breach_window_after(m, "fix stale", b0);
     let (hdg_raised, hdg_cleared) = breach_window_after(m, "heading stale", b0);
     let (data_raised, data_cleared) = breach_window_after(m, "frontseat data stale", b0);
@@ -219,11 +254,17 @@ fn garbage_is_counted_and_ignored_and_bad_checksums_stop_commanding_until_they_e
     let (gap, gap_at) = longest_gap(&control_times(m), armed_at(m), end);
     let rho = final_rho(&run, TARGET, 60.0);
     eprintln!(
-        "bad checksum {b0:.1}..{b1:.1}: {bad} bad-checksum errors; fix stale {fix_raised:.1}..{fix_cleared:?}, \
+        "bad checksum {b0:.1}..{b1:.1}: {bad} bad-checksum errors ({bad_inside} of {rx_inside} lines \
+         inside); fix stale {fix_raised:.1}..{fix_cleared:?}, \
          heading stale {hdg_raised:.1}..{hdg_cleared:?}, data stale {data_raised:.1}..{data_cleared:?}; \
          resumed {resumed:.1}; longest /control gap {gap:.2} s at {gap_at:.1}; final true |rho| {rho:.3} m"
     );
-    assert!(bad >= 25, "only {bad} bad checksums in 25 s");
+    // Four sentences per poll ($C, $GPRMC, $OSI, $ACK) and the commands' $ACKs.
+    assert!(bad >= 4 * 25, "only {bad} bad checksums in 25 s");
+    assert_eq!(
+        bad_inside, rx_inside,
+        "a line decoded inside the bad-checksum window"
+    );
     assert!(commanded.is_empty(), "commanded on bad data: {commanded:?}");
     // Each is raised once its last good datum is older than its limit: that datum came up to a
     // poll (1 s) before the window, a fix is dated 1 s before it came (its latency), and the
@@ -269,6 +310,7 @@ fn gps_dropout_stops_commanding_while_the_fix_is_stale() {
         .into_iter()
         .filter(|(_, b)| !b.starts_with("breach: fix stale"))
         .collect::<Vec<_>>();
+    let (age_raised, age_cleared, limit) = stale_numbers(m, "fix stale", raised, cleared);
     let resumed = first_command_after(m, "omp", cleared).expect("never resumed");
     let (gap, gap_at) = longest_gap(&control_times(m), armed_at(m), end);
     // The simulated vehicle: the last command times out (5 s) and the frontseat idles the motor.
@@ -280,7 +322,8 @@ fn gps_dropout_stops_commanding_while_the_fix_is_stale() {
         .count();
     let rho = final_rho(&run, TARGET, 60.0);
     eprintln!(
-        "gps dropout {d0:.1}..{d1:.1}: fix stale {raised:.1}..{cleared:.1}, resumed {resumed:.1}; \
+        "gps dropout {d0:.1}..{d1:.1}: fix stale {raised:.1}..{cleared:.1} (age {age_raised} s when \
+         raised, {age_cleared} s when cleared, limit {limit} s), resumed {resumed:.1}; \
          other breaches {other:?}; driven truth rows while stale {idle}; longest /control gap \
          {gap:.2} s at {gap_at:.1}; final true |rho| {rho:.3} m"
     );
@@ -292,6 +335,13 @@ fn gps_dropout_stops_commanding_while_the_fix_is_stale() {
     assert!(
         cleared >= d1 && cleared < d1 + 1.0 + 2.0 * PERIOD_S,
         "fix stale cleared at {cleared:.1}"
+    );
+    // The breach carries its numbers: over the limit by less than a period when raised; when
+    // cleared, the age it last had, a period before the clear (printed to 0.1 s).
+    assert!(limit == 4.0 && age_raised > 4.0 && age_raised < 4.0 + PERIOD_S + 0.1);
+    assert!(
+        (age_cleared - (age_raised + cleared - raised)).abs() < PERIOD_S + 0.1,
+        "ages {age_raised} / {age_cleared} s over {raised:.1}..{cleared:.1}"
     );
     assert!(resumed - cleared < PERIOD_S, "resumed at {resumed:.1}");
     assert!(other.is_empty(), "other breaches: {other:?}");
@@ -338,11 +388,25 @@ fn compass_spike_is_gated_out_and_the_vehicle_stays_on_its_circle() {
             Some(wrap_angle(yaw - row.yaw).abs())
         })
         .fold(0.0, f64::max);
+    // The compass readings logged that are off the true yaw by more than 80 deg: the spike's.
+    let spiked = messages_on(m, "/compass")
+        .iter()
+        .filter(|(t, c)| {
+            let (Some(yaw), sim_t) = (c["yaw"].as_f64(), t - off) else {
+                return false;
+            };
+            truth
+                .iter()
+                .min_by(|a, b| (a.t - sim_t).abs().total_cmp(&(b.t - sim_t).abs()))
+                .is_some_and(|row| wrap_angle(yaw - row.yaw).abs() > 80f64.to_radians())
+        })
+        .count();
     let rho = true_rho(truth, TARGET, R_DES, 140.0, 210.0);
     let max_rho = rho.iter().copied().fold(0.0, f64::max);
     let (gap, gap_at) = longest_gap(&control_times(m), armed, end);
     eprintln!(
-        "compass spike {s0:.1}..{s1:.1}: {rejected_in} headings rejected in it ({rejected_all} in all); \
+        "compass spike {s0:.1}..{s1:.1}: {spiked} readings off by > 80 deg, {rejected_in} headings \
+         rejected in it ({rejected_all} in all); \
          breaches {breaches:?}; non-omp {}; max |yaw error| 140..170 s {yaw_error:.3} rad; \
          max true |rho| 140..210 s {max_rho:.3} m; longest /control gap {gap:.2} s at {gap_at:.1}",
         stops.len()
@@ -350,8 +414,8 @@ fn compass_spike_is_gated_out_and_the_vehicle_stays_on_its_circle() {
     // The compass is read once per 1 s poll: the 3 s spike gives 3 (or 4) readings, all refused,
     // fewer than the 5 in a row that would make the filter take one anyway.
     assert!(
-        (3..=4).contains(&rejected_in) && rejected_all == rejected_in,
-        "{rejected_in} rejected in the spike, {rejected_all} in all"
+        (3..=4).contains(&rejected_in) && rejected_all == rejected_in && spiked == rejected_in,
+        "{spiked} spiked readings, {rejected_in} rejected in the spike, {rejected_all} in all"
     );
     assert!(breaches.is_empty(), "breaches: {breaches:?}");
     assert!(stops.is_empty(), "stopped: {stops:?}");
