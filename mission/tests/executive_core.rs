@@ -4,7 +4,7 @@
 use drivers::frontseat::FrontseatEvent;
 use drivers::sentence::Sentence;
 use mission::config::MissionConfig;
-use mission::executive::{ExecutiveConfigError, ExecutiveCore};
+use mission::executive::{ExecutiveConfigError, ExecutiveCore, HelmAction};
 use mission::telemetry::Telemetry;
 
 const LAB: &str = include_str!("../../configs/lab-one-vehicle.toml");
@@ -93,4 +93,74 @@ fn fix_latency_subtracted_twice_is_refused() {
         }
     );
     assert!(err.to_string().contains("subtracted twice"), "{err}");
+}
+
+/// A frontseat that accepts a connection and closes it before sending a sentence (a dead serial
+/// bridge, or uvc-sim while its link is down) is not up: the link-down breach holds through such
+/// connections, and commanding resumes only once sentences flow again.
+#[test]
+fn a_connection_that_brings_no_sentence_leaves_the_link_down() {
+    let text = format!(
+        "{LAB}\n[executive.safety]\n\
+         region = [[40.3370, -74.6346], [40.3370, -74.6320], [40.3390, -74.6320], [40.3390, -74.6346]]\n\
+         min_standoff_m = 0.0\nmax_mission_time_s = 100000.0\nfix_stale_s = 4.0\n\
+         heading_stale_s = 4.0\npeer_stale_s = 10.0\n"
+    );
+    let mission = MissionConfig::from_toml_str(&text).expect("lab config with safety");
+    let facts = mission.check().expect("checks");
+    let exec = mission.executive.clone().expect("[executive]");
+    let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    let connected = |t: f64| FrontseatEvent::Connected {
+        t,
+        target: "tcp 127.0.0.1:5000".into(),
+    };
+    let disconnected = |t: f64| FrontseatEvent::Disconnected {
+        t,
+        reason: "end of stream".into(),
+    };
+    let safety_events = |p: &mission::executive::Period| -> Vec<String> {
+        p.records
+            .iter()
+            .filter_map(|r| match r {
+                Telemetry::LogEvent(e) if e.name == "safety" => Some(e.message.clone()),
+                _ => None,
+            })
+            .collect()
+    };
+    // Sailing north at 0.5 m/s with answers each second: commanding.
+    core.on_frontseat(0.0, &connected(0.0));
+    let mut last = None;
+    for k in 0..8 {
+        let t = k as f64;
+        for ev in answer(t, 0.0, 0.5 * t, std::f64::consts::FRAC_PI_2) {
+            core.on_frontseat(t, &ev);
+        }
+        last = Some(core.period(t + 0.1));
+    }
+    let last = last.expect("periods");
+    assert!(matches!(last.helm, HelmAction::Hold(_)), "not commanding");
+    // The link drops: released at the next period, with the breach.
+    core.on_frontseat(7.5, &disconnected(7.5));
+    let p = core.period(8.0);
+    assert_eq!(p.helm, HelmAction::Release);
+    assert_eq!(safety_events(&p), ["breach: frontseat link down"]);
+    // A connection that closes before any sentence: a period in between must not command
+    // (the fix, 1.1 s old, and the heading are still fresh: only the link can stop it).
+    core.on_frontseat(8.4, &connected(8.4));
+    let p = core.period(8.5);
+    assert_eq!(
+        p.helm,
+        HelmAction::Release,
+        "commanded on a link that sent nothing"
+    );
+    assert!(safety_events(&p).is_empty(), "{:?}", safety_events(&p));
+    core.on_frontseat(8.6, &disconnected(8.6));
+    // Restored: sentences come, the breach clears and commanding resumes.
+    core.on_frontseat(9.0, &connected(9.0));
+    for ev in answer(9.0, 0.0, 4.5, std::f64::consts::FRAC_PI_2) {
+        core.on_frontseat(9.0, &ev);
+    }
+    let p = core.period(9.1);
+    assert!(matches!(p.helm, HelmAction::Hold(_)), "did not resume");
+    assert_eq!(safety_events(&p), ["cleared: frontseat link down"]);
 }

@@ -247,6 +247,18 @@ impl ExecutiveCore {
     /// A frontseat event at mission time `now`; returns what to log.
     pub fn on_frontseat(&mut self, now: f64, ev: &FrontseatEvent) -> Vec<Telemetry> {
         let mut out = Vec::new();
+        // The link is up once a sentence comes over it, not at connect: a frontseat that accepts
+        // and closes at once (a dead bridge, a refusing simulator) must not clear "link down".
+        if matches!(
+            ev,
+            FrontseatEvent::Osi { .. }
+                | FrontseatEvent::Compass { .. }
+                | FrontseatEvent::Gprmc { .. }
+                | FrontseatEvent::Opi { .. }
+                | FrontseatEvent::Ack { .. }
+        ) {
+            self.link_up = true;
+        }
         match ev {
             FrontseatEvent::Line {
                 direction, line, ..
@@ -357,7 +369,6 @@ impl ExecutiveCore {
                 }
             },
             FrontseatEvent::Connected { target, .. } => {
-                self.link_up = true;
                 self.data_fresh = true;
                 out.push(event(
                     now,
