@@ -13,6 +13,11 @@ use replay::read::LogMessage;
 const SCALE: f64 = 40.0;
 /// A period runs on each `$OSI` answer (1 s) or, with none, after 1.5 to 1.75 s.
 const PERIOD_S: f64 = 1.75;
+/// Longest allowed gap between `/control` records outside a fault that silences the executive:
+/// periods come at most 1.75 s apart; runs measured 1.04 to 2.03 s, once 2.76 s (a 69 ms wall
+/// stall at scale 40 on the shared 2-core machine); 3.5 s is 87 ms of wall time. Lost records are
+/// caught by the counts instead (`assert_log_complete`).
+const MAX_GAP_S: f64 = 3.5;
 /// The lab target and radius.
 const TARGET: (f64, f64) = (20.0, 10.0);
 const R_DES: f64 = 8.0;
@@ -143,38 +148,63 @@ fn dropped_connection_stops_commanding_and_resumes_after_reconnect() {
         .cloned()
         .expect("no reconnect logged");
     let (raised, cleared) = breach_window_after(m, "frontseat link down", down - 1.0);
-    let resumed = first_command_after(m, "omp", up).expect("never resumed");
-    let stopped = commands_not(m, "stop", down + 2.0, up);
+    let cleared = cleared.expect("link-down breach never cleared");
+    // While the link is down the simulator accepts each reconnect and closes it at once: the
+    // breach must hold through those (raised once, cleared once).
+    let reconnects = events_like(m, "frontseat.link", "connected", down, up - 0.5).len();
+    let link_events: Vec<(f64, String)> = events_like(m, "safety", "", down - 1.0, end)
+        .into_iter()
+        .filter(|(_, e)| e.ends_with("frontseat link down"))
+        .collect();
+    let commanded = commands_not(m, "stop", raised, cleared - 0.01);
+    let resumed = first_command_after(m, "omp", cleared).expect("never resumed");
     let (gap, gap_at) = longest_gap(&control_times(m), armed_at(m), end);
+    // The simulated vehicle: the last command times out (5 s) and the frontseat idles the motor.
+    let driven = run
+        .truth
+        .iter()
+        .filter(|r| r.t >= raised - off + 6.0 && r.t < 170.0)
+        .filter(|r| r.motor != 128)
+        .count();
     let rho = final_rho(&run, TARGET, 60.0);
     eprintln!(
-        "drop: down {down:.1}..{up:.1}; disconnected {:.1}, raised {raised:.1}, cleared {cleared:?}, \
-         connected {:.1}, resumed {resumed:.1}; longest /control gap {gap:.2} s at {gap_at:.1}; \
+        "drop: down {down:.1}..{up:.1}; disconnected {:.1}, link-down breach {raised:.1}..{cleared:.1} \
+         ({} events), {reconnects} reconnects refused, connected {:.1}, resumed {resumed:.1}; \
+         driven truth rows while down {driven}; longest /control gap {gap:.2} s at {gap_at:.1}; \
          final true |rho| {rho:.3} m",
-        disconnected.0, connected.0
-    );
-    assert!(
-        stopped.is_empty(),
-        "commanded while the link was down: {stopped:?}"
+        disconnected.0,
+        link_events.len(),
+        connected.0
     );
     assert!(
         raised - disconnected.0 < PERIOD_S,
-        "breach late: {raised:.1}"
+        "breach raised at {raised:.1}, disconnected at {:.1}",
+        disconnected.0
     );
-    let cleared = cleared.expect("link-down breach never cleared");
+    assert!(reconnects > 10, "only {reconnects} reconnects in 20 s");
+    assert_eq!(link_events.len(), 2, "flapping: {link_events:?}");
     assert!(
-        cleared >= up && cleared < up + 12.0,
+        commanded.is_empty(),
+        "commanded while the link was down: {commanded:?}"
+    );
+    // Back within a reconnect delay (0.5 s) and a period of the link's return.
+    assert!(
+        cleared >= up && cleared < up + 0.5 + PERIOD_S + 0.5,
         "cleared at {cleared:.1}"
     );
-    assert!(resumed < up + 15.0, "resumed at {resumed:.1}");
-    assert!(gap < 2.5, "/control gap {gap:.2} s at {gap_at:.1}");
+    assert!(resumed - cleared < 0.1, "resumed at {resumed:.1}");
+    assert_eq!(
+        driven, 0,
+        "the vehicle was still driven while the link was down"
+    );
+    assert!(gap < MAX_GAP_S, "/control gap {gap:.2} s at {gap_at:.1}");
     assert!(rho < 1.0, "final true |rho| {rho:.2} m");
 }
 
 /// Garbage before every burst for 80 s (from 130 s, once the vehicle has settled on its circle)
-/// must not stop the commanding (every sentence still
-/// decodes; each burst is logged raw and counted as a garbage decode error); 25 s of bad
-/// checksums make every datum stale, stop the commanding, and it resumes after.
+/// must not stop the commanding: every sentence still decodes, and each burst is logged raw and
+/// counted as a garbage decode error. 25 s of bad checksums make every datum stale, stop the
+/// commanding, and it resumes after.
 #[test]
 fn garbage_is_counted_and_ignored_and_bad_checksums_stop_commanding_until_they_end() {
     let duration = 360.0;
@@ -285,7 +315,7 @@ fn garbage_is_counted_and_ignored_and_bad_checksums_stop_commanding_until_they_e
         );
     }
     assert!(resumed < b1 + 2.0 * PERIOD_S, "resumed at {resumed:.1}");
-    assert!(gap < 2.5, "/control gap {gap:.2} s at {gap_at:.1}");
+    assert!(gap < MAX_GAP_S, "/control gap {gap:.2} s at {gap_at:.1}");
     assert!(rho < 1.0, "final true |rho| {rho:.2} m");
 }
 
@@ -338,7 +368,10 @@ fn gps_dropout_stops_commanding_while_the_fix_is_stale() {
     );
     // The breach carries its numbers: over the limit by less than a period when raised; when
     // cleared, the age it last had, a period before the clear (printed to 0.1 s).
-    assert!(limit == 4.0 && age_raised > 4.0 && age_raised < 4.0 + PERIOD_S + 0.1);
+    assert!(
+        limit == 4.0 && (4.0..4.0 + PERIOD_S + 0.1).contains(&age_raised),
+        "raised at age {age_raised} s, limit {limit} s"
+    );
     assert!(
         (age_cleared - (age_raised + cleared - raised)).abs() < PERIOD_S + 0.1,
         "ages {age_raised} / {age_cleared} s over {raised:.1}..{cleared:.1}"
@@ -349,7 +382,7 @@ fn gps_dropout_stops_commanding_while_the_fix_is_stale() {
         idle, 0,
         "the vehicle was still driven while the fix was stale"
     );
-    assert!(gap < 2.5, "/control gap {gap:.2} s at {gap_at:.1}");
+    assert!(gap < MAX_GAP_S, "/control gap {gap:.2} s at {gap_at:.1}");
     assert!(rho < 1.0, "final true |rho| {rho:.2} m");
 }
 
@@ -424,7 +457,7 @@ fn compass_spike_is_gated_out_and_the_vehicle_stays_on_its_circle() {
         "estimated yaw {yaw_error:.2} rad off the truth"
     );
     assert!(max_rho < 1.0, "true |rho| reached {max_rho:.2} m");
-    assert!(gap < 2.5, "/control gap {gap:.2} s at {gap_at:.1}");
+    assert!(gap < MAX_GAP_S, "/control gap {gap:.2} s at {gap_at:.1}");
 }
 
 /// The target jumps 22 m at 200 s: no breach, no stop; the executive logs the new target set,
@@ -505,7 +538,7 @@ fn target_jump_is_followed_without_stopping() {
         closest >= 4.0,
         "came within {closest:.2} m of the new target"
     );
-    assert!(gap < 2.5, "/control gap {gap:.2} s at {gap_at:.1}");
+    assert!(gap < MAX_GAP_S, "/control gap {gap:.2} s at {gap_at:.1}");
 }
 
 /// (log time, body) of the records on one topic.
@@ -694,13 +727,13 @@ fn silent_peer_is_dropped_and_taken_back() {
         rx_gap > 25.0 && rx_gap < 35.0 && (rx_gap_at - stopped).abs() < 2.0,
         "rx gap {rx_gap:.1} s at {rx_gap_at:.1}"
     );
-    assert!(gap0 < 2.5, "vehicle 0 /control gap {gap0:.2} s");
+    assert!(gap0 < MAX_GAP_S, "vehicle 0 /control gap {gap0:.2} s");
     assert!(
         hole > 25.0 && hole < 35.0 && (hole_at - stopped).abs() < 2.0,
         "vehicle 1 hole {hole:.1} s at {hole_at:.1}"
     );
     assert!(
-        before_hole < 2.5 && after_hole < 2.5,
+        before_hole < MAX_GAP_S && after_hole < MAX_GAP_S,
         "vehicle 1 gaps {before_hole:.2} / {after_hole:.2} s"
     );
     assert_eq!(stop_after_hole.1, "stop", "commanded on 30 s old data");

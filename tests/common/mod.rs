@@ -578,6 +578,17 @@ pub fn assert_log_complete(
         .lines()
         .find_map(|l| l.split(" messages ").nth(1)?.trim().parse().ok())
         .unwrap_or_else(|| panic!("no message count in the executive's stdout: {stdout:?}"));
+    let periods: usize = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("periods ")?.split(' ').next()?.parse().ok())
+        .unwrap_or_else(|| panic!("no period count in the executive's stdout: {stdout:?}"));
+    let control = control_times(messages).len();
+    // Every period with an estimate logs one /control record; only the first, before the first
+    // fix and heading, may have none (measured: 0 or 1 without).
+    assert!(
+        control <= periods && periods - control <= 2,
+        "{periods} periods but {control} /control records"
+    );
     let logs: Vec<&str> = stdout.lines().filter(|l| l.starts_with("log ")).collect();
     assert_eq!(logs.len(), 1, "one log file expected: {logs:?}");
     let stats = mcap_statistics_message_count(log);
