@@ -115,7 +115,7 @@ fn stale_numbers(
     (age_raised, age_cleared, limit)
 }
 
-/// Mean true |rho| about the lab target over the last `window_s` simulation seconds commanded.
+/// Mean true |rho| about `center` over the last `window_s` simulation seconds commanded.
 fn final_rho(run: &LabRun, center: (f64, f64), window_s: f64) -> f64 {
     let rows = commanded_rows(&run.truth, 5.0);
     let end = rows.last().expect("commanded rows").t;
@@ -279,7 +279,7 @@ fn garbage_is_counted_and_ignored_and_bad_checksums_stop_commanding_until_they_e
     let (fix_raised, fix_cleared) = breach_window_after(m, "fix stale", b0);
     let (hdg_raised, hdg_cleared) = breach_window_after(m, "heading stale", b0);
     let (data_raised, data_cleared) = breach_window_after(m, "frontseat data stale", b0);
-    let commanded = commands_not(m, "stop", b0 + 6.0, b1);
+    let commanded = commands_not(m, "stop", fix_raised, b1);
     let resumed = first_command_after(m, "omp", b1).expect("never resumed");
     let (gap, gap_at) = longest_gap(&control_times(m), armed_at(m), end);
     let rho = final_rho(&run, TARGET, 60.0);
@@ -551,9 +551,10 @@ fn messages_on(messages: &[LogMessage], name: &str) -> Vec<(f64, serde_json::Val
 }
 
 /// Two executives with the fleet link; vehicle 1's is stopped (SIGSTOP) for 30 mission s. Its
-/// peer marks it stale and back, keeps commanding throughout; the stopped one has a 30 s hole in
-/// its records, stops commanding on its stale data once continued, and resumes. Both logs are
-/// whole and both exit 0.
+/// peer marks it stale and back and keeps commanding (and circling) throughout; the stopped one
+/// has a 30 s hole in its records, stops commanding on its stale data once continued (refusing
+/// the peer's queued, too-old reports), and resumes. Both logs are whole, both exit 0, and the
+/// pair is back in antiphase by the end.
 #[test]
 fn silent_peer_is_dropped_and_taken_back() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -702,17 +703,31 @@ fn silent_peer_is_dropped_and_taken_back() {
     let sim_stop = stopped - off;
     let settled_before = antiphase(sim_stop - 40.0, sim_stop);
     let settled_end = antiphase(last - 60.0, last - 10.0);
+    // Vehicle 0 circles on alone while its peer is silent.
+    let sim_cont = continued - off;
+    let alone = true_rho(&t0, TARGET, R_DES, sim_stop, sim_cont + 30.0)
+        .into_iter()
+        .fold(0.0, f64::max);
+    // Vehicle 1's socket held vehicle 0's reports from the silence: refused as too old.
+    let late1 = messages_on(&m1, "/link/counters")
+        .into_iter()
+        .rfind(|(_, c)| c["link"] == "fleet")
+        .and_then(|(_, c)| c["counts"]["late"].as_u64())
+        .unwrap_or(0);
+    let refused_fixes = events_like(&m1, "estimator.fix", "", hole_at + hole - 0.1, resumed1).len();
     eprintln!(
         "silent peer: stopped {stopped:.1}..{continued:.1}; v0: stale {stale:.1}, back {back:.1}, \
          non-omp {}, longest rx gap from 1 {rx_gap:.1} s at {rx_gap_at:.1}, longest /control gap \
          {gap0:.2}; v1: hole {hole:.1} s at {hole_at:.1} (others {before_hole:.2} / {after_hole:.2}), \
          first command after {stop_after_hole:?}, breaches {breach1:?}, resumed {resumed1:.1}; \
-         |dgamma - pi| {settled_before:.3} before, {settled_end:.3} at the end",
+         |dgamma - pi| {settled_before:.3} before, {settled_end:.3} at the end; v0 true |rho| max \
+         {alone:.2} m while alone; v1 refused {late1} late reports, {refused_fixes} fixes before resuming",
         stops0.len()
     );
-    // Stale once its last report (the start of the gap) is older than peer_stale_s = 10 s.
+    // Stale once its last report is older than peer_stale_s = 10 s: by the report's own time,
+    // which is a little before it was received (the start of the gap; 0.2 s allowed).
     assert!(
-        stale - rx_gap_at >= 10.0 && stale - rx_gap_at < 10.0 + PERIOD_S,
+        stale - rx_gap_at >= 10.0 - 0.2 && stale - rx_gap_at < 10.0 + PERIOD_S,
         "stale at {stale:.1}, last report at {rx_gap_at:.1}"
     );
     assert!(
@@ -746,4 +761,13 @@ fn silent_peer_is_dropped_and_taken_back() {
         settled_end < 0.5,
         "|dgamma - pi| {settled_end:.2} rad at the end"
     );
+    assert!(
+        alone < 1.0,
+        "vehicle 0 true |rho| reached {alone:.2} m while alone"
+    );
+    // Vehicle 0 reports once a period (~1 s): of the ~30 queued, those over max_age_s = 5 s old.
+    assert!(late1 >= 20, "vehicle 1 refused only {late1} late reports");
+    // The filter dead-reckoned 30 s on a command the frontseat dropped after 5 s: it gates the
+    // first fixes and takes the next after 5 refusals (reset_after_rejections).
+    assert!(refused_fixes <= 5, "{refused_fixes} fixes refused");
 }
