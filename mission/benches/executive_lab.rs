@@ -113,6 +113,24 @@ fn main() {
             steady.first().copied().unwrap_or(0),
             steady.last().copied().unwrap_or(0)
         );
+        // The lines bench/run puts in its summary.
+        println!(
+            "bench-figure: executive: answer -> command latency p50 / p99 | {:.3} / {:.3} ms ({} answers, {mission_s} s at {scale}x)",
+            percentile(&lat, 0.5) * 1e3,
+            percentile(&lat, 0.99) * 1e3,
+            lat.len()
+        );
+        println!(
+            "bench-figure: executive: control periods / overruns | {} / {} ({mission_s} s at {scale}x)",
+            report.periods, report.overruns
+        );
+        println!(
+            "bench-figure: executive: RSS after 10% / min / max / end (with in-process sim) | {:.1} / {:.1} / {:.1} / {:.1} MiB",
+            steady.first().copied().unwrap_or(0) as f64 / 1024.0,
+            lo as f64 / 1024.0,
+            hi as f64 / 1024.0,
+            steady.last().copied().unwrap_or(0) as f64 / 1024.0
+        );
         let step = (samples.len() / 10).max(1);
         let series: Vec<String> = samples
             .iter()

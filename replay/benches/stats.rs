@@ -191,6 +191,17 @@ fn bench_stats(c: &mut Criterion) {
             before,
             if reset { "" } else { ", VmHWM reset unavailable" }
         );
+        // The line bench/run puts in its summary.
+        println!(
+            "bench-figure: replay: stats peak RSS over a {:.2}M-message log | {:.1} MiB{}",
+            n as f64 / 1e6,
+            after as f64 / 1024.0,
+            if reset {
+                ""
+            } else {
+                " (VmHWM not reset: peak of the whole process)"
+            }
+        );
     }
     let mut group = c.benchmark_group("stats");
     group.sample_size(10);
