@@ -60,7 +60,11 @@ fn main() -> Result<()> {
     print!("{}", render(&figures));
     let missing = figures.iter().filter(|f| f.1.is_err()).count();
     if missing > 0 {
-        bail!("{missing} of {} figures missing", figures.len());
+        eprintln!(
+            "circum-bench-report: {missing} of {} figures missing",
+            figures.len()
+        );
+        std::process::exit(1);
     }
     Ok(())
 }
