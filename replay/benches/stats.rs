@@ -191,11 +191,12 @@ fn bench_stats(c: &mut Criterion) {
             before,
             if reset { "" } else { ", VmHWM reset unavailable" }
         );
-        // The line bench/run puts in its summary.
+        // The line bench/run puts in its summary; the RSS before shows how much is the run's own.
         println!(
-            "bench-figure: replay: stats peak RSS over a {:.2}M-message log | {:.1} MiB{}",
+            "bench-figure: replay: stats peak RSS over a {:.2}M-message log | {:.1} MiB (process before the run: {:.1} MiB){}",
             n as f64 / 1e6,
             after as f64 / 1024.0,
+            before as f64 / 1024.0,
             if reset {
                 ""
             } else {
