@@ -291,6 +291,18 @@ fn garbage_is_counted_and_ignored_and_bad_checksums_stop_commanding_until_they_e
     );
     // Four sentences per poll ($C, $GPRMC, $OSI, $ACK) and the commands' $ACKs.
     assert!(bad >= 4 * 25, "only {bad} bad checksums in 25 s");
+    // The counts on /link/counters (logged every 10 s when they change) hold every error: the
+    // last record, after both windows, counts at least what the events show.
+    let counts = topic(m, "/link/counters")
+        .into_iter()
+        .rev()
+        .find(|c| c["link"] == "frontseat")
+        .expect("no frontseat /link/counters record");
+    let count = |k: &str| counts["counts"][k].as_u64().unwrap_or(0) as usize;
+    assert!(
+        count("garbage") >= garbage && count("bad_checksum") >= bad && count("sentences") > 1000,
+        "frontseat counters {counts} against {garbage} garbage and {bad} bad-checksum events"
+    );
     assert_eq!(
         bad_inside, rx_inside,
         "a line decoded inside the bad-checksum window"
@@ -561,12 +573,7 @@ fn silent_peer_is_dropped_and_taken_back() {
     let duration = 400.0;
     let wall = duration / SCALE;
     let sim_toml = dir.path().join("sim.toml");
-    std::fs::write(
-        &sim_toml,
-        "[[vehicle]]\nname = \"auv0\"\nport = 0\n[vehicle.start]\nx_m = 0.0\ny_m = 0.0\nyaw_deg = 90.0\n\n\
-         [[vehicle]]\nname = \"auv1\"\nport = 0\nseed = 2\n[vehicle.start]\nx_m = 40.0\ny_m = 20.0\nyaw_deg = 270.0\n",
-    )
-    .expect("write sim config");
+    std::fs::write(&sim_toml, TWO_VEHICLE_SIM).expect("write sim config");
     let (mut sim, vehicles) = spawn_sim(
         2,
         SCALE,
@@ -575,12 +582,8 @@ fn silent_peer_is_dropped_and_taken_back() {
         &[sim_toml.display().to_string()],
     );
     let (f0, f1) = (free_loopback_udp(), free_loopback_udp());
-    let vehicle_tables = "[[vehicles]]\nid = 0\npose = { x = 0.0, y = 0.0, theta = 1.5707963 }\n\n\
-                          [[vehicles]]\nid = 1\npose = { x = 40.0, y = 20.0, theta = -1.5707963 }\n";
-    let fleet = format!(
-        "[executive.fleet]\nrate_hz = 2.0\nkey_env = \"CIRCUM_E2E_FLEET_KEY\"\nmax_age_s = 5.0\n\n{}",
-        safety()
-    );
+    let vehicle_tables = TWO_VEHICLE_POSES;
+    let fleet = format!("{TWO_VEHICLE_FLEET}\n{}", safety());
     let exec_vehicles = format!(
         "{}\n{}",
         real_vehicle(0, &vehicles[0].tcp, Some(&f0)),

@@ -40,19 +40,12 @@ fn two_executives_with_a_fleet_link_settle_in_antiphase() {
     let duration = 500.0;
     let wall = duration / SCALE;
     let sim_toml = dir.path().join("sim.toml");
-    std::fs::write(
-        &sim_toml,
-        "[[vehicle]]\nname = \"auv0\"\nport = 0\n[vehicle.start]\nx_m = 0.0\ny_m = 0.0\nyaw_deg = 90.0\n\n\
-         [[vehicle]]\nname = \"auv1\"\nport = 0\nseed = 2\n[vehicle.start]\nx_m = 40.0\ny_m = 20.0\nyaw_deg = 270.0\n",
-    )
-    .expect("write sim config");
+    std::fs::write(&sim_toml, TWO_VEHICLE_SIM).expect("write sim config");
     let config_arg = [sim_toml.display().to_string()];
     let (mut sim, vehicles) = spawn_sim(2, SCALE, wall + 3.0, dir.path(), &config_arg);
     let (f0, f1) = (free_udp(), free_udp());
-    let vehicle_tables = "[[vehicles]]\nid = 0\npose = { x = 0.0, y = 0.0, theta = 1.5707963 }\n\n\
-                          [[vehicles]]\nid = 1\npose = { x = 40.0, y = 20.0, theta = -1.5707963 }\n";
-    let fleet =
-        "[executive.fleet]\nrate_hz = 2.0\nkey_env = \"CIRCUM_E2E_FLEET_KEY\"\nmax_age_s = 5.0\n";
+    let vehicle_tables = TWO_VEHICLE_POSES;
+    let fleet = TWO_VEHICLE_FLEET;
     let exec_vehicles = format!(
         "{}\n{}",
         real_vehicle(0, &vehicles[0].tcp, Some(&f0)),
@@ -138,8 +131,7 @@ fn one_executive_with_a_virtual_peer_settles_at_a_quarter_turn() {
     let duration = 500.0;
     let wall = duration / SCALE;
     let (mut sim, vehicles) = spawn_sim(1, SCALE, wall + 3.0, dir.path(), &[]);
-    let vehicle_tables = "[[vehicles]]\nid = 0\npose = { x = 0.0, y = 0.0, theta = 1.5707963 }\n\n\
-                          [[vehicles]]\nid = 1\npose = { x = 40.0, y = 20.0, theta = -1.5707963 }\n";
+    let vehicle_tables = TWO_VEHICLE_POSES;
     let exec_vehicles = format!(
         "{}\n[[executive.vehicles]]\nid = 1\nvirtual = true\n",
         real_vehicle(0, &vehicles[0].tcp, None)

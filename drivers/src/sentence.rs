@@ -85,6 +85,21 @@ impl ErrorClass {
         ErrorClass::BadNumber,
         ErrorClass::BadField,
     ];
+
+    /// The class's name in logs and counters (snake case).
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            ErrorClass::Garbage => "garbage",
+            ErrorClass::Partial => "partial",
+            ErrorClass::Overlong => "overlong",
+            ErrorClass::MissingChecksum => "missing_checksum",
+            ErrorClass::MalformedChecksum => "malformed_checksum",
+            ErrorClass::BadChecksum => "bad_checksum",
+            ErrorClass::FieldCount => "field_count",
+            ErrorClass::BadNumber => "bad_number",
+            ErrorClass::BadField => "bad_field",
+        }
+    }
 }
 
 impl SentenceError {

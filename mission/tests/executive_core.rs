@@ -164,3 +164,69 @@ fn a_connection_that_brings_no_sentence_leaves_the_link_down() {
     assert!(matches!(p.helm, HelmAction::Hold(_)), "did not resume");
     assert_eq!(safety_events(&p), ["cleared: frontseat link down"]);
 }
+
+/// The frontseat's decode errors are counted by class beside the sentences received, and logged
+/// on /link/counters (link "frontseat") when they changed, at most every 10 s.
+#[test]
+fn frontseat_decode_errors_are_counted_on_link_counters() {
+    let mission = MissionConfig::from_toml_str(LAB).expect("lab config");
+    let facts = mission.check().expect("checks");
+    let exec = mission.executive.clone().expect("[executive]");
+    let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    let counters = |p: &mission::executive::Period| {
+        p.records
+            .iter()
+            .filter_map(|r| match r {
+                Telemetry::LinkCounters(c) if c.link == "frontseat" => Some(c.counts.clone()),
+                _ => None,
+            })
+            .collect::<Vec<_>>()
+    };
+    let line_in = |t: f64, line: &str| FrontseatEvent::Line {
+        t,
+        direction: drivers::frontseat::Direction::In,
+        line: line.into(),
+    };
+    let bad_checksum = Sentence::parse("$OSD,C,G,Y,S,D*00\r\n").expect_err("wrong checksum");
+    assert_eq!(bad_checksum.class().as_str(), "bad_checksum");
+    let garbage = Sentence::parse("\u{1}\u{2}noise").expect_err("no sentence");
+    for k in 0..3 {
+        let t = k as f64;
+        core.on_frontseat(t, &line_in(t, "$ACK,8,0,0*5A"));
+        core.on_frontseat(
+            t,
+            &FrontseatEvent::DecodeError {
+                t,
+                error: bad_checksum.clone(),
+            },
+        );
+    }
+    core.on_frontseat(
+        3.0,
+        &FrontseatEvent::DecodeError {
+            t: 3.0,
+            error: garbage.clone(),
+        },
+    );
+    let first = counters(&core.period(3.0));
+    assert_eq!(first.len(), 1, "one record at the first period");
+    let c = &first[0];
+    assert_eq!(c["sentences"], 3);
+    assert_eq!(c["bad_checksum"], 3);
+    assert_eq!(c[garbage.class().as_str()], 1);
+    assert_eq!(c.values().sum::<u64>(), 7, "{c:?}");
+    // Changed at 5 s: not logged again before 10 s after the last record.
+    core.on_frontseat(
+        5.0,
+        &FrontseatEvent::DecodeError {
+            t: 5.0,
+            error: bad_checksum.clone(),
+        },
+    );
+    assert!(counters(&core.period(5.0)).is_empty());
+    let again = counters(&core.period(13.0));
+    assert_eq!(again.len(), 1);
+    assert_eq!(again[0]["bad_checksum"], 4);
+    // Unchanged: nothing more.
+    assert!(counters(&core.period(30.0)).is_empty());
+}

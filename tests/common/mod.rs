@@ -661,3 +661,17 @@ pub fn wrap_angle(a: f64) -> f64 {
         w
     }
 }
+
+/// uvc-sim's config for the two-vehicle fleet tests: auv0 at (0, 0) facing north, auv1 at
+/// (40, 20) facing south, on OS-assigned ports.
+pub const TWO_VEHICLE_SIM: &str = "[[vehicle]]\nname = \"auv0\"\nport = 0\n[vehicle.start]\nx_m = 0.0\ny_m = 0.0\nyaw_deg = 90.0\n\n\
+     [[vehicle]]\nname = \"auv1\"\nport = 0\nseed = 2\n[vehicle.start]\nx_m = 40.0\ny_m = 20.0\nyaw_deg = 270.0\n";
+
+/// The mission's `[[vehicles]]` tables matching [`TWO_VEHICLE_SIM`].
+pub const TWO_VEHICLE_POSES: &str =
+    "[[vehicles]]\nid = 0\npose = { x = 0.0, y = 0.0, theta = 1.5707963 }\n\n\
+     [[vehicles]]\nid = 1\npose = { x = 40.0, y = 20.0, theta = -1.5707963 }\n";
+
+/// The fleet link's table for the two-vehicle tests (key from `CIRCUM_E2E_FLEET_KEY`).
+pub const TWO_VEHICLE_FLEET: &str =
+    "[executive.fleet]\nrate_hz = 2.0\nkey_env = \"CIRCUM_E2E_FLEET_KEY\"\nmax_age_s = 5.0\n";

@@ -97,6 +97,11 @@ pub struct ExecutiveCore {
     schedule: TargetSchedule,
     feed: Option<TargetSet>,
     targets_logged_t: f64,
+    /// Sentences decoded and decode errors by class, from the frontseat, since the start.
+    frontseat_counts: BTreeMap<String, u64>,
+    /// When the counts were last logged, and whether they changed since.
+    frontseat_counts_logged_t: f64,
+    frontseat_counts_changed: bool,
     declination_deg: f64,
     fix: Option<FixInput>,
     last_rmc: Option<(f64, f64, String)>,
@@ -211,6 +216,16 @@ impl ExecutiveCore {
             schedule,
             feed: None,
             targets_logged_t: f64::NEG_INFINITY,
+            frontseat_counts: std::iter::once("sentences")
+                .chain(
+                    drivers::sentence::ErrorClass::ALL
+                        .iter()
+                        .map(|c| c.as_str()),
+                )
+                .map(|k| (k.to_string(), 0))
+                .collect(),
+            frontseat_counts_logged_t: f64::NEG_INFINITY,
+            frontseat_counts_changed: true,
             declination_deg: 0.0,
             fix: None,
             last_rmc: None,
@@ -259,6 +274,13 @@ impl ExecutiveCore {
         ) {
             self.link_up = true;
         }
+        if let FrontseatEvent::Line {
+            direction: fs::Direction::In,
+            ..
+        } = ev
+        {
+            self.count_frontseat("sentences");
+        }
         match ev {
             FrontseatEvent::Line {
                 direction, line, ..
@@ -269,12 +291,15 @@ impl ExecutiveCore {
                 },
                 text: line.clone(),
             })),
-            FrontseatEvent::DecodeError { error, .. } => out.push(event(
-                now,
-                LogLevel::Warning,
-                "frontseat.decode",
-                error.to_string(),
-            )),
+            FrontseatEvent::DecodeError { error, .. } => {
+                self.count_frontseat(error.class().as_str());
+                out.push(event(
+                    now,
+                    LogLevel::Warning,
+                    "frontseat.decode",
+                    error.to_string(),
+                ))
+            }
             FrontseatEvent::Osi { osi, .. } => {
                 if let Some(d) = osi.declination_deg {
                     self.declination_deg = d;
@@ -501,9 +526,25 @@ impl ExecutiveCore {
         }
     }
 
+    fn count_frontseat(&mut self, key: &str) {
+        if let Some(n) = self.frontseat_counts.get_mut(key) {
+            *n += 1;
+            self.frontseat_counts_changed = true;
+        }
+    }
+
     /// One control period at mission time `now`.
     pub fn period(&mut self, now: f64) -> Period {
         let mut records = Vec::new();
+        // The frontseat's decode counts, like the fleet link's: when they changed, every 10 s.
+        if self.frontseat_counts_changed && now - self.frontseat_counts_logged_t >= 10.0 {
+            records.push(Telemetry::LinkCounters(tm::LinkCounters {
+                link: "frontseat".into(),
+                counts: self.frontseat_counts.clone(),
+            }));
+            self.frontseat_counts_logged_t = now;
+            self.frontseat_counts_changed = false;
+        }
         if self.schedule.advance_to(now) || now - self.targets_logged_t >= 10.0 {
             if self.feed.is_none() {
                 records.push(target_set_record(now, "config", self.schedule.set()));

@@ -268,16 +268,19 @@ pub async fn run(
         clock,
     ));
     let log = |t: f64, record: Telemetry| LogMsg::Record { t, record };
+    let executive_event = |t: f64, message: String| {
+        log(
+            t,
+            Telemetry::LogEvent(tm::LogEvent::new(t, LogLevel::Info, "executive", message)),
+        )
+    };
     let mut origin_sent = origin.is_some();
     let _ = log_tx
-        .send(log(
+        .send(executive_event(
             t0,
-            Telemetry::LogEvent(tm::LogEvent::new(
-                t0,
-                LogLevel::Info,
-                "executive",
-                format!("vehicle {me} starting; time scale {scale}, period {dt} s, duration {duration} s"),
-            )),
+            format!(
+                "vehicle {me} starting; time scale {scale}, period {dt} s, duration {duration} s"
+            ),
         ))
         .await;
 
@@ -285,17 +288,12 @@ pub async fn run(
     // a slower poll would stretch the periods the gains and virtual peers assume.
     if frontseat_config.link.poll_period_s != dt {
         let _ = log_tx
-            .send(log(
+            .send(executive_event(
                 t0,
-                Telemetry::LogEvent(tm::LogEvent::new(
-                    t0,
-                    LogLevel::Info,
-                    "executive",
-                    format!(
-                        "frontseat poll period {} s set to the control period {dt} s",
-                        frontseat_config.link.poll_period_s
-                    ),
-                )),
+                format!(
+                    "frontseat poll period {} s set to the control period {dt} s",
+                    frontseat_config.link.poll_period_s
+                ),
             ))
             .await;
         frontseat_config.link.poll_period_s = dt;
