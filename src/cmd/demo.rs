@@ -586,7 +586,7 @@ fn truth_table(
     let mut text = String::new();
     let _ = writeln!(
         text,
-        "\nground truth (simulator), same samples and targets:\n{:<8} {:>8} {:>18} {:>16} {:>15} {:>16} {:>13}",
+        "\nground truth (simulator), same samples and targets:\n{:<8} {:>8} {:>18} {:>16} {:>16} {:>18} {:>10}",
         "vehicle",
         "samples",
         "mean |rho| logged",
@@ -604,7 +604,7 @@ fn truth_table(
         let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
         let _ = writeln!(
             text,
-            "{:<8} {:>8} {:>18} {:>16} {:>15} {:>16} {:>13}",
+            "{:<8} {:>8} {:>18} {:>16} {:>16} {:>18} {:>10}",
             stats.name,
             c.true_rho.count,
             f(c.logged_abs_rho.mean()),
