@@ -150,7 +150,8 @@ fn dropped_connection_stops_commanding_and_resumes_after_reconnect() {
     let (raised, cleared) = breach_window_after(m, "frontseat link down", down - 1.0);
     let cleared = cleared.expect("link-down breach never cleared");
     // While the link is down the simulator accepts each reconnect and closes it at once: the
-    // breach must hold through those (raised once, cleared once).
+    // breach must hold through those (raised once, cleared once), and the client backs off from
+    // them as from refused connects (0.5, 1, 2, 4, 8, then every 10 s).
     let reconnects = events_like(m, "frontseat.link", "connected", down, up - 0.5).len();
     let link_events: Vec<(f64, String)> = events_like(m, "safety", "", down - 1.0, end)
         .into_iter()
@@ -181,15 +182,19 @@ fn dropped_connection_stops_commanding_and_resumes_after_reconnect() {
         "breach raised at {raised:.1}, disconnected at {:.1}",
         disconnected.0
     );
-    assert!(reconnects > 10, "only {reconnects} reconnects in 20 s");
+    assert!(
+        (4..=8).contains(&reconnects),
+        "{reconnects} reconnects in 20 s: expected a backoff of 0.5 s doubling to 10 s"
+    );
     assert_eq!(link_events.len(), 2, "flapping: {link_events:?}");
     assert!(
         commanded.is_empty(),
         "commanded while the link was down: {commanded:?}"
     );
-    // Back within a reconnect delay (0.5 s) and a period of the link's return.
+    // Back within the longest reconnect delay (10 s) and a period of the link's return
+    // (measured 6.5-7.5 s: the attempt after 8 s of backoff).
     assert!(
-        cleared >= up && cleared < up + 0.5 + PERIOD_S + 0.5,
+        cleared >= up && cleared < up + 10.0 + PERIOD_S + 0.5,
         "cleared at {cleared:.1}"
     );
     assert!(resumed - cleared < 0.1, "resumed at {resumed:.1}");

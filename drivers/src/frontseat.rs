@@ -768,7 +768,6 @@ pub async fn run(
         };
         match result {
             Ok(framed) => {
-                failures = 0;
                 let t = secs(epoch);
                 tracing::info!(%target, "frontseat connected");
                 events.send(FrontseatEvent::Connected {
@@ -776,7 +775,24 @@ pub async fn run(
                     target: target.clone(),
                 });
                 link.on_connected(t);
-                let end = session(framed, &mut link, &mut commands, &events, &config, epoch).await;
+                let mut heard = false;
+                let end = session(
+                    framed,
+                    &mut link,
+                    &mut commands,
+                    &events,
+                    &config,
+                    epoch,
+                    &mut heard,
+                )
+                .await;
+                // Only a connection that brought a sentence resets the backoff: a peer that
+                // accepts and hangs up at once (a dead serial bridge) is a failure too.
+                if heard {
+                    failures = 0;
+                } else {
+                    failures += 1;
+                }
                 let t = secs(epoch);
                 link.on_disconnected(t);
                 flush_link_events(&mut link, &events);
@@ -824,6 +840,7 @@ async fn session(
     events: &EventSink,
     config: &FrontseatConfig,
     epoch: Instant,
+    heard: &mut bool,
 ) -> SessionEnd {
     let write_timeout = Duration::from_secs_f64(config.write_timeout_s.max(0.001));
     let mut last_bytes = secs(epoch);
@@ -865,6 +882,7 @@ async fn session(
                         events.send(FrontseatEvent::Line { t, direction: Direction::In, line: d.line });
                         match d.result {
                             Ok(s) => {
+                                *heard = true;
                                 link.on_sentence(t, &s);
                                 if let Some(e) = parsed_event(t, s) {
                                     events.send(e);

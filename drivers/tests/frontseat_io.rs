@@ -265,6 +265,35 @@ async fn connect_failures_back_off_exponentially() {
     client.shutdown().await;
 }
 
+/// A frontseat that accepts and hangs up at once (a dead bridge) backs off like a refused
+/// connect: only a connection that brought a sentence resets the delay.
+#[tokio::test]
+async fn connections_that_bring_nothing_back_off_too() {
+    let (listener, transport) = tcp_fake().await;
+    let server = tokio::spawn(async move {
+        for _ in 0..10 {
+            match tokio::time::timeout(Duration::from_secs(5), listener.accept()).await {
+                Ok(Ok((stream, _))) => drop(stream),
+                _ => break,
+            }
+        }
+    });
+    let mut client = FrontseatClient::spawn(fast_config(transport), Instant::now());
+    let mut delays = Vec::new();
+    for _ in 0..4 {
+        if let FrontseatEvent::Reconnecting { delay_s, .. } = wait_for(&mut client, 3.0, |e| {
+            matches!(e, FrontseatEvent::Reconnecting { .. })
+        })
+        .await
+        {
+            delays.push(delay_s);
+        }
+    }
+    assert_eq!(delays, [0.05, 0.1, 0.2, 0.2]);
+    client.shutdown().await;
+    server.abort();
+}
+
 #[tokio::test]
 async fn silence_raises_no_data_which_clears_when_data_returns() {
     let (listener, transport) = tcp_fake().await;
