@@ -217,6 +217,37 @@ async fn bind_fleet<T>(
     Ok(link.split())
 }
 
+/// A receive loop: forwards each accepted payload to `out` and sends `link`'s counters to
+/// `counters` after every datagram that changed them, refused ones included (waiting for the next
+/// accepted one would hide refusals that come after the last accepted datagram).
+async fn forward_accepted<T: serde::de::DeserializeOwned>(
+    mut rx: FleetRx<T>,
+    clock: MissionClock,
+    out: mpsc::Sender<T>,
+    counters: mpsc::Sender<Telemetry>,
+    link: &'static str,
+) {
+    let mut last = rx.counters();
+    loop {
+        match rx.recv_one(|| clock.now()).await {
+            Ok((_, Ok(a))) => {
+                if out.send(a.datagram.payload).await.is_err() {
+                    break;
+                }
+            }
+            Ok((from, Err(dropped))) => {
+                tracing::debug!(%from, %dropped, "{link} datagram dropped")
+            }
+            Err(e) => tracing::warn!(error = %e, "{link} receive failed"),
+        }
+        let now = rx.counters();
+        // A full channel (a flood) is retried on the next datagram.
+        if now != last && counters.try_send(counters_record(link, &now)).is_ok() {
+            last = now;
+        }
+    }
+}
+
 /// Runs vehicle `options.vehicle`'s mission until its duration ends or `shutdown` resolves;
 /// then stops commanding and closes the log (with its index).
 pub async fn run(
@@ -308,44 +339,25 @@ pub async fn run(
     let mut fleet_tx = None;
     let mut receivers = Vec::new();
     if let Some(fc) = exec.fleet_link(me) {
-        let (tx, mut rx) = bind_fleet::<FleetReport>(&fc, me).await?;
+        let (tx, rx) = bind_fleet::<FleetReport>(&fc, me).await?;
         fleet_tx = Some((tx, 1.0 / fc.rate_hz.max(1e-3)));
-        let counters = counters_tx.clone();
-        receivers.push(tokio::spawn(async move {
-            let mut last = rx.counters();
-            loop {
-                match rx.recv(|| clock.now()).await {
-                    Ok(a) => {
-                        if peer_tx.send(a.datagram.payload).await.is_err() {
-                            break;
-                        }
-                    }
-                    Err(e) => tracing::warn!(error = %e, "fleet receive failed"),
-                }
-                let now = rx.counters();
-                if now != last {
-                    last = now;
-                    let _ = counters.try_send(counters_record("fleet", &now));
-                }
-            }
-        }));
+        receivers.push(tokio::spawn(forward_accepted(
+            rx,
+            clock,
+            peer_tx,
+            counters_tx.clone(),
+            "fleet",
+        )));
     }
     if let Some(fc) = &exec.target_feed {
-        let (_tx, mut rx) = bind_fleet::<FeedTargets>(fc, me).await?;
-        let counters = counters_tx.clone();
-        receivers.push(tokio::spawn(async move {
-            loop {
-                match rx.recv(|| clock.now()).await {
-                    Ok(a) => {
-                        if feed_tx.send(a.datagram.payload).await.is_err() {
-                            break;
-                        }
-                    }
-                    Err(e) => tracing::warn!(error = %e, "target feed receive failed"),
-                }
-                let _ = counters.try_send(counters_record("targets", &rx.counters()));
-            }
-        }));
+        let (_tx, rx) = bind_fleet::<FeedTargets>(fc, me).await?;
+        receivers.push(tokio::spawn(forward_accepted(
+            rx,
+            clock,
+            feed_tx,
+            counters_tx.clone(),
+            "targets",
+        )));
     }
     drop(counters_tx);
 
@@ -513,4 +525,62 @@ pub async fn run(
         overruns,
         answer_to_command_s: latencies,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use drivers::fleet::{FleetKey, Sender};
+
+    const KEY: &[u8] = b"run-test-key-0123456789abcdef0123456789";
+
+    /// A refused datagram after the last accepted one is counted on the counters channel at
+    /// once; the accepted payload is forwarded.
+    #[tokio::test]
+    async fn refusals_after_the_last_accepted_datagram_are_reported() {
+        let key = FleetKey::new(KEY.to_vec()).unwrap();
+        let config: FleetConfig = toml::from_str(
+            "bind = \"127.0.0.1:0\"\nrate_hz = 1.0\nkey_env = \"UNUSED\"\nmax_age_s = 1000.0\n",
+        )
+        .unwrap();
+        let link = FleetLink::bind(&config, 0, 1, &key).await.unwrap();
+        let address = link.local_addr().unwrap();
+        let (_tx, rx) = link.split::<FeedTargets>();
+        let (out_tx, mut out_rx) = mpsc::channel(4);
+        let (counters_tx, mut counters_rx) = mpsc::channel(4);
+        let clock = MissionClock::new(SystemTime::now(), 1.0);
+        let task = tokio::spawn(forward_accepted(rx, clock, out_tx, counters_tx, "targets"));
+
+        let socket = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+        let payload = FeedTargets {
+            t: 0.0,
+            targets: vec![crate::targets::Target::at(45.0, 30.0)],
+        };
+        let mut shore = Sender::new(100, 1, &key);
+        let good = shore.encode(clock.now(), &payload).unwrap();
+        let other = FleetKey::new(b"another-key-0123456789abcdef0123456789".to_vec()).unwrap();
+        let forged = Sender::new(100, 1, &other)
+            .encode(clock.now(), &payload)
+            .unwrap();
+        let within = Duration::from_secs(5);
+        let counts = |r: Telemetry| match r {
+            Telemetry::LinkCounters(c) => (c.link, c.counts["accepted"], c.counts["forged"]),
+            other => panic!("not a counters record: {other:?}"),
+        };
+
+        socket.send_to(&good, address).await.unwrap();
+        let got = tokio::time::timeout(within, out_rx.recv()).await.unwrap();
+        assert_eq!(got, Some(payload));
+        let r = tokio::time::timeout(within, counters_rx.recv())
+            .await
+            .unwrap();
+        assert_eq!(counts(r.unwrap()), ("targets".to_string(), 1, 0));
+
+        socket.send_to(&forged, address).await.unwrap();
+        let r = tokio::time::timeout(within, counters_rx.recv())
+            .await
+            .unwrap();
+        assert_eq!(counts(r.unwrap()), ("targets".to_string(), 1, 1));
+        task.abort();
+    }
 }
