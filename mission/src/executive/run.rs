@@ -217,9 +217,14 @@ async fn bind_fleet<T>(
     Ok(link.split())
 }
 
+/// Least mission time between two counters records of one link, so a flood of refused datagrams
+/// cannot flood the log.
+const COUNTERS_INTERVAL_S: f64 = 1.0;
+
 /// A receive loop: forwards each accepted payload to `out` and sends `link`'s counters to
-/// `counters` after every datagram that changed them, refused ones included (waiting for the next
-/// accepted one would hide refusals that come after the last accepted datagram).
+/// `counters` when any datagram changed them, refused ones included (waiting for the next accepted
+/// one would hide refusals after the last accepted datagram), at most every
+/// [`COUNTERS_INTERVAL_S`]; a change held back is sent when the interval is up.
 async fn forward_accepted<T: serde::de::DeserializeOwned>(
     mut rx: FleetRx<T>,
     clock: MissionClock,
@@ -227,23 +232,44 @@ async fn forward_accepted<T: serde::de::DeserializeOwned>(
     counters: mpsc::Sender<Telemetry>,
     link: &'static str,
 ) {
-    let mut last = rx.counters();
+    let mut logged = rx.counters();
+    let mut logged_t = f64::NEG_INFINITY;
     loop {
-        match rx.recv_one(|| clock.now()).await {
-            Ok((_, Ok(a))) => {
-                if out.send(a.datagram.payload).await.is_err() {
-                    break;
-                }
+        let received = if rx.counters() != logged {
+            // A change is held back: wait for a datagram only until it is due (recv is
+            // cancel-safe: a datagram is judged only once it has been read).
+            let due = clock.wall(logged_t + COUNTERS_INTERVAL_S - clock.now());
+            tokio::time::timeout(due, rx.recv_one(|| clock.now()))
+                .await
+                .ok()
+        } else {
+            Some(rx.recv_one(|| clock.now()).await)
+        };
+        let payload = match received {
+            Some(Ok((_, Ok(a)))) => Some(a.datagram.payload),
+            Some(Ok((from, Err(dropped)))) => {
+                tracing::debug!(%from, %dropped, "{link} datagram dropped");
+                None
             }
-            Ok((from, Err(dropped))) => {
-                tracing::debug!(%from, %dropped, "{link} datagram dropped")
+            Some(Err(e)) => {
+                tracing::warn!(error = %e, "{link} receive failed");
+                None
             }
-            Err(e) => tracing::warn!(error = %e, "{link} receive failed"),
+            // Timed out: the held-back change is due.
+            None => None,
+        };
+        if let Some(p) = payload {
+            if out.send(p).await.is_err() {
+                break;
+            }
         }
         let now = rx.counters();
-        // A full channel (a flood) is retried on the next datagram.
-        if now != last && counters.try_send(counters_record(link, &now)).is_ok() {
-            last = now;
+        if now != logged && clock.now() - logged_t >= COUNTERS_INTERVAL_S {
+            if counters.send(counters_record(link, &now)).await.is_err() {
+                break;
+            }
+            logged = now;
+            logged_t = clock.now();
         }
     }
 }
@@ -534,8 +560,8 @@ mod tests {
 
     const KEY: &[u8] = b"run-test-key-0123456789abcdef0123456789";
 
-    /// A refused datagram after the last accepted one is counted on the counters channel at
-    /// once; the accepted payload is forwarded.
+    /// A refused datagram after the last accepted one reaches the counters channel (within the
+    /// interval) though no datagram follows it; the accepted payload is forwarded.
     #[tokio::test]
     async fn refusals_after_the_last_accepted_datagram_are_reported() {
         let key = FleetKey::new(KEY.to_vec()).unwrap();
@@ -548,7 +574,8 @@ mod tests {
         let (_tx, rx) = link.split::<FeedTargets>();
         let (out_tx, mut out_rx) = mpsc::channel(4);
         let (counters_tx, mut counters_rx) = mpsc::channel(4);
-        let clock = MissionClock::new(SystemTime::now(), 1.0);
+        // Time scale 10: the 1 s interval is 0.1 s of wall time.
+        let clock = MissionClock::new(SystemTime::now(), 10.0);
         let task = tokio::spawn(forward_accepted(rx, clock, out_tx, counters_tx, "targets"));
 
         let socket = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
@@ -582,5 +609,55 @@ mod tests {
             .unwrap();
         assert_eq!(counts(r.unwrap()), ("targets".to_string(), 1, 1));
         task.abort();
+    }
+
+    /// A flood of refused datagrams is logged at most every COUNTERS_INTERVAL_S, and the last
+    /// change is logged when the interval is up even though no datagram follows it.
+    #[tokio::test]
+    async fn a_flood_of_refusals_is_logged_at_most_every_interval_and_in_full() {
+        let key = FleetKey::new(KEY.to_vec()).unwrap();
+        let config: FleetConfig = toml::from_str(
+            "bind = \"127.0.0.1:0\"\nrate_hz = 1.0\nkey_env = \"UNUSED\"\nmax_age_s = 1000.0\n",
+        )
+        .unwrap();
+        let link = FleetLink::bind(&config, 0, 1, &key).await.unwrap();
+        let address = link.local_addr().unwrap();
+        let (_tx, rx) = link.split::<FeedTargets>();
+        let (out_tx, _out_rx) = mpsc::channel(4);
+        let (counters_tx, mut counters_rx) = mpsc::channel(64);
+        // Time scale 10: the 1 s interval is 0.1 s of wall time.
+        let clock = MissionClock::new(SystemTime::now(), 10.0);
+        let task = tokio::spawn(forward_accepted(rx, clock, out_tx, counters_tx, "targets"));
+
+        let socket = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+        let other = FleetKey::new(b"another-key-0123456789abcdef0123456789".to_vec()).unwrap();
+        let mut forger = Sender::new(100, 1, &other);
+        let payload = FeedTargets {
+            t: 0.0,
+            targets: vec![],
+        };
+        let flood = 50u64;
+        for _ in 0..flood {
+            let bytes = forger.encode(clock.now(), &payload).unwrap();
+            socket.send_to(&bytes, address).await.unwrap();
+        }
+        let mut forged = Vec::new();
+        while let Ok(Some(Telemetry::LinkCounters(c))) =
+            tokio::time::timeout(Duration::from_millis(500), counters_rx.recv()).await
+        {
+            forged.push(c.counts["forged"]);
+            if c.counts["forged"] == flood {
+                break;
+            }
+        }
+        task.abort();
+        assert_eq!(forged.last(), Some(&flood), "{forged:?}");
+        // 50 datagrams in a few ms of wall time: the first and the held-back rest, or one
+        // more record if the flood spans an interval on a loaded machine.
+        assert!(
+            forged.len() <= 3,
+            "{} records for {flood}: {forged:?}",
+            forged.len()
+        );
     }
 }
