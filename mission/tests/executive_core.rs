@@ -230,3 +230,68 @@ fn frontseat_decode_errors_are_counted_on_link_counters() {
     // Unchanged: nothing more.
     assert!(counters(&core.period(30.0)).is_empty());
 }
+
+/// The target sets the core logged in `records`, as (t, source, first x, first y).
+fn target_sets(records: &[Telemetry]) -> Vec<(f64, String, f64, f64)> {
+    records
+        .iter()
+        .filter_map(|r| match r {
+            Telemetry::TargetSet(s) => {
+                Some((s.t, s.source.clone(), s.targets[0].x, s.targets[0].y))
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+/// A feed's moving target moves by eq. 27 from the feed's time of validity, like a configured
+/// one: 0.5 m/s east from (0, 0) at t = 0 is at x = 5 m when it arrives at t = 10 and at 10 m at
+/// t = 20 (it used to stay where the feed put it). A stationary feed is logged again every 10 s
+/// (as the configured set is) and the configured set no longer.
+#[test]
+fn feed_targets_move_from_their_time_of_validity_and_are_logged_every_10_s() {
+    use mission::executive::FeedTargets;
+    use mission::targets::Target;
+    let mission = MissionConfig::from_toml_str(LAB).expect("lab config");
+    let facts = mission.check().expect("checks");
+    let exec = mission.executive.clone().expect("[executive]");
+
+    let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    let moving = Target {
+        x: 0.0,
+        y: 0.0,
+        theta: 0.0,
+        v: 0.5,
+        omega: 0.0,
+    };
+    let feed = FeedTargets {
+        t: 0.0,
+        targets: vec![moving],
+    };
+    let arrived = target_sets(&core.on_target_set(10.0, feed));
+    assert_eq!(arrived.len(), 1);
+    let (t, source, x, y) = arrived[0].clone();
+    assert_eq!((t, source.as_str()), (10.0, "feed"));
+    assert!((x - 5.0).abs() < 1e-9 && y.abs() < 1e-9, "({x}, {y})");
+    let later = target_sets(&core.period(20.0).records);
+    assert_eq!(later.len(), 1, "{later:?}");
+    assert_eq!(later[0].1, "feed");
+    assert!((later[0].2 - 10.0).abs() < 1e-9, "{later:?}");
+
+    let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    let feed = FeedTargets {
+        t: 10.0,
+        targets: vec![Target::at(45.0, 30.0)],
+    };
+    core.on_target_set(10.0, feed);
+    let logged: Vec<(f64, String, f64, f64)> = (11..=31)
+        .flat_map(|k| target_sets(&core.period(k as f64).records))
+        .collect();
+    assert_eq!(
+        logged,
+        vec![
+            (20.0, "feed".to_string(), 45.0, 30.0),
+            (30.0, "feed".to_string(), 45.0, 30.0)
+        ]
+    );
+}

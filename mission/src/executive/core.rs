@@ -95,7 +95,8 @@ pub struct ExecutiveCore {
     peers: BTreeMap<u32, FleetReport>,
     virtuals: Vec<VirtualPeer>,
     schedule: TargetSchedule,
-    feed: Option<TargetSet>,
+    /// The shore station's last set, moving by eq. 27 like the configured targets.
+    feed: Option<TargetSchedule>,
     targets_logged_t: f64,
     /// Sentences decoded and decode errors by class, from the frontseat, since the start.
     frontseat_counts: BTreeMap<String, u64>,
@@ -493,12 +494,33 @@ impl ExecutiveCore {
         out
     }
 
-    /// A target set from the shore station's feed; replaces the configured targets.
+    /// A target set from the shore station's feed; replaces the configured targets. Its
+    /// targets are where they were at `feed.t` and move from there by eq. 27 (their v, theta,
+    /// omega), like the configured ones; a `t` after `now` or not finite is taken as `now`.
     pub fn on_target_set(&mut self, now: f64, feed: FeedTargets) -> Vec<Telemetry> {
-        let groups = vec![(0..feed.targets.len()).collect::<Vec<_>>()];
-        let set = TargetSet::with_groups(feed.targets, &groups);
-        let rec = target_set_record(feed.t, "feed", &set);
-        self.feed = Some(set);
+        let n = feed.targets.len();
+        let t = if feed.t.is_finite() && feed.t <= now {
+            feed.t
+        } else {
+            now
+        };
+        let mut schedule = TargetSchedule::new(
+            t,
+            feed.targets,
+            vec![0; n],
+            vec![(0..n).collect()],
+            Vec::new(),
+        );
+        // Catch up to now in control periods (at most 1000; any rest in one step).
+        for _ in 0..1000 {
+            if now - schedule.time() <= self.dt {
+                break;
+            }
+            schedule.step(self.dt);
+        }
+        schedule.advance_to(now);
+        let rec = target_set_record(now, "feed", schedule.set());
+        self.feed = Some(schedule);
         self.targets_logged_t = now;
         vec![rec]
     }
@@ -545,10 +567,14 @@ impl ExecutiveCore {
             self.frontseat_counts_logged_t = now;
             self.frontseat_counts_changed = false;
         }
-        if self.schedule.advance_to(now) || now - self.targets_logged_t >= 10.0 {
-            if self.feed.is_none() {
-                records.push(target_set_record(now, "config", self.schedule.set()));
-            }
+        // The set in use is logged when it moves and every 10 s: the feed's once one came.
+        let config_moved = self.schedule.advance_to(now);
+        let (moved, source, set) = match &mut self.feed {
+            Some(feed) => (feed.advance_to(now), "feed", feed.set()),
+            None => (config_moved, "config", self.schedule.set()),
+        };
+        if moved || now - self.targets_logged_t >= 10.0 {
+            records.push(target_set_record(now, source, set));
             self.targets_logged_t = now;
         }
         let lag = self.exec.lag_compensation_s;
@@ -604,7 +630,7 @@ impl ExecutiveCore {
             })
             .collect();
         let targets = match &self.feed {
-            Some(feed) => feed,
+            Some(feed) => feed.set(),
             None => self.schedule.set(),
         };
         let own_peer = match (own_now.as_ref(), self.agent.assignment) {
