@@ -190,21 +190,32 @@ fn shore_station_feed_moves_the_target_and_refused_datagrams_do_not() {
     let off = sim_offset(&m);
     let (start, _, _) = run_span(&m);
 
-    // (2) The feed's set was logged once, with source "feed", when it arrived; nothing else
-    // from the feed, and no configured set after it.
+    // (2) The feed's set was logged with source "feed" when it arrived, then again every 10 s
+    // to the end, always at (45, 30); no configured set after it.
     let targets = messages_on(&m, "/targets");
     let fed: Vec<&(f64, serde_json::Value)> = targets
         .iter()
         .filter(|(_, v)| v["source"] == "feed")
         .collect();
-    assert_eq!(fed.len(), 1, "feed target sets logged: {fed:?}");
-    let (fed_logged, fed_body) = fed[0];
-    assert_eq!(first_target(fed_body), FED, "{fed_body}");
-    assert_eq!(fed_body["targets"].as_array().map(Vec::len), Some(1));
+    let (fed_logged, fed_body) = fed.first().expect("no feed target set logged");
+    let fed_logged = *fed_logged;
+    assert!(
+        fed.iter().all(
+            |(_, v)| first_target(v) == FED && v["targets"].as_array().map(Vec::len) == Some(1)
+        ),
+        "feed target sets logged: {fed:?}"
+    );
     assert!(
         (fed_logged - sent.feed).abs() < 1.0,
-        "feed sent at {:.2}, logged at {fed_logged:.2}",
+        "feed sent at {:.2}, logged at {fed_logged:.2}: {fed_body}",
         sent.feed
+    );
+    let fed_times: Vec<f64> = fed.iter().map(|(t, _)| *t).collect();
+    let (relog, relog_at) = longest_gap(&fed_times, fed_logged, end);
+    assert!(
+        relog < 10.0 + PERIOD_S && end - fed_times[fed_times.len() - 1] < 10.0 + PERIOD_S,
+        "feed set re-logged with a {relog:.1} s gap at {relog_at:.1}, last at {:.1}",
+        fed_times[fed_times.len() - 1]
     );
     let config_sets: Vec<f64> = targets
         .iter()
@@ -212,7 +223,7 @@ fn shore_station_feed_moves_the_target_and_refused_datagrams_do_not() {
         .map(|(t, _)| *t)
         .collect();
     assert!(
-        config_sets.iter().all(|t| *t < *fed_logged),
+        config_sets.iter().all(|t| *t < fed_logged),
         "configured set logged after the feed: {config_sets:?}"
     );
     assert!(
