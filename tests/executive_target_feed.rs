@@ -212,10 +212,12 @@ fn shore_station_feed_moves_the_target_and_refused_datagrams_do_not() {
     );
     let fed_times: Vec<f64> = fed.iter().map(|(t, _)| *t).collect();
     let (relog, relog_at) = longest_gap(&fed_times, fed_logged, end);
+    let relog_end = end - fed_times[fed_times.len() - 1];
+    // Re-logged on the first period 10 s after the last record; periods come at most 1.75 s
+    // apart, once measured 2.76 s after a wall stall (executive_faults' MAX_GAP_S): 10 + 3.5 s.
     assert!(
-        relog < 10.0 + PERIOD_S && end - fed_times[fed_times.len() - 1] < 10.0 + PERIOD_S,
-        "feed set re-logged with a {relog:.1} s gap at {relog_at:.1}, last at {:.1}",
-        fed_times[fed_times.len() - 1]
+        relog < 13.5 && relog_end < 13.5,
+        "feed set re-logged with a {relog:.2} s gap at {relog_at:.1}, {relog_end:.2} s before the end"
     );
     let config_sets: Vec<f64> = targets
         .iter()
@@ -308,13 +310,15 @@ fn shore_station_feed_moves_the_target_and_refused_datagrams_do_not() {
         "run {start:.1}..{end:.1}; feed sent {:.1}, logged {fed_logged:.1}; arrived {:.1} s after; \
          true |rho| before: mean {before_mean:.3} sd {before_sd:.3} max {before_max:.3} m; \
          after: mean {after_mean:.3} sd {after_sd:.3} max {after_max:.3} m; closest {closest:.2} m; \
-         decoy closest {decoy_closest:.1} m; counters last at {last_t:.1}: {last}",
+         decoy closest {decoy_closest:.1} m; feed re-logged: longest gap {relog:.2} s, {relog_end:.2} s \
+         before the end; counters last at {last_t:.1}: {last}",
         sent.feed,
         arrived - fed_logged,
     );
     // Tolerances as the lab test's (GPS noise 0.5 m per axis; mean 1.0 m, sd 0.5 m): measured
-    // here before the feed 0.14 to 0.20 m mean, 0.09 to 0.12 m sd; on the fed target over the
-    // last 150 s 0.09 to 0.25 m mean, 0.06 to 0.07 m sd, max 0.24 to 0.38 m. The max bound,
+    // here (10 runs, one with the 2 cores loaded) before the feed 0.14 to 0.23 m mean, 0.09 to
+    // 0.14 m sd; on the fed target over the last 150 s 0.08 to 0.25 m mean, 0.06 to 0.07 m sd,
+    // max 0.24 to 0.38 m. The max bound,
     // 1.5 m (three times the GPS noise), fails a vehicle that leaves the circle even briefly.
     assert!(
         before_mean < 1.0 && before_sd < 0.5,
@@ -334,13 +338,13 @@ fn shore_station_feed_moves_the_target_and_refused_datagrams_do_not() {
         decoy_closest > R_DES + 20.0,
         "came within {decoy_closest:.1} m of a refused datagram's target"
     );
-    // The transit comes from outside the new circle: measured closest 7.58 to 7.63 m; 6 m fails
+    // The transit comes from outside the new circle: measured closest 7.58 to 7.65 m; 6 m fails
     // an inward overshoot of more than 2 m (the clearance circle R_des - rho_o is 5 m).
     assert!(
         closest >= 6.0,
         "came within {closest:.2} m of the fed target"
     );
-    // About 24 m from the old circle to the new one at 0.56 m/s is 43 s; measured 45 to 46 s to
+    // About 24 m from the old circle to the new one at 0.56 m/s is 43 s; measured 45 to 47 s to
     // |rho| < 1 m; 90 s is twice that.
     assert!(
         arrived - fed_logged < 90.0,
