@@ -82,7 +82,7 @@ struct Sent {
 
 /// The shore station: one accepted feed, then a forged, a replayed and a stale datagram, each
 /// sent once (loopback does not lose datagrams) at its mission time.
-fn shore_station(epoch: f64, start: f64, feed_address: &str) -> Sent {
+fn shore_station(epoch: f64, feed_address: &str) -> Sent {
     let key = FleetKey::new(KEY.as_bytes().to_vec()).expect("feed key");
     let other = FleetKey::new(OTHER_KEY.as_bytes().to_vec()).expect("other key");
     let shore_epoch = drivers::fleet::boot_epoch_now();
@@ -93,7 +93,7 @@ fn shore_station(epoch: f64, start: f64, feed_address: &str) -> Sent {
         assert_eq!(n, bytes.len());
     };
 
-    sleep_until_mission(epoch, start + FEED_AT);
+    sleep_until_mission(epoch, FEED_AT);
     let feed_t = mission_now(epoch);
     send(
         &sender
@@ -102,7 +102,7 @@ fn shore_station(epoch: f64, start: f64, feed_address: &str) -> Sent {
     );
 
     // Forged: a sender with the wrong key, fresh timestamp and sequence.
-    sleep_until_mission(epoch, start + FORGED_AT);
+    sleep_until_mission(epoch, FORGED_AT);
     let forged_t = mission_now(epoch);
     let mut forger = Sender::new(SHORE_ID, shore_epoch, &other);
     send(
@@ -113,7 +113,7 @@ fn shore_station(epoch: f64, start: f64, feed_address: &str) -> Sent {
 
     // Replayed: properly keyed and fresh, but the accepted datagram's (epoch, seq) again, so
     // only the sequence check can refuse it.
-    sleep_until_mission(epoch, start + REPLAY_AT);
+    sleep_until_mission(epoch, REPLAY_AT);
     let replay_t = mission_now(epoch);
     let replayed = Datagram {
         sender: SHORE_ID,
@@ -125,7 +125,7 @@ fn shore_station(epoch: f64, start: f64, feed_address: &str) -> Sent {
     send(&encode(&key, &replayed).expect("encode replay"));
 
     // Stale: keyed, next sequence number, stamped ten max ages ago.
-    sleep_until_mission(epoch, start + STALE_AT);
+    sleep_until_mission(epoch, STALE_AT);
     let stale_t = mission_now(epoch) - 10.0 * MAX_AGE_S;
     send(
         &sender
@@ -174,8 +174,8 @@ fn shore_station_feed_moves_the_target_and_refused_datagrams_do_not() {
         &[(KEY_ENV, KEY)],
         Some(&out),
     );
-    // The executive starts at mission time ~0 (its epoch is ours); the sends are relative to it.
-    let sent = shore_station(epoch, 0.0, &feed_address);
+    // The executive's mission clock is ours (its --epoch-unix); it starts at about 0 s.
+    let sent = shore_station(epoch, &feed_address);
     let status = run.wait_for(Duration::from_secs_f64(wall + 20.0));
     assert!(status.success(), "circum run failed: {status:?}");
     signal(sim.pid(), "INT");
