@@ -217,6 +217,63 @@ async fn bind_fleet<T>(
     Ok(link.split())
 }
 
+/// Least mission time between two counters records of one link, so a flood of refused datagrams
+/// cannot flood the log.
+const COUNTERS_INTERVAL_S: f64 = 1.0;
+
+/// A receive loop: forwards each accepted payload to `out` and sends `link`'s counters to
+/// `counters` when any datagram changed them, refused ones included (waiting for the next accepted
+/// one would hide refusals after the last accepted datagram), at most every
+/// [`COUNTERS_INTERVAL_S`]; a change held back is sent when the interval is up.
+async fn forward_accepted<T: serde::de::DeserializeOwned>(
+    mut rx: FleetRx<T>,
+    clock: MissionClock,
+    out: mpsc::Sender<T>,
+    counters: mpsc::Sender<Telemetry>,
+    link: &'static str,
+) {
+    let mut logged = rx.counters();
+    let mut logged_t = f64::NEG_INFINITY;
+    loop {
+        let received = if rx.counters() != logged {
+            // A change is held back: wait for a datagram only until it is due (recv is
+            // cancel-safe: a datagram is judged only once it has been read).
+            let due = clock.wall(logged_t + COUNTERS_INTERVAL_S - clock.now());
+            tokio::time::timeout(due, rx.recv_one(|| clock.now()))
+                .await
+                .ok()
+        } else {
+            Some(rx.recv_one(|| clock.now()).await)
+        };
+        let payload = match received {
+            Some(Ok((_, Ok(a)))) => Some(a.datagram.payload),
+            Some(Ok((from, Err(dropped)))) => {
+                tracing::debug!(%from, %dropped, "{link} datagram dropped");
+                None
+            }
+            Some(Err(e)) => {
+                tracing::warn!(error = %e, "{link} receive failed");
+                None
+            }
+            // Timed out: the held-back change is due.
+            None => None,
+        };
+        if let Some(p) = payload {
+            if out.send(p).await.is_err() {
+                break;
+            }
+        }
+        let now = rx.counters();
+        if now != logged && clock.now() - logged_t >= COUNTERS_INTERVAL_S {
+            if counters.send(counters_record(link, &now)).await.is_err() {
+                break;
+            }
+            logged = now;
+            logged_t = clock.now();
+        }
+    }
+}
+
 /// Runs vehicle `options.vehicle`'s mission until its duration ends or `shutdown` resolves;
 /// then stops commanding and closes the log (with its index).
 pub async fn run(
@@ -308,44 +365,25 @@ pub async fn run(
     let mut fleet_tx = None;
     let mut receivers = Vec::new();
     if let Some(fc) = exec.fleet_link(me) {
-        let (tx, mut rx) = bind_fleet::<FleetReport>(&fc, me).await?;
+        let (tx, rx) = bind_fleet::<FleetReport>(&fc, me).await?;
         fleet_tx = Some((tx, 1.0 / fc.rate_hz.max(1e-3)));
-        let counters = counters_tx.clone();
-        receivers.push(tokio::spawn(async move {
-            let mut last = rx.counters();
-            loop {
-                match rx.recv(|| clock.now()).await {
-                    Ok(a) => {
-                        if peer_tx.send(a.datagram.payload).await.is_err() {
-                            break;
-                        }
-                    }
-                    Err(e) => tracing::warn!(error = %e, "fleet receive failed"),
-                }
-                let now = rx.counters();
-                if now != last {
-                    last = now;
-                    let _ = counters.try_send(counters_record("fleet", &now));
-                }
-            }
-        }));
+        receivers.push(tokio::spawn(forward_accepted(
+            rx,
+            clock,
+            peer_tx,
+            counters_tx.clone(),
+            "fleet",
+        )));
     }
     if let Some(fc) = &exec.target_feed {
-        let (_tx, mut rx) = bind_fleet::<FeedTargets>(fc, me).await?;
-        let counters = counters_tx.clone();
-        receivers.push(tokio::spawn(async move {
-            loop {
-                match rx.recv(|| clock.now()).await {
-                    Ok(a) => {
-                        if feed_tx.send(a.datagram.payload).await.is_err() {
-                            break;
-                        }
-                    }
-                    Err(e) => tracing::warn!(error = %e, "target feed receive failed"),
-                }
-                let _ = counters.try_send(counters_record("targets", &rx.counters()));
-            }
-        }));
+        let (_tx, rx) = bind_fleet::<FeedTargets>(fc, me).await?;
+        receivers.push(tokio::spawn(forward_accepted(
+            rx,
+            clock,
+            feed_tx,
+            counters_tx.clone(),
+            "targets",
+        )));
     }
     drop(counters_tx);
 
@@ -513,4 +551,113 @@ pub async fn run(
         overruns,
         answer_to_command_s: latencies,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use drivers::fleet::{FleetKey, Sender};
+
+    const KEY: &[u8] = b"run-test-key-0123456789abcdef0123456789";
+
+    /// A refused datagram after the last accepted one reaches the counters channel (within the
+    /// interval) though no datagram follows it; the accepted payload is forwarded.
+    #[tokio::test]
+    async fn refusals_after_the_last_accepted_datagram_are_reported() {
+        let key = FleetKey::new(KEY.to_vec()).unwrap();
+        let config: FleetConfig = toml::from_str(
+            "bind = \"127.0.0.1:0\"\nrate_hz = 1.0\nkey_env = \"UNUSED\"\nmax_age_s = 1000.0\n",
+        )
+        .unwrap();
+        let link = FleetLink::bind(&config, 0, 1, &key).await.unwrap();
+        let address = link.local_addr().unwrap();
+        let (_tx, rx) = link.split::<FeedTargets>();
+        let (out_tx, mut out_rx) = mpsc::channel(4);
+        let (counters_tx, mut counters_rx) = mpsc::channel(4);
+        // Time scale 10: the 1 s interval is 0.1 s of wall time.
+        let clock = MissionClock::new(SystemTime::now(), 10.0);
+        let task = tokio::spawn(forward_accepted(rx, clock, out_tx, counters_tx, "targets"));
+
+        let socket = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+        let payload = FeedTargets {
+            t: 0.0,
+            targets: vec![crate::targets::Target::at(45.0, 30.0)],
+        };
+        let mut shore = Sender::new(100, 1, &key);
+        let good = shore.encode(clock.now(), &payload).unwrap();
+        let other = FleetKey::new(b"another-key-0123456789abcdef0123456789".to_vec()).unwrap();
+        let forged = Sender::new(100, 1, &other)
+            .encode(clock.now(), &payload)
+            .unwrap();
+        let within = Duration::from_secs(5);
+        let counts = |r: Telemetry| match r {
+            Telemetry::LinkCounters(c) => (c.link, c.counts["accepted"], c.counts["forged"]),
+            other => panic!("not a counters record: {other:?}"),
+        };
+
+        socket.send_to(&good, address).await.unwrap();
+        let got = tokio::time::timeout(within, out_rx.recv()).await.unwrap();
+        assert_eq!(got, Some(payload));
+        let r = tokio::time::timeout(within, counters_rx.recv())
+            .await
+            .unwrap();
+        assert_eq!(counts(r.unwrap()), ("targets".to_string(), 1, 0));
+
+        socket.send_to(&forged, address).await.unwrap();
+        let r = tokio::time::timeout(within, counters_rx.recv())
+            .await
+            .unwrap();
+        assert_eq!(counts(r.unwrap()), ("targets".to_string(), 1, 1));
+        task.abort();
+    }
+
+    /// A flood of refused datagrams is logged at most every COUNTERS_INTERVAL_S, and the last
+    /// change is logged when the interval is up even though no datagram follows it.
+    #[tokio::test]
+    async fn a_flood_of_refusals_is_logged_at_most_every_interval_and_in_full() {
+        let key = FleetKey::new(KEY.to_vec()).unwrap();
+        let config: FleetConfig = toml::from_str(
+            "bind = \"127.0.0.1:0\"\nrate_hz = 1.0\nkey_env = \"UNUSED\"\nmax_age_s = 1000.0\n",
+        )
+        .unwrap();
+        let link = FleetLink::bind(&config, 0, 1, &key).await.unwrap();
+        let address = link.local_addr().unwrap();
+        let (_tx, rx) = link.split::<FeedTargets>();
+        let (out_tx, _out_rx) = mpsc::channel(4);
+        let (counters_tx, mut counters_rx) = mpsc::channel(64);
+        // Time scale 10: the 1 s interval is 0.1 s of wall time.
+        let clock = MissionClock::new(SystemTime::now(), 10.0);
+        let task = tokio::spawn(forward_accepted(rx, clock, out_tx, counters_tx, "targets"));
+
+        let socket = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+        let other = FleetKey::new(b"another-key-0123456789abcdef0123456789".to_vec()).unwrap();
+        let mut forger = Sender::new(100, 1, &other);
+        let payload = FeedTargets {
+            t: 0.0,
+            targets: vec![],
+        };
+        let flood = 50u64;
+        for _ in 0..flood {
+            let bytes = forger.encode(clock.now(), &payload).unwrap();
+            socket.send_to(&bytes, address).await.unwrap();
+        }
+        let mut forged = Vec::new();
+        while let Ok(Some(Telemetry::LinkCounters(c))) =
+            tokio::time::timeout(Duration::from_millis(500), counters_rx.recv()).await
+        {
+            forged.push(c.counts["forged"]);
+            if c.counts["forged"] == flood {
+                break;
+            }
+        }
+        task.abort();
+        assert_eq!(forged.last(), Some(&flood), "{forged:?}");
+        // 50 datagrams in a few ms of wall time: the first and the held-back rest, or one
+        // more record if the flood spans an interval on a loaded machine.
+        assert!(
+            forged.len() <= 3,
+            "{} records for {flood}: {forged:?}",
+            forged.len()
+        );
+    }
 }
