@@ -50,7 +50,10 @@ pub struct ExecutiveConfig {
     /// The fleet link's shared settings; each vehicle's address is in `vehicles`.
     #[serde(default)]
     pub fleet: Option<FleetSettings>,
-    /// A shore station's feed of target sets (replaces the configured targets while it talks).
+    /// A shore station's feed of target sets: the first accepted set replaces the configured
+    /// targets for good, each later one the last (a silent station leaves its last set). Its
+    /// datagrams carry mission time (the executive's `--epoch-unix` clock times the time scale),
+    /// `max_age_s` is in mission seconds, and the station's sender id must not be the vehicle's.
     #[serde(default)]
     pub target_feed: Option<FleetConfig>,
     /// Per-vehicle settings, by the mission's vehicle id.
