@@ -558,15 +558,6 @@ fn target_jump_is_followed_without_stopping() {
     assert!(gap < MAX_GAP_S, "/control gap {gap:.2} s at {gap_at:.1}");
 }
 
-/// (log time, body) of the records on one topic.
-fn messages_on(messages: &[LogMessage], name: &str) -> Vec<(f64, serde_json::Value)> {
-    messages
-        .iter()
-        .filter(|m| &*m.topic == name)
-        .filter_map(|m| Some((m.log_time_s(), m.decode().ok()?)))
-        .collect()
-}
-
 /// Two executives with the fleet link; vehicle 1's is stopped (SIGSTOP) for 30 mission s. Its
 /// peer marks it stale and back and keeps commanding (and circling) throughout; the stopped one
 /// has a 30 s hole in its records, stops commanding on its stale data once continued (refusing

@@ -12,7 +12,6 @@ use common::*;
 use drivers::fleet::{encode, Datagram, FleetKey, Sender};
 use mission::executive::FeedTargets;
 use mission::targets::Target;
-use replay::read::LogMessage;
 
 const SCALE: f64 = 40.0;
 /// Mission seconds the executive runs (13.5 s of wall time).
@@ -44,15 +43,6 @@ fn feed(t: f64, (x, y): (f64, f64)) -> FeedTargets {
         t,
         targets: vec![Target::at(x, y)],
     }
-}
-
-/// (log time, body) of the records on one topic.
-fn messages_on(messages: &[LogMessage], name: &str) -> Vec<(f64, serde_json::Value)> {
-    messages
-        .iter()
-        .filter(|m| &*m.topic == name)
-        .filter_map(|m| Some((m.log_time_s(), m.decode().ok()?)))
-        .collect()
 }
 
 fn first_target(v: &serde_json::Value) -> (f64, f64) {

@@ -245,15 +245,11 @@ async fn tcp_reconnects_after_the_server_drops() {
     server.abort();
 }
 
-#[tokio::test]
-async fn connect_failures_back_off_exponentially() {
-    // a port with no listener: bind, read the port, close
-    let (listener, transport) = tcp_fake().await;
-    drop(listener);
-    let mut client = FrontseatClient::spawn(fast_config(transport), Instant::now());
+/// The delays of the next `n` reconnect attempts.
+async fn reconnect_delays(client: &mut FrontseatClient, n: usize) -> Vec<f64> {
     let mut delays = Vec::new();
-    for _ in 0..4 {
-        if let FrontseatEvent::Reconnecting { delay_s, .. } = wait_for(&mut client, 3.0, |e| {
+    for _ in 0..n {
+        if let FrontseatEvent::Reconnecting { delay_s, .. } = wait_for(client, 3.0, |e| {
             matches!(e, FrontseatEvent::Reconnecting { .. })
         })
         .await
@@ -261,7 +257,19 @@ async fn connect_failures_back_off_exponentially() {
             delays.push(delay_s);
         }
     }
-    assert_eq!(delays, [0.05, 0.1, 0.2, 0.2]);
+    delays
+}
+
+#[tokio::test]
+async fn connect_failures_back_off_exponentially() {
+    // a port with no listener: bind, read the port, close
+    let (listener, transport) = tcp_fake().await;
+    drop(listener);
+    let mut client = FrontseatClient::spawn(fast_config(transport), Instant::now());
+    assert_eq!(
+        reconnect_delays(&mut client, 4).await,
+        [0.05, 0.1, 0.2, 0.2]
+    );
     client.shutdown().await;
 }
 
@@ -279,17 +287,10 @@ async fn connections_that_bring_nothing_back_off_too() {
         }
     });
     let mut client = FrontseatClient::spawn(fast_config(transport), Instant::now());
-    let mut delays = Vec::new();
-    for _ in 0..4 {
-        if let FrontseatEvent::Reconnecting { delay_s, .. } = wait_for(&mut client, 3.0, |e| {
-            matches!(e, FrontseatEvent::Reconnecting { .. })
-        })
-        .await
-        {
-            delays.push(delay_s);
-        }
-    }
-    assert_eq!(delays, [0.05, 0.1, 0.2, 0.2]);
+    assert_eq!(
+        reconnect_delays(&mut client, 4).await,
+        [0.05, 0.1, 0.2, 0.2]
+    );
     client.shutdown().await;
     server.abort();
 }

@@ -675,3 +675,12 @@ pub const TWO_VEHICLE_POSES: &str =
 /// The fleet link's table for the two-vehicle tests (key from `CIRCUM_E2E_FLEET_KEY`).
 pub const TWO_VEHICLE_FLEET: &str =
     "[executive.fleet]\nrate_hz = 2.0\nkey_env = \"CIRCUM_E2E_FLEET_KEY\"\nmax_age_s = 5.0\n";
+
+/// (log time, body) of the records on one topic.
+pub fn messages_on(messages: &[LogMessage], name: &str) -> Vec<(f64, serde_json::Value)> {
+    messages
+        .iter()
+        .filter(|m| &*m.topic == name)
+        .filter_map(|m| Some((m.log_time_s(), m.decode().ok()?)))
+        .collect()
+}

@@ -560,23 +560,49 @@ mod tests {
 
     const KEY: &[u8] = b"run-test-key-0123456789abcdef0123456789";
 
+    /// A target feed on loopback running `forward_accepted` at time scale 10 (its 1 s counters
+    /// interval is 0.1 s of wall time).
+    struct Forwarder {
+        address: std::net::SocketAddr,
+        out_rx: mpsc::Receiver<FeedTargets>,
+        counters_rx: mpsc::Receiver<Telemetry>,
+        clock: MissionClock,
+        task: tokio::task::JoinHandle<()>,
+    }
+
+    async fn forwarder(key: &FleetKey) -> Forwarder {
+        let config: FleetConfig = toml::from_str(
+            "bind = \"127.0.0.1:0\"\nrate_hz = 1.0\nkey_env = \"UNUSED\"\nmax_age_s = 1000.0\n",
+        )
+        .unwrap();
+        let link = FleetLink::bind(&config, 0, 1, key).await.unwrap();
+        let address = link.local_addr().unwrap();
+        let (_tx, rx) = link.split::<FeedTargets>();
+        let (out_tx, out_rx) = mpsc::channel(4);
+        let (counters_tx, counters_rx) = mpsc::channel(64);
+        let clock = MissionClock::new(SystemTime::now(), 10.0);
+        let task = tokio::spawn(forward_accepted(rx, clock, out_tx, counters_tx, "targets"));
+        Forwarder {
+            address,
+            out_rx,
+            counters_rx,
+            clock,
+            task,
+        }
+    }
+
     /// A refused datagram after the last accepted one reaches the counters channel (within the
     /// interval) though no datagram follows it; the accepted payload is forwarded.
     #[tokio::test]
     async fn refusals_after_the_last_accepted_datagram_are_reported() {
         let key = FleetKey::new(KEY.to_vec()).unwrap();
-        let config: FleetConfig = toml::from_str(
-            "bind = \"127.0.0.1:0\"\nrate_hz = 1.0\nkey_env = \"UNUSED\"\nmax_age_s = 1000.0\n",
-        )
-        .unwrap();
-        let link = FleetLink::bind(&config, 0, 1, &key).await.unwrap();
-        let address = link.local_addr().unwrap();
-        let (_tx, rx) = link.split::<FeedTargets>();
-        let (out_tx, mut out_rx) = mpsc::channel(4);
-        let (counters_tx, mut counters_rx) = mpsc::channel(4);
-        // Time scale 10: the 1 s interval is 0.1 s of wall time.
-        let clock = MissionClock::new(SystemTime::now(), 10.0);
-        let task = tokio::spawn(forward_accepted(rx, clock, out_tx, counters_tx, "targets"));
+        let Forwarder {
+            address,
+            mut out_rx,
+            mut counters_rx,
+            clock,
+            task,
+        } = forwarder(&key).await;
 
         let socket = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
         let payload = FeedTargets {
@@ -615,19 +641,13 @@ mod tests {
     /// change is logged when the interval is up even though no datagram follows it.
     #[tokio::test]
     async fn a_flood_of_refusals_is_logged_at_most_every_interval_and_in_full() {
-        let key = FleetKey::new(KEY.to_vec()).unwrap();
-        let config: FleetConfig = toml::from_str(
-            "bind = \"127.0.0.1:0\"\nrate_hz = 1.0\nkey_env = \"UNUSED\"\nmax_age_s = 1000.0\n",
-        )
-        .unwrap();
-        let link = FleetLink::bind(&config, 0, 1, &key).await.unwrap();
-        let address = link.local_addr().unwrap();
-        let (_tx, rx) = link.split::<FeedTargets>();
-        let (out_tx, _out_rx) = mpsc::channel(4);
-        let (counters_tx, mut counters_rx) = mpsc::channel(64);
-        // Time scale 10: the 1 s interval is 0.1 s of wall time.
-        let clock = MissionClock::new(SystemTime::now(), 10.0);
-        let task = tokio::spawn(forward_accepted(rx, clock, out_tx, counters_tx, "targets"));
+        let Forwarder {
+            address,
+            mut counters_rx,
+            clock,
+            task,
+            ..
+        } = forwarder(&FleetKey::new(KEY.to_vec()).unwrap()).await;
 
         let socket = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
         let other = FleetKey::new(b"another-key-0123456789abcdef0123456789".to_vec()).unwrap();
