@@ -808,6 +808,14 @@ fn parse_f64(
     }
 }
 
+/// Appends `,field` for each field (the raw extras a sentence carries through).
+fn push_fields(b: &mut String, fields: &[String]) {
+    for f in fields {
+        b.push(',');
+        b.push_str(f);
+    }
+}
+
 fn fixed(x: f64, decimals: usize) -> String {
     let s = format!("{x:.decimals$}");
     // "-0.0" would not survive a compare of texts; write zero without a sign.
@@ -1225,10 +1233,7 @@ impl Sentence {
                     b.push(',');
                     b.push_str(&fixed_opt(o.declination_deg, 2));
                 }
-                for e in &o.extra {
-                    b.push(',');
-                    b.push_str(e);
-                }
+                push_fields(&mut b, &o.extra);
             }
             Sentence::Compass(c) => {
                 let _ = write!(
@@ -1254,10 +1259,7 @@ impl Sentence {
                     o.state.code(),
                     u8::from(o.leak)
                 );
-                for e in &o.extra {
-                    b.push(',');
-                    b.push_str(e);
-                }
+                push_fields(&mut b, &o.extra);
             }
             Sentence::Ack(a) => {
                 let _ = write!(
@@ -1267,10 +1269,7 @@ impl Sentence {
                     a.status.code(),
                     a.error.code()
                 );
-                for e in &a.extra {
-                    b.push(',');
-                    b.push_str(e);
-                }
+                push_fields(&mut b, &a.extra);
             }
             Sentence::Oms(o) => {
                 let _ = write!(
@@ -1359,10 +1358,7 @@ impl Sentence {
                     }
                     None => b.push_str(",,"),
                 }
-                for e in &g.extra {
-                    b.push(',');
-                    b.push_str(e);
-                }
+                push_fields(&mut b, &g.extra);
             }
             Sentence::Raw(r) => b.push_str(&r.body),
         }

@@ -49,20 +49,7 @@ pub enum SimLogError {
 }
 
 fn target_set(t: f64, targets: &[Target]) -> Telemetry {
-    Telemetry::TargetSet(tm::TargetSet {
-        t,
-        source: "sim".into(),
-        targets: targets
-            .iter()
-            .map(|p| tm::TargetPoint {
-                x: p.x,
-                y: p.y,
-                theta: p.theta,
-                v: p.v,
-                omega: p.omega,
-            })
-            .collect(),
-    })
+    Telemetry::TargetSet(tm::TargetSet::new(t, "sim", targets))
 }
 
 impl SimLog {

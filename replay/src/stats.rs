@@ -811,13 +811,7 @@ impl Converter {
                     .targets
                     .iter()
                     .filter(|p| finite(&[p.x, p.y, p.theta, p.v, p.omega]))
-                    .map(|p| Target {
-                        x: p.x,
-                        y: p.y,
-                        theta: p.theta,
-                        v: p.v,
-                        omega: p.omega,
-                    })
+                    .map(Target::from)
                     .collect(),
             }),
             T::ControlState(c) if c.t.is_finite() => Some(Input::Control {

@@ -123,21 +123,7 @@ fn event(t: f64, level: LogLevel, name: &str, message: impl Into<String>) -> Tel
 }
 
 fn target_set_record(t: f64, source: &str, set: &TargetSet) -> Telemetry {
-    Telemetry::TargetSet(tm::TargetSet {
-        t,
-        source: source.into(),
-        targets: set
-            .targets()
-            .iter()
-            .map(|p| tm::TargetPoint {
-                x: p.x,
-                y: p.y,
-                theta: p.theta,
-                v: p.v,
-                omega: p.omega,
-            })
-            .collect(),
-    })
+    Telemetry::TargetSet(tm::TargetSet::new(t, source, set.targets()))
 }
 
 impl ExecutiveCore {
