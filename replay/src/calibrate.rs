@@ -12,6 +12,7 @@
 //! t-1 and t-T"; with T = 1 that would be no secant at all, so we read it as the fixes T apart.
 //! Each map is fitted by least squares for every T and the T with the best r^2 is kept, per map.
 
+use drivers::uvc_sim::{ActuatorMap, SpeedMap, TurnMap};
 use thiserror::Error;
 
 /// How stretches are found and used.
@@ -113,35 +114,10 @@ pub struct Calibration {
     pub speed_range: (f64, f64),
 }
 
-/// The executive's and the simulator's actuator-map TOML (`[actuator.speed]`, `[actuator.turn]`),
-/// same keys as `drivers::uvc_sim::ActuatorMap`.
+/// The executive's and the simulator's actuator-map TOML (`[actuator.speed]`, `[actuator.turn]`).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct ActuatorSection {
-    pub actuator: ActuatorMapValues,
-}
-
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct ActuatorMapValues {
-    pub speed: SpeedMapValues,
-    pub turn: TurnMapValues,
-}
-
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct SpeedMapValues {
-    pub neutral: u8,
-    pub deadband: u8,
-    pub start_mps: f64,
-    pub mps_per_count: f64,
-    pub max_mps: f64,
-    pub max_reverse_mps: f64,
-}
-
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct TurnMapValues {
-    pub neutral: u8,
-    pub rad_per_count_per_mps: f64,
-    pub max_counts: u8,
-    pub max_rate_radps: f64,
+    pub actuator: ActuatorMap,
 }
 
 /// Facts the fits cannot identify (no run reaches them): taken as given.
@@ -181,8 +157,8 @@ impl Calibration {
         let start_mps = ((first_forward - c[0]) / c[1]).max(0.0);
         let t = &self.fin_from_turn_per_speed.coefficients;
         ActuatorSection {
-            actuator: ActuatorMapValues {
-                speed: SpeedMapValues {
+            actuator: ActuatorMap {
+                speed: SpeedMap {
                     neutral: assume.motor_neutral,
                     deadband: assume.motor_deadband,
                     start_mps,
@@ -190,7 +166,7 @@ impl Calibration {
                     max_mps: self.speed_range.1.max(start_mps),
                     max_reverse_mps: assume.max_reverse_mps,
                 },
-                turn: TurnMapValues {
+                turn: TurnMap {
                     neutral: t[0].round().clamp(0.0, 255.0) as u8,
                     rad_per_count_per_mps: 1.0 / t[1],
                     max_counts: assume.fin_max_counts,
