@@ -92,31 +92,21 @@ fn leaving_the_region_stops_commanding_for_good() {
     // 26 m east of the origin: 26 / (111320 cos 40.3378 deg) = 0.000306 deg of longitude.
     let region = "region = [[40.3370, -74.6346], [40.3370, -74.633294], [40.3390, -74.633294], [40.3390, -74.6346]]";
     let (_, messages, _dir) = lab_run(0.0, "", &safety_table(region, 2.0, "never"), 300.0, &[]);
-    let (raised, _) = breach_window(&messages, "outside operating region");
-    let after: Vec<(f64, String)> = commands(&messages)
-        .into_iter()
-        .filter(|(t, k)| *t > raised + 1.5 && k != "stop")
-        .collect();
-    assert!(
-        after.is_empty(),
-        "commanded after the latched breach: {after:?}"
-    );
-    let periods_after = commands(&messages)
-        .iter()
-        .filter(|(t, _)| *t > raised + 1.5)
-        .count();
-    assert!(
-        periods_after > 20,
-        "only {periods_after} periods after the breach"
-    );
+    assert_stopped_for_good(&messages, "outside operating region");
 }
 
 /// A standoff breach (min standoff 9 m > R_des: the circle itself breaches it) stops commanding.
 #[test]
 fn standoff_breach_stops_commanding() {
     let (_, messages, _dir) = lab_run(0.0, "", &safety_table(REGION_ALL, 9.0, "never"), 300.0, &[]);
-    let (raised, _) = breach_window(&messages, "standoff");
-    let after: Vec<(f64, String)> = commands(&messages)
+    assert_stopped_for_good(&messages, "standoff");
+}
+
+/// A latched breach (resume = "never") whose message starts with `what`: only stops after it
+/// (from a period and a half on), over more than 20 periods.
+fn assert_stopped_for_good(messages: &[replay::read::LogMessage], what: &str) {
+    let (raised, _) = breach_window(messages, what);
+    let after: Vec<(f64, String)> = commands(messages)
         .into_iter()
         .filter(|(t, k)| *t > raised + 1.5 && k != "stop")
         .collect();
@@ -124,7 +114,7 @@ fn standoff_breach_stops_commanding() {
         after.is_empty(),
         "commanded after the latched breach: {after:?}"
     );
-    let periods_after = commands(&messages)
+    let periods_after = commands(messages)
         .iter()
         .filter(|(t, _)| *t > raised + 1.5)
         .count();

@@ -186,6 +186,28 @@ async fn tcp_fake() -> (tokio::net::TcpListener, TransportConfig) {
     (listener, TransportConfig::Tcp { address })
 }
 
+/// Serves one connection on `listener` with `fake`, and a client connected to it that has seen
+/// the first `$OSI`.
+async fn serve_one(
+    listener: tokio::net::TcpListener,
+    transport: TransportConfig,
+    fake: Arc<Mutex<Fake>>,
+) -> (tokio::task::JoinHandle<()>, FrontseatClient) {
+    let server = tokio::spawn(async move {
+        if let Ok(Ok((stream, _))) =
+            tokio::time::timeout(Duration::from_secs(5), listener.accept()).await
+        {
+            serve(stream, fake).await;
+        }
+    });
+    let mut client = FrontseatClient::spawn(fast_config(transport), Instant::now());
+    wait_for(&mut client, 3.0, |e| {
+        matches!(e, FrontseatEvent::Osi { .. })
+    })
+    .await;
+    (server, client)
+}
+
 #[tokio::test]
 async fn tcp_reconnects_after_the_server_drops() {
     let (listener, transport) = tcp_fake().await;
@@ -299,19 +321,7 @@ async fn connections_that_bring_nothing_back_off_too() {
 async fn silence_raises_no_data_which_clears_when_data_returns() {
     let (listener, transport) = tcp_fake().await;
     let fake = Arc::new(Mutex::new(Fake::default()));
-    let server_fake = fake.clone();
-    let server = tokio::spawn(async move {
-        if let Ok(Ok((stream, _))) =
-            tokio::time::timeout(Duration::from_secs(5), listener.accept()).await
-        {
-            serve(stream, server_fake).await;
-        }
-    });
-    let mut client = FrontseatClient::spawn(fast_config(transport), Instant::now());
-    wait_for(&mut client, 3.0, |e| {
-        matches!(e, FrontseatEvent::Osi { .. })
-    })
-    .await;
+    let (server, mut client) = serve_one(listener, transport, fake.clone()).await;
     client.hold(omp(0xA0, 1)).await.unwrap();
     wait_for(&mut client, 3.0, |e| is_state(e, LinkState::Commanding)).await;
     fake.lock().unwrap().silent = true;
@@ -404,19 +414,7 @@ async fn a_refused_command_is_not_resent_until_a_different_one() {
         refuse_omp: true,
         ..Fake::default()
     }));
-    let server_fake = fake.clone();
-    let server = tokio::spawn(async move {
-        if let Ok(Ok((stream, _))) =
-            tokio::time::timeout(Duration::from_secs(5), listener.accept()).await
-        {
-            serve(stream, server_fake).await;
-        }
-    });
-    let mut client = FrontseatClient::spawn(fast_config(transport), Instant::now());
-    wait_for(&mut client, 3.0, |e| {
-        matches!(e, FrontseatEvent::Osi { .. })
-    })
-    .await;
+    let (server, mut client) = serve_one(listener, transport, fake.clone()).await;
     // timeout 1 s: re-sent every 0.5 s unless refused
     client.hold(omp(0xFF, 1)).await.unwrap();
     let refused = Condition::CommandRefused {
