@@ -281,10 +281,8 @@ fn outliers_are_rejected_and_counted() {
     assert_eq!(fresh.rejected(), 4);
 }
 
-#[test]
-fn kalman_recovers_from_a_lasting_jump() {
-    // from t = 150 s every fix is 60 m east (say the GPS switched datum): after five rejections
-    // the filter takes a fix with its position widened, and follows the new positions
+/// A straight run whose fixes are all 60 m east from t = 150 s on (say the GPS switched datum).
+fn jumped_stream() -> (Arc, Vec<Delivery>) {
     let arc = Arc::STRAIGHT;
     let mut stream = Sensors::field_like(6).stream(&arc);
     for d in stream.iter_mut() {
@@ -294,6 +292,14 @@ fn kalman_recovers_from_a_lasting_jump() {
             }
         }
     }
+    (arc, stream)
+}
+
+#[test]
+fn kalman_recovers_from_a_lasting_jump() {
+    // from t = 150 s every fix is 60 m east (say the GPS switched datum): after five rejections
+    // the filter takes a fix with its position widened, and follows the new positions
+    let (arc, stream) = jumped_stream();
     let mut f = ekf();
     for d in stream.iter().filter(|d| d.arrival <= 180.0) {
         feed(&mut f, d);
@@ -308,15 +314,7 @@ fn kalman_recovers_from_a_lasting_jump() {
 
 #[test]
 fn decaying_weights_restart_after_a_lasting_jump() {
-    let arc = Arc::STRAIGHT;
-    let mut stream = Sensors::field_like(6).stream(&arc);
-    for d in stream.iter_mut() {
-        if let Sample::Fix(f) = &mut d.sample {
-            if f.t >= 150.0 {
-                f.x += 60.0;
-            }
-        }
-    }
+    let (arc, stream) = jumped_stream();
     let mut e = dw();
     for d in stream.iter().filter(|d| d.arrival <= 180.0) {
         feed(&mut e, d);
