@@ -305,7 +305,7 @@ fn garbage_is_counted_and_ignored_and_bad_checksums_stop_commanding_until_they_e
         .expect("no frontseat /link/counters record");
     let count = |k: &str| counts["counts"][k].as_u64().unwrap_or(0) as usize;
     assert!(
-        count("garbage") >= garbage && count("bad_checksum") >= bad && count("sentences") > 1000,
+        count("garbage") >= garbage && count("bad_checksum") >= bad && count("lines") > 1000,
         "frontseat counters {counts} against {garbage} garbage and {bad} bad-checksum events"
     );
     assert_eq!(

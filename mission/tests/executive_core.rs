@@ -165,7 +165,7 @@ fn a_connection_that_brings_no_sentence_leaves_the_link_down() {
     assert_eq!(safety_events(&p), ["cleared: frontseat link down"]);
 }
 
-/// The frontseat's decode errors are counted by class beside the sentences received, and logged
+/// The frontseat's decode errors are counted by class beside the lines received, and logged
 /// on /link/counters (link "frontseat") when they changed, at most every 10 s.
 #[test]
 fn frontseat_decode_errors_are_counted_on_link_counters() {
@@ -211,7 +211,7 @@ fn frontseat_decode_errors_are_counted_on_link_counters() {
     let first = counters(&core.period(3.0));
     assert_eq!(first.len(), 1, "one record at the first period");
     let c = &first[0];
-    assert_eq!(c["sentences"], 3);
+    assert_eq!(c["lines"], 3);
     assert_eq!(c["bad_checksum"], 3);
     assert_eq!(c[garbage.class().as_str()], 1);
     assert_eq!(c.values().sum::<u64>(), 7, "{c:?}");

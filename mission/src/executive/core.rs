@@ -98,7 +98,8 @@ pub struct ExecutiveCore {
     /// The shore station's last set, moving by eq. 27 like the configured targets.
     feed: Option<TargetSchedule>,
     targets_logged_t: f64,
-    /// Sentences decoded and decode errors by class, from the frontseat, since the start.
+    /// Lines received from the frontseat ("lines", every decode error among them) and the decode
+    /// errors by class, since the start.
     frontseat_counts: BTreeMap<String, u64>,
     /// When the counts were last logged, and whether they changed since.
     frontseat_counts_logged_t: f64,
@@ -203,7 +204,7 @@ impl ExecutiveCore {
             schedule,
             feed: None,
             targets_logged_t: f64::NEG_INFINITY,
-            frontseat_counts: std::iter::once("sentences")
+            frontseat_counts: std::iter::once("lines")
                 .chain(
                     drivers::sentence::ErrorClass::ALL
                         .iter()
@@ -266,7 +267,7 @@ impl ExecutiveCore {
             ..
         } = ev
         {
-            self.count_frontseat("sentences");
+            self.count_frontseat("lines");
         }
         match ev {
             FrontseatEvent::Line {
