@@ -10,8 +10,8 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use mission::telemetry::{Telemetry, TOPIC_FLEET_RX};
-use replay::read::LogReader;
+use telemetry::read::LogReader;
+use telemetry::{Telemetry, TOPIC_FLEET_RX};
 
 /// The built-in demo has three real vehicles, ids 0, 1 and 2.
 const VEHICLES: [u32; 3] = [0, 1, 2];

@@ -1,5 +1,5 @@
 //! Faults end to end: `circum run` against `circum uvc-sim --fault ...` over loopback at time
-//! scale 40, one test per fault, judged by the executive's MCAP log (read with `replay::read`)
+//! scale 40, one test per fault, judged by the executive's MCAP log (read with `telemetry::read`)
 //! and by the simulator's ground truth. Fault windows are simulation seconds; `sim_offset` turns
 //! them into the log's mission time (from the simulator clock each `$OSI` carries).
 
@@ -8,7 +8,7 @@ mod common;
 use std::time::Duration;
 
 use common::*;
-use replay::read::LogMessage;
+use telemetry::read::LogMessage;
 
 const SCALE: f64 = 40.0;
 /// A period runs on each `$OSI` answer (1 s) or, with none, after 1.5 to 1.75 s.

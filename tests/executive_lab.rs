@@ -1,5 +1,5 @@
 //! End to end: `circum run` against `circum uvc-sim` over loopback at a high time scale, judged
-//! by the simulator's ground truth and by the executive's MCAP log read with `replay::read`.
+//! by the simulator's ground truth and by the executive's MCAP log read with `telemetry::read`.
 
 mod common;
 
@@ -104,7 +104,7 @@ fn standoff_breach_stops_commanding() {
 
 /// A latched breach (resume = "never") whose message starts with `what`: only stops after it
 /// (from a period and a half on), over more than 20 periods.
-fn assert_stopped_for_good(messages: &[replay::read::LogMessage], what: &str) {
+fn assert_stopped_for_good(messages: &[telemetry::read::LogMessage], what: &str) {
     let (raised, _) = breach_window(messages, what);
     let after: Vec<(f64, String)> = commands(messages)
         .into_iter()

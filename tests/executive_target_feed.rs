@@ -10,7 +10,7 @@ use std::time::Duration;
 
 use common::*;
 use drivers::fleet::{encode, Datagram, FleetKey, Sender};
-use mission::executive::FeedTargets;
+use executive::FeedTargets;
 use mission::targets::Target;
 
 const SCALE: f64 = 40.0;

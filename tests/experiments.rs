@@ -82,13 +82,10 @@ fn run_experiment(stem: &str, extra: &[&str]) -> Experiment {
         "{stem}: exit {status}\nstdout:\n{stdout}\nstderr:\n{stderr}"
     );
 
-    let exec = mission.executive.as_ref().expect("an [executive] table");
-    let ids: Vec<u32> = exec
-        .vehicles
-        .iter()
-        .filter(|v| !v.is_virtual)
-        .map(|v| v.id)
-        .collect();
+    let exec = executive::ExecutiveConfig::from_mission(&mission)
+        .expect("a valid [executive] table")
+        .expect("an [executive] table");
+    let ids = lab::demo::real_vehicle_ids(&exec);
     let logs: Vec<PathBuf> = ids.iter().map(|&id| log_of(out.path(), id)).collect();
     let options = StatsOptions {
         keep_samples: true,

@@ -6,8 +6,8 @@ use std::process::Command;
 use std::time::{Duration, UNIX_EPOCH};
 
 use estimation::geodesy::{Enu, Geodetic, LocalFrame};
-use mission::log::{GeoOrigin, LogCompression, LogConfig, LogWriter, RunInfo};
-use mission::telemetry::*;
+use telemetry::write::{GeoOrigin, LogCompression, LogConfig, LogWriter, RunInfo};
+use telemetry::*;
 
 const CONFIG: &str = r#"duration = 600.0
 [control]

@@ -2,8 +2,9 @@
 //! emulation's autopilot and faults), and of answering one `$OSD` poll.
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use drivers::actuator::ActuatorMap;
 use drivers::uvc_sim::{
-    ActuatorMap, Actuators, ModelParams, Pose, Request, SimVehicle, VehicleConfig, VehicleModel,
+    Actuators, ModelParams, Pose, Request, SimVehicle, VehicleConfig, VehicleModel,
 };
 use std::hint::black_box;
 

@@ -1,5 +1,6 @@
 //! Iver2 Remote Helm sentence codec, transports, frontseat link, simulated frontseat, and the UDP fleet link.
 
+pub mod actuator;
 pub mod codec;
 pub mod fleet;
 pub mod frontseat;

@@ -1,7 +1,7 @@
-//! The simulated Iver2 frontseat: vehicle model and actuator maps, UVC emulation (pure), and the
+//! The simulated Iver2 frontseat: vehicle model (through the real vehicle's
+//! [`crate::actuator`] maps), UVC emulation (pure), and the
 //! server that puts vehicles on TCP ports and pseudo-terminals.
 
-pub mod actuator;
 pub mod config;
 pub mod faults;
 pub mod server;
@@ -9,7 +9,6 @@ pub mod uvc;
 pub mod vehicle;
 pub mod wire;
 
-pub use actuator::{ActuatorMap, ActuatorMapError, SpeedMap, TurnMap};
 pub use config::{AfterOverride, Autopilot, ConfigError, Origin, SimConfig, Start, VehicleConfig};
 pub use faults::{Fault, FaultError, FaultSchedule};
 pub use server::{Endpoint, ServeOptions, Server, ServerError};

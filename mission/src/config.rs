@@ -43,9 +43,10 @@ pub struct MissionConfig {
     pub vehicles: Vec<VehicleConfig>,
     /// Groups of targets.
     pub targets: Vec<TargetGroupConfig>,
-    /// How each vehicle's backseat runs the mission (`circum run`); the simulator ignores it.
+    /// How each vehicle's backseat runs the mission (`circum run`), kept whole: the `executive`
+    /// crate parses and validates it (`ExecutiveConfig::from_mission`); the simulator ignores it.
     #[serde(default)]
-    pub executive: Option<crate::executive::ExecutiveConfig>,
+    pub executive: Option<toml::Table>,
 }
 
 /// The circle every vehicle flies and how the team gets onto it.

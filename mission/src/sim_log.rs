@@ -10,10 +10,10 @@ use estimation::heading::yaw_to_compass;
 
 use crate::allocation::Allocation;
 use crate::config::MissionConfig;
-use crate::log::{GeoOrigin, LogConfig, LogError, LogWriter, RunInfo};
 use crate::sim::Row;
 use crate::targets::Target;
-use crate::telemetry::{self as tm, Telemetry};
+use telemetry::write::{GeoOrigin, LogConfig, LogError, LogWriter, RunInfo};
+use telemetry::{self as tm, Telemetry};
 
 /// Where a simulation is placed on Earth when the mission gives no `[executive] origin`:
 /// Carnegie Lake, Princeton NJ (the paper's field site, and the simulated frontseat's default).
@@ -49,7 +49,7 @@ pub enum SimLogError {
 }
 
 fn target_set(t: f64, targets: &[Target]) -> Telemetry {
-    Telemetry::TargetSet(tm::TargetSet::new(t, "sim", targets))
+    Telemetry::TargetSet(crate::targets::target_set_record(t, "sim", targets))
 }
 
 impl SimLog {

@@ -19,6 +19,35 @@ pub struct Target {
     pub omega: f64,
 }
 
+impl From<&Target> for telemetry::TargetPoint {
+    fn from(p: &Target) -> Self {
+        telemetry::TargetPoint {
+            x: p.x,
+            y: p.y,
+            theta: p.theta,
+            v: p.v,
+            omega: p.omega,
+        }
+    }
+}
+
+impl From<&telemetry::TargetPoint> for Target {
+    fn from(p: &telemetry::TargetPoint) -> Self {
+        Target {
+            x: p.x,
+            y: p.y,
+            theta: p.theta,
+            v: p.v,
+            omega: p.omega,
+        }
+    }
+}
+
+/// The `/targets` record of `targets`, in use from `t` on, from `source`.
+pub fn target_set_record(t: f64, source: &str, targets: &[Target]) -> telemetry::TargetSet {
+    telemetry::TargetSet::new(t, source, targets.iter().map(telemetry::TargetPoint::from))
+}
+
 impl Target {
     /// A stationary target.
     pub fn at(x: f64, y: f64) -> Self {

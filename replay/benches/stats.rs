@@ -8,9 +8,9 @@ use std::time::{Duration, UNIX_EPOCH};
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use estimation::geodesy::{Enu, Geodetic, LocalFrame};
-use mission::log::{GeoOrigin, LogCompression, LogConfig, LogWriter, RunInfo};
-use mission::telemetry::*;
 use replay::stats::{stats_from_logs, StatsOptions};
+use telemetry::write::{GeoOrigin, LogCompression, LogConfig, LogWriter, RunInfo};
+use telemetry::*;
 
 const CONFIG: &str = r#"duration = 40000.0
 [control]

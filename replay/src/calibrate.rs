@@ -12,7 +12,7 @@
 //! t-1 and t-T"; with T = 1 that would be no secant at all, so we read it as the fixes T apart.
 //! Each map is fitted by least squares for every T and the T with the best r^2 is kept, per map.
 
-use drivers::uvc_sim::{ActuatorMap, SpeedMap, TurnMap};
+use drivers::actuator::{ActuatorMap, SpeedMap, TurnMap};
 use thiserror::Error;
 
 /// How stretches are found and used.
@@ -204,7 +204,7 @@ pub struct CalibrationLog {
     pub settings: Vec<Setting>,
     pub fixes: Vec<Fix>,
     pub headings: Vec<Heading>,
-    pub report: crate::read::ReadReport,
+    pub report: telemetry::read::ReadReport,
 }
 
 /// Reads the commanded settings (`$OMP` motor and the mean of the two yaw fins; any other command
@@ -213,9 +213,9 @@ pub fn read_calibration_log(
     path: impl AsRef<std::path::Path>,
     progress: bool,
 ) -> Result<CalibrationLog, crate::stats::StatsError> {
-    use mission::telemetry::{CommandKind, Telemetry as T};
+    use telemetry::{CommandKind, Telemetry as T};
     let path = path.as_ref();
-    let mut reader = crate::read::LogReader::open(path)?;
+    let mut reader = telemetry::read::LogReader::open(path)?;
     let bar = if progress {
         crate::stats::progress_bar(std::fs::metadata(path).map(|m| m.len()).unwrap_or(0))
     } else {

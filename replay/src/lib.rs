@@ -5,6 +5,5 @@ pub mod calibrate;
 pub mod export;
 pub mod figures;
 pub mod plots;
-pub mod read;
 pub mod stats;
 pub mod truth;

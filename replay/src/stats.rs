@@ -693,7 +693,7 @@ pub enum StatsError {
     #[error("{log}: the stored mission config does not parse: {message}")]
     BadConfig { log: String, message: String },
     #[error(transparent)]
-    Read(#[from] crate::read::ReadError),
+    Read(#[from] telemetry::read::ReadError),
     #[error("--name given {names} times for {logs} logs: give it once, or once per log")]
     Names { names: usize, logs: usize },
     #[error("{log}: the stored ENU origin is unusable: {source}")]
@@ -777,8 +777,8 @@ impl Converter {
     }
 
     /// The stats input a record gives, if any.
-    pub fn input(&self, record: &mission::telemetry::Telemetry) -> Option<Input> {
-        use mission::telemetry::{Direction as Way, Telemetry as T};
+    pub fn input(&self, record: &telemetry::Telemetry) -> Option<Input> {
+        use telemetry::{Direction as Way, Telemetry as T};
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         match record {
             T::LocationFix(fix) => {
@@ -842,7 +842,7 @@ pub struct LogsStats {
     /// (test name, stats) per vehicle per test, in the order the logs were given.
     pub tests: Vec<(String, VehicleStats)>,
     /// Each log's read report (what was skipped).
-    pub reports: Vec<crate::read::ReadReport>,
+    pub reports: Vec<telemetry::read::ReadReport>,
     /// Logs without a stored origin (their /gps/enu fixes were used).
     pub without_origin: Vec<String>,
     /// Messages on our topics that did not decode.
@@ -881,7 +881,7 @@ pub fn stats_from_logs<P: AsRef<std::path::Path>>(
     let counter = std::sync::Arc::new(AtomicU64::new(0));
     let mut readers = Vec::with_capacity(logs.len());
     for path in logs {
-        readers.push(crate::read::LogReader::open(path)?.with_progress(counter.clone()));
+        readers.push(telemetry::read::LogReader::open(path)?.with_progress(counter.clone()));
     }
     let mut engine = StatsEngine::new(options);
     let mut slots: HashMap<(String, String), usize> = HashMap::new();
@@ -925,7 +925,7 @@ pub fn stats_from_logs<P: AsRef<std::path::Path>>(
     } else {
         indicatif::ProgressBar::hidden()
     };
-    let mut merged = crate::read::MergedReader::new(readers)?;
+    let mut merged = telemetry::read::MergedReader::new(readers)?;
     let (mut undecodable, mut messages) = (0u64, 0u64);
     while let Some((log, message)) = merged.next_message()? {
         messages += 1;
@@ -941,7 +941,7 @@ pub fn stats_from_logs<P: AsRef<std::path::Path>>(
                     engine.push(*slot, message.log_time_s(), input);
                 }
             }
-            Err(mission::telemetry::DecodeError::UnknownTopic { .. }) => {}
+            Err(telemetry::DecodeError::UnknownTopic { .. }) => {}
             Err(_) => undecodable += 1,
         }
     }

@@ -4,14 +4,13 @@
 
 mod stats_support;
 
-use drivers::uvc_sim::{
-    ActuatorMap, Actuators, ModelParams, Pose, SpeedMap, TurnMap, VehicleModel,
-};
-use mission::telemetry::{ActuatorBytes, Command, CommandKind};
+use drivers::actuator::{ActuatorMap, SpeedMap, TurnMap};
+use drivers::uvc_sim::{Actuators, ModelParams, Pose, VehicleModel};
 use replay::calibrate::{
     find_stretches, fit_stretches, read_calibration_log, CalibrationOptions, MapAssumptions,
 };
 use stats_support::*;
+use telemetry::{ActuatorBytes, Command, CommandKind};
 
 fn true_map() -> ActuatorMap {
     ActuatorMap {

@@ -6,11 +6,11 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
 use replay::export::{topic_file_name, Columns, CsvTable};
-use replay::read::LogReader;
 use replay::stats::{
     progress_bar, rows_to_json, rows_to_table, stats_from_logs, StatsOptions, TestRow,
     VehicleStats, Window,
 };
+use telemetry::read::LogReader;
 
 /// Arguments of `circum replay`.
 #[derive(clap::Args)]

@@ -4,8 +4,8 @@ use std::path::PathBuf;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use anyhow::Context;
+use executive::{ExecutiveConfig, RunOptions};
 use mission::config::MissionConfig;
-use mission::executive::{self, RunOptions};
 
 /// Arguments of `circum run`.
 #[derive(clap::Args)]
@@ -35,6 +35,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("cannot read {}", args.config.display()))?;
     let mission = MissionConfig::from_toml_str(&text)
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.config.display()))?;
+    let exec = ExecutiveConfig::from_mission(&mission)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", args.config.display()))?
+        .ok_or_else(|| {
+            anyhow::anyhow!(
+                "{}: the mission has no [executive] table",
+                args.config.display()
+            )
+        })?;
     let epoch = match args.epoch_unix {
         Some(s) if s.is_finite() && s >= 0.0 => UNIX_EPOCH + Duration::from_secs_f64(s),
         Some(s) => anyhow::bail!("--epoch-unix {s} must be a non-negative number of seconds"),
@@ -49,7 +57,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         epoch,
     };
     let runtime = tokio::runtime::Runtime::new().context("cannot start the tokio runtime")?;
-    let report = runtime.block_on(executive::run(&mission, options, shutdown_signal()))?;
+    let report = runtime.block_on(executive::run(&mission, &exec, options, shutdown_signal()))?;
     for f in &report.log.files {
         println!("log {}", f.display());
     }

@@ -59,9 +59,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             &config,
             &text,
             &facts.allocation,
-            config
-                .executive
-                .as_ref()
+            executive::ExecutiveConfig::from_mission(&config)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", args.config.display()))?
                 .and_then(|e| e.origin)
                 .unwrap_or(mission::sim_log::DEFAULT_ORIGIN),
             std::time::SystemTime::now(),

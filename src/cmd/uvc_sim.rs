@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use drivers::uvc_sim::{Fault, ServeOptions, Server, SimConfig};
-use mission::truth::TruthLog;
+use lab::truth::TruthLog;
 
 /// Arguments of `circum uvc-sim`.
 #[derive(clap::Args)]
@@ -130,7 +130,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 async fn write_truth(
     mut log: TruthLog,
     mut rows: tokio::sync::mpsc::UnboundedReceiver<(usize, drivers::uvc_sim::TruthRow)>,
-) -> anyhow::Result<Vec<mission::log::LogSummary>> {
+) -> anyhow::Result<Vec<telemetry::write::LogSummary>> {
     let mut latest = 0.0;
     while let Some((index, row)) = rows.recv().await {
         latest = row.state.t;

@@ -9,7 +9,7 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use replay::read::{read_all, LogMessage, ReadReport};
+use telemetry::read::{read_all, LogMessage, ReadReport};
 
 pub const BIN: &str = env!("CARGO_BIN_EXE_circum");
 

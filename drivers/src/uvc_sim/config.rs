@@ -4,9 +4,9 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
-use super::actuator::{ActuatorMap, ActuatorMapError};
 use super::faults::{Fault, FaultError};
 use super::vehicle::{ModelError, ModelParams};
+use crate::actuator::{ActuatorMap, ActuatorMapError};
 
 /// Why a simulator config is unusable.
 #[derive(Debug, thiserror::Error)]

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use estimation::heading::wrap_pi;
 
-use super::actuator::ActuatorMap;
+use crate::actuator::ActuatorMap;
 
 /// Why model parameters are unusable.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -1,5 +1,5 @@
 //! Shared fixtures for the log-based stats, export and calibration tests: synthetic circum logs
-//! written with the real writer (mission::log).
+//! written with the real writer (telemetry::write).
 #![allow(dead_code)]
 
 use std::f64::consts::FRAC_PI_2;
@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, UNIX_EPOCH};
 
 use estimation::geodesy::{Enu, Geodetic, LocalFrame};
-use mission::log::{GeoOrigin, LogCompression, LogConfig, LogWriter, RunInfo};
-use mission::telemetry::*;
+use telemetry::write::{GeoOrigin, LogCompression, LogConfig, LogWriter, RunInfo};
+use telemetry::*;
 
 pub const ORIGIN: GeoOrigin = GeoOrigin {
     lat_deg: 40.3367,

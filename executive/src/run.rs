@@ -10,11 +10,12 @@ use drivers::frontseat::{FrontseatClient, FrontseatConfig, FrontseatEvent};
 use tokio::sync::mpsc;
 use tokio::time::{Instant, MissedTickBehavior};
 
-use crate::config::MissionConfig;
-use crate::executive::core::peer_record;
-use crate::executive::core::{ExecutiveCore, FeedTargets, FleetReport, HelmAction};
-use crate::log::{GeoOrigin, LogConfig, LogSummary, LogWriter, RunInfo};
-use crate::telemetry::{self as tm, LogLevel, Telemetry};
+use crate::config::ExecutiveConfig;
+use crate::core::peer_record;
+use crate::core::{ExecutiveCore, FeedTargets, FleetReport, HelmAction};
+use mission::config::MissionConfig;
+use telemetry::write::{GeoOrigin, LogConfig, LogSummary, LogWriter, RunInfo};
+use telemetry::{self as tm, LogLevel, Telemetry};
 
 /// How one run is started.
 #[derive(Debug, Clone)]
@@ -58,13 +59,13 @@ pub enum RunError {
     #[error("the mission file has no [executive] table")]
     NoExecutive,
     #[error("executive: {0}")]
-    Executive(#[from] crate::executive::ExecutiveConfigError),
+    Executive(#[from] crate::ExecutiveConfigError),
     #[error("executive core: {0}")]
-    Core(#[from] crate::executive::core::CoreError),
+    Core(#[from] crate::core::CoreError),
     #[error("fleet link: {0}")]
     Fleet(String),
     #[error("log: {0}")]
-    Log(#[from] crate::log::LogError),
+    Log(#[from] telemetry::write::LogError),
     #[error("--time-scale {0} must be finite and > 0")]
     TimeScale(f64),
 }
@@ -122,7 +123,7 @@ async fn log_task(
     start: SystemTime,
     mut origin: Option<GeoOrigin>,
     clock: MissionClock,
-) -> Result<LogSummary, crate::log::LogError> {
+) -> Result<LogSummary, telemetry::write::LogError> {
     let mut pending: Vec<(f64, Telemetry)> = Vec::new();
     let mut writer: Option<LogWriter> = None;
     let open = |origin: GeoOrigin| {
@@ -278,6 +279,7 @@ async fn forward_accepted<T: serde::de::DeserializeOwned>(
 /// then stops commanding and closes the log (with its index).
 pub async fn run(
     mission: &MissionConfig,
+    exec: &ExecutiveConfig,
     options: RunOptions,
     shutdown: impl Future<Output = ()>,
 ) -> Result<RunReport, RunError> {
@@ -285,15 +287,15 @@ pub async fn run(
     if !(scale.is_finite() && scale > 0.0) {
         return Err(RunError::TimeScale(scale));
     }
-    let exec = mission.executive.clone().ok_or(RunError::NoExecutive)?;
     let ids: Vec<u32> = mission.vehicles.iter().map(|v| v.id).collect();
     exec.validate(&ids)?;
+    let exec = exec.clone();
     let me = options.vehicle;
     let own = exec.vehicle(me)?.clone();
     let mut frontseat_config = own
         .frontseat
         .clone()
-        .ok_or(crate::executive::ExecutiveConfigError::NoFrontseat { id: me })?;
+        .ok_or(crate::ExecutiveConfigError::NoFrontseat { id: me })?;
     let facts = mission
         .check()
         .map_err(|e| RunError::Mission(e.to_string()))?;
@@ -607,7 +609,7 @@ mod tests {
         let socket = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
         let payload = FeedTargets {
             t: 0.0,
-            targets: vec![crate::targets::Target::at(45.0, 30.0)],
+            targets: vec![mission::targets::Target::at(45.0, 30.0)],
         };
         let mut shore = Sender::new(100, 1, &key);
         let good = shore.encode(clock.now(), &payload).unwrap();

@@ -9,8 +9,8 @@ use std::time::{Duration, Instant};
 use criterion::{criterion_group, criterion_main, Criterion};
 use drivers::frontseat::FrontseatEvent;
 use drivers::sentence::Sentence;
+use executive::ExecutiveCore;
 use mission::config::MissionConfig;
-use mission::executive::ExecutiveCore;
 
 const LAB: &str = include_str!("../../configs/lab-one-vehicle.toml");
 
@@ -38,11 +38,12 @@ fn answer(t: f64) -> [FrontseatEvent; 2] {
 }
 
 fn core(lag: f64) -> ExecutiveCore {
-    let mut mission = MissionConfig::from_toml_str(LAB).expect("lab config");
+    let mission = MissionConfig::from_toml_str(LAB).expect("lab config");
     let facts = mission.check().expect("lab config checks");
-    let exec = mission.executive.as_mut().expect("[executive]");
+    let mut exec = executive::ExecutiveConfig::from_mission(&mission)
+        .expect("valid [executive]")
+        .expect("[executive]");
     exec.lag_compensation_s = lag;
-    let exec = exec.clone();
     ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core")
 }
 

@@ -4,9 +4,9 @@
 
 mod read_support;
 
-use mission::log::{LogCompression, LogConfig};
 use read_support::*;
-use replay::read::{LogMessage, LogReader, ReadError, SkipReason};
+use telemetry::read::{LogMessage, LogReader, ReadError, SkipReason};
+use telemetry::write::{LogCompression, LogConfig};
 
 struct Fixture {
     bytes: Vec<u8>,
@@ -44,7 +44,7 @@ fn fixture(compression: LogCompression) -> Fixture {
     }
 }
 
-fn read_prefix(bytes: &[u8], cut: usize) -> (Vec<LogMessage>, replay::read::ReadReport) {
+fn read_prefix(bytes: &[u8], cut: usize) -> (Vec<LogMessage>, telemetry::read::ReadReport) {
     let mut reader = LogReader::new(format!("cut at {cut}"), &bytes[..cut])
         .unwrap_or_else(|e| panic!("cut at {cut}: {e}"));
     let mut out = Vec::new();
@@ -157,7 +157,7 @@ fn cuts_in_the_file_head_give_an_error_or_nothing_never_a_panic() {
 fn corrupt_chunk(
     compression: LogCompression,
     which: usize,
-) -> (Fixture, replay::read::ReadReport, Vec<LogMessage>) {
+) -> (Fixture, telemetry::read::ReadReport, Vec<LogMessage>) {
     let mut f = fixture(compression);
     let (start, end, _) = f.chunks[which];
     let mid = ((start + end) / 2) as usize;

@@ -6,8 +6,8 @@ use std::time::SystemTime;
 
 use drivers::uvc_sim::{SimConfig, TruthRow};
 
-use crate::log::{GeoOrigin, LogConfig, LogError, LogSummary, LogWriter, RunInfo};
-use crate::telemetry::{ActuatorBytes, Truth};
+use telemetry::write::{GeoOrigin, LogConfig, LogError, LogSummary, LogWriter, RunInfo};
+use telemetry::{ActuatorBytes, Truth};
 
 /// The `/truth` record of one simulator step.
 pub fn truth_record(vehicle: &str, row: &TruthRow) -> Truth {

@@ -4,8 +4,8 @@
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use std::time::{Duration, UNIX_EPOCH};
 
-use mission::log::{GeoOrigin, LogCompression, LogConfig, LogWriter, RunInfo};
-use mission::telemetry::ControlState;
+use telemetry::write::{GeoOrigin, LogCompression, LogConfig, LogWriter, RunInfo};
+use telemetry::ControlState;
 
 const MESSAGES: u64 = 20_000;
 

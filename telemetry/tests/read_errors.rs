@@ -2,7 +2,7 @@
 
 use std::io::Cursor;
 
-use replay::read::{LogReader, MergedReader, ReadError};
+use telemetry::read::{LogReader, MergedReader, ReadError};
 
 #[test]
 fn a_text_file_is_not_mcap() {

@@ -7,10 +7,10 @@ use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use mission::log::{LogCompression, LogConfig, LogWriter};
-use mission::telemetry::{secs_to_ns, ControlState};
 use read_support::*;
-use replay::read::read_all;
+use telemetry::read::read_all;
+use telemetry::write::{LogCompression, LogConfig, LogWriter};
+use telemetry::{secs_to_ns, ControlState};
 
 #[test]
 fn a_copy_taken_mid_run_has_everything_older_than_the_flush_interval() {

@@ -5,8 +5,8 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::{Duration, UNIX_EPOCH};
 
-use mission::log::{GeoOrigin, LogCompression, LogConfig, LogSummary, LogWriter, RunInfo};
-use mission::telemetry::*;
+use telemetry::write::{GeoOrigin, LogCompression, LogConfig, LogSummary, LogWriter, RunInfo};
+use telemetry::*;
 
 /// 2026-12-13T14:15:00Z.
 pub const START_UNIX_S: u64 = 20_800 * 86_400 + 51_300;

@@ -4,6 +4,7 @@
 pub mod config;
 pub mod core;
 pub mod run;
+pub mod safety;
 
 pub use self::config::{ExecutiveConfig, ExecutiveConfigError};
 pub use self::core::{ExecutiveCore, FeedTargets, FleetReport, HelmAction, Period};

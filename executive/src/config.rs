@@ -4,16 +4,17 @@
 use std::net::SocketAddr;
 use std::path::PathBuf;
 
+use drivers::actuator::ActuatorMap;
 use drivers::fleet::{FleetConfig, MulticastConfig};
 use drivers::frontseat::FrontseatConfig;
-use drivers::uvc_sim::ActuatorMap;
 use estimation::geodesy::Geodetic;
 use estimation::motion::EstimatorConfig;
+use mission::config::MissionConfig;
 use serde::{Deserialize, Serialize};
 
-use crate::agent::TurnRateSpeed;
-use crate::log::LogConfig;
 use crate::safety::SafetyConfig;
+use mission::agent::TurnRateSpeed;
+use telemetry::write::LogConfig;
 
 /// Everything the executive needs beyond the mission itself.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -151,6 +152,8 @@ pub struct ExecutiveVehicle {
 pub enum ExecutiveConfigError {
     #[error("the mission file has no [executive] table")]
     Missing,
+    #[error("executive: {0}")]
+    Parse(String),
     #[error("vehicle {id} is not in [[vehicles]] (known: {known:?})")]
     UnknownVehicle { id: u32, known: Vec<u32> },
     #[error("executive.vehicles: vehicle {id} has no frontseat (a real vehicle needs one)")]
@@ -180,6 +183,21 @@ pub enum ExecutiveConfigError {
 }
 
 impl ExecutiveConfig {
+    /// The mission's `[executive]` table, parsed and checked against its vehicles (`None`: the
+    /// mission has none).
+    pub fn from_mission(mission: &MissionConfig) -> Result<Option<Self>, ExecutiveConfigError> {
+        let Some(table) = &mission.executive else {
+            return Ok(None);
+        };
+        let config: ExecutiveConfig = table
+            .clone()
+            .try_into()
+            .map_err(|e: toml::de::Error| ExecutiveConfigError::Parse(e.message().to_string()))?;
+        let ids: Vec<u32> = mission.vehicles.iter().map(|v| v.id).collect();
+        config.validate(&ids)?;
+        Ok(Some(config))
+    }
+
     /// Checks the table against the mission's vehicle ids.
     pub fn validate(&self, mission_ids: &[u32]) -> Result<(), ExecutiveConfigError> {
         let finite_non_negative = |key, value: f64| {

@@ -3,8 +3,8 @@
 
 use std::time::{Duration, UNIX_EPOCH};
 
-use mission::log::*;
-use mission::telemetry::*;
+use telemetry::write::*;
+use telemetry::*;
 
 fn run_info(vehicle: &str) -> RunInfo {
     RunInfo {

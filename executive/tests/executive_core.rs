@@ -3,9 +3,9 @@
 
 use drivers::frontseat::FrontseatEvent;
 use drivers::sentence::Sentence;
+use executive::{ExecutiveConfigError, ExecutiveCore, HelmAction};
 use mission::config::MissionConfig;
-use mission::executive::{ExecutiveConfigError, ExecutiveCore, HelmAction};
-use mission::telemetry::Telemetry;
+use telemetry::Telemetry;
 
 const LAB: &str = include_str!("../../configs/lab-one-vehicle.toml");
 
@@ -32,7 +32,9 @@ fn answer(t: f64, x: f64, y: f64, yaw: f64) -> [FrontseatEvent; 2] {
 fn commands_stay_within_the_actuator_map() {
     let mission = MissionConfig::from_toml_str(LAB).expect("lab config");
     let facts = mission.check().expect("checks");
-    let exec = mission.executive.clone().expect("[executive]");
+    let exec = executive::ExecutiveConfig::from_mission(&mission)
+        .expect("valid [executive]")
+        .expect("[executive]");
     let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
     let mut saw_clamp = false;
     // Heading south, away from the boundary point (28, 10): transit asks for a hard turn.
@@ -83,7 +85,9 @@ fn fix_latency_subtracted_twice_is_refused() {
         "turn_rate_noise = 1e-3\nfix_latency_s = 0.5",
     );
     let mission = MissionConfig::from_toml_str(&text).expect("parses");
-    let exec = mission.executive.clone().expect("[executive]");
+    let exec = executive::ExecutiveConfig::from_mission(&mission)
+        .expect("valid [executive]")
+        .expect("[executive]");
     let err = exec.validate(&[0]).expect_err("both latencies set");
     assert_eq!(
         err,
@@ -108,7 +112,9 @@ fn a_connection_that_brings_no_sentence_leaves_the_link_down() {
     );
     let mission = MissionConfig::from_toml_str(&text).expect("lab config with safety");
     let facts = mission.check().expect("checks");
-    let exec = mission.executive.clone().expect("[executive]");
+    let exec = executive::ExecutiveConfig::from_mission(&mission)
+        .expect("valid [executive]")
+        .expect("[executive]");
     let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
     let connected = |t: f64| FrontseatEvent::Connected {
         t,
@@ -118,7 +124,7 @@ fn a_connection_that_brings_no_sentence_leaves_the_link_down() {
         t,
         reason: "end of stream".into(),
     };
-    let safety_events = |p: &mission::executive::Period| -> Vec<String> {
+    let safety_events = |p: &executive::Period| -> Vec<String> {
         p.records
             .iter()
             .filter_map(|r| match r {
@@ -171,9 +177,11 @@ fn a_connection_that_brings_no_sentence_leaves_the_link_down() {
 fn frontseat_decode_errors_are_counted_on_link_counters() {
     let mission = MissionConfig::from_toml_str(LAB).expect("lab config");
     let facts = mission.check().expect("checks");
-    let exec = mission.executive.clone().expect("[executive]");
+    let exec = executive::ExecutiveConfig::from_mission(&mission)
+        .expect("valid [executive]")
+        .expect("[executive]");
     let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
-    let counters = |p: &mission::executive::Period| {
+    let counters = |p: &executive::Period| {
         p.records
             .iter()
             .filter_map(|r| match r {
@@ -250,11 +258,13 @@ fn target_sets(records: &[Telemetry]) -> Vec<(f64, String, f64, f64)> {
 /// (as the configured set is) and the configured set no longer.
 #[test]
 fn feed_targets_move_from_their_time_of_validity_and_are_logged_every_10_s() {
-    use mission::executive::FeedTargets;
+    use executive::FeedTargets;
     use mission::targets::Target;
     let mission = MissionConfig::from_toml_str(LAB).expect("lab config");
     let facts = mission.check().expect("checks");
-    let exec = mission.executive.clone().expect("[executive]");
+    let exec = executive::ExecutiveConfig::from_mission(&mission)
+        .expect("valid [executive]")
+        .expect("[executive]");
 
     let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
     let moving = Target {

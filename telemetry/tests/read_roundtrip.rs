@@ -7,10 +7,10 @@ use std::collections::BTreeSet;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
-use mission::log::{LogCompression, LogConfig};
-use mission::telemetry::{topic_table, Record, Telemetry};
 use read_support::*;
-use replay::read::{read_all, LogReader, MergedReader};
+use telemetry::read::{read_all, LogReader, MergedReader};
+use telemetry::write::{LogCompression, LogConfig};
+use telemetry::{topic_table, Record, Telemetry};
 
 fn roundtrip(compression: LogCompression) {
     let dir = tempfile::tempdir().unwrap();
@@ -76,8 +76,8 @@ fn typed_decode_of_one_topic() {
     let mut controls = Vec::new();
     for m in reader {
         let m = m.unwrap();
-        if &*m.topic == mission::telemetry::ControlState::TOPICS[0] {
-            controls.push(m.decode::<mission::telemetry::ControlState>().unwrap());
+        if &*m.topic == telemetry::ControlState::TOPICS[0] {
+            controls.push(m.decode::<telemetry::ControlState>().unwrap());
         }
     }
     let expected: Vec<_> = written

@@ -22,7 +22,7 @@ use mcap::records::{MessageHeader, Metadata};
 use mcap::write::NoSeek;
 use serde::{Deserialize, Serialize};
 
-use crate::telemetry::{secs_to_ns, Record, Telemetry};
+use crate::record::{secs_to_ns, Record, Telemetry};
 
 /// MCAP header profile of circum logs (the reader refuses files without it).
 pub const PROFILE: &str = "circum";

@@ -10,17 +10,17 @@ use estimation::heading::{compass_to_yaw, wrap_pi, yaw_to_compass};
 use estimation::motion::{HeadingSample, MotionEstimator, PositionFix};
 use serde::{Deserialize, Serialize};
 
-use crate::agent::{MissionState, OwnState, PeerState, VehicleAgent};
-use crate::config::{Facts, MissionConfig};
-use crate::executive::config::{CommandMode, ExecutiveConfig};
-use crate::geometry::Pose;
+use crate::config::{CommandMode, ExecutiveConfig};
 use crate::safety::{
     FixInput, FrontseatStatus, PeerSeen, SafeCommand, SafetyEnvelope, SafetyInputs, Transition,
     Verdict,
 };
-use crate::schedule::{Jump, TargetSchedule};
-use crate::targets::{Target, TargetSet};
-use crate::telemetry::{self as tm, LogLevel, Telemetry};
+use mission::agent::{MissionState, OwnState, PeerState, VehicleAgent};
+use mission::config::{Facts, MissionConfig};
+use mission::geometry::Pose;
+use mission::schedule::{Jump, TargetSchedule};
+use mission::targets::{Target, TargetSet};
+use telemetry::{self as tm, LogLevel, Telemetry};
 
 /// Knots per metre per second.
 const KNOTS_PER_MPS: f64 = 1.943_844_5;
@@ -124,7 +124,11 @@ fn event(t: f64, level: LogLevel, name: &str, message: impl Into<String>) -> Tel
 }
 
 fn target_set_record(t: f64, source: &str, set: &TargetSet) -> Telemetry {
-    Telemetry::TargetSet(tm::TargetSet::new(t, source, set.targets()))
+    Telemetry::TargetSet(mission::targets::target_set_record(
+        t,
+        source,
+        set.targets(),
+    ))
 }
 
 impl ExecutiveCore {
@@ -741,7 +745,7 @@ impl ExecutiveCore {
             e_next: out.e_next,
             cluster: out.cluster.map(|c| c as u32),
             guard: match out.guard {
-                crate::control::Guard::None => None,
+                mission::control::Guard::None => None,
                 g => Some(format!("{g:?}")),
             },
             v: out.v,

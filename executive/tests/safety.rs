@@ -2,7 +2,7 @@
 //! configured (auto resume vs never); region polygons across the 180th meridian and concave ones;
 //! config errors that name the key.
 
-use mission::safety::{
+use executive::safety::{
     Breach, BreachKind, FixInput, FrontseatStatus, OperatingRegion, PeerSeen, PeerTransition,
     Resume, SafeCommand, SafetyConfig, SafetyConfigError, SafetyEnvelope, SafetyInputs, Transition,
     Verdict,
@@ -441,7 +441,7 @@ fn config_errors_name_the_key() {
         "safety.on_breach = \"safe_command\" needs a safety.safe_command table"
     );
     let mut c = config(SAFE_COMMAND);
-    c.on_breach = mission::safety::OnBreach::Release;
+    c.on_breach = executive::safety::OnBreach::Release;
     assert!(refused(c).contains("never uses it"));
     let mut c = config(SAFE_COMMAND);
     c.safe_command = Some(SafeCommand::HeadingSpeed {
@@ -480,5 +480,5 @@ fn actuator_safe_command_and_defaults_parse() {
     assert!(c.validate().is_ok());
     let defaults = config("");
     assert_eq!(defaults.resume, Resume::Auto);
-    assert_eq!(defaults.on_breach, mission::safety::OnBreach::Release);
+    assert_eq!(defaults.on_breach, executive::safety::OnBreach::Release);
 }

@@ -473,37 +473,13 @@ pub struct TargetSet {
     pub targets: Vec<TargetPoint>,
 }
 
-impl From<&crate::targets::Target> for TargetPoint {
-    fn from(p: &crate::targets::Target) -> Self {
-        TargetPoint {
-            x: p.x,
-            y: p.y,
-            theta: p.theta,
-            v: p.v,
-            omega: p.omega,
-        }
-    }
-}
-
-impl From<&TargetPoint> for crate::targets::Target {
-    fn from(p: &TargetPoint) -> Self {
-        crate::targets::Target {
-            x: p.x,
-            y: p.y,
-            theta: p.theta,
-            v: p.v,
-            omega: p.omega,
-        }
-    }
-}
-
 impl TargetSet {
     /// The record of `targets`, in use from `t` on, from `source`.
-    pub fn new(t: f64, source: &str, targets: &[crate::targets::Target]) -> TargetSet {
+    pub fn new(t: f64, source: &str, targets: impl IntoIterator<Item = TargetPoint>) -> TargetSet {
         TargetSet {
             t,
             source: source.into(),
-            targets: targets.iter().map(TargetPoint::from).collect(),
+            targets: targets.into_iter().collect(),
         }
     }
 }

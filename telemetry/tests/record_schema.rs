@@ -1,7 +1,7 @@
 //! The generated JSON schemas carry Foxglove's field names and shapes, and records round-trip.
 
-use mission::telemetry::*;
 use serde_json::Value;
+use telemetry::*;
 
 fn required(schema: &Value) -> Vec<String> {
     let mut names: Vec<String> = schema["required"]

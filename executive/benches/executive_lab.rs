@@ -9,8 +9,8 @@ use std::time::{Duration, SystemTime};
 
 use drivers::transport::TransportConfig;
 use drivers::uvc_sim::{ServeOptions, Server, SimConfig};
+use executive::{self, RunOptions};
 use mission::config::MissionConfig;
-use mission::executive::{self, RunOptions};
 
 const LAB: &str = include_str!("../../configs/lab-one-vehicle.toml");
 
@@ -57,8 +57,10 @@ fn main() {
         .await
         .expect("uvc-sim");
         let address = server.endpoints()[0].tcp.to_string();
-        let mut mission = MissionConfig::from_toml_str(LAB).expect("lab config");
-        let exec = mission.executive.as_mut().expect("[executive]");
+        let mission = MissionConfig::from_toml_str(LAB).expect("lab config");
+        let mut exec = executive::ExecutiveConfig::from_mission(&mission)
+            .expect("valid [executive]")
+            .expect("[executive]");
         exec.vehicles[0]
             .frontseat
             .as_mut()
@@ -74,7 +76,7 @@ fn main() {
             epoch: SystemTime::now(),
         };
         let run = tokio::spawn(async move {
-            executive::run(&mission, options, std::future::pending()).await
+            executive::run(&mission, &exec, options, std::future::pending()).await
         });
         tokio::pin!(run);
         let mut samples: Vec<(f64, u64)> = Vec::new();

@@ -17,10 +17,10 @@ use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
+use crate::record::{ns_to_secs, DecodeError, Telemetry};
+use crate::write::{keys, GeoOrigin, CONFIG_ATTACHMENT, METADATA_NAME, PROFILE};
 use mcap::records::{op, Record as McapRecord};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
-use mission::log::{keys, GeoOrigin, CONFIG_ATTACHMENT, METADATA_NAME, PROFILE};
-use mission::telemetry::{ns_to_secs, DecodeError, Telemetry};
 use serde::de::DeserializeOwned;
 
 /// Largest record (a chunk, compressed or not) the reader will hold in memory.

@@ -1,0 +1,489 @@
+//! The lab demo as a library: a mission made concrete for the lab (one simulated Iver2 per real
+//! vehicle, derived from the mission so the two cannot disagree), the fleet of executives run
+//! against it on loopback at a time scale, and replay's statistics with the truth table after.
+//!
+//! Everything runs as tasks of the caller's tokio runtime (no child processes), so stopping is one
+//! future: the executives release the helm and close their logs, then the simulator shuts down.
+
+use std::fmt::Write as _;
+use std::future::Future;
+use std::net::{SocketAddr, UdpSocket};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::{Duration, SystemTime};
+
+use drivers::frontseat::FrontseatConfig;
+use drivers::transport::TransportConfig;
+use drivers::uvc_sim::{self, Endpoint, ServeOptions, Server, SimConfig};
+use executive::{ExecutiveConfig, RunOptions, RunReport};
+use mission::config::{Facts, MissionConfig};
+use rand::Rng;
+use replay::stats::{rows_to_table, stats_from_logs, StatsOptions, TestRow, VehicleStats, Window};
+use tokio::sync::watch;
+
+/// The demo mission, built in so that `circum demo` needs nothing but the binary.
+pub const DEMO_CONFIG: &str = include_str!("../../configs/demo.toml");
+
+/// Wall seconds allowed beyond the mission's own before the demo stops the executives itself.
+pub const OVERRUN_GRACE_S: f64 = 20.0;
+
+/// Why the lab could not run or replay a mission.
+#[derive(Debug, thiserror::Error)]
+pub enum LabError {
+    #[error("{0}")]
+    Mission(String),
+    #[error("the simulated frontseats: {0}")]
+    Simulator(#[from] uvc_sim::ServerError),
+    #[error("the simulator config: {0}")]
+    SimConfig(#[from] uvc_sim::ConfigError),
+    #[error("{what}: {source}")]
+    Io {
+        what: String,
+        source: std::io::Error,
+    },
+    #[error("{}", .0.join("; "))]
+    Fleet(Vec<String>),
+    #[error("replay: {0}")]
+    Replay(String),
+}
+
+fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> LabError {
+    let what = what.into();
+    move |source| LabError::Io { what, source }
+}
+
+/// The mission made concrete for this run: real vehicles, their simulator, ports and key.
+#[derive(Debug, Clone)]
+pub struct Demo {
+    pub mission: MissionConfig,
+    pub executive: ExecutiveConfig,
+    pub sim: SimConfig,
+    /// The real vehicles' ids, in the simulator's vehicle order.
+    pub ids: Vec<u32>,
+    /// Where the fleet key goes (no fleet link: none).
+    pub key_env: Option<String>,
+}
+
+impl Demo {
+    /// The lab for `mission` (checked, with its facts), at `time_scale`, every simulated vehicle
+    /// with the physics and sensors of `model`.
+    pub fn new(
+        mission: MissionConfig,
+        facts: &Facts,
+        time_scale: f64,
+        model: uvc_sim::ModelParams,
+    ) -> Result<Demo, LabError> {
+        let executive = executive_of(&mission)?;
+        let key_env = match &executive.fleet {
+            None => None,
+            Some(f) => Some(f.key_env.clone().ok_or_else(|| {
+                LabError::Mission(
+                    "the demo needs key_env in [executive.fleet] (it puts a fresh key there)"
+                        .into(),
+                )
+            })?),
+        };
+        let sim = sim_config(&mission, facts, time_scale, model)?;
+        let ids = real_vehicle_ids(&executive);
+        Ok(Demo {
+            mission,
+            executive,
+            sim,
+            ids,
+            key_env,
+        })
+    }
+}
+
+fn executive_of(mission: &MissionConfig) -> Result<ExecutiveConfig, LabError> {
+    ExecutiveConfig::from_mission(mission)
+        .map_err(|e| LabError::Mission(e.to_string()))?
+        .ok_or_else(|| LabError::Mission("the mission has no [executive] table".into()))
+}
+
+/// The ids of the vehicles with a frontseat (not virtual), in the executive table's order.
+pub fn real_vehicle_ids(executive: &ExecutiveConfig) -> Vec<u32> {
+    executive
+        .vehicles
+        .iter()
+        .filter(|v| !v.is_virtual)
+        .map(|v| v.id)
+        .collect()
+}
+
+/// The simulator's name of vehicle `id`.
+pub fn sim_name(id: u32) -> String {
+    format!("auv{id}")
+}
+
+/// One simulated Iver2 per real vehicle, derived from the mission so the two cannot disagree:
+/// the ENU origin is the executive's, each start is the vehicle's initial pose (as the
+/// allocation saw it), the actuator map is the one the executive commands through.
+pub fn sim_config(
+    mission: &MissionConfig,
+    facts: &Facts,
+    time_scale: f64,
+    model: uvc_sim::ModelParams,
+) -> Result<SimConfig, LabError> {
+    let exec = executive_of(mission)?;
+    let origin = exec.origin.ok_or_else(|| {
+        LabError::Mission(
+            "the demo needs executive.origin (the simulator and every executive share it)".into(),
+        )
+    })?;
+    if origin.alt_m != 0.0 {
+        return Err(LabError::Mission(format!(
+            "executive.origin.alt_m = {} must be 0: the simulated vehicles are at the surface",
+            origin.alt_m
+        )));
+    }
+    let mut vehicles = Vec::new();
+    for id in real_vehicle_ids(&exec) {
+        let index = mission
+            .vehicles
+            .iter()
+            .position(|v| v.id == id)
+            .ok_or_else(|| {
+                LabError::Mission(format!("executive vehicle {id} is not in [[vehicles]]"))
+            })?;
+        let pose = facts.initial_poses[index];
+        vehicles.push(uvc_sim::VehicleConfig {
+            name: sim_name(id),
+            port: Some(0),
+            origin: uvc_sim::Origin {
+                lat_deg: origin.lat_deg,
+                lon_deg: origin.lon_deg,
+            },
+            start: uvc_sim::Start {
+                x_m: pose.x,
+                y_m: pose.y,
+                yaw_deg: pose.theta.to_degrees(),
+            },
+            start_in_mission: true,
+            seed: mission.seed.wrapping_add(u64::from(id)),
+            actuator: exec.actuator.clone(),
+            model: model.clone(),
+            ..uvc_sim::VehicleConfig::default()
+        });
+    }
+    if vehicles.is_empty() {
+        return Err(LabError::Mission(
+            "the mission has no real vehicle in [[executive.vehicles]]".into(),
+        ));
+    }
+    let sim = SimConfig {
+        time_scale,
+        vehicle: vehicles,
+        ..SimConfig::default()
+    };
+    sim.validate()?;
+    Ok(sim)
+}
+
+/// A `--sim-model` file: uvc-sim's `[vehicle.model]` keys, every one checked.
+pub fn read_sim_model(path: &Path) -> Result<uvc_sim::ModelParams, LabError> {
+    let text =
+        std::fs::read_to_string(path).map_err(io(format!("cannot read {}", path.display())))?;
+    let model: uvc_sim::ModelParams = toml::from_str(&text).map_err(|e| {
+        LabError::Mission(format!(
+            "{}: not a simulator model: {}",
+            path.display(),
+            e.message()
+        ))
+    })?;
+    model
+        .validate()
+        .map_err(|e| LabError::Mission(format!("{}: bad simulator model: {e}", path.display())))?;
+    Ok(model)
+}
+
+/// 32 random bytes as hex: a fresh fleet key for one run.
+pub fn random_key() -> String {
+    let bytes: [u8; 32] = rand::rng().random();
+    bytes.iter().fold(String::new(), |mut s, b| {
+        let _ = write!(s, "{b:02x}");
+        s
+    })
+}
+
+/// `n` distinct free UDP ports on 127.0.0.1 (held together while picked, then released).
+pub fn free_udp_addresses(n: usize) -> Result<Vec<SocketAddr>, LabError> {
+    let what = "cannot find a free UDP port on 127.0.0.1";
+    let sockets = (0..n)
+        .map(|_| UdpSocket::bind("127.0.0.1:0"))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(io(what))?;
+    sockets
+        .iter()
+        .map(|s| s.local_addr().map_err(io(what)))
+        .collect()
+}
+
+/// What the fleet run left.
+#[derive(Debug)]
+pub struct Outcome {
+    pub reports: Vec<(u32, RunReport)>,
+    /// Each real vehicle's ground-truth CSV, by id.
+    pub truth: Vec<(u32, PathBuf)>,
+    pub interrupted: bool,
+}
+
+impl Outcome {
+    /// Every log file the executives wrote.
+    pub fn logs(&self) -> Vec<PathBuf> {
+        self.reports
+            .iter()
+            .flat_map(|(_, r)| r.log.files.iter().cloned())
+            .collect()
+    }
+}
+
+/// Points every real vehicle's frontseat at its simulator endpoint and its fleet link at a
+/// fresh loopback port.
+pub fn wire_addresses(
+    exec: &mut ExecutiveConfig,
+    ids: &[u32],
+    frontseats: &[SocketAddr],
+    fleet: &[SocketAddr],
+) -> Result<(), LabError> {
+    for ((id, tcp), udp) in ids.iter().zip(frontseats).zip(fleet) {
+        let v = exec
+            .vehicles
+            .iter_mut()
+            .find(|v| v.id == *id)
+            .ok_or_else(|| {
+                LabError::Mission(format!("vehicle {id} vanished from [[executive.vehicles]]"))
+            })?;
+        let transport = TransportConfig::Tcp {
+            address: tcp.to_string(),
+        };
+        v.frontseat = Some(match v.frontseat.take() {
+            Some(f) => FrontseatConfig { transport, ..f },
+            None => {
+                return Err(LabError::Mission(format!(
+                    "vehicle {id} has no frontseat table to point at the simulator"
+                )))
+            }
+        });
+        v.fleet_address = Some(*udp);
+    }
+    Ok(())
+}
+
+/// The mission file of a run (stored in each log): `mission` with `exec` as its `[executive]`.
+pub fn mission_text(mission: &MissionConfig, exec: &ExecutiveConfig) -> Result<String, LabError> {
+    let mut mission = mission.clone();
+    mission.executive = Some(
+        toml::Table::try_from(exec)
+            .map_err(|e| LabError::Mission(format!("cannot write the [executive] table: {e}")))?,
+    );
+    toml::to_string(&mission)
+        .map_err(|e| LabError::Mission(format!("cannot write the run's mission TOML: {e}")))
+}
+
+/// Starts the simulator and one executive per real vehicle, runs them for `duration` mission
+/// seconds at `time_scale` (the simulator's truth goes to `out`), and stops everything when the
+/// mission ends, an executive fails, the wall-clock grace runs out or `interrupt` resolves.
+/// `started` is told the simulator's endpoints and the fleet addresses once they are known.
+pub async fn run_fleet(
+    demo: Demo,
+    out: &Path,
+    duration: f64,
+    started: impl FnOnce(&[Endpoint], &[SocketAddr]),
+    interrupt: impl Future<Output = ()>,
+) -> Result<Outcome, LabError> {
+    let Demo {
+        mission,
+        executive: mut exec,
+        sim,
+        ids,
+        ..
+    } = demo;
+    let time_scale = sim.time_scale;
+    let server = Server::start(
+        sim,
+        ServeOptions {
+            truth_dir: Some(out.to_path_buf()),
+            ..ServeOptions::default()
+        },
+    )
+    .await?;
+    // The simulator's time 0 is now; the executives' mission time starts with it.
+    let epoch = SystemTime::now();
+    let endpoints = server.endpoints().to_vec();
+    let frontseats: Vec<SocketAddr> = endpoints.iter().map(|e| e.tcp).collect();
+    let fleet = free_udp_addresses(ids.len())?;
+    wire_addresses(&mut exec, &ids, &frontseats, &fleet)?;
+    let config_text = mission_text(&mission, &exec)?;
+    started(&endpoints, &fleet);
+    let shared = Arc::new((mission, exec));
+
+    let (stop_tx, stop_rx) = watch::channel(false);
+    let mut tasks = tokio::task::JoinSet::new();
+    for &id in &ids {
+        let shared = Arc::clone(&shared);
+        let options = RunOptions {
+            vehicle: id,
+            time_scale,
+            duration: Some(duration),
+            log_dir: Some(out.to_path_buf()),
+            config_text: config_text.clone(),
+            epoch,
+        };
+        let mut stop = stop_rx.clone();
+        tasks.spawn(async move {
+            let stopped = async move {
+                let _ = stop.wait_for(|s| *s).await;
+            };
+            let (mission, exec) = &*shared;
+            (id, executive::run(mission, exec, options, stopped).await)
+        });
+    }
+
+    let deadline = tokio::time::sleep(Duration::from_secs_f64(
+        duration / time_scale + OVERRUN_GRACE_S,
+    ));
+    tokio::pin!(deadline);
+    tokio::pin!(interrupt);
+    let mut interrupted = false;
+    let mut reports = Vec::new();
+    let mut failures = Vec::new();
+    loop {
+        tokio::select! {
+            joined = tasks.join_next() => match joined {
+                None => break,
+                Some(Ok((id, Ok(report)))) => reports.push((id, report)),
+                Some(Ok((id, Err(e)))) => {
+                    failures.push(format!("vehicle {id}: {e}"));
+                    let _ = stop_tx.send(true);
+                }
+                Some(Err(e)) => {
+                    failures.push(format!("an executive task failed: {e}"));
+                    let _ = stop_tx.send(true);
+                }
+            },
+            _ = &mut interrupt, if !interrupted => {
+                interrupted = true;
+                let _ = stop_tx.send(true);
+            }
+            _ = &mut deadline, if !*stop_tx.borrow() => {
+                failures.push(format!(
+                    "the executives ran {OVERRUN_GRACE_S} s past the mission's end; stopped them"
+                ));
+                let _ = stop_tx.send(true);
+            }
+        }
+    }
+    let truth = ids
+        .iter()
+        .zip(&endpoints)
+        .filter_map(|(id, e)| Some((*id, e.truth_csv.clone()?)))
+        .collect();
+    server.shutdown().await?;
+    if !failures.is_empty() {
+        return Err(LabError::Fleet(failures));
+    }
+    reports.sort_by_key(|(id, _)| *id);
+    Ok(Outcome {
+        reports,
+        truth,
+        interrupted,
+    })
+}
+
+/// Replay's Table 3-style statistics over the logs (circumnavigation only, from `settle_s` on),
+/// the truth table and the figures (written to `figures`), as the text the demo prints.
+pub fn replay_logs(
+    logs: &[PathBuf],
+    test: &str,
+    figures: &Path,
+    truth: &[(u32, PathBuf)],
+    settle_s: f64,
+) -> Result<String, LabError> {
+    let replay_error = |e: &dyn std::fmt::Display| LabError::Replay(e.to_string());
+    let options = StatsOptions {
+        window: if settle_s > 0.0 {
+            Window::CircumnavigatingFrom { from: settle_s }
+        } else {
+            Window::Circumnavigating
+        },
+        keep_samples: true,
+        ..StatsOptions::default()
+    };
+    let found =
+        stats_from_logs(logs, &[test.to_string()], options, false).map_err(|e| replay_error(&e))?;
+    let mut text = String::new();
+    for report in &found.reports {
+        if !report.is_clean() {
+            let _ = writeln!(text, "{report}");
+        }
+    }
+    let rows: Vec<TestRow> = found
+        .tests
+        .iter()
+        .map(|(name, s)| TestRow::new(name, s))
+        .collect();
+    let window = if settle_s > 0.0 {
+        format!("circumnavigation from {settle_s} s on")
+    } else {
+        "circumnavigation only".to_string()
+    };
+    let _ = writeln!(text, "\nstatistics (replay, {window}):");
+    text.push_str(&rows_to_table(&rows, false));
+    text.push_str(&truth_table(&found.tests, truth, settle_s)?);
+    std::fs::create_dir_all(figures).map_err(io(format!("cannot create {}", figures.display())))?;
+    let inputs: Vec<replay::plots::PlotInput<'_>> = found
+        .tests
+        .iter()
+        .map(|(test, stats)| replay::plots::PlotInput { test, stats })
+        .collect();
+    let written = replay::plots::draw_all(figures, &inputs).map_err(|e| replay_error(&e))?;
+    let _ = writeln!(text, "figures:");
+    for path in written {
+        let _ = writeln!(text, "  {}", path.display());
+    }
+    Ok(text)
+}
+
+/// Replay's samples against the simulator's ground truth ([`replay::truth`]): the same samples
+/// and targets, the true pose at the fix's time of validity. (Sample times count from each log's
+/// first record, a few milliseconds after the simulator's time 0: under a centimetre here.)
+pub fn truth_table(
+    tests: &[(String, VehicleStats)],
+    truth: &[(u32, PathBuf)],
+    settle_s: f64,
+) -> Result<String, LabError> {
+    let mut text = String::new();
+    let _ = writeln!(
+        text,
+        "\nground truth (simulator), same samples and targets:\n{:<8} {:>8} {:>18} {:>16} {:>16} {:>18} {:>10}",
+        "vehicle",
+        "samples",
+        "mean |rho| logged",
+        "mean |rho| true",
+        "sigma_rho true",
+        "mean |beta| true",
+        "mean |e|"
+    );
+    for (_, stats) in tests {
+        let Some((_, path)) = truth.iter().find(|(id, _)| id.to_string() == stats.name) else {
+            continue;
+        };
+        let track = replay::truth::TruthTrack::read_csv(path)
+            .map_err(|e| LabError::Replay(e.to_string()))?;
+        let c = replay::truth::compare(stats, &track, settle_s);
+        let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
+        let _ = writeln!(
+            text,
+            "{:<8} {:>8} {:>18} {:>16} {:>16} {:>18} {:>10}",
+            stats.name,
+            c.true_rho.count,
+            f(c.logged_abs_rho.mean()),
+            f(c.true_abs_rho.mean()),
+            f(c.true_rho.std_population()),
+            f(c.true_abs_beta.mean()),
+            f(c.abs_phase_error.mean())
+        );
+    }
+    Ok(text)
+}

@@ -1,0 +1,6 @@
+//! The lab: what `circum demo` does, as a library tests call directly: simulated Iver2 frontseats,
+//! one executive per vehicle, the fleet key, replay's statistics and the comparison with the
+//! simulator's ground truth.
+
+pub mod demo;
+pub mod truth;

@@ -1,0 +1,155 @@
+//! The lab's simulator is derived from the mission, so the two cannot disagree: starts, origin,
+//! actuator map, wiring and the run's stored mission text.
+
+use std::net::SocketAddr;
+
+use drivers::transport::TransportConfig;
+use drivers::uvc_sim::SimVehicle;
+use estimation::geodesy::{Geodetic, LocalFrame};
+use executive::ExecutiveConfig;
+use lab::demo::{
+    free_udp_addresses, mission_text, random_key, real_vehicle_ids, sim_config, sim_name,
+    wire_addresses, DEMO_CONFIG,
+};
+use mission::config::MissionConfig;
+
+fn executive_of(mission: &MissionConfig) -> ExecutiveConfig {
+    ExecutiveConfig::from_mission(mission)
+        .expect("valid [executive]")
+        .expect("an [executive] table")
+}
+
+/// The simulator's own first truth row, read back through the executive's ENU frame, is the
+/// mission's initial pose: position to a millimetre, heading to a microradian.
+fn assert_sim_starts_at_mission_poses(text: &str) {
+    let (mission, facts) = MissionConfig::load(text).expect("mission");
+    let sim = sim_config(&mission, &facts, 40.0, Default::default()).expect("sim config");
+    let exec = executive_of(&mission);
+    let frame = LocalFrame::new(exec.origin.expect("origin")).expect("frame");
+    let ids = real_vehicle_ids(&exec);
+    assert_eq!(sim.vehicle.len(), ids.len());
+    assert_eq!(sim.time_scale, 40.0);
+    for (id, vc) in ids.iter().zip(&sim.vehicle) {
+        assert_eq!(vc.name, sim_name(*id));
+        assert!(vc.start_in_mission, "the executive commands from the start");
+        let index = mission.vehicles.iter().position(|v| v.id == *id).unwrap();
+        let pose = facts.initial_poses[index];
+        let mut vehicle = SimVehicle::new(vc.clone()).expect("sim vehicle");
+        // Motor off: a millisecond step moves it by nothing measurable.
+        let row = vehicle.step(1e-3);
+        let enu = frame.to_enu(&Geodetic::new(row.lat_deg, row.lon_deg, 0.0));
+        assert!(
+            (enu.e - pose.x).abs() < 1e-3 && (enu.n - pose.y).abs() < 1e-3,
+            "vehicle {id}: simulator at ({}, {}), mission pose ({}, {})",
+            enu.e,
+            enu.n,
+            pose.x,
+            pose.y
+        );
+        let yaw_error = (row.state.yaw - pose.theta).sin().abs();
+        assert!(
+            yaw_error < 1e-6,
+            "vehicle {id}: yaw {} vs {}",
+            row.state.yaw,
+            pose.theta
+        );
+    }
+}
+
+#[test]
+fn built_in_demo_simulator_agrees_with_the_mission() {
+    assert_sim_starts_at_mission_poses(DEMO_CONFIG);
+}
+
+#[test]
+fn a_vehicle_placed_by_the_seed_starts_where_the_allocation_put_it() {
+    let text = DEMO_CONFIG.replace("pose = { x = 14.0, y = -26.0, theta = 2.0 }\n", "");
+    assert_ne!(
+        text, DEMO_CONFIG,
+        "the demo config changed; update this test"
+    );
+    let (_, facts) = MissionConfig::load(&text).expect("mission");
+    assert_eq!(facts.placed, vec![false, false, true]);
+    assert_sim_starts_at_mission_poses(&text);
+}
+
+#[test]
+fn virtual_vehicles_get_no_simulator() {
+    let text = include_str!("../../configs/table3-stationary.toml");
+    let (mission, facts) = MissionConfig::load(text).expect("mission");
+    let sim = sim_config(&mission, &facts, 10.0, Default::default()).expect("sim config");
+    let names: Vec<&str> = sim.vehicle.iter().map(|v| v.name.as_str()).collect();
+    assert_eq!(names, ["auv0"]);
+    assert_sim_starts_at_mission_poses(text);
+}
+
+#[test]
+fn refuses_what_would_make_the_simulator_disagree() {
+    // One vehicle may take its origin from the first fix; the simulator needs it given.
+    let single = include_str!("../../configs/table2-single-target.toml");
+    let no_origin = single.replace(
+        "origin = { lat_deg = 40.3378, lon_deg = -74.6336, alt_m = 0.0 }",
+        "",
+    );
+    assert_ne!(
+        no_origin, single,
+        "the table2 config changed; update this test"
+    );
+    let (m, f) = MissionConfig::load(&no_origin).expect("mission");
+    let err = sim_config(&m, &f, 1.0, Default::default())
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("executive.origin"), "{err}");
+    let high = DEMO_CONFIG.replace("alt_m = 0.0", "alt_m = 12.0");
+    let (m, f) = MissionConfig::load(&high).expect("mission");
+    let err = sim_config(&m, &f, 1.0, Default::default())
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("alt_m = 12"), "{err}");
+}
+
+#[test]
+fn wiring_points_each_vehicle_at_its_own_endpoints() {
+    let (mission, _) = MissionConfig::load(DEMO_CONFIG).expect("mission");
+    let mut exec = executive_of(&mission);
+    let ids = real_vehicle_ids(&exec);
+    assert_eq!(ids, [0, 1, 2]);
+    let tcp: Vec<SocketAddr> = ["127.0.0.1:41000", "127.0.0.1:41001", "127.0.0.1:41002"]
+        .iter()
+        .map(|a| a.parse().unwrap())
+        .collect();
+    let udp = free_udp_addresses(3).expect("ports");
+    let distinct: std::collections::BTreeSet<_> = udp.iter().collect();
+    assert_eq!(distinct.len(), 3, "{udp:?}");
+    wire_addresses(&mut exec, &ids, &tcp, &udp).expect("wire");
+    for (i, id) in ids.iter().enumerate() {
+        let v = exec.vehicle(*id).unwrap();
+        assert_eq!(v.fleet_address, Some(udp[i]));
+        let fs = v.frontseat.as_ref().unwrap();
+        assert_eq!(
+            fs.transport,
+            TransportConfig::Tcp {
+                address: tcp[i].to_string()
+            }
+        );
+    }
+    // Vehicle 1 sends to 0 and 2, at their new addresses.
+    let link = exec.fleet_link(1).expect("fleet link");
+    assert_eq!(link.bind, udp[1]);
+    assert_eq!(link.peers, vec![udp[0], udp[2]]);
+    // The run's TOML (stored in each log) reads back as the same mission, and holds no key.
+    let text = mission_text(&mission, &exec).expect("toml");
+    let back = MissionConfig::from_toml_str(&text).expect("reads back");
+    assert_eq!(executive_of(&back), exec);
+    assert_eq!(back.vehicles, mission.vehicles);
+    assert!(text.contains("key_env"));
+}
+
+#[test]
+fn keys_are_fresh_and_long() {
+    let (a, b) = (random_key(), random_key());
+    assert_eq!(a.len(), 64);
+    assert!(a.chars().all(|c| c.is_ascii_hexdigit()));
+    assert_ne!(a, b);
+    drivers::fleet::FleetKey::from_text(&a, "test").expect("a valid fleet key");
+}

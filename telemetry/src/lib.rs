@@ -1,0 +1,16 @@
+//! The one vocabulary of circum: every record that crosses a boundary (a sentence in or out, a
+//! fix, a heading, an estimate, the controller's state, a command, a peer's report, a target set,
+//! a link change, an event, the simulator's truth), the crash-safe MCAP writer that logs them and
+//! the tolerant reader that gives them back. Writer and reader live together so the file format
+//! has one owner.
+//!
+//! - [`record`] (re-exported at the root): the record types, one MCAP topic each, with generated
+//!   JSON schemas.
+//! - [`write`]: the no-seek MCAP writer (whole chunks, timed flush, rotation).
+//! - [`read`]: the streaming, truncation-tolerant reader and the merge of several logs by time.
+
+pub mod read;
+pub mod record;
+pub mod write;
+
+pub use record::*;
