@@ -85,10 +85,7 @@ fn fix_latency_subtracted_twice_is_refused() {
         "turn_rate_noise = 1e-3\nfix_latency_s = 0.5",
     );
     let mission = MissionConfig::from_toml_str(&text).expect("parses");
-    let exec = executive::ExecutiveConfig::from_mission(&mission)
-        .expect("valid [executive]")
-        .expect("[executive]");
-    let err = exec.validate(&[0]).expect_err("both latencies set");
+    let err = executive::ExecutiveConfig::from_mission(&mission).expect_err("both latencies set");
     assert_eq!(
         err,
         ExecutiveConfigError::LatencyTwice {

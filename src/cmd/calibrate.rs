@@ -23,17 +23,17 @@ pub struct Args {
     settle: f64,
 }
 
-/// The logged settings, fixes and headings of one log.
-fn print_fit(what: &str, fit: &LinearFit) {
+/// One fitted map's line of the report.
+fn print_fit(what: &str, fit: &LinearFit) -> std::io::Result<()> {
     let c: Vec<String> = fit.coefficients.iter().map(|c| format!("{c:.6}")).collect();
-    println!(
+    outln!(
         "{what}: coefficients [{}], r^2 = {:.6}, T = {}, points = {}, secants = {}",
         c.join(", "),
         fit.r2,
         fit.lag,
         fit.points,
         fit.secants
-    );
+    )
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -67,20 +67,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         stretches.extend(find_stretches(&settings, &fixes, &headings, &options));
     }
     let cal = fit_stretches(&stretches, &options)?;
-    println!("{} stretches of held settings used", cal.stretches);
-    println!("motor      fin        v (m/s)    omega (rad/s)  secants");
+    outln!("{} stretches of held settings used", cal.stretches)?;
+    outln!("motor      fin        v (m/s)    omega (rad/s)  secants")?;
     for p in &cal.points {
-        println!(
+        outln!(
             "{:<10} {:<10} {:<10.4} {:<14.5} {}",
-            p.motor, p.fin, p.v, p.omega, p.secants
-        );
+            p.motor,
+            p.fin,
+            p.v,
+            p.omega,
+            p.secants
+        )?;
     }
-    print_fit("motor = c0 + c1 v", &cal.motor_from_speed);
+    print_fit("motor = c0 + c1 v", &cal.motor_from_speed)?;
     print_fit(
         "fin = c0 + c1 motor + c2 omega",
         &cal.fin_from_motor_and_turn_rate,
-    );
-    print_fit("fin = c0 + c1 omega / v", &cal.fin_from_turn_per_speed);
+    )?;
+    print_fit("fin = c0 + c1 omega / v", &cal.fin_from_turn_per_speed)?;
     let section = cal.actuator_section(&MapAssumptions::default());
     let text = format!(
         "# circum calibrate: fitted from {} stretches; neutral bytes, deadband, reverse speed, fin travel and\n\
@@ -91,9 +95,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     match &args.out {
         Some(path) => {
             std::fs::write(path, &text).with_context(|| format!("writing {}", path.display()))?;
-            println!("wrote {}", path.display());
+            outln!("wrote {}", path.display())?;
         }
-        None => print!("{text}"),
+        None => out!("{text}")?,
     }
     Ok(())
 }

@@ -18,10 +18,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("reading {}", args.config.display()))?;
     match MissionConfig::load(&text) {
         Ok((config, facts)) => {
-            print!(
+            out!(
                 "{}",
                 report(&args.config.display().to_string(), &config, &facts)
-            );
+            )?;
             Ok(())
         }
         Err(err) => {

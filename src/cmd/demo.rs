@@ -96,13 +96,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // Whatever is left (a stuck task) goes with the runtime; its sockets close with it.
     runtime.shutdown_timeout(Duration::from_secs(2));
     let summary = result?;
-    print!("{summary}");
-    println!(
+    out!("{summary}")?;
+    outln!(
         "wall time {:.1} s ({} mission s at {}x)",
         started.elapsed().as_secs_f64(),
         duration,
         args.time_scale
-    );
+    )?;
     Ok(())
 }
 
@@ -124,8 +124,8 @@ fn replay_after_run(
     let has_fleet = demo.executive.fleet.is_some();
     let ids = demo.ids.clone();
     let started = |endpoints: &[uvc_sim::Endpoint], fleet: &[std::net::SocketAddr]| {
-        println!(
-            "circum demo: {} vehicles around {targets} targets, {duration} mission s at {time_scale}x (about {:.0} s)",
+        let mut header = format!(
+            "circum demo: {} vehicles around {targets} targets, {duration} mission s at {time_scale}x (about {:.0} s)\n",
             ids.len(),
             duration / time_scale
         );
@@ -135,11 +135,13 @@ fn replay_after_run(
             } else {
                 String::new()
             };
-            println!(
-                "  vehicle {id}: frontseat {} tcp={}{fleet}",
+            header.push_str(&format!(
+                "  vehicle {id}: frontseat {} tcp={}{fleet}\n",
                 e.vehicle, e.tcp
-            );
+            ));
         }
+        // A closed stdout must not stop the vehicles; the report after the run says so.
+        let _ = out!("{header}");
     };
     let interrupt = async {
         interrupted().await;
@@ -154,16 +156,16 @@ fn replay_after_run(
             .iter()
             .map(|f| f.display().to_string())
             .collect();
-        println!(
+        outln!(
             "vehicle {id}: {} control periods ({} overruns), {} messages logged to {}",
             report.periods,
             report.overruns,
             report.log.messages,
             files.join(", ")
-        );
+        )?;
     }
     for (_, path) in &outcome.truth {
-        println!("ground truth: {}", path.display());
+        outln!("ground truth: {}", path.display())?;
     }
     if outcome.interrupted {
         bail!("interrupted: stopped every vehicle and closed the logs above");

@@ -112,9 +112,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 .map(|(name, s)| TestRow::new(name, s))
                 .collect();
             if a.json {
-                println!("{}", rows_to_json(&rows));
+                outln!("{}", rows_to_json(&rows))?;
             } else {
-                print!("{}", rows_to_table(&rows, a.abs));
+                out!("{}", rows_to_table(&rows, a.abs))?;
             }
             Ok(())
         }
@@ -136,7 +136,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 bail!("no samples to plot (try --all: by default only circumnavigation counts)");
             }
             for path in written {
-                println!("{}", path.display());
+                outln!("{}", path.display())?;
             }
             Ok(())
         }
@@ -242,7 +242,7 @@ fn export(logs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
         for topic in topics {
             if let Some(table) = tables.remove(&topic) {
                 table.finish()?;
-                println!("{}", dir.join(topic_file_name(&topic)).display());
+                outln!("{}", dir.join(topic_file_name(&topic)).display())?;
             }
         }
         if bad > 0 {

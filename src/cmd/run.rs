@@ -59,22 +59,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let runtime = tokio::runtime::Runtime::new().context("cannot start the tokio runtime")?;
     let report = runtime.block_on(executive::run(&mission, &exec, options, shutdown_signal()))?;
     for f in &report.log.files {
-        println!("log {}", f.display());
+        outln!("log {}", f.display())?;
     }
-    println!(
+    outln!(
         "periods {} overruns {} messages {}",
-        report.periods, report.overruns, report.log.messages
-    );
+        report.periods,
+        report.overruns,
+        report.log.messages
+    )?;
     let mut latency = report.answer_to_command_s.clone();
     latency.sort_by(f64::total_cmp);
     if !latency.is_empty() {
         let at = |p: f64| latency[((latency.len() - 1) as f64 * p).round() as usize] * 1e3;
-        println!(
+        outln!(
             "answer to command written: p50 {:.2} ms p99 {:.2} ms ({} commands)",
             at(0.5),
             at(0.99),
             latency.len()
-        );
+        )?;
     }
     Ok(())
 }

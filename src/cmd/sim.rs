@@ -88,7 +88,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     if let Some(log) = log {
         for f in log.finish()? {
-            println!("log {}", f.display());
+            outln!("log {}", f.display())?;
         }
     }
 
@@ -127,11 +127,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .map_or("not all vehicles settled".to_string(), |t| {
             format!("all vehicles settled by t = {t:.1} s")
         });
-    println!(
+    outln!(
         "{} steps, {} vehicles: {settled}; wrote {}",
         s.steps,
         s.vehicles.len(),
         args.out.display()
-    );
+    )?;
     Ok(())
 }

@@ -118,7 +118,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         if let Some(task) = truth_task {
             for summary in task.await.context("truth logger")?? {
                 for f in summary.files {
-                    println!("truth {}", f.display());
+                    outln!("truth {}", f.display())?;
                 }
             }
         }
