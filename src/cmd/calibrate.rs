@@ -4,6 +4,8 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
+
+use super::flags;
 use replay::calibrate::{
     find_stretches, fit_stretches, read_calibration_log, CalibrationLog, CalibrationOptions,
     LinearFit, MapAssumptions,
@@ -19,9 +21,12 @@ pub struct Args {
     #[arg(long)]
     out: Option<PathBuf>,
     /// Seconds dropped at the start of each held setting while the vehicle settles.
-    #[arg(long, default_value_t = CalibrationOptions::default().settle_s)]
+    #[arg(long, default_value_t = CalibrationOptions::default().settle_s, allow_negative_numbers = true)]
     settle: f64,
 }
+
+/// Longest settling time: a held setting is seldom longer than a few minutes.
+const MAX_SETTLE_S: f64 = 600.0;
 
 /// One fitted map's line of the report.
 fn print_fit(what: &str, fit: &LinearFit) -> std::io::Result<()> {
@@ -38,7 +43,7 @@ fn print_fit(what: &str, fit: &LinearFit) -> std::io::Result<()> {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let options = CalibrationOptions {
-        settle_s: args.settle,
+        settle_s: flags::offset("--settle", args.settle, MAX_SETTLE_S)?,
         ..CalibrationOptions::default()
     };
     let mut stretches = Vec::new();

@@ -4,6 +4,7 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use anyhow::Context;
+use executive::ExecutiveConfig;
 use mission::config::{Facts, MissionConfig};
 
 /// Arguments of `circum check`.
@@ -18,6 +19,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("reading {}", args.config.display()))?;
     match MissionConfig::load(&text) {
         Ok((config, facts)) => {
+            // `circum run` refuses what its [executive] table gets wrong: so does check.
+            ExecutiveConfig::from_mission(&config)
+                .map_err(|e| anyhow::anyhow!("{} is refused:\n  {e}", args.config.display()))?;
             out!(
                 "{}",
                 report(&args.config.display().to_string(), &config, &facts)

@@ -5,6 +5,7 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
+use super::flags;
 use anyhow::{bail, Context};
 use drivers::uvc_sim;
 use lab::demo::{replay_logs, run_fleet, Demo, DEMO_CONFIG};
@@ -17,10 +18,10 @@ pub struct Args {
     #[arg(long, default_value = "logs")]
     out: PathBuf,
     /// Mission seconds per wall second, for the simulator and the executives alike.
-    #[arg(long, default_value_t = 40.0)]
+    #[arg(long, default_value_t = 40.0, allow_negative_numbers = true)]
     time_scale: f64,
     /// Mission seconds to run (default: the mission's duration).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     duration: Option<f64>,
     /// Another mission file with an [executive] table (default: the built-in configs/demo.toml).
     #[arg(long)]
@@ -32,7 +33,7 @@ pub struct Args {
     sim_model: Option<PathBuf>,
     /// Statistics only from this many mission seconds on (still only while circling), to leave
     /// out the first approach's transient.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     settle: f64,
 }
 
@@ -41,12 +42,7 @@ const TEST_NAME: &str = "demo";
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let started = Instant::now();
-    if !(args.time_scale.is_finite() && args.time_scale > 0.0) {
-        bail!(
-            "--time-scale {} must be a finite number > 0",
-            args.time_scale
-        );
-    }
+    flags::time_scale("--time-scale", args.time_scale)?;
     let (source, text) = match &args.config {
         Some(path) => (
             path.display().to_string(),
@@ -63,16 +59,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let facts = mission
         .check()
         .map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
-    let duration = args.duration.unwrap_or(mission.duration);
-    if !(args.settle.is_finite() && args.settle >= 0.0 && args.settle < duration) {
-        bail!(
-            "--settle {} must be a number of seconds in [0, {duration}) (the run's duration)",
-            args.settle
-        );
-    }
-    if !(duration.is_finite() && duration > 0.0) {
-        bail!("--duration {duration} must be a finite number of seconds > 0");
-    }
+    let duration = match args.duration {
+        Some(d) => flags::duration("--duration", d)?,
+        None => mission.duration,
+    };
+    flags::offset("--settle", args.settle, duration)?;
     let model = match &args.sim_model {
         Some(path) => lab::demo::read_sim_model(path)?,
         None => uvc_sim::ModelParams::default(),
@@ -144,7 +135,7 @@ fn replay_after_run(
         let _ = out!("{header}");
     };
     let interrupt = async {
-        interrupted().await;
+        super::signals::interrupted().await;
         eprintln!("circum demo: interrupted; stopping every vehicle");
     };
     let outcome = runtime.block_on(run_fleet(demo, &args.out, duration, started, interrupt))?;
@@ -188,30 +179,7 @@ fn replay_after_run(
         });
         tokio::select! {
             done = replay => Ok(done.context("the replay task failed")??),
-            _ = interrupted() => bail!("interrupted during replay; the logs above are complete"),
+            _ = super::signals::interrupted() => bail!("interrupted during replay; the logs above are complete"),
         }
     })
-}
-
-/// Ctrl-C, or SIGTERM on Unix.
-async fn interrupted() {
-    #[cfg(unix)]
-    {
-        use tokio::signal::unix::{signal, SignalKind};
-        match signal(SignalKind::terminate()) {
-            Ok(mut term) => {
-                tokio::select! {
-                    _ = tokio::signal::ctrl_c() => {}
-                    _ = term.recv() => {}
-                }
-            }
-            Err(_) => {
-                let _ = tokio::signal::ctrl_c().await;
-            }
-        }
-    }
-    #[cfg(not(unix))]
-    {
-        let _ = tokio::signal::ctrl_c().await;
-    }
 }

@@ -3,7 +3,9 @@
 pub mod calibrate;
 pub mod check;
 pub mod demo;
+pub mod flags;
 pub mod replay;
 pub mod run;
+pub mod signals;
 pub mod sim;
 pub mod uvc_sim;

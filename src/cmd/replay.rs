@@ -12,6 +12,8 @@ use replay::stats::{
 };
 use telemetry::read::LogReader;
 
+use super::flags;
+
 /// Arguments of `circum replay`.
 #[derive(clap::Args)]
 pub struct Args {
@@ -32,10 +34,10 @@ enum Command {
 #[derive(clap::Args)]
 struct WindowArgs {
     /// Start of the window, seconds from the start of each log (default: circumnavigation only).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     from: Option<f64>,
     /// End of the window, seconds from the start of each log.
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     to: Option<f64>,
     /// Take everything, whatever the mission state.
     #[arg(long, conflicts_with_all = ["from", "to"])]
@@ -48,8 +50,12 @@ impl WindowArgs {
             (true, _, _) => Window::All,
             (false, None, None) => Window::Circumnavigating,
             (false, from, to) => {
-                let (from, to) = (from.unwrap_or(0.0), to.unwrap_or(f64::INFINITY));
-                if from.is_nan() || to.is_nan() || from > to {
+                let from = from.map_or(Ok(0.0), |s| flags::offset("--from", s, f64::INFINITY))?;
+                let to = match to {
+                    Some(s) => flags::offset("--to", s, f64::INFINITY)?,
+                    None => f64::INFINITY,
+                };
+                if from > to {
                     bail!("--from {from} must not be after --to {to}");
                 }
                 Window::Range { from, to }

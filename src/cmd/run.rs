@@ -4,6 +4,8 @@ use std::path::PathBuf;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use anyhow::Context;
+
+use super::flags;
 use executive::{ExecutiveConfig, RunOptions};
 use mission::config::MissionConfig;
 
@@ -16,17 +18,17 @@ pub struct Args {
     #[arg(long)]
     vehicle: u32,
     /// Mission seconds per wall second (match `circum uvc-sim --time-scale`).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     time_scale: f64,
     /// Stop after this many mission seconds (default: the mission's duration).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     duration: Option<f64>,
     /// Write logs here instead of the config's directory.
     #[arg(long)]
     log_dir: Option<PathBuf>,
     /// Mission time zero as Unix seconds; executives exchanging reports at a time scale share it
     /// (default: now).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     epoch_unix: Option<f64>,
 }
 
@@ -44,10 +46,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             )
         })?;
     let epoch = match args.epoch_unix {
-        Some(s) if s.is_finite() && s >= 0.0 => UNIX_EPOCH + Duration::from_secs_f64(s),
-        Some(s) => anyhow::bail!("--epoch-unix {s} must be a non-negative number of seconds"),
+        Some(s) => UNIX_EPOCH + Duration::from_secs_f64(flags::epoch_unix("--epoch-unix", s)?),
         None => SystemTime::now(),
     };
+    flags::time_scale("--time-scale", args.time_scale)?;
+    if let Some(d) = args.duration {
+        flags::duration("--duration", d)?;
+    }
     let options = RunOptions {
         vehicle: args.vehicle,
         time_scale: args.time_scale,
@@ -57,7 +62,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         epoch,
     };
     let runtime = tokio::runtime::Runtime::new().context("cannot start the tokio runtime")?;
-    let report = runtime.block_on(executive::run(&mission, &exec, options, shutdown_signal()))?;
+    let report = runtime.block_on(executive::run(
+        &mission,
+        &exec,
+        options,
+        super::signals::interrupted(),
+    ))?;
     for f in &report.log.files {
         outln!("log {}", f.display())?;
     }
@@ -79,28 +89,4 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         )?;
     }
     Ok(())
-}
-
-/// SIGINT or SIGTERM.
-async fn shutdown_signal() {
-    #[cfg(unix)]
-    {
-        use tokio::signal::unix::{signal, SignalKind};
-        let mut term = match signal(SignalKind::terminate()) {
-            Ok(s) => s,
-            Err(e) => {
-                tracing::warn!(error = %e, "cannot listen for SIGTERM");
-                let _ = tokio::signal::ctrl_c().await;
-                return;
-            }
-        };
-        tokio::select! {
-            _ = tokio::signal::ctrl_c() => {}
-            _ = term.recv() => {}
-        }
-    }
-    #[cfg(not(unix))]
-    {
-        let _ = tokio::signal::ctrl_c().await;
-    }
 }

@@ -7,6 +7,8 @@ use anyhow::Context;
 use drivers::uvc_sim::{Fault, ServeOptions, Server, SimConfig};
 use lab::truth::TruthLog;
 
+use super::flags;
+
 /// Arguments of `circum uvc-sim`.
 #[derive(clap::Args)]
 pub struct Args {
@@ -16,7 +18,7 @@ pub struct Args {
     #[arg(long)]
     port: Option<u16>,
     /// Simulation seconds per wall second (20: twenty times faster than real time).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     time_scale: Option<f64>,
     /// Also serve each vehicle on a pseudo-terminal (its path is printed).
     #[arg(long)]
@@ -35,7 +37,7 @@ pub struct Args {
     #[arg(long)]
     start_in_mission: bool,
     /// Exit after this many wall-clock seconds (default: run until Ctrl-C).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     stop_after: Option<f64>,
 }
 
@@ -71,7 +73,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .map(|f| parse_fault(f))
         .collect::<anyhow::Result<Vec<_>>>()?;
     if let Some(s) = args.stop_after {
-        anyhow::ensure!(s > 0.0 && s.is_finite(), "--stop-after {s} must be > 0");
+        flags::duration("--stop-after", s)?;
+    }
+    if let Some(scale) = args.time_scale {
+        flags::time_scale("--time-scale", scale)?;
     }
     let (truth_tx, truth_rx) = tokio::sync::mpsc::unbounded_channel();
     let truth_log = match &args.truth_mcap {
@@ -105,13 +110,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             Some(s) => {
                 tokio::select! {
                     _ = tokio::time::sleep(std::time::Duration::from_secs_f64(s)) => {}
-                    _ = tokio::signal::ctrl_c() => {}
+                    _ = super::signals::interrupted() => {}
                 }
             }
             None => {
-                tokio::signal::ctrl_c()
-                    .await
-                    .context("waiting for Ctrl-C")?;
+                super::signals::interrupted().await;
             }
         }
         server.shutdown().await?;

@@ -1,0 +1,68 @@
+//! The documented ranges of the command line's time-like and count-like flags, checked before
+//! any value is used, each error naming the flag as the user typed it.
+
+use anyhow::bail;
+
+/// Mission seconds per wall second: below, a run would take years; above, the 0.1 s control
+/// period would be shorter than the scheduler's timer resolution.
+pub const TIME_SCALE: (f64, f64) = (1e-2, 1e3);
+/// Mission seconds a run may last (about 116 days).
+pub const MAX_DURATION_S: f64 = 1e7;
+/// The latest epoch accepted, 2100-01-01T00:00:00Z, as Unix seconds.
+pub const MAX_EPOCH_UNIX: f64 = 4_102_444_800.0;
+
+/// `--time-scale`: finite, within [`TIME_SCALE`].
+pub fn time_scale(flag: &str, value: f64) -> anyhow::Result<f64> {
+    let (low, high) = TIME_SCALE;
+    if !(value.is_finite() && (low..=high).contains(&value)) {
+        bail!(
+            "{flag} {value} must be a number in [{low}, {high}] (mission seconds per wall second)"
+        );
+    }
+    Ok(value)
+}
+
+/// A duration in seconds: finite, > 0 and at most [`MAX_DURATION_S`].
+pub fn duration(flag: &str, value: f64) -> anyhow::Result<f64> {
+    if !(value.is_finite() && value > 0.0 && value <= MAX_DURATION_S) {
+        bail!("{flag} {value} must be a number of seconds in (0, {MAX_DURATION_S}]");
+    }
+    Ok(value)
+}
+
+/// A time from the start of a run in seconds: finite, >= 0 and below `limit`.
+pub fn offset(flag: &str, value: f64, limit: f64) -> anyhow::Result<f64> {
+    if !(value.is_finite() && value >= 0.0 && value < limit) {
+        bail!("{flag} {value} must be a number of seconds in [0, {limit})");
+    }
+    Ok(value)
+}
+
+/// Unix seconds: finite, in [0, [`MAX_EPOCH_UNIX`]].
+pub fn epoch_unix(flag: &str, value: f64) -> anyhow::Result<f64> {
+    if !(value.is_finite() && (0.0..=MAX_EPOCH_UNIX).contains(&value)) {
+        bail!("{flag} {value} must be Unix seconds in [0, {MAX_EPOCH_UNIX}] (1970 to 2100)");
+    }
+    Ok(value)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_check_names_the_flag_and_refuses_what_panicked_before() {
+        for bad in [0.0, -1.0, 1e-300, 1e9, f64::NAN, f64::INFINITY] {
+            let err = time_scale("--time-scale", bad).unwrap_err().to_string();
+            assert!(err.starts_with("--time-scale "), "{err}");
+        }
+        assert_eq!(time_scale("--time-scale", 40.0).unwrap(), 40.0);
+        for bad in [0.0, -5.0, f64::NAN, 1e300] {
+            assert!(duration("--duration", bad).is_err());
+        }
+        assert!(offset("--settle", 599.0, 600.0).is_ok());
+        assert!(offset("--settle", 600.0, 600.0).is_err());
+        assert!(epoch_unix("--epoch-unix", 1e30).is_err());
+        assert!(epoch_unix("--epoch-unix", 1.7e9).is_ok());
+    }
+}
