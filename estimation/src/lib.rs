@@ -11,3 +11,4 @@
 pub mod geodesy;
 pub mod heading;
 pub mod motion;
+pub mod tracker;

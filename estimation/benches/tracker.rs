@@ -1,0 +1,62 @@
+//! Cost of one tracker update: 2000 particles, one detection, resampling included (the issue's
+//! aim: under 50 us), plus the same with a 10 s gap (ten prediction substeps) and without a
+//! forced resample.
+
+use std::hint::black_box;
+
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use estimation::tracker::{Detection, ObserverPose, Tracker, TrackerConfig};
+
+/// A detection of a tag at (30, 10) from an observer on a 20 m circle around it.
+fn detection(t: f64) -> Detection {
+    let a = 0.05 * t;
+    let (x, y) = (30.0 + 20.0 * a.cos(), 10.0 + 20.0 * a.sin());
+    Detection {
+        t,
+        vehicle: 1,
+        observer: ObserverPose {
+            x,
+            y,
+            yaw: a + std::f64::consts::FRAC_PI_2,
+        },
+        bearing: std::f64::consts::FRAC_PI_2,
+        range: None,
+    }
+}
+
+/// A filter with 2000 particles warmed up on 60 s of detections (every 2 s).
+fn warmed(ess_threshold: f64) -> Tracker {
+    let config = TrackerConfig {
+        particles: 2000,
+        ess_threshold,
+        ..TrackerConfig::default()
+    };
+    let mut tracker = Tracker::new(config).unwrap();
+    for k in 0..30 {
+        tracker.update(detection(2.0 * k as f64)).unwrap();
+    }
+    tracker
+}
+
+fn update(c: &mut Criterion) {
+    let mut group = c.benchmark_group("tracker_2000");
+    for (name, threshold, gap) in [
+        ("update_1s_resample", 1.0, 1.0),
+        ("update_10s_resample", 1.0, 10.0),
+        ("update_1s_no_resample", 0.0, 1.0),
+    ] {
+        let tracker = warmed(threshold);
+        let t0 = tracker.last_detection_t().unwrap();
+        group.bench_function(name, |b| {
+            b.iter_batched_ref(
+                || tracker.clone(),
+                |tr| black_box(tr.update(detection(t0 + gap)).unwrap()),
+                BatchSize::SmallInput,
+            )
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, update);
+criterion_main!(benches);

@@ -1,0 +1,176 @@
+//! Detections and the measurement model: the unsigned relative bearing as a two-mode mixture,
+//! the optional range, and the outlier floor.
+
+use std::cmp::Ordering;
+use std::f64::consts::PI;
+
+use serde::{Deserialize, Serialize};
+
+use crate::heading::wrap_pi;
+
+/// The observer's pose in the local ENU frame: x east and y north (m), yaw (rad, CCW from east).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ObserverPose {
+    pub x: f64,
+    pub y: f64,
+    pub yaw: f64,
+}
+
+/// One detection of the tag, stamped with the observer's pose at its time of reception.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Detection {
+    /// Time of reception (s, mission time).
+    pub t: f64,
+    /// The vehicle that heard the ping.
+    pub vehicle: u32,
+    pub observer: ObserverPose,
+    /// Unsigned bearing (rad, in [0, pi]) from the vehicle's axis: the stereo pair cannot tell
+    /// left from right.
+    pub bearing: f64,
+    /// Time-of-flight range (m), when the receiver measures one.
+    pub range: Option<f64>,
+}
+
+impl Detection {
+    /// The total order detections are applied in: by time, then by every other field (bit
+    /// patterns), so the same set gives the same sequence whatever order it arrived in.
+    pub fn apply_order(&self, other: &Detection) -> Ordering {
+        let range = |d: &Detection| d.range.map(f64::to_bits);
+        self.t
+            .total_cmp(&other.t)
+            .then(self.vehicle.cmp(&other.vehicle))
+            .then(self.bearing.total_cmp(&other.bearing))
+            .then(range(self).cmp(&range(other)))
+            .then(self.observer.x.total_cmp(&other.observer.x))
+            .then(self.observer.y.total_cmp(&other.observer.y))
+            .then(self.observer.yaw.total_cmp(&other.observer.yaw))
+    }
+}
+
+/// The relative bearing (rad, (-pi, pi], positive to the left) of (x, y) seen from `pose`.
+pub fn relative_bearing(pose: &ObserverPose, x: f64, y: f64) -> f64 {
+    wrap_pi((y - pose.y).atan2(x - pose.x) - pose.yaw)
+}
+
+const INV_SQRT_2PI: f64 = 0.398_942_280_401_432_7;
+
+/// The density of an unsigned bearing `bearing` (in [0, pi]) given the signed relative bearing
+/// `predicted` of the tag: N(wrap(predicted - bearing); sigma) + N(wrap(predicted + bearing); sigma).
+/// Symmetric in the sign of `predicted` (the mirror ambiguity), and integrates to about 1 over
+/// [0, pi] for sigma well below pi.
+pub fn unsigned_bearing_density(bearing: f64, predicted: f64, sigma: f64) -> f64 {
+    let a = wrap_pi(predicted - bearing) / sigma;
+    let b = wrap_pi(predicted + bearing) / sigma;
+    ((-0.5 * a * a).exp() + (-0.5 * b * b).exp()) * INV_SQRT_2PI / sigma
+}
+
+/// The measurement model of one detection, with its constants computed once.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Likelihood {
+    pose: ObserverPose,
+    bearing: f64,
+    range: Option<f64>,
+    inv_bearing_sigma: f64,
+    inv_range_sigma: f64,
+    /// (1 - outlier) * normalisation of the inlier density.
+    inlier_scale: f64,
+    /// outlier * the uniform density over [0, pi] (and [0, max_range] with a range).
+    floor: f64,
+    /// Squared gate in units of sigma.
+    gate2: f64,
+}
+
+/// What one particle makes of a detection.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Evaluated {
+    /// The mixture likelihood (inlier + floor).
+    pub likelihood: f64,
+    /// The inlier part alone.
+    pub inlier: f64,
+    /// Within the gate.
+    pub consistent: bool,
+}
+
+impl Likelihood {
+    pub fn new(
+        det: &Detection,
+        bearing_sigma: f64,
+        range_sigma: f64,
+        outlier_probability: f64,
+        gate_sigmas: f64,
+        max_range: f64,
+    ) -> Likelihood {
+        let mut norm = INV_SQRT_2PI / bearing_sigma;
+        let mut floor = outlier_probability / PI;
+        if det.range.is_some() {
+            norm *= INV_SQRT_2PI / range_sigma;
+            floor /= max_range;
+        }
+        Likelihood {
+            // wrapped once, so every difference below stays within (-3 pi, 3 pi]
+            pose: ObserverPose {
+                yaw: wrap_pi(det.observer.yaw),
+                ..det.observer
+            },
+            bearing: det.bearing,
+            range: det.range,
+            inv_bearing_sigma: 1.0 / bearing_sigma,
+            inv_range_sigma: 1.0 / range_sigma,
+            inlier_scale: (1.0 - outlier_probability) * norm,
+            floor,
+            gate2: gate_sigmas * gate_sigmas,
+        }
+    }
+
+    #[inline]
+    pub fn eval(&self, x: f64, y: f64) -> Evaluated {
+        let dx = x - self.pose.x;
+        let dy = y - self.pose.y;
+        let phi = wrap_fast(dy.atan2(dx) - self.pose.yaw);
+        let a = wrap_fast(phi - self.bearing) * self.inv_bearing_sigma;
+        let b = wrap_fast(phi + self.bearing) * self.inv_bearing_sigma;
+        let (a2, b2) = (a * a, b * b);
+        let mut exponent_gate = a2.min(b2) <= self.gate2;
+        let mut inlier = (-0.5 * a2).exp() + (-0.5 * b2).exp();
+        if let Some(r) = self.range {
+            let e = (r - dx.hypot(dy)) * self.inv_range_sigma;
+            let e2 = e * e;
+            exponent_gate &= e2 <= self.gate2;
+            inlier *= (-0.5 * e2).exp();
+        }
+        let inlier = inlier * self.inlier_scale;
+        Evaluated {
+            likelihood: inlier + self.floor,
+            inlier,
+            consistent: exponent_gate,
+        }
+    }
+}
+
+/// Wraps an angle already within (-3 pi, 3 pi] to (-pi, pi] (the sum or difference of two wrapped
+/// angles), without a division.
+#[inline]
+fn wrap_fast(a: f64) -> f64 {
+    if a > PI {
+        a - 2.0 * PI
+    } else if a <= -PI {
+        a + 2.0 * PI
+    } else {
+        a
+    }
+}
+
+/// The likelihood the filter gives a tag at (x, y) for `det` with `config`'s sensor model
+/// (mixture with the outlier floor; times the range term when there is a range).
+pub fn detection_likelihood(config: &super::TrackerConfig, det: &Detection, x: f64, y: f64) -> f64 {
+    Likelihood::new(
+        det,
+        config.bearing_sigma,
+        config.range_sigma,
+        config.outlier_probability,
+        config.gate_sigmas,
+        config.max_range_m,
+    )
+    .eval(x, y)
+    .likelihood
+}

@@ -1,0 +1,476 @@
+//! The bearing-only particle filter of a tagged animal (issue 13), pure: no clock, no I/O; every
+//! time is an argument (f64 seconds of mission time).
+//!
+//! - State per particle: ENU position (m), heading (rad, CCW from east), speed (m/s), and a
+//!   normalised linear weight ([`Particle`]).
+//! - Motion: a correlated random walk: the heading takes Gaussian steps (`turn_rate_sigma` rad per
+//!   sqrt(s)), the speed reverts to `cruise_speed` (time constant `speed_reversion_s`) with
+//!   Gaussian steps (`speed_sigma`), clamped to the speed bounds; integrated in equal substeps of
+//!   at most `substep_s` between detection times.
+//! - Measurement ([`unsigned_bearing_density`]): the receiver's bearing `b` is unsigned (the
+//!   stereo pair cannot tell left from right), so with the particle's signed relative bearing
+//!   phi = wrap(atan2(dy, dx) - yaw) its density is N(wrap(phi - b); sigma) + N(wrap(phi + b);
+//!   sigma); times N(r - |d|; range_sigma) when the detection has a range. That inlier density is
+//!   mixed with a uniform floor (`outlier_probability`) over the whole measurement (bearing and
+//!   range together, so a false detection with a wild range cannot wipe the cloud either).
+//! - Resampling: systematic, when ESS < `ess_threshold` * N, then roughening (Gordon et al.).
+//! - Initialisation ([`TrackerInit`]): from the first detection (both mirror wedges out to
+//!   `max_range_m`, or a ring when it has a range), or uniform in a configured box.
+//! - Lost ([`TrackerStatus::Lost`]): no detection for `lost_after_s` (the next detection
+//!   re-initialises), or a collapse: no particle within `gate_sigmas` of a detection; the filter
+//!   then re-initialises from that detection and reports [`LostReason::EssCollapse`] until a
+//!   detection is applied normally.
+//! - Late detections (from peers): after each detection the filter keeps a snapshot (particles,
+//!   generator, time) for `history_s`. A detection that sorts before the newest one rewinds to
+//!   the snapshot before it and re-applies the later ones in [`Detection::apply_order`], so the
+//!   same set of detections gives bit-identical particles in any arrival order. Older ones are
+//!   refused ([`Refused::TooLate`], with how late).
+//! - [`PoseHistory`] gives the observer's own pose at a ping's time of reception.
+
+mod cloud;
+mod config;
+mod detection;
+mod pose_history;
+
+use std::cmp::Ordering;
+use std::collections::VecDeque;
+use std::f64::consts::PI;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+pub use cloud::Particle;
+pub use config::{TrackerConfig, TrackerConfigError, TrackerInit, MAX_SNAPSHOT_PARTICLES};
+pub use detection::{
+    detection_likelihood, relative_bearing, unsigned_bearing_density, Detection, ObserverPose,
+};
+pub use pose_history::{PoseHistory, PoseRejected, TimedPose};
+
+use cloud::{State, Weighed};
+
+/// Why the track is lost.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "reason", rename_all = "snake_case")]
+pub enum LostReason {
+    /// No particle was consistent with a detection: the filter re-initialised from it. `ess` is
+    /// the effective sample size the detection's inlier likelihood alone left.
+    EssCollapse { ess: f64 },
+    /// No detection for `since_s` seconds (more than `lost_after_s`).
+    NoDetection { since_s: f64 },
+}
+
+/// What the filter can say about the animal now.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "state", rename_all = "snake_case")]
+pub enum TrackerStatus {
+    /// No detection yet.
+    Waiting,
+    Tracking,
+    Lost {
+        reason: LostReason,
+    },
+}
+
+/// What applying a detection did.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "outcome", rename_all = "snake_case")]
+pub enum Outcome {
+    /// The first detection: the cloud was drawn from it (or from the box, weighed by it).
+    Initialised,
+    /// Predicted to its time and weighed; `ess` before resampling.
+    Updated { ess: f64, resampled: bool },
+    /// The cloud was drawn afresh from this detection.
+    Reinitialised { reason: LostReason },
+}
+
+/// A detection accepted: what it did, and how many later detections were re-applied after it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Applied {
+    pub outcome: Outcome,
+    pub replayed: usize,
+}
+
+/// A field of a [`Detection`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DetectionField {
+    T,
+    ObserverX,
+    ObserverY,
+    ObserverYaw,
+    Bearing,
+    Range,
+}
+
+/// Why a detection was not applied.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error, Serialize, Deserialize)]
+#[serde(tag = "reason", rename_all = "snake_case")]
+pub enum Refused {
+    #[error("detection has a non-finite {field:?}")]
+    NonFinite { field: DetectionField },
+    #[error("unsigned bearing {bearing} rad is outside [0, pi]")]
+    BearingOutOfRange { bearing: f64 },
+    #[error("range {range} m is negative")]
+    NegativeRange { range: f64 },
+    /// Older than the history reaches: `late_by_s` behind the newest detection, `limit_s` allowed.
+    #[error("detection at t = {t} s is {late_by_s:.3} s behind the newest (t = {newest_s} s); at most {limit_s:.3} s is kept")]
+    TooLate {
+        t: f64,
+        newest_s: f64,
+        late_by_s: f64,
+        limit_s: f64,
+    },
+    #[error("detection at t = {t} s from vehicle {vehicle} was already applied")]
+    Duplicate { t: f64, vehicle: u32 },
+}
+
+/// The weighted mean and covariance of the cloud at time `t`, its mean velocity [east, north]
+/// (m/s), the ESS of the last update (before resampling) and the number of particles.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Estimate {
+    pub t: f64,
+    pub mean: [f64; 2],
+    pub covariance: [[f64; 2]; 2],
+    pub velocity: [f64; 2],
+    pub ess: f64,
+    pub particles: usize,
+}
+
+/// A detection applied, and the state after it.
+#[derive(Debug, Clone)]
+struct Entry {
+    det: Detection,
+    after: State,
+}
+
+/// The particle filter. See the module doc.
+#[derive(Debug, Clone)]
+pub struct Tracker {
+    config: TrackerConfig,
+    /// The state before the oldest detection kept in `entries`.
+    base: State,
+    /// The newest detection folded into `base`.
+    base_last: Option<Detection>,
+    /// Detections applied, in apply order, each with its snapshot; the last one's is the current state.
+    entries: VecDeque<Entry>,
+    /// Buffers of pruned snapshots, reused by the next snapshot.
+    spare: Vec<State>,
+    scratch: Vec<Particle>,
+}
+
+impl Tracker {
+    /// A filter waiting for its first detection (after validating the config).
+    pub fn new(config: TrackerConfig) -> Result<Tracker, TrackerConfigError> {
+        config.validate()?;
+        let rng = ChaCha8Rng::seed_from_u64(config.seed);
+        Ok(Tracker {
+            base: State::new(rng),
+            base_last: None,
+            entries: VecDeque::new(),
+            spare: Vec::new(),
+            scratch: Vec::with_capacity(config.particles),
+            config,
+        })
+    }
+
+    pub fn config(&self) -> &TrackerConfig {
+        &self.config
+    }
+
+    fn current(&self) -> &State {
+        self.entries.back().map_or(&self.base, |e| &e.after)
+    }
+
+    fn newest(&self) -> Option<&Detection> {
+        self.entries
+            .back()
+            .map(|e| &e.det)
+            .or(self.base_last.as_ref())
+    }
+
+    /// Time of the newest detection applied.
+    pub fn last_detection_t(&self) -> Option<f64> {
+        self.newest().map(|d| d.t)
+    }
+
+    /// Number of snapshots kept for late detections.
+    pub fn snapshots(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// Applies a detection at its own time (rewinding for a late one). Refuses invalid ones and
+    /// those older than the history.
+    pub fn update(&mut self, det: Detection) -> Result<Applied, Refused> {
+        let det = checked(det)?;
+        self.check_not_too_late(&det)?;
+        let index = self
+            .entries
+            .partition_point(|e| e.det.apply_order(&det) == Ordering::Less);
+        if self
+            .entries
+            .get(index)
+            .is_some_and(|e| e.det.apply_order(&det) == Ordering::Equal)
+        {
+            return Err(Refused::Duplicate {
+                t: det.t,
+                vehicle: det.vehicle,
+            });
+        }
+        let later: Vec<Detection> = self
+            .entries
+            .drain(index..)
+            .map(|e| {
+                self.spare.push(e.after);
+                e.det
+            })
+            .collect();
+        let outcome = self.push(det);
+        for d in &later {
+            self.push(*d);
+        }
+        self.prune();
+        Ok(Applied {
+            outcome,
+            replayed: later.len(),
+        })
+    }
+
+    fn check_not_too_late(&self, det: &Detection) -> Result<(), Refused> {
+        let Some(newest) = self.newest() else {
+            return Ok(());
+        };
+        let newest_s = newest.t;
+        let late_by_s = newest_s - det.t;
+        let mut limit_s = self.config.history_s;
+        let mut refused = late_by_s > limit_s;
+        if let Some(base) = &self.base_last {
+            match det.apply_order(base) {
+                Ordering::Equal => {
+                    return Err(Refused::Duplicate {
+                        t: det.t,
+                        vehicle: det.vehicle,
+                    })
+                }
+                Ordering::Less => {
+                    // pruned by count: only what sorts after the base can be applied
+                    refused = true;
+                    limit_s = limit_s.min(newest_s - base.t);
+                }
+                Ordering::Greater => {}
+            }
+        }
+        if refused {
+            return Err(Refused::TooLate {
+                t: det.t,
+                newest_s,
+                late_by_s,
+                limit_s,
+            });
+        }
+        Ok(())
+    }
+
+    /// Applies `det` on the current state (it sorts last) and keeps the snapshot.
+    fn push(&mut self, det: Detection) -> Outcome {
+        let mut state = match self.spare.pop() {
+            Some(mut s) => {
+                s.clone_from(self.current());
+                s
+            }
+            None => self.current().clone(),
+        };
+        let outcome = apply(&self.config, &mut state, &det, &mut self.scratch);
+        self.entries.push_back(Entry { det, after: state });
+        outcome
+    }
+
+    /// Drops the snapshots older than the history (by time behind the newest, and by count).
+    fn prune(&mut self) {
+        let Some(newest) = self.entries.back().map(|e| e.det.t) else {
+            return;
+        };
+        while let Some(front) = self.entries.front() {
+            let too_old = front.det.t < newest - self.config.history_s;
+            if !(too_old || self.entries.len() > self.config.history_len) {
+                break;
+            }
+            let Some(e) = self.entries.pop_front() else {
+                break;
+            };
+            let old = std::mem::replace(&mut self.base, e.after);
+            self.base_last = Some(e.det);
+            self.spare.push(old);
+        }
+        self.spare.truncate(2);
+    }
+
+    /// The filter's state at `now`: waiting, tracking, or lost (and why).
+    pub fn status(&self, now: f64) -> TrackerStatus {
+        let state = self.current();
+        if state.particles.is_empty() {
+            return TrackerStatus::Waiting;
+        }
+        let since_s = now - state.t;
+        if since_s > self.config.lost_after_s {
+            return TrackerStatus::Lost {
+                reason: LostReason::NoDetection { since_s },
+            };
+        }
+        match state.collapse {
+            Some(ess) => TrackerStatus::Lost {
+                reason: LostReason::EssCollapse { ess },
+            },
+            None => TrackerStatus::Tracking,
+        }
+    }
+
+    /// The cloud at the time of the last detection (empty while waiting).
+    pub fn particles(&self) -> &[Particle] {
+        &self.current().particles
+    }
+
+    /// Time of the cloud [`Tracker::particles`] returns (that of the last detection).
+    pub fn time(&self) -> Option<f64> {
+        let s = self.current();
+        (!s.particles.is_empty()).then_some(s.t)
+    }
+
+    /// The cloud dead-reckoned to `t`: each particle by its own heading and speed, no noise, so
+    /// the controller can use it between detections.
+    pub fn particles_at(&self, t: f64) -> Vec<Particle> {
+        let s = self.current();
+        let dt = t - s.t;
+        s.particles.iter().map(|p| p.advanced(dt)).collect()
+    }
+
+    /// The weighted mean, covariance and velocity of the cloud dead-reckoned to `t`; `None` while
+    /// waiting.
+    pub fn estimate_at(&self, t: f64) -> Option<Estimate> {
+        let s = self.current();
+        if s.particles.is_empty() {
+            return None;
+        }
+        let dt = t - s.t;
+        let (mut mx, mut my, mut vx, mut vy) = (0.0, 0.0, 0.0, 0.0);
+        for p in &s.particles {
+            let (sn, c) = p.heading.sin_cos();
+            let (ex, ey) = (p.speed * c, p.speed * sn);
+            mx += p.weight * (p.x + ex * dt);
+            my += p.weight * (p.y + ey * dt);
+            vx += p.weight * ex;
+            vy += p.weight * ey;
+        }
+        // centred second pass: no cancellation far from the origin
+        let (mut cxx, mut cxy, mut cyy) = (0.0, 0.0, 0.0);
+        for p in &s.particles {
+            let q = p.advanced(dt);
+            let (ex, ey) = (q.x - mx, q.y - my);
+            cxx += p.weight * ex * ex;
+            cxy += p.weight * ex * ey;
+            cyy += p.weight * ey * ey;
+        }
+        Some(Estimate {
+            t,
+            mean: [mx, my],
+            covariance: [[cxx, cxy], [cxy, cyy]],
+            velocity: [vx, vy],
+            ess: s.ess,
+            particles: s.particles.len(),
+        })
+    }
+
+    /// `count` positions drawn systematically by weight from the cloud dead-reckoned to `t`
+    /// (deterministic: the k-th is the particle where the cumulative weight passes (k + 1/2) /
+    /// count), for the controller's target set. Empty while waiting.
+    pub fn downsample(&self, t: f64, count: usize) -> Vec<[f64; 2]> {
+        let s = self.current();
+        let n = s.particles.len();
+        if n == 0 || count == 0 {
+            return Vec::new();
+        }
+        let dt = t - s.t;
+        let mut out = Vec::with_capacity(count);
+        let mut cumulative = 0.0;
+        let mut i = 0;
+        for k in 0..count {
+            let u = (k as f64 + 0.5) / count as f64;
+            while i + 1 < n && cumulative + s.particles[i].weight < u {
+                cumulative += s.particles[i].weight;
+                i += 1;
+            }
+            let p = s.particles[i].advanced(dt);
+            out.push([p.x, p.y]);
+        }
+        out
+    }
+}
+
+/// Checks every field is usable; clamps a bearing within round-off of [0, pi].
+fn checked(mut det: Detection) -> Result<Detection, Refused> {
+    let fields = [
+        (det.t, DetectionField::T),
+        (det.observer.x, DetectionField::ObserverX),
+        (det.observer.y, DetectionField::ObserverY),
+        (det.observer.yaw, DetectionField::ObserverYaw),
+        (det.bearing, DetectionField::Bearing),
+        (det.range.unwrap_or(0.0), DetectionField::Range),
+    ];
+    if let Some((_, field)) = fields.iter().find(|(v, _)| !v.is_finite()) {
+        return Err(Refused::NonFinite { field: *field });
+    }
+    const SLACK: f64 = 1e-9;
+    if !(-SLACK..=PI + SLACK).contains(&det.bearing) {
+        return Err(Refused::BearingOutOfRange {
+            bearing: det.bearing,
+        });
+    }
+    det.bearing = det.bearing.clamp(0.0, PI);
+    if let Some(range) = det.range {
+        if range < 0.0 {
+            return Err(Refused::NegativeRange { range });
+        }
+    }
+    Ok(det)
+}
+
+/// One detection on a state: initialise, re-initialise after a long gap or a collapse, or
+/// predict, weigh and resample when the ESS is low.
+fn apply(
+    c: &TrackerConfig,
+    state: &mut State,
+    det: &Detection,
+    scratch: &mut Vec<Particle>,
+) -> Outcome {
+    if state.particles.is_empty() {
+        state.collapse = state.initialise(c, det);
+        return Outcome::Initialised;
+    }
+    let since_s = det.t - state.t;
+    if since_s > c.lost_after_s {
+        state.collapse = state.initialise(c, det);
+        return Outcome::Reinitialised {
+            reason: LostReason::NoDetection { since_s },
+        };
+    }
+    state.predict(c, det.t);
+    match state.weigh(c, det) {
+        Weighed::Ok { ess } => {
+            state.ess = ess;
+            state.collapse = None;
+            let resampled = ess < c.ess_threshold * state.particles.len() as f64;
+            if resampled {
+                state.resample(scratch);
+                state.roughen(c);
+            }
+            Outcome::Updated { ess, resampled }
+        }
+        Weighed::Collapse { ess } => {
+            state.initialise(c, det);
+            state.collapse = Some(ess);
+            Outcome::Reinitialised {
+                reason: LostReason::EssCollapse { ess },
+            }
+        }
+    }
+}
