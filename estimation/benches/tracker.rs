@@ -4,7 +4,7 @@
 
 use std::hint::black_box;
 
-use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use criterion::{criterion_group, criterion_main, Criterion};
 use estimation::tracker::{Detection, ObserverPose, Tracker, TrackerConfig};
 
 /// A detection of a tag at (30, 10) from an observer on a 20 m circle around it.
@@ -45,14 +45,15 @@ fn update(c: &mut Criterion) {
         ("update_10s_resample", 1.0, 10.0),
         ("update_1s_no_resample", 0.0, 1.0),
     ] {
-        let tracker = warmed(threshold);
-        let t0 = tracker.last_detection_t().unwrap();
+        // steady state: the same filter takes one detection after another, so its snapshot
+        // buffers are reused as on the vehicle (history 60 s: 30 snapshots at 2 s)
+        let mut tracker = warmed(threshold);
+        let mut t = tracker.last_detection_t().unwrap();
         group.bench_function(name, |b| {
-            b.iter_batched_ref(
-                || tracker.clone(),
-                |tr| black_box(tr.update(detection(t0 + gap)).unwrap()),
-                BatchSize::SmallInput,
-            )
+            b.iter(|| {
+                t += gap;
+                black_box(tracker.update(detection(t)).unwrap())
+            })
         });
     }
     group.finish();

@@ -10,6 +10,7 @@ use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use super::detection::{Detection, Likelihood};
+use super::fast;
 use super::{TrackerConfig, TrackerInit};
 use crate::heading::wrap_pi;
 
@@ -68,6 +69,17 @@ impl Clone for State {
         self.rng.clone_from(&source.rng);
         self.ess = source.ess;
         self.collapse = source.collapse;
+    }
+}
+
+/// Wraps the difference of two angles in (-pi, pi] (so within (-2 pi, 2 pi)) to (-pi, pi].
+fn wrap_diff(a: f64) -> f64 {
+    if a > PI {
+        a - 2.0 * PI
+    } else if a <= -PI {
+        a + 2.0 * PI
+    } else {
+        a
     }
 }
 
@@ -189,7 +201,7 @@ impl State {
             let steps = steps as usize;
             for p in &mut self.particles {
                 for _ in 0..steps {
-                    let (s, co) = p.heading.sin_cos();
+                    let (s, co) = fast::sin_cos(p.heading);
                     p.x += p.speed * co * h;
                     p.y += p.speed * s * h;
                     let mut heading = p.heading + turn * normal(&mut self.rng);
@@ -232,7 +244,7 @@ impl State {
             total += p.weight;
             total_sq += p.weight * p.weight;
         }
-        if !consistent || !(total > 0.0 && total.is_finite() && total_sq > 0.0) {
+        if !(consistent && total > 0.0 && total.is_finite() && total_sq > 0.0) {
             let ess = if inlier_sq > 0.0 {
                 inlier * inlier / inlier_sq
             } else {
@@ -286,7 +298,7 @@ impl State {
         let mut lo = [f64::INFINITY; 4];
         let mut hi = [f64::NEG_INFINITY; 4];
         for p in &self.particles {
-            let v = [p.x, p.y, wrap_pi(p.heading - first.heading), p.speed];
+            let v = [p.x, p.y, wrap_diff(p.heading - first.heading), p.speed];
             for k in 0..4 {
                 lo[k] = lo[k].min(v[k]);
                 hi[k] = hi[k].max(v[k]);

@@ -6,6 +6,7 @@ use std::f64::consts::PI;
 
 use serde::{Deserialize, Serialize};
 
+use super::fast::exp_neg;
 use crate::heading::wrap_pi;
 
 /// The observer's pose in the local ENU frame: x east and y north (m), yaw (rad, CCW from east).
@@ -126,17 +127,17 @@ impl Likelihood {
     pub fn eval(&self, x: f64, y: f64) -> Evaluated {
         let dx = x - self.pose.x;
         let dy = y - self.pose.y;
-        let phi = wrap_fast(dy.atan2(dx) - self.pose.yaw);
+        let phi = wrap_fast(super::fast::atan2(dy, dx) - self.pose.yaw);
         let a = wrap_fast(phi - self.bearing) * self.inv_bearing_sigma;
         let b = wrap_fast(phi + self.bearing) * self.inv_bearing_sigma;
         let (a2, b2) = (a * a, b * b);
         let mut exponent_gate = a2.min(b2) <= self.gate2;
-        let mut inlier = (-0.5 * a2).exp() + (-0.5 * b2).exp();
+        let mut inlier = exp_neg(-0.5 * a2) + exp_neg(-0.5 * b2);
         if let Some(r) = self.range {
             let e = (r - dx.hypot(dy)) * self.inv_range_sigma;
             let e2 = e * e;
             exponent_gate &= e2 <= self.gate2;
-            inlier *= (-0.5 * e2).exp();
+            inlier *= exp_neg(-0.5 * e2);
         }
         let inlier = inlier * self.inlier_scale;
         Evaluated {

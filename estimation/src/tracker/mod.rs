@@ -30,6 +30,7 @@
 mod cloud;
 mod config;
 mod detection;
+mod fast;
 mod pose_history;
 
 use std::cmp::Ordering;

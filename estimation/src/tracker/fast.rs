@@ -1,0 +1,151 @@
+//! Polynomial atan2, sin/cos and exp for the filter's inner loops, where libm's full-precision
+//! versions cost most of an update. Errors (pinned by the tests below): atan2 within 1.2e-5 rad,
+//! sin and cos within 1e-7 for angles in [-pi, pi], exp of a non-positive number within 1e-13
+//! relative; far below the sensor's 10 degree resolution
+//! and the motion model's noise. Pure arithmetic, so bit-identical wherever IEEE f64 is.
+
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// atan(z) for z in [-1, 1] (Hastings' 11th-order minimax polynomial).
+#[inline]
+fn atan_unit(z: f64) -> f64 {
+    let z2 = z * z;
+    z * (0.999_977_26
+        + z2 * (-0.332_623_47
+            + z2 * (0.193_543_46
+                + z2 * (-0.116_432_87 + z2 * (0.052_653_32 + z2 * -0.011_721_20)))))
+}
+
+/// atan2(y, x) in [-pi, pi]; 0 for (0, 0); NaN in, NaN out.
+#[inline]
+pub(crate) fn atan2(y: f64, x: f64) -> f64 {
+    let (ax, ay) = (x.abs(), y.abs());
+    if ax == 0.0 && ay == 0.0 {
+        return 0.0;
+    }
+    let a = if ay <= ax {
+        atan_unit(ay / ax)
+    } else {
+        FRAC_PI_2 - atan_unit(ax / ay)
+    };
+    let a = if x < 0.0 { PI - a } else { a };
+    if y < 0.0 {
+        -a
+    } else {
+        a
+    }
+}
+
+/// (sin a, cos a) for a in [-pi, pi] (Taylor to degree 11 / 12 after folding to [-pi/2, pi/2]);
+/// other angles go to libm.
+#[inline]
+pub(crate) fn sin_cos(a: f64) -> (f64, f64) {
+    if !(-PI..=PI).contains(&a) {
+        return a.sin_cos();
+    }
+    // fold: sin(pi - a) = sin a, cos(pi - a) = -cos a
+    let (x, sign) = if a > FRAC_PI_2 {
+        (PI - a, -1.0)
+    } else if a < -FRAC_PI_2 {
+        (-PI - a, -1.0)
+    } else {
+        (a, 1.0)
+    };
+    let x2 = x * x;
+    let s = x
+        * (1.0
+            + x2 * (-1.0 / 6.0
+                + x2 * (1.0 / 120.0
+                    + x2 * (-1.0 / 5040.0 + x2 * (1.0 / 362_880.0 + x2 * (-1.0 / 39_916_800.0))))));
+    let c = 1.0
+        + x2 * (-0.5
+            + x2 * (1.0 / 24.0
+                + x2 * (-1.0 / 720.0
+                    + x2 * (1.0 / 40_320.0
+                        + x2 * (-1.0 / 3_628_800.0 + x2 * (1.0 / 479_001_600.0))))));
+    (s, sign * c)
+}
+
+/// exp(x) for x <= 0 (0 below -700; NaN in, NaN out): exp(r) * 2^k with x = k ln 2 + r,
+/// |r| <= ln 2 / 2, exp(r) by its Taylor series to degree 12.
+#[inline]
+pub(crate) fn exp_neg(x: f64) -> f64 {
+    if x < -700.0 {
+        return 0.0;
+    }
+    if x.is_nan() || x > 0.0 {
+        return x.exp();
+    }
+    let k = (x * std::f64::consts::LOG2_E).round();
+    let r = x - k * std::f64::consts::LN_2;
+    let mut p = 1.0 / 479_001_600.0;
+    for d in [
+        39_916_800.0,
+        3_628_800.0,
+        362_880.0,
+        40_320.0,
+        5040.0,
+        720.0,
+        120.0,
+        24.0,
+        6.0,
+        2.0,
+        1.0,
+        1.0,
+    ] {
+        p = p * r + 1.0 / d;
+    }
+    // k in [-1010, 0]: 2^k is a normal number
+    p * f64::from_bits(((k as i64 + 1023) as u64) << 52)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn atan2_is_within_its_bound_all_round() {
+        let mut worst: f64 = 0.0;
+        for i in 0..20_000 {
+            let a = -PI + 2.0 * PI * i as f64 / 20_000.0;
+            for r in [1e-9, 0.5, 3.0, 1e6] {
+                let (y, x) = (r * a.sin(), r * a.cos());
+                let e = (atan2(y, x) - y.atan2(x)).abs();
+                // +-pi are the same direction
+                worst = worst.max(e.min((e - 2.0 * PI).abs()));
+            }
+        }
+        assert!(worst < 1.2e-5, "worst atan2 error {worst:e}");
+        assert_eq!(atan2(0.0, 0.0), 0.0);
+        assert!(atan2(f64::NAN, 1.0).is_nan());
+    }
+
+    #[test]
+    fn exp_neg_is_within_its_bound() {
+        let mut worst: f64 = 0.0;
+        for i in 0..=70_000 {
+            let x = -(i as f64) / 100.0;
+            let (a, b) = (exp_neg(x), x.exp());
+            if b > 0.0 {
+                worst = worst.max(((a - b) / b).abs());
+            }
+        }
+        assert!(worst < 1e-13, "worst relative exp error {worst:e}");
+        assert_eq!(exp_neg(-800.0), 0.0);
+        assert_eq!(exp_neg(0.0), 1.0);
+        assert!(exp_neg(f64::NAN).is_nan());
+    }
+
+    #[test]
+    fn sin_cos_is_within_its_bound_on_the_circle() {
+        let mut worst: f64 = 0.0;
+        for i in 0..=20_000 {
+            let a = -PI + 2.0 * PI * i as f64 / 20_000.0;
+            let (s, c) = sin_cos(a);
+            worst = worst.max((s - a.sin()).abs()).max((c - a.cos()).abs());
+        }
+        assert!(worst < 1e-7, "worst sin/cos error {worst:e}");
+        let (s, c) = sin_cos(10.0);
+        assert_eq!((s, c), 10f64.sin_cos());
+    }
+}
