@@ -76,27 +76,31 @@ pub(crate) fn exp_neg(x: f64) -> f64 {
     if x.is_nan() || x > 0.0 {
         return x.exp();
     }
-    let k = (x * std::f64::consts::LOG2_E).round();
-    let r = x - k * std::f64::consts::LN_2;
-    let mut p = 1.0 / 479_001_600.0;
-    for d in [
-        39_916_800.0,
-        3_628_800.0,
-        362_880.0,
-        40_320.0,
-        5040.0,
-        720.0,
-        120.0,
-        24.0,
-        6.0,
-        2.0,
+    // round half away from zero by truncation (x <= 0), avoiding libm's round on baseline x86-64
+    let k = (x * std::f64::consts::LOG2_E - 0.5) as i64;
+    let r = x - k as f64 * std::f64::consts::LN_2;
+    // 1/n! for n = 12 down to 0, Horner
+    const C: [f64; 13] = [
+        1.0 / 479_001_600.0,
+        1.0 / 39_916_800.0,
+        1.0 / 3_628_800.0,
+        1.0 / 362_880.0,
+        1.0 / 40_320.0,
+        1.0 / 5040.0,
+        1.0 / 720.0,
+        1.0 / 120.0,
+        1.0 / 24.0,
+        1.0 / 6.0,
+        0.5,
         1.0,
         1.0,
-    ] {
-        p = p * r + 1.0 / d;
+    ];
+    let mut p = C[0];
+    for c in &C[1..] {
+        p = p * r + c;
     }
     // k in [-1010, 0]: 2^k is a normal number
-    p * f64::from_bits(((k as i64 + 1023) as u64) << 52)
+    p * f64::from_bits(((k + 1023) as u64) << 52)
 }
 
 #[cfg(test)]
