@@ -71,9 +71,7 @@ impl DecodeCounters {
 /// The framing codec. Decodes to [`Decoded`]; encodes [`Sentence`]s (and raw `&str` lines).
 #[derive(Debug, Clone)]
 pub struct SentenceCodec {
-    max_line: usize,
-    /// Inside an overlong line: drop bytes up to its end.
-    skipping: bool,
+    framer: LineFramer,
     counters: DecodeCounters,
 }
 
@@ -90,41 +88,24 @@ impl SentenceCodec {
     /// `max_line`: longest accepted line in bytes without `\r\n` (at least 16).
     pub fn with_max_line(max_line: usize) -> Self {
         SentenceCodec {
-            max_line: max_line.max(16),
-            skipping: false,
+            framer: LineFramer::new(max_line),
             counters: DecodeCounters::default(),
         }
     }
     pub fn max_line(&self) -> usize {
-        self.max_line
+        self.framer.max_line()
     }
     pub fn counters(&self) -> &DecodeCounters {
         &self.counters
     }
 
-    fn item(&mut self, line: &[u8], result: Result<Sentence, SentenceError>) -> Decoded {
+    fn item(&mut self, (line, result): (String, Result<Sentence, SentenceError>)) -> Decoded {
         match &result {
             Ok(_) => self.counters.sentences += 1,
             Err(e) => self.counters.count(e.class()),
         }
-        Decoded {
-            line: String::from_utf8_lossy(line).into_owned(),
-            result,
-        }
+        Decoded { line, result }
     }
-
-    fn garbage(&mut self, bytes: &[u8]) -> Decoded {
-        let text = String::from_utf8_lossy(bytes).escape_default().to_string();
-        let e = SentenceError::Garbage {
-            len: bytes.len(),
-            text,
-        };
-        self.item(bytes, Err(e))
-    }
-}
-
-fn is_line_end(b: u8) -> bool {
-    b == b'\r' || b == b'\n'
 }
 
 impl Decoder for SentenceCodec {
@@ -132,6 +113,63 @@ impl Decoder for SentenceCodec {
     type Error = std::io::Error;
 
     fn decode(&mut self, buf: &mut BytesMut) -> Result<Option<Decoded>, std::io::Error> {
+        Ok(self
+            .framer
+            .decode(buf, Sentence::parse_bytes)
+            .map(|item| self.item(item)))
+    }
+
+    fn decode_eof(&mut self, buf: &mut BytesMut) -> Result<Option<Decoded>, std::io::Error> {
+        Ok(self
+            .framer
+            .decode_eof(buf, Sentence::parse_bytes)
+            .map(|item| self.item(item)))
+    }
+}
+
+/// The framing of `$`-led lines ended by `\n` (or `\r\n`), shared by every line codec (the
+/// sentence codec here, the acoustic receiver's in [`crate::receiver`]). It never fails and
+/// never stops: bytes before a `$` are garbage up to the next `$`; a line cut off by the next
+/// `$` (or by the end of the stream) is partial unless it parses whole; a line longer than
+/// `max_line` is overlong and skipped to its end. Each call gives one item: the line as received
+/// (lossy UTF-8, without its line end) and what `parse` made of it, or the framing defect as a
+/// [`SentenceError`] converted into the parser's error type.
+#[derive(Debug, Clone)]
+pub struct LineFramer {
+    max_line: usize,
+    /// Inside an overlong line: drop bytes up to its end.
+    skipping: bool,
+}
+
+type Framed<T, E> = (String, Result<T, E>);
+
+fn lossy(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+fn escaped(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).escape_default().to_string()
+}
+
+impl LineFramer {
+    /// `max_line`: longest accepted line in bytes without `\r\n` (at least 16).
+    pub fn new(max_line: usize) -> Self {
+        LineFramer {
+            max_line: max_line.max(16),
+            skipping: false,
+        }
+    }
+
+    pub fn max_line(&self) -> usize {
+        self.max_line
+    }
+
+    /// The next item in `buf`, or `None` when it needs more bytes.
+    pub fn decode<T, E: From<SentenceError>>(
+        &mut self,
+        buf: &mut BytesMut,
+        parse: impl Fn(&[u8]) -> Result<T, E>,
+    ) -> Option<Framed<T, E>> {
         loop {
             if self.skipping {
                 match buf.iter().position(|&b| b == b'$' || b == b'\n') {
@@ -142,7 +180,7 @@ impl Decoder for SentenceCodec {
                     }
                     None => {
                         buf.clear();
-                        return Ok(None);
+                        return None;
                     }
                 }
             }
@@ -150,7 +188,7 @@ impl Decoder for SentenceCodec {
             let blank = buf.iter().take_while(|&&b| is_line_end(b)).count();
             buf.advance(blank);
             if buf.is_empty() {
-                return Ok(None);
+                return None;
             }
             if buf[0] != b'$' {
                 // Garbage runs to the next '$' (or to the end of what we have).
@@ -160,7 +198,11 @@ impl Decoder for SentenceCodec {
                 if trimmed.is_empty() {
                     continue;
                 }
-                return Ok(Some(self.garbage(trimmed)));
+                let e = SentenceError::Garbage {
+                    len: trimmed.len(),
+                    text: escaped(trimmed),
+                };
+                return Some((lossy(trimmed), Err(e.into())));
             }
             // A line: from '$' to '\n', or cut off by the next '$'.
             let window = buf.len().min(self.max_line + 2);
@@ -168,7 +210,7 @@ impl Decoder for SentenceCodec {
                 .iter()
                 .position(|&b| b == b'\n' || b == b'$')
                 .map(|i| i + 1);
-            match end {
+            return match end {
                 Some(i) if buf[i] == b'\n' => {
                     let line = buf.split_to(i + 1);
                     let line = trim_line_ends(&line);
@@ -177,23 +219,15 @@ impl Decoder for SentenceCodec {
                             len: line.len(),
                             max: self.max_line,
                         };
-                        return Ok(Some(self.item(line, Err(e))));
+                        return Some((lossy(line), Err(e.into())));
                     }
-                    let result = Sentence::parse_bytes(line);
-                    return Ok(Some(self.item(line, result)));
+                    Some((lossy(line), parse(line)))
                 }
                 Some(i) => {
                     // Cut off by a new '$': accept it if it is whole and valid, else it is partial.
                     let line = buf.split_to(i);
                     let line = trim_line_ends(&line);
-                    let result = match Sentence::parse_bytes(line) {
-                        Ok(s) => Ok(s),
-                        Err(_) => Err(SentenceError::Partial {
-                            len: line.len(),
-                            text: String::from_utf8_lossy(line).escape_default().to_string(),
-                        }),
-                    };
-                    return Ok(Some(self.item(line, result)));
+                    Some((lossy(line), whole_or_partial(line, &parse)))
                 }
                 None if buf.len() > self.max_line + 1 => {
                     let len = buf.len();
@@ -203,37 +237,52 @@ impl Decoder for SentenceCodec {
                         len,
                         max: self.max_line,
                     };
-                    return Ok(Some(self.item(&head[..head.len().min(32)], Err(e))));
+                    Some((lossy(&head[..head.len().min(32)]), Err(e.into())))
                 }
-                None => return Ok(None),
-            }
+                None => None,
+            };
         }
     }
 
-    fn decode_eof(&mut self, buf: &mut BytesMut) -> Result<Option<Decoded>, std::io::Error> {
-        if let Some(item) = self.decode(buf)? {
-            return Ok(Some(item));
+    /// At the end of the stream: the next item, then what is left as a last (partial) line.
+    pub fn decode_eof<T, E: From<SentenceError>>(
+        &mut self,
+        buf: &mut BytesMut,
+        parse: impl Fn(&[u8]) -> Result<T, E>,
+    ) -> Option<Framed<T, E>> {
+        if let Some(item) = self.decode(buf, &parse) {
+            return Some(item);
         }
         if self.skipping {
             buf.clear();
             self.skipping = false;
-            return Ok(None);
+            return None;
         }
         let rest = buf.split();
         let rest = trim_line_ends(&rest);
         if rest.is_empty() {
-            return Ok(None);
+            return None;
         }
         // A whole sentence without its line end is still a sentence.
-        let result = match Sentence::parse_bytes(rest) {
-            Ok(s) => Ok(s),
-            Err(_) => Err(SentenceError::Partial {
-                len: rest.len(),
-                text: String::from_utf8_lossy(rest).escape_default().to_string(),
-            }),
-        };
-        Ok(Some(self.item(rest, result)))
+        Some((lossy(rest), whole_or_partial(rest, &parse)))
     }
+}
+
+fn whole_or_partial<T, E: From<SentenceError>>(
+    line: &[u8],
+    parse: impl Fn(&[u8]) -> Result<T, E>,
+) -> Result<T, E> {
+    parse(line).map_err(|_| {
+        SentenceError::Partial {
+            len: line.len(),
+            text: escaped(line),
+        }
+        .into()
+    })
+}
+
+fn is_line_end(b: u8) -> bool {
+    b == b'\r' || b == b'\n'
 }
 
 fn trim_line_ends(bytes: &[u8]) -> &[u8] {

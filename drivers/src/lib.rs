@@ -3,6 +3,7 @@
 pub mod codec;
 pub mod fleet;
 pub mod frontseat;
+pub mod receiver;
 pub mod sentence;
 pub mod transport;
 pub mod uvc_sim;

@@ -1,7 +1,9 @@
 //! The simulated Iver2 frontseat: vehicle model and actuator maps, UVC emulation (pure), and the
 //! server that puts vehicles on TCP ports and pseudo-terminals.
 
+pub mod acoustic;
 pub mod actuator;
+pub mod animal;
 pub mod config;
 pub mod faults;
 pub mod server;
