@@ -64,7 +64,7 @@ impl Default for ReceiverModelConfig {
             tag: 1,
             ping_period_s: 2.0,
             ping_jitter_s: 0.2,
-            p0: 0.2,
+            p0: 0.25,
             max_range_m: 200.0,
             bearing_sigma: 0.3,
             bearing_step_deg: 10.0,
