@@ -1,7 +1,9 @@
-//! The simulated Iver2 frontseat: vehicle model (through the real vehicle's
-//! [`crate::actuator`] maps), UVC emulation (pure), and the
-//! server that puts vehicles on TCP ports and pseudo-terminals.
+//! The simulated Iver2 frontseat: vehicle model (through the real vehicle's [`crate::actuator`]
+//! maps), UVC emulation (pure), a tagged animal and the acoustic receiver's model, and the server
+//! that puts vehicles on TCP ports and pseudo-terminals.
 
+pub mod acoustic;
+pub mod animal;
 pub mod config;
 pub mod faults;
 pub mod server;
