@@ -1,18 +1,25 @@
-//! The particle cloud and the filter's steps on it: initialisation, prediction with the animal's
-//! motion model, weighting, systematic resampling and roughening. Every random draw comes from the
-//! state's own ChaCha8 generator, in a fixed order, so a state and a detection give one result.
+//! The particle cloud and the filter's steps on it: initialisation, one fused pass that predicts
+//! with the animal's motion model and weighs by the detection, and systematic resampling with
+//! regularisation jitter. Every random draw comes from the state's own xoshiro256++ generator, in
+//! a fixed order, so a state and a detection give one result.
+//!
+//! The passes read the previous snapshot and write the next one, so taking a snapshot costs no
+//! copy of its own, and no pass allocates once the buffers have grown to N.
 
 use std::f64::consts::PI;
 
-use rand::Rng;
-use rand_chacha::ChaCha8Rng;
-use rand_distr::StandardNormal;
+use rand::{Rng, RngCore};
+use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
 use super::detection::{Detection, Likelihood};
 use super::fast;
 use super::{TrackerConfig, TrackerInit};
 use crate::heading::wrap_pi;
+
+/// The filter's generator: an explicit algorithm, so a seed gives the same cloud on every
+/// version of the crate that provides it.
+pub(crate) type TrackerRng = Xoshiro256PlusPlus;
 
 /// One hypothesis of the animal's state: ENU position (m), heading (rad, CCW from east, in
 /// (-pi, pi]), speed (m/s), and its normalised weight (the weights of a cloud sum to 1).
@@ -39,58 +46,60 @@ impl Particle {
 
 /// Everything a snapshot holds: the cloud, its time, the generator, and what the last detection
 /// did to it.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub(crate) struct State {
     /// Empty before the first detection.
     pub particles: Vec<Particle>,
     /// Time of the cloud: that of the last detection applied.
     pub t: f64,
-    pub rng: ChaCha8Rng,
+    pub rng: TrackerRng,
     /// ESS of the last update's weights, before any resampling.
     pub ess: f64,
     /// Set when the last detection applied collapsed the filter: the inlier ESS it left.
     pub collapse: Option<f64>,
 }
 
-impl Clone for State {
-    fn clone(&self) -> Self {
-        State {
-            particles: self.particles.clone(),
-            t: self.t,
-            rng: self.rng.clone(),
-            ess: self.ess,
-            collapse: self.collapse,
-        }
-    }
-    /// Reuses the particle buffer (snapshots are taken on every detection).
-    fn clone_from(&mut self, source: &Self) {
-        self.particles.clone_from(&source.particles);
-        self.t = source.t;
-        self.rng.clone_from(&source.rng);
-        self.ess = source.ess;
-        self.collapse = source.collapse;
-    }
-}
-
-/// Wraps the difference of two angles in (-pi, pi] (so within (-2 pi, 2 pi)) to (-pi, pi].
-fn wrap_diff(a: f64) -> f64 {
+/// Wraps an angle within (-3 pi, 3 pi] to (-pi, pi] without a division; others go to `wrap_pi`.
+#[inline]
+fn wrap_near(a: f64) -> f64 {
     if a > PI {
-        a - 2.0 * PI
+        if a <= 3.0 * PI {
+            a - 2.0 * PI
+        } else {
+            wrap_pi(a)
+        }
     } else if a <= -PI {
-        a + 2.0 * PI
+        if a > -3.0 * PI {
+            a + 2.0 * PI
+        } else {
+            wrap_pi(a)
+        }
     } else {
         a
     }
 }
 
-fn normal(rng: &mut ChaCha8Rng) -> f64 {
-    rng.sample(StandardNormal)
+/// A zero-mean, unit-variance draw from one 64-bit word: the Irwin-Hall sum of its four 16-bit
+/// lanes, centred and scaled. Bell-shaped (excess kurtosis -0.3), bounded at +-sqrt(12) = 3.46
+/// sigma; a random walk of many such steps is Gaussian, and as a regularisation kernel its
+/// shape barely matters. A quarter of the cost of a ziggurat Gaussian (the tests pin its
+/// moments).
+#[inline]
+pub(crate) fn noise(rng: &mut TrackerRng) -> f64 {
+    const LANE: u64 = 0xffff;
+    // 4 lanes uniform on 0..=65535: mean 2 * 65535, variance 4 * (65536^2 - 1) / 12
+    const MEAN: f64 = 131_070.0;
+    const SCALE: f64 = 2.642_960_420_503_891_4e-5; // sqrt(3 / (65536^2 - 1))
+    let u = rng.next_u64();
+    let s = (u & LANE) + ((u >> 16) & LANE) + ((u >> 32) & LANE) + (u >> 48);
+    (s as f64 - MEAN) * SCALE
 }
 
-fn uniform(rng: &mut ChaCha8Rng) -> f64 {
+fn uniform(rng: &mut TrackerRng) -> f64 {
     rng.random::<f64>()
 }
 
+#[inline]
 fn clamp_speed(v: f64, c: &TrackerConfig) -> f64 {
     // NaN cannot reach here (inputs are checked), but clamp keeps it NaN; max/min do not.
     v.max(c.min_speed).min(c.max_speed)
@@ -98,14 +107,154 @@ fn clamp_speed(v: f64, c: &TrackerConfig) -> f64 {
 
 /// The result of weighing the cloud with one detection.
 pub(crate) enum Weighed {
-    /// Weights updated and normalised; ESS of the new weights.
-    Ok { ess: f64 },
+    /// Weights updated and normalised (or left to the resampler); ESS of the new weights.
+    Ok { ess: f64, spread: Spread },
     /// No particle within the gate (or no weight left): the inlier ESS, weights untouched.
     Collapse { ess: f64 },
 }
 
+/// The weighted standard deviation of each state of the cloud (heading: the circular one, at
+/// most pi), from which the regularisation jitter is scaled.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Spread {
+    pub x: f64,
+    pub y: f64,
+    pub heading: f64,
+    pub speed: f64,
+}
+
+/// The correlated random walk for one gap, cut into equal substeps.
+#[derive(Debug, Clone, Copy)]
+struct Motion {
+    steps: usize,
+    h: f64,
+    turn: f64,
+    jitter: f64,
+    revert: f64,
+}
+
+impl Motion {
+    fn new(c: &TrackerConfig, dt: f64) -> Motion {
+        if dt <= 0.0 {
+            return Motion {
+                steps: 0,
+                h: 0.0,
+                turn: 0.0,
+                jitter: 0.0,
+                revert: 0.0,
+            };
+        }
+        let steps = (dt / c.substep_s).ceil().max(1.0);
+        let h = dt / steps;
+        let sqrt_h = h.sqrt();
+        Motion {
+            steps: steps as usize,
+            h,
+            turn: c.turn_rate_sigma * sqrt_h,
+            jitter: c.speed_sigma * sqrt_h,
+            revert: (h / c.speed_reversion_s).min(1.0),
+        }
+    }
+
+    /// Each substep: the heading takes a random step, the speed reverts toward cruise with a
+    /// random step (clamped to the bounds), then the particle moves by its new heading and
+    /// speed. Returns (sin, cos) of the final heading.
+    #[inline(always)]
+    fn step(&self, c: &TrackerConfig, p: &mut Particle, rng: &mut TrackerRng) -> (f64, f64) {
+        if self.steps == 0 {
+            return fast::sin_cos(p.heading);
+        }
+        let mut sc = (0.0, 1.0);
+        for _ in 0..self.steps {
+            p.heading = wrap_near(p.heading + self.turn * noise(rng));
+            let v = p.speed + (c.cruise_speed - p.speed) * self.revert;
+            p.speed = clamp_speed(v + self.jitter * noise(rng), c);
+            sc = fast::sin_cos(p.heading);
+            p.x += p.speed * sc.1 * self.h;
+            p.y += p.speed * sc.0 * self.h;
+        }
+        sc
+    }
+}
+
+/// Running sums of one weighing pass.
+#[derive(Debug, Default, Clone, Copy)]
+struct Sums {
+    total: f64,
+    total_sq: f64,
+    inlier: f64,
+    inlier_sq: f64,
+    consistent: bool,
+    // weighted moments, positions about the observer (no cancellation far from the origin)
+    x: f64,
+    xx: f64,
+    y: f64,
+    yy: f64,
+    v: f64,
+    vv: f64,
+    cos: f64,
+    sin: f64,
+}
+
+impl Sums {
+    #[inline(always)]
+    fn add(&mut self, lik: &Likelihood, p: &mut Particle, sc: (f64, f64)) {
+        let e = lik.eval(p.x, p.y);
+        let wi = p.weight * e.inlier;
+        self.inlier += wi;
+        self.inlier_sq += wi * wi;
+        self.consistent |= e.consistent;
+        let w = p.weight * e.likelihood;
+        p.weight = w;
+        self.total += w;
+        self.total_sq += w * w;
+        let (dx, dy) = (p.x - lik.origin_x(), p.y - lik.origin_y());
+        self.x += w * dx;
+        self.xx += w * dx * dx;
+        self.y += w * dy;
+        self.yy += w * dy * dy;
+        self.v += w * p.speed;
+        self.vv += w * p.speed * p.speed;
+        self.cos += w * sc.1;
+        self.sin += w * sc.0;
+    }
+
+    fn finish(&self) -> Weighed {
+        let total = self.total;
+        if !(self.consistent && total > 0.0 && total.is_finite() && self.total_sq > 0.0) {
+            let ess = if self.inlier_sq > 0.0 {
+                self.inlier * self.inlier / self.inlier_sq
+            } else {
+                0.0
+            };
+            return Weighed::Collapse { ess };
+        }
+        let inv = 1.0 / total;
+        let sd = |s: f64, ss: f64| {
+            let m = s * inv;
+            (ss * inv - m * m).max(0.0).sqrt()
+        };
+        // circular standard deviation sqrt(-2 ln R), R the mean resultant length
+        let r = (self.cos.hypot(self.sin) * inv).min(1.0);
+        let heading = if r > 0.0 {
+            (-2.0 * r.ln()).sqrt().min(PI)
+        } else {
+            PI
+        };
+        Weighed::Ok {
+            ess: total * total / self.total_sq,
+            spread: Spread {
+                x: sd(self.x, self.xx),
+                y: sd(self.y, self.yy),
+                heading,
+                speed: sd(self.v, self.vv),
+            },
+        }
+    }
+}
+
 impl State {
-    pub fn new(rng: ChaCha8Rng) -> State {
+    pub fn new(rng: TrackerRng) -> State {
         State {
             particles: Vec::new(),
             t: f64::NEG_INFINITY,
@@ -115,10 +264,20 @@ impl State {
         }
     }
 
+    /// Makes `self` the state `source` was before anything is applied to it: its time, its
+    /// generator, its flags, and an empty cloud (keeping this buffer's capacity).
+    pub fn start_from(&mut self, source: &State) {
+        self.particles.clear();
+        self.t = source.t;
+        self.rng = source.rng.clone();
+        self.ess = source.ess;
+        self.collapse = source.collapse;
+    }
+
     fn random_motion(&mut self, c: &TrackerConfig) -> (f64, f64) {
         let heading = PI - 2.0 * PI * uniform(&mut self.rng);
         let speed = clamp_speed(
-            c.cruise_speed + c.init_speed_sigma * normal(&mut self.rng),
+            c.cruise_speed + c.init_speed_sigma * noise(&mut self.rng),
             c,
         );
         (heading, speed)
@@ -137,10 +296,10 @@ impl State {
                 let o = det.observer;
                 for i in 0..n {
                     let side = if i % 2 == 0 { 1.0 } else { -1.0 };
-                    let bearing = det.bearing + c.bearing_sigma * normal(&mut self.rng);
+                    let bearing = det.bearing + c.bearing_sigma * noise(&mut self.rng);
                     let angle = o.yaw + side * bearing;
                     let r = match det.range {
-                        Some(r) => (r + c.range_sigma * normal(&mut self.rng)).max(0.0),
+                        Some(r) => (r + c.range_sigma * noise(&mut self.rng)).max(0.0),
                         // uniform over the wedge's area
                         None => c.max_range_m * uniform(&mut self.rng).sqrt(),
                     };
@@ -169,9 +328,16 @@ impl State {
                         weight: w,
                     });
                 }
-                match self.weigh(c, det) {
-                    Weighed::Ok { ess } => {
+                let lik = Likelihood::from_config(c, det);
+                let mut sums = Sums::default();
+                for p in &mut self.particles {
+                    let sc = fast::sin_cos(p.heading);
+                    sums.add(&lik, p, sc);
+                }
+                match sums.finish() {
+                    Weighed::Ok { ess, .. } => {
                         self.ess = ess;
+                        self.normalise(sums.total);
                         None
                     }
                     Weighed::Collapse { ess } => {
@@ -186,136 +352,126 @@ impl State {
         }
     }
 
-    /// Moves the cloud from its time to `t` with the correlated random walk, in equal substeps of
-    /// at most `substep_s`: each particle moves by its heading and speed, then its heading takes a
-    /// random step and its speed reverts toward cruise with a random step, clamped to the bounds.
-    pub fn predict(&mut self, c: &TrackerConfig, t: f64) {
-        let dt = t - self.t;
-        if dt > 0.0 {
-            let steps = (dt / c.substep_s).ceil().max(1.0);
-            let h = dt / steps;
-            let sqrt_h = h.sqrt();
-            let turn = c.turn_rate_sigma * sqrt_h;
-            let jitter = c.speed_sigma * sqrt_h;
-            let revert = (h / c.speed_reversion_s).min(1.0);
-            let steps = steps as usize;
-            for p in &mut self.particles {
-                for _ in 0..steps {
-                    let (s, co) = fast::sin_cos(p.heading);
-                    p.x += p.speed * co * h;
-                    p.y += p.speed * s * h;
-                    let mut heading = p.heading + turn * normal(&mut self.rng);
-                    if !(-PI..=PI).contains(&heading) {
-                        heading = wrap_pi(heading);
-                    }
-                    p.heading = heading;
-                    let v = p.speed + (c.cruise_speed - p.speed) * revert;
-                    p.speed = clamp_speed(v + jitter * normal(&mut self.rng), c);
-                }
-            }
+    /// The fused step: `self` (started from `source`) gets `source`'s cloud moved to `det.t`
+    /// with the correlated random walk, in equal substeps of at most `substep_s`, and weighed
+    /// by the detection. The weights are left unnormalised for [`State::normalise`] or
+    /// [`State::resample`]; on a collapse (no particle within the gate, or no weight left) they
+    /// are meaningless and the caller re-initialises.
+    pub fn predict_and_weigh(
+        &mut self,
+        c: &TrackerConfig,
+        source: &[Particle],
+        det: &Detection,
+    ) -> (Weighed, f64) {
+        let motion = Motion::new(c, det.t - self.t);
+        if det.t > self.t {
+            self.t = det.t;
         }
-        if t > self.t {
-            self.t = t;
+        let lik = Likelihood::from_config(c, det);
+        let mut sums = Sums::default();
+        self.particles.clear();
+        self.particles.reserve(source.len());
+        for q in source {
+            let mut p = *q;
+            let sc = motion.step(c, &mut p, &mut self.rng);
+            sums.add(&lik, &mut p, sc);
+            self.particles.push(p);
         }
+        (sums.finish(), sums.total)
     }
 
-    /// Multiplies the weights by the detection's likelihood and normalises them; or reports a
-    /// collapse (no particle within the gate, or no weight left), after which the weights are
-    /// meaningless and the caller re-initialises.
-    pub fn weigh(&mut self, c: &TrackerConfig, det: &Detection) -> Weighed {
-        let lik = Likelihood::new(
-            det,
-            c.bearing_sigma,
-            c.range_sigma,
-            c.outlier_probability,
-            c.gate_sigmas,
-            c.max_range_m,
-        );
-        let (mut total, mut total_sq) = (0.0, 0.0);
-        let (mut inlier, mut inlier_sq) = (0.0, 0.0);
-        let mut consistent = false;
-        for p in &mut self.particles {
-            let e = lik.eval(p.x, p.y);
-            let wi = p.weight * e.inlier;
-            inlier += wi;
-            inlier_sq += wi * wi;
-            consistent |= e.consistent;
-            p.weight *= e.likelihood;
-            total += p.weight;
-            total_sq += p.weight * p.weight;
-        }
-        if !(consistent && total > 0.0 && total.is_finite() && total_sq > 0.0) {
-            let ess = if inlier_sq > 0.0 {
-                inlier * inlier / inlier_sq
-            } else {
-                0.0
-            };
-            return Weighed::Collapse { ess };
-        }
+    /// Divides the weights by their `total`.
+    pub fn normalise(&mut self, total: f64) {
         let inv = 1.0 / total;
         for p in &mut self.particles {
             p.weight *= inv;
         }
-        Weighed::Ok {
-            ess: total * total / total_sq,
-        }
     }
 
-    /// Systematic resampling to the same N, equal weights; `scratch` is reused.
-    pub fn resample(&mut self, scratch: &mut Vec<Particle>) {
+    /// Systematic resampling of the (unnormalised, summing to `total`) weights to the same N
+    /// with equal weights, into `scratch`, which then becomes the cloud. Each copy gets the
+    /// regularisation jitter: a zero-mean step of sigma `regularisation` * `spread` in every
+    /// state (Musso, Oudjane and Le Gland 2001), so copies of one particle part at once.
+    pub fn resample(
+        &mut self,
+        c: &TrackerConfig,
+        total: f64,
+        spread: &Spread,
+        scratch: &mut Vec<Particle>,
+    ) {
         let n = self.particles.len();
         if n == 0 {
             return;
         }
-        let step = 1.0 / n as f64;
+        let h = c.roughening;
+        let sigma = [
+            spread.x * h,
+            spread.y * h,
+            spread.heading * h,
+            spread.speed * h,
+        ];
+        let step = total / n as f64;
+        let weight = 1.0 / n as f64;
         let mut u = uniform(&mut self.rng) * step;
         scratch.clear();
+        scratch.reserve(n);
         let mut cumulative = 0.0;
         let mut i = 0;
+        let ps = &self.particles;
         for _ in 0..n {
-            while i + 1 < n && cumulative + self.particles[i].weight < u {
-                cumulative += self.particles[i].weight;
+            while i + 1 < n && cumulative + ps[i].weight < u {
+                cumulative += ps[i].weight;
                 i += 1;
             }
-            scratch.push(Particle {
-                weight: step,
-                ..self.particles[i]
-            });
+            let p = &ps[i];
+            let mut q = Particle { weight, ..*p };
+            if h > 0.0 {
+                q.x += sigma[0] * noise(&mut self.rng);
+                q.y += sigma[1] * noise(&mut self.rng);
+                q.heading = wrap_near(q.heading + sigma[2] * noise(&mut self.rng));
+                q.speed = clamp_speed(q.speed + sigma[3] * noise(&mut self.rng), c);
+            }
+            scratch.push(q);
             u += step;
         }
         std::mem::swap(&mut self.particles, scratch);
     }
+}
 
-    /// Roughening (Gordon, Salmond and Smith 1993): each state gets Gaussian jitter with sigma
-    /// K * E * N^(-1/4), E the cloud's extent in that state (max - min; heading measured around
-    /// the first particle's), so a resampled cloud does not collapse onto a few copies.
-    pub fn roughen(&mut self, c: &TrackerConfig) {
-        let n = self.particles.len();
-        if n == 0 || c.roughening == 0.0 {
-            return;
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn the_noise_has_zero_mean_unit_variance_and_a_bell_shape() {
+        let mut rng = TrackerRng::seed_from_u64(3);
+        let n = 400_000;
+        let (mut s1, mut s2, mut s4, mut within1, mut max) = (0.0, 0.0, 0.0, 0, 0.0f64);
+        for _ in 0..n {
+            let z = noise(&mut rng);
+            s1 += z;
+            s2 += z * z;
+            s4 += z * z * z * z;
+            within1 += usize::from(z.abs() <= 1.0);
+            max = max.max(z.abs());
         }
-        let first = self.particles[0];
-        let mut lo = [f64::INFINITY; 4];
-        let mut hi = [f64::NEG_INFINITY; 4];
-        for p in &self.particles {
-            let v = [p.x, p.y, wrap_diff(p.heading - first.heading), p.speed];
-            for k in 0..4 {
-                lo[k] = lo[k].min(v[k]);
-                hi[k] = hi[k].max(v[k]);
-            }
-        }
-        let scale = c.roughening * (n as f64).powf(-0.25);
-        let sigma: [f64; 4] = std::array::from_fn(|k| scale * (hi[k] - lo[k]));
-        for p in &mut self.particles {
-            p.x += sigma[0] * normal(&mut self.rng);
-            p.y += sigma[1] * normal(&mut self.rng);
-            let heading = p.heading + sigma[2] * normal(&mut self.rng);
-            p.heading = if (-PI..=PI).contains(&heading) {
-                heading
-            } else {
-                wrap_pi(heading)
-            };
-            p.speed = clamp_speed(p.speed + sigma[3] * normal(&mut self.rng), c);
+        let (m, var) = (s1 / n as f64, s2 / n as f64);
+        let kurtosis = s4 / n as f64 / (var * var) - 3.0;
+        let within1 = within1 as f64 / n as f64;
+        assert!(m.abs() < 0.005, "mean {m}");
+        assert!((var - 1.0).abs() < 0.01, "variance {var}");
+        // Irwin-Hall(4): excess kurtosis -0.3, 66.7 % within 1 sigma (Gaussian: 0, 68.3 %)
+        assert!((kurtosis + 0.3).abs() < 0.03, "excess kurtosis {kurtosis}");
+        assert!((within1 - 0.667).abs() < 0.005, "within 1 sigma {within1}");
+        assert!(max <= 12f64.sqrt(), "max {max}");
+    }
+
+    #[test]
+    fn wrap_near_matches_wrap_pi() {
+        for i in -2000..=2000 {
+            let a = i as f64 * 0.01;
+            assert!((wrap_near(a) - wrap_pi(a)).abs() < 1e-12, "{a}");
         }
     }
 }

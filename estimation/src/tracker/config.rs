@@ -23,7 +23,7 @@ pub enum TrackerInit {
 pub struct TrackerConfig {
     /// Number of particles N.
     pub particles: usize,
-    /// Seed of the filter's ChaCha8 generator: the same seed and detections give the same cloud.
+    /// Seed of the filter's xoshiro256++ generator: the same seed and detections give the same cloud.
     pub seed: u64,
     /// Standard deviation of the measured bearing (rad).
     pub bearing_sigma: f64,
@@ -52,7 +52,9 @@ pub struct TrackerConfig {
     pub substep_s: f64,
     /// Resample when ESS < ess_threshold * N.
     pub ess_threshold: f64,
-    /// Roughening constant K (Gordon et al. 1993): jitter sigma = K * spread * N^(-1/4) per state.
+    /// Regularisation bandwidth h: after resampling, each state of each copy gets a zero-mean
+    /// jitter of sigma h * the cloud's weighted standard deviation in that state (heading: the
+    /// circular one), so copies of one particle part at once (a regularised particle filter).
     pub roughening: f64,
     /// No detection for this long (s): the track is lost, and the next detection re-initialises.
     pub lost_after_s: f64,

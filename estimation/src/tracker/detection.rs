@@ -123,7 +123,30 @@ impl Likelihood {
         }
     }
 
+    /// The model of `det` with `c`'s sensor settings.
+    pub fn from_config(c: &super::TrackerConfig, det: &Detection) -> Likelihood {
+        Likelihood::new(
+            det,
+            c.bearing_sigma,
+            c.range_sigma,
+            c.outlier_probability,
+            c.gate_sigmas,
+            c.max_range_m,
+        )
+    }
+
+    /// The observer's position.
     #[inline]
+    pub fn origin_x(&self) -> f64 {
+        self.pose.x
+    }
+
+    #[inline]
+    pub fn origin_y(&self) -> f64 {
+        self.pose.y
+    }
+
+    #[inline(always)]
     pub fn eval(&self, x: f64, y: f64) -> Evaluated {
         let dx = x - self.pose.x;
         let dy = y - self.pose.y;
@@ -164,14 +187,5 @@ fn wrap_fast(a: f64) -> f64 {
 /// The likelihood the filter gives a tag at (x, y) for `det` with `config`'s sensor model
 /// (mixture with the outlier floor; times the range term when there is a range).
 pub fn detection_likelihood(config: &super::TrackerConfig, det: &Detection, x: f64, y: f64) -> f64 {
-    Likelihood::new(
-        det,
-        config.bearing_sigma,
-        config.range_sigma,
-        config.outlier_probability,
-        config.gate_sigmas,
-        config.max_range_m,
-    )
-    .eval(x, y)
-    .likelihood
+    Likelihood::from_config(config, det).eval(x, y).likelihood
 }

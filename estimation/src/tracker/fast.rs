@@ -1,6 +1,6 @@
 //! Polynomial atan2, sin/cos and exp for the filter's inner loops, where libm's full-precision
 //! versions cost most of an update. Errors (pinned by the tests below): atan2 within 1.2e-5 rad,
-//! sin and cos within 1e-7 for angles in [-pi, pi], exp of a non-positive number within 1e-13
+//! sin and cos within 1e-7 for angles in [-pi, pi], exp of a non-positive number within 1e-8
 //! relative; far below the sensor's 10 degree resolution
 //! and the motion model's noise. Pure arithmetic, so bit-identical wherever IEEE f64 is.
 
@@ -20,14 +20,13 @@ fn atan_unit(z: f64) -> f64 {
 #[inline]
 pub(crate) fn atan2(y: f64, x: f64) -> f64 {
     let (ax, ay) = (x.abs(), y.abs());
-    if ax == 0.0 && ay == 0.0 {
+    let (lo, hi) = if ay <= ax { (ay, ax) } else { (ax, ay) };
+    if hi == 0.0 {
         return 0.0;
     }
-    let a = if ay <= ax {
-        atan_unit(ay / ax)
-    } else {
-        FRAC_PI_2 - atan_unit(ax / ay)
-    };
+    // one division on either side of the diagonal, then a select
+    let t = atan_unit(lo / hi);
+    let a = if ay <= ax { t } else { FRAC_PI_2 - t };
     let a = if x < 0.0 { PI - a } else { a };
     if y < 0.0 {
         -a
@@ -67,7 +66,8 @@ pub(crate) fn sin_cos(a: f64) -> (f64, f64) {
 }
 
 /// exp(x) for x <= 0 (0 below -700; NaN in, NaN out): exp(r) * 2^k with x = k ln 2 + r,
-/// |r| <= ln 2 / 2, exp(r) by its Taylor series to degree 12.
+/// |r| <= ln 2 / 2, k rounded by the 1.5 * 2^52 shift (no conversion, no branch), exp(r) by its
+/// Taylor series to degree 7 in Estrin's form (short dependency chains).
 #[inline]
 pub(crate) fn exp_neg(x: f64) -> f64 {
     if x < -700.0 {
@@ -76,29 +76,15 @@ pub(crate) fn exp_neg(x: f64) -> f64 {
     if x.is_nan() || x > 0.0 {
         return x.exp();
     }
-    // round half away from zero by truncation (x <= 0), avoiding libm's round on baseline x86-64
-    let k = (x * std::f64::consts::LOG2_E - 0.5) as i64;
-    let r = x - k as f64 * std::f64::consts::LN_2;
-    // 1/n! for n = 12 down to 0, Horner
-    const C: [f64; 13] = [
-        1.0 / 479_001_600.0,
-        1.0 / 39_916_800.0,
-        1.0 / 3_628_800.0,
-        1.0 / 362_880.0,
-        1.0 / 40_320.0,
-        1.0 / 5040.0,
-        1.0 / 720.0,
-        1.0 / 120.0,
-        1.0 / 24.0,
-        1.0 / 6.0,
-        0.5,
-        1.0,
-        1.0,
-    ];
-    let mut p = C[0];
-    for c in &C[1..] {
-        p = p * r + c;
-    }
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    let shifted = x * std::f64::consts::LOG2_E + SHIFT;
+    // k in [-1010, 0] sits in the low bits of the shifted sum
+    let k = shifted.to_bits() as i64 - SHIFT.to_bits() as i64;
+    let r = x - (shifted - SHIFT) * std::f64::consts::LN_2;
+    let r2 = r * r;
+    let p = (1.0 + r)
+        + r2 * (0.5 + r * (1.0 / 6.0))
+        + r2 * r2 * ((1.0 / 24.0 + r * (1.0 / 120.0)) + r2 * (1.0 / 720.0 + r * (1.0 / 5040.0)));
     // k in [-1010, 0]: 2^k is a normal number
     p * f64::from_bits(((k + 1023) as u64) << 52)
 }
@@ -134,7 +120,7 @@ mod tests {
                 worst = worst.max(((a - b) / b).abs());
             }
         }
-        assert!(worst < 1e-13, "worst relative exp error {worst:e}");
+        assert!(worst < 1e-8, "worst relative exp error {worst:e}");
         assert_eq!(exp_neg(-800.0), 0.0);
         assert_eq!(exp_neg(0.0), 1.0);
         assert!(exp_neg(f64::NAN).is_nan());

@@ -3,17 +3,22 @@
 //!
 //! - State per particle: ENU position (m), heading (rad, CCW from east), speed (m/s), and a
 //!   normalised linear weight ([`Particle`]).
-//! - Motion: a correlated random walk: the heading takes Gaussian steps (`turn_rate_sigma` rad per
-//!   sqrt(s)), the speed reverts to `cruise_speed` (time constant `speed_reversion_s`) with
-//!   Gaussian steps (`speed_sigma`), clamped to the speed bounds; integrated in equal substeps of
-//!   at most `substep_s` between detection times.
+//! - Motion: a correlated random walk: the heading takes zero-mean steps (`turn_rate_sigma` rad
+//!   per sqrt(s)), the speed reverts to `cruise_speed` (time constant `speed_reversion_s`) with
+//!   zero-mean steps (`speed_sigma`), clamped to the speed bounds; integrated in equal substeps of
+//!   at most `substep_s` between detection times. The steps are Irwin-Hall (a sum of four
+//!   uniforms, bell-shaped), a quarter of the cost of a Gaussian draw.
 //! - Measurement ([`unsigned_bearing_density`]): the receiver's bearing `b` is unsigned (the
 //!   stereo pair cannot tell left from right), so with the particle's signed relative bearing
 //!   phi = wrap(atan2(dy, dx) - yaw) its density is N(wrap(phi - b); sigma) + N(wrap(phi + b);
 //!   sigma); times N(r - |d|; range_sigma) when the detection has a range. That inlier density is
 //!   mixed with a uniform floor (`outlier_probability`) over the whole measurement (bearing and
 //!   range together, so a false detection with a wild range cannot wipe the cloud either).
-//! - Resampling: systematic, when ESS < `ess_threshold` * N, then roughening (Gordon et al.).
+//! - Resampling: systematic, when ESS < `ess_threshold` * N, each copy jittered by
+//!   `roughening` times the cloud's weighted spread in each state (regularised resampling).
+//! - Cost: one pass predicts, weighs and gathers the cloud's moments, reading the previous
+//!   snapshot and writing the next (so a snapshot costs no copy of its own), and one pass
+//!   resamples; no allocation once the buffers have grown.
 //! - Initialisation ([`TrackerInit`]): from the first detection (both mirror wedges out to
 //!   `max_range_m`, or a ring when it has a range), or uniform in a configured box.
 //! - Lost ([`TrackerStatus::Lost`]): no detection for `lost_after_s` (the next detection
@@ -38,7 +43,6 @@ use std::collections::VecDeque;
 use std::f64::consts::PI;
 
 use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 pub use cloud::Particle;
@@ -48,7 +52,7 @@ pub use detection::{
 };
 pub use pose_history::{PoseHistory, PoseRejected, TimedPose};
 
-use cloud::{State, Weighed};
+use cloud::{State, TrackerRng, Weighed};
 
 /// Why the track is lost.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -164,7 +168,7 @@ impl Tracker {
     /// A filter waiting for its first detection (after validating the config).
     pub fn new(config: TrackerConfig) -> Result<Tracker, TrackerConfigError> {
         config.validate()?;
-        let rng = ChaCha8Rng::seed_from_u64(config.seed);
+        let rng = TrackerRng::seed_from_u64(config.seed);
         Ok(Tracker {
             base: State::new(rng),
             base_last: None,
@@ -272,16 +276,15 @@ impl Tracker {
         Ok(())
     }
 
-    /// Applies `det` on the current state (it sorts last) and keeps the snapshot.
+    /// Applies `det` on the current state (it sorts last) and keeps the snapshot: the new state
+    /// is written into a spare buffer from the current one, with no copy of its own.
     fn push(&mut self, det: Detection) -> Outcome {
-        let mut state = match self.spare.pop() {
-            Some(mut s) => {
-                s.clone_from(self.current());
-                s
-            }
-            None => self.current().clone(),
-        };
-        let outcome = apply(&self.config, &mut state, &det, &mut self.scratch);
+        let mut state = self
+            .spare
+            .pop()
+            .unwrap_or_else(|| State::new(self.base.rng.clone()));
+        let current = self.entries.back().map_or(&self.base, |e| &e.after);
+        let outcome = apply(&self.config, current, &mut state, &det, &mut self.scratch);
         self.entries.push_back(Entry { det, after: state });
         outcome
     }
@@ -435,40 +438,42 @@ fn checked(mut det: Detection) -> Result<Detection, Refused> {
     Ok(det)
 }
 
-/// One detection on a state: initialise, re-initialise after a long gap or a collapse, or
-/// predict, weigh and resample when the ESS is low.
+/// One detection on `from`, written into `to`: initialise, re-initialise after a long gap or a
+/// collapse, or predict and weigh, and resample when the ESS is low.
 fn apply(
     c: &TrackerConfig,
-    state: &mut State,
+    from: &State,
+    to: &mut State,
     det: &Detection,
     scratch: &mut Vec<Particle>,
 ) -> Outcome {
-    if state.particles.is_empty() {
-        state.collapse = state.initialise(c, det);
+    to.start_from(from);
+    if from.particles.is_empty() {
+        to.collapse = to.initialise(c, det);
         return Outcome::Initialised;
     }
-    let since_s = det.t - state.t;
+    let since_s = det.t - from.t;
     if since_s > c.lost_after_s {
-        state.collapse = state.initialise(c, det);
+        to.collapse = to.initialise(c, det);
         return Outcome::Reinitialised {
             reason: LostReason::NoDetection { since_s },
         };
     }
-    state.predict(c, det.t);
-    match state.weigh(c, det) {
-        Weighed::Ok { ess } => {
-            state.ess = ess;
-            state.collapse = None;
-            let resampled = ess < c.ess_threshold * state.particles.len() as f64;
+    match to.predict_and_weigh(c, &from.particles, det) {
+        (Weighed::Ok { ess, spread }, total) => {
+            to.ess = ess;
+            to.collapse = None;
+            let resampled = ess < c.ess_threshold * to.particles.len() as f64;
             if resampled {
-                state.resample(scratch);
-                state.roughen(c);
+                to.resample(c, total, &spread, scratch);
+            } else {
+                to.normalise(total);
             }
             Outcome::Updated { ess, resampled }
         }
-        Weighed::Collapse { ess } => {
-            state.initialise(c, det);
-            state.collapse = Some(ess);
+        (Weighed::Collapse { ess }, _) => {
+            to.initialise(c, det);
+            to.collapse = Some(ess);
             Outcome::Reinitialised {
                 reason: LostReason::EssCollapse { ess },
             }
