@@ -123,6 +123,7 @@ fn stationary_run(seed: u64) -> (f64, f64) {
     let (tx, ty) = (15.0, 10.0);
     let config = TrackerConfig {
         seed,
+        min_speed: 0.0,
         max_speed: 0.1,
         cruise_speed: 0.0,
         init_speed_sigma: 0.05,
@@ -151,13 +152,13 @@ fn a_stationary_tag_seen_by_one_moving_observer_converges() {
         let (err, spread) = stationary_run(seed);
         eprintln!("stationary seed {seed}: error {err:.2} m, rms radius {spread:.2} m");
         errors.push(err);
-        // measured over seeds 0..5: final errors 2.4-7.3 m, RMS radius 8.9-10.4 m (it starts at
+        // measured over seeds 0..5: final errors 2.2-7.5 m, RMS radius 9.2-12.0 m (it starts at
         // about 200 m: the two wedges out to 300 m)
         assert!(err < 15.0, "seed {seed}: {err} m");
         assert!(spread < 20.0, "seed {seed}: rms radius {spread} m");
     }
     let mean = errors.iter().sum::<f64>() / errors.len() as f64;
-    // measured: mean 5.6 m
+    // measured: mean 5.3 m
     assert!(mean < 10.0, "mean {mean} m");
 }
 
@@ -229,12 +230,13 @@ fn three_observers_track_the_animal_better_than_one() {
         "mean error: 1 observer {m1:.2} m, 3 observers {m3:.2} m, ratio {:.2}",
         m1 / m3
     );
-    // measured over seeds 0..4: one observer 16.6-36.3 m (mean 26.3), three 5.6-7.6 m (mean
-    // 6.5), ratio 4.0; over seeds 0..12: one 10.3-42.6 m (mean 28.2), three 5.6-7.6 m (mean
-    // 6.6), ratio 4.3
+    // measured over seeds 0..4: one observer 12.1-27.9 m (mean 21.0), three 4.1-6.2 m (mean
+    // 5.25), ratio 4.0; over seeds 0..12: one 7.4-53.1 m (mean 24.1), three 4.1-6.9 m (mean
+    // 5.8), ratio 4.2 (before the regularised resampling and the animal-matched motion noise:
+    // three 5.6-7.6 m, mean 6.6). The aim is a ratio of at least 3 and under 5 m.
     assert!(m3 < m1, "3 observers {m3} m vs 1 observer {m1} m");
-    assert!(m1 / m3 > 2.0, "ratio {}", m1 / m3);
-    assert!(m3 < 10.0, "3 observers {m3} m");
+    assert!(m1 / m3 > 3.0, "ratio {}", m1 / m3);
+    assert!(m3 < 6.5, "3 observers {m3} m");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -603,8 +605,8 @@ fn config_errors_carry_the_numbers() {
         .validate(),
         Err(TrackerConfigError::Cruise {
             cruise: 3.0,
-            min: 0.0,
-            max: 1.5
+            min: 0.2,
+            max: 1.2
         })
     );
     assert_eq!(

@@ -79,20 +79,30 @@ fn wrap_near(a: f64) -> f64 {
     }
 }
 
-/// A zero-mean, unit-variance draw from one 64-bit word: the Irwin-Hall sum of its four 16-bit
-/// lanes, centred and scaled. Bell-shaped (excess kurtosis -0.3), bounded at +-sqrt(12) = 3.46
-/// sigma; a random walk of many such steps is Gaussian, and as a regularisation kernel its
-/// shape barely matters. A quarter of the cost of a ziggurat Gaussian (the tests pin its
-/// moments).
-#[inline]
-pub(crate) fn noise(rng: &mut TrackerRng) -> f64 {
-    const LANE: u64 = 0xffff;
-    // 4 lanes uniform on 0..=65535: mean 2 * 65535, variance 4 * (65536^2 - 1) / 12
-    const MEAN: f64 = 131_070.0;
-    const SCALE: f64 = 2.642_960_420_503_891_4e-5; // sqrt(3 / (65536^2 - 1))
+/// Two zero-mean, unit-variance draws from one 64-bit word: each the Irwin-Hall sum of four of
+/// its bytes, centred and scaled. Bell-shaped (excess kurtosis -0.3), bounded at about
+/// +-sqrt(12) = 3.46 sigma, in steps of 0.007 sigma; a random walk of many such steps is
+/// Gaussian, and as a regularisation kernel its shape barely matters. A fraction of the cost of
+/// a ziggurat Gaussian (the tests pin its moments).
+#[inline(always)]
+pub(crate) fn noise2(rng: &mut TrackerRng) -> (f64, f64) {
+    const BYTES: u64 = 0x00ff_00ff_00ff_00ff;
+    const PAIRS: u64 = 0x0000_ffff_0000_ffff;
+    // 4 bytes uniform on 0..=255: mean 4 * 127.5, variance 4 * (256^2 - 1) / 12
+    const MEAN: f64 = 510.0;
+    const SCALE: f64 = 6.766_003_292_373_751e-3; // sqrt(3 / (256^2 - 1))
     let u = rng.next_u64();
-    let s = (u & LANE) + ((u >> 16) & LANE) + ((u >> 32) & LANE) + (u >> 48);
-    (s as f64 - MEAN) * SCALE
+    let t = (u & BYTES) + ((u >> 8) & BYTES);
+    let t = (t & PAIRS) + ((t >> 16) & PAIRS);
+    let lo = (t & 0xffff_ffff) as i64 as f64;
+    let hi = (t >> 32) as i64 as f64;
+    ((lo - MEAN) * SCALE, (hi - MEAN) * SCALE)
+}
+
+/// One draw of [`noise2`] (the other half of the word is dropped).
+#[inline]
+fn noise(rng: &mut TrackerRng) -> f64 {
+    noise2(rng).0
 }
 
 fn uniform(rng: &mut TrackerRng) -> f64 {
@@ -166,9 +176,10 @@ impl Motion {
         }
         let mut sc = (0.0, 1.0);
         for _ in 0..self.steps {
-            p.heading = wrap_near(p.heading + self.turn * noise(rng));
+            let (n1, n2) = noise2(rng);
+            p.heading = wrap_near(p.heading + self.turn * n1);
             let v = p.speed + (c.cruise_speed - p.speed) * self.revert;
-            p.speed = clamp_speed(v + self.jitter * noise(rng), c);
+            p.speed = clamp_speed(v + self.jitter * n2, c);
             sc = fast::sin_cos(p.heading);
             p.x += p.speed * sc.1 * self.h;
             p.y += p.speed * sc.0 * self.h;
@@ -177,7 +188,18 @@ impl Motion {
     }
 }
 
-/// Running sums of one weighing pass.
+/// Buffers the passes reuse from one update to the next.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Scratch {
+    /// The resampled cloud, swapped in.
+    pub particles: Vec<Particle>,
+    /// (cos, sin) of each predicted particle's heading.
+    cos_sin: Vec<[f64; 2]>,
+    /// Each particle's prior weight times its inlier likelihood.
+    inlier: Vec<f64>,
+}
+
+/// Running sums of one weighing.
 #[derive(Debug, Default, Clone, Copy)]
 struct Sums {
     total: f64,
@@ -197,26 +219,46 @@ struct Sums {
 }
 
 impl Sums {
-    #[inline(always)]
-    fn add(&mut self, lik: &Likelihood, p: &mut Particle, sc: (f64, f64)) {
-        let e = lik.eval(p.x, p.y);
-        let wi = p.weight * e.inlier;
-        self.inlier += wi;
-        self.inlier_sq += wi * wi;
-        self.consistent |= e.consistent;
-        let w = p.weight * e.likelihood;
-        p.weight = w;
-        self.total += w;
-        self.total_sq += w * w;
-        let (dx, dy) = (p.x - lik.origin_x(), p.y - lik.origin_y());
-        self.x += w * dx;
-        self.xx += w * dx * dx;
-        self.y += w * dy;
-        self.yy += w * dy * dy;
-        self.v += w * p.speed;
-        self.vv += w * p.speed * p.speed;
-        self.cos += w * sc.1;
-        self.sin += w * sc.0;
+    /// Weighs `particles` by `lik` in short passes (each a small loop body, so the processor
+    /// overlaps many particles): the likelihoods, then the sums, then the moments.
+    fn weigh(
+        lik: &Likelihood,
+        particles: &mut [Particle],
+        cos_sin: &[[f64; 2]],
+        inlier: &mut Vec<f64>,
+    ) -> Sums {
+        inlier.clear();
+        let mut gate = f64::INFINITY;
+        for p in particles.iter_mut() {
+            let e = lik.eval(p.x, p.y);
+            inlier.push(p.weight * e.inlier);
+            p.weight *= e.likelihood;
+            gate = gate.min(e.gate);
+        }
+        let mut sums = Sums {
+            consistent: lik.within_gate(gate),
+            ..Sums::default()
+        };
+        for (p, &wi) in particles.iter().zip(inlier.iter()) {
+            sums.total += p.weight;
+            sums.total_sq += p.weight * p.weight;
+            sums.inlier += wi;
+            sums.inlier_sq += wi * wi;
+        }
+        let (ox, oy) = (lik.origin_x(), lik.origin_y());
+        for (p, cs) in particles.iter().zip(cos_sin) {
+            let w = p.weight;
+            let (dx, dy) = (p.x - ox, p.y - oy);
+            sums.x += w * dx;
+            sums.xx += w * dx * dx;
+            sums.y += w * dy;
+            sums.yy += w * dy * dy;
+            sums.v += w * p.speed;
+            sums.vv += w * p.speed * p.speed;
+            sums.cos += w * cs[0];
+            sums.sin += w * cs[1];
+        }
+        sums
     }
 
     fn finish(&self) -> Weighed {
@@ -329,11 +371,16 @@ impl State {
                     });
                 }
                 let lik = Likelihood::from_config(c, det);
-                let mut sums = Sums::default();
-                for p in &mut self.particles {
-                    let sc = fast::sin_cos(p.heading);
-                    sums.add(&lik, p, sc);
-                }
+                let cos_sin: Vec<[f64; 2]> = self
+                    .particles
+                    .iter()
+                    .map(|p| {
+                        let (s, co) = fast::sin_cos(p.heading);
+                        [co, s]
+                    })
+                    .collect();
+                let mut inlier = Vec::with_capacity(n);
+                let sums = Sums::weigh(&lik, &mut self.particles, &cos_sin, &mut inlier);
                 match sums.finish() {
                     Weighed::Ok { ess, .. } => {
                         self.ess = ess;
@@ -362,21 +409,28 @@ impl State {
         c: &TrackerConfig,
         source: &[Particle],
         det: &Detection,
+        scratch: &mut Scratch,
     ) -> (Weighed, f64) {
         let motion = Motion::new(c, det.t - self.t);
         if det.t > self.t {
             self.t = det.t;
         }
-        let lik = Likelihood::from_config(c, det);
-        let mut sums = Sums::default();
         self.particles.clear();
         self.particles.reserve(source.len());
+        scratch.cos_sin.clear();
         for q in source {
             let mut p = *q;
-            let sc = motion.step(c, &mut p, &mut self.rng);
-            sums.add(&lik, &mut p, sc);
+            let (s, co) = motion.step(c, &mut p, &mut self.rng);
             self.particles.push(p);
+            scratch.cos_sin.push([co, s]);
         }
+        let lik = Likelihood::from_config(c, det);
+        let sums = Sums::weigh(
+            &lik,
+            &mut self.particles,
+            &scratch.cos_sin,
+            &mut scratch.inlier,
+        );
         (sums.finish(), sums.total)
     }
 
@@ -397,8 +451,9 @@ impl State {
         c: &TrackerConfig,
         total: f64,
         spread: &Spread,
-        scratch: &mut Vec<Particle>,
+        scratch: &mut Scratch,
     ) {
+        let scratch = &mut scratch.particles;
         let n = self.particles.len();
         if n == 0 {
             return;
@@ -426,10 +481,12 @@ impl State {
             let p = &ps[i];
             let mut q = Particle { weight, ..*p };
             if h > 0.0 {
-                q.x += sigma[0] * noise(&mut self.rng);
-                q.y += sigma[1] * noise(&mut self.rng);
-                q.heading = wrap_near(q.heading + sigma[2] * noise(&mut self.rng));
-                q.speed = clamp_speed(q.speed + sigma[3] * noise(&mut self.rng), c);
+                let (n1, n2) = noise2(&mut self.rng);
+                let (n3, n4) = noise2(&mut self.rng);
+                q.x += sigma[0] * n1;
+                q.y += sigma[1] * n2;
+                q.heading = wrap_near(q.heading + sigma[2] * n3);
+                q.speed = clamp_speed(q.speed + sigma[3] * n4, c);
             }
             scratch.push(q);
             u += step;
@@ -449,21 +506,24 @@ mod tests {
         let n = 400_000;
         let (mut s1, mut s2, mut s4, mut within1, mut max) = (0.0, 0.0, 0.0, 0, 0.0f64);
         for _ in 0..n {
-            let z = noise(&mut rng);
-            s1 += z;
-            s2 += z * z;
-            s4 += z * z * z * z;
-            within1 += usize::from(z.abs() <= 1.0);
-            max = max.max(z.abs());
+            let (a, b) = noise2(&mut rng);
+            for z in [a, b] {
+                s1 += z;
+                s2 += z * z;
+                s4 += z * z * z * z;
+                within1 += usize::from(z.abs() <= 1.0);
+                max = max.max(z.abs());
+            }
         }
-        let (m, var) = (s1 / n as f64, s2 / n as f64);
-        let kurtosis = s4 / n as f64 / (var * var) - 3.0;
-        let within1 = within1 as f64 / n as f64;
+        let draws = 2.0 * n as f64;
+        let (m, var) = (s1 / draws, s2 / draws);
+        let kurtosis = s4 / draws / (var * var) - 3.0;
+        let within1 = within1 as f64 / draws;
         assert!(m.abs() < 0.005, "mean {m}");
         assert!((var - 1.0).abs() < 0.01, "variance {var}");
-        // Irwin-Hall(4): excess kurtosis -0.3, 66.7 % within 1 sigma (Gaussian: 0, 68.3 %)
+        // Irwin-Hall(4): excess kurtosis -0.3, 66.5 % within 1 sigma (Gaussian: 0, 68.3 %)
         assert!((kurtosis + 0.3).abs() < 0.03, "excess kurtosis {kurtosis}");
-        assert!((within1 - 0.667).abs() < 0.005, "within 1 sigma {within1}");
+        assert!((within1 - 0.665).abs() < 0.005, "within 1 sigma {within1}");
         assert!(max <= 12f64.sqrt(), "max {max}");
     }
 

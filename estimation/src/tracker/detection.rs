@@ -88,8 +88,9 @@ pub(crate) struct Evaluated {
     pub likelihood: f64,
     /// The inlier part alone.
     pub inlier: f64,
-    /// Within the gate.
-    pub consistent: bool,
+    /// The squared error (in sigmas) that the gate checks: the nearer mirror's bearing error,
+    /// or the range error when that is larger.
+    pub gate: f64,
 }
 
 impl Likelihood {
@@ -146,6 +147,12 @@ impl Likelihood {
         self.pose.y
     }
 
+    /// Whether a particle whose [`Evaluated::gate`] is `gate` is consistent with the detection.
+    pub fn within_gate(&self, gate: f64) -> bool {
+        gate <= self.gate2
+    }
+
+    /// No division but atan2's, and only branches that a cloud takes the same way.
     #[inline(always)]
     pub fn eval(&self, x: f64, y: f64) -> Evaluated {
         let dx = x - self.pose.x;
@@ -154,19 +161,19 @@ impl Likelihood {
         let a = wrap_fast(phi - self.bearing) * self.inv_bearing_sigma;
         let b = wrap_fast(phi + self.bearing) * self.inv_bearing_sigma;
         let (a2, b2) = (a * a, b * b);
-        let mut exponent_gate = a2.min(b2) <= self.gate2;
+        let mut gate = a2.min(b2);
         let mut inlier = exp_neg(-0.5 * a2) + exp_neg(-0.5 * b2);
         if let Some(r) = self.range {
-            let e = (r - dx.hypot(dy)) * self.inv_range_sigma;
+            let e = (r - (dx * dx + dy * dy).sqrt()) * self.inv_range_sigma;
             let e2 = e * e;
-            exponent_gate &= e2 <= self.gate2;
+            gate = gate.max(e2);
             inlier *= exp_neg(-0.5 * e2);
         }
         let inlier = inlier * self.inlier_scale;
         Evaluated {
             likelihood: inlier + self.floor,
             inlier,
-            consistent: exponent_gate,
+            gate,
         }
     }
 }

@@ -1,6 +1,6 @@
 //! Polynomial atan2, sin/cos and exp for the filter's inner loops, where libm's full-precision
 //! versions cost most of an update. Errors (pinned by the tests below): atan2 within 1.2e-5 rad,
-//! sin and cos within 1e-7 for angles in [-pi, pi], exp of a non-positive number within 1e-8
+//! sin and cos within 4e-6 for angles in [-pi, pi], exp of a non-positive number within 3.5e-6
 //! relative; far below the sensor's 10 degree resolution
 //! and the motion model's noise. Pure arithmetic, so bit-identical wherever IEEE f64 is.
 
@@ -35,7 +35,7 @@ pub(crate) fn atan2(y: f64, x: f64) -> f64 {
     }
 }
 
-/// (sin a, cos a) for a in [-pi, pi] (Taylor to degree 11 / 12 after folding to [-pi/2, pi/2]);
+/// (sin a, cos a) for a in [-pi, pi] (Taylor to degree 9 / 10 after folding to [-pi/2, pi/2]);
 /// other angles go to libm.
 #[inline]
 pub(crate) fn sin_cos(a: f64) -> (f64, f64) {
@@ -50,24 +50,21 @@ pub(crate) fn sin_cos(a: f64) -> (f64, f64) {
     } else {
         (a, 1.0)
     };
+    // Taylor to degree 9 / 10, Estrin's form (short dependency chains)
     let x2 = x * x;
+    let x4 = x2 * x2;
     let s = x
-        * (1.0
-            + x2 * (-1.0 / 6.0
-                + x2 * (1.0 / 120.0
-                    + x2 * (-1.0 / 5040.0 + x2 * (1.0 / 362_880.0 + x2 * (-1.0 / 39_916_800.0))))));
-    let c = 1.0
-        + x2 * (-0.5
-            + x2 * (1.0 / 24.0
-                + x2 * (-1.0 / 720.0
-                    + x2 * (1.0 / 40_320.0
-                        + x2 * (-1.0 / 3_628_800.0 + x2 * (1.0 / 479_001_600.0))))));
+        * ((1.0 - x2 * (1.0 / 6.0))
+            + x4 * ((1.0 / 120.0 - x2 * (1.0 / 5040.0)) + x4 * (1.0 / 362_880.0)));
+    let c = (1.0 - x2 * 0.5)
+        + x4 * ((1.0 / 24.0 - x2 * (1.0 / 720.0))
+            + x4 * (1.0 / 40_320.0 - x2 * (1.0 / 3_628_800.0)));
     (s, sign * c)
 }
 
 /// exp(x) for x <= 0 (0 below -700; NaN in, NaN out): exp(r) * 2^k with x = k ln 2 + r,
 /// |r| <= ln 2 / 2, k rounded by the 1.5 * 2^52 shift (no conversion, no branch), exp(r) by its
-/// Taylor series to degree 7 in Estrin's form (short dependency chains).
+/// Taylor series to degree 5 in Estrin's form (short dependency chains).
 #[inline]
 pub(crate) fn exp_neg(x: f64) -> f64 {
     if x < -700.0 {
@@ -82,9 +79,7 @@ pub(crate) fn exp_neg(x: f64) -> f64 {
     let k = shifted.to_bits() as i64 - SHIFT.to_bits() as i64;
     let r = x - (shifted - SHIFT) * std::f64::consts::LN_2;
     let r2 = r * r;
-    let p = (1.0 + r)
-        + r2 * (0.5 + r * (1.0 / 6.0))
-        + r2 * r2 * ((1.0 / 24.0 + r * (1.0 / 120.0)) + r2 * (1.0 / 720.0 + r * (1.0 / 5040.0)));
+    let p = (1.0 + r) + r2 * (0.5 + r * (1.0 / 6.0)) + r2 * r2 * (1.0 / 24.0 + r * (1.0 / 120.0));
     // k in [-1010, 0]: 2^k is a normal number
     p * f64::from_bits(((k + 1023) as u64) << 52)
 }
@@ -120,7 +115,7 @@ mod tests {
                 worst = worst.max(((a - b) / b).abs());
             }
         }
-        assert!(worst < 1e-8, "worst relative exp error {worst:e}");
+        assert!(worst < 3.5e-6, "worst relative exp error {worst:e}");
         assert_eq!(exp_neg(-800.0), 0.0);
         assert_eq!(exp_neg(0.0), 1.0);
         assert!(exp_neg(f64::NAN).is_nan());
@@ -134,7 +129,7 @@ mod tests {
             let (s, c) = sin_cos(a);
             worst = worst.max((s - a.sin()).abs()).max((c - a.cos()).abs());
         }
-        assert!(worst < 1e-7, "worst sin/cos error {worst:e}");
+        assert!(worst < 4e-6, "worst sin/cos error {worst:e}");
         let (s, c) = sin_cos(10.0);
         assert_eq!((s, c), 10f64.sin_cos());
     }

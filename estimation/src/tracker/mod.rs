@@ -52,7 +52,7 @@ pub use detection::{
 };
 pub use pose_history::{PoseHistory, PoseRejected, TimedPose};
 
-use cloud::{State, TrackerRng, Weighed};
+use cloud::{Scratch, State, TrackerRng, Weighed};
 
 /// Why the track is lost.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -161,7 +161,7 @@ pub struct Tracker {
     entries: VecDeque<Entry>,
     /// Buffers of pruned snapshots, reused by the next snapshot.
     spare: Vec<State>,
-    scratch: Vec<Particle>,
+    scratch: Scratch,
 }
 
 impl Tracker {
@@ -174,7 +174,7 @@ impl Tracker {
             base_last: None,
             entries: VecDeque::new(),
             spare: Vec::new(),
-            scratch: Vec::with_capacity(config.particles),
+            scratch: Scratch::default(),
             config,
         })
     }
@@ -445,7 +445,7 @@ fn apply(
     from: &State,
     to: &mut State,
     det: &Detection,
-    scratch: &mut Vec<Particle>,
+    scratch: &mut Scratch,
 ) -> Outcome {
     to.start_from(from);
     if from.particles.is_empty() {
@@ -459,7 +459,7 @@ fn apply(
             reason: LostReason::NoDetection { since_s },
         };
     }
-    match to.predict_and_weigh(c, &from.particles, det) {
+    match to.predict_and_weigh(c, &from.particles, det, scratch) {
         (Weighed::Ok { ess, spread }, total) => {
             to.ess = ess;
             to.collapse = None;
