@@ -7,5 +7,8 @@ pub mod run;
 pub mod safety;
 
 pub use self::config::{ExecutiveConfig, ExecutiveConfigError};
-pub use self::core::{ExecutiveCore, FeedTargets, FleetReport, HelmAction, Period};
+pub use self::core::{
+    ExecutiveCore, FeedTargets, FleetReport, HelmAction, HelmState, Period, PeriodScheduler,
+    Trigger,
+};
 pub use self::run::{run, MissionClock, RunError, RunOptions, RunReport};

@@ -1,0 +1,487 @@
+//! Frontseat events into the core, each taken by the state it feeds: the link's status (for the
+//! safety envelope), the decode counters, and navigation (fixes and headings for the estimator).
+
+use std::collections::BTreeMap;
+
+use drivers::frontseat::{Condition, Direction, FrontseatEvent, LinkEvent};
+use drivers::sentence::{Compass, ErrorClass, Gprmc, Mode, NmeaTime, Osi, SafetyError};
+use estimation::geodesy::{Enu, Geodetic, LocalFrame};
+use estimation::heading::compass_to_yaw;
+use estimation::motion::{HeadingSample, MotionEstimator, PositionFix};
+use telemetry::{
+    CompassHeading, EnuFix, FrontseatSentence, LinkCounters, LinkState, LocationFix, LogLevel,
+    Telemetry,
+};
+
+use super::names::{link_state_name, mode_name, safety_error_name};
+use super::{event, ExecutiveCore, RECORD_CADENCE_S};
+use crate::safety::{FixInput, FrontseatStatus};
+
+/// The record name of the frontseat link (counters and link states).
+const LINK: &str = "frontseat";
+
+impl ExecutiveCore {
+    /// A frontseat event at mission time `now`; returns what to log.
+    pub fn on_frontseat(&mut self, now: f64, ev: &FrontseatEvent) -> Vec<Telemetry> {
+        // Each event has records from one of these only, so their order is the event's.
+        let mut out: Vec<Telemetry> = self.frontseat.on_event(now, ev).into_iter().collect();
+        out.extend(self.counters.on_event(now, ev));
+        out.extend(self.nav.on_event(now, ev));
+        if matches!(ev, FrontseatEvent::Disconnected { .. }) {
+            // A new connection knows no command of ours: the next period's is new to it.
+            self.helm.forget_sent();
+        }
+        out
+    }
+}
+
+/// What the safety envelope is told of the frontseat.
+#[derive(Debug, Default)]
+pub(super) struct FrontseatView {
+    link_up: bool,
+    data_fresh: bool,
+    mode: Option<Mode>,
+    safety_error: Option<SafetyError>,
+}
+
+/// Whether `ev` is a sentence that came over the link.
+fn is_sentence(ev: &FrontseatEvent) -> bool {
+    matches!(
+        ev,
+        FrontseatEvent::Osi { .. }
+            | FrontseatEvent::Compass { .. }
+            | FrontseatEvent::Gprmc { .. }
+            | FrontseatEvent::Opi { .. }
+            | FrontseatEvent::Ack { .. }
+    )
+}
+
+impl FrontseatView {
+    /// Takes what `ev` says of the link, the mode and the errors; returns its record, if any.
+    pub(super) fn on_event(&mut self, now: f64, ev: &FrontseatEvent) -> Option<Telemetry> {
+        // The link is up once a sentence comes over it, not at connect: a frontseat that accepts
+        // and closes at once (a dead bridge, a refusing simulator) must not clear "link down".
+        if is_sentence(ev) {
+            self.link_up = true;
+        }
+        let link = |level, message: String| Some(event(now, level, "frontseat.link", message));
+        match ev {
+            FrontseatEvent::Osi { osi, .. } => {
+                self.take_osi(osi);
+                None
+            }
+            FrontseatEvent::Ack { ack, .. } => (!ack.is_ok())
+                .then(|| event(now, LogLevel::Warning, "frontseat.ack", format!("{ack:?}"))),
+            FrontseatEvent::Link(l) => Some(self.on_link(now, l)),
+            FrontseatEvent::Connected { target, .. } => {
+                self.data_fresh = true;
+                link(LogLevel::Info, format!("connected to {target}"))
+            }
+            FrontseatEvent::Disconnected { reason, .. } => {
+                self.link_up = false;
+                link(LogLevel::Warning, format!("disconnected: {reason}"))
+            }
+            FrontseatEvent::Reconnecting {
+                attempt, delay_s, ..
+            } => link(
+                LogLevel::Info,
+                format!("reconnect attempt {attempt} in {delay_s:.1} s"),
+            ),
+            _ => None,
+        }
+    }
+
+    fn take_osi(&mut self, osi: &Osi) {
+        self.mode = Some(osi.mode.clone());
+        self.safety_error = match &osi.error {
+            SafetyError::None => None,
+            other => Some(other.clone()),
+        };
+    }
+
+    fn on_link(&mut self, now: f64, link: &LinkEvent) -> Telemetry {
+        let condition = |level, what: &str, condition: &Condition| {
+            event(
+                now,
+                level,
+                "frontseat.condition",
+                format!("{what}: {condition:?}"),
+            )
+        };
+        match link {
+            LinkEvent::StateChanged { from, to, .. } => Telemetry::LinkState(LinkState {
+                link: LINK.into(),
+                state: link_state_name(to).into(),
+                previous: Some(link_state_name(from).into()),
+                detail: String::new(),
+            }),
+            LinkEvent::ConditionRaised { condition: c, .. } => {
+                if matches!(c, Condition::NoData) {
+                    self.data_fresh = false;
+                }
+                condition(LogLevel::Warning, "raised", c)
+            }
+            LinkEvent::ConditionCleared { condition: c, .. } => {
+                if matches!(c, Condition::NoData) {
+                    self.data_fresh = true;
+                }
+                condition(LogLevel::Info, "cleared", c)
+            }
+        }
+    }
+
+    pub(super) fn status(&self) -> FrontseatStatus {
+        FrontseatStatus {
+            link_up: self.link_up,
+            data_fresh: self.data_fresh,
+            mode_allows_commands: matches!(
+                self.mode,
+                Some(
+                    Mode::Normal
+                        | Mode::ManualPark
+                        | Mode::ManualOverride
+                        | Mode::Servo
+                        | Mode::Mission
+                )
+            ),
+            mode: self.mode.as_ref().map(mode_name).unwrap_or_default(),
+            safety_error: self.safety_error.as_ref().map(safety_error_name),
+        }
+    }
+}
+
+/// Lines received from the frontseat (every decode error among them) and the decode errors by
+/// class, since the start; logged when they changed, every [`RECORD_CADENCE_S`].
+#[derive(Debug)]
+pub(super) struct FrontseatCounters {
+    lines: u64,
+    errors: BTreeMap<ErrorClass, u64>,
+    logged_t: f64,
+    changed: bool,
+}
+
+impl Default for FrontseatCounters {
+    fn default() -> Self {
+        FrontseatCounters {
+            lines: 0,
+            errors: ErrorClass::ALL.iter().map(|&c| (c, 0)).collect(),
+            logged_t: f64::NEG_INFINITY,
+            // The zeros are logged at the first period.
+            changed: true,
+        }
+    }
+}
+
+impl FrontseatCounters {
+    /// Counts `ev`; returns the record of a line or the event of a decode error.
+    pub(super) fn on_event(&mut self, now: f64, ev: &FrontseatEvent) -> Option<Telemetry> {
+        match ev {
+            FrontseatEvent::Line {
+                direction, line, ..
+            } => {
+                if matches!(direction, Direction::In) {
+                    self.lines += 1;
+                    self.changed = true;
+                }
+                Some(Telemetry::FrontseatSentence(FrontseatSentence {
+                    direction: match direction {
+                        Direction::In => telemetry::Direction::Rx,
+                        Direction::Out => telemetry::Direction::Tx,
+                    },
+                    text: line.clone(),
+                }))
+            }
+            FrontseatEvent::DecodeError { error, .. } => {
+                *self.errors.entry(error.class()).or_default() += 1;
+                self.changed = true;
+                let message = error.to_string();
+                Some(event(now, LogLevel::Warning, "frontseat.decode", message))
+            }
+            _ => None,
+        }
+    }
+
+    /// The counters stage: their record when they changed and the cadence is up.
+    pub(super) fn cadence(&mut self, now: f64) -> Option<Telemetry> {
+        if !(self.changed && now - self.logged_t >= RECORD_CADENCE_S) {
+            return None;
+        }
+        self.logged_t = now;
+        self.changed = false;
+        let counts = std::iter::once(("lines", self.lines))
+            .chain(self.errors.iter().map(|(c, &n)| (c.as_str(), n)))
+            .map(|(k, n)| (k.to_string(), n))
+            .collect();
+        Some(Telemetry::LinkCounters(LinkCounters {
+            link: LINK.into(),
+            counts,
+        }))
+    }
+}
+
+/// Where a fix came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum FixSource {
+    /// `$OSI`, which repeats the last fix.
+    Osi,
+    /// `$GPRMC`, with its own time.
+    Gprmc,
+}
+
+impl FixSource {
+    fn name(self) -> &'static str {
+        match self {
+            FixSource::Osi => "osi",
+            FixSource::Gprmc => "gprmc",
+        }
+    }
+}
+
+/// The last `$GPRMC` fix taken: a repeat of it (same place, same time) is not a new fix.
+#[derive(Debug, Clone, Copy)]
+struct RmcKey {
+    lat_deg: f64,
+    lon_deg: f64,
+    time: Option<NmeaTime>,
+}
+
+impl RmcKey {
+    fn same(&self, other: &RmcKey) -> bool {
+        let bits = |t: &Option<NmeaTime>| t.map(|t| (t.hour, t.minute, t.second.to_bits()));
+        self.lat_deg == other.lat_deg
+            && self.lon_deg == other.lon_deg
+            && bits(&self.time) == bits(&other.time)
+    }
+}
+
+/// The navigation inputs: the ENU frame, the estimator and what it was last given.
+pub(super) struct Navigation {
+    pub(super) frame: Option<LocalFrame>,
+    pub(super) estimator: Box<dyn MotionEstimator>,
+    pub(super) declination_deg: f64,
+    pub(super) fix: Option<FixInput>,
+    pub(super) heading_t: Option<f64>,
+    pub(super) fixes_rejected: u64,
+    last_rmc: Option<RmcKey>,
+    fix_latency_s: f64,
+}
+
+impl Navigation {
+    pub(super) fn new(
+        frame: Option<LocalFrame>,
+        estimator: Box<dyn MotionEstimator>,
+        fix_latency_s: f64,
+    ) -> Self {
+        Navigation {
+            frame,
+            estimator,
+            declination_deg: 0.0,
+            fix: None,
+            heading_t: None,
+            fixes_rejected: 0,
+            last_rmc: None,
+            fix_latency_s,
+        }
+    }
+
+    /// Takes the fix, heading or declination in `ev`; returns what to log.
+    pub(super) fn on_event(&mut self, now: f64, ev: &FrontseatEvent) -> Vec<Telemetry> {
+        let mut out = Vec::new();
+        match ev {
+            FrontseatEvent::Osi { osi, .. } => self.on_osi(now, osi, &mut out),
+            FrontseatEvent::Gprmc { gprmc, .. } => self.on_gprmc(now, gprmc, &mut out),
+            FrontseatEvent::Compass { compass, .. } => self.on_compass(now, compass, &mut out),
+            _ => {}
+        }
+        out
+    }
+
+    fn on_osi(&mut self, now: f64, osi: &Osi, out: &mut Vec<Telemetry>) {
+        if let Some(d) = osi.declination_deg {
+            self.declination_deg = d;
+        }
+        // $OSI repeats the last fix; use it only until a $GPRMC (with its own time) is seen.
+        let changed = self
+            .fix
+            .is_none_or(|f| f.lat_deg != osi.lat_deg || f.lon_deg != osi.lon_deg);
+        if self.last_rmc.is_none() && changed {
+            self.take_fix(now, osi.lat_deg, osi.lon_deg, FixSource::Osi, out);
+        }
+    }
+
+    fn on_gprmc(&mut self, now: f64, gprmc: &Gprmc, out: &mut Vec<Telemetry>) {
+        let (true, Some(lat_deg), Some(lon_deg)) = (gprmc.valid, gprmc.lat_deg, gprmc.lon_deg)
+        else {
+            return;
+        };
+        let key = RmcKey {
+            lat_deg,
+            lon_deg,
+            time: gprmc.time,
+        };
+        if self.last_rmc.is_none_or(|last| !last.same(&key)) {
+            self.last_rmc = Some(key);
+            self.take_fix(now, lat_deg, lon_deg, FixSource::Gprmc, out);
+        }
+    }
+
+    fn on_compass(&mut self, now: f64, compass: &Compass, out: &mut Vec<Telemetry>) {
+        let yaw = compass_to_yaw(compass.heading_deg, self.declination_deg);
+        self.heading_t = Some(now);
+        if let Err(e) = self.estimator.on_heading(HeadingSample { t: now, yaw }) {
+            out.push(event(
+                now,
+                LogLevel::Warning,
+                "estimator.heading",
+                e.to_string(),
+            ));
+        }
+        out.push(Telemetry::CompassHeading(CompassHeading {
+            t: now,
+            compass_deg: compass.heading_deg,
+            declination_deg: self.declination_deg,
+            yaw,
+        }));
+    }
+
+    fn take_fix(
+        &mut self,
+        now: f64,
+        lat: f64,
+        lon: f64,
+        source: FixSource,
+        out: &mut Vec<Telemetry>,
+    ) {
+        let t = now - self.fix_latency_s;
+        out.push(Telemetry::LocationFix(LocationFix::new(t, lat, lon, 0.0)));
+        let Some(enu) = self.to_enu(now, lat, lon, out) else {
+            return;
+        };
+        let accepted = match self.estimator.on_fix(PositionFix {
+            t,
+            x: enu.e,
+            y: enu.n,
+        }) {
+            Ok(()) => true,
+            Err(e) => {
+                self.fixes_rejected += 1;
+                out.push(event(
+                    now,
+                    LogLevel::Warning,
+                    "estimator.fix",
+                    e.to_string(),
+                ));
+                false
+            }
+        };
+        if accepted {
+            self.fix = Some(FixInput {
+                t,
+                lat_deg: lat,
+                lon_deg: lon,
+            });
+        }
+        out.push(Telemetry::EnuFix(EnuFix {
+            t,
+            x: enu.e,
+            y: enu.n,
+            z: enu.u,
+            source: source.name().into(),
+            accepted,
+        }));
+    }
+
+    /// The fix in the ENU frame, taking the frame's origin from it if there is none yet.
+    fn to_enu(&mut self, now: f64, lat: f64, lon: f64, out: &mut Vec<Telemetry>) -> Option<Enu> {
+        let geo = Geodetic::new(lat, lon, 0.0);
+        if self.frame.is_none() {
+            match LocalFrame::from_first_fix(&geo) {
+                Ok(frame) => {
+                    out.push(event(
+                        now,
+                        LogLevel::Info,
+                        "origin",
+                        format!("ENU origin taken from the first fix: lat {lat:.7}, lon {lon:.7}"),
+                    ));
+                    self.frame = Some(frame);
+                }
+                Err(e) => out.push(event(now, LogLevel::Warning, "origin", e.to_string())),
+            }
+        }
+        self.frame.as_ref().map(|frame| frame.to_enu(&geo))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn decode_error(t: f64) -> FrontseatEvent {
+        let error = drivers::sentence::Sentence::parse("$OSD,C,G,Y,S,D*00\r\n").expect_err("bad");
+        FrontseatEvent::DecodeError { t, error }
+    }
+
+    #[test]
+    fn counters_start_with_every_class_at_zero_and_log_on_a_cadence() {
+        let mut c = FrontseatCounters::default();
+        let Some(Telemetry::LinkCounters(first)) = c.cadence(0.0) else {
+            panic!("the zeros are logged first");
+        };
+        assert_eq!(first.counts.len(), 1 + ErrorClass::ALL.len());
+        assert!(first.counts.values().all(|&n| n == 0));
+        assert!(c.cadence(20.0).is_none(), "unchanged");
+        c.on_event(21.0, &decode_error(21.0));
+        assert!(c.cadence(25.0).is_some(), "changed, 25 s after the last");
+        c.on_event(26.0, &decode_error(26.0));
+        assert!(c.cadence(30.0).is_none(), "changed, but 5 s after the last");
+        let Some(Telemetry::LinkCounters(again)) = c.cadence(35.0) else {
+            panic!("due at 35 s");
+        };
+        assert_eq!(again.counts["bad_checksum"], 2);
+    }
+
+    #[test]
+    fn only_received_lines_are_counted() {
+        let mut c = FrontseatCounters::default();
+        let line = |direction| FrontseatEvent::Line {
+            t: 0.0,
+            direction,
+            line: "$OMS".into(),
+        };
+        assert!(c.on_event(0.0, &line(Direction::Out)).is_some());
+        assert!(c.on_event(0.0, &line(Direction::In)).is_some());
+        assert_eq!(c.lines, 1);
+    }
+
+    #[test]
+    fn the_link_is_up_on_a_sentence_not_on_connect() {
+        let mut v = FrontseatView::default();
+        let connected = FrontseatEvent::Connected {
+            t: 0.0,
+            target: "tcp".into(),
+        };
+        v.on_event(0.0, &connected);
+        let s = v.status();
+        assert!(!s.link_up && s.data_fresh && !s.mode_allows_commands);
+        assert_eq!(s.mode, "");
+    }
+
+    #[test]
+    fn a_repeated_rmc_is_the_same_fix_a_new_time_is_not() {
+        let at = |second| RmcKey {
+            lat_deg: 40.0,
+            lon_deg: -74.0,
+            time: Some(NmeaTime {
+                hour: 1,
+                minute: 2,
+                second,
+            }),
+        };
+        assert!(at(3.0).same(&at(3.0)));
+        assert!(!at(3.0).same(&at(3.5)));
+        assert!(!at(3.0).same(&RmcKey {
+            time: None,
+            ..at(3.0)
+        }));
+    }
+}

@@ -1,0 +1,299 @@
+//! The control, helm and fuse stages: the agent's (v, omega) mapped to the configured helm
+//! sentence, overridden by the safety verdict, and the command the estimator is told of.
+
+use drivers::frontseat::HelmCommand;
+use drivers::sentence::{Omp, Oms};
+use estimation::heading::yaw_to_compass;
+use estimation::motion::MotionEstimator;
+use mission::agent::{AgentOutput, OwnState};
+
+use super::perception::Motion;
+use super::HelmAction;
+use crate::config::{CommandMode, ExecutiveConfig};
+use crate::safety::{SafeCommand, Verdict};
+
+/// Knots per metre per second.
+const KNOTS_PER_MPS: f64 = 1.943_844_5;
+
+/// The pitch fins' byte when `$OMP` steers in yaw only: neutral.
+const PITCH_NEUTRAL: u8 = 0x80;
+
+/// Who has the helm after a period.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum HelmState {
+    /// Nothing commanded: the frontseat's own mission has the helm.
+    #[default]
+    Released,
+    /// The controller's command, which the estimator is told of.
+    Controller,
+    /// The safety envelope's command instead of the controller's.
+    SafeCommand,
+}
+
+impl HelmState {
+    pub fn name(self) -> &'static str {
+        match self {
+            HelmState::Released => "released",
+            HelmState::Controller => "controller",
+            HelmState::SafeCommand => "safe_command",
+        }
+    }
+
+    /// Whether a command is held (the controller's or a safe one).
+    pub fn is_commanding(self) -> bool {
+        !matches!(self, HelmState::Released)
+    }
+}
+
+/// The control stage's output: the agent's step on the vehicle it saw.
+pub(super) struct Controlled {
+    pub(super) own: OwnState,
+    pub(super) out: AgentOutput,
+}
+
+pub(super) struct HelmInput<'a> {
+    pub(super) exec: &'a ExecutiveConfig,
+    pub(super) declination_deg: f64,
+    /// None: no estimate, so no control this period.
+    pub(super) control: Option<&'a Controlled>,
+    pub(super) verdict: &'a Verdict,
+}
+
+/// The helm stage's output.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct HelmDecision {
+    pub(super) action: HelmAction,
+    pub(super) state: HelmState,
+    /// The (v, omega) the actuators reach with the controller's command (none without control).
+    pub(super) reachable: Option<Motion>,
+}
+
+/// The helm stage: the controller's command mapped to the helm, unless the verdict says release
+/// or a safe command; released without control.
+pub(super) fn decide(input: &HelmInput) -> HelmDecision {
+    let Some(control) = input.control else {
+        return HelmDecision {
+            action: HelmAction::Release,
+            state: HelmState::Released,
+            reachable: None,
+        };
+    };
+    let asked = Motion {
+        v: control.out.v,
+        omega: control.out.omega,
+    };
+    let mapped = helm_command(input.exec, input.declination_deg, &control.own, asked);
+    let (action, state) = match input.verdict {
+        Verdict::Command => (HelmAction::Hold(mapped.command), HelmState::Controller),
+        Verdict::Release => (HelmAction::Release, HelmState::Released),
+        Verdict::SafeCommand(c) => (
+            HelmAction::Hold(safe_command(input.exec.command.timeout_s, c)),
+            HelmState::SafeCommand,
+        ),
+    };
+    HelmDecision {
+        action,
+        state,
+        reachable: Some(mapped.reachable),
+    }
+}
+
+/// A helm sentence and the motion it gives.
+struct Mapped {
+    command: HelmCommand,
+    reachable: Motion,
+}
+
+/// (v, omega) as the configured helm sentence, and the (v, omega) the actuators will reach
+/// with it: the speed of the motor byte and the turn rate of the fin byte at that speed
+/// (`$OMP`), or the speed and the turn rate clamped to what the fins can do (`$OMS`).
+fn helm_command(exec: &ExecutiveConfig, declination_deg: f64, own: &OwnState, m: Motion) -> Mapped {
+    let c = &exec.command;
+    let map = &exec.actuator;
+    match c.mode {
+        CommandMode::Omp => {
+            let motor = map.motor_for(m.v);
+            let fin = map.fin_for(motor, m.omega);
+            let command = HelmCommand::Primitive(Omp {
+                yaw_top: fin,
+                yaw_bottom: fin,
+                pitch_left: PITCH_NEUTRAL,
+                pitch_right: PITCH_NEUTRAL,
+                motor,
+                timeout_s: c.timeout_s,
+            });
+            let reachable = Motion {
+                v: map.speed(motor),
+                omega: map.turn_rate(motor, fin),
+            };
+            Mapped { command, reachable }
+        }
+        CommandMode::Oms => {
+            let v = m.v.max(0.0);
+            let limit = map.turn.max_turn_rate(v);
+            let omega = if m.omega.is_finite() {
+                m.omega.clamp(-limit, limit)
+            } else {
+                0.0
+            };
+            let heading = own.pose.theta + omega * c.heading_lead_s;
+            let command = HelmCommand::Servo(Oms {
+                heading_deg: yaw_to_compass(heading, declination_deg),
+                depth_ft: c.depth_ft,
+                max_pitch_deg: c.max_pitch_deg,
+                speed_kn: v * KNOTS_PER_MPS,
+                timeout_s: c.timeout_s,
+            });
+            let reachable = Motion { v, omega };
+            Mapped { command, reachable }
+        }
+    }
+}
+
+fn safe_command(timeout_s: u32, c: &SafeCommand) -> HelmCommand {
+    match *c {
+        SafeCommand::HeadingSpeed {
+            heading_deg,
+            depth_ft,
+            max_pitch_deg,
+            speed_kn,
+        } => HelmCommand::Servo(Oms {
+            heading_deg,
+            depth_ft,
+            max_pitch_deg,
+            speed_kn,
+            timeout_s,
+        }),
+        SafeCommand::Actuators {
+            yaw_top,
+            yaw_bottom,
+            pitch_left,
+            pitch_right,
+            motor,
+        } => HelmCommand::Primitive(Omp {
+            yaw_top,
+            yaw_bottom,
+            pitch_left,
+            pitch_right,
+            motor,
+            timeout_s,
+        }),
+    }
+}
+
+/// What the estimator is told of the helm this period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum EstimatorCommand {
+    /// Our command, as the actuators will carry it out.
+    Ours(Motion),
+    /// Ours no more: v and omega go back to random walks.
+    Forget,
+    /// Nothing new.
+    Unchanged,
+}
+
+/// The fuse stage. The estimator's command model (and lag compensation) must see what the
+/// actuators can do, not what the controller asked: an unreachable omega predicts a turn that
+/// never happens.
+pub(super) fn fuse(previous: HelmState, decision: &HelmDecision) -> EstimatorCommand {
+    match (decision.state, decision.reachable) {
+        (HelmState::Controller, Some(m)) => EstimatorCommand::Ours(m),
+        _ if previous == HelmState::Controller => EstimatorCommand::Forget,
+        _ => EstimatorCommand::Unchanged,
+    }
+}
+
+impl EstimatorCommand {
+    pub(super) fn tell(self, now: f64, estimator: &mut dyn MotionEstimator) {
+        match self {
+            EstimatorCommand::Ours(m) => estimator.on_command(now, m.v, m.omega),
+            EstimatorCommand::Forget => estimator.on_command(now, f64::NAN, f64::NAN),
+            EstimatorCommand::Unchanged => {}
+        }
+    }
+}
+
+/// The helm as last decided and as last given to the frontseat.
+#[derive(Debug, Default)]
+pub(super) struct HelmTrack {
+    pub(super) state: HelmState,
+    /// What the frontseat was last given on this connection.
+    sent: Option<HelmAction>,
+}
+
+impl HelmTrack {
+    /// Takes this period's decision; whether its action is new to the frontseat.
+    pub(super) fn settle(&mut self, decision: &HelmDecision) -> bool {
+        self.state = decision.state;
+        let changed = self.sent != Some(decision.action);
+        self.sent = Some(decision.action);
+        changed
+    }
+
+    pub(super) fn forget_sent(&mut self) {
+        self.sent = None;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn decision(state: HelmState) -> HelmDecision {
+        HelmDecision {
+            action: HelmAction::Release,
+            state,
+            reachable: Some(Motion { v: 1.0, omega: 0.1 }),
+        }
+    }
+
+    #[test]
+    fn the_estimator_is_told_of_our_commands_and_when_they_stop() {
+        use HelmState::*;
+        let ours = EstimatorCommand::Ours(Motion { v: 1.0, omega: 0.1 });
+        assert_eq!(fuse(Released, &decision(Controller)), ours);
+        assert_eq!(fuse(Controller, &decision(Controller)), ours);
+        assert_eq!(
+            fuse(Controller, &decision(SafeCommand)),
+            EstimatorCommand::Forget
+        );
+        assert_eq!(
+            fuse(Controller, &decision(Released)),
+            EstimatorCommand::Forget
+        );
+        assert_eq!(
+            fuse(SafeCommand, &decision(Released)),
+            EstimatorCommand::Unchanged
+        );
+        assert_eq!(
+            fuse(Released, &decision(Released)),
+            EstimatorCommand::Unchanged
+        );
+    }
+
+    #[test]
+    fn an_action_is_new_once_per_connection() {
+        let mut track = HelmTrack::default();
+        let release = decision(HelmState::Released);
+        assert!(track.settle(&release), "nothing given yet");
+        assert!(!track.settle(&release), "the same again");
+        track.forget_sent();
+        assert!(track.settle(&release), "a new connection");
+        assert!(!track.state.is_commanding());
+    }
+
+    #[test]
+    fn without_control_the_helm_is_released() {
+        let exec: ExecutiveConfig = toml::from_str("").expect("defaults");
+        let d = decide(&HelmInput {
+            exec: &exec,
+            declination_deg: 0.0,
+            control: None,
+            verdict: &Verdict::Command,
+        });
+        assert_eq!(
+            (d.action, d.state, d.reachable),
+            (HelmAction::Release, HelmState::Released, None)
+        );
+    }
+}

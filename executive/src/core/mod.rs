@@ -1,0 +1,302 @@
+//! The executive's pure core: frontseat data, peer reports and target sets in; helm commands,
+//! fleet reports and log records out. No tokio, no clock: `now` is mission seconds, given.
+//!
+//! A control period is a pipeline of named stages ([`ExecutiveCore::period`]); each stage owns
+//! its slice of the state and lives in the submodule of its group.
+
+mod frontseat;
+mod helm;
+mod names;
+mod perception;
+mod report;
+mod scheduler;
+mod targets;
+mod verdict;
+
+use std::collections::BTreeMap;
+
+use drivers::frontseat::HelmCommand;
+use estimation::geodesy::LocalFrame;
+use serde::{Deserialize, Serialize};
+
+use crate::config::ExecutiveConfig;
+use crate::safety::SafetyEnvelope;
+use mission::agent::{MissionState, VehicleAgent};
+use mission::config::{Facts, MissionConfig};
+use mission::targets::Target;
+use telemetry::{LogEvent, LogLevel, Telemetry};
+
+use self::frontseat::{FrontseatCounters, FrontseatView, Navigation};
+use self::helm::{Controlled, HelmInput, HelmTrack};
+use self::perception::{EstimateInput, VirtualPeer, VirtualsInput};
+use self::report::{ReportCadence, ReportInput};
+use self::targets::TargetTrack;
+use self::verdict::SafetyView;
+
+pub use self::helm::HelmState;
+pub use self::names::{guard_name, link_state_name, mode_name, safety_error_name};
+pub use self::report::peer_record;
+pub use self::scheduler::{PeriodScheduler, Trigger};
+
+/// Least mission seconds between two records of something unchanged that is logged on a cadence
+/// (the frontseat's counters, the target set in use), like the shell's counters interval.
+pub const RECORD_CADENCE_S: f64 = 10.0;
+
+/// What one vehicle tells the others over the fleet link, each report period.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FleetReport {
+    pub id: u32,
+    /// Mission time of the pose (s).
+    pub t: f64,
+    pub x: f64,
+    pub y: f64,
+    pub yaw: f64,
+    pub v: f64,
+    pub omega: f64,
+    pub cluster: Option<usize>,
+    pub order: Option<usize>,
+    pub state: MissionState,
+}
+
+/// A target set from the shore station's feed (ENU, the mission's frame).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FeedTargets {
+    /// Time of validity (s).
+    pub t: f64,
+    pub targets: Vec<Target>,
+}
+
+/// What the helm should do this period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum HelmAction {
+    Hold(HelmCommand),
+    Release,
+}
+
+/// One control period's result.
+#[derive(Debug, Clone)]
+pub struct Period {
+    pub helm: HelmAction,
+    /// Whether `helm` differs from what was last given to the frontseat (or the link dropped
+    /// since): only then does the shell send it.
+    pub helm_changed: bool,
+    /// This vehicle's report for the fleet (absent until it has an estimate).
+    pub report: Option<FleetReport>,
+    /// The report to send on the fleet link now, at its rate (its record is in `records`).
+    pub send_report: Option<FleetReport>,
+    /// Everything to log, in order.
+    pub records: Vec<Telemetry>,
+}
+
+/// Why the executive cannot start.
+#[derive(Debug, thiserror::Error)]
+pub enum CoreError {
+    #[error("vehicle {id} is not in the mission (known: {known:?})")]
+    UnknownVehicle { id: u32, known: Vec<u32> },
+    #[error("{0}")]
+    Config(String),
+}
+
+/// Who this executive is and what it was configured with; fixed for the run.
+struct Identity {
+    me: u32,
+    dt: f64,
+    start_t: f64,
+    exec: ExecutiveConfig,
+}
+
+/// The executive of one vehicle.
+pub struct ExecutiveCore {
+    id: Identity,
+    agent: VehicleAgent,
+    nav: Navigation,
+    frontseat: FrontseatView,
+    counters: FrontseatCounters,
+    targets: TargetTrack,
+    peers: BTreeMap<u32, FleetReport>,
+    virtuals: Vec<VirtualPeer>,
+    safety: Option<SafetyEnvelope>,
+    helm: HelmTrack,
+    reports: ReportCadence,
+}
+
+fn event(t: f64, level: LogLevel, name: &str, message: impl Into<String>) -> Telemetry {
+    Telemetry::LogEvent(LogEvent::new(t, level, name, message))
+}
+
+fn config_error(e: impl std::fmt::Display) -> CoreError {
+    CoreError::Config(e.to_string())
+}
+
+impl ExecutiveCore {
+    /// The executive of vehicle `me` for a checked mission, starting at mission time `t0`.
+    pub fn new(
+        mission: &MissionConfig,
+        facts: &Facts,
+        exec: &ExecutiveConfig,
+        me: u32,
+        t0: f64,
+    ) -> Result<Self, CoreError> {
+        let agents = facts.agents(mission);
+        let Some(index) = agents.iter().position(|a| a.id == me) else {
+            let known = agents.iter().map(|a| a.id).collect();
+            return Err(CoreError::UnknownVehicle { id: me, known });
+        };
+        let mut agent = agents[index].clone();
+        agent.config.turn_rate_speed = exec.turn_rate_speed;
+        let virtuals = perception::virtual_peers(&agents, facts, &exec.virtual_ids(), me);
+        let frame = exec
+            .origin
+            .map(LocalFrame::new)
+            .transpose()
+            .map_err(config_error)?;
+        let estimator = exec.estimator.build().map_err(config_error)?;
+        let safety = exec
+            .safety
+            .clone()
+            .map(SafetyEnvelope::new)
+            .transpose()
+            .map_err(config_error)?;
+        Ok(ExecutiveCore {
+            id: Identity {
+                me,
+                dt: mission.control.dt,
+                start_t: t0,
+                exec: exec.clone(),
+            },
+            agent,
+            nav: Navigation::new(frame, estimator, exec.fix_latency_s),
+            frontseat: FrontseatView::default(),
+            counters: FrontseatCounters::default(),
+            targets: TargetTrack::configured(mission, facts, t0),
+            peers: BTreeMap::new(),
+            virtuals,
+            safety,
+            helm: HelmTrack::default(),
+            reports: ReportCadence::new(exec.fleet_link(me).map(|fc| 1.0 / fc.rate_hz.max(1e-3))),
+        })
+    }
+
+    pub fn id(&self) -> u32 {
+        self.id.me
+    }
+
+    /// The ENU frame, once known.
+    pub fn frame(&self) -> Option<&LocalFrame> {
+        self.nav.frame.as_ref()
+    }
+
+    pub fn state(&self) -> MissionState {
+        self.agent.state()
+    }
+
+    /// Who had the helm after the last period.
+    pub fn helm_state(&self) -> HelmState {
+        self.helm.state
+    }
+
+    /// Whether the last period commanded the helm.
+    pub fn is_commanding(&self) -> bool {
+        self.helm.state.is_commanding()
+    }
+
+    /// Fix outliers the estimator refused so far.
+    pub fn fixes_rejected(&self) -> u64 {
+        self.nav.fixes_rejected
+    }
+
+    /// A peer's report (from the fleet link) at mission time `now`.
+    pub fn on_peer_report(&mut self, _now: f64, report: FleetReport) -> Vec<Telemetry> {
+        if report.id == self.id.me {
+            return Vec::new();
+        }
+        self.peers.insert(report.id, report);
+        vec![peer_record(&report, telemetry::Direction::Rx, false)]
+    }
+
+    /// A target set from the shore station's feed; replaces the configured targets. Its
+    /// targets are where they were at `feed.t` and move from there by eq. 27 (their v, theta,
+    /// omega), like the configured ones; a `t` after `now` or not finite is taken as `now`.
+    pub fn on_target_set(&mut self, now: f64, feed: FeedTargets) -> Vec<Telemetry> {
+        vec![self.targets.take_feed(now, self.id.dt, feed)]
+    }
+
+    /// One control period at mission time `now`: the stages in order, each on its own state.
+    pub fn period(&mut self, now: f64) -> Period {
+        let lag = self.id.exec.lag_compensation_s;
+        let mut records = Vec::new();
+        records.extend(self.counters.cadence(now));
+        records.extend(self.targets.advance(now));
+        let targets = self.targets.set();
+        let mut estimate = perception::estimate(
+            self.nav.estimator.as_ref(),
+            &EstimateInput {
+                now,
+                lag,
+                estimator: perception::estimator_name(&self.id.exec),
+            },
+        );
+        records.append(&mut estimate.records);
+        let mut peers = perception::peer_view(&self.peers, now, lag);
+        // What the others see of us (reports, virtual peers) is the pose now.
+        let own_peer = estimate
+            .present
+            .and_then(|own| perception::agent_peer(&self.agent, own.pose, now));
+        let mut stepped = perception::step_virtuals(
+            &mut self.virtuals,
+            &VirtualsInput {
+                dt: self.id.dt,
+                now,
+                lag,
+                own: own_peer,
+                targets,
+            },
+        );
+        records.append(&mut stepped.records);
+        peers.append(&mut stepped.seen);
+        let mut checked = verdict::check(
+            self.safety.as_mut(),
+            &SafetyView {
+                now,
+                elapsed_s: now - self.id.start_t,
+                fix: self.nav.fix,
+                heading_t: self.nav.heading_t,
+                own_enu: estimate.ahead.map(|own| [own.pose.x, own.pose.y]),
+                targets,
+                reports: &self.peers,
+                frontseat: self.frontseat.status(),
+            },
+        );
+        records.append(&mut checked.records);
+        let control = estimate.ahead.map(|own| Controlled {
+            own,
+            out: self.agent.step(now, &own, &peers, targets),
+        });
+        let decision = helm::decide(&HelmInput {
+            exec: &self.id.exec,
+            declination_deg: self.nav.declination_deg,
+            control: control.as_ref(),
+            verdict: &checked.verdict,
+        });
+        helm::fuse(self.helm.state, &decision).tell(now, self.nav.estimator.as_mut());
+        let helm_changed = self.helm.settle(&decision);
+        let mut reported = report::report(
+            &mut self.reports,
+            &ReportInput {
+                me: self.id.me,
+                now,
+                control: control.as_ref(),
+                decision: &decision,
+                present: estimate.present,
+            },
+        );
+        records.append(&mut reported.records);
+        Period {
+            helm: decision.action,
+            helm_changed,
+            report: reported.report,
+            send_report: reported.send,
+            records,
+        }
+    }
+}
