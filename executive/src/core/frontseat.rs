@@ -354,7 +354,7 @@ impl Navigation {
     ) {
         let t = now - self.fix_latency_s;
         out.push(Telemetry::LocationFix(LocationFix::new(t, lat, lon, 0.0)));
-        let Some(enu) = self.to_enu(now, lat, lon, out) else {
+        let Some(enu) = self.enu_of(now, lat, lon, out) else {
             return;
         };
         let accepted = match self.estimator.on_fix(PositionFix {
@@ -392,7 +392,7 @@ impl Navigation {
     }
 
     /// The fix in the ENU frame, taking the frame's origin from it if there is none yet.
-    fn to_enu(&mut self, now: f64, lat: f64, lon: f64, out: &mut Vec<Telemetry>) -> Option<Enu> {
+    fn enu_of(&mut self, now: f64, lat: f64, lon: f64, out: &mut Vec<Telemetry>) -> Option<Enu> {
         let geo = Geodetic::new(lat, lon, 0.0);
         if self.frame.is_none() {
             match LocalFrame::from_first_fix(&geo) {

@@ -1,0 +1,327 @@
+//! The fleet link and the target feed of a run: their receive loops forward accepted payloads
+//! and the link's counters, throttled, to the shell.
+
+use drivers::fleet::{
+    boot_epoch_now, Accepted, Dropped, FleetConfig, FleetLink, FleetRx, FleetTx, RxCounters,
+};
+use tokio::sync::mpsc;
+use tokio::task::JoinHandle;
+
+use super::{MissionClock, RunError};
+use crate::config::ExecutiveConfig;
+use crate::core::{FeedTargets, FleetReport};
+use telemetry::{LinkCounters, Telemetry};
+
+/// Least mission time between two counters records of one link, so a flood of refused datagrams
+/// cannot flood the log.
+pub(super) const COUNTERS_INTERVAL_S: f64 = 1.0;
+
+/// The shell's ends of the links.
+pub(super) struct Links {
+    pub(super) peers: mpsc::Receiver<FleetReport>,
+    pub(super) feed: mpsc::Receiver<FeedTargets>,
+    pub(super) counters: mpsc::Receiver<Telemetry>,
+    /// This vehicle's reports go out here (none without a fleet link).
+    pub(super) fleet_tx: Option<FleetTx>,
+    receivers: Vec<JoinHandle<()>>,
+}
+
+impl Links {
+    /// Binds the fleet link and the target feed that `exec` configures for vehicle `me`.
+    pub(super) async fn start(
+        exec: &ExecutiveConfig,
+        me: u32,
+        clock: MissionClock,
+    ) -> Result<Links, RunError> {
+        let (peer_tx, peers) = mpsc::channel::<FleetReport>(1024);
+        let (feed_tx, feed) = mpsc::channel::<FeedTargets>(16);
+        let (counters_tx, counters) = mpsc::channel::<Telemetry>(64);
+        let mut fleet_tx = None;
+        let mut receivers = Vec::new();
+        if let Some(fc) = exec.fleet_link(me) {
+            let (tx, rx) = bind_fleet::<FleetReport>(&fc, me).await?;
+            fleet_tx = Some(tx);
+            let forward = forward_accepted(rx, clock, peer_tx, counters_tx.clone(), "fleet");
+            receivers.push(tokio::spawn(forward));
+        }
+        if let Some(fc) = &exec.target_feed {
+            let (_tx, rx) = bind_fleet::<FeedTargets>(fc, me).await?;
+            let forward = forward_accepted(rx, clock, feed_tx, counters_tx, "targets");
+            receivers.push(tokio::spawn(forward));
+        }
+        Ok(Links {
+            peers,
+            feed,
+            counters,
+            fleet_tx,
+            receivers,
+        })
+    }
+
+    pub(super) fn stop(self) {
+        for r in self.receivers {
+            r.abort();
+        }
+    }
+}
+
+async fn bind_fleet<T>(config: &FleetConfig, me: u32) -> Result<(FleetTx, FleetRx<T>), RunError> {
+    let key = config
+        .load_key()
+        .map_err(|e| RunError::Fleet(e.to_string()))?;
+    let link = FleetLink::bind(config, me, boot_epoch_now(), &key)
+        .await
+        .map_err(|e| RunError::Fleet(e.to_string()))?;
+    Ok(link.split())
+}
+
+fn counters_record(link: &str, c: &RxCounters) -> Telemetry {
+    Telemetry::LinkCounters(LinkCounters {
+        link: link.into(),
+        counts: c.named().into_iter().map(|(k, v)| (k.into(), v)).collect(),
+    })
+}
+
+/// When a link's counters are logged: when a datagram changed them, refused ones included, at
+/// most every [`COUNTERS_INTERVAL_S`]; a change held back is logged when the interval is up.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct CountersThrottle {
+    logged: RxCounters,
+    logged_t: f64,
+}
+
+impl CountersThrottle {
+    pub(super) fn new(start: RxCounters) -> Self {
+        CountersThrottle {
+            logged: start,
+            logged_t: f64::NEG_INFINITY,
+        }
+    }
+
+    /// Mission seconds until a held-back change is due (none: nothing held back).
+    pub(super) fn wait_s(&self, current: &RxCounters, now: f64) -> Option<f64> {
+        (*current != self.logged).then_some(self.logged_t + COUNTERS_INTERVAL_S - now)
+    }
+
+    /// The counters to log at `now`, if they changed and the interval is up.
+    pub(super) fn take(&mut self, current: RxCounters, now: f64) -> Option<RxCounters> {
+        let due = current != self.logged && now - self.logged_t >= COUNTERS_INTERVAL_S;
+        due.then(|| {
+            self.logged = current;
+            self.logged_t = now;
+            current
+        })
+    }
+}
+
+type Received<T> = std::io::Result<(std::net::SocketAddr, Result<Accepted<T>, Dropped>)>;
+
+/// The payload of an accepted datagram; a refusal or a failed receive is traced.
+fn accepted<T>(received: Received<T>, link: &str) -> Option<T> {
+    match received {
+        Ok((_, Ok(a))) => Some(a.datagram.payload),
+        Ok((from, Err(dropped))) => {
+            tracing::debug!(%from, %dropped, "{link} datagram dropped");
+            None
+        }
+        Err(e) => {
+            tracing::warn!(error = %e, "{link} receive failed");
+            None
+        }
+    }
+}
+
+/// A receive loop: forwards each accepted payload to `out` and `link`'s counters to `counters`
+/// as [`CountersThrottle`] says (waiting for the next accepted datagram would hide refusals
+/// after the last accepted one).
+pub(super) async fn forward_accepted<T: serde::de::DeserializeOwned>(
+    mut rx: FleetRx<T>,
+    clock: MissionClock,
+    out: mpsc::Sender<T>,
+    counters: mpsc::Sender<Telemetry>,
+    link: &'static str,
+) {
+    let mut throttle = CountersThrottle::new(rx.counters());
+    loop {
+        let received = match throttle.wait_s(&rx.counters(), clock.now()) {
+            // A change is held back: wait for a datagram only until it is due (recv is
+            // cancel-safe: a datagram is judged only once it has been read).
+            Some(wait_s) => tokio::time::timeout(clock.wall(wait_s), rx.recv_one(|| clock.now()))
+                .await
+                .ok(),
+            None => Some(rx.recv_one(|| clock.now()).await),
+        };
+        // None: timed out, the held-back change is due.
+        if let Some(payload) = received.and_then(|r| accepted(r, link)) {
+            if out.send(payload).await.is_err() {
+                break;
+            }
+        }
+        if let Some(c) = throttle.take(rx.counters(), clock.now()) {
+            if counters.send(counters_record(link, &c)).await.is_err() {
+                break;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use drivers::fleet::{FleetKey, Sender};
+    use std::time::{Duration, SystemTime};
+
+    const KEY: &[u8] = b"run-test-key-0123456789abcdef0123456789";
+
+    fn forged(n: u64) -> RxCounters {
+        RxCounters {
+            forged: n,
+            ..RxCounters::default()
+        }
+    }
+
+    /// The throttle on its own: the first change at once, a flood's rest held back to the end
+    /// of the interval and then logged in full.
+    #[test]
+    fn the_throttle_logs_a_change_at_once_then_at_most_every_interval() {
+        let mut t = CountersThrottle::new(RxCounters::default());
+        assert_eq!(
+            t.wait_s(&RxCounters::default(), 0.0),
+            None,
+            "nothing held back"
+        );
+        assert_eq!(t.take(RxCounters::default(), 0.0), None, "unchanged");
+        assert_eq!(t.take(forged(1), 5.0), Some(forged(1)));
+        let mut logged = Vec::new();
+        for k in 2..=50 {
+            let now = 5.0 + k as f64 * 0.001;
+            assert!(t.wait_s(&forged(k), now).is_some_and(|w| w > 0.0));
+            logged.extend(t.take(forged(k), now));
+        }
+        assert!(logged.is_empty(), "the flood is held back: {logged:?}");
+        assert_eq!(t.wait_s(&forged(50), 6.0), Some(0.0));
+        assert_eq!(t.take(forged(50), 6.0), Some(forged(50)));
+        assert_eq!(t.wait_s(&forged(50), 6.0), None);
+    }
+
+    /// A target feed on loopback running `forward_accepted` at time scale 10 (its 1 s counters
+    /// interval is 0.1 s of wall time).
+    struct Forwarder {
+        address: std::net::SocketAddr,
+        out_rx: mpsc::Receiver<FeedTargets>,
+        counters_rx: mpsc::Receiver<Telemetry>,
+        clock: MissionClock,
+        task: tokio::task::JoinHandle<()>,
+    }
+
+    async fn forwarder(key: &FleetKey) -> Forwarder {
+        let config: FleetConfig = toml::from_str(
+            "bind = \"127.0.0.1:0\"\nrate_hz = 1.0\nkey_env = \"UNUSED\"\nmax_age_s = 1000.0\n",
+        )
+        .unwrap();
+        let link = FleetLink::bind(&config, 0, 1, key).await.unwrap();
+        let address = link.local_addr().unwrap();
+        let (_tx, rx) = link.split::<FeedTargets>();
+        let (out_tx, out_rx) = mpsc::channel(4);
+        let (counters_tx, counters_rx) = mpsc::channel(64);
+        let clock = MissionClock::new(SystemTime::now(), 10.0);
+        let task = tokio::spawn(forward_accepted(rx, clock, out_tx, counters_tx, "targets"));
+        Forwarder {
+            address,
+            out_rx,
+            counters_rx,
+            clock,
+            task,
+        }
+    }
+
+    /// A refused datagram after the last accepted one reaches the counters channel (within the
+    /// interval) though no datagram follows it; the accepted payload is forwarded.
+    #[tokio::test]
+    async fn refusals_after_the_last_accepted_datagram_are_reported() {
+        let key = FleetKey::new(KEY.to_vec()).unwrap();
+        let Forwarder {
+            address,
+            mut out_rx,
+            mut counters_rx,
+            clock,
+            task,
+        } = forwarder(&key).await;
+
+        let socket = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+        let payload = FeedTargets {
+            t: 0.0,
+            targets: vec![mission::targets::Target::at(45.0, 30.0)],
+        };
+        let mut shore = Sender::new(100, 1, &key);
+        let good = shore.encode(clock.now(), &payload).unwrap();
+        let other = FleetKey::new(b"another-key-0123456789abcdef0123456789".to_vec()).unwrap();
+        let forged = Sender::new(100, 1, &other)
+            .encode(clock.now(), &payload)
+            .unwrap();
+        let within = Duration::from_secs(5);
+        let counts = |r: Telemetry| match r {
+            Telemetry::LinkCounters(c) => (c.link, c.counts["accepted"], c.counts["forged"]),
+            other => panic!("not a counters record: {other:?}"),
+        };
+
+        socket.send_to(&good, address).await.unwrap();
+        let got = tokio::time::timeout(within, out_rx.recv()).await.unwrap();
+        assert_eq!(got, Some(payload));
+        let r = tokio::time::timeout(within, counters_rx.recv())
+            .await
+            .unwrap();
+        assert_eq!(counts(r.unwrap()), ("targets".to_string(), 1, 0));
+
+        socket.send_to(&forged, address).await.unwrap();
+        let r = tokio::time::timeout(within, counters_rx.recv())
+            .await
+            .unwrap();
+        assert_eq!(counts(r.unwrap()), ("targets".to_string(), 1, 1));
+        task.abort();
+    }
+
+    /// A flood of refused datagrams is logged at most every COUNTERS_INTERVAL_S, and the last
+    /// change is logged when the interval is up even though no datagram follows it.
+    #[tokio::test]
+    async fn a_flood_of_refusals_is_logged_at_most_every_interval_and_in_full() {
+        let Forwarder {
+            address,
+            mut counters_rx,
+            clock,
+            task,
+            ..
+        } = forwarder(&FleetKey::new(KEY.to_vec()).unwrap()).await;
+
+        let socket = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+        let other = FleetKey::new(b"another-key-0123456789abcdef0123456789".to_vec()).unwrap();
+        let mut forger = Sender::new(100, 1, &other);
+        let payload = FeedTargets {
+            t: 0.0,
+            targets: vec![],
+        };
+        let flood = 50u64;
+        for _ in 0..flood {
+            let bytes = forger.encode(clock.now(), &payload).unwrap();
+            socket.send_to(&bytes, address).await.unwrap();
+        }
+        let mut forged = Vec::new();
+        while let Ok(Some(Telemetry::LinkCounters(c))) =
+            tokio::time::timeout(Duration::from_millis(500), counters_rx.recv()).await
+        {
+            forged.push(c.counts["forged"]);
+            if c.counts["forged"] == flood {
+                break;
+            }
+        }
+        task.abort();
+        assert_eq!(forged.last(), Some(&flood), "{forged:?}");
+        // 50 datagrams in a few ms of wall time: the first and the held-back rest, or one
+        // more record if the flood spans an interval on a loaded machine.
+        assert!(
+            forged.len() <= 3,
+            "{} records for {flood}: {forged:?}",
+            forged.len()
+        );
+    }
+}

@@ -1,0 +1,460 @@
+//! The async shell of the executive: it owns the frontseat task, the fleet and target-feed
+//! sockets, the period timer and the log writer, and moves their bytes and times into the core.
+//! It decides nothing the core can: the core says when the helm changed and when a report is
+//! due, and the [`PeriodScheduler`] when a period runs.
+
+mod links;
+mod log;
+
+use std::future::Future;
+use std::path::PathBuf;
+use std::time::{Duration, SystemTime};
+
+use drivers::frontseat::{Direction, FrontseatClient, FrontseatConfig, FrontseatEvent};
+use tokio::time::Instant;
+
+use self::links::Links;
+use self::log::{LogSetup, Logger};
+use crate::config::ExecutiveConfig;
+use crate::core::{ExecutiveCore, FeedTargets, FleetReport, HelmAction, PeriodScheduler};
+use mission::config::MissionConfig;
+use telemetry::write::{GeoOrigin, LogSummary};
+use telemetry::Telemetry;
+
+/// How one run is started.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// The mission's vehicle id this executive drives.
+    pub vehicle: u32,
+    /// Mission seconds per wall second (match `circum uvc-sim --time-scale`).
+    pub time_scale: f64,
+    /// Stop after this many mission seconds (default: the mission's duration).
+    pub duration: Option<f64>,
+    /// Log directory (default: the config's).
+    pub log_dir: Option<PathBuf>,
+    /// The mission file's text, stored in the log.
+    pub config_text: String,
+    /// Mission time zero as wall-clock time; executives that exchange reports share it.
+    pub epoch: SystemTime,
+}
+
+/// What a finished run did.
+#[derive(Debug, Clone)]
+pub struct RunReport {
+    pub log: LogSummary,
+    pub periods: u64,
+    /// Mission time at the end (s).
+    pub end_time: f64,
+    /// Periods whose computation took longer than the period.
+    pub overruns: u64,
+    /// Wall seconds from a frontseat answer (`$OSI`) arriving to the command computed from it
+    /// being written (first `MAX_LATENCY_SAMPLES` new commands).
+    pub answer_to_command_s: Vec<f64>,
+}
+
+/// Latency samples kept by a run (bounded, so a long mission's memory stays flat).
+pub const MAX_LATENCY_SAMPLES: usize = 100_000;
+
+/// Why a run could not start or had to end.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error("mission: {0}")]
+    Mission(String),
+    #[error("the mission file has no [executive] table")]
+    NoExecutive,
+    #[error("executive: {0}")]
+    Executive(#[from] crate::ExecutiveConfigError),
+    #[error("executive core: {0}")]
+    Core(#[from] crate::core::CoreError),
+    #[error("fleet link: {0}")]
+    Fleet(String),
+    #[error("log: {0}")]
+    Log(#[from] telemetry::write::LogError),
+    #[error("--time-scale {0} must be finite and > 0")]
+    TimeScale(f64),
+}
+
+/// Mission time from a shared wall-clock epoch, at a time scale.
+#[derive(Debug, Clone, Copy)]
+pub struct MissionClock {
+    epoch: SystemTime,
+    scale: f64,
+}
+
+impl MissionClock {
+    pub fn new(epoch: SystemTime, scale: f64) -> Self {
+        MissionClock { epoch, scale }
+    }
+    /// Mission seconds now (negative before the epoch).
+    pub fn now(&self) -> f64 {
+        let wall = match SystemTime::now().duration_since(self.epoch) {
+            Ok(d) => d.as_secs_f64(),
+            Err(e) => -e.duration().as_secs_f64(),
+        };
+        wall * self.scale
+    }
+    /// Wall time for `mission_s` mission seconds.
+    pub fn wall(&self, mission_s: f64) -> Duration {
+        Duration::from_secs_f64((mission_s / self.scale).max(0.0))
+    }
+}
+
+/// The frontseat link runs on wall time: at time scale N every duration it keeps is N times shorter,
+/// and the held command is re-sent N times sooner (its timeout is in mission seconds).
+pub fn scale_frontseat(mut c: FrontseatConfig, scale: f64) -> FrontseatConfig {
+    let l = &mut c.link;
+    l.poll_period_s /= scale;
+    l.no_data_timeout_s /= scale;
+    l.resend_fraction /= scale;
+    l.min_command_interval_s /= scale;
+    c.reconnect_initial_s /= scale;
+    c.reconnect_max_s /= scale;
+    c.silence_reconnect_s = c.silence_reconnect_s.map(|s| s / scale);
+    c
+}
+
+/// What a run is started with, checked.
+struct Setup {
+    me: u32,
+    scale: f64,
+    exec: ExecutiveConfig,
+    frontseat: FrontseatConfig,
+    clock: MissionClock,
+    /// Mission time at the start.
+    t0: f64,
+    duration: f64,
+    dt: f64,
+}
+
+/// A checked start and the core it starts (apart: the core is not `Sync`, so no borrow of it
+/// may be held across an await).
+struct Checked {
+    setup: Setup,
+    core: ExecutiveCore,
+}
+
+impl Setup {
+    fn check(
+        mission: &MissionConfig,
+        exec: &ExecutiveConfig,
+        options: &RunOptions,
+    ) -> Result<Checked, RunError> {
+        let scale = options.time_scale;
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(RunError::TimeScale(scale));
+        }
+        let ids: Vec<u32> = mission.vehicles.iter().map(|v| v.id).collect();
+        exec.validate(&ids)?;
+        let me = options.vehicle;
+        let frontseat = exec
+            .vehicle(me)?
+            .frontseat
+            .clone()
+            .ok_or(crate::ExecutiveConfigError::NoFrontseat { id: me })?;
+        let facts = mission
+            .check()
+            .map_err(|e| RunError::Mission(e.to_string()))?;
+        let clock = MissionClock::new(options.epoch, scale);
+        let t0 = clock.now();
+        let core = ExecutiveCore::new(mission, &facts, exec, me, t0)?;
+        let setup = Setup {
+            me,
+            scale,
+            exec: exec.clone(),
+            frontseat,
+            clock,
+            t0,
+            duration: options.duration.unwrap_or(mission.duration),
+            dt: mission.control.dt,
+        };
+        Ok(Checked { setup, core })
+    }
+
+    /// The log task, told of the start.
+    async fn start_log(&self, options: &RunOptions) -> Logger {
+        let mut config = self.exec.log.clone();
+        if let Some(dir) = &options.log_dir {
+            config.dir = dir.clone();
+        }
+        config.flush_interval_s *= self.scale;
+        let origin = self.exec.origin.map(|o| GeoOrigin {
+            lat_deg: o.lat_deg,
+            lon_deg: o.lon_deg,
+            alt_m: o.alt_m,
+        });
+        let logger = Logger::start(LogSetup {
+            config,
+            vehicle: self.me.to_string(),
+            config_text: options.config_text.clone(),
+            origin,
+            clock: self.clock,
+        });
+        let (me, scale, dt, duration) = (self.me, self.scale, self.dt, self.duration);
+        let message = format!(
+            "vehicle {me} starting; time scale {scale}, period {dt} s, duration {duration} s"
+        );
+        logger.event(self.t0, message).await;
+        logger
+    }
+
+    /// The frontseat task. A period runs on the answer to the poll, so the poll runs at the
+    /// control period: a slower poll would stretch the periods the gains and virtual peers assume.
+    async fn start_frontseat(&self, log: &Logger) -> FrontseatClient {
+        let mut config = self.frontseat.clone();
+        if config.link.poll_period_s != self.dt {
+            let message = format!(
+                "frontseat poll period {} s set to the control period {} s",
+                config.link.poll_period_s, self.dt
+            );
+            log.event(self.t0, message).await;
+            config.link.poll_period_s = self.dt;
+        }
+        FrontseatClient::spawn(scale_frontseat(config, self.scale), Instant::now())
+    }
+}
+
+/// Wall seconds from a frontseat answer to the command computed from it being written.
+#[derive(Debug, Default)]
+struct LatencyProbe {
+    /// Link time of the answer whose command is not written yet.
+    pending: Option<f64>,
+    samples: Vec<f64>,
+}
+
+impl LatencyProbe {
+    fn on_frontseat(&mut self, ev: &FrontseatEvent) {
+        let FrontseatEvent::Line {
+            t,
+            direction: Direction::Out,
+            line,
+        } = ev
+        else {
+            return;
+        };
+        if !(line.starts_with("$OMP") || line.starts_with("$OMS")) {
+            return;
+        }
+        if let Some(a) = self.pending.take() {
+            if self.samples.len() < MAX_LATENCY_SAMPLES {
+                self.samples.push(t - a);
+            }
+        }
+    }
+}
+
+/// What woke the main loop.
+enum Wake {
+    Shutdown,
+    Frontseat(Option<FrontseatEvent>),
+    Peer(FleetReport),
+    Feed(FeedTargets),
+    Counters(Telemetry),
+    Timer,
+}
+
+/// A period to run, and the link time of the answer it acts on (none for the fallback).
+struct Due {
+    answer_t: Option<f64>,
+}
+
+/// A running executive: the core and everything the shell moves its inputs and outputs with.
+struct Shell {
+    core: ExecutiveCore,
+    clock: MissionClock,
+    t0: f64,
+    duration: f64,
+    log: Logger,
+    frontseat: FrontseatClient,
+    links: Links,
+    scheduler: PeriodScheduler,
+    /// Monotonic time zero of the scheduler.
+    started: Instant,
+    /// When the mission's duration is up, on the same clock.
+    end_at: Instant,
+    period_wall: Duration,
+    periods: u64,
+    overruns: u64,
+    latency: LatencyProbe,
+}
+
+impl Shell {
+    /// Runs until the mission ends; why it ended.
+    async fn main_loop(&mut self, shutdown: impl Future<Output = ()>) -> &'static str {
+        tokio::pin!(shutdown);
+        loop {
+            let due = match self.wait(&mut shutdown).await {
+                Wake::Shutdown => return "shutdown requested",
+                Wake::Frontseat(None) => return "frontseat task ended",
+                Wake::Frontseat(Some(ev)) => self.on_frontseat(ev).await,
+                Wake::Peer(report) => {
+                    let now = self.clock.now();
+                    let records = self.core.on_peer_report(now, report);
+                    self.log.records(now, records).await;
+                    None
+                }
+                Wake::Feed(feed) => {
+                    let now = self.clock.now();
+                    let records = self.core.on_target_set(now, feed);
+                    self.log.records(now, records).await;
+                    None
+                }
+                Wake::Counters(record) => {
+                    self.log.record(self.clock.now(), record).await;
+                    None
+                }
+                Wake::Timer => {
+                    let now = self.started.elapsed();
+                    let fallback = self.scheduler.handle_timeout(now);
+                    fallback.map(|_| Due { answer_t: None })
+                }
+            };
+            if self.clock.now() - self.t0 >= self.duration {
+                return "mission duration reached";
+            }
+            if let Some(due) = due {
+                if let Err(reason) = self.period(due).await {
+                    return reason;
+                }
+            }
+        }
+    }
+
+    /// Sleeps until an input comes or the scheduler's timeout (or the mission's end) is up.
+    async fn wait(&mut self, shutdown: &mut (impl Future<Output = ()> + Unpin)) -> Wake {
+        let fallback = self.started + self.scheduler.poll_timeout().unwrap_or_default();
+        // Once passed, the end is checked at each wake; a past deadline would spin.
+        let deadline = if self.end_at > Instant::now() {
+            fallback.min(self.end_at)
+        } else {
+            fallback
+        };
+        let links = &mut self.links;
+        tokio::select! {
+            _ = shutdown => Wake::Shutdown,
+            ev = self.frontseat.next_event() => Wake::Frontseat(ev),
+            Some(report) = links.peers.recv() => Wake::Peer(report),
+            Some(feed) = links.feed.recv() => Wake::Feed(feed),
+            Some(record) = links.counters.recv() => Wake::Counters(record),
+            _ = tokio::time::sleep_until(deadline) => Wake::Timer,
+        }
+    }
+
+    async fn on_frontseat(&mut self, ev: FrontseatEvent) -> Option<Due> {
+        let now = self.clock.now();
+        let records = self.core.on_frontseat(now, &ev);
+        self.log.records(now, records).await;
+        let origin = self.core.frame().map(|f| f.origin());
+        self.log.origin(origin).await;
+        self.latency.on_frontseat(&ev);
+        match ev {
+            FrontseatEvent::Osi { t, .. } => {
+                let answer = self.scheduler.on_answer(self.started.elapsed());
+                answer.map(|_| Due { answer_t: Some(t) })
+            }
+            _ => None,
+        }
+    }
+
+    /// One period: the core's, timed; its helm to the frontseat when it changed, its records to
+    /// the log, its report to the fleet when due. Err: the frontseat task ended.
+    async fn period(&mut self, due: Due) -> Result<(), &'static str> {
+        let now = self.clock.now();
+        let started = std::time::Instant::now();
+        let mut period = self.core.period(now);
+        let compute = started.elapsed();
+        if compute > self.period_wall {
+            self.overruns += 1;
+        }
+        self.periods += 1;
+        for r in &mut period.records {
+            if let Telemetry::ControlState(c) = r {
+                c.compute_us = compute.as_secs_f64() * 1e6;
+            }
+        }
+        if period.helm_changed {
+            let sent = match period.helm {
+                HelmAction::Hold(c) => self.frontseat.hold(c).await,
+                HelmAction::Release => self.frontseat.release().await,
+            };
+            if sent.is_err() {
+                return Err("frontseat task ended");
+            }
+            if matches!(period.helm, HelmAction::Hold(_)) {
+                self.latency.pending = due.answer_t;
+            }
+        }
+        self.log.records(now, period.records).await;
+        if let (Some(tx), Some(report)) = (self.links.fleet_tx.as_mut(), period.send_report) {
+            if let Err(e) = tx.send(now, &report).await {
+                tracing::warn!(error = %e, "fleet report not sent");
+            }
+        }
+        Ok(())
+    }
+
+    /// Stops commanding first (the frontseat's own mission takes over), drains what the link
+    /// still reports, and closes the log.
+    async fn shut_down(mut self, end_reason: &str) -> Result<RunReport, RunError> {
+        let end = self.clock.now();
+        let _ = self.frontseat.release().await;
+        let periods = self.periods;
+        let message =
+            format!("stopping: {end_reason}; commanding released after {periods} periods");
+        self.log.event(end, message).await;
+        // Let the release go out, then drain what the link still reports.
+        let drain_until = Instant::now() + SHUTDOWN_DRAIN;
+        while let Ok(Some(ev)) =
+            tokio::time::timeout_at(drain_until, self.frontseat.next_event()).await
+        {
+            let now = self.clock.now();
+            let records = self.core.on_frontseat(now, &ev);
+            self.log.records(now, records).await;
+        }
+        self.frontseat.shutdown().await;
+        self.links.stop();
+        Ok(RunReport {
+            log: self.log.finish().await?,
+            periods,
+            end_time: end,
+            overruns: self.overruns,
+            answer_to_command_s: self.latency.samples,
+        })
+    }
+}
+
+/// Wall time the shell still listens to the frontseat after releasing it.
+const SHUTDOWN_DRAIN: Duration = Duration::from_millis(200);
+
+/// Runs vehicle `options.vehicle`'s mission until its duration ends or `shutdown` resolves;
+/// then stops commanding and closes the log (with its index).
+pub async fn run(
+    mission: &MissionConfig,
+    exec: &ExecutiveConfig,
+    options: RunOptions,
+    shutdown: impl Future<Output = ()>,
+) -> Result<RunReport, RunError> {
+    let Checked { setup, core } = Setup::check(mission, exec, &options)?;
+    let log = setup.start_log(&options).await;
+    let frontseat = setup.start_frontseat(&log).await;
+    let links = Links::start(&setup.exec, setup.me, setup.clock).await?;
+    let clock = setup.clock;
+    let started = Instant::now();
+    let mut shell = Shell {
+        end_at: started + clock.wall(setup.t0 + setup.duration - clock.now()),
+        period_wall: clock.wall(setup.dt),
+        scheduler: PeriodScheduler::new(clock.wall(setup.dt)),
+        core,
+        clock,
+        t0: setup.t0,
+        duration: setup.duration,
+        log,
+        frontseat,
+        links,
+        started,
+        periods: 0,
+        overruns: 0,
+        latency: LatencyProbe::default(),
+    };
+    let end_reason = shell.main_loop(shutdown).await;
+    shell.shut_down(end_reason).await
+}
