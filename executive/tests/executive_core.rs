@@ -302,3 +302,73 @@ fn feed_targets_move_from_their_time_of_validity_and_are_logged_every_10_s() {
         ]
     );
 }
+
+/// The decisions the shell used to make: the helm is new to the frontseat only when it changed
+/// or the link dropped since it was given, and a report goes out at the fleet rate (never
+/// without a fleet link).
+#[test]
+fn the_core_says_when_the_helm_changed_and_when_a_report_is_due() {
+    let mission = MissionConfig::from_toml_str(LAB).expect("lab config");
+    let facts = mission.check().expect("checks");
+    let exec = executive::ExecutiveConfig::from_mission(&mission)
+        .expect("valid [executive]")
+        .expect("[executive]");
+    let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    let first = core.period(0.0);
+    assert_eq!(
+        (first.helm, first.helm_changed),
+        (HelmAction::Release, true)
+    );
+    let again = core.period(0.5);
+    assert_eq!(
+        (again.helm, again.helm_changed),
+        (HelmAction::Release, false)
+    );
+    let mut changes = Vec::new();
+    for k in 1..8 {
+        let t = k as f64;
+        for ev in answer(t, 0.0, 0.5 * t, std::f64::consts::FRAC_PI_2) {
+            core.on_frontseat(t, &ev);
+        }
+        let p = core.period(t);
+        assert!(p.send_report.is_none(), "no fleet link");
+        assert!(!core.helm_state().is_commanding() || matches!(p.helm, HelmAction::Hold(_)));
+        changes.push(p.helm_changed);
+    }
+    assert!(core.is_commanding(), "commanding after 7 answers");
+    assert!(changes.contains(&true), "the first command is new");
+    core.on_frontseat(
+        7.5,
+        &FrontseatEvent::Disconnected {
+            t: 7.5,
+            reason: "end of stream".into(),
+        },
+    );
+    for ev in answer(8.0, 0.0, 4.0, std::f64::consts::FRAC_PI_2) {
+        core.on_frontseat(8.0, &ev);
+    }
+    assert!(core.period(8.0).helm_changed, "new to the new connection");
+
+    let demo = include_str!("../../configs/demo.toml");
+    let mission = MissionConfig::from_toml_str(demo).expect("demo config");
+    let facts = mission.check().expect("checks");
+    let exec = executive::ExecutiveConfig::from_mission(&mission)
+        .expect("valid [executive]")
+        .expect("[executive]");
+    let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    let sent: Vec<f64> = (0..12)
+        .filter_map(|k| {
+            let t = k as f64 * 0.25;
+            for ev in answer(t, 0.0, 0.0, 0.0) {
+                core.on_frontseat(t, &ev);
+            }
+            core.period(t).send_report.map(|r| r.t)
+        })
+        .collect();
+    assert!(!sent.is_empty(), "reports go out once there is an estimate");
+    // 2 Hz: at least 0.5 s apart.
+    assert!(
+        sent.windows(2).all(|w| w[1] - w[0] >= 0.5 - 1e-9),
+        "{sent:?}"
+    );
+}

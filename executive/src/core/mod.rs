@@ -223,54 +223,17 @@ impl ExecutiveCore {
 
     /// One control period at mission time `now`: the stages in order, each on its own state.
     pub fn period(&mut self, now: f64) -> Period {
-        let lag = self.id.exec.lag_compensation_s;
         let mut records = Vec::new();
         records.extend(self.counters.cadence(now));
         records.extend(self.targets.advance(now));
-        let targets = self.targets.set();
-        let mut estimate = perception::estimate(
-            self.nav.estimator.as_ref(),
-            &EstimateInput {
-                now,
-                lag,
-                estimator: perception::estimator_name(&self.id.exec),
-            },
-        );
-        records.append(&mut estimate.records);
-        let mut peers = perception::peer_view(&self.peers, now, lag);
-        // What the others see of us (reports, virtual peers) is the pose now.
-        let own_peer = estimate
-            .present
-            .and_then(|own| perception::agent_peer(&self.agent, own.pose, now));
-        let mut stepped = perception::step_virtuals(
-            &mut self.virtuals,
-            &VirtualsInput {
-                dt: self.id.dt,
-                now,
-                lag,
-                own: own_peer,
-                targets,
-            },
-        );
-        records.append(&mut stepped.records);
-        peers.append(&mut stepped.seen);
-        let mut checked = verdict::check(
-            self.safety.as_mut(),
-            &SafetyView {
-                now,
-                elapsed_s: now - self.id.start_t,
-                fix: self.nav.fix,
-                heading_t: self.nav.heading_t,
-                own_enu: estimate.ahead.map(|own| [own.pose.x, own.pose.y]),
-                targets,
-                reports: &self.peers,
-                frontseat: self.frontseat.status(),
-            },
-        );
+        let mut seen = self.perceive(now);
+        records.append(&mut seen.records);
+        let mut checked = self.check_safety(now, &seen);
         records.append(&mut checked.records);
-        let control = estimate.ahead.map(|own| Controlled {
+        let targets = self.targets.set();
+        let control = seen.estimate.ahead.map(|own| Controlled {
             own,
-            out: self.agent.step(now, &own, &peers, targets),
+            out: self.agent.step(now, &own, &seen.peers, targets),
         });
         let decision = helm::decide(&HelmInput {
             exec: &self.id.exec,
@@ -280,16 +243,14 @@ impl ExecutiveCore {
         });
         helm::fuse(self.helm.state, &decision).tell(now, self.nav.estimator.as_mut());
         let helm_changed = self.helm.settle(&decision);
-        let mut reported = report::report(
-            &mut self.reports,
-            &ReportInput {
-                me: self.id.me,
-                now,
-                control: control.as_ref(),
-                decision: &decision,
-                present: estimate.present,
-            },
-        );
+        let input = ReportInput {
+            me: self.id.me,
+            now,
+            control: control.as_ref(),
+            decision: &decision,
+            present: seen.estimate.present,
+        };
+        let mut reported = report::report(&mut self.reports, &input);
         records.append(&mut reported.records);
         Period {
             helm: decision.action,
@@ -299,4 +260,59 @@ impl ExecutiveCore {
             records,
         }
     }
+
+    /// The estimate, peer-view and virtuals stages: what the controller sees.
+    fn perceive(&mut self, now: f64) -> Perceived {
+        let lag = self.id.exec.lag_compensation_s;
+        let input = EstimateInput {
+            now,
+            lag,
+            estimator: perception::estimator_name(&self.id.exec),
+        };
+        let mut estimate = perception::estimate(self.nav.estimator.as_ref(), &input);
+        let mut records = std::mem::take(&mut estimate.records);
+        let mut peers = perception::peer_view(&self.peers, now, lag);
+        // What the others see of us (reports, virtual peers) is the pose now.
+        let own = estimate
+            .present
+            .and_then(|own| perception::agent_peer(&self.agent, own.pose, now));
+        let input = VirtualsInput {
+            dt: self.id.dt,
+            now,
+            lag,
+            own,
+            targets: self.targets.set(),
+        };
+        let mut stepped = perception::step_virtuals(&mut self.virtuals, &input);
+        records.append(&mut stepped.records);
+        peers.append(&mut stepped.seen);
+        Perceived {
+            estimate,
+            peers,
+            records,
+        }
+    }
+
+    /// The safety stage on what was perceived.
+    fn check_safety(&mut self, now: f64, seen: &Perceived) -> verdict::Checked {
+        let view = SafetyView {
+            now,
+            elapsed_s: now - self.id.start_t,
+            fix: self.nav.fix,
+            heading_t: self.nav.heading_t,
+            own_enu: seen.estimate.ahead.map(|own| [own.pose.x, own.pose.y]),
+            targets: self.targets.set(),
+            reports: &self.peers,
+            frontseat: self.frontseat.status(),
+        };
+        verdict::check(self.safety.as_mut(), &view)
+    }
+}
+
+/// What the controller sees this period.
+struct Perceived {
+    estimate: perception::Estimate,
+    /// Real peers and virtual ones, carried by the lag.
+    peers: Vec<mission::agent::PeerState>,
+    records: Vec<Telemetry>,
 }
