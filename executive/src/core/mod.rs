@@ -38,8 +38,8 @@ pub use self::names::{guard_name, link_state_name, mode_name, safety_error_name}
 pub use self::report::peer_record;
 pub use self::scheduler::{PeriodScheduler, Trigger};
 
-/// Least mission seconds between two records of something unchanged that is logged on a cadence
-/// (the frontseat's counters, the target set in use), like the shell's counters interval.
+/// The 10 s cadence: the frontseat's counters are logged (when they changed) at most this often,
+/// the target set in use (moved or not) at least this often.
 pub const RECORD_CADENCE_S: f64 = 10.0;
 
 /// What one vehicle tells the others over the fleet link, each report period.
