@@ -1,0 +1,394 @@
+//! The async frontseat task around [`FrontseatLink`]: owns the transport, reconnects with
+//! backoff, feeds the link its bytes and time, writes what it asks, and reports to the executive.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+use futures::{SinkExt, StreamExt};
+use tokio::sync::mpsc;
+use tokio::time::Instant;
+
+use super::config::FrontseatConfig;
+use super::link::{FrontseatLink, HelmCommand, LinkEvent};
+use crate::sentence::{Ack, Compass, Gprmc, Opi, Osi, Sentence, SentenceError};
+use crate::transport::FramedTransport;
+
+/// What the executive sends to the task.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FrontseatCommand {
+    Hold(HelmCommand),
+    Release,
+    Shutdown,
+}
+
+/// Direction of a raw line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Direction {
+    /// From the frontseat.
+    In,
+    /// To the frontseat.
+    Out,
+}
+
+/// What the task reports. `t` is seconds since the task's epoch.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FrontseatEvent {
+    /// Every line in or out, as on the wire without `\r\n` (bad ones too).
+    Line {
+        t: f64,
+        direction: Direction,
+        line: String,
+    },
+    /// A received line that did not decode.
+    DecodeError {
+        t: f64,
+        error: SentenceError,
+    },
+    Osi {
+        t: f64,
+        osi: Osi,
+    },
+    Compass {
+        t: f64,
+        compass: Compass,
+    },
+    Gprmc {
+        t: f64,
+        gprmc: Gprmc,
+    },
+    Opi {
+        t: f64,
+        opi: Opi,
+    },
+    Ack {
+        t: f64,
+        ack: Ack,
+    },
+    /// State changes and conditions raised or cleared.
+    Link(LinkEvent),
+    Connected {
+        t: f64,
+        target: String,
+    },
+    Disconnected {
+        t: f64,
+        reason: String,
+    },
+    /// The next connection attempt, `attempt` (1-based) after `delay_s`.
+    Reconnecting {
+        t: f64,
+        attempt: u32,
+        delay_s: f64,
+    },
+}
+
+/// Sends events without ever blocking the link; counts what a full channel drops.
+#[derive(Debug, Clone)]
+pub struct EventSink {
+    tx: mpsc::Sender<FrontseatEvent>,
+    dropped: Arc<AtomicU64>,
+}
+
+impl EventSink {
+    pub fn new(tx: mpsc::Sender<FrontseatEvent>) -> Self {
+        EventSink {
+            tx,
+            dropped: Arc::new(AtomicU64::new(0)),
+        }
+    }
+    fn send(&self, event: FrontseatEvent) {
+        if let Err(mpsc::error::TrySendError::Full(_)) = self.tx.try_send(event) {
+            if self.dropped.fetch_add(1, Ordering::Relaxed) == 0 {
+                tracing::warn!("frontseat event channel full: dropping events");
+            }
+        }
+    }
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+}
+
+/// The executive's handle on a running frontseat task.
+#[derive(Debug)]
+pub struct FrontseatClient {
+    commands: mpsc::Sender<FrontseatCommand>,
+    events: mpsc::Receiver<FrontseatEvent>,
+    dropped: Arc<AtomicU64>,
+    task: tokio::task::JoinHandle<()>,
+}
+
+/// The task has ended (shut down or panicked).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("the frontseat task has ended")]
+pub struct TaskEnded;
+
+impl FrontseatClient {
+    /// Spawns the task on the current tokio runtime; event times count from `epoch`.
+    pub fn spawn(config: FrontseatConfig, epoch: Instant) -> Self {
+        let (cmd_tx, cmd_rx) = mpsc::channel(64);
+        let (ev_tx, ev_rx) = mpsc::channel(config.event_capacity.max(16));
+        let sink = EventSink::new(ev_tx);
+        let dropped = sink.dropped.clone();
+        let task = tokio::spawn(run(config, epoch, cmd_rx, sink));
+        FrontseatClient {
+            commands: cmd_tx,
+            events: ev_rx,
+            dropped,
+            task,
+        }
+    }
+    /// Hold `$OMP`/`$OMS` (re-sent until changed or released).
+    pub async fn hold(&self, command: HelmCommand) -> Result<(), TaskEnded> {
+        self.send(FrontseatCommand::Hold(command)).await
+    }
+    /// Stop commanding.
+    pub async fn release(&self) -> Result<(), TaskEnded> {
+        self.send(FrontseatCommand::Release).await
+    }
+    pub async fn send(&self, command: FrontseatCommand) -> Result<(), TaskEnded> {
+        self.commands.send(command).await.map_err(|_| TaskEnded)
+    }
+    /// A sender for commands (for other tasks).
+    pub fn command_sender(&self) -> mpsc::Sender<FrontseatCommand> {
+        self.commands.clone()
+    }
+    /// The next event; None once the task has ended and all events are read.
+    pub async fn next_event(&mut self) -> Option<FrontseatEvent> {
+        self.events.recv().await
+    }
+    /// Events dropped because the channel was full.
+    pub fn dropped_events(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+    /// Asks the task to stop and waits for it.
+    pub async fn shutdown(self) {
+        let _ = self.commands.send(FrontseatCommand::Shutdown).await;
+        let _ = self.task.await;
+    }
+}
+
+enum SessionEnd {
+    Shutdown,
+    Lost(String),
+}
+
+fn secs(epoch: Instant) -> f64 {
+    epoch.elapsed().as_secs_f64()
+}
+
+fn flush_link_events(link: &mut FrontseatLink, events: &EventSink) {
+    for e in link.take_events() {
+        match &e {
+            LinkEvent::StateChanged { from, to, .. } => {
+                tracing::info!(?from, ?to, "frontseat link state")
+            }
+            LinkEvent::ConditionRaised { condition, .. } => {
+                tracing::warn!(?condition, "frontseat condition raised")
+            }
+            LinkEvent::ConditionCleared { condition, .. } => {
+                tracing::info!(?condition, "frontseat condition cleared")
+            }
+        }
+        events.send(FrontseatEvent::Link(e));
+    }
+}
+
+/// Applies a command; false on shutdown (or when every command sender is gone).
+fn apply(link: &mut FrontseatLink, now: f64, command: Option<FrontseatCommand>) -> bool {
+    match command {
+        Some(FrontseatCommand::Hold(c)) => link.hold(now, c),
+        Some(FrontseatCommand::Release) => link.release(now),
+        Some(FrontseatCommand::Shutdown) | None => return false,
+    }
+    true
+}
+
+/// The task body: connect, run the link, reconnect with backoff, until `Shutdown` (or every
+/// command sender is dropped).
+pub async fn run(
+    config: FrontseatConfig,
+    epoch: Instant,
+    mut commands: mpsc::Receiver<FrontseatCommand>,
+    events: EventSink,
+) {
+    let mut link = FrontseatLink::new(config.link.clone());
+    let target = config.transport.to_string();
+    let connect_timeout = Duration::from_secs_f64(config.connect_timeout_s.max(0.001));
+    let mut failures: u32 = 0;
+    loop {
+        flush_link_events(&mut link, &events);
+        let connect = config
+            .transport
+            .connect_with_max_line(connect_timeout, config.max_line);
+        tokio::pin!(connect);
+        let result = loop {
+            tokio::select! {
+                r = &mut connect => break r,
+                c = commands.recv() => {
+                    if !apply(&mut link, secs(epoch), c) {
+                        return;
+                    }
+                }
+            }
+        };
+        match result {
+            Ok(framed) => {
+                let t = secs(epoch);
+                tracing::info!(%target, "frontseat connected");
+                events.send(FrontseatEvent::Connected {
+                    t,
+                    target: target.clone(),
+                });
+                link.on_connected(t);
+                let mut heard = false;
+                let end = session(
+                    framed,
+                    &mut link,
+                    &mut commands,
+                    &events,
+                    &config,
+                    epoch,
+                    &mut heard,
+                )
+                .await;
+                // Only a connection that brought a sentence resets the backoff: a peer that
+                // accepts and hangs up at once (a dead serial bridge) is a failure too.
+                if heard {
+                    failures = 0;
+                } else {
+                    failures += 1;
+                }
+                let t = secs(epoch);
+                link.on_disconnected(t);
+                flush_link_events(&mut link, &events);
+                match end {
+                    SessionEnd::Shutdown => return,
+                    SessionEnd::Lost(reason) => {
+                        tracing::warn!(%target, %reason, "frontseat connection lost");
+                        events.send(FrontseatEvent::Disconnected { t, reason });
+                    }
+                }
+            }
+            Err(e) => {
+                tracing::warn!(error = %e, "frontseat connect failed");
+                failures += 1;
+            }
+        }
+        let delay_s = config.backoff_s(failures.saturating_sub(1));
+        let t = secs(epoch);
+        tracing::info!(%target, attempt = failures + 1, delay_s, "frontseat reconnecting");
+        events.send(FrontseatEvent::Reconnecting {
+            t,
+            attempt: failures + 1,
+            delay_s,
+        });
+        let wake = tokio::time::sleep(Duration::from_secs_f64(delay_s.max(0.0)));
+        tokio::pin!(wake);
+        loop {
+            tokio::select! {
+                _ = &mut wake => break,
+                c = commands.recv() => {
+                    if !apply(&mut link, secs(epoch), c) {
+                        return;
+                    }
+                    flush_link_events(&mut link, &events);
+                }
+            }
+        }
+    }
+}
+
+async fn session(
+    mut framed: FramedTransport,
+    link: &mut FrontseatLink,
+    commands: &mut mpsc::Receiver<FrontseatCommand>,
+    events: &EventSink,
+    config: &FrontseatConfig,
+    epoch: Instant,
+    heard: &mut bool,
+) -> SessionEnd {
+    let write_timeout = Duration::from_secs_f64(config.write_timeout_s.max(0.001));
+    let mut last_bytes = secs(epoch);
+    link.poll(last_bytes);
+    loop {
+        for s in link.take_transmits() {
+            let line = s.to_line();
+            events.send(FrontseatEvent::Line {
+                t: secs(epoch),
+                direction: Direction::Out,
+                line: line.trim_end().to_string(),
+            });
+            match tokio::time::timeout(write_timeout, framed.send(s)).await {
+                Ok(Ok(())) => {}
+                Ok(Err(e)) => return SessionEnd::Lost(format!("write failed: {e}")),
+                Err(_) => {
+                    return SessionEnd::Lost(format!(
+                        "write took longer than {} s",
+                        config.write_timeout_s
+                    ))
+                }
+            }
+        }
+        flush_link_events(link, events);
+
+        let now = secs(epoch);
+        let mut wake = link.next_deadline().unwrap_or(now + 1.0);
+        if let Some(silence) = config.silence_reconnect_s {
+            wake = wake.min(last_bytes + silence);
+        }
+        let sleep =
+            tokio::time::sleep_until(epoch + Duration::from_secs_f64(wake.max(now).max(0.0)));
+        tokio::select! {
+            item = framed.next() => {
+                let t = secs(epoch);
+                match item {
+                    Some(Ok(d)) => {
+                        last_bytes = t;
+                        events.send(FrontseatEvent::Line { t, direction: Direction::In, line: d.line });
+                        match d.result {
+                            Ok(s) => {
+                                *heard = true;
+                                link.on_sentence(t, &s);
+                                if let Some(e) = parsed_event(t, s) {
+                                    events.send(e);
+                                }
+                            }
+                            Err(error) => {
+                                tracing::debug!(%error, "frontseat decode error");
+                                events.send(FrontseatEvent::DecodeError { t, error });
+                            }
+                        }
+                    }
+                    Some(Err(e)) => return SessionEnd::Lost(format!("read failed: {e}")),
+                    None => return SessionEnd::Lost("end of stream".to_string()),
+                }
+            }
+            c = commands.recv() => {
+                if !apply(link, secs(epoch), c) {
+                    return SessionEnd::Shutdown;
+                }
+            }
+            _ = sleep => {}
+        }
+        let now = secs(epoch);
+        link.poll(now);
+        if let Some(silence) = config.silence_reconnect_s {
+            if now - last_bytes > silence {
+                flush_link_events(link, events);
+                return SessionEnd::Lost(format!("no bytes for {silence} s"));
+            }
+        }
+    }
+}
+
+fn parsed_event(t: f64, s: Sentence) -> Option<FrontseatEvent> {
+    Some(match s {
+        Sentence::Osi(osi) => FrontseatEvent::Osi { t, osi },
+        Sentence::Compass(compass) => FrontseatEvent::Compass { t, compass },
+        Sentence::Gprmc(gprmc) => FrontseatEvent::Gprmc { t, gprmc },
+        Sentence::Opi(opi) => FrontseatEvent::Opi { t, opi },
+        Sentence::Ack(ack) => FrontseatEvent::Ack { t, ack },
+        _ => return None,
+    })
+}

@@ -1,0 +1,289 @@
+//! Value checks of the mission file: every out-of-range value becomes a [`Problem`] naming its key.
+
+use std::f64::consts::PI;
+
+use super::{
+    DistributionConfig, MissionConfig, Problem, TargetGroupConfig, MAX_GROUP_POINTS, MAX_STEPS,
+};
+
+impl MissionConfig {
+    /// Every value-range problem of the file, each naming its key.
+    pub fn value_problems(&self) -> Vec<Problem> {
+        let mut p = Problems::default();
+        p.positive("duration", self.duration);
+        let c = &self.control;
+        p.positive("control.k_rho", c.k_rho);
+        p.positive("control.k_beta", c.k_beta);
+        p.positive("control.k_gamma", c.k_gamma);
+        p.positive("control.v_min", c.v_min);
+        p.positive("control.v_nom", c.v_nom);
+        p.positive("control.v_max", c.v_max);
+        p.positive("control.dt", c.dt);
+        if c.v_min.is_finite() && c.v_max.is_finite() && c.v_min > c.v_max {
+            p.push(
+                "control.v_min",
+                format!("v_min = {} is above v_max = {}", c.v_min, c.v_max),
+            );
+        }
+        if c.v_nom < c.v_min || c.v_nom > c.v_max {
+            p.push(
+                "control.v_nom",
+                format!(
+                    "v_nom = {} is outside [v_min, v_max] = [{}, {}]",
+                    c.v_nom, c.v_min, c.v_max
+                ),
+            );
+        }
+        if self.duration.is_finite() && c.dt.is_finite() && c.dt > 0.0 {
+            let steps = self.duration / c.dt;
+            if steps > MAX_STEPS {
+                p.push(
+                    "duration",
+                    format!(
+                        "duration / dt = {steps:.0} steps is more than the {MAX_STEPS:.0} allowed"
+                    ),
+                );
+            }
+        }
+
+        let f = &self.formation;
+        p.positive("formation.radius", f.radius);
+        p.positive("formation.rho_o", f.rho_o);
+        if f.rho_o.is_finite() && f.radius.is_finite() && f.rho_o >= f.radius {
+            p.push(
+                "formation.rho_o",
+                format!(
+                    "rho_o = {} must be below formation.radius = {} (sec. 2.2: rho <= rho_o < R_des)",
+                    f.rho_o, f.radius
+                ),
+            );
+        }
+        if let Some(offset) = f.phase_offset {
+            if !(offset.is_finite() && offset > 0.0 && offset <= 2.0 * PI) {
+                p.push(
+                    "formation.phase_offset",
+                    format!("phase_offset = {offset} must be in (0, 2 pi]"),
+                );
+            }
+        }
+        p.positive("formation.wait_timeout", f.wait_timeout);
+        if let Some(v) = f.transit_speed {
+            p.positive("formation.transit_speed", v);
+        }
+        if let Some(w) = f.omega_max {
+            p.positive("formation.omega_max", w);
+        }
+        if let Some(d) = f.min_standoff {
+            p.positive("formation.min_standoff", d);
+            if d.is_finite() && f.radius.is_finite() && d >= f.radius {
+                p.push(
+                    "formation.min_standoff",
+                    format!(
+                        "min_standoff = {d} must be below formation.radius = {}",
+                        f.radius
+                    ),
+                );
+            }
+        }
+
+        p.positive("tolerances.rho", self.tolerances.rho);
+        p.positive("tolerances.beta", self.tolerances.beta);
+        p.positive("tolerances.e", self.tolerances.e);
+
+        if self.vehicles.is_empty() {
+            p.push("vehicles", "at least one vehicle is needed".into());
+        }
+        for (i, v) in self.vehicles.iter().enumerate() {
+            if let Some(j) = self.vehicles[..i].iter().position(|w| w.id == v.id) {
+                p.push(
+                    format!("vehicles[{i}].id"),
+                    format!("id {} is already used by vehicles[{j}]", v.id),
+                );
+            }
+            if let Some(pose) = v.pose {
+                p.finite(format!("vehicles[{i}].pose.x"), pose.x);
+                p.finite(format!("vehicles[{i}].pose.y"), pose.y);
+                p.finite(format!("vehicles[{i}].pose.theta"), pose.theta);
+            }
+            if let Some(r) = v.radius {
+                p.positive(format!("vehicles[{i}].radius"), r);
+                if r.is_finite() && f.rho_o.is_finite() && r <= f.rho_o {
+                    p.push(
+                        format!("vehicles[{i}].radius"),
+                        format!("radius = {r} must be above formation.rho_o = {}", f.rho_o),
+                    );
+                }
+            }
+        }
+
+        if self.targets.is_empty() {
+            p.push("targets", "at least one target group is needed".into());
+        }
+        for (i, g) in self.targets.iter().enumerate() {
+            g.problems(&format!("targets[{i}]"), self.duration, &mut p);
+        }
+        p.0
+    }
+}
+
+impl TargetGroupConfig {
+    fn problems(&self, key: &str, duration: f64, p: &mut Problems) {
+        match (&self.points, &self.distribution) {
+            (Some(_), Some(_)) => p.push(
+                key,
+                "give either `points` or `distribution`, not both".into(),
+            ),
+            (None, None) => p.push(
+                key,
+                "give `points = [[x, y], ...]` or a `distribution`".into(),
+            ),
+            _ => {}
+        }
+        if let Some(points) = &self.points {
+            if points.is_empty() {
+                p.push(format!("{key}.points"), "the list is empty".into());
+            }
+            for (j, q) in points.iter().enumerate() {
+                if !(q[0].is_finite() && q[1].is_finite()) {
+                    p.push(
+                        format!("{key}.points[{j}]"),
+                        format!("[{}, {}] is not a finite point", q[0], q[1]),
+                    );
+                }
+            }
+        }
+        if let Some(d) = &self.distribution {
+            let dk = format!("{key}.distribution");
+            let count = match d {
+                DistributionConfig::Gaussian {
+                    center,
+                    sigma,
+                    count,
+                } => {
+                    p.point(format!("{dk}.center"), *center);
+                    if !(sigma[0] >= 0.0
+                        && sigma[1] >= 0.0
+                        && sigma[0].is_finite()
+                        && sigma[1].is_finite())
+                    {
+                        p.push(
+                            format!("{dk}.sigma"),
+                            format!(
+                                "sigma = [{}, {}] must be finite and >= 0",
+                                sigma[0], sigma[1]
+                            ),
+                        );
+                    }
+                    *count
+                }
+                DistributionConfig::Disc {
+                    center,
+                    radius,
+                    count,
+                } => {
+                    p.point(format!("{dk}.center"), *center);
+                    p.positive(format!("{dk}.radius"), *radius);
+                    *count
+                }
+                DistributionConfig::Ring {
+                    center,
+                    radius,
+                    width,
+                    count,
+                } => {
+                    p.point(format!("{dk}.center"), *center);
+                    p.positive(format!("{dk}.radius"), *radius);
+                    if !(width.is_finite() && *width >= 0.0 && *width <= 2.0 * radius) {
+                        p.push(
+                            format!("{dk}.width"),
+                            format!(
+                                "width = {width} must be in [0, 2 radius = {}]",
+                                2.0 * radius
+                            ),
+                        );
+                    }
+                    *count
+                }
+                DistributionConfig::Line {
+                    from,
+                    to,
+                    jitter,
+                    count,
+                } => {
+                    p.point(format!("{dk}.from"), *from);
+                    p.point(format!("{dk}.to"), *to);
+                    if !(jitter.is_finite() && *jitter >= 0.0) {
+                        p.push(
+                            format!("{dk}.jitter"),
+                            format!("jitter = {jitter} must be >= 0"),
+                        );
+                    }
+                    *count
+                }
+            };
+            if count == 0 || count > MAX_GROUP_POINTS {
+                p.push(
+                    format!("{dk}.count"),
+                    format!("count = {count} must be in 1..={MAX_GROUP_POINTS}"),
+                );
+            }
+        }
+        if let Some(m) = self.motion {
+            p.finite(format!("{key}.motion.v"), m.v);
+            p.finite(format!("{key}.motion.theta"), m.theta);
+            p.finite(format!("{key}.motion.omega"), m.omega);
+        }
+        let mut last = 0.0;
+        for (j, jump) in self.jumps.iter().enumerate() {
+            let jk = format!("{key}.jumps[{j}]");
+            if !(jump.t.is_finite() && jump.t > last && jump.t <= duration) {
+                p.push(
+                    format!("{jk}.t"),
+                    format!(
+                        "t = {} must be after {last} (the previous jump or the start) and not after duration = {duration}",
+                        jump.t
+                    ),
+                );
+            }
+            if jump.t.is_finite() {
+                last = jump.t.max(last);
+            }
+            p.point(format!("{jk}.to"), jump.to);
+        }
+    }
+}
+
+/// Collects problems with small helpers for the common checks.
+#[derive(Default)]
+struct Problems(Vec<Problem>);
+
+impl Problems {
+    fn push(&mut self, key: impl Into<String>, message: String) {
+        self.0.push(Problem {
+            key: key.into(),
+            message,
+        });
+    }
+
+    fn positive(&mut self, key: impl Into<String>, value: f64) {
+        if !(value.is_finite() && value > 0.0) {
+            let key = key.into();
+            let name = key.rsplit('.').next().unwrap_or(&key).to_string();
+            self.push(key, format!("{name} = {value} must be a finite number > 0"));
+        }
+    }
+
+    fn finite(&mut self, key: impl Into<String>, value: f64) {
+        if !value.is_finite() {
+            let key = key.into();
+            let name = key.rsplit('.').next().unwrap_or(&key).to_string();
+            self.push(key, format!("{name} = {value} must be finite"));
+        }
+    }
+
+    fn point(&mut self, key: impl Into<String>, q: [f64; 2]) {
+        if !(q[0].is_finite() && q[1].is_finite()) {
+            self.push(key, format!("[{}, {}] is not a finite point", q[0], q[1]));
+        }
+    }
+}
