@@ -5,6 +5,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::sentence::Actuators;
+
 /// Why a map is unusable.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ActuatorMapError {
@@ -49,7 +51,7 @@ impl Default for SpeedMap {
     /// saturating at 2.0 m/s from byte 239 (the paper's 0.5 to 2.0 m/s range).
     fn default() -> Self {
         SpeedMap {
-            neutral: 0x80,
+            neutral: Actuators::NEUTRAL_BYTE,
             deadband: 10,
             start_mps: 0.5,
             mps_per_count: 0.015,
@@ -138,7 +140,7 @@ impl Default for TurnMap {
     /// 1 m/s: a 4.2 m turning radius), at most 0.4 rad/s.
     fn default() -> Self {
         TurnMap {
-            neutral: 0x80,
+            neutral: Actuators::NEUTRAL_BYTE,
             rad_per_count_per_mps: 0.004,
             max_counts: 60,
             max_rate_radps: 0.4,
@@ -243,7 +245,7 @@ mod tests {
     #[test]
     fn default_speed_map_spans_the_iver2_range() {
         let m = SpeedMap::default();
-        assert_eq!(m.speed(0x80), 0.0);
+        assert_eq!(m.speed(Actuators::NEUTRAL_BYTE), 0.0);
         assert_eq!(m.speed(138), 0.0); // inside the deadband
         assert!((m.speed(139) - 0.5).abs() < 1e-12);
         assert!((m.speed(189) - 1.25).abs() < 1e-12); // 0.5 + 50 * 0.015
@@ -259,7 +261,7 @@ mod tests {
         for byte in 139..=239u8 {
             assert_eq!(m.motor_for(m.speed(byte)), byte, "byte {byte}");
         }
-        assert_eq!(m.motor_for(0.0), 0x80);
+        assert_eq!(m.motor_for(0.0), Actuators::NEUTRAL_BYTE);
         assert_eq!(m.motor_for(0.1), 139);
         assert_eq!(m.motor_for(5.0), 239);
     }
@@ -267,9 +269,9 @@ mod tests {
     #[test]
     fn turn_rate_scales_with_deflection_and_speed() {
         let t = TurnMap::default();
-        assert!((t.turn_rate(0x80 + 20, 1.0) - 0.08).abs() < 1e-12);
-        assert!((t.turn_rate(0x80 + 20, 2.0) - 0.16).abs() < 1e-12);
-        assert!((t.turn_rate(0x80 - 20, 1.0) + 0.08).abs() < 1e-12);
+        assert!((t.turn_rate(Actuators::NEUTRAL_BYTE + 20, 1.0) - 0.08).abs() < 1e-12);
+        assert!((t.turn_rate(Actuators::NEUTRAL_BYTE + 20, 2.0) - 0.16).abs() < 1e-12);
+        assert!((t.turn_rate(Actuators::NEUTRAL_BYTE - 20, 1.0) + 0.08).abs() < 1e-12);
         // travel clips at 60 counts: 0.004 * 60 * 1.0
         assert!((t.turn_rate(255, 1.0) - 0.24).abs() < 1e-12);
         // rate cap at 0.4: 0.004 * 60 * 2.0 = 0.48 -> 0.4
@@ -286,7 +288,10 @@ mod tests {
             let omega = m.turn_rate(motor, fin);
             assert_eq!(m.fin_for(motor, omega), fin, "counts {counts}");
         }
-        assert_eq!(m.fin_for(0x80, 0.2), 0x80); // no speed, no turn
+        assert_eq!(
+            m.fin_for(Actuators::NEUTRAL_BYTE, 0.2),
+            Actuators::NEUTRAL_BYTE
+        ); // no speed, no turn
         assert_eq!(m.fin_for(189, 10.0), 128 + 60); // clipped to travel
     }
 
@@ -306,7 +311,7 @@ mod tests {
         let m: ActuatorMap = toml::from_str(text).unwrap();
         assert_eq!(m.speed.max_mps, 1.8);
         assert_eq!(m.turn.max_counts, 50);
-        assert_eq!(m.speed.neutral, 0x80);
+        assert_eq!(m.speed.neutral, Actuators::NEUTRAL_BYTE);
         let back: ActuatorMap = toml::from_str(&toml::to_string(&m).unwrap()).unwrap();
         assert_eq!(back, m);
         assert!(toml::from_str::<ActuatorMap>("[speed]\nmax_speed = 1.0\n").is_err());

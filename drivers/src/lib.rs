@@ -5,5 +5,7 @@ pub mod codec;
 pub mod fleet;
 pub mod frontseat;
 pub mod sentence;
+#[cfg(feature = "test-support")]
+pub mod test_support;
 pub mod transport;
 pub mod uvc_sim;

@@ -8,6 +8,9 @@
 
 use std::fmt::Write as _;
 
+/// Metres per second in one knot: `$OSI`, `$OMS` and `$GPRMC` speeds are in knots.
+pub const MPS_PER_KNOT: f64 = 1852.0 / 3600.0;
+
 /// Longest line (without `\r\n`) the parser accepts; the framing codec has its own limit.
 pub const MAX_LINE_LEN: usize = 1024;
 
@@ -440,12 +443,14 @@ pub struct Actuators {
 }
 
 impl Actuators {
+    /// The byte of a centred fin or a stopped motor.
+    pub const NEUTRAL_BYTE: u8 = 0x80;
     pub const NEUTRAL: Actuators = Actuators {
-        yaw_top: 0x80,
-        yaw_bottom: 0x80,
-        pitch_left: 0x80,
-        pitch_right: 0x80,
-        motor: 0x80,
+        yaw_top: Self::NEUTRAL_BYTE,
+        yaw_bottom: Self::NEUTRAL_BYTE,
+        pitch_left: Self::NEUTRAL_BYTE,
+        pitch_right: Self::NEUTRAL_BYTE,
+        motor: Self::NEUTRAL_BYTE,
     };
     fn to_hex(self) -> String {
         format!(

@@ -1,7 +1,7 @@
 //! Replays the committed fuzz corpus (`fuzz/corpus/decoder`) through the decoder with the same
 //! checks as the fuzz target, so every input the fuzzer kept stays a regression test.
 
-use drivers::codec::check_decoder_invariants as run_one;
+use drivers::test_support::check_decoder_invariants;
 
 #[test]
 fn fuzz_corpus_replays_cleanly() {
@@ -15,7 +15,7 @@ fn fuzz_corpus_replays_cleanly() {
     let (mut items, mut sentences) = (0, 0);
     for f in &files {
         let data = std::fs::read(f).unwrap();
-        let (i, s) = run_one(&data);
+        let (i, s) = check_decoder_invariants(&data);
         items += i;
         sentences += s;
     }
@@ -30,6 +30,6 @@ fn the_ojw_seed_decodes_at_every_chunk_size() {
     for head in 0..=255u8 {
         let mut data = vec![head];
         data.extend_from_slice(line);
-        assert_eq!(run_one(&data), (1, 1), "head {head}");
+        assert_eq!(check_decoder_invariants(&data), (1, 1), "head {head}");
     }
 }

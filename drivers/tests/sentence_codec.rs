@@ -276,10 +276,9 @@ fn gprmc_standard_example() {
 
 #[test]
 fn every_error_class_from_parse() {
-    use SentenceError as E;
     assert_eq!(
         Sentence::parse("$OSD,C,G,Y,S,D*3F").unwrap_err(),
-        E::BadChecksum {
+        SentenceError::BadChecksum {
             expected: 0x3E,
             actual: 0x3F
         }
@@ -292,23 +291,23 @@ fn every_error_class_from_parse() {
     );
     assert!(matches!(
         Sentence::parse("$OSD,C,G"),
-        Err(E::MissingChecksum { .. })
+        Err(SentenceError::MissingChecksum { .. })
     ));
     assert!(matches!(
         Sentence::parse("$OSD,C,G*Z1"),
-        Err(E::MalformedChecksum { .. })
+        Err(SentenceError::MalformedChecksum { .. })
     ));
     assert!(matches!(
         Sentence::parse("OSD,C,G*00"),
-        Err(E::Garbage { .. })
+        Err(SentenceError::Garbage { .. })
     ));
     assert!(matches!(
         Sentence::parse_bytes(b"$OS\xffD*00"),
-        Err(E::Garbage { .. })
+        Err(SentenceError::Garbage { .. })
     ));
     assert_eq!(
         Sentence::parse(&frame("OMS,1,2,3,4")).unwrap_err(),
-        E::FieldCount {
+        SentenceError::FieldCount {
             sentence: "OMS",
             actual: 4,
             min: 5,
@@ -317,7 +316,7 @@ fn every_error_class_from_parse() {
     );
     assert_eq!(
         Sentence::parse(&frame("OMS,1x,2,3,4,5")).unwrap_err(),
-        E::BadNumber {
+        SentenceError::BadNumber {
             sentence: "OMS",
             field: "heading",
             text: "1x".into()
@@ -327,13 +326,13 @@ fn every_error_class_from_parse() {
     for text in ["inf", "NaN", "1e5", ""] {
         let e = Sentence::parse(&frame(&format!("OPOS,{text},0,0,0,0"))).unwrap_err();
         assert!(
-            matches!(e, E::BadNumber { field: "lat", .. }),
+            matches!(e, SentenceError::BadNumber { field: "lat", .. }),
             "{text}: {e:?}"
         );
     }
     assert_eq!(
         Sentence::parse(&frame("OMP,80808080,00,5")).unwrap_err(),
-        E::BadField {
+        SentenceError::BadField {
             sentence: "OMP",
             field: "actuators",
             text: "80808080".into()
@@ -341,14 +340,14 @@ fn every_error_class_from_parse() {
     );
     assert!(matches!(
         Sentence::parse(&frame("OSI,8080808080,N,0,1,2,0,0,N,0,12")),
-        Err(E::BadField {
+        Err(SentenceError::BadField {
             field: "park_time",
             ..
         })
     ));
     assert!(matches!(
         Sentence::parse(&frame("C82.8P-3.89R-2.63")),
-        Err(E::FieldCount { sentence: "C", .. })
+        Err(SentenceError::FieldCount { sentence: "C", .. })
     ));
     // unknown ACK codes are kept, not errors
     let Sentence::Ack(a) = Sentence::parse(&frame("ACK,99,0,77,x")).unwrap() else {

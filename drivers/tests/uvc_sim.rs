@@ -207,7 +207,11 @@ async fn constant_omp_gives_the_mapped_v_and_omega(via: Via) {
         for _ in 0..20_000 {
             let snap = poll(&mut link, &[]).await.expect("poll");
             let t = snap.t.expect("sim clock");
-            let fin_now = if t < 40.0 { 0x80 } else { fin };
+            let fin_now = if t < 40.0 {
+                Actuators::NEUTRAL_BYTE
+            } else {
+                fin
+            };
             let snap = poll(&mut link, &[omp(motor, fin_now, 20)])
                 .await
                 .expect("poll");
@@ -363,10 +367,12 @@ async fn override_lapses_to_the_configured_action() {
     let server = start(vec![park, hold], 40.0, false).await;
     assert_eq!(server.endpoints().len(), 2);
     assert_ne!(server.endpoints()[0].tcp, server.endpoints()[1].tcp);
-    for (i, expect_motor) in [(0usize, 0x80u8), (1, 189)] {
+    for (i, expect_motor) in [(0usize, Actuators::NEUTRAL_BYTE), (1, 189)] {
         let mut link = connect(&server.endpoints()[i], Via::Tcp).await;
         let run = async {
-            let first = poll(&mut link, &[omp(189, 0x80, 4)]).await.expect("poll");
+            let first = poll(&mut link, &[omp(189, Actuators::NEUTRAL_BYTE, 4)])
+                .await
+                .expect("poll");
             assert!(first.acks[0].is_ok());
             let t_cmd = first.t.unwrap();
             let osi = first.osi.unwrap();
@@ -508,7 +514,7 @@ async fn injected_faults_are_visible_and_clear() {
     let run = async {
         for _ in 0..20_000 {
             tokio::time::sleep(Duration::from_millis(5)).await;
-            let Some(snap) = poll(&mut link, &[omp(189, 0x80, 20)]).await else {
+            let Some(snap) = poll(&mut link, &[omp(189, Actuators::NEUTRAL_BYTE, 20)]).await else {
                 seen.dropped_at = Some(last_t);
                 break;
             };

@@ -168,7 +168,10 @@ async fn link_sees_each_fault_and_clears_it() {
             .await;
         assert!(b.raised(&Condition::LinkDown) || b.cleared(&Condition::LinkDown));
         assert_eq!(b.link.state(), LinkState::FrontseatInControl);
-        let omp = Omp::from_actuators(Actuators::with_motor_and_fin(189, 0x80), 10);
+        let omp = Omp::from_actuators(
+            Actuators::with_motor_and_fin(189, Actuators::NEUTRAL_BYTE),
+            10,
+        );
         let now = b.now();
         b.link.hold(now, HelmCommand::Primitive(omp));
         let start = Sentence::OmStart(OmStart {

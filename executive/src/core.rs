@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 
 use drivers::frontseat::{self as fs, FrontseatEvent, HelmCommand, LinkEvent};
-use drivers::sentence::{Mode, Omp, Oms, SafetyError};
+use drivers::sentence::{Actuators, Mode, Omp, Oms, SafetyError, MPS_PER_KNOT};
 use estimation::geodesy::{Geodetic, LocalFrame};
 use estimation::heading::{compass_to_yaw, wrap_pi, yaw_to_compass};
 use estimation::motion::{HeadingSample, MotionEstimator, PositionFix};
@@ -21,9 +21,6 @@ use mission::geometry::Pose;
 use mission::schedule::{Jump, TargetSchedule};
 use mission::targets::{Target, TargetSet};
 use telemetry::{self as tm, LogLevel, Telemetry};
-
-/// Knots per metre per second.
-const KNOTS_PER_MPS: f64 = 1.943_844_5;
 
 /// What one vehicle tells the others over the fleet link, each report period.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -793,8 +790,8 @@ impl ExecutiveCore {
                 let command = HelmCommand::Primitive(Omp {
                     yaw_top: fin,
                     yaw_bottom: fin,
-                    pitch_left: 0x80,
-                    pitch_right: 0x80,
+                    pitch_left: Actuators::NEUTRAL_BYTE,
+                    pitch_right: Actuators::NEUTRAL_BYTE,
                     motor,
                     timeout_s: c.timeout_s,
                 });
@@ -813,7 +810,7 @@ impl ExecutiveCore {
                     heading_deg: yaw_to_compass(heading, self.declination_deg),
                     depth_ft: c.depth_ft,
                     max_pitch_deg: c.max_pitch_deg,
-                    speed_kn: v * KNOTS_PER_MPS,
+                    speed_kn: v / MPS_PER_KNOT,
                     timeout_s: c.timeout_s,
                 });
                 (command, v, omega)
@@ -932,12 +929,7 @@ fn step_virtuals(
             true,
         ));
         // Eq. 2-4, the same Euler step as the pure simulator.
-        let p = vp.pose;
-        vp.pose = Pose::new(
-            p.x + out.v * p.theta.cos() * dt,
-            p.y + out.v * p.theta.sin() * dt,
-            p.theta + out.omega * dt,
-        );
+        vp.pose = vp.pose.step(out.v, out.omega, dt);
     }
 }
 

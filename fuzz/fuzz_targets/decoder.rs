@@ -4,6 +4,6 @@
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    // The invariants live beside the codec so the corpus replay test checks the same ones.
-    drivers::codec::check_decoder_invariants(data);
+    // The invariants live in drivers' test support so the corpus replay test checks the same ones.
+    drivers::test_support::check_decoder_invariants(data);
 });

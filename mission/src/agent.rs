@@ -530,11 +530,7 @@ mod tests {
                 break;
             }
             min_d = min_d.min(pose.distance_to(20.0, 10.0));
-            pose = Pose::new(
-                pose.x + out.v * pose.theta.cos(),
-                pose.y + out.v * pose.theta.sin(),
-                pose.theta + out.omega,
-            );
+            pose = pose.step(out.v, out.omega, 1.0);
         }
         assert!(arrived, "never reached the boundary point");
         assert!(

@@ -362,12 +362,7 @@ impl Simulation {
             self.trackers[i].update(row, &self.config.tolerances, distance);
             self.states[i] = row.state;
             // Eq. 2-4 exactly: position with the old heading, then the heading.
-            let p = self.poses[i];
-            self.poses[i] = Pose {
-                x: p.x + row.v * p.theta.cos() * dt,
-                y: p.y + row.v * p.theta.sin() * dt,
-                theta: p.theta + row.omega * dt,
-            };
+            self.poses[i] = self.poses[i].step(row.v, row.omega, dt);
         }
         self.schedule.step(dt);
         self.step += 1;

@@ -13,7 +13,9 @@ use crate::config::MissionConfig;
 use crate::sim::Row;
 use crate::targets::Target;
 use telemetry::write::{GeoOrigin, LogConfig, LogError, LogWriter, RunInfo};
-use telemetry::{self as tm, Telemetry};
+use telemetry::{
+    CompassHeading, ControlState, EnuFix, LocationFix, PeerReport, PoseInFrame, Telemetry, Truth,
+};
 
 /// Where a simulation is placed on Earth when the mission gives no `[executive] origin`:
 /// Carnegie Lake, Princeton NJ (the paper's field site, and the simulated frontseat's default).
@@ -135,8 +137,8 @@ impl SimLog {
             let geo = self.frame.to_geodetic(&Enu::new(row.x, row.y, 0.0));
             let (cluster, order) = self.places.get(i).copied().unwrap_or((None, None));
             let records = [
-                Telemetry::LocationFix(tm::LocationFix::new(t, geo.lat_deg, geo.lon_deg, 0.0)),
-                Telemetry::EnuFix(tm::EnuFix {
+                Telemetry::LocationFix(LocationFix::new(t, geo.lat_deg, geo.lon_deg, 0.0)),
+                Telemetry::EnuFix(EnuFix {
                     t,
                     x: row.x,
                     y: row.y,
@@ -144,14 +146,14 @@ impl SimLog {
                     source: "sim".into(),
                     accepted: true,
                 }),
-                Telemetry::CompassHeading(tm::CompassHeading {
+                Telemetry::CompassHeading(CompassHeading {
                     t,
                     compass_deg: yaw_to_compass(row.theta, 0.0),
                     declination_deg: 0.0,
                     yaw: row.theta,
                 }),
-                Telemetry::PoseInFrame(tm::PoseInFrame::enu(t, row.x, row.y, row.theta)),
-                Telemetry::ControlState(tm::ControlState {
+                Telemetry::PoseInFrame(PoseInFrame::enu(t, row.x, row.y, row.theta)),
+                Telemetry::ControlState(ControlState {
                     t,
                     state: row.state.as_str().into(),
                     target_index: row.target.map(|j| j as u32),
@@ -167,7 +169,7 @@ impl SimLog {
                     order_index: order,
                     compute_us: 0.0,
                 }),
-                Telemetry::Truth(tm::Truth {
+                Telemetry::Truth(Truth {
                     t,
                     vehicle: row.vehicle.to_string(),
                     x: row.x,
@@ -183,8 +185,8 @@ impl SimLog {
                 w.write_telemetry(t, t, r)?;
             }
             // Every other vehicle's pose, as the fleet link would have brought it.
-            let peer = Telemetry::PeerReport(tm::PeerReport {
-                direction: tm::Direction::Rx,
+            let peer = Telemetry::PeerReport(PeerReport {
+                direction: telemetry::Direction::Rx,
                 id: row.vehicle.to_string(),
                 t,
                 x: row.x,

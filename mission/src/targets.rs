@@ -60,9 +60,8 @@ impl Target {
 
     /// One Euler step with the same kinematics as the vehicles (eq. 2-4).
     pub fn step(&mut self, dt: f64) {
-        self.x += self.v * self.theta.cos() * dt;
-        self.y += self.v * self.theta.sin() * dt;
-        self.theta += self.omega * dt;
+        let p = Pose::new(self.x, self.y, self.theta).step(self.v, self.omega, dt);
+        (self.x, self.y, self.theta) = (p.x, p.y, p.theta);
     }
 
     fn is_finite(&self) -> bool {

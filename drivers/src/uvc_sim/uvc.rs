@@ -7,36 +7,13 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::sentence::{AckError, AckStatus, AckType, MPS_PER_KNOT};
+
 use super::config::{AfterOverride, ConfigError, VehicleConfig};
 use super::faults::FaultSchedule;
 use super::vehicle::{Actuators, Pose, TrueState, VehicleModel};
 use estimation::geodesy::{Enu, Geodetic, LocalFrame};
 use estimation::heading::{compass_to_yaw, wrap_pi, yaw_to_compass};
-
-/// Metres per second in one knot.
-pub const MPS_PER_KNOT: f64 = 1852.0 / 3600.0;
-
-/// `$ACK` types (the protocol page's table).
-pub mod ack_type {
-    pub const OMSTOP: u8 = 1;
-    pub const OMSTART: u8 = 3;
-    pub const OPOS: u8 = 6;
-    pub const OJW: u8 = 7;
-    pub const OSD: u8 = 8;
-    pub const OMS: u8 = 9;
-    pub const OMP: u8 = 10;
-}
-
-/// `$ACK` error codes this simulator gives.
-pub mod ack_error {
-    pub const NONE: u16 = 0;
-    pub const BAD_OPOS: u16 = 18;
-    pub const BAD_OJW: u16 = 19;
-    pub const BAD_OMS: u16 = 20;
-    pub const BAD_OMP: u16 = 21;
-    pub const SAFETY_RULE: u16 = 26;
-    pub const MUST_BE_RUNNING: u16 = 45;
-}
 
 /// The UVC's mode, as `$OSI` field 2 spells it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -99,7 +76,7 @@ pub enum Request {
     Position { lat_deg: f64, lon_deg: f64 },
     /// A command of this `$ACK` type whose fields did not parse: refused as bad values
     /// (`$OMS` 20, `$OMP` 21, `$OJW` 19, `$OPOS` 18; other types get no answer).
-    Unreadable { ack_type: u8 },
+    Unreadable { ack_type: AckType },
 }
 
 /// `$C` data.
@@ -163,10 +140,9 @@ pub struct PowerReply {
 /// `$ACK` data.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct AckReply {
-    pub ack_type: u8,
-    /// 0 ok, 1 error.
-    pub status: u8,
-    pub error: u16,
+    pub ack_type: AckType,
+    pub status: AckStatus,
+    pub error: AckError,
 }
 
 /// One reply to the backseat.
@@ -450,20 +426,24 @@ impl SimVehicle {
         (g.lat_deg, g.lon_deg)
     }
 
-    fn ack(ack_type: u8, error: u16) -> Reply {
+    fn ack(ack_type: AckType, error: AckError) -> Reply {
         Reply::Ack(AckReply {
             ack_type,
-            status: u8::from(error != ack_error::NONE),
+            status: if error == AckError::None {
+                AckStatus::Ok
+            } else {
+                AckStatus::Error
+            },
             error,
         })
     }
 
     /// Why a helm command would be refused now, if it would.
-    fn refusal(&self) -> Option<u16> {
+    fn refusal(&self) -> Option<AckError> {
         if self.safety_error().is_some() {
-            Some(ack_error::SAFETY_RULE)
+            Some(AckError::SafetyRule)
         } else if matches!(self.mode, UvcMode::Park | UvcMode::Stopped) {
-            Some(ack_error::MUST_BE_RUNNING)
+            Some(AckError::MustBeRunning)
         } else {
             None
         }
@@ -494,7 +474,7 @@ impl SimVehicle {
                 if power {
                     out.push(self.power_reply());
                 }
-                out.push(Self::ack(ack_type::OSD, ack_error::NONE));
+                out.push(Self::ack(AckType::Osd, AckError::None));
                 out
             }
             Request::Primitive {
@@ -502,15 +482,15 @@ impl SimVehicle {
                 timeout_s,
             } => {
                 if !timeout_ok(timeout_s) {
-                    return vec![Self::ack(ack_type::OMP, ack_error::BAD_OMP)];
+                    return vec![Self::ack(AckType::Omp, AckError::BadOmp)];
                 }
                 if let Some(err) = self.refusal() {
-                    return vec![Self::ack(ack_type::OMP, err)];
+                    return vec![Self::ack(AckType::Omp, err)];
                 }
                 self.live = Some((Override::Primitive(actuators), t + timeout_s));
                 self.hold = None;
                 self.mode = UvcMode::ManualOverride;
-                vec![Self::ack(ack_type::OMP, ack_error::NONE)]
+                vec![Self::ack(AckType::Omp, AckError::None)]
             }
             Request::Servo {
                 heading_deg,
@@ -527,54 +507,54 @@ impl SimVehicle {
                     && (0.0..=max_kn + 1e-9).contains(&speed_kn)
                     && timeout_ok(timeout_s);
                 if !good {
-                    return vec![Self::ack(ack_type::OMS, ack_error::BAD_OMS)];
+                    return vec![Self::ack(AckType::Oms, AckError::BadOms)];
                 }
                 if let Some(err) = self.refusal() {
-                    return vec![Self::ack(ack_type::OMS, err)];
+                    return vec![Self::ack(AckType::Oms, err)];
                 }
                 let motor = self.config.actuator.motor_for(speed_kn * MPS_PER_KNOT);
                 self.live = Some((Override::Servo { heading_deg, motor }, t + timeout_s));
                 self.hold = None;
                 self.mode = UvcMode::Servo;
-                vec![Self::ack(ack_type::OMS, ack_error::NONE)]
+                vec![Self::ack(AckType::Oms, AckError::None)]
             }
             Request::Start => {
                 if self.safety_error().is_some() {
-                    return vec![Self::ack(ack_type::OMSTART, ack_error::SAFETY_RULE)];
+                    return vec![Self::ack(AckType::OmStart, AckError::SafetyRule)];
                 }
                 if matches!(self.mode, UvcMode::Park | UvcMode::Stopped) {
                     self.mode = UvcMode::Normal;
                 }
-                vec![Self::ack(ack_type::OMSTART, ack_error::NONE)]
+                vec![Self::ack(AckType::OmStart, AckError::None)]
             }
             Request::Stop => {
                 self.live = None;
                 self.hold = None;
                 self.mode = UvcMode::Stopped;
-                vec![Self::ack(ack_type::OMSTOP, ack_error::NONE)]
+                vec![Self::ack(AckType::OmStop, AckError::None)]
             }
             Request::JumpToWaypoint { waypoint } => {
                 if waypoint < 0 {
-                    return vec![Self::ack(ack_type::OJW, ack_error::BAD_OJW)];
+                    return vec![Self::ack(AckType::Ojw, AckError::BadOjw)];
                 }
-                let err = self.refusal().unwrap_or(ack_error::NONE);
-                vec![Self::ack(ack_type::OJW, err)]
+                let err = self.refusal().unwrap_or(AckError::None);
+                vec![Self::ack(AckType::Ojw, err)]
             }
             Request::Position { lat_deg, lon_deg } => {
                 let good = lat_deg.abs() <= 90.0 && lon_deg.abs() <= 180.0;
                 let err = if good {
-                    ack_error::NONE
+                    AckError::None
                 } else {
-                    ack_error::BAD_OPOS
+                    AckError::BadOpos
                 };
-                vec![Self::ack(ack_type::OPOS, err)]
+                vec![Self::ack(AckType::Opos, err)]
             }
             Request::Unreadable { ack_type } => {
                 let err = match ack_type {
-                    ack_type::OMS => ack_error::BAD_OMS,
-                    ack_type::OMP => ack_error::BAD_OMP,
-                    ack_type::OJW => ack_error::BAD_OJW,
-                    ack_type::OPOS => ack_error::BAD_OPOS,
+                    AckType::Oms => AckError::BadOms,
+                    AckType::Omp => AckError::BadOmp,
+                    AckType::Ojw => AckError::BadOjw,
+                    AckType::Opos => AckError::BadOpos,
                     // No bad-value code is known for other commands: they go unanswered.
                     _ => return Vec::new(),
                 };
@@ -751,21 +731,27 @@ mod tests {
         assert_eq!(
             a,
             vec![AckReply {
-                ack_type: 10,
-                status: 1,
-                error: 45
+                ack_type: AckType::Omp,
+                status: AckStatus::Error,
+                error: AckError::MustBeRunning
             }]
         );
-        assert_eq!(acks(&v.handle(&Request::Start))[0].error, 0);
+        assert_eq!(acks(&v.handle(&Request::Start))[0].error, AckError::None);
         assert_eq!(v.mode(), UvcMode::Normal);
-        assert_eq!(acks(&v.handle(&omp(189, 128, 5.0)))[0].error, 0);
+        assert_eq!(
+            acks(&v.handle(&omp(189, 128, 5.0)))[0].error,
+            AckError::None
+        );
         assert_eq!(v.mode(), UvcMode::ManualOverride);
     }
 
     #[test]
     fn bad_values_are_refused_with_their_codes() {
         let mut v = SimVehicle::new(quiet(true)).unwrap();
-        assert_eq!(acks(&v.handle(&omp(189, 128, 121.0)))[0].error, 21);
+        assert_eq!(
+            acks(&v.handle(&omp(189, 128, 121.0)))[0].error,
+            AckError::BadOmp
+        );
         let oms = |heading_deg, speed_kn| Request::Servo {
             heading_deg,
             depth_ft: 0.0,
@@ -773,18 +759,20 @@ mod tests {
             speed_kn,
             timeout_s: 5.0,
         };
-        assert_eq!(acks(&v.handle(&oms(360.0, 2.0)))[0].error, 20);
-        assert_eq!(acks(&v.handle(&oms(-1.0, 2.0)))[0].error, 20);
-        assert_eq!(acks(&v.handle(&oms(90.0, 9.0)))[0].error, 20); // 2.0 m/s = 3.9 kn max
-        assert_eq!(acks(&v.handle(&oms(90.0, 2.0)))[0].error, 0);
+        assert_eq!(acks(&v.handle(&oms(360.0, 2.0)))[0].error, AckError::BadOms);
+        assert_eq!(acks(&v.handle(&oms(-1.0, 2.0)))[0].error, AckError::BadOms);
+        assert_eq!(acks(&v.handle(&oms(90.0, 9.0)))[0].error, AckError::BadOms); // 2.0 m/s = 3.9 kn max
+        assert_eq!(acks(&v.handle(&oms(90.0, 2.0)))[0].error, AckError::None);
         assert_eq!(v.mode(), UvcMode::Servo);
-        let a = acks(&v.handle(&Request::Unreadable { ack_type: 10 }));
+        let a = acks(&v.handle(&Request::Unreadable {
+            ack_type: AckType::Omp,
+        }));
         assert_eq!(
             a,
             vec![AckReply {
-                ack_type: 10,
-                status: 1,
-                error: 21
+                ack_type: AckType::Omp,
+                status: AckStatus::Error,
+                error: AckError::BadOmp
             }]
         );
     }
@@ -852,7 +840,10 @@ mod tests {
         for _ in 0..21 {
             v.step(0.05);
         }
-        assert_eq!(acks(&v.handle(&omp(189, 128, 5.0)))[0].error, 26);
+        assert_eq!(
+            acks(&v.handle(&omp(189, 128, 5.0)))[0].error,
+            AckError::SafetyRule
+        );
         assert_eq!(v.model().actuators(), Actuators::NEUTRAL);
         let data = v.handle(&Request::Data {
             compass: false,
@@ -867,7 +858,10 @@ mod tests {
         for _ in 0..20 {
             v.step(0.05);
         }
-        assert_eq!(acks(&v.handle(&omp(189, 128, 5.0)))[0].error, 0);
+        assert_eq!(
+            acks(&v.handle(&omp(189, 128, 5.0)))[0].error,
+            AckError::None
+        );
     }
 
     #[test]

@@ -386,7 +386,7 @@ mod tests {
     #[test]
     fn speed_follows_a_first_order_lag() {
         let mut m = VehicleModel::new(quiet(), ActuatorMap::default(), start(), 0.0, 1);
-        m.set_actuators(Actuators::with_motor_and_fin(189, 0x80)); // 1.25 m/s
+        m.set_actuators(Actuators::with_motor_and_fin(189, Actuators::NEUTRAL_BYTE)); // 1.25 m/s
         for _ in 0..60 {
             m.step(0.05); // 3 s = one time constant
         }
@@ -404,12 +404,15 @@ mod tests {
     fn steady_turn_matches_the_map_and_circles() {
         let map = ActuatorMap::default();
         let mut m = VehicleModel::new(quiet(), map.clone(), start(), 0.0, 1);
-        m.set_actuators(Actuators::with_motor_and_fin(189, 0x80 + 20));
+        m.set_actuators(Actuators::with_motor_and_fin(
+            189,
+            Actuators::NEUTRAL_BYTE + 20,
+        ));
         for _ in 0..1200 {
             m.step(0.05);
         }
         let s = m.state();
-        assert!((s.omega - map.turn_rate(189, 0x80 + 20)).abs() < 1e-4);
+        assert!((s.omega - map.turn_rate(189, Actuators::NEUTRAL_BYTE + 20)).abs() < 1e-4);
         assert!((s.omega - 0.1).abs() < 1e-4); // 0.004 * 20 * 1.25
     }
 

@@ -2,22 +2,22 @@
 
 use crate::codec::Decoded;
 use crate::sentence::{
-    Ack, AckError, AckStatus, AckType, BatteryState, Compass, DataRequest, Gprmc, Mode, NmeaDate,
-    NmeaTime, Opi, Osi, SafetyError, Sentence, SentenceError,
+    Ack, AckType, BatteryState, Compass, DataRequest, Gprmc, Mode, NmeaDate, NmeaTime, Opi, Osi,
+    SafetyError, Sentence, SentenceError,
 };
 
-use super::uvc::{ack_type, Reply, Request, UvcMode};
+use super::uvc::{Reply, Request, UvcMode};
 
 /// The `$ACK` type that answers a sentence address, for the commands the UVC acknowledges.
-fn ack_type_of(address: &str) -> Option<u8> {
+fn ack_type_of(address: &str) -> Option<AckType> {
     match address {
-        "OMSTOP" => Some(ack_type::OMSTOP),
-        "OMSTART" => Some(ack_type::OMSTART),
-        "OPOS" => Some(ack_type::OPOS),
-        "OJW" => Some(ack_type::OJW),
-        "OSD" => Some(ack_type::OSD),
-        "OMS" => Some(ack_type::OMS),
-        "OMP" => Some(ack_type::OMP),
+        "OMSTOP" => Some(AckType::OmStop),
+        "OMSTART" => Some(AckType::OmStart),
+        "OPOS" => Some(AckType::Opos),
+        "OJW" => Some(AckType::Ojw),
+        "OSD" => Some(AckType::Osd),
+        "OMS" => Some(AckType::Oms),
+        "OMP" => Some(AckType::Omp),
         _ => None,
     }
 }
@@ -32,7 +32,7 @@ pub fn request_of(decoded: &Decoded) -> Option<Request> {
             | SentenceError::BadNumber { sentence, .. }
             | SentenceError::BadField { sentence, .. },
         ) => ack_type_of(sentence)
-            .filter(|t| [ack_type::OMS, ack_type::OMP, ack_type::OJW, ack_type::OPOS].contains(t))
+            .filter(|t| [AckType::Oms, AckType::Omp, AckType::Ojw, AckType::Opos].contains(t))
             .map(|ack_type| Request::Unreadable { ack_type }),
         Err(_) => None,
     }
@@ -172,9 +172,9 @@ pub fn sentence_of(reply: &Reply) -> Sentence {
             extra: Vec::new(),
         }),
         Reply::Ack(a) => Sentence::Ack(Ack {
-            command: AckType::from_code(u16::from(a.ack_type)),
-            status: AckStatus::from_code(u16::from(a.status)),
-            error: AckError::from_code(a.error),
+            command: a.ack_type,
+            status: a.status,
+            error: a.error,
             extra: Vec::new(),
         }),
     }
@@ -188,6 +188,7 @@ pub fn lines_of(replies: &[Reply]) -> Vec<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sentence::{AckError, AckStatus};
     use crate::uvc_sim::uvc::{AckReply, StateReply};
     use crate::uvc_sim::Actuators;
 
@@ -247,13 +248,18 @@ mod tests {
             })
         );
         let bad = decode(&crate::sentence::frame("OMP,94948080ZZ,00,5"));
-        assert_eq!(request_of(&bad), Some(Request::Unreadable { ack_type: 10 }));
+        assert_eq!(
+            request_of(&bad),
+            Some(Request::Unreadable {
+                ack_type: AckType::Omp
+            })
+        );
         let bad_sum = decode("$OMP,94948080BD,00,5*00");
         assert_eq!(request_of(&bad_sum), None);
         let ack = Reply::Ack(AckReply {
-            ack_type: 10,
-            status: 1,
-            error: 26,
+            ack_type: AckType::Omp,
+            status: AckStatus::Error,
+            error: AckError::SafetyRule,
         });
         assert_eq!(lines_of(&[ack]), vec!["$ACK,10,1,26*51\r\n".to_string()]);
     }
