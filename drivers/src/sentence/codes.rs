@@ -1,0 +1,233 @@
+//! The tables of coded fields: `$OSI` modes and safety errors, `$ACK` types, errors and statuses,
+//! `$OSD` requests, battery states, each with its code on the wire.
+
+/// Vehicle mode, field 2 of `$OSI`.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+pub enum Mode {
+    /// `N`
+    Normal,
+    /// `S`
+    Stopped,
+    /// `P`: the frontseat is in control.
+    Park,
+    /// `Mp`
+    ManualPark,
+    /// `M`: manual override (backseat `$OMP`).
+    ManualOverride,
+    /// `A`: manual servo (backseat `$OMS`).
+    Servo,
+    /// `W`: running a mission.
+    Mission,
+    Other(String),
+}
+
+impl Mode {
+    pub fn from_code(code: &str) -> Mode {
+        match code {
+            "N" => Mode::Normal,
+            "S" => Mode::Stopped,
+            "P" => Mode::Park,
+            "Mp" => Mode::ManualPark,
+            "M" => Mode::ManualOverride,
+            "A" => Mode::Servo,
+            "W" => Mode::Mission,
+            other => Mode::Other(other.to_string()),
+        }
+    }
+    pub fn code(&self) -> &str {
+        match self {
+            Mode::Normal => "N",
+            Mode::Stopped => "S",
+            Mode::Park => "P",
+            Mode::ManualPark => "Mp",
+            Mode::ManualOverride => "M",
+            Mode::Servo => "A",
+            Mode::Mission => "W",
+            Mode::Other(s) => s,
+        }
+    }
+}
+
+/// Frontseat safety error, field 8 of `$OSI`.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+pub enum SafetyError {
+    /// `N`
+    None,
+    /// `Sop`
+    OverPitch,
+    /// `Stl`
+    TimeExceeded,
+    /// `Sle`
+    Leak,
+    /// `Sfp`
+    NoForwardProgress,
+    /// `Sed`
+    MaxDepth,
+    /// `Sup`
+    NoUpwardProgress,
+    /// `Stf`
+    TowFloat,
+    /// `Srp`
+    SafetyReturnPath,
+    /// `Snd`
+    DepthUnchanged,
+    /// `Snc`
+    CompassStopped,
+    /// `Spw`
+    MinPower,
+    /// `Sti`
+    StopForIridium,
+    Other(String),
+}
+
+impl SafetyError {
+    const CODES: [(&'static str, SafetyError); 13] = [
+        ("N", SafetyError::None),
+        ("Sop", SafetyError::OverPitch),
+        ("Stl", SafetyError::TimeExceeded),
+        ("Sle", SafetyError::Leak),
+        ("Sfp", SafetyError::NoForwardProgress),
+        ("Sed", SafetyError::MaxDepth),
+        ("Sup", SafetyError::NoUpwardProgress),
+        ("Stf", SafetyError::TowFloat),
+        ("Srp", SafetyError::SafetyReturnPath),
+        ("Snd", SafetyError::DepthUnchanged),
+        ("Snc", SafetyError::CompassStopped),
+        ("Spw", SafetyError::MinPower),
+        ("Sti", SafetyError::StopForIridium),
+    ];
+    pub fn from_code(code: &str) -> SafetyError {
+        Self::CODES
+            .iter()
+            .find(|(c, _)| *c == code)
+            .map(|(_, e)| e.clone())
+            .unwrap_or_else(|| SafetyError::Other(code.to_string()))
+    }
+    pub fn code(&self) -> &str {
+        match self {
+            SafetyError::Other(s) => s,
+            known => Self::CODES
+                .iter()
+                .find(|(_, e)| e == known)
+                .map(|(c, _)| *c)
+                .unwrap_or(""),
+        }
+    }
+    pub fn is_none(&self) -> bool {
+        *self == SafetyError::None
+    }
+}
+
+macro_rules! numbered_enum {
+    ($(#[$m:meta])* $name:ident { $($variant:ident = $n:literal),* $(,)? }) => {
+        $(#[$m])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+        pub enum $name { $($variant,)* Other(u16) }
+        impl $name {
+            pub fn from_code(code: u16) -> $name {
+                match code { $($n => $name::$variant,)* other => $name::Other(other) }
+            }
+            pub fn code(self) -> u16 {
+                match self { $($name::$variant => $n,)* $name::Other(n) => n }
+            }
+        }
+    };
+}
+
+numbered_enum!(
+    /// The command an `$ACK` answers (its first field).
+    AckType {
+        OmStop = 1, OmLoad = 2, OmStart = 3, OLogD = 4, OLogL = 5, Opos = 6, Ojw = 7, Osd = 8,
+        Oms = 9, Omp = 10, Opk = 11, OrwSet = 12, Srp = 13, SensorMalfunction = 14, Odvl = 15,
+        Omw = 16, OFile = 17,
+    }
+);
+
+numbered_enum!(
+    /// The error code of an `$ACK` (its third field); 0 is no error.
+    AckError {
+        None = 0, CompassStale = 14, GpsStale = 15, SounderStale = 16, BadOpos = 18, BadOjw = 19,
+        BadOms = 20, BadOmp = 21, BadOpk = 22, SafetyRule = 26, MustBeRunning = 45,
+    }
+);
+
+numbered_enum!(
+    /// `$ACK` status: 0 ok, 1 error.
+    AckStatus { Ok = 0, Error = 1 }
+);
+
+numbered_enum!(
+    /// `$OMSTART` mission type: 0 normal, 1 safety return path.
+    MissionType { Normal = 0, Srp = 1 }
+);
+
+/// What one `$OSD` field asks for.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+pub enum DataRequest {
+    /// `G`
+    Gps,
+    /// `C`
+    Compass,
+    /// `S`
+    State,
+    /// `P`
+    Power,
+    /// an empty field
+    Empty,
+    /// any other letter (`Y`, `D`, `T`, `I`: other sensors)
+    Other(String),
+}
+
+impl DataRequest {
+    pub fn from_code(code: &str) -> DataRequest {
+        match code {
+            "G" => DataRequest::Gps,
+            "C" => DataRequest::Compass,
+            "S" => DataRequest::State,
+            "P" => DataRequest::Power,
+            "" => DataRequest::Empty,
+            other => DataRequest::Other(other.to_string()),
+        }
+    }
+    pub fn code(&self) -> &str {
+        match self {
+            DataRequest::Gps => "G",
+            DataRequest::Compass => "C",
+            DataRequest::State => "S",
+            DataRequest::Power => "P",
+            DataRequest::Empty => "",
+            DataRequest::Other(s) => s,
+        }
+    }
+}
+
+/// Battery state letter of `$OPI`.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+pub enum BatteryState {
+    /// `C`
+    Charging,
+    /// `D`
+    Discharging,
+    /// `F`
+    Full,
+    Other(String),
+}
+
+impl BatteryState {
+    pub fn from_code(code: &str) -> BatteryState {
+        match code {
+            "C" => BatteryState::Charging,
+            "D" => BatteryState::Discharging,
+            "F" => BatteryState::Full,
+            other => BatteryState::Other(other.to_string()),
+        }
+    }
+    pub fn code(&self) -> &str {
+        match self {
+            BatteryState::Charging => "C",
+            BatteryState::Discharging => "D",
+            BatteryState::Full => "F",
+            BatteryState::Other(s) => s,
+        }
+    }
+}
