@@ -73,11 +73,9 @@ fn osi_with_eleven_fields_and_extras() {
     assert_eq!(
         osi.actuators,
         Actuators {
-            yaw_top: 0x80,
-            yaw_bottom: 0x80,
             pitch_left: 0xA0,
-            pitch_right: 0x80,
-            motor: 0x7F
+            motor: 0x7F,
+            ..Actuators::NEUTRAL
         }
     );
     assert_eq!(osi.mode, Mode::ManualOverride);

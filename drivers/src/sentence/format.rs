@@ -1,5 +1,7 @@
 //! Format: a typed [`Sentence`] into its canonical `$BODY*HH\r\n` line, one precision per field.
 
+use std::fmt::Write as _;
+
 use super::fields::*;
 use super::*;
 

@@ -5,8 +5,9 @@
 //! `$BODY*HH\r\n` with an uppercase checksum. Numbers are written with a fixed precision per
 //! field (the one the UVC itself uses, documented on each field), so `parse(to_line(s)) == s`
 //! for values on that grid.
-
-use std::fmt::Write as _;
+//!
+//! Here: the errors, checksums and sentence types. The coded-field tables are in `codes`, the
+//! parser in `parse`, the writer in `format`, the field helpers both share in `fields`.
 
 /// Metres per second in one knot: `$OSI`, `$OMS` and `$GPRMC` speeds are in knots.
 pub const MPS_PER_KNOT: f64 = 1852.0 / 3600.0;
