@@ -6,5 +6,7 @@ pub mod fleet;
 pub mod frontseat;
 pub mod receiver;
 pub mod sentence;
+#[cfg(feature = "test-support")]
+pub mod test_support;
 pub mod transport;
 pub mod uvc_sim;

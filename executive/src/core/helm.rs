@@ -2,7 +2,7 @@
 //! sentence, overridden by the safety verdict, and the command the estimator is told of.
 
 use drivers::frontseat::HelmCommand;
-use drivers::sentence::{Omp, Oms};
+use drivers::sentence::{Actuators, Omp, Oms, MPS_PER_KNOT};
 use estimation::heading::yaw_to_compass;
 use estimation::motion::MotionEstimator;
 use mission::agent::{AgentOutput, OwnState};
@@ -11,12 +11,6 @@ use super::perception::Motion;
 use super::HelmAction;
 use crate::config::{CommandMode, ExecutiveConfig};
 use crate::safety::{SafeCommand, Verdict};
-
-/// Knots per metre per second.
-const KNOTS_PER_MPS: f64 = 1.943_844_5;
-
-/// The pitch fins' byte when `$OMP` steers in yaw only: neutral.
-const PITCH_NEUTRAL: u8 = 0x80;
 
 /// Who has the helm after a period.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -117,8 +111,8 @@ fn helm_command(exec: &ExecutiveConfig, declination_deg: f64, own: &OwnState, m:
             let command = HelmCommand::Primitive(Omp {
                 yaw_top: fin,
                 yaw_bottom: fin,
-                pitch_left: PITCH_NEUTRAL,
-                pitch_right: PITCH_NEUTRAL,
+                pitch_left: Actuators::NEUTRAL_BYTE,
+                pitch_right: Actuators::NEUTRAL_BYTE,
                 motor,
                 timeout_s: c.timeout_s,
             });
@@ -141,7 +135,7 @@ fn helm_command(exec: &ExecutiveConfig, declination_deg: f64, own: &OwnState, m:
                 heading_deg: yaw_to_compass(heading, declination_deg),
                 depth_ft: c.depth_ft,
                 max_pitch_deg: c.max_pitch_deg,
-                speed_kn: v * KNOTS_PER_MPS,
+                speed_kn: v / MPS_PER_KNOT,
                 timeout_s: c.timeout_s,
             });
             let reachable = Motion { v, omega };
