@@ -432,12 +432,12 @@ pub fn replay_logs(
     text.push_str(&rows_to_table(&rows, false));
     text.push_str(&truth_table(&found.tests, truth, settle_s)?);
     std::fs::create_dir_all(figures).map_err(io(format!("cannot create {}", figures.display())))?;
-    let inputs: Vec<replay::plots::PlotInput<'_>> = found
+    let inputs: Vec<replay::log_figures::PlotInput<'_>> = found
         .tests
         .iter()
-        .map(|(test, stats)| replay::plots::PlotInput { test, stats })
+        .map(|(test, stats)| replay::log_figures::PlotInput { test, stats })
         .collect();
-    let written = replay::plots::draw_all(figures, &inputs).map_err(|e| replay_error(&e))?;
+    let written = replay::log_figures::draw_all(figures, &inputs).map_err(|e| replay_error(&e))?;
     let _ = writeln!(text, "figures:");
     for path in written {
         let _ = writeln!(text, "  {}", path.display());

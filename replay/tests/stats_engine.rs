@@ -2,7 +2,8 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use replay::stats::{Input, StatsEngine, StatsOptions, TargetPoint, VehicleParams, Window};
+use mission::targets::Target;
+use replay::stats::{Input, StatsEngine, StatsOptions, VehicleParams, Window};
 
 const R_DES: f64 = 8.0;
 
@@ -25,8 +26,8 @@ fn circle(r: f64, w: f64, phi0: f64, t: f64) -> (f64, f64, f64) {
     (r * phi.cos(), r * phi.sin(), phi - FRAC_PI_2)
 }
 
-fn target_at_origin() -> Vec<TargetPoint> {
-    vec![TargetPoint {
+fn target_at_origin() -> Vec<Target> {
+    vec![Target {
         x: 0.0,
         y: 0.0,
         theta: 0.0,

@@ -2,10 +2,9 @@
 
 use std::f64::consts::FRAC_PI_2;
 
-use replay::plots::{draw_all, PlotInput};
-use replay::stats::{
-    Direction, Input, StatsEngine, StatsOptions, TargetPoint, VehicleParams, Window,
-};
+use mission::targets::Target;
+use replay::log_figures::{draw_all, PlotInput};
+use replay::stats::{Direction, Input, StatsEngine, StatsOptions, VehicleParams, Window};
 
 fn png_size(path: &std::path::Path) -> (u32, u32) {
     let bytes = std::fs::read(path).unwrap();
@@ -39,7 +38,7 @@ fn two_vehicles_give_per_vehicle_and_combined_figures() {
             0.0,
             Input::Targets {
                 t: 0.0,
-                targets: vec![TargetPoint {
+                targets: vec![Target {
                     x: 0.0,
                     y: 0.0,
                     theta: 0.0,

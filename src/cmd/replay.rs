@@ -127,11 +127,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let tests = compute(&a.logs, &a.name, options)?;
             std::fs::create_dir_all(&a.out)
                 .with_context(|| format!("creating {}", a.out.display()))?;
-            let inputs: Vec<replay::plots::PlotInput<'_>> = tests
+            let inputs: Vec<replay::log_figures::PlotInput<'_>> = tests
                 .iter()
-                .map(|(test, stats)| replay::plots::PlotInput { test, stats })
+                .map(|(test, stats)| replay::log_figures::PlotInput { test, stats })
                 .collect();
-            let written = replay::plots::draw_all(&a.out, &inputs)?;
+            let written = replay::log_figures::draw_all(&a.out, &inputs)?;
             if written.is_empty() {
                 bail!("no samples to plot (try --all: by default only circumnavigation counts)");
             }

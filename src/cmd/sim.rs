@@ -9,7 +9,8 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use mission::config::MissionConfig;
 use mission::sim;
 use mission::sim_log::SimLog;
-use replay::figures;
+use replay::draw::{draw_time_series, draw_trajectories};
+use replay::sim_figures::{sim_error_panels, sim_trajectory_figure};
 
 /// Arguments of `circum sim`.
 #[derive(clap::Args)]
@@ -109,10 +110,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 .map(|s| s.to_string_lossy().to_string())
                 .unwrap_or_default()
         });
-        let plan = figures::sim_trajectory_figure(&out, &title);
-        figures::draw_trajectories(&args.out.join("trajectories.png"), &plan, (1000, 900))?;
-        let panels = figures::sim_error_panels(&out);
-        figures::draw_time_series(
+        let plan = sim_trajectory_figure(&out, &title);
+        draw_trajectories(&args.out.join("trajectories.png"), &plan, (1000, 900))?;
+        let panels = sim_error_panels(&out);
+        draw_time_series(
             &args.out.join("errors.png"),
             &format!("{title}: errors"),
             "t (s)",

@@ -1,9 +1,10 @@
 //! Log-based figures like the paper's: trajectory with heading ticks and targets (Fig. 4b), rho, beta
-//! and e against time (Fig. 2b, 4c), and all vehicles together (Fig. 5). Drawn with replay::figures.
+//! and e against time (Fig. 2b, 4c), and all vehicles together (Fig. 5), from the samples the
+//! statistics of logs keep ([`crate::stats::VehicleStats`]). Drawn with [`crate::draw`].
 
 use std::path::{Path, PathBuf};
 
-use crate::figures::{
+use crate::draw::{
     draw_time_series, draw_trajectories, FigureError, Panel, PathSeries, Series, TrajectoryFigure,
 };
 use crate::stats::VehicleStats;
@@ -15,7 +16,7 @@ const PLAN_SIZE: (u32, u32) = (900, 900);
 const SERIES_SIZE: (u32, u32) = (1100, 900);
 
 fn stride(len: usize) -> usize {
-    len.div_ceil(MAX_PATH_POINTS).max(1)
+    crate::draw::stride(len, MAX_PATH_POINTS)
 }
 
 fn path_of(stats: &VehicleStats, label: &str) -> PathSeries {

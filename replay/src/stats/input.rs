@@ -1,0 +1,304 @@
+//! From logs to engine inputs: each log's stored config gives the vehicle's parameters, its
+//! records become [`Input`]s (fixes to ENU through the stored origin), and [`stats_from_logs`]
+//! streams several logs, merged by log time in the reader, through the [`StatsEngine`].
+
+use std::collections::HashMap;
+
+use mission::targets::Target;
+
+use super::engine::{Input, StatsEngine, StatsOptions, VehicleParams, VehicleStats};
+
+/// Why a log cannot give statistics.
+#[derive(Debug, thiserror::Error)]
+pub enum StatsError {
+    #[error("{log}: no mission config stored in the log (the mission.toml attachment): R_des is unknown")]
+    NoConfig { log: String },
+    #[error("{log}: the stored mission config does not parse: {message}")]
+    BadConfig { log: String, message: String },
+    #[error(transparent)]
+    Read(#[from] telemetry::read::ReadError),
+    #[error("--name given {names} times for {logs} logs: give it once, or once per log")]
+    Names { names: usize, logs: usize },
+    #[error("{log}: the stored ENU origin is unusable: {source}")]
+    BadOrigin {
+        log: String,
+        source: estimation::geodesy::GeodesyError,
+    },
+}
+
+/// The vehicle's parameters from its log's stored mission config. The vehicle is found in the
+/// config by id: the log's vehicle name equal to the id, or ending in it ("iver-2" is id 2).
+/// Delta gamma_des is `formation.phase_offset`, else 2 pi / n (one cluster of all n vehicles).
+pub fn vehicle_params(
+    log: &str,
+    vehicle: &str,
+    config_toml: Option<&str>,
+) -> Result<VehicleParams, StatsError> {
+    let text = config_toml.ok_or_else(|| StatsError::NoConfig { log: log.into() })?;
+    let config =
+        mission::config::MissionConfig::from_toml_str(text).map_err(|e| StatsError::BadConfig {
+            log: log.into(),
+            message: e.to_string(),
+        })?;
+    let digits: String = vehicle
+        .chars()
+        .rev()
+        .take_while(char::is_ascii_digit)
+        .collect::<Vec<_>>()
+        .into_iter()
+        .rev()
+        .collect();
+    let index = config
+        .vehicles
+        .iter()
+        .position(|v| v.id.to_string() == vehicle || digits.parse() == Ok(v.id))
+        .or((config.vehicles.len() == 1).then_some(0));
+    let r_des = match index {
+        Some(i) => config.vehicle_radius(i),
+        None => config.formation.radius,
+    };
+    let n = config.vehicles.len().max(1) as f64;
+    Ok(VehicleParams {
+        name: vehicle.to_string(),
+        r_des,
+        delta_gamma_des: config
+            .formation
+            .phase_offset
+            .unwrap_or(std::f64::consts::TAU / n),
+        direction: config.formation.direction,
+    })
+}
+
+/// Turns logged telemetry into stats inputs: GPS fixes to ENU with the log's stored origin (or,
+/// without one, the executive's own /gps/enu fixes), compass yaw, target sets, control states, and
+/// peer reports received (/fleet/rx; our own /fleet/tx reports are not neighbours).
+#[derive(Debug, Clone)]
+pub struct Converter {
+    frame: Option<estimation::geodesy::LocalFrame>,
+}
+
+impl Converter {
+    /// `origin` is the log's stored (lat_deg, lon_deg, alt_m).
+    pub fn new(log: &str, origin: Option<(f64, f64, f64)>) -> Result<Self, StatsError> {
+        let frame = origin
+            .map(|(lat, lon, alt)| {
+                estimation::geodesy::LocalFrame::new(estimation::geodesy::Geodetic::new(
+                    lat, lon, alt,
+                ))
+            })
+            .transpose()
+            .map_err(|source| StatsError::BadOrigin {
+                log: log.into(),
+                source,
+            })?;
+        Ok(Converter { frame })
+    }
+
+    /// True if fixes come from lat/lon through the stored origin.
+    pub fn has_origin(&self) -> bool {
+        self.frame.is_some()
+    }
+
+    /// The stats input a record gives, if any.
+    pub fn input(&self, record: &telemetry::Telemetry) -> Option<Input> {
+        use telemetry::{Direction as Way, Telemetry as T};
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        match record {
+            T::LocationFix(fix) => {
+                let frame = self.frame.as_ref()?;
+                let geo =
+                    estimation::geodesy::Geodetic::new(fix.latitude, fix.longitude, fix.altitude);
+                geo.validate().ok()?;
+                let enu = frame.to_enu(&geo);
+                Some(Input::Fix {
+                    t: fix.timestamp.as_secs(),
+                    x: enu.e,
+                    y: enu.n,
+                })
+            }
+            T::EnuFix(fix)
+                if self.frame.is_none() && fix.accepted && finite(&[fix.t, fix.x, fix.y]) =>
+            {
+                Some(Input::Fix {
+                    t: fix.t,
+                    x: fix.x,
+                    y: fix.y,
+                })
+            }
+            T::CompassHeading(h) if finite(&[h.t, h.yaw]) => {
+                Some(Input::Heading { t: h.t, yaw: h.yaw })
+            }
+            T::TargetSet(set) if set.t.is_finite() => Some(Input::Targets {
+                t: set.t,
+                targets: set
+                    .targets
+                    .iter()
+                    .filter(|p| finite(&[p.x, p.y, p.theta, p.v, p.omega]))
+                    .map(Target::from)
+                    .collect(),
+            }),
+            T::ControlState(c) if c.t.is_finite() => Some(Input::Control {
+                t: c.t,
+                circumnavigating: c.state == CIRCUMNAVIGATE,
+                order: c.order_index.map(|o| o as usize),
+            }),
+            T::PeerReport(p) if p.direction == Way::Rx && finite(&[p.t, p.x, p.y]) => {
+                Some(Input::Peer {
+                    t: p.t,
+                    name: p.id.clone(),
+                    x: p.x,
+                    y: p.y,
+                    order: p.order_index.map(|o| o as usize),
+                })
+            }
+            _ => None,
+        }
+    }
+}
+
+/// The control state's name while circumnavigating.
+pub const CIRCUMNAVIGATE: &str = "circumnavigate";
+
+/// What [`stats_from_logs`] found.
+#[derive(Debug, Clone)]
+pub struct LogsStats {
+    /// (test name, stats) per vehicle per test, in the order the logs were given.
+    pub tests: Vec<(String, VehicleStats)>,
+    /// Each log's read report (what was skipped).
+    pub reports: Vec<telemetry::read::ReadReport>,
+    /// Logs without a stored origin (their /gps/enu fixes were used).
+    pub without_origin: Vec<String>,
+    /// Messages on our topics that did not decode.
+    pub undecodable: u64,
+    /// Messages read.
+    pub messages: u64,
+}
+
+fn file_stem(path: &std::path::Path) -> String {
+    path.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| path.display().to_string())
+}
+
+/// Reads the logs (merged by log time, streaming) through the engine. `names` gives the test
+/// name: none (each log's file name), one for all, or one per log. Parts of one vehicle's run
+/// given together (same test and vehicle) make one entry. `progress` shows a bar on a terminal.
+pub fn stats_from_logs<P: AsRef<std::path::Path>>(
+    logs: &[P],
+    names: &[String],
+    options: StatsOptions,
+    progress: bool,
+) -> Result<LogsStats, StatsError> {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    let names: Vec<String> = match names.len() {
+        0 => logs.iter().map(|p| file_stem(p.as_ref())).collect(),
+        1 => vec![names[0].clone(); logs.len()],
+        n if n == logs.len() => names.to_vec(),
+        n => {
+            return Err(StatsError::Names {
+                names: n,
+                logs: logs.len(),
+            })
+        }
+    };
+    let counter = std::sync::Arc::new(AtomicU64::new(0));
+    let mut readers = Vec::with_capacity(logs.len());
+    for path in logs {
+        readers.push(telemetry::read::LogReader::open(path)?.with_progress(counter.clone()));
+    }
+    let mut engine = StatsEngine::new(options);
+    let mut slots: HashMap<(String, String), usize> = HashMap::new();
+    let mut order: Vec<(String, usize)> = Vec::new();
+    let mut per_log = Vec::new();
+    let mut without_origin = Vec::new();
+    for (reader, test) in readers.iter().zip(&names) {
+        let info = reader.info();
+        let vehicle = info
+            .vehicle
+            .clone()
+            .unwrap_or_else(|| file_stem(std::path::Path::new(reader.name())));
+        let origin = info
+            .origin
+            .as_ref()
+            .map(|o| (o.lat_deg, o.lon_deg, o.alt_m));
+        let converter = Converter::new(reader.name(), origin)?;
+        if !converter.has_origin() {
+            without_origin.push(reader.name().to_string());
+        }
+        let key = (test.clone(), vehicle.clone());
+        let slot = match slots.get(&key) {
+            Some(&slot) => slot,
+            None => {
+                let params = vehicle_params(reader.name(), &vehicle, info.config_toml.as_deref())?;
+                let slot = engine.add_vehicle(params);
+                slots.insert(key, slot);
+                order.push((test.clone(), slot));
+                slot
+            }
+        };
+        per_log.push((slot, converter));
+    }
+    let total: u64 = logs
+        .iter()
+        .filter_map(|p| std::fs::metadata(p).ok())
+        .map(|m| m.len())
+        .sum();
+    let bar = if progress {
+        progress_bar(total)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let mut merged = telemetry::read::MergedReader::new(readers)?;
+    let (mut undecodable, mut messages) = (0u64, 0u64);
+    while let Some((log, message)) = merged.next_message()? {
+        messages += 1;
+        if messages % 8192 == 0 {
+            bar.set_position(counter.load(Ordering::Relaxed));
+        }
+        let Some((slot, converter)) = per_log.get(log) else {
+            continue;
+        };
+        match message.telemetry() {
+            Ok(record) => {
+                if let Some(input) = converter.input(&record) {
+                    engine.push(*slot, message.log_time_s(), input);
+                }
+            }
+            Err(telemetry::DecodeError::UnknownTopic { .. }) => {}
+            Err(_) => undecodable += 1,
+        }
+    }
+    bar.finish_and_clear();
+    let reports = merged
+        .readers()
+        .iter()
+        .map(|r| r.report().clone())
+        .collect();
+    let stats = engine.finish();
+    let tests = order
+        .into_iter()
+        .map(|(test, slot)| (test, stats[slot].clone()))
+        .collect();
+    Ok(LogsStats {
+        tests,
+        reports,
+        without_origin,
+        undecodable,
+        messages,
+    })
+}
+
+/// A progress bar over `total_bytes` of logs on stderr, hidden when stderr is not a terminal.
+pub fn progress_bar(total_bytes: u64) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    if !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(total_bytes);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{spinner} [{elapsed_precise}] {wide_bar} {bytes}/{total_bytes} ({bytes_per_sec}, eta {eta})",
+    ) {
+        bar.set_style(style);
+    }
+    bar
+}
