@@ -1,13 +1,11 @@
 //! `circum replay` and `circum calibrate` as a user runs them: exit codes, stdout, stderr.
 
-use std::f64::consts::FRAC_PI_2;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::time::{Duration, UNIX_EPOCH};
 
 use estimation::geodesy::{Enu, Geodetic, LocalFrame};
-use telemetry::write::{GeoOrigin, LogCompression, LogConfig, LogWriter, RunInfo};
-use telemetry::*;
+use telemetry::testing::{CircleRun, ORIGIN};
+use telemetry::LocationFix;
 
 const CONFIG: &str = r#"duration = 600.0
 [control]
@@ -29,82 +27,20 @@ id = 1
 
 /// A vehicle 1.25 m inside the 8 m circle for 200 s, heading tangent: rho = 1.25, beta = 0.
 fn circle_log(dir: &Path) -> PathBuf {
-    let origin = GeoOrigin {
-        lat_deg: 40.3367,
-        lon_deg: -74.6606,
-        alt_m: 0.0,
+    let frame = LocalFrame::new(Geodetic::new(ORIGIN.lat_deg, ORIGIN.lon_deg, 0.0)).unwrap();
+    let run = CircleRun {
+        vehicle: "iver-1",
+        order: 0,
+        radius: 6.75,
+        phi0: 0.3,
+        w: 0.08,
+        seconds: 200,
+        leader: None,
     };
-    let frame = LocalFrame::new(Geodetic::new(origin.lat_deg, origin.lon_deg, 0.0)).unwrap();
-    let mut w = LogWriter::create(
-        LogConfig {
-            dir: dir.to_path_buf(),
-            sync: false,
-            chunk_bytes: 4096,
-            compression: LogCompression::None,
-            ..LogConfig::default()
-        },
-        RunInfo {
-            vehicle: "iver-1".into(),
-            start: UNIX_EPOCH + Duration::from_secs(1_797_000_000),
-            config_toml: CONFIG.into(),
-            origin,
-        },
-    )
-    .unwrap();
-    let set = TargetSet {
-        t: 0.0,
-        source: "config".into(),
-        targets: vec![TargetPoint {
-            x: 0.0,
-            y: 0.0,
-            theta: 0.0,
-            v: 0.0,
-            omega: 0.0,
-        }],
-    };
-    w.write(0.0, 0.0, &set).unwrap();
-    for k in 0..800 {
-        let t = k as f64 * 0.25;
-        let phi = 0.3 - 0.08 * t;
-        let (x, y) = (6.75 * phi.cos(), 6.75 * phi.sin());
-        let yaw = mission::geometry::wrap_pi(phi - FRAC_PI_2);
-        if k % 4 == 0 {
-            let c = ControlState {
-                t,
-                state: "circumnavigate".into(),
-                target_index: Some(0),
-                rho: None,
-                beta: None,
-                gamma: None,
-                e: None,
-                v: 0.5,
-                omega: 0.0,
-                order_index: Some(0),
-                e_next: None,
-                cluster: None,
-                guard: None,
-                compute_us: 1.0,
-            };
-            w.write(t, t, &c).unwrap();
-        }
-        w.write(
-            t,
-            t,
-            &CompassHeading {
-                t,
-                compass_deg: 0.0,
-                declination_deg: 0.0,
-                yaw,
-            },
-        )
-        .unwrap();
-        if k % 4 == 2 {
-            let g = frame.to_geodetic(&Enu { e: x, n: y, u: 0.0 });
-            w.write(t + 0.3, t, &LocationFix::new(t, g.lat_deg, g.lon_deg, 0.0))
-                .unwrap();
-        }
-    }
-    w.finish().unwrap().files[0].clone()
+    run.write(dir, CONFIG, 4096, |t, x, y| {
+        let g = frame.to_geodetic(&Enu { e: x, n: y, u: 0.0 });
+        LocationFix::new(t, g.lat_deg, g.lon_deg, 0.0)
+    })
 }
 
 fn circum(args: &[&str]) -> (i32, String, String) {

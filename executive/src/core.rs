@@ -736,7 +736,7 @@ impl ExecutiveCore {
         self.commands_fused = matches!(verdict, Verdict::Command);
         records.push(Telemetry::ControlState(tm::ControlState {
             t: now,
-            state: out.state.as_str().into(),
+            state: out.state.into(),
             target_index: out.target.map(|t| t as u32),
             rho: out.rho,
             beta: out.beta,
@@ -744,10 +744,7 @@ impl ExecutiveCore {
             e: out.e,
             e_next: out.e_next,
             cluster: out.cluster.map(|c| c as u32),
-            guard: match out.guard {
-                mission::control::Guard::None => None,
-                g => Some(format!("{g:?}")),
-            },
+            guard: out.guard.into(),
             v: out.v,
             omega: out.omega,
             order_index: out.order.map(|o| o as u32),
@@ -960,7 +957,7 @@ pub fn peer_record(r: &FleetReport, direction: tm::Direction, simulated: bool) -
         v: r.v,
         omega: r.omega,
         order_index: r.order.map(|o| o as u32),
-        state: r.state.as_str().into(),
+        state: r.state.into(),
         simulated,
     })
 }

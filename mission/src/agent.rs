@@ -40,6 +40,19 @@ impl MissionState {
     }
 }
 
+/// The logged name of the state (telemetry's vocabulary mirrors ours: it uses none of our crates).
+impl From<MissionState> for telemetry::MissionState {
+    fn from(state: MissionState) -> Self {
+        match state {
+            MissionState::Transit => telemetry::MissionState::Transit,
+            MissionState::Wait => telemetry::MissionState::Wait,
+            MissionState::Circumnavigate => telemetry::MissionState::Circumnavigate,
+            MissionState::Hold => telemetry::MissionState::Hold,
+            MissionState::Abort => telemetry::MissionState::Abort,
+        }
+    }
+}
+
 /// What a waiting (or holding) vehicle does: the paper pauses motion (`stop`); an AUV that
 /// cannot stop loiters at v_min, steering back towards its hold point.
 #[derive(

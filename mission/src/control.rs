@@ -74,6 +74,17 @@ pub enum Guard {
     Standoff,
 }
 
+/// The logged guard: none when no guard acted.
+impl From<Guard> for Option<telemetry::Guard> {
+    fn from(guard: Guard) -> Self {
+        match guard {
+            Guard::None => None,
+            Guard::CosBeta => Some(telemetry::Guard::CosBeta),
+            Guard::Standoff => Some(telemetry::Guard::Standoff),
+        }
+    }
+}
+
 /// Eq. 16 as written: omega = -v cos(beta) / (R_des - rho) + K_beta/dt beta + K_rho/dt rho.
 /// Clockwise signs; `R_des - rho` (= r) must be positive (see `circle_command` for the guard).
 pub fn eq16_turn_rate(g: &Gains, v: f64, rho: f64, beta: f64, r_des: f64) -> f64 {

@@ -153,7 +153,7 @@ impl SimLog {
                 Telemetry::PoseInFrame(tm::PoseInFrame::enu(t, row.x, row.y, row.theta)),
                 Telemetry::ControlState(tm::ControlState {
                     t,
-                    state: row.state.as_str().into(),
+                    state: row.state.into(),
                     target_index: row.target.map(|j| j as u32),
                     rho: row.rho,
                     beta: row.beta,
@@ -193,7 +193,7 @@ impl SimLog {
                 v: row.v,
                 omega: row.omega,
                 order_index: order,
-                state: row.state.as_str().into(),
+                state: row.state.into(),
                 simulated: true,
             });
             for (j, (_, other)) in self.writers.iter_mut().enumerate() {

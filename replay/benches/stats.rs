@@ -4,12 +4,13 @@
 
 use std::f64::consts::FRAC_PI_2;
 use std::path::{Path, PathBuf};
-use std::time::{Duration, UNIX_EPOCH};
+use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use estimation::geodesy::{Enu, Geodetic, LocalFrame};
 use replay::stats::{stats_from_logs, StatsOptions};
-use telemetry::write::{GeoOrigin, LogCompression, LogConfig, LogWriter, RunInfo};
+use telemetry::testing;
+use telemetry::write::{LogCompression, LogConfig, LogWriter};
 use telemetry::*;
 
 const CONFIG: &str = r#"duration = 40000.0
@@ -35,44 +36,20 @@ id = 2
 /// A vehicle circling for `seconds`: compass and frontseat rx at 10 Hz, control, command and peer
 /// reports at 2 Hz, a fix and a target set at 1 Hz: 27 messages a second.
 fn write_log(dir: &Path, seconds: usize) -> (PathBuf, u64) {
-    let origin = GeoOrigin {
-        lat_deg: 40.3367,
-        lon_deg: -74.6606,
-        alt_m: 0.0,
-    };
+    let origin = testing::ORIGIN;
     let frame = LocalFrame::new(Geodetic::new(origin.lat_deg, origin.lon_deg, 0.0)).unwrap();
-    let mut w = LogWriter::create(
-        LogConfig {
-            dir: dir.to_path_buf(),
-            sync: false,
-            compression: LogCompression::Zstd,
-            max_file_bytes: u64::MAX / 2,
-            ..LogConfig::default()
-        },
-        RunInfo {
-            vehicle: "iver-2".into(),
-            start: UNIX_EPOCH + Duration::from_secs(1_797_000_000),
-            config_toml: CONFIG.into(),
-            origin,
-        },
-    )
-    .unwrap();
+    let cfg = LogConfig {
+        max_file_bytes: u64::MAX / 2,
+        ..testing::config(dir, LogCompression::Zstd)
+    };
+    let mut w = LogWriter::create(cfg, testing::run_info_with("iver-2", CONFIG)).unwrap();
+    let circling = MissionState::Circumnavigate;
     for k in 0..seconds * 10 {
         let t = k as f64 * 0.1;
         let phi = -0.08 * t;
         let r = 7.0 + 0.5 * (0.01 * t).sin();
         let (x, y, yaw) = (r * phi.cos(), r * phi.sin(), phi - FRAC_PI_2);
-        w.write(
-            t,
-            t,
-            &CompassHeading {
-                t,
-                compass_deg: 0.0,
-                declination_deg: 0.0,
-                yaw,
-            },
-        )
-        .unwrap();
+        w.write(t, t, &testing::heading(t, yaw)).unwrap();
         w.write(
             t,
             t,
@@ -84,20 +61,14 @@ fn write_log(dir: &Path, seconds: usize) -> (PathBuf, u64) {
         .unwrap();
         if k % 5 == 0 {
             let control = ControlState {
-                t,
-                state: "circumnavigate".into(),
-                target_index: Some(0),
                 rho: Some(1.0),
                 beta: Some(0.1),
                 gamma: Some(1.5),
                 e: Some(0.05),
                 v: 0.56,
                 omega: -0.08,
-                order_index: Some(1),
-                e_next: None,
-                cluster: None,
-                guard: None,
                 compute_us: 3.0,
+                ..testing::control(t, circling, Some(1))
             };
             w.write(t, t, &control).unwrap();
             let command = Command {
@@ -118,17 +89,10 @@ fn write_log(dir: &Path, seconds: usize) -> (PathBuf, u64) {
             w.write(t, t, &command).unwrap();
             let (px, py) = (r * (phi + FRAC_PI_2).cos(), r * (phi + FRAC_PI_2).sin());
             let peer = PeerReport {
-                direction: Direction::Rx,
-                id: "iver-1".into(),
-                t,
-                x: px,
-                y: py,
-                yaw: 0.0,
                 v: 0.56,
                 omega: -0.08,
-                order_index: Some(0),
-                state: "circumnavigate".into(),
                 simulated: false,
+                ..testing::peer(t, "iver-1", px, py, 0)
             };
             w.write(t, t, &peer).unwrap();
         }
@@ -136,18 +100,7 @@ fn write_log(dir: &Path, seconds: usize) -> (PathBuf, u64) {
             let g = frame.to_geodetic(&Enu { e: x, n: y, u: 0.0 });
             w.write(t + 0.3, t, &LocationFix::new(t, g.lat_deg, g.lon_deg, 0.0))
                 .unwrap();
-            let set = TargetSet {
-                t,
-                source: "config".into(),
-                targets: vec![TargetPoint {
-                    x: 0.0,
-                    y: 0.0,
-                    theta: 0.0,
-                    v: 0.0,
-                    omega: 0.0,
-                }],
-            };
-            w.write(t, t, &set).unwrap();
+            w.write(t, t, &testing::targets_at_origin(t)).unwrap();
         }
     }
     let summary = w.finish().unwrap();

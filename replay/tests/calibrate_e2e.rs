@@ -97,7 +97,7 @@ fn calibration_run(dir: &std::path::Path, params: ModelParams, seed: u64) -> std
             }
         }
     }
-    finish(w)
+    finish_one(w)
 }
 
 #[test]

@@ -22,7 +22,7 @@ fn a_circle_inside_by_a_known_error_gives_that_rho_and_zero_beta() {
         seconds: 300,
         leader: None,
     };
-    let log = run.write(dir.path(), &config, 64 * 1024);
+    let log = run.write(dir.path(), &config, 64 * 1024, fix_at);
     let found = stats_from_logs(
         &[&log],
         &["single target".into()],
@@ -59,7 +59,7 @@ fn a_fixed_phase_offset_to_the_predecessor_gives_that_gamma() {
         seconds: 200,
         leader: Some(("iver-1", lag)),
     }
-    .write(dir.path(), &config, 64 * 1024);
+    .write(dir.path(), &config, 64 * 1024, fix_at);
     let found = stats_from_logs(&[&follower], &[], StatsOptions::default(), false).unwrap();
     let s = &found.tests[0].1;
     assert_eq!(s.gamma.count, s.rho.count);
@@ -83,7 +83,7 @@ fn a_fixed_phase_offset_to_the_predecessor_gives_that_gamma() {
         seconds: 200,
         leader: None,
     }
-    .write(dir2.path(), &config, 64 * 1024);
+    .write(dir2.path(), &config, 64 * 1024, fix_at);
     let follower = CircleRun {
         vehicle: "iver-2",
         order: 1,
@@ -93,7 +93,7 @@ fn a_fixed_phase_offset_to_the_predecessor_gives_that_gamma() {
         seconds: 200,
         leader: None,
     }
-    .write(dir2.path(), &config, 64 * 1024);
+    .write(dir2.path(), &config, 64 * 1024, fix_at);
     let found = stats_from_logs(
         &[&leader, &follower],
         &["two".into()],
@@ -126,7 +126,7 @@ fn windows_choose_the_samples() {
         seconds: 100,
         leader: None,
     }
-    .write(dir.path(), &config, 64 * 1024);
+    .write(dir.path(), &config, 64 * 1024, fix_at);
     let window = |w| StatsOptions {
         window: w,
         ..StatsOptions::default()

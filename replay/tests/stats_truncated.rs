@@ -23,7 +23,7 @@ fn truncated_copies_give_stats_and_longer_prefixes_never_give_fewer_samples() {
         seconds: 120,
         leader: None,
     }
-    .write(dir.path(), &config, 2048);
+    .write(dir.path(), &config, 2048, fix_at);
     let bytes = std::fs::read(&log).unwrap();
     let full = stats_from_logs(&[&log], &[], StatsOptions::default(), false).unwrap();
     let full_count = full.tests[0].1.rho.count;

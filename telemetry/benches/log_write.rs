@@ -2,18 +2,15 @@
 //! closed every 0.5 s), with and without compression and fsync.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
-use std::time::{Duration, UNIX_EPOCH};
 
-use telemetry::write::{GeoOrigin, LogCompression, LogConfig, LogWriter, RunInfo};
-use telemetry::ControlState;
+use telemetry::testing;
+use telemetry::write::{LogCompression, LogConfig, LogWriter};
+use telemetry::{ControlState, MissionState};
 
 const MESSAGES: u64 = 20_000;
 
 fn control(t: f64) -> ControlState {
     ControlState {
-        t,
-        state: "circumnavigate".into(),
-        target_index: Some(0),
         rho: Some(0.123456789),
         beta: Some(-0.0271828),
         gamma: Some(1.25),
@@ -22,9 +19,7 @@ fn control(t: f64) -> ControlState {
         omega: 0.0754,
         order_index: Some(1),
         compute_us: 42.0,
-        e_next: None,
-        cluster: None,
-        guard: None,
+        ..testing::control(t, MissionState::Circumnavigate, Some(1))
     }
 }
 
@@ -44,22 +39,10 @@ fn bench(c: &mut Criterion) {
                 || tempfile::tempdir().unwrap(),
                 |dir| {
                     let cfg = LogConfig {
-                        dir: dir.path().to_path_buf(),
-                        compression,
                         sync,
-                        ..LogConfig::default()
+                        ..testing::config(dir.path(), compression)
                     };
-                    let run = RunInfo {
-                        vehicle: "bench".into(),
-                        start: UNIX_EPOCH + Duration::from_secs(1_800_000_000),
-                        config_toml: "[mission]\n".into(),
-                        origin: GeoOrigin {
-                            lat_deg: 41.5,
-                            lon_deg: -70.6,
-                            alt_m: 0.0,
-                        },
-                    };
-                    let mut w = LogWriter::create(cfg, run).unwrap();
+                    let mut w = LogWriter::create(cfg, testing::run_info("bench")).unwrap();
                     for k in 0..MESSAGES {
                         let t = k as f64 * 0.01;
                         w.write_now(t, &control(t)).unwrap();

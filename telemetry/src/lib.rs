@@ -8,9 +8,12 @@
 //!   JSON schemas.
 //! - [`write`]: the no-seek MCAP writer (whole chunks, timed flush, rotation).
 //! - [`read`]: the streaming, truncation-tolerant reader and the merge of several logs by time.
+//! - `testing` (feature `test-support`): synthetic logs for tests and benches, here and downstream.
 
 pub mod read;
 pub mod record;
+#[cfg(feature = "test-support")]
+pub mod testing;
 pub mod write;
 
 pub use record::*;

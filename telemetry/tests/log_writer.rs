@@ -1,50 +1,24 @@
 //! The writer's files, read with the mcap crate's own readers: fully indexed when finished,
 //! chunks closed by age and size, rotation by size, and the errors it gives.
 
-use std::time::{Duration, UNIX_EPOCH};
-
+use telemetry::testing::{self, run_info, CONFIG_TOML, ORIGIN};
 use telemetry::write::*;
 use telemetry::*;
 
-fn run_info(vehicle: &str) -> RunInfo {
-    RunInfo {
-        vehicle: vehicle.into(),
-        // 2026-12-13T14:15:00Z
-        start: UNIX_EPOCH + Duration::from_secs(20_800 * 86_400 + 51_300),
-        config_toml: "[mission]\nr_des = 20.0\n".into(),
-        origin: GeoOrigin {
-            lat_deg: 41.5,
-            lon_deg: -70.25,
-            alt_m: 1.5,
-        },
-    }
-}
-
+/// The control state logged at `t`, with values that show in the JSON.
 fn control(t: f64) -> ControlState {
     ControlState {
-        t,
-        state: "circumnavigate".into(),
-        target_index: Some(0),
         rho: Some(0.5),
         beta: Some(-0.125),
-        gamma: None,
-        e: None,
         v: 1.5,
         omega: 0.075,
-        order_index: Some(1),
         compute_us: 12.0,
-        e_next: None,
-        cluster: None,
-        guard: None,
+        ..testing::control(t, MissionState::Circumnavigate, Some(1))
     }
 }
 
 fn config(dir: &std::path::Path) -> LogConfig {
-    LogConfig {
-        dir: dir.to_path_buf(),
-        sync: false,
-        ..LogConfig::default()
-    }
+    testing::config(dir, LogConfig::default().compression)
 }
 
 #[test]
@@ -135,16 +109,14 @@ fn finished_file_is_fully_indexed_for_the_mcap_crate() {
     assert_eq!(md.name, "circum");
     assert_eq!(md.metadata["vehicle"], "auv1");
     assert_eq!(md.metadata["start_utc"], "2026-12-13T14:15:00Z");
-    assert_eq!(md.metadata["origin_lat_deg"].parse::<f64>().unwrap(), 41.5);
-    assert_eq!(
-        md.metadata["origin_lon_deg"].parse::<f64>().unwrap(),
-        -70.25
-    );
-    assert_eq!(md.metadata["origin_alt_m"].parse::<f64>().unwrap(), 1.5);
+    let stored = |key: &str| md.metadata[key].parse::<f64>().unwrap();
+    assert_eq!(stored("origin_lat_deg"), ORIGIN.lat_deg);
+    assert_eq!(stored("origin_lon_deg"), ORIGIN.lon_deg);
+    assert_eq!(stored("origin_alt_m"), ORIGIN.alt_m);
     assert_eq!(md.metadata["part"], "0");
     let att = mcap::read::attachment(&bytes, &index.attachment_indexes[0]).unwrap();
     assert_eq!(att.name, "mission.toml");
-    assert_eq!(&*att.data, b"[mission]\nr_des = 20.0\n");
+    assert_eq!(&*att.data, CONFIG_TOML.as_bytes());
 
     // The crate's own message stream reads every message, in order, with our JSON.
     let messages: Vec<_> = mcap::MessageStream::new(&bytes)

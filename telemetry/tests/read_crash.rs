@@ -1,16 +1,14 @@
 //! Crash safety: a log copied mid-run (no `finish`) and a log whose writer process was killed
 //! with SIGKILL both read back everything older than the flush interval.
 
-mod read_support;
-
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use read_support::*;
 use telemetry::read::read_all;
+use telemetry::testing::*;
 use telemetry::write::{LogCompression, LogConfig, LogWriter};
-use telemetry::{secs_to_ns, ControlState};
+use telemetry::{secs_to_ns, ControlState, MissionState};
 
 #[test]
 fn a_copy_taken_mid_run_has_everything_older_than_the_flush_interval() {
@@ -75,20 +73,9 @@ fn crash_child_writer() {
     while start.elapsed() < Duration::from_secs(10) {
         let t = start.elapsed().as_secs_f64();
         let rec = ControlState {
-            t,
-            state: "circumnavigate".into(),
             target_index: Some(k),
-            rho: None,
-            beta: None,
-            gamma: None,
-            e: None,
             v: 1.0,
-            omega: 0.0,
-            order_index: None,
-            compute_us: 1.0,
-            e_next: None,
-            cluster: None,
-            guard: None,
+            ..control(t, MissionState::Circumnavigate, None)
         };
         w.write_now(t, &rec).unwrap();
         w.maybe_flush(t).unwrap();

@@ -1,14 +1,12 @@
 //! A log with many messages across all topics reads back identical, with its run info; the
 //! reader streams (memory does not follow the file size); merged logs come out in time order.
 
-mod read_support;
-
 use std::collections::BTreeSet;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
-use read_support::*;
 use telemetry::read::{read_all, LogReader, MergedReader};
+use telemetry::testing::*;
 use telemetry::write::{LogCompression, LogConfig};
 use telemetry::{topic_table, Record, Telemetry};
 

@@ -2,10 +2,8 @@
 //! a longer prefix never gives fewer messages, and what was lost is reported exactly.
 //! Corrupt chunks are skipped and reported; the rest of the file is still read.
 
-mod read_support;
-
-use read_support::*;
 use telemetry::read::{LogMessage, LogReader, ReadError, SkipReason};
+use telemetry::testing::*;
 use telemetry::write::{LogCompression, LogConfig};
 
 struct Fixture {

@@ -93,7 +93,7 @@ fn log_schema_matches_foxglove_fields() {
             nsec: 500_000_000
         }
     );
-    assert!(e.file.ends_with("log_telemetry_schema.rs"));
+    assert!(e.file.ends_with("record_schema.rs"));
 }
 
 #[test]

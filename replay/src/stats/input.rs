@@ -5,6 +5,7 @@
 use std::collections::HashMap;
 
 use mission::targets::Target;
+use telemetry::{Direction, MissionState, Telemetry};
 
 use super::engine::{Input, StatsEngine, StatsOptions, VehicleParams, VehicleStats};
 
@@ -100,11 +101,10 @@ impl Converter {
     }
 
     /// The stats input a record gives, if any.
-    pub fn input(&self, record: &telemetry::Telemetry) -> Option<Input> {
-        use telemetry::{Direction as Way, Telemetry as T};
+    pub fn input(&self, record: &Telemetry) -> Option<Input> {
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         match record {
-            T::LocationFix(fix) => {
+            Telemetry::LocationFix(fix) => {
                 let frame = self.frame.as_ref()?;
                 let geo =
                     estimation::geodesy::Geodetic::new(fix.latitude, fix.longitude, fix.altitude);
@@ -116,7 +116,7 @@ impl Converter {
                     y: enu.n,
                 })
             }
-            T::EnuFix(fix)
+            Telemetry::EnuFix(fix)
                 if self.frame.is_none() && fix.accepted && finite(&[fix.t, fix.x, fix.y]) =>
             {
                 Some(Input::Fix {
@@ -125,10 +125,10 @@ impl Converter {
                     y: fix.y,
                 })
             }
-            T::CompassHeading(h) if finite(&[h.t, h.yaw]) => {
+            Telemetry::CompassHeading(h) if finite(&[h.t, h.yaw]) => {
                 Some(Input::Heading { t: h.t, yaw: h.yaw })
             }
-            T::TargetSet(set) if set.t.is_finite() => Some(Input::Targets {
+            Telemetry::TargetSet(set) if set.t.is_finite() => Some(Input::Targets {
                 t: set.t,
                 targets: set
                     .targets
@@ -137,12 +137,14 @@ impl Converter {
                     .map(Target::from)
                     .collect(),
             }),
-            T::ControlState(c) if c.t.is_finite() => Some(Input::Control {
+            Telemetry::ControlState(c) if c.t.is_finite() => Some(Input::Control {
                 t: c.t,
-                circumnavigating: c.state == CIRCUMNAVIGATE,
+                circumnavigating: c.state == MissionState::Circumnavigate,
                 order: c.order_index.map(|o| o as usize),
             }),
-            T::PeerReport(p) if p.direction == Way::Rx && finite(&[p.t, p.x, p.y]) => {
+            Telemetry::PeerReport(p)
+                if p.direction == Direction::Rx && finite(&[p.t, p.x, p.y]) =>
+            {
                 Some(Input::Peer {
                     t: p.t,
                     name: p.id.clone(),
@@ -155,9 +157,6 @@ impl Converter {
         }
     }
 }
-
-/// The control state's name while circumnavigating.
-pub const CIRCUMNAVIGATE: &str = "circumnavigate";
 
 /// What [`stats_from_logs`] found.
 #[derive(Debug, Clone)]

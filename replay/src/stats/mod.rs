@@ -11,7 +11,5 @@ pub use engine::{
     Direction, Input, Moments, Sample, Skipped, StatsEngine, StatsOptions, VehicleParams,
     VehicleStats, Window,
 };
-pub use input::{
-    progress_bar, stats_from_logs, vehicle_params, Converter, LogsStats, StatsError, CIRCUMNAVIGATE,
-};
+pub use input::{progress_bar, stats_from_logs, vehicle_params, Converter, LogsStats, StatsError};
 pub use render::{rows_to_json, rows_to_table, TestRow};

@@ -1,16 +1,20 @@
-//! Shared fixtures for the reader tests: a varied stream of telemetry records and a log of them.
-#![allow(dead_code)]
+//! Test support (feature `test-support`): the one way tests and benches write synthetic circum
+//! logs. A fixed run (start, origin, config), writers with test settings, record builders, a
+//! stream that cycles through every record type, and a vehicle circling a target at the origin.
+//! Written with the real writer, so the files are what the executive writes.
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::f64::consts::{FRAC_PI_2, PI, TAU};
+use std::path::{Path, PathBuf};
 use std::time::{Duration, UNIX_EPOCH};
 
-use telemetry::write::{GeoOrigin, LogCompression, LogConfig, LogSummary, LogWriter, RunInfo};
-use telemetry::*;
+use crate::record::*;
+use crate::write::{GeoOrigin, LogCompression, LogConfig, LogSummary, LogWriter, RunInfo};
 
 /// 2026-12-13T14:15:00Z.
 pub const START_UNIX_S: u64 = 20_800 * 86_400 + 51_300;
 
+/// The config stored by [`run_info`]: enough for the reader, not a mission.
 pub const CONFIG_TOML: &str = "[mission]\nname = \"test\"\nr_des = 20.0\n";
 
 pub const ORIGIN: GeoOrigin = GeoOrigin {
@@ -19,21 +23,174 @@ pub const ORIGIN: GeoOrigin = GeoOrigin {
     alt_m: 0.0,
 };
 
+/// The run of `vehicle`, storing [`CONFIG_TOML`].
 pub fn run_info(vehicle: &str) -> RunInfo {
+    run_info_with(vehicle, CONFIG_TOML)
+}
+
+/// The run of `vehicle`, storing `config_toml`.
+pub fn run_info_with(vehicle: &str, config_toml: &str) -> RunInfo {
     RunInfo {
         vehicle: vehicle.into(),
         start: UNIX_EPOCH + Duration::from_secs(START_UNIX_S),
-        config_toml: CONFIG_TOML.into(),
+        config_toml: config_toml.into(),
         origin: ORIGIN,
     }
 }
 
+/// Writer settings for tests: in `dir`, no fsync.
 pub fn config(dir: &Path, compression: LogCompression) -> LogConfig {
     LogConfig {
         dir: dir.to_path_buf(),
         sync: false,
         compression,
         ..LogConfig::default()
+    }
+}
+
+/// An uncompressed writer for `vehicle` in `dir` storing `config_toml`, closing chunks at
+/// `chunk_bytes`.
+pub fn writer(dir: &Path, vehicle: &str, config_toml: &str, chunk_bytes: u64) -> LogWriter {
+    let cfg = LogConfig {
+        chunk_bytes,
+        ..config(dir, LogCompression::None)
+    };
+    LogWriter::create(cfg, run_info_with(vehicle, config_toml)).expect("create log")
+}
+
+/// Finishes a writer that wrote one file; returns it.
+pub fn finish_one(w: LogWriter) -> PathBuf {
+    let summary = w.finish().expect("finish log");
+    assert_eq!(summary.files.len(), 1, "{:?}", summary.files);
+    summary.files[0].clone()
+}
+
+/// A control state of a vehicle circling target 0 at 0.5 m/s.
+pub fn control(t: f64, state: MissionState, order: Option<u32>) -> ControlState {
+    ControlState {
+        t,
+        state,
+        target_index: Some(0),
+        rho: None,
+        beta: None,
+        gamma: None,
+        e: None,
+        v: 0.5,
+        omega: 0.0,
+        order_index: order,
+        e_next: None,
+        cluster: None,
+        guard: None,
+        compute_us: 1.0,
+    }
+}
+
+pub fn heading(t: f64, yaw: f64) -> CompassHeading {
+    CompassHeading {
+        t,
+        compass_deg: 0.0,
+        declination_deg: 0.0,
+        yaw,
+    }
+}
+
+/// One still target at the origin, from the config.
+pub fn targets_at_origin(t: f64) -> TargetSet {
+    let still = TargetPoint {
+        x: 0.0,
+        y: 0.0,
+        theta: 0.0,
+        v: 0.0,
+        omega: 0.0,
+    };
+    TargetSet::new(t, "config", [still])
+}
+
+/// A circling peer's report, received.
+pub fn peer(t: f64, id: &str, x: f64, y: f64, order: u32) -> PeerReport {
+    PeerReport {
+        direction: Direction::Rx,
+        id: id.into(),
+        t,
+        x,
+        y,
+        yaw: 0.0,
+        v: 0.5,
+        omega: 0.0,
+        order_index: Some(order),
+        state: MissionState::Circumnavigate,
+        simulated: true,
+    }
+}
+
+/// Wraps to (-pi, pi] as mission's `geometry::wrap_pi` does (telemetry uses none of our crates).
+fn wrap_pi(a: f64) -> f64 {
+    let w = a.rem_euclid(TAU);
+    if w > PI {
+        w - TAU
+    } else {
+        w
+    }
+}
+
+/// Clockwise circle of radius `r` about the origin at `w` rad/s, phase `phi0` at t = 0:
+/// (x, y, yaw tangent to the circle).
+pub fn circle(r: f64, w: f64, phi0: f64, t: f64) -> (f64, f64, f64) {
+    let phi = phi0 - w * t;
+    (r * phi.cos(), r * phi.sin(), wrap_pi(phi - FRAC_PI_2))
+}
+
+/// One vehicle on a circle about a target at the origin: the target set once, a control state
+/// each second, a heading at 4 Hz, a fix at 1 Hz (logged 0.3 s late, as a GPS lags). `leader`
+/// adds peer reports of a vehicle ahead of it by `lead_phase` on the same circle.
+pub struct CircleRun {
+    pub vehicle: &'static str,
+    pub order: u32,
+    pub radius: f64,
+    pub phi0: f64,
+    pub w: f64,
+    pub seconds: usize,
+    /// (id, lead_phase) of the vehicle ahead.
+    pub leader: Option<(&'static str, f64)>,
+}
+
+impl CircleRun {
+    /// Writes the run to a new log in `dir`; `fix` makes the GPS fix valid at `t` at ENU (x, y)
+    /// (the caller owns geodesy).
+    pub fn write(
+        &self,
+        dir: &Path,
+        config_toml: &str,
+        chunk_bytes: u64,
+        fix: impl Fn(f64, f64, f64) -> LocationFix,
+    ) -> PathBuf {
+        let mut w = writer(dir, self.vehicle, config_toml, chunk_bytes);
+        w.write(0.0, 0.0, &targets_at_origin(0.0)).unwrap();
+        let circling = MissionState::Circumnavigate;
+        for k in 0..self.seconds * 4 {
+            let t = k as f64 * 0.25;
+            let (x, y, yaw) = circle(self.radius, self.w, self.phi0, t);
+            if k % 4 == 0 {
+                w.write(t, t, &control(t, circling, Some(self.order)))
+                    .unwrap();
+                if let Some((id, lead)) = self.leader {
+                    let (px, py, _) = circle(self.radius, self.w, self.phi0 - lead, t);
+                    w.write(t, t, &peer(t, id, px, py, self.order - 1)).unwrap();
+                }
+            }
+            w.write(t, t, &heading(t, yaw)).unwrap();
+            if k % 4 == 2 {
+                // the fix valid at t, received 0.3 s later
+                w.write(t + 0.3, t, &fix(t, x, y)).unwrap();
+            }
+        }
+        if let Some((id, lead)) = self.leader {
+            // one report past the last fix, so every fix lies between two (none is held)
+            let t = self.seconds as f64;
+            let (px, py, _) = circle(self.radius, self.w, self.phi0 - lead, t);
+            w.write(t, t, &peer(t, id, px, py, self.order - 1)).unwrap();
+        }
+        finish_one(w)
     }
 }
 
@@ -93,20 +250,15 @@ pub fn record(i: usize, t: f64) -> Telemetry {
             estimator: "kalman".into(),
         }),
         6 => Telemetry::ControlState(ControlState {
-            t,
-            state: "circumnavigate".into(),
             target_index: Some(1),
             rho: Some(q(a / 10.0)),
             beta: Some(q(b / 100.0)),
             gamma: (i % 4 == 0).then_some(0.25),
-            e: None,
             v: 1.5,
             omega: -0.05,
-            order_index: Some(2),
             compute_us: 37.5,
-            e_next: None,
-            cluster: None,
-            guard: None,
+            guard: (i % 3 == 0).then_some(Guard::CosBeta),
+            ..control(t, MissionState::Circumnavigate, Some(2))
         }),
         7 => Telemetry::Command(Command {
             t,
@@ -125,30 +277,24 @@ pub fn record(i: usize, t: f64) -> Telemetry {
         }),
         8 => Telemetry::PeerReport(PeerReport {
             direction: dir,
-            id: format!("auv{}", i % 3),
-            t,
-            x: a,
-            y: b,
             yaw: 0.5,
             v: 1.4,
             omega: 0.07,
-            order_index: Some((i % 3) as u32),
-            state: "wait".into(),
+            state: MissionState::Wait,
             simulated: i % 5 == 0,
+            ..peer(t, &format!("auv{}", i % 3), a, b, (i % 3) as u32)
         }),
-        9 => Telemetry::TargetSet(TargetSet {
+        9 => Telemetry::TargetSet(TargetSet::new(
             t,
-            source: "config".into(),
-            targets: (0..(i % 4))
-                .map(|k| TargetPoint {
-                    x: k as f64,
-                    y: a,
-                    theta: 0.0,
-                    v: 0.1,
-                    omega: 0.0,
-                })
-                .collect(),
-        }),
+            "config",
+            (0..(i % 4)).map(|k| TargetPoint {
+                x: k as f64,
+                y: a,
+                theta: 0.0,
+                v: 0.1,
+                omega: 0.0,
+            }),
+        )),
         10 => Telemetry::LinkState(LinkState {
             link: "frontseat".into(),
             state: "connected".into(),
@@ -199,8 +345,8 @@ pub struct Written {
     pub record: Telemetry,
 }
 
-/// Write `n` records every `dt` s from t = 10 s (publish time 1 ms earlier), timer-flushing as
-/// it goes; `finish` or not.
+/// Writes `n` records of the [`record`] stream from index `first`, every `dt` s from t = 10 s
+/// (publish time 1 ms earlier), timer-flushing as it goes; `finish` or not.
 pub fn write_records(writer: &mut LogWriter, n: usize, dt: f64, first: usize) -> Vec<Written> {
     let mut out = Vec::with_capacity(n);
     for i in first..first + n {
@@ -219,6 +365,7 @@ pub fn write_records(writer: &mut LogWriter, n: usize, dt: f64, first: usize) ->
     out
 }
 
+/// The JSON the writer logs for a record.
 pub fn json_of(rec: &Telemetry) -> Vec<u8> {
     match rec {
         Telemetry::FrontseatSentence(r) => serde_json::to_vec(r),
@@ -239,7 +386,7 @@ pub fn json_of(rec: &Telemetry) -> Vec<u8> {
     .expect("serialize")
 }
 
-/// A finished log of `n` records.
+/// A finished log of `n` records of the [`record`] stream.
 pub fn write_log(cfg: LogConfig, vehicle: &str, n: usize, dt: f64) -> (LogSummary, Vec<Written>) {
     let mut writer = LogWriter::create(cfg, run_info(vehicle)).expect("create");
     let written = write_records(&mut writer, n, dt, 0);

@@ -1,0 +1,103 @@
+//! How the parts fare: link states and counters, events (`foxglove.Log`), the simulator's
+//! ground truth.
+
+use std::collections::BTreeMap;
+
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+use super::*;
+
+/// A link changed state.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct LinkState {
+    /// Which link ("frontseat", "fleet", "targets").
+    pub link: String,
+    /// New state.
+    pub state: String,
+    /// Previous state, if any.
+    pub previous: Option<String>,
+    /// Why, in words.
+    pub detail: String,
+}
+
+impl Record for LinkState {
+    const SCHEMA_NAME: &'static str = "circum.LinkState";
+    const TOPICS: &'static [&'static str] = &[TOPIC_LINK_STATE];
+}
+
+/// A link's running counters (accepted, forged, replayed, malformed ...).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct LinkCounters {
+    pub link: String,
+    pub counts: BTreeMap<String, u64>,
+}
+
+impl Record for LinkCounters {
+    const SCHEMA_NAME: &'static str = "circum.LinkCounters";
+    const TOPICS: &'static [&'static str] = &[TOPIC_LINK_COUNTERS];
+}
+
+/// `foxglove.LogLevel` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+#[repr(u8)]
+pub enum LogLevel {
+    Debug = 1,
+    Info = 2,
+    Warning = 3,
+    Error = 4,
+    Fatal = 5,
+}
+
+/// A safety event or fault, exactly `foxglove.Log`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct LogEvent {
+    pub timestamp: Timestamp,
+    /// `foxglove.LogLevel`: 1 debug, 2 info, 3 warning, 4 error, 5 fatal.
+    pub level: u8,
+    pub message: String,
+    /// Which part raised it ("safety", "frontseat", ...).
+    pub name: String,
+    pub file: String,
+    pub line: u32,
+}
+
+impl LogEvent {
+    /// An event at `t` from part `name`, with the source location of the caller.
+    #[track_caller]
+    pub fn new(t: f64, level: LogLevel, name: &str, message: impl Into<String>) -> LogEvent {
+        let at = std::panic::Location::caller();
+        LogEvent {
+            timestamp: Timestamp::from_secs(t),
+            level: level as u8,
+            message: message.into(),
+            name: name.into(),
+            file: at.file().into(),
+            line: at.line(),
+        }
+    }
+}
+
+impl Record for LogEvent {
+    const SCHEMA_NAME: &'static str = "foxglove.Log";
+    const TOPICS: &'static [&'static str] = &[TOPIC_EVENTS];
+}
+
+/// The simulator's ground truth for one vehicle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct Truth {
+    pub t: f64,
+    pub vehicle: String,
+    pub x: f64,
+    pub y: f64,
+    pub yaw: f64,
+    pub v: f64,
+    pub omega: f64,
+    /// Actuator bytes in effect, if the simulator models them.
+    pub actuators: Option<ActuatorBytes>,
+}
+
+impl Record for Truth {
+    const SCHEMA_NAME: &'static str = "circum.Truth";
+    const TOPICS: &'static [&'static str] = &[TOPIC_TRUTH];
+}
