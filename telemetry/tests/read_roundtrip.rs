@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use telemetry::read::{read_all, LogReader, MergedReader};
 use telemetry::testing::*;
-use telemetry::write::{LogCompression, LogConfig};
+use telemetry::write::{LogCompression, LogConfig, LogWriter};
 use telemetry::{topic_table, Record, Telemetry};
 
 fn roundtrip(compression: LogCompression) {
@@ -237,4 +237,29 @@ fn rotated_parts_read_alone_and_merge_back_into_the_run() {
         i += 1;
     }
     assert_eq!(i, 2000);
+}
+
+#[test]
+fn merge_interleaves_by_log_time_and_ties_go_to_the_log_given_first() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut paths = Vec::new();
+    for (vehicle, times) in [("a", [0.0, 2.0, 4.0]), ("b", [1.0, 2.0, 5.0])] {
+        let sub = dir.path().join(vehicle);
+        std::fs::create_dir_all(&sub).unwrap();
+        let mut w =
+            LogWriter::create(config(&sub, LogCompression::None), run_info(vehicle)).unwrap();
+        for t in times {
+            w.write(t, t, &heading(t, 0.0)).unwrap();
+        }
+        paths.push(finish_one(w));
+    }
+    let mut merged = MergedReader::open(&paths).unwrap();
+    let mut order = Vec::new();
+    while let Some((i, m)) = merged.next_message().unwrap() {
+        order.push((i, m.log_time_s()));
+    }
+    assert_eq!(
+        order,
+        [(0, 0.0), (1, 1.0), (0, 2.0), (1, 2.0), (0, 4.0), (1, 5.0)]
+    );
 }

@@ -162,3 +162,31 @@ fn every_schema_is_an_object_schema_with_its_title() {
     check::<Truth>();
     assert_eq!(topic_table().len(), 16);
 }
+
+#[test]
+fn states_and_guards_keep_the_names_old_logs_carry() {
+    let old = br#"{"t":1.0,"state":"circumnavigate","target_index":0,"rho":null,"beta":null,
+        "gamma":null,"e":null,"guard":"CosBeta","v":0.5,"omega":0.0,"order_index":1,
+        "compute_us":1.0}"#;
+    let c: ControlState = serde_json::from_slice(old).unwrap();
+    assert_eq!(c.state, MissionState::Circumnavigate);
+    assert_eq!(c.guard, Some(Guard::CosBeta));
+    let json = serde_json::to_value(&c).unwrap();
+    assert_eq!(json["state"], "circumnavigate");
+    assert_eq!(json["guard"], "CosBeta");
+    for (state, name) in [
+        (MissionState::Transit, "transit"),
+        (MissionState::Wait, "wait"),
+        (MissionState::Hold, "hold"),
+        (MissionState::Abort, "abort"),
+    ] {
+        assert_eq!(serde_json::to_value(state).unwrap(), name);
+    }
+    assert_eq!(serde_json::to_value(Guard::Standoff).unwrap(), "Standoff");
+    // The generated schema names every state, so a viewer can check the field.
+    let s = ControlState::schema_json();
+    let state = s["properties"]["state"].to_string();
+    for name in ["transit", "wait", "circumnavigate", "hold", "abort"] {
+        assert!(state.contains(&format!("\"{name}\"")), "{state}");
+    }
+}
