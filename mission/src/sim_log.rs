@@ -155,7 +155,7 @@ impl SimLog {
                 Telemetry::PoseInFrame(PoseInFrame::enu(t, row.x, row.y, row.theta)),
                 Telemetry::ControlState(ControlState {
                     t,
-                    state: row.state.as_str().into(),
+                    state: row.state.into(),
                     target_index: row.target.map(|j| j as u32),
                     rho: row.rho,
                     beta: row.beta,
@@ -195,7 +195,7 @@ impl SimLog {
                 v: row.v,
                 omega: row.omega,
                 order_index: order,
-                state: row.state.as_str().into(),
+                state: row.state.into(),
                 simulated: true,
             });
             for (j, (_, other)) in self.writers.iter_mut().enumerate() {

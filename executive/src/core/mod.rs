@@ -34,7 +34,7 @@ use self::targets::TargetTrack;
 use self::verdict::SafetyView;
 
 pub use self::helm::HelmState;
-pub use self::names::{guard_name, link_state_name, mode_name, safety_error_name};
+pub use self::names::{link_state_name, mode_name, safety_error_name};
 pub use self::report::peer_record;
 pub use self::scheduler::{PeriodScheduler, Trigger};
 

@@ -4,7 +4,6 @@
 
 use drivers::frontseat::LinkState;
 use drivers::sentence::{Mode, SafetyError};
-use mission::control::Guard;
 
 /// The frontseat link's state, as `/link/state` records it.
 pub fn link_state_name(s: &LinkState) -> &'static str {
@@ -54,15 +53,6 @@ pub fn safety_error_name(e: &SafetyError) -> String {
     known.to_string()
 }
 
-/// The controller's guard, as `/control/state` records it; none when no guard acted.
-pub fn guard_name(g: Guard) -> Option<&'static str> {
-    match g {
-        Guard::None => None,
-        Guard::CosBeta => Some("CosBeta"),
-        Guard::Standoff => Some("Standoff"),
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -91,9 +81,5 @@ mod tests {
             let e = SafetyError::from_code(code);
             assert_eq!(safety_error_name(&e), format!("{e:?}"));
         }
-        for g in [Guard::CosBeta, Guard::Standoff] {
-            assert_eq!(guard_name(g), Some(format!("{g:?}").as_str()));
-        }
-        assert_eq!(guard_name(Guard::None), None);
     }
 }

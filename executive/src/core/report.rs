@@ -9,7 +9,6 @@ use telemetry::{
 };
 
 use super::helm::{Controlled, HelmDecision, HelmState};
-use super::names::guard_name;
 use super::{FleetReport, HelmAction};
 
 /// When this vehicle's report goes out on the fleet link.
@@ -109,7 +108,7 @@ pub(super) fn report(cadence: &mut ReportCadence, input: &ReportInput) -> Report
 fn control_record(now: f64, out: &AgentOutput) -> Telemetry {
     Telemetry::ControlState(ControlState {
         t: now,
-        state: out.state.as_str().into(),
+        state: out.state.into(),
         target_index: out.target.map(|t| t as u32),
         rho: out.rho,
         beta: out.beta,
@@ -117,7 +116,7 @@ fn control_record(now: f64, out: &AgentOutput) -> Telemetry {
         e: out.e,
         e_next: out.e_next,
         cluster: out.cluster.map(|c| c as u32),
-        guard: guard_name(out.guard).map(Into::into),
+        guard: out.guard.into(),
         v: out.v,
         omega: out.omega,
         order_index: out.order.map(|o| o as u32),
@@ -138,7 +137,7 @@ pub fn peer_record(r: &FleetReport, direction: Direction, simulated: bool) -> Te
         v: r.v,
         omega: r.omega,
         order_index: r.order.map(|o| o as u32),
-        state: r.state.as_str().into(),
+        state: r.state.into(),
         simulated,
     })
 }
