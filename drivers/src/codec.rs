@@ -7,10 +7,12 @@
 use bytes::{Buf, BufMut, BytesMut};
 use tokio_util::codec::{Decoder, Encoder};
 
-use crate::sentence::{ErrorClass, Sentence, SentenceError};
+use crate::sentence::{ChecksumPolicy, ErrorClass, Sentence, SentenceError};
 
-/// Default longest line in bytes, without `\r\n` (NMEA allows 82; Iver3 `$OSI` lines run longer).
-pub const DEFAULT_MAX_LINE: usize = 256;
+/// Default longest line in bytes, without `\r\n`. NMEA allows 82; an Iver3 `$OSI` carries about
+/// 22 fields, among them the mission's file name (up to 255 characters on the UVC's Windows), so a
+/// real `$OSI` runs to about 400 bytes: 512 fits it with room.
+pub const DEFAULT_MAX_LINE: usize = 512;
 
 /// One decoded item: the line as received (lossy UTF-8, without `\r\n`) and what it parsed to.
 #[derive(Debug, Clone, PartialEq)]
@@ -73,6 +75,7 @@ impl DecodeCounters {
 pub struct SentenceCodec {
     framer: LineFramer,
     counters: DecodeCounters,
+    checksum: ChecksumPolicy,
 }
 
 impl Default for SentenceCodec {
@@ -90,7 +93,15 @@ impl SentenceCodec {
         SentenceCodec {
             framer: LineFramer::new(max_line),
             counters: DecodeCounters::default(),
+            checksum: ChecksumPolicy::Required,
         }
+    }
+    /// Whether lines without `*hh` are accepted (default: required).
+    pub fn set_checksum_policy(&mut self, policy: ChecksumPolicy) {
+        self.checksum = policy;
+    }
+    pub fn checksum_policy(&self) -> ChecksumPolicy {
+        self.checksum
     }
     pub fn max_line(&self) -> usize {
         self.framer.max_line()
@@ -113,16 +124,18 @@ impl Decoder for SentenceCodec {
     type Error = std::io::Error;
 
     fn decode(&mut self, buf: &mut BytesMut) -> Result<Option<Decoded>, std::io::Error> {
+        let policy = self.checksum;
         Ok(self
             .framer
-            .decode(buf, Sentence::parse_bytes)
+            .decode(buf, |line| Sentence::parse_bytes_with(line, policy))
             .map(|item| self.item(item)))
     }
 
     fn decode_eof(&mut self, buf: &mut BytesMut) -> Result<Option<Decoded>, std::io::Error> {
+        let policy = self.checksum;
         Ok(self
             .framer
-            .decode_eof(buf, Sentence::parse_bytes)
+            .decode_eof(buf, |line| Sentence::parse_bytes_with(line, policy))
             .map(|item| self.item(item)))
     }
 }

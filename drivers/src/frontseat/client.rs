@@ -11,7 +11,7 @@ use tokio::time::Instant;
 
 use super::config::FrontseatConfig;
 use super::link::{FrontseatLink, HelmCommand, LinkEvent};
-use crate::sentence::{Ack, Compass, Gprmc, Opi, Osi, Sentence, SentenceError};
+use crate::sentence::{Ack, Compass, Gprmc, OmStart, Opi, Osi, Sentence, SentenceError};
 use crate::transport::FramedTransport;
 
 /// What the executive sends to the task.
@@ -19,6 +19,12 @@ use crate::transport::FramedTransport;
 pub enum FrontseatCommand {
     Hold(HelmCommand),
     Release,
+    /// `$OMSTART` until acknowledged or out of attempts ([`FrontseatLink::start_mission`]).
+    StartMission(OmStart),
+    /// Release, then `$OMSTOP` until acknowledged ([`FrontseatLink::stop_mission`]).
+    StopMission,
+    /// `$OJW` ([`FrontseatLink::jump_to_waypoint`]).
+    JumpToWaypoint(u32),
     Shutdown,
 }
 
@@ -146,6 +152,18 @@ impl FrontseatClient {
     pub async fn release(&self) -> Result<(), TaskEnded> {
         self.send(FrontseatCommand::Release).await
     }
+    /// Start the frontseat's mission; the answer comes as `Link(Mission { .. })` events.
+    pub async fn start_mission(&self, start: OmStart) -> Result<(), TaskEnded> {
+        self.send(FrontseatCommand::StartMission(start)).await
+    }
+    /// Release the helm and send `$OMSTOP` until it is acknowledged (`Link(Mission {
+    /// event: Acknowledged { command: OmStop } })`).
+    pub async fn stop_mission(&self) -> Result<(), TaskEnded> {
+        self.send(FrontseatCommand::StopMission).await
+    }
+    pub async fn jump_to_waypoint(&self, waypoint: u32) -> Result<(), TaskEnded> {
+        self.send(FrontseatCommand::JumpToWaypoint(waypoint)).await
+    }
     pub async fn send(&self, command: FrontseatCommand) -> Result<(), TaskEnded> {
         self.commands.send(command).await.map_err(|_| TaskEnded)
     }
@@ -189,6 +207,9 @@ fn flush_link_events(link: &mut FrontseatLink, events: &EventSink) {
             LinkEvent::ConditionCleared { condition, .. } => {
                 tracing::info!(?condition, "frontseat condition cleared")
             }
+            LinkEvent::Mission { event, .. } => {
+                tracing::info!(?event, "frontseat mission control")
+            }
         }
         events.send(FrontseatEvent::Link(e));
     }
@@ -199,6 +220,9 @@ fn apply(link: &mut FrontseatLink, now: f64, command: Option<FrontseatCommand>) 
     match command {
         Some(FrontseatCommand::Hold(c)) => link.hold(now, c),
         Some(FrontseatCommand::Release) => link.release(now),
+        Some(FrontseatCommand::StartMission(start)) => link.start_mission(now, start),
+        Some(FrontseatCommand::StopMission) => link.stop_mission(now),
+        Some(FrontseatCommand::JumpToWaypoint(wp)) => link.jump_to_waypoint(now, wp),
         Some(FrontseatCommand::Shutdown) | None => return false,
     }
     true
@@ -233,7 +257,8 @@ pub async fn run(
             }
         };
         match result {
-            Ok(framed) => {
+            Ok(mut framed) => {
+                framed.codec_mut().set_checksum_policy(config.checksum);
                 let t = secs(epoch);
                 tracing::info!(%target, "frontseat connected");
                 events.send(FrontseatEvent::Connected {

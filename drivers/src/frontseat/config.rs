@@ -2,6 +2,7 @@
 
 use super::link::LinkConfig;
 use crate::codec::DEFAULT_MAX_LINE;
+use crate::sentence::ChecksumPolicy;
 use crate::transport::TransportConfig;
 
 /// Settings of the async frontseat task. TOML table, e.g.
@@ -15,6 +16,10 @@ pub struct FrontseatConfig {
     /// Longest line accepted (bytes).
     #[serde(default = "default_max_line")]
     pub max_line: usize,
+    /// Whether lines without `*hh` are accepted (`required` or `accept_missing`). Goby accepts
+    /// them by default; the safer default here requires a checksum.
+    #[serde(default)]
+    pub checksum: ChecksumPolicy,
     #[serde(default = "default_connect_timeout")]
     pub connect_timeout_s: f64,
     #[serde(default = "default_write_timeout")]
@@ -61,6 +66,7 @@ impl FrontseatConfig {
             transport,
             link: LinkConfig::default(),
             max_line: default_max_line(),
+            checksum: ChecksumPolicy::Required,
             connect_timeout_s: default_connect_timeout(),
             write_timeout_s: default_write_timeout(),
             reconnect_initial_s: default_reconnect_initial(),

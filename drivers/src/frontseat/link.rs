@@ -1,10 +1,76 @@
 //! The frontseat link's sans-IO state machine: what to send and when (the `$OSD` poll, re-sending
 //! the held `$OMP`/`$OMS` before its timeout lapses, never re-sending a refused command), the
-//! link's state and its named conditions. Time is an argument (f64 seconds); no IO here.
+//! link's state and its named conditions, and the mission-control requests (`$OMSTART` with
+//! retries, `$OMSTOP` until acknowledged, `$OJW`). Time is an argument (f64 seconds); no IO here.
+//!
+//! Read as the public drivers read the Iver2 (Goby3's `iver_driver`, PeRL/ACFR `remotehelm`):
+//! only `$C` and `$OSI` keep the link alive (every `$OSD` draws an `$ACK`, so acks prove nothing
+//! about the data); nothing is commanded before the first `$OSI` after a connect; whether a mode
+//! accepts commands is a per-mode setting ([`ModePolicy`]); an unknown mode stops commanding.
 
 use crate::sentence::{
-    Ack, AckError, AckType, DataRequest, Mode, Omp, Oms, Osd, SafetyError, Sentence,
+    Ack, AckError, AckType, BatteryState, DataRequest, DepthUnit, HeadingReference, Mode,
+    OmStart, OmStop, Omp, Oms, Ojw, Osd, SafetyError, Sentence,
 };
+
+/// Which `$OSI` modes accept backseat commands (Goby's `mode_assignments`). The defaults are
+/// Goby's and the protocol page's: N, Mp, M, A and W accept; S (stopped) and P (park: the
+/// frontseat in control) do not. Bench notes say `$OMS` after starting a park mission takes over
+/// on some firmware, so `park` is a setting. A mode no table names never accepts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModePolicy {
+    pub normal: bool,
+    pub stopped: bool,
+    pub park: bool,
+    pub manual_park: bool,
+    pub manual_override: bool,
+    pub servo: bool,
+    pub mission: bool,
+}
+
+impl Default for ModePolicy {
+    fn default() -> Self {
+        ModePolicy {
+            normal: true,
+            stopped: false,
+            park: false,
+            manual_park: true,
+            manual_override: true,
+            servo: true,
+            mission: true,
+        }
+    }
+}
+
+impl ModePolicy {
+    /// Whether the vehicle takes backseat commands in `mode`; never for an unknown mode.
+    pub fn accepts(&self, mode: &Mode) -> bool {
+        match mode {
+            Mode::Normal => self.normal,
+            Mode::Stopped => self.stopped,
+            Mode::Park => self.park,
+            Mode::ManualPark => self.manual_park,
+            Mode::ManualOverride => self.manual_override,
+            Mode::Servo => self.servo,
+            Mode::Mission => self.mission,
+            Mode::Other(_) => false,
+        }
+    }
+}
+
+/// A course for the UVC's own autopilot, in the backseat's units; the link writes it as the
+/// `$OMS` the configured Remote Helm version and heading reference expect.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Course {
+    /// Magnetic heading (deg), as `$C` reports it.
+    pub heading_magnetic_deg: f64,
+    /// Metres below the surface.
+    pub depth_m: f64,
+    pub max_pitch_deg: f64,
+    pub speed_kn: f64,
+    pub timeout_s: u32,
+}
 
 /// Settings of the link state machine.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -20,9 +86,23 @@ pub struct LinkConfig {
     pub resend_fraction: f64,
     /// Commands are never sent closer together than this (s); a new command waits for it.
     pub min_command_interval_s: f64,
-    /// Whether commands are sent while the vehicle reports `P` (park). The protocol page says
-    /// park means the frontseat is in control, so the default is no (unconfirmed: a setting).
-    pub command_while_parked: bool,
+    /// Which `$OSI` modes accept commands (replaces `command_while_parked`).
+    pub mode_accepts_commands: ModePolicy,
+    /// Remote Helm major version: from 5 on `$OMS` depth is in metres, before in feet (Goby).
+    /// Goby requires it; the default is 5 because a wrong guess then errs shallow (a 3 m
+    /// command read as feet is 0.9 m; the other way round, 3 m would become 9.8 m).
+    pub remote_helm_version_major: u32,
+    /// The north `$OMS` heading is measured from. No driver states it (unconfirmed); the
+    /// default is magnetic, the reference of the `$C` heading and the UVC's own compass.
+    pub oms_heading_reference: HeadingReference,
+    /// `$OMSTART` waits this long for its `$ACK` before sending again (PeRL: about 3 s).
+    pub omstart_ack_timeout_s: f64,
+    /// `$OMSTART` is sent at most this many times; then the start has failed.
+    pub omstart_attempts: u32,
+    /// `$OMSTOP` is re-sent at this period until acknowledged (PeRL: 2 s).
+    pub omstop_resend_s: f64,
+    /// `$OJW` waits this long for its `$ACK`.
+    pub ojw_ack_timeout_s: f64,
 }
 
 impl Default for LinkConfig {
@@ -33,7 +113,13 @@ impl Default for LinkConfig {
             no_data_timeout_s: 10.0,
             resend_fraction: 0.5,
             min_command_interval_s: 0.2,
-            command_while_parked: false,
+            mode_accepts_commands: ModePolicy::default(),
+            remote_helm_version_major: 5,
+            oms_heading_reference: HeadingReference::Magnetic,
+            omstart_ack_timeout_s: 3.0,
+            omstart_attempts: 3,
+            omstop_resend_s: 2.0,
+            ojw_ack_timeout_s: 3.0,
         }
     }
 }
@@ -43,8 +129,11 @@ impl Default for LinkConfig {
 pub enum HelmCommand {
     /// `$OMP`: raw fins and motor.
     Primitive(Omp),
-    /// `$OMS`: heading, depth and speed for the UVC's own autopilot.
+    /// `$OMS` as given: heading, depth (in the version's unit) and speed, sent unchanged.
     Servo(Oms),
+    /// `$OMS` from a [`Course`]: depth in the Remote Helm version's unit, heading in the
+    /// configured reference.
+    Course(Course),
 }
 
 impl HelmCommand {
@@ -52,20 +141,43 @@ impl HelmCommand {
     pub fn ack_type(&self) -> AckType {
         match self {
             HelmCommand::Primitive(_) => AckType::Omp,
-            HelmCommand::Servo(_) => AckType::Oms,
+            HelmCommand::Servo(_) | HelmCommand::Course(_) => AckType::Oms,
         }
     }
     pub fn timeout_s(&self) -> u32 {
         match self {
             HelmCommand::Primitive(c) => c.timeout_s,
             HelmCommand::Servo(c) => c.timeout_s,
+            HelmCommand::Course(c) => c.timeout_s,
         }
     }
-    pub fn sentence(&self) -> Sentence {
-        match self {
+    /// The sentence under `config`, with `declination_deg` (east positive) from the last
+    /// `$OSI`; None for a course in true heading while the declination is unknown.
+    pub fn sentence_for(&self, config: &LinkConfig, declination_deg: Option<f64>) -> Option<Sentence> {
+        Some(match self {
             HelmCommand::Primitive(c) => Sentence::Omp(*c),
             HelmCommand::Servo(c) => Sentence::Oms(*c),
-        }
+            HelmCommand::Course(c) => Sentence::Oms(config.oms(c, declination_deg)?),
+        })
+    }
+}
+
+impl LinkConfig {
+    /// The `$OMS` of a course: depth in the Remote Helm version's unit, heading in the
+    /// configured reference (true = magnetic + declination, east positive). None when a true
+    /// heading is wanted and the declination is unknown.
+    pub fn oms(&self, c: &Course, declination_deg: Option<f64>) -> Option<Oms> {
+        let heading = match self.oms_heading_reference {
+            HeadingReference::Magnetic => c.heading_magnetic_deg,
+            HeadingReference::True => c.heading_magnetic_deg + declination_deg?,
+        };
+        Some(Oms {
+            heading_deg: heading.rem_euclid(360.0),
+            depth: DepthUnit::of_version(self.remote_helm_version_major).from_metres(c.depth_m),
+            max_pitch_deg: c.max_pitch_deg,
+            speed_kn: c.speed_kn,
+            timeout_s: c.timeout_s,
+        })
     }
 }
 
@@ -78,7 +190,8 @@ pub enum LinkState {
     Listening,
     /// Connected, data flowing, a command held and being sent.
     Commanding,
-    /// The frontseat has control: parked, stopped, a safety error, or our command refused.
+    /// The frontseat has control: a mode that does not accept commands (by [`ModePolicy`]), a
+    /// safety error, or our command refused.
     FrontseatInControl,
     /// Connected but no data for too long (`NoData`).
     Error,
@@ -89,8 +202,18 @@ pub enum LinkState {
 pub enum Condition {
     /// No transport. Clears on connect.
     LinkDown,
-    /// No valid sentence for longer than `no_data_timeout_s`. Clears on the next valid sentence.
+    /// No `$C` or `$OSI` for longer than `no_data_timeout_s` (an `$ACK` or another talker
+    /// does not count). Clears on the next `$C` or `$OSI`.
     NoData,
+    /// Connected, and no `$OSI` yet since: the mode is unknown, so nothing is commanded.
+    NoStatus,
+    /// `$OSI` mode not known by its letter. Clears when `$OSI` reports a known mode.
+    UnknownMode(String),
+    /// `$OPI` battery state `F`: a battery fault. Clears when `$OPI` reports another state.
+    /// It does not stop commanding by itself; the executive's policy decides.
+    BatteryFault,
+    /// A course in true heading is held and no `$OSI` has given the declination yet.
+    DeclinationUnknown,
     /// `$OSI` mode `P`. Clears when `$OSI` reports another mode.
     Parked,
     /// `$OSI` mode `S`. Clears when `$OSI` reports another mode.
@@ -121,6 +244,36 @@ pub enum LinkEvent {
         t: f64,
         condition: Condition,
     },
+    /// Progress of a mission-control request (`$OMSTART`, `$OMSTOP`, `$OJW`).
+    Mission { t: f64, event: MissionEvent },
+}
+
+/// What happened to a mission-control request. `command` is the `$ACK` type that answers it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum MissionEvent {
+    /// The request went out (attempt 1-based).
+    Sent { command: AckType, attempt: u32 },
+    /// The frontseat acknowledged it with status ok.
+    Acknowledged { command: AckType },
+    /// The frontseat answered with an error; a start or stop is tried again.
+    Refused { command: AckType, error: AckError },
+    /// No ok answer after `attempts` tries: the request is given up.
+    Failed { command: AckType, attempts: u32 },
+    /// Not taken: an `$OMSTOP` is still waiting for its acknowledgement.
+    Ignored { command: AckType },
+}
+
+/// A mission-control request waiting for its `$ACK`.
+#[derive(Debug, Clone)]
+struct Pending {
+    sentence: Sentence,
+    command: AckType,
+    attempts: u32,
+    /// None: until acknowledged.
+    max_attempts: Option<u32>,
+    interval_s: f64,
+    /// When to send next (the first time, or again after silence or a refusal).
+    next_send: f64,
 }
 
 #[derive(Debug, Clone)]
@@ -149,7 +302,11 @@ pub struct FrontseatLink {
     config: LinkConfig,
     osd: Osd,
     connected: bool,
-    last_rx: f64,
+    /// When the last `$C` or `$OSI` came (or the connect).
+    last_data: f64,
+    battery_fault: bool,
+    declination_deg: Option<f64>,
+    pending: Option<Pending>,
     next_poll: f64,
     held: Option<HelmCommand>,
     /// The held command changed and has not been sent yet.
@@ -176,7 +333,10 @@ impl FrontseatLink {
             config,
             osd,
             connected: false,
-            last_rx: 0.0,
+            last_data: 0.0,
+            battery_fault: false,
+            declination_deg: None,
+            pending: None,
             next_poll: 0.0,
             held: None,
             held_new: false,
@@ -212,10 +372,15 @@ impl FrontseatLink {
         self.frontseat.as_ref()
     }
 
-    /// The transport is up: poll at once, restart the no-data clock.
+    /// The transport is up: poll at once, restart the no-data clock, and wait for an `$OSI`
+    /// (the mode may have changed while the link was down).
     pub fn on_connected(&mut self, now: f64) {
         self.connected = true;
-        self.last_rx = now;
+        self.last_data = now;
+        self.frontseat = None;
+        if let Some(p) = &mut self.pending {
+            p.next_send = now;
+        }
         self.next_poll = now;
         self.last_command_sent = None;
         self.update(now);
@@ -230,9 +395,14 @@ impl FrontseatLink {
 
     /// A valid sentence arrived.
     pub fn on_sentence(&mut self, now: f64, sentence: &Sentence) {
-        self.last_rx = now;
         match sentence {
+            Sentence::Compass(_) => self.last_data = now,
+            Sentence::Opi(opi) => self.battery_fault = opi.state == BatteryState::Fault,
             Sentence::Osi(osi) => {
+                self.last_data = now;
+                if osi.declination_deg.is_some() {
+                    self.declination_deg = osi.declination_deg;
+                }
                 let status = (osi.mode.clone(), osi.error.clone());
                 if let Some(r) = &self.refusal {
                     if !is_bad_value(r.error) && r.frontseat.as_ref() != Some(&status) {
@@ -241,10 +411,108 @@ impl FrontseatLink {
                 }
                 self.frontseat = Some(status);
             }
-            Sentence::Ack(ack) => self.on_ack(ack),
+            Sentence::Ack(ack) => {
+                self.on_mission_ack(now, ack);
+                self.on_ack(ack);
+            }
             _ => {}
         }
         self.update(now);
+    }
+
+    fn on_mission_ack(&mut self, now: f64, ack: &Ack) {
+        let Some(p) = &mut self.pending else { return };
+        if ack.command != p.command || p.attempts == 0 {
+            return;
+        }
+        let command = p.command;
+        if ack.is_ok() {
+            self.pending = None;
+            self.mission_event(now, MissionEvent::Acknowledged { command });
+            return;
+        }
+        let error = ack.error;
+        let out_of_tries = p.max_attempts.is_some_and(|m| p.attempts >= m);
+        let attempts = p.attempts;
+        p.next_send = now.min(p.next_send);
+        self.mission_event(now, MissionEvent::Refused { command, error });
+        if out_of_tries {
+            self.pending = None;
+            self.mission_event(now, MissionEvent::Failed { command, attempts });
+        }
+    }
+
+    fn mission_event(&mut self, t: f64, event: MissionEvent) {
+        self.events.push(LinkEvent::Mission { t, event });
+    }
+
+    fn request(&mut self, now: f64, sentence: Sentence, command: AckType, max: Option<u32>, interval_s: f64) {
+        if let Some(p) = &self.pending {
+            if p.command == AckType::OmStop && command != AckType::OmStop {
+                self.mission_event(now, MissionEvent::Ignored { command });
+                return;
+            }
+            if p.command == AckType::OmStop && command == AckType::OmStop {
+                return;
+            }
+        }
+        self.pending = Some(Pending {
+            sentence,
+            command,
+            attempts: 0,
+            max_attempts: max,
+            interval_s,
+            next_send: now,
+        });
+        self.update(now);
+    }
+
+    /// Start the frontseat's mission: `$OMSTART` now, again after `omstart_ack_timeout_s` of
+    /// silence or on an error `$ACK`, at most `omstart_attempts` times. Reported as
+    /// [`LinkEvent::Mission`]: `Acknowledged` or `Failed`.
+    pub fn start_mission(&mut self, now: f64, start: OmStart) {
+        let (max, interval) = (self.config.omstart_attempts.max(1), self.config.omstart_ack_timeout_s);
+        self.request(now, Sentence::OmStart(start), AckType::OmStart, Some(max), interval);
+    }
+
+    /// Stop the frontseat's mission: release the helm and send `$OMSTOP,0` every
+    /// `omstop_resend_s` until an ok `$ACK,1` comes (across reconnects). Nothing replaces a
+    /// pending stop. Reported as [`LinkEvent::Mission`] `Acknowledged { command: OmStop }`.
+    pub fn stop_mission(&mut self, now: f64) {
+        self.held = None;
+        self.held_new = false;
+        self.refusal = None;
+        let interval = self.config.omstop_resend_s;
+        self.request(now, Sentence::OmStop(OmStop { code: 0 }), AckType::OmStop, None, interval);
+    }
+
+    /// Jump to waypoint `waypoint`: `$OJW` once, `Failed` after `ojw_ack_timeout_s` of silence.
+    pub fn jump_to_waypoint(&mut self, now: f64, waypoint: u32) {
+        let interval = self.config.ojw_ack_timeout_s;
+        self.request(now, Sentence::Ojw(Ojw { waypoint }), AckType::Ojw, Some(1), interval);
+    }
+
+    /// The `$ACK` type of the mission-control request still waiting, if any.
+    pub fn mission_pending(&self) -> Option<AckType> {
+        self.pending.as_ref().map(|p| p.command)
+    }
+
+    fn poll_mission(&mut self, now: f64) {
+        let Some(p) = &mut self.pending else { return };
+        if now < p.next_send {
+            return;
+        }
+        if p.max_attempts.is_some_and(|m| p.attempts >= m) {
+            let (command, attempts) = (p.command, p.attempts);
+            self.pending = None;
+            self.mission_event(now, MissionEvent::Failed { command, attempts });
+            return;
+        }
+        p.attempts += 1;
+        p.next_send = now + p.interval_s;
+        let (command, attempt) = (p.command, p.attempts);
+        self.transmits.push(p.sentence.clone());
+        self.mission_event(now, MissionEvent::Sent { command, attempt });
     }
 
     fn on_ack(&mut self, ack: &Ack) {
@@ -294,10 +562,14 @@ impl FrontseatLink {
                 self.next_poll = now + self.config.poll_period_s;
             }
         }
+        self.poll_mission(now);
         if let Some(due) = self.command_due() {
             if now >= due {
-                if let Some(held) = self.held {
-                    self.transmits.push(held.sentence());
+                let sentence = self
+                    .held
+                    .and_then(|h| h.sentence_for(&self.config, self.declination_deg));
+                if let Some(sentence) = sentence {
+                    self.transmits.push(sentence);
                     self.last_command_sent = Some(now);
                     self.held_new = false;
                 }
@@ -313,7 +585,10 @@ impl FrontseatLink {
         let mut t = self.next_poll;
         if !self.has(&Condition::NoData) {
             // just past the limit: the condition needs strictly more than it
-            t = t.min(self.last_rx + self.config.no_data_timeout_s + 1e-3);
+            t = t.min(self.last_data + self.config.no_data_timeout_s + 1e-3);
+        }
+        if let Some(p) = &self.pending {
+            t = t.min(p.next_send);
         }
         if let Some(due) = self.command_due() {
             t = t.min(due);
@@ -331,14 +606,24 @@ impl FrontseatLink {
         std::mem::take(&mut self.events)
     }
 
-    /// Whether the held command may be sent now (nothing blocks it).
+    /// Whether the held command may be sent now: connected, an `$OSI` seen, its mode accepts
+    /// commands, and no blocking condition (a battery fault alone does not block).
     pub fn may_command(&self) -> bool {
         self.held.is_some()
             && self.connected
+            && self.mode_accepts()
             && self.conditions.iter().all(|c| match c {
-                Condition::Parked => self.config.command_while_parked,
+                Condition::Parked | Condition::Stopped => true, // by the mode policy
+                Condition::BatteryFault => true,
                 _ => false,
             })
+    }
+
+    /// The last `$OSI`'s mode accepts commands (false before the first).
+    fn mode_accepts(&self) -> bool {
+        self.frontseat
+            .as_ref()
+            .is_some_and(|(mode, _)| self.config.mode_accepts_commands.accepts(mode))
     }
 
     fn command_due(&self) -> Option<f64> {
@@ -361,13 +646,28 @@ impl FrontseatLink {
         let mut c = Vec::new();
         if !self.connected {
             c.push(Condition::LinkDown);
-        } else if now - self.last_rx > self.config.no_data_timeout_s {
-            c.push(Condition::NoData);
+        } else {
+            if now - self.last_data > self.config.no_data_timeout_s {
+                c.push(Condition::NoData);
+            }
+            if self.frontseat.is_none() {
+                c.push(Condition::NoStatus);
+            }
+        }
+        if self.battery_fault {
+            c.push(Condition::BatteryFault);
+        }
+        if matches!(self.held, Some(HelmCommand::Course(_)))
+            && self.config.oms_heading_reference == HeadingReference::True
+            && self.declination_deg.is_none()
+        {
+            c.push(Condition::DeclinationUnknown);
         }
         if let Some((mode, error)) = &self.frontseat {
             match mode {
                 Mode::Park => c.push(Condition::Parked),
                 Mode::Stopped => c.push(Condition::Stopped),
+                Mode::Other(text) => c.push(Condition::UnknownMode(text.clone())),
                 _ => {}
             }
             if !error.is_none() {
@@ -389,15 +689,16 @@ impl FrontseatLink {
             LinkState::Connecting
         } else if has(&Condition::NoData) {
             LinkState::Error
-        } else if self.conditions.iter().any(|c| match c {
-            Condition::Parked => !self.config.command_while_parked || self.held.is_none(),
-            Condition::Stopped | Condition::SafetyError(_) | Condition::CommandRefused { .. } => {
-                true
-            }
-            _ => false,
-        }) {
+        } else if (self.frontseat.is_some() && !self.mode_accepts())
+            || self.conditions.iter().any(|c| {
+                matches!(
+                    c,
+                    Condition::SafetyError(_) | Condition::CommandRefused { .. }
+                )
+            })
+        {
             LinkState::FrontseatInControl
-        } else if self.held.is_some() {
+        } else if self.may_command() {
             LinkState::Commanding
         } else {
             LinkState::Listening

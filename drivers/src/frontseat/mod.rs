@@ -33,4 +33,7 @@ pub use client::{
     run, Direction, EventSink, FrontseatClient, FrontseatCommand, FrontseatEvent, TaskEnded,
 };
 pub use config::FrontseatConfig;
-pub use link::{Condition, FrontseatLink, HelmCommand, LinkConfig, LinkEvent, LinkState};
+pub use link::{
+    Condition, Course, FrontseatLink, HelmCommand, LinkConfig, LinkEvent, LinkState, MissionEvent,
+    ModePolicy,
+};

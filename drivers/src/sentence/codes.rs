@@ -22,16 +22,19 @@ pub enum Mode {
 }
 
 impl Mode {
+    /// Matched by its letter, as Goby does: `M` followed by `p` is manual park, any other text
+    /// after a known letter is ignored (`W1` is a mission). An unknown letter is `Other`.
     pub fn from_code(code: &str) -> Mode {
-        match code {
-            "N" => Mode::Normal,
-            "S" => Mode::Stopped,
-            "P" => Mode::Park,
-            "Mp" => Mode::ManualPark,
-            "M" => Mode::ManualOverride,
-            "A" => Mode::Servo,
-            "W" => Mode::Mission,
-            other => Mode::Other(other.to_string()),
+        let mut chars = code.trim().chars();
+        match (chars.next(), chars.next()) {
+            (Some('N'), _) => Mode::Normal,
+            (Some('S'), _) => Mode::Stopped,
+            (Some('P'), _) => Mode::Park,
+            (Some('M'), Some('p')) => Mode::ManualPark,
+            (Some('M'), _) => Mode::ManualOverride,
+            (Some('A'), _) => Mode::Servo,
+            (Some('W'), _) => Mode::Mission,
+            _ => Mode::Other(code.to_string()),
         }
     }
     pub fn code(&self) -> &str {
@@ -208,8 +211,9 @@ pub enum BatteryState {
     Charging,
     /// `D`
     Discharging,
-    /// `F`
-    Full,
+    /// `F`: battery **fault** (PeRL and the ACFR message definitions), not "full". The link
+    /// raises `Condition::BatteryFault` while `$OPI` reports it.
+    Fault,
     Other(String),
 }
 
@@ -218,7 +222,7 @@ impl BatteryState {
         match code {
             "C" => BatteryState::Charging,
             "D" => BatteryState::Discharging,
-            "F" => BatteryState::Full,
+            "F" => BatteryState::Fault,
             other => BatteryState::Other(other.to_string()),
         }
     }
@@ -226,7 +230,7 @@ impl BatteryState {
         match self {
             BatteryState::Charging => "C",
             BatteryState::Discharging => "D",
-            BatteryState::Full => "F",
+            BatteryState::Fault => "F",
             BatteryState::Other(s) => s,
         }
     }

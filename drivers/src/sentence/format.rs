@@ -33,6 +33,12 @@ fn nmea_angle_text(
     (text, hemisphere)
 }
 
+/// A heading in tenths of a degree, wrapped into [0, 360) after rounding: 359.96 is `0.0`.
+fn heading_tenths(deg: f64) -> String {
+    let tenths = (deg * 10.0).round().rem_euclid(3600.0);
+    fixed(tenths / 10.0, 1)
+}
+
 impl Sentence {
     /// The body (between `$` and `*`).
     pub fn body(&self) -> String {
@@ -49,16 +55,16 @@ impl Sentence {
                 let _ = write!(
                     b,
                     "OSI,{},{},{},{},{},{},{},{},{},P{}",
-                    o.actuators.to_hex(),
+                    o.actuators.map(Actuators::to_hex).unwrap_or_default(),
                     o.mode.code(),
-                    o.next_waypoint,
-                    fixed(o.lat_deg, 7),
-                    fixed(o.lon_deg, 7),
-                    fixed(o.speed_kn, 2),
-                    fixed(o.distance_to_next_m, 1),
+                    o.next_waypoint.map(|w| w.to_string()).unwrap_or_default(),
+                    fixed_opt(o.lat_deg, 7),
+                    fixed_opt(o.lon_deg, 7),
+                    fixed_opt(o.speed_kn, 2),
+                    fixed_opt(o.distance_to_next_m, 1),
                     o.error.code(),
-                    fixed(o.altimeter_ft, 1),
-                    fixed(o.park_time_s, 1),
+                    fixed_opt(o.altimeter_ft, 1),
+                    fixed_opt(o.park_time_s, 1),
                 );
                 if o.declination_deg.is_some() || !o.extra.is_empty() {
                     b.push(',');
@@ -106,10 +112,10 @@ impl Sentence {
                 let _ = write!(
                     b,
                     "OMS,{},{},{},{},{}",
-                    fixed(o.heading_deg, 1),
-                    fixed(o.depth_ft, 1),
+                    heading_tenths(o.heading_deg),
+                    fixed(o.depth, 1),
                     fixed(o.max_pitch_deg, 1),
-                    fixed(o.speed_kn, 2),
+                    fixed(o.speed_kn, 1),
                     o.timeout_s
                 );
             }
@@ -144,8 +150,8 @@ impl Sentence {
                     fixed(o.lat_deg, 7),
                     fixed(o.lon_deg, 7),
                     fixed(o.speed_kn, 2),
-                    fixed(o.conductivity, 2),
-                    fixed(o.temp_c, 2)
+                    fixed_opt(o.conductivity, 2),
+                    fixed_opt(o.temp_c, 2)
                 );
             }
             Sentence::Gprmc(g) => {

@@ -12,7 +12,8 @@
 /// Metres per second in one knot: `$OSI`, `$OMS` and `$GPRMC` speeds are in knots.
 pub const MPS_PER_KNOT: f64 = 1852.0 / 3600.0;
 
-/// Longest line (without `\r\n`) the parser accepts; the framing codec has its own limit.
+/// Longest line (without `\r\n`) the parser accepts; the framing codec has its own limit
+/// ([`crate::codec::DEFAULT_MAX_LINE`]).
 pub const MAX_LINE_LEN: usize = 1024;
 
 /// What went wrong with one line. Each variant carries the text or numbers that explain it.
@@ -132,8 +133,25 @@ pub fn frame(body: &str) -> String {
     format!("${body}*{:02X}\r\n", checksum(body))
 }
 
+/// Whether a line without `*hh` is accepted. Goby accepts such lines by default and PeRL never
+/// checks; the protocol page frames every line with a checksum, so the default requires one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ChecksumPolicy {
+    /// A line without `*hh` is a `MissingChecksum` error.
+    #[default]
+    Required,
+    /// A line without `*hh` is taken as it is; a present checksum is still verified.
+    AcceptMissing,
+}
+
 /// Checks framing and checksum of one line (with or without `\r\n`) and returns its body.
 pub fn verify(line: &str) -> Result<&str, SentenceError> {
+    verify_with(line, ChecksumPolicy::Required)
+}
+
+/// [`verify`] under a [`ChecksumPolicy`].
+pub fn verify_with(line: &str, policy: ChecksumPolicy) -> Result<&str, SentenceError> {
     let line = line.trim_end_matches(['\r', '\n']);
     if line.len() > MAX_LINE_LEN {
         return Err(SentenceError::Overlong {
@@ -157,6 +175,9 @@ pub fn verify(line: &str) -> Result<&str, SentenceError> {
         });
     }
     let Some((body, sum)) = rest.rsplit_once('*') else {
+        if policy == ChecksumPolicy::AcceptMissing {
+            return Ok(rest);
+        }
         return Err(SentenceError::MissingChecksum {
             text: line.to_string(),
         });
@@ -259,30 +280,63 @@ impl Actuators {
 }
 
 /// `$OSI`: vehicle state. Fields 1-11 typed (11 optional), the rest kept raw.
+///
+/// A field that does not read (a blank altimeter, a garbled number) is `None`: unknown, and the
+/// rest of the sentence is still used, as Goby does. Mode and error are text and always read.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Osi {
     /// Field 1: fins and motor as five hex bytes.
-    pub actuators: Actuators,
+    pub actuators: Option<Actuators>,
     pub mode: Mode,
     /// 0-based (unconfirmed).
-    pub next_waypoint: i32,
+    pub next_waypoint: Option<i32>,
     /// Written with 7 decimals.
-    pub lat_deg: f64,
+    pub lat_deg: Option<f64>,
     /// Written with 7 decimals.
-    pub lon_deg: f64,
+    pub lon_deg: Option<f64>,
     /// Written with 2 decimals.
-    pub speed_kn: f64,
+    pub speed_kn: Option<f64>,
     /// Metres (unconfirmed); 1 decimal.
-    pub distance_to_next_m: f64,
+    pub distance_to_next_m: Option<f64>,
     pub error: SafetyError,
     /// 1 decimal.
-    pub altimeter_ft: f64,
+    pub altimeter_ft: Option<f64>,
     /// Field 10, written `P<s>`; 1 decimal.
-    pub park_time_s: f64,
+    pub park_time_s: Option<f64>,
     /// Field 11 (absent on 10-field lines); 2 decimals.
     pub declination_deg: Option<f64>,
-    /// Fields 12 and on (mission name, remaining time, firmware-specific), as text.
+    /// Fields 12 and on (mission name, remaining time, true heading, depth, firmware-specific),
+    /// as text; [`Osi::true_heading_deg`] and [`Osi::depth_ft`] read fields 14 and 15.
     pub extra: Vec<String>,
+}
+
+impl Osi {
+    /// Index in `extra` of field 14 (true heading, deg), as Goby reads it.
+    pub const TRUE_HEADING_EXTRA: usize = 2;
+    /// Index in `extra` of field 15 (corrected depth from the surface, ft), as Goby reads it.
+    pub const DEPTH_EXTRA: usize = 3;
+    /// Index in `extra` of field 17, where `circum uvc-sim` (only) puts its clock (s): Goby reads
+    /// up to 15 (16 is SRP on Remote Helm 4), PeRL up to 13.
+    pub const SIM_CLOCK_EXTRA: usize = 5;
+
+    /// Field 17 of `circum uvc-sim`: its simulation clock (s). Real vehicles send no such field.
+    pub fn sim_clock_s(&self) -> Option<f64> {
+        self.extra_number(Self::SIM_CLOCK_EXTRA)
+    }
+
+    fn extra_number(&self, i: usize) -> Option<f64> {
+        self.extra
+            .get(i)
+            .and_then(|t| fields::parse_f64("OSI", "extra", t).ok())
+    }
+    /// Field 14: true heading (deg), when present and a number.
+    pub fn true_heading_deg(&self) -> Option<f64> {
+        self.extra_number(Self::TRUE_HEADING_EXTRA)
+    }
+    /// Field 15: corrected depth from the surface (ft), when present and a number.
+    pub fn depth_ft(&self) -> Option<f64> {
+        self.extra_number(Self::DEPTH_EXTRA)
+    }
 }
 
 /// `$C<hdg>P<pitch>R<roll>T<temp>D<depth>`: compass; degrees, deg C, feet.
@@ -336,17 +390,67 @@ impl Ack {
 }
 
 /// `$OMS,hdg,depth,maxpitch,speed,timeout`: manual servo (the UVC's autopilot holds these).
+///
+/// Every number goes out with the tenths precision the manual shows (Goby does the same); the
+/// heading is wrapped into [0, 360) after rounding, so 359.96 goes out as `0.0`, not `360.0`.
+/// `depth` is in the unit of the Remote Helm version ([`DepthUnit::of_version`]): feet before
+/// major version 5, metres from 5 on. The heading's reference (magnetic or true) is the
+/// frontseat's setting, [`HeadingReference`].
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Oms {
     /// [0, 360), 1 decimal.
     pub heading_deg: f64,
-    /// 1 decimal.
-    pub depth_ft: f64,
+    /// Feet or metres by the Remote Helm version; 1 decimal.
+    pub depth: f64,
     /// 1 decimal.
     pub max_pitch_deg: f64,
-    /// 2 decimals.
+    /// 1 decimal.
     pub speed_kn: f64,
     pub timeout_s: u32,
+}
+
+/// Metres in one foot.
+pub const METRES_PER_FOOT: f64 = 0.3048;
+
+/// The unit of `$OMS` depth.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DepthUnit {
+    Feet,
+    Metres,
+}
+
+impl DepthUnit {
+    /// Remote Helm changed `$OMS` depth from feet to metres in major version 5 (Goby).
+    pub fn of_version(remote_helm_version_major: u32) -> DepthUnit {
+        if remote_helm_version_major >= 5 {
+            DepthUnit::Metres
+        } else {
+            DepthUnit::Feet
+        }
+    }
+    /// A depth in metres in this unit.
+    pub fn from_metres(self, depth_m: f64) -> f64 {
+        match self {
+            DepthUnit::Feet => depth_m / METRES_PER_FOOT,
+            DepthUnit::Metres => depth_m,
+        }
+    }
+    /// A depth in this unit in metres.
+    pub fn to_metres(self, depth: f64) -> f64 {
+        match self {
+            DepthUnit::Feet => depth * METRES_PER_FOOT,
+            DepthUnit::Metres => depth,
+        }
+    }
+}
+
+/// Which north a heading is measured from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HeadingReference {
+    Magnetic,
+    True,
 }
 
 /// `$OMP,YTYBPLPRMO,00,timeout`: manual primitive (raw fins and motor).
@@ -415,10 +519,10 @@ pub struct Opos {
     pub lon_deg: f64,
     /// 2 decimals.
     pub speed_kn: f64,
-    /// 2 decimals.
-    pub conductivity: f64,
-    /// 2 decimals.
-    pub temp_c: f64,
+    /// 2 decimals; empty on the wire when `None` (PeRL sends `lat,lon,speed,,`).
+    pub conductivity: Option<f64>,
+    /// 2 decimals; empty on the wire when `None`.
+    pub temp_c: Option<f64>,
 }
 
 /// UTC time of day `hhmmss.ss` of an NMEA sentence.
@@ -445,7 +549,8 @@ pub struct NmeaDate {
     pub year: u8,
 }
 
-/// `$GPRMC` (standard NMEA 0183 recommended minimum). Empty fields are `None`.
+/// `$GPRMC` (standard NMEA 0183 recommended minimum). Empty fields are `None`. Any talker's
+/// `..RMC` (`$GNRMC`, `$GLRMC`) parses to it; it is written back as `$GPRMC`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Gprmc {
     pub time: Option<NmeaTime>,

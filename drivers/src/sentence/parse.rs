@@ -6,14 +6,24 @@ use super::*;
 impl Sentence {
     /// Parses one line (`$BODY*hh`, trailing `\r\n` optional): checksum first, then fields.
     pub fn parse(line: &str) -> Result<Sentence, SentenceError> {
-        let body = verify(line)?;
+        Self::parse_with(line, ChecksumPolicy::Required)
+    }
+
+    /// [`Sentence::parse`] under a [`ChecksumPolicy`].
+    pub fn parse_with(line: &str, policy: ChecksumPolicy) -> Result<Sentence, SentenceError> {
+        let body = verify_with(line, policy)?;
         Self::parse_body(body)
     }
 
     /// Parses a line given as bytes (non-ASCII bytes are garbage).
     pub fn parse_bytes(line: &[u8]) -> Result<Sentence, SentenceError> {
+        Self::parse_bytes_with(line, ChecksumPolicy::Required)
+    }
+
+    /// [`Sentence::parse_bytes`] under a [`ChecksumPolicy`].
+    pub fn parse_bytes_with(line: &[u8], policy: ChecksumPolicy) -> Result<Sentence, SentenceError> {
         match std::str::from_utf8(line) {
-            Ok(text) => Self::parse(text),
+            Ok(text) => Self::parse_with(text, policy),
             Err(_) => Err(SentenceError::Garbage {
                 len: line.len(),
                 text: String::from_utf8_lossy(line).escape_default().to_string(),
@@ -52,7 +62,7 @@ impl Sentence {
                 })
             }
             "OPOS" => Sentence::Opos(parse_opos(rest)?),
-            "GPRMC" => Sentence::Gprmc(parse_gprmc(rest)?),
+            _ if is_rmc(address) => Sentence::Gprmc(parse_gprmc(rest)?),
             _ if is_compass(body) => Sentence::Compass(parse_compass(&body[1..])?),
             _ => Sentence::Raw(RawSentence {
                 body: body.to_string(),
@@ -60,6 +70,13 @@ impl Sentence {
         };
         Ok(s)
     }
+}
+
+/// Any talker's recommended minimum: two letters and `RMC` (`GPRMC`, `GNRMC`, `GLRMC`).
+fn is_rmc(address: &str) -> bool {
+    address.len() == 5
+        && address.ends_with("RMC")
+        && address.bytes().take(2).all(|b| b.is_ascii_uppercase())
 }
 
 /// `$C` followed by a number (not some other talker whose address starts with C).
@@ -106,33 +123,23 @@ fn parse_compass(text: &str) -> Result<Compass, SentenceError> {
 
 fn parse_osi(rest: &str) -> Result<Osi, SentenceError> {
     let f = Fields::new("OSI", rest, 10, None)?;
-    let park = f.text(9);
-    let park_time_s = match park.strip_prefix('P') {
-        Some(num) => parse_f64("OSI", "park_time", num)?,
-        None => {
-            return Err(SentenceError::BadField {
-                sentence: "OSI",
-                field: "park_time",
-                text: park.to_string(),
-            })
-        }
-    };
+    // Each field on its own: one that does not read is unknown, the others are still used.
+    let number = |i: usize| parse_f64("OSI", "", f.text(i)).ok();
     Ok(Osi {
-        actuators: Actuators::from_hex("OSI", "actuators", f.text(0))?,
+        actuators: Actuators::from_hex("OSI", "actuators", f.text(0)).ok(),
         mode: Mode::from_code(f.text(1)),
-        next_waypoint: f.int(2, "next_waypoint")?,
-        lat_deg: f.f64(3, "lat")?,
-        lon_deg: f.f64(4, "lon")?,
-        speed_kn: f.f64(5, "speed")?,
-        distance_to_next_m: f.f64(6, "distance_to_next")?,
+        next_waypoint: f.int(2, "next_waypoint").ok(),
+        lat_deg: number(3).filter(|x| x.abs() <= 90.0),
+        lon_deg: number(4).filter(|x| x.abs() <= 180.0),
+        speed_kn: number(5),
+        distance_to_next_m: number(6),
         error: SafetyError::from_code(f.text(7)),
-        altimeter_ft: f.f64(8, "altimeter")?,
-        park_time_s,
-        declination_deg: if f.count() > 10 {
-            f.opt_f64(10, "declination")?
-        } else {
-            None
-        },
+        altimeter_ft: number(8),
+        park_time_s: f
+            .text(9)
+            .strip_prefix('P')
+            .and_then(|t| parse_f64("OSI", "park_time", t).ok()),
+        declination_deg: if f.count() > 10 { number(10) } else { None },
         extra: f.rest(11),
     })
 }
@@ -166,7 +173,7 @@ fn parse_oms(rest: &str) -> Result<Oms, SentenceError> {
     let f = Fields::new("OMS", rest, 5, Some(5))?;
     Ok(Oms {
         heading_deg: f.f64(0, "heading")?,
-        depth_ft: f.f64(1, "depth")?,
+        depth: f.f64(1, "depth")?,
         max_pitch_deg: f.f64(2, "max_pitch")?,
         speed_kn: f.f64(3, "speed")?,
         timeout_s: f.int(4, "timeout")?,
@@ -204,8 +211,8 @@ fn parse_opos(rest: &str) -> Result<Opos, SentenceError> {
         lat_deg: f.f64(0, "lat")?,
         lon_deg: f.f64(1, "lon")?,
         speed_kn: f.f64(2, "speed")?,
-        conductivity: f.f64(3, "conductivity")?,
-        temp_c: f.f64(4, "temp")?,
+        conductivity: f.opt_f64(3, "conductivity")?,
+        temp_c: f.opt_f64(4, "temp")?,
     })
 }
 

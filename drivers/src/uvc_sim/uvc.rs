@@ -119,7 +119,12 @@ pub struct StateReply {
     pub altimeter_ft: f64,
     pub park_time_s: f64,
     pub declination_deg: f64,
-    /// The simulation clock (s) when the reply was made (sent as an extra field, simulator only).
+    /// True heading (deg, [0, 360)): `$OSI` field 14, where Goby reads it.
+    pub true_heading_deg: f64,
+    /// Depth from the surface (ft): `$OSI` field 15, where Goby reads it.
+    pub depth_ft: f64,
+    /// The simulation clock (s) when the reply was made (simulator only: `$OSI` field 17, which
+    /// no real driver reads).
     pub sim_time_s: f64,
 }
 
@@ -637,6 +642,8 @@ impl SimVehicle {
             altimeter_ft: 0.0,
             park_time_s: 0.0,
             declination_deg: self.config.declination_deg,
+            true_heading_deg: yaw_to_compass_deg(self.model.state().yaw, 0.0),
+            depth_ft: 0.0,
             sim_time_s: self.time(),
         })
     }

@@ -56,7 +56,9 @@ pub fn request_of_sentence(sentence: &Sentence) -> Option<Request> {
         },
         Sentence::Oms(oms) => Request::Servo {
             heading_deg: oms.heading_deg,
-            depth_ft: oms.depth_ft,
+            // feet or metres by the Remote Helm version; the simulated vehicle stays at the
+            // surface and only checks the sign
+            depth_ft: oms.depth,
             max_pitch_deg: oms.max_pitch_deg,
             speed_kn: oms.speed_kn,
             timeout_s: f64::from(oms.timeout_s),
@@ -132,27 +134,33 @@ pub fn sentence_of(reply: &Reply) -> Sentence {
             })
         }
         Reply::State(s) => Sentence::Osi(Osi {
-            actuators: s.actuators,
+            actuators: Some(s.actuators),
             mode: mode_of(s.mode),
-            next_waypoint: s
-                .next_waypoint
-                .clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32,
-            lat_deg: s.lat_deg,
-            lon_deg: s.lon_deg,
-            speed_kn: s.speed_kn,
-            distance_to_next_m: s.distance_to_next_m,
+            next_waypoint: Some(
+                s.next_waypoint
+                    .clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32,
+            ),
+            lat_deg: Some(s.lat_deg),
+            lon_deg: Some(s.lon_deg),
+            speed_kn: Some(s.speed_kn),
+            distance_to_next_m: Some(s.distance_to_next_m),
             error: match &s.error {
                 None => SafetyError::None,
                 Some(code) => SafetyError::from_code(code),
             },
-            altimeter_ft: s.altimeter_ft,
-            park_time_s: s.park_time_s,
+            altimeter_ft: Some(s.altimeter_ft),
+            park_time_s: Some(s.park_time_s),
             declination_deg: Some(s.declination_deg),
-            // Fields 12-14: mission name, remaining mission time, and (simulator only) the
-            // simulation clock in seconds, so scripted backseats can time what they see.
+            // Fields 12-17: mission name, remaining mission time, true heading and depth (where
+            // Goby reads them), SRP (Remote Helm 4 only: empty), and (simulator only, a field
+            // no real driver reads) the simulation clock in seconds, so scripted backseats can
+            // time what they see.
             extra: vec![
                 "backseat".to_string(),
                 "0".to_string(),
+                format!("{:.1}", s.true_heading_deg),
+                format!("{:.1}", s.depth_ft),
+                String::new(),
                 format!("{:.3}", s.sim_time_s),
             ],
         }),
@@ -165,7 +173,7 @@ pub fn sentence_of(reply: &Reply) -> Sentence {
             minutes: p.minutes_to_empty,
             state: match p.state {
                 'C' => BatteryState::Charging,
-                'F' => BatteryState::Full,
+                'F' => BatteryState::Fault,
                 _ => BatteryState::Discharging,
             },
             leak: p.leak,
@@ -215,6 +223,8 @@ mod tests {
             altimeter_ft: 0.0,
             park_time_s: 0.0,
             declination_deg: -12.5,
+            true_heading_deg: 77.5,
+            depth_ft: 0.0,
             sim_time_s: 12.25,
         });
         let line = sentence_of(&reply).to_line();
@@ -227,7 +237,9 @@ mod tests {
                 assert_eq!(osi.mode, Mode::Servo);
                 assert_eq!(osi.error, SafetyError::Leak);
                 assert_eq!(osi.declination_deg, Some(-12.5));
-                assert_eq!(osi.extra[2], "12.250");
+                assert_eq!(osi.true_heading_deg(), Some(77.5));
+                assert_eq!(osi.depth_ft(), Some(0.0));
+                assert_eq!(osi.extra[Osi::SIM_CLOCK_EXTRA], "12.250");
             }
             other => panic!("{other:?}"),
         }
