@@ -37,16 +37,16 @@ fn count(fake: &Arc<Mutex<Fake>>, prefix: &str) -> usize {
 
 fn osi_line(mode: &Mode) -> String {
     Sentence::Osi(Osi {
-        actuators: Actuators::NEUTRAL,
+        actuators: Some(Actuators::NEUTRAL),
         mode: mode.clone(),
-        next_waypoint: 1,
-        lat_deg: 43.0712345,
-        lon_deg: -70.7112345,
-        speed_kn: 2.5,
-        distance_to_next_m: 50.0,
+        next_waypoint: Some(1),
+        lat_deg: Some(43.0712345),
+        lon_deg: Some(-70.7112345),
+        speed_kn: Some(2.5),
+        distance_to_next_m: Some(50.0),
         error: SafetyError::None,
-        altimeter_ft: 20.0,
-        park_time_s: 0.0,
+        altimeter_ft: Some(20.0),
+        park_time_s: Some(0.0),
         declination_deg: Some(-15.5),
         extra: vec!["backseat.mis".into()],
     })
@@ -233,7 +233,7 @@ async fn tcp_reconnects_after_the_server_drops() {
     wait_for(
         &mut client,
         3.0,
-        |e| matches!(e, FrontseatEvent::Osi { osi, .. } if osi.lat_deg == 43.0712345),
+        |e| matches!(e, FrontseatEvent::Osi { osi, .. } if osi.lat_deg == Some(43.0712345)),
     )
     .await;
     fake.lock().unwrap().hang_up = true;

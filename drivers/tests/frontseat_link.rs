@@ -1,6 +1,9 @@
 //! The sans-IO frontseat link state machine, driven with scripted time.
 
-use drivers::frontseat::{Condition, FrontseatLink, HelmCommand, LinkConfig, LinkEvent, LinkState};
+use drivers::frontseat::{
+    Condition, Course, FrontseatLink, HelmCommand, LinkConfig, LinkEvent, LinkState, MissionEvent,
+    ModePolicy,
+};
 use drivers::sentence::*;
 
 fn omp(motor: u8, timeout_s: u32) -> HelmCommand {
@@ -16,7 +19,7 @@ fn omp(motor: u8, timeout_s: u32) -> HelmCommand {
 fn oms(heading_deg: f64) -> HelmCommand {
     HelmCommand::Servo(Oms {
         heading_deg,
-        depth_ft: 0.0,
+        depth: 0.0,
         max_pitch_deg: 10.0,
         speed_kn: 2.5,
         timeout_s: 5,
@@ -25,16 +28,16 @@ fn oms(heading_deg: f64) -> HelmCommand {
 
 fn osi(mode: Mode, error: SafetyError) -> Sentence {
     Sentence::Osi(Osi {
-        actuators: Actuators::NEUTRAL,
+        actuators: Some(Actuators::NEUTRAL),
         mode,
-        next_waypoint: 0,
-        lat_deg: 43.0,
-        lon_deg: -70.0,
-        speed_kn: 0.0,
-        distance_to_next_m: 0.0,
+        next_waypoint: Some(0),
+        lat_deg: Some(43.0),
+        lon_deg: Some(-70.0),
+        speed_kn: Some(0.0),
+        distance_to_next_m: Some(0.0),
         error,
-        altimeter_ft: 0.0,
-        park_time_s: 0.0,
+        altimeter_ft: Some(0.0),
+        park_time_s: Some(0.0),
         declination_deg: Some(-15.0),
         extra: vec![],
     })
@@ -86,6 +89,10 @@ fn connect_then_poll_every_period() {
             LinkEvent::ConditionCleared {
                 t: 0.5,
                 condition: Condition::LinkDown
+            },
+            LinkEvent::ConditionRaised {
+                t: 0.5,
+                condition: Condition::NoStatus
             },
             LinkEvent::StateChanged {
                 t: 0.5,
@@ -220,11 +227,14 @@ fn parked_and_stopped_modes_hand_control_to_the_frontseat() {
 
     // configurable: commanding while parked (a park-for-backseat mission)
     let mut link = connected_link(LinkConfig {
-        command_while_parked: true,
+        mode_accepts_commands: ModePolicy {
+            park: true,
+            ..ModePolicy::default()
+        },
         ..LinkConfig::default()
     });
     link.on_sentence(0.1, &osi(Mode::Park, SafetyError::None));
-    assert_eq!(link.state(), LinkState::FrontseatInControl);
+    assert_eq!(link.state(), LinkState::Listening);
     link.hold(0.2, omp(0xA0, 4));
     assert_eq!(link.state(), LinkState::Commanding);
     assert_eq!(sent(&mut link, 0.2), ["OMP"]);
@@ -342,9 +352,233 @@ fn release_stops_commanding_and_disconnect_raises_link_down() {
     assert_eq!(link.state(), LinkState::Connecting);
     assert_eq!(link.conditions(), [Condition::LinkDown]);
     assert!(sent(&mut link, 9.0).is_empty());
-    // reconnect: poll and command at once, no stale NoData
+    // reconnect: poll at once, no stale NoData; command with the first $OSI
     link.on_connected(20.0);
-    assert_eq!(link.state(), LinkState::Commanding);
-    assert_eq!(sent(&mut link, 20.0), ["OSD", "OMP"]);
+    assert_eq!(link.state(), LinkState::Listening);
+    assert_eq!(sent(&mut link, 20.0), ["OSD"]);
     assert!(!link.has(&Condition::NoData));
+    link.on_sentence(20.1, &osi(Mode::Normal, SafetyError::None));
+    assert_eq!(link.state(), LinkState::Commanding);
+    assert_eq!(sent(&mut link, 20.1), ["OMP"]);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The Iver2 as the public drivers read it (issue 12)
+
+fn compass() -> Sentence {
+    Sentence::Compass(Compass {
+        heading_deg: 90.0,
+        pitch_deg: 0.0,
+        roll_deg: 0.0,
+        temp_c: 20.0,
+        depth_ft: 0.0,
+    })
+}
+
+#[test]
+fn acks_and_unknown_talkers_do_not_keep_the_link_alive() {
+    let mut link = connected_link(LinkConfig::default());
+    link.hold(0.1, omp(0xA0, 4));
+    // every $OSD is acknowledged: acks and other talkers keep coming, $C and $OSI do not
+    for i in 1..=12 {
+        let t = f64::from(i);
+        link.on_sentence(t, &ack(AckType::Osd, true, AckError::None));
+        link.on_sentence(
+            t,
+            &Sentence::Raw(RawSentence {
+                body: "GPGGA,1".into(),
+            }),
+        );
+        link.poll(t);
+        link.take_transmits();
+    }
+    assert!(link.has(&Condition::NoData), "{:?}", link.conditions());
+    assert_eq!(link.state(), LinkState::Error);
+    assert!(!sent(&mut link, 12.5).contains(&"OMP".to_string()));
+    // a $C alone brings it back
+    link.on_sentence(13.0, &compass());
+    assert!(!link.has(&Condition::NoData));
+}
+
+#[test]
+fn nothing_is_commanded_before_the_first_osi() {
+    let mut link = FrontseatLink::new(LinkConfig::default());
+    link.on_connected(0.0);
+    link.hold(0.0, omp(0xA0, 4));
+    assert_eq!(sent(&mut link, 0.0), ["OSD"]);
+    link.on_sentence(0.2, &compass());
+    assert!(link.has(&Condition::NoStatus));
+    assert_eq!(sent(&mut link, 0.3), Vec::<String>::new());
+    link.on_sentence(0.5, &osi(Mode::Normal, SafetyError::None));
+    assert!(!link.has(&Condition::NoStatus));
+    assert_eq!(sent(&mut link, 0.5), ["OMP"]);
+    // after a reconnect the mode is unknown again
+    link.on_disconnected(1.0);
+    link.on_connected(2.0);
+    assert!(link.has(&Condition::NoStatus));
+    assert_eq!(sent(&mut link, 2.0), ["OSD"]);
+}
+
+#[test]
+fn the_mode_policy_decides_and_an_unknown_mode_stops_commanding() {
+    let mut link = connected_link(LinkConfig::default());
+    link.hold(0.1, omp(0xA0, 4));
+    assert_eq!(sent(&mut link, 0.1), ["OMP"]);
+    // matched by its letter: "W1" is a mission, "Mp" manual park; both accept by default
+    for (t, code) in [(1.0, "W1"), (2.0, "Mp")] {
+        link.on_sentence(t, &osi(Mode::from_code(code), SafetyError::None));
+        assert_eq!(link.state(), LinkState::Commanding, "{code}");
+    }
+    link.on_sentence(3.0, &osi(Mode::from_code("Q"), SafetyError::None));
+    assert!(link.has(&Condition::UnknownMode("Q".into())));
+    assert_eq!(link.state(), LinkState::FrontseatInControl);
+    assert_eq!(
+        sent(&mut link, 5.0),
+        ["OSD"],
+        "no command in an unknown mode"
+    );
+    // a policy that refuses mission mode
+    let mut link = connected_link(LinkConfig {
+        mode_accepts_commands: ModePolicy {
+            mission: false,
+            ..ModePolicy::default()
+        },
+        ..LinkConfig::default()
+    });
+    link.on_sentence(0.1, &osi(Mode::Mission, SafetyError::None));
+    link.hold(0.2, omp(0xA0, 4));
+    assert_eq!(link.state(), LinkState::FrontseatInControl);
+    assert_eq!(sent(&mut link, 0.2), Vec::<String>::new());
+}
+
+#[test]
+fn opi_state_f_is_a_battery_fault_condition() {
+    let mut link = connected_link(LinkConfig::default());
+    let opi = |state: &str| {
+        Sentence::parse(&frame(&format!(
+            "OPI,50.0,300.0,40.0,26.00,-1.50,120,{state},0"
+        )))
+        .unwrap()
+    };
+    link.on_sentence(0.5, &opi("F"));
+    assert!(link.has(&Condition::BatteryFault));
+    link.on_sentence(1.5, &opi("D"));
+    assert!(!link.has(&Condition::BatteryFault));
+}
+
+#[test]
+fn a_course_goes_out_in_the_versions_depth_unit_and_heading_reference() {
+    let course = HelmCommand::Course(Course {
+        heading_magnetic_deg: 100.0,
+        depth_m: 3.048,
+        max_pitch_deg: 10.0,
+        speed_kn: 2.0,
+        timeout_s: 5,
+    });
+    let line = |config: LinkConfig| {
+        let mut link = connected_link(config);
+        link.hold(0.1, course);
+        link.poll(0.1);
+        link.take_transmits()
+            .iter()
+            .find(|s| s.name() == "OMS")
+            .map(|s| s.to_line())
+    };
+    // default: Remote Helm 5 (metres), magnetic
+    assert_eq!(
+        line(LinkConfig::default()).unwrap(),
+        frame("OMS,100.0,3.0,10.0,2.0,5")
+    );
+    let v4 = LinkConfig {
+        remote_helm_version_major: 4,
+        ..LinkConfig::default()
+    };
+    assert_eq!(line(v4).unwrap(), frame("OMS,100.0,10.0,10.0,2.0,5"));
+    // true heading: magnetic + declination of the $OSI (-15 east-positive)
+    let true_ref = LinkConfig {
+        oms_heading_reference: HeadingReference::True,
+        ..LinkConfig::default()
+    };
+    assert_eq!(line(true_ref).unwrap(), frame("OMS,85.0,3.0,10.0,2.0,5"));
+}
+
+#[test]
+fn omstart_waits_for_its_ack_and_retries_then_fails() {
+    let mut link = connected_link(LinkConfig::default());
+    let start = OmStart {
+        ignore_gps: false,
+        ignore_sounder: true,
+        ignore_pressure_cal: false,
+        mission_type: MissionType::Normal,
+        mission: "backseat.mis".into(),
+        srp: None,
+    };
+    link.start_mission(0.1, start.clone());
+    assert_eq!(sent(&mut link, 0.1), ["OMSTART"]);
+    assert_eq!(link.mission_pending(), Some(AckType::OmStart));
+    assert_eq!(sent(&mut link, 3.0), ["OSD"]);
+    // silence for the ack timeout: again
+    assert_eq!(sent(&mut link, 3.2), ["OMSTART"]);
+    link.on_sentence(3.3, &ack(AckType::OmStart, false, AckError::Other(45)));
+    assert_eq!(
+        sent(&mut link, 3.3),
+        ["OMSTART"],
+        "an error ack is retried at once"
+    );
+    link.on_sentence(3.5, &ack(AckType::OmStart, false, AckError::Other(45)));
+    let events = link.take_events();
+    assert!(
+        events.iter().any(|e| matches!(
+            e,
+            LinkEvent::Mission {
+                event: MissionEvent::Failed {
+                    command: AckType::OmStart,
+                    attempts: 3
+                },
+                ..
+            }
+        )),
+        "{events:?}"
+    );
+    assert_eq!(link.mission_pending(), None);
+    // and a start that is acknowledged
+    link.start_mission(10.0, start);
+    assert_eq!(sent(&mut link, 10.0), ["OSD", "OMSTART"]);
+    link.on_sentence(10.4, &ack(AckType::OmStart, true, AckError::None));
+    assert!(link.take_events().iter().any(|e| matches!(
+        e,
+        LinkEvent::Mission {
+            event: MissionEvent::Acknowledged {
+                command: AckType::OmStart
+            },
+            ..
+        }
+    )));
+}
+
+#[test]
+fn omstop_is_sent_until_acknowledged_and_releases_the_helm() {
+    let mut link = connected_link(LinkConfig::default());
+    link.hold(0.1, omp(0xA0, 4));
+    assert_eq!(sent(&mut link, 0.1), ["OMP"]);
+    link.stop_mission(0.5);
+    assert_eq!(link.held(), None);
+    assert_eq!(sent(&mut link, 0.5), ["OMSTOP"]);
+    // resent every 2 s, across a reconnect, through error acks; nothing replaces it
+    link.on_sentence(1.0, &ack(AckType::OmStop, false, AckError::Other(1)));
+    link.jump_to_waypoint(1.1, 3);
+    assert_eq!(link.mission_pending(), Some(AckType::OmStop));
+    link.on_disconnected(1.5);
+    link.on_connected(1.8);
+    let out = sent(&mut link, 1.8);
+    assert!(out.contains(&"OMSTOP".to_string()), "{out:?}");
+    assert!(!sent(&mut link, 3.0).contains(&"OMSTOP".to_string()));
+    assert!(sent(&mut link, 3.9).contains(&"OMSTOP".to_string()));
+    link.on_sentence(4.0, &ack(AckType::OmStop, true, AckError::None));
+    assert_eq!(link.mission_pending(), None);
+    assert!(!sent(&mut link, 8.0).contains(&"OMSTOP".to_string()));
+    // $OJW goes out once
+    link.jump_to_waypoint(9.0, 3);
+    assert!(sent(&mut link, 9.0).contains(&"OJW".to_string()));
+    assert!(!sent(&mut link, 9.5).contains(&"OJW".to_string()));
 }

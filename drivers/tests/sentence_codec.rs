@@ -72,21 +72,21 @@ fn osi_with_eleven_fields_and_extras() {
     };
     assert_eq!(
         osi.actuators,
-        Actuators {
+        Some(Actuators {
             pitch_left: 0xA0,
             motor: 0x7F,
             ..Actuators::NEUTRAL
-        }
+        })
     );
     assert_eq!(osi.mode, Mode::ManualOverride);
-    assert_eq!(osi.next_waypoint, 3);
-    assert_eq!(osi.lat_deg, 43.1234567);
-    assert_eq!(osi.lon_deg, -70.7654321);
-    assert_eq!(osi.speed_kn, 2.35);
-    assert_eq!(osi.distance_to_next_m, 120.5);
+    assert_eq!(osi.next_waypoint, Some(3));
+    assert_eq!(osi.lat_deg, Some(43.1234567));
+    assert_eq!(osi.lon_deg, Some(-70.7654321));
+    assert_eq!(osi.speed_kn, Some(2.35));
+    assert_eq!(osi.distance_to_next_m, Some(120.5));
     assert_eq!(osi.error, SafetyError::None);
-    assert_eq!(osi.altimeter_ft, 33.2);
-    assert_eq!(osi.park_time_s, 12.0);
+    assert_eq!(osi.altimeter_ft, Some(33.2));
+    assert_eq!(osi.park_time_s, Some(12.0));
     assert_eq!(osi.declination_deg, Some(-15.25));
     assert_eq!(osi.extra, vec!["mission1.mis", "600", "x"]);
     assert_eq!(s.to_line(), frame(body));
@@ -168,10 +168,10 @@ fn every_typed_sentence_parses_its_fields() {
             }),
         ),
         (
-            "OMS,123.4,10.0,15.0,2.50,5",
+            "OMS,123.4,10.0,15.0,2.5,5",
             Sentence::Oms(Oms {
                 heading_deg: 123.4,
-                depth_ft: 10.0,
+                depth: 10.0,
                 max_pitch_deg: 15.0,
                 speed_kn: 2.5,
                 timeout_s: 5,
@@ -217,8 +217,8 @@ fn every_typed_sentence_parses_its_fields() {
                 lat_deg: 43.1,
                 lon_deg: -70.2,
                 speed_kn: 2.0,
-                conductivity: 35.1,
-                temp_c: 12.5,
+                conductivity: Some(35.1),
+                temp_c: Some(12.5),
             }),
         ),
         (
@@ -336,13 +336,12 @@ fn every_error_class_from_parse() {
             text: "80808080".into()
         }
     );
-    assert!(matches!(
-        Sentence::parse(&frame("OSI,8080808080,N,0,1,2,0,0,N,0,12")),
-        Err(SentenceError::BadField {
-            field: "park_time",
-            ..
-        })
-    ));
+    // a bad $OSI field is unknown, not an error (Goby)
+    let Ok(Sentence::Osi(osi)) = Sentence::parse(&frame("OSI,8080808080,N,0,1,2,0,0,N,0,12"))
+    else {
+        panic!()
+    };
+    assert_eq!(osi.park_time_s, None);
     assert!(matches!(
         Sentence::parse(&frame("C82.8P-3.89R-2.63")),
         Err(SentenceError::FieldCount { sentence: "C", .. })
@@ -566,16 +565,16 @@ fn osi() -> impl Strategy<Value = Osi> {
                     Some(decl.unwrap_or(0.0))
                 };
                 Osi {
-                    actuators: a,
+                    actuators: Some(a),
                     mode,
-                    next_waypoint: wp,
-                    lat_deg: lat,
-                    lon_deg: lon,
-                    speed_kn: speed,
-                    distance_to_next_m: dist,
+                    next_waypoint: Some(wp),
+                    lat_deg: Some(lat),
+                    lon_deg: Some(lon),
+                    speed_kn: Some(speed),
+                    distance_to_next_m: Some(dist),
                     error,
-                    altimeter_ft: alt,
-                    park_time_s: park,
+                    altimeter_ft: Some(alt),
+                    park_time_s: Some(park),
                     declination_deg: decl,
                     extra,
                 }
@@ -667,7 +666,7 @@ fn sentence() -> impl Strategy<Value = Sentence> {
                 prop_oneof![
                     Just(BatteryState::Charging),
                     Just(BatteryState::Discharging),
-                    Just(BatteryState::Full)
+                    Just(BatteryState::Fault)
                 ],
                 any::<bool>()
             ),
@@ -704,13 +703,13 @@ fn sentence() -> impl Strategy<Value = Sentence> {
             grid(1, 0, 3599),
             grid(1, 0, 5000),
             grid(1, 0, 900),
-            grid(2, 0, 1000),
+            grid(1, 0, 100),
             0u32..200
         )
             .prop_map(|(h, d, p, s, t)| {
                 Sentence::Oms(Oms {
                     heading_deg: h,
-                    depth_ft: d,
+                    depth: d,
                     max_pitch_deg: p,
                     speed_kn: s,
                     timeout_s: t,
@@ -737,8 +736,8 @@ fn sentence() -> impl Strategy<Value = Sentence> {
             grid(7, -900_000_000, 900_000_000),
             grid(7, -1_800_000_000, 1_800_000_000),
             grid(2, 0, 1000),
-            grid(2, 0, 7000),
-            grid(2, -200, 4000)
+            proptest::option::of(grid(2, 0, 7000)),
+            proptest::option::of(grid(2, -200, 4000))
         )
             .prop_map(|(lat, lon, s, c, t)| Sentence::Opos(Opos {
                 lat_deg: lat,
@@ -748,7 +747,9 @@ fn sentence() -> impl Strategy<Value = Sentence> {
                 temp_c: t
             })),
         gprmc().prop_map(Sentence::Gprmc),
-        "[A-Z]{5}(,[A-Za-z0-9.]{0,6}){0,6}".prop_map(|body| Sentence::Raw(RawSentence { body })),
+        "[A-Z]{5}(,[A-Za-z0-9.]{0,6}){0,6}"
+            .prop_filter("..RMC is a GPS fix", |b| !b[2..5].starts_with("RMC"))
+            .prop_map(|body| Sentence::Raw(RawSentence { body })),
     ]
 }
 
@@ -840,4 +841,141 @@ fn negative_zero_seconds_are_written_as_zero() {
     assert!(Sentence::Gprmc(g)
         .to_line()
         .starts_with("$GPRMC,123500.00,A"));
+}
+
+// ---------------------------------------------------------------------------------------------
+// The Iver2 as the public drivers read it (issue 12)
+
+fn oms_line(heading_deg: f64, speed_kn: f64) -> String {
+    Sentence::Oms(Oms {
+        heading_deg,
+        depth: 2.04,
+        max_pitch_deg: 15.0,
+        speed_kn,
+        timeout_s: 5,
+    })
+    .to_line()
+}
+
+#[test]
+fn oms_numbers_go_out_in_tenths_and_the_heading_never_reads_360() {
+    assert_eq!(oms_line(359.96, 2.345), frame("OMS,0.0,2.0,15.0,2.3,5"));
+    assert_eq!(oms_line(359.94, 2.0), frame("OMS,359.9,2.0,15.0,2.0,5"));
+    assert_eq!(oms_line(-0.02, 2.0), frame("OMS,0.0,2.0,15.0,2.0,5"));
+    assert_eq!(oms_line(720.04, 2.0), frame("OMS,0.0,2.0,15.0,2.0,5"));
+}
+
+#[test]
+fn remote_helm_version_5_puts_oms_depth_in_metres() {
+    assert_eq!(DepthUnit::of_version(4), DepthUnit::Feet);
+    assert_eq!(DepthUnit::of_version(5), DepthUnit::Metres);
+    assert_eq!(DepthUnit::of_version(6), DepthUnit::Metres);
+    assert!((DepthUnit::Feet.from_metres(3.048) - 10.0).abs() < 1e-9);
+    assert_eq!(DepthUnit::Metres.from_metres(3.0), 3.0);
+}
+
+#[test]
+fn one_bad_osi_field_is_unknown_and_the_rest_is_used() {
+    // blank altimeter, garbled speed and fin bytes: mode, error and position still read
+    let body = "OSI,80ZZ808080,A,2,43.1000000,-70.2000000,2.x,0.0,Sle,,P0.0,-15.00";
+    let Ok(Sentence::Osi(osi)) = Sentence::parse(&frame(body)) else {
+        panic!("{:?}", Sentence::parse(&frame(body)))
+    };
+    assert_eq!(osi.mode, Mode::Servo);
+    assert_eq!(osi.error, SafetyError::Leak);
+    assert_eq!((osi.lat_deg, osi.lon_deg), (Some(43.1), Some(-70.2)));
+    assert_eq!(
+        (osi.altimeter_ft, osi.speed_kn, osi.actuators),
+        (None, None, None)
+    );
+    assert_eq!(osi.declination_deg, Some(-15.0));
+}
+
+#[test]
+fn osi_fields_14_and_15_are_true_heading_and_depth() {
+    let body = "OSI,8080808080,W,2,43.1,-70.2,2.0,10.0,N,12.0,P0.0,-15.00,m.mis,600,271.5,3.2,0";
+    let Ok(Sentence::Osi(osi)) = Sentence::parse(&frame(body)) else {
+        panic!()
+    };
+    assert_eq!(osi.true_heading_deg(), Some(271.5));
+    assert_eq!(osi.depth_ft(), Some(3.2));
+    assert_eq!(osi.sim_clock_s(), None);
+}
+
+#[test]
+fn any_rmc_talker_is_a_gps_fix() {
+    let body = "GNRMC,123519,A,4807.038,N,01131.000,E,022.4,084.4,230394,003.1,W";
+    assert!(matches!(
+        Sentence::parse(&frame(body)),
+        Ok(Sentence::Gprmc(Gprmc { valid: true, .. }))
+    ));
+    assert!(matches!(
+        Sentence::parse(&frame("GLRMC,,V,,,,,,,,,")),
+        Ok(Sentence::Gprmc(_))
+    ));
+}
+
+#[test]
+fn lines_without_a_checksum_are_a_setting() {
+    let line = "$OSD,C,G,Y,S,D\r\n";
+    assert!(matches!(
+        Sentence::parse(line),
+        Err(SentenceError::MissingChecksum { .. })
+    ));
+    assert!(matches!(
+        Sentence::parse_with(line, ChecksumPolicy::AcceptMissing),
+        Ok(Sentence::Osd(_))
+    ));
+    // a present checksum is still checked
+    assert!(Sentence::parse_with("$OSD,C,G,Y,S,D*3F", ChecksumPolicy::AcceptMissing).is_err());
+    let mut codec = SentenceCodec::new();
+    codec.set_checksum_policy(ChecksumPolicy::AcceptMissing);
+    let items = decode_all(&mut codec, b"$C82.8P-3.89R-2.63T20.3D3.2\r\n");
+    assert!(
+        matches!(items[0].result, Ok(Sentence::Compass(_))),
+        "{items:?}"
+    );
+}
+
+#[test]
+fn the_line_limit_fits_the_longest_real_osi() {
+    // an Iver3 $OSI: 22 fields, a long mission path
+    let mission = format!(
+        "C:\\Iver\\Missions\\{}.mis",
+        "survey_lake_transect_north_".repeat(8)
+    );
+    let body = format!(
+        "OSI,8080808080,W,12,43.1234567,-70.7654321,2.35,120.5,N,33.2,P0.0,-15.25,{mission},\
+         3600,271.5,3.2,0,1,2,3,4,5,6"
+    );
+    assert!(body.len() > 300, "{}", body.len());
+    let mut codec = SentenceCodec::new();
+    let items = decode_all(&mut codec, frame(&body).as_bytes());
+    assert!(matches!(items[0].result, Ok(Sentence::Osi(_))), "{items:?}");
+}
+
+#[test]
+fn opi_f_is_a_battery_fault() {
+    let Ok(Sentence::Opi(opi)) = Sentence::parse(&frame("OPI,50.0,300.0,40.0,26.00,-1.50,120,F,0"))
+    else {
+        panic!()
+    };
+    assert_eq!(opi.state, BatteryState::Fault);
+}
+
+#[test]
+fn opos_with_empty_conductivity_and_temperature() {
+    let body = "OPOS,43.1000000,-70.2000000,2.00,,";
+    let s = Sentence::parse(&frame(body)).unwrap();
+    assert_eq!(
+        s,
+        Sentence::Opos(Opos {
+            lat_deg: 43.1,
+            lon_deg: -70.2,
+            speed_kn: 2.0,
+            conductivity: None,
+            temp_c: None
+        })
+    );
+    assert_eq!(s.to_line(), frame(body));
 }

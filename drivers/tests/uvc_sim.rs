@@ -104,7 +104,7 @@ fn omp(motor: u8, fin: u8, timeout_s: u32) -> Sentence {
 fn oms(heading_deg: f64, speed_kn: f64, timeout_s: u32) -> Sentence {
     Sentence::Oms(Oms {
         heading_deg,
-        depth_ft: 0.0,
+        depth: 0.0,
         max_pitch_deg: 20.0,
         speed_kn,
         timeout_s,
@@ -129,7 +129,7 @@ async fn poll_quiet(link: &mut Link, commands: &[Sentence], quiet: Duration) -> 
         let end = item.line.starts_with("$ACK,8,");
         match item.result {
             Ok(Sentence::Osi(osi)) => {
-                snap.t = osi.extra.get(2).and_then(|s| s.parse().ok());
+                snap.t = osi.sim_clock_s();
                 snap.osi = Some(osi);
             }
             Ok(Sentence::Compass(c)) => snap.compass = Some(c),
@@ -227,7 +227,7 @@ async fn constant_omp_gives_the_mapped_v_and_omega(via: Via) {
             }
             if (65.0..90.0).contains(&t) {
                 headings.push((t, snap.compass.expect("compass").heading_deg));
-                osi_speeds.push(snap.osi.expect("osi").speed_kn * 1852.0 / 3600.0);
+                osi_speeds.push(snap.osi.expect("osi").speed_kn.unwrap() * 1852.0 / 3600.0);
             }
             if t >= 90.0 {
                 return;
@@ -384,18 +384,18 @@ async fn override_lapses_to_the_configured_action() {
                 let osi = snap.osi.unwrap();
                 if osi.mode == Mode::ManualOverride {
                     assert!(t < t_cmd + 4.1, "still overridden at {t} (cmd at {t_cmd})");
-                    assert_eq!(osi.actuators.motor, 189);
+                    assert_eq!(osi.actuators.unwrap().motor, 189);
                     continue;
                 }
                 assert_eq!(osi.mode, Mode::Normal);
                 assert!(t >= t_cmd + 3.9, "lapsed early at {t} (cmd at {t_cmd})");
-                assert_eq!(osi.actuators.motor, expect_motor, "vehicle {i}");
+                assert_eq!(osi.actuators.unwrap().motor, expect_motor, "vehicle {i}");
                 // What it does next: it keeps doing it.
                 tokio::time::sleep(Duration::from_millis(100)).await;
                 let later = poll(&mut link, &[]).await.expect("poll");
                 let osi = later.osi.unwrap();
                 assert_eq!(osi.mode, Mode::Normal);
-                assert_eq!(osi.actuators.motor, expect_motor);
+                assert_eq!(osi.actuators.unwrap().motor, expect_motor);
                 return;
             }
             panic!("override never lapsed");
@@ -432,7 +432,10 @@ async fn commands_are_acknowledged_with_codes() {
         assert_eq!(s.osi.as_ref().unwrap().mode, Mode::Normal);
         let s = poll(&mut link, &[omp(189, 128, 121)]).await.unwrap();
         assert_eq!(code(&s), (AckType::Omp, AckError::BadOmp));
-        let s = poll(&mut link, &[oms(361.0, 2.0, 5)]).await.unwrap();
+        // the formatter wraps headings into [0, 360): an out-of-range one only as raw text
+        let bad_heading = drivers::sentence::frame("OMS,361.0,0.0,20.0,2.0,5");
+        link.send(bad_heading.as_str()).await.unwrap();
+        let s = poll(&mut link, &[]).await.unwrap();
         assert_eq!(code(&s), (AckType::Oms, AckError::BadOms));
         // A checksum-valid `$OMP` with a malformed byte field is refused as bad values too.
         link.send("$OMP,80808080ZZ,00,5*00\r\n").await.unwrap();
@@ -563,9 +566,9 @@ async fn injected_faults_are_visible_and_clear() {
             if osi.error == SafetyError::Leak {
                 seen.leak.push(t);
             }
-            if osi.actuators.motor == 150 {
+            if osi.actuators.unwrap().motor == 150 {
                 seen.stuck.push(t);
-            } else if t > 36.0 && osi.actuators.motor == 189 {
+            } else if t > 36.0 && osi.actuators.unwrap().motor == 189 {
                 seen.unstuck_after = true;
             }
         }
@@ -698,5 +701,41 @@ async fn pty_faults_are_visible() {
     assert!((6.0..=8.5).contains(&silent), "silent after t = {silent}");
     let resumed = resumed.expect("answered again");
     assert!(resumed >= 14.0, "answered at {resumed}, inside the window");
+    server.shutdown().await.unwrap();
+}
+
+/// `$OSI` field 14 is the true heading and 15 the depth, where Goby reads them; the simulator's
+/// clock is in field 17, which no real driver reads.
+#[tokio::test]
+async fn osi_carries_true_heading_and_depth_where_goby_reads_them() {
+    let server = start(
+        vec![VehicleConfig {
+            declination_deg: -14.0,
+            ..vehicle("auv1")
+        }],
+        20.0,
+        false,
+    )
+    .await;
+    let mut link = connect(&server.endpoints()[0], Via::Tcp).await;
+    let run = async {
+        let s = poll(&mut link, &[]).await.expect("poll");
+        let osi = s.osi.expect("osi");
+        let compass = s.compass.expect("compass");
+        let declination = osi.declination_deg.expect("declination");
+        let true_heading = osi.true_heading_deg().expect("field 14");
+        let expect = (compass.heading_deg + declination).rem_euclid(360.0);
+        let diff = (true_heading - expect + 180.0).rem_euclid(360.0) - 180.0;
+        assert!(
+            diff.abs() < 5.0,
+            "field 14 {true_heading}, compass + declination {expect}"
+        );
+        assert_eq!(osi.depth_ft(), Some(0.0));
+        assert!(osi.sim_clock_s().is_some());
+        assert_eq!(osi.extra.len(), Osi::SIM_CLOCK_EXTRA + 1);
+    };
+    timeout(Duration::from_secs(20), run)
+        .await
+        .expect("within the wall limit");
     server.shutdown().await.unwrap();
 }

@@ -59,11 +59,7 @@ impl Backseat {
                     Ok(Some(Ok(decoded))) => {
                         if let Ok(sentence) = decoded.result {
                             if let Sentence::Osi(osi) = &sentence {
-                                self.sim_t = osi
-                                    .extra
-                                    .get(2)
-                                    .and_then(|s| s.parse().ok())
-                                    .unwrap_or(self.sim_t);
+                                self.sim_t = osi.sim_clock_s().unwrap_or(self.sim_t);
                                 self.mode = Some(osi.mode.clone());
                             }
                             let now = self.now();

@@ -9,8 +9,8 @@
 //! accepts commands is a per-mode setting ([`ModePolicy`]); an unknown mode stops commanding.
 
 use crate::sentence::{
-    Ack, AckError, AckType, BatteryState, DataRequest, DepthUnit, HeadingReference, Mode,
-    OmStart, OmStop, Omp, Oms, Ojw, Osd, SafetyError, Sentence,
+    Ack, AckError, AckType, BatteryState, DataRequest, DepthUnit, HeadingReference, Mode, Ojw,
+    OmStart, OmStop, Omp, Oms, Osd, SafetyError, Sentence,
 };
 
 /// Which `$OSI` modes accept backseat commands (Goby's `mode_assignments`). The defaults are
@@ -153,7 +153,11 @@ impl HelmCommand {
     }
     /// The sentence under `config`, with `declination_deg` (east positive) from the last
     /// `$OSI`; None for a course in true heading while the declination is unknown.
-    pub fn sentence_for(&self, config: &LinkConfig, declination_deg: Option<f64>) -> Option<Sentence> {
+    pub fn sentence_for(
+        &self,
+        config: &LinkConfig,
+        declination_deg: Option<f64>,
+    ) -> Option<Sentence> {
         Some(match self {
             HelmCommand::Primitive(c) => Sentence::Omp(*c),
             HelmCommand::Servo(c) => Sentence::Oms(*c),
@@ -245,7 +249,10 @@ pub enum LinkEvent {
         condition: Condition,
     },
     /// Progress of a mission-control request (`$OMSTART`, `$OMSTOP`, `$OJW`).
-    Mission { t: f64, event: MissionEvent },
+    Mission {
+        t: f64,
+        event: MissionEvent,
+    },
 }
 
 /// What happened to a mission-control request. `command` is the `$ACK` type that answers it.
@@ -446,7 +453,14 @@ impl FrontseatLink {
         self.events.push(LinkEvent::Mission { t, event });
     }
 
-    fn request(&mut self, now: f64, sentence: Sentence, command: AckType, max: Option<u32>, interval_s: f64) {
+    fn request(
+        &mut self,
+        now: f64,
+        sentence: Sentence,
+        command: AckType,
+        max: Option<u32>,
+        interval_s: f64,
+    ) {
         if let Some(p) = &self.pending {
             if p.command == AckType::OmStop && command != AckType::OmStop {
                 self.mission_event(now, MissionEvent::Ignored { command });
@@ -471,8 +485,17 @@ impl FrontseatLink {
     /// silence or on an error `$ACK`, at most `omstart_attempts` times. Reported as
     /// [`LinkEvent::Mission`]: `Acknowledged` or `Failed`.
     pub fn start_mission(&mut self, now: f64, start: OmStart) {
-        let (max, interval) = (self.config.omstart_attempts.max(1), self.config.omstart_ack_timeout_s);
-        self.request(now, Sentence::OmStart(start), AckType::OmStart, Some(max), interval);
+        let (max, interval) = (
+            self.config.omstart_attempts.max(1),
+            self.config.omstart_ack_timeout_s,
+        );
+        self.request(
+            now,
+            Sentence::OmStart(start),
+            AckType::OmStart,
+            Some(max),
+            interval,
+        );
     }
 
     /// Stop the frontseat's mission: release the helm and send `$OMSTOP,0` every
@@ -483,13 +506,25 @@ impl FrontseatLink {
         self.held_new = false;
         self.refusal = None;
         let interval = self.config.omstop_resend_s;
-        self.request(now, Sentence::OmStop(OmStop { code: 0 }), AckType::OmStop, None, interval);
+        self.request(
+            now,
+            Sentence::OmStop(OmStop { code: 0 }),
+            AckType::OmStop,
+            None,
+            interval,
+        );
     }
 
     /// Jump to waypoint `waypoint`: `$OJW` once, `Failed` after `ojw_ack_timeout_s` of silence.
     pub fn jump_to_waypoint(&mut self, now: f64, waypoint: u32) {
         let interval = self.config.ojw_ack_timeout_s;
-        self.request(now, Sentence::Ojw(Ojw { waypoint }), AckType::Ojw, Some(1), interval);
+        self.request(
+            now,
+            Sentence::Ojw(Ojw { waypoint }),
+            AckType::Ojw,
+            Some(1),
+            interval,
+        );
     }
 
     /// The `$ACK` type of the mission-control request still waiting, if any.

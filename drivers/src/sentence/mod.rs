@@ -135,7 +135,9 @@ pub fn frame(body: &str) -> String {
 
 /// Whether a line without `*hh` is accepted. Goby accepts such lines by default and PeRL never
 /// checks; the protocol page frames every line with a checksum, so the default requires one.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum ChecksumPolicy {
     /// A line without `*hh` is a `MissingChecksum` error.

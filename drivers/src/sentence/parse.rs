@@ -21,7 +21,10 @@ impl Sentence {
     }
 
     /// [`Sentence::parse_bytes`] under a [`ChecksumPolicy`].
-    pub fn parse_bytes_with(line: &[u8], policy: ChecksumPolicy) -> Result<Sentence, SentenceError> {
+    pub fn parse_bytes_with(
+        line: &[u8],
+        policy: ChecksumPolicy,
+    ) -> Result<Sentence, SentenceError> {
         match std::str::from_utf8(line) {
             Ok(text) => Self::parse_with(text, policy),
             Err(_) => Err(SentenceError::Garbage {

@@ -127,6 +127,9 @@ impl FrontseatView {
                 }
                 condition(LogLevel::Info, "cleared", c)
             }
+            LinkEvent::Mission { event: e, .. } => {
+                event(now, LogLevel::Info, "frontseat.mission", format!("{e:?}"))
+            }
         }
     }
 
@@ -301,11 +304,15 @@ impl Navigation {
             self.declination_deg = d;
         }
         // $OSI repeats the last fix; use it only until a $GPRMC (with its own time) is seen.
+        // a field that did not read is unknown: no fix from this $OSI
+        let (Some(lat_deg), Some(lon_deg)) = (osi.lat_deg, osi.lon_deg) else {
+            return;
+        };
         let changed = self
             .fix
-            .is_none_or(|f| f.lat_deg != osi.lat_deg || f.lon_deg != osi.lon_deg);
+            .is_none_or(|f| f.lat_deg != lat_deg || f.lon_deg != lon_deg);
         if self.last_rmc.is_none() && changed {
-            self.take_fix(now, osi.lat_deg, osi.lon_deg, FixSource::Osi, out);
+            self.take_fix(now, lat_deg, lon_deg, FixSource::Osi, out);
         }
     }
 

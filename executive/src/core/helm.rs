@@ -1,8 +1,8 @@
 //! The control, helm and fuse stages: the agent's (v, omega) mapped to the configured helm
 //! sentence, overridden by the safety verdict, and the command the estimator is told of.
 
-use drivers::frontseat::HelmCommand;
-use drivers::sentence::{Actuators, Omp, Oms, MPS_PER_KNOT};
+use drivers::frontseat::{Course, HelmCommand};
+use drivers::sentence::{Actuators, Omp, METRES_PER_FOOT, MPS_PER_KNOT};
 use estimation::heading::yaw_to_compass;
 use estimation::motion::MotionEstimator;
 use mission::agent::{AgentOutput, OwnState};
@@ -131,9 +131,9 @@ fn helm_command(exec: &ExecutiveConfig, declination_deg: f64, own: &OwnState, m:
                 0.0
             };
             let heading = own.pose.theta + omega * c.heading_lead_s;
-            let command = HelmCommand::Servo(Oms {
-                heading_deg: yaw_to_compass(heading, declination_deg),
-                depth_ft: c.depth_ft,
+            let command = HelmCommand::Course(Course {
+                heading_magnetic_deg: yaw_to_compass(heading, declination_deg),
+                depth_m: c.depth_ft * METRES_PER_FOOT,
                 max_pitch_deg: c.max_pitch_deg,
                 speed_kn: v / MPS_PER_KNOT,
                 timeout_s: c.timeout_s,
@@ -151,9 +151,9 @@ fn safe_command(timeout_s: u32, c: &SafeCommand) -> HelmCommand {
             depth_ft,
             max_pitch_deg,
             speed_kn,
-        } => HelmCommand::Servo(Oms {
-            heading_deg,
-            depth_ft,
+        } => HelmCommand::Course(Course {
+            heading_magnetic_deg: heading_deg,
+            depth_m: depth_ft * METRES_PER_FOOT,
             max_pitch_deg,
             speed_kn,
             timeout_s,

@@ -2,6 +2,7 @@
 //! and whether it is due on the fleet link (at the link's rate).
 
 use drivers::frontseat::HelmCommand;
+use drivers::sentence::METRES_PER_FOOT;
 use estimation::heading::wrap_pi;
 use mission::agent::{AgentOutput, OwnState};
 use telemetry::{
@@ -155,9 +156,19 @@ fn command_record(t: f64, helm: &HelmAction, v: f64, omega: f64) -> Command {
             (CommandKind::Omp, Some(bytes), None, Some(o.timeout_s))
         }
         HelmAction::Hold(HelmCommand::Servo(o)) => {
+            // as sent: depth in the Remote Helm version's unit
             let values = OmsValues {
                 heading_deg: o.heading_deg,
-                depth_ft: o.depth_ft,
+                depth_ft: o.depth,
+                max_pitch_deg: o.max_pitch_deg,
+                speed_kn: o.speed_kn,
+            };
+            (CommandKind::Oms, None, Some(values), Some(o.timeout_s))
+        }
+        HelmAction::Hold(HelmCommand::Course(o)) => {
+            let values = OmsValues {
+                heading_deg: o.heading_magnetic_deg,
+                depth_ft: o.depth_m / METRES_PER_FOOT,
                 max_pitch_deg: o.max_pitch_deg,
                 speed_kn: o.speed_kn,
             };
