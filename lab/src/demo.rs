@@ -329,6 +329,7 @@ pub async fn run_fleet(
             log_dir: Some(out.to_path_buf()),
             config_text: config_text.clone(),
             epoch,
+            start_mission: None,
         };
         let mut stop = stop_rx.clone();
         tasks.spawn(async move {

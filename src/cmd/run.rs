@@ -30,6 +30,10 @@ pub struct Args {
     /// (default: now).
     #[arg(long, allow_negative_numbers = true)]
     epoch_unix: Option<f64>,
+    /// Start this mission file on the frontseat (`$OMSTART`, waiting for its acknowledgement,
+    /// retrying) before taking the helm; a start that is never acknowledged ends the run.
+    #[arg(long, value_name = "MISSION")]
+    start_mission: Option<String>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -60,6 +64,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         log_dir: args.log_dir,
         config_text: text,
         epoch,
+        start_mission: args
+            .start_mission
+            .map(|mission| drivers::sentence::OmStart {
+                ignore_gps: false,
+                ignore_sounder: false,
+                ignore_pressure_cal: false,
+                mission_type: drivers::sentence::MissionType::Normal,
+                mission,
+                srp: None,
+            }),
     };
     let runtime = tokio::runtime::Runtime::new().context("cannot start the tokio runtime")?;
     let report = runtime.block_on(executive::run(

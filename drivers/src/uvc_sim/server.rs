@@ -100,7 +100,7 @@ pub struct Server {
 
 enum ToVehicle {
     Open { id: u64, tx: mpsc::Sender<Vec<u8>> },
-    Line { id: u64, decoded: Decoded },
+    Line { id: u64, decoded: Box<Decoded> },
     Closed { id: u64 },
 }
 
@@ -449,7 +449,7 @@ async fn serve_stream<S>(
                     if *link.borrow() {
                         continue;
                     }
-                    if to_vehicle.send(ToVehicle::Line { id, decoded }).await.is_err() {
+                    if to_vehicle.send(ToVehicle::Line { id, decoded: Box::new(decoded) }).await.is_err() {
                         break;
                     }
                 }

@@ -10,7 +10,11 @@ use std::future::Future;
 use std::path::PathBuf;
 use std::time::{Duration, SystemTime};
 
-use drivers::frontseat::{Direction, FrontseatClient, FrontseatConfig, FrontseatEvent};
+use drivers::frontseat::{
+    Direction, FrontseatClient, FrontseatConfig, FrontseatEvent, LinkConfig, LinkEvent,
+    MissionEvent,
+};
+use drivers::sentence::{AckType, OmStart};
 use tokio::time::Instant;
 
 use self::links::Links;
@@ -36,6 +40,8 @@ pub struct RunOptions {
     pub config_text: String,
     /// Mission time zero as wall-clock time; executives that exchange reports share it.
     pub epoch: SystemTime,
+    /// Start this frontseat mission (`$OMSTART`, acknowledged) before taking the helm.
+    pub start_mission: Option<OmStart>,
 }
 
 /// What a finished run did.
@@ -72,6 +78,8 @@ pub enum RunError {
     Log(#[from] telemetry::write::LogError),
     #[error("--time-scale {0} must be finite and > 0")]
     TimeScale(f64),
+    #[error("{0}")]
+    MissionStart(String),
 }
 
 /// Mission time from a shared wall-clock epoch, at a time scale.
@@ -265,6 +273,8 @@ struct Shell {
     duration: f64,
     log: Logger,
     frontseat: FrontseatClient,
+    /// The link settings the frontseat task runs with (mission-control timeouts).
+    frontseat_link: LinkConfig,
     links: Links,
     scheduler: PeriodScheduler,
     /// Monotonic time zero of the scheduler.
@@ -336,6 +346,52 @@ impl Shell {
             Some(feed) = links.feed.recv() => Wake::Feed(feed),
             Some(record) = links.counters.recv() => Wake::Counters(record),
             _ = tokio::time::sleep_until(deadline) => Wake::Timer,
+        }
+    }
+
+    /// `$OMSTART` and wait (feeding the core every event meanwhile) until it is acknowledged
+    /// or the link gives up; Err with the reason.
+    async fn start_mission(&mut self, start: OmStart) -> Result<(), String> {
+        let name = start.mission.clone();
+        self.frontseat
+            .start_mission(start)
+            .await
+            .map_err(|e| format!("start mission {name}: {e}"))?;
+        let link = &self.frontseat_link;
+        let wait = Duration::from_secs_f64(
+            link.omstart_ack_timeout_s * f64::from(link.omstart_attempts.max(1)),
+        ) + START_MISSION_SLACK;
+        let until = Instant::now() + wait;
+        loop {
+            let ev = match tokio::time::timeout_at(until, self.frontseat.next_event()).await {
+                Ok(Some(ev)) => ev,
+                Ok(None) => return Err(format!("start mission {name}: frontseat task ended")),
+                Err(_) => {
+                    return Err(format!(
+                        "start mission {name}: no outcome within {:.1} s",
+                        wait.as_secs_f64()
+                    ))
+                }
+            };
+            let outcome = match &ev {
+                FrontseatEvent::Link(LinkEvent::Mission { event, .. }) => match event {
+                    MissionEvent::Acknowledged {
+                        command: AckType::OmStart,
+                    } => Some(Ok(())),
+                    MissionEvent::Failed {
+                        command: AckType::OmStart,
+                        attempts,
+                    } => Some(Err(format!(
+                        "start mission {name}: no ok $ACK,3 after {attempts} $OMSTART"
+                    ))),
+                    _ => None,
+                },
+                _ => None,
+            };
+            let _ = self.on_frontseat(ev).await;
+            if let Some(outcome) = outcome {
+                return outcome;
+            }
         }
     }
 
@@ -449,12 +505,22 @@ pub async fn run(
         duration: setup.duration,
         log,
         frontseat,
+        frontseat_link: setup.frontseat.link.clone(),
         links,
         started,
         periods: 0,
         overruns: 0,
         latency: LatencyProbe::default(),
     };
+    if let Some(start) = options.start_mission.clone() {
+        if let Err(why) = shell.start_mission(start).await {
+            shell.shut_down(&why).await?;
+            return Err(RunError::MissionStart(why));
+        }
+    }
     let end_reason = shell.main_loop(shutdown).await;
     shell.shut_down(end_reason).await
 }
+
+/// Wall time `--start-mission` waits beyond the link's own attempts for the outcome.
+const START_MISSION_SLACK: Duration = Duration::from_secs(5);
