@@ -116,3 +116,99 @@ impl TransportConfig {
         ))
     }
 }
+
+/// A transport the link would retry forever; each names the value at fault.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum TransportConfigError {
+    #[error("transport.address = {0:?} is not host:port (e.g. \"127.0.0.1:5000\")")]
+    NotHostPort(String),
+    #[error("transport.address = {address:?}: port {port:?} is not in 1..=65535")]
+    BadPort { address: String, port: String },
+    #[error("transport.path = {0:?} is not a serial device (\"/dev/...\" or \"COMn\")")]
+    NotSerialPath(String),
+    #[error("transport.baud = {0} is not a serial rate (300..=4000000)")]
+    BadBaud(u32),
+}
+
+impl TransportConfig {
+    /// Checks the address's or the path's shape (not that it answers: that is `connect`'s).
+    pub fn validate(&self) -> Result<(), TransportConfigError> {
+        match self {
+            TransportConfig::Tcp { address } => {
+                let Some((host, port)) = address.rsplit_once(':') else {
+                    return Err(TransportConfigError::NotHostPort(address.clone()));
+                };
+                let host = host.trim_start_matches('[').trim_end_matches(']');
+                let host_ok = !host.is_empty()
+                    && (host.parse::<std::net::IpAddr>().is_ok()
+                        || host.split('.').all(|label| {
+                            !label.is_empty()
+                                && label.len() <= 63
+                                && label.chars().all(|c| c.is_ascii_alphanumeric() || c == '-')
+                        }));
+                if !host_ok {
+                    return Err(TransportConfigError::NotHostPort(address.clone()));
+                }
+                match port.parse::<u16>() {
+                    Ok(p) if p > 0 => Ok(()),
+                    _ => Err(TransportConfigError::BadPort {
+                        address: address.clone(),
+                        port: port.to_string(),
+                    }),
+                }
+            }
+            TransportConfig::Serial { path, baud } => {
+                let com = path
+                    .strip_prefix("COM")
+                    .is_some_and(|n| !n.is_empty() && n.chars().all(|c| c.is_ascii_digit()));
+                let unix = path.starts_with('/') && path.len() > 1 && !path.ends_with('/');
+                if !(com || unix) || path.chars().any(char::is_control) {
+                    return Err(TransportConfigError::NotSerialPath(path.clone()));
+                }
+                if !(300..=4_000_000).contains(baud) {
+                    return Err(TransportConfigError::BadBaud(*baud));
+                }
+                Ok(())
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod validate_tests {
+    use super::*;
+
+    fn tcp(a: &str) -> TransportConfig {
+        TransportConfig::Tcp { address: a.into() }
+    }
+
+    #[test]
+    fn addresses_are_checked_for_shape() {
+        for ok in [
+            "127.0.0.1:5000",
+            "localhost:1",
+            "iver-2.lab:5000",
+            "[::1]:5000",
+        ] {
+            assert_eq!(tcp(ok).validate(), Ok(()), "{ok}");
+        }
+        for bad in [
+            "not-an-address",
+            ":5000",
+            "host:",
+            "host:0",
+            "host:70000",
+            "a b:1",
+        ] {
+            assert!(tcp(bad).validate().is_err(), "{bad}");
+        }
+        let serial = |p: &str, baud| TransportConfig::Serial {
+            path: p.into(),
+            baud,
+        };
+        assert_eq!(serial("/dev/ttyUSB0", 19200).validate(), Ok(()));
+        assert_eq!(serial("COM3", 19200).validate(), Ok(()));
+        assert!(serial("ttyUSB0", 19200).validate().is_err());
+        assert!(serial("/dev/ttyUSB0", 0).validate().is_err());
+    }
+}

@@ -180,6 +180,28 @@ pub enum ExecutiveConfigError {
     Estimator(String),
     #[error("executive.actuator: {0}")]
     Actuator(String),
+    #[error("executive.vehicles: vehicle {id}: {source}")]
+    Frontseat {
+        id: u32,
+        source: drivers::frontseat::FrontseatConfigError,
+    },
+    #[error("executive.vehicles: vehicle {id}: fleet_address = {address}: {why}")]
+    FleetAddress {
+        id: u32,
+        address: SocketAddr,
+        why: &'static str,
+    },
+    #[error("executive.{key}: {source}")]
+    Fleet {
+        key: &'static str,
+        source: drivers::fleet::FleetConfigError,
+    },
+    #[error("executive.origin = ({lat_deg}, {lon_deg}, {alt_m}) is not a place: latitude in [-90, 90], longitude in [-180, 180], altitude finite")]
+    BadOrigin {
+        lat_deg: f64,
+        lon_deg: f64,
+        alt_m: f64,
+    },
 }
 
 impl ExecutiveConfig {
@@ -246,6 +268,7 @@ impl ExecutiveConfig {
             s.validate()
                 .map_err(|e| ExecutiveConfigError::Safety(e.to_string()))?;
         }
+        self.validate_links()?;
         let real = self.vehicles.iter().filter(|v| !v.is_virtual).count();
         if self.origin.is_none() && real > 1 {
             return Err(ExecutiveConfigError::FleetNeedsOrigin { real });
@@ -273,6 +296,59 @@ impl ExecutiveConfig {
     }
 
     /// This vehicle's own settings.
+    /// The origin, the frontseat tables and every address: what `run` would otherwise retry
+    /// forever or refuse only once it has started.
+    fn validate_links(&self) -> Result<(), ExecutiveConfigError> {
+        if let Some(o) = self.origin {
+            let ok = (-90.0..=90.0).contains(&o.lat_deg)
+                && (-180.0..=180.0).contains(&o.lon_deg)
+                && o.alt_m.is_finite();
+            if !ok {
+                return Err(ExecutiveConfigError::BadOrigin {
+                    lat_deg: o.lat_deg,
+                    lon_deg: o.lon_deg,
+                    alt_m: o.alt_m,
+                });
+            }
+        }
+        for v in &self.vehicles {
+            if let Some(f) = &v.frontseat {
+                f.validate()
+                    .map_err(|source| ExecutiveConfigError::Frontseat { id: v.id, source })?;
+            }
+            if let Some(address) = v.fleet_address {
+                let why = if address.port() == 0 {
+                    Some("port 0 picks a port at random; peers could not reach it")
+                } else if address.ip().is_multicast() {
+                    Some("a multicast group is set in executive.fleet.multicast, not here")
+                } else {
+                    None
+                };
+                if let Some(why) = why {
+                    let id = v.id;
+                    return Err(ExecutiveConfigError::FleetAddress { id, address, why });
+                }
+            }
+            if !v.is_virtual {
+                if let Some(fc) = self.fleet_link(v.id) {
+                    fc.validate()
+                        .map_err(|source| ExecutiveConfigError::Fleet {
+                            key: "fleet",
+                            source,
+                        })?;
+                }
+            }
+        }
+        if let Some(fc) = &self.target_feed {
+            fc.validate()
+                .map_err(|source| ExecutiveConfigError::Fleet {
+                    key: "target_feed",
+                    source,
+                })?;
+        }
+        Ok(())
+    }
+
     pub fn vehicle(&self, id: u32) -> Result<&ExecutiveVehicle, ExecutiveConfigError> {
         self.vehicles.iter().find(|v| v.id == id).ok_or_else(|| {
             ExecutiveConfigError::UnknownVehicle {

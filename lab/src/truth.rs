@@ -62,6 +62,7 @@ impl TruthLog {
                     lon_deg: v.origin.lon_deg,
                     alt_m: 0.0,
                 },
+                run_id: telemetry::write::epoch_run_id(start),
             };
             writers.push((v.name.clone(), LogWriter::create(log_config, run)?));
         }

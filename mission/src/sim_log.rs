@@ -72,8 +72,10 @@ impl SimLog {
             ..LogConfig::default()
         };
         let mut writers = Vec::new();
+        let run_id = telemetry::write::new_run_id();
         for v in &config.vehicles {
             let run = RunInfo {
+                run_id: run_id.clone(),
                 vehicle: v.id.to_string(),
                 start,
                 config_toml: config_text.to_string(),

@@ -35,6 +35,7 @@ pub fn run_info_with(vehicle: &str, config_toml: &str) -> RunInfo {
         start: UNIX_EPOCH + Duration::from_secs(START_UNIX_S),
         config_toml: config_toml.into(),
         origin: ORIGIN,
+        run_id: "test-run".into(),
     }
 }
 

@@ -44,6 +44,7 @@ pub mod keys {
     pub const ORIGIN_LON_DEG: &str = "origin_lon_deg";
     pub const ORIGIN_ALT_M: &str = "origin_alt_m";
     pub const SOFTWARE: &str = "software";
+    pub const RUN_ID: &str = "run_id";
 }
 
 /// Chunk compression.
@@ -103,6 +104,58 @@ pub struct RunInfo {
     /// The mission config, as TOML text.
     pub config_toml: String,
     pub origin: GeoOrigin,
+    /// Names the run: every log of one run (each vehicle's, each part) carries the same id, so a
+    /// reader can tell logs of one run from logs of several. See [`new_run_id`].
+    pub run_id: String,
+}
+
+/// A run id no other run shares: the wall clock in nanoseconds, the process id and a counter.
+pub fn new_run_id() -> String {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+    let ns = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_nanos())
+        .unwrap_or(0);
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    format!("{ns:x}-{:x}-{n}", std::process::id())
+}
+
+/// The run id of executives (and the demo's truth) that share a mission epoch: they are one run.
+pub fn epoch_run_id(epoch: SystemTime) -> String {
+    let ns = epoch
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_nanos())
+        .unwrap_or(0);
+    format!("epoch-{ns}")
+}
+
+/// Runs may start in the same second: the name takes a suffix `-1`, `-2`, ... up to this many.
+const MAX_NAME_SUFFIX: u32 = 1000;
+
+/// A log file created (exclusively, empty) before its writer: a run opens it before it connects
+/// to anything, so it fails at once when the log cannot be written. Dropped unused, it removes
+/// the empty file, so a failed start leaves nothing behind.
+#[derive(Debug)]
+pub struct LogFile {
+    path: PathBuf,
+    stem: String,
+    file: Option<File>,
+}
+
+impl LogFile {
+    /// The file's path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Drop for LogFile {
+    fn drop(&mut self) {
+        if self.file.take().is_some() {
+            let _ = std::fs::remove_file(&self.path);
+        }
+    }
 }
 
 /// Why the log could not be written.
@@ -118,6 +171,12 @@ pub enum LogError {
     CreateDir {
         dir: PathBuf,
         source: std::io::Error,
+    },
+    #[error("cannot create a log file in {dir}: {tried} names for {stem} are taken")]
+    NamesTaken {
+        dir: PathBuf,
+        stem: String,
+        tried: u32,
     },
     #[error("cannot create log file {path}: {source}")]
     CreateFile {
@@ -187,11 +246,19 @@ pub struct LogWriter {
     /// Log time of the first record in the open chunk, s.
     open_chunk_since: Option<f64>,
     json: Vec<u8>,
+    /// The reserved first file, until the first part opens it.
+    first: Option<(PathBuf, File)>,
 }
 
 impl LogWriter {
-    /// Start the run's log: creates `dir/{vehicle}_{YYYYmmddTHHMMSSZ}.mcap` with its metadata.
-    pub fn create(config: LogConfig, run: RunInfo) -> Result<LogWriter, LogError> {
+    /// Checks the config and the vehicle id, creates the directory and, exclusively, the run's
+    /// first file `dir/{vehicle}_{YYYYmmddTHHMMSSZ}.mcap` (with a suffix `-N` when a run of the
+    /// same second has the name). [`LogWriter::create_in`] writes into it.
+    pub fn reserve(
+        config: &LogConfig,
+        vehicle: &str,
+        start: SystemTime,
+    ) -> Result<LogFile, LogError> {
         if !(config.flush_interval_s.is_finite() && config.flush_interval_s > 0.0) {
             return Err(LogError::Config(format!(
                 "flush_interval_s = {} must be > 0",
@@ -205,19 +272,60 @@ impl LogWriter {
             )));
         }
         let id_ok = |c: char| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.');
-        if run.vehicle.is_empty() || run.vehicle.starts_with('.') || !run.vehicle.chars().all(id_ok)
-        {
-            return Err(LogError::BadVehicleId(run.vehicle.clone()));
+        if vehicle.is_empty() || vehicle.starts_with('.') || !vehicle.chars().all(id_ok) {
+            return Err(LogError::BadVehicleId(vehicle.to_string()));
         }
-        let start = run
-            .start
+        let start = start
             .duration_since(UNIX_EPOCH)
             .map_err(|_| LogError::StartBeforeEpoch)?;
         std::fs::create_dir_all(&config.dir).map_err(|source| LogError::CreateDir {
             dir: config.dir.clone(),
             source,
         })?;
-        let stem = format!("{}_{}", run.vehicle, utc_compact(start.as_secs()));
+        let base = format!("{}_{}", vehicle, utc_compact(start.as_secs()));
+        for n in 0..MAX_NAME_SUFFIX {
+            let stem = if n == 0 {
+                base.clone()
+            } else {
+                format!("{base}-{n}")
+            };
+            let path = config.dir.join(format!("{stem}.mcap"));
+            match OpenOptions::new().write(true).create_new(true).open(&path) {
+                Ok(file) => {
+                    return Ok(LogFile {
+                        path,
+                        stem,
+                        file: Some(file),
+                    })
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+                Err(source) => return Err(LogError::CreateFile { path, source }),
+            }
+        }
+        Err(LogError::NamesTaken {
+            dir: config.dir.clone(),
+            stem: base,
+            tried: MAX_NAME_SUFFIX,
+        })
+    }
+
+    /// Start the run's log: [`LogWriter::reserve`], then [`LogWriter::create_in`].
+    pub fn create(config: LogConfig, run: RunInfo) -> Result<LogWriter, LogError> {
+        let file = Self::reserve(&config, &run.vehicle, run.start)?;
+        Self::create_in(file, config, run)
+    }
+
+    /// Start the run's log in a file [`LogWriter::reserve`] made, with its metadata.
+    pub fn create_in(
+        mut file: LogFile,
+        config: LogConfig,
+        run: RunInfo,
+    ) -> Result<LogWriter, LogError> {
+        run.start
+            .duration_since(UNIX_EPOCH)
+            .map_err(|_| LogError::StartBeforeEpoch)?;
+        let stem = file.stem.clone();
+        let first = file.file.take().map(|f| (file.path.clone(), f));
         let mut writer = LogWriter {
             config,
             run,
@@ -232,8 +340,13 @@ impl LogWriter {
             open_chunk_bytes: 0,
             open_chunk_since: None,
             json: Vec::with_capacity(1024),
+            first,
         };
-        writer.open_part()?;
+        if let Err(e) = writer.open_part() {
+            // Nothing usable was written: leave no stub behind.
+            let _ = std::fs::remove_file(&file.path);
+            return Err(e);
+        }
         Ok(writer)
     }
 
@@ -464,20 +577,22 @@ impl LogWriter {
     }
 
     fn open_part(&mut self) -> Result<(), LogError> {
-        let name = if self.part_index == 0 {
-            format!("{}.mcap", self.stem)
-        } else {
-            format!("{}_{:03}.mcap", self.stem, self.part_index)
+        let (path, file) = match self.first.take() {
+            Some(first) => first,
+            None => {
+                let name = format!("{}_{:03}.mcap", self.stem, self.part_index);
+                let path = self.config.dir.join(name);
+                let file = OpenOptions::new()
+                    .write(true)
+                    .create_new(true)
+                    .open(&path)
+                    .map_err(|source| LogError::CreateFile {
+                        path: path.clone(),
+                        source,
+                    })?;
+                (path, file)
+            }
         };
-        let path = self.config.dir.join(name);
-        let file = OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&path)
-            .map_err(|source| LogError::CreateFile {
-                path: path.clone(),
-                source,
-            })?;
         let io_err = |source| LogError::Io {
             path: path.clone(),
             source,
@@ -546,6 +661,7 @@ impl LogWriter {
             (keys::START_UTC, utc_rfc3339(start_ns / 1_000_000_000)),
             (keys::START_UNIX_NS, start_ns.to_string()),
             (keys::PART, self.part_index.to_string()),
+            (keys::RUN_ID, self.run.run_id.clone()),
             // `{:?}` prints the shortest text that parses back to the same f64.
             (keys::ORIGIN_LAT_DEG, format!("{:?}", o.lat_deg)),
             (keys::ORIGIN_LON_DEG, format!("{:?}", o.lon_deg)),

@@ -250,11 +250,22 @@ fn bad_inputs_give_errors_that_name_them() {
         w.write(1.0, f64::NAN, &control(0.0)),
         Err(LogError::BadTime { .. })
     ));
-    // A second run in the same second must not overwrite the first.
-    let err = LogWriter::create(config(dir.path()), run_info("auv1"))
-        .err()
-        .unwrap();
-    assert!(matches!(err, LogError::CreateFile { .. }), "{err}");
+    // A second run in the same second must not overwrite the first: it gets its own name.
+    let second = LogWriter::create(config(dir.path()), run_info("auv1")).unwrap();
+    let (first_path, second_path) = (w.files()[0].clone(), second.files()[0].clone());
+    assert_ne!(first_path, second_path);
+    assert!(
+        second_path.to_string_lossy().ends_with("-1.mcap"),
+        "{second_path:?}"
+    );
+    second.finish().unwrap();
+    // A reservation dropped unused leaves no stub behind.
+    let run = run_info("auv1");
+    let reserved = LogWriter::reserve(&config(dir.path()), &run.vehicle, run.start).unwrap();
+    let stub = reserved.path().to_path_buf();
+    assert!(stub.exists());
+    drop(reserved);
+    assert!(!stub.exists());
     w.write_now(1.0, &control(1.0)).unwrap();
     assert_eq!(w.finish().unwrap().messages, 1);
 }

@@ -72,7 +72,7 @@ fn default_true() -> bool {
 }
 
 /// A configuration the link refuses; each names the key at fault.
-#[derive(Debug, thiserror::Error, PartialEq)]
+#[derive(Debug, Clone, thiserror::Error, PartialEq)]
 pub enum FleetConfigError {
     #[error("`peers` and `multicast` are both set; choose one")]
     PeersAndMulticast,

@@ -75,3 +75,83 @@ impl FrontseatConfig {
         (self.reconnect_initial_s * 2f64.powi(attempt.min(30) as i32)).min(self.reconnect_max_s)
     }
 }
+
+/// A frontseat table the task would misuse; each names the key and its value.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FrontseatConfigError {
+    #[error("frontseat.{0}")]
+    Transport(#[from] crate::transport::TransportConfigError),
+    #[error("frontseat.{key} = {value} must be {expected}")]
+    BadValue {
+        key: &'static str,
+        value: f64,
+        expected: &'static str,
+    },
+}
+
+impl FrontseatConfig {
+    /// Checks the transport's shape and every duration and count.
+    pub fn validate(&self) -> Result<(), FrontseatConfigError> {
+        self.transport.validate()?;
+        let bad = |key, value: f64, expected| FrontseatConfigError::BadValue {
+            key,
+            value,
+            expected,
+        };
+        // Durations: finite and > 0, at most a day (a longer one is a typo, and would overflow
+        // `Instant + Duration` at large time scales).
+        let positive = [
+            ("connect_timeout_s", self.connect_timeout_s),
+            ("write_timeout_s", self.write_timeout_s),
+            ("reconnect_initial_s", self.reconnect_initial_s),
+            ("reconnect_max_s", self.reconnect_max_s),
+            ("link.poll_period_s", self.link.poll_period_s),
+            ("link.no_data_timeout_s", self.link.no_data_timeout_s),
+        ];
+        for (key, value) in positive {
+            if !(value.is_finite() && value > 0.0 && value <= 86_400.0) {
+                return Err(bad(key, value, "in (0, 86400] s"));
+            }
+        }
+        if let Some(s) = self.silence_reconnect_s {
+            if !(s.is_finite() && s > 0.0 && s <= 86_400.0) {
+                return Err(bad("silence_reconnect_s", s, "in (0, 86400] s"));
+            }
+        }
+        if self.reconnect_max_s < self.reconnect_initial_s {
+            return Err(bad(
+                "reconnect_max_s",
+                self.reconnect_max_s,
+                ">= reconnect_initial_s",
+            ));
+        }
+        let l = &self.link;
+        if !(l.min_command_interval_s.is_finite()
+            && (0.0..=60.0).contains(&l.min_command_interval_s))
+        {
+            return Err(bad(
+                "link.min_command_interval_s",
+                l.min_command_interval_s,
+                "in [0, 60] s",
+            ));
+        }
+        if !(l.resend_fraction.is_finite() && l.resend_fraction > 0.0 && l.resend_fraction <= 1.0) {
+            return Err(bad("link.resend_fraction", l.resend_fraction, "in (0, 1]"));
+        }
+        if !(16..=1 << 20).contains(&self.max_line) {
+            return Err(bad(
+                "max_line",
+                self.max_line as f64,
+                "in 16..=1048576 bytes",
+            ));
+        }
+        if !(1..=1 << 20).contains(&self.event_capacity) {
+            return Err(bad(
+                "event_capacity",
+                self.event_capacity as f64,
+                "in 1..=1048576",
+            ));
+        }
+        Ok(())
+    }
+}

@@ -32,5 +32,5 @@ mod link;
 pub use client::{
     run, Direction, EventSink, FrontseatClient, FrontseatCommand, FrontseatEvent, TaskEnded,
 };
-pub use config::FrontseatConfig;
+pub use config::{FrontseatConfig, FrontseatConfigError};
 pub use link::{Condition, FrontseatLink, HelmCommand, LinkConfig, LinkEvent, LinkState};

@@ -9,7 +9,7 @@ use tokio::time::MissedTickBehavior;
 
 use super::{MissionClock, RunError};
 use estimation::geodesy::Geodetic;
-use telemetry::write::{GeoOrigin, LogConfig, LogError, LogSummary, LogWriter, RunInfo};
+use telemetry::write::{GeoOrigin, LogConfig, LogError, LogFile, LogSummary, LogWriter, RunInfo};
 use telemetry::{LogEvent, LogLevel, Telemetry};
 
 /// Records the shell may queue before it waits for the writer.
@@ -31,6 +31,8 @@ pub(super) struct LogSetup {
     /// Known from the configuration; else the first fix gives it.
     pub(super) origin: Option<GeoOrigin>,
     pub(super) clock: MissionClock,
+    /// Shared by the executives of one run (see [`telemetry::write::epoch_run_id`]).
+    pub(super) run_id: String,
 }
 
 /// The writer, once the origin is known, and what came before it.
@@ -39,6 +41,9 @@ struct LogSink {
     vehicle: String,
     config_text: String,
     start: SystemTime,
+    run_id: String,
+    /// The file opened at the start, until the origin is known.
+    file: Option<LogFile>,
     writer: Option<LogWriter>,
     pending: Vec<(f64, Telemetry)>,
 }
@@ -54,8 +59,12 @@ impl LogSink {
             start: self.start,
             config_toml: self.config_text.clone(),
             origin,
+            run_id: self.run_id.clone(),
         };
-        let mut w = LogWriter::create(self.config.clone(), info)?;
+        let mut w = match self.file.take() {
+            Some(file) => LogWriter::create_in(file, self.config.clone(), info)?,
+            None => LogWriter::create(self.config.clone(), info)?,
+        };
         for (t, r) in self.pending.drain(..) {
             w.write_telemetry(t, t, &r)?;
         }
@@ -91,12 +100,15 @@ async fn log_task(
     mut rx: mpsc::Receiver<LogMsg>,
     setup: LogSetup,
     start: SystemTime,
+    file: LogFile,
 ) -> Result<LogSummary, LogError> {
     let mut sink = LogSink {
         config: setup.config,
         vehicle: setup.vehicle,
         config_text: setup.config_text,
         start,
+        run_id: setup.run_id,
+        file: Some(file),
         writer: None,
         pending: Vec::new(),
     };
@@ -130,15 +142,19 @@ pub(super) struct Logger {
 }
 
 impl Logger {
-    pub(super) fn start(setup: LogSetup) -> Logger {
+    /// Creates the log file now (so a run whose log cannot be written never commands the
+    /// vehicle), then starts the task that writes it.
+    pub(super) fn start(setup: LogSetup) -> Result<Logger, LogError> {
+        let start = SystemTime::now();
+        let file = LogWriter::reserve(&setup.config, &setup.vehicle, start)?;
         let (tx, rx) = mpsc::channel(QUEUE);
         let origin_sent = setup.origin.is_some();
-        let task = tokio::spawn(log_task(rx, setup, SystemTime::now()));
-        Logger {
+        let task = tokio::spawn(log_task(rx, setup, start, file));
+        Ok(Logger {
             tx,
             task,
             origin_sent,
-        }
+        })
     }
 
     pub(super) async fn record(&self, t: f64, record: Telemetry) {

@@ -170,8 +170,8 @@ impl Setup {
         Ok(Checked { setup, core })
     }
 
-    /// The log task, told of the start.
-    async fn start_log(&self, options: &RunOptions) -> Logger {
+    /// The log task, told of the start; its file is created before anything is connected.
+    async fn start_log(&self, options: &RunOptions) -> Result<Logger, RunError> {
         let mut config = self.exec.log.clone();
         if let Some(dir) = &options.log_dir {
             config.dir = dir.clone();
@@ -188,13 +188,14 @@ impl Setup {
             config_text: options.config_text.clone(),
             origin,
             clock: self.clock,
-        });
+            run_id: telemetry::write::epoch_run_id(options.epoch),
+        })?;
         let (me, scale, dt, duration) = (self.me, self.scale, self.dt, self.duration);
         let message = format!(
             "vehicle {me} starting; time scale {scale}, period {dt} s, duration {duration} s"
         );
         logger.event(self.t0, message).await;
-        logger
+        Ok(logger)
     }
 
     /// The frontseat task. A period runs on the answer to the poll, so the poll runs at the
@@ -434,9 +435,17 @@ pub async fn run(
     shutdown: impl Future<Output = ()>,
 ) -> Result<RunReport, RunError> {
     let Checked { setup, core } = Setup::check(mission, exec, &options)?;
-    let log = setup.start_log(&options).await;
+    let log = setup.start_log(&options).await?;
+    let links = match Links::start(&setup.exec, setup.me, setup.clock).await {
+        Ok(links) => links,
+        Err(e) => {
+            let message = format!("not started: {e}");
+            log.event(setup.t0, message).await;
+            let _ = log.finish().await;
+            return Err(e);
+        }
+    };
     let frontseat = setup.start_frontseat(&log).await;
-    let links = Links::start(&setup.exec, setup.me, setup.clock).await?;
     let clock = setup.clock;
     let started = Instant::now();
     let mut shell = Shell {
