@@ -46,6 +46,47 @@ pub enum ServerError {
     },
     #[error("vehicle task failed: {0}")]
     Task(String),
+    #[error("time scale {scale} with step_s = {step_s} s needs {needed:.0} physics steps per wall second per vehicle; at most {max} can be kept: lower the time scale to <= {max_scale} or raise step_s")]
+    TooFast {
+        scale: f64,
+        step_s: f64,
+        needed: f64,
+        max: u32,
+        max_scale: f64,
+    },
+    #[error("vehicle {vehicle:?}: the simulation fell {behind_s:.1} mission s ({wall_s:.2} wall s) behind the clock at time scale {scale}: this machine cannot keep that scale; lower it")]
+    Behind {
+        vehicle: String,
+        behind_s: f64,
+        wall_s: f64,
+        scale: f64,
+    },
+}
+
+/// Physics steps per wall second one vehicle's task may be asked for (a step and its truth row
+/// take a few microseconds; this leaves the task most of its core).
+pub const MAX_STEPS_PER_WALL_S: u32 = 100_000;
+
+/// Steps one wake of a vehicle's task takes at most, so it answers lines and shutdown between.
+const MAX_STEPS_PER_WAKE: u32 = 2_000;
+
+/// Wall seconds the simulation may lag its clock before it stops with [`ServerError::Behind`].
+const MAX_BEHIND_WALL_S: f64 = 1.0;
+
+/// Refuses a time scale the step size cannot follow.
+fn check_pace(scale: f64, step_s: f64) -> Result<(), ServerError> {
+    let needed = scale / step_s;
+    let max = MAX_STEPS_PER_WALL_S;
+    if needed > max as f64 {
+        return Err(ServerError::TooFast {
+            scale,
+            step_s,
+            needed,
+            max,
+            max_scale: max as f64 * step_s,
+        });
+    }
+    Ok(())
 }
 
 /// Overrides from the command line.
@@ -127,6 +168,7 @@ impl Server {
             }
         }
         config.validate()?;
+        check_pace(config.time_scale, config.step_s)?;
         let (shutdown, _) = watch::channel(false);
         let mut endpoints = Vec::new();
         let mut tasks = Vec::new();
@@ -286,14 +328,32 @@ impl TruthSinks {
     }
 }
 
-/// Steps the vehicle to `target` simulation time in whole steps, writing truth rows.
+/// Steps the vehicle toward `target` simulation time in whole steps (at most
+/// [`MAX_STEPS_PER_WAKE`]), writing truth rows; an error once it lags more than
+/// [`MAX_BEHIND_WALL_S`] of wall time.
 fn advance(
     vehicle: &mut SimVehicle,
     target: f64,
     step_s: f64,
     truth: &mut TruthSinks,
+    time_scale: f64,
 ) -> Result<(), ServerError> {
+    let mut steps = 0;
     while vehicle.time() + step_s <= target + 1e-9 {
+        if steps == MAX_STEPS_PER_WAKE {
+            let behind_s = target - vehicle.time();
+            let wall_s = behind_s / time_scale;
+            if wall_s > MAX_BEHIND_WALL_S {
+                return Err(ServerError::Behind {
+                    vehicle: vehicle.name().to_string(),
+                    behind_s,
+                    wall_s,
+                    scale: time_scale,
+                });
+            }
+            break;
+        }
+        steps += 1;
         let row = vehicle.step(step_s);
         if let Some(t) = truth.csv.as_mut() {
             t.write(&row)?;
@@ -326,7 +386,7 @@ async fn run_vehicle(
         tokio::select! {
             _ = shutdown.changed() => break Ok(()),
             _ = ticker.tick() => {
-                if let Err(e) = advance(&mut vehicle, sim_now(Instant::now()), step_s, &mut truth) {
+                if let Err(e) = advance(&mut vehicle, sim_now(Instant::now()), step_s, &mut truth, time_scale) {
                     break Err(e);
                 }
                 link.send_if_modified(|down| {
@@ -349,7 +409,7 @@ async fn run_vehicle(
                 Some(ToVehicle::Open { id, tx }) => { conns.insert(id, tx); }
                 Some(ToVehicle::Closed { id }) => { conns.remove(&id); }
                 Some(ToVehicle::Line { id, decoded }) => {
-                    if let Err(e) = advance(&mut vehicle, sim_now(Instant::now()), step_s, &mut truth) {
+                    if let Err(e) = advance(&mut vehicle, sim_now(Instant::now()), step_s, &mut truth, time_scale) {
                         break Err(e);
                     }
                     if vehicle.link_down() {
