@@ -45,6 +45,23 @@ pub enum LabError {
     Fleet(Vec<String>),
     #[error("replay: {0}")]
     Replay(String),
+    #[error("{}", .0.join("; "))]
+    Behind(Vec<String>),
+}
+
+/// Late or missed periods a run may have before its statistics are refused: 5 %. A clean lab
+/// run has none (the simulator answers every poll); a frontseat fault that drops an answer now
+/// and then makes a few fallbacks; more than 1 in 20 means the machine could not keep the time
+/// scale (or the link kept failing), and the gains, tuned per period, were not what ran.
+pub const MAX_LATE_FRACTION: f64 = 0.05;
+
+/// Late and missed periods as a fraction of the nominal schedule's.
+pub fn late_fraction(report: &RunReport) -> f64 {
+    let scheduled = report.periods + report.missed;
+    if scheduled == 0 {
+        return 0.0;
+    }
+    (report.overruns + report.missed) as f64 / scheduled as f64
 }
 
 fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> LabError {
@@ -229,6 +246,31 @@ pub struct Outcome {
 }
 
 impl Outcome {
+    /// Refuses a run in which a vehicle fell behind more than [`MAX_LATE_FRACTION`] of its
+    /// periods, naming each such vehicle with its numbers.
+    pub fn check_pace(&self) -> Result<(), LabError> {
+        let behind: Vec<String> = self
+            .reports
+            .iter()
+            .filter(|(_, r)| late_fraction(r) > MAX_LATE_FRACTION)
+            .map(|(id, r)| {
+                format!(
+                    "vehicle {id} fell behind: {} of {} periods ran late (> 1/4 period) and {} never ran: {:.1} % > {:.0} %; lower --time-scale",
+                    r.overruns,
+                    r.periods,
+                    r.missed,
+                    100.0 * late_fraction(r),
+                    100.0 * MAX_LATE_FRACTION
+                )
+            })
+            .collect();
+        if behind.is_empty() {
+            Ok(())
+        } else {
+            Err(LabError::Behind(behind))
+        }
+    }
+
     /// Every log file the executives wrote.
     pub fn logs(&self) -> Vec<PathBuf> {
         self.reports

@@ -148,9 +148,10 @@ fn replay_after_run(
             .map(|f| f.display().to_string())
             .collect();
         outln!(
-            "vehicle {id}: {} control periods ({} overruns), {} messages logged to {}",
+            "vehicle {id}: {} control periods ({} late, {} missed), {} messages logged to {}",
             report.periods,
             report.overruns,
+            report.missed,
             report.log.messages,
             files.join(", ")
         )?;
@@ -161,6 +162,8 @@ fn replay_after_run(
     if outcome.interrupted {
         bail!("interrupted: stopped every vehicle and closed the logs above");
     }
+    // Statistics from a run that fell behind would describe another controller: refuse them.
+    outcome.check_pace()?;
 
     let logs = outcome.logs();
     // The statistics table names the test after the mission file.

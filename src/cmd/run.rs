@@ -72,9 +72,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         outln!("log {}", f.display())?;
     }
     outln!(
-        "periods {} overruns {} messages {}",
+        "periods {} late {} missed {} messages {}",
         report.periods,
         report.overruns,
+        report.missed,
         report.log.messages
     )?;
     let mut latency = report.answer_to_command_s.clone();

@@ -36,7 +36,7 @@ use self::verdict::SafetyView;
 pub use self::helm::HelmState;
 pub use self::names::{link_state_name, mode_name, safety_error_name};
 pub use self::report::peer_record;
-pub use self::scheduler::{PeriodScheduler, Trigger};
+pub use self::scheduler::{Lateness, PeriodScheduler, Trigger};
 
 /// The 10 s cadence: the frontseat's counters are logged (when they changed) at most this often,
 /// the target set in use (moved or not) at least this often.

@@ -16,16 +16,36 @@ pub enum Trigger {
     Fallback,
 }
 
+/// How far behind its schedule a run fell (see [`PeriodScheduler::lateness`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Lateness {
+    /// Periods that started more than a quarter period after one period from the last,
+    /// whatever the cause (no answer: the fallback; a slow machine; a time scale too fast).
+    pub late: u64,
+    /// Periods of the nominal schedule that never ran (a gap of n periods misses n - 1).
+    pub missed: u64,
+}
+
 /// The period trigger rules.
 #[derive(Debug, Clone)]
 pub struct PeriodScheduler {
     period: Duration,
     last: Option<Duration>,
+    lateness: Lateness,
 }
 
 impl PeriodScheduler {
     pub fn new(period: Duration) -> Self {
-        PeriodScheduler { period, last: None }
+        PeriodScheduler {
+            period,
+            last: None,
+            lateness: Lateness::default(),
+        }
+    }
+
+    /// Late and missed periods so far.
+    pub fn lateness(&self) -> Lateness {
+        self.lateness
     }
 
     /// `$OSI` came at `now`: run if 3/4 period passed since the last.
@@ -48,9 +68,21 @@ impl PeriodScheduler {
             .last
             .is_none_or(|t| now.saturating_sub(t) >= self.period * n / d);
         due.then(|| {
+            if let Some(last) = self.last {
+                self.count_lateness(now.saturating_sub(last));
+            }
             self.last = Some(now);
             why
         })
+    }
+
+    fn count_lateness(&mut self, gap: Duration) {
+        let slack = self.period / 4;
+        if gap > self.period + slack {
+            self.lateness.late += 1;
+            let periods = (gap + slack).as_nanos() / self.period.as_nanos().max(1);
+            self.lateness.missed += (periods as u64).saturating_sub(1);
+        }
     }
 }
 
@@ -95,6 +127,20 @@ mod tests {
         );
         assert_eq!(s.handle_timeout(ms(1600)), Some(Trigger::Fallback));
         assert_eq!(s.poll_timeout(), Some(ms(3100)));
+    }
+
+    #[test]
+    fn periods_late_by_more_than_a_quarter_are_counted_and_the_skipped_ones_missed() {
+        let mut s = PeriodScheduler::new(PERIOD);
+        s.on_answer(ms(0));
+        s.on_answer(ms(1250)); // a quarter late: on time still
+        assert_eq!(s.lateness(), Lateness::default());
+        s.handle_timeout(ms(2750)); // the fallback: half a period late
+        assert_eq!(s.lateness(), Lateness { late: 1, missed: 0 });
+        s.on_answer(ms(5750)); // three periods on: two never ran
+        assert_eq!(s.lateness(), Lateness { late: 2, missed: 2 });
+        s.on_answer(ms(6750));
+        assert_eq!(s.lateness(), Lateness { late: 2, missed: 2 });
     }
 
     #[test]

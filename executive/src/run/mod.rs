@@ -45,8 +45,10 @@ pub struct RunReport {
     pub periods: u64,
     /// Mission time at the end (s).
     pub end_time: f64,
-    /// Periods whose computation took longer than the period.
+    /// Periods that started late by more than a quarter period, whatever the cause.
     pub overruns: u64,
+    /// Periods of the nominal schedule that never ran.
+    pub missed: u64,
     /// Wall seconds from a frontseat answer (`$OSI`) arriving to the command computed from it
     /// being written (first `MAX_LATENCY_SAMPLES` new commands).
     pub answer_to_command_s: Vec<f64>,
@@ -272,9 +274,7 @@ struct Shell {
     started: Instant,
     /// When the mission's duration is up, on the same clock.
     end_at: Instant,
-    period_wall: Duration,
     periods: u64,
-    overruns: u64,
     latency: LatencyProbe,
 }
 
@@ -363,9 +363,6 @@ impl Shell {
         let started = std::time::Instant::now();
         let mut period = self.core.period(now);
         let compute = started.elapsed();
-        if compute > self.period_wall {
-            self.overruns += 1;
-        }
         self.periods += 1;
         for r in &mut period.records {
             if let Telemetry::ControlState(c) = r {
@@ -399,8 +396,12 @@ impl Shell {
         let end = self.clock.now();
         let _ = self.frontseat.release().await;
         let periods = self.periods;
-        let message =
-            format!("stopping: {end_reason}; commanding released after {periods} periods");
+        let late = self.scheduler.lateness();
+        let message = format!(
+            "stopping: {end_reason}; commanding released after {periods} periods \
+             ({} late by more than a quarter period, {} missed)",
+            late.late, late.missed
+        );
         self.log.event(end, message).await;
         // Let the release go out, then drain what the link still reports.
         let drain_until = Instant::now() + SHUTDOWN_DRAIN;
@@ -417,7 +418,8 @@ impl Shell {
             log: self.log.finish().await?,
             periods,
             end_time: end,
-            overruns: self.overruns,
+            overruns: late.late,
+            missed: late.missed,
             answer_to_command_s: self.latency.samples,
         })
     }
@@ -450,7 +452,6 @@ pub async fn run(
     let started = Instant::now();
     let mut shell = Shell {
         end_at: started + clock.wall(setup.t0 + setup.duration - clock.now()),
-        period_wall: clock.wall(setup.dt),
         scheduler: PeriodScheduler::new(clock.wall(setup.dt)),
         core,
         clock,
@@ -461,7 +462,6 @@ pub async fn run(
         links,
         started,
         periods: 0,
-        overruns: 0,
         latency: LatencyProbe::default(),
     };
     let end_reason = shell.main_loop(shutdown).await;
