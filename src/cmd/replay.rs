@@ -175,6 +175,13 @@ fn compute(
             eprintln!("{report}");
         }
     }
+    if found.runs.len() > 1 {
+        eprintln!(
+            "warning: the logs come from {} different runs ({}): rows of one vehicle id merge across runs",
+            found.runs.len(),
+            found.runs.join(", ")
+        );
+    }
     for log in &found.without_origin {
         eprintln!("{log}: no ENU origin stored; used the logged /gps/enu fixes");
     }

@@ -74,6 +74,8 @@ pub struct LogInfo {
     pub start_unix_ns: Option<u64>,
     /// Rotation part: 0 for the first file of a run.
     pub part: Option<u32>,
+    /// The run the log belongs to (logs older than the key have none).
+    pub run_id: Option<String>,
     pub origin: Option<GeoOrigin>,
     /// The mission config as TOML text.
     pub config_toml: Option<String>,
@@ -523,6 +525,7 @@ impl<R: Read> LogReader<R> {
         self.info.start_utc = get(keys::START_UTC);
         self.info.start_unix_ns = m.get(keys::START_UNIX_NS).and_then(|v| v.parse().ok());
         self.info.part = m.get(keys::PART).and_then(|v| v.parse().ok());
+        self.info.run_id = get(keys::RUN_ID);
         self.info.origin = match (
             num(keys::ORIGIN_LAT_DEG),
             num(keys::ORIGIN_LON_DEG),

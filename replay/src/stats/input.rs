@@ -25,6 +25,10 @@ pub enum StatsError {
         log: String,
         source: estimation::geodesy::GeodesyError,
     },
+    #[error("{log} is given twice (as {first}): its samples would count twice")]
+    Duplicate { log: String, first: String },
+    #[error("{log} is a ground-truth log (vehicle {vehicle:?}, written by the simulator), not an executive's: give it to `replay truth` or the demo, and give `replay stats` the executive's logs")]
+    GroundTruth { log: String, vehicle: String },
 }
 
 /// The vehicle's parameters from its log's stored mission config. The vehicle is found in the
@@ -161,6 +165,8 @@ impl Converter {
 /// What [`stats_from_logs`] found.
 #[derive(Debug, Clone)]
 pub struct LogsStats {
+    /// The distinct run ids of the logs (more than one: logs of different runs were mixed).
+    pub runs: Vec<String>,
     /// (test name, stats) per vehicle per test, in the order the logs were given.
     pub tests: Vec<(String, VehicleStats)>,
     /// Each log's read report (what was skipped).
@@ -202,8 +208,39 @@ pub fn stats_from_logs<P: AsRef<std::path::Path>>(
     };
     let counter = std::sync::Arc::new(AtomicU64::new(0));
     let mut readers = Vec::with_capacity(logs.len());
+    let mut seen: HashMap<std::path::PathBuf, String> = HashMap::new();
+    let mut parts: HashMap<(String, String, u32), String> = HashMap::new();
+    let mut runs: Vec<String> = Vec::new();
     for path in logs {
-        readers.push(telemetry::read::LogReader::open(path)?.with_progress(counter.clone()));
+        let path = path.as_ref();
+        let shown = path.display().to_string();
+        let canonical = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+        if let Some(first) = seen.insert(canonical, shown.clone()) {
+            return Err(StatsError::Duplicate { log: shown, first });
+        }
+        let reader = telemetry::read::LogReader::open(path)?.with_progress(counter.clone());
+        let info = reader.info();
+        if let Some(vehicle) = info.vehicle.as_ref().filter(|v| v.ends_with("-truth")) {
+            return Err(StatsError::GroundTruth {
+                log: shown,
+                vehicle: vehicle.clone(),
+            });
+        }
+        if let Some(run) = &info.run_id {
+            // A copy of a file under another name: the same run, vehicle and part.
+            let key = (
+                run.clone(),
+                info.vehicle.clone().unwrap_or_default(),
+                info.part.unwrap_or(0),
+            );
+            if let Some(first) = parts.insert(key, shown.clone()) {
+                return Err(StatsError::Duplicate { log: shown, first });
+            }
+            if !runs.contains(run) {
+                runs.push(run.clone());
+            }
+        }
+        readers.push(reader);
     }
     let mut engine = StatsEngine::new(options);
     let mut slots: HashMap<(String, String), usize> = HashMap::new();
@@ -279,6 +316,7 @@ pub fn stats_from_logs<P: AsRef<std::path::Path>>(
         .map(|(test, slot)| (test, stats[slot].clone()))
         .collect();
     Ok(LogsStats {
+        runs,
         tests,
         reports,
         without_origin,
