@@ -83,6 +83,12 @@ pub struct StretchVelocity {
     pub secants: usize,
 }
 
+/// Least r^2 of a fit whose map is written: 0.9. Below it the held settings explain less than
+/// 90 % of the variance of what the vehicle did (too few stretches, a current, a setting that was
+/// not held): a map from it would steer by noise. `circum calibrate --accept-low-r2` writes it
+/// anyway, flagged in the TOML.
+pub const MIN_R2: f64 = 0.9;
+
 /// A fitted linear map y = c0 + c1 x1 + c2 x2 + ...
 #[derive(Debug, Clone, PartialEq)]
 pub struct LinearFit {

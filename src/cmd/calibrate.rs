@@ -8,7 +8,7 @@ use anyhow::Context;
 use super::flags;
 use replay::calibrate::{
     find_stretches, fit_stretches, read_calibration_log, CalibrationLog, CalibrationOptions,
-    LinearFit, MapAssumptions,
+    LinearFit, MapAssumptions, MIN_R2,
 };
 
 /// Arguments of `circum calibrate`.
@@ -23,6 +23,10 @@ pub struct Args {
     /// Seconds dropped at the start of each held setting while the vehicle settles.
     #[arg(long, default_value_t = CalibrationOptions::default().settle_s, allow_negative_numbers = true)]
     settle: f64,
+    /// Write the map even when a fit it uses has r^2 below `replay::calibrate::MIN_R2` (0.9);
+    /// the TOML then says so.
+    #[arg(long)]
+    accept_low_r2: bool,
 }
 
 /// Longest settling time: a held setting is seldom longer than a few minutes.
@@ -32,7 +36,7 @@ const MAX_SETTLE_S: f64 = 600.0;
 fn print_fit(what: &str, fit: &LinearFit) -> std::io::Result<()> {
     let c: Vec<String> = fit.coefficients.iter().map(|c| format!("{c:.6}")).collect();
     outln!(
-        "{what}: coefficients [{}], r^2 = {:.6}, T = {}, points = {}, secants = {}",
+        "{what}: coefficients [{}], r^2 = {:.4}, T = {}, points = {}, secants = {}",
         c.join(", "),
         fit.r2,
         fit.lag,
@@ -90,9 +94,36 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         &cal.fin_from_motor_and_turn_rate,
     )?;
     print_fit("fin = c0 + c1 omega / v", &cal.fin_from_turn_per_speed)?;
+    // The two fits the written map uses.
+    let used = [
+        ("motor = c0 + c1 v", &cal.motor_from_speed),
+        ("fin = c0 + c1 omega / v", &cal.fin_from_turn_per_speed),
+    ];
+    let poor: Vec<String> = used
+        .iter()
+        .filter(|(_, f)| f.r2.is_nan() || f.r2 < MIN_R2)
+        .map(|(what, f)| format!("{what} has r^2 = {:.4} < {MIN_R2}", f.r2))
+        .collect();
+    let mut flag = String::new();
+    if !poor.is_empty() {
+        if !args.accept_low_r2 {
+            anyhow::bail!(
+                "the fit is too poor to use: {}; calibrate with more or longer held settings, or pass --accept-low-r2 to write it anyway",
+                poor.join("; ")
+            );
+        }
+        eprintln!(
+            "WARNING: writing a poor fit (--accept-low-r2): {}",
+            poor.join("; ")
+        );
+        flag = format!(
+            "# WARNING: a poor fit, written with --accept-low-r2: {}\n",
+            poor.join("; ")
+        );
+    }
     let section = cal.actuator_section(&MapAssumptions::default());
     let text = format!(
-        "# circum calibrate: fitted from {} stretches; neutral bytes, deadband, reverse speed, fin travel and\n\
+        "{flag}# circum calibrate: fitted from {} stretches; neutral bytes, deadband, reverse speed, fin travel and\n\
          # rate cap are not identified by the runs (Iver2 values assumed); max_mps is the fastest run.\n{}",
         cal.stretches,
         toml::to_string(&section).context("writing the actuator TOML")?
