@@ -78,6 +78,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
+    // Held to the end: a second demo into --out is refused, not mixed with this one.
+    let _lock = telemetry::lock::DirLock::acquire(&args.out).context("--out")?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()

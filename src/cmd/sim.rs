@@ -38,6 +38,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("{} is refused", args.config.display()))?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
+    // Held to the end: a second run into --out is refused, not mixed with this one.
+    let _lock = telemetry::lock::DirLock::acquire(&args.out).context("--out")?;
 
     let total = config.steps();
     let bar = if std::io::stderr().is_terminal() && total * config.n() as u64 >= PROGRESS_MIN {

@@ -78,6 +78,38 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(scale) = args.time_scale {
         flags::time_scale("--time-scale", scale)?;
     }
+    // Every directory that gets truth files is locked to the end: a second simulator writing
+    // there is refused, so neither truncates the other's files.
+    let mut truth_dirs: Vec<(&str, PathBuf)> = Vec::new();
+    if let Some(d) = &args.truth_dir {
+        truth_dirs.push(("--truth-dir", d.clone()));
+    }
+    if let Some(d) = &args.truth_mcap {
+        truth_dirs.push(("--truth-mcap", d.clone()));
+    }
+    if args.truth_dir.is_none() {
+        for v in &config.vehicle {
+            if let Some(p) = &v.truth_csv {
+                let parent = p.parent().filter(|p| !p.as_os_str().is_empty());
+                truth_dirs.push((
+                    "truth_csv",
+                    parent.unwrap_or(std::path::Path::new(".")).into(),
+                ));
+            }
+        }
+    }
+    let mut locks: Vec<telemetry::lock::DirLock> = Vec::new();
+    let mut locked: Vec<PathBuf> = Vec::new();
+    for (option, dir) in truth_dirs {
+        std::fs::create_dir_all(&dir)
+            .with_context(|| format!("{option}: cannot create {}", dir.display()))?;
+        let canonical = std::fs::canonicalize(&dir).unwrap_or(dir.clone());
+        if locked.contains(&canonical) {
+            continue;
+        }
+        locks.push(telemetry::lock::DirLock::acquire(&dir).context(option)?);
+        locked.push(canonical);
+    }
     let (truth_tx, truth_rx) = tokio::sync::mpsc::unbounded_channel();
     let truth_log = match &args.truth_mcap {
         Some(dir) => {

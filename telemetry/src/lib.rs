@@ -7,9 +7,11 @@
 //! - [`record`] (re-exported at the root): the record types, one MCAP topic each, with generated
 //!   JSON schemas.
 //! - [`write`]: the no-seek MCAP writer (whole chunks, timed flush, rotation).
+//! - [`lock`]: one run per output directory.
 //! - [`read`]: the streaming, truncation-tolerant reader and the merge of several logs by time.
 //! - `testing` (feature `test-support`): synthetic logs for tests and benches, here and downstream.
 
+pub mod lock;
 pub mod read;
 pub mod record;
 #[cfg(feature = "test-support")]
