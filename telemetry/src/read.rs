@@ -222,7 +222,13 @@ pub struct LogReader<R> {
     info: LogInfo,
     report: ReadReport,
     progress: Option<Arc<AtomicU64>>,
+    /// The bytes read from `offset` on (the record being framed), kept so that a corrupt
+    /// record can be scanned past for the next good chunk (see [`LogReader::resync`]).
+    raw: Vec<u8>,
 }
+
+/// Most bytes after a corrupt record that are scanned for good chunks.
+const RESYNC_LIMIT: u64 = RECORD_LENGTH_LIMIT as u64 * 4;
 
 impl LogReader<BufReader<File>> {
     /// Open a log file and read its header and run info.
@@ -256,6 +262,7 @@ impl<R: Read> LogReader<R> {
             src,
             linear: LinearReader::new_with_options(options),
             offset: 0,
+            raw: Vec::new(),
             header_seen: false,
             in_summary: false,
             done: false,
@@ -338,6 +345,7 @@ impl<R: Read> LogReader<R> {
                             }
                         }
                     };
+                    self.raw.extend_from_slice(&buf[..n]);
                     self.linear.notify_read(n);
                     self.report.bytes_read += n as u64;
                     if let Some(p) = &self.progress {
@@ -354,6 +362,10 @@ impl<R: Read> LogReader<R> {
                     self.offset = start + RECORD_PREFIX + len;
                     // Copy out so the linear reader's buffer is free for the next read.
                     let data = data.to_vec();
+                    // Keep only the bytes past this record.
+                    let raw_start = self.report.bytes_read - self.raw.len() as u64;
+                    let done = (self.offset.saturating_sub(raw_start) as usize).min(self.raw.len());
+                    self.raw.drain(..done);
                     self.handle_record(opcode, &data, start)?;
                     self.report.good_bytes = self.offset;
                     return Ok(true);
@@ -369,17 +381,120 @@ impl<R: Read> LogReader<R> {
                     let bytes = self.report.bytes_read.saturating_sub(self.offset);
                     // Ending cleanly between records (a crash between chunks) loses nothing.
                     if bytes > 0 || reason != SkipReason::Truncated {
-                        self.report.skipped.push(Skipped {
-                            offset: self.offset,
-                            bytes,
-                            records: 1,
-                            reason,
-                        });
+                        self.done = true;
+                        return self.resync(reason);
                     }
                     self.done = true;
                     return Ok(false);
                 }
             }
+        }
+    }
+
+    /// A record could not be framed at `offset`: scan what follows for chunks whose CRC checks
+    /// and read those, reporting each unreadable stretch. True if messages were recovered.
+    fn resync(&mut self, reason: SkipReason) -> Result<bool, ReadError> {
+        let raw_start = self.report.bytes_read - self.raw.len() as u64;
+        let mut bytes = std::mem::take(&mut self.raw);
+        let from = (self.offset.saturating_sub(raw_start) as usize).min(bytes.len());
+        bytes.drain(..from);
+        let base = self.offset;
+        let mut rest = Vec::new();
+        let limit = RESYNC_LIMIT.saturating_sub(bytes.len() as u64);
+        let n = (&mut self.src)
+            .take(limit)
+            .read_to_end(&mut rest)
+            .map_err(|source| ReadError::Io {
+                name: self.name.clone(),
+                offset: self.report.bytes_read,
+                source,
+            })?;
+        self.report.bytes_read += n as u64;
+        if let Some(p) = &self.progress {
+            p.fetch_add(n as u64, Ordering::Relaxed);
+        }
+        bytes.extend_from_slice(&rest);
+        drop(rest);
+        let before = self.report.messages;
+        // A finished file's summary repeats every schema and channel: learn them first, so the
+        // messages of chunks after a lost one still have their channels.
+        self.summary_channels(&bytes, base);
+        // The stretch not read yet: from `gap` (relative to `base`), for `reason`.
+        let mut gap = 0usize;
+        let mut gap_reason = reason;
+        let mut at = 1usize;
+        while at + RECORD_PREFIX as usize <= bytes.len() {
+            let Some(len) = chunk_at(&bytes, at) else {
+                at += 1;
+                continue;
+            };
+            let body = &bytes[at + RECORD_PREFIX as usize..at + RECORD_PREFIX as usize + len];
+            let Ok(records) = decode_chunk(body) else {
+                at += 1;
+                continue;
+            };
+            self.report.skipped.push(Skipped {
+                offset: base + gap as u64,
+                bytes: (at - gap) as u64,
+                records: 1,
+                reason: gap_reason.clone(),
+            });
+            for record in records {
+                self.apply(record);
+            }
+            at += RECORD_PREFIX as usize + len;
+            // The chunk's message indexes follow it: nothing lost there.
+            while let Some(n) = record_at(&bytes, at, op::MESSAGE_INDEX) {
+                at += RECORD_PREFIX as usize + n;
+            }
+            gap = at;
+            gap_reason = SkipReason::Corrupt("no chunk whose CRC checks".into());
+            self.report.good_bytes = base + at as u64;
+        }
+        if gap < bytes.len() {
+            self.report.skipped.push(Skipped {
+                offset: base + gap as u64,
+                bytes: (bytes.len() - gap) as u64,
+                records: 1,
+                reason: gap_reason,
+            });
+        }
+        Ok(self.report.messages > before)
+    }
+
+    /// Applies the schema and channel records of the summary section, found from the footer at
+    /// the end of `bytes` (which start at file offset `base`).
+    fn summary_channels(&mut self, bytes: &[u8], base: u64) {
+        const FOOTER: usize = RECORD_PREFIX as usize + 20 + MAGIC_LEN as usize;
+        let Some(footer) = bytes.len().checked_sub(FOOTER) else {
+            return;
+        };
+        if bytes[footer] != op::FOOTER {
+            return;
+        }
+        let Some(start) = bytes
+            .get(footer + 9..footer + 17)
+            .and_then(|b| b.try_into().ok())
+            .map(u64::from_le_bytes)
+        else {
+            return;
+        };
+        let Some(mut at) = start.checked_sub(base).map(|a| a as usize) else {
+            return;
+        };
+        while at < footer {
+            let Some(len) = record_at(bytes, at, bytes[at]) else {
+                return;
+            };
+            let opcode = bytes[at];
+            let body = &bytes[at + RECORD_PREFIX as usize..at + RECORD_PREFIX as usize + len];
+            if matches!(opcode, op::SCHEMA | op::CHANNEL) {
+                if let Ok(record) = mcap::parse_record(opcode, body) {
+                    let record = record.into_owned();
+                    self.apply(record);
+                }
+            }
+            at += RECORD_PREFIX as usize + len;
         }
     }
 
@@ -555,6 +670,35 @@ impl<R: Read> Iterator for LogReader<R> {
 /// The mcap crate's `ChunkReader` trusts the lengths inside a chunk (a corrupt one can ask for
 /// exabytes), so the chunk goes through a linear reader of its own, which checks the CRC of the
 /// whole decompressed chunk before yielding anything and bounds every length.
+/// The body length of a whole record of `opcode` at `at`; none if there is none.
+fn record_at(bytes: &[u8], at: usize, opcode: u8) -> Option<usize> {
+    if *bytes.get(at)? != opcode {
+        return None;
+    }
+    let len = u64::from_le_bytes(bytes.get(at + 1..at + 9)?.try_into().ok()?);
+    let len = usize::try_from(len).ok()?;
+    let end = (at + RECORD_PREFIX as usize).checked_add(len)?;
+    (end <= bytes.len()).then_some(len)
+}
+
+/// The body length of a plausible chunk record at `at` (opcode, length in the file, a nonzero
+/// CRC to check against, a known compression); none if there is none.
+fn chunk_at(bytes: &[u8], at: usize) -> Option<usize> {
+    if bytes[at] != op::CHUNK {
+        return None;
+    }
+    let len = u64::from_le_bytes(bytes.get(at + 1..at + 9)?.try_into().ok()?);
+    let body_at = at + RECORD_PREFIX as usize;
+    let len = usize::try_from(len).ok()?;
+    let body = bytes.get(body_at..body_at.checked_add(len)?)?;
+    // start time, end time, uncompressed size, uncompressed crc, compression.
+    let crc = u32::from_le_bytes(body.get(24..28)?.try_into().ok()?);
+    let name_len = u32::from_le_bytes(body.get(28..32)?.try_into().ok()?) as usize;
+    let name = body.get(32..32 + name_len.min(16))?;
+    let known = matches!(name, b"" | b"zstd" | b"lz4");
+    (crc != 0 && known && name_len <= 16).then_some(len)
+}
+
 fn decode_chunk(data: &[u8]) -> Result<Vec<McapRecord<'static>>, mcap::McapError> {
     let options = LinearReaderOptions::default()
         .with_skip_start_magic(true)

@@ -147,3 +147,41 @@ fn a_writer_killed_with_sigkill_loses_at_most_the_flush_interval() {
         last_t - FLUSH_S
     );
 }
+
+/// A corrupt record length early in the file: the reader scans on to the next chunk whose CRC
+/// checks, reads the rest, and reports the stretch it skipped.
+#[test]
+fn a_corrupt_length_early_is_skipped_and_the_rest_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = LogConfig {
+        sync: false,
+        flush_interval_s: 0.5,
+        ..config(dir.path(), LogCompression::Zstd)
+    };
+    let mut w = LogWriter::create(cfg, run_info("auv1")).unwrap();
+    let written = write_records(&mut w, 300, 0.01, 0);
+    let path = w.finish().unwrap().files[0].clone();
+    let mut bytes = std::fs::read(&path).unwrap();
+    // The first chunk record (from the index): give it a length far past the file's end.
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
+    let first_chunk = summary.chunk_indexes[0].chunk_start_offset as usize;
+    assert_eq!(bytes[first_chunk], 0x06);
+    bytes[first_chunk + 1..first_chunk + 9].copy_from_slice(&(100u64 << 20).to_le_bytes());
+    let bad = dir.path().join("bad.mcap");
+    std::fs::write(&bad, &bytes).unwrap();
+
+    let (_, got, report) = read_all(&bad).unwrap();
+    assert!(!report.is_clean(), "{report}");
+    assert!(!report.skipped.is_empty(), "{report}");
+    assert_eq!(report.skipped[0].offset, first_chunk as u64, "{report}");
+    // Only the first chunk (0.5 s of 3 s) is lost.
+    assert!(
+        got.len() >= written.len() * 3 / 4,
+        "{} of {}: {report}",
+        got.len(),
+        written.len()
+    );
+    assert!(got.len() < written.len());
+    let last = written.last().unwrap();
+    assert_eq!(got.last().unwrap().log_time, last.log_time, "{report}");
+}
