@@ -184,6 +184,44 @@ fn check_refuses_what_run_refuses() {
             base.replace("fix_latency_s = 1.0", "fix_latency_s = -1.0"),
             "fix_latency_s",
         ),
+        // Addresses `run` would retry forever.
+        (
+            "address",
+            base.replace("127.0.0.1:5000", "not-an-address"),
+            "\"not-an-address\"",
+        ),
+        (
+            "port",
+            base.replace("127.0.0.1:5000", "127.0.0.1:0"),
+            "port \"0\"",
+        ),
+        (
+            "serial",
+            base.replace(
+                "{ kind = \"tcp\", address = \"127.0.0.1:5000\" }",
+                "{ kind = \"serial\", path = \"ttyUSB0\" }",
+            ),
+            "\"ttyUSB0\"",
+        ),
+        (
+            "frontseat_timeout",
+            base.replace(
+                "address = \"127.0.0.1:5000\" } }",
+                "address = \"127.0.0.1:5000\" }, connect_timeout_s = -1.0 }",
+            ),
+            "frontseat.connect_timeout_s = -1",
+        ),
+        (
+            "origin",
+            base.replace("lat_deg = 40.3378", "lat_deg = 140.3378"),
+            "executive.origin",
+        ),
+        // Work bounded: a tau that would hang the simulation.
+        (
+            "tau",
+            base.replace("tau = 0", "tau = 4000000000"),
+            "formation.tau",
+        ),
     ];
     let mut cases = Vec::new();
     for (name, text, says) in &variants {
@@ -201,4 +239,128 @@ fn check_refuses_what_run_refuses() {
         });
     }
     assert_refused(&cases);
+}
+
+/// A run whose log cannot be opened never connects: it fails at once, naming the directory,
+/// and a run into a usable directory after it starts (no stub left behind).
+#[test]
+fn a_run_whose_log_cannot_open_fails_at_once() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    std::fs::write(dir.path().join("afile"), "x").expect("file");
+    let lab = config("lab-one-vehicle.toml");
+    let started = std::time::Instant::now();
+    let (code, stderr) = run(
+        dir.path(),
+        &case(&["run", &lab, "--vehicle", "0", "--log-dir", "afile"], ""),
+    );
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(stderr.contains("afile"), "{stderr}");
+    // No frontseat listens on 127.0.0.1:5000: a run that connected first would retry.
+    assert!(started.elapsed() < Duration::from_secs(10), "{stderr}");
+}
+
+/// A simulator time scale the step cannot follow is refused with the numbers, not spun on.
+#[test]
+fn a_time_scale_the_simulator_cannot_keep_is_refused() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let sim = dir.path().join("fast.toml");
+    std::fs::write(
+        &sim,
+        "time_scale = 1e6\n[[vehicle]]\nname = \"a\"\nport = 0\n",
+    )
+    .expect("write");
+    let (code, stderr) = run(
+        dir.path(),
+        &case(&["uvc-sim", sim.to_str().unwrap(), "--stop-after", "5"], ""),
+    );
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains("time scale 1000000") && stderr.contains("<= 5000"),
+        "{stderr}"
+    );
+}
+
+/// Starts `circum uvc-sim` with `args`, waits for its listening line (at most 10 s).
+fn start_sim(dir: &Path, args: &[&str]) -> Proc {
+    let mut child = Command::new(BIN)
+        .arg("uvc-sim")
+        .args(["--port", "0"])
+        .args(args)
+        .current_dir(dir)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start uvc-sim");
+    let stdout = child.stdout.take().expect("stdout");
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        use std::io::BufRead as _;
+        let mut line = String::new();
+        let _ = std::io::BufReader::new(stdout).read_line(&mut line);
+        let _ = tx.send(line);
+    });
+    let line = rx
+        .recv_timeout(Duration::from_secs(10))
+        .expect("a listening line");
+    assert!(line.starts_with("listening"), "{line}");
+    Proc(child)
+}
+
+/// Two simulators into one truth directory: the second is refused and the first's truth files
+/// stay whole; SIGTERM closes them as Ctrl-C does (the MCAP readable to its end, the lock gone).
+#[test]
+fn one_run_per_output_directory_and_sigterm_closes_the_truth_files() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut first = start_sim(
+        dir.path(),
+        &[
+            "--truth-dir",
+            "out",
+            "--truth-mcap",
+            "out",
+            "--stop-after",
+            "20",
+        ],
+    );
+    let (code, stderr) = run(
+        dir.path(),
+        &case(
+            &[
+                "uvc-sim",
+                "--port",
+                "0",
+                "--truth-dir",
+                "out",
+                "--stop-after",
+                "1",
+            ],
+            "",
+        ),
+    );
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(stderr.contains("in use by another circum run"), "{stderr}");
+    std::thread::sleep(Duration::from_millis(500));
+    common::signal(first.pid(), "TERM");
+    let status = first.wait_for(Duration::from_secs(10));
+    assert!(status.success(), "{status}");
+    let out = dir.path().join("out");
+    assert!(!out.join(telemetry::lock::LOCK_FILE).exists());
+    let csv = std::fs::read_to_string(out.join("auv1-truth.csv")).expect("truth csv");
+    assert!(csv.lines().count() > 2, "{csv}");
+    let mcap = std::fs::read_dir(&out)
+        .expect("out")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .find(|p| p.extension().is_some_and(|e| e == "mcap"))
+        .expect("a truth mcap");
+    let (_, _, report) = telemetry::read::read_all(&mcap).expect("read truth");
+    assert!(report.complete && report.is_clean(), "{report}");
+
+    // A ground-truth MCAP given to replay stats is named as such.
+    let (code, stderr) = run(
+        dir.path(),
+        &case(&["replay", "stats", mcap.to_str().unwrap()], ""),
+    );
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(stderr.contains("is a ground-truth log"), "{stderr}");
 }

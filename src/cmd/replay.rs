@@ -250,6 +250,14 @@ fn export(logs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
             bar.set_position(first_pass + reader.bytes_read());
         }
         bar.finish_and_clear();
+        if tables.is_empty() {
+            anyhow::bail!(
+                "{}: no message could be read, nothing written to {} ({})",
+                log.display(),
+                dir.display(),
+                reader.report()
+            );
+        }
         let mut topics: Vec<String> = tables.keys().cloned().collect();
         topics.sort();
         for topic in topics {

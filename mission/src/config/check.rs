@@ -4,6 +4,7 @@ use std::f64::consts::PI;
 
 use super::{
     DistributionConfig, MissionConfig, Problem, TargetGroupConfig, MAX_GROUP_POINTS, MAX_STEPS,
+    MAX_STEP_VEHICLES, MAX_TAU, MAX_TOTAL_POINTS,
 };
 
 impl MissionConfig {
@@ -121,6 +122,46 @@ impl MissionConfig {
         }
         for (i, g) in self.targets.iter().enumerate() {
             g.problems(&format!("targets[{i}]"), self.duration, &mut p);
+        }
+        let total: usize = self
+            .targets
+            .iter()
+            .map(|g| {
+                let given = g.points.as_ref().map_or(0, Vec::len);
+                let drawn = match &g.distribution {
+                    Some(
+                        DistributionConfig::Gaussian { count, .. }
+                        | DistributionConfig::Disc { count, .. }
+                        | DistributionConfig::Ring { count, .. }
+                        | DistributionConfig::Line { count, .. },
+                    ) => *count,
+                    None => 0,
+                };
+                given.saturating_add(drawn)
+            })
+            .fold(0usize, usize::saturating_add);
+        if total > MAX_TOTAL_POINTS {
+            p.push(
+                "targets",
+                format!("{total} target points in all is more than the {MAX_TOTAL_POINTS} allowed"),
+            );
+        }
+        if f.tau > MAX_TAU {
+            p.push(
+                "formation.tau",
+                format!("tau = {} steps is more than the {MAX_TAU} allowed", f.tau),
+            );
+        }
+        let steps = self.steps() as f64;
+        let step_vehicles = steps * self.n() as f64;
+        if steps <= MAX_STEPS && step_vehicles > MAX_STEP_VEHICLES {
+            p.push(
+                "duration",
+                format!(
+                    "{steps:.0} steps x {} vehicles = {step_vehicles:.3e} is more than the {MAX_STEP_VEHICLES:.0e} allowed",
+                    self.n()
+                ),
+            );
         }
         p.0
     }

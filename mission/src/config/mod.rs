@@ -273,6 +273,13 @@ impl ConfigError {
 pub const MAX_GROUP_POINTS: usize = 10_000_000;
 /// Largest number of simulation steps (duration / dt).
 pub const MAX_STEPS: f64 = 1e8;
+/// Largest number of target points of all groups together (each is tracked every step).
+pub const MAX_TOTAL_POINTS: usize = 10_000_000;
+/// Largest prediction horizon tau, in steps (sec. 2.4 predicts tau steps ahead; the prediction
+/// costs tau steps per use, and the derived tau of a real mission is a few tens).
+pub const MAX_TAU: u32 = 10_000;
+/// Largest steps x vehicles of one simulation (about a microsecond each: under half an hour).
+pub const MAX_STEP_VEHICLES: f64 = 1e9;
 
 impl MissionConfig {
     /// Parses a mission file and checks its values (not yet the stability bounds: see `check`).
