@@ -408,6 +408,10 @@ pub async fn run_fleet(
                 interrupted = true;
                 let _ = stop_tx.send(true);
             }
+            // A simulator that fell behind: stop the executives; its error comes from shutdown.
+            _ = server.failed(), if !*stop_tx.borrow() => {
+                let _ = stop_tx.send(true);
+            }
             _ = &mut deadline, if !*stop_tx.borrow() => {
                 failures.push(format!(
                     "the executives ran {OVERRUN_GRACE_S} s past the mission's end; stopped them"

@@ -143,10 +143,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 tokio::select! {
                     _ = tokio::time::sleep(std::time::Duration::from_secs_f64(s)) => {}
                     _ = super::signals::interrupted() => {}
+                    _ = server.failed() => {}
                 }
             }
             None => {
-                super::signals::interrupted().await;
+                tokio::select! {
+                    _ = super::signals::interrupted() => {}
+                    _ = server.failed() => {}
+                }
             }
         }
         server.shutdown().await?;

@@ -137,6 +137,8 @@ pub struct Server {
     endpoints: Vec<Endpoint>,
     shutdown: watch::Sender<bool>,
     tasks: Vec<JoinHandle<Result<(), ServerError>>>,
+    /// Told when a vehicle's task ends in an error (e.g. [`ServerError::Behind`]).
+    failed: std::sync::Arc<tokio::sync::Notify>,
 }
 
 enum ToVehicle {
@@ -170,6 +172,7 @@ impl Server {
         config.validate()?;
         check_pace(config.time_scale, config.step_s)?;
         let (shutdown, _) = watch::channel(false);
+        let failed = std::sync::Arc::new(tokio::sync::Notify::new());
         let mut endpoints = Vec::new();
         let mut tasks = Vec::new();
         for (i, vc) in config.vehicle.iter().enumerate() {
@@ -233,7 +236,7 @@ impl Server {
                 link_rx,
                 shutdown.subscribe(),
             )));
-            tasks.push(tokio::spawn(run_vehicle(
+            let vehicle_task = run_vehicle(
                 vehicle,
                 config.time_scale,
                 config.step_s,
@@ -241,12 +244,21 @@ impl Server {
                 from_conns,
                 link_tx,
                 shutdown.subscribe(),
-            )));
+            );
+            let told = failed.clone();
+            tasks.push(tokio::spawn(async move {
+                let result = vehicle_task.await;
+                if result.is_err() {
+                    told.notify_one();
+                }
+                result
+            }));
         }
         Ok(Server {
             endpoints,
             shutdown,
             tasks,
+            failed,
         })
     }
 
@@ -255,6 +267,11 @@ impl Server {
     }
 
     /// Stops every task and flushes the ground truth files.
+    /// Resolves once a vehicle's task has failed; [`Server::shutdown`] then returns its error.
+    pub async fn failed(&self) {
+        self.failed.notified().await
+    }
+
     pub async fn shutdown(self) -> Result<(), ServerError> {
         let _ = self.shutdown.send(true);
         let mut first_error = None;
