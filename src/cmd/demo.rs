@@ -78,6 +78,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
+    // Held to the end: a second demo into --out is refused, not mixed with this one.
+    let _lock = telemetry::lock::DirLock::acquire(&args.out).context("--out")?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -148,9 +150,10 @@ fn replay_after_run(
             .map(|f| f.display().to_string())
             .collect();
         outln!(
-            "vehicle {id}: {} control periods ({} overruns), {} messages logged to {}",
+            "vehicle {id}: {} control periods ({} late, {} missed), {} messages logged to {}",
             report.periods,
             report.overruns,
+            report.missed,
             report.log.messages,
             files.join(", ")
         )?;
@@ -161,6 +164,8 @@ fn replay_after_run(
     if outcome.interrupted {
         bail!("interrupted: stopped every vehicle and closed the logs above");
     }
+    // Statistics from a run that fell behind would describe another controller: refuse them.
+    outcome.check_pace()?;
 
     let logs = outcome.logs();
     // The statistics table names the test after the mission file.

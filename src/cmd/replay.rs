@@ -175,6 +175,13 @@ fn compute(
             eprintln!("{report}");
         }
     }
+    if found.runs.len() > 1 {
+        eprintln!(
+            "warning: the logs come from {} different runs ({}): rows of one vehicle id merge across runs",
+            found.runs.len(),
+            found.runs.join(", ")
+        );
+    }
     for log in &found.without_origin {
         eprintln!("{log}: no ENU origin stored; used the logged /gps/enu fixes");
     }
@@ -243,6 +250,14 @@ fn export(logs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
             bar.set_position(first_pass + reader.bytes_read());
         }
         bar.finish_and_clear();
+        if tables.is_empty() {
+            anyhow::bail!(
+                "{}: no message could be read, nothing written to {} ({})",
+                log.display(),
+                dir.display(),
+                reader.report()
+            );
+        }
         let mut topics: Vec<String> = tables.keys().cloned().collect();
         topics.sort();
         for topic in topics {

@@ -32,7 +32,7 @@ mod link;
 pub use client::{
     run, Direction, EventSink, FrontseatClient, FrontseatCommand, FrontseatEvent, TaskEnded,
 };
-pub use config::FrontseatConfig;
+pub use config::{FrontseatConfig, FrontseatConfigError};
 pub use link::{
     Condition, Course, FrontseatLink, HelmCommand, LinkConfig, LinkEvent, LinkState, MissionEvent,
     ModePolicy,

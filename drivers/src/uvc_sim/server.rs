@@ -46,6 +46,47 @@ pub enum ServerError {
     },
     #[error("vehicle task failed: {0}")]
     Task(String),
+    #[error("time scale {scale} with step_s = {step_s} s needs {needed:.0} physics steps per wall second per vehicle; at most {max} can be kept: lower the time scale to <= {max_scale} or raise step_s")]
+    TooFast {
+        scale: f64,
+        step_s: f64,
+        needed: f64,
+        max: u32,
+        max_scale: f64,
+    },
+    #[error("vehicle {vehicle:?}: the simulation fell {behind_s:.1} mission s ({wall_s:.2} wall s) behind the clock at time scale {scale}: this machine cannot keep that scale; lower it")]
+    Behind {
+        vehicle: String,
+        behind_s: f64,
+        wall_s: f64,
+        scale: f64,
+    },
+}
+
+/// Physics steps per wall second one vehicle's task may be asked for (a step and its truth row
+/// take a few microseconds; this leaves the task most of its core).
+pub const MAX_STEPS_PER_WALL_S: u32 = 100_000;
+
+/// Steps one wake of a vehicle's task takes at most, so it answers lines and shutdown between.
+const MAX_STEPS_PER_WAKE: u32 = 2_000;
+
+/// Wall seconds the simulation may lag its clock before it stops with [`ServerError::Behind`].
+const MAX_BEHIND_WALL_S: f64 = 1.0;
+
+/// Refuses a time scale the step size cannot follow.
+fn check_pace(scale: f64, step_s: f64) -> Result<(), ServerError> {
+    let needed = scale / step_s;
+    let max = MAX_STEPS_PER_WALL_S;
+    if needed > max as f64 {
+        return Err(ServerError::TooFast {
+            scale,
+            step_s,
+            needed,
+            max,
+            max_scale: max as f64 * step_s,
+        });
+    }
+    Ok(())
 }
 
 /// Overrides from the command line.
@@ -96,6 +137,8 @@ pub struct Server {
     endpoints: Vec<Endpoint>,
     shutdown: watch::Sender<bool>,
     tasks: Vec<JoinHandle<Result<(), ServerError>>>,
+    /// Told when a vehicle's task ends in an error (e.g. [`ServerError::Behind`]).
+    failed: std::sync::Arc<tokio::sync::Notify>,
 }
 
 enum ToVehicle {
@@ -127,7 +170,9 @@ impl Server {
             }
         }
         config.validate()?;
+        check_pace(config.time_scale, config.step_s)?;
         let (shutdown, _) = watch::channel(false);
+        let failed = std::sync::Arc::new(tokio::sync::Notify::new());
         let mut endpoints = Vec::new();
         let mut tasks = Vec::new();
         for (i, vc) in config.vehicle.iter().enumerate() {
@@ -191,7 +236,7 @@ impl Server {
                 link_rx,
                 shutdown.subscribe(),
             )));
-            tasks.push(tokio::spawn(run_vehicle(
+            let vehicle_task = run_vehicle(
                 vehicle,
                 config.time_scale,
                 config.step_s,
@@ -199,12 +244,21 @@ impl Server {
                 from_conns,
                 link_tx,
                 shutdown.subscribe(),
-            )));
+            );
+            let told = failed.clone();
+            tasks.push(tokio::spawn(async move {
+                let result = vehicle_task.await;
+                if result.is_err() {
+                    told.notify_one();
+                }
+                result
+            }));
         }
         Ok(Server {
             endpoints,
             shutdown,
             tasks,
+            failed,
         })
     }
 
@@ -213,6 +267,11 @@ impl Server {
     }
 
     /// Stops every task and flushes the ground truth files.
+    /// Resolves once a vehicle's task has failed; [`Server::shutdown`] then returns its error.
+    pub async fn failed(&self) {
+        self.failed.notified().await
+    }
+
     pub async fn shutdown(self) -> Result<(), ServerError> {
         let _ = self.shutdown.send(true);
         let mut first_error = None;
@@ -286,14 +345,32 @@ impl TruthSinks {
     }
 }
 
-/// Steps the vehicle to `target` simulation time in whole steps, writing truth rows.
+/// Steps the vehicle toward `target` simulation time in whole steps (at most
+/// [`MAX_STEPS_PER_WAKE`]), writing truth rows; an error once it lags more than
+/// [`MAX_BEHIND_WALL_S`] of wall time.
 fn advance(
     vehicle: &mut SimVehicle,
     target: f64,
     step_s: f64,
     truth: &mut TruthSinks,
+    time_scale: f64,
 ) -> Result<(), ServerError> {
+    let mut steps = 0;
     while vehicle.time() + step_s <= target + 1e-9 {
+        if steps == MAX_STEPS_PER_WAKE {
+            let behind_s = target - vehicle.time();
+            let wall_s = behind_s / time_scale;
+            if wall_s > MAX_BEHIND_WALL_S {
+                return Err(ServerError::Behind {
+                    vehicle: vehicle.name().to_string(),
+                    behind_s,
+                    wall_s,
+                    scale: time_scale,
+                });
+            }
+            break;
+        }
+        steps += 1;
         let row = vehicle.step(step_s);
         if let Some(t) = truth.csv.as_mut() {
             t.write(&row)?;
@@ -326,7 +403,7 @@ async fn run_vehicle(
         tokio::select! {
             _ = shutdown.changed() => break Ok(()),
             _ = ticker.tick() => {
-                if let Err(e) = advance(&mut vehicle, sim_now(Instant::now()), step_s, &mut truth) {
+                if let Err(e) = advance(&mut vehicle, sim_now(Instant::now()), step_s, &mut truth, time_scale) {
                     break Err(e);
                 }
                 link.send_if_modified(|down| {
@@ -349,7 +426,7 @@ async fn run_vehicle(
                 Some(ToVehicle::Open { id, tx }) => { conns.insert(id, tx); }
                 Some(ToVehicle::Closed { id }) => { conns.remove(&id); }
                 Some(ToVehicle::Line { id, decoded }) => {
-                    if let Err(e) = advance(&mut vehicle, sim_now(Instant::now()), step_s, &mut truth) {
+                    if let Err(e) = advance(&mut vehicle, sim_now(Instant::now()), step_s, &mut truth, time_scale) {
                         break Err(e);
                     }
                     if vehicle.link_down() {

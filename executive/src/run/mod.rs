@@ -51,8 +51,10 @@ pub struct RunReport {
     pub periods: u64,
     /// Mission time at the end (s).
     pub end_time: f64,
-    /// Periods whose computation took longer than the period.
+    /// Periods that started late by more than a quarter period, whatever the cause.
     pub overruns: u64,
+    /// Periods of the nominal schedule that never ran.
+    pub missed: u64,
     /// Wall seconds from a frontseat answer (`$OSI`) arriving to the command computed from it
     /// being written (first `MAX_LATENCY_SAMPLES` new commands).
     pub answer_to_command_s: Vec<f64>,
@@ -178,8 +180,8 @@ impl Setup {
         Ok(Checked { setup, core })
     }
 
-    /// The log task, told of the start.
-    async fn start_log(&self, options: &RunOptions) -> Logger {
+    /// The log task, told of the start; its file is created before anything is connected.
+    async fn start_log(&self, options: &RunOptions) -> Result<Logger, RunError> {
         let mut config = self.exec.log.clone();
         if let Some(dir) = &options.log_dir {
             config.dir = dir.clone();
@@ -196,13 +198,14 @@ impl Setup {
             config_text: options.config_text.clone(),
             origin,
             clock: self.clock,
-        });
+            run_id: telemetry::write::epoch_run_id(options.epoch),
+        })?;
         let (me, scale, dt, duration) = (self.me, self.scale, self.dt, self.duration);
         let message = format!(
             "vehicle {me} starting; time scale {scale}, period {dt} s, duration {duration} s"
         );
         logger.event(self.t0, message).await;
-        logger
+        Ok(logger)
     }
 
     /// The frontseat task. A period runs on the answer to the poll, so the poll runs at the
@@ -281,9 +284,7 @@ struct Shell {
     started: Instant,
     /// When the mission's duration is up, on the same clock.
     end_at: Instant,
-    period_wall: Duration,
     periods: u64,
-    overruns: u64,
     latency: LatencyProbe,
 }
 
@@ -418,9 +419,6 @@ impl Shell {
         let started = std::time::Instant::now();
         let mut period = self.core.period(now);
         let compute = started.elapsed();
-        if compute > self.period_wall {
-            self.overruns += 1;
-        }
         self.periods += 1;
         for r in &mut period.records {
             if let Telemetry::ControlState(c) = r {
@@ -454,8 +452,12 @@ impl Shell {
         let end = self.clock.now();
         let _ = self.frontseat.release().await;
         let periods = self.periods;
-        let message =
-            format!("stopping: {end_reason}; commanding released after {periods} periods");
+        let late = self.scheduler.lateness();
+        let message = format!(
+            "stopping: {end_reason}; commanding released after {periods} periods \
+             ({} late by more than a quarter period, {} missed)",
+            late.late, late.missed
+        );
         self.log.event(end, message).await;
         // Let the release go out, then drain what the link still reports.
         let drain_until = Instant::now() + SHUTDOWN_DRAIN;
@@ -472,7 +474,8 @@ impl Shell {
             log: self.log.finish().await?,
             periods,
             end_time: end,
-            overruns: self.overruns,
+            overruns: late.late,
+            missed: late.missed,
             answer_to_command_s: self.latency.samples,
         })
     }
@@ -490,14 +493,21 @@ pub async fn run(
     shutdown: impl Future<Output = ()>,
 ) -> Result<RunReport, RunError> {
     let Checked { setup, core } = Setup::check(mission, exec, &options)?;
-    let log = setup.start_log(&options).await;
+    let log = setup.start_log(&options).await?;
+    let links = match Links::start(&setup.exec, setup.me, setup.clock).await {
+        Ok(links) => links,
+        Err(e) => {
+            let message = format!("not started: {e}");
+            log.event(setup.t0, message).await;
+            let _ = log.finish().await;
+            return Err(e);
+        }
+    };
     let frontseat = setup.start_frontseat(&log).await;
-    let links = Links::start(&setup.exec, setup.me, setup.clock).await?;
     let clock = setup.clock;
     let started = Instant::now();
     let mut shell = Shell {
         end_at: started + clock.wall(setup.t0 + setup.duration - clock.now()),
-        period_wall: clock.wall(setup.dt),
         scheduler: PeriodScheduler::new(clock.wall(setup.dt)),
         core,
         clock,
@@ -509,7 +519,6 @@ pub async fn run(
         links,
         started,
         periods: 0,
-        overruns: 0,
         latency: LatencyProbe::default(),
     };
     if let Some(start) = options.start_mission.clone() {
