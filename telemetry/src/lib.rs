@@ -9,6 +9,7 @@
 //! - [`write`]: the no-seek MCAP writer (whole chunks, timed flush, rotation).
 //! - [`read`]: the streaming, truncation-tolerant reader and the merge of several logs by time.
 
+pub mod live;
 pub mod read;
 pub mod record;
 pub mod write;

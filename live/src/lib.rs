@@ -1,0 +1,22 @@
+//! The live view: what an operator watches while a mission runs, in Foxglove over its WebSocket
+//! protocol. The same records the MCAP log gets, with the same schemas and the same bytes, each
+//! topic under a rate limit (the link ashore is thin), plus what only the live view draws: the
+//! fleet's scene, one status row per vehicle and a map fix per vehicle.
+//!
+//! - [`config`]: `[executive.live]` / the station's `[live]` table.
+//! - [`limit`]: per-topic token buckets (pure).
+//! - [`view`]: the fleet as last seen, kept up from the records (pure).
+//! - [`scene`], [`status`]: `/scene` and `/auvN/status` from the view (pure).
+//! - [`server`]: the Foxglove server and the task that feeds it; [`LiveTx`] never blocks.
+
+pub mod config;
+pub mod limit;
+pub mod scene;
+pub mod server;
+pub mod status;
+pub mod view;
+
+pub use config::{LiveConfig, LiveConfigError};
+pub use server::{
+    vehicle_topic, LiveCounts, LiveError, LiveOptions, LiveServer, LiveTx, MissionNow,
+};

@@ -1,0 +1,230 @@
+//! One status row per vehicle (`/status`, `circum.VehicleStatus`) from the [`FleetView`] (pure).
+
+use telemetry::live::{LinkHealth, VehicleStatus};
+use telemetry::Timestamp;
+
+use crate::view::{FleetView, VehicleView};
+
+/// How the link column is judged.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LinkSource {
+    /// On the vehicle: the frontseat link's own state.
+    Frontseat,
+    /// Ashore: heard from over the fleet link within `silent_after_s` (mission seconds).
+    Fleet { silent_after_s: f64 },
+}
+
+/// The row of vehicle `id` at mission time `now`.
+pub fn status_row(view: &FleetView, id: u32, now: f64, link: LinkSource) -> VehicleStatus {
+    let empty = VehicleView::default();
+    let v = view.vehicles.get(&id).unwrap_or(&empty);
+    let age = |t: Option<f64>| t.map(|t| (now - t).max(0.0));
+    let (health, warning) = match link {
+        LinkSource::Frontseat => (
+            match v.frontseat_link.as_deref() {
+                None => LinkHealth::Unknown,
+                // The link's states (`drivers::frontseat::LinkState`) with data flowing.
+                Some("Listening" | "Commanding" | "FrontseatInControl") => LinkHealth::Up,
+                Some(_) => LinkHealth::Down,
+            },
+            None,
+        ),
+        LinkSource::Fleet { silent_after_s } => match age(v.last_peer_t) {
+            None => (LinkHealth::Unknown, Some("never heard from".to_string())),
+            Some(a) if a > silent_after_s => (
+                LinkHealth::Silent,
+                Some(format!("not heard from for {a:.0} s")),
+            ),
+            Some(_) => (LinkHealth::Up, None),
+        },
+    };
+    let control = v.control.as_ref();
+    VehicleStatus {
+        timestamp: Timestamp::from_secs(now),
+        vehicle: id,
+        link: health,
+        frontseat_link: v.frontseat_link.clone(),
+        frontseat_mode: v.frontseat_mode.clone(),
+        frontseat_error: v.frontseat_error.clone(),
+        battery_percent: v.battery_percent,
+        leak: v.leak,
+        mission_state: control
+            .map(|c| c.state.clone())
+            .or_else(|| v.reported_state.clone()),
+        rho: control.and_then(|c| c.rho),
+        beta: control.and_then(|c| c.beta),
+        e: control.and_then(|c| c.e),
+        fix_age_s: age(v.last_fix_t),
+        peer_report_age_s: age(v.last_peer_t),
+        safety: v.safety.iter().cloned().collect(),
+        warning,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use telemetry::{
+        ControlState, Direction, EnuFix, FrontseatSentence, LinkState, LogEvent, LogLevel,
+        PeerReport, Telemetry,
+    };
+
+    fn sentence(body: &str) -> Telemetry {
+        Telemetry::FrontseatSentence(FrontseatSentence {
+            direction: Direction::Rx,
+            text: drivers::sentence::frame(body),
+        })
+    }
+
+    fn osi(mode: &str, error: &str) -> Telemetry {
+        sentence(&format!(
+            "OSI,8080808080,{mode},0,40.3378000,-74.6336000,1.00,0.0,{error},0.0,P0.0,-12.5"
+        ))
+    }
+
+    #[test]
+    fn the_row_reads_link_frontseat_battery_control_ages_and_safety() {
+        let mut view = FleetView::new(10, 1.0);
+        view.ingest(
+            1,
+            1.0,
+            &Telemetry::LinkState(LinkState {
+                link: "frontseat".into(),
+                state: "Commanding".into(),
+                previous: Some("Listening".into()),
+                detail: String::new(),
+            }),
+        );
+        view.ingest(1, 2.0, &osi("M", "N"));
+        view.ingest(1, 2.0, &sentence("OPI,87.5,500.0,20.0,24.00,-0.80,120,D,0"));
+        view.ingest(
+            1,
+            3.0,
+            &Telemetry::EnuFix(EnuFix {
+                t: 2.5,
+                x: 0.0,
+                y: 0.0,
+                z: 0.0,
+                source: "gprmc".into(),
+                accepted: true,
+            }),
+        );
+        view.ingest(
+            1,
+            4.0,
+            &Telemetry::ControlState(ControlState {
+                t: 4.0,
+                state: "circumnavigate".into(),
+                target_index: Some(0),
+                rho: Some(0.25),
+                beta: Some(-0.1),
+                gamma: Some(1.0),
+                e: Some(0.05),
+                e_next: None,
+                cluster: Some(0),
+                guard: None,
+                v: 0.5,
+                omega: 0.06,
+                order_index: Some(1),
+                compute_us: 12.0,
+            }),
+        );
+        view.ingest(
+            1,
+            4.5,
+            &Telemetry::PeerReport(PeerReport {
+                direction: Direction::Rx,
+                id: "2".into(),
+                t: 4.4,
+                x: 1.0,
+                y: 2.0,
+                yaw: 0.0,
+                v: 0.5,
+                omega: 0.0,
+                order_index: Some(0),
+                state: "circumnavigate".into(),
+                simulated: false,
+            }),
+        );
+        let breach =
+            |m: &str| Telemetry::LogEvent(LogEvent::new(5.0, LogLevel::Error, "safety", m));
+        view.ingest(1, 5.0, &breach("breach: fix stale"));
+        view.ingest(1, 5.0, &breach("breach: outside the region"));
+        view.ingest(1, 5.5, &breach("cleared: fix stale"));
+
+        let row = status_row(&view, 1, 6.0, LinkSource::Frontseat);
+        assert_eq!(row.vehicle, 1);
+        assert_eq!(row.link, LinkHealth::Up);
+        assert_eq!(row.frontseat_mode.as_deref(), Some("manual_override"));
+        assert_eq!(row.frontseat_error.as_deref(), Some("none"));
+        assert_eq!(row.battery_percent, Some(87.5));
+        assert_eq!(row.leak, Some(false));
+        assert_eq!(row.mission_state.as_deref(), Some("circumnavigate"));
+        assert_eq!(
+            (row.rho, row.beta, row.e),
+            (Some(0.25), Some(-0.1), Some(0.05))
+        );
+        assert_eq!(row.fix_age_s, Some(3.5));
+        assert_eq!(row.peer_report_age_s, Some(1.5));
+        assert_eq!(row.safety, vec!["outside the region".to_string()]);
+        assert_eq!(row.warning, None);
+        assert_eq!(row.timestamp.as_secs(), 6.0);
+    }
+
+    #[test]
+    fn a_frontseat_link_not_connected_is_down_and_an_unseen_one_unknown() {
+        let mut view = FleetView::new(10, 1.0);
+        assert_eq!(
+            status_row(&view, 4, 0.0, LinkSource::Frontseat).link,
+            LinkHealth::Unknown
+        );
+        view.ingest(
+            4,
+            1.0,
+            &Telemetry::LinkState(LinkState {
+                link: "frontseat".into(),
+                state: "Error".into(),
+                previous: Some("Commanding".into()),
+                detail: String::new(),
+            }),
+        );
+        assert_eq!(
+            status_row(&view, 4, 1.0, LinkSource::Frontseat).link,
+            LinkHealth::Down
+        );
+    }
+
+    #[test]
+    fn ashore_a_vehicle_silent_too_long_is_flagged() {
+        let mut view = FleetView::new(10, 1.0);
+        let link = LinkSource::Fleet {
+            silent_after_s: 10.0,
+        };
+        let never = status_row(&view, 2, 0.0, link);
+        assert_eq!(never.link, LinkHealth::Unknown);
+        assert!(never.warning.is_some());
+        let report = PeerReport {
+            direction: Direction::Rx,
+            id: "2".into(),
+            t: 1.0,
+            x: 0.0,
+            y: 0.0,
+            yaw: 0.0,
+            v: 0.0,
+            omega: 0.0,
+            order_index: None,
+            state: "transit".into(),
+            simulated: false,
+        };
+        view.ingest(2, 1.0, &Telemetry::PeerReport(report));
+        let fresh = status_row(&view, 2, 5.0, link);
+        assert_eq!(
+            (fresh.link, fresh.warning.as_deref()),
+            (LinkHealth::Up, None)
+        );
+        assert_eq!(fresh.mission_state.as_deref(), Some("transit"));
+        let silent = status_row(&view, 2, 12.5, link);
+        assert_eq!(silent.link, LinkHealth::Silent);
+        assert_eq!(silent.warning.as_deref(), Some("not heard from for 12 s"));
+    }
+}

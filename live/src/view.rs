@@ -1,0 +1,231 @@
+//! What the live view knows of the fleet, kept up from the records as they are logged (pure: each
+//! record comes with its mission time). The scene, the status rows and the map fixes are read
+//! from it ([`crate::scene`], [`crate::status`]).
+
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
+
+use drivers::sentence::{Mode, SafetyError, Sentence};
+use telemetry::{Direction, Telemetry};
+
+/// A planar pose at a mission time (ENU, yaw counter-clockwise from east).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanarPose {
+    pub t: f64,
+    pub x: f64,
+    pub y: f64,
+    pub yaw: f64,
+}
+
+/// The controller's numbers of the last period.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ControlView {
+    pub t: f64,
+    pub state: String,
+    pub target_index: Option<u32>,
+    pub rho: Option<f64>,
+    pub beta: Option<f64>,
+    pub e: Option<f64>,
+}
+
+/// One vehicle as last seen.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct VehicleView {
+    pub pose: Option<PlanarPose>,
+    /// Oldest first, at most the configured number of points.
+    pub trail: VecDeque<[f64; 2]>,
+    trail_t: Option<f64>,
+    pub control: Option<ControlView>,
+    /// The peer reports' mission state, for a vehicle seen only through them.
+    pub reported_state: Option<String>,
+    pub frontseat_link: Option<String>,
+    pub frontseat_mode: Option<String>,
+    pub frontseat_error: Option<String>,
+    pub battery_percent: Option<f64>,
+    pub leak: Option<bool>,
+    pub last_fix_t: Option<f64>,
+    /// Last peer report this vehicle received (or, shore side, that came from it).
+    pub last_peer_t: Option<f64>,
+    /// Last time anything came from or about it.
+    pub last_heard_t: Option<f64>,
+    /// Safety conditions raised and not yet cleared.
+    pub safety: BTreeSet<String>,
+}
+
+/// The fleet as the live view draws it.
+#[derive(Debug, Clone)]
+pub struct FleetView {
+    trail_points: usize,
+    trail_spacing_s: f64,
+    pub vehicles: BTreeMap<u32, VehicleView>,
+    /// ENU target points in use (the particle cloud when the mission tracks one).
+    pub targets: Vec<[f64; 2]>,
+    /// Set when `targets` changed since [`FleetView::take_targets_changed`].
+    targets_changed: bool,
+    /// Newest mission time of any record.
+    pub latest_t: f64,
+}
+
+impl FleetView {
+    pub fn new(trail_points: usize, trail_spacing_s: f64) -> FleetView {
+        FleetView {
+            trail_points,
+            trail_spacing_s,
+            vehicles: BTreeMap::new(),
+            targets: Vec::new(),
+            targets_changed: false,
+            latest_t: f64::NEG_INFINITY,
+        }
+    }
+
+    /// Takes in one record `vehicle`'s executive logged (or, shore side, received) at `t`.
+    pub fn ingest(&mut self, vehicle: u32, t: f64, record: &Telemetry) {
+        if t.is_finite() {
+            self.latest_t = self.latest_t.max(t);
+        }
+        match record {
+            Telemetry::PoseInFrame(p) => {
+                let pose = PlanarPose {
+                    t: p.timestamp.as_secs(),
+                    x: p.pose.position.x,
+                    y: p.pose.position.y,
+                    yaw: p.pose.orientation.yaw(),
+                };
+                self.set_pose(vehicle, pose, t);
+            }
+            Telemetry::PeerReport(r) if r.direction == Direction::Rx && !r.simulated => {
+                let Ok(id) = r.id.parse::<u32>() else {
+                    return;
+                };
+                let pose = PlanarPose {
+                    t: r.t,
+                    x: r.x,
+                    y: r.y,
+                    yaw: r.yaw,
+                };
+                self.set_pose(id, pose, t);
+                self.vehicles.entry(id).or_default().reported_state = Some(r.state.clone());
+                // Shore side a vehicle's own report is what "heard from" means.
+                self.vehicles.entry(vehicle).or_default().last_peer_t = Some(t);
+            }
+            Telemetry::ControlState(c) => {
+                let v = self.heard(vehicle, t);
+                v.control = Some(ControlView {
+                    t: c.t,
+                    state: c.state.clone(),
+                    target_index: c.target_index,
+                    rho: c.rho,
+                    beta: c.beta,
+                    e: c.e,
+                });
+            }
+            Telemetry::TargetSet(s) => {
+                let targets: Vec<[f64; 2]> = s.targets.iter().map(|p| [p.x, p.y]).collect();
+                if targets != self.targets {
+                    self.targets = targets;
+                    self.targets_changed = true;
+                }
+            }
+            Telemetry::EnuFix(f) => {
+                self.heard(vehicle, t).last_fix_t = Some(f.t);
+            }
+            Telemetry::LinkState(l) if l.link == "frontseat" => {
+                self.heard(vehicle, t).frontseat_link = Some(l.state.clone());
+            }
+            Telemetry::LogEvent(e) if e.name == "safety" => {
+                // The executive words its transitions "breach: X" and "cleared: X".
+                let v = self.heard(vehicle, t);
+                if let Some(what) = e.message.strip_prefix("breach: ") {
+                    v.safety.insert(what.to_string());
+                } else if let Some(what) = e.message.strip_prefix("cleared: ") {
+                    v.safety.remove(what);
+                }
+            }
+            Telemetry::FrontseatSentence(s) if s.direction == Direction::Rx => {
+                self.frontseat_sentence(vehicle, t, &s.text);
+            }
+            _ => {}
+        }
+    }
+
+    /// True once after the target set changed (the scene re-sends the targets then).
+    pub fn take_targets_changed(&mut self) -> bool {
+        std::mem::take(&mut self.targets_changed)
+    }
+
+    fn heard(&mut self, vehicle: u32, t: f64) -> &mut VehicleView {
+        let v = self.vehicles.entry(vehicle).or_default();
+        if t.is_finite() {
+            v.last_heard_t = Some(v.last_heard_t.map_or(t, |h| h.max(t)));
+        }
+        v
+    }
+
+    fn set_pose(&mut self, vehicle: u32, pose: PlanarPose, t: f64) {
+        let (points, spacing) = (self.trail_points, self.trail_spacing_s);
+        let v = self.heard(vehicle, t);
+        // A peer's report can be older than the vehicle's own estimate: keep the newest.
+        if v.pose.is_some_and(|p| p.t > pose.t) {
+            return;
+        }
+        v.pose = Some(pose);
+        if v.trail_t.is_none_or(|at| pose.t - at >= spacing) {
+            v.trail_t = Some(pose.t);
+            v.trail.push_back([pose.x, pose.y]);
+            while v.trail.len() > points {
+                v.trail.pop_front();
+            }
+        }
+    }
+
+    /// `$OSI` gives the mode and the frontseat's error, `$OPI` the battery; the rest is ignored.
+    fn frontseat_sentence(&mut self, vehicle: u32, t: f64, text: &str) {
+        let v = self.heard(vehicle, t);
+        match Sentence::parse(text.trim_end()) {
+            Ok(Sentence::Osi(osi)) => {
+                v.frontseat_mode = Some(mode_word(&osi.mode));
+                v.frontseat_error = Some(error_word(&osi.error));
+            }
+            Ok(Sentence::Opi(opi)) => {
+                v.battery_percent = Some(opi.battery_percent);
+                v.leak = Some(opi.leak);
+            }
+            _ => {}
+        }
+    }
+}
+
+/// The frontseat mode as the operator reads it.
+pub fn mode_word(mode: &Mode) -> String {
+    match mode {
+        Mode::Normal => "normal",
+        Mode::Stopped => "stopped",
+        Mode::Park => "park",
+        Mode::ManualPark => "manual_park",
+        Mode::ManualOverride => "manual_override",
+        Mode::Servo => "servo",
+        Mode::Mission => "mission",
+        Mode::Other(code) => return format!("other ({code})"),
+    }
+    .to_string()
+}
+
+/// The frontseat's safety error as the operator reads it.
+pub fn error_word(error: &SafetyError) -> String {
+    match error {
+        SafetyError::None => "none",
+        SafetyError::OverPitch => "over_pitch",
+        SafetyError::TimeExceeded => "time_exceeded",
+        SafetyError::Leak => "leak",
+        SafetyError::NoForwardProgress => "no_forward_progress",
+        SafetyError::MaxDepth => "max_depth",
+        SafetyError::NoUpwardProgress => "no_upward_progress",
+        SafetyError::TowFloat => "tow_float",
+        SafetyError::SafetyReturnPath => "safety_return_path",
+        SafetyError::DepthUnchanged => "depth_unchanged",
+        SafetyError::CompassStopped => "compass_stopped",
+        SafetyError::MinPower => "min_power",
+        SafetyError::StopForIridium => "stop_for_iridium",
+        SafetyError::Other(code) => return format!("other ({code})"),
+    }
+    .to_string()
+}
