@@ -38,8 +38,9 @@ use crate::view::FleetView;
 pub const TOPIC_LOCATION: &str = "/location";
 /// The server's own counts (`circum.LinkCounters`, link `live`).
 pub const TOPIC_LIVE_COUNTERS: &str = "/live/counters";
-/// The WebSocket subprotocol Foxglove speaks.
-pub const SUBPROTOCOL: &str = "foxglove.websocket.v1";
+/// The WebSocket subprotocol the SDK's server speaks: Foxglove's v1 protocol, which older
+/// servers named `foxglove.websocket.v1` (a client that offers only that name is refused).
+pub const SUBPROTOCOL: &str = "foxglove.sdk.v1";
 
 /// How often the derived topics are considered (each still under its own rate limit).
 const DERIVED_TICK: Duration = Duration::from_millis(100);

@@ -196,6 +196,7 @@ async fn publishing_never_waits_for_a_stalled_client_and_a_full_queue_is_counted
     assert!(stalled.wait_for_topics(&["/auv1/control"], WITHIN).await);
     stalled.subscribe("/auv1/control").await;
     // From here on the client reads nothing. A burst far beyond the queue must not block.
+    let before = tx.counts();
     let big = "x".repeat(16 * 1024);
     let started = Instant::now();
     let mut accepted = 0u64;
@@ -214,9 +215,9 @@ async fn publishing_never_waits_for_a_stalled_client_and_a_full_queue_is_counted
         "20 000 publishes took {took:?}"
     );
     let counts = tx.counts();
-    assert_eq!(counts.queued, accepted);
+    assert_eq!(counts.queued - before.queued, accepted);
     assert!(counts.queue_full > 0, "{counts:?}");
-    assert_eq!(counts.queued + counts.queue_full, 20_000);
+    assert_eq!(counts.queued - before.queued + counts.queue_full, 20_000);
     let counts = server.stop().await;
     assert!(counts.published > 0, "{counts:?}");
     drop(stalled);

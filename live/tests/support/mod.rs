@@ -1,6 +1,9 @@
-//! A minimal Foxglove WebSocket client for tests (`foxglove.websocket.v1` over tokio-tungstenite):
-//! reads the server's JSON operations and its binary message frames, subscribes, or stops
-//! reading. Every wait is bounded.
+//! A minimal Foxglove WebSocket client for tests, over tokio-tungstenite: reads the server's JSON
+//! operations and its binary message frames, subscribes, or stops reading. Every wait is bounded.
+//!
+//! The protocol is Foxglove's v1 WebSocket protocol. The SDK's server names it `foxglove.sdk.v1`
+//! (the same protocol as the older name `foxglove.websocket.v1`, renamed): the client offers
+//! both names, as Foxglove's own app does, and checks the server chose the SDK's.
 
 #![allow(dead_code)]
 
@@ -16,7 +19,10 @@ use tokio_tungstenite::tungstenite::http::HeaderValue;
 use tokio_tungstenite::tungstenite::Message;
 use tokio_tungstenite::{MaybeTlsStream, WebSocketStream};
 
-pub const SUBPROTOCOL: &str = "foxglove.websocket.v1";
+/// The v1 protocol's older name, which the first Foxglove servers spoke.
+pub const SUBPROTOCOL_LEGACY: &str = "foxglove.websocket.v1";
+/// The same protocol as the SDK names it (and chooses).
+pub const SUBPROTOCOL: &str = "foxglove.sdk.v1";
 
 /// A channel the server advertised.
 #[derive(Debug, Clone)]
@@ -53,7 +59,7 @@ impl Client {
         let mut request = format!("ws://{address}").into_client_request().unwrap();
         request.headers_mut().insert(
             "Sec-WebSocket-Protocol",
-            HeaderValue::from_static(SUBPROTOCOL),
+            HeaderValue::from_static("foxglove.websocket.v1, foxglove.sdk.v1"),
         );
         let (ws, response) = tokio::time::timeout(
             Duration::from_secs(10),
