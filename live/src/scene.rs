@@ -25,6 +25,9 @@ use crate::view::{FleetView, VehicleView};
 pub const FRAME: &str = "enu";
 /// Points of a drawn circle.
 pub const CIRCLE_POINTS: usize = 72;
+/// Most target points drawn: a particle cloud of thousands is thinned evenly to this many (the
+/// link ashore is thin, and the cloud's shape shows as well).
+pub const MAX_DRAWN_TARGETS: usize = 500;
 
 /// What the scene needs beyond the fleet view: the mission's geometry.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -184,9 +187,11 @@ pub fn build_scene(view: &FleetView, config: &SceneConfig, full: bool) -> SceneU
     }
     if full {
         let mut targets = SceneEntity::new(t, FRAME, "targets");
+        let stride = view.targets.len().div_ceil(MAX_DRAWN_TARGETS).max(1);
         targets.spheres = view
             .targets
             .iter()
+            .step_by(stride)
             .map(|p| SpherePrimitive {
                 pose: pose_at(p[0], p[1], 0.0, 0.0),
                 size: Vector3 {
@@ -393,6 +398,17 @@ mod tests {
         view.ingest(2, 5.1, &Telemetry::PeerReport(report));
         assert_eq!(view.vehicles[&1].pose.unwrap().x, 10.0);
         assert_eq!(view.vehicles[&2].last_peer_t, Some(5.1));
+    }
+
+    #[test]
+    fn a_big_particle_cloud_is_thinned_evenly() {
+        let mut view = FleetView::new(5, 1.0);
+        let cloud: Vec<[f64; 2]> = (0..2000).map(|i| [f64::from(i), 0.0]).collect();
+        view.ingest(1, 0.0, &targets(&cloud));
+        let scene = build_scene(&view, &SceneConfig::default(), true);
+        let spheres = &entity(&scene, "targets").spheres;
+        assert_eq!(spheres.len(), 500);
+        assert_eq!(spheres[1].pose.position.x, 4.0);
     }
 
     #[test]

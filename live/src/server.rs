@@ -331,7 +331,10 @@ impl Feeder {
                 self.view.ingest(id, t, &record);
                 vehicle_topic(id, base)
             }
-            None => base.to_string(),
+            None => {
+                self.view.ingest_shared(t, &record);
+                base.to_string()
+            }
         };
         if self.admit(base, &topic) {
             publish_telemetry(self, &topic, t, &record);

@@ -118,13 +118,7 @@ impl FleetView {
                     e: c.e,
                 });
             }
-            Telemetry::TargetSet(s) => {
-                let targets: Vec<[f64; 2]> = s.targets.iter().map(|p| [p.x, p.y]).collect();
-                if targets != self.targets {
-                    self.targets = targets;
-                    self.targets_changed = true;
-                }
-            }
+            Telemetry::TargetSet(s) => self.set_targets(s),
             Telemetry::EnuFix(f) => {
                 self.heard(vehicle, t).last_fix_t = Some(f.t);
             }
@@ -144,6 +138,24 @@ impl FleetView {
                 self.frontseat_sentence(vehicle, t, &s.text);
             }
             _ => {}
+        }
+    }
+
+    /// Takes in a record that is no one vehicle's (the station's own): only a target set counts.
+    pub fn ingest_shared(&mut self, t: f64, record: &Telemetry) {
+        if t.is_finite() {
+            self.latest_t = self.latest_t.max(t);
+        }
+        if let Telemetry::TargetSet(s) = record {
+            self.set_targets(s);
+        }
+    }
+
+    fn set_targets(&mut self, set: &telemetry::TargetSet) {
+        let targets: Vec<[f64; 2]> = set.targets.iter().map(|p| [p.x, p.y]).collect();
+        if targets != self.targets {
+            self.targets = targets;
+            self.targets_changed = true;
         }
     }
 
