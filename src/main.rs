@@ -49,6 +49,8 @@ enum Command {
     Calibrate(cmd::calibrate::Args),
     /// The lab demo: simulated frontseats, one executive per vehicle, then replay.
     Demo(cmd::demo::Args),
+    /// The shore station: listen to the fleet, show it live, send the target feed, log it all.
+    Station(cmd::station::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -69,6 +71,7 @@ fn main() -> std::process::ExitCode {
         Command::Replay(args) => cmd::replay::run(args),
         Command::Calibrate(args) => cmd::calibrate::run(args),
         Command::Demo(args) => cmd::demo::run(args),
+        Command::Station(args) => cmd::station::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

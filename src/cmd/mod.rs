@@ -8,4 +8,5 @@ pub mod replay;
 pub mod run;
 pub mod signals;
 pub mod sim;
+pub mod station;
 pub mod uvc_sim;

@@ -1,0 +1,94 @@
+//! `circum station`: the shore station ([`station`]): listens to the fleet, shows it live, sends
+//! the target feed, logs what it heard. This module parses the arguments and prints.
+
+use std::path::PathBuf;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use anyhow::Context;
+
+use super::flags;
+use mission::config::MissionConfig;
+use station::{StationConfig, StationOptions};
+
+/// Arguments of `circum station`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The station's file (it names the mission file the vehicles run).
+    config: PathBuf,
+    /// Mission seconds per wall second, as the executives run.
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    time_scale: f64,
+    /// Mission time zero as Unix seconds: the executives' --epoch-unix (default: now).
+    #[arg(long, allow_negative_numbers = true)]
+    epoch_unix: Option<f64>,
+    /// Stop after this many mission seconds (default: at Ctrl-C or SIGTERM).
+    #[arg(long, allow_negative_numbers = true)]
+    duration: Option<f64>,
+    /// Write the log here instead of the station file's directory.
+    #[arg(long)]
+    log_dir: Option<PathBuf>,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let text = std::fs::read_to_string(&args.config)
+        .with_context(|| format!("cannot read {}", args.config.display()))?;
+    let config = StationConfig::from_toml_str(&text)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", args.config.display()))?;
+    let mission_path = config.mission_path(&args.config);
+    let mission_text = std::fs::read_to_string(&mission_path)
+        .with_context(|| format!("cannot read {}", mission_path.display()))?;
+    let mission = MissionConfig::from_toml_str(&mission_text)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", mission_path.display()))?;
+    flags::time_scale("--time-scale", args.time_scale)?;
+    if let Some(d) = args.duration {
+        flags::duration("--duration", d)?;
+    }
+    let epoch = match args.epoch_unix {
+        Some(s) => UNIX_EPOCH + Duration::from_secs_f64(flags::epoch_unix("--epoch-unix", s)?),
+        None => SystemTime::now(),
+    };
+    let runtime = tokio::runtime::Runtime::new().context("cannot start the tokio runtime")?;
+    let (started_tx, started_rx) = tokio::sync::oneshot::channel();
+    let options = StationOptions {
+        epoch,
+        time_scale: args.time_scale,
+        duration: args.duration,
+        log_dir: args.log_dir,
+        config_text: text,
+        targets_file: config.targets_path(&args.config),
+        started: Some(started_tx),
+    };
+    let report = runtime.block_on(async {
+        let station = station::run(&config, &mission, options, super::signals::interrupted());
+        tokio::pin!(station);
+        tokio::select! {
+            started = started_rx => {
+                if let Ok(s) = started {
+                    let live = s.live.map_or("off".to_string(), |a| format!("ws://{a}"));
+                    // A closed stdout must not stop the station.
+                    let _ = outln!("station listening: fleet udp={} live {live}", s.fleet);
+                }
+                station.await
+            }
+            done = &mut station => done,
+        }
+    })?;
+    for f in &report.log.files {
+        outln!("log {}", f.display())?;
+    }
+    outln!(
+        "reports {:?} target sets sent {} silence warnings {}",
+        report.reports,
+        report.feeds_sent,
+        report.silence_warnings
+    )?;
+    if let Some(l) = report.live {
+        outln!(
+            "live: published {} rate-limited {} queue full {}",
+            l.published,
+            l.limited,
+            l.queue_full
+        )?;
+    }
+    Ok(())
+}
