@@ -4,6 +4,9 @@ pub mod actuator;
 pub mod codec;
 pub mod fleet;
 pub mod frontseat;
+pub mod receiver;
 pub mod sentence;
+#[cfg(feature = "test-support")]
+pub mod test_support;
 pub mod transport;
 pub mod uvc_sim;

@@ -19,7 +19,7 @@ use telemetry::live::{
 };
 use telemetry::{Pose3, Quaternion, Vector3};
 
-use crate::view::{FleetView, VehicleView};
+use crate::view::{state_word, FleetView, VehicleView};
 
 /// The frame every entity is drawn in (the mission's local ENU).
 pub const FRAME: &str = "enu";
@@ -138,9 +138,9 @@ pub fn build_scene(view: &FleetView, config: &SceneConfig, full: bool) -> SceneU
         let state = v
             .control
             .as_ref()
-            .map(|c| c.state.clone())
-            .or_else(|| v.reported_state.clone())
-            .unwrap_or_default();
+            .map(|c| c.state)
+            .or(v.reported_state)
+            .map_or("", state_word);
         vehicle.texts.push(TextPrimitive {
             pose: pose_at(pose.x, pose.y, 1.5, 0.0),
             billboard: true,
@@ -229,12 +229,12 @@ pub fn build_scene(view: &FleetView, config: &SceneConfig, full: bool) -> SceneU
 #[cfg(test)]
 mod tests {
     use super::*;
-    use telemetry::{ControlState, PoseInFrame, TargetPoint, TargetSet, Telemetry};
+    use telemetry::{ControlState, MissionState, PoseInFrame, TargetPoint, TargetSet, Telemetry};
 
-    fn control(t: f64, state: &str, target_index: Option<u32>) -> Telemetry {
+    fn control(t: f64, state: MissionState, target_index: Option<u32>) -> Telemetry {
         Telemetry::ControlState(ControlState {
             t,
-            state: state.into(),
+            state,
             target_index,
             rho: Some(0.5),
             beta: Some(0.1),
@@ -272,7 +272,7 @@ mod tests {
             1.0,
             &Telemetry::PoseInFrame(PoseInFrame::enu(1.0, 8.0, 0.0, 1.5)),
         );
-        view.ingest(1, 1.0, &control(1.0, "circumnavigate", Some(0)));
+        view.ingest(1, 1.0, &control(1.0, MissionState::Circumnavigate, Some(0)));
         view.ingest(
             2,
             1.0,
@@ -392,7 +392,7 @@ mod tests {
             v: 0.5,
             omega: 0.0,
             order_index: None,
-            state: "transit".into(),
+            state: MissionState::Transit,
             simulated: false,
         };
         view.ingest(2, 5.1, &Telemetry::PeerReport(report));
@@ -414,7 +414,7 @@ mod tests {
     #[test]
     fn a_vehicle_without_a_pose_is_not_drawn() {
         let mut view = FleetView::new(5, 1.0);
-        view.ingest(3, 1.0, &control(1.0, "transit", None));
+        view.ingest(3, 1.0, &control(1.0, MissionState::Transit, None));
         let scene = build_scene(&view, &SceneConfig::default(), true);
         assert!(scene.entities.iter().all(|e| !e.id.ends_with("/3")));
     }

@@ -48,9 +48,7 @@ pub fn status_row(view: &FleetView, id: u32, now: f64, link: LinkSource) -> Vehi
         frontseat_error: v.frontseat_error.clone(),
         battery_percent: v.battery_percent,
         leak: v.leak,
-        mission_state: control
-            .map(|c| c.state.clone())
-            .or_else(|| v.reported_state.clone()),
+        mission_state: control.map(|c| c.state).or(v.reported_state),
         rho: control.and_then(|c| c.rho),
         beta: control.and_then(|c| c.beta),
         e: control.and_then(|c| c.e),
@@ -66,7 +64,7 @@ mod tests {
     use super::*;
     use telemetry::{
         ControlState, Direction, EnuFix, FrontseatSentence, LinkState, LogEvent, LogLevel,
-        PeerReport, Telemetry,
+        MissionState, PeerReport, Telemetry,
     };
 
     fn sentence(body: &str) -> Telemetry {
@@ -114,7 +112,7 @@ mod tests {
             4.0,
             &Telemetry::ControlState(ControlState {
                 t: 4.0,
-                state: "circumnavigate".into(),
+                state: MissionState::Circumnavigate,
                 target_index: Some(0),
                 rho: Some(0.25),
                 beta: Some(-0.1),
@@ -142,7 +140,7 @@ mod tests {
                 v: 0.5,
                 omega: 0.0,
                 order_index: Some(0),
-                state: "circumnavigate".into(),
+                state: MissionState::Circumnavigate,
                 simulated: false,
             }),
         );
@@ -159,7 +157,7 @@ mod tests {
         assert_eq!(row.frontseat_error.as_deref(), Some("none"));
         assert_eq!(row.battery_percent, Some(87.5));
         assert_eq!(row.leak, Some(false));
-        assert_eq!(row.mission_state.as_deref(), Some("circumnavigate"));
+        assert_eq!(row.mission_state, Some(MissionState::Circumnavigate));
         assert_eq!(
             (row.rho, row.beta, row.e),
             (Some(0.25), Some(-0.1), Some(0.05))
@@ -213,7 +211,7 @@ mod tests {
             v: 0.0,
             omega: 0.0,
             order_index: None,
-            state: "transit".into(),
+            state: MissionState::Transit,
             simulated: false,
         };
         view.ingest(2, 1.0, &Telemetry::PeerReport(report));
@@ -222,7 +220,7 @@ mod tests {
             (fresh.link, fresh.warning.as_deref()),
             (LinkHealth::Up, None)
         );
-        assert_eq!(fresh.mission_state.as_deref(), Some("transit"));
+        assert_eq!(fresh.mission_state, Some(MissionState::Transit));
         let silent = status_row(&view, 2, 12.5, link);
         assert_eq!(silent.link, LinkHealth::Silent);
         assert_eq!(silent.warning.as_deref(), Some("not heard from for 12 s"));

@@ -5,7 +5,7 @@
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 
 use drivers::sentence::{Mode, SafetyError, Sentence};
-use telemetry::{Direction, Telemetry};
+use telemetry::{Direction, MissionState, Telemetry};
 
 /// A planar pose at a mission time (ENU, yaw counter-clockwise from east).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -17,10 +17,10 @@ pub struct PlanarPose {
 }
 
 /// The controller's numbers of the last period.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct ControlView {
     pub t: f64,
-    pub state: String,
+    pub state: MissionState,
     pub target_index: Option<u32>,
     pub rho: Option<f64>,
     pub beta: Option<f64>,
@@ -36,7 +36,7 @@ pub struct VehicleView {
     trail_t: Option<f64>,
     pub control: Option<ControlView>,
     /// The peer reports' mission state, for a vehicle seen only through them.
-    pub reported_state: Option<String>,
+    pub reported_state: Option<MissionState>,
     pub frontseat_link: Option<String>,
     pub frontseat_mode: Option<String>,
     pub frontseat_error: Option<String>,
@@ -103,7 +103,7 @@ impl FleetView {
                     yaw: r.yaw,
                 };
                 self.set_pose(id, pose, t);
-                self.vehicles.entry(id).or_default().reported_state = Some(r.state.clone());
+                self.vehicles.entry(id).or_default().reported_state = Some(r.state);
                 // Shore side a vehicle's own report is what "heard from" means.
                 self.vehicles.entry(vehicle).or_default().last_peer_t = Some(t);
             }
@@ -111,7 +111,7 @@ impl FleetView {
                 let v = self.heard(vehicle, t);
                 v.control = Some(ControlView {
                     t: c.t,
-                    state: c.state.clone(),
+                    state: c.state,
                     target_index: c.target_index,
                     rho: c.rho,
                     beta: c.beta,
@@ -240,4 +240,15 @@ pub fn error_word(error: &SafetyError) -> String {
         SafetyError::Other(code) => return format!("other ({code})"),
     }
     .to_string()
+}
+
+/// A mission state as the scene labels it (the log's word for it).
+pub fn state_word(state: MissionState) -> &'static str {
+    match state {
+        MissionState::Transit => "transit",
+        MissionState::Wait => "wait",
+        MissionState::Circumnavigate => "circumnavigate",
+        MissionState::Hold => "hold",
+        MissionState::Abort => "abort",
+    }
 }

@@ -68,7 +68,7 @@ fn view() -> FleetView {
         5.0,
         &Telemetry::ControlState(ControlState {
             t: 5.0,
-            state: "circumnavigate".into(),
+            state: telemetry::MissionState::Circumnavigate,
             target_index: Some(3),
             rho: Some(0.3),
             beta: Some(0.02),

@@ -32,7 +32,7 @@ fn options(config: LiveConfig) -> LiveOptions {
 fn control(t: f64) -> Telemetry {
     Telemetry::ControlState(ControlState {
         t,
-        state: "circumnavigate".into(),
+        state: telemetry::MissionState::Circumnavigate,
         target_index: Some(0),
         rho: Some(0.1 * t),
         beta: Some(0.0),
@@ -193,19 +193,38 @@ async fn publishing_never_waits_for_a_stalled_client_and_a_full_queue_is_counted
     let tx = server.tx();
     let mut stalled = Client::connect(server.address()).await;
     tx.publish(Some(1), 0.0, control(0.0));
-    assert!(stalled.wait_for_topics(&["/auv1/control"], WITHIN).await);
+    tx.publish(
+        Some(1),
+        0.0,
+        Telemetry::LogEvent(telemetry::LogEvent::new(
+            0.0,
+            telemetry::LogLevel::Info,
+            "test",
+            "first",
+        )),
+    );
+    assert!(
+        stalled
+            .wait_for_topics(&["/auv1/control", "/auv1/events"], WITHIN)
+            .await
+    );
     stalled.subscribe("/auv1/control").await;
+    stalled.subscribe("/auv1/events").await;
     // From here on the client reads nothing. A burst far beyond the queue must not block.
     let before = tx.counts();
     let big = "x".repeat(16 * 1024);
     let started = Instant::now();
     let mut accepted = 0u64;
     for i in 0..20_000u32 {
-        let mut record = control(f64::from(i) * 0.001);
-        if let Telemetry::ControlState(c) = &mut record {
-            c.guard = Some(big.clone());
-        }
-        if tx.publish(Some(1), f64::from(i) * 0.001, record) {
+        let t = f64::from(i) * 0.001;
+        // Big events: the stalled client's socket and backlog fill at once.
+        let record = Telemetry::LogEvent(telemetry::LogEvent::new(
+            t,
+            telemetry::LogLevel::Info,
+            "test",
+            big.clone(),
+        ));
+        if tx.publish(Some(1), t, record) {
             accepted += 1;
         }
     }

@@ -10,7 +10,7 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::record::{Pose3, Record, Timestamp, Vector3};
+use crate::record::{MissionState, Pose3, Record, Timestamp, Vector3};
 
 pub const TOPIC_SCENE: &str = "/scene";
 pub const TOPIC_STATUS: &str = "/status";
@@ -248,8 +248,8 @@ pub struct VehicleStatus {
     pub battery_percent: Option<f64>,
     /// Leak flag from `$OPI`.
     pub leak: Option<bool>,
-    /// Mission state (`transit`, `wait`, `circumnavigate`, `hold`, `abort`, ...).
-    pub mission_state: Option<String>,
+    /// Mission state, from the vehicle's controller or (shore side) its reports.
+    pub mission_state: Option<MissionState>,
     /// Distance error to the standoff circle, m.
     pub rho: Option<f64>,
     /// Heading error, rad.
