@@ -74,6 +74,7 @@ fn main() {
             log_dir: Some(dir.path().to_path_buf()),
             config_text: LAB.to_string(),
             epoch: SystemTime::now(),
+            live: None,
         };
         let run = tokio::spawn(async move {
             executive::run(&mission, &exec, options, std::future::pending()).await

@@ -57,6 +57,9 @@ pub struct ExecutiveConfig {
     /// `max_age_s` is in mission seconds, and the station's sender id must not be the vehicle's.
     #[serde(default)]
     pub target_feed: Option<FleetConfig>,
+    /// The live view (Foxglove WebSocket); off unless set (a vehicle's radio link is thin).
+    #[serde(default)]
+    pub live: Option<live::LiveConfig>,
     /// Per-vehicle settings, by the mission's vehicle id.
     #[serde(default)]
     pub vehicles: Vec<ExecutiveVehicle>,
@@ -180,6 +183,8 @@ pub enum ExecutiveConfigError {
     Estimator(String),
     #[error("executive.actuator: {0}")]
     Actuator(String),
+    #[error("executive.{0}")]
+    Live(String),
 }
 
 impl ExecutiveConfig {
@@ -242,6 +247,10 @@ impl ExecutiveConfig {
         self.actuator
             .validate()
             .map_err(|e| ExecutiveConfigError::Actuator(e.to_string()))?;
+        if let Some(l) = &self.live {
+            l.validate()
+                .map_err(|e| ExecutiveConfigError::Live(e.to_string()))?;
+        }
         if let Some(s) = &self.safety {
             s.validate()
                 .map_err(|e| ExecutiveConfigError::Safety(e.to_string()))?;

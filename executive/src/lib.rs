@@ -3,6 +3,7 @@
 
 pub mod config;
 pub mod core;
+pub mod live_view;
 pub mod run;
 pub mod safety;
 

@@ -45,6 +45,8 @@ pub enum LabError {
     Fleet(Vec<String>),
     #[error("replay: {0}")]
     Replay(String),
+    #[error("{0}")]
+    Live(String),
 }
 
 fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> LabError {
@@ -62,6 +64,10 @@ pub struct Demo {
     pub ids: Vec<u32>,
     /// Where the fleet key goes (no fleet link: none).
     pub key_env: Option<String>,
+    /// The live view of the whole fleet (one server, every vehicle's records); none: off.
+    pub live: Option<live::LiveConfig>,
+    /// When the live view's port is taken, listen on any free one instead of failing.
+    pub live_any_port_if_taken: bool,
 }
 
 impl Demo {
@@ -91,6 +97,8 @@ impl Demo {
             sim,
             ids,
             key_env,
+            live: None,
+            live_any_port_if_taken: false,
         })
     }
 }
@@ -226,6 +234,8 @@ pub struct Outcome {
     /// Each real vehicle's ground-truth CSV, by id.
     pub truth: Vec<(u32, PathBuf)>,
     pub interrupted: bool,
+    /// The live view's counts, when it ran.
+    pub live: Option<live::LiveCounts>,
 }
 
 impl Outcome {
@@ -284,12 +294,13 @@ pub fn mission_text(mission: &MissionConfig, exec: &ExecutiveConfig) -> Result<S
 /// Starts the simulator and one executive per real vehicle, runs them for `duration` mission
 /// seconds at `time_scale` (the simulator's truth goes to `out`), and stops everything when the
 /// mission ends, an executive fails, the wall-clock grace runs out or `interrupt` resolves.
-/// `started` is told the simulator's endpoints and the fleet addresses once they are known.
+/// `started` is told the simulator's endpoints, the fleet addresses and the live view's address
+/// once they are known.
 pub async fn run_fleet(
     demo: Demo,
     out: &Path,
     duration: f64,
-    started: impl FnOnce(&[Endpoint], &[SocketAddr]),
+    started: impl FnOnce(&[Endpoint], &[SocketAddr], Option<SocketAddr>),
     interrupt: impl Future<Output = ()>,
 ) -> Result<Outcome, LabError> {
     let Demo {
@@ -297,6 +308,8 @@ pub async fn run_fleet(
         executive: mut exec,
         sim,
         ids,
+        live,
+        live_any_port_if_taken,
         ..
     } = demo;
     let time_scale = sim.time_scale;
@@ -315,7 +328,15 @@ pub async fn run_fleet(
     let fleet = free_udp_addresses(ids.len())?;
     wire_addresses(&mut exec, &ids, &frontseats, &fleet)?;
     let config_text = mission_text(&mission, &exec)?;
-    started(&endpoints, &fleet);
+    let live = match live {
+        Some(config) => Some(start_live(&mission, &exec, config, live_any_port_if_taken).await?),
+        None => None,
+    };
+    started(
+        &endpoints,
+        &fleet,
+        live.as_ref().map(live::LiveServer::address),
+    );
     let shared = Arc::new((mission, exec));
 
     let (stop_tx, stop_rx) = watch::channel(false);
@@ -329,6 +350,7 @@ pub async fn run_fleet(
             log_dir: Some(out.to_path_buf()),
             config_text: config_text.clone(),
             epoch,
+            live: live.as_ref().map(live::LiveServer::tx),
         };
         let mut stop = stop_rx.clone();
         tasks.spawn(async move {
@@ -380,6 +402,10 @@ pub async fn run_fleet(
         .filter_map(|(id, e)| Some((*id, e.truth_csv.clone()?)))
         .collect();
     server.shutdown().await?;
+    let live = match live {
+        Some(l) => Some(l.stop().await),
+        None => None,
+    };
     if !failures.is_empty() {
         return Err(LabError::Fleet(failures));
     }
@@ -388,7 +414,28 @@ pub async fn run_fleet(
         reports,
         truth,
         interrupted,
+        live,
     })
+}
+
+/// The fleet's live view; a taken port, when allowed, gives way to any free one.
+async fn start_live(
+    mission: &MissionConfig,
+    exec: &ExecutiveConfig,
+    config: live::LiveConfig,
+    any_port_if_taken: bool,
+) -> Result<live::LiveServer, LabError> {
+    let name = "circum demo";
+    match executive::live_view::start_live(mission, exec, config.clone(), name).await {
+        Err(live::LiveError::Bind { .. }) if any_port_if_taken && config.bind.port() != 0 => {
+            let mut any = config;
+            any.bind.set_port(0);
+            executive::live_view::start_live(mission, exec, any, name)
+                .await
+                .map_err(|e| LabError::Live(e.to_string()))
+        }
+        started => started.map_err(|e| LabError::Live(e.to_string())),
+    }
 }
 
 /// Replay's Table 3-style statistics over the logs (circumnavigation only, from `settle_s` on),

@@ -35,7 +35,17 @@ pub struct Args {
     /// out the first approach's transient.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     settle: f64,
+    /// Serve the live view of the whole fleet (Foxglove WebSocket) on this address (port 0: any
+    /// free one), or `off`. If the default port is taken, any free one is used.
+    #[arg(long, default_value = DEFAULT_LIVE)]
+    live: String,
+    /// Stream the raw frontseat sentences too (off: they are most of the bytes).
+    #[arg(long)]
+    live_raw_sentences: bool,
 }
+
+/// The demo's live view address unless told otherwise (Foxglove's default port).
+const DEFAULT_LIVE: &str = "127.0.0.1:8765";
 
 /// The test name in the statistics table and the figure names, for the built-in mission.
 const TEST_NAME: &str = "demo";
@@ -68,8 +78,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(path) => lab::demo::read_sim_model(path)?,
         None => uvc_sim::ModelParams::default(),
     };
-    let demo = Demo::new(mission, &facts, args.time_scale, model)
+    let mut demo = Demo::new(mission, &facts, args.time_scale, model)
         .map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
+    demo.live = flags::live("--live", &args.live)?.map(|bind| {
+        let mut config = demo.executive.live.clone().map_or_else(
+            || live::LiveConfig::new(bind),
+            |c| live::LiveConfig { bind, ..c },
+        );
+        config.raw_sentences |= args.live_raw_sentences;
+        config
+    });
+    // The default port may be another demo's: any free one then (an explicit one must be free).
+    demo.live_any_port_if_taken = args.live == DEFAULT_LIVE;
 
     // The key goes only into this process's environment, before any other thread starts.
     if let Some(name) = &demo.key_env {
@@ -114,7 +134,9 @@ fn replay_after_run(
         .sum();
     let has_fleet = demo.executive.fleet.is_some();
     let ids = demo.ids.clone();
-    let started = |endpoints: &[uvc_sim::Endpoint], fleet: &[std::net::SocketAddr]| {
+    let started = |endpoints: &[uvc_sim::Endpoint],
+                   fleet: &[std::net::SocketAddr],
+                   live: Option<std::net::SocketAddr>| {
         let mut header = format!(
             "circum demo: {} vehicles around {targets} targets, {duration} mission s at {time_scale}x (about {:.0} s)\n",
             ids.len(),
@@ -130,6 +152,9 @@ fn replay_after_run(
                 "  vehicle {id}: frontseat {} tcp={}{fleet}\n",
                 e.vehicle, e.tcp
             ));
+        }
+        if let Some(address) = live {
+            header.push_str(&format!("  live view ws://{address}\n"));
         }
         // A closed stdout must not stop the vehicles; the report after the run says so.
         let _ = out!("{header}");
@@ -153,6 +178,14 @@ fn replay_after_run(
             report.overruns,
             report.log.messages,
             files.join(", ")
+        )?;
+    }
+    if let Some(l) = &outcome.live {
+        outln!(
+            "live view: published {} rate-limited {} queue full {}",
+            l.published,
+            l.limited,
+            l.queue_full
         )?;
     }
     for (_, path) in &outcome.truth {

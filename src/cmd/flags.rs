@@ -11,6 +11,17 @@ pub const MAX_DURATION_S: f64 = 1e7;
 /// The latest epoch accepted, 2100-01-01T00:00:00Z, as Unix seconds.
 pub const MAX_EPOCH_UNIX: f64 = 4_102_444_800.0;
 
+/// `--live`: an address to serve the live view on (port 0: any free one), or `off`.
+pub fn live(flag: &str, value: &str) -> anyhow::Result<Option<std::net::SocketAddr>> {
+    if value == "off" {
+        return Ok(None);
+    }
+    match value.parse() {
+        Ok(address) => Ok(Some(address)),
+        Err(_) => bail!("{flag} {value:?} must be an address such as 127.0.0.1:8765, or off"),
+    }
+}
+
 /// `--time-scale`: finite, within [`TIME_SCALE`].
 pub fn time_scale(flag: &str, value: f64) -> anyhow::Result<f64> {
     let (low, high) = TIME_SCALE;

@@ -30,6 +30,10 @@ pub struct Args {
     /// (default: now).
     #[arg(long, allow_negative_numbers = true)]
     epoch_unix: Option<f64>,
+    /// Serve the live view (Foxglove WebSocket) on this address, or `off`; default: as
+    /// [executive.live] says (off when it is absent).
+    #[arg(long)]
+    live: Option<String>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -37,7 +41,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("cannot read {}", args.config.display()))?;
     let mission = MissionConfig::from_toml_str(&text)
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.config.display()))?;
-    let exec = ExecutiveConfig::from_mission(&mission)
+    let mut exec = ExecutiveConfig::from_mission(&mission)
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.config.display()))?
         .ok_or_else(|| {
             anyhow::anyhow!(
@@ -53,21 +57,48 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(d) = args.duration {
         flags::duration("--duration", d)?;
     }
-    let options = RunOptions {
+    if let Some(value) = &args.live {
+        exec.live = flags::live("--live", value)?.map(|bind| match exec.live.take() {
+            Some(configured) => live::LiveConfig { bind, ..configured },
+            None => live::LiveConfig::new(bind),
+        });
+    }
+    let mut options = RunOptions {
         vehicle: args.vehicle,
         time_scale: args.time_scale,
         duration: args.duration,
         log_dir: args.log_dir,
         config_text: text,
         epoch,
+        live: None,
     };
     let runtime = tokio::runtime::Runtime::new().context("cannot start the tokio runtime")?;
-    let report = runtime.block_on(executive::run(
-        &mission,
-        &exec,
-        options,
-        super::signals::interrupted(),
-    ))?;
+    let report = runtime.block_on(async {
+        let server = match exec.live.clone() {
+            Some(config) => {
+                let name = format!("circum vehicle {}", args.vehicle);
+                let server = executive::live_view::start_live(&mission, &exec, config, &name)
+                    .await
+                    .context("live view")?;
+                // A closed stdout must not stop the vehicle.
+                let _ = outln!("live view ws://{}", server.address());
+                options.live = Some(server.tx());
+                Some(server)
+            }
+            None => None,
+        };
+        let report = executive::run(&mission, &exec, options, super::signals::interrupted()).await;
+        if let Some(server) = server {
+            let counts = server.stop().await;
+            let _ = outln!(
+                "live view: published {} rate-limited {} queue full {}",
+                counts.published,
+                counts.limited,
+                counts.queue_full
+            );
+        }
+        anyhow::Ok(report?)
+    })?;
     for f in &report.log.files {
         outln!("log {}", f.display())?;
     }

@@ -7,10 +7,8 @@ use std::path::PathBuf;
 use std::time::{Duration, SystemTime};
 
 use drivers::fleet::{boot_epoch_now, FleetLink, FleetRx, FleetTx, RxCounters};
-use estimation::geodesy::{Geodetic, LocalFrame};
 use executive::core::peer_record;
 use executive::{ExecutiveConfig, FeedTargets, FleetReport, MissionClock};
-use live::scene::SceneConfig;
 use live::status::LinkSource;
 use live::{LiveOptions, LiveServer, LiveTx, MissionNow};
 use mission::config::MissionConfig;
@@ -79,43 +77,6 @@ pub enum StationError {
     Live(#[from] live::LiveError),
     #[error("--time-scale {0} must be finite and > 0")]
     TimeScale(f64),
-}
-
-/// The live view's geometry from the mission: R_des (and each vehicle's own), the operating
-/// region in ENU.
-pub fn scene_config(mission: &MissionConfig, exec: &ExecutiveConfig) -> SceneConfig {
-    let region = match (&exec.safety, exec.origin) {
-        (Some(s), Some(origin)) => match LocalFrame::new(origin) {
-            Ok(frame) => s
-                .region
-                .iter()
-                .map(|[lat, lon]| {
-                    let e = frame.to_enu(&Geodetic::new(*lat, *lon, 0.0));
-                    [e.e, e.n]
-                })
-                .collect(),
-            Err(_) => Vec::new(),
-        },
-        _ => Vec::new(),
-    };
-    SceneConfig {
-        radius: mission.formation.radius,
-        radii: mission
-            .vehicles
-            .iter()
-            .filter_map(|v| Some((v.id, v.radius?)))
-            .collect(),
-        region,
-    }
-}
-
-/// The real (not virtual) vehicles of the mission.
-fn real_vehicles(exec: &ExecutiveConfig) -> Vec<u32> {
-    exec.vehicles
-        .iter()
-        .filter(|v| !v.is_virtual)
-        .map(|v| v.id)
-        .collect()
 }
 
 /// What the station writes: the log, and the live view when there is one.
@@ -187,7 +148,7 @@ pub async fn run(
         .ok_or_else(|| StationError::Mission("the mission has no [executive] table".into()))?;
     let ids: Vec<u32> = mission.vehicles.iter().map(|v| v.id).collect();
     config.validate(&exec, &ids)?;
-    let vehicles = real_vehicles(&exec);
+    let vehicles = executive::live_view::real_vehicles(&exec);
     let clock = MissionClock::new(options.epoch, scale);
     let t0 = clock.now();
 
@@ -247,7 +208,7 @@ pub async fn run(
             let server = LiveServer::start(LiveOptions {
                 config: lc.clone(),
                 name: "circum station".into(),
-                scene: scene_config(mission, &exec),
+                scene: executive::live_view::scene_config(mission, &exec),
                 origin: exec.origin,
                 link: LinkSource::Fleet {
                     silent_after_s: config.silent_after_s,

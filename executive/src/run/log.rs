@@ -1,5 +1,7 @@
 //! The log task of a run: it writes records as they come, holding them until the ENU origin is
-//! known (a first-fix origin), and the handle the shell sends them through.
+//! known (a first-fix origin), and the handle the shell sends them through. The live view is
+//! tapped here, after each write: it gets the same records as the log, off the control loop, and
+//! never makes the log wait ([`live::LiveTx::publish`] drops and counts when it is behind).
 
 use std::time::{Duration, SystemTime};
 
@@ -31,6 +33,8 @@ pub(super) struct LogSetup {
     /// Known from the configuration; else the first fix gives it.
     pub(super) origin: Option<GeoOrigin>,
     pub(super) clock: MissionClock,
+    /// The live view, and the vehicle id its topics are named by.
+    pub(super) live: Option<(live::LiveTx, u32)>,
 }
 
 /// The writer, once the origin is known, and what came before it.
@@ -63,11 +67,11 @@ impl LogSink {
         Ok(())
     }
 
-    fn write(&mut self, t: f64, record: Telemetry) -> Result<(), LogError> {
+    fn write(&mut self, t: f64, record: &Telemetry) -> Result<(), LogError> {
         match self.writer.as_mut() {
-            Some(w) => w.write_telemetry(t, t, &record),
+            Some(w) => w.write_telemetry(t, t, record),
             None => {
-                self.pending.push((t, record));
+                self.pending.push((t, record.clone()));
                 Ok(())
             }
         }
@@ -110,7 +114,12 @@ async fn log_task(
             msg = rx.recv() => match msg {
                 None => break,
                 Some(LogMsg::Origin(o)) => sink.open(o)?,
-                Some(LogMsg::Record { t, record }) => sink.write(t, record)?,
+                Some(LogMsg::Record { t, record }) => {
+                    sink.write(t, &record)?;
+                    if let Some((live, vehicle)) = &setup.live {
+                        live.publish(Some(*vehicle), t, record);
+                    }
+                }
             },
             _ = flush.tick() => {
                 if let Some(w) = sink.writer.as_mut() {

@@ -36,6 +36,8 @@ pub struct RunOptions {
     pub config_text: String,
     /// Mission time zero as wall-clock time; executives that exchange reports share it.
     pub epoch: SystemTime,
+    /// The live view to show this vehicle's records in (see [`crate::live_view`]); none: off.
+    pub live: Option<live::LiveTx>,
 }
 
 /// What a finished run did.
@@ -188,6 +190,7 @@ impl Setup {
             config_text: options.config_text.clone(),
             origin,
             clock: self.clock,
+            live: options.live.clone().map(|tx| (tx, self.me)),
         });
         let (me, scale, dt, duration) = (self.me, self.scale, self.dt, self.duration);
         let message = format!(
