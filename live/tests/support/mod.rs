@@ -82,6 +82,44 @@ impl Client {
         }
     }
 
+    /// Connects like [`Client::connect`] over a socket whose receive buffer is `rcvbuf` bytes, so
+    /// a client that stops reading stalls the server's sending to it soon.
+    pub async fn connect_small_window(address: SocketAddr, rcvbuf: u32) -> Client {
+        let socket = tokio::net::TcpSocket::new_v4().unwrap();
+        socket.set_recv_buffer_size(rcvbuf).unwrap();
+        let stream = tokio::time::timeout(Duration::from_secs(10), socket.connect(address))
+            .await
+            .expect("connect timed out")
+            .expect("connect failed");
+        let mut request = format!("ws://{address}").into_client_request().unwrap();
+        request.headers_mut().insert(
+            "Sec-WebSocket-Protocol",
+            HeaderValue::from_static("foxglove.websocket.v1, foxglove.sdk.v1"),
+        );
+        let (ws, _) = tokio::time::timeout(
+            Duration::from_secs(10),
+            tokio_tungstenite::client_async(request, MaybeTlsStream::Plain(stream)),
+        )
+        .await
+        .expect("handshake timed out")
+        .expect("handshake failed");
+        Client {
+            ws,
+            server_info: None,
+            channels: BTreeMap::new(),
+            subscriptions: BTreeMap::new(),
+            next_subscription: 1,
+        }
+    }
+
+    /// Subscribes to every channel advertised so far.
+    pub async fn subscribe_all(&mut self) {
+        let topics: Vec<String> = self.channels.keys().cloned().collect();
+        for t in topics {
+            self.subscribe(&t).await;
+        }
+    }
+
     /// Next frame or operation within `within`; JSON operations are taken in (server info,
     /// advertisements) and returned as `Err(op)`.
     pub async fn next(&mut self, within: Duration) -> Option<Result<Frame, String>> {

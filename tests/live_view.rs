@@ -1,0 +1,267 @@
+//! The live view end to end: `circum demo --live 127.0.0.1:0` with a real Foxglove WebSocket
+//! client (tokio-tungstenite, Foxglove's v1 protocol; the SDK names it `foxglove.sdk.v1`, the
+//! protocol once named `foxglove.websocket.v1`). The server's info and advertisements (topics,
+//! schema names, the schema bytes the log stores), `/auv0/control` and `/scene` frames decoded and
+//! `/auv0/control` byte for byte against vehicle 0's MCAP log at the same times; and clients that
+//! stop reading do not cost the demo control periods. Loopback only, every wait bounded.
+
+#[path = "../live/tests/support/mod.rs"]
+mod support;
+
+use std::collections::BTreeMap;
+use std::io::{BufRead, BufReader};
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use support::{Client, SUBPROTOCOL};
+use telemetry::live::{SceneUpdate, VehicleStatus};
+use telemetry::read::read_all;
+use telemetry::{ControlState, LocationFix, Record};
+
+const WITHIN: Duration = Duration::from_secs(20);
+
+/// A running demo and its stdout lines.
+struct Demo {
+    child: Child,
+    lines: mpsc::Receiver<String>,
+    seen: Vec<String>,
+}
+
+impl Demo {
+    fn start(out: &Path, extra: &[&str]) -> Demo {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_circum"))
+            .arg("demo")
+            .arg("--out")
+            .arg(out)
+            .args(["--live", "127.0.0.1:0", "--time-scale", "40"])
+            .args(extra)
+            .env("RUST_LOG", "warn")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("start circum demo");
+        let stdout = child.stdout.take().unwrap();
+        let (tx, lines) = mpsc::channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        Demo {
+            child,
+            lines,
+            seen: Vec::new(),
+        }
+    }
+
+    /// The live view's address from the demo's header.
+    fn live_address(&mut self) -> SocketAddr {
+        let deadline = Instant::now() + WITHIN;
+        while Instant::now() < deadline {
+            if let Ok(line) = self.lines.recv_timeout(Duration::from_millis(100)) {
+                self.seen.push(line.clone());
+                if let Some(a) = line.trim().strip_prefix("live view ws://") {
+                    return a.parse().unwrap();
+                }
+            }
+        }
+        panic!("no live view address in {:#?}", self.seen);
+    }
+
+    /// Waits for the exit (at most 90 s) and returns every stdout line.
+    fn finish(mut self) -> Vec<String> {
+        let deadline = Instant::now() + Duration::from_secs(90);
+        loop {
+            match self.lines.recv_timeout(Duration::from_millis(100)) {
+                Ok(line) => self.seen.push(line),
+                Err(mpsc::RecvTimeoutError::Disconnected) => break,
+                Err(mpsc::RecvTimeoutError::Timeout) if Instant::now() > deadline => {
+                    let _ = self.child.kill();
+                    panic!("the demo did not finish: {:#?}", self.seen);
+                }
+                Err(_) => {}
+            }
+        }
+        let status = self.child.wait().unwrap();
+        assert!(status.success(), "demo failed: {:#?}", self.seen);
+        self.seen
+    }
+}
+
+/// `vehicle N: P control periods (O overruns), M messages logged to FILE` lines.
+fn periods(lines: &[String]) -> BTreeMap<u32, (u64, u64, PathBuf)> {
+    let mut out = BTreeMap::new();
+    for line in lines {
+        let Some(rest) = line.strip_prefix("vehicle ") else {
+            continue;
+        };
+        let Some((id, rest)) = rest.split_once(": ") else {
+            continue;
+        };
+        let Some((p, rest)) = rest.split_once(" control periods (") else {
+            continue;
+        };
+        let (o, rest) = rest.split_once(" overruns)").unwrap();
+        let file = rest.rsplit(" logged to ").next().unwrap();
+        out.insert(
+            id.parse().unwrap(),
+            (p.parse().unwrap(), o.parse().unwrap(), PathBuf::from(file)),
+        );
+    }
+    out
+}
+
+fn runtime() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap()
+}
+
+#[test]
+fn a_client_sees_the_fleet_with_the_logs_schemas_and_bytes() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut demo = Demo::start(dir.path(), &["--duration", "160"]);
+    let address = demo.live_address();
+    let rt = runtime();
+    let (client, frames) = rt.block_on(async {
+        let mut client = Client::connect(address).await;
+        let topics = ["/auv0/control", "/scene", "/auv0/status", "/auv0/location"];
+        assert!(
+            client.wait_for_topics(&topics, WITHIN).await,
+            "advertised: {:?}",
+            client.channels.keys().collect::<Vec<_>>()
+        );
+        client.subscribe("/auv0/control").await;
+        client.subscribe("/scene").await;
+        // Until the demo closes the connection, or enough of both.
+        let frames = client.collect(400, Duration::from_secs(30)).await;
+        (client, frames)
+    });
+    let lines = demo.finish();
+
+    let info = client.server_info.as_ref().expect("serverInfo");
+    assert_eq!(info["name"], "circum demo");
+    for v in 0..3 {
+        assert!(
+            client.channels.contains_key(&format!("/auv{v}/control")),
+            "auv{v}"
+        );
+    }
+    let control = &client.channels["/auv0/control"];
+    assert_eq!(control.schema_name, ControlState::SCHEMA_NAME);
+    assert_eq!(control.schema_encoding, "jsonschema");
+    assert_eq!(control.encoding, "json");
+    assert_eq!(control.schema, ControlState::schema_json().to_string());
+    assert_eq!(
+        client.channels["/scene"].schema_name,
+        SceneUpdate::SCHEMA_NAME
+    );
+    assert_eq!(
+        client.channels["/auv0/status"].schema_name,
+        VehicleStatus::SCHEMA_NAME
+    );
+    assert_eq!(
+        client.channels["/auv0/location"].schema_name,
+        LocationFix::SCHEMA_NAME
+    );
+    // Raw sentences are off unless asked for.
+    assert!(!client.channels.contains_key("/auv0/frontseat/rx"));
+    assert_eq!(SUBPROTOCOL, "foxglove.sdk.v1");
+
+    let controls: Vec<_> = frames
+        .iter()
+        .filter(|(t, _)| t == "/auv0/control")
+        .collect();
+    let scenes: Vec<_> = frames.iter().filter(|(t, _)| t == "/scene").collect();
+    assert!(
+        controls.len() >= 5,
+        "{} /auv0/control frames",
+        controls.len()
+    );
+    assert!(!scenes.is_empty());
+    let scene: SceneUpdate = serde_json::from_slice(&scenes.last().unwrap().1.payload).unwrap();
+    for v in 0..3 {
+        assert!(
+            scene
+                .entities
+                .iter()
+                .any(|e| e.id == format!("vehicle/{v}")),
+            "{v}"
+        );
+    }
+
+    // The same bytes as vehicle 0's log, at the same log times.
+    let runs = periods(&lines);
+    let (_, _, log) = &runs[&0];
+    let (_, messages, report) = read_all(log).unwrap();
+    assert!(report.is_clean(), "{report}");
+    let logged: BTreeMap<u64, &[u8]> = messages
+        .iter()
+        .filter(|m| &*m.topic == "/control")
+        .map(|m| (m.log_time, m.data.as_slice()))
+        .collect();
+    for (_, frame) in &controls {
+        let bytes = logged
+            .get(&frame.log_time_ns)
+            .unwrap_or_else(|| panic!("no logged /control at {} ns", frame.log_time_ns));
+        assert_eq!(*bytes, frame.payload.as_slice());
+    }
+}
+
+#[test]
+fn clients_that_stop_reading_do_not_cost_control_periods() {
+    const MISSION_S: &str = "240";
+    let dir = tempfile::tempdir().unwrap();
+    let alone = Demo::start(&dir.path().join("alone"), &["--duration", MISSION_S]).finish();
+
+    let mut demo = Demo::start(
+        &dir.path().join("stalled"),
+        &["--duration", MISSION_S, "--live-raw-sentences"],
+    );
+    let address = demo.live_address();
+    let rt = runtime();
+    // Three clients with a tiny receive window subscribe to everything, then never read again.
+    let stalled = rt.block_on(async {
+        let mut clients = Vec::new();
+        for _ in 0..3 {
+            let mut c = Client::connect_small_window(address, 4096).await;
+            assert!(
+                c.wait_for_topics(&["/auv0/control", "/auv0/frontseat/rx", "/scene"], WITHIN)
+                    .await
+            );
+            c.subscribe_all().await;
+            clients.push(c);
+        }
+        clients
+    });
+    let watched = demo.finish();
+    drop(stalled);
+
+    let (a, b) = (periods(&alone), periods(&watched));
+    assert_eq!(a.len(), 3, "{alone:#?}");
+    assert_eq!(b.len(), 3, "{watched:#?}");
+    for (id, (p_alone, o_alone, _)) in &a {
+        let (p_watched, o_watched, _) = &b[id];
+        // A period every 0.5 mission s either way; a lost period would show as a shortfall.
+        assert!(
+            *p_watched as f64 >= *p_alone as f64 * 0.97,
+            "vehicle {id}: {p_watched} periods with stalled clients, {p_alone} without"
+        );
+        assert!(
+            o_watched <= &(o_alone + 2),
+            "vehicle {id}: overruns {o_watched} vs {o_alone}"
+        );
+    }
+    assert!(
+        watched
+            .iter()
+            .any(|l| l.starts_with("live view: published")),
+        "{watched:#?}"
+    );
+}
