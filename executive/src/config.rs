@@ -120,6 +120,10 @@ pub struct FleetSettings {
     /// Multicast instead of unicast to every other vehicle's address.
     #[serde(default)]
     pub multicast: Option<MulticastConfig>,
+    /// Listen-only members (a shore station) that unicast reports go to as well; with
+    /// multicast they join the group instead.
+    #[serde(default)]
+    pub observers: Vec<SocketAddr>,
 }
 
 fn default_turn_rate_speed() -> TurnRateSpeed {
@@ -311,6 +315,7 @@ impl ExecutiveConfig {
                 .iter()
                 .filter(|v| v.id != id && !v.is_virtual)
                 .filter_map(|v| v.fleet_address)
+                .chain(settings.observers.iter().copied())
                 .collect()
         };
         Some(FleetConfig {

@@ -8,7 +8,8 @@
 //! id = 100                       # the station's sender id; not a vehicle's
 //! silent_after_s = 10.0          # mission seconds before a quiet vehicle is warned about
 //! [fleet]
-//! bind = "0.0.0.0:7400"          # default with multicast: the group's port on 0.0.0.0
+//! bind = "0.0.0.0:7400"          # default with multicast: the group's port on 0.0.0.0; unicast:
+//!                                # the mission's [executive.fleet] observers must list it
 //! [target_feed]                  # optional: the executives' [executive.target_feed]
 //! peers = ["10.0.0.2:7500"]      # each vehicle's target-feed address
 //! rate_hz = 0.2
@@ -286,6 +287,24 @@ mod tests {
         assert_eq!(
             station.fleet_link(&unicast),
             Err(StationConfigError::NoBind)
+        );
+    }
+
+    #[test]
+    fn unicast_vehicles_send_to_the_observers_too() {
+        let e: ExecutiveConfig = toml::from_str(
+            "[fleet]\nkey_env = \"FLEET\"\nobservers = [\"10.0.0.9:7400\"]\n\
+             [[vehicles]]\nid = 0\nfleet_address = \"10.0.0.1:7400\"\n\
+             [[vehicles]]\nid = 1\nfleet_address = \"10.0.0.2:7400\"\n",
+        )
+        .unwrap();
+        let peers = e.fleet_link(0).unwrap().peers;
+        assert_eq!(
+            peers,
+            vec![
+                "10.0.0.2:7400".parse().unwrap(),
+                "10.0.0.9:7400".parse().unwrap()
+            ]
         );
     }
 
