@@ -75,6 +75,7 @@ fn main() {
             config_text: LAB.to_string(),
             epoch: SystemTime::now(),
             start_mission: None,
+            live: None,
         };
         let run = tokio::spawn(async move {
             executive::run(&mission, &exec, options, std::future::pending()).await

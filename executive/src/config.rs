@@ -57,6 +57,9 @@ pub struct ExecutiveConfig {
     /// `max_age_s` is in mission seconds, and the station's sender id must not be the vehicle's.
     #[serde(default)]
     pub target_feed: Option<FleetConfig>,
+    /// The live view (Foxglove WebSocket); off unless set (a vehicle's radio link is thin).
+    #[serde(default)]
+    pub live: Option<live::LiveConfig>,
     /// Per-vehicle settings, by the mission's vehicle id.
     #[serde(default)]
     pub vehicles: Vec<ExecutiveVehicle>,
@@ -117,6 +120,10 @@ pub struct FleetSettings {
     /// Multicast instead of unicast to every other vehicle's address.
     #[serde(default)]
     pub multicast: Option<MulticastConfig>,
+    /// Listen-only members (a shore station) that unicast reports go to as well; with
+    /// multicast they join the group instead.
+    #[serde(default)]
+    pub observers: Vec<SocketAddr>,
 }
 
 fn default_turn_rate_speed() -> TurnRateSpeed {
@@ -202,6 +209,8 @@ pub enum ExecutiveConfigError {
         lon_deg: f64,
         alt_m: f64,
     },
+    #[error("executive.{0}")]
+    Live(String),
 }
 
 impl ExecutiveConfig {
@@ -264,6 +273,10 @@ impl ExecutiveConfig {
         self.actuator
             .validate()
             .map_err(|e| ExecutiveConfigError::Actuator(e.to_string()))?;
+        if let Some(l) = &self.live {
+            l.validate()
+                .map_err(|e| ExecutiveConfigError::Live(e.to_string()))?;
+        }
         if let Some(s) = &self.safety {
             s.validate()
                 .map_err(|e| ExecutiveConfigError::Safety(e.to_string()))?;
@@ -378,6 +391,7 @@ impl ExecutiveConfig {
                 .iter()
                 .filter(|v| v.id != id && !v.is_virtual)
                 .filter_map(|v| v.fleet_address)
+                .chain(settings.observers.iter().copied())
                 .collect()
         };
         Some(FleetConfig {

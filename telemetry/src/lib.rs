@@ -11,6 +11,7 @@
 //! - [`read`]: the streaming, truncation-tolerant reader and the merge of several logs by time.
 //! - `testing` (feature `test-support`): synthetic logs for tests and benches, here and downstream.
 
+pub mod live;
 pub mod lock;
 pub mod read;
 pub mod record;

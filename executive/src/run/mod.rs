@@ -42,6 +42,8 @@ pub struct RunOptions {
     pub epoch: SystemTime,
     /// Start this frontseat mission (`$OMSTART`, acknowledged) before taking the helm.
     pub start_mission: Option<OmStart>,
+    /// The live view to show this vehicle's records in (see [`crate::live_view`]); none: off.
+    pub live: Option<live::LiveTx>,
 }
 
 /// What a finished run did.
@@ -199,6 +201,7 @@ impl Setup {
             origin,
             clock: self.clock,
             run_id: telemetry::write::epoch_run_id(options.epoch),
+            live: options.live.clone().map(|tx| (tx, self.me)),
         })?;
         let (me, scale, dt, duration) = (self.me, self.scale, self.dt, self.duration);
         let message = format!(
