@@ -176,7 +176,7 @@ fn every_error_class_from_parse() {
 fn the_codec_resumes_after_every_error_class_and_counts_them() {
     let good = CircumFormat.format(&detection());
     let f = |body: &str| frame(body);
-    let overlong = format!("${}*00\r\n", "A".repeat(300));
+    let overlong = format!("${}*00\r\n", "A".repeat(600));
     let lines = [
         "garbage before\r\n".to_string(),
         "$CRDET,1,2,3".to_string(), // cut off by the next '$': partial

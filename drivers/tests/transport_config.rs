@@ -47,7 +47,7 @@ fn frontseat_config_from_toml_with_defaults() {
     .unwrap();
     assert_eq!(c.link.no_data_timeout_s, 5.0);
     assert_eq!(c.link.poll_period_s, 1.0);
-    assert_eq!(c.max_line, 256);
+    assert_eq!(c.max_line, 512, "the longest real $OSI fits");
     assert_eq!(c.silence_reconnect_s, Some(30.0));
     // backoff doubles from 0.5 s to the 10 s cap
     let delays: Vec<f64> = (0..7).map(|a| c.backoff_s(a)).collect();

@@ -51,19 +51,20 @@ pub enum LabError {
     Live(String),
 }
 
-/// Late or missed periods a run may have before its statistics are refused: 5 %. A clean lab
-/// run has none (the simulator answers every poll); a frontseat fault that drops an answer now
-/// and then makes a few fallbacks; more than 1 in 20 means the machine could not keep the time
-/// scale (or the link kept failing), and the gains, tuned per period, were not what ran.
-pub const MAX_LATE_FRACTION: f64 = 0.05;
+/// Missed periods a run may have before its statistics are refused: 5 %. A clean lab run misses
+/// none; a loaded machine misses well under 1 % (2-5 of about 735 periods per vehicle at 50x with
+/// the whole test suite running) while starting 9-18 % of them more than a quarter period late,
+/// so late periods are reported, not refused. A run that could not keep its time scale misses
+/// most (479 of 488 at 1000x).
+pub const MAX_MISSED_FRACTION: f64 = 0.05;
 
-/// Late and missed periods as a fraction of the nominal schedule's.
-pub fn late_fraction(report: &RunReport) -> f64 {
+/// Missed periods as a fraction of the nominal schedule's.
+pub fn missed_fraction(report: &RunReport) -> f64 {
     let scheduled = report.periods + report.missed;
     if scheduled == 0 {
         return 0.0;
     }
-    (report.overruns + report.missed) as f64 / scheduled as f64
+    report.missed as f64 / scheduled as f64
 }
 
 fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> LabError {
@@ -256,21 +257,21 @@ pub struct Outcome {
 }
 
 impl Outcome {
-    /// Refuses a run in which a vehicle fell behind more than [`MAX_LATE_FRACTION`] of its
+    /// Refuses a run in which a vehicle missed more than [`MAX_MISSED_FRACTION`] of its
     /// periods, naming each such vehicle with its numbers.
     pub fn check_pace(&self) -> Result<(), LabError> {
         let behind: Vec<String> = self
             .reports
             .iter()
-            .filter(|(_, r)| late_fraction(r) > MAX_LATE_FRACTION)
+            .filter(|(_, r)| missed_fraction(r) > MAX_MISSED_FRACTION)
             .map(|(id, r)| {
                 format!(
-                    "vehicle {id} fell behind: {} of {} periods ran late (> 1/4 period) and {} never ran: {:.1} % > {:.0} %; lower --time-scale",
-                    r.overruns,
-                    r.periods,
+                    "vehicle {id} fell behind: {} periods never ran ({:.1} % > {:.0} %; {} of {} that ran started late); lower --time-scale",
                     r.missed,
-                    100.0 * late_fraction(r),
-                    100.0 * MAX_LATE_FRACTION
+                    100.0 * missed_fraction(r),
+                    100.0 * MAX_MISSED_FRACTION,
+                    r.overruns,
+                    r.periods
                 )
             })
             .collect();

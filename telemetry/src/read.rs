@@ -8,8 +8,7 @@
 //! never as a failure. A file that is not MCAP, or not one of ours (header profile `circum`), is a
 //! [`ReadError`].
 
-use std::cmp::Reverse;
-use std::collections::{BTreeMap, BinaryHeap, HashMap, VecDeque};
+use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::fmt;
 use std::fs::File;
 use std::io::{BufReader, Read};
@@ -22,6 +21,12 @@ use crate::write::{keys, GeoOrigin, CONFIG_ATTACHMENT, METADATA_NAME, PROFILE};
 use mcap::records::{op, Record as McapRecord};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use serde::de::DeserializeOwned;
+
+mod chunk;
+mod merge;
+
+use chunk::{attachment_well_formed, chunk_at, decode_chunk, record_at};
+pub use merge::MergedReader;
 
 /// Largest record (a chunk, compressed or not) the reader will hold in memory.
 pub const RECORD_LENGTH_LIMIT: usize = 256 * 1024 * 1024;
@@ -665,88 +670,6 @@ impl<R: Read> Iterator for LogReader<R> {
     }
 }
 
-/// The records of one chunk record (its body `data`), all or none.
-///
-/// The mcap crate's `ChunkReader` trusts the lengths inside a chunk (a corrupt one can ask for
-/// exabytes), so the chunk goes through a linear reader of its own, which checks the CRC of the
-/// whole decompressed chunk before yielding anything and bounds every length.
-/// The body length of a whole record of `opcode` at `at`; none if there is none.
-fn record_at(bytes: &[u8], at: usize, opcode: u8) -> Option<usize> {
-    if *bytes.get(at)? != opcode {
-        return None;
-    }
-    let len = u64::from_le_bytes(bytes.get(at + 1..at + 9)?.try_into().ok()?);
-    let len = usize::try_from(len).ok()?;
-    let end = (at + RECORD_PREFIX as usize).checked_add(len)?;
-    (end <= bytes.len()).then_some(len)
-}
-
-/// The body length of a plausible chunk record at `at` (opcode, length in the file, a nonzero
-/// CRC to check against, a known compression); none if there is none.
-fn chunk_at(bytes: &[u8], at: usize) -> Option<usize> {
-    if bytes[at] != op::CHUNK {
-        return None;
-    }
-    let len = u64::from_le_bytes(bytes.get(at + 1..at + 9)?.try_into().ok()?);
-    let body_at = at + RECORD_PREFIX as usize;
-    let len = usize::try_from(len).ok()?;
-    let body = bytes.get(body_at..body_at.checked_add(len)?)?;
-    // start time, end time, uncompressed size, uncompressed crc, compression.
-    let crc = u32::from_le_bytes(body.get(24..28)?.try_into().ok()?);
-    let name_len = u32::from_le_bytes(body.get(28..32)?.try_into().ok()?) as usize;
-    let name = body.get(32..32 + name_len.min(16))?;
-    let known = matches!(name, b"" | b"zstd" | b"lz4");
-    (crc != 0 && known && name_len <= 16).then_some(len)
-}
-
-fn decode_chunk(data: &[u8]) -> Result<Vec<McapRecord<'static>>, mcap::McapError> {
-    let options = LinearReaderOptions::default()
-        .with_skip_start_magic(true)
-        .with_skip_end_magic(true)
-        .with_prevalidate_chunk_crcs(true)
-        .with_record_length_limit(RECORD_LENGTH_LIMIT);
-    let mut reader = LinearReader::new_with_options(options);
-    let mut prefix = [0u8; RECORD_PREFIX as usize];
-    prefix[0] = op::CHUNK;
-    prefix[1..].copy_from_slice(&(data.len() as u64).to_le_bytes());
-    let mut src = (&prefix[..]).chain(data);
-    let mut records = Vec::new();
-    while let Some(event) = reader.next_event() {
-        match event? {
-            LinearReadEvent::ReadRequest(need) => {
-                let n = src.read(reader.insert(need.clamp(1, READ_SIZE)))?;
-                reader.notify_read(n);
-            }
-            LinearReadEvent::Record { opcode, data } => {
-                records.push(mcap::parse_record(opcode, data)?.into_owned());
-            }
-        }
-    }
-    Ok(records)
-}
-
-/// The mcap crate slices an attachment's body assuming its lengths are consistent; check first.
-fn attachment_well_formed(body: &[u8]) -> bool {
-    let u32_at = |at: usize| -> Option<usize> {
-        Some(u32::from_le_bytes(body.get(at..at + 4)?.try_into().ok()?) as usize)
-    };
-    let u64_at = |at: usize| -> Option<u64> {
-        Some(u64::from_le_bytes(body.get(at..at + 8)?.try_into().ok()?))
-    };
-    let check = || -> Option<bool> {
-        // log_time, create_time, name, media_type, data length, data, crc.
-        let name_end = 20usize.checked_add(u32_at(16)?)?;
-        let media_end = name_end.checked_add(4)?.checked_add(u32_at(name_end)?)?;
-        let data_len = u64_at(media_end)?;
-        let need = (media_end as u64)
-            .checked_add(8)?
-            .checked_add(data_len)?
-            .checked_add(4)?;
-        Some(need <= body.len() as u64)
-    };
-    check().unwrap_or(false)
-}
-
 /// Read a whole log into memory (for tests and small files): info, messages, report.
 pub fn read_all(
     path: impl AsRef<Path>,
@@ -757,73 +680,4 @@ pub fn read_all(
         messages.push(m);
     }
     Ok((reader.info.clone(), messages, reader.report.clone()))
-}
-
-/// Several logs (one per vehicle, or the parts of a run) merged by log time: a k-way merge
-/// holding one message per log. Ties go to the log given first.
-pub struct MergedReader<R> {
-    readers: Vec<LogReader<R>>,
-    heads: Vec<Option<LogMessage>>,
-    heap: BinaryHeap<Reverse<(u64, usize)>>,
-}
-
-impl MergedReader<BufReader<File>> {
-    /// Open every path (all must be circum logs).
-    pub fn open<P: AsRef<Path>>(paths: &[P]) -> Result<Self, ReadError> {
-        let readers = paths
-            .iter()
-            .map(LogReader::open)
-            .collect::<Result<Vec<_>, _>>()?;
-        MergedReader::new(readers)
-    }
-}
-
-impl<R: Read> MergedReader<R> {
-    pub fn new(readers: Vec<LogReader<R>>) -> Result<Self, ReadError> {
-        let mut merged = MergedReader {
-            heads: (0..readers.len()).map(|_| None).collect(),
-            readers,
-            heap: BinaryHeap::new(),
-        };
-        for i in 0..merged.readers.len() {
-            merged.refill(i)?;
-        }
-        Ok(merged)
-    }
-
-    fn refill(&mut self, i: usize) -> Result<(), ReadError> {
-        if let Some(m) = self.readers[i].next_message()? {
-            self.heap.push(Reverse((m.log_time, i)));
-            self.heads[i] = Some(m);
-        }
-        Ok(())
-    }
-
-    /// The next message of all logs by log time, with the index of the log it came from.
-    pub fn next_message(&mut self) -> Result<Option<(usize, LogMessage)>, ReadError> {
-        let Some(Reverse((_, i))) = self.heap.pop() else {
-            return Ok(None);
-        };
-        let m = self.heads[i].take();
-        self.refill(i)?;
-        Ok(m.map(|m| (i, m)))
-    }
-
-    /// The logs, in the order given (for their info and reports).
-    pub fn readers(&self) -> &[LogReader<R>] {
-        &self.readers
-    }
-
-    /// Bytes read from all logs.
-    pub fn bytes_read(&self) -> u64 {
-        self.readers.iter().map(|r| r.bytes_read()).sum()
-    }
-}
-
-impl<R: Read> Iterator for MergedReader<R> {
-    type Item = Result<(usize, LogMessage), ReadError>;
-
-    fn next(&mut self) -> Option<Self::Item> {
-        self.next_message().transpose()
-    }
 }

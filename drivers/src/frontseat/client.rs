@@ -10,7 +10,8 @@ use tokio::sync::mpsc;
 use tokio::time::Instant;
 
 use super::config::FrontseatConfig;
-use super::link::{FrontseatLink, HelmCommand, LinkEvent};
+use super::link::{FrontseatLink, LinkEvent};
+use super::settings::HelmCommand;
 use crate::sentence::{Ack, Compass, Gprmc, OmStart, Opi, Osi, Sentence, SentenceError};
 use crate::transport::FramedTransport;
 

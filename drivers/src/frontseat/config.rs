@@ -1,6 +1,6 @@
 //! Settings of the async frontseat task: transport, link, timeouts and reconnect backoff.
 
-use super::link::LinkConfig;
+use super::settings::LinkConfig;
 use crate::codec::DEFAULT_MAX_LINE;
 use crate::sentence::ChecksumPolicy;
 use crate::transport::TransportConfig;

@@ -28,12 +28,11 @@
 mod client;
 mod config;
 mod link;
+mod settings;
 
 pub use client::{
     run, Direction, EventSink, FrontseatClient, FrontseatCommand, FrontseatEvent, TaskEnded,
 };
 pub use config::{FrontseatConfig, FrontseatConfigError};
-pub use link::{
-    Condition, Course, FrontseatLink, HelmCommand, LinkConfig, LinkEvent, LinkState, MissionEvent,
-    ModePolicy,
-};
+pub use link::{Condition, FrontseatLink, LinkEvent, LinkState, MissionEvent};
+pub use settings::{Course, HelmCommand, LinkConfig, ModePolicy};
