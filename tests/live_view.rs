@@ -106,7 +106,8 @@ fn periods(lines: &[String]) -> BTreeMap<u32, (u64, u64, PathBuf)> {
         let Some((p, rest)) = rest.split_once(" control periods (") else {
             continue;
         };
-        let (o, rest) = rest.split_once(" overruns)").unwrap();
+        let (o, rest) = rest.split_once(" late, ").unwrap();
+        let (_missed, rest) = rest.split_once(" missed)").unwrap();
         let file = rest.rsplit(" logged to ").next().unwrap();
         out.insert(
             id.parse().unwrap(),

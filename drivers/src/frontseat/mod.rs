@@ -18,7 +18,7 @@
 //! client.hold(HelmCommand::Primitive(omp)).await.unwrap();
 //! while let Some(event) = client.next_event().await {
 //!     if let FrontseatEvent::Osi { t, osi } = event {
-//!         println!("{t}: mode {:?} at {} {}", osi.mode, osi.lat_deg, osi.lon_deg);
+//!         println!("{t}: mode {:?} at {:?} {:?}", osi.mode, osi.lat_deg, osi.lon_deg);
 //!     }
 //! }
 //! client.shutdown().await;
