@@ -86,26 +86,9 @@ fn mode_of(mode: UvcMode) -> Mode {
     }
 }
 
-/// NMEA time and date of a simulation time (s from 2026-01-01 00:00 UTC; the date is nominal).
+/// NMEA time and date of a simulation time: the one conversion, shared with the receiver.
 fn nmea_time(t: f64) -> (NmeaTime, NmeaDate) {
-    let t = t.max(0.0);
-    let day_s = t.rem_euclid(86_400.0);
-    let days = (t / 86_400.0).floor() as u64;
-    let hour = (day_s / 3600.0).floor();
-    let minute = ((day_s - hour * 3600.0) / 60.0).floor();
-    let second = day_s - hour * 3600.0 - minute * 60.0;
-    let time = NmeaTime {
-        hour: hour as u8,
-        minute: minute as u8,
-        second: (second * 100.0).floor() / 100.0,
-    };
-    // Day of a 28-day nominal month is enough for a simulated date.
-    let date = NmeaDate {
-        day: (days % 28 + 1) as u8,
-        month: 1,
-        year: 26,
-    };
-    (time, date)
+    super::acoustic::sim_utc(t)
 }
 
 /// The sentence a reply goes out as.
