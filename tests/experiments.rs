@@ -569,6 +569,10 @@ fn table3_moving() {
 
 /// Fig. 5: settled before the jump from this mission time (s); they circle from about 60 s.
 const FIG5_SETTLED_FROM: f64 = 150.0;
+/// Fig. 5: the "before" windows end this long before the jump (s): a sample is stamped with its
+/// fix's time, which trails the controller's clock by the GPS delay plus up to a period of lateness,
+/// so on a loaded 2-core CI machine a post-jump |e| of 2.16 rad was stamped before the jump.
+const FIG5_JUMP_GUARD_S: f64 = 5.0;
 /// Fig. 5: how long after the jump the circles and the phase have settled again (s).
 const FIG5_RESETTLE_S: f64 = 150.0;
 
@@ -579,6 +583,7 @@ fn fig5_two_vehicles() {
     let jumps = &ex.mission.targets[0].jumps;
     assert_eq!(jumps.len(), 1, "one jump");
     let jump = jumps[0].t;
+    let before_jump = jump - FIG5_JUMP_GUARD_S;
     // Each at its own radius, before the jump and after it: the other's radius is 2 m away.
     let circle = Settled {
         mean: (-0.5, 0.8), // -0.00 to 0.16 m (to 0.45 loaded)
@@ -592,7 +597,7 @@ fn fig5_two_vehicles() {
             "vehicle {} circled only at {reached} s",
             v.id
         );
-        assert_on_circle(&ex, v, FIG5_SETTLED_FROM, jump, &circle);
+        assert_on_circle(&ex, v, FIG5_SETTLED_FROM, before_jump, &circle);
         assert_on_circle(&ex, v, jump + FIG5_RESETTLE_S, f64::INFINITY, &circle);
     }
 
@@ -608,7 +613,7 @@ fn fig5_two_vehicles() {
         .stats
         .samples
         .iter()
-        .filter(|s| (FIG5_SETTLED_FROM..jump).contains(&s.t))
+        .filter(|s| (FIG5_SETTLED_FROM..before_jump).contains(&s.t))
         .filter_map(|s| s.gamma)
         .collect();
     let gamma_before = mean_sd(&gamma_before).0;
@@ -617,7 +622,7 @@ fn fig5_two_vehicles() {
         (gamma_before - PI).abs() < 0.2,
         "gamma {gamma_before} before the jump"
     );
-    let e_before = max_abs(&phase_errors(f, FIG5_SETTLED_FROM, jump));
+    let e_before = max_abs(&phase_errors(f, FIG5_SETTLED_FROM, before_jump));
     let e_jump = max_abs(&phase_errors(f, jump, jump + 60.0));
     let e_end = max_abs(&phase_errors(f, jump + FIG5_RESETTLE_S, f64::INFINITY));
     eprintln!(
