@@ -616,11 +616,11 @@ fn silent_peer_is_dropped_and_taken_back() {
     // Silence vehicle 1's executive from mission time 150 s for 30 s.
     let at = |mission_s: f64| epoch + mission_s / SCALE;
     std::thread::sleep(Duration::from_secs_f64((at(150.0) - unix_now()).max(0.0)));
-    let stopped = (unix_now() - epoch) * SCALE;
+    let stopped = lab_utc(epoch, SCALE);
     signal(runs[1].pid(), "STOP");
     std::thread::sleep(Duration::from_secs_f64(30.0 / SCALE));
     signal(runs[1].pid(), "CONT");
-    let continued = (unix_now() - epoch) * SCALE;
+    let continued = lab_utc(epoch, SCALE);
     for run in &mut runs {
         let status = run.wait_for(Duration::from_secs_f64(wall + 20.0));
         assert!(status.success(), "circum run failed: {status:?}");

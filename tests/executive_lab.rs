@@ -139,7 +139,7 @@ fn sigkill_loses_at_most_a_second_and_sigterm_closes_the_log() {
         let epoch = unix_now();
         let mut run = spawn_run(&path, 0, scale, 600.0, &logs, epoch, &[]);
         std::thread::sleep(Duration::from_secs(4));
-        let killed_at = (unix_now() - epoch) * scale;
+        let killed_at = lab_utc(epoch, scale);
         let status = std::process::Command::new("kill")
             .args([format!("-{signal}"), run.pid().to_string()])
             .status()

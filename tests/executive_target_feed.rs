@@ -58,8 +58,10 @@ fn sleep_until_mission(epoch: f64, t: f64) {
     std::thread::sleep(Duration::from_secs_f64(wait));
 }
 
+/// The executive's UTC now: the lab's simulated clock that reads `epoch` at `epoch` (its
+/// `--epoch-unix`) and runs at the time scale.
 fn mission_now(epoch: f64) -> f64 {
-    (unix_now() - epoch) * SCALE
+    epoch + (unix_now() - epoch) * SCALE
 }
 
 /// What the shore station sent and when (mission time it stamped).

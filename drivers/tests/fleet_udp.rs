@@ -39,6 +39,7 @@ fn config(bind: SocketAddr, peers: Vec<SocketAddr>) -> FleetConfig {
         key_file: None,
         key_env: Some("CIRCUM_FLEET_KEY".into()),
         max_age_s: 5.0,
+        clock_skew_s: None,
     }
 }
 

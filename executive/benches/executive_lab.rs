@@ -73,7 +73,10 @@ fn main() {
             duration: Some(mission_s),
             log_dir: Some(dir.path().to_path_buf()),
             config_text: LAB.to_string(),
-            epoch: SystemTime::now(),
+            clock: std::sync::Arc::new(executive::core::ScaledUtc::new(
+                executive::core::clock::unix_s(SystemTime::now()),
+                scale,
+            )),
         };
         let run = tokio::spawn(async move {
             executive::run(&mission, &exec, options, std::future::pending()).await

@@ -53,8 +53,9 @@ pub struct ExecutiveConfig {
     pub fleet: Option<FleetSettings>,
     /// A shore station's feed of target sets: the first accepted set replaces the configured
     /// targets for good, each later one the last (a silent station leaves its last set). Its
-    /// datagrams carry mission time (the executive's `--epoch-unix` clock times the time scale),
-    /// `max_age_s` is in mission seconds, and the station's sender id must not be the vehicle's.
+    /// datagrams and sets are stamped in UTC (Unix seconds; in the lab the simulated UTC of
+    /// `--epoch-unix`), `max_age_s` and `clock_skew_s` are UTC seconds, and the station's sender
+    /// id must not be the vehicle's.
     #[serde(default)]
     pub target_feed: Option<FleetConfig>,
     /// Per-vehicle settings, by the mission's vehicle id.
@@ -114,6 +115,10 @@ pub struct FleetSettings {
     /// Datagrams older than this are dropped as late (s).
     #[serde(default = "default_max_age")]
     pub max_age_s: f64,
+    /// How far two vehicles' UTC clocks may differ (s): a report is late past `max_age_s +
+    /// clock_skew_s` and refused from the future past `clock_skew_s`.
+    #[serde(default = "default_clock_skew")]
+    pub clock_skew_s: f64,
     /// Multicast instead of unicast to every other vehicle's address.
     #[serde(default)]
     pub multicast: Option<MulticastConfig>,
@@ -121,6 +126,12 @@ pub struct FleetSettings {
 
 fn default_turn_rate_speed() -> TurnRateSpeed {
     TurnRateSpeed::Estimated
+}
+
+/// Chrony or a GPS-disciplined clock keeps vehicles within milliseconds; half a second
+/// covers a clock not yet locked.
+fn default_clock_skew() -> f64 {
+    0.5
 }
 
 fn default_rate() -> f64 {
@@ -312,6 +323,7 @@ impl ExecutiveConfig {
             key_file: settings.key_file.clone(),
             key_env: settings.key_env.clone(),
             max_age_s: settings.max_age_s,
+            clock_skew_s: Some(settings.clock_skew_s),
         })
     }
 }

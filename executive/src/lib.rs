@@ -11,4 +11,4 @@ pub use self::core::{
     ExecutiveCore, FeedTargets, FleetReport, HelmAction, HelmState, Period, PeriodScheduler,
     Trigger,
 };
-pub use self::run::{run, MissionClock, RunError, RunOptions, RunReport};
+pub use self::run::{run, RunError, RunOptions, RunReport, TokioClock};

@@ -308,8 +308,12 @@ pub async fn run_fleet(
         },
     )
     .await?;
-    // The simulator's time 0 is now; the executives' mission time starts with it.
-    let epoch = SystemTime::now();
+    // The simulator's time 0 is now; the executives share one simulated UTC clock that reads
+    // the real UTC now and runs at the time scale from here.
+    let clock: Arc<dyn executive::core::Clock> = Arc::new(executive::core::ScaledUtc::new(
+        executive::core::clock::unix_s(SystemTime::now()),
+        time_scale,
+    ));
     let endpoints = server.endpoints().to_vec();
     let frontseats: Vec<SocketAddr> = endpoints.iter().map(|e| e.tcp).collect();
     let fleet = free_udp_addresses(ids.len())?;
@@ -328,7 +332,7 @@ pub async fn run_fleet(
             duration: Some(duration),
             log_dir: Some(out.to_path_buf()),
             config_text: config_text.clone(),
-            epoch,
+            clock: Arc::clone(&clock),
         };
         let mut stop = stop_rx.clone();
         tasks.spawn(async move {

@@ -1,11 +1,14 @@
 //! `circum run`: the mission executive of one vehicle (backseat computer).
 
 use std::path::PathBuf;
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::sync::Arc;
+use std::time::SystemTime;
 
 use anyhow::Context;
 
 use super::flags;
+use executive::core::clock::unix_s;
+use executive::core::{Clock, ScaledUtc, SystemUtc};
 use executive::{ExecutiveConfig, RunOptions};
 use mission::config::MissionConfig;
 
@@ -26,8 +29,9 @@ pub struct Args {
     /// Write logs here instead of the config's directory.
     #[arg(long)]
     log_dir: Option<PathBuf>,
-    /// Mission time zero as Unix seconds; executives exchanging reports at a time scale share it
-    /// (default: now).
+    /// The lab's simulated UTC clock: it reads this instant (Unix seconds) at this wall instant
+    /// and runs at --time-scale from there. The simulator and every executive of a lab run share
+    /// it. Default: the system's UTC at time scale 1; at another scale, a clock starting now.
     #[arg(long, allow_negative_numbers = true)]
     epoch_unix: Option<f64>,
 }
@@ -45,11 +49,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 args.config.display()
             )
         })?;
-    let epoch = match args.epoch_unix {
-        Some(s) => UNIX_EPOCH + Duration::from_secs_f64(flags::epoch_unix("--epoch-unix", s)?),
-        None => SystemTime::now(),
-    };
     flags::time_scale("--time-scale", args.time_scale)?;
+    let clock: Arc<dyn Clock> = match args.epoch_unix {
+        Some(s) => Arc::new(ScaledUtc::new(
+            flags::epoch_unix("--epoch-unix", s)?,
+            args.time_scale,
+        )),
+        None if args.time_scale == 1.0 => Arc::new(SystemUtc),
+        None => Arc::new(ScaledUtc::new(unix_s(SystemTime::now()), args.time_scale)),
+    };
     if let Some(d) = args.duration {
         flags::duration("--duration", d)?;
     }
@@ -59,7 +67,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         duration: args.duration,
         log_dir: args.log_dir,
         config_text: text,
-        epoch,
+        clock,
     };
     let runtime = tokio::runtime::Runtime::new().context("cannot start the tokio runtime")?;
     let report = runtime.block_on(executive::run(

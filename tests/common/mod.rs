@@ -158,6 +158,12 @@ pub fn unix_now() -> f64 {
         .as_secs_f64()
 }
 
+/// The lab's simulated UTC now, as `circum run --epoch-unix epoch --time-scale scale` reads it
+/// (the time of its log records).
+pub fn lab_utc(epoch: f64, scale: f64) -> f64 {
+    epoch + (unix_now() - epoch) * scale
+}
+
 /// One row of the simulator's ground truth.
 #[derive(Debug, Clone, Copy)]
 pub struct TruthRow {

@@ -41,6 +41,11 @@ pub struct FleetConfig {
     /// Datagrams older than this (receiver's clock minus sender's timestamp), or this far in the
     /// future, are dropped.
     pub max_age_s: f64,
+    /// How far the sender's and the receiver's UTC clocks may differ (s). Set, a datagram is
+    /// late past `max_age_s + clock_skew_s` and from the future past `clock_skew_s`; unset,
+    /// `max_age_s` bounds both.
+    #[serde(default)]
+    pub clock_skew_s: Option<f64>,
 }
 
 /// IPv4 multicast: send to `group`, join it on `interface`.
@@ -82,6 +87,8 @@ pub enum FleetConfigError {
     Rate(f64),
     #[error("`max_age_s` = {0} must be finite and > 0")]
     MaxAge(f64),
+    #[error("`clock_skew_s` = {0} must be finite and >= 0")]
+    ClockSkew(f64),
     #[error("`key_file` and `key_env` are both set; choose one")]
     BothKeySources,
     #[error("neither `key_file` nor `key_env` is set; the key never goes in the config itself")]
@@ -124,6 +131,9 @@ impl FleetConfig {
         }
         if !(self.max_age_s.is_finite() && self.max_age_s > 0.0) {
             return Err(FleetConfigError::MaxAge(self.max_age_s));
+        }
+        if let Some(skew) = self.clock_skew_s.filter(|s| !(s.is_finite() && *s >= 0.0)) {
+            return Err(FleetConfigError::ClockSkew(skew));
         }
         self.key_source().map(|_| ())
     }

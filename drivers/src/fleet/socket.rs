@@ -73,7 +73,8 @@ impl FleetLink {
             socket: Arc::new(socket),
             destinations: config.destinations(),
             sender: Sender::new(own_id, epoch, key),
-            receiver: Receiver::new(own_id, key, config.max_age_s),
+            receiver: Receiver::new(own_id, key, config.max_age_s)
+                .with_clock_skew(config.clock_skew_s),
         })
     }
 

@@ -279,6 +279,8 @@ impl RxCounters {
 pub struct Receiver {
     own_id: u32,
     max_age_s: f64,
+    /// Allowed clock difference; none: `max_age_s` bounds the lead too.
+    clock_skew_s: Option<f64>,
     keyed: Keyed,
     /// Last accepted (epoch, seq) per sender.
     last: HashMap<u32, (u64, u64)>,
@@ -291,10 +293,18 @@ impl Receiver {
         Self {
             own_id,
             max_age_s,
+            clock_skew_s: None,
             keyed: Keyed::new(key),
             last: HashMap::new(),
             counters: RxCounters::default(),
         }
+    }
+
+    /// Allows the sender's clock to differ from ours by `skew_s`: late past `max_age_s +
+    /// skew_s`, from the future past `skew_s`.
+    pub fn with_clock_skew(mut self, skew_s: Option<f64>) -> Self {
+        self.clock_skew_s = skew_s;
+        self
     }
 
     pub fn counters(&self) -> RxCounters {
@@ -363,18 +373,22 @@ impl Receiver {
             return Err(Dropped::BadTimestamp { sender, sent_at });
         }
         let age_s = now - sent_at;
-        if age_s > self.max_age_s {
+        let (late_after, ahead_limit) = match self.clock_skew_s {
+            Some(skew) => (self.max_age_s + skew, skew),
+            None => (self.max_age_s, self.max_age_s),
+        };
+        if age_s > late_after {
             return Err(Dropped::Late {
                 sender,
                 age_s,
-                max_age_s: self.max_age_s,
+                max_age_s: late_after,
             });
         }
-        if -age_s > self.max_age_s {
+        if -age_s > ahead_limit {
             return Err(Dropped::Future {
                 sender,
                 ahead_s: -age_s,
-                max_age_s: self.max_age_s,
+                max_age_s: ahead_limit,
             });
         }
         if let Some(&(last_epoch, last_seq)) = self.last.get(&sender) {

@@ -1,9 +1,10 @@
 //! The executive's pure core: frontseat data, peer reports and target sets in; helm commands,
-//! fleet reports and log records out. No tokio, no clock: `now` is mission seconds, given.
+//! fleet reports and log records out. No tokio, no clock: `now` is UTC (Unix seconds, see [`clock`]), given.
 //!
 //! A control period is a pipeline of named stages ([`ExecutiveCore::period`]); each stage owns
 //! its slice of the state and lives in the submodule of its group.
 
+pub mod clock;
 mod frontseat;
 mod helm;
 mod names;
@@ -33,6 +34,7 @@ use self::report::{ReportCadence, ReportInput};
 use self::targets::TargetTrack;
 use self::verdict::SafetyView;
 
+pub use self::clock::{Clock, ManualClock, ScaledUtc, SystemUtc};
 pub use self::helm::HelmState;
 pub use self::names::{link_state_name, mode_name, safety_error_name};
 pub use self::report::peer_record;

@@ -7,8 +7,11 @@ use drivers::fleet::{
 use tokio::sync::mpsc;
 use tokio::task::JoinHandle;
 
-use super::{MissionClock, RunError};
+use std::sync::Arc;
+
+use super::{wall, RunError};
 use crate::config::ExecutiveConfig;
+use crate::core::Clock;
 use crate::core::{FeedTargets, FleetReport};
 use telemetry::{LinkCounters, Telemetry};
 
@@ -31,7 +34,8 @@ impl Links {
     pub(super) async fn start(
         exec: &ExecutiveConfig,
         me: u32,
-        clock: MissionClock,
+        clock: Arc<dyn Clock>,
+        scale: f64,
     ) -> Result<Links, RunError> {
         let (peer_tx, peers) = mpsc::channel::<FleetReport>(1024);
         let (feed_tx, feed) = mpsc::channel::<FeedTargets>(16);
@@ -41,12 +45,19 @@ impl Links {
         if let Some(fc) = exec.fleet_link(me) {
             let (tx, rx) = bind_fleet::<FleetReport>(&fc, me).await?;
             fleet_tx = Some(tx);
-            let forward = forward_accepted(rx, clock, peer_tx, counters_tx.clone(), "fleet");
+            let forward = forward_accepted(
+                rx,
+                clock.clone(),
+                scale,
+                peer_tx,
+                counters_tx.clone(),
+                "fleet",
+            );
             receivers.push(tokio::spawn(forward));
         }
         if let Some(fc) = &exec.target_feed {
             let (_tx, rx) = bind_fleet::<FeedTargets>(fc, me).await?;
-            let forward = forward_accepted(rx, clock, feed_tx, counters_tx, "targets");
+            let forward = forward_accepted(rx, clock, scale, feed_tx, counters_tx, "targets");
             receivers.push(tokio::spawn(forward));
         }
         Ok(Links {
@@ -136,7 +147,8 @@ fn accepted<T>(received: Received<T>, link: &str) -> Option<T> {
 /// after the last accepted one).
 pub(super) async fn forward_accepted<T: serde::de::DeserializeOwned>(
     mut rx: FleetRx<T>,
-    clock: MissionClock,
+    clock: Arc<dyn Clock>,
+    scale: f64,
     out: mpsc::Sender<T>,
     counters: mpsc::Sender<Telemetry>,
     link: &'static str,
@@ -146,7 +158,7 @@ pub(super) async fn forward_accepted<T: serde::de::DeserializeOwned>(
         let received = match throttle.wait_s(&rx.counters(), clock.now()) {
             // A change is held back: wait for a datagram only until it is due (recv is
             // cancel-safe: a datagram is judged only once it has been read).
-            Some(wait_s) => tokio::time::timeout(clock.wall(wait_s), rx.recv_one(|| clock.now()))
+            Some(wait_s) => tokio::time::timeout(wall(wait_s, scale), rx.recv_one(|| clock.now()))
                 .await
                 .ok(),
             None => Some(rx.recv_one(|| clock.now()).await),
@@ -169,7 +181,7 @@ pub(super) async fn forward_accepted<T: serde::de::DeserializeOwned>(
 mod tests {
     use super::*;
     use drivers::fleet::{FleetKey, Sender};
-    use std::time::{Duration, SystemTime};
+    use std::time::Duration;
 
     const KEY: &[u8] = b"run-test-key-0123456789abcdef0123456789";
 
@@ -210,7 +222,7 @@ mod tests {
         address: std::net::SocketAddr,
         out_rx: mpsc::Receiver<FeedTargets>,
         counters_rx: mpsc::Receiver<Telemetry>,
-        clock: MissionClock,
+        clock: Arc<dyn Clock>,
         task: tokio::task::JoinHandle<()>,
     }
 
@@ -224,8 +236,9 @@ mod tests {
         let (_tx, rx) = link.split::<FeedTargets>();
         let (out_tx, out_rx) = mpsc::channel(4);
         let (counters_tx, counters_rx) = mpsc::channel(64);
-        let clock = MissionClock::new(SystemTime::now(), 10.0);
-        let task = tokio::spawn(forward_accepted(rx, clock, out_tx, counters_tx, "targets"));
+        let clock: Arc<dyn Clock> = Arc::new(crate::run::TokioClock::starting_at(1.8e9, 10.0));
+        let forward = forward_accepted(rx, clock.clone(), 10.0, out_tx, counters_tx, "targets");
+        let task = tokio::spawn(forward);
         Forwarder {
             address,
             out_rx,

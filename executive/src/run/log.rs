@@ -1,13 +1,15 @@
 //! The log task of a run: it writes records as they come, holding them until the ENU origin is
 //! known (a first-fix origin), and the handle the shell sends them through.
 
-use std::time::{Duration, SystemTime};
+use std::sync::Arc;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use tokio::sync::mpsc;
 use tokio::task::JoinHandle;
 use tokio::time::MissedTickBehavior;
 
-use super::{MissionClock, RunError};
+use super::RunError;
+use crate::core::Clock;
 use estimation::geodesy::Geodetic;
 use telemetry::write::{GeoOrigin, LogConfig, LogError, LogSummary, LogWriter, RunInfo};
 use telemetry::{LogEvent, LogLevel, Telemetry};
@@ -30,7 +32,7 @@ pub(super) struct LogSetup {
     pub(super) config_text: String,
     /// Known from the configuration; else the first fix gives it.
     pub(super) origin: Option<GeoOrigin>,
-    pub(super) clock: MissionClock,
+    pub(super) clock: Arc<dyn Clock>,
 }
 
 /// The writer, once the origin is known, and what came before it.
@@ -133,7 +135,9 @@ impl Logger {
     pub(super) fn start(setup: LogSetup) -> Logger {
         let (tx, rx) = mpsc::channel(QUEUE);
         let origin_sent = setup.origin.is_some();
-        let task = tokio::spawn(log_task(rx, setup, SystemTime::now()));
+        // The file's start is the run's UTC, not the wall's (the lab's simulated UTC).
+        let start = UNIX_EPOCH + Duration::try_from_secs_f64(setup.clock.now()).unwrap_or_default();
+        let task = tokio::spawn(log_task(rx, setup, start));
         Logger {
             tx,
             task,

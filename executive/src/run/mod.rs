@@ -8,15 +8,17 @@ mod log;
 
 use std::future::Future;
 use std::path::PathBuf;
-use std::time::{Duration, SystemTime};
+use std::sync::Arc;
+use std::time::Duration;
 
 use drivers::frontseat::{Direction, FrontseatClient, FrontseatConfig, FrontseatEvent};
+use drivers::transport::TransportConfig;
 use tokio::time::Instant;
 
 use self::links::Links;
 use self::log::{LogSetup, Logger};
 use crate::config::ExecutiveConfig;
-use crate::core::{ExecutiveCore, FeedTargets, FleetReport, HelmAction, PeriodScheduler};
+use crate::core::{Clock, ExecutiveCore, FeedTargets, FleetReport, HelmAction, PeriodScheduler};
 use mission::config::MissionConfig;
 use telemetry::write::{GeoOrigin, LogSummary};
 use telemetry::Telemetry;
@@ -34,8 +36,10 @@ pub struct RunOptions {
     pub log_dir: Option<PathBuf>,
     /// The mission file's text, stored in the log.
     pub config_text: String,
-    /// Mission time zero as wall-clock time; executives that exchange reports share it.
-    pub epoch: SystemTime,
+    /// The UTC clock: the system's on the vehicle, the lab's simulated UTC at a time scale
+    /// ([`crate::core::ScaledUtc`]), or [`TokioClock`] in tests on tokio's paused time. It
+    /// must run at `time_scale` UTC seconds per tokio second.
+    pub clock: Arc<dyn Clock>,
 }
 
 /// What a finished run did.
@@ -72,31 +76,42 @@ pub enum RunError {
     Log(#[from] telemetry::write::LogError),
     #[error("--time-scale {0} must be finite and > 0")]
     TimeScale(f64),
+    #[error(
+        "--time-scale {scale} with the serial frontseat {path}: a real frontseat runs at time \
+         scale 1"
+    )]
+    ScaledSerial { scale: f64, path: String },
 }
 
-/// Mission time from a shared wall-clock epoch, at a time scale.
+/// UTC on tokio's `Instant`: it reads `start_unix` at `anchor` and runs `scale` times faster,
+/// so it stands still and jumps with tokio's paused time (tests).
 #[derive(Debug, Clone, Copy)]
-pub struct MissionClock {
-    epoch: SystemTime,
+pub struct TokioClock {
+    start_unix: f64,
+    anchor: Instant,
     scale: f64,
 }
 
-impl MissionClock {
-    pub fn new(epoch: SystemTime, scale: f64) -> Self {
-        MissionClock { epoch, scale }
+impl TokioClock {
+    /// Reads `start_unix` now.
+    pub fn starting_at(start_unix: f64, scale: f64) -> Self {
+        TokioClock {
+            start_unix,
+            anchor: Instant::now(),
+            scale,
+        }
     }
-    /// Mission seconds now (negative before the epoch).
-    pub fn now(&self) -> f64 {
-        let wall = match SystemTime::now().duration_since(self.epoch) {
-            Ok(d) => d.as_secs_f64(),
-            Err(e) => -e.duration().as_secs_f64(),
-        };
-        wall * self.scale
+}
+
+impl Clock for TokioClock {
+    fn now(&self) -> f64 {
+        self.start_unix + self.anchor.elapsed().as_secs_f64() * self.scale
     }
-    /// Wall time for `mission_s` mission seconds.
-    pub fn wall(&self, mission_s: f64) -> Duration {
-        Duration::from_secs_f64((mission_s / self.scale).max(0.0))
-    }
+}
+
+/// Wall (tokio) time for `mission_s` UTC seconds at time scale `scale`.
+pub(crate) fn wall(mission_s: f64, scale: f64) -> Duration {
+    Duration::try_from_secs_f64((mission_s / scale).max(0.0)).unwrap_or(Duration::MAX)
 }
 
 /// The frontseat link runs on wall time: at time scale N every duration it keeps is N times shorter,
@@ -119,8 +134,8 @@ struct Setup {
     scale: f64,
     exec: ExecutiveConfig,
     frontseat: FrontseatConfig,
-    clock: MissionClock,
-    /// Mission time at the start.
+    clock: Arc<dyn Clock>,
+    /// UTC at the start.
     t0: f64,
     duration: f64,
     dt: f64,
@@ -151,10 +166,16 @@ impl Setup {
             .frontseat
             .clone()
             .ok_or(crate::ExecutiveConfigError::NoFrontseat { id: me })?;
+        if let TransportConfig::Serial { path, .. } = &frontseat.transport {
+            if scale != 1.0 {
+                let path = path.clone();
+                return Err(RunError::ScaledSerial { scale, path });
+            }
+        }
         let facts = mission
             .check()
             .map_err(|e| RunError::Mission(e.to_string()))?;
-        let clock = MissionClock::new(options.epoch, scale);
+        let clock = options.clock.clone();
         let t0 = clock.now();
         let core = ExecutiveCore::new(mission, &facts, exec, me, t0)?;
         let setup = Setup {
@@ -187,7 +208,7 @@ impl Setup {
             vehicle: self.me.to_string(),
             config_text: options.config_text.clone(),
             origin,
-            clock: self.clock,
+            clock: self.clock.clone(),
         });
         let (me, scale, dt, duration) = (self.me, self.scale, self.dt, self.duration);
         let message = format!(
@@ -260,7 +281,7 @@ struct Due {
 /// A running executive: the core and everything the shell moves its inputs and outputs with.
 struct Shell {
     core: ExecutiveCore,
-    clock: MissionClock,
+    clock: Arc<dyn Clock>,
     t0: f64,
     duration: f64,
     log: Logger,
@@ -282,37 +303,37 @@ impl Shell {
     async fn main_loop(&mut self, shutdown: impl Future<Output = ()>) -> &'static str {
         tokio::pin!(shutdown);
         loop {
-            let due = match self.wait(&mut shutdown).await {
+            let wake = self.wait(&mut shutdown).await;
+            // The clock is read once per event: every record of it has the same time.
+            let now = self.clock.now();
+            let due = match wake {
                 Wake::Shutdown => return "shutdown requested",
                 Wake::Frontseat(None) => return "frontseat task ended",
-                Wake::Frontseat(Some(ev)) => self.on_frontseat(ev).await,
+                Wake::Frontseat(Some(ev)) => self.on_frontseat(now, ev).await,
                 Wake::Peer(report) => {
-                    let now = self.clock.now();
                     let records = self.core.on_peer_report(now, report);
                     self.log.records(now, records).await;
                     None
                 }
                 Wake::Feed(feed) => {
-                    let now = self.clock.now();
                     let records = self.core.on_target_set(now, feed);
                     self.log.records(now, records).await;
                     None
                 }
                 Wake::Counters(record) => {
-                    self.log.record(self.clock.now(), record).await;
+                    self.log.record(now, record).await;
                     None
                 }
                 Wake::Timer => {
-                    let now = self.started.elapsed();
-                    let fallback = self.scheduler.handle_timeout(now);
+                    let fallback = self.scheduler.handle_timeout(self.started.elapsed());
                     fallback.map(|_| Due { answer_t: None })
                 }
             };
-            if self.clock.now() - self.t0 >= self.duration {
+            if now - self.t0 >= self.duration {
                 return "mission duration reached";
             }
             if let Some(due) = due {
-                if let Err(reason) = self.period(due).await {
+                if let Err(reason) = self.period(now, due).await {
                     return reason;
                 }
             }
@@ -339,8 +360,7 @@ impl Shell {
         }
     }
 
-    async fn on_frontseat(&mut self, ev: FrontseatEvent) -> Option<Due> {
-        let now = self.clock.now();
+    async fn on_frontseat(&mut self, now: f64, ev: FrontseatEvent) -> Option<Due> {
         let records = self.core.on_frontseat(now, &ev);
         self.log.records(now, records).await;
         let origin = self.core.frame().map(|f| f.origin());
@@ -357,8 +377,7 @@ impl Shell {
 
     /// One period: the core's, timed; its helm to the frontseat when it changed, its records to
     /// the log, its report to the fleet when due. Err: the frontseat task ended.
-    async fn period(&mut self, due: Due) -> Result<(), &'static str> {
-        let now = self.clock.now();
+    async fn period(&mut self, now: f64, due: Due) -> Result<(), &'static str> {
         let started = std::time::Instant::now();
         let mut period = self.core.period(now);
         let compute = started.elapsed();
@@ -436,13 +455,14 @@ pub async fn run(
     let Checked { setup, core } = Setup::check(mission, exec, &options)?;
     let log = setup.start_log(&options).await;
     let frontseat = setup.start_frontseat(&log).await;
-    let links = Links::start(&setup.exec, setup.me, setup.clock).await?;
-    let clock = setup.clock;
+    let links = Links::start(&setup.exec, setup.me, setup.clock.clone(), setup.scale).await?;
+    let clock = setup.clock.clone();
+    let scale = setup.scale;
     let started = Instant::now();
     let mut shell = Shell {
-        end_at: started + clock.wall(setup.t0 + setup.duration - clock.now()),
-        period_wall: clock.wall(setup.dt),
-        scheduler: PeriodScheduler::new(clock.wall(setup.dt)),
+        end_at: started + wall(setup.t0 + setup.duration - clock.now(), scale),
+        period_wall: wall(setup.dt, scale),
+        scheduler: PeriodScheduler::new(wall(setup.dt, scale)),
         core,
         clock,
         t0: setup.t0,
