@@ -183,3 +183,71 @@ fn one_executive_with_a_virtual_peer_settles_at_a_quarter_turn() {
     eprintln!("virtual peer: mean ||Delta gamma| - pi/2| {mean:.3} rad, sd {sd:.3}");
     assert!(mean < 0.35, "mean ||Delta gamma| - pi/2| = {mean:.2} rad");
 }
+
+/// Two executives started 7 s apart on the system's UTC (time scale 1, no `--epoch-unix`: as on
+/// two vehicles booted at different times) exchange reports: each logs the other's, none is
+/// refused as late or from the future, and a report's pose time is within the fleet link's
+/// delivery of its log time (one time base; before, each process's mission time started at its
+/// own start, 7 s apart, and the reports were refused as 7 s late or early).
+#[test]
+fn two_executives_started_apart_share_utc_without_an_epoch_flag() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (lead, first, second) = (7.0, 24.0, 17.0);
+    let sim_toml = dir.path().join("sim.toml");
+    std::fs::write(&sim_toml, TWO_VEHICLE_SIM).expect("write sim config");
+    let config_arg = [sim_toml.display().to_string()];
+    let (mut sim, vehicles) = spawn_sim(2, 1.0, first + 3.0, dir.path(), &config_arg);
+    let (f0, f1) = (free_udp(), free_udp());
+    let exec_vehicles = format!(
+        "{}\n{}",
+        real_vehicle(0, &vehicles[0].tcp, Some(&f0)),
+        real_vehicle(1, &vehicles[1].tcp, Some(&f1))
+    );
+    let config = lab_config("", TWO_VEHICLE_POSES, TWO_VEHICLE_FLEET, &exec_vehicles);
+    let path = dir.path().join("mission.toml");
+    std::fs::write(&path, config).expect("write config");
+    let env = [("CIRCUM_E2E_FLEET_KEY", "a test key shared by both vehicles")];
+    let logs = [dir.path().join("logs0"), dir.path().join("logs1")];
+    let mut run0 = spawn_run_utc(&path, 0, first, &logs[0], &env);
+    std::thread::sleep(Duration::from_secs_f64(lead));
+    let mut run1 = spawn_run_utc(&path, 1, second, &logs[1], &env);
+    for run in [&mut run0, &mut run1] {
+        let status = run.wait_for(Duration::from_secs_f64(first + 10.0));
+        assert!(status.success(), "circum run failed: {status:?}");
+    }
+    assert!(sim.wait_for(Duration::from_secs(20)).success());
+    let now = unix_now();
+    for (i, logs) in logs.iter().enumerate() {
+        let (messages, _) = read_log(logs);
+        let peer = if i == 0 { "1" } else { "0" };
+        let rx: Vec<(f64, f64)> = messages_on(&messages, "/fleet/rx")
+            .into_iter()
+            .filter(|(_, v)| v["simulated"] == false && v["id"] == peer)
+            .filter_map(|(log_t, v)| Some((log_t, v["t"].as_f64()?)))
+            .collect();
+        // 2 Hz for the ~15 s both command (after the first fix and the fleet's first report).
+        assert!(
+            rx.len() > 15,
+            "vehicle {i}: {} reports from {peer}",
+            rx.len()
+        );
+        for &(log_t, t) in &rx {
+            assert!(
+                (now - 120.0..=now).contains(&log_t),
+                "vehicle {i}: log time {log_t:.3} is not UTC now ({now:.3})"
+            );
+            assert!(
+                (log_t - t).abs() < 1.0,
+                "vehicle {i}: report of {t:.3} logged at {log_t:.3}"
+            );
+        }
+        let counters = topic(&messages, "/link/counters");
+        let last = counters
+            .iter()
+            .rfind(|c| c["link"] == "fleet")
+            .expect("fleet counters logged");
+        for refused in ["late", "future"] {
+            assert_eq!(last["counts"][refused], 0, "vehicle {i}: {last}");
+        }
+    }
+}

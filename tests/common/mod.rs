@@ -130,6 +130,40 @@ pub fn spawn_run_to(
     envs: &[(&str, &str)],
     stdout: Option<&Path>,
 ) -> Proc {
+    run_command(
+        config,
+        vehicle,
+        scale,
+        duration,
+        log_dir,
+        Some(epoch_unix),
+        envs,
+        stdout,
+    )
+}
+
+/// `circum run` at time scale 1 on the system's UTC: no `--epoch-unix`, as on a vehicle.
+pub fn spawn_run_utc(
+    config: &Path,
+    vehicle: u32,
+    duration: f64,
+    log_dir: &Path,
+    envs: &[(&str, &str)],
+) -> Proc {
+    run_command(config, vehicle, 1.0, duration, log_dir, None, envs, None)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_command(
+    config: &Path,
+    vehicle: u32,
+    scale: f64,
+    duration: f64,
+    log_dir: &Path,
+    epoch_unix: Option<f64>,
+    envs: &[(&str, &str)],
+    stdout: Option<&Path>,
+) -> Proc {
     let out = match stdout {
         Some(path) => Stdio::from(std::fs::File::create(path).expect("create stdout file")),
         None => Stdio::null(),
@@ -141,10 +175,11 @@ pub fn spawn_run_to(
         .args(["--time-scale", &scale.to_string()])
         .args(["--duration", &duration.to_string()])
         .arg("--log-dir")
-        .arg(log_dir)
-        .args(["--epoch-unix", &format!("{epoch_unix:.6}")])
-        .stdout(out)
-        .stderr(Stdio::null());
+        .arg(log_dir);
+    if let Some(epoch) = epoch_unix {
+        cmd.args(["--epoch-unix", &format!("{epoch:.6}")]);
+    }
+    cmd.stdout(out).stderr(Stdio::null());
     for (k, v) in envs {
         cmd.env(k, v);
     }
