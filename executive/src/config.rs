@@ -36,6 +36,10 @@ pub struct ExecutiveConfig {
     /// Seconds a fix lags the moment it describes (the paper saw GPS lag the compass).
     #[serde(default)]
     pub fix_latency_s: f64,
+    /// A fix's own UTC (`$GPRMC` time and date) is its time of validity when it is within this
+    /// of the receive time (s); else the receive time minus `fix_latency_s` is, with an event.
+    #[serde(default = "default_fix_time_tolerance")]
+    pub fix_time_tolerance_s: f64,
     /// Act on the pose predicted this far ahead from the commands already issued (0: off).
     #[serde(default)]
     pub lag_compensation_s: f64,
@@ -134,6 +138,10 @@ fn default_clock_skew() -> f64 {
     0.5
 }
 
+fn default_fix_time_tolerance() -> f64 {
+    2.0
+}
+
 fn default_rate() -> f64 {
     2.0
 }
@@ -223,6 +231,7 @@ impl ExecutiveConfig {
             }
         };
         finite_non_negative("fix_latency_s", self.fix_latency_s)?;
+        finite_non_negative("fix_time_tolerance_s", self.fix_time_tolerance_s)?;
         finite_non_negative("lag_compensation_s", self.lag_compensation_s)?;
         finite_non_negative("command.heading_lead_s", self.command.heading_lead_s)?;
         if !(self.log.flush_interval_s > 0.0 && self.log.flush_interval_s <= 1.0) {

@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 
 use drivers::frontseat::{Condition, Direction, FrontseatEvent, LinkEvent};
-use drivers::sentence::{Compass, ErrorClass, Gprmc, Mode, NmeaTime, Osi, SafetyError};
+use drivers::sentence::{Compass, ErrorClass, Gprmc, Mode, NmeaDate, NmeaTime, Osi, SafetyError};
 use estimation::geodesy::{Enu, Geodetic, LocalFrame};
 use estimation::heading::compass_to_yaw;
 use estimation::motion::{HeadingSample, MotionEstimator, PositionFix};
@@ -264,6 +264,42 @@ pub(super) struct Navigation {
     pub(super) fixes_rejected: u64,
     last_rmc: Option<RmcKey>,
     fix_latency_s: f64,
+    fix_time_tolerance_s: f64,
+    /// Whether the last fix's time of validity was its own UTC (none before the first fix).
+    fix_time_own: Option<bool>,
+}
+
+/// Unix seconds of an NMEA time and date (two-digit years are 2000 + yy), if they name a day.
+pub fn nmea_unix_s(time: &NmeaTime, date: &NmeaDate) -> Option<f64> {
+    let (y, m, d) = (
+        2000 + i64::from(date.year),
+        u32::from(date.month),
+        u32::from(date.day),
+    );
+    if !(1..=12).contains(&m) || !(1..=31).contains(&d) || time.hour > 23 || time.minute > 59 {
+        return None;
+    }
+    if !(time.second.is_finite() && (0.0..61.0).contains(&time.second)) {
+        return None;
+    }
+    // Days from civil (H. Hinnant), 1970-01-01 = 0.
+    let y = if m <= 2 { y - 1 } else { y };
+    let era = y.div_euclid(400);
+    let yoe = y - era * 400;
+    let mp = i64::from((m + 9) % 12);
+    let doy = (153 * mp + 2) / 5 + i64::from(d) - 1;
+    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    let days = era * 146_097 + doe - 719_468;
+    let day_s = f64::from(time.hour) * 3600.0 + f64::from(time.minute) * 60.0 + time.second;
+    Some(days as f64 * 86_400.0 + day_s)
+}
+
+/// Where a fix's time of validity came from.
+enum FixTime {
+    /// Its own UTC.
+    Own(f64),
+    /// The receive time minus the configured latency, and why.
+    Fallback(f64, String),
 }
 
 impl Navigation {
@@ -271,6 +307,7 @@ impl Navigation {
         frame: Option<LocalFrame>,
         estimator: Box<dyn MotionEstimator>,
         fix_latency_s: f64,
+        fix_time_tolerance_s: f64,
     ) -> Self {
         Navigation {
             frame,
@@ -281,6 +318,26 @@ impl Navigation {
             fixes_rejected: 0,
             last_rmc: None,
             fix_latency_s,
+            fix_time_tolerance_s,
+            fix_time_own: None,
+        }
+    }
+
+    /// A fix's time of validity: its own UTC when it has one within the tolerance of `now`.
+    fn fix_time(&self, now: f64, own: Option<f64>) -> FixTime {
+        let fallback = now - self.fix_latency_s;
+        match own {
+            Some(utc) if (now - utc).abs() <= self.fix_time_tolerance_s => FixTime::Own(utc),
+            Some(utc) => FixTime::Fallback(
+                fallback,
+                format!(
+                    "the fix's UTC {utc:.2} is {:.2} s from its receive time {now:.2} (tolerance \
+                     {} s)",
+                    now - utc,
+                    self.fix_time_tolerance_s
+                ),
+            ),
+            None => FixTime::Fallback(fallback, "the fix carries no UTC time and date".into()),
         }
     }
 
@@ -305,7 +362,7 @@ impl Navigation {
             .fix
             .is_none_or(|f| f.lat_deg != osi.lat_deg || f.lon_deg != osi.lon_deg);
         if self.last_rmc.is_none() && changed {
-            self.take_fix(now, osi.lat_deg, osi.lon_deg, FixSource::Osi, out);
+            self.take_fix(now, None, osi.lat_deg, osi.lon_deg, FixSource::Osi, out);
         }
     }
 
@@ -321,7 +378,11 @@ impl Navigation {
         };
         if self.last_rmc.is_none_or(|last| !last.same(&key)) {
             self.last_rmc = Some(key);
-            self.take_fix(now, lat_deg, lon_deg, FixSource::Gprmc, out);
+            let utc = gprmc
+                .time
+                .zip(gprmc.date)
+                .and_then(|(t, d)| nmea_unix_s(&t, &d));
+            self.take_fix(now, utc, lat_deg, lon_deg, FixSource::Gprmc, out);
         }
     }
 
@@ -347,12 +408,31 @@ impl Navigation {
     fn take_fix(
         &mut self,
         now: f64,
+        utc: Option<f64>,
         lat: f64,
         lon: f64,
         source: FixSource,
         out: &mut Vec<Telemetry>,
     ) {
-        let t = now - self.fix_latency_s;
+        let t = match self.fix_time(now, utc) {
+            FixTime::Own(t) => {
+                if self.fix_time_own != Some(true) {
+                    let m = "fix times of validity are the fixes' own UTC";
+                    out.push(event(now, LogLevel::Info, "fix.time", m));
+                }
+                self.fix_time_own = Some(true);
+                t
+            }
+            FixTime::Fallback(t, why) => {
+                if self.fix_time_own != Some(false) {
+                    let latency = self.fix_latency_s;
+                    let m = format!("{why}: fix times are the receive time minus {latency} s");
+                    out.push(event(now, LogLevel::Warning, "fix.time", m));
+                }
+                self.fix_time_own = Some(false);
+                t
+            }
+        };
         out.push(Telemetry::LocationFix(LocationFix::new(t, lat, lon, 0.0)));
         let Some(enu) = self.enu_of(now, lat, lon, out) else {
             return;
@@ -415,6 +495,97 @@ impl Navigation {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn nmea_time_and_date_are_unix_seconds() {
+        let t = NmeaTime {
+            hour: 12,
+            minute: 30,
+            second: 15.25,
+        };
+        let d = NmeaDate {
+            day: 15,
+            month: 12,
+            year: 26,
+        };
+        // 2026-12-15T12:30:15.25Z
+        assert_eq!(nmea_unix_s(&t, &d), Some(1_797_337_815.25));
+        let bad = NmeaDate { month: 13, ..d };
+        assert_eq!(nmea_unix_s(&t, &bad), None);
+    }
+
+    fn gprmc_at(unix_s: f64, lat_deg: f64) -> FrontseatEvent {
+        let day = (unix_s / 86_400.0).floor();
+        let s = unix_s - day * 86_400.0;
+        // 2026-12-15 is day 20802.
+        assert_eq!(day, 20_802.0, "the helper knows one day");
+        let time = NmeaTime {
+            hour: (s / 3600.0) as u8,
+            minute: ((s % 3600.0) / 60.0) as u8,
+            second: s % 60.0,
+        };
+        let date = NmeaDate {
+            day: 15,
+            month: 12,
+            year: 26,
+        };
+        let gprmc = Gprmc {
+            time: Some(time),
+            valid: true,
+            lat_deg: Some(lat_deg),
+            lon_deg: Some(-70.0),
+            speed_kn: None,
+            course_deg: None,
+            date: Some(date),
+            magnetic_variation_deg: None,
+            extra: Vec::new(),
+        };
+        FrontseatEvent::Gprmc { t: 0.0, gprmc }
+    }
+
+    fn fix_times(out: &[Telemetry]) -> Vec<f64> {
+        out.iter()
+            .filter_map(|r| match r {
+                Telemetry::EnuFix(f) => Some(f.t),
+                _ => None,
+            })
+            .collect()
+    }
+
+    fn fix_time_events(out: &[Telemetry]) -> Vec<String> {
+        out.iter()
+            .filter_map(|r| match r {
+                Telemetry::LogEvent(e) if e.name == "fix.time" => Some(e.message.clone()),
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// The fix's own UTC is its time of validity when near the receive time; one too far off
+    /// falls back to the receive time minus the latency, with one event saying why.
+    #[test]
+    fn a_fixs_time_of_validity_is_its_own_utc_sanity_checked() {
+        let estimator = estimation::motion::EstimatorConfig::default()
+            .build()
+            .expect("estimator");
+        let mut nav = Navigation::new(None, estimator, 0.3, 2.0);
+        let fix_utc = 1_797_337_815.25;
+        let out = nav.on_event(fix_utc + 0.8, &gprmc_at(fix_utc, 42.0));
+        assert_eq!(fix_times(&out), vec![fix_utc]);
+        assert_eq!(fix_time_events(&out).len(), 1);
+        let out = nav.on_event(fix_utc + 1.8, &gprmc_at(fix_utc + 1.0, 42.00001));
+        assert_eq!(fix_times(&out), vec![fix_utc + 1.0]);
+        assert!(fix_time_events(&out).is_empty(), "no change, no event");
+        // A GPS whose clock is 60 s off.
+        let now = fix_utc + 62.0;
+        let out = nav.on_event(now, &gprmc_at(fix_utc + 2.0, 42.00002));
+        assert_eq!(fix_times(&out), vec![now - 0.3]);
+        let why = fix_time_events(&out);
+        assert!(
+            why.len() == 1 && why[0].contains("60.00 s from its receive time"),
+            "{why:?}"
+        );
+    }
 
     fn decode_error(t: f64) -> FrontseatEvent {
         let error = drivers::sentence::Sentence::parse("$OSD,C,G,Y,S,D*00\r\n").expect_err("bad");

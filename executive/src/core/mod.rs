@@ -167,7 +167,12 @@ impl ExecutiveCore {
                 exec: exec.clone(),
             },
             agent,
-            nav: Navigation::new(frame, estimator, exec.fix_latency_s),
+            nav: Navigation::new(
+                frame,
+                estimator,
+                exec.fix_latency_s,
+                exec.fix_time_tolerance_s,
+            ),
             frontseat: FrontseatView::default(),
             counters: FrontseatCounters::default(),
             targets: TargetTrack::configured(mission, facts, t0),
