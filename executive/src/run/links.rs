@@ -217,7 +217,7 @@ mod tests {
     }
 
     /// A target feed on loopback running `forward_accepted` at time scale 10 (its 1 s counters
-    /// interval is 0.1 s of wall time).
+    /// interval is 0.1 s of tokio time), on a clock of tokio's (paused) time.
     struct Forwarder {
         address: std::net::SocketAddr,
         out_rx: mpsc::Receiver<FeedTargets>,
@@ -250,7 +250,7 @@ mod tests {
 
     /// A refused datagram after the last accepted one reaches the counters channel (within the
     /// interval) though no datagram follows it; the accepted payload is forwarded.
-    #[tokio::test]
+    #[tokio::test(start_paused = true)]
     async fn refusals_after_the_last_accepted_datagram_are_reported() {
         let key = FleetKey::new(KEY.to_vec()).unwrap();
         let Forwarder {
@@ -296,7 +296,7 @@ mod tests {
 
     /// A flood of refused datagrams is logged at most every COUNTERS_INTERVAL_S, and the last
     /// change is logged when the interval is up even though no datagram follows it.
-    #[tokio::test]
+    #[tokio::test(start_paused = true)]
     async fn a_flood_of_refusals_is_logged_at_most_every_interval_and_in_full() {
         let Forwarder {
             address,
@@ -329,12 +329,8 @@ mod tests {
         }
         task.abort();
         assert_eq!(forged.last(), Some(&flood), "{forged:?}");
-        // 50 datagrams in a few ms of wall time: the first and the held-back rest, or one
-        // more record if the flood spans an interval on a loaded machine.
-        assert!(
-            forged.len() <= 3,
-            "{} records for {flood}: {forged:?}",
-            forged.len()
-        );
+        // On paused time the flood takes no time at all: the first datagram's record at once,
+        // then the held-back rest in one when the interval is up.
+        assert_eq!(forged, vec![1, flood]);
     }
 }
