@@ -41,17 +41,26 @@ use serde::{Deserialize, Serialize};
 pub struct SafetyConfig {
     /// Operating region, vertices as [lat_deg, lon_deg] in order (either winding; not repeated at
     /// the end). Edges are straight in lat/lon; an edge spans less than 180 degrees of longitude,
-    /// so a region may cross the 180th meridian but not wind around a pole.
+    /// so a region may cross the 180th meridian but not wind around a pole. Empty (the
+    /// default): no region (`circum check` warns).
+    #[serde(default)]
     pub region: Vec<[f64; 2]>,
-    /// Least allowed distance from our ENU position to any target, metres.
+    /// Least allowed distance from our ENU position to any target, metres (default 0).
+    #[serde(default)]
     pub min_standoff_m: f64,
-    /// Longest allowed mission, seconds from mission start.
-    pub max_mission_time_s: f64,
-    /// Oldest usable fix, seconds.
+    /// Longest allowed mission, seconds from mission start (default: none, `circum check`
+    /// warns; the run's duration still ends it).
+    #[serde(default)]
+    pub max_mission_time_s: Option<f64>,
+    /// Oldest usable fix, seconds. Always on: a mission may change it, never switch it off.
+    #[serde(default = "default_fix_stale")]
     pub fix_stale_s: f64,
-    /// Oldest usable heading, seconds.
+    /// Oldest usable heading, seconds (always on).
+    #[serde(default = "default_heading_stale")]
     pub heading_stale_s: f64,
-    /// A peer silent for longer than this is dropped from the chain (not a breach), seconds.
+    /// A peer silent for longer than this is dropped from the chain (not a breach), seconds
+    /// (always on).
+    #[serde(default = "default_peer_stale")]
     pub peer_stale_s: f64,
     /// What a breach does (default "release").
     #[serde(default)]
@@ -62,6 +71,41 @@ pub struct SafetyConfig {
     /// Whether commanding resumes once every condition has cleared (default "auto").
     #[serde(default)]
     pub resume: Resume,
+}
+
+/// The staleness limits a mission without them gets (s): a fix at 1 Hz may miss four, a compass
+/// at 10 Hz may pause for two seconds, a peer at 2 Hz may miss twenty reports.
+pub const DEFAULT_FIX_STALE_S: f64 = 5.0;
+pub const DEFAULT_HEADING_STALE_S: f64 = 2.0;
+pub const DEFAULT_PEER_STALE_S: f64 = 10.0;
+
+fn default_fix_stale() -> f64 {
+    DEFAULT_FIX_STALE_S
+}
+
+fn default_heading_stale() -> f64 {
+    DEFAULT_HEADING_STALE_S
+}
+
+fn default_peer_stale() -> f64 {
+    DEFAULT_PEER_STALE_S
+}
+
+impl Default for SafetyConfig {
+    /// The envelope of a mission with no `[safety]` table: the staleness limits only.
+    fn default() -> Self {
+        SafetyConfig {
+            region: Vec::new(),
+            min_standoff_m: 0.0,
+            max_mission_time_s: None,
+            fix_stale_s: DEFAULT_FIX_STALE_S,
+            heading_stale_s: DEFAULT_HEADING_STALE_S,
+            peer_stale_s: DEFAULT_PEER_STALE_S,
+            on_breach: OnBreach::default(),
+            safe_command: None,
+            resume: Resume::default(),
+        }
+    }
 }
 
 /// What a breach does.
@@ -147,10 +191,16 @@ pub enum SafetyConfigError {
 impl SafetyConfig {
     /// Checks every key (the region included) without building anything else.
     pub fn validate(&self) -> Result<(), SafetyConfigError> {
-        OperatingRegion::new(&self.region)?;
+        if !self.region.is_empty() {
+            OperatingRegion::new(&self.region)?;
+        }
         let limits = [
             ("min_standoff_m", self.min_standoff_m, true),
-            ("max_mission_time_s", self.max_mission_time_s, false),
+            (
+                "max_mission_time_s",
+                self.max_mission_time_s.unwrap_or(1.0),
+                false,
+            ),
             ("fix_stale_s", self.fix_stale_s, false),
             ("heading_stale_s", self.heading_stale_s, false),
             ("peer_stale_s", self.peer_stale_s, false),
@@ -498,7 +548,8 @@ pub struct SafetyReport {
 #[derive(Debug, Clone)]
 pub struct SafetyEnvelope {
     config: SafetyConfig,
-    region: OperatingRegion,
+    /// None: the mission has no region.
+    region: Option<OperatingRegion>,
     active: BTreeMap<BreachKind, Breach>,
     armed: bool,
     latched_since: Option<f64>,
@@ -508,7 +559,11 @@ pub struct SafetyEnvelope {
 impl SafetyEnvelope {
     pub fn new(config: SafetyConfig) -> Result<Self, SafetyConfigError> {
         config.validate()?;
-        let region = OperatingRegion::new(&config.region)?;
+        let region = if config.region.is_empty() {
+            None
+        } else {
+            Some(OperatingRegion::new(&config.region)?)
+        };
         Ok(Self {
             config,
             region,
@@ -523,8 +578,8 @@ impl SafetyEnvelope {
         &self.config
     }
 
-    pub fn region(&self) -> &OperatingRegion {
-        &self.region
+    pub fn region(&self) -> Option<&OperatingRegion> {
+        self.region.as_ref()
     }
 
     /// The conditions breached by `inputs`, in [`BreachKind`] order, without changing any state.
@@ -533,7 +588,11 @@ impl SafetyEnvelope {
         let mut found = Vec::new();
         match inputs.fix {
             Some(fix) => {
-                if !self.region.contains(fix.lat_deg, fix.lon_deg) {
+                let outside = self
+                    .region
+                    .as_ref()
+                    .is_some_and(|r| !r.contains(fix.lat_deg, fix.lon_deg));
+                if outside {
                     found.push(Breach::OutsideRegion {
                         lat_deg: fix.lat_deg,
                         lon_deg: fix.lon_deg,
@@ -578,11 +637,13 @@ impl SafetyEnvelope {
                 }
             }
         }
-        if over(inputs.mission_elapsed_s, c.max_mission_time_s) {
-            found.push(Breach::MissionTime {
-                elapsed_s: inputs.mission_elapsed_s,
-                max_s: c.max_mission_time_s,
-            });
+        if let Some(max_s) = c.max_mission_time_s {
+            if over(inputs.mission_elapsed_s, max_s) {
+                found.push(Breach::MissionTime {
+                    elapsed_s: inputs.mission_elapsed_s,
+                    max_s,
+                });
+            }
         }
         let frontseat = &inputs.frontseat;
         if !frontseat.link_up {

@@ -28,6 +28,13 @@ fn answer(t: f64, x: f64, y: f64, yaw: f64) -> [FrontseatEvent; 2] {
     ]
 }
 
+/// The frontseat link connects at 0 s (its data is fresh until the link says otherwise; the
+/// safety envelope, always on, stops commanding without it).
+fn connect(core: &mut ExecutiveCore) {
+    let target = "test".to_string();
+    core.on_frontseat(0.0, &FrontseatEvent::Connected { t: 0.0, target });
+}
+
 #[test]
 fn commands_stay_within_the_actuator_map() {
     let mission = MissionConfig::from_toml_str(LAB).expect("lab config");
@@ -36,6 +43,7 @@ fn commands_stay_within_the_actuator_map() {
         .expect("valid [executive]")
         .expect("[executive]");
     let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    connect(&mut core);
     let mut saw_clamp = false;
     // Heading south, away from the boundary point (28, 10): transit asks for a hard turn.
     for k in 0..6 {
@@ -314,6 +322,7 @@ fn the_core_says_when_the_helm_changed_and_when_a_report_is_due() {
         .expect("valid [executive]")
         .expect("[executive]");
     let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    connect(&mut core);
     let first = core.period(0.0);
     assert_eq!(
         (first.helm, first.helm_changed),
@@ -371,4 +380,61 @@ fn the_core_says_when_the_helm_changed_and_when_a_report_is_due() {
         sent.windows(2).all(|w| w[1] - w[0] >= 0.5 - 1e-9),
         "{sent:?}"
     );
+}
+
+/// Safe by default: the lab mission has no `[safety]` table, yet when the GPS dies (the `$OSI`
+/// repeats the last fix) while the compass keeps talking, commanding stops within the default
+/// fix limit, and resumes when fixes come back. (Before, the estimator dead-reckoned forever.)
+#[test]
+fn commanding_stops_within_the_fix_limit_when_the_gps_dies_and_the_compass_talks() {
+    let mission = MissionConfig::from_toml_str(LAB).expect("lab config");
+    let facts = mission.check().expect("checks");
+    let exec = executive::ExecutiveConfig::from_mission(&mission)
+        .expect("valid [executive]")
+        .expect("[executive]");
+    assert!(
+        exec.safety.is_none(),
+        "the lab mission has no [safety] table"
+    );
+    let limit = executive::safety::DEFAULT_FIX_STALE_S;
+    let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    connect(&mut core);
+    let dt = 0.5;
+    let (dies, back) = (20.0, 40.0);
+    let mut last_fix_t = 0.0;
+    let mut stopped_at = None;
+    let mut resumed_at = None;
+    for k in 1..=120 {
+        let t = k as f64 * dt;
+        // Once the GPS is dead the $OSI repeats the last position.
+        if t < dies || t >= back {
+            last_fix_t = t;
+        }
+        for ev in answer(t, 0.0, 0.5 * last_fix_t, std::f64::consts::FRAC_PI_2) {
+            let ev = match ev {
+                FrontseatEvent::Osi { osi, .. } => FrontseatEvent::Osi { t, osi },
+                other => other,
+            };
+            core.on_frontseat(t, &ev);
+        }
+        core.period(t);
+        match (core.is_commanding(), t >= dies && t < back) {
+            (false, true) if stopped_at.is_none() => stopped_at = Some(t),
+            (true, false) if t >= back && resumed_at.is_none() => resumed_at = Some(t),
+            _ => {}
+        }
+        if t == dies - dt {
+            assert!(core.is_commanding(), "commanding before the GPS died");
+        }
+    }
+    let stopped_at = stopped_at.expect("commanding never stopped");
+    // The fix's age runs from its time of validity: received minus the configured latency.
+    let last_fix = dies - dt - exec.fix_latency_s;
+    assert!(
+        stopped_at - last_fix > limit - dt && stopped_at - last_fix <= limit + dt,
+        "stopped {:.1} s after the last fix's time of validity (limit {limit} s)",
+        stopped_at - last_fix
+    );
+    let resumed_at = resumed_at.expect("commanding never resumed");
+    assert!(resumed_at - back <= 2.0, "resumed at {resumed_at}");
 }

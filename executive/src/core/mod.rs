@@ -117,7 +117,7 @@ pub struct ExecutiveCore {
     targets: TargetTrack,
     peers: BTreeMap<u32, FleetReport>,
     virtuals: Vec<VirtualPeer>,
-    safety: Option<SafetyEnvelope>,
+    safety: SafetyEnvelope,
     helm: HelmTrack,
     reports: ReportCadence,
 }
@@ -153,12 +153,9 @@ impl ExecutiveCore {
             .transpose()
             .map_err(config_error)?;
         let estimator = exec.estimator.build().map_err(config_error)?;
-        let safety = exec
-            .safety
-            .clone()
-            .map(SafetyEnvelope::new)
-            .transpose()
-            .map_err(config_error)?;
+        // Always an envelope: without a [safety] table, the staleness limits' defaults.
+        let safety =
+            SafetyEnvelope::new(exec.safety.clone().unwrap_or_default()).map_err(config_error)?;
         Ok(ExecutiveCore {
             id: Identity {
                 me,
@@ -312,7 +309,7 @@ impl ExecutiveCore {
             reports: &self.peers,
             frontseat: self.frontseat.status(),
         };
-        verdict::check(self.safety.as_mut(), &view)
+        verdict::check(Some(&mut self.safety), &view)
     }
 }
 
