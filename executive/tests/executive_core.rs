@@ -9,6 +9,14 @@ use telemetry::Telemetry;
 
 const LAB: &str = include_str!("../../configs/lab-one-vehicle.toml");
 
+/// The lab mission without its shipped `[executive.safety]` table (a test sets its own).
+fn lab_without_safety() -> &'static str {
+    let cut = LAB
+        .find("\n# The envelope every vehicle stays in")
+        .expect("the shipped table");
+    &LAB[..cut]
+}
+
 /// The frontseat's answer for a vehicle at ENU (x, y) with yaw `yaw` at time `t`.
 fn answer(t: f64, x: f64, y: f64, yaw: f64) -> [FrontseatEvent; 2] {
     let lat = 40.3378 + y / 111_034.0;
@@ -109,8 +117,9 @@ fn fix_latency_subtracted_twice_is_refused() {
 /// connections, and commanding resumes only once sentences flow again.
 #[test]
 fn a_connection_that_brings_no_sentence_leaves_the_link_down() {
+    let lab = lab_without_safety();
     let text = format!(
-        "{LAB}\n[executive.safety]\n\
+        "{lab}\n[executive.safety]\n\
          region = [[40.3370, -74.6346], [40.3370, -74.6320], [40.3390, -74.6320], [40.3390, -74.6346]]\n\
          min_standoff_m = 0.0\nmax_mission_time_s = 100000.0\nfix_stale_s = 4.0\n\
          heading_stale_s = 4.0\npeer_stale_s = 10.0\n"
@@ -382,7 +391,7 @@ fn the_core_says_when_the_helm_changed_and_when_a_report_is_due() {
     );
 }
 
-/// Safe by default: the lab mission has no `[safety]` table, yet when the GPS dies (the `$OSI`
+/// Safe by default: the lab mission without its `[safety]` table, yet when the GPS dies (the `$OSI`
 /// repeats the last fix) while the compass keeps talking, commanding stops within the default
 /// fix limit, and resumes when fixes come back. (Before, the estimator dead-reckoned forever.)
 #[test]
@@ -392,10 +401,10 @@ fn commanding_stops_within_the_fix_limit_when_the_gps_dies_and_the_compass_talks
     let exec = executive::ExecutiveConfig::from_mission(&mission)
         .expect("valid [executive]")
         .expect("[executive]");
-    assert!(
-        exec.safety.is_none(),
-        "the lab mission has no [safety] table"
-    );
+    let exec = executive::ExecutiveConfig {
+        safety: None,
+        ..exec
+    };
     let limit = executive::safety::DEFAULT_FIX_STALE_S;
     let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
     connect(&mut core);
@@ -437,4 +446,41 @@ fn commanding_stops_within_the_fix_limit_when_the_gps_dies_and_the_compass_talks
     );
     let resumed_at = resumed_at.expect("commanding never resumed");
     assert!(resumed_at - back <= 2.0, "resumed at {resumed_at}");
+}
+
+/// Every shipped mission with an `[executive]` has an operating region and a maximum mission
+/// time; one without them gets `circum check`'s warnings, each saying what stops it instead.
+#[test]
+fn shipped_missions_have_a_region_and_a_time_limit() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs");
+    let mut checked = 0;
+    for entry in std::fs::read_dir(&dir).expect("configs/") {
+        let path = entry.expect("entry").path();
+        if path.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).expect("read");
+        let Ok(mission) = MissionConfig::from_toml_str(&text) else {
+            continue;
+        };
+        let Some(exec) = executive::ExecutiveConfig::from_mission(&mission).expect("valid") else {
+            continue;
+        };
+        let warnings = exec.safety_warnings(mission.duration);
+        assert!(warnings.is_empty(), "{}: {warnings:?}", path.display());
+        checked += 1;
+    }
+    assert!(checked >= 10, "only {checked} missions with an [executive]");
+    let mission = MissionConfig::from_toml_str(LAB).expect("lab config");
+    let exec = executive::ExecutiveConfig::from_mission(&mission)
+        .expect("valid")
+        .expect("[executive]");
+    let bare = executive::ExecutiveConfig {
+        safety: None,
+        ..exec
+    };
+    let warnings = bare.safety_warnings(600.0);
+    assert_eq!(warnings.len(), 2, "{warnings:?}");
+    assert!(warnings[0].contains("no operating region") && warnings[0].contains("600 s"));
+    assert!(warnings[1].contains("no maximum mission time"));
 }

@@ -20,12 +20,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     match MissionConfig::load(&text) {
         Ok((config, facts)) => {
             // `circum run` refuses what its [executive] table gets wrong: so does check.
-            ExecutiveConfig::from_mission(&config)
+            let exec = ExecutiveConfig::from_mission(&config)
                 .map_err(|e| anyhow::anyhow!("{} is refused:\n  {e}", args.config.display()))?;
             out!(
                 "{}",
                 report(&args.config.display().to_string(), &config, &facts)
             )?;
+            for w in exec
+                .map(|e| e.safety_warnings(config.duration))
+                .unwrap_or_default()
+            {
+                outln!("  warning: {w}")?;
+            }
             Ok(())
         }
         Err(err) => {
