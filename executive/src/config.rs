@@ -175,6 +175,21 @@ pub enum ExecutiveConfigError {
     Parse(String),
     #[error("vehicle {id} is not in [[vehicles]] (known: {known:?})")]
     UnknownVehicle { id: u32, known: Vec<u32> },
+    #[error("executive.vehicles: vehicle {id}'s frontseat.{key} = {value}: must be {expected}")]
+    FrontseatValue {
+        id: u32,
+        key: &'static str,
+        value: f64,
+        expected: &'static str,
+    },
+    #[error("executive.fleet.{key} = {value}: must be {expected}")]
+    FleetValue {
+        key: &'static str,
+        value: f64,
+        expected: &'static str,
+    },
+    #[error("executive.target_feed: {0}")]
+    TargetFeed(String),
     #[error("executive.vehicles: vehicle {id} has no frontseat (a real vehicle needs one)")]
     NoFrontseat { id: u32 },
     #[error("executive.vehicles: vehicle {id} is listed twice")]
@@ -266,6 +281,32 @@ impl ExecutiveConfig {
             s.validate()
                 .map_err(|e| ExecutiveConfigError::Safety(e.to_string()))?;
         }
+        if let Some(f) = &self.fleet {
+            let positive = "finite and > 0";
+            let checks = [
+                ("rate_hz", f.rate_hz, f.rate_hz > 0.0, positive),
+                ("max_age_s", f.max_age_s, f.max_age_s > 0.0, positive),
+                (
+                    "clock_skew_s",
+                    f.clock_skew_s,
+                    f.clock_skew_s >= 0.0,
+                    "finite and >= 0",
+                ),
+            ];
+            for (key, value, ok, expected) in checks {
+                if !(ok && value.is_finite()) {
+                    return Err(ExecutiveConfigError::FleetValue {
+                        key,
+                        value,
+                        expected,
+                    });
+                }
+            }
+        }
+        if let Some(feed) = &self.target_feed {
+            feed.validate()
+                .map_err(|e| ExecutiveConfigError::TargetFeed(e.to_string()))?;
+        }
         let real = self.vehicles.iter().filter(|v| !v.is_virtual).count();
         if self.origin.is_none() && real > 1 {
             return Err(ExecutiveConfigError::FleetNeedsOrigin { real });
@@ -284,6 +325,9 @@ impl ExecutiveConfig {
             }
             if !v.is_virtual && v.frontseat.is_none() {
                 return Err(ExecutiveConfigError::NoFrontseat { id: v.id });
+            }
+            if let Some(f) = &v.frontseat {
+                validate_frontseat(v.id, f)?;
             }
             if self.fleet.is_some() && !v.is_virtual && v.fleet_address.is_none() {
                 return Err(ExecutiveConfigError::NoFleetAddress { id: v.id });
@@ -360,4 +404,89 @@ impl ExecutiveConfig {
             clock_skew_s: Some(settings.clock_skew_s),
         })
     }
+}
+
+/// Longest frontseat timeout or delay accepted (s): a day; longer is a typo, and `inf` would
+/// panic where it becomes a `Duration`.
+const MAX_FRONTSEAT_S: f64 = 86_400.0;
+
+/// A vehicle's frontseat numbers: every time finite, > 0 (or >= 0 where 0 means "none") and at
+/// most [`MAX_FRONTSEAT_S`]; sizes > 0.
+fn validate_frontseat(id: u32, f: &FrontseatConfig) -> Result<(), ExecutiveConfigError> {
+    let l = &f.link;
+    let positive = "finite, > 0 and <= 86400 s";
+    let in_range = |v: f64, zero_ok: bool| {
+        v.is_finite() && v <= MAX_FRONTSEAT_S && (v > 0.0 || (zero_ok && v == 0.0))
+    };
+    let mut checks = vec![
+        (
+            "connect_timeout_s",
+            f.connect_timeout_s,
+            in_range(f.connect_timeout_s, false),
+            positive,
+        ),
+        (
+            "write_timeout_s",
+            f.write_timeout_s,
+            in_range(f.write_timeout_s, false),
+            positive,
+        ),
+        (
+            "reconnect_initial_s",
+            f.reconnect_initial_s,
+            in_range(f.reconnect_initial_s, false),
+            positive,
+        ),
+        (
+            "reconnect_max_s",
+            f.reconnect_max_s,
+            in_range(f.reconnect_max_s, false) && f.reconnect_max_s >= f.reconnect_initial_s,
+            "finite, >= reconnect_initial_s and <= 86400 s",
+        ),
+        (
+            "link.poll_period_s",
+            l.poll_period_s,
+            in_range(l.poll_period_s, false),
+            positive,
+        ),
+        (
+            "link.no_data_timeout_s",
+            l.no_data_timeout_s,
+            in_range(l.no_data_timeout_s, false),
+            positive,
+        ),
+        (
+            "link.resend_fraction",
+            l.resend_fraction,
+            l.resend_fraction.is_finite() && l.resend_fraction > 0.0 && l.resend_fraction <= 1.0,
+            "in (0, 1]",
+        ),
+        (
+            "link.min_command_interval_s",
+            l.min_command_interval_s,
+            in_range(l.min_command_interval_s, true),
+            "finite, >= 0 and <= 86400 s",
+        ),
+        ("max_line", f.max_line as f64, f.max_line > 0, "> 0"),
+        (
+            "event_capacity",
+            f.event_capacity as f64,
+            f.event_capacity > 0,
+            "> 0",
+        ),
+    ];
+    if let Some(s) = f.silence_reconnect_s {
+        checks.push(("silence_reconnect_s", s, in_range(s, false), positive));
+    }
+    for (key, value, ok, expected) in checks {
+        if !ok {
+            return Err(ExecutiveConfigError::FrontseatValue {
+                id,
+                key,
+                value,
+                expected,
+            });
+        }
+    }
+    Ok(())
 }
