@@ -73,7 +73,11 @@ fn main() {
             duration: Some(mission_s),
             log_dir: Some(dir.path().to_path_buf()),
             config_text: LAB.to_string(),
-            epoch: SystemTime::now(),
+            clock: std::sync::Arc::new(executive::core::ScaledUtc::new(
+                executive::core::clock::unix_s(SystemTime::now()),
+                scale,
+            )),
+            run_id: telemetry::write::new_run_id(),
             start_mission: None,
             live: None,
         };

@@ -36,6 +36,10 @@ pub struct ExecutiveConfig {
     /// Seconds a fix lags the moment it describes (the paper saw GPS lag the compass).
     #[serde(default)]
     pub fix_latency_s: f64,
+    /// A fix's own UTC (`$GPRMC` time and date) is its time of validity when it is within this
+    /// of the receive time (s); else the receive time minus `fix_latency_s` is, with an event.
+    #[serde(default = "default_fix_time_tolerance")]
+    pub fix_time_tolerance_s: f64,
     /// Act on the pose predicted this far ahead from the commands already issued (0: off).
     #[serde(default)]
     pub lag_compensation_s: f64,
@@ -53,8 +57,9 @@ pub struct ExecutiveConfig {
     pub fleet: Option<FleetSettings>,
     /// A shore station's feed of target sets: the first accepted set replaces the configured
     /// targets for good, each later one the last (a silent station leaves its last set). Its
-    /// datagrams carry mission time (the executive's `--epoch-unix` clock times the time scale),
-    /// `max_age_s` is in mission seconds, and the station's sender id must not be the vehicle's.
+    /// datagrams and sets are stamped in UTC (Unix seconds; in the lab the simulated UTC of
+    /// `--epoch-unix`), `max_age_s` and `clock_skew_s` are UTC seconds, and the station's sender
+    /// id must not be the vehicle's.
     #[serde(default)]
     pub target_feed: Option<FleetConfig>,
     /// The live view (Foxglove WebSocket); off unless set (a vehicle's radio link is thin).
@@ -117,6 +122,10 @@ pub struct FleetSettings {
     /// Datagrams older than this are dropped as late (s).
     #[serde(default = "default_max_age")]
     pub max_age_s: f64,
+    /// How far two vehicles' UTC clocks may differ (s): a report is late past `max_age_s +
+    /// clock_skew_s` and refused from the future past `clock_skew_s`.
+    #[serde(default = "default_clock_skew")]
+    pub clock_skew_s: f64,
     /// Multicast instead of unicast to every other vehicle's address.
     #[serde(default)]
     pub multicast: Option<MulticastConfig>,
@@ -128,6 +137,16 @@ pub struct FleetSettings {
 
 fn default_turn_rate_speed() -> TurnRateSpeed {
     TurnRateSpeed::Estimated
+}
+
+/// Chrony or a GPS-disciplined clock keeps vehicles within milliseconds; half a second
+/// covers a clock not yet locked.
+fn default_clock_skew() -> f64 {
+    0.5
+}
+
+fn default_fix_time_tolerance() -> f64 {
+    2.0
 }
 
 fn default_rate() -> f64 {
@@ -163,6 +182,19 @@ pub enum ExecutiveConfigError {
     Parse(String),
     #[error("vehicle {id} is not in [[vehicles]] (known: {known:?})")]
     UnknownVehicle { id: u32, known: Vec<u32> },
+    #[error("executive.vehicles: vehicle {id}'s frontseat.{key} = {value}: must be {expected}")]
+    FrontseatValue {
+        id: u32,
+        key: &'static str,
+        value: f64,
+        expected: &'static str,
+    },
+    #[error("executive.fleet.{key} = {value}: must be {expected}")]
+    FleetValue {
+        key: &'static str,
+        value: f64,
+        expected: &'static str,
+    },
     #[error("executive.vehicles: vehicle {id} has no frontseat (a real vehicle needs one)")]
     NoFrontseat { id: u32 },
     #[error("executive.vehicles: vehicle {id} is listed twice")]
@@ -243,6 +275,7 @@ impl ExecutiveConfig {
             }
         };
         finite_non_negative("fix_latency_s", self.fix_latency_s)?;
+        finite_non_negative("fix_time_tolerance_s", self.fix_time_tolerance_s)?;
         finite_non_negative("lag_compensation_s", self.lag_compensation_s)?;
         finite_non_negative("command.heading_lead_s", self.command.heading_lead_s)?;
         if !(self.log.flush_interval_s > 0.0 && self.log.flush_interval_s <= 1.0) {
@@ -281,6 +314,28 @@ impl ExecutiveConfig {
             s.validate()
                 .map_err(|e| ExecutiveConfigError::Safety(e.to_string()))?;
         }
+        if let Some(f) = &self.fleet {
+            let positive = "finite and > 0";
+            let checks = [
+                ("rate_hz", f.rate_hz, f.rate_hz > 0.0, positive),
+                ("max_age_s", f.max_age_s, f.max_age_s > 0.0, positive),
+                (
+                    "clock_skew_s",
+                    f.clock_skew_s,
+                    f.clock_skew_s >= 0.0,
+                    "finite and >= 0",
+                ),
+            ];
+            for (key, value, ok, expected) in checks {
+                if !(ok && value.is_finite()) {
+                    return Err(ExecutiveConfigError::FleetValue {
+                        key,
+                        value,
+                        expected,
+                    });
+                }
+            }
+        }
         self.validate_links()?;
         let real = self.vehicles.iter().filter(|v| !v.is_virtual).count();
         if self.origin.is_none() && real > 1 {
@@ -300,6 +355,9 @@ impl ExecutiveConfig {
             }
             if !v.is_virtual && v.frontseat.is_none() {
                 return Err(ExecutiveConfigError::NoFrontseat { id: v.id });
+            }
+            if let Some(f) = &v.frontseat {
+                validate_frontseat(v.id, f)?;
             }
             if self.fleet.is_some() && !v.is_virtual && v.fleet_address.is_none() {
                 return Err(ExecutiveConfigError::NoFleetAddress { id: v.id });
@@ -371,6 +429,31 @@ impl ExecutiveConfig {
         })
     }
 
+    /// What `circum check` warns of: a mission without an operating region or a maximum mission
+    /// time, each saying what will stop the vehicle instead.
+    pub fn safety_warnings(&self, duration_s: f64) -> Vec<String> {
+        let safety = self.safety.clone().unwrap_or_default();
+        let limits = format!(
+            "the staleness limits (fix {} s, heading {} s), the frontseat's conditions",
+            safety.fix_stale_s, safety.heading_stale_s
+        );
+        let mut warnings = Vec::new();
+        if safety.region.is_empty() {
+            warnings.push(format!(
+                "no operating region (executive.safety.region): nothing stops a vehicle that \
+                 leaves the area but {limits} and the run's end after {duration_s} s"
+            ));
+        }
+        if safety.max_mission_time_s.is_none() {
+            warnings.push(format!(
+                "no maximum mission time (executive.safety.max_mission_time_s): only the run's \
+                 duration ({duration_s} s, or `circum run --duration`) ends it, and a restarted \
+                 executive starts that duration again"
+            ));
+        }
+        warnings
+    }
+
     /// The ids simulated in-process.
     pub fn virtual_ids(&self) -> Vec<u32> {
         self.vehicles
@@ -402,6 +485,92 @@ impl ExecutiveConfig {
             key_file: settings.key_file.clone(),
             key_env: settings.key_env.clone(),
             max_age_s: settings.max_age_s,
+            clock_skew_s: Some(settings.clock_skew_s),
         })
     }
+}
+
+/// Longest frontseat timeout or delay accepted (s): a day; longer is a typo, and `inf` would
+/// panic where it becomes a `Duration`.
+const MAX_FRONTSEAT_S: f64 = 86_400.0;
+
+/// A vehicle's frontseat numbers: every time finite, > 0 (or >= 0 where 0 means "none") and at
+/// most [`MAX_FRONTSEAT_S`]; sizes > 0.
+fn validate_frontseat(id: u32, f: &FrontseatConfig) -> Result<(), ExecutiveConfigError> {
+    let l = &f.link;
+    let positive = "finite, > 0 and <= 86400 s";
+    let in_range = |v: f64, zero_ok: bool| {
+        v.is_finite() && v <= MAX_FRONTSEAT_S && (v > 0.0 || (zero_ok && v == 0.0))
+    };
+    let mut checks = vec![
+        (
+            "connect_timeout_s",
+            f.connect_timeout_s,
+            in_range(f.connect_timeout_s, false),
+            positive,
+        ),
+        (
+            "write_timeout_s",
+            f.write_timeout_s,
+            in_range(f.write_timeout_s, false),
+            positive,
+        ),
+        (
+            "reconnect_initial_s",
+            f.reconnect_initial_s,
+            in_range(f.reconnect_initial_s, false),
+            positive,
+        ),
+        (
+            "reconnect_max_s",
+            f.reconnect_max_s,
+            in_range(f.reconnect_max_s, false) && f.reconnect_max_s >= f.reconnect_initial_s,
+            "finite, >= reconnect_initial_s and <= 86400 s",
+        ),
+        (
+            "link.poll_period_s",
+            l.poll_period_s,
+            in_range(l.poll_period_s, false),
+            positive,
+        ),
+        (
+            "link.no_data_timeout_s",
+            l.no_data_timeout_s,
+            in_range(l.no_data_timeout_s, false),
+            positive,
+        ),
+        (
+            "link.resend_fraction",
+            l.resend_fraction,
+            l.resend_fraction.is_finite() && l.resend_fraction > 0.0 && l.resend_fraction <= 1.0,
+            "in (0, 1]",
+        ),
+        (
+            "link.min_command_interval_s",
+            l.min_command_interval_s,
+            in_range(l.min_command_interval_s, true),
+            "finite, >= 0 and <= 86400 s",
+        ),
+        ("max_line", f.max_line as f64, f.max_line > 0, "> 0"),
+        (
+            "event_capacity",
+            f.event_capacity as f64,
+            f.event_capacity > 0,
+            "> 0",
+        ),
+    ];
+    if let Some(s) = f.silence_reconnect_s {
+        checks.push(("silence_reconnect_s", s, in_range(s, false), positive));
+    }
+    for (key, value, ok, expected) in checks {
+        if !ok {
+            return Err(ExecutiveConfigError::FrontseatValue {
+                id,
+                key,
+                value,
+                expected,
+            });
+        }
+    }
+    Ok(())
 }

@@ -9,6 +9,14 @@ use telemetry::Telemetry;
 
 const LAB: &str = include_str!("../../configs/lab-one-vehicle.toml");
 
+/// The lab mission without its shipped `[executive.safety]` table (a test sets its own).
+fn lab_without_safety() -> &'static str {
+    let cut = LAB
+        .find("\n# The envelope every vehicle stays in")
+        .expect("the shipped table");
+    &LAB[..cut]
+}
+
 /// The frontseat's answer for a vehicle at ENU (x, y) with yaw `yaw` at time `t`.
 fn answer(t: f64, x: f64, y: f64, yaw: f64) -> [FrontseatEvent; 2] {
     let lat = 40.3378 + y / 111_034.0;
@@ -28,6 +36,13 @@ fn answer(t: f64, x: f64, y: f64, yaw: f64) -> [FrontseatEvent; 2] {
     ]
 }
 
+/// The frontseat link connects at 0 s (its data is fresh until the link says otherwise; the
+/// safety envelope, always on, stops commanding without it).
+fn connect(core: &mut ExecutiveCore) {
+    let target = "test".to_string();
+    core.on_frontseat(0.0, &FrontseatEvent::Connected { t: 0.0, target });
+}
+
 #[test]
 fn commands_stay_within_the_actuator_map() {
     let mission = MissionConfig::from_toml_str(LAB).expect("lab config");
@@ -36,6 +51,7 @@ fn commands_stay_within_the_actuator_map() {
         .expect("valid [executive]")
         .expect("[executive]");
     let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    connect(&mut core);
     let mut saw_clamp = false;
     // Heading south, away from the boundary point (28, 10): transit asks for a hard turn.
     for k in 0..6 {
@@ -101,8 +117,9 @@ fn fix_latency_subtracted_twice_is_refused() {
 /// connections, and commanding resumes only once sentences flow again.
 #[test]
 fn a_connection_that_brings_no_sentence_leaves_the_link_down() {
+    let lab = lab_without_safety();
     let text = format!(
-        "{LAB}\n[executive.safety]\n\
+        "{lab}\n[executive.safety]\n\
          region = [[40.3370, -74.6346], [40.3370, -74.6320], [40.3390, -74.6320], [40.3390, -74.6346]]\n\
          min_standoff_m = 0.0\nmax_mission_time_s = 100000.0\nfix_stale_s = 4.0\n\
          heading_stale_s = 4.0\npeer_stale_s = 10.0\n"
@@ -314,6 +331,7 @@ fn the_core_says_when_the_helm_changed_and_when_a_report_is_due() {
         .expect("valid [executive]")
         .expect("[executive]");
     let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    connect(&mut core);
     let first = core.period(0.0);
     assert_eq!(
         (first.helm, first.helm_changed),
@@ -371,4 +389,98 @@ fn the_core_says_when_the_helm_changed_and_when_a_report_is_due() {
         sent.windows(2).all(|w| w[1] - w[0] >= 0.5 - 1e-9),
         "{sent:?}"
     );
+}
+
+/// Safe by default: the lab mission without its `[safety]` table, yet when the GPS dies (the `$OSI`
+/// repeats the last fix) while the compass keeps talking, commanding stops within the default
+/// fix limit, and resumes when fixes come back. (Before, the estimator dead-reckoned forever.)
+#[test]
+fn commanding_stops_within_the_fix_limit_when_the_gps_dies_and_the_compass_talks() {
+    let mission = MissionConfig::from_toml_str(LAB).expect("lab config");
+    let facts = mission.check().expect("checks");
+    let exec = executive::ExecutiveConfig::from_mission(&mission)
+        .expect("valid [executive]")
+        .expect("[executive]");
+    let exec = executive::ExecutiveConfig {
+        safety: None,
+        ..exec
+    };
+    let limit = executive::safety::DEFAULT_FIX_STALE_S;
+    let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    connect(&mut core);
+    let dt = 0.5;
+    let (dies, back) = (20.0, 40.0);
+    let mut last_fix_t = 0.0;
+    let mut stopped_at = None;
+    let mut resumed_at = None;
+    for k in 1..=120 {
+        let t = k as f64 * dt;
+        // Once the GPS is dead the $OSI repeats the last position.
+        if t < dies || t >= back {
+            last_fix_t = t;
+        }
+        for ev in answer(t, 0.0, 0.5 * last_fix_t, std::f64::consts::FRAC_PI_2) {
+            let ev = match ev {
+                FrontseatEvent::Osi { osi, .. } => FrontseatEvent::Osi { t, osi },
+                other => other,
+            };
+            core.on_frontseat(t, &ev);
+        }
+        core.period(t);
+        match (core.is_commanding(), t >= dies && t < back) {
+            (false, true) if stopped_at.is_none() => stopped_at = Some(t),
+            (true, false) if t >= back && resumed_at.is_none() => resumed_at = Some(t),
+            _ => {}
+        }
+        if t == dies - dt {
+            assert!(core.is_commanding(), "commanding before the GPS died");
+        }
+    }
+    let stopped_at = stopped_at.expect("commanding never stopped");
+    // The fix's age runs from its time of validity: received minus the configured latency.
+    let last_fix = dies - dt - exec.fix_latency_s;
+    assert!(
+        stopped_at - last_fix > limit - dt && stopped_at - last_fix <= limit + dt,
+        "stopped {:.1} s after the last fix's time of validity (limit {limit} s)",
+        stopped_at - last_fix
+    );
+    let resumed_at = resumed_at.expect("commanding never resumed");
+    assert!(resumed_at - back <= 2.0, "resumed at {resumed_at}");
+}
+
+/// Every shipped mission with an `[executive]` has an operating region and a maximum mission
+/// time; one without them gets `circum check`'s warnings, each saying what stops it instead.
+#[test]
+fn shipped_missions_have_a_region_and_a_time_limit() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs");
+    let mut checked = 0;
+    for entry in std::fs::read_dir(&dir).expect("configs/") {
+        let path = entry.expect("entry").path();
+        if path.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).expect("read");
+        let Ok(mission) = MissionConfig::from_toml_str(&text) else {
+            continue;
+        };
+        let Some(exec) = executive::ExecutiveConfig::from_mission(&mission).expect("valid") else {
+            continue;
+        };
+        let warnings = exec.safety_warnings(mission.duration);
+        assert!(warnings.is_empty(), "{}: {warnings:?}", path.display());
+        checked += 1;
+    }
+    assert!(checked >= 10, "only {checked} missions with an [executive]");
+    let mission = MissionConfig::from_toml_str(LAB).expect("lab config");
+    let exec = executive::ExecutiveConfig::from_mission(&mission)
+        .expect("valid")
+        .expect("[executive]");
+    let bare = executive::ExecutiveConfig {
+        safety: None,
+        ..exec
+    };
+    let warnings = bare.safety_warnings(600.0);
+    assert_eq!(warnings.len(), 2, "{warnings:?}");
+    assert!(warnings[0].contains("no operating region") && warnings[0].contains("600 s"));
+    assert!(warnings[1].contains("no maximum mission time"));
 }

@@ -364,8 +364,13 @@ pub async fn run_fleet(
         },
     )
     .await?;
-    // The simulator's time 0 is now; the executives' mission time starts with it.
+    // The simulator's time 0 is now; the executives share one simulated UTC clock that reads
+    // the real UTC now and runs at the time scale from here.
     let epoch = SystemTime::now();
+    let clock: Arc<dyn executive::core::Clock> = Arc::new(executive::core::ScaledUtc::new(
+        executive::core::clock::unix_s(epoch),
+        time_scale,
+    ));
     let endpoints = server.endpoints().to_vec();
     let frontseats: Vec<SocketAddr> = endpoints.iter().map(|e| e.tcp).collect();
     let fleet = free_udp_addresses(ids.len())?;
@@ -392,7 +397,8 @@ pub async fn run_fleet(
             duration: Some(duration),
             log_dir: Some(out.to_path_buf()),
             config_text: config_text.clone(),
-            epoch,
+            clock: Arc::clone(&clock),
+            run_id: telemetry::write::epoch_run_id(epoch),
             start_mission: None,
             live: live.as_ref().map(live::LiveServer::tx),
         };

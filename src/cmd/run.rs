@@ -1,11 +1,14 @@
 //! `circum run`: the mission executive of one vehicle (backseat computer).
 
 use std::path::PathBuf;
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::sync::Arc;
+use std::time::SystemTime;
 
 use anyhow::Context;
 
 use super::flags;
+use executive::core::clock::unix_s;
+use executive::core::{Clock, ScaledUtc, SystemUtc};
 use executive::{ExecutiveConfig, RunOptions};
 use mission::config::MissionConfig;
 
@@ -26,8 +29,9 @@ pub struct Args {
     /// Write logs here instead of the config's directory.
     #[arg(long)]
     log_dir: Option<PathBuf>,
-    /// Mission time zero as Unix seconds; executives exchanging reports at a time scale share it
-    /// (default: now).
+    /// The lab's simulated UTC clock: it reads this instant (Unix seconds) at this wall instant
+    /// and runs at --time-scale from there. The simulator and every executive of a lab run share
+    /// it. Default: the system's UTC at time scale 1; at another scale, a clock starting now.
     #[arg(long, allow_negative_numbers = true)]
     epoch_unix: Option<f64>,
     /// Start this mission file on the frontseat (`$OMSTART`, waiting for its acknowledgement,
@@ -53,11 +57,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 args.config.display()
             )
         })?;
-    let epoch = match args.epoch_unix {
-        Some(s) => UNIX_EPOCH + Duration::from_secs_f64(flags::epoch_unix("--epoch-unix", s)?),
-        None => SystemTime::now(),
-    };
     flags::time_scale("--time-scale", args.time_scale)?;
+    let clock = clock(args.epoch_unix, args.time_scale)?;
+    // Executives given one --epoch-unix are one lab run; each other start is its own.
+    let run_id = match args.epoch_unix {
+        Some(s) => telemetry::write::epoch_run_id(
+            std::time::UNIX_EPOCH + std::time::Duration::from_secs_f64(s.max(0.0)),
+        ),
+        None => telemetry::write::new_run_id(),
+    };
     if let Some(d) = args.duration {
         flags::duration("--duration", d)?;
     }
@@ -73,7 +81,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         duration: args.duration,
         log_dir: args.log_dir,
         config_text: text,
-        epoch,
+        clock,
+        run_id,
         start_mission: args
             .start_mission
             .map(|mission| drivers::sentence::OmStart {
@@ -135,4 +144,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         )?;
     }
     Ok(())
+}
+
+/// The UTC clock of `--epoch-unix` and `--time-scale` (already checked): the lab's simulated
+/// UTC from that start, the system's at time scale 1 without one, else one starting now.
+pub fn clock(epoch_unix: Option<f64>, time_scale: f64) -> anyhow::Result<Arc<dyn Clock>> {
+    Ok(match epoch_unix {
+        Some(s) => Arc::new(ScaledUtc::new(
+            flags::epoch_unix("--epoch-unix", s)?,
+            time_scale,
+        )),
+        None if time_scale == 1.0 => Arc::new(SystemUtc),
+        None => Arc::new(ScaledUtc::new(unix_s(SystemTime::now()), time_scale)),
+    })
 }

@@ -2,7 +2,6 @@
 //! the target feed, logs what it heard. This module parses the arguments and prints.
 
 use std::path::PathBuf;
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use anyhow::Context;
 
@@ -18,7 +17,8 @@ pub struct Args {
     /// Mission seconds per wall second, as the executives run.
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     time_scale: f64,
-    /// Mission time zero as Unix seconds: the executives' --epoch-unix (default: now).
+    /// The lab's simulated UTC start, as the executives' --epoch-unix (default: the system's UTC
+    /// at time scale 1; at another scale, a clock starting now).
     #[arg(long, allow_negative_numbers = true)]
     epoch_unix: Option<f64>,
     /// Stop after this many mission seconds (default: at Ctrl-C or SIGTERM).
@@ -43,14 +43,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(d) = args.duration {
         flags::duration("--duration", d)?;
     }
-    let epoch = match args.epoch_unix {
-        Some(s) => UNIX_EPOCH + Duration::from_secs_f64(flags::epoch_unix("--epoch-unix", s)?),
-        None => SystemTime::now(),
-    };
+    let clock = super::run::clock(args.epoch_unix, args.time_scale)?;
     let runtime = tokio::runtime::Runtime::new().context("cannot start the tokio runtime")?;
     let (started_tx, started_rx) = tokio::sync::oneshot::channel();
     let options = StationOptions {
-        epoch,
+        clock,
         time_scale: args.time_scale,
         duration: args.duration,
         log_dir: args.log_dir,

@@ -214,6 +214,7 @@ impl StationConfig {
             key_file: settings.key_file.clone(),
             key_env: settings.key_env.clone(),
             max_age_s: settings.max_age_s,
+            clock_skew_s: Some(settings.clock_skew_s),
         })
     }
 
@@ -237,6 +238,7 @@ impl StationConfig {
             key_file: theirs.key_file.clone(),
             key_env: theirs.key_env.clone(),
             max_age_s: theirs.max_age_s,
+            clock_skew_s: theirs.clock_skew_s,
         }))
     }
 }

@@ -1,14 +1,15 @@
 //! The async station: the fleet link's receiving half, the feed's sending half, the log and the
-//! live view, on one mission clock shared with the executives (`--epoch-unix`, `--time-scale`).
+//! live view, on one mission clock shared with the executives (`--epoch-unix`, `--time-scale`): UTC.
 
 use std::collections::BTreeMap;
 use std::future::Future;
 use std::path::PathBuf;
-use std::time::{Duration, SystemTime};
+use std::sync::Arc;
+use std::time::{Duration, UNIX_EPOCH};
 
 use drivers::fleet::{boot_epoch_now, FleetLink, FleetRx, FleetTx, RxCounters};
-use executive::core::peer_record;
-use executive::{ExecutiveConfig, FeedTargets, FleetReport, MissionClock};
+use executive::core::{peer_record, Clock};
+use executive::{ExecutiveConfig, FeedTargets, FleetReport};
 use live::status::LinkSource;
 use live::{LiveOptions, LiveServer, LiveTx, MissionNow};
 use mission::config::MissionConfig;
@@ -30,8 +31,9 @@ pub struct Started {
 /// How one station run is started.
 #[derive(Debug)]
 pub struct StationOptions {
-    /// Mission time zero as wall-clock time: the executives' `--epoch-unix`.
-    pub epoch: SystemTime,
+    /// The UTC clock the executives run on: the system's, or the lab's simulated UTC
+    /// (`--epoch-unix`, `--time-scale`; see [`executive::core::ScaledUtc`]).
+    pub clock: Arc<dyn Clock>,
     /// Mission seconds per wall second, as the executives run.
     pub time_scale: f64,
     /// Stop after this many mission seconds (default: when `shutdown` resolves).
@@ -95,7 +97,7 @@ impl Outputs {
         vehicle: Option<u32>,
         record: Telemetry,
     ) -> Result<(), StationError> {
-        // A log time must be >= 0: before the mission epoch, log at 0.
+        // A log time must be >= 0 (UTC before 1970 only in a mistaken lab clock): log at 0.
         let (log_t, pub_t) = (now.max(0.0), source_t.max(0.0));
         self.log.write_telemetry(log_t, pub_t, &record)?;
         if let Some(live) = &self.live {
@@ -149,8 +151,10 @@ pub async fn run(
     let ids: Vec<u32> = mission.vehicles.iter().map(|v| v.id).collect();
     config.validate(&exec, &ids)?;
     let vehicles = executive::live_view::real_vehicles(&exec);
-    let clock = MissionClock::new(options.epoch, scale);
+    let clock = options.clock.clone();
     let t0 = clock.now();
+    // Wall (tokio) time for `utc_s` UTC seconds at the time scale.
+    let wall = |utc_s: f64| Duration::from_secs_f64((utc_s / scale).max(0.0));
 
     let fleet_config = config.fleet_link(&exec)?;
     let key = fleet_config
@@ -197,7 +201,7 @@ pub async fn run(
         log_config,
         RunInfo {
             vehicle: "station".into(),
-            start: SystemTime::now(),
+            start: UNIX_EPOCH + Duration::try_from_secs_f64(t0).unwrap_or_default(),
             config_toml: options.config_text.clone(),
             origin,
             // The station's log is its own run, not one of the vehicles'.
@@ -216,7 +220,10 @@ pub async fn run(
                     silent_after_s: config.silent_after_s,
                 },
                 vehicles: vehicles.clone(),
-                clock: Some(MissionNow(std::sync::Arc::new(move || clock.now()))),
+                clock: Some(MissionNow({
+                    let clock = clock.clone();
+                    Arc::new(move || clock.now())
+                })),
             })
             .await?;
             Some(server)
@@ -255,11 +262,11 @@ pub async fn run(
     let mut logged_counters = fleet_rx.counters();
     let mut feeds_sent = 0u64;
     let mut silence_warnings = 0u64;
-    let mut housekeeping = tokio::time::interval(clock.wall(1.0).max(Duration::from_millis(10)));
+    let mut housekeeping = tokio::time::interval(wall(1.0).max(Duration::from_millis(10)));
     housekeeping.set_missed_tick_behavior(MissedTickBehavior::Delay);
     let feed_period = feed_tx
         .as_ref()
-        .map_or(Duration::from_secs(3600), |(_, p)| clock.wall(*p));
+        .map_or(Duration::from_secs(3600), |(_, p)| wall(*p));
     let mut feed_timer = tokio::time::interval(feed_period.max(Duration::from_millis(10)));
     feed_timer.set_missed_tick_behavior(MissedTickBehavior::Delay);
     let inline = config.target_feed.as_ref().and_then(|f| f.targets.as_ref());

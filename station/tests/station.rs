@@ -67,8 +67,9 @@ fn the_station_hears_the_fleet_warns_on_silence_sends_the_feed_and_logs_it_all()
     )
     .unwrap();
 
-    let epoch = SystemTime::now();
-    let mission_now = move || epoch.elapsed().unwrap().as_secs_f64() * SCALE;
+    let clock =
+        executive::core::ScaledUtc::new(executive::core::clock::unix_s(SystemTime::now()), SCALE);
+    let mission_now = move || executive::core::Clock::now(&clock);
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -76,7 +77,7 @@ fn the_station_hears_the_fleet_warns_on_silence_sends_the_feed_and_logs_it_all()
         .unwrap();
     let (started_tx, started_rx) = tokio::sync::oneshot::channel();
     let options = StationOptions {
-        epoch,
+        clock: std::sync::Arc::new(clock),
         time_scale: SCALE,
         duration: Some(40.0),
         log_dir: None,

@@ -1,9 +1,10 @@
 //! The executive's pure core: frontseat data, peer reports and target sets in; helm commands,
-//! fleet reports and log records out. No tokio, no clock: `now` is mission seconds, given.
+//! fleet reports and log records out. No tokio, no clock: `now` is UTC (Unix seconds, see [`clock`]), given.
 //!
 //! A control period is a pipeline of named stages ([`ExecutiveCore::period`]); each stage owns
 //! its slice of the state and lives in the submodule of its group.
 
+pub mod clock;
 mod frontseat;
 mod helm;
 mod names;
@@ -33,6 +34,7 @@ use self::report::{ReportCadence, ReportInput};
 use self::targets::TargetTrack;
 use self::verdict::SafetyView;
 
+pub use self::clock::{Clock, ManualClock, ScaledUtc, SystemUtc};
 pub use self::helm::HelmState;
 pub use self::names::{link_state_name, mode_name, safety_error_name};
 pub use self::report::peer_record;
@@ -115,7 +117,7 @@ pub struct ExecutiveCore {
     targets: TargetTrack,
     peers: BTreeMap<u32, FleetReport>,
     virtuals: Vec<VirtualPeer>,
-    safety: Option<SafetyEnvelope>,
+    safety: SafetyEnvelope,
     helm: HelmTrack,
     reports: ReportCadence,
 }
@@ -151,12 +153,9 @@ impl ExecutiveCore {
             .transpose()
             .map_err(config_error)?;
         let estimator = exec.estimator.build().map_err(config_error)?;
-        let safety = exec
-            .safety
-            .clone()
-            .map(SafetyEnvelope::new)
-            .transpose()
-            .map_err(config_error)?;
+        // Always an envelope: without a [safety] table, the staleness limits' defaults.
+        let safety =
+            SafetyEnvelope::new(exec.safety.clone().unwrap_or_default()).map_err(config_error)?;
         Ok(ExecutiveCore {
             id: Identity {
                 me,
@@ -165,7 +164,12 @@ impl ExecutiveCore {
                 exec: exec.clone(),
             },
             agent,
-            nav: Navigation::new(frame, estimator, exec.fix_latency_s),
+            nav: Navigation::new(
+                frame,
+                estimator,
+                exec.fix_latency_s,
+                exec.fix_time_tolerance_s,
+            ),
             frontseat: FrontseatView::default(),
             counters: FrontseatCounters::default(),
             targets: TargetTrack::configured(mission, facts, t0),
@@ -305,7 +309,7 @@ impl ExecutiveCore {
             reports: &self.peers,
             frontseat: self.frontseat.status(),
         };
-        verdict::check(self.safety.as_mut(), &view)
+        verdict::check(Some(&mut self.safety), &view)
     }
 }
 

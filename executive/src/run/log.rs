@@ -3,13 +3,15 @@
 //! tapped here, after each write: it gets the same records as the log, off the control loop, and
 //! never makes the log wait ([`live::LiveTx::publish`] drops and counts when it is behind).
 
-use std::time::{Duration, SystemTime};
+use std::sync::Arc;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use tokio::sync::mpsc;
 use tokio::task::JoinHandle;
 use tokio::time::MissedTickBehavior;
 
-use super::{MissionClock, RunError};
+use super::RunError;
+use crate::core::Clock;
 use estimation::geodesy::Geodetic;
 use telemetry::write::{GeoOrigin, LogConfig, LogError, LogFile, LogSummary, LogWriter, RunInfo};
 use telemetry::{LogEvent, LogLevel, Telemetry};
@@ -32,7 +34,7 @@ pub(super) struct LogSetup {
     pub(super) config_text: String,
     /// Known from the configuration; else the first fix gives it.
     pub(super) origin: Option<GeoOrigin>,
-    pub(super) clock: MissionClock,
+    pub(super) clock: Arc<dyn Clock>,
     /// Shared by the executives of one run (see [`telemetry::write::epoch_run_id`]).
     pub(super) run_id: String,
     /// The live view, and the vehicle id its topics are named by.
@@ -154,7 +156,8 @@ impl Logger {
     /// Creates the log file now (so a run whose log cannot be written never commands the
     /// vehicle), then starts the task that writes it.
     pub(super) fn start(setup: LogSetup) -> Result<Logger, LogError> {
-        let start = SystemTime::now();
+        // The file's start is the run's UTC, not the wall's (the lab's simulated UTC).
+        let start = UNIX_EPOCH + Duration::try_from_secs_f64(setup.clock.now()).unwrap_or_default();
         let file = LogWriter::reserve(&setup.config, &setup.vehicle, start)?;
         let (tx, rx) = mpsc::channel(QUEUE);
         let origin_sent = setup.origin.is_some();
