@@ -382,6 +382,12 @@ pub fn json_of(rec: &Telemetry) -> Vec<u8> {
         Telemetry::LinkCounters(r) => serde_json::to_vec(r),
         Telemetry::LogEvent(r) => serde_json::to_vec(r),
         Telemetry::Truth(r) => serde_json::to_vec(r),
+        Telemetry::ReceiverLine(r) => serde_json::to_vec(r),
+        Telemetry::TagDetection(r) => serde_json::to_vec(r),
+        Telemetry::TrackerEstimate(r) => serde_json::to_vec(r),
+        Telemetry::TrackerState(r) => serde_json::to_vec(r),
+        Telemetry::PointCloud(r) => serde_json::to_vec(r),
+        Telemetry::AnimalTruth(r) => serde_json::to_vec(r),
     }
     .expect("serialize")
 }

@@ -312,6 +312,12 @@ impl LogWriter {
             Telemetry::LinkCounters(r) => self.write(l, p, r),
             Telemetry::LogEvent(r) => self.write(l, p, r),
             Telemetry::Truth(r) => self.write(l, p, r),
+            Telemetry::ReceiverLine(r) => self.write(l, p, r),
+            Telemetry::TagDetection(r) => self.write(l, p, r),
+            Telemetry::TrackerEstimate(r) => self.write(l, p, r),
+            Telemetry::TrackerState(r) => self.write(l, p, r),
+            Telemetry::PointCloud(r) => self.write(l, p, r),
+            Telemetry::AnimalTruth(r) => self.write(l, p, r),
         }
     }
 

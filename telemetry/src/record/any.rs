@@ -19,6 +19,12 @@ pub enum Telemetry {
     LinkCounters(LinkCounters),
     LogEvent(LogEvent),
     Truth(Truth),
+    ReceiverLine(ReceiverLine),
+    TagDetection(TagDetection),
+    TrackerEstimate(TrackerEstimate),
+    TrackerState(TrackerState),
+    PointCloud(PointCloud),
+    AnimalTruth(AnimalTruth),
 }
 
 /// Why a message could not be decoded into a [`Telemetry`] record.
@@ -63,6 +69,12 @@ impl Telemetry {
             TOPIC_LINK_COUNTERS => T::LinkCounters(decode_as(topic, json)?),
             TOPIC_EVENTS => T::LogEvent(decode_as(topic, json)?),
             TOPIC_TRUTH => T::Truth(decode_as(topic, json)?),
+            TOPIC_RECEIVER_RX => T::ReceiverLine(decode_as(topic, json)?),
+            TOPIC_TAG_DETECTIONS => T::TagDetection(decode_as(topic, json)?),
+            TOPIC_TRACKER_ESTIMATE => T::TrackerEstimate(decode_as(topic, json)?),
+            TOPIC_TRACKER_STATE => T::TrackerState(decode_as(topic, json)?),
+            TOPIC_TRACKER_PARTICLES => T::PointCloud(decode_as(topic, json)?),
+            TOPIC_ANIMAL_TRUTH => T::AnimalTruth(decode_as(topic, json)?),
             _ => {
                 return Err(DecodeError::UnknownTopic {
                     topic: topic.into(),
@@ -88,6 +100,12 @@ impl Telemetry {
             Telemetry::LinkCounters(r) => r.topic(),
             Telemetry::LogEvent(r) => r.topic(),
             Telemetry::Truth(r) => r.topic(),
+            Telemetry::ReceiverLine(r) => r.topic(),
+            Telemetry::TagDetection(r) => r.topic(),
+            Telemetry::TrackerEstimate(r) => r.topic(),
+            Telemetry::TrackerState(r) => r.topic(),
+            Telemetry::PointCloud(r) => r.topic(),
+            Telemetry::AnimalTruth(r) => r.topic(),
         }
     }
 }
@@ -112,5 +130,11 @@ pub fn topic_table() -> Vec<(&'static str, &'static str)> {
     rows::<LinkCounters>(&mut out);
     rows::<LogEvent>(&mut out);
     rows::<Truth>(&mut out);
+    rows::<ReceiverLine>(&mut out);
+    rows::<TagDetection>(&mut out);
+    rows::<TrackerEstimate>(&mut out);
+    rows::<TrackerState>(&mut out);
+    rows::<PointCloud>(&mut out);
+    rows::<AnimalTruth>(&mut out);
     out
 }

@@ -24,6 +24,12 @@
 //! | `/link/counters` | [`LinkCounters`] | `circum.LinkCounters` |
 //! | `/events` | [`LogEvent`] | `foxglove.Log` |
 //! | `/truth` | [`Truth`] | `circum.Truth` |
+//! | `/receiver/rx` | [`ReceiverLine`] | `circum.ReceiverLine` |
+//! | `/tag/detections` | [`TagDetection`] | `circum.TagDetection` |
+//! | `/tracker/estimate` | [`TrackerEstimate`] | `foxglove.LocationFix` |
+//! | `/tracker/state` | [`TrackerState`] | `circum.TrackerState` |
+//! | `/tracker/particles` | [`PointCloud`] (frame `enu`) | `foxglove.PointCloud` |
+//! | `/animal/truth` | [`AnimalTruth`] | `circum.AnimalTruth` |
 
 use schemars::JsonSchema;
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
@@ -32,11 +38,13 @@ mod any;
 mod control;
 mod sensing;
 mod system;
+mod tracking;
 
 pub use any::*;
 pub use control::*;
 pub use sensing::*;
 pub use system::*;
+pub use tracking::*;
 
 /// A typed record that has a topic, a schema name and a JSON schema, so one generic writer logs all.
 pub trait Record: Serialize + DeserializeOwned + JsonSchema {
