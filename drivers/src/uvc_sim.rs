@@ -10,6 +10,8 @@ pub mod server;
 pub mod uvc;
 pub mod vehicle;
 pub mod wire;
+pub mod world;
+mod world_serve;
 
 pub use config::{AfterOverride, Autopilot, ConfigError, Origin, SimConfig, Start, VehicleConfig};
 pub use faults::{Fault, FaultError, FaultSchedule};

@@ -4,6 +4,8 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
+use super::acoustic::{ReceiverModelConfig, ReceiverModelConfigError};
+use super::animal::{AnimalConfig, AnimalConfigError};
 use super::faults::{Fault, FaultError};
 use super::vehicle::{ModelError, ModelParams};
 use crate::actuator::{ActuatorMap, ActuatorMapError};
@@ -42,6 +44,16 @@ pub enum ConfigError {
     },
     #[error("vehicle name {0:?} is used twice")]
     DuplicateName(String),
+    #[error("animal {index}: {source}")]
+    Animal {
+        index: usize,
+        source: AnimalConfigError,
+    },
+    #[error("vehicle {vehicle:?}: receiver: {source}")]
+    Receiver {
+        vehicle: String,
+        source: ReceiverModelConfigError,
+    },
 }
 
 /// The whole simulator.
@@ -54,6 +66,9 @@ pub struct SimConfig {
     pub step_s: f64,
     /// The vehicles; none given means one with every default.
     pub vehicle: Vec<VehicleConfig>,
+    /// Tagged animals (`[[animal]]`) in the world's ENU frame; every vehicle's receiver hears
+    /// the first.
+    pub animal: Vec<AnimalConfig>,
 }
 
 impl Default for SimConfig {
@@ -62,6 +77,7 @@ impl Default for SimConfig {
             time_scale: 1.0,
             step_s: 0.05,
             vehicle: vec![VehicleConfig::default()],
+            animal: Vec::new(),
         }
     }
 }
@@ -148,6 +164,10 @@ pub struct VehicleConfig {
     pub actuator: ActuatorMap,
     pub autopilot: Autopilot,
     pub faults: Vec<Fault>,
+    /// The acoustic receiver's model (`[vehicle.receiver]`); absent: no receiver.
+    pub receiver: Option<ReceiverModelConfig>,
+    /// The receiver's TCP port (none: the frontseat's + 1000, or 0 when that is 0).
+    pub receiver_port: Option<u16>,
 }
 
 impl Default for VehicleConfig {
@@ -171,6 +191,8 @@ impl Default for VehicleConfig {
             actuator: ActuatorMap::default(),
             autopilot: Autopilot::default(),
             faults: Vec::new(),
+            receiver: None,
+            receiver_port: None,
         }
     }
 }
@@ -189,6 +211,12 @@ impl VehicleConfig {
             vehicle: vehicle(),
             source,
         })?;
+        if let Some(r) = &self.receiver {
+            r.validate().map_err(|source| ConfigError::Receiver {
+                vehicle: vehicle(),
+                source,
+            })?;
+        }
         for f in &self.faults {
             f.validate().map_err(|source| ConfigError::Fault {
                 vehicle: vehicle(),
@@ -275,6 +303,10 @@ impl SimConfig {
             }
             v.validate()?;
         }
+        for (index, a) in self.animal.iter().enumerate() {
+            a.validate()
+                .map_err(|source| ConfigError::Animal { index, source })?;
+        }
         Ok(())
     }
 }
@@ -331,5 +363,20 @@ mod tests {
         let err = SimConfig::from_toml("[[vehicle]]\nname = \"a\"\n[[vehicle]]\nname = \"a\"\n")
             .unwrap_err();
         assert_eq!(err.to_string(), "vehicle name \"a\" is used twice");
+        let err = SimConfig::from_toml("[[animal]]\nmax_speed = -1.0\n").unwrap_err();
+        assert!(err.to_string().starts_with("animal 0: "), "{err}");
+        let err = SimConfig::from_toml("[[vehicle]]\n[vehicle.receiver]\np0 = 2.0\n").unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "vehicle \"auv1\": receiver: receiver model `p0` = 2 is out of range [0, 1]"
+        );
+    }
+
+    #[test]
+    fn an_animal_and_receivers() {
+        let text = "[[animal]]\nstart = [40.0, 0.0]\nseed = 5\n[[vehicle]]\n[vehicle.receiver]\nseed = 9\n";
+        let c = SimConfig::from_toml(text).unwrap();
+        assert_eq!(c.animal[0].start, [40.0, 0.0]);
+        assert_eq!(c.vehicle[0].receiver.as_ref().unwrap().seed, 9);
     }
 }

@@ -21,6 +21,8 @@ use super::config::{ConfigError, SimConfig};
 use super::faults::Fault;
 use super::uvc::{SimVehicle, TruthRow};
 use super::wire;
+use super::world::{AnimalWorld, ReceiverSim};
+use super::world_serve::{self, SharedWorld, VehicleWorld, World};
 
 /// Why the server could not start or finish.
 #[derive(Debug, thiserror::Error)]
@@ -64,6 +66,8 @@ pub struct ServeOptions {
     /// Every vehicle's ground truth rows, tagged with its index in the config (for a logger that
     /// writes them elsewhere, e.g. MCAP).
     pub truth_tx: Option<mpsc::UnboundedSender<(usize, TruthRow)>>,
+    /// Every animal's truth, tagged with its index in `[[animal]]`.
+    pub animal_tx: Option<mpsc::UnboundedSender<(usize, super::animal::AnimalState)>>,
 }
 
 /// Where one vehicle is served.
@@ -74,6 +78,9 @@ pub struct Endpoint {
     /// The pty slave's path, for a backseat to open as a serial port.
     pub pty: Option<PathBuf>,
     pub truth_csv: Option<PathBuf>,
+    /// The acoustic receiver's port and pty, when the vehicle has one.
+    pub receiver: Option<SocketAddr>,
+    pub receiver_pty: Option<PathBuf>,
 }
 
 impl Endpoint {
@@ -86,6 +93,12 @@ impl Endpoint {
         }
         if let Some(p) = &self.truth_csv {
             line.push_str(&format!(" truth={}", p.display()));
+        }
+        if let Some(a) = &self.receiver {
+            line.push_str(&format!(" receiver={a}"));
+        }
+        if let Some(p) = &self.receiver_pty {
+            line.push_str(&format!(" receiver_pty={}", p.display()));
         }
         line
     }
@@ -130,6 +143,7 @@ impl Server {
         let (shutdown, _) = watch::channel(false);
         let mut endpoints = Vec::new();
         let mut tasks = Vec::new();
+        let world = start_world(&config, &options)?;
         for (i, vc) in config.vehicle.iter().enumerate() {
             let offset = u16::try_from(i).unwrap_or(u16::MAX);
             let port = match (options.port, vc.port) {
@@ -179,11 +193,15 @@ impl Server {
                     shutdown.subscribe(),
                 )));
             }
+            let (vehicle_world, receiver, receiver_pty) =
+                start_receiver(vc, tcp.port(), &world, &options, &shutdown, &mut tasks).await?;
             endpoints.push(Endpoint {
                 vehicle: vc.name.clone(),
                 tcp,
                 pty: pty_path,
                 truth_csv: vc.truth_csv.clone(),
+                receiver,
+                receiver_pty,
             });
             tasks.push(tokio::spawn(accept_loop(
                 listener,
@@ -196,6 +214,7 @@ impl Server {
                 config.time_scale,
                 config.step_s,
                 truth,
+                vehicle_world,
                 from_conns,
                 link_tx,
                 shutdown.subscribe(),
@@ -292,9 +311,17 @@ fn advance(
     target: f64,
     step_s: f64,
     truth: &mut TruthSinks,
+    world: &mut VehicleWorld,
 ) -> Result<(), ServerError> {
     while vehicle.time() + step_s <= target + 1e-9 {
         let row = vehicle.step(step_s);
+        let s = &row.state;
+        let pose = estimation::tracker::ObserverPose {
+            x: s.x,
+            y: s.y,
+            yaw: s.yaw,
+        };
+        world.on_step(s.t, pose)?;
         if let Some(t) = truth.csv.as_mut() {
             t.write(&row)?;
         }
@@ -311,6 +338,7 @@ async fn run_vehicle(
     time_scale: f64,
     step_s: f64,
     mut truth: TruthSinks,
+    mut world: VehicleWorld,
     mut from_conns: mpsc::Receiver<ToVehicle>,
     link: watch::Sender<bool>,
     mut shutdown: watch::Receiver<bool>,
@@ -326,7 +354,7 @@ async fn run_vehicle(
         tokio::select! {
             _ = shutdown.changed() => break Ok(()),
             _ = ticker.tick() => {
-                if let Err(e) = advance(&mut vehicle, sim_now(Instant::now()), step_s, &mut truth) {
+                if let Err(e) = advance(&mut vehicle, sim_now(Instant::now()), step_s, &mut truth, &mut world) {
                     break Err(e);
                 }
                 link.send_if_modified(|down| {
@@ -342,6 +370,9 @@ async fn run_vehicle(
                             break Err(e);
                         }
                     }
+                    if let Err(e) = world.flush() {
+                        break Err(e);
+                    }
                 }
             }
             message = from_conns.recv() => match message {
@@ -349,7 +380,7 @@ async fn run_vehicle(
                 Some(ToVehicle::Open { id, tx }) => { conns.insert(id, tx); }
                 Some(ToVehicle::Closed { id }) => { conns.remove(&id); }
                 Some(ToVehicle::Line { id, decoded }) => {
-                    if let Err(e) = advance(&mut vehicle, sim_now(Instant::now()), step_s, &mut truth) {
+                    if let Err(e) = advance(&mut vehicle, sim_now(Instant::now()), step_s, &mut truth, &mut world) {
                         break Err(e);
                     }
                     if vehicle.link_down() {
@@ -369,7 +400,84 @@ async fn run_vehicle(
     if let Some(t) = truth.as_mut() {
         t.flush()?;
     }
+    world.flush()?;
     result
+}
+
+/// The animals of `config`, shared by every vehicle task (none: no world).
+fn start_world(config: &SimConfig, options: &ServeOptions) -> Result<Option<World>, ServerError> {
+    if config.animal.is_empty() {
+        return Ok(None);
+    }
+    let animals = config
+        .animal
+        .iter()
+        .enumerate()
+        .map(|(index, a)| {
+            super::animal::Animal::new(a.clone())
+                .map_err(|source| ServerError::Config(ConfigError::Animal { index, source }))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let world = AnimalWorld::new(animals, config.step_s);
+    let dir = options.truth_dir.as_deref();
+    SharedWorld::create(world, config.animal.len(), dir, options.animal_tx.clone()).map(Some)
+}
+
+/// Vehicle `vc`'s receiver (when it has one and there is an animal): its port (and pty) served.
+async fn start_receiver(
+    vc: &super::config::VehicleConfig,
+    frontseat_port: u16,
+    world: &Option<World>,
+    options: &ServeOptions,
+    shutdown: &watch::Sender<bool>,
+    tasks: &mut Vec<JoinHandle<Result<(), ServerError>>>,
+) -> Result<(VehicleWorld, Option<SocketAddr>, Option<PathBuf>), ServerError> {
+    let mut vw = VehicleWorld {
+        world: world.clone(),
+        receiver: None,
+    };
+    let (Some(rc), Some(_)) = (&vc.receiver, world) else {
+        return Ok((vw, None, None));
+    };
+    // One tag: every vehicle hears the same pings, so the schedule's seed is the tag's.
+    let sim = ReceiverSim::new(rc, u64::from(rc.tag)).map_err(ServerError::Task)?;
+    let port = match (options.port, vc.receiver_port) {
+        (Some(0), _) => 0,
+        (_, Some(p)) => p,
+        _ if frontseat_port == 0 => 0,
+        _ => frontseat_port.saturating_add(1000),
+    };
+    let address = SocketAddr::from((Ipv4Addr::LOCALHOST, port));
+    let bind_err = |source| ServerError::Bind {
+        vehicle: format!("{} receiver", vc.name),
+        address,
+        source,
+    };
+    let listener = TcpListener::bind(address).await.map_err(bind_err)?;
+    let tcp = listener.local_addr().map_err(bind_err)?;
+    let lines = world_serve::line_channel();
+    let mut pty_path = None;
+    if options.pty {
+        let (master, slave) =
+            tokio_serial::SerialStream::pair().map_err(|source| ServerError::Pty {
+                vehicle: format!("{} receiver", vc.name),
+                source,
+            })?;
+        pty_path = tokio_serial::SerialPort::name(&slave).map(PathBuf::from);
+        tasks.push(tokio::spawn(world_serve::receiver_pty(
+            master,
+            slave,
+            lines.subscribe(),
+            shutdown.subscribe(),
+        )));
+    }
+    tasks.push(tokio::spawn(world_serve::receiver_accept(
+        listener,
+        lines.clone(),
+        shutdown.subscribe(),
+    )));
+    vw.receiver = Some((sim, lines));
+    Ok((vw, Some(tcp), pty_path))
 }
 
 async fn accept_loop(

@@ -2,8 +2,8 @@
 
 use crate::codec::Decoded;
 use crate::sentence::{
-    Ack, AckType, BatteryState, Compass, DataRequest, Gprmc, Mode, NmeaDate, NmeaTime, Opi, Osi,
-    SafetyError, Sentence, SentenceError,
+    Ack, AckType, BatteryState, Compass, DataRequest, Gprmc, Mode, Opi, Osi, SafetyError, Sentence,
+    SentenceError,
 };
 
 use super::uvc::{Reply, Request, UvcMode};
@@ -84,27 +84,8 @@ fn mode_of(mode: UvcMode) -> Mode {
     }
 }
 
-/// NMEA time and date of a simulation time (s from 2026-01-01 00:00 UTC; the date is nominal).
-fn nmea_time(t: f64) -> (NmeaTime, NmeaDate) {
-    let t = t.max(0.0);
-    let day_s = t.rem_euclid(86_400.0);
-    let days = (t / 86_400.0).floor() as u64;
-    let hour = (day_s / 3600.0).floor();
-    let minute = ((day_s - hour * 3600.0) / 60.0).floor();
-    let second = day_s - hour * 3600.0 - minute * 60.0;
-    let time = NmeaTime {
-        hour: hour as u8,
-        minute: minute as u8,
-        second: (second * 100.0).floor() / 100.0,
-    };
-    // Day of a 28-day nominal month is enough for a simulated date.
-    let date = NmeaDate {
-        day: (days % 28 + 1) as u8,
-        month: 1,
-        year: 26,
-    };
-    (time, date)
-}
+// The simulation's nominal UTC is the receiver's too: one conversion, in `acoustic`.
+use super::acoustic::sim_utc as nmea_time;
 
 /// The sentence a reply goes out as.
 pub fn sentence_of(reply: &Reply) -> Sentence {
