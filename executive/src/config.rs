@@ -57,6 +57,9 @@ pub struct ExecutiveConfig {
     /// `max_age_s` is in mission seconds, and the station's sender id must not be the vehicle's.
     #[serde(default)]
     pub target_feed: Option<FleetConfig>,
+    /// Where the target set comes from (the tracker: issue 13); absent: the mission's.
+    #[serde(default)]
+    pub targets: Option<crate::targets_config::TargetsSettings>,
     /// Per-vehicle settings, by the mission's vehicle id.
     #[serde(default)]
     pub vehicles: Vec<ExecutiveVehicle>,
@@ -145,6 +148,9 @@ pub struct ExecutiveVehicle {
     /// Simulated in-process by every real vehicle's executive (the paper's Table 3 setup).
     #[serde(default, rename = "virtual")]
     pub is_virtual: bool,
+    /// Its acoustic receiver's line (`$CRDET`), TCP or serial like the frontseat's.
+    #[serde(default)]
+    pub receiver: Option<drivers::transport::TransportConfig>,
 }
 
 /// A bad `[executive]` table; each names the key.

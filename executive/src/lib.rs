@@ -5,6 +5,7 @@ pub mod config;
 pub mod core;
 pub mod run;
 pub mod safety;
+pub mod targets_config;
 
 pub use self::config::{ExecutiveConfig, ExecutiveConfigError};
 pub use self::core::{

@@ -11,6 +11,7 @@ mod perception;
 mod report;
 mod scheduler;
 mod targets;
+mod tracking;
 mod verdict;
 
 use std::collections::BTreeMap;
@@ -37,6 +38,7 @@ pub use self::helm::HelmState;
 pub use self::names::{link_state_name, mode_name, safety_error_name};
 pub use self::report::peer_record;
 pub use self::scheduler::{PeriodScheduler, Trigger};
+pub use self::tracking::{FleetPayload, SharedDetection, TrackCondition};
 
 /// The 10 s cadence: the frontseat's counters are logged (when they changed) at most this often,
 /// the target set in use (moved or not) at least this often.
@@ -86,6 +88,8 @@ pub struct Period {
     pub send_report: Option<FleetReport>,
     /// Everything to log, in order.
     pub records: Vec<Telemetry>,
+    /// Own detections stamped this period, for the peers (tracking only).
+    pub share: Vec<SharedDetection>,
 }
 
 /// Why the executive cannot start.
@@ -118,6 +122,8 @@ pub struct ExecutiveCore {
     safety: Option<SafetyEnvelope>,
     helm: HelmTrack,
     reports: ReportCadence,
+    /// The tracker, when `[executive.targets] source = "tracker"`.
+    tracking: Option<tracking::Tracking>,
 }
 
 fn event(t: f64, level: LogLevel, name: &str, message: impl Into<String>) -> Telemetry {
@@ -174,6 +180,7 @@ impl ExecutiveCore {
             safety,
             helm: HelmTrack::default(),
             reports: ReportCadence::new(exec.fleet_link(me).map(|fc| 1.0 / fc.rate_hz.max(1e-3))),
+            tracking: tracking_of(exec, mission, me)?,
         })
     }
 
@@ -221,6 +228,26 @@ impl ExecutiveCore {
         vec![self.targets.take_feed(now, self.id.dt, feed)]
     }
 
+    /// A line from this vehicle's acoustic receiver at `now` (ignored without a tracker).
+    pub fn on_receiver_line(
+        &mut self,
+        now: f64,
+        line: &drivers::receiver::ReceivedLine,
+    ) -> Vec<Telemetry> {
+        match &mut self.tracking {
+            Some(t) => t.on_line(now, line),
+            None => Vec::new(),
+        }
+    }
+
+    /// A peer's detection from the fleet link (ignored without a tracker).
+    pub fn on_peer_detection(&mut self, _now: f64, shared: SharedDetection) -> Vec<Telemetry> {
+        match &mut self.tracking {
+            Some(t) => t.on_peer(shared),
+            None => Vec::new(),
+        }
+    }
+
     /// One control period at mission time `now`: the stages in order, each on its own state.
     pub fn period(&mut self, now: f64) -> Period {
         let mut records = Vec::new();
@@ -228,8 +255,14 @@ impl ExecutiveCore {
         records.extend(self.targets.advance(now));
         let mut seen = self.perceive(now);
         records.append(&mut seen.records);
+        let mut tracked = self.track(now, &seen);
+        records.append(&mut tracked.records);
         let mut checked = self.check_safety(now, &seen);
         records.append(&mut checked.records);
+        if tracked.condition.is_some() && checked.verdict == crate::safety::Verdict::Command {
+            // The tracker's conditions are breaches too: the frontseat takes over.
+            checked.verdict = crate::safety::Verdict::Release;
+        }
         let targets = self.targets.set();
         let control = seen.estimate.ahead.map(|own| Controlled {
             own,
@@ -258,7 +291,42 @@ impl ExecutiveCore {
             report: reported.report,
             send_report: reported.send,
             records,
+            share: tracked.share,
         }
+    }
+
+    /// The tracking stage: the cloud becomes the target set in use.
+    fn track(&mut self, now: f64, seen: &Perceived) -> tracking::Tracked {
+        let Some(t) = &mut self.tracking else {
+            return tracking::Tracked {
+                targets: None,
+                condition: None,
+                share: Vec::new(),
+                records: Vec::new(),
+            };
+        };
+        let input = tracking::TrackingInput {
+            now,
+            pose: seen
+                .estimate
+                .present
+                .map(|o| estimation::tracker::ObserverPose {
+                    x: o.pose.x,
+                    y: o.pose.y,
+                    yaw: o.pose.theta,
+                }),
+            frame: self.nav.frame.as_ref(),
+        };
+        let out = t.period(&input);
+        if let Some(targets) = &out.targets {
+            let feed = FeedTargets {
+                t: now,
+                targets: targets.clone(),
+            };
+            // The set is logged on the targets stage's cadence, not each period.
+            let _ = self.targets.take_feed(now, self.id.dt, feed);
+        }
+        out
     }
 
     /// The estimate, peer-view and virtuals stages: what the controller sees.
@@ -315,4 +383,21 @@ struct Perceived {
     /// Real peers and virtual ones, carried by the lag.
     peers: Vec<mission::agent::PeerState>,
     records: Vec<Telemetry>,
+}
+
+/// The tracker of vehicle `me`, when the executive's targets come from it.
+fn tracking_of(
+    exec: &ExecutiveConfig,
+    mission: &MissionConfig,
+    me: u32,
+) -> Result<Option<tracking::Tracking>, CoreError> {
+    let Some(settings) = exec.targets.clone().filter(|s| s.tracks()) else {
+        return Ok(None);
+    };
+    settings
+        .validate(mission.formation.radius)
+        .map_err(config_error)?;
+    tracking::Tracking::new(me, settings)
+        .map(Some)
+        .map_err(CoreError::Config)
 }

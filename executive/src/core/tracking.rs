@@ -1,0 +1,492 @@
+//! The tracking stage (issue 13): the vehicle's receiver lines and its peers' detections into
+//! the particle filter, and each period the cloud, down-sampled, as the target set.
+//!
+//! An own detection waits until the pose history covers its time of reception (the next
+//! period's pose), then is stamped with the interpolated pose, applied, and shared with the
+//! peers. A peer's detection carries its own pose and is applied as it comes (late and out of
+//! order is the tracker's business). The tracker's `Lost` status and a vehicle closer to the
+//! estimate than `min_distance_m` are named conditions the period's verdict acts on.
+
+use std::collections::VecDeque;
+
+use drivers::receiver::ReceivedLine;
+use estimation::geodesy::{Enu, LocalFrame};
+use estimation::tracker::{
+    Detection, LostReason, ObserverPose, Outcome, PoseHistory, Tracker, TrackerStatus,
+};
+use mission::targets::Target;
+use serde::{Deserialize, Serialize};
+use telemetry::{
+    covariance_type, DetectionOrigin, LocationFix, LogLevel, PointCloud, ReceiverLine,
+    TagDetection, Telemetry, TrackerEstimate, TrackerState,
+};
+
+use super::{event, FleetReport};
+use crate::targets_config::{OnLost, TargetsSettings};
+
+/// Own detections waiting for a pose, at most (a receiver flooding faster is cut).
+const MAX_PENDING: usize = 64;
+/// Poses kept beyond the tracker's history (one per period).
+const POSE_CAPACITY: usize = 4096;
+
+/// A detection as it goes over the fleet link: the tag and the stamped detection.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SharedDetection {
+    pub tag: u32,
+    pub detection: Detection,
+}
+
+/// What the fleet link carries: a vehicle's report, or a detection. Untagged, so a report's JSON
+/// is what it was before detections were shared.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum FleetPayload {
+    Report(FleetReport),
+    Detection { detection: SharedDetection },
+}
+
+/// A condition of the tracker the verdict acts on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TrackCondition {
+    /// The tracker lost the animal (and `on_lost = "release"`).
+    Lost(LostReason),
+    /// This vehicle is `distance` m from the estimate, closer than `min`.
+    TooClose { distance: f64, min: f64 },
+}
+
+impl std::fmt::Display for TrackCondition {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            TrackCondition::Lost(LostReason::NoDetection { since_s }) => {
+                write!(f, "track lost: no detection for {since_s:.1} s")
+            }
+            TrackCondition::Lost(LostReason::EssCollapse { ess }) => {
+                write!(f, "track lost: cloud collapsed (ESS {ess:.1})")
+            }
+            TrackCondition::TooClose { distance, min } => {
+                write!(f, "{distance:.1} m from the estimate, closer than {min} m")
+            }
+        }
+    }
+}
+
+struct Pending {
+    t: f64,
+    tag: u32,
+    bearing: f64,
+    range: Option<f64>,
+}
+
+/// What the stage is told each period.
+pub(super) struct TrackingInput<'a> {
+    pub(super) now: f64,
+    /// This vehicle's pose now (none before the first estimate).
+    pub(super) pose: Option<ObserverPose>,
+    pub(super) frame: Option<&'a LocalFrame>,
+}
+
+/// The stage's output.
+pub(super) struct Tracked {
+    /// The target set for this period (none: keep the one in use).
+    pub(super) targets: Option<Vec<Target>>,
+    pub(super) condition: Option<TrackCondition>,
+    /// Own detections applied this period, for the peers.
+    pub(super) share: Vec<SharedDetection>,
+    pub(super) records: Vec<Telemetry>,
+}
+
+/// The tracker and what feeds it.
+pub(super) struct Tracking {
+    me: u32,
+    settings: TargetsSettings,
+    tracker: Tracker,
+    poses: PoseHistory,
+    pending: VecDeque<Pending>,
+    particles_t: f64,
+    applied: u64,
+    refused: u64,
+    raised: Option<String>,
+}
+
+impl Tracking {
+    pub(super) fn new(me: u32, settings: TargetsSettings) -> Result<Tracking, String> {
+        let tracker = Tracker::new(settings.tracker.clone()).map_err(|e| e.to_string())?;
+        let span = settings.tracker.history_s + 10.0;
+        Ok(Tracking {
+            me,
+            poses: PoseHistory::new(span, POSE_CAPACITY),
+            tracker,
+            settings,
+            pending: VecDeque::new(),
+            particles_t: f64::NEG_INFINITY,
+            applied: 0,
+            refused: 0,
+            raised: None,
+        })
+    }
+
+    /// A line from this vehicle's receiver at `now`: logged; a detection waits for its pose.
+    pub(super) fn on_line(&mut self, now: f64, line: &ReceivedLine) -> Vec<Telemetry> {
+        let record = Telemetry::ReceiverLine(ReceiverLine {
+            t: now,
+            text: line.line.clone(),
+            error: line.result.as_ref().err().map(|e| e.to_string()),
+        });
+        if let Ok(raw) = &line.result {
+            if self.pending.len() >= MAX_PENDING {
+                self.pending.pop_front();
+                self.refused += 1;
+            }
+            self.pending.push_back(Pending {
+                t: now,
+                tag: raw.tag,
+                bearing: raw.bearing_rad(),
+                range: raw.range_m,
+            });
+        }
+        vec![record]
+    }
+
+    /// A peer's detection, applied at its own time.
+    pub(super) fn on_peer(&mut self, shared: SharedDetection) -> Vec<Telemetry> {
+        if shared.detection.vehicle == self.me {
+            return Vec::new();
+        }
+        vec![self.apply(shared, DetectionOrigin::Peer)]
+    }
+
+    fn apply(&mut self, shared: SharedDetection, origin: DetectionOrigin) -> Telemetry {
+        let d = shared.detection;
+        let outcome = match self.tracker.update(d) {
+            Ok(applied) => {
+                self.applied += 1;
+                match applied.outcome {
+                    Outcome::Initialised => "initialised".to_string(),
+                    Outcome::Updated { resampled, .. } if resampled => "resampled".to_string(),
+                    Outcome::Updated { .. } => "updated".to_string(),
+                    Outcome::Reinitialised { .. } => "reinitialised".to_string(),
+                }
+            }
+            Err(refused) => {
+                self.refused += 1;
+                format!("refused: {refused}")
+            }
+        };
+        Telemetry::TagDetection(TagDetection {
+            t: d.t,
+            vehicle: d.vehicle,
+            origin,
+            tag: shared.tag,
+            observer_x: d.observer.x,
+            observer_y: d.observer.y,
+            observer_yaw: d.observer.yaw,
+            bearing: d.bearing,
+            range: d.range,
+            outcome,
+        })
+    }
+
+    /// Own detections whose time the pose history now covers, stamped and applied.
+    fn stamp_pending(&mut self, records: &mut Vec<Telemetry>) -> Vec<SharedDetection> {
+        let mut share = Vec::new();
+        while let Some(p) = self.pending.front() {
+            let observer = match self.poses.span() {
+                Some((_, newest)) if p.t > newest => break,
+                _ => self.poses.at(p.t),
+            };
+            let p = self.pending.pop_front().expect("front exists");
+            let Some(observer) = observer else {
+                self.refused += 1;
+                let message = format!("detection at t = {:.2} s has no pose: dropped", p.t);
+                records.push(event(p.t, LogLevel::Warning, "tracker", message));
+                continue;
+            };
+            let shared = SharedDetection {
+                tag: p.tag,
+                detection: Detection {
+                    t: p.t,
+                    vehicle: self.me,
+                    observer,
+                    bearing: p.bearing,
+                    range: p.range,
+                },
+            };
+            records.push(self.apply(shared, DetectionOrigin::Own));
+            share.push(shared);
+        }
+        share
+    }
+
+    /// The stage, once per period.
+    pub(super) fn period(&mut self, input: &TrackingInput) -> Tracked {
+        let now = input.now;
+        let mut records = Vec::new();
+        if let Some(pose) = input.pose {
+            // A repeated time (two periods in one instant) keeps the first pose.
+            let _ = self.poses.push(now, pose);
+        }
+        let share = self.stamp_pending(&mut records);
+        let status = self.tracker.status(now);
+        let estimate = self.tracker.estimate_at(now);
+        let mut condition = match status {
+            TrackerStatus::Lost { reason } if self.settings.on_lost == OnLost::Release => {
+                Some(TrackCondition::Lost(reason))
+            }
+            _ => None,
+        };
+        let targets = match status {
+            TrackerStatus::Tracking => Some(
+                self.tracker
+                    .downsample(now, self.settings.count)
+                    .into_iter()
+                    .map(|[x, y]| Target::at(x, y))
+                    .collect(),
+            ),
+            _ => None,
+        };
+        if let (Some(e), Some(pose), None) = (&estimate, input.pose, condition) {
+            let distance = (e.mean[0] - pose.x).hypot(e.mean[1] - pose.y);
+            let min = self.settings.min_distance_m;
+            if status == TrackerStatus::Tracking && distance < min {
+                condition = Some(TrackCondition::TooClose { distance, min });
+            }
+        }
+        records.extend(self.transition(now, condition));
+        if status != TrackerStatus::Waiting {
+            records.extend(self.estimate_records(now, status, estimate.as_ref(), input.frame));
+        }
+        Tracked {
+            targets,
+            condition,
+            share,
+            records,
+        }
+    }
+
+    /// An event when the condition is raised, changes or clears.
+    fn transition(&mut self, now: f64, condition: Option<TrackCondition>) -> Option<Telemetry> {
+        let named = condition.map(|c| match c {
+            TrackCondition::Lost(_) => "track lost".to_string(),
+            TrackCondition::TooClose { .. } => "too close to the estimate".to_string(),
+        });
+        if named == self.raised {
+            return None;
+        }
+        let record = match (&condition, &self.raised) {
+            (Some(c), _) => event(now, LogLevel::Error, "tracker", format!("breach: {c}")),
+            (None, Some(was)) => event(now, LogLevel::Info, "tracker", format!("cleared: {was}")),
+            (None, None) => return None,
+        };
+        self.raised = named;
+        Some(record)
+    }
+
+    fn estimate_records(
+        &mut self,
+        now: f64,
+        status: TrackerStatus,
+        estimate: Option<&estimation::tracker::Estimate>,
+        frame: Option<&LocalFrame>,
+    ) -> Vec<Telemetry> {
+        let (name, detail) = match status {
+            TrackerStatus::Waiting => ("waiting", String::new()),
+            TrackerStatus::Tracking => ("tracking", String::new()),
+            TrackerStatus::Lost { reason } => ("lost", TrackCondition::Lost(reason).to_string()),
+        };
+        let mut out = vec![Telemetry::TrackerState(TrackerState {
+            t: now,
+            status: name.into(),
+            detail,
+            mean: estimate.map(|e| e.mean),
+            covariance: estimate.map(|e| {
+                let c = e.covariance;
+                [c[0][0], c[0][1], c[1][0], c[1][1]]
+            }),
+            ess: estimate.map(|e| e.ess),
+            particles: estimate.map_or(0, |e| e.particles),
+            applied: self.applied,
+            refused: self.refused,
+        })];
+        if let (Some(e), Some(frame)) = (estimate, frame) {
+            let g = frame.to_geodetic(&Enu {
+                e: e.mean[0],
+                n: e.mean[1],
+                u: 0.0,
+            });
+            let c = e.covariance;
+            let mut fix = LocationFix::new(now, g.lat_deg, g.lon_deg, 0.0);
+            fix.frame_id = "tracker".into();
+            fix.position_covariance = [c[0][0], c[0][1], 0.0, c[1][0], c[1][1], 0.0, 0.0, 0.0, 0.0];
+            fix.position_covariance_type = covariance_type::APPROXIMATED;
+            out.push(Telemetry::TrackerEstimate(TrackerEstimate(fix)));
+        }
+        if now - self.particles_t >= self.settings.particles_period_s {
+            self.particles_t = now;
+            let cloud = self.tracker.particles_at(now);
+            let points = cloud.iter().map(|p| [p.x, p.y]);
+            out.push(Telemetry::PointCloud(PointCloud::from_xy(
+                now, "enu", points,
+            )));
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use drivers::receiver::{CircumFormat, ReceiverFormat};
+
+    fn settings() -> TargetsSettings {
+        let mut s: TargetsSettings = toml::from_str("source = \"tracker\"\ncount = 20\n").unwrap();
+        s.tracker.particles = 500;
+        s.min_distance_m = 5.0;
+        s
+    }
+
+    fn line(bearing_deg: f64) -> ReceivedLine {
+        let (time, date) = drivers::uvc_sim::acoustic::sim_utc(10.0);
+        let raw = drivers::receiver::RawDetection {
+            time,
+            date,
+            tag: 7,
+            bearing_deg,
+            range_m: Some(40.0),
+            snr_db: Some(20.0),
+        };
+        let text = CircumFormat.format(&raw);
+        ReceivedLine {
+            result: CircumFormat.parse(&text),
+            line: text.trim_end().to_string(),
+        }
+    }
+
+    fn pose(x: f64, y: f64, yaw: f64) -> Option<ObserverPose> {
+        Some(ObserverPose { x, y, yaw })
+    }
+
+    #[test]
+    fn an_own_detection_waits_for_its_pose_then_is_shared_and_gives_targets() {
+        // A ring's mean is the observer: no standoff here, the next test has one.
+        let s = TargetsSettings {
+            min_distance_m: 0.0,
+            ..settings()
+        };
+        let mut t = Tracking::new(1, s).unwrap();
+        let input = |now, p| TrackingInput {
+            now,
+            pose: p,
+            frame: None,
+        };
+        let out = t.period(&input(0.0, pose(0.0, 0.0, 0.0)));
+        assert!(out.targets.is_none() && out.share.is_empty(), "waiting");
+        let records = t.on_line(0.3, &line(90.0));
+        assert!(matches!(&records[0], Telemetry::ReceiverLine(r) if r.error.is_none()));
+        let out = t.period(&input(0.5, pose(0.5, 0.0, 0.0)));
+        assert_eq!(out.share.len(), 1);
+        let d = out.share[0].detection;
+        assert!((d.observer.x - 0.3).abs() < 1e-9, "interpolated: {d:?}");
+        assert_eq!(d.vehicle, 1);
+        assert_eq!(out.targets.as_ref().map(Vec::len), Some(20));
+        assert!(out.condition.is_none());
+        assert!(out
+            .records
+            .iter()
+            .any(|r| matches!(r, Telemetry::TagDetection(_))));
+        assert!(out
+            .records
+            .iter()
+            .any(|r| matches!(r, Telemetry::PointCloud(_))));
+    }
+
+    #[test]
+    fn a_peer_detection_is_applied_and_own_echoes_ignored() {
+        let mut t = Tracking::new(1, settings()).unwrap();
+        let det = |vehicle| SharedDetection {
+            tag: 7,
+            detection: Detection {
+                t: 1.0,
+                vehicle,
+                observer: ObserverPose {
+                    x: 0.0,
+                    y: 0.0,
+                    yaw: 0.0,
+                },
+                bearing: 1.0,
+                range: Some(30.0),
+            },
+        };
+        assert!(t.on_peer(det(1)).is_empty());
+        let r = t.on_peer(det(2));
+        assert!(matches!(&r[0], Telemetry::TagDetection(d) if d.outcome == "initialised"));
+        assert_eq!(t.applied, 1);
+    }
+
+    #[test]
+    fn lost_and_too_close_are_conditions() {
+        let mut s = settings();
+        s.tracker.lost_after_s = 30.0;
+        s.min_distance_m = 100.0;
+        let mut t = Tracking::new(1, s).unwrap();
+        t.period(&TrackingInput {
+            now: 0.0,
+            pose: pose(0.0, 0.0, 0.0),
+            frame: None,
+        });
+        t.on_line(0.2, &line(90.0));
+        let out = t.period(&TrackingInput {
+            now: 0.5,
+            pose: pose(0.0, 0.0, 0.0),
+            frame: None,
+        });
+        assert!(
+            matches!(out.condition, Some(TrackCondition::TooClose { min, .. }) if min == 100.0),
+            "{:?}",
+            out.condition
+        );
+        let out = t.period(&TrackingInput {
+            now: 100.0,
+            pose: pose(0.0, 0.0, 0.0),
+            frame: None,
+        });
+        assert!(matches!(out.condition, Some(TrackCondition::Lost(_))));
+        assert!(out.targets.is_none());
+    }
+
+    #[test]
+    fn the_fleet_payload_keeps_a_report_as_it_was() {
+        let report = FleetReport {
+            id: 3,
+            t: 1.0,
+            x: 0.0,
+            y: 0.0,
+            yaw: 0.0,
+            v: 0.5,
+            omega: 0.0,
+            cluster: None,
+            order: None,
+            state: mission::agent::MissionState::Transit,
+        };
+        let json = serde_json::to_string(&report).unwrap();
+        let back: FleetPayload = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, FleetPayload::Report(report));
+        let d = FleetPayload::Detection {
+            detection: SharedDetection {
+                tag: 1,
+                detection: Detection {
+                    t: 2.0,
+                    vehicle: 3,
+                    observer: ObserverPose {
+                        x: 1.0,
+                        y: 2.0,
+                        yaw: 0.5,
+                    },
+                    bearing: 0.7,
+                    range: None,
+                },
+            },
+        };
+        let json = serde_json::to_string(&d).unwrap();
+        assert_eq!(serde_json::from_str::<FleetPayload>(&json).unwrap(), d);
+    }
+}

@@ -1,0 +1,133 @@
+//! `[executive.targets]`: where the controller's target set comes from. `source = "tracker"`
+//! makes it the particle filter's cloud (issue 13), down-sampled to `count` points each period,
+//! so the paper's closest-target rule (sec. 2.4) circles the estimate as it circles any cloud.
+//!
+//! ```toml
+//! [executive.targets]
+//! source = "tracker"
+//! count = 60                 # points of the cloud the controller sees
+//! min_distance_m = 10.0      # no vehicle closer to the estimate's mean (a safety condition)
+//! on_lost = "release"        # or "circle_last": what the tracker's `Lost` does
+//! particles_period_s = 1.0   # /tracker/particles at most this often
+//! [executive.targets.tracker] # estimation::tracker::TrackerConfig, every key optional
+//! particles = 1000
+//! ```
+
+use estimation::tracker::TrackerConfig;
+use serde::{Deserialize, Serialize};
+
+/// Which target set the controller steers by.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TargetSourceKind {
+    /// The mission's `[[targets]]` (or the shore feed's).
+    #[default]
+    Config,
+    /// The particle filter's cloud; the mission's targets until the first detection.
+    Tracker,
+}
+
+/// What the tracker's `Lost` condition does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OnLost {
+    /// Stop commanding (the frontseat's own mission takes over) until a detection is applied.
+    #[default]
+    Release,
+    /// Keep circling the last cloud the tracker gave.
+    CircleLast,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TargetsSettings {
+    pub source: TargetSourceKind,
+    pub count: usize,
+    pub min_distance_m: f64,
+    pub on_lost: OnLost,
+    pub particles_period_s: f64,
+    pub tracker: TrackerConfig,
+}
+
+impl Default for TargetsSettings {
+    fn default() -> Self {
+        TargetsSettings {
+            source: TargetSourceKind::Config,
+            count: 60,
+            min_distance_m: 0.0,
+            on_lost: OnLost::Release,
+            particles_period_s: 1.0,
+            tracker: TrackerConfig::default(),
+        }
+    }
+}
+
+/// A bad `[executive.targets]`, with its numbers.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TargetsConfigError {
+    #[error("executive.targets.count = {0} must be in 1..=10000")]
+    Count(usize),
+    #[error("executive.targets.{key} = {value} must be finite and >= 0")]
+    Negative { key: &'static str, value: f64 },
+    #[error("executive.targets.min_distance_m = {min} m must be below formation.radius = {radius} m, or the circle itself breaches it")]
+    InsideCircle { min: f64, radius: f64 },
+    #[error("executive.targets.tracker: {0}")]
+    Tracker(String),
+}
+
+impl TargetsSettings {
+    /// Checks the table against the mission's formation radius.
+    pub fn validate(&self, radius: f64) -> Result<(), TargetsConfigError> {
+        if !(1..=10_000).contains(&self.count) {
+            return Err(TargetsConfigError::Count(self.count));
+        }
+        for (key, value) in [
+            ("min_distance_m", self.min_distance_m),
+            ("particles_period_s", self.particles_period_s),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(TargetsConfigError::Negative { key, value });
+            }
+        }
+        if self.min_distance_m >= radius {
+            return Err(TargetsConfigError::InsideCircle {
+                min: self.min_distance_m,
+                radius,
+            });
+        }
+        self.tracker
+            .validate()
+            .map_err(|e| TargetsConfigError::Tracker(e.to_string()))
+    }
+
+    pub fn tracks(&self) -> bool {
+        self.source == TargetSourceKind::Tracker
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_parse_and_errors_carry_their_numbers() {
+        let s: TargetsSettings = toml::from_str("source = \"tracker\"\ncount = 40\n").unwrap();
+        assert!(s.tracks());
+        assert_eq!(s.tracker.particles, TrackerConfig::default().particles);
+        s.validate(20.0).unwrap();
+        let close = TargetsSettings {
+            min_distance_m: 25.0,
+            ..s.clone()
+        };
+        assert_eq!(
+            close.validate(20.0).unwrap_err().to_string(),
+            "executive.targets.min_distance_m = 25 m must be below formation.radius = 20 m, or the circle itself breaches it"
+        );
+        let zero = TargetsSettings { count: 0, ..s };
+        assert_eq!(
+            zero.validate(20.0).unwrap_err(),
+            TargetsConfigError::Count(0)
+        );
+        assert!(toml::from_str::<TargetsSettings>("sorce = \"tracker\"").is_err());
+    }
+}
