@@ -9,7 +9,7 @@ use tokio::task::JoinHandle;
 
 use super::{MissionClock, RunError};
 use crate::config::ExecutiveConfig;
-use crate::core::{FeedTargets, FleetReport};
+use crate::core::{FeedTargets, FleetPayload, FleetReport, SharedDetection};
 use telemetry::{LinkCounters, Telemetry};
 
 /// Least mission time between two counters records of one link, so a flood of refused datagrams
@@ -19,6 +19,10 @@ pub(super) const COUNTERS_INTERVAL_S: f64 = 1.0;
 /// The shell's ends of the links.
 pub(super) struct Links {
     pub(super) peers: mpsc::Receiver<FleetReport>,
+    /// Peers' detections (tracking), off the same fleet link.
+    pub(super) detections: mpsc::Receiver<SharedDetection>,
+    /// This vehicle's receiver lines (none configured: never yields).
+    pub(super) receiver: mpsc::Receiver<drivers::receiver::ReceivedLine>,
     pub(super) feed: mpsc::Receiver<FeedTargets>,
     pub(super) counters: mpsc::Receiver<Telemetry>,
     /// This vehicle's reports go out here (none without a fleet link).
@@ -34,15 +38,28 @@ impl Links {
         clock: MissionClock,
     ) -> Result<Links, RunError> {
         let (peer_tx, peers) = mpsc::channel::<FleetReport>(1024);
+        let (detection_tx, detections) = mpsc::channel::<SharedDetection>(1024);
+        let (_receiver_tx, mut receiver) = mpsc::channel(1);
         let (feed_tx, feed) = mpsc::channel::<FeedTargets>(16);
         let (counters_tx, counters) = mpsc::channel::<Telemetry>(64);
         let mut fleet_tx = None;
         let mut receivers = Vec::new();
         if let Some(fc) = exec.fleet_link(me) {
-            let (tx, rx) = bind_fleet::<FleetReport>(&fc, me).await?;
+            let (tx, rx) = bind_fleet::<FleetPayload>(&fc, me).await?;
             fleet_tx = Some(tx);
-            let forward = forward_accepted(rx, clock, peer_tx, counters_tx.clone(), "fleet");
+            let (payload_tx, payload_rx) = mpsc::channel::<FleetPayload>(1024);
+            let forward = forward_accepted(rx, clock, payload_tx, counters_tx.clone(), "fleet");
             receivers.push(tokio::spawn(forward));
+            receivers.push(tokio::spawn(split_payloads(
+                payload_rx,
+                peer_tx,
+                detection_tx,
+            )));
+        }
+        if let Some(transport) = exec.vehicle(me).ok().and_then(|v| v.receiver.clone()) {
+            let (rx, task) = super::receiver::spawn(transport);
+            receiver = rx;
+            receivers.push(task);
         }
         if let Some(fc) = &exec.target_feed {
             let (_tx, rx) = bind_fleet::<FeedTargets>(fc, me).await?;
@@ -51,6 +68,8 @@ impl Links {
         }
         Ok(Links {
             peers,
+            detections,
+            receiver,
             feed,
             counters,
             fleet_tx,
@@ -61,6 +80,23 @@ impl Links {
     pub(super) fn stop(self) {
         for r in self.receivers {
             r.abort();
+        }
+    }
+}
+
+/// Reports to the peers' channel, detections to theirs.
+async fn split_payloads(
+    mut rx: mpsc::Receiver<FleetPayload>,
+    reports: mpsc::Sender<FleetReport>,
+    detections: mpsc::Sender<SharedDetection>,
+) {
+    while let Some(p) = rx.recv().await {
+        let sent = match p {
+            FleetPayload::Report(r) => reports.send(r).await.is_ok(),
+            FleetPayload::Detection { detection } => detections.send(detection).await.is_ok(),
+        };
+        if !sent {
+            return;
         }
     }
 }

@@ -5,6 +5,7 @@
 
 mod links;
 mod log;
+mod receiver;
 
 use std::future::Future;
 use std::path::PathBuf;
@@ -247,6 +248,8 @@ enum Wake {
     Shutdown,
     Frontseat(Option<FrontseatEvent>),
     Peer(FleetReport),
+    PeerDetection(crate::core::SharedDetection),
+    Receiver(drivers::receiver::ReceivedLine),
     Feed(FeedTargets),
     Counters(Telemetry),
     Timer,
@@ -292,6 +295,18 @@ impl Shell {
                     self.log.records(now, records).await;
                     None
                 }
+                Wake::PeerDetection(d) => {
+                    let now = self.clock.now();
+                    let records = self.core.on_peer_detection(now, d);
+                    self.log.records(now, records).await;
+                    None
+                }
+                Wake::Receiver(line) => {
+                    let now = self.clock.now();
+                    let records = self.core.on_receiver_line(now, &line);
+                    self.log.records(now, records).await;
+                    None
+                }
                 Wake::Feed(feed) => {
                     let now = self.clock.now();
                     let records = self.core.on_target_set(now, feed);
@@ -334,6 +349,8 @@ impl Shell {
             ev = self.frontseat.next_event() => Wake::Frontseat(ev),
             Some(report) = links.peers.recv() => Wake::Peer(report),
             Some(feed) = links.feed.recv() => Wake::Feed(feed),
+            Some(d) = links.detections.recv() => Wake::PeerDetection(d),
+            Some(line) = links.receiver.recv() => Wake::Receiver(line),
             Some(record) = links.counters.recv() => Wake::Counters(record),
             _ = tokio::time::sleep_until(deadline) => Wake::Timer,
         }
@@ -387,6 +404,14 @@ impl Shell {
         if let (Some(tx), Some(report)) = (self.links.fleet_tx.as_mut(), period.send_report) {
             if let Err(e) = tx.send(now, &report).await {
                 tracing::warn!(error = %e, "fleet report not sent");
+            }
+        }
+        if let Some(tx) = self.links.fleet_tx.as_mut() {
+            for detection in period.share {
+                let payload = crate::core::FleetPayload::Detection { detection };
+                if let Err(e) = tx.send(now, &payload).await {
+                    tracing::warn!(error = %e, "detection not sent");
+                }
             }
         }
         Ok(())
