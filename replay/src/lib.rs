@@ -10,4 +10,5 @@ pub mod export;
 pub mod log_figures;
 pub mod sim_figures;
 pub mod stats;
+pub mod tracking;
 pub mod truth;

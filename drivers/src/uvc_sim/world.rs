@@ -47,7 +47,8 @@ impl AnimalWorld {
 }
 
 /// Animal `i`'s CSV header and row.
-pub const ANIMAL_CSV_HEADER: &str = "t,x,y,heading,speed\n";
+// `yaw` (the ENU heading), so replay reads it as it reads a vehicle's truth.
+pub const ANIMAL_CSV_HEADER: &str = "t,x,y,yaw,speed\n";
 
 pub fn animal_csv_line(s: &AnimalState) -> String {
     format!(
