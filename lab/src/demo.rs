@@ -171,13 +171,52 @@ pub fn sim_config(
             "the mission has no real vehicle in [[executive.vehicles]]".into(),
         ));
     }
+    let world = lab_world(mission)?;
+    for (v, id) in vehicles.iter_mut().zip(real_vehicle_ids(&exec)) {
+        // One model, each vehicle's receiver its own noise.
+        v.receiver = world
+            .receiver
+            .clone()
+            .map(|r| uvc_sim::acoustic::ReceiverModelConfig {
+                seed: r.seed.wrapping_add(u64::from(id)),
+                ..r
+            });
+    }
     let sim = SimConfig {
         time_scale,
         vehicle: vehicles,
+        animal: world.animal,
         ..SimConfig::default()
     };
     sim.validate()?;
     Ok(sim)
+}
+
+/// The mission's `[lab]` table: the simulated tagged animal and the receivers' model.
+///
+/// ```toml
+/// [[lab.animal]]          # drivers::uvc_sim::animal::AnimalConfig
+/// start = [30.0, 0.0]
+/// seed = 3
+/// [lab.receiver]          # drivers::uvc_sim::acoustic::ReceiverModelConfig (seed + vehicle id)
+/// bearing_sigma = 0.3
+/// ```
+#[derive(Debug, Clone, Default, PartialEq, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LabWorld {
+    pub animal: Vec<uvc_sim::animal::AnimalConfig>,
+    pub receiver: Option<uvc_sim::acoustic::ReceiverModelConfig>,
+}
+
+/// The `[lab]` table of `mission` (absent: no animal, no receivers).
+pub fn lab_world(mission: &MissionConfig) -> Result<LabWorld, LabError> {
+    let Some(table) = &mission.lab else {
+        return Ok(LabWorld::default());
+    };
+    table
+        .clone()
+        .try_into()
+        .map_err(|e: toml::de::Error| LabError::Mission(format!("[lab]: {}", e.message())))
 }
 
 /// A `--sim-model` file: uvc-sim's `[vehicle.model]` keys, every one checked.
@@ -225,6 +264,8 @@ pub struct Outcome {
     pub reports: Vec<(u32, RunReport)>,
     /// Each real vehicle's ground-truth CSV, by id.
     pub truth: Vec<(u32, PathBuf)>,
+    /// The tagged animal's ground-truth CSV, when the world has one.
+    pub animal_truth: Option<PathBuf>,
     pub interrupted: bool,
 }
 
@@ -268,6 +309,19 @@ pub fn wire_addresses(
         v.fleet_address = Some(*udp);
     }
     Ok(())
+}
+
+/// Points every real vehicle's receiver at its simulated one (when both exist).
+pub fn wire_receivers(exec: &mut ExecutiveConfig, ids: &[u32], endpoints: &[Endpoint]) {
+    for (id, e) in ids.iter().zip(endpoints) {
+        let (Some(v), Some(rx)) = (exec.vehicles.iter_mut().find(|v| v.id == *id), e.receiver)
+        else {
+            continue;
+        };
+        v.receiver = Some(TransportConfig::Tcp {
+            address: rx.to_string(),
+        });
+    }
 }
 
 /// The mission file of a run (stored in each log): `mission` with `exec` as its `[executive]`.
@@ -314,6 +368,7 @@ pub async fn run_fleet(
     let frontseats: Vec<SocketAddr> = endpoints.iter().map(|e| e.tcp).collect();
     let fleet = free_udp_addresses(ids.len())?;
     wire_addresses(&mut exec, &ids, &frontseats, &fleet)?;
+    wire_receivers(&mut exec, &ids, &endpoints);
     let config_text = mission_text(&mission, &exec)?;
     started(&endpoints, &fleet);
     let shared = Arc::new((mission, exec));
@@ -379,6 +434,7 @@ pub async fn run_fleet(
         .zip(&endpoints)
         .filter_map(|(id, e)| Some((*id, e.truth_csv.clone()?)))
         .collect();
+    let animal_truth = Some(out.join("animal1-truth.csv")).filter(|p| p.exists());
     server.shutdown().await?;
     if !failures.is_empty() {
         return Err(LabError::Fleet(failures));
@@ -387,6 +443,7 @@ pub async fn run_fleet(
     Ok(Outcome {
         reports,
         truth,
+        animal_truth,
         interrupted,
     })
 }
@@ -485,5 +542,22 @@ pub fn truth_table(
             f(c.abs_phase_error.mean())
         );
     }
+    Ok(text)
+}
+
+/// The tracking table (replay's estimate error against the animal truth, from `settle_s` on)
+/// and the error figure, as the text the demo prints.
+pub fn tracking_text(
+    logs: &[PathBuf],
+    animal_csv: &Path,
+    figures: &Path,
+    settle_s: f64,
+) -> Result<String, LabError> {
+    let replay_error = |e: &dyn std::fmt::Display| LabError::Replay(e.to_string());
+    let tracks = replay::tracking::track_logs(logs, animal_csv).map_err(|e| replay_error(&e))?;
+    let mut text = replay::tracking::tracking_table(&tracks, settle_s);
+    let figure = figures.join("tracking-error.png");
+    replay::tracking::draw_errors(&figure, &tracks).map_err(|e| replay_error(&e))?;
+    let _ = writeln!(text, "figures:\n  {}", figure.display());
     Ok(text)
 }

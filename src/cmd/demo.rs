@@ -158,6 +158,9 @@ fn replay_after_run(
     for (_, path) in &outcome.truth {
         outln!("ground truth: {}", path.display())?;
     }
+    if let Some(path) = &outcome.animal_truth {
+        outln!("animal truth: {}", path.display())?;
+    }
     if outcome.interrupted {
         bail!("interrupted: stopped every vehicle and closed the logs above");
     }
@@ -172,10 +175,15 @@ fn replay_after_run(
         .unwrap_or_else(|| TEST_NAME.to_string());
     let figures = args.out.join("figures");
     let truth = outcome.truth;
+    let animal = outcome.animal_truth;
     let settle = args.settle;
     runtime.block_on(async move {
         let replay = tokio::task::spawn_blocking(move || {
-            replay_logs(&logs, &test, &figures, &truth, settle)
+            let mut text = replay_logs(&logs, &test, &figures, &truth, settle)?;
+            if let Some(animal) = &animal {
+                text.push_str(&lab::demo::tracking_text(&logs, animal, &figures, settle)?);
+            }
+            Ok::<_, lab::demo::LabError>(text)
         });
         tokio::select! {
             done = replay => Ok(done.context("the replay task failed")??),

@@ -41,6 +41,10 @@ pub struct MissionConfig {
     /// crate parses and validates it (`ExecutiveConfig::from_mission`); the simulator ignores it.
     #[serde(default)]
     pub executive: Option<toml::Table>,
+    /// What only the lab needs (`circum demo`): the simulated world's tagged animal and the
+    /// receivers' model, kept whole like `executive`; `lab::demo` parses it.
+    #[serde(default)]
+    pub lab: Option<toml::Table>,
 }
 
 /// The circle every vehicle flies and how the team gets onto it.
