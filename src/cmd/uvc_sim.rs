@@ -95,6 +95,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         truth_dir: args.truth_dir.clone(),
         faults,
         truth_tx: truth_log.as_ref().map(|_| truth_tx),
+        // The animal's truth goes to CSV only for now (no /animal/truth MCAP writer yet).
+        animal_tx: None,
     };
     let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
     runtime.block_on(async move {
