@@ -46,6 +46,7 @@ async fn start(vehicles: Vec<VehicleConfig>, scale: f64, pty: bool) -> Server {
         time_scale: scale,
         step_s: 0.05,
         vehicle: vehicles,
+        animal: Vec::new(),
     };
     let options = ServeOptions {
         port: Some(0),

@@ -137,6 +137,7 @@ async fn link_sees_each_fault_and_clears_it() {
         time_scale: SCALE,
         step_s: 0.05,
         vehicle: vec![vehicle],
+        animal: Vec::new(),
     };
     let options = ServeOptions {
         port: Some(0),

@@ -50,8 +50,7 @@ fn main() {
                 time_scale: Some(scale),
                 pty: false,
                 truth_dir: None,
-                faults: Vec::new(),
-                truth_tx: None,
+                ..ServeOptions::default()
             },
         )
         .await

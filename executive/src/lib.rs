@@ -6,6 +6,7 @@ pub mod core;
 pub mod live_view;
 pub mod run;
 pub mod safety;
+pub mod targets_config;
 
 pub use self::config::{ExecutiveConfig, ExecutiveConfigError};
 pub use self::core::{

@@ -463,5 +463,11 @@ fn publish_telemetry(f: &mut Feeder, topic: &str, t: f64, record: &Telemetry) {
         Telemetry::LinkCounters(r) => f.publish(topic, t, r),
         Telemetry::LogEvent(r) => f.publish(topic, t, r),
         Telemetry::Truth(r) => f.publish(topic, t, r),
+        Telemetry::ReceiverLine(r) => f.publish(topic, t, r),
+        Telemetry::TagDetection(r) => f.publish(topic, t, r),
+        Telemetry::TrackerEstimate(r) => f.publish(topic, t, r),
+        Telemetry::TrackerState(r) => f.publish(topic, t, r),
+        Telemetry::PointCloud(r) => f.publish(topic, t, r),
+        Telemetry::AnimalTruth(r) => f.publish(topic, t, r),
     }
 }

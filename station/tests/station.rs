@@ -31,7 +31,7 @@ fn report(id: u32, t: f64) -> FleetReport {
         id,
         t,
         x: f64::from(id) * 10.0,
-        y: t * 0.1,
+        y: 5.0,
         yaw: 0.0,
         v: 0.5,
         omega: 0.0,
@@ -69,7 +69,9 @@ fn the_station_hears_the_fleet_warns_on_silence_sends_the_feed_and_logs_it_all()
 
     let clock =
         executive::core::ScaledUtc::new(executive::core::clock::unix_s(SystemTime::now()), SCALE);
-    let mission_now = move || executive::core::Clock::now(&clock);
+    // The station runs on the lab's simulated UTC; the test's schedule is in seconds from now.
+    let utc_now = move || executive::core::Clock::now(&clock);
+    let start = utc_now();
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -104,10 +106,10 @@ fn the_station_hears_the_fleet_warns_on_silence_sends_the_feed_and_logs_it_all()
     let mut buffer = vec![0u8; 65_536];
     let mut sent = [0u64; 2];
     let wall_start = Instant::now();
-    while mission_now() < 38.0 && wall_start.elapsed() < Duration::from_secs(20) {
-        let now = mission_now();
+    while utc_now() - start < 38.0 && wall_start.elapsed() < Duration::from_secs(20) {
+        let now = utc_now();
         for (id, sender) in senders.iter_mut().enumerate() {
-            if id == 1 && now > 10.0 {
+            if id == 1 && now - start > 10.0 {
                 continue;
             }
             let bytes = sender.encode(now, &report(id as u32, now)).unwrap();
@@ -116,7 +118,7 @@ fn the_station_hears_the_fleet_warns_on_silence_sends_the_feed_and_logs_it_all()
         }
         // Read any feed datagram (bounded by the socket's read timeout).
         if let Ok(len) = feed_socket.recv(&mut buffer) {
-            if let Ok(a) = feed_rx.accept::<FeedTargets>(&buffer[..len], mission_now()) {
+            if let Ok(a) = feed_rx.accept::<FeedTargets>(&buffer[..len], utc_now()) {
                 feeds.push(a.datagram.payload);
             }
         }

@@ -21,6 +21,8 @@ use super::config::{ConfigError, SimConfig};
 use super::faults::Fault;
 use super::uvc::{SimVehicle, TruthRow};
 use super::wire;
+use super::world::{AnimalWorld, ReceiverSim};
+use super::world_serve::{self, SharedWorld, VehicleWorld, World};
 
 /// Why the server could not start or finish.
 #[derive(Debug, thiserror::Error)]
@@ -105,6 +107,8 @@ pub struct ServeOptions {
     /// Every vehicle's ground truth rows, tagged with its index in the config (for a logger that
     /// writes them elsewhere, e.g. MCAP).
     pub truth_tx: Option<mpsc::UnboundedSender<(usize, TruthRow)>>,
+    /// Every animal's truth, tagged with its index in `[[animal]]`.
+    pub animal_tx: Option<mpsc::UnboundedSender<(usize, super::animal::AnimalState)>>,
 }
 
 /// Where one vehicle is served.
@@ -115,6 +119,9 @@ pub struct Endpoint {
     /// The pty slave's path, for a backseat to open as a serial port.
     pub pty: Option<PathBuf>,
     pub truth_csv: Option<PathBuf>,
+    /// The acoustic receiver's port and pty, when the vehicle has one.
+    pub receiver: Option<SocketAddr>,
+    pub receiver_pty: Option<PathBuf>,
 }
 
 impl Endpoint {
@@ -127,6 +134,12 @@ impl Endpoint {
         }
         if let Some(p) = &self.truth_csv {
             line.push_str(&format!(" truth={}", p.display()));
+        }
+        if let Some(a) = &self.receiver {
+            line.push_str(&format!(" receiver={a}"));
+        }
+        if let Some(p) = &self.receiver_pty {
+            line.push_str(&format!(" receiver_pty={}", p.display()));
         }
         line
     }
@@ -175,6 +188,7 @@ impl Server {
         let failed = std::sync::Arc::new(tokio::sync::Notify::new());
         let mut endpoints = Vec::new();
         let mut tasks = Vec::new();
+        let world = start_world(&config, &options)?;
         for (i, vc) in config.vehicle.iter().enumerate() {
             let offset = u16::try_from(i).unwrap_or(u16::MAX);
             let port = match (options.port, vc.port) {
@@ -224,11 +238,15 @@ impl Server {
                     shutdown.subscribe(),
                 )));
             }
+            let (vehicle_world, receiver, receiver_pty) =
+                start_receiver(vc, tcp.port(), &world, &options, &shutdown, &mut tasks).await?;
             endpoints.push(Endpoint {
                 vehicle: vc.name.clone(),
                 tcp,
                 pty: pty_path,
                 truth_csv: vc.truth_csv.clone(),
+                receiver,
+                receiver_pty,
             });
             tasks.push(tokio::spawn(accept_loop(
                 listener,
@@ -236,11 +254,15 @@ impl Server {
                 link_rx,
                 shutdown.subscribe(),
             )));
+            let pace = Pace {
+                time_scale: config.time_scale,
+                step_s: config.step_s,
+            };
             let vehicle_task = run_vehicle(
                 vehicle,
-                config.time_scale,
-                config.step_s,
+                pace,
                 truth,
+                vehicle_world,
                 from_conns,
                 link_tx,
                 shutdown.subscribe(),
@@ -354,6 +376,7 @@ fn advance(
     step_s: f64,
     truth: &mut TruthSinks,
     time_scale: f64,
+    world: &mut VehicleWorld,
 ) -> Result<(), ServerError> {
     let mut steps = 0;
     while vehicle.time() + step_s <= target + 1e-9 {
@@ -372,6 +395,13 @@ fn advance(
         }
         steps += 1;
         let row = vehicle.step(step_s);
+        let s = &row.state;
+        let pose = estimation::tracker::ObserverPose {
+            x: s.x,
+            y: s.y,
+            yaw: s.yaw,
+        };
+        world.on_step(s.t, pose)?;
         if let Some(t) = truth.csv.as_mut() {
             t.write(&row)?;
         }
@@ -383,15 +413,23 @@ fn advance(
     Ok(())
 }
 
-async fn run_vehicle(
-    mut vehicle: SimVehicle,
+/// How fast a vehicle's simulation runs: simulation seconds per wall second, and its step (s).
+#[derive(Debug, Clone, Copy)]
+struct Pace {
     time_scale: f64,
     step_s: f64,
+}
+
+async fn run_vehicle(
+    mut vehicle: SimVehicle,
+    pace: Pace,
     mut truth: TruthSinks,
+    mut world: VehicleWorld,
     mut from_conns: mpsc::Receiver<ToVehicle>,
     link: watch::Sender<bool>,
     mut shutdown: watch::Receiver<bool>,
 ) -> Result<(), ServerError> {
+    let Pace { time_scale, step_s } = pace;
     let started = Instant::now();
     let sim_now = |at: Instant| at.duration_since(started).as_secs_f64() * time_scale;
     let tick = Duration::from_secs_f64((step_s / time_scale).clamp(0.001, 0.02));
@@ -403,7 +441,7 @@ async fn run_vehicle(
         tokio::select! {
             _ = shutdown.changed() => break Ok(()),
             _ = ticker.tick() => {
-                if let Err(e) = advance(&mut vehicle, sim_now(Instant::now()), step_s, &mut truth, time_scale) {
+                if let Err(e) = advance(&mut vehicle, sim_now(Instant::now()), step_s, &mut truth, time_scale, &mut world) {
                     break Err(e);
                 }
                 link.send_if_modified(|down| {
@@ -419,6 +457,9 @@ async fn run_vehicle(
                             break Err(e);
                         }
                     }
+                    if let Err(e) = world.flush() {
+                        break Err(e);
+                    }
                 }
             }
             message = from_conns.recv() => match message {
@@ -426,7 +467,7 @@ async fn run_vehicle(
                 Some(ToVehicle::Open { id, tx }) => { conns.insert(id, tx); }
                 Some(ToVehicle::Closed { id }) => { conns.remove(&id); }
                 Some(ToVehicle::Line { id, decoded }) => {
-                    if let Err(e) = advance(&mut vehicle, sim_now(Instant::now()), step_s, &mut truth, time_scale) {
+                    if let Err(e) = advance(&mut vehicle, sim_now(Instant::now()), step_s, &mut truth, time_scale, &mut world) {
                         break Err(e);
                     }
                     if vehicle.link_down() {
@@ -446,7 +487,84 @@ async fn run_vehicle(
     if let Some(t) = truth.as_mut() {
         t.flush()?;
     }
+    world.flush()?;
     result
+}
+
+/// The animals of `config`, shared by every vehicle task (none: no world).
+fn start_world(config: &SimConfig, options: &ServeOptions) -> Result<Option<World>, ServerError> {
+    if config.animal.is_empty() {
+        return Ok(None);
+    }
+    let animals = config
+        .animal
+        .iter()
+        .enumerate()
+        .map(|(index, a)| {
+            super::animal::Animal::new(a.clone())
+                .map_err(|source| ServerError::Config(ConfigError::Animal { index, source }))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let world = AnimalWorld::new(animals, config.step_s);
+    let dir = options.truth_dir.as_deref();
+    SharedWorld::create(world, config.animal.len(), dir, options.animal_tx.clone()).map(Some)
+}
+
+/// Vehicle `vc`'s receiver (when it has one and there is an animal): its port (and pty) served.
+async fn start_receiver(
+    vc: &super::config::VehicleConfig,
+    frontseat_port: u16,
+    world: &Option<World>,
+    options: &ServeOptions,
+    shutdown: &watch::Sender<bool>,
+    tasks: &mut Vec<JoinHandle<Result<(), ServerError>>>,
+) -> Result<(VehicleWorld, Option<SocketAddr>, Option<PathBuf>), ServerError> {
+    let mut vw = VehicleWorld {
+        world: world.clone(),
+        receiver: None,
+    };
+    let (Some(rc), Some(_)) = (&vc.receiver, world) else {
+        return Ok((vw, None, None));
+    };
+    // One tag: every vehicle hears the same pings, so the schedule's seed is the tag's.
+    let sim = ReceiverSim::new(rc, u64::from(rc.tag)).map_err(ServerError::Task)?;
+    let port = match (options.port, vc.receiver_port) {
+        (Some(0), _) => 0,
+        (_, Some(p)) => p,
+        _ if frontseat_port == 0 => 0,
+        _ => frontseat_port.saturating_add(1000),
+    };
+    let address = SocketAddr::from((Ipv4Addr::LOCALHOST, port));
+    let bind_err = |source| ServerError::Bind {
+        vehicle: format!("{} receiver", vc.name),
+        address,
+        source,
+    };
+    let listener = TcpListener::bind(address).await.map_err(bind_err)?;
+    let tcp = listener.local_addr().map_err(bind_err)?;
+    let lines = world_serve::line_channel();
+    let mut pty_path = None;
+    if options.pty {
+        let (master, slave) =
+            tokio_serial::SerialStream::pair().map_err(|source| ServerError::Pty {
+                vehicle: format!("{} receiver", vc.name),
+                source,
+            })?;
+        pty_path = tokio_serial::SerialPort::name(&slave).map(PathBuf::from);
+        tasks.push(tokio::spawn(world_serve::receiver_pty(
+            master,
+            slave,
+            lines.subscribe(),
+            shutdown.subscribe(),
+        )));
+    }
+    tasks.push(tokio::spawn(world_serve::receiver_accept(
+        listener,
+        lines.clone(),
+        shutdown.subscribe(),
+    )));
+    vw.receiver = Some((sim, lines));
+    Ok((vw, Some(tcp), pty_path))
 }
 
 async fn accept_loop(

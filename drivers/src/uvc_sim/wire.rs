@@ -2,8 +2,8 @@
 
 use crate::codec::Decoded;
 use crate::sentence::{
-    Ack, AckType, BatteryState, Compass, DataRequest, Gprmc, Mode, NmeaDate, NmeaTime, Opi, Osi,
-    SafetyError, Sentence, SentenceError,
+    Ack, AckType, BatteryState, Compass, DataRequest, Gprmc, Mode, Opi, Osi, SafetyError, Sentence,
+    SentenceError,
 };
 
 use super::uvc::{Reply, Request, UvcMode};
@@ -86,10 +86,8 @@ fn mode_of(mode: UvcMode) -> Mode {
     }
 }
 
-/// NMEA time and date of a simulation time: the one conversion, shared with the receiver.
-fn nmea_time(t: f64) -> (NmeaTime, NmeaDate) {
-    super::acoustic::sim_utc(t)
-}
+// The simulation's nominal UTC is the receiver's too: one conversion, in `acoustic`.
+use super::acoustic::sim_utc as nmea_time;
 
 /// The sentence a reply goes out as.
 pub fn sentence_of(reply: &Reply) -> Sentence {
