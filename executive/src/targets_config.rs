@@ -1,11 +1,15 @@
 //! `[executive.targets]`: where the controller's target set comes from. `source = "tracker"`
-//! makes it the particle filter's cloud (issue 13), down-sampled to `count` points each period,
-//! so the paper's closest-target rule (sec. 2.4) circles the estimate as it circles any cloud.
+//! makes it the particle filter's cloud (issue 13), down-sampled to `count` points every
+//! `refresh_s`, so the paper's closest-target rule (sec. 2.4) circles the estimate as it circles
+//! any cloud. Between draws the set moves with the estimate's mean velocity: a set re-drawn each
+//! period made the closest target jump by the cloud's spread every period, and the vehicles
+//! never settled on a circle.
 //!
 //! ```toml
 //! [executive.targets]
 //! source = "tracker"
 //! count = 60                 # points of the cloud the controller sees
+//! refresh_s = 5.0            # re-drawn this often (0: every period)
 //! min_distance_m = 10.0      # no vehicle closer to the estimate's mean (a safety condition)
 //! on_lost = "release"        # or "circle_last": what the tracker's `Lost` does
 //! particles_period_s = 1.0   # /tracker/particles at most this often
@@ -43,6 +47,8 @@ pub enum OnLost {
 pub struct TargetsSettings {
     pub source: TargetSourceKind,
     pub count: usize,
+    /// Seconds between two draws of the set from the cloud (0: every period).
+    pub refresh_s: f64,
     pub min_distance_m: f64,
     pub on_lost: OnLost,
     pub particles_period_s: f64,
@@ -54,6 +60,7 @@ impl Default for TargetsSettings {
         TargetsSettings {
             source: TargetSourceKind::Config,
             count: 60,
+            refresh_s: 5.0,
             min_distance_m: 0.0,
             on_lost: OnLost::Release,
             particles_period_s: 1.0,
@@ -83,6 +90,7 @@ impl TargetsSettings {
         }
         for (key, value) in [
             ("min_distance_m", self.min_distance_m),
+            ("refresh_s", self.refresh_s),
             ("particles_period_s", self.particles_period_s),
         ] {
             if !(value.is_finite() && value >= 0.0) {

@@ -292,6 +292,9 @@ pub struct Outcome {
     pub truth: Vec<(u32, PathBuf)>,
     /// The tagged animal's ground-truth CSV, when the world has one.
     pub animal_truth: Option<PathBuf>,
+    /// The UTC (Unix s) of the simulator's time 0, the truth files' time base: the executives'
+    /// simulated UTC clock starts there.
+    pub sim_epoch_unix: f64,
     pub interrupted: bool,
     /// The live view's counts, when it ran.
     pub live: Option<live::LiveCounts>,
@@ -524,6 +527,7 @@ pub async fn run_fleet(
         reports,
         truth,
         animal_truth,
+        sim_epoch_unix: executive::core::clock::unix_s(epoch),
         interrupted,
         live,
     })
@@ -651,11 +655,13 @@ pub fn truth_table(
 pub fn tracking_text(
     logs: &[PathBuf],
     animal_csv: &Path,
+    sim_epoch_unix: f64,
     figures: &Path,
     settle_s: f64,
 ) -> Result<String, LabError> {
     let replay_error = |e: &dyn std::fmt::Display| LabError::Replay(e.to_string());
-    let tracks = replay::tracking::track_logs(logs, animal_csv).map_err(|e| replay_error(&e))?;
+    let tracks = replay::tracking::track_logs(logs, animal_csv, sim_epoch_unix)
+        .map_err(|e| replay_error(&e))?;
     let mut text = replay::tracking::tracking_table(&tracks, settle_s);
     let figure = figures.join("tracking-error.png");
     replay::tracking::draw_errors(&figure, &tracks).map_err(|e| replay_error(&e))?;

@@ -28,7 +28,7 @@ pub enum TrackingError {
     Figure(String),
 }
 
-/// One vehicle's tracking, against the truth.
+/// One vehicle's tracking, against the truth. Times are the truth's: seconds from its time 0.
 #[derive(Debug, Clone, Default)]
 pub struct VehicleTracking {
     pub vehicle: String,
@@ -85,8 +85,14 @@ impl VehicleTracking {
     }
 }
 
-/// Reads `log` (one vehicle's executive log) against the animal's true track.
-pub fn track_log(log: &Path, animal: &TruthTrack) -> Result<VehicleTracking, TrackingError> {
+/// Reads `log` (one vehicle's executive log, stamped in UTC) against the animal's true track,
+/// whose time 0 is the UTC `truth_epoch_unix` (in the lab: the simulator's start, the
+/// executives' `--epoch-unix`).
+pub fn track_log(
+    log: &Path,
+    animal: &TruthTrack,
+    truth_epoch_unix: f64,
+) -> Result<VehicleTracking, TrackingError> {
     let err = |message: String| TrackingError::Log {
         path: log.to_path_buf(),
         message,
@@ -99,14 +105,15 @@ pub fn track_log(log: &Path, animal: &TruthTrack) -> Result<VehicleTracking, Tra
         let Ok(record) = m.telemetry() else { continue };
         match record {
             Telemetry::TrackerState(s) => {
-                let (Some(mean), Some(truth)) = (s.mean, animal.pose_at(s.t)) else {
+                let t = s.t - truth_epoch_unix;
+                let (Some(mean), Some(truth)) = (s.mean, animal.pose_at(t)) else {
                     continue;
                 };
                 let d = [truth.x - mean[0], truth.y - mean[1]];
                 let e = d[0].hypot(d[1]);
-                out.errors.push((s.t, e));
+                out.errors.push((t, e));
                 if e < CONVERGED_M && out.converged_t.is_none() {
-                    out.converged_t = Some(s.t);
+                    out.converged_t = Some(t);
                 }
                 if s.covariance
                     .is_some_and(|c| mahalanobis2(c, d) <= CHI2_2_95)
@@ -115,12 +122,13 @@ pub fn track_log(log: &Path, animal: &TruthTrack) -> Result<VehicleTracking, Tra
                 }
             }
             Telemetry::EnuFix(f) => {
-                let Some(truth) = animal.pose_at(f.t) else {
+                let t = f.t - truth_epoch_unix;
+                let Some(truth) = animal.pose_at(t) else {
                     continue;
                 };
                 let r = (truth.x - f.x).hypot(truth.y - f.y);
                 if out.closest.is_none_or(|(_, c)| r < c) {
-                    out.closest = Some((f.t, r));
+                    out.closest = Some((t, r));
                 }
             }
             _ => {}
@@ -143,16 +151,19 @@ fn mahalanobis2(c: [f64; 4], d: [f64; 2]) -> f64 {
     (c[3] * d[0] * d[0] - (c[1] + c[2]) * d[0] * d[1] + c[0] * d[1] * d[1]) / det
 }
 
-/// Every log against the animal truth CSV.
+/// Every log against the animal truth CSV (time 0 at the UTC `truth_epoch_unix`).
 pub fn track_logs(
     logs: &[PathBuf],
     animal_csv: &Path,
+    truth_epoch_unix: f64,
 ) -> Result<Vec<VehicleTracking>, TrackingError> {
     let animal = TruthTrack::read_csv(animal_csv).map_err(|e| TrackingError::Truth {
         path: animal_csv.to_path_buf(),
         message: e.to_string(),
     })?;
-    logs.iter().map(|l| track_log(l, &animal)).collect()
+    logs.iter()
+        .map(|l| track_log(l, &animal, truth_epoch_unix))
+        .collect()
 }
 
 /// The tracking table: per vehicle and pooled, from `from_s` on.

@@ -196,6 +196,10 @@ fn replay_after_run(
     }
     if let Some(path) = &outcome.animal_truth {
         outln!("animal truth: {}", path.display())?;
+        outln!(
+            "simulated UTC at the truth's time 0: {:.3} (circum replay tracking --epoch-unix)",
+            outcome.sim_epoch_unix
+        )?;
     }
     if outcome.interrupted {
         bail!("interrupted: stopped every vehicle and closed the logs above");
@@ -214,12 +218,15 @@ fn replay_after_run(
     let figures = args.out.join("figures");
     let truth = outcome.truth;
     let animal = outcome.animal_truth;
+    let sim_epoch = outcome.sim_epoch_unix;
     let settle = args.settle;
     runtime.block_on(async move {
         let replay = tokio::task::spawn_blocking(move || {
             let mut text = replay_logs(&logs, &test, &figures, &truth, settle)?;
             if let Some(animal) = &animal {
-                text.push_str(&lab::demo::tracking_text(&logs, animal, &figures, settle)?);
+                text.push_str(&lab::demo::tracking_text(
+                    &logs, animal, sim_epoch, &figures, settle,
+                )?);
             }
             Ok::<_, lab::demo::LabError>(text)
         });

@@ -29,6 +29,9 @@ enum Command {
     Plot(PlotArgs),
     /// One CSV per topic with flat columns.
     Export(ExportArgs),
+    /// The tracker's estimate against the animal's truth: error over time (mean, median, 95th
+    /// percentile), first convergence, 95 % ellipse coverage, each vehicle's closest approach.
+    Tracking(TrackingArgs),
 }
 
 #[derive(clap::Args)]
@@ -104,6 +107,27 @@ struct ExportArgs {
     out: PathBuf,
 }
 
+#[derive(clap::Args)]
+struct TrackingArgs {
+    /// Executive logs, one per vehicle.
+    #[arg(required = true)]
+    logs: Vec<PathBuf>,
+    /// The animal's truth: its CSV (`t,x,y,...`), or the directory holding `animal1-truth.csv`
+    /// (what `circum demo --out DIR` and `circum uvc-sim` write).
+    #[arg(long)]
+    truth: PathBuf,
+    /// The UTC (Unix s) of the truth's time 0: the lab's `--epoch-unix` (`circum demo` prints
+    /// it). Default: the earliest log's start, which trails it by the executives' start-up.
+    #[arg(long, allow_negative_numbers = true)]
+    epoch_unix: Option<f64>,
+    /// Statistics from this many seconds of the truth's time on.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    from: f64,
+    /// Write the error figure (`tracking-error.png`) here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.command {
         Command::Stats(a) => {
@@ -147,6 +171,54 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Export(a) => export(&a.logs, &a.out),
+        Command::Tracking(a) => tracking(&a),
+    }
+}
+
+fn tracking(a: &TrackingArgs) -> anyhow::Result<()> {
+    let from = flags::offset("--from", a.from, f64::INFINITY)?;
+    let truth = if a.truth.is_dir() {
+        a.truth.join("animal1-truth.csv")
+    } else {
+        a.truth.clone()
+    };
+    let epoch = match a.epoch_unix {
+        Some(s) => flags::epoch_unix("--epoch-unix", s)?,
+        None => earliest_start(&a.logs)?,
+    };
+    let tracks = replay::tracking::track_logs(&a.logs, &truth, epoch)?;
+    if tracks.iter().all(|t| t.errors.is_empty()) {
+        bail!(
+            "no tracker estimate within {}'s time span (truth time 0 at UTC {epoch:.3}; \
+             is --epoch-unix the run's?)",
+            truth.display()
+        );
+    }
+    outln!("truth time 0 at UTC {epoch:.3} s")?;
+    out!("{}", replay::tracking::tracking_table(&tracks, from))?;
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let figure = dir.join("tracking-error.png");
+        replay::tracking::draw_errors(&figure, &tracks)?;
+        outln!("{}", figure.display())?;
+    }
+    Ok(())
+}
+
+/// The earliest start (Unix s) the logs' metadata records.
+fn earliest_start(logs: &[PathBuf]) -> anyhow::Result<f64> {
+    let mut earliest: Option<u64> = None;
+    for log in logs {
+        let mut reader = LogReader::open(log).with_context(|| format!("{}", log.display()))?;
+        // The metadata may follow the messages in a log written without seeking.
+        while reader.info().start_unix_ns.is_none() && reader.next_message()?.is_some() {}
+        if let Some(ns) = reader.info().start_unix_ns {
+            earliest = Some(earliest.map_or(ns, |e| e.min(ns)));
+        }
+    }
+    match earliest {
+        Some(ns) => Ok(ns as f64 / 1e9),
+        None => bail!("no log records its start; give --epoch-unix"),
     }
 }
 

@@ -321,14 +321,16 @@ impl ExecutiveCore {
                 }),
             frame: self.nav.frame.as_ref(),
         };
-        let out = t.period(&input);
+        let mut out = t.period(&input);
         if let Some(targets) = &out.targets {
             let feed = FeedTargets {
                 t: now,
                 targets: targets.clone(),
             };
-            // The set is logged on the targets stage's cadence, not each period.
-            let _ = self.targets.take_feed(now, self.id.dt, feed);
+            // Each draw is logged: replay's rho is against the set the controller circled.
+            let source = targets::TargetSource::Tracker;
+            let record = self.targets.take_set(now, self.id.dt, feed, source);
+            out.records.push(record);
         }
         out
     }

@@ -13,9 +13,10 @@ const MAX_CATCH_UP_STEPS: usize = 1000;
 
 /// Which set is in use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum TargetSource {
+pub(super) enum TargetSource {
     Config,
     Feed,
+    Tracker,
 }
 
 impl TargetSource {
@@ -23,6 +24,7 @@ impl TargetSource {
         match self {
             TargetSource::Config => "config",
             TargetSource::Feed => "feed",
+            TargetSource::Tracker => "tracker",
         }
     }
 }
@@ -38,8 +40,11 @@ fn target_set_record(t: f64, source: TargetSource, set: &TargetSet) -> Telemetry
 /// The targets the controller steers by.
 pub(super) struct TargetTrack {
     schedule: TargetSchedule,
-    /// The shore station's last set, moving by eq. 27 like the configured targets.
+    /// The shore station's (or the tracker's) last set, moving by eq. 27 like the configured
+    /// targets.
     feed: Option<TargetSchedule>,
+    /// Who gave `feed`.
+    feed_source: TargetSource,
     logged_t: f64,
 }
 
@@ -72,6 +77,7 @@ impl TargetTrack {
         TargetTrack {
             schedule,
             feed: None,
+            feed_source: TargetSource::Feed,
             logged_t: f64::NEG_INFINITY,
         }
     }
@@ -90,7 +96,7 @@ impl TargetTrack {
         // The configured schedule runs on under a feed, so its jumps keep their times.
         let config_moved = self.schedule.advance_to(now);
         let (moved, source) = match &mut self.feed {
-            Some(feed) => (feed.advance_to(now), TargetSource::Feed),
+            Some(feed) => (feed.advance_to(now), self.feed_source),
             None => (config_moved, TargetSource::Config),
         };
         if !(moved || now - self.logged_t >= RECORD_CADENCE_S) {
@@ -102,6 +108,17 @@ impl TargetTrack {
 
     /// Takes a feed's set at `now`, caught up from its time of validity in steps of `dt`.
     pub(super) fn take_feed(&mut self, now: f64, dt: f64, feed: FeedTargets) -> Telemetry {
+        self.take_set(now, dt, feed, TargetSource::Feed)
+    }
+
+    /// [`Self::take_feed`] for a set from `source`; its record names the source.
+    pub(super) fn take_set(
+        &mut self,
+        now: f64,
+        dt: f64,
+        feed: FeedTargets,
+        source: TargetSource,
+    ) -> Telemetry {
         let n = feed.targets.len();
         let t = if feed.t.is_finite() && feed.t <= now {
             feed.t
@@ -122,8 +139,9 @@ impl TargetTrack {
             schedule.step(dt);
         }
         schedule.advance_to(now);
-        let record = target_set_record(now, TargetSource::Feed, schedule.set());
+        let record = target_set_record(now, source, schedule.set());
         self.feed = Some(schedule);
+        self.feed_source = source;
         self.logged_t = now;
         record
     }

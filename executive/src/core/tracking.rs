@@ -103,6 +103,8 @@ pub(super) struct Tracking {
     poses: PoseHistory,
     pending: VecDeque<Pending>,
     particles_t: f64,
+    /// When the controller's set was last drawn from the cloud.
+    drawn_t: f64,
     applied: u64,
     refused: u64,
     raised: Option<String>,
@@ -119,6 +121,7 @@ impl Tracking {
             settings,
             pending: VecDeque::new(),
             particles_t: f64::NEG_INFINITY,
+            drawn_t: f64::NEG_INFINITY,
             applied: 0,
             refused: 0,
             raised: None,
@@ -234,14 +237,12 @@ impl Tracking {
             }
             _ => None,
         };
-        let targets = match status {
-            TrackerStatus::Tracking => Some(
-                self.tracker
-                    .downsample(now, self.settings.count)
-                    .into_iter()
-                    .map(|[x, y]| Target::at(x, y))
-                    .collect(),
-            ),
+        let due = now - self.drawn_t >= self.settings.refresh_s;
+        let targets = match (status, &estimate) {
+            (TrackerStatus::Tracking, Some(e)) if due => {
+                self.drawn_t = now;
+                Some(self.draw_targets(now, e.velocity))
+            }
             _ => None,
         };
         if let (Some(e), Some(pose), None) = (&estimate, input.pose, condition) {
@@ -261,6 +262,22 @@ impl Tracking {
             share,
             records,
         }
+    }
+
+    /// `count` points of the cloud at `now`, each moving with the estimate's mean `velocity`
+    /// (m/s, east and north) until the next draw.
+    fn draw_targets(&self, now: f64, velocity: [f64; 2]) -> Vec<Target> {
+        let v = velocity[0].hypot(velocity[1]);
+        let theta = velocity[1].atan2(velocity[0]);
+        self.tracker
+            .downsample(now, self.settings.count)
+            .into_iter()
+            .map(|[x, y]| Target {
+                v,
+                theta,
+                ..Target::at(x, y)
+            })
+            .collect()
     }
 
     /// An event when the condition is raised, changes or clears.

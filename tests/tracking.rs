@@ -1,0 +1,169 @@
+//! Tracking the tagged animal end to end (issue 13): `circum demo` runs each shipped
+//! `configs/track-*.toml` against the simulator (its animal, its receivers), every executive
+//! runs the particle filter on its own and its peers' detections and circles the cloud, and the
+//! estimate is judged against the simulator's animal truth, by replay's tracking statistics.
+//!
+//! Bounds come from measured spreads (2026-12-15, 2-core machine, three runs per config, given
+//! beside each); `--nocapture` prints the numbers.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use common::{Proc, BIN};
+use replay::tracking::{track_logs, VehicleTracking};
+use telemetry::read::LogReader;
+use telemetry::Telemetry;
+
+/// Wall time one demo may take: 600 mission s at 40x is 15 s, plus start-up and replay, on a
+/// loaded 2-core machine (measured 16.9-17.5 s alone).
+const DEMO_LIMIT: Duration = Duration::from_secs(150);
+
+/// Statistics count from this time of the truth (s): the first detections come at 10-30 s, and
+/// the filter's first minute is its initial wedge.
+const FROM_S: f64 = 60.0;
+
+struct TrackingRun {
+    tracks: Vec<VehicleTracking>,
+    logs: Vec<PathBuf>,
+    _out: tempfile::TempDir,
+}
+
+/// Runs `circum demo --config configs/STEM.toml` and reads its logs against the animal truth.
+fn run_tracking(stem: &str) -> TrackingRun {
+    let config = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("configs")
+        .join(format!("{stem}.toml"));
+    let out = tempfile::tempdir().expect("tempdir");
+    let stdout_path = out.path().join("stdout.txt");
+    // Files, not pipes: nothing can block on a full pipe while we wait.
+    let child = Command::new(BIN)
+        .args(["demo", "--live", "off", "--config"])
+        .arg(&config)
+        .arg("--out")
+        .arg(out.path())
+        .env("RUST_LOG", "warn")
+        .stdout(Stdio::from(
+            std::fs::File::create(&stdout_path).expect("stdout file"),
+        ))
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start circum demo");
+    let status = Proc(child).wait_for(DEMO_LIMIT);
+    let stdout = std::fs::read_to_string(&stdout_path).unwrap_or_default();
+    assert!(status.success(), "{stem}: exit {status}\n{stdout}");
+    let epoch: f64 = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("simulated UTC at the truth's time 0: "))
+        .and_then(|rest| rest.split_whitespace().next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("{stem}: no simulated UTC epoch printed\n{stdout}"));
+    let mut logs: Vec<PathBuf> = std::fs::read_dir(out.path())
+        .expect("out dir")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .filter(|p| !p.to_string_lossy().contains("truth"))
+        .collect();
+    logs.sort();
+    let truth = out.path().join("animal1-truth.csv");
+    let tracks = track_logs(&logs, &truth, epoch).expect("tracking statistics");
+    for t in &tracks {
+        let s = t.spread(FROM_S).expect("estimates after the settling time");
+        eprintln!(
+            "{stem} vehicle {}: mean {:.2} median {:.2} p95 {:.2} m, in ellipse {:.3}, first <10 m {:?} s, closest {:?}",
+            t.vehicle,
+            s.mean,
+            s.median,
+            s.p95,
+            t.inside_fraction().unwrap_or(0.0),
+            t.converged_t,
+            t.closest
+        );
+    }
+    TrackingRun {
+        tracks,
+        logs,
+        _out: out,
+    }
+}
+
+/// Every vehicle's errors from [`FROM_S`] on, pooled.
+fn pooled_mean(run: &TrackingRun) -> f64 {
+    let errors: Vec<f64> = run
+        .tracks
+        .iter()
+        .flat_map(|t| t.errors.iter().filter(|e| e.0 >= FROM_S).map(|e| e.1))
+        .collect();
+    assert!(!errors.is_empty(), "no estimates");
+    errors.iter().sum::<f64>() / errors.len() as f64
+}
+
+/// (own, peer) detections a log applied, and the tracker-sourced target sets it logged.
+fn detections_and_sets(log: &Path) -> (usize, usize, usize) {
+    let mut reader = LogReader::open(log).expect("log");
+    let (mut own, mut peer, mut sets) = (0, 0, 0);
+    while let Some(m) = reader.next_message().expect("readable log") {
+        match m.telemetry() {
+            Ok(Telemetry::TagDetection(d)) => match d.origin {
+                telemetry::DetectionOrigin::Own => own += 1,
+                telemetry::DetectionOrigin::Peer => peer += 1,
+            },
+            Ok(Telemetry::TargetSet(s)) if s.source == "tracker" => sets += 1,
+            _ => {}
+        }
+    }
+    (own, peer, sets)
+}
+
+#[test]
+fn three_vehicles_share_detections_and_track_the_animal() {
+    let run = run_tracking("track-three-vehicles");
+    assert_eq!(run.tracks.len(), 3);
+    let mean = pooled_mean(&run);
+    eprintln!("three vehicles: pooled mean error {mean:.2} m");
+    // Measured pooled mean from 60 s: 8.30, 8.84, 9.51 m in three runs.
+    assert!(mean < 15.0, "mean error {mean:.2} m");
+    for t in &run.tracks {
+        // The truth lay inside the 95 % ellipse in 100 % of the estimates in every run.
+        let inside = t.inside_fraction().unwrap_or(0.0);
+        assert!(
+            inside > 0.8,
+            "vehicle {}: in the ellipse {inside}",
+            t.vehicle
+        );
+        // First under 10 m at 32.2-93.0 s in three runs.
+        let first = t.converged_t.unwrap_or(f64::INFINITY);
+        assert!(
+            first < 180.0,
+            "vehicle {}: first <10 m at {first}",
+            t.vehicle
+        );
+    }
+    for log in &run.logs {
+        let (own, peer, sets) = detections_and_sets(log);
+        // Each vehicle applies its own detections and its two peers' (measured 41-58 own,
+        // 97-114 peer). The sets are drawn from the cloud every 5 s and logged each period as
+        // they move with the estimate (1109-1117 records).
+        assert!(
+            own > 10 && peer > own,
+            "{}: own {own} peer {peer}",
+            log.display()
+        );
+        assert!(sets > 500, "{}: {sets} tracker target sets", log.display());
+    }
+}
+
+#[test]
+fn one_vehicle_tracks_worse_than_three() {
+    let one = run_tracking("track-one-vehicle");
+    let mean = pooled_mean(&one);
+    eprintln!("one vehicle: mean error {mean:.2} m");
+    // Measured from 60 s: 45.4, 45.6, 47.2 m (one unsigned bearing per ping from a single
+    // vantage point: the filter first comes within 10 m at 225-494 s); three vehicles: 8.3-9.5 m.
+    assert!(mean > 20.0, "one vehicle's mean error {mean:.2} m");
+    let (own, peer, _) = detections_and_sets(&one.logs[0]);
+    assert!(own > 10, "own detections {own}");
+    assert_eq!(peer, 0, "no peers, no peer detections");
+}
