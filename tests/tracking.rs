@@ -167,3 +167,21 @@ fn one_vehicle_tracks_worse_than_three() {
     assert!(own > 10, "own detections {own}");
     assert_eq!(peer, 0, "no peers, no peer detections");
 }
+
+#[test]
+fn two_vehicles_track_the_animal() {
+    let run = run_tracking("track-two-vehicles");
+    assert_eq!(run.tracks.len(), 2);
+    let mean = pooled_mean(&run);
+    eprintln!("two vehicles: pooled mean error {mean:.2} m");
+    // Measured pooled mean from 60 s: 7.09 and 8.90 m in two runs.
+    assert!(mean < 15.0, "mean error {mean:.2} m");
+    for log in &run.logs {
+        let (own, peer, _) = detections_and_sets(log);
+        assert!(
+            own > 10 && peer > 10,
+            "{}: own {own} peer {peer}",
+            log.display()
+        );
+    }
+}
