@@ -109,36 +109,46 @@ pub fn report(path: &str, config: &MissionConfig, facts: &Facts) -> String {
             );
         }
     }
-    let l = &facts.loop_report;
-    let _ = writeln!(
-        s,
-        "  (rho, beta) loop: a = K_rho v dt in [{:.4}, {:.4}]; exact bounds 0 < a < K_beta = {}, a > K_beta - 2 = {}, a > 2 K_beta - 4 = {}; spectral radius {:.4} (margin {:.4})",
-        l.a_min,
-        l.a_max,
-        c.k_beta,
-        c.k_beta - 2.0,
-        2.0 * c.k_beta - 4.0,
-        l.spectral_radius,
-        1.0 - l.spectral_radius
-    );
-    let _ = writeln!(
-        s,
-        "  eq. 21 real-eigenvalue bound: v <= K_beta^2 / (4 K_rho dt) = {:.4} m/s (v_max = {})",
-        c.k_beta * c.k_beta / (4.0 * c.k_rho * c.dt),
-        c.v_max
-    );
-    for ch in &facts.chains {
-        let _ = writeln!(
-            s,
-            "  phase chain, n_c = {}: K_gamma = {}, spectral radius {:.4} (margin {:.4})",
-            ch.n,
-            c.k_gamma,
-            ch.spectral_radius,
-            1.0 - ch.spectral_radius
-        );
+    for line in stability_lines(config, facts) {
+        let _ = writeln!(s, "  {line}");
     }
     for w in &facts.warnings {
         let _ = writeln!(s, "  warning: {w}");
     }
     s
+}
+
+/// The stability margins, one line each: the (rho, beta) loop's exact bounds and spectral
+/// radius, eq. 21's real-eigenvalue speed bound, and each phase chain's spectral radius. `circum
+/// check` prints them and `circum preflight` reports them.
+pub fn stability_lines(config: &MissionConfig, facts: &Facts) -> Vec<String> {
+    let c = &config.control;
+    let l = &facts.loop_report;
+    let mut lines = vec![
+        format!(
+            "(rho, beta) loop: a = K_rho v dt in [{:.4}, {:.4}]; exact bounds 0 < a < K_beta = {}, a > K_beta - 2 = {}, a > 2 K_beta - 4 = {}; spectral radius {:.4} (margin {:.4})",
+            l.a_min,
+            l.a_max,
+            c.k_beta,
+            c.k_beta - 2.0,
+            2.0 * c.k_beta - 4.0,
+            l.spectral_radius,
+            1.0 - l.spectral_radius
+        ),
+        format!(
+            "eq. 21 real-eigenvalue bound: v <= K_beta^2 / (4 K_rho dt) = {:.4} m/s (v_max = {})",
+            c.k_beta * c.k_beta / (4.0 * c.k_rho * c.dt),
+            c.v_max
+        ),
+    ];
+    for ch in &facts.chains {
+        lines.push(format!(
+            "phase chain, n_c = {}: K_gamma = {}, spectral radius {:.4} (margin {:.4})",
+            ch.n,
+            c.k_gamma,
+            ch.spectral_radius,
+            1.0 - ch.spectral_radius
+        ));
+    }
+    lines
 }
