@@ -226,6 +226,16 @@ impl FleetKey {
     pub(crate) fn bytes(&self) -> &[u8] {
         &self.0
     }
+
+    /// The key's length in bytes (what `circum preflight` reports; the bytes stay private).
+    pub fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    /// Never true for a key made by [`FleetKey::new`] or [`FleetKey::from_text`].
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
 }
 
 impl fmt::Debug for FleetKey {
