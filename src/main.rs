@@ -43,6 +43,8 @@ enum Command {
     UvcSim(cmd::uvc_sim::Args),
     /// Run the mission executive on a vehicle's backseat computer.
     Run(cmd::run::Args),
+    /// Go / no-go for a launch: config, margins, key, clock, frontseat, log space, region.
+    Preflight(cmd::preflight::Args),
     /// Recompute statistics, figures and CSV exports from logs.
     Replay(cmd::replay::Args),
     /// Fit the actuator maps (v -> motor, (motor, omega) -> yaw fin) from calibration logs.
@@ -68,6 +70,7 @@ fn main() -> std::process::ExitCode {
         Command::Sim(args) => cmd::sim::run(args),
         Command::UvcSim(args) => cmd::uvc_sim::run(args),
         Command::Run(args) => cmd::run::run(args),
+        Command::Preflight(args) => cmd::preflight::run(args),
         Command::Replay(args) => cmd::replay::run(args),
         Command::Calibrate(args) => cmd::calibrate::run(args),
         Command::Demo(args) => cmd::demo::run(args),
