@@ -740,3 +740,20 @@ async fn osi_carries_true_heading_and_depth_where_goby_reads_them() {
         .expect("within the wall limit");
     server.shutdown().await.unwrap();
 }
+
+/// A backseat opens the pty as it opens a real port, exclusively, however late it comes and
+/// however often it reopens (the simulator's held slave once took a shared `flock` a moment
+/// after start, and every later exclusive open failed with "Unable to acquire exclusive lock").
+#[tokio::test]
+async fn the_pty_opens_exclusively_late_and_again() {
+    let server = start(vec![vehicle("auv1")], 40.0, true).await;
+    let path = server.endpoints()[0].pty.clone().expect("pty path");
+    for attempt in 0..3 {
+        tokio::time::sleep(Duration::from_millis(100)).await;
+        let port = tokio_serial::new(path.to_string_lossy(), 19200);
+        let stream = tokio_serial::SerialStream::open(&port)
+            .unwrap_or_else(|e| panic!("open {} (attempt {attempt}): {e}", path.display()));
+        assert!(tokio_serial::SerialPort::name(&stream).is_some());
+    }
+    server.shutdown().await.expect("shutdown");
+}

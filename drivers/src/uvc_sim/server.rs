@@ -224,12 +224,8 @@ impl Server {
             let (link_tx, link_rx) = watch::channel(false);
             let mut pty_path = None;
             if options.pty {
-                let (master, slave) =
-                    tokio_serial::SerialStream::pair().map_err(|source| ServerError::Pty {
-                        vehicle: vc.name.clone(),
-                        source,
-                    })?;
-                pty_path = tokio_serial::SerialPort::name(&slave).map(PathBuf::from);
+                let (master, slave, path) = pty_pair(vc.name.clone())?;
+                pty_path = path;
                 tasks.push(tokio::spawn(serve_pty(
                     master,
                     slave,
@@ -545,12 +541,8 @@ async fn start_receiver(
     let lines = world_serve::line_channel();
     let mut pty_path = None;
     if options.pty {
-        let (master, slave) =
-            tokio_serial::SerialStream::pair().map_err(|source| ServerError::Pty {
-                vehicle: format!("{} receiver", vc.name),
-                source,
-            })?;
-        pty_path = tokio_serial::SerialPort::name(&slave).map(PathBuf::from);
+        let (master, slave, path) = pty_pair(format!("{} receiver", vc.name))?;
+        pty_path = path;
         tasks.push(tokio::spawn(world_serve::receiver_pty(
             master,
             slave,
@@ -600,6 +592,33 @@ async fn accept_loop(
     }
 }
 
+/// A pseudo-terminal for `vehicle`: its master, its slave (held open by the simulator) and the
+/// slave's path. The held slave takes no lock, so a backseat can open the path exclusively as it
+/// opens a real serial port (serialport's exclusive open takes an exclusive `flock`, which any
+/// lock on the held slave, shared included, refuses).
+fn pty_pair(
+    vehicle: String,
+) -> Result<
+    (
+        tokio_serial::SerialStream,
+        tokio_serial::SerialStream,
+        Option<PathBuf>,
+    ),
+    ServerError,
+> {
+    let (master, mut slave) = tokio_serial::SerialStream::pair()
+        .map_err(|source| ServerError::Pty { vehicle, source })?;
+    let _ = slave.set_exclusive(false);
+    // Best effort: a lock left on the slave only makes the path refuse exclusive openers.
+    #[allow(deprecated)] // nix's `Flock` wants to own the file; the stream owns this one
+    let _ = nix::fcntl::flock(
+        std::os::fd::AsRawFd::as_raw_fd(&slave),
+        nix::fcntl::FlockArg::Unlock,
+    );
+    let path = tokio_serial::SerialPort::name(&slave).map(PathBuf::from);
+    Ok((master, slave, path))
+}
+
 async fn serve_pty(
     master: tokio_serial::SerialStream,
     slave: tokio_serial::SerialStream,
@@ -607,9 +626,8 @@ async fn serve_pty(
     link: watch::Receiver<bool>,
     shutdown: watch::Receiver<bool>,
 ) -> Result<(), ServerError> {
-    // Holding the slave open keeps the pty alive while backseats open and close it.
-    let mut slave = slave;
-    let _ = slave.set_exclusive(false);
+    // Holding the slave open keeps the pty alive while backseats open and close it (unlocked:
+    // see `pty_pair`).
     serve_stream(master, 0, LinkKind::Pty, to_vehicle, link, shutdown).await;
     drop(slave);
     Ok(())

@@ -164,8 +164,7 @@ pub(super) async fn receiver_pty(
     lines: broadcast::Receiver<Vec<u8>>,
     shutdown: watch::Receiver<bool>,
 ) -> Result<(), ServerError> {
-    let mut slave = slave;
-    let _ = slave.set_exclusive(false);
+    // Held open (unlocked: see `server::pty_pair`) so the pty lives while readers come and go.
     write_lines(master, lines, shutdown).await;
     drop(slave);
     Ok(())
