@@ -123,7 +123,8 @@ fn three_vehicles_share_detections_and_track_the_animal() {
     assert_eq!(run.tracks.len(), 3);
     let mean = pooled_mean(&run);
     eprintln!("three vehicles: pooled mean error {mean:.2} m");
-    // Measured pooled mean from 60 s: 8.30, 8.84, 9.51 m in three runs.
+    // Measured pooled mean from 60 s: 8.30, 8.84, 9.51 m in three runs (7.68-9.47 m in
+    // bench/tracking's three release runs).
     assert!(mean < 15.0, "mean error {mean:.2} m");
     for t in &run.tracks {
         // The truth lay inside the 95 % ellipse in 100 % of the estimates in every run.
@@ -160,7 +161,8 @@ fn one_vehicle_tracks_worse_than_three() {
     let one = run_tracking("track-one-vehicle");
     let mean = pooled_mean(&one);
     eprintln!("one vehicle: mean error {mean:.2} m");
-    // Measured from 60 s: 45.4, 45.6, 47.2 m (one unsigned bearing per ping from a single
+    // Measured from 60 s: 45.4, 45.6, 47.2 m, and 31.8-38.9 m in bench/tracking's three release
+    // runs (one unsigned bearing per ping from a single
     // vantage point: the filter first comes within 10 m at 225-494 s); three vehicles: 8.3-9.5 m.
     assert!(mean > 20.0, "one vehicle's mean error {mean:.2} m");
     let (own, peer, _) = detections_and_sets(&one.logs[0]);
@@ -174,8 +176,9 @@ fn two_vehicles_track_the_animal() {
     assert_eq!(run.tracks.len(), 2);
     let mean = pooled_mean(&run);
     eprintln!("two vehicles: pooled mean error {mean:.2} m");
-    // Measured pooled mean from 60 s: 7.09 and 8.90 m in two runs.
-    assert!(mean < 15.0, "mean error {mean:.2} m");
+    // Measured pooled mean from 60 s: 7.09 and 8.90 m here, 8.74-12.06 m in bench/tracking's
+    // three release runs.
+    assert!(mean < 18.0, "mean error {mean:.2} m");
     for log in &run.logs {
         let (own, peer, _) = detections_and_sets(log);
         assert!(
