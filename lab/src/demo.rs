@@ -650,6 +650,9 @@ pub fn truth_table(
     Ok(text)
 }
 
+/// The tracking paths figure draws the cloud this often (s): sparse enough to see each one.
+const CLOUD_EVERY_S: f64 = 60.0;
+
 /// The tracking table (replay's estimate error against the animal truth, from `settle_s` on)
 /// and the error figure, as the text the demo prints.
 pub fn tracking_text(
@@ -665,6 +668,15 @@ pub fn tracking_text(
     let mut text = replay::tracking::tracking_table(&tracks, settle_s);
     let figure = figures.join("tracking-error.png");
     replay::tracking::draw_errors(&figure, &tracks).map_err(|e| replay_error(&e))?;
-    let _ = writeln!(text, "figures:\n  {}", figure.display());
+    let paths = figures.join("tracking-paths.png");
+    let animal = replay::tracking::read_animal(animal_csv).map_err(|e| replay_error(&e))?;
+    replay::tracking::draw_paths(&paths, &tracks, &animal, settle_s, CLOUD_EVERY_S)
+        .map_err(|e| replay_error(&e))?;
+    let _ = writeln!(
+        text,
+        "figures:\n  {}\n  {}",
+        figure.display(),
+        paths.display()
+    );
     Ok(text)
 }

@@ -9,7 +9,9 @@ use std::path::{Path, PathBuf};
 use telemetry::read::LogReader;
 use telemetry::Telemetry;
 
-use crate::draw::{draw_time_series, Panel, Series};
+use crate::draw::{
+    draw_time_series, draw_trajectories, Panel, PathSeries, Series, TrajectoryFigure,
+};
 use crate::truth::TruthTrack;
 
 /// An estimate is converged within this (m): the published field accuracy.
@@ -40,6 +42,12 @@ pub struct VehicleTracking {
     pub closest: Option<(f64, f64)>,
     /// The first time the error fell under [`CONVERGED_M`].
     pub converged_t: Option<f64>,
+    /// The vehicle's own measured path (ENU fixes, m).
+    pub path: Vec<(f64, f64)>,
+    /// The estimate's mean over time: (t, x, y).
+    pub estimates: Vec<(f64, f64, f64)>,
+    /// The particle clouds it logged, with their truth times.
+    pub clouds: Vec<(f64, Vec<[f64; 2]>)>,
 }
 
 /// Mean, median and 95th percentile of a sample.
@@ -120,6 +128,13 @@ pub fn track_log(
                 {
                     out.inside += 1;
                 }
+                out.estimates.push((t, mean[0], mean[1]));
+            }
+            Telemetry::PointCloud(c) => {
+                if let Some(points) = c.xy() {
+                    let t = c.timestamp.sec as f64 + f64::from(c.timestamp.nsec) * 1e-9;
+                    out.clouds.push((t - truth_epoch_unix, points));
+                }
             }
             Telemetry::EnuFix(f) => {
                 let t = f.t - truth_epoch_unix;
@@ -130,6 +145,7 @@ pub fn track_log(
                 if out.closest.is_none_or(|(_, c)| r < c) {
                     out.closest = Some((t, r));
                 }
+                out.path.push((f.x, f.y));
             }
             _ => {}
         }
@@ -151,16 +167,21 @@ fn mahalanobis2(c: [f64; 4], d: [f64; 2]) -> f64 {
     (c[3] * d[0] * d[0] - (c[1] + c[2]) * d[0] * d[1] + c[0] * d[1] * d[1]) / det
 }
 
+/// The animal's truth CSV (`t,x,y,...`).
+pub fn read_animal(animal_csv: &Path) -> Result<TruthTrack, TrackingError> {
+    TruthTrack::read_csv(animal_csv).map_err(|e| TrackingError::Truth {
+        path: animal_csv.to_path_buf(),
+        message: e.to_string(),
+    })
+}
+
 /// Every log against the animal truth CSV (time 0 at the UTC `truth_epoch_unix`).
 pub fn track_logs(
     logs: &[PathBuf],
     animal_csv: &Path,
     truth_epoch_unix: f64,
 ) -> Result<Vec<VehicleTracking>, TrackingError> {
-    let animal = TruthTrack::read_csv(animal_csv).map_err(|e| TrackingError::Truth {
-        path: animal_csv.to_path_buf(),
-        message: e.to_string(),
-    })?;
+    let animal = read_animal(animal_csv)?;
     logs.iter()
         .map(|l| track_log(l, &animal, truth_epoch_unix))
         .collect()
@@ -218,6 +239,45 @@ pub fn draw_errors(out: &Path, tracks: &[VehicleTracking]) -> Result<(), Trackin
     };
     draw_time_series(out, "tracking error", "t (s)", &[panel], (1000, 500))
         .map_err(|e| TrackingError::Figure(e.to_string()))
+}
+
+/// Plan view: each vehicle's path, the true animal's track, and from `from_s` on the first
+/// vehicle's estimate track and its particle clouds every `cloud_every_s` (light points), to
+/// `out`. Before `from_s` the cloud is the initial wedge, hundreds of metres wide.
+pub fn draw_paths(
+    out: &Path,
+    tracks: &[VehicleTracking],
+    animal: &TruthTrack,
+    from_s: f64,
+    cloud_every_s: f64,
+) -> Result<(), TrackingError> {
+    let mut fig = TrajectoryFigure {
+        title: format!(
+            "tracking: paths, the animal and the estimate (tracks), clouds every {cloud_every_s} s from {from_s} s"
+        ),
+        ..TrajectoryFigure::default()
+    };
+    for t in tracks {
+        fig.paths.push(PathSeries {
+            label: format!("vehicle {}", t.vehicle),
+            points: t.path.clone(),
+            headings: Vec::new(),
+        });
+    }
+    fig.target_tracks.push(animal.points());
+    if let Some(first) = tracks.first() {
+        let estimates = first.estimates.iter().filter(|e| e.0 >= from_s);
+        fig.target_tracks
+            .push(estimates.map(|e| (e.1, e.2)).collect());
+        let mut next_t = from_s;
+        for (t, cloud) in &first.clouds {
+            if *t >= next_t {
+                next_t = t + cloud_every_s;
+                fig.targets_start.extend(cloud.iter().map(|p| (p[0], p[1])));
+            }
+        }
+    }
+    draw_trajectories(out, &fig, (1000, 1000)).map_err(|e| TrackingError::Figure(e.to_string()))
 }
 
 #[cfg(test)]

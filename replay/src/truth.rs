@@ -77,6 +77,11 @@ impl TruthTrack {
 
     /// The true pose at `t`, linear between the two rows around it (the yaw the short way round);
     /// `None` outside the track.
+    /// The track's (x, y) points in time order.
+    pub fn points(&self) -> Vec<(f64, f64)> {
+        self.rows.iter().map(|r| (r.1, r.2)).collect()
+    }
+
     pub fn pose_at(&self, t: f64) -> Option<Pose> {
         let i = self.rows.partition_point(|r| r.0 < t);
         let (t1, x1, y1, yaw1) = *self.rows.get(i)?;

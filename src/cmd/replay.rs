@@ -123,9 +123,13 @@ struct TrackingArgs {
     /// Statistics from this many seconds of the truth's time on.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     from: f64,
-    /// Write the error figure (`tracking-error.png`) here.
+    /// Write the figures here: `tracking-error.png` (error against time) and
+    /// `tracking-paths.png` (paths, the animal, the estimate and its cloud every --cloud-every s).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Seconds between the clouds drawn in `tracking-paths.png`.
+    #[arg(long, default_value_t = 60.0, allow_negative_numbers = true)]
+    cloud_every: f64,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -201,6 +205,11 @@ fn tracking(a: &TrackingArgs) -> anyhow::Result<()> {
         let figure = dir.join("tracking-error.png");
         replay::tracking::draw_errors(&figure, &tracks)?;
         outln!("{}", figure.display())?;
+        let every = flags::offset("--cloud-every", a.cloud_every, f64::INFINITY)?.max(1e-3);
+        let paths = dir.join("tracking-paths.png");
+        let animal = replay::tracking::read_animal(&truth)?;
+        replay::tracking::draw_paths(&paths, &tracks, &animal, from, every)?;
+        outln!("{}", paths.display())?;
     }
     Ok(())
 }
