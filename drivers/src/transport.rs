@@ -30,6 +30,17 @@ fn default_baud() -> u32 {
     DEFAULT_BAUD
 }
 
+impl TransportConfig {
+    /// Seconds `bytes` take on the wire once written: 10 bits a byte at the baud rate on a
+    /// serial line (8N1: start, 8 data, stop), nothing on TCP (the OS takes them at once).
+    pub fn wire_seconds(&self, bytes: usize) -> f64 {
+        match self {
+            TransportConfig::Serial { baud, .. } => bytes as f64 * 10.0 / f64::from((*baud).max(1)),
+            TransportConfig::Tcp { .. } => 0.0,
+        }
+    }
+}
+
 impl std::fmt::Display for TransportConfig {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
@@ -180,6 +191,17 @@ mod validate_tests {
 
     fn tcp(a: &str) -> TransportConfig {
         TransportConfig::Tcp { address: a.into() }
+    }
+
+    #[test]
+    fn a_line_takes_ten_bits_a_byte_on_a_serial_wire_and_nothing_on_tcp() {
+        let serial = TransportConfig::Serial {
+            path: "/dev/ttyUSB0".into(),
+            baud: 19200,
+        };
+        // A 40-byte $OMP line at 19200 baud: 400 bits, 20.8 ms.
+        assert!((serial.wire_seconds(40) - 400.0 / 19200.0).abs() < 1e-12);
+        assert_eq!(tcp("127.0.0.1:5000").wire_seconds(40), 0.0);
     }
 
     #[test]

@@ -41,7 +41,9 @@ pub enum Direction {
 /// What the task reports. `t` is seconds since the task's epoch.
 #[derive(Debug, Clone, PartialEq)]
 pub enum FrontseatEvent {
-    /// Every line in or out, as on the wire without `\r\n` (bad ones too).
+    /// Every line in or out, as on the wire without `\r\n` (bad ones too). `t` of a line in:
+    /// when its last byte was read; of a line out: when its last byte left, i.e. the write
+    /// returned, plus its time on the wire at the baud rate on a serial line.
     Line {
         t: f64,
         direction: Direction,
@@ -340,13 +342,12 @@ async fn session(
     loop {
         for s in link.take_transmits() {
             let line = s.to_line();
-            events.send(FrontseatEvent::Line {
-                t: secs(epoch),
-                direction: Direction::Out,
-                line: line.trim_end().to_string(),
-            });
             match tokio::time::timeout(write_timeout, framed.send(s)).await {
-                Ok(Ok(())) => {}
+                Ok(Ok(())) => events.send(FrontseatEvent::Line {
+                    t: secs(epoch) + config.transport.wire_seconds(line.len()),
+                    direction: Direction::Out,
+                    line: line.trim_end().to_string(),
+                }),
                 Ok(Err(e)) => return SessionEnd::Lost(format!("write failed: {e}")),
                 Err(_) => {
                     return SessionEnd::Lost(format!(
