@@ -3,7 +3,8 @@
 //! written (p50, p99), and the resident memory over a long simulated mission (sampled from
 //! /proc/self/status; it must stay flat). A bench binary (harness = false) printing its numbers.
 //!
-//! `cargo bench -p mission --bench executive_lab [-- MISSION_S TIME_SCALE]` (default 3600 s at 100x).
+//! `cargo bench -p executive --bench executive_lab [-- MISSION_S TIME_SCALE [DT]]` (default 3600 s
+//! at 100x, the lab mission's control period; DT replaces it, e.g. 0.1 for the 10 Hz case).
 
 use std::time::{Duration, SystemTime};
 
@@ -33,6 +34,7 @@ fn main() {
     let numbers: Vec<f64> = std::env::args().filter_map(|a| a.parse().ok()).collect();
     let mission_s = numbers.first().copied().unwrap_or(3600.0);
     let scale = numbers.get(1).copied().unwrap_or(100.0);
+    let dt = numbers.get(2).copied();
     let runtime = tokio::runtime::Runtime::new().expect("runtime");
     runtime.block_on(async move {
         let mut sim = SimConfig::default();
@@ -56,7 +58,11 @@ fn main() {
         .await
         .expect("uvc-sim");
         let address = server.endpoints()[0].tcp.to_string();
-        let mission = MissionConfig::from_toml_str(LAB).expect("lab config");
+        let mut mission = MissionConfig::from_toml_str(LAB).expect("lab config");
+        if let Some(dt) = dt {
+            mission.control.dt = dt;
+        }
+        let period = mission.control.dt;
         let mut exec = executive::ExecutiveConfig::from_mission(&mission)
             .expect("valid [executive]")
             .expect("[executive]");
@@ -122,17 +128,17 @@ fn main() {
         );
         // The lines bench/run puts in its summary.
         println!(
-            "bench-figure: executive: answer -> command latency p50 / p99 | {:.3} / {:.3} ms ({} answers, {mission_s} s at {scale}x)",
+            "bench-figure: executive: answer -> command latency p50 / p99 | {:.3} / {:.3} ms ({} answers, {mission_s} s at {scale}x, dt {period} s)",
             percentile(&lat, 0.5) * 1e3,
             percentile(&lat, 0.99) * 1e3,
             lat.len()
         );
         println!(
-            "bench-figure: executive: control periods / overruns | {} / {} ({mission_s} s at {scale}x)",
+            "bench-figure: executive: control periods / overruns | {} / {} ({mission_s} s at {scale}x, dt {period} s)",
             report.periods, report.overruns
         );
         println!(
-            "bench-figure: executive: RSS after 10% / min / max / end (with in-process sim) | {:.1} / {:.1} / {:.1} / {:.1} MiB",
+            "bench-figure: executive: RSS after 10% / min / max / end (with in-process sim) | {:.1} / {:.1} / {:.1} / {:.1} MiB (dt {period} s)",
             steady.first().copied().unwrap_or(0) as f64 / 1024.0,
             lo as f64 / 1024.0,
             hi as f64 / 1024.0,

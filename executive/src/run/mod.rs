@@ -247,6 +247,18 @@ impl Setup {
             log.event(self.t0, message).await;
             config.link.poll_period_s = self.dt;
         }
+        // A new command each period must not wait: a 0.2 s interval at dt = 0.1 s held every
+        // other one up to 0.1 s (the 113 ms p99 answer-to-command). Half a period still spaces
+        // out a burst.
+        let most = self.dt / 2.0;
+        if config.link.min_command_interval_s > most {
+            let message = format!(
+                "frontseat min command interval {} s set to half the control period, {most} s",
+                config.link.min_command_interval_s
+            );
+            log.event(self.t0, message).await;
+            config.link.min_command_interval_s = most;
+        }
         FrontseatClient::spawn(scale_frontseat(config, self.scale), Instant::now())
     }
 }
