@@ -232,7 +232,7 @@ pub fn read_calibration_log(
         .origin
         .as_ref()
         .map(|o| (o.lat_deg, o.lon_deg, o.alt_m));
-    let converter = crate::stats::Converter::new(reader.name(), origin)?;
+    let mut converter = crate::stats::Converter::new(reader.name(), origin)?;
     let mut log = CalibrationLog::default();
     while let Some(message) = reader.next_message()? {
         bar.set_position(reader.bytes_read());
@@ -263,6 +263,9 @@ pub fn read_calibration_log(
         }
     }
     bar.finish_and_clear();
+    if let Some(crate::stats::Input::Fix { t, x, y }) = converter.flush() {
+        log.fixes.push(Fix { t, x, y });
+    }
     log.report = reader.report().clone();
     // file order is log-time order; the fits need each stream in its own time order
     log.settings.sort_by(|a, b| a.t.total_cmp(&b.t));

@@ -77,9 +77,16 @@ pub fn vehicle_params(
 /// Turns logged telemetry into stats inputs: GPS fixes to ENU with the log's stored origin (or,
 /// without one, the executive's own /gps/enu fixes), compass yaw, target sets, control states, and
 /// peer reports received (/fleet/rx; our own /fleet/tx reports are not neighbours).
+///
+/// Only the fixes the executive accepted count, as on the /gps/enu path: a `/gps/fix` waits for
+/// the `/gps/enu` record of the same time, which says whether the estimator took it. A fix with
+/// no such record (a log from before they were paired) counts when the next fix comes, or at
+/// [`Converter::flush`].
 #[derive(Debug, Clone)]
 pub struct Converter {
     frame: Option<estimation::geodesy::LocalFrame>,
+    /// A `/gps/fix` converted through the stored origin, waiting for its `/gps/enu` verdict.
+    pending_fix: Option<Input>,
 }
 
 impl Converter {
@@ -96,7 +103,15 @@ impl Converter {
                 log: log.into(),
                 source,
             })?;
-        Ok(Converter { frame })
+        Ok(Converter {
+            frame,
+            pending_fix: None,
+        })
+    }
+
+    /// The fix still waiting for its verdict at the end of the log, if any.
+    pub fn flush(&mut self) -> Option<Input> {
+        self.pending_fix.take()
     }
 
     /// True if fixes come from lat/lon through the stored origin.
@@ -105,7 +120,7 @@ impl Converter {
     }
 
     /// The stats input a record gives, if any.
-    pub fn input(&self, record: &Telemetry) -> Option<Input> {
+    pub fn input(&mut self, record: &Telemetry) -> Option<Input> {
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         match record {
             Telemetry::LocationFix(fix) => {
@@ -114,11 +129,23 @@ impl Converter {
                     estimation::geodesy::Geodetic::new(fix.latitude, fix.longitude, fix.altitude);
                 geo.validate().ok()?;
                 let enu = frame.to_enu(&geo);
-                Some(Input::Fix {
+                let fix = Input::Fix {
                     t: fix.timestamp.as_secs(),
                     x: enu.e,
                     y: enu.n,
-                })
+                };
+                self.pending_fix.replace(fix)
+            }
+            Telemetry::EnuFix(verdict) if self.frame.is_some() => {
+                let pending = self.pending_fix.take()?;
+                match pending {
+                    // Its verdict: counted only when the estimator took it.
+                    Input::Fix { t, .. } if (t - verdict.t).abs() < 1e-6 => {
+                        verdict.accepted.then_some(pending)
+                    }
+                    // Not its verdict: the pending fix had none and counts.
+                    other => Some(other),
+                }
             }
             Telemetry::EnuFix(fix)
                 if self.frame.is_none() && fix.accepted && finite(&[fix.t, fix.x, fix.y]) =>
@@ -291,7 +318,7 @@ pub fn stats_from_logs<P: AsRef<std::path::Path>>(
         if messages % 8192 == 0 {
             bar.set_position(counter.load(Ordering::Relaxed));
         }
-        let Some((slot, converter)) = per_log.get(log) else {
+        let Some((slot, converter)) = per_log.get_mut(log) else {
             continue;
         };
         match message.telemetry() {
@@ -305,6 +332,15 @@ pub fn stats_from_logs<P: AsRef<std::path::Path>>(
         }
     }
     bar.finish_and_clear();
+    for (slot, converter) in &mut per_log {
+        if let Some(fix) = converter.flush() {
+            let t = match fix {
+                Input::Fix { t, .. } => t,
+                _ => 0.0,
+            };
+            engine.push(*slot, t, fix);
+        }
+    }
     let reports = merged
         .readers()
         .iter()
@@ -338,4 +374,47 @@ pub fn progress_bar(total_bytes: u64) -> indicatif::ProgressBar {
         bar.set_style(style);
     }
     bar
+}
+
+#[cfg(test)]
+mod converter_tests {
+    use super::*;
+    use telemetry::{EnuFix, LocationFix};
+
+    fn fix(t: f64) -> Telemetry {
+        Telemetry::LocationFix(LocationFix::new(t, 40.0 + t * 1e-6, -74.0, 0.0))
+    }
+
+    fn verdict(t: f64, accepted: bool) -> Telemetry {
+        Telemetry::EnuFix(EnuFix {
+            t,
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            source: "gprmc".into(),
+            accepted,
+        })
+    }
+
+    fn fix_time(input: Option<Input>) -> Option<f64> {
+        match input {
+            Some(Input::Fix { t, .. }) => Some(t),
+            _ => None,
+        }
+    }
+
+    #[test]
+    fn with_an_origin_only_the_fixes_the_estimator_accepted_count() {
+        let mut c = Converter::new("test", Some((40.0, -74.0, 0.0))).unwrap();
+        // Accepted: counted at its verdict. Rejected: never.
+        assert_eq!(fix_time(c.input(&fix(1.0))), None);
+        assert_eq!(fix_time(c.input(&verdict(1.0, true))), Some(1.0));
+        assert_eq!(fix_time(c.input(&fix(2.0))), None);
+        assert_eq!(fix_time(c.input(&verdict(2.0, false))), None);
+        // A fix without a verdict (an older log) counts when the next comes, or at the end.
+        assert_eq!(fix_time(c.input(&fix(3.0))), None);
+        assert_eq!(fix_time(c.input(&fix(4.0))), Some(3.0));
+        assert_eq!(fix_time(c.flush()), Some(4.0));
+        assert_eq!(fix_time(c.flush()), None);
+    }
 }
