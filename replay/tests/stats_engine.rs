@@ -111,6 +111,7 @@ fn fixed_phase_offset_to_the_predecessor_gives_that_gamma() {
             t: 0.0,
             circumnavigating: true,
             order: Some(0),
+            cluster: None,
         },
     );
     engine.push(
@@ -120,6 +121,7 @@ fn fixed_phase_offset_to_the_predecessor_gives_that_gamma() {
             t: 0.0,
             circumnavigating: true,
             order: Some(1),
+            cluster: None,
         },
     );
     for k in 0..200 {
@@ -169,6 +171,7 @@ fn default_window_counts_only_circumnavigation() {
             t: 0.0,
             circumnavigating: false,
             order: Some(0),
+            cluster: None,
         },
     );
     for k in 0..100 {
@@ -181,6 +184,7 @@ fn default_window_counts_only_circumnavigation() {
                     t,
                     circumnavigating: true,
                     order: Some(0),
+                    cluster: None,
                 },
             );
         }
@@ -223,4 +227,59 @@ fn json_has_exactly_the_issue_shape_and_nulls_without_a_neighbour() {
         "{table}"
     );
     assert!(table.contains("population standard deviation"));
+}
+
+/// Two clusters circling one target set: each has an order 0 and an order 1. The follower of
+/// cluster 1 takes gamma against cluster 1's leader (offset 1.2 rad), never cluster 0's (which
+/// is pushed first and sits 2.5 rad away).
+#[test]
+fn the_predecessor_is_taken_from_the_followers_own_cluster() {
+    let offset = 1.2;
+    let mut engine = StatsEngine::new(StatsOptions {
+        window: Window::All,
+        ..StatsOptions::default()
+    });
+    let other_lead = engine.add_vehicle(params("other-lead", FRAC_PI_2));
+    let lead = engine.add_vehicle(params("lead", FRAC_PI_2));
+    let follow = engine.add_vehicle(params("follow", FRAC_PI_2));
+    for (v, order, cluster) in [(other_lead, 0, 0), (lead, 0, 1), (follow, 1, 1)] {
+        engine.push(
+            v,
+            0.0,
+            Input::Targets {
+                t: 0.0,
+                targets: target_at_origin(),
+            },
+        );
+        engine.push(
+            v,
+            0.0,
+            Input::Control {
+                t: 0.0,
+                circumnavigating: true,
+                order: Some(order),
+                cluster: Some(cluster),
+            },
+        );
+    }
+    for k in 0..200 {
+        let t = k as f64 * 0.5;
+        for (v, phase) in [(other_lead, -1.3), (lead, 0.0)] {
+            let (x, y, yaw) = circle(R_DES, 0.05, phase, t);
+            engine.push(v, t, Input::Heading { t, yaw });
+            engine.push(v, t, Input::Fix { t, x, y });
+        }
+        let tf = t + 0.2;
+        let (x, y, yaw) = circle(R_DES, 0.05, offset, tf);
+        engine.push(follow, tf, Input::Heading { t: tf, yaw });
+        engine.push(follow, tf, Input::Fix { t: tf, x, y });
+    }
+    let stats = engine.finish();
+    let f = &stats[2];
+    assert!(f.gamma.count > 190, "{:?} {:?}", f.gamma, f.skipped);
+    assert!(
+        (f.gamma.mean().unwrap() - offset).abs() < 1e-3,
+        "gamma {:?}: taken against the other cluster's leader",
+        f.gamma
+    );
 }

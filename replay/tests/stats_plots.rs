@@ -54,6 +54,7 @@ fn two_vehicles_give_per_vehicle_and_combined_figures() {
                 t: 0.0,
                 circumnavigating: true,
                 order: Some(k),
+                cluster: None,
             },
         );
     }

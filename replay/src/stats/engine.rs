@@ -99,11 +99,13 @@ pub enum Input {
         t: f64,
         targets: Vec<Target>,
     },
-    /// The controller's state: circumnavigating or not, and the vehicle's place in the order.
+    /// The controller's state: circumnavigating or not, and the vehicle's cluster and place in
+    /// its order.
     Control {
         t: f64,
         circumnavigating: bool,
         order: Option<usize>,
+        cluster: Option<u32>,
     },
     /// A neighbour's reported position and place in the order.
     Peer {
@@ -325,6 +327,26 @@ impl PreparedTargets {
 struct ControlState {
     circumnavigating: bool,
     order: Option<usize>,
+    cluster: Option<u32>,
+}
+
+/// A vehicle's latest known place: its order index, and its cluster when its own log says (peer
+/// reports do not carry it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Place {
+    order: usize,
+    cluster: Option<u32>,
+}
+
+/// The vehicle at order index `k` of `cluster`: one of that cluster by its own log first, else
+/// one known only from peer reports (cluster unknown). Order indices restart in each cluster, so
+/// a vehicle of another cluster at index `k` is never it.
+fn predecessor_of(orders: &HashMap<String, Place>, k: usize, cluster: Option<u32>) -> Option<&str> {
+    let at_k = || orders.iter().filter(move |(_, p)| p.order == k);
+    at_k()
+        .find(|(_, p)| p.cluster.is_some() && p.cluster == cluster)
+        .or_else(|| at_k().find(|(_, p)| p.cluster.is_none() || cluster.is_none()))
+        .map(|(name, _)| name.as_str())
 }
 
 /// Per-vehicle state of the engine.
@@ -347,7 +369,7 @@ pub struct StatsEngine {
     /// Where each vehicle (by name) is, from its own fixes when its log is given, else peer reports.
     positions: HashMap<String, History<(f64, f64)>>,
     /// Each vehicle's latest known place in the order, by name.
-    orders: HashMap<String, usize>,
+    orders: HashMap<String, Place>,
     clock: f64,
 }
 
@@ -422,17 +444,19 @@ impl StatsEngine {
                 t,
                 circumnavigating,
                 order,
+                cluster,
             } => {
                 state.control.push(
                     t,
                     ControlState {
                         circumnavigating,
                         order,
+                        cluster,
                     },
                 );
                 if let Some(order) = order {
                     let name = state.params.name.clone();
-                    self.orders.insert(name, order);
+                    self.orders.insert(name, Place { order, cluster });
                 }
             }
             Input::Peer {
@@ -444,7 +468,11 @@ impl StatsEngine {
             } => {
                 if !self.has_log(&name) {
                     if let Some(order) = order {
-                        self.orders.insert(name.clone(), order);
+                        let place = Place {
+                            order,
+                            cluster: None,
+                        };
+                        self.orders.insert(name.clone(), place);
                     }
                     self.positions.entry(name).or_default().push(t, (x, y));
                 }
@@ -509,10 +537,11 @@ impl StatsEngine {
             .and_then(|(t_set, set)| set.tracked(x, y, t - t_set));
         let params = state.params.clone();
         let own_order = control.and_then(|c| c.order);
+        let own_cluster = control.and_then(|c| c.cluster);
         let predecessor = own_order
             .and_then(|k| k.checked_sub(1))
-            .and_then(|k| self.orders.iter().find(|(_, o)| **o == k))
-            .map(|(name, _)| name.clone());
+            .and_then(|k| predecessor_of(&self.orders, k, own_cluster))
+            .map(str::to_string);
         let neighbour = predecessor.as_ref().and_then(|name| {
             let track = self.positions.get(name)?;
             interpolate(

@@ -172,6 +172,7 @@ impl Converter {
                 t: c.t,
                 circumnavigating: c.state == MissionState::Circumnavigate,
                 order: c.order_index.map(|o| o as usize),
+                cluster: c.cluster,
             }),
             Telemetry::PeerReport(p)
                 if p.direction == Direction::Rx && finite(&[p.t, p.x, p.y]) =>
