@@ -565,7 +565,10 @@ pub fn replay_logs(
     let replay_error = |e: &dyn std::fmt::Display| LabError::Replay(e.to_string());
     let options = StatsOptions {
         window: if settle_s > 0.0 {
-            Window::CircumnavigatingFrom { from: settle_s }
+            Window::CircumnavigatingBetween {
+                from: settle_s,
+                to: f64::INFINITY,
+            }
         } else {
             Window::Circumnavigating
         },

@@ -3,7 +3,7 @@
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use mission::targets::Target;
-use replay::stats::{Input, StatsEngine, StatsOptions, VehicleParams, Window};
+use replay::stats::{Input, StatsEngine, StatsOptions, VehicleParams, VehicleStats, Window};
 
 const R_DES: f64 = 8.0;
 
@@ -150,6 +150,60 @@ fn fixed_phase_offset_to_the_predecessor_gives_that_gamma() {
         stats[0].gamma.count, 0,
         "the first in the order has no predecessor"
     );
+}
+
+/// 40 s of transit at 20 m, then 60 s circling 0.5 m inside R_des, under `window`.
+fn transit_then_circle(window: Window) -> VehicleStats {
+    let mut engine = StatsEngine::new(StatsOptions {
+        window,
+        ..StatsOptions::default()
+    });
+    let a = engine.add_vehicle(params("a", FRAC_PI_2));
+    engine.push(
+        a,
+        0.0,
+        Input::Targets {
+            t: 0.0,
+            targets: target_at_origin(),
+        },
+    );
+    for k in 0..100 {
+        let t = k as f64;
+        if k == 0 || k == 40 {
+            engine.push(
+                a,
+                t,
+                Input::Control {
+                    t,
+                    circumnavigating: k == 40,
+                    order: Some(0),
+                    cluster: None,
+                },
+            );
+        }
+        let r = if k < 40 { 20.0 } else { R_DES - 0.5 };
+        let (x, y, yaw) = circle(r, 0.1, 0.0, t);
+        engine.push(a, t, Input::Heading { t, yaw });
+        engine.push(a, t, Input::Fix { t, x, y });
+    }
+    engine.finish().remove(0)
+}
+
+/// `replay stats --from/--to` means what `demo --settle` means: circumnavigation only, within
+/// the window; `--any-state` counts the transit too.
+#[test]
+fn a_from_to_window_counts_circumnavigation_unless_any_state() {
+    let between = transit_then_circle(Window::CircumnavigatingBetween {
+        from: 20.0,
+        to: 70.0,
+    });
+    assert_eq!(between.rho.count, 31, "circling samples 40..=70 s");
+    assert!((between.rho.mean().unwrap() - 0.5).abs() < 1e-9);
+    let any = transit_then_circle(Window::Range {
+        from: 20.0,
+        to: 70.0,
+    });
+    assert_eq!(any.rho.count, 51, "every sample 20..=70 s");
 }
 
 #[test]

@@ -34,16 +34,22 @@ enum Command {
     Tracking(TrackingArgs),
 }
 
+/// Which samples count: circumnavigation only (as `circum demo --settle`), within --from/--to
+/// seconds of each log's start; --any-state drops the state test; --all takes everything.
 #[derive(clap::Args)]
 struct WindowArgs {
-    /// Start of the window, seconds from the start of each log (default: circumnavigation only).
+    /// Start of the window, seconds from the start of each log (circumnavigation only, as
+    /// `circum demo --settle`, unless --any-state).
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     from: Option<f64>,
     /// End of the window, seconds from the start of each log.
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     to: Option<f64>,
+    /// Count the window whatever the mission state (transit and waiting too).
+    #[arg(long)]
+    any_state: bool,
     /// Take everything, whatever the mission state.
-    #[arg(long, conflicts_with_all = ["from", "to"])]
+    #[arg(long, conflicts_with_all = ["from", "to", "any_state"])]
     all: bool,
 }
 
@@ -51,7 +57,7 @@ impl WindowArgs {
     fn window(&self) -> anyhow::Result<Window> {
         Ok(match (self.all, self.from, self.to) {
             (true, _, _) => Window::All,
-            (false, None, None) => Window::Circumnavigating,
+            (false, None, None) if !self.any_state => Window::Circumnavigating,
             (false, from, to) => {
                 let from = from.map_or(Ok(0.0), |s| flags::offset("--from", s, f64::INFINITY))?;
                 let to = match to {
@@ -61,7 +67,11 @@ impl WindowArgs {
                 if from > to {
                     bail!("--from {from} must not be after --to {to}");
                 }
-                Window::Range { from, to }
+                if self.any_state {
+                    Window::Range { from, to }
+                } else {
+                    Window::CircumnavigatingBetween { from, to }
+                }
             }
         })
     }

@@ -27,10 +27,12 @@ use mission::targets::{Target, TargetSet};
 pub enum Window {
     /// Only while the logged control state says the vehicle is circumnavigating (default).
     Circumnavigating,
-    /// While circumnavigating and at least `from` seconds after the start of the log (the
-    /// settled part of a run, without the first approach's transient).
-    CircumnavigatingFrom { from: f64 },
-    /// Seconds from the start of the vehicle's log, inclusive, whatever the state.
+    /// While circumnavigating, from `from` to `to` seconds after the start of the log, inclusive
+    /// (the settled part of a run, without the first approach's transient): `replay stats --from
+    /// --to` and `demo --settle` alike.
+    CircumnavigatingBetween { from: f64, to: f64 },
+    /// Seconds from the start of the vehicle's log, inclusive, whatever the state
+    /// (`replay stats --from --to --any-state`).
     Range { from: f64, to: f64 },
     /// Everything.
     All,
@@ -519,7 +521,9 @@ impl StatsEngine {
         let circumnavigating = control.is_some_and(|c| c.circumnavigating);
         let inside = match options.window {
             Window::Circumnavigating => circumnavigating,
-            Window::CircumnavigatingFrom { from } => circumnavigating && t - start >= from,
+            Window::CircumnavigatingBetween { from, to } => {
+                circumnavigating && (from..=to).contains(&(t - start))
+            }
             Window::Range { from, to } => (from..=to).contains(&(t - start)),
             Window::All => true,
         };
