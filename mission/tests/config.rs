@@ -64,7 +64,10 @@ fn base_parses_with_defaults() {
     assert_eq!(c.n(), 2);
     assert_eq!(c.steps(), 600);
     assert_eq!(c.formation.phase_offset, None);
-    assert_eq!(c.formation.tau, 0);
+    // No tau: sec. 2.4's minimal one, ceil(1 / (omega_max dt)); BASE sets no omega_max, so the
+    // Euler model's pi / dt gives 1 step.
+    assert_eq!(c.formation.tau, None);
+    assert_eq!(c.tau(), 1);
     assert_eq!(c.vehicles[0].start, StartMode::Initialise);
     assert_eq!(c.vehicles[1].start, StartMode::Circumnavigate);
     assert_eq!(c.vehicle_radius(0), 8.0);

@@ -68,6 +68,15 @@ pub fn report(path: &str, config: &MissionConfig, facts: &Facts) -> String {
         config.steps(),
         config.seed
     );
+    let tau_source = match config.formation.tau {
+        Some(_) => "configured",
+        None => "derived: ceil(1 / (omega_max dt)), sec. 2.4's minimal tau",
+    };
+    let _ = writeln!(
+        s,
+        "  tau = {} steps of look-ahead ({tau_source})",
+        config.tau()
+    );
     for (k, cl) in facts.allocation.clusters.iter().enumerate() {
         let members: Vec<String> = facts
             .allocation

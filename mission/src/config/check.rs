@@ -146,10 +146,10 @@ impl MissionConfig {
                 format!("{total} target points in all is more than the {MAX_TOTAL_POINTS} allowed"),
             );
         }
-        if f.tau > MAX_TAU {
+        if let Some(tau) = f.tau.filter(|t| *t > MAX_TAU) {
             p.push(
                 "formation.tau",
-                format!("tau = {} steps is more than the {MAX_TAU} allowed", f.tau),
+                format!("tau = {tau} steps is more than the {MAX_TAU} allowed"),
             );
         }
         let steps = self.steps() as f64;

@@ -290,7 +290,7 @@ impl MissionConfig {
                 PI / c.k_rho
             ));
         }
-        if f.tau == 0 && targets.len() > 1 {
+        if f.tau == Some(0) && targets.len() > 1 {
             warnings.push(format!(
                 "formation.tau = 0 with {} targets: the tracked target may switch abruptly (sec. 2.4 predicts tau steps ahead)",
                 targets.len()
@@ -309,7 +309,7 @@ impl MissionConfig {
                     c.delta_gamma = offset;
                 }
                 c.direction = f.direction;
-                c.tau = f.tau;
+                c.tau = self.tau();
                 c.rho_o = f.rho_o;
                 c.start_timeout = f.wait_timeout;
                 c.wait_mode = f.wait_mode;

@@ -59,9 +59,10 @@ pub struct FormationConfig {
     /// Circling direction.
     #[serde(default)]
     pub direction: Direction,
-    /// Look-ahead tau, in control steps, for choosing the tracked target (sec. 2.4).
+    /// Look-ahead tau, in control steps, for choosing the tracked target (sec. 2.4). Absent:
+    /// derived from the turning radius (see [`MissionConfig::tau`]).
     #[serde(default)]
-    pub tau: u32,
+    pub tau: Option<u32>,
     /// Arrival distance rho_o to the boundary point, m (must be below the radius).
     pub rho_o: f64,
     /// Seconds a cluster waits for a missing vehicle before starting without it.
@@ -286,6 +287,27 @@ pub const MAX_TAU: u32 = 10_000;
 pub const MAX_STEP_VEHICLES: f64 = 1e9;
 
 impl MissionConfig {
+    /// The look-ahead tau in use: the configured one, else the least that makes the predicted
+    /// pose run ahead by the minimum turning radius, v / omega_max, at any speed: sec. 2.4's
+    /// minimal tau, so a new closest target is seen a turning radius before the robot could
+    /// come within R_des of it. That is ceil(1 / (omega_max dt)) steps (omega_max unset: the
+    /// fastest turn the Euler model resolves, pi / dt), at least 1.
+    pub fn tau(&self) -> u32 {
+        self.formation.tau.unwrap_or_else(|| {
+            let dt = self.control.dt;
+            let omega = self
+                .formation
+                .omega_max
+                .unwrap_or(std::f64::consts::PI / dt);
+            let steps = (1.0 / (omega * dt)).ceil();
+            if steps.is_finite() {
+                (steps as u32).clamp(1, MAX_TAU)
+            } else {
+                1
+            }
+        })
+    }
+
     /// Parses a mission file and checks its values (not yet the stability bounds: see `check`).
     pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
         let config: MissionConfig =
