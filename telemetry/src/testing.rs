@@ -209,7 +209,7 @@ pub fn record(i: usize, t: f64) -> Telemetry {
     } else {
         Direction::Tx
     };
-    match i % 15 {
+    match i % 21 {
         0 => Telemetry::FrontseatSentence(FrontseatSentence {
             direction: dir,
             text: format!("$OSI,8080808080,N,{i},41.5,-70.6*{:02X}", i % 256),
@@ -324,6 +324,57 @@ pub fn record(i: usize, t: f64) -> Telemetry {
             v: 1.5,
             omega: 0.0,
             actuators: None,
+        }),
+        15 => Telemetry::ReceiverLine(ReceiverLine {
+            t,
+            text: format!("$CRDET,000014.00,010126,4711,{:.1},,26.7*6D", (i % 18) * 10),
+            error: (i % 3 == 0).then(|| "bad checksum".to_string()),
+        }),
+        16 => Telemetry::TagDetection(TagDetection {
+            t,
+            vehicle: (i % 3) as u32,
+            origin: if i % 2 == 0 {
+                DetectionOrigin::Own
+            } else {
+                DetectionOrigin::Peer
+            },
+            tag: 4711,
+            observer_x: a,
+            observer_y: b,
+            observer_yaw: 0.5,
+            bearing: q((a + 50.0) / 40.0),
+            range: (i % 4 == 0).then_some(30.5),
+            outcome: "updated".into(),
+        }),
+        17 => Telemetry::TrackerEstimate(TrackerEstimate(LocationFix::new(
+            t,
+            41.5 + b * 1e-5,
+            -70.6 + a * 1e-5,
+            0.0,
+        ))),
+        18 => Telemetry::TrackerState(TrackerState {
+            t,
+            status: "tracking".into(),
+            detail: String::new(),
+            mean: Some([a, b]),
+            covariance: Some([4.0, 0.5, 0.5, 9.0]),
+            ess: Some(q(a.abs() * 10.0)),
+            particles: 1000,
+            applied: i as u64,
+            refused: 1,
+        }),
+        19 => Telemetry::PointCloud(PointCloud::from_xy(
+            t,
+            "enu",
+            (0..(i % 5)).map(|k| [k as f64, a]),
+        )),
+        20 => Telemetry::AnimalTruth(AnimalTruth {
+            t,
+            animal: "animal1".into(),
+            x: a,
+            y: b,
+            heading: 0.3,
+            speed: 0.25,
         }),
         _ => Telemetry::EnuFix(EnuFix {
             t,

@@ -160,7 +160,13 @@ fn every_schema_is_an_object_schema_with_its_title() {
     check::<LinkState>();
     check::<LinkCounters>();
     check::<Truth>();
-    assert_eq!(topic_table().len(), 16);
+    check::<ReceiverLine>();
+    check::<TagDetection>();
+    check::<TrackerState>();
+    check::<AnimalTruth>();
+    // 16 topics, and the tracking six: /receiver/rx, /tag/detections, /tracker/estimate,
+    // /tracker/state, /tracker/particles, /animal/truth.
+    assert_eq!(topic_table().len(), 22);
 }
 
 #[test]
