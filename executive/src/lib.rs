@@ -10,7 +10,7 @@ pub mod targets_config;
 
 pub use self::config::{ExecutiveConfig, ExecutiveConfigError};
 pub use self::core::{
-    ExecutiveCore, FeedTargets, FleetReport, HelmAction, HelmState, Period, PeriodScheduler,
-    Trigger,
+    AbortProgress, ExecutiveCore, FeedTargets, FleetReport, HelmAction, HelmState, Period,
+    PeriodScheduler, Trigger,
 };
 pub use self::run::{run, RunError, RunOptions, RunReport, TokioClock};

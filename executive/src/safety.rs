@@ -6,13 +6,18 @@
 //! its limit (or none yet), and the frontseat's link down, data stale, mode refusing commands or a
 //! safety error. A stale peer is no breach: it is listed so the controller drops it from the chain.
 //!
-//! Verdict: `Command` when nothing is breached. Otherwise `on_breach` decides (`Release`: stop
-//! commanding so the frontseat's own mission takes over; or `SafeCommand`), except that a frontseat
-//! condition always gives `Release` (the frontseat's safety rules win and a command could not be
-//! obeyed anyway). The envelope is *armed* by the first period with every condition clear; before
+//! Verdict: `Command` when nothing is breached. A breach of a kind in `abort_on` (default: leaving
+//! the region and running over the maximum mission time) gives `Abort`: the frontseat's mission is
+//! stopped (`$OMSTOP` until acknowledged), then the helm stays released, for good. Any other breach
+//! goes by `on_breach` (`Release`: stop commanding so the frontseat's own mission takes over; or
+//! `SafeCommand`). A frontseat condition always gives `Release` and delays an abort until it clears
+//! (the frontseat's safety rules win, a stale or down link cannot carry an `$OMSTOP`, and a command
+//! could not be obeyed anyway); so staleness only releases by default: a fix or heading gap is
+//! usually the link's or the sensor's, and releasing hands the vehicle back to its own mission. The envelope is *armed* by the first period with every condition clear; before
 //! that it releases (nothing has been commanded yet) and `resume = "never"` does not latch, so the
 //! wait for the first fix does not end the mission. Once armed, `resume = "auto"` commands again as
-//! soon as every condition has cleared; `resume = "never"` latches the breach action for good.
+//! soon as every condition has cleared; `resume = "never"` latches the breach action for good. An
+//! abort also waits for the envelope to be armed: a vehicle never commanded is the frontseat's.
 //!
 //! ```toml
 //! [safety]
@@ -26,6 +31,7 @@
 //! safe_command = { kind = "heading_speed", heading_deg = 90.0, depth_ft = 0.0, max_pitch_deg = 20.0, speed_kn = 1.0 }
 //! # or { kind = "actuators", yaw_top = 128, yaw_bottom = 128, pitch_left = 128, pitch_right = 128, motor = 128 }
 //! resume = "auto"                 # or "never"
+//! abort_on = ["region", "mission_time"]   # the default; [] never aborts; also "fix", "heading", "standoff"
 //! ```
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -71,6 +77,11 @@ pub struct SafetyConfig {
     /// Whether commanding resumes once every condition has cleared (default "auto").
     #[serde(default)]
     pub resume: Resume,
+    /// The breaches that abort: `$OMSTOP` until acknowledged, then released for good. Default
+    /// `["region", "mission_time"]`: a vehicle out of its area or its time must stop, not carry on
+    /// with the frontseat's mission. A frontseat kind is refused (it always releases).
+    #[serde(default = "default_abort_on")]
+    pub abort_on: BTreeSet<BreachKind>,
 }
 
 /// The staleness limits a mission without them gets (s): a fix at 1 Hz may miss four, a compass
@@ -91,6 +102,11 @@ fn default_peer_stale() -> f64 {
     DEFAULT_PEER_STALE_S
 }
 
+/// The breaches that abort in a mission that does not say: leaving the region, over time.
+pub fn default_abort_on() -> BTreeSet<BreachKind> {
+    BTreeSet::from([BreachKind::Region, BreachKind::MissionTime])
+}
+
 impl Default for SafetyConfig {
     /// The envelope of a mission with no `[safety]` table: the staleness limits only.
     fn default() -> Self {
@@ -104,6 +120,7 @@ impl Default for SafetyConfig {
             on_breach: OnBreach::default(),
             safe_command: None,
             resume: Resume::default(),
+            abort_on: default_abort_on(),
         }
     }
 }
@@ -180,6 +197,11 @@ pub enum SafetyConfigError {
     SafeCommandMissing,
     #[error("safety.safe_command is set but safety.on_breach = \"release\" never uses it")]
     SafeCommandUnused,
+    #[error(
+        "safety.abort_on lists {kind:?}: a frontseat condition always releases (its rules win, \
+         and a down or stale link cannot carry an $OMSTOP)"
+    )]
+    AbortOnFrontseat { kind: BreachKind },
     #[error("safety.safe_command.{key} = {value}: must be in {range}")]
     SafeCommandValue {
         key: &'static str,
@@ -211,6 +233,9 @@ impl SafetyConfig {
                 let bound = if zero_ok { ">= 0" } else { "> 0" };
                 return Err(SafetyConfigError::Limit { key, value, bound });
             }
+        }
+        if let Some(&kind) = self.abort_on.iter().find(|k| k.is_frontseat()) {
+            return Err(SafetyConfigError::AbortOnFrontseat { kind });
         }
         match (self.on_breach, &self.safe_command) {
             (OnBreach::SafeCommand, None) => Err(SafetyConfigError::SafeCommandMissing),
@@ -525,6 +550,8 @@ pub enum Verdict {
     Release,
     /// Send this instead of the controller's command.
     SafeCommand(SafeCommand),
+    /// Stop the frontseat's mission (`$OMSTOP` until acknowledged) and command nothing more.
+    Abort,
 }
 
 /// One check's result, for the executive to act on and log.
@@ -539,6 +566,10 @@ pub struct SafetyReport {
     pub armed: bool,
     /// When `resume = "never"` latched the breach action (then it holds until restart).
     pub latched_since: Option<f64>,
+    /// When a breach in `abort_on` aborted the mission (then the verdict is `Abort` for good).
+    pub aborted_since: Option<f64>,
+    /// The breaches that aborted, when this check is the one that did.
+    pub abort_cause: Vec<Breach>,
     /// Peers (of those given) silent for longer than `peer_stale_s`, ascending id.
     pub stale_peers: Vec<u32>,
     pub peer_transitions: Vec<PeerTransition>,
@@ -553,6 +584,7 @@ pub struct SafetyEnvelope {
     active: BTreeMap<BreachKind, Breach>,
     armed: bool,
     latched_since: Option<f64>,
+    aborted_since: Option<f64>,
     stale_peers: BTreeSet<u32>,
 }
 
@@ -570,6 +602,7 @@ impl SafetyEnvelope {
             active: BTreeMap::new(),
             armed: false,
             latched_since: None,
+            aborted_since: None,
             stale_peers: BTreeSet::new(),
         })
     }
@@ -693,6 +726,7 @@ impl SafetyEnvelope {
         if !self.active.is_empty() && self.armed && self.config.resume == Resume::Never {
             self.latched_since.get_or_insert(inputs.now);
         }
+        let abort_cause = self.abort_cause(inputs.now);
         let verdict = self.verdict();
         let (stale_peers, peer_transitions) = self.update_peers(inputs);
         SafetyReport {
@@ -701,12 +735,36 @@ impl SafetyEnvelope {
             transitions,
             armed: self.armed,
             latched_since: self.latched_since,
+            aborted_since: self.aborted_since,
+            abort_cause,
             stale_peers,
             peer_transitions,
         }
     }
 
+    /// Aborts (once) when armed, no frontseat condition holds and a breach in `abort_on` does;
+    /// the breaches that did it, when this call did.
+    fn abort_cause(&mut self, now: f64) -> Vec<Breach> {
+        let frontseat = self.active.keys().any(|k| k.is_frontseat());
+        if self.aborted_since.is_some() || !self.armed || frontseat {
+            return Vec::new();
+        }
+        let cause: Vec<Breach> = self
+            .active
+            .iter()
+            .filter(|(k, _)| self.config.abort_on.contains(k))
+            .map(|(_, b)| b.clone())
+            .collect();
+        if !cause.is_empty() {
+            self.aborted_since = Some(now);
+        }
+        cause
+    }
+
     fn verdict(&self) -> Verdict {
+        if self.aborted_since.is_some() {
+            return Verdict::Abort;
+        }
         if self.active.is_empty() && self.latched_since.is_none() {
             return Verdict::Command;
         }

@@ -484,3 +484,224 @@ fn shipped_missions_have_a_region_and_a_time_limit() {
     assert!(warnings[0].contains("no operating region") && warnings[0].contains("600 s"));
     assert!(warnings[1].contains("no maximum mission time"));
 }
+
+/// The lab mission with a region whose north edge is 3.25 m north of the origin (and
+/// `extra` lines in its `[executive.safety]` table).
+fn lab_with_north_edge(extra: &str) -> (MissionConfig, executive::ExecutiveConfig) {
+    let lab = lab_without_safety();
+    // 3.25 m north: 3.25 / 111034 deg of latitude (as `answer` converts).
+    let north = 40.3378 + 3.25 / 111_034.0;
+    let text = format!(
+        "{lab}\n[executive.safety]\n\
+         region = [[40.3370, -74.6346], [40.3370, -74.6320], [{north:.7}, -74.6320], [{north:.7}, -74.6346]]\n\
+         max_mission_time_s = 100000.0\nfix_stale_s = 4.0\nheading_stale_s = 4.0\n{extra}"
+    );
+    let mission = MissionConfig::from_toml_str(&text).expect("lab config with a region");
+    let exec = executive::ExecutiveConfig::from_mission(&mission)
+        .expect("valid [executive]")
+        .expect("[executive]");
+    (mission, exec)
+}
+
+/// The `safety.abort` events of a period's records.
+fn abort_events(records: &[Telemetry]) -> Vec<String> {
+    records
+        .iter()
+        .filter_map(|r| match r {
+            Telemetry::LogEvent(e) if e.name == "safety.abort" => Some(e.message.clone()),
+            _ => None,
+        })
+        .collect()
+}
+
+fn mission_event(t: f64, event: drivers::frontseat::MissionEvent) -> FrontseatEvent {
+    FrontseatEvent::Link(drivers::frontseat::LinkEvent::Mission { t, event })
+}
+
+/// Safe by default: leaving the region (no `abort_on` in the table) aborts. The helm action is
+/// `Abort` once (new to the frontseat once, not every period, nor again after a reconnect), the
+/// agent's state becomes `abort`, nothing is commanded after it, and the `$OMSTOP`'s outcome is
+/// logged from the link's events with its attempts.
+#[test]
+fn leaving_the_region_aborts_once_and_logs_the_acknowledgement() {
+    use drivers::frontseat::MissionEvent;
+    use drivers::sentence::AckType;
+    let (mission, exec) = lab_with_north_edge("");
+    let facts = mission.check().expect("checks");
+    let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    connect(&mut core);
+    let north = std::f64::consts::FRAC_PI_2;
+    let mut periods = Vec::new();
+    // North at 0.5 m/s: across the edge (y = 3.25 m) between 6 and 7 s.
+    for k in 0..14 {
+        let t = k as f64;
+        for ev in answer(t, 0.0, 0.5 * t, north) {
+            core.on_frontseat(t, &ev);
+        }
+        periods.push((t, core.period(t + 0.1)));
+    }
+    let commanded = |p: &executive::Period| matches!(p.helm, HelmAction::Hold(_));
+    assert!(
+        periods[..6].iter().any(|(_, p)| commanded(p)),
+        "never commanded"
+    );
+    let aborts: Vec<(f64, bool)> = periods
+        .iter()
+        .filter(|(_, p)| p.helm == HelmAction::Abort)
+        .map(|(t, p)| (*t, p.helm_changed))
+        .collect();
+    assert_eq!(aborts.first().map(|a| a.0), Some(7.0), "{aborts:?}");
+    assert_eq!(
+        aborts.len(),
+        7,
+        "every period from the breach on: {aborts:?}"
+    );
+    let changed: Vec<f64> = aborts.iter().filter(|a| a.1).map(|a| a.0).collect();
+    assert_eq!(changed, [7.0], "the abort is new to the frontseat once");
+    let (_, first) = &periods[7];
+    let said = abort_events(&first.records);
+    assert_eq!(said.len(), 1, "{said:?}");
+    assert!(
+        said[0].starts_with("abort: outside operating region"),
+        "{said:?}"
+    );
+    assert_eq!(core.helm_state(), executive::HelmState::Aborted);
+    assert_eq!(core.state(), mission::agent::MissionState::Abort);
+    assert!(!core.is_commanding());
+
+    // The link sends $OMSTOP twice before its $ACK,1; a reconnect in between gives no new abort.
+    core.on_frontseat(
+        14.0,
+        &mission_event(
+            14.0,
+            MissionEvent::Sent {
+                command: AckType::OmStop,
+                attempt: 1,
+            },
+        ),
+    );
+    core.on_frontseat(
+        14.5,
+        &FrontseatEvent::Disconnected {
+            t: 14.5,
+            reason: "end of stream".into(),
+        },
+    );
+    connect(&mut core);
+    core.on_frontseat(
+        16.0,
+        &mission_event(
+            16.0,
+            MissionEvent::Sent {
+                command: AckType::OmStop,
+                attempt: 2,
+            },
+        ),
+    );
+    assert_eq!(
+        core.abort_progress(),
+        executive::AbortProgress::Sending { attempts: 2 }
+    );
+    for ev in answer(16.0, 0.0, 8.0, north) {
+        core.on_frontseat(16.0, &ev);
+    }
+    let p = core.period(16.1);
+    assert_eq!((p.helm, p.helm_changed), (HelmAction::Abort, false));
+    let acked = core.on_frontseat(
+        16.5,
+        &mission_event(
+            16.5,
+            MissionEvent::Acknowledged {
+                command: AckType::OmStop,
+            },
+        ),
+    );
+    let said = abort_events(&acked);
+    assert_eq!(
+        said,
+        [
+            "$OMSTOP acknowledged after 2 attempt(s): the frontseat's mission is stopped and the \
+          helm stays released"
+        ]
+    );
+    assert_eq!(
+        core.abort_progress(),
+        executive::AbortProgress::Acknowledged { attempts: 2 }
+    );
+    // Back inside the region: still aborted, nothing commanded, nothing left to say at the end.
+    for k in 17..25 {
+        let t = k as f64;
+        for ev in answer(t, 0.0, 0.0, north) {
+            core.on_frontseat(t, &ev);
+        }
+        let p = core.period(t + 0.1);
+        assert_eq!(
+            (p.helm, p.helm_changed),
+            (HelmAction::Abort, false),
+            "at {t}"
+        );
+    }
+    assert!(core.on_end(25.0).is_empty());
+}
+
+/// An abort whose `$OMSTOP` is never acknowledged is said so at the end of the run, with its
+/// attempts; `abort_on = []` only releases (and resumes once back inside).
+#[test]
+fn an_unacknowledged_abort_is_logged_at_the_end_and_abort_on_empty_only_releases() {
+    use drivers::frontseat::MissionEvent;
+    use drivers::sentence::AckType;
+    let north = std::f64::consts::FRAC_PI_2;
+    let (mission, exec) = lab_with_north_edge("");
+    let facts = mission.check().expect("checks");
+    let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    connect(&mut core);
+    for k in 0..9 {
+        let t = k as f64;
+        for ev in answer(t, 0.0, 0.5 * t, north) {
+            core.on_frontseat(t, &ev);
+        }
+        let _ = core.period(t + 0.1);
+    }
+    for attempt in 1..=3 {
+        let t = 9.0 + 2.0 * f64::from(attempt);
+        let sent = MissionEvent::Sent {
+            command: AckType::OmStop,
+            attempt,
+        };
+        core.on_frontseat(t, &mission_event(t, sent));
+    }
+    let said = abort_events(&core.on_end(20.0));
+    assert_eq!(
+        said,
+        [
+            "$OMSTOP not acknowledged after 3 attempt(s) when the run ended: the frontseat's \
+          mission may still run"
+        ]
+    );
+
+    let (mission, exec) = lab_with_north_edge("abort_on = []\n");
+    let facts = mission.check().expect("checks");
+    let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    connect(&mut core);
+    let mut helm = Vec::new();
+    for k in 0..14 {
+        let t = k as f64;
+        // North across the edge until 8 s, then back south inside.
+        let y = if t <= 8.0 {
+            0.5 * t
+        } else {
+            4.0 - 0.5 * (t - 8.0)
+        };
+        for ev in answer(t, 0.0, y, north) {
+            core.on_frontseat(t, &ev);
+        }
+        helm.push(core.period(t + 0.1).helm);
+    }
+    assert!(!helm.contains(&HelmAction::Abort), "{helm:?}");
+    assert_eq!(helm[7], HelmAction::Release);
+    assert!(
+        matches!(helm[13], HelmAction::Hold(_)),
+        "did not resume: {helm:?}"
+    );
+    assert!(core.on_end(14.0).is_empty());
+}

@@ -70,8 +70,8 @@ fn heading_speed() -> SafeCommand {
 }
 
 #[test]
-fn leaving_the_region_releases_then_resumes_automatically() {
-    let mut env = envelope("");
+fn leaving_the_region_releases_then_resumes_automatically_without_abort_on() {
+    let mut env = envelope("abort_on = []\n");
     let r = env.check(&clear(100.0));
     assert_eq!(r.verdict, Verdict::Command);
     assert!(r.armed && r.breaches.is_empty() && r.transitions.is_empty());
@@ -390,7 +390,8 @@ fn concave_region_excludes_its_notch() {
     assert_eq!(env.check(&inputs).verdict, Verdict::Command);
     inputs.fix.as_mut().unwrap().lon_deg = 1.5;
     let r = env.check(&inputs);
-    assert_eq!(r.verdict, Verdict::Release);
+    // Leaving the region aborts by default.
+    assert_eq!(r.verdict, Verdict::Abort);
     assert_eq!(
         r.breaches,
         vec![Breach::OutsideRegion {
@@ -481,4 +482,97 @@ fn actuator_safe_command_and_defaults_parse() {
     let defaults = config("");
     assert_eq!(defaults.resume, Resume::Auto);
     assert_eq!(defaults.on_breach, executive::safety::OnBreach::Release);
+}
+
+/// Outside the region at 101 s with a fix 0.5 s old.
+fn outside(now: f64) -> SafetyInputs<'static> {
+    let mut inputs = clear(now);
+    inputs.fix.as_mut().unwrap().lat_deg = 41.65;
+    inputs
+}
+
+#[test]
+fn leaving_the_region_aborts_by_default_once_and_for_good() {
+    let mut env = envelope("");
+    assert_eq!(env.check(&clear(100.0)).verdict, Verdict::Command);
+    let r = env.check(&outside(101.0));
+    let breach = Breach::OutsideRegion {
+        lat_deg: 41.65,
+        lon_deg: -70.65,
+    };
+    assert_eq!(r.verdict, Verdict::Abort);
+    assert_eq!(r.abort_cause, vec![breach.clone()]);
+    assert_eq!(r.aborted_since, Some(101.0));
+    // Still outside, then back inside: aborted, and the cause is given only once.
+    let r = env.check(&outside(102.0));
+    assert_eq!((r.verdict, r.abort_cause.len()), (Verdict::Abort, 0));
+    let r = env.check(&clear(103.0));
+    assert_eq!(r.transitions, vec![Transition::Cleared(breach)]);
+    assert_eq!((r.verdict, r.aborted_since), (Verdict::Abort, Some(101.0)));
+}
+
+#[test]
+fn mission_time_aborts_by_default_and_staleness_only_releases() {
+    let mut env = envelope("");
+    env.check(&clear(100.0));
+    let mut stale = clear(101.0);
+    stale.fix.as_mut().unwrap().t = 90.0;
+    stale.heading_t = Some(95.0);
+    let r = env.check(&stale);
+    assert_eq!(r.verdict, Verdict::Release);
+    assert!(r.abort_cause.is_empty() && r.aborted_since.is_none());
+    let r = env.check(&SafetyInputs {
+        mission_elapsed_s: 3600.5,
+        ..clear(102.0)
+    });
+    assert_eq!(r.verdict, Verdict::Abort);
+    assert_eq!(
+        r.abort_cause,
+        vec![Breach::MissionTime {
+            elapsed_s: 3600.5,
+            max_s: 3600.0
+        }]
+    );
+    // A stale fix aborts when the mission says so.
+    let mut env = envelope("abort_on = [\"fix\"]\n");
+    env.check(&clear(100.0));
+    assert_eq!(env.check(&stale).verdict, Verdict::Abort);
+}
+
+/// A down link cannot carry an `$OMSTOP`: the abort waits for it (released meanwhile), and a
+/// vehicle never commanded (the envelope not armed) is not aborted.
+#[test]
+fn an_abort_waits_for_the_frontseat_link_and_for_the_envelope_to_arm() {
+    let mut env = envelope("");
+    env.check(&clear(100.0));
+    let mut down = outside(101.0);
+    down.frontseat.link_up = false;
+    let r = env.check(&down);
+    assert_eq!((r.verdict, r.aborted_since), (Verdict::Release, None));
+    let r = env.check(&outside(102.0));
+    assert_eq!((r.verdict, r.aborted_since), (Verdict::Abort, Some(102.0)));
+
+    let mut never_armed = envelope("");
+    let r = never_armed.check(&outside(100.0));
+    assert_eq!((r.verdict, r.armed), (Verdict::Release, false));
+}
+
+#[test]
+fn abort_on_refuses_the_frontseat_conditions() {
+    let c: SafetyConfig = toml::from_str(&format!(
+        "{HEADER}abort_on = [\"region\", \"frontseat_link\"]\n"
+    ))
+    .unwrap();
+    let err = c.validate().expect_err("a frontseat kind");
+    assert_eq!(
+        err,
+        SafetyConfigError::AbortOnFrontseat {
+            kind: BreachKind::FrontseatLink
+        }
+    );
+    assert!(err.to_string().contains("safety.abort_on"), "{err}");
+    let unknown = toml::from_str::<SafetyConfig>(&format!("{HEADER}abort_on = [\"regoin\"]\n"));
+    assert!(unknown.is_err(), "a misspelt kind is refused");
+    let none: SafetyConfig = toml::from_str(HEADER).unwrap();
+    assert_eq!(none.abort_on, executive::safety::default_abort_on());
 }

@@ -27,6 +27,7 @@ impl ExecutiveCore {
         let mut out: Vec<Telemetry> = self.frontseat.on_event(now, ev).into_iter().collect();
         out.extend(self.counters.on_event(now, ev));
         out.extend(self.nav.on_event(now, ev));
+        out.extend(self.helm.on_event(now, ev));
         if matches!(ev, FrontseatEvent::Disconnected { .. }) {
             // A new connection knows no command of ours: the next period's is new to it.
             self.helm.forget_sent();

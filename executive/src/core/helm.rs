@@ -7,8 +7,12 @@ use estimation::heading::yaw_to_compass;
 use estimation::motion::MotionEstimator;
 use mission::agent::{AgentOutput, OwnState};
 
+use drivers::frontseat::{FrontseatEvent, LinkEvent, MissionEvent};
+use drivers::sentence::AckType;
+use telemetry::{LogLevel, Telemetry};
+
 use super::perception::Motion;
-use super::HelmAction;
+use super::{event, HelmAction};
 use crate::config::{CommandMode, ExecutiveConfig};
 use crate::safety::{SafeCommand, Verdict};
 
@@ -22,6 +26,9 @@ pub enum HelmState {
     Controller,
     /// The safety envelope's command instead of the controller's.
     SafeCommand,
+    /// The safety envelope aborted: the frontseat's mission is stopped and nothing is commanded
+    /// for the rest of the run.
+    Aborted,
 }
 
 impl HelmState {
@@ -30,12 +37,13 @@ impl HelmState {
             HelmState::Released => "released",
             HelmState::Controller => "controller",
             HelmState::SafeCommand => "safe_command",
+            HelmState::Aborted => "aborted",
         }
     }
 
     /// Whether a command is held (the controller's or a safe one).
     pub fn is_commanding(self) -> bool {
-        !matches!(self, HelmState::Released)
+        matches!(self, HelmState::Controller | HelmState::SafeCommand)
     }
 }
 
@@ -62,9 +70,16 @@ pub(super) struct HelmDecision {
     pub(super) reachable: Option<Motion>,
 }
 
-/// The helm stage: the controller's command mapped to the helm, unless the verdict says release
-/// or a safe command; released without control.
+/// The helm stage: the controller's command mapped to the helm, unless the verdict says release,
+/// a safe command or abort; released without control (an abort needs none).
 pub(super) fn decide(input: &HelmInput) -> HelmDecision {
+    if *input.verdict == Verdict::Abort {
+        return HelmDecision {
+            action: HelmAction::Abort,
+            state: HelmState::Aborted,
+            reachable: None,
+        };
+    }
     let Some(control) = input.control else {
         return HelmDecision {
             action: HelmAction::Release,
@@ -84,6 +99,7 @@ pub(super) fn decide(input: &HelmInput) -> HelmDecision {
             HelmAction::Hold(safe_command(input.exec.command.timeout_s, c)),
             HelmState::SafeCommand,
         ),
+        Verdict::Abort => unreachable!("decided above"),
     };
     HelmDecision {
         action,
@@ -207,18 +223,43 @@ impl EstimatorCommand {
     }
 }
 
+/// How the abort's `$OMSTOP` went, from the frontseat link's mission events.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum AbortProgress {
+    /// No abort.
+    #[default]
+    None,
+    /// `$OMSTOP` sent `attempts` times (0: asked for, none out yet), no ok `$ACK,1` yet.
+    Sending { attempts: u32 },
+    /// Acknowledged after `attempts`: the frontseat's mission is stopped.
+    Acknowledged { attempts: u32 },
+    /// The link gave up after `attempts`.
+    Failed { attempts: u32 },
+}
+
 /// The helm as last decided and as last given to the frontseat.
 #[derive(Debug, Default)]
 pub(super) struct HelmTrack {
     pub(super) state: HelmState,
     /// What the frontseat was last given on this connection.
     sent: Option<HelmAction>,
+    pub(super) abort: AbortProgress,
 }
 
 impl HelmTrack {
-    /// Takes this period's decision; whether its action is new to the frontseat.
+    /// Takes this period's decision; whether its action is new to the frontseat. An abort is new
+    /// once per run: the link keeps its `$OMSTOP` pending across reconnects until acknowledged,
+    /// and a stop once acknowledged is not repeated on a frontseat someone may have restarted.
     pub(super) fn settle(&mut self, decision: &HelmDecision) -> bool {
         self.state = decision.state;
+        if decision.action == HelmAction::Abort {
+            let first = self.abort == AbortProgress::None;
+            if first {
+                self.abort = AbortProgress::Sending { attempts: 0 };
+            }
+            self.sent = Some(HelmAction::Abort);
+            return first;
+        }
         let changed = self.sent != Some(decision.action);
         self.sent = Some(decision.action);
         changed
@@ -226,6 +267,64 @@ impl HelmTrack {
 
     pub(super) fn forget_sent(&mut self) {
         self.sent = None;
+    }
+
+    /// Follows the abort's `$OMSTOP` through the link's mission events; the outcome's event.
+    pub(super) fn on_event(&mut self, now: f64, ev: &FrontseatEvent) -> Option<Telemetry> {
+        let AbortProgress::Sending { attempts } = self.abort else {
+            return None;
+        };
+        let FrontseatEvent::Link(LinkEvent::Mission { event: e, .. }) = ev else {
+            return None;
+        };
+        let abort = |level, message: String| Some(event(now, level, "safety.abort", message));
+        match *e {
+            MissionEvent::Sent {
+                command: AckType::OmStop,
+                attempt,
+            } => {
+                self.abort = AbortProgress::Sending { attempts: attempt };
+                None
+            }
+            MissionEvent::Acknowledged {
+                command: AckType::OmStop,
+            } => {
+                self.abort = AbortProgress::Acknowledged { attempts };
+                abort(
+                    LogLevel::Warning,
+                    format!(
+                        "$OMSTOP acknowledged after {attempts} attempt(s): the frontseat's \
+                         mission is stopped and the helm stays released"
+                    ),
+                )
+            }
+            MissionEvent::Failed {
+                command: AckType::OmStop,
+                attempts,
+            } => {
+                self.abort = AbortProgress::Failed { attempts };
+                abort(
+                    LogLevel::Error,
+                    format!(
+                        "$OMSTOP failed after {attempts} attempt(s): the frontseat's mission \
+                         may still run; the helm stays released"
+                    ),
+                )
+            }
+            _ => None,
+        }
+    }
+
+    /// At the run's end: the event of an abort still unacknowledged.
+    pub(super) fn on_end(&self, now: f64) -> Option<Telemetry> {
+        let AbortProgress::Sending { attempts } = self.abort else {
+            return None;
+        };
+        let message = format!(
+            "$OMSTOP not acknowledged after {attempts} attempt(s) when the run ended: the \
+             frontseat's mission may still run"
+        );
+        Some(event(now, LogLevel::Error, "safety.abort", message))
     }
 }
 

@@ -36,7 +36,7 @@ use self::targets::TargetTrack;
 use self::verdict::SafetyView;
 
 pub use self::clock::{Clock, ManualClock, ScaledUtc, SystemUtc};
-pub use self::helm::HelmState;
+pub use self::helm::{AbortProgress, HelmState};
 pub use self::names::{link_state_name, mode_name, safety_error_name};
 pub use self::report::peer_record;
 pub use self::scheduler::{Lateness, PeriodScheduler, Trigger};
@@ -75,6 +75,9 @@ pub struct FeedTargets {
 pub enum HelmAction {
     Hold(HelmCommand),
     Release,
+    /// Stop the frontseat's mission: release the helm and send `$OMSTOP` until acknowledged
+    /// (`FrontseatClient::stop_mission`). New to the frontseat once per run.
+    Abort,
 }
 
 /// One control period's result.
@@ -206,6 +209,17 @@ impl ExecutiveCore {
         self.helm.state
     }
 
+    /// How the safety envelope's abort went, if it aborted.
+    pub fn abort_progress(&self) -> AbortProgress {
+        self.helm.abort
+    }
+
+    /// The run is ending at `now`: what to log of what is left undone (an abort whose `$OMSTOP`
+    /// was never acknowledged).
+    pub fn on_end(&self, now: f64) -> Vec<Telemetry> {
+        self.helm.on_end(now).into_iter().collect()
+    }
+
     /// Whether the last period commanded the helm.
     pub fn is_commanding(&self) -> bool {
         self.helm.state.is_commanding()
@@ -266,6 +280,10 @@ impl ExecutiveCore {
         if tracked.condition.is_some() && checked.verdict == crate::safety::Verdict::Command {
             // The tracker's conditions are breaches too: the frontseat takes over.
             checked.verdict = crate::safety::Verdict::Release;
+        }
+        if checked.verdict == crate::safety::Verdict::Abort {
+            // Terminal: the fleet is told (the report's state) and the agent steers no more.
+            self.agent.abort();
         }
         let targets = self.targets.set();
         let control = seen.estimate.ahead.map(|own| Controlled {

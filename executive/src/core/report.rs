@@ -174,7 +174,8 @@ fn command_record(t: f64, helm: &HelmAction, v: f64, omega: f64) -> Command {
             };
             (CommandKind::Oms, None, Some(values), Some(o.timeout_s))
         }
-        HelmAction::Release => (CommandKind::Stop, None, None, None),
+        // An abort commands nothing (its $OMSTOP is mission control): logged as a stop.
+        HelmAction::Release | HelmAction::Abort => (CommandKind::Stop, None, None, None),
     };
     Command {
         t,

@@ -73,7 +73,15 @@ fn transition_records(now: f64, report: &SafetyReport) -> Vec<Telemetry> {
         .peer_transitions
         .iter()
         .map(|tr| event(now, LogLevel::Warning, "safety.peer", format!("{tr:?}")));
-    breaches.chain(peers).collect()
+    let abort = (!report.abort_cause.is_empty()).then(|| {
+        let cause: Vec<String> = report.abort_cause.iter().map(|b| b.to_string()).collect();
+        let message = format!(
+            "abort: {}; stopping the frontseat's mission ($OMSTOP until acknowledged)",
+            cause.join("; ")
+        );
+        event(now, LogLevel::Error, "safety.abort", message)
+    });
+    breaches.chain(peers).chain(abort).collect()
 }
 
 #[cfg(test)]

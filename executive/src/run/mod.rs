@@ -471,6 +471,8 @@ impl Shell {
             let sent = match period.helm {
                 HelmAction::Hold(c) => self.frontseat.hold(c).await,
                 HelmAction::Release => self.frontseat.release().await,
+                // The core logs how it goes (acknowledged, failed) from the link's events.
+                HelmAction::Abort => self.frontseat.stop_mission().await,
             };
             if sent.is_err() {
                 return Err("frontseat task ended");
@@ -518,6 +520,9 @@ impl Shell {
             let records = self.core.on_frontseat(now, &ev);
             self.log.records(now, records).await;
         }
+        let now = self.clock.now();
+        let records = self.core.on_end(now);
+        self.log.records(now, records).await;
         self.frontseat.shutdown().await;
         self.links.stop();
         Ok(RunReport {
