@@ -1,8 +1,10 @@
 //! The log task of a run: it writes records as they come, holding them until the ENU origin is
-//! known (a first-fix origin), and the handle the shell sends them through. The live view is
+//! known (a first-fix origin) in a bounded buffer whose drops are logged, and the handle the
+//! shell sends them through. The live view is
 //! tapped here, after each write: it gets the same records as the log, off the control loop, and
 //! never makes the log wait ([`live::LiveTx::publish`] drops and counts when it is behind).
 
+use std::collections::VecDeque;
 use std::sync::Arc;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
@@ -21,6 +23,64 @@ const QUEUE: usize = 65_536;
 
 /// Wall time between the writer's checks for a timed flush.
 const FLUSH_CHECK: Duration = Duration::from_millis(100);
+
+/// Records held at most before the ENU origin is known: at the lab's 1 Hz poll a frontseat
+/// without a fix gives about 10 records a second (raw lines both ways, parsed records, events),
+/// so about half an hour, a few MiB; a GPS that never locks cannot grow the executive's memory.
+pub(super) const PRE_ORIGIN_CAP: usize = 16_384;
+
+/// Records held until the ENU origin is known, at most `cap`; past it the oldest are dropped
+/// (and counted): the log stays one unbroken stretch up to the first fix, the records that
+/// explain it (the frontseat's last lines, the fix's own), and the start is kept anyway in the
+/// file's metadata (vehicle, start time, config, run id).
+#[derive(Debug)]
+pub(super) struct PreOriginBuffer {
+    cap: usize,
+    held: VecDeque<(f64, Telemetry)>,
+    dropped: u64,
+}
+
+impl PreOriginBuffer {
+    pub(super) fn new(cap: usize) -> Self {
+        PreOriginBuffer {
+            cap: cap.max(1),
+            held: VecDeque::new(),
+            dropped: 0,
+        }
+    }
+
+    pub(super) fn push(&mut self, t: f64, record: Telemetry) {
+        if self.held.len() == self.cap {
+            self.held.pop_front();
+            self.dropped += 1;
+        }
+        self.held.push_back((t, record));
+    }
+
+    /// The records held, oldest first, then (when any were dropped) the event and the
+    /// `/link/counters` record (link "log") that say how many, at the newest one's time.
+    pub(super) fn drain(&mut self) -> Vec<(f64, Telemetry)> {
+        let mut out: Vec<(f64, Telemetry)> = self.held.drain(..).collect();
+        if self.dropped > 0 {
+            let (dropped, cap) = (self.dropped, self.cap);
+            let t = out.last().map_or(f64::NAN, |(t, _)| *t);
+            let message = format!(
+                "{dropped} records from before the ENU origin was known were dropped, the \
+                 oldest first (at most {cap} are held)"
+            );
+            let event = LogEvent::new(t, LogLevel::Warning, "log", message);
+            out.push((t, Telemetry::LogEvent(event)));
+            let counts = [("pre_origin_dropped".to_string(), dropped)].into();
+            let counters = telemetry::LinkCounters {
+                link: "log".into(),
+                counts,
+            };
+            out.push((t, Telemetry::LinkCounters(counters)));
+            self.dropped = 0;
+        }
+        out
+    }
+}
 
 enum LogMsg {
     Record { t: f64, record: Telemetry },
@@ -51,7 +111,7 @@ struct LogSink {
     /// The file opened at the start, until the origin is known.
     file: Option<LogFile>,
     writer: Option<LogWriter>,
-    pending: Vec<(f64, Telemetry)>,
+    pending: PreOriginBuffer,
 }
 
 impl LogSink {
@@ -71,7 +131,7 @@ impl LogSink {
             Some(file) => LogWriter::create_in(file, self.config.clone(), info)?,
             None => LogWriter::create(self.config.clone(), info)?,
         };
-        for (t, r) in self.pending.drain(..) {
+        for (t, r) in self.pending.drain() {
             w.write_telemetry(t, t, &r)?;
         }
         self.writer = Some(w);
@@ -82,7 +142,7 @@ impl LogSink {
         match self.writer.as_mut() {
             Some(w) => w.write_telemetry(t, t, record),
             None => {
-                self.pending.push((t, record.clone()));
+                self.pending.push(t, record.clone());
                 Ok(())
             }
         }
@@ -116,7 +176,7 @@ async fn log_task(
         run_id: setup.run_id,
         file: Some(file),
         writer: None,
-        pending: Vec::new(),
+        pending: PreOriginBuffer::new(PRE_ORIGIN_CAP),
     };
     if let Some(o) = setup.origin {
         sink.open(o)?;
@@ -208,5 +268,113 @@ impl Logger {
             .await
             .map_err(|e| RunError::Mission(format!("log task failed: {e}")))?;
         Ok(written?)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn numbered(k: u32) -> Telemetry {
+        Telemetry::LogEvent(LogEvent::new(
+            f64::from(k),
+            LogLevel::Info,
+            "test",
+            k.to_string(),
+        ))
+    }
+
+    fn message(r: &Telemetry) -> String {
+        match r {
+            Telemetry::LogEvent(e) => e.message.clone(),
+            other => format!("{other:?}"),
+        }
+    }
+
+    /// Past its cap the buffer drops the oldest records, and its drain says how many, once.
+    #[test]
+    fn the_pre_origin_buffer_keeps_the_newest_and_counts_the_dropped() {
+        let mut held = PreOriginBuffer::new(3);
+        for k in 0..5 {
+            held.push(f64::from(k), numbered(k));
+        }
+        let out = held.drain();
+        let kept: Vec<String> = out[..3].iter().map(|(_, r)| message(r)).collect();
+        assert_eq!(kept, ["2", "3", "4"]);
+        assert_eq!(out.len(), 5, "{out:?}");
+        let (t, said) = (out[3].0, message(&out[3].1));
+        assert_eq!(t, 4.0);
+        assert_eq!(
+            said,
+            "2 records from before the ENU origin was known were dropped, the oldest first (at \
+             most 3 are held)"
+        );
+        match &out[4].1 {
+            Telemetry::LinkCounters(c) => {
+                assert_eq!(c.link, "log");
+                assert_eq!(c.counts["pre_origin_dropped"], 2);
+            }
+            other => panic!("not the counters: {other:?}"),
+        }
+        assert!(held.drain().is_empty(), "said once");
+        // Under the cap: nothing dropped, nothing said.
+        let mut held = PreOriginBuffer::new(3);
+        held.push(0.0, numbered(0));
+        assert_eq!(held.drain().len(), 1);
+    }
+
+    /// Through the writer: the log holds the kept records, then the drop's event and counter.
+    #[test]
+    fn dropped_pre_origin_records_are_reported_in_the_log() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let config = LogConfig {
+            dir: dir.path().to_path_buf(),
+            sync: false,
+            ..LogConfig::default()
+        };
+        let start = UNIX_EPOCH + Duration::from_secs(1_800_000_000);
+        let file = LogWriter::reserve(&config, "0", start).expect("reserve");
+        let mut sink = LogSink {
+            config,
+            vehicle: "0".into(),
+            config_text: String::new(),
+            start,
+            run_id: "test".into(),
+            file: Some(file),
+            writer: None,
+            pending: PreOriginBuffer::new(4),
+        };
+        for k in 0..10 {
+            sink.write(f64::from(k), &numbered(k)).expect("held");
+        }
+        sink.open(GeoOrigin {
+            lat_deg: 40.0,
+            lon_deg: -74.0,
+            alt_m: 0.0,
+        })
+        .expect("open");
+        sink.write(10.0, &numbered(10)).expect("write");
+        let summary = sink.finish().expect("finish");
+        let path = summary.files.last().expect("a file");
+        let (_, messages, _) = telemetry::read::read_all(path).expect("read");
+        let events: Vec<String> = messages
+            .iter()
+            .filter(|m| &*m.topic == "/events")
+            .filter_map(|m| m.decode::<serde_json::Value>().ok())
+            .map(|v| v["message"].as_str().unwrap_or_default().to_string())
+            .collect();
+        assert_eq!(&events[..4], ["6", "7", "8", "9"]);
+        assert!(
+            events[4].starts_with("6 records from before the ENU origin"),
+            "{events:?}"
+        );
+        assert_eq!(events[5], "10");
+        let counters: Vec<serde_json::Value> = messages
+            .iter()
+            .filter(|m| &*m.topic == "/link/counters")
+            .filter_map(|m| m.decode().ok())
+            .collect();
+        assert_eq!(counters.len(), 1);
+        assert_eq!(counters[0]["counts"]["pre_origin_dropped"], 6);
     }
 }
