@@ -129,6 +129,8 @@ pub struct ExecutiveCore {
     reports: ReportCadence,
     /// The tracker, when `[executive.targets] source = "tracker"`.
     tracking: Option<tracking::Tracking>,
+    /// This vehicle's report of the last period that had one.
+    last_report: Option<FleetReport>,
 }
 
 fn event(t: f64, level: LogLevel, name: &str, message: impl Into<String>) -> Telemetry {
@@ -188,6 +190,7 @@ impl ExecutiveCore {
             helm: HelmTrack::default(),
             reports: ReportCadence::new(exec.fleet_link(me).map(|fc| 1.0 / fc.rate_hz.max(1e-3))),
             tracking: tracking_of(exec, mission, me)?,
+            last_report: None,
         })
     }
 
@@ -218,6 +221,17 @@ impl ExecutiveCore {
     /// was never acknowledged).
     pub fn on_end(&self, now: f64) -> Vec<Telemetry> {
         self.helm.on_end(now).into_iter().collect()
+    }
+
+    /// The executive stops before its mission's end (its log failed): the agent aborts, and the
+    /// fleet's last word of this vehicle is its last report in state abort (none if it never had
+    /// an estimate).
+    pub fn stop_report(&mut self) -> Option<FleetReport> {
+        self.agent.abort();
+        self.last_report.map(|r| FleetReport {
+            state: MissionState::Abort,
+            ..r
+        })
     }
 
     /// Whether the last period commanded the helm.
@@ -307,6 +321,7 @@ impl ExecutiveCore {
         };
         let mut reported = report::report(&mut self.reports, &input);
         records.append(&mut reported.records);
+        self.last_report = reported.report.or(self.last_report);
         Period {
             helm: decision.action,
             helm_changed,

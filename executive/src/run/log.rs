@@ -8,7 +8,7 @@ use std::collections::VecDeque;
 use std::sync::Arc;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
-use tokio::sync::mpsc;
+use tokio::sync::{mpsc, oneshot};
 use tokio::task::JoinHandle;
 use tokio::time::MissedTickBehavior;
 
@@ -162,7 +162,38 @@ impl LogSink {
     }
 }
 
+/// The log task; a write that fails is told to the shell at once (`failed`), which stops the
+/// run: it never runs on unlogged.
 async fn log_task(
+    rx: mpsc::Receiver<LogMsg>,
+    setup: LogSetup,
+    start: SystemTime,
+    file: LogFile,
+    failed: oneshot::Sender<String>,
+) -> Result<LogSummary, LogError> {
+    let written = write_all(rx, setup, start, file).await;
+    if let Err(e) = &written {
+        let _ = failed.send(with_causes(e));
+    }
+    written
+}
+
+/// An error and its causes, each once (the OS's reason, e.g. "File too large (os error 27)", is
+/// often two sources down, under an MCAP error that does not show it).
+fn with_causes(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        let part = c.to_string();
+        if !text.contains(&part) {
+            text = format!("{text}: {part}");
+        }
+        cause = c.source();
+    }
+    text
+}
+
+async fn write_all(
     mut rx: mpsc::Receiver<LogMsg>,
     setup: LogSetup,
     start: SystemTime,
@@ -210,6 +241,8 @@ pub(super) struct Logger {
     tx: mpsc::Sender<LogMsg>,
     task: JoinHandle<Result<LogSummary, LogError>>,
     origin_sent: bool,
+    /// Why the task stopped writing, once it has.
+    failure: oneshot::Receiver<String>,
 }
 
 impl Logger {
@@ -221,16 +254,25 @@ impl Logger {
         let file = LogWriter::reserve(&setup.config, &setup.vehicle, start)?;
         let (tx, rx) = mpsc::channel(QUEUE);
         let origin_sent = setup.origin.is_some();
-        let task = tokio::spawn(log_task(rx, setup, start, file));
+        let (failed, failure) = oneshot::channel();
+        let task = tokio::spawn(log_task(rx, setup, start, file, failed));
         Ok(Logger {
             tx,
             task,
             origin_sent,
+            failure,
         })
     }
 
+    /// Resolves when the log cannot be written any more, with why (poll it only until then).
+    pub(super) async fn failed(&mut self) -> String {
+        (&mut self.failure)
+            .await
+            .unwrap_or_else(|_| "the log task ended".to_string())
+    }
+
     pub(super) async fn record(&self, t: f64, record: Telemetry) {
-        // A closed log ends the run at its next error; a record lost meanwhile is no worse.
+        // A failed log ends the run (`failed`); a record sent meanwhile is lost, never waited on.
         let _ = self.tx.send(LogMsg::Record { t, record }).await;
     }
 

@@ -87,6 +87,8 @@ pub enum RunError {
     Fleet(String),
     #[error("log: {0}")]
     Log(#[from] telemetry::write::LogError),
+    #[error("log write failed: {0}; the helm was released and the run stopped")]
+    LogFailed(String),
     #[error("--time-scale {0} must be finite and > 0")]
     TimeScale(f64),
     #[error("{0}")]
@@ -283,6 +285,7 @@ impl LatencyProbe {
 /// What woke the main loop.
 enum Wake {
     Shutdown,
+    LogFailed(String),
     Frontseat(Option<FrontseatEvent>),
     Peer(FleetReport),
     PeerDetection(crate::core::SharedDetection),
@@ -315,19 +318,30 @@ struct Shell {
     end_at: Instant,
     periods: u64,
     latency: LatencyProbe,
+    /// The live view and this vehicle's id in it, told directly when the log fails.
+    live: Option<(live::LiveTx, u32)>,
+}
+
+/// Why the main loop ended.
+enum End {
+    /// The log is still written: close it and report.
+    Logged(&'static str),
+    /// The log cannot be written: stop, say so everywhere else, and fail the run.
+    LogFailed(String),
 }
 
 impl Shell {
     /// Runs until the mission ends; why it ended.
-    async fn main_loop(&mut self, shutdown: impl Future<Output = ()>) -> &'static str {
+    async fn main_loop(&mut self, shutdown: impl Future<Output = ()>) -> End {
         tokio::pin!(shutdown);
         loop {
             let wake = self.wait(&mut shutdown).await;
             // The clock is read once per event: every record of it has the same time.
             let now = self.clock.now();
             let due = match wake {
-                Wake::Shutdown => return "shutdown requested",
-                Wake::Frontseat(None) => return "frontseat task ended",
+                Wake::Shutdown => return End::Logged("shutdown requested"),
+                Wake::LogFailed(reason) => return End::LogFailed(reason),
+                Wake::Frontseat(None) => return End::Logged("frontseat task ended"),
                 Wake::Frontseat(Some(ev)) => self.on_frontseat(now, ev).await,
                 Wake::Peer(report) => {
                     let records = self.core.on_peer_report(now, report);
@@ -361,11 +375,11 @@ impl Shell {
                 }
             };
             if now - self.t0 >= self.duration {
-                return "mission duration reached";
+                return End::Logged("mission duration reached");
             }
             if let Some(due) = due {
                 if let Err(reason) = self.period(now, due).await {
-                    return reason;
+                    return End::Logged(reason);
                 }
             }
         }
@@ -383,6 +397,7 @@ impl Shell {
         let links = &mut self.links;
         tokio::select! {
             _ = shutdown => Wake::Shutdown,
+            reason = self.log.failed() => Wake::LogFailed(reason),
             ev = self.frontseat.next_event() => Wake::Frontseat(ev),
             Some(report) = links.peers.recv() => Wake::Peer(report),
             Some(feed) = links.feed.recv() => Wake::Feed(feed),
@@ -536,6 +551,39 @@ impl Shell {
     }
 }
 
+impl Shell {
+    /// The log failed: release the helm first, then say so on every channel still open (the
+    /// tracing output, the live view, the fleet as this vehicle's last report in state abort),
+    /// drain the link without logging, and fail the run with the reason.
+    async fn stop_unlogged(mut self, reason: String) -> RunError {
+        let now = self.clock.now();
+        let _ = self.frontseat.release().await;
+        let periods = self.periods;
+        let message = format!(
+            "log write failed: {reason}; commanding released after {periods} periods, the run stops"
+        );
+        tracing::error!("{message}");
+        if let Some((live, me)) = &self.live {
+            let event = telemetry::LogEvent::new(now, telemetry::LogLevel::Error, "log", &message);
+            live.publish(Some(*me), now, Telemetry::LogEvent(event));
+        }
+        if let (Some(tx), Some(report)) = (self.links.fleet_tx.as_mut(), self.core.stop_report()) {
+            if let Err(e) = tx.send(now, &report).await {
+                tracing::warn!(error = %e, "last fleet report not sent");
+            }
+        }
+        // Let the release go out; what the link still says cannot be logged.
+        let drain_until = Instant::now() + SHUTDOWN_DRAIN;
+        while let Ok(Some(_)) =
+            tokio::time::timeout_at(drain_until, self.frontseat.next_event()).await
+        {}
+        self.frontseat.shutdown().await;
+        self.links.stop();
+        let _ = self.log.finish().await;
+        RunError::LogFailed(reason)
+    }
+}
+
 /// Wall time the shell still listens to the frontseat after releasing it.
 const SHUTDOWN_DRAIN: Duration = Duration::from_millis(200);
 
@@ -576,6 +624,7 @@ pub async fn run(
         started,
         periods: 0,
         latency: LatencyProbe::default(),
+        live: options.live.clone().map(|tx| (tx, setup.me)),
     };
     if let Some(start) = options.start_mission.clone() {
         if let Err(why) = shell.start_mission(start).await {
@@ -583,8 +632,10 @@ pub async fn run(
             return Err(RunError::MissionStart(why));
         }
     }
-    let end_reason = shell.main_loop(shutdown).await;
-    shell.shut_down(end_reason).await
+    match shell.main_loop(shutdown).await {
+        End::Logged(reason) => shell.shut_down(reason).await,
+        End::LogFailed(reason) => Err(shell.stop_unlogged(reason).await),
+    }
 }
 
 /// Wall time `--start-mission` waits beyond the link's own attempts for the outcome.
