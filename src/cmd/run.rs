@@ -132,6 +132,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         report.missed,
         report.log.messages
     )?;
+    if report.frontseat_events_dropped > 0 {
+        outln!(
+            "frontseat events dropped {}",
+            report.frontseat_events_dropped
+        )?;
+    }
     let mut latency = report.answer_to_command_s.clone();
     latency.sort_by(f64::total_cmp);
     if !latency.is_empty() {

@@ -154,12 +154,17 @@ impl FrontseatView {
     }
 }
 
-/// Lines received from the frontseat (every decode error among them) and the decode errors by
-/// class, since the start; logged when they changed, every [`RECORD_CADENCE_S`].
+/// Lines received from the frontseat (every decode error among them), the decode errors by
+/// class, and the events the frontseat client dropped (its channel to the shell full), since the
+/// start; logged when they changed, every [`RECORD_CADENCE_S`].
 #[derive(Debug)]
 pub(super) struct FrontseatCounters {
     lines: u64,
     errors: BTreeMap<ErrorClass, u64>,
+    /// Events the client dropped, as it last said.
+    dropped_events: u64,
+    /// As last logged: a rise is also said as an event.
+    dropped_logged: u64,
     logged_t: f64,
     changed: bool,
 }
@@ -169,6 +174,8 @@ impl Default for FrontseatCounters {
         FrontseatCounters {
             lines: 0,
             errors: ErrorClass::ALL.iter().map(|&c| (c, 0)).collect(),
+            dropped_events: 0,
+            dropped_logged: 0,
             logged_t: f64::NEG_INFINITY,
             // The zeros are logged at the first period.
             changed: true,
@@ -205,21 +212,51 @@ impl FrontseatCounters {
         }
     }
 
-    /// The counters stage: their record when they changed and the cadence is up.
-    pub(super) fn cadence(&mut self, now: f64) -> Option<Telemetry> {
+    /// The client's count of dropped events (it only grows).
+    pub(super) fn take_dropped(&mut self, total: u64) {
+        if total > self.dropped_events {
+            self.dropped_events = total;
+            self.changed = true;
+        }
+    }
+
+    /// The counters stage: their record when they changed and the cadence is up, and an event
+    /// when the client dropped events since the last record.
+    pub(super) fn cadence(&mut self, now: f64) -> Vec<Telemetry> {
         if !(self.changed && now - self.logged_t >= RECORD_CADENCE_S) {
-            return None;
+            return Vec::new();
         }
         self.logged_t = now;
+        self.flush(now)
+    }
+
+    /// The record (and the drops' event) now, whatever the cadence, if they changed.
+    pub(super) fn flush(&mut self, now: f64) -> Vec<Telemetry> {
+        if !self.changed {
+            return Vec::new();
+        }
         self.changed = false;
         let counts = std::iter::once(("lines", self.lines))
+            .chain(std::iter::once(("dropped_events", self.dropped_events)))
             .chain(self.errors.iter().map(|(c, &n)| (c.as_str(), n)))
             .map(|(k, n)| (k.to_string(), n))
             .collect();
-        Some(Telemetry::LinkCounters(LinkCounters {
+        let mut out = vec![Telemetry::LinkCounters(LinkCounters {
             link: LINK.into(),
             counts,
-        }))
+        })];
+        if self.dropped_events > self.dropped_logged {
+            let (total, new) = (
+                self.dropped_events,
+                self.dropped_events - self.dropped_logged,
+            );
+            let message = format!(
+                "{new} frontseat events dropped ({total} in all): the executive fell behind the link"
+            );
+            out.push(event(now, LogLevel::Warning, "frontseat.dropped", message));
+            self.dropped_logged = total;
+        }
+        out
     }
 }
 
@@ -603,20 +640,50 @@ mod tests {
     #[test]
     fn counters_start_with_every_class_at_zero_and_log_on_a_cadence() {
         let mut c = FrontseatCounters::default();
-        let Some(Telemetry::LinkCounters(first)) = c.cadence(0.0) else {
+        let Some(Telemetry::LinkCounters(first)) = c.cadence(0.0).pop() else {
             panic!("the zeros are logged first");
         };
-        assert_eq!(first.counts.len(), 1 + ErrorClass::ALL.len());
+        assert_eq!(first.counts.len(), 2 + ErrorClass::ALL.len());
         assert!(first.counts.values().all(|&n| n == 0));
-        assert!(c.cadence(20.0).is_none(), "unchanged");
+        assert!(c.cadence(20.0).is_empty(), "unchanged");
         c.on_event(21.0, &decode_error(21.0));
-        assert!(c.cadence(25.0).is_some(), "changed, 25 s after the last");
+        assert_eq!(c.cadence(25.0).len(), 1, "changed, 25 s after the last");
         c.on_event(26.0, &decode_error(26.0));
-        assert!(c.cadence(30.0).is_none(), "changed, but 5 s after the last");
-        let Some(Telemetry::LinkCounters(again)) = c.cadence(35.0) else {
+        assert!(
+            c.cadence(30.0).is_empty(),
+            "changed, but 5 s after the last"
+        );
+        let Some(Telemetry::LinkCounters(again)) = c.cadence(35.0).pop() else {
             panic!("due at 35 s");
         };
         assert_eq!(again.counts["bad_checksum"], 2);
+    }
+
+    /// Dropped events: counted on the record, said once per rise as an event, and flushed at
+    /// the end whatever the cadence.
+    #[test]
+    fn dropped_events_are_counted_and_said_when_they_rise() {
+        let mut c = FrontseatCounters::default();
+        let _ = c.cadence(0.0);
+        c.take_dropped(40);
+        let out = c.cadence(10.0);
+        let Some(Telemetry::LinkCounters(r)) = out.first() else {
+            panic!("{out:?}");
+        };
+        assert_eq!(r.counts["dropped_events"], 40);
+        let Some(Telemetry::LogEvent(e)) = out.get(1) else {
+            panic!("{out:?}");
+        };
+        assert_eq!(
+            e.message,
+            "40 frontseat events dropped (40 in all): the executive fell behind the link"
+        );
+        c.take_dropped(40);
+        assert!(c.cadence(25.0).is_empty(), "no rise, nothing to say");
+        c.take_dropped(45);
+        assert!(c.cadence(19.0).is_empty(), "not due: 9 s after the last");
+        let out = c.flush(19.5);
+        assert_eq!(out.len(), 2, "flushed at the end: {out:?}");
     }
 
     #[test]

@@ -217,10 +217,18 @@ impl ExecutiveCore {
         self.helm.abort
     }
 
-    /// The run is ending at `now`: what to log of what is left undone (an abort whose `$OMSTOP`
-    /// was never acknowledged).
-    pub fn on_end(&self, now: f64) -> Vec<Telemetry> {
-        self.helm.on_end(now).into_iter().collect()
+    /// The run is ending at `now`: what to log of what is left undone (counters changed since
+    /// last logged, an abort whose `$OMSTOP` was never acknowledged).
+    pub fn on_end(&mut self, now: f64) -> Vec<Telemetry> {
+        let mut out = self.counters.flush(now);
+        out.extend(self.helm.on_end(now));
+        out
+    }
+
+    /// How many events the frontseat client has dropped so far (its channel to the shell was
+    /// full): counted on `/link/counters` and said as an event at the counters' cadence.
+    pub fn on_frontseat_dropped(&mut self, total: u64) {
+        self.counters.take_dropped(total);
     }
 
     /// The executive stops before its mission's end (its log failed): the agent aborts, and the

@@ -67,6 +67,9 @@ pub struct RunReport {
     /// Wall seconds from a frontseat answer (`$OSI`) arriving to the command computed from it
     /// being written (first `MAX_LATENCY_SAMPLES` new commands).
     pub answer_to_command_s: Vec<f64>,
+    /// Events the frontseat client dropped because the shell fell behind (also on
+    /// `/link/counters`).
+    pub frontseat_events_dropped: u64,
 }
 
 /// Latency samples kept by a run (bounded, so a long mission's memory stays flat).
@@ -473,6 +476,8 @@ impl Shell {
     /// One period: the core's, timed; its helm to the frontseat when it changed, its records to
     /// the log, its report to the fleet when due. Err: the frontseat task ended.
     async fn period(&mut self, now: f64, due: Due) -> Result<(), &'static str> {
+        self.core
+            .on_frontseat_dropped(self.frontseat.dropped_events());
         let started = std::time::Instant::now();
         let mut period = self.core.period(now);
         let compute = started.elapsed();
@@ -536,6 +541,8 @@ impl Shell {
             self.log.records(now, records).await;
         }
         let now = self.clock.now();
+        let dropped = self.frontseat.dropped_events();
+        self.core.on_frontseat_dropped(dropped);
         let records = self.core.on_end(now);
         self.log.records(now, records).await;
         self.frontseat.shutdown().await;
@@ -547,6 +554,7 @@ impl Shell {
             overruns: late.late,
             missed: late.missed,
             answer_to_command_s: self.latency.samples,
+            frontseat_events_dropped: dropped,
         })
     }
 }
