@@ -36,7 +36,7 @@ use self::targets::TargetTrack;
 use self::verdict::SafetyView;
 
 pub use self::clock::{Clock, ManualClock, ScaledUtc, SystemUtc};
-pub use self::helm::HelmState;
+pub use self::helm::{AbortProgress, HelmState};
 pub use self::names::{link_state_name, mode_name, safety_error_name};
 pub use self::report::peer_record;
 pub use self::scheduler::{Lateness, PeriodScheduler, Trigger};
@@ -75,6 +75,9 @@ pub struct FeedTargets {
 pub enum HelmAction {
     Hold(HelmCommand),
     Release,
+    /// Stop the frontseat's mission: release the helm and send `$OMSTOP` until acknowledged
+    /// (`FrontseatClient::stop_mission`). New to the frontseat once per run.
+    Abort,
 }
 
 /// One control period's result.
@@ -126,6 +129,8 @@ pub struct ExecutiveCore {
     reports: ReportCadence,
     /// The tracker, when `[executive.targets] source = "tracker"`.
     tracking: Option<tracking::Tracking>,
+    /// This vehicle's report of the last period that had one.
+    last_report: Option<FleetReport>,
 }
 
 fn event(t: f64, level: LogLevel, name: &str, message: impl Into<String>) -> Telemetry {
@@ -185,6 +190,7 @@ impl ExecutiveCore {
             helm: HelmTrack::default(),
             reports: ReportCadence::new(exec.fleet_link(me).map(|fc| 1.0 / fc.rate_hz.max(1e-3))),
             tracking: tracking_of(exec, mission, me)?,
+            last_report: None,
         })
     }
 
@@ -204,6 +210,36 @@ impl ExecutiveCore {
     /// Who had the helm after the last period.
     pub fn helm_state(&self) -> HelmState {
         self.helm.state
+    }
+
+    /// How the safety envelope's abort went, if it aborted.
+    pub fn abort_progress(&self) -> AbortProgress {
+        self.helm.abort
+    }
+
+    /// The run is ending at `now`: what to log of what is left undone (counters changed since
+    /// last logged, an abort whose `$OMSTOP` was never acknowledged).
+    pub fn on_end(&mut self, now: f64) -> Vec<Telemetry> {
+        let mut out = self.counters.flush(now);
+        out.extend(self.helm.on_end(now));
+        out
+    }
+
+    /// How many events the frontseat client has dropped so far (its channel to the shell was
+    /// full): counted on `/link/counters` and said as an event at the counters' cadence.
+    pub fn on_frontseat_dropped(&mut self, total: u64) {
+        self.counters.take_dropped(total);
+    }
+
+    /// The executive stops before its mission's end (its log failed): the agent aborts, and the
+    /// fleet's last word of this vehicle is its last report in state abort (none if it never had
+    /// an estimate).
+    pub fn stop_report(&mut self) -> Option<FleetReport> {
+        self.agent.abort();
+        self.last_report.map(|r| FleetReport {
+            state: MissionState::Abort,
+            ..r
+        })
     }
 
     /// Whether the last period commanded the helm.
@@ -267,6 +303,10 @@ impl ExecutiveCore {
             // The tracker's conditions are breaches too: the frontseat takes over.
             checked.verdict = crate::safety::Verdict::Release;
         }
+        if checked.verdict == crate::safety::Verdict::Abort {
+            // Terminal: the fleet is told (the report's state) and the agent steers no more.
+            self.agent.abort();
+        }
         let targets = self.targets.set();
         let control = seen.estimate.ahead.map(|own| Controlled {
             own,
@@ -289,6 +329,7 @@ impl ExecutiveCore {
         };
         let mut reported = report::report(&mut self.reports, &input);
         records.append(&mut reported.records);
+        self.last_report = reported.report.or(self.last_report);
         Period {
             helm: decision.action,
             helm_changed,
