@@ -79,6 +79,20 @@ fn wrap_near(a: f64) -> f64 {
     }
 }
 
+/// [`wrap_near`] for an angle known to be within (-3 pi, 3 pi]: selects, no branch.
+#[inline(always)]
+fn wrap_once(a: f64) -> f64 {
+    let a = if a > PI { a - 2.0 * PI } else { a };
+    if a <= -PI {
+        a + 2.0 * PI
+    } else {
+        a
+    }
+}
+
+/// Largest |draw| of [`noise2`]: 510 * its scale.
+const NOISE_BOUND: f64 = 3.451;
+
 /// Two zero-mean, unit-variance draws from one 64-bit word: each the Irwin-Hall sum of four of
 /// its bytes, centred and scaled. Bell-shaped (excess kurtosis -0.3), bounded at about
 /// +-sqrt(12) = 3.46 sigma, in steps of 0.007 sigma; a random walk of many such steps is
@@ -86,16 +100,22 @@ fn wrap_near(a: f64) -> f64 {
 /// a ziggurat Gaussian (the tests pin its moments).
 #[inline(always)]
 pub(crate) fn noise2(rng: &mut TrackerRng) -> (f64, f64) {
+    noise2_of(rng.next_u64())
+}
+
+/// [`noise2`] of the generator's word `u`.
+#[inline(always)]
+fn noise2_of(u: u64) -> (f64, f64) {
     const BYTES: u64 = 0x00ff_00ff_00ff_00ff;
     const PAIRS: u64 = 0x0000_ffff_0000_ffff;
     // 4 bytes uniform on 0..=255: mean 4 * 127.5, variance 4 * (256^2 - 1) / 12
     const MEAN: f64 = 510.0;
     const SCALE: f64 = 6.766_003_292_373_751e-3; // sqrt(3 / (256^2 - 1))
-    let u = rng.next_u64();
     let t = (u & BYTES) + ((u >> 8) & BYTES);
     let t = (t & PAIRS) + ((t >> 16) & PAIRS);
-    let lo = (t & 0xffff_ffff) as i64 as f64;
-    let hi = (t >> 32) as i64 as f64;
+    // each half is at most 1020: exact as i32, whose conversion vectorises
+    let lo = (t as u32) as i32 as f64;
+    let hi = ((t >> 32) as u32) as i32 as f64;
     ((lo - MEAN) * SCALE, (hi - MEAN) * SCALE)
 }
 
@@ -166,25 +186,87 @@ impl Motion {
         }
     }
 
-    /// Each substep: the heading takes a random step, the speed reverts toward cruise with a
-    /// random step (clamped to the bounds), then the particle moves by its new heading and
-    /// speed. Returns (sin, cos) of the final heading.
+    /// Particles per block: as many as 64 whose words (one per substep) fit 4096.
+    fn block_len(&self) -> usize {
+        (WORDS_PER_BLOCK / self.steps.max(1)).clamp(1, BLOCK)
+    }
+
+    /// Each substep of every particle of `block`: the heading takes a random step, the speed
+    /// reverts toward cruise with a random step (clamped to the bounds), then the particle moves
+    /// by its new heading and speed; `block.sin`, `block.cos` end as the final heading's. The
+    /// words for substep s of particle j are at `words[s * len + j]`. Substep by substep over
+    /// the block, so particles overlap (and vectorise) instead of waiting on their own chains.
     #[inline(always)]
-    fn step(&self, c: &TrackerConfig, p: &mut Particle, rng: &mut TrackerRng) -> (f64, f64) {
+    fn advance(&self, c: &TrackerConfig, block: &mut Block, words: &[u64]) {
+        let len = block.len;
         if self.steps == 0 {
-            return fast::sin_cos(p.heading);
+            for j in 0..len {
+                (block.sin[j], block.cos[j]) = fast::sin_cos(block.heading[j]);
+            }
+            return;
         }
-        let mut sc = (0.0, 1.0);
-        for _ in 0..self.steps {
-            let (n1, n2) = noise2(rng);
-            p.heading = wrap_near(p.heading + self.turn * n1);
-            let v = p.speed + (c.cruise_speed - p.speed) * self.revert;
-            p.speed = clamp_speed(v + self.jitter * n2, c);
-            sc = fast::sin_cos(p.heading);
-            p.x += p.speed * sc.1 * self.h;
-            p.y += p.speed * sc.0 * self.h;
+        // a heading in (-pi, pi] plus a step under 2 pi needs one wrap: no branch
+        let one_wrap = self.turn * NOISE_BOUND < PI;
+        for s in 0..self.steps {
+            let words = &words[s * len..(s + 1) * len];
+            if one_wrap {
+                self.substep(c, block, words, wrap_once);
+            } else {
+                self.substep(c, block, words, wrap_near);
+            }
         }
-        sc
+    }
+
+    #[inline(always)]
+    fn substep(&self, c: &TrackerConfig, b: &mut Block, words: &[u64], wrap: impl Fn(f64) -> f64) {
+        let len = b.len;
+        let (x, y) = (&mut b.x[..len], &mut b.y[..len]);
+        let (heading, speed) = (&mut b.heading[..len], &mut b.speed[..len]);
+        let (sin, cos) = (&mut b.sin[..len], &mut b.cos[..len]);
+        for j in 0..len {
+            let (n1, n2) = noise2_of(words[j]);
+            heading[j] = wrap(heading[j] + self.turn * n1);
+            let v = speed[j] + (c.cruise_speed - speed[j]) * self.revert;
+            speed[j] = clamp_speed(v + self.jitter * n2, c);
+            // wrapped: within (-pi, pi]
+            (sin[j], cos[j]) = fast::sin_cos_within_pi(heading[j]);
+            x[j] += speed[j] * cos[j] * self.h;
+            y[j] += speed[j] * sin[j] * self.h;
+        }
+    }
+}
+
+/// Most particles moved together.
+const BLOCK: usize = 64;
+/// Most generator words drawn ahead for one block (32 KiB).
+const WORDS_PER_BLOCK: usize = 4096;
+
+/// Up to [`BLOCK`] particles' states in arrays of their own, as [`Motion::advance`] moves them.
+struct Block {
+    len: usize,
+    x: [f64; BLOCK],
+    y: [f64; BLOCK],
+    heading: [f64; BLOCK],
+    speed: [f64; BLOCK],
+    sin: [f64; BLOCK],
+    cos: [f64; BLOCK],
+}
+
+impl Block {
+    fn load(particles: &[Particle]) -> Block {
+        let mut b = Block {
+            len: particles.len(),
+            x: [0.0; BLOCK],
+            y: [0.0; BLOCK],
+            heading: [0.0; BLOCK],
+            speed: [0.0; BLOCK],
+            sin: [0.0; BLOCK],
+            cos: [0.0; BLOCK],
+        };
+        for (j, p) in particles.iter().enumerate() {
+            (b.x[j], b.y[j], b.heading[j], b.speed[j]) = (p.x, p.y, p.heading, p.speed);
+        }
+        b
     }
 }
 
@@ -195,9 +277,37 @@ pub(crate) struct Scratch {
     pub particles: Vec<Particle>,
     /// (cos, sin) of each predicted particle's heading.
     cos_sin: Vec<[f64; 2]>,
-    /// Each particle's prior weight times its inlier likelihood.
+    /// Each predicted particle's position east and north of the observer (m), in arrays of their
+    /// own so that the likelihood's loop vectorises.
+    dx: Vec<f64>,
+    dy: Vec<f64>,
+    /// Each particle's mixture likelihood and inlier likelihood.
+    likelihood: Vec<f64>,
+    /// The generator's words for one block of the motion.
+    words: Vec<u64>,
     inlier: Vec<f64>,
 }
+
+impl Scratch {
+    fn clear(&mut self) {
+        self.cos_sin.clear();
+        self.dx.clear();
+        self.dy.clear();
+    }
+
+    /// Keeps what the weighing needs of a predicted particle whose heading has (sin, cos) `sc`.
+    #[inline(always)]
+    fn keep(&mut self, lik: &Likelihood, p: &Particle, sc: (f64, f64)) {
+        self.cos_sin.push([sc.1, sc.0]);
+        self.dx.push(p.x - lik.origin_x());
+        self.dy.push(p.y - lik.origin_y());
+    }
+}
+
+/// Independent partial sums, added together at the end: they break the chain of dependent
+/// additions so consecutive particles overlap (a reassociation: the same result to round-off,
+/// and the same bits for the same inputs on every machine).
+const LANES: usize = 4;
 
 /// Running sums of one weighing.
 #[derive(Debug, Default, Clone, Copy)]
@@ -219,44 +329,61 @@ struct Sums {
 }
 
 impl Sums {
-    /// Weighs `particles` by `lik` in short passes (each a small loop body, so the processor
-    /// overlaps many particles): the likelihoods, then the sums, then the moments.
-    fn weigh(
-        lik: &Likelihood,
-        particles: &mut [Particle],
-        cos_sin: &[[f64; 2]],
-        inlier: &mut Vec<f64>,
-    ) -> Sums {
-        inlier.clear();
-        let mut gate = f64::INFINITY;
-        for p in particles.iter_mut() {
-            let e = lik.eval(p.x, p.y);
-            inlier.push(p.weight * e.inlier);
-            p.weight *= e.likelihood;
-            gate = gate.min(e.gate);
+    /// Weighs `particles` (whose [`Scratch::keep`] is in `scratch`) by `lik` in short passes
+    /// (each a small loop body, so the processor overlaps many particles): the likelihoods, then
+    /// the weights and every sum.
+    fn weigh(lik: &Likelihood, particles: &mut [Particle], scratch: &mut Scratch) -> Sums {
+        let n = particles.len();
+        scratch.likelihood.resize(n, 0.0);
+        scratch.inlier.resize(n, 0.0);
+        let within = lik.eval_relative_all(
+            &scratch.dx,
+            &scratch.dy,
+            &mut scratch.likelihood,
+            &mut scratch.inlier,
+        );
+        let mut lanes = [Sums::default(); LANES];
+        let terms = particles
+            .iter_mut()
+            .zip(&scratch.likelihood)
+            .zip(&scratch.inlier)
+            .zip(scratch.dx.iter().zip(&scratch.dy))
+            .zip(&scratch.cos_sin);
+        for (k, ((((p, &l), &i), (&dx, &dy)), cs)) in terms.enumerate() {
+            let s = &mut lanes[k % LANES];
+            let wi = p.weight * i;
+            p.weight *= l;
+            let w = p.weight;
+            s.total += w;
+            s.total_sq += w * w;
+            s.inlier += wi;
+            s.inlier_sq += wi * wi;
+            s.x += w * dx;
+            s.xx += w * dx * dx;
+            s.y += w * dy;
+            s.yy += w * dy * dy;
+            s.v += w * p.speed;
+            s.vv += w * p.speed * p.speed;
+            s.cos += w * cs[0];
+            s.sin += w * cs[1];
         }
         let mut sums = Sums {
-            consistent: lik.within_gate(gate),
+            consistent: within > 0,
             ..Sums::default()
         };
-        for (p, &wi) in particles.iter().zip(inlier.iter()) {
-            sums.total += p.weight;
-            sums.total_sq += p.weight * p.weight;
-            sums.inlier += wi;
-            sums.inlier_sq += wi * wi;
-        }
-        let (ox, oy) = (lik.origin_x(), lik.origin_y());
-        for (p, cs) in particles.iter().zip(cos_sin) {
-            let w = p.weight;
-            let (dx, dy) = (p.x - ox, p.y - oy);
-            sums.x += w * dx;
-            sums.xx += w * dx * dx;
-            sums.y += w * dy;
-            sums.yy += w * dy * dy;
-            sums.v += w * p.speed;
-            sums.vv += w * p.speed * p.speed;
-            sums.cos += w * cs[0];
-            sums.sin += w * cs[1];
+        for s in &lanes {
+            sums.total += s.total;
+            sums.total_sq += s.total_sq;
+            sums.inlier += s.inlier;
+            sums.inlier_sq += s.inlier_sq;
+            sums.x += s.x;
+            sums.xx += s.xx;
+            sums.y += s.y;
+            sums.yy += s.yy;
+            sums.v += s.v;
+            sums.vv += s.vv;
+            sums.cos += s.cos;
+            sums.sin += s.sin;
         }
         sums
     }
@@ -371,16 +498,11 @@ impl State {
                     });
                 }
                 let lik = Likelihood::from_config(c, det);
-                let cos_sin: Vec<[f64; 2]> = self
-                    .particles
-                    .iter()
-                    .map(|p| {
-                        let (s, co) = fast::sin_cos(p.heading);
-                        [co, s]
-                    })
-                    .collect();
-                let mut inlier = Vec::with_capacity(n);
-                let sums = Sums::weigh(&lik, &mut self.particles, &cos_sin, &mut inlier);
+                let mut scratch = Scratch::default();
+                for p in &self.particles {
+                    scratch.keep(&lik, p, fast::sin_cos(p.heading));
+                }
+                let sums = Sums::weigh(&lik, &mut self.particles, &mut scratch);
                 match sums.finish() {
                     Weighed::Ok { ess, .. } => {
                         self.ess = ess;
@@ -415,22 +537,35 @@ impl State {
         if det.t > self.t {
             self.t = det.t;
         }
+        let lik = Likelihood::from_config(c, det);
         self.particles.clear();
         self.particles.reserve(source.len());
-        scratch.cos_sin.clear();
-        for q in source {
-            let mut p = *q;
-            let (s, co) = motion.step(c, &mut p, &mut self.rng);
-            self.particles.push(p);
-            scratch.cos_sin.push([co, s]);
+        scratch.clear();
+        for chunk in source.chunks(motion.block_len()) {
+            let mut block = Block::load(chunk);
+            // the words in the order of one particle's substeps after another's
+            let len = chunk.len();
+            scratch.words.clear();
+            scratch.words.resize(len * motion.steps, 0);
+            for j in 0..len {
+                for s in 0..motion.steps {
+                    scratch.words[s * len + j] = self.rng.next_u64();
+                }
+            }
+            motion.advance(c, &mut block, &scratch.words);
+            for (j, q) in chunk.iter().enumerate() {
+                let p = Particle {
+                    x: block.x[j],
+                    y: block.y[j],
+                    heading: block.heading[j],
+                    speed: block.speed[j],
+                    weight: q.weight,
+                };
+                scratch.keep(&lik, &p, (block.sin[j], block.cos[j]));
+                self.particles.push(p);
+            }
         }
-        let lik = Likelihood::from_config(c, det);
-        let sums = Sums::weigh(
-            &lik,
-            &mut self.particles,
-            &scratch.cos_sin,
-            &mut scratch.inlier,
-        );
+        let sums = Sums::weigh(&lik, &mut self.particles, scratch);
         (sums.finish(), sums.total)
     }
 

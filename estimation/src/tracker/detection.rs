@@ -6,7 +6,7 @@ use std::f64::consts::PI;
 
 use serde::{Deserialize, Serialize};
 
-use super::fast::exp_neg;
+use super::fast::exp_nonpositive;
 use crate::heading::wrap_pi;
 
 /// The observer's pose in the local ENU frame: x east and y north (m), yaw (rad, CCW from east).
@@ -147,35 +147,95 @@ impl Likelihood {
         self.pose.y
     }
 
-    /// Whether a particle whose [`Evaluated::gate`] is `gate` is consistent with the detection.
-    pub fn within_gate(&self, gate: f64) -> bool {
-        gate <= self.gate2
-    }
-
-    /// No division but atan2's, and only branches that a cloud takes the same way.
+    /// No division but atan2's, and no branch (the range is a loop-invariant choice).
     #[inline(always)]
     pub fn eval(&self, x: f64, y: f64) -> Evaluated {
-        let dx = x - self.pose.x;
-        let dy = y - self.pose.y;
+        let (dx, dy) = (x - self.pose.x, y - self.pose.y);
+        match self.range {
+            None => self.eval_relative(dx, dy),
+            Some(r) => self.eval_relative_with_range(r, dx, dy),
+        }
+    }
+
+    /// [`Likelihood::eval`] at (dx, dy) from the observer, bearing only.
+    #[inline(always)]
+    fn eval_relative(&self, dx: f64, dy: f64) -> Evaluated {
+        let (density, gate) = self.bearing_term(dx, dy);
+        self.mixed(density, gate)
+    }
+
+    /// [`Likelihood::eval`] at (dx, dy) from the observer, with a measured range `r`.
+    #[inline(always)]
+    fn eval_relative_with_range(&self, r: f64, dx: f64, dy: f64) -> Evaluated {
+        let (density, gate) = self.bearing_term(dx, dy);
+        let e = (r - (dx * dx + dy * dy).sqrt()) * self.inv_range_sigma;
+        let e2 = e * e;
+        self.mixed(density * exp_nonpositive(-0.5 * e2), gate.max(e2))
+    }
+
+    /// The two mirror modes' unnormalised density and the nearer one's squared error (sigmas).
+    #[inline(always)]
+    fn bearing_term(&self, dx: f64, dy: f64) -> (f64, f64) {
         let phi = wrap_fast(super::fast::atan2(dy, dx) - self.pose.yaw);
         let a = wrap_fast(phi - self.bearing) * self.inv_bearing_sigma;
         let b = wrap_fast(phi + self.bearing) * self.inv_bearing_sigma;
         let (a2, b2) = (a * a, b * b);
-        let mut gate = a2.min(b2);
-        let mut inlier = exp_neg(-0.5 * a2) + exp_neg(-0.5 * b2);
-        if let Some(r) = self.range {
-            let e = (r - (dx * dx + dy * dy).sqrt()) * self.inv_range_sigma;
-            let e2 = e * e;
-            gate = gate.max(e2);
-            inlier *= exp_neg(-0.5 * e2);
-        }
-        let inlier = inlier * self.inlier_scale;
+        (
+            exp_nonpositive(-0.5 * a2) + exp_nonpositive(-0.5 * b2),
+            a2.min(b2),
+        )
+    }
+
+    #[inline(always)]
+    fn mixed(&self, density: f64, gate: f64) -> Evaluated {
+        let inlier = density * self.inlier_scale;
         Evaluated {
             likelihood: inlier + self.floor,
             inlier,
             gate,
         }
     }
+
+    /// [`Likelihood::eval`] of every particle at (dx[i], dy[i]) from the observer, into
+    /// `likelihood` and `inlier` (each as long as `dx`); returns how many are within the gate.
+    /// One branch-free loop per case, so the compiler vectorises it.
+    pub fn eval_relative_all(
+        &self,
+        dx: &[f64],
+        dy: &[f64],
+        likelihood: &mut [f64],
+        inlier: &mut [f64],
+    ) -> usize {
+        match self.range {
+            None => fill(self.gate2, dx, dy, likelihood, inlier, |x, y| {
+                self.eval_relative(x, y)
+            }),
+            Some(r) => fill(self.gate2, dx, dy, likelihood, inlier, |x, y| {
+                self.eval_relative_with_range(r, x, y)
+            }),
+        }
+    }
+}
+
+/// The loop of [`Likelihood::eval_relative_all`] for one case, `eval` inlined into it.
+#[inline(always)]
+fn fill(
+    gate2: f64,
+    dx: &[f64],
+    dy: &[f64],
+    likelihood: &mut [f64],
+    inlier: &mut [f64],
+    eval: impl Fn(f64, f64) -> Evaluated,
+) -> usize {
+    let mut within = 0;
+    let outs = likelihood.iter_mut().zip(inlier.iter_mut());
+    for ((l, i), (&x, &y)) in outs.zip(dx.iter().zip(dy)) {
+        let e = eval(x, y);
+        *l = e.likelihood;
+        *i = e.inlier;
+        within += usize::from(e.gate <= gate2);
+    }
+    within
 }
 
 /// Wraps an angle already within (-3 pi, 3 pi] to (-pi, pi] (the sum or difference of two wrapped

@@ -1,8 +1,9 @@
 //! Polynomial atan2, sin/cos and exp for the filter's inner loops, where libm's full-precision
 //! versions cost most of an update. Errors (pinned by the tests below): atan2 within 1.2e-5 rad,
 //! sin and cos within 4e-6 for angles in [-pi, pi], exp of a non-positive number within 3.5e-6
-//! relative; far below the sensor's 10 degree resolution
-//! and the motion model's noise. Pure arithmetic, so bit-identical wherever IEEE f64 is.
+//! relative; far below the sensor's 10 degree resolution and the motion model's noise. Pure
+//! arithmetic, so bit-identical wherever IEEE f64 is, and written with selects rather than
+//! branches so that loops of them vectorise.
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -16,20 +17,21 @@ fn atan_unit(z: f64) -> f64 {
                 + z2 * (-0.116_432_87 + z2 * (0.052_653_32 + z2 * -0.011_721_20)))))
 }
 
-/// atan2(y, x) in [-pi, pi]; 0 for (0, 0); NaN in, NaN out.
-#[inline]
+/// atan2(y, x) in [-pi, pi]; 0 for (0, 0); NaN in, NaN out. Selects, no branches, so a loop of
+/// it vectorises.
+#[inline(always)]
 pub(crate) fn atan2(y: f64, x: f64) -> f64 {
     let (ax, ay) = (x.abs(), y.abs());
-    let (lo, hi) = if ay <= ax { (ay, ax) } else { (ax, ay) };
-    if hi == 0.0 {
-        return 0.0;
-    }
+    let below = ay <= ax;
+    let (lo, hi) = if below { (ay, ax) } else { (ax, ay) };
     // one division on either side of the diagonal, then a select
     let t = atan_unit(lo / hi);
-    let a = if ay <= ax { t } else { FRAC_PI_2 - t };
+    let a = if below { t } else { FRAC_PI_2 - t };
     let a = if x < 0.0 { PI - a } else { a };
-    if y < 0.0 {
-        -a
+    let a = if y < 0.0 { -a } else { a };
+    // 0 / 0 above: the origin
+    if hi == 0.0 {
+        0.0
     } else {
         a
     }
@@ -42,14 +44,19 @@ pub(crate) fn sin_cos(a: f64) -> (f64, f64) {
     if !(-PI..=PI).contains(&a) {
         return a.sin_cos();
     }
-    // fold: sin(pi - a) = sin a, cos(pi - a) = -cos a
-    let (x, sign) = if a > FRAC_PI_2 {
-        (PI - a, -1.0)
-    } else if a < -FRAC_PI_2 {
-        (-PI - a, -1.0)
-    } else {
-        (a, 1.0)
-    };
+    sin_cos_within_pi(a)
+}
+
+/// [`sin_cos`] for a in [-pi, pi] only (wrong outside): selects, no branch and no libm call, so
+/// a loop of it vectorises.
+#[inline(always)]
+pub(crate) fn sin_cos_within_pi(a: f64) -> (f64, f64) {
+    // fold: sin(pi - a) = sin a, cos(pi - a) = -cos a; selects, as a cloud's headings fall on
+    // either side at random
+    let (above, below) = (a > FRAC_PI_2, a < -FRAC_PI_2);
+    let x = if above { PI - a } else { a };
+    let x = if below { -PI - a } else { x };
+    let sign = if above || below { -1.0 } else { 1.0 };
     // Taylor to degree 9 / 10, Estrin's form (short dependency chains)
     let x2 = x * x;
     let x4 = x2 * x2;
@@ -62,26 +69,28 @@ pub(crate) fn sin_cos(a: f64) -> (f64, f64) {
     (s, sign * c)
 }
 
-/// exp(x) for x <= 0 (0 below -700; NaN in, NaN out): exp(r) * 2^k with x = k ln 2 + r,
-/// |r| <= ln 2 / 2, k rounded by the 1.5 * 2^52 shift (no conversion, no branch), exp(r) by its
-/// Taylor series to degree 5 in Estrin's form (short dependency chains).
-#[inline]
-pub(crate) fn exp_neg(x: f64) -> f64 {
-    if x < -700.0 {
-        return 0.0;
-    }
-    if x.is_nan() || x > 0.0 {
-        return x.exp();
-    }
+/// exp(x) for x <= 0 or NaN (0 below -700, NaN in, NaN out; wrong for x > 0): exp(r) * 2^k with
+/// x = k ln 2 + r, |r| <= ln 2 / 2, k rounded by the 1.5 * 2^52 shift (no conversion), exp(r) by
+/// its Taylor series to degree 5 in Estrin's form (short dependency chains). Selects, no
+/// branches, so a loop of it vectorises.
+#[inline(always)]
+pub(crate) fn exp_nonpositive(x: f64) -> f64 {
     const SHIFT: f64 = 6_755_399_441_055_744.0;
+    let underflow = x < -700.0;
+    // clamped so that 2^k below stays a normal number; the select at the end gives the 0
+    let x = if underflow { -700.0 } else { x };
     let shifted = x * std::f64::consts::LOG2_E + SHIFT;
     // k in [-1010, 0] sits in the low bits of the shifted sum
     let k = shifted.to_bits() as i64 - SHIFT.to_bits() as i64;
     let r = x - (shifted - SHIFT) * std::f64::consts::LN_2;
     let r2 = r * r;
     let p = (1.0 + r) + r2 * (0.5 + r * (1.0 / 6.0)) + r2 * r2 * (1.0 / 24.0 + r * (1.0 / 120.0));
-    // k in [-1010, 0]: 2^k is a normal number
-    p * f64::from_bits(((k + 1023) as u64) << 52)
+    let e = p * f64::from_bits(((k + 1023) as u64) << 52);
+    if underflow {
+        0.0
+    } else {
+        e
+    }
 }
 
 #[cfg(test)]
@@ -106,19 +115,19 @@ mod tests {
     }
 
     #[test]
-    fn exp_neg_is_within_its_bound() {
+    fn exp_nonpositive_is_within_its_bound() {
         let mut worst: f64 = 0.0;
         for i in 0..=70_000 {
             let x = -(i as f64) / 100.0;
-            let (a, b) = (exp_neg(x), x.exp());
+            let (a, b) = (exp_nonpositive(x), x.exp());
             if b > 0.0 {
                 worst = worst.max(((a - b) / b).abs());
             }
         }
         assert!(worst < 3.5e-6, "worst relative exp error {worst:e}");
-        assert_eq!(exp_neg(-800.0), 0.0);
-        assert_eq!(exp_neg(0.0), 1.0);
-        assert!(exp_neg(f64::NAN).is_nan());
+        assert_eq!(exp_nonpositive(-800.0), 0.0);
+        assert_eq!(exp_nonpositive(0.0), 1.0);
+        assert!(exp_nonpositive(f64::NAN).is_nan());
     }
 
     #[test]
