@@ -196,8 +196,28 @@ impl Motion {
     /// by its new heading and speed; `block.sin`, `block.cos` end as the final heading's. The
     /// words for substep s of particle j are at `words[s * len + j]`. Substep by substep over
     /// the block, so particles overlap (and vectorise) instead of waiting on their own chains.
-    #[inline(always)]
     fn advance(&self, c: &TrackerConfig, block: &mut Block, words: &[u64]) {
+        #[cfg(target_arch = "x86_64")]
+        if fast::has_avx2() {
+            // SAFETY: the processor has AVX2 (checked just above).
+            return unsafe { self.advance_avx2(c, block, words) };
+        }
+        self.advance_baseline(c, block, words)
+    }
+
+    /// [`Motion::advance_baseline`] compiled for AVX2.
+    ///
+    /// # Safety
+    /// The processor must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn advance_avx2(&self, c: &TrackerConfig, block: &mut Block, words: &[u64]) {
+        self.advance_baseline(c, block, words)
+    }
+
+    /// [`Motion::advance`] for the baseline target.
+    #[inline(always)]
+    fn advance_baseline(&self, c: &TrackerConfig, block: &mut Block, words: &[u64]) {
         let len = block.len;
         if self.steps == 0 {
             for j in 0..len {
@@ -253,20 +273,48 @@ struct Block {
 }
 
 impl Block {
-    fn load(particles: &[Particle]) -> Block {
-        let mut b = Block {
-            len: particles.len(),
+    fn empty() -> Block {
+        Block {
+            len: 0,
             x: [0.0; BLOCK],
             y: [0.0; BLOCK],
             heading: [0.0; BLOCK],
             speed: [0.0; BLOCK],
             sin: [0.0; BLOCK],
             cos: [0.0; BLOCK],
+        }
+    }
+
+    fn load(particles: &[Particle]) -> Block {
+        let mut b = Block {
+            len: particles.len(),
+            ..Block::empty()
         };
         for (j, p) in particles.iter().enumerate() {
             (b.x[j], b.y[j], b.heading[j], b.speed[j]) = (p.x, p.y, p.heading, p.speed);
         }
         b
+    }
+
+    /// Appends the block's particles to `out`, with the weights of `from` (the block's source).
+    fn store(&self, from: &[Particle], out: &mut Vec<Particle>) {
+        let states = self
+            .x
+            .iter()
+            .zip(&self.y)
+            .zip(&self.heading)
+            .zip(&self.speed);
+        out.extend(
+            from.iter()
+                .zip(states)
+                .map(|(q, (((&x, &y), &heading), &speed))| Particle {
+                    x,
+                    y,
+                    heading,
+                    speed,
+                    weight: q.weight,
+                }),
+        );
     }
 }
 
@@ -301,6 +349,16 @@ impl Scratch {
         self.cos_sin.push([sc.1, sc.0]);
         self.dx.push(p.x - lik.origin_x());
         self.dy.push(p.y - lik.origin_y());
+    }
+
+    /// [`Scratch::keep`] of every particle of a moved block.
+    fn keep_block(&mut self, lik: &Likelihood, b: &Block) {
+        let len = b.len;
+        let (ox, oy) = (lik.origin_x(), lik.origin_y());
+        let cos_sin = b.cos[..len].iter().zip(&b.sin[..len]);
+        self.cos_sin.extend(cos_sin.map(|(&c, &s)| [c, s]));
+        self.dx.extend(b.x[..len].iter().map(|x| x - ox));
+        self.dy.extend(b.y[..len].iter().map(|y| y - oy));
     }
 }
 
@@ -553,17 +611,8 @@ impl State {
                 }
             }
             motion.advance(c, &mut block, &scratch.words);
-            for (j, q) in chunk.iter().enumerate() {
-                let p = Particle {
-                    x: block.x[j],
-                    y: block.y[j],
-                    heading: block.heading[j],
-                    speed: block.speed[j],
-                    weight: q.weight,
-                };
-                scratch.keep(&lik, &p, (block.sin[j], block.cos[j]));
-                self.particles.push(p);
-            }
+            block.store(chunk, &mut self.particles);
+            scratch.keep_block(&lik, &block);
         }
         let sums = Sums::weigh(&lik, &mut self.particles, scratch);
         (sums.finish(), sums.total)
@@ -588,45 +637,122 @@ impl State {
         spread: &Spread,
         scratch: &mut Scratch,
     ) {
-        let scratch = &mut scratch.particles;
         let n = self.particles.len();
         if n == 0 {
             return;
         }
         let h = c.roughening;
-        let sigma = [
-            spread.x * h,
-            spread.y * h,
-            spread.heading * h,
-            spread.speed * h,
-        ];
+        let jitter = Jitter {
+            sigma: [
+                spread.x * h,
+                spread.y * h,
+                spread.heading * h,
+                spread.speed * h,
+            ],
+        };
         let step = total / n as f64;
         let weight = 1.0 / n as f64;
         let mut u = uniform(&mut self.rng) * step;
-        scratch.clear();
-        scratch.reserve(n);
+        let out = &mut scratch.particles;
+        out.clear();
+        out.reserve(n);
         let mut cumulative = 0.0;
         let mut i = 0;
         let ps = &self.particles;
-        for _ in 0..n {
-            while i + 1 < n && cumulative + ps[i].weight < u {
-                cumulative += ps[i].weight;
-                i += 1;
+        let mut block = Block::empty();
+        let mut start = 0;
+        while start < n {
+            block.len = BLOCK.min(n - start);
+            // the copies' indices, systematic
+            for j in 0..block.len {
+                while i + 1 < n && cumulative + ps[i].weight < u {
+                    cumulative += ps[i].weight;
+                    i += 1;
+                }
+                let p = &ps[i];
+                (block.x[j], block.y[j]) = (p.x, p.y);
+                (block.heading[j], block.speed[j]) = (p.heading, p.speed);
+                u += step;
             }
-            let p = &ps[i];
-            let mut q = Particle { weight, ..*p };
             if h > 0.0 {
-                let (n1, n2) = noise2(&mut self.rng);
-                let (n3, n4) = noise2(&mut self.rng);
-                q.x += sigma[0] * n1;
-                q.y += sigma[1] * n2;
-                q.heading = wrap_near(q.heading + sigma[2] * n3);
-                q.speed = clamp_speed(q.speed + sigma[3] * n4, c);
+                // two words per copy, one copy after another
+                scratch.words.clear();
+                scratch
+                    .words
+                    .extend((0..2 * block.len).map(|_| self.rng.next_u64()));
+                jitter.apply(c, &mut block, &scratch.words);
             }
-            scratch.push(q);
-            u += step;
+            out.extend((0..block.len).map(|j| Particle {
+                x: block.x[j],
+                y: block.y[j],
+                heading: block.heading[j],
+                speed: block.speed[j],
+                weight,
+            }));
+            start += block.len;
         }
-        std::mem::swap(&mut self.particles, scratch);
+        std::mem::swap(&mut self.particles, out);
+    }
+}
+
+/// The regularisation jitter: sigma (x, y, heading, speed) of each copy's zero-mean step.
+struct Jitter {
+    sigma: [f64; 4],
+}
+
+impl Jitter {
+    /// Steps every particle of `block` by the noise of its two words (`words[2 j]`,
+    /// `words[2 j + 1]`).
+    fn apply(&self, c: &TrackerConfig, block: &mut Block, words: &[u64]) {
+        #[cfg(target_arch = "x86_64")]
+        if fast::has_avx2() {
+            // SAFETY: the processor has AVX2 (checked just above).
+            return unsafe { self.apply_avx2(c, block, words) };
+        }
+        self.apply_baseline(c, block, words)
+    }
+
+    /// [`Jitter::apply_baseline`] compiled for AVX2.
+    ///
+    /// # Safety
+    /// The processor must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn apply_avx2(&self, c: &TrackerConfig, block: &mut Block, words: &[u64]) {
+        self.apply_baseline(c, block, words)
+    }
+
+    #[inline(always)]
+    fn apply_baseline(&self, c: &TrackerConfig, block: &mut Block, words: &[u64]) {
+        // a heading in (-pi, pi] plus a step under 2 pi needs one wrap: no branch
+        if self.sigma[2] * NOISE_BOUND < PI {
+            self.apply_with(c, block, words, wrap_once);
+        } else {
+            self.apply_with(c, block, words, wrap_near);
+        }
+    }
+
+    #[inline(always)]
+    fn apply_with(
+        &self,
+        c: &TrackerConfig,
+        b: &mut Block,
+        words: &[u64],
+        wrap: impl Fn(f64) -> f64,
+    ) {
+        let len = b.len;
+        let [sx, sy, sh, sv] = self.sigma;
+        let (x, y) = (&mut b.x[..len], &mut b.y[..len]);
+        let (heading, speed) = (&mut b.heading[..len], &mut b.speed[..len]);
+        let words = &words[..2 * len];
+        for j in 0..len {
+            let (n1, n2) = noise2_of(words[2 * j]);
+            let (n3, n4) = noise2_of(words[2 * j + 1]);
+            x[j] += sx * n1;
+            y[j] += sy * n2;
+            heading[j] = wrap(heading[j] + sh * n3);
+            speed[j] = clamp_speed(speed[j] + sv * n4, c);
+        }
     }
 }
 
@@ -660,6 +786,63 @@ mod tests {
         assert!((kurtosis + 0.3).abs() < 0.03, "excess kurtosis {kurtosis}");
         assert!((within1 - 0.665).abs() < 0.005, "within 1 sigma {within1}");
         assert!(max <= 12f64.sqrt(), "max {max}");
+    }
+
+    /// A block of particles spread over every heading, and words for `steps` substeps.
+    fn random_block(seed: u64, steps: usize) -> (Block, Vec<u64>) {
+        let mut rng = TrackerRng::seed_from_u64(seed);
+        let particles: Vec<Particle> = (0..BLOCK - 3)
+            .map(|_| Particle {
+                x: 200.0 * (uniform(&mut rng) - 0.5),
+                y: 200.0 * (uniform(&mut rng) - 0.5),
+                heading: PI - 2.0 * PI * uniform(&mut rng),
+                speed: 1.5 * uniform(&mut rng),
+                weight: 1.0,
+            })
+            .collect();
+        let words = (0..particles.len() * steps.max(2))
+            .map(|_| rng.next_u64())
+            .collect();
+        (Block::load(&particles), words)
+    }
+
+    fn block_bits(b: &Block) -> Vec<u64> {
+        let arrays = [&b.x, &b.y, &b.heading, &b.speed, &b.sin, &b.cos];
+        arrays
+            .iter()
+            .flat_map(|a| a[..b.len].iter().map(|v| v.to_bits()))
+            .collect()
+    }
+
+    #[test]
+    fn the_dispatched_motion_and_jitter_give_the_baseline_bits() {
+        let c = TrackerConfig {
+            turn_rate_sigma: 0.5,
+            speed_sigma: 0.3,
+            ..TrackerConfig::default()
+        };
+        // one substep, ten, and a heading step large enough for the general wrap
+        for (dt, turn) in [(1.0, 0.5), (10.0, 0.5), (4.0, 3.0)] {
+            let c = TrackerConfig {
+                turn_rate_sigma: turn,
+                ..c.clone()
+            };
+            let motion = Motion::new(&c, dt);
+            let (mut a, words) = random_block(7, motion.steps);
+            let (mut b, _) = random_block(7, motion.steps);
+            motion.advance(&c, &mut a, &words);
+            motion.advance_baseline(&c, &mut b, &words);
+            assert_eq!(block_bits(&a), block_bits(&b), "dt {dt}, turn {turn}");
+            assert_ne!(block_bits(&a), block_bits(&random_block(7, 1).0));
+        }
+        for sigma in [[1.0, 2.0, 0.3, 0.1], [1.0, 2.0, 2.5, 0.1]] {
+            let jitter = Jitter { sigma };
+            let (mut a, words) = random_block(8, 2);
+            let (mut b, _) = random_block(8, 2);
+            jitter.apply(&c, &mut a, &words);
+            jitter.apply_baseline(&c, &mut b, &words);
+            assert_eq!(block_bits(&a), block_bits(&b), "sigma {sigma:?}");
+        }
     }
 
     #[test]

@@ -198,7 +198,8 @@ impl Likelihood {
 
     /// [`Likelihood::eval`] of every particle at (dx[i], dy[i]) from the observer, into
     /// `likelihood` and `inlier` (each as long as `dx`); returns how many are within the gate.
-    /// One branch-free loop per case, so the compiler vectorises it.
+    /// One branch-free loop per case, so the compiler vectorises it (for AVX2 where the
+    /// processor has it).
     pub fn eval_relative_all(
         &self,
         dx: &[f64],
@@ -206,36 +207,62 @@ impl Likelihood {
         likelihood: &mut [f64],
         inlier: &mut [f64],
     ) -> usize {
-        match self.range {
-            None => fill(self.gate2, dx, dy, likelihood, inlier, |x, y| {
-                self.eval_relative(x, y)
-            }),
-            Some(r) => fill(self.gate2, dx, dy, likelihood, inlier, |x, y| {
-                self.eval_relative_with_range(r, x, y)
-            }),
+        #[cfg(target_arch = "x86_64")]
+        if super::fast::has_avx2() {
+            // SAFETY: the processor has AVX2 (checked just above).
+            return unsafe { self.eval_relative_all_avx2(dx, dy, likelihood, inlier) };
         }
+        self.eval_relative_all_baseline(dx, dy, likelihood, inlier)
     }
-}
 
-/// The loop of [`Likelihood::eval_relative_all`] for one case, `eval` inlined into it.
-#[inline(always)]
-fn fill(
-    gate2: f64,
-    dx: &[f64],
-    dy: &[f64],
-    likelihood: &mut [f64],
-    inlier: &mut [f64],
-    eval: impl Fn(f64, f64) -> Evaluated,
-) -> usize {
-    let mut within = 0;
-    let outs = likelihood.iter_mut().zip(inlier.iter_mut());
-    for ((l, i), (&x, &y)) in outs.zip(dx.iter().zip(dy)) {
-        let e = eval(x, y);
-        *l = e.likelihood;
-        *i = e.inlier;
-        within += usize::from(e.gate <= gate2);
+    /// [`Likelihood::eval_relative_all_baseline`] compiled for AVX2.
+    ///
+    /// # Safety
+    /// The processor must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn eval_relative_all_avx2(
+        &self,
+        dx: &[f64],
+        dy: &[f64],
+        likelihood: &mut [f64],
+        inlier: &mut [f64],
+    ) -> usize {
+        self.eval_relative_all_baseline(dx, dy, likelihood, inlier)
     }
-    within
+
+    /// [`Likelihood::eval_relative_all`] for the baseline target.
+    #[inline(always)]
+    pub(crate) fn eval_relative_all_baseline(
+        &self,
+        dx: &[f64],
+        dy: &[f64],
+        likelihood: &mut [f64],
+        inlier: &mut [f64],
+    ) -> usize {
+        let gate2 = self.gate2;
+        let mut within = 0;
+        let outs = likelihood.iter_mut().zip(inlier.iter_mut());
+        let points = dx.iter().zip(dy);
+        // one loop per case, each with the model inlined (a closure would not be)
+        match self.range {
+            None => {
+                for ((l, i), (&x, &y)) in outs.zip(points) {
+                    let e = self.eval_relative(x, y);
+                    (*l, *i) = (e.likelihood, e.inlier);
+                    within += usize::from(e.gate <= gate2);
+                }
+            }
+            Some(r) => {
+                for ((l, i), (&x, &y)) in outs.zip(points) {
+                    let e = self.eval_relative_with_range(r, x, y);
+                    (*l, *i) = (e.likelihood, e.inlier);
+                    within += usize::from(e.gate <= gate2);
+                }
+            }
+        }
+        within
+    }
 }
 
 /// Wraps an angle already within (-3 pi, 3 pi] to (-pi, pi] (the sum or difference of two wrapped
@@ -255,4 +282,53 @@ fn wrap_fast(a: f64) -> f64 {
 /// (mixture with the outlier floor; times the range term when there is a range).
 pub fn detection_likelihood(config: &super::TrackerConfig, det: &Detection, x: f64, y: f64) -> f64 {
     Likelihood::from_config(config, det).eval(x, y).likelihood
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_loop_over_the_cloud_gives_the_bits_of_one_particle_at_a_time() {
+        for range in [None, Some(40.0)] {
+            let det = Detection {
+                t: 0.0,
+                vehicle: 1,
+                observer: ObserverPose {
+                    x: 3.0,
+                    y: -2.0,
+                    yaw: 2.5,
+                },
+                bearing: 1.2,
+                range,
+            };
+            // a 1-sigma gate, so that some points fall outside it
+            let lik = Likelihood::new(&det, 0.5, 3.0, 0.05, 1.0, 300.0);
+            // a grid over every direction, the observer itself included
+            let points: Vec<(f64, f64)> = (-20..=20)
+                .flat_map(|i| (-20..=20).map(move |j| (i as f64 * 3.1, j as f64 * 2.9)))
+                .collect();
+            let dx: Vec<f64> = points.iter().map(|p| p.0).collect();
+            let dy: Vec<f64> = points.iter().map(|p| p.1).collect();
+            let n = points.len();
+            let (mut l1, mut i1) = (vec![0.0; n], vec![0.0; n]);
+            let (mut l2, mut i2) = (vec![0.0; n], vec![0.0; n]);
+            let within = lik.eval_relative_all(&dx, &dy, &mut l1, &mut i1);
+            let within2 = lik.eval_relative_all_baseline(&dx, &dy, &mut l2, &mut i2);
+            let mut expected_within = 0;
+            for (k, &(x, y)) in points.iter().enumerate() {
+                let e = match range {
+                    None => lik.eval_relative(x, y),
+                    Some(r) => lik.eval_relative_with_range(r, x, y),
+                };
+                assert_eq!(l1[k].to_bits(), e.likelihood.to_bits(), "{x}, {y}");
+                assert_eq!(i1[k].to_bits(), e.inlier.to_bits(), "{x}, {y}");
+                expected_within += usize::from(e.gate <= lik.gate2);
+            }
+            assert_eq!((l1, i1), (l2, i2));
+            assert_eq!(within, expected_within);
+            assert_eq!(within, within2);
+            assert!(within > 0 && within < n, "{within} of {n}");
+        }
+    }
 }

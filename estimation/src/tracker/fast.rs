@@ -7,8 +7,23 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-/// atan(z) for z in [-1, 1] (Hastings' 11th-order minimax polynomial).
+/// Whether the processor runs the AVX2 builds of the inner loops (std caches the check). Those
+/// are the same code compiled for 4 lanes instead of 2: the same IEEE operations lane by lane
+/// (Rust never fuses a multiply and an add), so the same bits.
 #[inline]
+pub(crate) fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// atan(z) for z in [-1, 1] (Hastings' 11th-order minimax polynomial).
+#[inline(always)]
 fn atan_unit(z: f64) -> f64 {
     let z2 = z * z;
     z * (0.999_977_26
