@@ -3,7 +3,7 @@
 //! written (p50, p99), and the resident memory over a long simulated mission (sampled from
 //! /proc/self/status; it must stay flat). A bench binary (harness = false) printing its numbers.
 //!
-//! `cargo bench -p mission --bench executive_lab [-- MISSION_S TIME_SCALE]` (default 3600 s at 100x).
+//! `cargo bench -p executive --bench executive_lab [-- MISSION_S TIME_SCALE]` (default 3600 s at 100x).
 
 use std::time::{Duration, SystemTime};
 
