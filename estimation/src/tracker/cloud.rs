@@ -79,6 +79,20 @@ fn wrap_near(a: f64) -> f64 {
     }
 }
 
+/// [`wrap_near`] for an angle known to be within (-3 pi, 3 pi]: selects, no branch.
+#[inline(always)]
+fn wrap_once(a: f64) -> f64 {
+    let a = if a > PI { a - 2.0 * PI } else { a };
+    if a <= -PI {
+        a + 2.0 * PI
+    } else {
+        a
+    }
+}
+
+/// Largest |draw| of [`noise2`]: 510 * its scale.
+const NOISE_BOUND: f64 = 3.451;
+
 /// Two zero-mean, unit-variance draws from one 64-bit word: each the Irwin-Hall sum of four of
 /// its bytes, centred and scaled. Bell-shaped (excess kurtosis -0.3), bounded at about
 /// +-sqrt(12) = 3.46 sigma, in steps of 0.007 sigma; a random walk of many such steps is
@@ -86,16 +100,22 @@ fn wrap_near(a: f64) -> f64 {
 /// a ziggurat Gaussian (the tests pin its moments).
 #[inline(always)]
 pub(crate) fn noise2(rng: &mut TrackerRng) -> (f64, f64) {
+    noise2_of(rng.next_u64())
+}
+
+/// [`noise2`] of the generator's word `u`.
+#[inline(always)]
+fn noise2_of(u: u64) -> (f64, f64) {
     const BYTES: u64 = 0x00ff_00ff_00ff_00ff;
     const PAIRS: u64 = 0x0000_ffff_0000_ffff;
     // 4 bytes uniform on 0..=255: mean 4 * 127.5, variance 4 * (256^2 - 1) / 12
     const MEAN: f64 = 510.0;
     const SCALE: f64 = 6.766_003_292_373_751e-3; // sqrt(3 / (256^2 - 1))
-    let u = rng.next_u64();
     let t = (u & BYTES) + ((u >> 8) & BYTES);
     let t = (t & PAIRS) + ((t >> 16) & PAIRS);
-    let lo = (t & 0xffff_ffff) as i64 as f64;
-    let hi = (t >> 32) as i64 as f64;
+    // each half is at most 1020: exact as i32, whose conversion vectorises
+    let lo = (t as u32) as i32 as f64;
+    let hi = ((t >> 32) as u32) as i32 as f64;
     ((lo - MEAN) * SCALE, (hi - MEAN) * SCALE)
 }
 
@@ -166,25 +186,135 @@ impl Motion {
         }
     }
 
-    /// Each substep: the heading takes a random step, the speed reverts toward cruise with a
-    /// random step (clamped to the bounds), then the particle moves by its new heading and
-    /// speed. Returns (sin, cos) of the final heading.
+    /// Particles per block: as many as 64 whose words (one per substep) fit 4096.
+    fn block_len(&self) -> usize {
+        (WORDS_PER_BLOCK / self.steps.max(1)).clamp(1, BLOCK)
+    }
+
+    /// Each substep of every particle of `block`: the heading takes a random step, the speed
+    /// reverts toward cruise with a random step (clamped to the bounds), then the particle moves
+    /// by its new heading and speed; `block.sin`, `block.cos` end as the final heading's. The
+    /// words for substep s of particle j are at `words[s * len + j]`. Substep by substep over
+    /// the block, so particles overlap (and vectorise) instead of waiting on their own chains.
+    fn advance(&self, c: &TrackerConfig, block: &mut Block, words: &[u64]) {
+        #[cfg(target_arch = "x86_64")]
+        if fast::has_avx2() {
+            // SAFETY: the processor has AVX2 (checked just above).
+            return unsafe { self.advance_avx2(c, block, words) };
+        }
+        self.advance_baseline(c, block, words)
+    }
+
+    /// [`Motion::advance_baseline`] compiled for AVX2.
+    ///
+    /// # Safety
+    /// The processor must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn advance_avx2(&self, c: &TrackerConfig, block: &mut Block, words: &[u64]) {
+        self.advance_baseline(c, block, words)
+    }
+
+    /// [`Motion::advance`] for the baseline target.
     #[inline(always)]
-    fn step(&self, c: &TrackerConfig, p: &mut Particle, rng: &mut TrackerRng) -> (f64, f64) {
+    fn advance_baseline(&self, c: &TrackerConfig, block: &mut Block, words: &[u64]) {
+        let len = block.len;
         if self.steps == 0 {
-            return fast::sin_cos(p.heading);
+            for j in 0..len {
+                (block.sin[j], block.cos[j]) = fast::sin_cos(block.heading[j]);
+            }
+            return;
         }
-        let mut sc = (0.0, 1.0);
-        for _ in 0..self.steps {
-            let (n1, n2) = noise2(rng);
-            p.heading = wrap_near(p.heading + self.turn * n1);
-            let v = p.speed + (c.cruise_speed - p.speed) * self.revert;
-            p.speed = clamp_speed(v + self.jitter * n2, c);
-            sc = fast::sin_cos(p.heading);
-            p.x += p.speed * sc.1 * self.h;
-            p.y += p.speed * sc.0 * self.h;
+        // a heading in (-pi, pi] plus a step under 2 pi needs one wrap: no branch
+        let one_wrap = self.turn * NOISE_BOUND < PI;
+        for s in 0..self.steps {
+            let words = &words[s * len..(s + 1) * len];
+            if one_wrap {
+                self.substep(c, block, words, wrap_once);
+            } else {
+                self.substep(c, block, words, wrap_near);
+            }
         }
-        sc
+    }
+
+    #[inline(always)]
+    fn substep(&self, c: &TrackerConfig, b: &mut Block, words: &[u64], wrap: impl Fn(f64) -> f64) {
+        let len = b.len;
+        let (x, y) = (&mut b.x[..len], &mut b.y[..len]);
+        let (heading, speed) = (&mut b.heading[..len], &mut b.speed[..len]);
+        let (sin, cos) = (&mut b.sin[..len], &mut b.cos[..len]);
+        for j in 0..len {
+            let (n1, n2) = noise2_of(words[j]);
+            heading[j] = wrap(heading[j] + self.turn * n1);
+            let v = speed[j] + (c.cruise_speed - speed[j]) * self.revert;
+            speed[j] = clamp_speed(v + self.jitter * n2, c);
+            // wrapped: within (-pi, pi]
+            (sin[j], cos[j]) = fast::sin_cos_within_pi(heading[j]);
+            x[j] += speed[j] * cos[j] * self.h;
+            y[j] += speed[j] * sin[j] * self.h;
+        }
+    }
+}
+
+/// Most particles moved together.
+const BLOCK: usize = 64;
+/// Most generator words drawn ahead for one block (32 KiB).
+const WORDS_PER_BLOCK: usize = 4096;
+
+/// Up to [`BLOCK`] particles' states in arrays of their own, as [`Motion::advance`] moves them.
+struct Block {
+    len: usize,
+    x: [f64; BLOCK],
+    y: [f64; BLOCK],
+    heading: [f64; BLOCK],
+    speed: [f64; BLOCK],
+    sin: [f64; BLOCK],
+    cos: [f64; BLOCK],
+}
+
+impl Block {
+    fn empty() -> Block {
+        Block {
+            len: 0,
+            x: [0.0; BLOCK],
+            y: [0.0; BLOCK],
+            heading: [0.0; BLOCK],
+            speed: [0.0; BLOCK],
+            sin: [0.0; BLOCK],
+            cos: [0.0; BLOCK],
+        }
+    }
+
+    fn load(particles: &[Particle]) -> Block {
+        let mut b = Block {
+            len: particles.len(),
+            ..Block::empty()
+        };
+        for (j, p) in particles.iter().enumerate() {
+            (b.x[j], b.y[j], b.heading[j], b.speed[j]) = (p.x, p.y, p.heading, p.speed);
+        }
+        b
+    }
+
+    /// Appends the block's particles to `out`, with the weights of `from` (the block's source).
+    fn store(&self, from: &[Particle], out: &mut Vec<Particle>) {
+        let states = self
+            .x
+            .iter()
+            .zip(&self.y)
+            .zip(&self.heading)
+            .zip(&self.speed);
+        out.extend(
+            from.iter()
+                .zip(states)
+                .map(|(q, (((&x, &y), &heading), &speed))| Particle {
+                    x,
+                    y,
+                    heading,
+                    speed,
+                    weight: q.weight,
+                }),
+        );
     }
 }
 
@@ -195,9 +325,47 @@ pub(crate) struct Scratch {
     pub particles: Vec<Particle>,
     /// (cos, sin) of each predicted particle's heading.
     cos_sin: Vec<[f64; 2]>,
-    /// Each particle's prior weight times its inlier likelihood.
+    /// Each predicted particle's position east and north of the observer (m), in arrays of their
+    /// own so that the likelihood's loop vectorises.
+    dx: Vec<f64>,
+    dy: Vec<f64>,
+    /// Each particle's mixture likelihood and inlier likelihood.
+    likelihood: Vec<f64>,
+    /// The generator's words for one block of the motion.
+    words: Vec<u64>,
     inlier: Vec<f64>,
 }
+
+impl Scratch {
+    fn clear(&mut self) {
+        self.cos_sin.clear();
+        self.dx.clear();
+        self.dy.clear();
+    }
+
+    /// Keeps what the weighing needs of a predicted particle whose heading has (sin, cos) `sc`.
+    #[inline(always)]
+    fn keep(&mut self, lik: &Likelihood, p: &Particle, sc: (f64, f64)) {
+        self.cos_sin.push([sc.1, sc.0]);
+        self.dx.push(p.x - lik.origin_x());
+        self.dy.push(p.y - lik.origin_y());
+    }
+
+    /// [`Scratch::keep`] of every particle of a moved block.
+    fn keep_block(&mut self, lik: &Likelihood, b: &Block) {
+        let len = b.len;
+        let (ox, oy) = (lik.origin_x(), lik.origin_y());
+        let cos_sin = b.cos[..len].iter().zip(&b.sin[..len]);
+        self.cos_sin.extend(cos_sin.map(|(&c, &s)| [c, s]));
+        self.dx.extend(b.x[..len].iter().map(|x| x - ox));
+        self.dy.extend(b.y[..len].iter().map(|y| y - oy));
+    }
+}
+
+/// Independent partial sums, added together at the end: they break the chain of dependent
+/// additions so consecutive particles overlap (a reassociation: the same result to round-off,
+/// and the same bits for the same inputs on every machine).
+const LANES: usize = 4;
 
 /// Running sums of one weighing.
 #[derive(Debug, Default, Clone, Copy)]
@@ -219,44 +387,61 @@ struct Sums {
 }
 
 impl Sums {
-    /// Weighs `particles` by `lik` in short passes (each a small loop body, so the processor
-    /// overlaps many particles): the likelihoods, then the sums, then the moments.
-    fn weigh(
-        lik: &Likelihood,
-        particles: &mut [Particle],
-        cos_sin: &[[f64; 2]],
-        inlier: &mut Vec<f64>,
-    ) -> Sums {
-        inlier.clear();
-        let mut gate = f64::INFINITY;
-        for p in particles.iter_mut() {
-            let e = lik.eval(p.x, p.y);
-            inlier.push(p.weight * e.inlier);
-            p.weight *= e.likelihood;
-            gate = gate.min(e.gate);
+    /// Weighs `particles` (whose [`Scratch::keep`] is in `scratch`) by `lik` in short passes
+    /// (each a small loop body, so the processor overlaps many particles): the likelihoods, then
+    /// the weights and every sum.
+    fn weigh(lik: &Likelihood, particles: &mut [Particle], scratch: &mut Scratch) -> Sums {
+        let n = particles.len();
+        scratch.likelihood.resize(n, 0.0);
+        scratch.inlier.resize(n, 0.0);
+        let within = lik.eval_relative_all(
+            &scratch.dx,
+            &scratch.dy,
+            &mut scratch.likelihood,
+            &mut scratch.inlier,
+        );
+        let mut lanes = [Sums::default(); LANES];
+        let terms = particles
+            .iter_mut()
+            .zip(&scratch.likelihood)
+            .zip(&scratch.inlier)
+            .zip(scratch.dx.iter().zip(&scratch.dy))
+            .zip(&scratch.cos_sin);
+        for (k, ((((p, &l), &i), (&dx, &dy)), cs)) in terms.enumerate() {
+            let s = &mut lanes[k % LANES];
+            let wi = p.weight * i;
+            p.weight *= l;
+            let w = p.weight;
+            s.total += w;
+            s.total_sq += w * w;
+            s.inlier += wi;
+            s.inlier_sq += wi * wi;
+            s.x += w * dx;
+            s.xx += w * dx * dx;
+            s.y += w * dy;
+            s.yy += w * dy * dy;
+            s.v += w * p.speed;
+            s.vv += w * p.speed * p.speed;
+            s.cos += w * cs[0];
+            s.sin += w * cs[1];
         }
         let mut sums = Sums {
-            consistent: lik.within_gate(gate),
+            consistent: within > 0,
             ..Sums::default()
         };
-        for (p, &wi) in particles.iter().zip(inlier.iter()) {
-            sums.total += p.weight;
-            sums.total_sq += p.weight * p.weight;
-            sums.inlier += wi;
-            sums.inlier_sq += wi * wi;
-        }
-        let (ox, oy) = (lik.origin_x(), lik.origin_y());
-        for (p, cs) in particles.iter().zip(cos_sin) {
-            let w = p.weight;
-            let (dx, dy) = (p.x - ox, p.y - oy);
-            sums.x += w * dx;
-            sums.xx += w * dx * dx;
-            sums.y += w * dy;
-            sums.yy += w * dy * dy;
-            sums.v += w * p.speed;
-            sums.vv += w * p.speed * p.speed;
-            sums.cos += w * cs[0];
-            sums.sin += w * cs[1];
+        for s in &lanes {
+            sums.total += s.total;
+            sums.total_sq += s.total_sq;
+            sums.inlier += s.inlier;
+            sums.inlier_sq += s.inlier_sq;
+            sums.x += s.x;
+            sums.xx += s.xx;
+            sums.y += s.y;
+            sums.yy += s.yy;
+            sums.v += s.v;
+            sums.vv += s.vv;
+            sums.cos += s.cos;
+            sums.sin += s.sin;
         }
         sums
     }
@@ -371,16 +556,11 @@ impl State {
                     });
                 }
                 let lik = Likelihood::from_config(c, det);
-                let cos_sin: Vec<[f64; 2]> = self
-                    .particles
-                    .iter()
-                    .map(|p| {
-                        let (s, co) = fast::sin_cos(p.heading);
-                        [co, s]
-                    })
-                    .collect();
-                let mut inlier = Vec::with_capacity(n);
-                let sums = Sums::weigh(&lik, &mut self.particles, &cos_sin, &mut inlier);
+                let mut scratch = Scratch::default();
+                for p in &self.particles {
+                    scratch.keep(&lik, p, fast::sin_cos(p.heading));
+                }
+                let sums = Sums::weigh(&lik, &mut self.particles, &mut scratch);
                 match sums.finish() {
                     Weighed::Ok { ess, .. } => {
                         self.ess = ess;
@@ -415,22 +595,26 @@ impl State {
         if det.t > self.t {
             self.t = det.t;
         }
+        let lik = Likelihood::from_config(c, det);
         self.particles.clear();
         self.particles.reserve(source.len());
-        scratch.cos_sin.clear();
-        for q in source {
-            let mut p = *q;
-            let (s, co) = motion.step(c, &mut p, &mut self.rng);
-            self.particles.push(p);
-            scratch.cos_sin.push([co, s]);
+        scratch.clear();
+        for chunk in source.chunks(motion.block_len()) {
+            let mut block = Block::load(chunk);
+            // the words in the order of one particle's substeps after another's
+            let len = chunk.len();
+            scratch.words.clear();
+            scratch.words.resize(len * motion.steps, 0);
+            for j in 0..len {
+                for s in 0..motion.steps {
+                    scratch.words[s * len + j] = self.rng.next_u64();
+                }
+            }
+            motion.advance(c, &mut block, &scratch.words);
+            block.store(chunk, &mut self.particles);
+            scratch.keep_block(&lik, &block);
         }
-        let lik = Likelihood::from_config(c, det);
-        let sums = Sums::weigh(
-            &lik,
-            &mut self.particles,
-            &scratch.cos_sin,
-            &mut scratch.inlier,
-        );
+        let sums = Sums::weigh(&lik, &mut self.particles, scratch);
         (sums.finish(), sums.total)
     }
 
@@ -453,45 +637,122 @@ impl State {
         spread: &Spread,
         scratch: &mut Scratch,
     ) {
-        let scratch = &mut scratch.particles;
         let n = self.particles.len();
         if n == 0 {
             return;
         }
         let h = c.roughening;
-        let sigma = [
-            spread.x * h,
-            spread.y * h,
-            spread.heading * h,
-            spread.speed * h,
-        ];
+        let jitter = Jitter {
+            sigma: [
+                spread.x * h,
+                spread.y * h,
+                spread.heading * h,
+                spread.speed * h,
+            ],
+        };
         let step = total / n as f64;
         let weight = 1.0 / n as f64;
         let mut u = uniform(&mut self.rng) * step;
-        scratch.clear();
-        scratch.reserve(n);
+        let out = &mut scratch.particles;
+        out.clear();
+        out.reserve(n);
         let mut cumulative = 0.0;
         let mut i = 0;
         let ps = &self.particles;
-        for _ in 0..n {
-            while i + 1 < n && cumulative + ps[i].weight < u {
-                cumulative += ps[i].weight;
-                i += 1;
+        let mut block = Block::empty();
+        let mut start = 0;
+        while start < n {
+            block.len = BLOCK.min(n - start);
+            // the copies' indices, systematic
+            for j in 0..block.len {
+                while i + 1 < n && cumulative + ps[i].weight < u {
+                    cumulative += ps[i].weight;
+                    i += 1;
+                }
+                let p = &ps[i];
+                (block.x[j], block.y[j]) = (p.x, p.y);
+                (block.heading[j], block.speed[j]) = (p.heading, p.speed);
+                u += step;
             }
-            let p = &ps[i];
-            let mut q = Particle { weight, ..*p };
             if h > 0.0 {
-                let (n1, n2) = noise2(&mut self.rng);
-                let (n3, n4) = noise2(&mut self.rng);
-                q.x += sigma[0] * n1;
-                q.y += sigma[1] * n2;
-                q.heading = wrap_near(q.heading + sigma[2] * n3);
-                q.speed = clamp_speed(q.speed + sigma[3] * n4, c);
+                // two words per copy, one copy after another
+                scratch.words.clear();
+                scratch
+                    .words
+                    .extend((0..2 * block.len).map(|_| self.rng.next_u64()));
+                jitter.apply(c, &mut block, &scratch.words);
             }
-            scratch.push(q);
-            u += step;
+            out.extend((0..block.len).map(|j| Particle {
+                x: block.x[j],
+                y: block.y[j],
+                heading: block.heading[j],
+                speed: block.speed[j],
+                weight,
+            }));
+            start += block.len;
         }
-        std::mem::swap(&mut self.particles, scratch);
+        std::mem::swap(&mut self.particles, out);
+    }
+}
+
+/// The regularisation jitter: sigma (x, y, heading, speed) of each copy's zero-mean step.
+struct Jitter {
+    sigma: [f64; 4],
+}
+
+impl Jitter {
+    /// Steps every particle of `block` by the noise of its two words (`words[2 j]`,
+    /// `words[2 j + 1]`).
+    fn apply(&self, c: &TrackerConfig, block: &mut Block, words: &[u64]) {
+        #[cfg(target_arch = "x86_64")]
+        if fast::has_avx2() {
+            // SAFETY: the processor has AVX2 (checked just above).
+            return unsafe { self.apply_avx2(c, block, words) };
+        }
+        self.apply_baseline(c, block, words)
+    }
+
+    /// [`Jitter::apply_baseline`] compiled for AVX2.
+    ///
+    /// # Safety
+    /// The processor must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn apply_avx2(&self, c: &TrackerConfig, block: &mut Block, words: &[u64]) {
+        self.apply_baseline(c, block, words)
+    }
+
+    #[inline(always)]
+    fn apply_baseline(&self, c: &TrackerConfig, block: &mut Block, words: &[u64]) {
+        // a heading in (-pi, pi] plus a step under 2 pi needs one wrap: no branch
+        if self.sigma[2] * NOISE_BOUND < PI {
+            self.apply_with(c, block, words, wrap_once);
+        } else {
+            self.apply_with(c, block, words, wrap_near);
+        }
+    }
+
+    #[inline(always)]
+    fn apply_with(
+        &self,
+        c: &TrackerConfig,
+        b: &mut Block,
+        words: &[u64],
+        wrap: impl Fn(f64) -> f64,
+    ) {
+        let len = b.len;
+        let [sx, sy, sh, sv] = self.sigma;
+        let (x, y) = (&mut b.x[..len], &mut b.y[..len]);
+        let (heading, speed) = (&mut b.heading[..len], &mut b.speed[..len]);
+        let words = &words[..2 * len];
+        for j in 0..len {
+            let (n1, n2) = noise2_of(words[2 * j]);
+            let (n3, n4) = noise2_of(words[2 * j + 1]);
+            x[j] += sx * n1;
+            y[j] += sy * n2;
+            heading[j] = wrap(heading[j] + sh * n3);
+            speed[j] = clamp_speed(speed[j] + sv * n4, c);
+        }
     }
 }
 
@@ -525,6 +786,63 @@ mod tests {
         assert!((kurtosis + 0.3).abs() < 0.03, "excess kurtosis {kurtosis}");
         assert!((within1 - 0.665).abs() < 0.005, "within 1 sigma {within1}");
         assert!(max <= 12f64.sqrt(), "max {max}");
+    }
+
+    /// A block of particles spread over every heading, and words for `steps` substeps.
+    fn random_block(seed: u64, steps: usize) -> (Block, Vec<u64>) {
+        let mut rng = TrackerRng::seed_from_u64(seed);
+        let particles: Vec<Particle> = (0..BLOCK - 3)
+            .map(|_| Particle {
+                x: 200.0 * (uniform(&mut rng) - 0.5),
+                y: 200.0 * (uniform(&mut rng) - 0.5),
+                heading: PI - 2.0 * PI * uniform(&mut rng),
+                speed: 1.5 * uniform(&mut rng),
+                weight: 1.0,
+            })
+            .collect();
+        let words = (0..particles.len() * steps.max(2))
+            .map(|_| rng.next_u64())
+            .collect();
+        (Block::load(&particles), words)
+    }
+
+    fn block_bits(b: &Block) -> Vec<u64> {
+        let arrays = [&b.x, &b.y, &b.heading, &b.speed, &b.sin, &b.cos];
+        arrays
+            .iter()
+            .flat_map(|a| a[..b.len].iter().map(|v| v.to_bits()))
+            .collect()
+    }
+
+    #[test]
+    fn the_dispatched_motion_and_jitter_give_the_baseline_bits() {
+        let c = TrackerConfig {
+            turn_rate_sigma: 0.5,
+            speed_sigma: 0.3,
+            ..TrackerConfig::default()
+        };
+        // one substep, ten, and a heading step large enough for the general wrap
+        for (dt, turn) in [(1.0, 0.5), (10.0, 0.5), (4.0, 3.0)] {
+            let c = TrackerConfig {
+                turn_rate_sigma: turn,
+                ..c.clone()
+            };
+            let motion = Motion::new(&c, dt);
+            let (mut a, words) = random_block(7, motion.steps);
+            let (mut b, _) = random_block(7, motion.steps);
+            motion.advance(&c, &mut a, &words);
+            motion.advance_baseline(&c, &mut b, &words);
+            assert_eq!(block_bits(&a), block_bits(&b), "dt {dt}, turn {turn}");
+            assert_ne!(block_bits(&a), block_bits(&random_block(7, 1).0));
+        }
+        for sigma in [[1.0, 2.0, 0.3, 0.1], [1.0, 2.0, 2.5, 0.1]] {
+            let jitter = Jitter { sigma };
+            let (mut a, words) = random_block(8, 2);
+            let (mut b, _) = random_block(8, 2);
+            jitter.apply(&c, &mut a, &words);
+            jitter.apply_baseline(&c, &mut b, &words);
+            assert_eq!(block_bits(&a), block_bits(&b), "sigma {sigma:?}");
+        }
     }
 
     #[test]

@@ -6,7 +6,7 @@ use std::f64::consts::PI;
 
 use serde::{Deserialize, Serialize};
 
-use super::fast::exp_neg;
+use super::fast::exp_nonpositive;
 use crate::heading::wrap_pi;
 
 /// The observer's pose in the local ENU frame: x east and y north (m), yaw (rad, CCW from east).
@@ -147,34 +147,121 @@ impl Likelihood {
         self.pose.y
     }
 
-    /// Whether a particle whose [`Evaluated::gate`] is `gate` is consistent with the detection.
-    pub fn within_gate(&self, gate: f64) -> bool {
-        gate <= self.gate2
-    }
-
-    /// No division but atan2's, and only branches that a cloud takes the same way.
+    /// No division but atan2's, and no branch (the range is a loop-invariant choice).
     #[inline(always)]
     pub fn eval(&self, x: f64, y: f64) -> Evaluated {
-        let dx = x - self.pose.x;
-        let dy = y - self.pose.y;
+        let (dx, dy) = (x - self.pose.x, y - self.pose.y);
+        match self.range {
+            None => self.eval_relative(dx, dy),
+            Some(r) => self.eval_relative_with_range(r, dx, dy),
+        }
+    }
+
+    /// [`Likelihood::eval`] at (dx, dy) from the observer, bearing only.
+    #[inline(always)]
+    fn eval_relative(&self, dx: f64, dy: f64) -> Evaluated {
+        let (density, gate) = self.bearing_term(dx, dy);
+        self.mixed(density, gate)
+    }
+
+    /// [`Likelihood::eval`] at (dx, dy) from the observer, with a measured range `r`.
+    #[inline(always)]
+    fn eval_relative_with_range(&self, r: f64, dx: f64, dy: f64) -> Evaluated {
+        let (density, gate) = self.bearing_term(dx, dy);
+        let e = (r - (dx * dx + dy * dy).sqrt()) * self.inv_range_sigma;
+        let e2 = e * e;
+        self.mixed(density * exp_nonpositive(-0.5 * e2), gate.max(e2))
+    }
+
+    /// The two mirror modes' unnormalised density and the nearer one's squared error (sigmas).
+    #[inline(always)]
+    fn bearing_term(&self, dx: f64, dy: f64) -> (f64, f64) {
         let phi = wrap_fast(super::fast::atan2(dy, dx) - self.pose.yaw);
         let a = wrap_fast(phi - self.bearing) * self.inv_bearing_sigma;
         let b = wrap_fast(phi + self.bearing) * self.inv_bearing_sigma;
         let (a2, b2) = (a * a, b * b);
-        let mut gate = a2.min(b2);
-        let mut inlier = exp_neg(-0.5 * a2) + exp_neg(-0.5 * b2);
-        if let Some(r) = self.range {
-            let e = (r - (dx * dx + dy * dy).sqrt()) * self.inv_range_sigma;
-            let e2 = e * e;
-            gate = gate.max(e2);
-            inlier *= exp_neg(-0.5 * e2);
-        }
-        let inlier = inlier * self.inlier_scale;
+        (
+            exp_nonpositive(-0.5 * a2) + exp_nonpositive(-0.5 * b2),
+            a2.min(b2),
+        )
+    }
+
+    #[inline(always)]
+    fn mixed(&self, density: f64, gate: f64) -> Evaluated {
+        let inlier = density * self.inlier_scale;
         Evaluated {
             likelihood: inlier + self.floor,
             inlier,
             gate,
         }
+    }
+
+    /// [`Likelihood::eval`] of every particle at (dx[i], dy[i]) from the observer, into
+    /// `likelihood` and `inlier` (each as long as `dx`); returns how many are within the gate.
+    /// One branch-free loop per case, so the compiler vectorises it (for AVX2 where the
+    /// processor has it).
+    pub fn eval_relative_all(
+        &self,
+        dx: &[f64],
+        dy: &[f64],
+        likelihood: &mut [f64],
+        inlier: &mut [f64],
+    ) -> usize {
+        #[cfg(target_arch = "x86_64")]
+        if super::fast::has_avx2() {
+            // SAFETY: the processor has AVX2 (checked just above).
+            return unsafe { self.eval_relative_all_avx2(dx, dy, likelihood, inlier) };
+        }
+        self.eval_relative_all_baseline(dx, dy, likelihood, inlier)
+    }
+
+    /// [`Likelihood::eval_relative_all_baseline`] compiled for AVX2.
+    ///
+    /// # Safety
+    /// The processor must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn eval_relative_all_avx2(
+        &self,
+        dx: &[f64],
+        dy: &[f64],
+        likelihood: &mut [f64],
+        inlier: &mut [f64],
+    ) -> usize {
+        self.eval_relative_all_baseline(dx, dy, likelihood, inlier)
+    }
+
+    /// [`Likelihood::eval_relative_all`] for the baseline target.
+    #[inline(always)]
+    pub(crate) fn eval_relative_all_baseline(
+        &self,
+        dx: &[f64],
+        dy: &[f64],
+        likelihood: &mut [f64],
+        inlier: &mut [f64],
+    ) -> usize {
+        let gate2 = self.gate2;
+        let mut within = 0;
+        let outs = likelihood.iter_mut().zip(inlier.iter_mut());
+        let points = dx.iter().zip(dy);
+        // one loop per case, each with the model inlined (a closure would not be)
+        match self.range {
+            None => {
+                for ((l, i), (&x, &y)) in outs.zip(points) {
+                    let e = self.eval_relative(x, y);
+                    (*l, *i) = (e.likelihood, e.inlier);
+                    within += usize::from(e.gate <= gate2);
+                }
+            }
+            Some(r) => {
+                for ((l, i), (&x, &y)) in outs.zip(points) {
+                    let e = self.eval_relative_with_range(r, x, y);
+                    (*l, *i) = (e.likelihood, e.inlier);
+                    within += usize::from(e.gate <= gate2);
+                }
+            }
+        }
+        within
     }
 }
 
@@ -195,4 +282,53 @@ fn wrap_fast(a: f64) -> f64 {
 /// (mixture with the outlier floor; times the range term when there is a range).
 pub fn detection_likelihood(config: &super::TrackerConfig, det: &Detection, x: f64, y: f64) -> f64 {
     Likelihood::from_config(config, det).eval(x, y).likelihood
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_loop_over_the_cloud_gives_the_bits_of_one_particle_at_a_time() {
+        for range in [None, Some(40.0)] {
+            let det = Detection {
+                t: 0.0,
+                vehicle: 1,
+                observer: ObserverPose {
+                    x: 3.0,
+                    y: -2.0,
+                    yaw: 2.5,
+                },
+                bearing: 1.2,
+                range,
+            };
+            // a 1-sigma gate, so that some points fall outside it
+            let lik = Likelihood::new(&det, 0.5, 3.0, 0.05, 1.0, 300.0);
+            // a grid over every direction, the observer itself included
+            let points: Vec<(f64, f64)> = (-20..=20)
+                .flat_map(|i| (-20..=20).map(move |j| (i as f64 * 3.1, j as f64 * 2.9)))
+                .collect();
+            let dx: Vec<f64> = points.iter().map(|p| p.0).collect();
+            let dy: Vec<f64> = points.iter().map(|p| p.1).collect();
+            let n = points.len();
+            let (mut l1, mut i1) = (vec![0.0; n], vec![0.0; n]);
+            let (mut l2, mut i2) = (vec![0.0; n], vec![0.0; n]);
+            let within = lik.eval_relative_all(&dx, &dy, &mut l1, &mut i1);
+            let within2 = lik.eval_relative_all_baseline(&dx, &dy, &mut l2, &mut i2);
+            let mut expected_within = 0;
+            for (k, &(x, y)) in points.iter().enumerate() {
+                let e = match range {
+                    None => lik.eval_relative(x, y),
+                    Some(r) => lik.eval_relative_with_range(r, x, y),
+                };
+                assert_eq!(l1[k].to_bits(), e.likelihood.to_bits(), "{x}, {y}");
+                assert_eq!(i1[k].to_bits(), e.inlier.to_bits(), "{x}, {y}");
+                expected_within += usize::from(e.gate <= lik.gate2);
+            }
+            assert_eq!((l1, i1), (l2, i2));
+            assert_eq!(within, expected_within);
+            assert_eq!(within, within2);
+            assert!(within > 0 && within < n, "{within} of {n}");
+        }
+    }
 }
