@@ -58,3 +58,74 @@ fn replay_of_the_fig2_simulation_gives_its_phase_spacing_and_radius() {
     // Robot 0 heads the chain: it has no predecessor.
     assert_eq!(with_neighbour, 9);
 }
+
+/// Each vehicle's log holds the reports of its predecessor and successor only (a fleet's logs
+/// grow as n, not n^2), and that is enough: one vehicle's log alone gives its gamma.
+#[test]
+fn one_vehicles_log_alone_gives_its_gamma_from_the_neighbours_it_logged() {
+    let out = tempfile::tempdir().unwrap();
+    let sim = Command::new(env!("CARGO_BIN_EXE_circum"))
+        .args([
+            "sim",
+            "configs/fig2-ten-robots.toml",
+            "--no-figures",
+            "--out",
+        ])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(
+        sim.status.success(),
+        "{}",
+        String::from_utf8_lossy(&sim.stderr)
+    );
+    let mut logs: Vec<_> = std::fs::read_dir(out.path())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .collect();
+    logs.sort();
+    // Per log, how many reports each sender has in it.
+    let senders = |log: &std::path::Path| {
+        let (info, messages, _) = telemetry::read::read_all(log).unwrap();
+        let mut senders = std::collections::BTreeMap::new();
+        for m in &messages {
+            if let Ok(telemetry::Telemetry::PeerReport(p)) = m.telemetry() {
+                *senders.entry(p.id.clone()).or_insert(0usize) += 1;
+            }
+        }
+        (info.vehicle.unwrap_or_default(), senders)
+    };
+    let heard: Vec<_> = logs.iter().map(|l| senders(l)).collect();
+    // The chain's two ends hear one neighbour, the eight inside two, each every step (3000).
+    let mut sizes: Vec<usize> = heard.iter().map(|(_, s)| s.len()).collect();
+    sizes.sort();
+    assert_eq!(sizes, [1, 1, 2, 2, 2, 2, 2, 2, 2, 2], "{heard:?}");
+    for (own, s) in &heard {
+        assert!(
+            s.values().all(|&n| n == 3000) && !s.contains_key(own),
+            "{own}: {s:?}"
+        );
+    }
+    let log = &logs[heard.iter().position(|(_, s)| s.len() == 2).unwrap()];
+
+    let stats = Command::new(env!("CARGO_BIN_EXE_circum"))
+        .args(["replay", "stats", "--json"])
+        .arg(log)
+        .output()
+        .unwrap();
+    assert!(
+        stats.status.success(),
+        "{}",
+        String::from_utf8_lossy(&stats.stderr)
+    );
+    let json: serde_json::Value = serde_json::from_slice(&stats.stdout).unwrap();
+    let gamma = json["tests"][0]["gamma_avg"]
+        .as_f64()
+        .expect("a gamma from one log");
+    let spacing = std::f64::consts::TAU / 10.0;
+    assert!(
+        (gamma - spacing).abs() < 0.02,
+        "gamma_avg {gamma} vs {spacing}"
+    );
+}

@@ -48,10 +48,25 @@ pub struct Row {
 impl Row {
     /// The CSV line (no newline); empty fields where there is no value.
     pub fn csv_line(&self) -> String {
-        fn opt(v: Option<f64>) -> String {
-            v.map(|x| x.to_string()).unwrap_or_default()
+        let mut line = Vec::new();
+        self.write_csv_line(&mut line)
+            .expect("writing to a Vec cannot fail");
+        String::from_utf8(line).expect("the line is ASCII")
+    }
+
+    /// Writes the CSV line (no newline) without building a String per row.
+    pub fn write_csv_line<W: Write>(&self, w: &mut W) -> io::Result<()> {
+        struct Opt<T>(Option<T>);
+        impl<T: std::fmt::Display> std::fmt::Display for Opt<T> {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                match &self.0 {
+                    Some(v) => write!(f, "{v}"),
+                    None => Ok(()),
+                }
+            }
         }
-        format!(
+        write!(
+            w,
             "{},{},{},{},{},{},{},{},{},{},{},{}",
             self.t,
             self.vehicle,
@@ -60,22 +75,48 @@ impl Row {
             self.theta,
             self.v,
             self.omega,
-            opt(self.rho),
-            opt(self.beta),
-            opt(self.e),
-            self.target.map(|j| j.to_string()).unwrap_or_default(),
+            Opt(self.rho),
+            Opt(self.beta),
+            Opt(self.e),
+            Opt(self.target),
             self.state.as_str()
         )
     }
 }
 
-/// Writes trajectory.csv (header, then one line per row).
-pub fn write_csv<W: Write>(mut w: W, rows: &[Row]) -> io::Result<()> {
-    writeln!(w, "{CSV_HEADER}")?;
-    for r in rows {
-        writeln!(w, "{}", r.csv_line())?;
+/// trajectory.csv written as the rows come: the header first, then each step's rows.
+pub struct CsvWriter<W: Write> {
+    out: W,
+}
+
+impl<W: Write> CsvWriter<W> {
+    /// Writes the header.
+    pub fn new(mut out: W) -> io::Result<Self> {
+        writeln!(out, "{CSV_HEADER}")?;
+        Ok(Self { out })
     }
-    w.flush()
+
+    /// Writes one line per row.
+    pub fn write_rows(&mut self, rows: &[Row]) -> io::Result<()> {
+        for r in rows {
+            r.write_csv_line(&mut self.out)?;
+            self.out.write_all(b"\n")?;
+        }
+        Ok(())
+    }
+
+    /// Flushes and gives the writer back.
+    pub fn finish(mut self) -> io::Result<W> {
+        self.out.flush()?;
+        Ok(self.out)
+    }
+}
+
+/// Writes trajectory.csv (header, then one line per row) from rows in memory.
+pub fn write_csv<W: Write>(w: W, rows: &[Row]) -> io::Result<()> {
+    let mut csv = CsvWriter::new(w)?;
+    csv.write_rows(rows)?;
+    csv.finish().map(drop)
 }
 
 /// Why a simulation could not start.
@@ -369,6 +410,11 @@ impl Simulation {
         &self.rows
     }
 
+    /// The rows of the last step (empty before the first).
+    pub fn rows(&self) -> &[Row] {
+        &self.rows
+    }
+
     /// The summary of what has been simulated so far.
     pub fn summary(&self) -> Summary {
         let vehicles: Vec<VehicleSummary> = self
@@ -411,65 +457,174 @@ impl Simulation {
     }
 }
 
-/// Everything a whole run gives: the rows, the summary and the targets at start and end.
+/// Figure points kept per vehicle at most (the CSV and the logs keep every row).
+pub const FIGURE_POINTS_PER_VEHICLE: usize = 8000;
+/// Figure points kept over all vehicles at most, so the figures' memory does not grow with the
+/// fleet either (1000 vehicles keep 400 points each).
+pub const FIGURE_POINTS_TOTAL: usize = 400_000;
+
+/// What the figures draw of one vehicle at one kept step (NaN where the row has no value).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FigurePoint {
+    pub t: f64,
+    pub x: f64,
+    pub y: f64,
+    pub theta: f64,
+    pub rho: f64,
+    pub beta: f64,
+    pub e: f64,
+}
+
+impl From<&Row> for FigurePoint {
+    fn from(r: &Row) -> Self {
+        let nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
+        FigurePoint {
+            t: r.t,
+            x: r.x,
+            y: r.y,
+            theta: r.theta,
+            rho: nan(r.rho),
+            beta: nan(r.beta),
+            e: nan(r.e),
+        }
+    }
+}
+
+/// A bounded decimation of a run for its figures: every `stride`-th step and the last, per
+/// vehicle, and the cluster centroids at the same steps. The stride follows from the run's
+/// length and fleet, known before it starts, so memory stays flat however long the run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FigureSamples {
+    /// 1 keeps every step; k keeps one step in k.
+    pub stride: u64,
+    /// Per vehicle (file order), its kept points in time order.
+    pub vehicles: Vec<Vec<FigurePoint>>,
+    /// Per cluster, its centroid at the kept steps (tracks of moving distributions).
+    pub centroid_tracks: Vec<Vec<(f64, f64)>>,
+    total_steps: u64,
+}
+
+impl FigureSamples {
+    /// Samples for a run of `total_steps` steps of `vehicles` vehicles and `clusters` clusters.
+    pub fn new(total_steps: u64, vehicles: usize, clusters: usize) -> Self {
+        let per_vehicle =
+            (FIGURE_POINTS_TOTAL / vehicles.max(1)).clamp(2, FIGURE_POINTS_PER_VEHICLE);
+        // A run within the cap keeps every step; a longer one keeps one fewer than the cap at
+        // the stride, so the always-kept last step still fits.
+        let stride = if total_steps <= per_vehicle as u64 {
+            1
+        } else {
+            total_steps.div_ceil((per_vehicle - 1) as u64)
+        };
+        let keep = (total_steps.div_ceil(stride) + 1).min(per_vehicle as u64) as usize;
+        FigureSamples {
+            stride,
+            vehicles: vec![Vec::with_capacity(keep); vehicles],
+            centroid_tracks: vec![Vec::with_capacity(keep); clusters],
+            total_steps,
+        }
+    }
+
+    /// True if step `k` (from 0) is kept: every stride-th and the last.
+    pub fn keeps(&self, k: u64) -> bool {
+        k % self.stride == 0 || k + 1 == self.total_steps
+    }
+
+    fn push(&mut self, rows: &[Row]) {
+        for (points, row) in self.vehicles.iter_mut().zip(rows) {
+            points.push(FigurePoint::from(row));
+        }
+    }
+
+    /// Points kept over all vehicles.
+    pub fn len(&self) -> usize {
+        self.vehicles.iter().map(Vec::len).sum()
+    }
+
+    /// True when nothing was kept (a run of no steps).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// What a whole run keeps: the summary, the targets at start and end and the figures' samples;
+/// the rows themselves go to the caller's sink as they are made.
 #[derive(Debug, Clone)]
 pub struct SimOutput {
-    /// One row per vehicle per step, by time then vehicle (file order).
-    pub rows: Vec<Row>,
     pub summary: Summary,
     /// Targets at time 0 and at the end.
     pub targets_start: Vec<Target>,
     pub targets_end: Vec<Target>,
-    /// The centroid of each cluster at every step (tracks of moving distributions).
-    pub centroid_tracks: Vec<Vec<(f64, f64)>>,
+    /// The bounded decimation the figures draw.
+    pub samples: FigureSamples,
     /// Each vehicle's desired radius (for drawing circles).
     pub radii: Vec<f64>,
     pub allocation: Allocation,
 }
 
-/// Runs a config to its duration; `progress(done, total)` is called every `every` steps.
+/// A run with every row held in memory: [`run`]'s result, for tests and short runs.
+#[derive(Debug, Clone)]
+pub struct CollectedRun {
+    /// One row per vehicle per step, by time then vehicle (file order).
+    pub rows: Vec<Row>,
+    pub output: SimOutput,
+}
+
+/// Runs a config to its duration holding every row (steps x vehicles of them: for tests and
+/// short runs; `circum sim` streams with [`run_streaming`]). `progress(done, total)` is called
+/// every `every` steps.
 pub fn run(
     config: &MissionConfig,
     every: u64,
     progress: impl FnMut(u64, u64),
-) -> Result<SimOutput, SimError> {
-    run_observed(config, every, progress, |_, _| {})
+) -> Result<CollectedRun, SimError> {
+    let mut rows = Vec::new();
+    let output = run_streaming(config, every, progress, |step: &[Row], _: &[Target]| {
+        rows.extend_from_slice(step);
+        Ok::<(), SimError>(())
+    })?;
+    Ok(CollectedRun { rows, output })
 }
 
-/// [`run`], showing `observe` every step's rows and the targets after the step.
-pub fn run_observed(
+/// Runs a config to its duration, handing `sink` every step's rows and the targets after the
+/// step as they are made, and keeping only the summary and the bounded [`FigureSamples`]. The
+/// first error of `sink` stops the run and is returned.
+pub fn run_streaming<E: From<SimError>>(
     config: &MissionConfig,
     every: u64,
     mut progress: impl FnMut(u64, u64),
-    mut observe: impl FnMut(&[Row], &[Target]),
-) -> Result<SimOutput, SimError> {
+    mut sink: impl FnMut(&[Row], &[Target]) -> Result<(), E>,
+) -> Result<SimOutput, E> {
     let mut sim = Simulation::new(config)?;
     let total = sim.steps_total();
-    let mut rows = Vec::with_capacity(total as usize * config.n());
     let clusters = sim.targets().group_count();
-    let mut centroid_tracks = vec![Vec::new(); clusters];
+    let mut samples = FigureSamples::new(total, config.n(), clusters);
     let targets_start = sim.targets().targets().to_vec();
     while !sim.is_done() {
-        for (c, track) in centroid_tracks.iter_mut().enumerate() {
-            if let Some(p) = sim.targets().centroid(c) {
-                track.push(p);
+        let k = sim.steps_done();
+        let kept = samples.keeps(k);
+        if kept {
+            for (c, track) in samples.centroid_tracks.iter_mut().enumerate() {
+                if let Some(p) = sim.targets().centroid(c) {
+                    track.push(p);
+                }
             }
         }
-        let step = sim.step();
-        rows.extend_from_slice(step);
-        let n = step.len();
-        observe(&rows[rows.len() - n..], sim.targets().targets());
+        sim.step();
+        if kept {
+            samples.push(sim.rows());
+        }
+        sink(sim.rows(), sim.targets().targets())?;
         if every > 0 && sim.steps_done() % every == 0 {
             progress(sim.steps_done(), total);
         }
     }
     progress(total, total);
     Ok(SimOutput {
-        rows,
         summary: sim.summary(),
         targets_start,
         targets_end: sim.targets().targets().to_vec(),
-        centroid_tracks,
+        samples,
         radii: (0..config.n()).map(|i| config.vehicle_radius(i)).collect(),
         allocation: sim.allocation().clone(),
     })
@@ -617,8 +772,9 @@ id = 7
             "pose = { x = 8.0, y = 0.0, theta = -1.5707963267948966 }\nstart = \"circumnavigate\"",
             "points = [[0.0, 0.0]]",
         );
-        let out = run(&c, 0, |_, _| {}).unwrap();
-        assert_eq!(out.rows.len(), 10);
+        let run = run(&c, 0, |_, _| {}).unwrap();
+        assert_eq!(run.rows.len(), 10);
+        let out = run.output;
         let v = &out.summary.vehicles[0];
         assert_eq!(v.id, 7);
         assert_eq!(v.settled_at, Some(0.0), "it starts on the circle");
@@ -629,5 +785,112 @@ id = 7
         );
         assert_eq!(out.summary.all_settled_at, Some(0.0));
         assert_eq!(out.summary.steps, 10);
+    }
+
+    #[test]
+    fn the_sink_gets_each_steps_rows_before_the_next_step_is_made() {
+        let mut c = config("pose = { x = 30.0, y = 0.0 }", "points = [[0.0, 0.0]]");
+        c.duration = 2.0;
+        #[derive(Debug, PartialEq)]
+        enum Event {
+            Rows(f64, usize),
+            Progress(u64),
+        }
+        let events = std::cell::RefCell::new(Vec::new());
+        run_streaming(
+            &c,
+            1,
+            |done, _| events.borrow_mut().push(Event::Progress(done)),
+            |rows: &[Row], _: &[Target]| {
+                events.borrow_mut().push(Event::Rows(rows[0].t, rows.len()));
+                Ok::<(), SimError>(())
+            },
+        )
+        .unwrap();
+        let events = events.into_inner();
+        // Rows of step k, then progress k + 1, for every step: nothing is held to the end.
+        let mut want = Vec::new();
+        for k in 0..20u64 {
+            want.push(Event::Rows((k as f64 * 0.1 * 1e6).round() / 1e6, 1));
+            want.push(Event::Progress(k + 1));
+        }
+        want.push(Event::Progress(20));
+        assert_eq!(events, want);
+    }
+
+    #[test]
+    fn a_failing_sink_stops_the_run_at_once() {
+        #[derive(Debug, thiserror::Error)]
+        enum Stop {
+            #[error("sim")]
+            Sim(#[from] SimError),
+            #[error("full after {0} steps")]
+            Full(usize),
+        }
+        let mut c = config("pose = { x = 30.0, y = 0.0 }", "points = [[0.0, 0.0]]");
+        c.duration = 100.0;
+        let mut calls = 0;
+        let result = run_streaming(
+            &c,
+            0,
+            |_, _| {},
+            |_: &[Row], _: &[Target]| {
+                calls += 1;
+                if calls == 3 {
+                    Err(Stop::Full(calls))
+                } else {
+                    Ok(())
+                }
+            },
+        );
+        assert!(matches!(result, Err(Stop::Full(3))), "{result:?}");
+        assert_eq!(calls, 3);
+    }
+
+    #[test]
+    fn figure_samples_stay_under_the_caps_and_keep_the_ends() {
+        for vehicles in [1usize, 10, 1000, 1_000_000] {
+            for total in [0u64, 1, 2, 7999, 8000, 8001, 123_457, 1_000_000] {
+                let samples = FigureSamples::new(total, vehicles, 1);
+                let kept = (0..total).filter(|&k| samples.keeps(k)).count();
+                let cap = (FIGURE_POINTS_TOTAL / vehicles).clamp(2, FIGURE_POINTS_PER_VEHICLE);
+                assert!(
+                    kept <= cap,
+                    "{vehicles} vehicles, {total} steps: {kept} kept > {cap}"
+                );
+                if total > 0 {
+                    assert!(samples.keeps(0) && samples.keeps(total - 1));
+                }
+                if total as usize <= cap {
+                    assert_eq!(kept as u64, total, "a short run keeps every step");
+                }
+            }
+        }
+        assert!(FIGURE_POINTS_TOTAL / 1000 * 1000 * std::mem::size_of::<FigurePoint>() < 64 << 20);
+    }
+
+    #[test]
+    fn a_long_run_keeps_a_bounded_decimation_ending_at_the_last_row() {
+        let mut c = config("pose = { x = 30.0, y = 0.0 }", "points = [[0.0, 0.0]]");
+        c.duration = 2000.0; // 20000 steps, more than one vehicle's cap
+        let mut last = None;
+        let out = run_streaming(
+            &c,
+            0,
+            |_, _| {},
+            |rows: &[Row], _: &[Target]| {
+                last = Some(rows[0]);
+                Ok::<(), SimError>(())
+            },
+        )
+        .unwrap();
+        let kept = &out.samples.vehicles[0];
+        assert!(kept.len() <= FIGURE_POINTS_PER_VEHICLE, "{}", kept.len());
+        assert_eq!(out.samples.stride, 3);
+        assert_eq!(kept[0].t, 0.0);
+        assert_eq!(kept[1].t, 0.3);
+        let last = last.unwrap();
+        assert_eq!(kept.last().unwrap().t, last.t);
+        assert_eq!(out.samples.centroid_tracks[0].len(), kept.len());
     }
 }

@@ -1,6 +1,10 @@
 //! A pure simulation written as the executive's MCAP topics (one log per vehicle: fixes,
-//! headings, the estimate, the control state, the peers' reports, the targets, the truth), so
-//! replay treats a simulation and a field day alike.
+//! headings, the estimate, the control state, its neighbours' reports, the targets, the truth),
+//! so replay treats a simulation and a field day alike.
+//!
+//! Each log holds the reports of only the peers its controller uses, its predecessor and
+//! successor in its cluster's order (replay's gamma reads the predecessor), so a step costs a
+//! fixed number of records per vehicle and a fleet of n costs O(n), not O(n^2).
 
 use std::path::{Path, PathBuf};
 use std::time::SystemTime;
@@ -35,6 +39,8 @@ pub struct SimLog {
     writers: Vec<(u32, LogWriter)>,
     /// (cluster, order) of each vehicle, in the same order.
     places: Vec<(Option<u32>, Option<u32>)>,
+    /// Each vehicle's predecessor and successor in its cluster (indices, same order).
+    neighbours: Vec<Vec<usize>>,
     jump_times: Vec<f64>,
     moving: bool,
     dt: f64,
@@ -48,6 +54,46 @@ pub enum SimLogError {
     Log(#[from] LogError),
     #[error("origin: {0}")]
     Origin(String),
+}
+
+/// Per vehicle (by index), the vehicles of order one less and one more in its cluster.
+fn chain_neighbours(allocation: &Allocation) -> Vec<Vec<usize>> {
+    let place = |a: &Option<crate::allocation::Assignment>| a.map(|a| (a.cluster, a.order));
+    allocation
+        .assignments
+        .iter()
+        .map(|own| {
+            let Some((cluster, order)) = place(own) else {
+                return Vec::new();
+            };
+            allocation
+                .assignments
+                .iter()
+                .enumerate()
+                .filter(|(_, other)| {
+                    place(other).is_some_and(|(c, o)| c == cluster && o.abs_diff(order) == 1)
+                })
+                .map(|(j, _)| j)
+                .collect()
+        })
+        .collect()
+}
+
+/// A row as the fleet link brings it to the others.
+fn peer_report(row: &Row, order: Option<u32>) -> Telemetry {
+    Telemetry::PeerReport(PeerReport {
+        direction: telemetry::Direction::Rx,
+        id: row.vehicle.to_string(),
+        t: row.t,
+        x: row.x,
+        y: row.y,
+        yaw: row.theta,
+        v: row.v,
+        omega: row.omega,
+        order_index: order,
+        state: row.state.into(),
+        simulated: true,
+    })
 }
 
 fn target_set(t: f64, targets: &[Target]) -> Telemetry {
@@ -97,6 +143,7 @@ impl SimLog {
                 None => (None, None),
             })
             .collect();
+        let neighbours = chain_neighbours(allocation);
         let jump_times = config
             .targets
             .iter()
@@ -110,6 +157,7 @@ impl SimLog {
             frame,
             writers,
             places,
+            neighbours,
             jump_times,
             moving,
             dt: config.control.dt,
@@ -186,24 +234,15 @@ impl SimLog {
             for r in &records {
                 w.write_telemetry(t, t, r)?;
             }
-            // Every other vehicle's pose, as the fleet link would have brought it.
-            let peer = Telemetry::PeerReport(PeerReport {
-                direction: telemetry::Direction::Rx,
-                id: row.vehicle.to_string(),
-                t,
-                x: row.x,
-                y: row.y,
-                yaw: row.theta,
-                v: row.v,
-                omega: row.omega,
-                order_index: order,
-                state: row.state.into(),
-                simulated: true,
-            });
-            for (j, (_, other)) in self.writers.iter_mut().enumerate() {
-                if j != i {
-                    other.write_telemetry(t, t, &peer)?;
-                }
+        }
+        // The neighbours' poses, as the fleet link would have brought them.
+        for (i, neighbours) in self.neighbours.iter().enumerate() {
+            for &j in neighbours {
+                let (Some(row), Some(w)) = (rows.get(j), self.writers.get_mut(i)) else {
+                    continue;
+                };
+                let order = self.places.get(j).and_then(|p| p.1);
+                w.1.write_telemetry(t, t, &peer_report(row, order))?;
             }
         }
         let next = t + self.dt;
@@ -224,5 +263,46 @@ impl SimLog {
             files.extend(w.finish()?.files);
         }
         Ok(files)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::allocation::{Assignment, Cluster};
+
+    fn at(cluster: usize, order: usize, cluster_size: usize) -> Option<Assignment> {
+        Some(Assignment {
+            cluster,
+            order,
+            cluster_size,
+            boundary_point: (0.0, 0.0),
+        })
+    }
+
+    #[test]
+    fn each_vehicle_hears_only_its_predecessor_and_successor_in_its_cluster() {
+        let cluster = Cluster {
+            members: vec![0],
+            centroid: (0.0, 0.0),
+            r_max: 1.0,
+        };
+        // Cluster 0: orders 0, 1, 2 at indices 2, 0, 3; cluster 1: orders 0, 1 at 1, 4; 5 unplaced.
+        let allocation = Allocation {
+            clusters: vec![cluster.clone(), cluster],
+            assignments: vec![
+                at(0, 1, 3),
+                at(1, 0, 2),
+                at(0, 0, 3),
+                at(0, 2, 3),
+                at(1, 1, 2),
+                None,
+            ],
+        };
+        let neighbours = chain_neighbours(&allocation);
+        assert_eq!(
+            neighbours,
+            vec![vec![2, 3], vec![4], vec![0], vec![0], vec![1], vec![]]
+        );
     }
 }

@@ -68,7 +68,7 @@ fn ten_robots_converge_and_stay_converged() {
         }
     }
     // The summary agrees.
-    let settled = out.summary.all_settled_at.expect("all settled");
+    let settled = out.output.summary.all_settled_at.expect("all settled");
     assert!(settled < CONVERGED_BY, "settled at {settled}");
 
     // The steady offset is the Euler one, not zero and not more (within 25 %).
@@ -97,7 +97,7 @@ fn robots_end_evenly_spaced_in_alg1_order() {
     let last = &out.rows[out.rows.len() - 10..];
     let mut by_order: Vec<(usize, f64)> = last
         .iter()
-        .zip(&out.allocation.assignments)
+        .zip(&out.output.allocation.assignments)
         .map(|(r, a)| (a.unwrap().order, r.y.atan2(r.x)))
         .collect();
     by_order.sort_by_key(|&(o, _)| o);

@@ -3,32 +3,39 @@
 
 use crate::draw::{stride, Panel, PathSeries, Series, TrajectoryFigure};
 
-/// Drawn points per vehicle path at most (a stride thins long runs; the CSV keeps every row).
+/// Drawn points per vehicle path at most (a stride thins the kept samples further).
 pub const MAX_PATH_POINTS: usize = 4000;
+
+/// What a figure's title says when it draws one step in `stride`: "" when it draws every step.
+pub fn decimation_note(stride: u64) -> String {
+    match stride {
+        0 | 1 => String::new(),
+        k => format!(" (1 step in {k} drawn)"),
+    }
+}
 
 /// The plan view of a simulation (like the paper's Fig. 2a and Fig. 3): paths, targets at start
 /// (grey) and end (black) when they moved, cluster-centroid tracks, and each vehicle's circle
 /// about its cluster centroid at the end when a cluster is a single target.
 pub fn sim_trajectory_figure(out: &mission::sim::SimOutput, title: &str) -> TrajectoryFigure {
-    let ids: Vec<u32> = out.summary.vehicles.iter().map(|v| v.id).collect();
-    let n = ids.len().max(1);
-    let per_vehicle = out.rows.len() / n;
-    let step = stride(per_vehicle, MAX_PATH_POINTS);
-    let paths = ids
+    // The kept samples are all as long; the paths thin them once more to MAX_PATH_POINTS.
+    let kept_len = out.samples.vehicles.first().map_or(0, Vec::len);
+    let path_stride = stride(kept_len, MAX_PATH_POINTS);
+    let paths = out
+        .summary
+        .vehicles
         .iter()
-        .enumerate()
-        .map(|(i, id)| {
-            let rows = out.rows.iter().skip(i).step_by(n);
-            let mut points = Vec::new();
-            let mut headings = Vec::new();
-            for (k, r) in rows.enumerate() {
-                if k % step == 0 || (k + 1) * n >= out.rows.len() {
-                    points.push((r.x, r.y));
-                    headings.push(r.theta);
-                }
-            }
+        .zip(&out.samples.vehicles)
+        .map(|(v, kept)| {
+            let last = kept.len().saturating_sub(1);
+            let drawn = kept
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| k % path_stride == 0 || *k == last)
+                .map(|(_, p)| p);
+            let (points, headings) = drawn.map(|p| ((p.x, p.y), p.theta)).unzip();
             PathSeries {
-                label: format!("vehicle {id}"),
+                label: format!("vehicle {}", v.id),
                 points,
                 headings,
             }
@@ -60,20 +67,19 @@ pub fn sim_trajectory_figure(out: &mission::sim::SimOutput, title: &str) -> Traj
         }
     }
     let target_tracks = if moved {
-        out.centroid_tracks
+        out.samples
+            .centroid_tracks
             .iter()
-            .map(|t| {
-                t.iter()
-                    .step_by(stride(t.len(), MAX_PATH_POINTS))
-                    .copied()
-                    .collect()
-            })
+            .map(|t| t.iter().step_by(path_stride).copied().collect())
             .collect()
     } else {
         Vec::new()
     };
     TrajectoryFigure {
-        title: title.to_string(),
+        title: format!(
+            "{title}{}",
+            decimation_note(out.samples.stride * path_stride as u64)
+        ),
         paths,
         targets_start: xy(&out.targets_start),
         targets_end: if moved {
@@ -91,43 +97,34 @@ pub fn sim_trajectory_figure(out: &mission::sim::SimOutput, title: &str) -> Traj
 /// The error panels of a simulation (like the paper's Fig. 2b): rho, beta and e against time,
 /// one line per vehicle, gaps where a vehicle has no value (transit, first of the chain).
 pub fn sim_error_panels(out: &mission::sim::SimOutput) -> Vec<Panel> {
-    let ids: Vec<u32> = out.summary.vehicles.iter().map(|v| v.id).collect();
-    let n = ids.len().max(1);
-    let per_vehicle = out.rows.len() / n;
-    let step = stride(per_vehicle, 2 * MAX_PATH_POINTS);
-    let legend = ids.len() <= 10;
-    let series = |f: &dyn Fn(&mission::sim::Row) -> Option<f64>| -> Vec<Series> {
-        ids.iter()
-            .enumerate()
-            .map(|(i, id)| Series {
-                label: format!("vehicle {id}"),
-                points: out
-                    .rows
-                    .iter()
-                    .skip(i)
-                    .step_by(n)
-                    .step_by(step)
-                    .map(|r| (r.t, f(r).unwrap_or(f64::NAN)))
-                    .collect(),
+    let legend = out.summary.vehicles.len() <= 10;
+    let series = |f: &dyn Fn(&mission::sim::FigurePoint) -> f64| -> Vec<Series> {
+        out.summary
+            .vehicles
+            .iter()
+            .zip(&out.samples.vehicles)
+            .map(|(v, kept)| Series {
+                label: format!("vehicle {}", v.id),
+                points: kept.iter().map(|p| (p.t, f(p))).collect(),
             })
             .collect()
     };
     vec![
         Panel {
             y_label: "ρ (m)".into(),
-            series: series(&|r| r.rho),
+            series: series(&|p| p.rho),
             y_range: None,
             legend,
         },
         Panel {
             y_label: "β (rad)".into(),
-            series: series(&|r| r.beta),
+            series: series(&|p| p.beta),
             y_range: None,
             legend: false,
         },
         Panel {
             y_label: "e (rad)".into(),
-            series: series(&|r| r.e),
+            series: series(&|p| p.e),
             y_range: None,
             legend: false,
         },

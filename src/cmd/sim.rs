@@ -71,34 +71,35 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         log.targets(0.0, &facts.targets)?;
         Some(log)
     };
-    let mut log_error = None;
-    let out = sim::run_observed(
+    // Rows go to the CSV and the logs as each step makes them; only the summary and the
+    // figures' bounded samples stay in memory.
+    let csv_path = args.out.join("trajectory.csv");
+    let file =
+        File::create(&csv_path).with_context(|| format!("creating {}", csv_path.display()))?;
+    let mut csv = sim::CsvWriter::new(BufWriter::new(file))
+        .with_context(|| format!("writing {}", csv_path.display()))?;
+    let out = sim::run_streaming(
         &config,
         (total / 200).max(1),
         |done, _| bar.set_position(done),
-        |rows, targets| {
-            if let (Some(l), None) = (log.as_mut(), &log_error) {
-                if let Err(e) = l.step(rows, targets) {
-                    log_error = Some(e);
-                }
+        |rows, targets| -> anyhow::Result<()> {
+            csv.write_rows(rows)
+                .with_context(|| format!("writing {}", csv_path.display()))?;
+            if let Some(l) = log.as_mut() {
+                l.step(rows, targets)
+                    .context("writing the simulation's MCAP logs")?;
             }
+            Ok(())
         },
-    )
-    .with_context(|| format!("{} is refused", args.config.display()))?;
+    )?;
     bar.finish_and_clear();
-    if let Some(e) = log_error {
-        return Err(e).context("writing the simulation's MCAP logs");
-    }
+    csv.finish()
+        .with_context(|| format!("writing {}", csv_path.display()))?;
     if let Some(log) = log {
         for f in log.finish()? {
             outln!("log {}", f.display())?;
         }
     }
-
-    let csv = args.out.join("trajectory.csv");
-    let file = File::create(&csv).with_context(|| format!("creating {}", csv.display()))?;
-    sim::write_csv(BufWriter::new(file), &out.rows)
-        .with_context(|| format!("writing {}", csv.display()))?;
 
     let summary = args.out.join("summary.json");
     let json = serde_json::to_string_pretty(&out.summary)?;
@@ -117,7 +118,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let panels = sim_error_panels(&out);
         draw_time_series(
             &args.out.join("errors.png"),
-            &format!("{title}: errors"),
+            &format!(
+                "{title}: errors{}",
+                replay::sim_figures::decimation_note(out.samples.stride)
+            ),
             "t (s)",
             &panels,
             (1100, 900),
