@@ -96,7 +96,8 @@ fn is_broken_pipe(err: &anyhow::Error) -> bool {
 }
 
 /// The error and its causes, each once: a cause whose text its parent already shows (a
-/// `#[error("...: {0}")]` that also names it as its source) is not repeated.
+/// `#[error("...: {0}")]` that also names it as its source) is not repeated. A line longer than
+/// `message_text::MAX_LINE_BYTES` is elided in the middle, whatever input it quotes.
 fn error_text(err: &anyhow::Error) -> String {
     let mut text = String::new();
     for cause in err.chain() {
@@ -108,5 +109,5 @@ fn error_text(err: &anyhow::Error) -> String {
             text.push_str(&part);
         }
     }
-    text
+    message_text::elide_lines(&text)
 }

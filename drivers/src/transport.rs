@@ -120,11 +120,11 @@ impl TransportConfig {
 /// A transport the link would retry forever; each names the value at fault.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum TransportConfigError {
-    #[error("transport.address = {0:?} is not host:port (e.g. \"127.0.0.1:5000\")")]
+    #[error("transport.address = {:?} is not host:port (e.g. \"127.0.0.1:5000\")", message_text::elide(.0))]
     NotHostPort(String),
-    #[error("transport.address = {address:?}: port {port:?} is not in 1..=65535")]
+    #[error("transport.address = {:?}: port {:?} is not in 1..=65535", message_text::elide(.address), message_text::elide(.port))]
     BadPort { address: String, port: String },
-    #[error("transport.path = {0:?} is not a serial device (\"/dev/...\" or \"COMn\")")]
+    #[error("transport.path = {:?} is not a serial device (\"/dev/...\" or \"COMn\")", message_text::elide(.0))]
     NotSerialPath(String),
     #[error("transport.baud = {0} is not a serial rate (300..=4000000)")]
     BadBaud(u32),

@@ -979,3 +979,26 @@ fn opos_with_empty_conductivity_and_temperature() {
     );
     assert_eq!(s.to_line(), frame(body));
 }
+
+/// A 100 kB run of garbage from the frontseat is counted whole but shown elided: its two ends
+/// and the count of bytes left out, never the whole line in a log or an error.
+#[test]
+fn a_long_garbage_run_is_shown_elided_with_its_length() {
+    let mut codec = SentenceCodec::new();
+    let mut buf = BytesMut::from(format!("{}\r\n$OSD,C,G*00\r\n", "z".repeat(100_000)).as_bytes());
+    let first: Decoded = codec.decode(&mut buf).unwrap().expect("the garbage");
+    let err = first.result.unwrap_err();
+    assert!(
+        matches!(err, SentenceError::Garbage { len: 100_000, .. }),
+        "{err:?}"
+    );
+    let shown = err.to_string();
+    assert!(
+        shown.starts_with("garbage: 100000 bytes that are not a sentence: \"zzz")
+            && shown.contains("bytes elided ...]")
+            && shown.len() < 300,
+        "{} bytes: {}",
+        shown.len(),
+        &shown[..shown.len().min(300)]
+    );
+}

@@ -9,6 +9,7 @@ use drivers::fleet::{FleetConfig, MulticastConfig};
 use drivers::frontseat::FrontseatConfig;
 use estimation::geodesy::Geodetic;
 use estimation::motion::EstimatorConfig;
+use message_text::Num;
 use mission::config::MissionConfig;
 use serde::{Deserialize, Serialize};
 
@@ -188,14 +189,14 @@ pub enum ExecutiveConfigError {
     Parse(String),
     #[error("vehicle {id} is not in [[vehicles]] (known: {known:?})")]
     UnknownVehicle { id: u32, known: Vec<u32> },
-    #[error("executive.vehicles: vehicle {id}'s frontseat.{key} = {value}: must be {expected}")]
+    #[error("executive.vehicles: vehicle {id}'s frontseat.{key} = {}: must be {expected}", Num(*.value))]
     FrontseatValue {
         id: u32,
         key: &'static str,
         value: f64,
         expected: &'static str,
     },
-    #[error("executive.fleet.{key} = {value}: must be {expected}")]
+    #[error("executive.fleet.{key} = {}: must be {expected}", Num(*.value))]
     FleetValue {
         key: &'static str,
         value: f64,
@@ -207,7 +208,7 @@ pub enum ExecutiveConfigError {
     Duplicate { id: u32 },
     #[error("executive.vehicles: id {id} is not a mission vehicle (known: {known:?})")]
     NotInMission { id: u32, known: Vec<u32> },
-    #[error("executive.{key} = {value} must be {expected}")]
+    #[error("executive.{key} = {} must be {expected}", Num(*.value))]
     BadValue {
         key: &'static str,
         value: f64,
@@ -217,7 +218,7 @@ pub enum ExecutiveConfigError {
     NoFleetAddress { id: u32 },
     #[error("executive.origin must be set when {real} real vehicles share the mission: every vehicle needs the same ENU frame")]
     FleetNeedsOrigin { real: usize },
-    #[error("executive.fix_latency_s = {executive} and executive.estimator.fix_latency_s = {estimator} are both set: the fix's latency would be subtracted twice; set only one")]
+    #[error("executive.fix_latency_s = {} and executive.estimator.fix_latency_s = {} are both set: the fix's latency would be subtracted twice; set only one", Num(*.executive), Num(*.estimator))]
     LatencyTwice { executive: f64, estimator: f64 },
     #[error("executive.safety: {0}")]
     Safety(String),
@@ -241,7 +242,7 @@ pub enum ExecutiveConfigError {
         key: &'static str,
         source: drivers::fleet::FleetConfigError,
     },
-    #[error("executive.origin = ({lat_deg}, {lon_deg}, {alt_m}) is not a place: latitude in [-90, 90], longitude in [-180, 180], altitude finite")]
+    #[error("executive.origin = ({}, {}, {}) is not a place: latitude in [-90, 90], longitude in [-180, 180], altitude finite", Num(*.lat_deg), Num(*.lon_deg), Num(*.alt_m))]
     BadOrigin {
         lat_deg: f64,
         lon_deg: f64,

@@ -6,24 +6,33 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use crate::control::Gains;
+use message_text::Num;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
 /// A configuration the controller cannot run stably; each names the bound and its numbers.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum StabilityError {
-    #[error("dt = {dt} must be a positive, finite control period")]
+    #[error(
+        "dt = {} must be a positive, finite control period",
+        Num(*.dt)
+    )]
     Period { dt: f64 },
-    #[error("speed limits v_min = {v_min}, v_max = {v_max} must satisfy 0 < v_min <= v_max")]
+    #[error(
+        "speed limits v_min = {}, v_max = {} must satisfy 0 < v_min <= v_max",
+        Num(*.v_min), Num(*.v_max)
+    )]
     SpeedLimits { v_min: f64, v_max: f64 },
     #[error(
-        "K_rho = {k_rho} breaks the (rho, beta) bound a = K_rho v dt > 0 (eq. 19): \
-         a = {a} at v = {v}"
+        "K_rho = {} breaks the (rho, beta) bound a = K_rho v dt > 0 (eq. 19): \
+         a = {} at v = {}",
+        Num(*.k_rho), Num(*.a), Num(*.v)
     )]
     LoopPositive { k_rho: f64, v: f64, a: f64 },
     #[error(
-        "K_beta = {k_beta}, K_rho = {k_rho} break the (rho, beta) bound a = K_rho v dt < K_beta: \
-         a = {a} at v = {v} (eq. 17 determinant >= 1)"
+        "K_beta = {}, K_rho = {} break the (rho, beta) bound a = K_rho v dt < K_beta: \
+         a = {} at v = {} (eq. 17 determinant >= 1)",
+        Num(*.k_beta), Num(*.k_rho), Num(*.a), Num(*.v)
     )]
     LoopBelowKBeta {
         k_rho: f64,
@@ -32,8 +41,9 @@ pub enum StabilityError {
         a: f64,
     },
     #[error(
-        "K_beta = {k_beta}, K_rho = {k_rho} break the (rho, beta) bound a = K_rho v dt > K_beta - 2 = {bound}: \
-         a = {a} at v = {v} (eq. 17 determinant <= -1)"
+        "K_beta = {}, K_rho = {} break the (rho, beta) bound a = K_rho v dt > K_beta - 2 = {}: \
+         a = {} at v = {} (eq. 17 determinant <= -1)",
+        Num(*.k_beta), Num(*.k_rho), Num(*.bound), Num(*.a), Num(*.v)
     )]
     LoopAboveKBetaMinus2 {
         k_rho: f64,
@@ -43,8 +53,9 @@ pub enum StabilityError {
         bound: f64,
     },
     #[error(
-        "K_beta = {k_beta}, K_rho = {k_rho} break the (rho, beta) bound a = K_rho v dt > 2 K_beta - 4 = {bound}: \
-         a = {a} at v = {v} (eq. 17 eigenvalue <= -1)"
+        "K_beta = {}, K_rho = {} break the (rho, beta) bound a = K_rho v dt > 2 K_beta - 4 = {}: \
+         a = {} at v = {} (eq. 17 eigenvalue <= -1)",
+        Num(*.k_beta), Num(*.k_rho), Num(*.bound), Num(*.a), Num(*.v)
     )]
     LoopAbove2KBetaMinus4 {
         k_rho: f64,
@@ -54,8 +65,9 @@ pub enum StabilityError {
         bound: f64,
     },
     #[error(
-        "K_gamma = {k_gamma} breaks the phase-chain bound for n = {n}: eigenvalue {eigenvalue} \
-         (k = {k}) outside (-1, 1)"
+        "K_gamma = {} breaks the phase-chain bound for n = {n}: eigenvalue {} \
+         (k = {k}) outside (-1, 1)",
+        Num(*.k_gamma), Num(*.eigenvalue)
     )]
     PhaseChain {
         k_gamma: f64,
@@ -77,8 +89,11 @@ impl std::fmt::Display for StabilityWarning {
         match self {
             StabilityWarning::Eq21RealEigenvalues { v_max, bound } => write!(
                 f,
-                "eq. 21: v_max = {v_max} exceeds K_beta^2 / (4 K_rho dt) = {bound}: complex \
-                 eigenvalues above v = {bound}, the (rho, beta) loop is stable but oscillates"
+                "eq. 21: v_max = {} exceeds K_beta^2 / (4 K_rho dt) = {}: complex \
+                 eigenvalues above v = {}, the (rho, beta) loop is stable but oscillates",
+                Num(*v_max),
+                Num(*bound),
+                Num(*bound)
             ),
         }
     }

@@ -2,6 +2,7 @@
 //! any value is used, each error naming the flag as the user typed it.
 
 use anyhow::bail;
+use message_text::{Elided, Num};
 
 /// Mission seconds per wall second: below, a run would take years; above, the 0.1 s control
 /// period would be shorter than the scheduler's timer resolution.
@@ -18,7 +19,10 @@ pub fn live(flag: &str, value: &str) -> anyhow::Result<Option<std::net::SocketAd
     }
     match value.parse() {
         Ok(address) => Ok(Some(address)),
-        Err(_) => bail!("{flag} {value:?} must be an address such as 127.0.0.1:8765, or off"),
+        Err(_) => bail!(
+            "{flag} {:?} must be an address such as 127.0.0.1:8765, or off",
+            Elided(value).to_string()
+        ),
     }
 }
 
@@ -27,7 +31,8 @@ pub fn time_scale(flag: &str, value: f64) -> anyhow::Result<f64> {
     let (low, high) = TIME_SCALE;
     if !(value.is_finite() && (low..=high).contains(&value)) {
         bail!(
-            "{flag} {value} must be a number in [{low}, {high}] (mission seconds per wall second)"
+            "{flag} {} must be a number in [{low}, {high}] (mission seconds per wall second)",
+            Num(value)
         );
     }
     Ok(value)
@@ -36,7 +41,11 @@ pub fn time_scale(flag: &str, value: f64) -> anyhow::Result<f64> {
 /// A duration in seconds: finite, > 0 and at most [`MAX_DURATION_S`].
 pub fn duration(flag: &str, value: f64) -> anyhow::Result<f64> {
     if !(value.is_finite() && value > 0.0 && value <= MAX_DURATION_S) {
-        bail!("{flag} {value} must be a number of seconds in (0, {MAX_DURATION_S}]");
+        bail!(
+            "{flag} {} must be a number of seconds in (0, {}]",
+            Num(value),
+            Num(MAX_DURATION_S)
+        );
     }
     Ok(value)
 }
@@ -44,7 +53,11 @@ pub fn duration(flag: &str, value: f64) -> anyhow::Result<f64> {
 /// A time from the start of a run in seconds: finite, >= 0 and below `limit`.
 pub fn offset(flag: &str, value: f64, limit: f64) -> anyhow::Result<f64> {
     if !(value.is_finite() && value >= 0.0 && value < limit) {
-        bail!("{flag} {value} must be a number of seconds in [0, {limit})");
+        bail!(
+            "{flag} {} must be a number of seconds in [0, {})",
+            Num(value),
+            Num(limit)
+        );
     }
     Ok(value)
 }
@@ -52,7 +65,11 @@ pub fn offset(flag: &str, value: f64, limit: f64) -> anyhow::Result<f64> {
 /// Unix seconds: finite, in [0, [`MAX_EPOCH_UNIX`]].
 pub fn epoch_unix(flag: &str, value: f64) -> anyhow::Result<f64> {
     if !(value.is_finite() && (0.0..=MAX_EPOCH_UNIX).contains(&value)) {
-        bail!("{flag} {value} must be Unix seconds in [0, {MAX_EPOCH_UNIX}] (1970 to 2100)");
+        bail!(
+            "{flag} {} must be Unix seconds in [0, {}] (1970 to 2100)",
+            Num(value),
+            Num(MAX_EPOCH_UNIX)
+        );
     }
     Ok(value)
 }

@@ -59,7 +59,11 @@ impl WindowArgs {
                     None => f64::INFINITY,
                 };
                 if from > to {
-                    bail!("--from {from} must not be after --to {to}");
+                    bail!(
+                        "--from {} must not be after --to {}",
+                        message_text::Num(from),
+                        message_text::Num(to)
+                    );
                 }
                 Window::Range { from, to }
             }

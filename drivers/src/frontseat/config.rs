@@ -87,7 +87,7 @@ impl FrontseatConfig {
 pub enum FrontseatConfigError {
     #[error("frontseat.{0}")]
     Transport(#[from] crate::transport::TransportConfigError),
-    #[error("frontseat.{key} = {value} must be {expected}")]
+    #[error("frontseat.{key} = {} must be {expected}", message_text::Num(*.value))]
     BadValue {
         key: &'static str,
         value: f64,

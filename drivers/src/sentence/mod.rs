@@ -9,6 +9,8 @@
 //! Here: the errors, checksums and sentence types. The coded-field tables are in `codes`, the
 //! parser in `parse`, the writer in `format`, the field helpers both share in `fields`.
 
+use message_text::elide;
+
 /// Metres per second in one knot: `$OSI`, `$OMS` and `$GPRMC` speeds are in knots.
 pub const MPS_PER_KNOT: f64 = 1852.0 / 3600.0;
 
@@ -20,17 +22,17 @@ pub const MAX_LINE_LEN: usize = 1024;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SentenceError {
     /// Bytes that are not part of any sentence (no leading `$`, or not printable ASCII).
-    #[error("garbage: {len} bytes that are not a sentence: {text:?}")]
+    #[error("garbage: {len} bytes that are not a sentence: {:?}", elide(.text))]
     Garbage { len: usize, text: String },
     /// A line cut off by the start of the next one (`$`) or by the end of the stream.
-    #[error("partial line ({len} bytes) cut off before its end: {text:?}")]
+    #[error("partial line ({len} bytes) cut off before its end: {:?}", elide(.text))]
     Partial { len: usize, text: String },
     /// A line longer than the configured limit; it is skipped up to its end.
     #[error("overlong line: more than {max} bytes (saw {len} so far)")]
     Overlong { len: usize, max: usize },
-    #[error("missing checksum ('*hh') in {text:?}")]
+    #[error("missing checksum ('*hh') in {:?}", elide(.text))]
     MissingChecksum { text: String },
-    #[error("malformed checksum {text:?} (expected two hex digits)")]
+    #[error("malformed checksum {:?} (expected two hex digits)", elide(.text))]
     MalformedChecksum { text: String },
     #[error("bad checksum: computed {expected:02X}, line says {actual:02X}")]
     BadChecksum { expected: u8, actual: u8 },
@@ -41,14 +43,14 @@ pub enum SentenceError {
         min: usize,
         max: Option<usize>,
     },
-    #[error("bad number in ${sentence} field {field}: {text:?}")]
+    #[error("bad number in ${sentence} field {field}: {:?}", elide(.text))]
     BadNumber {
         sentence: &'static str,
         field: &'static str,
         text: String,
     },
     /// A field that is not a number but still has a fixed form (hex bytes, flags, `P<s>`).
-    #[error("bad field in ${sentence} field {field}: {text:?}")]
+    #[error("bad field in ${sentence} field {field}: {:?}", elide(.text))]
     BadField {
         sentence: &'static str,
         field: &'static str,

@@ -2,6 +2,8 @@
 
 use std::f64::consts::PI;
 
+use message_text::Num;
+
 use super::{
     DistributionConfig, MissionConfig, Problem, TargetGroupConfig, MAX_GROUP_POINTS, MAX_STEPS,
     MAX_STEP_VEHICLES, MAX_TAU, MAX_TOTAL_POINTS,
@@ -23,7 +25,7 @@ impl MissionConfig {
         if c.v_min.is_finite() && c.v_max.is_finite() && c.v_min > c.v_max {
             p.push(
                 "control.v_min",
-                format!("v_min = {} is above v_max = {}", c.v_min, c.v_max),
+                format!("v_min = {} is above v_max = {}", Num(c.v_min), Num(c.v_max)),
             );
         }
         if c.v_nom < c.v_min || c.v_nom > c.v_max {
@@ -31,7 +33,9 @@ impl MissionConfig {
                 "control.v_nom",
                 format!(
                     "v_nom = {} is outside [v_min, v_max] = [{}, {}]",
-                    c.v_nom, c.v_min, c.v_max
+                    Num(c.v_nom),
+                    Num(c.v_min),
+                    Num(c.v_max)
                 ),
             );
         }
@@ -55,7 +59,8 @@ impl MissionConfig {
                 "formation.rho_o",
                 format!(
                     "rho_o = {} must be below formation.radius = {} (sec. 2.2: rho <= rho_o < R_des)",
-                    f.rho_o, f.radius
+                    Num(f.rho_o),
+                    Num(f.radius)
                 ),
             );
         }
@@ -63,7 +68,7 @@ impl MissionConfig {
             if !(offset.is_finite() && offset > 0.0 && offset <= 2.0 * PI) {
                 p.push(
                     "formation.phase_offset",
-                    format!("phase_offset = {offset} must be in (0, 2 pi]"),
+                    format!("phase_offset = {} must be in (0, 2 pi]", Num(offset)),
                 );
             }
         }
@@ -80,8 +85,9 @@ impl MissionConfig {
                 p.push(
                     "formation.min_standoff",
                     format!(
-                        "min_standoff = {d} must be below formation.radius = {}",
-                        f.radius
+                        "min_standoff = {} must be below formation.radius = {}",
+                        Num(d),
+                        Num(f.radius)
                     ),
                 );
             }
@@ -111,7 +117,11 @@ impl MissionConfig {
                 if r.is_finite() && f.rho_o.is_finite() && r <= f.rho_o {
                     p.push(
                         format!("vehicles[{i}].radius"),
-                        format!("radius = {r} must be above formation.rho_o = {}", f.rho_o),
+                        format!(
+                            "radius = {} must be above formation.rho_o = {}",
+                            Num(r),
+                            Num(f.rho_o)
+                        ),
                     );
                 }
             }
@@ -188,7 +198,7 @@ impl TargetGroupConfig {
                 if !(q[0].is_finite() && q[1].is_finite()) {
                     p.push(
                         format!("{key}.points[{j}]"),
-                        format!("[{}, {}] is not a finite point", q[0], q[1]),
+                        format!("[{}, {}] is not a finite point", Num(q[0]), Num(q[1])),
                     );
                 }
             }
@@ -211,7 +221,8 @@ impl TargetGroupConfig {
                             format!("{dk}.sigma"),
                             format!(
                                 "sigma = [{}, {}] must be finite and >= 0",
-                                sigma[0], sigma[1]
+                                Num(sigma[0]),
+                                Num(sigma[1])
                             ),
                         );
                     }
@@ -238,8 +249,9 @@ impl TargetGroupConfig {
                         p.push(
                             format!("{dk}.width"),
                             format!(
-                                "width = {width} must be in [0, 2 radius = {}]",
-                                2.0 * radius
+                                "width = {} must be in [0, 2 radius = {}]",
+                                Num(*width),
+                                Num(2.0 * radius)
                             ),
                         );
                     }
@@ -256,7 +268,7 @@ impl TargetGroupConfig {
                     if !(jitter.is_finite() && *jitter >= 0.0) {
                         p.push(
                             format!("{dk}.jitter"),
-                            format!("jitter = {jitter} must be >= 0"),
+                            format!("jitter = {} must be >= 0", Num(*jitter)),
                         );
                     }
                     *count
@@ -281,8 +293,10 @@ impl TargetGroupConfig {
                 p.push(
                     format!("{jk}.t"),
                     format!(
-                        "t = {} must be after {last} (the previous jump or the start) and not after duration = {duration}",
-                        jump.t
+                        "t = {} must be after {} (the previous jump or the start) and not after duration = {}",
+                        Num(jump.t),
+                        Num(last),
+                        Num(duration)
                     ),
                 );
             }
@@ -310,7 +324,10 @@ impl Problems {
         if !(value.is_finite() && value > 0.0) {
             let key = key.into();
             let name = key.rsplit('.').next().unwrap_or(&key).to_string();
-            self.push(key, format!("{name} = {value} must be a finite number > 0"));
+            self.push(
+                key,
+                format!("{name} = {} must be a finite number > 0", Num(value)),
+            );
         }
     }
 
@@ -318,13 +335,14 @@ impl Problems {
         if !value.is_finite() {
             let key = key.into();
             let name = key.rsplit('.').next().unwrap_or(&key).to_string();
-            self.push(key, format!("{name} = {value} must be finite"));
+            self.push(key, format!("{name} = {} must be finite", Num(value)));
         }
     }
 
     fn point(&mut self, key: impl Into<String>, q: [f64; 2]) {
         if !(q[0].is_finite() && q[1].is_finite()) {
-            self.push(key, format!("[{}, {}] is not a finite point", q[0], q[1]));
+            let (x, y) = (Num(q[0]), Num(q[1]));
+            self.push(key, format!("[{x}, {y}] is not a finite point"));
         }
     }
 }
