@@ -45,9 +45,14 @@ fn run(dir: &Path, c: &Case) -> (Option<i32>, String) {
 
 fn assert_refused(cases: &[Case]) {
     let dir = tempfile::tempdir().expect("tempdir");
+    assert_refused_in(dir.path(), cases);
+}
+
+/// [`assert_refused`] with `dir` as the working directory (cases that name files in it).
+fn assert_refused_in(dir: &Path, cases: &[Case]) {
     let mut failures = Vec::new();
     for c in cases {
-        let (code, stderr) = run(dir.path(), c);
+        let (code, stderr) = run(dir, c);
         let ok = matches!(code, Some(1) | Some(2)) && stderr.contains(c.says);
         if !ok {
             failures.push(format!(
@@ -363,4 +368,246 @@ fn one_run_per_output_directory_and_sigterm_closes_the_truth_files() {
     );
     assert_eq!(code, Some(1), "{stderr}");
     assert!(stderr.contains("is a ground-truth log"), "{stderr}");
+}
+
+/// A mission a synthetic log stores, so replay finds its radius and phase gap.
+const LOG_MISSION: &str = r#"duration = 600.0
+[control]
+k_rho = 0.1
+k_beta = 0.4
+k_gamma = 0.5
+v_nom = 0.56
+v_min = 0.3
+v_max = 0.8
+dt = 0.5
+[formation]
+radius = 8.0
+rho_o = 3.0
+[[targets]]
+points = [[0.0, 0.0]]
+[[vehicles]]
+id = 1
+"#;
+
+/// The GPS fix at ENU (x, y) through the synthetic logs' origin.
+fn fix_at(t: f64, x: f64, y: f64) -> telemetry::LocationFix {
+    use estimation::geodesy::{Enu, Geodetic, LocalFrame};
+    let origin = telemetry::testing::ORIGIN;
+    let frame = LocalFrame::new(Geodetic::new(origin.lat_deg, origin.lon_deg, 0.0)).unwrap();
+    let g = frame.to_geodetic(&Enu { e: x, n: y, u: 0.0 });
+    telemetry::LocationFix::new(t, g.lat_deg, g.lon_deg, 0.0)
+}
+
+/// A vehicle's 60 s on a circle, written into `dir` as part of run `run_id`.
+fn circle_log(dir: &Path, vehicle: &'static str, run_id: &str) -> std::path::PathBuf {
+    let run = telemetry::testing::CircleRun {
+        vehicle,
+        order: 0,
+        radius: 8.0,
+        phi0: 0.3,
+        w: 0.08,
+        seconds: 60,
+        leader: None,
+    };
+    run.write_in_run(dir, LOG_MISSION, 4096, run_id, fix_at)
+}
+
+/// One log given twice is refused however its path is spelt, and so is a copy of it under
+/// another name (the same run, vehicle and part); stats never count a log's samples twice.
+#[test]
+fn replay_stats_refuses_the_same_log_twice() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let written = circle_log(dir.path(), "iver-1", "run-a");
+    std::fs::rename(&written, dir.path().join("x.mcap")).expect("rename");
+    std::fs::create_dir(dir.path().join("sub")).expect("sub");
+    std::fs::copy(dir.path().join("x.mcap"), dir.path().join("copy.mcap")).expect("copy");
+    assert_refused_in(
+        dir.path(),
+        &[
+            case(
+                &["replay", "stats", "x.mcap", "x.mcap"],
+                "x.mcap is given twice (as x.mcap)",
+            ),
+            case(
+                &["replay", "stats", "./x.mcap", "x.mcap"],
+                "x.mcap is given twice (as ./x.mcap)",
+            ),
+            case(
+                &["replay", "stats", "x.mcap", "sub/../x.mcap"],
+                "sub/../x.mcap is given twice (as x.mcap)",
+            ),
+            case(
+                &["replay", "stats", "x.mcap", "copy.mcap"],
+                "copy.mcap is given twice (as x.mcap)",
+            ),
+        ],
+    );
+}
+
+/// Logs of two runs are read, with a warning naming both run ids.
+#[test]
+fn replay_stats_warns_when_the_logs_come_from_different_runs() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let a = circle_log(dir.path(), "iver-1", "run-a");
+    let b = circle_log(dir.path(), "iver-2", "run-b");
+    let (code, stderr) = run(
+        dir.path(),
+        &case(
+            &["replay", "stats", a.to_str().unwrap(), b.to_str().unwrap()],
+            "",
+        ),
+    );
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(
+        stderr.contains("2 different runs") && stderr.contains("run-a") && stderr.contains("run-b"),
+        "{stderr}"
+    );
+    // Logs of one run say nothing of the kind.
+    let c = circle_log(dir.path(), "iver-2", "run-a");
+    let (code, stderr) = run(
+        dir.path(),
+        &case(
+            &["replay", "stats", a.to_str().unwrap(), c.to_str().unwrap()],
+            "",
+        ),
+    );
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(!stderr.contains("different runs"), "{stderr}");
+}
+
+/// A calibration log whose speeds do not follow the motor: four motor values by five fin
+/// values, each held 60 s (commands at 2 Hz, compass at 4 Hz, fixes at 1 Hz), the vehicle's
+/// speed in each a scrambled value, its turn rate proportional to fin deflection times speed.
+fn scrambled_calibration_log(dir: &Path) -> std::path::PathBuf {
+    use telemetry::{ActuatorBytes, Command, CommandKind};
+    let mut w = telemetry::testing::writer(dir, "iver-cal", LOG_MISSION, 256 * 1024);
+    let (mut x, mut y, mut yaw) = (0.0f64, 0.0f64, 0.0f64);
+    let dt = 0.25;
+    let mut step = 0u64;
+    for (k, motor) in [150u8, 170, 190, 210].into_iter().enumerate() {
+        for (j, fin) in [128u8, 108, 148, 98, 158].into_iter().enumerate() {
+            // Speeds unrelated to the motor value: the speed fit's r^2 is near 0.
+            let v = [1.4, 0.5, 1.1, 0.7, 0.9][(k * 3 + j * 2) % 5] - 0.1 * k as f64;
+            let omega = 0.002 * (f64::from(fin) - 128.0) * v;
+            for _ in 0..(60.0 / dt) as usize {
+                let t = step as f64 * dt;
+                if step % 2 == 0 {
+                    let command = Command {
+                        t,
+                        kind: CommandKind::Omp,
+                        v: 0.0,
+                        omega: 0.0,
+                        omp: Some(ActuatorBytes {
+                            yaw_top: fin,
+                            yaw_bottom: fin,
+                            pitch_left: 128,
+                            pitch_right: 128,
+                            motor,
+                        }),
+                        oms: None,
+                        timeout_s: Some(2.0),
+                    };
+                    w.write(t, t, &command).unwrap();
+                }
+                w.write(t, t, &telemetry::testing::heading(t, yaw)).unwrap();
+                if step % 4 == 0 {
+                    w.write(t, t, &fix_at(t, x, y)).unwrap();
+                }
+                x += v * yaw.cos() * dt;
+                y += v * yaw.sin() * dt;
+                yaw += omega * dt;
+                step += 1;
+            }
+        }
+    }
+    telemetry::testing::finish_one(w)
+}
+
+/// A fit whose r^2 is below replay's MIN_R2 is refused with its r^2, and written only when
+/// asked, flagged in the TOML and on stderr.
+#[test]
+fn calibrate_refuses_a_fit_with_a_low_r2_and_prints_it() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let log = scrambled_calibration_log(dir.path());
+    let log = log.to_str().unwrap();
+    let (code, stderr) = run(dir.path(), &case(&["calibrate", log], ""));
+    assert_eq!(code, Some(1), "{stderr}");
+    let floor = format!("< {}", replay::calibrate::MIN_R2);
+    assert!(
+        stderr.contains("the fit is too poor to use: motor = c0 + c1 v has r^2 = 0.")
+            && stderr.contains(&floor),
+        "{stderr}"
+    );
+    assert!(!dir.path().join("map.toml").exists());
+    let (code, stderr) = run(
+        dir.path(),
+        &case(
+            &["calibrate", log, "--accept-low-r2", "--out", "map.toml"],
+            "",
+        ),
+    );
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(stderr.contains("WARNING: writing a poor fit"), "{stderr}");
+    let map = std::fs::read_to_string(dir.path().join("map.toml")).expect("map.toml");
+    assert!(map.starts_with("# WARNING: a poor fit"), "{map}");
+}
+
+/// Numbers in errors at a sensible precision (no binary noise, no 301-digit integers) and long
+/// input elided in the middle with its byte count, never echoed whole.
+#[test]
+fn messages_show_numbers_short_and_elide_long_input() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let write = |name: &str, text: &str| {
+        let path = dir.path().join(name);
+        std::fs::write(&path, text).expect("write config");
+        path.display().to_string()
+    };
+    let fig2 = std::fs::read_to_string(config("fig2-ten-robots.toml")).expect("fig2");
+    // a = K_rho v_max dt = 20 * 3 * 0.1, 6.000000000000001 in f64.
+    let stiff = fig2.replace("k_rho = 0.3", "k_rho = 20.0");
+    assert_ne!(stiff, fig2, "the fig2 config changed; update this test");
+    let stiff = write("stiff.toml", &stiff);
+    let lab = config("lab-one-vehicle.toml");
+    assert_refused(&[
+        case(&["check", &stiff], "a = 6 at v = 3 (eq. 17"),
+        case(
+            &["run", &lab, "--vehicle", "0", "--epoch-unix", "1e300"],
+            "--epoch-unix 1e300 must",
+        ),
+        case(
+            &["uvc-sim", "--stop-after", "1e300"],
+            "--stop-after 1e300 must",
+        ),
+    ]);
+
+    let long = "x".repeat(100_000);
+    let base = std::fs::read_to_string(&lab).expect("lab config");
+    let address = base.replace("127.0.0.1:5000", &long);
+    assert_ne!(address, base, "the lab config changed; update this test");
+    let cases = [
+        // A value a check quotes.
+        vec!["check".to_string(), write("address.toml", &address)],
+        // A value the TOML parser quotes, with the line it is on.
+        vec![
+            "check".to_string(),
+            write(
+                "type.toml",
+                &fig2.replacen("duration = 300.0", &format!("duration = \"{long}\""), 1),
+            ),
+        ],
+        // A flag's value.
+        vec!["demo".to_string(), "--live".to_string(), long.clone()],
+    ];
+    for args in cases {
+        let c = Case { args, says: "" };
+        let (code, stderr) = run(dir.path(), &c);
+        let shown = &stderr[..stderr.len().min(400)];
+        assert_eq!(code, Some(1), "circum {}: {shown}", c.args[0]);
+        assert!(
+            stderr.contains("bytes elided ...]") && stderr.len() < 3000,
+            "circum {}: {} bytes of stderr: {shown}",
+            c.args[0],
+            stderr.len()
+        );
+    }
 }

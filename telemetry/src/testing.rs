@@ -165,7 +165,27 @@ impl CircleRun {
         chunk_bytes: u64,
         fix: impl Fn(f64, f64, f64) -> LocationFix,
     ) -> PathBuf {
-        let mut w = writer(dir, self.vehicle, config_toml, chunk_bytes);
+        self.write_in_run(dir, config_toml, chunk_bytes, "test-run", fix)
+    }
+
+    /// [`CircleRun::write`] with the run id `run_id` in the log's metadata.
+    pub fn write_in_run(
+        &self,
+        dir: &Path,
+        config_toml: &str,
+        chunk_bytes: u64,
+        run_id: &str,
+        fix: impl Fn(f64, f64, f64) -> LocationFix,
+    ) -> PathBuf {
+        let cfg = LogConfig {
+            chunk_bytes,
+            ..config(dir, LogCompression::None)
+        };
+        let run = RunInfo {
+            run_id: run_id.into(),
+            ..run_info_with(self.vehicle, config_toml)
+        };
+        let mut w = LogWriter::create(cfg, run).expect("create log");
         w.write(0.0, 0.0, &targets_at_origin(0.0)).unwrap();
         let circling = MissionState::Circumnavigate;
         for k in 0..self.seconds * 4 {
