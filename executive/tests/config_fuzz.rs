@@ -31,6 +31,7 @@ const FRONTSEAT_KEYS: &[&str] = &[
     "link.no_data_timeout_s",
     "link.resend_fraction",
     "link.min_command_interval_s",
+    "link.omstart_ack_timeout_s",
 ];
 
 fn toml_number(v: f64) -> String {
@@ -148,7 +149,8 @@ proptest! {
             if let Some(f) = &v.frontseat {
                 // What the shell turns into durations: accepted values must convert.
                 for s in [f.connect_timeout_s, f.write_timeout_s, f.reconnect_initial_s,
-                          f.reconnect_max_s, f.link.poll_period_s, f.link.no_data_timeout_s] {
+                          f.reconnect_max_s, f.link.poll_period_s, f.link.no_data_timeout_s,
+                          f.link.omstart_ack_timeout_s * f64::from(f.link.omstart_attempts)] {
                     prop_assert!(std::time::Duration::try_from_secs_f64(s).is_ok(), "{s}");
                 }
             }

@@ -154,7 +154,9 @@ pub async fn run(
     let clock = options.clock.clone();
     let t0 = clock.now();
     // Wall (tokio) time for `utc_s` UTC seconds at the time scale.
-    let wall = |utc_s: f64| Duration::from_secs_f64((utc_s / scale).max(0.0));
+    // Saturating: a feed period of 1 / rate_hz from a tiny rate must not panic the conversion.
+    let wall =
+        |utc_s: f64| Duration::try_from_secs_f64((utc_s / scale).max(0.0)).unwrap_or(Duration::MAX);
 
     let fleet_config = config.fleet_link(&exec)?;
     let key = fleet_config

@@ -141,6 +141,23 @@ impl FrontseatConfig {
                 "in [0, 60] s",
             ));
         }
+        // `--start-mission` waits ack timeout x attempts: both bounded, or the wait overflows.
+        if !(l.omstart_ack_timeout_s.is_finite()
+            && (0.0..=600.0).contains(&l.omstart_ack_timeout_s))
+        {
+            return Err(bad(
+                "link.omstart_ack_timeout_s",
+                l.omstart_ack_timeout_s,
+                "in [0, 600] s",
+            ));
+        }
+        if !(1..=100).contains(&l.omstart_attempts) {
+            return Err(bad(
+                "link.omstart_attempts",
+                f64::from(l.omstart_attempts),
+                "in 1..=100",
+            ));
+        }
         if !(l.resend_fraction.is_finite() && l.resend_fraction > 0.0 && l.resend_fraction <= 1.0) {
             return Err(bad("link.resend_fraction", l.resend_fraction, "in (0, 1]"));
         }
