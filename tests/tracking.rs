@@ -123,8 +123,8 @@ fn three_vehicles_share_detections_and_track_the_animal() {
     assert_eq!(run.tracks.len(), 3);
     let mean = pooled_mean(&run);
     eprintln!("three vehicles: pooled mean error {mean:.2} m");
-    // Measured pooled mean from 60 s: 8.30, 8.84, 9.51 m in three runs (7.68-9.47 m in
-    // bench/tracking's three release runs).
+    // Measured pooled mean from 60 s: 8.30, 8.84, 9.51 m in three runs (7.68-9.47 and
+    // 6.39-9.35 m in two sets of three bench/tracking release runs).
     assert!(mean < 15.0, "mean error {mean:.2} m");
     for t in &run.tracks {
         // The truth lay inside the 95 % ellipse in 100 % of the estimates in every run.
@@ -161,7 +161,7 @@ fn one_vehicle_tracks_worse_than_three() {
     let one = run_tracking("track-one-vehicle");
     let mean = pooled_mean(&one);
     eprintln!("one vehicle: mean error {mean:.2} m");
-    // Measured from 60 s: 45.4, 45.6, 47.2 m, and 31.8-38.9 m in bench/tracking's three release
+    // Measured from 60 s: 45.4, 45.6, 47.2 m, and 31.8-43.1 m in six bench/tracking release
     // runs (one unsigned bearing per ping from a single
     // vantage point: the filter first comes within 10 m at 225-494 s); three vehicles: 8.3-9.5 m.
     assert!(mean > 20.0, "one vehicle's mean error {mean:.2} m");
@@ -176,8 +176,8 @@ fn two_vehicles_track_the_animal() {
     assert_eq!(run.tracks.len(), 2);
     let mean = pooled_mean(&run);
     eprintln!("two vehicles: pooled mean error {mean:.2} m");
-    // Measured pooled mean from 60 s: 7.09 and 8.90 m here, 8.74-12.06 m in bench/tracking's
-    // three release runs.
+    // Measured pooled mean from 60 s: 7.09 and 8.90 m here, 8.74-12.06 and 8.70-14.95 m in
+    // two sets of three bench/tracking release runs.
     assert!(mean < 18.0, "mean error {mean:.2} m");
     for log in &run.logs {
         let (own, peer, _) = detections_and_sets(log);
