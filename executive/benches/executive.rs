@@ -44,7 +44,12 @@ fn core(lag: f64) -> ExecutiveCore {
         .expect("valid [executive]")
         .expect("[executive]");
     exec.lag_compensation_s = lag;
-    ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core")
+    let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    // The frontseat link is up, as the client says on connecting: without it the always-on
+    // safety envelope stops commanding.
+    let target = "bench".to_string();
+    core.on_frontseat(0.0, &FrontseatEvent::Connected { t: 0.0, target });
+    core
 }
 
 fn bench_period(c: &mut Criterion) {

@@ -125,6 +125,10 @@ fn main() {
     let frame = LocalFrame::new(origin).expect("origin");
     let dt = mission.control.dt;
     let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    // The frontseat link is up, as the client says on connecting: without it the always-on
+    // safety envelope releases every period.
+    let target = "bench".to_string();
+    core.on_frontseat(0.0, &FrontseatEvent::Connected { t: 0.0, target });
 
     let receiver = |k: usize| {
         ReceiverModel::new(ReceiverModelConfig {
