@@ -16,7 +16,7 @@ use crate::allocation::Allocation;
 use crate::config::MissionConfig;
 use crate::sim::Row;
 use crate::targets::Target;
-use telemetry::write::{GeoOrigin, LogConfig, LogError, LogWriter, RunInfo};
+use telemetry::write::{GeoOrigin, LogCompression, LogConfig, LogError, LogWriter, RunInfo};
 use telemetry::{
     CompassHeading, ControlState, EnuFix, LocationFix, PeerReport, PoseInFrame, Telemetry, Truth,
 };
@@ -111,10 +111,12 @@ impl SimLog {
         start: SystemTime,
     ) -> Result<SimLog, SimLogError> {
         let frame = LocalFrame::new(origin).map_err(|e| SimLogError::Origin(e.to_string()))?;
-        // Whole chunks every simulated second: the run is not at risk of a power cut.
+        // Whole chunks every simulated second: the run is not at risk of a power cut. lz4, not
+        // zstd: one open writer per vehicle, and a zstd context is about 1 MB of each.
         let log_config = LogConfig {
             dir: dir.to_path_buf(),
             flush_interval_s: 1.0,
+            compression: LogCompression::Lz4,
             ..LogConfig::default()
         };
         let mut writers = Vec::new();
