@@ -611,3 +611,102 @@ fn messages_show_numbers_short_and_elide_long_input() {
         );
     }
 }
+
+/// True when `text` holds a run of at least `n` ASCII digits (a huge number printed whole).
+fn has_digit_run(text: &str, n: usize) -> bool {
+    let mut run = 0;
+    for b in text.bytes() {
+        run = if b.is_ascii_digit() { run + 1 } else { 0 };
+        if run >= n {
+            return true;
+        }
+    }
+    false
+}
+
+/// A huge number typed into a config file comes back in the error as typed (`1e300`), never as
+/// its 301 digits: the safety envelope's, the simulator's animal, receiver and fault, and the
+/// station's.
+#[test]
+fn config_numbers_in_errors_show_short() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let write = |name: &str, text: &str| {
+        let path = dir.path().join(name);
+        std::fs::write(&path, text).expect("write config");
+        path.display().to_string()
+    };
+    let lab = std::fs::read_to_string(config("lab-one-vehicle.toml")).expect("lab config");
+    let limit = lab.replace("max_mission_time_s = 1800.0", "max_mission_time_s = -1e300");
+    let vertex = lab.replacen("[[40.3328, -74.6401],", "[[1e300, -74.6401],", 1);
+    for variant in [&limit, &vertex] {
+        assert_ne!(variant, &lab, "the lab config changed; update this test");
+    }
+    let sim = "[[vehicle]]\nname = \"a\"\nport = 0\n";
+    let station = format!(
+        "mission = {:?}\nsilent_after_s = -1e300\n",
+        config("demo.toml")
+    );
+    let cases = [
+        case(
+            &["check", &write("limit.toml", &limit)],
+            "safety.max_mission_time_s = -1e300: must be finite and > 0",
+        ),
+        case(
+            &["check", &write("vertex.toml", &vertex)],
+            "safety.region[0] = [1e300, -74.6401]: latitude outside [-90, 90]",
+        ),
+        case(
+            &[
+                "uvc-sim",
+                &write(
+                    "animal.toml",
+                    &format!("{sim}[[animal]]\nmax_speed = 1e300\n"),
+                ),
+                "--stop-after",
+                "1",
+            ],
+            "animal `max_speed` = 1e300 is out of range [0, 20]",
+        ),
+        case(
+            &[
+                "uvc-sim",
+                &write(
+                    "receiver.toml",
+                    &format!("{sim}[vehicle.receiver]\nmax_range_m = 1e300\n"),
+                ),
+                "--stop-after",
+                "1",
+            ],
+            "receiver model `max_range_m` = 1e300 is out of range [1, 100000]",
+        ),
+        case(
+            &[
+                "uvc-sim",
+                &write("fault.toml", sim),
+                "--fault",
+                "{kind = \"gps_dropout\", start_s = 1e300, end_s = 45.0}",
+                "--stop-after",
+                "1",
+            ],
+            "window [1e300, 45] is empty or not finite",
+        ),
+        case(
+            &[
+                "station",
+                &write("station.toml", &station),
+                "--duration",
+                "1",
+            ],
+            "station: silent_after_s = -1e300 must be finite and > 0",
+        ),
+    ];
+    assert_refused(&cases);
+    for c in &cases {
+        let (_, stderr) = run(dir.path(), c);
+        assert!(
+            !has_digit_run(&stderr, 40),
+            "circum {}: a number printed whole:\n{stderr}",
+            c.args.join(" ")
+        );
+    }
+}

@@ -3,6 +3,7 @@
 //! The simulator moves its vehicle through these maps and the executive uses the inverses to turn
 //! (v, omega) into `$OMP` bytes, so both read the same TOML shape (`[actuator.speed]`, `[actuator.turn]`).
 
+use message_text::Num;
 use serde::{Deserialize, Serialize};
 
 use crate::sentence::Actuators;
@@ -10,19 +11,19 @@ use crate::sentence::Actuators;
 /// Why a map is unusable.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ActuatorMapError {
-    #[error("actuator.speed: mps_per_count = {0} must be > 0")]
+    #[error("actuator.speed: mps_per_count = {} must be > 0", Num(*.0))]
     SpeedSlope(f64),
-    #[error("actuator.speed: start_mps = {start} must be in [0, max_mps = {max}]")]
+    #[error("actuator.speed: start_mps = {} must be in [0, max_mps = {}]", Num(*.start), Num(*.max))]
     SpeedRange { start: f64, max: f64 },
-    #[error("actuator.speed: max_reverse_mps = {0} must be >= 0")]
+    #[error("actuator.speed: max_reverse_mps = {} must be >= 0", Num(*.0))]
     Reverse(f64),
     #[error("actuator.speed: neutral {neutral} +- deadband {deadband} leaves no byte for thrust")]
     Deadband { neutral: u8, deadband: u8 },
-    #[error("actuator.turn: rad_per_count_per_mps = {0} must be non-zero and finite")]
+    #[error("actuator.turn: rad_per_count_per_mps = {} must be non-zero and finite", Num(*.0))]
     TurnGain(f64),
     #[error("actuator.turn: max_counts = {0} must be in 1..=127")]
     TurnCounts(u8),
-    #[error("actuator.turn: max_rate_radps = {0} must be > 0")]
+    #[error("actuator.turn: max_rate_radps = {} must be > 0", Num(*.0))]
     TurnRate(f64),
 }
 

@@ -32,6 +32,7 @@
 //! framer, but parses into the same [`RawDetection`].
 
 use bytes::{BufMut, BytesMut};
+use message_text::Num;
 use serde::{Deserialize, Serialize};
 use tokio_util::codec::{Decoder, Encoder};
 
@@ -79,7 +80,7 @@ pub enum ReceiverError {
     /// A field with a fixed form that is not a number (time, date).
     #[error("bad field {field}: {text:?}")]
     BadField { field: &'static str, text: String },
-    #[error("field {field} = {value} is outside [{min}, {max}]")]
+    #[error("field {field} = {} is outside [{}, {}]", Num(*.value), Num(*.min), Num(*.max))]
     OutOfRange {
         field: &'static str,
         value: f64,

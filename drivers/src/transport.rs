@@ -2,6 +2,7 @@
 
 use std::time::Duration;
 
+use message_text::Num;
 use tokio::io::{AsyncRead, AsyncWrite};
 use tokio_serial::SerialPortBuilderExt;
 use tokio_util::codec::Framed;
@@ -59,7 +60,7 @@ pub enum TransportError {
         #[source]
         source: std::io::Error,
     },
-    #[error("connecting to {target} took longer than {timeout_s} s")]
+    #[error("connecting to {target} took longer than {} s", Num(*.timeout_s))]
     Timeout { target: String, timeout_s: f64 },
 }
 

@@ -1,5 +1,6 @@
 //! WGS84 geodetic <-> ECEF <-> local ENU (east, north, up) about an origin, and how the origin is chosen.
 
+use message_text::Num;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -44,11 +45,11 @@ pub struct Enu {
 /// Why a geodetic position cannot be used.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum GeodesyError {
-    #[error("latitude {lat_deg} deg is not a finite value in [-90, 90]")]
+    #[error("latitude {} deg is not a finite value in [-90, 90]", Num(*.lat_deg))]
     BadLatitude { lat_deg: f64 },
-    #[error("longitude {lon_deg} deg is not a finite value")]
+    #[error("longitude {} deg is not a finite value", Num(*.lon_deg))]
     BadLongitude { lon_deg: f64 },
-    #[error("altitude {alt_m} m is not a finite value")]
+    #[error("altitude {} m is not a finite value", Num(*.alt_m))]
     BadAltitude { alt_m: f64 },
 }
 

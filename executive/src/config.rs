@@ -442,20 +442,23 @@ impl ExecutiveConfig {
         let safety = self.safety.clone().unwrap_or_default();
         let limits = format!(
             "the staleness limits (fix {} s, heading {} s), the frontseat's conditions",
-            safety.fix_stale_s, safety.heading_stale_s
+            Num(safety.fix_stale_s),
+            Num(safety.heading_stale_s)
         );
         let mut warnings = Vec::new();
         if safety.region.is_empty() {
             warnings.push(format!(
                 "no operating region (executive.safety.region): nothing stops a vehicle that \
-                 leaves the area but {limits} and the run's end after {duration_s} s"
+                 leaves the area but {limits} and the run's end after {} s",
+                Num(duration_s)
             ));
         }
         if safety.max_mission_time_s.is_none() {
             warnings.push(format!(
                 "no maximum mission time (executive.safety.max_mission_time_s): only the run's \
-                 duration ({duration_s} s, or `circum run --duration`) ends it, and a restarted \
-                 executive starts that duration again"
+                 duration ({} s, or `circum run --duration`) ends it, and a restarted \
+                 executive starts that duration again",
+                Num(duration_s)
             ));
         }
         warnings

@@ -38,6 +38,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::fmt;
 
 use geo::{Contains, LineString, Point, Polygon, Validation};
+use message_text::Num;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
@@ -173,7 +174,7 @@ pub enum SafeCommand {
 pub enum SafetyConfigError {
     #[error("safety.region has {count} vertices; a polygon needs at least 3")]
     RegionTooFew { count: usize },
-    #[error("safety.region[{index}] = [{lat_deg}, {lon_deg}]: {reason}")]
+    #[error("safety.region[{index}] = [{}, {}]: {reason}", Num(*.lat_deg), Num(*.lon_deg))]
     RegionVertex {
         index: usize,
         lat_deg: f64,
@@ -187,7 +188,7 @@ pub enum SafetyConfigError {
     RegionAroundPole { turns: i64 },
     #[error("safety.region is not a simple polygon: {reason}")]
     RegionInvalid { reason: String },
-    #[error("safety.{key} = {value}: must be finite and {bound}")]
+    #[error("safety.{key} = {}: must be finite and {bound}", Num(*.value))]
     Limit {
         key: &'static str,
         value: f64,
@@ -202,7 +203,7 @@ pub enum SafetyConfigError {
          and a down or stale link cannot carry an $OMSTOP)"
     )]
     AbortOnFrontseat { kind: BreachKind },
-    #[error("safety.safe_command.{key} = {value}: must be in {range}")]
+    #[error("safety.safe_command.{key} = {}: must be in {range}", Num(*.value))]
     SafeCommandValue {
         key: &'static str,
         value: f64,
@@ -508,7 +509,8 @@ impl fmt::Display for Breach {
                 min_m,
             } => write!(
                 f,
-                "standoff: {distance_m:.1} m from target {target} < {min_m:.1} m"
+                "standoff: {distance_m:.1} m from target {target} < {} m",
+                Num(*min_m)
             ),
             Self::MissionTime { elapsed_s, max_s } => {
                 write!(f, "mission time: {elapsed_s:.1} s > {max_s:.1} s")

@@ -18,6 +18,7 @@
 //! ```
 
 use estimation::tracker::TrackerConfig;
+use message_text::Num;
 use serde::{Deserialize, Serialize};
 
 /// Which target set the controller steers by.
@@ -74,9 +75,9 @@ impl Default for TargetsSettings {
 pub enum TargetsConfigError {
     #[error("executive.targets.count = {0} must be in 1..=10000")]
     Count(usize),
-    #[error("executive.targets.{key} = {value} must be finite and >= 0")]
+    #[error("executive.targets.{key} = {} must be finite and >= 0", Num(*.value))]
     Negative { key: &'static str, value: f64 },
-    #[error("executive.targets.min_distance_m = {min} m must be below formation.radius = {radius} m, or the circle itself breaches it")]
+    #[error("executive.targets.min_distance_m = {} m must be below formation.radius = {} m, or the circle itself breaches it", Num(*.min), Num(*.radius))]
     InsideCircle { min: f64, radius: f64 },
     #[error("executive.targets.tracker: {0}")]
     Tracker(String),

@@ -123,7 +123,7 @@ fn standoff_breach_sends_safe_command_and_never_resumes() {
     assert_eq!(r.verdict, Verdict::SafeCommand(heading_speed()));
     assert_eq!(r.breaches, vec![breach.clone()]);
     assert_eq!(r.transitions, vec![Transition::Raised(breach.clone())]);
-    assert_eq!(breach.to_string(), "standoff: 5.0 m from target 1 < 10.0 m");
+    assert_eq!(breach.to_string(), "standoff: 5.0 m from target 1 < 10 m");
     assert_eq!(r.latched_since, Some(11.0));
 
     // The target moves away: the condition clears but commanding never resumes.

@@ -16,6 +16,7 @@ use drivers::frontseat::FrontseatConfig;
 use drivers::transport::TransportConfig;
 use drivers::uvc_sim::{self, Endpoint, ServeOptions, Server, SimConfig};
 use executive::{ExecutiveConfig, RunOptions, RunReport};
+use message_text::Num;
 use mission::config::{Facts, MissionConfig};
 use rand::Rng;
 use replay::stats::{rows_to_table, stats_from_logs, StatsOptions, TestRow, VehicleStats, Window};
@@ -160,7 +161,7 @@ pub fn sim_config(
     if origin.alt_m != 0.0 {
         return Err(LabError::Mission(format!(
             "executive.origin.alt_m = {} must be 0: the simulated vehicles are at the surface",
-            origin.alt_m
+            Num(origin.alt_m)
         )));
     }
     let mut vehicles = Vec::new();

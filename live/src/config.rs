@@ -3,6 +3,7 @@
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
 
+use message_text::Num;
 use serde::{Deserialize, Serialize};
 
 use crate::limit::Rate;
@@ -80,7 +81,7 @@ fn default_trail_spacing_s() -> f64 {
 /// A setting the live view refuses; each names its key.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum LiveConfigError {
-    #[error("live.{key} = {value} must be {expected}")]
+    #[error("live.{key} = {} must be {expected}", Num(*.value))]
     BadValue {
         key: String,
         value: f64,

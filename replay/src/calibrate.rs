@@ -13,6 +13,7 @@
 //! Each map is fitted by least squares for every T and the T with the best r^2 is kept, per map.
 
 use drivers::actuator::{ActuatorMap, SpeedMap, TurnMap};
+use message_text::Num;
 use thiserror::Error;
 
 /// How stretches are found and used.
@@ -190,7 +191,8 @@ pub enum CalibrationError {
     #[error("no headings logged: the turn rate comes from heading secants")]
     NoHeadings,
     #[error(
-        "only {usable} usable stretches of held settings (of {found} found; each needs {min_fixes} fixes after {settle_s} s of settling); the {map} fit needs at least {needed} with distinct values"
+        "only {usable} usable stretches of held settings (of {found} found; each needs {min_fixes} fixes after {} s of settling); the {map} fit needs at least {needed} with distinct values",
+        Num(*.settle_s)
     )]
     TooFewStretches {
         usable: usize,

@@ -27,6 +27,7 @@ use std::path::{Path, PathBuf};
 use drivers::fleet::FleetConfig;
 use executive::ExecutiveConfig;
 use live::LiveConfig;
+use message_text::Num;
 use mission::targets::Target;
 use serde::{Deserialize, Serialize};
 use telemetry::write::LogConfig;
@@ -115,7 +116,7 @@ pub struct TargetsFile {
 pub enum StationConfigError {
     #[error("{0}")]
     Parse(String),
-    #[error("station: {key} = {value} must be {expected}")]
+    #[error("station: {key} = {} must be {expected}", Num(*.value))]
     BadValue {
         key: &'static str,
         value: f64,

@@ -12,6 +12,7 @@ use executive::core::{peer_record, Clock};
 use executive::{ExecutiveConfig, FeedTargets, FleetReport};
 use live::status::LinkSource;
 use live::{LiveOptions, LiveServer, LiveTx, MissionNow};
+use message_text::Num;
 use mission::config::MissionConfig;
 use mission::targets::Target;
 use telemetry::write::{GeoOrigin, LogSummary, LogWriter, RunInfo};
@@ -77,7 +78,7 @@ pub enum StationError {
     Log(#[from] telemetry::write::LogError),
     #[error("live view: {0}")]
     Live(#[from] live::LiveError),
-    #[error("--time-scale {0} must be finite and > 0")]
+    #[error("--time-scale {} must be finite and > 0", Num(*.0))]
     TimeScale(f64),
 }
 
@@ -253,8 +254,10 @@ pub async fn run(
             t0,
             LogLevel::Info,
             format!(
-                "station {} listening on {} for vehicles {vehicles:?}; time scale {scale}",
-                config.id, fleet_address
+                "station {} listening on {} for vehicles {vehicles:?}; time scale {}",
+                config.id,
+                fleet_address,
+                Num(scale)
             ),
         ),
     )?;

@@ -20,6 +20,7 @@ use std::time::{SystemTime, UNIX_EPOCH};
 
 use mcap::records::{MessageHeader, Metadata};
 use mcap::write::NoSeek;
+use message_text::Num;
 use serde::{Deserialize, Serialize};
 
 use crate::record::{secs_to_ns, Record, Telemetry};
@@ -195,7 +196,7 @@ pub enum LogError {
     },
     #[error("no log file is open (opening the next part failed earlier)")]
     NoOpenFile,
-    #[error("time {t} s cannot be a log time (must be finite and >= 0)")]
+    #[error("time {} s cannot be a log time (must be finite and >= 0)", Num(*.t))]
     BadTime { t: f64 },
     #[error("cannot serialize a {schema} record: {source}")]
     Serialize {
@@ -262,7 +263,7 @@ impl LogWriter {
         if !(config.flush_interval_s.is_finite() && config.flush_interval_s > 0.0) {
             return Err(LogError::Config(format!(
                 "flush_interval_s = {} must be > 0",
-                config.flush_interval_s
+                Num(config.flush_interval_s)
             )));
         }
         if config.chunk_bytes == 0 || config.max_file_bytes == 0 {

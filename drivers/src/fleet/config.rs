@@ -4,6 +4,7 @@ use std::fmt;
 use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4};
 use std::path::{Path, PathBuf};
 
+use message_text::Num;
 use serde::{Deserialize, Serialize};
 
 /// Shortest key accepted, in bytes (the SHA-256 block strength; e.g. `openssl rand -hex 32`).
@@ -83,11 +84,11 @@ pub enum FleetConfigError {
     PeersAndMulticast,
     #[error("`multicast.group` = {0} is not an IPv4 multicast address (224.0.0.0/4)")]
     NotMulticast(Ipv4Addr),
-    #[error("`rate_hz` = {0} must be finite and > 0")]
+    #[error("`rate_hz` = {} must be finite and > 0", Num(*.0))]
     Rate(f64),
-    #[error("`max_age_s` = {0} must be finite and > 0")]
+    #[error("`max_age_s` = {} must be finite and > 0", Num(*.0))]
     MaxAge(f64),
-    #[error("`clock_skew_s` = {0} must be finite and >= 0")]
+    #[error("`clock_skew_s` = {} must be finite and >= 0", Num(*.0))]
     ClockSkew(f64),
     #[error("`key_file` and `key_env` are both set; choose one")]
     BothKeySources,

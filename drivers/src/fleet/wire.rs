@@ -27,6 +27,7 @@
 use std::collections::HashMap;
 
 use hmac::{Hmac, Mac};
+use message_text::Num;
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
 use sha2::Sha256;
 
@@ -65,7 +66,7 @@ pub enum EncodeError {
     Payload(#[from] serde_json::Error),
     #[error("datagram would be {len} bytes, more than the {max} a UDP datagram holds")]
     TooLarge { len: usize, max: usize },
-    #[error("timestamp {0} is not finite")]
+    #[error("timestamp {} is not finite", Num(*.0))]
     Timestamp(f64),
 }
 
@@ -187,15 +188,15 @@ pub enum Dropped {
     Forged { claimed_sender: u32 },
     #[error("from self: sender id {sender} is our own")]
     FromSelf { sender: u32 },
-    #[error("malformed: timestamp {sent_at} from sender {sender} is not finite")]
+    #[error("malformed: timestamp {} from sender {sender} is not finite", Num(*.sent_at))]
     BadTimestamp { sender: u32, sent_at: f64 },
-    #[error("late: from sender {sender}, {age_s:.3} s old > max age {max_age_s} s")]
+    #[error("late: from sender {sender}, {age_s:.3} s old > max age {} s", Num(*.max_age_s))]
     Late {
         sender: u32,
         age_s: f64,
         max_age_s: f64,
     },
-    #[error("future: from sender {sender}, {ahead_s:.3} s ahead of our clock > {max_age_s} s")]
+    #[error("future: from sender {sender}, {ahead_s:.3} s ahead of our clock > {} s", Num(*.max_age_s))]
     Future {
         sender: u32,
         ahead_s: f64,

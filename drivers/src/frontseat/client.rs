@@ -6,6 +6,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use futures::{SinkExt, StreamExt};
+use message_text::Num;
 use tokio::sync::mpsc;
 use tokio::time::Instant;
 
@@ -352,7 +353,7 @@ async fn session(
                 Err(_) => {
                     return SessionEnd::Lost(format!(
                         "write took longer than {} s",
-                        config.write_timeout_s
+                        Num(config.write_timeout_s)
                     ))
                 }
             }
@@ -403,7 +404,7 @@ async fn session(
         if let Some(silence) = config.silence_reconnect_s {
             if now - last_bytes > silence {
                 flush_link_events(link, events);
-                return SessionEnd::Lost(format!("no bytes for {silence} s"));
+                return SessionEnd::Lost(format!("no bytes for {} s", Num(silence)));
             }
         }
     }

@@ -16,6 +16,7 @@ use std::f64::consts::PI;
 
 use estimation::heading::wrap_pi;
 use estimation::tracker::ObserverPose;
+use message_text::Num;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -81,7 +82,7 @@ impl Default for ReceiverModelConfig {
 
 /// A setting out of range, with the numbers.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("receiver model `{key}` = {value} is out of range [{min}, {max}]")]
+#[error("receiver model `{key}` = {} is out of range [{}, {}]", Num(*.value), Num(*.min), Num(*.max))]
 pub struct ReceiverModelConfigError {
     pub key: &'static str,
     pub value: f64,

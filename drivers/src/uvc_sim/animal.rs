@@ -4,6 +4,7 @@
 use std::f64::consts::PI;
 
 use estimation::heading::wrap_pi;
+use message_text::Num;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -59,16 +60,16 @@ impl Default for AnimalConfig {
 /// A setting out of range, with the numbers.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum AnimalConfigError {
-    #[error("animal `{key}` = {value} is out of range [{min}, {max}]")]
+    #[error("animal `{key}` = {} is out of range [{}, {}]", Num(*.value), Num(*.min), Num(*.max))]
     OutOfRange {
         key: &'static str,
         value: f64,
         min: f64,
         max: f64,
     },
-    #[error("animal `min_speed` = {min} m/s is above `max_speed` = {max} m/s")]
+    #[error("animal `min_speed` = {} m/s is above `max_speed` = {} m/s", Num(*.min), Num(*.max))]
     SpeedBounds { min: f64, max: f64 },
-    #[error("animal `cruise_speed` = {cruise} m/s is outside [{min}, {max}] m/s")]
+    #[error("animal `cruise_speed` = {} m/s is outside [{}, {}] m/s", Num(*.cruise), Num(*.min), Num(*.max))]
     Cruise { cruise: f64, min: f64, max: f64 },
     #[error("animal waypoint {index} {point:?} is not finite")]
     Waypoint { index: usize, point: [f64; 2] },

@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use message_text::Num;
 use serde::{Deserialize, Serialize};
 
 use super::acoustic::{ReceiverModelConfig, ReceiverModelConfigError};
@@ -24,14 +25,14 @@ pub enum ConfigError {
     Model { vehicle: String, source: ModelError },
     #[error("vehicle {vehicle:?}: {source}")]
     Fault { vehicle: String, source: FaultError },
-    #[error("vehicle {vehicle:?}: {key} = {value} must be {what}")]
+    #[error("vehicle {vehicle:?}: {key} = {} must be {what}", Num(*.value))]
     Value {
         vehicle: String,
         key: &'static str,
         value: f64,
         what: &'static str,
     },
-    #[error("{key} = {value} must be {what}")]
+    #[error("{key} = {} must be {what}", Num(*.value))]
     Global {
         key: &'static str,
         value: f64,

@@ -1,5 +1,6 @@
 //! Faults a simulated vehicle can be told to show: when each is active (pure, by simulation time).
 
+use message_text::Num;
 use serde::{Deserialize, Serialize};
 
 fn default_drop_s() -> f64 {
@@ -66,7 +67,7 @@ pub enum Fault {
 /// Why a fault is unusable.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FaultError {
-    #[error("fault {kind}: window [{start}, {end}] is empty or not finite")]
+    #[error("fault {kind}: window [{}, {}] is empty or not finite", Num(*.start), Num(*.end))]
     Window {
         kind: &'static str,
         start: f64,

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use futures::StreamExt;
+use message_text::Num;
 use tokio::io::{AsyncRead, AsyncWrite, AsyncWriteExt};
 use tokio::net::TcpListener;
 use tokio::sync::{mpsc, watch};
@@ -48,7 +49,7 @@ pub enum ServerError {
     },
     #[error("vehicle task failed: {0}")]
     Task(String),
-    #[error("time scale {scale} with step_s = {step_s} s needs {needed:.0} physics steps per wall second per vehicle; at most {max} can be kept: lower the time scale to <= {max_scale} or raise step_s")]
+    #[error("time scale {} with step_s = {} s needs {} physics steps per wall second per vehicle; at most {max} can be kept: lower the time scale to <= {} or raise step_s", Num(*.scale), Num(*.step_s), Num(*.needed), Num(*.max_scale))]
     TooFast {
         scale: f64,
         step_s: f64,
@@ -56,7 +57,7 @@ pub enum ServerError {
         max: u32,
         max_scale: f64,
     },
-    #[error("vehicle {vehicle:?}: the simulation fell {behind_s:.1} mission s ({wall_s:.2} wall s) behind the clock at time scale {scale}: this machine cannot keep that scale; lower it")]
+    #[error("vehicle {vehicle:?}: the simulation fell {behind_s:.1} mission s ({wall_s:.2} wall s) behind the clock at time scale {}: this machine cannot keep that scale; lower it", Num(*.scale))]
     Behind {
         vehicle: String,
         behind_s: f64,

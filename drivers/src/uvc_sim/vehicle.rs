@@ -3,6 +3,7 @@
 
 use std::collections::VecDeque;
 
+use message_text::Num;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -15,7 +16,7 @@ use crate::actuator::ActuatorMap;
 /// Why model parameters are unusable.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ModelError {
-    #[error("model.{key} = {value} must be {what}")]
+    #[error("model.{key} = {} must be {what}", Num(*.value))]
     Bad {
         key: &'static str,
         value: f64,

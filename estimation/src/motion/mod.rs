@@ -7,6 +7,7 @@ mod kalman;
 pub use decaying::{DecayingWeights, DecayingWeightsConfig};
 pub use kalman::{CommandResponse, Kalman, KalmanConfig};
 
+use message_text::Num;
 use serde::{Deserialize, Serialize};
 
 /// A position fix in the local ENU frame (m); `t` is its time of validity (s, mission time).
@@ -69,28 +70,29 @@ impl MotionEstimate {
 #[derive(Debug, Clone, PartialEq, thiserror::Error, Serialize, Deserialize)]
 #[serde(tag = "reason", rename_all = "snake_case")]
 pub enum Rejected {
-    #[error("sample at t = {t} s has a non-finite value")]
+    #[error("sample at t = {} s has a non-finite value", Num(*.t))]
     NonFinite { t: f64 },
-    #[error("fix at t = {t} s implies {speed_mps:.2} m/s over {dt_s:.2} s, above max_speed_mps = {max_speed_mps}")]
+    #[error("fix at t = {} s implies {speed_mps:.2} m/s over {dt_s:.2} s, above max_speed_mps = {}", Num(*.t), Num(*.max_speed_mps))]
     TooFast {
         t: f64,
         speed_mps: f64,
         dt_s: f64,
         max_speed_mps: f64,
     },
-    #[error("heading at t = {t} s implies a turn rate of {rate_rps:.2} rad/s, above max_turn_rate_rps = {max_turn_rate_rps}")]
+    #[error("heading at t = {} s implies a turn rate of {rate_rps:.2} rad/s, above max_turn_rate_rps = {}", Num(*.t), Num(*.max_turn_rate_rps))]
     TurnTooFast {
         t: f64,
         rate_rps: f64,
         max_turn_rate_rps: f64,
     },
-    #[error("sample at t = {t} s is not newer than the last one used at t = {last_t} s")]
+    #[error("sample at t = {} s is not newer than the last one used at t = {} s", Num(*.t), Num(*.last_t))]
     OutOfOrder { t: f64, last_t: f64 },
     #[error(
-        "sample at t = {t} s is older than the filter's history, which starts at t = {oldest_t} s"
+        "sample at t = {} s is older than the filter's history, which starts at t = {} s",
+        Num(*.t), Num(*.oldest_t)
     )]
     TooOld { t: f64, oldest_t: f64 },
-    #[error("sample at t = {t} s is {mahalanobis:.1} sigma from the prediction, beyond gate_sigma = {gate_sigma}")]
+    #[error("sample at t = {} s is {mahalanobis:.1} sigma from the prediction, beyond gate_sigma = {}", Num(*.t), Num(*.gate_sigma))]
     Gated {
         t: f64,
         mahalanobis: f64,
@@ -117,7 +119,7 @@ pub trait MotionEstimator: Send {
 
 /// A config value out of its range, named by its key.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("estimator setting `{key}` = {value} is out of range: {expected}")]
+#[error("estimator setting `{key}` = {} is out of range: {expected}", Num(*.value))]
 pub struct ConfigError {
     pub key: &'static str,
     pub value: f64,

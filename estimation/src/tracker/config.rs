@@ -1,5 +1,6 @@
 //! The tracker's settings and their validation.
 
+use message_text::Num;
 use serde::{Deserialize, Serialize};
 
 /// Where the particles come from before the first detection.
@@ -111,17 +112,18 @@ pub enum TrackerConfigError {
         min: usize,
         max: usize,
     },
-    #[error("tracker `{key}` = {value} is out of range [{min}, {max}]")]
+    #[error("tracker `{key}` = {} is out of range [{}, {}]", Num(*.value), Num(*.min), Num(*.max))]
     OutOfRange {
         key: &'static str,
         value: f64,
         min: f64,
         max: f64,
     },
-    #[error("tracker `min_speed` = {min} m/s is above `max_speed` = {max} m/s")]
+    #[error("tracker `min_speed` = {} m/s is above `max_speed` = {} m/s", Num(*.min), Num(*.max))]
     SpeedBounds { min: f64, max: f64 },
     #[error(
-        "tracker `cruise_speed` = {cruise} m/s is outside the speed bounds [{min}, {max}] m/s"
+        "tracker `cruise_speed` = {} m/s is outside the speed bounds [{}, {}] m/s",
+        Num(*.cruise), Num(*.min), Num(*.max)
     )]
     Cruise { cruise: f64, min: f64, max: f64 },
     #[error("tracker `history_len` = {value} is out of range 1..={max} for {particles} particles")]

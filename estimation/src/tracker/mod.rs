@@ -42,6 +42,7 @@ use std::cmp::Ordering;
 use std::collections::VecDeque;
 use std::f64::consts::PI;
 
+use message_text::Num;
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
@@ -114,19 +115,19 @@ pub enum DetectionField {
 pub enum Refused {
     #[error("detection has a non-finite {field:?}")]
     NonFinite { field: DetectionField },
-    #[error("unsigned bearing {bearing} rad is outside [0, pi]")]
+    #[error("unsigned bearing {} rad is outside [0, pi]", Num(*.bearing))]
     BearingOutOfRange { bearing: f64 },
-    #[error("range {range} m is negative")]
+    #[error("range {} m is negative", Num(*.range))]
     NegativeRange { range: f64 },
     /// Older than the history reaches: `late_by_s` behind the newest detection, `limit_s` allowed.
-    #[error("detection at t = {t} s is {late_by_s:.3} s behind the newest (t = {newest_s} s); at most {limit_s:.3} s is kept")]
+    #[error("detection at t = {} s is {late_by_s:.3} s behind the newest (t = {} s); at most {limit_s:.3} s is kept", Num(*.t), Num(*.newest_s))]
     TooLate {
         t: f64,
         newest_s: f64,
         late_by_s: f64,
         limit_s: f64,
     },
-    #[error("detection at t = {t} s from vehicle {vehicle} was already applied")]
+    #[error("detection at t = {} s from vehicle {vehicle} was already applied", Num(*.t))]
     Duplicate { t: f64, vehicle: u32 },
 }
 

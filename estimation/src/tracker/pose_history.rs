@@ -3,6 +3,7 @@
 
 use std::collections::VecDeque;
 
+use message_text::Num;
 use serde::{Deserialize, Serialize};
 
 use super::ObserverPose;
@@ -19,9 +20,9 @@ pub struct TimedPose {
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error, Serialize, Deserialize)]
 #[serde(tag = "reason", rename_all = "snake_case")]
 pub enum PoseRejected {
-    #[error("pose at t = {t} s has a non-finite value")]
+    #[error("pose at t = {} s has a non-finite value", Num(*.t))]
     NonFinite { t: f64 },
-    #[error("pose at t = {t} s is not after the newest one (t = {newest} s)")]
+    #[error("pose at t = {} s is not after the newest one (t = {} s)", Num(*.t), Num(*.newest))]
     OutOfOrder { t: f64, newest: f64 },
 }
 

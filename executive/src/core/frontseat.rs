@@ -8,6 +8,7 @@ use drivers::sentence::{Compass, ErrorClass, Gprmc, Mode, NmeaDate, NmeaTime, Os
 use estimation::geodesy::{Enu, Geodetic, LocalFrame};
 use estimation::heading::compass_to_yaw;
 use estimation::motion::{HeadingSample, MotionEstimator, PositionFix};
+use message_text::Num;
 use telemetry::{
     CompassHeading, EnuFix, FrontseatSentence, LinkCounters, LinkState, LocationFix, LogLevel,
     Telemetry,
@@ -375,7 +376,7 @@ impl Navigation {
                     "the fix's UTC {utc:.2} is {:.2} s from its receive time {now:.2} (tolerance \
                      {} s)",
                     now - utc,
-                    self.fix_time_tolerance_s
+                    Num(self.fix_time_tolerance_s)
                 ),
             ),
             None => FixTime::Fallback(fallback, "the fix carries no UTC time and date".into()),
@@ -471,7 +472,10 @@ impl Navigation {
             FixTime::Fallback(t, why) => {
                 if self.fix_time_own != Some(false) {
                     let latency = self.fix_latency_s;
-                    let m = format!("{why}: fix times are the receive time minus {latency} s");
+                    let m = format!(
+                        "{why}: fix times are the receive time minus {} s",
+                        Num(latency)
+                    );
                     out.push(event(now, LogLevel::Warning, "fix.time", m));
                 }
                 self.fix_time_own = Some(false);

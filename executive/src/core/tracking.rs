@@ -14,6 +14,7 @@ use estimation::geodesy::{Enu, LocalFrame};
 use estimation::tracker::{
     Detection, LostReason, ObserverPose, Outcome, PoseHistory, Tracker, TrackerStatus,
 };
+use message_text::Num;
 use mission::targets::Target;
 use serde::{Deserialize, Serialize};
 use telemetry::{
@@ -64,7 +65,11 @@ impl std::fmt::Display for TrackCondition {
                 write!(f, "track lost: cloud collapsed (ESS {ess:.1})")
             }
             TrackCondition::TooClose { distance, min } => {
-                write!(f, "{distance:.1} m from the estimate, closer than {min} m")
+                write!(
+                    f,
+                    "{distance:.1} m from the estimate, closer than {} m",
+                    Num(*min)
+                )
             }
         }
     }

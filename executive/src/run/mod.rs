@@ -18,6 +18,7 @@ use drivers::frontseat::{
 };
 use drivers::sentence::{AckType, OmStart};
 use drivers::transport::TransportConfig;
+use message_text::Num;
 use tokio::time::Instant;
 
 use self::links::Links;
@@ -92,13 +93,14 @@ pub enum RunError {
     Log(#[from] telemetry::write::LogError),
     #[error("log write failed: {0}; the helm was released and the run stopped")]
     LogFailed(String),
-    #[error("--time-scale {0} must be finite and > 0")]
+    #[error("--time-scale {} must be finite and > 0", Num(*.0))]
     TimeScale(f64),
     #[error("{0}")]
     MissionStart(String),
     #[error(
-        "--time-scale {scale} with the serial frontseat {path}: a real frontseat runs at time \
-         scale 1"
+        "--time-scale {} with the serial frontseat {path}: a real frontseat runs at time \
+         scale 1",
+        Num(*.scale)
     )]
     ScaledSerial { scale: f64, path: String },
 }
@@ -234,7 +236,10 @@ impl Setup {
         })?;
         let (me, scale, dt, duration) = (self.me, self.scale, self.dt, self.duration);
         let message = format!(
-            "vehicle {me} starting; time scale {scale}, period {dt} s, duration {duration} s"
+            "vehicle {me} starting; time scale {}, period {} s, duration {} s",
+            Num(scale),
+            Num(dt),
+            Num(duration)
         );
         logger.event(self.t0, message).await;
         Ok(logger)
@@ -247,7 +252,8 @@ impl Setup {
         if config.link.poll_period_s != self.dt {
             let message = format!(
                 "frontseat poll period {} s set to the control period {} s",
-                config.link.poll_period_s, self.dt
+                Num(config.link.poll_period_s),
+                Num(self.dt)
             );
             log.event(self.t0, message).await;
             config.link.poll_period_s = self.dt;
@@ -258,8 +264,9 @@ impl Setup {
         let most = self.dt / 2.0;
         if config.link.min_command_interval_s > most {
             let message = format!(
-                "frontseat min command interval {} s set to half the control period, {most} s",
-                config.link.min_command_interval_s
+                "frontseat min command interval {} s set to half the control period, {} s",
+                Num(config.link.min_command_interval_s),
+                Num(most)
             );
             log.event(self.t0, message).await;
             config.link.min_command_interval_s = most;
