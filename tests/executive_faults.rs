@@ -480,7 +480,6 @@ fn compass_spike_is_gated_out_and_the_vehicle_stays_on_its_circle() {
 /// The target jumps 22 m at 200 s: no breach, no stop; the executive logs the new target set,
 /// transits and circles it (ground truth), never crossing its clearance circle.
 #[test]
-#[ignore = "flaky since the iver/hostile merges (a 4.1 s fix gap, a late peer): to be found; run with --ignored"]
 fn target_jump_is_followed_without_stopping() {
     let duration = 360.0;
     let run = fault_run(duration, &[], "jumps = [{ t = 200.0, to = [30.0, 30.0] }]");
@@ -565,7 +564,6 @@ fn target_jump_is_followed_without_stopping() {
 /// the peer's queued, too-old reports), and resumes. Both logs are whole, both exit 0, and the
 /// pair is back in antiphase by the end.
 #[test]
-#[ignore = "flaky since the iver/hostile merges (a 4.1 s fix gap, a late peer): to be found; run with --ignored"]
 fn silent_peer_is_dropped_and_taken_back() {
     let dir = tempfile::tempdir().expect("tempdir");
     let duration = 400.0;
