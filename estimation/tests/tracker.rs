@@ -451,7 +451,7 @@ fn no_detection_for_lost_after_s_is_lost_and_the_next_one_reinitialises() {
 }
 
 #[test]
-fn a_detection_no_particle_fits_collapses_the_filter_which_restarts_from_it() {
+fn detections_no_particle_fits_collapse_the_filter_which_restarts_from_the_last() {
     let config = TrackerConfig {
         particles: 1000,
         ..TrackerConfig::default()
@@ -469,7 +469,21 @@ fn a_detection_no_particle_fits_collapses_the_filter_which_restarts_from_it() {
         );
     }
     assert_eq!(tracker.status(8.0), TrackerStatus::Tracking);
-    // then a range of 250 m: 60 range sigmas from every particle
+    // then ranges of 250 m: 60 range sigmas from every particle; the first two are taken as
+    // false detections (the cloud only predicted), the third collapses the filter
+    for (k, t) in [9.0, 9.5].into_iter().enumerate() {
+        let far = det(t, 1, pose(0.0, 5.0, FRAC_PI_2), FRAC_PI_2, Some(250.0));
+        let weights = |t: &Tracker| t.particles().iter().map(|p| p.weight).collect::<Vec<_>>();
+        let before = weights(&tracker);
+        let applied = tracker.update(far).unwrap();
+        let Outcome::Outlier { misses, .. } = applied.outcome else {
+            panic!("{applied:?}");
+        };
+        assert_eq!(misses, k as u32 + 1);
+        assert_eq!(tracker.status(t), TrackerStatus::Tracking);
+        // only predicted: the weights are those before it
+        assert_eq!(weights(&tracker), before);
+    }
     let far = det(10.0, 1, pose(0.0, 5.0, FRAC_PI_2), FRAC_PI_2, Some(250.0));
     let applied = tracker.update(far).unwrap();
     let Outcome::Reinitialised {

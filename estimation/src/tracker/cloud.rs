@@ -57,6 +57,8 @@ pub(crate) struct State {
     pub ess: f64,
     /// Set when the last detection applied collapsed the filter: the inlier ESS it left.
     pub collapse: Option<f64>,
+    /// Detections in a row that no particle was consistent with (taken as false so far).
+    pub misses: u32,
 }
 
 /// Wraps an angle within (-3 pi, 3 pi] to (-pi, pi] without a division; others go to `wrap_pi`.
@@ -488,6 +490,7 @@ impl State {
             rng,
             ess: 0.0,
             collapse: None,
+            misses: 0,
         }
     }
 
@@ -499,6 +502,15 @@ impl State {
         self.rng = source.rng.clone();
         self.ess = source.ess;
         self.collapse = source.collapse;
+        self.misses = source.misses;
+    }
+
+    /// Puts back the weights of `source` (the cloud this one was predicted from, particle for
+    /// particle), undoing a weighing.
+    pub fn keep_weights_of(&mut self, source: &[Particle]) {
+        for (p, q) in self.particles.iter_mut().zip(source) {
+            p.weight = q.weight;
+        }
     }
 
     fn random_motion(&mut self, c: &TrackerConfig) -> (f64, f64) {

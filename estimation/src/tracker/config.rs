@@ -32,9 +32,11 @@ pub struct TrackerConfig {
     /// Probability that a detection is false (the likelihood's uniform floor), in [0, 1).
     pub outlier_probability: f64,
     /// A particle is consistent with a detection when its bearing error (nearer mirror) and range
-    /// error are within this many sigmas; a detection no particle is consistent with collapses the
-    /// filter, which re-initialises from it.
+    /// error are within this many sigmas.
     pub gate_sigmas: f64,
+    /// A detection no particle is consistent with is taken as false and only predicts the cloud;
+    /// this many in a row collapse the filter, which re-initialises from the last (1: the first).
+    pub collapse_after: u32,
     /// Slowest and fastest speed of the animal (m/s).
     pub min_speed: f64,
     pub max_speed: f64,
@@ -76,6 +78,9 @@ impl Default for TrackerConfig {
             range_sigma: 3.0,
             outlier_probability: 0.05,
             gate_sigmas: 4.0,
+            // ~3 % of the receiver's detections are false (uniform bearings): one alone must not
+            // wipe a good cloud, while three in a row (~10 s with three vehicles) mean it is lost
+            collapse_after: 3,
             // the simulator's leopard-shark-like animal (0.3-1.0 m/s, cruise 0.6, turn 0.05
             // rad/sqrt(s), speed 0.02 m/s/sqrt(s)), bounds widened by 0.1-0.2 m/s for a real one;
             // twice that noise (the old defaults) blurs the track: the 3-observer error of
@@ -164,6 +169,12 @@ impl TrackerConfig {
         in_range("range_sigma", self.range_sigma, 1e-3, 1e4)?;
         in_range("outlier_probability", self.outlier_probability, 0.0, 0.99)?;
         in_range("gate_sigmas", self.gate_sigmas, 1.0, 20.0)?;
+        in_range(
+            "collapse_after",
+            f64::from(self.collapse_after),
+            1.0,
+            1000.0,
+        )?;
         in_range("min_speed", self.min_speed, 0.0, 20.0)?;
         in_range("max_speed", self.max_speed, 0.0, 20.0)?;
         if self.min_speed > self.max_speed {

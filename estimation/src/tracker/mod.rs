@@ -22,9 +22,10 @@
 //! - Initialisation ([`TrackerInit`]): from the first detection (both mirror wedges out to
 //!   `max_range_m`, or a ring when it has a range), or uniform in a configured box.
 //! - Lost ([`TrackerStatus::Lost`]): no detection for `lost_after_s` (the next detection
-//!   re-initialises), or a collapse: no particle within `gate_sigmas` of a detection; the filter
-//!   then re-initialises from that detection and reports [`LostReason::EssCollapse`] until a
-//!   detection is applied normally.
+//!   re-initialises), or a collapse: `collapse_after` detections in a row with no particle
+//!   within `gate_sigmas` of them (fewer are taken as false detections, [`Outcome::Outlier`]:
+//!   the cloud is only predicted); the filter then re-initialises from the last and reports
+//!   [`LostReason::EssCollapse`] until a detection is applied normally.
 //! - Late detections (from peers): after each detection the filter keeps a snapshot (particles,
 //!   generator, time) for `history_s`. A detection that sorts before the newest one rewinds to
 //!   the snapshot before it and re-applies the later ones in [`Detection::apply_order`], so the
@@ -85,6 +86,9 @@ pub enum Outcome {
     Initialised,
     /// Predicted to its time and weighed; `ess` before resampling.
     Updated { ess: f64, resampled: bool },
+    /// No particle was consistent with it: taken as a false detection, the cloud only predicted
+    /// to its time; `misses` such in a row (below `collapse_after`), `ess` its inlier ESS.
+    Outlier { ess: f64, misses: u32 },
     /// The cloud was drawn afresh from this detection.
     Reinitialised { reason: LostReason },
 }
@@ -448,6 +452,7 @@ fn apply(
     scratch: &mut Scratch,
 ) -> Outcome {
     to.start_from(from);
+    to.misses = 0;
     if from.particles.is_empty() {
         to.collapse = to.initialise(c, det);
         return Outcome::Initialised;
@@ -470,6 +475,14 @@ fn apply(
                 to.normalise(total);
             }
             Outcome::Updated { ess, resampled }
+        }
+        (Weighed::Collapse { ess }, _) if from.misses + 1 < c.collapse_after => {
+            to.keep_weights_of(&from.particles);
+            to.misses = from.misses + 1;
+            Outcome::Outlier {
+                ess,
+                misses: to.misses,
+            }
         }
         (Weighed::Collapse { ess }, _) => {
             to.initialise(c, det);

@@ -167,6 +167,7 @@ impl Tracking {
                     Outcome::Initialised => "initialised".to_string(),
                     Outcome::Updated { resampled, .. } if resampled => "resampled".to_string(),
                     Outcome::Updated { .. } => "updated".to_string(),
+                    Outcome::Outlier { .. } => "outlier".to_string(),
                     Outcome::Reinitialised { .. } => "reinitialised".to_string(),
                 }
             }
