@@ -779,6 +779,51 @@ fn particles_at_dead_reckons_and_downsample_is_deterministic() {
         .is_empty());
 }
 
+#[test]
+fn the_core_downsample_keeps_the_credible_ellipse_and_all_of_it_is_the_plain_draw() {
+    let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
+    for d in fleet_detections(5).iter().filter(|d| d.t < 60.0) {
+        let _ = tracker.update(*d);
+    }
+    let now = tracker.time().unwrap() + 3.0;
+    assert_eq!(
+        tracker.downsample_within(now, 40, 1.0),
+        tracker.downsample(now, 40)
+    );
+    let e = tracker.estimate_at(now).unwrap();
+    let [[a, b], [_, d]] = e.covariance;
+    let det = a * d - b * b;
+    let m2 = |p: &[f64; 2]| {
+        let (x, y) = (p[0] - e.mean[0], p[1] - e.mean[1]);
+        (d * x * x - 2.0 * b * x * y + a * y * y) / det
+    };
+    // the cloud's own Mahalanobis radius of half its weight, from its particles
+    let mut all: Vec<(f64, f64)> = tracker
+        .particles_at(now)
+        .iter()
+        .map(|p| (m2(&[p.x, p.y]), p.weight))
+        .collect();
+    all.sort_by(|l, r| l.0.total_cmp(&r.0));
+    let mut held = 0.0;
+    let half = all
+        .iter()
+        .find(|(_, w)| {
+            held += w;
+            held >= 0.5
+        })
+        .unwrap()
+        .0;
+    let core = tracker.downsample_within(now, 40, 0.5);
+    assert_eq!(core.len(), 40);
+    assert_eq!(core, tracker.downsample_within(now, 40, 0.5));
+    assert!(
+        core.iter().all(|p| m2(p) <= half + 1e-9),
+        "a point outside the half ellipse"
+    );
+    let spread = |s: &[[f64; 2]]| s.iter().map(m2).sum::<f64>() / s.len() as f64;
+    assert!(spread(&core) < 0.5 * spread(&tracker.downsample(now, 40)));
+}
+
 // ---------------------------------------------------------------------------------------------
 // Pose history
 

@@ -9,6 +9,7 @@
 //! [executive.targets]
 //! source = "tracker"
 //! count = 60                 # points of the cloud the controller sees
+//! credible_mass = 1.0        # drawn from the credible ellipse of this mass (1: the whole cloud)
 //! refresh_s = 5.0            # re-drawn this often (0: every period)
 //! min_distance_m = 10.0      # no vehicle closer to the estimate's mean (a safety condition)
 //! on_lost = "release"        # or "circle_last": what the tracker's `Lost` does
@@ -47,6 +48,9 @@ pub enum OnLost {
 pub struct TargetsSettings {
     pub source: TargetSourceKind,
     pub count: usize,
+    /// The set is drawn from the particles in the estimate's credible ellipse of this mass, in
+    /// (0, 1]; 1 is the whole cloud (the paper's rule as written).
+    pub credible_mass: f64,
     /// Seconds between two draws of the set from the cloud (0: every period).
     pub refresh_s: f64,
     pub min_distance_m: f64,
@@ -60,6 +64,7 @@ impl Default for TargetsSettings {
         TargetsSettings {
             source: TargetSourceKind::Config,
             count: 60,
+            credible_mass: 1.0,
             refresh_s: 5.0,
             min_distance_m: 0.0,
             on_lost: OnLost::Release,
@@ -74,6 +79,8 @@ impl Default for TargetsSettings {
 pub enum TargetsConfigError {
     #[error("executive.targets.count = {0} must be in 1..=10000")]
     Count(usize),
+    #[error("executive.targets.credible_mass = {0} must be in (0, 1]")]
+    CredibleMass(f64),
     #[error("executive.targets.{key} = {value} must be finite and >= 0")]
     Negative { key: &'static str, value: f64 },
     #[error("executive.targets.min_distance_m = {min} m must be below formation.radius = {radius} m, or the circle itself breaches it")]
@@ -87,6 +94,9 @@ impl TargetsSettings {
     pub fn validate(&self, radius: f64) -> Result<(), TargetsConfigError> {
         if !(1..=10_000).contains(&self.count) {
             return Err(TargetsConfigError::Count(self.count));
+        }
+        if !(self.credible_mass > 0.0 && self.credible_mass <= 1.0) {
+            return Err(TargetsConfigError::CredibleMass(self.credible_mass));
         }
         for (key, value) in [
             ("min_distance_m", self.min_distance_m),
@@ -131,6 +141,16 @@ mod tests {
             close.validate(20.0).unwrap_err().to_string(),
             "executive.targets.min_distance_m = 25 m must be below formation.radius = 20 m, or the circle itself breaches it"
         );
+        for mass in [0.0, 1.5, f64::NAN] {
+            let bad = TargetsSettings {
+                credible_mass: mass,
+                ..s.clone()
+            };
+            assert!(matches!(
+                bad.validate(20.0),
+                Err(TargetsConfigError::CredibleMass(_))
+            ));
+        }
         let zero = TargetsSettings { count: 0, ..s };
         assert_eq!(
             zero.validate(20.0).unwrap_err(),

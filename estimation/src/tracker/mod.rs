@@ -392,25 +392,81 @@ impl Tracker {
     /// (deterministic: the k-th is the particle where the cumulative weight passes (k + 1/2) /
     /// count), for the controller's target set. Empty while waiting.
     pub fn downsample(&self, t: f64, count: usize) -> Vec<[f64; 2]> {
+        self.downsample_within(t, count, 1.0)
+    }
+
+    /// [`Tracker::downsample`] of the cloud's core: the particles nearest the weighted mean in
+    /// the covariance's metric that together hold `mass` (in (0, 1]) of the weight, i.e. the
+    /// credible ellipse of that mass. `mass` = 1 is the whole cloud (the same points as
+    /// [`Tracker::downsample`]); a smaller one drops the tails, which the closest-target rule
+    /// would otherwise keep the vehicles a circle radius away from.
+    pub fn downsample_within(&self, t: f64, count: usize, mass: f64) -> Vec<[f64; 2]> {
         let s = self.current();
-        let n = s.particles.len();
-        if n == 0 || count == 0 {
+        if s.particles.is_empty() || count == 0 {
             return Vec::new();
         }
         let dt = t - s.t;
+        let moved: Vec<Particle> = s.particles.iter().map(|p| p.advanced(dt)).collect();
+        let core = if mass < 1.0 {
+            self.core(t, &moved, mass)
+        } else {
+            (0..moved.len()).collect()
+        };
+        // the whole cloud's weights are normalised: 1 keeps the bits of the plain draw
+        let total: f64 = if mass < 1.0 {
+            core.iter().map(|&i| moved[i].weight).sum()
+        } else {
+            1.0
+        };
         let mut out = Vec::with_capacity(count);
         let mut cumulative = 0.0;
-        let mut i = 0;
+        let mut k_in = 0;
         for k in 0..count {
-            let u = (k as f64 + 0.5) / count as f64;
-            while i + 1 < n && cumulative + s.particles[i].weight < u {
-                cumulative += s.particles[i].weight;
-                i += 1;
+            let u = (k as f64 + 0.5) / count as f64 * total;
+            while k_in + 1 < core.len() && cumulative + moved[core[k_in]].weight < u {
+                cumulative += moved[core[k_in]].weight;
+                k_in += 1;
             }
-            let p = s.particles[i].advanced(dt);
+            let p = &moved[core[k_in]];
             out.push([p.x, p.y]);
         }
         out
+    }
+
+    /// Indices (ascending) of the particles of `moved` (the cloud at `t`) nearest the mean in
+    /// the Mahalanobis metric that hold at least `mass` of the weight (Euclidean when the
+    /// covariance is singular).
+    fn core(&self, t: f64, moved: &[Particle], mass: f64) -> Vec<usize> {
+        let Some(e) = self.estimate_at(t) else {
+            return Vec::new();
+        };
+        let [[a, b], [_, d]] = e.covariance;
+        let det = a * d - b * b;
+        let (ia, ib, id) = if det > 0.0 && det.is_finite() {
+            (d / det, -b / det, a / det)
+        } else {
+            (1.0, 0.0, 1.0)
+        };
+        let mut order: Vec<(f64, usize)> = moved
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let (x, y) = (p.x - e.mean[0], p.y - e.mean[1]);
+                (ia * x * x + 2.0 * ib * x * y + id * y * y, i)
+            })
+            .collect();
+        order.sort_by(|l, r| l.0.total_cmp(&r.0).then(l.1.cmp(&r.1)));
+        let mut kept = Vec::new();
+        let mut held = 0.0;
+        for (_, i) in order {
+            if held >= mass {
+                break;
+            }
+            held += moved[i].weight;
+            kept.push(i);
+        }
+        kept.sort_unstable();
+        kept
     }
 }
 

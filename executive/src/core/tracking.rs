@@ -271,7 +271,7 @@ impl Tracking {
         let v = velocity[0].hypot(velocity[1]);
         let theta = velocity[1].atan2(velocity[0]);
         self.tracker
-            .downsample(now, self.settings.count)
+            .downsample_within(now, self.settings.count, self.settings.credible_mass)
             .into_iter()
             .map(|[x, y]| Target {
                 v,
