@@ -451,7 +451,7 @@ fn no_detection_for_lost_after_s_is_lost_and_the_next_one_reinitialises() {
 }
 
 #[test]
-fn a_detection_no_particle_fits_collapses_the_filter_which_restarts_from_it() {
+fn detections_no_particle_fits_collapse_the_filter_which_restarts_from_the_last() {
     let config = TrackerConfig {
         particles: 1000,
         ..TrackerConfig::default()
@@ -469,7 +469,21 @@ fn a_detection_no_particle_fits_collapses_the_filter_which_restarts_from_it() {
         );
     }
     assert_eq!(tracker.status(8.0), TrackerStatus::Tracking);
-    // then a range of 250 m: 60 range sigmas from every particle
+    // then ranges of 250 m: 60 range sigmas from every particle; the first two are taken as
+    // false detections (the cloud only predicted), the third collapses the filter
+    for (k, t) in [9.0, 9.5].into_iter().enumerate() {
+        let far = det(t, 1, pose(0.0, 5.0, FRAC_PI_2), FRAC_PI_2, Some(250.0));
+        let weights = |t: &Tracker| t.particles().iter().map(|p| p.weight).collect::<Vec<_>>();
+        let before = weights(&tracker);
+        let applied = tracker.update(far).unwrap();
+        let Outcome::Outlier { misses, .. } = applied.outcome else {
+            panic!("{applied:?}");
+        };
+        assert_eq!(misses, k as u32 + 1);
+        assert_eq!(tracker.status(t), TrackerStatus::Tracking);
+        // only predicted: the weights are those before it
+        assert_eq!(weights(&tracker), before);
+    }
     let far = det(10.0, 1, pose(0.0, 5.0, FRAC_PI_2), FRAC_PI_2, Some(250.0));
     let applied = tracker.update(far).unwrap();
     let Outcome::Reinitialised {
@@ -763,6 +777,51 @@ fn particles_at_dead_reckons_and_downsample_is_deterministic() {
         .unwrap()
         .downsample(now, 5)
         .is_empty());
+}
+
+#[test]
+fn the_core_downsample_keeps_the_credible_ellipse_and_all_of_it_is_the_plain_draw() {
+    let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
+    for d in fleet_detections(5).iter().filter(|d| d.t < 60.0) {
+        let _ = tracker.update(*d);
+    }
+    let now = tracker.time().unwrap() + 3.0;
+    assert_eq!(
+        tracker.downsample_within(now, 40, 1.0),
+        tracker.downsample(now, 40)
+    );
+    let e = tracker.estimate_at(now).unwrap();
+    let [[a, b], [_, d]] = e.covariance;
+    let det = a * d - b * b;
+    let m2 = |p: &[f64; 2]| {
+        let (x, y) = (p[0] - e.mean[0], p[1] - e.mean[1]);
+        (d * x * x - 2.0 * b * x * y + a * y * y) / det
+    };
+    // the cloud's own Mahalanobis radius of half its weight, from its particles
+    let mut all: Vec<(f64, f64)> = tracker
+        .particles_at(now)
+        .iter()
+        .map(|p| (m2(&[p.x, p.y]), p.weight))
+        .collect();
+    all.sort_by(|l, r| l.0.total_cmp(&r.0));
+    let mut held = 0.0;
+    let half = all
+        .iter()
+        .find(|(_, w)| {
+            held += w;
+            held >= 0.5
+        })
+        .unwrap()
+        .0;
+    let core = tracker.downsample_within(now, 40, 0.5);
+    assert_eq!(core.len(), 40);
+    assert_eq!(core, tracker.downsample_within(now, 40, 0.5));
+    assert!(
+        core.iter().all(|p| m2(p) <= half + 1e-9),
+        "a point outside the half ellipse"
+    );
+    let spread = |s: &[[f64; 2]]| s.iter().map(m2).sum::<f64>() / s.len() as f64;
+    assert!(spread(&core) < 0.5 * spread(&tracker.downsample(now, 40)));
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -172,6 +172,7 @@ impl Tracking {
                     Outcome::Initialised => "initialised".to_string(),
                     Outcome::Updated { resampled, .. } if resampled => "resampled".to_string(),
                     Outcome::Updated { .. } => "updated".to_string(),
+                    Outcome::Outlier { .. } => "outlier".to_string(),
                     Outcome::Reinitialised { .. } => "reinitialised".to_string(),
                 }
             }
@@ -275,7 +276,7 @@ impl Tracking {
         let v = velocity[0].hypot(velocity[1]);
         let theta = velocity[1].atan2(velocity[0]);
         self.tracker
-            .downsample(now, self.settings.count)
+            .downsample_within(now, self.settings.count, self.settings.credible_mass)
             .into_iter()
             .map(|[x, y]| Target {
                 v,
