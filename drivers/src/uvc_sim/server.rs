@@ -49,7 +49,7 @@ pub enum ServerError {
     },
     #[error("vehicle task failed: {0}")]
     Task(String),
-    #[error("time scale {} with step_s = {} s needs {} physics steps per wall second per vehicle; at most {max} can be kept: lower the time scale to <= {} or raise step_s", Num(*.scale), Num(*.step_s), Num(*.needed), Num(*.max_scale))]
+    #[error("time scale {} with step_s = {} s needs {} physics steps per wall second per vehicle; at most {max} can be kept: lower the time scale to <= {} or raise step_s", Num(*.scale), Num(*.step_s), Num(.needed.ceil()), Num(*.max_scale))]
     TooFast {
         scale: f64,
         step_s: f64,
