@@ -3,7 +3,9 @@
 //! protocol once named `foxglove.websocket.v1`). The server's info and advertisements (topics,
 //! schema names, the schema bytes the log stores), `/auv0/control` and `/scene` frames decoded and
 //! `/auv0/control` byte for byte against vehicle 0's MCAP log at the same times; and clients that
-//! stop reading do not cost the demo control periods. Loopback only, every wait bounded.
+//! stop reading do not cost the demo control periods, and are counted (connects, the SDK's
+//! slow-client episodes) in the printed counts and each vehicle's log. Loopback only, every wait
+//! bounded.
 
 #[path = "../live/tests/support/mod.rs"]
 mod support;
@@ -219,11 +221,23 @@ fn a_client_sees_the_fleet_with_the_logs_schemas_and_bytes() {
 fn clients_that_stop_reading_do_not_cost_control_periods() {
     const MISSION_S: &str = "240";
     let dir = tempfile::tempdir().unwrap();
-    let alone = Demo::start(&dir.path().join("alone"), &["--duration", MISSION_S]).finish();
+    let config = unthrottled_config(dir.path());
+    let config = config.to_str().unwrap();
+    let alone = Demo::start(
+        &dir.path().join("alone"),
+        &["--duration", MISSION_S, "--config", config],
+    )
+    .finish();
 
     let mut demo = Demo::start(
         &dir.path().join("stalled"),
-        &["--duration", MISSION_S, "--live-raw-sentences"],
+        &[
+            "--duration",
+            MISSION_S,
+            "--live-raw-sentences",
+            "--config",
+            config,
+        ],
     );
     let address = demo.live_address();
     let rt = runtime();
@@ -255,16 +269,78 @@ fn clients_that_stop_reading_do_not_cost_control_periods() {
             "vehicle {id}: {p_watched} periods with stalled clients, {p_alone} without"
         );
         // Late periods (started > 1/4 period late) are scheduling jitter on a loaded machine:
-        // measured 2 alone vs 8 watched of about 320; allow 5 % of the periods more.
+        // measured 0-30 alone vs 9-28 watched of about 470 (3 runs, load 3-4), watched at most
+        // 9 more for one vehicle; allow 5 % of the periods more.
         assert!(
             *o_watched <= o_alone + p_alone / 20,
             "vehicle {id}: late periods {o_watched} with stalled clients vs {o_alone} without"
         );
     }
-    assert!(
-        watched
-            .iter()
-            .any(|l| l.starts_with("live view: published")),
-        "{watched:#?}"
+    // The SDK dropped the stalled clients' oldest messages and said so (throttled to once per
+    // 30 s per process, so over this 6 s run at most 1: measured 1 in each run); the server
+    // counted it and the three clients.
+    let counts = live_counts(&watched);
+    assert_eq!(counts.connected, 3, "{watched:#?}");
+    assert!(counts.slow_episodes > 0, "{watched:#?}");
+    let alone_counts = live_counts(&alone);
+    assert_eq!(
+        (alone_counts.connected, alone_counts.slow_episodes),
+        (0, 0),
+        "{alone:#?}"
     );
+    // Each vehicle's log ends with the live view's counts (link "live") as they were then.
+    for (id, (_, _, log)) in &b {
+        let (_, messages, _) = read_all(log).unwrap();
+        let last_live = messages
+            .iter()
+            .rev()
+            .filter(|m| &*m.topic == "/link/counters")
+            .filter_map(|m| m.decode::<telemetry::LinkCounters>().ok())
+            .find(|c| c.link == "live")
+            .unwrap_or_else(|| panic!("vehicle {id}: no live counters in its log"));
+        assert_eq!(last_live.counts.get("connects"), Some(&3), "{last_live:?}");
+        assert!(
+            last_live.counts.contains_key("slow_client_episodes"),
+            "{last_live:?}"
+        );
+    }
+}
+
+/// The demo's mission with a live view that passes most records at 1000 Hz a topic: about
+/// 13 600 messages in this run, where the default limits pass about 1300 (measured), which a
+/// stalled client's loopback socket takes whole (one took 3 MB before it blocked, with Linux's
+/// default 4 MB send buffer). So the stalled clients' sockets fill, then their backlogs (256
+/// messages), and the SDK drops their oldest messages.
+fn unthrottled_config(dir: &Path) -> PathBuf {
+    let text = format!(
+        "{}\n[executive.live]\nbind = \"127.0.0.1:0\"\ndefault_rate_hz = 1000.0\n",
+        include_str!("../configs/demo.toml")
+    );
+    let path = dir.join("demo-unthrottled.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// The numbers of the demo's `live view: published ... (connected N, ...) slow-client episodes E`.
+struct LiveLine {
+    connected: u64,
+    slow_episodes: u64,
+}
+
+fn live_counts(lines: &[String]) -> LiveLine {
+    let line = lines
+        .iter()
+        .find_map(|l| l.strip_prefix("live view: published "))
+        .unwrap_or_else(|| panic!("no live view counts in {lines:#?}"));
+    let after = |key: &str| -> u64 {
+        let (_, rest) = line
+            .split_once(key)
+            .unwrap_or_else(|| panic!("{key} in {line}"));
+        let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
+        digits.parse().unwrap_or_else(|_| panic!("{key} in {line}"))
+    };
+    LiveLine {
+        connected: after("(connected "),
+        slow_episodes: after("slow-client episodes "),
+    }
 }

@@ -8,15 +8,18 @@
 //! - [`view`]: the fleet as last seen, kept up from the records (pure).
 //! - [`scene`], [`status`]: `/scene` and `/auvN/status` from the view (pure).
 //! - [`server`]: the Foxglove server and the task that feeds it; [`LiveTx`] never blocks.
+//! - [`slow_clients`]: a `tracing` layer counting the SDK's slow-client warnings.
 
 pub mod config;
 pub mod limit;
 pub mod scene;
 pub mod server;
+pub mod slow_clients;
 pub mod status;
 pub mod view;
 
 pub use config::{LiveConfig, LiveConfigError};
 pub use server::{
-    vehicle_topic, LiveCounts, LiveError, LiveOptions, LiveServer, LiveTx, MissionNow,
+    vehicle_topic, LiveCounts, LiveError, LiveOptions, LiveServer, LiveTx, MissionNow, LIVE_LINK,
 };
+pub use slow_clients::{slow_client_episodes, slow_client_layer};

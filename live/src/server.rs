@@ -6,8 +6,10 @@
 //! keeps the [`FleetView`] up, and sends each through its topic's rate limit; what passes is
 //! serialized to the same JSON bytes the MCAP log writes, on a channel registered with the same
 //! schema name and JSON schema bytes. A slow client is the SDK's to handle: each client has its
-//! own bounded backlog, and when it is full that client's oldest messages are dropped (the SDK
-//! does not count those; the server's own queue and the rate limits are counted here).
+//! own bounded backlog, and when it is full that client's oldest messages are dropped. The SDK
+//! counts none of those; it only says so, throttled, which [`crate::slow_clients`] counts as
+//! episodes. The server's own queue, the rate limits and the clients coming and going are
+//! counted here ([`LiveCounts`]).
 //!
 //! Topics are namespaced by vehicle (`/auv1/control`), so one server can show a whole fleet (the
 //! demo, the shore station) with the same layout as a single vehicle. Derived topics: `/scene`,
@@ -31,13 +33,16 @@ use tokio::time::Instant;
 use crate::config::{LiveConfig, LiveConfigError};
 use crate::limit::RateLimiter;
 use crate::scene::{build_scene, SceneConfig};
+use crate::slow_clients::slow_client_episodes;
 use crate::status::{status_row, LinkSource};
 use crate::view::FleetView;
 
 /// Base topic of each vehicle's map fix.
 pub const TOPIC_LOCATION: &str = "/location";
-/// The server's own counts (`circum.LinkCounters`, link `live`).
+/// The server's own counts (`circum.LinkCounters`, link [`LIVE_LINK`]).
 pub const TOPIC_LIVE_COUNTERS: &str = "/live/counters";
+/// The `link` of the live view's counters record, live and in the log's last one.
+pub const LIVE_LINK: &str = "live";
 /// The WebSocket subprotocol the SDK's server speaks: Foxglove's v1 protocol, which older
 /// servers named `foxglove.websocket.v1` (a client that offers only that name is refused).
 pub const SUBPROTOCOL: &str = "foxglove.sdk.v1";
@@ -107,6 +112,59 @@ pub struct LiveCounts {
     pub published: u64,
     /// Clients connected now.
     pub clients: u64,
+    /// Clients that connected, and that went away (or were dropped by the SDK), since the start.
+    pub connects: u64,
+    pub disconnects: u64,
+    /// Slow-client episodes since the start: the SDK's throttled "outbox full" warnings (see
+    /// [`crate::slow_clients`]), not messages; none when no counting layer is installed.
+    pub slow_client_episodes: Option<u64>,
+}
+
+impl LiveCounts {
+    /// The counts as the `/live/counters` record (link `live`), as shown and as logged last.
+    pub fn record(&self) -> LinkCounters {
+        let mut counts: BTreeMap<String, u64> = [
+            ("queued", self.queued),
+            ("queue_full", self.queue_full),
+            ("limited", self.limited),
+            ("published", self.published),
+            ("clients", self.clients),
+            ("connects", self.connects),
+            ("disconnects", self.disconnects),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect();
+        if let Some(n) = self.slow_client_episodes {
+            counts.insert("slow_client_episodes".into(), n);
+        }
+        LinkCounters {
+            link: LIVE_LINK.into(),
+            counts,
+        }
+    }
+}
+
+/// `published P rate-limited L queue full Q clients C (connected N, disconnected D) slow-client
+/// episodes E` (E `unknown` without the counting layer), as each command prints it at the end.
+impl std::fmt::Display for LiveCounts {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "published {} rate-limited {} queue full {} clients {} (connected {}, disconnected {}) \
+             slow-client episodes ",
+            self.published,
+            self.limited,
+            self.queue_full,
+            self.clients,
+            self.connects,
+            self.disconnects
+        )?;
+        match self.slow_client_episodes {
+            Some(n) => write!(f, "{n}"),
+            None => f.write_str("unknown"),
+        }
+    }
 }
 
 #[derive(Debug, Default)]
@@ -116,9 +174,20 @@ struct SharedCounts {
     limited: AtomicU64,
     published: AtomicU64,
     clients: AtomicU64,
+    connects: AtomicU64,
+    disconnects: AtomicU64,
+    /// The process's slow-client episodes when this server started (the count is process-wide).
+    slow_episodes_before: u64,
 }
 
 impl SharedCounts {
+    fn starting_now() -> SharedCounts {
+        SharedCounts {
+            slow_episodes_before: slow_client_episodes().unwrap_or(0),
+            ..SharedCounts::default()
+        }
+    }
+
     fn get(&self) -> LiveCounts {
         LiveCounts {
             queued: self.queued.load(Ordering::Relaxed),
@@ -126,6 +195,10 @@ impl SharedCounts {
             limited: self.limited.load(Ordering::Relaxed),
             published: self.published.load(Ordering::Relaxed),
             clients: self.clients.load(Ordering::Relaxed),
+            connects: self.connects.load(Ordering::Relaxed),
+            disconnects: self.disconnects.load(Ordering::Relaxed),
+            slow_client_episodes: slow_client_episodes()
+                .map(|n| n.saturating_sub(self.slow_episodes_before)),
         }
     }
 }
@@ -187,9 +260,11 @@ impl ServerListener for Listener {
     }
     fn on_client_connect(&self) {
         self.counts.clients.fetch_add(1, Ordering::Relaxed);
+        self.counts.connects.fetch_add(1, Ordering::Relaxed);
     }
     fn on_client_disconnect(&self) {
         self.counts.clients.fetch_sub(1, Ordering::Relaxed);
+        self.counts.disconnects.fetch_add(1, Ordering::Relaxed);
     }
 }
 
@@ -212,7 +287,7 @@ impl LiveServer {
         };
         let bind = options.config.bind;
         let context = Context::new();
-        let counts = Arc::new(SharedCounts::default());
+        let counts = Arc::new(SharedCounts::starting_now());
         let full_scene_due = Arc::new(AtomicBool::new(true));
         let handle = context
             .websocket_server()
@@ -383,21 +458,7 @@ impl Feeder {
             }
         }
         if self.admit(TOPIC_LIVE_COUNTERS, TOPIC_LIVE_COUNTERS) {
-            let c = self.counts.get();
-            let counts: BTreeMap<String, u64> = [
-                ("queued", c.queued),
-                ("queue_full", c.queue_full),
-                ("limited", c.limited),
-                ("published", c.published),
-                ("clients", c.clients),
-            ]
-            .into_iter()
-            .map(|(k, v)| (k.to_string(), v))
-            .collect();
-            let record = LinkCounters {
-                link: "live".into(),
-                counts,
-            };
+            let record = self.counts.get().record();
             self.publish(TOPIC_LIVE_COUNTERS, t, &record);
         }
     }

@@ -1,6 +1,6 @@
 //! The live server with a real WebSocket client on loopback: the handshake, the advertisements
 //! (same schema name and bytes as the MCAP log), the bytes of each message, the derived topics,
-//! and a client that stops reading.
+//! clients coming and going, and a client that stops reading (its slow-client episode counted).
 
 mod support;
 
@@ -11,6 +11,7 @@ use live::status::LinkSource;
 use live::{LiveConfig, LiveOptions, LiveServer};
 use support::Client;
 use telemetry::{ControlState, PoseInFrame, Record, TargetPoint, TargetSet, Telemetry};
+use tracing_subscriber::layer::SubscriberExt;
 
 const WITHIN: Duration = Duration::from_secs(10);
 
@@ -158,9 +159,20 @@ async fn a_client_sees_the_logged_schemas_and_bytes_and_the_derived_topics() {
     let (_, scene) = got.iter().find(|(topic, _)| topic == "/scene").unwrap();
     let scene: telemetry::live::SceneUpdate = serde_json::from_slice(&scene.payload).unwrap();
     assert!(scene.entities.iter().any(|e| e.id == "vehicle/1"));
+    assert_eq!((tx.counts().connects, tx.counts().clients), (1, 1));
+    drop(client);
+    let deadline = Instant::now() + WITHIN;
+    while tx.counts().disconnects == 0 && Instant::now() < deadline {
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
     let counts = server.stop().await;
     assert_eq!(counts.queue_full, 0);
     assert!(counts.published > 0);
+    assert_eq!(
+        (counts.connects, counts.disconnects, counts.clients),
+        (1, 1, 0),
+        "{counts:?}"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -186,9 +198,17 @@ async fn the_rate_limit_decimates_and_counts() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn publishing_never_waits_for_a_stalled_client_and_a_full_queue_is_counted() {
+    // The SDK tells of a full client backlog only through tracing: count it (once per binary).
+    let _ = tracing::subscriber::set_global_default(
+        tracing_subscriber::registry().with(live::slow_client_layer()),
+    );
     let mut config = unlimited();
     config.queue = 64;
     config.client_backlog = 16;
+    // Events unthrottled: 16 MB/s of them fill the client's socket buffers within seconds.
+    config
+        .rate_hz
+        .insert("/events".into(), live::config::RateSetting::Hz(1000.0));
     let server = LiveServer::start(options(config)).await.unwrap();
     let tx = server.tx();
     let mut stalled = Client::connect(server.address()).await;
@@ -237,7 +257,31 @@ async fn publishing_never_waits_for_a_stalled_client_and_a_full_queue_is_counted
     assert_eq!(counts.queued - before.queued, accepted);
     assert!(counts.queue_full > 0, "{counts:?}");
     assert_eq!(counts.queued - before.queued + counts.queue_full, 20_000);
+
+    // Keep the stalled client's socket and then its backlog of 16 full until the SDK says so
+    // (it drops the oldest, and warns at most once per 30 s per process).
+    let deadline = Instant::now() + WITHIN;
+    let mut t = 100.0;
+    while tx.counts().slow_client_episodes == Some(0) && Instant::now() < deadline {
+        for _ in 0..10 {
+            let event = telemetry::LogEvent::new(t, telemetry::LogLevel::Info, "test", big.clone());
+            tx.publish(Some(1), t, Telemetry::LogEvent(event));
+            t += 0.001;
+        }
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
     let counts = server.stop().await;
     assert!(counts.published > 0, "{counts:?}");
+    assert_eq!(counts.connects, 1, "{counts:?}");
+    assert!(
+        counts.slow_client_episodes >= Some(1),
+        "the SDK's full backlog was not counted: {counts:?}"
+    );
+    let record = counts.record();
+    assert_eq!(record.link, "live");
+    assert_eq!(
+        record.counts.get("slow_client_episodes").copied(),
+        counts.slow_client_episodes
+    );
     drop(stalled);
 }

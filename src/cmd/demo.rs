@@ -184,12 +184,7 @@ fn replay_after_run(
         )?;
     }
     if let Some(l) = &outcome.live {
-        outln!(
-            "live view: published {} rate-limited {} queue full {}",
-            l.published,
-            l.limited,
-            l.queue_full
-        )?;
+        outln!("live view: {l}")?;
     }
     for (_, path) in &outcome.truth {
         outln!("ground truth: {}", path.display())?;

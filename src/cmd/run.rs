@@ -113,12 +113,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let report = executive::run(&mission, &exec, options, super::signals::interrupted()).await;
         if let Some(server) = server {
             let counts = server.stop().await;
-            let _ = outln!(
-                "live view: published {} rate-limited {} queue full {}",
-                counts.published,
-                counts.limited,
-                counts.queue_full
-            );
+            let _ = outln!("live view: {counts}");
         }
         anyhow::Ok(report?)
     })?;

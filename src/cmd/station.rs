@@ -80,12 +80,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         report.silence_warnings
     )?;
     if let Some(l) = report.live {
-        outln!(
-            "live: published {} rate-limited {} queue full {}",
-            l.published,
-            l.limited,
-            l.queue_full
-        )?;
+        outln!("live: {l}")?;
     }
     Ok(())
 }

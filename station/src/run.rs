@@ -342,6 +342,10 @@ pub async fn run(
     let end = clock.now();
     let counters = fleet_rx.counters();
     out.record(end, end, None, counters_record("fleet", &counters))?;
+    if let Some(live) = &out.live {
+        let record = Telemetry::LinkCounters(live.counts().record());
+        out.record(end, end, None, record)?;
+    }
     out.record(
         end,
         end,

@@ -165,6 +165,15 @@ fn the_station_hears_the_fleet_warns_on_silence_sends_the_feed_and_logs_it_all()
     };
     assert_eq!(on("/fleet/rx").len() as u64, sent[0] + sent[1]);
     assert_eq!(on("/targets").len() as u64, report.feeds_sent);
+    // The live view's counts, once, at the end; no counting layer here, so no episode count.
+    let live_counters: Vec<telemetry::LinkCounters> = on("/link/counters")
+        .iter()
+        .map(|m| m.decode::<telemetry::LinkCounters>().unwrap())
+        .filter(|c| c.link == "live")
+        .collect();
+    assert_eq!(live_counters.len(), 1, "{live_counters:?}");
+    assert_eq!(live_counters[0].counts.get("connects"), Some(&0));
+    assert!(!live_counters[0].counts.contains_key("slow_client_episodes"));
     let events: Vec<String> = on("/events")
         .iter()
         .map(|m| m.decode::<telemetry::LogEvent>().unwrap().message)

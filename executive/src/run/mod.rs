@@ -555,7 +555,11 @@ impl Shell {
         let now = self.clock.now();
         let dropped = self.frontseat.dropped_events();
         self.core.on_frontseat_dropped(dropped);
-        let records = self.core.on_end(now);
+        let mut records = self.core.on_end(now);
+        // The live view's counts so far: its clients, drops and slow-client episodes.
+        if let Some((live, _)) = &self.live {
+            records.push(Telemetry::LinkCounters(live.counts().record()));
+        }
         self.log.records(now, records).await;
         self.frontseat.shutdown().await;
         self.links.stop();
