@@ -27,13 +27,24 @@ pub struct Args {
     /// Write the log here instead of the station file's directory.
     #[arg(long)]
     log_dir: Option<PathBuf>,
+    /// Serve the live view (Foxglove WebSocket) on this address, or `off`; default: as the
+    /// station file's [live] says (off when it is absent).
+    #[arg(long)]
+    live: Option<String>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let text = std::fs::read_to_string(&args.config)
         .with_context(|| format!("cannot read {}", args.config.display()))?;
-    let config = StationConfig::from_toml_str(&text)
+    let mut config = StationConfig::from_toml_str(&text)
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.config.display()))?;
+    // As `circum run --live`: the address replaces the file's, its other settings stay.
+    if let Some(value) = &args.live {
+        config.live = flags::live("--live", value)?.map(|bind| match config.live.take() {
+            Some(configured) => live::LiveConfig { bind, ..configured },
+            None => live::LiveConfig::new(bind),
+        });
+    }
     let mission_path = config.mission_path(&args.config);
     let mission_text = std::fs::read_to_string(&mission_path)
         .with_context(|| format!("cannot read {}", mission_path.display()))?;
