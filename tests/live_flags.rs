@@ -123,3 +123,81 @@ fn station_live_refuses_what_is_no_address_naming_the_flag() {
         assert!(!e.stdout.contains("station listening"), "{}", e.stdout);
     }
 }
+
+#[test]
+fn the_demo_serves_the_view_unasked_and_a_vehicle_does_not() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    let out = out.to_str().unwrap();
+    // As tests/demo.rs runs it: 40 mission s at 50x, under a second of the fleet.
+    let demo = circum(
+        dir.path(),
+        &[
+            "demo",
+            "--out",
+            out,
+            "--duration",
+            "40",
+            "--time-scale",
+            "50",
+        ],
+        &[],
+    );
+    assert_eq!(demo.code, Some(0), "{}", demo.stderr);
+    // The default address, or any free port when another demo holds it.
+    assert!(
+        demo.stdout
+            .lines()
+            .any(|l| l.trim().starts_with("live view ws://127.0.0.1:")),
+        "{}",
+        demo.stdout
+    );
+    assert!(
+        demo.stdout.contains("live view: published"),
+        "{}",
+        demo.stdout
+    );
+
+    // A vehicle without [executive.live]: no view unless --live asks (the frontseat is not
+    // there; the executive runs its duration without one).
+    let vehicle = common::real_vehicle(0, "127.0.0.1:9", None);
+    let config = dir.path().join("vehicle.toml");
+    std::fs::write(
+        &config,
+        common::lab_config("", common::VEHICLE_0, "", &vehicle),
+    )
+    .unwrap();
+    let config = config.to_str().unwrap();
+    let logs = dir.path().join("logs");
+    let logs = logs.to_str().unwrap();
+    let run = |live: &[&str]| {
+        let mut args = vec![
+            "run",
+            config,
+            "--vehicle",
+            "0",
+            "--duration",
+            "10",
+            "--time-scale",
+            "50",
+            "--log-dir",
+            logs,
+        ];
+        args.extend_from_slice(live);
+        circum(dir.path(), &args, &[])
+    };
+    let unasked = run(&[]);
+    assert_eq!(unasked.code, Some(0), "{}", unasked.stderr);
+    assert!(unasked.stdout.contains("periods "), "{}", unasked.stdout);
+    assert!(!unasked.stdout.contains("live view"), "{}", unasked.stdout);
+    let asked = run(&["--live", "127.0.0.1:0"]);
+    assert_eq!(asked.code, Some(0), "{}", asked.stderr);
+    assert!(
+        asked
+            .stdout
+            .lines()
+            .any(|l| l.starts_with("live view ws://127.0.0.1:")),
+        "{}",
+        asked.stdout
+    );
+}
