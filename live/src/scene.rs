@@ -5,11 +5,14 @@
 //! - `circle/{id}`: its R_des circle about the target it tracks (the nearest one when the view
 //!   does not know which: shore side, from reports alone);
 //! - `trail/{id}`: its last positions;
-//! - `targets`: the target points (the particle cloud when the mission tracks one);
+//! - `targets`: the target points (with the tracker on: the points it draws from its cloud);
+//! - `particles/{id}`: the vehicle's tracker's particle cloud, thinned;
 //! - `region`: the operating region's polygon.
 //!
 //! The targets and the region are big and change seldom, so they go only in a full update (on a
-//! change, when a client subscribes, and on the caller's timer for viewers that missed one).
+//! change, when a client subscribes, and on the caller's timer for viewers that missed one). The
+//! clouds are as big and change each time the tracker logs one: they go when one came, and in a
+//! full update ([`Parts`]).
 
 use std::collections::BTreeMap;
 
@@ -28,6 +31,31 @@ pub const CIRCLE_POINTS: usize = 72;
 /// Most target points drawn: a particle cloud of thousands is thinned evenly to this many (the
 /// link ashore is thin, and the cloud's shape shows as well).
 pub const MAX_DRAWN_TARGETS: usize = 500;
+/// Most particles drawn over the whole fleet, shared evenly by the clouds (each at least one
+/// point): about 62 kB of JSON in a scene that carries them (about 205 bytes a sphere).
+pub const MAX_DRAWN_PARTICLES: usize = 300;
+
+/// What a scene update carries besides the vehicles' arrows, circles and trails.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Parts {
+    /// The targets and the region.
+    pub full: bool,
+    /// The particle clouds.
+    pub particles: bool,
+}
+
+impl Parts {
+    /// The vehicles only.
+    pub const VEHICLES: Parts = Parts {
+        full: false,
+        particles: false,
+    };
+    /// Everything.
+    pub const ALL: Parts = Parts {
+        full: true,
+        particles: true,
+    };
+}
 
 /// What the scene needs beyond the fleet view: the mission's geometry.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -110,9 +138,9 @@ pub fn tracked_target(view: &FleetView, v: &VehicleView) -> Option<[f64; 2]> {
     })
 }
 
-/// The scene at the view's latest time: every vehicle's arrow, circle and trail, and with `full`
-/// the targets and the region too.
-pub fn build_scene(view: &FleetView, config: &SceneConfig, full: bool) -> SceneUpdate {
+/// The scene at the view's latest time: every vehicle's arrow, circle and trail, and the
+/// [`Parts`] asked for.
+pub fn build_scene(view: &FleetView, config: &SceneConfig, parts: Parts) -> SceneUpdate {
     let t = if view.latest_t.is_finite() {
         view.latest_t
     } else {
@@ -185,7 +213,10 @@ pub fn build_scene(view: &FleetView, config: &SceneConfig, full: bool) -> SceneU
             .push(line(line_type::LINE_STRIP, points, 0.08, faded));
         entities.push(trail);
     }
-    if full {
+    if parts.particles {
+        entities.extend(particle_entities(view, t));
+    }
+    if parts.full {
         let mut targets = SceneEntity::new(t, FRAME, "targets");
         let stride = view.targets.len().div_ceil(MAX_DRAWN_TARGETS).max(1);
         targets.spheres = view
@@ -224,6 +255,46 @@ pub fn build_scene(view: &FleetView, config: &SceneConfig, full: bool) -> SceneU
         deletions: Vec::new(),
         entities,
     }
+}
+
+/// One `particles/{id}` entity per vehicle with a cloud, each thinned evenly to its share of
+/// [`MAX_DRAWN_PARTICLES`].
+fn particle_entities(view: &FleetView, t: f64) -> Vec<SceneEntity> {
+    let clouds = view
+        .vehicles
+        .values()
+        .filter(|v| !v.particles.is_empty())
+        .count();
+    let share = (MAX_DRAWN_PARTICLES / clouds.max(1)).max(1);
+    let mut out = Vec::new();
+    for (&id, v) in view
+        .vehicles
+        .iter()
+        .filter(|(_, v)| !v.particles.is_empty())
+    {
+        let color = Color {
+            a: 0.35,
+            ..vehicle_color(id)
+        };
+        let stride = v.particles.len().div_ceil(share).max(1);
+        let mut cloud = SceneEntity::new(t, FRAME, format!("particles/{id}"));
+        cloud.spheres = v
+            .particles
+            .iter()
+            .step_by(stride)
+            .map(|p| SpherePrimitive {
+                pose: pose_at(p[0], p[1], 0.0, 0.0),
+                size: Vector3 {
+                    x: 0.2,
+                    y: 0.2,
+                    z: 0.2,
+                },
+                color,
+            })
+            .collect();
+        out.push(cloud);
+    }
+    out
 }
 
 #[cfg(test)]
@@ -291,7 +362,7 @@ mod tests {
 
     #[test]
     fn each_vehicle_is_an_arrow_along_its_heading_centred_on_its_pose() {
-        let scene = build_scene(&view_of_two(), &SceneConfig::default(), false);
+        let scene = build_scene(&view_of_two(), &SceneConfig::default(), Parts::VEHICLES);
         let v1 = entity(&scene, "vehicle/1");
         assert_eq!(v1.frame_id, FRAME);
         let arrow = &v1.arrows[0];
@@ -319,7 +390,7 @@ mod tests {
             radii: BTreeMap::from([(2, 5.0)]),
             region: Vec::new(),
         };
-        let scene = build_scene(&view_of_two(), &config, false);
+        let scene = build_scene(&view_of_two(), &config, Parts::VEHICLES);
         let c1 = &entity(&scene, "circle/1").lines[0];
         assert_eq!(c1.kind, line_type::LINE_LOOP);
         assert_eq!(c1.points.len(), CIRCLE_POINTS);
@@ -343,12 +414,12 @@ mod tests {
             region: vec![[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]],
         };
         let view = view_of_two();
-        let light = build_scene(&view, &config, false);
+        let light = build_scene(&view, &config, Parts::VEHICLES);
         assert!(light
             .entities
             .iter()
             .all(|e| e.id != "targets" && e.id != "region"));
-        let full = build_scene(&view, &config, true);
+        let full = build_scene(&view, &config, Parts::ALL);
         assert_eq!(entity(&full, "targets").spheres.len(), 2);
         let region = &entity(&full, "region").lines[0];
         assert_eq!(region.kind, line_type::LINE_LOOP);
@@ -366,7 +437,7 @@ mod tests {
                 &Telemetry::PoseInFrame(PoseInFrame::enu(t, t, 0.0, 0.0)),
             );
         }
-        let scene = build_scene(&view, &SceneConfig::default(), false);
+        let scene = build_scene(&view, &SceneConfig::default(), Parts::VEHICLES);
         let trail = &entity(&scene, "trail/1").lines[0];
         assert_eq!(trail.kind, line_type::LINE_STRIP);
         // Five kept points, one a second, then the present pose.
@@ -405,17 +476,102 @@ mod tests {
         let mut view = FleetView::new(5, 1.0);
         let cloud: Vec<[f64; 2]> = (0..2000).map(|i| [f64::from(i), 0.0]).collect();
         view.ingest(1, 0.0, &targets(&cloud));
-        let scene = build_scene(&view, &SceneConfig::default(), true);
+        let scene = build_scene(&view, &SceneConfig::default(), Parts::ALL);
         let spheres = &entity(&scene, "targets").spheres;
         assert_eq!(spheres.len(), 500);
         assert_eq!(spheres[1].pose.position.x, 4.0);
+    }
+
+    fn cloud(t: f64, points: impl IntoIterator<Item = [f64; 2]>) -> Telemetry {
+        Telemetry::PointCloud(telemetry::PointCloud::from_xy(t, "enu", points))
+    }
+
+    #[test]
+    fn a_tracker_cloud_is_drawn_as_points_when_it_came_and_in_a_full_update() {
+        let mut view = view_of_two();
+        let points = [[1.0, 2.0], [-3.5, 4.25], [10.0, -1.0]];
+        view.ingest(1, 2.0, &cloud(2.0, points));
+        assert!(view.take_particles_changed());
+        assert!(!view.take_particles_changed(), "once");
+        let light = build_scene(&view, &SceneConfig::default(), Parts::VEHICLES);
+        assert!(light.entities.iter().all(|e| e.id != "particles/1"));
+        let with = Parts {
+            full: false,
+            particles: true,
+        };
+        let scene = build_scene(&view, &SceneConfig::default(), with);
+        let drawn: Vec<[f64; 2]> = entity(&scene, "particles/1")
+            .spheres
+            .iter()
+            .map(|s| [s.pose.position.x, s.pose.position.y])
+            .collect();
+        assert_eq!(drawn, points.to_vec());
+        // Only the vehicle whose tracker logged one; the targets still only in a full update.
+        assert!(scene.entities.iter().all(|e| e.id != "particles/2"));
+        assert!(scene.entities.iter().all(|e| e.id != "targets"));
+        assert!(build_scene(&view, &SceneConfig::default(), Parts::ALL)
+            .entities
+            .iter()
+            .any(|e| e.id == "particles/1"));
+    }
+
+    #[test]
+    fn the_cloud_s_pose_is_applied_and_the_newest_cloud_kept() {
+        let mut view = FleetView::new(5, 1.0);
+        view.ingest(1, 1.0, &cloud(1.0, [[0.0, 0.0]]));
+        let Telemetry::PointCloud(mut moved) = cloud(2.0, [[1.0, 0.0]]) else {
+            unreachable!()
+        };
+        moved.pose = pose_at(10.0, 5.0, 0.0, std::f64::consts::FRAC_PI_2);
+        view.ingest(1, 2.0, &Telemetry::PointCloud(moved));
+        let p = view.vehicles[&1].particles.clone();
+        assert_eq!(p.len(), 1);
+        assert!(
+            (p[0][0] - 10.0).abs() < 1e-9 && (p[0][1] - 6.0).abs() < 1e-9,
+            "{p:?}"
+        );
+        // Not base64 of FLOAT32 triples: ignored, the last cloud kept.
+        let Telemetry::PointCloud(mut broken) = cloud(3.0, [[7.0, 7.0]]) else {
+            unreachable!()
+        };
+        broken.data = "not base64!".into();
+        view.ingest(1, 3.0, &Telemetry::PointCloud(broken));
+        assert_eq!(view.vehicles[&1].particles, p);
+    }
+
+    #[test]
+    fn the_fleet_s_clouds_are_thinned_to_a_bounded_count_shared_evenly() {
+        let mut view = FleetView::new(5, 1.0);
+        for id in 0..3 {
+            // Coordinates as a real cloud's: through FLOAT32, 17 digits in JSON.
+            let points = (0..2000).map(|i| [f64::from(i) + 0.123, -101.7 + f64::from(id)]);
+            view.ingest(id, 1.0, &cloud(1.0, points));
+        }
+        let scene = build_scene(&view, &SceneConfig::default(), Parts::ALL);
+        let counts: Vec<usize> = (0..3)
+            .map(|id| entity(&scene, &format!("particles/{id}")).spheres.len())
+            .collect();
+        // 2000 points in a share of 100: every 20th.
+        assert_eq!(counts, vec![100, 100, 100]);
+        assert!(counts.iter().sum::<usize>() <= MAX_DRAWN_PARTICLES);
+        let spheres = &entity(&scene, "particles/1").spheres;
+        assert!((spheres[1].pose.position.x - 20.123).abs() < 1e-4);
+        // The clouds' share of the scene's JSON, as the doc of MAX_DRAWN_PARTICLES says.
+        let clouds: Vec<&SceneEntity> = scene
+            .entities
+            .iter()
+            .filter(|e| e.id.starts_with("particles/"))
+            .collect();
+        let bytes = serde_json::to_vec(&clouds).unwrap().len();
+        // 61 525 bytes here (deterministic): about 205 a sphere.
+        assert!(bytes < 65_000, "{bytes} bytes of particles");
     }
 
     #[test]
     fn a_vehicle_without_a_pose_is_not_drawn() {
         let mut view = FleetView::new(5, 1.0);
         view.ingest(3, 1.0, &control(1.0, MissionState::Transit, None));
-        let scene = build_scene(&view, &SceneConfig::default(), true);
+        let scene = build_scene(&view, &SceneConfig::default(), Parts::ALL);
         assert!(scene.entities.iter().all(|e| !e.id.ends_with("/3")));
     }
 }

@@ -32,7 +32,7 @@ use tokio::time::Instant;
 
 use crate::config::{LiveConfig, LiveConfigError};
 use crate::limit::RateLimiter;
-use crate::scene::{build_scene, SceneConfig};
+use crate::scene::{build_scene, Parts, SceneConfig};
 use crate::slow_clients::slow_client_episodes;
 use crate::status::{status_row, LinkSource};
 use crate::view::FleetView;
@@ -435,7 +435,11 @@ impl Feeder {
         if self.admit(TOPIC_SCENE, TOPIC_SCENE) {
             let full = self.full_scene_due.swap(false, Ordering::Relaxed)
                 | self.view.take_targets_changed();
-            let scene = build_scene(&self.view, &self.options.scene, full);
+            let parts = Parts {
+                full,
+                particles: full | self.view.take_particles_changed(),
+            };
+            let scene = build_scene(&self.view, &self.options.scene, parts);
             self.publish(TOPIC_SCENE, t, &scene);
         }
         let ids: Vec<u32> = self.view.vehicles.keys().copied().collect();

@@ -49,6 +49,8 @@ pub struct VehicleView {
     pub last_heard_t: Option<f64>,
     /// Safety conditions raised and not yet cleared.
     pub safety: BTreeSet<String>,
+    /// The tracker's particle cloud as last logged (`/tracker/particles`), ENU x, y, whole.
+    pub particles: Vec<[f64; 2]>,
 }
 
 /// The fleet as the live view draws it.
@@ -57,10 +59,12 @@ pub struct FleetView {
     trail_points: usize,
     trail_spacing_s: f64,
     pub vehicles: BTreeMap<u32, VehicleView>,
-    /// ENU target points in use (the particle cloud when the mission tracks one).
+    /// ENU target points in use (with the tracker on: the points it draws from its cloud).
     pub targets: Vec<[f64; 2]>,
     /// Set when `targets` changed since [`FleetView::take_targets_changed`].
     targets_changed: bool,
+    /// Set when a vehicle's particle cloud came since [`FleetView::take_particles_changed`].
+    particles_changed: bool,
     /// Newest mission time of any record.
     pub latest_t: f64,
 }
@@ -73,6 +77,7 @@ impl FleetView {
             vehicles: BTreeMap::new(),
             targets: Vec::new(),
             targets_changed: false,
+            particles_changed: false,
             latest_t: f64::NEG_INFINITY,
         }
     }
@@ -137,8 +142,30 @@ impl FleetView {
             Telemetry::FrontseatSentence(s) if s.direction == Direction::Rx => {
                 self.frontseat_sentence(vehicle, t, &s.text);
             }
+            Telemetry::PointCloud(cloud) => self.set_particles(vehicle, t, cloud),
             _ => {}
         }
+    }
+
+    /// A cloud's points in ENU (its pose applied in the plane); one that does not decode is
+    /// ignored, the last one kept.
+    fn set_particles(&mut self, vehicle: u32, t: f64, cloud: &telemetry::PointCloud) {
+        let Some(points) = cloud.xy() else {
+            return;
+        };
+        let p = &cloud.pose;
+        let (sin, cos) = p.orientation.yaw().sin_cos();
+        let (dx, dy) = (p.position.x, p.position.y);
+        self.heard(vehicle, t).particles = points
+            .into_iter()
+            .map(|[x, y]| [dx + cos * x - sin * y, dy + sin * x + cos * y])
+            .collect();
+        self.particles_changed = true;
+    }
+
+    /// True once after any vehicle's cloud came (the scene re-sends the clouds then).
+    pub fn take_particles_changed(&mut self) -> bool {
+        std::mem::take(&mut self.particles_changed)
     }
 
     /// Takes in a record that is no one vehicle's (the station's own): only a target set counts.

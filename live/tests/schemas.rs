@@ -5,7 +5,7 @@
 use std::collections::BTreeSet;
 use std::path::PathBuf;
 
-use live::scene::{build_scene, SceneConfig};
+use live::scene::{build_scene, Parts, SceneConfig};
 use live::status::{status_row, LinkSource};
 use live::view::FleetView;
 use serde_json::Value;
@@ -86,6 +86,15 @@ fn view() -> FleetView {
     view.ingest(
         1,
         5.0,
+        &Telemetry::PointCloud(telemetry::PointCloud::from_xy(
+            5.0,
+            "enu",
+            (0..50).map(|i| [f64::from(i) * 0.3, 1.0 - f64::from(i) * 0.1]),
+        )),
+    );
+    view.ingest(
+        1,
+        5.0,
         &Telemetry::LogEvent(LogEvent::new(
             5.0,
             LogLevel::Error,
@@ -102,7 +111,7 @@ fn scene() -> SceneUpdate {
         radii: Default::default(),
         region: vec![[-60.0, -60.0], [60.0, -60.0], [60.0, 60.0], [-60.0, 60.0]],
     };
-    build_scene(&view(), &config, true)
+    build_scene(&view(), &config, Parts::ALL)
 }
 
 #[test]
@@ -123,6 +132,7 @@ fn the_scene_validates_against_foxglove_scene_update() {
         .flatten()
         .collect();
     assert_eq!(kinds.len(), 4, "{kinds:?}");
+    assert!(scene.entities.iter().any(|e| e.id == "particles/1"));
     let json = serde_json::to_value(&scene).unwrap();
     assert_valid(&foxglove_schema("SceneUpdate"), &json, "/scene vs Foxglove");
     assert_valid(&SceneUpdate::schema_json(), &json, "/scene vs generated");
