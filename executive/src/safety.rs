@@ -487,6 +487,8 @@ impl Breach {
     }
 }
 
+/// `name` or `name: numbers`; the name is the same while the breach holds, the numbers are not
+/// (the live view keys a condition by the text before its first ':').
 impl fmt::Display for Breach {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
@@ -516,7 +518,7 @@ impl fmt::Display for Breach {
             Self::FrontseatLinkDown => write!(f, "frontseat link down"),
             Self::FrontseatDataStale => write!(f, "frontseat data stale"),
             Self::FrontseatMode { mode } => {
-                write!(f, "frontseat mode {mode:?} does not take commands")
+                write!(f, "frontseat mode: {mode:?} does not take commands")
             }
             Self::FrontseatError { error } => write!(f, "frontseat safety error: {error}"),
         }

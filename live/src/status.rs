@@ -54,7 +54,7 @@ pub fn status_row(view: &FleetView, id: u32, now: f64, link: LinkSource) -> Vehi
         e: control.and_then(|c| c.e),
         fix_age_s: age(v.last_fix_t),
         peer_report_age_s: age(v.last_peer_t),
-        safety: v.safety.iter().cloned().collect(),
+        safety: v.safety.values().cloned().collect(),
         warning,
     }
 }
@@ -146,9 +146,10 @@ mod tests {
         );
         let breach =
             |m: &str| Telemetry::LogEvent(LogEvent::new(5.0, LogLevel::Error, "safety", m));
-        view.ingest(1, 5.0, &breach("breach: fix stale"));
+        view.ingest(1, 5.0, &breach("breach: fix stale: 4.5 s > 4.0 s"));
         view.ingest(1, 5.0, &breach("breach: outside the region"));
-        view.ingest(1, 5.5, &breach("cleared: fix stale"));
+        // Cleared with the numbers it had last, not those it was raised with.
+        view.ingest(1, 5.5, &breach("cleared: fix stale: 5.9 s > 4.0 s"));
 
         let row = status_row(&view, 1, 6.0, LinkSource::Frontseat);
         assert_eq!(row.vehicle, 1);
@@ -167,6 +168,59 @@ mod tests {
         assert_eq!(row.safety, vec!["outside the region".to_string()]);
         assert_eq!(row.warning, None);
         assert_eq!(row.timestamp.as_secs(), 6.0);
+    }
+
+    #[test]
+    fn the_tracker_s_conditions_show_beside_the_safety_ones_until_cleared() {
+        let mut view = FleetView::new(10, 1.0);
+        let event =
+            |name: &str, m: &str| Telemetry::LogEvent(LogEvent::new(5.0, LogLevel::Error, name, m));
+        view.ingest(1, 1.0, &event("safety", "breach: frontseat link down"));
+        view.ingest(
+            1,
+            2.0,
+            &event(
+                "tracker",
+                "breach: too close to the estimate: 3.2 m < 5.0 m",
+            ),
+        );
+        // An event of another name in the same words is no condition.
+        view.ingest(1, 2.0, &event("executive", "breach: not a condition"));
+        let row = |view: &FleetView| status_row(view, 1, 6.0, LinkSource::Frontseat).safety;
+        assert_eq!(
+            row(&view),
+            vec![
+                "frontseat link down".to_string(),
+                "too close to the estimate: 3.2 m < 5.0 m".to_string()
+            ]
+        );
+        view.ingest(
+            1,
+            3.0,
+            &event(
+                "tracker",
+                "cleared: too close to the estimate: 4.1 m < 5.0 m",
+            ),
+        );
+        view.ingest(
+            1,
+            3.0,
+            &event("tracker", "breach: track lost: no detection for 31.0 s"),
+        );
+        assert_eq!(
+            row(&view),
+            vec![
+                "frontseat link down".to_string(),
+                "track lost: no detection for 31.0 s".to_string()
+            ]
+        );
+        view.ingest(
+            1,
+            4.0,
+            &event("tracker", "cleared: track lost: no detection for 45.5 s"),
+        );
+        view.ingest(1, 4.0, &event("safety", "cleared: frontseat link down"));
+        assert!(row(&view).is_empty());
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //! record comes with its mission time). The scene, the status rows and the map fixes are read
 //! from it ([`crate::scene`], [`crate::status`]).
 
-use std::collections::{BTreeMap, BTreeSet, VecDeque};
+use std::collections::{BTreeMap, VecDeque};
 
 use drivers::sentence::{Mode, SafetyError, Sentence};
 use telemetry::{Direction, MissionState, Telemetry};
@@ -47,8 +47,9 @@ pub struct VehicleView {
     pub last_peer_t: Option<f64>,
     /// Last time anything came from or about it.
     pub last_heard_t: Option<f64>,
-    /// Safety conditions raised and not yet cleared.
-    pub safety: BTreeSet<String>,
+    /// Conditions raised and not yet cleared (the safety envelope's and the tracker's), by
+    /// name, each in its words when raised.
+    pub safety: BTreeMap<String, String>,
     /// The tracker's particle cloud as last logged (`/tracker/particles`), ENU x, y, whole.
     pub particles: Vec<[f64; 2]>,
 }
@@ -130,13 +131,13 @@ impl FleetView {
             Telemetry::LinkState(l) if l.link == "frontseat" => {
                 self.heard(vehicle, t).frontseat_link = Some(l.state.clone());
             }
-            Telemetry::LogEvent(e) if e.name == "safety" => {
-                // The executive words its transitions "breach: X" and "cleared: X".
+            Telemetry::LogEvent(e) if CONDITION_SOURCES.contains(&e.name.as_str()) => {
                 let v = self.heard(vehicle, t);
                 if let Some(what) = e.message.strip_prefix("breach: ") {
-                    v.safety.insert(what.to_string());
+                    v.safety
+                        .insert(condition_name(what).to_string(), what.to_string());
                 } else if let Some(what) = e.message.strip_prefix("cleared: ") {
-                    v.safety.remove(what);
+                    v.safety.remove(condition_name(what));
                 }
             }
             Telemetry::FrontseatSentence(s) if s.direction == Direction::Rx => {
@@ -231,6 +232,16 @@ impl FleetView {
             _ => {}
         }
     }
+}
+
+/// The events whose `breach: X` and `cleared: X` raise and clear a condition: the executive's
+/// safety envelope and its tracker.
+pub const CONDITION_SOURCES: [&str; 2] = ["safety", "tracker"];
+
+/// A condition's name in `name` or `name: numbers`: a breach clears with other numbers than it
+/// was raised with (the ages grow while it holds).
+pub fn condition_name(text: &str) -> &str {
+    text.split_once(':').map_or(text, |(name, _)| name).trim()
 }
 
 /// The frontseat mode as the operator reads it.

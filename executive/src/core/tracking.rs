@@ -54,17 +54,29 @@ pub enum TrackCondition {
     TooClose { distance: f64, min: f64 },
 }
 
+impl TrackCondition {
+    /// The condition's name, the same while it holds (its numbers change).
+    pub fn name(&self) -> &'static str {
+        match self {
+            TrackCondition::Lost(_) => "track lost",
+            TrackCondition::TooClose { .. } => "too close to the estimate",
+        }
+    }
+}
+
+/// `name: numbers`, as the safety envelope words its breaches (the live view keys by the name).
 impl std::fmt::Display for TrackCondition {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let name = self.name();
         match self {
             TrackCondition::Lost(LostReason::NoDetection { since_s }) => {
-                write!(f, "track lost: no detection for {since_s:.1} s")
+                write!(f, "{name}: no detection for {since_s:.1} s")
             }
             TrackCondition::Lost(LostReason::EssCollapse { ess }) => {
-                write!(f, "track lost: cloud collapsed (ESS {ess:.1})")
+                write!(f, "{name}: cloud collapsed (ESS {ess:.1})")
             }
             TrackCondition::TooClose { distance, min } => {
-                write!(f, "{distance:.1} m from the estimate, closer than {min} m")
+                write!(f, "{name}: {distance:.1} m < {min:.1} m")
             }
         }
     }
@@ -107,7 +119,8 @@ pub(super) struct Tracking {
     drawn_t: f64,
     applied: u64,
     refused: u64,
-    raised: Option<String>,
+    /// The condition in force, with its numbers as of the last period.
+    raised: Option<TrackCondition>,
 }
 
 impl Tracking {
@@ -280,22 +293,22 @@ impl Tracking {
             .collect()
     }
 
-    /// An event when the condition is raised, changes or clears.
-    fn transition(&mut self, now: f64, condition: Option<TrackCondition>) -> Option<Telemetry> {
-        let named = condition.map(|c| match c {
-            TrackCondition::Lost(_) => "track lost".to_string(),
-            TrackCondition::TooClose { .. } => "too close to the estimate".to_string(),
-        });
-        if named == self.raised {
-            return None;
-        }
-        let record = match (&condition, &self.raised) {
-            (Some(c), _) => event(now, LogLevel::Error, "tracker", format!("breach: {c}")),
-            (None, Some(was)) => event(now, LogLevel::Info, "tracker", format!("cleared: {was}")),
-            (None, None) => return None,
+    /// Events as the safety envelope's: `breach: X` when a condition is raised, `cleared: X`
+    /// (with its last numbers) when it clears, both when one condition gives way to another.
+    fn transition(&mut self, now: f64, condition: Option<TrackCondition>) -> Vec<Telemetry> {
+        let breach =
+            |c: &TrackCondition| event(now, LogLevel::Error, "tracker", format!("breach: {c}"));
+        let cleared =
+            |c: &TrackCondition| event(now, LogLevel::Info, "tracker", format!("cleared: {c}"));
+        let records = match (&self.raised, &condition) {
+            (None, None) => Vec::new(),
+            (Some(was), Some(c)) if was.name() == c.name() => Vec::new(),
+            (None, Some(c)) => vec![breach(c)],
+            (Some(was), None) => vec![cleared(was)],
+            (Some(was), Some(c)) => vec![cleared(was), breach(c)],
         };
-        self.raised = named;
-        Some(record)
+        self.raised = condition;
+        records
     }
 
     fn estimate_records(
@@ -461,6 +474,13 @@ mod tests {
             "{:?}",
             out.condition
         );
+        let too_close = tracker_events(&out.records);
+        assert_eq!(too_close.len(), 1, "{too_close:?}");
+        assert!(
+            too_close[0].starts_with("breach: too close to the estimate: ")
+                && too_close[0].ends_with(" m < 100.0 m"),
+            "{too_close:?}"
+        );
         let out = t.period(&TrackingInput {
             now: 100.0,
             pose: pose(0.0, 0.0, 0.0),
@@ -468,6 +488,77 @@ mod tests {
         });
         assert!(matches!(out.condition, Some(TrackCondition::Lost(_))));
         assert!(out.targets.is_none());
+        // One condition gives way to another: the first cleared, then the second raised.
+        let lost = tracker_events(&out.records);
+        assert_eq!(lost.len(), 2, "{lost:?}");
+        assert!(
+            lost[0].starts_with("cleared: too close to the estimate: "),
+            "{lost:?}"
+        );
+        assert!(
+            lost[1].starts_with("breach: track lost: no detection for "),
+            "{lost:?}"
+        );
+        // Still lost, longer: no event; then no condition: cleared with its last numbers.
+        let still = t.period(&TrackingInput {
+            now: 110.0,
+            pose: pose(0.0, 0.0, 0.0),
+            frame: None,
+        });
+        assert!(tracker_events(&still.records).is_empty());
+        assert_eq!(
+            t.transition(111.0, None)
+                .iter()
+                .filter_map(|r| match r {
+                    Telemetry::LogEvent(e) => Some(e.message.clone()),
+                    _ => None,
+                })
+                .collect::<Vec<_>>(),
+            vec![format!("cleared: {}", still.condition.unwrap())]
+        );
+    }
+
+    #[test]
+    fn the_live_view_shows_the_tracker_s_conditions_until_they_clear() {
+        let mut t = Tracking::new(1, settings()).unwrap();
+        let mut view = live::view::FleetView::new(5, 1.0);
+        let mut step = |now: f64, condition: Option<TrackCondition>| {
+            for r in t.transition(now, condition) {
+                view.ingest(1, now, &r);
+            }
+            view.vehicles[&1]
+                .safety
+                .values()
+                .cloned()
+                .collect::<Vec<_>>()
+        };
+        let close = |distance| TrackCondition::TooClose { distance, min: 5.0 };
+        let lost = |since_s| TrackCondition::Lost(LostReason::NoDetection { since_s });
+        assert_eq!(
+            step(1.0, Some(close(3.2))),
+            ["too close to the estimate: 3.2 m < 5.0 m"]
+        );
+        // The same condition, other numbers: shown as raised.
+        assert_eq!(
+            step(2.0, Some(close(4.1))),
+            ["too close to the estimate: 3.2 m < 5.0 m"]
+        );
+        assert_eq!(
+            step(3.0, Some(lost(31.0))),
+            ["track lost: no detection for 31.0 s"]
+        );
+        step(4.0, Some(lost(45.5)));
+        assert!(step(5.0, None).is_empty());
+    }
+
+    fn tracker_events(records: &[Telemetry]) -> Vec<String> {
+        records
+            .iter()
+            .filter_map(|r| match r {
+                Telemetry::LogEvent(e) if e.name == "tracker" => Some(e.message.clone()),
+                _ => None,
+            })
+            .collect()
     }
 
     #[test]
