@@ -1,6 +1,7 @@
 //! The station on loopback at time scale 10: two fake vehicles report over the real fleet link
 //! (one then falls silent, a third never reports), a fake vehicle's feed socket receives the
-//! target sets; the station's MCAP log, its report and the feed datagrams judge the result.
+//! target sets (from the station file, or from a targets file rewritten mid-run); the station's
+//! MCAP log, its report and the feed datagrams judge the result.
 
 use std::net::UdpSocket;
 use std::time::{Duration, Instant, SystemTime};
@@ -191,4 +192,131 @@ fn the_station_hears_the_fleet_warns_on_silence_sends_the_feed_and_logs_it_all()
         events.iter().all(|e| !e.starts_with("vehicle 0 not heard")),
         "{events:#?}"
     );
+}
+
+/// `[target_feed] file`: the station re-reads the file before each send, so an operator's edit
+/// mid-run changes what the vehicles are sent (and what the log says was sent).
+#[test]
+fn the_feed_from_a_file_follows_the_file_when_it_is_rewritten() {
+    std::env::set_var(FLEET_KEY_ENV, FLEET_KEY);
+    std::env::set_var(FEED_KEY_ENV, FEED_KEY);
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("mission.toml"), mission_text()).unwrap();
+    let targets_path = dir.path().join("targets.toml");
+    let write_targets = |x: f64, y: f64| {
+        // Whole or not at all: the station may read it at any moment.
+        let partial = dir.path().join("targets.toml.partial");
+        std::fs::write(
+            &partial,
+            format!("targets = [{{ x = {x:?}, y = {y:?} }}]\n"),
+        )
+        .unwrap();
+        std::fs::rename(&partial, &targets_path).unwrap();
+    };
+    write_targets(45.0, 30.0);
+    let feed_socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+    feed_socket
+        .set_read_timeout(Some(Duration::from_millis(100)))
+        .unwrap();
+    let station_text = format!(
+        "mission = \"mission.toml\"\n[fleet]\nbind = \"127.0.0.1:0\"\n\
+         [target_feed]\npeers = [\"{}\"]\nrate_hz = 1.0\nfile = \"targets.toml\"\n\
+         [log]\ndir = \"{}\"\nsync = false\n",
+        feed_socket.local_addr().unwrap(),
+        dir.path().join("logs").display()
+    );
+    let station_path = dir.path().join("station.toml");
+    std::fs::write(&station_path, &station_text).unwrap();
+    let config = StationConfig::from_toml_str(&station_text).unwrap();
+    let targets_file = config.targets_path(&station_path);
+    assert_eq!(targets_file.as_deref(), Some(targets_path.as_path()));
+    let mission = MissionConfig::from_toml_str(&mission_text()).unwrap();
+
+    let clock =
+        executive::core::ScaledUtc::new(executive::core::clock::unix_s(SystemTime::now()), SCALE);
+    let utc_now = move || executive::core::Clock::now(&clock);
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let options = StationOptions {
+        clock: std::sync::Arc::new(clock),
+        time_scale: SCALE,
+        // A set a mission second (0.1 s wall): 30 sets, the rewrite after the second.
+        duration: Some(30.0),
+        log_dir: None,
+        config_text: station_text.clone(),
+        targets_file,
+        started: None,
+    };
+    let station = runtime.spawn(async move {
+        station::run(&config, &mission, options, std::future::pending()).await
+    });
+
+    let feed_key = FleetKey::new(FEED_KEY.as_bytes().to_vec()).unwrap();
+    let mut feed_rx = Receiver::new(0, &feed_key, 20.0);
+    let mut received: Vec<[f64; 2]> = Vec::new();
+    let mut buffer = vec![0u8; 65_536];
+    let mut rewritten = false;
+    let wall_start = Instant::now();
+    let new_seen = |r: &[[f64; 2]]| r.iter().filter(|p| **p == [-20.0, 12.5]).count();
+    while new_seen(&received) < 3 && wall_start.elapsed() < Duration::from_secs(20) {
+        if let Ok(len) = feed_socket.recv(&mut buffer) {
+            if let Ok(a) = feed_rx.accept::<FeedTargets>(&buffer[..len], utc_now()) {
+                let t = &a.datagram.payload.targets;
+                assert_eq!(t.len(), 1, "{t:?}");
+                received.push([t[0].x, t[0].y]);
+            }
+        }
+        if !rewritten && received.len() >= 2 {
+            write_targets(-20.0, 12.5);
+            rewritten = true;
+        }
+    }
+    let report = runtime
+        .block_on(async { tokio::time::timeout(Duration::from_secs(20), station).await })
+        .expect("the station did not stop at its duration")
+        .unwrap()
+        .expect("the station failed");
+    runtime.shutdown_timeout(Duration::from_secs(2));
+
+    // The file's first set until the rewrite, the second from then on, never back.
+    assert!(rewritten, "{received:?}");
+    let first_new = received
+        .iter()
+        .position(|p| *p == [-20.0, 12.5])
+        .unwrap_or_else(|| panic!("the rewritten set never came: {received:?}"));
+    assert!(first_new >= 2, "{received:?}");
+    assert!(
+        received[..first_new].iter().all(|p| *p == [45.0, 30.0]),
+        "{received:?}"
+    );
+    assert!(
+        received[first_new..].iter().all(|p| *p == [-20.0, 12.5]),
+        "{received:?}"
+    );
+
+    // The log says the same: the sets sent, in order, with no failed read between.
+    let (_, messages, read) = read_all(&report.log.files[0]).unwrap();
+    assert!(read.is_clean(), "{read}");
+    let logged: Vec<[f64; 2]> = messages
+        .iter()
+        .filter(|m| &*m.topic == "/targets")
+        .map(|m| {
+            let set = m.decode::<telemetry::TargetSet>().unwrap();
+            [set.targets[0].x, set.targets[0].y]
+        })
+        .collect();
+    assert_eq!(logged.len() as u64, report.feeds_sent);
+    let mut changes = logged.clone();
+    changes.dedup();
+    assert_eq!(changes, vec![[45.0, 30.0], [-20.0, 12.5]], "{logged:?}");
+    let warnings: Vec<String> = messages
+        .iter()
+        .filter(|m| &*m.topic == "/events")
+        .map(|m| m.decode::<telemetry::LogEvent>().unwrap().message)
+        .filter(|e| e.starts_with("target feed"))
+        .collect();
+    assert!(warnings.is_empty(), "{warnings:#?}");
 }
