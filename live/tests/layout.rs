@@ -1,5 +1,6 @@
-//! The shipped Foxglove layout (`foxglove/circum.json`): every panel it places is configured, and
-//! every topic it names is one the live view publishes, under the names the server gives them.
+//! The shipped Foxglove layout (`foxglove/circum.json`): every panel it places is configured,
+//! every topic it names is one the live view publishes, under the names the server gives them,
+//! and every log (each vehicle's `/auvN/events`, the station's `/events`) has a panel.
 
 use std::collections::BTreeSet;
 use std::path::PathBuf;
@@ -67,7 +68,9 @@ fn every_placed_panel_is_configured_and_every_topic_is_published() {
         assert!(kinds.contains(kind), "no {kind} panel: {kinds:?}");
     }
 
-    let mut published: BTreeSet<String> = BTreeSet::from([TOPIC_SCENE.to_string()]);
+    // The station's own records (its silence warnings) have no vehicle: the bare topic.
+    let mut published: BTreeSet<String> =
+        BTreeSet::from([TOPIC_SCENE.to_string(), TOPIC_EVENTS.to_string()]);
     for v in 0..3 {
         for t in [TOPIC_STATUS, TOPIC_LOCATION, TOPIC_CONTROL, TOPIC_EVENTS] {
             published.insert(vehicle_topic(v, t));
@@ -84,6 +87,13 @@ fn every_placed_panel_is_configured_and_every_topic_is_published() {
             published.contains(topic),
             "{s} names a topic the live view does not publish"
         );
+    }
+    // Each vehicle's log and the station's have a panel.
+    for topic in (0..3)
+        .map(|v| vehicle_topic(v, TOPIC_EVENTS))
+        .chain([TOPIC_EVENTS.to_string()])
+    {
+        assert!(named.contains(&topic), "no panel shows {topic}");
     }
     // The plots read fields ControlState has.
     for field in ["rho", "beta", "e"] {

@@ -84,10 +84,27 @@ async fn a_client_sees_the_logged_schemas_and_bytes_and_the_derived_topics() {
         Telemetry::PoseInFrame(PoseInFrame::enu(0.5, 8.0, 0.0, 1.57)),
     );
     tx.publish(Some(1), 0.5, control(0.5));
+    // No vehicle's (the station's own): the bare topic, as the layout's station log reads it.
+    tx.publish(
+        None,
+        0.5,
+        Telemetry::LogEvent(telemetry::LogEvent::new(
+            0.5,
+            telemetry::LogLevel::Warning,
+            "station",
+            "vehicle 2 not heard from",
+        )),
+    );
     assert!(
         client
             .wait_for_topics(
-                &["/auv1/control", "/scene", "/auv1/status", "/auv1/location"],
+                &[
+                    "/auv1/control",
+                    "/scene",
+                    "/auv1/status",
+                    "/auv1/location",
+                    "/events"
+                ],
                 WITHIN
             )
             .await,
