@@ -2,7 +2,7 @@
 //! record comes with its mission time). The scene, the status rows and the map fixes are read
 //! from it ([`crate::scene`], [`crate::status`]).
 
-use std::collections::{BTreeMap, BTreeSet, VecDeque};
+use std::collections::{BTreeMap, VecDeque};
 
 use drivers::sentence::{Mode, SafetyError, Sentence};
 use telemetry::{Direction, MissionState, Telemetry};
@@ -47,8 +47,11 @@ pub struct VehicleView {
     pub last_peer_t: Option<f64>,
     /// Last time anything came from or about it.
     pub last_heard_t: Option<f64>,
-    /// Safety conditions raised and not yet cleared.
-    pub safety: BTreeSet<String>,
+    /// Conditions raised and not yet cleared (the safety envelope's and the tracker's), by
+    /// name, each in its words when raised.
+    pub safety: BTreeMap<String, String>,
+    /// The tracker's particle cloud as last logged (`/tracker/particles`), ENU x, y, whole.
+    pub particles: Vec<[f64; 2]>,
 }
 
 /// The fleet as the live view draws it.
@@ -57,10 +60,12 @@ pub struct FleetView {
     trail_points: usize,
     trail_spacing_s: f64,
     pub vehicles: BTreeMap<u32, VehicleView>,
-    /// ENU target points in use (the particle cloud when the mission tracks one).
+    /// ENU target points in use (with the tracker on: the points it draws from its cloud).
     pub targets: Vec<[f64; 2]>,
     /// Set when `targets` changed since [`FleetView::take_targets_changed`].
     targets_changed: bool,
+    /// Set when a vehicle's particle cloud came since [`FleetView::take_particles_changed`].
+    particles_changed: bool,
     /// Newest mission time of any record.
     pub latest_t: f64,
 }
@@ -73,6 +78,7 @@ impl FleetView {
             vehicles: BTreeMap::new(),
             targets: Vec::new(),
             targets_changed: false,
+            particles_changed: false,
             latest_t: f64::NEG_INFINITY,
         }
     }
@@ -125,20 +131,42 @@ impl FleetView {
             Telemetry::LinkState(l) if l.link == "frontseat" => {
                 self.heard(vehicle, t).frontseat_link = Some(l.state.clone());
             }
-            Telemetry::LogEvent(e) if e.name == "safety" => {
-                // The executive words its transitions "breach: X" and "cleared: X".
+            Telemetry::LogEvent(e) if CONDITION_SOURCES.contains(&e.name.as_str()) => {
                 let v = self.heard(vehicle, t);
                 if let Some(what) = e.message.strip_prefix("breach: ") {
-                    v.safety.insert(what.to_string());
+                    v.safety
+                        .insert(condition_name(what).to_string(), what.to_string());
                 } else if let Some(what) = e.message.strip_prefix("cleared: ") {
-                    v.safety.remove(what);
+                    v.safety.remove(condition_name(what));
                 }
             }
             Telemetry::FrontseatSentence(s) if s.direction == Direction::Rx => {
                 self.frontseat_sentence(vehicle, t, &s.text);
             }
+            Telemetry::PointCloud(cloud) => self.set_particles(vehicle, t, cloud),
             _ => {}
         }
+    }
+
+    /// A cloud's points in ENU (its pose applied in the plane); one that does not decode is
+    /// ignored, the last one kept.
+    fn set_particles(&mut self, vehicle: u32, t: f64, cloud: &telemetry::PointCloud) {
+        let Some(points) = cloud.xy() else {
+            return;
+        };
+        let p = &cloud.pose;
+        let (sin, cos) = p.orientation.yaw().sin_cos();
+        let (dx, dy) = (p.position.x, p.position.y);
+        self.heard(vehicle, t).particles = points
+            .into_iter()
+            .map(|[x, y]| [dx + cos * x - sin * y, dy + sin * x + cos * y])
+            .collect();
+        self.particles_changed = true;
+    }
+
+    /// True once after any vehicle's cloud came (the scene re-sends the clouds then).
+    pub fn take_particles_changed(&mut self) -> bool {
+        std::mem::take(&mut self.particles_changed)
     }
 
     /// Takes in a record that is no one vehicle's (the station's own): only a target set counts.
@@ -204,6 +232,16 @@ impl FleetView {
             _ => {}
         }
     }
+}
+
+/// The events whose `breach: X` and `cleared: X` raise and clear a condition: the executive's
+/// safety envelope and its tracker.
+pub const CONDITION_SOURCES: [&str; 2] = ["safety", "tracker"];
+
+/// A condition's name in `name` or `name: numbers`: a breach clears with other numbers than it
+/// was raised with (the ages grow while it holds).
+pub fn condition_name(text: &str) -> &str {
+    text.split_once(':').map_or(text, |(name, _)| name).trim()
 }
 
 /// The frontseat mode as the operator reads it.
