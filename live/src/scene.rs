@@ -218,21 +218,7 @@ pub fn build_scene(view: &FleetView, config: &SceneConfig, parts: Parts) -> Scen
     }
     if parts.full {
         let mut targets = SceneEntity::new(t, FRAME, "targets");
-        let stride = view.targets.len().div_ceil(MAX_DRAWN_TARGETS).max(1);
-        targets.spheres = view
-            .targets
-            .iter()
-            .step_by(stride)
-            .map(|p| SpherePrimitive {
-                pose: pose_at(p[0], p[1], 0.0, 0.0),
-                size: Vector3 {
-                    x: 0.3,
-                    y: 0.3,
-                    z: 0.3,
-                },
-                color: TARGET_COLOR,
-            })
-            .collect();
+        targets.spheres = thinned_spheres(&view.targets, MAX_DRAWN_TARGETS, 0.3, TARGET_COLOR);
         entities.push(targets);
         if !config.region.is_empty() {
             let mut region = SceneEntity::new(t, FRAME, "region");
@@ -257,6 +243,29 @@ pub fn build_scene(view: &FleetView, config: &SceneConfig, parts: Parts) -> Scen
     }
 }
 
+/// Spheres of `size` m at `points`, every k-th so that at most about `max` are drawn.
+fn thinned_spheres(
+    points: &[[f64; 2]],
+    max: usize,
+    size: f64,
+    color: Color,
+) -> Vec<SpherePrimitive> {
+    let stride = points.len().div_ceil(max.max(1)).max(1);
+    points
+        .iter()
+        .step_by(stride)
+        .map(|p| SpherePrimitive {
+            pose: pose_at(p[0], p[1], 0.0, 0.0),
+            size: Vector3 {
+                x: size,
+                y: size,
+                z: size,
+            },
+            color,
+        })
+        .collect()
+}
+
 /// One `particles/{id}` entity per vehicle with a cloud, each thinned evenly to its share of
 /// [`MAX_DRAWN_PARTICLES`].
 fn particle_entities(view: &FleetView, t: f64) -> Vec<SceneEntity> {
@@ -276,22 +285,8 @@ fn particle_entities(view: &FleetView, t: f64) -> Vec<SceneEntity> {
             a: 0.35,
             ..vehicle_color(id)
         };
-        let stride = v.particles.len().div_ceil(share).max(1);
         let mut cloud = SceneEntity::new(t, FRAME, format!("particles/{id}"));
-        cloud.spheres = v
-            .particles
-            .iter()
-            .step_by(stride)
-            .map(|p| SpherePrimitive {
-                pose: pose_at(p[0], p[1], 0.0, 0.0),
-                size: Vector3 {
-                    x: 0.2,
-                    y: 0.2,
-                    z: 0.2,
-                },
-                color,
-            })
-            .collect();
+        cloud.spheres = thinned_spheres(&v.particles, share, 0.2, color);
         out.push(cloud);
     }
     out

@@ -179,10 +179,7 @@ mod tests {
         view.ingest(
             1,
             2.0,
-            &event(
-                "tracker",
-                "breach: too close to the estimate: 3.2 m < 5.0 m",
-            ),
+            &event("tracker", "breach: too close to the estimate: 3.2 m < 5 m"),
         );
         // An event of another name in the same words is no condition.
         view.ingest(1, 2.0, &event("executive", "breach: not a condition"));
@@ -191,16 +188,13 @@ mod tests {
             row(&view),
             vec![
                 "frontseat link down".to_string(),
-                "too close to the estimate: 3.2 m < 5.0 m".to_string()
+                "too close to the estimate: 3.2 m < 5 m".to_string()
             ]
         );
         view.ingest(
             1,
             3.0,
-            &event(
-                "tracker",
-                "cleared: too close to the estimate: 4.1 m < 5.0 m",
-            ),
+            &event("tracker", "cleared: too close to the estimate: 4.1 m < 5 m"),
         );
         view.ingest(
             1,

@@ -480,7 +480,7 @@ mod tests {
         assert_eq!(too_close.len(), 1, "{too_close:?}");
         assert!(
             too_close[0].starts_with("breach: too close to the estimate: ")
-                && too_close[0].ends_with(" m < 100.0 m"),
+                && too_close[0].ends_with(" m < 100 m"),
             "{too_close:?}"
         );
         let out = t.period(&TrackingInput {
