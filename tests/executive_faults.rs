@@ -26,6 +26,16 @@ fn safety() -> String {
     safety_table(REGION_ALL, 2.0, "auto")
 }
 
+/// Fix and heading staleness limit for the tests of something else (the target jump, the silent
+/// peer), in mission s: 8 s is 200 ms of wall time at 40x. One CI-like run of the whole suite
+/// (six of these tests' processes on 2 cores) had a 4.1 s fix gap, a 100 ms stall, trip the 4 s
+/// limit 146 s after the jump; alone and in the file's own run, gaps stayed under 3.2 s.
+const OTHER_TESTS_STALE_S: f64 = 8.0;
+
+fn safety_for_other_tests() -> String {
+    safety_table_stale_after(REGION_ALL, 2.0, "auto", OTHER_TESTS_STALE_S)
+}
+
 /// One executive with the safety envelope (resume "auto") against one vehicle with `faults`.
 fn fault_run(duration: f64, faults: &[&str], target_extra: &str) -> LabRun {
     let safety = safety();
@@ -482,7 +492,14 @@ fn compass_spike_is_gated_out_and_the_vehicle_stays_on_its_circle() {
 #[test]
 fn target_jump_is_followed_without_stopping() {
     let duration = 360.0;
-    let run = fault_run(duration, &[], "jumps = [{ t = 200.0, to = [30.0, 30.0] }]");
+    let safety = safety_for_other_tests();
+    let run = lab_run_with(&LabSpec {
+        scale: SCALE,
+        duration,
+        executive_extra: &safety,
+        target_extra: "jumps = [{ t = 200.0, to = [30.0, 30.0] }]",
+        ..LabSpec::default()
+    });
     let m = &run.messages;
     let end = assert_log_complete(m, &run.report, &run.stdout, &run.log, duration, PERIOD_S);
     let off = sim_offset(m);
@@ -579,7 +596,7 @@ fn silent_peer_is_dropped_and_taken_back() {
     );
     let (f0, f1) = (free_loopback_udp(), free_loopback_udp());
     let vehicle_tables = TWO_VEHICLE_POSES;
-    let fleet = format!("{TWO_VEHICLE_FLEET}\n{}", safety());
+    let fleet = format!("{TWO_VEHICLE_FLEET}\n{}", safety_for_other_tests());
     let exec_vehicles = format!(
         "{}\n{}",
         real_vehicle(0, &vehicles[0].tcp, Some(&f0)),

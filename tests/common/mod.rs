@@ -391,8 +391,18 @@ pub const REGION_ALL: &str =
 
 /// An `[executive.safety]` table: fix and heading stale after 4 s, peers after 10 s.
 pub fn safety_table(region: &str, min_standoff: f64, resume: &str) -> String {
+    safety_table_stale_after(region, min_standoff, resume, 4.0)
+}
+
+/// `safety_table` with the fix and heading staleness limits at `stale_s` mission seconds.
+pub fn safety_table_stale_after(
+    region: &str,
+    min_standoff: f64,
+    resume: &str,
+    stale_s: f64,
+) -> String {
     format!(
-        "[executive.safety]\n{region}\nmin_standoff_m = {min_standoff}\nmax_mission_time_s = 100000.0\nfix_stale_s = 4.0\nheading_stale_s = 4.0\npeer_stale_s = 10.0\nresume = \"{resume}\"\n"
+        "[executive.safety]\n{region}\nmin_standoff_m = {min_standoff}\nmax_mission_time_s = 100000.0\nfix_stale_s = {stale_s:?}\nheading_stale_s = {stale_s:?}\npeer_stale_s = 10.0\nresume = \"{resume}\"\n"
     )
 }
 
