@@ -3,9 +3,8 @@
 
 use std::process::Command;
 
-#[test]
-fn replay_of_the_fig2_simulation_gives_its_phase_spacing_and_radius() {
-    let out = tempfile::tempdir().unwrap();
+/// Runs `circum sim` on the Fig. 2 config into `out` (no figures); its MCAP logs, sorted.
+fn fig2_sim_logs(out: &std::path::Path) -> Vec<std::path::PathBuf> {
     let sim = Command::new(env!("CARGO_BIN_EXE_circum"))
         .args([
             "sim",
@@ -13,7 +12,7 @@ fn replay_of_the_fig2_simulation_gives_its_phase_spacing_and_radius() {
             "--no-figures",
             "--out",
         ])
-        .arg(out.path())
+        .arg(out)
         .output()
         .unwrap();
     assert!(
@@ -21,12 +20,19 @@ fn replay_of_the_fig2_simulation_gives_its_phase_spacing_and_radius() {
         "{}",
         String::from_utf8_lossy(&sim.stderr)
     );
-    let mut logs: Vec<_> = std::fs::read_dir(out.path())
+    let mut logs: Vec<_> = std::fs::read_dir(out)
         .unwrap()
         .map(|e| e.unwrap().path())
         .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
         .collect();
     logs.sort();
+    logs
+}
+
+#[test]
+fn replay_of_the_fig2_simulation_gives_its_phase_spacing_and_radius() {
+    let out = tempfile::tempdir().unwrap();
+    let logs = fig2_sim_logs(out.path());
     assert_eq!(logs.len(), 10, "one log per vehicle");
     let stats = Command::new(env!("CARGO_BIN_EXE_circum"))
         .args(["replay", "stats", "--json"])
@@ -64,27 +70,7 @@ fn replay_of_the_fig2_simulation_gives_its_phase_spacing_and_radius() {
 #[test]
 fn one_vehicles_log_alone_gives_its_gamma_from_the_neighbours_it_logged() {
     let out = tempfile::tempdir().unwrap();
-    let sim = Command::new(env!("CARGO_BIN_EXE_circum"))
-        .args([
-            "sim",
-            "configs/fig2-ten-robots.toml",
-            "--no-figures",
-            "--out",
-        ])
-        .arg(out.path())
-        .output()
-        .unwrap();
-    assert!(
-        sim.status.success(),
-        "{}",
-        String::from_utf8_lossy(&sim.stderr)
-    );
-    let mut logs: Vec<_> = std::fs::read_dir(out.path())
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
-        .collect();
-    logs.sort();
+    let logs = fig2_sim_logs(out.path());
     // Per log, how many reports each sender has in it.
     let senders = |log: &std::path::Path| {
         let (info, messages, _) = telemetry::read::read_all(log).unwrap();

@@ -8,9 +8,10 @@ use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use drivers::frontseat::FrontseatEvent;
-use drivers::sentence::Sentence;
 use executive::ExecutiveCore;
 use mission::config::MissionConfig;
+
+mod support;
 
 const LAB: &str = include_str!("../../configs/lab-one-vehicle.toml");
 
@@ -22,19 +23,7 @@ fn answer(t: f64) -> [FrontseatEvent; 2] {
     let yaw = phase - std::f64::consts::FRAC_PI_2;
     let lat = 40.3378 + y / 111_034.0;
     let lon = -74.6336 + x / 84_852.0;
-    let compass = (90.0 - yaw.to_degrees()).rem_euclid(360.0);
-    let osi =
-        format!("OSI,8080808F80,N,0,{lat:.7},{lon:.7},1.09,0.0,N,0.0,P0.0,0.00,backseat,0,{t:.3}");
-    let c = format!("C{compass:.1}P0.0R0.0T20.0D0.0");
-    let (Ok(Sentence::Osi(osi)), Ok(Sentence::Compass(compass))) =
-        (Sentence::parse_body(&osi), Sentence::parse_body(&c))
-    else {
-        panic!("bench sentences do not parse");
-    };
-    [
-        FrontseatEvent::Compass { t, compass },
-        FrontseatEvent::Osi { t, osi },
-    ]
+    support::frontseat_answer(t, lat, lon, yaw, 1.09)
 }
 
 fn core(lag: f64) -> ExecutiveCore {
@@ -45,10 +34,7 @@ fn core(lag: f64) -> ExecutiveCore {
         .expect("[executive]");
     exec.lag_compensation_s = lag;
     let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
-    // The frontseat link is up, as the client says on connecting: without it the always-on
-    // safety envelope stops commanding.
-    let target = "bench".to_string();
-    core.on_frontseat(0.0, &FrontseatEvent::Connected { t: 0.0, target });
+    support::connect(&mut core);
     core
 }
 

@@ -19,7 +19,6 @@ use std::time::Instant;
 
 use drivers::frontseat::FrontseatEvent;
 use drivers::receiver::{CircumFormat, ReceivedLine, ReceiverFormat};
-use drivers::sentence::Sentence;
 use drivers::uvc_sim::acoustic::{PingSchedule, ReceiverModel, ReceiverModelConfig};
 use estimation::geodesy::{Enu, LocalFrame};
 use estimation::tracker::{Detection, ObserverPose};
@@ -27,6 +26,8 @@ use executive::core::{FleetReport, SharedDetection};
 use executive::ExecutiveCore;
 use mission::agent::MissionState;
 use mission::config::MissionConfig;
+
+mod support;
 
 const TRACK: &str = include_str!("../../configs/track-three-vehicles.toml");
 /// The config's `[lab.receiver]`: the tag, and the first vehicle's receiver seed.
@@ -61,20 +62,7 @@ fn pose(k: usize, t: f64) -> ObserverPose {
 fn answer(frame: &LocalFrame, t: f64) -> [FrontseatEvent; 2] {
     let p = pose(0, t);
     let g = frame.to_geodetic(&Enu::new(p.x, p.y, 0.0));
-    let (lat, lon) = (g.lat_deg, g.lon_deg);
-    let compass = (90.0 - p.yaw.to_degrees()).rem_euclid(360.0);
-    let osi =
-        format!("OSI,8080808F80,N,0,{lat:.7},{lon:.7},1.94,0.0,N,0.0,P0.0,0.00,backseat,0,{t:.3}");
-    let c = format!("C{compass:.1}P0.0R0.0T20.0D0.0");
-    let (Ok(Sentence::Osi(osi)), Ok(Sentence::Compass(compass))) =
-        (Sentence::parse_body(&osi), Sentence::parse_body(&c))
-    else {
-        panic!("bench sentences do not parse");
-    };
-    [
-        FrontseatEvent::Compass { t, compass },
-        FrontseatEvent::Osi { t, osi },
-    ]
+    support::frontseat_answer(t, g.lat_deg, g.lon_deg, p.yaw, 1.94)
 }
 
 fn report(k: usize, t: f64) -> FleetReport {
@@ -125,10 +113,7 @@ fn main() {
     let frame = LocalFrame::new(origin).expect("origin");
     let dt = mission.control.dt;
     let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
-    // The frontseat link is up, as the client says on connecting: without it the always-on
-    // safety envelope releases every period.
-    let target = "bench".to_string();
-    core.on_frontseat(0.0, &FrontseatEvent::Connected { t: 0.0, target });
+    support::connect(&mut core);
 
     let receiver = |k: usize| {
         ReceiverModel::new(ReceiverModelConfig {
