@@ -709,6 +709,48 @@ fn a_box_init_spreads_the_particles_in_the_box_and_weighs_the_first_detection() 
     assert!(east > 0.8, "weight east {east}");
 }
 
+#[test]
+fn the_box_is_the_first_prior_only_a_reinitialisation_starts_from_the_detection() {
+    // The release area at the origin; 130 s later the tag is heard from an observer 500 m east,
+    // whose wedge (out to 300 m) cannot reach the box.
+    let config = TrackerConfig {
+        particles: 500,
+        init: TrackerInit::Box {
+            min: [-20.0, -20.0],
+            max: [20.0, 20.0],
+        },
+        ..TrackerConfig::default()
+    };
+    let mut tracker = Tracker::new(config).unwrap();
+    let first = tracker.update(det(10.0, 1, pose(30.0, 0.0, PI), 0.0, None));
+    assert_eq!(first.unwrap().outcome, Outcome::Initialised);
+    assert!(tracker.particles().iter().all(|p| p.x.abs() <= 20.0));
+    let far = pose(500.0, 0.0, 0.0);
+    let again = tracker.update(det(140.0, 1, far, 1.0, None)).unwrap();
+    assert!(
+        matches!(again.outcome, Outcome::Reinitialised { .. }),
+        "{again:?}"
+    );
+    let nearest = tracker
+        .particles()
+        .iter()
+        .map(|p| (p.x - 500.0).hypot(p.y))
+        .fold(f64::INFINITY, f64::min);
+    let farthest = tracker
+        .particles()
+        .iter()
+        .map(|p| (p.x - 500.0).hypot(p.y))
+        .fold(0.0, f64::max);
+    assert!(
+        farthest <= 300.0 + 1e-9,
+        "the wedge ends at max_range_m: {farthest}"
+    );
+    assert!(
+        nearest < 50.0,
+        "the wedge starts at the observer: {nearest}"
+    );
+}
+
 // ---------------------------------------------------------------------------------------------
 // Resampling and outputs
 

@@ -9,9 +9,10 @@
 //! [executive.targets]
 //! source = "tracker"
 //! count = 60                 # points of the cloud the controller sees
-//! credible_mass = 1.0        # drawn from the credible ellipse of this mass (1: the whole cloud)
+//! credible_mass = 1.0        # at most this mass of the cloud in the set (1: the whole cloud)
+//! keep_clear_sigmas = 3.0    # the mass follows the spread: min_distance_m from 3 sigmas (0: fixed mass)
 //! refresh_s = 5.0            # re-drawn this often (0: every period)
-//! min_distance_m = 10.0      # no vehicle closer to the estimate's mean (a safety condition)
+//! min_distance_m = 10.0      # no vehicle closer to the estimate (the controller's standoff escape)
 //! on_lost = "release"        # or "circle_last": what the tracker's `Lost` does
 //! particles_period_s = 1.0   # /tracker/particles at most this often
 //! [executive.targets.tracker] # estimation::tracker::TrackerConfig, every key optional
@@ -52,6 +53,10 @@ pub struct TargetsSettings {
     /// The set is drawn from the particles in the estimate's credible ellipse of this mass, in
     /// (0, 1]; 1 is the whole cloud (the paper's rule as written).
     pub credible_mass: f64,
+    /// The animal is taken to lie within this many sigmas of the estimate: the set's mass is
+    /// the least that keeps a vehicle circling it `min_distance_m` from all of them (up to
+    /// `credible_mass`; the mean alone once the estimate is sure). 0: always `credible_mass`.
+    pub keep_clear_sigmas: f64,
     /// Seconds between two draws of the set from the cloud (0: every period).
     pub refresh_s: f64,
     pub min_distance_m: f64,
@@ -66,6 +71,7 @@ impl Default for TargetsSettings {
             source: TargetSourceKind::Config,
             count: 60,
             credible_mass: 1.0,
+            keep_clear_sigmas: 3.0,
             refresh_s: 5.0,
             min_distance_m: 0.0,
             on_lost: OnLost::Release,
@@ -84,14 +90,14 @@ pub enum TargetsConfigError {
     CredibleMass(f64),
     #[error("executive.targets.{key} = {} must be finite and >= 0", Num(*.value))]
     Negative { key: &'static str, value: f64 },
-    #[error("executive.targets.min_distance_m = {} m must be below formation.radius = {} m, or the circle itself breaches it", Num(*.min), Num(*.radius))]
+    #[error("executive.targets.min_distance_m = {} m must be below the vehicle's R_des = {} m, or the circle itself breaches it", Num(*.min), Num(*.radius))]
     InsideCircle { min: f64, radius: f64 },
     #[error("executive.targets.tracker: {0}")]
     Tracker(String),
 }
 
 impl TargetsSettings {
-    /// Checks the table against the mission's formation radius.
+    /// Checks the table against the vehicle's circling radius R_des.
     pub fn validate(&self, radius: f64) -> Result<(), TargetsConfigError> {
         if !(1..=10_000).contains(&self.count) {
             return Err(TargetsConfigError::Count(self.count));
@@ -101,6 +107,7 @@ impl TargetsSettings {
         }
         for (key, value) in [
             ("min_distance_m", self.min_distance_m),
+            ("keep_clear_sigmas", self.keep_clear_sigmas),
             ("refresh_s", self.refresh_s),
             ("particles_period_s", self.particles_period_s),
         ] {
@@ -140,7 +147,7 @@ mod tests {
         };
         assert_eq!(
             close.validate(20.0).unwrap_err().to_string(),
-            "executive.targets.min_distance_m = 25 m must be below formation.radius = 20 m, or the circle itself breaches it"
+            "executive.targets.min_distance_m = 25 m must be below the vehicle's R_des = 20 m, or the circle itself breaches it"
         );
         for mass in [0.0, 1.5, f64::NAN] {
             let bad = TargetsSettings {

@@ -20,7 +20,8 @@
 //!   snapshot and writing the next (so a snapshot costs no copy of its own), and one pass
 //!   resamples; no allocation once the buffers have grown.
 //! - Initialisation ([`TrackerInit`]): from the first detection (both mirror wedges out to
-//!   `max_range_m`, or a ring when it has a range), or uniform in a configured box.
+//!   `max_range_m`, or a ring when it has a range), or uniform in a configured box (the
+//!   release area: a re-initialisation always starts from the detection).
 //! - Lost ([`TrackerStatus::Lost`]): no detection for `lost_after_s` (the next detection
 //!   re-initialises), or a collapse: `collapse_after` detections in a row with no particle
 //!   within `gate_sigmas` of them (fewer are taken as false detections, [`Outcome::Outlier`]:
@@ -499,6 +500,21 @@ fn checked(mut det: Detection) -> Result<Detection, Refused> {
     Ok(det)
 }
 
+/// A fresh start from `det` after a long gap or a collapse: from the detection itself, since a
+/// configured box is where the animal was at the start (its release), not where it is now.
+fn reinitialise(c: &TrackerConfig, to: &mut State, det: &Detection) -> Option<f64> {
+    match c.init {
+        TrackerInit::Detections => to.initialise(c, det),
+        TrackerInit::Box { .. } => {
+            let from_detection = TrackerConfig {
+                init: TrackerInit::Detections,
+                ..c.clone()
+            };
+            to.initialise(&from_detection, det)
+        }
+    }
+}
+
 /// One detection on `from`, written into `to`: initialise, re-initialise after a long gap or a
 /// collapse, or predict and weigh, and resample when the ESS is low.
 fn apply(
@@ -516,7 +532,7 @@ fn apply(
     }
     let since_s = det.t - from.t;
     if since_s > c.lost_after_s {
-        to.collapse = to.initialise(c, det);
+        to.collapse = reinitialise(c, to, det);
         return Outcome::Reinitialised {
             reason: LostReason::NoDetection { since_s },
         };
@@ -542,7 +558,7 @@ fn apply(
             }
         }
         (Weighed::Collapse { ess }, _) => {
-            to.initialise(c, det);
+            reinitialise(c, to, det);
             to.collapse = Some(ess);
             Outcome::Reinitialised {
                 reason: LostReason::EssCollapse { ess },

@@ -157,6 +157,11 @@ impl ExecutiveCore {
         };
         let mut agent = agents[index].clone();
         agent.config.turn_rate_speed = exec.turn_rate_speed;
+        let tracking = tracking_of(exec, me, agent.config.r_des)?;
+        if let Some(t) = &tracking {
+            // The controller's standoff escape is what keeps a vehicle off the estimate.
+            agent.config.min_standoff = agent.config.min_standoff.max(t.min_distance_m());
+        }
         let virtuals = perception::virtual_peers(&agents, facts, &exec.virtual_ids(), me);
         let frame = exec
             .origin
@@ -189,7 +194,7 @@ impl ExecutiveCore {
             safety,
             helm: HelmTrack::default(),
             reports: ReportCadence::new(exec.fleet_link(me).map(|fc| 1.0 / fc.rate_hz.max(1e-3))),
-            tracking: tracking_of(exec, mission, me)?,
+            tracking,
             last_report: None,
         })
     }
@@ -299,8 +304,10 @@ impl ExecutiveCore {
         records.append(&mut tracked.records);
         let mut checked = self.check_safety(now, &seen);
         records.append(&mut checked.records);
-        if tracked.condition.is_some() && checked.verdict == crate::safety::Verdict::Command {
-            // The tracker's conditions are breaches too: the frontseat takes over.
+        if matches!(tracked.condition, Some(tracking::TrackCondition::Lost(_)))
+            && checked.verdict == crate::safety::Verdict::Command
+        {
+            // A lost track is a breach too: the frontseat takes over.
             checked.verdict = crate::safety::Verdict::Release;
         }
         if checked.verdict == crate::safety::Verdict::Abort {
@@ -435,16 +442,14 @@ struct Perceived {
 /// The tracker of vehicle `me`, when the executive's targets come from it.
 fn tracking_of(
     exec: &ExecutiveConfig,
-    mission: &MissionConfig,
     me: u32,
+    r_des: f64,
 ) -> Result<Option<tracking::Tracking>, CoreError> {
     let Some(settings) = exec.targets.clone().filter(|s| s.tracks()) else {
         return Ok(None);
     };
-    settings
-        .validate(mission.formation.radius)
-        .map_err(config_error)?;
-    tracking::Tracking::new(me, settings)
+    settings.validate(r_des).map_err(config_error)?;
+    tracking::Tracking::new(me, r_des, settings)
         .map(Some)
         .map_err(CoreError::Config)
 }

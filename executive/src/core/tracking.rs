@@ -5,7 +5,15 @@
 //! period's pose), then is stamped with the interpolated pose, applied, and shared with the
 //! peers. A peer's detection carries its own pose and is applied as it comes (late and out of
 //! order is the tracker's business). The tracker's `Lost` status and a vehicle closer to the
-//! estimate than `min_distance_m` are named conditions the period's verdict acts on.
+//! estimate than `min_distance_m` are named conditions: `Lost` releases the helm; a vehicle too
+//! close keeps commanding, since the controller's standoff escape (raised to `min_distance_m`)
+//! is what takes it away, where a released vehicle would hold its course.
+//!
+//! The set the controller circles is the estimate's mean and the particles of a credible ellipse
+//! whose mass follows the estimate's spread (`keep_clear_sigmas`): wide while the estimate is
+//! uncertain, so circling its nearest point keeps `min_distance_m` from every place the animal
+//! may be, and shrinking to the mean alone once it is sure, so the vehicles circle the animal at
+//! R_des instead of R_des beyond the cloud's far edge (where each bearing says less).
 
 use std::collections::VecDeque;
 
@@ -51,7 +59,8 @@ pub enum FleetPayload {
 pub enum TrackCondition {
     /// The tracker lost the animal (and `on_lost = "release"`).
     Lost(LostReason),
-    /// This vehicle is `distance` m from the estimate, closer than `min`.
+    /// This vehicle is `distance` m from the estimate, closer than `min` (logged; the
+    /// controller's standoff escape acts on it).
     TooClose { distance: f64, min: f64 },
 }
 
@@ -111,6 +120,8 @@ pub(super) struct Tracked {
 /// The tracker and what feeds it.
 pub(super) struct Tracking {
     me: u32,
+    /// This vehicle's circling radius (R_des), which the credible set's mass is measured against.
+    r_des: f64,
     settings: TargetsSettings,
     tracker: Tracker,
     poses: PoseHistory,
@@ -125,11 +136,12 @@ pub(super) struct Tracking {
 }
 
 impl Tracking {
-    pub(super) fn new(me: u32, settings: TargetsSettings) -> Result<Tracking, String> {
+    pub(super) fn new(me: u32, r_des: f64, settings: TargetsSettings) -> Result<Tracking, String> {
         let tracker = Tracker::new(settings.tracker.clone()).map_err(|e| e.to_string())?;
         let span = settings.tracker.history_s + 10.0;
         Ok(Tracking {
             me,
+            r_des,
             poses: PoseHistory::new(span, POSE_CAPACITY),
             tracker,
             settings,
@@ -140,6 +152,10 @@ impl Tracking {
             refused: 0,
             raised: None,
         })
+    }
+
+    pub(super) fn min_distance_m(&self) -> f64 {
+        self.settings.min_distance_m
     }
 
     /// A line from this vehicle's receiver at `now`: logged; a detection waits for its pose.
@@ -256,7 +272,7 @@ impl Tracking {
         let targets = match (status, &estimate) {
             (TrackerStatus::Tracking, Some(e)) if due => {
                 self.drawn_t = now;
-                Some(self.draw_targets(now, e.velocity))
+                Some(self.draw_targets(now, e))
             }
             _ => None,
         };
@@ -279,14 +295,20 @@ impl Tracking {
         }
     }
 
-    /// `count` points of the cloud at `now`, each moving with the estimate's mean `velocity`
-    /// (m/s, east and north) until the next draw.
-    fn draw_targets(&self, now: f64, velocity: [f64; 2]) -> Vec<Target> {
-        let v = velocity[0].hypot(velocity[1]);
-        let theta = velocity[1].atan2(velocity[0]);
-        self.tracker
-            .downsample_within(now, self.settings.count, self.settings.credible_mass)
-            .into_iter()
+    /// The estimate's mean and `count` points of its credible set at `now` (mass from
+    /// `credible_mass_of`), each moving with the estimate's mean velocity until the next draw.
+    fn draw_targets(&self, now: f64, e: &estimation::tracker::Estimate) -> Vec<Target> {
+        let v = e.velocity[0].hypot(e.velocity[1]);
+        let theta = e.velocity[1].atan2(e.velocity[0]);
+        let mass = credible_mass_of(&self.settings, self.r_des, &e.covariance);
+        let core = if mass > 0.0 {
+            self.tracker
+                .downsample_within(now, self.settings.count, mass)
+        } else {
+            Vec::new()
+        };
+        std::iter::once(e.mean)
+            .chain(core)
             .map(|[x, y]| Target {
                 v,
                 theta,
@@ -364,6 +386,34 @@ impl Tracking {
     }
 }
 
+/// The mass of the credible ellipse the controller's set is drawn from, for an estimate of
+/// position `covariance`. A vehicle circling the set's nearest point at `r_des` is about
+/// `r_des + k_m sigma` from the mean (k_m: the ellipse's radius in sigmas, sigma: the largest
+/// axis), and the animal is within `keep_clear_sigmas` sigmas of it; so `k_m = k - (r_des -
+/// min_distance_m) / sigma` keeps `min_distance_m` from the animal. 0 (the mean alone) once the
+/// estimate is that sure, capped by `credible_mass`; `keep_clear_sigmas = 0` is the fixed mass.
+pub(super) fn credible_mass_of(
+    settings: &TargetsSettings,
+    r_des: f64,
+    covariance: &[[f64; 2]; 2],
+) -> f64 {
+    let k = settings.keep_clear_sigmas;
+    if k <= 0.0 {
+        return settings.credible_mass;
+    }
+    let [[a, b], [_, d]] = *covariance;
+    let sigma = ((a + d) / 2.0 + ((a - d) / 2.0).hypot(b)).sqrt();
+    if !sigma.is_finite() {
+        return settings.credible_mass;
+    }
+    let k_m = k - (r_des - settings.min_distance_m) / sigma.max(1e-9);
+    if k_m <= 0.0 {
+        return 0.0;
+    }
+    // The chi-square CDF with 2 degrees of freedom: the mass inside k_m sigmas.
+    (1.0 - (-k_m * k_m / 2.0).exp()).min(settings.credible_mass)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -404,7 +454,7 @@ mod tests {
             min_distance_m: 0.0,
             ..settings()
         };
-        let mut t = Tracking::new(1, s).unwrap();
+        let mut t = Tracking::new(1, 20.0, s).unwrap();
         let input = |now, p| TrackingInput {
             now,
             pose: p,
@@ -419,7 +469,11 @@ mod tests {
         let d = out.share[0].detection;
         assert!((d.observer.x - 0.3).abs() < 1e-9, "interpolated: {d:?}");
         assert_eq!(d.vehicle, 1);
-        assert_eq!(out.targets.as_ref().map(Vec::len), Some(20));
+        // The mean, then `count` points of the ring (40 m wide: its credible set is most of it).
+        let targets = out.targets.as_ref().expect("drawn");
+        assert_eq!(targets.len(), 1 + 20);
+        let mean = t.tracker.estimate_at(0.5).expect("tracking").mean;
+        assert_eq!([targets[0].x, targets[0].y], mean);
         assert!(out.condition.is_none());
         assert!(out
             .records
@@ -432,8 +486,41 @@ mod tests {
     }
 
     #[test]
+    fn the_credible_mass_follows_the_spread_and_keeps_the_standoff() {
+        let s = TargetsSettings {
+            min_distance_m: 10.0,
+            keep_clear_sigmas: 3.0,
+            credible_mass: 1.0,
+            ..settings()
+        };
+        let iso = |sigma: f64| [[sigma * sigma, 0.0], [0.0, sigma * sigma]];
+        // sigma 10 m: 3 - (25 - 10) / 10 = 1.5 sigmas, 1 - exp(-1.5^2 / 2) of the mass.
+        let m = credible_mass_of(&s, 25.0, &iso(10.0));
+        assert!((m - (1.0 - (-1.125f64).exp())).abs() < 1e-12, "{m}");
+        // The largest axis counts: a 10 m by 1 m ellipse is as wide as the 10 m circle.
+        let thin = credible_mass_of(&s, 25.0, &[[100.0, 0.0], [0.0, 1.0]]);
+        assert!((thin - m).abs() < 1e-12, "{thin}");
+        // Sure (sigma 5 m: 3 sigmas are the 15 m between R_des and the standoff): the mean alone.
+        assert_eq!(credible_mass_of(&s, 25.0, &iso(5.0)), 0.0);
+        // Unsure: capped by credible_mass.
+        let capped = TargetsSettings {
+            credible_mass: 0.5,
+            ..s.clone()
+        };
+        assert_eq!(credible_mass_of(&capped, 25.0, &iso(40.0)), 0.5);
+        // Off: the fixed mass, whatever the spread.
+        let fixed = TargetsSettings {
+            keep_clear_sigmas: 0.0,
+            credible_mass: 0.3,
+            ..s
+        };
+        assert_eq!(credible_mass_of(&fixed, 25.0, &iso(1.0)), 0.3);
+        assert_eq!(credible_mass_of(&fixed, 25.0, &[[f64::NAN; 2]; 2]), 0.3);
+    }
+
+    #[test]
     fn a_peer_detection_is_applied_and_own_echoes_ignored() {
-        let mut t = Tracking::new(1, settings()).unwrap();
+        let mut t = Tracking::new(1, 20.0, settings()).unwrap();
         let det = |vehicle| SharedDetection {
             tag: 7,
             detection: Detection {
@@ -459,7 +546,7 @@ mod tests {
         let mut s = settings();
         s.tracker.lost_after_s = 30.0;
         s.min_distance_m = 100.0;
-        let mut t = Tracking::new(1, s).unwrap();
+        let mut t = Tracking::new(1, 20.0, s).unwrap();
         t.period(&TrackingInput {
             now: 0.0,
             pose: pose(0.0, 0.0, 0.0),
@@ -522,7 +609,7 @@ mod tests {
 
     #[test]
     fn the_live_view_shows_the_tracker_s_conditions_until_they_clear() {
-        let mut t = Tracking::new(1, settings()).unwrap();
+        let mut t = Tracking::new(1, 20.0, settings()).unwrap();
         let mut view = live::view::FleetView::new(5, 1.0);
         let mut step = |now: f64, condition: Option<TrackCondition>| {
             for r in t.transition(now, condition) {
