@@ -458,6 +458,7 @@ mod tests {
             v: 0.5,
             omega: 0.0,
             order_index: None,
+            cluster: None,
             state: MissionState::Transit,
             simulated: false,
         };

@@ -140,6 +140,7 @@ mod tests {
                 v: 0.5,
                 omega: 0.0,
                 order_index: Some(0),
+                cluster: None,
                 state: MissionState::Circumnavigate,
                 simulated: false,
             }),
@@ -259,6 +260,7 @@ mod tests {
             v: 0.0,
             omega: 0.0,
             order_index: None,
+            cluster: None,
             state: MissionState::Transit,
             simulated: false,
         };

@@ -80,7 +80,7 @@ fn chain_neighbours(allocation: &Allocation) -> Vec<Vec<usize>> {
 }
 
 /// A row as the fleet link brings it to the others.
-fn peer_report(row: &Row, order: Option<u32>) -> Telemetry {
+fn peer_report(row: &Row, (cluster, order): (Option<u32>, Option<u32>)) -> Telemetry {
     Telemetry::PeerReport(PeerReport {
         direction: telemetry::Direction::Rx,
         id: row.vehicle.to_string(),
@@ -91,6 +91,7 @@ fn peer_report(row: &Row, order: Option<u32>) -> Telemetry {
         v: row.v,
         omega: row.omega,
         order_index: order,
+        cluster,
         state: row.state.into(),
         simulated: true,
     })
@@ -243,8 +244,8 @@ impl SimLog {
                 let (Some(row), Some(w)) = (rows.get(j), self.writers.get_mut(i)) else {
                     continue;
                 };
-                let order = self.places.get(j).and_then(|p| p.1);
-                w.1.write_telemetry(t, t, &peer_report(row, order))?;
+                let place = self.places.get(j).copied().unwrap_or((None, None));
+                w.1.write_telemetry(t, t, &peer_report(row, place))?;
             }
         }
         let next = t + self.dt;

@@ -337,3 +337,68 @@ fn the_predecessor_is_taken_from_the_followers_own_cluster() {
         f.gamma
     );
 }
+
+/// The follower of cluster 1 alone, its two order-0 candidates known only from their reports:
+/// cluster 1's leader 1.2 rad ahead about the follower's target at the origin, cluster 0's
+/// circling its own target 100 m east. `clustered` reports carry the sender's cluster; older
+/// logs' do not, and then the candidate nearest the follower's cluster centre is taken. Gamma
+/// is the phase to the right leader in both, in each of 16 engines (the old code took whichever
+/// candidate its hash map gave first: one run in two got cluster 0's leader).
+fn follower_alone_with_two_leaders(clustered: bool) -> VehicleStats {
+    let offset = 1.2;
+    let mut engine = StatsEngine::new(StatsOptions {
+        window: Window::All,
+        ..StatsOptions::default()
+    });
+    let follow = engine.add_vehicle(params("follow", FRAC_PI_2));
+    let mut targets = target_at_origin();
+    targets.push(Target::at(100.0, 0.0));
+    engine.push(follow, 0.0, Input::Targets { t: 0.0, targets });
+    let control = Input::Control {
+        t: 0.0,
+        circumnavigating: true,
+        order: Some(1),
+        cluster: Some(1),
+    };
+    engine.push(follow, 0.0, control);
+    for k in 0..200 {
+        let t = k as f64 * 0.5;
+        let leaders = [
+            ("lead-of-0", 0, (100.0, 0.0), -1.0),
+            ("lead-of-1", 1, (0.0, 0.0), 0.0),
+        ];
+        for (name, cluster, (cx, cy), phase) in leaders {
+            let (x, y, _) = circle(R_DES, 0.05, phase, t);
+            let report = Input::Peer {
+                t,
+                name: name.into(),
+                x: cx + x,
+                y: cy + y,
+                order: Some(0),
+                cluster: clustered.then_some(cluster),
+            };
+            engine.push(follow, t, report);
+        }
+        let tf = t + 0.2;
+        let (x, y, yaw) = circle(R_DES, 0.05, offset, tf);
+        engine.push(follow, tf, Input::Heading { t: tf, yaw });
+        engine.push(follow, tf, Input::Fix { t: tf, x, y });
+    }
+    engine.finish().remove(0)
+}
+
+#[test]
+fn a_predecessor_known_from_reports_alone_is_of_the_followers_cluster() {
+    for clustered in [true, false] {
+        for run in 0..16 {
+            let f = follower_alone_with_two_leaders(clustered);
+            assert!(f.gamma.count > 190, "{:?} {:?}", f.gamma, f.skipped);
+            // chord interpolation over 0.5 s at 0.05 rad/s shifts the bearing by < 1e-3 rad
+            assert!(
+                (f.gamma.mean().unwrap() - 1.2).abs() < 1e-3,
+                "clustered {clustered}, run {run}: gamma {:?} taken against cluster 0's leader",
+                f.gamma
+            );
+        }
+    }
+}

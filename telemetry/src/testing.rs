@@ -119,6 +119,7 @@ pub fn peer(t: f64, id: &str, x: f64, y: f64, order: u32) -> PeerReport {
         v: 0.5,
         omega: 0.0,
         order_index: Some(order),
+        cluster: None,
         state: MissionState::Circumnavigate,
         simulated: true,
     }

@@ -138,6 +138,7 @@ pub fn peer_record(r: &FleetReport, direction: Direction, simulated: bool) -> Te
         v: r.v,
         omega: r.omega,
         order_index: r.order.map(|o| o as u32),
+        cluster: r.cluster.map(|c| c as u32),
         state: r.state.into(),
         simulated,
     })

@@ -109,13 +109,15 @@ pub enum Input {
         order: Option<usize>,
         cluster: Option<u32>,
     },
-    /// A neighbour's reported position and place in the order.
+    /// A neighbour's reported position and place in the order (its cluster, when the report
+    /// carries it).
     Peer {
         t: f64,
         name: String,
         x: f64,
         y: f64,
         order: Option<usize>,
+        cluster: Option<u32>,
     },
 }
 
@@ -332,23 +334,34 @@ struct ControlState {
     cluster: Option<u32>,
 }
 
-/// A vehicle's latest known place: its order index, and its cluster when its own log says (peer
-/// reports do not carry it).
+/// A vehicle's latest known place: its order index, and its cluster when its own log or its
+/// reports say (reports logged before they carried it do not).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Place {
     order: usize,
     cluster: Option<u32>,
 }
 
-/// The vehicle at order index `k` of `cluster`: one of that cluster by its own log first, else
-/// one known only from peer reports (cluster unknown). Order indices restart in each cluster, so
-/// a vehicle of another cluster at index `k` is never it.
-fn predecessor_of(orders: &HashMap<String, Place>, k: usize, cluster: Option<u32>) -> Option<&str> {
+/// The vehicle at order index `k` of `cluster`. Order indices restart in each cluster, so a
+/// vehicle known to be of another cluster is never it. One known to be of this cluster first;
+/// else one whose cluster is unknown (older logs): of several, the one `distance` puts nearest
+/// (to the follower's cluster centre: each cluster circles its own), ties by name, never the
+/// hash map's order.
+fn predecessor_of(
+    orders: &HashMap<String, Place>,
+    k: usize,
+    cluster: Option<u32>,
+    distance: impl Fn(&str) -> f64,
+) -> Option<&str> {
     let at_k = || orders.iter().filter(move |(_, p)| p.order == k);
+    if let Some((name, _)) = at_k().find(|(_, p)| p.cluster.is_some() && p.cluster == cluster) {
+        return Some(name.as_str());
+    }
     at_k()
-        .find(|(_, p)| p.cluster.is_some() && p.cluster == cluster)
-        .or_else(|| at_k().find(|(_, p)| p.cluster.is_none() || cluster.is_none()))
-        .map(|(name, _)| name.as_str())
+        .filter(|(_, p)| p.cluster.is_none() || cluster.is_none())
+        .map(|(name, _)| (distance(name), name.as_str()))
+        .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(b.1)))
+        .map(|(_, name)| name)
 }
 
 /// Per-vehicle state of the engine.
@@ -467,14 +480,11 @@ impl StatsEngine {
                 x,
                 y,
                 order,
+                cluster,
             } => {
                 if !self.has_log(&name) {
                     if let Some(order) = order {
-                        let place = Place {
-                            order,
-                            cluster: None,
-                        };
-                        self.orders.insert(name.clone(), place);
+                        self.orders.insert(name.clone(), Place { order, cluster });
                     }
                     self.positions.entry(name).or_default().push(t, (x, y));
                 }
@@ -542,9 +552,19 @@ impl StatsEngine {
         let params = state.params.clone();
         let own_order = control.and_then(|c| c.order);
         let own_cluster = control.and_then(|c| c.cluster);
+        let centre = tracked.as_ref().map(|(_, centre)| *centre);
+        let distance_to_centre = |name: &str| {
+            let (Some((cx, cy)), Some(track)) = (centre, self.positions.get(name)) else {
+                return f64::INFINITY;
+            };
+            let (before, after) = track.bracket(t);
+            before
+                .or(after)
+                .map_or(f64::INFINITY, |&(_, (px, py))| (px - cx).hypot(py - cy))
+        };
         let predecessor = own_order
             .and_then(|k| k.checked_sub(1))
-            .and_then(|k| predecessor_of(&self.orders, k, own_cluster))
+            .and_then(|k| predecessor_of(&self.orders, k, own_cluster, distance_to_centre))
             .map(str::to_string);
         let neighbour = predecessor.as_ref().and_then(|name| {
             let track = self.positions.get(name)?;

@@ -183,6 +183,7 @@ impl Converter {
                     x: p.x,
                     y: p.y,
                     order: p.order_index.map(|o| o as usize),
+                    cluster: p.cluster,
                 })
             }
             _ => None,

@@ -144,6 +144,10 @@ pub struct PeerReport {
     pub v: f64,
     pub omega: f64,
     pub order_index: Option<u32>,
+    /// The sender's cluster (Alg. 1): order indices restart in each, so replay looks the
+    /// predecessor up within the follower's. Absent in logs written before it was reported.
+    #[serde(default)]
+    pub cluster: Option<u32>,
     /// Mission state of the sender.
     pub state: MissionState,
     /// True for a virtual peer simulated in-process.
