@@ -405,6 +405,88 @@ mod converter_tests {
         }
     }
 
+    /// The same run through both paths: lat/lon through the stored origin, and the executive's
+    /// own /gps/enu fixes. Every fifth fix is a 30 m outlier the estimator rejected; both paths
+    /// leave them out and agree to a micrometre (rejected ones counted would move the mean rho
+    /// by about 6 m).
+    #[test]
+    fn the_location_fix_and_the_enu_fix_paths_give_the_same_statistics() {
+        use crate::stats::engine::{Direction, StatsEngine, StatsOptions, VehicleParams};
+        let origin = (40.0, -74.0, 0.0);
+        let frame = estimation::geodesy::LocalFrame::new(estimation::geodesy::Geodetic::new(
+            origin.0, origin.1, origin.2,
+        ))
+        .unwrap();
+        use telemetry::testing::{control, heading, targets_at_origin};
+        let circling = control(0.0, MissionState::Circumnavigate, Some(0));
+        let mut records = vec![
+            (0.0, Telemetry::TargetSet(targets_at_origin(0.0))),
+            (0.0, Telemetry::ControlState(circling)),
+        ];
+        for k in 0..100 {
+            let t = 1.0 + k as f64;
+            let phi = -0.06 * t;
+            let rejected = k % 5 == 0;
+            // 7 m from the target (rho = 1 m at R_des 8 m); the outliers 30 m further out
+            let r = if rejected { 37.0 } else { 7.0 };
+            let (x, y) = (r * phi.cos(), r * phi.sin());
+            let yaw = phi - std::f64::consts::FRAC_PI_2;
+            records.push((t, Telemetry::CompassHeading(heading(t, yaw))));
+            let g = frame.to_geodetic(&estimation::geodesy::Enu { e: x, n: y, u: 0.0 });
+            records.push((
+                t,
+                Telemetry::LocationFix(LocationFix::new(t, g.lat_deg, g.lon_deg, 0.0)),
+            ));
+            let enu = EnuFix {
+                t,
+                x,
+                y,
+                z: 0.0,
+                source: "gprmc".into(),
+                accepted: !rejected,
+            };
+            records.push((t, Telemetry::EnuFix(enu)));
+        }
+        let stats = |origin: Option<(f64, f64, f64)>| {
+            let mut converter = Converter::new("test", origin).unwrap();
+            let mut engine = StatsEngine::new(StatsOptions::default());
+            let v = engine.add_vehicle(VehicleParams {
+                name: "iver-1".into(),
+                r_des: 8.0,
+                delta_gamma_des: std::f64::consts::PI,
+                direction: Direction::Clockwise,
+            });
+            for (t, record) in &records {
+                if let Some(input) = converter.input(record) {
+                    engine.push(v, *t, input);
+                }
+            }
+            if let Some(input) = converter.flush() {
+                engine.push(v, 101.0, input);
+            }
+            engine.finish().remove(0)
+        };
+        let (through_origin, enu) = (stats(Some(origin)), stats(None));
+        assert_eq!(through_origin.rho.count, 80);
+        assert_eq!(enu.rho.count, 80);
+        for (a, b) in [
+            (through_origin.rho, enu.rho),
+            (through_origin.beta, enu.beta),
+        ] {
+            assert!(
+                (a.mean().unwrap() - b.mean().unwrap()).abs() < 1e-6,
+                "{a:?} {b:?}"
+            );
+            let (sa, sb) = (a.std_population().unwrap(), b.std_population().unwrap());
+            assert!((sa - sb).abs() < 1e-6, "{a:?} {b:?}");
+        }
+        assert!(
+            (enu.rho.mean().unwrap() - 1.0).abs() < 1e-9,
+            "{:?}",
+            enu.rho
+        );
+    }
+
     #[test]
     fn with_an_origin_only_the_fixes_the_estimator_accepted_count() {
         let mut c = Converter::new("test", Some((40.0, -74.0, 0.0))).unwrap();
