@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use estimation::geodesy::{Enu, Geodetic, LocalFrame};
-use telemetry::testing::{CircleRun, ORIGIN};
+use telemetry::testing::{CircleRun, SteppedCircleRun, ORIGIN};
 use telemetry::LocationFix;
 
 const CONFIG: &str = r#"duration = 600.0
@@ -107,6 +107,84 @@ fn stats_json_has_the_issue_shape_and_the_known_answer() {
         table.contains("rho_avg (m)") && table.contains("1.2500") && !table.contains("gamma_avg"),
         "{table}"
     );
+}
+
+/// The follower of a pi/2 formation, 1.5 m outside then 0.5 m inside, beta +0.3 then -0.1, its
+/// leader pi/2 + 0.2 then pi/2 - 0.1 ahead (100 s each): |rho| 1.0, |beta| 0.2, our gamma
+/// pi/2 + 0.05 = 1.6208 and the paper's -1.6208; signed rho -0.5 and beta 0.1.
+#[test]
+fn stats_convention_paper_prints_the_papers_signs_and_lists_each_difference() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = CONFIG.replace(
+        "rho_o = 3.0",
+        "rho_o = 3.0\nphase_offset = 1.5707963267948966",
+    ) + "[[vehicles]]\nid = 2\n";
+    let frame = LocalFrame::new(Geodetic::new(ORIGIN.lat_deg, ORIGIN.lon_deg, 0.0)).unwrap();
+    let log = SteppedCircleRun {
+        vehicle: "iver-2",
+        order: 1,
+        leader: "iver-1",
+        phi0: 0.7,
+        w: 0.06,
+        seconds: 200,
+        switch_s: 100.0,
+        radius: [9.5, 7.5],
+        beta: [0.3, -0.1],
+        lead: [
+            std::f64::consts::FRAC_PI_2 + 0.2,
+            std::f64::consts::FRAC_PI_2 - 0.1,
+        ],
+    }
+    .write(dir.path(), &config, |t, x, y| {
+        let g = frame.to_geodetic(&Enu { e: x, n: y, u: 0.0 });
+        LocationFix::new(t, g.lat_deg, g.lon_deg, 0.0)
+    });
+    let log = log.to_str().unwrap();
+    let row = |table: &str| {
+        let line = table.lines().find(|l| l.starts_with("t ")).unwrap_or("");
+        line.split_whitespace()
+            .map(String::from)
+            .collect::<Vec<_>>()
+    };
+    // Test, vehicle, samples, rho_avg, sigma_rho, beta_avg, sigma_beta, gamma_avg, sigma_gamma
+    let (code, ours, err) = circum(&["replay", "stats", log, "--name", "t"]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(
+        row(&ours)[3..],
+        ["-0.5000", "1.0000", "0.1000", "0.2000", "1.6208", "0.1500"],
+        "{ours}"
+    );
+    let (code, paper, err) = circum(&[
+        "replay",
+        "stats",
+        log,
+        "--name",
+        "t",
+        "--convention",
+        "paper",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(
+        row(&paper)[3..],
+        ["1.0000", "0.5000", "0.2000", "0.1000", "-1.6208", "0.1500"],
+        "{paper}"
+    );
+    // one header line per difference, each naming its columns
+    for columns in [
+        "rho_avg, sigma_rho: of |rho|",
+        "beta_avg, sigma_beta: of |beta|",
+        "gamma_avg: sign flipped",
+    ] {
+        assert!(
+            paper
+                .lines()
+                .any(|l| l.starts_with('#') && l.contains(columns)),
+            "{columns}: {paper}"
+        );
+    }
+    assert!(!ours.contains("|rho|"), "{ours}");
+    let (code, _, err) = circum(&["replay", "stats", log, "--abs", "--convention", "paper"]);
+    assert_eq!(code, 2, "--abs with --convention paper: {err}");
 }
 
 #[test]

@@ -19,7 +19,9 @@ use executive::{ExecutiveConfig, RunOptions, RunReport};
 use message_text::Num;
 use mission::config::{Facts, MissionConfig};
 use rand::Rng;
-use replay::stats::{rows_to_table, stats_from_logs, StatsOptions, TestRow, VehicleStats, Window};
+use replay::stats::{
+    rows_to_table, stats_from_logs, Convention, StatsOptions, TestRow, VehicleStats, Window,
+};
 use tokio::sync::watch;
 
 /// The demo mission, built in so that `circum demo` needs nothing but the binary.
@@ -554,14 +556,16 @@ async fn start_live(
     }
 }
 
-/// Replay's Table 3-style statistics over the logs (circumnavigation only, from `settle_s` on),
-/// the truth table and the figures (written to `figures`), as the text the demo prints.
+/// Replay's Table 3-style statistics over the logs (circumnavigation only, from `settle_s` on,
+/// signed as `convention` says), the truth table and the figures (written to `figures`), as the
+/// text the demo prints.
 pub fn replay_logs(
     logs: &[PathBuf],
     test: &str,
     figures: &Path,
     truth: &[(u32, PathBuf)],
     settle_s: f64,
+    convention: Convention,
 ) -> Result<String, LabError> {
     let replay_error = |e: &dyn std::fmt::Display| LabError::Replay(e.to_string());
     let options = StatsOptions {
@@ -573,6 +577,7 @@ pub fn replay_logs(
         } else {
             Window::Circumnavigating
         },
+        convention,
         keep_samples: true,
         ..StatsOptions::default()
     };
@@ -595,7 +600,7 @@ pub fn replay_logs(
         "circumnavigation only".to_string()
     };
     let _ = writeln!(text, "\nstatistics (replay, {window}):");
-    text.push_str(&rows_to_table(&rows, false));
+    text.push_str(&rows_to_table(&rows, convention));
     text.push_str(&truth_table(&found.tests, truth, settle_s)?);
     std::fs::create_dir_all(figures).map_err(io(format!("cannot create {}", figures.display())))?;
     let inputs: Vec<replay::log_figures::PlotInput<'_>> = found

@@ -255,7 +255,7 @@ fn default_window_counts_only_circumnavigation() {
 
 #[test]
 fn json_has_exactly_the_issue_shape_and_nulls_without_a_neighbour() {
-    use replay::stats::{rows_to_json, rows_to_table, TestRow};
+    use replay::stats::{rows_to_json, rows_to_table, Convention, TestRow};
     let row = TestRow {
         name: "single target".into(),
         vehicle: "iver-1".into(),
@@ -271,7 +271,7 @@ fn json_has_exactly_the_issue_shape_and_nulls_without_a_neighbour() {
         rows_to_json(std::slice::from_ref(&row)),
         r#"{"tests":[{"name":"single target","vehicle":"iver-1","samples":3,"rho_avg":2.5,"sigma_rho":0.5,"beta_avg":-0.25,"sigma_beta":0.125,"gamma_avg":null,"sigma_gamma":null}]}"#
     );
-    let table = rows_to_table(&[row], false);
+    let table = rows_to_table(&[row], Convention::Signed);
     assert!(
         table.contains("rho_avg (m)") && !table.contains("gamma_avg"),
         "{table}"

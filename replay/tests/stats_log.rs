@@ -4,7 +4,7 @@ mod stats_support;
 
 use std::f64::consts::FRAC_PI_2;
 
-use replay::stats::{stats_from_logs, StatsOptions, Window};
+use replay::stats::{stats_from_logs, Convention, StatsOptions, Window};
 use stats_support::*;
 
 const R_DES: f64 = 8.0;
@@ -146,10 +146,66 @@ fn windows_choose_the_samples() {
     let found = stats_from_logs(&[&log], &[], window(Window::All), false).unwrap();
     assert_eq!(found.tests[0].1.rho.count, 100);
     let abs = StatsOptions {
-        abs: true,
+        convention: Convention::Absolute,
         window: Window::All,
         ..StatsOptions::default()
     };
     let found = stats_from_logs(&[&log], &[], abs, false).unwrap();
     assert!((found.tests[0].1.rho.mean().unwrap() - 2.0).abs() < 1e-6);
+}
+
+/// 100 s 1.5 m outside the circle with beta +0.3 and the leader 0.2 rad further ahead than pi/2,
+/// then 100 s 0.5 m inside with beta -0.1 and the leader 0.1 rad nearer. Each convention's
+/// answer in closed form (lat/lon round trips cost under a micrometre):
+/// signed rho -0.5 (sigma 1.0), |rho| 1.0 (0.5); signed beta 0.1 (0.2), |beta| 0.2 (0.1);
+/// our gamma pi/2 + 0.05 (0.15), the paper's -(pi/2 + 0.05) (0.15).
+#[test]
+fn the_paper_convention_averages_rho_and_beta_absolute_and_flips_gamma() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = config_toml(R_DES, FRAC_PI_2);
+    let log = SteppedCircleRun {
+        vehicle: "iver-2",
+        order: 1,
+        leader: "iver-1",
+        phi0: 0.7,
+        w: 0.06,
+        seconds: 200,
+        switch_s: 100.0,
+        radius: [R_DES + 1.5, R_DES - 0.5],
+        beta: [0.3, -0.1],
+        lead: [FRAC_PI_2 + 0.2, FRAC_PI_2 - 0.1],
+    }
+    .write(dir.path(), &config, fix_at);
+    let stats = |convention| {
+        let options = StatsOptions {
+            convention,
+            ..StatsOptions::default()
+        };
+        stats_from_logs(&[&log], &[], options, false).unwrap().tests[0]
+            .1
+            .clone()
+    };
+    let close = |got: Option<f64>, want: f64| {
+        assert!(
+            got.is_some_and(|g| (g - want).abs() < 1e-6),
+            "{got:?} against {want}"
+        )
+    };
+    let gamma = FRAC_PI_2 + 0.05;
+    // (convention, rho mean and sigma, beta mean and sigma, gamma mean)
+    let cases = [
+        (Convention::Signed, -0.5, 1.0, 0.1, 0.2, gamma),
+        (Convention::Absolute, 1.0, 0.5, 0.2, 0.1, gamma),
+        (Convention::Paper, 1.0, 0.5, 0.2, 0.1, -gamma),
+    ];
+    for (convention, rho, sigma_rho, beta, sigma_beta, gamma) in cases {
+        let s = stats(convention);
+        assert_eq!((s.rho.count, s.gamma.count), (200, 200), "{convention:?}");
+        close(s.rho.mean(), rho);
+        close(s.rho.std_population(), sigma_rho);
+        close(s.beta.mean(), beta);
+        close(s.beta.std_population(), sigma_beta);
+        close(s.gamma.mean(), gamma);
+        close(s.gamma.std_population(), 0.15);
+    }
 }

@@ -31,10 +31,15 @@ pub struct Args {
     /// default: uvc-sim's defaults (3 s lags, 1 Hz GPS 1 s late with 0.5 m noise, no current).
     #[arg(long)]
     sim_model: Option<PathBuf>,
-    /// Statistics only from this many mission seconds on (still only while circling), to leave
-    /// out the first approach's transient.
+    /// Statistics only from this many seconds after the start of each vehicle's log on, still only
+    /// while circling (what `replay stats --from S` counts), to leave out the first approach's
+    /// transient.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     settle: f64,
+    /// The statistics table's signs: ours, or as the paper's Tables 2 and 3 (`paper`: |rho| and
+    /// |beta|, gamma's sign flipped; the header lists every difference), as `replay stats`.
+    #[arg(long, value_enum, default_value = "ours")]
+    convention: super::replay::ConventionArg,
     /// Serve the live view of the whole fleet (Foxglove WebSocket) on this address (port 0: any
     /// free one), or `off`. If the default port is taken, any free one is used.
     #[arg(long, default_value = DEFAULT_LIVE)]
@@ -215,9 +220,10 @@ fn replay_after_run(
     let animal = outcome.animal_truth;
     let sim_epoch = outcome.sim_epoch_unix;
     let settle = args.settle;
+    let convention = args.convention.convention(false);
     runtime.block_on(async move {
         let replay = tokio::task::spawn_blocking(move || {
-            let mut text = replay_logs(&logs, &test, &figures, &truth, settle)?;
+            let mut text = replay_logs(&logs, &test, &figures, &truth, settle, convention)?;
             if let Some(animal) = &animal {
                 text.push_str(&lab::demo::tracking_text(
                     &logs, animal, sim_epoch, &figures, settle,

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context};
 use replay::export::{topic_file_name, Columns, CsvTable};
 use replay::stats::{
-    progress_bar, rows_to_json, rows_to_table, stats_from_logs, StatsOptions, TestRow,
+    progress_bar, rows_to_json, rows_to_table, stats_from_logs, Convention, StatsOptions, TestRow,
     VehicleStats, Window,
 };
 use telemetry::read::LogReader;
@@ -81,6 +81,27 @@ impl WindowArgs {
     }
 }
 
+/// How Table 2/3 is signed: ours, or as the paper prints it (`--convention`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ConventionArg {
+    /// Signed rho and beta; gamma = Delta gamma_des - e (+pi/2 on station at a pi/2 offset).
+    Ours,
+    /// As the paper's Tables 2 and 3: mean and sigma of |rho| and |beta|; gamma's sign flipped,
+    /// e - Delta gamma_des (-1.5708 on station at pi/2). The table's header lists each difference.
+    Paper,
+}
+
+impl ConventionArg {
+    /// The engine's convention; `abs` (`--abs`) applies to ours only.
+    pub fn convention(self, abs: bool) -> Convention {
+        match (self, abs) {
+            (ConventionArg::Paper, _) => Convention::Paper,
+            (ConventionArg::Ours, true) => Convention::Absolute,
+            (ConventionArg::Ours, false) => Convention::Signed,
+        }
+    }
+}
+
 #[derive(clap::Args)]
 struct StatsArgs {
     /// Logs (one per vehicle; merged by time).
@@ -92,9 +113,14 @@ struct StatsArgs {
     /// Print {"tests":[...]} JSON instead of the table.
     #[arg(long)]
     json: bool,
-    /// Average absolute values instead of signed ones.
-    #[arg(long)]
+    /// Average absolute values instead of signed ones (every column, gamma too).
+    #[arg(long, conflicts_with = "convention")]
     abs: bool,
+    /// Sign and average the columns as we do (`ours`) or as the paper's Tables 2 and 3 do
+    /// (`paper`: |rho| and |beta|, gamma's sign flipped; the table's header lists every
+    /// difference). --json gives the same numbers.
+    #[arg(long, value_enum, default_value = "ours")]
+    convention: ConventionArg,
     #[command(flatten)]
     window: WindowArgs,
 }
@@ -149,9 +175,10 @@ struct TrackingArgs {
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.command {
         Command::Stats(a) => {
+            let convention = a.convention.convention(a.abs);
             let options = StatsOptions {
                 window: a.window.window()?,
-                abs: a.abs,
+                convention,
                 ..StatsOptions::default()
             };
             let tests = compute(&a.logs, &a.name, options)?;
@@ -162,7 +189,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             if a.json {
                 outln!("{}", rows_to_json(&rows))?;
             } else {
-                out!("{}", rows_to_table(&rows, a.abs))?;
+                out!("{}", rows_to_table(&rows, convention))?;
             }
             Ok(())
         }

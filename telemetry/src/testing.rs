@@ -216,6 +216,69 @@ impl CircleRun {
     }
 }
 
+/// A vehicle circling the origin clockwise at `w` rad/s whose radius, heading error and lag
+/// behind its predecessor each take one value before `switch_s` and another after, so the signed
+/// and the absolute averages differ in a known way. Per second: a control state, a fix (valid at
+/// n + 0.5, logged 0.3 s late) and the predecessor's report valid at the fix's own time; headings
+/// at 4 Hz, so each fix has a heading of its own time. Pairs are (before, after) `switch_s`.
+pub struct SteppedCircleRun {
+    pub vehicle: &'static str,
+    pub order: u32,
+    /// The predecessor's id (its order is `order - 1`).
+    pub leader: &'static str,
+    pub phi0: f64,
+    pub w: f64,
+    pub seconds: usize,
+    pub switch_s: f64,
+    /// The vehicle's distance from the target (m).
+    pub radius: [f64; 2],
+    /// beta = theta_des - theta (rad), clockwise.
+    pub beta: [f64; 2],
+    /// How far the predecessor is ahead along the motion (rad): our gamma.
+    pub lead: [f64; 2],
+}
+
+impl SteppedCircleRun {
+    fn pick(&self, t: f64, pair: [f64; 2]) -> f64 {
+        if t < self.switch_s {
+            pair[0]
+        } else {
+            pair[1]
+        }
+    }
+
+    /// Writes the run to a new log in `dir`; `fix` makes the GPS fix valid at `t` at ENU (x, y).
+    pub fn write(
+        &self,
+        dir: &Path,
+        config_toml: &str,
+        fix: impl Fn(f64, f64, f64) -> LocationFix,
+    ) -> PathBuf {
+        let mut w = writer(dir, self.vehicle, config_toml, 64 * 1024);
+        w.write(0.0, 0.0, &targets_at_origin(0.0)).unwrap();
+        let circling = MissionState::Circumnavigate;
+        for k in 0..self.seconds * 4 {
+            let t = k as f64 * 0.25;
+            let (_, _, tangent) = circle(1.0, self.w, self.phi0, t);
+            if k % 4 == 0 {
+                w.write(t, t, &control(t, circling, Some(self.order)))
+                    .unwrap();
+            }
+            let yaw = wrap_pi(tangent - self.pick(t, self.beta));
+            w.write(t, t, &heading(t, yaw)).unwrap();
+            if k % 4 == 2 {
+                let (x, y, _) = circle(self.pick(t, self.radius), self.w, self.phi0, t);
+                let lead = self.pick(t, self.lead);
+                let (px, py, _) = circle(1.0, self.w, self.phi0 - lead, t);
+                let report = peer(t, self.leader, px, py, self.order - 1);
+                w.write(t + 0.3, t, &fix(t, x, y)).unwrap();
+                w.write(t + 0.3, t, &report).unwrap();
+            }
+        }
+        finish_one(w)
+    }
+}
+
 /// A value with few significant digits, so JSON gives back the very same f64.
 pub fn q(x: f64) -> f64 {
     (x * 1e6).round() / 1e6

@@ -38,12 +38,53 @@ pub enum Window {
     All,
 }
 
+/// How Table 2/3's columns are signed before they are averaged. Samples (plots) always keep the
+/// signed values of [`Sample`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Convention {
+    /// Ours: signed rho (R_des - r, positive inside the circle) and beta (positive pointing
+    /// inwards); gamma is the gap to the predecessor along the motion, Delta gamma_des - e, so it
+    /// reads +pi/2 on station at a pi/2 offset.
+    #[default]
+    Signed,
+    /// Every column over absolute values (`replay stats --abs`).
+    Absolute,
+    /// As the paper's Tables 2 and 3 print them. rho and beta over absolute values: every row of
+    /// both tables is positive, yet eq. 16 in a steady turn balances K_beta beta + K_rho rho near
+    /// 0 with both gains positive, so signed means of eq. 8 and 9 would have opposite signs.
+    /// gamma signed but flipped, gamma_(i-1) - gamma_i = e - Delta gamma_des: Table 3 reads -1.58
+    /// for its pi/2 offset.
+    Paper,
+}
+
+impl Convention {
+    pub fn rho(self, rho: f64) -> f64 {
+        match self {
+            Convention::Signed => rho,
+            Convention::Absolute | Convention::Paper => rho.abs(),
+        }
+    }
+
+    pub fn beta(self, beta: f64) -> f64 {
+        self.rho(beta)
+    }
+
+    /// `gamma` is ours (Delta gamma_des - e).
+    pub fn gamma(self, gamma: f64) -> f64 {
+        match self {
+            Convention::Signed => gamma,
+            Convention::Absolute => gamma.abs(),
+            Convention::Paper => -gamma,
+        }
+    }
+}
+
 /// How statistics are taken and samples aligned.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StatsOptions {
     pub window: Window,
-    /// Average absolute values instead of signed ones.
-    pub abs: bool,
+    /// How the averaged values are signed.
+    pub convention: Convention,
     /// Longest gap between the two headings a fix is interpolated between (s).
     pub heading_max_gap_s: f64,
     /// Longest time a heading on one side only is held (s).
@@ -62,7 +103,7 @@ impl Default for StatsOptions {
     fn default() -> Self {
         StatsOptions {
             window: Window::Circumnavigating,
-            abs: false,
+            convention: Convention::Signed,
             heading_max_gap_s: 3.0,
             heading_hold_s: 1.0,
             peer_max_gap_s: 5.0,
@@ -603,11 +644,11 @@ impl StatsEngine {
         if !inside {
             stats.skipped.outside_window += 1;
         } else {
-            let value = |v: f64| if options.abs { v.abs() } else { v };
-            stats.rho.push(value(errors.rho));
-            stats.beta.push(value(errors.beta));
+            let convention = options.convention;
+            stats.rho.push(convention.rho(errors.rho));
+            stats.beta.push(convention.beta(errors.beta));
             if let Some(gamma) = gamma {
-                stats.gamma.push(value(gamma));
+                stats.gamma.push(convention.gamma(gamma));
             } else if predecessor.is_some() {
                 stats.skipped.no_neighbour += 1;
             }

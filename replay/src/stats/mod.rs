@@ -8,8 +8,8 @@ pub mod input;
 pub mod render;
 
 pub use engine::{
-    Direction, Input, Moments, Sample, Skipped, StatsEngine, StatsOptions, VehicleParams,
-    VehicleStats, Window,
+    Convention, Direction, Input, Moments, Sample, Skipped, StatsEngine, StatsOptions,
+    VehicleParams, VehicleStats, Window,
 };
 pub use input::{progress_bar, stats_from_logs, vehicle_params, Converter, LogsStats, StatsError};
-pub use render::{rows_to_json, rows_to_table, TestRow};
+pub use render::{convention_header, rows_to_json, rows_to_table, TestRow};

@@ -1,7 +1,7 @@
 //! The table and JSON rendering of statistics: one [`TestRow`] per vehicle per test, printed in
 //! the paper's Table 2/3 layout or as `{"tests":[...]}`.
 
-use super::engine::VehicleStats;
+use super::engine::{Convention, VehicleStats};
 
 /// One line of Table 2/3: a vehicle in a test (one log).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -43,8 +43,38 @@ pub fn rows_to_json(rows: &[TestRow]) -> String {
     serde_json::to_string(&Tests { tests: rows }).unwrap_or_else(|_| String::from("{\"tests\":[]}"))
 }
 
+/// What every table says of its numbers, whatever the convention.
+const COMMON_HEADER: &str =
+    "# sigma = population standard deviation (divides by N) of the values averaged";
+
+/// The table's header lines: how its values are signed, and under `--convention paper` every
+/// difference from our default.
+pub fn convention_header(convention: Convention) -> String {
+    let lines: &[&str] = match convention {
+        Convention::Signed => &[
+            "# signed values (our convention); gamma = phase difference to the preceding vehicle (Delta gamma_des - e)",
+        ],
+        Convention::Absolute => &[
+            "# absolute values; gamma = |Delta gamma_des - e|, the phase difference to the preceding vehicle",
+        ],
+        Convention::Paper => &[
+            "# the paper's convention (Tables 2 and 3); its differences from ours (replay stats without --convention):",
+            "#   rho_avg, sigma_rho: of |rho| (ours: of signed rho = R_des - r, positive inside the circle)",
+            "#   beta_avg, sigma_beta: of |beta| (ours: of signed beta, positive pointing inwards)",
+            "#   gamma_avg: sign flipped, gamma_(i-1) - gamma_i = e - Delta gamma_des, so -pi/2 on station at a pi/2 offset (ours: Delta gamma_des - e, +pi/2); sigma_gamma is the same",
+        ],
+    };
+    let mut out = String::new();
+    for line in lines.iter().copied().chain([COMMON_HEADER]) {
+        out.push_str(line);
+        out.push('\n');
+    }
+    out
+}
+
 /// The table in the paper's format (Tables 2 and 3); gamma columns only if some row has gamma.
-pub fn rows_to_table(rows: &[TestRow], abs: bool) -> String {
+/// `convention` is the one the rows were computed in: the header says it.
+pub fn rows_to_table(rows: &[TestRow], convention: Convention) -> String {
     let with_gamma = rows.iter().any(|r| r.gamma_avg.is_some());
     let mut header = vec![
         "Test".to_string(),
@@ -86,10 +116,7 @@ pub fn rows_to_table(rows: &[TestRow], abs: bool) -> String {
                 .unwrap_or(0)
         })
         .collect();
-    let mut out = format!(
-        "# {} values; sigma = population standard deviation (divides by N); gamma = phase difference to the preceding vehicle (Delta gamma_des - e)\n",
-        if abs { "absolute" } else { "signed" }
-    );
+    let mut out = convention_header(convention);
     for line in lines {
         let padded: Vec<String> = line
             .iter()
