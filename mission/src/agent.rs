@@ -76,6 +76,20 @@ pub enum StartMode {
     Circumnavigate,
 }
 
+/// When the vehicles of a cluster stop the initialisation and start circling.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum StartWhen {
+    /// Ours, a barrier: every vehicle of the cluster waits within rho_o of its boundary point.
+    #[default]
+    AllWaiting,
+    /// Sec. 2.5's test: every vehicle of the cluster is closer to the cluster's centre X_o than
+    /// R_des + rho_o, waiting or still in transit (then it starts from where it is).
+    AllCloseToCentre,
+}
+
 /// Which speed eq. 16's feedback-linearisation term uses.
 #[derive(
     Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
@@ -119,14 +133,16 @@ pub struct AgentConfig {
     /// law exactly, which from far starts (|rho| >> K_beta / K_rho) commands turns that alias.
     pub rho_saturation: Option<f64>,
     pub start: StartMode,
+    /// The cluster's start test; either way `start_timeout` starts a vehicle that waited that long.
+    pub start_when: StartWhen,
     pub turn_rate_speed: TurnRateSpeed,
 }
 
 impl AgentConfig {
     /// Defaults around the given gains, radius and cluster size: Delta gamma = 2 pi / n_c,
     /// transit at v_nom, tau = 1, rho_o = R_des / 4, min standoff R_des / 4, heading gain 1/s,
-    /// no turn-rate limit, stop while waiting, start timeout 120 s, peer timeout 5 s, the
-    /// default rho saturation, eq. 16 with the commanded v.
+    /// no turn-rate limit, stop while waiting, start when all wait (timeout 120 s), peer timeout
+    /// 5 s, the default rho saturation, eq. 16 with the commanded v.
     pub fn new(gains: Gains, r_des: f64, n_c: usize) -> Self {
         Self {
             gains,
@@ -144,6 +160,7 @@ impl AgentConfig {
             min_standoff: r_des / 4.0,
             rho_saturation: default_rho_saturation(&gains),
             start: StartMode::Initialise,
+            start_when: StartWhen::AllWaiting,
             turn_rate_speed: TurnRateSpeed::Commanded,
         }
     }
@@ -302,18 +319,10 @@ impl VehicleAgent {
                 self.wait_since = Some(now);
             }
         }
-        if self.state == MissionState::Wait {
-            // Distinct peers ready (a peer may appear in several reports).
-            let mut ready_ids: Vec<VehicleId> = self
-                .fresh(now, peers)
-                .filter(|p| matches!(p.state, MissionState::Wait | MissionState::Circumnavigate))
-                .map(|p| p.id)
-                .collect();
-            ready_ids.sort_unstable();
-            ready_ids.dedup();
-            let ready = 1 + ready_ids.len();
-            let since = *self.wait_since.get_or_insert(now);
-            if ready >= asg.cluster_size || now - since >= cfg.start_timeout {
+        if matches!(self.state, MissionState::Transit | MissionState::Wait) {
+            let timed_out = self.state == MissionState::Wait
+                && now - *self.wait_since.get_or_insert(now) >= cfg.start_timeout;
+            if timed_out || self.cluster_ready(now, own, peers, targets, asg) {
                 self.state = MissionState::Circumnavigate;
             }
         }
@@ -336,6 +345,47 @@ impl VehicleAgent {
             MissionState::Circumnavigate => self.circle(now, own, peers, targets, asg, &mut out),
         }
         out
+    }
+
+    /// The cluster's start test ([`StartWhen`]) on this vehicle and its fresh peers.
+    fn cluster_ready(
+        &self,
+        now: f64,
+        own: &OwnState,
+        peers: &[PeerState],
+        targets: &TargetSet,
+        asg: Assignment,
+    ) -> bool {
+        // Distinct peers that pass (a peer may appear in several reports).
+        let mut passing: Vec<VehicleId> = match self.config.start_when {
+            StartWhen::AllWaiting => {
+                if self.state != MissionState::Wait {
+                    return false;
+                }
+                self.fresh(now, peers)
+                    .filter(|p| {
+                        matches!(p.state, MissionState::Wait | MissionState::Circumnavigate)
+                    })
+                    .map(|p| p.id)
+                    .collect()
+            }
+            StartWhen::AllCloseToCentre => {
+                let Some((cx, cy)) = targets.centroid(asg.cluster) else {
+                    return false;
+                };
+                let reach = self.config.r_des + self.config.rho_o;
+                if own.pose.distance_to(cx, cy) >= reach {
+                    return false;
+                }
+                self.fresh(now, peers)
+                    .filter(|p| p.pose.distance_to(cx, cy) < reach)
+                    .map(|p| p.id)
+                    .collect()
+            }
+        };
+        passing.sort_unstable();
+        passing.dedup();
+        1 + passing.len() >= asg.cluster_size
     }
 
     fn hold_at(&mut self, own: &OwnState, out: &mut AgentOutput) {

@@ -1,6 +1,6 @@
 //! Mission-file parsing: every error names its key; distributions are seeded and land where asked.
 
-use mission::agent::StartMode;
+use mission::agent::{StartMode, StartWhen};
 use mission::config::{ConfigError, DistributionConfig, MissionConfig};
 
 const BASE: &str = r#"
@@ -353,6 +353,56 @@ fn check_derives_facts_and_warnings() {
             .any(|w| w.contains("eq. 21") && w.contains("1.875")),
         "{:?}",
         facts.warnings
+    );
+}
+
+/// `formation.start_when`: our barrier by default, sec. 2.5's test when asked; a misspelt value
+/// is refused naming the key. A cluster whose boundary points lie at or beyond R_des + rho_o
+/// from its centre can only start by the timeout, and check says so.
+#[test]
+fn start_when_chooses_the_start_test() {
+    let (config, facts) = MissionConfig::load(BASE).unwrap();
+    assert_eq!(config.formation.start_when, StartWhen::AllWaiting);
+    assert!(facts
+        .agent_configs
+        .iter()
+        .all(|c| c.start_when == StartWhen::AllWaiting));
+    let paper = edited(
+        "rho_o = 2.0",
+        "rho_o = 2.0\nstart_when = \"all_close_to_centre\"",
+    );
+    let (config, facts) = MissionConfig::load(&paper).unwrap();
+    assert_eq!(config.formation.start_when, StartWhen::AllCloseToCentre);
+    assert!(facts
+        .agent_configs
+        .iter()
+        .all(|c| c.start_when == StartWhen::AllCloseToCentre));
+    // one target: r_max = R_des = 8 m < 8 + 2 m, so no warning about the start
+    assert!(
+        !facts.warnings.iter().any(|w| w.contains("start_when")),
+        "{:?}",
+        facts.warnings
+    );
+    // two targets 12 m apart: r_max = 6 + 8 = 14 m >= 10 m
+    let spread = paper.replacen(
+        "points = [[0.0, 0.0]]",
+        "points = [[-6.0, 0.0], [6.0, 0.0]]",
+        1,
+    );
+    let (_, facts) = MissionConfig::load(&spread).unwrap();
+    let warning = facts.warnings.iter().find(|w| w.contains("start_when"));
+    assert!(
+        warning.is_some_and(|w| w.contains("r_max = 14 m") && w.contains("R_des + rho_o = 10 m")),
+        "{:?}",
+        facts.warnings
+    );
+    let text = error_text(&edited(
+        "rho_o = 2.0",
+        "rho_o = 2.0\nstart_when = \"all_close\"",
+    ));
+    assert!(
+        text.contains("all_close") && text.contains("start_when"),
+        "{text}"
     );
 }
 

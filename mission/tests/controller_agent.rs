@@ -2,7 +2,8 @@
 //! peers, hold/abort; and the closed loop of Alg. 1's order with eq. 16/22 in both directions.
 
 use mission::agent::{
-    AgentConfig, AgentOutput, MissionState, OwnState, PeerState, StartMode, VehicleAgent, WaitMode,
+    AgentConfig, AgentOutput, MissionState, OwnState, PeerState, StartMode, StartWhen,
+    VehicleAgent, WaitMode,
 };
 use mission::allocation::{allocate, Assignment};
 use mission::control::{Gains, Guard};
@@ -179,6 +180,78 @@ fn starts_when_the_whole_cluster_is_waiting() {
     let out = a.step(2.0, &me, &peers, &set);
     assert_eq!(out.state, MissionState::Circumnavigate);
     assert!(out.v > 0.0 && out.rho.is_some());
+}
+
+/// Sec. 2.5's test (R_des 8 m + rho_o 2 m = 10 m about the centre) beside our barrier, on the
+/// same two situations: the barrier waits for states, the paper's test for distances.
+#[test]
+fn the_papers_start_test_counts_distance_to_the_centre_not_waiting() {
+    let g = Gains::table1_simulation();
+    let set = TargetSet::new(vec![Target::at(0.0, 0.0)]);
+    let config = |start_when| AgentConfig {
+        rho_o: 2.0,
+        start_when,
+        ..AgentConfig::new(g, 8.0, 2)
+    };
+    let agent =
+        |start_when| VehicleAgent::new(0, config(start_when), Some(assignment(0, 2, (8.0, 0.0))));
+    assert_eq!(
+        AgentConfig::new(g, 8.0, 2).start_when,
+        StartWhen::AllWaiting,
+        "the default"
+    );
+    let near = Pose::new(-9.0, 0.0, 0.0);
+    let far = Pose::new(-30.0, 0.0, 0.0);
+
+    // 1. Still in transit, 9.5 m from the centre, the peer 9 m from it and in transit too.
+    let me = own(0.0, Pose::new(0.0, 9.5, 0.0), 1.0);
+    let peers = [peer(1, 1, near, MissionState::Transit, 0.0)];
+    let mut barrier = agent(StartWhen::AllWaiting);
+    assert_eq!(
+        barrier.step(0.0, &me, &peers, &set).state,
+        MissionState::Transit
+    );
+    let mut paper = agent(StartWhen::AllCloseToCentre);
+    let out = paper.step(0.0, &me, &peers, &set);
+    assert_eq!(out.state, MissionState::Circumnavigate);
+    assert!(out.rho.is_some(), "circles in this very step: {out:?}");
+
+    // 2. Waiting at the boundary point, the peer waiting 30 m out (a stale peer, or one 10 m
+    // or more from the centre, never counts).
+    let me = own(1.0, Pose::new(8.0, 0.0, -FRAC_PI_2), 0.0);
+    let peers = [peer(1, 1, far, MissionState::Wait, 1.0)];
+    let mut barrier = agent(StartWhen::AllWaiting);
+    assert_eq!(
+        barrier.step(1.0, &me, &peers, &set).state,
+        MissionState::Circumnavigate
+    );
+    let mut paper = agent(StartWhen::AllCloseToCentre);
+    assert_eq!(paper.step(1.0, &me, &peers, &set).state, MissionState::Wait);
+    let edge = [peer(
+        1,
+        1,
+        Pose::new(-10.0, 0.0, 0.0),
+        MissionState::Wait,
+        2.0,
+    )];
+    assert_eq!(paper.step(2.0, &me, &edge, &set).state, MissionState::Wait);
+    let stale = [peer(1, 1, near, MissionState::Wait, -10.0)];
+    assert_eq!(paper.step(3.0, &me, &stale, &set).state, MissionState::Wait);
+    let peers = [peer(1, 1, near, MissionState::Wait, 4.0)];
+    assert_eq!(
+        paper.step(4.0, &me, &peers, &set).state,
+        MissionState::Circumnavigate
+    );
+
+    // 3. The wait timeout (120 s) still starts a vehicle whose peer never comes close.
+    let mut paper = agent(StartWhen::AllCloseToCentre);
+    let peers = [peer(1, 1, far, MissionState::Wait, 0.0)];
+    assert_eq!(paper.step(0.0, &me, &peers, &set).state, MissionState::Wait);
+    assert_eq!(paper.step(119.9, &me, &[], &set).state, MissionState::Wait);
+    assert_eq!(
+        paper.step(120.0, &me, &[], &set).state,
+        MissionState::Circumnavigate
+    );
 }
 
 #[test]

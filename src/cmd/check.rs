@@ -5,6 +5,8 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use executive::ExecutiveConfig;
+use message_text::Num;
+use mission::agent::StartWhen;
 use mission::config::{Facts, MissionConfig};
 
 /// Arguments of `circum check`.
@@ -76,6 +78,23 @@ pub fn report(path: &str, config: &MissionConfig, facts: &Facts) -> String {
         s,
         "  tau = {} steps of look-ahead ({tau_source})",
         config.tau()
+    );
+    let f = &config.formation;
+    let start = match f.start_when {
+        StartWhen::AllWaiting => format!(
+            "all_waiting: a cluster starts when every vehicle waits within rho_o = {} m of its boundary point",
+            Num(f.rho_o)
+        ),
+        StartWhen::AllCloseToCentre => format!(
+            "all_close_to_centre (sec. 2.5): a cluster starts when every vehicle is closer to its centre than R_des + rho_o = {} + {} m",
+            Num(f.radius),
+            Num(f.rho_o)
+        ),
+    };
+    let _ = writeln!(
+        s,
+        "  start: {start}, or after wait_timeout = {} s of waiting",
+        Num(f.wait_timeout)
     );
     for (k, cl) in facts.allocation.clusters.iter().enumerate() {
         let members: Vec<String> = facts

@@ -11,11 +11,12 @@ use super::{
     ConfigError, DistributionConfig, MissionConfig, MotionConfig, TargetGroupConfig,
     MAX_GROUP_POINTS,
 };
-use crate::agent::{AgentConfig, VehicleAgent};
+use crate::agent::{AgentConfig, StartWhen, VehicleAgent};
 use crate::allocation::{allocate, Allocation};
 use crate::geometry::Pose;
 use crate::stability::{self, ChainReport, LoopReport};
 use crate::targets::Target;
+use message_text::Num;
 
 impl MissionConfig {
     /// The initial target points of every group, in order (seeded by `seed` and the group index).
@@ -219,6 +220,35 @@ impl MissionConfig {
             .unzip()
     }
 
+    /// Under sec. 2.5's start test, one warning per cluster whose boundary points (r_max from its
+    /// centre) lie beyond R_des + rho_o of some member: waiting there never passes the test, so
+    /// only `wait_timeout` starts that cluster.
+    fn unreachable_start_warnings(&self, allocation: &Allocation) -> Vec<String> {
+        let rho_o = self.formation.rho_o;
+        allocation
+            .clusters
+            .iter()
+            .enumerate()
+            .filter_map(|(k, cl)| {
+                let reach = allocation
+                    .assignments
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, a)| a.is_some_and(|a| a.cluster == k))
+                    .map(|(i, _)| self.vehicle_radius(i) + rho_o)
+                    .reduce(f64::min)?;
+                (cl.r_max >= reach).then(|| {
+                    format!(
+                        "formation.start_when = \"all_close_to_centre\": cluster {k}'s boundary points lie r_max = {} m from its centre, not closer than R_des + rho_o = {} m: only wait_timeout ({} s) starts it",
+                        Num(cl.r_max),
+                        Num(reach),
+                        Num(self.formation.wait_timeout)
+                    )
+                })
+            })
+            .collect()
+    }
+
     /// Validates stability and derives allocation, margins, warnings and agent configurations.
     /// Assumes `value_problems()` is empty (as after `from_toml_str`).
     pub fn check(&self) -> Result<Facts, ConfigError> {
@@ -290,6 +320,9 @@ impl MissionConfig {
                 PI / c.k_rho
             ));
         }
+        if f.start_when == StartWhen::AllCloseToCentre {
+            warnings.extend(self.unreachable_start_warnings(&allocation));
+        }
         if f.tau == Some(0) && targets.len() > 1 {
             warnings.push(format!(
                 "formation.tau = 0 with {} targets: the tracked target may switch abruptly (sec. 2.4 predicts tau steps ahead)",
@@ -312,6 +345,7 @@ impl MissionConfig {
                 c.tau = self.tau();
                 c.rho_o = f.rho_o;
                 c.start_timeout = f.wait_timeout;
+                c.start_when = f.start_when;
                 c.wait_mode = f.wait_mode;
                 if let Some(s) = f.transit_speed {
                     c.transit_speed = s;

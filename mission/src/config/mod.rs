@@ -9,7 +9,7 @@ use std::fmt;
 
 use serde::{Deserialize, Serialize};
 
-use crate::agent::{StartMode, WaitMode};
+use crate::agent::{StartMode, StartWhen, WaitMode};
 use crate::control::Gains;
 use crate::geometry::Direction;
 use crate::stability::StabilityError;
@@ -68,6 +68,11 @@ pub struct FormationConfig {
     /// Seconds a cluster waits for a missing vehicle before starting without it.
     #[serde(default = "default_wait_timeout")]
     pub wait_timeout: f64,
+    /// When a cluster starts circling: `all_waiting` (ours: every vehicle waits at its boundary
+    /// point) or `all_close_to_centre` (sec. 2.5: every vehicle closer to the cluster's centre
+    /// than R_des + rho_o). `wait_timeout` still starts a vehicle that waited that long.
+    #[serde(default)]
+    pub start_when: StartWhen,
     /// What a waiting vehicle does: `stop` (the paper) or `loiter` (an AUV that cannot stop).
     #[serde(default)]
     pub wait_mode: WaitMode,
