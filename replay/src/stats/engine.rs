@@ -38,12 +38,53 @@ pub enum Window {
     All,
 }
 
+/// How Table 2/3's columns are signed before they are averaged. Samples (plots) always keep the
+/// signed values of [`Sample`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Convention {
+    /// Ours: signed rho (R_des - r, positive inside the circle) and beta (positive pointing
+    /// inwards); gamma is the gap to the predecessor along the motion, Delta gamma_des - e, so it
+    /// reads +pi/2 on station at a pi/2 offset.
+    #[default]
+    Signed,
+    /// Every column over absolute values (`replay stats --abs`).
+    Absolute,
+    /// As the paper's Tables 2 and 3 print them. rho and beta over absolute values: every row of
+    /// both tables is positive, yet eq. 16 in a steady turn balances K_beta beta + K_rho rho near
+    /// 0 with both gains positive, so signed means of eq. 8 and 9 would have opposite signs.
+    /// gamma signed but flipped, gamma_(i-1) - gamma_i = e - Delta gamma_des: Table 3 reads -1.58
+    /// for its pi/2 offset.
+    Paper,
+}
+
+impl Convention {
+    pub fn rho(self, rho: f64) -> f64 {
+        match self {
+            Convention::Signed => rho,
+            Convention::Absolute | Convention::Paper => rho.abs(),
+        }
+    }
+
+    pub fn beta(self, beta: f64) -> f64 {
+        self.rho(beta)
+    }
+
+    /// `gamma` is ours (Delta gamma_des - e).
+    pub fn gamma(self, gamma: f64) -> f64 {
+        match self {
+            Convention::Signed => gamma,
+            Convention::Absolute => gamma.abs(),
+            Convention::Paper => -gamma,
+        }
+    }
+}
+
 /// How statistics are taken and samples aligned.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StatsOptions {
     pub window: Window,
-    /// Average absolute values instead of signed ones.
-    pub abs: bool,
+    /// How the averaged values are signed.
+    pub convention: Convention,
     /// Longest gap between the two headings a fix is interpolated between (s).
     pub heading_max_gap_s: f64,
     /// Longest time a heading on one side only is held (s).
@@ -62,7 +103,7 @@ impl Default for StatsOptions {
     fn default() -> Self {
         StatsOptions {
             window: Window::Circumnavigating,
-            abs: false,
+            convention: Convention::Signed,
             heading_max_gap_s: 3.0,
             heading_hold_s: 1.0,
             peer_max_gap_s: 5.0,
@@ -109,13 +150,15 @@ pub enum Input {
         order: Option<usize>,
         cluster: Option<u32>,
     },
-    /// A neighbour's reported position and place in the order.
+    /// A neighbour's reported position and place in the order (its cluster, when the report
+    /// carries it).
     Peer {
         t: f64,
         name: String,
         x: f64,
         y: f64,
         order: Option<usize>,
+        cluster: Option<u32>,
     },
 }
 
@@ -332,23 +375,34 @@ struct ControlState {
     cluster: Option<u32>,
 }
 
-/// A vehicle's latest known place: its order index, and its cluster when its own log says (peer
-/// reports do not carry it).
+/// A vehicle's latest known place: its order index, and its cluster when its own log or its
+/// reports say (reports logged before they carried it do not).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Place {
     order: usize,
     cluster: Option<u32>,
 }
 
-/// The vehicle at order index `k` of `cluster`: one of that cluster by its own log first, else
-/// one known only from peer reports (cluster unknown). Order indices restart in each cluster, so
-/// a vehicle of another cluster at index `k` is never it.
-fn predecessor_of(orders: &HashMap<String, Place>, k: usize, cluster: Option<u32>) -> Option<&str> {
+/// The vehicle at order index `k` of `cluster`. Order indices restart in each cluster, so a
+/// vehicle known to be of another cluster is never it. One known to be of this cluster first;
+/// else one whose cluster is unknown (older logs): of several, the one `distance` puts nearest
+/// (to the follower's cluster centre: each cluster circles its own), ties by name, never the
+/// hash map's order.
+fn predecessor_of(
+    orders: &HashMap<String, Place>,
+    k: usize,
+    cluster: Option<u32>,
+    distance: impl Fn(&str) -> f64,
+) -> Option<&str> {
     let at_k = || orders.iter().filter(move |(_, p)| p.order == k);
+    if let Some((name, _)) = at_k().find(|(_, p)| p.cluster.is_some() && p.cluster == cluster) {
+        return Some(name.as_str());
+    }
     at_k()
-        .find(|(_, p)| p.cluster.is_some() && p.cluster == cluster)
-        .or_else(|| at_k().find(|(_, p)| p.cluster.is_none() || cluster.is_none()))
-        .map(|(name, _)| name.as_str())
+        .filter(|(_, p)| p.cluster.is_none() || cluster.is_none())
+        .map(|(name, _)| (distance(name), name.as_str()))
+        .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(b.1)))
+        .map(|(_, name)| name)
 }
 
 /// Per-vehicle state of the engine.
@@ -467,14 +521,11 @@ impl StatsEngine {
                 x,
                 y,
                 order,
+                cluster,
             } => {
                 if !self.has_log(&name) {
                     if let Some(order) = order {
-                        let place = Place {
-                            order,
-                            cluster: None,
-                        };
-                        self.orders.insert(name.clone(), place);
+                        self.orders.insert(name.clone(), Place { order, cluster });
                     }
                     self.positions.entry(name).or_default().push(t, (x, y));
                 }
@@ -542,9 +593,19 @@ impl StatsEngine {
         let params = state.params.clone();
         let own_order = control.and_then(|c| c.order);
         let own_cluster = control.and_then(|c| c.cluster);
+        let centre = tracked.as_ref().map(|(_, centre)| *centre);
+        let distance_to_centre = |name: &str| {
+            let (Some((cx, cy)), Some(track)) = (centre, self.positions.get(name)) else {
+                return f64::INFINITY;
+            };
+            let (before, after) = track.bracket(t);
+            before
+                .or(after)
+                .map_or(f64::INFINITY, |&(_, (px, py))| (px - cx).hypot(py - cy))
+        };
         let predecessor = own_order
             .and_then(|k| k.checked_sub(1))
-            .and_then(|k| predecessor_of(&self.orders, k, own_cluster))
+            .and_then(|k| predecessor_of(&self.orders, k, own_cluster, distance_to_centre))
             .map(str::to_string);
         let neighbour = predecessor.as_ref().and_then(|name| {
             let track = self.positions.get(name)?;
@@ -583,11 +644,11 @@ impl StatsEngine {
         if !inside {
             stats.skipped.outside_window += 1;
         } else {
-            let value = |v: f64| if options.abs { v.abs() } else { v };
-            stats.rho.push(value(errors.rho));
-            stats.beta.push(value(errors.beta));
+            let convention = options.convention;
+            stats.rho.push(convention.rho(errors.rho));
+            stats.beta.push(convention.beta(errors.beta));
             if let Some(gamma) = gamma {
-                stats.gamma.push(value(gamma));
+                stats.gamma.push(convention.gamma(gamma));
             } else if predecessor.is_some() {
                 stats.skipped.no_neighbour += 1;
             }
