@@ -188,9 +188,10 @@ impl Motion {
         }
     }
 
-    /// Particles per block: as many as 64 whose words (one per substep) fit 4096.
+    /// Particles per block: as many as 64 whose words (one per substep) fit 4096, in whole
+    /// groups of [`LANES`] (at least one).
     fn block_len(&self) -> usize {
-        (WORDS_PER_BLOCK / self.steps.max(1)).clamp(1, BLOCK)
+        (WORDS_PER_BLOCK / self.steps.max(1) / LANES * LANES).clamp(LANES, BLOCK)
     }
 
     /// Each substep of every particle of `block`: the heading takes a random step, the speed
@@ -263,60 +264,127 @@ const BLOCK: usize = 64;
 /// Most generator words drawn ahead for one block (32 KiB).
 const WORDS_PER_BLOCK: usize = 4096;
 
-/// Up to [`BLOCK`] particles' states in arrays of their own, as [`Motion::advance`] moves them.
+/// Up to [`BLOCK`] particles in arrays of their own, as the passes move, weigh and jitter them
+/// (short loops over arrays in L1, which vectorise).
+#[derive(Debug, Clone)]
 struct Block {
     len: usize,
     x: [f64; BLOCK],
     y: [f64; BLOCK],
     heading: [f64; BLOCK],
     speed: [f64; BLOCK],
+    weight: [f64; BLOCK],
     sin: [f64; BLOCK],
     cos: [f64; BLOCK],
+    /// Position east and north of the observer (m).
+    dx: [f64; BLOCK],
+    dy: [f64; BLOCK],
+    /// The detection's mixture likelihood and inlier likelihood.
+    likelihood: [f64; BLOCK],
+    inlier: [f64; BLOCK],
 }
 
-impl Block {
-    fn empty() -> Block {
+impl Default for Block {
+    fn default() -> Block {
         Block {
             len: 0,
             x: [0.0; BLOCK],
             y: [0.0; BLOCK],
             heading: [0.0; BLOCK],
             speed: [0.0; BLOCK],
+            weight: [0.0; BLOCK],
             sin: [0.0; BLOCK],
             cos: [0.0; BLOCK],
+            dx: [0.0; BLOCK],
+            dy: [0.0; BLOCK],
+            likelihood: [0.0; BLOCK],
+            inlier: [0.0; BLOCK],
         }
     }
+}
 
-    fn load(particles: &[Particle]) -> Block {
-        let mut b = Block {
-            len: particles.len(),
-            ..Block::empty()
-        };
+impl Block {
+    /// Takes `particles` (at most [`BLOCK`]); writes only their entries.
+    fn load(&mut self, particles: &[Particle]) {
+        self.len = particles.len();
         for (j, p) in particles.iter().enumerate() {
-            (b.x[j], b.y[j], b.heading[j], b.speed[j]) = (p.x, p.y, p.heading, p.speed);
+            (self.x[j], self.y[j]) = (p.x, p.y);
+            (self.heading[j], self.speed[j], self.weight[j]) = (p.heading, p.speed, p.weight);
         }
-        b
     }
 
-    /// Appends the block's particles to `out`, with the weights of `from` (the block's source).
-    fn store(&self, from: &[Particle], out: &mut Vec<Particle>) {
-        let states = self
-            .x
-            .iter()
-            .zip(&self.y)
-            .zip(&self.heading)
-            .zip(&self.speed);
-        out.extend(
-            from.iter()
-                .zip(states)
-                .map(|(q, (((&x, &y), &heading), &speed))| Particle {
-                    x,
-                    y,
-                    heading,
-                    speed,
-                    weight: q.weight,
-                }),
+    /// Takes the particles of `cloud` at `chosen` (at most [`BLOCK`] indices), with weight `weight`.
+    fn gather(&mut self, cloud: &[Particle], chosen: &[usize], weight: f64) {
+        self.len = chosen.len();
+        for (j, &i) in chosen.iter().enumerate() {
+            let p = &cloud[i];
+            (self.x[j], self.y[j]) = (p.x, p.y);
+            (self.heading[j], self.speed[j], self.weight[j]) = (p.heading, p.speed, weight);
+        }
+    }
+
+    /// Appends the block's particles to `out`.
+    fn store(&self, out: &mut Vec<Particle>) {
+        let len = self.len;
+        let states = self.x[..len].iter().zip(&self.y[..len]);
+        let motion = self.heading[..len].iter().zip(&self.speed[..len]);
+        out.extend(states.zip(motion).zip(&self.weight[..len]).map(
+            |(((&x, &y), (&heading, &speed)), &weight)| Particle {
+                x,
+                y,
+                heading,
+                speed,
+                weight,
+            },
+        ));
+    }
+
+    /// Weighs the (moved) block by `lik`: each weight times its likelihood, and the sums into
+    /// `lanes`; returns how many particles are within the gate.
+    fn weigh(&mut self, lik: &Likelihood, lanes: &mut Lanes) -> usize {
+        #[cfg(target_arch = "x86_64")]
+        if fast::has_avx2() {
+            // SAFETY: the processor has AVX2 (checked just above).
+            return unsafe { self.weigh_avx2(lik, lanes) };
+        }
+        self.weigh_baseline(lik, lanes)
+    }
+
+    /// [`Block::weigh_baseline`] compiled for AVX2.
+    ///
+    /// # Safety
+    /// The processor must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn weigh_avx2(&mut self, lik: &Likelihood, lanes: &mut Lanes) -> usize {
+        self.weigh_baseline(lik, lanes)
+    }
+
+    #[inline(always)]
+    fn weigh_baseline(&mut self, lik: &Likelihood, lanes: &mut Lanes) -> usize {
+        let len = self.len;
+        let (ox, oy) = (lik.origin_x(), lik.origin_y());
+        for j in 0..len {
+            self.dx[j] = self.x[j] - ox;
+            self.dy[j] = self.y[j] - oy;
+        }
+        let within = lik.eval_relative_all(
+            &self.dx[..len],
+            &self.dy[..len],
+            &mut self.likelihood[..len],
+            &mut self.inlier[..len],
         );
+        // whole groups of LANES, then the rest (only a cloud's last block has one)
+        let full = len / LANES * LANES;
+        for k in (0..full).step_by(LANES) {
+            for lane in 0..LANES {
+                lanes.add(lane, self, k + lane);
+            }
+        }
+        for j in full..len {
+            lanes.add(j - full, self, j);
+        }
+        within
     }
 }
 
@@ -325,43 +393,32 @@ impl Block {
 pub(crate) struct Scratch {
     /// The resampled cloud, swapped in.
     pub particles: Vec<Particle>,
-    /// (cos, sin) of each predicted particle's heading.
-    cos_sin: Vec<[f64; 2]>,
-    /// Each predicted particle's position east and north of the observer (m), in arrays of their
-    /// own so that the likelihood's loop vectorises.
-    dx: Vec<f64>,
-    dy: Vec<f64>,
-    /// Each particle's mixture likelihood and inlier likelihood.
-    likelihood: Vec<f64>,
-    /// The generator's words for one block of the motion.
+    block: Box<Block>,
+    /// The generator's words for one block.
     words: Vec<u64>,
-    inlier: Vec<f64>,
+    /// The resampler's choice: the index of each copy's particle.
+    chosen: Vec<usize>,
 }
 
-impl Scratch {
-    fn clear(&mut self) {
-        self.cos_sin.clear();
-        self.dx.clear();
-        self.dy.clear();
+/// `len` * `steps` words of `rng` into `words`, in the order of one particle's substeps after
+/// another's, stored substep by substep: the words of substep s of particle j at
+/// `s * len + j`.
+fn draw_words<'w>(
+    rng: &mut TrackerRng,
+    words: &'w mut Vec<u64>,
+    len: usize,
+    steps: usize,
+) -> &'w [u64] {
+    // every entry is written below: grown, never cleared
+    if words.len() < len * steps {
+        words.resize(len * steps, 0);
     }
-
-    /// Keeps what the weighing needs of a predicted particle whose heading has (sin, cos) `sc`.
-    #[inline(always)]
-    fn keep(&mut self, lik: &Likelihood, p: &Particle, sc: (f64, f64)) {
-        self.cos_sin.push([sc.1, sc.0]);
-        self.dx.push(p.x - lik.origin_x());
-        self.dy.push(p.y - lik.origin_y());
+    for j in 0..len {
+        for s in 0..steps {
+            words[s * len + j] = rng.next_u64();
+        }
     }
-
-    /// [`Scratch::keep`] of every particle of a moved block.
-    fn keep_block(&mut self, lik: &Likelihood, b: &Block) {
-        let len = b.len;
-        let (ox, oy) = (lik.origin_x(), lik.origin_y());
-        let cos_sin = b.cos[..len].iter().zip(&b.sin[..len]);
-        self.cos_sin.extend(cos_sin.map(|(&c, &s)| [c, s]));
-        self.dx.extend(b.x[..len].iter().map(|x| x - ox));
-        self.dy.extend(b.y[..len].iter().map(|y| y - oy));
-    }
+    &words[..len * steps]
 }
 
 /// Independent partial sums, added together at the end: they break the chain of dependent
@@ -369,7 +426,69 @@ impl Scratch {
 /// and the same bits for the same inputs on every machine).
 const LANES: usize = 4;
 
-/// Running sums of one weighing.
+/// Running sums of one weighing, each in [`LANES`] partial sums: particle k of the cloud adds
+/// to lane k % LANES (every block but the last holds a multiple of LANES).
+#[derive(Debug, Default, Clone, Copy)]
+struct Lanes {
+    total: [f64; LANES],
+    total_sq: [f64; LANES],
+    inlier: [f64; LANES],
+    inlier_sq: [f64; LANES],
+    // weighted moments, positions about the observer (no cancellation far from the origin)
+    x: [f64; LANES],
+    xx: [f64; LANES],
+    y: [f64; LANES],
+    yy: [f64; LANES],
+    v: [f64; LANES],
+    vv: [f64; LANES],
+    cos: [f64; LANES],
+    sin: [f64; LANES],
+}
+
+impl Lanes {
+    /// Particle `j` of `b` weighed by its likelihood, into lane `lane`.
+    #[inline(always)]
+    fn add(&mut self, lane: usize, b: &mut Block, j: usize) {
+        let wi = b.weight[j] * b.inlier[j];
+        let w = b.weight[j] * b.likelihood[j];
+        b.weight[j] = w;
+        let (dx, dy, v) = (b.dx[j], b.dy[j], b.speed[j]);
+        self.total[lane] += w;
+        self.total_sq[lane] += w * w;
+        self.inlier[lane] += wi;
+        self.inlier_sq[lane] += wi * wi;
+        self.x[lane] += w * dx;
+        self.xx[lane] += w * dx * dx;
+        self.y[lane] += w * dy;
+        self.yy[lane] += w * dy * dy;
+        self.v[lane] += w * v;
+        self.vv[lane] += w * v * v;
+        self.cos[lane] += w * b.cos[j];
+        self.sin[lane] += w * b.sin[j];
+    }
+
+    /// The lanes added up, in lane order; `consistent` when a particle was within the gate.
+    fn sums(&self, consistent: bool) -> Sums {
+        let add = |lanes: &[f64; LANES]| lanes.iter().fold(0.0, |sum, l| sum + l);
+        Sums {
+            total: add(&self.total),
+            total_sq: add(&self.total_sq),
+            inlier: add(&self.inlier),
+            inlier_sq: add(&self.inlier_sq),
+            consistent,
+            x: add(&self.x),
+            xx: add(&self.xx),
+            y: add(&self.y),
+            yy: add(&self.yy),
+            v: add(&self.v),
+            vv: add(&self.vv),
+            cos: add(&self.cos),
+            sin: add(&self.sin),
+        }
+    }
+}
+
+/// The sums of one weighing.
 #[derive(Debug, Default, Clone, Copy)]
 struct Sums {
     total: f64,
@@ -377,7 +496,6 @@ struct Sums {
     inlier: f64,
     inlier_sq: f64,
     consistent: bool,
-    // weighted moments, positions about the observer (no cancellation far from the origin)
     x: f64,
     xx: f64,
     y: f64,
@@ -389,65 +507,6 @@ struct Sums {
 }
 
 impl Sums {
-    /// Weighs `particles` (whose [`Scratch::keep`] is in `scratch`) by `lik` in short passes
-    /// (each a small loop body, so the processor overlaps many particles): the likelihoods, then
-    /// the weights and every sum.
-    fn weigh(lik: &Likelihood, particles: &mut [Particle], scratch: &mut Scratch) -> Sums {
-        let n = particles.len();
-        scratch.likelihood.resize(n, 0.0);
-        scratch.inlier.resize(n, 0.0);
-        let within = lik.eval_relative_all(
-            &scratch.dx,
-            &scratch.dy,
-            &mut scratch.likelihood,
-            &mut scratch.inlier,
-        );
-        let mut lanes = [Sums::default(); LANES];
-        let terms = particles
-            .iter_mut()
-            .zip(&scratch.likelihood)
-            .zip(&scratch.inlier)
-            .zip(scratch.dx.iter().zip(&scratch.dy))
-            .zip(&scratch.cos_sin);
-        for (k, ((((p, &l), &i), (&dx, &dy)), cs)) in terms.enumerate() {
-            let s = &mut lanes[k % LANES];
-            let wi = p.weight * i;
-            p.weight *= l;
-            let w = p.weight;
-            s.total += w;
-            s.total_sq += w * w;
-            s.inlier += wi;
-            s.inlier_sq += wi * wi;
-            s.x += w * dx;
-            s.xx += w * dx * dx;
-            s.y += w * dy;
-            s.yy += w * dy * dy;
-            s.v += w * p.speed;
-            s.vv += w * p.speed * p.speed;
-            s.cos += w * cs[0];
-            s.sin += w * cs[1];
-        }
-        let mut sums = Sums {
-            consistent: within > 0,
-            ..Sums::default()
-        };
-        for s in &lanes {
-            sums.total += s.total;
-            sums.total_sq += s.total_sq;
-            sums.inlier += s.inlier;
-            sums.inlier_sq += s.inlier_sq;
-            sums.x += s.x;
-            sums.xx += s.xx;
-            sums.y += s.y;
-            sums.yy += s.yy;
-            sums.v += s.v;
-            sums.vv += s.vv;
-            sums.cos += s.cos;
-            sums.sin += s.sin;
-        }
-        sums
-    }
-
     fn finish(&self) -> Weighed {
         let total = self.total;
         if !(self.consistent && total > 0.0 && total.is_finite() && self.total_sq > 0.0) {
@@ -555,11 +614,12 @@ impl State {
                 None
             }
             TrackerInit::Box { min, max } => {
+                let mut drawn = Vec::with_capacity(n);
                 for _ in 0..n {
                     let x = min[0] + (max[0] - min[0]) * uniform(&mut self.rng);
                     let y = min[1] + (max[1] - min[1]) * uniform(&mut self.rng);
                     let (heading, speed) = self.random_motion(c);
-                    self.particles.push(Particle {
+                    drawn.push(Particle {
                         x,
                         y,
                         heading,
@@ -567,19 +627,14 @@ impl State {
                         weight: w,
                     });
                 }
-                let lik = Likelihood::from_config(c, det);
-                let mut scratch = Scratch::default();
-                for p in &self.particles {
-                    scratch.keep(&lik, p, fast::sin_cos(p.heading));
-                }
-                let sums = Sums::weigh(&lik, &mut self.particles, &mut scratch);
-                match sums.finish() {
-                    Weighed::Ok { ess, .. } => {
+                // weighed where it was drawn (the motion over no time draws no words)
+                match self.predict_and_weigh(c, &drawn, det, &mut Scratch::default()) {
+                    (Weighed::Ok { ess, .. }, total) => {
                         self.ess = ess;
-                        self.normalise(sums.total);
+                        self.normalise(total);
                         None
                     }
-                    Weighed::Collapse { ess } => {
+                    (Weighed::Collapse { ess }, _) => {
                         // nothing in the box fits: keep the box's uniform prior
                         for p in &mut self.particles {
                             p.weight = w;
@@ -593,9 +648,9 @@ impl State {
 
     /// The fused step: `self` (started from `source`) gets `source`'s cloud moved to `det.t`
     /// with the correlated random walk, in equal substeps of at most `substep_s`, and weighed
-    /// by the detection. The weights are left unnormalised for [`State::normalise`] or
-    /// [`State::resample`]; on a collapse (no particle within the gate, or no weight left) they
-    /// are meaningless and the caller re-initialises.
+    /// by the detection, one block at a time. The weights are left unnormalised for
+    /// [`State::normalise`] or [`State::resample`]; on a collapse (no particle within the gate,
+    /// or no weight left) they are meaningless and the caller re-initialises.
     pub fn predict_and_weigh(
         &mut self,
         c: &TrackerConfig,
@@ -610,23 +665,17 @@ impl State {
         let lik = Likelihood::from_config(c, det);
         self.particles.clear();
         self.particles.reserve(source.len());
-        scratch.clear();
+        let mut lanes = Lanes::default();
+        let mut within = 0;
+        let block = &mut scratch.block;
         for chunk in source.chunks(motion.block_len()) {
-            let mut block = Block::load(chunk);
-            // the words in the order of one particle's substeps after another's
-            let len = chunk.len();
-            scratch.words.clear();
-            scratch.words.resize(len * motion.steps, 0);
-            for j in 0..len {
-                for s in 0..motion.steps {
-                    scratch.words[s * len + j] = self.rng.next_u64();
-                }
-            }
-            motion.advance(c, &mut block, &scratch.words);
-            block.store(chunk, &mut self.particles);
-            scratch.keep_block(&lik, &block);
+            block.load(chunk);
+            let words = draw_words(&mut self.rng, &mut scratch.words, chunk.len(), motion.steps);
+            motion.advance(c, block, words);
+            within += block.weigh(&lik, &mut lanes);
+            block.store(&mut self.particles);
         }
-        let sums = Sums::weigh(&lik, &mut self.particles, scratch);
+        let sums = lanes.sums(within > 0);
         (sums.finish(), sums.total)
     }
 
@@ -663,47 +712,44 @@ impl State {
             ],
         };
         let step = total / n as f64;
+        let u = uniform(&mut self.rng) * step;
+        systematic(&self.particles, u, step, &mut scratch.chosen);
         let weight = 1.0 / n as f64;
-        let mut u = uniform(&mut self.rng) * step;
         let out = &mut scratch.particles;
         out.clear();
         out.reserve(n);
-        let mut cumulative = 0.0;
-        let mut i = 0;
-        let ps = &self.particles;
-        let mut block = Block::empty();
-        let mut start = 0;
-        while start < n {
-            block.len = BLOCK.min(n - start);
-            // the copies' indices, systematic
-            for j in 0..block.len {
-                while i + 1 < n && cumulative + ps[i].weight < u {
-                    cumulative += ps[i].weight;
-                    i += 1;
-                }
-                let p = &ps[i];
-                (block.x[j], block.y[j]) = (p.x, p.y);
-                (block.heading[j], block.speed[j]) = (p.heading, p.speed);
-                u += step;
-            }
+        let block = &mut scratch.block;
+        for chosen in scratch.chosen.chunks(BLOCK) {
+            block.gather(&self.particles, chosen, weight);
             if h > 0.0 {
                 // two words per copy, one copy after another
                 scratch.words.clear();
                 scratch
                     .words
                     .extend((0..2 * block.len).map(|_| self.rng.next_u64()));
-                jitter.apply(c, &mut block, &scratch.words);
+                jitter.apply(c, block, &scratch.words);
             }
-            out.extend((0..block.len).map(|j| Particle {
-                x: block.x[j],
-                y: block.y[j],
-                heading: block.heading[j],
-                speed: block.speed[j],
-                weight,
-            }));
-            start += block.len;
+            block.store(out);
         }
         std::mem::swap(&mut self.particles, out);
+    }
+}
+
+/// The systematic draw of `cloud.len()` copies from its weights (summing to `step` * that):
+/// into `chosen`, for each of u, u + step, u + 2 step, ... the index of the particle where the
+/// cumulative weight reaches it (the last particle takes what round-off leaves beyond the sum).
+fn systematic(cloud: &[Particle], mut u: f64, step: f64, chosen: &mut Vec<usize>) {
+    let n = cloud.len();
+    chosen.clear();
+    let mut cumulative = 0.0;
+    let mut i = 0;
+    for _ in 0..n {
+        while i + 1 < n && cumulative + cloud[i].weight < u {
+            cumulative += cloud[i].weight;
+            i += 1;
+        }
+        chosen.push(i);
+        u += step;
     }
 }
 
@@ -809,17 +855,19 @@ mod tests {
                 y: 200.0 * (uniform(&mut rng) - 0.5),
                 heading: PI - 2.0 * PI * uniform(&mut rng),
                 speed: 1.5 * uniform(&mut rng),
-                weight: 1.0,
+                weight: uniform(&mut rng),
             })
             .collect();
         let words = (0..particles.len() * steps.max(2))
             .map(|_| rng.next_u64())
             .collect();
-        (Block::load(&particles), words)
+        let mut block = Block::default();
+        block.load(&particles);
+        (block, words)
     }
 
     fn block_bits(b: &Block) -> Vec<u64> {
-        let arrays = [&b.x, &b.y, &b.heading, &b.speed, &b.sin, &b.cos];
+        let arrays = [&b.x, &b.y, &b.heading, &b.speed, &b.weight, &b.sin, &b.cos];
         arrays
             .iter()
             .flat_map(|a| a[..b.len].iter().map(|v| v.to_bits()))
@@ -854,6 +902,34 @@ mod tests {
             jitter.apply(&c, &mut a, &words);
             jitter.apply_baseline(&c, &mut b, &words);
             assert_eq!(block_bits(&a), block_bits(&b), "sigma {sigma:?}");
+        }
+    }
+
+    #[test]
+    fn the_dispatched_weighing_gives_the_baseline_bits() {
+        for range in [None, Some(40.0)] {
+            let det = Detection {
+                t: 0.0,
+                vehicle: 1,
+                observer: super::super::ObserverPose {
+                    x: 3.0,
+                    y: -2.0,
+                    yaw: 2.5,
+                },
+                bearing: 1.2,
+                range,
+            };
+            // a 1-sigma gate, so that some particles fall outside it
+            let lik = Likelihood::new(&det, 0.5, 3.0, 0.05, 1.0, 300.0);
+            let (mut a, _) = random_block(9, 1);
+            let (mut b, _) = random_block(9, 1);
+            let (mut lanes_a, mut lanes_b) = (Lanes::default(), Lanes::default());
+            let within = a.weigh(&lik, &mut lanes_a);
+            assert_eq!(within, b.weigh_baseline(&lik, &mut lanes_b));
+            assert!(within > 0 && within < a.len, "{within} of {}", a.len);
+            assert_eq!(block_bits(&a), block_bits(&b));
+            assert_eq!(format!("{lanes_a:?}"), format!("{lanes_b:?}"));
+            assert_ne!(block_bits(&a), block_bits(&random_block(9, 1).0));
         }
     }
 

@@ -198,42 +198,10 @@ impl Likelihood {
 
     /// [`Likelihood::eval`] of every particle at (dx[i], dy[i]) from the observer, into
     /// `likelihood` and `inlier` (each as long as `dx`); returns how many are within the gate.
-    /// One branch-free loop per case, so the compiler vectorises it (for AVX2 where the
-    /// processor has it).
-    pub fn eval_relative_all(
-        &self,
-        dx: &[f64],
-        dy: &[f64],
-        likelihood: &mut [f64],
-        inlier: &mut [f64],
-    ) -> usize {
-        #[cfg(target_arch = "x86_64")]
-        if super::fast::has_avx2() {
-            // SAFETY: the processor has AVX2 (checked just above).
-            return unsafe { self.eval_relative_all_avx2(dx, dy, likelihood, inlier) };
-        }
-        self.eval_relative_all_baseline(dx, dy, likelihood, inlier)
-    }
-
-    /// [`Likelihood::eval_relative_all_baseline`] compiled for AVX2.
-    ///
-    /// # Safety
-    /// The processor must have AVX2.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn eval_relative_all_avx2(
-        &self,
-        dx: &[f64],
-        dy: &[f64],
-        likelihood: &mut [f64],
-        inlier: &mut [f64],
-    ) -> usize {
-        self.eval_relative_all_baseline(dx, dy, likelihood, inlier)
-    }
-
-    /// [`Likelihood::eval_relative_all`] for the baseline target.
+    /// One branch-free loop per case, so the compiler vectorises it (for AVX2 in the block
+    /// pass that the processor's features choose).
     #[inline(always)]
-    pub(crate) fn eval_relative_all_baseline(
+    pub(crate) fn eval_relative_all(
         &self,
         dx: &[f64],
         dy: &[f64],
@@ -312,9 +280,7 @@ mod tests {
             let dy: Vec<f64> = points.iter().map(|p| p.1).collect();
             let n = points.len();
             let (mut l1, mut i1) = (vec![0.0; n], vec![0.0; n]);
-            let (mut l2, mut i2) = (vec![0.0; n], vec![0.0; n]);
             let within = lik.eval_relative_all(&dx, &dy, &mut l1, &mut i1);
-            let within2 = lik.eval_relative_all_baseline(&dx, &dy, &mut l2, &mut i2);
             let mut expected_within = 0;
             for (k, &(x, y)) in points.iter().enumerate() {
                 let e = match range {
@@ -325,9 +291,7 @@ mod tests {
                 assert_eq!(i1[k].to_bits(), e.inlier.to_bits(), "{x}, {y}");
                 expected_within += usize::from(e.gate <= lik.gate2);
             }
-            assert_eq!((l1, i1), (l2, i2));
             assert_eq!(within, expected_within);
-            assert_eq!(within, within2);
             assert!(within > 0 && within < n, "{within} of {n}");
         }
     }
