@@ -4,9 +4,11 @@
 //! a fixed order, so a state and a detection give one result.
 //!
 //! The passes read the previous snapshot and write the next one, so taking a snapshot costs no
-//! copy of its own, and no pass allocates once the buffers have grown to N.
+//! copy of its own, and no pass allocates once the buffers have grown to N. A cloud is kept as
+//! one array per state ([`Cloud`]), which the passes copy in and out of blocks in runs.
 
 use std::f64::consts::PI;
+use std::ops::Range;
 
 use rand::{Rng, RngCore};
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -44,12 +46,79 @@ impl Particle {
     }
 }
 
+/// The particles of a cloud, one array per state (a structure of arrays).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Cloud {
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub heading: Vec<f64>,
+    pub speed: Vec<f64>,
+    pub weight: Vec<f64>,
+}
+
+impl Cloud {
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    fn clear(&mut self) {
+        for v in self.arrays() {
+            v.clear();
+        }
+    }
+
+    fn reserve(&mut self, n: usize) {
+        for v in self.arrays() {
+            v.reserve(n);
+        }
+    }
+
+    fn arrays(&mut self) -> [&mut Vec<f64>; 5] {
+        let Cloud {
+            x,
+            y,
+            heading,
+            speed,
+            weight,
+        } = self;
+        [x, y, heading, speed, weight]
+    }
+
+    fn push(&mut self, p: Particle) {
+        self.x.push(p.x);
+        self.y.push(p.y);
+        self.heading.push(p.heading);
+        self.speed.push(p.speed);
+        self.weight.push(p.weight);
+    }
+
+    /// Each particle, in order.
+    pub fn iter(&self) -> impl ExactSizeIterator<Item = Particle> + '_ {
+        let position = self.x.iter().zip(&self.y);
+        let motion = self.heading.iter().zip(&self.speed);
+        position
+            .zip(motion)
+            .zip(&self.weight)
+            .map(|(((&x, &y), (&heading, &speed)), &weight)| Particle {
+                x,
+                y,
+                heading,
+                speed,
+                weight,
+            })
+    }
+}
+
 /// Everything a snapshot holds: the cloud, its time, the generator, and what the last detection
 /// did to it.
 #[derive(Debug, Clone)]
 pub(crate) struct State {
     /// Empty before the first detection.
-    pub particles: Vec<Particle>,
+    pub particles: Cloud,
     /// Time of the cloud: that of the last detection applied.
     pub t: f64,
     pub rng: TrackerRng,
@@ -304,39 +373,36 @@ impl Default for Block {
 }
 
 impl Block {
-    /// Takes `particles` (at most [`BLOCK`]); writes only their entries.
-    fn load(&mut self, particles: &[Particle]) {
-        self.len = particles.len();
-        for (j, p) in particles.iter().enumerate() {
-            (self.x[j], self.y[j]) = (p.x, p.y);
-            (self.heading[j], self.speed[j], self.weight[j]) = (p.heading, p.speed, p.weight);
-        }
+    /// Takes the particles of `cloud` in `range` (at most [`BLOCK`]); writes only their entries.
+    fn load(&mut self, cloud: &Cloud, range: Range<usize>) {
+        let len = range.len();
+        self.len = len;
+        self.x[..len].copy_from_slice(&cloud.x[range.clone()]);
+        self.y[..len].copy_from_slice(&cloud.y[range.clone()]);
+        self.heading[..len].copy_from_slice(&cloud.heading[range.clone()]);
+        self.speed[..len].copy_from_slice(&cloud.speed[range.clone()]);
+        self.weight[..len].copy_from_slice(&cloud.weight[range]);
     }
 
     /// Takes the particles of `cloud` at `chosen` (at most [`BLOCK`] indices), with weight `weight`.
-    fn gather(&mut self, cloud: &[Particle], chosen: &[usize], weight: f64) {
-        self.len = chosen.len();
+    fn gather(&mut self, cloud: &Cloud, chosen: &[usize], weight: f64) {
+        let len = chosen.len();
+        self.len = len;
         for (j, &i) in chosen.iter().enumerate() {
-            let p = &cloud[i];
-            (self.x[j], self.y[j]) = (p.x, p.y);
-            (self.heading[j], self.speed[j], self.weight[j]) = (p.heading, p.speed, weight);
+            (self.x[j], self.y[j]) = (cloud.x[i], cloud.y[i]);
+            (self.heading[j], self.speed[j]) = (cloud.heading[i], cloud.speed[i]);
         }
+        self.weight[..len].fill(weight);
     }
 
     /// Appends the block's particles to `out`.
-    fn store(&self, out: &mut Vec<Particle>) {
+    fn store(&self, out: &mut Cloud) {
         let len = self.len;
-        let states = self.x[..len].iter().zip(&self.y[..len]);
-        let motion = self.heading[..len].iter().zip(&self.speed[..len]);
-        out.extend(states.zip(motion).zip(&self.weight[..len]).map(
-            |(((&x, &y), (&heading, &speed)), &weight)| Particle {
-                x,
-                y,
-                heading,
-                speed,
-                weight,
-            },
-        ));
+        out.x.extend_from_slice(&self.x[..len]);
+        out.y.extend_from_slice(&self.y[..len]);
+        out.heading.extend_from_slice(&self.heading[..len]);
+        out.speed.extend_from_slice(&self.speed[..len]);
+        out.weight.extend_from_slice(&self.weight[..len]);
     }
 
     /// Weighs the (moved) block by `lik`: each weight times its likelihood, and the sums into
@@ -392,7 +458,7 @@ impl Block {
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Scratch {
     /// The resampled cloud, swapped in.
-    pub particles: Vec<Particle>,
+    particles: Cloud,
     block: Box<Block>,
     /// The generator's words for one block.
     words: Vec<u64>,
@@ -413,12 +479,31 @@ fn draw_words<'w>(
     if words.len() < len * steps {
         words.resize(len * steps, 0);
     }
+    let words = &mut words[..len * steps];
+    if steps == 1 {
+        fill_words(rng, words);
+        return words;
+    }
+    // a copy of the generator, kept in registers
+    let mut r = rng.clone();
     for j in 0..len {
         for s in 0..steps {
-            words[s * len + j] = rng.next_u64();
+            words[s * len + j] = r.next_u64();
         }
     }
-    &words[..len * steps]
+    *rng = r;
+    words
+}
+
+/// Fills `words` from `rng`, in order.
+#[inline(always)]
+fn fill_words(rng: &mut TrackerRng, words: &mut [u64]) {
+    // a copy of the generator, kept in registers
+    let mut r = rng.clone();
+    for w in words.iter_mut() {
+        *w = r.next_u64();
+    }
+    *rng = r;
 }
 
 /// Independent partial sums, added together at the end: they break the chain of dependent
@@ -544,7 +629,7 @@ impl Sums {
 impl State {
     pub fn new(rng: TrackerRng) -> State {
         State {
-            particles: Vec::new(),
+            particles: Cloud::default(),
             t: f64::NEG_INFINITY,
             rng,
             ess: 0.0,
@@ -566,9 +651,9 @@ impl State {
 
     /// Puts back the weights of `source` (the cloud this one was predicted from, particle for
     /// particle), undoing a weighing.
-    pub fn keep_weights_of(&mut self, source: &[Particle]) {
-        for (p, q) in self.particles.iter_mut().zip(source) {
-            p.weight = q.weight;
+    pub fn keep_weights_of(&mut self, source: &Cloud) {
+        for (w, v) in self.particles.weight.iter_mut().zip(&source.weight) {
+            *w = *v;
         }
     }
 
@@ -614,7 +699,8 @@ impl State {
                 None
             }
             TrackerInit::Box { min, max } => {
-                let mut drawn = Vec::with_capacity(n);
+                let mut drawn = Cloud::default();
+                drawn.reserve(n);
                 for _ in 0..n {
                     let x = min[0] + (max[0] - min[0]) * uniform(&mut self.rng);
                     let y = min[1] + (max[1] - min[1]) * uniform(&mut self.rng);
@@ -636,9 +722,7 @@ impl State {
                     }
                     (Weighed::Collapse { ess }, _) => {
                         // nothing in the box fits: keep the box's uniform prior
-                        for p in &mut self.particles {
-                            p.weight = w;
-                        }
+                        self.particles.weight.fill(w);
                         Some(ess)
                     }
                 }
@@ -654,7 +738,7 @@ impl State {
     pub fn predict_and_weigh(
         &mut self,
         c: &TrackerConfig,
-        source: &[Particle],
+        source: &Cloud,
         det: &Detection,
         scratch: &mut Scratch,
     ) -> (Weighed, f64) {
@@ -668,9 +752,9 @@ impl State {
         let mut lanes = Lanes::default();
         let mut within = 0;
         let block = &mut scratch.block;
-        for chunk in source.chunks(motion.block_len()) {
-            block.load(chunk);
-            let words = draw_words(&mut self.rng, &mut scratch.words, chunk.len(), motion.steps);
+        for start in (0..source.len()).step_by(motion.block_len()) {
+            block.load(source, start..source.len().min(start + motion.block_len()));
+            let words = draw_words(&mut self.rng, &mut scratch.words, block.len, motion.steps);
             motion.advance(c, block, words);
             within += block.weigh(&lik, &mut lanes);
             block.store(&mut self.particles);
@@ -682,8 +766,8 @@ impl State {
     /// Divides the weights by their `total`.
     pub fn normalise(&mut self, total: f64) {
         let inv = 1.0 / total;
-        for p in &mut self.particles {
-            p.weight *= inv;
+        for w in &mut self.particles.weight {
+            *w *= inv;
         }
     }
 
@@ -713,7 +797,7 @@ impl State {
         };
         let step = total / n as f64;
         let u = uniform(&mut self.rng) * step;
-        systematic(&self.particles, u, step, &mut scratch.chosen);
+        systematic(&self.particles.weight, u, step, &mut scratch.chosen);
         let weight = 1.0 / n as f64;
         let out = &mut scratch.particles;
         out.clear();
@@ -723,11 +807,9 @@ impl State {
             block.gather(&self.particles, chosen, weight);
             if h > 0.0 {
                 // two words per copy, one copy after another
-                scratch.words.clear();
-                scratch
-                    .words
-                    .extend((0..2 * block.len).map(|_| self.rng.next_u64()));
-                jitter.apply(c, block, &scratch.words);
+                scratch.words.resize(2 * block.len, 0);
+                fill_words(&mut self.rng, &mut scratch.words[..2 * block.len]);
+                jitter.apply(c, block, &scratch.words[..2 * block.len]);
             }
             block.store(out);
         }
@@ -735,17 +817,17 @@ impl State {
     }
 }
 
-/// The systematic draw of `cloud.len()` copies from its weights (summing to `step` * that):
-/// into `chosen`, for each of u, u + step, u + 2 step, ... the index of the particle where the
+/// The systematic draw of as many copies as `weights` (summing to `step` * that): into
+/// `chosen`, for each of u, u + step, u + 2 step, ... the index of the particle where the
 /// cumulative weight reaches it (the last particle takes what round-off leaves beyond the sum).
-fn systematic(cloud: &[Particle], mut u: f64, step: f64, chosen: &mut Vec<usize>) {
-    let n = cloud.len();
+fn systematic(weights: &[f64], mut u: f64, step: f64, chosen: &mut Vec<usize>) {
+    let n = weights.len();
     chosen.clear();
     let mut cumulative = 0.0;
     let mut i = 0;
     for _ in 0..n {
-        while i + 1 < n && cumulative + cloud[i].weight < u {
-            cumulative += cloud[i].weight;
+        while i + 1 < n && cumulative + weights[i] < u {
+            cumulative += weights[i];
             i += 1;
         }
         chosen.push(i);
@@ -849,6 +931,7 @@ mod tests {
     /// A block of particles spread over every heading, and words for `steps` substeps.
     fn random_block(seed: u64, steps: usize) -> (Block, Vec<u64>) {
         let mut rng = TrackerRng::seed_from_u64(seed);
+        let mut cloud = Cloud::default();
         let particles: Vec<Particle> = (0..BLOCK - 3)
             .map(|_| Particle {
                 x: 200.0 * (uniform(&mut rng) - 0.5),
@@ -861,8 +944,11 @@ mod tests {
         let words = (0..particles.len() * steps.max(2))
             .map(|_| rng.next_u64())
             .collect();
+        for p in particles {
+            cloud.push(p);
+        }
         let mut block = Block::default();
-        block.load(&particles);
+        block.load(&cloud, 0..cloud.len());
         (block, words)
     }
 

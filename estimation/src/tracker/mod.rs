@@ -334,9 +334,10 @@ impl Tracker {
         }
     }
 
-    /// The cloud at the time of the last detection (empty while waiting).
-    pub fn particles(&self) -> &[Particle] {
-        &self.current().particles
+    /// The cloud at the time of the last detection (empty while waiting), copied out of the
+    /// filter's arrays.
+    pub fn particles(&self) -> Vec<Particle> {
+        self.current().particles.iter().collect()
     }
 
     /// Time of the cloud [`Tracker::particles`] returns (that of the last detection).
@@ -362,7 +363,7 @@ impl Tracker {
         }
         let dt = t - s.t;
         let (mut mx, mut my, mut vx, mut vy) = (0.0, 0.0, 0.0, 0.0);
-        for p in &s.particles {
+        for p in s.particles.iter() {
             let (sn, c) = p.heading.sin_cos();
             let (ex, ey) = (p.speed * c, p.speed * sn);
             mx += p.weight * (p.x + ex * dt);
@@ -372,7 +373,7 @@ impl Tracker {
         }
         // centred second pass: no cancellation far from the origin
         let (mut cxx, mut cxy, mut cyy) = (0.0, 0.0, 0.0);
-        for p in &s.particles {
+        for p in s.particles.iter() {
             let q = p.advanced(dt);
             let (ex, ey) = (q.x - mx, q.y - my);
             cxx += p.weight * ex * ex;
