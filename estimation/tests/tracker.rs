@@ -974,3 +974,36 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn reading_the_cloud_between_detections_changes_nothing_later() {
+    // the velocities behind estimate_at, particles_at and downsample are computed once per
+    // cloud: a filter read after every detection must answer as one read only at the end
+    let config = TrackerConfig {
+        particles: 300,
+        seed: 11,
+        ..TrackerConfig::default()
+    };
+    let mut dets = fleet_detections(4);
+    dets.sort_by(|a, b| a.apply_order(b));
+    let (mut read, mut unread) = (
+        Tracker::new(config.clone()).unwrap(),
+        Tracker::new(config).unwrap(),
+    );
+    for d in &dets {
+        read.update(*d).unwrap();
+        unread.update(*d).unwrap();
+        let t = d.t + 1.5;
+        let _ = (
+            read.estimate_at(t),
+            read.particles_at(t),
+            read.downsample(t, 9),
+        );
+    }
+    assert!(bits(&read) == bits(&unread));
+    let t = dets.last().unwrap().t + 2.0;
+    assert!(read.estimate_at(t).is_some());
+    assert_eq!(read.estimate_at(t), unread.estimate_at(t));
+    assert_eq!(read.particles_at(t), unread.particles_at(t));
+    assert_eq!(read.downsample(t, 9), unread.downsample(t, 9));
+}

@@ -7,6 +7,7 @@
 //! copy of its own, and no pass allocates once the buffers have grown to N. A cloud is kept as
 //! one array per state ([`Cloud`]), which the passes copy in and out of blocks in runs.
 
+use std::cell::OnceCell;
 use std::f64::consts::PI;
 use std::ops::Range;
 
@@ -128,6 +129,9 @@ pub(crate) struct State {
     pub collapse: Option<f64>,
     /// Detections in a row that no particle was consistent with (taken as false so far).
     pub misses: u32,
+    /// Each particle's velocity [east, north] (m/s), computed (libm's sin and cos) the first
+    /// time the cloud is read between detections: the executive reads it every period.
+    velocity: OnceCell<Vec<[f64; 2]>>,
 }
 
 /// Wraps an angle within (-3 pi, 3 pi] to (-pi, pi] without a division; others go to `wrap_pi`.
@@ -635,13 +639,28 @@ impl State {
             ess: 0.0,
             collapse: None,
             misses: 0,
+            velocity: OnceCell::new(),
         }
+    }
+
+    /// [`State::velocity`] of each particle.
+    pub fn velocities(&self) -> &[[f64; 2]] {
+        self.velocity.get_or_init(|| {
+            let motion = self.particles.heading.iter().zip(&self.particles.speed);
+            motion
+                .map(|(h, v)| {
+                    let (s, c) = h.sin_cos();
+                    [v * c, v * s]
+                })
+                .collect()
+        })
     }
 
     /// Makes `self` the state `source` was before anything is applied to it: its time, its
     /// generator, its flags, and an empty cloud (keeping this buffer's capacity).
     pub fn start_from(&mut self, source: &State) {
         self.particles.clear();
+        self.velocity = OnceCell::new();
         self.t = source.t;
         self.rng = source.rng.clone();
         self.ess = source.ess;

@@ -350,8 +350,7 @@ impl Tracker {
     /// the controller can use it between detections.
     pub fn particles_at(&self, t: f64) -> Vec<Particle> {
         let s = self.current();
-        let dt = t - s.t;
-        s.particles.iter().map(|p| p.advanced(dt)).collect()
+        advanced(s, t - s.t).collect()
     }
 
     /// The weighted mean, covariance and velocity of the cloud dead-reckoned to `t`; `None` while
@@ -363,9 +362,7 @@ impl Tracker {
         }
         let dt = t - s.t;
         let (mut mx, mut my, mut vx, mut vy) = (0.0, 0.0, 0.0, 0.0);
-        for p in s.particles.iter() {
-            let (sn, c) = p.heading.sin_cos();
-            let (ex, ey) = (p.speed * c, p.speed * sn);
+        for (p, &[ex, ey]) in s.particles.iter().zip(s.velocities()) {
             mx += p.weight * (p.x + ex * dt);
             my += p.weight * (p.y + ey * dt);
             vx += p.weight * ex;
@@ -373,12 +370,11 @@ impl Tracker {
         }
         // centred second pass: no cancellation far from the origin
         let (mut cxx, mut cxy, mut cyy) = (0.0, 0.0, 0.0);
-        for p in s.particles.iter() {
-            let q = p.advanced(dt);
+        for q in advanced(s, dt) {
             let (ex, ey) = (q.x - mx, q.y - my);
-            cxx += p.weight * ex * ex;
-            cxy += p.weight * ex * ey;
-            cyy += p.weight * ey * ey;
+            cxx += q.weight * ex * ex;
+            cxy += q.weight * ex * ey;
+            cyy += q.weight * ey * ey;
         }
         Some(Estimate {
             t,
@@ -408,7 +404,7 @@ impl Tracker {
             return Vec::new();
         }
         let dt = t - s.t;
-        let moved: Vec<Particle> = s.particles.iter().map(|p| p.advanced(dt)).collect();
+        let moved: Vec<Particle> = advanced(s, dt).collect();
         let core = if mass < 1.0 {
             self.core(t, &moved, mass)
         } else {
@@ -470,6 +466,17 @@ impl Tracker {
         kept.sort_unstable();
         kept
     }
+}
+
+/// The cloud of `s` dead-reckoned by `dt` (either sign): [`Particle::advanced`] by each
+/// particle's velocity, computed once per cloud.
+fn advanced(s: &State, dt: f64) -> impl Iterator<Item = Particle> + '_ {
+    let moves = s.particles.iter().zip(s.velocities());
+    moves.map(move |(p, &[vx, vy])| Particle {
+        x: p.x + vx * dt,
+        y: p.y + vy * dt,
+        ..p
+    })
 }
 
 /// Checks every field is usable; clamps a bearing within round-off of [0, pi].
