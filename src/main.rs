@@ -51,6 +51,8 @@ enum Command {
     Calibrate(cmd::calibrate::Args),
     /// The lab demo: simulated frontseats, one executive per vehicle, then replay.
     Demo(cmd::demo::Args),
+    /// Sweep the simulator's model over a grid: one virtual-time lab run per point, one row each.
+    Sweep(cmd::sweep::Args),
     /// The shore station: listen to the fleet, show it live, send the target feed, log it all.
     Station(cmd::station::Args),
 }
@@ -81,6 +83,7 @@ fn main() -> std::process::ExitCode {
         Command::Replay(args) => cmd::replay::run(args),
         Command::Calibrate(args) => cmd::calibrate::run(args),
         Command::Demo(args) => cmd::demo::run(args),
+        Command::Sweep(args) => cmd::sweep::run(args),
         Command::Station(args) => cmd::station::run(args),
     };
     match result {

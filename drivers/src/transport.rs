@@ -1,4 +1,6 @@
-//! Serial and TCP transports behind one interface: a config, and `connect` giving a framed stream.
+//! Serial, TCP and in-memory transports behind one interface: a config, and `connect` giving a
+//! framed stream; and [`memory`], the in-process stream listeners and datagram bus the lab's
+//! virtual-time runs join their parts with.
 
 use std::time::Duration;
 
@@ -25,6 +27,9 @@ pub enum TransportConfig {
     },
     /// A TCP client (lab use, serial-to-ethernet bridges, the simulator).
     Tcp { address: String },
+    /// An in-process listener of this name ([`memory::MemoryListener`]): the lab's virtual-time
+    /// runs, where the simulator runs in the same process.
+    Memory { name: String },
 }
 
 fn default_baud() -> u32 {
@@ -37,7 +42,7 @@ impl TransportConfig {
     pub fn wire_seconds(&self, bytes: usize) -> f64 {
         match self {
             TransportConfig::Serial { baud, .. } => bytes as f64 * 10.0 / f64::from((*baud).max(1)),
-            TransportConfig::Tcp { .. } => 0.0,
+            TransportConfig::Tcp { .. } | TransportConfig::Memory { .. } => 0.0,
         }
     }
 }
@@ -47,6 +52,7 @@ impl std::fmt::Display for TransportConfig {
         match self {
             TransportConfig::Serial { path, baud } => write!(f, "serial {path} at {baud} baud 8N1"),
             TransportConfig::Tcp { address } => write!(f, "tcp {address}"),
+            TransportConfig::Memory { name } => write!(f, "in-memory {name}"),
         }
     }
 }
@@ -100,6 +106,9 @@ impl TransportConfig {
                         .map_err(std::io::Error::from)?;
                     Ok::<Box<dyn ByteStream>, std::io::Error>(Box::new(port))
                 }
+                TransportConfig::Memory { name } => {
+                    Ok::<Box<dyn ByteStream>, std::io::Error>(Box::new(memory::connect(name)?))
+                }
             }
         };
         match tokio::time::timeout(timeout, open).await {
@@ -140,6 +149,8 @@ pub enum TransportConfigError {
     NotSerialPath(String),
     #[error("transport.baud = {0} is not a serial rate (300..=4000000)")]
     BadBaud(u32),
+    #[error("transport.name is empty: an in-memory transport names its listener")]
+    NoName,
 }
 
 impl TransportConfig {
@@ -182,6 +193,285 @@ impl TransportConfig {
                 }
                 Ok(())
             }
+            TransportConfig::Memory { name } if name.is_empty() => {
+                Err(TransportConfigError::NoName)
+            }
+            TransportConfig::Memory { .. } => Ok(()),
+        }
+    }
+}
+
+/// In-process transports: a paused tokio clock moves on only while every task idles, and bytes
+/// on a socket arrive from outside the runtime, so a run on virtual time could jump past them.
+/// These wake the reading task inside the runtime instead: byte streams are
+/// [`tokio::io::duplex`] pairs handed out by a named [`MemoryListener`] (one registry per
+/// process, like the OS's ports), datagrams go through a [`DatagramBus`] (one per run).
+pub mod memory {
+    use std::collections::HashMap;
+    use std::io;
+    use std::net::{IpAddr, Ipv4Addr, SocketAddr};
+    use std::sync::atomic::{AtomicU64, Ordering};
+    use std::sync::{Arc, LazyLock, Mutex, MutexGuard, PoisonError};
+
+    use tokio::io::DuplexStream;
+    use tokio::sync::mpsc;
+
+    /// Bytes a stream buffers each way before a writer waits (a TCP socket's order of size).
+    pub const STREAM_BUFFER: usize = 64 * 1024;
+
+    /// Datagrams a port holds unread before newer ones are dropped, as a full UDP receive
+    /// buffer drops them.
+    pub const PORT_QUEUE: usize = 1024;
+
+    type Listeners = HashMap<String, mpsc::UnboundedSender<DuplexStream>>;
+
+    static LISTENERS: LazyLock<Mutex<Listeners>> = LazyLock::new(Mutex::default);
+    static NEXT_PREFIX: AtomicU64 = AtomicU64::new(1);
+
+    /// A lock that a panicking holder left is still a consistent map (each change is one call).
+    fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+        m.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// `base-N`, a prefix no other call in this process returns: listeners named under it
+    /// cannot meet another run's.
+    pub fn unique_prefix(base: &str) -> String {
+        format!("{base}-{}", NEXT_PREFIX.fetch_add(1, Ordering::Relaxed))
+    }
+
+    /// An in-process listener: [`TransportConfig::Memory`](super::TransportConfig::Memory)
+    /// with its name connects to it. Its name is free again once it is dropped.
+    #[derive(Debug)]
+    pub struct MemoryListener {
+        name: String,
+        incoming: mpsc::UnboundedReceiver<DuplexStream>,
+    }
+
+    impl MemoryListener {
+        /// Listens as `name`; `AddrInUse` if another listener has it.
+        pub fn bind(name: &str) -> io::Result<MemoryListener> {
+            let mut listeners = lock(&LISTENERS);
+            if listeners.contains_key(name) {
+                return Err(io::Error::new(
+                    io::ErrorKind::AddrInUse,
+                    format!("an in-memory listener named {name:?} already exists"),
+                ));
+            }
+            let (tx, incoming) = mpsc::unbounded_channel();
+            listeners.insert(name.to_string(), tx);
+            Ok(MemoryListener {
+                name: name.to_string(),
+                incoming,
+            })
+        }
+
+        pub fn name(&self) -> &str {
+            &self.name
+        }
+
+        /// The next connection (its server end); cancel-safe.
+        pub async fn accept(&mut self) -> io::Result<DuplexStream> {
+            self.incoming.recv().await.ok_or_else(|| {
+                io::Error::new(io::ErrorKind::BrokenPipe, "in-memory listener closed")
+            })
+        }
+    }
+
+    impl Drop for MemoryListener {
+        fn drop(&mut self) {
+            lock(&LISTENERS).remove(&self.name);
+        }
+    }
+
+    /// Connects to the listener `name`: its end of a fresh duplex pair; `ConnectionRefused`
+    /// when no listener has that name.
+    pub fn connect(name: &str) -> io::Result<DuplexStream> {
+        let refused = || {
+            io::Error::new(
+                io::ErrorKind::ConnectionRefused,
+                format!("no in-memory listener named {name:?} in this process"),
+            )
+        };
+        let listeners = lock(&LISTENERS);
+        let listener = listeners.get(name).ok_or_else(refused)?;
+        let (client, server) = tokio::io::duplex(STREAM_BUFFER);
+        listener.send(server).map_err(|_| refused())?;
+        Ok(client)
+    }
+
+    /// A datagram and the address it came from.
+    pub type Datagram = (Vec<u8>, SocketAddr);
+
+    /// An in-process datagram network: ports bound to socket addresses, each datagram delivered
+    /// whole to the port bound to its destination (or to the port on `0.0.0.0` with its port
+    /// number), or lost, as UDP on loopback. Clones share the network.
+    #[derive(Debug, Clone, Default)]
+    pub struct DatagramBus {
+        ports: Arc<Mutex<HashMap<SocketAddr, mpsc::Sender<Datagram>>>>,
+    }
+
+    /// First port a bind to port 0 is given (the usual ephemeral range).
+    const FIRST_EPHEMERAL: u16 = 49_152;
+
+    impl DatagramBus {
+        pub fn new() -> DatagramBus {
+            DatagramBus::default()
+        }
+
+        /// A port at `address` (port 0: the first free ephemeral port); `AddrInUse` when taken.
+        pub fn bind(&self, address: SocketAddr) -> io::Result<DatagramPort> {
+            let mut ports = lock(&self.ports);
+            let mut address = address;
+            if address.port() == 0 {
+                let free = (FIRST_EPHEMERAL..=u16::MAX)
+                    .find(|p| !ports.contains_key(&SocketAddr::new(address.ip(), *p)));
+                let port = free.ok_or_else(|| {
+                    io::Error::new(io::ErrorKind::AddrInUse, "no free in-memory port")
+                })?;
+                address.set_port(port);
+            }
+            if ports.contains_key(&address) {
+                return Err(io::Error::new(
+                    io::ErrorKind::AddrInUse,
+                    format!("in-memory datagram port {address} is taken"),
+                ));
+            }
+            let (tx, inbox) = mpsc::channel(PORT_QUEUE);
+            ports.insert(address, tx);
+            Ok(DatagramPort {
+                bus: self.clone(),
+                address,
+                inbox,
+            })
+        }
+
+        /// Hands `bytes` to the port at `to`; false when none is bound there or its queue is
+        /// full (the datagram is lost).
+        fn deliver(&self, bytes: &[u8], from: SocketAddr, to: SocketAddr) -> bool {
+            let ports = lock(&self.ports);
+            let any = SocketAddr::new(IpAddr::V4(Ipv4Addr::UNSPECIFIED), to.port());
+            let Some(port) = ports.get(&to).or_else(|| ports.get(&any)) else {
+                return false;
+            };
+            port.try_send((bytes.to_vec(), from)).is_ok()
+        }
+    }
+
+    /// A bound port of a [`DatagramBus`]: receives what is sent to its address.
+    #[derive(Debug)]
+    pub struct DatagramPort {
+        bus: DatagramBus,
+        address: SocketAddr,
+        inbox: mpsc::Receiver<Datagram>,
+    }
+
+    impl DatagramPort {
+        pub fn local_addr(&self) -> SocketAddr {
+            self.address
+        }
+
+        /// A sender whose datagrams come from this port's address.
+        pub fn sender(&self) -> DatagramSender {
+            DatagramSender {
+                bus: self.bus.clone(),
+                from: self.address,
+            }
+        }
+
+        /// The next datagram; cancel-safe. Never ends while the port is bound.
+        pub async fn recv_from(&mut self) -> io::Result<Datagram> {
+            self.inbox
+                .recv()
+                .await
+                .ok_or_else(|| io::Error::new(io::ErrorKind::BrokenPipe, "datagram bus closed"))
+        }
+    }
+
+    impl Drop for DatagramPort {
+        fn drop(&mut self) {
+            lock(&self.bus.ports).remove(&self.address);
+        }
+    }
+
+    /// Sends from one port's address.
+    #[derive(Debug, Clone)]
+    pub struct DatagramSender {
+        bus: DatagramBus,
+        from: SocketAddr,
+    }
+
+    impl DatagramSender {
+        /// Sends `bytes` to `to`; false when it was lost (nobody there, or a full queue).
+        pub fn send_to(&self, bytes: &[u8], to: SocketAddr) -> bool {
+            self.bus.deliver(bytes, self.from, to)
+        }
+
+        pub fn local_addr(&self) -> SocketAddr {
+            self.from
+        }
+    }
+
+    #[cfg(test)]
+    mod tests {
+        use super::*;
+        use tokio::io::{AsyncReadExt, AsyncWriteExt};
+
+        #[tokio::test]
+        async fn a_listener_hands_out_duplex_pairs_and_frees_its_name_when_dropped() {
+            let name = unique_prefix("test");
+            let mut listener = MemoryListener::bind(&name).unwrap();
+            let taken = MemoryListener::bind(&name).unwrap_err();
+            assert_eq!(taken.kind(), io::ErrorKind::AddrInUse);
+            let mut client = connect(&name).unwrap();
+            let mut server = listener.accept().await.unwrap();
+            client.write_all(b"$OSD\r\n").await.unwrap();
+            let mut got = [0u8; 6];
+            server.read_exact(&mut got).await.unwrap();
+            assert_eq!(&got, b"$OSD\r\n");
+            drop(listener);
+            let refused = connect(&name).unwrap_err();
+            assert_eq!(refused.kind(), io::ErrorKind::ConnectionRefused);
+            assert!(refused.to_string().contains(&name), "{refused}");
+            MemoryListener::bind(&name).expect("the name is free again");
+        }
+
+        #[tokio::test]
+        async fn datagrams_reach_the_bound_port_whole_and_are_lost_elsewhere() {
+            let bus = DatagramBus::new();
+            let a: SocketAddr = "127.0.0.1:7400".parse().unwrap();
+            let b: SocketAddr = "127.0.0.1:7401".parse().unwrap();
+            let pa = bus.bind(a).unwrap();
+            let mut pb = bus.bind(b).unwrap();
+            assert_eq!(bus.bind(a).unwrap_err().kind(), io::ErrorKind::AddrInUse);
+            assert!(pa.sender().send_to(b"report", b));
+            assert_eq!(pb.recv_from().await.unwrap(), (b"report".to_vec(), a));
+            let nobody: SocketAddr = "127.0.0.1:7402".parse().unwrap();
+            assert!(!pa.sender().send_to(b"lost", nobody));
+            // A port on 0.0.0.0 takes what is sent to its port number on any address.
+            let mut any = bus.bind("0.0.0.0:7402".parse().unwrap()).unwrap();
+            assert!(pa.sender().send_to(b"any", nobody));
+            assert_eq!(any.recv_from().await.unwrap().0, b"any".to_vec());
+            let ephemeral = bus.bind("127.0.0.1:0".parse().unwrap()).unwrap();
+            assert_eq!(ephemeral.local_addr().port(), FIRST_EPHEMERAL);
+            drop(pb);
+            assert!(
+                !pa.sender().send_to(b"gone", b),
+                "a dropped port frees its address"
+            );
+        }
+
+        #[tokio::test]
+        async fn a_full_port_loses_the_newest_datagrams() {
+            let bus = DatagramBus::new();
+            let mut port = bus.bind("127.0.0.1:7400".parse().unwrap()).unwrap();
+            let tx = port.sender();
+            let to = port.local_addr();
+            let sent = (0..PORT_QUEUE + 5)
+                .filter(|i| tx.send_to(&i.to_le_bytes(), to))
+                .count();
+            assert_eq!(sent, PORT_QUEUE);
+            let (first, _) = port.recv_from().await.unwrap();
+            assert_eq!(first, 0usize.to_le_bytes().to_vec());
         }
     }
 }
@@ -233,5 +523,8 @@ mod validate_tests {
         assert_eq!(serial("COM3", 19200).validate(), Ok(()));
         assert!(serial("ttyUSB0", 19200).validate().is_err());
         assert!(serial("/dev/ttyUSB0", 0).validate().is_err());
+        let memory = |n: &str| TransportConfig::Memory { name: n.into() };
+        assert_eq!(memory("uvc-sim-1/auv0").validate(), Ok(()));
+        assert_eq!(memory("").validate(), Err(TransportConfigError::NoName));
     }
 }

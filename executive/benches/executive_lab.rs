@@ -85,6 +85,7 @@ fn main() {
             run_id: telemetry::write::new_run_id(),
             start_mission: None,
             live: None,
+            datagrams: executive::run::Datagrams::Udp,
         };
         let run = tokio::spawn(async move {
             executive::run(&mission, &exec, options, std::future::pending()).await

@@ -55,6 +55,7 @@ async fn events_the_frontseat_client_dropped_are_counted_on_link_counters() {
         run_id: "flood".into(),
         start_mission: None,
         live: None,
+        datagrams: executive::run::Datagrams::Udp,
     };
     let report = executive::run(&mission, &exec, options, std::future::pending())
         .await

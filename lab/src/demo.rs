@@ -1,9 +1,24 @@
 //! The lab demo as a library: a mission made concrete for the lab (one simulated Iver2 per real
 //! vehicle, derived from the mission so the two cannot disagree), the fleet of executives run
-//! against it on loopback at a time scale, and replay's statistics with the truth table after.
+//! against it, and replay's statistics with the truth table after.
 //!
-//! Everything runs as tasks of the caller's tokio runtime (no child processes), so stopping is one
-//! future: the executives release the helm and close their logs, then the simulator shuts down.
+//! Two paces ([`Pace`]), one code path: on the wall clock the parts meet on loopback TCP and UDP
+//! at a time scale ([`run_fleet`], as tasks of the caller's runtime); in virtual time
+//! ([`run_virtual`]) they meet through in-memory links (`drivers::transport::memory`) on a
+//! current-thread runtime whose clock is paused, so it jumps to the next timer whenever every
+//! task idles and a 600 s mission takes a fraction of a second. The codec, the frontseat link,
+//! the executive core and shell, the simulator and the MCAP logs are the same code either way.
+//!
+//! What reads the wall clock in a virtual run, and why it is harmless: the compute time of a
+//! period (`std::time::Instant`, logged as `compute_us`, decides nothing), the fleet sender's
+//! epoch (`boot_epoch_now`, only ordered across restarts) and the simulated UTC's base (the
+//! wall's now, whole seconds, then tokio's paused time). Blocking work (the MCAP and truth-CSV
+//! writes) runs inside tasks, so the runtime is busy and its clock stands still meanwhile: it
+//! costs wall time, never virtual time. No part uses `spawn_blocking` during the run. The one
+//! change a virtual run makes to the configuration: the log's timed flush does not `fsync`.
+//!
+//! Stopping is one future: the executives release the helm and close their logs, then the
+//! simulator shuts down.
 
 use std::fmt::Write as _;
 use std::future::Future;
@@ -13,8 +28,10 @@ use std::sync::Arc;
 use std::time::{Duration, SystemTime};
 
 use drivers::frontseat::FrontseatConfig;
+use drivers::transport::memory::DatagramBus;
 use drivers::transport::TransportConfig;
 use drivers::uvc_sim::{self, Endpoint, ServeOptions, Server, SimConfig};
+use executive::run::Datagrams;
 use executive::{ExecutiveConfig, RunOptions, RunReport};
 use message_text::Num;
 use mission::config::{Facts, MissionConfig};
@@ -73,9 +90,29 @@ fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> LabError {
     move |source| LabError::Io { what, source }
 }
 
+/// How the lab's parts are joined and how its time runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Pace {
+    /// Loopback TCP and UDP on the wall clock, `time_scale` mission seconds per wall second.
+    Wall { time_scale: f64 },
+    /// In-memory links on tokio's paused clock ([`run_virtual`]): as fast as it computes.
+    Virtual,
+}
+
+impl Pace {
+    /// Mission seconds per tokio second: a virtual run's tokio time is mission time.
+    pub fn time_scale(self) -> f64 {
+        match self {
+            Pace::Wall { time_scale } => time_scale,
+            Pace::Virtual => 1.0,
+        }
+    }
+}
+
 /// The mission made concrete for this run: real vehicles, their simulator, ports and key.
 #[derive(Debug, Clone)]
 pub struct Demo {
+    pub pace: Pace,
     pub mission: MissionConfig,
     pub executive: ExecutiveConfig,
     pub sim: SimConfig,
@@ -90,12 +127,22 @@ pub struct Demo {
 }
 
 impl Demo {
-    /// The lab for `mission` (checked, with its facts), at `time_scale`, every simulated vehicle
-    /// with the physics and sensors of `model`.
+    /// The lab for `mission` (checked, with its facts) on the wall clock at `time_scale`, every
+    /// simulated vehicle with the physics and sensors of `model`.
     pub fn new(
         mission: MissionConfig,
         facts: &Facts,
         time_scale: f64,
+        model: uvc_sim::ModelParams,
+    ) -> Result<Demo, LabError> {
+        Demo::with_pace(mission, facts, Pace::Wall { time_scale }, model)
+    }
+
+    /// The lab for `mission` at `pace`, every simulated vehicle with `model`.
+    pub fn with_pace(
+        mission: MissionConfig,
+        facts: &Facts,
+        pace: Pace,
         model: uvc_sim::ModelParams,
     ) -> Result<Demo, LabError> {
         let executive = executive_of(&mission)?;
@@ -108,9 +155,10 @@ impl Demo {
                 )
             })?),
         };
-        let sim = sim_config(&mission, facts, time_scale, model)?;
+        let sim = sim_config(&mission, facts, pace.time_scale(), model)?;
         let ids = real_vehicle_ids(&executive);
         Ok(Demo {
+            pace,
             mission,
             executive,
             sim,
@@ -336,15 +384,31 @@ impl Outcome {
     }
 }
 
-/// Points every real vehicle's frontseat at its simulator endpoint and its fleet link at a
-/// fresh loopback port.
+/// Points every real vehicle's frontseat at its simulator endpoint's TCP port and its fleet link
+/// at a fresh loopback port.
 pub fn wire_addresses(
     exec: &mut ExecutiveConfig,
     ids: &[u32],
     frontseats: &[SocketAddr],
     fleet: &[SocketAddr],
 ) -> Result<(), LabError> {
-    for ((id, tcp), udp) in ids.iter().zip(frontseats).zip(fleet) {
+    let transports: Vec<TransportConfig> = frontseats
+        .iter()
+        .map(|tcp| TransportConfig::Tcp {
+            address: tcp.to_string(),
+        })
+        .collect();
+    wire_transports(exec, ids, &transports, fleet)
+}
+
+/// Points every real vehicle's frontseat at `frontseats` and its fleet link at `fleet`.
+pub fn wire_transports(
+    exec: &mut ExecutiveConfig,
+    ids: &[u32],
+    frontseats: &[TransportConfig],
+    fleet: &[SocketAddr],
+) -> Result<(), LabError> {
+    for ((id, transport), udp) in ids.iter().zip(frontseats).zip(fleet) {
         let v = exec
             .vehicles
             .iter_mut()
@@ -352,9 +416,7 @@ pub fn wire_addresses(
             .ok_or_else(|| {
                 LabError::Mission(format!("vehicle {id} vanished from [[executive.vehicles]]"))
             })?;
-        let transport = TransportConfig::Tcp {
-            address: tcp.to_string(),
-        };
+        let transport = transport.clone();
         v.frontseat = Some(match v.frontseat.take() {
             Some(f) => FrontseatConfig { transport, ..f },
             None => {
@@ -368,16 +430,90 @@ pub fn wire_addresses(
     Ok(())
 }
 
-/// Points every real vehicle's receiver at its simulated one (when both exist).
-pub fn wire_receivers(exec: &mut ExecutiveConfig, ids: &[u32], endpoints: &[Endpoint]) {
+/// Points every real vehicle's receiver at its simulated one (when both exist), over the links
+/// of `pace`.
+pub fn wire_receivers(exec: &mut ExecutiveConfig, ids: &[u32], endpoints: &[Endpoint], pace: Pace) {
     for (id, e) in ids.iter().zip(endpoints) {
-        let (Some(v), Some(rx)) = (exec.vehicles.iter_mut().find(|v| v.id == *id), e.receiver)
-        else {
+        let (Some(v), Some(rx)) = (
+            exec.vehicles.iter_mut().find(|v| v.id == *id),
+            receiver_transport(e, pace),
+        ) else {
             continue;
         };
-        v.receiver = Some(TransportConfig::Tcp {
+        v.receiver = Some(rx);
+    }
+}
+
+/// How a backseat at `pace` reaches the simulated frontseat of `e`.
+fn frontseat_transport(e: &Endpoint, pace: Pace) -> Result<TransportConfig, LabError> {
+    match pace {
+        Pace::Wall { .. } => Ok(TransportConfig::Tcp {
+            address: e.tcp.to_string(),
+        }),
+        Pace::Virtual => match &e.memory {
+            Some(name) => Ok(TransportConfig::Memory { name: name.clone() }),
+            None => Err(LabError::Mission(format!(
+                "the simulator serves {} on no in-memory listener",
+                e.vehicle
+            ))),
+        },
+    }
+}
+
+/// How a backseat at `pace` reaches the simulated receiver of `e` (none: it has none).
+fn receiver_transport(e: &Endpoint, pace: Pace) -> Option<TransportConfig> {
+    match pace {
+        Pace::Wall { .. } => e.receiver.map(|rx| TransportConfig::Tcp {
             address: rx.to_string(),
-        });
+        }),
+        Pace::Virtual => e
+            .receiver_memory
+            .clone()
+            .map(|name| TransportConfig::Memory { name }),
+    }
+}
+
+/// First port of the fleet addresses on a virtual run's own datagram bus (one per vehicle).
+const VIRTUAL_FLEET_PORT: u16 = 7400;
+
+/// The fleet's addresses and datagram transport at `pace`: free loopback UDP ports, or fixed
+/// ports on a fresh bus (a bus per run, so runs in parallel cannot meet).
+fn fleet_network(n: usize, pace: Pace) -> Result<(Vec<SocketAddr>, Datagrams), LabError> {
+    match pace {
+        Pace::Wall { .. } => Ok((free_udp_addresses(n)?, Datagrams::Udp)),
+        Pace::Virtual => {
+            let addresses = (0..n)
+                .map(|i| {
+                    let port =
+                        u16::try_from(i).map_or(u16::MAX, |i| VIRTUAL_FLEET_PORT.saturating_add(i));
+                    SocketAddr::from(([127, 0, 0, 1], port))
+                })
+                .collect();
+            Ok((addresses, Datagrams::Memory(DatagramBus::new())))
+        }
+    }
+}
+
+/// The simulated UTC of the simulator's time 0 and the clock the executives share: on the wall
+/// clock the real UTC now, running at the time scale; in virtual time the real UTC now in whole
+/// seconds (so its rounding, and with it the run, does not depend on the start's fraction of a
+/// second), running on tokio's paused time.
+fn fleet_clock(pace: Pace) -> (SystemTime, Arc<dyn executive::core::Clock>) {
+    let now = SystemTime::now();
+    match pace {
+        Pace::Wall { time_scale } => {
+            let clock =
+                executive::core::ScaledUtc::new(executive::core::clock::unix_s(now), time_scale);
+            (now, Arc::new(clock))
+        }
+        Pace::Virtual => {
+            let whole_s = now
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_secs());
+            let epoch = std::time::UNIX_EPOCH + Duration::from_secs(whole_s);
+            let clock = executive::TokioClock::starting_at(whole_s as f64, 1.0);
+            (epoch, Arc::new(clock))
+        }
     }
 }
 
@@ -393,10 +529,11 @@ pub fn mission_text(mission: &MissionConfig, exec: &ExecutiveConfig) -> Result<S
 }
 
 /// Starts the simulator and one executive per real vehicle, runs them for `duration` mission
-/// seconds at `time_scale` (the simulator's truth goes to `out`), and stops everything when the
-/// mission ends, an executive fails, the wall-clock grace runs out or `interrupt` resolves.
-/// `started` is told the simulator's endpoints, the fleet addresses and the live view's address
-/// once they are known.
+/// seconds at the demo's wall-clock time scale (the simulator's truth goes to `out`), and stops
+/// everything when the mission ends, an executive fails, the grace runs out or `interrupt`
+/// resolves. `started` is told the simulator's endpoints, the fleet addresses and the live
+/// view's address once they are known. A [`Pace::Virtual`] demo is refused: it needs a runtime
+/// of its own ([`run_virtual`]).
 pub async fn run_fleet(
     demo: Demo,
     out: &Path,
@@ -404,7 +541,48 @@ pub async fn run_fleet(
     started: impl FnOnce(&[Endpoint], &[SocketAddr], Option<SocketAddr>),
     interrupt: impl Future<Output = ()>,
 ) -> Result<Outcome, LabError> {
+    if demo.pace == Pace::Virtual {
+        return Err(LabError::Mission(
+            "a virtual-time demo runs on a paused runtime of its own: lab::demo::run_virtual"
+                .into(),
+        ));
+    }
+    run_parts(demo, out, duration, started, interrupt).await
+}
+
+/// [`run_fleet`] in virtual time: the same run on a current-thread runtime of its own whose
+/// clock is paused (it jumps to the next timer whenever every task idles). Blocks the calling
+/// thread until the run ends; each call has its own runtime, in-memory listeners and datagram
+/// bus, so runs on several threads at once cannot meet.
+pub fn run_virtual(
+    demo: Demo,
+    out: &Path,
+    duration: f64,
+    started: impl FnOnce(&[Endpoint], &[SocketAddr], Option<SocketAddr>),
+    interrupt: impl Future<Output = ()>,
+) -> Result<Outcome, LabError> {
+    if demo.pace != Pace::Virtual {
+        return Err(LabError::Mission(
+            "run_virtual runs a Pace::Virtual demo; a wall-clock one goes to run_fleet".into(),
+        ));
+    }
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .start_paused(true)
+        .build()
+        .map_err(io("cannot start the virtual-time runtime"))?;
+    runtime.block_on(run_parts(demo, out, duration, started, interrupt))
+}
+
+async fn run_parts(
+    demo: Demo,
+    out: &Path,
+    duration: f64,
+    started: impl FnOnce(&[Endpoint], &[SocketAddr], Option<SocketAddr>),
+    interrupt: impl Future<Output = ()>,
+) -> Result<Outcome, LabError> {
     let Demo {
+        pace,
         mission,
         executive: mut exec,
         sim,
@@ -413,27 +591,38 @@ pub async fn run_fleet(
         live_any_port_if_taken,
         ..
     } = demo;
-    let time_scale = sim.time_scale;
+    if pace == Pace::Virtual && live.is_some() {
+        return Err(LabError::Live(
+            "the live view is served on the wall clock: a virtual-time run has none".into(),
+        ));
+    }
+    let time_scale = pace.time_scale();
     let server = Server::start(
         sim,
         ServeOptions {
             truth_dir: Some(out.to_path_buf()),
+            memory: pace == Pace::Virtual,
             ..ServeOptions::default()
         },
     )
     .await?;
-    // The simulator's time 0 is now; the executives share one simulated UTC clock that reads
-    // the real UTC now and runs at the time scale from here.
-    let epoch = SystemTime::now();
-    let clock: Arc<dyn executive::core::Clock> = Arc::new(executive::core::ScaledUtc::new(
-        executive::core::clock::unix_s(epoch),
-        time_scale,
-    ));
+    // The simulator's time 0 is now; the executives share one simulated UTC clock that starts
+    // here.
+    let (epoch, clock) = fleet_clock(pace);
     let endpoints = server.endpoints().to_vec();
-    let frontseats: Vec<SocketAddr> = endpoints.iter().map(|e| e.tcp).collect();
-    let fleet = free_udp_addresses(ids.len())?;
-    wire_addresses(&mut exec, &ids, &frontseats, &fleet)?;
-    wire_receivers(&mut exec, &ids, &endpoints);
+    let frontseats = endpoints
+        .iter()
+        .map(|e| frontseat_transport(e, pace))
+        .collect::<Result<Vec<_>, _>>()?;
+    let (fleet, datagrams) = fleet_network(ids.len(), pace)?;
+    if pace == Pace::Virtual {
+        // The timed flush's fsync guards wall seconds of records against a power cut; a whole
+        // virtual run takes less than that, and 1200 fsyncs (every 0.5 mission s) would be most
+        // of its wall time. Chunks are still written whole on the same timer.
+        exec.log.sync = false;
+    }
+    wire_transports(&mut exec, &ids, &frontseats, &fleet)?;
+    wire_receivers(&mut exec, &ids, &endpoints, pace);
     let config_text = mission_text(&mission, &exec)?;
     let live = match live {
         Some(config) => Some(start_live(&mission, &exec, config, live_any_port_if_taken).await?),
@@ -460,6 +649,7 @@ pub async fn run_fleet(
             run_id: telemetry::write::epoch_run_id(epoch),
             start_mission: None,
             live: live.as_ref().map(live::LiveServer::tx),
+            datagrams: datagrams.clone(),
         };
         let mut stop = stop_rx.clone();
         tasks.spawn(async move {

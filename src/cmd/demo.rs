@@ -1,6 +1,7 @@
 //! `circum demo`: the lab demo in one process ([`lab::demo`]): simulated Iver2 frontseats, one
-//! executive per vehicle with the fleet link on loopback, all at a time scale; then replay's
-//! statistics and figures. This module parses the arguments and prints; the lab does the work.
+//! executive per vehicle with the fleet link on loopback, all at a time scale (or, with
+//! `--virtual`, joined in memory on virtual time); then replay's statistics and figures. This
+//! module parses the arguments and prints; the lab does the work.
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -8,7 +9,7 @@ use std::time::{Duration, Instant};
 use super::flags;
 use anyhow::{bail, Context};
 use drivers::uvc_sim;
-use lab::demo::{replay_logs, run_fleet, Demo, DEMO_CONFIG};
+use lab::demo::{replay_logs, run_fleet, run_virtual, Demo, Pace, DEMO_CONFIG};
 use mission::config::MissionConfig;
 
 /// Arguments of `circum demo`.
@@ -20,6 +21,12 @@ pub struct Args {
     /// Mission seconds per wall second, for the simulator and the executives alike.
     #[arg(long, default_value_t = 40.0, allow_negative_numbers = true)]
     time_scale: f64,
+    /// Run in virtual time: the simulator, the executives and the fleet link joined by
+    /// in-memory links instead of sockets, on a paused clock that jumps to the next timer
+    /// whenever every part idles (the same code otherwise; same logs and tables). A 600 s
+    /// mission takes a fraction of a second; no --time-scale, no live view.
+    #[arg(long = "virtual", conflicts_with_all = ["time_scale", "live", "live_raw_sentences"])]
+    virtual_time: bool,
     /// Mission seconds to run (default: the mission's duration).
     #[arg(long, allow_negative_numbers = true)]
     duration: Option<f64>,
@@ -52,7 +59,12 @@ const TEST_NAME: &str = "demo";
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let started = Instant::now();
-    flags::time_scale("--time-scale", args.time_scale)?;
+    let pace = if args.virtual_time {
+        Pace::Virtual
+    } else {
+        let time_scale = flags::time_scale("--time-scale", args.time_scale)?;
+        Pace::Wall { time_scale }
+    };
     let (source, text) = match &args.config {
         Some(path) => (
             path.display().to_string(),
@@ -78,9 +90,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(path) => lab::demo::read_sim_model(path)?,
         None => uvc_sim::ModelParams::default(),
     };
-    let mut demo = Demo::new(mission, &facts, args.time_scale, model)
+    let mut demo = Demo::with_pace(mission, &facts, pace, model)
         .map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
-    demo.live = flags::live("--live", &args.live)?.map(|bind| {
+    let live = if args.virtual_time {
+        None
+    } else {
+        flags::live("--live", &args.live)?
+    };
+    demo.live = live.map(|bind| {
         let mut config = demo.executive.live.clone().map_or_else(
             || live::LiveConfig::new(bind),
             |c| live::LiveConfig { bind, ..c },
@@ -111,12 +128,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let summary = result?;
     out!("{summary}")?;
     outln!(
-        "wall time {:.1} s ({} mission s at {}x)",
+        "wall time {:.1} s ({duration} mission s {})",
         started.elapsed().as_secs_f64(),
-        duration,
-        args.time_scale
+        pace_text(pace)
     )?;
     Ok(())
+}
+
+/// `at 40x` or `in virtual time`.
+fn pace_text(pace: Pace) -> String {
+    match pace {
+        Pace::Wall { time_scale } => format!("at {time_scale}x"),
+        Pace::Virtual => "in virtual time".to_string(),
+    }
 }
 
 /// Runs the fleet, prints what it left, then replays the logs; Ctrl-C stops either stage
@@ -127,7 +151,7 @@ fn replay_after_run(
     args: &Args,
     duration: f64,
 ) -> anyhow::Result<String> {
-    let time_scale = args.time_scale;
+    let pace = demo.pace;
     let targets: usize = demo
         .mission
         .initial_target_points()
@@ -139,20 +163,26 @@ fn replay_after_run(
     let started = |endpoints: &[uvc_sim::Endpoint],
                    fleet: &[std::net::SocketAddr],
                    live: Option<std::net::SocketAddr>| {
+        let about = match pace {
+            Pace::Wall { time_scale } => format!(" (about {:.0} s)", duration / time_scale),
+            Pace::Virtual => String::new(),
+        };
         let mut header = format!(
-            "circum demo: {} vehicles around {targets} targets, {duration} mission s at {time_scale}x (about {:.0} s)\n",
+            "circum demo: {} vehicles around {targets} targets, {duration} mission s {}{about}\n",
             ids.len(),
-            duration / time_scale
+            pace_text(pace)
         );
         for ((id, e), udp) in ids.iter().zip(endpoints).zip(fleet) {
-            let fleet = if has_fleet {
-                format!(" fleet udp={udp}")
-            } else {
-                String::new()
+            let (frontseat, fleet) = match (pace, &e.memory) {
+                (Pace::Virtual, Some(name)) => {
+                    (format!("memory={name}"), format!(" fleet bus={udp}"))
+                }
+                _ => (format!("tcp={}", e.tcp), format!(" fleet udp={udp}")),
             };
+            let fleet = if has_fleet { fleet } else { String::new() };
             header.push_str(&format!(
-                "  vehicle {id}: frontseat {} tcp={}{fleet}\n",
-                e.vehicle, e.tcp
+                "  vehicle {id}: frontseat {} {frontseat}{fleet}\n",
+                e.vehicle
             ));
         }
         if let Some(address) = live {
@@ -165,7 +195,13 @@ fn replay_after_run(
         super::signals::interrupted().await;
         eprintln!("circum demo: interrupted; stopping every vehicle");
     };
-    let outcome = runtime.block_on(run_fleet(demo, &args.out, duration, started, interrupt))?;
+    let outcome = match pace {
+        Pace::Wall { .. } => {
+            runtime.block_on(run_fleet(demo, &args.out, duration, started, interrupt))?
+        }
+        // On a paused runtime of its own, on this thread.
+        Pace::Virtual => run_virtual(demo, &args.out, duration, started, interrupt)?,
+    };
 
     for (id, report) in &outcome.reports {
         let files: Vec<String> = report

@@ -10,4 +10,5 @@ pub mod run;
 pub mod signals;
 pub mod sim;
 pub mod station;
+pub mod sweep;
 pub mod uvc_sim;

@@ -94,6 +94,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 srp: None,
             }),
         live: None,
+        datagrams: executive::run::Datagrams::Udp,
     };
     let runtime = tokio::runtime::Runtime::new().context("cannot start the tokio runtime")?;
     let report = runtime.block_on(async {

@@ -124,6 +124,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         port: args.port,
         time_scale: args.time_scale,
         pty: args.pty,
+        // In-memory listeners serve a backseat in this process only (the lab's virtual time).
+        memory: false,
         truth_dir: args.truth_dir.clone(),
         faults,
         truth_tx: truth_log.as_ref().map(|_| truth_tx),

@@ -1,5 +1,6 @@
 //! The simulator's async shell: one task per vehicle steps its `SimVehicle` at the time scale and
-//! answers lines from any number of TCP connections (and a pty); ground truth goes to CSV.
+//! answers lines from any number of TCP connections (and a pty, and in-memory connections for
+//! the lab's virtual time); ground truth goes to CSV.
 
 use std::collections::HashMap;
 use std::io::Write;
@@ -17,6 +18,8 @@ use tokio::time::Instant;
 use tokio_util::codec::FramedRead;
 
 use crate::codec::{Decoded, SentenceCodec};
+use crate::transport::memory::MemoryListener;
+use crate::transport::ByteStream;
 
 use super::config::{ConfigError, SimConfig};
 use super::faults::Fault;
@@ -34,6 +37,12 @@ pub enum ServerError {
     Bind {
         vehicle: String,
         address: SocketAddr,
+        source: std::io::Error,
+    },
+    #[error("vehicle {vehicle:?}: cannot listen in memory as {name:?}: {source}")]
+    Memory {
+        vehicle: String,
+        name: String,
         source: std::io::Error,
     },
     #[error("vehicle {vehicle:?}: cannot open a pseudo-terminal: {source}")]
@@ -101,6 +110,9 @@ pub struct ServeOptions {
     pub time_scale: Option<f64>,
     /// Also serve each vehicle on a pseudo-terminal.
     pub pty: bool,
+    /// Also serve each vehicle (and its receiver) on an in-memory listener
+    /// ([`crate::transport::memory`]), for a backseat in this process on virtual time.
+    pub memory: bool,
     /// Write each vehicle's ground truth to `DIR/<name>-truth.csv`.
     pub truth_dir: Option<PathBuf>,
     /// Faults added to every vehicle.
@@ -120,9 +132,12 @@ pub struct Endpoint {
     /// The pty slave's path, for a backseat to open as a serial port.
     pub pty: Option<PathBuf>,
     pub truth_csv: Option<PathBuf>,
-    /// The acoustic receiver's port and pty, when the vehicle has one.
+    /// The in-memory listener's name ([`ServeOptions::memory`]).
+    pub memory: Option<String>,
+    /// The acoustic receiver's port, pty and in-memory listener, when the vehicle has one.
     pub receiver: Option<SocketAddr>,
     pub receiver_pty: Option<PathBuf>,
+    pub receiver_memory: Option<String>,
 }
 
 impl Endpoint {
@@ -136,11 +151,17 @@ impl Endpoint {
         if let Some(p) = &self.truth_csv {
             line.push_str(&format!(" truth={}", p.display()));
         }
+        if let Some(name) = &self.memory {
+            line.push_str(&format!(" memory={name}"));
+        }
         if let Some(a) = &self.receiver {
             line.push_str(&format!(" receiver={a}"));
         }
         if let Some(p) = &self.receiver_pty {
             line.push_str(&format!(" receiver_pty={}", p.display()));
+        }
+        if let Some(name) = &self.receiver_memory {
+            line.push_str(&format!(" receiver_memory={name}"));
         }
         line
     }
@@ -160,6 +181,39 @@ enum ToVehicle {
     Line { id: u64, decoded: Box<Decoded> },
     Closed { id: u64 },
 }
+
+/// Where connections to a vehicle's frontseat or receiver come from.
+pub(super) enum Listener {
+    Tcp(TcpListener),
+    Memory(MemoryListener),
+}
+
+impl Listener {
+    /// The next connection; cancel-safe.
+    pub(super) async fn accept(&mut self) -> std::io::Result<Box<dyn ByteStream>> {
+        match self {
+            Listener::Tcp(l) => {
+                let (stream, _) = l.accept().await?;
+                let _ = stream.set_nodelay(true);
+                Ok(Box::new(stream))
+            }
+            Listener::Memory(l) => Ok(Box::new(l.accept().await?)),
+        }
+    }
+}
+
+/// The in-memory listener `name` of `vehicle`.
+fn bind_memory(vehicle: &str, name: &str) -> Result<MemoryListener, ServerError> {
+    MemoryListener::bind(name).map_err(|source| ServerError::Memory {
+        vehicle: vehicle.to_string(),
+        name: name.to_string(),
+        source,
+    })
+}
+
+/// Connection ids of the in-memory accept loop start here, apart from the TCP loop's (from 1)
+/// and the pty's (0).
+const FIRST_MEMORY_CONNECTION: u64 = 1 << 32;
 
 /// How a connection behaves while the link is down.
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -190,6 +244,9 @@ impl Server {
         let mut endpoints = Vec::new();
         let mut tasks = Vec::new();
         let world = start_world(&config, &options)?;
+        let memory_prefix = options
+            .memory
+            .then(|| crate::transport::memory::unique_prefix("uvc-sim"));
         for (i, vc) in config.vehicle.iter().enumerate() {
             let offset = u16::try_from(i).unwrap_or(u16::MAX);
             let port = match (options.port, vc.port) {
@@ -235,18 +292,39 @@ impl Server {
                     shutdown.subscribe(),
                 )));
             }
-            let (vehicle_world, receiver, receiver_pty) =
-                start_receiver(vc, tcp.port(), &world, &options, &shutdown, &mut tasks).await?;
+            let memory = memory_prefix.as_ref().map(|p| format!("{p}/{}", vc.name));
+            if let Some(name) = &memory {
+                tasks.push(tokio::spawn(accept_loop(
+                    Listener::Memory(bind_memory(&vc.name, name)?),
+                    FIRST_MEMORY_CONNECTION,
+                    to_vehicle.clone(),
+                    link_rx.clone(),
+                    shutdown.subscribe(),
+                )));
+            }
+            let served = start_receiver(
+                vc,
+                tcp.port(),
+                memory.as_deref(),
+                &world,
+                &options,
+                &shutdown,
+                &mut tasks,
+            )
+            .await?;
             endpoints.push(Endpoint {
                 vehicle: vc.name.clone(),
                 tcp,
                 pty: pty_path,
                 truth_csv: vc.truth_csv.clone(),
-                receiver,
-                receiver_pty,
+                memory,
+                receiver: served.tcp,
+                receiver_pty: served.pty,
+                receiver_memory: served.memory,
             });
             tasks.push(tokio::spawn(accept_loop(
-                listener,
+                Listener::Tcp(listener),
+                1,
                 to_vehicle,
                 link_rx,
                 shutdown.subscribe(),
@@ -259,7 +337,7 @@ impl Server {
                 vehicle,
                 pace,
                 truth,
-                vehicle_world,
+                served.world,
                 from_conns,
                 link_tx,
                 shutdown.subscribe(),
@@ -507,21 +585,36 @@ fn start_world(config: &SimConfig, options: &ServeOptions) -> Result<Option<Worl
     SharedWorld::create(world, config.animal.len(), dir, options.animal_tx.clone()).map(Some)
 }
 
-/// Vehicle `vc`'s receiver (when it has one and there is an animal): its port (and pty) served.
+/// A vehicle's view of the world and where its receiver is served (none: no receiver).
+struct ServedReceiver {
+    world: VehicleWorld,
+    tcp: Option<SocketAddr>,
+    pty: Option<PathBuf>,
+    memory: Option<String>,
+}
+
+/// Vehicle `vc`'s receiver (when it has one and there is an animal): its port (and pty, and
+/// in-memory listener `<frontseat_memory>/receiver`) served.
 async fn start_receiver(
     vc: &super::config::VehicleConfig,
     frontseat_port: u16,
+    frontseat_memory: Option<&str>,
     world: &Option<World>,
     options: &ServeOptions,
     shutdown: &watch::Sender<bool>,
     tasks: &mut Vec<JoinHandle<Result<(), ServerError>>>,
-) -> Result<(VehicleWorld, Option<SocketAddr>, Option<PathBuf>), ServerError> {
-    let mut vw = VehicleWorld {
-        world: world.clone(),
-        receiver: None,
+) -> Result<ServedReceiver, ServerError> {
+    let mut served = ServedReceiver {
+        world: VehicleWorld {
+            world: world.clone(),
+            receiver: None,
+        },
+        tcp: None,
+        pty: None,
+        memory: None,
     };
     let (Some(rc), Some(_)) = (&vc.receiver, world) else {
-        return Ok((vw, None, None));
+        return Ok(served);
     };
     // One tag: every vehicle hears the same pings, so the schedule's seed is the tag's.
     let sim = ReceiverSim::new(rc, u64::from(rc.tag)).map_err(ServerError::Task)?;
@@ -540,10 +633,9 @@ async fn start_receiver(
     let listener = TcpListener::bind(address).await.map_err(bind_err)?;
     let tcp = listener.local_addr().map_err(bind_err)?;
     let lines = world_serve::line_channel();
-    let mut pty_path = None;
     if options.pty {
         let (master, slave, path) = pty_pair(format!("{} receiver", vc.name))?;
-        pty_path = path;
+        served.pty = path;
         tasks.push(tokio::spawn(world_serve::receiver_pty(
             master,
             slave,
@@ -551,33 +643,45 @@ async fn start_receiver(
             shutdown.subscribe(),
         )));
     }
+    if let Some(frontseat) = frontseat_memory {
+        let name = format!("{frontseat}/receiver");
+        let listener = bind_memory(&format!("{} receiver", vc.name), &name)?;
+        tasks.push(tokio::spawn(world_serve::receiver_accept(
+            Listener::Memory(listener),
+            lines.clone(),
+            shutdown.subscribe(),
+        )));
+        served.memory = Some(name);
+    }
     tasks.push(tokio::spawn(world_serve::receiver_accept(
-        listener,
+        Listener::Tcp(listener),
         lines.clone(),
         shutdown.subscribe(),
     )));
-    vw.receiver = Some((sim, lines));
-    Ok((vw, Some(tcp), pty_path))
+    served.world.receiver = Some((sim, lines));
+    served.tcp = Some(tcp);
+    Ok(served)
 }
 
+/// Serves each connection `listener` accepts; their ids count up from `first_id`.
 async fn accept_loop(
-    listener: TcpListener,
+    mut listener: Listener,
+    first_id: u64,
     to_vehicle: mpsc::Sender<ToVehicle>,
     link: watch::Receiver<bool>,
     mut shutdown: watch::Receiver<bool>,
 ) -> Result<(), ServerError> {
-    let mut next_id = 1u64;
+    let mut next_id = first_id;
     loop {
         tokio::select! {
             _ = shutdown.changed() => return Ok(()),
             accepted = listener.accept() => {
-                let Ok((stream, _)) = accepted else { continue };
+                let Ok(stream) = accepted else { continue };
                 if *link.borrow() {
                     // The link is down: the connection is dropped at once.
                     drop(stream);
                     continue;
                 }
-                let _ = stream.set_nodelay(true);
                 let id = next_id;
                 next_id += 1;
                 tokio::spawn(serve_stream(

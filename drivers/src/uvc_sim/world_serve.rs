@@ -8,11 +8,10 @@ use std::sync::{Arc, Mutex};
 
 use estimation::tracker::ObserverPose;
 use tokio::io::AsyncWriteExt;
-use tokio::net::TcpListener;
 use tokio::sync::{broadcast, mpsc, watch};
 
 use super::animal::AnimalState;
-use super::server::ServerError;
+use super::server::{Listener, ServerError};
 use super::world::{animal_csv_line, AnimalWorld, ReceiverSim, ANIMAL_CSV_HEADER};
 
 /// Lines a slow receiver connection may fall behind by before it loses the oldest.
@@ -140,7 +139,7 @@ pub(super) fn line_channel() -> broadcast::Sender<Vec<u8>> {
 
 /// Every connection to the receiver's port gets every line from then on.
 pub(super) async fn receiver_accept(
-    listener: TcpListener,
+    mut listener: Listener,
     lines: broadcast::Sender<Vec<u8>>,
     mut shutdown: watch::Receiver<bool>,
 ) -> Result<(), ServerError> {
@@ -148,8 +147,7 @@ pub(super) async fn receiver_accept(
         tokio::select! {
             _ = shutdown.changed() => return Ok(()),
             accepted = listener.accept() => {
-                let Ok((stream, _)) = accepted else { continue };
-                let _ = stream.set_nodelay(true);
+                let Ok(stream) = accepted else { continue };
                 tokio::spawn(write_lines(stream, lines.subscribe(), shutdown.clone()));
             }
         }

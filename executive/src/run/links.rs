@@ -1,9 +1,16 @@
 //! The fleet link and the target feed of a run: their receive loops forward accepted payloads
-//! and the link's counters, throttled, to the shell.
+//! and the link's counters, throttled, to the shell. Datagrams go over UDP, or over the lab's
+//! in-memory bus ([`Datagrams::Memory`]) through the same sans-IO sender and receiver.
+
+use std::marker::PhantomData;
+use std::net::SocketAddr;
 
 use drivers::fleet::{
-    boot_epoch_now, Accepted, Dropped, FleetConfig, FleetLink, FleetRx, FleetTx, RxCounters,
+    boot_epoch_now, Accepted, Dropped, EncodeError, FleetConfig, FleetKey, FleetLink, FleetRx,
+    FleetTx, Receiver, RxCounters, Sender,
 };
+use drivers::transport::memory::{DatagramBus, DatagramPort, DatagramSender};
+use serde::{de::DeserializeOwned, Serialize};
 use tokio::sync::mpsc;
 use tokio::task::JoinHandle;
 
@@ -29,7 +36,7 @@ pub(super) struct Links {
     pub(super) feed: mpsc::Receiver<FeedTargets>,
     pub(super) counters: mpsc::Receiver<Telemetry>,
     /// This vehicle's reports go out here (none without a fleet link).
-    pub(super) fleet_tx: Option<FleetTx>,
+    pub(super) fleet_tx: Option<FleetOut>,
     receivers: Vec<JoinHandle<()>>,
 }
 
@@ -40,6 +47,7 @@ impl Links {
         me: u32,
         clock: Arc<dyn Clock>,
         scale: f64,
+        datagrams: &Datagrams,
     ) -> Result<Links, RunError> {
         let (peer_tx, peers) = mpsc::channel::<FleetReport>(1024);
         let (detection_tx, detections) = mpsc::channel::<SharedDetection>(1024);
@@ -49,7 +57,7 @@ impl Links {
         let mut fleet_tx = None;
         let mut receivers = Vec::new();
         if let Some(fc) = exec.fleet_link(me) {
-            let (tx, rx) = bind_fleet::<FleetPayload>(&fc, me).await?;
+            let (tx, rx) = bind_fleet::<FleetPayload>(&fc, me, datagrams).await?;
             fleet_tx = Some(tx);
             let (payload_tx, payload_rx) = mpsc::channel::<FleetPayload>(1024);
             let forward = forward_accepted(
@@ -73,7 +81,7 @@ impl Links {
             receivers.push(task);
         }
         if let Some(fc) = &exec.target_feed {
-            let (_tx, rx) = bind_fleet::<FeedTargets>(fc, me).await?;
+            let (_tx, rx) = bind_fleet::<FeedTargets>(fc, me, datagrams).await?;
             let forward = forward_accepted(rx, clock, scale, feed_tx, counters_tx, "targets");
             receivers.push(tokio::spawn(forward));
         }
@@ -112,14 +120,130 @@ async fn split_payloads(
     }
 }
 
-async fn bind_fleet<T>(config: &FleetConfig, me: u32) -> Result<(FleetTx, FleetRx<T>), RunError> {
-    let key = config
-        .load_key()
-        .map_err(|e| RunError::Fleet(e.to_string()))?;
-    let link = FleetLink::bind(config, me, boot_epoch_now(), &key)
-        .await
-        .map_err(|e| RunError::Fleet(e.to_string()))?;
-    Ok(link.split())
+/// How a run's fleet link and target feed move datagrams.
+#[derive(Debug, Clone, Default)]
+pub enum Datagrams {
+    /// UDP sockets at the configured addresses (the vehicle, the wall-clock lab).
+    #[default]
+    Udp,
+    /// Ports of this in-process bus at the configured addresses (the lab's virtual time).
+    Memory(DatagramBus),
+}
+
+/// A fleet link's sending half, on either transport.
+pub(super) enum FleetOut {
+    Udp(FleetTx),
+    Memory {
+        sender: Sender,
+        port: DatagramSender,
+        destinations: Vec<SocketAddr>,
+    },
+}
+
+impl FleetOut {
+    /// Encodes `payload` stamped `now` and sends it to every destination.
+    pub(super) async fn send<T: Serialize>(
+        &mut self,
+        now: f64,
+        payload: &T,
+    ) -> Result<(), EncodeError> {
+        match self {
+            FleetOut::Udp(tx) => tx.send(now, payload).await.map(|_| ()),
+            FleetOut::Memory {
+                sender,
+                port,
+                destinations,
+            } => {
+                let bytes = sender.encode(now, payload)?;
+                for to in destinations.iter() {
+                    // Lost like a UDP datagram to a port nobody listens on.
+                    port.send_to(&bytes, *to);
+                }
+                Ok(())
+            }
+        }
+    }
+}
+
+/// A fleet link's receiving half, on either transport.
+pub(super) enum FleetIn<T> {
+    Udp(FleetRx<T>),
+    Memory {
+        receiver: Receiver,
+        port: DatagramPort,
+        payload: PhantomData<fn() -> T>,
+    },
+}
+
+impl<T: DeserializeOwned> FleetIn<T> {
+    fn counters(&self) -> RxCounters {
+        match self {
+            FleetIn::Udp(rx) => rx.counters(),
+            FleetIn::Memory { receiver, .. } => receiver.counters(),
+        }
+    }
+
+    /// One datagram, judged at `clock()` when it arrives (as [`FleetRx::recv_one`]).
+    async fn recv_one(&mut self, clock: impl Fn() -> f64) -> Received<T> {
+        match self {
+            FleetIn::Udp(rx) => rx.recv_one(clock).await,
+            FleetIn::Memory { receiver, port, .. } => {
+                let (bytes, from) = port.recv_from().await?;
+                Ok((from, receiver.accept(&bytes, clock())))
+            }
+        }
+    }
+}
+
+async fn bind_fleet<T>(
+    config: &FleetConfig,
+    me: u32,
+    datagrams: &Datagrams,
+) -> Result<(FleetOut, FleetIn<T>), RunError> {
+    let fleet_error = |e: &dyn std::fmt::Display| RunError::Fleet(e.to_string());
+    let key = config.load_key().map_err(|e| fleet_error(&e))?;
+    match datagrams {
+        Datagrams::Udp => {
+            let link = FleetLink::bind(config, me, boot_epoch_now(), &key)
+                .await
+                .map_err(|e| fleet_error(&e))?;
+            let (tx, rx) = link.split();
+            Ok((FleetOut::Udp(tx), FleetIn::Udp(rx)))
+        }
+        Datagrams::Memory(bus) => bind_memory(config, me, &key, bus),
+    }
+}
+
+/// The link of `config` on the bus: the same checks, sender and receiver as [`FleetLink::bind`].
+fn bind_memory<T>(
+    config: &FleetConfig,
+    me: u32,
+    key: &FleetKey,
+    bus: &DatagramBus,
+) -> Result<(FleetOut, FleetIn<T>), RunError> {
+    config
+        .validate()
+        .map_err(|e| RunError::Fleet(format!("fleet config: {e}")))?;
+    if config.multicast.is_some() {
+        return Err(RunError::Fleet(
+            "the in-memory fleet link has no multicast: give the peers' addresses".into(),
+        ));
+    }
+    let port = bus
+        .bind(config.bind)
+        .map_err(|e| RunError::Fleet(format!("fleet port {}: {e}", config.bind)))?;
+    let out = FleetOut::Memory {
+        sender: Sender::new(me, boot_epoch_now(), key),
+        port: port.sender(),
+        destinations: config.destinations(),
+    };
+    let receiver = Receiver::new(me, key, config.max_age_s).with_clock_skew(config.clock_skew_s);
+    let inbound = FleetIn::Memory {
+        receiver,
+        port,
+        payload: PhantomData,
+    };
+    Ok((out, inbound))
 }
 
 fn counters_record(link: &str, c: &RxCounters) -> Telemetry {
@@ -181,8 +305,8 @@ fn accepted<T>(received: Received<T>, link: &str) -> Option<T> {
 /// A receive loop: forwards each accepted payload to `out` and `link`'s counters to `counters`
 /// as [`CountersThrottle`] says (waiting for the next accepted datagram would hide refusals
 /// after the last accepted one).
-pub(super) async fn forward_accepted<T: serde::de::DeserializeOwned>(
-    mut rx: FleetRx<T>,
+pub(super) async fn forward_accepted<T: DeserializeOwned>(
+    mut rx: FleetIn<T>,
     clock: Arc<dyn Clock>,
     scale: f64,
     out: mpsc::Sender<T>,
@@ -270,6 +394,7 @@ mod tests {
         let link = FleetLink::bind(&config, 0, 1, key).await.unwrap();
         let address = link.local_addr().unwrap();
         let (_tx, rx) = link.split::<FeedTargets>();
+        let rx = FleetIn::Udp(rx);
         let (out_tx, out_rx) = mpsc::channel(4);
         let (counters_tx, counters_rx) = mpsc::channel(64);
         let clock: Arc<dyn Clock> = Arc::new(crate::run::TokioClock::starting_at(1.8e9, 10.0));

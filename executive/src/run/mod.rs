@@ -21,6 +21,7 @@ use drivers::transport::TransportConfig;
 use message_text::Num;
 use tokio::time::Instant;
 
+pub use self::links::Datagrams;
 use self::links::Links;
 use self::log::{LogSetup, Logger};
 use crate::config::ExecutiveConfig;
@@ -52,6 +53,9 @@ pub struct RunOptions {
     pub start_mission: Option<OmStart>,
     /// The live view to show this vehicle's records in (see [`crate::live_view`]); none: off.
     pub live: Option<live::LiveTx>,
+    /// How the fleet link and the target feed move datagrams (UDP but in the lab's virtual
+    /// time).
+    pub datagrams: Datagrams,
 }
 
 /// What a finished run did.
@@ -628,7 +632,14 @@ pub async fn run(
 ) -> Result<RunReport, RunError> {
     let Checked { setup, core } = Setup::check(mission, exec, &options)?;
     let log = setup.start_log(&options).await?;
-    let links = match Links::start(&setup.exec, setup.me, setup.clock.clone(), setup.scale).await {
+    let links = Links::start(
+        &setup.exec,
+        setup.me,
+        setup.clock.clone(),
+        setup.scale,
+        &options.datagrams,
+    );
+    let links = match links.await {
         Ok(links) => links,
         Err(e) => {
             let message = format!("not started: {e}");

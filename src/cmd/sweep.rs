@@ -1,0 +1,151 @@
+//! `circum sweep`: a grid over the simulator's model, every point one lab run in virtual time
+//! ([`lab::sweep`]), one table row per run and vehicle. This module parses the arguments and
+//! prints; the lab does the work.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use super::flags;
+use anyhow::{bail, Context};
+use drivers::uvc_sim;
+use lab::demo::DEMO_CONFIG;
+use lab::sweep::{parse_grid, Sweep};
+use mission::config::MissionConfig;
+
+/// Arguments of `circum sweep`.
+#[derive(clap::Args)]
+#[command(after_help = GRID_HELP)]
+pub struct Args {
+    /// The grid: a TOML file whose [grid] table lists values for uvc-sim's [vehicle.model]
+    /// keys (and an optional `seeds` list); every combination is one run (see below).
+    grid: PathBuf,
+    /// The mission file with an [executive] table (default: the built-in configs/demo.toml).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// The base model the grid's values go into (a --sim-model file, as for circum demo);
+    /// default: uvc-sim's defaults.
+    #[arg(long)]
+    sim_model: Option<PathBuf>,
+    /// Directory for sweep.csv and the runs' logs (run-NNNN/, removed once read unless
+    /// --keep-logs).
+    #[arg(long, default_value = "logs/sweep")]
+    out: PathBuf,
+    /// Mission seconds each run lasts (default: the mission's duration).
+    #[arg(long, allow_negative_numbers = true)]
+    duration: Option<f64>,
+    /// Statistics only from this many mission seconds on (still only while circling).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    settle: f64,
+    /// Runs at once, each on a thread of its own (0: one per core).
+    #[arg(long, default_value_t = 0)]
+    jobs: usize,
+    /// Keep every run's logs and ground truth under --out.
+    #[arg(long)]
+    keep_logs: bool,
+}
+
+const GRID_HELP: &str = "\
+The grid file:
+  seeds = [21, 22]                    # optional: every point once per mission seed
+  [grid]                              # uvc-sim [vehicle.model] keys, each a list
+  gps_latency_s = [0.0, 1.0, 2.0]
+  turn_lag_s = [1.0, 3.0]
+  current_mps = [[0.0, 0.0], [0.1, 0.0]]
+Keys: speed_lag_s, turn_lag_s, current_mps, gps_period_s, gps_latency_s, gps_noise_m,
+compass_noise_deg (every key of the model; one not in the grid keeps the base model's value).
+Runs go in the grid's order: keys alphabetical, the last key fastest, then the seed.
+Each run is `circum demo --virtual` of the mission: the simulator, the executives and the
+fleet link in one process on a paused clock, so a 600 s mission takes well under a second.
+
+Output: one row per run and vehicle, printed as a table and written to OUT/sweep.csv:
+  run, the grid's keys, seed, vehicle, samples, rho_avg, abs_rho_avg, sigma_rho, beta_avg,
+  sigma_beta, gamma_avg, sigma_gamma (replay's statistics, signed, while circling from
+  --settle on), true_abs_rho_avg (the simulator's truth over the same samples).";
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let started = Instant::now();
+    let (source, text) = match &args.config {
+        Some(path) => (
+            path.display().to_string(),
+            std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read {}", path.display()))?,
+        ),
+        None => (
+            "built-in configs/demo.toml".to_string(),
+            DEMO_CONFIG.to_string(),
+        ),
+    };
+    let mission =
+        MissionConfig::from_toml_str(&text).map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
+    mission
+        .check()
+        .map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
+    let duration = match args.duration {
+        Some(d) => flags::duration("--duration", d)?,
+        None => mission.duration,
+    };
+    flags::offset("--settle", args.settle, duration)?;
+    let base = match &args.sim_model {
+        Some(path) => lab::demo::read_sim_model(path)?,
+        None => uvc_sim::ModelParams::default(),
+    };
+    let grid_text = std::fs::read_to_string(&args.grid)
+        .with_context(|| format!("cannot read {}", args.grid.display()))?;
+    let points = parse_grid(&grid_text, &base, mission.seed)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", args.grid.display()))?;
+    let keys: Vec<String> = points[0].settings.iter().map(|(k, _)| k.clone()).collect();
+
+    // The key goes only into this process's environment, before the sweep's threads start.
+    let exec = executive::ExecutiveConfig::from_mission(&mission)
+        .map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
+    if let Some(name) = exec.and_then(|e| e.fleet).and_then(|f| f.key_env) {
+        std::env::set_var(name, lab::demo::random_key());
+    }
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    // Held to the end: a second sweep into --out is refused, not mixed with this one.
+    let _lock = telemetry::lock::DirLock::acquire(&args.out).context("--out")?;
+
+    let test = args
+        .config
+        .as_ref()
+        .and_then(|p| p.file_stem())
+        .map_or_else(|| "demo".to_string(), |s| s.to_string_lossy().into_owned());
+    let sweep = Sweep {
+        mission,
+        test,
+        duration,
+        settle_s: args.settle,
+        out: args.out.clone(),
+        keep_logs: args.keep_logs,
+    };
+    outln!(
+        "circum sweep: {} runs of {source}, {duration} mission s each in virtual time",
+        points.len()
+    )?;
+    let results = sweep.run(&points, args.jobs)?;
+    let mut rows = Vec::new();
+    let mut failed = 0;
+    for (point, result) in points.iter().zip(results) {
+        match result {
+            Ok(r) => rows.extend(r),
+            Err(e) => {
+                failed += 1;
+                eprintln!("circum sweep: run {} failed: {e}", point.index);
+            }
+        }
+    }
+    out!("{}", lab::sweep::table(&keys, &rows))?;
+    let csv_path = args.out.join("sweep.csv");
+    lab::sweep::write_file(&csv_path, &lab::sweep::csv(&keys, &rows))?;
+    outln!(
+        "{} rows written to {}; wall time {:.1} s",
+        rows.len(),
+        csv_path.display(),
+        started.elapsed().as_secs_f64()
+    )?;
+    if failed > 0 {
+        bail!("{failed} of {} runs failed (above)", points.len());
+    }
+    Ok(())
+}

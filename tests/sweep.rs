@@ -1,0 +1,206 @@
+//! `circum sweep` end to end on a tiny grid, and `circum demo --virtual`: the real binary, each
+//! run in virtual time, bounded in wall time.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{Proc, BIN};
+
+/// Wall time one command may take: a few virtual-time runs of 200-600 mission s (each well
+/// under a second alone) and their replay, on a loaded 2-core machine.
+const LIMIT: Duration = Duration::from_secs(120);
+
+fn config(stem: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("configs")
+        .join(format!("{stem}.toml"))
+        .display()
+        .to_string()
+}
+
+/// Runs `circum ARGS` (bounded, killed on drop); its exit, stdout and stderr.
+fn circum(args: &[&str], dir: &Path) -> (bool, String, String) {
+    let stdout_path = dir.join("stdout.txt");
+    let stderr_path = dir.join("stderr.txt");
+    let child = Command::new(BIN)
+        .args(args)
+        .env("RUST_LOG", "warn")
+        .stdout(Stdio::from(std::fs::File::create(&stdout_path).unwrap()))
+        .stderr(Stdio::from(std::fs::File::create(&stderr_path).unwrap()))
+        .spawn()
+        .expect("start circum");
+    let status = Proc(child).wait_for(LIMIT);
+    let out = Output {
+        status,
+        stdout: std::fs::read(&stdout_path).unwrap_or_default(),
+        stderr: std::fs::read(&stderr_path).unwrap_or_default(),
+    };
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// Two GPS latencies x two seeds of Table 2's single target, 200 mission s each: four rows in
+/// the table and in sweep.csv, in the grid's order, each with its statistics; the runs' logs
+/// are removed. A 3 s GPS latency moves the paper-faithful executive (configured for 1 s) off
+/// its circle: its true mean |rho| is higher than at 1 s in both seeds.
+#[test]
+fn a_tiny_grid_gives_one_row_per_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let grid = dir.path().join("grid.toml");
+    std::fs::write(
+        &grid,
+        "seeds = [21, 22]\n[grid]\ngps_latency_s = [1.0, 3.0]\n",
+    )
+    .unwrap();
+    let out = dir.path().join("sweep");
+    let started = Instant::now();
+    let (ok, stdout, stderr) = circum(
+        &[
+            "sweep",
+            grid.to_str().unwrap(),
+            "--config",
+            &config("table2-single-target"),
+            "--duration",
+            "200",
+            "--settle",
+            "100",
+            "--jobs",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        dir.path(),
+    );
+    eprintln!(
+        "{stdout}{stderr}took {:.1} s",
+        started.elapsed().as_secs_f64()
+    );
+    assert!(ok, "circum sweep failed:\n{stdout}\n{stderr}");
+    assert!(stdout.contains("4 runs"), "{stdout}");
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).expect("sweep.csv");
+    let lines: Vec<Vec<&str>> = csv.lines().map(|l| l.split(',').collect()).collect();
+    assert_eq!(
+        lines[0],
+        [
+            "run",
+            "gps_latency_s",
+            "seed",
+            "vehicle",
+            "samples",
+            "rho_avg",
+            "abs_rho_avg",
+            "sigma_rho",
+            "beta_avg",
+            "sigma_beta",
+            "gamma_avg",
+            "sigma_gamma",
+            "true_abs_rho_avg"
+        ]
+    );
+    assert_eq!(lines.len(), 5, "{csv}");
+    let order: Vec<(&str, &str, &str)> = lines[1..].iter().map(|l| (l[0], l[1], l[2])).collect();
+    assert_eq!(
+        order,
+        [
+            ("0", "1", "21"),
+            ("1", "1", "22"),
+            ("2", "3", "21"),
+            ("3", "3", "22")
+        ]
+    );
+    let number = |cell: &str| {
+        cell.parse::<f64>()
+            .unwrap_or_else(|_| panic!("{cell:?} in {csv}"))
+    };
+    for l in &lines[1..] {
+        // 1 Hz fixes while circling from 100 s to 200 s.
+        let samples = number(l[4]);
+        assert!(
+            (90.0..=101.0).contains(&samples),
+            "{samples} samples: {csv}"
+        );
+        for cell in [l[5], l[6], l[7], l[8], l[9], l[12]] {
+            assert!(number(cell).is_finite());
+        }
+        // No peer: no phase.
+        assert_eq!((l[10], l[11]), ("-", "-"));
+        // |rho| averages at least |rho_avg|.
+        assert!(number(l[6]) >= number(l[5]).abs() - 1e-9, "{csv}");
+    }
+    for seed in 0..2 {
+        let (at_1s, at_3s) = (number(lines[1 + seed][12]), number(lines[3 + seed][12]));
+        assert!(
+            at_3s > at_1s,
+            "true mean |rho| {at_3s} at 3 s, {at_1s} at 1 s:\n{csv}"
+        );
+    }
+    assert!(stdout.contains("true_abs_rho_avg"), "{stdout}");
+    let left: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("run-"))
+        .collect();
+    assert!(left.is_empty(), "run directories left: {left:?}");
+}
+
+#[test]
+fn a_bad_grid_is_refused_naming_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let grid = dir.path().join("grid.toml");
+    std::fs::write(&grid, "[grid]\ngps_latency_s = [1.0, -2.0]\n").unwrap();
+    let out = dir.path().join("sweep");
+    let (ok, _, stderr) = circum(
+        &[
+            "sweep",
+            grid.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        dir.path(),
+    );
+    assert!(!ok);
+    assert!(stderr.contains("gps_latency_s = -2"), "{stderr}");
+}
+
+/// `circum demo --virtual` prints the same tables as the wall-clock demo, says it ran in
+/// virtual time, and refuses a time scale or a live view beside it.
+#[test]
+fn demo_virtual_prints_the_demo_tables() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    let (ok, stdout, stderr) = circum(
+        &[
+            "demo",
+            "--virtual",
+            "--config",
+            &config("table2-single-target"),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        dir.path(),
+    );
+    assert!(ok, "{stdout}\n{stderr}");
+    for expected in [
+        "600 mission s in virtual time",
+        "statistics (replay, circumnavigation only)",
+        "ground truth (simulator), same samples and targets",
+        "figures:",
+        "frontseat auv0 memory=uvc-sim-",
+    ] {
+        assert!(stdout.contains(expected), "{expected:?} not in:\n{stdout}");
+    }
+    for extra in [["--time-scale", "10"], ["--live", "off"]] {
+        let (ok, _, stderr) = circum(&[&["demo", "--virtual"], &extra[..]].concat(), dir.path());
+        assert!(
+            !ok && stderr.contains("cannot be used with"),
+            "{extra:?}: {stderr}"
+        );
+    }
+}
