@@ -87,17 +87,23 @@ fn value(v: Option<f64>, what: &str) -> f64 {
 }
 
 /// Table 2's single target, 600 s, once at 40x on the wall clock and once in virtual time.
-/// Measured differences (virtual - wall), over 5 pairs: rho_avg FIXME m, sigma_rho FIXME m,
-/// beta_avg FIXME rad, true mean |rho| FIXME m; the bounds are about twice the largest.
+/// Measured at load 4-8 (2 cores shared with other builds): the virtual run gives the same
+/// numbers every time (rho_avg -0.028 m, sigma_rho 0.526 m, beta_avg 0.0027 rad, sigma_beta
+/// 0.0714 rad, true mean |rho| 0.084 m); five wall runs gave rho_avg -0.054 to -0.207 m,
+/// sigma_rho 0.525-0.535 m, beta_avg 0.008-0.031 rad, sigma_beta 0.0685-0.0709 rad, true mean
+/// |rho| 0.086-0.190 m (the loaded wall runs are the worse ones: at 40x a millisecond of
+/// scheduling delay is 40 mission ms of latency). Largest |virtual - wall|: 0.18 m, 0.009 m,
+/// 0.028 rad, 0.0027 rad, 0.106 m; the bounds are about 1.5-2x those.
 #[test]
 fn virtual_time_gives_the_wall_clock_statistics_of_table2_single_target() {
     let stem = "table2-single-target";
     let wall = run(stem, Pace::Wall { time_scale: 40.0 }, None);
     let virt = run(stem, Pace::Virtual, None);
     let (w, v) = (&wall.stats[0], &virt.stats[0]);
-    // The same fixes are sampled: 1 Hz for the 300 s from SETTLE_S on.
+    // 1 Hz fixes for the 300 s from SETTLE_S on; the wall run logs a few more while it stops
+    // (its 200 ms shutdown drain is 8 mission s at 40x, 0.2 s in virtual time): 306 against 300.
     assert!(
-        v.samples.abs_diff(w.samples) <= 3 && v.samples > 280,
+        w.samples >= v.samples && w.samples - v.samples <= 10 && v.samples >= 295,
         "samples: virtual {} wall {}",
         v.samples,
         w.samples
@@ -109,15 +115,15 @@ fn virtual_time_gives_the_wall_clock_statistics_of_table2_single_target() {
             "{what}: virtual {a:.4} wall {b:.4}, beyond {bound}"
         );
     };
-    close("rho_avg", v.rho_avg, w.rho_avg, 0.1);
-    close("sigma_rho", v.sigma_rho, w.sigma_rho, 0.1);
+    close("rho_avg", v.rho_avg, w.rho_avg, 0.3);
+    close("sigma_rho", v.sigma_rho, w.sigma_rho, 0.02);
     close("beta_avg", v.beta_avg, w.beta_avg, 0.05);
-    close("sigma_beta", v.sigma_beta, w.sigma_beta, 0.05);
+    close("sigma_beta", v.sigma_beta, w.sigma_beta, 0.005);
     close(
         "true mean |rho|",
         v.true_abs_rho_avg,
         w.true_abs_rho_avg,
-        0.1,
+        0.2,
     );
     // Neither falls behind: virtual time has no late periods at all.
     let report = &virt.outcome.reports[0].1;
@@ -140,19 +146,22 @@ fn a_virtual_run_is_repeatable_for_a_seed() {
 }
 
 /// Two vehicles with the fleet link between them (Fig. 5): over the in-memory bus each hears
-/// the other, so the follower has a phase to its predecessor, near the configured pi.
+/// the other, so the follower has a phase to its predecessor, near the configured pi (virtual:
+/// 3.169 rad from 300 s on; tests/experiments.rs measured 3.162-3.177 on the wall clock before
+/// the jump, and bounds it at 0.2 too).
 #[test]
 fn the_fleet_link_works_over_the_in_memory_bus() {
-    let run = run("fig5-two-vehicles", Pace::Virtual, Some(240.0));
+    let run = run("fig5-two-vehicles", Pace::Virtual, None);
     assert_eq!(run.stats.len(), 2);
     let followers: Vec<&RunStats> = run.stats.iter().filter(|s| s.gamma_avg.is_some()).collect();
     assert_eq!(followers.len(), 1, "{:?}", run.stats);
     let gamma = value(followers[0].gamma_avg, "gamma");
-    assert!((gamma - std::f64::consts::PI).abs() < 0.3, "gamma {gamma}");
+    assert!((gamma - std::f64::consts::PI).abs() < 0.2, "gamma {gamma}");
 }
 
 /// The tracking config's receiver is served in memory: the executive hears the animal's pings,
-/// and its estimate converges on the animal (replay's tracking against the animal's truth).
+/// and its estimate converges on the animal (replay's tracking against the animal's truth;
+/// virtual: 1172 estimates, converged at 442 s; without the receiver's lines it never would).
 #[test]
 fn the_receiver_works_over_an_in_memory_link() {
     let run = run("track-one-vehicle", Pace::Virtual, None);
