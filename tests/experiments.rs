@@ -428,11 +428,12 @@ fn assert_setup(ex: &Experiment, radii: &[f64], phase_offset: Option<f64>) {
 /// peer at Delta gamma_des = pi / 2, with its phase bounds) and checks vehicle 0.
 fn one_vehicle_experiment(
     stem: &str,
+    pace: &[&str],
     moving: bool,
     circle: &CircleBounds,
     phase: Option<&PhaseBounds>,
 ) {
-    let ex = run_experiment(stem, &[]);
+    let ex = run_experiment(stem, pace);
     match phase {
         None => assert_setup(&ex, &[8.0], None),
         Some(_) => assert_setup(&ex, &[8.0, 8.0], Some(FRAC_PI_2)),
@@ -454,6 +455,15 @@ fn one_vehicle_experiment(
 // delays, scaled 40x, push the circle out by up to 0.4 m). The simulator is seeded, so the
 // spread comes from timing alone. The settled mean catches a circle 1 m off R_des either way
 // (checked by shifting R_des 1 m in the truth: every test fails).
+//
+// One test per experiment runs on the wall clock at 40x (table2_single_target,
+// table3_stationary, fig5_two_vehicles, the lag experiment); the others run `circum demo
+// --virtual` (in-memory links, paused clock: the same code, a second of wall time, the same
+// numbers every run; "virtual:" in a comment is that run's value).
+
+/// `circum demo`'s pace: the wall clock at its default 40x, or virtual time.
+const WALL: &[&str] = &[];
+const VIRTUAL: &[&str] = &["--virtual"];
 
 #[test]
 fn table2_single_target() {
@@ -468,40 +478,40 @@ fn table2_single_target() {
             max: 1.0,          // 0.22-0.29 m (to 0.52 loaded)
         },
     };
-    one_vehicle_experiment("table2-single-target", false, &bounds, None);
+    one_vehicle_experiment("table2-single-target", WALL, false, &bounds, None);
 }
 
 #[test]
 fn table2_three_targets() {
     // The nearest target changes round the triangle: the path has corners the vehicle cuts.
     let bounds = CircleBounds {
-        reach_by: 120.0,        // 75.0-77.1 s
-        rho_avg: 1.5,           // -0.72 to -0.88 m
-        sigma_rho: 3.0,         // 2.24-2.39 m
-        true_mean_abs_rho: 2.2, // 1.40-1.60 m
-        true_sigma_rho: 3.0,    // 2.17-2.33 m
+        reach_by: 120.0,        // 75.0-77.1 s; virtual 75.0
+        rho_avg: 1.5,           // -0.72 to -0.88 m; virtual -0.717
+        sigma_rho: 3.0,         // 2.24-2.39 m; virtual 2.325
+        true_mean_abs_rho: 2.2, // 1.40-1.60 m; virtual 1.462
+        true_sigma_rho: 3.0,    // 2.17-2.33 m; virtual 2.252
         settled: Settled {
-            mean: (-0.4, 1.0), // 0.23-0.41 m
-            max: 5.0,          // 3.23-3.79 m
+            mean: (-0.4, 1.0), // 0.23-0.41 m; virtual 0.246
+            max: 5.0,          // 3.23-3.79 m; virtual 3.497
         },
     };
-    one_vehicle_experiment("table2-three-targets", false, &bounds, None);
+    one_vehicle_experiment("table2-three-targets", VIRTUAL, false, &bounds, None);
 }
 
 #[test]
 fn table2_moving_target() {
     let bounds = CircleBounds {
-        reach_by: 120.0,        // 57.0-58.2 s
-        rho_avg: 1.0,           // -0.28 to -0.44 m
-        sigma_rho: 2.0,         // 1.32-1.35 m
-        true_mean_abs_rho: 1.1, // 0.69-0.70 m
-        true_sigma_rho: 2.0,    // 1.22-1.25 m
+        reach_by: 120.0,        // 57.0-58.2 s; virtual 57.0
+        rho_avg: 1.0,           // -0.28 to -0.44 m; virtual -0.267
+        sigma_rho: 2.0,         // 1.32-1.35 m; virtual 1.350
+        true_mean_abs_rho: 1.1, // 0.69-0.70 m; virtual 0.689
+        true_sigma_rho: 2.0,    // 1.22-1.25 m; virtual 1.259
         settled: Settled {
-            mean: (-0.5, 0.8), // -0.02 to 0.17 m
-            max: 1.5,          // 0.91-1.03 m
+            mean: (-0.5, 0.8), // -0.02 to 0.17 m; virtual -0.015
+            max: 1.5,          // 0.91-1.03 m; virtual 0.836
         },
     };
-    one_vehicle_experiment("table2-moving-target", true, &bounds, None);
+    one_vehicle_experiment("table2-moving-target", VIRTUAL, true, &bounds, None);
 }
 
 /// The settled check measured distance to the moving target; had the vehicle stayed where the
@@ -542,29 +552,30 @@ fn table3_stationary() {
         sigma_gamma: 0.5,   // 0.251-0.256 rad
         settled_max_e: 0.6, // 0.20-0.30 rad
     };
-    one_vehicle_experiment("table3-stationary", false, &circle, Some(&phase));
+    one_vehicle_experiment("table3-stationary", WALL, false, &circle, Some(&phase));
 }
 
 #[test]
 fn table3_moving() {
     let circle = CircleBounds {
-        reach_by: 120.0,        // 28.0-30.0 s
-        rho_avg: 1.0,           // -0.15 to -0.30 m
-        sigma_rho: 1.5,         // 0.75-0.79 m
-        true_mean_abs_rho: 1.0, // 0.45-0.50 m
-        true_sigma_rho: 1.2,    // 0.58-0.62 m
+        reach_by: 120.0,        // 28.0-30.0 s; virtual 29.0
+        rho_avg: 1.0,           // -0.15 to -0.30 m; virtual -0.098
+        sigma_rho: 1.5,         // 0.75-0.79 m; virtual 0.732
+        true_mean_abs_rho: 1.0, // 0.45-0.50 m; virtual 0.378
+        true_sigma_rho: 1.2,    // 0.58-0.62 m; virtual 0.547
         settled: Settled {
-            mean: (-0.5, 0.8), // 0.13-0.38 m
-            max: 1.6,          // 0.84-1.12 m
+            mean: (-0.5, 0.8), // 0.13-0.38 m; virtual 0.064
+            max: 1.6,          // 0.84-1.12 m; virtual 0.667
         },
     };
-    // With the target moving, e settles 0.14-0.27 rad off zero (mean over the settled part).
+    // With the target moving, e settles 0.14-0.27 rad off zero (mean over the settled part;
+    // virtual 0.025).
     let phase = PhaseBounds {
-        gamma_avg: 0.35,    // gamma_avg 1.43-1.54 rad
-        sigma_gamma: 0.8,   // 0.458-0.485 rad
-        settled_max_e: 1.0, // 0.42-0.64 rad
+        gamma_avg: 0.35,    // gamma_avg 1.43-1.54 rad; virtual 1.702
+        sigma_gamma: 0.8,   // 0.458-0.485 rad; virtual 0.535
+        settled_max_e: 1.0, // 0.42-0.64 rad; virtual 0.220
     };
-    one_vehicle_experiment("table3-moving", true, &circle, Some(&phase));
+    one_vehicle_experiment("table3-moving", VIRTUAL, true, &circle, Some(&phase));
 }
 
 /// Fig. 5: settled before the jump from this mission time (s); they circle from about 60 s.

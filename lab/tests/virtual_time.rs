@@ -161,7 +161,7 @@ fn the_fleet_link_works_over_the_in_memory_bus() {
 
 /// The tracking config's receiver is served in memory: the executive hears the animal's pings,
 /// and its estimate converges on the animal (replay's tracking against the animal's truth;
-/// virtual: 1172 estimates, converged at 442 s; without the receiver's lines it never would).
+/// virtual: 1172 estimates, converged at 442 s).
 #[test]
 fn the_receiver_works_over_an_in_memory_link() {
     let run = run("track-one-vehicle", Pace::Virtual, None);
