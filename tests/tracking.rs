@@ -3,8 +3,9 @@
 //! runs the particle filter on its own and its peers' detections and circles the cloud, and the
 //! estimate is judged against the simulator's animal truth, by replay's tracking statistics.
 //!
-//! Bounds come from measured spreads (2026-12-15, 2-core machine, three runs per config, given
-//! beside each); `--nocapture` prints the numbers.
+//! Bounds come from measured spreads (2026-12-19, 2-core machine: `bench/tracking 3`, three
+//! release runs per config, and this test's own runs, given beside each); `--nocapture` prints
+//! the numbers.
 
 mod common;
 
@@ -21,8 +22,8 @@ use telemetry::Telemetry;
 /// loaded 2-core machine (measured 16.9-17.5 s alone).
 const DEMO_LIMIT: Duration = Duration::from_secs(150);
 
-/// Statistics count from this time of the truth (s): the first detections come at 10-30 s, and
-/// the filter's first minute is its initial wedge.
+/// Statistics count from this time of the truth (s): the first detections come at 2-30 s, and
+/// the filter's first minute is its start from the release box.
 const FROM_S: f64 = 60.0;
 
 struct TrackingRun {
@@ -123,9 +124,9 @@ fn three_vehicles_share_detections_and_track_the_animal() {
     assert_eq!(run.tracks.len(), 3);
     let mean = pooled_mean(&run);
     eprintln!("three vehicles: pooled mean error {mean:.2} m");
-    // Measured pooled mean from 60 s: 8.30, 8.84, 9.51 m in three runs (7.68-9.47 and
-    // 6.39-9.35 m in two sets of three bench/tracking release runs).
-    assert!(mean < 15.0, "mean error {mean:.2} m");
+    // Measured pooled mean from 60 s: 4.33-4.71 m in three bench/tracking release runs
+    // (4.61-4.73 m in three more single runs); the bound leaves room for a loaded debug run.
+    assert!(mean < 7.0, "mean error {mean:.2} m");
     for t in &run.tracks {
         // The truth lay inside the 95 % ellipse in 100 % of the estimates in every run.
         let inside = t.inside_fraction().unwrap_or(0.0);
@@ -134,11 +135,19 @@ fn three_vehicles_share_detections_and_track_the_animal() {
             "vehicle {}: in the ellipse {inside}",
             t.vehicle
         );
-        // First under 10 m at 32.2-93.0 s in three runs.
+        // First under 10 m at 4.2-4.7 s in three runs (the release box).
         let first = t.converged_t.unwrap_or(f64::INFINITY);
         assert!(
-            first < 180.0,
+            first < 60.0,
             "vehicle {}: first <10 m at {first}",
+            t.vehicle
+        );
+        // Never within the configured standoff (min_distance_m = 10 m) of the true animal:
+        // closest 17.21-18.99 m in three runs.
+        let closest = t.closest.map_or(f64::INFINITY, |(_, r)| r);
+        assert!(
+            closest > 10.0,
+            "vehicle {}: {closest} m from the animal",
             t.vehicle
         );
     }
@@ -161,10 +170,10 @@ fn one_vehicle_tracks_worse_than_three() {
     let one = run_tracking("track-one-vehicle");
     let mean = pooled_mean(&one);
     eprintln!("one vehicle: mean error {mean:.2} m");
-    // Measured from 60 s: 45.4, 45.6, 47.2 m, and 31.8-43.1 m in six bench/tracking release
-    // runs (one unsigned bearing per ping from a single
-    // vantage point: the filter first comes within 10 m at 225-494 s); three vehicles: 8.3-9.5 m.
-    assert!(mean > 20.0, "one vehicle's mean error {mean:.2} m");
+    // Measured from 60 s: 11.27-11.50 m in three bench/tracking release runs (10.44 m at
+    // R_des = 20 m): one unsigned bearing per ping from a single vantage point, 2.4-2.7 times
+    // three vehicles' 4.33-4.71 m.
+    assert!(mean > 8.0, "one vehicle's mean error {mean:.2} m");
     let (own, peer, _) = detections_and_sets(&one.logs[0]);
     assert!(own > 10, "own detections {own}");
     assert_eq!(peer, 0, "no peers, no peer detections");
@@ -176,9 +185,8 @@ fn two_vehicles_track_the_animal() {
     assert_eq!(run.tracks.len(), 2);
     let mean = pooled_mean(&run);
     eprintln!("two vehicles: pooled mean error {mean:.2} m");
-    // Measured pooled mean from 60 s: 7.09 and 8.90 m here, 8.74-12.06 and 8.70-14.95 m in
-    // two sets of three bench/tracking release runs.
-    assert!(mean < 18.0, "mean error {mean:.2} m");
+    // Measured pooled mean from 60 s: 5.85-7.45 m in three bench/tracking release runs.
+    assert!(mean < 11.0, "mean error {mean:.2} m");
     for log in &run.logs {
         let (own, peer, _) = detections_and_sets(log);
         assert!(
