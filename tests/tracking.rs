@@ -125,7 +125,8 @@ fn three_vehicles_share_detections_and_track_the_animal() {
     let mean = pooled_mean(&run);
     eprintln!("three vehicles: pooled mean error {mean:.2} m");
     // Measured pooled mean from 60 s: 4.33-4.71 m in three bench/tracking release runs
-    // (4.61-4.73 m in three more single runs); the bound leaves room for a loaded debug run.
+    // (4.61-4.73 m in three more single runs, 4.90 m in this test at load 3-5); the bound
+    // leaves room for a loaded debug run.
     assert!(mean < 7.0, "mean error {mean:.2} m");
     for t in &run.tracks {
         // The truth lay inside the 95 % ellipse in 100 % of the estimates in every run.

@@ -9,8 +9,7 @@ use std::time::{Duration, Instant};
 use super::flags;
 use anyhow::{bail, Context};
 use drivers::uvc_sim;
-use lab::demo::{replay_logs, run_fleet, run_virtual, Demo, Pace, DEMO_CONFIG};
-use mission::config::MissionConfig;
+use lab::demo::{replay_logs, run_fleet, run_virtual, Demo, Pace};
 
 /// Arguments of `circum demo`.
 #[derive(clap::Args)]
@@ -70,22 +69,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let time_scale = flags::time_scale("--time-scale", args.time_scale)?;
         Pace::Wall { time_scale }
     };
-    let (source, text) = match &args.config {
-        Some(path) => (
-            path.display().to_string(),
-            std::fs::read_to_string(path)
-                .with_context(|| format!("cannot read {}", path.display()))?,
-        ),
-        None => (
-            "built-in configs/demo.toml".to_string(),
-            DEMO_CONFIG.to_string(),
-        ),
-    };
-    let mission =
-        MissionConfig::from_toml_str(&text).map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
-    let facts = mission
-        .check()
-        .map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
+    let (source, mission, facts) = flags::mission(args.config.as_deref())?;
     let duration = match args.duration {
         Some(d) => flags::duration("--duration", d)?,
         None => mission.duration,

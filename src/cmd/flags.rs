@@ -74,6 +74,35 @@ pub fn epoch_unix(flag: &str, value: f64) -> anyhow::Result<f64> {
     Ok(value)
 }
 
+/// The mission of `--config` (the built-in configs/demo.toml without one), parsed and checked:
+/// its name for errors, the config and its facts.
+pub fn mission(
+    config: Option<&std::path::Path>,
+) -> anyhow::Result<(
+    String,
+    mission::config::MissionConfig,
+    mission::config::Facts,
+)> {
+    use anyhow::Context;
+    let (source, text) = match config {
+        Some(path) => (
+            path.display().to_string(),
+            std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read {}", path.display()))?,
+        ),
+        None => (
+            "built-in configs/demo.toml".to_string(),
+            lab::demo::DEMO_CONFIG.to_string(),
+        ),
+    };
+    let mission = mission::config::MissionConfig::from_toml_str(&text)
+        .map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
+    let facts = mission
+        .check()
+        .map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
+    Ok((source, mission, facts))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -8,9 +8,7 @@ use std::time::Instant;
 use super::flags;
 use anyhow::{bail, Context};
 use drivers::uvc_sim;
-use lab::demo::DEMO_CONFIG;
 use lab::sweep::{parse_grid, Sweep};
-use mission::config::MissionConfig;
 
 /// Arguments of `circum sweep`.
 #[derive(clap::Args)]
@@ -64,22 +62,7 @@ Output: one row per run and vehicle, printed as a table and written to OUT/sweep
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let started = Instant::now();
-    let (source, text) = match &args.config {
-        Some(path) => (
-            path.display().to_string(),
-            std::fs::read_to_string(path)
-                .with_context(|| format!("cannot read {}", path.display()))?,
-        ),
-        None => (
-            "built-in configs/demo.toml".to_string(),
-            DEMO_CONFIG.to_string(),
-        ),
-    };
-    let mission =
-        MissionConfig::from_toml_str(&text).map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
-    mission
-        .check()
-        .map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
+    let (source, mission, _) = flags::mission(args.config.as_deref())?;
     let duration = match args.duration {
         Some(d) => flags::duration("--duration", d)?,
         None => mission.duration,
