@@ -1,6 +1,6 @@
 //! The control period's wall time with the tracker on: `ExecutiveCore::period` (the pure core)
 //! for vehicle 0 of configs/track-three-vehicles.toml (`[executive.targets] source = "tracker"`,
-//! 1000 particles), at its dt = 0.5 s over a simulated mission (default 600 s). Fed as on the
+//! 2000 particles), at its dt = 0.5 s over a simulated mission (default 600 s). Fed as on the
 //! vehicle: the frontseat's `$OSI` and `$C` before each period, the two peers' fleet reports at
 //! 2 Hz, and the tag's pings every 2 s heard by the seeded receiver model of each vehicle: the own
 //! receiver's lines (stamped and applied inside a period, when the pose covers them), the peers'
