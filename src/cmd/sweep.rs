@@ -53,7 +53,7 @@ Keys: speed_lag_s, turn_lag_s, current_mps, gps_period_s, gps_latency_s, gps_noi
 compass_noise_deg (every key of the model; one not in the grid keeps the base model's value).
 Runs go in the grid's order: keys alphabetical, the last key fastest, then the seed.
 Each run is `circum demo --virtual` of the mission: the simulator, the executives and the
-fleet link in one process on a paused clock, so a 600 s mission takes well under a second.
+fleet link in one process on a paused clock, so a 600 s mission of three vehicles takes about 1.4 s (bench/run).
 
 Output: one row per run and vehicle, printed as a table and written to OUT/sweep.csv:
   run, the grid's keys, seed, vehicle, samples, rho_avg, abs_rho_avg, sigma_rho, beta_avg,
