@@ -14,7 +14,9 @@ use std::time::Duration;
 
 use common::{read_truth, Proc, TruthRow, BIN};
 use mission::config::MissionConfig;
-use replay::stats::{stats_from_logs, Sample, StatsOptions, TestRow, VehicleStats};
+use replay::stats::{
+    stats_from_logs, Convention, Sample, StatsOptions, TestRow, VehicleStats, Window,
+};
 
 /// Wall time one demo may take: 600 mission s at 40x is 15 s, plus start-up and replay, on a
 /// loaded 2-core machine (measured 15.4-16 s alone).
@@ -712,4 +714,141 @@ fn lag_compensation_beats_the_paper_faithful_run_threefold() {
         e_f < 0.15 && e_c < 0.15,
         "mean |e| {e_f:.3} (paper-faithful), {e_c:.3} (compensated)"
     );
+}
+
+/// The paper's Tables 2 and 3 on the simulated field of `configs/field-paper.toml` (4 s GPS
+/// latency, 12 deg compass deviation, 3 s actuation lags, 0.05 m/s current), with the executive
+/// as the paper's (`--paper-faithful`), from this mission time on: the phase has settled by then
+/// (sigma_gamma from 60 s is 0.26 rad, from 200 s 0.03, the same from 400 s).
+const FIELD_FROM: f64 = 200.0;
+
+/// The bands of issue 15 for the paper's field figures (its |rho_avg| 2.0-2.7 m, beta_avg
+/// 0.42-0.47 rad) and, for sigma, the paper's order of magnitude.
+struct PaperBands {
+    rho_avg: (f64, f64),
+    beta_avg: (f64, f64),
+    /// sigma_rho and sigma_beta at most (the paper's: 0.33-1.53 m, 0.10-0.56 rad; ours 0.35-1.86 m,
+    /// 0.08-0.34 rad, the three targets' corners the largest).
+    sigma_rho: f64,
+    sigma_beta: f64,
+}
+
+const PAPER_BANDS: PaperBands = PaperBands {
+    rho_avg: (2.0, 3.3),
+    beta_avg: (0.35, 0.55),
+    sigma_rho: 2.5,
+    sigma_beta: 0.6,
+};
+
+/// Runs `configs/STEM.toml` in virtual time on the field model with the paper-faithful executive
+/// and returns vehicle 0's row as the paper would print it (`--convention paper`, from
+/// [`FIELD_FROM`]), checked against [`PAPER_BANDS`].
+fn paper_faithful_on_the_field(stem: &str) -> TestRow {
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/field-paper.toml");
+    let model = model.to_str().expect("a UTF-8 path");
+    let ex = run_experiment(
+        stem,
+        &["--virtual", "--paper-faithful", "--sim-model", model],
+    );
+    let log = log_of(ex.out.path(), 0);
+    let options = StatsOptions {
+        window: Window::CircumnavigatingBetween {
+            from: FIELD_FROM,
+            to: f64::INFINITY,
+        },
+        convention: Convention::Paper,
+        ..StatsOptions::default()
+    };
+    let found = stats_from_logs(&[log], &[stem.to_string()], options, false).expect("replay");
+    let (_, stats) = found.tests.first().expect("vehicle 0's statistics");
+    let row = TestRow::new(stem, stats);
+    let f = |x: Option<f64>| x.map_or("-".into(), |x| format!("{x:.4}"));
+    eprintln!(
+        "{stem} paper-faithful on configs/field-paper.toml, as the paper prints it from {FIELD_FROM} s: samples {} rho_avg {} sigma_rho {} beta_avg {} sigma_beta {} gamma_avg {} sigma_gamma {}",
+        row.samples,
+        f(row.rho_avg),
+        f(row.sigma_rho),
+        f(row.beta_avg),
+        f(row.sigma_beta),
+        f(row.gamma_avg),
+        f(row.sigma_gamma)
+    );
+    assert!(row.samples > 300, "{stem}: only {} samples", row.samples);
+    let b = &PAPER_BANDS;
+    let value = |x: Option<f64>, what: &str| x.unwrap_or_else(|| panic!("{stem}: no {what}"));
+    let rho = value(row.rho_avg, "rho_avg");
+    let beta = value(row.beta_avg, "beta_avg");
+    assert!(
+        (b.rho_avg.0..=b.rho_avg.1).contains(&rho),
+        "{stem}: rho_avg {rho:.3} m outside {:?}",
+        b.rho_avg
+    );
+    assert!(
+        (b.beta_avg.0..=b.beta_avg.1).contains(&beta),
+        "{stem}: beta_avg {beta:.3} rad outside {:?}",
+        b.beta_avg
+    );
+    let sigma_rho = value(row.sigma_rho, "sigma_rho");
+    let sigma_beta = value(row.sigma_beta, "sigma_beta");
+    assert!(
+        sigma_rho <= b.sigma_rho && sigma_beta <= b.sigma_beta,
+        "{stem}: sigma_rho {sigma_rho:.3} m, sigma_beta {sigma_beta:.3} rad"
+    );
+    row
+}
+
+/// Table 3's phase as the paper prints it: gamma_avg near -pi/2 and sigma_gamma of the paper's
+/// order (its 0.028-0.030 rad).
+fn assert_paper_phase(stem: &str, row: &TestRow, sigma_gamma_max: f64) {
+    let gamma = row.gamma_avg.expect("gamma_avg");
+    let sigma = row.sigma_gamma.expect("sigma_gamma");
+    assert!(
+        (gamma + FRAC_PI_2).abs() < 0.1,
+        "{stem}: gamma_avg {gamma:.4} rad, not -pi/2 (the paper's sign)"
+    );
+    assert!(
+        sigma <= sigma_gamma_max,
+        "{stem}: sigma_gamma {sigma:.4} rad > {sigma_gamma_max}"
+    );
+}
+
+// Virtual time: the same numbers every run. Each comment: the shipped config's run, then the
+// spread over seeds 21-22 (`circum sweep --paper-faithful --convention paper --settle 200`), then
+// the paper's row (rho_avg, sigma_rho, beta_avg, sigma_beta[, gamma_avg, sigma_gamma]).
+
+#[test]
+fn table2_single_target_paper_faithful_on_the_field() {
+    // 2.211, 0.410, 0.512, 0.098; seeds 2.211-2.217, 0.354-0.410, 0.512-0.514, 0.082-0.098;
+    // paper 2.707, 1.533, 0.468, 0.560
+    paper_faithful_on_the_field("table2-single-target");
+}
+
+#[test]
+fn table2_three_targets_paper_faithful_on_the_field() {
+    // 2.225, 1.715, 0.519, 0.342; seeds 2.225-2.286, 1.715-1.862, 0.517-0.519, 0.338-0.342;
+    // paper 2.624, 0.483, 0.447, 0.139
+    paper_faithful_on_the_field("table2-three-targets");
+}
+
+#[test]
+fn table2_moving_target_paper_faithful_on_the_field() {
+    // 2.204, 0.364, 0.512, 0.087; seeds 2.190-2.193, 0.383-0.416, 0.509-0.510, 0.094-0.103;
+    // paper 2.651, 0.850, 0.447, 0.268
+    paper_faithful_on_the_field("table2-moving-target");
+}
+
+#[test]
+fn table3_stationary_paper_faithful_on_the_field() {
+    // 2.237, 0.355, 0.518, 0.083, -1.558, 0.029; seeds 2.228-2.232, 0.386-0.414, 0.517,
+    // 0.094-0.107, -1.558, sigma_gamma 0.030-0.032; paper 2.177, 0.520, 0.467, 0.148, -1.580, 0.030
+    let row = paper_faithful_on_the_field("table3-stationary");
+    assert_paper_phase("table3-stationary", &row, 0.06);
+}
+
+#[test]
+fn table3_moving_paper_faithful_on_the_field() {
+    // 2.223, 0.398, 0.517, 0.100, -1.558, 0.032; seeds 2.209-2.218, 0.389-0.396, 0.514-0.516,
+    // 0.097-0.098, -1.558, sigma_gamma 0.032-0.033; paper 2.008, 0.334, 0.422, 0.104, -1.551, 0.028
+    let row = paper_faithful_on_the_field("table3-moving");
+    assert_paper_phase("table3-moving", &row, 0.06);
 }

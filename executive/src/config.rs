@@ -252,6 +252,27 @@ pub enum ExecutiveConfigError {
     Live(String),
 }
 
+/// What `--paper-faithful` changes in a mission's `[executive]` table, for the table's header.
+pub const PAPER_FAITHFUL: &str = "the paper's executive: v and omega from decaying weights, each \
+     fix taken as describing its arrival, no lag compensation, no current estimate, eq. 16 on the \
+     estimated speed";
+
+/// Rewrites the mission's `[executive]` table as the paper's executive ran ([`PAPER_FAITHFUL`]):
+/// the same mission, links, log and safety envelope, only the estimation and prediction the
+/// paper did not have are taken out. `false` (and nothing changed) when it has no such table.
+pub fn make_paper_faithful(mission: &mut MissionConfig) -> bool {
+    let Some(table) = mission.executive.as_mut() else {
+        return false;
+    };
+    table.insert("fix_latency_s".into(), toml::Value::Float(0.0));
+    table.insert("lag_compensation_s".into(), toml::Value::Float(0.0));
+    table.insert("turn_rate_speed".into(), "estimated".into());
+    let mut estimator = toml::Table::new();
+    estimator.insert("kind".into(), "decaying_weights".into());
+    table.insert("estimator".into(), toml::Value::Table(estimator));
+    true
+}
+
 impl ExecutiveConfig {
     /// The mission's `[executive]` table, parsed and checked against its vehicles (`None`: the
     /// mission has none).

@@ -21,7 +21,7 @@ use drivers::uvc_sim::ModelParams;
 use message_text::Num;
 use mission::config::MissionConfig;
 use rayon::prelude::*;
-use replay::stats::{stats_from_logs, StatsOptions, TestRow, Window};
+use replay::stats::{stats_from_logs, Convention, StatsOptions, TestRow, Window};
 
 use crate::demo::{run_virtual, Demo, LabError, Pace};
 
@@ -168,6 +168,8 @@ pub struct Sweep {
     pub out: PathBuf,
     /// Keep each run's directory (else it is removed once its rows are taken).
     pub keep_logs: bool,
+    /// How replay signs and averages the statistics (`Convention::Paper`: as Tables 2 and 3).
+    pub convention: Convention,
 }
 
 /// One row of the sweep's table: a run's vehicle.
@@ -232,15 +234,22 @@ impl Sweep {
             std::future::pending(),
         )?;
         outcome.check_pace()?;
-        let rows = run_stats(&self.test, self.settle_s, &outcome.logs(), &outcome.truth)?
-            .into_iter()
-            .map(|stats| Row {
-                index: point.index,
-                settings: point.settings.clone(),
-                seed: point.seed,
-                stats,
-            })
-            .collect();
+        let logs = outcome.logs();
+        let rows = run_stats(
+            &self.test,
+            self.settle_s,
+            self.convention,
+            &logs,
+            &outcome.truth,
+        )?
+        .into_iter()
+        .map(|stats| Row {
+            index: point.index,
+            settings: point.settings.clone(),
+            seed: point.seed,
+            stats,
+        })
+        .collect();
         if !self.keep_logs {
             std::fs::remove_dir_all(&dir).map_err(|source| LabError::Io {
                 what: format!("cannot remove {}", dir.display()),
@@ -251,12 +260,13 @@ impl Sweep {
     }
 }
 
-/// Replay's statistics of a lab run's `logs` (named `test`, while circling from `settle_s` on),
-/// each vehicle's with the mean |rho| and, from its `truth` CSV, the true mean |rho| over the
+/// Replay's statistics of a lab run's `logs` (named `test`, while circling from `settle_s` on,
+/// signed as `convention` says), each vehicle's with the mean |rho| and, from its `truth` CSV, the true mean |rho| over the
 /// very same samples ([`replay::truth::compare`]).
 pub fn run_stats(
     test: &str,
     settle_s: f64,
+    convention: Convention,
     logs: &[PathBuf],
     truth: &[(u32, PathBuf)],
 ) -> Result<Vec<RunStats>, LabError> {
@@ -272,6 +282,7 @@ pub fn run_stats(
     let options = StatsOptions {
         window,
         keep_samples: true,
+        convention,
         ..StatsOptions::default()
     };
     let found =

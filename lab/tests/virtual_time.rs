@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 use lab::demo::{run_fleet, run_virtual, Demo, Outcome, Pace};
 use lab::sweep::{run_stats, RunStats};
 use mission::config::MissionConfig;
+use replay::stats::Convention;
 
 /// Statistics from this mission time on (s): the Table 2 runs reach the circle by about 120 s
 /// (as tests/experiments.rs).
@@ -72,7 +73,14 @@ fn run(stem: &str, pace: Pace, duration: Option<f64>) -> Run {
     .expect("lab run");
     let wall_s = started.elapsed().as_secs_f64();
     outcome.check_pace().expect("kept its pace");
-    let stats = run_stats(stem, SETTLE_S, &outcome.logs(), &outcome.truth).expect("replay");
+    let stats = run_stats(
+        stem,
+        SETTLE_S,
+        Convention::Signed,
+        &outcome.logs(),
+        &outcome.truth,
+    )
+    .expect("replay");
     eprintln!("{stem} {pace:?}: {wall_s:.2} wall s; {stats:?}");
     Run {
         outcome,

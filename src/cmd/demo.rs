@@ -44,6 +44,11 @@ pub struct Args {
     settle: f64,
     /// The statistics table's signs: ours, or as the paper's Tables 2 and 3 (`paper`: |rho| and
     /// |beta|, gamma's sign flipped; the header lists every difference), as `replay stats`.
+    /// Run the executive as the paper's: v and omega from decaying weights, each fix taken as
+    /// describing its arrival, no lag compensation, no current estimate (the mission's
+    /// [executive] otherwise as written).
+    #[arg(long)]
+    paper_faithful: bool,
     #[arg(long, value_enum, default_value = "ours")]
     convention: super::replay::ConventionArg,
     /// Serve the live view of the whole fleet (Foxglove WebSocket) on this address (port 0: any
@@ -69,7 +74,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let time_scale = flags::time_scale("--time-scale", args.time_scale)?;
         Pace::Wall { time_scale }
     };
-    let (source, mission, facts) = flags::mission(args.config.as_deref())?;
+    let (source, mission, facts) = flags::mission(args.config.as_deref(), args.paper_faithful)?;
+    if args.paper_faithful {
+        outln!("--paper-faithful: {}", executive::config::PAPER_FAITHFUL)?;
+    }
     let duration = match args.duration {
         Some(d) => flags::duration("--duration", d)?,
         None => mission.duration,

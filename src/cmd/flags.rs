@@ -78,6 +78,7 @@ pub fn epoch_unix(flag: &str, value: f64) -> anyhow::Result<f64> {
 /// its name for errors, the config and its facts.
 pub fn mission(
     config: Option<&std::path::Path>,
+    paper_faithful: bool,
 ) -> anyhow::Result<(
     String,
     mission::config::MissionConfig,
@@ -95,8 +96,11 @@ pub fn mission(
             lab::demo::DEMO_CONFIG.to_string(),
         ),
     };
-    let mission = mission::config::MissionConfig::from_toml_str(&text)
+    let mut mission = mission::config::MissionConfig::from_toml_str(&text)
         .map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
+    if paper_faithful && !executive::config::make_paper_faithful(&mut mission) {
+        anyhow::bail!("{source}: --paper-faithful needs an [executive] table to change");
+    }
     let facts = mission
         .check()
         .map_err(|e| anyhow::anyhow!("{source}: {e}"))?;

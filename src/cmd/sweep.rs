@@ -40,6 +40,15 @@ pub struct Args {
     /// Keep every run's logs and ground truth under --out.
     #[arg(long)]
     keep_logs: bool,
+    /// The statistics' signs: ours, or as the paper's Tables 2 and 3 (`paper`: |rho| and |beta|
+    /// averaged, gamma's sign flipped), as `replay stats`.
+    /// Run the executive as the paper's: v and omega from decaying weights, each fix taken as
+    /// describing its arrival, no lag compensation, no current estimate (the mission's
+    /// [executive] otherwise as written).
+    #[arg(long)]
+    paper_faithful: bool,
+    #[arg(long, value_enum, default_value = "ours")]
+    convention: super::replay::ConventionArg,
 }
 
 const GRID_HELP: &str = "\
@@ -50,19 +59,19 @@ The grid file:
   turn_lag_s = [1.0, 3.0]
   current_mps = [[0.0, 0.0], [0.1, 0.0]]
 Keys: speed_lag_s, turn_lag_s, current_mps, gps_period_s, gps_latency_s, gps_noise_m,
-compass_noise_deg (every key of the model; one not in the grid keeps the base model's value).
+compass_noise_deg, compass_deviation_deg, turn_gain_scale, speed_gain_scale (every key of the model; one not in the grid keeps the base model's value).
 Runs go in the grid's order: keys alphabetical, the last key fastest, then the seed.
 Each run is `circum demo --virtual` of the mission: the simulator, the executives and the
 fleet link in one process on a paused clock, so a 600 s mission of three vehicles takes about 1.4 s (bench/run).
 
 Output: one row per run and vehicle, printed as a table and written to OUT/sweep.csv:
   run, the grid's keys, seed, vehicle, samples, rho_avg, abs_rho_avg, sigma_rho, beta_avg,
-  sigma_beta, gamma_avg, sigma_gamma (replay's statistics, signed, while circling from
-  --settle on), true_abs_rho_avg (the simulator's truth over the same samples).";
+  sigma_beta, gamma_avg, sigma_gamma (replay's statistics, signed or as --convention says,
+  while circling from --settle on), true_abs_rho_avg (the simulator's truth over the same samples).";
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let started = Instant::now();
-    let (source, mission, _) = flags::mission(args.config.as_deref())?;
+    let (source, mission, _) = flags::mission(args.config.as_deref(), args.paper_faithful)?;
     let duration = match args.duration {
         Some(d) => flags::duration("--duration", d)?,
         None => mission.duration,
@@ -101,11 +110,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         settle_s: args.settle,
         out: args.out.clone(),
         keep_logs: args.keep_logs,
+        convention: args.convention.convention(false),
     };
     outln!(
         "circum sweep: {} runs of {source}, {duration} mission s each in virtual time",
         points.len()
     )?;
+    if args.paper_faithful {
+        outln!("--paper-faithful: {}", executive::config::PAPER_FAITHFUL)?;
+    }
     let results = sweep.run(&points, args.jobs)?;
     let mut rows = Vec::new();
     let mut failed = 0;

@@ -42,6 +42,14 @@ pub struct ModelParams {
     pub gps_noise_m: f64,
     /// Standard deviation of compass noise (deg).
     pub compass_noise_deg: f64,
+    /// The compass's constant deviation (deg): it reads the true heading plus this, as an
+    /// uncompensated hard-iron error does on one heading band.
+    pub compass_deviation_deg: f64,
+    /// The true turn rate per fin count as a multiple of the actuator map's: the map the
+    /// executive was given is off by this factor (1: exact).
+    pub turn_gain_scale: f64,
+    /// The true speed for a motor byte as a multiple of the speed map's (1: exact).
+    pub speed_gain_scale: f64,
 }
 
 impl Default for ModelParams {
@@ -54,6 +62,9 @@ impl Default for ModelParams {
             gps_latency_s: 1.0,
             gps_noise_m: 0.5,
             compass_noise_deg: 0.5,
+            compass_deviation_deg: 0.0,
+            turn_gain_scale: 1.0,
+            speed_gain_scale: 1.0,
         }
     }
 }
@@ -61,7 +72,7 @@ impl Default for ModelParams {
 impl ModelParams {
     /// Checks every number is in range.
     pub fn validate(&self) -> Result<(), ModelError> {
-        let checks: [(&'static str, f64, bool, &'static str); 7] = [
+        let checks: [(&'static str, f64, bool, &'static str); 10] = [
             (
                 "speed_lag_s",
                 self.speed_lag_s,
@@ -97,6 +108,24 @@ impl ModelParams {
                 self.compass_noise_deg,
                 self.compass_noise_deg >= 0.0,
                 ">= 0",
+            ),
+            (
+                "compass_deviation_deg",
+                self.compass_deviation_deg,
+                self.compass_deviation_deg.abs() <= 180.0,
+                "within +-180",
+            ),
+            (
+                "turn_gain_scale",
+                self.turn_gain_scale,
+                self.turn_gain_scale > 0.0,
+                "> 0",
+            ),
+            (
+                "speed_gain_scale",
+                self.speed_gain_scale,
+                self.speed_gain_scale > 0.0,
+                "> 0",
             ),
             (
                 "current_mps",
@@ -255,7 +284,7 @@ impl VehicleModel {
 
     /// Speed the motor drives towards now (m/s).
     pub fn target_speed(&self) -> f64 {
-        self.map.speed.speed(self.actuators.motor)
+        self.params.speed_gain_scale * self.map.speed.speed(self.actuators.motor)
     }
 
     /// Turn rate the fins drive towards at the present speed (rad/s): the mean deflection of the
@@ -265,7 +294,7 @@ impl VehicleModel {
         let counts = (turn.deflection(self.actuators.yaw_top)
             + turn.deflection(self.actuators.yaw_bottom))
             / 2.0;
-        turn.turn_rate_for_deflection(counts, self.state.v)
+        self.params.turn_gain_scale * turn.turn_rate_for_deflection(counts, self.state.v)
     }
 
     /// Advances the physics by `dt` seconds and makes the GPS fixes that fall due.
@@ -276,14 +305,14 @@ impl VehicleModel {
         let s = &mut self.state;
         let v0 = s.v;
         let w0 = s.omega;
-        let v_target = self.map.speed.speed(self.actuators.motor);
+        let v_target = self.params.speed_gain_scale * self.map.speed.speed(self.actuators.motor);
         s.v += (v_target - s.v) * lag_fraction(dt, self.params.speed_lag_s);
         // Recompute the fin's target at the new speed: turn rate follows speed through water.
         let turn = &self.map.turn;
         let counts = (turn.deflection(self.actuators.yaw_top)
             + turn.deflection(self.actuators.yaw_bottom))
             / 2.0;
-        let w_target = turn.turn_rate_for_deflection(counts, s.v);
+        let w_target = self.params.turn_gain_scale * turn.turn_rate_for_deflection(counts, s.v);
         s.omega += (w_target - s.omega) * lag_fraction(dt, self.params.turn_lag_s);
         // Midpoint rule for the pose.
         let v_mid = 0.5 * (v0 + s.v);
@@ -360,7 +389,8 @@ impl VehicleModel {
         let noise = Normal::new(0.0, sd)
             .map(|n| n.sample(&mut self.compass_rng))
             .unwrap_or(0.0);
-        wrap_pi(self.state.yaw + noise)
+        // Deviation is in compass degrees (clockwise), yaw counter-clockwise: it subtracts.
+        wrap_pi(self.state.yaw - self.params.compass_deviation_deg.to_radians() + noise)
     }
 }
 
@@ -415,6 +445,46 @@ mod tests {
         let s = m.state();
         assert!((s.omega - map.turn_rate(189, Actuators::NEUTRAL_BYTE + 20)).abs() < 1e-4);
         assert!((s.omega - 0.1).abs() < 1e-4); // 0.004 * 20 * 1.25
+    }
+
+    #[test]
+    fn map_errors_scale_the_true_speed_and_turn_rate() {
+        let map = ActuatorMap::default();
+        let params = ModelParams {
+            turn_gain_scale: 0.7,
+            speed_gain_scale: 0.8,
+            ..quiet()
+        };
+        let mut m = VehicleModel::new(params, map.clone(), start(), 0.0, 1);
+        m.set_actuators(Actuators::with_motor_and_fin(
+            189,
+            Actuators::NEUTRAL_BYTE + 20,
+        ));
+        for _ in 0..1200 {
+            m.step(0.05);
+        }
+        let s = m.state();
+        assert!((s.v - 0.8 * 1.25).abs() < 1e-3, "{}", s.v);
+        // 0.7 * 0.004 rad/s per count per m/s * 20 counts * 1.0 m/s
+        assert!((s.omega - 0.056).abs() < 1e-4, "{}", s.omega);
+        assert!((m.target_turn_rate() - 0.056).abs() < 1e-4);
+    }
+
+    #[test]
+    fn compass_deviation_is_added_to_the_heading_clockwise() {
+        let params = ModelParams {
+            compass_deviation_deg: 5.0,
+            ..quiet()
+        };
+        let mut m = VehicleModel::new(params, ActuatorMap::default(), start(), 0.0, 1);
+        // East (yaw 0) is compass 90 deg; a +5 deg deviation reads 95 deg, yaw -5 deg.
+        assert!((m.measure_yaw() + 5f64.to_radians()).abs() < 1e-12);
+        let bad = ModelParams {
+            turn_gain_scale: 0.0,
+            ..ModelParams::default()
+        };
+        let err = bad.validate().unwrap_err().to_string();
+        assert!(err.contains("model.turn_gain_scale = 0"), "{err}");
     }
 
     #[test]
