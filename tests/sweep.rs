@@ -204,3 +204,71 @@ fn demo_virtual_prints_the_demo_tables() {
         );
     }
 }
+
+/// A one-at-a-time grid with the paper-faithful executive, as bench/field-model runs it: each
+/// key moved alone (the other at the base model's value), the per-key table printed and the
+/// figure drawn. The compass deviation alone raises beta_avg (paper convention: |beta|) by about
+/// its own size: 0.20 -> 0.37 rad for 0 -> 10 deg at a 0 s latency in this 300 s run (measured
+/// 0.17 rad apart; 10 deg is 0.175 rad).
+#[test]
+fn a_one_at_a_time_grid_moves_each_key_alone_and_draws_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let grid = dir.path().join("grid.toml");
+    std::fs::write(
+        &grid,
+        "vary = \"one_at_a_time\"\n[grid]\ncompass_deviation_deg = [0.0, 10.0]\ngps_latency_s = [0.0, 2.0]\n",
+    )
+    .unwrap();
+    let model = dir.path().join("model.toml");
+    std::fs::write(&model, "gps_latency_s = 0.0\ncompass_deviation_deg = 0.0\n").unwrap();
+    let out = dir.path().join("sweep");
+    let (ok, stdout, stderr) = circum(
+        &[
+            "sweep",
+            grid.to_str().unwrap(),
+            "--config",
+            &config("table2-single-target"),
+            "--sim-model",
+            model.to_str().unwrap(),
+            "--paper-faithful",
+            "--convention",
+            "paper",
+            "--duration",
+            "300",
+            "--settle",
+            "150",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        dir.path(),
+    );
+    eprintln!("{stdout}{stderr}");
+    assert!(ok, "circum sweep failed:\n{stdout}\n{stderr}");
+    assert!(
+        stdout.contains("--paper-faithful: the paper's executive"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("4 runs"), "{stdout}");
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).expect("sweep.csv");
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    // run, compass_deviation_deg, gps_latency_s, seed, ...: one key away from the base at a time.
+    let settings: Vec<(&str, &str)> = rows.iter().map(|r| (r[1], r[2])).collect();
+    assert_eq!(settings, [("0", "0"), ("10", "0"), ("0", "0"), ("0", "2")]);
+    let beta = |row: &[&str]| row[9].parse::<f64>().expect("beta_avg");
+    let raised = beta(&rows[1]) - beta(&rows[0]);
+    assert!(
+        (0.12..0.25).contains(&raised),
+        "10 deg of deviation raised beta_avg by {raised:.3} rad"
+    );
+    assert!(
+        stdout.contains("| compass_deviation_deg | 10 |"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("| gps_latency_s | 0 (base) |"), "{stdout}");
+    let png = std::fs::read(out.join("sweep.png")).expect("sweep.png");
+    assert!(png.starts_with(b"\x89PNG"), "not a PNG");
+}

@@ -35,7 +35,21 @@ pub const MAX_RUNS: usize = 10_000;
 struct GridFile {
     #[serde(default)]
     seeds: Vec<u64>,
+    #[serde(default)]
+    vary: Vary,
     grid: toml::Table,
+}
+
+/// Which runs a grid makes.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Vary {
+    /// Every combination of the keys' values.
+    #[default]
+    Together,
+    /// Each key through its values alone, every other key at the base model's value: how each
+    /// setting moves the statistics by itself (the sweep then also draws `sweep.png`).
+    OneAtATime,
 }
 
 /// One run of the sweep: its settings, the mission seed and the model they make.
@@ -45,6 +59,8 @@ pub struct Point {
     pub index: usize,
     /// The grid's keys and this run's values, in the grid's key order.
     pub settings: Vec<(String, toml::Value)>,
+    /// In a one-at-a-time grid, the index in `settings` of the key this run varies.
+    pub varied: Option<usize>,
     pub seed: u64,
     pub model: ModelParams,
 }
@@ -77,13 +93,16 @@ pub fn parse_grid(
     } else {
         file.seeds
     };
+    let base_table = toml::Table::try_from(base)
+        .map_err(|e| bad(format!("cannot write the base model: {e}")))?;
+    if file.vary == Vary::OneAtATime {
+        return one_at_a_time(&axes, &seeds, &base_table);
+    }
     let runs = axes
         .iter()
         .try_fold(seeds.len(), |n, (_, v)| n.checked_mul(v.len()))
         .filter(|n| *n <= MAX_RUNS)
         .ok_or_else(|| bad(format!("more than {MAX_RUNS} runs")))?;
-    let base_table = toml::Table::try_from(base)
-        .map_err(|e| bad(format!("cannot write the base model: {e}")))?;
     let mut points = Vec::with_capacity(runs);
     for index in 0..runs {
         // Mixed radix, the seed fastest, then the last key.
@@ -100,9 +119,50 @@ pub fn parse_grid(
         points.push(Point {
             index,
             settings,
+            varied: None,
             seed,
             model,
         });
+    }
+    Ok(points)
+}
+
+/// A one-at-a-time grid's runs: key by key (alphabetical), value by value, then the seed; every
+/// other key at the base model's value.
+fn one_at_a_time(
+    axes: &[(String, Vec<toml::Value>)],
+    seeds: &[u64],
+    base: &toml::Table,
+) -> Result<Vec<Point>, LabError> {
+    let runs = axes.iter().map(|(_, v)| v.len()).sum::<usize>() * seeds.len();
+    if runs > MAX_RUNS {
+        return Err(LabError::Mission(format!(
+            "sweep grid: more than {MAX_RUNS} runs"
+        )));
+    }
+    let base_settings: Vec<(String, toml::Value)> = axes
+        .iter()
+        .map(|(key, values)| {
+            let value = base.get(key).cloned().unwrap_or_else(|| values[0].clone());
+            (key.clone(), value)
+        })
+        .collect();
+    let mut points = Vec::with_capacity(runs);
+    for (k, (_, values)) in axes.iter().enumerate() {
+        for value in values {
+            let mut settings = base_settings.clone();
+            settings[k].1 = value.clone();
+            let model = model_at(base, &settings)?;
+            for &seed in seeds {
+                points.push(Point {
+                    index: points.len(),
+                    settings: settings.clone(),
+                    varied: Some(k),
+                    seed,
+                    model: model.clone(),
+                });
+            }
+        }
     }
     Ok(points)
 }
@@ -177,6 +237,8 @@ pub struct Sweep {
 pub struct Row {
     pub index: usize,
     pub settings: Vec<(String, toml::Value)>,
+    /// As the point's: the key a one-at-a-time run varies.
+    pub varied: Option<usize>,
     pub seed: u64,
     pub stats: RunStats,
 }
@@ -246,6 +308,7 @@ impl Sweep {
         .map(|stats| Row {
             index: point.index,
             settings: point.settings.clone(),
+            varied: point.varied,
             seed: point.seed,
             stats,
         })
@@ -367,8 +430,167 @@ pub fn header(keys: &[String]) -> Vec<String> {
     header
 }
 
+/// A grid value as a number for a figure's axis: a list's length as a vector (a current's speed).
+pub fn value_number(value: &toml::Value) -> Option<f64> {
+    match value {
+        toml::Value::Float(x) => Some(*x),
+        toml::Value::Integer(i) => Some(*i as f64),
+        toml::Value::Array(items) => {
+            let parts: Option<Vec<f64>> = items.iter().map(value_number).collect();
+            parts.map(|p| p.iter().map(|x| x * x).sum::<f64>().sqrt())
+        }
+        _ => None,
+    }
+}
+
+/// Mean, least and greatest of one statistic over the runs (seeds, vehicles) at one value.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Spread {
+    pub mean: f64,
+    pub min: f64,
+    pub max: f64,
+}
+
+impl Spread {
+    fn of(values: &[f64]) -> Option<Spread> {
+        if values.is_empty() {
+            return None;
+        }
+        let (min, max) = values
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            });
+        Some(Spread {
+            mean: values.iter().sum::<f64>() / values.len() as f64,
+            min,
+            max,
+        })
+    }
+}
+
+/// One value of a one-at-a-time key and what it gave.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CurvePoint {
+    pub value: toml::Value,
+    pub rho_avg: Option<Spread>,
+    pub beta_avg: Option<Spread>,
+}
+
+/// One key of a one-at-a-time sweep, its values in the grid's order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Curve {
+    pub key: String,
+    /// The base model's value (the other keys' runs are at it).
+    pub base: toml::Value,
+    pub points: Vec<CurvePoint>,
+}
+
+/// The curves of a one-at-a-time sweep's rows (empty for a grid of combinations).
+pub fn curves(keys: &[String], rows: &[Row], base: &ModelParams) -> Vec<Curve> {
+    let base_table = toml::Table::try_from(base).unwrap_or_default();
+    let mut out = Vec::new();
+    for (k, key) in keys.iter().enumerate() {
+        let mine: Vec<&Row> = rows.iter().filter(|r| r.varied == Some(k)).collect();
+        let mut points: Vec<CurvePoint> = Vec::new();
+        for row in &mine {
+            let value = &row.settings[k].1;
+            if points.iter().any(|p| &p.value == value) {
+                continue;
+            }
+            let at: Vec<&RunStats> = mine
+                .iter()
+                .filter(|r| &r.settings[k].1 == value)
+                .map(|r| &r.stats)
+                .collect();
+            let stat = |f: fn(&RunStats) -> Option<f64>| {
+                Spread::of(&at.iter().filter_map(|s| f(s)).collect::<Vec<_>>())
+            };
+            points.push(CurvePoint {
+                value: value.clone(),
+                rho_avg: stat(|s| s.rho_avg),
+                beta_avg: stat(|s| s.beta_avg),
+            });
+        }
+        let Some(first) = points.first() else {
+            continue;
+        };
+        let base = base_table
+            .get(key)
+            .cloned()
+            .unwrap_or_else(|| first.value.clone());
+        out.push(Curve {
+            key: key.clone(),
+            base,
+            points,
+        });
+    }
+    out
+}
+
+/// The curves as a markdown table: each key's values with rho_avg and beta_avg (mean, and the
+/// range over seeds and vehicles), the base model's value marked.
+pub fn curves_table(curves: &[Curve]) -> String {
+    let cell = |s: Option<Spread>| {
+        s.map_or_else(
+            || "-".to_string(),
+            |s| format!("{:.2} ({:.2}-{:.2})", s.mean, s.min, s.max),
+        )
+    };
+    let mut out =
+        String::from("| setting | value | rho_avg (m) | beta_avg (rad) |\n|---|---|---|---|\n");
+    for curve in curves {
+        for p in &curve.points {
+            let mark = if p.value == curve.base { " (base)" } else { "" };
+            let _ = writeln!(
+                out,
+                "| {} | {}{mark} | {} | {} |",
+                curve.key,
+                value_text(&p.value),
+                cell(p.rho_avg),
+                cell(p.beta_avg)
+            );
+        }
+    }
+    out
+}
+
+/// Draws the curves to `path`: a column per key, rows rho_avg and beta_avg.
+pub fn draw_curves(path: &Path, title: &str, curves: &[Curve]) -> Result<(), LabError> {
+    use replay::draw::{draw_sensitivity, SensitivityColumn};
+    let columns: Vec<SensitivityColumn> = curves
+        .iter()
+        .map(|c| {
+            let row = |f: fn(&CurvePoint) -> Option<Spread>| {
+                let mut pts: Vec<(f64, f64, f64, f64)> = c
+                    .points
+                    .iter()
+                    .filter_map(|p| Some((value_number(&p.value)?, f(p)?)))
+                    .map(|(x, s)| (x, s.mean, s.min, s.max))
+                    .collect();
+                pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+                pts
+            };
+            let vector = matches!(c.base, toml::Value::Array(_));
+            SensitivityColumn {
+                x_label: if vector {
+                    format!("|{}|", c.key)
+                } else {
+                    c.key.clone()
+                },
+                base_x: value_number(&c.base),
+                rows: vec![row(|p| p.rho_avg), row(|p| p.beta_avg)],
+            }
+        })
+        .collect();
+    let labels = ["rho_avg (m)".to_string(), "beta_avg (rad)".to_string()];
+    let width = 250 * columns.len().max(1) as u32 + 80;
+    draw_sensitivity(path, title, &labels, &columns, (width, 520))
+        .map_err(|e| LabError::Replay(e.to_string()))
+}
+
 /// The rows as a table with aligned columns (a `#` line first says what the columns are).
-pub fn table(keys: &[String], rows: &[Row]) -> String {
+pub fn table(keys: &[String], rows: &[Row], convention: Convention) -> String {
     let mut lines = vec![header(keys)];
     lines.extend(rows.iter().map(Row::cells));
     let widths: Vec<usize> = (0..lines[0].len())
@@ -380,9 +602,10 @@ pub fn table(keys: &[String], rows: &[Row]) -> String {
                 .unwrap_or(0)
         })
         .collect();
-    let mut out = String::from(
-        "# signed averages; sigma = population standard deviation; abs_rho_avg and \
-         true_abs_rho_avg (the simulator's truth) over the same samples\n",
+    let mut out = replay::stats::convention_header(convention);
+    out.push_str(
+        "# abs_rho_avg and true_abs_rho_avg (the simulator's truth): mean |rho| over the same \
+         samples\n",
     );
     for line in lines {
         let padded: Vec<String> = line
@@ -450,6 +673,73 @@ mod tests {
             (1, 9, [0.1, 0.0])
         );
         assert_eq!(value_text(&one[0].settings[0].1), "[0.1 0]");
+    }
+
+    #[test]
+    fn one_at_a_time_moves_each_key_alone_from_the_base_model() {
+        let base = ModelParams {
+            gps_latency_s: 4.0,
+            ..ModelParams::default()
+        };
+        let text = "seeds = [1, 2]\nvary = \"one_at_a_time\"\n[grid]\nturn_lag_s = [1.0, 5.0]\ngps_latency_s = [0.0, 2.0, 6.0]\n";
+        let points = parse_grid(text, &base, 9).unwrap();
+        assert_eq!(points.len(), (3 + 2) * 2);
+        let seen: Vec<(Option<usize>, f64, f64, u64)> = points
+            .iter()
+            .map(|p| (p.varied, p.model.gps_latency_s, p.model.turn_lag_s, p.seed))
+            .collect();
+        // Keys alphabetical: gps_latency_s (turn_lag_s at the base's 3 s), then turn_lag_s (the
+        // latency at the base's 4 s).
+        assert_eq!(seen[0], (Some(0), 0.0, 3.0, 1));
+        assert_eq!(seen[5], (Some(0), 6.0, 3.0, 2));
+        assert_eq!(seen[6], (Some(1), 4.0, 1.0, 1));
+        assert_eq!(seen[9], (Some(1), 4.0, 5.0, 2));
+        assert!(points.iter().enumerate().all(|(i, p)| p.index == i));
+        let rows: Vec<Row> = points
+            .iter()
+            .map(|p| Row {
+                index: p.index,
+                settings: p.settings.clone(),
+                varied: p.varied,
+                seed: p.seed,
+                stats: RunStats {
+                    vehicle: "0".into(),
+                    samples: 10,
+                    rho_avg: Some(p.model.gps_latency_s + p.seed as f64),
+                    abs_rho_avg: None,
+                    sigma_rho: None,
+                    beta_avg: Some(p.model.turn_lag_s),
+                    sigma_beta: None,
+                    gamma_avg: None,
+                    sigma_gamma: None,
+                    true_abs_rho_avg: None,
+                },
+            })
+            .collect();
+        let keys: Vec<String> = points[0].settings.iter().map(|(k, _)| k.clone()).collect();
+        let curves = curves(&keys, &rows, &base);
+        assert_eq!(curves.len(), 2);
+        assert_eq!(curves[0].base, toml::Value::Float(4.0));
+        let at_two = curves[0].points[1].rho_avg.unwrap();
+        assert_eq!((at_two.mean, at_two.min, at_two.max), (3.5, 3.0, 4.0));
+        let table = curves_table(&curves);
+        assert!(
+            table.contains("| gps_latency_s | 2 | 3.50 (3.00-4.00) | 3.00 (3.00-3.00) |"),
+            "{table}"
+        );
+        assert!(
+            table.contains("| turn_lag_s | 5 | 5.50 (5.00-6.00) | 5.00 (5.00-5.00) |"),
+            "{table}"
+        );
+        // A combination grid has no curves.
+        let together = parse_grid("[grid]\nturn_lag_s = [1.0]\n", &base, 9).unwrap();
+        assert_eq!(together[0].varied, None);
+        assert!(parse_grid(
+            "vary = \"sideways\"\n[grid]\nturn_lag_s = [1.0]\n",
+            &base,
+            9
+        )
+        .is_err());
     }
 
     #[test]

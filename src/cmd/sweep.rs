@@ -54,13 +54,18 @@ pub struct Args {
 const GRID_HELP: &str = "\
 The grid file:
   seeds = [21, 22]                    # optional: every point once per mission seed
+  vary = \"together\"                   # optional: every combination (the default), or
+                                      # \"one_at_a_time\": each key alone, the others at the
+                                      # base model's values (then also a table of rho_avg and
+                                      # beta_avg per key and value, and OUT/sweep.png)
   [grid]                              # uvc-sim [vehicle.model] keys, each a list
   gps_latency_s = [0.0, 1.0, 2.0]
   turn_lag_s = [1.0, 3.0]
   current_mps = [[0.0, 0.0], [0.1, 0.0]]
 Keys: speed_lag_s, turn_lag_s, current_mps, gps_period_s, gps_latency_s, gps_noise_m,
 compass_noise_deg, compass_deviation_deg, turn_gain_scale, speed_gain_scale (every key of the model; one not in the grid keeps the base model's value).
-Runs go in the grid's order: keys alphabetical, the last key fastest, then the seed.
+Runs go in the grid's order: keys alphabetical, the last key fastest, then the seed
+(one at a time: key by key, value by value, then the seed).
 Each run is `circum demo --virtual` of the mission: the simulator, the executives and the
 fleet link in one process on a paused clock, so a 600 s mission of three vehicles takes about 1.4 s (bench/run).
 
@@ -131,9 +136,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }
         }
     }
-    out!("{}", lab::sweep::table(&keys, &rows))?;
+    let convention = args.convention.convention(false);
+    out!("{}", lab::sweep::table(&keys, &rows, convention))?;
     let csv_path = args.out.join("sweep.csv");
     lab::sweep::write_file(&csv_path, &lab::sweep::csv(&keys, &rows))?;
+    let curves = lab::sweep::curves(&keys, &rows, &base);
+    if !curves.is_empty() {
+        outln!(
+            "\none at a time, around the base model (mean, and range over seeds and vehicles):"
+        )?;
+        out!("{}", lab::sweep::curves_table(&curves))?;
+        let figure = args.out.join("sweep.png");
+        lab::sweep::draw_curves(
+            &figure,
+            &format!("{} (one setting at a time)", sweep.test),
+            &curves,
+        )?;
+        outln!("figure: {}", figure.display())?;
+    }
     outln!(
         "{} rows written to {}; wall time {:.1} s",
         rows.len(),

@@ -8,6 +8,12 @@
 //! circling makes the current observable. With `max_current_mps = 0` (the default) the current
 //! states stay exactly zero and the filter is the plain unicycle one.
 //!
+//! Compass model: the compass reads the yaw less a constant deviation (a heading error fixed to
+//! the vehicle, clockwise positive as compass degrees are). With `max_compass_deviation_deg > 0`
+//! the deviation is a state: fixes see the course over ground, the compass the heading less the
+//! deviation, and a current adds a part that turns with the heading while the deviation does not,
+//! so circling tells the two apart. With 0 (the default) it stays exactly zero.
+//!
 //! Command model: after a delay `delay_s`, v and omega approach the commanded values as a first
 //! order lag with time constant `time_constant_s` (dv/dt = (v_cmd(t - delay) - v) / tau). With
 //! `delay_s = 0` it is a pure first-order lag; with a small tau it is a delayed step. The filter's own
@@ -40,8 +46,10 @@ const V: usize = 3;
 const OMEGA: usize = 4;
 const CURRENT_E: usize = 5;
 const CURRENT_N: usize = 6;
-/// The state's size: the unicycle's five plus the current's two.
-const N: usize = 7;
+/// The compass's deviation (rad): it reads YAW - DEVIATION.
+const DEVIATION: usize = 7;
+/// The state's size: the unicycle's five, the current's two and the compass deviation.
+const N: usize = 8;
 
 type State = SVector<f64, N>;
 type Covariance = SMatrix<f64, N, N>;
@@ -104,6 +112,12 @@ pub struct KalmanConfig {
     pub max_current_mps: f64,
     /// Spectral density of white noise on the current's rate of change (m^2/s^3).
     pub current_noise: f64,
+    /// Largest believable compass deviation (deg); sets its initial uncertainty. 0: the
+    /// deviation is not estimated (taken as zero).
+    pub max_compass_deviation_deg: f64,
+    /// Spectral density of white noise on the deviation (rad^2/s): it drifts as the vehicle's
+    /// magnetic field does (batteries, payload), slowly.
+    pub compass_deviation_noise: f64,
 }
 
 impl Default for KalmanConfig {
@@ -126,6 +140,8 @@ impl Default for KalmanConfig {
             command: CommandResponse::default(),
             max_current_mps: 0.0,
             current_noise: 1e-6,
+            max_compass_deviation_deg: 0.0,
+            compass_deviation_noise: 1e-8,
         }
     }
 }
@@ -147,6 +163,15 @@ impl KalmanConfig {
         non_negative("command.delay_s", self.command.delay_s)?;
         positive("command.time_constant_s", self.command.time_constant_s)?;
         non_negative("max_current_mps", self.max_current_mps)?;
+        non_negative("max_compass_deviation_deg", self.max_compass_deviation_deg)?;
+        if self.max_compass_deviation_deg > 180.0 {
+            return Err(ConfigError {
+                key: "max_compass_deviation_deg",
+                value: self.max_compass_deviation_deg,
+                expected: "at most 180",
+            });
+        }
+        non_negative("compass_deviation_noise", self.compass_deviation_noise)?;
         non_negative("current_noise", self.current_noise)?;
         let latency = self.fix_latency_s.max(self.heading_latency_s);
         if self.history_s <= latency {
@@ -277,6 +302,7 @@ impl Kalman {
                 omega_target + (omega - omega_target) * lag,
                 current_e,
                 current_n,
+                x[DEVIATION],
             ]);
             let mut f = Covariance::identity();
             f[(X, CURRENT_E)] = dt;
@@ -302,6 +328,9 @@ impl Kalman {
             if c.max_current_mps > 0.0 {
                 q[(CURRENT_E, CURRENT_E)] = c.current_noise * dt;
                 q[(CURRENT_N, CURRENT_N)] = c.current_noise * dt;
+            }
+            if c.max_compass_deviation_deg > 0.0 {
+                q[(DEVIATION, DEVIATION)] = c.compass_deviation_noise * dt;
             }
             out.p = f * p * f.transpose() + q;
             out.x = next;
@@ -334,9 +363,10 @@ impl Kalman {
         // zero variance keeps an unestimated current at exactly zero
         p[(CURRENT_E, CURRENT_E)] = (0.5 * c.max_current_mps).powi(2);
         p[(CURRENT_N, CURRENT_N)] = (0.5 * c.max_current_mps).powi(2);
+        p[(DEVIATION, DEVIATION)] = (0.5 * c.max_compass_deviation_deg.to_radians()).powi(2);
         Snapshot {
             t,
-            x: State::from([x, y, yaw, 0.0, 0.0, 0.0, 0.0]),
+            x: State::from([x, y, yaw, 0.0, 0.0, 0.0, 0.0, 0.0]),
             p,
         }
     }
@@ -386,10 +416,11 @@ impl Kalman {
             Measurement::Heading { yaw } => {
                 let mut h = SMatrix::<f64, 1, N>::zeros();
                 h[YAW] = 1.0;
+                h[DEVIATION] = -1.0;
                 let r = c.heading_sigma_rad.powi(2);
-                let innovation = wrap_pi(yaw - prior.x[YAW]);
-                let s = p[(YAW, YAW)] + r;
-                let k = p.column(YAW) / s;
+                let innovation = wrap_pi(yaw - (prior.x[YAW] - prior.x[DEVIATION]));
+                let s = (h * p * h.transpose())[(0, 0)] + r;
+                let k = p * h.transpose() / s;
                 let ikh = Covariance::identity() - k * h;
                 post.x = prior.x + k * innovation;
                 post.p = ikh * p * ikh.transpose() + k * k.transpose() * r;
