@@ -1,7 +1,8 @@
 //! The particle cloud and the filter's steps on it: initialisation, one fused pass that predicts
 //! with the animal's motion model and weighs by the detection, and systematic resampling with
-//! regularisation jitter. Every random draw comes from the state's own xoshiro256++ generator, in
-//! a fixed order, so a state and a detection give one result.
+//! regularisation jitter. Every random draw comes from the state's own stream (four interleaved
+//! xoshiro256++ generators, [`super::stream`]), in a fixed order, so a state and a detection give
+//! one result.
 //!
 //! The passes read the previous snapshot and write the next one, so taking a snapshot costs no
 //! copy of its own, and no pass allocates once the buffers have grown to N. A cloud is kept as
@@ -12,17 +13,13 @@ use std::f64::consts::PI;
 use std::ops::Range;
 
 use rand::{Rng, RngCore};
-use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
 use super::detection::{Detection, Likelihood};
 use super::fast;
+pub(crate) use super::stream::TrackerRng;
 use super::{TrackerConfig, TrackerInit};
 use crate::heading::wrap_pi;
-
-/// The filter's generator: an explicit algorithm, so a seed gives the same cloud on every
-/// version of the crate that provides it.
-pub(crate) type TrackerRng = Xoshiro256PlusPlus;
 
 /// One hypothesis of the animal's state: ENU position (m), heading (rad, CCW from east, in
 /// (-pi, pi]), speed (m/s), and its normalised weight (the weights of a cloud sum to 1).
@@ -470,9 +467,8 @@ pub(crate) struct Scratch {
     chosen: Vec<usize>,
 }
 
-/// `len` * `steps` words of `rng` into `words`, in the order of one particle's substeps after
-/// another's, stored substep by substep: the words of substep s of particle j at
-/// `s * len + j`.
+/// `len` * `steps` words of `rng` into `words`, stored substep by substep: the words of
+/// substep s of particle j at `s * len + j`.
 fn draw_words<'w>(
     rng: &mut TrackerRng,
     words: &'w mut Vec<u64>,
@@ -484,30 +480,8 @@ fn draw_words<'w>(
         words.resize(len * steps, 0);
     }
     let words = &mut words[..len * steps];
-    if steps == 1 {
-        fill_words(rng, words);
-        return words;
-    }
-    // a copy of the generator, kept in registers
-    let mut r = rng.clone();
-    for j in 0..len {
-        for s in 0..steps {
-            words[s * len + j] = r.next_u64();
-        }
-    }
-    *rng = r;
+    rng.fill(words);
     words
-}
-
-/// Fills `words` from `rng`, in order.
-#[inline(always)]
-fn fill_words(rng: &mut TrackerRng, words: &mut [u64]) {
-    // a copy of the generator, kept in registers
-    let mut r = rng.clone();
-    for w in words.iter_mut() {
-        *w = r.next_u64();
-    }
-    *rng = r;
 }
 
 /// Independent partial sums, added together at the end: they break the chain of dependent
@@ -827,7 +801,7 @@ impl State {
             if h > 0.0 {
                 // two words per copy, one copy after another
                 scratch.words.resize(2 * block.len, 0);
-                fill_words(&mut self.rng, &mut scratch.words[..2 * block.len]);
+                self.rng.fill(&mut scratch.words[..2 * block.len]);
                 jitter.apply(c, block, &scratch.words[..2 * block.len]);
             }
             block.store(out);
@@ -837,20 +811,36 @@ impl State {
 }
 
 /// The systematic draw of as many copies as `weights` (summing to `step` * that): into
-/// `chosen`, for each of u, u + step, u + 2 step, ... the index of the particle where the
+/// `chosen`, for each point u + k step (k = 0, 1, ...) the index of the first particle whose
 /// cumulative weight reaches it (the last particle takes what round-off leaves beyond the sum).
-fn systematic(weights: &[f64], mut u: f64, step: f64, chosen: &mut Vec<usize>) {
+/// Branch-free: the copies of particle i are the points up to its cumulative weight C_i,
+/// floor((C_i - u) / step) + 1 of them, less those of the particles before it, so i is written
+/// where its copies start and a running maximum fills the rest (a loop of a random trip count
+/// per particle mispredicted about once a particle).
+fn systematic(weights: &[f64], u: f64, step: f64, chosen: &mut Vec<usize>) {
     let n = weights.len();
     chosen.clear();
+    // zeros, and one slot past the end for the particles whose copies would start there
+    chosen.resize(n + 1, 0);
+    let marks = &mut chosen[..=n];
+    let inv_step = 1.0 / step;
     let mut cumulative = 0.0;
-    let mut i = 0;
-    for _ in 0..n {
-        while i + 1 < n && cumulative + weights[i] < u {
-            cumulative += weights[i];
-            i += 1;
-        }
-        chosen.push(i);
-        u += step;
+    // the points at or below the cumulative weight of the particles before i
+    let mut start = 0;
+    for (i, &w) in weights.iter().enumerate() {
+        // a particle with no copies is overwritten by the next one (same start)
+        marks[start] = i;
+        cumulative += w;
+        // floor((C_i - u) / step) + 1, clamped to [0, n]: the truncation of a number clamped to
+        // at least 0 is its floor (and needs no libm call); monotone, as weights are not negative
+        let points = ((cumulative - u) * inv_step + 1.0).max(0.0).min(n as f64);
+        start = (points as i64 as usize).min(n);
+    }
+    chosen.truncate(n);
+    let mut last = 0;
+    for c in chosen.iter_mut() {
+        last = last.max(*c);
+        *c = last;
     }
 }
 
@@ -918,7 +908,6 @@ impl Jitter {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::SeedableRng;
 
     #[test]
     fn the_noise_has_zero_mean_unit_variance_and_a_bell_shape() {
@@ -1035,6 +1024,60 @@ mod tests {
             assert_eq!(block_bits(&a), block_bits(&b));
             assert_eq!(format!("{lanes_a:?}"), format!("{lanes_b:?}"));
             assert_ne!(block_bits(&a), block_bits(&random_block(9, 1).0));
+        }
+    }
+
+    /// The systematic draw as a loop over the points: the first particle whose cumulative
+    /// weight reaches each (the last takes the rest).
+    fn systematic_by_search(weights: &[f64], u: f64, step: f64) -> Vec<usize> {
+        let cumulative: Vec<f64> = weights
+            .iter()
+            .scan(0.0, |c, w| {
+                *c += w;
+                Some(*c)
+            })
+            .collect();
+        let last = weights.len() - 1;
+        (0..weights.len())
+            .map(|k| {
+                let point = u + k as f64 * step;
+                cumulative.partition_point(|&c| c < point).min(last)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_branch_free_systematic_draw_picks_what_a_search_picks() {
+        let mut rng = TrackerRng::seed_from_u64(12);
+        let mut chosen = Vec::new();
+        for case in 0..200 {
+            let n = 1 + (rng.next_u64() % 300) as usize;
+            // spread weights, with runs of zeros and one heavy particle now and then
+            let mut weights: Vec<f64> = (0..n)
+                .map(|_| {
+                    let w = uniform(&mut rng);
+                    if w < 0.3 {
+                        0.0
+                    } else {
+                        w * w * w
+                    }
+                })
+                .collect();
+            if case % 7 == 0 {
+                weights[n / 2] = 50.0;
+            }
+            let total: f64 = weights.iter().sum();
+            if total == 0.0 {
+                continue;
+            }
+            let step = total / n as f64;
+            let u = uniform(&mut rng) * step;
+            systematic(&weights, u, step, &mut chosen);
+            assert_eq!(
+                chosen,
+                systematic_by_search(&weights, u, step),
+                "case {case}"
+            );
         }
     }
 

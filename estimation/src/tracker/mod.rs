@@ -39,13 +39,13 @@ mod config;
 mod detection;
 mod fast;
 mod pose_history;
+mod stream;
 
 use std::cmp::Ordering;
 use std::collections::VecDeque;
 use std::f64::consts::PI;
 
 use message_text::Num;
-use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
 pub use cloud::Particle;
