@@ -152,13 +152,14 @@ fn a_stationary_tag_seen_by_one_moving_observer_converges() {
         let (err, spread) = stationary_run(seed);
         eprintln!("stationary seed {seed}: error {err:.2} m, rms radius {spread:.2} m");
         errors.push(err);
-        // measured over seeds 0..5: final errors 2.2-7.5 m, RMS radius 9.2-12.0 m (it starts at
-        // about 200 m: the two wedges out to 300 m)
+        // measured over seeds 0..5: final errors 1.5-7.6 m, RMS radius 9.5-11.7 m with the
+        // interleaved stream (2.2-7.5 m, 9.2-12.0 m with one generator); it starts at about
+        // 200 m: the two wedges out to 300 m
         assert!(err < 15.0, "seed {seed}: {err} m");
         assert!(spread < 20.0, "seed {seed}: rms radius {spread} m");
     }
     let mean = errors.iter().sum::<f64>() / errors.len() as f64;
-    // measured: mean 5.3 m
+    // measured: mean 5.5 m (5.3 m with one generator)
     assert!(mean < 10.0, "mean {mean} m");
 }
 
@@ -230,8 +231,9 @@ fn three_observers_track_the_animal_better_than_one() {
         "mean error: 1 observer {m1:.2} m, 3 observers {m3:.2} m, ratio {:.2}",
         m1 / m3
     );
-    // measured over seeds 0..4: one observer 12.1-27.9 m (mean 21.0), three 4.1-6.2 m (mean
-    // 5.25), ratio 4.0; over seeds 0..12: one 7.4-53.1 m (mean 24.1), three 4.1-6.9 m (mean
+    // measured over seeds 0..4 with the interleaved stream: one observer 11.9-31.4 m (mean
+    // 22.8), three 4.2-5.9 m (mean 5.09), ratio 4.5. With one generator: seeds 0..4, one
+    // 12.1-27.9 m (mean 21.0), three 4.1-6.2 m (mean 5.25), ratio 4.0; over seeds 0..12: one 7.4-53.1 m (mean 24.1), three 4.1-6.9 m (mean
     // 5.8), ratio 4.2 (before the regularised resampling and the animal-matched motion noise:
     // three 5.6-7.6 m, mean 6.6). The aim is a ratio of at least 3 and under 5 m.
     assert!(m3 < m1, "3 observers {m3} m vs 1 observer {m1} m");
