@@ -24,7 +24,8 @@ pub enum TrackerInit {
 pub struct TrackerConfig {
     /// Number of particles N.
     pub particles: usize,
-    /// Seed of the filter's xoshiro256++ generator: the same seed and detections give the same cloud.
+    /// Seed of the filter's random stream (four interleaved xoshiro256++ generators): the same
+    /// seed and detections give the same cloud.
     pub seed: u64,
     /// Standard deviation of the measured bearing (rad).
     pub bearing_sigma: f64,

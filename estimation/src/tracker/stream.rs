@@ -1,7 +1,7 @@
 //! The filter's random stream: four xoshiro256++ generators (Blackman and Vigna's, as
 //! `rand_xoshiro` has it) taken word by word in turn. One generator is one chain of dependent
-//! steps (about 1.3 ns a word); four independent ones step together in SIMD lanes, so the
-//! ~6000 words an update of 2000 particles draws cost a fraction of that. The stream is one
+//! steps; four independent ones step together in SIMD lanes (AVX2), a quarter of the steps for
+//! the ~6000 words an update of 2000 particles draws. The stream is one
 //! fixed sequence (lane 0's first word, lane 1's, ..., lane 3's, lane 0's second, ...), whether
 //! it is taken a word at a time or in bulk, so a seed gives the same cloud.
 
