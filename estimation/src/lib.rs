@@ -7,8 +7,10 @@
 //!   from east, true), and the wrapping helpers.
 //! - [`motion`]: the [`motion::MotionEstimator`] trait, the paper's decaying-weight estimator and an
 //!   EKF, chosen by [`motion::EstimatorConfig`].
+//! - [`latency`]: the GPS latency relative to the compass, from ordinary driving (offline and online).
 
 pub mod geodesy;
 pub mod heading;
+pub mod latency;
 pub mod motion;
 pub mod tracker;

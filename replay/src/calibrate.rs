@@ -13,6 +13,8 @@
 //! Each map is fitted by least squares for every T and the T with the best r^2 is kept, per map.
 
 use drivers::actuator::{ActuatorMap, SpeedMap, TurnMap};
+
+pub mod lags;
 use message_text::Num;
 use thiserror::Error;
 
@@ -212,6 +214,8 @@ pub struct CalibrationLog {
     pub settings: Vec<Setting>,
     pub fixes: Vec<Fix>,
     pub headings: Vec<Heading>,
+    /// The same fixes stamped with when they were logged (received), for the latency fit.
+    pub received_fixes: Vec<Fix>,
     pub report: telemetry::read::ReadReport,
 }
 
@@ -236,11 +240,18 @@ pub fn read_calibration_log(
         .map(|o| (o.lat_deg, o.lon_deg, o.alt_m));
     let mut converter = crate::stats::Converter::new(reader.name(), origin)?;
     let mut log = CalibrationLog::default();
+    // (stamped time, log time) of the fixes not yet given back by the converter
+    let mut receipts: Vec<(f64, f64)> = Vec::new();
     while let Some(message) = reader.next_message()? {
         bar.set_position(reader.bytes_read());
         let Ok(record) = message.telemetry() else {
             continue;
         };
+        match &record {
+            T::LocationFix(f) => receipts.push((f.timestamp.as_secs(), message.log_time_s())),
+            T::EnuFix(f) if !converter.has_origin() => receipts.push((f.t, message.log_time_s())),
+            _ => {}
+        }
         match &record {
             T::Command(c) => match (c.kind, &c.omp) {
                 (CommandKind::Omp, Some(omp)) => log.settings.push(Setting {
@@ -256,7 +267,9 @@ pub fn read_calibration_log(
                 }),
             },
             _ => match converter.input(&record) {
-                Some(crate::stats::Input::Fix { t, x, y }) => log.fixes.push(Fix { t, x, y }),
+                Some(crate::stats::Input::Fix { t, x, y }) => {
+                    take_fix(&mut log, &mut receipts, t, x, y)
+                }
                 Some(crate::stats::Input::Heading { t, yaw }) => {
                     log.headings.push(Heading { t, yaw })
                 }
@@ -266,14 +279,42 @@ pub fn read_calibration_log(
     }
     bar.finish_and_clear();
     if let Some(crate::stats::Input::Fix { t, x, y }) = converter.flush() {
-        log.fixes.push(Fix { t, x, y });
+        take_fix(&mut log, &mut receipts, t, x, y);
     }
     log.report = reader.report().clone();
     // file order is log-time order; the fits need each stream in its own time order
     log.settings.sort_by(|a, b| a.t.total_cmp(&b.t));
     log.fixes.sort_by(|a, b| a.t.total_cmp(&b.t));
     log.headings.sort_by(|a, b| a.t.total_cmp(&b.t));
+    log.received_fixes.sort_by(|a, b| a.t.total_cmp(&b.t));
     Ok(log)
+}
+
+/// Keeps a fix the converter gave back, and its receive time when it was seen.
+fn take_fix(log: &mut CalibrationLog, receipts: &mut Vec<(f64, f64)>, t: f64, x: f64, y: f64) {
+    log.fixes.push(Fix { t, x, y });
+    if let Some(i) = receipts.iter().position(|r| r.0 == t) {
+        let received = receipts.remove(i).1;
+        receipts.retain(|r| r.0 > t);
+        log.received_fixes.push(Fix { t: received, x, y });
+    }
+}
+
+/// Spans of one held (motor, fin) setting: (motor, fin, start, end), in time order. A span ends
+/// at the next different setting, or at the last command.
+pub fn held_spans(settings: &[Setting]) -> Vec<(f64, f64, f64, f64)> {
+    let mut spans: Vec<(f64, f64, f64, f64)> = Vec::new();
+    for s in settings {
+        match spans.last_mut() {
+            Some(last) if last.0 == s.motor && last.1 == s.fin => last.3 = s.t,
+            Some(last) => {
+                last.3 = s.t;
+                spans.push((s.motor, s.fin, s.t, s.t));
+            }
+            None => spans.push((s.motor, s.fin, s.t, s.t)),
+        }
+    }
+    spans
 }
 
 /// Cuts the log into stretches of held (motor, fin) settings. `settings`, `fixes` and `headings`
@@ -285,17 +326,7 @@ pub fn find_stretches(
     headings: &[Heading],
     options: &CalibrationOptions,
 ) -> Vec<Stretch> {
-    let mut spans: Vec<(f64, f64, f64, f64)> = Vec::new(); // motor, fin, start, end
-    for s in settings {
-        match spans.last_mut() {
-            Some(last) if last.0 == s.motor && last.1 == s.fin => last.3 = s.t,
-            Some(last) => {
-                last.3 = s.t;
-                spans.push((s.motor, s.fin, s.t, s.t));
-            }
-            None => spans.push((s.motor, s.fin, s.t, s.t)),
-        }
-    }
+    let spans = held_spans(settings);
     let unwrapped = unwrap_headings(headings);
     spans
         .into_iter()
@@ -324,7 +355,7 @@ pub fn find_stretches(
 }
 
 /// Headings with 2 pi jumps removed, in time order.
-fn unwrap_headings(headings: &[Heading]) -> Vec<Heading> {
+pub(crate) fn unwrap_headings(headings: &[Heading]) -> Vec<Heading> {
     let mut out: Vec<Heading> = Vec::with_capacity(headings.len());
     for h in headings {
         let yaw = match out.last() {
@@ -337,7 +368,7 @@ fn unwrap_headings(headings: &[Heading]) -> Vec<Heading> {
 }
 
 /// Unwrapped yaw interpolated linearly to `t`; `None` outside the headings' span.
-fn yaw_at(unwrapped: &[Heading], t: f64) -> Option<f64> {
+pub(crate) fn yaw_at(unwrapped: &[Heading], t: f64) -> Option<f64> {
     let at = unwrapped.partition_point(|h| h.t <= t);
     let before = unwrapped.get(at.checked_sub(1)?)?;
     match unwrapped.get(at) {
@@ -420,7 +451,7 @@ pub fn least_squares(rows: &[(Vec<f64>, f64)]) -> Option<(Vec<f64>, f64)> {
 }
 
 /// Gaussian elimination with partial pivoting on an augmented k x (k+1) matrix.
-fn solve(mut m: Vec<Vec<f64>>) -> Option<Vec<f64>> {
+pub(crate) fn solve(mut m: Vec<Vec<f64>>) -> Option<Vec<f64>> {
     let k = m.len();
     let scale = m
         .iter()

@@ -1,0 +1,621 @@
+//! The GPS latency relative to the compass, estimated from ordinary driving (issue 15): offline over
+//! a whole log ([`estimate_gps_latency`]) and online over a sliding window ([`OnlineLatency`]).
+//!
+//! Method. Fixes are taken at their receive times. For a secant between two fixes about
+//! `secant_s` apart, the ground velocity g = (p_b - p_a) / (t_b - t_a) is the vehicle's speed
+//! through the water along its heading plus the water current: g = s m + c, where m is the mean
+//! heading direction over the secant's true span [t_a - L, t_b - L] (L the latency). Crossed with
+//! the unit vector along m, the speed drops out: g x m^ = c x m^ - delta (g . m^), delta a constant
+//! compass offset (small-angle). For a candidate L this is linear in (c_e, c_n, delta): least
+//! squares gives a residual sum of squares RSS(L), and the estimate is the L that minimises it (a
+//! grid, then a golden-section search to a few milliseconds). A wrong L turns the heading by about
+//! omega dL against the course, so the estimate needs turning; with the compass offset fitted it
+//! needs the turn rate to *vary* (a steady circle cannot tell a latency from an offset), which
+//! the curvature of RSS at its minimum measures: its standard error is reported and a flat
+//! minimum is an error.
+
+use std::collections::VecDeque;
+
+use message_text::Num;
+use nalgebra::{Matrix3, Vector3};
+use thiserror::Error;
+
+use crate::heading::wrap_pi;
+use crate::motion::{HeadingSample, PositionFix};
+
+/// How the latency is searched for.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LatencyOptions {
+    /// The search range (s); a negative latency would mean the compass lags the GPS.
+    pub min_latency_s: f64,
+    pub max_latency_s: f64,
+    /// Grid step of the coarse search (s); the fine search narrows it to `tolerance_s`.
+    pub grid_step_s: f64,
+    pub tolerance_s: f64,
+    /// Seconds between the two fixes of a secant: long enough that GPS noise over it is small
+    /// against the speed, short enough that the heading over it is nearly one direction.
+    pub secant_s: f64,
+    /// Secants slower than this over ground (m/s) have no course and are left out.
+    pub min_speed_mps: f64,
+    /// Fit a constant compass offset too (needs a varying turn rate to separate it from L).
+    pub fit_heading_offset: bool,
+    /// Fewest secants a fit needs.
+    pub min_secants: usize,
+    /// A fit whose standard error is above this (s) is refused as unidentifiable.
+    pub max_std_error_s: f64,
+}
+
+impl Default for LatencyOptions {
+    fn default() -> Self {
+        LatencyOptions {
+            min_latency_s: -2.0,
+            max_latency_s: 12.0,
+            grid_step_s: 0.1,
+            tolerance_s: 0.002,
+            secant_s: 4.0,
+            min_speed_mps: 0.2,
+            fit_heading_offset: true,
+            min_secants: 30,
+            max_std_error_s: 0.3,
+        }
+    }
+}
+
+/// The fitted latency and what came with it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LatencyEstimate {
+    /// Receive time minus time of validity of a fix, relative to the compass (s).
+    pub latency_s: f64,
+    /// From the curvature of RSS at its minimum, with the secants' overlap counted (s).
+    pub std_error_s: f64,
+    /// The water current fitted with it (m/s, east and north).
+    pub current_mps: [f64; 2],
+    /// The constant compass offset fitted with it (rad; 0 unless fitted).
+    pub heading_offset_rad: f64,
+    /// RMS of the cross-track velocity residual at the minimum (m/s).
+    pub rms_mps: f64,
+    /// Secants fitted.
+    pub secants: usize,
+}
+
+/// Why no latency could be estimated; each carries the numbers that explain it.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum LatencyError {
+    #[error("latency options: {key} = {} must be {expected}", Num(*.value))]
+    BadOption {
+        key: &'static str,
+        value: f64,
+        expected: &'static str,
+    },
+    #[error("only {secants} secants of {} s with way on (>= {} m/s) inside the heading record; the latency fit needs {needed}", Num(*.secant_s), Num(*.min_speed_mps))]
+    TooFewSecants {
+        secants: usize,
+        needed: usize,
+        secant_s: f64,
+        min_speed_mps: f64,
+    },
+    #[error("the latency is not identifiable from this driving: the best fit, {} s, has a standard error of {} s (> {} s); drive with more varied turns", Num(*.latency_s), Num(*.std_error_s), Num(*.max_std_error_s))]
+    Unidentifiable {
+        latency_s: f64,
+        std_error_s: f64,
+        max_std_error_s: f64,
+    },
+}
+
+impl LatencyOptions {
+    pub fn validate(&self) -> Result<(), LatencyError> {
+        let bad = |key, value, expected| {
+            Err(LatencyError::BadOption {
+                key,
+                value,
+                expected,
+            })
+        };
+        let span = self.max_latency_s - self.min_latency_s;
+        if !(self.min_latency_s.is_finite() && span.is_finite() && span > 0.0) {
+            return bad(
+                "max_latency_s",
+                self.max_latency_s,
+                "finite and > min_latency_s",
+            );
+        }
+        if !(self.grid_step_s > 0.0 && self.grid_step_s <= span) {
+            return bad("grid_step_s", self.grid_step_s, "in (0, the search span]");
+        }
+        if !(self.tolerance_s > 0.0 && self.tolerance_s <= self.grid_step_s) {
+            return bad("tolerance_s", self.tolerance_s, "in (0, grid_step_s]");
+        }
+        if !(self.secant_s > 0.0 && self.secant_s.is_finite()) {
+            return bad("secant_s", self.secant_s, "finite and > 0");
+        }
+        if !(self.min_speed_mps >= 0.0 && self.min_speed_mps.is_finite()) {
+            return bad("min_speed_mps", self.min_speed_mps, "finite and >= 0");
+        }
+        if !(self.max_std_error_s > 0.0) {
+            return bad("max_std_error_s", self.max_std_error_s, "> 0");
+        }
+        Ok(())
+    }
+}
+
+/// Headings unwrapped, with the running integral of the heading's direction (cos, sin).
+struct HeadingIntegral {
+    t: Vec<f64>,
+    yaw: Vec<f64>,
+    /// Integral of (cos yaw, sin yaw) dt from the first sample to each sample.
+    cum: Vec<[f64; 2]>,
+}
+
+impl HeadingIntegral {
+    fn new<'a>(headings: impl IntoIterator<Item = &'a HeadingSample>) -> Self {
+        let (mut t, mut yaw, mut cum): (Vec<f64>, Vec<f64>, Vec<[f64; 2]>) =
+            (Vec::new(), Vec::new(), Vec::new());
+        for h in headings {
+            if !(h.t.is_finite() && h.yaw.is_finite()) {
+                continue;
+            }
+            match (t.last(), yaw.last(), cum.last()) {
+                (Some(&t0), Some(&y0), Some(&c0)) => {
+                    if h.t <= t0 {
+                        continue; // time order only; a repeat adds nothing
+                    }
+                    let y1 = y0 + wrap_pi(h.yaw - y0);
+                    let c: [f64; 2] = c0;
+                    let dt = h.t - t0;
+                    cum.push([
+                        c[0] + 0.5 * dt * (y0.cos() + y1.cos()),
+                        c[1] + 0.5 * dt * (y0.sin() + y1.sin()),
+                    ]);
+                    t.push(h.t);
+                    yaw.push(y1);
+                }
+                _ => {
+                    t.push(h.t);
+                    yaw.push(h.yaw);
+                    cum.push([0.0, 0.0]);
+                }
+            }
+        }
+        HeadingIntegral { t, yaw, cum }
+    }
+
+    fn span(&self) -> Option<(f64, f64)> {
+        Some((*self.t.first()?, *self.t.last()?))
+    }
+
+    /// The integral of (cos, sin) of the heading from the first sample to `t` (inside the span).
+    fn at(&self, t: f64) -> [f64; 2] {
+        let i = self
+            .t
+            .partition_point(|&s| s <= t)
+            .clamp(1, self.t.len().max(2) - 1);
+        let (t0, t1) = (self.t[i - 1], self.t[i]);
+        let (y0, y1) = (self.yaw[i - 1], self.yaw[i]);
+        let f = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
+        let y = y0 + f * (y1 - y0);
+        let dt = t - t0;
+        let c = self.cum[i - 1];
+        [
+            c[0] + 0.5 * dt * (y0.cos() + y.cos()),
+            c[1] + 0.5 * dt * (y0.sin() + y.sin()),
+        ]
+    }
+}
+
+/// One secant: its receive-time span and its ground velocity.
+#[derive(Debug, Clone, Copy)]
+struct Secant {
+    ta: f64,
+    tb: f64,
+    g: [f64; 2],
+}
+
+/// The secants whose true span lies inside the headings for every latency searched.
+fn secants(
+    fixes: &[PositionFix],
+    headings: &HeadingIntegral,
+    options: &LatencyOptions,
+) -> Vec<Secant> {
+    let Some((h0, h1)) = headings.span() else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    let mut b = 0;
+    for (a, fa) in fixes.iter().enumerate() {
+        if fa.t - options.max_latency_s < h0 {
+            continue;
+        }
+        b = b.max(a + 1);
+        while b < fixes.len() && fixes[b].t - fa.t < options.secant_s {
+            b += 1;
+        }
+        let Some(fb) = fixes.get(b) else {
+            break;
+        };
+        let dt = fb.t - fa.t;
+        // a gap in the fixes: not one secant's worth of straight-ish driving
+        if dt > 2.0 * options.secant_s || fb.t - options.min_latency_s > h1 {
+            continue;
+        }
+        let g = [(fb.x - fa.x) / dt, (fb.y - fa.y) / dt];
+        if g[0].hypot(g[1]) < options.min_speed_mps || !(g[0].is_finite() && g[1].is_finite()) {
+            continue;
+        }
+        out.push(Secant {
+            ta: fa.t,
+            tb: fb.t,
+            g,
+        });
+    }
+    out
+}
+
+/// The least-squares fit at one latency.
+#[derive(Debug, Clone, Copy)]
+struct Fit {
+    rss: f64,
+    current: [f64; 2],
+    offset: f64,
+}
+
+fn fit_at(latency: f64, secants: &[Secant], headings: &HeadingIntegral, offset: bool) -> Fit {
+    let (mut ata, mut aty, mut yy) = (Matrix3::<f64>::zeros(), Vector3::<f64>::zeros(), 0.0);
+    let mut rows = Vec::with_capacity(secants.len());
+    for s in secants {
+        let (i0, i1) = (headings.at(s.ta - latency), headings.at(s.tb - latency));
+        let m = [i1[0] - i0[0], i1[1] - i0[1]];
+        let norm = m[0].hypot(m[1]);
+        if norm <= 0.0 {
+            continue;
+        }
+        let u = [m[0] / norm, m[1] / norm];
+        let y = s.g[0] * u[1] - s.g[1] * u[0];
+        let along = s.g[0] * u[0] + s.g[1] * u[1];
+        let a = Vector3::new(u[1], -u[0], if offset { -along } else { 0.0 });
+        ata += a * a.transpose();
+        aty += a * y;
+        yy += y * y;
+        rows.push((a, y));
+    }
+    if !offset {
+        ata[(2, 2)] = 1.0; // the offset's column is all zero: pin it at 0
+    }
+    let x = ata
+        .lu()
+        .solve(&aty)
+        .unwrap_or_else(|| Vector3::new(0.0, 0.0, 0.0));
+    let rss = rows
+        .iter()
+        .map(|(a, y)| (y - a.dot(&x)).powi(2))
+        .sum::<f64>();
+    let rss = if rss.is_finite() { rss } else { yy };
+    Fit {
+        rss,
+        current: [x[0], x[1]],
+        offset: x[2],
+    }
+}
+
+/// The GPS latency relative to the compass from fixes stamped with their **receive** times and
+/// headings at their own times, both in time order (see the module doc).
+pub fn estimate_gps_latency(
+    fixes: &[PositionFix],
+    headings: &[HeadingSample],
+    options: &LatencyOptions,
+) -> Result<LatencyEstimate, LatencyError> {
+    options.validate()?;
+    let integral = HeadingIntegral::new(headings);
+    let secants = secants(fixes, &integral, options);
+    let unknowns = if options.fit_heading_offset { 3 } else { 2 };
+    if secants.len() < options.min_secants.max(unknowns + 2) {
+        return Err(LatencyError::TooFewSecants {
+            secants: secants.len(),
+            needed: options.min_secants.max(unknowns + 2),
+            secant_s: options.secant_s,
+            min_speed_mps: options.min_speed_mps,
+        });
+    }
+    let rss = |l: f64| fit_at(l, &secants, &integral, options.fit_heading_offset).rss;
+    let (lo, hi) = (options.min_latency_s, options.max_latency_s);
+    let steps = ((hi - lo) / options.grid_step_s).ceil() as usize;
+    let grid = |k: usize| (lo + k as f64 * options.grid_step_s).min(hi);
+    let best = (0..=steps)
+        .map(|k| (k, rss(grid(k))))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or(0, |b| b.0);
+    let (mut a, mut b) = (grid(best.saturating_sub(1)), grid((best + 1).min(steps)));
+    // golden-section search on the bracket around the best grid point
+    let phi = (5f64.sqrt() - 1.0) / 2.0;
+    let (mut c, mut d) = (b - phi * (b - a), a + phi * (b - a));
+    let (mut fc, mut fd) = (rss(c), rss(d));
+    while b - a > options.tolerance_s {
+        if fc < fd {
+            (b, d, fd) = (d, c, fc);
+            c = b - phi * (b - a);
+            fc = rss(c);
+        } else {
+            (a, c, fc) = (c, d, fd);
+            d = a + phi * (b - a);
+            fd = rss(d);
+        }
+    }
+    let latency_s = 0.5 * (a + b);
+    let fit = fit_at(latency_s, &secants, &integral, options.fit_heading_offset);
+    let n = secants.len();
+    let sigma2 = fit.rss / (n - unknowns) as f64;
+    // Curvature by a central difference a few grid steps wide: RSS is smooth in L.
+    let h = 2.0 * options.grid_step_s;
+    let curvature = (rss(latency_s + h) - 2.0 * fit.rss + rss(latency_s - h)) / (h * h);
+    // Overlapping secants share fixes: about secant_s / (mean fix interval) of them per
+    // independent one, which inflates the information the curvature shows.
+    let span = fixes.last().map_or(0.0, |f| f.t) - fixes.first().map_or(0.0, |f| f.t);
+    let interval = span / (fixes.len().max(2) - 1) as f64;
+    let overlap = (options.secant_s / interval.max(1e-9)).max(1.0);
+    let std_error_s = if curvature > 0.0 {
+        (2.0 * sigma2 * overlap / curvature).sqrt()
+    } else {
+        f64::INFINITY
+    };
+    if !(std_error_s <= options.max_std_error_s) {
+        return Err(LatencyError::Unidentifiable {
+            latency_s,
+            std_error_s,
+            max_std_error_s: options.max_std_error_s,
+        });
+    }
+    Ok(LatencyEstimate {
+        latency_s,
+        std_error_s,
+        current_mps: fit.current,
+        heading_offset_rad: fit.offset,
+        rms_mps: (fit.rss / n as f64).sqrt(),
+        secants: n,
+    })
+}
+
+/// Settings of the online estimate ([`OnlineLatency`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct OnlineLatencyOptions {
+    pub fit: LatencyOptions,
+    /// Seconds of fixes and headings kept (the sliding window).
+    pub window_s: f64,
+    /// Seconds between refits.
+    pub refit_every_s: f64,
+    /// Most samples of each kind kept, whatever their rate (bounds memory).
+    pub max_samples: usize,
+}
+
+impl Default for OnlineLatencyOptions {
+    fn default() -> Self {
+        OnlineLatencyOptions {
+            fit: LatencyOptions::default(),
+            window_s: 300.0,
+            refit_every_s: 10.0,
+            max_samples: 8192,
+        }
+    }
+}
+
+/// The latency tracked online: fixes (at their receive times) and headings in a sliding window,
+/// refitted every `refit_every_s`. The estimate in use changes only on a fit that identifies it
+/// (a steady circle keeps the last one).
+#[derive(Debug, Clone)]
+pub struct OnlineLatency {
+    options: OnlineLatencyOptions,
+    fixes: VecDeque<PositionFix>,
+    headings: VecDeque<HeadingSample>,
+    last_fit_t: Option<f64>,
+    estimate: Option<LatencyEstimate>,
+    last_error: Option<LatencyError>,
+}
+
+impl OnlineLatency {
+    pub fn new(options: OnlineLatencyOptions) -> Result<Self, LatencyError> {
+        options.fit.validate()?;
+        let window_needed = options.fit.max_latency_s + 4.0 * options.fit.secant_s;
+        if !(options.window_s.is_finite() && options.window_s > window_needed) {
+            return Err(LatencyError::BadOption {
+                key: "window_s",
+                value: options.window_s,
+                expected: "finite and longer than max_latency_s + 4 secant_s",
+            });
+        }
+        if !(options.refit_every_s > 0.0 && options.refit_every_s.is_finite()) {
+            return Err(LatencyError::BadOption {
+                key: "refit_every_s",
+                value: options.refit_every_s,
+                expected: "finite and > 0",
+            });
+        }
+        Ok(OnlineLatency {
+            options,
+            fixes: VecDeque::new(),
+            headings: VecDeque::new(),
+            last_fit_t: None,
+            estimate: None,
+            last_error: None,
+        })
+    }
+
+    /// A fix's position stamped with its receive time.
+    pub fn on_fix(&mut self, received: PositionFix) {
+        if self.fixes.back().is_none_or(|f| received.t > f.t) {
+            self.fixes.push_back(received);
+        }
+        Self::trim(&mut self.fixes, received.t, &self.options);
+    }
+
+    pub fn on_heading(&mut self, h: HeadingSample) {
+        if self.headings.back().is_none_or(|p| h.t > p.t) {
+            self.headings.push_back(h);
+        }
+        Self::trim(&mut self.headings, h.t, &self.options);
+    }
+
+    fn trim<T: Timed>(q: &mut VecDeque<T>, now: f64, o: &OnlineLatencyOptions) {
+        while q.front().is_some_and(|s| s.t() < now - o.window_s) || q.len() > o.max_samples {
+            q.pop_front();
+        }
+    }
+
+    /// Refits if one is due at `now`; returns the new estimate when a refit identified one.
+    pub fn poll(&mut self, now: f64) -> Option<LatencyEstimate> {
+        if self
+            .last_fit_t
+            .is_some_and(|t| now - t < self.options.refit_every_s)
+        {
+            return None;
+        }
+        self.last_fit_t = Some(now);
+        let (fixes, headings) = (
+            self.fixes.make_contiguous(),
+            self.headings.make_contiguous(),
+        );
+        match estimate_gps_latency(fixes, headings, &self.options.fit) {
+            Ok(e) => {
+                self.estimate = Some(e);
+                self.last_error = None;
+                Some(e)
+            }
+            Err(e) => {
+                self.last_error = Some(e);
+                None
+            }
+        }
+    }
+
+    /// The last identified estimate.
+    pub fn estimate(&self) -> Option<LatencyEstimate> {
+        self.estimate
+    }
+
+    /// Why the last refit identified nothing, if it did not.
+    pub fn last_error(&self) -> Option<&LatencyError> {
+        self.last_error.as_ref()
+    }
+
+    /// Samples held now (fixes, headings).
+    pub fn held(&self) -> (usize, usize) {
+        (self.fixes.len(), self.headings.len())
+    }
+}
+
+trait Timed {
+    fn t(&self) -> f64;
+}
+impl Timed for PositionFix {
+    fn t(&self) -> f64 {
+        self.t
+    }
+}
+impl Timed for HeadingSample {
+    fn t(&self) -> f64 {
+        self.t
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Noise-free driving: a weave of varying turn rate at 1 m/s in a current; fixes every
+    /// second, received `latency` s after they were valid; headings at 10 Hz.
+    fn drive(latency: f64) -> (Vec<PositionFix>, Vec<HeadingSample>) {
+        let dt = 0.01;
+        let (mut x, mut y, mut yaw) = (0.0f64, 0.0f64, 0.3f64);
+        let mut truth = Vec::new();
+        let mut headings = Vec::new();
+        for k in 0..60_000 {
+            let t = k as f64 * dt;
+            let omega = 0.15 * (t / 20.0).sin() + 0.05 * (t / 7.0).sin();
+            if k % 10 == 0 {
+                headings.push(HeadingSample {
+                    t,
+                    yaw: wrap_pi(yaw),
+                });
+            }
+            if k % 100 == 0 {
+                truth.push((t, x, y));
+            }
+            x += (yaw.cos() + 0.2) * dt;
+            y += (yaw.sin() - 0.1) * dt;
+            yaw += omega * dt;
+        }
+        let fixes = truth
+            .into_iter()
+            .map(|(t, x, y)| PositionFix {
+                t: t + latency,
+                x,
+                y,
+            })
+            .collect();
+        (fixes, headings)
+    }
+
+    #[test]
+    fn noise_free_latency_and_current_come_back() {
+        for latency in [0.0, 1.3, 5.0] {
+            let (fixes, headings) = drive(latency);
+            let e = estimate_gps_latency(&fixes, &headings, &LatencyOptions::default()).unwrap();
+            assert!((e.latency_s - latency).abs() < 0.02, "{latency}: {e:?}");
+            assert!((e.current_mps[0] - 0.2).abs() < 0.01, "{e:?}");
+            assert!((e.current_mps[1] + 0.1).abs() < 0.01, "{e:?}");
+            assert!(e.heading_offset_rad.abs() < 0.005, "{e:?}");
+        }
+    }
+
+    #[test]
+    fn a_steady_circle_does_not_identify_the_latency_with_an_offset_fitted() {
+        let mut headings = Vec::new();
+        let mut fixes = Vec::new();
+        for k in 0..600 {
+            let t = k as f64;
+            let a = 0.1 * t;
+            // GPS-like noise, deterministic: a noise-free circle fits every L exactly
+            let noise = |i: f64| 0.5 * ((t * 12.9898 + i).sin() * 43_758.545).fract();
+            fixes.push(PositionFix {
+                t: t + 2.0,
+                x: 10.0 * a.sin() + noise(0.0),
+                y: -10.0 * a.cos() + noise(1.0),
+            });
+            for j in 0..4 {
+                let t = t + 0.25 * j as f64;
+                headings.push(HeadingSample {
+                    t,
+                    yaw: wrap_pi(0.1 * t),
+                });
+            }
+        }
+        let err = estimate_gps_latency(&fixes, &headings, &LatencyOptions::default()).unwrap_err();
+        assert!(matches!(err, LatencyError::Unidentifiable { .. }), "{err}");
+        // Without the offset, the circle alone identifies it.
+        let options = LatencyOptions {
+            fit_heading_offset: false,
+            ..LatencyOptions::default()
+        };
+        let e = estimate_gps_latency(&fixes, &headings, &options).unwrap();
+        assert!((e.latency_s - 2.0).abs() < 0.1, "{e:?}");
+    }
+
+    #[test]
+    fn online_memory_is_bounded_by_the_window() {
+        let (fixes, headings) = drive(2.0);
+        let mut online = OnlineLatency::new(OnlineLatencyOptions {
+            window_s: 200.0,
+            ..OnlineLatencyOptions::default()
+        })
+        .unwrap();
+        let mut hi = 0;
+        for f in &fixes {
+            online.on_fix(*f);
+            for h in headings.iter().filter(|h| h.t <= f.t && h.t > f.t - 1.0) {
+                online.on_heading(*h);
+            }
+            online.poll(f.t);
+            hi = hi.max(online.held().1);
+        }
+        assert!(hi <= 2011, "{hi}");
+        let e = online.estimate().unwrap();
+        assert!((e.latency_s - 2.0).abs() < 0.02, "{e:?}");
+    }
+}
