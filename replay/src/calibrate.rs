@@ -11,8 +11,14 @@
 //! turned over the secant (exact on a circle), so a large T does not bias v low. The paper writes "between
 //! t-1 and t-T"; with T = 1 that would be no secant at all, so we read it as the fixes T apart.
 //! Each map is fitted by least squares for every T and the T with the best r^2 is kept, per map.
+//!
+//! Timing ([`Timing`]): the GPS latency relative to the compass (estimation::latency, from the
+//! fixes at their receive times) and the actuation lags (the step responses at the setting
+//! changes, [`lags`]), written as the `[executive]` keys `fix_latency_s` and `lag_compensation_s`.
 
 use drivers::actuator::{ActuatorMap, SpeedMap, TurnMap};
+use estimation::latency::{estimate_gps_latency, LatencyError, LatencyEstimate, LatencyOptions};
+use estimation::motion::{HeadingSample, PositionFix};
 
 pub mod lags;
 use message_text::Num;
@@ -610,6 +616,87 @@ pub fn fit_stretches(
         points,
         speed_range,
     })
+}
+
+/// The timing a calibration log shows: the GPS latency relative to the compass and the
+/// actuation lags, each or why not.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Timing {
+    pub latency: Result<LatencyEstimate, LatencyError>,
+    pub turn_lag: Result<lags::LagFit, lags::LagError>,
+    pub speed_lag: Result<lags::LagFit, lags::LagError>,
+}
+
+/// The `[executive]` keys the timing gives (absent: not estimated).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ExecutiveTiming {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fix_latency_s: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lag_compensation_s: Option<f64>,
+}
+
+/// `[executive]` as `circum calibrate` writes it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ExecutiveSection {
+    pub executive: ExecutiveTiming,
+}
+
+/// Rounded to 10 ms: finer than any of the fits resolves.
+fn centiseconds(s: f64) -> f64 {
+    (s * 100.0).round() / 100.0
+}
+
+impl Timing {
+    /// The GPS latency (from the fixes at their receive times), then the lags: the turn rate's
+    /// from the yaw after fin-only changes, the speed's from the yaw after motor changes.
+    pub fn of_log(log: &CalibrationLog, latency: &LatencyOptions, lag: &lags::LagOptions) -> Self {
+        let received: Vec<PositionFix> = log
+            .received_fixes
+            .iter()
+            .map(|f| PositionFix {
+                t: f.t,
+                x: f.x,
+                y: f.y,
+            })
+            .collect();
+        let headings: Vec<HeadingSample> = log
+            .headings
+            .iter()
+            .map(|h| HeadingSample { t: h.t, yaw: h.yaw })
+            .collect();
+        let latency = estimate_gps_latency(&received, &headings, latency);
+        let turn_lag = lags::turn_lag(&log.settings, &log.headings, lag);
+        let speed_lag = match &turn_lag {
+            Ok(turn) => lags::speed_lag(&log.settings, &log.headings, turn.time_constant_s, lag),
+            Err(e) => Err(e.clone()),
+        };
+        Timing {
+            latency,
+            turn_lag,
+            speed_lag,
+        }
+    }
+
+    /// The `[executive]` keys: `fix_latency_s` the latency (at least 0: the executive subtracts
+    /// it), `lag_compensation_s` the turn rate's time constant (the lag the controller's heading
+    /// sees; the speed's is reported beside it).
+    pub fn executive_section(&self) -> ExecutiveSection {
+        ExecutiveSection {
+            executive: ExecutiveTiming {
+                fix_latency_s: self
+                    .latency
+                    .as_ref()
+                    .ok()
+                    .map(|e| centiseconds(e.latency_s.max(0.0))),
+                lag_compensation_s: self
+                    .turn_lag
+                    .as_ref()
+                    .ok()
+                    .map(|l| centiseconds(l.time_constant_s)),
+            },
+        }
+    }
 }
 
 #[cfg(test)]

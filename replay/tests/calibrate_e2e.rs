@@ -31,8 +31,44 @@ fn true_map() -> ActuatorMap {
     }
 }
 
+/// The maps' schedule: each of four motor values with five fins.
+fn map_schedule() -> Vec<(u8, u8)> {
+    let mut settings = Vec::new();
+    for motor in [150u8, 170, 190, 210] {
+        for fin in [128u8, 108, 148, 98, 158] {
+            settings.push((motor, fin));
+        }
+    }
+    settings
+}
+
+/// The lags' schedule: the motor and the fin changed in turn (motor-only steps while turning show
+/// the speed lag in the turn rate, fin-only steps the turn lag).
+fn step_schedule() -> Vec<(u8, u8)> {
+    let (motors, fins) = ([150u8, 190, 170, 210], [108u8, 148, 98, 158, 118]);
+    let mut settings = vec![(motors[0], fins[0])];
+    for k in 1..16 {
+        let (m, f) = settings[settings.len() - 1];
+        settings.push(if k % 2 == 1 {
+            (motors[(k / 2 + 1) % motors.len()], f)
+        } else {
+            (m, fins[(k / 2) % fins.len()])
+        });
+    }
+    settings
+}
+
 /// Holds each setting 60 s (commands at 2 Hz), logs fixes as they are reported and the compass at 4 Hz.
 fn calibration_run(dir: &std::path::Path, params: ModelParams, seed: u64) -> std::path::PathBuf {
+    calibration_run_of(dir, params, seed, &map_schedule())
+}
+
+fn calibration_run_of(
+    dir: &std::path::Path,
+    params: ModelParams,
+    seed: u64,
+    settings: &[(u8, u8)],
+) -> std::path::PathBuf {
     let frame = frame();
     let mut model = VehicleModel::new(
         params,
@@ -51,16 +87,10 @@ fn calibration_run(dir: &std::path::Path, params: ModelParams, seed: u64) -> std
         &config_toml(8.0, std::f64::consts::FRAC_PI_2),
         256 * 1024,
     );
-    let mut settings = Vec::new();
-    for motor in [150u8, 170, 190, 210] {
-        for fin in [128u8, 108, 148, 98, 158] {
-            settings.push((motor, fin));
-        }
-    }
     let dt = 0.05;
     let mut last_fix_t = f64::NEG_INFINITY;
     let mut step: u64 = 0;
-    for (motor, fin) in settings {
+    for &(motor, fin) in settings {
         model.set_actuators(Actuators::with_motor_and_fin(motor, fin));
         for _ in 0..(60.0 / dt) as usize {
             let t = step as f64 * dt;
@@ -158,4 +188,67 @@ fn calibrate_recovers_the_simulated_maps() {
             "v {v}: {ours} vs {theirs}"
         );
     }
+}
+
+/// The timing of a calibration log: GPS latencies and actuation lags the fits are not told.
+/// Measured over the 6 cases x 2 seeds below (latencies 0-8 s, turn lags 1.5-5 s, speed lags
+/// 2-4 s, a 0.11 m/s current, 16 settings of 60 s): latency errors -0.006..+0.037 s (the issue's
+/// bound: 0.3 s), turn lag within 1.2 % (bound 5 %), speed lag within 6.6 % (bound 15 %: it is
+/// seen through the turn rate, a weaker signal).
+#[test]
+fn calibrate_recovers_the_latency_and_lags() {
+    use replay::calibrate::{lags::LagOptions, Timing};
+    let dir = tempfile::tempdir().unwrap();
+    let cases = [
+        (0.0, 3.0, 3.0),
+        (0.7, 1.5, 2.0),
+        (2.3, 4.0, 3.5),
+        (4.1, 2.5, 4.0),
+        (6.6, 5.0, 2.5),
+        (8.0, 3.0, 3.0),
+    ];
+    let (mut worst_latency, mut worst_turn, mut worst_speed) = (0.0f64, 0.0f64, 0.0f64);
+    for (k, &(latency, turn_lag, speed_lag)) in cases.iter().enumerate() {
+        for seed in [11u64, 12] {
+            let params = ModelParams {
+                gps_latency_s: latency,
+                turn_lag_s: turn_lag,
+                speed_lag_s: speed_lag,
+                current_mps: [0.1, -0.05],
+                ..ModelParams::default()
+            };
+            let sub = dir.path().join(format!("{k}-{seed}"));
+            std::fs::create_dir_all(&sub).unwrap();
+            let log = calibration_run_of(&sub, params, seed, &step_schedule());
+            let data = read_calibration_log(&log, false).unwrap();
+            let timing = Timing::of_log(
+                &data,
+                &estimation::latency::LatencyOptions::default(),
+                &LagOptions::default(),
+            );
+            let l = timing.latency.as_ref().unwrap();
+            let turn = timing.turn_lag.as_ref().unwrap();
+            let speed = timing.speed_lag.as_ref().unwrap();
+            eprintln!(
+                "latency {latency} turn {turn_lag} speed {speed_lag} seed {seed}: latency {:.3} (se {:.3}), turn {:.3} ({} steps), speed {:.3} ({} steps)",
+                l.latency_s, l.std_error_s, turn.time_constant_s, turn.steps, speed.time_constant_s, speed.steps
+            );
+            worst_latency = worst_latency.max((l.latency_s - latency).abs());
+            worst_turn = worst_turn.max((turn.time_constant_s / turn_lag - 1.0).abs());
+            worst_speed = worst_speed.max((speed.time_constant_s / speed_lag - 1.0).abs());
+            let section = timing.executive_section();
+            assert_eq!(
+                section.executive.lag_compensation_s,
+                Some((turn.time_constant_s * 100.0).round() / 100.0)
+            );
+        }
+    }
+    eprintln!(
+        "worst: latency {worst_latency:.3} s, turn lag {:.1} %, speed lag {:.1} %",
+        100.0 * worst_turn,
+        100.0 * worst_speed
+    );
+    assert!(worst_latency < 0.3, "{worst_latency}");
+    assert!(worst_turn < 0.05, "{worst_turn}");
+    assert!(worst_speed < 0.15, "{worst_speed}");
 }

@@ -1,14 +1,17 @@
 //! `circum calibrate`: fit the actuator maps (v -> motor, (motor, omega) -> yaw fin) from logs of
-//! runs at held settings, print the fits and write the `[actuator]` TOML section.
+//! runs at held settings, and the GPS latency and actuation lags; print the fits and write the
+//! `[actuator]` and `[executive]` TOML sections.
 
 use std::path::PathBuf;
 
 use anyhow::Context;
 
 use super::flags;
+use estimation::latency::LatencyOptions;
+use replay::calibrate::lags::{LagFit, LagOptions};
 use replay::calibrate::{
     find_stretches, fit_stretches, read_calibration_log, CalibrationLog, CalibrationOptions,
-    LinearFit, MapAssumptions, MIN_R2,
+    ExecutiveSection, ExecutiveTiming, LinearFit, MapAssumptions, Timing, MIN_R2,
 };
 
 /// Arguments of `circum calibrate`.
@@ -45,19 +48,84 @@ fn print_fit(what: &str, fit: &LinearFit) -> std::io::Result<()> {
     )
 }
 
+/// One log's timing lines.
+fn print_timing(log: &std::path::Path, timing: &Timing) -> std::io::Result<()> {
+    match &timing.latency {
+        Ok(e) => outln!(
+            "{}: GPS latency relative to the compass {:.3} s (std error {:.3} s, {} secants; current {:.3}, {:.3} m/s; compass offset {:.2} deg)",
+            log.display(),
+            e.latency_s,
+            e.std_error_s,
+            e.secants,
+            e.current_mps[0],
+            e.current_mps[1],
+            e.heading_offset_rad.to_degrees()
+        )?,
+        Err(err) => outln!("{}: no GPS latency: {err}", log.display())?,
+    }
+    for (what, fit) in [("turn-rate", &timing.turn_lag), ("speed", &timing.speed_lag)] {
+        match fit {
+            Ok(l) => outln!(
+                "{}: {what} lag (first-order time constant) {:.3} s over {} steps (rms {:.4})",
+                log.display(),
+                l.time_constant_s,
+                l.steps,
+                l.rms
+            )?,
+            Err(err) => outln!("{}: no {what} lag: {err}", log.display())?,
+        }
+    }
+    Ok(())
+}
+
+/// The logs' timing pooled: latencies weighted by their inverse variance, lags by their steps.
+fn pooled_timing(timings: &[Timing]) -> (ExecutiveSection, Option<f64>) {
+    let (mut wl, mut sl) = (0.0, 0.0);
+    for e in timings.iter().filter_map(|t| t.latency.as_ref().ok()) {
+        let w = 1.0 / e.std_error_s.max(1e-3).powi(2);
+        wl += w;
+        sl += w * e.latency_s;
+    }
+    let lag_mean = |fits: Vec<&LagFit>| {
+        let steps: usize = fits.iter().map(|f| f.steps).sum();
+        (steps > 0).then(|| {
+            fits.iter()
+                .map(|f| f.time_constant_s * f.steps as f64)
+                .sum::<f64>()
+                / steps as f64
+        })
+    };
+    let turn = lag_mean(timings.iter().filter_map(|t| t.turn_lag.as_ref().ok()).collect());
+    let speed = lag_mean(timings.iter().filter_map(|t| t.speed_lag.as_ref().ok()).collect());
+    let cs = |s: f64| (s * 100.0).round() / 100.0;
+    let section = ExecutiveSection {
+        executive: ExecutiveTiming {
+            fix_latency_s: (wl > 0.0).then(|| cs((sl / wl).max(0.0))),
+            lag_compensation_s: turn.map(cs),
+        },
+    };
+    (section, speed.map(cs))
+}
+
 pub fn run(args: Args) -> anyhow::Result<()> {
     let options = CalibrationOptions {
         settle_s: flags::offset("--settle", args.settle, MAX_SETTLE_S)?,
         ..CalibrationOptions::default()
     };
     let mut stretches = Vec::new();
+    let mut timings = Vec::new();
     for log in &args.logs {
+        let data = read_calibration_log(log, true)?;
+        let timing = Timing::of_log(&data, &LatencyOptions::default(), &LagOptions::default());
+        print_timing(log, &timing)?;
+        timings.push(timing);
         let CalibrationLog {
             settings,
             fixes,
             headings,
             report,
-        } = read_calibration_log(log, true)?;
+            ..
+        } = data;
         if !report.is_clean() {
             eprintln!("{report}");
         }
@@ -122,11 +190,35 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     let section = cal.actuator_section(&MapAssumptions::default());
+    let (timing, speed_lag) = pooled_timing(&timings);
+    let missing: Vec<&str> = [
+        ("fix_latency_s", timing.executive.fix_latency_s),
+        ("lag_compensation_s", timing.executive.lag_compensation_s),
+    ]
+    .iter()
+    .filter(|(_, v)| v.is_none())
+    .map(|(k, _)| *k)
+    .collect();
+    let mut timing_note = String::from(
+        "# circum calibrate: fix_latency_s is the GPS latency relative to the compass; lag_compensation_s the\n\
+         # turn rate's first-order time constant",
+    );
+    match speed_lag {
+        Some(s) => timing_note.push_str(&format!(" (the speed's: {s} s).\n")),
+        None => timing_note.push_str(" (the speed's was not found).\n"),
+    }
+    if !missing.is_empty() {
+        timing_note.push_str(&format!(
+            "# not estimated (see the lines above): {}\n",
+            missing.join(", ")
+        ));
+    }
     let text = format!(
         "{flag}# circum calibrate: fitted from {} stretches; neutral bytes, deadband, reverse speed, fin travel and\n\
-         # rate cap are not identified by the runs (Iver2 values assumed); max_mps is the fastest run.\n{}",
+         # rate cap are not identified by the runs (Iver2 values assumed); max_mps is the fastest run.\n{}\n{timing_note}{}",
         cal.stretches,
-        toml::to_string(&section).context("writing the actuator TOML")?
+        toml::to_string(&section).context("writing the actuator TOML")?,
+        toml::to_string(&timing).context("writing the executive TOML")?
     );
     match &args.out {
         Some(path) => {

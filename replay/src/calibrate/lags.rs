@@ -3,17 +3,16 @@
 //!
 //! Method. A change of fin at the same motor value is a turn-rate step: after it the yaw follows
 //! yaw(t) = a + w1 t + d tau (1 - e^(-t / tau)) (t from the change, w1 the new turn rate, d the old
-//! minus the new), linear in (a, w1, d) for a given tau. A change of motor value is a speed step:
-//! the position follows p(t) = p0 + v1 A(t) + d B(t) + c t with A = int u(yaw), B = int
-//! e^(-t / tau) u(yaw) (u the heading's unit vector, c the current, taken as known), linear in
-//! (p0, v1, d). For each tau on a grid the residuals of every step are summed, and the tau of the
-//! least sum is kept (refined by a parabola through its neighbours). Fixes enter at their times of
-//! validity: receive times minus the estimated GPS latency.
+//! minus the new), linear in (a, w1, d) for a given tau. A change of motor value is a speed step,
+//! seen in the yaw too: turning, the turn rate is proportional to the speed (see [`speed_lag`]).
+//! The compass, not the GPS: half a metre of fix noise hides a speed transient of a few seconds.
+//! For each tau on a grid the residuals of every step are summed, and the tau of the least sum is
+//! kept (refined by a parabola through its neighbours).
 
 use message_text::Num;
 use thiserror::Error;
 
-use super::{held_spans, solve, unwrap_headings, yaw_at, Fix, Heading, Setting};
+use super::{held_spans, solve, unwrap_headings, Heading, Setting};
 
 /// How the steps are used.
 #[derive(Debug, Clone, PartialEq)]
@@ -72,8 +71,8 @@ struct Step {
     t1: f64,
 }
 
-/// Changes from one commanded (motor >= 0) setting to another: fin-only ones (`turn`), or ones
-/// where the motor changed (`speed`).
+/// Changes from one commanded (motor >= 0) setting to another: fin-only ones (turn steps), or
+/// motor-only ones (`speed`).
 fn steps(settings: &[Setting], options: &LagOptions, speed: bool) -> Vec<Step> {
     let spans = held_spans(settings);
     spans
@@ -81,7 +80,7 @@ fn steps(settings: &[Setting], options: &LagOptions, speed: bool) -> Vec<Step> {
         .filter(|w| w[0].0 >= 0.0 && w[1].0 >= 0.0)
         .filter(|w| {
             if speed {
-                w[0].0 != w[1].0
+                w[0].0 != w[1].0 && w[0].1 == w[1].1
             } else {
                 w[0].0 == w[1].0 && w[0].1 != w[1].1
             }
@@ -149,9 +148,54 @@ pub fn turn_lag(
             min_span_s: options.min_span_s,
         });
     }
+    let samples = yaw_after(&steps, headings);
+    best_tau("turn-rate", steps.len(), options, |tau| {
+        // yaw = a + w1 t + d tau (1 - e^(-t/tau))
+        pooled_rss(&samples, |t| [1.0, t, tau * (1.0 - (-t / tau).exp())])
+    })
+}
+
+/// The speed time constant from the motor-only steps, by the yaw after each: at a fin held off
+/// neutral the turn rate is proportional to the speed, so after a motor step it follows the
+/// speed's lag and then the turn rate's own (`turn_lag_s`, from [`turn_lag`]):
+/// omega(t) = w1 + d (tau_v e^(-t / tau_v) - tau_w e^(-t / tau_w)) / (tau_v - tau_w), integrated
+/// to the yaw, linear in (yaw0, w1, d) for a given tau_v. A motor step at the neutral fin shows
+/// nothing (d = 0 for every tau_v): the schedule needs motor steps taken while turning.
+pub fn speed_lag(
+    settings: &[Setting],
+    headings: &[Heading],
+    turn_lag_s: f64,
+    options: &LagOptions,
+) -> Result<LagFit, LagError> {
+    let steps = steps(settings, options, true);
+    if steps.is_empty() {
+        return Err(LagError::NoSteps {
+            kind: "speed (motor-only)",
+            min_span_s: options.min_span_s,
+        });
+    }
+    let samples = yaw_after(&steps, headings);
+    let tw = turn_lag_s;
+    // the integral of (tau_v e^(-s/tau_v) - tau_w e^(-s/tau_w)) / (tau_v - tau_w) over [0, t]
+    let cascade = move |t: f64, tv: f64| {
+        let rise = |tau: f64| tau * tau * (1.0 - (-t / tau).exp());
+        if (tv - tw).abs() < 1e-6 {
+            // the limit tau_v = tau_w: (tau + s) e^(-s/tau) integrated
+            let e = (-t / tw).exp();
+            2.0 * tw * tw * (1.0 - e) - tw * t * e
+        } else {
+            (rise(tv) - rise(tw)) / (tv - tw)
+        }
+    };
+    best_tau("speed", steps.len(), options, |tau| {
+        pooled_rss(&samples, |t| [1.0, t, cascade(t, tau)])
+    })
+}
+
+/// Per step: (seconds since the change, unwrapped yaw since the change) of the headings in it.
+fn yaw_after(steps: &[Step], headings: &[Heading]) -> Vec<Vec<(f64, f64)>> {
     let unwrapped = unwrap_headings(headings);
-    // per step: (seconds since the change, yaw since the change)
-    let samples: Vec<Vec<(f64, f64)>> = steps
+    steps
         .iter()
         .map(|s| {
             let lo = unwrapped.partition_point(|h| h.t < s.t0);
@@ -162,110 +206,32 @@ pub fn turn_lag(
                 .map(|h| (h.t - s.t0, h.yaw - base))
                 .collect()
         })
-        .collect();
-    best_tau("turn-rate", steps.len(), options, |tau| {
-        let mut total = (0.0, 0);
-        for step in &samples {
-            // yaw = a + w1 t + d tau (1 - e^(-t/tau)): normal equations in (a, w1, d)
-            let mut m = vec![vec![0.0; 4]; 3];
-            for &(t, yaw) in step {
-                let r = [1.0, t, tau * (1.0 - (-t / tau).exp())];
-                for i in 0..3 {
-                    for j in 0..3 {
-                        m[i][j] += r[i] * r[j];
-                    }
-                    m[i][3] += r[i] * yaw;
-                }
-            }
-            let c = solve(m)?;
-            for &(t, yaw) in step {
-                let fit = c[0] + c[1] * t + c[2] * tau * (1.0 - (-t / tau).exp());
-                total.0 += (yaw - fit).powi(2);
-                total.1 += 1;
-            }
-        }
-        Some(total)
-    })
+        .collect()
 }
 
-/// Integration step for the heading integrals of the speed fit (s).
-const INTEGRATION_STEP_S: f64 = 0.05;
-
-/// The speed time constant from the motor steps, by the positions after each. `fixes` are at
-/// their times of validity; `current` (m/s, east and north) is the water's, as the latency fit
-/// found it.
-pub fn speed_lag(
-    settings: &[Setting],
-    fixes: &[Fix],
-    headings: &[Heading],
-    current: [f64; 2],
-    options: &LagOptions,
-) -> Result<LagFit, LagError> {
-    let steps = steps(settings, options, true);
-    let unwrapped = unwrap_headings(headings);
-    // per step: the fixes in its span (seconds since the change, x, y)
-    let samples: Vec<(Step, Vec<Fix>)> = steps
-        .iter()
-        .map(|s| {
-            let lo = fixes.partition_point(|f| f.t < s.t0);
-            let hi = fixes.partition_point(|f| f.t <= s.t1);
-            let kept = fixes[lo..hi.max(lo)]
-                .iter()
-                .filter(|f| yaw_at(&unwrapped, f.t).is_some())
-                .map(|f| Fix {
-                    t: f.t - s.t0,
-                    x: f.x - current[0] * (f.t - s.t0),
-                    y: f.y - current[1] * (f.t - s.t0),
-                })
-                .collect();
-            (*s, kept)
-        })
-        .filter(|(_, kept): &(Step, Vec<Fix>)| kept.len() >= 8)
-        .collect();
-    if samples.is_empty() {
-        return Err(LagError::NoSteps {
-            kind: "speed",
-            min_span_s: options.min_span_s,
-        });
-    }
-    best_tau("speed", samples.len(), options, |tau| {
-        let mut total = (0.0, 0);
-        for (step, kept) in &samples {
-            // A(t) and B(t) at each fix, integrated on a fine grid from the change
-            let mut rows: Vec<([f64; 4], [f64; 4], f64, f64)> = Vec::with_capacity(kept.len());
-            let (mut a, mut b) = ([0.0f64; 2], [0.0f64; 2]);
-            let mut t = 0.0;
-            for f in kept {
-                while t < f.t {
-                    let dt = INTEGRATION_STEP_S.min(f.t - t);
-                    let mid = t + 0.5 * dt;
-                    let yaw = yaw_at(&unwrapped, step.t0 + mid).unwrap_or(0.0);
-                    let (c, s) = (yaw.cos(), yaw.sin());
-                    let w = (-mid / tau).exp();
-                    a = [a[0] + c * dt, a[1] + s * dt];
-                    b = [b[0] + w * c * dt, b[1] + w * s * dt];
-                    t += dt;
+/// The least-squares yaw = c . row(t) of each step, its residuals summed over the steps.
+fn pooled_rss<const K: usize>(
+    samples: &[Vec<(f64, f64)>],
+    row: impl Fn(f64) -> [f64; K],
+) -> Option<(f64, usize)> {
+    let mut total = (0.0, 0);
+    for step in samples {
+        let mut m = vec![vec![0.0; K + 1]; K];
+        for &(t, yaw) in step {
+            let r = row(t);
+            for i in 0..K {
+                for j in 0..K {
+                    m[i][j] += r[i] * r[j];
                 }
-                rows.push(([1.0, 0.0, a[0], b[0]], [0.0, 1.0, a[1], b[1]], f.x, f.y));
-            }
-            let mut m = vec![vec![0.0; 5]; 4];
-            for (rx, ry, x, y) in &rows {
-                for (r, v) in [(rx, x), (ry, y)] {
-                    for i in 0..4 {
-                        for j in 0..4 {
-                            m[i][j] += r[i] * r[j];
-                        }
-                        m[i][4] += r[i] * v;
-                    }
-                }
-            }
-            let c = solve(m)?;
-            for (rx, ry, x, y) in &rows {
-                let dot = |r: &[f64; 4]| r.iter().zip(&c).map(|(a, b)| a * b).sum::<f64>();
-                total.0 += (x - dot(rx)).powi(2) + (y - dot(ry)).powi(2);
-                total.1 += 2;
+                m[i][K] += r[i] * yaw;
             }
         }
-        Some(total)
-    })
+        let c = solve(m)?;
+        for &(t, yaw) in step {
+            let fit: f64 = row(t).iter().zip(&c).map(|(r, c)| r * c).sum();
+            total.0 += (yaw - fit).powi(2);
+            total.1 += 1;
+        }
+    }
+    Some(total)
 }
