@@ -52,7 +52,7 @@ impl Default for LatencyOptions {
             max_latency_s: 12.0,
             grid_step_s: 0.1,
             tolerance_s: 0.002,
-            secant_s: 4.0,
+            secant_s: 8.0,
             min_speed_mps: 0.2,
             fit_heading_offset: true,
             min_secants: 30,
@@ -66,7 +66,7 @@ impl Default for LatencyOptions {
 pub struct LatencyEstimate {
     /// Receive time minus time of validity of a fix, relative to the compass (s).
     pub latency_s: f64,
-    /// From the curvature of RSS at its minimum, with the secants' overlap counted (s).
+    /// From the curvature of RSS at its minimum, the secants taken as independent (s).
     pub std_error_s: f64,
     /// The water current fitted with it (m/s, east and north).
     pub current_mps: [f64; 2],
@@ -346,13 +346,10 @@ pub fn estimate_gps_latency(
     // Curvature by a central difference a few grid steps wide: RSS is smooth in L.
     let h = 2.0 * options.grid_step_s;
     let curvature = (rss(latency_s + h) - 2.0 * fit.rss + rss(latency_s - h)) / (h * h);
-    // Overlapping secants share fixes: about secant_s / (mean fix interval) of them per
-    // independent one, which inflates the information the curvature shows.
-    let span = fixes.last().map_or(0.0, |f| f.t) - fixes.first().map_or(0.0, |f| f.t);
-    let interval = span / (fixes.len().max(2) - 1) as f64;
-    let overlap = (options.secant_s / interval.max(1e-9)).max(1.0);
+    // Overlapping secants share no noise but at their ends (each fix ends two of them), so they
+    // count as independent: over a smooth signal their shared ends even cancel.
     let std_error_s = if curvature > 0.0 {
-        (2.0 * sigma2 * overlap / curvature).sqrt()
+        (2.0 * sigma2 / curvature).sqrt()
     } else {
         f64::INFINITY
     };
@@ -389,7 +386,7 @@ impl Default for OnlineLatencyOptions {
     fn default() -> Self {
         OnlineLatencyOptions {
             fit: LatencyOptions::default(),
-            window_s: 300.0,
+            window_s: 600.0,
             refit_every_s: 10.0,
             max_samples: 8192,
         }

@@ -34,9 +34,15 @@ pub struct ExecutiveConfig {
     /// v -> motor byte and (motor, omega) -> yaw-fin byte, as `circum calibrate` writes it.
     #[serde(default)]
     pub actuator: ActuatorMap,
-    /// Seconds a fix lags the moment it describes (the paper saw GPS lag the compass).
+    /// Seconds a fix lags the moment it describes (the paper saw GPS lag the compass); with
+    /// `fix_latency_estimate`, the value until the online estimate has identified one.
     #[serde(default)]
     pub fix_latency_s: f64,
+    /// Track the GPS latency online (relative to the compass, over a sliding window of fixes at
+    /// their receive times and headings: estimation::latency) and stamp fixes with it. Absent:
+    /// `fix_latency_s` stays as configured.
+    #[serde(default)]
+    pub fix_latency_estimate: Option<FixLatencyEstimate>,
     /// A fix's own UTC (`$GPRMC` time and date) is its time of validity when it is within this
     /// of the receive time (s); else the receive time minus `fix_latency_s` is, with an event.
     #[serde(default = "default_fix_time_tolerance")]
@@ -72,6 +78,56 @@ pub struct ExecutiveConfig {
     /// Per-vehicle settings, by the mission's vehicle id.
     #[serde(default)]
     pub vehicles: Vec<ExecutiveVehicle>,
+}
+
+/// `[executive.fix_latency_estimate]`: the online GPS latency estimate's settings (all optional).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FixLatencyEstimate {
+    /// Seconds of fixes and headings the fit looks at.
+    pub window_s: f64,
+    /// Seconds between refits.
+    pub refit_every_s: f64,
+    /// The largest latency searched (s).
+    pub max_latency_s: f64,
+    /// A refit whose standard error is above this (s) leaves the estimate as it was.
+    pub max_std_error_s: f64,
+    /// Fit a constant compass offset too. Off by default: a mission mostly circles at one turn
+    /// rate, where a latency and an offset look the same (the offset costs the fit its
+    /// information); on, the estimate needs turns at varying rates but a compass deviation no
+    /// longer biases it (off, a deviation delta biases it by delta / omega).
+    pub fit_compass_offset: bool,
+}
+
+impl Default for FixLatencyEstimate {
+    fn default() -> Self {
+        let online = estimation::latency::OnlineLatencyOptions::default();
+        FixLatencyEstimate {
+            window_s: online.window_s,
+            refit_every_s: online.refit_every_s,
+            max_latency_s: online.fit.max_latency_s,
+            max_std_error_s: online.fit.max_std_error_s,
+            fit_compass_offset: false,
+        }
+    }
+}
+
+impl FixLatencyEstimate {
+    /// The estimator's options.
+    pub fn options(&self) -> estimation::latency::OnlineLatencyOptions {
+        let online = estimation::latency::OnlineLatencyOptions::default();
+        estimation::latency::OnlineLatencyOptions {
+            window_s: self.window_s,
+            refit_every_s: self.refit_every_s,
+            fit: estimation::latency::LatencyOptions {
+                max_latency_s: self.max_latency_s,
+                max_std_error_s: self.max_std_error_s,
+                fit_heading_offset: self.fit_compass_offset,
+                ..online.fit
+            },
+            ..online
+        }
+    }
 }
 
 /// Which helm sentence carries the controller's output.
@@ -220,6 +276,8 @@ pub enum ExecutiveConfigError {
     FleetNeedsOrigin { real: usize },
     #[error("executive.fix_latency_s = {} and executive.estimator.fix_latency_s = {} are both set: the fix's latency would be subtracted twice; set only one", Num(*.executive), Num(*.estimator))]
     LatencyTwice { executive: f64, estimator: f64 },
+    #[error("executive.fix_latency_estimate: {0}")]
+    FixLatencyEstimate(String),
     #[error("executive.safety: {0}")]
     Safety(String),
     #[error("executive.estimator: {0}")]
@@ -310,6 +368,10 @@ impl ExecutiveConfig {
         self.estimator
             .validate()
             .map_err(|e| ExecutiveConfigError::Estimator(e.to_string()))?;
+        if let Some(l) = &self.fix_latency_estimate {
+            estimation::latency::OnlineLatency::new(l.options())
+                .map_err(|e| ExecutiveConfigError::FixLatencyEstimate(e.to_string()))?;
+        }
         self.actuator
             .validate()
             .map_err(|e| ExecutiveConfigError::Actuator(e.to_string()))?;

@@ -333,6 +333,7 @@ pub fn record(i: usize, t: f64) -> Telemetry {
             covariance: (i % 3 == 0).then(|| (0..25).map(|k| k as f64 * 0.5).collect()),
             current_mps: [0.05, q(b / 1000.0)],
             estimator: "kalman".into(),
+            fix_latency_s: None,
         }),
         6 => Telemetry::ControlState(ControlState {
             target_index: Some(1),

@@ -7,6 +7,7 @@ use drivers::frontseat::{Condition, Direction, FrontseatEvent, LinkEvent};
 use drivers::sentence::{Compass, ErrorClass, Gprmc, Mode, NmeaDate, NmeaTime, Osi, SafetyError};
 use estimation::geodesy::{Enu, Geodetic, LocalFrame};
 use estimation::heading::compass_to_yaw;
+use estimation::latency::{LatencyError, OnlineLatency, OnlineLatencyOptions};
 use estimation::motion::{HeadingSample, MotionEstimator, PositionFix};
 use message_text::Num;
 use telemetry::{
@@ -309,6 +310,9 @@ pub(super) struct Navigation {
     fix_time_tolerance_s: f64,
     /// Whether the last fix's time of validity was its own UTC (none before the first fix).
     fix_time_own: Option<bool>,
+    /// The GPS latency tracked online (`[executive.fix_latency_estimate]`): fixes at their
+    /// receive times and headings; each identified estimate replaces `fix_latency_s`.
+    latency: Option<OnlineLatency>,
 }
 
 /// Unix seconds of an NMEA time and date (two-digit years are 2000 + yy), if they name a day.
@@ -362,6 +366,46 @@ impl Navigation {
             fix_latency_s,
             fix_time_tolerance_s,
             fix_time_own: None,
+            latency: None,
+        }
+    }
+
+    /// Tracks the GPS latency online with these options (`None`: the configured one stays).
+    pub(super) fn tracking_latency(
+        mut self,
+        options: Option<OnlineLatencyOptions>,
+    ) -> Result<Self, LatencyError> {
+        self.latency = options.map(OnlineLatency::new).transpose()?;
+        Ok(self)
+    }
+
+    /// The latency fixes are stamped back by now (s).
+    pub(super) fn fix_latency_s(&self) -> f64 {
+        self.fix_latency_s
+    }
+
+    /// The latency in use when it is tracked online (`None`: configured).
+    pub(super) fn tracked_latency(&self) -> Option<f64> {
+        self.latency.as_ref().map(|_| self.fix_latency_s)
+    }
+
+    /// Feeds the online latency a fix at its receive time; takes a newly identified estimate.
+    fn track_latency(&mut self, now: f64, x: f64, y: f64, out: &mut Vec<Telemetry>) {
+        let Some(online) = self.latency.as_mut() else {
+            return;
+        };
+        online.on_fix(PositionFix { t: now, x, y });
+        let first = online.estimate().is_none();
+        if let Some(e) = online.poll(now) {
+            // the executive subtracts it: a fit a little below 0 is no latency
+            self.fix_latency_s = e.latency_s.max(0.0);
+            if first {
+                let m = format!(
+                    "GPS latency estimated online: {:.2} s (std error {:.2} s over {} secants); fixes without their own UTC are stamped back by it",
+                    e.latency_s, e.std_error_s, e.secants
+                );
+                out.push(event(now, LogLevel::Info, "fix.latency", m));
+            }
         }
     }
 
@@ -435,6 +479,9 @@ impl Navigation {
     fn on_compass(&mut self, now: f64, compass: &Compass, out: &mut Vec<Telemetry>) {
         let yaw = compass_to_yaw(compass.heading_deg, self.declination_deg);
         self.heading_t = Some(now);
+        if let Some(online) = self.latency.as_mut() {
+            online.on_heading(HeadingSample { t: now, yaw });
+        }
         if let Err(e) = self.estimator.on_heading(HeadingSample { t: now, yaw }) {
             out.push(event(
                 now,
@@ -486,6 +533,7 @@ impl Navigation {
         let Some(enu) = self.enu_of(now, lat, lon, out) else {
             return;
         };
+        self.track_latency(now, enu.e, enu.n, out);
         let accepted = match self.estimator.on_fix(PositionFix {
             t,
             x: enu.e,

@@ -185,7 +185,9 @@ impl ExecutiveCore {
                 estimator,
                 exec.fix_latency_s,
                 exec.fix_time_tolerance_s,
-            ),
+            )
+            .tracking_latency(exec.fix_latency_estimate.as_ref().map(|s| s.options()))
+            .map_err(config_error)?,
             frontseat: FrontseatView::default(),
             counters: FrontseatCounters::default(),
             targets: TargetTrack::configured(mission, facts, t0),
@@ -201,6 +203,12 @@ impl ExecutiveCore {
 
     pub fn id(&self) -> u32 {
         self.id.me
+    }
+
+    /// The GPS latency fixes are stamped back by now (s): the configured one, or the online
+    /// estimate once it identified one.
+    pub fn fix_latency_s(&self) -> f64 {
+        self.nav.fix_latency_s()
     }
 
     /// The ENU frame, once known.
@@ -390,6 +398,7 @@ impl ExecutiveCore {
             now,
             lag,
             estimator: perception::estimator_name(&self.id.exec),
+            fix_latency_s: self.nav.tracked_latency(),
         };
         let mut estimate = perception::estimate(self.nav.estimator.as_ref(), &input);
         let mut records = std::mem::take(&mut estimate.records);

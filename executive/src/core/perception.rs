@@ -61,6 +61,8 @@ pub(super) struct EstimateInput {
     /// Lag compensation (s): how far ahead the controller looks.
     pub(super) lag: f64,
     pub(super) estimator: &'static str,
+    /// The GPS latency tracked online, if it is.
+    pub(super) fix_latency_s: Option<f64>,
 }
 
 /// The estimate stage's output.
@@ -92,6 +94,7 @@ pub(super) fn estimate(estimator: &dyn MotionEstimator, input: &EstimateInput) -
         now,
         lag,
         estimator: name,
+        fix_latency_s,
     } = *input;
     let present = estimator.estimate(now);
     let ahead = if lag > 0.0 {
@@ -117,6 +120,7 @@ pub(super) fn estimate(estimator: &dyn MotionEstimator, input: &EstimateInput) -
             } else {
                 name.into()
             },
+            fix_latency_s,
         }));
     }
     Estimate {

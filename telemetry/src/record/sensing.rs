@@ -197,6 +197,10 @@ pub struct MotionEstimate {
     pub current_mps: [f64; 2],
     /// Estimator kind ("decaying_weights", "kalman").
     pub estimator: String,
+    /// The GPS latency fixes are stamped back by (s), when the executive tracks it online
+    /// (`[executive.fix_latency_estimate]`); absent when it is configured.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fix_latency_s: Option<f64>,
 }
 
 impl Record for MotionEstimate {
