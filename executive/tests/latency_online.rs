@@ -115,8 +115,8 @@ const LATENCIES: [f64; 6] = [0.0, 0.7, 2.3, 4.1, 6.6, 8.0];
 
 /// The bound, 0.3 s, on every estimate logged from 300 s on (the window's defaults: 600 s,
 /// refit every 10 s, no compass offset). Measured (6 latencies x 4 seeds, currents of 0.1 m/s in
-/// four directions, the lab mission for 600 s): logged estimates 0.117 s low to 0.098 s high,
-/// worst 0.210 s (0.7 s, seed 1); with a 300 s window the worst was 0.266 s over 2 seeds.
+/// four directions, the lab mission for 600 s): logged estimates -0.210..+0.098 s off, the ones
+/// in use at 600 s -0.117..+0.058 s; with a 300 s window the worst was 0.266 s over 2 seeds.
 #[test]
 fn online_latency_is_within_0_3_s_from_0_to_8_s() {
     let mut worst: f64 = 0.0;
