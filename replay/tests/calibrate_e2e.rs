@@ -192,7 +192,7 @@ fn calibrate_recovers_the_simulated_maps() {
 
 /// The timing of a calibration log: GPS latencies and actuation lags the fits are not told.
 /// Measured over the 6 cases x 2 seeds below (latencies 0-8 s, turn lags 1.5-5 s, speed lags
-/// 2-4 s, a 0.11 m/s current, 16 settings of 60 s): latency errors -0.006..+0.037 s (the issue's
+/// 2-4 s, a 0.11 m/s current, 16 settings of 60 s): latency errors -0.011..+0.046 s (the issue's
 /// bound: 0.3 s), turn lag within 1.2 % (bound 5 %), speed lag within 6.6 % (bound 15 %: it is
 /// seen through the turn rate, a weaker signal).
 #[test]

@@ -75,7 +75,7 @@ pub fn mission_drive(
 pub const LATENCIES: [f64; 6] = [0.0, 0.7, 2.3, 4.1, 6.6, 8.0];
 
 /// The bound, 0.3 s. Measured (6 latencies x 4 seeds, currents of 0.15 m/s in four
-/// directions, 600 s each): errors -0.049..+0.006 s, standard errors 0.11-0.13 s; worst 0.049 s.
+/// directions, 600 s each, 8 s secants): errors -0.029..-0.007 s; worst 0.029 s.
 #[test]
 fn offline_latency_is_within_0_3_s_from_0_to_8_s() {
     let mut worst: f64 = 0.0;
