@@ -43,6 +43,11 @@ pub struct ExecutiveConfig {
     /// `fix_latency_s` stays as configured.
     #[serde(default)]
     pub fix_latency_estimate: Option<FixLatencyEstimate>,
+    /// Present, the run is a calibration run (`circum run --calibration` adds the default
+    /// table): held motor and yaw-fin settings instead of the controller's commands, for
+    /// `circum calibrate`.
+    #[serde(default)]
+    pub calibration: Option<crate::core::calibration::CalibrationSettings>,
     /// A fix's own UTC (`$GPRMC` time and date) is its time of validity when it is within this
     /// of the receive time (s); else the receive time minus `fix_latency_s` is, with an event.
     #[serde(default = "default_fix_time_tolerance")]
@@ -276,6 +281,8 @@ pub enum ExecutiveConfigError {
     FleetNeedsOrigin { real: usize },
     #[error("executive.fix_latency_s = {} and executive.estimator.fix_latency_s = {} are both set: the fix's latency would be subtracted twice; set only one", Num(*.executive), Num(*.estimator))]
     LatencyTwice { executive: f64, estimator: f64 },
+    #[error("executive.{0}")]
+    Calibration(String),
     #[error("executive.fix_latency_estimate: {0}")]
     FixLatencyEstimate(String),
     #[error("executive.safety: {0}")]
@@ -368,6 +375,10 @@ impl ExecutiveConfig {
         self.estimator
             .validate()
             .map_err(|e| ExecutiveConfigError::Estimator(e.to_string()))?;
+        if let Some(c) = &self.calibration {
+            c.validate()
+                .map_err(|e| ExecutiveConfigError::Calibration(e.to_string()))?;
+        }
         if let Some(l) = &self.fix_latency_estimate {
             estimation::latency::OnlineLatency::new(l.options())
                 .map_err(|e| ExecutiveConfigError::FixLatencyEstimate(e.to_string()))?;

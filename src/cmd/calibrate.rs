@@ -63,7 +63,10 @@ fn print_timing(log: &std::path::Path, timing: &Timing) -> std::io::Result<()> {
         )?,
         Err(err) => outln!("{}: no GPS latency: {err}", log.display())?,
     }
-    for (what, fit) in [("turn-rate", &timing.turn_lag), ("speed", &timing.speed_lag)] {
+    for (what, fit) in [
+        ("turn-rate", &timing.turn_lag),
+        ("speed", &timing.speed_lag),
+    ] {
         match fit {
             Ok(l) => outln!(
                 "{}: {what} lag (first-order time constant) {:.3} s over {} steps (rms {:.4})",
@@ -95,8 +98,18 @@ fn pooled_timing(timings: &[Timing]) -> (ExecutiveSection, Option<f64>) {
                 / steps as f64
         })
     };
-    let turn = lag_mean(timings.iter().filter_map(|t| t.turn_lag.as_ref().ok()).collect());
-    let speed = lag_mean(timings.iter().filter_map(|t| t.speed_lag.as_ref().ok()).collect());
+    let turn = lag_mean(
+        timings
+            .iter()
+            .filter_map(|t| t.turn_lag.as_ref().ok())
+            .collect(),
+    );
+    let speed = lag_mean(
+        timings
+            .iter()
+            .filter_map(|t| t.speed_lag.as_ref().ok())
+            .collect(),
+    );
     let cs = |s: f64| (s * 100.0).round() / 100.0;
     let section = ExecutiveSection {
         executive: ExecutiveTiming {

@@ -42,6 +42,12 @@ pub struct Args {
     /// [executive.live] says (off when it is absent).
     #[arg(long)]
     live: Option<String>,
+    /// A calibration run (paper sec. 3): held motor and yaw-fin settings instead of the
+    /// controller's commands ([executive.calibration], default: 16 settings of 45 s, always
+    /// turning), the safety envelope on; the log is for `circum calibrate`. Without --duration
+    /// the run lasts the schedule and a minute.
+    #[arg(long)]
+    calibration: bool,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -69,6 +75,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(d) = args.duration {
         flags::duration("--duration", d)?;
     }
+    let mut duration = args.duration;
+    if args.calibration {
+        let settings = exec.calibration.get_or_insert_with(Default::default);
+        settings
+            .validate()
+            .map_err(|e| anyhow::anyhow!("{}: executive.{e}", args.config.display()))?;
+        let schedule_s = settings.hold_s * settings.settings as f64;
+        duration = duration.or(Some(schedule_s + 60.0));
+    }
     if let Some(value) = &args.live {
         exec.live = flags::live("--live", value)?.map(|bind| match exec.live.take() {
             Some(configured) => live::LiveConfig { bind, ..configured },
@@ -78,7 +93,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut options = RunOptions {
         vehicle: args.vehicle,
         time_scale: args.time_scale,
-        duration: args.duration,
+        duration,
         log_dir: args.log_dir,
         config_text: text,
         clock,

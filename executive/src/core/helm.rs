@@ -108,6 +108,43 @@ pub(super) fn decide(input: &HelmInput) -> HelmDecision {
     }
 }
 
+/// A calibration run's decision: where the controller would command, the schedule's held
+/// setting (released once the schedule is over); whatever the envelope decided stands.
+pub(super) fn calibrating(
+    exec: &ExecutiveConfig,
+    decision: HelmDecision,
+    run: &mut super::calibration::CalibrationRun,
+    now: f64,
+) -> HelmDecision {
+    if decision.state != HelmState::Controller {
+        return decision;
+    }
+    let Some((motor, fin)) = run.setting(now) else {
+        return HelmDecision {
+            action: HelmAction::Release,
+            state: HelmState::Released,
+            reachable: None,
+        };
+    };
+    let command = HelmCommand::Primitive(Omp {
+        yaw_top: fin,
+        yaw_bottom: fin,
+        pitch_left: Actuators::NEUTRAL_BYTE,
+        pitch_right: Actuators::NEUTRAL_BYTE,
+        motor,
+        timeout_s: exec.command.timeout_s,
+    });
+    let map = &exec.actuator;
+    HelmDecision {
+        action: HelmAction::Hold(command),
+        state: HelmState::Controller,
+        reachable: Some(Motion {
+            v: map.speed(motor),
+            omega: map.turn_rate(motor, fin),
+        }),
+    }
+}
+
 /// A helm sentence and the motion it gives.
 struct Mapped {
     command: HelmCommand,
@@ -373,6 +410,40 @@ mod tests {
         track.forget_sent();
         assert!(track.settle(&release), "a new connection");
         assert!(!track.state.is_commanding());
+    }
+
+    #[test]
+    fn a_calibration_run_holds_its_settings_only_where_the_controller_would_command() {
+        use crate::core::calibration::{CalibrationRun, CalibrationSettings};
+        let exec: ExecutiveConfig = toml::from_str("").expect("all keys have defaults");
+        let settings = CalibrationSettings::default();
+        let first = settings.schedule(exec.actuator.turn.neutral)[0];
+        let mut run = CalibrationRun::new(&settings, exec.actuator.turn.neutral);
+        // the envelope released or aborted: the schedule does not override it
+        for state in [
+            HelmState::Released,
+            HelmState::Aborted,
+            HelmState::SafeCommand,
+        ] {
+            let d = decision(state);
+            assert_eq!(calibrating(&exec, d, &mut run, 0.0), d);
+        }
+        let d = calibrating(&exec, decision(HelmState::Controller), &mut run, 0.0);
+        let HelmAction::Hold(HelmCommand::Primitive(omp)) = d.action else {
+            panic!("{d:?}");
+        };
+        assert_eq!(
+            (omp.motor, omp.yaw_top, omp.yaw_bottom),
+            (first.0, first.1, first.1)
+        );
+        // past the schedule: released
+        let d = calibrating(
+            &exec,
+            decision(HelmState::Controller),
+            &mut run,
+            16.0 * 45.0,
+        );
+        assert_eq!(d.state, HelmState::Released);
     }
 
     #[test]

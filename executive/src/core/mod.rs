@@ -4,6 +4,7 @@
 //! A control period is a pipeline of named stages ([`ExecutiveCore::period`]); each stage owns
 //! its slice of the state and lives in the submodule of its group.
 
+pub mod calibration;
 pub mod clock;
 mod frontseat;
 mod helm;
@@ -131,6 +132,8 @@ pub struct ExecutiveCore {
     tracking: Option<tracking::Tracking>,
     /// This vehicle's report of the last period that had one.
     last_report: Option<FleetReport>,
+    /// The calibration run's schedule, replacing the controller's commands (`--calibration`).
+    calibration: Option<calibration::CalibrationRun>,
 }
 
 fn event(t: f64, level: LogLevel, name: &str, message: impl Into<String>) -> Telemetry {
@@ -198,6 +201,10 @@ impl ExecutiveCore {
             reports: ReportCadence::new(exec.fleet_link(me).map(|fc| 1.0 / fc.rate_hz.max(1e-3))),
             tracking,
             last_report: None,
+            calibration: exec
+                .calibration
+                .as_ref()
+                .map(|c| calibration::CalibrationRun::new(c, exec.actuator.turn.neutral)),
         })
     }
 
@@ -327,12 +334,15 @@ impl ExecutiveCore {
             own,
             out: self.agent.step(now, &own, &seen.peers, targets),
         });
-        let decision = helm::decide(&HelmInput {
+        let mut decision = helm::decide(&HelmInput {
             exec: &self.id.exec,
             declination_deg: self.nav.declination_deg,
             control: control.as_ref(),
             verdict: &checked.verdict,
         });
+        if let Some(run) = &mut self.calibration {
+            decision = helm::calibrating(&self.id.exec, decision, run, now);
+        }
         helm::fuse(self.helm.state, &decision).tell(now, self.nav.estimator.as_mut());
         let helm_changed = self.helm.settle(&decision);
         let input = ReportInput {

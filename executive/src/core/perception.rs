@@ -316,6 +316,7 @@ mod tests {
                 now: 0.0,
                 lag: 0.5,
                 estimator: "x",
+                fix_latency_s: None,
             },
         );
         assert!(e.present.is_none() && e.ahead.is_none() && e.records.is_empty());

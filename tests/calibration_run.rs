@@ -1,0 +1,135 @@
+//! The calibration flow end to end, across processes: `circum uvc-sim` with actuator maps, GPS
+//! latency and actuation lags the tools are not told; `circum run CONFIG --vehicle 0
+//! --calibration` drives the schedule of held settings against it (the executive's configured
+//! map is the default one, not the simulator's); `circum calibrate LOG` must give back the maps,
+//! the latency and the lags within bands.
+
+mod common;
+
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use common::*;
+
+/// The simulator's vehicle: a map and timing unlike the executive's defaults.
+const SIM: &str = r#"
+[[vehicle]]
+name = "auv1"
+port = 0
+seed = 5
+start_in_mission = true
+
+[vehicle.model]
+speed_lag_s = 3.5
+turn_lag_s = 2.0
+current_mps = [0.05, 0.03]
+gps_period_s = 1.0
+gps_latency_s = 2.3
+gps_noise_m = 0.5
+compass_noise_deg = 0.5
+
+[vehicle.actuator.speed]
+neutral = 128
+deadband = 10
+start_mps = 0.5
+mps_per_count = 0.011
+max_mps = 2.0
+max_reverse_mps = 0.5
+
+[vehicle.actuator.turn]
+neutral = 128
+rad_per_count_per_mps = 0.003
+max_counts = 60
+max_rate_radps = 0.4
+"#;
+
+/// A number after `key = ` on a line of `text`.
+fn value(text: &str, key: &str) -> f64 {
+    text.lines()
+        .find_map(|l| l.trim().strip_prefix(&format!("{key} = ")))
+        .and_then(|v| v.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no `{key} = ` in:\n{text}"))
+}
+
+#[test]
+fn a_calibration_run_gives_back_the_maps_and_the_latencies() {
+    let scale = 40.0;
+    // 16 settings of 45 s and a minute
+    let duration = 16.0 * 45.0 + 60.0;
+    let wall = duration / scale;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let sim_config = dir.path().join("sim.toml");
+    std::fs::write(&sim_config, SIM).expect("write sim config");
+    let extra = vec![sim_config.display().to_string()];
+    let (mut sim, vehicles) = spawn_sim(1, scale, wall + 10.0, dir.path(), &extra);
+    // Poll the frontseat at 10 Hz: a fix's receive time is then within 0.1 s of its report.
+    let frontseat = real_vehicle(0, &vehicles[0].tcp, None)
+        .replace(" } }", " }, link = { poll_period_s = 0.1 } }");
+    let safety = "[executive.safety]\n\
+        region = [[40.3328, -74.6401], [40.3328, -74.6271], [40.3428, -74.6271], [40.3428, -74.6401]]\n\
+        fix_stale_s = 8.0\n";
+    let config = lab_config("", VEHICLE_0, safety, &frontseat);
+    let path = dir.path().join("mission.toml");
+    std::fs::write(&path, config).expect("write config");
+    let logs = dir.path().join("logs");
+    let mut run = Proc(
+        Command::new(BIN)
+            .arg("run")
+            .arg(&path)
+            .args(["--vehicle", "0", "--calibration"])
+            .args(["--time-scale", &scale.to_string()])
+            .args(["--epoch-unix", &format!("{:.6}", unix_now())])
+            .arg("--log-dir")
+            .arg(&logs)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("spawn circum run"),
+    );
+    let status = run.wait_for(Duration::from_secs_f64(wall + 30.0));
+    assert!(
+        status.success(),
+        "circum run --calibration failed: {status:?}"
+    );
+    signal(sim.pid(), "INT");
+    let status = sim.wait_for(Duration::from_secs(20));
+    assert!(status.success(), "uvc-sim failed: {status:?}");
+    let log = log_file(&logs);
+    let out = Command::new(BIN)
+        .arg("calibrate")
+        .arg(&log)
+        .output()
+        .expect("circum calibrate");
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "circum calibrate failed:\n{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    eprintln!("{text}");
+    let latency = value(&text, "fix_latency_s");
+    let turn_lag = value(&text, "lag_compensation_s");
+    let mps_per_count = value(&text, "mps_per_count");
+    let rad_per_count = value(&text, "rad_per_count_per_mps");
+    let speed_lag: f64 = text
+        .split("(the speed's: ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no speed lag in:\n{text}"));
+    eprintln!(
+        "latency {latency} (true 2.3), turn lag {turn_lag} (2.0), speed lag {speed_lag} (3.5), mps/count {mps_per_count} (0.011), rad/count/mps {rad_per_count} (0.003)"
+    );
+    // Bands (see the measured values in the comment at the end of this file).
+    assert!((latency - 2.3).abs() < 0.3, "latency {latency}");
+    assert!((turn_lag / 2.0 - 1.0).abs() < 0.1, "turn lag {turn_lag}");
+    assert!((speed_lag / 3.5 - 1.0).abs() < 0.2, "speed lag {speed_lag}");
+    assert!(
+        (mps_per_count / 0.011 - 1.0).abs() < 0.05,
+        "{mps_per_count}"
+    );
+    assert!(
+        (rad_per_count / 0.003 - 1.0).abs() < 0.05,
+        "{rad_per_count}"
+    );
+}
