@@ -68,7 +68,9 @@ fn a_calibration_run_gives_back_the_maps_and_the_latencies() {
     let safety = "[executive.safety]\n\
         region = [[40.3328, -74.6401], [40.3328, -74.6271], [40.3428, -74.6271], [40.3428, -74.6401]]\n\
         fix_stale_s = 8.0\n";
-    let config = lab_config("", VEHICLE_0, safety, &frontseat);
+    // The frontseat is polled once a control period: at 0.2 s a fix's receive time is within
+    // 0.2 s of its report (at the lab's 1 s, up to a second later: part of what is estimated).
+    let config = lab_config("", VEHICLE_0, safety, &frontseat).replace("dt = 1.0", "dt = 0.2");
     let path = dir.path().join("mission.toml");
     std::fs::write(&path, config).expect("write config");
     let logs = dir.path().join("logs");

@@ -296,6 +296,19 @@ pub fn read_calibration_log(
     Ok(log)
 }
 
+/// Fixes moved into the water's frame: each less the drift of a constant `current` (m/s, east
+/// and north) since t = 0, so secants measure the speed through the water, which the motor sets.
+pub fn in_water_frame(fixes: &[Fix], current: [f64; 2]) -> Vec<Fix> {
+    fixes
+        .iter()
+        .map(|f| Fix {
+            t: f.t,
+            x: f.x - current[0] * f.t,
+            y: f.y - current[1] * f.t,
+        })
+        .collect()
+}
+
 /// Keeps a fix the converter gave back, and its receive time when it was seen.
 fn take_fix(log: &mut CalibrationLog, receipts: &mut Vec<(f64, f64)>, t: f64, x: f64, y: f64) {
     log.fixes.push(Fix { t, x, y });

@@ -10,8 +10,9 @@ use super::flags;
 use estimation::latency::LatencyOptions;
 use replay::calibrate::lags::{LagFit, LagOptions};
 use replay::calibrate::{
-    find_stretches, fit_stretches, read_calibration_log, CalibrationLog, CalibrationOptions,
-    ExecutiveSection, ExecutiveTiming, LinearFit, MapAssumptions, Timing, MIN_R2,
+    find_stretches, fit_stretches, in_water_frame, read_calibration_log, CalibrationLog,
+    CalibrationOptions, ExecutiveSection, ExecutiveTiming, LinearFit, MapAssumptions, Timing,
+    MIN_R2,
 };
 
 /// Arguments of `circum calibrate`.
@@ -154,6 +155,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 log.display()
             );
         }
+        // the current the latency fit found: secants then measure the speed through the water
+        let fixes = match &timings.last().and_then(|t| t.latency.as_ref().ok()) {
+            Some(e) => in_water_frame(&fixes, e.current_mps),
+            None => fixes,
+        };
         stretches.extend(find_stretches(&settings, &fixes, &headings, &options));
     }
     let cal = fit_stretches(&stretches, &options)?;
