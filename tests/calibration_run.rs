@@ -122,16 +122,23 @@ fn a_calibration_run_gives_back_the_maps_and_the_latencies() {
     eprintln!(
         "latency {latency} (true 2.3), turn lag {turn_lag} (2.0), speed lag {speed_lag} (3.5), mps/count {mps_per_count} (0.011), rad/count/mps {rad_per_count} (0.003)"
     );
-    // Bands (see the measured values in the comment at the end of this file).
+    // Bands. Measured over 3 runs (2026-12-19, this machine, load ~4): latency 2.40-2.43 s
+    // (the poll at the 0.2 s control period adds up to 0.2 s to the 2.3 s), turn lag 1.99-2.05 s,
+    // speed lag 3.45-3.58 s, mps_per_count 0.01096-0.01113, rad_per_count_per_mps 0.00298. The
+    // latency's band is the 0.3 s; the others about three times the spread seen (the
+    // pure-model test's seeds spread 1.2 % on the turn lag, 6.6 % on the speed lag).
     assert!((latency - 2.3).abs() < 0.3, "latency {latency}");
-    assert!((turn_lag / 2.0 - 1.0).abs() < 0.1, "turn lag {turn_lag}");
-    assert!((speed_lag / 3.5 - 1.0).abs() < 0.2, "speed lag {speed_lag}");
+    assert!((turn_lag / 2.0 - 1.0).abs() < 0.08, "turn lag {turn_lag}");
     assert!(
-        (mps_per_count / 0.011 - 1.0).abs() < 0.05,
+        (speed_lag / 3.5 - 1.0).abs() < 0.15,
+        "speed lag {speed_lag}"
+    );
+    assert!(
+        (mps_per_count / 0.011 - 1.0).abs() < 0.04,
         "{mps_per_count}"
     );
     assert!(
-        (rad_per_count / 0.003 - 1.0).abs() < 0.05,
+        (rad_per_count / 0.003 - 1.0).abs() < 0.04,
         "{rad_per_count}"
     );
 }
