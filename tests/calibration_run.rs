@@ -124,9 +124,11 @@ fn a_calibration_run_gives_back_the_maps_and_the_latencies() {
     );
     // Bands. Measured over 3 runs (2026-12-19, this machine, load ~4): latency 2.40-2.43 s
     // (the poll at the 0.2 s control period adds up to 0.2 s to the 2.3 s), turn lag 1.99-2.05 s,
-    // speed lag 3.45-3.58 s, mps_per_count 0.01096-0.01113, rad_per_count_per_mps 0.00298. The
-    // latency's band is the 0.3 s; the others about three times the spread seen (the
-    // pure-model test's seeds spread 1.2 % on the turn lag, 6.6 % on the speed lag).
+    // speed lag 3.45-3.58 s, mps_per_count 0.01096-0.01113, rad_per_count_per_mps 0.00298; a
+    // fourth run by hand (the README's commands, 251 of 3381 periods missed under load) gave a
+    // speed lag of 4.13 s (+18 %), latency 2.44, turn lag 1.95, mps_per_count 0.01076. The
+    // latency's band is the 0.3 s; the speed lag's 30 % covers that run; the others are
+    // about three times the spread seen.
     assert!((latency - 2.3).abs() < 0.3, "latency {latency}");
     assert!((turn_lag / 2.0 - 1.0).abs() < 0.08, "turn lag {turn_lag}");
     assert!(
