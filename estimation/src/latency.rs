@@ -131,7 +131,7 @@ impl LatencyOptions {
         if !(self.min_speed_mps >= 0.0 && self.min_speed_mps.is_finite()) {
             return bad("min_speed_mps", self.min_speed_mps, "finite and >= 0");
         }
-        if !(self.max_std_error_s > 0.0) {
+        if self.max_std_error_s.is_nan() || self.max_std_error_s <= 0.0 {
             return bad("max_std_error_s", self.max_std_error_s, "> 0");
         }
         Ok(())
@@ -353,7 +353,7 @@ pub fn estimate_gps_latency(
     } else {
         f64::INFINITY
     };
-    if !(std_error_s <= options.max_std_error_s) {
+    if std_error_s.is_nan() || std_error_s > options.max_std_error_s {
         return Err(LatencyError::Unidentifiable {
             latency_s,
             std_error_s,
