@@ -59,6 +59,9 @@ impl CalibrationSettings {
         if self.settings == 0 {
             return Err(CalibrationError::Empty("settings"));
         }
+        if self.settings > MAX_SETTINGS {
+            return Err(CalibrationError::TooMany(self.settings));
+        }
         if self.fin_offsets.contains(&0) {
             return Err(CalibrationError::Straight);
         }
