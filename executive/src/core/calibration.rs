@@ -7,6 +7,9 @@
 
 use serde::{Deserialize, Serialize};
 
+/// Most settings a schedule holds: the schedule is a list in memory.
+pub const MAX_SETTINGS: usize = 1440;
+
 /// `[executive.calibration]`: the schedule (all optional).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -39,6 +42,8 @@ pub enum CalibrationError {
     Hold(f64),
     #[error("calibration.{0} must not be empty")]
     Empty(&'static str),
+    #[error("calibration.settings = {0}: at most {MAX_SETTINGS} (a day of one-minute holds)")]
+    TooMany(usize),
     #[error(
         "calibration.fin_offsets has a 0: every setting turns (a straight run leaves the region)"
     )]
