@@ -131,10 +131,7 @@ fn a_calibration_run_gives_back_the_maps_and_the_latencies() {
     // about three times the spread seen.
     assert!((latency - 2.3).abs() < 0.3, "latency {latency}");
     assert!((turn_lag / 2.0 - 1.0).abs() < 0.08, "turn lag {turn_lag}");
-    assert!(
-        (speed_lag / 3.5 - 1.0).abs() < 0.3,
-        "speed lag {speed_lag}"
-    );
+    assert!((speed_lag / 3.5 - 1.0).abs() < 0.3, "speed lag {speed_lag}");
     assert!(
         (mps_per_count / 0.011 - 1.0).abs() < 0.04,
         "{mps_per_count}"
