@@ -11,8 +11,16 @@
 //! turned over the secant (exact on a circle), so a large T does not bias v low. The paper writes "between
 //! t-1 and t-T"; with T = 1 that would be no secant at all, so we read it as the fixes T apart.
 //! Each map is fitted by least squares for every T and the T with the best r^2 is kept, per map.
+//!
+//! Timing ([`Timing`]): the GPS latency relative to the compass (estimation::latency, from the
+//! fixes at their receive times) and the actuation lags (the step responses at the setting
+//! changes, [`lags`]), written as the `[executive]` keys `fix_latency_s` and `lag_compensation_s`.
 
 use drivers::actuator::{ActuatorMap, SpeedMap, TurnMap};
+use estimation::latency::{estimate_gps_latency, LatencyError, LatencyEstimate, LatencyOptions};
+use estimation::motion::{HeadingSample, PositionFix};
+
+pub mod lags;
 use message_text::Num;
 use thiserror::Error;
 
@@ -212,6 +220,8 @@ pub struct CalibrationLog {
     pub settings: Vec<Setting>,
     pub fixes: Vec<Fix>,
     pub headings: Vec<Heading>,
+    /// The same fixes stamped with when they were logged (received), for the latency fit.
+    pub received_fixes: Vec<Fix>,
     pub report: telemetry::read::ReadReport,
 }
 
@@ -236,11 +246,18 @@ pub fn read_calibration_log(
         .map(|o| (o.lat_deg, o.lon_deg, o.alt_m));
     let mut converter = crate::stats::Converter::new(reader.name(), origin)?;
     let mut log = CalibrationLog::default();
+    // (stamped time, log time) of the fixes not yet given back by the converter
+    let mut receipts: Vec<(f64, f64)> = Vec::new();
     while let Some(message) = reader.next_message()? {
         bar.set_position(reader.bytes_read());
         let Ok(record) = message.telemetry() else {
             continue;
         };
+        match &record {
+            T::LocationFix(f) => receipts.push((f.timestamp.as_secs(), message.log_time_s())),
+            T::EnuFix(f) if !converter.has_origin() => receipts.push((f.t, message.log_time_s())),
+            _ => {}
+        }
         match &record {
             T::Command(c) => match (c.kind, &c.omp) {
                 (CommandKind::Omp, Some(omp)) => log.settings.push(Setting {
@@ -256,7 +273,9 @@ pub fn read_calibration_log(
                 }),
             },
             _ => match converter.input(&record) {
-                Some(crate::stats::Input::Fix { t, x, y }) => log.fixes.push(Fix { t, x, y }),
+                Some(crate::stats::Input::Fix { t, x, y }) => {
+                    take_fix(&mut log, &mut receipts, t, x, y)
+                }
                 Some(crate::stats::Input::Heading { t, yaw }) => {
                     log.headings.push(Heading { t, yaw })
                 }
@@ -266,14 +285,55 @@ pub fn read_calibration_log(
     }
     bar.finish_and_clear();
     if let Some(crate::stats::Input::Fix { t, x, y }) = converter.flush() {
-        log.fixes.push(Fix { t, x, y });
+        take_fix(&mut log, &mut receipts, t, x, y);
     }
     log.report = reader.report().clone();
     // file order is log-time order; the fits need each stream in its own time order
     log.settings.sort_by(|a, b| a.t.total_cmp(&b.t));
     log.fixes.sort_by(|a, b| a.t.total_cmp(&b.t));
     log.headings.sort_by(|a, b| a.t.total_cmp(&b.t));
+    log.received_fixes.sort_by(|a, b| a.t.total_cmp(&b.t));
     Ok(log)
+}
+
+/// Fixes moved into the water's frame: each less the drift of a constant `current` (m/s, east
+/// and north) since t = 0, so secants measure the speed through the water, which the motor sets.
+pub fn in_water_frame(fixes: &[Fix], current: [f64; 2]) -> Vec<Fix> {
+    fixes
+        .iter()
+        .map(|f| Fix {
+            t: f.t,
+            x: f.x - current[0] * f.t,
+            y: f.y - current[1] * f.t,
+        })
+        .collect()
+}
+
+/// Keeps a fix the converter gave back, and its receive time when it was seen.
+fn take_fix(log: &mut CalibrationLog, receipts: &mut Vec<(f64, f64)>, t: f64, x: f64, y: f64) {
+    log.fixes.push(Fix { t, x, y });
+    if let Some(i) = receipts.iter().position(|r| r.0 == t) {
+        let received = receipts.remove(i).1;
+        receipts.retain(|r| r.0 > t);
+        log.received_fixes.push(Fix { t: received, x, y });
+    }
+}
+
+/// Spans of one held (motor, fin) setting: (motor, fin, start, end), in time order. A span ends
+/// at the next different setting, or at the last command.
+pub fn held_spans(settings: &[Setting]) -> Vec<(f64, f64, f64, f64)> {
+    let mut spans: Vec<(f64, f64, f64, f64)> = Vec::new();
+    for s in settings {
+        match spans.last_mut() {
+            Some(last) if last.0 == s.motor && last.1 == s.fin => last.3 = s.t,
+            Some(last) => {
+                last.3 = s.t;
+                spans.push((s.motor, s.fin, s.t, s.t));
+            }
+            None => spans.push((s.motor, s.fin, s.t, s.t)),
+        }
+    }
+    spans
 }
 
 /// Cuts the log into stretches of held (motor, fin) settings. `settings`, `fixes` and `headings`
@@ -285,17 +345,7 @@ pub fn find_stretches(
     headings: &[Heading],
     options: &CalibrationOptions,
 ) -> Vec<Stretch> {
-    let mut spans: Vec<(f64, f64, f64, f64)> = Vec::new(); // motor, fin, start, end
-    for s in settings {
-        match spans.last_mut() {
-            Some(last) if last.0 == s.motor && last.1 == s.fin => last.3 = s.t,
-            Some(last) => {
-                last.3 = s.t;
-                spans.push((s.motor, s.fin, s.t, s.t));
-            }
-            None => spans.push((s.motor, s.fin, s.t, s.t)),
-        }
-    }
+    let spans = held_spans(settings);
     let unwrapped = unwrap_headings(headings);
     spans
         .into_iter()
@@ -324,7 +374,7 @@ pub fn find_stretches(
 }
 
 /// Headings with 2 pi jumps removed, in time order.
-fn unwrap_headings(headings: &[Heading]) -> Vec<Heading> {
+pub(crate) fn unwrap_headings(headings: &[Heading]) -> Vec<Heading> {
     let mut out: Vec<Heading> = Vec::with_capacity(headings.len());
     for h in headings {
         let yaw = match out.last() {
@@ -337,7 +387,7 @@ fn unwrap_headings(headings: &[Heading]) -> Vec<Heading> {
 }
 
 /// Unwrapped yaw interpolated linearly to `t`; `None` outside the headings' span.
-fn yaw_at(unwrapped: &[Heading], t: f64) -> Option<f64> {
+pub(crate) fn yaw_at(unwrapped: &[Heading], t: f64) -> Option<f64> {
     let at = unwrapped.partition_point(|h| h.t <= t);
     let before = unwrapped.get(at.checked_sub(1)?)?;
     match unwrapped.get(at) {
@@ -420,7 +470,7 @@ pub fn least_squares(rows: &[(Vec<f64>, f64)]) -> Option<(Vec<f64>, f64)> {
 }
 
 /// Gaussian elimination with partial pivoting on an augmented k x (k+1) matrix.
-fn solve(mut m: Vec<Vec<f64>>) -> Option<Vec<f64>> {
+pub(crate) fn solve(mut m: Vec<Vec<f64>>) -> Option<Vec<f64>> {
     let k = m.len();
     let scale = m
         .iter()
@@ -579,6 +629,87 @@ pub fn fit_stretches(
         points,
         speed_range,
     })
+}
+
+/// The timing a calibration log shows: the GPS latency relative to the compass and the
+/// actuation lags, each or why not.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Timing {
+    pub latency: Result<LatencyEstimate, LatencyError>,
+    pub turn_lag: Result<lags::LagFit, lags::LagError>,
+    pub speed_lag: Result<lags::LagFit, lags::LagError>,
+}
+
+/// The `[executive]` keys the timing gives (absent: not estimated).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ExecutiveTiming {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fix_latency_s: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lag_compensation_s: Option<f64>,
+}
+
+/// `[executive]` as `circum calibrate` writes it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ExecutiveSection {
+    pub executive: ExecutiveTiming,
+}
+
+/// Rounded to 10 ms: finer than any of the fits resolves.
+fn centiseconds(s: f64) -> f64 {
+    (s * 100.0).round() / 100.0
+}
+
+impl Timing {
+    /// The GPS latency (from the fixes at their receive times), then the lags: the turn rate's
+    /// from the yaw after fin-only changes, the speed's from the yaw after motor changes.
+    pub fn of_log(log: &CalibrationLog, latency: &LatencyOptions, lag: &lags::LagOptions) -> Self {
+        let received: Vec<PositionFix> = log
+            .received_fixes
+            .iter()
+            .map(|f| PositionFix {
+                t: f.t,
+                x: f.x,
+                y: f.y,
+            })
+            .collect();
+        let headings: Vec<HeadingSample> = log
+            .headings
+            .iter()
+            .map(|h| HeadingSample { t: h.t, yaw: h.yaw })
+            .collect();
+        let latency = estimate_gps_latency(&received, &headings, latency);
+        let turn_lag = lags::turn_lag(&log.settings, &log.headings, lag);
+        let speed_lag = match &turn_lag {
+            Ok(turn) => lags::speed_lag(&log.settings, &log.headings, turn.time_constant_s, lag),
+            Err(e) => Err(e.clone()),
+        };
+        Timing {
+            latency,
+            turn_lag,
+            speed_lag,
+        }
+    }
+
+    /// The `[executive]` keys: `fix_latency_s` the latency (at least 0: the executive subtracts
+    /// it), `lag_compensation_s` the turn rate's time constant (the lag the controller's heading
+    /// sees; the speed's is reported beside it).
+    pub fn executive_section(&self) -> ExecutiveSection {
+        ExecutiveSection {
+            executive: ExecutiveTiming {
+                fix_latency_s: self
+                    .latency
+                    .as_ref()
+                    .ok()
+                    .map(|e| centiseconds(e.latency_s.max(0.0))),
+                lag_compensation_s: self
+                    .turn_lag
+                    .as_ref()
+                    .ok()
+                    .map(|l| centiseconds(l.time_constant_s)),
+            },
+        }
+    }
 }
 
 #[cfg(test)]

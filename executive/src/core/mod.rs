@@ -4,6 +4,7 @@
 //! A control period is a pipeline of named stages ([`ExecutiveCore::period`]); each stage owns
 //! its slice of the state and lives in the submodule of its group.
 
+pub mod calibration;
 pub mod clock;
 mod frontseat;
 mod helm;
@@ -131,6 +132,8 @@ pub struct ExecutiveCore {
     tracking: Option<tracking::Tracking>,
     /// This vehicle's report of the last period that had one.
     last_report: Option<FleetReport>,
+    /// The calibration run's schedule, replacing the controller's commands (`--calibration`).
+    calibration: Option<calibration::CalibrationRun>,
 }
 
 fn event(t: f64, level: LogLevel, name: &str, message: impl Into<String>) -> Telemetry {
@@ -185,7 +188,9 @@ impl ExecutiveCore {
                 estimator,
                 exec.fix_latency_s,
                 exec.fix_time_tolerance_s,
-            ),
+            )
+            .tracking_latency(exec.fix_latency_estimate.as_ref().map(|s| s.options()))
+            .map_err(config_error)?,
             frontseat: FrontseatView::default(),
             counters: FrontseatCounters::default(),
             targets: TargetTrack::configured(mission, facts, t0),
@@ -196,11 +201,21 @@ impl ExecutiveCore {
             reports: ReportCadence::new(exec.fleet_link(me).map(|fc| 1.0 / fc.rate_hz.max(1e-3))),
             tracking,
             last_report: None,
+            calibration: exec
+                .calibration
+                .as_ref()
+                .map(|c| calibration::CalibrationRun::new(c, exec.actuator.turn.neutral)),
         })
     }
 
     pub fn id(&self) -> u32 {
         self.id.me
+    }
+
+    /// The GPS latency fixes are stamped back by now (s): the configured one, or the online
+    /// estimate once it identified one.
+    pub fn fix_latency_s(&self) -> f64 {
+        self.nav.fix_latency_s()
     }
 
     /// The ENU frame, once known.
@@ -319,12 +334,15 @@ impl ExecutiveCore {
             own,
             out: self.agent.step(now, &own, &seen.peers, targets),
         });
-        let decision = helm::decide(&HelmInput {
+        let mut decision = helm::decide(&HelmInput {
             exec: &self.id.exec,
             declination_deg: self.nav.declination_deg,
             control: control.as_ref(),
             verdict: &checked.verdict,
         });
+        if let Some(run) = &mut self.calibration {
+            decision = helm::calibrating(&self.id.exec, decision, run, now);
+        }
         helm::fuse(self.helm.state, &decision).tell(now, self.nav.estimator.as_mut());
         let helm_changed = self.helm.settle(&decision);
         let input = ReportInput {
@@ -390,6 +408,7 @@ impl ExecutiveCore {
             now,
             lag,
             estimator: perception::estimator_name(&self.id.exec),
+            fix_latency_s: self.nav.tracked_latency(),
         };
         let mut estimate = perception::estimate(self.nav.estimator.as_ref(), &input);
         let mut records = std::mem::take(&mut estimate.records);
