@@ -717,9 +717,11 @@ fn lag_compensation_beats_the_paper_faithful_run_threefold() {
 }
 
 /// The paper's Tables 2 and 3 on the simulated field of `configs/field-paper.toml` (4 s GPS
-/// latency, 12 deg compass deviation, 3 s actuation lags, 0.05 m/s current), with the executive
+/// latency, 12 deg compass deviation, 3 s actuation lags, 0.05 m/s current, 0.2 m GPS noise),
+/// with the executive
 /// as the paper's (`--paper-faithful`), from this mission time on: the phase has settled by then
-/// (sigma_gamma from 60 s is 0.26 rad, from 200 s 0.03, the same from 400 s).
+/// (sigma_gamma from 60 s was 0.26 rad, from 200 s 0.03, the same from 400 s, at 0.25 m of GPS
+/// noise).
 const FIELD_FROM: f64 = 200.0;
 
 /// The bands of issue 15 for the paper's field figures (its |rho_avg| 2.0-2.7 m, beta_avg
@@ -727,8 +729,8 @@ const FIELD_FROM: f64 = 200.0;
 struct PaperBands {
     rho_avg: (f64, f64),
     beta_avg: (f64, f64),
-    /// sigma_rho and sigma_beta at most (the paper's: 0.33-1.53 m, 0.10-0.56 rad; ours 0.35-1.86 m,
-    /// 0.08-0.34 rad, the three targets' corners the largest).
+    /// sigma_rho and sigma_beta at most (the paper's: 0.33-1.53 m, 0.10-0.56 rad; ours 0.30-1.74 m,
+    /// 0.07-0.35 rad, the three targets' corners the largest).
     sigma_rho: f64,
     sigma_beta: f64,
 }
@@ -744,12 +746,26 @@ const PAPER_BANDS: PaperBands = PaperBands {
 /// and returns vehicle 0's row as the paper would print it (`--convention paper`, from
 /// [`FIELD_FROM`]), checked against [`PAPER_BANDS`].
 fn paper_faithful_on_the_field(stem: &str) -> TestRow {
+    let ex = on_the_field(stem, true);
+    let row = paper_row(&ex, stem);
+    check_paper_bands(stem, &row);
+    row
+}
+
+/// `configs/STEM.toml` in virtual time on `configs/field-paper.toml`, the executive as written
+/// or as the paper's.
+fn on_the_field(stem: &str, paper_faithful: bool) -> Experiment {
     let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/field-paper.toml");
     let model = model.to_str().expect("a UTF-8 path");
-    let ex = run_experiment(
-        stem,
-        &["--virtual", "--paper-faithful", "--sim-model", model],
-    );
+    let mut args = vec!["--virtual", "--sim-model", model];
+    if paper_faithful {
+        args.push("--paper-faithful");
+    }
+    run_experiment(stem, &args)
+}
+
+/// Vehicle 0's row as the paper prints it (`--convention paper`), from [`FIELD_FROM`].
+fn paper_row(ex: &Experiment, stem: &str) -> TestRow {
     let log = log_of(ex.out.path(), 0);
     let options = StatsOptions {
         window: Window::CircumnavigatingBetween {
@@ -764,7 +780,7 @@ fn paper_faithful_on_the_field(stem: &str) -> TestRow {
     let row = TestRow::new(stem, stats);
     let f = |x: Option<f64>| x.map_or("-".into(), |x| format!("{x:.4}"));
     eprintln!(
-        "{stem} paper-faithful on configs/field-paper.toml, as the paper prints it from {FIELD_FROM} s: samples {} rho_avg {} sigma_rho {} beta_avg {} sigma_beta {} gamma_avg {} sigma_gamma {}",
+        "{stem} on configs/field-paper.toml, as the paper prints it from {FIELD_FROM} s: samples {} rho_avg {} sigma_rho {} beta_avg {} sigma_beta {} gamma_avg {} sigma_gamma {}",
         row.samples,
         f(row.rho_avg),
         f(row.sigma_rho),
@@ -774,6 +790,11 @@ fn paper_faithful_on_the_field(stem: &str) -> TestRow {
         f(row.sigma_gamma)
     );
     assert!(row.samples > 300, "{stem}: only {} samples", row.samples);
+    row
+}
+
+/// The row within [`PAPER_BANDS`].
+fn check_paper_bands(stem: &str, row: &TestRow) {
     let b = &PAPER_BANDS;
     let value = |x: Option<f64>, what: &str| x.unwrap_or_else(|| panic!("{stem}: no {what}"));
     let rho = value(row.rho_avg, "rho_avg");
@@ -794,7 +815,6 @@ fn paper_faithful_on_the_field(stem: &str) -> TestRow {
         sigma_rho <= b.sigma_rho && sigma_beta <= b.sigma_beta,
         "{stem}: sigma_rho {sigma_rho:.3} m, sigma_beta {sigma_beta:.3} rad"
     );
-    row
 }
 
 /// Table 3's phase as the paper prints it: gamma_avg near -pi/2 and sigma_gamma of the paper's
@@ -813,42 +833,102 @@ fn assert_paper_phase(stem: &str, row: &TestRow, sigma_gamma_max: f64) {
 }
 
 // Virtual time: the same numbers every run. Each comment: the shipped config's run, then the
-// spread over seeds 21-22 (`circum sweep --paper-faithful --convention paper --settle 200`), then
-// the paper's row (rho_avg, sigma_rho, beta_avg, sigma_beta[, gamma_avg, sigma_gamma]).
+// spread over seeds 21-23 (bench/field-model/run: `circum sweep --paper-faithful --convention
+// paper --settle 200`), then the paper's row (rho_avg, sigma_rho, beta_avg, sigma_beta[,
+// gamma_avg, sigma_gamma]).
 
 #[test]
 fn table2_single_target_paper_faithful_on_the_field() {
-    // 2.211, 0.410, 0.512, 0.098; seeds 2.211-2.217, 0.354-0.410, 0.512-0.514, 0.082-0.098;
+    // 2.214, 0.354, 0.514, 0.085; seeds 2.213-2.220, 0.310-0.354, 0.513-0.515, 0.072-0.085;
     // paper 2.707, 1.533, 0.468, 0.560
     paper_faithful_on_the_field("table2-single-target");
 }
 
 #[test]
 fn table2_three_targets_paper_faithful_on_the_field() {
-    // 2.225, 1.715, 0.519, 0.342; seeds 2.225-2.286, 1.715-1.862, 0.517-0.519, 0.338-0.342;
+    // 2.257, 1.701, 0.535, 0.348; seeds 2.191-2.257, 1.691-1.735, 0.508-0.535, 0.341-0.348;
     // paper 2.624, 0.483, 0.447, 0.139
     paper_faithful_on_the_field("table2-three-targets");
 }
 
 #[test]
 fn table2_moving_target_paper_faithful_on_the_field() {
-    // 2.204, 0.364, 0.512, 0.087; seeds 2.190-2.193, 0.383-0.416, 0.509-0.510, 0.094-0.103;
+    // 2.204, 0.324, 0.513, 0.077; seeds 2.194-2.204, 0.324-0.361, 0.511-0.513, 0.077-0.090;
     // paper 2.651, 0.850, 0.447, 0.268
     paper_faithful_on_the_field("table2-moving-target");
 }
 
 #[test]
 fn table3_stationary_paper_faithful_on_the_field() {
-    // 2.237, 0.355, 0.518, 0.083, -1.558, 0.029; seeds 2.228-2.232, 0.386-0.414, 0.517,
-    // 0.094-0.107, -1.558, sigma_gamma 0.030-0.032; paper 2.177, 0.520, 0.467, 0.148, -1.580, 0.030
+    // 2.246, 0.302, 0.521, 0.072, -1.558, 0.024; seeds 2.230-2.241, 0.330-0.353, 0.518-0.520,
+    // 0.081-0.093, -1.558, sigma_gamma 0.024-0.026; paper 2.177, 0.520, 0.467, 0.148, -1.580, 0.030
     let row = paper_faithful_on_the_field("table3-stationary");
     assert_paper_phase("table3-stationary", &row, 0.06);
 }
 
 #[test]
 fn table3_moving_paper_faithful_on_the_field() {
-    // 2.223, 0.398, 0.517, 0.100, -1.558, 0.032; seeds 2.209-2.218, 0.389-0.396, 0.514-0.516,
-    // 0.097-0.098, -1.558, sigma_gamma 0.032-0.033; paper 2.008, 0.334, 0.422, 0.104, -1.551, 0.028
+    // 2.233, 0.348, 0.520, 0.087, -1.558, 0.026; seeds 2.218-2.228, 0.335-0.340, 0.516-0.519,
+    // 0.084-0.088, -1.558, sigma_gamma 0.026-0.028; paper 2.008, 0.334, 0.422, 0.104, -1.551, 0.028
     let row = paper_faithful_on_the_field("table3-moving");
     assert_paper_phase("table3-moving", &row, 0.06);
+}
+
+/// Beating the paper's field without being told it: configs/table3-field-compensated.toml takes
+/// its latency and lag from a calibration run on the field model (4.01 and 3.01 s; the model's
+/// 4.0 and 3.0) and lets the EKF find the compass deviation and the current. Against the
+/// paper-faithful executive on the same field, judged from [`FIELD_FROM`] at replay's samples
+/// against the simulator's truth: the true mean |rho| at least 3x lower, and sigma_gamma as the
+/// paper prints it at most its 0.03 rad. Measured in the shipped seed: true mean |rho| 0.079
+/// against 2.236 m (28x); sigma_gamma 0.0248 rad (paper-faithful 0.0242); over seeds 21-23
+/// (`circum sweep`) 0.067-0.085 against 2.238-2.249 m, sigma_gamma 0.025-0.026. Both sigma_gamma
+/// are the GPS noise over R_des (0.2 m / 8 m = 0.025 rad), not the controller.
+#[test]
+fn the_calibrated_executive_beats_the_paper_faithful_one_on_the_field_threefold() {
+    let (faithful, compensated) = std::thread::scope(|s| {
+        let faithful = s.spawn(|| on_the_field("table3-stationary", true));
+        let compensated = s.spawn(|| on_the_field("table3-field-compensated", false));
+        (
+            faithful.join().expect("paper-faithful run"),
+            compensated.join().expect("compensated run"),
+        )
+    });
+    let judged = |ex: &Experiment| {
+        let v = &ex.vehicles[0];
+        let truth = replay::truth::TruthTrack::read_csv(
+            &ex.out.path().join(format!("auv{}-truth.csv", v.id)),
+        )
+        .expect("truth");
+        let c = replay::truth::compare(&v.stats, &truth, FIELD_FROM);
+        assert!(
+            c.true_abs_rho.count > 300,
+            "only {} samples",
+            c.true_abs_rho.count
+        );
+        let m = |x: &replay::stats::Moments| x.mean().expect("samples");
+        (m(&c.true_abs_rho), m(&c.abs_phase_error))
+    };
+    let (rho_f, e_f) = judged(&faithful);
+    let (rho_c, e_c) = judged(&compensated);
+    let sigma_gamma = paper_row(&compensated, "table3-field-compensated")
+        .sigma_gamma
+        .expect("sigma_gamma");
+    eprintln!(
+        "field model from {FIELD_FROM} s: mean |rho| true {rho_f:.3} -> {rho_c:.3} m ({:.1}x), mean |e| true {e_f:.3} -> {e_c:.3} rad, compensated sigma_gamma {sigma_gamma:.4} rad",
+        rho_f / rho_c
+    );
+    assert!(
+        rho_c * 3.0 <= rho_f,
+        "compensated mean true |rho| {rho_c:.3} m is not a third of the paper-faithful {rho_f:.3} m"
+    );
+    assert!(
+        sigma_gamma <= 0.03,
+        "sigma_gamma {sigma_gamma:.4} rad > 0.03"
+    );
+    // The phase holds in both; the compensated one is a little looser (0.029 against 0.022 rad
+    // in the shipped seeds), so this is twice what was measured, not a comparison.
+    assert!(
+        e_c < 0.06,
+        "mean |e| {e_c:.3} rad (compensated), {e_f:.3} (paper-faithful)"
+    );
 }

@@ -226,6 +226,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(s) => timing_note.push_str(&format!(" (the speed's: {s} s).\n")),
         None => timing_note.push_str(" (the speed's was not found).\n"),
     }
+    let offsets: Vec<f64> = timings
+        .iter()
+        .filter_map(|t| t.latency.as_ref().ok())
+        .map(|e| e.heading_offset_rad.to_degrees())
+        .collect();
+    if !offsets.is_empty() {
+        let offset = offsets.iter().sum::<f64>() / offsets.len() as f64;
+        // Twice the offset, rounded up to 5 deg: room for the EKF to find it from zero.
+        let room = ((2.0 * offset.abs()) / 5.0).ceil().max(1.0) * 5.0;
+        timing_note.push_str(&format!(
+            "# the compass reads {offset:.2} deg off the heading the fixes show (a deviation); with the EKF,\n\
+             # [executive.estimator] max_compass_deviation_deg = {room} tracks it.\n"
+        ));
+    }
     if !missing.is_empty() {
         timing_note.push_str(&format!(
             "# not estimated (see the lines above): {}\n",
