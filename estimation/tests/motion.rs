@@ -828,3 +828,83 @@ fn the_kalman_filter_estimates_a_water_current() {
         );
     }
 }
+
+/// A compass that reads 12 deg clockwise of the heading (a deviation) on the paper's circle in a
+/// current: fixes see the course over ground, the compass the heading less the deviation. With
+/// `max_compass_deviation_deg` set the EKF finds the deviation beside the current, and its yaw
+/// follows the true heading; without it the yaw keeps the compass's error. Measured (seeds 1-3,
+/// after 150 s): deviation error at most 0.012-0.024 rad (bound 0.03), yaw RMS 0.008-0.011 rad
+/// against 0.208-0.211 without the state (bound: a third of it).
+#[test]
+fn the_kalman_filter_estimates_a_compass_deviation() {
+    let deviation = 12f64.to_radians();
+    let current = [0.04, 0.03];
+    let truth = Arc::PAPER_CIRCLE;
+    let config = |max_compass_deviation_deg| KalmanConfig {
+        max_current_mps: 0.5,
+        current_noise: 1e-6,
+        max_compass_deviation_deg,
+        ..ekf_config()
+    };
+    for seed in SEEDS {
+        let sensors = Sensors {
+            full_dropouts: Vec::new(),
+            fix_dropouts: Vec::new(),
+            ..Sensors::field_like(seed)
+        };
+        let stream: Vec<Delivery> = sensors
+            .stream(&truth)
+            .into_iter()
+            .map(|mut d| {
+                match &mut d.sample {
+                    Sample::Fix(f) => {
+                        f.x += current[0] * f.t;
+                        f.y += current[1] * f.t;
+                    }
+                    Sample::Heading(h) => h.yaw = estimation::heading::wrap_pi(h.yaw - deviation),
+                }
+                d
+            })
+            .collect();
+        let mut blind = Kalman::new(config(0.0)).unwrap();
+        let mut seeing = Kalman::new(config(20.0)).unwrap();
+        let (mut yaw_blind_sq, mut yaw_seeing_sq, mut worst, mut n) = (0.0, 0.0, 0.0f64, 0usize);
+        for d in &stream {
+            feed(&mut blind, d);
+            feed(&mut seeing, d);
+            if d.arrival < 150.0 {
+                continue;
+            }
+            let (Some(b), Some(s)) = (blind.estimate(d.arrival), seeing.estimate(d.arrival)) else {
+                continue;
+            };
+            let (_, _, yaw) = truth.pose(d.arrival);
+            let error = |e: f64| estimation::heading::angle_diff(e, yaw);
+            yaw_blind_sq += error(b.yaw).powi(2);
+            yaw_seeing_sq += error(s.yaw).powi(2);
+            worst = worst.max((seeing.compass_deviation() - deviation).abs());
+            n += 1;
+        }
+        assert!(n > 100, "seed {seed}: only {n} samples");
+        let rms = |sq: f64| (sq / n as f64).sqrt();
+        eprintln!(
+            "seed {seed}: deviation error at most {:.4} rad; yaw RMS {:.4} rad with the state, {:.4} without; blind deviation {}",
+            worst,
+            rms(yaw_seeing_sq),
+            rms(yaw_blind_sq),
+            blind.compass_deviation()
+        );
+        assert_eq!(
+            blind.compass_deviation(),
+            0.0,
+            "seed {seed}: unestimated deviation moved"
+        );
+        assert!(worst < 0.03, "seed {seed}: deviation off by {worst:.4} rad");
+        assert!(
+            rms(yaw_seeing_sq) < 0.35 * rms(yaw_blind_sq),
+            "seed {seed}: yaw RMS {:.4} with the state, {:.4} without",
+            rms(yaw_seeing_sq),
+            rms(yaw_blind_sq)
+        );
+    }
+}

@@ -255,6 +255,16 @@ impl Kalman {
         &self.config
     }
 
+    /// The compass deviation the filter holds now (rad, clockwise: the compass reads the yaw less
+    /// it); exactly 0 unless `max_compass_deviation_deg > 0`.
+    pub fn compass_deviation(&self) -> f64 {
+        self.entries
+            .back()
+            .map(|e| e.post)
+            .or(self.base)
+            .map_or(0.0, |s| s.x[DEVIATION])
+    }
+
     /// How many samples were taken despite the gate to recover from a run of rejections.
     pub fn forced_acceptances(&self) -> u64 {
         self.forced
