@@ -25,7 +25,9 @@ use serde::de::DeserializeOwned;
 mod chunk;
 mod merge;
 
-use chunk::{attachment_well_formed, chunk_at, decode_chunk, record_at};
+use chunk::{
+    attachment_well_formed, chunk_at, decode_chunk, record_at, ChunkDecoder, ChunkMessage,
+};
 pub use merge::MergedReader;
 
 /// Largest record (a chunk, compressed or not) the reader will hold in memory.
@@ -122,6 +124,43 @@ impl LogMessage {
     }
 }
 
+/// A message as read, borrowed from its reader until the reader moves on (no copy of its data).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MessageView<'a> {
+    pub topic: &'a Arc<str>,
+    pub schema_name: &'a Arc<str>,
+    pub sequence: u32,
+    /// When the executive received or produced it, ns (mission time).
+    pub log_time: u64,
+    /// The source's own time, ns.
+    pub publish_time: u64,
+    /// The JSON message.
+    pub data: &'a [u8],
+}
+
+impl MessageView<'_> {
+    pub fn log_time_s(&self) -> f64 {
+        ns_to_secs(self.log_time)
+    }
+
+    /// The message, copied out of the reader.
+    pub fn to_message(&self) -> LogMessage {
+        LogMessage {
+            topic: self.topic.clone(),
+            schema_name: self.schema_name.clone(),
+            sequence: self.sequence,
+            log_time: self.log_time,
+            publish_time: self.publish_time,
+            data: self.data.to_vec(),
+        }
+    }
+
+    /// Decode into the telemetry record of its topic.
+    pub fn telemetry(&self) -> Result<Telemetry, DecodeError> {
+        Telemetry::decode(self.topic, self.data)
+    }
+}
+
 /// Why a stretch of the file was skipped.
 #[derive(Debug, Clone, PartialEq)]
 pub enum SkipReason {
@@ -211,6 +250,15 @@ struct ChannelInfo {
     schema_name: Arc<str>,
 }
 
+/// The message a reader is at.
+enum Current {
+    None,
+    /// The message at this index of `chunk_messages`.
+    Chunk(usize),
+    /// A message read outside the last chunk (a top-level message, or recovered by resync).
+    Owned(LogMessage),
+}
+
 /// Streams the messages of one circum log, in file order.
 pub struct LogReader<R> {
     name: String,
@@ -222,8 +270,19 @@ pub struct LogReader<R> {
     in_summary: bool,
     done: bool,
     schemas: HashMap<u16, Arc<str>>,
-    channels: HashMap<u16, ChannelInfo>,
+    /// Channel id to its index in `channel_list` (a redefined id gets a new entry).
+    channels: HashMap<u16, usize>,
+    channel_list: Vec<ChannelInfo>,
+    /// Messages outside the last chunk, in file order (none while `chunk_messages` has any).
     pending: VecDeque<LogMessage>,
+    /// The last chunk's decoder, which holds its records.
+    chunk: ChunkDecoder,
+    /// The last chunk's messages (with their channel's index), read up to `chunk_next`.
+    chunk_messages: Vec<(ChunkMessage, usize)>,
+    chunk_next: usize,
+    current: Current,
+    /// The top-level record being handled (kept to reuse its allocation).
+    record: Vec<u8>,
     info: LogInfo,
     report: ReadReport,
     progress: Option<Arc<AtomicU64>>,
@@ -273,12 +332,18 @@ impl<R: Read> LogReader<R> {
             done: false,
             schemas: HashMap::new(),
             channels: HashMap::new(),
+            channel_list: Vec::new(),
             pending: VecDeque::new(),
+            chunk: ChunkDecoder::new(),
+            chunk_messages: Vec::new(),
+            chunk_next: 0,
+            current: Current::None,
+            record: Vec::new(),
             info: LogInfo::default(),
             progress: None,
         };
         // The metadata and config come right after the header, before any chunk.
-        while reader.pending.is_empty() && reader.pump()? {}
+        while !reader.has_queued() && reader.pump()? {}
         Ok(reader)
     }
 
@@ -308,14 +373,74 @@ impl<R: Read> LogReader<R> {
 
     /// The next message, or `None` at the end of what could be read.
     pub fn next_message(&mut self) -> Result<Option<LogMessage>, ReadError> {
-        loop {
-            if let Some(m) = self.pending.pop_front() {
-                return Ok(Some(m));
-            }
-            if !self.pump()? {
-                return Ok(None);
+        if !self.advance()? {
+            return Ok(None);
+        }
+        match std::mem::replace(&mut self.current, Current::None) {
+            // Taken: nobody looks at it again.
+            Current::Owned(m) => Ok(Some(m)),
+            at_chunk => {
+                self.current = at_chunk;
+                Ok(self.current_at_chunk().map(|m| m.to_message()))
             }
         }
+    }
+
+    /// Moves to the next message, which [`LogReader::current`] then shows without copying it.
+    /// False at the end of what could be read.
+    pub fn advance(&mut self) -> Result<bool, ReadError> {
+        loop {
+            if self.chunk_next < self.chunk_messages.len() {
+                self.current = Current::Chunk(self.chunk_next);
+                self.chunk_next += 1;
+                return Ok(true);
+            }
+            if let Some(m) = self.pending.pop_front() {
+                self.current = Current::Owned(m);
+                return Ok(true);
+            }
+            self.current = Current::None;
+            if !self.pump()? {
+                return Ok(false);
+            }
+        }
+    }
+
+    /// The message [`LogReader::advance`] moved to (none before the first, or at the end).
+    pub fn current(&self) -> Option<MessageView<'_>> {
+        match &self.current {
+            Current::None => None,
+            Current::Chunk(_) => self.current_at_chunk(),
+            Current::Owned(m) => Some(MessageView {
+                topic: &m.topic,
+                schema_name: &m.schema_name,
+                sequence: m.sequence,
+                log_time: m.log_time,
+                publish_time: m.publish_time,
+                data: &m.data,
+            }),
+        }
+    }
+
+    fn current_at_chunk(&self) -> Option<MessageView<'_>> {
+        let Current::Chunk(i) = self.current else {
+            return None;
+        };
+        let (m, channel) = self.chunk_messages[i];
+        let ch = &self.channel_list[channel];
+        Some(MessageView {
+            topic: &ch.topic,
+            schema_name: &ch.schema_name,
+            sequence: m.sequence,
+            log_time: m.log_time,
+            publish_time: m.publish_time,
+            data: &self.chunk.records()[m.data_at..m.data_at + m.data_len],
+        })
+    }
+
+    /// Messages read but not yet moved to.
+    fn has_queued(&self) -> bool {
+        self.chunk_next < self.chunk_messages.len() || !self.pending.is_empty()
     }
 
     /// Handle one top-level record. False once nothing more can be read.
@@ -366,12 +491,16 @@ impl<R: Read> LogReader<R> {
                     let len = data.len() as u64;
                     self.offset = start + RECORD_PREFIX + len;
                     // Copy out so the linear reader's buffer is free for the next read.
-                    let data = data.to_vec();
+                    let mut record = std::mem::take(&mut self.record);
+                    record.clear();
+                    record.extend_from_slice(data);
                     // Keep only the bytes past this record.
                     let raw_start = self.report.bytes_read - self.raw.len() as u64;
                     let done = (self.offset.saturating_sub(raw_start) as usize).min(self.raw.len());
                     self.raw.drain(..done);
-                    self.handle_record(opcode, &data, start)?;
+                    let handled = self.handle_record(opcode, &record, start);
+                    self.record = record;
+                    handled?;
                     self.report.good_bytes = self.offset;
                     return Ok(true);
                 }
@@ -580,21 +709,38 @@ impl<R: Read> LogReader<R> {
         });
     }
 
-    /// Decode a whole chunk; apply its records only if all of it (and its CRC) is good.
+    /// Decode a whole chunk; apply its records only if all of it (and its CRC) is good. Its
+    /// messages stay in the decoder's buffer, read in place by [`LogReader::current`].
     fn handle_chunk(&mut self, data: &[u8], start: u64) {
-        match decode_chunk(data) {
-            Ok(records) => {
-                for record in records {
-                    self.apply(record);
-                }
-            }
-            Err(e) => self.report.skipped.push(Skipped {
+        if let Err(e) = self.chunk.decode(data) {
+            self.report.skipped.push(Skipped {
                 offset: start,
                 bytes: RECORD_PREFIX + data.len() as u64,
                 records: 1,
-                reason: SkipReason::BadChunk(e.to_string()),
-            }),
+                reason: SkipReason::BadChunk(e),
+            });
+            return;
         }
+        self.chunk_messages.clear();
+        self.chunk_next = 0;
+        let chunk = std::mem::replace(&mut self.chunk, ChunkDecoder::new());
+        for (opcode, body, len) in chunk.each_record() {
+            if opcode == op::MESSAGE {
+                let m = chunk.message(body, len);
+                match self.channels.get(&m.channel_id) {
+                    Some(&channel) => {
+                        self.report.messages += 1;
+                        self.chunk_messages.push((m, channel));
+                    }
+                    None => self.report.unknown_channel_messages += 1,
+                }
+            } else if let Ok(record) =
+                mcap::parse_record(opcode, &chunk.records()[body..body + len])
+            {
+                self.apply(record);
+            }
+        }
+        self.chunk = chunk;
     }
 
     fn apply(&mut self, record: McapRecord<'_>) {
@@ -608,16 +754,15 @@ impl<R: Read> LogReader<R> {
                     .get(&c.schema_id)
                     .cloned()
                     .unwrap_or_else(|| Arc::from(""));
-                self.channels.insert(
-                    c.id,
-                    ChannelInfo {
-                        topic: c.topic.into(),
-                        schema_name,
-                    },
-                );
+                self.channels.insert(c.id, self.channel_list.len());
+                self.channel_list.push(ChannelInfo {
+                    topic: c.topic.into(),
+                    schema_name,
+                });
             }
             McapRecord::Message { header, data } => match self.channels.get(&header.channel_id) {
-                Some(ch) => {
+                Some(&ch) => {
+                    let ch = &self.channel_list[ch];
                     self.report.messages += 1;
                     self.pending.push_back(LogMessage {
                         topic: ch.topic.clone(),

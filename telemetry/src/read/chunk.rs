@@ -90,3 +90,191 @@ pub(super) fn attachment_well_formed(body: &[u8]) -> bool {
     };
     check().unwrap_or(false)
 }
+
+/// Bytes of a message record's header before its data: channel id, sequence, log and publish time.
+const MESSAGE_HEADER: usize = 2 + 4 + 8 + 8;
+
+/// A message record inside the last chunk [`ChunkDecoder`] decoded: its header and where its
+/// data lies in [`ChunkDecoder::records`].
+#[derive(Debug, Clone, Copy)]
+pub(super) struct ChunkMessage {
+    pub channel_id: u16,
+    pub sequence: u32,
+    pub log_time: u64,
+    pub publish_time: u64,
+    pub data_at: usize,
+    pub data_len: usize,
+}
+
+/// Decodes chunks one after another with the decompression context and the output buffer kept
+/// from one chunk to the next: the logs close a chunk every few hundred milliseconds, so a chunk
+/// is a couple of kB and creating a zstd context per chunk cost more than decompressing it.
+/// Every length is checked against the chunk and [`RECORD_LENGTH_LIMIT`], the CRC of the
+/// decompressed records is checked (when the writer stored one), and every record is framed and
+/// parsed before any is used, so a chunk is taken all or none, as [`decode_chunk`] does.
+pub(super) struct ChunkDecoder {
+    zstd: Option<zstd::bulk::Decompressor<'static>>,
+    records: Vec<u8>,
+}
+
+impl ChunkDecoder {
+    pub fn new() -> Self {
+        ChunkDecoder {
+            zstd: None,
+            records: Vec::new(),
+        }
+    }
+
+    /// The decompressed records of the last chunk decoded.
+    pub fn records(&self) -> &[u8] {
+        &self.records
+    }
+
+    /// Decodes the chunk record body `data` into [`ChunkDecoder::records`] and checks it whole.
+    pub fn decode(&mut self, data: &[u8]) -> Result<(), String> {
+        let u64_at = |at: usize| -> Result<u64, String> {
+            data.get(at..at + 8)
+                .map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")))
+                .ok_or_else(|| format!("chunk header cut short at byte {at} of {}", data.len()))
+        };
+        // message start time, message end time, uncompressed size, uncompressed crc,
+        // compression, records.
+        let uncompressed = u64_at(16)?;
+        let crc = data
+            .get(24..28)
+            .map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")))
+            .ok_or("chunk header cut short at its CRC")?;
+        let name_len = data
+            .get(28..32)
+            .map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")) as usize)
+            .ok_or("chunk header cut short at its compression")?;
+        let name_end = 32usize
+            .checked_add(name_len)
+            .filter(|&e| e <= data.len())
+            .ok_or_else(|| format!("compression name of {name_len} bytes past the chunk's end"))?;
+        let name = &data[32..name_end];
+        let records_len = u64_at(name_end)?;
+        let body_at = name_end + 8;
+        let body = usize::try_from(records_len)
+            .ok()
+            .and_then(|n| data.get(body_at..body_at.checked_add(n)?))
+            .ok_or_else(|| {
+                format!(
+                    "records of {records_len} bytes past the chunk's end ({} bytes)",
+                    data.len()
+                )
+            })?;
+        let size = usize::try_from(uncompressed)
+            .ok()
+            .filter(|&n| n <= RECORD_LENGTH_LIMIT)
+            .ok_or_else(|| {
+                format!(
+                    "uncompressed size {uncompressed} over the {RECORD_LENGTH_LIMIT}-byte limit"
+                )
+            })?;
+        self.records.clear();
+        match name {
+            b"" => self.records.extend_from_slice(body),
+            b"zstd" => {
+                let zstd = match &mut self.zstd {
+                    Some(z) => z,
+                    None => self.zstd.insert(
+                        zstd::bulk::Decompressor::new()
+                            .map_err(|e| format!("zstd context: {e}"))?,
+                    ),
+                };
+                self.records.reserve(size);
+                zstd.decompress_to_buffer(body, &mut self.records)
+                    .map_err(|e| format!("zstd: {e}"))?;
+            }
+            b"lz4" => {
+                let decoder = lz4::Decoder::new(body).map_err(|e| format!("lz4: {e}"))?;
+                self.records.reserve(size);
+                // One byte more than declared shows a chunk that decompresses too long.
+                decoder
+                    .take(size as u64 + 1)
+                    .read_to_end(&mut self.records)
+                    .map_err(|e| format!("lz4: {e}"))?;
+            }
+            other => {
+                return Err(format!(
+                    "unsupported compression {:?}",
+                    String::from_utf8_lossy(other)
+                ))
+            }
+        }
+        if self.records.len() != size {
+            return Err(format!(
+                "decompressed to {} bytes, the chunk says {size}",
+                self.records.len()
+            ));
+        }
+        if crc != 0 {
+            let found = crc32fast::hash(&self.records);
+            if found != crc {
+                return Err(format!(
+                    "CRC of the decompressed records is {found:#010x}, the chunk says {crc:#010x}"
+                ));
+            }
+        }
+        check_records(&self.records)
+    }
+
+    /// The records of the last chunk decoded, in order: (opcode, body start, body length).
+    pub fn each_record(&self) -> impl Iterator<Item = (u8, usize, usize)> + '_ {
+        let bytes = &self.records;
+        let mut at = 0usize;
+        std::iter::from_fn(move || {
+            let (opcode, len) = frame(bytes, at).ok()?;
+            let body = at + RECORD_PREFIX as usize;
+            at = body + len;
+            Some((opcode, body, len))
+        })
+    }
+
+    /// The message at `body` (of `len` bytes) of the last chunk decoded (checked by `decode`).
+    pub fn message(&self, body: usize, len: usize) -> ChunkMessage {
+        let b = &self.records[body..body + len];
+        let u64_at = |at: usize| u64::from_le_bytes(b[at..at + 8].try_into().expect("8 bytes"));
+        ChunkMessage {
+            channel_id: u16::from_le_bytes([b[0], b[1]]),
+            sequence: u32::from_le_bytes(b[2..6].try_into().expect("4 bytes")),
+            log_time: u64_at(6),
+            publish_time: u64_at(14),
+            data_at: body + MESSAGE_HEADER,
+            data_len: len - MESSAGE_HEADER,
+        }
+    }
+}
+
+/// The opcode and body length of the record at `at`, which must lie whole within `bytes`.
+fn frame(bytes: &[u8], at: usize) -> Result<(u8, usize), String> {
+    let prefix = bytes
+        .get(at..at + RECORD_PREFIX as usize)
+        .ok_or_else(|| format!("record cut short at byte {at} of {}", bytes.len()))?;
+    let len = u64::from_le_bytes(prefix[1..].try_into().expect("8 bytes"));
+    let body = at + RECORD_PREFIX as usize;
+    usize::try_from(len)
+        .ok()
+        .filter(|&n| body.checked_add(n).is_some_and(|end| end <= bytes.len()))
+        .map(|n| (prefix[0], n))
+        .ok_or_else(|| format!("record of {len} bytes at byte {at} past the chunk's end"))
+}
+
+/// Every record of a chunk's records framed, message headers whole, other records parsed.
+fn check_records(bytes: &[u8]) -> Result<(), String> {
+    let mut at = 0usize;
+    while at < bytes.len() {
+        let (opcode, len) = frame(bytes, at)?;
+        let body = &bytes[at + RECORD_PREFIX as usize..at + RECORD_PREFIX as usize + len];
+        if opcode == op::MESSAGE {
+            if len < MESSAGE_HEADER {
+                return Err(format!("message record of {len} bytes at byte {at}"));
+            }
+        } else {
+            mcap::parse_record(opcode, body).map_err(|e| e.to_string())?;
+        }
+        at += RECORD_PREFIX as usize + len;
+    }
+    Ok(())
+}

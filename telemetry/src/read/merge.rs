@@ -6,14 +6,15 @@ use std::fs::File;
 use std::io::{BufReader, Read};
 use std::path::Path;
 
-use super::{LogMessage, LogReader, ReadError};
+use super::{LogMessage, LogReader, MessageView, ReadError};
 
-/// Several logs (one per vehicle, or the parts of a run) merged by log time: a k-way merge
-/// holding one message per log. Ties go to the log given first.
+/// Several logs (one per vehicle, or the parts of a run) merged by log time: a k-way merge over
+/// each log's current message. Ties go to the log given first.
 pub struct MergedReader<R> {
     readers: Vec<LogReader<R>>,
-    heads: Vec<Option<LogMessage>>,
     heap: BinaryHeap<Reverse<(u64, usize)>>,
+    /// The log whose message was given last: it moves on at the next call.
+    given: Option<usize>,
 }
 
 impl MergedReader<BufReader<File>> {
@@ -30,9 +31,9 @@ impl MergedReader<BufReader<File>> {
 impl<R: Read> MergedReader<R> {
     pub fn new(readers: Vec<LogReader<R>>) -> Result<Self, ReadError> {
         let mut merged = MergedReader {
-            heads: (0..readers.len()).map(|_| None).collect(),
             readers,
             heap: BinaryHeap::new(),
+            given: None,
         };
         for i in 0..merged.readers.len() {
             merged.refill(i)?;
@@ -41,21 +42,30 @@ impl<R: Read> MergedReader<R> {
     }
 
     fn refill(&mut self, i: usize) -> Result<(), ReadError> {
-        if let Some(m) = self.readers[i].next_message()? {
-            self.heap.push(Reverse((m.log_time, i)));
-            self.heads[i] = Some(m);
+        if self.readers[i].advance()? {
+            if let Some(m) = self.readers[i].current() {
+                self.heap.push(Reverse((m.log_time, i)));
+            }
         }
         Ok(())
     }
 
     /// The next message of all logs by log time, with the index of the log it came from.
     pub fn next_message(&mut self) -> Result<Option<(usize, LogMessage)>, ReadError> {
+        Ok(self.next_view()?.map(|(i, m)| (i, m.to_message())))
+    }
+
+    /// The next message of all logs by log time, borrowed from its log's reader (no copy),
+    /// with the index of the log it came from.
+    pub fn next_view(&mut self) -> Result<Option<(usize, MessageView<'_>)>, ReadError> {
+        if let Some(i) = self.given.take() {
+            self.refill(i)?;
+        }
         let Some(Reverse((_, i))) = self.heap.pop() else {
             return Ok(None);
         };
-        let m = self.heads[i].take();
-        self.refill(i)?;
-        Ok(m.map(|m| (i, m)))
+        self.given = Some(i);
+        Ok(self.readers[i].current().map(|m| (i, m)))
     }
 
     /// The logs, in the order given (for their info and reports).
