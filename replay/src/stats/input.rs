@@ -121,75 +121,225 @@ impl Converter {
 
     /// The stats input a record gives, if any.
     pub fn input(&mut self, record: &Telemetry) -> Option<Input> {
-        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         match record {
-            Telemetry::LocationFix(fix) => {
-                let frame = self.frame.as_ref()?;
-                let geo =
-                    estimation::geodesy::Geodetic::new(fix.latitude, fix.longitude, fix.altitude);
-                geo.validate().ok()?;
-                let enu = frame.to_enu(&geo);
-                let fix = Input::Fix {
-                    t: fix.timestamp.as_secs(),
-                    x: enu.e,
-                    y: enu.n,
-                };
-                self.pending_fix.replace(fix)
-            }
-            Telemetry::EnuFix(verdict) if self.frame.is_some() => {
-                let pending = self.pending_fix.take()?;
-                match pending {
-                    // Its verdict: counted only when the estimator took it.
-                    Input::Fix { t, .. } if (t - verdict.t).abs() < 1e-6 => {
-                        verdict.accepted.then_some(pending)
-                    }
-                    // Not its verdict: the pending fix had none and counts.
-                    other => Some(other),
-                }
-            }
-            Telemetry::EnuFix(fix)
-                if self.frame.is_none() && fix.accepted && finite(&[fix.t, fix.x, fix.y]) =>
-            {
-                Some(Input::Fix {
-                    t: fix.t,
-                    x: fix.x,
-                    y: fix.y,
-                })
-            }
-            Telemetry::CompassHeading(h) if finite(&[h.t, h.yaw]) => {
-                Some(Input::Heading { t: h.t, yaw: h.yaw })
-            }
-            Telemetry::TargetSet(set) if set.t.is_finite() => Some(Input::Targets {
-                t: set.t,
-                targets: set
-                    .targets
-                    .iter()
-                    .filter(|p| finite(&[p.x, p.y, p.theta, p.v, p.omega]))
-                    .map(Target::from)
-                    .collect(),
-            }),
-            Telemetry::ControlState(c) if c.t.is_finite() => Some(Input::Control {
-                t: c.t,
-                circumnavigating: c.state == MissionState::Circumnavigate,
-                order: c.order_index.map(|o| o as usize),
-                cluster: c.cluster,
-            }),
-            Telemetry::PeerReport(p)
-                if p.direction == Direction::Rx && finite(&[p.t, p.x, p.y]) =>
-            {
-                Some(Input::Peer {
-                    t: p.t,
-                    name: p.id.clone(),
-                    x: p.x,
-                    y: p.y,
-                    order: p.order_index.map(|o| o as usize),
-                    cluster: p.cluster,
-                })
-            }
+            Telemetry::LocationFix(fix) => self.location_fix(
+                fix.timestamp.as_secs(),
+                fix.latitude,
+                fix.longitude,
+                fix.altitude,
+            ),
+            Telemetry::EnuFix(fix) => self.enu_fix(fix.t, fix.x, fix.y, fix.accepted),
+            Telemetry::CompassHeading(h) => heading(h.t, h.yaw),
+            Telemetry::TargetSet(set) => targets(set.t, &set.targets),
+            Telemetry::ControlState(c) => control(c.t, c.state, c.order_index, c.cluster),
+            Telemetry::PeerReport(p) => peer(
+                p.direction,
+                p.t,
+                || p.id.clone(),
+                p.x,
+                p.y,
+                p.order_index,
+                p.cluster,
+            ),
             _ => None,
         }
     }
+
+    /// The stats input of a message on one of [`STATS_TOPICS`], decoded from its JSON with only
+    /// the fields the statistics read (borrowed where they are text): the same input as
+    /// [`Converter::input`] on the full record gives. A message on another topic gives none.
+    pub fn decode_input(
+        &mut self,
+        topic: &str,
+        json: &[u8],
+    ) -> Result<Option<Input>, serde_json::Error> {
+        use lean::*;
+        use serde_json::from_slice;
+        Ok(match topic {
+            telemetry::TOPIC_GPS_FIX => {
+                let f: Fix = from_slice(json)?;
+                self.location_fix(f.timestamp.as_secs(), f.latitude, f.longitude, f.altitude)
+            }
+            telemetry::TOPIC_GPS_ENU => {
+                let f: EnuFix = from_slice(json)?;
+                self.enu_fix(f.t, f.x, f.y, f.accepted)
+            }
+            telemetry::TOPIC_COMPASS => {
+                let h: Heading = from_slice(json)?;
+                heading(h.t, h.yaw)
+            }
+            telemetry::TOPIC_TARGETS => {
+                let set: Targets = from_slice(json)?;
+                targets(set.t, &set.targets)
+            }
+            telemetry::TOPIC_CONTROL => {
+                let c: Control = from_slice(json)?;
+                control(c.t, c.state, c.order_index, c.cluster)
+            }
+            telemetry::TOPIC_FLEET_RX => {
+                let p: Peer = from_slice(json)?;
+                peer(
+                    p.direction,
+                    p.t,
+                    || p.id.clone().into_owned(),
+                    p.x,
+                    p.y,
+                    p.order_index,
+                    p.cluster,
+                )
+            }
+            _ => None,
+        })
+    }
+
+    /// A `/gps/fix`: converted through the stored origin, it waits for its `/gps/enu` verdict.
+    fn location_fix(&mut self, t: f64, lat: f64, lon: f64, alt: f64) -> Option<Input> {
+        let frame = self.frame.as_ref()?;
+        let geo = estimation::geodesy::Geodetic::new(lat, lon, alt);
+        geo.validate().ok()?;
+        let enu = frame.to_enu(&geo);
+        let fix = Input::Fix {
+            t,
+            x: enu.e,
+            y: enu.n,
+        };
+        self.pending_fix.replace(fix)
+    }
+
+    /// A `/gps/enu` record: the verdict on the pending fix with an origin, the fix itself
+    /// without one.
+    fn enu_fix(&mut self, t: f64, x: f64, y: f64, accepted: bool) -> Option<Input> {
+        if self.frame.is_some() {
+            let pending = self.pending_fix.take()?;
+            return match pending {
+                // Its verdict: counted only when the estimator took it.
+                Input::Fix { t: fix_t, .. } if (fix_t - t).abs() < 1e-6 => {
+                    accepted.then_some(pending)
+                }
+                // Not its verdict: the pending fix had none and counts.
+                other => Some(other),
+            };
+        }
+        (accepted && finite(&[t, x, y])).then_some(Input::Fix { t, x, y })
+    }
 }
+
+fn finite(v: &[f64]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+fn heading(t: f64, yaw: f64) -> Option<Input> {
+    finite(&[t, yaw]).then_some(Input::Heading { t, yaw })
+}
+
+fn targets(t: f64, points: &[telemetry::TargetPoint]) -> Option<Input> {
+    t.is_finite().then(|| Input::Targets {
+        t,
+        targets: points
+            .iter()
+            .filter(|p| finite(&[p.x, p.y, p.theta, p.v, p.omega]))
+            .map(Target::from)
+            .collect(),
+    })
+}
+
+fn control(t: f64, state: MissionState, order: Option<u32>, cluster: Option<u32>) -> Option<Input> {
+    t.is_finite().then(|| Input::Control {
+        t,
+        circumnavigating: state == MissionState::Circumnavigate,
+        order: order.map(|o| o as usize),
+        cluster,
+    })
+}
+
+/// A peer report received (our own, sent, are not neighbours).
+fn peer(
+    direction: Direction,
+    t: f64,
+    name: impl FnOnce() -> String,
+    x: f64,
+    y: f64,
+    order: Option<u32>,
+    cluster: Option<u32>,
+) -> Option<Input> {
+    (direction == Direction::Rx && finite(&[t, x, y])).then(|| Input::Peer {
+        t,
+        name: name(),
+        x,
+        y,
+        order: order.map(|o| o as usize),
+        cluster,
+    })
+}
+
+/// The fields of each record the statistics read; serde skips the others without building them.
+mod lean {
+    use std::borrow::Cow;
+
+    use serde::Deserialize;
+    use telemetry::{Direction, MissionState, TargetPoint, Timestamp};
+
+    #[derive(Deserialize)]
+    pub struct Fix {
+        pub timestamp: Timestamp,
+        pub latitude: f64,
+        pub longitude: f64,
+        pub altitude: f64,
+    }
+
+    #[derive(Deserialize)]
+    pub struct EnuFix {
+        pub t: f64,
+        pub x: f64,
+        pub y: f64,
+        pub accepted: bool,
+    }
+
+    #[derive(Deserialize)]
+    pub struct Heading {
+        pub t: f64,
+        pub yaw: f64,
+    }
+
+    #[derive(Deserialize)]
+    pub struct Targets {
+        pub t: f64,
+        pub targets: Vec<TargetPoint>,
+    }
+
+    #[derive(Deserialize)]
+    pub struct Control {
+        pub t: f64,
+        pub state: MissionState,
+        pub order_index: Option<u32>,
+        #[serde(default)]
+        pub cluster: Option<u32>,
+    }
+
+    #[derive(Deserialize)]
+    pub struct Peer<'a> {
+        pub direction: Direction,
+        #[serde(borrow)]
+        pub id: Cow<'a, str>,
+        pub t: f64,
+        pub x: f64,
+        pub y: f64,
+        pub order_index: Option<u32>,
+        #[serde(default)]
+        pub cluster: Option<u32>,
+    }
+}
+
+/// The topics [`Converter::input`] takes records from; [`stats_from_logs`] decodes no others
+/// (/fleet/tx holds our own reports, never a neighbour's).
+pub const STATS_TOPICS: [&str; 6] = [
+    telemetry::TOPIC_GPS_FIX,
+    telemetry::TOPIC_GPS_ENU,
+    telemetry::TOPIC_COMPASS,
+    telemetry::TOPIC_TARGETS,
+    telemetry::TOPIC_CONTROL,
+    telemetry::TOPIC_FLEET_RX,
+];
 
 /// What [`stats_from_logs`] found.
 #[derive(Debug, Clone)]
@@ -202,7 +352,8 @@ pub struct LogsStats {
     pub reports: Vec<telemetry::read::ReadReport>,
     /// Logs without a stored origin (their /gps/enu fixes were used).
     pub without_origin: Vec<String>,
-    /// Messages on our topics that did not decode.
+    /// Messages on the topics the statistics read ([`STATS_TOPICS`]) whose fields the statistics
+    /// use did not decode (fields they do not use are not looked at).
     pub undecodable: u64,
     /// Messages read.
     pub messages: u64,
@@ -315,7 +466,7 @@ pub fn stats_from_logs<P: AsRef<std::path::Path>>(
     };
     let mut merged = telemetry::read::MergedReader::new(readers)?;
     let (mut undecodable, mut messages) = (0u64, 0u64);
-    while let Some((log, message)) = merged.next_message()? {
+    while let Some((log, message)) = merged.next_view()? {
         messages += 1;
         if messages % 8192 == 0 {
             bar.set_position(counter.load(Ordering::Relaxed));
@@ -323,13 +474,12 @@ pub fn stats_from_logs<P: AsRef<std::path::Path>>(
         let Some((slot, converter)) = per_log.get_mut(log) else {
             continue;
         };
-        match message.telemetry() {
-            Ok(record) => {
-                if let Some(input) = converter.input(&record) {
-                    engine.push(*slot, message.log_time_s(), input);
-                }
-            }
-            Err(telemetry::DecodeError::UnknownTopic { .. }) => {}
+        if !STATS_TOPICS.contains(&&**message.topic) {
+            continue;
+        }
+        match converter.decode_input(message.topic, message.data) {
+            Ok(Some(input)) => engine.push(*slot, message.log_time_s(), input),
+            Ok(None) => {}
             Err(_) => undecodable += 1,
         }
     }
