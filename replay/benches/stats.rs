@@ -1,6 +1,8 @@
 //! Messages per second of `replay stats` (read, decode, align, recompute) over a log of over a
 //! million messages, and the peak resident memory while it runs (VmHWM, reset before each run via
 //! /proc/self/clear_refs), for a log and one four times smaller: memory must not grow with the log.
+//! With `CIRCUM_BENCH_LOG_DIR` set, the large log is written there and kept, so bench/run can time
+//! `circum replay stats` and the Python baseline over the same file.
 
 use std::f64::consts::FRAC_PI_2;
 use std::path::{Path, PathBuf};
@@ -121,7 +123,9 @@ fn reset_hwm() -> bool {
 fn bench_stats(c: &mut Criterion) {
     let dir = tempfile::tempdir().unwrap();
     let small_dir = dir.path().join("small");
-    let large_dir = dir.path().join("large");
+    let large_dir = std::env::var_os("CIRCUM_BENCH_LOG_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| dir.path().join("large"));
     std::fs::create_dir_all(&small_dir).unwrap();
     std::fs::create_dir_all(&large_dir).unwrap();
     let (small, small_n) = write_log(&small_dir, 10_000);

@@ -263,3 +263,28 @@ fn merge_interleaves_by_log_time_and_ties_go_to_the_log_given_first() {
         [(0, 0.0), (1, 1.0), (0, 2.0), (1, 2.0), (0, 4.0), (1, 5.0)]
     );
 }
+
+/// The borrowed path (`next_view`, what replay stats reads) gives the same messages in the same
+/// order as the owned one, across logs of every compression merged.
+#[test]
+fn merged_views_match_merged_messages() {
+    let dir = tempfile::tempdir().unwrap();
+    let logs: Vec<_> = [
+        ("z", LogCompression::Zstd, 0.03),
+        ("l", LogCompression::Lz4, 0.02),
+        ("n", LogCompression::None, 0.05),
+    ]
+    .into_iter()
+    .map(|(name, c, dt)| write_log(config(dir.path(), c), name, 400, dt).0.files[0].clone())
+    .collect();
+    let mut owned = MergedReader::open(&logs).unwrap();
+    let mut viewed = MergedReader::open(&logs).unwrap();
+    let mut n = 0;
+    while let Some((i, m)) = owned.next_message().unwrap() {
+        let (j, v) = viewed.next_view().unwrap().expect("as many views as messages");
+        assert_eq!((j, v.to_message()), (i, m));
+        n += 1;
+    }
+    assert!(viewed.next_view().unwrap().is_none());
+    assert_eq!(n, 1200);
+}

@@ -1,0 +1,134 @@
+"""bench/run's side-by-side runs against the Python baselines, on one core, printing
+`bench-figure:` lines (issue 15's speed ratios):
+
+- `circum replay stats LOG` (the whole process, best of 3) against a plain Python loop over the
+  same log with the official `mcap` reader decoding each message's JSON (bench/python/mcap_loop.py);
+- `circum sim FIG2 --out DIR` with its logs and figures (the whole process, best of 3) against the
+  NumPy loop of the same scenario (bench/numpy/sim.py);
+- the Rust simulation loop alone (mission/benches/sim_loop.rs, read from its log) against the
+  NumPy loop, 10 vehicles x 10,000 particles x 3000 steps (bench/numpy/particles.py).
+
+Each NumPy run is checked against the `circum sim` trajectory.csv of the same scenario (last
+rows within 1e-6); a mismatch fails the script (exit 1), as does a missing figure.
+
+    python bench/compare.py --circum BIN --work DIR --replay-log LOG --fig2 TOML \
+        --particles TOML --loop-log LOG
+"""
+
+import argparse
+import os
+import re
+import subprocess
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def timed(cmd, **kw):
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, **kw)
+    return time.perf_counter() - t0
+
+
+def numpy_loop(config, check_csv):
+    """The NumPy loop's seconds, checked against a circum trajectory.csv (exits on mismatch)."""
+    out = subprocess.run(
+        [sys.executable, os.path.join(HERE, "numpy", "sim.py"), config, "--check", check_csv],
+        capture_output=True,
+        text=True,
+    )
+    sys.stdout.write(out.stdout)
+    sys.stderr.write(out.stderr)
+    if out.returncode != 0:
+        sys.exit(f"compare.py: the NumPy simulation of {config} does not match circum sim's")
+    seconds = float(re.search(r"steps in ([0-9.]+) s", out.stdout).group(1))
+    diff = re.search(r"largest difference (\S+)", out.stdout).group(1)
+    return seconds, diff
+
+
+def figure(label, value):
+    print(f"bench-figure: {label} | {value}", flush=True)
+
+
+def replay(args):
+    runs = [timed([args.circum, "replay", "stats", args.replay_log]) for _ in range(3)]
+    out = subprocess.run(
+        [sys.executable, os.path.join(HERE, "python", "mcap_loop.py"), args.replay_log],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout.split()
+    n, py = int(out[0]), float(out[1])
+    rust = min(runs)
+    figure(
+        "replay stats, whole process, one core (goal >= 2 M msg/s)",
+        f"{n / rust / 1e6:.2f} M msg/s ({n} msg in {rust:.3f} s, best of 3)",
+    )
+    figure(
+        "Python: mcap reader + json.loads loop over the same log, one core",
+        f"{n / py / 1e3:.1f} k msg/s ({n} msg in {py:.2f} s)",
+    )
+    figure("replay stats / Python loop (goal >= 20x)", f"{py / rust:.1f}x")
+
+
+def sim_whole(args):
+    runs = []
+    for k in range(3):
+        out = os.path.join(args.work, f"fig2-{k}")
+        subprocess.run(["rm", "-rf", out], check=True)
+        runs.append(timed([args.circum, "sim", args.fig2, "--out", out]))
+    rust = min(runs)
+    py, diff = numpy_loop(args.fig2, os.path.join(args.work, "fig2-0", "trajectory.csv"))
+    figure(
+        "circum sim fig2-ten-robots, whole process with logs and figures, one core",
+        f"{rust:.3f} s (best of 3)",
+    )
+    figure(
+        "NumPy loop, fig2-ten-robots (10 vehicles, 1 target, 3000 steps), one core",
+        f"{py:.3f} s (last rows within {diff} of circum sim's)",
+    )
+    figure("NumPy loop / circum sim whole process (goal > 1x)", f"{py / rust:.2f}x")
+
+
+def sim_loop(args):
+    text = open(args.loop_log).read()
+    m = re.search(r"^loop-seconds " + re.escape(args.particles) + r" ([0-9.]+)$", text, re.M)
+    if not m:
+        sys.exit(f"compare.py: no loop-seconds line for {args.particles} in {args.loop_log}")
+    rust = float(m.group(1))
+    out = os.path.join(args.work, "particles")
+    subprocess.run(["rm", "-rf", out], check=True)
+    subprocess.run(
+        [args.circum, "sim", args.particles, "--out", out, "--no-log", "--no-figures"],
+        check=True,
+        stdout=subprocess.DEVNULL,
+    )
+    py, diff = numpy_loop(args.particles, os.path.join(out, "trajectory.csv"))
+    figure(
+        "NumPy loop, 10 vehicles x 10000 particles x 3000 steps, one core",
+        f"{py:.2f} s (last rows within {diff} of circum sim's)",
+    )
+    figure(
+        "NumPy loop / Rust simulation loop, 10 x 10000 x 3000 (goal >= 100x)",
+        f"{py / rust:.0f}x (Rust loop {rust * 1e3:.1f} ms)",
+    )
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    for flag in ["--circum", "--work", "--replay-log", "--fig2", "--particles", "--loop-log"]:
+        ap.add_argument(flag, required=True)
+    args = ap.parse_args()
+    os.makedirs(args.work, exist_ok=True)
+    # One core for this script and every process it starts (the last one it may use).
+    cpu = max(os.sched_getaffinity(0))
+    os.sched_setaffinity(0, {cpu})
+    print(f"pinned to cpu {cpu}", flush=True)
+    replay(args)
+    sim_whole(args)
+    sim_loop(args)
+
+
+if __name__ == "__main__":
+    main()
