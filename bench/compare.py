@@ -5,14 +5,15 @@
   same log with the official `mcap` reader decoding each message's JSON (bench/python/mcap_loop.py);
 - `circum sim FIG2 --out DIR` with its logs and figures (the whole process, best of 3) against the
   NumPy loop of the same scenario (bench/numpy/sim.py);
-- the Rust simulation loop alone (mission/benches/sim_loop.rs, read from its log) against the
-  NumPy loop, 10 vehicles x 10,000 particles x 3000 steps (bench/numpy/particles.py).
+- the Rust simulation loop alone (mission/benches/sim_loop.rs, run here, pinned like the rest,
+  best of 5) against the NumPy loop, 10 vehicles x 10,000 particles x 3000 steps
+  (bench/numpy/particles.py).
 
 Each NumPy run is checked against the `circum sim` trajectory.csv of the same scenario (last
 rows within 1e-6); a mismatch fails the script (exit 1), as does a missing figure.
 
     python bench/compare.py --circum BIN --work DIR --replay-log LOG --fig2 TOML \
-        --particles TOML --loop-log LOG
+        --particles TOML
 """
 
 import argparse
@@ -92,10 +93,17 @@ def sim_whole(args):
 
 
 def sim_loop(args):
-    text = open(args.loop_log).read()
+    text = subprocess.run(
+        ["cargo", "bench", "--locked", "-q", "-p", "mission", "--bench", "sim_loop", "--",
+         args.particles],
+        check=True,
+        capture_output=True,
+        text=True,
+        cwd=os.path.dirname(HERE),
+    ).stdout
     m = re.search(r"^loop-seconds " + re.escape(args.particles) + r" ([0-9.]+)$", text, re.M)
     if not m:
-        sys.exit(f"compare.py: no loop-seconds line for {args.particles} in {args.loop_log}")
+        sys.exit(f"compare.py: mission's sim_loop bench printed no loop-seconds line:\n{text}")
     rust = float(m.group(1))
     out = os.path.join(args.work, "particles")
     subprocess.run(["rm", "-rf", out], check=True)
@@ -117,7 +125,7 @@ def sim_loop(args):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    for flag in ["--circum", "--work", "--replay-log", "--fig2", "--particles", "--loop-log"]:
+    for flag in ["--circum", "--work", "--replay-log", "--fig2", "--particles"]:
         ap.add_argument(flag, required=True)
     args = ap.parse_args()
     os.makedirs(args.work, exist_ok=True)
