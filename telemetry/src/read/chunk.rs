@@ -278,3 +278,64 @@ fn check_records(bytes: &[u8]) -> Result<(), String> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testing::{config, write_log};
+    use crate::write::LogCompression;
+
+    /// The body of the first chunk record of a log written with `compression`.
+    fn first_chunk(compression: LogCompression) -> Vec<u8> {
+        let dir = tempfile::tempdir().unwrap();
+        let (summary, _) = write_log(config(dir.path(), compression), "c", 200, 0.01);
+        let bytes = std::fs::read(&summary.files[0]).unwrap();
+        let mut at = 8;
+        loop {
+            let len = record_at(&bytes, at, bytes[at]).expect("a whole record");
+            if bytes[at] == op::CHUNK {
+                return bytes[at + 9..at + 9 + len].to_vec();
+            }
+            at += 9 + len;
+        }
+    }
+
+    /// Every byte of a chunk flipped in turn, for each compression: the decoder never panics,
+    /// and whatever it takes frames whole (a flip in the records themselves fails the CRC).
+    #[test]
+    fn a_flipped_byte_anywhere_in_a_chunk_is_an_error_or_a_whole_chunk_never_a_panic() {
+        for compression in [
+            LogCompression::Zstd,
+            LogCompression::Lz4,
+            LogCompression::None,
+        ] {
+            let chunk = first_chunk(compression);
+            let mut decoder = ChunkDecoder::new();
+            decoder.decode(&chunk).unwrap();
+            let messages = decoder.each_record().filter(|r| r.0 == op::MESSAGE).count();
+            assert!(messages > 0, "{compression:?}");
+            let (mut taken, mut refused) = (0, 0);
+            for i in 0..chunk.len() {
+                let mut bad = chunk.clone();
+                bad[i] ^= 0xff;
+                match decoder.decode(&bad) {
+                    Ok(()) => {
+                        taken += 1;
+                        assert!(decoder.each_record().count() > 0);
+                    }
+                    Err(_) => refused += 1,
+                }
+            }
+            // The CRC covers the records, so what decodes after a flip is the 16 bytes of the two
+            // message times and a few frame-header bits that leave the output as it was:
+            // measured 17 of 7564 bytes taken with zstd, 19 of 10588 with lz4, 16 of 30179
+            // uncompressed.
+            assert!(
+                (16..=20).contains(&taken),
+                "{compression:?}: {taken} of {} flips taken ({refused} refused)",
+                chunk.len()
+            );
+            decoder.decode(&chunk).unwrap();
+        }
+    }
+}
