@@ -281,7 +281,10 @@ fn merged_views_match_merged_messages() {
     let mut viewed = MergedReader::open(&logs).unwrap();
     let mut n = 0;
     while let Some((i, m)) = owned.next_message().unwrap() {
-        let (j, v) = viewed.next_view().unwrap().expect("as many views as messages");
+        let (j, v) = viewed
+            .next_view()
+            .unwrap()
+            .expect("as many views as messages");
         assert_eq!((j, v.to_message()), (i, m));
         n += 1;
     }
