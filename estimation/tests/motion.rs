@@ -908,3 +908,122 @@ fn the_kalman_filter_estimates_a_compass_deviation() {
         );
     }
 }
+
+/// The map from command to response is off: commanded 0.6 m/s and 0.08 rad/s (then changed
+/// every 60 s), the vehicle gives 80 % of the speed and 70 % of the turn rate, through the
+/// configured 3 s lag. Fixes at 1 Hz and headings at 2 Hz with seeded noise (a sum of uniforms,
+/// 0.3 m and 0.5 deg wide). With
+/// `max_gain_error` the EKF learns both gains and predicts 3 s ahead where the vehicle goes;
+/// without it the prediction follows the map. Measured (seeds 1-3, from 200 s, every sample): gains
+/// within 0.024-0.038 (speed; bound 0.06) and 0.009-0.016 (turn; bound 0.03) of the truth, 3 s-ahead
+/// RMS 0.188-0.192 m against 0.641-0.681 m (ratio 0.28-0.30; bound 0.4).
+#[test]
+fn the_kalman_filter_learns_command_gains_that_are_off() {
+    use rand::{Rng, SeedableRng};
+    let (speed_gain, turn_gain, tau) = (0.8, 0.7, 3.0);
+    let commands = [
+        (0.0, 0.6, 0.08),
+        (60.0, 0.9, -0.05),
+        (120.0, 0.5, 0.1),
+        (180.0, 0.7, -0.08),
+    ];
+    let command_at = |t: f64| {
+        let i = commands.iter().rposition(|c| c.0 <= t).unwrap_or(0);
+        (commands[i].1, commands[i].2)
+    };
+    // The truth, integrated finely: (t, x, y, yaw).
+    let dt = 0.01;
+    let mut truth = vec![(0.0f64, 0.0f64, 0.0f64, 0.0f64)];
+    let (mut v, mut w) = (0.0f64, 0.0f64);
+    for k in 1..=40_000 {
+        let t = k as f64 * dt;
+        let (vc, wc) = command_at(t);
+        let lag = (-dt / tau).exp();
+        v = speed_gain * vc + (v - speed_gain * vc) * lag;
+        w = turn_gain * wc + (w - turn_gain * wc) * lag;
+        let &(_, x, y, yaw) = truth.last().unwrap();
+        truth.push((
+            t,
+            x + v * dt * yaw.cos(),
+            y + v * dt * yaw.sin(),
+            yaw + w * dt,
+        ));
+    }
+    let at = |t: f64| truth[(t / dt).round() as usize];
+    let config = |max_gain_error| KalmanConfig {
+        fix_sigma_m: 0.3,
+        heading_sigma_rad: 0.5f64.to_radians(),
+        turn_rate_noise: 1e-5,
+        max_gain_error,
+        ..KalmanConfig::default()
+    };
+    for seed in SEEDS {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut noise = |sd: f64| {
+            sd * (rng.random::<f64>() + rng.random::<f64>() + rng.random::<f64>() - 1.5) * 2.0
+        };
+        let mut learning = Kalman::new(config(0.5)).unwrap();
+        let mut fixed = Kalman::new(config(0.0)).unwrap();
+        for c in commands {
+            learning.on_command(c.0, c.1, c.2);
+            fixed.on_command(c.0, c.1, c.2);
+        }
+        let (mut sq_learning, mut sq_fixed, mut n) = (0.0, 0.0, 0usize);
+        let mut worst = (0.0f64, 0.0f64);
+        for k in 0..=790 {
+            let t = k as f64 * 0.5;
+            let (_, x, y, yaw) = at(t);
+            let h = HeadingSample {
+                t,
+                yaw: yaw + noise(0.5f64.to_radians()),
+            };
+            let _ = learning.on_heading(h);
+            let _ = fixed.on_heading(h);
+            if k % 2 == 0 {
+                let fix = PositionFix {
+                    t,
+                    x: x + noise(0.3),
+                    y: y + noise(0.3),
+                };
+                let _ = learning.on_fix(fix);
+                let _ = fixed.on_fix(fix);
+            }
+            if t < 200.0 {
+                continue;
+            }
+            let (gs, gt) = learning.command_gains();
+            worst = (
+                worst.0.max((gs - speed_gain).abs()),
+                worst.1.max((gt - turn_gain).abs()),
+            );
+            let (_, x3, y3, _) = at(t + 3.0);
+            let miss = |e: estimation::motion::MotionEstimate| (e.x - x3).hypot(e.y - y3);
+            sq_learning += miss(learning.predict(t + 3.0).unwrap()).powi(2);
+            sq_fixed += miss(fixed.predict(t + 3.0).unwrap()).powi(2);
+            n += 1;
+        }
+        let rms = |sq: f64| (sq / n as f64).sqrt();
+        eprintln!(
+            "seed {seed}: gains off by at most {:.4} (speed), {:.4} (turn); 3 s ahead RMS {:.3} m learning, {:.3} m not",
+            worst.0,
+            worst.1,
+            rms(sq_learning),
+            rms(sq_fixed)
+        );
+        assert_eq!(
+            fixed.command_gains(),
+            (1.0, 1.0),
+            "seed {seed}: fixed gains moved"
+        );
+        assert!(
+            worst.0 < 0.06 && worst.1 < 0.03,
+            "seed {seed}: gains off by {worst:?}"
+        );
+        assert!(
+            rms(sq_learning) < 0.4 * rms(sq_fixed),
+            "seed {seed}: 3 s ahead {:.3} m learning, {:.3} m not",
+            rms(sq_learning),
+            rms(sq_fixed)
+        );
+    }
+}

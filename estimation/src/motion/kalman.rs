@@ -14,6 +14,12 @@
 //! deviation, and a current adds a part that turns with the heading while the deviation does not,
 //! so circling tells the two apart. With 0 (the default) it stays exactly zero.
 //!
+//! Gain model: the map from command to response may be off (a speed map 20 % slow, fins that turn
+//! less than calibrated). With `max_gain_error > 0`, v and omega approach the commanded values
+//! times a speed gain and a turn gain, both states (nominally 1) that the fixes and the compass
+//! correct whenever a command acts; `predict` then reaches where the vehicle will truly be. With
+//! 0 (the default) both stay exactly 1.
+//!
 //! Command model: after a delay `delay_s`, v and omega approach the commanded values as a first
 //! order lag with time constant `time_constant_s` (dv/dt = (v_cmd(t - delay) - v) / tau). With
 //! `delay_s = 0` it is a pure first-order lag; with a small tau it is a delayed step. The filter's own
@@ -48,8 +54,13 @@ const CURRENT_E: usize = 5;
 const CURRENT_N: usize = 6;
 /// The compass's deviation (rad): it reads YAW - DEVIATION.
 const DEVIATION: usize = 7;
-/// The state's size: the unicycle's five, the current's two and the compass deviation.
-const N: usize = 8;
+/// What v approaches is this times the commanded speed.
+const SPEED_GAIN: usize = 8;
+/// What omega approaches is this times the commanded turn rate.
+const TURN_GAIN: usize = 9;
+/// The state's size: the unicycle's five, the current's two, the compass deviation and the two
+/// command gains.
+const N: usize = 10;
 
 type State = SVector<f64, N>;
 type Covariance = SMatrix<f64, N, N>;
@@ -118,6 +129,11 @@ pub struct KalmanConfig {
     /// Spectral density of white noise on the deviation (rad^2/s): it drifts as the vehicle's
     /// magnetic field does (batteries, payload), slowly.
     pub compass_deviation_noise: f64,
+    /// Largest believable error of the command gains (a fraction: 0.5 for 50 %); sets their
+    /// initial uncertainty. 0: the commands act as the map says (gains exactly 1).
+    pub max_gain_error: f64,
+    /// Spectral density of white noise on each gain (1/s).
+    pub gain_noise: f64,
 }
 
 impl Default for KalmanConfig {
@@ -142,6 +158,8 @@ impl Default for KalmanConfig {
             current_noise: 1e-6,
             max_compass_deviation_deg: 0.0,
             compass_deviation_noise: 1e-8,
+            max_gain_error: 0.0,
+            gain_noise: 1e-6,
         }
     }
 }
@@ -172,6 +190,15 @@ impl KalmanConfig {
             });
         }
         non_negative("compass_deviation_noise", self.compass_deviation_noise)?;
+        non_negative("max_gain_error", self.max_gain_error)?;
+        if self.max_gain_error >= 1.0 {
+            return Err(ConfigError {
+                key: "max_gain_error",
+                value: self.max_gain_error,
+                expected: "below 1 (a gain of 0 would stop the vehicle)",
+            });
+        }
+        non_negative("gain_noise", self.gain_noise)?;
         non_negative("current_noise", self.current_noise)?;
         let latency = self.fix_latency_s.max(self.heading_latency_s);
         if self.history_s <= latency {
@@ -265,6 +292,16 @@ impl Kalman {
             .map_or(0.0, |s| s.x[DEVIATION])
     }
 
+    /// The speed and turn gains the filter holds now (what v and omega approach, per commanded
+    /// unit); exactly 1 unless `max_gain_error > 0`.
+    pub fn command_gains(&self) -> (f64, f64) {
+        self.entries
+            .back()
+            .map(|e| e.post)
+            .or(self.base)
+            .map_or((1.0, 1.0), |s| (s.x[SPEED_GAIN], s.x[TURN_GAIN]))
+    }
+
     /// How many samples were taken despite the gate to recover from a run of rejections.
     pub fn forced_acceptances(&self) -> u64 {
         self.forced
@@ -302,7 +339,10 @@ impl Kalman {
             } else {
                 1.0
             };
-            let (v_target, omega_target) = cmd.unwrap_or((v, omega));
+            let (speed_gain, turn_gain) = (x[SPEED_GAIN], x[TURN_GAIN]);
+            let (v_target, omega_target) = cmd.map_or((v, omega), |(v_cmd, omega_cmd)| {
+                (speed_gain * v_cmd, turn_gain * omega_cmd)
+            });
             let (current_e, current_n) = (x[CURRENT_E], x[CURRENT_N]);
             let next = State::from([
                 x[X] + (v * c_m + current_e) * dt,
@@ -313,6 +353,8 @@ impl Kalman {
                 current_e,
                 current_n,
                 x[DEVIATION],
+                speed_gain,
+                turn_gain,
             ]);
             let mut f = Covariance::identity();
             f[(X, CURRENT_E)] = dt;
@@ -326,6 +368,10 @@ impl Kalman {
             f[(YAW, OMEGA)] = dt;
             f[(V, V)] = lag;
             f[(OMEGA, OMEGA)] = lag;
+            if let Some((v_cmd, omega_cmd)) = cmd {
+                f[(V, SPEED_GAIN)] = (1.0 - lag) * v_cmd;
+                f[(OMEGA, TURN_GAIN)] = (1.0 - lag) * omega_cmd;
+            }
             let mut q = Covariance::zeros();
             q[(X, X)] = c.position_noise * dt;
             q[(Y, Y)] = c.position_noise * dt;
@@ -341,6 +387,10 @@ impl Kalman {
             }
             if c.max_compass_deviation_deg > 0.0 {
                 q[(DEVIATION, DEVIATION)] = c.compass_deviation_noise * dt;
+            }
+            if c.max_gain_error > 0.0 {
+                q[(SPEED_GAIN, SPEED_GAIN)] = c.gain_noise * dt;
+                q[(TURN_GAIN, TURN_GAIN)] = c.gain_noise * dt;
             }
             out.p = f * p * f.transpose() + q;
             out.x = next;
@@ -374,9 +424,11 @@ impl Kalman {
         p[(CURRENT_E, CURRENT_E)] = (0.5 * c.max_current_mps).powi(2);
         p[(CURRENT_N, CURRENT_N)] = (0.5 * c.max_current_mps).powi(2);
         p[(DEVIATION, DEVIATION)] = (0.5 * c.max_compass_deviation_deg.to_radians()).powi(2);
+        p[(SPEED_GAIN, SPEED_GAIN)] = (0.5 * c.max_gain_error).powi(2);
+        p[(TURN_GAIN, TURN_GAIN)] = (0.5 * c.max_gain_error).powi(2);
         Snapshot {
             t,
-            x: State::from([x, y, yaw, 0.0, 0.0, 0.0, 0.0, 0.0]),
+            x: State::from([x, y, yaw, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0]),
             p,
         }
     }
