@@ -876,13 +876,13 @@ fn table3_moving_paper_faithful_on_the_field() {
 
 /// Beating the paper's field without being told it: configs/table3-field-compensated.toml takes
 /// its latency and lag from a calibration run on the field model (4.01 and 3.01 s; the model's
-/// 4.0 and 3.0) and lets the EKF find the compass deviation and the current. Against the
+/// 4.0 and 3.0) and lets the EKF find the compass deviation, the current and the command gains. Against the
 /// paper-faithful executive on the same field, judged from [`FIELD_FROM`] at replay's samples
 /// against the simulator's truth: the true mean |rho| at least 3x lower, and sigma_gamma as the
-/// paper prints it at most its 0.03 rad. Measured in the shipped seed: true mean |rho| 0.079
-/// against 2.236 m (28x); sigma_gamma 0.0248 rad (paper-faithful 0.0242); over seeds 21-23
-/// (`circum sweep`) 0.067-0.085 against 2.238-2.249 m, sigma_gamma 0.025-0.026. Both sigma_gamma
-/// are the GPS noise over R_des (0.2 m / 8 m = 0.025 rad), not the controller.
+/// paper prints it at most its 0.03 rad. Measured in the shipped seed: true mean |rho| 0.056
+/// against 2.236 m (40x); sigma_gamma 0.0249 rad (paper-faithful 0.0242); over seeds 21-23
+/// (bench/field-model/robustness) 0.072-0.077 against 2.238-2.248 m, sigma_gamma 0.025-0.026.
+/// Both sigma_gamma are the GPS noise over R_des (0.2 m / 8 m = 0.025 rad), not the controller.
 #[test]
 fn the_calibrated_executive_beats_the_paper_faithful_one_on_the_field_threefold() {
     let (faithful, compensated) = std::thread::scope(|s| {
@@ -925,7 +925,7 @@ fn the_calibrated_executive_beats_the_paper_faithful_one_on_the_field_threefold(
         sigma_gamma <= 0.03,
         "sigma_gamma {sigma_gamma:.4} rad > 0.03"
     );
-    // The phase holds in both; the compensated one is a little looser (0.029 against 0.022 rad
+    // The phase holds in both; the compensated one is a little looser (0.028 against 0.022 rad
     // in the shipped seeds), so this is twice what was measured, not a comparison.
     assert!(
         e_c < 0.06,
