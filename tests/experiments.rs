@@ -716,7 +716,7 @@ fn lag_compensation_beats_the_paper_faithful_run_threefold() {
     );
 }
 
-/// The paper's Tables 2 and 3 on the simulated field of `configs/field-paper.toml` (4 s GPS
+/// The paper's Tables 2 and 3 on the simulated field of `configs/uvc-sim-model-field-paper.toml` (4 s GPS
 /// latency, 12 deg compass deviation, 3 s actuation lags, 0.05 m/s current, 0.2 m GPS noise),
 /// with the executive
 /// as the paper's (`--paper-faithful`), from this mission time on: the phase has settled by then
@@ -752,10 +752,10 @@ fn paper_faithful_on_the_field(stem: &str) -> TestRow {
     row
 }
 
-/// `configs/STEM.toml` in virtual time on `configs/field-paper.toml`, the executive as written
+/// `configs/STEM.toml` in virtual time on `configs/uvc-sim-model-field-paper.toml`, the executive as written
 /// or as the paper's.
 fn on_the_field(stem: &str, paper_faithful: bool) -> Experiment {
-    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/field-paper.toml");
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/uvc-sim-model-field-paper.toml");
     let model = model.to_str().expect("a UTF-8 path");
     let mut args = vec!["--virtual", "--sim-model", model];
     if paper_faithful {
@@ -780,7 +780,7 @@ fn paper_row(ex: &Experiment, stem: &str) -> TestRow {
     let row = TestRow::new(stem, stats);
     let f = |x: Option<f64>| x.map_or("-".into(), |x| format!("{x:.4}"));
     eprintln!(
-        "{stem} on configs/field-paper.toml, as the paper prints it from {FIELD_FROM} s: samples {} rho_avg {} sigma_rho {} beta_avg {} sigma_beta {} gamma_avg {} sigma_gamma {}",
+        "{stem} on configs/uvc-sim-model-field-paper.toml, as the paper prints it from {FIELD_FROM} s: samples {} rho_avg {} sigma_rho {} beta_avg {} sigma_beta {} gamma_avg {} sigma_gamma {}",
         row.samples,
         f(row.rho_avg),
         f(row.sigma_rho),

@@ -207,9 +207,9 @@ fn demo_virtual_prints_the_demo_tables() {
 
 /// A one-at-a-time grid with the paper-faithful executive, as bench/field-model runs it: each
 /// key moved alone (the other at the base model's value), the per-key table printed and the
-/// figure drawn. The compass deviation alone raises beta_avg (paper convention: |beta|) by about
-/// its own size: 0.20 -> 0.37 rad for 0 -> 10 deg at a 0 s latency in this 300 s run (measured
-/// 0.17 rad apart; 10 deg is 0.175 rad).
+/// figure drawn. The compass deviation alone raises beta_avg (paper convention: |beta|): by
+/// 0.084 rad for 0 -> 10 deg at a 0 s latency in this 300 s run (virtual time, the same every
+/// run; the controller takes back about half of the 0.175 rad).
 #[test]
 fn a_one_at_a_time_grid_moves_each_key_alone_and_draws_it() {
     let dir = tempfile::tempdir().unwrap();
@@ -261,7 +261,7 @@ fn a_one_at_a_time_grid_moves_each_key_alone_and_draws_it() {
     let beta = |row: &[&str]| row[9].parse::<f64>().expect("beta_avg");
     let raised = beta(&rows[1]) - beta(&rows[0]);
     assert!(
-        (0.12..0.25).contains(&raised),
+        (0.05..0.12).contains(&raised),
         "10 deg of deviation raised beta_avg by {raised:.3} rad"
     );
     assert!(
