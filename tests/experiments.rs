@@ -716,12 +716,11 @@ fn lag_compensation_beats_the_paper_faithful_run_threefold() {
     );
 }
 
-/// The paper's Tables 2 and 3 on the simulated field of `configs/uvc-sim-model-field-paper.toml` (4 s GPS
-/// latency, 12 deg compass deviation, 3 s actuation lags, 0.05 m/s current, 0.2 m GPS noise),
-/// with the executive
-/// as the paper's (`--paper-faithful`), from this mission time on: the phase has settled by then
-/// (sigma_gamma from 60 s was 0.26 rad, from 200 s 0.03, the same from 400 s, at 0.25 m of GPS
-/// noise).
+/// The paper's Tables 2 and 3 on the simulated field of
+/// `configs/uvc-sim-model-field-paper.toml` (4 s GPS latency, 12 deg compass deviation, 3 s
+/// actuation lags, 0.05 m/s current, 0.2 m GPS noise), with the executive as the paper's
+/// (`--paper-faithful`), from this mission time on: the phase has settled by then (sigma_gamma
+/// from 60 s was 0.26 rad, from 200 s 0.03, the same from 400 s, at 0.25 m of GPS noise).
 const FIELD_FROM: f64 = 200.0;
 
 /// The bands of issue 15 for the paper's field figures (its |rho_avg| 2.0-2.7 m, beta_avg
@@ -752,10 +751,11 @@ fn paper_faithful_on_the_field(stem: &str) -> TestRow {
     row
 }
 
-/// `configs/STEM.toml` in virtual time on `configs/uvc-sim-model-field-paper.toml`, the executive as written
-/// or as the paper's.
+/// `configs/STEM.toml` in virtual time on `configs/uvc-sim-model-field-paper.toml`, the executive
+/// as written or as the paper's.
 fn on_the_field(stem: &str, paper_faithful: bool) -> Experiment {
-    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/uvc-sim-model-field-paper.toml");
+    let model =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/uvc-sim-model-field-paper.toml");
     let model = model.to_str().expect("a UTF-8 path");
     let mut args = vec!["--virtual", "--sim-model", model];
     if paper_faithful {
@@ -876,8 +876,8 @@ fn table3_moving_paper_faithful_on_the_field() {
 
 /// Beating the paper's field without being told it: configs/table3-field-compensated.toml takes
 /// its latency and lag from a calibration run on the field model (4.01 and 3.01 s; the model's
-/// 4.0 and 3.0) and lets the EKF find the compass deviation, the current and the command gains. Against the
-/// paper-faithful executive on the same field, judged from [`FIELD_FROM`] at replay's samples
+/// 4.0 and 3.0) and lets the EKF find the compass deviation, the current and the command gains.
+/// Against the paper-faithful executive on the same field, judged from [`FIELD_FROM`] at replay's samples
 /// against the simulator's truth: the true mean |rho| at least 3x lower, and sigma_gamma as the
 /// paper prints it at most its 0.03 rad. Measured in the shipped seed: true mean |rho| 0.056
 /// against 2.236 m (40x); sigma_gamma 0.0249 rad (paper-faithful 0.0242); over seeds 21-23
