@@ -656,6 +656,21 @@ fn fig5_two_vehicles() {
 /// have settled by 150 s; the first approach's transient is not what compensation is about.
 const LAG_SETTLED_FROM: f64 = 200.0;
 
+/// Vehicle 0's logged samples from `from` s against the simulator's truth (more than 300 of them).
+fn settled_truth(ex: &Experiment, from: f64) -> replay::truth::TruthComparison {
+    let v = &ex.vehicles[0];
+    let truth =
+        replay::truth::TruthTrack::read_csv(&ex.out.path().join(format!("auv{}-truth.csv", v.id)))
+            .expect("truth");
+    let c = replay::truth::compare(&v.stats, &truth, from);
+    assert!(
+        c.true_abs_rho.count > 300,
+        "only {} samples from {from} s",
+        c.true_abs_rho.count
+    );
+    c
+}
+
 /// Lag compensation against the paper-faithful executive, side by side on the same simulated
 /// field conditions (`configs/uvc-sim-model-field.toml`: 3 s actuation lag, 1 Hz GPS 1 s late
 /// with 0.5 m noise, a 0.1 m/s current), one Iver2 and a virtual peer at pi / 2, judged at
@@ -676,17 +691,7 @@ fn lag_compensation_beats_the_paper_faithful_run_threefold() {
         )
     });
     let judged = |ex: &Experiment| {
-        let v = &ex.vehicles[0];
-        let truth = replay::truth::TruthTrack::read_csv(
-            &ex.out.path().join(format!("auv{}-truth.csv", v.id)),
-        )
-        .expect("truth");
-        let c = replay::truth::compare(&v.stats, &truth, LAG_SETTLED_FROM);
-        assert!(
-            c.true_abs_rho.count > 300,
-            "only {} settled samples",
-            c.true_abs_rho.count
-        );
+        let c = settled_truth(ex, LAG_SETTLED_FROM);
         let m = |x: &replay::stats::Moments| x.mean().expect("samples");
         (
             m(&c.true_abs_rho),
@@ -894,17 +899,7 @@ fn the_calibrated_executive_beats_the_paper_faithful_one_on_the_field_threefold(
         )
     });
     let judged = |ex: &Experiment| {
-        let v = &ex.vehicles[0];
-        let truth = replay::truth::TruthTrack::read_csv(
-            &ex.out.path().join(format!("auv{}-truth.csv", v.id)),
-        )
-        .expect("truth");
-        let c = replay::truth::compare(&v.stats, &truth, FIELD_FROM);
-        assert!(
-            c.true_abs_rho.count > 300,
-            "only {} samples",
-            c.true_abs_rho.count
-        );
+        let c = settled_truth(ex, FIELD_FROM);
         let m = |x: &replay::stats::Moments| x.mean().expect("samples");
         (m(&c.true_abs_rho), m(&c.abs_phase_error))
     };
