@@ -729,6 +729,31 @@ fn both_follow_a_change_of_speed_and_turn_rate() {
     );
 }
 
+/// The paper's circle as `field_like` sensors without dropouts see it in a water `current`
+/// (m/s; fixes see the drift c t) with a compass reading `deviation` (rad) clockwise of the yaw.
+fn circle_in_current(seed: u64, current: [f64; 2], deviation: f64) -> (Sensors, Vec<Delivery>) {
+    let sensors = Sensors {
+        full_dropouts: Vec::new(),
+        fix_dropouts: Vec::new(),
+        ..Sensors::field_like(seed)
+    };
+    let stream = sensors
+        .stream(&Arc::PAPER_CIRCLE)
+        .into_iter()
+        .map(|mut d| {
+            match &mut d.sample {
+                Sample::Fix(f) => {
+                    f.x += current[0] * f.t;
+                    f.y += current[1] * f.t;
+                }
+                Sample::Heading(h) => h.yaw = estimation::heading::wrap_pi(h.yaw - deviation),
+            }
+            d
+        })
+        .collect();
+    (sensors, stream)
+}
+
 /// A water current carries the paper's circle: fixes see the circle through the water plus
 /// the drift c t, the compass only the heading. Sensors as `field_like` without dropouts.
 /// With `max_current_mps` set the EKF finds the current (measured errors at most 0.02 m/s after
@@ -755,22 +780,7 @@ fn the_kalman_filter_estimates_a_water_current() {
         ..ekf_config()
     };
     for seed in SEEDS {
-        let sensors = Sensors {
-            full_dropouts: Vec::new(),
-            fix_dropouts: Vec::new(),
-            ..Sensors::field_like(seed)
-        };
-        let stream: Vec<Delivery> = sensors
-            .stream(&truth)
-            .into_iter()
-            .map(|mut d| {
-                if let Sample::Fix(f) = &mut d.sample {
-                    f.x += current[0] * f.t;
-                    f.y += current[1] * f.t;
-                }
-                d
-            })
-            .collect();
+        let (sensors, stream) = circle_in_current(seed, current, 0.0);
         let mut plain = ekf();
         let mut drifting = Kalman::new(with_current.clone()).unwrap();
         let (mut course_sq, mut ahead_plain_sq, mut ahead_drifting_sq, mut n) =
@@ -847,25 +857,7 @@ fn the_kalman_filter_estimates_a_compass_deviation() {
         ..ekf_config()
     };
     for seed in SEEDS {
-        let sensors = Sensors {
-            full_dropouts: Vec::new(),
-            fix_dropouts: Vec::new(),
-            ..Sensors::field_like(seed)
-        };
-        let stream: Vec<Delivery> = sensors
-            .stream(&truth)
-            .into_iter()
-            .map(|mut d| {
-                match &mut d.sample {
-                    Sample::Fix(f) => {
-                        f.x += current[0] * f.t;
-                        f.y += current[1] * f.t;
-                    }
-                    Sample::Heading(h) => h.yaw = estimation::heading::wrap_pi(h.yaw - deviation),
-                }
-                d
-            })
-            .collect();
+        let (_, stream) = circle_in_current(seed, current, deviation);
         let mut blind = Kalman::new(config(0.0)).unwrap();
         let mut seeing = Kalman::new(config(20.0)).unwrap();
         let (mut yaw_blind_sq, mut yaw_seeing_sq, mut worst, mut n) = (0.0, 0.0, 0.0f64, 0usize);

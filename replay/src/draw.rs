@@ -329,6 +329,21 @@ fn segments(points: &[(f64, f64)]) -> Vec<Vec<(f64, f64)>> {
     out
 }
 
+/// A white PNG drawing area of `size` pixels at `out`, `title` across its top in `title_px`.
+fn titled_root<'a>(
+    out: &'a Path,
+    title: &str,
+    title_px: u32,
+    size: (u32, u32),
+) -> Result<DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>, FigureError> {
+    ensure_font()?;
+    let err = draw_err(out);
+    let e = |x: &dyn std::fmt::Display| err(x.to_string());
+    let root = BitMapBackend::new(out, size).into_drawing_area();
+    root.fill(&WHITE).map_err(|x| e(&x))?;
+    root.titled(title, (FONT, title_px)).map_err(|x| e(&x))
+}
+
 /// Draws panels stacked vertically, sharing the time axis, to a PNG of `size` pixels.
 pub fn draw_time_series(
     out: &Path,
@@ -337,12 +352,9 @@ pub fn draw_time_series(
     panels: &[Panel],
     size: (u32, u32),
 ) -> Result<(), FigureError> {
-    ensure_font()?;
     let err = draw_err(out);
     let e = |x: &dyn std::fmt::Display| err(x.to_string());
-    let root = BitMapBackend::new(out, size).into_drawing_area();
-    root.fill(&WHITE).map_err(|x| e(&x))?;
-    let root = root.titled(title, (FONT, 22)).map_err(|x| e(&x))?;
+    let root = titled_root(out, title, 22, size)?;
     if panels.is_empty() {
         root.present().map_err(|x| e(&x))?;
         return Ok(());
@@ -444,12 +456,9 @@ pub fn draw_sensitivity(
     columns: &[SensitivityColumn],
     size: (u32, u32),
 ) -> Result<(), FigureError> {
-    ensure_font()?;
     let err = draw_err(out);
     let e = |x: &dyn std::fmt::Display| err(x.to_string());
-    let root = BitMapBackend::new(out, size).into_drawing_area();
-    root.fill(&WHITE).map_err(|x| e(&x))?;
-    let root = root.titled(title, (FONT, 20)).map_err(|x| e(&x))?;
+    let root = titled_root(out, title, 20, size)?;
     if columns.is_empty() || row_labels.is_empty() {
         root.present().map_err(|x| e(&x))?;
         return Ok(());

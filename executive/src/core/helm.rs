@@ -108,6 +108,18 @@ pub(super) fn decide(input: &HelmInput) -> HelmDecision {
     }
 }
 
+/// An `$OMP` of `motor` and one yaw-fin byte for both yaw fins, pitch fins neutral.
+fn omp(motor: u8, fin: u8, timeout_s: u32) -> HelmCommand {
+    HelmCommand::Primitive(Omp {
+        yaw_top: fin,
+        yaw_bottom: fin,
+        pitch_left: Actuators::NEUTRAL_BYTE,
+        pitch_right: Actuators::NEUTRAL_BYTE,
+        motor,
+        timeout_s,
+    })
+}
+
 /// A calibration run's decision: where the controller would command, the schedule's held
 /// setting (released once the schedule is over); whatever the envelope decided stands.
 pub(super) fn calibrating(
@@ -126,14 +138,7 @@ pub(super) fn calibrating(
             reachable: None,
         };
     };
-    let command = HelmCommand::Primitive(Omp {
-        yaw_top: fin,
-        yaw_bottom: fin,
-        pitch_left: Actuators::NEUTRAL_BYTE,
-        pitch_right: Actuators::NEUTRAL_BYTE,
-        motor,
-        timeout_s: exec.command.timeout_s,
-    });
+    let command = omp(motor, fin, exec.command.timeout_s);
     let map = &exec.actuator;
     HelmDecision {
         action: HelmAction::Hold(command),
@@ -161,14 +166,7 @@ fn helm_command(exec: &ExecutiveConfig, declination_deg: f64, own: &OwnState, m:
         CommandMode::Omp => {
             let motor = map.motor_for(m.v);
             let fin = map.fin_for(motor, m.omega);
-            let command = HelmCommand::Primitive(Omp {
-                yaw_top: fin,
-                yaw_bottom: fin,
-                pitch_left: Actuators::NEUTRAL_BYTE,
-                pitch_right: Actuators::NEUTRAL_BYTE,
-                motor,
-                timeout_s: c.timeout_s,
-            });
+            let command = omp(motor, fin, c.timeout_s);
             let reachable = Motion {
                 v: map.speed(motor),
                 omega: map.turn_rate(motor, fin),
