@@ -243,19 +243,12 @@ pub struct Row {
     pub stats: RunStats,
 }
 
-/// One vehicle's statistics of a lab run.
+/// One vehicle's statistics of a lab run: replay's Table 2/3 row, and mean |rho| logged and true.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunStats {
-    pub vehicle: String,
-    pub samples: u64,
-    pub rho_avg: Option<f64>,
+    pub row: TestRow,
     /// Mean |rho| over the same samples.
     pub abs_rho_avg: Option<f64>,
-    pub sigma_rho: Option<f64>,
-    pub beta_avg: Option<f64>,
-    pub sigma_beta: Option<f64>,
-    pub gamma_avg: Option<f64>,
-    pub sigma_gamma: Option<f64>,
     /// The simulator's true mean |rho| over the same samples and targets.
     pub true_abs_rho_avg: Option<f64>,
 }
@@ -364,15 +357,8 @@ pub fn run_stats(
                 None => (None, None),
             };
         all.push(RunStats {
-            vehicle: row.vehicle,
-            samples: row.samples,
-            rho_avg: row.rho_avg,
+            row,
             abs_rho_avg: abs_rho,
-            sigma_rho: row.sigma_rho,
-            beta_avg: row.beta_avg,
-            sigma_beta: row.sigma_beta,
-            gamma_avg: row.gamma_avg,
-            sigma_gamma: row.sigma_gamma,
             true_abs_rho_avg: true_abs_rho,
         });
     }
@@ -398,21 +384,21 @@ impl Row {
     /// where there is no value).
     pub fn cells(&self) -> Vec<String> {
         let stat = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{v:.4}"));
-        let s = &self.stats;
+        let (s, r) = (&self.stats, &self.stats.row);
         let mut cells = vec![self.index.to_string()];
         cells.extend(self.settings.iter().map(|(_, v)| value_text(v)));
         cells.push(self.seed.to_string());
-        cells.push(s.vehicle.clone());
-        cells.push(s.samples.to_string());
+        cells.push(r.vehicle.clone());
+        cells.push(r.samples.to_string());
         cells.extend(
             [
-                s.rho_avg,
+                r.rho_avg,
                 s.abs_rho_avg,
-                s.sigma_rho,
-                s.beta_avg,
-                s.sigma_beta,
-                s.gamma_avg,
-                s.sigma_gamma,
+                r.sigma_rho,
+                r.beta_avg,
+                r.sigma_beta,
+                r.gamma_avg,
+                r.sigma_gamma,
                 s.true_abs_rho_avg,
             ]
             .map(stat),
@@ -508,8 +494,8 @@ pub fn curves(keys: &[String], rows: &[Row], base: &ModelParams) -> Vec<Curve> {
             };
             points.push(CurvePoint {
                 value: value.clone(),
-                rho_avg: stat(|s| s.rho_avg),
-                beta_avg: stat(|s| s.beta_avg),
+                rho_avg: stat(|s| s.row.rho_avg),
+                beta_avg: stat(|s| s.row.beta_avg),
             });
         }
         let Some(first) = points.first() else {
@@ -703,15 +689,18 @@ mod tests {
                 varied: p.varied,
                 seed: p.seed,
                 stats: RunStats {
-                    vehicle: "0".into(),
-                    samples: 10,
-                    rho_avg: Some(p.model.gps_latency_s + p.seed as f64),
+                    row: TestRow {
+                        name: "t".into(),
+                        vehicle: "0".into(),
+                        samples: 10,
+                        rho_avg: Some(p.model.gps_latency_s + p.seed as f64),
+                        sigma_rho: None,
+                        beta_avg: Some(p.model.turn_lag_s),
+                        sigma_beta: None,
+                        gamma_avg: None,
+                        sigma_gamma: None,
+                    },
                     abs_rho_avg: None,
-                    sigma_rho: None,
-                    beta_avg: Some(p.model.turn_lag_s),
-                    sigma_beta: None,
-                    gamma_avg: None,
-                    sigma_gamma: None,
                     true_abs_rho_avg: None,
                 },
             })

@@ -111,10 +111,12 @@ fn virtual_time_gives_the_wall_clock_statistics_of_table2_single_target() {
     // 1 Hz fixes for the 300 s from SETTLE_S on; the wall run logs a few more while it stops
     // (its 200 ms shutdown drain is 8 mission s at 40x, 0.2 s in virtual time): 306 against 300.
     assert!(
-        w.samples >= v.samples && w.samples - v.samples <= 10 && v.samples >= 295,
+        w.row.samples >= v.row.samples
+            && w.row.samples - v.row.samples <= 10
+            && v.row.samples >= 295,
         "samples: virtual {} wall {}",
-        v.samples,
-        w.samples
+        v.row.samples,
+        w.row.samples
     );
     let close = |what: &str, a: Option<f64>, b: Option<f64>, bound: f64| {
         let (a, b) = (value(a, what), value(b, what));
@@ -123,10 +125,10 @@ fn virtual_time_gives_the_wall_clock_statistics_of_table2_single_target() {
             "{what}: virtual {a:.4} wall {b:.4}, beyond {bound}"
         );
     };
-    close("rho_avg", v.rho_avg, w.rho_avg, 0.3);
-    close("sigma_rho", v.sigma_rho, w.sigma_rho, 0.02);
-    close("beta_avg", v.beta_avg, w.beta_avg, 0.05);
-    close("sigma_beta", v.sigma_beta, w.sigma_beta, 0.005);
+    close("rho_avg", v.row.rho_avg, w.row.rho_avg, 0.3);
+    close("sigma_rho", v.row.sigma_rho, w.row.sigma_rho, 0.02);
+    close("beta_avg", v.row.beta_avg, w.row.beta_avg, 0.05);
+    close("sigma_beta", v.row.sigma_beta, w.row.sigma_beta, 0.005);
     close(
         "true mean |rho|",
         v.true_abs_rho_avg,
@@ -161,9 +163,13 @@ fn a_virtual_run_is_repeatable_for_a_seed() {
 fn the_fleet_link_works_over_the_in_memory_bus() {
     let run = run("fig5-two-vehicles", Pace::Virtual, None);
     assert_eq!(run.stats.len(), 2);
-    let followers: Vec<&RunStats> = run.stats.iter().filter(|s| s.gamma_avg.is_some()).collect();
+    let followers: Vec<&RunStats> = run
+        .stats
+        .iter()
+        .filter(|s| s.row.gamma_avg.is_some())
+        .collect();
     assert_eq!(followers.len(), 1, "{:?}", run.stats);
-    let gamma = value(followers[0].gamma_avg, "gamma");
+    let gamma = value(followers[0].row.gamma_avg, "gamma");
     assert!((gamma - std::f64::consts::PI).abs() < 0.2, "gamma {gamma}");
 }
 
