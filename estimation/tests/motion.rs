@@ -365,24 +365,24 @@ fn a_clock_stepping_back_restarts_both() {
     }
 }
 
-#[test]
-fn predict_uses_the_commands_already_issued() {
-    // The vehicle runs straight at 0.5 m/s; at t = 100 s it is commanded 1.5 m/s and 0.1 rad/s and
-    // responds as a first-order lag with tau = 3 s (the filter's configured response). Sensors are
-    // noise free. At t = 100.5 s, predict(103.5) must land where the vehicle will be; the estimate
-    // at constant v and omega (what the decaying weights give) misses by metres.
-    let tau: f64 = 3.0;
-    let (t_cmd, v0, v1, w1) = (100.0, 0.5, 1.5, 0.1);
-    // the truth, integrated finely
-    let mut truth = vec![(0.0f64, 0.0f64, 0.0f64, 0.3f64)]; // (t, x, y, yaw)
+/// A unicycle from the origin at `yaw0` and speed `v0`, integrated in `steps` steps of `dt`:
+/// (t, x, y, yaw) at each. While `target(t)` gives (v, omega), both approach it as a first-order
+/// lag of `tau`; while it gives `None`, they hold.
+fn lagged_truth(
+    dt: f64,
+    steps: usize,
+    tau: f64,
+    (yaw0, v0): (f64, f64),
+    target: impl Fn(f64) -> Option<(f64, f64)>,
+) -> Vec<(f64, f64, f64, f64)> {
+    let mut truth = vec![(0.0, 0.0, 0.0, yaw0)];
     let (mut v, mut w) = (v0, 0.0);
-    let dt = 0.001;
-    for k in 1..=110_000 {
+    for k in 1..=steps {
         let t = k as f64 * dt;
-        if t > t_cmd {
+        if let Some((v_target, w_target)) = target(t) {
             let lag = (-dt / tau).exp();
-            v = v1 + (v - v1) * lag;
-            w = w1 + (w - w1) * lag;
+            v = v_target + (v - v_target) * lag;
+            w = w_target + (w - w_target) * lag;
         }
         let &(_, x, y, yaw) = truth.last().unwrap();
         truth.push((
@@ -392,6 +392,22 @@ fn predict_uses_the_commands_already_issued() {
             yaw + w * dt,
         ));
     }
+    truth
+}
+
+#[test]
+fn predict_uses_the_commands_already_issued() {
+    // The vehicle runs straight at 0.5 m/s; at t = 100 s it is commanded 1.5 m/s and 0.1 rad/s and
+    // responds as a first-order lag with tau = 3 s (the filter's configured response). Sensors are
+    // noise free. At t = 100.5 s, predict(103.5) must land where the vehicle will be; the estimate
+    // at constant v and omega (what the decaying weights give) misses by metres.
+    let tau: f64 = 3.0;
+    let (t_cmd, v0, v1, w1) = (100.0, 0.5, 1.5, 0.1);
+    // the truth, integrated finely
+    let dt = 0.001;
+    let truth = lagged_truth(dt, 110_000, tau, (0.3, v0), |t| {
+        (t > t_cmd).then_some((v1, w1))
+    });
     let at = |t: f64| truth[(t / dt).round() as usize];
     let mut f = Kalman::new(KalmanConfig {
         command: estimation::motion::CommandResponse {
@@ -925,22 +941,10 @@ fn the_kalman_filter_learns_command_gains_that_are_off() {
     };
     // The truth, integrated finely: (t, x, y, yaw).
     let dt = 0.01;
-    let mut truth = vec![(0.0f64, 0.0f64, 0.0f64, 0.0f64)];
-    let (mut v, mut w) = (0.0f64, 0.0f64);
-    for k in 1..=40_000 {
-        let t = k as f64 * dt;
+    let truth = lagged_truth(dt, 40_000, tau, (0.0, 0.0), |t| {
         let (vc, wc) = command_at(t);
-        let lag = (-dt / tau).exp();
-        v = speed_gain * vc + (v - speed_gain * vc) * lag;
-        w = turn_gain * wc + (w - turn_gain * wc) * lag;
-        let &(_, x, y, yaw) = truth.last().unwrap();
-        truth.push((
-            t,
-            x + v * dt * yaw.cos(),
-            y + v * dt * yaw.sin(),
-            yaw + w * dt,
-        ));
-    }
+        Some((speed_gain * vc, turn_gain * wc))
+    });
     let at = |t: f64| truth[(t / dt).round() as usize];
     let config = |max_gain_error| KalmanConfig {
         fix_sigma_m: 0.3,
