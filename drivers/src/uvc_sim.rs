@@ -6,6 +6,7 @@ pub mod acoustic;
 pub mod animal;
 pub mod config;
 pub mod faults;
+pub mod fixed;
 pub mod server;
 pub mod uvc;
 pub mod vehicle;

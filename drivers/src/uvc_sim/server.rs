@@ -389,6 +389,8 @@ struct Truth {
     vehicle: String,
     path: PathBuf,
     out: std::io::BufWriter<std::fs::File>,
+    /// One row's text, reused.
+    line: String,
 }
 
 fn open_truth(vehicle: &str, path: &Path) -> Result<Truth, ServerError> {
@@ -408,6 +410,7 @@ fn open_truth(vehicle: &str, path: &Path) -> Result<Truth, ServerError> {
         vehicle: vehicle.to_string(),
         path: path.to_path_buf(),
         out,
+        line: String::with_capacity(160),
     })
 }
 
@@ -420,9 +423,10 @@ impl Truth {
         }
     }
     fn write(&mut self, row: &TruthRow) -> Result<(), ServerError> {
-        let line = row.csv_line();
+        self.line.clear();
+        row.push_csv_line(&mut self.line);
         self.out
-            .write_all(line.as_bytes())
+            .write_all(self.line.as_bytes())
             .map_err(|e| self.error(e))
     }
     fn flush(&mut self) -> Result<(), ServerError> {

@@ -192,29 +192,45 @@ impl TruthRow {
 
     /// One CSV line (with newline).
     pub fn csv_line(&self) -> String {
+        let mut line = String::with_capacity(160);
+        self.push_csv_line(&mut line);
+        line
+    }
+
+    /// Appends [`TruthRow::csv_line`] to `out` (the simulator reuses one buffer).
+    pub fn push_csv_line(&self, out: &mut String) {
+        use std::fmt::Write;
         let s = &self.state;
         let a = &self.actuators;
-        format!(
-            "{:.3},{:.4},{:.4},{:.6},{:.5},{:.6},{:.8},{:.8},{},{},{},{},{},{:.5},{:.6},{},{},{}\n",
-            s.t,
-            s.x,
-            s.y,
-            s.yaw,
-            s.v,
-            s.omega,
-            self.lat_deg,
-            self.lon_deg,
-            a.yaw_top,
-            a.yaw_bottom,
-            a.pitch_left,
-            a.pitch_right,
-            a.motor,
-            self.target_v,
-            self.target_omega,
+        let numbers = [
+            (s.t, 3),
+            (s.x, 4),
+            (s.y, 4),
+            (s.yaw, 6),
+            (s.v, 5),
+            (s.omega, 6),
+            (self.lat_deg, 8),
+            (self.lon_deg, 8),
+        ];
+        for (value, decimals) in numbers {
+            super::fixed::push_fixed(out, value, decimals);
+            out.push(',');
+        }
+        let _ = write!(
+            out,
+            "{},{},{},{},{},",
+            a.yaw_top, a.yaw_bottom, a.pitch_left, a.pitch_right, a.motor
+        );
+        super::fixed::push_fixed(out, self.target_v, 5);
+        out.push(',');
+        super::fixed::push_fixed(out, self.target_omega, 6);
+        let _ = writeln!(
+            out,
+            ",{},{},{}",
             self.mode.letter(),
             u8::from(self.gps_out),
             u8::from(self.safety_error)
-        )
+        );
     }
 }
 
@@ -702,6 +718,45 @@ fn spoil_checksum(line: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The truth row as `format!` wrote it before the fast fixed-decimal path.
+    fn csv_line_by_format(r: &TruthRow) -> String {
+        let (s, a) = (&r.state, &r.actuators);
+        format!(
+            "{:.3},{:.4},{:.4},{:.6},{:.5},{:.6},{:.8},{:.8},{},{},{},{},{},{:.5},{:.6},{},{},{}\n",
+            s.t,
+            s.x,
+            s.y,
+            s.yaw,
+            s.v,
+            s.omega,
+            r.lat_deg,
+            r.lon_deg,
+            a.yaw_top,
+            a.yaw_bottom,
+            a.pitch_left,
+            a.pitch_right,
+            a.motor,
+            r.target_v,
+            r.target_omega,
+            r.mode.letter(),
+            u8::from(r.gps_out),
+            u8::from(r.safety_error)
+        )
+    }
+
+    #[test]
+    fn truth_rows_read_as_format_wrote_them() {
+        let mut v = SimVehicle::new(VehicleConfig {
+            start_in_mission: true,
+            ..VehicleConfig::default()
+        })
+        .expect("the default vehicle");
+        for _ in 0..3000 {
+            let row = v.step(0.05);
+            assert_eq!(row.csv_line(), csv_line_by_format(&row));
+        }
+    }
 
     fn quiet(start_in_mission: bool) -> VehicleConfig {
         let mut c = VehicleConfig {
