@@ -511,7 +511,9 @@ async fn run_vehicle(
     let Pace { time_scale, step_s } = pace;
     let started = Instant::now();
     let sim_now = |at: Instant| at.duration_since(started).as_secs_f64() * time_scale;
-    let tick = Duration::from_secs_f64((step_s / time_scale).clamp(0.001, 0.02));
+    // one wake per physics step (at least 1 ms apart: faster paces take several steps a wake);
+    // nothing the vehicle does changes between steps
+    let tick = Duration::from_secs_f64((step_s / time_scale).max(0.001));
     let mut ticker = tokio::time::interval(tick);
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut flush_at = Instant::now();
