@@ -23,6 +23,7 @@ use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use serde::de::DeserializeOwned;
 
 mod chunk;
+mod lz4_frame;
 mod merge;
 
 use chunk::{

@@ -118,6 +118,11 @@ fn every_cut_of_the_last_chunks_zstd() {
 }
 
 #[test]
+fn every_cut_of_the_last_chunks_lz4() {
+    every_cut_of_the_last_chunks(LogCompression::Lz4);
+}
+
+#[test]
 fn every_cut_of_the_last_chunks_uncompressed() {
     every_cut_of_the_last_chunks(LogCompression::None);
 }
@@ -171,7 +176,11 @@ fn corrupt_chunk(
 
 #[test]
 fn a_corrupt_chunk_is_skipped_and_the_rest_read() {
-    for compression in [LogCompression::Zstd, LogCompression::None] {
+    for compression in [
+        LogCompression::Zstd,
+        LogCompression::Lz4,
+        LogCompression::None,
+    ] {
         let which = 30;
         let (f, report, got) = corrupt_chunk(compression, which);
         let (start, end, last) = f.chunks[which];

@@ -114,6 +114,7 @@ pub(super) struct ChunkMessage {
 /// parsed before any is used, so a chunk is taken all or none, as [`decode_chunk`] does.
 pub(super) struct ChunkDecoder {
     zstd: Option<zstd::bulk::Decompressor<'static>>,
+    lz4: Option<super::lz4_frame::Lz4Frames>,
     records: Vec<u8>,
 }
 
@@ -121,6 +122,7 @@ impl ChunkDecoder {
     pub fn new() -> Self {
         ChunkDecoder {
             zstd: None,
+            lz4: None,
             records: Vec::new(),
         }
     }
@@ -188,13 +190,12 @@ impl ChunkDecoder {
                     .map_err(|e| format!("zstd: {e}"))?;
             }
             b"lz4" => {
-                let decoder = lz4::Decoder::new(body).map_err(|e| format!("lz4: {e}"))?;
-                self.records.reserve(size);
-                // One byte more than declared shows a chunk that decompresses too long.
-                decoder
-                    .take(size as u64 + 1)
-                    .read_to_end(&mut self.records)
-                    .map_err(|e| format!("lz4: {e}"))?;
+                let lz4 = match &mut self.lz4 {
+                    Some(d) => d,
+                    None => self.lz4.insert(super::lz4_frame::Lz4Frames::new()?),
+                };
+                // the chunk's CRC, when stored, is checked below
+                lz4.decompress(body, size, crc == 0, &mut self.records)?;
             }
             other => {
                 return Err(format!(
@@ -328,10 +329,11 @@ mod tests {
             }
             // The CRC covers the records, so what decodes after a flip is the 16 bytes of the two
             // message times and a few frame-header bits that leave the output as it was:
-            // measured 17 of 7564 bytes taken with zstd, 19 of 10588 with lz4, 16 of 30179
-            // uncompressed.
+            // measured 17 of 7564 bytes taken with zstd, 16 of 30179 uncompressed, and 21 of
+            // 10735 with lz4: its last 4 are the frame's own checksum, which the reader leaves to
+            // the chunk's CRC (19 of 10588 when it checked both).
             assert!(
-                (16..=20).contains(&taken),
+                (16..=21).contains(&taken),
                 "{compression:?}: {taken} of {} flips taken ({refused} refused)",
                 chunk.len()
             );
