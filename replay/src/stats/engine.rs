@@ -16,6 +16,7 @@
 //! reports that arrive late (GPS lags the compass) are still used.
 
 use std::collections::{HashMap, VecDeque};
+use std::sync::Arc;
 
 use mission::allocation::clusters;
 pub use mission::geometry::Direction;
@@ -273,6 +274,11 @@ impl<T> History<T> {
         (before, self.items.get(at))
     }
 
+    /// The value latest in time.
+    fn latest(&self) -> Option<&T> {
+        self.items.back().map(|(_, v)| v)
+    }
+
     /// Drops items older than `t`, keeping the latest one at or before it.
     fn prune_before(&mut self, t: f64) {
         while self.items.len() > 1 && self.items[1].0 <= t {
@@ -412,7 +418,9 @@ struct VehicleState {
     start: Option<f64>,
     pending: VecDeque<(f64, f64, f64)>,
     headings: History<f64>,
-    targets: History<PreparedTargets>,
+    /// Shared between consecutive sets that hold the same targets (a stationary set is logged
+    /// every second; preparing it again was a twentieth of replay's time).
+    targets: History<Arc<PreparedTargets>>,
     control: History<ControlState>,
     stats: VehicleStats,
 }
@@ -493,7 +501,10 @@ impl StatsEngine {
                     state.stats.first_targets = points.clone();
                 }
                 state.stats.last_targets = points;
-                let prepared = PreparedTargets::new(targets, state.params.r_des);
+                let prepared = match state.targets.latest() {
+                    Some(last) if last.set.targets() == &targets[..] => Arc::clone(last),
+                    _ => Arc::new(PreparedTargets::new(targets, state.params.r_des)),
+                };
                 state.targets.push(t, prepared);
             }
             Input::Control {
