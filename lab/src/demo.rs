@@ -622,7 +622,6 @@ async fn run_parts(
         // virtual run takes less than that, and 1200 fsyncs (every 0.5 mission s) would be most
         // of its wall time. Chunks are still written whole on the same timer.
         exec.log.sync = false;
-        exec.log.compression = telemetry::write::LogCompression::Lz4;
     }
     wire_transports(&mut exec, &ids, &frontseats, &fleet)?;
     wire_receivers(&mut exec, &ids, &endpoints, pace);

@@ -112,8 +112,8 @@ impl SimLog {
         start: SystemTime,
     ) -> Result<SimLog, SimLogError> {
         let frame = LocalFrame::new(origin).map_err(|e| SimLogError::Origin(e.to_string()))?;
-        // Whole chunks every simulated second: the run is not at risk of a power cut. lz4, not
-        // zstd: one open writer per vehicle, and a zstd context is about 1 MB of each.
+        // Whole chunks every simulated second: the run is not at risk of a power cut. lz4 (the
+        // default) also keeps zstd's 1 MB context per open writer away.
         let log_config = LogConfig {
             dir: dir.to_path_buf(),
             flush_interval_s: 1.0,

@@ -1,7 +1,8 @@
 //! Messages per second of `replay stats` (read, decode, align, recompute) over a log of over a
 //! million messages, and the peak resident memory while it runs (VmHWM, reset before each run via
 //! /proc/self/clear_refs), for a log and one four times smaller: memory must not grow with the log.
-//! With `CIRCUM_BENCH_LOG_DIR` set, the large log is written there and kept, so bench/run can time
+//! The logs are in the writer's default compression (lz4); one pass over the large log written in
+//! zstd is timed beside it. With `CIRCUM_BENCH_LOG_DIR` set, the large log is written there and kept, so bench/run can time
 //! `circum replay stats` and the Python baseline over the same file.
 
 use std::f64::consts::FRAC_PI_2;
@@ -37,12 +38,12 @@ id = 2
 
 /// A vehicle circling for `seconds`: compass and frontseat rx at 10 Hz, control, command and peer
 /// reports at 2 Hz, a fix and a target set at 1 Hz: 27 messages a second.
-fn write_log(dir: &Path, seconds: usize) -> (PathBuf, u64) {
+fn write_log(dir: &Path, seconds: usize, compression: LogCompression) -> (PathBuf, u64) {
     let origin = testing::ORIGIN;
     let frame = LocalFrame::new(Geodetic::new(origin.lat_deg, origin.lon_deg, 0.0)).unwrap();
     let cfg = LogConfig {
         max_file_bytes: u64::MAX / 2,
-        ..testing::config(dir, LogCompression::Zstd)
+        ..testing::config(dir, compression)
     };
     let mut w = LogWriter::create(cfg, testing::run_info_with("iver-2", CONFIG)).unwrap();
     let circling = MissionState::Circumnavigate;
@@ -128,10 +129,19 @@ fn bench_stats(c: &mut Criterion) {
         .unwrap_or_else(|| dir.path().join("large"));
     std::fs::create_dir_all(&small_dir).unwrap();
     std::fs::create_dir_all(&large_dir).unwrap();
-    let (small, small_n) = write_log(&small_dir, 10_000);
-    let (large, large_n) = write_log(&large_dir, 40_000);
+    // the default compression (lz4), and the same large log in zstd beside it
+    let default = LogConfig::default().compression;
+    let (small, small_n) = write_log(&small_dir, 10_000, default);
+    let (large, large_n) = write_log(&large_dir, 40_000, default);
+    let zstd_dir = dir.path().join("zstd");
+    std::fs::create_dir_all(&zstd_dir).unwrap();
+    let (large_zstd, _) = write_log(&zstd_dir, 40_000, LogCompression::Zstd);
     assert!(large_n >= 1_000_000, "{large_n} messages");
-    for (path, n) in [(&small, small_n), (&large, large_n)] {
+    for (path, n, compression) in [
+        (&small, small_n, default),
+        (&large, large_n, default),
+        (&large_zstd, large_n, LogCompression::Zstd),
+    ] {
         let bytes = std::fs::metadata(path).unwrap().len();
         let reset = reset_hwm();
         let before = vm_hwm_kb().unwrap_or(0);
@@ -140,7 +150,7 @@ fn bench_stats(c: &mut Criterion) {
         let took = t0.elapsed().as_secs_f64();
         let after = vm_hwm_kb().unwrap_or(0);
         println!(
-            "stats over {n} messages ({:.1} MB zstd): {:.0} msg/s, {} samples, peak RSS {} kB (at start {} kB{})",
+            "stats over {n} messages ({:.1} MB {compression:?}): {:.0} msg/s, {} samples, peak RSS {} kB (at start {} kB{})",
             bytes as f64 / 1e6,
             n as f64 / took,
             found.tests[0].1.rho.count,
@@ -150,7 +160,7 @@ fn bench_stats(c: &mut Criterion) {
         );
         // The line bench/run puts in its summary; the RSS before shows how much is the run's own.
         println!(
-            "bench-figure: replay: stats peak RSS over a {:.2}M-message log | {:.1} MiB (process before the run: {:.1} MiB){}",
+            "bench-figure: replay: stats peak RSS over a {:.2}M-message {compression:?} log | {:.1} MiB (process before the run: {:.1} MiB){}",
             n as f64 / 1e6,
             after as f64 / 1024.0,
             before as f64 / 1024.0,
@@ -160,6 +170,14 @@ fn bench_stats(c: &mut Criterion) {
                 " (VmHWM not reset: peak of the whole process)"
             }
         );
+        if n == large_n {
+            println!(
+                "bench-figure: replay: stats, one pass over the {:.2}M-message {compression:?} log | {:.2} M msg/s ({:.1} MB)",
+                n as f64 / 1e6,
+                n as f64 / took / 1e6,
+                bytes as f64 / 1e6
+            );
+        }
     }
     let mut group = c.benchmark_group("stats");
     group.sample_size(10);

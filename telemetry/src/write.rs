@@ -71,6 +71,9 @@ pub struct LogConfig {
     pub flush_interval_s: f64,
     /// `fsync` on every timer flush (power-cut safety); off only for benchmarks.
     pub sync: bool,
+    /// lz4 by default: a chunk closed every half second holds a couple of kB, which zstd shrinks
+    /// only a third more (the demo's log: 4.6 against 6.2 kB per mission s) while costing more to
+    /// write and about 1.5x as much to read, its entropy tables rebuilt for every chunk.
     pub compression: LogCompression,
 }
 
@@ -82,7 +85,7 @@ impl Default for LogConfig {
             chunk_bytes: 256 * 1024,
             flush_interval_s: 0.5,
             sync: true,
-            compression: LogCompression::Zstd,
+            compression: LogCompression::Lz4,
         }
     }
 }

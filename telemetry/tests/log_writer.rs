@@ -64,7 +64,7 @@ fn finished_file_is_fully_indexed_for_the_mcap_crate() {
     assert_eq!(index.chunk_indexes.len(), 20);
     for c in &index.chunk_indexes {
         assert!(c.message_end_time - c.message_start_time <= 500_000_001);
-        assert_eq!(c.compression, "zstd");
+        assert_eq!(c.compression, "lz4");
     }
     let mut topics: Vec<(String, String, String, String)> = index
         .channels

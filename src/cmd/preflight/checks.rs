@@ -11,12 +11,14 @@ use mission::config::{Facts, MissionConfig};
 
 use super::{Check, Verdict};
 
-/// Bytes per mission second one vehicle's MCAP log grows by (zstd, the default log settings).
-/// Measured on 2026-12-15 with `circum demo --time-scale 10 --live off` (debug build): the
-/// built-in three-vehicle demo wrote 1,556,537 to 1,565,124 bytes per vehicle in 600 mission s
-/// (2594 to 2609 B/s); `--config configs/lab-one-vehicle.toml` wrote 648,238 bytes (1080 B/s).
-/// The larger figure is the estimate: a vehicle in a fleet logs its peers' reports too.
-pub const LOG_BYTES_PER_S: f64 = 2610.0;
+/// Bytes per mission second one vehicle's MCAP log grows by (lz4, the default log settings).
+/// Measured on 2026-12-20 with `circum demo --virtual --duration 600` (release; the same logs as a
+/// wall-clock demo): the built-in three-vehicle demo wrote 3,732,847 to 3,748,522 bytes per
+/// vehicle in 600 mission s (6221 to 6248 B/s); `--config configs/lab-one-vehicle.toml` wrote
+/// 1,426,597 bytes (2378 B/s). The larger figure is the estimate: a vehicle in a fleet logs its
+/// peers' reports too. (With zstd the demo wrote 2,779,273 to 2,788,696 bytes, 4648 B/s; zstd was
+/// the default until lz4 proved cheaper to write and read, see telemetry's `LogConfig`.)
+pub const LOG_BYTES_PER_S: f64 = 6250.0;
 
 /// The free space asked for beyond the estimate: below this many times it is a WARN (a longer
 /// run after a restart, a chattier frontseat, the raw sentences of a noisy line).
