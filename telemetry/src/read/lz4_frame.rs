@@ -170,4 +170,26 @@ mod tests {
         trailing.push(0);
         assert!(d.decompress(&trailing, 3, true, &mut out).is_err());
     }
+
+    proptest::proptest! {
+        /// Any bytes, any declared size: an error or exactly that many bytes, never a panic.
+        #[test]
+        fn any_bytes_are_an_error_or_a_whole_frame(
+            bytes in proptest::collection::vec(proptest::num::u8::ANY, 0..300),
+            size in 0usize..2000,
+            checksum: bool,
+        ) {
+            let mut d = Lz4Frames::new().unwrap();
+            let mut out = Vec::new();
+            // a frame header first, so the bytes reach the block decoder too
+            let mut frame = frame(&[]);
+            frame.truncate(7);
+            frame.extend_from_slice(&bytes);
+            for input in [&bytes[..], &frame[..]] {
+                if d.decompress(input, size, checksum, &mut out).is_ok() {
+                    proptest::prop_assert_eq!(out.len(), size);
+                }
+            }
+        }
+    }
 }
