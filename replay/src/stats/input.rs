@@ -154,30 +154,32 @@ impl Converter {
         json: &[u8],
     ) -> Result<Option<Input>, serde_json::Error> {
         use lean::*;
-        use serde_json::from_slice;
+        use serde::de::Error as _;
+        // one UTF-8 check of the whole message, not one per key and string
+        let text = std::str::from_utf8(json).map_err(serde_json::Error::custom)?;
         Ok(match topic {
             telemetry::TOPIC_GPS_FIX => {
-                let f: Fix = from_slice(json)?;
+                let f: Fix = serde_json::from_str(text)?;
                 self.location_fix(f.timestamp.as_secs(), f.latitude, f.longitude, f.altitude)
             }
             telemetry::TOPIC_GPS_ENU => {
-                let f: EnuFix = from_slice(json)?;
+                let f: EnuFix = serde_json::from_str(text)?;
                 self.enu_fix(f.t, f.x, f.y, f.accepted)
             }
             telemetry::TOPIC_COMPASS => {
-                let h: Heading = from_slice(json)?;
+                let h: Heading = serde_json::from_str(text)?;
                 heading(h.t, h.yaw)
             }
             telemetry::TOPIC_TARGETS => {
-                let set: Targets = from_slice(json)?;
+                let set: Targets = serde_json::from_str(text)?;
                 targets(set.t, &set.targets)
             }
             telemetry::TOPIC_CONTROL => {
-                let c: Control = from_slice(json)?;
+                let c: Control = serde_json::from_str(text)?;
                 control(c.t, c.state, c.order_index, c.cluster)
             }
             telemetry::TOPIC_FLEET_RX => {
-                let p: Peer = from_slice(json)?;
+                let p: Peer = serde_json::from_str(text)?;
                 peer(
                     p.direction,
                     p.t,
