@@ -6,11 +6,12 @@
 //!
 //! The passes read the previous snapshot and write the next one, so taking a snapshot costs no
 //! copy of its own, and no pass allocates once the buffers have grown to N. A cloud is kept as
-//! one array per state ([`Cloud`]), which the passes copy in and out of blocks in runs.
+//! one array per state ([`Cloud`]); the passes go over it in runs of up to 64 particles
+//! ([`Run`]), reading the source's slices and writing the destination's in place (no copy in
+//! or out), with what they derive on the way in a [`Block`] of short arrays in L1.
 
 use std::cell::OnceCell;
 use std::f64::consts::PI;
-use std::ops::Range;
 
 use rand::{Rng, RngCore};
 use serde::{Deserialize, Serialize};
@@ -73,6 +74,44 @@ impl Cloud {
         for v in self.arrays() {
             v.reserve(n);
         }
+    }
+
+    /// Makes the cloud `n` long for a pass that writes every entry: what it holds is kept (only
+    /// new entries are written, as 0), so a buffer already `n` long costs nothing.
+    fn resize(&mut self, n: usize) {
+        for v in self.arrays() {
+            v.resize(n, 0.0);
+        }
+    }
+
+    /// Its runs of `len` particles (the last may be shorter), in order.
+    fn runs(&self, len: usize) -> impl Iterator<Item = Run<&[f64]>> + '_ {
+        let position = self.x.chunks(len).zip(self.y.chunks(len));
+        let motion = self.heading.chunks(len).zip(self.speed.chunks(len));
+        position.zip(motion).zip(self.weight.chunks(len)).map(
+            |(((x, y), (heading, speed)), weight)| Run {
+                x,
+                y,
+                heading,
+                speed,
+                weight,
+            },
+        )
+    }
+
+    /// [`Cloud::runs`], to be written in place.
+    fn runs_mut(&mut self, len: usize) -> impl Iterator<Item = Run<&mut [f64]>> + '_ {
+        let position = self.x.chunks_mut(len).zip(self.y.chunks_mut(len));
+        let motion = self.heading.chunks_mut(len).zip(self.speed.chunks_mut(len));
+        position.zip(motion).zip(self.weight.chunks_mut(len)).map(
+            |(((x, y), (heading, speed)), weight)| Run {
+                x,
+                y,
+                heading,
+                speed,
+                weight,
+            },
+        )
     }
 
     fn arrays(&mut self) -> [&mut Vec<f64>; 5] {
@@ -264,18 +303,27 @@ impl Motion {
         (WORDS_PER_BLOCK / self.steps.max(1) / LANES * LANES).clamp(LANES, BLOCK)
     }
 
-    /// Each substep of every particle of `block`: the heading takes a random step, the speed
-    /// reverts toward cruise with a random step (clamped to the bounds), then the particle moves
-    /// by its new heading and speed; `block.sin`, `block.cos` end as the final heading's. The
-    /// words for substep s of particle j are at `words[s * len + j]`. Substep by substep over
-    /// the block, so particles overlap (and vectorise) instead of waiting on their own chains.
-    fn advance(&self, c: &TrackerConfig, block: &mut Block, words: &[u64]) {
+    /// Each substep of every particle of the run `from`, written into `to` (as long): the
+    /// heading takes a random step, the speed reverts toward cruise with a random step (clamped
+    /// to the bounds), then the particle moves by its new heading and speed; `block.sin`,
+    /// `block.cos` end as the final heading's. The words for substep s of particle j are at
+    /// `words[s * len + j]`. Substep by substep over the run, so particles overlap (and
+    /// vectorise) instead of waiting on their own chains; the first substep reads `from`, the
+    /// others `to` in place, so the run is never copied. Weights are not touched.
+    fn advance(
+        &self,
+        c: &TrackerConfig,
+        from: &Run<&[f64]>,
+        to: &mut Run<&mut [f64]>,
+        block: &mut Block,
+        words: &[u64],
+    ) {
         #[cfg(target_arch = "x86_64")]
         if fast::has_avx2() {
             // SAFETY: the processor has AVX2 (checked just above).
-            return unsafe { self.advance_avx2(c, block, words) };
+            return unsafe { self.advance_avx2(c, from, to, block, words) };
         }
-        self.advance_baseline(c, block, words)
+        self.advance_baseline(c, from, to, block, words)
     }
 
     /// [`Motion::advance_baseline`] compiled for AVX2.
@@ -284,17 +332,35 @@ impl Motion {
     /// The processor must have AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn advance_avx2(&self, c: &TrackerConfig, block: &mut Block, words: &[u64]) {
-        self.advance_baseline(c, block, words)
+    unsafe fn advance_avx2(
+        &self,
+        c: &TrackerConfig,
+        from: &Run<&[f64]>,
+        to: &mut Run<&mut [f64]>,
+        block: &mut Block,
+        words: &[u64],
+    ) {
+        self.advance_baseline(c, from, to, block, words)
     }
 
     /// [`Motion::advance`] for the baseline target.
     #[inline(always)]
-    fn advance_baseline(&self, c: &TrackerConfig, block: &mut Block, words: &[u64]) {
-        let len = block.len;
+    fn advance_baseline(
+        &self,
+        c: &TrackerConfig,
+        from: &Run<&[f64]>,
+        to: &mut Run<&mut [f64]>,
+        block: &mut Block,
+        words: &[u64],
+    ) {
+        let len = to.x.len();
         if self.steps == 0 {
+            to.x.copy_from_slice(&from.x[..len]);
+            to.y.copy_from_slice(&from.y[..len]);
+            to.heading.copy_from_slice(&from.heading[..len]);
+            to.speed.copy_from_slice(&from.speed[..len]);
             for j in 0..len {
-                (block.sin[j], block.cos[j]) = fast::sin_cos(block.heading[j]);
+                (block.sin[j], block.cos[j]) = fast::sin_cos(to.heading[j]);
             }
             return;
         }
@@ -302,29 +368,77 @@ impl Motion {
         let one_wrap = self.turn * NOISE_BOUND < PI;
         for s in 0..self.steps {
             let words = &words[s * len..(s + 1) * len];
-            if one_wrap {
-                self.substep(c, block, words, wrap_once);
-            } else {
-                self.substep(c, block, words, wrap_near);
+            match (s, one_wrap) {
+                (0, true) => self.first_substep(c, from, to, block, words, wrap_once),
+                (0, false) => self.first_substep(c, from, to, block, words, wrap_near),
+                (_, true) => self.substep(c, to, block, words, wrap_once),
+                (_, false) => self.substep(c, to, block, words, wrap_near),
             }
         }
     }
 
+    /// One substep of one particle `[heading, speed, x, y]` by its word: the new state, and the
+    /// (sin, cos) of its new heading.
     #[inline(always)]
-    fn substep(&self, c: &TrackerConfig, b: &mut Block, words: &[u64], wrap: impl Fn(f64) -> f64) {
-        let len = b.len;
-        let (x, y) = (&mut b.x[..len], &mut b.y[..len]);
-        let (heading, speed) = (&mut b.heading[..len], &mut b.speed[..len]);
+    fn moved(
+        &self,
+        c: &TrackerConfig,
+        word: u64,
+        wrap: &impl Fn(f64) -> f64,
+        [heading, speed, x, y]: [f64; 4],
+    ) -> ([f64; 4], (f64, f64)) {
+        let (n1, n2) = noise2_of(word);
+        let heading = wrap(heading + self.turn * n1);
+        let v = speed + (c.cruise_speed - speed) * self.revert;
+        let speed = clamp_speed(v + self.jitter * n2, c);
+        // wrapped: within (-pi, pi]
+        let (sin, cos) = fast::sin_cos_within_pi(heading);
+        let (x, y) = (x + speed * cos * self.h, y + speed * sin * self.h);
+        ([heading, speed, x, y], (sin, cos))
+    }
+
+    /// The first substep: from the run `from` into `to`.
+    #[inline(always)]
+    fn first_substep(
+        &self,
+        c: &TrackerConfig,
+        from: &Run<&[f64]>,
+        to: &mut Run<&mut [f64]>,
+        b: &mut Block,
+        words: &[u64],
+        wrap: impl Fn(f64) -> f64,
+    ) {
+        let len = to.x.len();
+        let (x, y) = (&mut to.x[..len], &mut to.y[..len]);
+        let (heading, speed) = (&mut to.heading[..len], &mut to.speed[..len]);
+        let (fx, fy) = (&from.x[..len], &from.y[..len]);
+        let (fheading, fspeed) = (&from.heading[..len], &from.speed[..len]);
         let (sin, cos) = (&mut b.sin[..len], &mut b.cos[..len]);
         for j in 0..len {
-            let (n1, n2) = noise2_of(words[j]);
-            heading[j] = wrap(heading[j] + self.turn * n1);
-            let v = speed[j] + (c.cruise_speed - speed[j]) * self.revert;
-            speed[j] = clamp_speed(v + self.jitter * n2, c);
-            // wrapped: within (-pi, pi]
-            (sin[j], cos[j]) = fast::sin_cos_within_pi(heading[j]);
-            x[j] += speed[j] * cos[j] * self.h;
-            y[j] += speed[j] * sin[j] * self.h;
+            let state = [fheading[j], fspeed[j], fx[j], fy[j]];
+            let moved = self.moved(c, words[j], &wrap, state);
+            ([heading[j], speed[j], x[j], y[j]], (sin[j], cos[j])) = moved;
+        }
+    }
+
+    /// A later substep: `to` in place.
+    #[inline(always)]
+    fn substep(
+        &self,
+        c: &TrackerConfig,
+        to: &mut Run<&mut [f64]>,
+        b: &mut Block,
+        words: &[u64],
+        wrap: impl Fn(f64) -> f64,
+    ) {
+        let len = to.x.len();
+        let (x, y) = (&mut to.x[..len], &mut to.y[..len]);
+        let (heading, speed) = (&mut to.heading[..len], &mut to.speed[..len]);
+        let (sin, cos) = (&mut b.sin[..len], &mut b.cos[..len]);
+        for j in 0..len {
+            let state = [heading[j], speed[j], x[j], y[j]];
+            let moved = self.moved(c, words[j], &wrap, state);
+            ([heading[j], speed[j], x[j], y[j]], (sin[j], cos[j])) = moved;
         }
     }
 }
@@ -334,16 +448,63 @@ const BLOCK: usize = 64;
 /// Most generator words drawn ahead for one block (32 KiB).
 const WORDS_PER_BLOCK: usize = 4096;
 
-/// Up to [`BLOCK`] particles in arrays of their own, as the passes move, weigh and jitter them
-/// (short loops over arrays in L1, which vectorise).
+/// A run of consecutive particles of a cloud (at most [`BLOCK`]), one slice per state: `&[f64]`
+/// to read a cloud, `&mut [f64]` for a pass to write its destination in place.
+#[derive(Debug)]
+struct Run<S> {
+    x: S,
+    y: S,
+    heading: S,
+    speed: S,
+    weight: S,
+}
+
+/// The resampler's copies of up to [`BLOCK`] chosen particles (weights aside), gathered into
+/// arrays of their own before the jitter. (Gathered straight into the destination's slices
+/// instead, the resampling took half as long again in perf.)
 #[derive(Debug, Clone)]
-struct Block {
-    len: usize,
+struct Copies {
     x: [f64; BLOCK],
     y: [f64; BLOCK],
     heading: [f64; BLOCK],
     speed: [f64; BLOCK],
-    weight: [f64; BLOCK],
+}
+
+impl Default for Copies {
+    fn default() -> Copies {
+        Copies {
+            x: [0.0; BLOCK],
+            y: [0.0; BLOCK],
+            heading: [0.0; BLOCK],
+            speed: [0.0; BLOCK],
+        }
+    }
+}
+
+impl Copies {
+    /// Takes the particles of `cloud` at `chosen` (at most [`BLOCK`] indices).
+    fn gather(&mut self, cloud: &Cloud, chosen: &[usize]) {
+        for (j, &i) in chosen.iter().enumerate() {
+            (self.x[j], self.y[j]) = (cloud.x[i], cloud.y[i]);
+            (self.heading[j], self.speed[j]) = (cloud.heading[i], cloud.speed[i]);
+        }
+    }
+
+    /// Writes the first of them into `to`, as many as it is long (weights aside).
+    fn put(&self, to: &mut Run<&mut [f64]>) {
+        let len = to.x.len();
+        to.x.copy_from_slice(&self.x[..len]);
+        to.y.copy_from_slice(&self.y[..len]);
+        to.heading.copy_from_slice(&self.heading[..len]);
+        to.speed.copy_from_slice(&self.speed[..len]);
+    }
+}
+
+/// What the prediction pass derives for one run of particles (up to [`BLOCK`]), in arrays of
+/// their own (short loops over arrays in L1, which vectorise).
+#[derive(Debug, Clone)]
+struct Block {
+    /// Of the moved heading.
     sin: [f64; BLOCK],
     cos: [f64; BLOCK],
     /// Position east and north of the observer (m).
@@ -352,69 +513,46 @@ struct Block {
     /// The detection's mixture likelihood and inlier likelihood.
     likelihood: [f64; BLOCK],
     inlier: [f64; BLOCK],
+    /// The new weights (prior times likelihood), and the prior times the inlier likelihood.
+    weight: [f64; BLOCK],
+    inlier_weight: [f64; BLOCK],
+    /// The moved speeds.
+    speed: [f64; BLOCK],
 }
 
 impl Default for Block {
     fn default() -> Block {
         Block {
-            len: 0,
-            x: [0.0; BLOCK],
-            y: [0.0; BLOCK],
-            heading: [0.0; BLOCK],
-            speed: [0.0; BLOCK],
-            weight: [0.0; BLOCK],
             sin: [0.0; BLOCK],
             cos: [0.0; BLOCK],
             dx: [0.0; BLOCK],
             dy: [0.0; BLOCK],
             likelihood: [0.0; BLOCK],
             inlier: [0.0; BLOCK],
+            weight: [0.0; BLOCK],
+            inlier_weight: [0.0; BLOCK],
+            speed: [0.0; BLOCK],
         }
     }
 }
 
 impl Block {
-    /// Takes the particles of `cloud` in `range` (at most [`BLOCK`]); writes only their entries.
-    fn load(&mut self, cloud: &Cloud, range: Range<usize>) {
-        let len = range.len();
-        self.len = len;
-        self.x[..len].copy_from_slice(&cloud.x[range.clone()]);
-        self.y[..len].copy_from_slice(&cloud.y[range.clone()]);
-        self.heading[..len].copy_from_slice(&cloud.heading[range.clone()]);
-        self.speed[..len].copy_from_slice(&cloud.speed[range.clone()]);
-        self.weight[..len].copy_from_slice(&cloud.weight[range]);
-    }
-
-    /// Takes the particles of `cloud` at `chosen` (at most [`BLOCK`] indices), with weight `weight`.
-    fn gather(&mut self, cloud: &Cloud, chosen: &[usize], weight: f64) {
-        let len = chosen.len();
-        self.len = len;
-        for (j, &i) in chosen.iter().enumerate() {
-            (self.x[j], self.y[j]) = (cloud.x[i], cloud.y[i]);
-            (self.heading[j], self.speed[j]) = (cloud.heading[i], cloud.speed[i]);
-        }
-        self.weight[..len].fill(weight);
-    }
-
-    /// Appends the block's particles to `out`.
-    fn store(&self, out: &mut Cloud) {
-        let len = self.len;
-        out.x.extend_from_slice(&self.x[..len]);
-        out.y.extend_from_slice(&self.y[..len]);
-        out.heading.extend_from_slice(&self.heading[..len]);
-        out.speed.extend_from_slice(&self.speed[..len]);
-        out.weight.extend_from_slice(&self.weight[..len]);
-    }
-
-    /// Weighs the (moved) block by `lik`: each weight times its likelihood, and the sums into
-    /// `lanes`; returns how many particles are within the gate.
-    fn weigh(&mut self, lik: &Likelihood, lanes: &mut Lanes) -> usize {
+    /// Weighs the moved run `to` by `lik`: each of its weights becomes its prior weight (in
+    /// `prior`, as long) times its likelihood, and the sums go into `lanes`; returns how many
+    /// particles are within the gate.
+    fn weigh(
+        &mut self,
+        lik: &Likelihood,
+        prior: &[f64],
+        to: &mut Run<&mut [f64]>,
+        lanes: &mut Lanes,
+    ) -> usize {
         #[cfg(target_arch = "x86_64")]
         if fast::has_avx2() {
             // SAFETY: the processor has AVX2 (checked just above).
-            return unsafe { self.weigh_avx2(lik, lanes) };
+            return unsafe { self.weigh_avx2(lik, prior, to, lanes) };
         }
-        self.weigh_baseline(lik, lanes)
+        self.weigh_baseline(lik, prior, to, lanes)
     }
 
     /// [`Block::weigh_baseline`] compiled for AVX2.
@@ -423,17 +561,30 @@ impl Block {
     /// The processor must have AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn weigh_avx2(&mut self, lik: &Likelihood, lanes: &mut Lanes) -> usize {
-        self.weigh_baseline(lik, lanes)
+    unsafe fn weigh_avx2(
+        &mut self,
+        lik: &Likelihood,
+        prior: &[f64],
+        to: &mut Run<&mut [f64]>,
+        lanes: &mut Lanes,
+    ) -> usize {
+        self.weigh_baseline(lik, prior, to, lanes)
     }
 
     #[inline(always)]
-    fn weigh_baseline(&mut self, lik: &Likelihood, lanes: &mut Lanes) -> usize {
-        let len = self.len;
+    fn weigh_baseline(
+        &mut self,
+        lik: &Likelihood,
+        prior: &[f64],
+        to: &mut Run<&mut [f64]>,
+        lanes: &mut Lanes,
+    ) -> usize {
+        let len = to.x.len();
         let (ox, oy) = (lik.origin_x(), lik.origin_y());
+        let (x, y) = (&to.x[..len], &to.y[..len]);
         for j in 0..len {
-            self.dx[j] = self.x[j] - ox;
-            self.dy[j] = self.y[j] - oy;
+            self.dx[j] = x[j] - ox;
+            self.dy[j] = y[j] - oy;
         }
         let within = lik.eval_relative_all(
             &self.dx[..len],
@@ -441,6 +592,15 @@ impl Block {
             &mut self.likelihood[..len],
             &mut self.inlier[..len],
         );
+        let (prior, speed) = (&prior[..len], &to.speed[..len]);
+        let weight = &mut to.weight[..len];
+        // the new weights, into the destination and (with what the sums need) the block
+        for j in 0..len {
+            weight[j] = prior[j] * self.likelihood[j];
+            self.weight[j] = weight[j];
+            self.inlier_weight[j] = prior[j] * self.inlier[j];
+            self.speed[j] = speed[j];
+        }
         // whole groups of LANES, then the rest (only a cloud's last block has one)
         let full = len / LANES * LANES;
         for k in (0..full).step_by(LANES) {
@@ -461,6 +621,7 @@ pub(crate) struct Scratch {
     /// The resampled cloud, swapped in.
     particles: Cloud,
     block: Box<Block>,
+    copies: Box<Copies>,
     /// The generator's words for one block.
     words: Vec<u64>,
     /// The resampler's choice: the index of each copy's particle.
@@ -509,13 +670,13 @@ struct Lanes {
 }
 
 impl Lanes {
-    /// Particle `j` of `b` weighed by its likelihood, into lane `lane`.
+    /// Particle `j` of the weighed block `b` into lane `lane`. (The sums read the block's
+    /// arrays alone: with the cloud's slices among them they were stored after every particle
+    /// instead of kept in registers, 4.5 times the instructions.)
     #[inline(always)]
-    fn add(&mut self, lane: usize, b: &mut Block, j: usize) {
-        let wi = b.weight[j] * b.inlier[j];
-        let w = b.weight[j] * b.likelihood[j];
-        b.weight[j] = w;
-        let (dx, dy, v) = (b.dx[j], b.dy[j], b.speed[j]);
+    fn add(&mut self, lane: usize, b: &Block, j: usize) {
+        let (w, wi, v) = (b.weight[j], b.inlier_weight[j], b.speed[j]);
+        let (dx, dy) = (b.dx[j], b.dy[j]);
         self.total[lane] += w;
         self.total_sq[lane] += w * w;
         self.inlier[lane] += wi;
@@ -631,9 +792,9 @@ impl State {
     }
 
     /// Makes `self` the state `source` was before anything is applied to it: its time, its
-    /// generator, its flags, and an empty cloud (keeping this buffer's capacity).
+    /// generator and its flags. Its cloud's buffers keep what they held, for the pass that
+    /// follows (which writes all of it) to overwrite without clearing first.
     pub fn start_from(&mut self, source: &State) {
-        self.particles.clear();
         self.velocity = OnceCell::new();
         self.t = source.t;
         self.rng = source.rng.clone();
@@ -740,17 +901,15 @@ impl State {
             self.t = det.t;
         }
         let lik = Likelihood::from_config(c, det);
-        self.particles.clear();
-        self.particles.reserve(source.len());
+        self.particles.resize(source.len());
         let mut lanes = Lanes::default();
         let mut within = 0;
         let block = &mut scratch.block;
-        for start in (0..source.len()).step_by(motion.block_len()) {
-            block.load(source, start..source.len().min(start + motion.block_len()));
-            let words = draw_words(&mut self.rng, &mut scratch.words, block.len, motion.steps);
-            motion.advance(c, block, words);
-            within += block.weigh(&lik, &mut lanes);
-            block.store(&mut self.particles);
+        let len = motion.block_len();
+        for (from, mut to) in source.runs(len).zip(self.particles.runs_mut(len)) {
+            let words = draw_words(&mut self.rng, &mut scratch.words, to.x.len(), motion.steps);
+            motion.advance(c, &from, &mut to, block, words);
+            within += block.weigh(&lik, from.weight, &mut to, &mut lanes);
         }
         let sums = lanes.sums(within > 0);
         (sums.finish(), sums.total)
@@ -765,7 +924,8 @@ impl State {
     }
 
     /// Systematic resampling of the (unnormalised, summing to `total`) weights to the same N
-    /// with equal weights, into `scratch`, which then becomes the cloud. Each copy gets the
+    /// with equal weights, into `scratch`'s cloud (written in place), which then becomes the
+    /// cloud. Each copy gets the
     /// regularisation jitter: a zero-mean step of sigma `regularisation` * `spread` in every
     /// state (Musso, Oudjane and Le Gland 2001), so copies of one particle part at once.
     pub fn resample(
@@ -791,20 +951,21 @@ impl State {
         let step = total / n as f64;
         let u = uniform(&mut self.rng) * step;
         systematic(&self.particles.weight, u, step, &mut scratch.chosen);
-        let weight = 1.0 / n as f64;
         let out = &mut scratch.particles;
-        out.clear();
-        out.reserve(n);
-        let block = &mut scratch.block;
-        for chosen in scratch.chosen.chunks(BLOCK) {
-            block.gather(&self.particles, chosen, weight);
+        out.resize(n);
+        out.weight.fill(1.0 / n as f64);
+        let copies = &mut scratch.copies;
+        for (chosen, mut to) in scratch.chosen.chunks(BLOCK).zip(out.runs_mut(BLOCK)) {
+            copies.gather(&self.particles, chosen);
             if h > 0.0 {
                 // two words per copy, one copy after another
-                scratch.words.resize(2 * block.len, 0);
-                self.rng.fill(&mut scratch.words[..2 * block.len]);
-                jitter.apply(c, block, &scratch.words[..2 * block.len]);
+                let words = 2 * chosen.len();
+                scratch.words.resize(words, 0);
+                self.rng.fill(&mut scratch.words[..words]);
+                jitter.apply(c, copies, &scratch.words[..words], &mut to);
+            } else {
+                copies.put(&mut to);
             }
-            block.store(out);
         }
         std::mem::swap(&mut self.particles, out);
     }
@@ -851,15 +1012,15 @@ struct Jitter {
 }
 
 impl Jitter {
-    /// Steps every particle of `block` by the noise of its two words (`words[2 j]`,
-    /// `words[2 j + 1]`).
-    fn apply(&self, c: &TrackerConfig, block: &mut Block, words: &[u64]) {
+    /// Writes into `to` the first of `copies` (as many as it is long), each stepped by the
+    /// noise of its two words (`words[2 j]`, `words[2 j + 1]`); weights aside.
+    fn apply(&self, c: &TrackerConfig, copies: &Copies, words: &[u64], to: &mut Run<&mut [f64]>) {
         #[cfg(target_arch = "x86_64")]
         if fast::has_avx2() {
             // SAFETY: the processor has AVX2 (checked just above).
-            return unsafe { self.apply_avx2(c, block, words) };
+            return unsafe { self.apply_avx2(c, copies, words, to) };
         }
-        self.apply_baseline(c, block, words)
+        self.apply_baseline(c, copies, words, to)
     }
 
     /// [`Jitter::apply_baseline`] compiled for AVX2.
@@ -868,17 +1029,29 @@ impl Jitter {
     /// The processor must have AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn apply_avx2(&self, c: &TrackerConfig, block: &mut Block, words: &[u64]) {
-        self.apply_baseline(c, block, words)
+    unsafe fn apply_avx2(
+        &self,
+        c: &TrackerConfig,
+        copies: &Copies,
+        words: &[u64],
+        to: &mut Run<&mut [f64]>,
+    ) {
+        self.apply_baseline(c, copies, words, to)
     }
 
     #[inline(always)]
-    fn apply_baseline(&self, c: &TrackerConfig, block: &mut Block, words: &[u64]) {
+    fn apply_baseline(
+        &self,
+        c: &TrackerConfig,
+        copies: &Copies,
+        words: &[u64],
+        to: &mut Run<&mut [f64]>,
+    ) {
         // a heading in (-pi, pi] plus a step under 2 pi needs one wrap: no branch
         if self.sigma[2] * NOISE_BOUND < PI {
-            self.apply_with(c, block, words, wrap_once);
+            self.apply_with(c, copies, words, to, wrap_once);
         } else {
-            self.apply_with(c, block, words, wrap_near);
+            self.apply_with(c, copies, words, to, wrap_near);
         }
     }
 
@@ -886,22 +1059,25 @@ impl Jitter {
     fn apply_with(
         &self,
         c: &TrackerConfig,
-        b: &mut Block,
+        copies: &Copies,
         words: &[u64],
+        to: &mut Run<&mut [f64]>,
         wrap: impl Fn(f64) -> f64,
     ) {
-        let len = b.len;
+        let len = to.x.len();
         let [sx, sy, sh, sv] = self.sigma;
-        let (x, y) = (&mut b.x[..len], &mut b.y[..len]);
-        let (heading, speed) = (&mut b.heading[..len], &mut b.speed[..len]);
+        let (x, y) = (&mut to.x[..len], &mut to.y[..len]);
+        let (heading, speed) = (&mut to.heading[..len], &mut to.speed[..len]);
+        let (cx, cy) = (&copies.x[..len], &copies.y[..len]);
+        let (cheading, cspeed) = (&copies.heading[..len], &copies.speed[..len]);
         let words = &words[..2 * len];
         for j in 0..len {
             let (n1, n2) = noise2_of(words[2 * j]);
             let (n3, n4) = noise2_of(words[2 * j + 1]);
-            x[j] += sx * n1;
-            y[j] += sy * n2;
-            heading[j] = wrap(heading[j] + sh * n3);
-            speed[j] = clamp_speed(speed[j] + sv * n4, c);
+            x[j] = cx[j] + sx * n1;
+            y[j] = cy[j] + sy * n2;
+            heading[j] = wrap(cheading[j] + sh * n3);
+            speed[j] = clamp_speed(cspeed[j] + sv * n4, c);
         }
     }
 }
@@ -937,8 +1113,9 @@ mod tests {
         assert!(max <= 12f64.sqrt(), "max {max}");
     }
 
-    /// A block of particles spread over every heading, and words for `steps` substeps.
-    fn random_block(seed: u64, steps: usize) -> (Block, Vec<u64>) {
+    /// A run's worth of particles spread over every heading, with random weights, and words
+    /// for `steps` substeps.
+    fn random_cloud(seed: u64, steps: usize) -> (Cloud, Vec<u64>) {
         let mut rng = TrackerRng::seed_from_u64(seed);
         let mut cloud = Cloud::default();
         let particles: Vec<Particle> = (0..BLOCK - 3)
@@ -956,17 +1133,27 @@ mod tests {
         for p in particles {
             cloud.push(p);
         }
-        let mut block = Block::default();
-        block.load(&cloud, 0..cloud.len());
-        (block, words)
+        (cloud, words)
     }
 
-    fn block_bits(b: &Block) -> Vec<u64> {
-        let arrays = [&b.x, &b.y, &b.heading, &b.speed, &b.weight, &b.sin, &b.cos];
-        arrays
-            .iter()
-            .flat_map(|a| a[..b.len].iter().map(|v| v.to_bits()))
-            .collect()
+    /// The whole of `cloud` as one run to write.
+    fn run(cloud: &mut Cloud) -> Run<&mut [f64]> {
+        cloud.runs_mut(BLOCK).next().expect("a run")
+    }
+
+    /// The bits of every state of `cloud`, then of the sin and cos `block` holds for it.
+    fn bits(cloud: &Cloud, block: &Block) -> Vec<u64> {
+        let len = cloud.len();
+        let states = [
+            &cloud.x,
+            &cloud.y,
+            &cloud.heading,
+            &cloud.speed,
+            &cloud.weight,
+        ];
+        let trig = [&block.sin[..len], &block.cos[..len]];
+        let arrays = states.iter().map(|a| &a[..]).chain(trig);
+        arrays.flat_map(|a| a.iter().map(|v| v.to_bits())).collect()
     }
 
     #[test]
@@ -976,27 +1163,43 @@ mod tests {
             speed_sigma: 0.3,
             ..TrackerConfig::default()
         };
-        // one substep, ten, and a heading step large enough for the general wrap
-        for (dt, turn) in [(1.0, 0.5), (10.0, 0.5), (4.0, 3.0)] {
+        // no time, one substep, ten, and a heading step large enough for the general wrap
+        for (dt, turn) in [(0.0, 0.5), (1.0, 0.5), (10.0, 0.5), (4.0, 3.0)] {
             let c = TrackerConfig {
                 turn_rate_sigma: turn,
                 ..c.clone()
             };
             let motion = Motion::new(&c, dt);
-            let (mut a, words) = random_block(7, motion.steps);
-            let (mut b, _) = random_block(7, motion.steps);
-            motion.advance(&c, &mut a, &words);
-            motion.advance_baseline(&c, &mut b, &words);
-            assert_eq!(block_bits(&a), block_bits(&b), "dt {dt}, turn {turn}");
-            assert_ne!(block_bits(&a), block_bits(&random_block(7, 1).0));
+            let (from, words) = random_cloud(7, motion.steps);
+            let source = from.runs(BLOCK).next().expect("a run");
+            // destinations holding another cloud: every entry must be written
+            let (mut a, mut b) = (random_cloud(70, 1).0, random_cloud(70, 1).0);
+            let (mut block_a, mut block_b) = (Block::default(), Block::default());
+            motion.advance(&c, &source, &mut run(&mut a), &mut block_a, &words);
+            motion.advance_baseline(&c, &source, &mut run(&mut b), &mut block_b, &words);
+            a.weight.clone_from(&from.weight);
+            b.weight.clone_from(&from.weight);
+            let moved = bits(&a, &block_a);
+            assert_eq!(moved, bits(&b, &block_b), "dt {dt}, turn {turn}");
+            assert_ne!(
+                moved,
+                bits(&from, &Block::default()),
+                "dt {dt}, turn {turn}"
+            );
         }
         for sigma in [[1.0, 2.0, 0.3, 0.1], [1.0, 2.0, 2.5, 0.1]] {
             let jitter = Jitter { sigma };
-            let (mut a, words) = random_block(8, 2);
-            let (mut b, _) = random_block(8, 2);
-            jitter.apply(&c, &mut a, &words);
-            jitter.apply_baseline(&c, &mut b, &words);
-            assert_eq!(block_bits(&a), block_bits(&b), "sigma {sigma:?}");
+            let (from, words) = random_cloud(8, 2);
+            let mut copies = Copies::default();
+            copies.gather(&from, &(0..from.len()).collect::<Vec<_>>());
+            let (mut a, mut b) = (random_cloud(80, 1).0, random_cloud(80, 1).0);
+            jitter.apply(&c, &copies, &words, &mut run(&mut a));
+            jitter.apply_baseline(&c, &copies, &words, &mut run(&mut b));
+            a.weight.clone_from(&from.weight);
+            b.weight.clone_from(&from.weight);
+            let none = Block::default();
+            assert_eq!(bits(&a, &none), bits(&b, &none), "sigma {sigma:?}");
+            assert_ne!(bits(&a, &none), bits(&from, &none), "sigma {sigma:?}");
         }
     }
 
@@ -1016,15 +1219,19 @@ mod tests {
             };
             // a 1-sigma gate, so that some particles fall outside it
             let lik = Likelihood::new(&det, 0.5, 3.0, 0.05, 1.0, 300.0);
-            let (mut a, _) = random_block(9, 1);
-            let (mut b, _) = random_block(9, 1);
+            let (from, _) = random_cloud(9, 1);
+            let (mut a, mut b) = (from.clone(), from.clone());
+            let (mut block_a, mut block_b) = (Block::default(), Block::default());
             let (mut lanes_a, mut lanes_b) = (Lanes::default(), Lanes::default());
-            let within = a.weigh(&lik, &mut lanes_a);
-            assert_eq!(within, b.weigh_baseline(&lik, &mut lanes_b));
-            assert!(within > 0 && within < a.len, "{within} of {}", a.len);
-            assert_eq!(block_bits(&a), block_bits(&b));
+            let within = block_a.weigh(&lik, &from.weight, &mut run(&mut a), &mut lanes_a);
+            let within_b =
+                block_b.weigh_baseline(&lik, &from.weight, &mut run(&mut b), &mut lanes_b);
+            assert_eq!(within, within_b);
+            assert!(within > 0 && within < a.len(), "{within} of {}", a.len());
+            assert_eq!(bits(&a, &block_a), bits(&b, &block_b));
+            assert_eq!(format!("{block_a:?}"), format!("{block_b:?}"));
             assert_eq!(format!("{lanes_a:?}"), format!("{lanes_b:?}"));
-            assert_ne!(block_bits(&a), block_bits(&random_block(9, 1).0));
+            assert_ne!(a.weight, from.weight);
         }
     }
 
