@@ -38,8 +38,14 @@ fn atan_unit(z: f64) -> f64 {
 pub(crate) fn atan2(y: f64, x: f64) -> f64 {
     let (ax, ay) = (x.abs(), y.abs());
     let below = ay <= ax;
-    let (lo, hi) = if below { (ay, ax) } else { (ax, ay) };
-    // one division on either side of the diagonal, then a select
+    // (ay, ax) below the diagonal, else (ax, ay): the min and max of their bits, as
+    // non-negative floats (NaN above infinity) order as their bits do; two selects on one
+    // condition were compiled as both sides' divisions and polynomials, then a select
+    let (bx, by) = (ax.to_bits() as i64, ay.to_bits() as i64);
+    let (lo, hi) = (
+        f64::from_bits(bx.min(by) as u64),
+        f64::from_bits(bx.max(by) as u64),
+    );
     let t = atan_unit(lo / hi);
     let a = if below { t } else { FRAC_PI_2 - t };
     let a = if x < 0.0 { PI - a } else { a };
@@ -127,6 +133,50 @@ mod tests {
         assert!(worst < 1.2e-5, "worst atan2 error {worst:e}");
         assert_eq!(atan2(0.0, 0.0), 0.0);
         assert!(atan2(f64::NAN, 1.0).is_nan());
+    }
+
+    /// [`atan2`] as it was written before, with the pair ordered by two selects.
+    fn atan2_by_selects(y: f64, x: f64) -> f64 {
+        let (ax, ay) = (x.abs(), y.abs());
+        let below = ay <= ax;
+        let (lo, hi) = if below { (ay, ax) } else { (ax, ay) };
+        let t = atan_unit(lo / hi);
+        let a = if below { t } else { FRAC_PI_2 - t };
+        let a = if x < 0.0 { PI - a } else { a };
+        let a = if y < 0.0 { -a } else { a };
+        if hi == 0.0 {
+            0.0
+        } else {
+            a
+        }
+    }
+
+    #[test]
+    fn atan2_orders_the_pair_by_bits_as_the_selects_did() {
+        let special = [
+            0.0,
+            -0.0,
+            1e-310,
+            -1e-310,
+            1.0,
+            -1.0,
+            3.5,
+            f64::INFINITY,
+            f64::MIN,
+        ];
+        let grid = (-40..=40).map(|i| i as f64 * 0.37);
+        let values: Vec<f64> = special.into_iter().chain(grid).collect();
+        for &y in &values {
+            for &x in &values {
+                let (a, b) = (atan2(y, x), atan2_by_selects(y, x));
+                assert!(
+                    a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
+                    "{y}, {x}"
+                );
+            }
+        }
+        // the one difference: NaN in x over a zero y is now NaN too (the selects gave 0)
+        assert!(atan2(0.0, f64::NAN).is_nan());
     }
 
     #[test]
