@@ -482,12 +482,23 @@ impl Default for Copies {
 }
 
 impl Copies {
-    /// Takes the particles of `cloud` at `chosen` (at most [`BLOCK`] indices).
-    fn gather(&mut self, cloud: &Cloud, chosen: &[usize]) {
-        for (j, &i) in chosen.iter().enumerate() {
-            (self.x[j], self.y[j]) = (cloud.x[i], cloud.y[i]);
-            (self.heading[j], self.speed[j]) = (cloud.heading[i], cloud.speed[i]);
+    /// Takes the particles of `cloud` that the next (at most [`BLOCK`]) of
+    /// [`systematic_starts`]'s marks choose: each copy is of the largest mark so far, starting
+    /// from `last` (that of the copies before); returns the largest. (The running maximum here
+    /// rather than a pass of its own over the marks: its chain overlaps the loads.)
+    fn gather(&mut self, cloud: &Cloud, starts: &[usize], last: usize) -> usize {
+        let n = cloud.len();
+        // one bounds check a copy instead of four
+        let (x, y) = (&cloud.x[..n], &cloud.y[..n]);
+        let (heading, speed) = (&cloud.heading[..n], &cloud.speed[..n]);
+        let mut last = last;
+        for (j, &start) in starts.iter().enumerate() {
+            last = last.max(start);
+            let i = last;
+            (self.x[j], self.y[j]) = (x[i], y[i]);
+            (self.heading[j], self.speed[j]) = (heading[i], speed[i]);
         }
+        last
     }
 
     /// Writes the first of them into `to`, as many as it is long (weights aside).
@@ -624,8 +635,8 @@ pub(crate) struct Scratch {
     copies: Box<Copies>,
     /// The generator's words for one block.
     words: Vec<u64>,
-    /// The resampler's choice: the index of each copy's particle.
-    chosen: Vec<usize>,
+    /// The resampler's choice: each copy's particle is the running maximum of these.
+    starts: Vec<usize>,
 }
 
 /// `len` * `steps` words of `rng` into `words`, stored substep by substep: the words of
@@ -950,16 +961,17 @@ impl State {
         };
         let step = total / n as f64;
         let u = uniform(&mut self.rng) * step;
-        systematic(&self.particles.weight, u, step, &mut scratch.chosen);
+        systematic_starts(&self.particles.weight, u, step, &mut scratch.starts);
         let out = &mut scratch.particles;
         out.resize(n);
         out.weight.fill(1.0 / n as f64);
         let copies = &mut scratch.copies;
-        for (chosen, mut to) in scratch.chosen.chunks(BLOCK).zip(out.runs_mut(BLOCK)) {
-            copies.gather(&self.particles, chosen);
+        let mut last = 0;
+        for (starts, mut to) in scratch.starts.chunks(BLOCK).zip(out.runs_mut(BLOCK)) {
+            last = copies.gather(&self.particles, starts, last);
             if h > 0.0 {
                 // two words per copy, one copy after another
-                let words = 2 * chosen.len();
+                let words = 2 * starts.len();
                 scratch.words.resize(words, 0);
                 self.rng.fill(&mut scratch.words[..words]);
                 jitter.apply(c, copies, &scratch.words[..words], &mut to);
@@ -971,20 +983,21 @@ impl State {
     }
 }
 
-/// The systematic draw of as many copies as `weights` (summing to `step` * that): into
-/// `chosen`, for each point u + k step (k = 0, 1, ...) the index of the first particle whose
-/// cumulative weight reaches it (the last particle takes what round-off leaves beyond the sum).
+/// The systematic draw of as many copies as `weights` (summing to `step` * that): for each
+/// point u + k step (k = 0, 1, ...) the index of the first particle whose cumulative weight
+/// reaches it (the last particle takes what round-off leaves beyond the sum), which is the
+/// running maximum of what this writes into `starts` ([`Copies::gather`] takes it as it goes).
 /// Branch-free: the copies of particle i are the points up to its cumulative weight C_i,
 /// floor((C_i - u) / step) + 1 of them, less those of the particles before it, so i is written
-/// where its copies start and a running maximum fills the rest. (The search loop it replaced,
+/// where its copies start and the running maximum fills the rest. (The search loop it replaced,
 /// of a data-dependent trip count per point, took two fifths of the resampling's time in perf
 /// and about 200 simulated mispredicts per update of 2000 under callgrind, now none.)
-fn systematic(weights: &[f64], u: f64, step: f64, chosen: &mut Vec<usize>) {
+fn systematic_starts(weights: &[f64], u: f64, step: f64, starts: &mut Vec<usize>) {
     let n = weights.len();
-    chosen.clear();
+    starts.clear();
     // zeros, and one slot past the end for the particles whose copies would start there
-    chosen.resize(n + 1, 0);
-    let marks = &mut chosen[..=n];
+    starts.resize(n + 1, 0);
+    let marks = &mut starts[..=n];
     let inv_step = 1.0 / step;
     let mut cumulative = 0.0;
     // the points at or below the cumulative weight of the particles before i
@@ -998,12 +1011,7 @@ fn systematic(weights: &[f64], u: f64, step: f64, chosen: &mut Vec<usize>) {
         let points = ((cumulative - u) * inv_step + 1.0).max(0.0).min(n as f64);
         start = (points as i64 as usize).min(n);
     }
-    chosen.truncate(n);
-    let mut last = 0;
-    for c in chosen.iter_mut() {
-        last = last.max(*c);
-        *c = last;
-    }
+    starts.truncate(n);
 }
 
 /// The regularisation jitter: sigma (x, y, heading, speed) of each copy's zero-mean step.
@@ -1191,7 +1199,8 @@ mod tests {
             let jitter = Jitter { sigma };
             let (from, words) = random_cloud(8, 2);
             let mut copies = Copies::default();
-            copies.gather(&from, &(0..from.len()).collect::<Vec<_>>());
+            // each particle starts its own copy: a copy of each
+            copies.gather(&from, &(0..from.len()).collect::<Vec<_>>(), 0);
             let (mut a, mut b) = (random_cloud(80, 1).0, random_cloud(80, 1).0);
             jitter.apply(&c, &copies, &words, &mut run(&mut a));
             jitter.apply_baseline(&c, &copies, &words, &mut run(&mut b));
@@ -1257,7 +1266,7 @@ mod tests {
     #[test]
     fn the_branch_free_systematic_draw_picks_what_a_search_picks() {
         let mut rng = TrackerRng::seed_from_u64(12);
-        let mut chosen = Vec::new();
+        let mut starts = Vec::new();
         for case in 0..200 {
             let n = 1 + (rng.next_u64() % 300) as usize;
             // spread weights, with runs of zeros and one heavy particle now and then
@@ -1280,7 +1289,14 @@ mod tests {
             }
             let step = total / n as f64;
             let u = uniform(&mut rng) * step;
-            systematic(&weights, u, step, &mut chosen);
+            systematic_starts(&weights, u, step, &mut starts);
+            let chosen: Vec<usize> = starts
+                .iter()
+                .scan(0, |last, &start| {
+                    *last = start.max(*last);
+                    Some(*last)
+                })
+                .collect();
             assert_eq!(
                 chosen,
                 systematic_by_search(&weights, u, step),
