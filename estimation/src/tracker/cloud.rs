@@ -492,11 +492,12 @@ impl Copies {
         let (x, y) = (&cloud.x[..n], &cloud.y[..n]);
         let (heading, speed) = (&cloud.heading[..n], &cloud.speed[..n]);
         let mut last = last;
-        for (j, &start) in starts.iter().enumerate() {
+        let position = self.x.iter_mut().zip(&mut self.y);
+        let motion = self.heading.iter_mut().zip(&mut self.speed);
+        for (((cx, cy), (ch, cv)), &start) in position.zip(motion).zip(starts) {
             last = last.max(start);
             let i = last;
-            (self.x[j], self.y[j]) = (x[i], y[i]);
-            (self.heading[j], self.speed[j]) = (heading[i], speed[i]);
+            (*cx, *cy, *ch, *cv) = (x[i], y[i], heading[i], speed[i]);
         }
         last
     }
@@ -1008,7 +1009,11 @@ fn systematic_starts(weights: &[f64], u: f64, step: f64, starts: &mut Vec<usize>
         cumulative += w;
         // floor((C_i - u) / step) + 1, clamped to [0, n]: the truncation of a number clamped to
         // at least 0 is its floor (and needs no libm call); monotone, as weights are not negative
-        let points = ((cumulative - u) * inv_step + 1.0).max(0.0).min(n as f64);
+        let points = (cumulative - u) * inv_step + 1.0;
+        // clamped by selects (NaN to 0, as max(0.0) did): 2k fewer instructions an update of
+        // 2000 under callgrind than max and min, which handle NaN on either side
+        let points = if points > 0.0 { points } else { 0.0 };
+        let points = if points < n as f64 { points } else { n as f64 };
         start = (points as i64 as usize).min(n);
     }
     starts.truncate(n);
