@@ -461,7 +461,7 @@ struct Run<S> {
 
 /// The resampler's copies of up to [`BLOCK`] chosen particles (weights aside), gathered into
 /// arrays of their own before the jitter. (Gathered straight into the destination's slices
-/// instead, the resampling took half as long again in perf.)
+/// and jittered there, the resampling pass took 25 % of the update's perf samples, 19 % so.)
 #[derive(Debug, Clone)]
 struct Copies {
     x: [f64; BLOCK],
@@ -684,7 +684,7 @@ struct Lanes {
 impl Lanes {
     /// Particle `j` of the weighed block `b` into lane `lane`. (The sums read the block's
     /// arrays alone: with the cloud's slices among them they were stored after every particle
-    /// instead of kept in registers, 4.5 times the instructions.)
+    /// instead of kept in registers, 4.5 times their instructions under callgrind.)
     #[inline(always)]
     fn add(&mut self, lane: usize, b: &Block, j: usize) {
         let (w, wi, v) = (b.weight[j], b.inlier_weight[j], b.speed[j]);
@@ -937,9 +937,9 @@ impl State {
 
     /// Systematic resampling of the (unnormalised, summing to `total`) weights to the same N
     /// with equal weights, into `scratch`'s cloud (written in place), which then becomes the
-    /// cloud. Each copy gets the
-    /// regularisation jitter: a zero-mean step of sigma `regularisation` * `spread` in every
-    /// state (Musso, Oudjane and Le Gland 2001), so copies of one particle part at once.
+    /// cloud. Each copy gets the regularisation jitter: a zero-mean step of sigma
+    /// `regularisation` * `spread` in every state (Musso, Oudjane and Le Gland 2001), so copies
+    /// of one particle part at once.
     pub fn resample(
         &mut self,
         c: &TrackerConfig,
