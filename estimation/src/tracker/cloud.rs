@@ -6,7 +6,7 @@
 //!
 //! The passes read the previous snapshot and write the next one, so taking a snapshot costs no
 //! copy of its own, and no pass allocates once the buffers have grown to N. A cloud is kept as
-//! one array per state ([`Cloud`]); the passes go over it in runs of up to 64 particles
+//! one array per state ([`Cloud`]); the passes go over it in runs of up to 128 particles
 //! ([`Run`]), reading the source's slices and writing the destination's in place (no copy in
 //! or out), with what they derive on the way in a [`Block`] of short arrays in L1.
 
@@ -297,10 +297,14 @@ impl Motion {
         }
     }
 
-    /// Particles per block: as many as 64 whose words (one per substep) fit 4096, in whole
-    /// groups of [`LANES`] (at least one).
+    /// Particles per block: [`BLOCK`] for one substep (or none), whose words are in particle
+    /// order whatever the block; over more, as many as [`MULTISTEP_BLOCK`] whose words (one per
+    /// substep) fit 4096, in whole groups of [`LANES`] (at least one).
     fn block_len(&self) -> usize {
-        (WORDS_PER_BLOCK / self.steps.max(1) / LANES * LANES).clamp(LANES, BLOCK)
+        if self.steps <= 1 {
+            return BLOCK;
+        }
+        (WORDS_PER_BLOCK / self.steps / LANES * LANES).clamp(LANES, MULTISTEP_BLOCK)
     }
 
     /// Each substep of every particle of the run `from`, written into `to` (as long): the
@@ -443,8 +447,13 @@ impl Motion {
     }
 }
 
-/// Most particles moved together.
-const BLOCK: usize = 64;
+/// Most particles moved, weighed or resampled together. (128 rather than 64: each block's
+/// calls and loop set-up cost, 352k -> 332k instructions an update of 2000 under callgrind.)
+const BLOCK: usize = 128;
+/// Most particles moved together over more than one substep. Their words are drawn a block at
+/// a time, substep by substep, so this fixes which word each particle takes: 64, as before the
+/// blocks of one substep grew, keeps every stream.
+const MULTISTEP_BLOCK: usize = 64;
 /// Most generator words drawn ahead for one block (32 KiB).
 const WORDS_PER_BLOCK: usize = 4096;
 
