@@ -224,10 +224,14 @@ fn noise2_of(u: u64) -> (f64, f64) {
     const SCALE: f64 = 6.766_003_292_373_751e-3; // sqrt(3 / (256^2 - 1))
     let t = (u & BYTES) + ((u >> 8) & BYTES);
     let t = (t & PAIRS) + ((t >> 16) & PAIRS);
-    // each half is at most 1020: exact as i32, whose conversion vectorises
-    let lo = (t as u32) as i32 as f64;
-    let hi = ((t >> 32) as u32) as i32 as f64;
-    ((lo - MEAN) * SCALE, (hi - MEAN) * SCALE)
+    // each half h is at most 1020: as the mantissa of 2^52 it makes the float 2^52 + h, and
+    // (2^52 + h) - (2^52 + MEAN) is h - MEAN exactly, the bits of a conversion to f64 and a
+    // subtraction without the conversion's cross-lane shuffles once vectorised
+    const TWO_52: u64 = 0x4330_0000_0000_0000;
+    const OFFSET: f64 = 4_503_599_627_370_496.0 + MEAN;
+    let lo = f64::from_bits(TWO_52 | (t & 0xffff_ffff)) - OFFSET;
+    let hi = f64::from_bits(TWO_52 | (t >> 32)) - OFFSET;
+    (lo * SCALE, hi * SCALE)
 }
 
 /// One draw of [`noise2`] (the other half of the word is dropped).
@@ -1133,6 +1137,27 @@ mod tests {
         assert!((kurtosis + 0.3).abs() < 0.03, "excess kurtosis {kurtosis}");
         assert!((within1 - 0.665).abs() < 0.005, "within 1 sigma {within1}");
         assert!(max <= 12f64.sqrt(), "max {max}");
+    }
+
+    #[test]
+    fn the_noise_is_the_centred_byte_sums_to_the_bit() {
+        // the sum of the four bytes of each half, converted and centred
+        let reference = |u: u64| {
+            let half = |h: u64| (0..4).map(|k| (h >> (8 * k)) & 0xff).sum::<u64>() as f64;
+            let (lo, hi) = (half(u & 0xffff_ffff), half(u >> 32));
+            const SCALE: f64 = 6.766_003_292_373_751e-3;
+            ((lo - 510.0) * SCALE, (hi - 510.0) * SCALE)
+        };
+        let mut rng = TrackerRng::seed_from_u64(4);
+        let words = (0..100_000).map(|_| rng.next_u64());
+        for u in words.chain([0, u64::MAX, 0xff00_ff00_00ff_00ff]) {
+            let ((a, b), (c, d)) = (noise2_of(u), reference(u));
+            assert_eq!(
+                (a.to_bits(), b.to_bits()),
+                (c.to_bits(), d.to_bits()),
+                "{u:x}"
+            );
+        }
     }
 
     /// A run's worth of particles spread over every heading, with random weights, and words
