@@ -160,23 +160,42 @@ impl Likelihood {
     /// [`Likelihood::eval`] at (dx, dy) from the observer, bearing only.
     #[inline(always)]
     fn eval_relative(&self, dx: f64, dy: f64) -> Evaluated {
-        let (density, gate) = self.bearing_term(dx, dy);
+        self.eval_at(self.phi(dx, dy))
+    }
+
+    /// [`Likelihood::eval_relative`] at the particle's signed relative bearing `phi`.
+    #[inline(always)]
+    fn eval_at(&self, phi: f64) -> Evaluated {
+        let (density, gate) = self.bearing_term(phi);
         self.mixed(density, gate)
     }
 
     /// [`Likelihood::eval`] at (dx, dy) from the observer, with a measured range `r`.
     #[inline(always)]
     fn eval_relative_with_range(&self, r: f64, dx: f64, dy: f64) -> Evaluated {
-        let (density, gate) = self.bearing_term(dx, dy);
-        let e = (r - (dx * dx + dy * dy).sqrt()) * self.inv_range_sigma;
+        self.eval_with_range_at(r, self.phi(dx, dy), (dx * dx + dy * dy).sqrt())
+    }
+
+    /// [`Likelihood::eval_relative_with_range`] at the particle's signed relative bearing `phi`
+    /// and distance `distance`.
+    #[inline(always)]
+    fn eval_with_range_at(&self, r: f64, phi: f64, distance: f64) -> Evaluated {
+        let (density, gate) = self.bearing_term(phi);
+        let e = (r - distance) * self.inv_range_sigma;
         let e2 = e * e;
         self.mixed(density * exp_nonpositive(-0.5 * e2), gate.max(e2))
     }
 
-    /// The two mirror modes' unnormalised density and the nearer one's squared error (sigmas).
+    /// The signed relative bearing (-pi, pi] of (dx, dy) from the observer.
     #[inline(always)]
-    fn bearing_term(&self, dx: f64, dy: f64) -> (f64, f64) {
-        let phi = wrap_fast(super::fast::atan2(dy, dx) - self.pose.yaw);
+    fn phi(&self, dx: f64, dy: f64) -> f64 {
+        wrap_fast(super::fast::atan2(dy, dx) - self.pose.yaw)
+    }
+
+    /// The two mirror modes' unnormalised density at the signed relative bearing `phi`, and the
+    /// nearer one's squared error (sigmas).
+    #[inline(always)]
+    fn bearing_term(&self, phi: f64) -> (f64, f64) {
         let a = wrap_fast(phi - self.bearing) * self.inv_bearing_sigma;
         let b = wrap_fast(phi + self.bearing) * self.inv_bearing_sigma;
         let (a2, b2) = (a * a, b * b);
@@ -198,8 +217,11 @@ impl Likelihood {
 
     /// [`Likelihood::eval`] of every particle at (dx[i], dy[i]) from the observer, into
     /// `likelihood` and `inlier` (each as long as `dx`); returns how many are within the gate.
-    /// One branch-free loop per case, so the compiler vectorises it (for AVX2 in the block
-    /// pass that the processor's features choose).
+    /// Branch-free loops, so the compiler vectorises them (for AVX2 in the block pass that the
+    /// processor's features choose): per case, one for the bearings (and distances), then one
+    /// for the rest. (As one loop per case, too many constants and values for the registers:
+    /// in alternating runs on a loaded machine an update of 2000 took 40-42 us that way, 35-37
+    /// us so, for 1 % more instructions.)
     #[inline(always)]
     pub(crate) fn eval_relative_all(
         &self,
@@ -210,20 +232,27 @@ impl Likelihood {
     ) -> usize {
         let gate2 = self.gate2;
         let mut within = 0;
-        let outs = likelihood.iter_mut().zip(inlier.iter_mut());
-        let points = dx.iter().zip(dy);
-        // one loop per case, each with the model inlined (a closure would not be)
+        let points = || dx.iter().zip(dy);
+        // the model inlined in each loop (a closure would not be); the bearings are kept in
+        // `likelihood` and the distances in `inlier` until the second loop overwrites them
         match self.range {
             None => {
-                for ((l, i), (&x, &y)) in outs.zip(points) {
-                    let e = self.eval_relative(x, y);
+                for (phi, (&x, &y)) in likelihood.iter_mut().zip(points()) {
+                    *phi = self.phi(x, y);
+                }
+                for (l, i) in likelihood.iter_mut().zip(inlier.iter_mut()) {
+                    let e = self.eval_at(*l);
                     (*l, *i) = (e.likelihood, e.inlier);
                     within += usize::from(e.gate <= gate2);
                 }
             }
             Some(r) => {
-                for ((l, i), (&x, &y)) in outs.zip(points) {
-                    let e = self.eval_relative_with_range(r, x, y);
+                let outs = likelihood.iter_mut().zip(inlier.iter_mut());
+                for ((phi, distance), (&x, &y)) in outs.zip(points()) {
+                    (*phi, *distance) = (self.phi(x, y), (x * x + y * y).sqrt());
+                }
+                for (l, i) in likelihood.iter_mut().zip(inlier.iter_mut()) {
+                    let e = self.eval_with_range_at(r, *l, *i);
                     (*l, *i) = (e.likelihood, e.inlier);
                     within += usize::from(e.gate <= gate2);
                 }
