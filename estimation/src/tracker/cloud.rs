@@ -385,27 +385,36 @@ impl Motion {
         }
     }
 
-    /// One substep of one particle `[heading, speed, x, y]` by its word: the new state, and the
-    /// (sin, cos) of its new heading.
+    /// One substep's random steps of a particle's `heading` and `speed`, by its word: the new
+    /// heading and speed.
     #[inline(always)]
-    fn moved(
+    fn turned(
         &self,
         c: &TrackerConfig,
         word: u64,
         wrap: &impl Fn(f64) -> f64,
-        [heading, speed, x, y]: [f64; 4],
-    ) -> ([f64; 4], (f64, f64)) {
+        heading: f64,
+        speed: f64,
+    ) -> (f64, f64) {
         let (n1, n2) = noise2_of(word);
         let heading = wrap(heading + self.turn * n1);
         let v = speed + (c.cruise_speed - speed) * self.revert;
-        let speed = clamp_speed(v + self.jitter * n2, c);
-        // wrapped: within (-pi, pi]
-        let (sin, cos) = fast::sin_cos_within_pi(heading);
-        let (x, y) = (x + speed * cos * self.h, y + speed * sin * self.h);
-        ([heading, speed, x, y], (sin, cos))
+        (heading, clamp_speed(v + self.jitter * n2, c))
     }
 
-    /// The first substep: from the run `from` into `to`.
+    /// A particle at (`x`, `y`) moved one substep by its new `heading` and `speed`: its new
+    /// position, and the heading's (sin, cos).
+    #[inline(always)]
+    fn moved(&self, heading: f64, speed: f64, x: f64, y: f64) -> (f64, f64, f64, f64) {
+        // wrapped: within (-pi, pi]
+        let (sin, cos) = fast::sin_cos_within_pi(heading);
+        (x + speed * cos * self.h, y + speed * sin * self.h, sin, cos)
+    }
+
+    /// The first substep: from the run `from` into `to`. Two loops, the steps then the moves:
+    /// as one, too many constants and values for the registers (alternating runs on a loaded
+    /// machine, 2000 particles, a 10 s gap: 100-102 us an update that way, 90-96 us so; a 1 s
+    /// gap the same to the noise).
     #[inline(always)]
     fn first_substep(
         &self,
@@ -422,14 +431,16 @@ impl Motion {
         let (fx, fy) = (&from.x[..len], &from.y[..len]);
         let (fheading, fspeed) = (&from.heading[..len], &from.speed[..len]);
         let (sin, cos) = (&mut b.sin[..len], &mut b.cos[..len]);
+        let words = &words[..len];
         for j in 0..len {
-            let state = [fheading[j], fspeed[j], fx[j], fy[j]];
-            let moved = self.moved(c, words[j], &wrap, state);
-            ([heading[j], speed[j], x[j], y[j]], (sin[j], cos[j])) = moved;
+            (heading[j], speed[j]) = self.turned(c, words[j], &wrap, fheading[j], fspeed[j]);
+        }
+        for j in 0..len {
+            (x[j], y[j], sin[j], cos[j]) = self.moved(heading[j], speed[j], fx[j], fy[j]);
         }
     }
 
-    /// A later substep: `to` in place.
+    /// A later substep: `to` in place, as [`Motion::first_substep`].
     #[inline(always)]
     fn substep(
         &self,
@@ -443,10 +454,12 @@ impl Motion {
         let (x, y) = (&mut to.x[..len], &mut to.y[..len]);
         let (heading, speed) = (&mut to.heading[..len], &mut to.speed[..len]);
         let (sin, cos) = (&mut b.sin[..len], &mut b.cos[..len]);
+        let words = &words[..len];
         for j in 0..len {
-            let state = [heading[j], speed[j], x[j], y[j]];
-            let moved = self.moved(c, words[j], &wrap, state);
-            ([heading[j], speed[j], x[j], y[j]], (sin[j], cos[j])) = moved;
+            (heading[j], speed[j]) = self.turned(c, words[j], &wrap, heading[j], speed[j]);
+        }
+        for j in 0..len {
+            (x[j], y[j], sin[j], cos[j]) = self.moved(heading[j], speed[j], x[j], y[j]);
         }
     }
 }
