@@ -220,8 +220,8 @@ impl Likelihood {
     /// Branch-free loops, so the compiler vectorises them (for AVX2 in the block pass that the
     /// processor's features choose): per case, one for the bearings (and distances), then one
     /// for the rest. (As one loop per case, too many constants and values for the registers:
-    /// in alternating runs on a loaded machine an update of 2000 took 40-42 us that way, 35-37
-    /// us so, for 1 % more instructions.)
+    /// in alternating runs on a loaded machine an update of 2000 took 40-42 us that way,
+    /// 34.5-37 us so, for 1 % more instructions.)
     #[inline(always)]
     pub(crate) fn eval_relative_all(
         &self,
