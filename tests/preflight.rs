@@ -100,7 +100,7 @@ fn the_shipped_lab_mission_is_go_against_a_simulated_frontseat() {
     o.assert_item("GO", "config", &["1 vehicle(s)", "600 s at dt 1 s"]);
     o.assert_item("GO", "envelope", &["region of 4 vertices", "1800 s"]);
     o.assert_item("GO", "fleet key", &["no key is used"]);
-    o.assert_item("GO", "log dir", &["(created): writable", "needs 1.6 MB"]);
+    o.assert_item("GO", "log dir", &["(created): writable", "needs 3.8 MB"]);
     o.assert_item(
         "GO",
         "frontseat",

@@ -529,7 +529,7 @@ mod tests {
         let need = (LOG_BYTES_PER_S * 600.0) as u64;
         let c = log_dir_check(&dir(Ok(need - 1)), 600.0);
         assert_eq!(c.verdict, Verdict::NoGo, "{}", c.reason);
-        assert!(c.reason.contains("needs 1.6 MB"), "{}", c.reason);
+        assert!(c.reason.contains("needs 3.8 MB"), "{}", c.reason);
         assert_eq!(
             log_dir_check(&dir(Ok(need * 2)), 600.0).verdict,
             Verdict::Warn
