@@ -222,10 +222,13 @@ async fn publishing_never_waits_for_a_stalled_client_and_a_full_queue_is_counted
     let mut config = unlimited();
     config.queue = 64;
     config.client_backlog = 16;
-    // Events unthrottled: 16 MB/s of them fill the client's socket buffers within seconds.
-    config
-        .rate_hz
-        .insert("/events".into(), live::config::RateSetting::Hz(1000.0));
+    // Events unthrottled: 16 MB/s of them fill the client's socket buffers within seconds. The
+    // burst lets all of the 20 000 below through: at 1000 Hz alone a loop faster than 20 s (a
+    // quiet machine's took 0.28 s) passed only a few hundred, which the queue held (flaky).
+    config.rate_hz.insert(
+        "/events".into(),
+        live::config::RateSetting::Rate(live::limit::Rate::burst(1000.0, 20_000)),
+    );
     let server = LiveServer::start(options(config)).await.unwrap();
     let tx = server.tx();
     let mut stalled = Client::connect(server.address()).await;
