@@ -225,6 +225,8 @@ pub struct VehicleAgent {
     /// Hold: where it holds and the state to return to on release.
     hold_point: Option<(f64, f64)>,
     resume: Option<MissionState>,
+    /// The target of the last circling step: where the next nearest-target search starts.
+    nearest_hint: Option<usize>,
 }
 
 impl VehicleAgent {
@@ -243,6 +245,7 @@ impl VehicleAgent {
             wait_since: None,
             hold_point: None,
             resume: None,
+            nearest_hint: None,
         }
     }
 
@@ -342,7 +345,10 @@ impl VehicleAgent {
                 out.omega = heading_law(own.pose.theta, heading, cfg.heading_gain, cfg.omega_max);
             }
             MissionState::Wait => self.wait_at(own, asg.boundary_point, &mut out),
-            MissionState::Circumnavigate => self.circle(now, own, peers, targets, asg, &mut out),
+            MissionState::Circumnavigate => {
+                self.circle(now, own, peers, targets, asg, &mut out);
+                self.nearest_hint = out.target.or(self.nearest_hint);
+            }
         }
         out
     }
@@ -419,9 +425,15 @@ impl VehicleAgent {
     ) {
         let cfg = &self.config;
         let g = &cfg.gains;
-        let Some(j) =
-            targets.nearest_predicted(asg.cluster, &own.pose, own.v, own.omega, g.dt, cfg.tau)
-        else {
+        let Some(j) = targets.nearest_predicted_from(
+            asg.cluster,
+            &own.pose,
+            own.v,
+            own.omega,
+            g.dt,
+            cfg.tau,
+            self.nearest_hint,
+        ) else {
             // No target to circle: hold position rather than guess.
             let p = (own.pose.x, own.pose.y);
             self.wait_at(own, p, out);

@@ -22,7 +22,20 @@ pub struct TargetSchedule {
     jumps: Vec<Jump>,
     next_jump: usize,
     moving: bool,
+    /// Stationary sets get walk graphs ([`TargetSchedule::with_walks`]).
+    walks: bool,
     time: f64,
+}
+
+/// The search structure for `targets`: with `walks`, a stationary set (kept until a jump) also
+/// gets the walk graphs for queries from the last answer; a moving one is rebuilt every step,
+/// which they would not repay.
+fn built(walks: bool, moving: bool, targets: Vec<Target>, clusters: &[Vec<usize>]) -> TargetSet {
+    if walks && !moving {
+        TargetSet::with_walks(targets, clusters)
+    } else {
+        TargetSet::with_groups(targets, clusters)
+    }
 }
 
 impl TargetSchedule {
@@ -45,8 +58,19 @@ impl TargetSchedule {
             jumps,
             next_jump: 0,
             moving,
+            walks: false,
             time: t0,
         }
+    }
+
+    /// The same schedule, its stationary sets with walk graphs ([`TargetSet::with_walks`]): for
+    /// a fleet simulated together, where every vehicle queries the same set every step. (An
+    /// executive makes one query a period, which does not repay the graph.)
+    pub fn with_walks(mut self) -> Self {
+        self.walks = true;
+        let targets = self.set.targets().to_vec();
+        self.set = built(true, self.moving, targets, &self.clusters);
+        self
     }
 
     /// The targets now.
@@ -82,7 +106,7 @@ impl TargetSchedule {
                 points[j].x += jump.to[0] - cx;
                 points[j].y += jump.to[1] - cy;
             }
-            self.set = TargetSet::with_groups(points, &self.clusters);
+            self.set = built(self.walks, self.moving, points, &self.clusters);
             changed = true;
         }
         changed

@@ -244,6 +244,8 @@ pub struct Simulation {
     step: u64,
     rows: Vec<Row>,
     trackers: Vec<Tracker>,
+    /// Per vehicle and cluster, the target nearest at the last step (where the search starts).
+    distance_hints: Vec<Vec<Option<usize>>>,
     peers: Vec<PeerState>,
 }
 
@@ -275,7 +277,8 @@ impl Simulation {
             facts.target_group.clone(),
             facts.allocation.groups(),
             jumps,
-        );
+        )
+        .with_walks();
         let n = config.n();
         let states = agents.iter().map(|a| a.state()).collect();
         Self {
@@ -289,6 +292,7 @@ impl Simulation {
             step: 0,
             rows: Vec::with_capacity(n),
             trackers: vec![Tracker::new(); n],
+            distance_hints: vec![Vec::new(); n],
             peers: Vec::with_capacity(n),
         }
     }
@@ -337,14 +341,7 @@ impl Simulation {
 
     /// The distance from (x, y) to the nearest target of any cluster.
     pub fn nearest_target_distance(&self, x: f64, y: f64) -> f64 {
-        let targets = self.schedule.set();
-        (0..targets.group_count())
-            .filter_map(|g| targets.nearest(g, x, y))
-            .map(|j| {
-                let t = targets.targets()[j];
-                (t.x - x).hypot(t.y - y)
-            })
-            .fold(f64::INFINITY, f64::min)
+        nearest_distance(self.schedule.set(), x, y, &mut Vec::new())
     }
 
     /// One control period: jumps due, every agent's step at time t (all seeing the same peer
@@ -399,7 +396,12 @@ impl Simulation {
             self.motion[i] = (out.v, out.omega);
         }
         for (i, row) in self.rows.iter().enumerate() {
-            let distance = self.nearest_target_distance(row.x, row.y);
+            let distance = nearest_distance(
+                self.schedule.set(),
+                row.x,
+                row.y,
+                &mut self.distance_hints[i],
+            );
             self.trackers[i].update(row, &self.config.tolerances, distance);
             self.states[i] = row.state;
             // Eq. 2-4 exactly: position with the old heading, then the heading.
@@ -628,6 +630,21 @@ pub fn run_streaming<E: From<SimError>>(
         radii: (0..config.n()).map(|i| config.vehicle_radius(i)).collect(),
         allocation: sim.allocation().clone(),
     })
+}
+
+/// The distance from (x, y) to the nearest target of any cluster of `targets`, each search
+/// starting from `hints` (one per cluster, grown as needed), which it updates.
+fn nearest_distance(targets: &TargetSet, x: f64, y: f64, hints: &mut Vec<Option<usize>>) -> f64 {
+    hints.resize(targets.group_count(), None);
+    let mut best = f64::INFINITY;
+    for (g, hint) in hints.iter_mut().enumerate() {
+        if let Some(j) = targets.nearest_from(g, x, y, *hint) {
+            *hint = Some(j);
+            let t = targets.targets()[j];
+            best = best.min((t.x - x).hypot(t.y - y));
+        }
+    }
+    best
 }
 
 #[cfg(test)]

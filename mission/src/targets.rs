@@ -83,6 +83,74 @@ struct Group {
     members: Vec<usize>,
     centroid: Option<(f64, f64)>,
     search: Search,
+    /// The Delaunay graph of a large group of a set that stays (see [`TargetSet::with_walks`]).
+    walk: Option<Walk>,
+}
+
+/// A target as a vertex of the Delaunay graph.
+struct Site {
+    position: spade::Point2<f64>,
+    target: usize,
+}
+
+impl spade::HasPosition for Site {
+    type Scalar = f64;
+    fn position(&self) -> spade::Point2<f64> {
+        self.position
+    }
+}
+
+/// The Delaunay triangulation of a group's targets, for nearest-target queries that start from
+/// the last answer. A vertex that is not the nearest to a point always has a Delaunay neighbour
+/// nearer to it, so walking to ever nearer neighbours ends at the nearest target; a vehicle moves
+/// little between steps, so the walk is a step or two where the k-d tree descends anew.
+struct Walk {
+    graph: spade::DelaunayTriangulation<Site>,
+    /// The vertex of each target index (None: not in the group, or a duplicate position merged).
+    vertex_of: Vec<Option<spade::handles::FixedVertexHandle>>,
+}
+
+impl Walk {
+    fn new(targets: &[Target], members: &[usize]) -> Option<Walk> {
+        use spade::Triangulation;
+        let sites = members
+            .iter()
+            .map(|&j| Site {
+                position: spade::Point2::new(targets[j].x, targets[j].y),
+                target: j,
+            })
+            .collect();
+        let graph = spade::DelaunayTriangulation::<Site>::bulk_load(sites).ok()?;
+        let mut vertex_of = vec![None; targets.len()];
+        for v in graph.vertices() {
+            vertex_of[v.data().target] = Some(v.fix());
+        }
+        Some(Walk { graph, vertex_of })
+    }
+
+    /// The nearest target to (x, y), walking from target `hint` when it is a vertex.
+    fn nearest(&self, x: f64, y: f64, hint: Option<usize>) -> Option<usize> {
+        use spade::Triangulation;
+        let q = spade::Point2::new(x, y);
+        let start = hint.and_then(|j| self.vertex_of.get(j).copied().flatten());
+        let mut at = match start {
+            Some(v) => self.graph.vertex(v),
+            None => self.graph.nearest_neighbor(q)?,
+        };
+        let mut best = at.position().distance_2(q);
+        loop {
+            let nearer = at
+                .out_edges()
+                .map(|e| e.to())
+                .map(|w| (w, w.position().distance_2(q)))
+                .filter(|&(_, d)| d < best)
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            match nearer {
+                Some((w, d)) => (at, best) = (w, d),
+                None => return Some(at.data().target),
+            }
+        }
+    }
 }
 
 impl Group {
@@ -118,6 +186,7 @@ impl Group {
             members,
             centroid,
             search,
+            walk: None,
         }
     }
 
@@ -187,6 +256,20 @@ impl TargetSet {
         }
     }
 
+    /// [`TargetSet::with_groups`] for a set that stays for many queries (stationary targets):
+    /// each group searched by tree also gets its Delaunay graph, so that
+    /// [`TargetSet::nearest_from`] walks from the caller's last answer (a few neighbours, not a
+    /// tree descent). Building the graph costs a few times the tree, once.
+    pub fn with_walks(targets: Vec<Target>, groups: &[Vec<usize>]) -> Self {
+        let mut set = Self::with_groups(targets, groups);
+        for g in &mut set.groups {
+            if matches!(g.search, Search::Tree(_)) {
+                g.walk = Walk::new(&set.targets, &g.members);
+            }
+        }
+        set
+    }
+
     pub fn targets(&self) -> &[Target] {
         &self.targets
     }
@@ -219,6 +302,16 @@ impl TargetSet {
         self.group(group).nearest(&self.targets, x, y)
     }
 
+    /// [`TargetSet::nearest`], starting from target `hint` (the caller's last answer) where the
+    /// set has a walk graph ([`TargetSet::with_walks`]); the same target either way (ties aside).
+    pub fn nearest_from(&self, group: usize, x: f64, y: f64, hint: Option<usize>) -> Option<usize> {
+        let g = self.group(group);
+        match &g.walk {
+            Some(walk) if x.is_finite() && y.is_finite() => walk.nearest(x, y, hint),
+            _ => g.nearest(&self.targets, x, y),
+        }
+    }
+
     /// The target of `group` nearest to the pose predicted `tau` steps ahead at constant
     /// (v, omega) (sec. 2.4).
     pub fn nearest_predicted(
@@ -230,8 +323,23 @@ impl TargetSet {
         dt: f64,
         tau: u32,
     ) -> Option<usize> {
+        self.nearest_predicted_from(group, pose, v, omega, dt, tau, None)
+    }
+
+    /// [`TargetSet::nearest_predicted`] by [`TargetSet::nearest_from`] from `hint`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn nearest_predicted_from(
+        &self,
+        group: usize,
+        pose: &Pose,
+        v: f64,
+        omega: f64,
+        dt: f64,
+        tau: u32,
+        hint: Option<usize>,
+    ) -> Option<usize> {
         let p = pose.predict(v, omega, dt, tau);
-        self.nearest(group, p.x, p.y)
+        self.nearest_from(group, p.x, p.y, hint)
     }
 
     /// The centroid of `group`'s targets (X_o of Alg. 1, recomputed as targets move).

@@ -1,5 +1,5 @@
-//! Nearest-target search (sec. 2.4): the k-d tree agrees with brute force; groups, centroids,
-//! the tau look-ahead.
+//! Nearest-target search (sec. 2.4): the k-d tree and the Delaunay walk agree with brute force;
+//! groups, centroids, the tau look-ahead.
 
 use mission::geometry::Pose;
 use mission::targets::{nearest_brute_force, Target, TargetSet, BRUTE_FORCE_MAX};
@@ -11,6 +11,55 @@ fn d2(t: &Target, x: f64, y: f64) -> f64 {
 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
+    /// The walk from the last answer (or from any target, or none) finds the nearest target:
+    /// along a path of queries as a vehicle makes, over clouds with duplicate points, points on
+    /// a line and a coarse grid (ties), in two groups.
+    #[test]
+    fn the_walk_from_any_hint_agrees_with_brute_force(
+        pts in prop::collection::vec((-50.0f64..50.0, -50.0f64..50.0), 65..400),
+        shape in 0usize..4,
+        start in (-80.0f64..80.0, -80.0f64..80.0),
+        step in (-3.0f64..3.0, -3.0f64..3.0),
+        hints in prop::collection::vec(any::<Option<u16>>(), 40),
+    ) {
+        let targets: Vec<Target> = pts
+            .iter()
+            .enumerate()
+            .map(|(k, &(x, y))| match shape {
+                0 => Target::at(x, y),
+                1 => Target::at(x.round(), y.round()),    // a grid: duplicates and ties
+                2 => Target::at(x, 0.5 * x),              // all on one line
+                _ => if k % 3 == 0 { Target::at(1.0, 2.0) } else { Target::at(x, y) },
+            })
+            .collect();
+        let even: Vec<usize> = (0..targets.len()).step_by(2).collect();
+        let odd: Vec<usize> = (1..targets.len()).step_by(2).collect();
+        let all: Vec<usize> = (0..targets.len()).collect();
+        for (set, groups) in [
+            (TargetSet::with_walks(targets.clone(), std::slice::from_ref(&all)), vec![all.clone()]),
+            (TargetSet::with_walks(targets.clone(), &[even.clone(), odd.clone()]), vec![even, odd]),
+        ] {
+            for (g, members) in groups.iter().enumerate() {
+                let mut last = None;
+                for (k, hint) in hints.iter().enumerate() {
+                    let (qx, qy) = (start.0 + step.0 * k as f64, start.1 + step.1 * k as f64);
+                    // every other query from the last answer, the rest from an arbitrary index
+                    let from = if k % 2 == 0 { last } else { hint.map(usize::from) };
+                    let j = set.nearest_from(g, qx, qy, from).unwrap();
+                    prop_assert!(members.contains(&j));
+                    let b = nearest_brute_force(&targets, members, qx, qy).unwrap();
+                    prop_assert_eq!(d2(&targets[j], qx, qy), d2(&targets[b], qx, qy));
+                    let fresh = set.nearest_from(g, qx, qy, None).unwrap();
+                    prop_assert_eq!(d2(&targets[fresh], qx, qy), d2(&targets[b], qx, qy));
+                    last = Some(j);
+                }
+            }
+        }
+        // non-finite queries find nothing, as with the tree
+        let set = TargetSet::with_walks(targets.clone(), std::slice::from_ref(&all));
+        prop_assert_eq!(set.nearest_from(0, f64::NAN, 0.0, Some(0)), None);
+    }
+
     #[test]
     fn index_agrees_with_brute_force(
         pts in prop::collection::vec((-500.0f64..500.0, -500.0f64..500.0), 1..400),
