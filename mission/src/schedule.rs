@@ -68,8 +68,9 @@ impl TargetSchedule {
     /// executive makes one query a period, which does not repay the graph.)
     pub fn with_walks(mut self) -> Self {
         self.walks = true;
-        let targets = self.set.targets().to_vec();
-        self.set = built(true, self.moving, targets, &self.clusters);
+        if !self.moving {
+            self.set.add_walks();
+        }
         self
     }
 

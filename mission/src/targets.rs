@@ -262,12 +262,18 @@ impl TargetSet {
     /// tree descent). Building the graph costs a few times the tree, once.
     pub fn with_walks(targets: Vec<Target>, groups: &[Vec<usize>]) -> Self {
         let mut set = Self::with_groups(targets, groups);
-        for g in &mut set.groups {
-            if matches!(g.search, Search::Tree(_)) {
-                g.walk = Walk::new(&set.targets, &g.members);
+        set.add_walks();
+        set
+    }
+
+    /// Gives this set the walk graphs of [`TargetSet::with_walks`] (no-op for groups that have
+    /// them or are searched by brute force).
+    pub fn add_walks(&mut self) {
+        for g in &mut self.groups {
+            if g.walk.is_none() && matches!(g.search, Search::Tree(_)) {
+                g.walk = Walk::new(&self.targets, &g.members);
             }
         }
-        set
     }
 
     pub fn targets(&self) -> &[Target] {
