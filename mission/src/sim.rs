@@ -49,60 +49,75 @@ impl Row {
     /// The CSV line (no newline); empty fields where there is no value.
     pub fn csv_line(&self) -> String {
         let mut line = Vec::new();
-        self.write_csv_line(&mut line)
-            .expect("writing to a Vec cannot fail");
+        self.push_csv_line(&mut line);
         String::from_utf8(line).expect("the line is ASCII")
     }
 
-    /// Writes the CSV line (no newline) without building a String per row.
-    pub fn write_csv_line<W: Write>(&self, w: &mut W) -> io::Result<()> {
-        struct Opt<T>(Option<T>);
-        impl<T: std::fmt::Display> std::fmt::Display for Opt<T> {
-            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-                match &self.0 {
-                    Some(v) => write!(f, "{v}"),
-                    None => Ok(()),
-                }
+    /// Appends the CSV line (no newline): numbers in `{}`'s spelling (see [`push_shortest`]).
+    pub fn push_csv_line(&self, out: &mut Vec<u8>) {
+        let mut number = zmij::Buffer::new();
+        let mut integer = itoa::Buffer::new();
+        push_shortest(out, &mut number, self.t);
+        out.push(b',');
+        out.extend_from_slice(integer.format(self.vehicle).as_bytes());
+        for x in [self.x, self.y, self.theta, self.v, self.omega] {
+            out.push(b',');
+            push_shortest(out, &mut number, x);
+        }
+        for x in [self.rho, self.beta, self.e] {
+            out.push(b',');
+            if let Some(x) = x {
+                push_shortest(out, &mut number, x);
             }
         }
-        write!(
-            w,
-            "{},{},{},{},{},{},{},{},{},{},{},{}",
-            self.t,
-            self.vehicle,
-            self.x,
-            self.y,
-            self.theta,
-            self.v,
-            self.omega,
-            Opt(self.rho),
-            Opt(self.beta),
-            Opt(self.e),
-            Opt(self.target),
-            self.state.as_str()
-        )
+        out.push(b',');
+        if let Some(j) = self.target {
+            out.extend_from_slice(integer.format(j).as_bytes());
+        }
+        out.push(b',');
+        out.extend_from_slice(self.state.as_str().as_bytes());
+    }
+}
+
+/// Appends the shortest digits that read back to `x`, by zmij, spelt as `{}` (Display) spells
+/// them: a whole number loses zmij's `.0`, and an exponent form (|x| below 1e-4 or from 1e16)
+/// goes to std. The text is std's own except on an exact tie (`x` half way between the two
+/// nearest shortest candidates), which the two round different ways; both read back to `x`.
+/// std's shortest formatting was a tenth of a `circum sim` run.
+pub fn push_shortest(out: &mut Vec<u8>, number: &mut zmij::Buffer, x: f64) {
+    let text = number.format(x);
+    if text.as_bytes().contains(&b'e') {
+        let _ = write!(out, "{x}");
+    } else {
+        out.extend_from_slice(text.strip_suffix(".0").unwrap_or(text).as_bytes());
     }
 }
 
 /// trajectory.csv written as the rows come: the header first, then each step's rows.
 pub struct CsvWriter<W: Write> {
     out: W,
+    /// A step's lines, reused.
+    lines: Vec<u8>,
 }
 
 impl<W: Write> CsvWriter<W> {
     /// Writes the header.
     pub fn new(mut out: W) -> io::Result<Self> {
         writeln!(out, "{CSV_HEADER}")?;
-        Ok(Self { out })
+        Ok(Self {
+            out,
+            lines: Vec::new(),
+        })
     }
 
     /// Writes one line per row.
     pub fn write_rows(&mut self, rows: &[Row]) -> io::Result<()> {
+        self.lines.clear();
         for r in rows {
-            r.write_csv_line(&mut self.out)?;
-            self.out.write_all(b"\n")?;
+            r.push_csv_line(&mut self.lines);
+            self.lines.push(b'\n');
         }
-        Ok(())
+        self.out.write_all(&self.lines)
     }
 
     /// Flushes and gives the writer back.
