@@ -228,13 +228,15 @@ pub fn draw_trajectories(
     } else {
         0.03 * (x1 - x0)
     };
+    // One pixel in data units along each axis.
+    let pixel = ((x1 - x0) / plot_w, (y1 - y0) / plot_h);
     for (i, path) in fig.paths.iter().enumerate() {
         let color = series_color(i);
         // One element per segment: plotters joins a wide polyline with unbounded miters, so a
         // noisy path that doubles back drew long spikes across the figure.
         let drawn = chart
             .draw_series(
-                path.points
+                simplified(&path.points, pixel)
                     .windows(2)
                     .map(|w| PathElement::new(w.to_vec(), color.stroke_width(2))),
             )
@@ -289,6 +291,57 @@ pub fn draw_trajectories(
     }
     root.present().map_err(|x| e(&x))?;
     Ok(())
+}
+
+/// How far (pixels) a drawn path may pass from a point it skips.
+const PATH_TOLERANCE_PX: f64 = 0.25;
+
+/// At most this many points skipped per kept one, so a straight path costs O(n), not O(n^2).
+const PATH_MAX_SKIP: usize = 64;
+
+/// The points of a path that draw it to within [`PATH_TOLERANCE_PX`]: from each kept point, the
+/// next kept one is the farthest whose chord passes that close to every point between (greedy,
+/// in pixels of `pixel`, data units along each axis; at most [`PATH_MAX_SKIP`] points on). The
+/// ends are kept. Each segment is a
+/// polygon fill at a 2-pixel stroke, and a circling vehicle's path is thousands of short,
+/// nearly straight ones: most of a figure's time for a long run.
+fn simplified(points: &[(f64, f64)], (px, py): (f64, f64)) -> Vec<(f64, f64)> {
+    let to_px = |&(x, y): &(f64, f64)| (x / px, y / py);
+    let mut kept = Vec::new();
+    let Some(&first) = points.first() else {
+        return kept;
+    };
+    kept.push(first);
+    let mut anchor = 0;
+    while anchor + 1 < points.len() {
+        let a = to_px(&points[anchor]);
+        let mut next = anchor + 1;
+        while next + 1 < points.len() && next - anchor <= PATH_MAX_SKIP {
+            let b = to_px(&points[next + 1]);
+            let within = points[anchor + 1..=next]
+                .iter()
+                .all(|p| distance_to_segment(to_px(p), a, b) <= PATH_TOLERANCE_PX);
+            if !within {
+                break;
+            }
+            next += 1;
+        }
+        kept.push(points[next]);
+        anchor = next;
+    }
+    kept
+}
+
+/// The distance from `p` to the segment from `a` to `b`.
+fn distance_to_segment(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let length2 = dx * dx + dy * dy;
+    let s = if length2 > 0.0 {
+        (((p.0 - a.0) * dx + (p.1 - a.1) * dy) / length2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p.0 - a.0 - s * dx).hypot(p.1 - a.1 - s * dy)
 }
 
 /// One line of a time-series panel; a non-finite y breaks the line.
@@ -582,6 +635,46 @@ mod tests {
         let pts = [(0.0, 1.0), (1.0, f64::NAN), (2.0, 2.0), (3.0, 3.0)];
         let segs = segments(&pts);
         assert_eq!(segs, vec![vec![(0.0, 1.0)], vec![(2.0, 2.0), (3.0, 3.0)]]);
+    }
+
+    #[test]
+    fn a_simplified_path_keeps_its_ends_and_passes_within_the_tolerance_of_every_point() {
+        let pixel = (0.1, 0.2);
+        // A circle of 40 px radius, 2000 points, three laps: a circling vehicle.
+        let circle: Vec<(f64, f64)> = (0..2000)
+            .map(|k| {
+                let a = k as f64 * 3.0 * std::f64::consts::TAU / 1999.0;
+                (4.0 * a.cos(), 8.0 * a.sin())
+            })
+            .collect();
+        let kept = simplified(&circle, pixel);
+        assert_eq!(kept.first(), circle.first());
+        assert_eq!(kept.last(), circle.last());
+        // Chords with a sagitta of 0.25 px on a 40 px radius are about 9 px long: ~85 a lap.
+        assert!(kept.len() < 400, "{} points kept", kept.len());
+        let to_px = |&(x, y): &(f64, f64)| (x / pixel.0, y / pixel.1);
+        for p in &circle {
+            let nearest = kept
+                .windows(2)
+                .map(|w| distance_to_segment(to_px(p), to_px(&w[0]), to_px(&w[1])))
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                nearest <= PATH_TOLERANCE_PX,
+                "{p:?} is {nearest} px from the path"
+            );
+        }
+        // A turn back is kept, however short: a path that doubles back draws where it went.
+        let back = [(0.0, 0.0), (1.0, 0.0), (2.0, 0.0), (1.5, 0.0)];
+        assert_eq!(simplified(&back, pixel).last(), Some(&(1.5, 0.0)));
+        assert!(simplified(&back, pixel).contains(&(2.0, 0.0)));
+        // A straight line is a chord per PATH_MAX_SKIP + 1 points.
+        let line: Vec<(f64, f64)> = (0..1000).map(|k| (k as f64, 0.0)).collect();
+        assert_eq!(
+            simplified(&line, pixel).len(),
+            1 + 999usize.div_ceil(PATH_MAX_SKIP + 1)
+        );
+        assert!(simplified(&[], pixel).is_empty());
+        assert_eq!(simplified(&[(1.0, 2.0)], pixel), vec![(1.0, 2.0)]);
     }
 
     #[test]
