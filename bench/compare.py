@@ -1,10 +1,13 @@
-"""bench/run's side-by-side runs against the Python baselines, on one core, printing
-`bench-figure:` lines (issue 15's speed ratios):
+"""bench/run's side-by-side runs against the Python baselines, printing `bench-figure:` lines
+(issue 15's speed ratios). Everything runs on one core except `circum sim`'s headline run, which
+has the machine's cores as a user's run would (it writes its vehicles' logs on writer threads);
+its one-core time is printed beside it:
 
 - `circum replay stats LOG` (the whole process, best of 3) against a plain Python loop over the
   same log with the official `mcap` reader decoding each message's JSON (bench/python/mcap_loop.py);
-- `circum sim FIG2 --out DIR` with its logs and figures (the whole process, best of 3) against the
-  NumPy loop of the same scenario (bench/numpy/sim.py);
+- `circum sim FIG2 --out DIR` with its logs and figures (the whole process, best of 3, on all
+  cores and on one) against the NumPy loop of the same scenario (bench/numpy/sim.py, one core:
+  NumPy runs its array operations on one thread);
 - the Rust simulation loop alone (mission/benches/sim_loop.rs, run here, pinned like the rest,
   best of 5) against the NumPy loop, 10 vehicles x 10,000 particles x 3000 steps
   (bench/numpy/particles.py).
@@ -26,7 +29,13 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
-def timed(cmd, **kw):
+ALL_CPUS = os.sched_getaffinity(0)
+
+
+def timed(cmd, all_cpus=False, **kw):
+    """Seconds `cmd` takes, on this script's one core or (all_cpus) on every core it began with."""
+    if all_cpus:
+        kw["preexec_fn"] = lambda: os.sched_setaffinity(0, ALL_CPUS)
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, **kw)
     return time.perf_counter() - t0
@@ -74,22 +83,33 @@ def replay(args):
 
 
 def sim_whole(args):
-    runs = []
-    for k in range(3):
-        out = os.path.join(args.work, f"fig2-{k}")
-        subprocess.run(["rm", "-rf", out], check=True)
-        runs.append(timed([args.circum, "sim", args.fig2, "--out", out]))
-    rust = min(runs)
+    def best_of_3(all_cpus):
+        runs = []
+        for k in range(3):
+            out = os.path.join(args.work, f"fig2-{k}")
+            subprocess.run(["rm", "-rf", out], check=True)
+            runs.append(timed([args.circum, "sim", args.fig2, "--out", out], all_cpus))
+        return min(runs)
+
+    one_core = best_of_3(False)
+    rust = best_of_3(True)
     py, diff = numpy_loop(args.fig2, os.path.join(args.work, "fig2-0", "trajectory.csv"))
     figure(
-        "circum sim fig2-ten-robots, whole process with logs and figures, one core",
+        f"circum sim fig2-ten-robots, whole process with logs and figures, {len(ALL_CPUS)} cores",
         f"{rust:.3f} s (best of 3)",
+    )
+    figure(
+        "circum sim fig2-ten-robots, the same on one core",
+        f"{one_core:.3f} s (best of 3)",
     )
     figure(
         "NumPy loop, fig2-ten-robots (10 vehicles, 1 target, 3000 steps), one core",
         f"{py:.3f} s (last rows within {diff} of circum sim's)",
     )
-    figure("NumPy loop / circum sim whole process (goal > 1x)", f"{py / rust:.2f}x")
+    figure(
+        f"NumPy loop / circum sim whole process, {len(ALL_CPUS)} cores (goal > 1x)",
+        f"{py / rust:.2f}x (one core: {py / one_core:.2f}x)",
+    )
 
 
 def sim_loop(args):
@@ -129,8 +149,9 @@ def main():
         ap.add_argument(flag, required=True)
     args = ap.parse_args()
     os.makedirs(args.work, exist_ok=True)
-    # One core for this script and every process it starts (the last one it may use).
-    cpu = max(os.sched_getaffinity(0))
+    # One core for this script and every process it starts (the last one it may use), except
+    # the runs that ask for all (timed(..., all_cpus=True)).
+    cpu = max(ALL_CPUS)
     os.sched_setaffinity(0, {cpu})
     print(f"pinned to cpu {cpu}", flush=True)
     replay(args)

@@ -2,11 +2,18 @@
 //! headings, the estimate, the control state, its neighbours' reports, the targets, the truth),
 //! so replay treats a simulation and a field day alike.
 //!
+//! The logs are written by a few threads, each owning some vehicles' logs, fed batches of steps
+//! while the simulation goes on: logging is most of a run's time, and the vehicles' logs are
+//! independent.
+//!
 //! Each log holds the reports of only the peers its controller uses, its predecessor and
 //! successor in its cluster's order (replay's gamma reads the predecessor), so a step costs a
 //! fixed number of records per vehicle and a fleet of n costs O(n), not O(n^2).
 
 use std::path::{Path, PathBuf};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
+use std::sync::Arc;
+use std::thread::JoinHandle;
 use std::time::SystemTime;
 
 use estimation::geodesy::{Enu, Geodetic, LocalFrame};
@@ -32,15 +39,76 @@ pub const DEFAULT_ORIGIN: Geodetic = Geodetic {
 /// Moving targets are logged this often (s) so replay's extrapolation stays short.
 const MOVING_TARGETS_EVERY_S: f64 = 1.0;
 
-/// The per-vehicle logs of one simulation run.
-pub struct SimLog {
+/// A batch is handed to the writer threads once it holds this many rows (about 100 kB), so
+/// the simulation runs ahead of the logs by at most a few batches.
+const BATCH_ROWS: usize = 2048;
+
+/// Batches in flight per writer thread before the simulation waits for it.
+const BATCHES_IN_FLIGHT: usize = 2;
+
+/// How a simulation's logs are written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SimLogOptions {
+    /// Writer threads: at least one, at most one per vehicle.
+    pub threads: usize,
+    /// Uncompressed by default: a simulation's logs are made again from its config in seconds,
+    /// and lz4 took a third of a `circum sim` run (Fig. 2: 20 MB of logs with lz4, 45 MB without).
+    pub compression: LogCompression,
+}
+
+impl SimLogOptions {
+    /// Uncompressed, one writer thread per core this process may use (its affinity), at most
+    /// one per vehicle of a fleet of `vehicles`.
+    pub fn for_fleet(vehicles: usize) -> SimLogOptions {
+        SimLogOptions {
+            threads: std::thread::available_parallelism()
+                .map_or(1, |n| n.get())
+                .min(vehicles)
+                .max(1),
+            compression: LogCompression::None,
+        }
+    }
+}
+
+/// What the writer threads log, in the order the simulation made it.
+enum Entry {
+    /// One step's rows, in vehicle order.
+    Step(Box<[Row]>),
+    /// The targets in effect from this time on.
+    Targets(f64, Box<[Target]>),
+}
+
+/// (cluster, order) of a vehicle in the allocation.
+type Place = (Option<u32>, Option<u32>);
+
+/// One vehicle's log and what its records need.
+struct VehicleLog {
+    /// The vehicle's index in the mission's vehicle order.
+    index: usize,
+    place: Place,
+    /// Its predecessor and successor in its cluster: (index, place).
+    neighbours: Vec<(usize, Place)>,
     frame: LocalFrame,
-    /// (vehicle id, its writer), in the mission's vehicle order.
-    writers: Vec<(u32, LogWriter)>,
-    /// (cluster, order) of each vehicle, in the same order.
-    places: Vec<(Option<u32>, Option<u32>)>,
-    /// Each vehicle's predecessor and successor in its cluster (indices, same order).
-    neighbours: Vec<Vec<usize>>,
+    writer: LogWriter,
+}
+
+/// The files a writer thread wrote: (vehicle index, its files) per vehicle it owned.
+type Written = Vec<(usize, Vec<PathBuf>)>;
+
+/// A writer thread: the channel that feeds it and what it returns.
+struct Worker {
+    batches: SyncSender<Arc<Vec<Entry>>>,
+    thread: JoinHandle<Result<Written, SimLogError>>,
+}
+
+/// The per-vehicle logs of one simulation run, written by a few threads (each owning some of
+/// the vehicles' logs) while the simulation goes on; each file's records are in the same order
+/// whatever the thread count.
+pub struct SimLog {
+    workers: Vec<Worker>,
+    /// The open batch, not yet handed to the writers.
+    batch: Vec<Entry>,
+    batch_rows: usize,
     jump_times: Vec<f64>,
     moving: bool,
     dt: f64,
@@ -54,6 +122,8 @@ pub enum SimLogError {
     Log(#[from] LogError),
     #[error("origin: {0}")]
     Origin(String),
+    #[error("starting a log writer thread: {0}")]
+    Thread(std::io::Error),
 }
 
 /// Per vehicle (by index), the vehicles of order one less and one more in its cluster.
@@ -80,7 +150,7 @@ fn chain_neighbours(allocation: &Allocation) -> Vec<Vec<usize>> {
 }
 
 /// A row as the fleet link brings it to the others.
-fn peer_report(row: &Row, (cluster, order): (Option<u32>, Option<u32>)) -> Telemetry {
+fn peer_report(row: &Row, (cluster, order): Place) -> Telemetry {
     Telemetry::PeerReport(PeerReport {
         direction: telemetry::Direction::Rx,
         id: row.vehicle.to_string(),
@@ -101,6 +171,103 @@ fn target_set(t: f64, targets: &[Target]) -> Telemetry {
     Telemetry::TargetSet(crate::targets::target_set_record(t, "sim", targets))
 }
 
+/// A vehicle's own records of a step: what its executive would have logged.
+fn own_records(frame: &LocalFrame, row: &Row, (cluster, order): Place) -> [Telemetry; 6] {
+    let t = row.t;
+    let geo = frame.to_geodetic(&Enu::new(row.x, row.y, 0.0));
+    [
+        Telemetry::LocationFix(LocationFix::new(t, geo.lat_deg, geo.lon_deg, 0.0)),
+        Telemetry::EnuFix(EnuFix {
+            t,
+            x: row.x,
+            y: row.y,
+            z: 0.0,
+            source: "sim".into(),
+            accepted: true,
+        }),
+        Telemetry::CompassHeading(CompassHeading {
+            t,
+            compass_deg: yaw_to_compass(row.theta, 0.0),
+            declination_deg: 0.0,
+            yaw: row.theta,
+        }),
+        Telemetry::PoseInFrame(PoseInFrame::enu(t, row.x, row.y, row.theta)),
+        Telemetry::ControlState(ControlState {
+            t,
+            state: row.state.into(),
+            target_index: row.target.map(|j| j as u32),
+            rho: row.rho,
+            beta: row.beta,
+            gamma: None,
+            e: row.e,
+            e_next: None,
+            cluster,
+            guard: None,
+            v: row.v,
+            omega: row.omega,
+            order_index: order,
+            compute_us: 0.0,
+        }),
+        Telemetry::Truth(Truth {
+            t,
+            vehicle: row.vehicle.to_string(),
+            x: row.x,
+            y: row.y,
+            yaw: row.theta,
+            v: row.v,
+            omega: row.omega,
+            actuators: None,
+        }),
+    ]
+}
+
+impl VehicleLog {
+    fn write(&mut self, entry: &Entry) -> Result<(), LogError> {
+        match entry {
+            Entry::Step(rows) => {
+                let Some(row) = rows.get(self.index) else {
+                    return Ok(());
+                };
+                let t = row.t;
+                for r in &own_records(&self.frame, row, self.place) {
+                    self.writer.write_telemetry(t, t, r)?;
+                }
+                // The neighbours' poses, as the fleet link would have brought them.
+                for &(j, place) in &self.neighbours {
+                    if let Some(peer) = rows.get(j) {
+                        self.writer
+                            .write_telemetry(t, t, &peer_report(peer, place))?;
+                    }
+                }
+                Ok(())
+            }
+            Entry::Targets(t, targets) => {
+                self.writer
+                    .write_telemetry(*t, *t, &target_set(*t, targets))
+            }
+        }
+    }
+}
+
+/// A writer thread's loop: every batch to each of its logs, then each log finished.
+fn write_batches(
+    batches: Receiver<Arc<Vec<Entry>>>,
+    mut logs: Vec<VehicleLog>,
+) -> Result<Written, SimLogError> {
+    for batch in batches {
+        for log in &mut logs {
+            for entry in batch.iter() {
+                log.write(entry)?;
+            }
+        }
+    }
+    let mut files = Vec::new();
+    for log in logs {
+        files.push((log.index, log.writer.finish()?.files));
+    }
+    Ok(files)
+}
+
 impl SimLog {
     /// One log per vehicle in `dir`, each holding the mission text, placed at `origin`.
     pub fn create(
@@ -110,19 +277,31 @@ impl SimLog {
         allocation: &Allocation,
         origin: Geodetic,
         start: SystemTime,
+        options: SimLogOptions,
     ) -> Result<SimLog, SimLogError> {
         let frame = LocalFrame::new(origin).map_err(|e| SimLogError::Origin(e.to_string()))?;
-        // Whole chunks every simulated second: the run is not at risk of a power cut. lz4 (the
-        // default) also keeps zstd's 1 MB context per open writer away.
+        // Whole chunks every 10 simulated seconds: the run is not at risk of a power cut.
         let log_config = LogConfig {
             dir: dir.to_path_buf(),
-            flush_interval_s: 1.0,
-            compression: LogCompression::Lz4,
+            flush_interval_s: 10.0,
+            compression: options.compression,
+            sync: false,
             ..LogConfig::default()
         };
-        let mut writers = Vec::new();
+        let places: Vec<Place> = allocation
+            .assignments
+            .iter()
+            .map(|a| match a {
+                Some(a) => (Some(a.cluster as u32), Some(a.order as u32)),
+                None => (None, None),
+            })
+            .collect();
+        let place = |i: usize| places.get(i).copied().unwrap_or((None, None));
+        let neighbours = chain_neighbours(allocation);
         let run_id = telemetry::write::new_run_id();
-        for v in &config.vehicles {
+        let threads = options.threads.clamp(1, config.vehicles.len().max(1));
+        let mut shares: Vec<Vec<VehicleLog>> = (0..threads).map(|_| Vec::new()).collect();
+        for (index, v) in config.vehicles.iter().enumerate() {
             let run = RunInfo {
                 run_id: run_id.clone(),
                 vehicle: v.id.to_string(),
@@ -134,19 +313,26 @@ impl SimLog {
                     alt_m: origin.alt_m,
                 },
             };
-            let mut c = log_config.clone();
-            c.sync = false;
-            writers.push((v.id, LogWriter::create(c, run)?));
+            shares[index % threads].push(VehicleLog {
+                index,
+                place: place(index),
+                neighbours: neighbours
+                    .get(index)
+                    .map(|n| n.iter().map(|&j| (j, place(j))).collect())
+                    .unwrap_or_default(),
+                frame: frame.clone(),
+                writer: LogWriter::create(log_config.clone(), run)?,
+            });
         }
-        let places = allocation
-            .assignments
-            .iter()
-            .map(|a| match a {
-                Some(a) => (Some(a.cluster as u32), Some(a.order as u32)),
-                None => (None, None),
-            })
-            .collect();
-        let neighbours = chain_neighbours(allocation);
+        let mut workers = Vec::new();
+        for (k, logs) in shares.into_iter().enumerate() {
+            let (batches, receiver) = sync_channel(BATCHES_IN_FLIGHT);
+            let thread = std::thread::Builder::new()
+                .name(format!("sim-log-{k}"))
+                .spawn(move || write_batches(receiver, logs))
+                .map_err(SimLogError::Thread)?;
+            workers.push(Worker { batches, thread });
+        }
         let jump_times = config
             .targets
             .iter()
@@ -157,10 +343,9 @@ impl SimLog {
             .iter()
             .any(|g| g.motion.is_some_and(|m| m.v != 0.0 || m.omega != 0.0));
         Ok(SimLog {
-            frame,
-            writers,
-            places,
-            neighbours,
+            workers,
+            batch: Vec::new(),
+            batch_rows: 0,
             jump_times,
             moving,
             dt: config.control.dt,
@@ -168,17 +353,12 @@ impl SimLog {
         })
     }
 
-    fn write_all(&mut self, t: f64, record: &Telemetry) -> Result<(), SimLogError> {
-        for (_, w) in &mut self.writers {
-            w.write_telemetry(t, t, record)?;
-        }
-        Ok(())
-    }
-
     /// The targets in effect from `t` on.
     pub fn targets(&mut self, t: f64, targets: &[Target]) -> Result<(), SimLogError> {
         self.targets_logged_t = t;
-        self.write_all(t, &target_set(t, targets))
+        self.batch.push(Entry::Targets(t, targets.into()));
+        self.batch_rows += targets.len();
+        self.hand_over_if_full()
     }
 
     /// One step's rows (time t, vehicle order) and the targets after the step (time t + dt).
@@ -186,68 +366,8 @@ impl SimLog {
         let Some(t) = rows.first().map(|r| r.t) else {
             return Ok(());
         };
-        for (i, row) in rows.iter().enumerate() {
-            let geo = self.frame.to_geodetic(&Enu::new(row.x, row.y, 0.0));
-            let (cluster, order) = self.places.get(i).copied().unwrap_or((None, None));
-            let records = [
-                Telemetry::LocationFix(LocationFix::new(t, geo.lat_deg, geo.lon_deg, 0.0)),
-                Telemetry::EnuFix(EnuFix {
-                    t,
-                    x: row.x,
-                    y: row.y,
-                    z: 0.0,
-                    source: "sim".into(),
-                    accepted: true,
-                }),
-                Telemetry::CompassHeading(CompassHeading {
-                    t,
-                    compass_deg: yaw_to_compass(row.theta, 0.0),
-                    declination_deg: 0.0,
-                    yaw: row.theta,
-                }),
-                Telemetry::PoseInFrame(PoseInFrame::enu(t, row.x, row.y, row.theta)),
-                Telemetry::ControlState(ControlState {
-                    t,
-                    state: row.state.into(),
-                    target_index: row.target.map(|j| j as u32),
-                    rho: row.rho,
-                    beta: row.beta,
-                    gamma: None,
-                    e: row.e,
-                    e_next: None,
-                    cluster,
-                    guard: None,
-                    v: row.v,
-                    omega: row.omega,
-                    order_index: order,
-                    compute_us: 0.0,
-                }),
-                Telemetry::Truth(Truth {
-                    t,
-                    vehicle: row.vehicle.to_string(),
-                    x: row.x,
-                    y: row.y,
-                    yaw: row.theta,
-                    v: row.v,
-                    omega: row.omega,
-                    actuators: None,
-                }),
-            ];
-            let w = &mut self.writers[i].1;
-            for r in &records {
-                w.write_telemetry(t, t, r)?;
-            }
-        }
-        // The neighbours' poses, as the fleet link would have brought them.
-        for (i, neighbours) in self.neighbours.iter().enumerate() {
-            for &j in neighbours {
-                let (Some(row), Some(w)) = (rows.get(j), self.writers.get_mut(i)) else {
-                    continue;
-                };
-                let place = self.places.get(j).copied().unwrap_or((None, None));
-                w.1.write_telemetry(t, t, &peer_report(row, place))?;
-            }
-        }
+        self.batch.push(Entry::Step(rows.into()));
+        self.batch_rows += rows.len();
         let next = t + self.dt;
         let jumped = self
             .jump_times
@@ -256,16 +376,77 @@ impl SimLog {
         if jumped || (self.moving && next - self.targets_logged_t >= MOVING_TARGETS_EVERY_S) {
             self.targets(next, targets_after)?;
         }
+        self.hand_over_if_full()
+    }
+
+    fn hand_over_if_full(&mut self) -> Result<(), SimLogError> {
+        if self.batch_rows < BATCH_ROWS {
+            return Ok(());
+        }
+        self.hand_over()
+    }
+
+    /// Gives the open batch to every writer thread. A thread that stopped (on an error) has
+    /// dropped its end; its error is what `finish` returns, so it is not reported here.
+    fn hand_over(&mut self) -> Result<(), SimLogError> {
+        if self.batch.is_empty() {
+            return Ok(());
+        }
+        let batch = Arc::new(std::mem::take(&mut self.batch));
+        self.batch_rows = 0;
+        let mut stopped = false;
+        for w in &self.workers {
+            stopped |= w.batches.send(Arc::clone(&batch)).is_err();
+        }
+        if stopped {
+            // Collect the error now instead of simulating on into a log that is gone.
+            return self.close(true).map(|_| ());
+        }
         Ok(())
     }
 
-    /// Finishes every log with its index; the files written.
-    pub fn finish(self) -> Result<Vec<PathBuf>, SimLogError> {
-        let mut files = Vec::new();
-        for (_, w) in self.writers {
-            files.extend(w.finish()?.files);
+    /// Hands over the last batch, then waits for every thread to finish its logs; the files
+    /// written, in vehicle order, or the first error. A panic in a thread goes on here when
+    /// `rethrow` (not from `drop`, where a second panic would abort).
+    fn close(&mut self, rethrow: bool) -> Result<Vec<PathBuf>, SimLogError> {
+        if !self.batch.is_empty() {
+            let batch = Arc::new(std::mem::take(&mut self.batch));
+            for w in &self.workers {
+                let _ = w.batches.send(Arc::clone(&batch));
+            }
         }
-        Ok(files)
+        let mut files = Vec::new();
+        let mut first_error = None;
+        for w in self.workers.drain(..) {
+            drop(w.batches);
+            match w.thread.join() {
+                Ok(Ok(written)) => files.extend(written),
+                Ok(Err(e)) => {
+                    first_error.get_or_insert(e);
+                }
+                Err(panic) if rethrow => std::panic::resume_unwind(panic),
+                Err(_) => {}
+            }
+        }
+        if let Some(e) = first_error {
+            return Err(e);
+        }
+        files.sort_by_key(|(index, _)| *index);
+        Ok(files.into_iter().flat_map(|(_, f)| f).collect())
+    }
+
+    /// Finishes every log with its index; the files written, in vehicle order.
+    pub fn finish(mut self) -> Result<Vec<PathBuf>, SimLogError> {
+        self.close(true)
+    }
+}
+
+impl Drop for SimLog {
+    /// A run that stopped early still leaves whole, indexed logs of what it simulated.
+    fn drop(&mut self) {
+        if !self.workers.is_empty() {
+            let _ = self.close(false);
+        }
     }
 }
 

@@ -8,9 +8,10 @@ use anyhow::Context;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use mission::config::MissionConfig;
 use mission::sim;
-use mission::sim_log::SimLog;
+use mission::sim_log::{SimLog, SimLogOptions};
 use replay::draw::{draw_time_series, draw_trajectories};
 use replay::sim_figures::{sim_error_panels, sim_trajectory_figure};
+use telemetry::write::LogCompression;
 
 /// Arguments of `circum sim`.
 #[derive(clap::Args)]
@@ -26,6 +27,28 @@ pub struct Args {
     /// Skip the MCAP logs (one per vehicle in DIR, the executive's topics, for replay).
     #[arg(long)]
     pub no_log: bool,
+    /// The logs' chunk compression: none by default (fastest; the logs are made again from the
+    /// config), lz4 about half the size, zstd a little smaller again.
+    #[arg(long, value_enum, default_value_t = Compression::None)]
+    pub log_compression: Compression,
+}
+
+/// `--log-compression`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Compression {
+    None,
+    Lz4,
+    Zstd,
+}
+
+impl From<Compression> for LogCompression {
+    fn from(c: Compression) -> Self {
+        match c {
+            Compression::None => LogCompression::None,
+            Compression::Lz4 => LogCompression::Lz4,
+            Compression::Zstd => LogCompression::Zstd,
+        }
+    }
 }
 
 /// Runs shorter than this many vehicle-steps get no progress bar.
@@ -67,6 +90,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 .and_then(|e| e.origin)
                 .unwrap_or(mission::sim_log::DEFAULT_ORIGIN),
             std::time::SystemTime::now(),
+            SimLogOptions {
+                compression: args.log_compression.into(),
+                ..SimLogOptions::for_fleet(config.n())
+            },
         )?;
         log.targets(0.0, &facts.targets)?;
         Some(log)
@@ -95,11 +122,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     bar.finish_and_clear();
     csv.finish()
         .with_context(|| format!("writing {}", csv_path.display()))?;
-    if let Some(log) = log {
-        for f in log.finish()? {
-            outln!("log {}", f.display())?;
-        }
-    }
 
     let summary = args.out.join("summary.json");
     let json = serde_json::to_string_pretty(&out.summary)?;
@@ -126,6 +148,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             &panels,
             (1100, 900),
         )?;
+    }
+
+    // Last, so the figures are drawn while the writer threads finish the logs.
+    if let Some(log) = log {
+        for f in log.finish()? {
+            outln!("log {}", f.display())?;
+        }
     }
 
     let s = &out.summary;
