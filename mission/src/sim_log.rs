@@ -52,7 +52,8 @@ pub struct SimLogOptions {
     /// Writer threads: at least one, at most one per vehicle.
     pub threads: usize,
     /// Uncompressed by default: a simulation's logs are made again from its config in seconds,
-    /// and lz4 took a third of a `circum sim` run (Fig. 2: 20 MB of logs with lz4, 45 MB without).
+    /// and lz4 was a quarter of a `circum sim` run's instructions (3.30 G with it, 2.47 G
+    /// without; Fig. 2's ten logs are 17 MB with lz4, 55 MB without).
     pub compression: LogCompression,
 }
 
