@@ -5,6 +5,11 @@ use std::process::Command;
 
 /// Runs `circum sim` on the Fig. 2 config into `out` (no figures); its MCAP logs, sorted.
 fn fig2_sim_logs(out: &std::path::Path) -> Vec<std::path::PathBuf> {
+    fig2_sim_logs_with(out, &[])
+}
+
+/// The same with more arguments for `circum sim`.
+fn fig2_sim_logs_with(out: &std::path::Path, extra: &[&str]) -> Vec<std::path::PathBuf> {
     let sim = Command::new(env!("CARGO_BIN_EXE_circum"))
         .args([
             "sim",
@@ -13,6 +18,7 @@ fn fig2_sim_logs(out: &std::path::Path) -> Vec<std::path::PathBuf> {
             "--out",
         ])
         .arg(out)
+        .args(extra)
         .output()
         .unwrap();
     assert!(
@@ -114,4 +120,48 @@ fn one_vehicles_log_alone_gives_its_gamma_from_the_neighbours_it_logged() {
         (gamma - spacing).abs() < 0.02,
         "gamma_avg {gamma} vs {spacing}"
     );
+}
+
+/// The logs' compression changes their size, not what replay reads from them.
+#[test]
+fn compressed_sim_logs_replay_as_the_uncompressed_ones() {
+    let stats = |logs: &[std::path::PathBuf]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_circum"))
+            .args(["replay", "stats", "--json"])
+            .args(logs)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let mut json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        // A test's name is its file's, stamped with the second it was written; the rest must
+        // not differ.
+        for test in json["tests"].as_array_mut().unwrap() {
+            test.as_object_mut().unwrap().remove("name");
+        }
+        json
+    };
+    let bytes = |logs: &[std::path::PathBuf]| -> u64 {
+        logs.iter()
+            .map(|l| std::fs::metadata(l).unwrap().len())
+            .sum()
+    };
+    let plain_dir = tempfile::tempdir().unwrap();
+    let plain = fig2_sim_logs(plain_dir.path());
+    let reference = stats(&plain);
+    for (compression, at_most) in [("lz4", 0.5), ("zstd", 0.4)] {
+        let dir = tempfile::tempdir().unwrap();
+        let logs = fig2_sim_logs_with(dir.path(), &["--log-compression", compression]);
+        assert_eq!(logs.len(), 10);
+        // Measured: 17.4 MB with lz4 and 12.0 MB with zstd against 54.8 MB uncompressed.
+        let ratio = bytes(&logs) as f64 / bytes(&plain) as f64;
+        assert!(
+            ratio < at_most,
+            "{compression}: {ratio:.2} of the uncompressed size"
+        );
+        assert_eq!(stats(&logs), reference, "{compression}");
+    }
 }

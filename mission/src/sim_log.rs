@@ -39,7 +39,7 @@ pub const DEFAULT_ORIGIN: Geodetic = Geodetic {
 /// Moving targets are logged this often (s) so replay's extrapolation stays short.
 const MOVING_TARGETS_EVERY_S: f64 = 1.0;
 
-/// A batch is handed to the writer threads once it holds this many rows (about 100 kB), so
+/// A batch is handed to the writer threads once it holds this many rows (about 250 kB), so
 /// the simulation runs ahead of the logs by at most a few batches.
 const BATCH_ROWS: usize = 2048;
 

@@ -28,7 +28,7 @@ pub struct Args {
     #[arg(long)]
     pub no_log: bool,
     /// The logs' chunk compression: none by default (fastest; the logs are made again from the
-    /// config), lz4 about half the size, zstd a little smaller again.
+    /// config), lz4 about a third of the size, zstd about a fifth (Fig. 2: 55, 17 and 12 MB).
     #[arg(long, value_enum, default_value_t = Compression::None)]
     pub log_compression: Compression,
 }

@@ -67,7 +67,7 @@ compass_noise_deg, compass_deviation_deg, turn_gain_scale, speed_gain_scale (eve
 Runs go in the grid's order: keys alphabetical, the last key fastest, then the seed
 (one at a time: key by key, value by value, then the seed).
 Each run is `circum demo --virtual` of the mission: the simulator, the executives and the
-fleet link in one process on a paused clock, so a 600 s mission of three vehicles takes 0.54 s on
+fleet link in one process on a paused clock, so a 600 s mission of three vehicles takes 0.55 s on
 a quiet 2-core machine (bench/run, 2026-12-20).
 
 Output: one row per run and vehicle, printed as a table and written to OUT/sweep.csv:
