@@ -35,14 +35,11 @@ fn fig2_sim_logs_with(out: &std::path::Path, extra: &[&str]) -> Vec<std::path::P
     logs
 }
 
-#[test]
-fn replay_of_the_fig2_simulation_gives_its_phase_spacing_and_radius() {
-    let out = tempfile::tempdir().unwrap();
-    let logs = fig2_sim_logs(out.path());
-    assert_eq!(logs.len(), 10, "one log per vehicle");
+/// `circum replay stats --json` over `logs`, parsed.
+fn replay_stats(logs: &[std::path::PathBuf]) -> serde_json::Value {
     let stats = Command::new(env!("CARGO_BIN_EXE_circum"))
         .args(["replay", "stats", "--json"])
-        .args(&logs)
+        .args(logs)
         .output()
         .unwrap();
     assert!(
@@ -50,7 +47,15 @@ fn replay_of_the_fig2_simulation_gives_its_phase_spacing_and_radius() {
         "{}",
         String::from_utf8_lossy(&stats.stderr)
     );
-    let json: serde_json::Value = serde_json::from_slice(&stats.stdout).unwrap();
+    serde_json::from_slice(&stats.stdout).unwrap()
+}
+
+#[test]
+fn replay_of_the_fig2_simulation_gives_its_phase_spacing_and_radius() {
+    let out = tempfile::tempdir().unwrap();
+    let logs = fig2_sim_logs(out.path());
+    assert_eq!(logs.len(), 10, "one log per vehicle");
+    let json = replay_stats(&logs);
     let tests = json["tests"].as_array().unwrap();
     assert_eq!(tests.len(), 10);
     let spacing = std::f64::consts::TAU / 10.0;
@@ -101,17 +106,7 @@ fn one_vehicles_log_alone_gives_its_gamma_from_the_neighbours_it_logged() {
     }
     let log = &logs[heard.iter().position(|(_, s)| s.len() == 2).unwrap()];
 
-    let stats = Command::new(env!("CARGO_BIN_EXE_circum"))
-        .args(["replay", "stats", "--json"])
-        .arg(log)
-        .output()
-        .unwrap();
-    assert!(
-        stats.status.success(),
-        "{}",
-        String::from_utf8_lossy(&stats.stderr)
-    );
-    let json: serde_json::Value = serde_json::from_slice(&stats.stdout).unwrap();
+    let json = replay_stats(std::slice::from_ref(log));
     let gamma = json["tests"][0]["gamma_avg"]
         .as_f64()
         .expect("a gamma from one log");
@@ -126,17 +121,7 @@ fn one_vehicles_log_alone_gives_its_gamma_from_the_neighbours_it_logged() {
 #[test]
 fn compressed_sim_logs_replay_as_the_uncompressed_ones() {
     let stats = |logs: &[std::path::PathBuf]| {
-        let out = Command::new(env!("CARGO_BIN_EXE_circum"))
-            .args(["replay", "stats", "--json"])
-            .args(logs)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let mut json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let mut json = replay_stats(logs);
         // A test's name is its file's, stamped with the second it was written; the rest must
         // not differ.
         for test in json["tests"].as_array_mut().unwrap() {
