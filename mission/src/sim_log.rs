@@ -380,42 +380,35 @@ impl SimLog {
         self.hand_over_if_full()
     }
 
+    /// Hands the open batch over once it is full. A thread that stopped (on an error) has
+    /// dropped its end; its error is collected now instead of simulating on into a lost log.
     fn hand_over_if_full(&mut self) -> Result<(), SimLogError> {
-        if self.batch_rows < BATCH_ROWS {
-            return Ok(());
-        }
-        self.hand_over()
-    }
-
-    /// Gives the open batch to every writer thread. A thread that stopped (on an error) has
-    /// dropped its end; its error is what `finish` returns, so it is not reported here.
-    fn hand_over(&mut self) -> Result<(), SimLogError> {
-        if self.batch.is_empty() {
-            return Ok(());
-        }
-        let batch = Arc::new(std::mem::take(&mut self.batch));
-        self.batch_rows = 0;
-        let mut stopped = false;
-        for w in &self.workers {
-            stopped |= w.batches.send(Arc::clone(&batch)).is_err();
-        }
-        if stopped {
-            // Collect the error now instead of simulating on into a log that is gone.
+        if self.batch_rows >= BATCH_ROWS && !self.send_batch() {
             return self.close(true).map(|_| ());
         }
         Ok(())
+    }
+
+    /// Gives the open batch (if any) to every writer thread; false if one has stopped.
+    fn send_batch(&mut self) -> bool {
+        if self.batch.is_empty() {
+            return true;
+        }
+        let batch = Arc::new(std::mem::take(&mut self.batch));
+        self.batch_rows = 0;
+        let mut all_took_it = true;
+        for w in &self.workers {
+            all_took_it &= w.batches.send(Arc::clone(&batch)).is_ok();
+        }
+        all_took_it
     }
 
     /// Hands over the last batch, then waits for every thread to finish its logs; the files
     /// written, in vehicle order, or the first error. A panic in a thread goes on here when
     /// `rethrow` (not from `drop`, where a second panic would abort).
     fn close(&mut self, rethrow: bool) -> Result<Vec<PathBuf>, SimLogError> {
-        if !self.batch.is_empty() {
-            let batch = Arc::new(std::mem::take(&mut self.batch));
-            for w in &self.workers {
-                let _ = w.batches.send(Arc::clone(&batch));
-            }
-        }
+        // A thread that stopped reports why below.
+        self.send_batch();
         let mut files = Vec::new();
         let mut first_error = None;
         for w in self.workers.drain(..) {
