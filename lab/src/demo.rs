@@ -278,7 +278,7 @@ pub fn sim_config(
 /// [lab.receiver]          # drivers::uvc_sim::acoustic::ReceiverModelConfig (seed + vehicle id)
 /// bearing_sigma = 0.3
 /// ```
-#[derive(Debug, Clone, Default, PartialEq, serde::Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LabWorld {
     pub animal: Vec<uvc_sim::animal::AnimalConfig>,
@@ -294,6 +294,71 @@ pub fn lab_world(mission: &MissionConfig) -> Result<LabWorld, LabError> {
         .clone()
         .try_into()
         .map_err(|e: toml::de::Error| LabError::Mission(format!("[lab]: {}", e.message())))
+}
+
+/// Another draw of a lab run's chance (`circum demo --seed-offset`, for Monte Carlo runs):
+/// every seed of `mission` moved by `offset`: the mission's (its sampled targets and the
+/// simulated vehicles' noise), each `[[lab.animal]]`'s (its walk), `[lab.receiver]`'s (every
+/// ping's fate) and `[executive.targets.tracker]`'s (the filter's). A seed left out counts as
+/// its default. Offset 0 leaves the mission as written; the moved seeds are in the mission the
+/// logs keep, so a run can be told from its logs.
+pub fn offset_seeds(mission: &mut MissionConfig, offset: u64) -> Result<(), LabError> {
+    let moved = |what: &str, seed: u64| {
+        seed.checked_add(offset)
+            .filter(|s| i64::try_from(*s).is_ok())
+            .ok_or_else(|| {
+                LabError::Mission(format!(
+                    "{what} seed {seed} + offset {offset} is beyond TOML's integers (2^63 - 1)"
+                ))
+            })
+    };
+    if offset == 0 {
+        return Ok(());
+    }
+    mission.seed = moved("the mission's", mission.seed)?;
+    if mission.lab.is_some() {
+        let mut world = lab_world(mission)?;
+        for animal in &mut world.animal {
+            animal.seed = moved("an animal's", animal.seed)?;
+        }
+        if let Some(receiver) = &mut world.receiver {
+            receiver.seed = moved("the receiver's", receiver.seed)?;
+        }
+        mission.lab = Some(
+            toml::Table::try_from(&world)
+                .map_err(|e| LabError::Mission(format!("cannot write the [lab] table: {e}")))?,
+        );
+    }
+    let tracker = mission
+        .executive
+        .as_mut()
+        .and_then(|e| e.get_mut("targets"))
+        .and_then(toml::Value::as_table_mut)
+        .filter(|t| t.get("source").and_then(toml::Value::as_str) == Some("tracker"));
+    if let Some(targets) = tracker {
+        let table = targets
+            .entry("tracker")
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        let Some(table) = table.as_table_mut() else {
+            return Err(LabError::Mission(
+                "[executive.targets] tracker is not a table".into(),
+            ));
+        };
+        let seed = match table.get("seed") {
+            None => estimation::tracker::TrackerConfig::default().seed,
+            Some(v) => v
+                .as_integer()
+                .and_then(|s| u64::try_from(s).ok())
+                .ok_or_else(|| {
+                    LabError::Mission(format!(
+                    "[executive.targets.tracker] seed = {v} is not a seed (a whole number >= 0)"
+                ))
+                })?,
+        };
+        let seed = moved("the tracker's", seed)?;
+        table.insert("seed".into(), toml::Value::Integer(seed as i64));
+    }
+    Ok(())
 }
 
 /// A `--sim-model` file: uvc-sim's `[vehicle.model]` keys, every one checked.

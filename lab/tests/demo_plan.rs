@@ -153,3 +153,70 @@ fn keys_are_fresh_and_long() {
     assert_ne!(a, b);
     drivers::fleet::FleetKey::from_text(&a, "test").expect("a valid fleet key");
 }
+
+/// `--seed-offset`: every seed the lab uses moves by the offset, and the moved mission is the
+/// one the simulator and the executives get.
+#[test]
+fn a_seed_offset_moves_every_seed_of_a_tracking_mission() {
+    let text = include_str!("../../configs/track-three-vehicles.toml");
+    let (base, base_facts) = MissionConfig::load(text).expect("mission");
+    let mut moved = base.clone();
+    lab::demo::offset_seeds(&mut moved, 0).expect("offset 0");
+    assert_eq!(moved, base, "offset 0 leaves the mission as written");
+
+    lab::demo::offset_seeds(&mut moved, 5).expect("offset 5");
+    let facts = moved.check().expect("still a valid mission");
+    assert_eq!(moved.seed, base.seed + 5);
+    let (world, base_world) = (
+        lab::demo::lab_world(&moved).unwrap(),
+        lab::demo::lab_world(&base).unwrap(),
+    );
+    assert_eq!(world.animal.len(), 1);
+    assert_eq!(world.animal[0].seed, base_world.animal[0].seed + 5);
+    let (receiver, base_receiver) = (world.receiver.unwrap(), base_world.receiver.unwrap());
+    assert_eq!(receiver.seed, base_receiver.seed + 5);
+    // Only the seeds moved.
+    assert_eq!(
+        drivers::uvc_sim::acoustic::ReceiverModelConfig {
+            seed: base_receiver.seed,
+            ..receiver
+        },
+        base_receiver
+    );
+    let tracker = |m: &MissionConfig| executive_of(m).targets.expect("targets").tracker;
+    assert_eq!(tracker(&moved).seed, tracker(&base).seed + 5);
+    let sim = sim_config(&moved, &facts, 40.0, Default::default()).expect("sim");
+    let base_sim = sim_config(&base, &base_facts, 40.0, Default::default()).expect("sim");
+    for (v, b) in sim.vehicle.iter().zip(&base_sim.vehicle) {
+        assert_eq!(v.seed, b.seed + 5);
+        assert_eq!(
+            v.receiver.as_ref().unwrap().seed,
+            b.receiver.as_ref().unwrap().seed + 5
+        );
+    }
+    assert_eq!(sim.animal[0].seed, base_sim.animal[0].seed + 5);
+}
+
+#[test]
+fn a_seed_offset_gives_a_tracker_without_a_seed_its_default_moved_and_refuses_overflow() {
+    let text = include_str!("../../configs/track-one-vehicle.toml")
+        .replace("\nseed = 13\ncruise", "\ncruise");
+    let (mut mission, _) = MissionConfig::load(&text).expect("mission");
+    let default_seed = estimation::tracker::TrackerConfig::default().seed;
+    assert_eq!(
+        executive_of(&mission).targets.unwrap().tracker.seed,
+        default_seed
+    );
+    lab::demo::offset_seeds(&mut mission, 2).expect("offset 2");
+    assert_eq!(
+        executive_of(&mission).targets.unwrap().tracker.seed,
+        default_seed + 2
+    );
+
+    let before = mission.clone();
+    let err = lab::demo::offset_seeds(&mut mission, u64::MAX)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("beyond TOML's integers"), "{err}");
+    assert!(err.contains(&format!("{}", before.seed)), "{err}");
+}

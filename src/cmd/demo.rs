@@ -51,6 +51,11 @@ pub struct Args {
     paper_faithful: bool,
     #[arg(long, value_enum, default_value = "ours")]
     convention: super::replay::ConventionArg,
+    /// Another draw of the run's chance, for Monte Carlo runs: every seed of the mission (its
+    /// sampled targets, the simulated vehicles' noise, the animals' walks, the receivers' pings,
+    /// the tracker's filter) moved by this much; 0: the mission as written.
+    #[arg(long, default_value_t = 0)]
+    seed_offset: u64,
     /// Serve the live view of the whole fleet (Foxglove WebSocket) on this address (port 0: any
     /// free one), or `off`. If the default port is taken, any free one is used.
     #[arg(long, default_value = DEFAULT_LIVE)]
@@ -74,7 +79,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let time_scale = flags::time_scale("--time-scale", args.time_scale)?;
         Pace::Wall { time_scale }
     };
-    let (source, mission, facts) = flags::mission(args.config.as_deref(), args.paper_faithful)?;
+    let (source, mut mission, mut facts) =
+        flags::mission(args.config.as_deref(), args.paper_faithful)?;
+    if args.seed_offset != 0 {
+        lab::demo::offset_seeds(&mut mission, args.seed_offset)
+            .map_err(|e| anyhow::anyhow!("{source}: --seed-offset: {e}"))?;
+        facts = mission
+            .check()
+            .map_err(|e| anyhow::anyhow!("{source}: --seed-offset: {e}"))?;
+    }
     if args.paper_faithful {
         outln!("--paper-faithful: {}", executive::config::PAPER_FAITHFUL)?;
     }
