@@ -7,7 +7,8 @@
 //! order is the tracker's business). The tracker's `Lost` status and a vehicle closer to the
 //! estimate than `min_distance_m` are named conditions: `Lost` releases the helm; a vehicle too
 //! close keeps commanding, since the controller's standoff escape (raised to `min_distance_m`)
-//! is what takes it away, where a released vehicle would hold its course.
+//! is what takes it away, where a released vehicle would hold its course; its set is then the
+//! mean alone, so it escapes the estimate, not the nearest of the set's points.
 //!
 //! The set the controller circles is the estimate's mean and the particles of a credible ellipse
 //! whose mass follows the estimate's spread (`keep_clear_sigmas`): wide while the estimate is
@@ -129,6 +130,8 @@ pub(super) struct Tracking {
     particles_t: f64,
     /// When the controller's set was last drawn from the cloud.
     drawn_t: f64,
+    /// Whether that set was the mean alone because this vehicle was too close to the estimate.
+    drawn_inside: bool,
     applied: u64,
     refused: u64,
     /// The condition in force, with its numbers as of the last period.
@@ -148,6 +151,7 @@ impl Tracking {
             pending: VecDeque::new(),
             particles_t: f64::NEG_INFINITY,
             drawn_t: f64::NEG_INFINITY,
+            drawn_inside: false,
             applied: 0,
             refused: 0,
             raised: None,
@@ -268,16 +272,28 @@ impl Tracking {
             }
             _ => None,
         };
-        let due = now - self.drawn_t >= self.settings.refresh_s;
+        let distance = match (&estimate, input.pose) {
+            (Some(e), Some(pose)) => Some((e.mean[0] - pose.x).hypot(e.mean[1] - pose.y)),
+            _ => None,
+        };
+        // Too close to the estimate, the set is the mean alone, so the controller's standoff
+        // escape heads straight away from it: among a wide set's points the vehicle escaped the
+        // nearest one and met the next, and crossed the estimate (to 0.3 m of the animal).
+        let inside = distance.is_some_and(|d| d < self.settings.min_distance_m);
+        let due = now - self.drawn_t >= self.settings.refresh_s || inside != self.drawn_inside;
         let targets = match (status, &estimate) {
             (TrackerStatus::Tracking, Some(e)) if due => {
                 self.drawn_t = now;
-                Some(self.draw_targets(now, e))
+                self.drawn_inside = inside;
+                Some(if inside {
+                    moving_targets(e, std::iter::once(e.mean))
+                } else {
+                    self.draw_targets(now, e)
+                })
             }
             _ => None,
         };
-        if let (Some(e), Some(pose), None) = (&estimate, input.pose, condition) {
-            let distance = (e.mean[0] - pose.x).hypot(e.mean[1] - pose.y);
+        if let (Some(distance), None) = (distance, condition) {
             let min = self.settings.min_distance_m;
             if status == TrackerStatus::Tracking && distance < min {
                 condition = Some(TrackCondition::TooClose { distance, min });
@@ -298,8 +314,6 @@ impl Tracking {
     /// The estimate's mean and `count` points of its credible set at `now` (mass from
     /// `credible_mass_of`), each moving with the estimate's mean velocity until the next draw.
     fn draw_targets(&self, now: f64, e: &estimation::tracker::Estimate) -> Vec<Target> {
-        let v = e.velocity[0].hypot(e.velocity[1]);
-        let theta = e.velocity[1].atan2(e.velocity[0]);
         let mass = credible_mass_of(&self.settings, self.r_des, &e.covariance);
         let core = if mass > 0.0 {
             self.tracker
@@ -307,14 +321,7 @@ impl Tracking {
         } else {
             Vec::new()
         };
-        std::iter::once(e.mean)
-            .chain(core)
-            .map(|[x, y]| Target {
-                v,
-                theta,
-                ..Target::at(x, y)
-            })
-            .collect()
+        moving_targets(e, std::iter::once(e.mean).chain(core))
     }
 
     /// Events as the safety envelope's: `breach: X` when a condition is raised, `cleared: X`
@@ -384,6 +391,22 @@ impl Tracking {
         }
         out
     }
+}
+
+/// Targets at `points`, each moving with the estimate's mean velocity.
+fn moving_targets(
+    e: &estimation::tracker::Estimate,
+    points: impl Iterator<Item = [f64; 2]>,
+) -> Vec<Target> {
+    let v = e.velocity[0].hypot(e.velocity[1]);
+    let theta = e.velocity[1].atan2(e.velocity[0]);
+    points
+        .map(|[x, y]| Target {
+            v,
+            theta,
+            ..Target::at(x, y)
+        })
+        .collect()
 }
 
 /// The mass of the credible ellipse the controller's set is drawn from, for an estimate of
@@ -483,6 +506,37 @@ mod tests {
             .records
             .iter()
             .any(|r| matches!(r, Telemetry::PointCloud(_))));
+    }
+
+    #[test]
+    fn too_close_to_the_estimate_the_set_is_the_mean_alone_at_once() {
+        // The ring of a 40 m range about the observer: its mean is the observer, 5 m away at most.
+        let mut t = Tracking::new(1, 20.0, settings()).unwrap();
+        let input = |now, x| TrackingInput {
+            now,
+            pose: pose(x, 0.0, 0.0),
+            frame: None,
+        };
+        t.period(&input(0.0, 0.0));
+        t.on_line(0.3, &line(90.0));
+        let out = t.period(&input(0.5, 0.0));
+        let mean = t.tracker.estimate_at(0.5).expect("tracking").mean;
+        assert!(mean[0].hypot(mean[1]) < 5.0, "{mean:?}");
+        let targets = out.targets.expect("drawn");
+        assert_eq!(targets.len(), 1, "the mean alone");
+        assert_eq!([targets[0].x, targets[0].y], mean);
+        // Within the refresh: no new set while still too close ...
+        assert!(t.period(&input(1.0, 0.0)).targets.is_none());
+        // ... but a new one, the whole credible set, the period the vehicle is out.
+        let out = t.period(&input(1.5, 30.0));
+        assert!(out.condition.is_none());
+        assert_eq!(out.targets.expect("redrawn").len(), 1 + 20);
+        assert!(t.period(&input(2.0, 30.0)).targets.is_none());
+        // And back in: the mean alone again, before the refresh is due.
+        assert_eq!(
+            t.period(&input(2.5, 0.0)).targets.expect("redrawn").len(),
+            1
+        );
     }
 
     #[test]
