@@ -3,11 +3,10 @@
 //! runs the particle filter on its own and its peers' detections and circles the cloud, and the
 //! estimate is judged against the simulator's animal truth, by replay's tracking statistics.
 //!
-//! Bounds come from measured spreads (2026-12-19, 2-core machine: `bench/tracking 3`, three
-//! release runs per config, and this test's own runs, given beside each; re-measured at 22:31
-//! UTC after the filter's random stream became four interleaved generators, which changed
-//! every run's numbers within their old spreads but for the closest approach, 13.76 m from
-//! 17.21 m); `--nocapture` prints the numbers.
+//! Bounds come from measured spreads (2-core machine: `bench/tracking 3 40` of 2026-12-20
+//! 06:58 UTC, three wall-clock release runs per config and 40 draws of chance in virtual time,
+//! after `keep_clear_sigmas` went from 3 to 4; the numbers with 3 in brackets, from the
+//! 2026-12-19 runs); `--nocapture` prints the numbers.
 
 mod common;
 
@@ -36,6 +35,11 @@ struct TrackingRun {
 
 /// Runs `circum demo --config configs/STEM.toml` and reads its logs against the animal truth.
 fn run_tracking(stem: &str) -> TrackingRun {
+    run_demo(stem, &["--live", "off"])
+}
+
+/// [`run_tracking`] with `args` for the demo instead of `--live off`.
+fn run_demo(stem: &str, args: &[&str]) -> TrackingRun {
     let config = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("configs")
         .join(format!("{stem}.toml"));
@@ -43,7 +47,9 @@ fn run_tracking(stem: &str) -> TrackingRun {
     let stdout_path = out.path().join("stdout.txt");
     // Files, not pipes: nothing can block on a full pipe while we wait.
     let child = Command::new(BIN)
-        .args(["demo", "--live", "off", "--config"])
+        .arg("demo")
+        .args(args)
+        .arg("--config")
         .arg(&config)
         .arg("--out")
         .arg(out.path())
@@ -126,12 +132,12 @@ fn three_vehicles_share_detections_and_track_the_animal() {
     assert_eq!(run.tracks.len(), 3);
     let mean = pooled_mean(&run);
     eprintln!("three vehicles: pooled mean error {mean:.2} m");
-    // Measured pooled mean from 60 s: 4.62-4.89 m in three bench/tracking release runs, 4.90 m
-    // in this test at load 7 (old stream: 4.33-4.71 m, 4.61-4.73 m in three more single runs,
-    // 4.90 m here at load 3-5); the bound leaves room for a loaded debug run.
+    // Measured pooled mean from 60 s: 4.74-5.36 m in three bench/tracking release runs (4.62-
+    // 4.89 m with 3 sigmas, 4.90 m in this test at load 7); the bound leaves room for a loaded
+    // debug run.
     assert!(mean < 7.0, "mean error {mean:.2} m");
     for t in &run.tracks {
-        // The truth lay inside the 95 % ellipse in 98.9-100 % of the estimates in three runs.
+        // The truth lay inside the 95 % ellipse in 98.8-100 % of the estimates in three runs.
         let inside = t.inside_fraction().unwrap_or(0.0);
         assert!(
             inside > 0.8,
@@ -146,8 +152,7 @@ fn three_vehicles_share_detections_and_track_the_animal() {
             t.vehicle
         );
         // Never within the configured standoff (min_distance_m = 10 m) of the true animal:
-        // closest 13.76-18.63 m in three runs, 16.89 m in this test (17.21-18.99 m with the old
-        // stream).
+        // closest 17.46-17.68 m (least vehicle) in three runs (13.76-18.63 m with 3 sigmas).
         let closest = t.closest.map_or(f64::INFINITY, |(_, r)| r);
         assert!(
             closest > 10.0,
@@ -174,10 +179,9 @@ fn one_vehicle_tracks_worse_than_three() {
     let one = run_tracking("track-one-vehicle");
     let mean = pooled_mean(&one);
     eprintln!("one vehicle: mean error {mean:.2} m");
-    // Measured from 60 s: 10.82-11.80 m in three bench/tracking release runs, 9.58 m in this
-    // test at load 7 (11.27-11.50 m with the old stream, 10.44 m at R_des = 20 m): one
-    // unsigned bearing per ping from a single vantage point, 2.2-2.6 times three vehicles'
-    // 4.62-4.89 m.
+    // Measured from 60 s: 11.79-16.91 m in three bench/tracking release runs (10.82-11.80 m
+    // with 3 sigmas, 9.58 m in this test at load 7): one unsigned bearing per ping from a
+    // single vantage point, 2.2-3.2 times three vehicles' 4.74-5.36 m.
     assert!(mean > 8.0, "one vehicle's mean error {mean:.2} m");
     let (own, peer, _) = detections_and_sets(&one.logs[0]);
     assert!(own > 10, "own detections {own}");
@@ -190,9 +194,9 @@ fn two_vehicles_track_the_animal() {
     assert_eq!(run.tracks.len(), 2);
     let mean = pooled_mean(&run);
     eprintln!("two vehicles: pooled mean error {mean:.2} m");
-    // Measured pooled mean from 60 s: 6.64-7.28 m in three bench/tracking release runs, 7.55 m
-    // in this test at load 7 (5.85-7.45 m with the old stream).
-    assert!(mean < 11.0, "mean error {mean:.2} m");
+    // Measured pooled mean from 60 s: 11.09-13.06 m in three bench/tracking release runs
+    // (6.64-7.28 m with 3 sigmas; over 40 draws of chance 8.62 m, 4.36-16.86 m per draw).
+    assert!(mean < 17.0, "mean error {mean:.2} m");
     for log in &run.logs {
         let (own, peer, _) = detections_and_sets(log);
         assert!(
@@ -201,4 +205,50 @@ fn two_vehicles_track_the_animal() {
             log.display()
         );
     }
+}
+
+/// Draws of chance per config (`--seed-offset` 0 ..), in virtual time: deterministic per draw.
+const DRAWS: u64 = 6;
+
+#[test]
+fn over_draws_of_chance_every_vehicle_keeps_the_standoff_and_three_beat_one() {
+    let stems = [
+        "track-one-vehicle",
+        "track-two-vehicles",
+        "track-three-vehicles",
+    ];
+    // One run at a time: the wall-clock tests beside this one must keep their pace.
+    let means: Vec<Vec<f64>> = stems.iter().map(|stem| draws_of(stem)).collect();
+    let average = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let (one, three) = (average(&means[0]), average(&means[2]));
+    eprintln!(
+        "over {DRAWS} draws: one {one:.2} m, two {:.2} m, three {three:.2} m",
+        average(&means[1])
+    );
+    // Over bench/tracking's 40 draws: three vehicles 5.64 m on average (4.31-7.35 m per draw),
+    // one 12.88 m (8.04-30.48 m), a ratio of the means of 2.28 (1.32-5.05 per draw).
+    assert!(three < 6.5, "three vehicles' mean error {three:.2} m");
+    assert!(one / three > 1.5, "one {one:.2} m over three {three:.2} m");
+}
+
+/// `stem`'s pooled mean error on each draw, every vehicle checked against the standoff.
+fn draws_of(stem: &str) -> Vec<f64> {
+    (0..DRAWS)
+        .map(|k| {
+            let run = run_demo(stem, &["--virtual", "--seed-offset", &k.to_string()]);
+            for t in &run.tracks {
+                // The standoff (min_distance_m = 10 m) held on every one of bench/tracking's 40
+                // draws per config: 10.43 m at the closest, three vehicles (13.65 m one, 13.97 m
+                // two); with keep_clear_sigmas = 3 two draws of 40 came within it with two
+                // vehicles (to 6.91 m) and two with three (to 9.17 m).
+                let closest = t.closest.map_or(f64::INFINITY, |(_, r)| r);
+                assert!(
+                    closest > 10.0,
+                    "{stem} draw {k} vehicle {}: {closest:.2} m from the animal",
+                    t.vehicle
+                );
+            }
+            pooled_mean(&run)
+        })
+        .collect()
 }

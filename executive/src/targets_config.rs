@@ -10,7 +10,7 @@
 //! source = "tracker"
 //! count = 60                 # points of the cloud the controller sees
 //! credible_mass = 1.0        # at most this mass of the cloud in the set (1: the whole cloud)
-//! keep_clear_sigmas = 3.0    # the mass follows the spread: min_distance_m from 3 sigmas (0: fixed mass)
+//! keep_clear_sigmas = 4.0    # the mass follows the spread: min_distance_m from 4 sigmas (0: fixed mass)
 //! refresh_s = 5.0            # re-drawn this often (0: every period)
 //! min_distance_m = 10.0      # no vehicle closer to the estimate (the controller's standoff escape)
 //! on_lost = "release"        # or "circle_last": what the tracker's `Lost` does
@@ -56,6 +56,10 @@ pub struct TargetsSettings {
     /// The animal is taken to lie within this many sigmas of the estimate: the set's mass is
     /// the least that keeps a vehicle circling it `min_distance_m` from all of them (up to
     /// `credible_mass`; the mean alone once the estimate is sure). 0: always `credible_mass`.
+    /// 4 by default: over a 600 s mission the estimate is more than 3 sigmas off long enough to
+    /// matter (`bench/tracking`'s 40 draws of chance of each track config: with 3, a vehicle
+    /// came within the 10 m standoff of the animal in 4 of 120 draws, to 6.9 m; with 4, in
+    /// none, 10.4 m at the closest; three vehicles' mean error 5.00 m with 3, 5.64 m with 4).
     pub keep_clear_sigmas: f64,
     /// Seconds between two draws of the set from the cloud (0: every period).
     pub refresh_s: f64,
@@ -71,7 +75,7 @@ impl Default for TargetsSettings {
             source: TargetSourceKind::Config,
             count: 60,
             credible_mass: 1.0,
-            keep_clear_sigmas: 3.0,
+            keep_clear_sigmas: 4.0,
             refresh_s: 5.0,
             min_distance_m: 0.0,
             on_lost: OnLost::Release,
