@@ -54,7 +54,7 @@ pub struct Args {
     /// Another draw of the run's chance, for Monte Carlo runs: every seed of the mission (its
     /// sampled targets, the simulated vehicles' noise, the animals' walks, the receivers' pings,
     /// the tracker's filter) moved by this much; 0: the mission as written.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
     seed_offset: u64,
     /// Serve the live view of the whole fleet (Foxglove WebSocket) on this address (port 0: any
     /// free one), or `off`. If the default port is taken, any free one is used.
