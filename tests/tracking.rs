@@ -252,3 +252,36 @@ fn draws_of(stem: &str) -> Vec<f64> {
         })
         .collect()
 }
+
+#[test]
+fn a_seed_offset_that_cannot_be_taken_is_refused_with_its_numbers() {
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/track-one-vehicle.toml");
+    let out = tempfile::tempdir().expect("tempdir");
+    let demo = |offset: &str| {
+        Command::new(BIN)
+            .args(["demo", "--virtual", "--seed-offset", offset, "--config"])
+            .arg(&config)
+            .arg("--out")
+            .arg(out.path())
+            .output()
+            .expect("run circum demo")
+    };
+    let past = demo("9223372036854775800");
+    let stderr = String::from_utf8_lossy(&past.stderr);
+    assert!(!past.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("--seed-offset: the mission's seed 13 + offset 9223372036854775800 is beyond TOML's integers"),
+        "{stderr}"
+    );
+    let negative = demo("-3");
+    let stderr = String::from_utf8_lossy(&negative.stderr);
+    assert_eq!(negative.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("invalid value '-3' for '--seed-offset"),
+        "{stderr}"
+    );
+    assert!(
+        std::fs::read_dir(out.path()).unwrap().next().is_none(),
+        "nothing written"
+    );
+}
