@@ -36,6 +36,9 @@ pub struct VehicleTracking {
     pub vehicle: String,
     /// (t, error m) of every estimate within the truth's time span.
     pub errors: Vec<(f64, f64)>,
+    /// Each of those errors in the estimate's own sigmas (the Mahalanobis distance of the truth
+    /// from the mean; NaN without a covariance), in the same order.
+    pub error_sigmas: Vec<f64>,
     /// Estimates whose 95 % ellipse held the true animal.
     pub inside: usize,
     /// Least distance of a fix to the true animal (m), and its time.
@@ -91,6 +94,21 @@ impl VehicleTracking {
     pub fn inside_fraction(&self) -> Option<f64> {
         (!self.errors.is_empty()).then(|| self.inside as f64 / self.errors.len() as f64)
     }
+
+    /// The error (m, and in the estimate's sigmas) of the estimate nearest in time to the
+    /// closest approach: whether the vehicle came close because the estimate was off.
+    pub fn error_at_closest(&self) -> Option<(f64, f64)> {
+        let (t, _) = self.closest?;
+        let i = (0..self.errors.len()).min_by(|&a, &b| {
+            (self.errors[a].0 - t)
+                .abs()
+                .total_cmp(&(self.errors[b].0 - t).abs())
+        })?;
+        Some((
+            self.errors[i].1,
+            self.error_sigmas.get(i).copied().unwrap_or(f64::NAN),
+        ))
+    }
 }
 
 /// Reads `log` (one vehicle's executive log, stamped in UTC) against the animal's true track,
@@ -123,11 +141,11 @@ pub fn track_log(
                 if e < CONVERGED_M && out.converged_t.is_none() {
                     out.converged_t = Some(t);
                 }
-                if s.covariance
-                    .is_some_and(|c| mahalanobis2(c, d) <= CHI2_2_95)
-                {
+                let m2 = s.covariance.map_or(f64::NAN, |c| mahalanobis2(c, d));
+                if m2 <= CHI2_2_95 {
                     out.inside += 1;
                 }
+                out.error_sigmas.push(m2.sqrt());
                 out.estimates.push((t, mean[0], mean[1]));
             }
             Telemetry::PointCloud(c) => {
@@ -192,17 +210,20 @@ pub fn tracking_table(tracks: &[VehicleTracking], from_s: f64) -> String {
     let mut text = String::new();
     let _ = writeln!(
         text,
-        "\ntracking (estimate vs simulator's animal, from {from_s} s on):\n{:<8} {:>8} {:>10} {:>10} {:>10} {:>14} {:>12} {:>14}",
-        "vehicle", "samples", "mean m", "median m", "p95 m", "in 95% ellipse", "first <10 m", "closest m"
+        "\ntracking (estimate vs simulator's animal, from {from_s} s on):\n{:<8} {:>8} {:>10} {:>10} {:>10} {:>14} {:>12} {:>14} {:>24}",
+        "vehicle", "samples", "mean m", "median m", "p95 m", "in 95% ellipse", "first <10 m", "closest m", "error then m (sigmas)"
     );
     let f = |v: Option<f64>, d: usize| v.map_or("-".to_string(), |v| format!("{v:.d$}"));
     let mut pooled = Vec::new();
     for t in tracks {
         let s = t.spread(from_s);
         pooled.extend(t.errors.iter().filter(|e| e.0 >= from_s).map(|e| e.1));
+        let then = t
+            .error_at_closest()
+            .map_or("-".to_string(), |(e, k)| format!("{e:.2} ({k:.1})"));
         let _ = writeln!(
             text,
-            "{:<8} {:>8} {:>10} {:>10} {:>10} {:>14} {:>12} {:>14}",
+            "{:<8} {:>8} {:>10} {:>10} {:>10} {:>14} {:>12} {:>14} {:>24}",
             t.vehicle,
             s.map_or(0, |s| s.count),
             f(s.map(|s| s.mean), 2),
@@ -211,6 +232,7 @@ pub fn tracking_table(tracks: &[VehicleTracking], from_s: f64) -> String {
             f(t.inside_fraction(), 3),
             f(t.converged_t, 1),
             f(t.closest.map(|c| c.1), 2),
+            then,
         );
     }
     if let Some(s) = Spread::of(&pooled) {
@@ -293,5 +315,22 @@ mod tests {
         assert!(mahalanobis2([1.0, 0.0, 0.0, 1.0], [1.0, 0.0]) <= CHI2_2_95);
         assert!(mahalanobis2([1.0, 0.0, 0.0, 1.0], [3.0, 0.0]) > CHI2_2_95);
         assert_eq!(mahalanobis2([0.0; 4], [1.0, 0.0]), f64::INFINITY);
+    }
+
+    #[test]
+    fn the_error_at_the_closest_approach_is_the_nearest_estimate_s() {
+        let mut t = VehicleTracking {
+            errors: vec![(10.0, 1.0), (20.0, 8.0), (30.0, 2.0)],
+            error_sigmas: vec![0.5, 3.2, 1.0],
+            ..VehicleTracking::default()
+        };
+        assert_eq!(t.error_at_closest(), None, "no fix, no closest approach");
+        t.closest = Some((21.0, 7.5));
+        assert_eq!(t.error_at_closest(), Some((8.0, 3.2)));
+        t.closest = Some((29.0, 7.5));
+        assert_eq!(t.error_at_closest(), Some((2.0, 1.0)));
+        let table = tracking_table(&[t], 0.0);
+        assert!(table.contains("error then m (sigmas)"), "{table}");
+        assert!(table.contains("2.00 (1.0)"), "{table}");
     }
 }
