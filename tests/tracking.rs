@@ -30,7 +30,9 @@ const FROM_S: f64 = 60.0;
 struct TrackingRun {
     tracks: Vec<VehicleTracking>,
     logs: Vec<PathBuf>,
-    _out: tempfile::TempDir,
+    /// UTC of the truth's time 0 (s), as the demo printed it.
+    epoch: f64,
+    out: tempfile::TempDir,
 }
 
 /// Runs `circum demo --config configs/STEM.toml` and reads its logs against the animal truth.
@@ -94,7 +96,8 @@ fn run_demo(stem: &str, args: &[&str]) -> TrackingRun {
     TrackingRun {
         tracks,
         logs,
-        _out: out,
+        epoch,
+        out,
     }
 }
 
@@ -284,4 +287,37 @@ fn a_seed_offset_that_cannot_be_taken_is_refused_with_its_numbers() {
         std::fs::read_dir(out.path()).unwrap().next().is_none(),
         "nothing written"
     );
+}
+
+#[test]
+fn replay_tracking_prints_each_vehicle_s_closest_approach_and_the_error_then() {
+    let run = run_demo("track-one-vehicle", &["--virtual", "--duration", "120"]);
+    let output = Command::new(BIN)
+        .args(["replay", "tracking"])
+        .args(&run.logs)
+        .arg("--truth")
+        .arg(run.out.path())
+        .args(["--epoch-unix", &run.epoch.to_string(), "--from", "60"])
+        .output()
+        .expect("run circum replay tracking");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(output.status.success(), "{stdout}");
+    let row: Vec<&str> = stdout
+        .lines()
+        .find(|l| l.starts_with("0 "))
+        .unwrap_or_else(|| panic!("no row for vehicle 0:\n{stdout}"))
+        .split_whitespace()
+        .collect();
+    // vehicle, samples, mean, median, p95, ellipse, first, closest, error then (sigmas)
+    assert_eq!(row.len(), 10, "{row:?}");
+    let closest: f64 = row[7].parse().expect("closest m");
+    let track = &run.tracks[0];
+    assert!(
+        (closest - track.closest.expect("a closest approach").1).abs() < 0.01,
+        "{row:?}"
+    );
+    let (error, sigmas) = track.error_at_closest().expect("an estimate then");
+    assert_eq!(row[8], format!("{error:.2}"), "{row:?}");
+    assert_eq!(row[9], format!("({sigmas:.1})"), "{row:?}");
+    assert!(stdout.lines().any(|l| l.starts_with("all ")), "{stdout}");
 }
