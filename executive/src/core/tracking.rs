@@ -131,7 +131,7 @@ pub(super) struct Tracking {
     /// When the controller's set was last drawn from the cloud.
     drawn_t: f64,
     /// Whether that set was the mean alone because this vehicle was too close to the estimate.
-    drawn_inside: bool,
+    drawn_too_close: bool,
     applied: u64,
     refused: u64,
     /// The condition in force, with its numbers as of the last period.
@@ -151,7 +151,7 @@ impl Tracking {
             pending: VecDeque::new(),
             particles_t: f64::NEG_INFINITY,
             drawn_t: f64::NEG_INFINITY,
-            drawn_inside: false,
+            drawn_too_close: false,
             applied: 0,
             refused: 0,
             raised: None,
@@ -279,13 +279,14 @@ impl Tracking {
         // Too close to the estimate, the set is the mean alone, so the controller's standoff
         // escape heads straight away from it: among a wide set's points the vehicle escaped the
         // nearest one and met the next, and crossed the estimate (to 0.3 m of the animal).
-        let inside = distance.is_some_and(|d| d < self.settings.min_distance_m);
-        let due = now - self.drawn_t >= self.settings.refresh_s || inside != self.drawn_inside;
+        let too_close = distance.is_some_and(|d| d < self.settings.min_distance_m);
+        let due =
+            now - self.drawn_t >= self.settings.refresh_s || too_close != self.drawn_too_close;
         let targets = match (status, &estimate) {
             (TrackerStatus::Tracking, Some(e)) if due => {
                 self.drawn_t = now;
-                self.drawn_inside = inside;
-                Some(if inside {
+                self.drawn_too_close = too_close;
+                Some(if too_close {
                     moving_targets(e, std::iter::once(e.mean))
                 } else {
                     self.draw_targets(now, e)
