@@ -253,6 +253,15 @@ impl Actuators {
         pitch_right: Self::NEUTRAL_BYTE,
         motor: Self::NEUTRAL_BYTE,
     };
+    /// Fins and motor for a motor byte and one yaw-fin byte sent to both yaw fins.
+    pub fn with_motor_and_fin(motor: u8, fin: u8) -> Actuators {
+        Actuators {
+            yaw_top: fin,
+            yaw_bottom: fin,
+            motor,
+            ..Actuators::NEUTRAL
+        }
+    }
     fn to_hex(self) -> String {
         format!(
             "{:02X}{:02X}{:02X}{:02X}{:02X}",

@@ -155,18 +155,6 @@ pub struct Pose {
 /// The five `$OMP`/`$OSI` bytes (0x80 neutral): the codec's type, so sentences carry it as is.
 pub use crate::sentence::Actuators;
 
-impl Actuators {
-    /// Fins and motor for a motor byte and one yaw-fin byte sent to both yaw fins.
-    pub fn with_motor_and_fin(motor: u8, fin: u8) -> Actuators {
-        Actuators {
-            yaw_top: fin,
-            yaw_bottom: fin,
-            motor,
-            ..Actuators::NEUTRAL
-        }
-    }
-}
-
 /// The true state at one instant.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TrueState {
