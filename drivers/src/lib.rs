@@ -1,4 +1,4 @@
-//! Iver2 Remote Helm sentence codec, transports, frontseat link, simulated frontseat, and the UDP fleet link.
+//! Iver2 Remote Helm sentence codec, transports, frontseat link, and the UDP fleet link.
 
 pub mod actuator;
 pub mod codec;
@@ -9,4 +9,3 @@ pub mod sentence;
 #[cfg(feature = "test-support")]
 pub mod test_support;
 pub mod transport;
-pub mod uvc_sim;

@@ -1,4 +1,4 @@
-//! End-to-end executive numbers against the in-process simulated Iver2 (`drivers::uvc_sim`):
+//! End-to-end executive numbers against the in-process simulated Iver2 (`uvc_sim`):
 //! the latency from the frontseat's answer (`$OSI`) arriving to the command computed from it being
 //! written (p50, p99), and the resident memory over a long simulated mission (sampled from
 //! /proc/self/status; it must stay flat). A bench binary (harness = false) printing its numbers.
@@ -9,9 +9,9 @@
 use std::time::{Duration, SystemTime};
 
 use drivers::transport::TransportConfig;
-use drivers::uvc_sim::{ServeOptions, Server, SimConfig};
 use executive::{self, RunOptions};
 use mission::config::MissionConfig;
+use uvc_sim::{ServeOptions, Server, SimConfig};
 
 const LAB: &str = include_str!("../../configs/lab-one-vehicle.toml");
 

@@ -19,13 +19,13 @@ use std::time::Instant;
 
 use drivers::frontseat::FrontseatEvent;
 use drivers::receiver::{CircumFormat, ReceivedLine, ReceiverFormat};
-use drivers::uvc_sim::acoustic::{PingSchedule, ReceiverModel, ReceiverModelConfig};
 use estimation::geodesy::{Enu, LocalFrame};
 use estimation::tracker::{Detection, ObserverPose};
 use executive::core::{FleetReport, SharedDetection};
 use executive::ExecutiveCore;
 use mission::agent::MissionState;
 use mission::config::MissionConfig;
+use uvc_sim::acoustic::{PingSchedule, ReceiverModel, ReceiverModelConfig};
 
 mod support;
 

@@ -1,16 +1,16 @@
 //! The GPS latency tracked online by the executive core (`[executive.fix_latency_estimate]`), in
-//! closed loop with the simulated Iver2's pure vehicle model (drivers::uvc_sim: actuation lags,
+//! closed loop with the simulated Iver2's pure vehicle model (uvc_sim: actuation lags,
 //! GPS latency and noise, compass noise, a current): the core commands the vehicle through the
 //! lab mission (transit, then circling), fixes arrive as `$OSI` positions (no UTC of their own)
 //! when the model reports them, with latencies the executive is not told.
 
 use drivers::frontseat::{FrontseatEvent, HelmCommand};
 use drivers::sentence::Sentence;
-use drivers::uvc_sim::{Actuators, ModelParams, Pose, VehicleModel};
 use estimation::geodesy::{Enu, Geodetic, LocalFrame};
 use executive::{ExecutiveCore, HelmAction};
 use mission::config::MissionConfig;
 use telemetry::Telemetry;
+use uvc_sim::{Actuators, ModelParams, Pose, VehicleModel};
 
 const LAB: &str = include_str!("../../configs/lab-one-vehicle.toml");
 

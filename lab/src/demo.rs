@@ -30,7 +30,6 @@ use std::time::{Duration, SystemTime};
 use drivers::frontseat::FrontseatConfig;
 use drivers::transport::memory::DatagramBus;
 use drivers::transport::TransportConfig;
-use drivers::uvc_sim::{self, Endpoint, ServeOptions, Server, SimConfig};
 use executive::run::Datagrams;
 use executive::{ExecutiveConfig, RunOptions, RunReport};
 use message_text::Num;
@@ -40,6 +39,7 @@ use replay::stats::{
     rows_to_table, stats_from_logs, Convention, StatsOptions, TestRow, VehicleStats, Window,
 };
 use tokio::sync::watch;
+use uvc_sim::{Endpoint, ServeOptions, Server, SimConfig};
 
 /// The demo mission, built in so that `circum demo` needs nothing but the binary.
 pub const DEMO_CONFIG: &str = include_str!("../../configs/demo.toml");
@@ -272,10 +272,10 @@ pub fn sim_config(
 /// The mission's `[lab]` table: the simulated tagged animal and the receivers' model.
 ///
 /// ```toml
-/// [[lab.animal]]          # drivers::uvc_sim::animal::AnimalConfig
+/// [[lab.animal]]          # uvc_sim::animal::AnimalConfig
 /// start = [30.0, 0.0]
 /// seed = 3
-/// [lab.receiver]          # drivers::uvc_sim::acoustic::ReceiverModelConfig (seed + vehicle id)
+/// [lab.receiver]          # uvc_sim::acoustic::ReceiverModelConfig (seed + vehicle id)
 /// bearing_sigma = 0.3
 /// ```
 #[derive(Debug, Clone, Default, PartialEq, serde::Deserialize, serde::Serialize)]

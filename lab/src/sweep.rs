@@ -17,11 +17,11 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use drivers::uvc_sim::ModelParams;
 use message_text::Num;
 use mission::config::MissionConfig;
 use rayon::prelude::*;
 use replay::stats::{stats_from_logs, Convention, StatsOptions, TestRow, Window};
+use uvc_sim::ModelParams;
 
 use crate::demo::{run_virtual, Demo, LabError, Pace};
 

@@ -4,7 +4,7 @@
 use std::path::Path;
 use std::time::SystemTime;
 
-use drivers::uvc_sim::{SimConfig, TruthRow};
+use uvc_sim::{SimConfig, TruthRow};
 
 use telemetry::write::{GeoOrigin, LogConfig, LogError, LogSummary, LogWriter, RunInfo};
 use telemetry::{ActuatorBytes, Truth};

@@ -4,7 +4,6 @@
 use std::net::SocketAddr;
 
 use drivers::transport::TransportConfig;
-use drivers::uvc_sim::SimVehicle;
 use estimation::geodesy::{Geodetic, LocalFrame};
 use executive::ExecutiveConfig;
 use lab::demo::{
@@ -12,6 +11,7 @@ use lab::demo::{
     wire_addresses, DEMO_CONFIG,
 };
 use mission::config::MissionConfig;
+use uvc_sim::SimVehicle;
 
 fn executive_of(mission: &MissionConfig) -> ExecutiveConfig {
     ExecutiveConfig::from_mission(mission)
@@ -177,7 +177,7 @@ fn a_seed_offset_moves_every_seed_of_a_tracking_mission() {
     assert_eq!(receiver.seed, base_receiver.seed + 5);
     // Only the seeds moved.
     assert_eq!(
-        drivers::uvc_sim::acoustic::ReceiverModelConfig {
+        uvc_sim::acoustic::ReceiverModelConfig {
             seed: base_receiver.seed,
             ..receiver
         },

@@ -1,8 +1,8 @@
 //! The simulated frontseat's ground truth, logged as MCAP through the server's truth channel.
 
-use drivers::uvc_sim::{ServeOptions, Server, SimConfig};
 use lab::truth::TruthLog;
 use telemetry::Truth;
+use uvc_sim::{ServeOptions, Server, SimConfig};
 
 #[tokio::test]
 async fn every_truth_row_of_the_server_reaches_the_mcap_log() {

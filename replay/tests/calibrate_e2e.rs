@@ -1,16 +1,16 @@
-//! Calibration end to end: the simulated Iver2's vehicle model (drivers::uvc_sim, pure, with actuation
+//! Calibration end to end: the simulated Iver2's vehicle model (uvc_sim, pure, with actuation
 //! lag, GPS latency and noise, compass noise) is driven through held motor / yaw-fin settings with
 //! known actuator maps, logged with the real writer, read back, and the maps recovered.
 
 mod stats_support;
 
 use drivers::actuator::{ActuatorMap, SpeedMap, TurnMap};
-use drivers::uvc_sim::{Actuators, ModelParams, Pose, VehicleModel};
 use replay::calibrate::{
     find_stretches, fit_stretches, read_calibration_log, CalibrationOptions, MapAssumptions,
 };
 use stats_support::*;
 use telemetry::{ActuatorBytes, Command, CommandKind};
+use uvc_sim::{Actuators, ModelParams, Pose, VehicleModel};
 
 fn true_map() -> ActuatorMap {
     ActuatorMap {

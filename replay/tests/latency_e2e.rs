@@ -1,13 +1,13 @@
 //! The GPS latency estimate (estimation::latency) over the simulated Iver2's pure vehicle model
-//! (drivers::uvc_sim: actuation lags, GPS latency and noise, compass noise, a current), driven as a
+//! (uvc_sim: actuation lags, GPS latency and noise, compass noise, a current), driven as a
 //! mission drives it (a transit, then circling a target at a standoff, the heading steered by a
 //! proportional law), with latencies the estimator is not told.
 
 use drivers::actuator::ActuatorMap;
-use drivers::uvc_sim::{Actuators, ModelParams, Pose, VehicleModel};
 use estimation::heading::wrap_pi;
 use estimation::latency::{estimate_gps_latency, LatencyOptions};
 use estimation::motion::{HeadingSample, PositionFix};
+use uvc_sim::{Actuators, ModelParams, Pose, VehicleModel};
 
 /// Fixes at their receive times and compass headings at 4 Hz from `duration_s` of a mission:
 /// transit from the origin towards a target 45 m off, then circle it at 8 m, clockwise.

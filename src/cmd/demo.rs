@@ -8,7 +8,6 @@ use std::time::{Duration, Instant};
 
 use super::flags;
 use anyhow::{bail, Context};
-use drivers::uvc_sim;
 use lab::demo::{replay_logs, run_fleet, run_virtual, Demo, Pace};
 
 /// Arguments of `circum demo`.

@@ -7,7 +7,6 @@ use std::time::Instant;
 
 use super::flags;
 use anyhow::{bail, Context};
-use drivers::uvc_sim;
 use lab::sweep::{parse_grid, Sweep};
 
 /// Arguments of `circum sweep`.

@@ -4,8 +4,8 @@ use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::Context;
-use drivers::uvc_sim::{Fault, ServeOptions, Server, SimConfig};
 use lab::truth::TruthLog;
+use uvc_sim::{Fault, ServeOptions, Server, SimConfig};
 
 use super::flags;
 
@@ -172,7 +172,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 /// Drains the server's truth rows into the MCAP logs until the server is gone.
 async fn write_truth(
     mut log: TruthLog,
-    mut rows: tokio::sync::mpsc::UnboundedReceiver<(usize, drivers::uvc_sim::TruthRow)>,
+    mut rows: tokio::sync::mpsc::UnboundedReceiver<(usize, uvc_sim::TruthRow)>,
 ) -> anyhow::Result<Vec<telemetry::write::LogSummary>> {
     let mut latest = 0.0;
     while let Some((index, row)) = rows.recv().await {

@@ -451,7 +451,7 @@ mod tests {
     }
 
     fn line(bearing_deg: f64) -> ReceivedLine {
-        let (time, date) = drivers::uvc_sim::acoustic::sim_utc(10.0);
+        let (time, date) = uvc_sim::acoustic::sim_utc(10.0);
         let raw = drivers::receiver::RawDetection {
             time,
             date,

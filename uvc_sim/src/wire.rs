@@ -1,7 +1,7 @@
 //! Between sentences (the codec's types) and the UVC emulation's requests and replies.
 
-use crate::codec::Decoded;
-use crate::sentence::{
+use drivers::codec::Decoded;
+use drivers::sentence::{
     Ack, AckType, BatteryState, Compass, DataRequest, Gprmc, Mode, Opi, Osi, SafetyError, Sentence,
     SentenceError,
 };
@@ -177,9 +177,9 @@ pub fn lines_of(replies: &[Reply]) -> Vec<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sentence::{AckError, AckStatus};
-    use crate::uvc_sim::uvc::{AckReply, StateReply};
-    use crate::uvc_sim::Actuators;
+    use crate::uvc::{AckReply, StateReply};
+    use crate::Actuators;
+    use drivers::sentence::{AckError, AckStatus};
 
     #[test]
     fn nmea_time_of_a_simulation_time() {
@@ -232,7 +232,7 @@ mod tests {
             line: line.to_string(),
             result: Sentence::parse(line),
         };
-        let omp = decode(&crate::sentence::frame("OMP,94948080BD,00,5"));
+        let omp = decode(&drivers::sentence::frame("OMP,94948080BD,00,5"));
         assert_eq!(
             request_of(&omp),
             Some(Request::Primitive {
@@ -240,7 +240,7 @@ mod tests {
                 timeout_s: 5.0
             })
         );
-        let bad = decode(&crate::sentence::frame("OMP,94948080ZZ,00,5"));
+        let bad = decode(&drivers::sentence::frame("OMP,94948080ZZ,00,5"));
         assert_eq!(
             request_of(&bad),
             Some(Request::Unreadable {

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use estimation::heading::wrap_pi;
 
-use crate::actuator::ActuatorMap;
+use drivers::actuator::ActuatorMap;
 
 /// Why model parameters are unusable.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -153,7 +153,7 @@ pub struct Pose {
 }
 
 /// The five `$OMP`/`$OSI` bytes (0x80 neutral): the codec's type, so sentences carry it as is.
-pub use crate::sentence::Actuators;
+pub use drivers::sentence::Actuators;
 
 /// The true state at one instant.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -6,11 +6,11 @@ use std::time::Duration;
 use drivers::codec::SentenceCodec;
 use drivers::frontseat::{Condition, FrontseatLink, HelmCommand, LinkConfig, LinkEvent, LinkState};
 use drivers::sentence::{Actuators, MissionType, Mode, OmStart, Omp, SafetyError, Sentence};
-use drivers::uvc_sim::{Endpoint, Fault, ServeOptions, Server, SimConfig, VehicleConfig};
 use futures::{SinkExt, StreamExt};
 use tokio::net::TcpStream;
 use tokio::time::{timeout, Instant};
 use tokio_util::codec::Framed;
+use uvc_sim::{Endpoint, Fault, ServeOptions, Server, SimConfig, VehicleConfig};
 
 const SCALE: f64 = 20.0;
 

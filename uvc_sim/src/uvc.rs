@@ -7,7 +7,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::sentence::{AckError, AckStatus, AckType, MPS_PER_KNOT};
+use drivers::sentence::{AckError, AckStatus, AckType, MPS_PER_KNOT};
 
 use super::config::{AfterOverride, ConfigError, VehicleConfig};
 use super::faults::FaultSchedule;

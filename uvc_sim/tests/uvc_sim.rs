@@ -11,14 +11,12 @@ use drivers::sentence::{
     Ack, AckError, AckType, Actuators, Compass, DataRequest, Gprmc, Mode, OmStart, Omp, Oms, Osd,
     Osi, SafetyError, Sentence, SentenceError,
 };
-use drivers::uvc_sim::{
-    AfterOverride, Endpoint, Fault, ServeOptions, Server, SimConfig, VehicleConfig,
-};
 use estimation::geodesy::{Geodetic, LocalFrame};
 use futures::{SinkExt, StreamExt};
 use tokio::io::{AsyncRead, AsyncWrite};
 use tokio::time::timeout;
 use tokio_util::codec::Framed;
+use uvc_sim::{AfterOverride, Endpoint, Fault, ServeOptions, Server, SimConfig, VehicleConfig};
 
 trait Io: AsyncRead + AsyncWrite + Unpin + Send {}
 impl<T: AsyncRead + AsyncWrite + Unpin + Send> Io for T {}

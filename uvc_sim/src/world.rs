@@ -6,7 +6,7 @@ use estimation::tracker::ObserverPose;
 
 use super::acoustic::{PingSchedule, ReceiverModel, ReceiverModelConfig, SimDetection};
 use super::animal::{Animal, AnimalState};
-use crate::receiver::{CircumFormat, ReceiverFormat};
+use drivers::receiver::{CircumFormat, ReceiverFormat};
 
 /// The animals of one simulator world.
 #[derive(Debug, Clone)]
@@ -97,7 +97,7 @@ impl ReceiverSim {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::uvc_sim::animal::AnimalConfig;
+    use crate::animal::AnimalConfig;
 
     #[test]
     fn animals_step_on_the_fixed_step_whoever_asks() {

@@ -1,6 +1,6 @@
 //! The shipped simulator configs parse, validate and say what they claim.
 
-use drivers::uvc_sim::{AfterOverride, Fault, SimConfig};
+use uvc_sim::{AfterOverride, Fault, SimConfig};
 
 fn read(name: &str) -> SimConfig {
     let path = format!("{}/../configs/{name}", env!("CARGO_MANIFEST_DIR"));
@@ -16,7 +16,7 @@ fn lab_config_has_two_vehicles_on_5000_and_5001() {
     assert_eq!(c.vehicle[0].port, Some(5000));
     assert_eq!(c.vehicle[1].port, Some(5001));
     // The written-out values are the defaults.
-    let d = drivers::uvc_sim::VehicleConfig::default();
+    let d = uvc_sim::VehicleConfig::default();
     assert_eq!(c.vehicle[0].actuator, d.actuator);
     assert_eq!(c.vehicle[0].model, d.model);
     assert_eq!(c.vehicle[1].model.current_mps, [0.05, 0.02]);

@@ -4,11 +4,11 @@
 use std::f64::consts::PI;
 
 use drivers::receiver::{CircumFormat, ReceiverFormat};
-use drivers::uvc_sim::acoustic::{
+use estimation::tracker::ObserverPose;
+use uvc_sim::acoustic::{
     sim_utc, PingSchedule, ReceiverModel, ReceiverModelConfig, ReceiverModelConfigError,
 };
-use drivers::uvc_sim::animal::{Animal, AnimalConfig, AnimalConfigError};
-use estimation::tracker::ObserverPose;
+use uvc_sim::animal::{Animal, AnimalConfig, AnimalConfigError};
 
 fn pose(x: f64, y: f64, yaw: f64) -> ObserverPose {
     ObserverPose { x, y, yaw }

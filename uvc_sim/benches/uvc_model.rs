@@ -3,10 +3,8 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use drivers::actuator::ActuatorMap;
-use drivers::uvc_sim::{
-    Actuators, ModelParams, Pose, Request, SimVehicle, VehicleConfig, VehicleModel,
-};
 use std::hint::black_box;
+use uvc_sim::{Actuators, ModelParams, Pose, Request, SimVehicle, VehicleConfig, VehicleModel};
 
 fn model_step(c: &mut Criterion) {
     let mut model = VehicleModel::new(
@@ -52,7 +50,7 @@ fn model_step(c: &mut Criterion) {
     c.bench_function("sim_vehicle_answer_osd_to_lines", |b| {
         b.iter(|| {
             let replies = vehicle.handle(black_box(&osd));
-            black_box(drivers::uvc_sim::wire::lines_of(&replies))
+            black_box(uvc_sim::wire::lines_of(&replies))
         })
     });
 }

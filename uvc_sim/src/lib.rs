@@ -1,6 +1,11 @@
-//! The simulated Iver2 frontseat: vehicle model (through the real vehicle's [`crate::actuator`]
+//! The simulated Iver2 frontseat: vehicle model (through the real vehicle's [`drivers::actuator`]
 //! maps), UVC emulation (pure), a tagged animal and the acoustic receiver's model, and the server
 //! that puts vehicles on TCP ports and pseudo-terminals.
+//!
+//! It is for the lab and the tests: `circum uvc-sim`, the lab's demo and sweeps, and the
+//! end-to-end tests run a backseat against it. The vehicle's executive does not need it (only its
+//! tests and benches use it). It sits on top of `drivers` (the sentence codec, the transports, the
+//! receiver's formats) and `estimation`; neither of them depends on it.
 
 pub mod acoustic;
 pub mod animal;

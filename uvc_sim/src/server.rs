@@ -17,9 +17,9 @@ use tokio::task::JoinHandle;
 use tokio::time::Instant;
 use tokio_util::codec::FramedRead;
 
-use crate::codec::{Decoded, SentenceCodec};
-use crate::transport::memory::MemoryListener;
-use crate::transport::ByteStream;
+use drivers::codec::{Decoded, SentenceCodec};
+use drivers::transport::memory::MemoryListener;
+use drivers::transport::ByteStream;
 
 use super::config::{ConfigError, SimConfig};
 use super::faults::Fault;
@@ -111,7 +111,7 @@ pub struct ServeOptions {
     /// Also serve each vehicle on a pseudo-terminal.
     pub pty: bool,
     /// Also serve each vehicle (and its receiver) on an in-memory listener
-    /// ([`crate::transport::memory`]), for a backseat in this process on virtual time.
+    /// ([`drivers::transport::memory`]), for a backseat in this process on virtual time.
     pub memory: bool,
     /// Write each vehicle's ground truth to `DIR/<name>-truth.csv`.
     pub truth_dir: Option<PathBuf>,
@@ -246,7 +246,7 @@ impl Server {
         let world = start_world(&config, &options)?;
         let memory_prefix = options
             .memory
-            .then(|| crate::transport::memory::unique_prefix("uvc-sim"));
+            .then(|| drivers::transport::memory::unique_prefix("uvc-sim"));
         for (i, vc) in config.vehicle.iter().enumerate() {
             let offset = u16::try_from(i).unwrap_or(u16::MAX);
             let port = match (options.port, vc.port) {

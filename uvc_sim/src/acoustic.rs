@@ -22,8 +22,8 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
-use crate::receiver::RawDetection;
-use crate::sentence::{NmeaDate, NmeaTime};
+use drivers::receiver::RawDetection;
+use drivers::sentence::{NmeaDate, NmeaTime};
 
 /// Speed of sound in sea water (m/s), for the time of flight.
 pub const SOUND_SPEED_MPS: f64 = 1500.0;

@@ -9,7 +9,7 @@ use super::acoustic::{ReceiverModelConfig, ReceiverModelConfigError};
 use super::animal::{AnimalConfig, AnimalConfigError};
 use super::faults::{Fault, FaultError};
 use super::vehicle::{ModelError, ModelParams};
-use crate::actuator::{ActuatorMap, ActuatorMapError};
+use drivers::actuator::{ActuatorMap, ActuatorMapError};
 
 /// Why a simulator config is unusable.
 #[derive(Debug, thiserror::Error)]
