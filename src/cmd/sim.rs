@@ -6,9 +6,9 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use lab::sim_log::{RunStamp, SimLog, SimLogOptions};
 use mission::config::MissionConfig;
 use mission::sim;
-use mission::sim_log::{SimLog, SimLogOptions};
 use replay::draw::{draw_time_series, draw_trajectories};
 use replay::sim_figures::{sim_error_panels, sim_trajectory_figure};
 use telemetry::write::LogCompression;
@@ -88,8 +88,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             executive::ExecutiveConfig::from_mission(&config)
                 .map_err(|e| anyhow::anyhow!("{}: {e}", args.config.display()))?
                 .and_then(|e| e.origin)
-                .unwrap_or(mission::sim_log::DEFAULT_ORIGIN),
-            std::time::SystemTime::now(),
+                .unwrap_or(lab::sim_log::DEFAULT_ORIGIN),
+            // Read here, not in lab: its tests fix the run and its start.
+            &RunStamp {
+                start: std::time::SystemTime::now(),
+                run_id: telemetry::write::new_run_id(),
+            },
             SimLogOptions {
                 compression: args.log_compression.into(),
                 ..SimLogOptions::for_fleet(config.n())

@@ -1,6 +1,7 @@
 //! A pure simulation written as the executive's MCAP topics (one log per vehicle: fixes,
 //! headings, the estimate, the control state, its neighbours' reports, the targets, the truth),
-//! so replay treats a simulation and a field day alike.
+//! so replay treats a simulation and a field day alike. The I/O half of `mission`'s pure
+//! simulator: it lives here, with the threads and the file format, so `mission` has neither.
 //!
 //! The logs are written by a few threads, each owning some vehicles' logs, fed batches of steps
 //! while the simulation goes on: logging is most of a run's time, and the vehicles' logs are
@@ -19,10 +20,10 @@ use std::time::SystemTime;
 use estimation::geodesy::{Enu, Geodetic, LocalFrame};
 use estimation::heading::yaw_to_compass;
 
-use crate::allocation::Allocation;
-use crate::config::MissionConfig;
-use crate::sim::Row;
-use crate::targets::Target;
+use mission::allocation::{Allocation, Assignment};
+use mission::config::MissionConfig;
+use mission::sim::Row;
+use mission::targets::Target;
 use telemetry::write::{GeoOrigin, LogCompression, LogConfig, LogError, LogWriter, RunInfo};
 use telemetry::{
     CompassHeading, ControlState, EnuFix, LocationFix, PeerReport, PoseInFrame, Telemetry, Truth,
@@ -35,6 +36,16 @@ pub const DEFAULT_ORIGIN: Geodetic = Geodetic {
     lon_deg: -74.6336,
     alt_m: 0.0,
 };
+
+/// Which run the logs belong to and when it began: the caller reads the clock (and makes the id,
+/// e.g. with [`telemetry::write::new_run_id`]), so a test can fix both.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RunStamp {
+    /// Shared by every vehicle's log of the run.
+    pub run_id: String,
+    /// UTC start of the run.
+    pub start: SystemTime,
+}
 
 /// Moving targets are logged this often (s) so replay's extrapolation stays short.
 const MOVING_TARGETS_EVERY_S: f64 = 1.0;
@@ -129,7 +140,7 @@ pub enum SimLogError {
 
 /// Per vehicle (by index), the vehicles of order one less and one more in its cluster.
 fn chain_neighbours(allocation: &Allocation) -> Vec<Vec<usize>> {
-    let place = |a: &Option<crate::allocation::Assignment>| a.map(|a| (a.cluster, a.order));
+    let place = |a: &Option<Assignment>| a.map(|a| (a.cluster, a.order));
     allocation
         .assignments
         .iter()
@@ -169,7 +180,7 @@ fn peer_report(row: &Row, (cluster, order): Place) -> Telemetry {
 }
 
 fn target_set(t: f64, targets: &[Target]) -> Telemetry {
-    Telemetry::TargetSet(crate::targets::target_set_record(t, "sim", targets))
+    Telemetry::TargetSet(mission::targets::target_set_record(t, "sim", targets))
 }
 
 /// A vehicle's own records of a step: what its executive would have logged.
@@ -269,15 +280,30 @@ fn write_batches(
     Ok(files)
 }
 
+/// One writer thread per share of the vehicles' logs.
+fn spawn_workers(shares: Vec<Vec<VehicleLog>>) -> Result<Vec<Worker>, SimLogError> {
+    let mut workers = Vec::new();
+    for (k, logs) in shares.into_iter().enumerate() {
+        let (batches, receiver) = sync_channel(BATCHES_IN_FLIGHT);
+        let thread = std::thread::Builder::new()
+            .name(format!("sim-log-{k}"))
+            .spawn(move || write_batches(receiver, logs))
+            .map_err(SimLogError::Thread)?;
+        workers.push(Worker { batches, thread });
+    }
+    Ok(workers)
+}
+
 impl SimLog {
-    /// One log per vehicle in `dir`, each holding the mission text, placed at `origin`.
+    /// One log per vehicle in `dir`, each holding the mission text, placed at `origin`, named
+    /// and dated by `stamp`.
     pub fn create(
         dir: &Path,
         config: &MissionConfig,
         config_text: &str,
         allocation: &Allocation,
         origin: Geodetic,
-        start: SystemTime,
+        stamp: &RunStamp,
         options: SimLogOptions,
     ) -> Result<SimLog, SimLogError> {
         let frame = LocalFrame::new(origin).map_err(|e| SimLogError::Origin(e.to_string()))?;
@@ -299,14 +325,13 @@ impl SimLog {
             .collect();
         let place = |i: usize| places.get(i).copied().unwrap_or((None, None));
         let neighbours = chain_neighbours(allocation);
-        let run_id = telemetry::write::new_run_id();
         let threads = options.threads.clamp(1, config.vehicles.len().max(1));
         let mut shares: Vec<Vec<VehicleLog>> = (0..threads).map(|_| Vec::new()).collect();
         for (index, v) in config.vehicles.iter().enumerate() {
             let run = RunInfo {
-                run_id: run_id.clone(),
+                run_id: stamp.run_id.clone(),
                 vehicle: v.id.to_string(),
-                start,
+                start: stamp.start,
                 config_toml: config_text.to_string(),
                 origin: GeoOrigin {
                     lat_deg: origin.lat_deg,
@@ -325,15 +350,7 @@ impl SimLog {
                 writer: LogWriter::create(log_config.clone(), run)?,
             });
         }
-        let mut workers = Vec::new();
-        for (k, logs) in shares.into_iter().enumerate() {
-            let (batches, receiver) = sync_channel(BATCHES_IN_FLIGHT);
-            let thread = std::thread::Builder::new()
-                .name(format!("sim-log-{k}"))
-                .spawn(move || write_batches(receiver, logs))
-                .map_err(SimLogError::Thread)?;
-            workers.push(Worker { batches, thread });
-        }
+        let workers = spawn_workers(shares)?;
         let jump_times = config
             .targets
             .iter()
@@ -447,7 +464,7 @@ impl Drop for SimLog {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::allocation::{Assignment, Cluster};
+    use mission::allocation::Cluster;
 
     fn at(cluster: usize, order: usize, cluster_size: usize) -> Option<Assignment> {
         Some(Assignment {

@@ -4,9 +4,9 @@
 use std::path::Path;
 use std::time::{Duration, UNIX_EPOCH};
 
+use lab::sim_log::{RunStamp, SimLog, SimLogOptions, DEFAULT_ORIGIN};
 use mission::config::MissionConfig;
 use mission::sim;
-use mission::sim_log::{SimLog, SimLogOptions, DEFAULT_ORIGIN};
 use telemetry::read::read_all;
 use telemetry::write::LogCompression;
 
@@ -21,15 +21,13 @@ fn simulate(name: &str, seconds: f64, dir: &Path, options: SimLogOptions) -> Rec
     let mut config = MissionConfig::from_toml_str(&text).unwrap();
     config.duration = seconds;
     let facts = config.check().unwrap();
-    // A fixed start, so the files are named alike.
-    let start = UNIX_EPOCH + Duration::from_secs(1_800_000_000);
     let mut log = SimLog::create(
         dir,
         &config,
         &text,
         &facts.allocation,
         DEFAULT_ORIGIN,
-        start,
+        &stamp(),
         options,
     )
     .unwrap();
@@ -55,6 +53,14 @@ fn simulate(name: &str, seconds: f64, dir: &Path, options: SimLogOptions) -> Rec
                 .collect()
         })
         .collect()
+}
+
+/// A fixed run id and start, so the files are named alike and hold the same run.
+fn stamp() -> RunStamp {
+    RunStamp {
+        run_id: "test-run".into(),
+        start: UNIX_EPOCH + Duration::from_secs(1_800_000_000),
+    }
 }
 
 fn options(threads: usize, compression: LogCompression) -> SimLogOptions {
@@ -119,7 +125,7 @@ fn a_run_dropped_before_its_end_leaves_whole_logs() {
         &text,
         &facts.allocation,
         DEFAULT_ORIGIN,
-        std::time::SystemTime::now(),
+        &stamp(),
         options(3, LogCompression::None),
     )
     .unwrap();
