@@ -6,17 +6,24 @@
 //!
 //! - [`record`] (re-exported at the root): the record types, one MCAP topic each, with generated
 //!   JSON schemas.
-//! - [`write`]: the no-seek MCAP writer (whole chunks, timed flush, rotation).
+//! - `write` (feature `mcap`, on by default): the no-seek MCAP writer (whole chunks, timed
+//!   flush, rotation).
 //! - [`lock`]: one run per output directory.
-//! - [`read`]: the streaming, truncation-tolerant reader and the merge of several logs by time.
+//! - `read` (feature `mcap`): the streaming, truncation-tolerant reader and the merge of several
+//!   logs by time.
 //! - `testing` (feature `test-support`): synthetic logs for tests and benches, here and downstream.
+//!
+//! Without `mcap` the crate is the records alone (no file format, no codec): what `mission`
+//! builds on, so the pure crates stay pure by build, not by convention.
 
 pub mod live;
 pub mod lock;
+#[cfg(feature = "mcap")]
 pub mod read;
 pub mod record;
 #[cfg(feature = "test-support")]
 pub mod testing;
+#[cfg(feature = "mcap")]
 pub mod write;
 
 pub use record::*;
