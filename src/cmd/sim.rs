@@ -1,16 +1,15 @@
-//! `circum sim`: run the pure simulation of a mission and write its CSV, summary and figures.
+//! `circum sim`: run the pure simulation of a mission and write its CSV, summary, figures and
+//! logs. What is written is `lab::sim_outputs`; here are the flags, the clock and the printing.
 
-use std::fs::File;
-use std::io::{BufWriter, IsTerminal};
+use std::io::IsTerminal;
 use std::path::PathBuf;
+use std::time::SystemTime;
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use lab::sim_log::{RunStamp, SimLog, SimLogOptions};
+use lab::sim_log::{RunStamp, SimLogOptions};
+use lab::sim_outputs::{self, LogPlan, SimJob};
 use mission::config::MissionConfig;
-use mission::sim;
-use replay::draw::{draw_time_series, draw_trajectories};
-use replay::sim_figures::{sim_error_panels, sim_trajectory_figure};
 use telemetry::write::LogCompression;
 
 /// Arguments of `circum sim`.
@@ -54,16 +53,8 @@ impl From<Compression> for LogCompression {
 /// Runs shorter than this many vehicle-steps get no progress bar.
 const PROGRESS_MIN: u64 = 200_000;
 
-pub fn run(args: Args) -> anyhow::Result<()> {
-    let text = std::fs::read_to_string(&args.config)
-        .with_context(|| format!("reading {}", args.config.display()))?;
-    let config = MissionConfig::from_toml_str(&text)
-        .with_context(|| format!("{} is refused", args.config.display()))?;
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
-    // Held to the end: a second run into --out is refused, not mixed with this one.
-    let _lock = telemetry::lock::DirLock::acquire(&args.out).context("--out")?;
-
+/// A bar on a terminal for a long run; hidden otherwise.
+fn progress_bar(config: &MissionConfig) -> ProgressBar {
     let total = config.steps();
     let bar = if std::io::stderr().is_terminal() && total * config.n() as u64 >= PROGRESS_MIN {
         ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr())
@@ -74,94 +65,60 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ProgressStyle::with_template("{bar:40} {pos}/{len} steps ({eta} left)")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
+    bar
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let text = std::fs::read_to_string(&args.config)
+        .with_context(|| format!("reading {}", args.config.display()))?;
+    let config = MissionConfig::from_toml_str(&text)
+        .with_context(|| format!("{} is refused", args.config.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    // Held to the end: a second run into --out is refused, not mixed with this one.
+    let _lock = telemetry::lock::DirLock::acquire(&args.out).context("--out")?;
+
+    let bar = progress_bar(&config);
     let facts = config
         .check()
         .with_context(|| format!("{} is refused", args.config.display()))?;
-    let mut log = if args.no_log {
+    let log = if args.no_log {
         None
     } else {
-        let mut log = SimLog::create(
-            &args.out,
-            &config,
-            &text,
-            &facts.allocation,
-            executive::ExecutiveConfig::from_mission(&config)
-                .map_err(|e| anyhow::anyhow!("{}: {e}", args.config.display()))?
-                .and_then(|e| e.origin)
-                .unwrap_or(lab::sim_log::DEFAULT_ORIGIN),
+        Some(LogPlan {
+            origin: sim_outputs::origin(&config)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", args.config.display()))?,
             // Read here, not in lab: its tests fix the run and its start.
-            &RunStamp {
-                start: std::time::SystemTime::now(),
+            stamp: RunStamp {
+                start: SystemTime::now(),
                 run_id: telemetry::write::new_run_id(),
             },
-            SimLogOptions {
+            options: SimLogOptions {
                 compression: args.log_compression.into(),
                 ..SimLogOptions::for_fleet(config.n())
             },
-        )?;
-        log.targets(0.0, &facts.targets)?;
-        Some(log)
+        })
     };
-    // Rows go to the CSV and the logs as each step makes them; only the summary and the
-    // figures' bounded samples stay in memory.
-    let csv_path = args.out.join("trajectory.csv");
-    let file =
-        File::create(&csv_path).with_context(|| format!("creating {}", csv_path.display()))?;
-    let mut csv = sim::CsvWriter::new(BufWriter::new(file))
-        .with_context(|| format!("writing {}", csv_path.display()))?;
-    let out = sim::run_streaming(
-        &config,
-        (total / 200).max(1),
-        |done, _| bar.set_position(done),
-        |rows, targets| -> anyhow::Result<()> {
-            csv.write_rows(rows)
-                .with_context(|| format!("writing {}", csv_path.display()))?;
-            if let Some(l) = log.as_mut() {
-                l.step(rows, targets)
-                    .context("writing the simulation's MCAP logs")?;
-            }
-            Ok(())
-        },
-    )?;
-    bar.finish_and_clear();
-    csv.finish()
-        .with_context(|| format!("writing {}", csv_path.display()))?;
-
-    let summary = args.out.join("summary.json");
-    let json = serde_json::to_string_pretty(&out.summary)?;
-    std::fs::write(&summary, json + "\n")
-        .with_context(|| format!("writing {}", summary.display()))?;
-
-    if !args.no_figures {
-        let title = config.name.clone().unwrap_or_else(|| {
-            args.config
-                .file_stem()
-                .map(|s| s.to_string_lossy().to_string())
-                .unwrap_or_default()
-        });
-        let plan = sim_trajectory_figure(&out, &title);
-        draw_trajectories(&args.out.join("trajectories.png"), &plan, (1000, 900))?;
-        let panels = sim_error_panels(&out);
-        draw_time_series(
-            &args.out.join("errors.png"),
-            &format!(
-                "{title}: errors{}",
-                replay::sim_figures::decimation_note(out.samples.stride)
-            ),
-            "t (s)",
-            &panels,
-            (1100, 900),
-        )?;
-    }
-
-    // Last, so the figures are drawn while the writer threads finish the logs.
-    if let Some(log) = log {
-        for f in log.finish()? {
-            outln!("log {}", f.display())?;
+    let title = (!args.no_figures).then(|| sim_outputs::title(&config, &args.config));
+    let job = SimJob {
+        config: &config,
+        config_text: &text,
+        facts: &facts,
+        figures: title.as_deref(),
+        log: log.as_ref(),
+    };
+    let written = sim_outputs::write(&args.out, &job, |done, total| {
+        if done < total {
+            bar.set_position(done);
+        } else if !bar.is_finished() {
+            bar.finish_and_clear();
         }
+    })?;
+    for f in &written.logs {
+        outln!("log {}", f.display())?;
     }
 
-    let s = &out.summary;
+    let s = &written.summary;
     let settled = s
         .all_settled_at
         .map_or("not all vehicles settled".to_string(), |t| {
