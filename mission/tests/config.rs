@@ -409,8 +409,12 @@ fn start_when_chooses_the_start_test() {
 #[test]
 fn readme_example_is_a_valid_mission() {
     let readme =
-        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../README.md")).unwrap();
-    let start = readme.find("```toml\n").expect("README has a toml example") + "```toml\n".len();
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/missions.md"))
+            .unwrap();
+    let start = readme
+        .find("```toml\n")
+        .expect("docs/missions.md has a toml example")
+        + "```toml\n".len();
     let len = readme[start..].find("```").unwrap();
     let (config, facts) = MissionConfig::load(&readme[start..start + len]).unwrap();
     assert_eq!(config.n(), 1);
