@@ -38,8 +38,12 @@ mod cloud;
 mod config;
 mod detection;
 mod fast;
+mod noise;
 mod pose_history;
+mod predict;
+mod resample;
 mod stream;
+mod weigh;
 
 use std::cmp::Ordering;
 use std::collections::VecDeque;
@@ -55,7 +59,8 @@ pub use detection::{
 };
 pub use pose_history::{PoseHistory, PoseRejected, TimedPose};
 
-use cloud::{Scratch, State, TrackerRng, Weighed};
+use cloud::{Scratch, State, TrackerRng};
+use weigh::Weighed;
 
 /// Why the track is lost.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
