@@ -6,8 +6,8 @@ use std::f64::consts::{FRAC_PI_2, PI};
 use estimation::heading::wrap_pi;
 use estimation::tracker::{
     detection_likelihood, relative_bearing, unsigned_bearing_density, Detection, DetectionField,
-    LostReason, ObserverPose, Outcome, PoseHistory, PoseRejected, Refused, Tracker, TrackerConfig,
-    TrackerConfigError, TrackerInit, TrackerStatus,
+    InflationConfig, LostReason, MotionModel, ObserverPose, Outcome, PoseHistory, PoseRejected,
+    Refused, Tracker, TrackerConfig, TrackerConfigError, TrackerInit, TrackerStatus,
 };
 use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
@@ -115,14 +115,16 @@ fn the_outlier_floor_keeps_every_likelihood_positive_and_the_range_sharpens_it()
 // Convergence
 
 /// A stationary tag at (15, 10); one observer on a 40 m circle about the origin at 1.5 m/s; a
-/// detection every 10 s for 600 s. The filter is told the tag barely moves (speeds up to
-/// 0.1 m/s): with the default 0.6 m/s animal one observer cannot pin a tag down, since it may
-/// have swum 40 m while the observer moves far enough to triangulate (final errors 20-50 m).
+/// detection every 10 s for 600 s. The filter is told the tag barely moves (the random walk,
+/// speeds up to 0.1 m/s): with the default 0.6 m/s animal one observer cannot pin a tag down,
+/// since it may have swum 40 m while the observer moves far enough to triangulate (final errors
+/// 20-50 m).
 /// Returns the final error (m) and the estimate's RMS radius (m).
 fn stationary_run(seed: u64) -> (f64, f64) {
     let (tx, ty) = (15.0, 10.0);
     let config = TrackerConfig {
         seed,
+        motion: MotionModel::RandomWalk,
         min_speed: 0.0,
         max_speed: 0.1,
         cruise_speed: 0.0,
@@ -175,10 +177,10 @@ fn animal(t: f64) -> (f64, f64) {
 /// Mean error (m) of the estimate at each detection after the first 120 s, over 600 s, with
 /// `observers` vehicles evenly spaced on a 20 m circle about the true animal (1.5 m/s), each
 /// with a detection every 10 s (+-2 s jitter).
-fn scenario(observers: u32, seed: u64) -> f64 {
+fn scenario(observers: u32, seed: u64, base: &TrackerConfig) -> f64 {
     let config = TrackerConfig {
         seed,
-        ..TrackerConfig::default()
+        ..base.clone()
     };
     let mut tracker = Tracker::new(config).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(5000 + seed);
@@ -219,26 +221,49 @@ fn scenario(observers: u32, seed: u64) -> f64 {
 
 const SCENARIO_SEEDS: u64 = 4;
 
-#[test]
-fn three_observers_track_the_animal_better_than_one() {
+/// Each seed's mean error with 1 and with 3 observers, printed; their means.
+fn one_and_three(name: &str, config: &TrackerConfig) -> (f64, f64) {
     let seeds = 0..SCENARIO_SEEDS;
-    let one: Vec<f64> = seeds.clone().map(|s| scenario(1, s)).collect();
-    let three: Vec<f64> = seeds.map(|s| scenario(3, s)).collect();
-    eprintln!("1 observer: {one:.2?}\n3 observers: {three:.2?}");
+    let one: Vec<f64> = seeds.clone().map(|s| scenario(1, s, config)).collect();
+    let three: Vec<f64> = seeds.map(|s| scenario(3, s, config)).collect();
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     let (m1, m3) = (mean(&one), mean(&three));
     eprintln!(
-        "mean error: 1 observer {m1:.2} m, 3 observers {m3:.2} m, ratio {:.2}",
+        "{name}: 1 observer {one:.2?}, 3 observers {three:.2?}; mean error: 1 observer {m1:.2} m, \
+         3 observers {m3:.2} m, ratio {:.2}",
         m1 / m3
     );
-    // measured over seeds 0..4 with the interleaved stream: one observer 11.9-31.4 m (mean
-    // 22.8), three 4.2-5.9 m (mean 5.09), ratio 4.5. With one generator: seeds 0..4, one
-    // 12.1-27.9 m (mean 21.0), three 4.1-6.2 m (mean 5.25), ratio 4.0; over seeds 0..12: one 7.4-53.1 m (mean 24.1), three 4.1-6.9 m (mean
-    // 5.8), ratio 4.2 (before the regularised resampling and the animal-matched motion noise:
-    // three 5.6-7.6 m, mean 6.6). The issue's aim is a ratio of at least 3 and under 5 m.
+    (m1, m3)
+}
+
+#[test]
+fn three_observers_track_the_animal_better_than_one() {
+    // The old filter (the single random walk, which this animal matches): measured over seeds
+    // 0..4 with the interleaved stream: one observer 11.9-31.4 m (mean 22.8), three 4.2-5.9 m
+    // (mean 5.09), ratio 4.5. With one generator: seeds 0..4, one 12.1-27.9 m (mean 21.0),
+    // three 4.1-6.2 m (mean 5.25), ratio 4.0; over seeds 0..12: one 7.4-53.1 m (mean 24.1),
+    // three 4.1-6.9 m (mean 5.8), ratio 4.2 (before the regularised resampling and the
+    // animal-matched motion noise: three 5.6-7.6 m, mean 6.6).
+    let old = TrackerConfig {
+        motion: MotionModel::RandomWalk,
+        inflation: InflationConfig {
+            max: 1.0,
+            ..InflationConfig::default()
+        },
+        ..TrackerConfig::default()
+    };
+    let (m1, m3) = one_and_three("old", &old);
     assert!(m3 < m1, "3 observers {m3} m vs 1 observer {m1} m");
     assert!(m1 / m3 > 3.0, "ratio {}", m1 / m3);
     assert!(m3 < 6.5, "3 observers {m3} m");
+    // The default filter (regimes, inflation), told nothing of this walk: seeds 0..4, one
+    // 15.2-30.8 m (mean 24.1), three 5.7-7.8 m (mean 6.70), ratio 3.6 (over seeds 0..8: three
+    // 6.68 m against the old filter's 5.58, one 30.9 m against 26.6: the price of a broader
+    // motion prior on the animal the old one was made for).
+    let (m1, m3) = one_and_three("default", &TrackerConfig::default());
+    assert!(m3 < m1, "3 observers {m3} m vs 1 observer {m1} m");
+    assert!(m1 / m3 > 2.5, "ratio {}", m1 / m3);
+    assert!(m3 < 7.5, "3 observers {m3} m");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -268,11 +293,14 @@ fn fleet_detections(seed: u64) -> Vec<Detection> {
     out
 }
 
-fn bits(tracker: &Tracker) -> Vec<[u64; 5]> {
+fn bits(tracker: &Tracker) -> Vec<[u64; 7]> {
     tracker
         .particles()
         .iter()
-        .map(|p| [p.x, p.y, p.heading, p.speed, p.weight].map(f64::to_bits))
+        .map(|p| {
+            let regime = p.regime.index() as f64;
+            [p.x, p.y, p.heading, p.speed, p.weight, regime, p.turn_rate].map(f64::to_bits)
+        })
         .collect()
 }
 
@@ -306,6 +334,7 @@ fn the_same_detections_give_the_same_particles_in_any_arrival_order() {
         }
         assert!(replayed > 0, "shuffle {shuffle} was in order");
         assert!(bits(&tracker) == reference, "shuffle {shuffle} differs");
+        // the estimate, with the consistency window and the inflation
         assert_eq!(tracker.estimate_at(210.0), in_order.estimate_at(210.0));
     }
 }
@@ -779,11 +808,12 @@ fn resampling_keeps_n_particles_with_equal_weights() {
         assert_eq!(tracker.particles().len(), 300);
         let total: f64 = tracker.particles().iter().map(|p| p.weight).sum();
         assert!((total - 1.0).abs() < 1e-9, "{total}");
-        let c = tracker.config();
+        // the regimes' speeds are within [0, regimes.max_speed]
+        let bound = tracker.config().speed_bound();
         assert!(tracker
             .particles()
             .iter()
-            .all(|p| p.speed >= c.min_speed && p.speed <= c.max_speed && p.heading.abs() <= PI));
+            .all(|p| p.speed >= 0.0 && p.speed <= bound && p.heading.abs() <= PI));
     }
     assert!(resampled > 20, "{resampled} resamples");
 }

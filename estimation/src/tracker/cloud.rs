@@ -16,16 +16,19 @@ use std::f64::consts::PI;
 
 use serde::{Deserialize, Serialize};
 
+use super::consistency::NisWindow;
 use super::detection::{Detection, Likelihood};
 use super::noise::{noise, uniform};
-use super::predict::{clamp_speed, Motion};
+use super::predict::{regime_walks, Motion, SpeedBounds, Walks};
+use super::regime::{stationary, Regime, REGIMES};
 use super::resample::Copies;
 pub(crate) use super::stream::TrackerRng;
 use super::weigh::{Block, Lanes, Weighed};
-use super::{TrackerConfig, TrackerInit};
+use super::{MotionModel, TrackerConfig, TrackerInit};
 
 /// One hypothesis of the animal's state: ENU position (m), heading (rad, CCW from east, in
-/// (-pi, pi]), speed (m/s), and its normalised weight (the weights of a cloud sum to 1).
+/// (-pi, pi]), speed (m/s), its motion regime and turn rate (rad/s, CCW; 0 but when turning),
+/// and its normalised weight (the weights of a cloud sum to 1).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Particle {
     pub x: f64,
@@ -33,6 +36,10 @@ pub struct Particle {
     pub heading: f64,
     pub speed: f64,
     pub weight: f64,
+    #[serde(default)]
+    pub regime: Regime,
+    #[serde(default)]
+    pub turn_rate: f64,
 }
 
 impl Particle {
@@ -47,7 +54,8 @@ impl Particle {
     }
 }
 
-/// The particles of a cloud, one array per state (a structure of arrays).
+/// The particles of a cloud, one array per state (a structure of arrays); the regime as its
+/// index ([`Regime::index`]), a float like the rest, so every pass treats the arrays alike.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Cloud {
     pub x: Vec<f64>,
@@ -55,6 +63,8 @@ pub(crate) struct Cloud {
     pub heading: Vec<f64>,
     pub speed: Vec<f64>,
     pub weight: Vec<f64>,
+    pub regime: Vec<f64>,
+    pub turn: Vec<f64>,
 }
 
 impl Cloud {
@@ -90,13 +100,17 @@ impl Cloud {
     pub(super) fn runs(&self, len: usize) -> impl Iterator<Item = Run<&[f64]>> + '_ {
         let position = self.x.chunks(len).zip(self.y.chunks(len));
         let motion = self.heading.chunks(len).zip(self.speed.chunks(len));
-        position.zip(motion).zip(self.weight.chunks(len)).map(
-            |(((x, y), (heading, speed)), weight)| Run {
+        let regime = self.regime.chunks(len).zip(self.turn.chunks(len));
+        let weight = self.weight.chunks(len);
+        position.zip(motion).zip(regime).zip(weight).map(
+            |((((x, y), (heading, speed)), (regime, turn)), weight)| Run {
                 x,
                 y,
                 heading,
                 speed,
                 weight,
+                regime,
+                turn,
             },
         )
     }
@@ -105,26 +119,32 @@ impl Cloud {
     pub(super) fn runs_mut(&mut self, len: usize) -> impl Iterator<Item = Run<&mut [f64]>> + '_ {
         let position = self.x.chunks_mut(len).zip(self.y.chunks_mut(len));
         let motion = self.heading.chunks_mut(len).zip(self.speed.chunks_mut(len));
-        position.zip(motion).zip(self.weight.chunks_mut(len)).map(
-            |(((x, y), (heading, speed)), weight)| Run {
+        let regime = self.regime.chunks_mut(len).zip(self.turn.chunks_mut(len));
+        let weight = self.weight.chunks_mut(len);
+        position.zip(motion).zip(regime).zip(weight).map(
+            |((((x, y), (heading, speed)), (regime, turn)), weight)| Run {
                 x,
                 y,
                 heading,
                 speed,
                 weight,
+                regime,
+                turn,
             },
         )
     }
 
-    pub(super) fn arrays(&mut self) -> [&mut Vec<f64>; 5] {
+    pub(super) fn arrays(&mut self) -> [&mut Vec<f64>; 7] {
         let Cloud {
             x,
             y,
             heading,
             speed,
             weight,
+            regime,
+            turn,
         } = self;
-        [x, y, heading, speed, weight]
+        [x, y, heading, speed, weight, regime, turn]
     }
 
     pub(super) fn push(&mut self, p: Particle) {
@@ -133,22 +153,26 @@ impl Cloud {
         self.heading.push(p.heading);
         self.speed.push(p.speed);
         self.weight.push(p.weight);
+        self.regime.push(p.regime.index() as f64);
+        self.turn.push(p.turn_rate);
     }
 
     /// Each particle, in order.
     pub fn iter(&self) -> impl ExactSizeIterator<Item = Particle> + '_ {
         let position = self.x.iter().zip(&self.y);
         let motion = self.heading.iter().zip(&self.speed);
-        position
-            .zip(motion)
-            .zip(&self.weight)
-            .map(|(((&x, &y), (&heading, &speed)), &weight)| Particle {
+        let regime = self.regime.iter().zip(&self.turn);
+        position.zip(motion).zip(regime).zip(&self.weight).map(
+            |((((&x, &y), (&heading, &speed)), (&regime, &turn)), &weight)| Particle {
                 x,
                 y,
                 heading,
                 speed,
                 weight,
-            })
+                regime: Regime::from_stored(regime),
+                turn_rate: turn,
+            },
+        )
     }
 }
 
@@ -167,6 +191,10 @@ pub(crate) struct State {
     pub collapse: Option<f64>,
     /// Detections in a row that no particle was consistent with (taken as false so far).
     pub misses: u32,
+    /// The bearings' normalised innovations of the consistency window.
+    pub nis: NisWindow,
+    /// ln of the process-noise factor ([`super::InflationConfig`]).
+    pub log_inflation: f64,
     /// Each particle's velocity [east, north] (m/s), computed (libm's sin and cos) the first
     /// time the cloud is read between detections: the executive reads it every period.
     velocity: OnceCell<Vec<[f64; 2]>>,
@@ -191,6 +219,8 @@ pub(super) struct Run<S> {
     pub heading: S,
     pub speed: S,
     pub weight: S,
+    pub regime: S,
+    pub turn: S,
 }
 
 /// Buffers the passes reuse from one update to the next.
@@ -200,10 +230,34 @@ pub(crate) struct Scratch {
     pub(super) particles: Cloud,
     pub(super) block: Box<Block>,
     pub(super) copies: Box<Copies>,
+    pub(super) walks: Box<Walks>,
     /// The generator's words for one block.
     pub(super) words: Vec<u64>,
     /// The resampler's choice: each copy's particle is the running maximum of these.
     pub(super) starts: Vec<usize>,
+}
+
+/// What the initial draws need, computed once a cloud: each regime's walk, the cumulative
+/// long-run shares of the regimes, and the speed bounds.
+pub(super) struct Prior {
+    walks: [super::RegimeMotion; REGIMES],
+    cumulative: [f64; REGIMES - 1],
+    bounds: SpeedBounds,
+}
+
+impl Prior {
+    fn of(c: &TrackerConfig) -> Prior {
+        let shares = stationary(&c.regimes.switching);
+        let mut sum = 0.0;
+        Prior {
+            walks: regime_walks(c),
+            cumulative: std::array::from_fn(|k| {
+                sum += shares[k];
+                sum
+            }),
+            bounds: SpeedBounds::of(c),
+        }
+    }
 }
 
 /// `len` * `steps` words of `rng` into `words`, stored substep by substep: the words of
@@ -232,8 +286,15 @@ impl State {
             ess: 0.0,
             collapse: None,
             misses: 0,
+            nis: NisWindow::default(),
+            log_inflation: 0.0,
             velocity: OnceCell::new(),
         }
+    }
+
+    /// The factor on the motion noise (at least 1).
+    pub fn inflation(&self) -> f64 {
+        self.log_inflation.exp()
     }
 
     /// [`State::velocity`] of each particle.
@@ -259,6 +320,8 @@ impl State {
         self.ess = source.ess;
         self.collapse = source.collapse;
         self.misses = source.misses;
+        self.nis = source.nis;
+        self.log_inflation = source.log_inflation;
     }
 
     /// Puts back the weights of `source` (the cloud this one was predicted from, particle for
@@ -269,82 +332,129 @@ impl State {
         }
     }
 
-    fn random_motion(&mut self, c: &TrackerConfig) -> (f64, f64) {
+    /// A heading uniform on the circle, then the motion: under the random walk a speed about
+    /// `cruise_speed` (`init_speed_sigma`); under the regimes a regime drawn from the chain's
+    /// long-run shares, a speed from that regime's stationary spread, and a turn rate uniform
+    /// in +-`max_turn_rate` when turning.
+    fn random_motion(&mut self, c: &TrackerConfig, prior: &Prior) -> Particle {
         let heading = PI - 2.0 * PI * uniform(&mut self.rng);
-        let speed = clamp_speed(
-            c.cruise_speed + c.init_speed_sigma * noise(&mut self.rng),
-            c,
-        );
-        (heading, speed)
+        let (speed, regime, turn_rate) = match c.motion {
+            MotionModel::RandomWalk => {
+                let v = c.cruise_speed + c.init_speed_sigma * noise(&mut self.rng);
+                (v, Regime::Cruising, 0.0)
+            }
+            MotionModel::Regimes => {
+                let u = uniform(&mut self.rng);
+                let k = prior.cumulative.iter().filter(|&&t| u >= t).count();
+                let regime = Regime::ALL[k.min(REGIMES - 1)];
+                let walk = &prior.walks[regime.index()];
+                let spread = walk.speed_sigma * (walk.speed_reversion_s / 2.0).sqrt();
+                let v = walk.speed + spread * noise(&mut self.rng);
+                let turn = (2.0 * uniform(&mut self.rng) - 1.0) * c.regimes.max_turn_rate;
+                (
+                    v,
+                    regime,
+                    if regime == Regime::Turning { turn } else { 0.0 },
+                )
+            }
+        };
+        Particle {
+            x: 0.0,
+            y: 0.0,
+            heading,
+            speed: prior.bounds.clamp(speed),
+            weight: 0.0,
+            regime,
+            turn_rate,
+        }
     }
 
     /// A fresh cloud for `det` at its time: wedges or ring, or the configured box weighed by it.
     /// Returns the collapse ESS when the box holds no particle consistent with the detection.
+    /// The consistency window and the inflation start afresh.
     pub fn initialise(&mut self, c: &TrackerConfig, det: &Detection) -> Option<f64> {
         let n = c.particles;
-        let w = 1.0 / n as f64;
         self.particles.clear();
         self.t = det.t;
         self.ess = n as f64;
+        self.nis.clear();
+        self.log_inflation = 0.0;
+        let prior = Prior::of(c);
         match c.init {
             TrackerInit::Detections => {
-                let o = det.observer;
-                for i in 0..n {
-                    let side = if i % 2 == 0 { 1.0 } else { -1.0 };
-                    let bearing = det.bearing + c.bearing_sigma * noise(&mut self.rng);
-                    let angle = o.yaw + side * bearing;
-                    let r = match det.range {
-                        Some(r) => (r + c.range_sigma * noise(&mut self.rng)).max(0.0),
-                        // uniform over the wedge's area
-                        None => c.max_range_m * uniform(&mut self.rng).sqrt(),
-                    };
-                    let (s, co) = angle.sin_cos();
-                    let (heading, speed) = self.random_motion(c);
-                    self.particles.push(Particle {
-                        x: o.x + r * co,
-                        y: o.y + r * s,
-                        heading,
-                        speed,
-                        weight: w,
-                    });
-                }
+                self.draw_wedges(c, &prior, det);
                 None
             }
-            TrackerInit::Box { min, max } => {
-                let mut drawn = Cloud::default();
-                drawn.reserve(n);
-                for _ in 0..n {
-                    let x = min[0] + (max[0] - min[0]) * uniform(&mut self.rng);
-                    let y = min[1] + (max[1] - min[1]) * uniform(&mut self.rng);
-                    let (heading, speed) = self.random_motion(c);
-                    drawn.push(Particle {
-                        x,
-                        y,
-                        heading,
-                        speed,
-                        weight: w,
-                    });
-                }
-                // weighed where it was drawn (the motion over no time draws no words)
-                match self.predict_and_weigh(c, &drawn, det, &mut Scratch::default()) {
-                    (Weighed::Ok { ess, .. }, total) => {
-                        self.ess = ess;
-                        self.normalise(total);
-                        None
-                    }
-                    (Weighed::Collapse { ess }, _) => {
-                        // nothing in the box fits: keep the box's uniform prior
-                        self.particles.weight.fill(w);
-                        Some(ess)
-                    }
-                }
+            TrackerInit::Box { min, max } => self.draw_box(c, &prior, det, min, max),
+        }
+    }
+
+    /// Both mirror wedges of `det`'s bearing out to `max_range_m`, or a ring at its range.
+    fn draw_wedges(&mut self, c: &TrackerConfig, prior: &Prior, det: &Detection) {
+        let n = c.particles;
+        let o = det.observer;
+        for i in 0..n {
+            let side = if i % 2 == 0 { 1.0 } else { -1.0 };
+            let bearing = det.bearing + c.bearing_sigma * noise(&mut self.rng);
+            let angle = o.yaw + side * bearing;
+            let r = match det.range {
+                Some(r) => (r + c.range_sigma * noise(&mut self.rng)).max(0.0),
+                // uniform over the wedge's area
+                None => c.max_range_m * uniform(&mut self.rng).sqrt(),
+            };
+            let (s, co) = angle.sin_cos();
+            let p = self.random_motion(c, prior);
+            self.particles.push(Particle {
+                x: o.x + r * co,
+                y: o.y + r * s,
+                weight: 1.0 / n as f64,
+                ..p
+            });
+        }
+    }
+
+    /// Uniform in the box, weighed by `det` where drawn; the collapse ESS when no particle in
+    /// it is consistent with the detection (the box's uniform prior is then kept).
+    fn draw_box(
+        &mut self,
+        c: &TrackerConfig,
+        prior: &Prior,
+        det: &Detection,
+        min: [f64; 2],
+        max: [f64; 2],
+    ) -> Option<f64> {
+        let n = c.particles;
+        let w = 1.0 / n as f64;
+        let mut drawn = Cloud::default();
+        drawn.reserve(n);
+        for _ in 0..n {
+            let x = min[0] + (max[0] - min[0]) * uniform(&mut self.rng);
+            let y = min[1] + (max[1] - min[1]) * uniform(&mut self.rng);
+            let p = self.random_motion(c, prior);
+            drawn.push(Particle {
+                x,
+                y,
+                weight: w,
+                ..p
+            });
+        }
+        // weighed where it was drawn (the motion over no time draws no words)
+        match self.predict_and_weigh(c, &drawn, det, &mut Scratch::default()) {
+            (Weighed::Ok { ess, .. }, total) => {
+                self.ess = ess;
+                self.normalise(total);
+                None
+            }
+            (Weighed::Collapse { ess }, _) => {
+                self.particles.weight.fill(w);
+                Some(ess)
             }
         }
     }
 
     /// The fused step: `self` (started from `source`) gets `source`'s cloud moved to `det.t`
-    /// with the correlated random walk, in equal substeps of at most `substep_s`, and weighed
-    /// by the detection, one block at a time. The weights are left unnormalised for
+    /// by the motion model (its noise times the state's inflation), in equal substeps of at
+    /// most `substep_s`, and weighed by the detection, one block at a time. The weights are left unnormalised for
     /// [`State::normalise`] or [`State::resample`]; on a collapse (no particle within the gate,
     /// or no weight left) they are meaningless and the caller re-initialises.
     pub fn predict_and_weigh(
@@ -354,7 +464,7 @@ impl State {
         det: &Detection,
         scratch: &mut Scratch,
     ) -> (Weighed, f64) {
-        let motion = Motion::new(c, det.t - self.t);
+        let motion = Motion::new(c, det.t - self.t, self.inflation());
         if det.t > self.t {
             self.t = det.t;
         }
@@ -362,11 +472,12 @@ impl State {
         self.particles.resize(source.len());
         let mut lanes = Lanes::default();
         let mut within = 0;
-        let block = &mut scratch.block;
+        let (block, walks) = (&mut scratch.block, &mut scratch.walks);
         let len = motion.block_len();
+        let per_particle = motion.words_per_particle();
         for (from, mut to) in source.runs(len).zip(self.particles.runs_mut(len)) {
-            let words = draw_words(&mut self.rng, &mut scratch.words, to.x.len(), motion.steps);
-            motion.advance(c, &from, &mut to, block, words);
+            let words = draw_words(&mut self.rng, &mut scratch.words, to.x.len(), per_particle);
+            motion.advance(&from, &mut to, block, walks, words);
             within += block.weigh(&lik, from.weight, &mut to, &mut lanes);
         }
         let sums = lanes.sums(within > 0);
@@ -402,6 +513,8 @@ pub(super) mod testing {
                 heading: PI - 2.0 * PI * uniform(&mut rng),
                 speed: 1.5 * uniform(&mut rng),
                 weight: uniform(&mut rng),
+                regime: Regime::ALL[(uniform(&mut rng) * 4.0) as usize],
+                turn_rate: 0.1 * (uniform(&mut rng) - 0.5),
             })
             .collect();
         let words = (0..particles.len() * steps.max(2))
@@ -427,6 +540,8 @@ pub(super) mod testing {
             &cloud.heading,
             &cloud.speed,
             &cloud.weight,
+            &cloud.regime,
+            &cloud.turn,
         ];
         let trig = [&block.sin[..len], &block.cos[..len]];
         let arrays = states.iter().map(|a| &a[..]).chain(trig);

@@ -39,6 +39,14 @@ pub(super) fn wrap_once(a: f64) -> f64 {
     }
 }
 
+/// [`wrap_near`] for an angle known to be within (-5 pi, 5 pi]: [`wrap_once`] twice, selects, no
+/// branch (the heading steps of an inflated motion noise: with branches to libm's fmod, the
+/// loops did not vectorise).
+#[inline(always)]
+pub(super) fn wrap_twice(a: f64) -> f64 {
+    wrap_once(wrap_once(a))
+}
+
 /// Largest |draw| of [`noise2`]: 510 * its scale.
 pub(super) const NOISE_BOUND: f64 = 3.451;
 
@@ -139,6 +147,9 @@ mod tests {
         for i in -2000..=2000 {
             let a = i as f64 * 0.01;
             assert!((wrap_near(a) - wrap_pi(a)).abs() < 1e-12, "{a}");
+            if a.abs() < 5.0 * PI {
+                assert!((wrap_twice(a) - wrap_pi(a)).abs() < 1e-12, "{a}");
+            }
         }
     }
 }

@@ -5,8 +5,8 @@ use std::f64::consts::PI;
 
 use super::cloud::{Cloud, Run, Scratch, State, BLOCK};
 use super::fast;
-use super::noise::{noise2_of, uniform, wrap_near, wrap_once, NOISE_BOUND};
-use super::predict::clamp_speed;
+use super::noise::{noise2_of, uniform, wrap_near, wrap_once, wrap_twice, NOISE_BOUND};
+use super::predict::SpeedBounds;
 use super::weigh::Spread;
 use super::TrackerConfig;
 
@@ -14,8 +14,9 @@ impl State {
     /// Systematic resampling of the (unnormalised, summing to `total`) weights to the same N
     /// with equal weights, into `scratch`'s cloud (written in place), which then becomes the
     /// cloud. Each copy gets the regularisation jitter: a zero-mean step of sigma
-    /// `regularisation` * `spread` in every state (Musso, Oudjane and Le Gland 2001), so copies
-    /// of one particle part at once.
+    /// `roughening` * `spread` (times the state's inflation) in position, heading and speed
+    /// (Musso, Oudjane and Le Gland 2001), so copies of one particle part at once; a copy keeps
+    /// its regime and turn rate.
     pub fn resample(
         &mut self,
         c: &TrackerConfig,
@@ -27,7 +28,7 @@ impl State {
         if n == 0 {
             return;
         }
-        let h = c.roughening;
+        let h = c.roughening * self.inflation();
         let jitter = Jitter {
             sigma: [
                 spread.x * h,
@@ -35,6 +36,7 @@ impl State {
                 spread.heading * h,
                 spread.speed * h,
             ],
+            bounds: SpeedBounds::of(c),
         };
         let step = total / n as f64;
         let u = uniform(&mut self.rng) * step;
@@ -51,7 +53,7 @@ impl State {
                 let words = 2 * starts.len();
                 scratch.words.resize(words, 0);
                 self.rng.fill(&mut scratch.words[..words]);
-                jitter.apply(c, copies, &scratch.words[..words], &mut to);
+                jitter.apply(copies, &scratch.words[..words], &mut to);
             } else {
                 copies.put(&mut to);
             }
@@ -69,6 +71,8 @@ pub(super) struct Copies {
     y: [f64; BLOCK],
     heading: [f64; BLOCK],
     speed: [f64; BLOCK],
+    regime: [f64; BLOCK],
+    turn: [f64; BLOCK],
 }
 
 impl Default for Copies {
@@ -78,6 +82,8 @@ impl Default for Copies {
             y: [0.0; BLOCK],
             heading: [0.0; BLOCK],
             speed: [0.0; BLOCK],
+            regime: [0.0; BLOCK],
+            turn: [0.0; BLOCK],
         }
     }
 }
@@ -92,13 +98,18 @@ impl Copies {
         // one bounds check a copy instead of four
         let (x, y) = (&cloud.x[..n], &cloud.y[..n]);
         let (heading, speed) = (&cloud.heading[..n], &cloud.speed[..n]);
+        let (regime, turn) = (&cloud.regime[..n], &cloud.turn[..n]);
         let mut last = last;
         let position = self.x.iter_mut().zip(&mut self.y);
         let motion = self.heading.iter_mut().zip(&mut self.speed);
-        for (((cx, cy), (ch, cv)), &start) in position.zip(motion).zip(starts) {
+        let regimes = self.regime.iter_mut().zip(&mut self.turn);
+        for ((((cx, cy), (ch, cv)), (cr, ct)), &start) in
+            position.zip(motion).zip(regimes).zip(starts)
+        {
             last = last.max(start);
             let i = last;
             (*cx, *cy, *ch, *cv) = (x[i], y[i], heading[i], speed[i]);
+            (*cr, *ct) = (regime[i], turn[i]);
         }
         last
     }
@@ -110,6 +121,8 @@ impl Copies {
         to.y.copy_from_slice(&self.y[..len]);
         to.heading.copy_from_slice(&self.heading[..len]);
         to.speed.copy_from_slice(&self.speed[..len]);
+        to.regime.copy_from_slice(&self.regime[..len]);
+        to.turn.copy_from_slice(&self.turn[..len]);
     }
 }
 
@@ -151,18 +164,19 @@ fn systematic_starts(weights: &[f64], u: f64, step: f64, starts: &mut Vec<usize>
 /// The regularisation jitter: sigma (x, y, heading, speed) of each copy's zero-mean step.
 struct Jitter {
     sigma: [f64; 4],
+    bounds: SpeedBounds,
 }
 
 impl Jitter {
     /// Writes into `to` the first of `copies` (as many as it is long), each stepped by the
     /// noise of its two words (`words[2 j]`, `words[2 j + 1]`); weights aside.
-    fn apply(&self, c: &TrackerConfig, copies: &Copies, words: &[u64], to: &mut Run<&mut [f64]>) {
+    fn apply(&self, copies: &Copies, words: &[u64], to: &mut Run<&mut [f64]>) {
         #[cfg(target_arch = "x86_64")]
         if fast::has_avx2() {
             // SAFETY: the processor has AVX2 (checked just above).
-            return unsafe { self.apply_avx2(c, copies, words, to) };
+            return unsafe { self.apply_avx2(copies, words, to) };
         }
-        self.apply_baseline(c, copies, words, to)
+        self.apply_baseline(copies, words, to)
     }
 
     /// [`Jitter::apply_baseline`] compiled for AVX2.
@@ -171,36 +185,23 @@ impl Jitter {
     /// The processor must have AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn apply_avx2(
-        &self,
-        c: &TrackerConfig,
-        copies: &Copies,
-        words: &[u64],
-        to: &mut Run<&mut [f64]>,
-    ) {
-        self.apply_baseline(c, copies, words, to)
+    unsafe fn apply_avx2(&self, copies: &Copies, words: &[u64], to: &mut Run<&mut [f64]>) {
+        self.apply_baseline(copies, words, to)
     }
 
     #[inline(always)]
-    fn apply_baseline(
-        &self,
-        c: &TrackerConfig,
-        copies: &Copies,
-        words: &[u64],
-        to: &mut Run<&mut [f64]>,
-    ) {
-        // a heading in (-pi, pi] plus a step under 2 pi needs one wrap: no branch
-        if self.sigma[2] * NOISE_BOUND < PI {
-            self.apply_with(c, copies, words, to, wrap_once);
-        } else {
-            self.apply_with(c, copies, words, to, wrap_near);
+    fn apply_baseline(&self, copies: &Copies, words: &[u64], to: &mut Run<&mut [f64]>) {
+        // a heading in (-pi, pi] plus a step under 2 pi needs one wrap, under 4 pi two: no branch
+        match self.sigma[2] * NOISE_BOUND {
+            step if step < PI => self.apply_with(copies, words, to, wrap_once),
+            step if step < 3.0 * PI => self.apply_with(copies, words, to, wrap_twice),
+            _ => self.apply_with(copies, words, to, wrap_near),
         }
     }
 
     #[inline(always)]
     fn apply_with(
         &self,
-        c: &TrackerConfig,
         copies: &Copies,
         words: &[u64],
         to: &mut Run<&mut [f64]>,
@@ -219,8 +220,10 @@ impl Jitter {
             x[j] = cx[j] + sx * n1;
             y[j] = cy[j] + sy * n2;
             heading[j] = wrap(cheading[j] + sh * n3);
-            speed[j] = clamp_speed(cspeed[j] + sv * n4, c);
+            speed[j] = self.bounds.clamp(cspeed[j] + sv * n4);
         }
+        to.regime.copy_from_slice(&copies.regime[..len]);
+        to.turn.copy_from_slice(&copies.turn[..len]);
     }
 }
 
@@ -235,16 +238,20 @@ mod tests {
 
     #[test]
     fn the_dispatched_jitter_gives_the_baseline_bits() {
-        let c = TrackerConfig::default();
-        for sigma in [[1.0, 2.0, 0.3, 0.1], [1.0, 2.0, 2.5, 0.1]] {
-            let jitter = Jitter { sigma };
+        let bounds = SpeedBounds::of(&TrackerConfig::default());
+        for sigma in [
+            [1.0, 2.0, 0.3, 0.1],
+            [1.0, 2.0, 2.5, 0.1],
+            [1.0, 2.0, 5.0, 0.1],
+        ] {
+            let jitter = Jitter { sigma, bounds };
             let (from, words) = random_cloud(8, 2);
             let mut copies = Copies::default();
             // each particle starts its own copy: a copy of each
             copies.gather(&from, &(0..from.len()).collect::<Vec<_>>(), 0);
             let (mut a, mut b) = (random_cloud(80, 1).0, random_cloud(80, 1).0);
-            jitter.apply(&c, &copies, &words, &mut run(&mut a));
-            jitter.apply_baseline(&c, &copies, &words, &mut run(&mut b));
+            jitter.apply(&copies, &words, &mut run(&mut a));
+            jitter.apply_baseline(&copies, &words, &mut run(&mut b));
             a.weight.clone_from(&from.weight);
             b.weight.clone_from(&from.weight);
             let none = Block::default();

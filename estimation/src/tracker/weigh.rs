@@ -10,10 +10,24 @@ use super::fast;
 
 /// The result of weighing the cloud with one detection.
 pub(crate) enum Weighed {
-    /// Weights updated and normalised (or left to the resampler); ESS of the new weights.
-    Ok { ess: f64, spread: Spread },
+    /// Weights updated and normalised (or left to the resampler); ESS of the new weights, the
+    /// spread of each state, and the bearing the cloud predicted for the detection.
+    Ok {
+        ess: f64,
+        spread: Spread,
+        bearing: PredictedBearing,
+    },
     /// No particle within the gate (or no weight left): the inlier ESS, weights untouched.
     Collapse { ess: f64 },
+}
+
+/// The prior-weighted mean and variance of the particles' unsigned relative bearings (rad,
+/// rad^2) seen from the detection's observer, before its weighing: the cloud's prediction of
+/// the measured bearing, bar the sensor's noise.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct PredictedBearing {
+    pub mean: f64,
+    pub var: f64,
 }
 
 /// The weighted standard deviation of each state of the cloud (heading: the circular one, at
@@ -44,6 +58,9 @@ pub(super) struct Block {
     inlier_weight: [f64; BLOCK],
     /// The moved speeds.
     speed: [f64; BLOCK],
+    /// Each particle's signed relative bearing (rad), and its weight before the weighing.
+    phi: [f64; BLOCK],
+    prior: [f64; BLOCK],
 }
 
 impl Default for Block {
@@ -58,6 +75,8 @@ impl Default for Block {
             weight: [0.0; BLOCK],
             inlier_weight: [0.0; BLOCK],
             speed: [0.0; BLOCK],
+            phi: [0.0; BLOCK],
+            prior: [0.0; BLOCK],
         }
     }
 }
@@ -115,6 +134,7 @@ impl Block {
         let within = lik.eval_relative_all(
             &self.dx[..len],
             &self.dy[..len],
+            &mut self.phi[..len],
             &mut self.likelihood[..len],
             &mut self.inlier[..len],
         );
@@ -126,6 +146,7 @@ impl Block {
             self.weight[j] = weight[j];
             self.inlier_weight[j] = prior[j] * self.inlier[j];
             self.speed[j] = speed[j];
+            self.prior[j] = prior[j];
         }
         // whole groups of LANES, then the rest (only a cloud's last block has one)
         let full = len / LANES * LANES;
@@ -136,6 +157,14 @@ impl Block {
         }
         for j in full..len {
             lanes.add(j - full, self, j);
+        }
+        for k in (0..full).step_by(LANES) {
+            for lane in 0..LANES {
+                lanes.add_bearing(lane, self, k + lane);
+            }
+        }
+        for j in full..len {
+            lanes.add_bearing(j - full, self, j);
         }
         within
     }
@@ -163,6 +192,10 @@ pub(super) struct Lanes {
     vv: [f64; LANES],
     cos: [f64; LANES],
     sin: [f64; LANES],
+    // prior-weighted moments of the unsigned relative bearing
+    prior: [f64; LANES],
+    bearing: [f64; LANES],
+    bearing_sq: [f64; LANES],
 }
 
 impl Lanes {
@@ -187,6 +220,16 @@ impl Lanes {
         self.sin[lane] += w * b.sin[j];
     }
 
+    /// The prior-weighted moments of particle `j`'s unsigned bearing into lane `lane`: a loop of
+    /// their own, as with the sums above the registers would not hold them all.
+    #[inline(always)]
+    fn add_bearing(&mut self, lane: usize, b: &Block, j: usize) {
+        let (p, a) = (b.prior[j], b.phi[j].abs());
+        self.prior[lane] += p;
+        self.bearing[lane] += p * a;
+        self.bearing_sq[lane] += p * a * a;
+    }
+
     /// The lanes added up, in lane order; `consistent` when a particle was within the gate.
     pub(super) fn sums(&self, consistent: bool) -> Sums {
         let add = |lanes: &[f64; LANES]| lanes.iter().fold(0.0, |sum, l| sum + l);
@@ -204,6 +247,9 @@ impl Lanes {
             vv: add(&self.vv),
             cos: add(&self.cos),
             sin: add(&self.sin),
+            prior: add(&self.prior),
+            bearing: add(&self.bearing),
+            bearing_sq: add(&self.bearing_sq),
         }
     }
 }
@@ -224,6 +270,9 @@ pub(super) struct Sums {
     vv: f64,
     cos: f64,
     sin: f64,
+    prior: f64,
+    bearing: f64,
+    bearing_sq: f64,
 }
 
 impl Sums {
@@ -249,7 +298,14 @@ impl Sums {
         } else {
             PI
         };
+        let (mean, var) = if self.prior > 0.0 {
+            let m = self.bearing / self.prior;
+            (m, (self.bearing_sq / self.prior - m * m).max(0.0))
+        } else {
+            (0.0, 0.0)
+        };
         Weighed::Ok {
+            bearing: PredictedBearing { mean, var },
             ess: total * total / self.total_sq,
             spread: Spread {
                 x: sd(self.x, self.xx),
