@@ -7,7 +7,8 @@ use estimation::heading::wrap_pi;
 use estimation::tracker::{
     detection_likelihood, relative_bearing, unsigned_bearing_density, Detection, DetectionField,
     InflationConfig, LostReason, MotionModel, ObserverPose, Outcome, PoseHistory, PoseRejected,
-    Refused, Tracker, TrackerConfig, TrackerConfigError, TrackerInit, TrackerStatus,
+    Refused, RegimesConfig, Tracker, TrackerConfig, TrackerConfigError, TrackerInit, TrackerStatus,
+    NIS_WINDOW_MAX,
 };
 use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
@@ -719,6 +720,106 @@ fn the_config_reads_from_toml_with_defaults_and_refuses_unknown_keys() {
 }
 
 #[test]
+fn the_motion_config_reads_from_toml_and_old_random_walk_configs_still_parse() {
+    // a config of before issue 25 (configs/track-three-vehicles.toml): its keys parse, and
+    // mean what they did with motion = "random_walk"
+    let old = "particles = 2000\nbearing_sigma = 0.3\ncruise_speed = 0.25\nmin_speed = 0.05\n\
+               max_speed = 0.6";
+    let c: TrackerConfig = toml::from_str(old).unwrap();
+    assert_eq!(c.motion, MotionModel::Regimes);
+    assert_eq!(
+        (c.cruise_speed, c.max_speed, c.speed_bound()),
+        (0.25, 0.6, 1.5)
+    );
+    let c: TrackerConfig = toml::from_str(&format!("motion = \"random_walk\"\n{old}")).unwrap();
+    assert_eq!(c.motion, MotionModel::RandomWalk);
+    assert_eq!(c.speed_bound(), 0.6);
+    assert_eq!(c.validate(), Ok(()));
+    // the regimes, the inflation and the check, each table optional and each key in it
+    let c: TrackerConfig = toml::from_str(
+        "[regimes]\nmax_speed = 2.0\n\
+         [regimes.fast]\nspeed = 1.4\nspeed_sigma = 0.05\nspeed_reversion_s = 20.0\n\
+         heading_sigma = 0.02\n\
+         [inflation]\nmax = 1.0\n\
+         [consistency]\nwindow = 30\nconfidence = 0.99",
+    )
+    .unwrap();
+    assert_eq!(c.regimes.max_speed, 2.0);
+    assert_eq!(c.regimes.fast.speed, 1.4);
+    assert_eq!(c.regimes.cruising, RegimesConfig::default().cruising);
+    assert_eq!(c.regimes.switching, RegimesConfig::default().switching);
+    assert_eq!((c.inflation.max, c.inflation.gain), (1.0, 0.1));
+    assert_eq!((c.consistency.window, c.consistency.confidence), (30, 0.99));
+    assert_eq!(c.validate(), Ok(()));
+    // a regime's table gives all four keys; unknown keys are refused at every level
+    let e = toml::from_str::<TrackerConfig>("[regimes.fast]\nspeed = 1.4").unwrap_err();
+    assert!(e.to_string().contains("speed_sigma"), "{e}");
+    for bad in [
+        "[regimes]\nmax_sped = 2.0",
+        "[inflation]\nmaximum = 2.0",
+        "[consistency]\nwindows = 3",
+        "motion = \"kalman\"",
+    ] {
+        assert!(toml::from_str::<TrackerConfig>(bad).is_err(), "{bad}");
+    }
+}
+
+#[test]
+fn motion_config_errors_carry_the_numbers() {
+    let base = TrackerConfig::default();
+    let mut c = base.clone();
+    c.regimes.switching[2] = [0.25, 0.25, 0.5, 0.25];
+    let e = c.validate().unwrap_err();
+    assert_eq!(e, TrackerConfigError::SwitchingRow { row: 2, sum: 1.25 });
+    assert!(
+        e.to_string().contains("row 2") && e.to_string().contains("1.2"),
+        "{e}"
+    );
+    let mut c = base.clone();
+    c.regimes.fast.speed = 1.6;
+    assert_eq!(
+        c.validate(),
+        Err(TrackerConfigError::OutOfRange {
+            key: "regimes.fast.speed",
+            value: 1.6,
+            min: 0.0,
+            max: 1.5
+        })
+    );
+    let mut c = base.clone();
+    c.inflation.max = 0.5;
+    assert!(matches!(
+        c.validate(),
+        Err(TrackerConfigError::OutOfRange {
+            key: "inflation.max",
+            ..
+        })
+    ));
+    for window in [0, 4, NIS_WINDOW_MAX + 1] {
+        let mut c = base.clone();
+        c.consistency.window = window;
+        assert_eq!(
+            c.validate(),
+            Err(TrackerConfigError::Window {
+                value: window,
+                min_bearings: 5,
+                max: NIS_WINDOW_MAX
+            }),
+            "{window}"
+        );
+    }
+    let mut c = base;
+    c.consistency.confidence = 1.0;
+    assert!(matches!(
+        c.validate(),
+        Err(TrackerConfigError::OutOfRange {
+            key: "consistency.confidence",
+            ..
+        })
+    ));
+}
+
+#[test]
 fn a_box_init_spreads_the_particles_in_the_box_and_weighs_the_first_detection() {
     let config = TrackerConfig {
         particles: 2000,
@@ -896,6 +997,63 @@ fn the_core_downsample_keeps_the_credible_ellipse_and_all_of_it_is_the_plain_dra
     );
     let spread = |s: &[[f64; 2]]| s.iter().map(m2).sum::<f64>() / s.len() as f64;
     assert!(spread(&core) < 0.5 * spread(&tracker.downsample(now, 40)));
+}
+
+#[test]
+fn the_standoff_reads_the_reach_since_the_last_detection_and_a_credible_radius() {
+    let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
+    assert_eq!(tracker.reach_m(10.0), None);
+    assert_eq!(tracker.credible_radius(10.0, 0.95), None);
+    assert_eq!(tracker.consistency(), None);
+    assert_eq!(tracker.inflation(), 1.0);
+    for d in fleet_detections(6).iter().filter(|d| d.t < 90.0) {
+        let _ = tracker.update(*d);
+    }
+    let last = tracker.last_detection_t().unwrap();
+    // the reach: the time since times the regimes' 1.5 m/s; none before the detection
+    assert_eq!(tracker.reach_m(last + 20.0), Some(30.0));
+    assert_eq!(tracker.reach_m(last - 5.0), Some(0.0));
+    let e = tracker.estimate_at(last + 20.0).unwrap();
+    assert_eq!((e.since_detection_s, e.reach_m), (20.0, 30.0));
+    assert_eq!(Some(e.consistency), tracker.consistency());
+    assert!(e.consistency.window > 0 && e.consistency.consistent);
+    assert_eq!(e.consistency.inflation, tracker.inflation());
+    // the credible radius: the weight within it reaches the mass, within any smaller does not
+    let now = last + 5.0;
+    let e = tracker.estimate_at(now).unwrap();
+    let cloud = tracker.particles_at(now);
+    let within = |r: f64| -> f64 {
+        let inside = cloud.iter().filter(|p| dist(e.mean, p.x, p.y) <= r);
+        inside.map(|p| p.weight).sum()
+    };
+    let mut previous = 0.0;
+    for mass in [0.1, 0.5, 0.9, 0.95, 0.99] {
+        let r = tracker.credible_radius(now, mass).unwrap();
+        assert!(
+            within(r) >= mass - 1e-12,
+            "mass {mass}: {} at {r} m",
+            within(r)
+        );
+        assert!(
+            within(r - 1e-9) < mass,
+            "mass {mass}: {} below {r} m",
+            within(r - 1e-9)
+        );
+        assert!(r > previous, "mass {mass}: {r} m");
+        previous = r;
+    }
+    let farthest = cloud
+        .iter()
+        .map(|p| dist(e.mean, p.x, p.y))
+        .fold(0.0, f64::max);
+    assert_eq!(tracker.credible_radius(now, 1.0), Some(farthest));
+    // the random walk's bound is its max_speed
+    let walk = Tracker::new(TrackerConfig {
+        motion: MotionModel::RandomWalk,
+        ..TrackerConfig::default()
+    })
+    .unwrap();
+    assert_eq!(walk.config().speed_bound(), 1.2);
 }
 
 // ---------------------------------------------------------------------------------------------
