@@ -1,6 +1,8 @@
-//! `/scene`, `/auvN/status` and `/auvN/location` validate against Foxglove's published JSON
-//! schemas (in ../shared/schemas/foxglove/, used for validation only) and against the schemas the
-//! project generates; and the generated scene schema has Foxglove's fields, no more, no fewer.
+//! `/scene`, `/auvN/status` and `/auvN/location`, and the logged records that carry a Foxglove
+//! schema name, validate against Foxglove's published JSON schemas (vendored as test fixtures in
+//! `tests/fixtures/foxglove/`, with their licence and upstream commit; used for validation only)
+//! and against the schemas the project generates; and the generated scene schema has Foxglove's
+//! fields, no more, no fewer.
 
 use std::collections::BTreeSet;
 use std::path::PathBuf;
@@ -16,11 +18,11 @@ use telemetry::{
 };
 
 fn foxglove_schema(name: &str) -> Value {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/schemas/foxglove");
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/foxglove");
     let path = dir.join(format!("{name}.json"));
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
         panic!(
-            "{}: {e} (Foxglove's schemas are expected beside the repository)",
+            "{}: {e} (see tests/fixtures/foxglove/README.md)",
             path.display()
         )
     });
@@ -207,4 +209,28 @@ fn the_map_fix_validates_against_foxglove_location_fix() {
         &json,
         "/location vs Foxglove",
     );
+}
+
+/// Every logged record that takes a Foxglove schema name validates against that schema as
+/// Foxglove publishes it, as the log writes it (a fix, an ENU pose, an event, the tracker's
+/// estimate and its particle cloud).
+#[test]
+fn the_logged_records_with_foxglove_names_validate_against_foxglove() {
+    fn check<R: Record + serde::Serialize>(record: &R, schema: &str) {
+        assert_eq!(R::SCHEMA_NAME, format!("foxglove.{schema}"));
+        let json = serde_json::to_value(record).unwrap();
+        let what = format!("{} vs Foxglove's", R::SCHEMA_NAME);
+        assert_valid(&foxglove_schema(schema), &json, &what);
+        assert_valid(&R::schema_json(), &json, &format!("{what} generated"));
+    }
+    let fix = LocationFix::new(12.5, 40.3378, -74.6336, 0.0);
+    check(&fix, "LocationFix");
+    check(&telemetry::TrackerEstimate(fix), "LocationFix");
+    check(&PoseInFrame::enu(12.5, -3.0, 4.0, 0.7), "PoseInFrame");
+    check(
+        &LogEvent::new(12.5, LogLevel::Warning, "safety", "fix stale"),
+        "Log",
+    );
+    let cloud = telemetry::PointCloud::from_xy(12.5, "enu", (0..30).map(|i| [f64::from(i), -0.5]));
+    check(&cloud, "PointCloud");
 }

@@ -247,7 +247,8 @@ mod tests {
         let cloud = PointCloud::from_xy(3.5, "enu", [[1.0, 2.0], [-3.5, 4.25]]);
         assert_eq!(cloud.xy().unwrap(), vec![[1.0, 2.0], [-3.5, 4.25]]);
         let json = serde_json::to_value(&cloud).unwrap();
-        // foxglove.PointCloud's required keys (/work/shared/schemas/foxglove/PointCloud.json)
+        // foxglove.PointCloud's required keys (its published schema, vendored for live/tests/schemas.rs
+        // in live/tests/fixtures/foxglove/PointCloud.json, which validates a whole cloud)
         for key in [
             "timestamp",
             "frame_id",
