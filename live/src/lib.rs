@@ -8,9 +8,12 @@
 //! - [`view`]: the fleet as last seen, kept up from the records (pure).
 //! - [`scene`], [`status`]: `/scene` and `/auvN/status` from the view (pure).
 //! - [`server`]: the Foxglove server and the task that feeds it; [`LiveTx`] never blocks.
+//! - [`front`]: the listener in front of the SDK's server that accepts both names of the
+//!   subprotocol (`foxglove.websocket.v1`, `foxglove.sdk.v1`).
 //! - [`slow_clients`]: a `tracing` layer counting the SDK's slow-client warnings.
 
 pub mod config;
+pub mod front;
 pub mod limit;
 pub mod scene;
 pub mod server;

@@ -11,13 +11,17 @@
 //! episodes. The server's own queue, the rate limits and the clients coming and going are
 //! counted here ([`LiveCounts`]).
 //!
+//! Clients connect to [`crate::front`], which relays each to the SDK's server on a loopback port
+//! of its own, so a client offering the published protocol's name `foxglove.websocket.v1` is
+//! served as well as one offering the SDK's `foxglove.sdk.v1` (why: see that module).
+//!
 //! Topics are namespaced by vehicle (`/auv1/control`), so one server can show a whole fleet (the
 //! demo, the shore station) with the same layout as a single vehicle. Derived topics: `/scene`,
 //! `/auvN/status`, `/auvN/location` (`foxglove.LocationFix` of the vehicle's pose, for the map),
 //! and `/live/counters` (this server's own counts).
 
 use std::collections::{BTreeMap, HashMap};
-use std::net::SocketAddr;
+use std::net::{Ipv4Addr, SocketAddr};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
@@ -31,6 +35,7 @@ use tokio::sync::mpsc;
 use tokio::time::Instant;
 
 use crate::config::{LiveConfig, LiveConfigError};
+use crate::front::Front;
 use crate::limit::RateLimiter;
 use crate::scene::{build_scene, Parts, SceneConfig};
 use crate::slow_clients::slow_client_episodes;
@@ -43,8 +48,8 @@ pub const TOPIC_LOCATION: &str = "/location";
 pub const TOPIC_LIVE_COUNTERS: &str = "/live/counters";
 /// The `link` of the live view's counters record, live and in the log's last one.
 pub const LIVE_LINK: &str = "live";
-/// The WebSocket subprotocol the SDK's server speaks: Foxglove's v1 protocol, which older
-/// servers named `foxglove.websocket.v1` (a client that offers only that name is refused).
+/// The WebSocket subprotocol the SDK's server speaks: Foxglove's v1 protocol, which the
+/// published spec names `foxglove.websocket.v1`; the view accepts that name too ([`crate::front`]).
 pub const SUBPROTOCOL: &str = "foxglove.sdk.v1";
 
 /// How often the derived topics are considered (each still under its own rate limit).
@@ -271,6 +276,7 @@ impl ServerListener for Listener {
 /// A running live view: the server, its feeding task and the publishing handle.
 pub struct LiveServer {
     handle: Option<WebSocketServerHandle>,
+    front: Option<Front>,
     address: SocketAddr,
     tx: LiveTx,
     task: tokio::task::JoinHandle<()>,
@@ -286,13 +292,18 @@ impl LiveServer {
             None => None,
         };
         let bind = options.config.bind;
+        // The front door first: a taken port fails before the SDK's server starts.
+        let listener = Front::bind(bind).await.map_err(|e| LiveError::Bind {
+            bind,
+            source: foxglove::FoxgloveError::Bind(e),
+        })?;
         let context = Context::new();
         let counts = Arc::new(SharedCounts::starting_now());
         let full_scene_due = Arc::new(AtomicBool::new(true));
         let handle = context
             .websocket_server()
             .name(options.name.clone())
-            .bind(bind.ip().to_string(), bind.port())
+            .bind(Ipv4Addr::LOCALHOST.to_string(), 0)
             .message_backlog_size(options.config.client_backlog)
             .listener(Arc::new(Listener {
                 full_scene_due: full_scene_due.clone(),
@@ -301,7 +312,9 @@ impl LiveServer {
             .start()
             .await
             .map_err(|source| LiveError::Bind { bind, source })?;
-        let address = SocketAddr::new(bind.ip(), handle.port());
+        let backend = SocketAddr::from((Ipv4Addr::LOCALHOST, handle.port()));
+        let address = listener.address();
+        let front = listener.start(backend);
         let (tx, rx) = mpsc::channel(options.config.queue);
         let limiter = RateLimiter::new(
             crate::limit::Rate::hz(options.config.default_rate_hz),
@@ -326,6 +339,7 @@ impl LiveServer {
         let task = tokio::spawn(feeder.run(rx));
         Ok(LiveServer {
             handle: Some(handle),
+            front: Some(front),
             address,
             tx: LiveTx { tx, counts },
             task,
@@ -350,6 +364,9 @@ impl LiveServer {
     pub async fn stop(mut self) -> LiveCounts {
         self.task.abort();
         let _ = (&mut self.task).await;
+        if let Some(front) = self.front.take() {
+            front.stop().await;
+        }
         if let Some(handle) = self.handle.take() {
             let shutdown = handle.stop();
             let _ = tokio::time::timeout(Duration::from_secs(2), shutdown.wait()).await;

@@ -1,9 +1,10 @@
 //! A minimal Foxglove WebSocket client for tests, over tokio-tungstenite: reads the server's JSON
 //! operations and its binary message frames, subscribes, or stops reading. Every wait is bounded.
 //!
-//! The protocol is Foxglove's v1 WebSocket protocol. The SDK's server names it `foxglove.sdk.v1`
-//! (the same protocol as the older name `foxglove.websocket.v1`, renamed): the client offers
-//! both names, as Foxglove's own app does, and checks the server chose the SDK's.
+//! The protocol is Foxglove's v1 WebSocket protocol. The published spec names it
+//! `foxglove.websocket.v1`, the SDK's server `foxglove.sdk.v1`; the live view accepts either.
+//! [`Client::connect`] offers both names, as Foxglove's own app does, and checks the server chose
+//! the SDK's; [`Client::connect_offering`] offers what it is told.
 
 #![allow(dead_code)]
 
@@ -19,7 +20,7 @@ use tokio_tungstenite::tungstenite::http::HeaderValue;
 use tokio_tungstenite::tungstenite::Message;
 use tokio_tungstenite::{MaybeTlsStream, WebSocketStream};
 
-/// The v1 protocol's older name, which the first Foxglove servers spoke.
+/// The v1 protocol's name in the published spec (foxglove/ws-protocol), which its clients offer.
 pub const SUBPROTOCOL_LEGACY: &str = "foxglove.websocket.v1";
 /// The same protocol as the SDK names it (and chooses).
 pub const SUBPROTOCOL: &str = "foxglove.sdk.v1";
@@ -56,30 +57,48 @@ pub struct Client {
 impl Client {
     /// Connects over the Foxglove subprotocol; the server must agree to it.
     pub async fn connect(address: SocketAddr) -> Client {
+        let offer = format!("{SUBPROTOCOL_LEGACY}, {SUBPROTOCOL}");
+        let (client, agreed) = Client::connect_offering(address, &offer)
+            .await
+            .expect("connect failed");
+        assert_eq!(agreed.as_deref(), Some(SUBPROTOCOL));
+        client
+    }
+
+    /// Connects offering `offer` (a `Sec-WebSocket-Protocol` value, comma-separated names);
+    /// the client and the subprotocol the server agreed to, or why the handshake failed (an
+    /// HTTP refusal with its status). Bounded by 10 s.
+    pub async fn connect_offering(
+        address: SocketAddr,
+        offer: &str,
+    ) -> Result<(Client, Option<String>), String> {
         let mut request = format!("ws://{address}").into_client_request().unwrap();
         request.headers_mut().insert(
             "Sec-WebSocket-Protocol",
-            HeaderValue::from_static("foxglove.websocket.v1, foxglove.sdk.v1"),
+            HeaderValue::from_str(offer).unwrap(),
         );
         let (ws, response) = tokio::time::timeout(
             Duration::from_secs(10),
             tokio_tungstenite::connect_async(request),
         )
         .await
-        .expect("connect timed out")
-        .expect("connect failed");
+        .map_err(|_| "connect timed out".to_string())?
+        .map_err(|e| match e {
+            tokio_tungstenite::tungstenite::Error::Http(r) => format!("HTTP {}", r.status()),
+            e => e.to_string(),
+        })?;
         let agreed = response
             .headers()
             .get("Sec-WebSocket-Protocol")
             .map(|v| v.to_str().unwrap().to_string());
-        assert_eq!(agreed.as_deref(), Some(SUBPROTOCOL));
-        Client {
+        let client = Client {
             ws,
             server_info: None,
             channels: BTreeMap::new(),
             subscriptions: BTreeMap::new(),
             next_subscription: 1,
-        }
+        };
+        Ok((client, agreed))
     }
 
     /// Connects like [`Client::connect`] over a socket whose receive buffer is `rcvbuf` bytes, so
