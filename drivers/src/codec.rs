@@ -1,10 +1,14 @@
-//! Line framing of Remote Helm sentences as a tokio-util `Decoder`/`Encoder`.
+//! Line framing of Remote Helm sentences: sans-IO ([`SentenceCodec::decode_item`] on a byte
+//! buffer), and as a tokio-util `Decoder`/`Encoder` with the `io` feature.
 //!
 //! Decoding never fails and never stops: every defect (garbage, partial or overlong lines, bad
 //! checksums, wrong field counts, bad numbers) becomes an in-band [`Decoded`] item carrying a
 //! typed [`SentenceError`], is counted, and decoding resumes at the next `$`.
 
-use bytes::{Buf, BufMut, BytesMut};
+#[cfg(feature = "io")]
+use bytes::BufMut;
+use bytes::{Buf, BytesMut};
+#[cfg(feature = "io")]
 use tokio_util::codec::{Decoder, Encoder};
 
 use crate::sentence::{ChecksumPolicy, ErrorClass, Sentence, SentenceError};
@@ -119,24 +123,35 @@ impl SentenceCodec {
     }
 }
 
+impl SentenceCodec {
+    /// The next item in `buf`, or `None` when it needs more bytes.
+    pub fn decode_item(&mut self, buf: &mut BytesMut) -> Option<Decoded> {
+        let policy = self.checksum;
+        self.framer
+            .decode(buf, |line| Sentence::parse_bytes_with(line, policy))
+            .map(|item| self.item(item))
+    }
+
+    /// At the end of the stream: the next item, then what is left as a last (partial) line.
+    pub fn decode_item_eof(&mut self, buf: &mut BytesMut) -> Option<Decoded> {
+        let policy = self.checksum;
+        self.framer
+            .decode_eof(buf, |line| Sentence::parse_bytes_with(line, policy))
+            .map(|item| self.item(item))
+    }
+}
+
+#[cfg(feature = "io")]
 impl Decoder for SentenceCodec {
     type Item = Decoded;
     type Error = std::io::Error;
 
     fn decode(&mut self, buf: &mut BytesMut) -> Result<Option<Decoded>, std::io::Error> {
-        let policy = self.checksum;
-        Ok(self
-            .framer
-            .decode(buf, |line| Sentence::parse_bytes_with(line, policy))
-            .map(|item| self.item(item)))
+        Ok(self.decode_item(buf))
     }
 
     fn decode_eof(&mut self, buf: &mut BytesMut) -> Result<Option<Decoded>, std::io::Error> {
-        let policy = self.checksum;
-        Ok(self
-            .framer
-            .decode_eof(buf, |line| Sentence::parse_bytes_with(line, policy))
-            .map(|item| self.item(item)))
+        Ok(self.decode_item_eof(buf))
     }
 }
 
@@ -309,6 +324,7 @@ fn trim_line_ends(bytes: &[u8]) -> &[u8] {
     &bytes[start..end]
 }
 
+#[cfg(feature = "io")]
 impl Encoder<Sentence> for SentenceCodec {
     type Error = std::io::Error;
     fn encode(&mut self, item: Sentence, dst: &mut BytesMut) -> Result<(), std::io::Error> {
@@ -316,6 +332,7 @@ impl Encoder<Sentence> for SentenceCodec {
     }
 }
 
+#[cfg(feature = "io")]
 impl Encoder<&Sentence> for SentenceCodec {
     type Error = std::io::Error;
     fn encode(&mut self, item: &Sentence, dst: &mut BytesMut) -> Result<(), std::io::Error> {
@@ -325,6 +342,7 @@ impl Encoder<&Sentence> for SentenceCodec {
 }
 
 /// Writes a line as given (tests and fault injection: bad checksums, garbage).
+#[cfg(feature = "io")]
 impl Encoder<&str> for SentenceCodec {
     type Error = std::io::Error;
     fn encode(&mut self, item: &str, dst: &mut BytesMut) -> Result<(), std::io::Error> {

@@ -2,15 +2,17 @@
 //! payload (vehicle reports between vehicles, or the shore station's target sets).
 //!
 //! The core is sans-IO ([`encode`], [`Sender`], [`Receiver::accept`]); [`FleetLink`] is the tokio
-//! UDP shell around it. Nothing here knows what the payload means.
+//! UDP shell around it (the `io` feature). Nothing here knows what the payload means.
 
 mod config;
+#[cfg(feature = "io")]
 mod socket;
 mod wire;
 
 pub use config::{
     FleetConfig, FleetConfigError, FleetKey, KeyError, KeySource, MulticastConfig, MIN_KEY_LEN,
 };
+#[cfg(feature = "io")]
 pub use socket::{boot_epoch_now, FleetError, FleetLink, FleetRx, FleetTx, SendOutcome};
 pub use wire::{
     encode, Accepted, Datagram, Dropped, EncodeError, Receiver, RxCounters, Sender, HEADER_LEN,

@@ -1,4 +1,9 @@
 //! Iver2 Remote Helm sentence codec, transports, frontseat link, simulated frontseat, and the UDP fleet link.
+//!
+//! The default `io` feature is the tokio side: the codecs' tokio-util impls, the transports,
+//! the frontseat task, the fleet link's sockets and the simulator. Without it what is left is
+//! sans-IO (codecs, the frontseat link, the fleet wire format, configs): what the executive's
+//! core builds on.
 
 pub mod actuator;
 pub mod codec;
@@ -9,4 +14,6 @@ pub mod sentence;
 #[cfg(feature = "test-support")]
 pub mod test_support;
 pub mod transport;
+// The simulated Iver2 (its server is tokio); it is to leave `drivers` for a crate of its own.
+#[cfg(feature = "io")]
 pub mod uvc_sim;

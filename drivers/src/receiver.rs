@@ -1,6 +1,6 @@
 //! The acoustic receiver's line format (sans-IO): parse and format behind [`ReceiverFormat`], so
-//! a vendor's format can sit beside ours, and [`ReceiverCodec`], a tokio-util codec that never
-//! stops on garbage and counts every defect by class.
+//! a vendor's format can sit beside ours, and [`ReceiverCodec`], a codec (a tokio-util one with
+//! the `io` feature) that never stops on garbage and counts every defect by class.
 //!
 //! # The circum detection line (`$CRDET`)
 //!
@@ -31,9 +31,12 @@
 //! [`ReceiverCodec`] frames `$`-led lines; a vendor format with another framing needs its own
 //! framer, but parses into the same [`RawDetection`].
 
-use bytes::{BufMut, BytesMut};
+#[cfg(feature = "io")]
+use bytes::BufMut;
+use bytes::BytesMut;
 use message_text::Num;
 use serde::{Deserialize, Serialize};
+#[cfg(feature = "io")]
 use tokio_util::codec::{Decoder, Encoder};
 
 use crate::codec::{LineFramer, DEFAULT_MAX_LINE};
@@ -433,25 +436,39 @@ impl<F: ReceiverFormat> ReceiverCodec<F> {
     }
 }
 
+impl<F: ReceiverFormat> ReceiverCodec<F> {
+    /// The next line in `buf`, or `None` when it needs more bytes.
+    pub fn decode_item(&mut self, buf: &mut BytesMut) -> Option<ReceivedLine> {
+        let format = &self.format;
+        let item = self.framer.decode(buf, |line| parse_bytes(format, line));
+        item.map(|item| self.item(item))
+    }
+
+    /// At the end of the stream: the next line, then what is left as a last (partial) one.
+    pub fn decode_item_eof(&mut self, buf: &mut BytesMut) -> Option<ReceivedLine> {
+        let format = &self.format;
+        let item = self
+            .framer
+            .decode_eof(buf, |line| parse_bytes(format, line));
+        item.map(|item| self.item(item))
+    }
+}
+
+#[cfg(feature = "io")]
 impl<F: ReceiverFormat> Decoder for ReceiverCodec<F> {
     type Item = ReceivedLine;
     type Error = std::io::Error;
 
     fn decode(&mut self, buf: &mut BytesMut) -> Result<Option<ReceivedLine>, std::io::Error> {
-        let format = &self.format;
-        let item = self.framer.decode(buf, |line| parse_bytes(format, line));
-        Ok(item.map(|item| self.item(item)))
+        Ok(self.decode_item(buf))
     }
 
     fn decode_eof(&mut self, buf: &mut BytesMut) -> Result<Option<ReceivedLine>, std::io::Error> {
-        let format = &self.format;
-        let item = self
-            .framer
-            .decode_eof(buf, |line| parse_bytes(format, line));
-        Ok(item.map(|item| self.item(item)))
+        Ok(self.decode_item_eof(buf))
     }
 }
 
+#[cfg(feature = "io")]
 impl<F: ReceiverFormat> Encoder<&RawDetection> for ReceiverCodec<F> {
     type Error = std::io::Error;
     fn encode(&mut self, item: &RawDetection, dst: &mut BytesMut) -> Result<(), std::io::Error> {
@@ -460,6 +477,7 @@ impl<F: ReceiverFormat> Encoder<&RawDetection> for ReceiverCodec<F> {
     }
 }
 
+#[cfg(feature = "io")]
 impl<F: ReceiverFormat> Encoder<RawDetection> for ReceiverCodec<F> {
     type Error = std::io::Error;
     fn encode(&mut self, item: RawDetection, dst: &mut BytesMut) -> Result<(), std::io::Error> {
@@ -468,6 +486,7 @@ impl<F: ReceiverFormat> Encoder<RawDetection> for ReceiverCodec<F> {
 }
 
 /// Writes a line as given (tests and fault injection).
+#[cfg(feature = "io")]
 impl<F: ReceiverFormat> Encoder<&str> for ReceiverCodec<F> {
     type Error = std::io::Error;
     fn encode(&mut self, item: &str, dst: &mut BytesMut) -> Result<(), std::io::Error> {
@@ -501,11 +520,11 @@ pub fn check_receiver_invariants(data: &[u8]) -> (u64, u64) {
     };
     for piece in input.chunks(chunk) {
         buf.extend_from_slice(piece);
-        while let Some(d) = codec.decode(&mut buf).expect("decode never fails") {
+        while let Some(d) = codec.decode_item(&mut buf) {
             check(d);
         }
     }
-    while let Some(d) = codec.decode_eof(&mut buf).expect("decode never fails") {
+    while let Some(d) = codec.decode_item_eof(&mut buf) {
         check(d);
     }
     let c = codec.counters();

@@ -2,7 +2,6 @@
 //! part of the public API.
 
 use bytes::BytesMut;
-use tokio_util::codec::Decoder;
 
 use crate::codec::{Decoded, SentenceCodec};
 use crate::sentence::Sentence;
@@ -31,11 +30,11 @@ pub fn check_decoder_invariants(data: &[u8]) -> (u64, u64) {
     };
     for piece in input.chunks(chunk) {
         buf.extend_from_slice(piece);
-        while let Some(d) = codec.decode(&mut buf).expect("decode never fails") {
+        while let Some(d) = codec.decode_item(&mut buf) {
             check(d);
         }
     }
-    while let Some(d) = codec.decode_eof(&mut buf).expect("decode never fails") {
+    while let Some(d) = codec.decode_item_eof(&mut buf) {
         check(d);
     }
     let c = codec.counters();

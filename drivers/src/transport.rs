@@ -1,14 +1,19 @@
 //! Serial, TCP and in-memory transports behind one interface: a config, and `connect` giving a
 //! framed stream; and [`memory`], the in-process stream listeners and datagram bus the lab's
-//! virtual-time runs join their parts with.
+//! virtual-time runs join their parts with. Without the `io` feature only the config is here.
 
+#[cfg(feature = "io")]
 use std::time::Duration;
 
 use message_text::Num;
+#[cfg(feature = "io")]
 use tokio::io::{AsyncRead, AsyncWrite};
+#[cfg(feature = "io")]
 use tokio_serial::SerialPortBuilderExt;
+#[cfg(feature = "io")]
 use tokio_util::codec::Framed;
 
+#[cfg(feature = "io")]
 use crate::codec::{SentenceCodec, DEFAULT_MAX_LINE};
 
 /// Default serial rate of the Iver2 (57600 was seen on an Iver3: it is a setting).
@@ -71,17 +76,22 @@ pub enum TransportError {
 }
 
 /// Any byte stream a transport gives.
+#[cfg(feature = "io")]
 pub trait ByteStream: AsyncRead + AsyncWrite + Send + Unpin {}
+#[cfg(feature = "io")]
 impl<T: AsyncRead + AsyncWrite + Send + Unpin> ByteStream for T {}
 
 /// A connected transport, framed into sentences.
+#[cfg(feature = "io")]
 pub type FramedTransport = Framed<Box<dyn ByteStream>, SentenceCodec>;
 
 /// Frames any byte stream with a [`SentenceCodec`] of the given line limit.
+#[cfg(feature = "io")]
 pub fn framed<S: ByteStream + 'static>(stream: S, max_line: usize) -> FramedTransport {
     Framed::new(Box::new(stream), SentenceCodec::with_max_line(max_line))
 }
 
+#[cfg(feature = "io")]
 impl TransportConfig {
     /// Opens the port or connects, within `timeout`.
     pub async fn connect_stream(
@@ -206,6 +216,7 @@ impl TransportConfig {
 /// These wake the reading task inside the runtime instead: byte streams are
 /// [`tokio::io::duplex`] pairs handed out by a named [`MemoryListener`] (one registry per
 /// process, like the OS's ports), datagrams go through a [`DatagramBus`] (one per run).
+#[cfg(feature = "io")]
 pub mod memory {
     use std::collections::HashMap;
     use std::io;

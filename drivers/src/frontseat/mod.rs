@@ -2,7 +2,8 @@
 //! ([`FrontseatClient`] / [`run`]) that owns the transport, reconnects, and talks to the executive.
 //!
 //! Split as [`crate::fleet`] is: `link` is the sans-IO core (what to send and when, the link's
-//! state and conditions; time is an argument), `client` the tokio shell, `config` its settings.
+//! state and conditions; time is an argument), `event` what the task reports, `client` the tokio
+//! shell (the `io` feature), `config` its settings.
 //!
 //! The executive's use of the async part:
 //!
@@ -25,14 +26,16 @@
 //! # }
 //! ```
 
+#[cfg(feature = "io")]
 mod client;
 mod config;
+mod event;
 mod link;
 mod settings;
 
-pub use client::{
-    run, Direction, EventSink, FrontseatClient, FrontseatCommand, FrontseatEvent, TaskEnded,
-};
+#[cfg(feature = "io")]
+pub use client::{run, EventSink, FrontseatClient, FrontseatCommand, TaskEnded};
 pub use config::{FrontseatConfig, FrontseatConfigError};
+pub use event::{Direction, FrontseatEvent};
 pub use link::{Condition, FrontseatLink, LinkEvent, LinkState, MissionEvent};
 pub use settings::{Course, HelmCommand, LinkConfig, ModePolicy};
