@@ -75,6 +75,8 @@ pub struct ExecutiveConfig {
     #[serde(default)]
     pub target_feed: Option<FleetConfig>,
     /// The live view (Foxglove WebSocket); off unless set (a vehicle's radio link is thin).
+    /// A shell setting: the core alone (no `shell` feature) refuses the table as unknown.
+    #[cfg(feature = "shell")]
     #[serde(default)]
     pub live: Option<live::LiveConfig>,
     /// Where the target set comes from (the tracker: issue 13); absent: the mission's.
@@ -407,6 +409,7 @@ impl ExecutiveConfig {
         self.actuator
             .validate()
             .map_err(|e| ExecutiveConfigError::Actuator(e.to_string()))?;
+        #[cfg(feature = "shell")]
         if let Some(l) = &self.live {
             l.validate()
                 .map_err(|e| ExecutiveConfigError::Live(e.to_string()))?;

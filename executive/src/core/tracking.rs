@@ -451,7 +451,17 @@ mod tests {
     }
 
     fn line(bearing_deg: f64) -> ReceivedLine {
-        let (time, date) = drivers::uvc_sim::acoustic::sim_utc(10.0);
+        // 00:00:10 on 1 January 2026.
+        let time = drivers::sentence::NmeaTime {
+            hour: 0,
+            minute: 0,
+            second: 10.0,
+        };
+        let date = drivers::sentence::NmeaDate {
+            day: 1,
+            month: 1,
+            year: 26,
+        };
         let raw = drivers::receiver::RawDetection {
             time,
             date,
@@ -662,6 +672,7 @@ mod tests {
         );
     }
 
+    #[cfg(feature = "shell")]
     #[test]
     fn the_live_view_shows_the_tracker_s_conditions_until_they_clear() {
         let mut t = Tracking::new(1, 20.0, settings()).unwrap();
