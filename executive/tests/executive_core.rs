@@ -391,6 +391,30 @@ fn the_core_says_when_the_helm_changed_and_when_a_report_is_due() {
     );
 }
 
+/// Another decision the shell used to make: when the mission is over (at its duration, or the
+/// run's), counted from the core's start.
+#[test]
+fn the_core_says_when_the_mission_ends() {
+    let mission = MissionConfig::from_toml_str(LAB).expect("lab config");
+    let facts = mission.check().expect("checks");
+    let exec = executive::ExecutiveConfig::from_mission(&mission)
+        .expect("valid [executive]")
+        .expect("[executive]");
+    let t0 = 1.8e9;
+    let core = ExecutiveCore::new(&mission, &facts, &exec, 0, t0).expect("core");
+    assert_eq!(core.end_t(), t0 + mission.duration);
+    assert_eq!(core.end(t0 + mission.duration - 0.01), None);
+    assert_eq!(
+        core.end(t0 + mission.duration),
+        Some(executive::core::MissionEnd::DurationReached)
+    );
+    let core = core.run_for(30.0);
+    assert_eq!(core.end_t(), t0 + 30.0);
+    assert_eq!(core.end(t0 + 29.9), None);
+    let end = core.end(t0 + 30.0).expect("over at 30 s");
+    assert_eq!(end.reason(), "mission duration reached");
+}
+
 /// Safe by default: the lab mission without its `[safety]` table, yet when the GPS dies (the `$OSI`
 /// repeats the last fix) while the compass keeps talking, commanding stops within the default
 /// fix limit, and resumes when fixes come back. (Before, the estimator dead-reckoned forever.)

@@ -98,6 +98,22 @@ pub struct Period {
     pub share: Vec<SharedDetection>,
 }
 
+/// Why the mission ends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MissionEnd {
+    /// The run's duration (the mission's, or `--duration`) is up.
+    DurationReached,
+}
+
+impl MissionEnd {
+    /// What the log and the run's report say.
+    pub fn reason(self) -> &'static str {
+        match self {
+            MissionEnd::DurationReached => "mission duration reached",
+        }
+    }
+}
+
 /// Why the executive cannot start.
 #[derive(Debug, thiserror::Error)]
 pub enum CoreError {
@@ -112,6 +128,8 @@ struct Identity {
     me: u32,
     dt: f64,
     start_t: f64,
+    /// Seconds from `start_t` to the end of the run.
+    duration_s: f64,
     exec: ExecutiveConfig,
 }
 
@@ -145,7 +163,8 @@ fn config_error(e: impl std::fmt::Display) -> CoreError {
 }
 
 impl ExecutiveCore {
-    /// The executive of vehicle `me` for a checked mission, starting at mission time `t0`.
+    /// The executive of vehicle `me` for a checked mission, starting at mission time `t0` and
+    /// running for the mission's duration (see [`Self::run_for`]).
     pub fn new(
         mission: &MissionConfig,
         facts: &Facts,
@@ -180,6 +199,7 @@ impl ExecutiveCore {
                 me,
                 dt: mission.control.dt,
                 start_t: t0,
+                duration_s: mission.duration,
                 exec: exec.clone(),
             },
             agent,
@@ -210,6 +230,22 @@ impl ExecutiveCore {
 
     pub fn id(&self) -> u32 {
         self.id.me
+    }
+
+    /// Runs for `duration_s` from the start instead of the mission's duration (`--duration`).
+    pub fn run_for(mut self, duration_s: f64) -> Self {
+        self.id.duration_s = duration_s;
+        self
+    }
+
+    /// Mission time (UTC) when the run's duration is up: the shell wakes then to ask [`Self::end`].
+    pub fn end_t(&self) -> f64 {
+        self.id.start_t + self.id.duration_s
+    }
+
+    /// Whether the mission is over at `now`, and why: the shell stops then.
+    pub fn end(&self, now: f64) -> Option<MissionEnd> {
+        (now - self.id.start_t >= self.id.duration_s).then_some(MissionEnd::DurationReached)
     }
 
     /// The GPS latency fixes are stamped back by now (s): the configured one, or the online

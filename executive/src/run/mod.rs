@@ -203,7 +203,8 @@ impl Setup {
             .map_err(|e| RunError::Mission(e.to_string()))?;
         let clock = options.clock.clone();
         let t0 = clock.now();
-        let core = ExecutiveCore::new(mission, &facts, exec, me, t0)?;
+        let duration = options.duration.unwrap_or(mission.duration);
+        let core = ExecutiveCore::new(mission, &facts, exec, me, t0)?.run_for(duration);
         let setup = Setup {
             me,
             scale,
@@ -211,7 +212,7 @@ impl Setup {
             frontseat,
             clock,
             t0,
-            duration: options.duration.unwrap_or(mission.duration),
+            duration,
             dt: mission.control.dt,
         };
         Ok(Checked { setup, core })
@@ -330,8 +331,6 @@ struct Due {
 struct Shell {
     core: ExecutiveCore,
     clock: Arc<dyn Clock>,
-    t0: f64,
-    duration: f64,
     log: Logger,
     frontseat: FrontseatClient,
     /// The link settings the frontseat task runs with (mission-control timeouts).
@@ -340,7 +339,7 @@ struct Shell {
     scheduler: PeriodScheduler,
     /// Monotonic time zero of the scheduler.
     started: Instant,
-    /// When the mission's duration is up, on the same clock.
+    /// When the core's end is due ([`ExecutiveCore::end_t`]), on the same clock.
     end_at: Instant,
     periods: u64,
     latency: LatencyProbe,
@@ -400,8 +399,8 @@ impl Shell {
                     fallback.map(|_| Due { answer_t: None })
                 }
             };
-            if now - self.t0 >= self.duration {
-                return End::Logged("mission duration reached");
+            if let Some(end) = self.core.end(now) {
+                return End::Logged(end.reason());
             }
             if let Some(due) = due {
                 if let Err(reason) = self.period(now, due).await {
@@ -653,12 +652,10 @@ pub async fn run(
     let scale = setup.scale;
     let started = Instant::now();
     let mut shell = Shell {
-        end_at: started + wall(setup.t0 + setup.duration - clock.now(), scale),
+        end_at: started + wall(core.end_t() - clock.now(), scale),
         scheduler: PeriodScheduler::new(wall(setup.dt, scale)),
         core,
         clock,
-        t0: setup.t0,
-        duration: setup.duration,
         log,
         frontseat,
         frontseat_link: setup.frontseat.link.clone(),
