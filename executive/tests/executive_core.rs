@@ -415,6 +415,37 @@ fn the_core_says_when_the_mission_ends() {
     assert_eq!(end.reason(), "mission duration reached");
 }
 
+/// The shell times the period and hands the time in; the core puts it in its control record.
+#[test]
+fn the_core_puts_the_compute_time_the_shell_measured_in_its_control_record() {
+    let mission = MissionConfig::from_toml_str(LAB).expect("lab config");
+    let facts = mission.check().expect("checks");
+    let exec = executive::ExecutiveConfig::from_mission(&mission)
+        .expect("valid [executive]")
+        .expect("[executive]");
+    let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    connect(&mut core);
+    let compute = |p: &executive::Period| {
+        p.records
+            .iter()
+            .filter_map(|r| match r {
+                Telemetry::ControlState(c) => Some(c.compute_us),
+                _ => None,
+            })
+            .collect::<Vec<_>>()
+    };
+    for k in 0..3 {
+        let t = k as f64;
+        for ev in answer(t, 0.0, 0.5 * t, std::f64::consts::FRAC_PI_2) {
+            core.on_frontseat(t, &ev);
+        }
+    }
+    let period = core.period(2.0);
+    assert_eq!(compute(&period), vec![0.0], "untimed: nothing measured");
+    let timed = period.timed(std::time::Duration::from_micros(250));
+    assert_eq!(compute(&timed), vec![250.0]);
+}
+
 /// Safe by default: the lab mission without its `[safety]` table, yet when the GPS dies (the `$OSI`
 /// repeats the last fix) while the compass keeps talking, commanding stops within the default
 /// fix limit, and resumes when fixes come back. (Before, the estimator dead-reckoned forever.)

@@ -81,7 +81,8 @@ pub enum HelmAction {
     Abort,
 }
 
-/// One control period's result.
+/// One control period's result. Its control record's `compute_us` is the shell's measure of the
+/// period, handed in with [`Period::timed`].
 #[derive(Debug, Clone)]
 pub struct Period {
     pub helm: HelmAction,
@@ -96,6 +97,20 @@ pub struct Period {
     pub records: Vec<Telemetry>,
     /// Own detections stamped this period, for the peers (tracking only).
     pub share: Vec<SharedDetection>,
+}
+
+impl Period {
+    /// The period as it took `compute` to run (the shell times [`ExecutiveCore::period`]):
+    /// its control record carries that time.
+    pub fn timed(mut self, compute: std::time::Duration) -> Period {
+        let compute_us = compute.as_secs_f64() * 1e6;
+        for r in &mut self.records {
+            if let Telemetry::ControlState(c) = r {
+                c.compute_us = compute_us;
+            }
+        }
+        self
+    }
 }
 
 /// Why the mission ends.

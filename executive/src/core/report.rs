@@ -121,7 +121,7 @@ fn control_record(now: f64, out: &AgentOutput) -> Telemetry {
         v: out.v,
         omega: out.omega,
         order_index: out.order.map(|o| o as u32),
-        // The shell times the period and fills this in.
+        // The shell times the period and hands the time in (`Period::timed`).
         compute_us: 0.0,
     })
 }

@@ -501,14 +501,9 @@ impl Shell {
         self.core
             .on_frontseat_dropped(self.frontseat.dropped_events());
         let started = std::time::Instant::now();
-        let mut period = self.core.period(now);
-        let compute = started.elapsed();
+        let period = self.core.period(now);
+        let period = period.timed(started.elapsed());
         self.periods += 1;
-        for r in &mut period.records {
-            if let Telemetry::ControlState(c) = r {
-                c.compute_us = compute.as_secs_f64() * 1e6;
-            }
-        }
         if period.helm_changed {
             let sent = match period.helm {
                 HelmAction::Hold(c) => self.frontseat.hold(c).await,
