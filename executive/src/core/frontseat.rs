@@ -4,15 +4,17 @@
 use std::collections::BTreeMap;
 
 use drivers::frontseat::{Condition, Direction, FrontseatEvent, LinkEvent};
-use drivers::sentence::{Compass, ErrorClass, Gprmc, Mode, NmeaDate, NmeaTime, Osi, SafetyError};
+use drivers::sentence::{
+    Compass, ErrorClass, Gprmc, Mode, NmeaDate, NmeaTime, Osi, SafetyError, Sentence,
+};
 use estimation::geodesy::{Enu, Geodetic, LocalFrame};
 use estimation::heading::compass_to_yaw;
 use estimation::latency::{LatencyError, OnlineLatency, OnlineLatencyOptions};
 use estimation::motion::{HeadingSample, MotionEstimator, PositionFix};
 use message_text::Num;
 use telemetry::{
-    CompassHeading, EnuFix, FrontseatSentence, LinkCounters, LinkState, LocationFix, LogLevel,
-    Telemetry,
+    CommandKind, CompassHeading, EnuFix, FrontseatSentence, LinkCounters, LinkState, LocationFix,
+    LogLevel, Telemetry,
 };
 
 use super::names::{link_state_name, mode_name, safety_error_name};
@@ -36,6 +38,34 @@ impl ExecutiveCore {
         }
         out
     }
+}
+
+/// A helm command the frontseat link wrote: an `$OMP` or `$OMS` line out.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommandWritten {
+    /// Link time its last byte left (the line's `t`).
+    pub t: f64,
+    /// [`CommandKind::Omp`] or [`CommandKind::Oms`].
+    pub kind: CommandKind,
+}
+
+/// The helm command `ev` wrote, if it is the line of one: known from the sentence the line
+/// parses to, so mission control (`$OMSTART`, `$OMSTOP`) and lines in are not commands.
+pub fn command_written(ev: &FrontseatEvent) -> Option<CommandWritten> {
+    let FrontseatEvent::Line {
+        t,
+        direction: Direction::Out,
+        line,
+    } = ev
+    else {
+        return None;
+    };
+    let kind = match Sentence::parse(line) {
+        Ok(Sentence::Omp(_)) => CommandKind::Omp,
+        Ok(Sentence::Oms(_)) => CommandKind::Oms,
+        _ => return None,
+    };
+    Some(CommandWritten { t: *t, kind })
 }
 
 /// What the safety envelope is told of the frontseat.
@@ -749,6 +779,44 @@ mod tests {
         assert!(c.on_event(0.0, &line(Direction::Out)).is_some());
         assert!(c.on_event(0.0, &line(Direction::In)).is_some());
         assert_eq!(c.lines, 1);
+    }
+
+    #[test]
+    fn a_command_is_an_omp_or_oms_line_out_and_nothing_else() {
+        use drivers::sentence::{Actuators, OmStop, Omp, Oms};
+        let line = |direction, s: Sentence| FrontseatEvent::Line {
+            t: 4.5,
+            direction,
+            line: s.to_line().trim_end().to_string(),
+        };
+        let omp = Sentence::Omp(Omp::from_actuators(Actuators::NEUTRAL, 4));
+        let oms = Sentence::Oms(Oms {
+            heading_deg: 90.0,
+            depth: 0.0,
+            max_pitch_deg: 0.0,
+            speed_kn: 2.0,
+            timeout_s: 4,
+        });
+        let written = |kind| Some(CommandWritten { t: 4.5, kind });
+        assert_eq!(
+            command_written(&line(Direction::Out, omp.clone())),
+            written(CommandKind::Omp)
+        );
+        assert_eq!(
+            command_written(&line(Direction::Out, oms)),
+            written(CommandKind::Oms)
+        );
+        // An answer with the same name read back, and mission control whose name starts
+        // as `$OMS` does (the old prefix match took `$OMSTOP` for a command).
+        assert_eq!(command_written(&line(Direction::In, omp)), None);
+        let stop = line(Direction::Out, Sentence::OmStop(OmStop { code: 0 }));
+        assert_eq!(command_written(&stop), None);
+        let garbled = FrontseatEvent::Line {
+            t: 4.5,
+            direction: Direction::Out,
+            line: "$OMP,garbled".into(),
+        };
+        assert_eq!(command_written(&garbled), None);
     }
 
     #[test]

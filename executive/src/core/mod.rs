@@ -37,6 +37,7 @@ use self::targets::TargetTrack;
 use self::verdict::SafetyView;
 
 pub use self::clock::{Clock, ManualClock, ScaledUtc, SystemUtc};
+pub use self::frontseat::{command_written, CommandWritten};
 pub use self::helm::{AbortProgress, HelmState};
 pub use self::names::{link_state_name, mode_name, safety_error_name};
 pub use self::report::peer_record;

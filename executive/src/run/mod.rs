@@ -13,8 +13,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use drivers::frontseat::{
-    Direction, FrontseatClient, FrontseatConfig, FrontseatEvent, LinkConfig, LinkEvent,
-    MissionEvent,
+    FrontseatClient, FrontseatConfig, FrontseatEvent, LinkConfig, LinkEvent, MissionEvent,
 };
 use drivers::sentence::{AckType, OmStart};
 use drivers::transport::TransportConfig;
@@ -25,7 +24,9 @@ pub use self::links::Datagrams;
 use self::links::Links;
 use self::log::{LogSetup, Logger};
 use crate::config::ExecutiveConfig;
-use crate::core::{Clock, ExecutiveCore, FeedTargets, FleetReport, HelmAction, PeriodScheduler};
+use crate::core::{
+    Clock, CommandWritten, ExecutiveCore, FeedTargets, FleetReport, HelmAction, PeriodScheduler,
+};
 use mission::config::MissionConfig;
 use telemetry::write::{GeoOrigin, LogSummary};
 use telemetry::Telemetry;
@@ -289,21 +290,11 @@ struct LatencyProbe {
 }
 
 impl LatencyProbe {
-    fn on_frontseat(&mut self, ev: &FrontseatEvent) {
-        let FrontseatEvent::Line {
-            t,
-            direction: Direction::Out,
-            line,
-        } = ev
-        else {
-            return;
-        };
-        if !(line.starts_with("$OMP") || line.starts_with("$OMS")) {
-            return;
-        }
+    /// The core said a helm command went out.
+    fn on_command(&mut self, written: CommandWritten) {
         if let Some(a) = self.pending.take() {
             if self.samples.len() < MAX_LATENCY_SAMPLES {
-                self.samples.push(t - a);
+                self.samples.push(written.t - a);
             }
         }
     }
@@ -485,7 +476,9 @@ impl Shell {
         self.log.records(now, records).await;
         let origin = self.core.frame().map(|f| f.origin());
         self.log.origin(origin).await;
-        self.latency.on_frontseat(&ev);
+        if let Some(written) = crate::core::command_written(&ev) {
+            self.latency.on_command(written);
+        }
         match ev {
             FrontseatEvent::Osi { t, .. } => {
                 let answer = self.scheduler.on_answer(self.started.elapsed());
