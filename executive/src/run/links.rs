@@ -183,15 +183,24 @@ impl<T: DeserializeOwned> FleetIn<T> {
         }
     }
 
-    /// One datagram, judged at `clock()` when it arrives (as [`FleetRx::recv_one`]).
-    async fn recv_one(&mut self, clock: impl Fn() -> f64) -> Received<T> {
-        match self {
-            FleetIn::Udp(rx) => rx.recv_one(clock).await,
-            FleetIn::Memory { receiver, port, .. } => {
-                let (bytes, from) = port.recv_from().await?;
-                Ok((from, receiver.accept(&bytes, clock())))
-            }
-        }
+    /// One datagram, judged at the time `clock` reads when it arrives (as
+    /// [`FleetRx::recv_one`]); with that time (none: the receive failed before one came).
+    async fn recv_one(&mut self, clock: &dyn Clock) -> (Option<f64>, Received<T>) {
+        // Sync: the read happens inside the receive future, which is sent between threads.
+        let at = std::sync::OnceLock::new();
+        let read = || {
+            let now = clock.now();
+            let _ = at.set(now);
+            now
+        };
+        let received = match self {
+            FleetIn::Udp(rx) => rx.recv_one(read).await,
+            FleetIn::Memory { receiver, port, .. } => match port.recv_from().await {
+                Ok((bytes, from)) => Ok((from, receiver.accept(&bytes, read()))),
+                Err(e) => Err(e),
+            },
+        };
+        (at.get().copied(), received)
     }
 }
 
@@ -315,21 +324,26 @@ pub(super) async fn forward_accepted<T: DeserializeOwned>(
 ) {
     let mut throttle = CountersThrottle::new(rx.counters());
     loop {
-        let received = match throttle.wait_s(&rx.counters(), clock.now()) {
+        let arrived = match throttle.wait_s(&rx.counters(), clock.now()) {
             // A change is held back: wait for a datagram only until it is due (recv is
             // cancel-safe: a datagram is judged only once it has been read).
-            Some(wait_s) => tokio::time::timeout(wall(wait_s, scale), rx.recv_one(|| clock.now()))
+            Some(wait_s) => tokio::time::timeout(wall(wait_s, scale), rx.recv_one(clock.as_ref()))
                 .await
                 .ok(),
-            None => Some(rx.recv_one(|| clock.now()).await),
+            None => Some(rx.recv_one(clock.as_ref()).await),
         };
+        // The clock is read once per event: a datagram's time is the one it was judged at.
         // None: timed out, the held-back change is due.
+        let (now, received) = match arrived {
+            Some((at, received)) => (at.unwrap_or_else(|| clock.now()), Some(received)),
+            None => (clock.now(), None),
+        };
         if let Some(payload) = received.and_then(|r| accepted(r, link)) {
             if out.send(payload).await.is_err() {
                 break;
             }
         }
-        if let Some(c) = throttle.take(rx.counters(), clock.now()) {
+        if let Some(c) = throttle.take(rx.counters(), now) {
             if counters.send(counters_record(link, &c)).await.is_err() {
                 break;
             }
@@ -374,6 +388,45 @@ mod tests {
         assert_eq!(t.wait_s(&forged(50), 6.0), Some(0.0));
         assert_eq!(t.take(forged(50), 6.0), Some(forged(50)));
         assert_eq!(t.wait_s(&forged(50), 6.0), None);
+    }
+
+    /// A clock that counts its reads.
+    #[derive(Debug, Default)]
+    struct CountingClock {
+        reads: std::sync::atomic::AtomicU64,
+    }
+
+    impl Clock for CountingClock {
+        fn now(&self) -> f64 {
+            self.reads.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+            1.8e9
+        }
+    }
+
+    /// One datagram is one event: the clock is read once, to judge it, and that time comes
+    /// with it (the counters' throttle uses it, not a second read).
+    #[tokio::test]
+    async fn a_datagram_is_judged_at_one_clock_read_that_comes_with_it() {
+        let key = FleetKey::new(KEY.to_vec()).unwrap();
+        let bus = DatagramBus::new();
+        let to: SocketAddr = "127.0.0.1:7500".parse().unwrap();
+        let mut rx = FleetIn::<FeedTargets>::Memory {
+            receiver: Receiver::new(0, &key, 1000.0),
+            port: bus.bind(to).unwrap(),
+            payload: PhantomData,
+        };
+        let shore = bus.bind("127.0.0.1:7501".parse().unwrap()).unwrap();
+        let payload = FeedTargets {
+            t: 0.0,
+            targets: vec![],
+        };
+        let bytes = Sender::new(100, 1, &key).encode(1.8e9, &payload).unwrap();
+        assert!(shore.sender().send_to(&bytes, to));
+        let clock = CountingClock::default();
+        let (at, received) = rx.recv_one(&clock).await;
+        assert_eq!(at, Some(1.8e9));
+        assert_eq!(clock.reads.load(std::sync::atomic::Ordering::SeqCst), 1);
+        assert!(matches!(received, Ok((_, Ok(_)))), "{received:?}");
     }
 
     /// A target feed on loopback running `forward_accepted` at time scale 10 (its 1 s counters

@@ -300,17 +300,31 @@ impl LatencyProbe {
     }
 }
 
+/// One event's time, read once: UTC for the core, and the scheduler's monotonic time.
+#[derive(Debug, Clone, Copy)]
+struct Now {
+    utc: f64,
+    /// Since the scheduler's time zero.
+    mono: Duration,
+}
+
 /// What woke the main loop.
 enum Wake {
     Shutdown,
     LogFailed(String),
     Frontseat(Option<FrontseatEvent>),
+    Input(Input),
+    Timer,
+}
+
+/// An input that runs no period.
+enum Input {
     Peer(FleetReport),
     PeerDetection(crate::core::SharedDetection),
     Receiver(drivers::receiver::ReceivedLine),
     Feed(FeedTargets),
+    /// A link's counters, for the log only.
     Counters(Telemetry),
-    Timer,
 }
 
 /// A period to run, and the link time of the answer it acts on (none for the fallback).
@@ -347,58 +361,55 @@ enum End {
 }
 
 impl Shell {
+    /// The time of an event, read once: every record of it has the same time.
+    fn now(&self) -> Now {
+        Now {
+            utc: self.clock.now(),
+            mono: self.started.elapsed(),
+        }
+    }
+
     /// Runs until the mission ends; why it ended.
     async fn main_loop(&mut self, shutdown: impl Future<Output = ()>) -> End {
         tokio::pin!(shutdown);
         loop {
             let wake = self.wait(&mut shutdown).await;
-            // The clock is read once per event: every record of it has the same time.
-            let now = self.clock.now();
+            let now = self.now();
             let due = match wake {
                 Wake::Shutdown => return End::Logged("shutdown requested"),
                 Wake::LogFailed(reason) => return End::LogFailed(reason),
                 Wake::Frontseat(None) => return End::Logged("frontseat task ended"),
                 Wake::Frontseat(Some(ev)) => self.on_frontseat(now, ev).await,
-                Wake::Peer(report) => {
-                    let records = self.core.on_peer_report(now, report);
-                    self.log.records(now, records).await;
-                    None
-                }
-                Wake::PeerDetection(d) => {
-                    let now = self.clock.now();
-                    let records = self.core.on_peer_detection(now, d);
-                    self.log.records(now, records).await;
-                    None
-                }
-                Wake::Receiver(line) => {
-                    let now = self.clock.now();
-                    let records = self.core.on_receiver_line(now, &line);
-                    self.log.records(now, records).await;
-                    None
-                }
-                Wake::Feed(feed) => {
-                    let records = self.core.on_target_set(now, feed);
-                    self.log.records(now, records).await;
-                    None
-                }
-                Wake::Counters(record) => {
-                    self.log.record(now, record).await;
-                    None
-                }
                 Wake::Timer => {
-                    let fallback = self.scheduler.handle_timeout(self.started.elapsed());
+                    let fallback = self.scheduler.handle_timeout(now.mono);
                     fallback.map(|_| Due { answer_t: None })
                 }
+                Wake::Input(input) => {
+                    self.on_input(now.utc, input).await;
+                    None
+                }
             };
-            if let Some(end) = self.core.end(now) {
+            if let Some(end) = self.core.end(now.utc) {
                 return End::Logged(end.reason());
             }
             if let Some(due) = due {
-                if let Err(reason) = self.period(now, due).await {
+                if let Err(reason) = self.period(now.utc, due).await {
                     return End::Logged(reason);
                 }
             }
         }
+    }
+
+    /// An input that runs no period: to the core (or, the link's counters, to the log).
+    async fn on_input(&mut self, now: f64, input: Input) {
+        let records = match input {
+            Input::Peer(report) => self.core.on_peer_report(now, report),
+            Input::PeerDetection(d) => self.core.on_peer_detection(now, d),
+            Input::Receiver(line) => self.core.on_receiver_line(now, &line),
+            Input::Feed(feed) => self.core.on_target_set(now, feed),
+            Input::Counters(record) => vec![record],
+        };
+        self.log.records(now, records).await;
     }
 
     /// Sleeps until an input comes or the scheduler's timeout (or the mission's end) is up.
@@ -415,11 +426,11 @@ impl Shell {
             _ = shutdown => Wake::Shutdown,
             reason = self.log.failed() => Wake::LogFailed(reason),
             ev = self.frontseat.next_event() => Wake::Frontseat(ev),
-            Some(report) = links.peers.recv() => Wake::Peer(report),
-            Some(feed) = links.feed.recv() => Wake::Feed(feed),
-            Some(d) = links.detections.recv() => Wake::PeerDetection(d),
-            Some(line) = links.receiver.recv() => Wake::Receiver(line),
-            Some(record) = links.counters.recv() => Wake::Counters(record),
+            Some(report) = links.peers.recv() => Wake::Input(Input::Peer(report)),
+            Some(feed) = links.feed.recv() => Wake::Input(Input::Feed(feed)),
+            Some(d) = links.detections.recv() => Wake::Input(Input::PeerDetection(d)),
+            Some(line) = links.receiver.recv() => Wake::Input(Input::Receiver(line)),
+            Some(record) = links.counters.recv() => Wake::Input(Input::Counters(record)),
             _ = tokio::time::sleep_until(deadline) => Wake::Timer,
         }
     }
@@ -463,17 +474,16 @@ impl Shell {
                 },
                 _ => None,
             };
-            let now = self.clock.now();
-            let _ = self.on_frontseat(now, ev).await;
+            let _ = self.on_frontseat(self.now(), ev).await;
             if let Some(outcome) = outcome {
                 return outcome;
             }
         }
     }
 
-    async fn on_frontseat(&mut self, now: f64, ev: FrontseatEvent) -> Option<Due> {
-        let records = self.core.on_frontseat(now, &ev);
-        self.log.records(now, records).await;
+    async fn on_frontseat(&mut self, now: Now, ev: FrontseatEvent) -> Option<Due> {
+        let records = self.core.on_frontseat(now.utc, &ev);
+        self.log.records(now.utc, records).await;
         let origin = self.core.frame().map(|f| f.origin());
         self.log.origin(origin).await;
         if let Some(written) = crate::core::command_written(&ev) {
@@ -481,7 +491,7 @@ impl Shell {
         }
         match ev {
             FrontseatEvent::Osi { t, .. } => {
-                let answer = self.scheduler.on_answer(self.started.elapsed());
+                let answer = self.scheduler.on_answer(now.mono);
                 answer.map(|_| Due { answer_t: Some(t) })
             }
             _ => None,
