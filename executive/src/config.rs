@@ -233,6 +233,10 @@ pub struct ExecutiveVehicle {
     /// Its fleet link address (absent for a virtual vehicle).
     #[serde(default)]
     pub fleet_address: Option<SocketAddr>,
+    /// Where it listens for the shore station's target feed, when the vehicles share a host (the
+    /// lab: each needs a port of its own); absent: `[executive.target_feed] bind`.
+    #[serde(default)]
+    pub target_feed_address: Option<SocketAddr>,
     /// Simulated in-process by every real vehicle's executive (the paper's Table 3 setup).
     #[serde(default, rename = "virtual")]
     pub is_virtual: bool,
@@ -275,6 +279,8 @@ pub enum ExecutiveConfigError {
         value: f64,
         expected: &'static str,
     },
+    #[error("executive.vehicles: vehicle {id} has a target_feed_address but there is no [executive.target_feed] (its key and max age)")]
+    FeedAddressWithoutFeed { id: u32 },
     #[error("executive.fleet is set but vehicle {id} has no fleet_address")]
     NoFleetAddress { id: u32 },
     #[error("executive.origin must be set when {real} real vehicles share the mission: every vehicle needs the same ENU frame")]
@@ -463,6 +469,9 @@ impl ExecutiveConfig {
             if self.fleet.is_some() && !v.is_virtual && v.fleet_address.is_none() {
                 return Err(ExecutiveConfigError::NoFleetAddress { id: v.id });
             }
+            if self.target_feed.is_none() && v.target_feed_address.is_some() {
+                return Err(ExecutiveConfigError::FeedAddressWithoutFeed { id: v.id });
+            }
         }
         Ok(())
     }
@@ -565,6 +574,16 @@ impl ExecutiveConfig {
             .filter(|v| v.is_virtual)
             .map(|v| v.id)
             .collect()
+    }
+
+    /// The target feed of vehicle `id`: `[executive.target_feed]`, bound at the vehicle's
+    /// `target_feed_address` when it has one.
+    pub fn target_feed_link(&self, id: u32) -> Option<FleetConfig> {
+        let mut feed = self.target_feed.clone()?;
+        if let Some(address) = self.vehicle(id).ok().and_then(|v| v.target_feed_address) {
+            feed.bind = address;
+        }
+        Some(feed)
     }
 
     /// The fleet link of vehicle `id`: bound to its address, sending to every other real vehicle.

@@ -69,13 +69,48 @@ impl FleetLink {
             address: config.bind,
             source,
         })?;
-        Ok(Self {
+        Ok(Self::keyed(config, socket, own_id, epoch, key))
+    }
+
+    /// [`FleetLink::bind`] on a socket the caller bound already at `config.bind` (unicast), so
+    /// nothing can take the port between a check and the bind. Must run in a tokio runtime.
+    pub fn with_socket(
+        config: &FleetConfig,
+        socket: std::net::UdpSocket,
+        own_id: u32,
+        epoch: u64,
+        key: &FleetKey,
+    ) -> Result<Self, FleetError> {
+        config.validate()?;
+        let socket_error = |source| FleetError::Socket {
+            address: config.bind,
+            source,
+        };
+        if config.multicast.is_some() {
+            return Err(socket_error(io::Error::new(
+                io::ErrorKind::InvalidInput,
+                "a multicast link binds its own socket (it joins the group)",
+            )));
+        }
+        socket.set_nonblocking(true).map_err(socket_error)?;
+        let socket = UdpSocket::from_std(socket).map_err(socket_error)?;
+        Ok(Self::keyed(config, socket, own_id, epoch, key))
+    }
+
+    fn keyed(
+        config: &FleetConfig,
+        socket: UdpSocket,
+        own_id: u32,
+        epoch: u64,
+        key: &FleetKey,
+    ) -> Self {
+        Self {
             socket: Arc::new(socket),
             destinations: config.destinations(),
             sender: Sender::new(own_id, epoch, key),
             receiver: Receiver::new(own_id, key, config.max_age_s)
                 .with_clock_skew(config.clock_skew_s),
-        })
+        }
     }
 
     /// The bound address (useful when `bind` asked for port 0).

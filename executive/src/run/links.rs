@@ -2,6 +2,7 @@
 //! and the link's counters, throttled, to the shell. Datagrams go over UDP, or over the lab's
 //! in-memory bus ([`Datagrams::Memory`]) through the same sans-IO sender and receiver.
 
+use std::collections::BTreeMap;
 use std::marker::PhantomData;
 use std::net::SocketAddr;
 
@@ -80,8 +81,8 @@ impl Links {
             receiver = rx;
             receivers.push(task);
         }
-        if let Some(fc) = &exec.target_feed {
-            let (_tx, rx) = bind_fleet::<FeedTargets>(fc, me, datagrams).await?;
+        if let Some(fc) = exec.target_feed_link(me) {
+            let (_tx, rx) = bind_fleet::<FeedTargets>(&fc, me, datagrams).await?;
             let forward = forward_accepted(rx, clock, scale, feed_tx, counters_tx, "targets");
             receivers.push(tokio::spawn(forward));
         }
@@ -126,6 +127,10 @@ pub enum Datagrams {
     /// UDP sockets at the configured addresses (the vehicle, the wall-clock lab).
     #[default]
     Udp,
+    /// UDP, but a link configured at one of these addresses takes the caller's socket, bound
+    /// there already (the lab holds the ports a shore station sends to, so no other process can
+    /// take one between a check and the bind); others bind their own, as [`Datagrams::Udp`].
+    UdpHeld(Arc<BTreeMap<SocketAddr, std::net::UdpSocket>>),
     /// Ports of this in-process bus at the configured addresses (the lab's virtual time).
     Memory(DatagramBus),
 }
@@ -207,6 +212,18 @@ async fn bind_fleet<T>(
             let link = FleetLink::bind(config, me, boot_epoch_now(), &key)
                 .await
                 .map_err(|e| fleet_error(&e))?;
+            let (tx, rx) = link.split();
+            Ok((FleetOut::Udp(tx), FleetIn::Udp(rx)))
+        }
+        Datagrams::UdpHeld(held) => {
+            let link = match held.get(&config.bind) {
+                Some(socket) => {
+                    let socket = socket.try_clone().map_err(|e| fleet_error(&e))?;
+                    FleetLink::with_socket(config, socket, me, boot_epoch_now(), &key)
+                }
+                None => FleetLink::bind(config, me, boot_epoch_now(), &key).await,
+            }
+            .map_err(|e| fleet_error(&e))?;
             let (tx, rx) = link.split();
             Ok((FleetOut::Udp(tx), FleetIn::Udp(rx)))
         }
