@@ -39,8 +39,8 @@ async fn run(clients: usize, mission_s: f64, scale: f64, out: &Path) -> Figures 
     let mut demo = Demo::new(mission, &facts, scale, Default::default()).expect("demo");
     demo.live = Some(live::LiveConfig::new("127.0.0.1:0".parse().unwrap()));
     let (address_tx, address_rx) = tokio::sync::oneshot::channel();
-    let started = move |_: &[_], _: &[_], live: Option<std::net::SocketAddr>| {
-        let _ = address_tx.send(live.expect("the live view is on"));
+    let started = move |s: &lab::demo::Started| {
+        let _ = address_tx.send(s.live.expect("the live view is on"));
     };
     let watchers = async move {
         let address = address_rx.await.expect("the demo started");

@@ -28,14 +28,8 @@ fn wall_times(text: &str, mission_s: f64, runs: usize) -> Vec<f64> {
                 .expect("demo");
             let out = tempfile::tempdir().expect("tempdir");
             let started = Instant::now();
-            let outcome = run_virtual(
-                demo,
-                out.path(),
-                mission_s,
-                |_, _, _| {},
-                std::future::pending(),
-            )
-            .expect("virtual run");
+            let outcome = run_virtual(demo, out.path(), mission_s, |_| {}, std::future::pending())
+                .expect("virtual run");
             let wall = started.elapsed().as_secs_f64();
             outcome.check_pace().expect("no period missed");
             let periods: u64 = outcome.reports.iter().map(|(_, r)| r.periods).sum();

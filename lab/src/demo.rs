@@ -595,17 +595,32 @@ pub fn mission_text(mission: &MissionConfig, exec: &ExecutiveConfig) -> Result<S
         .map_err(|e| LabError::Mission(format!("cannot write the run's mission TOML: {e}")))
 }
 
+/// What a run is listening on once it has started, for the caller to print.
+#[derive(Debug, Clone, Copy)]
+pub struct Started<'a> {
+    /// The simulator's endpoints, in the order of the demo's `ids`.
+    pub endpoints: &'a [Endpoint],
+    /// Each vehicle's fleet link address, likewise.
+    pub fleet: &'a [SocketAddr],
+    /// The vehicles' target-feed ports (none without `[executive.target_feed]`).
+    pub feeds: &'a [crate::feed::FeedPort],
+    /// The live view's address, when it runs.
+    pub live: Option<SocketAddr>,
+    /// The executives' simulated UTC at the simulator's time 0 (Unix s): what a shore station
+    /// joining the run takes as `--epoch-unix` (with the same `--time-scale`).
+    pub epoch_unix: f64,
+}
+
 /// Starts the simulator and one executive per real vehicle, runs them for `duration` mission
 /// seconds at the demo's wall-clock time scale (the simulator's truth goes to `out`), and stops
 /// everything when the mission ends, an executive fails, the grace runs out or `interrupt`
-/// resolves. `started` is told the simulator's endpoints, the fleet addresses and the live
-/// view's address once they are known. A [`Pace::Virtual`] demo is refused: it needs a runtime
+/// resolves. `started` is told where the run listens ([`Started`]) once that is known. A [`Pace::Virtual`] demo is refused: it needs a runtime
 /// of its own ([`run_virtual`]).
 pub async fn run_fleet(
     demo: Demo,
     out: &Path,
     duration: f64,
-    started: impl FnOnce(&[Endpoint], &[SocketAddr], Option<SocketAddr>),
+    started: impl FnOnce(&Started),
     interrupt: impl Future<Output = ()>,
 ) -> Result<Outcome, LabError> {
     if demo.pace == Pace::Virtual {
@@ -625,7 +640,7 @@ pub fn run_virtual(
     demo: Demo,
     out: &Path,
     duration: f64,
-    started: impl FnOnce(&[Endpoint], &[SocketAddr], Option<SocketAddr>),
+    started: impl FnOnce(&Started),
     interrupt: impl Future<Output = ()>,
 ) -> Result<Outcome, LabError> {
     if demo.pace != Pace::Virtual {
@@ -645,7 +660,7 @@ async fn run_parts(
     demo: Demo,
     out: &Path,
     duration: f64,
-    started: impl FnOnce(&[Endpoint], &[SocketAddr], Option<SocketAddr>),
+    started: impl FnOnce(&Started),
     interrupt: impl Future<Output = ()>,
 ) -> Result<Outcome, LabError> {
     let Demo {
@@ -690,16 +705,19 @@ async fn run_parts(
     }
     wire_transports(&mut exec, &ids, &frontseats, &fleet)?;
     wire_receivers(&mut exec, &ids, &endpoints, pace);
+    let (feeds, datagrams) = crate::feed::wire_feeds(&mut exec, &ids, pace, datagrams)?;
     let config_text = mission_text(&mission, &exec)?;
     let live = match live {
         Some(config) => Some(start_live(&mission, &exec, config, live_any_port_if_taken).await?),
         None => None,
     };
-    started(
-        &endpoints,
-        &fleet,
-        live.as_ref().map(live::LiveServer::address),
-    );
+    started(&Started {
+        endpoints: &endpoints,
+        fleet: &fleet,
+        feeds: &feeds,
+        live: live.as_ref().map(live::LiveServer::address),
+        epoch_unix: executive::core::clock::unix_s(epoch),
+    });
     let shared = Arc::new((mission, exec));
 
     let (stop_tx, stop_rx) = watch::channel(false);

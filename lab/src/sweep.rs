@@ -281,13 +281,7 @@ impl Sweep {
             what: format!("cannot create {}", dir.display()),
             source,
         })?;
-        let outcome = run_virtual(
-            demo,
-            &dir,
-            self.duration,
-            |_, _, _| {},
-            std::future::pending(),
-        )?;
+        let outcome = run_virtual(demo, &dir, self.duration, |_| {}, std::future::pending())?;
         outcome.check_pace()?;
         let logs = outcome.logs();
         let rows = run_stats(

@@ -1,16 +1,18 @@
 //! The lab's simulator is derived from the mission, so the two cannot disagree: starts, origin,
-//! actuator map, wiring and the run's stored mission text.
+//! actuator map, wiring (the target feed's ports too) and the run's stored mission text.
 
-use std::net::SocketAddr;
+use std::net::{SocketAddr, UdpSocket};
 
 use drivers::transport::TransportConfig;
 use drivers::uvc_sim::SimVehicle;
 use estimation::geodesy::{Geodetic, LocalFrame};
+use executive::run::Datagrams;
 use executive::ExecutiveConfig;
 use lab::demo::{
     free_udp_addresses, mission_text, random_key, real_vehicle_ids, sim_config, sim_name,
-    wire_addresses, DEMO_CONFIG,
+    wire_addresses, Pace, DEMO_CONFIG,
 };
+use lab::feed::wire_feeds;
 use mission::config::MissionConfig;
 
 fn executive_of(mission: &MissionConfig) -> ExecutiveConfig {
@@ -133,16 +135,71 @@ fn wiring_points_each_vehicle_at_its_own_endpoints() {
             }
         );
     }
-    // Vehicle 1 sends to 0 and 2, at their new addresses.
+    // Vehicle 1 sends to 0 and 2, at their new addresses, and to the shore station's.
     let link = exec.fleet_link(1).expect("fleet link");
     assert_eq!(link.bind, udp[1]);
-    assert_eq!(link.peers, vec![udp[0], udp[2]]);
+    let station: SocketAddr = "127.0.0.1:7410".parse().unwrap();
+    assert_eq!(link.peers, vec![udp[0], udp[2], station]);
     // The run's TOML (stored in each log) reads back as the same mission, and holds no key.
     let text = mission_text(&mission, &exec).expect("toml");
     let back = MissionConfig::from_toml_str(&text).expect("reads back");
     assert_eq!(executive_of(&back), exec);
     assert_eq!(back.vehicles, mission.vehicles);
     assert!(text.contains("key_env"));
+}
+
+/// The demo with its feed ports moved to free ones (the shipped 7500-7502 may be in use here).
+fn demo_with_free_feed_ports() -> (ExecutiveConfig, Vec<SocketAddr>) {
+    let (mission, _) = MissionConfig::load(DEMO_CONFIG).expect("mission");
+    let mut exec = executive_of(&mission);
+    let free = free_udp_addresses(3).expect("ports");
+    for (v, a) in exec.vehicles.iter_mut().zip(&free) {
+        assert!(v.target_feed_address.is_some(), "the demo names vehicle {}'s", v.id);
+        v.target_feed_address = Some(*a);
+    }
+    (exec, free)
+}
+
+#[test]
+fn each_vehicle_gets_its_own_feed_port_held_and_a_taken_one_gives_way() {
+    let (mut exec, free) = demo_with_free_feed_ports();
+    let ids = real_vehicle_ids(&exec);
+    // Another process holds vehicle 1's.
+    let other = UdpSocket::bind(free[1]).unwrap();
+    let wall = Pace::Wall { time_scale: 1.0 };
+    let (ports, datagrams) = wire_feeds(&mut exec, &ids, wall, Datagrams::Udp).unwrap();
+    let addresses: Vec<SocketAddr> = ports.iter().map(|p| p.address).collect();
+    assert_eq!((addresses[0], addresses[2]), (free[0], free[2]));
+    assert_ne!(addresses[1], free[1]);
+    let given_way: Vec<_> = ports.iter().map(|p| p.instead_of).collect();
+    assert_eq!(given_way, vec![None, Some(free[1]), None]);
+    for (id, a) in ids.iter().zip(&addresses) {
+        assert_eq!(exec.target_feed_link(*id).unwrap().bind, *a);
+    }
+    // The lab holds them: nobody else can bind one until the run lets them go.
+    let Datagrams::UdpHeld(held) = &datagrams else {
+        panic!("the wall-clock ports are not held: {datagrams:?}")
+    };
+    assert_eq!(held.keys().copied().collect::<Vec<_>>().len(), 3);
+    assert!(UdpSocket::bind(free[0]).is_err());
+    drop((datagrams, other));
+    assert!(UdpSocket::bind(free[0]).is_ok());
+}
+
+#[test]
+fn in_virtual_time_the_feed_ports_are_the_configured_ones_on_the_bus() {
+    let (mut exec, free) = demo_with_free_feed_ports();
+    // Two vehicles configured at one address: the second gets a bus port of its own.
+    exec.vehicles[2].target_feed_address = Some(free[1]);
+    let ids = real_vehicle_ids(&exec);
+    let (ports, datagrams) =
+        wire_feeds(&mut exec, &ids, Pace::Virtual, Datagrams::Udp).unwrap();
+    assert!(matches!(datagrams, Datagrams::Udp), "{datagrams:?}");
+    let addresses: Vec<SocketAddr> = ports.iter().map(|p| p.address).collect();
+    let mut second = free[1];
+    second.set_port(0);
+    assert_eq!(addresses, vec![free[0], free[1], second]);
+    assert_eq!(ports[2].instead_of, Some(free[1]));
 }
 
 #[test]

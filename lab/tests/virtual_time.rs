@@ -50,13 +50,7 @@ fn run(stem: &str, pace: Pace, duration: Option<f64>) -> Run {
     let out = tempfile::tempdir().expect("tempdir");
     let started = Instant::now();
     let outcome = match pace {
-        Pace::Virtual => run_virtual(
-            demo,
-            out.path(),
-            duration,
-            |_, _, _| {},
-            std::future::pending(),
-        ),
+        Pace::Virtual => run_virtual(demo, out.path(), duration, |_| {}, std::future::pending()),
         Pace::Wall { .. } => tokio::runtime::Builder::new_multi_thread()
             .worker_threads(2)
             .enable_all()
@@ -66,7 +60,7 @@ fn run(stem: &str, pace: Pace, duration: Option<f64>) -> Run {
                 demo,
                 out.path(),
                 duration,
-                |_, _, _| {},
+                |_| {},
                 std::future::pending(),
             )),
     }
@@ -207,19 +201,17 @@ fn each_pace_has_its_own_entry_point_and_virtual_time_has_no_live_view() {
             virt.clone(),
             out.path(),
             10.0,
-            |_, _, _| {},
+            |_| {},
             std::future::pending(),
         ))
         .unwrap_err();
     assert!(err.to_string().contains("run_virtual"), "{err}");
-    let err =
-        run_virtual(wall, out.path(), 10.0, |_, _, _| {}, std::future::pending()).unwrap_err();
+    let err = run_virtual(wall, out.path(), 10.0, |_| {}, std::future::pending()).unwrap_err();
     assert!(err.to_string().contains("run_fleet"), "{err}");
     let mut live = virt;
     live.live = Some(live::LiveConfig::new("127.0.0.1:0".parse().unwrap()));
     let started = Instant::now();
-    let err =
-        run_virtual(live, out.path(), 10.0, |_, _, _| {}, std::future::pending()).unwrap_err();
+    let err = run_virtual(live, out.path(), 10.0, |_| {}, std::future::pending()).unwrap_err();
     assert!(err.to_string().contains("live view"), "{err}");
     assert!(started.elapsed() < Duration::from_secs(10));
 }

@@ -3,6 +3,7 @@
 //! `--virtual`, joined in memory on virtual time); then replay's statistics and figures. This
 //! module parses the arguments and prints; the lab does the work.
 
+use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -118,9 +119,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // The default port may be another demo's: any free one then (an explicit one must be free).
     demo.live_any_port_if_taken = args.live == DEFAULT_LIVE;
 
-    // The key goes only into this process's environment, before any other thread starts.
+    // The key goes only into this process's environment, before any other thread starts: a
+    // fresh one, unless the variable holds one already (a shore station's terminal shares it).
     if let Some(name) = &demo.key_env {
-        std::env::set_var(name, lab::demo::random_key());
+        if std::env::var(name).is_ok_and(|k| !k.trim().is_empty()) {
+            outln!("fleet key: from ${name}")?;
+        } else {
+            std::env::set_var(name, lab::demo::random_key());
+        }
     }
 
     std::fs::create_dir_all(&args.out)
@@ -143,6 +149,34 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         pace_text(pace)
     )?;
     Ok(())
+}
+
+/// One line per vehicle: its frontseat, its fleet link and its target feed.
+fn vehicle_lines(s: &lab::demo::Started, ids: &[u32], pace: Pace, has_fleet: bool) -> String {
+    let mut lines = String::new();
+    for ((id, e), udp) in ids.iter().zip(s.endpoints).zip(s.fleet) {
+        let (frontseat, fleet) = match (pace, &e.memory) {
+            (Pace::Virtual, Some(name)) => (format!("memory={name}"), format!(" fleet bus={udp}")),
+            _ => (format!("tcp={}", e.tcp), format!(" fleet udp={udp}")),
+        };
+        let fleet = if has_fleet { fleet } else { String::new() };
+        let feed = match s.feeds.iter().find(|f| f.id == *id) {
+            Some(f) => {
+                let kind = if pace == Pace::Virtual { "bus" } else { "udp" };
+                let taken = f.instead_of.map_or(String::new(), |w| {
+                    format!(" ({w} was taken: a station sending there misses this vehicle)")
+                });
+                format!(" feed {kind}={}{taken}", f.address)
+            }
+            None => String::new(),
+        };
+        let _ = writeln!(
+            lines,
+            "  vehicle {id}: frontseat {} {frontseat}{fleet}{feed}",
+            e.vehicle
+        );
+    }
+    lines
 }
 
 /// `at 40x` or `in virtual time`.
@@ -170,9 +204,12 @@ fn replay_after_run(
         .sum();
     let has_fleet = demo.executive.fleet.is_some();
     let ids = demo.ids.clone();
-    let started = |endpoints: &[uvc_sim::Endpoint],
-                   fleet: &[std::net::SocketAddr],
-                   live: Option<std::net::SocketAddr>| {
+    let key_env = demo.key_env.clone();
+    let station_file = match args.config {
+        None => "configs/station.toml",
+        Some(_) => "STATION.toml",
+    };
+    let started = |s: &lab::demo::Started| {
         let about = match pace {
             Pace::Wall { time_scale } => format!(" (about {:.0} s)", duration / time_scale),
             Pace::Virtual => String::new(),
@@ -182,21 +219,17 @@ fn replay_after_run(
             ids.len(),
             pace_text(pace)
         );
-        for ((id, e), udp) in ids.iter().zip(endpoints).zip(fleet) {
-            let (frontseat, fleet) = match (pace, &e.memory) {
-                (Pace::Virtual, Some(name)) => {
-                    (format!("memory={name}"), format!(" fleet bus={udp}"))
-                }
-                _ => (format!("tcp={}", e.tcp), format!(" fleet udp={udp}")),
-            };
-            let fleet = if has_fleet { fleet } else { String::new() };
-            header.push_str(&format!(
-                "  vehicle {id}: frontseat {} {frontseat}{fleet}\n",
-                e.vehicle
-            ));
-        }
-        if let Some(address) = live {
+        header.push_str(&vehicle_lines(s, &ids, pace, has_fleet));
+        if let Some(address) = s.live {
             header.push_str(&format!("  live view ws://{address}\n"));
+        }
+        if let (Pace::Wall { time_scale }, false) = (pace, s.feeds.is_empty()) {
+            header.push_str(&format!(
+                "  shore station (another terminal, same ${}): circum station {station_file} \
+                 --time-scale {time_scale} --epoch-unix {:.3}\n",
+                key_env.as_deref().unwrap_or("fleet key"),
+                s.epoch_unix
+            ));
         }
         // A closed stdout must not stop the vehicles; the report after the run says so.
         let _ = out!("{header}");
