@@ -19,12 +19,17 @@ const FEED_KEY_ENV: &str = "CIRCUM_STATION_TEST_FEED_KEY";
 const FLEET_KEY: &str = "station-test-fleet-key-0123456789abcdef";
 const FEED_KEY: &str = "station-test-feed-key-0123456789abcdef0";
 
+/// The demo's mission with this test's keys: the fleet's, and the feed's (its own, at 20 s).
 fn mission_text() -> String {
-    let demo =
-        include_str!("../../configs/demo.toml").replace("CIRCUM_DEMO_FLEET_KEY", FLEET_KEY_ENV);
-    format!(
-        "{demo}\n[executive.target_feed]\nbind = \"0.0.0.0:0\"\nrate_hz = 1.0\nkey_env = \"{FEED_KEY_ENV}\"\nmax_age_s = 20.0\n"
-    )
+    let mut demo: toml::Table = toml::from_str(include_str!("../../configs/demo.toml")).unwrap();
+    let exec = demo["executive"].as_table_mut().unwrap();
+    exec["fleet"]["key_env"] = FLEET_KEY_ENV.into();
+    let feed: toml::Table = toml::from_str(&format!(
+        "bind = \"0.0.0.0:0\"\nrate_hz = 1.0\nkey_env = \"{FEED_KEY_ENV}\"\nmax_age_s = 20.0\n"
+    ))
+    .unwrap();
+    exec.insert("target_feed".into(), feed.into());
+    toml::to_string(&demo).unwrap()
 }
 
 fn report(id: u32, t: f64) -> FleetReport {
