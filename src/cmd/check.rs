@@ -1,7 +1,8 @@
-//! `circum check`: validate a mission file and print what follows from it.
+//! `circum check`: validate a mission file and print what follows from it; or a station file
+//! (told by its top-level `mission = "..."`) with the mission it names ([`station::check`]).
 
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use executive::ExecutiveConfig;
@@ -12,13 +13,16 @@ use mission::config::{Facts, MissionConfig};
 /// Arguments of `circum check`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// The mission file (TOML).
+    /// The mission file, or a station file (TOML).
     pub config: PathBuf,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let text = std::fs::read_to_string(&args.config)
         .with_context(|| format!("reading {}", args.config.display()))?;
+    if station::check::is_station_file(&text) {
+        return check_station(&args.config, &text);
+    }
     match MissionConfig::load(&text) {
         Ok((config, facts)) => {
             // `circum run` refuses what its [executive] table gets wrong: so does check.
@@ -44,6 +48,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             anyhow::bail!(msg)
         }
     }
+}
+
+/// `circum check STATION.toml`: the station file joined with its mission, or why not.
+fn check_station(path: &Path, text: &str) -> anyhow::Result<()> {
+    let checked = station::check::check(path, text)
+        .map_err(|e| anyhow::anyhow!("{} is refused (a station file):\n  {e}", path.display()))?;
+    outln!("{}: ok (a station file)", path.display())?;
+    for line in &checked.lines {
+        outln!("  {line}")?;
+    }
+    for w in &checked.warnings {
+        outln!("  warning: {w}")?;
+    }
+    Ok(())
 }
 
 /// The derived facts as text.

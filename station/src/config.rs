@@ -196,6 +196,36 @@ impl StationConfig {
         Ok(())
     }
 
+    /// What the file and the mission leave unjoined, one sentence each (`circum check` warns of
+    /// them): a unicast fleet that does not send to `fleet.bind`, and a vehicle whose
+    /// `target_feed_address` the feed does not send to.
+    pub fn warnings(&self, exec: &ExecutiveConfig) -> Vec<String> {
+        let mut warnings = Vec::new();
+        let unicast = exec.fleet.as_ref().filter(|f| f.multicast.is_none());
+        if let (Some(fleet), Some(bind)) = (unicast, self.fleet.bind) {
+            if !fleet.observers.contains(&bind) {
+                warnings.push(format!(
+                    "fleet.bind {bind} is not among the mission's [executive.fleet] observers \
+                     {:?}: the vehicles do not send to it, so the station hears no one",
+                    fleet.observers
+                ));
+            }
+        }
+        if let Some(feed) = &self.target_feed {
+            for v in exec.vehicles.iter().filter(|v| !v.is_virtual) {
+                match v.target_feed_address {
+                    Some(a) if !feed.peers.contains(&a) => warnings.push(format!(
+                        "vehicle {} listens for the feed at {a} (its target_feed_address), \
+                         which is not among target_feed.peers: it gets no target sets",
+                        v.id
+                    )),
+                    _ => {}
+                }
+            }
+        }
+        warnings
+    }
+
     /// The station's end of the fleet link: the mission's settings, bound here, sending nowhere.
     pub fn fleet_link(&self, exec: &ExecutiveConfig) -> Result<FleetConfig, StationConfigError> {
         let settings = exec.fleet.as_ref().ok_or(StationConfigError::NoFleet)?;
@@ -308,6 +338,38 @@ mod tests {
                 "10.0.0.2:7400".parse().unwrap(),
                 "10.0.0.9:7400".parse().unwrap()
             ]
+        );
+    }
+
+    #[test]
+    fn the_unjoined_ends_are_warned_of() {
+        let e: ExecutiveConfig = toml::from_str(
+            "[fleet]\nkey_env = \"FLEET\"\nobservers = [\"127.0.0.1:7410\"]\n\
+             [target_feed]\nbind = \"127.0.0.1:7500\"\nrate_hz = 1.0\nkey_env = \"FEED\"\nmax_age_s = 20.0\n\
+             [[vehicles]]\nid = 0\nfleet_address = \"127.0.0.1:7400\"\ntarget_feed_address = \"127.0.0.1:7500\"\n\
+             [[vehicles]]\nid = 1\nfleet_address = \"127.0.0.1:7401\"\ntarget_feed_address = \"127.0.0.1:7501\"\n",
+        )
+        .unwrap();
+        let station = |bind: &str, peers: &str| {
+            StationConfig::from_toml_str(&format!(
+                "mission = \"m\"\n[fleet]\nbind = \"{bind}\"\n[target_feed]\npeers = [{peers}]\ntargets = [{{ x = 1.0, y = 2.0 }}]\n"
+            ))
+            .unwrap()
+        };
+        let joined = station("127.0.0.1:7410", "\"127.0.0.1:7500\", \"127.0.0.1:7501\"");
+        assert_eq!(joined.warnings(&e), Vec::<String>::new());
+        let unjoined = station("127.0.0.1:7411", "\"127.0.0.1:7500\"");
+        let warnings = unjoined.warnings(&e);
+        assert_eq!(warnings.len(), 2, "{warnings:#?}");
+        assert!(
+            warnings[0].contains("fleet.bind 127.0.0.1:7411"),
+            "{}",
+            warnings[0]
+        );
+        assert!(
+            warnings[1].starts_with("vehicle 1 listens"),
+            "{}",
+            warnings[1]
         );
     }
 

@@ -6,9 +6,11 @@
 //! never touches a vehicle's frontseat.
 //!
 //! - [`config`]: the station's TOML file.
+//! - [`check`]: `circum check` on a station file (and how one is told from a mission file).
 //! - [`silence`]: which vehicles went quiet (pure).
 //! - [`run`]: the async station.
 
+pub mod check;
 pub mod config;
 pub mod run;
 pub mod silence;
