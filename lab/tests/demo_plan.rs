@@ -154,7 +154,11 @@ fn demo_with_free_feed_ports() -> (ExecutiveConfig, Vec<SocketAddr>) {
     let mut exec = executive_of(&mission);
     let free = free_udp_addresses(3).expect("ports");
     for (v, a) in exec.vehicles.iter_mut().zip(&free) {
-        assert!(v.target_feed_address.is_some(), "the demo names vehicle {}'s", v.id);
+        assert!(
+            v.target_feed_address.is_some(),
+            "the demo names vehicle {}'s",
+            v.id
+        );
         v.target_feed_address = Some(*a);
     }
     (exec, free)
@@ -192,8 +196,7 @@ fn in_virtual_time_the_feed_ports_are_the_configured_ones_on_the_bus() {
     // Two vehicles configured at one address: the second gets a bus port of its own.
     exec.vehicles[2].target_feed_address = Some(free[1]);
     let ids = real_vehicle_ids(&exec);
-    let (ports, datagrams) =
-        wire_feeds(&mut exec, &ids, Pace::Virtual, Datagrams::Udp).unwrap();
+    let (ports, datagrams) = wire_feeds(&mut exec, &ids, Pace::Virtual, Datagrams::Udp).unwrap();
     assert!(matches!(datagrams, Datagrams::Udp), "{datagrams:?}");
     let addresses: Vec<SocketAddr> = ports.iter().map(|p| p.address).collect();
     let mut second = free[1];
