@@ -1,22 +1,23 @@
 //! `circum`: the command line. Argument parsing and wiring only; the work lives in the crates.
 
-/// `println!` that returns the write's error instead of panicking (a closed pipe, a full disk).
+/// `println!` that never stops the command: standard output failing (a reader that went away,
+/// a full disk) is remembered, later output is dropped, and `main` reports it once the work is
+/// done ([`stdout`]). Returns `std::io::Result` so callers keep their `?`; it is always `Ok`.
 macro_rules! outln {
-    ($($arg:tt)*) => {{
-        use std::io::Write as _;
-        writeln!(std::io::stdout().lock(), $($arg)*)
-    }};
+    ($($arg:tt)*) => {
+        $crate::stdout::write(format_args!("{}\n", format_args!($($arg)*)))
+    };
 }
 
-/// `print!` that returns the write's error instead of panicking.
+/// `print!` as [`outln!`].
 macro_rules! out {
-    ($($arg:tt)*) => {{
-        use std::io::Write as _;
-        write!(std::io::stdout().lock(), $($arg)*)
-    }};
+    ($($arg:tt)*) => {
+        $crate::stdout::write(format_args!($($arg)*))
+    };
 }
 
 mod cmd;
+mod stdout;
 
 use std::io::IsTerminal as _;
 
@@ -86,23 +87,20 @@ fn main() -> std::process::ExitCode {
         Command::Sweep(args) => cmd::sweep::run(args),
         Command::Station(args) => cmd::station::run(args),
     };
+    // Standard output's fate is known once the work is done (see `stdout`).
+    let stdout = stdout::finish().map(|e| (e.kind() == std::io::ErrorKind::BrokenPipe, e));
+    if let Some((false, e)) = &stdout {
+        eprintln!("error: writing to standard output: {e}");
+    }
     match result {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        // A reader that went away (`circum ... | head`) is no failure of ours: stop quietly.
-        Err(err) if is_broken_pipe(&err) => std::process::ExitCode::SUCCESS,
+        // A reader that went away (`circum ... | head`) is no failure of ours.
+        Ok(()) if stdout.as_ref().is_none_or(|(gone, _)| *gone) => std::process::ExitCode::SUCCESS,
+        Ok(()) => std::process::ExitCode::FAILURE,
         Err(err) => {
             eprintln!("error: {}", error_text(&err));
             std::process::ExitCode::FAILURE
         }
     }
-}
-
-fn is_broken_pipe(err: &anyhow::Error) -> bool {
-    err.chain().any(|cause| {
-        cause
-            .downcast_ref::<std::io::Error>()
-            .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
-    })
 }
 
 /// The error and its causes, each once: a cause whose text its parent already shows (a

@@ -165,7 +165,10 @@ fn a_reader_that_goes_away_ends_the_output_quietly() {
             .expect("run");
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(1), "{stderr}");
-        assert!(stderr.contains("No space left"), "{stderr}");
+        assert!(
+            stderr.contains("error: writing to standard output: No space left"),
+            "{stderr}"
+        );
     }
 }
 
@@ -708,5 +711,38 @@ fn config_numbers_in_errors_show_short() {
             "circum {}: a number printed whole:\n{stderr}",
             c.args.join(" ")
         );
+    }
+}
+
+/// A reader that leaves after the first line does not stop the demo: it runs to its end and
+/// writes the figures, and the command ends well (the reader's going is no failure).
+#[test]
+fn a_demo_whose_reader_leaves_still_writes_its_figures() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut child = Command::new(BIN)
+        .args(["demo", "--virtual", "--duration", "60", "--out", "demo"])
+        .current_dir(dir.path())
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start circum demo");
+    let stdout = child.stdout.take().expect("stdout");
+    let mut first = String::new();
+    use std::io::BufRead as _;
+    std::io::BufReader::new(stdout)
+        .read_line(&mut first)
+        .expect("the first line");
+    assert!(first.starts_with("circum demo: 3 vehicles"), "{first}");
+    // The reader goes away, as `| head -1` does.
+    let status = Proc(child).wait_for(CASE_LIMIT);
+    assert_eq!(status.code(), Some(0), "{status}");
+    let figures = dir.path().join("demo/figures");
+    for name in [
+        "all_trajectories.png",
+        "all_errors.png",
+        "demo_0_errors.png",
+    ] {
+        assert!(figures.join(name).exists(), "{name} not written");
     }
 }

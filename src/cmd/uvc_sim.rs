@@ -1,6 +1,5 @@
 //! `circum uvc-sim`: serve simulated Iver2 frontseats on TCP ports (and pseudo-terminals).
 
-use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::Context;
@@ -136,12 +135,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     runtime.block_on(async move {
         let server = Server::start(config, options).await?;
         let truth_task = truth_log.map(|log| tokio::spawn(write_truth(log, truth_rx)));
-        let mut stdout = std::io::stdout().lock();
+        // Each line goes out whole at its newline: a backseat waits for it.
         for endpoint in server.endpoints() {
-            writeln!(stdout, "{}", endpoint.listening_line())?;
+            outln!("{}", endpoint.listening_line())?;
         }
-        stdout.flush()?;
-        drop(stdout);
         match args.stop_after {
             Some(s) => {
                 tokio::select! {
