@@ -714,6 +714,158 @@ fn config_numbers_in_errors_show_short() {
     }
 }
 
+/// Runs `circum` with `args` in `dir`, for at most [`CASE_LIMIT`]; returns (exit code, stdout,
+/// stderr).
+fn output(dir: &Path, args: &[&str]) -> (Option<i32>, String, String) {
+    let out_path = dir.join("stdout.txt");
+    let err_path = dir.join("stderr.txt");
+    let child = Command::new(BIN)
+        .args(args)
+        .current_dir(dir)
+        .stdin(Stdio::null())
+        .stdout(std::fs::File::create(&out_path).expect("stdout file"))
+        .stderr(std::fs::File::create(&err_path).expect("stderr file"))
+        .spawn()
+        .expect("start circum");
+    let status = Proc(child).wait_for(CASE_LIMIT);
+    (
+        status.code(),
+        std::fs::read_to_string(&out_path).unwrap_or_default(),
+        std::fs::read_to_string(&err_path).unwrap_or_default(),
+    )
+}
+
+/// Every `--out` refuses to write over one of its inputs (even with --force) and over a file
+/// that exists (unless --force), before it writes anything: calibrate's file, and the files
+/// `replay export` and `sim` write into a directory.
+#[test]
+fn an_output_never_replaces_an_input_or_an_existing_file_unasked() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let log = scrambled_calibration_log(dir.path());
+    std::fs::rename(&log, dir.path().join("cal.mcap")).expect("rename");
+    let before = std::fs::read(dir.path().join("cal.mcap")).expect("log");
+    assert_refused_in(
+        dir.path(),
+        &[
+            case(
+                &[
+                    "calibrate",
+                    "cal.mcap",
+                    "--accept-low-r2",
+                    "--out",
+                    "cal.mcap",
+                ],
+                "--out cal.mcap is the input cal.mcap: writing it would destroy it",
+            ),
+            case(
+                &[
+                    "calibrate",
+                    "cal.mcap",
+                    "--accept-low-r2",
+                    "--out",
+                    "./cal.mcap",
+                    "--force",
+                ],
+                "--out ./cal.mcap is the input cal.mcap: writing it would destroy it",
+            ),
+        ],
+    );
+    assert_eq!(
+        std::fs::read(dir.path().join("cal.mcap")).expect("log"),
+        before,
+        "the input log was changed"
+    );
+    std::fs::write(dir.path().join("map.toml"), "# mine\n").expect("map");
+    let (code, _, stderr) = output(
+        dir.path(),
+        &[
+            "calibrate",
+            "cal.mcap",
+            "--accept-low-r2",
+            "--out",
+            "map.toml",
+        ],
+    );
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr
+            .contains("error: --out map.toml exists; give another path, or --force to replace it"),
+        "{stderr}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("map.toml")).unwrap(),
+        "# mine\n"
+    );
+    let (code, _, stderr) = output(
+        dir.path(),
+        &[
+            "calibrate",
+            "cal.mcap",
+            "--accept-low-r2",
+            "--out",
+            "map.toml",
+            "--force",
+        ],
+    );
+    assert_eq!(code, Some(0), "{stderr}");
+    let map = std::fs::read_to_string(dir.path().join("map.toml")).unwrap();
+    assert!(map.contains("[actuator.speed]"), "{map}");
+
+    // A directory's files: the second export is refused, naming what it would replace.
+    let circle = circle_log(dir.path(), "iver-1", "run-a");
+    let circle = circle.to_str().unwrap();
+    let (code, _, stderr) = output(dir.path(), &["replay", "export", circle, "--out", "csv"]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let (code, _, stderr) = output(dir.path(), &["replay", "export", circle, "--out", "csv"]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains("error: --out csv already holds ")
+            && stderr.contains("gps_fix.csv")
+            && stderr.contains("give another directory, or --force to replace them"),
+        "{stderr}"
+    );
+    let (code, _, stderr) = output(
+        dir.path(),
+        &["replay", "export", circle, "--out", "csv", "--force"],
+    );
+    assert_eq!(code, Some(0), "{stderr}");
+
+    // `circum sim` into a directory of an earlier run, or with its config where it writes.
+    std::fs::write(dir.path().join("m.toml"), LOG_MISSION).expect("mission");
+    let sim = ["sim", "m.toml", "--out", "sim", "--no-figures", "--no-log"];
+    let (code, _, stderr) = output(dir.path(), &sim);
+    assert_eq!(code, Some(0), "{stderr}");
+    let (code, _, stderr) = output(dir.path(), &sim);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains("error: --out sim already holds trajectory.csv, summary.json;"),
+        "{stderr}"
+    );
+    std::fs::copy(
+        dir.path().join("m.toml"),
+        dir.path().join("sim/summary.json"),
+    )
+    .unwrap();
+    let (code, _, stderr) = output(
+        dir.path(),
+        &[
+            "sim",
+            "sim/summary.json",
+            "--out",
+            "sim",
+            "--no-figures",
+            "--force",
+        ],
+    );
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains(
+            "error: --out sim: summary.json there is the input sim/summary.json: writing it would destroy it"
+        ),
+        "{stderr}"
+    );
+}
+
 /// A reader that leaves after the first line does not stop the demo: it runs to its end and
 /// writes the figures, and the command ends well (the reader's going is no failure).
 #[test]

@@ -84,6 +84,25 @@ pub struct PlotInput<'a> {
     pub stats: &'a VehicleStats,
 }
 
+/// The file names [`draw_all`] writes for `inputs`, in its order (a caller checks them first).
+pub fn figure_names(inputs: &[PlotInput<'_>]) -> Vec<String> {
+    let drawn: Vec<&PlotInput<'_>> = inputs
+        .iter()
+        .filter(|i| !i.stats.samples.is_empty())
+        .collect();
+    let mut names = Vec::new();
+    for input in &drawn {
+        let stem = file_stem(input.test, &input.stats.name);
+        names.push(format!("{stem}_trajectory.png"));
+        names.push(format!("{stem}_errors.png"));
+    }
+    if drawn.len() > 1 {
+        names.push("all_trajectories.png".into());
+        names.push("all_errors.png".into());
+    }
+    names
+}
+
 /// Draws every figure into `dir`; returns the files written.
 /// Per vehicle: `<test>_<vehicle>_trajectory.png` (Fig. 4b) and `<test>_<vehicle>_errors.png`
 /// (Fig. 4c); all together: `all_trajectories.png` and `all_errors.png` (Fig. 5).

@@ -21,9 +21,13 @@ pub struct Args {
     /// Calibration logs (runs at constant motor and yaw-fin settings).
     #[arg(required = true)]
     logs: Vec<PathBuf>,
-    /// Write the `[actuator.speed]` / `[actuator.turn]` TOML here (default: print it).
+    /// Write the `[actuator.speed]` / `[actuator.turn]` TOML here (default: print it); a file
+    /// that exists is refused unless --force, one of the logs always.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Replace the --out file if it exists.
+    #[arg(long, requires = "out")]
+    force: bool,
     /// Seconds dropped at the start of each held setting while the vehicle settles.
     #[arg(long, default_value_t = CalibrationOptions::default().settle_s, allow_negative_numbers = true)]
     settle: f64,
@@ -122,6 +126,9 @@ fn pooled_timing(timings: &[Timing]) -> (ExecutiveSection, Option<f64>) {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    if let Some(path) = &args.out {
+        super::output::fresh_file("--out", path, &args.logs, args.force)?;
+    }
     let options = CalibrationOptions {
         settle_s: flags::offset("--settle", args.settle, MAX_SETTLE_S)?,
         ..CalibrationOptions::default()
@@ -255,7 +262,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     );
     match &args.out {
         Some(path) => {
-            std::fs::write(path, &text).with_context(|| format!("writing {}", path.display()))?;
+            use std::io::Write as _;
+            super::output::create(path, args.force)
+                .and_then(|mut f| f.write_all(text.as_bytes()))
+                .with_context(|| format!("writing {}", path.display()))?;
             outln!("wrote {}", path.display())?;
         }
         None => out!("{text}")?,

@@ -14,9 +14,13 @@ use lab::demo::{replay_logs, run_fleet, run_virtual, Demo, Pace};
 /// Arguments of `circum demo`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Directory for the logs, the simulator's ground truth and the figures.
+    /// Directory for the logs, the simulator's ground truth and the figures; an earlier demo's
+    /// truth files and figures there are refused unless --force.
     #[arg(long, default_value = "logs")]
     out: PathBuf,
+    /// Replace an earlier demo's ground truth and figures in --out.
+    #[arg(long)]
+    force: bool,
     /// Mission seconds per wall second, for the simulator and the executives alike.
     #[arg(long, default_value_t = 40.0, allow_negative_numbers = true)]
     time_scale: f64,
@@ -123,6 +127,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         std::env::set_var(name, lab::demo::random_key());
     }
 
+    // What the run writes, checked before anything is: no earlier file replaced unasked, no
+    // input written over.
+    let mut names: Vec<String> = demo
+        .ids
+        .iter()
+        .map(|&id| format!("{}-truth.csv", lab::demo::sim_name(id)))
+        .collect();
+    names.extend(["animal1-truth.csv".to_string(), "figures".to_string()]);
+    let inputs: Vec<PathBuf> = args.config.iter().chain(&args.sim_model).cloned().collect();
+    super::output::fresh_files_in("--out", &args.out, &names, &inputs, args.force)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     // Held to the end: a second demo into --out is refused, not mixed with this one.

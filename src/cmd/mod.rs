@@ -4,6 +4,7 @@ pub mod calibrate;
 pub mod check;
 pub mod demo;
 pub mod flags;
+pub mod output;
 pub mod preflight;
 pub mod replay;
 pub mod run;

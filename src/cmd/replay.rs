@@ -134,6 +134,9 @@ struct PlotArgs {
     out: PathBuf,
     #[arg(long)]
     name: Vec<String>,
+    /// Replace files of the same names in --out.
+    #[arg(long)]
+    force: bool,
     #[command(flatten)]
     window: WindowArgs,
 }
@@ -145,6 +148,9 @@ struct ExportArgs {
     /// Directory for the CSVs (one subdirectory per log when several are given).
     #[arg(long)]
     out: PathBuf,
+    /// Replace files of the same names in --out.
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(clap::Args)]
@@ -170,6 +176,9 @@ struct TrackingArgs {
     /// Seconds between the clouds drawn in `tracking-paths.png`.
     #[arg(long, default_value_t = 60.0, allow_negative_numbers = true)]
     cloud_every: f64,
+    /// Replace tracking-error.png and tracking-paths.png in --out.
+    #[arg(long, requires = "out")]
+    force: bool,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -200,12 +209,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 ..StatsOptions::default()
             };
             let tests = compute(&a.logs, &a.name, options)?;
-            std::fs::create_dir_all(&a.out)
-                .with_context(|| format!("creating {}", a.out.display()))?;
             let inputs: Vec<replay::log_figures::PlotInput<'_>> = tests
                 .iter()
                 .map(|(test, stats)| replay::log_figures::PlotInput { test, stats })
                 .collect();
+            let names = replay::log_figures::figure_names(&inputs);
+            super::output::fresh_files_in("--out", &a.out, &names, &a.logs, a.force)?;
+            std::fs::create_dir_all(&a.out)
+                .with_context(|| format!("creating {}", a.out.display()))?;
             let written = replay::log_figures::draw_all(&a.out, &inputs)?;
             if written.is_empty() {
                 bail!("no samples to plot (try --all: by default only circumnavigation counts)");
@@ -215,20 +226,35 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }
             Ok(())
         }
-        Command::Export(a) => export(&a.logs, &a.out),
+        Command::Export(a) => export(&a.logs, &a.out, a.force),
         Command::Tracking(a) => tracking(&a),
     }
 }
 
+/// The names `circum replay tracking --out` writes.
+const TRACKING_FIGURES: [&str; 2] = ["tracking-error.png", "tracking-paths.png"];
+
 fn tracking(a: &TrackingArgs) -> anyhow::Result<()> {
+    // Every flag is checked before anything is read or written.
     let from = flags::offset("--from", a.from, f64::INFINITY)?;
+    let every = flags::duration("--cloud-every", a.cloud_every)?;
+    let epoch = a
+        .epoch_unix
+        .map(|s| flags::epoch_unix("--epoch-unix", s))
+        .transpose()?;
     let truth = if a.truth.is_dir() {
         a.truth.join("animal1-truth.csv")
     } else {
         a.truth.clone()
     };
-    let epoch = match a.epoch_unix {
-        Some(s) => flags::epoch_unix("--epoch-unix", s)?,
+    if let Some(dir) = &a.out {
+        let mut inputs = a.logs.clone();
+        inputs.push(truth.clone());
+        let names = TRACKING_FIGURES.map(String::from);
+        super::output::fresh_files_in("--out", dir, &names, &inputs, a.force)?;
+    }
+    let epoch = match epoch {
+        Some(s) => s,
         None => earliest_start(&a.logs)?,
     };
     let tracks = replay::tracking::track_logs(&a.logs, &truth, epoch)?;
@@ -243,11 +269,10 @@ fn tracking(a: &TrackingArgs) -> anyhow::Result<()> {
     out!("{}", replay::tracking::tracking_table(&tracks, from))?;
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        let figure = dir.join("tracking-error.png");
+        let figure = dir.join(TRACKING_FIGURES[0]);
         replay::tracking::draw_errors(&figure, &tracks)?;
         outln!("{}", figure.display())?;
-        let every = flags::offset("--cloud-every", a.cloud_every, f64::INFINITY)?.max(1e-3);
-        let paths = dir.join("tracking-paths.png");
+        let paths = dir.join(TRACKING_FIGURES[1]);
         let animal = replay::tracking::read_animal(&truth)?;
         replay::tracking::draw_paths(&paths, &tracks, &animal, from, every)?;
         outln!("{}", paths.display())?;
@@ -325,19 +350,28 @@ fn compute(
     Ok(found.tests)
 }
 
-/// Two passes per log: collect each topic's columns, then write the rows.
-fn export(logs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
-    for log in logs {
-        let dir = if logs.len() > 1 {
+/// One log's first pass: each topic's columns, and the messages that were not JSON.
+struct Surveyed {
+    columns: HashMap<String, Columns>,
+    bad: u64,
+}
+
+/// Two passes per log: collect each topic's columns, then write the rows. Every log's first
+/// pass comes before any file is written, so the files are known (and checked) first.
+fn export(logs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<()> {
+    let dir_of = |log: &Path| {
+        if logs.len() > 1 {
             out.join(stem(log))
         } else {
             out.to_path_buf()
-        };
-        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+    };
+    let mut surveyed = Vec::new();
+    for log in logs {
         let mut columns: HashMap<String, Columns> = HashMap::new();
         let mut bad = 0u64;
         let mut reader = LogReader::open(log)?;
-        let bar = progress_bar(2 * total_bytes(std::slice::from_ref(log)));
+        let bar = progress_bar(total_bytes(std::slice::from_ref(log)));
         while let Some(m) = reader.next_message()? {
             match serde_json::from_slice::<serde_json::Value>(&m.data) {
                 Ok(v) => columns.entry(m.topic.to_string()).or_default().observe(&v),
@@ -345,12 +379,29 @@ fn export(logs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
             }
             bar.set_position(reader.bytes_read());
         }
+        bar.finish_and_clear();
         if !reader.report().is_clean() {
             eprintln!("{}", reader.report());
         }
-        let first_pass = reader.bytes_read();
+        if columns.is_empty() {
+            anyhow::bail!(
+                "{}: no message could be read, nothing written to {} ({})",
+                log.display(),
+                dir_of(log).display(),
+                reader.report()
+            );
+        }
+        let mut names: Vec<String> = columns.keys().map(|t| topic_file_name(t)).collect();
+        names.sort();
+        super::output::fresh_files_in("--out", &dir_of(log), &names, logs, force)?;
+        surveyed.push(Surveyed { columns, bad });
+    }
+    for (log, Surveyed { columns, bad }) in logs.iter().zip(surveyed) {
+        let dir = dir_of(log);
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
         let mut tables: HashMap<String, CsvTable<std::io::BufWriter<File>>> = HashMap::new();
         let mut reader = LogReader::open(log)?;
+        let bar = progress_bar(total_bytes(std::slice::from_ref(log)));
         while let Some(m) = reader.next_message()? {
             let Ok(value) = serde_json::from_slice::<serde_json::Value>(&m.data) else {
                 continue;
@@ -358,8 +409,8 @@ fn export(logs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
             let topic = m.topic.to_string();
             if !tables.contains_key(&topic) {
                 let path = dir.join(topic_file_name(&topic));
-                let file =
-                    File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+                let file = super::output::create(&path, force)
+                    .with_context(|| format!("creating {}", path.display()))?;
                 let cols = columns.get(&topic).cloned().unwrap_or_default();
                 tables.insert(
                     topic.clone(),
@@ -369,7 +420,7 @@ fn export(logs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
             if let Some(table) = tables.get_mut(&topic) {
                 table.write_row(m.log_time_s(), &value)?;
             }
-            bar.set_position(first_pass + reader.bytes_read());
+            bar.set_position(reader.bytes_read());
         }
         bar.finish_and_clear();
         if tables.is_empty() {

@@ -31,6 +31,9 @@ pub struct Args {
     /// config), lz4 about a third of the size, zstd about a fifth (Fig. 2: 55, 17 and 12 MB).
     #[arg(long, value_enum, default_value_t = Compression::None)]
     pub log_compression: Compression,
+    /// Replace an earlier run's trajectory.csv, summary.json and figures in --out.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `--log-compression`.
@@ -51,6 +54,17 @@ impl From<Compression> for LogCompression {
     }
 }
 
+/// Before anything is written: no earlier run's files replaced unasked, the config not written
+/// over.
+fn check_outputs(args: &Args) -> anyhow::Result<()> {
+    let mut names = vec!["trajectory.csv".to_string(), "summary.json".to_string()];
+    if !args.no_figures {
+        names.extend(["trajectories.png".to_string(), "errors.png".to_string()]);
+    }
+    let inputs = [args.config.clone()];
+    super::output::fresh_files_in("--out", &args.out, &names, &inputs, args.force)
+}
+
 /// Runs shorter than this many vehicle-steps get no progress bar.
 const PROGRESS_MIN: u64 = 200_000;
 
@@ -59,6 +73,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("reading {}", args.config.display()))?;
     let config = MissionConfig::from_toml_str(&text)
         .with_context(|| format!("{} is refused", args.config.display()))?;
+    check_outputs(&args)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     // Held to the end: a second run into --out is refused, not mixed with this one.
