@@ -898,3 +898,61 @@ fn a_demo_whose_reader_leaves_still_writes_its_figures() {
         assert!(figures.join(name).exists(), "{name} not written");
     }
 }
+
+/// Free bytes for an unprivileged user where `dir` is.
+fn free_bytes(dir: &Path) -> u64 {
+    let s = nix::sys::statvfs::statvfs(dir).expect("statvfs");
+    s.blocks_available() as u64 * s.fragment_size() as u64
+}
+
+/// A run whose outputs would not fit is refused before it writes anything, with the estimate
+/// and the free space: `sim` (trajectory and logs) and `demo --virtual` (logs and ground truth).
+#[test]
+fn a_run_whose_outputs_would_fill_the_disk_is_refused_with_both_numbers() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    // 1e8 steps of 10 vehicles: about 2 TB of trajectory and logs.
+    let mut huge = LOG_MISSION.replace("duration = 600.0", "duration = 1e7");
+    huge = huge.replace("dt = 0.5", "dt = 0.1");
+    for id in 2..=10 {
+        huge.push_str(&format!(
+            "[[vehicles]]\nid = {id}\npose = {{ x = {}.0, y = 0.0 }}\n",
+            10 * id
+        ));
+    }
+    std::fs::write(dir.path().join("huge.toml"), &huge).expect("mission");
+    let free = free_bytes(dir.path());
+    assert!(
+        free < 2_000_000_000_000,
+        "{free} bytes free: this test needs a disk with less than 2 TB free"
+    );
+    let (code, _, stderr) = output(dir.path(), &["sim", "huge.toml", "--out", "sim"]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains(
+            "error: --out sim: the run would write about 2.1 TB (100000000 steps x 10 vehicle(s) x 2075 B) and "
+        ) && stderr.contains(" is free there; shorten it or free some space"),
+        "{stderr}"
+    );
+    assert!(!dir.path().join("sim").exists(), "sim wrote its directory");
+
+    // The built-in demo's three vehicles for 1e7 s: about 260 GB.
+    assert!(
+        free < 259_000_000_000,
+        "{free} bytes free: this test needs a disk with less than 259 GB free"
+    );
+    let (code, _, stderr) = output(
+        dir.path(),
+        &["demo", "--virtual", "--duration", "1e7", "--out", "demo"],
+    );
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains(
+            "error: --out demo: the run would write about 259.5 GB (3 vehicle(s) x 10000000 s x 8650 B/s of log and ground truth) and "
+        ),
+        "{stderr}"
+    );
+    assert!(
+        !dir.path().join("demo").exists(),
+        "demo wrote its directory"
+    );
+}

@@ -72,6 +72,43 @@ pub struct Args {
 /// The demo's live view address unless told otherwise (Foxglove's default port).
 const DEFAULT_LIVE: &str = "127.0.0.1:8765";
 
+/// Bytes a vehicle's log grows by per mission second: the preflight's rate
+/// (`preflight::checks::LOG_BYTES_PER_S`, the built-in demo's lz4 logs); with the tracker's
+/// clouds logged, what `circum demo --virtual --config configs/track-three-vehicles.toml` wrote
+/// (20.7 MB per vehicle in 600 s, measured 2026-12-24).
+const LOG_BYTES_PER_S: f64 = 6250.0;
+const TRACKER_LOG_BYTES_PER_S: f64 = 35_000.0;
+/// The simulator's ground truth per vehicle and mission second (1.42 MB in 600 s), and the
+/// tagged animal's (0.50 MB in 600 s), measured the same day.
+const TRUTH_BYTES_PER_S: f64 = 2400.0;
+const ANIMAL_TRUTH_BYTES_PER_S: f64 = 850.0;
+/// The figures and tables, whatever the duration (the figures' samples are bounded; 1.5 MB).
+const FIGURE_BYTES: f64 = 5e6;
+
+/// What a demo of `duration` mission seconds writes, estimated, and the estimate's terms.
+fn demo_bytes(demo: &Demo, duration: f64) -> (f64, String) {
+    let tracks = demo.executive.targets.as_ref().is_some_and(|t| t.tracks());
+    let log = if tracks {
+        TRACKER_LOG_BYTES_PER_S
+    } else {
+        LOG_BYTES_PER_S
+    };
+    let per_vehicle = log + TRUTH_BYTES_PER_S;
+    let animal = if tracks {
+        ANIMAL_TRUTH_BYTES_PER_S
+    } else {
+        0.0
+    };
+    let n = demo.ids.len();
+    let need = (n as f64 * per_vehicle + animal) * duration + FIGURE_BYTES;
+    let terms = format!(
+        "{n} vehicle(s) x {} s x {} B/s of log and ground truth",
+        message_text::Num(duration),
+        message_text::Num(per_vehicle)
+    );
+    (need, terms)
+}
+
 /// The test name in the statistics table and the figure names, for the built-in mission.
 const TEST_NAME: &str = "demo";
 
@@ -128,7 +165,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
 
     // What the run writes, checked before anything is: no earlier file replaced unasked, no
-    // input written over.
+    // input written over, and room for it all.
     let mut names: Vec<String> = demo
         .ids
         .iter()
@@ -137,6 +174,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     names.extend(["animal1-truth.csv".to_string(), "figures".to_string()]);
     let inputs: Vec<PathBuf> = args.config.iter().chain(&args.sim_model).cloned().collect();
     super::output::fresh_files_in("--out", &args.out, &names, &inputs, args.force)?;
+    let (need, terms) = demo_bytes(&demo, duration);
+    super::output::room_for("--out", &args.out, need, &terms)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     // Held to the end: a second demo into --out is refused, not mixed with this one.

@@ -1,7 +1,9 @@
 //! What a command may write, checked before it writes anything: never over a file that exists
 //! unless `--force`, and never over one of its own inputs (not even with `--force`). Every
 //! `--out` goes through here: a file (`calibrate --out`) or the files a command writes into a
-//! directory (`sim`, `demo`, `replay plot | export | tracking`).
+//! directory (`sim`, `demo`, `replay plot | export | tracking`). And whether a run's outputs,
+//! estimated, fit in the free space ([`room_for`]), as `circum preflight` asks of the log
+//! directory.
 
 use std::path::{Path, PathBuf};
 
@@ -82,6 +84,53 @@ pub fn create(path: &Path, force: bool) -> std::io::Result<std::fs::File> {
     options.open(path)
 }
 
+/// Bytes an unprivileged user may still write on the file system that holds `dir` (its nearest
+/// existing ancestor when `dir` is not made yet), as `circum preflight` counts them.
+pub fn free_bytes(dir: &Path) -> anyhow::Result<u64> {
+    use anyhow::Context as _;
+    let mut at = dir;
+    while !at.exists() {
+        match at.parent() {
+            Some(parent) if !parent.as_os_str().is_empty() => at = parent,
+            _ => {
+                at = Path::new(".");
+                break;
+            }
+        }
+    }
+    let s = nix::sys::statvfs::statvfs(at)
+        .with_context(|| format!("the free space of {}", at.display()))?;
+    // f_bavail counts the blocks an unprivileged user may take, in units of f_frsize.
+    Ok(s.blocks_available() as u64 * s.fragment_size() as u64)
+}
+
+/// `need` bytes as a person reads them: `1.7 GB`, `250.0 MB`, `12.3 kB`, `512 B`.
+pub fn bytes_text(need: f64) -> String {
+    let units = [(1e12, "TB"), (1e9, "GB"), (1e6, "MB"), (1e3, "kB")];
+    for (size, unit) in units {
+        if need >= size {
+            return format!("{:.1} {unit}", need / size);
+        }
+    }
+    format!("{need:.0} B")
+}
+
+/// Refuses a run whose outputs, estimated at `need` bytes (`how`: the estimate's terms), do not
+/// fit in the free space of `dir`: both numbers in the message. Checked before anything is
+/// written, so a run never fills the disk half way.
+pub fn room_for(flag: &str, dir: &Path, need: f64, how: &str) -> anyhow::Result<()> {
+    let free = free_bytes(dir)?;
+    if need > free as f64 {
+        bail!(
+            "{flag} {}: the run would write about {} ({how}) and {} is free there; shorten it or free some space",
+            dir.display(),
+            bytes_text(need),
+            bytes_text(free as f64)
+        );
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -109,5 +158,22 @@ mod tests {
         assert!(fresh_files_in("--out", dir.path(), &names, &inputs, true).is_ok());
         assert!(create(&other, false).is_err());
         assert!(create(&other, true).is_ok());
+    }
+
+    #[test]
+    fn the_space_check_says_both_numbers() {
+        let dir = tempfile::tempdir().unwrap();
+        let free = free_bytes(&dir.path().join("not/made/yet")).unwrap();
+        assert!(free > 0);
+        let err = room_for("--out", dir.path(), 1e18, "a test").unwrap_err();
+        let text = err.to_string();
+        assert!(
+            text.contains("would write about 1000000.0 TB (a test) and ")
+                && text.contains(" is free there"),
+            "{text}"
+        );
+        assert!(room_for("--out", dir.path(), 1.0, "a byte").is_ok());
+        assert_eq!(bytes_text(1.7e9), "1.7 GB");
+        assert_eq!(bytes_text(512.0), "512 B");
     }
 }

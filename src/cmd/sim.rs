@@ -54,15 +54,49 @@ impl From<Compression> for LogCompression {
     }
 }
 
+/// Bytes of trajectory.csv per vehicle and step: 171 in configs/fig2-ten-robots.toml (10
+/// vehicles), 172 in demo.toml, 156 in table2-single-target.toml (measured 2026-12-24).
+const CSV_BYTES_PER_ROW: f64 = 175.0;
+/// Bytes of the MCAP logs per vehicle and step, by `--log-compression`: fig2's ten logs were
+/// 1827, 581 and 401 bytes per row uncompressed, with lz4 and with zstd (demo.toml's 1735
+/// uncompressed; measured the same day).
+fn log_bytes_per_row(c: Compression) -> f64 {
+    match c {
+        Compression::None => 1900.0,
+        Compression::Lz4 => 600.0,
+        Compression::Zstd => 420.0,
+    }
+}
+/// The summary and the figures, whatever the duration (the figures' samples are bounded).
+const FIXED_BYTES: f64 = 5e6;
+
 /// Before anything is written: no earlier run's files replaced unasked, the config not written
-/// over.
-fn check_outputs(args: &Args) -> anyhow::Result<()> {
+/// over, and room for the whole run in --out (the estimate and the free space both said).
+fn check_outputs(args: &Args, config: &MissionConfig) -> anyhow::Result<()> {
     let mut names = vec!["trajectory.csv".to_string(), "summary.json".to_string()];
     if !args.no_figures {
         names.extend(["trajectories.png".to_string(), "errors.png".to_string()]);
     }
     let inputs = [args.config.clone()];
-    super::output::fresh_files_in("--out", &args.out, &names, &inputs, args.force)
+    super::output::fresh_files_in("--out", &args.out, &names, &inputs, args.force)?;
+    let rows = config.steps() as f64 * config.n() as f64;
+    let per_row = CSV_BYTES_PER_ROW
+        + if args.no_log {
+            0.0
+        } else {
+            log_bytes_per_row(args.log_compression)
+        };
+    super::output::room_for(
+        "--out",
+        &args.out,
+        rows * per_row + FIXED_BYTES,
+        &format!(
+            "{} steps x {} vehicle(s) x {} B",
+            config.steps(),
+            config.n(),
+            message_text::Num(per_row)
+        ),
+    )
 }
 
 /// Runs shorter than this many vehicle-steps get no progress bar.
@@ -73,7 +107,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("reading {}", args.config.display()))?;
     let config = MissionConfig::from_toml_str(&text)
         .with_context(|| format!("{} is refused", args.config.display()))?;
-    check_outputs(&args)?;
+    check_outputs(&args, &config)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     // Held to the end: a second run into --out is refused, not mixed with this one.
