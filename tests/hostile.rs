@@ -230,6 +230,38 @@ fn check_refuses_what_run_refuses() {
             base.replace("tau = 0", "tau = 4000000000"),
             "formation.tau",
         ),
+        // Waits bounded where read: a lag the prediction would step through for ever, a fix
+        // stamped back past any staleness limit.
+        (
+            "lag",
+            base.replace(
+                "fix_latency_s = 1.0",
+                "fix_latency_s = 1.0\nlag_compensation_s = 1e7",
+            ),
+            "executive.lag_compensation_s = 10000000 must be in [0, 60] s",
+        ),
+        (
+            "fix_latency",
+            base.replace("fix_latency_s = 1.0", "fix_latency_s = 1e6"),
+            "executive.fix_latency_s = 1000000 must be in [0, 60] s",
+        ),
+        // The log's sizes: what the writer refused only once `run` or `demo` started, and a
+        // part per chunk.
+        (
+            "chunk",
+            base.replace("dir = \"logs\"", "dir = \"logs\"\nchunk_bytes = 0"),
+            "executive.log.chunk_bytes = 0 must be in [1024, 67108864]",
+        ),
+        (
+            "max_file_zero",
+            base.replace("dir = \"logs\"", "dir = \"logs\"\nmax_file_bytes = 0"),
+            "executive.log.max_file_bytes = 0 must be at least 1048576",
+        ),
+        (
+            "max_file_one",
+            base.replace("dir = \"logs\"", "dir = \"logs\"\nmax_file_bytes = 1"),
+            "executive.log.max_file_bytes = 1 must be at least 1048576",
+        ),
     ];
     let mut cases = Vec::new();
     for (name, text, says) in &variants {
@@ -955,4 +987,27 @@ fn a_run_whose_outputs_would_fill_the_disk_is_refused_with_both_numbers() {
         !dir.path().join("demo").exists(),
         "demo wrote its directory"
     );
+}
+
+/// `run` and `demo` refuse what `check` refuses, in the same words: one validation.
+#[test]
+fn run_and_demo_refuse_a_log_size_as_check_does() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let base = std::fs::read_to_string(config("lab-one-vehicle.toml")).expect("config");
+    let text = base.replace("dir = \"logs\"", "dir = \"logs\"\nmax_file_bytes = 1");
+    assert_ne!(text, base, "the lab config changed; update this test");
+    std::fs::write(dir.path().join("small.toml"), text).expect("variant");
+    let says = "executive.log.max_file_bytes = 1 must be at least 1048576";
+    assert_refused_in(
+        dir.path(),
+        &[
+            case(&["check", "small.toml"], says),
+            case(&["run", "small.toml", "--vehicle", "0"], says),
+            case(
+                &["demo", "--virtual", "--config", "small.toml", "--out", "d"],
+                says,
+            ),
+        ],
+    );
+    assert!(!dir.path().join("d").exists() && !dir.path().join("logs").exists());
 }

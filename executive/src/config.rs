@@ -315,7 +315,16 @@ pub enum ExecutiveConfigError {
     },
     #[error("executive.{0}")]
     Live(String),
+    #[error("executive.log.{0}")]
+    Log(String),
 }
+
+/// Longest `fix_latency_s` (s): a GPS fix a minute late describes another place (the paper saw
+/// about 1 s); a larger value is a typo, and fixes stamped that far back are never fresh.
+pub const MAX_FIX_LATENCY_S: f64 = 60.0;
+/// Longest `lag_compensation_s` (s): the prediction runs the commands this far ahead every
+/// period, so a larger value is work without end (1e7 s froze a run); actuation lags are seconds.
+pub const MAX_LAG_COMPENSATION_S: f64 = 60.0;
 
 /// What `--paper-faithful` changes in a mission's `[executive]` table, for the table's header.
 pub const PAPER_FAITHFUL: &str = "the paper's executive: v and omega from decaying weights, each \
@@ -367,9 +376,30 @@ impl ExecutiveConfig {
                 })
             }
         };
-        finite_non_negative("fix_latency_s", self.fix_latency_s)?;
+        let at_most = |key, value: f64, max: f64, expected| {
+            if value.is_finite() && (0.0..=max).contains(&value) {
+                Ok(())
+            } else {
+                Err(ExecutiveConfigError::BadValue {
+                    key,
+                    value,
+                    expected,
+                })
+            }
+        };
+        at_most(
+            "fix_latency_s",
+            self.fix_latency_s,
+            MAX_FIX_LATENCY_S,
+            "in [0, 60] s",
+        )?;
         finite_non_negative("fix_time_tolerance_s", self.fix_time_tolerance_s)?;
-        finite_non_negative("lag_compensation_s", self.lag_compensation_s)?;
+        at_most(
+            "lag_compensation_s",
+            self.lag_compensation_s,
+            MAX_LAG_COMPENSATION_S,
+            "in [0, 60] s",
+        )?;
         finite_non_negative("command.heading_lead_s", self.command.heading_lead_s)?;
         if !(self.log.flush_interval_s > 0.0 && self.log.flush_interval_s <= 1.0) {
             return Err(ExecutiveConfigError::BadValue {
@@ -378,6 +408,7 @@ impl ExecutiveConfig {
                 expected: "in (0, 1] s: a crash may lose at most the last second",
             });
         }
+        self.log.validate().map_err(ExecutiveConfigError::Log)?;
         if self.command.timeout_s == 0 || self.command.timeout_s > 120 {
             return Err(ExecutiveConfigError::BadValue {
                 key: "command.timeout_s",

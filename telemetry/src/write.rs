@@ -90,6 +90,43 @@ impl Default for LogConfig {
     }
 }
 
+/// Smallest `max_file_bytes` a config may set: each file repeats the header, the metadata and
+/// the mission's attachment, so smaller parts would be mostly that (`max_file_bytes = 1` made
+/// one file per chunk).
+pub const MIN_FILE_BYTES: u64 = 1 << 20;
+/// Smallest `chunk_bytes` a config may set: a chunk per record would multiply the file by its
+/// framing.
+pub const MIN_CHUNK_BYTES: u64 = 1 << 10;
+/// Largest `chunk_bytes` a config may set: the open chunk is held in memory.
+pub const MAX_CHUNK_BYTES: u64 = 64 << 20;
+
+impl LogConfig {
+    /// The sizes a mission file may give, each bounded (`key: why`, the key as in `[log]`).
+    /// The writer itself takes any positive sizes (tests rotate small files).
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.flush_interval_s.is_finite() && self.flush_interval_s > 0.0) {
+            return Err(format!(
+                "flush_interval_s = {} must be > 0",
+                Num(self.flush_interval_s)
+            ));
+        }
+        if !(MIN_CHUNK_BYTES..=MAX_CHUNK_BYTES).contains(&self.chunk_bytes) {
+            return Err(format!(
+                "chunk_bytes = {} must be in [{MIN_CHUNK_BYTES}, {MAX_CHUNK_BYTES}] (1 kiB to 64 MiB: the open chunk is held in memory)",
+                self.chunk_bytes
+            ));
+        }
+        let least = MIN_FILE_BYTES.max(self.chunk_bytes);
+        if self.max_file_bytes < least {
+            return Err(format!(
+                "max_file_bytes = {} must be at least {least} (1 MiB and chunk_bytes = {}): each part repeats the header, metadata and mission",
+                self.max_file_bytes, self.chunk_bytes
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// The mission's local ENU origin (WGS84).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct GeoOrigin {

@@ -200,6 +200,26 @@ impl KalmanConfig {
         }
         non_negative("gain_noise", self.gain_noise)?;
         non_negative("current_noise", self.current_noise)?;
+        // Bounded where read: the history holds every sample of `history_s`, and a latency
+        // past a minute is a typo whose samples would never be fresh.
+        for (key, value, max, expected) in [
+            ("fix_latency_s", self.fix_latency_s, 60.0, "at most 60 s"),
+            (
+                "heading_latency_s",
+                self.heading_latency_s,
+                60.0,
+                "at most 60 s",
+            ),
+            ("history_s", self.history_s, 600.0, "at most 600 s"),
+        ] {
+            if value > max {
+                return Err(ConfigError {
+                    key,
+                    value,
+                    expected,
+                });
+            }
+        }
         let latency = self.fix_latency_s.max(self.heading_latency_s);
         if self.history_s <= latency {
             return Err(ConfigError {

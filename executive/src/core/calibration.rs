@@ -38,7 +38,7 @@ impl Default for CalibrationSettings {
 /// Why a schedule is unusable.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CalibrationError {
-    #[error("calibration.hold_s = {0} must be finite and >= 20 s (the lags need to settle)")]
+    #[error("calibration.hold_s = {} must be in [20, 3600] s (the lags need to settle; an hour per setting is a typo)", message_text::Num(*.0))]
     Hold(f64),
     #[error("calibration.{0} must not be empty")]
     Empty(&'static str),
@@ -52,7 +52,7 @@ pub enum CalibrationError {
 
 impl CalibrationSettings {
     pub fn validate(&self) -> Result<(), CalibrationError> {
-        if !(self.hold_s.is_finite() && self.hold_s >= 20.0) {
+        if !(self.hold_s.is_finite() && (20.0..=3600.0).contains(&self.hold_s)) {
             return Err(CalibrationError::Hold(self.hold_s));
         }
         if self.motors.is_empty() {
