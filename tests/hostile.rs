@@ -1011,3 +1011,84 @@ fn run_and_demo_refuse_a_log_size_as_check_does() {
     );
     assert!(!dir.path().join("d").exists() && !dir.path().join("logs").exists());
 }
+
+/// The shipped lab config with a fleet link whose key is `key_file`.
+fn fleet_key_config(dir: &Path, key_file: &Path) -> std::path::PathBuf {
+    let base = std::fs::read_to_string(config("lab-one-vehicle.toml")).expect("config");
+    let frontseat = "frontseat = { transport = { kind = \"tcp\"";
+    assert!(base.contains(frontseat), "the lab config changed");
+    let text = base.replacen(
+        frontseat,
+        &format!("fleet_address = \"127.0.0.1:7461\"\n{frontseat}"),
+        1,
+    ) + &format!(
+        "\n[executive.fleet]\nkey_file = {:?}\n",
+        key_file.display().to_string()
+    );
+    let path = dir.join("fleet.toml");
+    std::fs::write(&path, text).expect("config");
+    path
+}
+
+/// A key file others may read is refused by `run`, at once and in preflight's words; a key path
+/// that is a directory is said to be one, with no chmod advice.
+#[test]
+fn run_refuses_the_key_file_preflight_calls_no_go() {
+    use std::os::unix::fs::PermissionsExt as _;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let key = dir.path().join("fleet.key");
+    std::fs::write(&key, "0123456789abcdef0123456789abcdef\n").expect("key");
+    std::fs::set_permissions(&key, std::fs::Permissions::from_mode(0o666)).expect("chmod");
+    let config = fleet_key_config(dir.path(), &key);
+    let config = config.to_str().unwrap();
+    let started = std::time::Instant::now();
+    let shown = key.display().to_string();
+    let (code, stderr) = run(
+        dir.path(),
+        &case(&["run", config, "--vehicle", "0", "--log-dir", "logs"], ""),
+    );
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "key_file {shown} has mode 0666: group or others may read or write it (chmod 600 {shown})"
+        )),
+        "{stderr}"
+    );
+    assert!(started.elapsed() < Duration::from_secs(10), "{stderr}");
+
+    let as_dir = fleet_key_config(dir.path(), dir.path());
+    let as_dir = as_dir.to_str().unwrap();
+    let (code, stderr) = run(
+        dir.path(),
+        &case(&["run", as_dir, "--vehicle", "0", "--log-dir", "logs"], ""),
+    );
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains("is a directory, not a file holding the key") && !stderr.contains("chmod"),
+        "{stderr}"
+    );
+    let (code, stdout, stderr) = output(
+        dir.path(),
+        &[
+            "preflight",
+            as_dir,
+            "--vehicle",
+            "0",
+            "--frontseat-wait-s",
+            "0",
+            "--log-dir",
+            "logs",
+        ],
+    );
+    assert_eq!(code, Some(1), "{stdout}\n{stderr}");
+    let line = stdout
+        .lines()
+        .find(|l| l.contains("fleet key"))
+        .unwrap_or_default();
+    assert!(
+        line.starts_with("NO-GO")
+            && line.contains("is a directory, not a file holding the key")
+            && !line.contains("chmod"),
+        "{stdout}"
+    );
+}

@@ -339,7 +339,22 @@ fn config_key_sources_exactly_one_and_long_enough() {
         "{base}key_file = {:?}\n",
         path.display().to_string()
     ));
+    // A key others may read is refused with its mode, as `circum preflight` calls it NO-GO.
+    use std::os::unix::fs::PermissionsExt as _;
+    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o666)).unwrap();
+    let exposed = file.load_key().unwrap_err().to_string();
+    assert!(
+        exposed.contains("has mode 0666") && exposed.contains("chmod 600"),
+        "{exposed}"
+    );
+    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600)).unwrap();
     assert_eq!(file.load_key().unwrap(), got);
+    let dir_key = config(&format!(
+        "{base}key_file = {:?}\n",
+        dir.path().display().to_string()
+    ));
+    let not_a_file = dir_key.load_key().unwrap_err().to_string();
+    assert!(not_a_file.contains("is a directory"), "{not_a_file}");
     let missing = config(&format!("{base}key_file = \"/nonexistent/fleet.key\"\n"));
     assert!(missing
         .load_key()

@@ -104,6 +104,10 @@ pub enum KeyError {
         path: PathBuf,
         source: std::io::Error,
     },
+    #[error("key_file {path} is a directory, not a file holding the key")]
+    NotAFile { path: PathBuf },
+    #[error("key_file {path} has mode {mode:04o}: group or others may read or write it (chmod 600 {path})")]
+    Exposed { path: PathBuf, mode: u32 },
     #[error("key_env: environment variable {name} is not set (or not UTF-8)")]
     EnvUnset { name: String },
     #[error("{origin}: key is {len} bytes, at least {min} needed")]
@@ -161,6 +165,7 @@ impl FleetConfig {
     ) -> Result<FleetKey, KeyError> {
         match self.key_source()? {
             KeySource::File(path) => {
+                check_key_file(path)?;
                 let text = std::fs::read_to_string(path).map_err(|source| KeyError::File {
                     path: path.to_path_buf(),
                     source,
@@ -188,6 +193,32 @@ impl FleetConfig {
     pub fn period_s(&self) -> f64 {
         1.0 / self.rate_hz
     }
+}
+
+/// A key file is a file, and its owner's alone (mode 0600 or stricter): what `circum preflight`
+/// calls GO is what the link accepts, and a key others may read is no secret.
+fn check_key_file(path: &Path) -> Result<(), KeyError> {
+    let meta = std::fs::metadata(path).map_err(|source| KeyError::File {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    if meta.is_dir() {
+        return Err(KeyError::NotAFile {
+            path: path.to_path_buf(),
+        });
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt as _;
+        let mode = meta.permissions().mode() & 0o7777;
+        if mode & 0o077 != 0 {
+            return Err(KeyError::Exposed {
+                path: path.to_path_buf(),
+                mode,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// Where the key is read from.

@@ -126,6 +126,19 @@ pub fn key_check(name: &'static str, facts: &KeyFacts) -> Check {
                     return Check::new(name, Verdict::NoGo, format!("key file {path}: {why}"))
                 }
             };
+            // S_IFMT: a directory (or a device) is no key file, whatever its mode.
+            if mode & 0o170000 != 0o100000 {
+                let what = if mode & 0o170000 == 0o040000 {
+                    "a directory"
+                } else {
+                    "not a regular file"
+                };
+                return Check::new(
+                    name,
+                    Verdict::NoGo,
+                    format!("key file {path} is {what}, not a file holding the key"),
+                );
+            }
             let perm = mode & 0o7777;
             if perm & 0o077 != 0 {
                 return Check::new(
@@ -501,6 +514,20 @@ mod tests {
         let c = key_check("fleet key", &missing);
         assert_eq!(c.verdict, Verdict::NoGo);
         assert!(c.reason.contains("No such file"), "{}", c.reason);
+        // A directory gets no chmod advice.
+        let dir = KeyFacts::File {
+            path: "/etc/circum".into(),
+            meta: Ok((0o040755, 998)),
+            load: Err("is a directory".into()),
+            euid: 998,
+        };
+        let c = key_check("fleet key", &dir);
+        assert_eq!(c.verdict, Verdict::NoGo);
+        assert!(
+            c.reason.contains("is a directory") && !c.reason.contains("chmod"),
+            "{}",
+            c.reason
+        );
     }
 
     #[test]
