@@ -65,6 +65,10 @@ fn assert_refused_in(dir: &Path, cases: &[Case]) {
     assert!(failures.is_empty(), "{}", failures.join("\n\n"));
 }
 
+/// The shipped lab config's operating region.
+const LAB_REGION: &str =
+    "[[40.3328, -74.6401], [40.3328, -74.6271], [40.3428, -74.6271], [40.3428, -74.6401]]";
+
 fn config(name: &str) -> String {
     format!("{}/configs/{name}", env!("CARGO_MANIFEST_DIR"))
 }
@@ -261,6 +265,17 @@ fn check_refuses_what_run_refuses() {
             "max_file_one",
             base.replace("dir = \"logs\"", "dir = \"logs\"\nmax_file_bytes = 1"),
             "executive.log.max_file_bytes = 1 must be at least 1048576",
+        ),
+        // The region: one without area, one 111 km from the start.
+        (
+            "collinear",
+            base.replace(LAB_REGION, "[[40.3328, -74.6401], [40.3378, -74.6336], [40.3428, -74.6271]]"),
+            "safety.region is not a simple polygon: it encloses no area (its vertices lie on one line)",
+        ),
+        (
+            "far_region",
+            base.replace(LAB_REGION, &LAB_REGION.replace("[40.3", "[41.3")),
+            "executive.safety.region: vehicles[0] (id 0) starts at (0, 0) m ENU = (40.337800, -74.633600), 110.5 km outside the region",
         ),
     ];
     let mut cases = Vec::new();

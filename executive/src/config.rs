@@ -317,6 +317,19 @@ pub enum ExecutiveConfigError {
     Live(String),
     #[error("executive.log.{0}")]
     Log(String),
+    #[error("executive.safety.region: vehicles[{index}] (id {id}) starts at ({}, {}) m ENU{placed} = ({lat_deg:.6}, {lon_deg:.6}), {} km outside the region: it would breach the envelope at once (`circum preflight` calls it NO-GO)", Num((x * 10.0).round() / 10.0), Num((y * 10.0).round() / 10.0), Num((distance_m / 100.0).round() / 10.0))]
+    StartOutsideRegion {
+        index: usize,
+        id: u32,
+        x: f64,
+        y: f64,
+        /// `, placed by the seed` or empty.
+        placed: &'static str,
+        lat_deg: f64,
+        lon_deg: f64,
+        /// To the region's nearest edge, m.
+        distance_m: f64,
+    },
 }
 
 /// Longest `fix_latency_s` (s): a GPS fix a minute late describes another place (the paper saw
@@ -348,9 +361,20 @@ pub fn make_paper_faithful(mission: &mut MissionConfig) -> bool {
 }
 
 impl ExecutiveConfig {
-    /// The mission's `[executive]` table, parsed and checked against its vehicles (`None`: the
-    /// mission has none).
+    /// The mission's `[executive]` table, parsed and checked against its vehicles, their starts
+    /// inside the operating region included (`None`: the mission has none). `circum check`,
+    /// `run` and `demo` all take a mission through here.
     pub fn from_mission(mission: &MissionConfig) -> Result<Option<Self>, ExecutiveConfigError> {
+        let config = Self::parse(mission)?;
+        if let Some(c) = &config {
+            c.validate_starts(mission)?;
+        }
+        Ok(config)
+    }
+
+    /// [`ExecutiveConfig::from_mission`] but for the starts: `circum preflight` reports those
+    /// as items of their own.
+    pub fn parse(mission: &MissionConfig) -> Result<Option<Self>, ExecutiveConfigError> {
         let Some(table) = &mission.executive else {
             return Ok(None);
         };
@@ -361,6 +385,63 @@ impl ExecutiveConfig {
         let ids: Vec<u32> = mission.vehicles.iter().map(|v| v.id).collect();
         config.validate(&ids)?;
         Ok(Some(config))
+    }
+
+    /// Each real vehicle's start (as configured, or placed by the seed) inside the operating
+    /// region, when the mission has one and an origin to place the starts by: what `circum
+    /// preflight` checks of the vehicle it runs on, for every vehicle.
+    pub fn validate_starts(&self, mission: &MissionConfig) -> Result<(), ExecutiveConfigError> {
+        let Some(region_cfg) = self.safety.as_ref().map(|s| &s.region) else {
+            return Ok(());
+        };
+        let Some(frame) = self
+            .origin
+            .and_then(|o| estimation::geodesy::LocalFrame::new(o).ok())
+        else {
+            return Ok(());
+        };
+        if region_cfg.is_empty() {
+            return Ok(());
+        }
+        let region = crate::safety::OperatingRegion::new(region_cfg)
+            .map_err(|e| ExecutiveConfigError::Safety(e.to_string()))?;
+        let real = |id: u32| self.vehicles.iter().any(|v| v.id == id && !v.is_virtual);
+        if !mission.vehicles.iter().any(|v| real(v.id)) {
+            return Ok(());
+        }
+        let (targets, _) = mission.initial_targets();
+        let (poses, placed) = mission.initial_poses(&targets);
+        let edges: Vec<[f64; 2]> = region_cfg
+            .iter()
+            .map(|&[lat, lon]| {
+                let e = frame.to_enu(&Geodetic::new(lat, lon, 0.0));
+                [e.e, e.n]
+            })
+            .collect();
+        for (index, v) in mission.vehicles.iter().enumerate() {
+            if !real(v.id) {
+                continue;
+            }
+            let p = poses[index];
+            let g = frame.to_geodetic(&estimation::geodesy::Enu::new(p.x, p.y, 0.0));
+            if !region.contains(g.lat_deg, g.lon_deg) {
+                return Err(ExecutiveConfigError::StartOutsideRegion {
+                    index,
+                    id: v.id,
+                    x: p.x,
+                    y: p.y,
+                    placed: if placed[index] {
+                        ", placed by the seed"
+                    } else {
+                        ""
+                    },
+                    lat_deg: g.lat_deg,
+                    lon_deg: g.lon_deg,
+                    distance_m: distance_to_ring([p.x, p.y], &edges),
+                });
+            }
+        }
+        Ok(())
     }
 
     /// Checks the table against the mission's vehicle ids.
@@ -623,6 +704,24 @@ impl ExecutiveConfig {
             clock_skew_s: Some(settings.clock_skew_s),
         })
     }
+}
+
+/// The distance (m) from `p` to the closed ring of `vertices` (ENU).
+fn distance_to_ring(p: [f64; 2], vertices: &[[f64; 2]]) -> f64 {
+    let n = vertices.len();
+    (0..n)
+        .map(|i| {
+            let (a, b) = (vertices[i], vertices[(i + 1) % n]);
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let len2 = dx * dx + dy * dy;
+            let t = if len2 > 0.0 {
+                (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
+        })
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// Longest frontseat timeout or delay accepted (s): a day; longer is a typo, and `inf` would

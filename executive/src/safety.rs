@@ -37,7 +37,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt;
 
-use geo::{Contains, LineString, Point, Polygon, Validation};
+use geo::{Area, BoundingRect, Contains, LineString, Point, Polygon, Validation};
 use message_text::Num;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -333,6 +333,15 @@ impl OperatingRegion {
             .map_err(|e| SafetyConfigError::RegionInvalid {
                 reason: e.to_string(),
             })?;
+        // Collinear vertices pass the validation above yet enclose nothing: every fix would
+        // be outside. Against the extent squared, so the test does not depend on the size.
+        let rect = polygon.bounding_rect();
+        let extent = rect.map_or(0.0, |r| r.width().max(r.height()));
+        if polygon.unsigned_area() <= 1e-9 * extent * extent {
+            return Err(SafetyConfigError::RegionInvalid {
+                reason: "it encloses no area (its vertices lie on one line)".to_string(),
+            });
+        }
         Ok(Self { polygon })
     }
 

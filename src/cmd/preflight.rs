@@ -195,7 +195,8 @@ fn load(text: &str, vehicle: u32) -> Result<Loaded, String> {
     };
     let mission = MissionConfig::from_toml_str(text).map_err(problems)?;
     let facts = mission.check().map_err(problems)?;
-    let exec = ExecutiveConfig::from_mission(&mission)
+    // The starts are items of their own (`region_checks`).
+    let exec = ExecutiveConfig::parse(&mission)
         .map_err(|e| e.to_string())?
         .ok_or("the mission has no [executive] table: `circum run` needs one")?;
     let ids: Vec<u32> = mission.vehicles.iter().map(|v| v.id).collect();
