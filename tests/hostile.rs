@@ -277,6 +277,20 @@ fn check_refuses_what_run_refuses() {
             base.replace(LAB_REGION, &LAB_REGION.replace("[40.3", "[41.3")),
             "executive.safety.region: vehicles[0] (id 0) starts at (0, 0) m ENU = (40.337800, -74.633600), 110.5 km outside the region",
         ),
+        // Targets no vehicle can reach.
+        (
+            "far_target",
+            base.replace("points = [[20.0, 10.0]]", "points = [[1e300, 10.0]]"),
+            "targets[0].points[0]: [1e300, 10] is more than 1000000 m from the origin",
+        ),
+        (
+            "fast_target",
+            base.replace(
+                "points = [[20.0, 10.0]]",
+                "points = [[20.0, 10.0]]\nmotion = { v = 1e300 }",
+            ),
+            "targets[0].motion.v: v = 1e300 must be in [-100, 100] m/s",
+        ),
     ];
     let mut cases = Vec::new();
     for (name, text, says) in &variants {

@@ -417,3 +417,42 @@ fn readme_example_is_a_valid_mission() {
     assert_eq!(facts.targets.len(), 500);
     assert_eq!(config.targets[0].jumps.len(), 1);
 }
+
+#[test]
+fn coordinates_speeds_and_lengths_are_bounded() {
+    let far = error_text(&edited("points = [[0.0, 0.0]]", "points = [[1e300, 0.0]]"));
+    assert!(
+        far.contains("targets[0].points[0]: [1e300, 0] is more than 1000000 m from the origin"),
+        "{far}"
+    );
+    let pose = error_text(&edited("x = 1.0, y = 2.0", "x = -2e6, y = 2.0"));
+    assert!(
+        pose.contains("vehicles[1].pose.x: x = -2000000 must be in [-1000000, 1000000] m"),
+        "{pose}"
+    );
+    let fast = error_text(&edited(
+        "points = [[0.0, 0.0]]",
+        "points = [[0.0, 0.0]]\nmotion = { v = 1e300 }",
+    ));
+    assert!(
+        fast.contains("targets[0].motion.v: v = 1e300 must be in [-100, 100] m/s"),
+        "{fast}"
+    );
+    let long = error_text(&edited("duration = 60.0", "duration = 1e300"));
+    assert!(
+        long.contains("duration: duration = 1e300 must be at most 10000000 s"),
+        "{long}"
+    );
+    assert!(!long.contains("steps"), "said twice: {long}");
+    let slow = error_text(&edited("dt = 0.1", "dt = 1e3"));
+    assert!(
+        slow.contains("control.dt: dt = 1000 must be at most 60 s"),
+        "{slow}"
+    );
+    // dt = 1e-300: a step count of 301 digits, shown short.
+    let tiny = error_text(&edited("dt = 0.1", "dt = 1e-300"));
+    assert!(
+        tiny.contains("duration / dt = 6e301 steps is more than the 100000000 allowed"),
+        "{tiny}"
+    );
+}

@@ -5,8 +5,9 @@ use std::f64::consts::PI;
 use message_text::Num;
 
 use super::{
-    DistributionConfig, MissionConfig, Problem, TargetGroupConfig, MAX_GROUP_POINTS, MAX_STEPS,
-    MAX_STEP_VEHICLES, MAX_TAU, MAX_TOTAL_POINTS,
+    DistributionConfig, MissionConfig, Problem, TargetGroupConfig, MAX_COORD_M, MAX_DT_S,
+    MAX_DURATION_S, MAX_GROUP_POINTS, MAX_STEPS, MAX_STEP_VEHICLES, MAX_TARGET_SPEED,
+    MAX_TARGET_TURN_RATE, MAX_TAU, MAX_TOTAL_POINTS,
 };
 
 impl MissionConfig {
@@ -14,6 +15,12 @@ impl MissionConfig {
     pub fn value_problems(&self) -> Vec<Problem> {
         let mut p = Problems::default();
         p.positive("duration", self.duration);
+        p.at_most(
+            "duration",
+            self.duration,
+            MAX_DURATION_S,
+            "s (about 116 days)",
+        );
         let c = &self.control;
         p.positive("control.k_rho", c.k_rho);
         p.positive("control.k_beta", c.k_beta);
@@ -22,6 +29,7 @@ impl MissionConfig {
         p.positive("control.v_nom", c.v_nom);
         p.positive("control.v_max", c.v_max);
         p.positive("control.dt", c.dt);
+        p.at_most("control.dt", c.dt, MAX_DT_S, "s");
         if c.v_min.is_finite() && c.v_max.is_finite() && c.v_min > c.v_max {
             p.push(
                 "control.v_min",
@@ -39,13 +47,14 @@ impl MissionConfig {
                 ),
             );
         }
-        if self.duration.is_finite() && c.dt.is_finite() && c.dt > 0.0 {
+        if self.duration <= MAX_DURATION_S && c.dt.is_finite() && c.dt > 0.0 {
             let steps = self.duration / c.dt;
             if steps > MAX_STEPS {
                 p.push(
                     "duration",
                     format!(
-                        "duration / dt = {steps:.0} steps is more than the {MAX_STEPS:.0} allowed"
+                        "duration / dt = {} steps is more than the {MAX_STEPS:.0} allowed",
+                        Num(steps.round())
                     ),
                 );
             }
@@ -53,6 +62,7 @@ impl MissionConfig {
 
         let f = &self.formation;
         p.positive("formation.radius", f.radius);
+        p.at_most("formation.radius", f.radius, MAX_COORD_M, "m");
         p.positive("formation.rho_o", f.rho_o);
         if f.rho_o.is_finite() && f.radius.is_finite() && f.rho_o >= f.radius {
             p.push(
@@ -108,12 +118,13 @@ impl MissionConfig {
                 );
             }
             if let Some(pose) = v.pose {
-                p.finite(format!("vehicles[{i}].pose.x"), pose.x);
-                p.finite(format!("vehicles[{i}].pose.y"), pose.y);
+                p.coordinate(format!("vehicles[{i}].pose.x"), pose.x);
+                p.coordinate(format!("vehicles[{i}].pose.y"), pose.y);
                 p.finite(format!("vehicles[{i}].pose.theta"), pose.theta);
             }
             if let Some(r) = v.radius {
                 p.positive(format!("vehicles[{i}].radius"), r);
+                p.at_most(format!("vehicles[{i}].radius"), r, MAX_COORD_M, "m");
                 if r.is_finite() && f.rho_o.is_finite() && r <= f.rho_o {
                     p.push(
                         format!("vehicles[{i}].radius"),
@@ -195,12 +206,7 @@ impl TargetGroupConfig {
                 p.push(format!("{key}.points"), "the list is empty".into());
             }
             for (j, q) in points.iter().enumerate() {
-                if !(q[0].is_finite() && q[1].is_finite()) {
-                    p.push(
-                        format!("{key}.points[{j}]"),
-                        format!("[{}, {}] is not a finite point", Num(q[0]), Num(q[1])),
-                    );
-                }
+                p.point(format!("{key}.points[{j}]"), *q);
             }
         }
         if let Some(d) = &self.distribution {
@@ -212,17 +218,15 @@ impl TargetGroupConfig {
                     count,
                 } => {
                     p.point(format!("{dk}.center"), *center);
-                    if !(sigma[0] >= 0.0
-                        && sigma[1] >= 0.0
-                        && sigma[0].is_finite()
-                        && sigma[1].is_finite())
-                    {
+                    let length = |s: f64| s.is_finite() && (0.0..=MAX_COORD_M).contains(&s);
+                    if !(length(sigma[0]) && length(sigma[1])) {
                         p.push(
                             format!("{dk}.sigma"),
                             format!(
-                                "sigma = [{}, {}] must be finite and >= 0",
+                                "sigma = [{}, {}] must be in [0, {}] m",
                                 Num(sigma[0]),
-                                Num(sigma[1])
+                                Num(sigma[1]),
+                                Num(MAX_COORD_M)
                             ),
                         );
                     }
@@ -235,6 +239,7 @@ impl TargetGroupConfig {
                 } => {
                     p.point(format!("{dk}.center"), *center);
                     p.positive(format!("{dk}.radius"), *radius);
+                    p.at_most(format!("{dk}.radius"), *radius, MAX_COORD_M, "m");
                     *count
                 }
                 DistributionConfig::Ring {
@@ -245,6 +250,7 @@ impl TargetGroupConfig {
                 } => {
                     p.point(format!("{dk}.center"), *center);
                     p.positive(format!("{dk}.radius"), *radius);
+                    p.at_most(format!("{dk}.radius"), *radius, MAX_COORD_M, "m");
                     if !(width.is_finite() && *width >= 0.0 && *width <= 2.0 * radius) {
                         p.push(
                             format!("{dk}.width"),
@@ -265,10 +271,14 @@ impl TargetGroupConfig {
                 } => {
                     p.point(format!("{dk}.from"), *from);
                     p.point(format!("{dk}.to"), *to);
-                    if !(jitter.is_finite() && *jitter >= 0.0) {
+                    if !(jitter.is_finite() && (0.0..=MAX_COORD_M).contains(jitter)) {
                         p.push(
                             format!("{dk}.jitter"),
-                            format!("jitter = {} must be >= 0", Num(*jitter)),
+                            format!(
+                                "jitter = {} must be in [0, {}] m",
+                                Num(*jitter),
+                                Num(MAX_COORD_M)
+                            ),
                         );
                     }
                     *count
@@ -282,9 +292,14 @@ impl TargetGroupConfig {
             }
         }
         if let Some(m) = self.motion {
-            p.finite(format!("{key}.motion.v"), m.v);
+            p.magnitude(format!("{key}.motion.v"), m.v, MAX_TARGET_SPEED, "m/s");
             p.finite(format!("{key}.motion.theta"), m.theta);
-            p.finite(format!("{key}.motion.omega"), m.omega);
+            p.magnitude(
+                format!("{key}.motion.omega"),
+                m.omega,
+                MAX_TARGET_TURN_RATE,
+                "rad/s",
+            );
         }
         let mut last = 0.0;
         for (j, jump) in self.jumps.iter().enumerate() {
@@ -339,10 +354,42 @@ impl Problems {
         }
     }
 
+    /// A point of the ENU plane: finite, each coordinate within [`MAX_COORD_M`] of the origin.
     fn point(&mut self, key: impl Into<String>, q: [f64; 2]) {
+        let (x, y) = (Num(q[0]), Num(q[1]));
         if !(q[0].is_finite() && q[1].is_finite()) {
-            let (x, y) = (Num(q[0]), Num(q[1]));
             self.push(key, format!("[{x}, {y}] is not a finite point"));
+        } else if q[0].abs() > MAX_COORD_M || q[1].abs() > MAX_COORD_M {
+            let max = Num(MAX_COORD_M);
+            self.push(
+                key,
+                format!("[{x}, {y}] is more than {max} m from the origin (each coordinate in [-{max}, {max}])"),
+            );
+        }
+    }
+
+    /// One coordinate: finite and within [`MAX_COORD_M`] of the origin.
+    fn coordinate(&mut self, key: impl Into<String>, value: f64) {
+        self.magnitude(key, value, MAX_COORD_M, "m");
+    }
+
+    /// Finite with |value| <= max (the unit for the message).
+    fn magnitude(&mut self, key: impl Into<String>, value: f64, max: f64, unit: &str) {
+        if !(value.is_finite() && value.abs() <= max) {
+            let key = key.into();
+            let name = key.rsplit('.').next().unwrap_or(&key).to_string();
+            let (v, m) = (Num(value), Num(max));
+            self.push(key, format!("{name} = {v} must be in [-{m}, {m}] {unit}"));
+        }
+    }
+
+    /// At most `max` (only said of a finite value: `positive` speaks of the others).
+    fn at_most(&mut self, key: impl Into<String>, value: f64, max: f64, unit: &str) {
+        if value.is_finite() && value > max {
+            let key = key.into();
+            let name = key.rsplit('.').next().unwrap_or(&key).to_string();
+            let (v, m) = (Num(value), Num(max));
+            self.push(key, format!("{name} = {v} must be at most {m} {unit}"));
         }
     }
 }

@@ -288,6 +288,17 @@ pub const MAX_TOTAL_POINTS: usize = 10_000_000;
 /// Largest prediction horizon tau, in steps (sec. 2.4 predicts tau steps ahead; the prediction
 /// costs tau steps per use, and the derived tau of a real mission is a few tens).
 pub const MAX_TAU: u32 = 10_000;
+/// Longest mission, seconds (about 116 days; `circum run --duration` has the same bound).
+pub const MAX_DURATION_S: f64 = 1e7;
+/// Longest control period dt, seconds: the executive steers once a period.
+pub const MAX_DT_S: f64 = 60.0;
+/// Farthest coordinate from the ENU origin, and largest length (radii, spreads), metres: the
+/// local tangent plane maps 1000 km at most, and a point at 1e300 m made a closest approach of
+/// 3 m while the target never moved.
+pub const MAX_COORD_M: f64 = 1e6;
+/// Fastest target (m/s) and turn rate (rad/s) a motion may give.
+pub const MAX_TARGET_SPEED: f64 = 100.0;
+pub const MAX_TARGET_TURN_RATE: f64 = 10.0;
 /// Largest steps x vehicles of one simulation (about a microsecond each: under half an hour).
 pub const MAX_STEP_VEHICLES: f64 = 1e9;
 
