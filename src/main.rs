@@ -104,7 +104,8 @@ fn main() -> std::process::ExitCode {
 }
 
 /// The error and its causes, each once: a cause whose text its parent already shows (a
-/// `#[error("...: {0}")]` that also names it as its source) is not repeated. A line longer than
+/// `#[error("...: {0}")]` that also names it as its source) is not repeated. A number printed
+/// whole by another crate (300 digits) is shortened, and a line longer than
 /// `message_text::MAX_LINE_BYTES` is elided in the middle, whatever input it quotes.
 fn error_text(err: &anyhow::Error) -> String {
     let mut text = String::new();
@@ -117,5 +118,5 @@ fn error_text(err: &anyhow::Error) -> String {
             text.push_str(&part);
         }
     }
-    message_text::elide_lines(&text)
+    message_text::elide_lines(&message_text::shorten_numbers(&text))
 }

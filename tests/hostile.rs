@@ -1121,3 +1121,96 @@ fn run_refuses_the_key_file_preflight_calls_no_go() {
         "{stdout}"
     );
 }
+
+/// Messages: huge numbers short, an unknown key with its table and line, and flags checked
+/// before anything is written.
+#[test]
+fn messages_name_the_table_and_line_and_flags_are_checked_before_writing() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let base = std::fs::read_to_string(config("lab-one-vehicle.toml")).expect("config");
+    let typo = base.replace(
+        "max_mission_time_s = 1800.0",
+        "max_mission_time_s = 1800.0\nmax_mision_time_s = 1.0",
+    );
+    let huge = base.replacen("duration = 600.0", "duration = 1e300", 1);
+    let seed = base.replacen("seed = 1", "seed = 1e300", 1);
+    let calibration = std::fs::read_to_string(config("calibration.toml")).expect("calibration");
+    let hold = calibration.replacen("hold_s = 45.0", "hold_s = -1e300", 1);
+    assert_ne!(
+        hold, calibration,
+        "the calibration config changed; update this test"
+    );
+    std::fs::write(dir.path().join("seed.toml"), &seed).expect("seed");
+    std::fs::write(dir.path().join("hold.toml"), &hold).expect("hold");
+    for variant in [&typo, &huge, &seed] {
+        assert_ne!(variant, &base, "the lab config changed; update this test");
+    }
+    let line = typo
+        .lines()
+        .position(|l| l.starts_with("max_mision_time_s"))
+        .unwrap()
+        + 1;
+    std::fs::write(dir.path().join("typo.toml"), &typo).expect("typo");
+    std::fs::write(dir.path().join("huge.toml"), &huge).expect("huge");
+    let at = format!(
+        "executive: line {line}, column 1 in [executive.safety]: unknown field `max_mision_time_s`"
+    );
+    let at: &'static str = Box::leak(at.into_boxed_str());
+    let circle = circle_log(dir.path(), "iver-1", "run-a");
+    let circle = circle.to_str().unwrap();
+    let cases = [
+        case(&["check", "typo.toml"], at),
+        case(&["run", "typo.toml", "--vehicle", "0"], at),
+        case(
+            &["check", "huge.toml"],
+            "duration: duration = 1e300 must be at most 10000000 s",
+        ),
+        // A number serde prints whole, in a parse error.
+        case(
+            &["check", "seed.toml"],
+            "invalid type: floating point `1e300`, expected u64",
+        ),
+        case(
+            &["check", "hold.toml"],
+            "calibration.hold_s = -1e300 must be in [20, 3600] s",
+        ),
+        case(
+            &[
+                "preflight",
+                "huge.toml",
+                "--vehicle",
+                "0",
+                "--frontseat-wait-s",
+                "1e300",
+            ],
+            "--frontseat-wait-s 1e300 must be a number of seconds in [0, 600]",
+        ),
+        case(
+            &[
+                "replay",
+                "tracking",
+                circle,
+                "--truth",
+                "truth.csv",
+                "--cloud-every",
+                "nan",
+                "--out",
+                "figs",
+            ],
+            "--cloud-every NaN must be a number of seconds in (0, 10000000]",
+        ),
+    ];
+    assert_refused_in(dir.path(), &cases);
+    for c in &cases {
+        let (_, stderr) = run(dir.path(), c);
+        assert!(
+            !has_digit_run(&stderr, 40),
+            "circum {}: a number printed whole:\n{stderr}",
+            c.args.join(" ")
+        );
+    }
+    assert!(
+        !dir.path().join("figs").exists(),
+        "tracking wrote before refusing"
+    );
+}

@@ -378,10 +378,12 @@ impl ExecutiveConfig {
         let Some(table) = &mission.executive else {
             return Ok(None);
         };
-        let config: ExecutiveConfig = table
-            .clone()
-            .try_into()
-            .map_err(|e: toml::de::Error| ExecutiveConfigError::Parse(e.message().to_string()))?;
+        let config: ExecutiveConfig = table.clone().try_into().map_err(|e: toml::de::Error| {
+            ExecutiveConfigError::Parse(message_text::shorten_numbers(&located_parse_error(
+                mission,
+                e.message(),
+            )))
+        })?;
         let ids: Vec<u32> = mission.vehicles.iter().map(|v| v.id).collect();
         config.validate(&ids)?;
         Ok(Some(config))
@@ -703,6 +705,29 @@ impl ExecutiveConfig {
             max_age_s: settings.max_age_s,
             clock_skew_s: Some(settings.clock_skew_s),
         })
+    }
+}
+
+/// A parse error of the `[executive]` table with the line and table of the file it is at, by
+/// parsing the mission's text again (the table alone has no positions): `line 41, column 1 in
+/// [executive.safety]: unknown field ...`. `message` alone when the text is not at hand or no
+/// longer fails the same way (a table changed after parsing).
+fn located_parse_error(mission: &MissionConfig, message: &str) -> String {
+    #[derive(Deserialize)]
+    struct Only {
+        #[serde(default)]
+        #[allow(dead_code)]
+        executive: Option<ExecutiveConfig>,
+    }
+    let Some(text) = mission.source.0.as_deref() else {
+        return message.to_string();
+    };
+    match toml::from_str::<Only>(text) {
+        Err(e) if e.message() == message => e
+            .span()
+            .and_then(|span| mission.source.locate(span.start))
+            .map_or_else(|| message.to_string(), |at| format!("{at}: {message}")),
+        _ => message.to_string(),
     }
 }
 

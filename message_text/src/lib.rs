@@ -34,6 +34,55 @@ impl fmt::Display for Num {
     }
 }
 
+/// Digits a number written in full may have before [`shorten_numbers`] rewrites it: no integer a
+/// program holds has more (`u64::MAX` has 20), so a longer run is a float printed whole.
+pub const MAX_WHOLE_DIGITS: usize = 20;
+
+/// `text` with every number of more than [`MAX_WHOLE_DIGITS`] digits rewritten as [`Num`] shows
+/// it (`1` and 300 zeros -> `1e300`): the safety net for a message whose float another crate
+/// printed with `{}` (serde's "invalid type: floating point `1000...`").
+pub fn shorten_numbers(text: &str) -> String {
+    let bytes = text.as_bytes();
+    let mut out = String::with_capacity(text.len());
+    let mut copied = 0;
+    let mut i = 0;
+    while i < bytes.len() {
+        if !bytes[i].is_ascii_digit() || (i > 0 && bytes[i - 1].is_ascii_digit()) {
+            i += 1;
+            continue;
+        }
+        let start = if i > 0 && bytes[i - 1] == b'-' {
+            i - 1
+        } else {
+            i
+        };
+        let mut end = i;
+        while end < bytes.len() && bytes[end].is_ascii_digit() {
+            end += 1;
+        }
+        let mut digits = end - i;
+        if end + 1 < bytes.len() && bytes[end] == b'.' && bytes[end + 1].is_ascii_digit() {
+            let fraction = end + 1;
+            end = fraction;
+            while end < bytes.len() && bytes[end].is_ascii_digit() {
+                end += 1;
+            }
+            digits += end - fraction;
+        }
+        match text[start..end].parse::<f64>() {
+            Ok(value) if digits > MAX_WHOLE_DIGITS => {
+                out.push_str(&text[copied..start]);
+                out.push_str(&Num(value).to_string());
+                copied = end;
+            }
+            _ => {}
+        }
+        i = end;
+    }
+    out.push_str(&text[copied..]);
+    out
+}
+
 /// `1.500` -> `1.5`, `2.000` -> `2`; text without a decimal point stays.
 fn trim_zeros(text: &str) -> &str {
     if text.contains('.') {
@@ -135,6 +184,26 @@ mod tests {
         // Rounding up across a power of ten stays short.
         assert_eq!(shown(9.99999999999), "10");
         assert_eq!(shown(0.00009999999999999), "1e-4");
+    }
+
+    #[test]
+    fn numbers_printed_whole_are_shortened_and_integers_kept() {
+        let whole = format!("{}", 1e300);
+        let text = format!("invalid type: floating point `{whole}`, expected u64");
+        assert_eq!(
+            shorten_numbers(&text),
+            "invalid type: floating point `1e300`, expected u64"
+        );
+        assert_eq!(shorten_numbers(&format!("x = -{whole}.5;")), "x = -1e300;");
+        // A u64, a nanosecond time, a date and short numbers stay as they are.
+        for kept in [
+            "id 18446744073709551615",
+            "run 1766601234567890123-42",
+            "20261224T194333Z",
+            "1.25 and -3",
+        ] {
+            assert_eq!(shorten_numbers(kept), kept);
+        }
     }
 
     #[test]

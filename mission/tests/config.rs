@@ -456,3 +456,20 @@ fn coordinates_speeds_and_lengths_are_bounded() {
         "{tiny}"
     );
 }
+
+#[test]
+fn the_source_text_locates_an_offset_with_its_table() {
+    let config = parse(BASE).unwrap();
+    let offset = BASE.find("rho_o").unwrap();
+    assert_eq!(
+        config.source.locate(offset).as_deref(),
+        Some("line 16, column 1 in [formation]")
+    );
+    // Rows of an array value are no table header.
+    let text = "[a.b]\nregion = [\n[1.0, 2.0],\n x = 1";
+    let source = mission::config::SourceText(Some(text.into()));
+    assert_eq!(
+        source.locate(text.find(" x").unwrap() + 1).as_deref(),
+        Some("line 4, column 2 in [a.b]")
+    );
+}

@@ -65,8 +65,8 @@ pub fn report(path: &str, config: &MissionConfig, facts: &Facts) -> String {
     let _ = writeln!(
         s,
         "  duration {} s at dt = {} s: {} steps, seed {}",
-        config.duration,
-        c.dt,
+        Num(config.duration),
+        Num(c.dt),
         config.steps(),
         config.seed
     );
@@ -157,23 +157,23 @@ pub fn stability_lines(config: &MissionConfig, facts: &Facts) -> Vec<String> {
             "(rho, beta) loop: a = K_rho v dt in [{:.4}, {:.4}]; exact bounds 0 < a < K_beta = {}, a > K_beta - 2 = {}, a > 2 K_beta - 4 = {}; spectral radius {:.4} (margin {:.4})",
             l.a_min,
             l.a_max,
-            c.k_beta,
-            c.k_beta - 2.0,
-            2.0 * c.k_beta - 4.0,
+            Num(c.k_beta),
+            Num(c.k_beta - 2.0),
+            Num(2.0 * c.k_beta - 4.0),
             l.spectral_radius,
             1.0 - l.spectral_radius
         ),
         format!(
-            "eq. 21 real-eigenvalue bound: v <= K_beta^2 / (4 K_rho dt) = {:.4} m/s (v_max = {})",
-            c.k_beta * c.k_beta / (4.0 * c.k_rho * c.dt),
-            c.v_max
+            "eq. 21 real-eigenvalue bound: v <= K_beta^2 / (4 K_rho dt) = {} m/s (v_max = {})",
+            Num(c.k_beta * c.k_beta / (4.0 * c.k_rho * c.dt)),
+            Num(c.v_max)
         ),
     ];
     for ch in &facts.chains {
         lines.push(format!(
             "phase chain, n_c = {}: K_gamma = {}, spectral radius {:.4} (margin {:.4})",
             ch.n,
-            c.k_gamma,
+            Num(c.k_gamma),
             ch.spectral_radius,
             1.0 - ch.spectral_radius
         ));

@@ -103,7 +103,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let wait = args.frontseat_wait_s;
     if !(wait.is_finite() && (0.0..=MAX_FRONTSEAT_WAIT_S).contains(&wait)) {
         bail!(
-            "--frontseat-wait-s {wait} must be a number of seconds in [0, {MAX_FRONTSEAT_WAIT_S}]"
+            "--frontseat-wait-s {} must be a number of seconds in [0, {MAX_FRONTSEAT_WAIT_S}]",
+            message_text::Num(wait)
         );
     }
     let checks = gather(&args)?;

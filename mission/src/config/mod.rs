@@ -7,6 +7,7 @@
 
 use std::fmt;
 
+use message_text::shorten_numbers;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::{StartMode, StartWhen, WaitMode};
@@ -45,6 +46,59 @@ pub struct MissionConfig {
     /// receivers' model, kept whole like `executive`; `lab::demo` parses it.
     #[serde(default)]
     pub lab: Option<toml::Table>,
+    /// The text this was parsed from, so that a table parsed later (`executive`) can say at
+    /// which line of the file it is wrong.
+    #[serde(skip)]
+    pub source: SourceText,
+}
+
+/// A config's source text ([`MissionConfig::source`]): never compared (two configs of the same
+/// values are equal however they were written), never serialized.
+#[derive(Clone, Default)]
+pub struct SourceText(pub Option<std::sync::Arc<str>>);
+
+impl PartialEq for SourceText {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl fmt::Debug for SourceText {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match &self.0 {
+            Some(text) => write!(f, "SourceText({} bytes)", text.len()),
+            None => f.write_str("SourceText(none)"),
+        }
+    }
+}
+
+impl SourceText {
+    /// Where byte `offset` of the text is: `line L, column C in [table]` (the table header
+    /// above it, when there is one); None without a text.
+    pub fn locate(&self, offset: usize) -> Option<String> {
+        let text = self.0.as_deref()?;
+        let offset = offset.min(text.len());
+        let before = text.get(..offset)?;
+        let line = before.matches('\n').count() + 1;
+        let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+        let header = before
+            .lines()
+            .rev()
+            .map(str::trim)
+            // A header, not a row of an array value (`[40.3, -74.6],`).
+            .find(|l| {
+                l.starts_with('[')
+                    && l.trim_start_matches('[')
+                        .starts_with(|c: char| c.is_ascii_alphabetic() || c == '_' || c == '"')
+            })
+            .map(|l| {
+                let name = l.trim_start_matches('[');
+                let name = name.find(']').map_or(name, |end| &name[..end]);
+                format!(" in [{}]", message_text::elide(name.trim()))
+            })
+            .unwrap_or_default();
+        Some(format!("line {line}, column {column}{header}"))
+    }
 }
 
 /// The circle every vehicle flies and how the team gets onto it.
@@ -326,8 +380,9 @@ impl MissionConfig {
 
     /// Parses a mission file and checks its values (not yet the stability bounds: see `check`).
     pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
-        let config: MissionConfig =
-            toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        let mut config: MissionConfig = toml::from_str(text)
+            .map_err(|e| ConfigError::Parse(shorten_numbers(&e.to_string())))?;
+        config.source = SourceText(Some(text.into()));
         let problems = config.value_problems();
         if problems.is_empty() {
             Ok(config)

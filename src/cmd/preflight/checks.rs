@@ -7,6 +7,7 @@ use drivers::sentence::{Compass, Osi};
 use estimation::geodesy::{Enu, Geodetic, LocalFrame};
 use executive::safety::OperatingRegion;
 use executive::ExecutiveConfig;
+use message_text::Num;
 use mission::config::{Facts, MissionConfig};
 
 use super::{Check, Verdict};
@@ -50,8 +51,8 @@ pub fn config_check(path: &str, l: &Loaded) -> Check {
             "{path}: {name:?}: {} vehicle(s), {} target(s), {} s at dt {} s; vehicle {} on {transport}",
             l.facts.n,
             l.facts.targets.len(),
-            m.duration,
-            m.control.dt,
+            Num(m.duration),
+            Num(m.control.dt),
             l.vehicle
         ),
     )
@@ -84,10 +85,10 @@ pub fn envelope_check(l: &Loaded) -> Check {
         format!(
             "region of {} vertices, max mission time {} s, fix stale after {} s, heading after {} s, min standoff {} m",
             s.region.len(),
-            s.max_mission_time_s.unwrap_or(f64::NAN),
-            s.fix_stale_s,
-            s.heading_stale_s,
-            s.min_standoff_m
+            Num(s.max_mission_time_s.unwrap_or(f64::NAN)),
+            Num(s.fix_stale_s),
+            Num(s.heading_stale_s),
+            Num(s.min_standoff_m)
         ),
     )
 }
@@ -200,8 +201,9 @@ pub fn log_dir_check(facts: &LogDirFacts, duration_s: f64) -> Check {
     let need = LOG_BYTES_PER_S * duration_s;
     let created = if facts.created { " (created)" } else { "" };
     let numbers = format!(
-        "{}{created}: writable, {:.1} MB free; {duration_s} s at {LOG_BYTES_PER_S} B/s (a lab demo's log rate) needs {:.1} MB",
+        "{}{created}: writable, {:.1} MB free; {} s at {LOG_BYTES_PER_S} B/s (a lab demo's log rate) needs {:.1} MB",
         facts.dir,
+        Num(duration_s),
         free as f64 / 1e6,
         need / 1e6
     );
