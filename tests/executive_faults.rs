@@ -665,12 +665,12 @@ fn silent_peer_is_dropped_and_taken_back() {
     let peer = events_like(&m0, "safety.peer", "", stopped, end0);
     let stale = peer
         .iter()
-        .find(|(_, e)| e.starts_with("Stale") && e.contains("id: 1"))
+        .find(|(_, e)| e.starts_with("peer 1 stale: silent for"))
         .map(|e| e.0)
         .expect("peer 1 never went stale");
     let back = peer
         .iter()
-        .find(|(t, e)| *t > stale && e.starts_with("Back") && e.contains("id: 1"))
+        .find(|(t, e)| *t > stale && e.starts_with("peer 1 back"))
         .map(|e| e.0)
         .expect("peer 1 never came back");
     let armed0 = armed_at(&m0);

@@ -582,3 +582,46 @@ fn omstop_is_sent_until_acknowledged_and_releases_the_helm() {
     assert!(sent(&mut link, 9.0).contains(&"OJW".to_string()));
     assert!(!sent(&mut link, 9.5).contains(&"OJW".to_string()));
 }
+
+#[test]
+fn conditions_acks_and_mission_events_read_as_words() {
+    let refused = Condition::CommandRefused {
+        command: AckType::Omp,
+        error: AckError::BadOmp,
+    };
+    assert_eq!(refused.to_string(), "$OMP refused: bad $OMP values (21)");
+    assert_eq!(
+        Condition::NoData.to_string(),
+        "no data ($C or $OSI) for too long"
+    );
+    assert_eq!(
+        Condition::SafetyError(SafetyError::Leak).to_string(),
+        "safety error Sle"
+    );
+    let ack = Ack {
+        command: AckType::OmStart,
+        status: AckStatus::Error,
+        error: AckError::SafetyRule,
+        extra: Vec::new(),
+    };
+    assert_eq!(
+        ack.to_string(),
+        "$ACK for $OMSTART: refused, a safety rule forbids it (26)"
+    );
+    let failed = MissionEvent::Failed {
+        command: AckType::OmStop,
+        attempts: 5,
+    };
+    assert_eq!(
+        failed.to_string(),
+        "$OMSTOP given up: no ok answer after 5 attempt(s)"
+    );
+    assert_eq!(
+        MissionEvent::Sent {
+            command: AckType::Other(99),
+            attempt: 1
+        }
+        .to_string(),
+        "command type 99 sent (attempt 1)"
+    );
+}

@@ -199,7 +199,7 @@ pub enum SafetyConfigError {
     #[error("safety.safe_command is set but safety.on_breach = \"release\" never uses it")]
     SafeCommandUnused,
     #[error(
-        "safety.abort_on lists {kind:?}: a frontseat condition always releases (its rules win, \
+        "safety.abort_on lists \"{kind}\": a frontseat condition always releases (its rules win, \
          and a down or stale link cannot carry an $OMSTOP)"
     )]
     AbortOnFrontseat { kind: BreachKind },
@@ -471,6 +471,23 @@ pub enum BreachKind {
     FrontseatError,
 }
 
+/// The kind as `abort_on` spells it (`frontseat_link`).
+impl fmt::Display for BreachKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::Region => "region",
+            Self::Fix => "fix",
+            Self::Heading => "heading",
+            Self::Standoff => "standoff",
+            Self::MissionTime => "mission_time",
+            Self::FrontseatLink => "frontseat_link",
+            Self::FrontseatData => "frontseat_data",
+            Self::FrontseatMode => "frontseat_mode",
+            Self::FrontseatError => "frontseat_error",
+        })
+    }
+}
+
 impl BreachKind {
     /// The frontseat's own conditions, which always release.
     pub fn is_frontseat(self) -> bool {
@@ -551,6 +568,23 @@ pub enum Transition {
 pub enum PeerTransition {
     Stale { id: u32, age_s: f64, limit_s: f64 },
     Back { id: u32, age_s: f64 },
+}
+
+/// `peer 1 stale: silent for 10.4 s > 10 s` or `peer 1 back: last report 0.4 s ago`.
+impl fmt::Display for PeerTransition {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Stale { id, age_s, limit_s } => write!(
+                f,
+                "peer {id} stale: silent for {:.1} s > {} s",
+                age_s,
+                Num(*limit_s)
+            ),
+            Self::Back { id, age_s } => {
+                write!(f, "peer {id} back: last report {age_s:.1} s ago")
+            }
+        }
+    }
 }
 
 /// What the backseat does this period.

@@ -576,3 +576,21 @@ fn abort_on_refuses_the_frontseat_conditions() {
     let none: SafetyConfig = toml::from_str(HEADER).unwrap();
     assert_eq!(none.abort_on, executive::safety::default_abort_on());
 }
+
+#[test]
+fn a_region_on_one_line_and_peer_events_read_as_words() {
+    let err = OperatingRegion::new(&[[41.5, -70.7], [41.55, -70.65], [41.6, -70.6]]).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "safety.region is not a simple polygon: it encloses no area (its vertices lie on one line)"
+    );
+    let stale = PeerTransition::Stale {
+        id: 0,
+        age_s: 10.4123,
+        limit_s: 10.0,
+    };
+    assert_eq!(stale.to_string(), "peer 0 stale: silent for 10.4 s > 10 s");
+    let back = PeerTransition::Back { id: 2, age_s: 0.31 };
+    assert_eq!(back.to_string(), "peer 2 back: last report 0.3 s ago");
+    assert_eq!(BreachKind::FrontseatLink.to_string(), "frontseat_link");
+}

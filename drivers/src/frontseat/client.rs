@@ -206,13 +206,13 @@ fn flush_link_events(link: &mut FrontseatLink, events: &EventSink) {
                 tracing::info!(?from, ?to, "frontseat link state")
             }
             LinkEvent::ConditionRaised { condition, .. } => {
-                tracing::warn!(?condition, "frontseat condition raised")
+                tracing::warn!(%condition, "frontseat condition raised")
             }
             LinkEvent::ConditionCleared { condition, .. } => {
-                tracing::info!(?condition, "frontseat condition cleared")
+                tracing::info!(%condition, "frontseat condition cleared")
             }
             LinkEvent::Mission { event, .. } => {
-                tracing::info!(?event, "frontseat mission control")
+                tracing::info!(%event, "frontseat mission control")
             }
         }
         events.send(FrontseatEvent::Link(e));

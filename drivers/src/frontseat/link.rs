@@ -62,6 +62,55 @@ pub enum Condition {
     CommandRefused { command: AckType, error: AckError },
 }
 
+/// What the condition is, in words (`no data`, `$OMP refused: bad $OMP values (21)`).
+impl std::fmt::Display for Condition {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Condition::LinkDown => f.write_str("link down"),
+            Condition::NoData => f.write_str("no data ($C or $OSI) for too long"),
+            Condition::NoStatus => f.write_str("no $OSI yet: the mode is unknown"),
+            Condition::UnknownMode(code) => {
+                write!(f, "unknown mode {:?}", message_text::elide(code))
+            }
+            Condition::BatteryFault => f.write_str("battery fault"),
+            Condition::DeclinationUnknown => {
+                f.write_str("declination unknown (no $OSI has given it)")
+            }
+            Condition::Parked => f.write_str("parked (mode P)"),
+            Condition::Stopped => f.write_str("stopped (mode S)"),
+            Condition::SafetyError(e) => {
+                write!(f, "safety error {}", message_text::elide(e.code()))
+            }
+            Condition::CommandRefused { command, error } => {
+                write!(f, "{command} refused: {error}")
+            }
+        }
+    }
+}
+
+/// What happened to the request, in words (`$OMSTART sent (attempt 2)`).
+impl std::fmt::Display for MissionEvent {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            MissionEvent::Sent { command, attempt } => {
+                write!(f, "{command} sent (attempt {attempt})")
+            }
+            MissionEvent::Acknowledged { command } => write!(f, "{command} acknowledged"),
+            MissionEvent::Refused { command, error } => write!(f, "{command} refused: {error}"),
+            MissionEvent::Failed { command, attempts } => {
+                write!(
+                    f,
+                    "{command} given up: no ok answer after {attempts} attempt(s)"
+                )
+            }
+            MissionEvent::Ignored { command } => write!(
+                f,
+                "{command} not sent: an $OMSTOP still waits for its acknowledgement"
+            ),
+        }
+    }
+}
+
 /// What the state machine reports.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum LinkEvent {

@@ -154,6 +154,54 @@ numbered_enum!(
     }
 );
 
+/// The command by its sentence (`$OMP`), as events and messages name it.
+impl std::fmt::Display for AckType {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let name = match self {
+            AckType::OmStop => "$OMSTOP",
+            AckType::OmLoad => "$OMLOAD",
+            AckType::OmStart => "$OMSTART",
+            AckType::OLogD => "$OLOGD",
+            AckType::OLogL => "$OLOGL",
+            AckType::Opos => "$OPOS",
+            AckType::Ojw => "$OJW",
+            AckType::Osd => "$OSD",
+            AckType::Oms => "$OMS",
+            AckType::Omp => "$OMP",
+            AckType::Opk => "$OPK",
+            AckType::OrwSet => "$ORWSET",
+            AckType::Srp => "$SRP",
+            AckType::SensorMalfunction => "sensor malfunction report",
+            AckType::Odvl => "$ODVL",
+            AckType::Omw => "$OMW",
+            AckType::OFile => "$OFILE",
+            AckType::Other(n) => return write!(f, "command type {n}"),
+        };
+        f.write_str(name)
+    }
+}
+
+/// What the error means, with its code (`bad $OMP values (21)`).
+impl std::fmt::Display for AckError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let what = match self {
+            AckError::None => "no error",
+            AckError::CompassStale => "compass stale",
+            AckError::GpsStale => "GPS stale",
+            AckError::SounderStale => "sounder stale",
+            AckError::BadOpos => "bad $OPOS values",
+            AckError::BadOjw => "bad $OJW values",
+            AckError::BadOms => "bad $OMS values",
+            AckError::BadOmp => "bad $OMP values",
+            AckError::BadOpk => "bad $OPK values",
+            AckError::SafetyRule => "a safety rule forbids it",
+            AckError::MustBeRunning => "a mission must be running",
+            AckError::Other(_) => "error",
+        };
+        write!(f, "{what} ({})", self.code())
+    }
+}
+
 numbered_enum!(
     /// `$ACK` status: 0 ok, 1 error.
     AckStatus { Ok = 0, Error = 1 }

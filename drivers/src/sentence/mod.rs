@@ -393,6 +393,20 @@ impl Ack {
     }
 }
 
+/// `$ACK for $OMP: refused, bad $OMP values (21)` (or `: ok`).
+impl std::fmt::Display for Ack {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.status {
+            AckStatus::Ok => write!(f, "$ACK for {}: ok", self.command)?,
+            AckStatus::Error => write!(f, "$ACK for {}: refused, {}", self.command, self.error)?,
+            AckStatus::Other(n) => {
+                write!(f, "$ACK for {}: status {n}, {}", self.command, self.error)?
+            }
+        }
+        Ok(())
+    }
+}
+
 /// `$OMS,hdg,depth,maxpitch,speed,timeout`: manual servo (the UVC's autopilot holds these).
 ///
 /// Every number goes out with the tenths precision the manual shows (Goby does the same); the

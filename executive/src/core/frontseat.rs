@@ -74,7 +74,7 @@ impl FrontseatView {
                 None
             }
             FrontseatEvent::Ack { ack, .. } => (!ack.is_ok())
-                .then(|| event(now, LogLevel::Warning, "frontseat.ack", format!("{ack:?}"))),
+                .then(|| event(now, LogLevel::Warning, "frontseat.ack", ack.to_string())),
             FrontseatEvent::Link(l) => Some(self.on_link(now, l)),
             FrontseatEvent::Connected { target, .. } => {
                 self.data_fresh = true;
@@ -108,7 +108,7 @@ impl FrontseatView {
                 now,
                 level,
                 "frontseat.condition",
-                format!("{what}: {condition:?}"),
+                format!("{what}: {condition}"),
             )
         };
         match link {
@@ -131,7 +131,7 @@ impl FrontseatView {
                 condition(LogLevel::Info, "cleared", c)
             }
             LinkEvent::Mission { event: e, .. } => {
-                event(now, LogLevel::Info, "frontseat.mission", format!("{e:?}"))
+                event(now, LogLevel::Info, "frontseat.mission", e.to_string())
             }
         }
     }

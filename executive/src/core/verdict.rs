@@ -72,7 +72,7 @@ fn transition_records(now: f64, report: &SafetyReport) -> Vec<Telemetry> {
     let peers = report
         .peer_transitions
         .iter()
-        .map(|tr| event(now, LogLevel::Warning, "safety.peer", format!("{tr:?}")));
+        .map(|tr| event(now, LogLevel::Warning, "safety.peer", tr.to_string()));
     let abort = (!report.abort_cause.is_empty()).then(|| {
         let cause: Vec<String> = report.abort_cause.iter().map(|b| b.to_string()).collect();
         let message = format!(
