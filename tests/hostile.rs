@@ -65,6 +65,10 @@ fn assert_refused_in(dir: &Path, cases: &[Case]) {
     assert!(failures.is_empty(), "{}", failures.join("\n\n"));
 }
 
+/// The shipped lab config's operating region.
+const LAB_REGION: &str =
+    "[[40.3328, -74.6401], [40.3328, -74.6271], [40.3428, -74.6271], [40.3428, -74.6401]]";
+
 fn config(name: &str) -> String {
     format!("{}/configs/{name}", env!("CARGO_MANIFEST_DIR"))
 }
@@ -165,7 +169,10 @@ fn a_reader_that_goes_away_ends_the_output_quietly() {
             .expect("run");
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(1), "{stderr}");
-        assert!(stderr.contains("No space left"), "{stderr}");
+        assert!(
+            stderr.contains("error: writing to standard output: No space left"),
+            "{stderr}"
+        );
     }
 }
 
@@ -226,6 +233,63 @@ fn check_refuses_what_run_refuses() {
             "tau",
             base.replace("tau = 0", "tau = 4000000000"),
             "formation.tau",
+        ),
+        // Waits bounded where read: a lag the prediction would step through for ever, a fix
+        // stamped back past any staleness limit.
+        (
+            "lag",
+            base.replace(
+                "fix_latency_s = 1.0",
+                "fix_latency_s = 1.0\nlag_compensation_s = 1e7",
+            ),
+            "executive.lag_compensation_s = 10000000 must be in [0, 60] s",
+        ),
+        (
+            "fix_latency",
+            base.replace("fix_latency_s = 1.0", "fix_latency_s = 1e6"),
+            "executive.fix_latency_s = 1000000 must be in [0, 60] s",
+        ),
+        // The log's sizes: what the writer refused only once `run` or `demo` started, and a
+        // part per chunk.
+        (
+            "chunk",
+            base.replace("dir = \"logs\"", "dir = \"logs\"\nchunk_bytes = 0"),
+            "executive.log.chunk_bytes = 0 must be in [1024, 67108864]",
+        ),
+        (
+            "max_file_zero",
+            base.replace("dir = \"logs\"", "dir = \"logs\"\nmax_file_bytes = 0"),
+            "executive.log.max_file_bytes = 0 must be at least 1048576",
+        ),
+        (
+            "max_file_one",
+            base.replace("dir = \"logs\"", "dir = \"logs\"\nmax_file_bytes = 1"),
+            "executive.log.max_file_bytes = 1 must be at least 1048576",
+        ),
+        // The region: one without area, one 111 km from the start.
+        (
+            "collinear",
+            base.replace(LAB_REGION, "[[40.3328, -74.6401], [40.3378, -74.6336], [40.3428, -74.6271]]"),
+            "safety.region is not a simple polygon: it encloses no area (its vertices lie on one line)",
+        ),
+        (
+            "far_region",
+            base.replace(LAB_REGION, &LAB_REGION.replace("[40.3", "[41.3")),
+            "executive.safety.region: vehicles[0] (id 0) starts at (0, 0) m ENU = (40.337800, -74.633600), 110.5 km outside the region",
+        ),
+        // Targets no vehicle can reach.
+        (
+            "far_target",
+            base.replace("points = [[20.0, 10.0]]", "points = [[1e300, 10.0]]"),
+            "targets[0].points[0]: [1e300, 10] is more than 1000000 m from the origin",
+        ),
+        (
+            "fast_target",
+            base.replace(
+                "points = [[20.0, 10.0]]",
+                "points = [[20.0, 10.0]]\nmotion = { v = 1e300 }",
+            ),
+            "targets[0].motion.v: v = 1e300 must be in [-100, 100] m/s",
         ),
     ];
     let mut cases = Vec::new();
@@ -709,4 +773,444 @@ fn config_numbers_in_errors_show_short() {
             c.args.join(" ")
         );
     }
+}
+
+/// Runs `circum` with `args` in `dir`, for at most [`CASE_LIMIT`]; returns (exit code, stdout,
+/// stderr).
+fn output(dir: &Path, args: &[&str]) -> (Option<i32>, String, String) {
+    let out_path = dir.join("stdout.txt");
+    let err_path = dir.join("stderr.txt");
+    let child = Command::new(BIN)
+        .args(args)
+        .current_dir(dir)
+        .stdin(Stdio::null())
+        .stdout(std::fs::File::create(&out_path).expect("stdout file"))
+        .stderr(std::fs::File::create(&err_path).expect("stderr file"))
+        .spawn()
+        .expect("start circum");
+    let status = Proc(child).wait_for(CASE_LIMIT);
+    (
+        status.code(),
+        std::fs::read_to_string(&out_path).unwrap_or_default(),
+        std::fs::read_to_string(&err_path).unwrap_or_default(),
+    )
+}
+
+/// Every `--out` refuses to write over one of its inputs (even with --force) and over a file
+/// that exists (unless --force), before it writes anything: calibrate's file, and the files
+/// `replay export` and `sim` write into a directory.
+#[test]
+fn an_output_never_replaces_an_input_or_an_existing_file_unasked() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let log = scrambled_calibration_log(dir.path());
+    std::fs::rename(&log, dir.path().join("cal.mcap")).expect("rename");
+    let before = std::fs::read(dir.path().join("cal.mcap")).expect("log");
+    assert_refused_in(
+        dir.path(),
+        &[
+            case(
+                &[
+                    "calibrate",
+                    "cal.mcap",
+                    "--accept-low-r2",
+                    "--out",
+                    "cal.mcap",
+                ],
+                "--out cal.mcap is the input cal.mcap: writing it would destroy it",
+            ),
+            case(
+                &[
+                    "calibrate",
+                    "cal.mcap",
+                    "--accept-low-r2",
+                    "--out",
+                    "./cal.mcap",
+                    "--force",
+                ],
+                "--out ./cal.mcap is the input cal.mcap: writing it would destroy it",
+            ),
+        ],
+    );
+    assert_eq!(
+        std::fs::read(dir.path().join("cal.mcap")).expect("log"),
+        before,
+        "the input log was changed"
+    );
+    std::fs::write(dir.path().join("map.toml"), "# mine\n").expect("map");
+    let (code, _, stderr) = output(
+        dir.path(),
+        &[
+            "calibrate",
+            "cal.mcap",
+            "--accept-low-r2",
+            "--out",
+            "map.toml",
+        ],
+    );
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr
+            .contains("error: --out map.toml exists; give another path, or --force to replace it"),
+        "{stderr}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("map.toml")).unwrap(),
+        "# mine\n"
+    );
+    let (code, _, stderr) = output(
+        dir.path(),
+        &[
+            "calibrate",
+            "cal.mcap",
+            "--accept-low-r2",
+            "--out",
+            "map.toml",
+            "--force",
+        ],
+    );
+    assert_eq!(code, Some(0), "{stderr}");
+    let map = std::fs::read_to_string(dir.path().join("map.toml")).unwrap();
+    assert!(map.contains("[actuator.speed]"), "{map}");
+
+    // A directory's files: the second export is refused, naming what it would replace.
+    let circle = circle_log(dir.path(), "iver-1", "run-a");
+    let circle = circle.to_str().unwrap();
+    let (code, _, stderr) = output(dir.path(), &["replay", "export", circle, "--out", "csv"]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let (code, _, stderr) = output(dir.path(), &["replay", "export", circle, "--out", "csv"]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains("error: --out csv already holds ")
+            && stderr.contains("gps_fix.csv")
+            && stderr.contains("give another directory, or --force to replace them"),
+        "{stderr}"
+    );
+    let (code, _, stderr) = output(
+        dir.path(),
+        &["replay", "export", circle, "--out", "csv", "--force"],
+    );
+    assert_eq!(code, Some(0), "{stderr}");
+
+    // `circum sim` into a directory of an earlier run, or with its config where it writes.
+    std::fs::write(dir.path().join("m.toml"), LOG_MISSION).expect("mission");
+    let sim = ["sim", "m.toml", "--out", "sim", "--no-figures", "--no-log"];
+    let (code, _, stderr) = output(dir.path(), &sim);
+    assert_eq!(code, Some(0), "{stderr}");
+    let (code, _, stderr) = output(dir.path(), &sim);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains("error: --out sim already holds trajectory.csv, summary.json;"),
+        "{stderr}"
+    );
+    std::fs::copy(
+        dir.path().join("m.toml"),
+        dir.path().join("sim/summary.json"),
+    )
+    .unwrap();
+    let (code, _, stderr) = output(
+        dir.path(),
+        &[
+            "sim",
+            "sim/summary.json",
+            "--out",
+            "sim",
+            "--no-figures",
+            "--force",
+        ],
+    );
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains(
+            "error: --out sim: summary.json there is the input sim/summary.json: writing it would destroy it"
+        ),
+        "{stderr}"
+    );
+}
+
+/// A reader that leaves after the first line does not stop the demo: it runs to its end and
+/// writes the figures, and the command ends well (the reader's going is no failure).
+#[test]
+fn a_demo_whose_reader_leaves_still_writes_its_figures() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut child = Command::new(BIN)
+        .args(["demo", "--virtual", "--duration", "60", "--out", "demo"])
+        .current_dir(dir.path())
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start circum demo");
+    let stdout = child.stdout.take().expect("stdout");
+    let mut first = String::new();
+    use std::io::BufRead as _;
+    std::io::BufReader::new(stdout)
+        .read_line(&mut first)
+        .expect("the first line");
+    assert!(first.starts_with("circum demo: 3 vehicles"), "{first}");
+    // The reader goes away, as `| head -1` does.
+    let status = Proc(child).wait_for(CASE_LIMIT);
+    assert_eq!(status.code(), Some(0), "{status}");
+    let figures = dir.path().join("demo/figures");
+    for name in [
+        "all_trajectories.png",
+        "all_errors.png",
+        "demo_0_errors.png",
+    ] {
+        assert!(figures.join(name).exists(), "{name} not written");
+    }
+}
+
+/// Free bytes for an unprivileged user where `dir` is.
+fn free_bytes(dir: &Path) -> u64 {
+    let s = nix::sys::statvfs::statvfs(dir).expect("statvfs");
+    s.blocks_available() as u64 * s.fragment_size() as u64
+}
+
+/// A run whose outputs would not fit is refused before it writes anything, with the estimate
+/// and the free space: `sim` (trajectory and logs) and `demo --virtual` (logs and ground truth).
+#[test]
+fn a_run_whose_outputs_would_fill_the_disk_is_refused_with_both_numbers() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    // 1e8 steps of 10 vehicles: about 2 TB of trajectory and logs.
+    let mut huge = LOG_MISSION.replace("duration = 600.0", "duration = 1e7");
+    huge = huge.replace("dt = 0.5", "dt = 0.1");
+    for id in 2..=10 {
+        huge.push_str(&format!(
+            "[[vehicles]]\nid = {id}\npose = {{ x = {}.0, y = 0.0 }}\n",
+            10 * id
+        ));
+    }
+    std::fs::write(dir.path().join("huge.toml"), &huge).expect("mission");
+    let free = free_bytes(dir.path());
+    assert!(
+        free < 2_000_000_000_000,
+        "{free} bytes free: this test needs a disk with less than 2 TB free"
+    );
+    let (code, _, stderr) = output(dir.path(), &["sim", "huge.toml", "--out", "sim"]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains(
+            "error: --out sim: the run would write about 2.1 TB (100000000 steps x 10 vehicle(s) x 2075 B) and "
+        ) && stderr.contains(" is free there; shorten it or free some space"),
+        "{stderr}"
+    );
+    assert!(!dir.path().join("sim").exists(), "sim wrote its directory");
+
+    // The built-in demo's three vehicles for 1e7 s: about 260 GB.
+    assert!(
+        free < 259_000_000_000,
+        "{free} bytes free: this test needs a disk with less than 259 GB free"
+    );
+    let (code, _, stderr) = output(
+        dir.path(),
+        &["demo", "--virtual", "--duration", "1e7", "--out", "demo"],
+    );
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains(
+            "error: --out demo: the run would write about 259.5 GB (3 vehicle(s) x 10000000 s x 8650 B/s of log and ground truth) and "
+        ),
+        "{stderr}"
+    );
+    assert!(
+        !dir.path().join("demo").exists(),
+        "demo wrote its directory"
+    );
+}
+
+/// `run` and `demo` refuse what `check` refuses, in the same words: one validation.
+#[test]
+fn run_and_demo_refuse_a_log_size_as_check_does() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let base = std::fs::read_to_string(config("lab-one-vehicle.toml")).expect("config");
+    let text = base.replace("dir = \"logs\"", "dir = \"logs\"\nmax_file_bytes = 1");
+    assert_ne!(text, base, "the lab config changed; update this test");
+    std::fs::write(dir.path().join("small.toml"), text).expect("variant");
+    let says = "executive.log.max_file_bytes = 1 must be at least 1048576";
+    assert_refused_in(
+        dir.path(),
+        &[
+            case(&["check", "small.toml"], says),
+            case(&["run", "small.toml", "--vehicle", "0"], says),
+            case(
+                &["demo", "--virtual", "--config", "small.toml", "--out", "d"],
+                says,
+            ),
+        ],
+    );
+    assert!(!dir.path().join("d").exists() && !dir.path().join("logs").exists());
+}
+
+/// The shipped lab config with a fleet link whose key is `key_file`.
+fn fleet_key_config(dir: &Path, key_file: &Path) -> std::path::PathBuf {
+    let base = std::fs::read_to_string(config("lab-one-vehicle.toml")).expect("config");
+    let frontseat = "frontseat = { transport = { kind = \"tcp\"";
+    assert!(base.contains(frontseat), "the lab config changed");
+    let text = base.replacen(
+        frontseat,
+        &format!("fleet_address = \"127.0.0.1:7461\"\n{frontseat}"),
+        1,
+    ) + &format!(
+        "\n[executive.fleet]\nkey_file = {:?}\n",
+        key_file.display().to_string()
+    );
+    let path = dir.join("fleet.toml");
+    std::fs::write(&path, text).expect("config");
+    path
+}
+
+/// A key file others may read is refused by `run`, at once and in preflight's words; a key path
+/// that is a directory is said to be one, with no chmod advice.
+#[test]
+fn run_refuses_the_key_file_preflight_calls_no_go() {
+    use std::os::unix::fs::PermissionsExt as _;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let key = dir.path().join("fleet.key");
+    std::fs::write(&key, "0123456789abcdef0123456789abcdef\n").expect("key");
+    std::fs::set_permissions(&key, std::fs::Permissions::from_mode(0o666)).expect("chmod");
+    let config = fleet_key_config(dir.path(), &key);
+    let config = config.to_str().unwrap();
+    let started = std::time::Instant::now();
+    let shown = key.display().to_string();
+    let (code, stderr) = run(
+        dir.path(),
+        &case(&["run", config, "--vehicle", "0", "--log-dir", "logs"], ""),
+    );
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "key_file {shown} has mode 0666: group or others may read or write it (chmod 600 {shown})"
+        )),
+        "{stderr}"
+    );
+    assert!(started.elapsed() < Duration::from_secs(10), "{stderr}");
+
+    let as_dir = fleet_key_config(dir.path(), dir.path());
+    let as_dir = as_dir.to_str().unwrap();
+    let (code, stderr) = run(
+        dir.path(),
+        &case(&["run", as_dir, "--vehicle", "0", "--log-dir", "logs"], ""),
+    );
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains("is a directory, not a file holding the key") && !stderr.contains("chmod"),
+        "{stderr}"
+    );
+    let (code, stdout, stderr) = output(
+        dir.path(),
+        &[
+            "preflight",
+            as_dir,
+            "--vehicle",
+            "0",
+            "--frontseat-wait-s",
+            "0",
+            "--log-dir",
+            "logs",
+        ],
+    );
+    assert_eq!(code, Some(1), "{stdout}\n{stderr}");
+    let line = stdout
+        .lines()
+        .find(|l| l.contains("fleet key"))
+        .unwrap_or_default();
+    assert!(
+        line.starts_with("NO-GO")
+            && line.contains("is a directory, not a file holding the key")
+            && !line.contains("chmod"),
+        "{stdout}"
+    );
+}
+
+/// Messages: huge numbers short, an unknown key with its table and line, and flags checked
+/// before anything is written.
+#[test]
+fn messages_name_the_table_and_line_and_flags_are_checked_before_writing() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let base = std::fs::read_to_string(config("lab-one-vehicle.toml")).expect("config");
+    let typo = base.replace(
+        "max_mission_time_s = 1800.0",
+        "max_mission_time_s = 1800.0\nmax_mision_time_s = 1.0",
+    );
+    let huge = base.replacen("duration = 600.0", "duration = 1e300", 1);
+    let seed = base.replacen("seed = 1", "seed = 1e300", 1);
+    let calibration = std::fs::read_to_string(config("calibration.toml")).expect("calibration");
+    let hold = calibration.replacen("hold_s = 45.0", "hold_s = -1e300", 1);
+    assert_ne!(
+        hold, calibration,
+        "the calibration config changed; update this test"
+    );
+    std::fs::write(dir.path().join("seed.toml"), &seed).expect("seed");
+    std::fs::write(dir.path().join("hold.toml"), &hold).expect("hold");
+    for variant in [&typo, &huge, &seed] {
+        assert_ne!(variant, &base, "the lab config changed; update this test");
+    }
+    let line = typo
+        .lines()
+        .position(|l| l.starts_with("max_mision_time_s"))
+        .unwrap()
+        + 1;
+    std::fs::write(dir.path().join("typo.toml"), &typo).expect("typo");
+    std::fs::write(dir.path().join("huge.toml"), &huge).expect("huge");
+    let at = format!(
+        "executive: line {line}, column 1 in [executive.safety]: unknown field `max_mision_time_s`"
+    );
+    let at: &'static str = Box::leak(at.into_boxed_str());
+    let circle = circle_log(dir.path(), "iver-1", "run-a");
+    let circle = circle.to_str().unwrap();
+    let cases = [
+        case(&["check", "typo.toml"], at),
+        case(&["run", "typo.toml", "--vehicle", "0"], at),
+        case(
+            &["check", "huge.toml"],
+            "duration: duration = 1e300 must be at most 10000000 s",
+        ),
+        // A number serde prints whole, in a parse error.
+        case(
+            &["check", "seed.toml"],
+            "invalid type: floating point `1e300`, expected u64",
+        ),
+        case(
+            &["check", "hold.toml"],
+            "calibration.hold_s = -1e300 must be in [20, 3600] s",
+        ),
+        case(
+            &[
+                "preflight",
+                "huge.toml",
+                "--vehicle",
+                "0",
+                "--frontseat-wait-s",
+                "1e300",
+            ],
+            "--frontseat-wait-s 1e300 must be a number of seconds in [0, 600]",
+        ),
+        case(
+            &[
+                "replay",
+                "tracking",
+                circle,
+                "--truth",
+                "truth.csv",
+                "--cloud-every",
+                "nan",
+                "--out",
+                "figs",
+            ],
+            "--cloud-every NaN must be a number of seconds in (0, 10000000]",
+        ),
+    ];
+    assert_refused_in(dir.path(), &cases);
+    for c in &cases {
+        let (_, stderr) = run(dir.path(), c);
+        assert!(
+            !has_digit_run(&stderr, 40),
+            "circum {}: a number printed whole:\n{stderr}",
+            c.args.join(" ")
+        );
+    }
+    assert!(
+        !dir.path().join("figs").exists(),
+        "tracking wrote before refusing"
+    );
 }

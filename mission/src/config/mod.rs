@@ -7,6 +7,7 @@
 
 use std::fmt;
 
+use message_text::shorten_numbers;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::{StartMode, StartWhen, WaitMode};
@@ -45,6 +46,59 @@ pub struct MissionConfig {
     /// receivers' model, kept whole like `executive`; `lab::demo` parses it.
     #[serde(default)]
     pub lab: Option<toml::Table>,
+    /// The text this was parsed from, so that a table parsed later (`executive`) can say at
+    /// which line of the file it is wrong.
+    #[serde(skip)]
+    pub source: SourceText,
+}
+
+/// A config's source text ([`MissionConfig::source`]): never compared (two configs of the same
+/// values are equal however they were written), never serialized.
+#[derive(Clone, Default)]
+pub struct SourceText(pub Option<std::sync::Arc<str>>);
+
+impl PartialEq for SourceText {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl fmt::Debug for SourceText {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match &self.0 {
+            Some(text) => write!(f, "SourceText({} bytes)", text.len()),
+            None => f.write_str("SourceText(none)"),
+        }
+    }
+}
+
+impl SourceText {
+    /// Where byte `offset` of the text is: `line L, column C in [table]` (the table header
+    /// above it, when there is one); None without a text.
+    pub fn locate(&self, offset: usize) -> Option<String> {
+        let text = self.0.as_deref()?;
+        let offset = offset.min(text.len());
+        let before = text.get(..offset)?;
+        let line = before.matches('\n').count() + 1;
+        let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+        let header = before
+            .lines()
+            .rev()
+            .map(str::trim)
+            // A header, not a row of an array value (`[40.3, -74.6],`).
+            .find(|l| {
+                l.starts_with('[')
+                    && l.trim_start_matches('[')
+                        .starts_with(|c: char| c.is_ascii_alphabetic() || c == '_' || c == '"')
+            })
+            .map(|l| {
+                let name = l.trim_start_matches('[');
+                let name = name.find(']').map_or(name, |end| &name[..end]);
+                format!(" in [{}]", message_text::elide(name.trim()))
+            })
+            .unwrap_or_default();
+        Some(format!("line {line}, column {column}{header}"))
+    }
 }
 
 /// The circle every vehicle flies and how the team gets onto it.
@@ -288,6 +342,17 @@ pub const MAX_TOTAL_POINTS: usize = 10_000_000;
 /// Largest prediction horizon tau, in steps (sec. 2.4 predicts tau steps ahead; the prediction
 /// costs tau steps per use, and the derived tau of a real mission is a few tens).
 pub const MAX_TAU: u32 = 10_000;
+/// Longest mission, seconds (about 116 days; `circum run --duration` has the same bound).
+pub const MAX_DURATION_S: f64 = 1e7;
+/// Longest control period dt, seconds: the executive steers once a period.
+pub const MAX_DT_S: f64 = 60.0;
+/// Farthest coordinate from the ENU origin, and largest length (radii, spreads), metres: the
+/// local tangent plane maps 1000 km at most, and a point at 1e300 m made a closest approach of
+/// 3 m while the target never moved.
+pub const MAX_COORD_M: f64 = 1e6;
+/// Fastest target (m/s) and turn rate (rad/s) a motion may give.
+pub const MAX_TARGET_SPEED: f64 = 100.0;
+pub const MAX_TARGET_TURN_RATE: f64 = 10.0;
 /// Largest steps x vehicles of one simulation (about a microsecond each: under half an hour).
 pub const MAX_STEP_VEHICLES: f64 = 1e9;
 
@@ -315,8 +380,9 @@ impl MissionConfig {
 
     /// Parses a mission file and checks its values (not yet the stability bounds: see `check`).
     pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
-        let config: MissionConfig =
-            toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        let mut config: MissionConfig = toml::from_str(text)
+            .map_err(|e| ConfigError::Parse(shorten_numbers(&e.to_string())))?;
+        config.source = SourceText(Some(text.into()));
         let problems = config.value_problems();
         if problems.is_empty() {
             Ok(config)
