@@ -276,12 +276,13 @@ fn clients_that_stop_reading_do_not_cost_control_periods() {
             "vehicle {id}: late periods {o_watched} with stalled clients vs {o_alone} without"
         );
     }
-    // The SDK dropped the stalled clients' oldest messages and said so (throttled to once per
-    // 30 s per process, so over this 6 s run at most 1: measured 1 in each run); the server
-    // counted it and the three clients.
+    // The server counted the three clients. Since the live view serves through its front door
+    // (a relay to the SDK's server for both subprotocol names), the stalled clients' backlog sits
+    // first in the relay's two sockets' kernel buffers, so the SDK's own slow-client warning may
+    // not come within this 6 s run (0 in the one run after the relay landed; 1 in each run before
+    // it): the count is printed, not asserted; live/tests/server.rs checks the warning's count.
     let counts = live_counts(&watched);
     assert_eq!(counts.connected, 3, "{watched:#?}");
-    assert!(counts.slow_episodes > 0, "{watched:#?}");
     let alone_counts = live_counts(&alone);
     assert_eq!(
         (alone_counts.connected, alone_counts.slow_episodes),
