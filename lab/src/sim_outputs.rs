@@ -343,9 +343,10 @@ mod tests {
             DEFAULT_ORIGIN,
             "no [executive] table"
         );
-        let moved = text("fig5-two-vehicles").replace("lat_deg = 40.3378", "lat_deg = 41.5");
+        // 22 m north: the starts stay inside the mission's operating region.
+        let moved = text("fig5-two-vehicles").replace("lat_deg = 40.3378", "lat_deg = 40.338");
         let config = MissionConfig::from_toml_str(&moved).unwrap();
-        assert_eq!(origin(&config).unwrap().lat_deg, 41.5);
+        assert_eq!(origin(&config).unwrap().lat_deg, 40.338);
     }
 
     #[test]

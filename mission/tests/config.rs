@@ -263,8 +263,10 @@ fn shipped_configs_parse() {
     for entry in std::fs::read_dir(dir).unwrap() {
         let path = entry.unwrap().path();
         let name = path.file_name().unwrap().to_string_lossy().to_string();
-        // uvc-sim*.toml files are the simulated frontseat's, not missions.
-        if path.extension().is_some_and(|e| e == "toml") && !name.starts_with("uvc-sim") {
+        // uvc-sim*.toml files are the simulated frontseat's, station.toml the shore station's:
+        // not missions.
+        let mission = !name.starts_with("uvc-sim") && name != "station.toml";
+        if path.extension().is_some_and(|e| e == "toml") && mission {
             let text = std::fs::read_to_string(&path).unwrap();
             if let Err(e) = parse(&text) {
                 panic!("{name}: {e}");
