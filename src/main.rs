@@ -59,6 +59,8 @@ enum Command {
 }
 
 fn main() -> std::process::ExitCode {
+    // Before any thread starts: a file over `ulimit -f` is a failed write, not a silent death.
+    cmd::signals::ignore_file_size_signal();
     use tracing_subscriber::layer::SubscriberExt as _;
     use tracing_subscriber::util::SubscriberInitExt as _;
     use tracing_subscriber::Layer as _;

@@ -324,3 +324,77 @@ fn demo_stops_cleanly_on_sigint() {
     assert_logs(out.path(), 200);
     assert_cleaned_up(&stdout, out.path());
 }
+
+/// `circum demo --virtual` with `extra` arguments in a fresh directory: (exit code, stdout,
+/// stderr), bounded by 120 s.
+fn virtual_demo(dir: &Path, extra: &[&str]) -> (Option<i32>, String, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_circum"))
+        .args(["demo", "--virtual", "--out", "d"])
+        .args(extra)
+        .current_dir(dir)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start circum demo");
+    let mut stdout = child.stdout.take().expect("stdout");
+    let mut stderr = child.stderr.take().expect("stderr");
+    let out = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = stdout.read_to_string(&mut s);
+        s
+    });
+    let err = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = stderr.read_to_string(&mut s);
+        s
+    });
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let status = loop {
+        if let Some(status) = child.try_wait().expect("try_wait") {
+            break status;
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("circum demo --virtual {extra:?} did not exit within 120 s");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let out = out.join().unwrap_or_default();
+    (status.code(), out, err.join().unwrap_or_default())
+}
+
+/// A run whose vehicles were never commanded is an error naming the breach that held each one
+/// (here a standoff ring larger than the site, as a typo in feet would give), not "0 samples"
+/// and exit 0; one that commanded but never circled says so with its last state.
+#[test]
+fn a_demo_that_never_circled_fails_with_the_reason() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let demo = std::fs::read_to_string("configs/demo.toml").expect("configs/demo.toml");
+    let ring = demo.replace(
+        "max_mission_time_s = 1800.0",
+        "max_mission_time_s = 1800.0\nmin_standoff_m = 5000.0",
+    );
+    assert_ne!(ring, demo, "the demo's [executive.safety] table moved");
+    std::fs::write(dir.path().join("ring.toml"), ring).expect("write");
+    let (code, out, err) = virtual_demo(dir.path(), &["--config", "ring.toml", "--duration", "30"]);
+    assert_eq!(code, Some(1), "stdout {out}\nstderr {err}");
+    for id in VEHICLES {
+        let said = format!("vehicle {id} never commanded in ");
+        assert!(err.contains(&said), "{said:?} not in {err}");
+    }
+    assert!(
+        err.contains("by the standoff breach (last: standoff: "),
+        "{err}"
+    );
+
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (code, out, err) = virtual_demo(dir.path(), &["--duration", "4"]);
+    assert_eq!(code, Some(1), "stdout {out}\nstderr {err}");
+    assert!(
+        err.contains("never reached circumnavigation: commanded "),
+        "{err}"
+    );
+    assert!(err.contains("last state transit"), "{err}");
+}

@@ -211,14 +211,20 @@ fn two_executives_started_apart_share_utc_without_an_epoch_flag() {
     let mut run0 = spawn_run_utc(&path, 0, first, &logs[0], &env);
     std::thread::sleep(Duration::from_secs_f64(lead));
     let mut run1 = spawn_run_utc(&path, 1, second, &logs[1], &env);
+    // Too short to reach the circle (17-24 s in transit): each run says so and exits 1.
     for run in [&mut run0, &mut run1] {
         let status = run.wait_for(Duration::from_secs_f64(first + 10.0));
-        assert!(status.success(), "circum run failed: {status:?}");
+        assert_eq!(status.code(), Some(1), "circum run: {status:?}");
     }
     assert!(sim.wait_for(Duration::from_secs(20)).success());
     let now = unix_now();
     for (i, logs) in logs.iter().enumerate() {
         let (messages, _) = read_log(logs);
+        let short = shortfall(&messages).unwrap_or_default();
+        assert!(
+            short.starts_with("never reached circumnavigation: commanded "),
+            "vehicle {i}: {short:?}"
+        );
         let peer = if i == 0 { "1" } else { "0" };
         let rx: Vec<(f64, f64)> = messages_on(&messages, "/fleet/rx")
             .into_iter()

@@ -98,8 +98,17 @@ fn leaving_the_region_stops_commanding_for_good() {
 /// A standoff breach (min standoff 9 m > R_des: the circle itself breaches it) stops commanding.
 #[test]
 fn standoff_breach_stops_commanding() {
-    let (_, messages, _dir) = lab_run(0.0, "", &safety_table(REGION_ALL, 9.0, "never"), 300.0, &[]);
-    assert_stopped_for_good(&messages, "standoff");
+    // Latched on the way in, so the vehicle never circles: the run says so and exits 1.
+    let run = lab_run_with(&LabSpec {
+        scale: 40.0,
+        duration: 300.0,
+        executive_extra: &safety_table(REGION_ALL, 9.0, "never"),
+        falls_short: true,
+        ..LabSpec::default()
+    });
+    let short = shortfall(&run.messages).unwrap_or_default();
+    assert!(short.contains("by the standoff breach"), "{short}");
+    assert_stopped_for_good(&run.messages, "standoff");
 }
 
 /// A latched breach (resume = "never") whose message starts with `what`: only stops after it

@@ -1214,3 +1214,97 @@ fn messages_name_the_table_and_line_and_flags_are_checked_before_writing() {
         "tracking wrote before refusing"
     );
 }
+
+/// A clock that leaves 2000-2100 at any time of the mission is refused before anything runs
+/// (`--epoch-unix 0 --time-scale 40` once put every log time in the year 4249, and replay then
+/// found 0 samples with exit 0): `run` and `station` alike, with the year it would read.
+#[test]
+fn a_clock_outside_2000_to_2100_is_refused_with_its_year() {
+    let lab = config("lab-one-vehicle.toml");
+    let station = config("station.toml");
+    let run = ["run", lab.as_str(), "--vehicle", "0", "--time-scale", "40"];
+    let refused = |extra: &[&str], says: &'static str, base: &[&str]| {
+        let mut args: Vec<&str> = base.to_vec();
+        args.extend_from_slice(extra);
+        case(&args, says)
+    };
+    assert_refused(&[
+        refused(
+            &["--epoch-unix", "0"],
+            "--epoch-unix 0 with --time-scale 40: the clock would read",
+            &run,
+        ),
+        refused(
+            &["--epoch-unix", "0"],
+            "at the mission's end; it must stay within 2000-2100 UTC",
+            &run,
+        ),
+        refused(
+            &["--epoch-unix", "0", "--time-scale", "40"],
+            "it must stay within 2000-2100 UTC",
+            &["station", station.as_str()],
+        ),
+    ]);
+}
+
+/// One executive per frontseat: a second `circum run` against the frontseat a first one holds is
+/// refused at once, naming the holder, whatever vehicle id it was given; a lock whose holder is
+/// dead is taken over. The frontseat is a listener that never answers (no other test's).
+#[test]
+fn a_second_run_against_one_frontseat_is_refused_and_a_dead_holders_lock_is_taken_over() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let locks = dir.path().join("locks");
+    std::fs::create_dir(&locks).unwrap();
+    let silent = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
+    let address = silent.local_addr().unwrap().to_string();
+    let lab = std::fs::read_to_string(config("lab-one-vehicle.toml")).unwrap();
+    let text = lab.replace("127.0.0.1:5000", &address);
+    assert_ne!(text, lab, "the lab config's frontseat address moved");
+    std::fs::write(dir.path().join("m.toml"), text).unwrap();
+    let start = |log: &str| {
+        Command::new(BIN)
+            .args(["run", "m.toml", "--vehicle", "0", "--log-dir", log])
+            .env("CIRCUM_LOCK_DIR", &locks)
+            .current_dir(dir.path())
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("start circum run")
+    };
+    let lock = locks.join(format!(
+        "circum-frontseat-{}.lock",
+        address.replace(['.', ':'], "_")
+    ));
+    let first = Proc(start("a"));
+    let until = std::time::Instant::now() + Duration::from_secs(20);
+    while !lock.exists() {
+        assert!(std::time::Instant::now() < until, "no lock file {lock:?}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let mut second = Proc(start("b"));
+    let status = second.wait_for(CASE_LIMIT);
+    let mut stderr = String::new();
+    use std::io::Read as _;
+    let _ = second.0.stderr.take().unwrap().read_to_string(&mut stderr);
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    let said = format!(
+        "the frontseat tcp {address} (vehicle 0 of this mission) is in use by another circum run (process {}",
+        first.pid()
+    );
+    assert!(stderr.contains(&said), "{said:?} not in {stderr}");
+    drop(first);
+
+    // The killed holder's lock stays behind; the next run takes it over and runs.
+    std::fs::write(&lock, format!("{}\n", u32::MAX - 1)).unwrap();
+    let mut third = Proc(start("c"));
+    std::thread::sleep(Duration::from_secs(2));
+    assert!(
+        third.0.try_wait().expect("try_wait").is_none(),
+        "the third run ended"
+    );
+    assert_eq!(
+        std::fs::read_to_string(&lock).unwrap().trim(),
+        third.pid().to_string()
+    );
+}

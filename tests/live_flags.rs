@@ -129,7 +129,8 @@ fn the_demo_serves_the_view_unasked_and_a_vehicle_does_not() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("demo");
     let out = out.to_str().unwrap();
-    // As tests/demo.rs runs it: 40 mission s at 50x, under a second of the fleet.
+    // 200 mission s at 50x, 4 s of the fleet: long enough for every vehicle to reach its circle
+    // (a demo that never circles is an error).
     let demo = circum(
         dir.path(),
         &[
@@ -137,7 +138,7 @@ fn the_demo_serves_the_view_unasked_and_a_vehicle_does_not() {
             "--out",
             out,
             "--duration",
-            "40",
+            "200",
             "--time-scale",
             "50",
         ],
@@ -159,7 +160,7 @@ fn the_demo_serves_the_view_unasked_and_a_vehicle_does_not() {
     );
 
     // A vehicle without [executive.live]: no view unless --live asks (the frontseat is not
-    // there; the executive runs its duration without one).
+    // there; the executive runs its duration without one, then says it never commanded).
     let vehicle = common::real_vehicle(0, "127.0.0.1:9", None);
     let config = dir.path().join("vehicle.toml");
     std::fs::write(
@@ -187,11 +188,16 @@ fn the_demo_serves_the_view_unasked_and_a_vehicle_does_not() {
         circum(dir.path(), &args, &[])
     };
     let unasked = run(&[]);
-    assert_eq!(unasked.code, Some(0), "{}", unasked.stderr);
+    assert_eq!(unasked.code, Some(1), "{}", unasked.stderr);
+    assert!(
+        unasked.stderr.contains("vehicle 0: never commanded in "),
+        "{}",
+        unasked.stderr
+    );
     assert!(unasked.stdout.contains("periods "), "{}", unasked.stdout);
     assert!(!unasked.stdout.contains("live view"), "{}", unasked.stdout);
     let asked = run(&["--live", "127.0.0.1:0"]);
-    assert_eq!(asked.code, Some(0), "{}", asked.stderr);
+    assert_eq!(asked.code, Some(1), "{}", asked.stderr);
     assert!(
         asked
             .stdout

@@ -289,6 +289,14 @@ pub enum ExecutiveConfigError {
     FleetNeedsOrigin { real: usize },
     #[error("executive.fix_latency_s = {} and executive.estimator.fix_latency_s = {} are both set: the fix's latency would be subtracted twice; set only one", Num(*.executive), Num(*.estimator))]
     LatencyTwice { executive: f64, estimator: f64 },
+    #[error("{key} = {} s is over safety.max_fix_latency_s = {} s: every fix would arrive too late to use; lower the latency or raise the budget", Num(*.latency_s), Num(*.budget_s))]
+    LatencyOverBudget {
+        key: &'static str,
+        latency_s: f64,
+        budget_s: f64,
+    },
+    #[error("executive.fix_latency_estimate.max_latency_s = {} s is over safety.max_fix_latency_s = {} s: an estimate that far back would leave no fix fresh; search no further than the budget", Num(*.max_latency_s), Num(*.budget_s))]
+    LatencySearchOverBudget { max_latency_s: f64, budget_s: f64 },
     #[error("executive.{0}")]
     Calibration(String),
     #[error("executive.fix_latency_estimate: {0}")]
@@ -338,6 +346,39 @@ pub enum ExecutiveConfigError {
         /// To the region's nearest edge, m.
         distance_m: f64,
     },
+}
+
+impl ExecutiveConfig {
+    /// The fix latency configured (in either place) and the online estimate's search bound are
+    /// within the safety envelope's latency budget: a latency over it would leave no fix fresh.
+    fn latency_within_budget(&self) -> Result<(), ExecutiveConfigError> {
+        let budget_s = self
+            .safety
+            .as_ref()
+            .map_or(crate::safety::DEFAULT_MAX_FIX_LATENCY_S, |s| {
+                s.max_fix_latency_s
+            });
+        let mut configured = vec![("executive.fix_latency_s", self.fix_latency_s)];
+        if let EstimatorConfig::Kalman(k) = &self.estimator {
+            configured.push(("executive.estimator.fix_latency_s", k.fix_latency_s));
+        }
+        if let Some((key, latency_s)) = configured.into_iter().find(|(_, l)| *l > budget_s) {
+            return Err(ExecutiveConfigError::LatencyOverBudget {
+                key,
+                latency_s,
+                budget_s,
+            });
+        }
+        match &self.fix_latency_estimate {
+            Some(l) if l.max_latency_s > budget_s => {
+                Err(ExecutiveConfigError::LatencySearchOverBudget {
+                    max_latency_s: l.max_latency_s,
+                    budget_s,
+                })
+            }
+            _ => Ok(()),
+        }
+    }
 }
 
 /// Longest `fix_latency_s` (s): a GPS fix a minute late describes another place (the paper saw
@@ -538,6 +579,7 @@ impl ExecutiveConfig {
             s.validate()
                 .map_err(|e| ExecutiveConfigError::Safety(e.to_string()))?;
         }
+        self.latency_within_budget()?;
         if let Some(f) = &self.fleet {
             let positive = "finite and > 0";
             let checks = [

@@ -3,7 +3,7 @@
 //!
 //! Conditions: the latest fix outside the operating region (a lat/lon polygon), closer than
 //! `min_standoff_m` to any target, mission time over `max_mission_time_s`, fix or heading older than
-//! its limit (or none yet), and the frontseat's link down, data stale, mode refusing commands or a
+//! its limit (or none yet), a fix whose latency is over `max_fix_latency_s`, and the frontseat's link down, data stale, mode refusing commands or a
 //! safety error. A stale peer is no breach: it is listed so the controller drops it from the chain.
 //!
 //! Verdict: `Command` when nothing is breached. A breach of a kind in `abort_on` (default: leaving
@@ -24,7 +24,8 @@
 //! region = [[41.50, -70.70], [41.50, -70.60], [41.60, -70.60], [41.60, -70.70]]  # [lat, lon]
 //! min_standoff_m = 10.0
 //! max_mission_time_s = 3600.0
-//! fix_stale_s = 5.0
+//! fix_stale_s = 5.0             # since the fix arrived: its latency does not count against it
+//! max_fix_latency_s = 15.0       # from its time of validity to its arrival
 //! heading_stale_s = 2.0
 //! peer_stale_s = 10.0
 //! on_breach = "safe_command"      # or "release" (default)
@@ -59,9 +60,14 @@ pub struct SafetyConfig {
     /// warns; the run's duration still ends it).
     #[serde(default)]
     pub max_mission_time_s: Option<f64>,
-    /// Oldest usable fix, seconds. Always on: a mission may change it, never switch it off.
+    /// Oldest usable fix, seconds since it arrived. Always on: a mission may change it, never
+    /// switch it off. A fix's latency (validity to arrival) is budgeted by `max_fix_latency_s`, so
+    /// a known GPS latency never makes every fix stale.
     #[serde(default = "default_fix_stale")]
     pub fix_stale_s: f64,
+    /// Largest usable fix latency, seconds from its time of validity to its arrival (always on).
+    #[serde(default = "default_max_fix_latency")]
+    pub max_fix_latency_s: f64,
     /// Oldest usable heading, seconds (always on).
     #[serde(default = "default_heading_stale")]
     pub heading_stale_s: f64,
@@ -90,6 +96,13 @@ pub struct SafetyConfig {
 pub const DEFAULT_FIX_STALE_S: f64 = 5.0;
 pub const DEFAULT_HEADING_STALE_S: f64 = 2.0;
 pub const DEFAULT_PEER_STALE_S: f64 = 10.0;
+/// The latency budget a mission without one gets (s): above the online estimate's default search
+/// bound (12 s), and twice the 5.5-6 s a fix needed to place the paper's Table 2 band.
+pub const DEFAULT_MAX_FIX_LATENCY_S: f64 = 15.0;
+
+fn default_max_fix_latency() -> f64 {
+    DEFAULT_MAX_FIX_LATENCY_S
+}
 
 fn default_fix_stale() -> f64 {
     DEFAULT_FIX_STALE_S
@@ -116,6 +129,7 @@ impl Default for SafetyConfig {
             min_standoff_m: 0.0,
             max_mission_time_s: None,
             fix_stale_s: DEFAULT_FIX_STALE_S,
+            max_fix_latency_s: DEFAULT_MAX_FIX_LATENCY_S,
             heading_stale_s: DEFAULT_HEADING_STALE_S,
             peer_stale_s: DEFAULT_PEER_STALE_S,
             on_breach: OnBreach::default(),
@@ -225,6 +239,7 @@ impl SafetyConfig {
                 false,
             ),
             ("fix_stale_s", self.fix_stale_s, false),
+            ("max_fix_latency_s", self.max_fix_latency_s, false),
             ("heading_stale_s", self.heading_stale_s, false),
             ("peer_stale_s", self.peer_stale_s, false),
         ];
@@ -374,6 +389,8 @@ fn wrap_180(degrees: f64) -> f64 {
 pub struct FixInput {
     /// Time of validity, seconds.
     pub t: f64,
+    /// When it arrived, seconds (staleness counts from here).
+    pub received_t: f64,
     pub lat_deg: f64,
     pub lon_deg: f64,
 }
@@ -427,6 +444,11 @@ pub enum Breach {
     NoFix,
     FixStale {
         age_s: f64,
+        limit_s: f64,
+    },
+    /// The latest fix arrived this long after its time of validity.
+    FixLate {
+        latency_s: f64,
         limit_s: f64,
     },
     NoHeading,
@@ -502,7 +524,7 @@ impl Breach {
     pub fn kind(&self) -> BreachKind {
         match self {
             Self::OutsideRegion { .. } => BreachKind::Region,
-            Self::NoFix | Self::FixStale { .. } => BreachKind::Fix,
+            Self::NoFix | Self::FixStale { .. } | Self::FixLate { .. } => BreachKind::Fix,
             Self::NoHeading | Self::HeadingStale { .. } => BreachKind::Heading,
             Self::Standoff { .. } => BreachKind::Standoff,
             Self::MissionTime { .. } => BreachKind::MissionTime,
@@ -526,6 +548,9 @@ impl fmt::Display for Breach {
             Self::NoFix => write!(f, "no fix yet"),
             Self::FixStale { age_s, limit_s } => {
                 write!(f, "fix stale: {age_s:.1} s > {limit_s:.1} s")
+            }
+            Self::FixLate { latency_s, limit_s } => {
+                write!(f, "fix late: it arrived {latency_s:.1} s after its time of validity > max_fix_latency_s {limit_s:.1} s")
             }
             Self::NoHeading => write!(f, "no heading yet"),
             Self::HeadingStale { age_s, limit_s } => {
@@ -678,11 +703,18 @@ impl SafetyEnvelope {
                         lon_deg: fix.lon_deg,
                     });
                 }
-                let age_s = inputs.now - fix.t;
+                let age_s = inputs.now - fix.received_t;
                 if over(age_s, c.fix_stale_s) {
                     found.push(Breach::FixStale {
                         age_s,
                         limit_s: c.fix_stale_s,
+                    });
+                }
+                let latency_s = fix.received_t - fix.t;
+                if over(latency_s, c.max_fix_latency_s) {
+                    found.push(Breach::FixLate {
+                        latency_s,
+                        limit_s: c.max_fix_latency_s,
                     });
                 }
             }

@@ -492,11 +492,11 @@ fn commanding_stops_within_the_fix_limit_when_the_gps_dies_and_the_compass_talks
         }
     }
     let stopped_at = stopped_at.expect("commanding never stopped");
-    // The fix's age runs from its time of validity: received minus the configured latency.
-    let last_fix = dies - dt - exec.fix_latency_s;
+    // The fix's age runs from its arrival (its latency has a budget of its own).
+    let last_fix = dies - dt;
     assert!(
         stopped_at - last_fix > limit - dt && stopped_at - last_fix <= limit + dt,
-        "stopped {:.1} s after the last fix's time of validity (limit {limit} s)",
+        "stopped {:.1} s after the last fix arrived (limit {limit} s)",
         stopped_at - last_fix
     );
     let resumed_at = resumed_at.expect("commanding never resumed");
@@ -696,7 +696,18 @@ fn leaving_the_region_aborts_once_and_logs_the_acknowledgement() {
             "at {t}"
         );
     }
-    assert!(core.on_end(25.0).is_empty());
+    assert_only_a_shortfall(&core.on_end(25.0));
+}
+
+/// `records` (of `on_end`) are the one event saying the run never circled, and nothing else.
+fn assert_only_a_shortfall(records: &[Telemetry]) {
+    match records {
+        [Telemetry::LogEvent(e)] => {
+            assert_eq!(e.name, "run.shortfall");
+            assert!(e.message.starts_with("never "), "{}", e.message);
+        }
+        other => panic!("wanted only the shortfall event: {other:?}"),
+    }
 }
 
 /// An abort whose `$OMSTOP` is never acknowledged is said so at the end of the run, with its
@@ -758,5 +769,110 @@ fn an_unacknowledged_abort_is_logged_at_the_end_and_abort_on_empty_only_releases
         matches!(helm[13], HelmAction::Hold(_)),
         "did not resume: {helm:?}"
     );
-    assert!(core.on_end(14.0).is_empty());
+    // Nothing to say at the end but that a 14 s run never reached its circle.
+    assert_only_a_shortfall(&core.on_end(14.0));
+}
+
+/// The lab mission with its executive's configured fix latency set to `latency_s`, and `extra`
+/// appended to its `[executive.safety]` table.
+fn lab_with_latency(latency_s: f64, extra: &str) -> MissionConfig {
+    let text = LAB.replace(
+        "fix_latency_s = 1.0",
+        &format!("fix_latency_s = {latency_s:?}"),
+    );
+    MissionConfig::from_toml_str(&format!("{text}{extra}")).expect("lab config")
+}
+
+/// A known GPS latency never makes every fix stale (issue: a 5.5 s latency against the 5 s
+/// staleness limit never cleared "no fix yet"): across latencies 0-10 s, a vehicle whose fixes
+/// arrive that late, stamped back by the configured latency, commands from its first fixes on
+/// and raises no fix breach. Under the old age-from-validity rule every latency from 5 s up
+/// failed here.
+#[test]
+fn every_latency_up_to_ten_seconds_leaves_fixes_fresh() {
+    for tenths in (0..=100).step_by(5) {
+        let latency_s = f64::from(tenths) / 10.0;
+        let mission = lab_with_latency(latency_s, "");
+        let facts = mission.check().expect("checks");
+        let exec = executive::ExecutiveConfig::from_mission(&mission)
+            .expect("valid [executive]")
+            .expect("[executive]");
+        let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+        connect(&mut core);
+        let mut fix_breaches = Vec::new();
+        let mut first_command = None;
+        for k in 0..40 {
+            let t = f64::from(k);
+            // The frontseat's answer at t describes the vehicle at t - latency (north at 0.5 m/s).
+            let y = 0.5 * (t - latency_s);
+            for ev in answer(t, 0.0, y, std::f64::consts::FRAC_PI_2) {
+                core.on_frontseat(t, &ev);
+            }
+            let period = core.period(t);
+            if matches!(period.helm, HelmAction::Hold(_)) {
+                first_command.get_or_insert(t);
+            }
+            fix_breaches.extend(period.records.iter().filter_map(|r| match r {
+                Telemetry::LogEvent(e) if e.message.starts_with("breach: fix") => {
+                    Some(e.message.clone())
+                }
+                _ => None,
+            }));
+        }
+        // The first fix gives the frame and the estimate; commanding starts within 2 s of it.
+        let first =
+            first_command.unwrap_or_else(|| panic!("latency {latency_s} s: never commanded"));
+        assert!(
+            first <= 2.0,
+            "latency {latency_s} s: first command at {first} s"
+        );
+        assert!(
+            fix_breaches.is_empty(),
+            "latency {latency_s} s: {fix_breaches:?}"
+        );
+        assert!(core.progress().commanded >= 38, "{:?}", core.progress());
+    }
+}
+
+/// A configured latency over the envelope's latency budget would leave no fix fresh: refused
+/// with both numbers, as is an online estimate allowed to search past the budget.
+#[test]
+fn a_latency_over_the_budget_is_refused_with_both_numbers() {
+    let mission = lab_with_latency(5.0, "max_fix_latency_s = 4.0\n");
+    let err = executive::ExecutiveConfig::from_mission(&mission).expect_err("over budget");
+    assert_eq!(
+        err,
+        ExecutiveConfigError::LatencyOverBudget {
+            key: "executive.fix_latency_s",
+            latency_s: 5.0,
+            budget_s: 4.0
+        }
+    );
+    assert_eq!(
+        err.to_string(),
+        "executive.fix_latency_s = 5 s is over safety.max_fix_latency_s = 4 s: every fix would \
+         arrive too late to use; lower the latency or raise the budget"
+    );
+    // The default budget (15 s) takes every latency the lab's worlds have (0.5-8 s) and more.
+    assert!(executive::ExecutiveConfig::from_mission(&lab_with_latency(12.0, "")).is_ok());
+    let over = executive::ExecutiveConfig::from_mission(&lab_with_latency(16.0, ""));
+    assert!(
+        matches!(over, Err(ExecutiveConfigError::LatencyOverBudget { .. })),
+        "{over:?}"
+    );
+    // The online estimate searches up to 12 s by default: over an 8 s budget.
+    let online = LAB.replace(
+        "[executive.estimator]",
+        "[executive.fix_latency_estimate]\n\n[executive.estimator]",
+    );
+    let text = format!("{online}max_fix_latency_s = 8.0\n");
+    let mission = MissionConfig::from_toml_str(&text).expect("parses");
+    let err = executive::ExecutiveConfig::from_mission(&mission).expect_err("search over budget");
+    assert_eq!(
+        err,
+        ExecutiveConfigError::LatencySearchOverBudget {
+            max_latency_s: 12.0,
+            budget_s: 8.0
+        }
+    );
 }

@@ -49,6 +49,7 @@ fn clear(now: f64) -> SafetyInputs<'static> {
         mission_elapsed_s: now,
         fix: Some(FixInput {
             t: now - 0.5,
+            received_t: now - 0.5,
             lat_deg: 41.55,
             lon_deg: -70.65,
         }),
@@ -147,7 +148,7 @@ fn stale_fix_releases_with_its_age_and_clears_on_a_new_fix() {
     let mut env = envelope("");
     env.check(&clear(100.0));
     let mut stale = clear(100.0);
-    stale.fix.as_mut().unwrap().t = 87.7;
+    stale.fix.as_mut().unwrap().received_t = 87.7;
     let r = env.check(&stale);
     assert_eq!(r.verdict, Verdict::Release);
     assert_eq!(r.breaches.len(), 1);
@@ -161,7 +162,7 @@ fn stale_fix_releases_with_its_age_and_clears_on_a_new_fix() {
     assert_eq!(r.breaches[0].to_string(), "fix stale: 12.3 s > 5.0 s");
     // Exactly at the limit is still fresh.
     let mut edge = clear(100.0);
-    edge.fix.as_mut().unwrap().t = 95.0;
+    edge.fix.as_mut().unwrap().received_t = 95.0;
     let r = env.check(&edge);
     assert_eq!(r.verdict, Verdict::Command);
     assert!(matches!(
@@ -384,6 +385,7 @@ fn concave_region_excludes_its_notch() {
     let mut inputs = clear(0.0);
     inputs.fix = Some(FixInput {
         t: 0.0,
+        received_t: 0.0,
         lat_deg: 2.0,
         lon_deg: 0.5,
     });
@@ -516,7 +518,7 @@ fn mission_time_aborts_by_default_and_staleness_only_releases() {
     let mut env = envelope("");
     env.check(&clear(100.0));
     let mut stale = clear(101.0);
-    stale.fix.as_mut().unwrap().t = 90.0;
+    stale.fix.as_mut().unwrap().received_t = 90.0;
     stale.heading_t = Some(95.0);
     let r = env.check(&stale);
     assert_eq!(r.verdict, Verdict::Release);
@@ -593,4 +595,51 @@ fn a_region_on_one_line_and_peer_events_read_as_words() {
     let back = PeerTransition::Back { id: 2, age_s: 0.31 };
     assert_eq!(back.to_string(), "peer 2 back: last report 0.3 s ago");
     assert_eq!(BreachKind::FrontseatLink.to_string(), "frontseat_link");
+}
+
+/// A fix's latency does not count against its staleness: a fix dated 8 s back that arrived just
+/// now is fresh (the old age-from-validity rule called it 8 s stale, over the 5 s limit). Its
+/// latency has a budget of its own, `max_fix_latency_s`, which clears with a timely fix.
+#[test]
+fn a_late_fix_is_fresh_until_its_latency_is_over_the_budget() {
+    let mut env = envelope("max_fix_latency_s = 10.0\n");
+    let mut late = clear(100.0);
+    late.fix = Some(FixInput {
+        t: 92.0,
+        received_t: 99.8,
+        lat_deg: 41.55,
+        lon_deg: -70.65,
+    });
+    let r = env.check(&late);
+    assert_eq!((r.verdict, r.breaches.len()), (Verdict::Command, 0));
+
+    late.fix.as_mut().unwrap().t = 88.0;
+    let r = env.check(&late);
+    assert_eq!(r.verdict, Verdict::Release);
+    match &r.breaches[..] {
+        [b @ Breach::FixLate { latency_s, limit_s }] => {
+            assert!((latency_s - 11.8).abs() < 1e-9 && *limit_s == 10.0, "{b:?}");
+            assert_eq!(
+                b.to_string(),
+                "fix late: it arrived 11.8 s after its time of validity > max_fix_latency_s 10.0 s"
+            );
+            assert_eq!(b.kind(), BreachKind::Fix);
+        }
+        other => panic!("expected a late fix, got {other:?}"),
+    }
+    let r = env.check(&clear(101.0));
+    assert_eq!(r.verdict, Verdict::Command);
+    assert!(matches!(
+        &r.transitions[..],
+        [Transition::Cleared(Breach::FixLate { .. })]
+    ));
+}
+
+#[test]
+fn a_latency_budget_must_be_positive() {
+    let mut c = config("");
+    assert_eq!(c.max_fix_latency_s, 15.0);
+    c.max_fix_latency_s = 0.0;
+    let err = SafetyEnvelope::new(c).expect_err("zero budget");
+    assert!(err.to_string().contains("max_fix_latency_s"), "{err}");
 }

@@ -69,6 +69,8 @@ pub enum LabError {
     Behind(Vec<String>),
     #[error("{0}")]
     Live(String),
+    #[error("{}", .0.join("; "))]
+    ShortOfCircling(Vec<String>),
 }
 
 /// Missed periods a run may have before its statistics are refused: 5 %. A clean lab run misses
@@ -130,22 +132,22 @@ pub struct Demo {
 
 impl Demo {
     /// The lab for `mission` (checked, with its facts) on the wall clock at `time_scale`, every
-    /// simulated vehicle with the physics and sensors of `model`.
+    /// simulated vehicle with the physics, sensors and actuators of `world`.
     pub fn new(
         mission: MissionConfig,
         facts: &Facts,
         time_scale: f64,
-        model: uvc_sim::ModelParams,
+        world: SimWorld,
     ) -> Result<Demo, LabError> {
-        Demo::with_pace(mission, facts, Pace::Wall { time_scale }, model)
+        Demo::with_pace(mission, facts, Pace::Wall { time_scale }, world)
     }
 
-    /// The lab for `mission` at `pace`, every simulated vehicle with `model`.
+    /// The lab for `mission` at `pace`, every simulated vehicle in `world`.
     pub fn with_pace(
         mission: MissionConfig,
         facts: &Facts,
         pace: Pace,
-        model: uvc_sim::ModelParams,
+        world: SimWorld,
     ) -> Result<Demo, LabError> {
         let executive = executive_of(&mission)?;
         let key_env = match &executive.fleet {
@@ -157,7 +159,7 @@ impl Demo {
                 )
             })?),
         };
-        let sim = sim_config(&mission, facts, pace.time_scale(), model)?;
+        let sim = sim_config(&mission, facts, pace.time_scale(), world)?;
         let ids = real_vehicle_ids(&executive);
         Ok(Demo {
             pace,
@@ -193,15 +195,36 @@ pub fn sim_name(id: u32) -> String {
     format!("auv{id}")
 }
 
-/// One simulated Iver2 per real vehicle, derived from the mission so the two cannot disagree:
-/// the ENU origin is the executive's, each start is the vehicle's initial pose (as the
-/// allocation saw it), the actuator map is the one the executive commands through.
+/// The simulated vehicles' world: what they really are, whatever the mission believes. Every
+/// vehicle's physics, sensors and timing (`model`, uvc-sim's `[vehicle.model]`) and its true
+/// actuator map (uvc-sim's `[vehicle.actuator]`). The mission's `[executive.actuator]`, lags and
+/// latencies are only the executive's belief and never reach the simulator, so a fitted map put
+/// into a mission changes what the executive commands, not the vehicle it commands.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SimWorld {
+    pub model: uvc_sim::ModelParams,
+    pub actuator: drivers::actuator::ActuatorMap,
+}
+
+impl From<uvc_sim::ModelParams> for SimWorld {
+    fn from(model: uvc_sim::ModelParams) -> Self {
+        SimWorld {
+            model,
+            ..SimWorld::default()
+        }
+    }
+}
+
+/// One simulated Iver2 per real vehicle, placed by the mission: the ENU origin is the
+/// executive's, each start is the vehicle's initial pose (as the allocation saw it). What each
+/// vehicle is comes from `world` alone.
 pub fn sim_config(
     mission: &MissionConfig,
     facts: &Facts,
     time_scale: f64,
-    model: uvc_sim::ModelParams,
+    world: SimWorld,
 ) -> Result<SimConfig, LabError> {
+    let SimWorld { model, actuator } = world;
     let exec = executive_of(mission)?;
     let origin = exec.origin.ok_or_else(|| {
         LabError::Mission(
@@ -238,7 +261,7 @@ pub fn sim_config(
             },
             start_in_mission: true,
             seed: mission.seed.wrapping_add(u64::from(id)),
-            actuator: exec.actuator.clone(),
+            actuator: actuator.clone(),
             model: model.clone(),
             ..uvc_sim::VehicleConfig::default()
         });
@@ -361,21 +384,31 @@ pub fn offset_seeds(mission: &mut MissionConfig, offset: u64) -> Result<(), LabE
     Ok(())
 }
 
-/// A `--sim-model` file: uvc-sim's `[vehicle.model]` keys, every one checked.
-pub fn read_sim_model(path: &Path) -> Result<uvc_sim::ModelParams, LabError> {
+/// A `--sim-model` file: uvc-sim's `[vehicle.model]` keys at the top, and optionally the true
+/// actuator map as an `[actuator]` table (uvc-sim's `[vehicle.actuator]`; default: uvc-sim's),
+/// every key checked.
+pub fn read_sim_model(path: &Path) -> Result<SimWorld, LabError> {
     let text =
         std::fs::read_to_string(path).map_err(io(format!("cannot read {}", path.display())))?;
-    let model: uvc_sim::ModelParams = toml::from_str(&text).map_err(|e| {
-        LabError::Mission(format!(
-            "{}: not a simulator model: {}",
-            path.display(),
-            e.message()
-        ))
-    })?;
+    let bad = |what: &str, e: &dyn std::fmt::Display| {
+        LabError::Mission(format!("{}: {what}: {e}", path.display()))
+    };
+    let mut table: toml::Table = toml::from_str(&text)
+        .map_err(|e: toml::de::Error| bad("not a simulator model", &e.message()))?;
+    let actuator: drivers::actuator::ActuatorMap = match table.remove("actuator") {
+        None => Default::default(),
+        Some(value) => value
+            .try_into()
+            .map_err(|e: toml::de::Error| bad("[actuator]", &e.message()))?,
+    };
+    actuator.validate().map_err(|e| bad("bad [actuator]", &e))?;
+    let model: uvc_sim::ModelParams = table
+        .try_into()
+        .map_err(|e: toml::de::Error| bad("not a simulator model", &e.message()))?;
     model
         .validate()
-        .map_err(|e| LabError::Mission(format!("{}: bad simulator model: {e}", path.display())))?;
-    Ok(model)
+        .map_err(|e| bad("bad simulator model", &e))?;
+    Ok(SimWorld { model, actuator })
 }
 
 /// 32 random bytes as hex: a fresh fleet key for one run.
@@ -439,6 +472,21 @@ impl Outcome {
             Ok(())
         } else {
             Err(LabError::Behind(behind))
+        }
+    }
+
+    /// Refuses a run in which a vehicle never commanded or never circled, naming each with the
+    /// reason that held it (the statistics of such a run would be of nothing).
+    pub fn check_progress(&self) -> Result<(), LabError> {
+        let short: Vec<String> = self
+            .reports
+            .iter()
+            .filter_map(|(id, r)| r.shortfall.as_ref().map(|s| format!("vehicle {id} {s}")))
+            .collect();
+        if short.is_empty() {
+            Ok(())
+        } else {
+            Err(LabError::ShortOfCircling(short))
         }
     }
 

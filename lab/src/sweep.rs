@@ -230,6 +230,8 @@ pub struct Sweep {
     pub keep_logs: bool,
     /// How replay signs and averages the statistics (`Convention::Paper`: as Tables 2 and 3).
     pub convention: Convention,
+    /// The simulated vehicles' true actuator map in every run (the grid varies the model).
+    pub actuator: drivers::actuator::ActuatorMap,
 }
 
 /// One row of the sweep's table: a run's vehicle.
@@ -275,7 +277,11 @@ impl Sweep {
         let facts = mission
             .check()
             .map_err(|e| LabError::Mission(e.to_string()))?;
-        let demo = Demo::with_pace(mission, &facts, Pace::Virtual, point.model.clone())?;
+        let world = crate::demo::SimWorld {
+            model: point.model.clone(),
+            actuator: self.actuator.clone(),
+        };
+        let demo = Demo::with_pace(mission, &facts, Pace::Virtual, world)?;
         let dir = self.out.join(format!("run-{:04}", point.index));
         std::fs::create_dir_all(&dir).map_err(|source| LabError::Io {
             what: format!("cannot create {}", dir.display()),
@@ -283,6 +289,7 @@ impl Sweep {
         })?;
         let outcome = run_virtual(demo, &dir, self.duration, |_| {}, std::future::pending())?;
         outcome.check_pace()?;
+        outcome.check_progress()?;
         let logs = outcome.logs();
         let rows = run_stats(
             &self.test,
@@ -301,10 +308,17 @@ impl Sweep {
         })
         .collect();
         if !self.keep_logs {
-            std::fs::remove_dir_all(&dir).map_err(|source| LabError::Io {
-                what: format!("cannot remove {}", dir.display()),
-                source,
-            })?;
+            // Only what this run wrote: anything else in the directory is the user's.
+            let truth = outcome.truth.iter().map(|(_, p)| p);
+            let written = logs.iter().chain(truth).chain(&outcome.animal_truth);
+            for path in written {
+                std::fs::remove_file(path).map_err(|source| LabError::Io {
+                    what: format!("cannot remove {}", path.display()),
+                    source,
+                })?;
+            }
+            // Left in place when it holds anything else.
+            let _ = std::fs::remove_dir(&dir);
         }
         Ok(rows)
     }

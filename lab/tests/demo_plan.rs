@@ -1,5 +1,7 @@
-//! The lab's simulator is derived from the mission, so the two cannot disagree: starts, origin,
-//! actuator map, wiring (the target feed's ports too) and the run's stored mission text.
+//! The lab's simulator is placed by the mission, so the two cannot disagree: starts, origin,
+//! wiring (the target feed's ports too) and the run's stored mission text. What the simulated
+//! vehicle is (its actuator map, timing, sensors) comes from the world alone, never from the
+//! mission's belief.
 
 use std::net::{SocketAddr, UdpSocket};
 
@@ -279,4 +281,46 @@ fn a_seed_offset_gives_a_tracker_without_a_seed_its_default_moved_and_refuses_ov
         .to_string();
     assert!(err.contains("beyond TOML's integers"), "{err}");
     assert!(err.contains(&format!("{}", before.seed)), "{err}");
+}
+
+/// The world and the belief apart: a mission whose `[executive.actuator]` is a fitted map 25 %
+/// off the default leaves the simulated vehicles' map as the world gives it, and a `--sim-model`
+/// file's `[actuator]` table is the vehicles' true map.
+#[test]
+fn the_simulated_vehicle_takes_its_map_from_the_world_never_from_the_mission() {
+    let belief = DEMO_CONFIG.replace(
+        "[executive.safety]",
+        "[executive.actuator.speed]\nmps_per_count = 0.0075\n\n[executive.safety]",
+    );
+    assert_ne!(
+        belief, DEMO_CONFIG,
+        "the demo's [executive.safety] table moved"
+    );
+    let (mission, facts) = MissionConfig::load(&belief).expect("mission");
+    let exec = executive_of(&mission);
+    let world = lab::demo::SimWorld::default();
+    assert_ne!(
+        exec.actuator, world.actuator,
+        "the belief differs from the world"
+    );
+    let sim = sim_config(&mission, &facts, 40.0, world.clone()).expect("sim config");
+    for vehicle in &sim.vehicle {
+        assert_eq!(vehicle.actuator, world.actuator);
+    }
+
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("world.toml");
+    std::fs::write(
+        &path,
+        "gps_latency_s = 5.5\n[actuator.speed]\nmps_per_count = 0.013\n",
+    )
+    .unwrap();
+    let read = lab::demo::read_sim_model(&path).expect("a world");
+    assert_eq!(read.model.gps_latency_s, 5.5);
+    assert_eq!(read.actuator.speed.mps_per_count, 0.013);
+    let sim = sim_config(&mission, &facts, 40.0, read.clone()).expect("sim config");
+    assert!(sim.vehicle.iter().all(|v| v.actuator == read.actuator));
+    std::fs::write(&path, "[actuator.speed]\nmps_per_count = -1.0\n").unwrap();
+    let err = lab::demo::read_sim_model(&path).expect_err("a negative gain");
+    assert!(err.to_string().contains("bad [actuator]"), "{err}");
 }

@@ -36,9 +36,11 @@ pub struct Args {
     /// Another mission file with an [executive] table (default: the built-in configs/demo.toml).
     #[arg(long)]
     config: Option<PathBuf>,
-    /// The simulated vehicles' physics and sensors (a TOML file of uvc-sim's `[vehicle.model]`
-    /// keys: lags, current, GPS period, latency and noise, compass noise), for every vehicle;
-    /// default: uvc-sim's defaults (3 s lags, 1 Hz GPS 1 s late with 0.5 m noise, no current).
+    /// What the simulated vehicles really are (a TOML file of uvc-sim's `[vehicle.model]` keys:
+    /// lags, current, GPS period, latency and noise, compass noise; and optionally their true
+    /// actuator map as an `[actuator]` table, uvc-sim's `[vehicle.actuator]`), for every vehicle;
+    /// default: uvc-sim's defaults (3 s lags, 1 Hz GPS 1 s late with 0.5 m noise, no current,
+    /// the default map). The mission's [executive] keys are only what the executive believes.
     #[arg(long)]
     sim_model: Option<PathBuf>,
     /// Statistics only from this many seconds after the start of each vehicle's log on, still only
@@ -137,11 +139,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => mission.duration,
     };
     flags::offset("--settle", args.settle, duration)?;
-    let model = match &args.sim_model {
+    let world = match &args.sim_model {
         Some(path) => lab::demo::read_sim_model(path)?,
-        None => uvc_sim::ModelParams::default(),
+        None => lab::demo::SimWorld::default(),
     };
-    let mut demo = Demo::with_pace(mission, &facts, pace, model)
+    let mut demo = Demo::with_pace(mission, &facts, pace, world)
         .map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
     let live = if args.virtual_time {
         None
@@ -332,6 +334,8 @@ fn replay_after_run(
     }
     // Statistics from a run that fell behind would describe another controller: refuse them.
     outcome.check_pace()?;
+    // Nor is there anything to replay of a vehicle that never commanded or never circled.
+    outcome.check_progress()?;
 
     let logs = outcome.logs();
     // The statistics table names the test after the mission file.

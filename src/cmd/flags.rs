@@ -62,6 +62,32 @@ pub fn offset(flag: &str, value: f64, limit: f64) -> anyhow::Result<f64> {
     Ok(value)
 }
 
+/// The first instant a clock may read: 2000-01-01T00:00:00Z (Unix seconds).
+pub const MIN_UTC_UNIX: f64 = 946_684_800.0;
+
+/// The calendar year of Unix seconds `t` (for messages).
+fn year_of(t: f64) -> i64 {
+    (1970.0 + t / (365.2425 * 86_400.0)).floor() as i64
+}
+
+/// A clock reading `start` now and `end` at the mission's end stays within 2000-2100 (UTC).
+pub fn utc_window(start: f64, end: f64) -> Result<(), String> {
+    let inside = |t: f64| t.is_finite() && (MIN_UTC_UNIX..MAX_EPOCH_UNIX).contains(&t);
+    if inside(start) && inside(end) {
+        return Ok(());
+    }
+    Err(format!(
+        "the clock would read {} (year {}) now and {} (year {}) at the mission's end; it must \
+         stay within 2000-2100 UTC ([{}, {}) Unix seconds)",
+        Num(start),
+        year_of(start),
+        Num(end),
+        year_of(end),
+        Num(MIN_UTC_UNIX),
+        Num(MAX_EPOCH_UNIX)
+    ))
+}
+
 /// Unix seconds: finite, in [0, [`MAX_EPOCH_UNIX`]].
 pub fn epoch_unix(flag: &str, value: f64) -> anyhow::Result<f64> {
     if !(value.is_finite() && (0.0..=MAX_EPOCH_UNIX).contains(&value)) {
@@ -125,5 +151,12 @@ mod tests {
         assert!(offset("--settle", 600.0, 600.0).is_err());
         assert!(epoch_unix("--epoch-unix", 1e30).is_err());
         assert!(epoch_unix("--epoch-unix", 1.7e9).is_ok());
+        assert!(utc_window(1.8e9, 1.8e9 + 600.0).is_ok());
+        let far = utc_window(7.2e10, 7.2e10 + 600.0).expect_err("year 4251");
+        assert!(far.contains("(year 4251)"), "{far}");
+        assert!(utc_window(0.0, 600.0)
+            .expect_err("1970")
+            .contains("(year 1970)"));
+        assert!(utc_window(4.1e9, 4.2e9).is_err());
     }
 }

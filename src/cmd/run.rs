@@ -4,12 +4,13 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::SystemTime;
 
-use anyhow::Context;
+use anyhow::{bail, Context};
 
 use super::flags;
 use executive::core::clock::unix_s;
 use executive::core::{Clock, ScaledUtc, SystemUtc};
 use executive::{ExecutiveConfig, RunOptions};
+use message_text::Num;
 use mission::config::MissionConfig;
 
 /// Arguments of `circum run`.
@@ -64,7 +65,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             )
         })?;
     flags::time_scale("--time-scale", args.time_scale)?;
-    let clock = clock(args.epoch_unix, args.time_scale)?;
+    if let Some(d) = args.duration {
+        flags::duration("--duration", d)?;
+    }
+    // Held to the end: a second executive commanding the same frontseat is refused.
+    let _frontseat_lock = frontseat_lock(&exec, args.vehicle)?;
+    let clock = clock(
+        args.epoch_unix,
+        args.time_scale,
+        args.duration.unwrap_or(mission.duration),
+    )?;
     // Executives given one --epoch-unix are one lab run; each other start is its own.
     let run_id = match args.epoch_unix {
         Some(s) => telemetry::write::epoch_run_id(
@@ -72,9 +82,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ),
         None => telemetry::write::new_run_id(),
     };
-    if let Some(d) = args.duration {
-        flags::duration("--duration", d)?;
-    }
     let mut duration = args.duration;
     if args.calibration {
         let settings = exec.calibration.get_or_insert_with(Default::default);
@@ -149,6 +156,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             report.frontseat_events_dropped
         )?;
     }
+    outln!(
+        "commanded {} of {} periods, circling {}",
+        report.progress.commanded,
+        report.progress.periods,
+        report.progress.circling
+    )?;
+    if let Some(short) = &report.shortfall {
+        bail!("vehicle {}: {short}", args.vehicle);
+    }
     let mut latency = report.answer_to_command_s.clone();
     latency.sort_by(f64::total_cmp);
     if !latency.is_empty() {
@@ -163,15 +179,76 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Where the frontseat locks are: `$CIRCUM_LOCK_DIR` (the service unit's state directory, shared
+/// by its instances and a shell), else the system's temporary directory.
+fn lock_dir() -> PathBuf {
+    std::env::var_os("CIRCUM_LOCK_DIR")
+        .filter(|d| !d.is_empty())
+        .map_or_else(std::env::temp_dir, PathBuf::from)
+}
+
+/// One executive per frontseat: a lock named for the vehicle's frontseat (its serial device or
+/// address), whichever vehicle id the run was given; a dead holder's lock is taken over.
+fn frontseat_lock(
+    exec: &ExecutiveConfig,
+    vehicle: u32,
+) -> anyhow::Result<Option<telemetry::lock::DirLock>> {
+    use drivers::transport::TransportConfig;
+    let Some(frontseat) = exec
+        .vehicles
+        .iter()
+        .find(|v| v.id == vehicle)
+        .and_then(|v| v.frontseat.as_ref())
+    else {
+        // The run refuses an unknown or virtual vehicle with its own words.
+        return Ok(None);
+    };
+    let target = match &frontseat.transport {
+        TransportConfig::Serial { path, .. } => path,
+        TransportConfig::Tcp { address } => address,
+        TransportConfig::Memory { name } => name,
+    };
+    let key: String = target
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect();
+    let what = format!(
+        "the frontseat {} (vehicle {vehicle} of this mission)",
+        frontseat.transport
+    );
+    let name = format!("circum-frontseat-{key}.lock");
+    let lock = telemetry::lock::DirLock::acquire_named(&lock_dir(), &name, &what)?;
+    Ok(Some(lock))
+}
+
 /// The UTC clock of `--epoch-unix` and `--time-scale` (already checked): the lab's simulated
-/// UTC from that start, the system's at time scale 1 without one, else one starting now.
-pub fn clock(epoch_unix: Option<f64>, time_scale: f64) -> anyhow::Result<Arc<dyn Clock>> {
-    Ok(match epoch_unix {
+/// UTC from that start, the system's at time scale 1 without one, else one starting now. It
+/// must read within 2000-2100 from now to the end of `mission_s` mission seconds: a log stamped
+/// outside cannot be placed, and a year like 4249 saturates every log time.
+pub fn clock(
+    epoch_unix: Option<f64>,
+    time_scale: f64,
+    mission_s: f64,
+) -> anyhow::Result<Arc<dyn Clock>> {
+    let clock: Arc<dyn Clock> = match epoch_unix {
         Some(s) => Arc::new(ScaledUtc::new(
             flags::epoch_unix("--epoch-unix", s)?,
             time_scale,
         )),
         None if time_scale == 1.0 => Arc::new(SystemUtc),
         None => Arc::new(ScaledUtc::new(unix_s(SystemTime::now()), time_scale)),
-    })
+    };
+    let (start, end) = (clock.now(), clock.now() + mission_s);
+    flags::utc_window(start, end).map_err(|why| {
+        let given = match epoch_unix {
+            Some(e) => format!(
+                "--epoch-unix {} with --time-scale {}",
+                Num(e),
+                Num(time_scale)
+            ),
+            None => format!("the system clock with --time-scale {}", Num(time_scale)),
+        };
+        anyhow::anyhow!("{given}: {why}")
+    })?;
+    Ok(clock)
 }

@@ -54,7 +54,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(d) = args.duration {
         flags::duration("--duration", d)?;
     }
-    let clock = super::run::clock(args.epoch_unix, args.time_scale)?;
+    let clock = super::run::clock(
+        args.epoch_unix,
+        args.time_scale,
+        args.duration.unwrap_or(mission.duration),
+    )?;
     let runtime = tokio::runtime::Runtime::new().context("cannot start the tokio runtime")?;
     let (started_tx, started_rx) = tokio::sync::oneshot::channel();
     let options = StationOptions {

@@ -33,12 +33,15 @@ pub struct Args {
     /// Statistics only from this many mission seconds on (still only while circling).
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     settle: f64,
-    /// Runs at once, each on a thread of its own (0: one per core).
-    #[arg(long, default_value_t = 0)]
-    jobs: usize,
+    /// Runs at once, each on a thread of its own (0: one per core; at most 256).
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u16).range(0..=MAX_JOBS))]
+    jobs: u16,
     /// Keep every run's logs and ground truth under --out.
     #[arg(long)]
     keep_logs: bool,
+    /// Replace an earlier sweep's sweep.csv, sweep.png and run-NNNN/ files in --out.
+    #[arg(long)]
+    force: bool,
     /// The statistics' signs: ours, or as the paper's Tables 2 and 3 (`paper`: |rho| and |beta|
     /// averaged, gamma's sign flipped), as `replay stats`.
     /// Run the executive as the paper's: v and omega from decaying weights, each fix taken as
@@ -74,6 +77,10 @@ Output: one row per run and vehicle, printed as a table and written to OUT/sweep
   sigma_beta, gamma_avg, sigma_gamma (replay's statistics, signed or as --convention says,
   while circling from --settle on), true_abs_rho_avg (the simulator's truth over the same samples).";
 
+/// Most runs at once: each holds a mission's simulator and executives (tens of MB), and more
+/// threads than this on any machine a lab has only wait for cores.
+const MAX_JOBS: i64 = 256;
+
 pub fn run(args: Args) -> anyhow::Result<()> {
     let started = Instant::now();
     let (source, mission, _) = flags::mission(args.config.as_deref(), args.paper_faithful)?;
@@ -84,11 +91,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     flags::offset("--settle", args.settle, duration)?;
     let base = match &args.sim_model {
         Some(path) => lab::demo::read_sim_model(path)?,
-        None => uvc_sim::ModelParams::default(),
+        None => lab::demo::SimWorld::default(),
     };
     let grid_text = std::fs::read_to_string(&args.grid)
         .with_context(|| format!("cannot read {}", args.grid.display()))?;
-    let points = parse_grid(&grid_text, &base, mission.seed)
+    let points = parse_grid(&grid_text, &base.model, mission.seed)
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.grid.display()))?;
     let keys: Vec<String> = points[0].settings.iter().map(|(k, _)| k.clone()).collect();
 
@@ -98,6 +105,22 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(name) = exec.and_then(|e| e.fleet).and_then(|f| f.key_env) {
         std::env::set_var(name, lab::demo::random_key());
     }
+    // An earlier sweep's table, figure and runs are not replaced unasked.
+    let mut names: Vec<String> = points
+        .iter()
+        .map(|p| format!("run-{:04}", p.index))
+        .collect();
+    names.extend(["sweep.csv".to_string(), "sweep.png".to_string()]);
+    let inputs: Vec<PathBuf> = [
+        Some(&args.grid),
+        args.config.as_ref(),
+        args.sim_model.as_ref(),
+    ]
+    .into_iter()
+    .flatten()
+    .cloned()
+    .collect();
+    super::output::fresh_files_in("--out", &args.out, &names, &inputs, args.force)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     // Held to the end: a second sweep into --out is refused, not mixed with this one.
@@ -116,6 +139,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         out: args.out.clone(),
         keep_logs: args.keep_logs,
         convention: args.convention.convention(false),
+        actuator: base.actuator.clone(),
     };
     outln!(
         "circum sweep: {} runs of {source}, {duration} mission s each in virtual time",
@@ -124,7 +148,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.paper_faithful {
         outln!("--paper-faithful: {}", executive::config::PAPER_FAITHFUL)?;
     }
-    let results = sweep.run(&points, args.jobs)?;
+    let results = sweep.run(&points, usize::from(args.jobs))?;
     let mut rows = Vec::new();
     let mut failed = 0;
     for (point, result) in points.iter().zip(results) {
@@ -140,7 +164,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     out!("{}", lab::sweep::table(&keys, &rows, convention))?;
     let csv_path = args.out.join("sweep.csv");
     lab::sweep::write_file(&csv_path, &lab::sweep::csv(&keys, &rows))?;
-    let curves = lab::sweep::curves(&keys, &rows, &base);
+    let curves = lab::sweep::curves(&keys, &rows, &base.model);
     if !curves.is_empty() {
         outln!(
             "\none at a time, around the base model (mean, and range over seeds and vehicles):"

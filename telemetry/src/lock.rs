@@ -1,7 +1,8 @@
 //! One run per output directory: a lock file `.circum.lock`, created exclusively with the
 //! holder's process id, removed when the [`DirLock`] is dropped. A second run into the same
 //! directory is refused, naming the holder, so it cannot overwrite the first's files. A lock
-//! left by a process that no longer runs (a crash, SIGKILL) is taken over.
+//! left by a process that no longer runs (a crash, SIGKILL) is taken over. The same lock, on a
+//! file named for what it guards ([`DirLock::acquire_named`]), keeps one executive per vehicle.
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -15,6 +16,12 @@ pub enum LockError {
     #[error("{dir} is in use by another circum run (process {pid}, lock file {lock}): choose another directory, or wait for it to end")]
     Held {
         dir: PathBuf,
+        pid: u32,
+        lock: PathBuf,
+    },
+    #[error("{what} is in use by another circum run (process {pid}, lock file {lock}): stop it first, or wait for it to end")]
+    NamedHeld {
+        what: String,
         pid: u32,
         lock: PathBuf,
     },
@@ -35,7 +42,28 @@ pub struct DirLock {
 impl DirLock {
     /// Creates `dir` if missing and locks it for this process.
     pub fn acquire(dir: &Path) -> Result<DirLock, LockError> {
-        let lock = dir.join(LOCK_FILE);
+        Self::take(dir, &dir.join(LOCK_FILE), |pid, lock| LockError::Held {
+            dir: dir.to_path_buf(),
+            pid,
+            lock,
+        })
+    }
+
+    /// Locks `what` (a vehicle, say) for this process by the file `name` in `dir`.
+    pub fn acquire_named(dir: &Path, name: &str, what: &str) -> Result<DirLock, LockError> {
+        Self::take(dir, &dir.join(name), |pid, lock| LockError::NamedHeld {
+            what: what.to_string(),
+            pid,
+            lock,
+        })
+    }
+
+    fn take(
+        dir: &Path,
+        lock: &Path,
+        held: impl FnOnce(u32, PathBuf) -> LockError,
+    ) -> Result<DirLock, LockError> {
+        let lock = lock.to_path_buf();
         let io = |source| LockError::Io {
             dir: dir.to_path_buf(),
             lock: lock.clone(),
@@ -57,13 +85,7 @@ impl DirLock {
                     let text = std::fs::read_to_string(&lock).unwrap_or_default();
                     let pid = text.trim().parse::<u32>().ok();
                     match pid {
-                        Some(pid) if alive(pid) => {
-                            return Err(LockError::Held {
-                                dir: dir.to_path_buf(),
-                                pid,
-                                lock,
-                            })
-                        }
+                        Some(pid) if alive(pid) => return Err(held(pid, lock.clone())),
                         // A dead holder's (or an unreadable, half-written) lock: take it over.
                         _ => std::fs::remove_file(&lock).map_err(io)?,
                     }
@@ -115,5 +137,19 @@ mod tests {
         std::fs::write(dir.path().join(LOCK_FILE), format!("{}\n", u32::MAX - 1)).unwrap();
         let again = DirLock::acquire(dir.path()).unwrap();
         assert!(again.path().exists());
+    }
+
+    #[test]
+    fn a_named_lock_names_what_it_guards() {
+        let dir = tempfile::tempdir().unwrap();
+        let _first = DirLock::acquire_named(dir.path(), "v0.lock", "vehicle 0").unwrap();
+        let err = DirLock::acquire_named(dir.path(), "v0.lock", "vehicle 0").unwrap_err();
+        assert!(
+            err.to_string()
+                .starts_with("vehicle 0 is in use by another circum run (process "),
+            "{err}"
+        );
+        // Another name is another lock.
+        assert!(DirLock::acquire_named(dir.path(), "v1.lock", "vehicle 1").is_ok());
     }
 }

@@ -452,6 +452,9 @@ pub struct LabSpec<'a> {
     pub faults: &'a [&'a str],
     /// Lines added to the `[[targets]]` table (e.g. `jumps = [...]`).
     pub target_extra: &'a str,
+    /// The run is meant to end without circling (a breach latched on the way): `circum run`
+    /// then exits 1 and its log ends with the `run.shortfall` event that says why.
+    pub falls_short: bool,
 }
 
 /// What a lab run left: the simulator's truth, the executive's log and what it printed.
@@ -465,7 +468,16 @@ pub struct LabRun {
     pub dir: tempfile::TempDir,
 }
 
-/// Runs `spec`: both processes must exit 0 and the log must be closed cleanly.
+/// The `run.shortfall` event's words, if the log has one.
+pub fn shortfall(messages: &[LogMessage]) -> Option<String> {
+    events(messages)
+        .into_iter()
+        .find(|(_, name, _)| name == "run.shortfall")
+        .map(|(_, _, message)| message)
+}
+
+/// Runs `spec`: both processes must exit 0 (the run 1 if it falls short, as `spec` says) and
+/// the log must be closed cleanly.
 pub fn lab_run_with(spec: &LabSpec) -> LabRun {
     let dir = tempfile::tempdir().expect("tempdir");
     let wall = spec.duration / spec.scale;
@@ -503,8 +515,7 @@ pub fn lab_run_with(spec: &LabSpec) -> LabRun {
         &[],
         Some(&out),
     );
-    let status = run.wait_for(Duration::from_secs_f64(wall + 20.0));
-    assert!(status.success(), "circum run failed: {status:?}");
+    let run_status = run.wait_for(Duration::from_secs_f64(wall + 20.0));
     // The run is over: stop the simulator now (SIGINT flushes its truth) rather than wait.
     signal(sim.pid(), "INT");
     let status = sim.wait_for(Duration::from_secs(20));
@@ -512,6 +523,16 @@ pub fn lab_run_with(spec: &LabSpec) -> LabRun {
     let truth = read_truth(&vehicles[0].truth);
     let log = log_file(&logs);
     let (messages, report) = read_log(&logs);
+    let short = shortfall(&messages);
+    if spec.falls_short {
+        assert_eq!(run_status.code(), Some(1), "circum run: {run_status:?}");
+        assert!(short.is_some(), "no run.shortfall event in the log");
+    } else {
+        assert!(
+            run_status.success(),
+            "circum run failed: {run_status:?}; shortfall {short:?}"
+        );
+    }
     assert!(
         report.complete,
         "the log was not closed cleanly: {report:?}"
@@ -543,6 +564,7 @@ pub fn lab_run(
         executive_extra,
         faults,
         target_extra: "",
+        falls_short: false,
     });
     (run.truth, run.messages, run.dir)
 }

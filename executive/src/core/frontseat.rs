@@ -584,6 +584,7 @@ impl Navigation {
         if accepted {
             self.fix = Some(FixInput {
                 t,
+                received_t: now,
                 lat_deg: lat,
                 lon_deg: lon,
             });

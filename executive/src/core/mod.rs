@@ -10,6 +10,7 @@ mod frontseat;
 mod helm;
 mod names;
 mod perception;
+pub mod progress;
 mod report;
 mod scheduler;
 mod targets;
@@ -168,6 +169,8 @@ pub struct ExecutiveCore {
     last_report: Option<FleetReport>,
     /// The calibration run's schedule, replacing the controller's commands (`--calibration`).
     calibration: Option<calibration::CalibrationRun>,
+    /// Whether the run commanded and circled, and what held it when not.
+    progress: progress::Progress,
 }
 
 fn event(t: f64, level: LogLevel, name: &str, message: impl Into<String>) -> Telemetry {
@@ -241,11 +244,23 @@ impl ExecutiveCore {
                 .calibration
                 .as_ref()
                 .map(|c| calibration::CalibrationRun::new(c, exec.actuator.turn.neutral)),
+            progress: progress::Progress::default(),
         })
     }
 
     pub fn id(&self) -> u32 {
         self.id.me
+    }
+
+    /// How far the run got so far: periods commanded and circling, and what held the others.
+    pub fn progress(&self) -> &progress::Progress {
+        &self.progress
+    }
+
+    /// Why the run fell short, if it did: never commanded, or (unless calibrating, which never
+    /// circles) never circled.
+    pub fn shortfall(&self) -> Option<progress::Shortfall> {
+        self.progress.shortfall(self.calibration.is_none())
     }
 
     /// Runs for `duration_s` from the start instead of the mission's duration (`--duration`).
@@ -294,6 +309,14 @@ impl ExecutiveCore {
     pub fn on_end(&mut self, now: f64) -> Vec<Telemetry> {
         let mut out = self.counters.flush(now);
         out.extend(self.helm.on_end(now));
+        if let Some(short) = self.shortfall() {
+            out.push(event(
+                now,
+                LogLevel::Error,
+                "run.shortfall",
+                short.to_string(),
+            ));
+        }
         out
     }
 
@@ -371,9 +394,8 @@ impl ExecutiveCore {
         records.append(&mut tracked.records);
         let mut checked = self.check_safety(now, &seen);
         records.append(&mut checked.records);
-        if matches!(tracked.condition, Some(tracking::TrackCondition::Lost(_)))
-            && checked.verdict == crate::safety::Verdict::Command
-        {
+        let track_lost = matches!(tracked.condition, Some(tracking::TrackCondition::Lost(_)));
+        if track_lost && checked.verdict == crate::safety::Verdict::Command {
             // A lost track is a breach too: the frontseat takes over.
             checked.verdict = crate::safety::Verdict::Release;
         }
@@ -395,6 +417,7 @@ impl ExecutiveCore {
         if let Some(run) = &mut self.calibration {
             decision = helm::calibrating(&self.id.exec, decision, run, now);
         }
+        self.tally(&decision.action, &checked, control.is_none(), track_lost);
         helm::fuse(self.helm.state, &decision).tell(now, self.nav.estimator.as_mut());
         let helm_changed = self.helm.settle(&decision);
         let input = ReportInput {
@@ -415,6 +438,39 @@ impl ExecutiveCore {
             records,
             share: tracked.share,
         }
+    }
+
+    /// The period in the run's progress: commanded or not, and if not, every reason why.
+    fn tally(
+        &mut self,
+        action: &HelmAction,
+        checked: &verdict::Checked,
+        no_estimate: bool,
+        lost: bool,
+    ) {
+        use progress::HoldReason;
+        let commanded = matches!(action, HelmAction::Hold(_));
+        let mut held_by = Vec::new();
+        if !commanded {
+            held_by.clone_from(&checked.breaches);
+            if no_estimate {
+                held_by.push((HoldReason::NoEstimate, "no position estimate yet".into()));
+            }
+            if lost {
+                held_by.push((HoldReason::TrackLost, "the tracker lost the animal".into()));
+            }
+            if held_by.is_empty() {
+                held_by.push((
+                    HoldReason::Other,
+                    "the helm was not the controller's".into(),
+                ));
+            }
+        }
+        self.progress.tally(&progress::PeriodProgress {
+            commanded,
+            state: self.agent.state(),
+            held_by: &held_by,
+        });
     }
 
     /// The tracking stage: the cloud becomes the target set in use.

@@ -5,6 +5,7 @@ use std::collections::BTreeMap;
 use mission::targets::TargetSet;
 use telemetry::{LogLevel, Telemetry};
 
+use super::progress::HoldReason;
 use super::{event, FleetReport};
 use crate::safety::Verdict;
 use crate::safety::{
@@ -29,6 +30,8 @@ pub(super) struct SafetyView<'a> {
 pub(super) struct Checked {
     pub(super) verdict: Verdict,
     pub(super) records: Vec<Telemetry>,
+    /// Every condition breached now, by kind, in words (for the run's progress).
+    pub(super) breaches: Vec<(HoldReason, String)>,
 }
 
 /// The safety stage: without an envelope, command; with one, its verdict and transitions.
@@ -37,6 +40,7 @@ pub(super) fn check(envelope: Option<&mut SafetyEnvelope>, view: &SafetyView) ->
         return Checked {
             verdict: Verdict::Command,
             records: Vec::new(),
+            breaches: Vec::new(),
         };
     };
     let target_points: Vec<[f64; 2]> = view.targets.targets().iter().map(|t| [t.x, t.y]).collect();
@@ -60,6 +64,11 @@ pub(super) fn check(envelope: Option<&mut SafetyEnvelope>, view: &SafetyView) ->
     });
     Checked {
         records: transition_records(view.now, &report),
+        breaches: report
+            .breaches
+            .iter()
+            .map(|b| (HoldReason::Breach(b.kind().to_string()), b.to_string()))
+            .collect(),
         verdict: report.verdict,
     }
 }

@@ -76,6 +76,10 @@ pub struct RunReport {
     /// Events the frontseat client dropped because the shell fell behind (also on
     /// `/link/counters`).
     pub frontseat_events_dropped: u64,
+    /// Periods commanded and circling, and what held the others.
+    pub progress: crate::core::progress::Progress,
+    /// Why the run fell short (never commanded, or never circled), if it did.
+    pub shortfall: Option<crate::core::progress::Shortfall>,
 }
 
 /// Latency samples kept by a run (bounded, so a long mission's memory stays flat).
@@ -571,6 +575,8 @@ impl Shell {
         self.log.records(now, records).await;
         self.frontseat.shutdown().await;
         self.links.stop();
+        let progress = self.core.progress().clone();
+        let shortfall = self.core.shortfall();
         Ok(RunReport {
             log: self.log.finish().await?,
             periods,
@@ -579,6 +585,8 @@ impl Shell {
             missed: late.missed,
             answer_to_command_s: self.latency.samples,
             frontseat_events_dropped: dropped,
+            progress,
+            shortfall,
         })
     }
 }

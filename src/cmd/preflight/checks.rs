@@ -83,10 +83,12 @@ pub fn envelope_check(l: &Loaded) -> Check {
         "envelope",
         Verdict::Go,
         format!(
-            "region of {} vertices, max mission time {} s, fix stale after {} s, heading after {} s, min standoff {} m",
+            "region of {} vertices, max mission time {} s, fix stale {} s after it arrives, fix latency up to {} s (configured {} s), heading after {} s, min standoff {} m",
             s.region.len(),
             Num(s.max_mission_time_s.unwrap_or(f64::NAN)),
             Num(s.fix_stale_s),
+            Num(s.max_fix_latency_s),
+            Num(l.exec.fix_latency_s),
             Num(s.heading_stale_s),
             Num(s.min_standoff_m)
         ),
