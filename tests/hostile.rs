@@ -1308,3 +1308,85 @@ fn a_second_run_against_one_frontseat_is_refused_and_a_dead_holders_lock_is_take
         third.pid().to_string()
     );
 }
+
+/// A file over `ulimit -f` is a failed write, said as one, not a silent death by SIGXFSZ (exit
+/// 153, the directory's lock left behind).
+#[test]
+fn a_file_over_the_size_limit_is_an_error_that_names_it() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let script = format!(
+        "ulimit -f 16; exec {BIN} sim {} --out o",
+        config("fig2-ten-robots.toml")
+    );
+    let child = Command::new("sh")
+        .args(["-c", &script])
+        .current_dir(dir.path())
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(dir.path().join("stderr.txt")).unwrap())
+        .spawn()
+        .expect("start sh");
+    let status = Proc(child).wait_for(CASE_LIMIT);
+    let stderr = std::fs::read_to_string(dir.path().join("stderr.txt")).unwrap();
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("error: writing o/trajectory.csv: File too large"),
+        "{stderr}"
+    );
+    assert!(!dir.path().join("o/.circum.lock").exists(), "lock left");
+}
+
+/// SIGHUP (a dropped SSH session) stops `circum run` as SIGTERM does: the log is closed whole
+/// and the frontseat's lock released (it once killed the run with exit 129, the lock left).
+#[test]
+fn sighup_stops_a_run_as_sigterm_does() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let silent = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
+    let address = silent.local_addr().unwrap().to_string();
+    let lab = std::fs::read_to_string(config("lab-one-vehicle.toml")).unwrap();
+    std::fs::write(
+        dir.path().join("m.toml"),
+        lab.replace("127.0.0.1:5000", &address),
+    )
+    .unwrap();
+    let locks = dir.path().join("locks");
+    std::fs::create_dir(&locks).unwrap();
+    let logs = dir.path().join("logs");
+    let child = Command::new(BIN)
+        .args(["run", "m.toml", "--vehicle", "0", "--log-dir", "logs"])
+        .env("CIRCUM_LOCK_DIR", &locks)
+        .current_dir(dir.path())
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(dir.path().join("stderr.txt")).unwrap())
+        .spawn()
+        .expect("start circum run");
+    let mut run = Proc(child);
+    let until = std::time::Instant::now() + Duration::from_secs(20);
+    let has_log = || {
+        std::fs::read_dir(&logs)
+            .map(|d| {
+                d.flatten()
+                    .any(|e| e.path().extension().is_some_and(|x| x == "mcap"))
+            })
+            .unwrap_or(false)
+    };
+    while !has_log() {
+        assert!(std::time::Instant::now() < until, "no log in {logs:?}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    common::signal(run.pid(), "HUP");
+    let status = run.wait_for(CASE_LIMIT);
+    let stderr = std::fs::read_to_string(dir.path().join("stderr.txt")).unwrap();
+    // Stopped before it ever commanded (no frontseat answers): the run says so.
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("vehicle 0: never commanded in "),
+        "{stderr}"
+    );
+    let (_, report) = common::read_log(&logs);
+    assert!(report.complete, "the log was not closed: {report:?}");
+    let left: Vec<_> = std::fs::read_dir(&locks).unwrap().flatten().collect();
+    assert!(left.is_empty(), "locks left: {left:?}");
+}
