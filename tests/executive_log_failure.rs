@@ -172,3 +172,64 @@ fn a_log_write_failure_releases_the_helm_and_exits_non_zero() {
 fn lab_utc_at(epoch: f64, scale: f64, unix: f64) -> f64 {
     epoch + (unix - epoch) * scale
 }
+
+/// The log directory removed mid-run (it once went on commanding 9 s, exited 0 and reported
+/// messages in a file that no longer existed): the next flush finds the file unlinked, the helm
+/// is released and the run exits 1 naming the file.
+#[test]
+fn a_log_deleted_mid_run_releases_the_helm_and_exits_non_zero() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (_sim, vehicles) = spawn_sim(1, SCALE, 60.0, dir.path(), &[]);
+    let config = lab_config(
+        "",
+        VEHICLE_0,
+        &safety_table(REGION_ALL, 2.0, "auto"),
+        &real_vehicle(0, &vehicles[0].tcp, None),
+    );
+    let path = dir.path().join("mission.toml");
+    std::fs::write(&path, config).expect("write config");
+    let logs = dir.path().join("logs");
+    let mut child = Command::new(BIN)
+        .arg("run")
+        .arg(&path)
+        .args(["--vehicle", "0", "--time-scale", &SCALE.to_string()])
+        .args(["--duration", "600", "--log-dir"])
+        .arg(&logs)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn circum run");
+    let mut stderr_pipe = child.stderr.take().expect("stderr");
+    let reader = std::thread::spawn(move || {
+        let mut text = String::new();
+        let _ = stderr_pipe.read_to_string(&mut text);
+        text
+    });
+    let mut run = Proc(child);
+    let started = Instant::now();
+    while mcap_in(&logs).is_none() {
+        assert!(started.elapsed() < Duration::from_secs(20), "no log");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    // 3 wall s: 120 mission s, commanding well under way.
+    std::thread::sleep(Duration::from_secs(3));
+    std::fs::remove_dir_all(&logs).expect("remove the log directory");
+    let removed = Instant::now();
+    let status = run.wait_for(Duration::from_secs(20));
+    let stderr = reader.join().expect("stderr reader");
+    eprintln!(
+        "exit {:.2} s after the removal: {status:?}",
+        removed.elapsed().as_secs_f64()
+    );
+    assert_eq!(status.code(), Some(1), "stderr: {stderr}");
+    // A flush every second at most (flush_interval_s), then the 200 ms drain of the link.
+    assert!(removed.elapsed() < Duration::from_secs(3), "{stderr}");
+    assert!(
+        stderr.contains("was deleted while it was written"),
+        "stderr names no deletion: {stderr}"
+    );
+    assert!(
+        stderr.contains("commanding released"),
+        "stderr does not say the helm was released: {stderr}"
+    );
+}

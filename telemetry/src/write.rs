@@ -224,6 +224,8 @@ pub enum LogError {
         path: PathBuf,
         source: std::io::Error,
     },
+    #[error("log file {path} was deleted while it was written (its directory removed?): nothing written from now on would be kept")]
+    Deleted { path: PathBuf },
     #[error("writing log file {path}: {source}")]
     Io {
         path: PathBuf,
@@ -581,14 +583,18 @@ impl LogWriter {
                     source,
                 })?;
         }
-        let len = part
-            .sync_handle
-            .metadata()
-            .map_err(|source| LogError::Io {
+        let meta = part.sync_handle.metadata().map_err(|source| LogError::Io {
+            path: part.path.clone(),
+            source,
+        })?;
+        // An open file with no name left: every later write would go nowhere a reader can find.
+        #[cfg(unix)]
+        if std::os::unix::fs::MetadataExt::nlink(&meta) == 0 {
+            return Err(LogError::Deleted {
                 path: part.path.clone(),
-                source,
-            })?
-            .len();
+            });
+        }
+        let len = meta.len();
         self.open_chunk_bytes = 0;
         self.open_chunk_since = None;
         if len >= self.config.max_file_bytes {

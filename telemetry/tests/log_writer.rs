@@ -290,3 +290,25 @@ fn the_writer_can_move_into_a_logger_task() {
     assert_send::<LogWriter>();
     assert_send::<LogError>();
 }
+
+/// A log file deleted under the writer (its directory removed mid-run) is an error at the next
+/// flush, naming the file, not writes into an unlinked file that the run then reports as kept.
+#[test]
+fn a_file_deleted_while_written_fails_the_next_flush() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut w = LogWriter::create(config(dir.path()), run_info("auv1")).unwrap();
+    w.write_now(100.0, &control(100.0)).unwrap();
+    w.flush().unwrap();
+    let path = w.current_path().unwrap().to_path_buf();
+    std::fs::remove_file(&path).unwrap();
+    w.write_now(100.05, &control(100.05)).unwrap();
+    let err = w.flush().unwrap_err();
+    assert!(
+        matches!(&err, LogError::Deleted { path: p } if *p == path),
+        "{err}"
+    );
+    assert!(
+        err.to_string().contains("was deleted while it was written"),
+        "{err}"
+    );
+}
