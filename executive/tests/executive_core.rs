@@ -876,3 +876,82 @@ fn a_latency_over_the_budget_is_refused_with_both_numbers() {
         }
     );
 }
+
+/// A key holder can be wrong too: a peer report 1e308 m away at 1e308 m/s, an empty feed set and
+/// one with a point at 1e300 m are refused with an event, and what was in use stays: the peer
+/// is not among the reports the controller sees, the configured targets stay in use.
+#[test]
+fn implausible_reports_and_feed_sets_are_refused_and_logged() {
+    use executive::{FeedTargets, FleetReport};
+    use mission::targets::Target;
+    let mission = MissionConfig::from_toml_str(LAB).expect("lab config");
+    let facts = mission.check().expect("checks");
+    let exec = executive::ExecutiveConfig::from_mission(&mission)
+        .expect("valid [executive]")
+        .expect("[executive]");
+    let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    let events = |records: &[Telemetry]| -> Vec<(String, String)> {
+        records
+            .iter()
+            .filter_map(|r| match r {
+                Telemetry::LogEvent(e) => Some((e.name.clone(), e.message.clone())),
+                _ => None,
+            })
+            .collect()
+    };
+    let wild = FleetReport {
+        id: 7,
+        t: 1.0,
+        x: 1e308,
+        y: 0.0,
+        yaw: 0.0,
+        v: 1e308,
+        omega: 0.0,
+        cluster: None,
+        order: None,
+        state: mission::agent::MissionState::Circumnavigate,
+    };
+    let said = events(&core.on_peer_report(1.0, wild));
+    assert_eq!(
+        said,
+        [(
+            "fleet.refused".to_string(),
+            "vehicle 7's report refused: (1e308, 0) m is beyond 1000 km of the mission's origin; \
+             its last good report stays until it goes stale"
+                .to_string()
+        )]
+    );
+    assert_eq!(core.refused(), (1, 0));
+
+    let empty = FeedTargets {
+        t: 2.0,
+        targets: Vec::new(),
+    };
+    let said = events(&core.on_target_set(2.0, empty));
+    assert_eq!(said.len(), 1);
+    assert_eq!(said[0].0, "feed.refused");
+    assert!(
+        said[0]
+            .1
+            .starts_with("target set refused: the set is empty"),
+        "{said:?}"
+    );
+    let far = FeedTargets {
+        t: 2.0,
+        targets: vec![Target::at(1e300, 0.0)],
+    };
+    // Within 10 s of the last word: counted, not said again.
+    assert!(events(&core.on_target_set(3.0, far)).is_empty());
+    assert_eq!(core.refused(), (1, 2));
+    // The configured target stays in use: the next set logged is the configuration's.
+    let configured: Vec<String> = core
+        .period(4.0)
+        .records
+        .iter()
+        .filter_map(|r| match r {
+            Telemetry::TargetSet(s) => Some(s.source.clone()),
+            _ => None,
+        })
+        .collect();
+    assert!(configured.iter().all(|s| s == "config"), "{configured:?}");
+}

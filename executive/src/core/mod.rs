@@ -10,6 +10,7 @@ mod frontseat;
 mod helm;
 mod names;
 mod perception;
+mod plausible;
 pub mod progress;
 mod report;
 mod scheduler;
@@ -171,6 +172,9 @@ pub struct ExecutiveCore {
     calibration: Option<calibration::CalibrationRun>,
     /// Whether the run commanded and circled, and what held it when not.
     progress: progress::Progress,
+    /// Peer reports and feed sets refused as implausible.
+    peer_refusals: plausible::Refusals,
+    feed_refusals: plausible::Refusals,
 }
 
 fn event(t: f64, level: LogLevel, name: &str, message: impl Into<String>) -> Telemetry {
@@ -245,6 +249,8 @@ impl ExecutiveCore {
                 .as_ref()
                 .map(|c| calibration::CalibrationRun::new(c, exec.actuator.turn.neutral)),
             progress: progress::Progress::default(),
+            peer_refusals: plausible::Refusals::default(),
+            feed_refusals: plausible::Refusals::default(),
         })
     }
 
@@ -348,9 +354,20 @@ impl ExecutiveCore {
     }
 
     /// A peer's report (from the fleet link) at mission time `now`.
-    pub fn on_peer_report(&mut self, _now: f64, report: FleetReport) -> Vec<Telemetry> {
+    pub fn on_peer_report(&mut self, now: f64, report: FleetReport) -> Vec<Telemetry> {
         if report.id == self.id.me {
             return Vec::new();
+        }
+        if let Some(problem) = plausible::peer_problem(&report) {
+            let what = format!(
+                "vehicle {}'s report refused: {problem}; its last good report stays until it goes stale",
+                report.id
+            );
+            return self
+                .peer_refusals
+                .refuse(now, "fleet.refused", what)
+                .into_iter()
+                .collect();
         }
         self.peers.insert(report.id, report);
         vec![peer_record(&report, telemetry::Direction::Rx, false)]
@@ -360,7 +377,28 @@ impl ExecutiveCore {
     /// targets are where they were at `feed.t` and move from there by eq. 27 (their v, theta,
     /// omega), like the configured ones; a `t` after `now` or not finite is taken as `now`.
     pub fn on_target_set(&mut self, now: f64, feed: FeedTargets) -> Vec<Telemetry> {
+        let max_age_s = self
+            .id
+            .exec
+            .target_feed
+            .as_ref()
+            .map_or(f64::INFINITY, |f| f.max_age_s);
+        if let Some(problem) = plausible::feed_problem(&feed, now, max_age_s) {
+            let what = format!(
+                "target set refused: {problem}; the targets in use stay (as for a stale feed)"
+            );
+            return self
+                .feed_refusals
+                .refuse(now, "feed.refused", what)
+                .into_iter()
+                .collect();
+        }
         vec![self.targets.take_feed(now, self.id.dt, feed)]
+    }
+
+    /// Peer reports and feed sets refused as implausible so far.
+    pub fn refused(&self) -> (u64, u64) {
+        (self.peer_refusals.total, self.feed_refusals.total)
     }
 
     /// A line from this vehicle's acoustic receiver at `now` (ignored without a tracker).
