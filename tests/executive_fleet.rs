@@ -10,14 +10,7 @@ use common::*;
 
 const SCALE: f64 = 40.0;
 
-fn wrap_pi(a: f64) -> f64 {
-    let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-    if w <= -std::f64::consts::PI {
-        w + std::f64::consts::TAU
-    } else {
-        w
-    }
-}
+use mission::geometry::wrap_pi;
 
 /// A free UDP port on loopback (bound and released: the executive binds it again at once).
 fn free_udp() -> String {

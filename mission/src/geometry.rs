@@ -1,7 +1,7 @@
 //! Poses, angle wrapping and the circle errors of the paper (eq. 5-11), clockwise or counter-clockwise.
 
 use serde::{Deserialize, Serialize};
-use std::f64::consts::{FRAC_PI_2, PI, TAU};
+use std::f64::consts::{FRAC_PI_2, TAU};
 
 /// A planar pose in the local ENU frame: metres, yaw counter-clockwise from east (rad).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, schemars::JsonSchema)]
@@ -57,15 +57,9 @@ impl Direction {
     }
 }
 
-/// Wraps an angle to (-pi, pi].
-pub fn wrap_pi(a: f64) -> f64 {
-    let w = a.rem_euclid(TAU); // [0, 2pi)
-    if w > PI {
-        w - TAU
-    } else {
-        w
-    }
-}
+/// Wraps an angle to (-pi, pi]: the estimators' one, so the controller and the estimators
+/// cannot disagree on the seam.
+pub use estimation::heading::wrap_pi;
 
 /// Wraps an angle to [0, 2pi).
 pub fn wrap_two_pi(a: f64) -> f64 {
@@ -140,6 +134,7 @@ pub fn phase_error(gamma: f64, gamma_prev: f64, delta_gamma: f64, direction: Dir
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::PI;
 
     #[test]
     fn wrap_pi_range_and_seam() {
