@@ -116,7 +116,15 @@ impl SentenceCodec {
 
     fn item(&mut self, (line, result): (String, Result<Sentence, SentenceError>)) -> Decoded {
         match &result {
-            Ok(_) => self.counters.sentences += 1,
+            Ok(sentence) => {
+                self.counters.sentences += 1;
+                // An $OSI field that did not read is a bad number, though the rest is used.
+                if let Sentence::Osi(osi) = sentence {
+                    for _ in &osi.unreadable {
+                        self.counters.count(ErrorClass::BadNumber);
+                    }
+                }
+            }
             Err(e) => self.counters.count(e.class()),
         }
         Decoded { line, result }

@@ -577,6 +577,7 @@ fn osi() -> impl Strategy<Value = Osi> {
                     park_time_s: Some(park),
                     declination_deg: decl,
                     extra,
+                    unreadable: Vec::new(),
                 }
             },
         )
@@ -1001,4 +1002,52 @@ fn a_long_garbage_run_is_shown_elided_with_its_length() {
         shown.len(),
         &shown[..shown.len().min(300)]
     );
+}
+
+/// A compass that sends `nan` or `inf`, and an `$OSI` whose latitude is NaN or longitude
+/// infinite, are counted as bad numbers (71,000 of them once went uncounted in a flood): the
+/// `$C` is refused whole, the `$OSI` is used without its unreadable fields.
+#[test]
+fn not_a_number_in_a_compass_or_an_osi_is_counted() {
+    let mut codec = SentenceCodec::new();
+    let mut input = Vec::new();
+    for c in [
+        "CnanP0.0R0.0T20.0D0.0",
+        "CinfP0.0R0.0T20.0D0.0",
+        "C-INFP0.0R0.0T20.0D0.0",
+    ] {
+        input.extend_from_slice(frame(c).as_bytes());
+    }
+    input.extend_from_slice(
+        frame("OSI,8080808080,N,0,NaN,-74.6336000,0.00,0.0,N,0.0,P0.0,-12.50").as_bytes(),
+    );
+    input.extend_from_slice(
+        frame("OSI,8080808080,N,0,40.3378000,inf,0.00,0.0,N,0.0,P0.0,-12.50").as_bytes(),
+    );
+    let items = decode_all(&mut codec, &input);
+    assert_eq!(items.len(), 5);
+    for item in &items[..2] {
+        assert!(
+            matches!(
+                &item.result,
+                Err(SentenceError::BadNumber {
+                    field: "heading",
+                    ..
+                })
+            ),
+            "{item:?}"
+        );
+    }
+    let osi = |i: usize| match &items[i].result {
+        Ok(Sentence::Osi(o)) => o.clone(),
+        other => panic!("{other:?}"),
+    };
+    assert_eq!((osi(3).lat_deg, osi(3).lon_deg), (None, Some(-74.6336)));
+    assert_eq!(osi(3).unreadable, ["lat"]);
+    assert_eq!(
+        (osi(4).lat_deg, osi(4).unreadable.clone()),
+        (Some(40.3378), vec!["lon"])
+    );
+    // "-INF" starts with a sign: a compass, and a bad number too.
+    assert_eq!(codec.counters().bad_number, 5, "{:?}", codec.counters());
 }

@@ -321,6 +321,10 @@ pub struct Osi {
     /// Fields 12 and on (mission name, remaining time, true heading, depth, firmware-specific),
     /// as text; [`Osi::true_heading_deg`] and [`Osi::depth_ft`] read fields 14 and 15.
     pub extra: Vec<String>,
+    /// Fields present but unreadable (`NaN`, `inf`, garbage), by name: each is unknown above and
+    /// counted as a bad number, the rest of the sentence still used. Never written.
+    #[serde(skip)]
+    pub unreadable: Vec<&'static str>,
 }
 
 impl Osi {

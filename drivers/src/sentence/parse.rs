@@ -85,9 +85,14 @@ fn is_rmc(address: &str) -> bool {
 /// `$C` followed by a number (not some other talker whose address starts with C).
 fn is_compass(body: &str) -> bool {
     let b = body.as_bytes();
+    // `$Cnan...` and `$Cinf...` are a compass that sent no number: read as one, so counted.
+    let not_a_number = body
+        .get(1..4)
+        .is_some_and(|w| w.eq_ignore_ascii_case("nan") || w.eq_ignore_ascii_case("inf"));
     b.first() == Some(&b'C')
-        && b.get(1)
-            .is_some_and(|c| c.is_ascii_digit() || *c == b'-' || *c == b'.' || *c == b'+')
+        && (not_a_number
+            || b.get(1)
+                .is_some_and(|c| c.is_ascii_digit() || *c == b'-' || *c == b'.' || *c == b'+'))
         && !body.contains(',')
 }
 
@@ -126,9 +131,19 @@ fn parse_compass(text: &str) -> Result<Compass, SentenceError> {
 
 fn parse_osi(rest: &str) -> Result<Osi, SentenceError> {
     let f = Fields::new("OSI", rest, 10, None)?;
-    // Each field on its own: one that does not read is unknown, the others are still used.
-    let number = |i: usize| parse_f64("OSI", "", f.text(i)).ok();
-    Ok(Osi {
+    // Each field on its own: one that does not read is unknown, the others are still used, and
+    // it is named so the codec counts it.
+    let unreadable = std::cell::RefCell::new(Vec::new());
+    let read = |i: usize, name: &'static str| {
+        let text = f.text(i);
+        let value = parse_f64("OSI", name, text).ok();
+        if value.is_none() && !text.is_empty() {
+            unreadable.borrow_mut().push(name);
+        }
+        value
+    };
+    let number = |i: usize| read(i, OSI_NUMBERS[i]);
+    let osi = Osi {
         actuators: Actuators::from_hex("OSI", "actuators", f.text(0)).ok(),
         mode: Mode::from_code(f.text(1)),
         next_waypoint: f.int(2, "next_waypoint").ok(),
@@ -144,8 +159,33 @@ fn parse_osi(rest: &str) -> Result<Osi, SentenceError> {
             .and_then(|t| parse_f64("OSI", "park_time", t).ok()),
         declination_deg: if f.count() > 10 { number(10) } else { None },
         extra: f.rest(11),
-    })
+        unreadable: Vec::new(),
+    };
+    let mut unreadable = unreadable.into_inner();
+    // A latitude or longitude that reads but is off the globe is unreadable too.
+    if osi.lat_deg.is_none() && !f.text(3).is_empty() && !unreadable.contains(&"lat") {
+        unreadable.push("lat");
+    }
+    if osi.lon_deg.is_none() && !f.text(4).is_empty() && !unreadable.contains(&"lon") {
+        unreadable.push("lon");
+    }
+    Ok(Osi { unreadable, ..osi })
 }
+
+/// The names of `$OSI`'s numeric fields, by index (empty: not a plain number).
+const OSI_NUMBERS: [&str; 11] = [
+    "",
+    "",
+    "",
+    "lat",
+    "lon",
+    "speed",
+    "distance_to_next",
+    "",
+    "altimeter",
+    "",
+    "declination",
+];
 
 fn parse_opi(rest: &str) -> Result<Opi, SentenceError> {
     let f = Fields::new("OPI", rest, 8, None)?;
