@@ -38,6 +38,7 @@ fn osi(extra: Vec<String>) -> Sentence {
         park_time_s: Some(0.0),
         declination_deg: Some(12.5),
         extra,
+        unreadable: Vec::new(),
     })
 }
 

@@ -36,8 +36,11 @@ pub struct DecodeCounters {
     pub malformed_checksum: u64,
     pub bad_checksum: u64,
     pub field_count: u64,
+    /// Bad numbers, of lines refused and of `$OSI` fields unread in lines still used.
     pub bad_number: u64,
     pub bad_field: u64,
+    /// Of `bad_number`: the `$OSI` fields unread in sentences that were still used.
+    pub unreadable_fields: u64,
 }
 
 impl DecodeCounters {
@@ -67,6 +70,10 @@ impl DecodeCounters {
             ErrorClass::BadField => &mut self.bad_field,
         };
         *c += 1;
+    }
+    /// Lines refused: every line is a sentence or one of these.
+    pub fn refused_lines(&self) -> u64 {
+        self.errors() - self.unreadable_fields
     }
     /// All errors of every class.
     pub fn errors(&self) -> u64 {
@@ -122,6 +129,7 @@ impl SentenceCodec {
                 if let Sentence::Osi(osi) = sentence {
                     for _ in &osi.unreadable {
                         self.counters.count(ErrorClass::BadNumber);
+                        self.counters.unreadable_fields += 1;
                     }
                 }
             }

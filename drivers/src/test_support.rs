@@ -38,7 +38,7 @@ pub fn check_decoder_invariants(data: &[u8]) -> (u64, u64) {
         check(d);
     }
     let c = codec.counters();
-    assert_eq!(items, c.sentences + c.errors());
+    assert_eq!(items, c.sentences + c.refused_lines());
     assert!(buf.is_empty());
     (items, c.sentences)
 }

@@ -49,6 +49,7 @@ fn osi_line(mode: &Mode) -> String {
         park_time_s: Some(0.0),
         declination_deg: Some(-15.5),
         extra: vec!["backseat.mis".into()],
+        unreadable: Vec::new(),
     })
     .to_line()
 }

@@ -40,6 +40,7 @@ fn osi(mode: Mode, error: SafetyError) -> Sentence {
         park_time_s: Some(0.0),
         declination_deg: Some(-15.0),
         extra: vec![],
+        unreadable: Vec::new(),
     })
 }
 

@@ -774,7 +774,7 @@ proptest! {
         let mut codec = SentenceCodec::with_max_line(64);
         let items = decode_all(&mut codec, &bytes);
         let c = codec.counters();
-        prop_assert_eq!(items.len() as u64, c.sentences + c.errors());
+        prop_assert_eq!(items.len() as u64, c.sentences + c.refused_lines());
     }
 
     #[test]

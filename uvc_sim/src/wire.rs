@@ -144,6 +144,7 @@ pub fn sentence_of(reply: &Reply) -> Sentence {
                 String::new(),
                 format!("{:.3}", s.sim_time_s),
             ],
+            unreadable: Vec::new(),
         }),
         Reply::Power(p) => Sentence::Opi(Opi {
             battery_percent: p.percent,
