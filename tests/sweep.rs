@@ -335,3 +335,120 @@ fn an_earlier_sweep_is_not_replaced_unasked() {
     assert!(!ok);
     assert!(stderr.contains("100000 is not in 0..=256"), "{stderr}");
 }
+
+/// Sweeps on a cluster: three shards of a four-point grid, merged, give the very sweep.csv and
+/// table one whole run gives (the same seeds, the same rows, whatever the sharding); with one
+/// shard's files gone, the merge still writes what it has, names the missing point and exits 1.
+#[test]
+fn shards_merge_into_the_whole_runs_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let grid = dir.path().join("grid.toml");
+    std::fs::write(
+        &grid,
+        "seeds = [21, 22]\n[grid]\ngps_latency_s = [1.0, 3.0]\n",
+    )
+    .unwrap();
+    let table2 = config("table2-single-target");
+    let sweep = |out: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "sweep",
+            grid.to_str().unwrap(),
+            "--config",
+            &table2,
+            "--duration",
+            "200",
+            "--jobs",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        circum(&args, dir.path())
+    };
+    let whole = dir.path().join("whole");
+    let (ok, whole_stdout, stderr) = sweep(&whole, &[]);
+    assert!(ok, "{whole_stdout}\n{stderr}");
+    let shards = dir.path().join("shards");
+    for k in 0..3 {
+        let (ok, stdout, stderr) = sweep(&shards, &["--shard", &format!("{k}/3")]);
+        assert!(ok, "{stdout}\n{stderr}");
+        assert!(stdout.contains(&format!("shard {k} of 3: ")), "{stdout}");
+    }
+    let merge = |extra: &[&str]| {
+        let mut args = vec!["sweep", "merge", shards.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        circum(&args, dir.path())
+    };
+    let (ok, stdout, stderr) = merge(&[]);
+    assert!(ok, "{stdout}\n{stderr}");
+    let read = |p: &Path| std::fs::read_to_string(p).unwrap();
+    assert_eq!(
+        read(&shards.join("sweep.csv")),
+        read(&whole.join("sweep.csv"))
+    );
+    // The table is the whole run's, line for line.
+    let table = |text: &str| -> Vec<String> {
+        text.lines()
+            .filter(|l| {
+                l.starts_with('#') || l.starts_with("run") || l.starts_with(char::is_numeric)
+            })
+            .filter(|l| !l.contains(" rows written to "))
+            .map(str::to_string)
+            .collect()
+    };
+    assert_eq!(table(&stdout), table(&whole_stdout));
+    assert!(
+        stdout.contains("merged 3 shard(s): 4 of 4 points"),
+        "{stdout}"
+    );
+
+    for ext in ["csv", "toml"] {
+        std::fs::remove_file(shards.join(format!("sweep-shard-0002-of-0003.{ext}"))).unwrap();
+    }
+    let (ok, _, stderr) = merge(&["--force"]);
+    assert!(!ok);
+    assert!(
+        stderr.contains("point 2 missing: no files of its shard, 2 of 3"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("1 of 4 points have no rows"), "{stderr}");
+}
+
+/// `deploy/cluster/slurm-sweep.sh` as SLURM runs it (each task with its array id and count in
+/// the environment): two tasks of a tiny grid, then `sweep merge`, give every point's rows.
+#[test]
+fn the_slurm_array_script_runs_its_shard_and_the_shards_merge() {
+    let dir = tempfile::tempdir().unwrap();
+    let grid = dir.path().join("grid.toml");
+    std::fs::write(&grid, "[grid]\ngps_latency_s = [1.0, 2.0, 3.0]\n").unwrap();
+    let out = dir.path().join("out");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("deploy/cluster/slurm-sweep.sh");
+    for task in 0..2 {
+        let child = Command::new("bash")
+            .arg(&script)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .env("SLURM_ARRAY_TASK_ID", task.to_string())
+            .env("SLURM_ARRAY_TASK_COUNT", "2")
+            .env("CIRCUM", BIN)
+            .env("GRID", &grid)
+            .env("CONFIG", config("table2-single-target"))
+            .env("SIM_MODEL", "configs/uvc-sim-model-field-paper.toml")
+            .env("OUT", &out)
+            .env("EXTRA", "--duration 200 --settle 100")
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("bash");
+        let status = Proc(child).wait_for(LIMIT);
+        assert!(status.success(), "task {task}: {status:?}");
+    }
+    let (ok, stdout, stderr) = circum(&["sweep", "merge", out.to_str().unwrap()], dir.path());
+    assert!(ok, "{stdout}\n{stderr}");
+    assert!(
+        stdout.contains("merged 2 shard(s): 3 of 3 points"),
+        "{stdout}"
+    );
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    let runs: Vec<&str> = csv.lines().skip(1).map(|l| &l[..1]).collect();
+    assert_eq!(runs, ["0", "1", "2"], "{csv}");
+}

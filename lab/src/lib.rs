@@ -7,6 +7,7 @@
 
 pub mod demo;
 pub mod feed;
+pub mod shard;
 pub mod sim_log;
 pub mod sim_outputs;
 pub mod sweep;

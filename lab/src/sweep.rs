@@ -585,8 +585,24 @@ pub fn draw_curves(path: &Path, title: &str, curves: &[Curve]) -> Result<(), Lab
 
 /// The rows as a table with aligned columns (a `#` line first says what the columns are).
 pub fn table(keys: &[String], rows: &[Row], convention: Convention) -> String {
-    let mut lines = vec![header(keys)];
-    lines.extend(rows.iter().map(Row::cells));
+    let cells = rows.iter().map(Row::cells).collect();
+    table_of_cells(&table_header(convention), header(keys), cells)
+}
+
+/// The lines above a sweep's table: the convention's, and what the two |rho| columns are.
+pub fn table_header(convention: Convention) -> String {
+    let mut out = replay::stats::convention_header(convention);
+    out.push_str(
+        "# abs_rho_avg and true_abs_rho_avg (the simulator's truth): mean |rho| over the same \
+         samples\n",
+    );
+    out
+}
+
+/// The table of `rows` (cells as in the CSV) under `header` cells, after `lines_above`.
+pub fn table_of_cells(lines_above: &str, header: Vec<String>, rows: Vec<Vec<String>>) -> String {
+    let mut lines = vec![header];
+    lines.extend(rows);
     let widths: Vec<usize> = (0..lines[0].len())
         .map(|c| {
             lines
@@ -596,11 +612,7 @@ pub fn table(keys: &[String], rows: &[Row], convention: Convention) -> String {
                 .unwrap_or(0)
         })
         .collect();
-    let mut out = replay::stats::convention_header(convention);
-    out.push_str(
-        "# abs_rho_avg and true_abs_rho_avg (the simulator's truth): mean |rho| over the same \
-         samples\n",
-    );
+    let mut out = lines_above.to_string();
     for line in lines {
         let padded: Vec<String> = line
             .iter()

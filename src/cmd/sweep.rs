@@ -11,11 +11,22 @@ use lab::sweep::{parse_grid, Sweep};
 
 /// Arguments of `circum sweep`.
 #[derive(clap::Args)]
-#[command(after_help = GRID_HELP)]
+#[command(
+    after_help = GRID_HELP,
+    args_conflicts_with_subcommands = true,
+    subcommand_negates_reqs = true
+)]
 pub struct Args {
+    #[command(subcommand)]
+    action: Option<Action>,
     /// The grid: a TOML file whose [grid] table lists values for uvc-sim's [vehicle.model]
     /// keys (and an optional `seeds` list); every combination is one run (see below).
-    grid: PathBuf,
+    #[arg(required = true)]
+    grid: Option<PathBuf>,
+    /// Run only shard K of N (0 <= K < N): every N-th point from K on, as an array job's task K;
+    /// its rows go to OUT/sweep-shard-K-of-N.csv with a manifest beside it, for `sweep merge`.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<lab::shard::Shard>,
     /// The mission file with an [executive] table (default: the built-in configs/demo.toml).
     #[arg(long)]
     config: Option<PathBuf>,
@@ -53,6 +64,28 @@ pub struct Args {
     convention: super::replay::ConventionArg,
 }
 
+/// `circum sweep merge`.
+#[derive(clap::Subcommand)]
+enum Action {
+    /// Join the shards of one sweep (`--shard K/N` runs, in one or more directories) into the
+    /// table and sweep.csv one whole run would have written; names every point without rows
+    /// and exits 1 if any is missing.
+    Merge(MergeArgs),
+}
+
+#[derive(clap::Args)]
+struct MergeArgs {
+    /// Directories holding sweep-shard-*.toml and .csv files.
+    #[arg(required = true)]
+    dirs: Vec<PathBuf>,
+    /// Where sweep.csv goes (default: the first directory).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Replace an earlier sweep.csv there.
+    #[arg(long)]
+    force: bool,
+}
+
 const GRID_HELP: &str = "\
 The grid file:
   seeds = [21, 22]                    # optional: every point once per mission seed
@@ -82,6 +115,12 @@ Output: one row per run and vehicle, printed as a table and written to OUT/sweep
 const MAX_JOBS: i64 = 256;
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    if let Some(Action::Merge(m)) = args.action {
+        return merge(m);
+    }
+    let Some(grid) = args.grid.clone() else {
+        bail!("give a GRID file, or `circum sweep merge DIR...`");
+    };
     let started = Instant::now();
     let (source, mission, _) = flags::mission(args.config.as_deref(), args.paper_faithful)?;
     let duration = match args.duration {
@@ -93,10 +132,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(path) => lab::demo::read_sim_model(path)?,
         None => lab::demo::SimWorld::default(),
     };
-    let grid_text = std::fs::read_to_string(&args.grid)
-        .with_context(|| format!("cannot read {}", args.grid.display()))?;
-    let points = parse_grid(&grid_text, &base.model, mission.seed)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", args.grid.display()))?;
+    let grid_text = std::fs::read_to_string(&grid)
+        .with_context(|| format!("cannot read {}", grid.display()))?;
+    let all = parse_grid(&grid_text, &base.model, mission.seed)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", grid.display()))?;
+    let grid_points = all.len();
+    let points: Vec<_> = match args.shard {
+        Some(shard) => all.into_iter().filter(|p| shard.has(p.index)).collect(),
+        None => all,
+    };
+    if points.is_empty() {
+        bail!("--shard leaves no point of the grid's {grid_points} to this shard");
+    }
     let keys: Vec<String> = points[0].settings.iter().map(|(k, _)| k.clone()).collect();
 
     // The key goes only into this process's environment, before the sweep's threads start.
@@ -110,16 +157,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .iter()
         .map(|p| format!("run-{:04}", p.index))
         .collect();
-    names.extend(["sweep.csv".to_string(), "sweep.png".to_string()]);
-    let inputs: Vec<PathBuf> = [
-        Some(&args.grid),
-        args.config.as_ref(),
-        args.sim_model.as_ref(),
-    ]
-    .into_iter()
-    .flatten()
-    .cloned()
-    .collect();
+    match args.shard {
+        Some(shard) => names.extend([
+            format!("{}.csv", shard.name()),
+            format!("{}.toml", shard.name()),
+        ]),
+        None => names.extend(["sweep.csv".to_string(), "sweep.png".to_string()]),
+    }
+    let inputs: Vec<PathBuf> = [Some(&grid), args.config.as_ref(), args.sim_model.as_ref()]
+        .into_iter()
+        .flatten()
+        .cloned()
+        .collect();
     super::output::fresh_files_in("--out", &args.out, &names, &inputs, args.force)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
@@ -150,18 +199,54 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let results = sweep.run(&points, usize::from(args.jobs))?;
     let mut rows = Vec::new();
-    let mut failed = 0;
+    let mut done = Vec::new();
+    let mut failures = std::collections::BTreeMap::new();
     for (point, result) in points.iter().zip(results) {
         match result {
-            Ok(r) => rows.extend(r),
+            Ok(r) => {
+                rows.extend(r);
+                done.push(point.index);
+            }
             Err(e) => {
-                failed += 1;
                 eprintln!("circum sweep: run {} failed: {e}", point.index);
+                failures.insert(point.index.to_string(), e.to_string());
             }
         }
     }
+    let failed = failures.len();
     let convention = args.convention.convention(false);
     out!("{}", lab::sweep::table(&keys, &rows, convention))?;
+    if let Some(shard) = args.shard {
+        let csv_path = lab::shard::Manifest::csv_path(&args.out, shard);
+        lab::sweep::write_file(&csv_path, &lab::sweep::csv(&keys, &rows))?;
+        let manifest = lab::shard::Manifest {
+            shard: shard.index,
+            of: shard.count,
+            points: grid_points,
+            table_header: lab::sweep::table_header(convention),
+            csv_header: lab::sweep::header(&keys).join(","),
+            done,
+            failed: failures,
+        };
+        let path = lab::shard::Manifest::path(&args.out, shard);
+        let text = toml::to_string(&manifest).context("cannot write the shard's manifest")?;
+        lab::sweep::write_file(&path, &text)?;
+        outln!(
+            "shard {} of {}: {} of the grid's {grid_points} points, {} rows in {}; manifest {}; \
+             wall time {:.1} s",
+            shard.index,
+            shard.count,
+            points.len(),
+            rows.len(),
+            csv_path.display(),
+            path.display(),
+            started.elapsed().as_secs_f64()
+        )?;
+        if failed > 0 {
+            bail!("{failed} of {} runs failed (above)", points.len());
+        }
+        return Ok(());
+    }
     let csv_path = args.out.join("sweep.csv");
     lab::sweep::write_file(&csv_path, &lab::sweep::csv(&keys, &rows))?;
     let curves = lab::sweep::curves(&keys, &rows, &base.model);
@@ -186,6 +271,36 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     )?;
     if failed > 0 {
         bail!("{failed} of {} runs failed (above)", points.len());
+    }
+    Ok(())
+}
+
+/// `circum sweep merge DIR...`: the shards joined, printed and written as one run's.
+fn merge(args: MergeArgs) -> anyhow::Result<()> {
+    let merged = lab::shard::merge(&args.dirs)?;
+    let out = args.out.clone().unwrap_or_else(|| args.dirs[0].clone());
+    super::output::fresh_files_in("--out", &out, &["sweep.csv".to_string()], &[], args.force)?;
+    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    out!("{}", merged.table())?;
+    let csv_path = out.join("sweep.csv");
+    lab::sweep::write_file(&csv_path, &merged.csv())?;
+    outln!(
+        "merged {} shard(s): {} of {} points, {} rows written to {}",
+        merged.shards,
+        merged.points - merged.missing.len(),
+        merged.points,
+        merged.rows.len(),
+        csv_path.display()
+    )?;
+    if !merged.missing.is_empty() {
+        for (point, why) in &merged.missing {
+            eprintln!("circum sweep merge: point {point} missing: {why}");
+        }
+        bail!(
+            "{} of {} points have no rows (above)",
+            merged.missing.len(),
+            merged.points
+        );
     }
     Ok(())
 }
