@@ -34,6 +34,31 @@ fn truth_modes(path: &Path) -> Vec<(f64, String)> {
     .collect()
 }
 
+/// One simulated vehicle at time scale 40 and the lab mission against it (the whole region
+/// allowed, staleness 2 s), written to `dir/mission.toml`.
+fn lab_mission(dir: &Path) -> (Proc, Vec<SimVehicle>, PathBuf) {
+    let (sim, vehicles) = spawn_sim(1, SCALE, 60.0, dir, &[]);
+    let config = lab_config(
+        "",
+        VEHICLE_0,
+        &safety_table(REGION_ALL, 2.0, "auto"),
+        &real_vehicle(0, &vehicles[0].tcp, None),
+    );
+    let path = dir.join("mission.toml");
+    std::fs::write(&path, config).expect("write config");
+    (sim, vehicles, path)
+}
+
+/// The child's stderr, read to its end on a thread of its own.
+fn stderr_reader(child: &mut std::process::Child) -> std::thread::JoinHandle<String> {
+    let mut pipe = child.stderr.take().expect("stderr");
+    std::thread::spawn(move || {
+        let mut text = String::new();
+        let _ = pipe.read_to_string(&mut text);
+        text
+    })
+}
+
 fn mcap_in(dir: &Path) -> Option<PathBuf> {
     std::fs::read_dir(dir)
         .ok()?
@@ -49,15 +74,7 @@ fn mcap_in(dir: &Path) -> Option<PathBuf> {
 fn a_log_write_failure_releases_the_helm_and_exits_non_zero() {
     let dir = tempfile::tempdir().expect("tempdir");
     let duration = 600.0;
-    let (mut sim, vehicles) = spawn_sim(1, SCALE, 60.0, dir.path(), &[]);
-    let config = lab_config(
-        "",
-        VEHICLE_0,
-        &safety_table(REGION_ALL, 2.0, "auto"),
-        &real_vehicle(0, &vehicles[0].tcp, None),
-    );
-    let path = dir.path().join("mission.toml");
-    std::fs::write(&path, config).expect("write config");
+    let (mut sim, vehicles, path) = lab_mission(dir.path());
     let logs = dir.path().join("logs");
     let epoch = unix_now();
     // stdout goes nowhere: a file there would be under the limit too.
@@ -78,12 +95,7 @@ fn a_log_write_failure_releases_the_helm_and_exits_non_zero() {
         .stderr(Stdio::piped())
         .spawn()
         .expect("spawn sh -c circum run");
-    let mut stderr_pipe = child.stderr.take().expect("stderr");
-    let reader = std::thread::spawn(move || {
-        let mut text = String::new();
-        let _ = stderr_pipe.read_to_string(&mut text);
-        text
-    });
+    let reader = stderr_reader(&mut child);
     let mut run = Proc(child);
     let started = Instant::now();
     // When the file reached the limit (the write that fails fills it up to the limit first).
@@ -179,15 +191,7 @@ fn lab_utc_at(epoch: f64, scale: f64, unix: f64) -> f64 {
 #[test]
 fn a_log_deleted_mid_run_releases_the_helm_and_exits_non_zero() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let (_sim, vehicles) = spawn_sim(1, SCALE, 60.0, dir.path(), &[]);
-    let config = lab_config(
-        "",
-        VEHICLE_0,
-        &safety_table(REGION_ALL, 2.0, "auto"),
-        &real_vehicle(0, &vehicles[0].tcp, None),
-    );
-    let path = dir.path().join("mission.toml");
-    std::fs::write(&path, config).expect("write config");
+    let (_sim, _vehicles, path) = lab_mission(dir.path());
     let logs = dir.path().join("logs");
     let mut child = Command::new(BIN)
         .arg("run")
@@ -199,12 +203,7 @@ fn a_log_deleted_mid_run_releases_the_helm_and_exits_non_zero() {
         .stderr(Stdio::piped())
         .spawn()
         .expect("spawn circum run");
-    let mut stderr_pipe = child.stderr.take().expect("stderr");
-    let reader = std::thread::spawn(move || {
-        let mut text = String::new();
-        let _ = stderr_pipe.read_to_string(&mut text);
-        text
-    });
+    let reader = stderr_reader(&mut child);
     let mut run = Proc(child);
     let started = Instant::now();
     while mcap_in(&logs).is_none() {

@@ -36,6 +36,16 @@ fn answer(t: f64, x: f64, y: f64, yaw: f64) -> [FrontseatEvent; 2] {
     ]
 }
 
+/// Vehicle 0's executive config and core for a checked `mission`, starting at 0 s.
+fn core_of(mission: &MissionConfig) -> (executive::ExecutiveConfig, ExecutiveCore) {
+    let facts = mission.check().expect("checks");
+    let exec = executive::ExecutiveConfig::from_mission(mission)
+        .expect("valid [executive]")
+        .expect("[executive]");
+    let core = ExecutiveCore::new(mission, &facts, &exec, 0, 0.0).expect("core");
+    (exec, core)
+}
+
 /// The frontseat link connects at 0 s (its data is fresh until the link says otherwise; the
 /// safety envelope, always on, stops commanding without it).
 fn connect(core: &mut ExecutiveCore) {
@@ -45,12 +55,7 @@ fn connect(core: &mut ExecutiveCore) {
 
 #[test]
 fn commands_stay_within_the_actuator_map() {
-    let mission = MissionConfig::from_toml_str(LAB).expect("lab config");
-    let facts = mission.check().expect("checks");
-    let exec = executive::ExecutiveConfig::from_mission(&mission)
-        .expect("valid [executive]")
-        .expect("[executive]");
-    let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    let (exec, mut core) = core_of(&MissionConfig::from_toml_str(LAB).expect("lab config"));
     connect(&mut core);
     let mut saw_clamp = false;
     // Heading south, away from the boundary point (28, 10): transit asks for a hard turn.
@@ -189,12 +194,7 @@ fn a_connection_that_brings_no_sentence_leaves_the_link_down() {
 /// on /link/counters (link "frontseat") when they changed, at most every 10 s.
 #[test]
 fn frontseat_decode_errors_are_counted_on_link_counters() {
-    let mission = MissionConfig::from_toml_str(LAB).expect("lab config");
-    let facts = mission.check().expect("checks");
-    let exec = executive::ExecutiveConfig::from_mission(&mission)
-        .expect("valid [executive]")
-        .expect("[executive]");
-    let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    let (_, mut core) = core_of(&MissionConfig::from_toml_str(LAB).expect("lab config"));
     let counters = |p: &executive::Period| {
         p.records
             .iter()
@@ -325,12 +325,7 @@ fn feed_targets_move_from_their_time_of_validity_and_are_logged_every_10_s() {
 /// without a fleet link).
 #[test]
 fn the_core_says_when_the_helm_changed_and_when_a_report_is_due() {
-    let mission = MissionConfig::from_toml_str(LAB).expect("lab config");
-    let facts = mission.check().expect("checks");
-    let exec = executive::ExecutiveConfig::from_mission(&mission)
-        .expect("valid [executive]")
-        .expect("[executive]");
-    let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    let (_, mut core) = core_of(&MissionConfig::from_toml_str(LAB).expect("lab config"));
     connect(&mut core);
     let first = core.period(0.0);
     assert_eq!(
@@ -418,12 +413,7 @@ fn the_core_says_when_the_mission_ends() {
 /// The shell times the period and hands the time in; the core puts it in its control record.
 #[test]
 fn the_core_puts_the_compute_time_the_shell_measured_in_its_control_record() {
-    let mission = MissionConfig::from_toml_str(LAB).expect("lab config");
-    let facts = mission.check().expect("checks");
-    let exec = executive::ExecutiveConfig::from_mission(&mission)
-        .expect("valid [executive]")
-        .expect("[executive]");
-    let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    let (_, mut core) = core_of(&MissionConfig::from_toml_str(LAB).expect("lab config"));
     connect(&mut core);
     let compute = |p: &executive::Period| {
         p.records
@@ -792,12 +782,7 @@ fn lab_with_latency(latency_s: f64, extra: &str) -> MissionConfig {
 fn every_latency_up_to_ten_seconds_leaves_fixes_fresh() {
     for tenths in (0..=100).step_by(5) {
         let latency_s = f64::from(tenths) / 10.0;
-        let mission = lab_with_latency(latency_s, "");
-        let facts = mission.check().expect("checks");
-        let exec = executive::ExecutiveConfig::from_mission(&mission)
-            .expect("valid [executive]")
-            .expect("[executive]");
-        let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+        let (_, mut core) = core_of(&lab_with_latency(latency_s, ""));
         connect(&mut core);
         let mut fix_breaches = Vec::new();
         let mut first_command = None;
@@ -884,12 +869,7 @@ fn a_latency_over_the_budget_is_refused_with_both_numbers() {
 fn implausible_reports_and_feed_sets_are_refused_and_logged() {
     use executive::{FeedTargets, FleetReport};
     use mission::targets::Target;
-    let mission = MissionConfig::from_toml_str(LAB).expect("lab config");
-    let facts = mission.check().expect("checks");
-    let exec = executive::ExecutiveConfig::from_mission(&mission)
-        .expect("valid [executive]")
-        .expect("[executive]");
-    let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    let (_, mut core) = core_of(&MissionConfig::from_toml_str(LAB).expect("lab config"));
     let events = |records: &[Telemetry]| -> Vec<(String, String)> {
         records
             .iter()
