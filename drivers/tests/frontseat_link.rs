@@ -104,7 +104,7 @@ fn connect_then_poll_every_period() {
     let osd = link.poll_and_take_first(0.5);
     assert_eq!(
         osd.map(|s| s.to_line()),
-        Some("$OSD,C,G,Y,S,D*3E\r\n".to_string())
+        Some("$OSD,G,C,S,P*5F\r\n".to_string())
     );
     assert!(sent(&mut link, 1.4).is_empty());
     assert_eq!(link.next_deadline(), Some(1.5));
@@ -464,6 +464,30 @@ fn opi_state_f_is_a_battery_fault_condition() {
     assert!(link.has(&Condition::BatteryFault));
     link.on_sentence(1.5, &opi("D"));
     assert!(!link.has(&Condition::BatteryFault));
+}
+
+#[test]
+fn opi_leak_1_is_a_leak_condition_that_does_not_stop_commanding_by_itself() {
+    let mut link = connected_link(LinkConfig::default());
+    let opi = |leak: u8| {
+        Sentence::parse(&frame(&format!(
+            "OPI,50.0,300.0,40.0,26.00,-1.50,120,D,{leak}"
+        )))
+        .unwrap()
+    };
+    link.on_sentence(0.1, &osi(Mode::Normal, SafetyError::None));
+    link.hold(0.2, omp(0xA0, 4));
+    link.on_sentence(0.5, &opi(1));
+    assert!(link.has(&Condition::Leak));
+    assert!(link.may_command(), "the executive's policy decides");
+    link.on_sentence(1.5, &opi(0));
+    assert!(!link.has(&Condition::Leak));
+}
+
+#[test]
+fn the_default_poll_asks_for_power() {
+    let osd = LinkConfig::default().osd_fields;
+    assert!(osd.iter().any(|f| f == "P"), "{osd:?}");
 }
 
 #[test]

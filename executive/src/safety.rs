@@ -4,7 +4,7 @@
 //! Conditions: the latest fix outside the operating region (a lat/lon polygon), closer than
 //! `min_standoff_m` to any target, mission time over `max_mission_time_s`, fix or heading older than
 //! its limit (or none yet), and the frontseat's link down, data stale, mode refusing commands or a
-//! safety error. A stale peer is no breach: it is listed so the controller drops it from the chain.
+//! safety error, and a power fault (`$OPI` battery state `F` or leak flag 1). A stale peer is no breach: it is listed so the controller drops it from the chain.
 //!
 //! Verdict: `Command` when nothing is breached. A breach of a kind in `abort_on` (default: leaving
 //! the region and running over the maximum mission time) gives `Abort`: the frontseat's mission is
@@ -19,6 +19,10 @@
 //! soon as every condition has cleared; `resume = "never"` latches the breach action for good. An
 //! abort also waits for the envelope to be armed: a vehicle never commanded is the frontseat's.
 //!
+//! A power fault goes by `on_power_fault`: `"abort"` (the default, as PeRL ends on a fault) aborts
+//! at once, armed or not and whatever frontseat condition holds (the link keeps the `$OMSTOP`
+//! pending across reconnects until acknowledged); `"release"` treats it as a frontseat condition.
+//!
 //! ```toml
 //! [safety]
 //! region = [[41.50, -70.70], [41.50, -70.60], [41.60, -70.60], [41.60, -70.70]]  # [lat, lon]
@@ -32,6 +36,7 @@
 //! # or { kind = "actuators", yaw_top = 128, yaw_bottom = 128, pitch_left = 128, pitch_right = 128, motor = 128 }
 //! resume = "auto"                 # or "never"
 //! abort_on = ["region", "mission_time"]   # the default; [] never aborts; also "fix", "heading", "standoff"
+//! on_power_fault = "abort"        # the default; or "release"
 //! ```
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -83,6 +88,20 @@ pub struct SafetyConfig {
     /// with the frontseat's mission. A frontseat kind is refused (it always releases).
     #[serde(default = "default_abort_on")]
     pub abort_on: BTreeSet<BreachKind>,
+    /// What a power fault (`$OPI` battery state `F` or leak flag 1) does (default "abort").
+    #[serde(default)]
+    pub on_power_fault: OnPowerFault,
+}
+
+/// What a power fault does.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum OnPowerFault {
+    /// Abort at once: `$OMSTOP` until acknowledged, then released for good.
+    #[default]
+    Abort,
+    /// Release, as for a frontseat condition: the frontseat's own mission and rules take over.
+    Release,
 }
 
 /// The staleness limits a mission without them gets (s): a fix at 1 Hz may miss four, a compass
@@ -122,6 +141,7 @@ impl Default for SafetyConfig {
             safe_command: None,
             resume: Resume::default(),
             abort_on: default_abort_on(),
+            on_power_fault: OnPowerFault::default(),
         }
     }
 }
@@ -203,6 +223,11 @@ pub enum SafetyConfigError {
          and a down or stale link cannot carry an $OMSTOP)"
     )]
     AbortOnFrontseat { kind: BreachKind },
+    #[error(
+        "safety.abort_on lists \"power_fault\": a power fault goes by safety.on_power_fault \
+         (\"abort\", the default, or \"release\")"
+    )]
+    AbortOnPowerFault,
     #[error("safety.safe_command.{key} = {}: must be in {range}", Num(*.value))]
     SafeCommandValue {
         key: &'static str,
@@ -234,6 +259,9 @@ impl SafetyConfig {
                 let bound = if zero_ok { ">= 0" } else { "> 0" };
                 return Err(SafetyConfigError::Limit { key, value, bound });
             }
+        }
+        if self.abort_on.contains(&BreachKind::PowerFault) {
+            return Err(SafetyConfigError::AbortOnPowerFault);
         }
         if let Some(&kind) = self.abort_on.iter().find(|k| k.is_frontseat()) {
             return Err(SafetyConfigError::AbortOnFrontseat { kind });
@@ -387,6 +415,9 @@ pub struct FrontseatStatus {
     pub mode: String,
     /// The frontseat's safety error, if it reports one (e.g. "Sle leak").
     pub safety_error: Option<String>,
+    /// A power fault `$OPI` reports, in words (e.g. "leak ($OPI leak flag 1)").
+    #[serde(default)]
+    pub power_fault: Option<String>,
 }
 
 /// Everything one check looks at.
@@ -443,6 +474,10 @@ pub enum Breach {
     FrontseatError {
         error: String,
     },
+    /// `$OPI` battery state `F` or leak flag 1.
+    PowerFault {
+        fault: String,
+    },
 }
 
 /// Which condition a [`Breach`] is, without its numbers (a missing and a stale fix are one kind).
@@ -460,14 +495,20 @@ pub enum BreachKind {
     FrontseatData,
     FrontseatMode,
     FrontseatError,
+    PowerFault,
 }
 
 impl BreachKind {
-    /// The frontseat's own conditions, which always release.
+    /// The frontseat's own conditions, which always release (a power fault with
+    /// `on_power_fault = "release"` is released as one of them; with "abort" it aborts first).
     pub fn is_frontseat(self) -> bool {
         matches!(
             self,
-            Self::FrontseatLink | Self::FrontseatData | Self::FrontseatMode | Self::FrontseatError
+            Self::FrontseatLink
+                | Self::FrontseatData
+                | Self::FrontseatMode
+                | Self::FrontseatError
+                | Self::PowerFault
         )
     }
 }
@@ -484,6 +525,7 @@ impl Breach {
             Self::FrontseatDataStale => BreachKind::FrontseatData,
             Self::FrontseatMode { .. } => BreachKind::FrontseatMode,
             Self::FrontseatError { .. } => BreachKind::FrontseatError,
+            Self::PowerFault { .. } => BreachKind::PowerFault,
         }
     }
 }
@@ -523,6 +565,7 @@ impl fmt::Display for Breach {
                 write!(f, "frontseat mode: {mode:?} does not take commands")
             }
             Self::FrontseatError { error } => write!(f, "frontseat safety error: {error}"),
+            Self::PowerFault { fault } => write!(f, "power fault: {fault}"),
         }
     }
 }
@@ -699,6 +742,11 @@ impl SafetyEnvelope {
                 error: error.clone(),
             });
         }
+        if let Some(fault) = &frontseat.power_fault {
+            found.push(Breach::PowerFault {
+                fault: fault.clone(),
+            });
+        }
         found
     }
 
@@ -746,11 +794,21 @@ impl SafetyEnvelope {
         }
     }
 
-    /// Aborts (once) when armed, no frontseat condition holds and a breach in `abort_on` does;
-    /// the breaches that did it, when this call did.
+    /// Aborts (once) on a power fault under `on_power_fault = "abort"`, or when armed, no
+    /// frontseat condition holds and a breach in `abort_on` does; the breaches that did it, when
+    /// this call did.
     fn abort_cause(&mut self, now: f64) -> Vec<Breach> {
+        if self.aborted_since.is_some() {
+            return Vec::new();
+        }
+        if let Some(fault) = self.active.get(&BreachKind::PowerFault) {
+            if self.config.on_power_fault == OnPowerFault::Abort {
+                self.aborted_since = Some(now);
+                return vec![fault.clone()];
+            }
+        }
         let frontseat = self.active.keys().any(|k| k.is_frontseat());
-        if self.aborted_since.is_some() || !self.armed || frontseat {
+        if !self.armed || frontseat {
             return Vec::new();
         }
         let cause: Vec<Breach> = self

@@ -705,3 +705,79 @@ fn an_unacknowledged_abort_is_logged_at_the_end_and_abort_on_empty_only_releases
     );
     assert!(core.on_end(14.0).is_empty());
 }
+
+/// An `$OPI` with the leak flag, through the core's frontseat events and the sans-IO link.
+fn opi(t: f64, state: &str, leak: u8) -> FrontseatEvent {
+    let body = format!("OPI,50.0,300.0,40.0,26.00,-1.50,120,{state},{leak}");
+    let Ok(Sentence::Opi(opi)) = Sentence::parse_body(&body) else {
+        panic!("{body} does not parse");
+    };
+    FrontseatEvent::Opi { t, opi }
+}
+
+/// A leak (`$OPI` leak flag 1) aborts by default: the period's helm action is `Abort` (new to
+/// the frontseat once), the abort is logged with its cause, and the sans-IO link given that
+/// action sends `$OMSTOP,0` until acknowledged.
+#[test]
+fn a_leak_aborts_and_the_link_sends_omstop() {
+    use drivers::frontseat::{FrontseatLink, LinkConfig};
+    let (mission, exec) = lab_with_north_edge("");
+    let facts = mission.check().expect("checks");
+    let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    connect(&mut core);
+    let mut link = FrontseatLink::new(LinkConfig::default());
+    link.on_connected(0.0);
+    let north = std::f64::consts::FRAC_PI_2;
+    let mut aborted = None;
+    for k in 0..6 {
+        let t = k as f64;
+        for ev in answer(t, 0.0, 0.1 * t, north) {
+            core.on_frontseat(t, &ev);
+        }
+        core.on_frontseat(t, &opi(t, "D", u8::from(k >= 3)));
+        let p = core.period(t + 0.1);
+        if p.helm == HelmAction::Abort && p.helm_changed {
+            assert!(aborted.is_none(), "the abort is new once");
+            aborted = Some(t);
+            let said = abort_events(&p.records);
+            assert_eq!(said.len(), 1, "{said:?}");
+            assert!(
+                said[0].starts_with("abort: power fault: leak ($OPI leak flag 1)"),
+                "{said:?}"
+            );
+            link.stop_mission(t + 0.1);
+        }
+    }
+    assert_eq!(aborted, Some(3.0));
+    assert_eq!(core.helm_state(), executive::HelmState::Aborted);
+    link.poll(3.2);
+    let lines: Vec<String> = link.take_transmits().iter().map(|s| s.to_line()).collect();
+    assert!(lines.contains(&"$OMSTOP,0*06\r\n".to_string()), "{lines:?}");
+}
+
+/// `on_power_fault = "release"`: a battery fault (`$OPI` state F) only releases, and commanding
+/// resumes once it clears.
+#[test]
+fn on_power_fault_release_only_releases() {
+    let (mission, exec) = lab_with_north_edge("on_power_fault = \"release\"");
+    let facts = mission.check().expect("checks");
+    let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    connect(&mut core);
+    let north = std::f64::consts::FRAC_PI_2;
+    let mut helm = Vec::new();
+    for k in 0..9 {
+        let t = k as f64;
+        for ev in answer(t, 0.0, 0.1 * t, north) {
+            core.on_frontseat(t, &ev);
+        }
+        let state = if (3..6).contains(&k) { "F" } else { "D" };
+        core.on_frontseat(t, &opi(t, state, 0));
+        helm.push(core.period(t + 0.1).helm);
+    }
+    assert!(helm.iter().all(|h| *h != HelmAction::Abort), "{helm:?}");
+    assert!(
+        helm[3..6].iter().all(|h| *h == HelmAction::Release),
+        "{helm:?}"
+    );
+    assert!(matches!(helm[8], HelmAction::Hold(_)), "{helm:?}");
+}

@@ -37,6 +37,7 @@ fn frontseat_ok() -> FrontseatStatus {
         mode_allows_commands: true,
         mode: "Normal".into(),
         safety_error: None,
+        power_fault: None,
     }
 }
 
@@ -246,6 +247,7 @@ fn frontseat_link_mode_and_staleness_are_named() {
             mode_allows_commands: false,
             mode: "Park".into(),
             safety_error: None,
+            power_fault: None,
         },
         ..clear(1.0)
     });

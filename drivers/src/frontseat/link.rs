@@ -46,6 +46,9 @@ pub enum Condition {
     /// `$OPI` battery state `F`: a battery fault. Clears when `$OPI` reports another state.
     /// It does not stop commanding by itself; the executive's policy decides.
     BatteryFault,
+    /// `$OPI` leak flag 1. Clears when `$OPI` reports 0. Like `BatteryFault`, it does not stop
+    /// commanding by itself: the executive's safety policy (`on_power_fault`) decides.
+    Leak,
     /// A course in true heading is held and no `$OSI` has given the declination yet.
     DeclinationUnknown,
     /// `$OSI` mode `P`. Clears when `$OSI` reports another mode.
@@ -142,6 +145,7 @@ pub struct FrontseatLink {
     /// When the last `$C` or `$OSI` came (or the connect).
     last_data: f64,
     battery_fault: bool,
+    leak: bool,
     declination_deg: Option<f64>,
     pending: Option<Pending>,
     next_poll: f64,
@@ -172,6 +176,7 @@ impl FrontseatLink {
             connected: false,
             last_data: 0.0,
             battery_fault: false,
+            leak: false,
             declination_deg: None,
             pending: None,
             next_poll: 0.0,
@@ -234,7 +239,10 @@ impl FrontseatLink {
     pub fn on_sentence(&mut self, now: f64, sentence: &Sentence) {
         match sentence {
             Sentence::Compass(_) => self.last_data = now,
-            Sentence::Opi(opi) => self.battery_fault = opi.state == BatteryState::Fault,
+            Sentence::Opi(opi) => {
+                self.battery_fault = opi.state == BatteryState::Fault;
+                self.leak = opi.leak;
+            }
             Sentence::Osi(osi) => {
                 self.last_data = now;
                 if osi.declination_deg.is_some() {
@@ -472,14 +480,15 @@ impl FrontseatLink {
     }
 
     /// Whether the held command may be sent now: connected, an `$OSI` seen, its mode accepts
-    /// commands, and no blocking condition (a battery fault alone does not block).
+    /// commands, and no blocking condition (a battery fault or a leak alone does not block: the
+    /// executive's policy decides).
     pub fn may_command(&self) -> bool {
         self.held.is_some()
             && self.connected
             && self.mode_accepts()
             && self.conditions.iter().all(|c| match c {
                 Condition::Parked | Condition::Stopped => true, // by the mode policy
-                Condition::BatteryFault => true,
+                Condition::BatteryFault | Condition::Leak => true,
                 _ => false,
             })
     }
@@ -521,6 +530,9 @@ impl FrontseatLink {
         }
         if self.battery_fault {
             c.push(Condition::BatteryFault);
+        }
+        if self.leak {
+            c.push(Condition::Leak);
         }
         if matches!(self.held, Some(HelmCommand::Course(_)))
             && self.config.oms_heading_reference == HeadingReference::True

@@ -68,7 +68,8 @@ pub struct Course {
 pub struct LinkConfig {
     /// `$OSD` poll period (s).
     pub poll_period_s: f64,
-    /// The letters asked for in each `$OSD`.
+    /// The letters asked for in each `$OSD`. The default is Goby's `G,C,S,P`: `P` (power) is
+    /// what brings `$OPI`, the battery state and the leak flag.
     pub osd_fields: Vec<String>,
     /// No valid sentence for longer than this raises `NoData` and stops commanding (s).
     pub no_data_timeout_s: f64,
@@ -99,7 +100,7 @@ impl Default for LinkConfig {
     fn default() -> Self {
         LinkConfig {
             poll_period_s: 1.0,
-            osd_fields: ["C", "G", "Y", "S", "D"].map(String::from).to_vec(),
+            osd_fields: ["G", "C", "S", "P"].map(String::from).to_vec(),
             no_data_timeout_s: 10.0,
             resend_fraction: 0.5,
             min_command_interval_s: 0.2,

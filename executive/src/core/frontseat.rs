@@ -4,7 +4,9 @@
 use std::collections::BTreeMap;
 
 use drivers::frontseat::{Condition, Direction, FrontseatEvent, LinkEvent};
-use drivers::sentence::{Compass, ErrorClass, Gprmc, Mode, NmeaDate, NmeaTime, Osi, SafetyError};
+use drivers::sentence::{
+    BatteryState, Compass, ErrorClass, Gprmc, Mode, NmeaDate, NmeaTime, Opi, Osi, SafetyError,
+};
 use estimation::geodesy::{Enu, Geodetic, LocalFrame};
 use estimation::heading::compass_to_yaw;
 use estimation::latency::{LatencyError, OnlineLatency, OnlineLatencyOptions};
@@ -45,6 +47,21 @@ pub(super) struct FrontseatView {
     data_fresh: bool,
     mode: Option<Mode>,
     safety_error: Option<SafetyError>,
+    /// The power fault the last `$OPI` reported, in words.
+    power_fault: Option<String>,
+}
+
+/// The power fault an `$OPI` reports, in words: battery state `F` (a fault, as PeRL reads it)
+/// and the leak flag.
+fn power_fault(opi: &Opi) -> Option<String> {
+    let mut faults = Vec::new();
+    if opi.state == BatteryState::Fault {
+        faults.push("battery fault ($OPI state F)");
+    }
+    if opi.leak {
+        faults.push("leak ($OPI leak flag 1)");
+    }
+    (!faults.is_empty()).then(|| faults.join(", "))
 }
 
 /// Whether `ev` is a sentence that came over the link.
@@ -71,6 +88,10 @@ impl FrontseatView {
         match ev {
             FrontseatEvent::Osi { osi, .. } => {
                 self.take_osi(osi);
+                None
+            }
+            FrontseatEvent::Opi { opi, .. } => {
+                self.power_fault = power_fault(opi);
                 None
             }
             FrontseatEvent::Ack { ack, .. } => (!ack.is_ok())
@@ -152,6 +173,7 @@ impl FrontseatView {
             ),
             mode: self.mode.as_ref().map(mode_name).unwrap_or_default(),
             safety_error: self.safety_error.as_ref().map(safety_error_name),
+            power_fault: self.power_fault.clone(),
         }
     }
 }

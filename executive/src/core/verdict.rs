@@ -107,6 +107,7 @@ mod tests {
                     mode_allows_commands: false,
                     mode: String::new(),
                     safety_error: None,
+                    power_fault: None,
                 },
             },
         );
