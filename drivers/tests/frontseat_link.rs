@@ -424,13 +424,19 @@ fn the_mode_policy_decides_and_an_unknown_mode_stops_commanding() {
     let mut link = connected_link(LinkConfig::default());
     link.hold(0.1, omp(0xA0, 4));
     assert_eq!(sent(&mut link, 0.1), ["OMP"]);
-    // matched by its letter: "W1" is a mission, "Mp" manual park; both accept by default
-    for (t, code) in [(1.0, "W1"), (2.0, "Mp")] {
+    // matched by the table: "W" a mission, "Mp" and "mP" manual park; all accept by default
+    for (t, code) in [(1.0, "W"), (1.5, "Mp"), (2.0, "mP")] {
         link.on_sentence(t, &osi(Mode::from_code(code), SafetyError::None));
         assert_eq!(link.state(), LinkState::Commanding, "{code}");
+        assert!(link
+            .conditions()
+            .iter()
+            .all(|c| !matches!(c, Condition::UnknownMode { .. })));
     }
-    link.on_sentence(3.0, &osi(Mode::from_code("Q"), SafetyError::None));
-    assert!(link.has(&Condition::UnknownMode("Q".into())));
+    // an unlisted spelling is a named condition carrying its raw text, not a silent stop
+    link.on_sentence(3.0, &osi(Mode::from_code("W1"), SafetyError::None));
+    let raw = "W1".to_string();
+    assert!(link.has(&Condition::UnknownMode { raw }));
     assert_eq!(link.state(), LinkState::FrontseatInControl);
     assert_eq!(
         sent(&mut link, 5.0),

@@ -108,11 +108,17 @@ fn osi_with_ten_fields_and_modes_and_errors() {
         ("P", Mode::Park),
         ("A", Mode::Servo),
         ("W", Mode::Mission),
-        ("Q", Mode::Other("Q".into())),
+        ("Q", Mode::Unknown("Q".into())),
+        ("W1", Mode::Unknown("W1".into())),
     ] {
         assert_eq!(Mode::from_code(code), mode);
         assert_eq!(mode.code(), code);
     }
+    // manual park as PeRL (`Mp`) and as Goby and ACFR (`mP`) spell it; written as PeRL's
+    for code in ["Mp", "mP", " mP"] {
+        assert_eq!(Mode::from_code(code), Mode::ManualPark, "{code:?}");
+    }
+    assert_eq!(Mode::ManualPark.code(), "Mp");
     for code in [
         "Sop", "Stl", "Sfp", "Sed", "Sup", "Stf", "Srp", "Snd", "Snc", "Spw", "Sti",
     ] {
@@ -521,7 +527,7 @@ fn mode() -> impl Strategy<Value = Mode> {
         Just(Mode::ManualOverride),
         Just(Mode::Servo),
         Just(Mode::Mission),
-        "[B-LOQRT-VX-Z][a-z]{0,2}".prop_map(Mode::Other),
+        "[B-LOQRT-VX-Z][a-z]{0,2}".prop_map(Mode::Unknown),
     ]
 }
 

@@ -254,7 +254,7 @@ pub fn mode_word(mode: &Mode) -> String {
         Mode::ManualOverride => "manual_override",
         Mode::Servo => "servo",
         Mode::Mission => "mission",
-        Mode::Other(code) => return format!("other ({code})"),
+        Mode::Unknown(code) => return format!("unknown ({code})"),
     }
     .to_string()
 }

@@ -41,8 +41,9 @@ pub enum Condition {
     NoData,
     /// Connected, and no `$OSI` yet since: the mode is unknown, so nothing is commanded.
     NoStatus,
-    /// `$OSI` mode not known by its letter. Clears when `$OSI` reports a known mode.
-    UnknownMode(String),
+    /// `$OSI` mode text that no spelling in the mode table names, carried raw: nothing is
+    /// commanded while it holds. Clears when `$OSI` reports a known mode.
+    UnknownMode { raw: String },
     /// `$OPI` battery state `F`: a battery fault. Clears when `$OPI` reports another state.
     /// It does not stop commanding by itself; the executive's policy decides.
     BatteryFault,
@@ -544,7 +545,7 @@ impl FrontseatLink {
             match mode {
                 Mode::Park => c.push(Condition::Parked),
                 Mode::Stopped => c.push(Condition::Stopped),
-                Mode::Other(text) => c.push(Condition::UnknownMode(text.clone())),
+                Mode::Unknown(raw) => c.push(Condition::UnknownMode { raw: raw.clone() }),
                 _ => {}
             }
             if !error.is_none() {

@@ -44,7 +44,7 @@ impl ModePolicy {
             Mode::ManualOverride => self.manual_override,
             Mode::Servo => self.servo,
             Mode::Mission => self.mission,
-            Mode::Other(_) => false,
+            Mode::Unknown(_) => false,
         }
     }
 }

@@ -10,7 +10,7 @@ pub enum Mode {
     Stopped,
     /// `P`: the frontseat is in control.
     Park,
-    /// `Mp`
+    /// `Mp` (PeRL's spelling) or `mP` (Goby's and ACFR's).
     ManualPark,
     /// `M`: manual override (backseat `$OMP`).
     ManualOverride,
@@ -18,35 +18,42 @@ pub enum Mode {
     Servo,
     /// `W`: running a mission.
     Mission,
-    Other(String),
+    /// Text no table row names, as it came (the link raises `UnknownMode { raw }` for it).
+    Unknown(String),
 }
 
 impl Mode {
-    /// Matched by its letter, as Goby does: `M` followed by `p` is manual park, any other text
-    /// after a known letter is ignored (`W1` is a mission). An unknown letter is `Other`.
+    /// Every spelling the public drivers use, matched exactly (after trimming blanks): manual
+    /// park is `Mp` in PeRL's code and `mP` in Goby's config and ACFR's os-conduit. The first
+    /// row of a mode is how it is written.
+    const CODES: [(&'static str, Mode); 8] = [
+        ("N", Mode::Normal),
+        ("S", Mode::Stopped),
+        ("P", Mode::Park),
+        ("Mp", Mode::ManualPark),
+        ("mP", Mode::ManualPark),
+        ("M", Mode::ManualOverride),
+        ("A", Mode::Servo),
+        ("W", Mode::Mission),
+    ];
+
+    /// The mode of `code` by the table; any other text is `Unknown`, carrying it raw.
     pub fn from_code(code: &str) -> Mode {
-        let mut chars = code.trim().chars();
-        match (chars.next(), chars.next()) {
-            (Some('N'), _) => Mode::Normal,
-            (Some('S'), _) => Mode::Stopped,
-            (Some('P'), _) => Mode::Park,
-            (Some('M'), Some('p')) => Mode::ManualPark,
-            (Some('M'), _) => Mode::ManualOverride,
-            (Some('A'), _) => Mode::Servo,
-            (Some('W'), _) => Mode::Mission,
-            _ => Mode::Other(code.to_string()),
-        }
+        let trimmed = code.trim();
+        Self::CODES
+            .iter()
+            .find(|(c, _)| *c == trimmed)
+            .map(|(_, m)| m.clone())
+            .unwrap_or_else(|| Mode::Unknown(code.to_string()))
     }
     pub fn code(&self) -> &str {
         match self {
-            Mode::Normal => "N",
-            Mode::Stopped => "S",
-            Mode::Park => "P",
-            Mode::ManualPark => "Mp",
-            Mode::ManualOverride => "M",
-            Mode::Servo => "A",
-            Mode::Mission => "W",
-            Mode::Other(s) => s,
+            Mode::Unknown(s) => s,
+            known => Self::CODES
+                .iter()
+                .find(|(_, m)| m == known)
+                .map(|(c, _)| *c)
+                .unwrap_or(""),
         }
     }
 }

@@ -16,7 +16,7 @@ pub fn link_state_name(s: &LinkState) -> &'static str {
     }
 }
 
-/// The frontseat's `$OSI` mode, for the safety report; an unknown code as `Other("code")`.
+/// The frontseat's `$OSI` mode, for the safety report; an unknown code as `Unknown("code")`.
 pub fn mode_name(m: &Mode) -> String {
     let known = match m {
         Mode::Normal => "Normal",
@@ -26,7 +26,7 @@ pub fn mode_name(m: &Mode) -> String {
         Mode::ManualOverride => "ManualOverride",
         Mode::Servo => "Servo",
         Mode::Mission => "Mission",
-        Mode::Other(code) => return format!("Other({code:?})"),
+        Mode::Unknown(code) => return format!("Unknown({code:?})"),
     };
     known.to_string()
 }
@@ -70,7 +70,7 @@ mod tests {
         for s in &states {
             assert_eq!(link_state_name(s), format!("{s:?}"));
         }
-        for code in ["N", "S", "P", "Mp", "M", "A", "W", "Q"] {
+        for code in ["N", "S", "P", "Mp", "mP", "M", "A", "W", "Q"] {
             let m = Mode::from_code(code);
             assert_eq!(mode_name(&m), format!("{m:?}"));
         }
