@@ -75,6 +75,8 @@ pub struct ExecutiveConfig {
     #[serde(default)]
     pub target_feed: Option<FleetConfig>,
     /// The live view (Foxglove WebSocket); off unless set (a vehicle's radio link is thin).
+    /// A shell setting: the core alone (no `shell` feature) refuses the table as unknown.
+    #[cfg(feature = "shell")]
     #[serde(default)]
     pub live: Option<live::LiveConfig>,
     /// Where the target set comes from (the tracker: issue 13); absent: the mission's.
@@ -233,6 +235,10 @@ pub struct ExecutiveVehicle {
     /// Its fleet link address (absent for a virtual vehicle).
     #[serde(default)]
     pub fleet_address: Option<SocketAddr>,
+    /// Where it listens for the shore station's target feed, when the vehicles share a host (the
+    /// lab: each needs a port of its own); absent: `[executive.target_feed] bind`.
+    #[serde(default)]
+    pub target_feed_address: Option<SocketAddr>,
     /// Simulated in-process by every real vehicle's executive (the paper's Table 3 setup).
     #[serde(default, rename = "virtual")]
     pub is_virtual: bool,
@@ -275,6 +281,8 @@ pub enum ExecutiveConfigError {
         value: f64,
         expected: &'static str,
     },
+    #[error("executive.vehicles: vehicle {id} has a target_feed_address but there is no [executive.target_feed] (its key and max age)")]
+    FeedAddressWithoutFeed { id: u32 },
     #[error("executive.fleet is set but vehicle {id} has no fleet_address")]
     NoFleetAddress { id: u32 },
     #[error("executive.origin must be set when {real} real vehicles share the mission: every vehicle needs the same ENU frame")]
@@ -315,7 +323,29 @@ pub enum ExecutiveConfigError {
     },
     #[error("executive.{0}")]
     Live(String),
+    #[error("executive.log.{0}")]
+    Log(String),
+    #[error("executive.safety.region: vehicles[{index}] (id {id}) starts at ({}, {}) m ENU{placed} = ({lat_deg:.6}, {lon_deg:.6}), {} km outside the region: it would breach the envelope at once (`circum preflight` calls it NO-GO)", Num((x * 10.0).round() / 10.0), Num((y * 10.0).round() / 10.0), Num((distance_m / 100.0).round() / 10.0))]
+    StartOutsideRegion {
+        index: usize,
+        id: u32,
+        x: f64,
+        y: f64,
+        /// `, placed by the seed` or empty.
+        placed: &'static str,
+        lat_deg: f64,
+        lon_deg: f64,
+        /// To the region's nearest edge, m.
+        distance_m: f64,
+    },
 }
+
+/// Longest `fix_latency_s` (s): a GPS fix a minute late describes another place (the paper saw
+/// about 1 s); a larger value is a typo, and fixes stamped that far back are never fresh.
+pub const MAX_FIX_LATENCY_S: f64 = 60.0;
+/// Longest `lag_compensation_s` (s): the prediction runs the commands this far ahead every
+/// period, so a larger value is work without end (1e7 s froze a run); actuation lags are seconds.
+pub const MAX_LAG_COMPENSATION_S: f64 = 60.0;
 
 /// What `--paper-faithful` changes in a mission's `[executive]` table, for the table's header.
 pub const PAPER_FAITHFUL: &str = "the paper's executive: v and omega from decaying weights, each \
@@ -339,19 +369,89 @@ pub fn make_paper_faithful(mission: &mut MissionConfig) -> bool {
 }
 
 impl ExecutiveConfig {
-    /// The mission's `[executive]` table, parsed and checked against its vehicles (`None`: the
-    /// mission has none).
+    /// The mission's `[executive]` table, parsed and checked against its vehicles, their starts
+    /// inside the operating region included (`None`: the mission has none). `circum check`,
+    /// `run` and `demo` all take a mission through here.
     pub fn from_mission(mission: &MissionConfig) -> Result<Option<Self>, ExecutiveConfigError> {
+        let config = Self::parse(mission)?;
+        if let Some(c) = &config {
+            c.validate_starts(mission)?;
+        }
+        Ok(config)
+    }
+
+    /// [`ExecutiveConfig::from_mission`] but for the starts: `circum preflight` reports those
+    /// as items of their own.
+    pub fn parse(mission: &MissionConfig) -> Result<Option<Self>, ExecutiveConfigError> {
         let Some(table) = &mission.executive else {
             return Ok(None);
         };
-        let config: ExecutiveConfig = table
-            .clone()
-            .try_into()
-            .map_err(|e: toml::de::Error| ExecutiveConfigError::Parse(e.message().to_string()))?;
+        let config: ExecutiveConfig = table.clone().try_into().map_err(|e: toml::de::Error| {
+            ExecutiveConfigError::Parse(message_text::shorten_numbers(&located_parse_error(
+                mission,
+                e.message(),
+            )))
+        })?;
         let ids: Vec<u32> = mission.vehicles.iter().map(|v| v.id).collect();
         config.validate(&ids)?;
         Ok(Some(config))
+    }
+
+    /// Each real vehicle's start (as configured, or placed by the seed) inside the operating
+    /// region, when the mission has one and an origin to place the starts by: what `circum
+    /// preflight` checks of the vehicle it runs on, for every vehicle.
+    pub fn validate_starts(&self, mission: &MissionConfig) -> Result<(), ExecutiveConfigError> {
+        let Some(region_cfg) = self.safety.as_ref().map(|s| &s.region) else {
+            return Ok(());
+        };
+        let Some(frame) = self
+            .origin
+            .and_then(|o| estimation::geodesy::LocalFrame::new(o).ok())
+        else {
+            return Ok(());
+        };
+        if region_cfg.is_empty() {
+            return Ok(());
+        }
+        let region = crate::safety::OperatingRegion::new(region_cfg)
+            .map_err(|e| ExecutiveConfigError::Safety(e.to_string()))?;
+        let real = |id: u32| self.vehicles.iter().any(|v| v.id == id && !v.is_virtual);
+        if !mission.vehicles.iter().any(|v| real(v.id)) {
+            return Ok(());
+        }
+        let (targets, _) = mission.initial_targets();
+        let (poses, placed) = mission.initial_poses(&targets);
+        let edges: Vec<[f64; 2]> = region_cfg
+            .iter()
+            .map(|&[lat, lon]| {
+                let e = frame.to_enu(&Geodetic::new(lat, lon, 0.0));
+                [e.e, e.n]
+            })
+            .collect();
+        for (index, v) in mission.vehicles.iter().enumerate() {
+            if !real(v.id) {
+                continue;
+            }
+            let p = poses[index];
+            let g = frame.to_geodetic(&estimation::geodesy::Enu::new(p.x, p.y, 0.0));
+            if !region.contains(g.lat_deg, g.lon_deg) {
+                return Err(ExecutiveConfigError::StartOutsideRegion {
+                    index,
+                    id: v.id,
+                    x: p.x,
+                    y: p.y,
+                    placed: if placed[index] {
+                        ", placed by the seed"
+                    } else {
+                        ""
+                    },
+                    lat_deg: g.lat_deg,
+                    lon_deg: g.lon_deg,
+                    distance_m: distance_to_ring([p.x, p.y], &edges),
+                });
+            }
+        }
+        Ok(())
     }
 
     /// Checks the table against the mission's vehicle ids.
@@ -367,9 +467,30 @@ impl ExecutiveConfig {
                 })
             }
         };
-        finite_non_negative("fix_latency_s", self.fix_latency_s)?;
+        let at_most = |key, value: f64, max: f64, expected| {
+            if value.is_finite() && (0.0..=max).contains(&value) {
+                Ok(())
+            } else {
+                Err(ExecutiveConfigError::BadValue {
+                    key,
+                    value,
+                    expected,
+                })
+            }
+        };
+        at_most(
+            "fix_latency_s",
+            self.fix_latency_s,
+            MAX_FIX_LATENCY_S,
+            "in [0, 60] s",
+        )?;
         finite_non_negative("fix_time_tolerance_s", self.fix_time_tolerance_s)?;
-        finite_non_negative("lag_compensation_s", self.lag_compensation_s)?;
+        at_most(
+            "lag_compensation_s",
+            self.lag_compensation_s,
+            MAX_LAG_COMPENSATION_S,
+            "in [0, 60] s",
+        )?;
         finite_non_negative("command.heading_lead_s", self.command.heading_lead_s)?;
         if !(self.log.flush_interval_s > 0.0 && self.log.flush_interval_s <= 1.0) {
             return Err(ExecutiveConfigError::BadValue {
@@ -378,6 +499,7 @@ impl ExecutiveConfig {
                 expected: "in (0, 1] s: a crash may lose at most the last second",
             });
         }
+        self.log.validate().map_err(ExecutiveConfigError::Log)?;
         if self.command.timeout_s == 0 || self.command.timeout_s > 120 {
             return Err(ExecutiveConfigError::BadValue {
                 key: "command.timeout_s",
@@ -407,6 +529,7 @@ impl ExecutiveConfig {
         self.actuator
             .validate()
             .map_err(|e| ExecutiveConfigError::Actuator(e.to_string()))?;
+        #[cfg(feature = "shell")]
         if let Some(l) = &self.live {
             l.validate()
                 .map_err(|e| ExecutiveConfigError::Live(e.to_string()))?;
@@ -462,6 +585,9 @@ impl ExecutiveConfig {
             }
             if self.fleet.is_some() && !v.is_virtual && v.fleet_address.is_none() {
                 return Err(ExecutiveConfigError::NoFleetAddress { id: v.id });
+            }
+            if self.target_feed.is_none() && v.target_feed_address.is_some() {
+                return Err(ExecutiveConfigError::FeedAddressWithoutFeed { id: v.id });
             }
         }
         Ok(())
@@ -567,6 +693,16 @@ impl ExecutiveConfig {
             .collect()
     }
 
+    /// The target feed of vehicle `id`: `[executive.target_feed]`, bound at the vehicle's
+    /// `target_feed_address` when it has one.
+    pub fn target_feed_link(&self, id: u32) -> Option<FleetConfig> {
+        let mut feed = self.target_feed.clone()?;
+        if let Some(address) = self.vehicle(id).ok().and_then(|v| v.target_feed_address) {
+            feed.bind = address;
+        }
+        Some(feed)
+    }
+
     /// The fleet link of vehicle `id`: bound to its address, sending to every other real vehicle.
     pub fn fleet_link(&self, id: u32) -> Option<FleetConfig> {
         let settings = self.fleet.as_ref()?;
@@ -592,6 +728,47 @@ impl ExecutiveConfig {
             clock_skew_s: Some(settings.clock_skew_s),
         })
     }
+}
+
+/// A parse error of the `[executive]` table with the line and table of the file it is at, by
+/// parsing the mission's text again (the table alone has no positions): `line 41, column 1 in
+/// [executive.safety]: unknown field ...`. `message` alone when the text is not at hand or no
+/// longer fails the same way (a table changed after parsing).
+fn located_parse_error(mission: &MissionConfig, message: &str) -> String {
+    #[derive(Deserialize)]
+    struct Only {
+        #[serde(default)]
+        #[allow(dead_code)]
+        executive: Option<ExecutiveConfig>,
+    }
+    let Some(text) = mission.source.0.as_deref() else {
+        return message.to_string();
+    };
+    match toml::from_str::<Only>(text) {
+        Err(e) if e.message() == message => e
+            .span()
+            .and_then(|span| mission.source.locate(span.start))
+            .map_or_else(|| message.to_string(), |at| format!("{at}: {message}")),
+        _ => message.to_string(),
+    }
+}
+
+/// The distance (m) from `p` to the closed ring of `vertices` (ENU).
+fn distance_to_ring(p: [f64; 2], vertices: &[[f64; 2]]) -> f64 {
+    let n = vertices.len();
+    (0..n)
+        .map(|i| {
+            let (a, b) = (vertices[i], vertices[(i + 1) % n]);
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let len2 = dx * dx + dy * dy;
+            let t = if len2 > 0.0 {
+                (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
+        })
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// Longest frontseat timeout or delay accepted (s): a day; longer is a typo, and `inf` would

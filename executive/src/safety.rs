@@ -42,7 +42,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt;
 
-use geo::{Contains, LineString, Point, Polygon, Validation};
+use geo::{Area, BoundingRect, Contains, LineString, Point, Polygon, Validation};
 use message_text::Num;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -219,7 +219,7 @@ pub enum SafetyConfigError {
     #[error("safety.safe_command is set but safety.on_breach = \"release\" never uses it")]
     SafeCommandUnused,
     #[error(
-        "safety.abort_on lists {kind:?}: a frontseat condition always releases (its rules win, \
+        "safety.abort_on lists \"{kind}\": a frontseat condition always releases (its rules win, \
          and a down or stale link cannot carry an $OMSTOP)"
     )]
     AbortOnFrontseat { kind: BreachKind },
@@ -361,6 +361,15 @@ impl OperatingRegion {
             .map_err(|e| SafetyConfigError::RegionInvalid {
                 reason: e.to_string(),
             })?;
+        // Collinear vertices pass the validation above yet enclose nothing: every fix would
+        // be outside. Against the extent squared, so the test does not depend on the size.
+        let rect = polygon.bounding_rect();
+        let extent = rect.map_or(0.0, |r| r.width().max(r.height()));
+        if polygon.unsigned_area() <= 1e-9 * extent * extent {
+            return Err(SafetyConfigError::RegionInvalid {
+                reason: "it encloses no area (its vertices lie on one line)".to_string(),
+            });
+        }
         Ok(Self { polygon })
     }
 
@@ -498,6 +507,24 @@ pub enum BreachKind {
     PowerFault,
 }
 
+/// The kind as `abort_on` spells it (`frontseat_link`).
+impl fmt::Display for BreachKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::Region => "region",
+            Self::Fix => "fix",
+            Self::Heading => "heading",
+            Self::Standoff => "standoff",
+            Self::MissionTime => "mission_time",
+            Self::FrontseatLink => "frontseat_link",
+            Self::FrontseatData => "frontseat_data",
+            Self::FrontseatMode => "frontseat_mode",
+            Self::FrontseatError => "frontseat_error",
+            Self::PowerFault => "power_fault",
+        })
+    }
+}
+
 impl BreachKind {
     /// The frontseat's own conditions, which always release (a power fault with
     /// `on_power_fault = "release"` is released as one of them; with "abort" it aborts first).
@@ -585,6 +612,23 @@ pub enum Transition {
 pub enum PeerTransition {
     Stale { id: u32, age_s: f64, limit_s: f64 },
     Back { id: u32, age_s: f64 },
+}
+
+/// `peer 1 stale: silent for 10.4 s > 10 s` or `peer 1 back: last report 0.4 s ago`.
+impl fmt::Display for PeerTransition {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Stale { id, age_s, limit_s } => write!(
+                f,
+                "peer {id} stale: silent for {:.1} s > {} s",
+                age_s,
+                Num(*limit_s)
+            ),
+            Self::Back { id, age_s } => {
+                write!(f, "peer {id} back: last report {age_s:.1} s ago")
+            }
+        }
+    }
 }
 
 /// What the backseat does this period.

@@ -1,7 +1,8 @@
-//! `circum check`: validate a mission file and print what follows from it.
+//! `circum check`: validate a mission file and print what follows from it; or a station file
+//! (told by its top-level `mission = "..."`) with the mission it names ([`station::check`]).
 
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use executive::ExecutiveConfig;
@@ -12,13 +13,16 @@ use mission::config::{Facts, MissionConfig};
 /// Arguments of `circum check`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// The mission file (TOML).
+    /// The mission file, or a station file (TOML).
     pub config: PathBuf,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let text = std::fs::read_to_string(&args.config)
         .with_context(|| format!("reading {}", args.config.display()))?;
+    if station::check::is_station_file(&text) {
+        return check_station(&args.config, &text);
+    }
     match MissionConfig::load(&text) {
         Ok((config, facts)) => {
             // `circum run` refuses what its [executive] table gets wrong: so does check.
@@ -46,6 +50,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
 }
 
+/// `circum check STATION.toml`: the station file joined with its mission, or why not.
+fn check_station(path: &Path, text: &str) -> anyhow::Result<()> {
+    let checked = station::check::check(path, text)
+        .map_err(|e| anyhow::anyhow!("{} is refused (a station file):\n  {e}", path.display()))?;
+    outln!("{}: ok (a station file)", path.display())?;
+    for line in &checked.lines {
+        outln!("  {line}")?;
+    }
+    for w in &checked.warnings {
+        outln!("  warning: {w}")?;
+    }
+    Ok(())
+}
+
 /// The derived facts as text.
 pub fn report(path: &str, config: &MissionConfig, facts: &Facts) -> String {
     let mut s = String::new();
@@ -65,8 +83,8 @@ pub fn report(path: &str, config: &MissionConfig, facts: &Facts) -> String {
     let _ = writeln!(
         s,
         "  duration {} s at dt = {} s: {} steps, seed {}",
-        config.duration,
-        c.dt,
+        Num(config.duration),
+        Num(c.dt),
         config.steps(),
         config.seed
     );
@@ -157,23 +175,23 @@ pub fn stability_lines(config: &MissionConfig, facts: &Facts) -> Vec<String> {
             "(rho, beta) loop: a = K_rho v dt in [{:.4}, {:.4}]; exact bounds 0 < a < K_beta = {}, a > K_beta - 2 = {}, a > 2 K_beta - 4 = {}; spectral radius {:.4} (margin {:.4})",
             l.a_min,
             l.a_max,
-            c.k_beta,
-            c.k_beta - 2.0,
-            2.0 * c.k_beta - 4.0,
+            Num(c.k_beta),
+            Num(c.k_beta - 2.0),
+            Num(2.0 * c.k_beta - 4.0),
             l.spectral_radius,
             1.0 - l.spectral_radius
         ),
         format!(
-            "eq. 21 real-eigenvalue bound: v <= K_beta^2 / (4 K_rho dt) = {:.4} m/s (v_max = {})",
-            c.k_beta * c.k_beta / (4.0 * c.k_rho * c.dt),
-            c.v_max
+            "eq. 21 real-eigenvalue bound: v <= K_beta^2 / (4 K_rho dt) = {} m/s (v_max = {})",
+            Num(c.k_beta * c.k_beta / (4.0 * c.k_rho * c.dt)),
+            Num(c.v_max)
         ),
     ];
     for ch in &facts.chains {
         lines.push(format!(
             "phase chain, n_c = {}: K_gamma = {}, spectral radius {:.4} (margin {:.4})",
             ch.n,
-            c.k_gamma,
+            Num(c.k_gamma),
             ch.spectral_radius,
             1.0 - ch.spectral_radius
         ));

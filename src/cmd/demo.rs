@@ -3,6 +3,7 @@
 //! `--virtual`, joined in memory on virtual time); then replay's statistics and figures. This
 //! module parses the arguments and prints; the lab does the work.
 
+use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -13,9 +14,13 @@ use lab::demo::{replay_logs, run_fleet, run_virtual, Demo, Pace};
 /// Arguments of `circum demo`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Directory for the logs, the simulator's ground truth and the figures.
+    /// Directory for the logs, the simulator's ground truth and the figures; an earlier demo's
+    /// truth files and figures there are refused unless --force.
     #[arg(long, default_value = "logs")]
     out: PathBuf,
+    /// Replace an earlier demo's ground truth and figures in --out.
+    #[arg(long)]
+    force: bool,
     /// Mission seconds per wall second, for the simulator and the executives alike.
     #[arg(long, default_value_t = 40.0, allow_negative_numbers = true)]
     time_scale: f64,
@@ -67,6 +72,43 @@ pub struct Args {
 /// The demo's live view address unless told otherwise (Foxglove's default port).
 const DEFAULT_LIVE: &str = "127.0.0.1:8765";
 
+/// Bytes a vehicle's log grows by per mission second: the preflight's rate
+/// (`preflight::checks::LOG_BYTES_PER_S`, the built-in demo's lz4 logs); with the tracker's
+/// clouds logged, what `circum demo --virtual --config configs/track-three-vehicles.toml` wrote
+/// (20.7 MB per vehicle in 600 s, measured 2026-12-24).
+const LOG_BYTES_PER_S: f64 = 6250.0;
+const TRACKER_LOG_BYTES_PER_S: f64 = 35_000.0;
+/// The simulator's ground truth per vehicle and mission second (1.42 MB in 600 s), and the
+/// tagged animal's (0.50 MB in 600 s), measured the same day.
+const TRUTH_BYTES_PER_S: f64 = 2400.0;
+const ANIMAL_TRUTH_BYTES_PER_S: f64 = 850.0;
+/// The figures and tables, whatever the duration (the figures' samples are bounded; 1.5 MB).
+const FIGURE_BYTES: f64 = 5e6;
+
+/// What a demo of `duration` mission seconds writes, estimated, and the estimate's terms.
+fn demo_bytes(demo: &Demo, duration: f64) -> (f64, String) {
+    let tracks = demo.executive.targets.as_ref().is_some_and(|t| t.tracks());
+    let log = if tracks {
+        TRACKER_LOG_BYTES_PER_S
+    } else {
+        LOG_BYTES_PER_S
+    };
+    let per_vehicle = log + TRUTH_BYTES_PER_S;
+    let animal = if tracks {
+        ANIMAL_TRUTH_BYTES_PER_S
+    } else {
+        0.0
+    };
+    let n = demo.ids.len();
+    let need = (n as f64 * per_vehicle + animal) * duration + FIGURE_BYTES;
+    let terms = format!(
+        "{n} vehicle(s) x {} s x {} B/s of log and ground truth",
+        message_text::Num(duration),
+        message_text::Num(per_vehicle)
+    );
+    (need, terms)
+}
+
 /// The test name in the statistics table and the figure names, for the built-in mission.
 const TEST_NAME: &str = "demo";
 
@@ -117,11 +159,28 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // The default port may be another demo's: any free one then (an explicit one must be free).
     demo.live_any_port_if_taken = args.live == DEFAULT_LIVE;
 
-    // The key goes only into this process's environment, before any other thread starts.
+    // The key goes only into this process's environment, before any other thread starts: a
+    // fresh one, unless the variable holds one already (a shore station's terminal shares it).
     if let Some(name) = &demo.key_env {
-        std::env::set_var(name, lab::demo::random_key());
+        if std::env::var(name).is_ok_and(|k| !k.trim().is_empty()) {
+            outln!("fleet key: from ${name}")?;
+        } else {
+            std::env::set_var(name, lab::demo::random_key());
+        }
     }
 
+    // What the run writes, checked before anything is: no earlier file replaced unasked, no
+    // input written over, and room for it all.
+    let mut names: Vec<String> = demo
+        .ids
+        .iter()
+        .map(|&id| format!("{}-truth.csv", lab::demo::sim_name(id)))
+        .collect();
+    names.extend(["animal1-truth.csv".to_string(), "figures".to_string()]);
+    let inputs: Vec<PathBuf> = args.config.iter().chain(&args.sim_model).cloned().collect();
+    super::output::fresh_files_in("--out", &args.out, &names, &inputs, args.force)?;
+    let (need, terms) = demo_bytes(&demo, duration);
+    super::output::room_for("--out", &args.out, need, &terms)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     // Held to the end: a second demo into --out is refused, not mixed with this one.
@@ -142,6 +201,34 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         pace_text(pace)
     )?;
     Ok(())
+}
+
+/// One line per vehicle: its frontseat, its fleet link and its target feed.
+fn vehicle_lines(s: &lab::demo::Started, ids: &[u32], pace: Pace, has_fleet: bool) -> String {
+    let mut lines = String::new();
+    for ((id, e), udp) in ids.iter().zip(s.endpoints).zip(s.fleet) {
+        let (frontseat, fleet) = match (pace, &e.memory) {
+            (Pace::Virtual, Some(name)) => (format!("memory={name}"), format!(" fleet bus={udp}")),
+            _ => (format!("tcp={}", e.tcp), format!(" fleet udp={udp}")),
+        };
+        let fleet = if has_fleet { fleet } else { String::new() };
+        let feed = match s.feeds.iter().find(|f| f.id == *id) {
+            Some(f) => {
+                let kind = if pace == Pace::Virtual { "bus" } else { "udp" };
+                let taken = f.instead_of.map_or(String::new(), |w| {
+                    format!(" ({w} was taken: a station sending there misses this vehicle)")
+                });
+                format!(" feed {kind}={}{taken}", f.address)
+            }
+            None => String::new(),
+        };
+        let _ = writeln!(
+            lines,
+            "  vehicle {id}: frontseat {} {frontseat}{fleet}{feed}",
+            e.vehicle
+        );
+    }
+    lines
 }
 
 /// `at 40x` or `in virtual time`.
@@ -169,9 +256,12 @@ fn replay_after_run(
         .sum();
     let has_fleet = demo.executive.fleet.is_some();
     let ids = demo.ids.clone();
-    let started = |endpoints: &[uvc_sim::Endpoint],
-                   fleet: &[std::net::SocketAddr],
-                   live: Option<std::net::SocketAddr>| {
+    let key_env = demo.key_env.clone();
+    let station_file = match args.config {
+        None => "configs/station.toml",
+        Some(_) => "STATION.toml",
+    };
+    let started = |s: &lab::demo::Started| {
         let about = match pace {
             Pace::Wall { time_scale } => format!(" (about {:.0} s)", duration / time_scale),
             Pace::Virtual => String::new(),
@@ -181,21 +271,17 @@ fn replay_after_run(
             ids.len(),
             pace_text(pace)
         );
-        for ((id, e), udp) in ids.iter().zip(endpoints).zip(fleet) {
-            let (frontseat, fleet) = match (pace, &e.memory) {
-                (Pace::Virtual, Some(name)) => {
-                    (format!("memory={name}"), format!(" fleet bus={udp}"))
-                }
-                _ => (format!("tcp={}", e.tcp), format!(" fleet udp={udp}")),
-            };
-            let fleet = if has_fleet { fleet } else { String::new() };
-            header.push_str(&format!(
-                "  vehicle {id}: frontseat {} {frontseat}{fleet}\n",
-                e.vehicle
-            ));
-        }
-        if let Some(address) = live {
+        header.push_str(&vehicle_lines(s, &ids, pace, has_fleet));
+        if let Some(address) = s.live {
             header.push_str(&format!("  live view ws://{address}\n"));
+        }
+        if let (Pace::Wall { time_scale }, false) = (pace, s.feeds.is_empty()) {
+            header.push_str(&format!(
+                "  shore station (another terminal, same ${}): circum station {station_file} \
+                 --time-scale {time_scale} --epoch-unix {:.3}\n",
+                key_env.as_deref().unwrap_or("fleet key"),
+                s.epoch_unix
+            ));
         }
         // A closed stdout must not stop the vehicles; the report after the run says so.
         let _ = out!("{header}");
