@@ -19,11 +19,17 @@ fn lab_without_safety() -> &'static str {
 
 /// The frontseat's answer for a vehicle at ENU (x, y) with yaw `yaw` at time `t`.
 fn answer(t: f64, x: f64, y: f64, yaw: f64) -> [FrontseatEvent; 2] {
+    answer_in("N", t, x, y, yaw)
+}
+
+/// [`answer`] with the `$OSI` in mode `mode`.
+fn answer_in(mode: &str, t: f64, x: f64, y: f64, yaw: f64) -> [FrontseatEvent; 2] {
     let lat = 40.3378 + y / 111_034.0;
     let lon = -74.6336 + x / 84_852.0;
     let compass = (90.0 - yaw.to_degrees()).rem_euclid(360.0);
-    let osi =
-        format!("OSI,8080808F80,N,0,{lat:.7},{lon:.7},1.09,0.0,N,0.0,P0.0,0.00,backseat,0,{t:.3}");
+    let osi = format!(
+        "OSI,8080808F80,{mode},0,{lat:.7},{lon:.7},1.09,0.0,N,0.0,P0.0,0.00,backseat,0,{t:.3}"
+    );
     let c = format!("C{compass:.1}P0.0R0.0T20.0D0.0");
     let (Ok(Sentence::Osi(osi)), Ok(Sentence::Compass(compass))) =
         (Sentence::parse_body(&osi), Sentence::parse_body(&c))
@@ -835,4 +841,80 @@ fn on_power_fault_release_only_releases() {
         "{helm:?}"
     );
     assert!(matches!(helm[8], HelmAction::Hold(_)), "{helm:?}");
+}
+
+/// One source of truth for the modes that take commands: the frontseat link's
+/// `mode_accepts_commands`. In mode `P`, with `park = true` the core holds a command and the
+/// sans-IO link built from the same table sends it; with the default the core releases and the
+/// link sends nothing but its poll.
+#[test]
+fn park_true_in_the_link_table_lets_commands_flow_in_park_end_to_end() {
+    use drivers::frontseat::FrontseatLink;
+    const SHIPPED: &str =
+        "frontseat = { transport = { kind = \"tcp\", address = \"127.0.0.1:5000\" } }";
+    for park in [true, false] {
+        let table = if park {
+            "frontseat = { transport = { kind = \"tcp\", address = \"127.0.0.1:5000\" }, \
+             link = { mode_accepts_commands = { park = true } } }"
+        } else {
+            SHIPPED
+        };
+        let text = LAB.replace(SHIPPED, table);
+        assert!(text.contains(table), "the lab's frontseat table moved");
+        let mission = MissionConfig::from_toml_str(&text).expect("lab config");
+        let facts = mission.check().expect("checks");
+        let exec = executive::ExecutiveConfig::from_mission(&mission)
+            .expect("valid [executive]")
+            .expect("[executive]");
+        let link_config = exec.vehicle(0).expect("vehicle 0").frontseat.clone();
+        let link_config = link_config.expect("a frontseat").link;
+        assert_eq!(link_config.mode_accepts_commands.park, park);
+        let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+        let mut link = FrontseatLink::new(link_config);
+        connect(&mut core);
+        link.on_connected(0.0);
+        let (mut held, mut released, mut sent) = (0, 0, Vec::new());
+        for k in 0..8 {
+            let t = k as f64;
+            for ev in answer_in("P", t, 0.0, 0.0, std::f64::consts::FRAC_PI_2) {
+                core.on_frontseat(t, &ev);
+                match &ev {
+                    FrontseatEvent::Osi { osi, .. } => {
+                        link.on_sentence(t, &Sentence::Osi(osi.clone()))
+                    }
+                    FrontseatEvent::Compass { compass, .. } => {
+                        link.on_sentence(t, &Sentence::Compass(compass.clone()))
+                    }
+                    _ => {}
+                }
+            }
+            let p = core.period(t + 0.1);
+            match p.helm {
+                HelmAction::Hold(c) => {
+                    held += 1;
+                    link.hold(t + 0.1, c);
+                }
+                HelmAction::Release => {
+                    released += 1;
+                    link.release(t + 0.1);
+                }
+                HelmAction::Abort => panic!("aborted at {t}"),
+            }
+            link.poll(t + 0.2);
+            sent.extend(link.take_transmits().iter().map(|s| s.to_line()));
+        }
+        let commands = sent
+            .iter()
+            .filter(|l| l.starts_with("$OMP") || l.starts_with("$OMS"))
+            .count();
+        if park {
+            assert!(
+                held >= 3 && commands >= 2,
+                "park = true: {held} held, {sent:?}"
+            );
+        } else {
+            assert_eq!((held, commands), (0, 0), "default: {sent:?}");
+            assert_eq!(released, 8);
+        }
+    }
 }

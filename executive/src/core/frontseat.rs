@@ -3,7 +3,7 @@
 
 use std::collections::BTreeMap;
 
-use drivers::frontseat::{Condition, Direction, FrontseatEvent, LinkEvent};
+use drivers::frontseat::{Condition, Direction, FrontseatEvent, LinkEvent, ModePolicy};
 use drivers::sentence::{
     BatteryState, Compass, ErrorClass, Gprmc, Mode, NmeaDate, NmeaTime, Opi, Osi, SafetyError,
     Sentence,
@@ -72,6 +72,9 @@ pub fn command_written(ev: &FrontseatEvent) -> Option<CommandWritten> {
 /// What the safety envelope is told of the frontseat.
 #[derive(Debug, Default)]
 pub(super) struct FrontseatView {
+    /// Which modes take commands: the link's own setting (`link.mode_accepts_commands`), so the
+    /// envelope and the link never disagree.
+    modes: ModePolicy,
     link_up: bool,
     data_fresh: bool,
     mode: Option<Mode>,
@@ -106,6 +109,14 @@ fn is_sentence(ev: &FrontseatEvent) -> bool {
 }
 
 impl FrontseatView {
+    /// A view that judges modes as the link configured with `modes` does.
+    pub(super) fn new(modes: ModePolicy) -> Self {
+        FrontseatView {
+            modes,
+            ..FrontseatView::default()
+        }
+    }
+
     /// Takes what `ev` says of the link, the mode and the errors; returns its record, if any.
     pub(super) fn on_event(&mut self, now: f64, ev: &FrontseatEvent) -> Option<Telemetry> {
         // The link is up once a sentence comes over it, not at connect: a frontseat that accepts
@@ -190,16 +201,7 @@ impl FrontseatView {
         FrontseatStatus {
             link_up: self.link_up,
             data_fresh: self.data_fresh,
-            mode_allows_commands: matches!(
-                self.mode,
-                Some(
-                    Mode::Normal
-                        | Mode::ManualPark
-                        | Mode::ManualOverride
-                        | Mode::Servo
-                        | Mode::Mission
-                )
-            ),
+            mode_allows_commands: self.mode.as_ref().is_some_and(|m| self.modes.accepts(m)),
             mode: self.mode.as_ref().map(mode_name).unwrap_or_default(),
             safety_error: self.safety_error.as_ref().map(safety_error_name),
             power_fault: self.power_fault.clone(),
@@ -851,6 +853,37 @@ mod tests {
         let s = v.status();
         assert!(!s.link_up && s.data_fresh && !s.mode_allows_commands);
         assert_eq!(s.mode, "");
+    }
+
+    #[test]
+    fn the_mode_is_judged_by_the_links_setting() {
+        let osi = |mode: &str| {
+            let body =
+                format!("OSI,8080808F80,{mode},0,40.0,-74.0,1.0,0.0,N,0.0,P0.0,0.00,m,0,1.0");
+            let Ok(Sentence::Osi(osi)) = Sentence::parse_body(&body) else {
+                panic!("{body} does not parse");
+            };
+            FrontseatEvent::Osi { t: 1.0, osi }
+        };
+        let park = ModePolicy {
+            park: true,
+            ..ModePolicy::default()
+        };
+        for (policy, mode, accepts) in [
+            (ModePolicy::default(), "P", false),
+            (park, "P", true),
+            (ModePolicy::default(), "N", true),
+            (park, "S", false),
+            (park, "Q", false),
+        ] {
+            let mut v = FrontseatView::new(policy);
+            v.on_event(1.0, &osi(mode));
+            assert_eq!(
+                v.status().mode_allows_commands,
+                accepts,
+                "{mode} {policy:?}"
+            );
+        }
     }
 
     #[test]

@@ -227,7 +227,7 @@ impl ExecutiveCore {
             )
             .tracking_latency(exec.fix_latency_estimate.as_ref().map(|s| s.options()))
             .map_err(config_error)?,
-            frontseat: FrontseatView::default(),
+            frontseat: FrontseatView::new(mode_policy(exec, me)),
             counters: FrontseatCounters::default(),
             targets: TargetTrack::configured(mission, facts, t0),
             peers: BTreeMap::new(),
@@ -508,6 +508,16 @@ struct Perceived {
     /// Real peers and virtual ones, carried by the lag.
     peers: Vec<mission::agent::PeerState>,
     records: Vec<Telemetry>,
+}
+
+/// Which modes take commands on vehicle `me`'s frontseat, as its link is configured (the
+/// link's default for a vehicle without a frontseat table).
+fn mode_policy(exec: &ExecutiveConfig, me: u32) -> drivers::frontseat::ModePolicy {
+    exec.vehicle(me)
+        .ok()
+        .and_then(|v| v.frontseat.as_ref())
+        .map(|f| f.link.mode_accepts_commands)
+        .unwrap_or_default()
 }
 
 /// The tracker of vehicle `me`, when the executive's targets come from it.
