@@ -532,58 +532,182 @@ fn a_course_goes_out_in_the_versions_depth_unit_and_heading_reference() {
     assert_eq!(line(true_ref).unwrap(), frame("OMS,85.0,3.0,10.0,2.0,5"));
 }
 
-#[test]
-fn omstart_waits_for_its_ack_and_retries_then_fails() {
-    let mut link = connected_link(LinkConfig::default());
-    let start = OmStart {
+fn start() -> OmStart {
+    OmStart {
         ignore_gps: false,
         ignore_sounder: true,
         ignore_pressure_cal: false,
         mission_type: MissionType::Normal,
         mission: "backseat.mis".into(),
         srp: None,
-    };
-    link.start_mission(0.1, start.clone());
+    }
+}
+
+/// The mission-control events since the last call.
+fn mission_events(link: &mut FrontseatLink) -> Vec<MissionEvent> {
+    link.take_events()
+        .into_iter()
+        .filter_map(|e| match e {
+            LinkEvent::Mission { event, .. } => Some(event),
+            _ => None,
+        })
+        .collect()
+}
+
+/// How many `$OMSTART` a poll at `t` sends.
+fn omstarts(link: &mut FrontseatLink, t: f64) -> usize {
+    sent(link, t).iter().filter(|s| *s == "OMSTART").count()
+}
+
+#[test]
+fn omstart_is_sent_once_and_an_ok_ack_ends_it() {
+    let mut link = connected_link(LinkConfig::default());
+    link.start_mission(0.1, start());
     assert_eq!(sent(&mut link, 0.1), ["OMSTART"]);
     assert_eq!(link.mission_pending(), Some(AckType::OmStart));
-    assert_eq!(sent(&mut link, 3.0), ["OSD"]);
-    // silence for the ack timeout: again
-    assert_eq!(sent(&mut link, 3.2), ["OMSTART"]);
-    link.on_sentence(3.3, &ack(AckType::OmStart, false, AckError::Other(45)));
-    assert_eq!(
-        sent(&mut link, 3.3),
-        ["OMSTART"],
-        "an error ack is retried at once"
-    );
-    link.on_sentence(3.5, &ack(AckType::OmStart, false, AckError::Other(45)));
-    let events = link.take_events();
-    assert!(
-        events.iter().any(|e| matches!(
-            e,
-            LinkEvent::Mission {
-                event: MissionEvent::Failed {
-                    command: AckType::OmStart,
-                    attempts: 3
-                },
-                ..
-            }
-        )),
-        "{events:?}"
-    );
+    link.on_sentence(0.5, &ack(AckType::OmStart, true, AckError::None));
     assert_eq!(link.mission_pending(), None);
-    // and a start that is acknowledged
-    link.start_mission(10.0, start);
-    assert_eq!(sent(&mut link, 10.0), ["OSD", "OMSTART"]);
-    link.on_sentence(10.4, &ack(AckType::OmStart, true, AckError::None));
-    assert!(link.take_events().iter().any(|e| matches!(
-        e,
-        LinkEvent::Mission {
-            event: MissionEvent::Acknowledged {
-                command: AckType::OmStart
-            },
-            ..
-        }
-    )));
+    let events = mission_events(&mut link);
+    assert_eq!(
+        events.last(),
+        Some(&MissionEvent::Acknowledged {
+            command: AckType::OmStart
+        })
+    );
+    for t in [3.2, 6.4, 10.0] {
+        assert_eq!(omstarts(&mut link, t), 0, "at {t}");
+    }
+}
+
+/// The `$ACK` is lost and the vehicle's `$OSI` shows its mission running (`N`, or `P` as PeRL
+/// reads it): the start is done, and no second `$OMSTART` can restart the mission.
+#[test]
+fn omstart_whose_ack_was_lost_is_taken_as_done_when_osi_shows_a_mission_running() {
+    for mode in [Mode::Normal, Mode::Park] {
+        let mut link = connected_link(LinkConfig::default());
+        link.start_mission(0.1, start());
+        assert_eq!(omstarts(&mut link, 0.1), 1);
+        link.on_sentence(1.0, &osi(Mode::Stopped, SafetyError::None));
+        link.on_sentence(2.0, &osi(mode.clone(), SafetyError::None));
+        assert_eq!(omstarts(&mut link, 3.0), 0, "before the timeout");
+        mission_events(&mut link);
+        assert_eq!(omstarts(&mut link, 3.2), 0, "{mode:?}: resent");
+        let events = mission_events(&mut link);
+        let running = MissionEvent::Running {
+            command: AckType::OmStart,
+            mode: mode.code().to_string(),
+        };
+        assert_eq!(events, [running.clone()], "{mode:?}");
+        assert!(
+            running
+                .to_string()
+                .contains("taken as done without its $ACK"),
+            "{running}"
+        );
+        assert_eq!(link.mission_pending(), None);
+        assert_eq!(omstarts(&mut link, 20.0), 0);
+    }
+}
+
+/// No `$ACK` and `$OSI` shows no mission (`S`): sent again, each retry an event naming the mode
+/// and the attempt, at most `omstart_attempts` timeouts in all, then `Failed`.
+#[test]
+fn omstart_is_resent_only_while_osi_shows_no_mission_and_then_fails() {
+    let mut link = connected_link(LinkConfig::default());
+    link.start_mission(0.1, start());
+    assert_eq!(omstarts(&mut link, 0.1), 1);
+    let mut total = 1;
+    let mut events = Vec::new();
+    let mut t = 0.1;
+    while t < 30.0 {
+        t += 0.5;
+        link.on_sentence(t, &osi(Mode::Stopped, SafetyError::None));
+        total += omstarts(&mut link, t);
+        events.extend(mission_events(&mut link));
+    }
+    assert_eq!(total, 3, "{events:?}");
+    let not_started: Vec<(u32, u32)> = events
+        .iter()
+        .filter_map(|e| match e {
+            MissionEvent::NotStarted {
+                mode, attempt, max, ..
+            } if mode == "S" => Some((*attempt, *max)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(not_started, [(2, 3), (3, 3)], "{events:?}");
+    assert_eq!(
+        events.last(),
+        Some(&MissionEvent::Failed {
+            command: AckType::OmStart,
+            attempts: 3
+        })
+    );
+    let failed_at = 0.1 + 3.0 * 3.0;
+    assert!(t > failed_at && link.mission_pending().is_none());
+    let said = events
+        .iter()
+        .find(|e| matches!(e, MissionEvent::NotStarted { .. }))
+        .map(|e| e.to_string());
+    assert_eq!(
+        said.as_deref(),
+        Some(
+            "$OMSTART not acknowledged and $OSI mode S shows no mission running: sending again \
+             (attempt 2 of 3)"
+        )
+    );
+}
+
+/// No `$OSI` since the send (or a mode that does not say): not resent, waited for; an `$OSI`
+/// that then shows the mission running ends it. A refusal is not resent at once either, and a
+/// reconnect does not resend a start that may have taken.
+#[test]
+fn omstart_without_an_osi_or_refused_or_across_a_reconnect_is_never_resent_blindly() {
+    let mut link = connected_link(LinkConfig::default());
+    link.start_mission(0.1, start());
+    assert_eq!(omstarts(&mut link, 0.1), 1);
+    mission_events(&mut link);
+    assert_eq!(omstarts(&mut link, 3.2), 0);
+    let events = mission_events(&mut link);
+    assert_eq!(
+        events,
+        [MissionEvent::Unconfirmed {
+            command: AckType::OmStart,
+            mode: None,
+            wait_s: 3.0
+        }]
+    );
+    assert!(events[0].to_string().contains("no $OSI since it was sent"));
+    link.on_sentence(4.0, &osi(Mode::ManualOverride, SafetyError::None));
+    assert_eq!(omstarts(&mut link, 6.3), 0, "manual override says nothing");
+    link.on_sentence(7.0, &osi(Mode::Normal, SafetyError::None));
+    assert_eq!(omstarts(&mut link, 9.4), 0);
+    assert!(mission_events(&mut link).contains(&MissionEvent::Running {
+        command: AckType::OmStart,
+        mode: "N".into()
+    }));
+
+    // refused: waits out its timeout, then the mode decides
+    let mut link = connected_link(LinkConfig::default());
+    link.start_mission(0.1, start());
+    assert_eq!(omstarts(&mut link, 0.1), 1);
+    link.on_sentence(0.3, &ack(AckType::OmStart, false, AckError::Other(45)));
+    assert_eq!(
+        omstarts(&mut link, 0.3),
+        0,
+        "an error ack is not resent at once"
+    );
+    link.on_sentence(1.0, &osi(Mode::Stopped, SafetyError::None));
+    // a reconnect in between: the start may have taken, so no resend on connect
+    link.on_disconnected(1.5);
+    link.on_connected(2.0);
+    assert_eq!(omstarts(&mut link, 2.0), 0, "resent on reconnect");
+    link.on_sentence(2.5, &osi(Mode::Stopped, SafetyError::None));
+    assert_eq!(
+        omstarts(&mut link, 3.2),
+        1,
+        "S after the timeout: sent again"
+    );
 }
 
 #[test]

@@ -1,7 +1,7 @@
 //! The frontseat link's sans-IO state machine: what to send and when (the `$OSD` poll, re-sending
 //! the held `$OMP`/`$OMS` before its timeout lapses, never re-sending a refused command), the
-//! link's state and its named conditions, and the mission-control requests (`$OMSTART` with
-//! retries, `$OMSTOP` until acknowledged, `$OJW`). Time is an argument (f64 seconds); no IO here.
+//! link's state and its named conditions, and the mission-control requests (`$OMSTART` once,
+//! resent only when `$OSI` shows no mission running; `$OMSTOP` until acknowledged; `$OJW`). Time is an argument (f64 seconds); no IO here.
 //!
 //! Read as the public drivers read the Iver2 (Goby3's `iver_driver`, PeRL/ACFR `remotehelm`):
 //! only `$C` and `$OSI` keep the link alive (every `$OSD` draws an `$ACK`, so acks prove nothing
@@ -112,6 +112,41 @@ impl std::fmt::Display for MissionEvent {
                 f,
                 "{command} not sent: an $OMSTOP still waits for its acknowledgement"
             ),
+            MissionEvent::Running { command, mode } => write!(
+                f,
+                "{command} taken as done without its $ACK: $OSI mode {} shows a mission running",
+                message_text::elide(mode)
+            ),
+            MissionEvent::NotStarted {
+                command,
+                mode,
+                attempt,
+                max,
+            } => write!(
+                f,
+                "{command} not acknowledged and $OSI mode {} shows no mission running: sending \
+                 again (attempt {attempt} of {max})",
+                message_text::elide(mode)
+            ),
+            MissionEvent::Unconfirmed {
+                command,
+                mode,
+                wait_s,
+            } => match mode {
+                Some(mode) => write!(
+                    f,
+                    "{command} not acknowledged and $OSI mode {} does not say whether it took: \
+                     not sent again, waiting {} s more",
+                    message_text::elide(mode),
+                    message_text::Num(*wait_s)
+                ),
+                None => write!(
+                    f,
+                    "{command} not acknowledged and no $OSI since it was sent: not sent again, \
+                     waiting {} s more",
+                    message_text::Num(*wait_s)
+                ),
+            },
         }
     }
 }
@@ -152,6 +187,34 @@ pub enum MissionEvent {
     Failed { command: AckType, attempts: u32 },
     /// Not taken: an `$OMSTOP` is still waiting for its acknowledgement.
     Ignored { command: AckType },
+    /// No ok `$ACK` within its timeout, but the `$OSI` since the send shows a mission running
+    /// (`mode`, as on the wire): the start is done, its `$ACK` was lost. Nothing is resent.
+    Running { command: AckType, mode: String },
+    /// No ok `$ACK` within its timeout and the `$OSI` since the send shows no mission running
+    /// (`mode`): sent again, as attempt `attempt` of `max`.
+    NotStarted {
+        command: AckType,
+        mode: String,
+        attempt: u32,
+        max: u32,
+    },
+    /// No ok `$ACK` within its timeout and no `$OSI` since the send that says whether the
+    /// mission runs (`mode`: the one that came, None if none did): not resent; `wait_s` more.
+    Unconfirmed {
+        command: AckType,
+        mode: Option<String>,
+        wait_s: f64,
+    },
+}
+
+/// Whether `$OSI` mode `mode` shows a frontseat mission running, as PeRL reads the modes: `N`
+/// and `P` (and `W`, a mission) run one, `S` has none; the manual and servo modes say nothing.
+fn mission_running(mode: &Mode) -> Option<bool> {
+    match mode {
+        Mode::Normal | Mode::Park | Mode::Mission => Some(true),
+        Mode::Stopped => Some(false),
+        _ => None,
+    }
 }
 
 /// A mission-control request waiting for its `$ACK`.
@@ -163,8 +226,15 @@ struct Pending {
     /// None: until acknowledged.
     max_attempts: Option<u32>,
     interval_s: f64,
-    /// When to send next (the first time, or again after silence or a refusal).
+    /// When to send next (the first time, or again after silence or a refusal); for a
+    /// request confirmed by mode, when the `$ACK`'s timeout is up and the mode is checked.
     next_send: f64,
+    /// `$OMSTART`: never resent blindly; at each `$ACK` timeout the `$OSI` mode decides.
+    confirm_by_mode: bool,
+    /// `$ACK` timeouts passed (for a request confirmed by mode; bounded by `max_attempts`).
+    rounds: u32,
+    /// The mode of the last `$OSI` since the last send.
+    mode_seen: Option<Mode>,
 }
 
 #[derive(Debug, Clone)]
@@ -272,7 +342,10 @@ impl FrontseatLink {
         self.last_data = now;
         self.frontseat = None;
         if let Some(p) = &mut self.pending {
-            p.next_send = now;
+            // A start already sent may have taken: it waits for its timeout and the mode.
+            if !(p.confirm_by_mode && p.attempts > 0) {
+                p.next_send = now;
+            }
         }
         self.next_poll = now;
         self.last_command_sent = None;
@@ -298,6 +371,9 @@ impl FrontseatLink {
                 self.last_data = now;
                 if osi.declination_deg.is_some() {
                     self.declination_deg = osi.declination_deg;
+                }
+                if let Some(p) = &mut self.pending {
+                    p.mode_seen = Some(osi.mode.clone());
                 }
                 let status = (osi.mode.clone(), osi.error.clone());
                 if let Some(r) = &self.refusal {
@@ -330,7 +406,10 @@ impl FrontseatLink {
         let error = ack.error;
         let out_of_tries = p.max_attempts.is_some_and(|m| p.attempts >= m);
         let attempts = p.attempts;
-        p.next_send = now.min(p.next_send);
+        // A refused start is still checked by mode at its timeout; a stop is resent at once.
+        if !p.confirm_by_mode {
+            p.next_send = now.min(p.next_send);
+        }
         self.mission_event(now, MissionEvent::Refused { command, error });
         if out_of_tries {
             self.pending = None;
@@ -349,6 +428,7 @@ impl FrontseatLink {
         command: AckType,
         max: Option<u32>,
         interval_s: f64,
+        confirm_by_mode: bool,
     ) {
         if let Some(p) = &self.pending {
             if p.command == AckType::OmStop && command != AckType::OmStop {
@@ -366,13 +446,19 @@ impl FrontseatLink {
             max_attempts: max,
             interval_s,
             next_send: now,
+            confirm_by_mode,
+            rounds: 0,
+            mode_seen: None,
         });
         self.update(now);
     }
 
-    /// Start the frontseat's mission: `$OMSTART` now, again after `omstart_ack_timeout_s` of
-    /// silence or on an error `$ACK`, at most `omstart_attempts` times. Reported as
-    /// [`LinkEvent::Mission`]: `Acknowledged` or `Failed`.
+    /// Start the frontseat's mission: `$OMSTART` once, then wait `omstart_ack_timeout_s` for its
+    /// `$ACK`. A resend could restart a mission that took and only lost its `$ACK` (PeRL sends
+    /// once), so at each timeout the `$OSI` since the send decides: a mission running is taken
+    /// as the start done (`Running`); no mission (`S`) is sent again (`NotStarted`); no `$OSI`,
+    /// or a mode that does not say, waits another timeout (`Unconfirmed`). At most
+    /// `omstart_attempts` timeouts in all, then `Failed`. Reported as [`LinkEvent::Mission`].
     pub fn start_mission(&mut self, now: f64, start: OmStart) {
         let (max, interval) = (
             self.config.omstart_attempts.max(1),
@@ -384,6 +470,7 @@ impl FrontseatLink {
             AckType::OmStart,
             Some(max),
             interval,
+            true,
         );
     }
 
@@ -401,6 +488,7 @@ impl FrontseatLink {
             AckType::OmStop,
             None,
             interval,
+            false,
         );
     }
 
@@ -413,6 +501,7 @@ impl FrontseatLink {
             AckType::Ojw,
             Some(1),
             interval,
+            false,
         );
     }
 
@@ -426,6 +515,10 @@ impl FrontseatLink {
         if now < p.next_send {
             return;
         }
+        if p.confirm_by_mode && p.attempts > 0 {
+            self.confirm_by_mode(now);
+            return;
+        }
         if p.max_attempts.is_some_and(|m| p.attempts >= m) {
             let (command, attempts) = (p.command, p.attempts);
             self.pending = None;
@@ -434,9 +527,56 @@ impl FrontseatLink {
         }
         p.attempts += 1;
         p.next_send = now + p.interval_s;
+        p.mode_seen = None;
         let (command, attempt) = (p.command, p.attempts);
         self.transmits.push(p.sentence.clone());
         self.mission_event(now, MissionEvent::Sent { command, attempt });
+    }
+
+    /// A start's `$ACK` timeout is up: the `$OSI` mode since the send decides (see
+    /// [`Self::start_mission`]).
+    fn confirm_by_mode(&mut self, now: f64) {
+        let Some(p) = &mut self.pending else { return };
+        p.rounds += 1;
+        let (command, attempts, interval) = (p.command, p.attempts, p.interval_s);
+        let max = p.max_attempts.unwrap_or(1);
+        let mode = p.mode_seen.clone();
+        let running = mode.as_ref().and_then(mission_running);
+        let code = |m: &Mode| m.code().to_string();
+        if running == Some(true) {
+            let mode = mode.as_ref().map(code).unwrap_or_default();
+            self.pending = None;
+            self.mission_event(now, MissionEvent::Running { command, mode });
+            return;
+        }
+        if p.rounds >= max {
+            self.pending = None;
+            self.mission_event(now, MissionEvent::Failed { command, attempts });
+            return;
+        }
+        p.next_send = now + interval;
+        if running == Some(false) {
+            p.attempts += 1;
+            p.mode_seen = None;
+            let attempt = p.attempts;
+            self.transmits.push(p.sentence.clone());
+            let mode = mode.as_ref().map(code).unwrap_or_default();
+            let not_started = MissionEvent::NotStarted {
+                command,
+                mode,
+                attempt,
+                max,
+            };
+            self.mission_event(now, not_started);
+            self.mission_event(now, MissionEvent::Sent { command, attempt });
+        } else {
+            let unconfirmed = MissionEvent::Unconfirmed {
+                command,
+                mode: mode.as_ref().map(code),
+                wait_s: interval,
+            };
+            self.mission_event(now, unconfirmed);
+        }
     }
 
     fn on_ack(&mut self, ack: &Ack) {

@@ -86,9 +86,9 @@ pub struct LinkConfig {
     /// The north `$OMS` heading is measured from. No driver states it (unconfirmed); the
     /// default is magnetic, the reference of the `$C` heading and the UVC's own compass.
     pub oms_heading_reference: HeadingReference,
-    /// `$OMSTART` waits this long for its `$ACK` before sending again (PeRL: about 3 s).
+    /// `$OMSTART` waits this long for its `$ACK`, then the `$OSI` mode decides (PeRL: about 3 s).
     pub omstart_ack_timeout_s: f64,
-    /// `$OMSTART` is sent at most this many times; then the start has failed.
+    /// `$OMSTART` timeouts in all (so sends at most); then the start has failed.
     pub omstart_attempts: u32,
     /// `$OMSTOP` is re-sent at this period until acknowledged (PeRL: 2 s).
     pub omstop_resend_s: f64,

@@ -463,12 +463,17 @@ impl Shell {
                 FrontseatEvent::Link(LinkEvent::Mission { event, .. }) => match event {
                     MissionEvent::Acknowledged {
                         command: AckType::OmStart,
+                    }
+                    | MissionEvent::Running {
+                        command: AckType::OmStart,
+                        ..
                     } => Some(Ok(())),
                     MissionEvent::Failed {
                         command: AckType::OmStart,
                         attempts,
                     } => Some(Err(format!(
-                        "start mission {name}: no ok $ACK,3 after {attempts} $OMSTART"
+                        "start mission {name}: no ok $ACK,3 and no $OSI showing a mission running \
+                         after {attempts} $OMSTART"
                     ))),
                     _ => None,
                 },
