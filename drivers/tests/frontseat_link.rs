@@ -737,6 +737,38 @@ fn omstop_is_sent_until_acknowledged_and_releases_the_helm() {
     assert!(!sent(&mut link, 9.5).contains(&"OJW".to_string()));
 }
 
+/// `$OMSTOP` unanswered is sent `omstop_attempts` times, `omstop_resend_s` apart, then `Failed`
+/// with the count, and nothing more goes out.
+#[test]
+fn omstop_gives_up_after_its_attempts() {
+    let config = LinkConfig {
+        omstop_resend_s: 1.0,
+        omstop_attempts: 4,
+        ..LinkConfig::default()
+    };
+    let mut link = connected_link(config);
+    link.stop_mission(0.5);
+    let mut times = Vec::new();
+    let mut events = Vec::new();
+    for k in 0..200 {
+        let t = 0.5 + 0.05 * f64::from(k);
+        if sent(&mut link, t).contains(&"OMSTOP".to_string()) {
+            times.push(t);
+        }
+        events.extend(mission_events(&mut link));
+    }
+    assert_eq!(times.len(), 4, "{times:?}");
+    assert!((times[3] - times[0] - 3.0).abs() < 0.06, "{times:?}");
+    assert_eq!(
+        events.last(),
+        Some(&MissionEvent::Failed {
+            command: AckType::OmStop,
+            attempts: 4
+        })
+    );
+    assert_eq!(link.mission_pending(), None);
+}
+
 #[test]
 fn conditions_acks_and_mission_events_read_as_words() {
     let refused = Condition::CommandRefused {

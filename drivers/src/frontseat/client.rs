@@ -340,7 +340,9 @@ async fn session(
         let now = secs(epoch);
         link.poll(now);
         if let Some(silence) = config.silence_reconnect_s {
-            if now - last_bytes > silence {
+            // At the deadline, not after: the wake is set to it, and on tokio's paused time a
+            // strict test looped there forever (the clock never moved on).
+            if now - last_bytes >= silence {
                 flush_link_events(link, events);
                 return SessionEnd::Lost(format!("no bytes for {} s", Num(silence)));
             }

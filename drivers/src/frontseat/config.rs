@@ -158,6 +158,22 @@ impl FrontseatConfig {
                 "in 1..=100",
             ));
         }
+        // An end of run waits resend x attempts for the `$OMSTOP`'s answer: both bounded.
+        if !(l.omstop_resend_s.is_finite() && l.omstop_resend_s > 0.0 && l.omstop_resend_s <= 600.0)
+        {
+            return Err(bad(
+                "link.omstop_resend_s",
+                l.omstop_resend_s,
+                "in (0, 600] s",
+            ));
+        }
+        if !(1..=100).contains(&l.omstop_attempts) {
+            return Err(bad(
+                "link.omstop_attempts",
+                f64::from(l.omstop_attempts),
+                "in 1..=100",
+            ));
+        }
         if !(l.resend_fraction.is_finite() && l.resend_fraction > 0.0 && l.resend_fraction <= 1.0) {
             return Err(bad("link.resend_fraction", l.resend_fraction, "in (0, 1]"));
         }

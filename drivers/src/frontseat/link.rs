@@ -475,18 +475,22 @@ impl FrontseatLink {
     }
 
     /// Stop the frontseat's mission: release the helm and send `$OMSTOP,0` every
-    /// `omstop_resend_s` until an ok `$ACK,1` comes (across reconnects). Nothing replaces a
-    /// pending stop. Reported as [`LinkEvent::Mission`] `Acknowledged { command: OmStop }`.
+    /// `omstop_resend_s` until an ok `$ACK,1` comes (across reconnects), at most
+    /// `omstop_attempts` times. Nothing replaces a pending stop. Reported as
+    /// [`LinkEvent::Mission`] `Acknowledged { command: OmStop }` or `Failed`.
     pub fn stop_mission(&mut self, now: f64) {
         self.held = None;
         self.held_new = false;
         self.refusal = None;
-        let interval = self.config.omstop_resend_s;
+        let (max, interval) = (
+            self.config.omstop_attempts.max(1),
+            self.config.omstop_resend_s,
+        );
         self.request(
             now,
             Sentence::OmStop(OmStop { code: 0 }),
             AckType::OmStop,
-            None,
+            Some(max),
             interval,
             false,
         );

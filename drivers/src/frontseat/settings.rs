@@ -92,6 +92,9 @@ pub struct LinkConfig {
     pub omstart_attempts: u32,
     /// `$OMSTOP` is re-sent at this period until acknowledged (PeRL: 2 s).
     pub omstop_resend_s: f64,
+    /// `$OMSTOP` is sent at most this many times; then the stop has failed (an end of run
+    /// waits at most `omstop_resend_s` x this).
+    pub omstop_attempts: u32,
     /// `$OJW` waits this long for its `$ACK`.
     pub ojw_ack_timeout_s: f64,
 }
@@ -110,6 +113,7 @@ impl Default for LinkConfig {
             omstart_ack_timeout_s: 3.0,
             omstart_attempts: 3,
             omstop_resend_s: 2.0,
+            omstop_attempts: 10,
             ojw_ack_timeout_s: 3.0,
         }
     }

@@ -25,7 +25,8 @@ use self::links::Links;
 use self::log::{LogSetup, Logger};
 use crate::config::ExecutiveConfig;
 use crate::core::{
-    Clock, CommandWritten, ExecutiveCore, FeedTargets, FleetReport, HelmAction, PeriodScheduler,
+    AbortProgress, Clock, CommandWritten, ExecutiveCore, FeedTargets, FleetReport, HelmAction,
+    PeriodScheduler,
 };
 use mission::config::MissionConfig;
 use telemetry::write::{GeoOrigin, LogSummary};
@@ -149,6 +150,8 @@ pub fn scale_frontseat(mut c: FrontseatConfig, scale: f64) -> FrontseatConfig {
     l.no_data_timeout_s /= scale;
     l.resend_fraction /= scale;
     l.min_command_interval_s /= scale;
+    // The end of a run waits for the `$OMSTOP`'s answer on this clock too.
+    l.omstop_resend_s /= scale;
     c.reconnect_initial_s /= scale;
     c.reconnect_max_s /= scale;
     c.silence_reconnect_s = c.silence_reconnect_s.map(|s| s / scale);
@@ -338,7 +341,8 @@ struct Shell {
     clock: Arc<dyn Clock>,
     log: Logger,
     frontseat: FrontseatClient,
-    /// The link settings the frontseat task runs with (mission-control timeouts).
+    /// The link settings the frontseat task runs with, scaled as it runs them (mission-control
+    /// timeouts).
     frontseat_link: LinkConfig,
     links: Links,
     scheduler: PeriodScheduler,
@@ -543,8 +547,82 @@ impl Shell {
         Ok(())
     }
 
-    /// Stops commanding first (the frontseat's own mission takes over), drains what the link
-    /// still reports, and closes the log.
+    /// Hands the vehicle back, as every end does (the run's end, an abort's, a failed start, a
+    /// service stop, a failed log): the helm released and `$OMSTOP` through the link until an
+    /// ok `$ACK,1`, or until the link gives up after `omstop_attempts` (every
+    /// `omstop_resend_s`), and never longer than those times plus [`STOP_SLACK`]. An abort's
+    /// stop already acknowledged is not sent again. Each link event goes to the core, and its
+    /// records to the log when `logged`. Returns the outcome in words.
+    async fn stop_frontseat(&mut self, logged: bool) -> String {
+        if let AbortProgress::Acknowledged { attempts } = self.core.abort_progress() {
+            return format!("the abort's $OMSTOP was acknowledged already ({attempts} attempt(s))");
+        }
+        if self.frontseat.stop_mission().await.is_err() {
+            return "$OMSTOP not sent: the frontseat task has ended".into();
+        }
+        let link = &self.frontseat_link;
+        let bound_s = link.omstop_resend_s * f64::from(link.omstop_attempts.max(1));
+        // The link's own times are wall seconds (scaled at the start, as the task's).
+        let wait = Duration::try_from_secs_f64(bound_s).unwrap_or(Duration::MAX) + STOP_SLACK;
+        let until = Instant::now() + wait;
+        let mut attempts = 0;
+        loop {
+            let ev = match tokio::time::timeout_at(until, self.frontseat.next_event()).await {
+                Ok(Some(ev)) => ev,
+                Ok(None) => {
+                    return format!(
+                        "$OMSTOP not acknowledged after {attempts} attempt(s): the frontseat \
+                         task ended; the frontseat's mission may still run"
+                    )
+                }
+                Err(_) => {
+                    return format!(
+                        "$OMSTOP not acknowledged after {attempts} attempt(s) within {} s: the \
+                         frontseat's mission may still run",
+                        Num(wait.as_secs_f64())
+                    )
+                }
+            };
+            let outcome = match &ev {
+                FrontseatEvent::Link(LinkEvent::Mission { event, .. }) => match event {
+                    MissionEvent::Sent {
+                        command: AckType::OmStop,
+                        attempt,
+                    } => {
+                        attempts = *attempt;
+                        None
+                    }
+                    MissionEvent::Acknowledged {
+                        command: AckType::OmStop,
+                    } => Some(format!(
+                        "$OMSTOP acknowledged after {attempts} attempt(s): the frontseat's \
+                         mission is stopped"
+                    )),
+                    MissionEvent::Failed {
+                        command: AckType::OmStop,
+                        attempts,
+                    } => Some(format!(
+                        "$OMSTOP not acknowledged after {attempts} attempt(s) in {} s: the \
+                         frontseat's mission may still run",
+                        Num(bound_s)
+                    )),
+                    _ => None,
+                },
+                _ => None,
+            };
+            let now = self.clock.now();
+            let records = self.core.on_frontseat(now, &ev);
+            if logged {
+                self.log.records(now, records).await;
+            }
+            if let Some(outcome) = outcome {
+                return outcome;
+            }
+        }
+    }
+
+    /// Hands the vehicle back ([`Self::stop_frontseat`]), drains what the link still reports,
+    /// and closes the log.
     async fn shut_down(mut self, end_reason: &str) -> Result<RunReport, RunError> {
         let end = self.clock.now();
         let _ = self.frontseat.release().await;
@@ -552,11 +630,13 @@ impl Shell {
         let late = self.scheduler.lateness();
         let message = format!(
             "stopping: {end_reason}; commanding released after {periods} periods \
-             ({} late by more than a quarter period, {} missed)",
+             ({} late by more than a quarter period, {} missed); sending $OMSTOP",
             late.late, late.missed
         );
         self.log.event(end, message).await;
-        // Let the release go out, then drain what the link still reports.
+        let stopped = self.stop_frontseat(true).await;
+        self.log.event(self.clock.now(), stopped).await;
+        // Let the stop's last words go out, then drain what the link still reports.
         let drain_until = Instant::now() + SHUTDOWN_DRAIN;
         while let Ok(Some(ev)) =
             tokio::time::timeout_at(drain_until, self.frontseat.next_event()).await
@@ -609,6 +689,8 @@ impl Shell {
                 tracing::warn!(error = %e, "last fleet report not sent");
             }
         }
+        let stopped = self.stop_frontseat(false).await;
+        tracing::error!("{stopped}");
         // Let the release go out; what the link still says cannot be logged.
         let drain_until = Instant::now() + SHUTDOWN_DRAIN;
         while let Ok(Some(_)) =
@@ -623,6 +705,9 @@ impl Shell {
 
 /// Wall time the shell still listens to the frontseat after releasing it.
 const SHUTDOWN_DRAIN: Duration = Duration::from_millis(200);
+
+/// Wall time an end of run waits for the `$OMSTOP`'s outcome beyond the link's own attempts.
+const STOP_SLACK: Duration = Duration::from_secs(2);
 
 /// Runs vehicle `options.vehicle`'s mission until its duration ends or `shutdown` resolves;
 /// then stops commanding and closes the log (with its index).
@@ -661,7 +746,7 @@ pub async fn run(
         clock,
         log,
         frontseat,
-        frontseat_link: setup.frontseat.link.clone(),
+        frontseat_link: scale_frontseat(setup.frontseat.clone(), scale).link,
         links,
         started,
         periods: 0,
