@@ -111,6 +111,11 @@ fn the_shipped_lab_mission_is_go_against_a_simulated_frontseat() {
             "mode N (accepts commands)",
         ],
     );
+    o.assert_item(
+        "GO",
+        "units",
+        &["Remote Helm 5: $OMS depth in metres, heading magnetic"],
+    );
     o.assert_item("GO", "start in region", &["(0.0, 0.0) m ENU", "is inside"]);
     o.assert_item(
         "GO",
@@ -126,7 +131,7 @@ fn the_shipped_lab_mission_is_go_against_a_simulated_frontseat() {
             .lines()
             .last()
             .unwrap_or("")
-            .starts_with("preflight: GO (9 item(s)"),
+            .starts_with("preflight: GO (10 item(s)"),
         "{}",
         o.stdout
     );
@@ -229,7 +234,7 @@ fn a_region_that_leaves_out_the_launch_point_is_no_go() {
     o.assert_item("GO", "frontseat", &["$OSI after"]);
     assert!(
         o.stderr
-            .contains("NO-GO on 2 of 9 item(s): start in region, fix in region"),
+            .contains("NO-GO on 2 of 10 item(s): start in region, fix in region"),
         "{}",
         o.stderr
     );

@@ -42,7 +42,8 @@ fn transport_config_from_toml() {
 #[test]
 fn frontseat_config_from_toml_with_defaults() {
     let c: FrontseatConfig = toml::from_str(
-        "transport = { kind = \"tcp\", address = \"127.0.0.1:5000\" }\n[link]\nno_data_timeout_s = 5.0\n",
+        "transport = { kind = \"tcp\", address = \"127.0.0.1:5000\" }\n[link]\nno_data_timeout_s = 5.0\n\
+         remote_helm_version_major = 5\noms_heading_reference = \"magnetic\"\n",
     )
     .unwrap();
     assert_eq!(c.link.no_data_timeout_s, 5.0);
@@ -57,6 +58,58 @@ fn frontseat_config_from_toml_with_defaults() {
     )
     .unwrap_err();
     assert!(err.to_string().contains("poll_period"), "{err}");
+}
+
+/// The Remote Helm version and the `$OMS` heading reference have no default: a frontseat table
+/// without either (or without a link table) is refused, naming the key and its allowed values.
+#[test]
+fn the_remote_helm_version_and_the_oms_heading_reference_are_required() {
+    use drivers::frontseat::{HEADING_REQUIRED, VERSION_REQUIRED};
+    use drivers::sentence::HeadingReference;
+    let table = |link: &str| {
+        format!("transport = {{ kind = \"tcp\", address = \"127.0.0.1:5000\" }}\n{link}")
+    };
+    let refused = |link: &str| {
+        toml::from_str::<FrontseatConfig>(&table(link))
+            .expect_err(link)
+            .to_string()
+    };
+    for (link, key) in [
+        ("", VERSION_REQUIRED),
+        (
+            "[link]\noms_heading_reference = \"true\"\n",
+            VERSION_REQUIRED,
+        ),
+        ("[link]\nremote_helm_version_major = 3\n", HEADING_REQUIRED),
+    ] {
+        let err = refused(link);
+        assert!(err.contains(key), "{link:?}: {err}");
+    }
+    assert!(VERSION_REQUIRED.contains("link.remote_helm_version_major"));
+    assert!(VERSION_REQUIRED.contains("feet") && VERSION_REQUIRED.contains("metres"));
+    assert!(HEADING_REQUIRED.contains("link.oms_heading_reference"));
+    assert!(HEADING_REQUIRED.contains("\"magnetic\" or \"true\""));
+    let err = refused("[link]\nremote_helm_version_major = 3\noms_heading_reference = \"grid\"\n");
+    assert!(err.contains("grid"), "{err}");
+    let c: FrontseatConfig = toml::from_str(&table(
+        "[link]\nremote_helm_version_major = 3\noms_heading_reference = \"true\"\n",
+    ))
+    .expect("both named");
+    assert_eq!(c.link.remote_helm_version_major, 3);
+    assert_eq!(c.link.oms_heading_reference, HeadingReference::True);
+    assert_eq!(
+        c.link.units(),
+        "Remote Helm 3: $OMS depth in feet, heading true (magnetic + the $OSI declination)"
+    );
+    let zero = FrontseatConfig {
+        link: drivers::frontseat::LinkConfig {
+            remote_helm_version_major: 0,
+            ..c.link.clone()
+        },
+        ..c.clone()
+    };
+    let err = zero.validate().expect_err("version 0").to_string();
+    assert!(err.contains("link.remote_helm_version_major = 0"), "{err}");
 }
 
 #[tokio::test]

@@ -100,6 +100,11 @@ fn set(text: &str, table: &str, key: &str) -> impl Fn(&str) -> String {
     }
 }
 
+/// The lab's frontseat line as shipped.
+const LAB_FRONTSEAT: &str =
+    "frontseat = { transport = { kind = \"tcp\", address = \"127.0.0.1:5000\" }, \
+     link = { remote_helm_version_major = 5, oms_heading_reference = \"magnetic\" } }";
+
 /// The lab's frontseat line with `keys` set.
 fn frontseat(text: &str, keys: &[(usize, f64)]) -> String {
     let mut top = Vec::new();
@@ -115,17 +120,15 @@ fn frontseat(text: &str, keys: &[(usize, f64)]) -> String {
             _ => {}
         }
     }
-    if !link.is_empty() {
-        top.push(format!("link = {{ {} }}", link.join(", ")));
-    }
+    // The two keys a link table must name, as the lab's line has them.
+    link.push("remote_helm_version_major = 5".into());
+    link.push("oms_heading_reference = \"magnetic\"".into());
+    top.push(format!("link = {{ {} }}", link.join(", ")));
     let extra: String = top.iter().map(|e| format!(", {e}")).collect();
     let line = format!(
         "frontseat = {{ transport = {{ kind = \"tcp\", address = \"127.0.0.1:5000\" }}{extra} }}"
     );
-    text.replace(
-        "frontseat = { transport = { kind = \"tcp\", address = \"127.0.0.1:5000\" } }",
-        &line,
-    )
+    text.replace(LAB_FRONTSEAT, &line)
 }
 
 proptest! {

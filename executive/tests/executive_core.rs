@@ -851,11 +851,13 @@ fn on_power_fault_release_only_releases() {
 fn park_true_in_the_link_table_lets_commands_flow_in_park_end_to_end() {
     use drivers::frontseat::FrontseatLink;
     const SHIPPED: &str =
-        "frontseat = { transport = { kind = \"tcp\", address = \"127.0.0.1:5000\" } }";
+        "frontseat = { transport = { kind = \"tcp\", address = \"127.0.0.1:5000\" }, link = { \
+         remote_helm_version_major = 5, oms_heading_reference = \"magnetic\" } }";
     for park in [true, false] {
         let table = if park {
             "frontseat = { transport = { kind = \"tcp\", address = \"127.0.0.1:5000\" }, \
-             link = { mode_accepts_commands = { park = true } } }"
+             link = { mode_accepts_commands = { park = true }, remote_helm_version_major = 5, \
+             oms_heading_reference = \"magnetic\" } }"
         } else {
             SHIPPED
         };

@@ -12,7 +12,8 @@ use tokio::time::Instant;
 
 const LAB: &str = include_str!("../../configs/lab-one-vehicle.toml");
 const SHIPPED: &str =
-    "frontseat = { transport = { kind = \"tcp\", address = \"127.0.0.1:5000\" } }";
+    "frontseat = { transport = { kind = \"tcp\", address = \"127.0.0.1:5000\" }, link = { \
+         remote_helm_version_major = 5, oms_heading_reference = \"magnetic\" } }";
 
 /// What the scripted frontseat answers.
 #[derive(Clone, Copy)]
@@ -76,7 +77,7 @@ async fn frontseat(listener: tokio::net::TcpListener, script: Script) -> Vec<(f6
 fn mission_at(address: std::net::SocketAddr) -> (String, MissionConfig, ExecutiveConfig) {
     let table = format!(
         "frontseat = {{ transport = {{ kind = \"tcp\", address = \"{address}\" }}, link = {{ \
-         omstop_resend_s = 1.0, omstop_attempts = 3, omstart_ack_timeout_s = 1.0, \
+         remote_helm_version_major = 5, oms_heading_reference = \"magnetic\", omstop_resend_s = 1.0, omstop_attempts = 3, omstart_ack_timeout_s = 1.0, \
          omstart_attempts = 2 }} }}"
     );
     let text = LAB.replace(SHIPPED, &table);

@@ -33,9 +33,11 @@ async fn events_the_frontseat_client_dropped_are_counted_on_link_counters() {
         }
     });
     let text = LAB.replace(
-        "frontseat = { transport = { kind = \"tcp\", address = \"127.0.0.1:5000\" } }",
+        "frontseat = { transport = { kind = \"tcp\", address = \"127.0.0.1:5000\" }, link = { \
+         remote_helm_version_major = 5, oms_heading_reference = \"magnetic\" } }",
         &format!(
             "frontseat = {{ transport = {{ kind = \"tcp\", address = \"{address}\" }}, \
+             link = {{ remote_helm_version_major = 5, oms_heading_reference = \"magnetic\" }}, \
              event_capacity = 16 }}"
         ),
     );

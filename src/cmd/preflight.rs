@@ -180,6 +180,8 @@ fn gather(args: &Args) -> anyhow::Result<Vec<Check>> {
         &seen,
         &frontseat.link.mode_accepts_commands,
     ));
+    // The units every $OMS goes out in, both from required settings: the crew checks them.
+    out.push(Check::new("units", Verdict::Go, frontseat.link.units()));
     out.extend(checks::region_checks(&l, &seen));
     Ok(out)
 }

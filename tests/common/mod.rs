@@ -372,7 +372,7 @@ pub fn real_vehicle(id: u32, tcp: &str, fleet: Option<&str>) -> String {
         .map(|a| format!("fleet_address = \"{a}\"\n"))
         .unwrap_or_default();
     format!(
-        "[[executive.vehicles]]\nid = {id}\nfrontseat = {{ transport = {{ kind = \"tcp\", address = \"{tcp}\" }} }}\n{fleet}"
+        "[[executive.vehicles]]\nid = {id}\nfrontseat = {{ transport = {{ kind = \"tcp\", address = \"{tcp}\" }}, link = {{ remote_helm_version_major = 5, oms_heading_reference = \"magnetic\" }} }}\n{fleet}"
     )
 }
 

@@ -11,7 +11,7 @@ use crate::transport::TransportConfig;
 #[serde(deny_unknown_fields)]
 pub struct FrontseatConfig {
     pub transport: TransportConfig,
-    #[serde(default)]
+    /// Required: it must name the Remote Helm version and the `$OMS` heading reference.
     pub link: LinkConfig,
     /// Longest line accepted (bytes).
     #[serde(default = "default_max_line")]
@@ -165,6 +165,13 @@ impl FrontseatConfig {
                 "link.omstop_resend_s",
                 l.omstop_resend_s,
                 "in (0, 600] s",
+            ));
+        }
+        if !(1..=99).contains(&l.remote_helm_version_major) {
+            return Err(bad(
+                "link.remote_helm_version_major",
+                f64::from(l.remote_helm_version_major),
+                "an integer in 1..=99 (below 5: $OMS depth in feet; from 5 on: metres)",
             ));
         }
         if !(1..=100).contains(&l.omstop_attempts) {

@@ -38,4 +38,6 @@ pub use client::{run, EventSink, FrontseatClient, FrontseatCommand, TaskEnded};
 pub use config::{FrontseatConfig, FrontseatConfigError};
 pub use event::{Direction, FrontseatEvent};
 pub use link::{Condition, FrontseatLink, LinkEvent, LinkState, MissionEvent};
-pub use settings::{Course, HelmCommand, LinkConfig, ModePolicy};
+pub use settings::{
+    Course, HelmCommand, LinkConfig, ModePolicy, HEADING_REQUIRED, VERSION_REQUIRED,
+};

@@ -62,9 +62,12 @@ pub struct Course {
     pub timeout_s: u32,
 }
 
-/// Settings of the link state machine.
+/// Settings of the link state machine. A config's `link` table must name
+/// `remote_helm_version_major` and `oms_heading_reference`: no default, since a wrong guess
+/// scales every `$OMS` depth or turns every heading by the declination (Goby requires the
+/// version too). [`Default`] is for code that sets both itself (tests, the simulator's lab).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(try_from = "Option<LinkToml>")]
 pub struct LinkConfig {
     /// `$OSD` poll period (s).
     pub poll_period_s: f64,
@@ -80,11 +83,10 @@ pub struct LinkConfig {
     /// Which `$OSI` modes accept commands (replaces `command_while_parked`).
     pub mode_accepts_commands: ModePolicy,
     /// Remote Helm major version: from 5 on `$OMS` depth is in metres, before in feet (Goby).
-    /// Goby requires it; the default is 5 because a wrong guess then errs shallow (a 3 m
-    /// command read as feet is 0.9 m; the other way round, 3 m would become 9.8 m).
+    /// Required in a config, as Goby requires it ([`Default`]'s 5 is for code only).
     pub remote_helm_version_major: u32,
-    /// The north `$OMS` heading is measured from. No driver states it (unconfirmed); the
-    /// default is magnetic, the reference of the `$C` heading and the UVC's own compass.
+    /// The north `$OMS` heading is measured from. No driver states it (Goby sends true);
+    /// required in a config ([`Default`]'s magnetic is for code only).
     pub oms_heading_reference: HeadingReference,
     /// `$OMSTART` waits this long for its `$ACK`, then the `$OSI` mode decides (PeRL: about 3 s).
     pub omstart_ack_timeout_s: f64,
@@ -116,6 +118,101 @@ impl Default for LinkConfig {
             omstop_attempts: 10,
             ojw_ack_timeout_s: 3.0,
         }
+    }
+}
+
+/// [`LinkConfig`] as a config file gives it: the two unit settings optional, so that their
+/// absence (or the table's) is refused by name.
+#[derive(Debug, Clone, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct LinkToml {
+    poll_period_s: f64,
+    osd_fields: Vec<String>,
+    no_data_timeout_s: f64,
+    resend_fraction: f64,
+    min_command_interval_s: f64,
+    mode_accepts_commands: ModePolicy,
+    remote_helm_version_major: Option<u32>,
+    oms_heading_reference: Option<HeadingReference>,
+    omstart_ack_timeout_s: f64,
+    omstart_attempts: u32,
+    omstop_resend_s: f64,
+    omstop_attempts: u32,
+    ojw_ack_timeout_s: f64,
+}
+
+impl Default for LinkToml {
+    fn default() -> Self {
+        let d = LinkConfig::default();
+        LinkToml {
+            poll_period_s: d.poll_period_s,
+            osd_fields: d.osd_fields,
+            no_data_timeout_s: d.no_data_timeout_s,
+            resend_fraction: d.resend_fraction,
+            min_command_interval_s: d.min_command_interval_s,
+            mode_accepts_commands: d.mode_accepts_commands,
+            remote_helm_version_major: None,
+            oms_heading_reference: None,
+            omstart_ack_timeout_s: d.omstart_ack_timeout_s,
+            omstart_attempts: d.omstart_attempts,
+            omstop_resend_s: d.omstop_resend_s,
+            omstop_attempts: d.omstop_attempts,
+            ojw_ack_timeout_s: d.ojw_ack_timeout_s,
+        }
+    }
+}
+
+/// Why a `link` table is refused: a required key missing, named with its allowed values.
+pub const VERSION_REQUIRED: &str = "link.remote_helm_version_major is required (no default): \
+     the vehicle's Remote Helm major version, an integer in 1..=99; below 5 (e.g. 3, the Rev \
+     3.5-3.7 manuals of the Iver2) $OMS depth is in feet, from 5 on in metres";
+/// See [`VERSION_REQUIRED`].
+pub const HEADING_REQUIRED: &str = "link.oms_heading_reference is required (no default): \
+     \"magnetic\" or \"true\", the north $OMS headings are measured from";
+
+impl TryFrom<Option<LinkToml>> for LinkConfig {
+    type Error = String;
+    fn try_from(t: Option<LinkToml>) -> Result<Self, String> {
+        let t = t.unwrap_or_default();
+        let Some(remote_helm_version_major) = t.remote_helm_version_major else {
+            return Err(VERSION_REQUIRED.into());
+        };
+        let Some(oms_heading_reference) = t.oms_heading_reference else {
+            return Err(HEADING_REQUIRED.into());
+        };
+        Ok(LinkConfig {
+            poll_period_s: t.poll_period_s,
+            osd_fields: t.osd_fields,
+            no_data_timeout_s: t.no_data_timeout_s,
+            resend_fraction: t.resend_fraction,
+            min_command_interval_s: t.min_command_interval_s,
+            mode_accepts_commands: t.mode_accepts_commands,
+            remote_helm_version_major,
+            oms_heading_reference,
+            omstart_ack_timeout_s: t.omstart_ack_timeout_s,
+            omstart_attempts: t.omstart_attempts,
+            omstop_resend_s: t.omstop_resend_s,
+            omstop_attempts: t.omstop_attempts,
+            ojw_ack_timeout_s: t.ojw_ack_timeout_s,
+        })
+    }
+}
+
+impl LinkConfig {
+    /// The units `$OMS` goes out in, in words (`circum preflight` prints them).
+    pub fn units(&self) -> String {
+        let depth = match DepthUnit::of_version(self.remote_helm_version_major) {
+            DepthUnit::Feet => "feet",
+            DepthUnit::Metres => "metres",
+        };
+        let heading = match self.oms_heading_reference {
+            HeadingReference::Magnetic => "magnetic",
+            HeadingReference::True => "true (magnetic + the $OSI declination)",
+        };
+        format!(
+            "Remote Helm {}: $OMS depth in {depth}, heading {heading}",
+            self.remote_helm_version_major
+        )
     }
 }
 
