@@ -63,8 +63,10 @@ fn a_calibration_run_gives_back_the_maps_and_the_latencies() {
     let extra = vec![sim_config.display().to_string()];
     let (mut sim, vehicles) = spawn_sim(1, scale, wall + 10.0, dir.path(), &extra);
     // Poll the frontseat at 10 Hz: a fix's receive time is then within 0.1 s of its report.
-    let frontseat = real_vehicle(0, &vehicles[0].tcp, None)
-        .replace(" } }", " }, link = { poll_period_s = 0.1 } }");
+    let frontseat = real_vehicle(0, &vehicles[0].tcp, None).replace(
+        "oms_heading_reference = \"magnetic\" }",
+        "oms_heading_reference = \"magnetic\", poll_period_s = 0.1 }",
+    );
     let safety = "[executive.safety]\n\
         region = [[40.3328, -74.6401], [40.3328, -74.6271], [40.3428, -74.6271], [40.3428, -74.6401]]\n\
         fix_stale_s = 8.0\n";

@@ -218,8 +218,8 @@ fn check_refuses_what_run_refuses() {
         (
             "frontseat_timeout",
             base.replace(
-                "address = \"127.0.0.1:5000\" } }",
-                "address = \"127.0.0.1:5000\" }, connect_timeout_s = -1.0 }",
+                "address = \"127.0.0.1:5000\" },",
+                "address = \"127.0.0.1:5000\" }, connect_timeout_s = -1.0,",
             ),
             "frontseat.connect_timeout_s = -1",
         ),
