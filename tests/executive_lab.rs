@@ -63,7 +63,8 @@ fn circles_at_r_des(lag: f64, max_mean: f64, max_sd: f64) {
 fn stale_fix_and_frontseat_error_stop_commanding_and_clear() {
     let faults = [
         r#"{kind = "gps_dropout", start_s = 120.0, end_s = 150.0}"#,
-        r#"{kind = "safety_error", start_s = 220.0, end_s = 250.0}"#,
+        // Over-pitch: the default code Sle is also uvc-sim's $OPI leak, which aborts (issue 27).
+        r#"{kind = "safety_error", start_s = 220.0, end_s = 250.0, code = "Sop"}"#,
     ];
     let safety = safety_table(REGION_ALL, 2.0, "auto");
     let (_, messages, _dir) = lab_run(0.0, "", &safety, 320.0, &faults);
