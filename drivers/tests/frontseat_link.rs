@@ -597,7 +597,7 @@ fn omstart_whose_ack_was_lost_is_taken_as_done_when_osi_shows_a_mission_running(
             command: AckType::OmStart,
             mode: mode.code().to_string(),
         };
-        assert_eq!(events, [running.clone()], "{mode:?}");
+        assert_eq!(events, std::slice::from_ref(&running), "{mode:?}");
         assert!(
             running
                 .to_string()

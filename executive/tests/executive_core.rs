@@ -885,7 +885,7 @@ fn park_true_in_the_link_table_lets_commands_flow_in_park_end_to_end() {
                         link.on_sentence(t, &Sentence::Osi(osi.clone()))
                     }
                     FrontseatEvent::Compass { compass, .. } => {
-                        link.on_sentence(t, &Sentence::Compass(compass.clone()))
+                        link.on_sentence(t, &Sentence::Compass(*compass))
                     }
                     _ => {}
                 }
