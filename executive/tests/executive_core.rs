@@ -19,11 +19,17 @@ fn lab_without_safety() -> &'static str {
 
 /// The frontseat's answer for a vehicle at ENU (x, y) with yaw `yaw` at time `t`.
 fn answer(t: f64, x: f64, y: f64, yaw: f64) -> [FrontseatEvent; 2] {
+    answer_in("N", t, x, y, yaw)
+}
+
+/// [`answer`] with the `$OSI` in mode `mode`.
+fn answer_in(mode: &str, t: f64, x: f64, y: f64, yaw: f64) -> [FrontseatEvent; 2] {
     let lat = 40.3378 + y / 111_034.0;
     let lon = -74.6336 + x / 84_852.0;
     let compass = (90.0 - yaw.to_degrees()).rem_euclid(360.0);
-    let osi =
-        format!("OSI,8080808F80,N,0,{lat:.7},{lon:.7},1.09,0.0,N,0.0,P0.0,0.00,backseat,0,{t:.3}");
+    let osi = format!(
+        "OSI,8080808F80,{mode},0,{lat:.7},{lon:.7},1.09,0.0,N,0.0,P0.0,0.00,backseat,0,{t:.3}"
+    );
     let c = format!("C{compass:.1}P0.0R0.0T20.0D0.0");
     let (Ok(Sentence::Osi(osi)), Ok(Sentence::Compass(compass))) =
         (Sentence::parse_body(&osi), Sentence::parse_body(&c))
@@ -934,4 +940,158 @@ fn implausible_reports_and_feed_sets_are_refused_and_logged() {
         })
         .collect();
     assert!(configured.iter().all(|s| s == "config"), "{configured:?}");
+}
+
+/// An `$OPI` with the leak flag, through the core's frontseat events and the sans-IO link.
+fn opi(t: f64, state: &str, leak: u8) -> FrontseatEvent {
+    let body = format!("OPI,50.0,300.0,40.0,26.00,-1.50,120,{state},{leak}");
+    let Ok(Sentence::Opi(opi)) = Sentence::parse_body(&body) else {
+        panic!("{body} does not parse");
+    };
+    FrontseatEvent::Opi { t, opi }
+}
+
+/// A leak (`$OPI` leak flag 1) aborts by default: the period's helm action is `Abort` (new to
+/// the frontseat once), the abort is logged with its cause, and the sans-IO link given that
+/// action sends `$OMSTOP,0` until acknowledged.
+#[test]
+fn a_leak_aborts_and_the_link_sends_omstop() {
+    use drivers::frontseat::{FrontseatLink, LinkConfig};
+    let (mission, exec) = lab_with_north_edge("");
+    let facts = mission.check().expect("checks");
+    let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    connect(&mut core);
+    let mut link = FrontseatLink::new(LinkConfig::default());
+    link.on_connected(0.0);
+    let north = std::f64::consts::FRAC_PI_2;
+    let mut aborted = None;
+    for k in 0..6 {
+        let t = k as f64;
+        for ev in answer(t, 0.0, 0.1 * t, north) {
+            core.on_frontseat(t, &ev);
+        }
+        core.on_frontseat(t, &opi(t, "D", u8::from(k >= 3)));
+        let p = core.period(t + 0.1);
+        if p.helm == HelmAction::Abort && p.helm_changed {
+            assert!(aborted.is_none(), "the abort is new once");
+            aborted = Some(t);
+            let said = abort_events(&p.records);
+            assert_eq!(said.len(), 1, "{said:?}");
+            assert!(
+                said[0].starts_with("abort: power fault: leak ($OPI leak flag 1)"),
+                "{said:?}"
+            );
+            link.stop_mission(t + 0.1);
+        }
+    }
+    assert_eq!(aborted, Some(3.0));
+    assert_eq!(core.helm_state(), executive::HelmState::Aborted);
+    link.poll(3.2);
+    let lines: Vec<String> = link.take_transmits().iter().map(|s| s.to_line()).collect();
+    assert!(lines.contains(&"$OMSTOP,0*06\r\n".to_string()), "{lines:?}");
+}
+
+/// `on_power_fault = "release"`: a battery fault (`$OPI` state F) only releases, and commanding
+/// resumes once it clears.
+#[test]
+fn on_power_fault_release_only_releases() {
+    let (mission, exec) = lab_with_north_edge("on_power_fault = \"release\"");
+    let facts = mission.check().expect("checks");
+    let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+    connect(&mut core);
+    let north = std::f64::consts::FRAC_PI_2;
+    let mut helm = Vec::new();
+    for k in 0..9 {
+        let t = k as f64;
+        for ev in answer(t, 0.0, 0.1 * t, north) {
+            core.on_frontseat(t, &ev);
+        }
+        let state = if (3..6).contains(&k) { "F" } else { "D" };
+        core.on_frontseat(t, &opi(t, state, 0));
+        helm.push(core.period(t + 0.1).helm);
+    }
+    assert!(helm.iter().all(|h| *h != HelmAction::Abort), "{helm:?}");
+    assert!(
+        helm[3..6].iter().all(|h| *h == HelmAction::Release),
+        "{helm:?}"
+    );
+    assert!(matches!(helm[8], HelmAction::Hold(_)), "{helm:?}");
+}
+
+/// One source of truth for the modes that take commands: the frontseat link's
+/// `mode_accepts_commands`. In mode `P`, with `park = true` the core holds a command and the
+/// sans-IO link built from the same table sends it; with the default the core releases and the
+/// link sends nothing but its poll.
+#[test]
+fn park_true_in_the_link_table_lets_commands_flow_in_park_end_to_end() {
+    use drivers::frontseat::FrontseatLink;
+    const SHIPPED: &str =
+        "frontseat = { transport = { kind = \"tcp\", address = \"127.0.0.1:5000\" }, link = { \
+         remote_helm_version_major = 5, oms_heading_reference = \"magnetic\" } }";
+    for park in [true, false] {
+        let table = if park {
+            "frontseat = { transport = { kind = \"tcp\", address = \"127.0.0.1:5000\" }, \
+             link = { mode_accepts_commands = { park = true }, remote_helm_version_major = 5, \
+             oms_heading_reference = \"magnetic\" } }"
+        } else {
+            SHIPPED
+        };
+        let text = LAB.replace(SHIPPED, table);
+        assert!(text.contains(table), "the lab's frontseat table moved");
+        let mission = MissionConfig::from_toml_str(&text).expect("lab config");
+        let facts = mission.check().expect("checks");
+        let exec = executive::ExecutiveConfig::from_mission(&mission)
+            .expect("valid [executive]")
+            .expect("[executive]");
+        let link_config = exec.vehicle(0).expect("vehicle 0").frontseat.clone();
+        let link_config = link_config.expect("a frontseat").link;
+        assert_eq!(link_config.mode_accepts_commands.park, park);
+        let mut core = ExecutiveCore::new(&mission, &facts, &exec, 0, 0.0).expect("core");
+        let mut link = FrontseatLink::new(link_config);
+        connect(&mut core);
+        link.on_connected(0.0);
+        let (mut held, mut released, mut sent) = (0, 0, Vec::new());
+        for k in 0..8 {
+            let t = k as f64;
+            for ev in answer_in("P", t, 0.0, 0.0, std::f64::consts::FRAC_PI_2) {
+                core.on_frontseat(t, &ev);
+                match &ev {
+                    FrontseatEvent::Osi { osi, .. } => {
+                        link.on_sentence(t, &Sentence::Osi(osi.clone()))
+                    }
+                    FrontseatEvent::Compass { compass, .. } => {
+                        link.on_sentence(t, &Sentence::Compass(*compass))
+                    }
+                    _ => {}
+                }
+            }
+            let p = core.period(t + 0.1);
+            match p.helm {
+                HelmAction::Hold(c) => {
+                    held += 1;
+                    link.hold(t + 0.1, c);
+                }
+                HelmAction::Release => {
+                    released += 1;
+                    link.release(t + 0.1);
+                }
+                HelmAction::Abort => panic!("aborted at {t}"),
+            }
+            link.poll(t + 0.2);
+            sent.extend(link.take_transmits().iter().map(|s| s.to_line()));
+        }
+        let commands = sent
+            .iter()
+            .filter(|l| l.starts_with("$OMP") || l.starts_with("$OMS"))
+            .count();
+        if park {
+            assert!(
+                held >= 3 && commands >= 2,
+                "park = true: {held} held, {sent:?}"
+            );
+        } else {
+            assert_eq!((held, commands), (0, 0), "default: {sent:?}");
+            assert_eq!(released, 8);
+        }
+    }
 }

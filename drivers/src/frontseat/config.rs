@@ -11,7 +11,7 @@ use crate::transport::TransportConfig;
 #[serde(deny_unknown_fields)]
 pub struct FrontseatConfig {
     pub transport: TransportConfig,
-    #[serde(default)]
+    /// Required: it must name the Remote Helm version and the `$OMS` heading reference.
     pub link: LinkConfig,
     /// Longest line accepted (bytes).
     #[serde(default = "default_max_line")]
@@ -155,6 +155,29 @@ impl FrontseatConfig {
             return Err(bad(
                 "link.omstart_attempts",
                 f64::from(l.omstart_attempts),
+                "in 1..=100",
+            ));
+        }
+        // An end of run waits resend x attempts for the `$OMSTOP`'s answer: both bounded.
+        if !(l.omstop_resend_s.is_finite() && l.omstop_resend_s > 0.0 && l.omstop_resend_s <= 600.0)
+        {
+            return Err(bad(
+                "link.omstop_resend_s",
+                l.omstop_resend_s,
+                "in (0, 600] s",
+            ));
+        }
+        if !(1..=99).contains(&l.remote_helm_version_major) {
+            return Err(bad(
+                "link.remote_helm_version_major",
+                f64::from(l.remote_helm_version_major),
+                "an integer in 1..=99 (below 5: $OMS depth in feet; from 5 on: metres)",
+            ));
+        }
+        if !(1..=100).contains(&l.omstop_attempts) {
+            return Err(bad(
+                "link.omstop_attempts",
+                f64::from(l.omstop_attempts),
                 "in 1..=100",
             ));
         }

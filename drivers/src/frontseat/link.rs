@@ -1,7 +1,7 @@
 //! The frontseat link's sans-IO state machine: what to send and when (the `$OSD` poll, re-sending
 //! the held `$OMP`/`$OMS` before its timeout lapses, never re-sending a refused command), the
-//! link's state and its named conditions, and the mission-control requests (`$OMSTART` with
-//! retries, `$OMSTOP` until acknowledged, `$OJW`). Time is an argument (f64 seconds); no IO here.
+//! link's state and its named conditions, and the mission-control requests (`$OMSTART` once,
+//! resent only when `$OSI` shows no mission running; `$OMSTOP` until acknowledged; `$OJW`). Time is an argument (f64 seconds); no IO here.
 //!
 //! Read as the public drivers read the Iver2 (Goby3's `iver_driver`, PeRL/ACFR `remotehelm`):
 //! only `$C` and `$OSI` keep the link alive (every `$OSD` draws an `$ACK`, so acks prove nothing
@@ -41,11 +41,15 @@ pub enum Condition {
     NoData,
     /// Connected, and no `$OSI` yet since: the mode is unknown, so nothing is commanded.
     NoStatus,
-    /// `$OSI` mode not known by its letter. Clears when `$OSI` reports a known mode.
-    UnknownMode(String),
+    /// `$OSI` mode text that no spelling in the mode table names, carried raw: nothing is
+    /// commanded while it holds. Clears when `$OSI` reports a known mode.
+    UnknownMode { raw: String },
     /// `$OPI` battery state `F`: a battery fault. Clears when `$OPI` reports another state.
     /// It does not stop commanding by itself; the executive's policy decides.
     BatteryFault,
+    /// `$OPI` leak flag 1. Clears when `$OPI` reports 0. Like `BatteryFault`, it does not stop
+    /// commanding by itself: the executive's safety policy (`on_power_fault`) decides.
+    Leak,
     /// A course in true heading is held and no `$OSI` has given the declination yet.
     DeclinationUnknown,
     /// `$OSI` mode `P`. Clears when `$OSI` reports another mode.
@@ -69,10 +73,11 @@ impl std::fmt::Display for Condition {
             Condition::LinkDown => f.write_str("link down"),
             Condition::NoData => f.write_str("no data ($C or $OSI) for too long"),
             Condition::NoStatus => f.write_str("no $OSI yet: the mode is unknown"),
-            Condition::UnknownMode(code) => {
-                write!(f, "unknown mode {:?}", message_text::elide(code))
+            Condition::UnknownMode { raw } => {
+                write!(f, "unknown mode {:?}", message_text::elide(raw))
             }
-            Condition::BatteryFault => f.write_str("battery fault"),
+            Condition::BatteryFault => f.write_str("battery fault ($OPI state F)"),
+            Condition::Leak => f.write_str("leak ($OPI leak flag 1)"),
             Condition::DeclinationUnknown => {
                 f.write_str("declination unknown (no $OSI has given it)")
             }
@@ -107,6 +112,41 @@ impl std::fmt::Display for MissionEvent {
                 f,
                 "{command} not sent: an $OMSTOP still waits for its acknowledgement"
             ),
+            MissionEvent::Running { command, mode } => write!(
+                f,
+                "{command} taken as done without its $ACK: $OSI mode {} shows a mission running",
+                message_text::elide(mode)
+            ),
+            MissionEvent::NotStarted {
+                command,
+                mode,
+                attempt,
+                max,
+            } => write!(
+                f,
+                "{command} not acknowledged and $OSI mode {} shows no mission running: sending \
+                 again (attempt {attempt} of {max})",
+                message_text::elide(mode)
+            ),
+            MissionEvent::Unconfirmed {
+                command,
+                mode,
+                wait_s,
+            } => match mode {
+                Some(mode) => write!(
+                    f,
+                    "{command} not acknowledged and $OSI mode {} does not say whether it took: \
+                     not sent again, waiting {} s more",
+                    message_text::elide(mode),
+                    message_text::Num(*wait_s)
+                ),
+                None => write!(
+                    f,
+                    "{command} not acknowledged and no $OSI since it was sent: not sent again, \
+                     waiting {} s more",
+                    message_text::Num(*wait_s)
+                ),
+            },
         }
     }
 }
@@ -147,6 +187,34 @@ pub enum MissionEvent {
     Failed { command: AckType, attempts: u32 },
     /// Not taken: an `$OMSTOP` is still waiting for its acknowledgement.
     Ignored { command: AckType },
+    /// No ok `$ACK` within its timeout, but the `$OSI` since the send shows a mission running
+    /// (`mode`, as on the wire): the start is done, its `$ACK` was lost. Nothing is resent.
+    Running { command: AckType, mode: String },
+    /// No ok `$ACK` within its timeout and the `$OSI` since the send shows no mission running
+    /// (`mode`): sent again, as attempt `attempt` of `max`.
+    NotStarted {
+        command: AckType,
+        mode: String,
+        attempt: u32,
+        max: u32,
+    },
+    /// No ok `$ACK` within its timeout and no `$OSI` since the send that says whether the
+    /// mission runs (`mode`: the one that came, None if none did): not resent; `wait_s` more.
+    Unconfirmed {
+        command: AckType,
+        mode: Option<String>,
+        wait_s: f64,
+    },
+}
+
+/// Whether `$OSI` mode `mode` shows a frontseat mission running, as PeRL reads the modes: `N`
+/// and `P` (and `W`, a mission) run one, `S` has none; the manual and servo modes say nothing.
+fn mission_running(mode: &Mode) -> Option<bool> {
+    match mode {
+        Mode::Normal | Mode::Park | Mode::Mission => Some(true),
+        Mode::Stopped => Some(false),
+        _ => None,
+    }
 }
 
 /// A mission-control request waiting for its `$ACK`.
@@ -158,8 +226,15 @@ struct Pending {
     /// None: until acknowledged.
     max_attempts: Option<u32>,
     interval_s: f64,
-    /// When to send next (the first time, or again after silence or a refusal).
+    /// When to send next (the first time, or again after silence or a refusal); for a
+    /// request confirmed by mode, when the `$ACK`'s timeout is up and the mode is checked.
     next_send: f64,
+    /// `$OMSTART`: never resent blindly; at each `$ACK` timeout the `$OSI` mode decides.
+    confirm_by_mode: bool,
+    /// `$ACK` timeouts passed (for a request confirmed by mode; bounded by `max_attempts`).
+    rounds: u32,
+    /// The mode of the last `$OSI` since the last send.
+    mode_seen: Option<Mode>,
 }
 
 #[derive(Debug, Clone)]
@@ -191,6 +266,7 @@ pub struct FrontseatLink {
     /// When the last `$C` or `$OSI` came (or the connect).
     last_data: f64,
     battery_fault: bool,
+    leak: bool,
     declination_deg: Option<f64>,
     pending: Option<Pending>,
     next_poll: f64,
@@ -221,6 +297,7 @@ impl FrontseatLink {
             connected: false,
             last_data: 0.0,
             battery_fault: false,
+            leak: false,
             declination_deg: None,
             pending: None,
             next_poll: 0.0,
@@ -265,7 +342,10 @@ impl FrontseatLink {
         self.last_data = now;
         self.frontseat = None;
         if let Some(p) = &mut self.pending {
-            p.next_send = now;
+            // A start already sent may have taken: it waits for its timeout and the mode.
+            if !(p.confirm_by_mode && p.attempts > 0) {
+                p.next_send = now;
+            }
         }
         self.next_poll = now;
         self.last_command_sent = None;
@@ -283,11 +363,17 @@ impl FrontseatLink {
     pub fn on_sentence(&mut self, now: f64, sentence: &Sentence) {
         match sentence {
             Sentence::Compass(_) => self.last_data = now,
-            Sentence::Opi(opi) => self.battery_fault = opi.state == BatteryState::Fault,
+            Sentence::Opi(opi) => {
+                self.battery_fault = opi.state == BatteryState::Fault;
+                self.leak = opi.leak;
+            }
             Sentence::Osi(osi) => {
                 self.last_data = now;
                 if osi.declination_deg.is_some() {
                     self.declination_deg = osi.declination_deg;
+                }
+                if let Some(p) = &mut self.pending {
+                    p.mode_seen = Some(osi.mode.clone());
                 }
                 let status = (osi.mode.clone(), osi.error.clone());
                 if let Some(r) = &self.refusal {
@@ -320,7 +406,10 @@ impl FrontseatLink {
         let error = ack.error;
         let out_of_tries = p.max_attempts.is_some_and(|m| p.attempts >= m);
         let attempts = p.attempts;
-        p.next_send = now.min(p.next_send);
+        // A refused start is still checked by mode at its timeout; a stop is resent at once.
+        if !p.confirm_by_mode {
+            p.next_send = now.min(p.next_send);
+        }
         self.mission_event(now, MissionEvent::Refused { command, error });
         if out_of_tries {
             self.pending = None;
@@ -339,6 +428,7 @@ impl FrontseatLink {
         command: AckType,
         max: Option<u32>,
         interval_s: f64,
+        confirm_by_mode: bool,
     ) {
         if let Some(p) = &self.pending {
             if p.command == AckType::OmStop && command != AckType::OmStop {
@@ -356,13 +446,19 @@ impl FrontseatLink {
             max_attempts: max,
             interval_s,
             next_send: now,
+            confirm_by_mode,
+            rounds: 0,
+            mode_seen: None,
         });
         self.update(now);
     }
 
-    /// Start the frontseat's mission: `$OMSTART` now, again after `omstart_ack_timeout_s` of
-    /// silence or on an error `$ACK`, at most `omstart_attempts` times. Reported as
-    /// [`LinkEvent::Mission`]: `Acknowledged` or `Failed`.
+    /// Start the frontseat's mission: `$OMSTART` once, then wait `omstart_ack_timeout_s` for its
+    /// `$ACK`. A resend could restart a mission that took and only lost its `$ACK` (PeRL sends
+    /// once), so at each timeout the `$OSI` since the send decides: a mission running is taken
+    /// as the start done (`Running`); no mission (`S`) is sent again (`NotStarted`); no `$OSI`,
+    /// or a mode that does not say, waits another timeout (`Unconfirmed`). At most
+    /// `omstart_attempts` timeouts in all, then `Failed`. Reported as [`LinkEvent::Mission`].
     pub fn start_mission(&mut self, now: f64, start: OmStart) {
         let (max, interval) = (
             self.config.omstart_attempts.max(1),
@@ -374,23 +470,29 @@ impl FrontseatLink {
             AckType::OmStart,
             Some(max),
             interval,
+            true,
         );
     }
 
     /// Stop the frontseat's mission: release the helm and send `$OMSTOP,0` every
-    /// `omstop_resend_s` until an ok `$ACK,1` comes (across reconnects). Nothing replaces a
-    /// pending stop. Reported as [`LinkEvent::Mission`] `Acknowledged { command: OmStop }`.
+    /// `omstop_resend_s` until an ok `$ACK,1` comes (across reconnects), at most
+    /// `omstop_attempts` times. Nothing replaces a pending stop. Reported as
+    /// [`LinkEvent::Mission`] `Acknowledged { command: OmStop }` or `Failed`.
     pub fn stop_mission(&mut self, now: f64) {
         self.held = None;
         self.held_new = false;
         self.refusal = None;
-        let interval = self.config.omstop_resend_s;
+        let (max, interval) = (
+            self.config.omstop_attempts.max(1),
+            self.config.omstop_resend_s,
+        );
         self.request(
             now,
             Sentence::OmStop(OmStop { code: 0 }),
             AckType::OmStop,
-            None,
+            Some(max),
             interval,
+            false,
         );
     }
 
@@ -403,6 +505,7 @@ impl FrontseatLink {
             AckType::Ojw,
             Some(1),
             interval,
+            false,
         );
     }
 
@@ -416,6 +519,10 @@ impl FrontseatLink {
         if now < p.next_send {
             return;
         }
+        if p.confirm_by_mode && p.attempts > 0 {
+            self.confirm_by_mode(now);
+            return;
+        }
         if p.max_attempts.is_some_and(|m| p.attempts >= m) {
             let (command, attempts) = (p.command, p.attempts);
             self.pending = None;
@@ -424,9 +531,56 @@ impl FrontseatLink {
         }
         p.attempts += 1;
         p.next_send = now + p.interval_s;
+        p.mode_seen = None;
         let (command, attempt) = (p.command, p.attempts);
         self.transmits.push(p.sentence.clone());
         self.mission_event(now, MissionEvent::Sent { command, attempt });
+    }
+
+    /// A start's `$ACK` timeout is up: the `$OSI` mode since the send decides (see
+    /// [`Self::start_mission`]).
+    fn confirm_by_mode(&mut self, now: f64) {
+        let Some(p) = &mut self.pending else { return };
+        p.rounds += 1;
+        let (command, attempts, interval) = (p.command, p.attempts, p.interval_s);
+        let max = p.max_attempts.unwrap_or(1);
+        let mode = p.mode_seen.clone();
+        let running = mode.as_ref().and_then(mission_running);
+        let code = |m: &Mode| m.code().to_string();
+        if running == Some(true) {
+            let mode = mode.as_ref().map(code).unwrap_or_default();
+            self.pending = None;
+            self.mission_event(now, MissionEvent::Running { command, mode });
+            return;
+        }
+        if p.rounds >= max {
+            self.pending = None;
+            self.mission_event(now, MissionEvent::Failed { command, attempts });
+            return;
+        }
+        p.next_send = now + interval;
+        if running == Some(false) {
+            p.attempts += 1;
+            p.mode_seen = None;
+            let attempt = p.attempts;
+            self.transmits.push(p.sentence.clone());
+            let mode = mode.as_ref().map(code).unwrap_or_default();
+            let not_started = MissionEvent::NotStarted {
+                command,
+                mode,
+                attempt,
+                max,
+            };
+            self.mission_event(now, not_started);
+            self.mission_event(now, MissionEvent::Sent { command, attempt });
+        } else {
+            let unconfirmed = MissionEvent::Unconfirmed {
+                command,
+                mode: mode.as_ref().map(code),
+                wait_s: interval,
+            };
+            self.mission_event(now, unconfirmed);
+        }
     }
 
     fn on_ack(&mut self, ack: &Ack) {
@@ -521,14 +675,15 @@ impl FrontseatLink {
     }
 
     /// Whether the held command may be sent now: connected, an `$OSI` seen, its mode accepts
-    /// commands, and no blocking condition (a battery fault alone does not block).
+    /// commands, and no blocking condition (a battery fault or a leak alone does not block: the
+    /// executive's policy decides).
     pub fn may_command(&self) -> bool {
         self.held.is_some()
             && self.connected
             && self.mode_accepts()
             && self.conditions.iter().all(|c| match c {
                 Condition::Parked | Condition::Stopped => true, // by the mode policy
-                Condition::BatteryFault => true,
+                Condition::BatteryFault | Condition::Leak => true,
                 _ => false,
             })
     }
@@ -571,6 +726,9 @@ impl FrontseatLink {
         if self.battery_fault {
             c.push(Condition::BatteryFault);
         }
+        if self.leak {
+            c.push(Condition::Leak);
+        }
         if matches!(self.held, Some(HelmCommand::Course(_)))
             && self.config.oms_heading_reference == HeadingReference::True
             && self.declination_deg.is_none()
@@ -581,7 +739,7 @@ impl FrontseatLink {
             match mode {
                 Mode::Park => c.push(Condition::Parked),
                 Mode::Stopped => c.push(Condition::Stopped),
-                Mode::Other(text) => c.push(Condition::UnknownMode(text.clone())),
+                Mode::Unknown(raw) => c.push(Condition::UnknownMode { raw: raw.clone() }),
                 _ => {}
             }
             if !error.is_none() {
