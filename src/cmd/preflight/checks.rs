@@ -340,15 +340,29 @@ pub fn frontseat_check(seen: &FrontseatSeen, modes: &ModePolicy) -> Check {
         );
     }
     let osi_error = h.osi.as_ref().filter(|(_, o)| !o.error.is_none());
-    let verdict = if h.osi.is_none() || h.compass.is_none() || osi_error.is_some() {
+    // A frontseat that sends numbers that do not read (NaN, inf) is broken, not slow.
+    let unreadable = h.osi.as_ref().filter(|(_, o)| !o.unreadable.is_empty());
+    let compass_refused = h.compass.is_none() && h.errors > 0;
+    let verdict = if unreadable.is_some() || compass_refused {
+        Verdict::NoGo
+    } else if h.osi.is_none() || h.compass.is_none() || osi_error.is_some() {
         Verdict::Warn
     } else {
         Verdict::Go
     };
+    if let Some((_, o)) = unreadable {
+        extra.push_str(&format!(
+            "; the $OSI's {} did not read: the frontseat sends numbers that are none",
+            o.unreadable.join(", ")
+        ));
+    }
+    if compass_refused {
+        extra.push_str("; every $C was refused: the link goes stale without one");
+    }
     if h.osi.is_none() {
         extra.push_str("; no $OSI: the executive commands nothing before one");
     }
-    if h.compass.is_none() {
+    if h.compass.is_none() && !compass_refused {
         extra.push_str("; no $C: the link goes stale without one");
     }
     if let Some((_, o)) = osi_error {
@@ -584,6 +598,17 @@ mod tests {
         }
     }
 
+    trait Unreadable {
+        fn with_unreadable(self, field: &'static str) -> Self;
+    }
+
+    impl Unreadable for Osi {
+        fn with_unreadable(mut self, field: &'static str) -> Self {
+            self.unreadable.push(field);
+            self
+        }
+    }
+
     fn compass() -> Compass {
         Compass {
             heading_deg: 90.0,
@@ -621,6 +646,28 @@ mod tests {
         let leak = frontseat_check(&heard(true, Some(osi("N", "Sle"))), &modes);
         assert_eq!(leak.verdict, Verdict::Warn);
         assert!(leak.reason.contains("safety error Sle"), "{}", leak.reason);
+        // NaN from the frontseat: an $OSI whose latitude does not read, or every $C refused.
+        let nan = frontseat_check(
+            &heard(true, Some(osi("N", "N").with_unreadable("lat"))),
+            &modes,
+        );
+        assert_eq!(nan.verdict, Verdict::NoGo, "{}", nan.reason);
+        assert!(
+            nan.reason.contains("the $OSI's lat did not read"),
+            "{}",
+            nan.reason
+        );
+        let mut no_c = heard(false, Some(osi("N", "N")));
+        if let FrontseatSeen::Heard { heard, .. } = &mut no_c {
+            heard.errors = 40;
+        }
+        let no_c = frontseat_check(&no_c, &modes);
+        assert_eq!(no_c.verdict, Verdict::NoGo, "{}", no_c.reason);
+        assert!(
+            no_c.reason.contains("every $C was refused"),
+            "{}",
+            no_c.reason
+        );
         let silent = frontseat_check(&heard(false, None), &modes);
         assert_eq!(silent.verdict, Verdict::NoGo);
         assert!(
