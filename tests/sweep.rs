@@ -273,6 +273,23 @@ fn a_one_at_a_time_grid_moves_each_key_alone_and_draws_it() {
     assert!(png.starts_with(b"\x89PNG"), "not a PNG");
 }
 
+/// `circum sweep GRID` of Table 2's single target for 200 mission s into `out`, with `extra`.
+fn table2_sweep(grid: &Path, out: &Path, extra: &[&str], dir: &Path) -> (bool, String, String) {
+    let table2 = config("table2-single-target");
+    let mut args = vec![
+        "sweep",
+        grid.to_str().unwrap(),
+        "--config",
+        &table2,
+        "--duration",
+        "200",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    circum(&args, dir)
+}
+
 /// An earlier sweep's table and runs are not replaced unasked, and a sweep removes only the
 /// files it wrote: a note the user left in a run's directory outlives `--force`. `--jobs` is
 /// bounded where it is read (100000 once started 2,945 threads and never ran).
@@ -282,21 +299,7 @@ fn an_earlier_sweep_is_not_replaced_unasked() {
     let grid = dir.path().join("grid.toml");
     std::fs::write(&grid, "[grid]\ngps_latency_s = [1.0]\n").unwrap();
     let out = dir.path().join("sweep");
-    let table2 = config("table2-single-target");
-    let sweep = |extra: &[&str]| {
-        let mut args = vec![
-            "sweep",
-            grid.to_str().unwrap(),
-            "--config",
-            &table2,
-            "--duration",
-            "200",
-            "--out",
-            out.to_str().unwrap(),
-        ];
-        args.extend_from_slice(extra);
-        circum(&args, dir.path())
-    };
+    let sweep = |extra: &[&str]| table2_sweep(&grid, &out, extra, dir.path());
     let (ok, stdout, stderr) = sweep(&["--keep-logs"]);
     assert!(ok, "{stdout}\n{stderr}");
     let note = out.join("run-0000/notes.txt");
@@ -348,22 +351,10 @@ fn shards_merge_into_the_whole_runs_table() {
         "seeds = [21, 22]\n[grid]\ngps_latency_s = [1.0, 3.0]\n",
     )
     .unwrap();
-    let table2 = config("table2-single-target");
     let sweep = |out: &Path, extra: &[&str]| {
-        let mut args = vec![
-            "sweep",
-            grid.to_str().unwrap(),
-            "--config",
-            &table2,
-            "--duration",
-            "200",
-            "--jobs",
-            "1",
-            "--out",
-            out.to_str().unwrap(),
-        ];
+        let mut args = vec!["--jobs", "1"];
         args.extend_from_slice(extra);
-        circum(&args, dir.path())
+        table2_sweep(&grid, out, &args, dir.path())
     };
     let whole = dir.path().join("whole");
     let (ok, whole_stdout, stderr) = sweep(&whole, &[]);
