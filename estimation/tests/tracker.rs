@@ -6,8 +6,9 @@ use std::f64::consts::{FRAC_PI_2, PI};
 use estimation::heading::wrap_pi;
 use estimation::tracker::{
     detection_likelihood, relative_bearing, unsigned_bearing_density, Detection, DetectionField,
-    LostReason, ObserverPose, Outcome, PoseHistory, PoseRejected, Refused, Tracker, TrackerConfig,
-    TrackerConfigError, TrackerInit, TrackerStatus,
+    InflationConfig, LostReason, MotionModel, ObserverPose, Outcome, PoseHistory, PoseRejected,
+    Refused, RegimesConfig, Tracker, TrackerConfig, TrackerConfigError, TrackerInit, TrackerStatus,
+    NIS_WINDOW_MAX,
 };
 use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
@@ -115,14 +116,16 @@ fn the_outlier_floor_keeps_every_likelihood_positive_and_the_range_sharpens_it()
 // Convergence
 
 /// A stationary tag at (15, 10); one observer on a 40 m circle about the origin at 1.5 m/s; a
-/// detection every 10 s for 600 s. The filter is told the tag barely moves (speeds up to
-/// 0.1 m/s): with the default 0.6 m/s animal one observer cannot pin a tag down, since it may
-/// have swum 40 m while the observer moves far enough to triangulate (final errors 20-50 m).
+/// detection every 10 s for 600 s. The filter is told the tag barely moves (the random walk,
+/// speeds up to 0.1 m/s): with the default 0.6 m/s animal one observer cannot pin a tag down,
+/// since it may have swum 40 m while the observer moves far enough to triangulate (final errors
+/// 20-50 m).
 /// Returns the final error (m) and the estimate's RMS radius (m).
 fn stationary_run(seed: u64) -> (f64, f64) {
     let (tx, ty) = (15.0, 10.0);
     let config = TrackerConfig {
         seed,
+        motion: MotionModel::RandomWalk,
         min_speed: 0.0,
         max_speed: 0.1,
         cruise_speed: 0.0,
@@ -175,10 +178,10 @@ fn animal(t: f64) -> (f64, f64) {
 /// Mean error (m) of the estimate at each detection after the first 120 s, over 600 s, with
 /// `observers` vehicles evenly spaced on a 20 m circle about the true animal (1.5 m/s), each
 /// with a detection every 10 s (+-2 s jitter).
-fn scenario(observers: u32, seed: u64) -> f64 {
+fn scenario(observers: u32, seed: u64, base: &TrackerConfig) -> f64 {
     let config = TrackerConfig {
         seed,
-        ..TrackerConfig::default()
+        ..base.clone()
     };
     let mut tracker = Tracker::new(config).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(5000 + seed);
@@ -219,26 +222,49 @@ fn scenario(observers: u32, seed: u64) -> f64 {
 
 const SCENARIO_SEEDS: u64 = 4;
 
-#[test]
-fn three_observers_track_the_animal_better_than_one() {
+/// Each seed's mean error with 1 and with 3 observers, printed; their means.
+fn one_and_three(name: &str, config: &TrackerConfig) -> (f64, f64) {
     let seeds = 0..SCENARIO_SEEDS;
-    let one: Vec<f64> = seeds.clone().map(|s| scenario(1, s)).collect();
-    let three: Vec<f64> = seeds.map(|s| scenario(3, s)).collect();
-    eprintln!("1 observer: {one:.2?}\n3 observers: {three:.2?}");
+    let one: Vec<f64> = seeds.clone().map(|s| scenario(1, s, config)).collect();
+    let three: Vec<f64> = seeds.map(|s| scenario(3, s, config)).collect();
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     let (m1, m3) = (mean(&one), mean(&three));
     eprintln!(
-        "mean error: 1 observer {m1:.2} m, 3 observers {m3:.2} m, ratio {:.2}",
+        "{name}: 1 observer {one:.2?}, 3 observers {three:.2?}; mean error: 1 observer {m1:.2} m, \
+         3 observers {m3:.2} m, ratio {:.2}",
         m1 / m3
     );
-    // measured over seeds 0..4 with the interleaved stream: one observer 11.9-31.4 m (mean
-    // 22.8), three 4.2-5.9 m (mean 5.09), ratio 4.5. With one generator: seeds 0..4, one
-    // 12.1-27.9 m (mean 21.0), three 4.1-6.2 m (mean 5.25), ratio 4.0; over seeds 0..12: one 7.4-53.1 m (mean 24.1), three 4.1-6.9 m (mean
-    // 5.8), ratio 4.2 (before the regularised resampling and the animal-matched motion noise:
-    // three 5.6-7.6 m, mean 6.6). The issue's aim is a ratio of at least 3 and under 5 m.
+    (m1, m3)
+}
+
+#[test]
+fn three_observers_track_the_animal_better_than_one() {
+    // The old filter (the single random walk, which this animal matches): measured over seeds
+    // 0..4 with the interleaved stream: one observer 11.9-31.4 m (mean 22.8), three 4.2-5.9 m
+    // (mean 5.09), ratio 4.5. With one generator: seeds 0..4, one 12.1-27.9 m (mean 21.0),
+    // three 4.1-6.2 m (mean 5.25), ratio 4.0; over seeds 0..12: one 7.4-53.1 m (mean 24.1),
+    // three 4.1-6.9 m (mean 5.8), ratio 4.2 (before the regularised resampling and the
+    // animal-matched motion noise: three 5.6-7.6 m, mean 6.6).
+    let old = TrackerConfig {
+        motion: MotionModel::RandomWalk,
+        inflation: InflationConfig {
+            max: 1.0,
+            ..InflationConfig::default()
+        },
+        ..TrackerConfig::default()
+    };
+    let (m1, m3) = one_and_three("old", &old);
     assert!(m3 < m1, "3 observers {m3} m vs 1 observer {m1} m");
     assert!(m1 / m3 > 3.0, "ratio {}", m1 / m3);
     assert!(m3 < 6.5, "3 observers {m3} m");
+    // The default filter (regimes, inflation), told nothing of this walk: seeds 0..4, one
+    // 15.2-30.8 m (mean 24.1), three 5.7-7.8 m (mean 6.70), ratio 3.6 (over seeds 0..8: three
+    // 6.68 m against the old filter's 5.58, one 30.9 m against 26.6: the price of a broader
+    // motion prior on the animal the old one was made for).
+    let (m1, m3) = one_and_three("default", &TrackerConfig::default());
+    assert!(m3 < m1, "3 observers {m3} m vs 1 observer {m1} m");
+    assert!(m1 / m3 > 2.5, "ratio {}", m1 / m3);
+    assert!(m3 < 7.5, "3 observers {m3} m");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -268,11 +294,14 @@ fn fleet_detections(seed: u64) -> Vec<Detection> {
     out
 }
 
-fn bits(tracker: &Tracker) -> Vec<[u64; 5]> {
+fn bits(tracker: &Tracker) -> Vec<[u64; 7]> {
     tracker
         .particles()
         .iter()
-        .map(|p| [p.x, p.y, p.heading, p.speed, p.weight].map(f64::to_bits))
+        .map(|p| {
+            let regime = p.regime.index() as f64;
+            [p.x, p.y, p.heading, p.speed, p.weight, regime, p.turn_rate].map(f64::to_bits)
+        })
         .collect()
 }
 
@@ -306,6 +335,7 @@ fn the_same_detections_give_the_same_particles_in_any_arrival_order() {
         }
         assert!(replayed > 0, "shuffle {shuffle} was in order");
         assert!(bits(&tracker) == reference, "shuffle {shuffle} differs");
+        // the estimate, with the consistency window and the inflation
         assert_eq!(tracker.estimate_at(210.0), in_order.estimate_at(210.0));
     }
 }
@@ -690,6 +720,106 @@ fn the_config_reads_from_toml_with_defaults_and_refuses_unknown_keys() {
 }
 
 #[test]
+fn the_motion_config_reads_from_toml_and_old_random_walk_configs_still_parse() {
+    // a config of before issue 25 (configs/track-three-vehicles.toml): its keys parse, and
+    // mean what they did with motion = "random_walk"
+    let old = "particles = 2000\nbearing_sigma = 0.3\ncruise_speed = 0.25\nmin_speed = 0.05\n\
+               max_speed = 0.6";
+    let c: TrackerConfig = toml::from_str(old).unwrap();
+    assert_eq!(c.motion, MotionModel::Regimes);
+    assert_eq!(
+        (c.cruise_speed, c.max_speed, c.speed_bound()),
+        (0.25, 0.6, 1.5)
+    );
+    let c: TrackerConfig = toml::from_str(&format!("motion = \"random_walk\"\n{old}")).unwrap();
+    assert_eq!(c.motion, MotionModel::RandomWalk);
+    assert_eq!(c.speed_bound(), 0.6);
+    assert_eq!(c.validate(), Ok(()));
+    // the regimes, the inflation and the check, each table optional and each key in it
+    let c: TrackerConfig = toml::from_str(
+        "[regimes]\nmax_speed = 2.0\n\
+         [regimes.fast]\nspeed = 1.4\nspeed_sigma = 0.05\nspeed_reversion_s = 20.0\n\
+         heading_sigma = 0.02\n\
+         [inflation]\nmax = 1.0\n\
+         [consistency]\nwindow = 30\nconfidence = 0.99",
+    )
+    .unwrap();
+    assert_eq!(c.regimes.max_speed, 2.0);
+    assert_eq!(c.regimes.fast.speed, 1.4);
+    assert_eq!(c.regimes.cruising, RegimesConfig::default().cruising);
+    assert_eq!(c.regimes.switching, RegimesConfig::default().switching);
+    assert_eq!((c.inflation.max, c.inflation.gain), (1.0, 0.1));
+    assert_eq!((c.consistency.window, c.consistency.confidence), (30, 0.99));
+    assert_eq!(c.validate(), Ok(()));
+    // a regime's table gives all four keys; unknown keys are refused at every level
+    let e = toml::from_str::<TrackerConfig>("[regimes.fast]\nspeed = 1.4").unwrap_err();
+    assert!(e.to_string().contains("speed_sigma"), "{e}");
+    for bad in [
+        "[regimes]\nmax_sped = 2.0",
+        "[inflation]\nmaximum = 2.0",
+        "[consistency]\nwindows = 3",
+        "motion = \"kalman\"",
+    ] {
+        assert!(toml::from_str::<TrackerConfig>(bad).is_err(), "{bad}");
+    }
+}
+
+#[test]
+fn motion_config_errors_carry_the_numbers() {
+    let base = TrackerConfig::default();
+    let mut c = base.clone();
+    c.regimes.switching[2] = [0.25, 0.25, 0.5, 0.25];
+    let e = c.validate().unwrap_err();
+    assert_eq!(e, TrackerConfigError::SwitchingRow { row: 2, sum: 1.25 });
+    assert!(
+        e.to_string().contains("row 2") && e.to_string().contains("1.2"),
+        "{e}"
+    );
+    let mut c = base.clone();
+    c.regimes.fast.speed = 1.6;
+    assert_eq!(
+        c.validate(),
+        Err(TrackerConfigError::OutOfRange {
+            key: "regimes.fast.speed",
+            value: 1.6,
+            min: 0.0,
+            max: 1.5
+        })
+    );
+    let mut c = base.clone();
+    c.inflation.max = 0.5;
+    assert!(matches!(
+        c.validate(),
+        Err(TrackerConfigError::OutOfRange {
+            key: "inflation.max",
+            ..
+        })
+    ));
+    for window in [0, 4, NIS_WINDOW_MAX + 1] {
+        let mut c = base.clone();
+        c.consistency.window = window;
+        assert_eq!(
+            c.validate(),
+            Err(TrackerConfigError::Window {
+                value: window,
+                min_bearings: 5,
+                max: NIS_WINDOW_MAX
+            }),
+            "{window}"
+        );
+    }
+    let mut c = base;
+    c.consistency.confidence = 1.0;
+    assert!(matches!(
+        c.validate(),
+        Err(TrackerConfigError::OutOfRange {
+            key: "consistency.confidence",
+            ..
+        })
+    ));
+}
+
+#[test]
 fn a_box_init_spreads_the_particles_in_the_box_and_weighs_the_first_detection() {
     let config = TrackerConfig {
         particles: 2000,
@@ -779,11 +909,12 @@ fn resampling_keeps_n_particles_with_equal_weights() {
         assert_eq!(tracker.particles().len(), 300);
         let total: f64 = tracker.particles().iter().map(|p| p.weight).sum();
         assert!((total - 1.0).abs() < 1e-9, "{total}");
-        let c = tracker.config();
+        // the regimes' speeds are within [0, regimes.max_speed]
+        let bound = tracker.config().speed_bound();
         assert!(tracker
             .particles()
             .iter()
-            .all(|p| p.speed >= c.min_speed && p.speed <= c.max_speed && p.heading.abs() <= PI));
+            .all(|p| p.speed >= 0.0 && p.speed <= bound && p.heading.abs() <= PI));
     }
     assert!(resampled > 20, "{resampled} resamples");
 }
@@ -866,6 +997,63 @@ fn the_core_downsample_keeps_the_credible_ellipse_and_all_of_it_is_the_plain_dra
     );
     let spread = |s: &[[f64; 2]]| s.iter().map(m2).sum::<f64>() / s.len() as f64;
     assert!(spread(&core) < 0.5 * spread(&tracker.downsample(now, 40)));
+}
+
+#[test]
+fn the_standoff_reads_the_reach_since_the_last_detection_and_a_credible_radius() {
+    let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
+    assert_eq!(tracker.reach_m(10.0), None);
+    assert_eq!(tracker.credible_radius(10.0, 0.95), None);
+    assert_eq!(tracker.consistency(), None);
+    assert_eq!(tracker.inflation(), 1.0);
+    for d in fleet_detections(6).iter().filter(|d| d.t < 90.0) {
+        let _ = tracker.update(*d);
+    }
+    let last = tracker.last_detection_t().unwrap();
+    // the reach: the time since times the regimes' 1.5 m/s; none before the detection
+    assert_eq!(tracker.reach_m(last + 20.0), Some(30.0));
+    assert_eq!(tracker.reach_m(last - 5.0), Some(0.0));
+    let e = tracker.estimate_at(last + 20.0).unwrap();
+    assert_eq!((e.since_detection_s, e.reach_m), (20.0, 30.0));
+    assert_eq!(Some(e.consistency), tracker.consistency());
+    assert!(e.consistency.window > 0 && e.consistency.consistent);
+    assert_eq!(e.consistency.inflation, tracker.inflation());
+    // the credible radius: the weight within it reaches the mass, within any smaller does not
+    let now = last + 5.0;
+    let e = tracker.estimate_at(now).unwrap();
+    let cloud = tracker.particles_at(now);
+    let within = |r: f64| -> f64 {
+        let inside = cloud.iter().filter(|p| dist(e.mean, p.x, p.y) <= r);
+        inside.map(|p| p.weight).sum()
+    };
+    let mut previous = 0.0;
+    for mass in [0.1, 0.5, 0.9, 0.95, 0.99] {
+        let r = tracker.credible_radius(now, mass).unwrap();
+        assert!(
+            within(r) >= mass - 1e-12,
+            "mass {mass}: {} at {r} m",
+            within(r)
+        );
+        assert!(
+            within(r - 1e-9) < mass,
+            "mass {mass}: {} below {r} m",
+            within(r - 1e-9)
+        );
+        assert!(r > previous, "mass {mass}: {r} m");
+        previous = r;
+    }
+    let farthest = cloud
+        .iter()
+        .map(|p| dist(e.mean, p.x, p.y))
+        .fold(0.0, f64::max);
+    assert_eq!(tracker.credible_radius(now, 1.0), Some(farthest));
+    // the random walk's bound is its max_speed
+    let walk = Tracker::new(TrackerConfig {
+        motion: MotionModel::RandomWalk,
+        ..TrackerConfig::default()
+    })
+    .unwrap();
+    assert_eq!(walk.config().speed_bound(), 1.2);
 }
 
 // ---------------------------------------------------------------------------------------------

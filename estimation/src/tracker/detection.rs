@@ -216,7 +216,8 @@ impl Likelihood {
     }
 
     /// [`Likelihood::eval`] of every particle at (dx[i], dy[i]) from the observer, into
-    /// `likelihood` and `inlier` (each as long as `dx`); returns how many are within the gate.
+    /// `likelihood` and `inlier`, its signed relative bearing into `phi` (each as long as
+    /// `dx`); returns how many are within the gate.
     /// Branch-free loops, so the compiler vectorises them (for AVX2 in the block pass that the
     /// processor's features choose): per case, one for the bearings (and distances), then one
     /// for the rest. (As one loop per case, too many constants and values for the registers:
@@ -227,32 +228,35 @@ impl Likelihood {
         &self,
         dx: &[f64],
         dy: &[f64],
+        phi: &mut [f64],
         likelihood: &mut [f64],
         inlier: &mut [f64],
     ) -> usize {
         let gate2 = self.gate2;
         let mut within = 0;
         let points = || dx.iter().zip(dy);
-        // the model inlined in each loop (a closure would not be); the bearings are kept in
-        // `likelihood` and the distances in `inlier` until the second loop overwrites them
+        // the model inlined in each loop (a closure would not be); the distances are kept in
+        // `inlier` until the second loop overwrites them
         match self.range {
             None => {
-                for (phi, (&x, &y)) in likelihood.iter_mut().zip(points()) {
+                for (phi, (&x, &y)) in phi.iter_mut().zip(points()) {
                     *phi = self.phi(x, y);
                 }
-                for (l, i) in likelihood.iter_mut().zip(inlier.iter_mut()) {
-                    let e = self.eval_at(*l);
+                let outs = likelihood.iter_mut().zip(inlier.iter_mut());
+                for ((l, i), &phi) in outs.zip(phi.iter()) {
+                    let e = self.eval_at(phi);
                     (*l, *i) = (e.likelihood, e.inlier);
                     within += usize::from(e.gate <= gate2);
                 }
             }
             Some(r) => {
-                let outs = likelihood.iter_mut().zip(inlier.iter_mut());
+                let outs = phi.iter_mut().zip(inlier.iter_mut());
                 for ((phi, distance), (&x, &y)) in outs.zip(points()) {
                     (*phi, *distance) = (self.phi(x, y), (x * x + y * y).sqrt());
                 }
-                for (l, i) in likelihood.iter_mut().zip(inlier.iter_mut()) {
-                    let e = self.eval_with_range_at(r, *l, *i);
+                let outs = likelihood.iter_mut().zip(inlier.iter_mut());
+                for ((l, i), &phi) in outs.zip(phi.iter()) {
+                    let e = self.eval_with_range_at(r, phi, *i);
                     (*l, *i) = (e.likelihood, e.inlier);
                     within += usize::from(e.gate <= gate2);
                 }
@@ -308,8 +312,8 @@ mod tests {
             let dx: Vec<f64> = points.iter().map(|p| p.0).collect();
             let dy: Vec<f64> = points.iter().map(|p| p.1).collect();
             let n = points.len();
-            let (mut l1, mut i1) = (vec![0.0; n], vec![0.0; n]);
-            let within = lik.eval_relative_all(&dx, &dy, &mut l1, &mut i1);
+            let (mut l1, mut i1, mut phi) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+            let within = lik.eval_relative_all(&dx, &dy, &mut phi, &mut l1, &mut i1);
             let mut expected_within = 0;
             for (k, &(x, y)) in points.iter().enumerate() {
                 let e = match range {
@@ -318,6 +322,7 @@ mod tests {
                 };
                 assert_eq!(l1[k].to_bits(), e.likelihood.to_bits(), "{x}, {y}");
                 assert_eq!(i1[k].to_bits(), e.inlier.to_bits(), "{x}, {y}");
+                assert_eq!(phi[k].to_bits(), lik.phi(x, y).to_bits(), "{x}, {y}");
                 expected_within += usize::from(e.gate <= lik.gate2);
             }
             assert_eq!(within, expected_within);

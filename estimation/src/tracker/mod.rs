@@ -1,13 +1,23 @@
 //! The bearing-only particle filter of a tagged animal (issue 13), pure: no clock, no I/O; every
 //! time is an argument (f64 seconds of mission time).
 //!
-//! - State per particle: ENU position (m), heading (rad, CCW from east), speed (m/s), and a
-//!   normalised linear weight ([`Particle`]).
-//! - Motion: a correlated random walk: the heading takes zero-mean steps (`turn_rate_sigma` rad
-//!   per sqrt(s)), the speed reverts to `cruise_speed` (time constant `speed_reversion_s`) with
-//!   zero-mean steps (`speed_sigma`), clamped to the speed bounds; integrated in equal substeps of
-//!   at most `substep_s` between detection times. The steps are Irwin-Hall (a sum of four
-//!   uniforms, bell-shaped), a quarter of the cost of a Gaussian draw.
+//! - State per particle: ENU position (m), heading (rad, CCW from east), speed (m/s), motion
+//!   regime and turn rate (rad/s), and a normalised linear weight ([`Particle`]).
+//! - Motion (issue 25, [`MotionModel`]): by default multiple-model ([`RegimesConfig`]): each
+//!   particle is resting, cruising, fast or turning, switching by a Markov chain over each gap;
+//!   in each a correlated random walk: the heading turns by the particle's turn rate and takes
+//!   zero-mean steps, the speed reverts to the regime's with zero-mean steps, clamped to
+//!   [0, `regimes.max_speed`] (1.5 m/s: bursts). Or the single random walk of before
+//!   (`motion = "random_walk"`: `turn_rate_sigma`, `cruise_speed`, ...). Integrated in equal
+//!   substeps of at most `substep_s` between detection times. The steps are Irwin-Hall (a sum
+//!   of four uniforms, bell-shaped), a quarter of the cost of a Gaussian draw.
+//! - Honesty ([`Consistency`]): each bearing's normalised innovation squared against the
+//!   bearing distribution the cloud predicted, averaged over a sliding window and compared with
+//!   its chi-square bounds ([`ConsistencyConfig`]); the innovations also drive a bounded
+//!   factor on the motion noise that grows while they run large and decays back
+//!   ([`InflationConfig`]). [`Tracker::reach_m`] and [`Tracker::credible_radius`] give what a
+//!   standoff needs: how far the animal can have gone since the last detection, and the radius
+//!   about the estimate holding a given mass of the cloud.
 //! - Measurement ([`unsigned_bearing_density`]): the receiver's bearing `b` is unsigned (the
 //!   stereo pair cannot tell left from right), so with the particle's signed relative bearing
 //!   phi = wrap(atan2(dy, dx) - yaw) its density is N(wrap(phi - b); sigma) + N(wrap(phi + b);
@@ -36,10 +46,17 @@
 
 mod cloud;
 mod config;
+mod consistency;
 mod detection;
 mod fast;
+mod noise;
 mod pose_history;
+mod predict;
+mod regime;
+mod region;
+mod resample;
 mod stream;
+mod weigh;
 
 use std::cmp::Ordering;
 use std::collections::VecDeque;
@@ -49,13 +66,20 @@ use message_text::Num;
 use serde::{Deserialize, Serialize};
 
 pub use cloud::Particle;
-pub use config::{TrackerConfig, TrackerConfigError, TrackerInit, MAX_SNAPSHOT_PARTICLES};
+pub use config::{
+    ConsistencyConfig, InflationConfig, MotionModel, RegimeMotion, RegimesConfig, TrackerConfig,
+    TrackerConfigError, TrackerInit, MAX_SNAPSHOT_PARTICLES,
+};
+pub use consistency::{chi_square_quantile, normal_quantile, Consistency, NIS_WINDOW_MAX};
 pub use detection::{
     detection_likelihood, relative_bearing, unsigned_bearing_density, Detection, ObserverPose,
 };
 pub use pose_history::{PoseHistory, PoseRejected, TimedPose};
+pub use regime::{Regime, REGIMES};
 
-use cloud::{Scratch, State, TrackerRng, Weighed};
+use cloud::{Scratch, State, TrackerRng};
+use consistency::{bearing_nis, inflated};
+use weigh::Weighed;
 
 /// Why the track is lost.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -137,7 +161,9 @@ pub enum Refused {
 }
 
 /// The weighted mean and covariance of the cloud at time `t`, its mean velocity [east, north]
-/// (m/s), the ESS of the last update (before resampling) and the number of particles.
+/// (m/s), the ESS of the last update (before resampling) and the number of particles; the time
+/// since the last detection and the animal's reach in it (that times the speed bound), and the
+/// bearing consistency check as of the last detection.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Estimate {
     pub t: f64,
@@ -146,6 +172,11 @@ pub struct Estimate {
     pub velocity: [f64; 2],
     pub ess: f64,
     pub particles: usize,
+    /// `t` less the last detection's time (s, at least 0).
+    pub since_detection_s: f64,
+    /// `since_detection_s` times [`TrackerConfig::speed_bound`] (m).
+    pub reach_m: f64,
+    pub consistency: Consistency,
 }
 
 /// A detection applied, and the state after it.
@@ -384,88 +415,30 @@ impl Tracker {
             velocity: [vx, vy],
             ess: s.ess,
             particles: s.particles.len(),
+            since_detection_s: (t - s.t).max(0.0),
+            reach_m: (t - s.t).max(0.0) * self.config.speed_bound(),
+            consistency: s.nis.consistency(&self.config.consistency, s.inflation()),
         })
     }
 
-    /// `count` positions drawn systematically by weight from the cloud dead-reckoned to `t`
-    /// (deterministic: the k-th is the particle where the cumulative weight passes (k + 1/2) /
-    /// count), for the controller's target set. Empty while waiting.
-    pub fn downsample(&self, t: f64, count: usize) -> Vec<[f64; 2]> {
-        self.downsample_within(t, count, 1.0)
-    }
-
-    /// [`Tracker::downsample`] of the cloud's core: the particles nearest the weighted mean in
-    /// the covariance's metric that together hold `mass` (in (0, 1]) of the weight, i.e. the
-    /// credible ellipse of that mass. `mass` = 1 is the whole cloud (the same points as
-    /// [`Tracker::downsample`]); a smaller one drops the tails, which the closest-target rule
-    /// would otherwise keep the vehicles a circle radius away from.
-    pub fn downsample_within(&self, t: f64, count: usize, mass: f64) -> Vec<[f64; 2]> {
+    /// The bearing consistency check as of the last detection (with the process-noise
+    /// factor); `None` while waiting.
+    pub fn consistency(&self) -> Option<Consistency> {
         let s = self.current();
-        if s.particles.is_empty() || count == 0 {
-            return Vec::new();
-        }
-        let dt = t - s.t;
-        let moved: Vec<Particle> = advanced(s, dt).collect();
-        let core = if mass < 1.0 {
-            self.core(t, &moved, mass)
-        } else {
-            (0..moved.len()).collect()
-        };
-        // the whole cloud's weights are normalised: 1 keeps the bits of the plain draw
-        let total: f64 = if mass < 1.0 {
-            core.iter().map(|&i| moved[i].weight).sum()
-        } else {
-            1.0
-        };
-        let mut out = Vec::with_capacity(count);
-        let mut cumulative = 0.0;
-        let mut k_in = 0;
-        for k in 0..count {
-            let u = (k as f64 + 0.5) / count as f64 * total;
-            while k_in + 1 < core.len() && cumulative + moved[core[k_in]].weight < u {
-                cumulative += moved[core[k_in]].weight;
-                k_in += 1;
-            }
-            let p = &moved[core[k_in]];
-            out.push([p.x, p.y]);
-        }
-        out
+        (!s.particles.is_empty())
+            .then(|| s.nis.consistency(&self.config.consistency, s.inflation()))
     }
 
-    /// Indices (ascending) of the particles of `moved` (the cloud at `t`) nearest the mean in
-    /// the Mahalanobis metric that hold at least `mass` of the weight (Euclidean when the
-    /// covariance is singular).
-    fn core(&self, t: f64, moved: &[Particle], mass: f64) -> Vec<usize> {
-        let Some(e) = self.estimate_at(t) else {
-            return Vec::new();
-        };
-        let [[a, b], [_, d]] = e.covariance;
-        let det = a * d - b * b;
-        let (ia, ib, id) = if det > 0.0 && det.is_finite() {
-            (d / det, -b / det, a / det)
-        } else {
-            (1.0, 0.0, 1.0)
-        };
-        let mut order: Vec<(f64, usize)> = moved
-            .iter()
-            .enumerate()
-            .map(|(i, p)| {
-                let (x, y) = (p.x - e.mean[0], p.y - e.mean[1]);
-                (ia * x * x + 2.0 * ib * x * y + id * y * y, i)
-            })
-            .collect();
-        order.sort_by(|l, r| l.0.total_cmp(&r.0).then(l.1.cmp(&r.1)));
-        let mut kept = Vec::new();
-        let mut held = 0.0;
-        for (_, i) in order {
-            if held >= mass {
-                break;
-            }
-            held += moved[i].weight;
-            kept.push(i);
-        }
-        kept.sort_unstable();
-        kept
+    /// The factor on the motion noise now (1: none; see [`InflationConfig`]).
+    pub fn inflation(&self) -> f64 {
+        self.current().inflation()
+    }
+
+    /// How far the animal can have swum (m) from the last detection to `now`: the time since
+    /// (at least 0) times [`TrackerConfig::speed_bound`]; `None` before any detection.
+    pub fn reach_m(&self, now: f64) -> Option<f64> {
+        let last = self.last_detection_t()?;
+        Some((now - last).max(0.0) * self.config.speed_bound())
     }
 }
 
@@ -524,7 +497,8 @@ fn reinitialise(c: &TrackerConfig, to: &mut State, det: &Detection) -> Option<f6
 }
 
 /// One detection on `from`, written into `to`: initialise, re-initialise after a long gap or a
-/// collapse, or predict and weigh, and resample when the ESS is low.
+/// collapse, or predict and weigh (the bearing's NIS into the consistency window and the
+/// inflation; a detection taken as false adds to neither), and resample when the ESS is low.
 fn apply(
     c: &TrackerConfig,
     from: &State,
@@ -546,9 +520,19 @@ fn apply(
         };
     }
     match to.predict_and_weigh(c, &from.particles, det, scratch) {
-        (Weighed::Ok { ess, spread }, total) => {
+        (
+            Weighed::Ok {
+                ess,
+                spread,
+                bearing,
+            },
+            total,
+        ) => {
             to.ess = ess;
             to.collapse = None;
+            let nis = bearing_nis(det.bearing, bearing.mean, bearing.var, c.bearing_sigma);
+            to.nis.push(&c.consistency, det.t, nis);
+            to.log_inflation = inflated(to.log_inflation, nis, &c.inflation);
             let resampled = ess < c.ess_threshold * to.particles.len() as f64;
             if resampled {
                 to.resample(c, total, &spread, scratch);
