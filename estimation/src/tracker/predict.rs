@@ -177,12 +177,13 @@ impl Motion {
 
     /// Particles per block: [`BLOCK`] for one substep (or none), whose words are in particle
     /// order whatever the block; over more, as many as [`MULTISTEP_BLOCK`] whose words (one per
-    /// substep) fit 4096, in whole groups of [`LANES`] (at least one).
+    /// substep, and the switch's) fit 4096, in whole groups of [`LANES`] (at least one).
     pub(super) fn block_len(&self) -> usize {
         if self.steps <= 1 {
             return BLOCK;
         }
-        (WORDS_PER_BLOCK / self.steps / LANES * LANES).clamp(LANES, MULTISTEP_BLOCK)
+        let words = self.words_per_particle();
+        (WORDS_PER_BLOCK / words / LANES * LANES).clamp(LANES, MULTISTEP_BLOCK)
     }
 
     /// Every particle of the run `from` over the gap, written into `to` (as long): its switch
