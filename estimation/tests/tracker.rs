@@ -721,20 +721,38 @@ fn the_config_reads_from_toml_with_defaults_and_refuses_unknown_keys() {
 
 #[test]
 fn the_motion_config_reads_from_toml_and_old_random_walk_configs_still_parse() {
-    // a config of before issue 25 (configs/track-three-vehicles.toml): its keys parse, and
-    // mean what they did with motion = "random_walk"
+    // a config of before issue 25 (configs/track-three-vehicles.toml): it tunes the random walk,
+    // names no motion, and keeps the walk it meant
     let old = "particles = 2000\nbearing_sigma = 0.3\ncruise_speed = 0.25\nmin_speed = 0.05\n\
                max_speed = 0.6";
     let c: TrackerConfig = toml::from_str(old).unwrap();
-    assert_eq!(c.motion, MotionModel::Regimes);
-    assert_eq!(
-        (c.cruise_speed, c.max_speed, c.speed_bound()),
-        (0.25, 0.6, 1.5)
-    );
-    let c: TrackerConfig = toml::from_str(&format!("motion = \"random_walk\"\n{old}")).unwrap();
     assert_eq!(c.motion, MotionModel::RandomWalk);
-    assert_eq!(c.speed_bound(), 0.6);
+    assert_eq!(
+        (c.cruise_speed, c.min_speed, c.max_speed),
+        (0.25, 0.05, 0.6)
+    );
+    assert_eq!((c.speed_bound(), c.speed_sigma), (0.6, 0.02));
     assert_eq!(c.validate(), Ok(()));
+    // any one of the walk's keys is enough; naming the motion decides
+    let c: TrackerConfig = toml::from_str("speed_reversion_s = 30.0").unwrap();
+    assert_eq!(c.motion, MotionModel::RandomWalk);
+    let c: TrackerConfig = toml::from_str(&format!("motion = \"regimes\"\n{old}")).unwrap();
+    assert_eq!(
+        (c.motion, c.cruise_speed, c.speed_bound()),
+        (MotionModel::Regimes, 0.25, 1.5)
+    );
+    let c: TrackerConfig = toml::from_str("particles = 900\nbearing_sigma = 0.3").unwrap();
+    assert_eq!(c.motion, MotionModel::Regimes);
+    // what a config writes reads back as itself, the motion named
+    for motion in [MotionModel::Regimes, MotionModel::RandomWalk] {
+        let c = TrackerConfig {
+            motion,
+            cruise_speed: 0.3,
+            ..TrackerConfig::default()
+        };
+        let text = toml::to_string(&c).unwrap();
+        assert_eq!(toml::from_str::<TrackerConfig>(&text).unwrap(), c, "{text}");
+    }
     // the regimes, the inflation and the check, each table optional and each key in it
     let c: TrackerConfig = toml::from_str(
         "[regimes]\nmax_speed = 2.0\n\

@@ -22,13 +22,14 @@ pub enum TrackerInit {
 /// The particle filter's settings. Every key is optional; the defaults follow the issue (the
 /// paper's sensor: an unsigned bearing with sigma 0.5 rad; a leopard-shark-like animal).
 ///
-/// The motion model is `motion`: `"regimes"` (the default, [`RegimesConfig`]: resting,
-/// cruising, fast and turning with Markov switching, speeds to 1.5 m/s), or `"random_walk"`,
-/// the single correlated random walk of `min_speed` .. `speed_reversion_s` (the filter before
-/// issue 25: those keys are read only then, so older configs parse and mean what they did
-/// with `motion = "random_walk"`).
+/// The motion model is `motion`: `"regimes"` ([`RegimesConfig`]: resting, cruising, fast and
+/// turning with Markov switching, speeds to 1.5 m/s), or `"random_walk"`, the single correlated
+/// random walk of `min_speed` .. `speed_reversion_s` (the filter before issue 25; those keys are
+/// read only then). Unnamed, it is the regimes, but for a config that gives any of the random
+/// walk's keys: that one was tuned to an animal, and keeps the walk it meant
+/// ([`super::read`]). [`TrackerConfig::default`] is the regimes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[serde(from = "super::read::TrackerConfigRead")]
 pub struct TrackerConfig {
     /// Number of particles N.
     pub particles: usize,

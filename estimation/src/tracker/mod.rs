@@ -8,7 +8,8 @@
 //!   in each a correlated random walk: the heading turns by the particle's turn rate and takes
 //!   zero-mean steps, the speed reverts to the regime's with zero-mean steps, clamped to
 //!   [0, `regimes.max_speed`] (1.5 m/s: bursts). Or the single random walk of before
-//!   (`motion = "random_walk"`: `turn_rate_sigma`, `cruise_speed`, ...). Integrated in equal
+//!   (`motion = "random_walk"`: `turn_rate_sigma`, `cruise_speed`, ...; what a config that
+//!   gives those keys and names no motion keeps, [`TrackerConfig`]). Integrated in equal
 //!   substeps of at most `substep_s` between detection times. The steps are Irwin-Hall (a sum
 //!   of four uniforms, bell-shaped), a quarter of the cost of a Gaussian draw.
 //! - Honesty ([`Consistency`]): each bearing's normalised innovation squared against the
@@ -52,6 +53,7 @@ mod fast;
 mod noise;
 mod pose_history;
 mod predict;
+mod read;
 mod regime;
 mod region;
 mod resample;
