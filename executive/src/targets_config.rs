@@ -12,7 +12,10 @@
 //! credible_mass = 1.0        # at most this mass of the cloud in the set (1: the whole cloud)
 //! keep_clear_sigmas = 4.0    # the mass follows the spread: min_distance_m from 4 sigmas (0: fixed mass)
 //! refresh_s = 5.0            # re-drawn this often (0: every period)
-//! min_distance_m = 10.0      # no vehicle closer to the estimate (the controller's standoff escape)
+//! min_distance_m = 10.0      # no vehicle closer than this to where the animal may be
+//! region_mass = 0.95         # where it may be: this mass of the cloud, plus its reach since the last detection
+//! inconsistent_mass = 1.0    # the mass while the bearings disagree with the estimate
+//! max_region_m = 100.0       # the region's radius at most (the circle widens no further)
 //! on_lost = "release"        # or "circle_last": what the tracker's `Lost` does
 //! particles_period_s = 1.0   # /tracker/particles at most this often
 //! [executive.targets.tracker] # estimation::tracker::TrackerConfig, every key optional
@@ -63,7 +66,18 @@ pub struct TargetsSettings {
     pub keep_clear_sigmas: f64,
     /// Seconds between two draws of the set from the cloud (0: every period).
     pub refresh_s: f64,
+    /// No vehicle plans closer than this (m) to where the animal may be: the region about the
+    /// estimate's mean holding `region_mass` of the cloud, widened by the animal's reach at the
+    /// filter's top speed since the fleet's last detection (see `core::tracking::KeepClear`).
     pub min_distance_m: f64,
+    /// The region's mass of the cloud while the bearings agree with the estimate, in (0, 1].
+    pub region_mass: f64,
+    /// The region's mass while the bearing consistency check fails, in (0, 1]: the whole cloud
+    /// by default, since the cloud's own spread is then not to be trusted.
+    pub inconsistent_mass: f64,
+    /// The region's radius at most (m): a track lost for minutes widens the circle to this and
+    /// no further, so the team stays near where it last had the animal.
+    pub max_region_m: f64,
     pub on_lost: OnLost,
     pub particles_period_s: f64,
     pub tracker: TrackerConfig,
@@ -78,6 +92,9 @@ impl Default for TargetsSettings {
             keep_clear_sigmas: 4.0,
             refresh_s: 5.0,
             min_distance_m: 0.0,
+            region_mass: 0.95,
+            inconsistent_mass: 1.0,
+            max_region_m: 100.0,
             on_lost: OnLost::Release,
             particles_period_s: 1.0,
             tracker: TrackerConfig::default(),
@@ -90,8 +107,8 @@ impl Default for TargetsSettings {
 pub enum TargetsConfigError {
     #[error("executive.targets.count = {0} must be in 1..=10000")]
     Count(usize),
-    #[error("executive.targets.credible_mass = {} must be in (0, 1]", Num(*.0))]
-    CredibleMass(f64),
+    #[error("executive.targets.{key} = {} must be in (0, 1]", Num(*.value))]
+    Mass { key: &'static str, value: f64 },
     #[error("executive.targets.{key} = {} must be finite and >= 0", Num(*.value))]
     Negative { key: &'static str, value: f64 },
     #[error("executive.targets.min_distance_m = {} m must be below the vehicle's R_des = {} m, or the circle itself breaches it", Num(*.min), Num(*.radius))]
@@ -106,14 +123,21 @@ impl TargetsSettings {
         if !(1..=10_000).contains(&self.count) {
             return Err(TargetsConfigError::Count(self.count));
         }
-        if !(self.credible_mass > 0.0 && self.credible_mass <= 1.0) {
-            return Err(TargetsConfigError::CredibleMass(self.credible_mass));
+        for (key, value) in [
+            ("credible_mass", self.credible_mass),
+            ("region_mass", self.region_mass),
+            ("inconsistent_mass", self.inconsistent_mass),
+        ] {
+            if !(value > 0.0 && value <= 1.0) {
+                return Err(TargetsConfigError::Mass { key, value });
+            }
         }
         for (key, value) in [
             ("min_distance_m", self.min_distance_m),
             ("keep_clear_sigmas", self.keep_clear_sigmas),
             ("refresh_s", self.refresh_s),
             ("particles_period_s", self.particles_period_s),
+            ("max_region_m", self.max_region_m),
         ] {
             if !(value.is_finite() && value >= 0.0) {
                 return Err(TargetsConfigError::Negative { key, value });
@@ -160,7 +184,21 @@ mod tests {
             };
             assert!(matches!(
                 bad.validate(20.0),
-                Err(TargetsConfigError::CredibleMass(_))
+                Err(TargetsConfigError::Mass {
+                    key: "credible_mass",
+                    ..
+                })
+            ));
+            let bad = TargetsSettings {
+                region_mass: mass,
+                ..s.clone()
+            };
+            assert!(matches!(
+                bad.validate(20.0),
+                Err(TargetsConfigError::Mass {
+                    key: "region_mass",
+                    ..
+                })
             ));
         }
         let zero = TargetsSettings { count: 0, ..s };

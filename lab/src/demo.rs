@@ -384,6 +384,36 @@ pub fn offset_seeds(mission: &mut MissionConfig, offset: u64) -> Result<(), LabE
     Ok(())
 }
 
+/// An `--animal` file's animals (`[[animal]]` tables, uvc-sim's, every key checked) in place of
+/// `mission`'s `[[lab.animal]]`: the same mission against another animal. The mission keeps its
+/// receivers; a mission with no `[lab]` table gets one.
+pub fn replace_animals(mission: &mut MissionConfig, path: &Path) -> Result<(), LabError> {
+    #[derive(serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Animals {
+        animal: Vec<uvc_sim::animal::AnimalConfig>,
+    }
+    let text =
+        std::fs::read_to_string(path).map_err(io(format!("cannot read {}", path.display())))?;
+    let bad = |e: &dyn std::fmt::Display| LabError::Mission(format!("{}: {e}", path.display()));
+    let animals: Animals = toml::from_str(&text)
+        .map_err(|e: toml::de::Error| bad(&format!("not [[animal]] tables: {}", e.message())))?;
+    if animals.animal.is_empty() {
+        return Err(bad(&"no [[animal]] table"));
+    }
+    for (index, a) in animals.animal.iter().enumerate() {
+        a.validate()
+            .map_err(|e| bad(&format!("animal {index}: {e}")))?;
+    }
+    let mut world = lab_world(mission)?;
+    world.animal = animals.animal;
+    mission.lab = Some(
+        toml::Table::try_from(&world)
+            .map_err(|e| LabError::Mission(format!("cannot write the [lab] table: {e}")))?,
+    );
+    Ok(())
+}
+
 /// A `--sim-model` file: uvc-sim's `[vehicle.model]` keys at the top, and optionally the true
 /// actuator map as an `[actuator]` table (uvc-sim's `[vehicle.actuator]`; default: uvc-sim's),
 /// every key checked.

@@ -43,6 +43,12 @@ pub struct Args {
     /// the default map). The mission's [executive] keys are only what the executive believes.
     #[arg(long)]
     sim_model: Option<PathBuf>,
+    /// The simulated tagged animal instead of the mission's `[[lab.animal]]`: a TOML file of
+    /// `[[animal]]` tables (uvc-sim's: `motion` = random_walk, transit, turning, s_turn,
+    /// stop_and_go, resting or waypoints, and its keys; `configs/animals/` holds one per class).
+    /// The tracker is not told.
+    #[arg(long)]
+    animal: Option<PathBuf>,
     /// Statistics only from this many seconds after the start of each vehicle's log on, still only
     /// while circling (what `replay stats --from S` counts), to leave out the first approach's
     /// transient.
@@ -124,6 +130,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let (source, mut mission, mut facts) =
         flags::mission(args.config.as_deref(), args.paper_faithful)?;
+    if let Some(path) = &args.animal {
+        lab::demo::replace_animals(&mut mission, path)
+            .map_err(|e| anyhow::anyhow!("{source}: --animal: {e}"))?;
+    }
     if args.seed_offset != 0 {
         lab::demo::offset_seeds(&mut mission, args.seed_offset)
             .map_err(|e| anyhow::anyhow!("{source}: --seed-offset: {e}"))?;
@@ -179,7 +189,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .map(|&id| format!("{}-truth.csv", lab::demo::sim_name(id)))
         .collect();
     names.extend(["animal1-truth.csv".to_string(), "figures".to_string()]);
-    let inputs: Vec<PathBuf> = args.config.iter().chain(&args.sim_model).cloned().collect();
+    let inputs: Vec<PathBuf> = (args
+        .config
+        .iter()
+        .chain(&args.sim_model)
+        .chain(&args.animal))
+    .cloned()
+    .collect();
     super::output::fresh_files_in("--out", &args.out, &names, &inputs, args.force)?;
     let (need, terms) = demo_bytes(&demo, duration);
     super::output::room_for("--out", &args.out, need, &terms)?;

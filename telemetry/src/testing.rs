@@ -447,6 +447,22 @@ pub fn record(i: usize, t: f64) -> Telemetry {
             particles: 1000,
             applied: i as u64,
             refused: 1,
+            keep_clear: (i % 2 == 0).then_some(TrackerKeepClear {
+                region_m: q(a.abs() + 3.0),
+                mass: 0.95,
+                credible_m: 3.0,
+                since_detection_s: q(b.abs()),
+                reach_m: q(a.abs()),
+                widen_m: 0.0,
+            }),
+            consistency: (i % 3 == 0).then_some(TrackerConsistency {
+                consistent: i % 2 == 0,
+                nis_mean: q(b.abs()),
+                window: 20,
+                lower: 0.5,
+                upper: 1.75,
+                inflation: 1.0,
+            }),
         }),
         19 => Telemetry::PointCloud(PointCloud::from_xy(
             t,

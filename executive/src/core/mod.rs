@@ -148,6 +148,9 @@ struct Identity {
     start_t: f64,
     /// Seconds from `start_t` to the end of the run.
     duration_s: f64,
+    /// The controller's standoff as configured (raised to `min_distance_m` when tracking); the
+    /// tracking stage raises it further while a vehicle is too close to the animal's region.
+    standoff_m: f64,
     exec: ExecutiveConfig,
 }
 
@@ -223,6 +226,7 @@ impl ExecutiveCore {
                 dt: mission.control.dt,
                 start_t: t0,
                 duration_s: mission.duration,
+                standoff_m: agent.config.min_standoff,
                 exec: exec.clone(),
             },
             agent,
@@ -430,6 +434,7 @@ impl ExecutiveCore {
         records.append(&mut seen.records);
         let mut tracked = self.track(now, &seen);
         records.append(&mut tracked.records);
+        self.agent.config.min_standoff = tracked.standoff_m.unwrap_or(self.id.standoff_m);
         let mut checked = self.check_safety(now, &seen);
         records.append(&mut checked.records);
         let track_lost = matches!(tracked.condition, Some(tracking::TrackCondition::Lost(_)));
@@ -517,6 +522,7 @@ impl ExecutiveCore {
             return tracking::Tracked {
                 targets: None,
                 condition: None,
+                standoff_m: None,
                 share: Vec::new(),
                 records: Vec::new(),
             };

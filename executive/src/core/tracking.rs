@@ -15,20 +15,30 @@
 //! uncertain, so circling its nearest point keeps `min_distance_m` from every place the animal
 //! may be, and shrinking to the mean alone once it is sure, so the vehicles circle the animal at
 //! R_des instead of R_des beyond the cloud's far edge (where each bearing says less).
+//!
+//! Where the animal may be is not only the cloud (issue 25): a real animal owes the filter's
+//! motion model nothing. [`KeepClear`] is the disc about the mean holding `region_mass` of the
+//! cloud (the whole cloud while the bearings disagree with the estimate), widened by the
+//! animal's reach at the filter's top speed since the fleet's last detection. "Too close" is
+//! measured to that disc; when the disc and `min_distance_m` reach past R_des the set gains a
+//! ring about the mean, so the team's circle widens (a lost track on `circle_last` widens it
+//! as the reach grows, to `max_region_m`); a vehicle too close escapes the mean straight out, its
+//! standoff raised to the disc. The bearings' consistency check is a condition of its own.
 
 use std::collections::VecDeque;
 
 use drivers::receiver::ReceivedLine;
 use estimation::geodesy::{Enu, LocalFrame};
 use estimation::tracker::{
-    Detection, LostReason, ObserverPose, Outcome, PoseHistory, Tracker, TrackerStatus,
+    Consistency, Detection, Estimate, LostReason, ObserverPose, Outcome, PoseHistory, Tracker,
+    TrackerStatus,
 };
 use message_text::Num;
 use mission::targets::Target;
 use serde::{Deserialize, Serialize};
 use telemetry::{
     covariance_type, DetectionOrigin, LocationFix, LogLevel, PointCloud, ReceiverLine,
-    TagDetection, Telemetry, TrackerEstimate, TrackerState,
+    TagDetection, Telemetry, TrackerConsistency, TrackerEstimate, TrackerKeepClear, TrackerState,
 };
 
 use super::{event, FleetReport};
@@ -38,6 +48,81 @@ use crate::targets_config::{OnLost, TargetsSettings};
 const MAX_PENDING: usize = 64;
 /// Poses kept beyond the tracker's history (one per period).
 const POSE_CAPACITY: usize = 4096;
+/// Room (m) left between a widened circle and the edge of "too close": about the |rho| a vehicle
+/// circling a moving set keeps (0.5-3 m in the tracking missions), so a vehicle on the widened
+/// circle is not flagged too close at every wobble.
+const WIDEN_MARGIN_M: f64 = 5.0;
+/// A widening that moved by more than this (m) since the set was drawn re-draws it at once.
+const WIDEN_REDRAW_M: f64 = 2.0;
+/// Points of the ring that widens the circle.
+const RING_POINTS: usize = 16;
+/// A widening that changed by more than this (m) since the last one logged is logged again.
+const WIDEN_LOG_STEP_M: f64 = 5.0;
+
+/// Where the animal may be, this period: a disc about the estimate's mean.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KeepClear {
+    /// The mass of the cloud the disc holds before the reach.
+    pub mass: f64,
+    /// The radius (m) about the mean holding `mass` of the cloud.
+    pub credible_m: f64,
+    /// Seconds since the fleet's last detection.
+    pub since_detection_s: f64,
+    /// How far the animal may have swum since (m): `since_detection_s` times the top speed.
+    pub reach_m: f64,
+    /// The disc's radius (m): `credible_m + reach_m`, at most `max_region_m`.
+    pub region_m: f64,
+    /// The ring's radius (m) about the mean that widens the circle (0: not widened): what the
+    /// disc, `min_distance_m` and a margin need beyond R_des.
+    pub widen_m: f64,
+}
+
+impl KeepClear {
+    /// The disc for `estimate` at `now` (its consistency picks the mass).
+    pub(super) fn of(
+        tracker: &Tracker,
+        settings: &TargetsSettings,
+        r_des: f64,
+        now: f64,
+        estimate: &Estimate,
+    ) -> KeepClear {
+        let mass = if estimate.consistency.consistent {
+            settings.region_mass
+        } else {
+            settings.inconsistent_mass
+        };
+        let credible_m = tracker.credible_radius(now, mass).unwrap_or(0.0);
+        let region_m = (credible_m + estimate.reach_m).min(settings.max_region_m);
+        KeepClear {
+            mass,
+            credible_m,
+            since_detection_s: estimate.since_detection_s,
+            reach_m: estimate.reach_m,
+            region_m,
+            // no standoff configured, nothing to keep clear of
+            widen_m: if settings.min_distance_m > 0.0 {
+                (region_m + settings.min_distance_m + WIDEN_MARGIN_M - r_des).max(0.0)
+            } else {
+                0.0
+            },
+        }
+    }
+}
+
+/// `the animal may be X m from the estimate (...)`, for the events that log a widening.
+impl std::fmt::Display for KeepClear {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "the animal may be {:.1} m from the estimate ({:.0} % of the cloud within {:.1} m, reach {:.1} m in {:.1} s)",
+            self.region_m,
+            self.mass * 100.0,
+            self.credible_m,
+            self.reach_m,
+            self.since_detection_s
+        )
+    }
+}
 
 /// A detection as it goes over the fleet link: the tag and the stamped detection.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -60,9 +145,17 @@ pub enum FleetPayload {
 pub enum TrackCondition {
     /// The tracker lost the animal (and `on_lost = "release"`).
     Lost(LostReason),
-    /// This vehicle is `distance` m from the estimate, closer than `min` (logged; the
-    /// controller's standoff escape acts on it).
-    TooClose { distance: f64, min: f64 },
+    /// This vehicle is `distance` m from the estimate, closer than `min` m to the disc of
+    /// radius `region` m where the animal may be (logged; the controller's standoff escape acts
+    /// on it).
+    TooClose {
+        distance: f64,
+        min: f64,
+        region: f64,
+    },
+    /// The bearings disagree with the estimate: their mean normalised innovation over the
+    /// window is outside its bounds (logged; the region takes the whole cloud).
+    Inconsistent(Consistency),
 }
 
 impl TrackCondition {
@@ -71,6 +164,7 @@ impl TrackCondition {
         match self {
             TrackCondition::Lost(_) => "track lost",
             TrackCondition::TooClose { .. } => "too close to the estimate",
+            TrackCondition::Inconsistent(_) => "bearings inconsistent",
         }
     }
 }
@@ -86,9 +180,20 @@ impl std::fmt::Display for TrackCondition {
             TrackCondition::Lost(LostReason::EssCollapse { ess }) => {
                 write!(f, "{name}: cloud collapsed (ESS {ess:.1})")
             }
-            TrackCondition::TooClose { distance, min } => {
-                write!(f, "{name}: {distance:.1} m < {} m", Num(*min))
-            }
+            TrackCondition::TooClose {
+                distance,
+                min,
+                region,
+            } => write!(
+                f,
+                "{name}: {distance:.1} m < {} m + {region:.1} m where the animal may be",
+                Num(*min)
+            ),
+            TrackCondition::Inconsistent(c) => write!(
+                f,
+                "{name}: NIS mean {:.2} over {} bearings outside [{:.2}, {:.2}] (motion noise x{:.2})",
+                c.nis_mean, c.window, c.lower, c.upper, c.inflation
+            ),
         }
     }
 }
@@ -113,6 +218,9 @@ pub(super) struct Tracked {
     /// The target set for this period (none: keep the one in use).
     pub(super) targets: Option<Vec<Target>>,
     pub(super) condition: Option<TrackCondition>,
+    /// The controller's standoff this period while too close (m): the disc plus
+    /// `min_distance_m`; none: the configured one.
+    pub(super) standoff_m: Option<f64>,
     /// Own detections applied this period, for the peers.
     pub(super) share: Vec<SharedDetection>,
     pub(super) records: Vec<Telemetry>,
@@ -132,10 +240,16 @@ pub(super) struct Tracking {
     drawn_t: f64,
     /// Whether that set was the mean alone because this vehicle was too close to the estimate.
     drawn_too_close: bool,
+    /// The ring's radius that set was drawn with (m).
+    drawn_widen_m: f64,
+    /// The widening last logged (m).
+    logged_widen_m: f64,
     applied: u64,
     refused: u64,
     /// The condition in force, with its numbers as of the last period.
     raised: Option<TrackCondition>,
+    /// The consistency condition in force.
+    raised_consistency: Option<TrackCondition>,
 }
 
 impl Tracking {
@@ -152,9 +266,12 @@ impl Tracking {
             particles_t: f64::NEG_INFINITY,
             drawn_t: f64::NEG_INFINITY,
             drawn_too_close: false,
+            drawn_widen_m: 0.0,
+            logged_widen_m: 0.0,
             applied: 0,
             refused: 0,
             raised: None,
+            raised_consistency: None,
         })
     }
 
@@ -266,6 +383,9 @@ impl Tracking {
         let share = self.stamp_pending(&mut records);
         let status = self.tracker.status(now);
         let estimate = self.tracker.estimate_at(now);
+        let keep = estimate
+            .as_ref()
+            .map(|e| KeepClear::of(&self.tracker, &self.settings, self.r_des, now, e));
         let mut condition = match status {
             TrackerStatus::Lost { reason } if self.settings.on_lost == OnLost::Release => {
                 Some(TrackCondition::Lost(reason))
@@ -276,45 +396,96 @@ impl Tracking {
             (Some(e), Some(pose)) => Some((e.mean[0] - pose.x).hypot(e.mean[1] - pose.y)),
             _ => None,
         };
-        // Too close to the estimate, the set is the mean alone, so the controller's standoff
-        // escape heads straight away from it: among a wide set's points the vehicle escaped the
-        // nearest one and met the next, and crossed the estimate (to 0.3 m of the animal).
-        let too_close = distance.is_some_and(|d| d < self.settings.min_distance_m);
-        let due =
-            now - self.drawn_t >= self.settings.refresh_s || too_close != self.drawn_too_close;
-        let targets = match (status, &estimate) {
-            (TrackerStatus::Tracking, Some(e)) if due => {
+        let min = self.settings.min_distance_m;
+        let region = keep.map_or(0.0, |k| k.region_m);
+        // Too close to where the animal may be, the set is the mean alone, so the controller's
+        // standoff escape heads straight away from it: among a wide set's points the vehicle
+        // escaped the nearest one and met the next, and crossed the estimate (to 0.3 m of the
+        // animal).
+        let too_close = min > 0.0 && distance.is_some_and(|d| d < min + region);
+        let widen = if too_close {
+            0.0
+        } else {
+            keep.map_or(0.0, |k| k.widen_m)
+        };
+        let due = now - self.drawn_t >= self.settings.refresh_s
+            || too_close != self.drawn_too_close
+            || (widen - self.drawn_widen_m).abs() > WIDEN_REDRAW_M;
+        // A lost track circled as it was (`circle_last`) is drawn too, so its circle widens.
+        let draws = match status {
+            TrackerStatus::Tracking => true,
+            TrackerStatus::Lost { .. } => self.settings.on_lost == OnLost::CircleLast,
+            TrackerStatus::Waiting => false,
+        };
+        let targets = match &estimate {
+            Some(e) if due && draws => {
                 self.drawn_t = now;
                 self.drawn_too_close = too_close;
+                self.drawn_widen_m = widen;
                 Some(if too_close {
                     moving_targets(e, std::iter::once(e.mean))
                 } else {
-                    self.draw_targets(now, e)
+                    self.draw_targets(now, e, widen)
                 })
             }
             _ => None,
         };
         if let (Some(distance), None) = (distance, condition) {
-            let min = self.settings.min_distance_m;
-            if status == TrackerStatus::Tracking && distance < min {
-                condition = Some(TrackCondition::TooClose { distance, min });
+            if status == TrackerStatus::Tracking && too_close {
+                condition = Some(TrackCondition::TooClose {
+                    distance,
+                    min,
+                    region,
+                });
             }
         }
-        records.extend(self.transition(now, condition));
+        let consistency = estimate
+            .as_ref()
+            .map(|e| e.consistency)
+            .filter(|c| !c.consistent)
+            .map(TrackCondition::Inconsistent);
+        records.extend(transition(&mut self.raised, now, condition));
+        records.extend(transition(&mut self.raised_consistency, now, consistency));
+        if let Some(k) = keep {
+            records.extend(self.log_widening(now, widen, &k));
+        }
         if status != TrackerStatus::Waiting {
-            records.extend(self.estimate_records(now, status, estimate.as_ref(), input.frame));
+            records.extend(self.estimate_records(
+                now,
+                status,
+                estimate.as_ref(),
+                keep,
+                input.frame,
+            ));
         }
         Tracked {
             targets,
             condition,
+            standoff_m: too_close.then_some(min + region),
             share,
             records,
         }
     }
 
-    /// The estimate's mean and `count` points of its credible set at `now` (mass from
-    /// `credible_mass_of`), each moving with the estimate's mean velocity until the next draw.
-    fn draw_targets(&self, now: f64, e: &estimation::tracker::Estimate) -> Vec<Target> {
+    /// An event when the circle is widened, narrowed back, or its widening moved by more than
+    /// `WIDEN_LOG_STEP_M` since the last one logged: the choice, with its numbers.
+    fn log_widening(&mut self, now: f64, widen: f64, keep: &KeepClear) -> Option<Telemetry> {
+        let was = self.logged_widen_m;
+        let message = if widen > 0.0 && (was == 0.0 || (widen - was).abs() > WIDEN_LOG_STEP_M) {
+            format!("circle widened by {widen:.1} m: {keep}")
+        } else if widen == 0.0 && was > 0.0 {
+            format!("circle narrowed back to R_des: {keep}")
+        } else {
+            return None;
+        };
+        self.logged_widen_m = widen;
+        Some(event(now, LogLevel::Info, "tracker", message))
+    }
+
+    /// The estimate's mean, `count` points of its credible set at `now` (mass from
+    /// `credible_mass_of`) and, when `widen` > 0, a ring of that radius about the mean, each
+    /// moving with the estimate's mean velocity until the next draw.
+    fn draw_targets(&self, now: f64, e: &Estimate, widen: f64) -> Vec<Target> {
         let mass = credible_mass_of(&self.settings, self.r_des, &e.covariance);
         let core = if mass > 0.0 {
             self.tracker
@@ -322,32 +493,19 @@ impl Tracking {
         } else {
             Vec::new()
         };
-        moving_targets(e, std::iter::once(e.mean).chain(core))
-    }
-
-    /// Events as the safety envelope's: `breach: X` when a condition is raised, `cleared: X`
-    /// (with its last numbers) when it clears, both when one condition gives way to another.
-    fn transition(&mut self, now: f64, condition: Option<TrackCondition>) -> Vec<Telemetry> {
-        let breach =
-            |c: &TrackCondition| event(now, LogLevel::Error, "tracker", format!("breach: {c}"));
-        let cleared =
-            |c: &TrackCondition| event(now, LogLevel::Info, "tracker", format!("cleared: {c}"));
-        let records = match (&self.raised, &condition) {
-            (None, None) => Vec::new(),
-            (Some(was), Some(c)) if was.name() == c.name() => Vec::new(),
-            (None, Some(c)) => vec![breach(c)],
-            (Some(was), None) => vec![cleared(was)],
-            (Some(was), Some(c)) => vec![cleared(was), breach(c)],
-        };
-        self.raised = condition;
-        records
+        let ring = (0..RING_POINTS).filter(|_| widen > 0.0).map(|k| {
+            let a = 2.0 * std::f64::consts::PI * k as f64 / RING_POINTS as f64;
+            [e.mean[0] + widen * a.cos(), e.mean[1] + widen * a.sin()]
+        });
+        moving_targets(e, std::iter::once(e.mean).chain(core).chain(ring))
     }
 
     fn estimate_records(
         &mut self,
         now: f64,
         status: TrackerStatus,
-        estimate: Option<&estimation::tracker::Estimate>,
+        estimate: Option<&Estimate>,
+        keep: Option<KeepClear>,
         frame: Option<&LocalFrame>,
     ) -> Vec<Telemetry> {
         let (name, detail) = match status {
@@ -368,6 +526,22 @@ impl Tracking {
             particles: estimate.map_or(0, |e| e.particles),
             applied: self.applied,
             refused: self.refused,
+            keep_clear: keep.map(|k| TrackerKeepClear {
+                region_m: k.region_m,
+                mass: k.mass,
+                credible_m: k.credible_m,
+                since_detection_s: k.since_detection_s,
+                reach_m: k.reach_m,
+                widen_m: if self.drawn_too_close { 0.0 } else { k.widen_m },
+            }),
+            consistency: estimate.map(|e| TrackerConsistency {
+                consistent: e.consistency.consistent,
+                nis_mean: e.consistency.nis_mean,
+                window: e.consistency.window,
+                lower: e.consistency.lower,
+                upper: e.consistency.upper,
+                inflation: e.consistency.inflation,
+            }),
         })];
         if let (Some(e), Some(frame)) = (estimate, frame) {
             let g = frame.to_geodetic(&Enu {
@@ -394,11 +568,31 @@ impl Tracking {
     }
 }
 
+/// Events as the safety envelope's: `breach: X` when a condition is raised, `cleared: X` (with
+/// its last numbers) when it clears, both when one condition gives way to another; `raised`
+/// holds the condition in force.
+fn transition(
+    raised: &mut Option<TrackCondition>,
+    now: f64,
+    condition: Option<TrackCondition>,
+) -> Vec<Telemetry> {
+    let breach =
+        |c: &TrackCondition| event(now, LogLevel::Error, "tracker", format!("breach: {c}"));
+    let cleared =
+        |c: &TrackCondition| event(now, LogLevel::Info, "tracker", format!("cleared: {c}"));
+    let records = match (&*raised, &condition) {
+        (None, None) => Vec::new(),
+        (Some(was), Some(c)) if was.name() == c.name() => Vec::new(),
+        (None, Some(c)) => vec![breach(c)],
+        (Some(was), None) => vec![cleared(was)],
+        (Some(was), Some(c)) => vec![cleared(was), breach(c)],
+    };
+    *raised = condition;
+    records
+}
+
 /// Targets at `points`, each moving with the estimate's mean velocity.
-fn moving_targets(
-    e: &estimation::tracker::Estimate,
-    points: impl Iterator<Item = [f64; 2]>,
-) -> Vec<Target> {
+fn moving_targets(e: &Estimate, points: impl Iterator<Item = [f64; 2]>) -> Vec<Target> {
     let v = e.velocity[0].hypot(e.velocity[1]);
     let theta = e.velocity[1].atan2(e.velocity[0]);
     points
@@ -538,11 +732,12 @@ mod tests {
         assert_eq!([targets[0].x, targets[0].y], mean);
         // Within the refresh: no new set while still too close ...
         assert!(t.period(&input(1.0, 0.0)).targets.is_none());
-        // ... but a new one, the whole credible set, the period the vehicle is out.
-        let out = t.period(&input(1.5, 30.0));
+        // ... but a new one, the whole credible set and the ring that widens the circle past the
+        // 40 m ring's region, the period the vehicle is out of that region.
+        let out = t.period(&input(1.5, 100.0));
         assert!(out.condition.is_none());
-        assert_eq!(out.targets.expect("redrawn").len(), 1 + 20);
-        assert!(t.period(&input(2.0, 30.0)).targets.is_none());
+        assert_eq!(out.targets.expect("redrawn").len(), 1 + 20 + RING_POINTS);
+        assert!(t.period(&input(2.0, 100.0)).targets.is_none());
         // And back in: the mean alone again, before the refresh is due.
         assert_eq!(
             t.period(&input(2.5, 0.0)).targets.expect("redrawn").len(),
@@ -632,7 +827,8 @@ mod tests {
         assert_eq!(too_close.len(), 1, "{too_close:?}");
         assert!(
             too_close[0].starts_with("breach: too close to the estimate: ")
-                && too_close[0].ends_with(" m < 100 m"),
+                && too_close[0].contains(" m < 100 m + ")
+                && too_close[0].ends_with(" m where the animal may be"),
             "{too_close:?}"
         );
         let out = t.period(&TrackingInput {
@@ -661,7 +857,7 @@ mod tests {
         });
         assert!(tracker_events(&still.records).is_empty());
         assert_eq!(
-            t.transition(111.0, None)
+            transition(&mut t.raised, 111.0, None)
                 .iter()
                 .filter_map(|r| match r {
                     Telemetry::LogEvent(e) => Some(e.message.clone()),
@@ -678,7 +874,7 @@ mod tests {
         let mut t = Tracking::new(1, 20.0, settings()).unwrap();
         let mut view = live::view::FleetView::new(5, 1.0);
         let mut step = |now: f64, condition: Option<TrackCondition>| {
-            for r in t.transition(now, condition) {
+            for r in transition(&mut t.raised, now, condition) {
                 view.ingest(1, now, &r);
             }
             view.vehicles[&1]
@@ -687,16 +883,20 @@ mod tests {
                 .cloned()
                 .collect::<Vec<_>>()
         };
-        let close = |distance| TrackCondition::TooClose { distance, min: 5.0 };
+        let close = |distance| TrackCondition::TooClose {
+            distance,
+            min: 5.0,
+            region: 2.0,
+        };
         let lost = |since_s| TrackCondition::Lost(LostReason::NoDetection { since_s });
         assert_eq!(
             step(1.0, Some(close(3.2))),
-            ["too close to the estimate: 3.2 m < 5 m"]
+            ["too close to the estimate: 3.2 m < 5 m + 2.0 m where the animal may be"]
         );
         // The same condition, other numbers: shown as raised.
         assert_eq!(
             step(2.0, Some(close(4.1))),
-            ["too close to the estimate: 3.2 m < 5 m"]
+            ["too close to the estimate: 3.2 m < 5 m + 2.0 m where the animal may be"]
         );
         assert_eq!(
             step(3.0, Some(lost(31.0))),
@@ -704,6 +904,174 @@ mod tests {
         );
         step(4.0, Some(lost(45.5)));
         assert!(step(5.0, None).is_empty());
+    }
+
+    /// A tracker with one detection from the origin: a 40 m ring about (0, 0), its mean there.
+    fn one_detection(settings: TargetsSettings) -> Tracking {
+        let mut t = Tracking::new(1, 25.0, settings).unwrap();
+        t.period(&TrackingInput {
+            now: 0.0,
+            pose: pose(0.0, 0.0, 0.0),
+            frame: None,
+        });
+        t.on_line(0.3, &line(90.0));
+        t
+    }
+
+    #[test]
+    fn the_region_grows_with_the_reach_and_widens_the_circle_with_a_ring() {
+        let mut s = settings();
+        s.min_distance_m = 10.0;
+        s.tracker.lost_after_s = 600.0;
+        let mut t = one_detection(s);
+        let far = |now| TrackingInput {
+            now,
+            pose: pose(300.0, 0.0, 0.0),
+            frame: None,
+        };
+        let first = t.period(&far(0.5));
+        let e = t.tracker.estimate_at(0.5).unwrap();
+        let k = KeepClear::of(&t.tracker, &t.settings, 25.0, 0.5, &e);
+        assert_eq!(k.mass, 0.95);
+        assert!(
+            (k.reach_m - 0.2 * t.tracker.config().speed_bound()).abs() < 1e-9,
+            "{k:?}"
+        );
+        assert!(
+            (k.region_m - (k.credible_m + k.reach_m)).abs() < 1e-9,
+            "{k:?}"
+        );
+        // the 40 m ring's 95 % disc is about 40 m: widened at once, by disc + 10 + 5 - 25
+        assert!(
+            (k.widen_m - (k.region_m + 10.0 + WIDEN_MARGIN_M - 25.0)).abs() < 1e-9,
+            "{k:?}"
+        );
+        let set = first.targets.expect("drawn");
+        let ring: Vec<_> = set
+            .iter()
+            .filter(|p| ((p.x - e.mean[0]).hypot(p.y - e.mean[1]) - k.widen_m).abs() < 1e-6)
+            .collect();
+        assert_eq!(ring.len(), RING_POINTS, "{set:?}");
+        let widened = tracker_events(&first.records);
+        assert!(
+            widened
+                .iter()
+                .any(|m| m.starts_with("circle widened by ")
+                    && m.contains("95 % of the cloud within ")),
+            "{widened:?}"
+        );
+        // 60 s without a detection: the reach is 60 s at the top speed, the set re-drawn at
+        // once (before the refresh) with the wider ring, and the widening logged again.
+        let later = t.period(&far(60.3));
+        let e = t.tracker.estimate_at(60.3).unwrap();
+        let k60 = KeepClear::of(&t.tracker, &t.settings, 25.0, 60.3, &e);
+        assert!((k60.since_detection_s - 60.0).abs() < 1e-9, "{k60:?}");
+        assert!(k60.widen_m > k.widen_m + 50.0, "{k:?} then {k60:?}");
+        let set = later.targets.expect("re-drawn");
+        let mean = [set[0].x, set[0].y];
+        let on_ring = set
+            .iter()
+            .filter(|p| ((p.x - mean[0]).hypot(p.y - mean[1]) - k60.widen_m).abs() < 1e-6)
+            .count();
+        assert_eq!(on_ring, RING_POINTS, "{k60:?}: {set:?}");
+        assert!(tracker_events(&later.records)
+            .iter()
+            .any(|m| m.starts_with("circle widened by ")));
+        // the numbers go to /tracker/state
+        let state = later.records.iter().find_map(|r| match r {
+            Telemetry::TrackerState(s) => s.keep_clear,
+            _ => None,
+        });
+        assert_eq!(state.map(|s| s.region_m), Some(k60.region_m));
+        // capped: never wider than max_region_m allows
+        let mut capped = settings();
+        capped.min_distance_m = 10.0;
+        capped.max_region_m = 30.0;
+        capped.tracker.lost_after_s = 600.0;
+        let mut t = one_detection(capped);
+        t.period(&far(0.5));
+        t.period(&far(200.0));
+        let e = t.tracker.estimate_at(200.0).unwrap();
+        let k = KeepClear::of(&t.tracker, &t.settings, 25.0, 200.0, &e);
+        assert_eq!(k.region_m, 30.0);
+        assert_eq!(k.widen_m, 30.0 + 10.0 + WIDEN_MARGIN_M - 25.0);
+    }
+
+    #[test]
+    fn too_close_is_measured_to_the_region_and_raises_the_standoff_to_it() {
+        let mut s = settings();
+        s.min_distance_m = 10.0;
+        s.tracker.lost_after_s = 600.0;
+        let mut t = one_detection(s);
+        let at = |now, x| TrackingInput {
+            now,
+            pose: pose(x, 0.0, 0.0),
+            frame: None,
+        };
+        t.period(&at(0.5, 300.0));
+        let e = t.tracker.estimate_at(1.0).unwrap();
+        let k = KeepClear::of(&t.tracker, &t.settings, 25.0, 1.0, &e);
+        // outside min_distance_m of the mean, inside it of the region: too close
+        let d = 10.0 + k.region_m - 1.0;
+        let out = t.period(&at(1.0, e.mean[0] + d));
+        match out.condition {
+            Some(TrackCondition::TooClose {
+                distance,
+                min,
+                region,
+            }) => {
+                assert!((distance - d).abs() < 0.5, "{distance} vs {d}");
+                assert_eq!((min, region), (10.0, k.region_m));
+            }
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(out.standoff_m, Some(10.0 + k.region_m));
+        assert_eq!(out.targets.expect("the mean alone").len(), 1);
+        // out again: the configured standoff
+        let out = t.period(&at(1.5, 300.0));
+        assert_eq!(out.standoff_m, None);
+        assert!(out.condition.is_none());
+    }
+
+    #[test]
+    fn bearings_that_disagree_give_the_region_the_whole_cloud() {
+        let mut s = settings();
+        s.min_distance_m = 10.0;
+        s.region_mass = 0.5;
+        let mut t = one_detection(s);
+        t.period(&TrackingInput {
+            now: 0.5,
+            pose: pose(300.0, 0.0, 0.0),
+            frame: None,
+        });
+        let mut e = t.tracker.estimate_at(0.5).unwrap();
+        let agree = KeepClear::of(&t.tracker, &t.settings, 25.0, 0.5, &e);
+        e.consistency.consistent = false;
+        let disagree = KeepClear::of(&t.tracker, &t.settings, 25.0, 0.5, &e);
+        assert_eq!((agree.mass, disagree.mass), (0.5, 1.0));
+        assert!(
+            disagree.credible_m > agree.credible_m,
+            "{agree:?} {disagree:?}"
+        );
+        let c = TrackCondition::Inconsistent(estimation::tracker::Consistency {
+            nis_mean: 3.214,
+            window: 20,
+            window_s: 40.0,
+            lower: 0.52,
+            upper: 1.71,
+            consistent: false,
+            inflation: 2.0,
+        });
+        assert_eq!(
+            c.to_string(),
+            "bearings inconsistent: NIS mean 3.21 over 20 bearings outside [0.52, 1.71] (motion noise x2.00)"
+        );
+        let mut raised = None;
+        let events = transition(&mut raised, 1.0, Some(c));
+        assert!(
+            matches!(&events[..], [Telemetry::LogEvent(e)] if e.message.starts_with("breach: bearings inconsistent: ")),
+            "{events:?}"
+        );
     }
 
     fn tracker_events(records: &[Telemetry]) -> Vec<String> {

@@ -90,6 +90,43 @@ pub struct TrackerState {
     pub applied: u64,
     /// Detections refused so far.
     pub refused: u64,
+    /// Where the animal may be, and the circle's widening (issue 25); absent in older logs.
+    #[serde(default)]
+    pub keep_clear: Option<TrackerKeepClear>,
+    /// The bearing consistency check (issue 25); absent in older logs.
+    #[serde(default)]
+    pub consistency: Option<TrackerConsistency>,
+}
+
+/// The disc about the estimate's mean where the animal may be, and what the team does about it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct TrackerKeepClear {
+    /// The disc's radius (m): `credible_m + reach_m`, capped.
+    pub region_m: f64,
+    /// The mass of the cloud within `credible_m` (the whole cloud while inconsistent).
+    pub mass: f64,
+    pub credible_m: f64,
+    /// Seconds since the fleet's last detection.
+    pub since_detection_s: f64,
+    /// How far the animal may have swum since, at the filter's top speed (m).
+    pub reach_m: f64,
+    /// The radius of the ring that widens the circle (m; 0: not widened).
+    pub widen_m: f64,
+}
+
+/// The bearings' normalised innovations against the estimate, over the check's window.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct TrackerConsistency {
+    pub consistent: bool,
+    /// Mean NIS over the window (about 1 when consistent).
+    pub nis_mean: f64,
+    /// Bearings in the window.
+    pub window: usize,
+    /// A consistent filter's bounds on the mean.
+    pub lower: f64,
+    pub upper: f64,
+    /// The factor on the motion noise (1: none).
+    pub inflation: f64,
 }
 
 impl Record for TrackerState {
