@@ -178,28 +178,11 @@ fn three_vehicles_share_detections_and_track_the_animal() {
 }
 
 #[test]
-fn one_vehicle_tracks_worse_than_three() {
-    let one = run_tracking("track-one-vehicle");
-    let mean = pooled_mean(&one);
-    eprintln!("one vehicle: mean error {mean:.2} m");
-    // Measured from 60 s: 11.79-16.91 m in three bench/tracking release runs (10.82-11.80 m
-    // with 3 sigmas, 9.58 m in this test at load 7): one unsigned bearing per ping from a
-    // single vantage point, 2.2-3.2 times three vehicles' 4.74-5.36 m.
-    assert!(mean > 8.0, "one vehicle's mean error {mean:.2} m");
-    let (own, peer, _) = detections_and_sets(&one.logs[0]);
-    assert!(own > 10, "own detections {own}");
-    assert_eq!(peer, 0, "no peers, no peer detections");
-}
-
-#[test]
-fn two_vehicles_track_the_animal() {
+fn two_vehicles_share_their_detections() {
+    // How well two track is judged against one and three on the same draws (below); here, on
+    // the wall clock, that both share their detections.
     let run = run_tracking("track-two-vehicles");
     assert_eq!(run.tracks.len(), 2);
-    let mean = pooled_mean(&run);
-    eprintln!("two vehicles: pooled mean error {mean:.2} m");
-    // Measured pooled mean from 60 s: 11.09-13.06 m in three bench/tracking release runs
-    // (6.64-7.28 m with 3 sigmas; over 40 draws of chance 8.62 m, 4.36-16.86 m per draw).
-    assert!(mean < 17.0, "mean error {mean:.2} m");
     for log in &run.logs {
         let (own, peer, _) = detections_and_sets(log);
         assert!(
