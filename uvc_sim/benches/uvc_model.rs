@@ -33,7 +33,7 @@ fn model_step(c: &mut Criterion) {
     let mut vehicle = SimVehicle::new(config).expect("default config is valid");
     vehicle.handle(&Request::Servo {
         heading_deg: 90.0,
-        depth_ft: 0.0,
+        depth: 0.0,
         max_pitch_deg: 20.0,
         speed_kn: 2.0,
         timeout_s: 120.0,
@@ -42,10 +42,7 @@ fn model_step(c: &mut Criterion) {
         b.iter(|| black_box(vehicle.step(black_box(0.05))))
     });
     let osd = Request::Data {
-        compass: true,
-        gps: true,
-        state: true,
-        power: true,
+        fields: ["G", "C", "S", "P"].map(String::from).to_vec(),
     };
     c.bench_function("sim_vehicle_answer_osd_to_lines", |b| {
         b.iter(|| {

@@ -1,4 +1,6 @@
-//! The simulator's TOML: one `[[vehicle]]` table per simulated Iver2, all keys optional.
+//! The simulator's TOML: one `[[vehicle]]` table per simulated Iver2, all keys optional; the
+//! UVC's behaviour profile, Remote Helm version and depth limit in `[uvc]` for every vehicle and
+//! `[vehicle.uvc]` for one.
 
 use std::path::PathBuf;
 
@@ -8,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use super::acoustic::{ReceiverModelConfig, ReceiverModelConfigError};
 use super::animal::{AnimalConfig, AnimalConfigError};
 use super::faults::{Fault, FaultError};
+use super::profile::{BehaviourProfile, ProfileError};
 use super::vehicle::{ModelError, ModelParams};
 use drivers::actuator::{ActuatorMap, ActuatorMapError};
 
@@ -55,6 +58,26 @@ pub enum ConfigError {
         vehicle: String,
         source: ReceiverModelConfigError,
     },
+    #[error("{table}: {source}")]
+    Profile {
+        /// `[uvc]` or `vehicle "auv1" [vehicle.uvc]`.
+        table: String,
+        source: ProfileError,
+    },
+    #[error("{table}: profile_file {path}: {source}")]
+    ProfileFile {
+        table: String,
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{table}: give profile or profile_file, not both (profile = {name:?}, profile_file = {path})")]
+    ProfileTwice {
+        table: String,
+        name: String,
+        path: PathBuf,
+    },
+    #[error("{table}: remote_helm_version_major = {value} must be in 1..=99 (below 5: $OMS depth in feet, from 5: metres)")]
+    RemoteHelmVersion { table: String, value: u32 },
 }
 
 /// The whole simulator.
@@ -70,6 +93,8 @@ pub struct SimConfig {
     /// Tagged animals (`[[animal]]`) in the world's ENU frame; every vehicle's receiver hears
     /// the first.
     pub animal: Vec<AnimalConfig>,
+    /// `[uvc]`: the UVC settings of every vehicle (a vehicle's `[vehicle.uvc]` overrides each).
+    pub uvc: UvcTable,
 }
 
 impl Default for SimConfig {
@@ -79,18 +104,101 @@ impl Default for SimConfig {
             step_s: 0.05,
             vehicle: vec![VehicleConfig::default()],
             animal: Vec::new(),
+            uvc: UvcTable::default(),
         }
     }
 }
 
-/// What the UVC does when a `$OMP`/`$OMS` override lapses (the real one's behaviour is unknown).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum AfterOverride {
-    /// Motor off, fins straight (drifts with the current).
-    Park,
-    /// Its own autopilot keeps the heading and motor it had when the override lapsed.
-    HoldCourse,
+/// `[uvc]` / `[vehicle.uvc]` as written: every key optional.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct UvcTable {
+    /// A profile by name (`park_ignore_by_name`, ...: see [`BehaviourProfile::all`]).
+    pub profile: Option<String>,
+    /// A profile file, as `circum bench-check --profile-out` writes it (relative paths from the
+    /// config file's directory when read with [`SimConfig::from_file`]).
+    pub profile_file: Option<PathBuf>,
+    /// Below 5 `$OMS` depth is read in feet (Rev 3.x manuals, the Iver2's era), from 5 in metres.
+    pub remote_helm_version_major: Option<u32>,
+    /// The mission's depth limit (m): a deeper `$OMS` is refused as bad values (20).
+    pub max_depth_m: Option<f64>,
+}
+
+/// The UVC settings a vehicle runs with, once `[uvc]` and `[vehicle.uvc]` are applied.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UvcSettings {
+    pub profile: BehaviourProfile,
+    pub remote_helm_version_major: u32,
+    pub max_depth_m: f64,
+}
+
+impl Default for UvcSettings {
+    /// The default profile, Remote Helm 5 (metres, as the shipped lab configs' executives
+    /// say), a 100 m depth limit (the Iver2's rating).
+    fn default() -> Self {
+        UvcSettings {
+            profile: BehaviourProfile::default(),
+            remote_helm_version_major: 5,
+            max_depth_m: 100.0,
+        }
+    }
+}
+
+impl UvcSettings {
+    /// These settings with every key `table` gives applied (`name` says which table, for errors).
+    fn apply(&mut self, table: &UvcTable, name: &str) -> Result<(), ConfigError> {
+        let table_name = || name.to_string();
+        match (&table.profile, &table.profile_file) {
+            (Some(profile), Some(path)) => {
+                return Err(ConfigError::ProfileTwice {
+                    table: table_name(),
+                    name: profile.clone(),
+                    path: path.clone(),
+                })
+            }
+            (Some(profile), None) => {
+                self.profile =
+                    BehaviourProfile::named(profile).map_err(|source| ConfigError::Profile {
+                        table: table_name(),
+                        source,
+                    })?;
+            }
+            (None, Some(path)) => {
+                let text =
+                    std::fs::read_to_string(path).map_err(|source| ConfigError::ProfileFile {
+                        table: table_name(),
+                        path: path.clone(),
+                        source,
+                    })?;
+                self.profile =
+                    BehaviourProfile::from_toml(&text).map_err(|source| ConfigError::Profile {
+                        table: format!("{name} profile_file {}", path.display()),
+                        source,
+                    })?;
+            }
+            (None, None) => {}
+        }
+        if let Some(v) = table.remote_helm_version_major {
+            if !(1..=99).contains(&v) {
+                return Err(ConfigError::RemoteHelmVersion {
+                    table: table_name(),
+                    value: v,
+                });
+            }
+            self.remote_helm_version_major = v;
+        }
+        if let Some(d) = table.max_depth_m {
+            if !(d.is_finite() && d > 0.0) {
+                return Err(ConfigError::Global {
+                    key: "uvc.max_depth_m",
+                    value: d,
+                    what: "> 0",
+                });
+            }
+            self.max_depth_m = d;
+        }
+        Ok(())
+    }
 }
 
 /// A geodetic origin of the local ENU frame.
@@ -152,9 +260,20 @@ pub struct VehicleConfig {
     pub start: Start,
     /// Magnetic declination (deg, east positive): true heading = compass + declination.
     pub declination_deg: f64,
-    /// Start with the backseat mission running (mode N) instead of parked (P).
+    /// Start with the backseat mission running instead of none (mode S until `$OMSTART`).
     pub start_in_mission: bool,
-    pub after_override: AfterOverride,
+    /// The running mission is a park-for-backseat mission: it reports `P`, not `N` (both take
+    /// commands, as PeRL reads them).
+    pub parked_mission: bool,
+    /// How long the mission runs (s): `$OSI` field 13 counts it down from each start.
+    pub mission_time_s: f64,
+    /// `[vehicle.uvc]` as written (overrides `[uvc]`).
+    #[serde(rename = "uvc")]
+    pub uvc_table: UvcTable,
+    /// The UVC settings in force (from `[uvc]` and `[vehicle.uvc]` by
+    /// [`SimConfig::resolve_uvc`]; set it directly when building a config in code).
+    #[serde(skip)]
+    pub uvc: UvcSettings,
     /// Longest `$OMP`/`$OMS` timeout accepted (s).
     pub max_timeout_s: f64,
     /// Seed of every random number this vehicle draws.
@@ -184,7 +303,10 @@ impl Default for VehicleConfig {
             start: Start::default(),
             declination_deg: 0.0,
             start_in_mission: false,
-            after_override: AfterOverride::Park,
+            parked_mission: false,
+            mission_time_s: 3600.0,
+            uvc_table: UvcTable::default(),
+            uvc: UvcSettings::default(),
             max_timeout_s: 120.0,
             seed: 1,
             truth_csv: None,
@@ -224,7 +346,13 @@ impl VehicleConfig {
                 source,
             })?;
         }
-        let checks: [(&'static str, f64, bool, &'static str); 5] = [
+        let checks: [(&'static str, f64, bool, &'static str); 6] = [
+            (
+                "mission_time_s",
+                self.mission_time_s,
+                self.mission_time_s > 0.0,
+                "> 0",
+            ),
             (
                 "origin.lat_deg",
                 self.origin.lat_deg,
@@ -272,13 +400,49 @@ impl VehicleConfig {
 
 impl SimConfig {
     /// Reads and validates a config; an empty `vehicle` list becomes one default vehicle.
+    /// A `profile_file` is read from the working directory; see [`SimConfig::from_file`].
     pub fn from_toml(text: &str) -> Result<SimConfig, ConfigError> {
         let mut config: SimConfig = toml::from_str(text)?;
         if config.vehicle.is_empty() {
             config.vehicle.push(VehicleConfig::default());
         }
+        config.resolve_uvc()?;
         config.validate()?;
         Ok(config)
+    }
+
+    /// [`SimConfig::from_toml`] of `text` read from `path`: a relative `profile_file` is taken
+    /// from `path`'s directory.
+    pub fn from_file_text(path: &std::path::Path, text: &str) -> Result<SimConfig, ConfigError> {
+        let mut config: SimConfig = toml::from_str(text)?;
+        if config.vehicle.is_empty() {
+            config.vehicle.push(VehicleConfig::default());
+        }
+        let dir = path.parent().unwrap_or(std::path::Path::new(""));
+        let rebase = |table: &mut UvcTable| {
+            if let Some(p) = table.profile_file.as_mut() {
+                if p.is_relative() {
+                    *p = dir.join(&*p);
+                }
+            }
+        };
+        rebase(&mut config.uvc);
+        for v in &mut config.vehicle {
+            rebase(&mut v.uvc_table);
+        }
+        config.resolve_uvc()?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Applies `[uvc]`, then each vehicle's `[vehicle.uvc]`, to the vehicle's UVC settings.
+    pub fn resolve_uvc(&mut self) -> Result<(), ConfigError> {
+        for v in &mut self.vehicle {
+            v.uvc.apply(&self.uvc, "[uvc]")?;
+            let table = format!("vehicle {:?} [vehicle.uvc]", v.name);
+            v.uvc.apply(&v.uvc_table, &table)?;
+        }
+        Ok(())
     }
 
     /// Checks the globals and every vehicle.
@@ -332,7 +496,8 @@ mod tests {
             [[vehicle]]
             name = "auv1"
             port = 0
-            after_override = "hold_course"
+            [vehicle.uvc]
+            profile = "hold_course_ignore_by_name"
             [vehicle.model]
             current_mps = [0.1, 0.0]
             [vehicle.actuator.speed]
@@ -346,7 +511,11 @@ mod tests {
         "#;
         let c = SimConfig::from_toml(text).unwrap();
         assert_eq!(c.vehicle.len(), 2);
-        assert_eq!(c.vehicle[0].after_override, AfterOverride::HoldCourse);
+        assert_eq!(
+            c.vehicle[0].uvc.profile.command_lapse,
+            crate::profile::CommandLapse::HoldCourse
+        );
+        assert_eq!(c.vehicle[1].uvc.profile, BehaviourProfile::default());
         assert_eq!(c.vehicle[0].actuator.speed.max_mps, 1.8);
         assert_eq!(c.vehicle[0].faults.len(), 1);
         assert_eq!(c.vehicle[1].port, None);
@@ -370,6 +539,76 @@ mod tests {
         assert_eq!(
             err.to_string(),
             "vehicle \"auv1\": receiver: receiver model `p0` = 2 is out of range [0, 1]"
+        );
+    }
+
+    #[test]
+    fn uvc_tables_set_every_vehicle_and_one_vehicle_overrides() {
+        let dir = tempfile::tempdir().unwrap();
+        let profile = BehaviourProfile::named("stop_restart_by_position").unwrap();
+        std::fs::write(
+            dir.path().join("bench.toml"),
+            profile.to_toml("from the bench"),
+        )
+        .unwrap();
+        let text = r#"
+            [uvc]
+            profile = "hold_course_ignore_by_name"
+            remote_helm_version_major = 3
+            [[vehicle]]
+            name = "auv1"
+            [[vehicle]]
+            name = "auv2"
+            [vehicle.uvc]
+            profile_file = "bench.toml"
+            max_depth_m = 20.0
+        "#;
+        let path = dir.path().join("sim.toml");
+        let c = SimConfig::from_file_text(&path, text).unwrap();
+        assert_eq!(
+            c.vehicle[0].uvc.profile.name(),
+            "hold_course_ignore_by_name"
+        );
+        assert_eq!(c.vehicle[0].uvc.remote_helm_version_major, 3);
+        assert_eq!(c.vehicle[0].uvc.max_depth_m, 100.0);
+        assert_eq!(c.vehicle[1].uvc.profile, profile);
+        assert_eq!(c.vehicle[1].uvc.remote_helm_version_major, 3);
+        assert_eq!(c.vehicle[1].uvc.max_depth_m, 20.0);
+        // resolving again changes nothing
+        let mut again = c.clone();
+        again.resolve_uvc().unwrap();
+        assert_eq!(again, c);
+    }
+
+    #[test]
+    fn uvc_table_errors_name_the_table_and_the_values() {
+        let err = SimConfig::from_toml("[uvc]\nprofile = \"drift\"\n").unwrap_err();
+        assert!(
+            err.to_string()
+                .starts_with("[uvc]: no behaviour profile is named \"drift\""),
+            "{err}"
+        );
+        let err = SimConfig::from_toml("[uvc]\nremote_helm_version_major = 0\n").unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("remote_helm_version_major = 0 must be in 1..=99"),
+            "{err}"
+        );
+        let err = SimConfig::from_toml(
+            "[[vehicle]]\n[vehicle.uvc]\nprofile = \"stop_ignore_by_name\"\nprofile_file = \"p.toml\"\n",
+        )
+        .unwrap_err();
+        assert!(
+            err.to_string().starts_with(
+                "vehicle \"auv1\" [vehicle.uvc]: give profile or profile_file, not both"
+            ),
+            "{err}"
+        );
+        let err =
+            SimConfig::from_toml("[uvc]\nprofile_file = \"/nonexistent/p.toml\"\n").unwrap_err();
+        assert!(
+            err.to_string().contains("profile_file /nonexistent/p.toml"),
+            "{err}"
         );
     }
 

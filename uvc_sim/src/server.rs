@@ -17,12 +17,12 @@ use tokio::task::JoinHandle;
 use tokio::time::Instant;
 use tokio_util::codec::FramedRead;
 
-use drivers::codec::{Decoded, SentenceCodec};
 use drivers::transport::memory::MemoryListener;
 use drivers::transport::ByteStream;
 
 use super::config::{ConfigError, SimConfig};
 use super::faults::Fault;
+use super::inbound::{Inbound, InboundCodec};
 use super::uvc::{SimVehicle, TruthRow};
 use super::wire;
 use super::world::{AnimalWorld, ReceiverSim};
@@ -177,9 +177,17 @@ pub struct Server {
 }
 
 enum ToVehicle {
-    Open { id: u64, tx: mpsc::Sender<Vec<u8>> },
-    Line { id: u64, decoded: Box<Decoded> },
-    Closed { id: u64 },
+    Open {
+        id: u64,
+        tx: mpsc::Sender<Vec<u8>>,
+    },
+    Request {
+        id: u64,
+        request: Box<super::uvc::Request>,
+    },
+    Closed {
+        id: u64,
+    },
 }
 
 /// Where connections to a vehicle's frontseat or receiver come from.
@@ -237,6 +245,7 @@ impl Server {
                 v.truth_csv = Some(dir.join(format!("{}-truth.csv", v.name)));
             }
         }
+        config.resolve_uvc()?;
         config.validate()?;
         check_pace(config.time_scale, config.step_s)?;
         let (shutdown, _) = watch::channel(false);
@@ -547,14 +556,13 @@ async fn run_vehicle(
                 None => break Ok(()),
                 Some(ToVehicle::Open { id, tx }) => { conns.insert(id, tx); }
                 Some(ToVehicle::Closed { id }) => { conns.remove(&id); }
-                Some(ToVehicle::Line { id, decoded }) => {
+                Some(ToVehicle::Request { id, request }) => {
                     if let Err(e) = advance(&mut vehicle, sim_now(Instant::now()), step_s, &mut truth, time_scale, &mut world) {
                         break Err(e);
                     }
                     if vehicle.link_down() {
                         continue;
                     }
-                    let Some(request) = wire::request_of(&decoded) else { continue };
                     let replies = vehicle.handle(&request);
                     let bytes = vehicle.corrupt_output(&wire::lines_of(&replies));
                     if let Some(tx) = conns.get(&id) {
@@ -755,7 +763,7 @@ async fn serve_stream<S>(
     S: AsyncRead + AsyncWrite + Send + 'static,
 {
     let (read, mut write) = tokio::io::split(stream);
-    let mut lines = FramedRead::new(read, SentenceCodec::new());
+    let mut lines = FramedRead::new(read, InboundCodec::new());
     let (tx, mut rx) = mpsc::channel::<Vec<u8>>(64);
     if to_vehicle.send(ToVehicle::Open { id, tx }).await.is_err() {
         return;
@@ -769,11 +777,13 @@ async fn serve_stream<S>(
                 }
             }
             item = lines.next() => match item {
-                Some(Ok(decoded)) => {
+                Some(Ok(inbound)) => {
+                    // Lines it cannot read and sentences it has no answer for get none.
+                    let Inbound::Request(request) = inbound else { continue };
                     if *link.borrow() {
                         continue;
                     }
-                    if to_vehicle.send(ToVehicle::Line { id, decoded: Box::new(decoded) }).await.is_err() {
+                    if to_vehicle.send(ToVehicle::Request { id, request: Box::new(request) }).await.is_err() {
                         break;
                     }
                 }

@@ -1,7 +1,14 @@
 //! The UVC emulation (pure): what a simulated Iver2 frontseat answers to each backseat request,
-//! its modes and override timeouts, its own heading/speed autopilot, and the faults it shows.
+//! its modes and override timeouts, its own heading/speed autopilot, its dead-reckoned position,
+//! and the faults it shows.
 //!
-//! Requests and replies here are plain data; `wire` turns them to and from sentences.
+//! Modes as PeRL's remotehelm reads them: `N` and `P` both mean a mission is running (the
+//! backseat may command), `S` that none is (never started, ended by `$OMSTOP` or by a lapse under
+//! the `stop` profile); commands are refused with error 45 in `S`. Where no public source says
+//! what a real UVC does, the vehicle's [`BehaviourProfile`] decides.
+//!
+//! Requests and replies here are plain data; `inbound` reads requests from the wire (the
+//! simulator's own parser), `wire` writes replies.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -9,8 +16,9 @@ use serde::{Deserialize, Serialize};
 
 use drivers::sentence::{AckError, AckStatus, AckType, MPS_PER_KNOT};
 
-use super::config::{AfterOverride, ConfigError, VehicleConfig};
+use super::config::{ConfigError, VehicleConfig};
 use super::faults::FaultSchedule;
+use super::profile::{BehaviourProfile, CommandLapse, OsdLetters, RepeatedStart};
 use super::vehicle::{Actuators, Pose, TrueState, VehicleModel};
 use estimation::geodesy::{Enu, Geodetic, LocalFrame};
 use estimation::heading::{compass_to_yaw, wrap_pi, yaw_to_compass};
@@ -18,11 +26,11 @@ use estimation::heading::{compass_to_yaw, wrap_pi, yaw_to_compass};
 /// The UVC's mode, as `$OSI` field 2 spells it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum UvcMode {
-    /// `P`: parked, the frontseat in control; commands refused until a mission starts.
+    /// `P`: a mission is running, parked (a park-for-backseat mission); commands are taken.
     Park,
-    /// `N`: the backseat mission is running and the backseat may command.
+    /// `N`: a mission is running; commands are taken.
     Normal,
-    /// `S`: stopped by `$OMSTOP`.
+    /// `S`: no mission is running (not started, or ended); commands are refused (error 45).
     Stopped,
     /// `M`: a `$OMP` override is live.
     ManualOverride,
@@ -46,22 +54,18 @@ impl UvcMode {
 /// A backseat request, already parsed.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Request {
-    /// `$OSD`: which data to send.
-    Data {
-        compass: bool,
-        gps: bool,
-        state: bool,
-        power: bool,
-    },
+    /// `$OSD`: which data to send, its fields as sent (the profile says how to read them).
+    Data { fields: Vec<String> },
     /// `$OMP`: raw fins and motor.
     Primitive {
         actuators: Actuators,
         timeout_s: f64,
     },
-    /// `$OMS`: heading (magnetic deg), depth (ft), max pitch (deg), speed (kn).
+    /// `$OMS`: heading (deg), depth (feet before Remote Helm 5, metres from 5), max pitch (deg),
+    /// speed (kn).
     Servo {
         heading_deg: f64,
-        depth_ft: f64,
+        depth: f64,
         max_pitch_deg: f64,
         speed_kn: f64,
         timeout_s: f64,
@@ -74,7 +78,7 @@ pub enum Request {
     JumpToWaypoint { waypoint: i64 },
     /// `$OPOS`.
     Position { lat_deg: f64, lon_deg: f64 },
-    /// A command of this `$ACK` type whose fields did not parse: refused as bad values
+    /// A command of this `$ACK` type whose fields did not read: refused as bad values
     /// (`$OMS` 20, `$OMP` 21, `$OJW` 19, `$OPOS` 18; other types get no answer).
     Unreadable { ack_type: AckType },
 }
@@ -110,6 +114,7 @@ pub struct StateReply {
     pub actuators: Actuators,
     pub mode: UvcMode,
     pub next_waypoint: i64,
+    /// The UVC's dead-reckoned position (reset to each GPS fix), not the fix itself.
     pub lat_deg: f64,
     pub lon_deg: f64,
     pub speed_kn: f64,
@@ -119,6 +124,8 @@ pub struct StateReply {
     pub altimeter_ft: f64,
     pub park_time_s: f64,
     pub declination_deg: f64,
+    /// Mission time left (s): `$OSI` field 13; 0 with no mission running.
+    pub remaining_mission_s: f64,
     /// True heading (deg, [0, 360)): `$OSI` field 14, where Goby reads it.
     pub true_heading_deg: f64,
     /// Depth from the surface (ft): `$OSI` field 15, where Goby reads it.
@@ -259,6 +266,36 @@ pub struct SimVehicle {
     stuck_at: Option<u8>,
     /// Battery energy left (Wh).
     energy_wh: f64,
+    profile: BehaviourProfile,
+    dead_reckoning: DeadReckoning,
+    /// Simulation time the running mission started (none: no mission running).
+    mission_started_s: Option<f64>,
+    /// The depth of the last accepted `$OMS` (m; the simulated vehicle stays at the surface).
+    commanded_depth_m: f64,
+}
+
+/// The UVC's own position: its speed (from the motor byte, by the vehicle's speed map) along its
+/// compass heading, integrated each step; reset to each new GPS fix. It knows no current, so
+/// between fixes (a dropout) it drifts from the truth by the current.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct DeadReckoning {
+    x: f64,
+    y: f64,
+    /// `t_reported` of the fix it was last reset to.
+    fix_reported_s: Option<f64>,
+}
+
+/// Metres in one foot (`$OMS` depth before Remote Helm 5).
+const METRES_PER_FOOT: f64 = 0.3048;
+
+/// `$OMS` depth in metres: Remote Helm before major version 5 reads it in feet, from 5 on in
+/// metres (Goby's `remote_helm_version_major`).
+pub fn oms_depth_m(depth: f64, remote_helm_version_major: u32) -> f64 {
+    if remote_helm_version_major >= 5 {
+        depth
+    } else {
+        depth * METRES_PER_FOOT
+    }
 }
 
 /// Battery capacity of the simulated vehicle (Wh).
@@ -294,10 +331,21 @@ impl SimVehicle {
             0.0,
             config.seed,
         );
-        let mode = if config.start_in_mission {
-            UvcMode::Normal
-        } else {
+        let mission_mode = if config.parked_mission {
             UvcMode::Park
+        } else {
+            UvcMode::Normal
+        };
+        let (mode, mission_started_s) = if config.start_in_mission {
+            (mission_mode, Some(0.0))
+        } else {
+            (UvcMode::Stopped, None)
+        };
+        let profile = config.uvc.profile;
+        let dead_reckoning = DeadReckoning {
+            x: start.x,
+            y: start.y,
+            fix_reported_s: None,
         };
         Ok(SimVehicle {
             rng: ChaCha8Rng::seed_from_u64(config.seed.wrapping_add(0x5eed)),
@@ -310,7 +358,43 @@ impl SimVehicle {
             hold: None,
             stuck_at: None,
             energy_wh: BATTERY_WH,
+            profile,
+            dead_reckoning,
+            mission_started_s,
+            commanded_depth_m: 0.0,
         })
+    }
+
+    /// The behaviour profile this vehicle answers by.
+    pub fn profile(&self) -> BehaviourProfile {
+        self.profile
+    }
+
+    /// The depth of the last accepted `$OMS`, in metres.
+    pub fn commanded_depth_m(&self) -> f64 {
+        self.commanded_depth_m
+    }
+
+    /// The dead-reckoned position the UVC reports (local frame, m).
+    pub fn dead_reckoned_xy(&self) -> (f64, f64) {
+        (self.dead_reckoning.x, self.dead_reckoning.y)
+    }
+
+    /// The mode a running mission reports: `P` for a park-for-backseat mission, else `N`.
+    fn mission_mode(&self) -> UvcMode {
+        if self.config.parked_mission {
+            UvcMode::Park
+        } else {
+            UvcMode::Normal
+        }
+    }
+
+    /// (Re)starts the mission: any override dropped, the mission clock from now.
+    fn start_mission(&mut self) {
+        self.live = None;
+        self.hold = None;
+        self.mode = self.mission_mode();
+        self.mission_started_s = Some(self.time());
     }
 
     pub fn config(&self) -> &VehicleConfig {
@@ -403,6 +487,7 @@ impl SimVehicle {
         self.model.set_actuators(applied);
         self.model.set_gps_available(!self.faults.gps_out(t));
         self.model.step(dt);
+        self.dead_reckon(dt, applied.motor);
         let state = self.model.state();
         let power = HOTEL_W + MOTOR_W_AT_2MPS * (state.v.abs() / 2.0).powi(3);
         self.energy_wh = (self.energy_wh - power * dt / 3600.0).max(0.0);
@@ -420,9 +505,29 @@ impl SimVehicle {
         }
     }
 
+    /// One step of the UVC's dead reckoning, then a reset to a fix that came in this step.
+    fn dead_reckon(&mut self, dt: f64, motor: u8) {
+        let s = self.model.state();
+        let speed = self.config.actuator.speed.speed(motor);
+        // what its compass says (deviation included), free of the compass's noise
+        let yaw = s.yaw - self.config.model.compass_deviation_deg.to_radians();
+        let dr = &mut self.dead_reckoning;
+        dr.x += speed * yaw.cos() * dt;
+        dr.y += speed * yaw.sin() * dt;
+        if let Some(fix) = self.model.last_fix() {
+            if dr.fix_reported_s != Some(fix.t_reported) {
+                *dr = DeadReckoning {
+                    x: fix.x,
+                    y: fix.y,
+                    fix_reported_s: Some(fix.t_reported),
+                };
+            }
+        }
+    }
+
     fn base_mode(&self) -> UvcMode {
         match self.mode {
-            UvcMode::ManualOverride | UvcMode::Servo => UvcMode::Normal,
+            UvcMode::ManualOverride | UvcMode::Servo => self.mission_mode(),
             other => other,
         }
     }
@@ -430,9 +535,14 @@ impl SimVehicle {
     fn lapse(&mut self) {
         let last = self.live.take();
         self.mode = self.base_mode();
-        self.hold = match self.config.after_override {
-            AfterOverride::Park => None,
-            AfterOverride::HoldCourse => {
+        self.hold = match self.profile.command_lapse {
+            CommandLapse::Park => None,
+            CommandLapse::Stop => {
+                self.mode = UvcMode::Stopped;
+                self.mission_started_s = None;
+                None
+            }
+            CommandLapse::HoldCourse => {
                 let heading = match last {
                     Some((Override::Servo { heading_deg, .. }, _)) => heading_deg,
                     _ => yaw_to_compass_deg(self.model.state().yaw, self.config.declination_deg),
@@ -463,7 +573,7 @@ impl SimVehicle {
     fn refusal(&self) -> Option<AckError> {
         if self.safety_error().is_some() {
             Some(AckError::SafetyRule)
-        } else if matches!(self.mode, UvcMode::Park | UvcMode::Stopped) {
+        } else if self.mode == UvcMode::Stopped {
             Some(AckError::MustBeRunning)
         } else {
             None
@@ -476,12 +586,14 @@ impl SimVehicle {
         let max_timeout = self.config.max_timeout_s;
         let timeout_ok = |s: f64| s.is_finite() && s >= 0.0 && s <= max_timeout;
         match *request {
-            Request::Data {
-                compass,
-                gps,
-                state,
-                power,
-            } => {
+            Request::Data { ref fields } => {
+                let wanted = DataWanted::of(fields, self.profile.osd_letters);
+                let DataWanted {
+                    compass,
+                    gps,
+                    state,
+                    power,
+                } = wanted;
                 let mut out = Vec::new();
                 if compass {
                     out.push(self.compass_reply());
@@ -515,15 +627,18 @@ impl SimVehicle {
             }
             Request::Servo {
                 heading_deg,
-                depth_ft,
+                depth,
                 max_pitch_deg,
                 speed_kn,
                 timeout_s,
             } => {
                 let max_kn = self.config.actuator.speed.max_mps / MPS_PER_KNOT;
+                // A depth in the wrong unit shows as one past the mission's limit (feet read
+                // as metres are 3.28 times deeper): refused as bad values, as any other.
+                let depth_m = oms_depth_m(depth, self.config.uvc.remote_helm_version_major);
                 let good = (0.0..360.0).contains(&heading_deg)
-                    && depth_ft.is_finite()
-                    && depth_ft >= 0.0
+                    && depth_m.is_finite()
+                    && (0.0..=self.config.uvc.max_depth_m).contains(&depth_m)
                     && max_pitch_deg.is_finite()
                     && (0.0..=max_kn + 1e-9).contains(&speed_kn)
                     && timeout_ok(timeout_s);
@@ -537,14 +652,17 @@ impl SimVehicle {
                 self.live = Some((Override::Servo { heading_deg, motor }, t + timeout_s));
                 self.hold = None;
                 self.mode = UvcMode::Servo;
+                self.commanded_depth_m = depth_m;
                 vec![Self::ack(AckType::Oms, AckError::None)]
             }
             Request::Start => {
                 if self.safety_error().is_some() {
                     return vec![Self::ack(AckType::OmStart, AckError::SafetyRule)];
                 }
-                if matches!(self.mode, UvcMode::Park | UvcMode::Stopped) {
-                    self.mode = UvcMode::Normal;
+                let running = self.mode != UvcMode::Stopped;
+                match (running, self.profile.repeated_omstart) {
+                    (false, _) | (true, RepeatedStart::Restart) => self.start_mission(),
+                    (true, RepeatedStart::Ignore) => {}
                 }
                 vec![Self::ack(AckType::OmStart, AckError::None)]
             }
@@ -552,6 +670,7 @@ impl SimVehicle {
                 self.live = None;
                 self.hold = None;
                 self.mode = UvcMode::Stopped;
+                self.mission_started_s = None;
                 vec![Self::ack(AckType::OmStop, AckError::None)]
             }
             Request::JumpToWaypoint { waypoint } => {
@@ -644,8 +763,12 @@ impl SimVehicle {
     }
 
     fn state_reply(&self) -> Reply {
-        let (_, lat_deg, lon_deg) = self.fix_lat_lon();
+        let (lat_deg, lon_deg) = self.lat_lon(self.dead_reckoning.x, self.dead_reckoning.y);
         let (speed_kn, _) = self.over_ground();
+        let remaining_mission_s = match self.mission_started_s {
+            Some(t0) => (self.config.mission_time_s - (self.time() - t0)).max(0.0),
+            None => 0.0,
+        };
         Reply::State(StateReply {
             actuators: self.model.actuators(),
             mode: self.mode,
@@ -658,6 +781,7 @@ impl SimVehicle {
             altimeter_ft: 0.0,
             park_time_s: 0.0,
             declination_deg: self.config.declination_deg,
+            remaining_mission_s,
             true_heading_deg: yaw_to_compass_deg(self.model.state().yaw, 0.0),
             depth_ft: 0.0,
             sim_time_s: self.time(),
@@ -701,6 +825,42 @@ impl SimVehicle {
             }
         }
         out
+    }
+}
+
+/// What one `$OSD` asks for, read by name or by position.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct DataWanted {
+    pub compass: bool,
+    pub gps: bool,
+    pub state: bool,
+    pub power: bool,
+}
+
+impl DataWanted {
+    /// By name: a field `C`, `G`, `S` or `P` anywhere asks for it. By position: a non-empty
+    /// field 1 asks for GPS, 2 compass, 3 state, 4 power (Goby's and PeRL's `G,C,S,P` layout).
+    pub fn of(fields: &[String], letters: OsdLetters) -> DataWanted {
+        match letters {
+            OsdLetters::ByName => {
+                let has = |l: &str| fields.iter().any(|f| f == l);
+                DataWanted {
+                    compass: has("C"),
+                    gps: has("G"),
+                    state: has("S"),
+                    power: has("P"),
+                }
+            }
+            OsdLetters::ByPosition => {
+                let at = |i: usize| fields.get(i).is_some_and(|f| !f.is_empty());
+                DataWanted {
+                    gps: at(0),
+                    compass: at(1),
+                    state: at(2),
+                    power: at(3),
+                }
+            }
+        }
     }
 }
 
@@ -786,9 +946,9 @@ mod tests {
     }
 
     #[test]
-    fn parked_until_started() {
+    fn stopped_until_started() {
         let mut v = SimVehicle::new(quiet(false)).unwrap();
-        assert_eq!(v.mode(), UvcMode::Park);
+        assert_eq!(v.mode(), UvcMode::Stopped);
         let a = acks(&v.handle(&omp(189, 128, 5.0)));
         assert_eq!(
             a,
@@ -807,6 +967,206 @@ mod tests {
         assert_eq!(v.mode(), UvcMode::ManualOverride);
     }
 
+    fn state_request() -> Request {
+        Request::Data {
+            fields: vec!["S".to_string()],
+        }
+    }
+
+    fn state_of(v: &mut SimVehicle) -> StateReply {
+        match v.handle(&state_request()).remove(0) {
+            Reply::State(s) => s,
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn park_is_a_running_mission_and_takes_commands() {
+        let mut c = quiet(true);
+        c.parked_mission = true;
+        let mut v = SimVehicle::new(c).unwrap();
+        assert_eq!(v.mode(), UvcMode::Park);
+        assert_eq!(
+            acks(&v.handle(&omp(189, 128, 2.0)))[0].error,
+            AckError::None
+        );
+        assert_eq!(v.mode(), UvcMode::ManualOverride);
+        for _ in 0..60 {
+            v.step(0.05);
+        }
+        // lapsed under the default profile: parked again, the mission still running
+        assert_eq!(v.mode(), UvcMode::Park);
+        assert_eq!(v.model().actuators(), Actuators::NEUTRAL);
+        assert_eq!(acks(&v.handle(&Request::Stop))[0].error, AckError::None);
+        assert_eq!(
+            acks(&v.handle(&omp(189, 128, 2.0)))[0].error,
+            AckError::MustBeRunning
+        );
+    }
+
+    #[test]
+    fn a_lapse_under_the_stop_profile_ends_the_mission() {
+        let mut c = quiet(true);
+        c.uvc.profile.command_lapse = CommandLapse::Stop;
+        let mut v = SimVehicle::new(c).unwrap();
+        v.handle(&omp(189, 128, 1.0));
+        for _ in 0..30 {
+            v.step(0.05);
+        }
+        assert_eq!(v.mode(), UvcMode::Stopped);
+        assert_eq!(v.model().actuators(), Actuators::NEUTRAL);
+        assert_eq!(state_of(&mut v).remaining_mission_s, 0.0);
+        assert_eq!(
+            acks(&v.handle(&omp(189, 128, 2.0)))[0].error,
+            AckError::MustBeRunning
+        );
+    }
+
+    #[test]
+    fn a_repeated_start_is_ignored_or_restarts_by_profile() {
+        for (repeated, mode_after, remaining_after) in [
+            (RepeatedStart::Ignore, UvcMode::ManualOverride, 3590.0),
+            (RepeatedStart::Restart, UvcMode::Normal, 3600.0),
+        ] {
+            let mut c = quiet(true);
+            c.uvc.profile.repeated_omstart = repeated;
+            let mut v = SimVehicle::new(c).unwrap();
+            v.handle(&omp(189, 128, 60.0));
+            for _ in 0..200 {
+                v.step(0.05);
+            }
+            assert!((state_of(&mut v).remaining_mission_s - 3590.0).abs() < 1e-6);
+            assert_eq!(acks(&v.handle(&Request::Start))[0].error, AckError::None);
+            assert_eq!(v.mode(), mode_after, "{repeated:?}");
+            let left = state_of(&mut v).remaining_mission_s;
+            assert!(
+                (left - remaining_after).abs() < 1e-6,
+                "{repeated:?}: {left}"
+            );
+        }
+    }
+
+    #[test]
+    fn osd_fields_are_read_by_name_or_by_position() {
+        let kinds = |replies: &[Reply]| -> Vec<&'static str> {
+            replies
+                .iter()
+                .map(|r| match r {
+                    Reply::Compass(_) => "C",
+                    Reply::Gps(_) => "G",
+                    Reply::State(_) => "S",
+                    Reply::Power(_) => "P",
+                    Reply::Ack(_) => "ACK",
+                })
+                .collect()
+        };
+        let osd = |fields: &[&str]| Request::Data {
+            fields: fields.iter().map(|f| f.to_string()).collect(),
+        };
+        for (letters, single_s, goby) in [
+            (
+                OsdLetters::ByName,
+                vec!["S", "ACK"],
+                vec!["C", "G", "S", "P", "ACK"],
+            ),
+            (
+                OsdLetters::ByPosition,
+                vec!["G", "ACK"],
+                vec!["C", "G", "S", "P", "ACK"],
+            ),
+        ] {
+            let mut c = quiet(true);
+            c.uvc.profile.osd_letters = letters;
+            let mut v = SimVehicle::new(c).unwrap();
+            assert_eq!(kinds(&v.handle(&osd(&["S"]))), single_s, "{letters:?}");
+            assert_eq!(
+                kinds(&v.handle(&osd(&["G", "C", "S", "P", "", "", ""]))),
+                goby,
+                "{letters:?}"
+            );
+        }
+        // By position the letter does not matter, its place does; by name the other way.
+        let mut c = quiet(true);
+        c.uvc.profile.osd_letters = OsdLetters::ByPosition;
+        let mut v = SimVehicle::new(c).unwrap();
+        assert_eq!(kinds(&v.handle(&osd(&["", "", "C"]))), vec!["S", "ACK"]);
+    }
+
+    #[test]
+    fn oms_depth_is_read_in_the_remote_helm_versions_unit() {
+        // 30 (feet, as a Rev 3 backseat writes 9.1 m) read by Remote Helm 5 as 30 m: past a
+        // 20 m limit, refused; read by Remote Helm 3 as feet: 9.144 m, taken.
+        for (version, depth, error, depth_m) in [
+            (5, 30.0, AckError::BadOms, 0.0),
+            (3, 30.0, AckError::None, 9.144),
+            (5, 9.0, AckError::None, 9.0),
+        ] {
+            let mut c = quiet(true);
+            c.uvc.remote_helm_version_major = version;
+            c.uvc.max_depth_m = 20.0;
+            let mut v = SimVehicle::new(c).unwrap();
+            let oms = Request::Servo {
+                heading_deg: 90.0,
+                depth,
+                max_pitch_deg: 20.0,
+                speed_kn: 2.0,
+                timeout_s: 5.0,
+            };
+            assert_eq!(acks(&v.handle(&oms))[0].error, error, "RH {version}");
+            assert!(
+                (v.commanded_depth_m() - depth_m).abs() < 1e-9,
+                "RH {version}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_osi_position_is_dead_reckoned_between_fixes() {
+        // A 0.2 m/s current north, the vehicle driven east at the motor's mapped speed; GPS
+        // out from 10 s to 40 s. Before the dropout the $OSI position follows the fixes; during
+        // it the UVC integrates its own speed and heading and knows no current, so it falls
+        // 0.2 m/s behind the truth northwards; the first fix after resets it.
+        let mut c = quiet(true);
+        c.model.current_mps = [0.0, 0.2];
+        c.model.gps_latency_s = 0.0;
+        c.start.yaw_deg = 0.0;
+        c.faults = vec![super::super::faults::Fault::GpsDropout {
+            start_s: 10.0,
+            end_s: 40.0,
+        }];
+        let mut v = SimVehicle::new(c).unwrap();
+        let motor = 189;
+        let mapped = v.config().actuator.speed.speed(motor);
+        assert!(mapped > 0.5, "{mapped}");
+        v.handle(&omp(motor, 128, 100.0));
+        let gap = |v: &SimVehicle| {
+            let s = v.model().state();
+            let (x, y) = v.dead_reckoned_xy();
+            (s.x - x, s.y - y)
+        };
+        for _ in 0..(9 * 20) {
+            v.step(0.05);
+        }
+        let (_, dy) = gap(&v);
+        assert!(dy.abs() < 0.25, "before the dropout: {dy} m");
+        for _ in 0..(30 * 20) {
+            v.step(0.05);
+        }
+        // 29 s without a fix at 0.2 m/s: 5.8 m north of where the UVC thinks it is
+        let (dx, dy) = gap(&v);
+        assert!((dy - 5.8).abs() < 0.5, "during the dropout: {dy} m");
+        // along track the UVC's speed is the map's: off by the model's lag only
+        assert!(dx.abs() < 4.0, "{dx}");
+        let s = state_of(&mut v);
+        let (lat, _) = v.lat_lon(v.dead_reckoned_xy().0, v.dead_reckoned_xy().1);
+        assert_eq!(s.lat_deg, lat);
+        for _ in 0..(3 * 20) {
+            v.step(0.05);
+        }
+        let (_, dy) = gap(&v);
+        assert!(dy.abs() < 0.25, "after the dropout: {dy} m");
+    }
+
     #[test]
     fn bad_values_are_refused_with_their_codes() {
         let mut v = SimVehicle::new(quiet(true)).unwrap();
@@ -816,7 +1176,7 @@ mod tests {
         );
         let oms = |heading_deg, speed_kn| Request::Servo {
             heading_deg,
-            depth_ft: 0.0,
+            depth: 0.0,
             max_pitch_deg: 20.0,
             speed_kn,
             timeout_s: 5.0,
@@ -858,7 +1218,7 @@ mod tests {
     #[test]
     fn override_lapses_then_holds_course() {
         let mut c = quiet(true);
-        c.after_override = AfterOverride::HoldCourse;
+        c.uvc.profile.command_lapse = CommandLapse::HoldCourse;
         let mut v = SimVehicle::new(c).unwrap();
         v.handle(&omp(189, 128, 2.0));
         for _ in 0..400 {
@@ -876,7 +1236,7 @@ mod tests {
         // Facing north (compass 0); ask for east (compass 90) at 2 kn.
         let oms = Request::Servo {
             heading_deg: 90.0,
-            depth_ft: 0.0,
+            depth: 0.0,
             max_pitch_deg: 20.0,
             speed_kn: 2.0,
             timeout_s: 100.0,
@@ -907,12 +1267,7 @@ mod tests {
             AckError::SafetyRule
         );
         assert_eq!(v.model().actuators(), Actuators::NEUTRAL);
-        let data = v.handle(&Request::Data {
-            compass: false,
-            gps: false,
-            state: true,
-            power: false,
-        });
+        let data = v.handle(&state_request());
         match &data[0] {
             Reply::State(s) => assert_eq!(s.error.as_deref(), Some("Sle")),
             other => panic!("{other:?}"),
@@ -949,14 +1304,10 @@ mod tests {
         for _ in 0..200 {
             v.step(0.05);
         }
-        let data = v.handle(&Request::Data {
-            compass: false,
-            gps: false,
-            state: true,
-            power: false,
-        });
+        let data = v.handle(&state_request());
         match &data[0] {
             Reply::State(s) => {
+                // at rest the dead reckoning does not move: the fix it was reset to
                 assert!(
                     (s.lat_deg - (40.0 + 1.0 / 111_035.0)).abs() < 1e-8,
                     "{}",

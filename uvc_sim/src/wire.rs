@@ -1,80 +1,9 @@
-//! Between sentences (the codec's types) and the UVC emulation's requests and replies.
+//! The UVC emulation's replies as sentences (the codec's types and writer). What the simulator
+//! receives it reads with its own parser, `inbound`, not the codec.
 
-use drivers::codec::Decoded;
-use drivers::sentence::{
-    Ack, AckType, BatteryState, Compass, DataRequest, Gprmc, Mode, Opi, Osi, SafetyError, Sentence,
-    SentenceError,
-};
+use drivers::sentence::{Ack, BatteryState, Compass, Gprmc, Mode, Opi, Osi, SafetyError, Sentence};
 
-use super::uvc::{Reply, Request, UvcMode};
-
-/// The `$ACK` type that answers a sentence address, for the commands the UVC acknowledges.
-fn ack_type_of(address: &str) -> Option<AckType> {
-    match address {
-        "OMSTOP" => Some(AckType::OmStop),
-        "OMSTART" => Some(AckType::OmStart),
-        "OPOS" => Some(AckType::Opos),
-        "OJW" => Some(AckType::Ojw),
-        "OSD" => Some(AckType::Osd),
-        "OMS" => Some(AckType::Oms),
-        "OMP" => Some(AckType::Omp),
-        _ => None,
-    }
-}
-
-/// What the UVC makes of one decoded line: a request, or nothing (other talkers, framing noise).
-/// A command whose checksum was right but whose fields were wrong is refused as bad values.
-pub fn request_of(decoded: &Decoded) -> Option<Request> {
-    match &decoded.result {
-        Ok(sentence) => request_of_sentence(sentence),
-        Err(
-            SentenceError::FieldCount { sentence, .. }
-            | SentenceError::BadNumber { sentence, .. }
-            | SentenceError::BadField { sentence, .. },
-        ) => ack_type_of(sentence)
-            .filter(|t| [AckType::Oms, AckType::Omp, AckType::Ojw, AckType::Opos].contains(t))
-            .map(|ack_type| Request::Unreadable { ack_type }),
-        Err(_) => None,
-    }
-}
-
-/// The request a parsed sentence makes, if it is one the UVC answers.
-pub fn request_of_sentence(sentence: &Sentence) -> Option<Request> {
-    Some(match sentence {
-        Sentence::Osd(osd) => {
-            let asks = |d: DataRequest| osd.requests.contains(&d);
-            Request::Data {
-                compass: asks(DataRequest::Compass),
-                gps: asks(DataRequest::Gps),
-                state: asks(DataRequest::State),
-                power: asks(DataRequest::Power),
-            }
-        }
-        Sentence::Omp(omp) => Request::Primitive {
-            actuators: omp.actuators(),
-            timeout_s: f64::from(omp.timeout_s),
-        },
-        Sentence::Oms(oms) => Request::Servo {
-            heading_deg: oms.heading_deg,
-            // feet or metres by the Remote Helm version; the simulated vehicle stays at the
-            // surface and only checks the sign
-            depth_ft: oms.depth,
-            max_pitch_deg: oms.max_pitch_deg,
-            speed_kn: oms.speed_kn,
-            timeout_s: f64::from(oms.timeout_s),
-        },
-        Sentence::OmStart(_) => Request::Start,
-        Sentence::OmStop(_) => Request::Stop,
-        Sentence::Ojw(ojw) => Request::JumpToWaypoint {
-            waypoint: i64::from(ojw.waypoint),
-        },
-        Sentence::Opos(p) => Request::Position {
-            lat_deg: p.lat_deg,
-            lon_deg: p.lon_deg,
-        },
-        _ => return None,
-    })
-}
+use super::uvc::{Reply, UvcMode};
 
 fn mode_of(mode: UvcMode) -> Mode {
     match mode {
@@ -138,7 +67,7 @@ pub fn sentence_of(reply: &Reply) -> Sentence {
             // time what they see.
             extra: vec![
                 "backseat".to_string(),
-                "0".to_string(),
+                format!("{:.0}", s.remaining_mission_s),
                 format!("{:.1}", s.true_heading_deg),
                 format!("{:.1}", s.depth_ft),
                 String::new(),
@@ -178,9 +107,8 @@ pub fn lines_of(replies: &[Reply]) -> Vec<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::uvc::{AckReply, StateReply};
+    use crate::uvc::StateReply;
     use crate::Actuators;
-    use drivers::sentence::{AckError, AckStatus};
 
     #[test]
     fn nmea_time_of_a_simulation_time() {
@@ -205,6 +133,7 @@ mod tests {
             altimeter_ft: 0.0,
             park_time_s: 0.0,
             declination_deg: -12.5,
+            remaining_mission_s: 1799.6,
             true_heading_deg: 77.5,
             depth_ft: 0.0,
             sim_time_s: 12.25,
@@ -222,39 +151,9 @@ mod tests {
                 assert_eq!(osi.true_heading_deg(), Some(77.5));
                 assert_eq!(osi.depth_ft(), Some(0.0));
                 assert_eq!(osi.extra[Osi::SIM_CLOCK_EXTRA], "12.250");
+                assert_eq!(osi.extra[1], "1800", "field 13: remaining mission time");
             }
             other => panic!("{other:?}"),
         }
-    }
-
-    #[test]
-    fn commands_become_requests_and_malformed_ones_bad_values() {
-        let decode = |line: &str| Decoded {
-            line: line.to_string(),
-            result: Sentence::parse(line),
-        };
-        let omp = decode(&drivers::sentence::frame("OMP,94948080BD,00,5"));
-        assert_eq!(
-            request_of(&omp),
-            Some(Request::Primitive {
-                actuators: Actuators::with_motor_and_fin(189, 148),
-                timeout_s: 5.0
-            })
-        );
-        let bad = decode(&drivers::sentence::frame("OMP,94948080ZZ,00,5"));
-        assert_eq!(
-            request_of(&bad),
-            Some(Request::Unreadable {
-                ack_type: AckType::Omp
-            })
-        );
-        let bad_sum = decode("$OMP,94948080BD,00,5*00");
-        assert_eq!(request_of(&bad_sum), None);
-        let ack = Reply::Ack(AckReply {
-            ack_type: AckType::Omp,
-            status: AckStatus::Error,
-            error: AckError::SafetyRule,
-        });
-        assert_eq!(lines_of(&[ack]), vec!["$ACK,10,1,26*51\r\n".to_string()]);
     }
 }

@@ -16,7 +16,7 @@ use futures::{SinkExt, StreamExt};
 use tokio::io::{AsyncRead, AsyncWrite};
 use tokio::time::timeout;
 use tokio_util::codec::Framed;
-use uvc_sim::{AfterOverride, Endpoint, Fault, ServeOptions, Server, SimConfig, VehicleConfig};
+use uvc_sim::{CommandLapse, Endpoint, Fault, ServeOptions, Server, SimConfig, VehicleConfig};
 
 trait Io: AsyncRead + AsyncWrite + Unpin + Send {}
 impl<T: AsyncRead + AsyncWrite + Unpin + Send> Io for T {}
@@ -45,6 +45,7 @@ async fn start(vehicles: Vec<VehicleConfig>, scale: f64, pty: bool) -> Server {
         step_s: 0.05,
         vehicle: vehicles,
         animal: Vec::new(),
+        uvc: Default::default(),
     };
     let options = ServeOptions {
         port: Some(0),
@@ -362,7 +363,7 @@ async fn oms_heading_step_settles() {
 async fn override_lapses_to_the_configured_action() {
     let park = vehicle("auv1");
     let mut hold = vehicle("auv2");
-    hold.after_override = AfterOverride::HoldCourse;
+    hold.uvc.profile.command_lapse = CommandLapse::HoldCourse;
     let server = start(vec![park, hold], 40.0, false).await;
     assert_eq!(server.endpoints().len(), 2);
     assert_ne!(server.endpoints()[0].tcp, server.endpoints()[1].tcp);
@@ -409,14 +410,14 @@ async fn override_lapses_to_the_configured_action() {
 /// Bad values and modes get the right `$ACK` codes over the wire.
 #[tokio::test]
 async fn commands_are_acknowledged_with_codes() {
-    let mut parked = vehicle("auv1");
-    parked.start_in_mission = false;
-    let server = start(vec![parked], 20.0, false).await;
+    let mut idle = vehicle("auv1");
+    idle.start_in_mission = false;
+    let server = start(vec![idle], 20.0, false).await;
     let mut link = connect(&server.endpoints()[0], Via::Tcp).await;
     let run = async {
         let code = |s: &Snapshot| (s.acks[0].command, s.acks[0].error);
         let s = poll(&mut link, &[omp(189, 128, 5)]).await.unwrap();
-        assert_eq!(s.osi.as_ref().unwrap().mode, Mode::Park);
+        assert_eq!(s.osi.as_ref().unwrap().mode, Mode::Stopped);
         assert_eq!(code(&s), (AckType::Omp, AckError::MustBeRunning));
         let start = Sentence::OmStart(OmStart {
             ignore_gps: false,

@@ -1,6 +1,6 @@
 //! The shipped simulator configs parse, validate and say what they claim.
 
-use uvc_sim::{AfterOverride, Fault, SimConfig};
+use uvc_sim::{CommandLapse, Fault, SimConfig};
 
 fn read(name: &str) -> SimConfig {
     let path = format!("{}/../configs/{name}", env!("CARGO_MANIFEST_DIR"));
@@ -26,7 +26,7 @@ fn lab_config_has_two_vehicles_on_5000_and_5001() {
 fn fault_config_has_one_of_each_fault() {
     let c = read("uvc-sim-faults.toml");
     let v = &c.vehicle[0];
-    assert_eq!(v.after_override, AfterOverride::HoldCourse);
+    assert_eq!(v.uvc.profile.command_lapse, CommandLapse::HoldCourse);
     let kinds: Vec<&str> = v
         .faults
         .iter()

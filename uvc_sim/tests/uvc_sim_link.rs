@@ -138,6 +138,7 @@ async fn link_sees_each_fault_and_clears_it() {
         step_s: 0.05,
         vehicle: vec![vehicle],
         animal: Vec::new(),
+        uvc: Default::default(),
     };
     let options = ServeOptions {
         port: Some(0),
@@ -160,8 +161,9 @@ async fn link_sees_each_fault_and_clears_it() {
     };
     let run = async {
         let n = 100_000;
-        // Parked until the operator starts the backseat mission: the link does not command.
-        b.until("parked", n, |b| b.link.has(&Condition::Parked))
+        // No mission (S) until the operator starts the backseat mission: the link does not
+        // command.
+        b.until("stopped", n, |b| b.link.has(&Condition::Stopped))
             .await;
         assert!(b.raised(&Condition::LinkDown) || b.cleared(&Condition::LinkDown));
         assert_eq!(b.link.state(), LinkState::FrontseatInControl);
@@ -180,7 +182,7 @@ async fn link_sees_each_fault_and_clears_it() {
             srp: None,
         });
         b.io.as_mut().unwrap().send(&start).await.unwrap();
-        b.until("parked cleared", n, |b| b.cleared(&Condition::Parked))
+        b.until("stopped cleared", n, |b| b.cleared(&Condition::Stopped))
             .await;
         b.until("commanding, mode M", n, |b| {
             b.link.state() == LinkState::Commanding && b.mode == Some(Mode::ManualOverride)
