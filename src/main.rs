@@ -46,6 +46,9 @@ enum Command {
     Run(cmd::run::Args),
     /// Go / no-go for a launch: config, margins, key, clock, frontseat, log space, region.
     Preflight(cmd::preflight::Args),
+    /// Ask a real frontseat on the bench what no public source says (lapse, repeated $OMSTART,
+    /// $OSD letters), one step at a time; write the behaviour profile its answers match.
+    BenchCheck(cmd::bench_check::Args),
     /// Recompute statistics, figures and CSV exports from logs.
     Replay(cmd::replay::Args),
     /// Fit the actuator maps (v -> motor, (motor, omega) -> yaw fin) from calibration logs.
@@ -83,6 +86,7 @@ fn main() -> std::process::ExitCode {
         Command::UvcSim(args) => cmd::uvc_sim::run(args),
         Command::Run(args) => cmd::run::run(args),
         Command::Preflight(args) => cmd::preflight::run(args),
+        Command::BenchCheck(args) => cmd::bench_check::run(args),
         Command::Replay(args) => cmd::replay::run(args),
         Command::Calibrate(args) => cmd::calibrate::run(args),
         Command::Demo(args) => cmd::demo::run(args),

@@ -398,3 +398,25 @@ fn a_demo_that_never_circled_fails_with_the_reason() {
     );
     assert!(err.contains("last state transit"), "{err}");
 }
+
+/// The lab under two behaviour profiles that differ on every open point (what a lapse does, a
+/// repeated `$OMSTART`, how `$OSD` is read): each virtual demo names its profile, commands and
+/// circles; a profile name that is none is refused naming the twelve there are.
+#[test]
+fn the_virtual_demo_circles_under_two_behaviour_profiles() {
+    for profile in ["park_ignore_by_name", "hold_course_restart_by_position"] {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let (code, out, err) =
+            virtual_demo(dir.path(), &["--uvc-profile", profile, "--duration", "400"]);
+        assert_eq!(code, Some(0), "{profile}: stdout {out}\nstderr {err}");
+        let said = format!("simulated UVC: profile {profile}, Remote Helm 5");
+        assert!(out.contains(&said), "{said:?} not in {out}");
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (code, _, err) = virtual_demo(dir.path(), &["--uvc-profile", "hold_restart"]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("no behaviour profile is named \"hold_restart\"; the 12 profiles are"),
+        "{err}"
+    );
+}

@@ -204,6 +204,8 @@ pub fn sim_name(id: u32) -> String {
 pub struct SimWorld {
     pub model: uvc_sim::ModelParams,
     pub actuator: drivers::actuator::ActuatorMap,
+    /// The UVC's behaviour profile, Remote Helm version and depth limit (uvc-sim's `[uvc]`).
+    pub uvc: uvc_sim::UvcSettings,
 }
 
 impl From<uvc_sim::ModelParams> for SimWorld {
@@ -224,7 +226,11 @@ pub fn sim_config(
     time_scale: f64,
     world: SimWorld,
 ) -> Result<SimConfig, LabError> {
-    let SimWorld { model, actuator } = world;
+    let SimWorld {
+        model,
+        actuator,
+        uvc,
+    } = world;
     let exec = executive_of(mission)?;
     let origin = exec.origin.ok_or_else(|| {
         LabError::Mission(
@@ -263,6 +269,7 @@ pub fn sim_config(
             seed: mission.seed.wrapping_add(u64::from(id)),
             actuator: actuator.clone(),
             model: model.clone(),
+            uvc,
             ..uvc_sim::VehicleConfig::default()
         });
     }
@@ -402,13 +409,32 @@ pub fn read_sim_model(path: &Path) -> Result<SimWorld, LabError> {
             .map_err(|e: toml::de::Error| bad("[actuator]", &e.message()))?,
     };
     actuator.validate().map_err(|e| bad("bad [actuator]", &e))?;
+    let uvc = match table.remove("uvc") {
+        None => uvc_sim::UvcSettings::default(),
+        Some(value) => {
+            let mut uvc_table: uvc_sim::UvcTable = value
+                .try_into()
+                .map_err(|e: toml::de::Error| bad("[uvc]", &e.message()))?;
+            if let Some(p) = uvc_table.profile_file.as_mut() {
+                if p.is_relative() {
+                    *p = path.parent().unwrap_or(Path::new("")).join(&*p);
+                }
+            }
+            uvc_sim::UvcSettings::from_table(&uvc_table, "[uvc]")
+                .map_err(|e| bad("bad [uvc]", &e))?
+        }
+    };
     let model: uvc_sim::ModelParams = table
         .try_into()
         .map_err(|e: toml::de::Error| bad("not a simulator model", &e.message()))?;
     model
         .validate()
         .map_err(|e| bad("bad simulator model", &e))?;
-    Ok(SimWorld { model, actuator })
+    Ok(SimWorld {
+        model,
+        actuator,
+        uvc,
+    })
 }
 
 /// 32 random bytes as hex: a fresh fleet key for one run.

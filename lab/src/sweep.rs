@@ -232,6 +232,8 @@ pub struct Sweep {
     pub convention: Convention,
     /// The simulated vehicles' true actuator map in every run (the grid varies the model).
     pub actuator: drivers::actuator::ActuatorMap,
+    /// The simulated UVC's behaviour profile and settings in every run (the sim model's `[uvc]`).
+    pub uvc: uvc_sim::UvcSettings,
 }
 
 /// One row of the sweep's table: a run's vehicle.
@@ -280,6 +282,7 @@ impl Sweep {
         let world = crate::demo::SimWorld {
             model: point.model.clone(),
             actuator: self.actuator.clone(),
+            uvc: self.uvc,
         };
         let demo = Demo::with_pace(mission, &facts, Pace::Virtual, world)?;
         let dir = self.out.join(format!("run-{:04}", point.index));

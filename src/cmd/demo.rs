@@ -43,6 +43,11 @@ pub struct Args {
     /// the default map). The mission's [executive] keys are only what the executive believes.
     #[arg(long)]
     sim_model: Option<PathBuf>,
+    /// The simulated UVC's behaviour profile, by name (`hold_course_restart_by_position`, ...)
+    /// or as a file `circum bench-check --profile-out` wrote (a value ending in .toml or holding
+    /// a /); replaces the --sim-model's `[uvc]` profile. Default: `park_ignore_by_name`.
+    #[arg(long, value_name = "NAME_OR_FILE")]
+    uvc_profile: Option<String>,
     /// Statistics only from this many seconds after the start of each vehicle's log on, still only
     /// while circling (what `replay stats --from S` counts), to leave out the first approach's
     /// transient.
@@ -139,10 +144,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => mission.duration,
     };
     flags::offset("--settle", args.settle, duration)?;
-    let world = match &args.sim_model {
+    let mut world = match &args.sim_model {
         Some(path) => lab::demo::read_sim_model(path)?,
         None => lab::demo::SimWorld::default(),
     };
+    if let Some(value) = &args.uvc_profile {
+        world.uvc.profile = uvc_sim::BehaviourProfile::from_name_or_file(value)
+            .with_context(|| format!("--uvc-profile {value}"))?;
+    }
+    outln!(
+        "simulated UVC: profile {}, Remote Helm {}",
+        world.uvc.profile.name(),
+        world.uvc.remote_helm_version_major
+    )?;
     let mut demo = Demo::with_pace(mission, &facts, pace, world)
         .map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
     let live = if args.virtual_time {

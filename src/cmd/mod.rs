@@ -1,5 +1,6 @@
 //! One module per subcommand: its arguments and the wiring to the crates.
 
+pub mod bench_check;
 pub mod calibrate;
 pub mod check;
 pub mod demo;

@@ -189,6 +189,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         keep_logs: args.keep_logs,
         convention: args.convention.convention(false),
         actuator: base.actuator.clone(),
+        uvc: base.uvc,
     };
     outln!(
         "circum sweep: {} runs of {source}, {duration} mission s each in virtual time",

@@ -32,9 +32,14 @@ pub struct Args {
     /// '{kind = "gps_dropout", start_s = 10.0, end_s = 20.0}' (repeatable).
     #[arg(long = "fault")]
     faults: Vec<String>,
-    /// Start every vehicle with its backseat mission running (mode N) instead of parked.
+    /// Start every vehicle with its backseat mission running (mode N) instead of none (S).
     #[arg(long)]
     start_in_mission: bool,
+    /// Every vehicle's behaviour profile, by name (`park_ignore_by_name`, ...) or as a file
+    /// `circum bench-check --profile-out` wrote (a value ending in .toml or holding a /);
+    /// replaces the config's `[uvc]` and `[vehicle.uvc]` profiles.
+    #[arg(long, value_name = "NAME_OR_FILE")]
+    profile: Option<String>,
     /// Exit after this many wall-clock seconds (default: run until Ctrl-C).
     #[arg(long, allow_negative_numbers = true)]
     stop_after: Option<f64>,
@@ -57,13 +62,25 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(path) => {
             let text = std::fs::read_to_string(path)
                 .with_context(|| format!("reading {}", path.display()))?;
-            SimConfig::from_toml(&text).with_context(|| format!("in {}", path.display()))?
+            SimConfig::from_file_text(path, &text)
+                .with_context(|| format!("in {}", path.display()))?
         }
         None => SimConfig::default(),
     };
     if args.start_in_mission {
         for v in &mut config.vehicle {
             v.start_in_mission = true;
+        }
+    }
+    if let Some(value) = &args.profile {
+        let profile = uvc_sim::BehaviourProfile::from_name_or_file(value)
+            .with_context(|| format!("--profile {value}"))?;
+        config.uvc.profile = None;
+        config.uvc.profile_file = None;
+        for v in &mut config.vehicle {
+            v.uvc_table.profile = None;
+            v.uvc_table.profile_file = None;
+            v.uvc.profile = profile;
         }
     }
     let faults = args

@@ -145,6 +145,13 @@ impl Default for UvcSettings {
 }
 
 impl UvcSettings {
+    /// The defaults with every key of `table` applied (`name` says which table, for errors).
+    pub fn from_table(table: &UvcTable, name: &str) -> Result<UvcSettings, ConfigError> {
+        let mut settings = UvcSettings::default();
+        settings.apply(table, name)?;
+        Ok(settings)
+    }
+
     /// These settings with every key `table` gives applied (`name` says which table, for errors).
     fn apply(&mut self, table: &UvcTable, name: &str) -> Result<(), ConfigError> {
         let table_name = || name.to_string();

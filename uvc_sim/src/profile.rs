@@ -168,6 +168,17 @@ impl BehaviourProfile {
             })
     }
 
+    /// A command-line value: a profile file when it ends in `.toml` or holds a `/`, else a name.
+    pub fn from_name_or_file(value: &str) -> Result<BehaviourProfile, ProfileError> {
+        if value.ends_with(".toml") || value.contains('/') {
+            let text = std::fs::read_to_string(value)
+                .map_err(|e| ProfileError::Toml(format!("cannot read {value}: {e}")))?;
+            Self::from_toml(&text)
+        } else {
+            Self::named(value)
+        }
+    }
+
     /// A profile file's text (as [`BehaviourProfile::to_toml`] writes it).
     pub fn from_toml(text: &str) -> Result<BehaviourProfile, ProfileError> {
         let file: ProfileFile =
