@@ -152,11 +152,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         world.uvc.profile = uvc_sim::BehaviourProfile::from_name_or_file(value)
             .with_context(|| format!("--uvc-profile {value}"))?;
     }
-    outln!(
-        "simulated UVC: profile {}, Remote Helm {}",
-        world.uvc.profile.name(),
-        world.uvc.remote_helm_version_major
-    )?;
     let mut demo = Demo::with_pace(mission, &facts, pace, world)
         .map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
     let live = if args.virtual_time {
@@ -273,6 +268,14 @@ fn replay_after_run(
     let has_fleet = demo.executive.fleet.is_some();
     let ids = demo.ids.clone();
     let key_env = demo.key_env.clone();
+    // every simulated vehicle has the world's UVC
+    let uvc_line = demo.sim.vehicle.first().map(|v| {
+        format!(
+            "  simulated UVC: profile {}, Remote Helm {}\n",
+            v.uvc.profile.name(),
+            v.uvc.remote_helm_version_major
+        )
+    });
     let station_file = match args.config {
         None => "configs/station.toml",
         Some(_) => "STATION.toml",
@@ -288,6 +291,7 @@ fn replay_after_run(
             pace_text(pace)
         );
         header.push_str(&vehicle_lines(s, &ids, pace, has_fleet));
+        header.push_str(uvc_line.as_deref().unwrap_or_default());
         if let Some(address) = s.live {
             header.push_str(&format!("  live view ws://{address}\n"));
         }
