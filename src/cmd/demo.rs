@@ -49,6 +49,11 @@ pub struct Args {
     /// The tracker is not told.
     #[arg(long)]
     animal: Option<PathBuf>,
+    /// The simulated UVC's behaviour profile, by name (`hold_course_restart_by_position`, ...)
+    /// or as a file `circum bench-check --profile-out` wrote (a value ending in .toml or holding
+    /// a /); replaces the --sim-model's `[uvc]` profile. Default: `park_ignore_by_name`.
+    #[arg(long, value_name = "NAME_OR_FILE")]
+    uvc_profile: Option<String>,
     /// Statistics only from this many seconds after the start of each vehicle's log on, still only
     /// while circling (what `replay stats --from S` counts), to leave out the first approach's
     /// transient.
@@ -149,10 +154,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => mission.duration,
     };
     flags::offset("--settle", args.settle, duration)?;
-    let world = match &args.sim_model {
+    let mut world = match &args.sim_model {
         Some(path) => lab::demo::read_sim_model(path)?,
         None => lab::demo::SimWorld::default(),
     };
+    if let Some(value) = &args.uvc_profile {
+        world.uvc.profile = uvc_sim::BehaviourProfile::from_name_or_file(value)
+            .with_context(|| format!("--uvc-profile {value}"))?;
+    }
     let mut demo = Demo::with_pace(mission, &facts, pace, world)
         .map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
     let live = if args.virtual_time {
@@ -275,6 +284,14 @@ fn replay_after_run(
     let has_fleet = demo.executive.fleet.is_some();
     let ids = demo.ids.clone();
     let key_env = demo.key_env.clone();
+    // every simulated vehicle has the world's UVC
+    let uvc_line = demo.sim.vehicle.first().map(|v| {
+        format!(
+            "  simulated UVC: profile {}, Remote Helm {}\n",
+            v.uvc.profile.name(),
+            v.uvc.remote_helm_version_major
+        )
+    });
     let station_file = match args.config {
         None => "configs/station.toml",
         Some(_) => "STATION.toml",
@@ -290,6 +307,7 @@ fn replay_after_run(
             pace_text(pace)
         );
         header.push_str(&vehicle_lines(s, &ids, pace, has_fleet));
+        header.push_str(uvc_line.as_deref().unwrap_or_default());
         if let Some(address) = s.live {
             header.push_str(&format!("  live view ws://{address}\n"));
         }
