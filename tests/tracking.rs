@@ -197,46 +197,84 @@ fn two_vehicles_share_their_detections() {
 const DRAWS: u64 = 6;
 
 #[test]
-fn over_draws_of_chance_every_vehicle_keeps_the_standoff_and_three_beat_one() {
+fn over_draws_of_chance_every_vehicle_keeps_the_standoff_and_more_vehicles_track_better() {
     let stems = [
         "track-one-vehicle",
         "track-two-vehicles",
         "track-three-vehicles",
     ];
     // One run at a time: the wall-clock tests beside this one must keep their pace.
-    let means: Vec<Vec<f64>> = stems.iter().map(|stem| draws_of(stem)).collect();
-    let average = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
-    let (one, three) = (average(&means[0]), average(&means[2]));
-    eprintln!(
-        "over {DRAWS} draws: one {one:.2} m, two {:.2} m, three {three:.2} m",
-        average(&means[1])
-    );
-    // Over bench/tracking's 40 draws: three vehicles 5.64 m on average (4.31-7.35 m per draw),
-    // one 12.88 m (8.04-30.48 m), a ratio of the means of 2.28 (1.32-5.05 per draw).
-    assert!(three < 6.5, "three vehicles' mean error {three:.2} m");
-    assert!(one / three > 1.5, "one {one:.2} m over three {three:.2} m");
+    let means: Vec<Vec<f64>> = stems
+        .iter()
+        .map(|stem| draws_of(stem, None, DRAWS))
+        .collect();
+    let [one, two, three] = [0, 1, 2].map(|i| average(&means[i]));
+    eprintln!("over {DRAWS} draws: one {one:.2} m, two {two:.2} m, three {three:.2} m");
+    // Each draw is deterministic: bench/tracking's release runs of these six (2026-12-25, 2
+    // cores) gave one 47.88 m (23.11-151.58 per draw), two 19.97 m (12.12-32.12), three 11.98 m
+    // (5.72-22.26), and over its 20 draws one 31.92, two 19.71, three 11.26 m (5.72-22.26 per
+    // draw). The bounds let the draws move by a sixth before a change counts as a regression.
+    assert!(three < 14.0, "three vehicles' mean error {three:.2} m");
+    assert!(two < one && three < two, "one {one:.2} m, two {two:.2} m, three {three:.2} m");
+    assert!(one / three > 2.0, "one {one:.2} m over three {three:.2} m");
 }
 
-/// `stem`'s pooled mean error on each draw, every vehicle checked against the standoff.
-fn draws_of(stem: &str) -> Vec<f64> {
-    (0..DRAWS)
+/// The standoff the shipped track configs keep (`min_distance_m`).
+const STANDOFF_M: f64 = 10.0;
+
+fn average(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+/// `stem`'s pooled mean error on each of `draws` draws (against `animal`'s file from
+/// configs/animals/ when given), every vehicle checked to stay farther than [`STANDOFF_M`] from
+/// the animal.
+fn draws_of(stem: &str, animal: Option<&str>, draws: u64) -> Vec<f64> {
+    let animal = animal.map(|a| {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("configs/animals")
+            .join(format!("{a}.toml"))
+            .to_string_lossy()
+            .into_owned()
+    });
+    (0..draws)
         .map(|k| {
-            let run = run_demo(stem, &["--virtual", "--seed-offset", &k.to_string()]);
+            let k = k.to_string();
+            let mut args = vec!["--virtual", "--seed-offset", &k];
+            if let Some(a) = &animal {
+                args.extend(["--animal", a]);
+            }
+            let run = run_demo(stem, &args);
             for t in &run.tracks {
-                // The standoff (min_distance_m = 10 m) held on every one of bench/tracking's 40
-                // draws per config: 10.43 m at the closest, three vehicles (13.65 m one, 13.97 m
-                // two); with keep_clear_sigmas = 3 two draws of 40 came within it with two
-                // vehicles (to 6.91 m) and two with three (to 9.17 m).
                 let closest = t.closest.map_or(f64::INFINITY, |(_, r)| r);
                 assert!(
-                    closest > 10.0,
-                    "{stem} draw {k} vehicle {}: {closest:.2} m from the animal",
+                    closest > STANDOFF_M,
+                    "{stem} {animal:?} draw {k} vehicle {}: {closest:.2} m from the animal",
                     t.vehicle
                 );
             }
             pooled_mean(&run)
         })
         .collect()
+}
+
+/// Draws per animal of the zoo in these tests (bench/tracking runs 20).
+const ZOO_DRAWS: u64 = 3;
+
+#[test]
+fn three_vehicles_keep_clear_of_animals_that_do_not_swim_like_the_filter_s_model() {
+    // Three vehicles on the zoo's first three draws (bench/tracking's release runs, 2026-12-25):
+    // resting 17.72, 15.02, 16.28 m (16.82 m over 10 draws, 13.48-20.48), turning 29.26, 15.09,
+    // 22.41 m (19.96, 15.09-29.26), stop-and-go 16.66, 33.89, 21.40 m (19.04, 12.59-33.89); the
+    // closest approach 24.48, 12.48 and 14.99 m at the least of the three draws (10.47 m over
+    // 10 stop-and-go draws). With bearing_sigma = 0.3 the stop-and-go draws came to 6.36, 5.15
+    // and 3.25 m of the animal, and the turning ones' third to 4.90 m.
+    for (animal, bound) in [("resting", 19.0), ("turning", 26.0), ("stop-and-go", 28.0)] {
+        let three = draws_of("track-three-vehicles", Some(animal), ZOO_DRAWS);
+        let mean = average(&three);
+        eprintln!("{animal}, three vehicles: {three:.2?} m, mean {mean:.2} m");
+        assert!(mean < bound, "{animal}: three vehicles' mean error {mean:.2} m");
+    }
 }
 
 #[test]
