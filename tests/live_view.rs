@@ -4,8 +4,9 @@
 //! schema names, the schema bytes the log stores), `/auv0/control` and `/scene` frames decoded and
 //! `/auv0/control` byte for byte against vehicle 0's MCAP log at the same times; and clients that
 //! stop reading do not cost the demo control periods, and are counted (connects, the SDK's
-//! slow-client episodes) in the printed counts and each vehicle's log. Loopback only, every wait
-//! bounded.
+//! slow-client episodes) in the printed counts and each vehicle's log; a flood of idle
+//! connections under a descriptor limit is turned away at the door and counted, and the view
+//! stays open. Loopback only, every wait bounded.
 
 #[path = "../live/tests/support/mod.rs"]
 mod support;
@@ -34,10 +35,26 @@ struct Demo {
 
 impl Demo {
     fn start(out: &Path, extra: &[&str]) -> Demo {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_circum"))
+        let mut command = Command::new(env!("CARGO_BIN_EXE_circum"));
+        command.arg("demo").arg("--out").arg(out);
+        Demo::spawn(command, extra)
+    }
+
+    /// [`Demo::start`] under `ulimit -n descriptors`.
+    fn start_limited(out: &Path, descriptors: u32, extra: &[&str]) -> Demo {
+        let mut command = Command::new("sh");
+        command
+            .arg("-c")
+            .arg(format!("ulimit -n {descriptors} && exec \"$0\" \"$@\""))
+            .arg(env!("CARGO_BIN_EXE_circum"))
             .arg("demo")
             .arg("--out")
-            .arg(out)
+            .arg(out);
+        Demo::spawn(command, extra)
+    }
+
+    fn spawn(mut command: Command, extra: &[&str]) -> Demo {
+        let mut child = command
             .args(["--live", "127.0.0.1:0", "--time-scale", "40"])
             .args(extra)
             .env("RUST_LOG", "warn")
@@ -326,6 +343,8 @@ fn unthrottled_config(dir: &Path) -> PathBuf {
 struct LiveLine {
     connected: u64,
     slow_episodes: u64,
+    /// `refused R`, printed only when not 0.
+    refused: Option<u64>,
 }
 
 fn live_counts(lines: &[String]) -> LiveLine {
@@ -343,5 +362,43 @@ fn live_counts(lines: &[String]) -> LiveLine {
     LiveLine {
         connected: after("(connected "),
         slow_episodes: after("slow-client episodes "),
+        refused: line.contains("refused ").then(|| after("refused ")),
     }
+}
+
+/// With `ulimit -n 128` about 129 idle connections once killed the view's listener for the rest
+/// of the run, with nothing said (issue 28). The front door relays at most what the limit leaves
+/// ((128 - 64) / 3 = 21 clients) and closes the rest at once, counted, so the flood never takes
+/// the descriptors the logs and the frontseat need, and a client that comes after it is served.
+/// (With the door's bound at 256 the view survived too, its failed accepts retried, but the
+/// process ran out of descriptors and nothing was refused: this test failed, "refused 0".)
+#[test]
+fn a_flood_of_idle_connections_under_a_descriptor_limit_leaves_the_view_open() {
+    const FLOOD: usize = 300;
+    let dir = tempfile::tempdir().unwrap();
+    let mut demo = Demo::start_limited(&dir.path().join("flood"), 128, &["--duration", "600"]);
+    let address = demo.live_address();
+    let idle: Vec<std::net::TcpStream> = (0..FLOOD)
+        .filter_map(|_| std::net::TcpStream::connect_timeout(&address, Duration::from_secs(1)).ok())
+        .collect();
+    assert!(
+        idle.len() > 129,
+        "only {} of {FLOOD} connections made",
+        idle.len()
+    );
+    std::thread::sleep(Duration::from_millis(500));
+    drop(idle);
+    runtime().block_on(async {
+        let mut client = Client::connect(address).await;
+        assert!(
+            client.wait_for_topics(&["/scene"], WITHIN).await,
+            "no /scene advertised after the flood"
+        );
+    });
+    let lines = demo.finish();
+    let counts = live_counts(&lines);
+    // Connected: the one client above; the flood's are relayed but never upgraded.
+    assert!(counts.connected >= 1, "connected {}", counts.connected);
+    let refused = counts.refused.expect("refused counted");
+    assert!(refused > 100, "refused {refused} of {FLOOD}");
 }

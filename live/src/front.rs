@@ -19,9 +19,17 @@
 //! Anything else goes through unchanged too (the SDK refuses it). After the handshake the bytes
 //! are copied both ways untouched, so channels, messages and a slow client's backlog are the
 //! SDK's exactly; the copy adds one loopback hop and its socket buffers.
+//!
+//! Each relayed client holds three descriptors (its socket, ours to the SDK and the SDK's), so
+//! the relays at once are bounded by the process's descriptor limit as well as by
+//! [`MAX_CONNECTIONS`]: a flood of idle connections under `ulimit -n 128` is closed at the door
+//! ([`FrontCounts::refused`]) before the SDK's listener runs out, and an accept that fails (no
+//! descriptor left for it) is counted and retried, never the end of the listener.
 
 use std::io;
 use std::net::SocketAddr;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
 use std::time::Duration;
 
 use tokio::io::{AsyncRead, AsyncReadExt, AsyncWriteExt};
@@ -36,8 +44,14 @@ pub const SUBPROTOCOLS_SDK: [&str; 2] = ["foxglove.sdk.v1", "foxglove.sdk.v1.1"]
 pub const MAX_HEAD: usize = 16 * 1024;
 /// How long a client (and the SDK) may take to send its head, and the SDK to accept.
 pub const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(10);
-/// Connections being relayed at once; further ones are closed at once (each is two sockets).
-const MAX_CONNECTIONS: usize = 256;
+/// Connections being relayed at once; further ones are closed at once.
+pub const MAX_CONNECTIONS: usize = 256;
+/// Descriptors per relayed client: its socket, ours to the SDK, and the SDK's end of that.
+const DESCRIPTORS_PER_RELAY: u64 = 3;
+/// Descriptors kept for the rest of the process (logs, the frontseat, peers, the runtime).
+const DESCRIPTORS_KEPT: u64 = 64;
+/// Wait after a failed accept before the next (the failure is most likely no descriptor left).
+const ACCEPT_RETRY: Duration = Duration::from_millis(100);
 const HEADER: &str = "sec-websocket-protocol";
 
 /// The front door's listener, bound but not yet relaying (so a taken port is known first).
@@ -49,6 +63,33 @@ pub(crate) struct FrontListener {
 /// The running front door: its listener's task, which owns every relay.
 pub(crate) struct Front {
     task: tokio::task::JoinHandle<()>,
+}
+
+/// What the front door turned away, since the start.
+#[derive(Debug, Default)]
+pub(crate) struct FrontCounts {
+    /// Connections closed at once: the relays were at their bound ([`relay_bound`]).
+    pub refused: AtomicU64,
+    /// Accepts that failed (most likely no descriptor left), each retried after a pause.
+    pub accept_failed: AtomicU64,
+}
+
+/// The relays at once for a process allowed `descriptors` open files (`None`: unknown):
+/// what is left after [`DESCRIPTORS_KEPT`], three a relay, at most [`MAX_CONNECTIONS`] and at
+/// least one.
+pub fn relay_bound(descriptors: Option<u64>) -> usize {
+    let Some(limit) = descriptors else {
+        return MAX_CONNECTIONS;
+    };
+    let spare = limit.saturating_sub(DESCRIPTORS_KEPT) / DESCRIPTORS_PER_RELAY;
+    (spare as usize).clamp(1, MAX_CONNECTIONS)
+}
+
+/// The process's soft limit on open files.
+fn descriptor_limit() -> Option<u64> {
+    nix::sys::resource::getrlimit(nix::sys::resource::Resource::RLIMIT_NOFILE)
+        .ok()
+        .map(|(soft, _)| soft)
 }
 
 impl Front {
@@ -71,26 +112,40 @@ impl FrontListener {
         self.address
     }
 
-    /// Relays each connection to the SDK's server at `backend`, on the current runtime.
-    pub(crate) fn start(self, backend: SocketAddr) -> Front {
+    /// Relays each connection to the SDK's server at `backend`, on the current runtime,
+    /// counting what it turns away in `counts`.
+    pub(crate) fn start(self, backend: SocketAddr, counts: Arc<FrontCounts>) -> Front {
+        let bound = relay_bound(descriptor_limit());
         Front {
-            task: tokio::spawn(accept(self.listener, backend)),
+            task: tokio::spawn(accept(self.listener, backend, bound, counts)),
         }
     }
 }
 
-async fn accept(listener: TcpListener, backend: SocketAddr) {
+async fn accept(
+    listener: TcpListener,
+    backend: SocketAddr,
+    bound: usize,
+    counts: Arc<FrontCounts>,
+) {
     let mut relays = JoinSet::new();
     loop {
         tokio::select! {
             accepted = listener.accept() => match accepted {
-                Ok((client, _)) if relays.len() < MAX_CONNECTIONS => {
+                Ok((client, _)) if relays.len() < bound => {
                     relays.spawn(relay(client, backend));
                 }
-                Ok(_) => tracing::warn!(MAX_CONNECTIONS, "live view: too many clients; one closed"),
+                Ok(_) => {
+                    // the first of each hundred said: a flood must not flood the log too
+                    if counts.refused.fetch_add(1, Ordering::Relaxed) % 100 == 0 {
+                        tracing::warn!(bound, "live view: too many clients; one closed");
+                    }
+                }
                 Err(e) => {
-                    tracing::warn!(error = %e, "live view: accept failed");
-                    tokio::time::sleep(Duration::from_millis(100)).await;
+                    if counts.accept_failed.fetch_add(1, Ordering::Relaxed) % 100 == 0 {
+                        tracing::warn!(error = %e, "live view: accept failed; retrying");
+                    }
+                    tokio::time::sleep(ACCEPT_RETRY).await;
                 }
             },
             Some(_) = relays.join_next(), if !relays.is_empty() => {}
@@ -247,6 +302,16 @@ fn header_value<'a>(line: &'a [u8], name: &str) -> Option<&'a str> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_relays_are_bounded_by_what_the_descriptor_limit_leaves() {
+        assert_eq!(relay_bound(None), MAX_CONNECTIONS);
+        // ulimit -n 128: 64 kept, three a relay
+        assert_eq!(relay_bound(Some(128)), 21);
+        assert_eq!(relay_bound(Some(1_048_576)), MAX_CONNECTIONS);
+        // a limit under what is kept still serves one client
+        assert_eq!(relay_bound(Some(16)), 1);
+    }
 
     fn request(protocols: &[&str]) -> Vec<u8> {
         let mut head =

@@ -35,7 +35,7 @@ use tokio::sync::mpsc;
 use tokio::time::Instant;
 
 use crate::config::{LiveConfig, LiveConfigError};
-use crate::front::Front;
+use crate::front::{Front, FrontCounts};
 use crate::limit::RateLimiter;
 use crate::scene::{build_scene, Parts, SceneConfig};
 use crate::slow_clients::slow_client_episodes;
@@ -120,6 +120,10 @@ pub struct LiveCounts {
     /// Clients that connected, and that went away (or were dropped by the SDK), since the start.
     pub connects: u64,
     pub disconnects: u64,
+    /// Connections the front door closed at once (its relays at their bound), and accepts that
+    /// failed (no descriptor left), since the start.
+    pub refused: u64,
+    pub accept_failed: u64,
     /// Slow-client episodes since the start: the SDK's throttled "outbox full" warnings (see
     /// [`crate::slow_clients`]), not messages; none when no counting layer is installed.
     pub slow_client_episodes: Option<u64>,
@@ -136,6 +140,8 @@ impl LiveCounts {
             ("clients", self.clients),
             ("connects", self.connects),
             ("disconnects", self.disconnects),
+            ("refused", self.refused),
+            ("accept_failed", self.accept_failed),
         ]
         .into_iter()
         .map(|(k, v)| (k.to_string(), v))
@@ -150,14 +156,14 @@ impl LiveCounts {
     }
 }
 
-/// `published P rate-limited L queue full Q clients C (connected N, disconnected D) slow-client
-/// episodes E` (E `unknown` without the counting layer), as each command prints it at the end.
+/// `published P rate-limited L queue full Q clients C (connected N, disconnected D[, refused R,
+/// accepts failed A]) slow-client episodes E` (R and A when not 0; E `unknown` without the
+/// counting layer), as each command prints it at the end.
 impl std::fmt::Display for LiveCounts {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "published {} rate-limited {} queue full {} clients {} (connected {}, disconnected {}) \
-             slow-client episodes ",
+            "published {} rate-limited {} queue full {} clients {} (connected {}, disconnected {}",
             self.published,
             self.limited,
             self.queue_full,
@@ -165,6 +171,14 @@ impl std::fmt::Display for LiveCounts {
             self.connects,
             self.disconnects
         )?;
+        if self.refused > 0 || self.accept_failed > 0 {
+            write!(
+                f,
+                ", refused {}, accepts failed {}",
+                self.refused, self.accept_failed
+            )?;
+        }
+        f.write_str(") slow-client episodes ")?;
         match self.slow_client_episodes {
             Some(n) => write!(f, "{n}"),
             None => f.write_str("unknown"),
@@ -181,6 +195,7 @@ struct SharedCounts {
     clients: AtomicU64,
     connects: AtomicU64,
     disconnects: AtomicU64,
+    front: Arc<FrontCounts>,
     /// The process's slow-client episodes when this server started (the count is process-wide).
     slow_episodes_before: u64,
 }
@@ -202,6 +217,8 @@ impl SharedCounts {
             clients: self.clients.load(Ordering::Relaxed),
             connects: self.connects.load(Ordering::Relaxed),
             disconnects: self.disconnects.load(Ordering::Relaxed),
+            refused: self.front.refused.load(Ordering::Relaxed),
+            accept_failed: self.front.accept_failed.load(Ordering::Relaxed),
             slow_client_episodes: slow_client_episodes()
                 .map(|n| n.saturating_sub(self.slow_episodes_before)),
         }
@@ -314,7 +331,7 @@ impl LiveServer {
             .map_err(|source| LiveError::Bind { bind, source })?;
         let backend = SocketAddr::from((Ipv4Addr::LOCALHOST, handle.port()));
         let address = listener.address();
-        let front = listener.start(backend);
+        let front = listener.start(backend, counts.front.clone());
         let (tx, rx) = mpsc::channel(options.config.queue);
         let limiter = RateLimiter::new(
             crate::limit::Rate::hz(options.config.default_rate_hz),
