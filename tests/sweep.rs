@@ -443,3 +443,69 @@ fn the_slurm_array_script_runs_its_shard_and_the_shards_merge() {
     let runs: Vec<&str> = csv.lines().skip(1).map(|l| &l[..1]).collect();
     assert_eq!(runs, ["0", "1", "2"], "{csv}");
 }
+
+/// `deploy/cluster/slurm-zoo.sh` as SLURM runs it: two tasks share the zoo's draws (here the
+/// resting animal, three vehicles, two draws), a merge before the second names its missing draw,
+/// and a merge after prints the zoo's row over both.
+#[test]
+fn the_slurm_zoo_script_runs_its_draws_and_the_merge_prints_the_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("zoo");
+    let root = env!("CARGO_MANIFEST_DIR");
+    let bench = |envs: &[(&str, &str)]| {
+        let child = Command::new("bash")
+            .arg(Path::new(root).join("bench/tracking"))
+            .args(["1", "1", "2"])
+            .current_dir(root)
+            .envs(envs.iter().copied())
+            .env("CIRCUM", BIN)
+            .env("ZOO_DIR", &out)
+            .env("PARTS", "3")
+            .env("ZOO_ANIMALS", "resting")
+            .env("ZOO_FLEETS", "three-vehicles")
+            .stdout(std::fs::File::create(dir.path().join("stdout.txt")).unwrap())
+            .stderr(std::fs::File::create(dir.path().join("stderr.txt")).unwrap())
+            .spawn()
+            .expect("bash");
+        let status = Proc(child).wait_for(LIMIT);
+        let read = |f: &str| std::fs::read_to_string(dir.path().join(f)).unwrap();
+        (status.success(), read("stdout.txt"), read("stderr.txt"))
+    };
+    let task = |k: &str| {
+        let child = Command::new("bash")
+            .arg(Path::new(root).join("deploy/cluster/slurm-zoo.sh"))
+            .current_dir(root)
+            .env("SLURM_ARRAY_TASK_ID", k)
+            .env("SLURM_ARRAY_TASK_COUNT", "2")
+            .env("CIRCUM", BIN)
+            .env("OUT", &out)
+            .env("ZOO_SEEDS", "2")
+            .env("ZOO_ANIMALS", "resting")
+            .env("ZOO_FLEETS", "three-vehicles")
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("bash");
+        let status = Proc(child).wait_for(LIMIT);
+        assert!(status.success(), "task {k}: {status:?}");
+    };
+    task("0");
+    assert!(out.join("three-vehicles-resting-seed0.tracking").exists());
+    assert!(!out.join("three-vehicles-resting-seed1.tracking").exists());
+    let (ok, _, stderr) = bench(&[("ZOO_TASK", "merge")]);
+    assert!(!ok, "{stderr}");
+    assert!(
+        stderr.contains("three-vehicles-resting-seed1.tracking: no score")
+            && stderr.contains("1 draws of the zoo have no score"),
+        "{stderr}"
+    );
+    task("1");
+    let (ok, stdout, stderr) = bench(&[("ZOO_TASK", "merge")]);
+    assert!(ok, "{stdout}\n{stderr}");
+    assert!(
+        stdout
+            .lines()
+            .any(|l| l.starts_with("| resting | three | ") && l.ends_with("| 0 of 2 (10.0 m) |")),
+        "{stdout}"
+    );
+}
