@@ -3,10 +3,10 @@
 //! runs the particle filter on its own and its peers' detections and circles the cloud, and the
 //! estimate is judged against the simulator's animal truth, by replay's tracking statistics.
 //!
-//! Bounds come from measured spreads (2-core machine: `bench/tracking 3 40` of 2026-12-20
-//! 06:58 UTC, three wall-clock release runs per config and 40 draws of chance in virtual time,
-//! after `keep_clear_sigmas` went from 3 to 4; the numbers with 3 in brackets, from the
-//! 2026-12-19 runs); `--nocapture` prints the numbers.
+//! Bounds come from measured spreads (2-core machine, 2026-12-25: `bench/tracking 3 20 20`'s
+//! three wall-clock release runs per config, 20 draws of chance in virtual time and the zoo's 20
+//! draws per animal and fleet, with the shipped bearing_sigma = 0.45); `--nocapture` prints the
+//! numbers. The virtual-time draws are deterministic: a debug build gives the release's numbers.
 
 mod common;
 
@@ -135,19 +135,20 @@ fn three_vehicles_share_detections_and_track_the_animal() {
     assert_eq!(run.tracks.len(), 3);
     let mean = pooled_mean(&run);
     eprintln!("three vehicles: pooled mean error {mean:.2} m");
-    // Measured pooled mean from 60 s: 4.74-5.36 m in three bench/tracking release runs (4.62-
-    // 4.89 m with 3 sigmas, 4.90 m in this test at load 7); the bound leaves room for a loaded
-    // debug run.
-    assert!(mean < 7.0, "mean error {mean:.2} m");
+    // Measured pooled mean from 60 s: 16.64-18.24 m in three bench/tracking release runs at
+    // load 5 (2026-12-25), 15.95 m in this test; the shipped seed is one of the three vehicles'
+    // worst draws (22.26 m in virtual time, 11.26 m the mean of 20). With bearing_sigma = 0.3 it
+    // was 4.74-5.36 m.
+    assert!(mean < 22.0, "mean error {mean:.2} m");
     for t in &run.tracks {
-        // The truth lay inside the 95 % ellipse in 98.8-100 % of the estimates in three runs.
+        // The truth lay inside the 95 % ellipse in 99.0-100 % of the estimates in three runs.
         let inside = t.inside_fraction().unwrap_or(0.0);
         assert!(
-            inside > 0.8,
+            inside > 0.9,
             "vehicle {}: in the ellipse {inside}",
             t.vehicle
         );
-        // First under 10 m at 4.3-5.2 s in three runs (the release box).
+        // First under 10 m at 4.0-7.0 s in this test's draws (the release box).
         let first = t.converged_t.unwrap_or(f64::INFINITY);
         assert!(
             first < 60.0,
@@ -155,7 +156,7 @@ fn three_vehicles_share_detections_and_track_the_animal() {
             t.vehicle
         );
         // Never within the configured standoff (min_distance_m = 10 m) of the true animal:
-        // closest 17.46-17.68 m (least vehicle) in three runs (13.76-18.63 m with 3 sigmas).
+        // closest 34.23-39.02 m (least vehicle) in three runs (17.46-17.68 m with 0.3).
         let closest = t.closest.map_or(f64::INFINITY, |(_, r)| r);
         assert!(
             closest > 10.0,
@@ -215,7 +216,10 @@ fn over_draws_of_chance_every_vehicle_keeps_the_standoff_and_more_vehicles_track
     // (5.72-22.26), and over its 20 draws one 31.92, two 19.71, three 11.26 m (5.72-22.26 per
     // draw). The bounds let the draws move by a sixth before a change counts as a regression.
     assert!(three < 14.0, "three vehicles' mean error {three:.2} m");
-    assert!(two < one && three < two, "one {one:.2} m, two {two:.2} m, three {three:.2} m");
+    assert!(
+        two < one && three < two,
+        "one {one:.2} m, two {two:.2} m, three {three:.2} m"
+    );
     assert!(one / three > 2.0, "one {one:.2} m over three {three:.2} m");
 }
 
@@ -273,7 +277,10 @@ fn three_vehicles_keep_clear_of_animals_that_do_not_swim_like_the_filter_s_model
         let three = draws_of("track-three-vehicles", Some(animal), ZOO_DRAWS);
         let mean = average(&three);
         eprintln!("{animal}, three vehicles: {three:.2?} m, mean {mean:.2} m");
-        assert!(mean < bound, "{animal}: three vehicles' mean error {mean:.2} m");
+        assert!(
+            mean < bound,
+            "{animal}: three vehicles' mean error {mean:.2} m"
+        );
     }
 }
 
