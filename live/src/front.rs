@@ -137,12 +137,12 @@ async fn accept(
                 }
                 Ok(_) => {
                     // the first of each hundred said: a flood must not flood the log too
-                    if counts.refused.fetch_add(1, Ordering::Relaxed) % 100 == 0 {
+                    if counts.refused.fetch_add(1, Ordering::Relaxed).is_multiple_of(100) {
                         tracing::warn!(bound, "live view: too many clients; one closed");
                     }
                 }
                 Err(e) => {
-                    if counts.accept_failed.fetch_add(1, Ordering::Relaxed) % 100 == 0 {
+                    if counts.accept_failed.fetch_add(1, Ordering::Relaxed).is_multiple_of(100) {
                         tracing::warn!(error = %e, "live view: accept failed; retrying");
                     }
                     tokio::time::sleep(ACCEPT_RETRY).await;

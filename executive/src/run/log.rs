@@ -82,6 +82,9 @@ impl PreOriginBuffer {
     }
 }
 
+// The origin goes once a run and every record by value: boxing the record would cost an
+// allocation per message for a variant that is almost never the other one.
+#[allow(clippy::large_enum_variant)]
 enum LogMsg {
     Record { t: f64, record: Telemetry },
     Origin(GeoOrigin),
