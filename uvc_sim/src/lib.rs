@@ -18,6 +18,7 @@ pub mod faults;
 pub mod fixed;
 pub mod inbound;
 pub mod profile;
+pub mod rough;
 pub mod server;
 pub mod uvc;
 pub mod vehicle;

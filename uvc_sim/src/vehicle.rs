@@ -1,5 +1,6 @@
 //! The simulated vehicle's physics (pure): a unicycle in ENU with first-order actuation lag, water
-//! current, and the GPS and compass it carries (latency, noise, seeded).
+//! current, and the GPS and compass it carries (latency, noise, seeded); and the rough field's
+//! terms ([`crate::rough`]) when a model switches them on.
 
 use std::collections::VecDeque;
 
@@ -12,6 +13,11 @@ use serde::{Deserialize, Serialize};
 use estimation::heading::wrap_pi;
 
 use drivers::actuator::ActuatorMap;
+
+use crate::rough::{
+    CompassSwing, CurrentGradient, CurrentGusts, Fins, GpsBias, GpsDropouts, GpsMultipath,
+    LatencyJitter, RoughState, WaveYaw,
+};
 
 /// Why model parameters are unusable.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -50,6 +56,25 @@ pub struct ModelParams {
     pub turn_gain_scale: f64,
     /// The true speed for a motor byte as a multiple of the speed map's (1: exact).
     pub speed_gain_scale: f64,
+    /// The rough field's terms ([`crate::rough`]), each a table, off when absent.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub compass_swing: Option<CompassSwing>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gps_bias: Option<GpsBias>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gps_multipath: Option<GpsMultipath>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gps_dropouts: Option<GpsDropouts>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gps_latency_jitter: Option<LatencyJitter>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub current_gusts: Option<CurrentGusts>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub current_gradient: Option<CurrentGradient>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fins: Option<Fins>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wave_yaw: Option<WaveYaw>,
 }
 
 impl Default for ModelParams {
@@ -65,6 +90,15 @@ impl Default for ModelParams {
             compass_deviation_deg: 0.0,
             turn_gain_scale: 1.0,
             speed_gain_scale: 1.0,
+            compass_swing: None,
+            gps_bias: None,
+            gps_multipath: None,
+            gps_dropouts: None,
+            gps_latency_jitter: None,
+            current_gusts: None,
+            current_gradient: None,
+            fins: None,
+            wave_yaw: None,
         }
     }
 }
@@ -139,7 +173,7 @@ impl ModelParams {
                 return Err(ModelError::Bad { key, value, what });
             }
         }
-        Ok(())
+        crate::rough::validate(self)
     }
 }
 
@@ -194,6 +228,10 @@ pub struct VehicleModel {
     next_fix_valid: f64,
     last_fix: Option<GpsFix>,
     gps_available: bool,
+    /// The rough terms' processes (each on its own stream; nothing drawn for a term that is off).
+    rough: RoughState,
+    /// How late after the latency the next fix is reported (s).
+    next_jitter: f64,
 }
 
 /// Fraction of the way a first-order lag with time constant `tau` moves in `dt`.
@@ -216,7 +254,11 @@ impl VehicleModel {
     ) -> VehicleModel {
         let mut history = VecDeque::new();
         history.push_back((t0, start.x, start.y));
+        let mut rough = RoughState::new(&params, seed);
+        let next_jitter = rough.next_jitter();
         VehicleModel {
+            rough,
+            next_jitter,
             next_fix_valid: t0,
             params,
             map,
@@ -278,11 +320,26 @@ impl VehicleModel {
     /// Turn rate the fins drive towards at the present speed (rad/s): the mean deflection of the
     /// two yaw fins, so a backseat sending one byte to both gets exactly the map's value.
     pub fn target_turn_rate(&self) -> f64 {
+        self.params.turn_gain_scale
+            * self
+                .map
+                .turn
+                .turn_rate_for_deflection(self.fin_counts(), self.state.v)
+    }
+
+    /// The mean deflection of the two yaw fins (counts), as the true fins give it.
+    fn fin_counts(&self) -> f64 {
         let turn = &self.map.turn;
-        let counts = (turn.deflection(self.actuators.yaw_top)
-            + turn.deflection(self.actuators.yaw_bottom))
-            / 2.0;
-        self.params.turn_gain_scale * turn.turn_rate_for_deflection(counts, self.state.v)
+        let fin = |byte| self.rough.fin(turn.deflection(byte));
+        (fin(self.actuators.yaw_top) + fin(self.actuators.yaw_bottom)) / 2.0
+    }
+
+    /// The water current at the vehicle now (m/s, [east, north]): `current_mps` with the gusts
+    /// and the site's gradient.
+    pub fn current_now(&self) -> [f64; 2] {
+        let [ce, cn] = self.params.current_mps;
+        let [ge, gn] = self.rough.current_change(self.state.x, self.state.y);
+        [ce + ge, cn + gn]
     }
 
     /// Advances the physics by `dt` seconds and makes the GPS fixes that fall due.
@@ -290,6 +347,11 @@ impl VehicleModel {
         if dt.is_nan() || dt <= 0.0 {
             return;
         }
+        let counts = self.fin_counts();
+        let [ce, cn] = self.current_now();
+        let wave_change =
+            self.rough.wave_yaw(self.state.t + dt) - self.rough.wave_yaw(self.state.t);
+        self.rough.step_gusts(dt);
         let s = &mut self.state;
         let v0 = s.v;
         let w0 = s.omega;
@@ -297,19 +359,15 @@ impl VehicleModel {
         s.v += (v_target - s.v) * lag_fraction(dt, self.params.speed_lag_s);
         // Recompute the fin's target at the new speed: turn rate follows speed through water.
         let turn = &self.map.turn;
-        let counts = (turn.deflection(self.actuators.yaw_top)
-            + turn.deflection(self.actuators.yaw_bottom))
-            / 2.0;
         let w_target = self.params.turn_gain_scale * turn.turn_rate_for_deflection(counts, s.v);
         s.omega += (w_target - s.omega) * lag_fraction(dt, self.params.turn_lag_s);
         // Midpoint rule for the pose.
         let v_mid = 0.5 * (v0 + s.v);
         let w_mid = 0.5 * (w0 + s.omega);
         let yaw_mid = s.yaw + 0.5 * w_mid * dt;
-        let [ce, cn] = self.params.current_mps;
         s.x += (v_mid * yaw_mid.cos() + ce) * dt;
         s.y += (v_mid * yaw_mid.sin() + cn) * dt;
-        s.yaw = wrap_pi(s.yaw + w_mid * dt);
+        s.yaw = wrap_pi(s.yaw + w_mid * dt + wave_change);
         s.t += dt;
         self.history.push_back((s.t, s.x, s.y));
         self.make_due_fixes();
@@ -320,9 +378,12 @@ impl VehicleModel {
         let t = self.state.t;
         let latency = self.params.gps_latency_s;
         // Small tolerance so a fix due exactly at a step boundary is not lost to rounding.
-        while self.next_fix_valid + latency <= t + 1e-9 {
+        while self.next_fix_valid + latency + self.next_jitter <= t + 1e-9 {
             let t_valid = self.next_fix_valid;
+            let jitter = self.next_jitter;
             self.next_fix_valid += self.params.gps_period_s;
+            self.next_jitter = self.rough.next_jitter();
+            let rough = self.rough.fix_error(t_valid, self.params.gps_period_s);
             if !self.gps_available {
                 continue;
             }
@@ -334,11 +395,15 @@ impl VehicleModel {
                 Some(n) => (n.sample(&mut self.gps_rng), n.sample(&mut self.gps_rng)),
                 None => (0.0, 0.0),
             };
+            // after the white noise's draws, so a rough dropout leaves the later ones as they were
+            let Some([re, rn]) = rough else {
+                continue;
+            };
             self.last_fix = Some(GpsFix {
                 t_valid,
-                t_reported: t_valid + latency,
-                x: x + nx,
-                y: y + ny,
+                t_reported: t_valid + latency + jitter,
+                x: x + nx + re,
+                y: y + ny + rn,
             });
         }
     }
@@ -377,8 +442,11 @@ impl VehicleModel {
         let noise = Normal::new(0.0, sd)
             .map(|n| n.sample(&mut self.compass_rng))
             .unwrap_or(0.0);
+        // the swing turns with the true heading, in compass degrees from north
+        let heading_deg = 90.0 - self.state.yaw.to_degrees();
+        let deviation_deg = self.params.compass_deviation_deg + self.rough.swing_deg(heading_deg);
         // Deviation is in compass degrees (clockwise), yaw counter-clockwise: it subtracts.
-        wrap_pi(self.state.yaw - self.params.compass_deviation_deg.to_radians() + noise)
+        wrap_pi(self.state.yaw - deviation_deg.to_radians() + noise)
     }
 }
 
