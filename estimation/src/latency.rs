@@ -15,9 +15,10 @@
 //! minimum is an error.
 
 use std::collections::VecDeque;
+use std::f64::consts::FRAC_PI_2;
 
 use message_text::Num;
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{SMatrix, SVector};
 use thiserror::Error;
 
 use crate::heading::wrap_pi;
@@ -39,6 +40,11 @@ pub struct LatencyOptions {
     pub min_speed_mps: f64,
     /// Fit a constant compass offset too (needs a varying turn rate to separate it from L).
     pub fit_heading_offset: bool,
+    /// Fit the offset as a function of heading, its one- and two-cycle terms beside the
+    /// constant (a compass swing's curve). Needs every heading driven at more than one speed:
+    /// the one-cycle terms turn the course as a current does, but a current's turn shrinks as
+    /// the speed grows and a deviation's does not.
+    pub fit_deviation_harmonics: bool,
     /// Fewest secants a fit needs.
     pub min_secants: usize,
     /// A fit whose standard error is above this (s) is refused as unidentifiable.
@@ -55,6 +61,7 @@ impl Default for LatencyOptions {
             secant_s: 8.0,
             min_speed_mps: 0.2,
             fit_heading_offset: true,
+            fit_deviation_harmonics: false,
             min_secants: 30,
             max_std_error_s: 0.3,
         }
@@ -70,8 +77,12 @@ pub struct LatencyEstimate {
     pub std_error_s: f64,
     /// The water current fitted with it (m/s, east and north).
     pub current_mps: [f64; 2],
-    /// The constant compass offset fitted with it (rad; 0 unless fitted).
+    /// The constant compass offset fitted with it (rad; 0 unless fitted): the deviation's A.
     pub heading_offset_rad: f64,
+    /// The deviation's heading-dependent part fitted with it, B, C, D, E (rad; 0 unless
+    /// fitted): the compass reads the true heading h (clockwise from north) plus A + B sin h +
+    /// C cos h + D sin 2h + E cos 2h.
+    pub deviation_harmonics_rad: [f64; 4],
     /// RMS of the cross-track velocity residual at the minimum (m/s).
     pub rms_mps: f64,
     /// Secants fitted.
@@ -179,6 +190,23 @@ impl HeadingIntegral {
         HeadingIntegral { t, yaw, cum }
     }
 
+    /// The same headings turned to the true heading under the deviation curve `coefficients`.
+    fn corrected(&self, coefficients: &[f64; 5]) -> Self {
+        let samples: Vec<HeadingSample> = self
+            .t
+            .iter()
+            .zip(&self.yaw)
+            .map(|(&t, &yaw)| {
+                let psi = heading_under_deviation(coefficients, FRAC_PI_2 - yaw);
+                HeadingSample {
+                    t,
+                    yaw: wrap_pi(FRAC_PI_2 - psi),
+                }
+            })
+            .collect();
+        HeadingIntegral::new(&samples)
+    }
+
     fn span(&self) -> Option<(f64, f64)> {
         Some((*self.t.first()?, *self.t.last()?))
     }
@@ -250,50 +278,142 @@ fn secants(
     out
 }
 
+/// What of the compass's deviation is fitted alongside the current.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Deviation {
+    None,
+    Constant,
+    Harmonics,
+}
+
+impl Deviation {
+    fn of(options: &LatencyOptions) -> Deviation {
+        if options.fit_deviation_harmonics {
+            Deviation::Harmonics
+        } else if options.fit_heading_offset {
+            Deviation::Constant
+        } else {
+            Deviation::None
+        }
+    }
+
+    /// The unknowns fitted: the current's two and the deviation's.
+    fn unknowns(self) -> usize {
+        match self {
+            Deviation::None => 2,
+            Deviation::Constant => 3,
+            Deviation::Harmonics => 7,
+        }
+    }
+}
+
+/// The current (east, north), then the deviation's A, B, C, D, E (rad).
+const UNKNOWNS: usize = 7;
+type Row = SVector<f64, UNKNOWNS>;
+
+/// The deviation's harmonics at heading `psi` (rad, clockwise from north): 1, sin, cos, sin 2,
+/// cos 2.
+fn harmonics(psi: f64) -> [f64; 5] {
+    let (s, c) = psi.sin_cos();
+    [1.0, s, c, 2.0 * s * c, c * c - s * s]
+}
+
+/// A + B sin psi + C cos psi + D sin 2 psi + E cos 2 psi (rad) at heading `psi` (rad).
+pub fn harmonic_deviation(coefficients: &[f64; 5], psi: f64) -> f64 {
+    harmonics(psi)
+        .iter()
+        .zip(coefficients)
+        .map(|(f, k)| f * k)
+        .sum()
+}
+
+/// The true heading (rad, clockwise from north) a compass reading `psi_compass` (rad) comes
+/// from, when the compass reads the true heading plus the deviation curve `coefficients`.
+pub fn heading_under_deviation(coefficients: &[f64; 5], psi_compass: f64) -> f64 {
+    // a fixed point: the curve's slope is well under 1 (0.1 for a 5 deg one-cycle term), so
+    // each step takes a tenth off the error
+    let mut psi = psi_compass - coefficients[0];
+    for _ in 0..12 {
+        psi = psi_compass - harmonic_deviation(coefficients, psi);
+    }
+    psi
+}
+
 /// The least-squares fit at one latency.
 #[derive(Debug, Clone, Copy)]
 struct Fit {
     rss: f64,
     current: [f64; 2],
-    offset: f64,
+    /// The deviation's A, B, C, D, E (rad); zero where not fitted.
+    deviation: [f64; 5],
 }
 
-fn fit_at(latency: f64, secants: &[Secant], headings: &HeadingIntegral, offset: bool) -> Fit {
-    let (mut ata, mut aty, mut yy) = (Matrix3::<f64>::zeros(), Vector3::<f64>::zeros(), 0.0);
-    let mut rows = Vec::with_capacity(secants.len());
-    for s in secants {
-        let (i0, i1) = (headings.at(s.ta - latency), headings.at(s.tb - latency));
-        let m = [i1[0] - i0[0], i1[1] - i0[1]];
-        let norm = m[0].hypot(m[1]);
-        if norm <= 0.0 {
-            continue;
+fn fit_at(latency: f64, secants: &[Secant], headings: &HeadingIntegral, what: Deviation) -> Fit {
+    // With the harmonics, two more Gauss-Newton passes about the deviation found: the first is
+    // small-angle about the compass's headings, and a 20 deg deviation is 2 % off in it.
+    let passes = if what == Deviation::Harmonics { 3 } else { 1 };
+    let mut deviation = [0.0; 5];
+    let mut fit = Fit {
+        rss: f64::INFINITY,
+        current: [0.0, 0.0],
+        deviation,
+    };
+    for pass in 0..passes {
+        let (mut ata, mut aty, mut yy) = (
+            SMatrix::<f64, UNKNOWNS, UNKNOWNS>::zeros(),
+            Row::zeros(),
+            0.0,
+        );
+        // the headings turned by the deviation found so far: the true heading's, sample by sample
+        let corrected = (pass > 0).then(|| headings.corrected(&deviation));
+        let headings = corrected.as_ref().unwrap_or(headings);
+        let mut rows = Vec::with_capacity(secants.len());
+        for s in secants {
+            let (i0, i1) = (headings.at(s.ta - latency), headings.at(s.tb - latency));
+            let m = [i1[0] - i0[0], i1[1] - i0[1]];
+            let norm = m[0].hypot(m[1]);
+            if norm <= 0.0 {
+                continue;
+            }
+            let u = [m[0] / norm, m[1] / norm];
+            let psi = u[0].atan2(u[1]);
+            let y = s.g[0] * u[1] - s.g[1] * u[0];
+            let along = s.g[0] * u[0] + s.g[1] * u[1];
+            let f = harmonics(psi);
+            let mut a = Row::zeros();
+            a[0] = u[1];
+            a[1] = -u[0];
+            let fitted = match what {
+                Deviation::None => 0,
+                Deviation::Constant => 1,
+                Deviation::Harmonics => 5,
+            };
+            for j in 0..fitted {
+                a[2 + j] = -along * f[j];
+            }
+            ata += a * a.transpose();
+            aty += a * y;
+            yy += y * y;
+            rows.push((a, y));
         }
-        let u = [m[0] / norm, m[1] / norm];
-        let y = s.g[0] * u[1] - s.g[1] * u[0];
-        let along = s.g[0] * u[0] + s.g[1] * u[1];
-        let a = Vector3::new(u[1], -u[0], if offset { -along } else { 0.0 });
-        ata += a * a.transpose();
-        aty += a * y;
-        yy += y * y;
-        rows.push((a, y));
+        for j in what.unknowns()..UNKNOWNS {
+            ata[(j, j)] = 1.0; // a column not fitted is all zero: pin it at 0
+        }
+        let x = ata.lu().solve(&aty).unwrap_or_else(Row::zeros);
+        let rss = rows
+            .iter()
+            .map(|(a, y)| (y - a.dot(&x)).powi(2))
+            .sum::<f64>();
+        for (j, k) in deviation.iter_mut().enumerate() {
+            *k += x[2 + j];
+        }
+        fit = Fit {
+            rss: if rss.is_finite() { rss } else { yy },
+            current: [x[0], x[1]],
+            deviation,
+        };
     }
-    if !offset {
-        ata[(2, 2)] = 1.0; // the offset's column is all zero: pin it at 0
-    }
-    let x = ata
-        .lu()
-        .solve(&aty)
-        .unwrap_or_else(|| Vector3::new(0.0, 0.0, 0.0));
-    let rss = rows
-        .iter()
-        .map(|(a, y)| (y - a.dot(&x)).powi(2))
-        .sum::<f64>();
-    let rss = if rss.is_finite() { rss } else { yy };
-    Fit {
-        rss,
-        current: [x[0], x[1]],
-        offset: x[2],
-    }
+    fit
 }
 
 /// The GPS latency relative to the compass from fixes stamped with their **receive** times and
@@ -306,7 +426,8 @@ pub fn estimate_gps_latency(
     options.validate()?;
     let integral = HeadingIntegral::new(headings);
     let secants = secants(fixes, &integral, options);
-    let unknowns = if options.fit_heading_offset { 3 } else { 2 };
+    let what = Deviation::of(options);
+    let unknowns = what.unknowns();
     if secants.len() < options.min_secants.max(unknowns + 2) {
         return Err(LatencyError::TooFewSecants {
             secants: secants.len(),
@@ -315,7 +436,7 @@ pub fn estimate_gps_latency(
             min_speed_mps: options.min_speed_mps,
         });
     }
-    let rss = |l: f64| fit_at(l, &secants, &integral, options.fit_heading_offset).rss;
+    let rss = |l: f64| fit_at(l, &secants, &integral, what).rss;
     let (lo, hi) = (options.min_latency_s, options.max_latency_s);
     let steps = ((hi - lo) / options.grid_step_s).ceil() as usize;
     let grid = |k: usize| (lo + k as f64 * options.grid_step_s).min(hi);
@@ -340,7 +461,7 @@ pub fn estimate_gps_latency(
         }
     }
     let latency_s = 0.5 * (a + b);
-    let fit = fit_at(latency_s, &secants, &integral, options.fit_heading_offset);
+    let fit = fit_at(latency_s, &secants, &integral, what);
     let n = secants.len();
     let sigma2 = fit.rss / (n - unknowns) as f64;
     // Curvature by a central difference a few grid steps wide: RSS is smooth in L.
@@ -364,7 +485,13 @@ pub fn estimate_gps_latency(
         latency_s,
         std_error_s,
         current_mps: fit.current,
-        heading_offset_rad: fit.offset,
+        heading_offset_rad: fit.deviation[0],
+        deviation_harmonics_rad: [
+            fit.deviation[1],
+            fit.deviation[2],
+            fit.deviation[3],
+            fit.deviation[4],
+        ],
         rms_mps: (fit.rss / n as f64).sqrt(),
         secants: n,
     })
@@ -614,5 +741,100 @@ mod tests {
         assert!(hi <= 2011, "{hi}");
         let e = online.estimate().unwrap();
         assert!((e.latency_s - 2.0).abs() < 0.02, "{e:?}");
+    }
+
+    /// Noise-free driving at a speed that changes (0.5-1.1 m/s) with a varying turn rate in a
+    /// current, the compass reading the true heading plus `deviation` (A..E, rad) of it.
+    fn drive_under_a_swing(
+        latency: f64,
+        deviation: &[f64; 5],
+    ) -> (Vec<PositionFix>, Vec<HeadingSample>) {
+        let dt = 0.01;
+        let (mut x, mut y, mut yaw) = (0.0f64, 0.0f64, 0.3f64);
+        let (mut truth, mut headings) = (Vec::new(), Vec::new());
+        for k in 0..90_000 {
+            let t = k as f64 * dt;
+            let omega = 0.15 * (t / 20.0).sin() + 0.05 * (t / 7.0).sin();
+            let v = 0.8 + 0.3 * (t / 45.0).sin();
+            if k % 10 == 0 {
+                let psi = std::f64::consts::FRAC_PI_2 - yaw;
+                headings.push(HeadingSample {
+                    t,
+                    yaw: wrap_pi(yaw - harmonic_deviation(deviation, psi)),
+                });
+            }
+            if k % 100 == 0 {
+                truth.push(PositionFix {
+                    t: t + latency,
+                    x,
+                    y,
+                });
+            }
+            x += (v * yaw.cos() + 0.08) * dt;
+            y += (v * yaw.sin() - 0.05) * dt;
+            yaw += omega * dt;
+        }
+        (truth, headings)
+    }
+
+    #[test]
+    fn a_heading_dependent_deviation_comes_back_with_the_latency() {
+        let deviation = [12f64, 5.0, -3.0, 1.5, -1.0].map(f64::to_radians);
+        let options = LatencyOptions {
+            fit_deviation_harmonics: true,
+            ..LatencyOptions::default()
+        };
+        for latency in [0.5, 4.0] {
+            let (fixes, headings) = drive_under_a_swing(latency, &deviation);
+            let e = estimate_gps_latency(&fixes, &headings, &options).unwrap();
+            let [b, c, d, ee] = e.deviation_harmonics_rad;
+            let fitted = [e.heading_offset_rad, b, c, d, ee];
+            // the curve, not only the coefficients: the worst error over every heading
+            let worst = (0..360)
+                .map(|k| {
+                    let psi = (k as f64).to_radians();
+                    (harmonic_deviation(&fitted, psi) - harmonic_deviation(&deviation, psi)).abs()
+                })
+                .fold(0.0, f64::max);
+            eprintln!(
+                "{latency} s: {:.4} s, worst {:.4} deg",
+                e.latency_s,
+                worst.to_degrees()
+            );
+            assert!((e.latency_s - latency).abs() < 0.03, "{latency}: {e:?}");
+            // noise-free, measured 0.092 deg at both latencies: the 8 s secants average the swing
+            assert!(
+                worst.to_degrees() < 0.2,
+                "{latency}: worst {} deg, {e:?}",
+                worst.to_degrees()
+            );
+            assert!(
+                (e.current_mps[0] - 0.08).abs() < 0.005 && (e.current_mps[1] + 0.05).abs() < 0.005,
+                "{e:?}"
+            );
+        }
+        // the constant offset alone leaves the swing in the residual, and its latency off
+        let (fixes, headings) = drive_under_a_swing(4.0, &deviation);
+        let constant = estimate_gps_latency(&fixes, &headings, &LatencyOptions::default());
+        let harmonic = estimate_gps_latency(&fixes, &headings, &options).unwrap();
+        if let Ok(c) = constant {
+            assert!(
+                c.rms_mps > 5.0 * harmonic.rms_mps,
+                "{c:?} against {harmonic:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_true_heading_under_a_deviation_reads_back() {
+        let deviation = [12f64, 5.0, -3.0, 1.5, -1.0].map(f64::to_radians);
+        for k in 0..36 {
+            let psi = (10.0 * k as f64).to_radians();
+            let read = psi + harmonic_deviation(&deviation, psi);
+            assert!(
+                (heading_under_deviation(&deviation, read) - psi).abs() < 1e-6,
+                "{k}"
+            );
+        }
     }
 }

@@ -38,6 +38,11 @@ pub struct ExecutiveConfig {
     /// `fix_latency_estimate`, the value until the online estimate has identified one.
     #[serde(default)]
     pub fix_latency_s: f64,
+    /// The compass's deviation curve `circum calibrate` found, [A, B, C, D, E] (deg, clockwise
+    /// positive): the compass reads the true heading h plus A + B sin h + C cos h + D sin 2h +
+    /// E cos 2h, and each heading is taken back to h before anything uses it. Default: none.
+    #[serde(default)]
+    pub compass_deviation_deg: [f64; 5],
     /// Track the GPS latency online (relative to the compass, over a sliding window of fixes at
     /// their receive times and headings: estimation::latency) and stamp fixes with it. Absent:
     /// `fix_latency_s` stays as configured.
@@ -390,8 +395,8 @@ pub const MAX_LAG_COMPENSATION_S: f64 = 60.0;
 
 /// What `--paper-faithful` changes in a mission's `[executive]` table, for the table's header.
 pub const PAPER_FAITHFUL: &str = "the paper's executive: v and omega from decaying weights, each \
-     fix taken as describing its arrival, no lag compensation, no current estimate, eq. 16 on the \
-     estimated speed";
+     fix taken as describing its arrival, no lag compensation, no current estimate, no compass \
+     deviation curve, eq. 16 on the estimated speed";
 
 /// Rewrites the mission's `[executive]` table as the paper's executive ran ([`PAPER_FAITHFUL`]):
 /// the same mission, links, log and safety envelope, only the estimation and prediction the
@@ -402,6 +407,7 @@ pub fn make_paper_faithful(mission: &mut MissionConfig) -> bool {
     };
     table.insert("fix_latency_s".into(), toml::Value::Float(0.0));
     table.insert("lag_compensation_s".into(), toml::Value::Float(0.0));
+    table.remove("compass_deviation_deg");
     table.insert("turn_rate_speed".into(), "estimated".into());
     let mut estimator = toml::Table::new();
     estimator.insert("kind".into(), "decaying_weights".into());
@@ -526,6 +532,22 @@ impl ExecutiveConfig {
             "in [0, 60] s",
         )?;
         finite_non_negative("fix_time_tolerance_s", self.fix_time_tolerance_s)?;
+        for (k, value) in self.compass_deviation_deg.iter().enumerate() {
+            // past a quarter turn the curve no longer maps one heading to one reading
+            if !(value.is_finite() && value.abs() <= 45.0) {
+                return Err(ExecutiveConfigError::BadValue {
+                    key: [
+                        "compass_deviation_deg[0] (A)",
+                        "compass_deviation_deg[1] (B)",
+                        "compass_deviation_deg[2] (C)",
+                        "compass_deviation_deg[3] (D)",
+                        "compass_deviation_deg[4] (E)",
+                    ][k],
+                    value: *value,
+                    expected: "finite and within +-45 deg",
+                });
+            }
+        }
         at_most(
             "lag_compensation_s",
             self.lag_compensation_s,

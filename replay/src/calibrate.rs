@@ -647,6 +647,24 @@ pub struct ExecutiveTiming {
     pub fix_latency_s: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub lag_compensation_s: Option<f64>,
+    /// The compass's deviation curve [A, B, C, D, E] (deg) the latency fit found with it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub compass_deviation_deg: Option<[f64; 5]>,
+}
+
+/// The deviation curve [A, B, C, D, E] (deg) of a latency fit, each to 0.01 deg.
+pub fn deviation_curve_deg(e: &LatencyEstimate) -> [f64; 5] {
+    let [b, c, d, ee] = e.deviation_harmonics_rad;
+    [e.heading_offset_rad, b, c, d, ee].map(|k| (k.to_degrees() * 100.0).round() / 100.0)
+}
+
+/// The latency fit's options for a calibration run: it drives every heading at several speeds,
+/// so the deviation's curve is fitted, not only its constant.
+pub fn calibration_latency_options() -> LatencyOptions {
+    LatencyOptions {
+        fit_deviation_harmonics: true,
+        ..LatencyOptions::default()
+    }
 }
 
 /// `[executive]` as `circum calibrate` writes it.
@@ -707,6 +725,7 @@ impl Timing {
                     .as_ref()
                     .ok()
                     .map(|l| centiseconds(l.time_constant_s)),
+                compass_deviation_deg: self.latency.as_ref().ok().map(deviation_curve_deg),
             },
         }
     }

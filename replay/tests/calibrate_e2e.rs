@@ -252,3 +252,120 @@ fn calibrate_recovers_the_latency_and_lags() {
     assert!(worst_turn < 0.05, "{worst_turn}");
     assert!(worst_speed < 0.15, "{worst_speed}");
 }
+
+/// The calibration on rough worlds (uvc_sim's rough terms, configs/uvc-sim-model-field-rough.toml's
+/// sizes) whose compass swings with the heading by a curve the fit is not told: the latency and
+/// the whole deviation curve come back. Measured (2026-12-25, seeds 21 and 22, 16 settings of
+/// 60 s): latency 0.044 and 0.044 s off the true latency plus the jitter's mean, the curve's worst
+/// heading 1.64 and 1.54 deg off. The 1 deg is not met on these worlds: without the GPS's
+/// bias, jumps and dropouts the curve is still 1.1-1.5 deg off, a gust of current looks like a
+/// one-cycle deviation of c / v, and longer secants (12-24 s) made it worse (1.7-4.8 deg).
+/// The bands: the 0.3 s, and 2.5 deg (the worst seen and a half).
+#[test]
+fn calibrate_finds_the_latency_and_a_heading_dependent_deviation_on_rough_worlds() {
+    use replay::calibrate::{calibration_latency_options, lags::LagOptions, Timing};
+    use uvc_sim::rough::{
+        harmonic_deviation_deg, CompassSwing, CurrentGusts, Fins, GpsBias, GpsDropouts,
+        GpsMultipath, LatencyJitter, WaveYaw,
+    };
+    let rough = |latency: f64, constant: f64, swing: CompassSwing| ModelParams {
+        gps_latency_s: latency,
+        gps_noise_m: 0.2,
+        current_mps: [0.04, 0.03],
+        compass_deviation_deg: constant,
+        compass_swing: Some(swing),
+        gps_bias: Some(GpsBias {
+            sigma_m: 0.4,
+            tau_s: 300.0,
+        }),
+        gps_multipath: Some(GpsMultipath {
+            probability: 0.005,
+            jump_m: 4.0,
+            duration_s: 5.0,
+        }),
+        gps_dropouts: Some(GpsDropouts {
+            probability: 0.01,
+            duration_s: 3.0,
+        }),
+        gps_latency_jitter: Some(LatencyJitter { max_s: 0.5 }),
+        current_gusts: Some(CurrentGusts {
+            sigma_mps: 0.02,
+            tau_s: 60.0,
+        }),
+        fins: Some(Fins {
+            deadband_counts: 2.0,
+            max_negative_counts: 45.0,
+            max_positive_counts: 55.0,
+        }),
+        wave_yaw: Some(WaveYaw {
+            sigma_deg: 2.0,
+            period_s: 4.0,
+        }),
+        ..ModelParams::default()
+    };
+    let cases = [
+        (
+            2.7,
+            -6.0,
+            CompassSwing {
+                a_deg: 0.0,
+                b_deg: -4.0,
+                c_deg: 6.0,
+                d_deg: -2.0,
+                e_deg: 1.0,
+            },
+            21u64,
+        ),
+        (
+            5.5,
+            12.0,
+            CompassSwing {
+                a_deg: 1.0,
+                b_deg: 5.0,
+                c_deg: -3.0,
+                d_deg: 1.5,
+                e_deg: -1.0,
+            },
+            22,
+        ),
+    ];
+    let dir = tempfile::tempdir().unwrap();
+    let (mut worst_latency, mut worst_curve) = (0.0f64, 0.0f64);
+    for (k, &(latency, constant, swing, seed)) in cases.iter().enumerate() {
+        let sub = dir.path().join(format!("rough-{k}"));
+        std::fs::create_dir_all(&sub).unwrap();
+        let log = calibration_run_of(
+            &sub,
+            rough(latency, constant, swing),
+            seed,
+            &step_schedule(),
+        );
+        let data = read_calibration_log(&log, false).unwrap();
+        let timing = Timing::of_log(
+            &data,
+            &calibration_latency_options(),
+            &LagOptions::default(),
+        );
+        let l = timing.latency.as_ref().unwrap();
+        let fitted = replay::calibrate::deviation_curve_deg(l);
+        let mut truth = swing.coefficients_deg();
+        truth[0] += constant;
+        // the curve over every heading, not the coefficients one by one
+        let curve_error = (0..360)
+            .map(|h| {
+                let h = h as f64;
+                (harmonic_deviation_deg(&fitted, h) - harmonic_deviation_deg(&truth, h)).abs()
+            })
+            .fold(0.0, f64::max);
+        eprintln!(
+            "latency {latency} s, curve {truth:?}: latency {:.3} s (se {:.3}), curve {fitted:?}, worst {curve_error:.2} deg",
+            l.latency_s, l.std_error_s
+        );
+        // the jitter's mean (0.25 s) is part of the latency the executive sees
+        worst_latency = worst_latency.max((l.latency_s - (latency + 0.25)).abs());
+        worst_curve = worst_curve.max(curve_error);
+    }
+    eprintln!("worst: latency {worst_latency:.3} s, curve {worst_curve:.2} deg");
+    assert!(worst_latency < 0.3, "{worst_latency}");
+    assert!(worst_curve < 2.5, "{worst_curve}");
+}

@@ -7,12 +7,11 @@ use std::path::PathBuf;
 use anyhow::Context;
 
 use super::flags;
-use estimation::latency::LatencyOptions;
 use replay::calibrate::lags::{LagFit, LagOptions};
 use replay::calibrate::{
-    find_stretches, fit_stretches, in_water_frame, read_calibration_log, CalibrationLog,
-    CalibrationOptions, ExecutiveSection, ExecutiveTiming, LinearFit, MapAssumptions, Timing,
-    MIN_R2,
+    calibration_latency_options, deviation_curve_deg, find_stretches, fit_stretches,
+    in_water_frame, read_calibration_log, CalibrationLog, CalibrationOptions, ExecutiveSection,
+    ExecutiveTiming, LinearFit, MapAssumptions, Timing, MIN_R2,
 };
 
 /// Arguments of `circum calibrate`.
@@ -56,16 +55,23 @@ fn print_fit(what: &str, fit: &LinearFit) -> std::io::Result<()> {
 /// One log's timing lines.
 fn print_timing(log: &std::path::Path, timing: &Timing) -> std::io::Result<()> {
     match &timing.latency {
-        Ok(e) => outln!(
-            "{}: GPS latency relative to the compass {:.3} s (std error {:.3} s, {} secants; current {:.3}, {:.3} m/s; compass offset {:.2} deg)",
-            log.display(),
-            e.latency_s,
-            e.std_error_s,
-            e.secants,
-            e.current_mps[0],
-            e.current_mps[1],
-            e.heading_offset_rad.to_degrees()
-        )?,
+        Ok(e) => {
+            let [a, b, c, d, ee] = deviation_curve_deg(e);
+            outln!(
+                "{}: GPS latency relative to the compass {:.3} s (std error {:.3} s, {} secants; current {:.3}, {:.3} m/s; compass offset {:.2} deg)",
+                log.display(),
+                e.latency_s,
+                e.std_error_s,
+                e.secants,
+                e.current_mps[0],
+                e.current_mps[1],
+                e.heading_offset_rad.to_degrees()
+            )?;
+            outln!(
+                "{}: compass deviation at true heading h: {a:.2} + {b:.2} sin h + {c:.2} cos h + {d:.2} sin 2h + {ee:.2} cos 2h deg",
+                log.display()
+            )?
+        }
         Err(err) => outln!("{}: no GPS latency: {err}", log.display())?,
     }
     for (what, fit) in [
@@ -116,10 +122,26 @@ fn pooled_timing(timings: &[Timing]) -> (ExecutiveSection, Option<f64>) {
             .collect(),
     );
     let cs = |s: f64| (s * 100.0).round() / 100.0;
+    // the logs' deviation curves, each coefficient their mean
+    let curves: Vec<[f64; 5]> = timings
+        .iter()
+        .filter_map(|t| t.latency.as_ref().ok())
+        .map(deviation_curve_deg)
+        .collect();
+    let curve = (!curves.is_empty()).then(|| {
+        let mut mean = [0.0; 5];
+        for c in &curves {
+            for (m, k) in mean.iter_mut().zip(c) {
+                *m += k / curves.len() as f64;
+            }
+        }
+        mean.map(cs)
+    });
     let section = ExecutiveSection {
         executive: ExecutiveTiming {
             fix_latency_s: (wl > 0.0).then(|| cs((sl / wl).max(0.0))),
             lag_compensation_s: turn.map(cs),
+            compass_deviation_deg: curve,
         },
     };
     (section, speed.map(cs))
@@ -137,7 +159,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut timings = Vec::new();
     for log in &args.logs {
         let data = read_calibration_log(log, true)?;
-        let timing = Timing::of_log(&data, &LatencyOptions::default(), &LagOptions::default());
+        let timing = Timing::of_log(
+            &data,
+            &calibration_latency_options(),
+            &LagOptions::default(),
+        );
         print_timing(log, &timing)?;
         timings.push(timing);
         let CalibrationLog {
@@ -233,18 +259,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(s) => timing_note.push_str(&format!(" (the speed's: {s} s).\n")),
         None => timing_note.push_str(" (the speed's was not found).\n"),
     }
-    let offsets: Vec<f64> = timings
-        .iter()
-        .filter_map(|t| t.latency.as_ref().ok())
-        .map(|e| e.heading_offset_rad.to_degrees())
-        .collect();
-    if !offsets.is_empty() {
-        let offset = offsets.iter().sum::<f64>() / offsets.len() as f64;
-        // Twice the offset, rounded up to 5 deg: room for the EKF to find it from zero.
-        let room = ((2.0 * offset.abs()) / 5.0).ceil().max(1.0) * 5.0;
+    if let Some([a, b, c, d, e]) = timing.executive.compass_deviation_deg {
         timing_note.push_str(&format!(
-            "# the compass reads {offset:.2} deg off the heading the fixes show (a deviation); with the EKF,\n\
-             # [executive.estimator] max_compass_deviation_deg = {room} tracks it.\n"
+            "# compass_deviation_deg: the compass reads the true heading h plus {a} + {b} sin h + {c} cos h +\n\
+             # {d} sin 2h + {e} cos 2h deg; the executive takes it out of each heading (with the EKF,\n\
+             # [executive.estimator] max_compass_deviation_deg tracks what drifts from it).\n"
         ));
     }
     if !missing.is_empty() {

@@ -334,6 +334,7 @@ pub fn record(i: usize, t: f64) -> Telemetry {
             current_mps: [0.05, q(b / 1000.0)],
             estimator: "kalman".into(),
             fix_latency_s: None,
+            fixes_rejected: (i % 4) as u64,
         }),
         6 => Telemetry::ControlState(ControlState {
             target_index: Some(1),

@@ -361,6 +361,8 @@ pub(super) struct Navigation {
     last_rmc: Option<RmcKey>,
     fix_latency_s: f64,
     fix_time_tolerance_s: f64,
+    /// The compass's deviation curve A..E (rad), taken out of each heading.
+    compass_deviation: [f64; 5],
     /// Whether the last fix's time of validity was its own UTC (none before the first fix).
     fix_time_own: Option<bool>,
     /// The GPS latency tracked online (`[executive.fix_latency_estimate]`): fixes at their
@@ -420,7 +422,26 @@ impl Navigation {
             fix_time_tolerance_s,
             fix_time_own: None,
             latency: None,
+            compass_deviation: [0.0; 5],
         }
+    }
+
+    /// Takes the compass's deviation curve [A, B, C, D, E] (deg) out of each heading.
+    pub(super) fn with_compass_deviation(mut self, coefficients_deg: [f64; 5]) -> Self {
+        self.compass_deviation = coefficients_deg.map(f64::to_radians);
+        self
+    }
+
+    /// The yaw (rad) of a compass heading (deg), the deviation curve taken out.
+    fn yaw_of(&self, compass_deg: f64) -> f64 {
+        let yaw = compass_to_yaw(compass_deg, self.declination_deg);
+        if self.compass_deviation == [0.0; 5] {
+            return yaw;
+        }
+        // the curve is a function of the true heading, clockwise from north
+        let read = std::f64::consts::FRAC_PI_2 - yaw;
+        let psi = estimation::latency::heading_under_deviation(&self.compass_deviation, read);
+        estimation::heading::wrap_pi(std::f64::consts::FRAC_PI_2 - psi)
     }
 
     /// Tracks the GPS latency online with these options (`None`: the configured one stays).
@@ -530,7 +551,7 @@ impl Navigation {
     }
 
     fn on_compass(&mut self, now: f64, compass: &Compass, out: &mut Vec<Telemetry>) {
-        let yaw = compass_to_yaw(compass.heading_deg, self.declination_deg);
+        let yaw = self.yaw_of(compass.heading_deg);
         self.heading_t = Some(now);
         if let Some(online) = self.latency.as_mut() {
             online.on_heading(HeadingSample { t: now, yaw });
@@ -710,6 +731,67 @@ mod tests {
                 _ => None,
             })
             .collect()
+    }
+
+    /// A fix far outside the filter's innovation gate (a multipath jump) is refused, counted and
+    /// said as an event; the next good one is taken.
+    #[test]
+    fn a_fix_outside_the_innovation_gate_is_refused_counted_and_logged() {
+        let estimator = estimation::motion::EstimatorConfig::default()
+            .build()
+            .expect("estimator");
+        let mut nav = Navigation::new(None, estimator, 0.0, 2.0);
+        let fix_utc = 1_797_337_815.0;
+        let metre = 1.0 / 111_000.0;
+        let mut gated = Vec::new();
+        for k in 0..30 {
+            let t = fix_utc + k as f64;
+            // still water and a still vehicle, but for one fix 40 m north
+            let lat = if k == 20 { 42.0 + 40.0 * metre } else { 42.0 };
+            let out = nav.on_event(t + 0.1, &gprmc_at(t, lat));
+            let compass = FrontseatEvent::Compass {
+                t: t + 0.1,
+                compass: Compass {
+                    heading_deg: 90.0,
+                    pitch_deg: 0.0,
+                    roll_deg: 0.0,
+                    temp_c: 10.0,
+                    depth_ft: 0.0,
+                },
+            };
+            nav.on_event(t + 0.1, &compass);
+            gated.extend(out.into_iter().filter_map(|r| match r {
+                Telemetry::LogEvent(e) if e.name == "estimator.fix" => Some((k, e.message)),
+                _ => None,
+            }));
+        }
+        assert_eq!(nav.fixes_rejected, 1, "{gated:?}");
+        assert_eq!(gated.len(), 1, "{gated:?}");
+        assert_eq!(gated[0].0, 20);
+        assert!(
+            gated[0].1.contains("sigma from the prediction"),
+            "{gated:?}"
+        );
+    }
+
+    /// A compass under a swing's curve: each heading is taken back to the true one.
+    #[test]
+    fn the_deviation_curve_is_taken_out_of_each_heading() {
+        let estimator = estimation::motion::EstimatorConfig::default()
+            .build()
+            .expect("estimator");
+        let curve = [12.0, 5.0, -3.0, 1.5, -1.0];
+        let nav = Navigation::new(None, estimator, 0.0, 2.0).with_compass_deviation(curve);
+        for k in 0..72 {
+            let heading = 5.0 * k as f64;
+            let h = heading.to_radians();
+            let deviation =
+                12.0 + 5.0 * h.sin() - 3.0 * h.cos() + 1.5 * (2.0 * h).sin() - (2.0 * h).cos();
+            let yaw = nav.yaw_of(heading + deviation);
+            let truth = compass_to_yaw(heading, 0.0);
+            let error = estimation::heading::angle_diff(yaw, truth).to_degrees();
+            assert!(error.abs() < 1e-6, "at {heading} deg: {error} deg off");
+        }
     }
 
     /// The fix's own UTC is its time of validity when near the receive time; one too far off

@@ -236,6 +236,7 @@ impl ExecutiveCore {
                 exec.fix_latency_s,
                 exec.fix_time_tolerance_s,
             )
+            .with_compass_deviation(exec.compass_deviation_deg)
             .tracking_latency(exec.fix_latency_estimate.as_ref().map(|s| s.options()))
             .map_err(config_error)?,
             frontseat: FrontseatView::new(mode_policy(exec, me)),
@@ -561,6 +562,7 @@ impl ExecutiveCore {
             lag,
             estimator: perception::estimator_name(&self.id.exec),
             fix_latency_s: self.nav.tracked_latency(),
+            fixes_rejected: self.nav.fixes_rejected,
         };
         let mut estimate = perception::estimate(self.nav.estimator.as_ref(), &input);
         let mut records = std::mem::take(&mut estimate.records);

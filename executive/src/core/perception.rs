@@ -63,6 +63,8 @@ pub(super) struct EstimateInput {
     pub(super) estimator: &'static str,
     /// The GPS latency tracked online, if it is.
     pub(super) fix_latency_s: Option<f64>,
+    /// Fixes the estimator has refused so far.
+    pub(super) fixes_rejected: u64,
 }
 
 /// The estimate stage's output.
@@ -95,6 +97,7 @@ pub(super) fn estimate(estimator: &dyn MotionEstimator, input: &EstimateInput) -
         lag,
         estimator: name,
         fix_latency_s,
+        fixes_rejected,
     } = *input;
     let present = estimator.estimate(now);
     let ahead = if lag > 0.0 {
@@ -121,6 +124,7 @@ pub(super) fn estimate(estimator: &dyn MotionEstimator, input: &EstimateInput) -
                 name.into()
             },
             fix_latency_s,
+            fixes_rejected,
         }));
     }
     Estimate {
@@ -317,6 +321,7 @@ mod tests {
                 lag: 0.5,
                 estimator: "x",
                 fix_latency_s: None,
+                fixes_rejected: 0,
             },
         );
         assert!(e.present.is_none() && e.ahead.is_none() && e.records.is_empty());

@@ -201,6 +201,10 @@ pub struct MotionEstimate {
     /// (`[executive.fix_latency_estimate]`); absent when it is configured.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fix_latency_s: Option<f64>,
+    /// Fixes the estimator refused so far (its innovation gate, out of order, too old), each
+    /// also an `estimator.fix` event.
+    #[serde(default)]
+    pub fixes_rejected: u64,
 }
 
 impl Record for MotionEstimate {
