@@ -100,7 +100,8 @@ fn a_tiny_grid_gives_one_row_per_run() {
             "sigma_beta",
             "gamma_avg",
             "sigma_gamma",
-            "true_abs_rho_avg"
+            "true_abs_rho_avg",
+            "true_sigma_gamma"
         ]
     );
     assert_eq!(lines.len(), 5, "{csv}");

@@ -255,6 +255,8 @@ pub struct RunStats {
     pub abs_rho_avg: Option<f64>,
     /// The simulator's true mean |rho| over the same samples and targets.
     pub true_abs_rho_avg: Option<f64>,
+    /// The phase error's spread with the vehicle's true bearing (rad): sigma_gamma from the truth.
+    pub true_sigma_gamma: Option<f64>,
 }
 
 impl Sweep {
@@ -357,27 +359,32 @@ pub fn run_stats(
     let mut all = Vec::new();
     for (name, stats) in &found.tests {
         let row = TestRow::new(name, stats);
-        let (abs_rho, true_abs_rho) =
+        let (abs_rho, true_abs_rho, true_sigma_gamma) =
             match truth.iter().find(|(id, _)| id.to_string() == stats.name) {
                 Some((_, path)) => {
                     let track =
                         replay::truth::TruthTrack::read_csv(path).map_err(|e| replay_error(&e))?;
                     let c = replay::truth::compare(stats, &track, settle_s);
-                    (c.logged_abs_rho.mean(), c.true_abs_rho.mean())
+                    (
+                        c.logged_abs_rho.mean(),
+                        c.true_abs_rho.mean(),
+                        c.true_phase_error.std_population(),
+                    )
                 }
-                None => (None, None),
+                None => (None, None, None),
             };
         all.push(RunStats {
             row,
             abs_rho_avg: abs_rho,
             true_abs_rho_avg: true_abs_rho,
+            true_sigma_gamma,
         });
     }
     Ok(all)
 }
 
 /// The statistics' column names, after the run, the grid's keys and the seed.
-pub const STAT_COLUMNS: [&str; 10] = [
+pub const STAT_COLUMNS: [&str; 11] = [
     "vehicle",
     "samples",
     "rho_avg",
@@ -388,6 +395,7 @@ pub const STAT_COLUMNS: [&str; 10] = [
     "gamma_avg",
     "sigma_gamma",
     "true_abs_rho_avg",
+    "true_sigma_gamma",
 ];
 
 impl Row {
@@ -411,6 +419,7 @@ impl Row {
                 r.gamma_avg,
                 r.sigma_gamma,
                 s.true_abs_rho_avg,
+                s.true_sigma_gamma,
             ]
             .map(stat),
         );
@@ -725,6 +734,7 @@ mod tests {
                     },
                     abs_rho_avg: None,
                     true_abs_rho_avg: None,
+                    true_sigma_gamma: None,
                 },
             })
             .collect();

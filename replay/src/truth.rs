@@ -107,6 +107,9 @@ pub struct TruthComparison {
     /// |e|, the phase error to the preceding vehicle (from the logged poses: a peer's true pose
     /// is not known here).
     pub abs_phase_error: Moments,
+    /// e with the vehicle's own bearing from its true pose (the peer's as logged: exact for a
+    /// virtual peer, which the executive itself propagates); its spread is the true sigma_gamma.
+    pub true_phase_error: Moments,
 }
 
 /// Compares the samples of `stats` (kept with `keep_samples`) that count for its statistics
@@ -129,6 +132,12 @@ pub fn compare(stats: &VehicleStats, track: &TruthTrack, from_s: f64) -> TruthCo
         out.true_abs_beta.push(errors.beta.abs());
         if let Some(e) = sample.e {
             out.abs_phase_error.push(e.abs());
+            // the gap grows with the own bearing in the circling direction, e falls with it
+            let logged = geometry::bearing(tx, ty, sample.x, sample.y);
+            let truth = geometry::bearing(tx, ty, pose.x, pose.y);
+            let moved = geometry::wrap_pi(truth - logged);
+            out.true_phase_error
+                .push(geometry::wrap_pi(e - stats.direction.sign() * moved));
         }
     }
     out

@@ -108,7 +108,8 @@ a quiet 2-core machine (bench/run, 2026-12-20).
 Output: one row per run and vehicle, printed as a table and written to OUT/sweep.csv:
   run, the grid's keys, seed, vehicle, samples, rho_avg, abs_rho_avg, sigma_rho, beta_avg,
   sigma_beta, gamma_avg, sigma_gamma (replay's statistics, signed or as --convention says,
-  while circling from --settle on), true_abs_rho_avg (the simulator's truth over the same samples).";
+  while circling from --settle on), true_abs_rho_avg and true_sigma_gamma (the simulator's truth
+  over the same samples: mean |rho|, and the phase error's spread with the true bearing).";
 
 /// Most runs at once: each holds a mission's simulator and executives (tens of MB), and more
 /// threads than this on any machine a lab has only wait for cores.
