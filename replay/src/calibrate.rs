@@ -652,6 +652,27 @@ pub struct ExecutiveTiming {
     pub compass_deviation_deg: Option<[f64; 5]>,
 }
 
+/// The headings with a latency fit's deviation curve taken out (its heading-dependent part; the
+/// constant turns no rate).
+fn true_headings(headings: &[Heading], e: &LatencyEstimate) -> Vec<Heading> {
+    let [b, c, d, ee] = e.deviation_harmonics_rad;
+    let curve = [0.0, b, c, d, ee];
+    if curve == [0.0; 5] {
+        return headings.to_vec();
+    }
+    let quarter = std::f64::consts::FRAC_PI_2;
+    headings
+        .iter()
+        .map(|h| {
+            let psi = estimation::latency::heading_under_deviation(&curve, quarter - h.yaw);
+            Heading {
+                t: h.t,
+                yaw: estimation::heading::wrap_pi(quarter - psi),
+            }
+        })
+        .collect()
+}
+
 /// The deviation curve [A, B, C, D, E] (deg) of a latency fit, each to 0.01 deg.
 pub fn deviation_curve_deg(e: &LatencyEstimate) -> [f64; 5] {
     let [b, c, d, ee] = e.deviation_harmonics_rad;
@@ -697,9 +718,15 @@ impl Timing {
             .map(|h| HeadingSample { t: h.t, yaw: h.yaw })
             .collect();
         let latency = estimate_gps_latency(&received, &headings, latency);
-        let turn_lag = lags::turn_lag(&log.settings, &log.headings, lag);
+        // the lags from the turn rate the vehicle truly had: a swing's curve makes the compass
+        // turn faster on some headings than the vehicle does
+        let headings = match &latency {
+            Ok(e) => true_headings(&log.headings, e),
+            Err(_) => log.headings.clone(),
+        };
+        let turn_lag = lags::turn_lag(&log.settings, &headings, lag);
         let speed_lag = match &turn_lag {
-            Ok(turn) => lags::speed_lag(&log.settings, &log.headings, turn.time_constant_s, lag),
+            Ok(turn) => lags::speed_lag(&log.settings, &headings, turn.time_constant_s, lag),
             Err(e) => Err(e.clone()),
         };
         Timing {

@@ -357,13 +357,16 @@ fn calibrate_finds_the_latency_and_a_heading_dependent_deviation_on_rough_worlds
                 (harmonic_deviation_deg(&fitted, h) - harmonic_deviation_deg(&truth, h)).abs()
             })
             .fold(0.0, f64::max);
+        let turn = timing.turn_lag.as_ref().unwrap().time_constant_s;
         eprintln!(
-            "latency {latency} s, curve {truth:?}: latency {:.3} s (se {:.3}), curve {fitted:?}, worst {curve_error:.2} deg",
+            "latency {latency} s, curve {truth:?}: latency {:.3} s (se {:.3}), curve {fitted:?}, worst {curve_error:.2} deg, turn lag {turn:.3} s (3)",
             l.latency_s, l.std_error_s
         );
         // the jitter's mean (0.25 s) is part of the latency the executive sees
         worst_latency = worst_latency.max((l.latency_s - (latency + 0.25)).abs());
         worst_curve = worst_curve.max(curve_error);
+        // from the true headings (the curve taken out): measured 3.080 and 3.154 s against 3 s
+        assert!((turn / 3.0 - 1.0).abs() < 0.1, "turn lag {turn}");
     }
     eprintln!("worst: latency {worst_latency:.3} s, curve {worst_curve:.2} deg");
     assert!(worst_latency < 0.3, "{worst_latency}");
