@@ -167,6 +167,27 @@ fn the_fleet_link_works_over_the_in_memory_bus() {
     assert!((gamma - std::f64::consts::PI).abs() < 0.2, "gamma {gamma}");
 }
 
+/// The calibration mission polls its frontseat every 0.2 s: its third poll's deadline, 0.2 + 0.2
+/// + 0.2 s, is past 0.6 s by an ulp, and slept to the nanosecond it rounds to, the frontseat
+/// task woke at 0.6 s forever on the paused clock (the demo spun at full CPU and did not stop on
+/// SIGTERM). Bounded: a run that has not ended in 120 s fails (measured 3-4 s in release).
+#[test]
+fn a_deadline_between_two_nanoseconds_does_not_stop_the_paused_clock() {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let (mission, facts) = MissionConfig::load(&config("calibration")).expect("mission");
+        fleet_key(&mission);
+        let demo = Demo::with_pace(mission, &facts, Pace::Virtual, Default::default()).unwrap();
+        let out = tempfile::tempdir().expect("tempdir");
+        let outcome = run_virtual(demo, out.path(), 60.0, |_| {}, std::future::pending());
+        let _ = tx.send(outcome.expect("lab run").logs().len());
+    });
+    let logs = rx
+        .recv_timeout(std::time::Duration::from_secs(120))
+        .expect("the calibration mission's virtual run ended within 120 s");
+    assert_eq!(logs, 1);
+}
+
 /// The tracking config's receiver is served in memory: the executive hears the animal's pings,
 /// and its estimate converges on the animal (replay's tracking against the animal's truth;
 /// virtual: 1172 estimates, converged at 442 s).

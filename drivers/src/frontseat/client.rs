@@ -303,8 +303,7 @@ async fn session(
         if let Some(silence) = config.silence_reconnect_s {
             wake = wake.min(last_bytes + silence);
         }
-        let sleep =
-            tokio::time::sleep_until(epoch + Duration::from_secs_f64(wake.max(now).max(0.0)));
+        let sleep = tokio::time::sleep_until(instant_at(epoch, wake.max(now)));
         tokio::select! {
             item = framed.next() => {
                 let t = secs(epoch);
@@ -350,6 +349,22 @@ async fn session(
     }
 }
 
+/// The first instant at which [`secs`] reads at least `t`. A deadline of 0.2 + 0.2 + 0.2 s is
+/// one ulp past 0.6 s: slept to the nanosecond it rounds to, the clock then read 0.6 s, short of
+/// it, and on tokio's paused time the session woke there forever (the clock never moved on).
+fn instant_at(epoch: Instant, t: f64) -> Instant {
+    let t = t.max(0.0);
+    let mut d = Duration::try_from_secs_f64(t).unwrap_or(Duration::MAX / 4);
+    // a nanosecond is more than an ulp of any mission time under about 10^7 s: one step, rarely two
+    for _ in 0..1000 {
+        if d.as_secs_f64() >= t {
+            break;
+        }
+        d += Duration::from_nanos(1);
+    }
+    epoch + d
+}
+
 fn parsed_event(t: f64, s: Sentence) -> Option<FrontseatEvent> {
     Some(match s {
         Sentence::Osi(osi) => FrontseatEvent::Osi { t, osi },
@@ -359,4 +374,25 @@ fn parsed_event(t: f64, s: Sentence) -> Option<FrontseatEvent> {
         Sentence::Ack(ack) => FrontseatEvent::Ack { t, ack },
         _ => return None,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_deadline_is_slept_to_an_instant_that_reads_at_least_it() {
+        // the calibration mission's poll deadline: past 0.6 s by an ulp, which the nearest
+        // nanosecond is not
+        let sum = 0.2 + 0.2 + 0.2;
+        assert!(sum > 0.6 && Duration::from_secs_f64(sum).as_secs_f64() < sum);
+        let epoch = Instant::now();
+        let mut t = 0.0;
+        for _ in 0..20_000 {
+            t += 0.2;
+            let slept = (instant_at(epoch, t) - epoch).as_secs_f64();
+            assert!(slept >= t && slept - t < 2e-9, "{t}: slept to {slept}");
+        }
+        assert_eq!(instant_at(epoch, -1.0), epoch);
+    }
 }
