@@ -167,10 +167,10 @@ fn the_fleet_link_works_over_the_in_memory_bus() {
     assert!((gamma - std::f64::consts::PI).abs() < 0.2, "gamma {gamma}");
 }
 
-/// The calibration mission polls its frontseat every 0.2 s: its third poll's deadline, 0.2 + 0.2
-/// + 0.2 s, is past 0.6 s by an ulp, and slept to the nanosecond it rounds to, the frontseat
-/// task woke at 0.6 s forever on the paused clock (the demo spun at full CPU and did not stop on
-/// SIGTERM). Bounded: a run that has not ended in 120 s fails (measured 3-4 s in release).
+/// The calibration mission polls its frontseat every 0.2 s: its third poll's deadline, three
+/// times 0.2 s added up, is past 0.6 s by an ulp, and slept to the nanosecond it rounds to, the
+/// frontseat task woke at 0.6 s forever on the paused clock (the demo spun at full CPU and did
+/// not stop on SIGTERM). Bounded: a run not ended in 120 s fails (60 mission s take 0.07 s).
 #[test]
 fn a_deadline_between_two_nanoseconds_does_not_stop_the_paused_clock() {
     let (tx, rx) = std::sync::mpsc::channel();
