@@ -92,8 +92,16 @@ fn stale_fix_and_frontseat_error_stop_commanding_and_clear() {
 fn leaving_the_region_stops_commanding_for_good() {
     // 26 m east of the origin: 26 / (111320 cos 40.3378 deg) = 0.000306 deg of longitude.
     let region = "region = [[40.3370, -74.6346], [40.3370, -74.633294], [40.3390, -74.633294], [40.3390, -74.6346]]";
-    let (_, messages, _dir) = lab_run(0.0, "", &safety_table(region, 2.0, "never"), 300.0, &[]);
-    assert_stopped_for_good(&messages, "outside operating region");
+    // On a loaded machine the breach may latch on the way in (59 s from the start in one CI
+    // run), before the circle: the run then says so and exits 1; either way it stays stopped.
+    let run = lab_run_with(&LabSpec {
+        scale: 40.0,
+        duration: 300.0,
+        executive_extra: &safety_table(region, 2.0, "never"),
+        may_fall_short: true,
+        ..LabSpec::default()
+    });
+    assert_stopped_for_good(&run.messages, "outside operating region");
 }
 
 /// A standoff breach (min standoff 9 m > R_des: the circle itself breaches it) stops commanding.

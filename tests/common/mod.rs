@@ -455,6 +455,10 @@ pub struct LabSpec<'a> {
     /// The run is meant to end without circling (a breach latched on the way): `circum run`
     /// then exits 1 and its log ends with the `run.shortfall` event that says why.
     pub falls_short: bool,
+    /// The run may end either way: it circles before a breach latches, or the breach comes on
+    /// the way in (how far the approach reaches depends on the machine's load at 40x); each
+    /// outcome is then checked as above.
+    pub may_fall_short: bool,
 }
 
 /// What a lab run left: the simulator's truth, the executive's log and what it printed.
@@ -524,7 +528,7 @@ pub fn lab_run_with(spec: &LabSpec) -> LabRun {
     let log = log_file(&logs);
     let (messages, report) = read_log(&logs);
     let short = shortfall(&messages);
-    if spec.falls_short {
+    if spec.falls_short || (spec.may_fall_short && !run_status.success()) {
         assert_eq!(run_status.code(), Some(1), "circum run: {run_status:?}");
         assert!(short.is_some(), "no run.shortfall event in the log");
     } else {
@@ -565,6 +569,7 @@ pub fn lab_run(
         faults,
         target_extra: "",
         falls_short: false,
+        may_fall_short: false,
     });
     (run.truth, run.messages, run.dir)
 }
