@@ -131,17 +131,17 @@ fn a_calibration_run_gives_back_the_maps_and_the_latencies() {
     // speed lag of 4.13 s (+18 %), latency 2.44, turn lag 1.95, mps_per_count 0.01076. The
     // latency's band is the issue's 0.3 s; the speed lag's 30 % covers that run; the others are
     // about three times the spread seen.
-    // 2026-12-25, after the simulated UVC took PeRL's modes and reports its dead-reckoned
-    // position (e8b3a6c) and calibrate fits the deviation curve: two runs gave mps_per_count
-    // 0.01176 and 0.01191 (+6.9, +8.3 %: a bias not yet understood, open in issue 26's note), turn
-    // lag 1.88 and 1.85 s (1.79 s in CI, -10.5 %), rad_per_count_per_mps 0.00296 and 0.00292,
-    // latency 2.35 and 2.31 s, speed lag 3.66 s; the map's band is 12 % and the turn lag's 15 %
-    // until that is found.
+    // 2026-12-25: a +7-8 % bias in mps_per_count and a turn lag 10 % short came from the compass
+    // deviation's curve, fitted from GPS noise alone (2-4 deg of one-cycle terms that trade
+    // against the current); calibrate now keeps a curve only when its chi-square says it is there,
+    // and the schedule's motors span a wider speed range. Three runs since: mps_per_count -0.9 to
+    // -3.8 %, turn lag 1.98-2.03 s, rad_per_count_per_mps -1.0 to -1.3 %, latency 2.42-2.45 s,
+    // speed lag 3.46-3.55 s. The map's band is twice the worst seen, the turn lag's 10 %.
     assert!((latency - 2.3).abs() < 0.3, "latency {latency}");
-    assert!((turn_lag / 2.0 - 1.0).abs() < 0.15, "turn lag {turn_lag}");
+    assert!((turn_lag / 2.0 - 1.0).abs() < 0.1, "turn lag {turn_lag}");
     assert!((speed_lag / 3.5 - 1.0).abs() < 0.3, "speed lag {speed_lag}");
     assert!(
-        (mps_per_count / 0.011 - 1.0).abs() < 0.12,
+        (mps_per_count / 0.011 - 1.0).abs() < 0.08,
         "{mps_per_count}"
     );
     assert!(

@@ -10,6 +10,8 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
+mod common;
+
 use telemetry::read::LogReader;
 use telemetry::{Telemetry, TOPIC_FLEET_RX};
 
@@ -328,41 +330,11 @@ fn demo_stops_cleanly_on_sigint() {
 /// `circum demo --virtual` with `extra` arguments in a fresh directory: (exit code, stdout,
 /// stderr), bounded by 120 s.
 fn virtual_demo(dir: &Path, extra: &[&str]) -> (Option<i32>, String, String) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_circum"))
-        .args(["demo", "--virtual", "--out", "d"])
-        .args(extra)
-        .current_dir(dir)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("start circum demo");
-    let mut stdout = child.stdout.take().expect("stdout");
-    let mut stderr = child.stderr.take().expect("stderr");
-    let out = std::thread::spawn(move || {
-        let mut s = String::new();
-        let _ = stdout.read_to_string(&mut s);
-        s
-    });
-    let err = std::thread::spawn(move || {
-        let mut s = String::new();
-        let _ = stderr.read_to_string(&mut s);
-        s
-    });
-    let deadline = Instant::now() + Duration::from_secs(120);
-    let status = loop {
-        if let Some(status) = child.try_wait().expect("try_wait") {
-            break status;
-        }
-        if Instant::now() > deadline {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("circum demo --virtual {extra:?} did not exit within 120 s");
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    };
-    let out = out.join().unwrap_or_default();
-    (status.code(), out, err.join().unwrap_or_default())
+    let args: Vec<&str> = ["demo", "--virtual", "--out", "d"]
+        .into_iter()
+        .chain(extra.iter().copied())
+        .collect();
+    common::circum_in(dir, &args, Duration::from_secs(120))
 }
 
 /// A run whose vehicles were never commanded is an error naming the breach that held each one

@@ -45,6 +45,10 @@ pub struct LatencyOptions {
     /// the one-cycle terms turn the course as a current does, but a current's turn shrinks as
     /// the speed grows and a deviation's does not.
     pub fit_deviation_harmonics: bool,
+    /// The heading-dependent terms are kept only when their chi-square against their own
+    /// covariance (4 degrees of freedom) is at least this; else the fit is redone with the
+    /// constant alone. 13.28 is p = 0.01: GPS noise alone fits a curve of a degree or two.
+    pub min_harmonics_chi2: f64,
     /// Fewest secants a fit needs.
     pub min_secants: usize,
     /// A fit whose standard error is above this (s) is refused as unidentifiable.
@@ -62,6 +66,7 @@ impl Default for LatencyOptions {
             min_speed_mps: 0.2,
             fit_heading_offset: true,
             fit_deviation_harmonics: false,
+            min_harmonics_chi2: 13.28,
             min_secants: 30,
             max_std_error_s: 0.3,
         }
@@ -83,6 +88,12 @@ pub struct LatencyEstimate {
     /// fitted): the compass reads the true heading h (clockwise from north) plus A + B sin h +
     /// C cos h + D sin 2h + E cos 2h.
     pub deviation_harmonics_rad: [f64; 4],
+    /// The standard errors of A, B, C, D, E (rad) from the fit's covariance at the latency
+    /// found (0 where not fitted).
+    pub deviation_std_error_rad: [f64; 5],
+    /// When the heading-dependent terms were fitted: their chi-square (4 degrees of freedom).
+    /// Below `min_harmonics_chi2` they are zero here, the fit redone with the constant alone.
+    pub harmonics_chi2: Option<f64>,
     /// RMS of the cross-track velocity residual at the minimum (m/s).
     pub rms_mps: f64,
     /// Secants fitted.
@@ -144,6 +155,13 @@ impl LatencyOptions {
         }
         if self.max_std_error_s.is_nan() || self.max_std_error_s <= 0.0 {
             return bad("max_std_error_s", self.max_std_error_s, "> 0");
+        }
+        if !(self.min_harmonics_chi2 >= 0.0 && self.min_harmonics_chi2.is_finite()) {
+            return bad(
+                "min_harmonics_chi2",
+                self.min_harmonics_chi2,
+                "finite and >= 0",
+            );
         }
         Ok(())
     }
@@ -297,13 +315,18 @@ impl Deviation {
         }
     }
 
+    /// The deviation's coefficients fitted, A first.
+    fn fitted(self) -> usize {
+        match self {
+            Deviation::None => 0,
+            Deviation::Constant => 1,
+            Deviation::Harmonics => 5,
+        }
+    }
+
     /// The unknowns fitted: the current's two and the deviation's.
     fn unknowns(self) -> usize {
-        match self {
-            Deviation::None => 2,
-            Deviation::Constant => 3,
-            Deviation::Harmonics => 7,
-        }
+        2 + self.fitted()
     }
 }
 
@@ -346,6 +369,8 @@ struct Fit {
     current: [f64; 2],
     /// The deviation's A, B, C, D, E (rad); zero where not fitted.
     deviation: [f64; 5],
+    /// The last pass's normal matrix A^T A (pinned to 1 on the diagonal where not fitted).
+    normal: SMatrix<f64, UNKNOWNS, UNKNOWNS>,
 }
 
 fn fit_at(latency: f64, secants: &[Secant], headings: &HeadingIntegral, what: Deviation) -> Fit {
@@ -357,6 +382,7 @@ fn fit_at(latency: f64, secants: &[Secant], headings: &HeadingIntegral, what: De
         rss: f64::INFINITY,
         current: [0.0, 0.0],
         deviation,
+        normal: SMatrix::identity(),
     };
     for pass in 0..passes {
         let (mut ata, mut aty, mut yy) = (
@@ -383,12 +409,7 @@ fn fit_at(latency: f64, secants: &[Secant], headings: &HeadingIntegral, what: De
             let mut a = Row::zeros();
             a[0] = u[1];
             a[1] = -u[0];
-            let fitted = match what {
-                Deviation::None => 0,
-                Deviation::Constant => 1,
-                Deviation::Harmonics => 5,
-            };
-            for j in 0..fitted {
+            for j in 0..what.fitted() {
                 a[2 + j] = -along * f[j];
             }
             ata += a * a.transpose();
@@ -411,9 +432,26 @@ fn fit_at(latency: f64, secants: &[Secant], headings: &HeadingIntegral, what: De
             rss: if rss.is_finite() { rss } else { yy },
             current: [x[0], x[1]],
             deviation,
+            normal: ata,
         };
     }
     fit
+}
+
+/// The chi-square of the deviation's heading-dependent terms B..E against their covariance
+/// `sigma2 (A^T A)^-1`, and the standard errors of A..E (rad).
+fn deviation_significance(fit: &Fit, sigma2: f64) -> (f64, [f64; 5]) {
+    let Some(inverse) = fit.normal.try_inverse() else {
+        return (0.0, [f64::INFINITY; 5]);
+    };
+    let covariance = inverse * sigma2;
+    let std_error = std::array::from_fn(|j| covariance[(2 + j, 2 + j)].max(0.0).sqrt());
+    let block = covariance.fixed_view::<4, 4>(3, 3).into_owned();
+    let h = SVector::<f64, 4>::from_column_slice(&fit.deviation[1..]);
+    let chi2 = block
+        .try_inverse()
+        .map_or(0.0, |information| (h.transpose() * information * h)[(0, 0)]);
+    (chi2, std_error)
 }
 
 /// The GPS latency relative to the compass from fixes stamped with their **receive** times and
@@ -481,6 +519,27 @@ pub fn estimate_gps_latency(
             max_std_error_s: options.max_std_error_s,
         });
     }
+    let (chi2, deviation_std_error_rad) = deviation_significance(&fit, sigma2);
+    let harmonics_chi2 = (what == Deviation::Harmonics).then_some(chi2);
+    if what == Deviation::Harmonics && chi2 < options.min_harmonics_chi2 {
+        // a curve the noise could have drawn: the constant alone, and say what was seen
+        let constant = LatencyOptions {
+            fit_deviation_harmonics: false,
+            fit_heading_offset: true,
+            ..options.clone()
+        };
+        return estimate_gps_latency(fixes, headings, &constant).map(|e| LatencyEstimate {
+            harmonics_chi2,
+            ..e
+        });
+    }
+    let deviation_std_error_rad = std::array::from_fn(|j| {
+        if j < what.fitted() {
+            deviation_std_error_rad[j]
+        } else {
+            0.0
+        }
+    });
     Ok(LatencyEstimate {
         latency_s,
         std_error_s,
@@ -492,6 +551,8 @@ pub fn estimate_gps_latency(
             fit.deviation[3],
             fit.deviation[4],
         ],
+        deviation_std_error_rad,
+        harmonics_chi2,
         rms_mps: (fit.rss / n as f64).sqrt(),
         secants: n,
     })
@@ -787,27 +848,12 @@ mod tests {
         for latency in [0.5, 4.0] {
             let (fixes, headings) = drive_under_a_swing(latency, &deviation);
             let e = estimate_gps_latency(&fixes, &headings, &options).unwrap();
-            let [b, c, d, ee] = e.deviation_harmonics_rad;
-            let fitted = [e.heading_offset_rad, b, c, d, ee];
             // the curve, not only the coefficients: the worst error over every heading
-            let worst = (0..360)
-                .map(|k| {
-                    let psi = (k as f64).to_radians();
-                    (harmonic_deviation(&fitted, psi) - harmonic_deviation(&deviation, psi)).abs()
-                })
-                .fold(0.0, f64::max);
-            eprintln!(
-                "{latency} s: {:.4} s, worst {:.4} deg",
-                e.latency_s,
-                worst.to_degrees()
-            );
+            let worst = worst_curve_error_deg(&e, &deviation);
+            eprintln!("{latency} s: {:.4} s, worst {worst:.4} deg", e.latency_s);
             assert!((e.latency_s - latency).abs() < 0.03, "{latency}: {e:?}");
             // noise-free, measured 0.092 deg at both latencies: the 8 s secants average the swing
-            assert!(
-                worst.to_degrees() < 0.2,
-                "{latency}: worst {} deg, {e:?}",
-                worst.to_degrees()
-            );
+            assert!(worst < 0.2, "{latency}: worst {worst} deg, {e:?}");
             assert!(
                 (e.current_mps[0] - 0.08).abs() < 0.005 && (e.current_mps[1] + 0.05).abs() < 0.005,
                 "{e:?}"
@@ -823,6 +869,69 @@ mod tests {
                 "{c:?} against {harmonic:?}"
             );
         }
+    }
+
+    /// The worst error of a fitted curve against `truth` (A..E, rad) over every heading (deg).
+    fn worst_curve_error_deg(e: &LatencyEstimate, truth: &[f64; 5]) -> f64 {
+        let [b, c, d, ee] = e.deviation_harmonics_rad;
+        let fitted = [e.heading_offset_rad, b, c, d, ee];
+        (0..360)
+            .map(|k| {
+                let psi = (k as f64).to_radians();
+                (harmonic_deviation(&fitted, psi) - harmonic_deviation(truth, psi)).abs()
+            })
+            .fold(0.0, f64::max)
+            .to_degrees()
+    }
+
+    /// GPS noise alone fits a curve (the one-cycle terms trade against the current): on a
+    /// compass with no swing the curve must be dropped for the constant, and a true swing kept.
+    #[test]
+    fn a_curve_the_noise_draws_is_dropped_and_a_swing_is_kept() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        let options = LatencyOptions {
+            fit_deviation_harmonics: true,
+            ..LatencyOptions::default()
+        };
+        let swing = [0.0, 5.0, -3.0, 1.5, -1.0].map(f64::to_radians);
+        let noise = Normal::new(0.0, 0.5).unwrap();
+        let (mut kept_null, mut kept_swing, mut worst_null, mut worst_swing) =
+            (0, 0, 0.0f64, 0.0f64);
+        for seed in 0..10u64 {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            for (deviation, kept, worst) in [
+                ([0.0; 5], &mut kept_null, &mut worst_null),
+                (swing, &mut kept_swing, &mut worst_swing),
+            ] {
+                let (mut fixes, headings) = drive_under_a_swing(2.0, &deviation);
+                for f in &mut fixes {
+                    f.x += noise.sample(&mut rng);
+                    f.y += noise.sample(&mut rng);
+                }
+                let e = estimate_gps_latency(&fixes, &headings, &options).unwrap();
+                assert!(e.harmonics_chi2.is_some(), "{e:?}");
+                if e.deviation_harmonics_rad != [0.0; 4] {
+                    *kept += 1;
+                }
+                *worst = worst.max(worst_curve_error_deg(&e, &deviation));
+            }
+        }
+        eprintln!(
+            "null: {kept_null}/10 kept, worst {worst_null:.2} deg; swing: {kept_swing}/10 kept, worst {worst_swing:.2} deg"
+        );
+        // measured (10 seeds, 0.5 m white GPS noise, 900 s at 0.5-1.1 m/s): null 0/10 kept
+        // (worst 0.36 deg, the constant's error), swing 10/10 kept (worst 3.54 deg: the one-cycle
+        // terms trade against the current, told apart only by the speed's spread)
+        assert!(
+            kept_null <= 2,
+            "the noise's curve kept in {kept_null} of 10"
+        );
+        assert_eq!(kept_swing, 10);
+        assert!(
+            worst_null < 0.7 && worst_swing < 5.0,
+            "{worst_null} {worst_swing}"
+        );
     }
 
     #[test]

@@ -127,6 +127,8 @@ pub struct Calibration {
     pub points: Vec<StretchVelocity>,
     /// Highest and lowest stretch speed seen (m/s): the range the speed map is known over.
     pub speed_range: (f64, f64),
+    /// Motor settings past the top speed, left out of the speed map ([`saturated_motors`]).
+    pub saturated_motors: Vec<f64>,
 }
 
 /// The executive's and the simulator's actuator-map TOML (`[actuator.speed]`, `[actuator.turn]`).
@@ -535,7 +537,7 @@ pub fn fit_stretches(
         needed,
     };
 
-    let mut best_speed: Option<(LinearFit, Vec<StretchVelocity>)> = None;
+    let mut best_speed: Option<(LinearFit, Vec<StretchVelocity>, Vec<f64>)> = None;
     let mut best_fin: Option<LinearFit> = None;
     let mut best_shaped: Option<LinearFit> = None;
     for lag in 1..=options.max_lag {
@@ -544,9 +546,14 @@ pub fn fit_stretches(
             .filter_map(|s| stretch_velocity(s, lag))
             .collect();
         let secants = points.iter().map(|p| p.secants).sum();
-        // The speed map: straight or turning runs alike (the fin barely changes speed).
-        let speed_rows: Vec<(Vec<f64>, f64)> =
-            points.iter().map(|p| (vec![p.v], p.motor)).collect();
+        // The speed map: straight or turning runs alike (the fin barely changes speed), and
+        // only below the top speed (a motor past it would flatten the line).
+        let saturated = saturated_motors(&points);
+        let speed_rows: Vec<(Vec<f64>, f64)> = points
+            .iter()
+            .filter(|p| !saturated.contains(&p.motor))
+            .map(|p| (vec![p.v], p.motor))
+            .collect();
         if let Some((coefficients, r2)) = least_squares(&speed_rows) {
             if best_speed.as_ref().is_none_or(|b| r2 > b.0.r2) {
                 let fit = LinearFit {
@@ -556,7 +563,7 @@ pub fn fit_stretches(
                     points: speed_rows.len(),
                     secants,
                 };
-                best_speed = Some((fit, points.clone()));
+                best_speed = Some((fit, points.clone(), saturated));
             }
         }
         // Turn per speed needs way on: below MIN_SPEED the fins do nothing measurable.
@@ -592,7 +599,7 @@ pub fn fit_stretches(
             }
         }
     }
-    let (motor_from_speed, points) = match best_speed {
+    let (motor_from_speed, points, saturated_motors) = match best_speed {
         Some(best) => best,
         None if usable.len() < 2 => return Err(too_few("v -> motor", 2)),
         None => {
@@ -628,7 +635,45 @@ pub fn fit_stretches(
         stretches: usable.len(),
         points,
         speed_range,
+        saturated_motors,
     })
+}
+
+/// The motor settings past the vehicle's top speed, fastest first: the top motor is saturated
+/// when it gains less than half the speed over the next one that the line through the slower
+/// ones predicts. Repeated while three motors or more remain (two make the line).
+pub fn saturated_motors(points: &[StretchVelocity]) -> Vec<f64> {
+    let mut motors: Vec<f64> = points.iter().map(|p| p.motor).collect();
+    motors.sort_by(|a, b| b.total_cmp(a));
+    motors.dedup();
+    let mean_speed = |m: f64| {
+        let v: Vec<f64> = points
+            .iter()
+            .filter(|p| p.motor == m)
+            .map(|p| p.v)
+            .collect();
+        v.iter().sum::<f64>() / v.len() as f64
+    };
+    let mut saturated = Vec::new();
+    while motors.len() >= 3 {
+        let (top, next) = (motors[0], motors[1]);
+        let slower: Vec<(Vec<f64>, f64)> = points
+            .iter()
+            .filter(|p| p.motor <= next)
+            .map(|p| (vec![p.motor], p.v))
+            .collect();
+        let Some((line, _)) = least_squares(&slower) else {
+            break;
+        };
+        let predicted_gain = line[1] * (top - next);
+        if predicted_gain > 0.0 && mean_speed(top) - mean_speed(next) < 0.5 * predicted_gain {
+            saturated.push(top);
+            motors.remove(0);
+        } else {
+            break;
+        }
+    }
+    saturated
 }
 
 /// The timing a calibration log shows: the GPS latency relative to the compass and the
@@ -783,6 +828,32 @@ mod tests {
             .map(|i| (vec![i as f64, 2.0 * i as f64], i as f64))
             .collect();
         assert!(least_squares(&rows).is_none());
+    }
+
+    #[test]
+    fn a_motor_past_the_top_speed_is_left_out_of_the_speed_map() {
+        // 0.5 m/s at 140 and 0.015 m/s per count, capped at 1.3 m/s: 200 and 210 both give 1.3 (200
+        // gains 87 % of what the line predicts over 150, so it stays)
+        let point = |motor: f64, v: f64| StretchVelocity {
+            motor,
+            fin: 140.0,
+            v,
+            omega: 0.05,
+            secants: 20,
+        };
+        let speed = |m: f64| (0.5 + 0.015 * (m - 140.0)).min(1.3);
+        let points: Vec<StretchVelocity> = [140.0, 210.0, 150.0, 200.0, 140.0, 210.0]
+            .iter()
+            .map(|&m| point(m, speed(m)))
+            .collect();
+        assert_eq!(saturated_motors(&points), vec![210.0]);
+        // none capped: none left out; two motors alone make only the line
+        let free: Vec<StretchVelocity> = [140.0, 210.0, 150.0, 200.0]
+            .iter()
+            .map(|&m| point(m, 0.5 + 0.015 * (m - 140.0)))
+            .collect();
+        assert!(saturated_motors(&free).is_empty());
+        assert!(saturated_motors(&free[..2]).is_empty());
     }
 
     #[test]

@@ -67,10 +67,25 @@ fn print_timing(log: &std::path::Path, timing: &Timing) -> std::io::Result<()> {
                 e.current_mps[1],
                 e.heading_offset_rad.to_degrees()
             )?;
-            outln!(
-                "{}: compass deviation at true heading h: {a:.2} + {b:.2} sin h + {c:.2} cos h + {d:.2} sin 2h + {ee:.2} cos 2h deg",
-                log.display()
-            )?
+            let se = e.deviation_std_error_rad.map(f64::to_degrees);
+            match e.harmonics_chi2 {
+                Some(chi2) if e.deviation_harmonics_rad == [0.0; 4] => outln!(
+                    "{}: compass deviation {a:.2} deg (std error {:.2}); no heading-dependent part: the fitted curve's chi-square {chi2:.1} on 4 degrees of freedom is what the noise draws (below {:.2})",
+                    log.display(),
+                    se[0],
+                    calibration_latency_options().min_harmonics_chi2
+                )?,
+                _ => outln!(
+                    "{}: compass deviation at true heading h: {a:.2} + {b:.2} sin h + {c:.2} cos h + {d:.2} sin 2h + {ee:.2} cos 2h deg (std errors {:.2}, {:.2}, {:.2}, {:.2}, {:.2}; chi-square of the curve {})",
+                    log.display(),
+                    se[0],
+                    se[1],
+                    se[2],
+                    se[3],
+                    se[4],
+                    e.harmonics_chi2.map_or("-".to_string(), |c| format!("{c:.1}"))
+                )?,
+            }
         }
         Err(err) => outln!("{}: no GPS latency: {err}", log.display())?,
     }
@@ -272,9 +287,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             missing.join(", ")
         ));
     }
+    let saturated = if cal.saturated_motors.is_empty() {
+        String::new()
+    } else {
+        let motors: Vec<String> = cal
+            .saturated_motors
+            .iter()
+            .map(|m| format!("{m}"))
+            .collect();
+        format!(
+            "# motor {} gave no more speed than the next slower setting: past the top speed ({:.2} m/s),\n\
+             # left out of the speed map, and max_mps is that speed.\n",
+            motors.join(", "),
+            cal.speed_range.1
+        )
+    };
     let text = format!(
         "{flag}# circum calibrate: fitted from {} stretches; neutral bytes, deadband, reverse speed, fin travel and\n\
-         # rate cap are not identified by the runs (Iver2 values assumed); max_mps is the fastest run.\n{}\n{timing_note}{}",
+         # rate cap are not identified by the runs (Iver2 values assumed); max_mps is the fastest run.\n{saturated}{}\n{timing_note}{}",
         cal.stretches,
         toml::to_string(&section).context("writing the actuator TOML")?,
         toml::to_string(&timing).context("writing the executive TOML")?

@@ -762,3 +762,41 @@ pub fn messages_on(messages: &[LogMessage], name: &str) -> Vec<(f64, serde_json:
         .filter_map(|m| Some((m.log_time_s(), m.decode().ok()?)))
         .collect()
 }
+
+/// `circum ARGS` in `dir`, bounded by `limit`: (exit code, stdout, stderr). Its output is read
+/// on threads, so a chatty run cannot fill a pipe and stall.
+pub fn circum_in(dir: &Path, args: &[&str], limit: Duration) -> (Option<i32>, String, String) {
+    use std::io::Read;
+    let mut child = Proc(
+        Command::new(BIN)
+            .args(args)
+            .current_dir(dir)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("start circum"),
+    );
+    let read = |mut pipe: Box<dyn Read + Send>| {
+        std::thread::spawn(move || {
+            let mut s = String::new();
+            let _ = pipe.read_to_string(&mut s);
+            s
+        })
+    };
+    let out = read(Box::new(child.0.stdout.take().expect("stdout")));
+    let err = read(Box::new(child.0.stderr.take().expect("stderr")));
+    let until = Instant::now() + limit;
+    let status = loop {
+        if let Some(status) = child.0.try_wait().expect("try_wait") {
+            break status;
+        }
+        assert!(
+            Instant::now() < until,
+            "circum {args:?} did not exit within {limit:?}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let out = out.join().unwrap_or_default();
+    (status.code(), out, err.join().unwrap_or_default())
+}

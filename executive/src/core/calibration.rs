@@ -16,7 +16,9 @@ pub const MAX_SETTINGS: usize = 1440;
 pub struct CalibrationSettings {
     /// Seconds each setting is held (the map fit drops its first 12 s; the lag fits use 40 s).
     pub hold_s: f64,
-    /// Motor bytes, visited in turn.
+    /// Motor bytes, visited in turn. The default spans 0.5-1.6 m/s on the default map and stays
+    /// under a 2 m/s top speed on one 30 % stronger: the speed's spread is what tells a current
+    /// from the compass's one-cycle swing (`circum calibrate` leaves a saturated motor out).
     pub motors: Vec<u8>,
     /// Yaw-fin offsets from the configured map's neutral (counts), visited in turn; none 0.
     pub fin_offsets: Vec<i16>,
@@ -28,7 +30,7 @@ impl Default for CalibrationSettings {
     fn default() -> Self {
         CalibrationSettings {
             hold_s: 45.0,
-            motors: vec![150, 190, 170, 210],
+            motors: vec![140, 210, 150, 200],
             fin_offsets: vec![-20, 20, -30, 30, -10],
             settings: 16,
         }
