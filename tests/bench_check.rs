@@ -5,7 +5,7 @@
 
 mod common;
 
-use std::io::{BufRead, BufReader, Read};
+use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -52,43 +52,23 @@ fn spawn_sim(profile: &str) -> (Proc, String) {
 
 /// `circum bench-check --yes` against `tcp`: (exit code, stdout, stderr), bounded by 90 s.
 fn bench_check(tcp: &str, dir: &std::path::Path) -> (Option<i32>, String, String) {
-    let mut child = Command::new(BIN)
-        .args([
-            "bench-check",
-            "--tcp",
-            tcp,
-            "--mission",
-            "backseat.mis",
-            "--yes",
-        ])
-        .args(["--time-scale", SCALE, "--log-dir"])
-        .arg(dir.join("logs"))
-        .arg("--profile-out")
-        .arg(dir.join("profile.toml"))
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn bench-check");
-    let mut stdout = child.stdout.take().expect("stdout");
-    let mut stderr = child.stderr.take().expect("stderr");
-    let out = std::thread::spawn(move || {
-        let mut s = String::new();
-        let _ = stdout.read_to_string(&mut s);
-        s
-    });
-    let err = std::thread::spawn(move || {
-        let mut s = String::new();
-        let _ = stderr.read_to_string(&mut s);
-        s
-    });
-    let mut proc = Proc(child);
-    let status = proc.wait_for(Duration::from_secs(90));
-    (
-        status.code(),
-        out.join().unwrap_or_default(),
-        err.join().unwrap_or_default(),
-    )
+    let logs = dir.join("logs").display().to_string();
+    let profile = dir.join("profile.toml").display().to_string();
+    let args = [
+        "bench-check",
+        "--tcp",
+        tcp,
+        "--mission",
+        "backseat.mis",
+        "--yes",
+        "--time-scale",
+        SCALE,
+        "--log-dir",
+        &logs,
+        "--profile-out",
+        &profile,
+    ];
+    common::circum_in(dir, &args, Duration::from_secs(90))
 }
 
 #[test]

@@ -786,17 +786,7 @@ pub fn circum_in(dir: &Path, args: &[&str], limit: Duration) -> (Option<i32>, St
     };
     let out = read(Box::new(child.0.stdout.take().expect("stdout")));
     let err = read(Box::new(child.0.stderr.take().expect("stderr")));
-    let until = Instant::now() + limit;
-    let status = loop {
-        if let Some(status) = child.0.try_wait().expect("try_wait") {
-            break status;
-        }
-        assert!(
-            Instant::now() < until,
-            "circum {args:?} did not exit within {limit:?}"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    };
+    let status = child.wait_for(limit);
     let out = out.join().unwrap_or_default();
     (status.code(), out, err.join().unwrap_or_default())
 }

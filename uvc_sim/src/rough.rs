@@ -431,17 +431,8 @@ impl RoughState {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::vehicle::{Actuators, Pose, VehicleModel};
+    use crate::vehicle::{quiet, Actuators, Pose, VehicleModel};
     use drivers::actuator::ActuatorMap;
-
-    /// No white noise: what a fix or the compass shows is the rough term alone.
-    fn quiet() -> ModelParams {
-        ModelParams {
-            gps_noise_m: 0.0,
-            compass_noise_deg: 0.0,
-            ..ModelParams::default()
-        }
-    }
 
     fn at_rest(params: ModelParams, yaw: f64, seed: u64) -> VehicleModel {
         let start = Pose {

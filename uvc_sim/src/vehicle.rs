@@ -450,17 +450,19 @@ impl VehicleModel {
     }
 }
 
+/// The default model without white noise: what a fix or the compass shows is the model alone.
+#[cfg(test)]
+pub(crate) fn quiet() -> ModelParams {
+    ModelParams {
+        gps_noise_m: 0.0,
+        compass_noise_deg: 0.0,
+        ..ModelParams::default()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn quiet() -> ModelParams {
-        ModelParams {
-            gps_noise_m: 0.0,
-            compass_noise_deg: 0.0,
-            ..ModelParams::default()
-        }
-    }
 
     fn start() -> Pose {
         Pose {

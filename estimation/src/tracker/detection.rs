@@ -285,6 +285,24 @@ pub fn detection_likelihood(config: &super::TrackerConfig, det: &Detection, x: f
     Likelihood::from_config(config, det).eval(x, y).likelihood
 }
 
+/// A detection's model with a 1-sigma gate, so that some points fall outside it: the fixture
+/// of the tests that check a loop against one point at a time.
+#[cfg(test)]
+pub(crate) fn one_sigma_gate(range: Option<f64>) -> Likelihood {
+    let det = Detection {
+        t: 0.0,
+        vehicle: 1,
+        observer: ObserverPose {
+            x: 3.0,
+            y: -2.0,
+            yaw: 2.5,
+        },
+        bearing: 1.2,
+        range,
+    };
+    Likelihood::new(&det, 0.5, 3.0, 0.05, 1.0, 300.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -292,19 +310,7 @@ mod tests {
     #[test]
     fn the_loop_over_the_cloud_gives_the_bits_of_one_particle_at_a_time() {
         for range in [None, Some(40.0)] {
-            let det = Detection {
-                t: 0.0,
-                vehicle: 1,
-                observer: ObserverPose {
-                    x: 3.0,
-                    y: -2.0,
-                    yaw: 2.5,
-                },
-                bearing: 1.2,
-                range,
-            };
-            // a 1-sigma gate, so that some points fall outside it
-            let lik = Likelihood::new(&det, 0.5, 3.0, 0.05, 1.0, 300.0);
+            let lik = one_sigma_gate(range);
             // a grid over every direction, the observer itself included
             let points: Vec<(f64, f64)> = (-20..=20)
                 .flat_map(|i| (-20..=20).map(move |j| (i as f64 * 3.1, j as f64 * 2.9)))

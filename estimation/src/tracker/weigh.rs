@@ -320,25 +320,12 @@ impl Sums {
 #[cfg(test)]
 mod tests {
     use super::super::cloud::testing::{bits, random_cloud, run};
-    use super::super::detection::Detection;
     use super::*;
 
     #[test]
     fn the_dispatched_weighing_gives_the_baseline_bits() {
         for range in [None, Some(40.0)] {
-            let det = Detection {
-                t: 0.0,
-                vehicle: 1,
-                observer: super::super::ObserverPose {
-                    x: 3.0,
-                    y: -2.0,
-                    yaw: 2.5,
-                },
-                bearing: 1.2,
-                range,
-            };
-            // a 1-sigma gate, so that some particles fall outside it
-            let lik = Likelihood::new(&det, 0.5, 3.0, 0.05, 1.0, 300.0);
+            let lik = super::super::detection::one_sigma_gate(range);
             let (from, _) = random_cloud(9, 1);
             let (mut a, mut b) = (from.clone(), from.clone());
             let (mut block_a, mut block_b) = (Block::default(), Block::default());
