@@ -210,10 +210,10 @@ fn the_calibration_flow_finds_worlds_it_is_not_told_and_its_mission_circles_them
         table.push(row);
     }
     // Bands from the measured spreads (2026-12-25, the four worlds, virtual time, so the same on
-    // every machine): latency within 0.03 s of the world's, turn lag within 3 %, maps within
-    // 1-4 % of the world's, 396-397 samples, calibrated true mean |rho| 0.05-0.09 m against
-    // 0.2-0.8 m shipped. The latency's band is the 0.3 s; the lag's and the maps' about
-    // three times the worst seen.
+    // every machine): latency 0.04-0.09 s over the world's (the 0.2 s poll), turn lag within
+    // 0.5 %, maps 0.959-0.999 of the world's, 392-399 samples, calibrated true mean |rho|
+    // 0.075-0.083 m against 0.114-0.483 m as shipped. The latency's band is the 0.3 s;
+    // the lag's and the maps' 10 % about twice the worst seen; |rho| under 0.2 m, twice the worst.
     for (k, latency, lag, speed, turn, samples, calibrated, uncalibrated) in table {
         let world = &WORLDS[k];
         assert!(
