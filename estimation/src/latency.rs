@@ -14,7 +14,6 @@
 //! the curvature of RSS at its minimum measures: its standard error is reported and a flat
 //! minimum is an error.
 
-use std::collections::VecDeque;
 use std::f64::consts::FRAC_PI_2;
 
 use message_text::Num;
@@ -23,6 +22,9 @@ use thiserror::Error;
 
 use crate::heading::wrap_pi;
 use crate::motion::{HeadingSample, PositionFix};
+
+mod online;
+pub use online::{OnlineLatency, OnlineLatencyOptions};
 
 /// How the latency is searched for.
 #[derive(Debug, Clone, PartialEq)]
@@ -454,6 +456,34 @@ fn deviation_significance(fit: &Fit, sigma2: f64) -> (f64, [f64; 5]) {
     (chi2, std_error)
 }
 
+/// The latency that minimises `rss` over the options' range: the best point of a grid, then a
+/// golden-section search on the bracket around it.
+fn least_rss_latency(rss: &impl Fn(f64) -> f64, options: &LatencyOptions) -> f64 {
+    let (lo, hi) = (options.min_latency_s, options.max_latency_s);
+    let steps = ((hi - lo) / options.grid_step_s).ceil() as usize;
+    let grid = |k: usize| (lo + k as f64 * options.grid_step_s).min(hi);
+    let best = (0..=steps)
+        .map(|k| (k, rss(grid(k))))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or(0, |b| b.0);
+    let (mut a, mut b) = (grid(best.saturating_sub(1)), grid((best + 1).min(steps)));
+    let phi = (5f64.sqrt() - 1.0) / 2.0;
+    let (mut c, mut d) = (b - phi * (b - a), a + phi * (b - a));
+    let (mut fc, mut fd) = (rss(c), rss(d));
+    while b - a > options.tolerance_s {
+        if fc < fd {
+            (b, d, fd) = (d, c, fc);
+            c = b - phi * (b - a);
+            fc = rss(c);
+        } else {
+            (a, c, fc) = (c, d, fd);
+            d = a + phi * (b - a);
+            fd = rss(d);
+        }
+    }
+    0.5 * (a + b)
+}
+
 /// The GPS latency relative to the compass from fixes stamped with their **receive** times and
 /// headings at their own times, both in time order (see the module doc).
 pub fn estimate_gps_latency(
@@ -475,30 +505,7 @@ pub fn estimate_gps_latency(
         });
     }
     let rss = |l: f64| fit_at(l, &secants, &integral, what).rss;
-    let (lo, hi) = (options.min_latency_s, options.max_latency_s);
-    let steps = ((hi - lo) / options.grid_step_s).ceil() as usize;
-    let grid = |k: usize| (lo + k as f64 * options.grid_step_s).min(hi);
-    let best = (0..=steps)
-        .map(|k| (k, rss(grid(k))))
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .map_or(0, |b| b.0);
-    let (mut a, mut b) = (grid(best.saturating_sub(1)), grid((best + 1).min(steps)));
-    // golden-section search on the bracket around the best grid point
-    let phi = (5f64.sqrt() - 1.0) / 2.0;
-    let (mut c, mut d) = (b - phi * (b - a), a + phi * (b - a));
-    let (mut fc, mut fd) = (rss(c), rss(d));
-    while b - a > options.tolerance_s {
-        if fc < fd {
-            (b, d, fd) = (d, c, fc);
-            c = b - phi * (b - a);
-            fc = rss(c);
-        } else {
-            (a, c, fc) = (c, d, fd);
-            d = a + phi * (b - a);
-            fd = rss(d);
-        }
-    }
-    let latency_s = 0.5 * (a + b);
+    let latency_s = least_rss_latency(&rss, options);
     let fit = fit_at(latency_s, &secants, &integral, what);
     let n = secants.len();
     let sigma2 = fit.rss / (n - unknowns) as f64;
@@ -556,147 +563,6 @@ pub fn estimate_gps_latency(
         rms_mps: (fit.rss / n as f64).sqrt(),
         secants: n,
     })
-}
-
-/// Settings of the online estimate ([`OnlineLatency`]).
-#[derive(Debug, Clone, PartialEq)]
-pub struct OnlineLatencyOptions {
-    pub fit: LatencyOptions,
-    /// Seconds of fixes and headings kept (the sliding window).
-    pub window_s: f64,
-    /// Seconds between refits.
-    pub refit_every_s: f64,
-    /// Most samples of each kind kept, whatever their rate (bounds memory).
-    pub max_samples: usize,
-}
-
-impl Default for OnlineLatencyOptions {
-    fn default() -> Self {
-        OnlineLatencyOptions {
-            fit: LatencyOptions::default(),
-            window_s: 600.0,
-            refit_every_s: 10.0,
-            max_samples: 8192,
-        }
-    }
-}
-
-/// The latency tracked online: fixes (at their receive times) and headings in a sliding window,
-/// refitted every `refit_every_s`. The estimate in use changes only on a fit that identifies it
-/// (a steady circle keeps the last one).
-#[derive(Debug, Clone)]
-pub struct OnlineLatency {
-    options: OnlineLatencyOptions,
-    fixes: VecDeque<PositionFix>,
-    headings: VecDeque<HeadingSample>,
-    last_fit_t: Option<f64>,
-    estimate: Option<LatencyEstimate>,
-    last_error: Option<LatencyError>,
-}
-
-impl OnlineLatency {
-    pub fn new(options: OnlineLatencyOptions) -> Result<Self, LatencyError> {
-        options.fit.validate()?;
-        let window_needed = options.fit.max_latency_s + 4.0 * options.fit.secant_s;
-        if !(options.window_s.is_finite() && options.window_s > window_needed) {
-            return Err(LatencyError::BadOption {
-                key: "window_s",
-                value: options.window_s,
-                expected: "finite and longer than max_latency_s + 4 secant_s",
-            });
-        }
-        if !(options.refit_every_s > 0.0 && options.refit_every_s.is_finite()) {
-            return Err(LatencyError::BadOption {
-                key: "refit_every_s",
-                value: options.refit_every_s,
-                expected: "finite and > 0",
-            });
-        }
-        Ok(OnlineLatency {
-            options,
-            fixes: VecDeque::new(),
-            headings: VecDeque::new(),
-            last_fit_t: None,
-            estimate: None,
-            last_error: None,
-        })
-    }
-
-    /// A fix's position stamped with its receive time.
-    pub fn on_fix(&mut self, received: PositionFix) {
-        if self.fixes.back().is_none_or(|f| received.t > f.t) {
-            self.fixes.push_back(received);
-        }
-        Self::trim(&mut self.fixes, received.t, &self.options);
-    }
-
-    pub fn on_heading(&mut self, h: HeadingSample) {
-        if self.headings.back().is_none_or(|p| h.t > p.t) {
-            self.headings.push_back(h);
-        }
-        Self::trim(&mut self.headings, h.t, &self.options);
-    }
-
-    fn trim<T: Timed>(q: &mut VecDeque<T>, now: f64, o: &OnlineLatencyOptions) {
-        while q.front().is_some_and(|s| s.t() < now - o.window_s) || q.len() > o.max_samples {
-            q.pop_front();
-        }
-    }
-
-    /// Refits if one is due at `now`; returns the new estimate when a refit identified one.
-    pub fn poll(&mut self, now: f64) -> Option<LatencyEstimate> {
-        if self
-            .last_fit_t
-            .is_some_and(|t| now - t < self.options.refit_every_s)
-        {
-            return None;
-        }
-        self.last_fit_t = Some(now);
-        let (fixes, headings) = (
-            self.fixes.make_contiguous(),
-            self.headings.make_contiguous(),
-        );
-        match estimate_gps_latency(fixes, headings, &self.options.fit) {
-            Ok(e) => {
-                self.estimate = Some(e);
-                self.last_error = None;
-                Some(e)
-            }
-            Err(e) => {
-                self.last_error = Some(e);
-                None
-            }
-        }
-    }
-
-    /// The last identified estimate.
-    pub fn estimate(&self) -> Option<LatencyEstimate> {
-        self.estimate
-    }
-
-    /// Why the last refit identified nothing, if it did not.
-    pub fn last_error(&self) -> Option<&LatencyError> {
-        self.last_error.as_ref()
-    }
-
-    /// Samples held now (fixes, headings).
-    pub fn held(&self) -> (usize, usize) {
-        (self.fixes.len(), self.headings.len())
-    }
-}
-
-trait Timed {
-    fn t(&self) -> f64;
-}
-impl Timed for PositionFix {
-    fn t(&self) -> f64 {
-        self.t
-    }
-}
-impl Timed for HeadingSample {
-    fn t(&self) -> f64 {
-        self.t
-    }
 }
 
 #[cfg(test)]

@@ -17,12 +17,15 @@
 //! changes, [`lags`]), written as the `[executive]` keys `fix_latency_s` and `lag_compensation_s`.
 
 use drivers::actuator::{ActuatorMap, SpeedMap, TurnMap};
-use estimation::latency::{estimate_gps_latency, LatencyError, LatencyEstimate, LatencyOptions};
-use estimation::motion::{HeadingSample, PositionFix};
 
 pub mod lags;
+mod timing;
 use message_text::Num;
 use thiserror::Error;
+pub use timing::{
+    calibration_latency_options, deviation_curve_deg, pooled_timing, ExecutiveSection,
+    ExecutiveTiming, Timing,
+};
 
 /// How stretches are found and used.
 #[derive(Debug, Clone, PartialEq)]
@@ -674,135 +677,6 @@ pub fn saturated_motors(points: &[StretchVelocity]) -> Vec<f64> {
         }
     }
     saturated
-}
-
-/// The timing a calibration log shows: the GPS latency relative to the compass and the
-/// actuation lags, each or why not.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Timing {
-    pub latency: Result<LatencyEstimate, LatencyError>,
-    pub turn_lag: Result<lags::LagFit, lags::LagError>,
-    pub speed_lag: Result<lags::LagFit, lags::LagError>,
-}
-
-/// The `[executive]` keys the timing gives (absent: not estimated).
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct ExecutiveTiming {
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub fix_latency_s: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub lag_compensation_s: Option<f64>,
-    /// The compass's deviation curve [A, B, C, D, E] (deg) the latency fit found with it.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub compass_deviation_deg: Option<[f64; 5]>,
-}
-
-/// The headings with a latency fit's deviation curve taken out (its heading-dependent part; the
-/// constant turns no rate).
-fn true_headings(headings: &[Heading], e: &LatencyEstimate) -> Vec<Heading> {
-    let [b, c, d, ee] = e.deviation_harmonics_rad;
-    let curve = [0.0, b, c, d, ee];
-    if curve == [0.0; 5] {
-        return headings.to_vec();
-    }
-    let quarter = std::f64::consts::FRAC_PI_2;
-    headings
-        .iter()
-        .map(|h| {
-            let psi = estimation::latency::heading_under_deviation(&curve, quarter - h.yaw);
-            Heading {
-                t: h.t,
-                yaw: estimation::heading::wrap_pi(quarter - psi),
-            }
-        })
-        .collect()
-}
-
-/// The deviation curve [A, B, C, D, E] (deg) of a latency fit, each to 0.01 deg.
-pub fn deviation_curve_deg(e: &LatencyEstimate) -> [f64; 5] {
-    let [b, c, d, ee] = e.deviation_harmonics_rad;
-    [e.heading_offset_rad, b, c, d, ee].map(|k| (k.to_degrees() * 100.0).round() / 100.0)
-}
-
-/// The latency fit's options for a calibration run: it drives every heading at several speeds,
-/// so the deviation's curve is fitted, not only its constant.
-pub fn calibration_latency_options() -> LatencyOptions {
-    LatencyOptions {
-        fit_deviation_harmonics: true,
-        ..LatencyOptions::default()
-    }
-}
-
-/// `[executive]` as `circum calibrate` writes it.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct ExecutiveSection {
-    pub executive: ExecutiveTiming,
-}
-
-/// Rounded to 10 ms: finer than any of the fits resolves.
-fn centiseconds(s: f64) -> f64 {
-    (s * 100.0).round() / 100.0
-}
-
-impl Timing {
-    /// The GPS latency (from the fixes at their receive times), then the lags: the turn rate's
-    /// from the yaw after fin-only changes, the speed's from the yaw after motor changes.
-    pub fn of_log(log: &CalibrationLog, latency: &LatencyOptions, lag: &lags::LagOptions) -> Self {
-        let received: Vec<PositionFix> = log
-            .received_fixes
-            .iter()
-            .map(|f| PositionFix {
-                t: f.t,
-                x: f.x,
-                y: f.y,
-            })
-            .collect();
-        let headings: Vec<HeadingSample> = log
-            .headings
-            .iter()
-            .map(|h| HeadingSample { t: h.t, yaw: h.yaw })
-            .collect();
-        let latency = estimate_gps_latency(&received, &headings, latency);
-        // the lags from the turn rate the vehicle truly had: a swing's curve makes the compass
-        // turn faster on some headings than the vehicle does
-        let headings = match &latency {
-            Ok(e) => true_headings(&log.headings, e),
-            Err(_) => log.headings.clone(),
-        };
-        let turn_lag = lags::turn_lag(&log.settings, &headings, lag);
-        let speed_lag = match &turn_lag {
-            // the compass's own headings: on a world with no swing the fitted curve's noise
-            // (1.4 deg) moved the speed lag from 3.66 to 4.52 s for a true 3.5 s
-            Ok(turn) => lags::speed_lag(&log.settings, &log.headings, turn.time_constant_s, lag),
-            Err(e) => Err(e.clone()),
-        };
-        Timing {
-            latency,
-            turn_lag,
-            speed_lag,
-        }
-    }
-
-    /// The `[executive]` keys: `fix_latency_s` the latency (at least 0: the executive subtracts
-    /// it), `lag_compensation_s` the turn rate's time constant (the lag the controller's heading
-    /// sees; the speed's is reported beside it).
-    pub fn executive_section(&self) -> ExecutiveSection {
-        ExecutiveSection {
-            executive: ExecutiveTiming {
-                fix_latency_s: self
-                    .latency
-                    .as_ref()
-                    .ok()
-                    .map(|e| centiseconds(e.latency_s.max(0.0))),
-                lag_compensation_s: self
-                    .turn_lag
-                    .as_ref()
-                    .ok()
-                    .map(|l| centiseconds(l.time_constant_s)),
-                compass_deviation_deg: self.latency.as_ref().ok().map(deviation_curve_deg),
-            },
-        }
-    }
 }
 
 #[cfg(test)]

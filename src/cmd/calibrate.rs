@@ -7,11 +7,11 @@ use std::path::PathBuf;
 use anyhow::Context;
 
 use super::flags;
-use replay::calibrate::lags::{LagFit, LagOptions};
+use replay::calibrate::lags::LagOptions;
 use replay::calibrate::{
     calibration_latency_options, deviation_curve_deg, find_stretches, fit_stretches,
-    in_water_frame, read_calibration_log, CalibrationLog, CalibrationOptions, ExecutiveSection,
-    ExecutiveTiming, LinearFit, MapAssumptions, Timing, MIN_R2,
+    in_water_frame, pooled_timing, read_calibration_log, CalibrationLog, CalibrationOptions,
+    LinearFit, MapAssumptions, Timing, MIN_R2,
 };
 
 /// Arguments of `circum calibrate`.
@@ -105,61 +105,6 @@ fn print_timing(log: &std::path::Path, timing: &Timing) -> std::io::Result<()> {
         }
     }
     Ok(())
-}
-
-/// The logs' timing pooled: latencies weighted by their inverse variance, lags by their steps.
-fn pooled_timing(timings: &[Timing]) -> (ExecutiveSection, Option<f64>) {
-    let (mut wl, mut sl) = (0.0, 0.0);
-    for e in timings.iter().filter_map(|t| t.latency.as_ref().ok()) {
-        let w = 1.0 / e.std_error_s.max(1e-3).powi(2);
-        wl += w;
-        sl += w * e.latency_s;
-    }
-    let lag_mean = |fits: Vec<&LagFit>| {
-        let steps: usize = fits.iter().map(|f| f.steps).sum();
-        (steps > 0).then(|| {
-            fits.iter()
-                .map(|f| f.time_constant_s * f.steps as f64)
-                .sum::<f64>()
-                / steps as f64
-        })
-    };
-    let turn = lag_mean(
-        timings
-            .iter()
-            .filter_map(|t| t.turn_lag.as_ref().ok())
-            .collect(),
-    );
-    let speed = lag_mean(
-        timings
-            .iter()
-            .filter_map(|t| t.speed_lag.as_ref().ok())
-            .collect(),
-    );
-    let cs = |s: f64| (s * 100.0).round() / 100.0;
-    // the logs' deviation curves, each coefficient their mean
-    let curves: Vec<[f64; 5]> = timings
-        .iter()
-        .filter_map(|t| t.latency.as_ref().ok())
-        .map(deviation_curve_deg)
-        .collect();
-    let curve = (!curves.is_empty()).then(|| {
-        let mut mean = [0.0; 5];
-        for c in &curves {
-            for (m, k) in mean.iter_mut().zip(c) {
-                *m += k / curves.len() as f64;
-            }
-        }
-        mean.map(cs)
-    });
-    let section = ExecutiveSection {
-        executive: ExecutiveTiming {
-            fix_latency_s: (wl > 0.0).then(|| cs((sl / wl).max(0.0))),
-            lag_compensation_s: turn.map(cs),
-            compass_deviation_deg: curve,
-        },
-    };
-    (section, speed.map(cs))
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
