@@ -91,6 +91,18 @@ fn the_remote_helm_version_and_the_oms_heading_reference_are_required() {
     assert!(HEADING_REQUIRED.contains("\"magnetic\" or \"true\""));
     let err = refused("[link]\nremote_helm_version_major = 3\noms_heading_reference = \"grid\"\n");
     assert!(err.contains("grid"), "{err}");
+    // the $OSD letters the link lives on: a table without P would never see a leak
+    let err = refused(
+        "[link]\nremote_helm_version_major = 5\noms_heading_reference = \"magnetic\"\nosd_fields = [\"G\", \"C\", \"S\"]\n",
+    );
+    assert!(
+        err.contains("link.osd_fields = [\"G\", \"C\", \"S\"] lacks \"P\": without $OPI no battery or leak fault is seen"),
+        "{err}"
+    );
+    let err = refused(
+        "[link]\nremote_helm_version_major = 5\noms_heading_reference = \"magnetic\"\nosd_fields = [\"C\", \"S\", \"P\"]\n",
+    );
+    assert!(err.contains("lacks \"G\""), "{err}");
     let c: FrontseatConfig = toml::from_str(&table(
         "[link]\nremote_helm_version_major = 3\noms_heading_reference = \"true\"\n",
     ))

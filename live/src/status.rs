@@ -171,6 +171,39 @@ mod tests {
         assert_eq!(row.timestamp.as_secs(), 6.0);
     }
 
+    /// A leak and a battery fault reach the row: the leak flag from `$OPI`, and the power fault
+    /// the executive raises on it in the safety list until it clears.
+    #[test]
+    fn a_leak_and_a_battery_fault_show_in_the_row() {
+        let mut view = FleetView::new(10, 1.0);
+        view.ingest(1, 1.0, &osi("N", "N"));
+        view.ingest(1, 2.0, &sentence("OPI,12.0,500.0,20.0,24.00,-0.80,120,F,1"));
+        let event =
+            |t: f64, m: &str| Telemetry::LogEvent(LogEvent::new(t, LogLevel::Error, "safety", m));
+        view.ingest(
+            1,
+            2.0,
+            &event(2.0, "breach: power fault: leak ($OPI leak flag 1)"),
+        );
+        let row = status_row(&view, 1, 3.0, LinkSource::Frontseat);
+        assert_eq!(row.leak, Some(true));
+        assert_eq!(row.battery_percent, Some(12.0));
+        assert_eq!(
+            row.safety,
+            vec!["power fault: leak ($OPI leak flag 1)".to_string()]
+        );
+        // the flag and the fault clear with the next $OPI and the executive's event
+        view.ingest(1, 4.0, &sentence("OPI,12.0,500.0,20.0,24.00,-0.80,120,D,0"));
+        view.ingest(
+            1,
+            4.0,
+            &event(4.0, "cleared: power fault: leak ($OPI leak flag 1)"),
+        );
+        let row = status_row(&view, 1, 5.0, LinkSource::Frontseat);
+        assert_eq!(row.leak, Some(false));
+        assert!(row.safety.is_empty(), "{:?}", row.safety);
+    }
+
     #[test]
     fn the_tracker_s_conditions_show_beside_the_safety_ones_until_cleared() {
         let mut view = FleetView::new(10, 1.0);

@@ -170,6 +170,20 @@ pub const VERSION_REQUIRED: &str = "link.remote_helm_version_major is required (
 pub const HEADING_REQUIRED: &str = "link.oms_heading_reference is required (no default): \
      \"magnetic\" or \"true\", the north $OMS headings are measured from";
 
+/// The `$OSD` letters every link asks for, and what is lost without each.
+const OSD_FIELDS_NEEDED: [(&str, &str); 4] = [
+    ("G", "without $GPRMC there is no fix"),
+    ("C", "without $C there is no heading"),
+    (
+        "S",
+        "without $OSI the mode is unknown and nothing is commanded",
+    ),
+    (
+        "P",
+        "without $OPI no battery or leak fault is seen (Goby and PeRL ask for it)",
+    ),
+];
+
 impl TryFrom<Option<LinkToml>> for LinkConfig {
     type Error = String;
     fn try_from(t: Option<LinkToml>) -> Result<Self, String> {
@@ -180,6 +194,14 @@ impl TryFrom<Option<LinkToml>> for LinkConfig {
         let Some(oms_heading_reference) = t.oms_heading_reference else {
             return Err(HEADING_REQUIRED.into());
         };
+        for (letter, why) in OSD_FIELDS_NEEDED {
+            if !t.osd_fields.iter().any(|f| f == letter) {
+                return Err(format!(
+                    "link.osd_fields = {:?} lacks \"{letter}\": {why}",
+                    t.osd_fields
+                ));
+            }
+        }
         Ok(LinkConfig {
             poll_period_s: t.poll_period_s,
             osd_fields: t.osd_fields,
