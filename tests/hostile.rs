@@ -1,5 +1,5 @@
 //! Hostile input, table-driven: every bad invocation runs with a time bound and must end with a
-//! clear error (exit 1 or 2, a message naming the value or the option), never a panic (exit 101)
+//! clear error (exit 1, a message naming the value or the option), never a panic (exit 101)
 //! and never a hang. The cases are the classes of issue 16; each row is one way to be wrong.
 
 mod common;
@@ -53,10 +53,11 @@ fn assert_refused_in(dir: &Path, cases: &[Case]) {
     let mut failures = Vec::new();
     for c in cases {
         let (code, stderr) = run(dir, c);
-        let ok = matches!(code, Some(1) | Some(2)) && stderr.contains(c.says);
+        // every refusal is the program's own (exit 1), none a usage error of clap's (2)
+        let ok = code == Some(1) && stderr.contains(c.says);
         if !ok {
             failures.push(format!(
-                "circum {}: exit {code:?}, wanted 1 or 2 and {:?} in:\n{stderr}",
+                "circum {}: exit {code:?}, wanted 1 and {:?} in:\n{stderr}",
                 c.args.join(" "),
                 c.says
             ));
@@ -1307,6 +1308,21 @@ fn a_second_run_against_one_frontseat_is_refused_and_a_dead_holders_lock_is_take
         std::fs::read_to_string(&lock).unwrap().trim(),
         third.pid().to_string()
     );
+
+    // The same frontseat by another name is the same lock: localhost reaches 127.0.0.1.
+    let port = address.rsplit(':').next().unwrap();
+    let by_name = lab.replace("127.0.0.1:5000", &format!("localhost:{port}"));
+    std::fs::write(dir.path().join("m.toml"), by_name).unwrap();
+    let mut fourth = Proc(start("d"));
+    let status = fourth.wait_for(CASE_LIMIT);
+    let mut stderr = String::new();
+    let _ = fourth.0.stderr.take().unwrap().read_to_string(&mut stderr);
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    let said = format!(
+        "the frontseat tcp localhost:{port} (vehicle 0 of this mission) is in use by another circum run (process {}",
+        third.pid()
+    );
+    assert!(stderr.contains(&said), "{said:?} not in {stderr}");
 }
 
 /// A file over `ulimit -f` is a failed write, said as one, not a silent death by SIGXFSZ (exit

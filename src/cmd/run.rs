@@ -187,8 +187,30 @@ fn lock_dir() -> PathBuf {
         .map_or_else(std::env::temp_dir, PathBuf::from)
 }
 
+/// A serial device as the kernel names it: `/dev/serial/by-id/...` and `/dev/ttyUSB0` are one
+/// frontseat (the path as written when it does not resolve).
+fn canonical_device(path: &str) -> String {
+    std::fs::canonicalize(path).map_or_else(|_| path.to_string(), |p| p.display().to_string())
+}
+
+/// A TCP address as the socket it reaches: `localhost:5000` and `127.0.0.1:5000` are one
+/// frontseat (its first IPv4 address, else its first; as written when it does not resolve).
+fn canonical_address(address: &str) -> String {
+    use std::net::ToSocketAddrs as _;
+    let Ok(resolved) = address.to_socket_addrs() else {
+        return address.to_string();
+    };
+    let resolved: Vec<std::net::SocketAddr> = resolved.collect();
+    resolved
+        .iter()
+        .find(|a| a.is_ipv4())
+        .or(resolved.first())
+        .map_or_else(|| address.to_string(), |a| a.to_string())
+}
+
 /// One executive per frontseat: a lock named for the vehicle's frontseat (its serial device or
-/// address), whichever vehicle id the run was given; a dead holder's lock is taken over.
+/// the socket its address reaches), whichever vehicle id the run was given; the kernel's lock
+/// goes with its holder, so a dead holder's lock file is taken over.
 fn frontseat_lock(
     exec: &ExecutiveConfig,
     vehicle: u32,
@@ -204,9 +226,9 @@ fn frontseat_lock(
         return Ok(None);
     };
     let target = match &frontseat.transport {
-        TransportConfig::Serial { path, .. } => path,
-        TransportConfig::Tcp { address } => address,
-        TransportConfig::Memory { name } => name,
+        TransportConfig::Serial { path, .. } => canonical_device(path),
+        TransportConfig::Tcp { address } => canonical_address(address),
+        TransportConfig::Memory { name } => name.clone(),
     };
     let key: String = target
         .chars()

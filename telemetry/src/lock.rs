@@ -1,8 +1,10 @@
-//! One run per output directory: a lock file `.circum.lock`, created exclusively with the
-//! holder's process id, removed when the [`DirLock`] is dropped. A second run into the same
-//! directory is refused, naming the holder, so it cannot overwrite the first's files. A lock
-//! left by a process that no longer runs (a crash, SIGKILL) is taken over. The same lock, on a
-//! file named for what it guards ([`DirLock::acquire_named`]), keeps one executive per vehicle.
+//! One run per output directory: a lock file `.circum.lock` holding the holder's process id,
+//! under the kernel's advisory lock (`flock`), removed when the [`DirLock`] is dropped. A second
+//! run into the same directory is refused, naming the holder, so it cannot overwrite the first's
+//! files. The kernel drops the lock with its process, however it ends (a crash, SIGKILL), so a
+//! lock file nobody holds is taken over, and no recycled process id can keep it. The same lock,
+//! on a file named for what it guards ([`DirLock::acquire_named`]), keeps one executive per
+//! vehicle.
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -33,10 +35,12 @@ pub enum LockError {
     },
 }
 
-/// A held directory lock; dropping it removes the lock file.
+/// A held directory lock; dropping it removes the lock file (and the kernel's lock with it).
 #[derive(Debug)]
 pub struct DirLock {
     path: PathBuf,
+    /// Open for as long as the lock is held: the kernel's lock lives with it.
+    _file: std::fs::File,
 }
 
 impl DirLock {
@@ -70,30 +74,37 @@ impl DirLock {
             source,
         };
         std::fs::create_dir_all(dir).map_err(io)?;
-        // Twice at most: once more after removing a dead holder's lock.
-        for _ in 0..2 {
-            match std::fs::OpenOptions::new()
+        // A few times at most: a holder that removes the file as it ends leaves us a lock on a
+        // file no longer at the path, so the path is checked after locking.
+        for _ in 0..3 {
+            let mut file = std::fs::OpenOptions::new()
+                .read(true)
                 .write(true)
-                .create_new(true)
+                .create(true)
+                .truncate(false)
                 .open(&lock)
-            {
-                Ok(mut f) => {
-                    writeln!(f, "{}", std::process::id()).map_err(io)?;
-                    return Ok(DirLock { path: lock });
-                }
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                .map_err(io)?;
+            match file.try_lock() {
+                Ok(()) => {}
+                Err(std::fs::TryLockError::WouldBlock) => {
                     let text = std::fs::read_to_string(&lock).unwrap_or_default();
-                    let pid = text.trim().parse::<u32>().ok();
-                    match pid {
-                        Some(pid) if alive(pid) => return Err(held(pid, lock.clone())),
-                        // A dead holder's (or an unreadable, half-written) lock: take it over.
-                        _ => std::fs::remove_file(&lock).map_err(io)?,
-                    }
+                    return Err(held(text.trim().parse().unwrap_or(0), lock.clone()));
                 }
-                Err(e) => return Err(io(e)),
+                Err(std::fs::TryLockError::Error(e)) => return Err(io(e)),
             }
+            if !same_file(&file, &lock) {
+                continue;
+            }
+            file.set_len(0).map_err(io)?;
+            writeln!(file, "{}", std::process::id()).map_err(io)?;
+            return Ok(DirLock {
+                path: lock,
+                _file: file,
+            });
         }
-        Err(io(std::io::Error::other("the lock file keeps reappearing")))
+        Err(io(std::io::Error::other(
+            "the lock file keeps being replaced",
+        )))
     }
 
     /// The lock file.
@@ -108,16 +119,12 @@ impl Drop for DirLock {
     }
 }
 
-/// Whether process `pid` runs (on Linux, by `/proc`; elsewhere every holder counts as alive).
-fn alive(pid: u32) -> bool {
-    if pid == std::process::id() {
-        return true;
-    }
-    let proc = Path::new("/proc");
-    if proc.join("self").exists() {
-        proc.join(pid.to_string()).exists()
-    } else {
-        true
+/// Whether `path` still names the file `file` is open on.
+fn same_file(file: &std::fs::File, path: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt as _;
+    match (file.metadata(), std::fs::metadata(path)) {
+        (Ok(a), Ok(b)) => a.dev() == b.dev() && a.ino() == b.ino(),
+        _ => false,
     }
 }
 
@@ -133,10 +140,19 @@ mod tests {
         assert!(matches!(err, LockError::Held { pid, .. } if pid == std::process::id()));
         drop(first);
         assert!(!dir.path().join(LOCK_FILE).exists());
-        // No process has id u32::MAX - 1 (Linux's pid_max is at most 2^22).
-        std::fs::write(dir.path().join(LOCK_FILE), format!("{}\n", u32::MAX - 1)).unwrap();
+        // A lock file nobody holds (its process gone), even naming a live process (ours): the
+        // kernel's lock is what counts, so it is taken over and rewritten with our id.
+        std::fs::write(
+            dir.path().join(LOCK_FILE),
+            format!("{}\n", std::process::id()),
+        )
+        .unwrap();
         let again = DirLock::acquire(dir.path()).unwrap();
         assert!(again.path().exists());
+        assert_eq!(
+            std::fs::read_to_string(again.path()).unwrap().trim(),
+            std::process::id().to_string()
+        );
     }
 
     #[test]

@@ -192,7 +192,7 @@ impl CircleRun {
         for k in 0..self.seconds * 4 {
             let t = k as f64 * 0.25;
             let (x, y, yaw) = circle(self.radius, self.w, self.phi0, t);
-            if k % 4 == 0 {
+            if k.is_multiple_of(4) {
                 w.write(t, t, &control(t, circling, Some(self.order)))
                     .unwrap();
                 if let Some((id, lead)) = self.leader {
@@ -260,7 +260,7 @@ impl SteppedCircleRun {
         for k in 0..self.seconds * 4 {
             let t = k as f64 * 0.25;
             let (_, _, tangent) = circle(1.0, self.w, self.phi0, t);
-            if k % 4 == 0 {
+            if k.is_multiple_of(4) {
                 w.write(t, t, &control(t, circling, Some(self.order)))
                     .unwrap();
             }
@@ -288,7 +288,7 @@ pub fn q(x: f64) -> f64 {
 pub fn record(i: usize, t: f64) -> Telemetry {
     let a = q((i as f64 * 0.37).sin() * 50.0);
     let b = q((i as f64 * 0.11).cos() * 50.0);
-    let dir = if i % 2 == 0 {
+    let dir = if i.is_multiple_of(2) {
         Direction::Rx
     } else {
         Direction::Tx
@@ -305,7 +305,7 @@ pub fn record(i: usize, t: f64) -> Telemetry {
             y: b,
             z: 0.0,
             source: "osi".into(),
-            accepted: i % 7 != 0,
+            accepted: !i.is_multiple_of(7),
         }),
         3 => Telemetry::CompassHeading(CompassHeading {
             t,
@@ -330,7 +330,7 @@ pub fn record(i: usize, t: f64) -> Telemetry {
             t,
             v: 1.5,
             omega: q(a / 1000.0),
-            covariance: (i % 3 == 0).then(|| (0..25).map(|k| k as f64 * 0.5).collect()),
+            covariance: (i.is_multiple_of(3)).then(|| (0..25).map(|k| k as f64 * 0.5).collect()),
             current_mps: [0.05, q(b / 1000.0)],
             estimator: "kalman".into(),
             fix_latency_s: None,
@@ -340,11 +340,11 @@ pub fn record(i: usize, t: f64) -> Telemetry {
             target_index: Some(1),
             rho: Some(q(a / 10.0)),
             beta: Some(q(b / 100.0)),
-            gamma: (i % 4 == 0).then_some(0.25),
+            gamma: (i.is_multiple_of(4)).then_some(0.25),
             v: 1.5,
             omega: -0.05,
             compute_us: 37.5,
-            guard: (i % 3 == 0).then_some(Guard::CosBeta),
+            guard: (i.is_multiple_of(3)).then_some(Guard::CosBeta),
             ..control(t, MissionState::Circumnavigate, Some(2))
         }),
         7 => Telemetry::Command(Command {
@@ -368,7 +368,7 @@ pub fn record(i: usize, t: f64) -> Telemetry {
             v: 1.4,
             omega: 0.07,
             state: MissionState::Wait,
-            simulated: i % 5 == 0,
+            simulated: i.is_multiple_of(5),
             ..peer(t, &format!("auv{}", i % 3), a, b, (i % 3) as u32)
         }),
         9 => Telemetry::TargetSet(TargetSet::new(
@@ -414,12 +414,12 @@ pub fn record(i: usize, t: f64) -> Telemetry {
         15 => Telemetry::ReceiverLine(ReceiverLine {
             t,
             text: format!("$CRDET,000014.00,010126,4711,{:.1},,26.7*6D", (i % 18) * 10),
-            error: (i % 3 == 0).then(|| "bad checksum".to_string()),
+            error: (i.is_multiple_of(3)).then(|| "bad checksum".to_string()),
         }),
         16 => Telemetry::TagDetection(TagDetection {
             t,
             vehicle: (i % 3) as u32,
-            origin: if i % 2 == 0 {
+            origin: if i.is_multiple_of(2) {
                 DetectionOrigin::Own
             } else {
                 DetectionOrigin::Peer
@@ -429,7 +429,7 @@ pub fn record(i: usize, t: f64) -> Telemetry {
             observer_y: b,
             observer_yaw: 0.5,
             bearing: q((a + 50.0) / 40.0),
-            range: (i % 4 == 0).then_some(30.5),
+            range: (i.is_multiple_of(4)).then_some(30.5),
             outcome: "updated".into(),
         }),
         17 => Telemetry::TrackerEstimate(TrackerEstimate(LocationFix::new(
@@ -448,7 +448,7 @@ pub fn record(i: usize, t: f64) -> Telemetry {
             particles: 1000,
             applied: i as u64,
             refused: 1,
-            keep_clear: (i % 2 == 0).then_some(TrackerKeepClear {
+            keep_clear: (i.is_multiple_of(2)).then_some(TrackerKeepClear {
                 region_m: q(a.abs() + 3.0),
                 mass: 0.95,
                 credible_m: 3.0,
@@ -456,8 +456,8 @@ pub fn record(i: usize, t: f64) -> Telemetry {
                 reach_m: q(a.abs()),
                 widen_m: 0.0,
             }),
-            consistency: (i % 3 == 0).then_some(TrackerConsistency {
-                consistent: i % 2 == 0,
+            consistency: (i.is_multiple_of(3)).then_some(TrackerConsistency {
+                consistent: i.is_multiple_of(2),
                 nis_mean: q(b.abs()),
                 window: 20,
                 lower: 0.5,
