@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, UNIX_EPOCH};
 
-use drivers::fleet::{boot_epoch_now, FleetLink, FleetRx, FleetTx, RxCounters};
+use drivers::fleet::{boot_epoch_now, Accepted, Dropped, FleetLink, FleetRx, FleetTx, RxCounters};
 use executive::core::{peer_record, Clock};
 use executive::{ExecutiveConfig, FeedTargets, FleetReport};
 use live::status::LinkSource;
@@ -134,32 +134,30 @@ fn feed_targets(
     Ok(parsed.targets)
 }
 
-/// Runs the station until `options.duration` mission seconds pass or `shutdown` resolves; then
-/// closes the log (with its index) and stops the live view.
-pub async fn run(
-    config: &StationConfig,
-    mission: &MissionConfig,
-    options: StationOptions,
-    shutdown: impl Future<Output = ()>,
-) -> Result<StationReport, StationError> {
-    let scale = options.time_scale;
-    if !(scale.is_finite() && scale > 0.0) {
-        return Err(StationError::TimeScale(scale));
-    }
-    let exec = ExecutiveConfig::from_mission(mission)
-        .map_err(|e| StationError::Mission(e.to_string()))?
-        .ok_or_else(|| StationError::Mission("the mission has no [executive] table".into()))?;
-    let ids: Vec<u32> = mission.vehicles.iter().map(|v| v.id).collect();
-    config.validate(&exec, &ids)?;
-    let vehicles = executive::live_view::real_vehicles(&exec);
-    let clock = options.clock.clone();
-    let t0 = clock.now();
-    // Wall (tokio) time for `utc_s` UTC seconds at the time scale.
+/// Wall (tokio) time for `utc_s` UTC seconds at time scale `scale`.
+fn wall(utc_s: f64, scale: f64) -> Duration {
     // Saturating: a feed period of 1 / rate_hz from a tiny rate must not panic the conversion.
-    let wall =
-        |utc_s: f64| Duration::try_from_secs_f64((utc_s / scale).max(0.0)).unwrap_or(Duration::MAX);
+    Duration::try_from_secs_f64((utc_s / scale).max(0.0)).unwrap_or(Duration::MAX)
+}
 
-    let fleet_config = config.fleet_link(&exec)?;
+/// A log event of the station's own at mission time `t`.
+fn station_event(t: f64, level: LogLevel, message: String) -> Telemetry {
+    Telemetry::LogEvent(tm::LogEvent::new(t, level, "station", message))
+}
+
+/// The mission's `[executive]` table, which the station shares with the vehicles.
+fn executive_config(mission: &MissionConfig) -> Result<ExecutiveConfig, StationError> {
+    ExecutiveConfig::from_mission(mission)
+        .map_err(|e| StationError::Mission(e.to_string()))?
+        .ok_or_else(|| StationError::Mission("the mission has no [executive] table".into()))
+}
+
+/// Binds the fleet link: where it listens, its (unused) sending half and its receiving half.
+async fn bind_fleet(
+    config: &StationConfig,
+    exec: &ExecutiveConfig,
+) -> Result<(std::net::SocketAddr, FleetTx, FleetRx<FleetReport>), StationError> {
+    let fleet_config = config.fleet_link(exec)?;
     let key = fleet_config
         .load_key()
         .map_err(|e| StationError::Fleet(e.to_string()))?;
@@ -169,25 +167,39 @@ pub async fn run(
     let fleet_address = link
         .local_addr()
         .map_err(|e| StationError::Fleet(e.to_string()))?;
-    let (_never_sends, mut fleet_rx): (FleetTx, FleetRx<FleetReport>) = link.split();
-    let mut feed_tx = match config.feed_link(&exec)? {
-        Some(fc) => {
-            let key = fc
-                .load_key()
-                .map_err(|e| StationError::Feed(e.to_string()))?;
-            let link = FleetLink::bind(&fc, config.id, boot_epoch_now(), &key)
-                .await
-                .map_err(|e| StationError::Feed(e.to_string()))?;
-            Some((link.split::<()>().0, fc.period_s()))
-        }
-        None => None,
-    };
+    let (never_sends, fleet_rx) = link.split();
+    Ok((fleet_address, never_sends, fleet_rx))
+}
 
+/// Binds the target feed's sending half and its period (mission seconds), if there is a feed.
+async fn bind_feed(
+    config: &StationConfig,
+    exec: &ExecutiveConfig,
+) -> Result<Option<(FleetTx, f64)>, StationError> {
+    let Some(fc) = config.feed_link(exec)? else {
+        return Ok(None);
+    };
+    let key = fc
+        .load_key()
+        .map_err(|e| StationError::Feed(e.to_string()))?;
+    let link = FleetLink::bind(&fc, config.id, boot_epoch_now(), &key)
+        .await
+        .map_err(|e| StationError::Feed(e.to_string()))?;
+    Ok(Some((link.split::<()>().0, fc.period_s())))
+}
+
+/// Creates the station's log, started at mission time `t0`, in the options' directory if given.
+fn open_log(
+    config: &StationConfig,
+    exec: &ExecutiveConfig,
+    options: &StationOptions,
+    t0: f64,
+) -> Result<LogWriter, StationError> {
     let mut log_config = config.log.clone();
     if let Some(dir) = &options.log_dir {
         log_config.dir = dir.clone();
     }
-    log_config.flush_interval_s *= scale;
+    log_config.flush_interval_s *= options.time_scale;
     let origin = exec.origin.map_or(
         GeoOrigin {
             lat_deg: f64::NAN,
@@ -211,28 +223,203 @@ pub async fn run(
             run_id: telemetry::write::new_run_id(),
         },
     )?;
+    Ok(log)
+}
 
-    let server = match &config.live {
-        Some(lc) => {
-            let server = LiveServer::start(LiveOptions {
-                config: lc.clone(),
-                name: "circum station".into(),
-                scene: executive::live_view::scene_config(mission, &exec),
-                origin: exec.origin,
-                link: LinkSource::Fleet {
-                    silent_after_s: config.silent_after_s,
-                },
-                vehicles: vehicles.clone(),
-                clock: Some(MissionNow({
-                    let clock = clock.clone();
-                    Arc::new(move || clock.now())
-                })),
-            })
-            .await?;
-            Some(server)
-        }
-        None => None,
+/// Starts the live view on the mission clock, if the station file asks for one.
+async fn start_live(
+    config: &StationConfig,
+    mission: &MissionConfig,
+    exec: &ExecutiveConfig,
+    vehicles: &[u32],
+    clock: &Arc<dyn Clock>,
+) -> Result<Option<LiveServer>, StationError> {
+    let Some(lc) = &config.live else {
+        return Ok(None);
     };
+    let server = LiveServer::start(LiveOptions {
+        config: lc.clone(),
+        name: "circum station".into(),
+        scene: executive::live_view::scene_config(mission, exec),
+        origin: exec.origin,
+        link: LinkSource::Fleet {
+            silent_after_s: config.silent_after_s,
+        },
+        vehicles: vehicles.to_vec(),
+        clock: Some(MissionNow({
+            let clock = clock.clone();
+            Arc::new(move || clock.now())
+        })),
+    })
+    .await?;
+    Ok(Some(server))
+}
+
+/// The housekeeping timer (each mission second) and the feed's timer (each feed period).
+fn timers(
+    scale: f64,
+    feed_period_s: Option<f64>,
+) -> (tokio::time::Interval, tokio::time::Interval) {
+    let mut housekeeping = tokio::time::interval(wall(1.0, scale).max(Duration::from_millis(10)));
+    housekeeping.set_missed_tick_behavior(MissedTickBehavior::Delay);
+    let feed_period = feed_period_s.map_or(Duration::from_secs(3600), |p| wall(p, scale));
+    let mut feed_timer = tokio::time::interval(feed_period.max(Duration::from_millis(10)));
+    feed_timer.set_missed_tick_behavior(MissedTickBehavior::Delay);
+    (housekeeping, feed_timer)
+}
+
+/// What a running station keeps between events: its outputs, who was heard, what was sent.
+struct Session {
+    out: Outputs,
+    watch: SilenceWatch,
+    reports: BTreeMap<u32, u64>,
+    logged_counters: RxCounters,
+    feeds_sent: u64,
+    silence_warnings: u64,
+    last_targets: Option<Vec<Target>>,
+}
+
+impl Session {
+    /// Handles one fleet receive at mission time `now`: an accepted report is counted and logged.
+    fn received(
+        &mut self,
+        now: f64,
+        received: std::io::Result<(std::net::SocketAddr, Result<Accepted<FleetReport>, Dropped>)>,
+    ) -> Result<(), StationError> {
+        match received {
+            Ok((_, Ok(accepted))) => {
+                let report = accepted.datagram.payload;
+                *self.reports.entry(report.id).or_default() += 1;
+                self.watch.heard(report.id, now);
+                let id = report.id;
+                let record = peer_record(&report, tm::Direction::Rx, false);
+                self.out.record(now, report.t, Some(id), record)?;
+            }
+            Ok((from, Err(dropped))) => tracing::debug!(%from, %dropped, "fleet datagram dropped"),
+            Err(e) => tracing::warn!(error = %e, "fleet receive failed"),
+        }
+        Ok(())
+    }
+
+    /// The housekeeping at mission time `now`: silence events, changed link counters, log flush.
+    fn housekeeping(&mut self, now: f64, counters: RxCounters) -> Result<(), StationError> {
+        for e in self.watch.check(now) {
+            if e.level == LogLevel::Warning as u8 {
+                self.silence_warnings += 1;
+                tracing::warn!("{}", e.message);
+            }
+            self.out.record(now, now, None, Telemetry::LogEvent(e))?;
+        }
+        if counters != self.logged_counters {
+            self.logged_counters = counters;
+            self.out
+                .record(now, now, None, counters_record("fleet", &counters))?;
+        }
+        self.out.log.maybe_flush(now.max(0.0))?;
+        Ok(())
+    }
+
+    /// Sends the feed's targets at mission time `now` (the last set if the file fails) and logs it.
+    async fn send_feed(
+        &mut self,
+        now: f64,
+        feed_tx: Option<&mut (FleetTx, f64)>,
+        inline: Option<&Vec<Target>>,
+        targets_file: Option<&PathBuf>,
+    ) -> Result<(), StationError> {
+        let targets = match feed_targets(inline, targets_file) {
+            Ok(t) => t,
+            Err(why) => {
+                let message = format!("target feed: {why}; sending the last set");
+                let record = station_event(now, LogLevel::Warning, message);
+                self.out.record(now, now, None, record)?;
+                match &self.last_targets {
+                    Some(t) => t.clone(),
+                    None => return Ok(()),
+                }
+            }
+        };
+        let payload = FeedTargets {
+            t: now,
+            targets: targets.clone(),
+        };
+        if let Some((tx, _)) = feed_tx {
+            match tx.send(now, &payload).await {
+                Ok(_) => {
+                    self.feeds_sent += 1;
+                    let points = targets.iter().map(tm::TargetPoint::from);
+                    let set = tm::TargetSet::new(now, "station", points);
+                    self.out.record(now, now, None, Telemetry::TargetSet(set))?;
+                }
+                Err(e) => {
+                    let message = format!("target feed not sent: {e}");
+                    let record = station_event(now, LogLevel::Warning, message);
+                    self.out.record(now, now, None, record)?;
+                }
+            }
+        }
+        self.last_targets = Some(targets);
+        Ok(())
+    }
+
+    /// Logs the last counters and the stop at mission time `end`, stops the live view and closes
+    /// the log.
+    async fn finish(
+        mut self,
+        end: f64,
+        counters: RxCounters,
+        server: Option<LiveServer>,
+    ) -> Result<StationReport, StationError> {
+        let out = &mut self.out;
+        out.record(end, end, None, counters_record("fleet", &counters))?;
+        if let Some(live) = &out.live {
+            let record = Telemetry::LinkCounters(live.counts().record());
+            out.record(end, end, None, record)?;
+        }
+        let (reports, feeds_sent) = (&self.reports, self.feeds_sent);
+        let message = format!(
+            "station stopping; reports by vehicle {reports:?}, {feeds_sent} target sets sent"
+        );
+        out.record(end, end, None, station_event(end, LogLevel::Info, message))?;
+        let live = match server {
+            Some(s) => Some(s.stop().await),
+            None => None,
+        };
+        let summary = self.out.log.finish()?;
+        Ok(StationReport {
+            log: summary,
+            reports: self.reports,
+            fleet_counters: counters,
+            feeds_sent: self.feeds_sent,
+            silence_warnings: self.silence_warnings,
+            live,
+        })
+    }
+}
+
+/// Runs the station until `options.duration` mission seconds pass or `shutdown` resolves; then
+/// closes the log (with its index) and stops the live view.
+pub async fn run(
+    config: &StationConfig,
+    mission: &MissionConfig,
+    options: StationOptions,
+    shutdown: impl Future<Output = ()>,
+) -> Result<StationReport, StationError> {
+    let scale = options.time_scale;
+    if !(scale.is_finite() && scale > 0.0) {
+        return Err(StationError::TimeScale(scale));
+    }
+    let exec = executive_config(mission)?;
+    let ids: Vec<u32> = mission.vehicles.iter().map(|v| v.id).collect();
+    config.validate(&exec, &ids)?;
+    let vehicles = executive::live_view::real_vehicles(&exec);
+    let clock = options.clock.clone();
+    let t0 = clock.now();
+
+    let (fleet_address, _never_sends, mut fleet_rx) = bind_fleet(config, &exec).await?;
+    let mut feed_tx = bind_feed(config, &exec).await?;
+    let log = open_log(config, &exec, &options, t0)?;
+    let server = start_live(config, mission, &exec, &vehicles, &clock).await?;
     if let Some(tell) = options.started {
         let _ = tell.send(Started {
             fleet: fleet_address,
@@ -243,135 +430,45 @@ pub async fn run(
         log,
         live: server.as_ref().map(LiveServer::tx),
     };
-    let event = |t: f64, level, message: String| {
-        Telemetry::LogEvent(tm::LogEvent::new(t, level, "station", message))
-    };
-    out.record(
-        t0,
-        t0,
-        None,
-        event(
-            t0,
-            LogLevel::Info,
-            format!(
-                "station {} listening on {} for vehicles {vehicles:?}; time scale {}",
-                config.id,
-                fleet_address,
-                Num(scale)
-            ),
-        ),
-    )?;
+    let message = format!(
+        "station {} listening on {} for vehicles {vehicles:?}; time scale {}",
+        config.id,
+        fleet_address,
+        Num(scale)
+    );
+    out.record(t0, t0, None, station_event(t0, LogLevel::Info, message))?;
 
-    let mut watch = SilenceWatch::new(&vehicles, config.silent_after_s, t0);
-    let mut reports: BTreeMap<u32, u64> = BTreeMap::new();
-    let mut logged_counters = fleet_rx.counters();
-    let mut feeds_sent = 0u64;
-    let mut silence_warnings = 0u64;
-    let mut housekeeping = tokio::time::interval(wall(1.0).max(Duration::from_millis(10)));
-    housekeeping.set_missed_tick_behavior(MissedTickBehavior::Delay);
-    let feed_period = feed_tx
-        .as_ref()
-        .map_or(Duration::from_secs(3600), |(_, p)| wall(*p));
-    let mut feed_timer = tokio::time::interval(feed_period.max(Duration::from_millis(10)));
-    feed_timer.set_missed_tick_behavior(MissedTickBehavior::Delay);
+    let mut session = Session {
+        out,
+        watch: SilenceWatch::new(&vehicles, config.silent_after_s, t0),
+        reports: BTreeMap::new(),
+        logged_counters: fleet_rx.counters(),
+        feeds_sent: 0,
+        silence_warnings: 0,
+        last_targets: None,
+    };
+    let (mut housekeeping, mut feed_timer) = timers(scale, feed_tx.as_ref().map(|(_, p)| *p));
     let inline = config.target_feed.as_ref().and_then(|f| f.targets.as_ref());
-    let mut last_targets: Option<Vec<Target>> = None;
     tokio::pin!(shutdown);
     loop {
         tokio::select! {
             _ = &mut shutdown => break,
             received = fleet_rx.recv_one(|| clock.now()) => {
-                let now = clock.now();
-                match received {
-                    Ok((_, Ok(accepted))) => {
-                        let report = accepted.datagram.payload;
-                        *reports.entry(report.id).or_default() += 1;
-                        watch.heard(report.id, now);
-                        let id = report.id;
-                        out.record(now, report.t, Some(id), peer_record(&report, tm::Direction::Rx, false))?;
-                    }
-                    Ok((from, Err(dropped))) => tracing::debug!(%from, %dropped, "fleet datagram dropped"),
-                    Err(e) => tracing::warn!(error = %e, "fleet receive failed"),
-                }
+                session.received(clock.now(), received)?;
             }
             _ = housekeeping.tick() => {
                 let now = clock.now();
-                for e in watch.check(now) {
-                    if e.level == LogLevel::Warning as u8 {
-                        silence_warnings += 1;
-                        tracing::warn!("{}", e.message);
-                    }
-                    out.record(now, now, None, Telemetry::LogEvent(e))?;
-                }
-                let counters = fleet_rx.counters();
-                if counters != logged_counters {
-                    logged_counters = counters;
-                    out.record(now, now, None, counters_record("fleet", &counters))?;
-                }
-                out.log.maybe_flush(now.max(0.0))?;
+                session.housekeeping(now, fleet_rx.counters())?;
                 if options.duration.is_some_and(|d| now - t0 >= d) {
                     break;
                 }
             }
             _ = feed_timer.tick(), if feed_tx.is_some() => {
-                let now = clock.now();
-                let targets = match feed_targets(inline, options.targets_file.as_ref()) {
-                    Ok(t) => t,
-                    Err(why) => {
-                        out.record(now, now, None, event(now, LogLevel::Warning, format!("target feed: {why}; sending the last set")))?;
-                        match &last_targets {
-                            Some(t) => t.clone(),
-                            None => continue,
-                        }
-                    }
-                };
-                let payload = FeedTargets { t: now, targets: targets.clone() };
-                if let Some((tx, _)) = feed_tx.as_mut() {
-                    match tx.send(now, &payload).await {
-                        Ok(_) => {
-                            feeds_sent += 1;
-                            let set = tm::TargetSet::new(now, "station", targets.iter().map(tm::TargetPoint::from));
-                            out.record(now, now, None, Telemetry::TargetSet(set))?;
-                        }
-                        Err(e) => {
-                            out.record(now, now, None, event(now, LogLevel::Warning, format!("target feed not sent: {e}")))?;
-                        }
-                    }
-                }
-                last_targets = Some(targets);
+                let targets_file = options.targets_file.as_ref();
+                session.send_feed(clock.now(), feed_tx.as_mut(), inline, targets_file).await?;
             }
         }
     }
     let end = clock.now();
-    let counters = fleet_rx.counters();
-    out.record(end, end, None, counters_record("fleet", &counters))?;
-    if let Some(live) = &out.live {
-        let record = Telemetry::LinkCounters(live.counts().record());
-        out.record(end, end, None, record)?;
-    }
-    out.record(
-        end,
-        end,
-        None,
-        event(
-            end,
-            LogLevel::Info,
-            format!(
-                "station stopping; reports by vehicle {reports:?}, {feeds_sent} target sets sent"
-            ),
-        ),
-    )?;
-    let live = match server {
-        Some(s) => Some(s.stop().await),
-        None => None,
-    };
-    let summary = out.log.finish()?;
-    Ok(StationReport {
-        log: summary,
-        reports,
-        fleet_counters: counters,
-        feeds_sent,
-        silence_warnings,
-        live,
-    })
+    session.finish(end, fleet_rx.counters(), server).await
 }
