@@ -14,6 +14,17 @@ impl MissionConfig {
     /// Every value-range problem of the file, each naming its key.
     pub fn value_problems(&self) -> Vec<Problem> {
         let mut p = Problems::default();
+        self.control_problems(&mut p);
+        self.formation_problems(&mut p);
+        self.tolerance_problems(&mut p);
+        self.vehicle_problems(&mut p);
+        self.target_problems(&mut p);
+        self.size_problems(&mut p);
+        p.0
+    }
+
+    /// The problems of `duration` and the `[control]` table, and of the steps they make.
+    fn control_problems(&self, p: &mut Problems) {
         p.positive("duration", self.duration);
         p.at_most(
             "duration",
@@ -59,7 +70,10 @@ impl MissionConfig {
                 );
             }
         }
+    }
 
+    /// The problems of the `[formation]` table's values (its `tau` is a size: see `size_problems`).
+    fn formation_problems(&self, p: &mut Problems) {
         let f = &self.formation;
         p.positive("formation.radius", f.radius);
         p.at_most("formation.radius", f.radius, MAX_COORD_M, "m");
@@ -102,11 +116,18 @@ impl MissionConfig {
                 );
             }
         }
+    }
 
+    /// The problems of the `[tolerances]` table.
+    fn tolerance_problems(&self, p: &mut Problems) {
         p.positive("tolerances.rho", self.tolerances.rho);
         p.positive("tolerances.beta", self.tolerances.beta);
         p.positive("tolerances.e", self.tolerances.e);
+    }
 
+    /// The problems of the `[[vehicles]]`: none, a repeated id, a bad pose or radius.
+    fn vehicle_problems(&self, p: &mut Problems) {
+        let rho_o = self.formation.rho_o;
         if self.vehicles.is_empty() {
             p.push("vehicles", "at least one vehicle is needed".into());
         }
@@ -125,24 +146,27 @@ impl MissionConfig {
             if let Some(r) = v.radius {
                 p.positive(format!("vehicles[{i}].radius"), r);
                 p.at_most(format!("vehicles[{i}].radius"), r, MAX_COORD_M, "m");
-                if r.is_finite() && f.rho_o.is_finite() && r <= f.rho_o {
+                if r.is_finite() && rho_o.is_finite() && r <= rho_o {
                     p.push(
                         format!("vehicles[{i}].radius"),
                         format!(
                             "radius = {} must be above formation.rho_o = {}",
                             Num(r),
-                            Num(f.rho_o)
+                            Num(rho_o)
                         ),
                     );
                 }
             }
         }
+    }
 
+    /// The problems of the `[[targets]]` groups, each and all together.
+    fn target_problems(&self, p: &mut Problems) {
         if self.targets.is_empty() {
             p.push("targets", "at least one target group is needed".into());
         }
         for (i, g) in self.targets.iter().enumerate() {
-            g.problems(&format!("targets[{i}]"), self.duration, &mut p);
+            g.problems(&format!("targets[{i}]"), self.duration, p);
         }
         let total: usize = self
             .targets
@@ -167,7 +191,11 @@ impl MissionConfig {
                 format!("{total} target points in all is more than the {MAX_TOTAL_POINTS} allowed"),
             );
         }
-        if let Some(tau) = f.tau.filter(|t| *t > MAX_TAU) {
+    }
+
+    /// The problems of the mission's size: `formation.tau`, and steps times vehicles.
+    fn size_problems(&self, p: &mut Problems) {
+        if let Some(tau) = self.formation.tau.filter(|t| *t > MAX_TAU) {
             p.push(
                 "formation.tau",
                 format!("tau = {tau} steps is more than the {MAX_TAU} allowed"),
@@ -184,11 +212,11 @@ impl MissionConfig {
                 ),
             );
         }
-        p.0
     }
 }
 
 impl TargetGroupConfig {
+    /// The problems of one `[[targets]]` group, keyed under `key` (jumps must be within `duration`).
     fn problems(&self, key: &str, duration: f64, p: &mut Problems) {
         match (&self.points, &self.distribution) {
             (Some(_), Some(_)) => p.push(
@@ -210,86 +238,7 @@ impl TargetGroupConfig {
             }
         }
         if let Some(d) = &self.distribution {
-            let dk = format!("{key}.distribution");
-            let count = match d {
-                DistributionConfig::Gaussian {
-                    center,
-                    sigma,
-                    count,
-                } => {
-                    p.point(format!("{dk}.center"), *center);
-                    let length = |s: f64| s.is_finite() && (0.0..=MAX_COORD_M).contains(&s);
-                    if !(length(sigma[0]) && length(sigma[1])) {
-                        p.push(
-                            format!("{dk}.sigma"),
-                            format!(
-                                "sigma = [{}, {}] must be in [0, {}] m",
-                                Num(sigma[0]),
-                                Num(sigma[1]),
-                                Num(MAX_COORD_M)
-                            ),
-                        );
-                    }
-                    *count
-                }
-                DistributionConfig::Disc {
-                    center,
-                    radius,
-                    count,
-                } => {
-                    p.point(format!("{dk}.center"), *center);
-                    p.positive(format!("{dk}.radius"), *radius);
-                    p.at_most(format!("{dk}.radius"), *radius, MAX_COORD_M, "m");
-                    *count
-                }
-                DistributionConfig::Ring {
-                    center,
-                    radius,
-                    width,
-                    count,
-                } => {
-                    p.point(format!("{dk}.center"), *center);
-                    p.positive(format!("{dk}.radius"), *radius);
-                    p.at_most(format!("{dk}.radius"), *radius, MAX_COORD_M, "m");
-                    if !(width.is_finite() && *width >= 0.0 && *width <= 2.0 * radius) {
-                        p.push(
-                            format!("{dk}.width"),
-                            format!(
-                                "width = {} must be in [0, 2 radius = {}]",
-                                Num(*width),
-                                Num(2.0 * radius)
-                            ),
-                        );
-                    }
-                    *count
-                }
-                DistributionConfig::Line {
-                    from,
-                    to,
-                    jitter,
-                    count,
-                } => {
-                    p.point(format!("{dk}.from"), *from);
-                    p.point(format!("{dk}.to"), *to);
-                    if !(jitter.is_finite() && (0.0..=MAX_COORD_M).contains(jitter)) {
-                        p.push(
-                            format!("{dk}.jitter"),
-                            format!(
-                                "jitter = {} must be in [0, {}] m",
-                                Num(*jitter),
-                                Num(MAX_COORD_M)
-                            ),
-                        );
-                    }
-                    *count
-                }
-            };
-            if count == 0 || count > MAX_GROUP_POINTS {
-                p.push(
-                    format!("{dk}.count"),
-                    format!("count = {count} must be in 1..={MAX_GROUP_POINTS}"),
-                );
-            }
+            d.problems(&format!("{key}.distribution"), p);
         }
         if let Some(m) = self.motion {
             p.magnitude(format!("{key}.motion.v"), m.v, MAX_TARGET_SPEED, "m/s");
@@ -301,6 +250,11 @@ impl TargetGroupConfig {
                 "rad/s",
             );
         }
+        self.jump_problems(key, duration, p);
+    }
+
+    /// The problems of the group's `jumps`: each after the one before and within `duration`.
+    fn jump_problems(&self, key: &str, duration: f64, p: &mut Problems) {
         let mut last = 0.0;
         for (j, jump) in self.jumps.iter().enumerate() {
             let jk = format!("{key}.jumps[{j}]");
@@ -319,6 +273,77 @@ impl TargetGroupConfig {
                 last = jump.t.max(last);
             }
             p.point(format!("{jk}.to"), jump.to);
+        }
+    }
+}
+
+impl DistributionConfig {
+    /// The problems of one group's `distribution` table, keyed under `dk`.
+    fn problems(&self, dk: &str, p: &mut Problems) {
+        match self {
+            DistributionConfig::Gaussian { center, sigma, .. } => {
+                p.point(format!("{dk}.center"), *center);
+                let length = |s: f64| s.is_finite() && (0.0..=MAX_COORD_M).contains(&s);
+                if !(length(sigma[0]) && length(sigma[1])) {
+                    p.push(
+                        format!("{dk}.sigma"),
+                        format!(
+                            "sigma = [{}, {}] must be in [0, {}] m",
+                            Num(sigma[0]),
+                            Num(sigma[1]),
+                            Num(MAX_COORD_M)
+                        ),
+                    );
+                }
+            }
+            DistributionConfig::Disc { center, radius, .. } => {
+                p.point(format!("{dk}.center"), *center);
+                p.positive(format!("{dk}.radius"), *radius);
+                p.at_most(format!("{dk}.radius"), *radius, MAX_COORD_M, "m");
+            }
+            DistributionConfig::Ring {
+                center,
+                radius,
+                width,
+                ..
+            } => {
+                p.point(format!("{dk}.center"), *center);
+                p.positive(format!("{dk}.radius"), *radius);
+                p.at_most(format!("{dk}.radius"), *radius, MAX_COORD_M, "m");
+                if !(width.is_finite() && *width >= 0.0 && *width <= 2.0 * radius) {
+                    p.push(
+                        format!("{dk}.width"),
+                        format!(
+                            "width = {} must be in [0, 2 radius = {}]",
+                            Num(*width),
+                            Num(2.0 * radius)
+                        ),
+                    );
+                }
+            }
+            DistributionConfig::Line {
+                from, to, jitter, ..
+            } => {
+                p.point(format!("{dk}.from"), *from);
+                p.point(format!("{dk}.to"), *to);
+                if !(jitter.is_finite() && (0.0..=MAX_COORD_M).contains(jitter)) {
+                    p.push(
+                        format!("{dk}.jitter"),
+                        format!(
+                            "jitter = {} must be in [0, {}] m",
+                            Num(*jitter),
+                            Num(MAX_COORD_M)
+                        ),
+                    );
+                }
+            }
+        }
+        let count = self.count();
+        if count == 0 || count > MAX_GROUP_POINTS {
+            p.push(
+                format!("{dk}.count"),
+                format!("count = {count} must be in 1..={MAX_GROUP_POINTS}"),
+            );
         }
     }
 }
