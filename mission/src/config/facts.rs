@@ -262,18 +262,32 @@ impl MissionConfig {
         let positions: Vec<(f64, f64)> = initial_poses.iter().map(|p| (p.x, p.y)).collect();
         let allocation = allocate(&positions, &targets, f.radius, f.direction);
 
-        let mut sizes: Vec<usize> = allocation
-            .assignments
-            .iter()
-            .flatten()
-            .map(|a| a.cluster_size)
-            .collect();
-        sizes.sort_unstable();
-        sizes.dedup();
+        let sizes = cluster_sizes(&allocation);
         let (loop_report, chains) = stability::check(&self.control, &sizes)?;
 
         let mut warnings: Vec<String> =
             loop_report.warnings.iter().map(|w| w.to_string()).collect();
+        warnings.extend(self.allocation_warnings(&allocation));
+        warnings.extend(self.formation_warnings(&allocation, &sizes, targets.len()));
+        let agent_configs = self.agent_configs(&allocation);
+
+        Ok(Facts {
+            n: self.n(),
+            targets,
+            target_group,
+            initial_poses,
+            placed,
+            allocation,
+            loop_report,
+            chains,
+            warnings,
+            agent_configs,
+        })
+    }
+
+    /// One warning per cluster that gets no vehicle and per vehicle that gets no cluster.
+    fn allocation_warnings(&self, allocation: &Allocation) -> Vec<String> {
+        let mut warnings = Vec::new();
         let mut served = vec![false; allocation.clusters.len()];
         for a in allocation.assignments.iter().flatten() {
             if let Some(s) = served.get_mut(a.cluster) {
@@ -300,8 +314,21 @@ impl MissionConfig {
                 ));
             }
         }
+        warnings
+    }
+
+    /// The warnings about `[formation]` settings that are allowed but work against the mission,
+    /// given the cluster sizes in use and the number of targets.
+    fn formation_warnings(
+        &self,
+        allocation: &Allocation,
+        sizes: &[usize],
+        target_count: usize,
+    ) -> Vec<String> {
+        let f = &self.formation;
+        let mut warnings = Vec::new();
         if let Some(offset) = f.phase_offset {
-            for &n_c in &sizes {
+            for &n_c in sizes {
                 if offset * n_c as f64 > 2.0 * PI + 1e-9 {
                     warnings.push(format!(
                         "formation.phase_offset = {offset:.4} times {n_c} vehicles of a cluster exceeds 2 pi: the chain cannot close evenly"
@@ -321,17 +348,20 @@ impl MissionConfig {
             ));
         }
         if f.start_when == StartWhen::AllCloseToCentre {
-            warnings.extend(self.unreachable_start_warnings(&allocation));
+            warnings.extend(self.unreachable_start_warnings(allocation));
         }
-        if f.tau == Some(0) && targets.len() > 1 {
+        if f.tau == Some(0) && target_count > 1 {
             warnings.push(format!(
-                "formation.tau = 0 with {} targets: the tracked target may switch abruptly (sec. 2.4 predicts tau steps ahead)",
-                targets.len()
+                "formation.tau = 0 with {target_count} targets: the tracked target may switch abruptly (sec. 2.4 predicts tau steps ahead)"
             ));
         }
+        warnings
+    }
 
-        let agent_configs = self
-            .vehicles
+    /// One agent configuration per vehicle, from the formation settings and its assignment.
+    fn agent_configs(&self, allocation: &Allocation) -> Vec<AgentConfig> {
+        let f = &self.formation;
+        self.vehicles
             .iter()
             .enumerate()
             .map(|(i, v)| {
@@ -357,19 +387,19 @@ impl MissionConfig {
                 c.start = v.start;
                 c
             })
-            .collect();
-
-        Ok(Facts {
-            n: self.n(),
-            targets,
-            target_group,
-            initial_poses,
-            placed,
-            allocation,
-            loop_report,
-            chains,
-            warnings,
-            agent_configs,
-        })
+            .collect()
     }
+}
+
+/// The distinct cluster sizes in use, smallest first.
+fn cluster_sizes(allocation: &Allocation) -> Vec<usize> {
+    let mut sizes: Vec<usize> = allocation
+        .assignments
+        .iter()
+        .flatten()
+        .map(|a| a.cluster_size)
+        .collect();
+    sizes.sort_unstable();
+    sizes.dedup();
+    sizes
 }
