@@ -1406,3 +1406,113 @@ fn sighup_stops_a_run_as_sigterm_does() {
     let left: Vec<_> = std::fs::read_dir(&locks).unwrap().flatten().collect();
     assert!(left.is_empty(), "locks left: {left:?}");
 }
+
+/// Every long-running command stops on SIGHUP and SIGTERM alike, releasing its directory lock
+/// (a dropped SSH session once killed uvc-sim and demo with exit 129, their locks left): the
+/// simulator ends as at `--stop-after` (exit 0, its truth written), a demo says it was
+/// interrupted and exits 1, in wall time and in virtual time (a 100 000 s virtual mission is
+/// stopped where it is, not run out). Each is bounded: it must exit within 15 s of the signal.
+#[test]
+fn sighup_and_sigterm_stop_the_simulator_and_the_demo_and_release_their_locks() {
+    use std::io::BufRead as _;
+    let dir = tempfile::tempdir().expect("tempdir");
+    // Starts `circum ARGS` and waits (at most 30 s) for a stdout line containing `ready`.
+    let start = |args: &[&str], ready: &str| {
+        let mut child = Command::new(BIN)
+            .args(args)
+            .current_dir(dir.path())
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(std::fs::File::create(dir.path().join(format!("{}.err", args[0]))).unwrap())
+            .spawn()
+            .expect("start circum");
+        let stdout = child.stdout.take().expect("stdout");
+        let proc = Proc(child);
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            for line in std::io::BufReader::new(stdout)
+                .lines()
+                .map_while(Result::ok)
+            {
+                let _ = tx.send(line);
+            }
+        });
+        let until = std::time::Instant::now() + Duration::from_secs(30);
+        loop {
+            let left = until.saturating_duration_since(std::time::Instant::now());
+            let line = rx
+                .recv_timeout(left)
+                .unwrap_or_else(|_| panic!("circum {args:?}: no {ready:?} line in 30 s"));
+            if line.contains(ready) {
+                return proc;
+            }
+        }
+    };
+    let stop = |mut proc: Proc, signal: &str| {
+        std::thread::sleep(Duration::from_secs(1));
+        common::signal(proc.pid(), signal);
+        let signalled = std::time::Instant::now();
+        let status = proc.wait_for(Duration::from_secs(15));
+        (status.code(), signalled.elapsed())
+    };
+
+    let sim = start(
+        &[
+            "uvc-sim",
+            "--port",
+            "0",
+            "--truth-dir",
+            "truth",
+            "--time-scale",
+            "10",
+        ],
+        "listening",
+    );
+    let (code, took) = stop(sim, "HUP");
+    let err = std::fs::read_to_string(dir.path().join("uvc-sim.err")).unwrap();
+    assert_eq!(code, Some(0), "uvc-sim on SIGHUP ({took:?}): {err}");
+    assert!(
+        !dir.path().join("truth/.circum.lock").exists(),
+        "uvc-sim left its lock"
+    );
+
+    for (args, signal) in [
+        (
+            &[
+                "demo",
+                "--time-scale",
+                "10",
+                "--live",
+                "off",
+                "--out",
+                "wall",
+            ][..],
+            "HUP",
+        ),
+        (
+            &[
+                "demo",
+                "--virtual",
+                "--duration",
+                "100000",
+                "--out",
+                "virtual",
+            ][..],
+            "TERM",
+        ),
+    ] {
+        let demo = start(args, "circum demo:");
+        let (code, took) = stop(demo, signal);
+        let err = std::fs::read_to_string(dir.path().join("demo.err")).unwrap();
+        assert_eq!(code, Some(1), "{args:?} on SIG{signal} ({took:?}): {err}");
+        assert!(
+            err.contains("circum demo: interrupted; stopping every vehicle"),
+            "{args:?}: {err}"
+        );
+        let out = args[args.len() - 1];
+        assert!(
+            !dir.path().join(out).join(".circum.lock").exists(),
+            "{args:?} left its lock"
+        );
+    }
+}

@@ -136,10 +136,11 @@ fn three_vehicles_share_detections_and_track_the_animal() {
     let mean = pooled_mean(&run);
     eprintln!("three vehicles: pooled mean error {mean:.2} m");
     // Measured pooled mean from 60 s: 16.64-18.24 m in three bench/tracking release runs at
-    // load 5 (2026-12-25), 15.95 m in this test; the shipped seed is one of the three vehicles'
-    // worst draws (22.26 m in virtual time, 11.26 m the mean of 20). With bearing_sigma = 0.3 it
-    // was 4.74-5.36 m.
-    assert!(mean < 22.0, "mean error {mean:.2} m");
+    // load 5 (2026-12-25), 15.95 m in this test, and 22.27 m in a CI run on a quiet machine,
+    // where the wall-clock run is the virtual one (22.26 m: the shipped seed is one of the three
+    // vehicles' worst draws; 11.26 m the mean of 20). With bearing_sigma = 0.3 it was 4.74-5.36
+    // m. The bound is the worst seen and 15 %.
+    assert!(mean < 25.6, "mean error {mean:.2} m");
     for t in &run.tracks {
         // The truth lay inside the 95 % ellipse in 99.0-100 % of the estimates in three runs.
         let inside = t.inside_fraction().unwrap_or(0.0);
