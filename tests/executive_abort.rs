@@ -46,10 +46,14 @@ fn truth_modes(path: &std::path::Path) -> Vec<(f64, String, u32)> {
 fn leaving_the_region_stops_the_frontseat_mission_with_an_acknowledged_omstop() {
     let duration = 240.0;
     let safety = safety_table(REGION_EAST_26M, 2.0, "auto");
+    // The region's edge may come before the circle does (a CI run aborted on the way in, 59 of
+    // 240 periods commanded, and exited 1 as a run that never circled): either outcome is
+    // checked by lab_run_with, and the abort's below hold for both.
     let run = lab_run_with(&LabSpec {
         scale: 40.0,
         duration,
         executive_extra: &safety,
+        may_fall_short: true,
         ..LabSpec::default()
     });
     let m = &run.messages;
