@@ -1283,17 +1283,19 @@ fn a_second_run_against_one_frontseat_is_refused_and_a_dead_holders_lock_is_take
         assert!(std::time::Instant::now() < until, "no lock file {lock:?}");
         std::thread::sleep(Duration::from_millis(20));
     }
-    let mut second = Proc(start("b"));
-    let status = second.wait_for(CASE_LIMIT);
-    let mut stderr = String::new();
-    use std::io::Read as _;
-    let _ = second.0.stderr.take().unwrap().read_to_string(&mut stderr);
-    assert_eq!(status.code(), Some(1), "{stderr}");
-    let said = format!(
-        "the frontseat tcp {address} (vehicle 0 of this mission) is in use by another circum run (process {}",
-        first.pid()
-    );
-    assert!(stderr.contains(&said), "{said:?} not in {stderr}");
+    // A run refused (exit 1) because `holder` has the frontseat it names as `named`.
+    let refused = |mut run: Proc, named: &str, holder: u32| {
+        let status = run.wait_for(CASE_LIMIT);
+        let mut stderr = String::new();
+        use std::io::Read as _;
+        let _ = run.0.stderr.take().unwrap().read_to_string(&mut stderr);
+        assert_eq!(status.code(), Some(1), "{stderr}");
+        let said = format!(
+            "the frontseat tcp {named} (vehicle 0 of this mission) is in use by another circum run (process {holder}"
+        );
+        assert!(stderr.contains(&said), "{said:?} not in {stderr}");
+    };
+    refused(Proc(start("b")), &address, first.pid());
     drop(first);
 
     // The killed holder's lock stays behind; the next run takes it over and runs.
@@ -1313,16 +1315,7 @@ fn a_second_run_against_one_frontseat_is_refused_and_a_dead_holders_lock_is_take
     let port = address.rsplit(':').next().unwrap();
     let by_name = lab.replace("127.0.0.1:5000", &format!("localhost:{port}"));
     std::fs::write(dir.path().join("m.toml"), by_name).unwrap();
-    let mut fourth = Proc(start("d"));
-    let status = fourth.wait_for(CASE_LIMIT);
-    let mut stderr = String::new();
-    let _ = fourth.0.stderr.take().unwrap().read_to_string(&mut stderr);
-    assert_eq!(status.code(), Some(1), "{stderr}");
-    let said = format!(
-        "the frontseat tcp localhost:{port} (vehicle 0 of this mission) is in use by another circum run (process {}",
-        third.pid()
-    );
-    assert!(stderr.contains(&said), "{said:?} not in {stderr}");
+    refused(Proc(start("d")), &format!("localhost:{port}"), third.pid());
 }
 
 /// A file over `ulimit -f` is a failed write, said as one, not a silent death by SIGXFSZ (exit
