@@ -103,9 +103,9 @@ impl Timing {
         };
         let turn_lag = lags::turn_lag(&log.settings, &headings, lag);
         let speed_lag = match &turn_lag {
-            // the compass's own headings: on a world with no swing the fitted curve's noise
-            // (1.4 deg) moved the speed lag from 3.66 to 4.52 s for a true 3.5 s
-            Ok(turn) => lags::speed_lag(&log.settings, &log.headings, turn.time_constant_s, lag),
+            // from the true headings too: a curve the noise could have drawn is not fitted
+            // (`min_harmonics_chi2`), so on a world with no swing these are the compass's own
+            Ok(turn) => lags::speed_lag(&log.settings, &headings, turn.time_constant_s, lag),
             Err(e) => Err(e.clone()),
         };
         Timing {
