@@ -4,113 +4,23 @@
 //! schema names, the schema bytes the log stores), `/auv0/control` and `/scene` frames decoded and
 //! `/auv0/control` byte for byte against vehicle 0's MCAP log at the same times; and clients that
 //! stop reading do not cost the demo control periods, and are counted (connects, the SDK's
-//! slow-client episodes) in the printed counts and each vehicle's log; a flood of idle
-//! connections under a descriptor limit is turned away at the door and counted, and the view
-//! stays open. Loopback only, every wait bounded.
+//! slow-client episodes) in the printed counts and each vehicle's log (a flood of idle
+//! connections is in the hostile suite, `tests/hostile/live_flood.rs`). Loopback only, every
+//! wait bounded.
 
+mod common;
 #[path = "../live/tests/support/mod.rs"]
 mod support;
 
 use std::collections::BTreeMap;
-use std::io::{BufRead, BufReader};
-use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::sync::mpsc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
+use common::live_demo::{live_counts, runtime, Demo, WITHIN};
 use support::{Client, SUBPROTOCOL};
 use telemetry::live::{SceneUpdate, VehicleStatus};
 use telemetry::read::read_all;
 use telemetry::{ControlState, LocationFix, Record};
-
-const WITHIN: Duration = Duration::from_secs(20);
-
-/// A running demo and its stdout lines.
-struct Demo {
-    child: Child,
-    lines: mpsc::Receiver<String>,
-    seen: Vec<String>,
-}
-
-impl Demo {
-    fn start(out: &Path, extra: &[&str]) -> Demo {
-        let mut command = Command::new(env!("CARGO_BIN_EXE_circum"));
-        command.arg("demo").arg("--out").arg(out);
-        Demo::spawn(command, extra)
-    }
-
-    /// [`Demo::start`] under `ulimit -n descriptors`.
-    fn start_limited(out: &Path, descriptors: u32, extra: &[&str]) -> Demo {
-        let mut command = Command::new("sh");
-        command
-            .arg("-c")
-            .arg(format!("ulimit -n {descriptors} && exec \"$0\" \"$@\""))
-            .arg(env!("CARGO_BIN_EXE_circum"))
-            .arg("demo")
-            .arg("--out")
-            .arg(out);
-        Demo::spawn(command, extra)
-    }
-
-    fn spawn(mut command: Command, extra: &[&str]) -> Demo {
-        let mut child = command
-            .args(["--live", "127.0.0.1:0", "--time-scale", "40"])
-            .args(extra)
-            .env("RUST_LOG", "warn")
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("start circum demo");
-        let stdout = child.stdout.take().unwrap();
-        let (tx, lines) = mpsc::channel();
-        std::thread::spawn(move || {
-            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-                if tx.send(line).is_err() {
-                    break;
-                }
-            }
-        });
-        Demo {
-            child,
-            lines,
-            seen: Vec::new(),
-        }
-    }
-
-    /// The live view's address from the demo's header.
-    fn live_address(&mut self) -> SocketAddr {
-        let deadline = Instant::now() + WITHIN;
-        while Instant::now() < deadline {
-            if let Ok(line) = self.lines.recv_timeout(Duration::from_millis(100)) {
-                self.seen.push(line.clone());
-                if let Some(a) = line.trim().strip_prefix("live view ws://") {
-                    return a.parse().unwrap();
-                }
-            }
-        }
-        panic!("no live view address in {:#?}", self.seen);
-    }
-
-    /// Waits for the exit (at most 90 s) and returns every stdout line.
-    fn finish(mut self) -> Vec<String> {
-        let deadline = Instant::now() + Duration::from_secs(90);
-        loop {
-            match self.lines.recv_timeout(Duration::from_millis(100)) {
-                Ok(line) => self.seen.push(line),
-                Err(mpsc::RecvTimeoutError::Disconnected) => break,
-                Err(mpsc::RecvTimeoutError::Timeout) if Instant::now() > deadline => {
-                    let _ = self.child.kill();
-                    panic!("the demo did not finish: {:#?}", self.seen);
-                }
-                Err(_) => {}
-            }
-        }
-        let status = self.child.wait().unwrap();
-        assert!(status.success(), "demo failed: {:#?}", self.seen);
-        self.seen
-    }
-}
 
 /// `vehicle N: P control periods (O overruns), M messages logged to FILE` lines.
 fn periods(lines: &[String]) -> BTreeMap<u32, (u64, u64, PathBuf)> {
@@ -134,13 +44,6 @@ fn periods(lines: &[String]) -> BTreeMap<u32, (u64, u64, PathBuf)> {
         );
     }
     out
-}
-
-fn runtime() -> tokio::runtime::Runtime {
-    tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .unwrap()
 }
 
 #[test]
@@ -337,68 +240,4 @@ fn unthrottled_config(dir: &Path) -> PathBuf {
     let path = dir.join("demo-unthrottled.toml");
     std::fs::write(&path, text).unwrap();
     path
-}
-
-/// The numbers of the demo's `live view: published ... (connected N, ...) slow-client episodes E`.
-struct LiveLine {
-    connected: u64,
-    slow_episodes: u64,
-    /// `refused R`, printed only when not 0.
-    refused: Option<u64>,
-}
-
-fn live_counts(lines: &[String]) -> LiveLine {
-    let line = lines
-        .iter()
-        .find_map(|l| l.strip_prefix("live view: published "))
-        .unwrap_or_else(|| panic!("no live view counts in {lines:#?}"));
-    let after = |key: &str| -> u64 {
-        let (_, rest) = line
-            .split_once(key)
-            .unwrap_or_else(|| panic!("{key} in {line}"));
-        let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
-        digits.parse().unwrap_or_else(|_| panic!("{key} in {line}"))
-    };
-    LiveLine {
-        connected: after("(connected "),
-        slow_episodes: after("slow-client episodes "),
-        refused: line.contains("refused ").then(|| after("refused ")),
-    }
-}
-
-/// With `ulimit -n 128` about 129 idle connections once killed the view's listener for the rest
-/// of the run, with nothing said (issue 28). The front door relays at most what the limit leaves
-/// ((128 - 64) / 3 = 21 clients) and closes the rest at once, counted, so the flood never takes
-/// the descriptors the logs and the frontseat need, and a client that comes after it is served.
-/// (With the door's bound at 256 the view survived too, its failed accepts retried, but the
-/// process ran out of descriptors and nothing was refused: this test failed, "refused 0".)
-#[test]
-fn a_flood_of_idle_connections_under_a_descriptor_limit_leaves_the_view_open() {
-    const FLOOD: usize = 300;
-    let dir = tempfile::tempdir().unwrap();
-    let mut demo = Demo::start_limited(&dir.path().join("flood"), 128, &["--duration", "600"]);
-    let address = demo.live_address();
-    let idle: Vec<std::net::TcpStream> = (0..FLOOD)
-        .filter_map(|_| std::net::TcpStream::connect_timeout(&address, Duration::from_secs(1)).ok())
-        .collect();
-    assert!(
-        idle.len() > 129,
-        "only {} of {FLOOD} connections made",
-        idle.len()
-    );
-    std::thread::sleep(Duration::from_millis(500));
-    drop(idle);
-    runtime().block_on(async {
-        let mut client = Client::connect(address).await;
-        assert!(
-            client.wait_for_topics(&["/scene"], WITHIN).await,
-            "no /scene advertised after the flood"
-        );
-    });
-    let lines = demo.finish();
-    let counts = live_counts(&lines);
-    // Connected: the one client above; the flood's are relayed but never upgraded.
-    assert!(counts.connected >= 1, "connected {}", counts.connected);
-    let refused = counts.refused.expect("refused counted");
-    assert!(refused > 100, "refused {refused} of {FLOOD}");
 }

@@ -291,55 +291,6 @@ fn table2_sweep(grid: &Path, out: &Path, extra: &[&str], dir: &Path) -> (bool, S
     circum(&args, dir)
 }
 
-/// An earlier sweep's table and runs are not replaced unasked, and a sweep removes only the
-/// files it wrote: a note the user left in a run's directory outlives `--force`. `--jobs` is
-/// bounded where it is read (100000 once started 2,945 threads and never ran).
-#[test]
-fn an_earlier_sweep_is_not_replaced_unasked() {
-    let dir = tempfile::tempdir().unwrap();
-    let grid = dir.path().join("grid.toml");
-    std::fs::write(&grid, "[grid]\ngps_latency_s = [1.0]\n").unwrap();
-    let out = dir.path().join("sweep");
-    let sweep = |extra: &[&str]| table2_sweep(&grid, &out, extra, dir.path());
-    let (ok, stdout, stderr) = sweep(&["--keep-logs"]);
-    assert!(ok, "{stdout}\n{stderr}");
-    let note = out.join("run-0000/notes.txt");
-    std::fs::write(&note, "the user's own").unwrap();
-
-    let (ok, _, stderr) = sweep(&[]);
-    assert!(!ok);
-    assert!(
-        stderr.contains("already holds run-0000, sweep.csv; give another directory, or --force"),
-        "{stderr}"
-    );
-    assert!(note.exists());
-
-    let files = || {
-        let mut names: Vec<String> = std::fs::read_dir(out.join("run-0000"))
-            .unwrap()
-            .flatten()
-            .map(|e| e.file_name().to_string_lossy().into_owned())
-            .collect();
-        names.sort();
-        names
-    };
-    let before = files();
-    assert!(before.contains(&"notes.txt".to_string()), "{before:?}");
-    let (ok, stdout, stderr) = sweep(&["--force"]);
-    assert!(ok, "{stdout}\n{stderr}");
-    // This run's log and truth (which replaced the first's truth, as --force says) are removed;
-    // the note and the first sweep's log, named for its start, are not.
-    let kept: Vec<String> = before
-        .into_iter()
-        .filter(|n| !n.ends_with("-truth.csv"))
-        .collect();
-    assert_eq!(files(), kept);
-
-    let (ok, _, stderr) = sweep(&["--force", "--jobs", "100000"]);
-    assert!(!ok);
-    assert!(stderr.contains("100000 is not in 0..=256"), "{stderr}");
-}
-
 /// Sweeps on a cluster: three shards of a four-point grid, merged, give the very sweep.csv and
 /// table one whole run gives (the same seeds, the same rows, whatever the sharding); with one
 /// shard's files gone, the merge still writes what it has, names the missing point and exits 1.

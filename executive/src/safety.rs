@@ -616,7 +616,7 @@ impl fmt::Display for Breach {
             Self::FrontseatLinkDown => write!(f, "frontseat link down"),
             Self::FrontseatDataStale => write!(f, "frontseat data stale"),
             Self::FrontseatMode { mode } => {
-                write!(f, "frontseat mode: {mode:?} does not take commands")
+                write!(f, "frontseat mode: {mode} does not take commands")
             }
             Self::FrontseatError { error } => write!(f, "frontseat safety error: {error}"),
             Self::PowerFault { fault } => write!(f, "power fault: {fault}"),

@@ -261,7 +261,7 @@ fn frontseat_link_mode_and_staleness_are_named() {
         vec![
             "frontseat link down",
             "frontseat data stale",
-            "frontseat mode: \"Park\" does not take commands"
+            "frontseat mode: Park does not take commands"
         ]
     );
     assert_eq!(r.transitions.len(), 3);

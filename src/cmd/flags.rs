@@ -50,6 +50,15 @@ pub fn duration(flag: &str, value: f64) -> anyhow::Result<f64> {
     Ok(value)
 }
 
+/// A count that sizes threads or buffers: at most `max`, checked where it is read (clap's own
+/// range error would exit 2, a usage error, where every refusal of ours exits 1).
+pub fn count(flag: &str, value: u64, max: usize) -> anyhow::Result<usize> {
+    match usize::try_from(value) {
+        Ok(n) if n <= max => Ok(n),
+        _ => bail!("{flag} {value} is not in 0..={max}"),
+    }
+}
+
 /// A time from the start of a run in seconds: finite, >= 0 and below `limit`.
 pub fn offset(flag: &str, value: f64, limit: f64) -> anyhow::Result<f64> {
     if !(value.is_finite() && value >= 0.0 && value < limit) {

@@ -45,8 +45,8 @@ pub struct Args {
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     settle: f64,
     /// Runs at once, each on a thread of its own (0: one per core; at most 256).
-    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u16).range(0..=MAX_JOBS))]
-    jobs: u16,
+    #[arg(long, default_value_t = 0)]
+    jobs: u64,
     /// Keep every run's logs and ground truth under --out.
     #[arg(long)]
     keep_logs: bool,
@@ -113,7 +113,7 @@ Output: one row per run and vehicle, printed as a table and written to OUT/sweep
 
 /// Most runs at once: each holds a mission's simulator and executives (tens of MB), and more
 /// threads than this on any machine a lab has only wait for cores.
-const MAX_JOBS: i64 = 256;
+const MAX_JOBS: usize = 256;
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(Action::Merge(m)) = args.action {
@@ -129,6 +129,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => mission.duration,
     };
     flags::offset("--settle", args.settle, duration)?;
+    let jobs = flags::count("--jobs", args.jobs, MAX_JOBS)?;
     let base = match &args.sim_model {
         Some(path) => lab::demo::read_sim_model(path)?,
         None => lab::demo::SimWorld::default(),
@@ -199,7 +200,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.paper_faithful {
         outln!("--paper-faithful: {}", executive::config::PAPER_FAITHFUL)?;
     }
-    let results = sweep.run(&points, usize::from(args.jobs))?;
+    let results = sweep.run(&points, jobs)?;
     let mut rows = Vec::new();
     let mut done = Vec::new();
     let mut failures = std::collections::BTreeMap::new();

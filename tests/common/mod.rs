@@ -3,6 +3,8 @@
 
 #![allow(dead_code)]
 
+pub mod live_demo;
+
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};

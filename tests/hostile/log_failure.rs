@@ -3,14 +3,12 @@
 //! at time scale 40. It must release the helm at once, say why on stderr, and exit non-zero:
 //! it never runs on unlogged.
 
-mod common;
-
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::*;
+use crate::common::*;
 
 const SCALE: f64 = 40.0;
 

@@ -3,12 +3,10 @@
 //! station: it encodes `FeedTargets` datagrams with the real `drivers::fleet` sender and key and
 //! sends them with a std UDP socket; the MCAP log and the simulator's truth judge the result.
 
-mod common;
-
 use std::net::UdpSocket;
 use std::time::Duration;
 
-use common::*;
+use crate::common::*;
 use drivers::fleet::{encode, Datagram, FleetKey, Sender};
 use executive::FeedTargets;
 use mission::targets::Target;
@@ -29,6 +27,10 @@ const FEED_AT: f64 = 220.0;
 const FORGED_AT: f64 = 260.0;
 const REPLAY_AT: f64 = 265.0;
 const STALE_AT: f64 = 270.0;
+/// Keyed, fresh and in sequence, but no target set to take (issue 28, item 9): an empty set, a
+/// point at 1e300 and a set whose time of validity is 1e6 s old, each more than the 10 s apart
+/// the refusals are said at.
+const IMPLAUSIBLE_AT: [f64; 3] = [280.0, 295.0, 310.0];
 /// The feed's max age, mission seconds (0.5 s of wall time at scale 40: loopback delivers in
 /// well under a millisecond, so only the stale datagram is late).
 const MAX_AGE_S: f64 = 20.0;
@@ -70,10 +72,11 @@ struct Sent {
     forged: f64,
     replay: f64,
     stale: f64,
+    implausible: [f64; 3],
 }
 
-/// The shore station: one accepted feed, then a forged, a replayed and a stale datagram, each
-/// sent once (loopback does not lose datagrams) at its mission time.
+/// The shore station: one accepted feed, then a forged, a replayed and a stale datagram and
+/// three implausible sets, each sent once (loopback does not lose datagrams) at its mission time.
 fn shore_station(epoch: f64, feed_address: &str) -> Sent {
     let key = FleetKey::new(KEY.as_bytes().to_vec()).expect("feed key");
     let other = FleetKey::new(OTHER_KEY.as_bytes().to_vec()).expect("other key");
@@ -124,7 +127,26 @@ fn shore_station(epoch: f64, feed_address: &str) -> Sent {
             .encode(stale_t, &feed(stale_t, DECOY))
             .expect("encode stale"),
     );
+    let mut implausible = [0.0; 3];
+    for (k, at) in IMPLAUSIBLE_AT.iter().enumerate() {
+        sleep_until_mission(epoch, *at);
+        let t = mission_now(epoch);
+        let set = match k {
+            0 => FeedTargets {
+                t,
+                targets: Vec::new(),
+            },
+            1 => FeedTargets {
+                t,
+                targets: vec![Target::at(1e300, 0.0)],
+            },
+            _ => feed(t - 1e6, DECOY),
+        };
+        send(&sender.encode(t, &set).expect("encode implausible"));
+        implausible[k] = t;
+    }
     Sent {
+        implausible,
         feed: feed_t,
         forged: forged_t,
         replay: replay_t,
@@ -135,7 +157,8 @@ fn shore_station(epoch: f64, feed_address: &str) -> Sent {
 /// The vehicle circles the configured target; an accepted feed moves it to (45, 30), logged on
 /// /targets with source "feed", and the vehicle transits to and circles it at R_des; a forged, a
 /// replayed and a stale datagram are refused, move nothing and are counted on /link/counters
-/// (link "targets"); the run exits 0 with its log whole.
+/// (link "targets"); three implausible sets are refused by the core, each said on /events with
+/// its numbers, and the targets in use stay; the run exits 0 with its log whole.
 #[test]
 fn shore_station_feed_moves_the_target_and_refused_datagrams_do_not() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -225,8 +248,9 @@ fn shore_station_feed_moves_the_target_and_refused_datagrams_do_not() {
         "a refused datagram's target was logged"
     );
 
-    // (3) Refused: the last "targets" counters show one accepted and one each of forged,
-    // replayed and late, and nothing else.
+    // (3) Refused: the last "targets" counters show one each of forged, replayed and late, and
+    // nothing else; the link accepts the three implausible sets (keyed, fresh, in sequence), the
+    // core refuses what they hold.
     let counters: Vec<(f64, serde_json::Value)> = messages_on(&m, "/link/counters")
         .into_iter()
         .filter(|(_, v)| v["link"] == "targets")
@@ -234,7 +258,7 @@ fn shore_station_feed_moves_the_target_and_refused_datagrams_do_not() {
     let count = |v: &serde_json::Value, k: &str| v["counts"][k].as_u64().unwrap_or(u64::MAX);
     let (last_t, last) = counters.last().expect("no /link/counters for link targets");
     for (k, want) in [
-        ("accepted", 1),
+        ("accepted", 4),
         ("forged", 1),
         ("replayed", 1),
         ("late", 1),
@@ -260,6 +284,29 @@ fn shore_station_feed_moves_the_target_and_refused_datagrams_do_not() {
             "{k} sent at {at:.2}, counted at {logged:.2}"
         );
     }
+
+    let refusals: Vec<(f64, String)> = events(&m)
+        .into_iter()
+        .filter(|(_, name, _)| name == "feed.refused")
+        .map(|(t, _, text)| (t, text))
+        .collect();
+    assert_eq!(refusals.len(), 3, "{refusals:?}");
+    for ((logged, text), (at, says)) in refusals.iter().zip(sent.implausible.iter().zip([
+        "target set refused: the set is empty; the targets in use stay (as for a stale feed)",
+        "target set refused: point 0: (1e300, 0) m is beyond 1000 km of the mission's origin",
+        "s old, more than max_age_s 20 s; the targets in use stay",
+    ])) {
+        assert!(
+            (logged - at).abs() < 1.0,
+            "sent at {at:.2}, refused at {logged:.2}"
+        );
+        assert!(text.contains(says), "wanted {says:?} in {text:?}");
+    }
+    crate::assert_no_debug_text(events(&m).iter().map(|(_, _, text)| text.as_str()));
+    assert!(
+        targets.iter().all(|(_, v)| first_target(v).0.abs() < 1e3),
+        "an implausible target set was logged as taken"
+    );
 
     // (1) Before the feed the vehicle circles the configured target: true |rho| over the 80 s
     // before it.
@@ -290,7 +337,7 @@ fn shore_station_feed_moves_the_target_and_refused_datagrams_do_not() {
         .map(|(t, _)| t)
         .expect("never reached the new circle");
     // The refused datagrams moved nothing: after them the vehicle still circles (45, 30).
-    let sim_refused = sent.stale - off;
+    let sim_refused = sent.implausible[2] - off;
     let after_refused = true_rho(&rows, FED, R_DES, sim_refused + 60.0, sim_end + 1.0);
     let decoy_closest = rows
         .iter()

@@ -1,8 +1,29 @@
-//! Hostile input, table-driven: every bad invocation runs with a time bound and must end with a
-//! clear error (exit 1, a message naming the value or the option), never a panic (exit 101)
-//! and never a hang. The cases are the classes of issue 16; each row is one way to be wrong.
+//! The hostile suite: every bad invocation, file, peer, frontseat and bad day runs with a time
+//! bound and must end with a clear error (exit 1, a message naming the value or the option),
+//! never a panic (exit 101) and never a hang. This file holds the table-driven cases (the
+//! classes of issues 16 and 28: bounded inputs, outputs never overwritten unasked, one executive
+//! per vehicle, signals, `check` agreeing with `run`, short messages); the modules hold the
+//! cases that need a world around them:
+//! - `sweep`: an earlier sweep kept unless `--force`, the user's files kept even then, `--jobs`
+//!   bounded (issue 28, items 2 and 12);
+//! - `log_failure`: a log over `ulimit -f` or deleted mid-run ends the run and releases the helm
+//!   (items 6 and 7);
+//! - `frontseat_numbers`: a frontseat that sends NaN and infinity is NO-GO, counted (item 8);
+//! - `target_feed`: forged, replayed, stale and implausible target sets are refused, said and
+//!   move nothing (item 9), and no event shows Rust debug text (item 16);
+//! - `live_flood`: a flood of idle connections under `ulimit -n` leaves the live view open
+//!   (item 13).
 
+#[path = "../common/mod.rs"]
 mod common;
+#[path = "../../live/tests/support/mod.rs"]
+mod support;
+
+mod frontseat_numbers;
+mod live_flood;
+mod log_failure;
+mod sweep;
+mod target_feed;
 
 use std::io::Write as _;
 use std::path::Path;
@@ -69,6 +90,22 @@ fn assert_refused_in(dir: &Path, cases: &[Case]) {
 /// The shipped lab config's operating region.
 const LAB_REGION: &str =
     "[[40.3328, -74.6401], [40.3328, -74.6271], [40.3428, -74.6271], [40.3428, -74.6401]]";
+
+/// Events are read by people: no Rust debug text in them (once `Stale { id: 0, age_s: 10.41.. }`,
+/// and a mode as `"Park"` with its quotes; issue 28, item 16).
+fn assert_no_debug_text<'a>(texts: impl Iterator<Item = &'a str>) {
+    let mut n = 0;
+    for text in texts {
+        n += 1;
+        for mark in ["{ ", " }", "Some(", "None", "\"", "Unknown(", "Other("] {
+            assert!(
+                !text.contains(mark),
+                "debug text {mark:?} in the event {text:?}"
+            );
+        }
+    }
+    assert!(n > 0, "no events to read");
+}
 
 fn config(name: &str) -> String {
     format!("{}/configs/{name}", env!("CARGO_MANIFEST_DIR"))
@@ -1319,30 +1356,55 @@ fn a_second_run_against_one_frontseat_is_refused_and_a_dead_holders_lock_is_take
 }
 
 /// A file over `ulimit -f` is a failed write, said as one, not a silent death by SIGXFSZ (exit
-/// 153, the directory's lock left behind).
+/// 153, the directory's lock left behind): `sim`, `demo` and `uvc-sim` (`run` is in
+/// `log_failure`). The shell sets the limit and leaves SIGXFSZ as it is: each binary must ignore
+/// it itself.
 #[test]
 fn a_file_over_the_size_limit_is_an_error_that_names_it() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let script = format!(
-        "ulimit -f 16; exec {BIN} sim {} --out o",
-        config("fig2-ten-robots.toml")
-    );
-    let child = Command::new("sh")
-        .args(["-c", &script])
-        .current_dir(dir.path())
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(std::fs::File::create(dir.path().join("stderr.txt")).unwrap())
-        .spawn()
-        .expect("start sh");
-    let status = Proc(child).wait_for(CASE_LIMIT);
-    let stderr = std::fs::read_to_string(dir.path().join("stderr.txt")).unwrap();
-    assert_eq!(status.code(), Some(1), "{stderr}");
-    assert!(
-        stderr.contains("error: writing o/trajectory.csv: File too large"),
-        "{stderr}"
-    );
-    assert!(!dir.path().join("o/.circum.lock").exists(), "lock left");
+    let sim = format!("sim {} --out o", config("fig2-ten-robots.toml"));
+    let cases = [
+        (
+            sim.as_str(),
+            "o",
+            &["error: writing o/trajectory.csv: File too large"][..],
+        ),
+        (
+            "demo --virtual --out o --duration 200",
+            "o",
+            &[
+                "error: vehicle 0: log write failed: writing log file o/0_",
+                "File too large",
+                "the helm was released and the run stopped",
+            ][..],
+        ),
+        (
+            "uvc-sim --port 0 --start-in-mission --time-scale 40 --stop-after 20 --truth-dir t",
+            "t",
+            &["-truth.csv: File too large (os error 27)"][..],
+        ),
+    ];
+    for (args, out, says) in cases {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let child = Command::new("sh")
+            .args(["-c", &format!("ulimit -f 16; exec {BIN} {args}")])
+            .current_dir(dir.path())
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(dir.path().join("stderr.txt")).unwrap())
+            .spawn()
+            .expect("start sh");
+        let status = Proc(child).wait_for(CASE_LIMIT);
+        let stderr = std::fs::read_to_string(dir.path().join("stderr.txt")).unwrap();
+        assert_eq!(status.code(), Some(1), "circum {args}: {stderr}");
+        for s in says {
+            assert!(
+                stderr.contains(s),
+                "circum {args}: wanted {s:?} in {stderr}"
+            );
+        }
+        let lock = dir.path().join(out).join(telemetry::lock::LOCK_FILE);
+        assert!(!lock.exists(), "circum {args}: lock left");
+    }
 }
 
 /// SIGHUP (a dropped SSH session) stops `circum run` as SIGTERM does: the log is closed whole
