@@ -135,12 +135,11 @@ fn three_vehicles_share_detections_and_track_the_animal() {
     assert_eq!(run.tracks.len(), 3);
     let mean = pooled_mean(&run);
     eprintln!("three vehicles: pooled mean error {mean:.2} m");
-    // Measured pooled mean from 60 s: 16.64-18.24 m in three bench/tracking release runs at
-    // load 5 (2026-12-25), 15.95 m in this test, and 22.27 m in a CI run on a quiet machine,
-    // where the wall-clock run is the virtual one (22.26 m: the shipped seed is one of the three
-    // vehicles' worst draws; 11.26 m the mean of 20). With bearing_sigma = 0.3 it was 4.74-5.36
-    // m. The bound is the worst seen and 15 %.
-    assert!(mean < 25.6, "mean error {mean:.2} m");
+    // Measured pooled mean from 60 s with the multiple-model motion: 28.30-36.55 m in three
+    // bench/tracking runs at load 5-6 (2026-12-25), 37.26 m in virtual time for the shipped seed
+    // (18.46 m the mean of 20 draws); with the random walk to 0.6 m/s the configs named before,
+    // 16.64-18.24 m and 22.26 m. The bound is the worst seen and 15 %.
+    assert!(mean < 42.8, "mean error {mean:.2} m");
     for t in &run.tracks {
         // The truth lay inside the 95 % ellipse in 99.0-100 % of the estimates in three runs.
         let inside = t.inside_fraction().unwrap_or(0.0);
@@ -157,7 +156,7 @@ fn three_vehicles_share_detections_and_track_the_animal() {
             t.vehicle
         );
         // Never within the configured standoff (min_distance_m = 10 m) of the true animal:
-        // closest 34.23-39.02 m (least vehicle) in three runs (17.46-17.68 m with 0.3).
+        // closest 40.60-40.79 m (least vehicle) in three runs (34.23-39.02 m with the random walk).
         let closest = t.closest.map_or(f64::INFINITY, |(_, r)| r);
         assert!(
             closest > 10.0,
@@ -212,16 +211,17 @@ fn over_draws_of_chance_every_vehicle_keeps_the_standoff_and_more_vehicles_track
         .collect();
     let [one, two, three] = [0, 1, 2].map(|i| average(&means[i]));
     eprintln!("over {DRAWS} draws: one {one:.2} m, two {two:.2} m, three {three:.2} m");
-    // Each draw is deterministic: bench/tracking's release runs of these six (2026-12-25, 2
-    // cores) gave one 47.88 m (23.11-151.58 per draw), two 19.97 m (12.12-32.12), three 11.98 m
-    // (5.72-22.26), and over its 20 draws one 31.92, two 19.71, three 11.26 m (5.72-22.26 per
-    // draw). The bounds let the draws move by a sixth before a change counts as a regression.
-    assert!(three < 14.0, "three vehicles' mean error {three:.2} m");
+    // Each draw is deterministic: bench/tracking's runs of these six (2026-12-25, 2 cores, the
+    // multiple-model motion) gave one 45.28 m (27.26-70.16 per draw), two 33.59 m
+    // (23.08-43.06), three 20.81 m (13.49-37.26), one over three 2.18; over its 20 draws one
+    // 39.44, two 27.54, three 18.46 m. The bounds let the draws move by a sixth before a change
+    // counts as a regression.
+    assert!(three < 24.3, "three vehicles' mean error {three:.2} m");
     assert!(
         two < one && three < two,
         "one {one:.2} m, two {two:.2} m, three {three:.2} m"
     );
-    assert!(one / three > 2.0, "one {one:.2} m over three {three:.2} m");
+    assert!(one / three > 1.8, "one {one:.2} m over three {three:.2} m");
 }
 
 /// The standoff the shipped track configs keep (`min_distance_m`).
@@ -349,4 +349,36 @@ fn replay_tracking_prints_each_vehicle_s_closest_approach_and_the_error_then() {
     assert_eq!(row[8], format!("{error:.2}"), "{row:?}");
     assert_eq!(row[9], format!("({sigmas:.1})"), "{row:?}");
     assert!(stdout.lines().any(|l| l.starts_with("all ")), "{stdout}");
+}
+
+/// The shipped tracking missions run the multiple-model motion. They once named the random
+/// walk's speed keys (`cruise_speed`, `min_speed`, `max_speed` to 0.6 m/s), which made the
+/// reader keep the walk: the zoo was measured on a filter that could not swim faster than
+/// 0.6 m/s, and three vehicles came within the standoff of the waypoints animal in 20 of 20
+/// draws (0 of 6 with the regimes).
+#[test]
+fn the_shipped_tracking_missions_run_the_multiple_model_motion() {
+    for stem in [
+        "track-one-vehicle",
+        "track-two-vehicles",
+        "track-three-vehicles",
+    ] {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("configs/{stem}.toml"));
+        let text = std::fs::read_to_string(&path).expect("read the config");
+        let mission = mission::config::MissionConfig::from_toml_str(&text).expect("mission");
+        let exec = executive::ExecutiveConfig::from_mission(&mission)
+            .expect("executive table")
+            .expect("an [executive] table");
+        let tracker = &exec.targets.as_ref().expect("[executive.targets]").tracker;
+        assert_eq!(
+            tracker.motion,
+            estimation::tracker::MotionModel::Regimes,
+            "{stem}"
+        );
+        assert!(
+            tracker.speed_bound() >= 1.5,
+            "{stem}: {}",
+            tracker.speed_bound()
+        );
+    }
 }
