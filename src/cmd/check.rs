@@ -155,46 +155,11 @@ pub fn report(path: &str, config: &MissionConfig, facts: &Facts) -> String {
             );
         }
     }
-    for line in stability_lines(config, facts) {
+    for line in facts.stability_lines(config) {
         let _ = writeln!(s, "  {line}");
     }
     for w in &facts.warnings {
         let _ = writeln!(s, "  warning: {w}");
     }
     s
-}
-
-/// The stability margins, one line each: the (rho, beta) loop's exact bounds and spectral
-/// radius, eq. 21's real-eigenvalue speed bound, and each phase chain's spectral radius. `circum
-/// check` prints them and `circum preflight` reports them.
-pub fn stability_lines(config: &MissionConfig, facts: &Facts) -> Vec<String> {
-    let c = &config.control;
-    let l = &facts.loop_report;
-    let mut lines = vec![
-        format!(
-            "(rho, beta) loop: a = K_rho v dt in [{:.4}, {:.4}]; exact bounds 0 < a < K_beta = {}, a > K_beta - 2 = {}, a > 2 K_beta - 4 = {}; spectral radius {:.4} (margin {:.4})",
-            l.a_min,
-            l.a_max,
-            Num(c.k_beta),
-            Num(c.k_beta - 2.0),
-            Num(2.0 * c.k_beta - 4.0),
-            l.spectral_radius,
-            1.0 - l.spectral_radius
-        ),
-        format!(
-            "eq. 21 real-eigenvalue bound: v <= K_beta^2 / (4 K_rho dt) = {} m/s (v_max = {})",
-            Num(c.k_beta * c.k_beta / (4.0 * c.k_rho * c.dt)),
-            Num(c.v_max)
-        ),
-    ];
-    for ch in &facts.chains {
-        lines.push(format!(
-            "phase chain, n_c = {}: K_gamma = {}, spectral radius {:.4} (margin {:.4})",
-            ch.n,
-            Num(c.k_gamma),
-            ch.spectral_radius,
-            1.0 - ch.spectral_radius
-        ));
-    }
-    lines
 }

@@ -60,7 +60,7 @@ pub fn config_check(path: &str, l: &Loaded) -> Check {
 
 /// The stability margins `circum check` prints; a WARN when the mission has warnings.
 pub fn stability_check(l: &Loaded) -> Check {
-    let lines = crate::cmd::check::stability_lines(&l.mission, &l.facts);
+    let lines = l.facts.stability_lines(&l.mission);
     let mut reason = lines.join("; ");
     if l.facts.warnings.is_empty() {
         return Check::new("stability", Verdict::Go, reason);
