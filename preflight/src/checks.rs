@@ -10,7 +10,7 @@ use executive::ExecutiveConfig;
 use message_text::Num;
 use mission::config::{Facts, MissionConfig};
 
-use super::{Check, Verdict};
+use crate::{Check, Verdict};
 
 /// Bytes per mission second one vehicle's MCAP log grows by (lz4, the default log settings).
 /// Measured on 2026-12-20 with `circum demo --virtual --duration 600` (release; the same logs as a

@@ -10,7 +10,7 @@
 //! 9 skew, 10 root delay (s), 11 root dispersion (s), 12 update interval (s), 13 leap status
 //! (`Normal`, `Insert second`, `Delete second` or `Not synchronised`).
 
-use super::{Check, Verdict};
+use crate::{Check, Verdict};
 
 /// What `chronyc -c tracking` says, the fields the verdict needs.
 #[derive(Debug, Clone, PartialEq)]
