@@ -812,3 +812,28 @@ fn conditions_acks_and_mission_events_read_as_words() {
         "command type 99 sent (attempt 1)"
     );
 }
+
+/// What `circum preflight` listens with: a link never given a command or a mission request
+/// sends `$OSD` alone, whatever the frontseat says, through silence and a reconnect.
+#[test]
+fn a_link_never_given_a_command_sends_only_osd() {
+    let mut link = connected_link(LinkConfig::default());
+    let said = [
+        osi(Mode::Stopped, SafetyError::None),
+        compass(),
+        ack(AckType::OmStart, false, AckError::None),
+        osi(Mode::Normal, SafetyError::Leak),
+    ];
+    let mut names = Vec::new();
+    for (i, s) in said.iter().enumerate() {
+        let t = 1.0 + i as f64;
+        link.on_sentence(t, s);
+        names.extend(sent(&mut link, t));
+    }
+    names.extend(sent(&mut link, 30.0));
+    assert!(link.has(&Condition::NoData), "{:?}", link.conditions());
+    link.on_disconnected(31.0);
+    link.on_connected(32.0);
+    names.extend(sent(&mut link, 32.0));
+    assert_eq!(names, ["OSD"; 6], "{names:?}");
+}

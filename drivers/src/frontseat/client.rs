@@ -349,10 +349,11 @@ async fn session(
     }
 }
 
-/// The first instant at which [`secs`] reads at least `t`. A deadline of 0.2 + 0.2 + 0.2 s is
-/// one ulp past 0.6 s: slept to the nanosecond it rounds to, the clock then read 0.6 s, short of
-/// it, and on tokio's paused time the session woke there forever (the clock never moved on).
-fn instant_at(epoch: Instant, t: f64) -> Instant {
+/// The first instant at which `epoch.elapsed()` reads at least `t` seconds: where to sleep to
+/// for a [`FrontseatLink::next_deadline`] counted from `epoch`. A deadline of 0.2 + 0.2 + 0.2 s
+/// is one ulp past 0.6 s: slept to the nanosecond it rounds to, the clock then read 0.6 s, short
+/// of it, and on tokio's paused time the session woke there forever (the clock never moved on).
+pub fn instant_at(epoch: Instant, t: f64) -> Instant {
     let t = t.max(0.0);
     let mut d = Duration::try_from_secs_f64(t).unwrap_or(Duration::MAX / 4);
     // a nanosecond is more than an ulp of any mission time under about 10^7 s: one step, rarely two

@@ -34,7 +34,7 @@ mod link;
 mod settings;
 
 #[cfg(feature = "io")]
-pub use client::{run, EventSink, FrontseatClient, FrontseatCommand, TaskEnded};
+pub use client::{instant_at, run, EventSink, FrontseatClient, FrontseatCommand, TaskEnded};
 pub use config::{FrontseatConfig, FrontseatConfigError};
 pub use event::{Direction, FrontseatEvent};
 pub use link::{Condition, FrontseatLink, LinkEvent, LinkState, MissionEvent};
