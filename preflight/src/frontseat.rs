@@ -1,13 +1,15 @@
-//! Listening to the frontseat before a launch: opens its transport, polls it with the link's
-//! `$OSD` at its poll period (never a command), and keeps the first `$C`, `$OSI` and fix with the
-//! codec's sentence and error counts.
+//! Listening to the frontseat before a launch: opens its transport and drives the executive's own
+//! sans-IO [`FrontseatLink`] (its `$OSD` request, its poll schedule), never giving it a command,
+//! and keeps the first `$C`, `$OSI` and fix with the codec's sentence and error counts.
 
 use std::time::Duration;
 
 use drivers::codec::Decoded;
-use drivers::frontseat::FrontseatConfig;
-use drivers::sentence::{DataRequest, Osd, Sentence};
+use drivers::frontseat::{instant_at, FrontseatConfig, FrontseatLink};
+use drivers::sentence::Sentence;
+use drivers::transport::FramedTransport;
 use futures::{SinkExt as _, StreamExt as _};
+use tokio::time::Instant;
 
 use crate::checks::{Fix, FrontseatSeen, Heard};
 
@@ -22,11 +24,11 @@ pub fn listen_blocking(
     Ok(runtime.block_on(listen(frontseat, wait)))
 }
 
-/// Opens the frontseat, polls it with the link's `$OSD` at its poll period and takes the first
-/// `$C`, `$OSI` and fix, for at most `wait` from the start (the connection included).
+/// Opens the frontseat, lets the link poll it with its `$OSD` at its poll period and takes the
+/// first `$C`, `$OSI` and fix, for at most `wait` from the start (the connection included).
 pub async fn listen(frontseat: &FrontseatConfig, wait: Duration) -> FrontseatSeen {
     let target = frontseat.transport.to_string();
-    let started = tokio::time::Instant::now();
+    let started = Instant::now();
     let deadline = started + wait;
     let connect = Duration::from_secs_f64(frontseat.connect_timeout_s).min(wait);
     let mut framed = match frontseat
@@ -43,35 +45,24 @@ pub async fn listen(frontseat: &FrontseatConfig, wait: Duration) -> FrontseatSee
         }
     };
     framed.codec_mut().set_checksum_policy(frontseat.checksum);
-    let osd = Sentence::Osd(Osd {
-        requests: frontseat
-            .link
-            .osd_fields
-            .iter()
-            .map(|f| DataRequest::from_code(f))
-            .collect(),
-    });
-    let poll = Duration::from_secs_f64(frontseat.link.poll_period_s);
+    let secs = || started.elapsed().as_secs_f64();
+    // Never given a command or a mission request, the link asks only for `$OSD`.
+    let mut link = FrontseatLink::new(frontseat.link.clone());
+    link.on_connected(secs());
     let mut heard = Heard::default();
-    let mut next_poll = started;
-    // Each pass reads a line, sends a poll or ends: bounded by the deadline.
-    while !heard.complete() {
-        let now = tokio::time::Instant::now();
-        if now >= deadline {
+    // Each pass sends what is due, then reads a line or sleeps to the link's next deadline.
+    while !heard.complete() && Instant::now() < deadline {
+        link.poll(secs());
+        // The preflight reports what it heard, not the link's conditions.
+        link.take_events();
+        if let Err(why) = send_polls(&mut framed, &mut link, deadline, &mut heard).await {
+            heard.ended = why;
             break;
         }
-        if now >= next_poll {
-            match tokio::time::timeout_at(deadline, framed.send(&osd)).await {
-                Ok(Ok(())) => heard.polls += 1,
-                Ok(Err(e)) => {
-                    heard.ended = Some(format!("writing $OSD failed: {e}"));
-                    break;
-                }
-                Err(_) => break,
-            }
-            next_poll = now + poll;
-        }
-        match tokio::time::timeout_at(next_poll.min(deadline), framed.next()).await {
+        let wake = link
+            .next_deadline()
+            .map_or(deadline, |t| instant_at(started, t).min(deadline));
+        match tokio::time::timeout_at(wake, framed.next()).await {
             Err(_) => continue,
             Ok(None) => {
                 heard.ended = Some("the frontseat closed the connection".into());
@@ -81,10 +72,16 @@ pub async fn listen(frontseat: &FrontseatConfig, wait: Duration) -> FrontseatSee
                 heard.ended = Some(format!("reading failed: {e}"));
                 break;
             }
-            Ok(Some(Ok(decoded))) => take(&mut heard, decoded, started.elapsed().as_secs_f64()),
+            Ok(Some(Ok(decoded))) => {
+                let at_s = secs();
+                if let Ok(sentence) = &decoded.result {
+                    link.on_sentence(at_s, sentence);
+                }
+                take(&mut heard, decoded, at_s);
+            }
         }
     }
-    heard.listened_s = started.elapsed().as_secs_f64();
+    heard.listened_s = secs();
     let counters = framed.codec().counters();
     heard.sentences = counters.sentences;
     heard.errors = counters.errors();
@@ -92,6 +89,28 @@ pub async fn listen(frontseat: &FrontseatConfig, wait: Duration) -> FrontseatSee
         target,
         heard: Box::new(heard),
     }
+}
+
+/// Writes the link's `$OSD` requests, counting them; Err when listening must end (with why, or
+/// None when the deadline came while writing).
+async fn send_polls(
+    framed: &mut FramedTransport,
+    link: &mut FrontseatLink,
+    deadline: Instant,
+    heard: &mut Heard,
+) -> Result<(), Option<String>> {
+    for sentence in link.take_transmits() {
+        // Only data requests go out, whatever the link asks: the preflight never commands.
+        if !matches!(sentence, Sentence::Osd(_)) {
+            continue;
+        }
+        match tokio::time::timeout_at(deadline, framed.send(sentence)).await {
+            Ok(Ok(())) => heard.polls += 1,
+            Ok(Err(e)) => return Err(Some(format!("writing $OSD failed: {e}"))),
+            Err(_) => return Err(None),
+        }
+    }
+    Ok(())
 }
 
 /// Keeps the first of each kind the preflight reports.

@@ -6,8 +6,8 @@
 //! systemd's `ExecStartPre` keeps a vehicle that is not ready from starting.
 //!
 //! The verdicts are pure functions ([`checks`], [`clock`]); `observe` reads files and runs
-//! `chronyc`, `frontseat` opens the frontseat and sends it only `$OSD` data requests, never a
-//! command.
+//! `chronyc`, `frontseat` listens to the frontseat through the executive's own
+//! [`drivers::frontseat::FrontseatLink`], which sends only `$OSD` data requests, never a command.
 
 pub mod checks;
 pub mod clock;
