@@ -292,35 +292,7 @@ pub fn frontseat_check(seen: &FrontseatSeen, modes: &ModePolicy) -> Check {
         }
         FrontseatSeen::Heard { target, heard } => (target, heard),
     };
-    let mut parts = Vec::new();
-    if let Some((t, c)) = &h.compass {
-        parts.push(format!(
-            "$C after {t:.2} s: heading {:.1} deg, pitch {:.1}, roll {:.1}, depth {:.1} ft",
-            c.heading_deg, c.pitch_deg, c.roll_deg, c.depth_ft
-        ));
-    }
-    if let Some((t, o)) = &h.osi {
-        let accepts = if modes.accepts(&o.mode) {
-            "accepts commands"
-        } else {
-            "does not accept commands yet"
-        };
-        parts.push(format!(
-            "$OSI after {t:.2} s: mode {} ({accepts}), error {}",
-            o.mode.code(),
-            if o.error.is_none() {
-                "none"
-            } else {
-                o.error.code()
-            }
-        ));
-    }
-    if let Some(f) = &h.fix {
-        parts.push(format!(
-            "fix from {} ({:.7}, {:.7})",
-            f.sentence, f.lat_deg, f.lon_deg
-        ));
-    }
+    let parts = what_came(h, modes);
     let tally = format!(
         "{} $OSD poll(s), {} sentence(s), {} refused line(s) in {:.2} s",
         h.polls, h.sentences, h.errors, h.listened_s
@@ -376,6 +348,40 @@ pub fn frontseat_check(seen: &FrontseatSeen, modes: &ModePolicy) -> Check {
         verdict,
         format!("{target}: {}; {tally}{extra}", parts.join("; ")),
     )
+}
+
+/// What the frontseat sent, one part each: the first `$C`, the first `$OSI` and the fix.
+fn what_came(h: &Heard, modes: &ModePolicy) -> Vec<String> {
+    let mut parts = Vec::new();
+    if let Some((t, c)) = &h.compass {
+        parts.push(format!(
+            "$C after {t:.2} s: heading {:.1} deg, pitch {:.1}, roll {:.1}, depth {:.1} ft",
+            c.heading_deg, c.pitch_deg, c.roll_deg, c.depth_ft
+        ));
+    }
+    if let Some((t, o)) = &h.osi {
+        let accepts = if modes.accepts(&o.mode) {
+            "accepts commands"
+        } else {
+            "does not accept commands yet"
+        };
+        parts.push(format!(
+            "$OSI after {t:.2} s: mode {} ({accepts}), error {}",
+            o.mode.code(),
+            if o.error.is_none() {
+                "none"
+            } else {
+                o.error.code()
+            }
+        ));
+    }
+    if let Some(f) = &h.fix {
+        parts.push(format!(
+            "fix from {} ({:.7}, {:.7})",
+            f.sentence, f.lat_deg, f.lon_deg
+        ));
+    }
+    parts
 }
 
 /// The launch point's checks: the configured start (ENU about the origin) and, when the
