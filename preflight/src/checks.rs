@@ -10,7 +10,7 @@ use executive::ExecutiveConfig;
 use message_text::Num;
 use mission::config::{Facts, MissionConfig};
 
-use super::{Check, Verdict};
+use crate::{Check, Verdict};
 
 /// Bytes per mission second one vehicle's MCAP log grows by (lz4, the default log settings).
 /// Measured on 2026-12-20 with `circum demo --virtual --duration 600` (release; the same logs as a
@@ -60,7 +60,7 @@ pub fn config_check(path: &str, l: &Loaded) -> Check {
 
 /// The stability margins `circum check` prints; a WARN when the mission has warnings.
 pub fn stability_check(l: &Loaded) -> Check {
-    let lines = crate::cmd::check::stability_lines(&l.mission, &l.facts);
+    let lines = l.facts.stability_lines(&l.mission);
     let mut reason = lines.join("; ");
     if l.facts.warnings.is_empty() {
         return Check::new("stability", Verdict::Go, reason);
@@ -292,35 +292,7 @@ pub fn frontseat_check(seen: &FrontseatSeen, modes: &ModePolicy) -> Check {
         }
         FrontseatSeen::Heard { target, heard } => (target, heard),
     };
-    let mut parts = Vec::new();
-    if let Some((t, c)) = &h.compass {
-        parts.push(format!(
-            "$C after {t:.2} s: heading {:.1} deg, pitch {:.1}, roll {:.1}, depth {:.1} ft",
-            c.heading_deg, c.pitch_deg, c.roll_deg, c.depth_ft
-        ));
-    }
-    if let Some((t, o)) = &h.osi {
-        let accepts = if modes.accepts(&o.mode) {
-            "accepts commands"
-        } else {
-            "does not accept commands yet"
-        };
-        parts.push(format!(
-            "$OSI after {t:.2} s: mode {} ({accepts}), error {}",
-            o.mode.code(),
-            if o.error.is_none() {
-                "none"
-            } else {
-                o.error.code()
-            }
-        ));
-    }
-    if let Some(f) = &h.fix {
-        parts.push(format!(
-            "fix from {} ({:.7}, {:.7})",
-            f.sentence, f.lat_deg, f.lon_deg
-        ));
-    }
+    let parts = what_came(h, modes);
     let tally = format!(
         "{} $OSD poll(s), {} sentence(s), {} refused line(s) in {:.2} s",
         h.polls, h.sentences, h.errors, h.listened_s
@@ -376,6 +348,40 @@ pub fn frontseat_check(seen: &FrontseatSeen, modes: &ModePolicy) -> Check {
         verdict,
         format!("{target}: {}; {tally}{extra}", parts.join("; ")),
     )
+}
+
+/// What the frontseat sent, one part each: the first `$C`, the first `$OSI` and the fix.
+fn what_came(h: &Heard, modes: &ModePolicy) -> Vec<String> {
+    let mut parts = Vec::new();
+    if let Some((t, c)) = &h.compass {
+        parts.push(format!(
+            "$C after {t:.2} s: heading {:.1} deg, pitch {:.1}, roll {:.1}, depth {:.1} ft",
+            c.heading_deg, c.pitch_deg, c.roll_deg, c.depth_ft
+        ));
+    }
+    if let Some((t, o)) = &h.osi {
+        let accepts = if modes.accepts(&o.mode) {
+            "accepts commands"
+        } else {
+            "does not accept commands yet"
+        };
+        parts.push(format!(
+            "$OSI after {t:.2} s: mode {} ({accepts}), error {}",
+            o.mode.code(),
+            if o.error.is_none() {
+                "none"
+            } else {
+                o.error.code()
+            }
+        ));
+    }
+    if let Some(f) = &h.fix {
+        parts.push(format!(
+            "fix from {} ({:.7}, {:.7})",
+            f.sentence, f.lat_deg, f.lon_deg
+        ));
+    }
+    parts
 }
 
 /// The launch point's checks: the configured start (ENU about the origin) and, when the
