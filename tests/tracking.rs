@@ -268,13 +268,19 @@ const ZOO_DRAWS: u64 = 3;
 
 #[test]
 fn three_vehicles_keep_clear_of_animals_that_do_not_swim_like_the_filter_s_model() {
-    // Three vehicles on the zoo's first three draws (bench/tracking's release runs, 2026-12-25):
-    // resting 17.72, 15.02, 16.28 m (16.82 m over 10 draws, 13.48-20.48), turning 29.26, 15.09,
-    // 22.41 m (19.96, 15.09-29.26), stop-and-go 16.66, 33.89, 21.40 m (19.04, 12.59-33.89); the
-    // closest approach 24.48, 12.48 and 14.99 m at the least of the three draws (10.47 m over
-    // 10 stop-and-go draws). With bearing_sigma = 0.3 the stop-and-go draws came to 6.36, 5.15
-    // and 3.25 m of the animal, and the turning ones' third to 4.90 m.
-    for (animal, bound) in [("resting", 19.0), ("turning", 26.0), ("stop-and-go", 28.0)] {
+    // Three vehicles on the zoo's first three draws (bench/tracking, 2026-12-25, the
+    // multiple-model motion): resting 13.92, 14.29, 12.41 m, turning
+    // 15.26, 19.73, 23.14 m, stop-and-go 17.99, 23.70, 19.98 m, waypoints 50.04, 44.48, 41.58 m;
+    // the closest approach 35.72, 33.04, 35.38 and 17.20 m at the least of the three draws.
+    // The bounds are the three draws' mean and a sixth. With the random walk the configs named
+    // before, three vehicles came within the standoff of the waypoints animal in 20 of 20 draws
+    // (to 0.16 m), and of the stop-and-go animal in 3 of 20.
+    for (animal, bound) in [
+        ("resting", 16.0),
+        ("turning", 23.0),
+        ("stop-and-go", 24.0),
+        ("waypoints", 53.0),
+    ] {
         let three = draws_of("track-three-vehicles", Some(animal), ZOO_DRAWS);
         let mean = average(&three);
         eprintln!("{animal}, three vehicles: {three:.2?} m, mean {mean:.2} m");

@@ -205,8 +205,8 @@ pub fn log_dir_check(facts: &LogDirFacts, duration_s: f64) -> Check {
     let numbers = format!(
         "{}{created}: writable, {:.1} MB free; {} s at {LOG_BYTES_PER_S} B/s (a lab demo's log rate) needs {:.1} MB",
         facts.dir,
-        Num(duration_s),
         free as f64 / 1e6,
+        Num(duration_s),
         need / 1e6
     );
     let verdict = if (free as f64) < need {
@@ -580,7 +580,13 @@ mod tests {
         let need = (LOG_BYTES_PER_S * 600.0) as u64;
         let c = log_dir_check(&dir(Ok(need - 1)), 600.0);
         assert_eq!(c.verdict, Verdict::NoGo, "{}", c.reason);
-        assert!(c.reason.contains("needs 3.8 MB"), "{}", c.reason);
+        assert!(
+            c.reason.contains(
+                "writable, 3.7 MB free; 600 s at 6250 B/s (a lab demo's log rate) needs 3.8 MB"
+            ),
+            "{}",
+            c.reason
+        );
         assert_eq!(
             log_dir_check(&dir(Ok(need * 2)), 600.0).verdict,
             Verdict::Warn
