@@ -261,8 +261,13 @@ fn a_seed_offset_moves_every_seed_of_a_tracking_mission() {
 
 #[test]
 fn a_seed_offset_gives_a_tracker_without_a_seed_its_default_moved_and_refuses_overflow() {
-    let text = include_str!("../../configs/track-one-vehicle.toml")
-        .replace("\nseed = 13\ncruise", "\ncruise");
+    // The tracker's seed is the one before its motion's comment (the animal's is in [lab]).
+    let shipped = include_str!("../../configs/track-one-vehicle.toml");
+    let text = shipped.replace(
+        "\nseed = 13\n# the multiple-model motion",
+        "\n# the multiple-model motion",
+    );
+    assert_ne!(text, shipped, "the tracker's seed line moved");
     let (mut mission, _) = MissionConfig::load(&text).expect("mission");
     let default_seed = estimation::tracker::TrackerConfig::default().seed;
     assert_eq!(
