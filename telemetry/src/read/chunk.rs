@@ -134,48 +134,41 @@ impl ChunkDecoder {
 
     /// Decodes the chunk record body `data` into [`ChunkDecoder::records`] and checks it whole.
     pub fn decode(&mut self, data: &[u8]) -> Result<(), String> {
-        let u64_at = |at: usize| -> Result<u64, String> {
-            data.get(at..at + 8)
-                .map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")))
-                .ok_or_else(|| format!("chunk header cut short at byte {at} of {}", data.len()))
-        };
-        // message start time, message end time, uncompressed size, uncompressed crc,
-        // compression, records.
-        let uncompressed = u64_at(16)?;
-        let crc = data
-            .get(24..28)
-            .map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")))
-            .ok_or("chunk header cut short at its CRC")?;
-        let name_len = data
-            .get(28..32)
-            .map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")) as usize)
-            .ok_or("chunk header cut short at its compression")?;
-        let name_end = 32usize
-            .checked_add(name_len)
-            .filter(|&e| e <= data.len())
-            .ok_or_else(|| format!("compression name of {name_len} bytes past the chunk's end"))?;
-        let name = &data[32..name_end];
-        let records_len = u64_at(name_end)?;
-        let body_at = name_end + 8;
-        let body = usize::try_from(records_len)
-            .ok()
-            .and_then(|n| data.get(body_at..body_at.checked_add(n)?))
-            .ok_or_else(|| {
-                format!(
-                    "records of {records_len} bytes past the chunk's end ({} bytes)",
-                    data.len()
-                )
-            })?;
-        let size = usize::try_from(uncompressed)
-            .ok()
-            .filter(|&n| n <= RECORD_LENGTH_LIMIT)
-            .ok_or_else(|| {
-                format!(
-                    "uncompressed size {uncompressed} over the {RECORD_LENGTH_LIMIT}-byte limit"
-                )
-            })?;
+        let ChunkHeader {
+            size,
+            crc,
+            compression,
+            body,
+        } = chunk_header(data)?;
+        self.decompress(compression, body, size, crc)?;
+        if self.records.len() != size {
+            return Err(format!(
+                "decompressed to {} bytes, the chunk says {size}",
+                self.records.len()
+            ));
+        }
+        if crc != 0 {
+            let found = crc32fast::hash(&self.records);
+            if found != crc {
+                return Err(format!(
+                    "CRC of the decompressed records is {found:#010x}, the chunk says {crc:#010x}"
+                ));
+            }
+        }
+        check_records(&self.records)
+    }
+
+    /// Decompresses `body` (by `compression`, to `size` bytes) into [`ChunkDecoder::records`],
+    /// keeping the decompression contexts for the next chunk.
+    fn decompress(
+        &mut self,
+        compression: &[u8],
+        body: &[u8],
+        size: usize,
+        crc: u32,
+    ) -> Result<(), String> {
         self.records.clear();
-        match name {
+        match compression {
             b"" => self.records.extend_from_slice(body),
             b"zstd" => {
                 let zstd = match &mut self.zstd {
@@ -204,21 +197,7 @@ impl ChunkDecoder {
                 ))
             }
         }
-        if self.records.len() != size {
-            return Err(format!(
-                "decompressed to {} bytes, the chunk says {size}",
-                self.records.len()
-            ));
-        }
-        if crc != 0 {
-            let found = crc32fast::hash(&self.records);
-            if found != crc {
-                return Err(format!(
-                    "CRC of the decompressed records is {found:#010x}, the chunk says {crc:#010x}"
-                ));
-            }
-        }
-        check_records(&self.records)
+        Ok(())
     }
 
     /// The records of the last chunk decoded, in order: (opcode, body start, body length).
@@ -246,6 +225,65 @@ impl ChunkDecoder {
             data_len: len - MESSAGE_HEADER,
         }
     }
+}
+
+/// The fields of a chunk record body that decoding needs.
+struct ChunkHeader<'a> {
+    /// Uncompressed size of the records, within [`RECORD_LENGTH_LIMIT`].
+    size: usize,
+    /// CRC of the uncompressed records (0: none stored).
+    crc: u32,
+    compression: &'a [u8],
+    /// The (compressed) records.
+    body: &'a [u8],
+}
+
+/// Reads the header of the chunk record body `data`, every length checked against it.
+fn chunk_header(data: &[u8]) -> Result<ChunkHeader<'_>, String> {
+    let u64_at = |at: usize| -> Result<u64, String> {
+        data.get(at..at + 8)
+            .map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")))
+            .ok_or_else(|| format!("chunk header cut short at byte {at} of {}", data.len()))
+    };
+    // message start time, message end time, uncompressed size, uncompressed crc,
+    // compression, records.
+    let uncompressed = u64_at(16)?;
+    let crc = data
+        .get(24..28)
+        .map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")))
+        .ok_or("chunk header cut short at its CRC")?;
+    let name_len = data
+        .get(28..32)
+        .map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")) as usize)
+        .ok_or("chunk header cut short at its compression")?;
+    let name_end = 32usize
+        .checked_add(name_len)
+        .filter(|&e| e <= data.len())
+        .ok_or_else(|| format!("compression name of {name_len} bytes past the chunk's end"))?;
+    let name = &data[32..name_end];
+    let records_len = u64_at(name_end)?;
+    let body_at = name_end + 8;
+    let body = usize::try_from(records_len)
+        .ok()
+        .and_then(|n| data.get(body_at..body_at.checked_add(n)?))
+        .ok_or_else(|| {
+            format!(
+                "records of {records_len} bytes past the chunk's end ({} bytes)",
+                data.len()
+            )
+        })?;
+    let size = usize::try_from(uncompressed)
+        .ok()
+        .filter(|&n| n <= RECORD_LENGTH_LIMIT)
+        .ok_or_else(|| {
+            format!("uncompressed size {uncompressed} over the {RECORD_LENGTH_LIMIT}-byte limit")
+        })?;
+    Ok(ChunkHeader {
+        size,
+        crc,
+        compression: name,
+        body,
+    })
 }
 
 /// The opcode and body length of the record at `at`, which must lie whole within `bytes`.
