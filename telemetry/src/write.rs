@@ -12,6 +12,14 @@
 //! time, ENU origin, part number) and the mission config as the attachment `mission.toml`, so a
 //! log, or any part of it, explains itself. `finish` writes the summary and indexes.
 
+mod config;
+mod run;
+mod utc;
+
+pub use config::{LogCompression, LogConfig, MAX_CHUNK_BYTES, MIN_CHUNK_BYTES, MIN_FILE_BYTES};
+pub use run::{epoch_run_id, new_run_id, GeoOrigin, RunInfo};
+pub use utc::{utc_compact, utc_rfc3339};
+
 use std::collections::{BTreeMap, HashMap};
 use std::fs::{File, OpenOptions};
 use std::io::BufWriter;
@@ -21,7 +29,6 @@ use std::time::{SystemTime, UNIX_EPOCH};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::write::NoSeek;
 use message_text::Num;
-use serde::{Deserialize, Serialize};
 
 use crate::record::{secs_to_ns, Record, Telemetry};
 
@@ -46,129 +53,6 @@ pub mod keys {
     pub const ORIGIN_ALT_M: &str = "origin_alt_m";
     pub const SOFTWARE: &str = "software";
     pub const RUN_ID: &str = "run_id";
-}
-
-/// Chunk compression.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum LogCompression {
-    None,
-    Lz4,
-    Zstd,
-}
-
-/// Where and how the log is written (the `[log]` section of a mission config).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct LogConfig {
-    /// Directory for the run's files (created if missing).
-    pub dir: PathBuf,
-    /// A file reaching this size is finished and the next part begun.
-    pub max_file_bytes: u64,
-    /// A chunk is closed (written whole) when its records reach this many bytes.
-    pub chunk_bytes: u64,
-    /// A chunk is closed and the file synced when its first record is this old, s.
-    pub flush_interval_s: f64,
-    /// `fsync` on every timer flush (power-cut safety); off only for benchmarks.
-    pub sync: bool,
-    /// lz4 by default: a chunk closed every half second holds a couple of kB, which zstd shrinks
-    /// only a third more (the demo's log: 4.6 against 6.2 kB per mission s) while costing more to
-    /// write and about 1.5x as much to read, its entropy tables rebuilt for every chunk.
-    pub compression: LogCompression,
-}
-
-impl Default for LogConfig {
-    fn default() -> Self {
-        LogConfig {
-            dir: PathBuf::from("logs"),
-            max_file_bytes: 256 * 1024 * 1024,
-            chunk_bytes: 256 * 1024,
-            flush_interval_s: 0.5,
-            sync: true,
-            compression: LogCompression::Lz4,
-        }
-    }
-}
-
-/// Smallest `max_file_bytes` a config may set: each file repeats the header, the metadata and
-/// the mission's attachment, so smaller parts would be mostly that (`max_file_bytes = 1` made
-/// one file per chunk).
-pub const MIN_FILE_BYTES: u64 = 1 << 20;
-/// Smallest `chunk_bytes` a config may set: a chunk per record would multiply the file by its
-/// framing.
-pub const MIN_CHUNK_BYTES: u64 = 1 << 10;
-/// Largest `chunk_bytes` a config may set: the open chunk is held in memory.
-pub const MAX_CHUNK_BYTES: u64 = 64 << 20;
-
-impl LogConfig {
-    /// The sizes a mission file may give, each bounded (`key: why`, the key as in `[log]`).
-    /// The writer itself takes any positive sizes (tests rotate small files).
-    pub fn validate(&self) -> Result<(), String> {
-        if !(self.flush_interval_s.is_finite() && self.flush_interval_s > 0.0) {
-            return Err(format!(
-                "flush_interval_s = {} must be > 0",
-                Num(self.flush_interval_s)
-            ));
-        }
-        if !(MIN_CHUNK_BYTES..=MAX_CHUNK_BYTES).contains(&self.chunk_bytes) {
-            return Err(format!(
-                "chunk_bytes = {} must be in [{MIN_CHUNK_BYTES}, {MAX_CHUNK_BYTES}] (1 kiB to 64 MiB: the open chunk is held in memory)",
-                self.chunk_bytes
-            ));
-        }
-        let least = MIN_FILE_BYTES.max(self.chunk_bytes);
-        if self.max_file_bytes < least {
-            return Err(format!(
-                "max_file_bytes = {} must be at least {least} (1 MiB and chunk_bytes = {}): each part repeats the header, metadata and mission",
-                self.max_file_bytes, self.chunk_bytes
-            ));
-        }
-        Ok(())
-    }
-}
-
-/// The mission's local ENU origin (WGS84).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct GeoOrigin {
-    pub lat_deg: f64,
-    pub lon_deg: f64,
-    pub alt_m: f64,
-}
-
-/// What a log says about its run, stored in every file.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RunInfo {
-    /// Vehicle id (letters, digits, `-`, `_`, `.`): names the files.
-    pub vehicle: String,
-    /// UTC start of the run (the caller reads the clock).
-    pub start: SystemTime,
-    /// The mission config, as TOML text.
-    pub config_toml: String,
-    pub origin: GeoOrigin,
-    /// Names the run: every log of one run (each vehicle's, each part) carries the same id, so a
-    /// reader can tell logs of one run from logs of several. See [`new_run_id`].
-    pub run_id: String,
-}
-
-/// A run id no other run shares: the wall clock in nanoseconds, the process id and a counter.
-pub fn new_run_id() -> String {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    static COUNTER: AtomicU64 = AtomicU64::new(0);
-    let ns = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| d.as_nanos())
-        .unwrap_or(0);
-    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-    format!("{ns:x}-{:x}-{n}", std::process::id())
-}
-
-/// The run id of executives (and the demo's truth) that share a mission epoch: they are one run.
-pub fn epoch_run_id(epoch: SystemTime) -> String {
-    let ns = epoch
-        .duration_since(UNIX_EPOCH)
-        .map(|d| d.as_nanos())
-        .unwrap_or(0);
-    format!("epoch-{ns}")
 }
 
 /// Runs may start in the same second: the name takes a suffix `-1`, `-2`, ... up to this many.
@@ -735,49 +619,5 @@ fn checked_ns(t: f64) -> Result<u64, LogError> {
         Ok(secs_to_ns(t))
     } else {
         Err(LogError::BadTime { t })
-    }
-}
-
-/// (year, month, day, hour, minute, second) of a Unix time, UTC (proleptic Gregorian).
-fn utc_fields(unix_s: u64) -> (i64, u32, u32, u32, u32, u32) {
-    let days = (unix_s / 86_400) as i64;
-    let secs = (unix_s % 86_400) as u32;
-    // Civil-from-days (H. Hinnant): eras of 400 years starting 0000-03-01.
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = (doy - (153 * mp + 2) / 5 + 1) as u32;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
-    let year = yoe + era * 400 + i64::from(month <= 2);
-    (year, month, day, secs / 3600, secs / 60 % 60, secs % 60)
-}
-
-/// `YYYYmmddTHHMMSSZ`, for file names.
-pub fn utc_compact(unix_s: u64) -> String {
-    let (y, mo, d, h, mi, s) = utc_fields(unix_s);
-    format!("{y:04}{mo:02}{d:02}T{h:02}{mi:02}{s:02}Z")
-}
-
-/// `YYYY-mm-ddTHH:MM:SSZ`.
-pub fn utc_rfc3339(unix_s: u64) -> String {
-    let (y, mo, d, h, mi, s) = utc_fields(unix_s);
-    format!("{y:04}-{mo:02}-{d:02}T{h:02}:{mi:02}:{s:02}Z")
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn utc_formatting_matches_known_dates() {
-        assert_eq!(utc_compact(0), "19700101T000000Z");
-        // 2000-02-29 is a leap day (divisible by 400).
-        assert_eq!(utc_rfc3339(951_782_400), "2000-02-29T00:00:00Z");
-        // 2026-12-13 14:15:00 UTC = 20800 days * 86400 + 51300 s.
-        assert_eq!(utc_compact(20_800 * 86_400 + 51_300), "20261213T141500Z");
-        assert_eq!(utc_rfc3339(4_102_444_799), "2099-12-31T23:59:59Z");
     }
 }
