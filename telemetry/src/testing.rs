@@ -285,6 +285,7 @@ pub fn q(x: f64) -> f64 {
 }
 
 /// The i-th record of a stream that cycles through every record type, at time t.
+// A table (one example record per kind), long by nature: kept whole, not split.
 pub fn record(i: usize, t: f64) -> Telemetry {
     let a = q((i as f64 * 0.37).sin() * 50.0);
     let b = q((i as f64 * 0.11).cos() * 50.0);
