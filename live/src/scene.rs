@@ -22,7 +22,7 @@ use telemetry::live::{
 };
 use telemetry::{Pose3, Quaternion, Vector3};
 
-use crate::view::{state_word, FleetView, VehicleView};
+use crate::view::{state_word, FleetView, PlanarPose, VehicleView};
 
 /// The frame every entity is drawn in (the mission's local ENU).
 pub const FRAME: &str = "enu";
@@ -151,67 +151,11 @@ pub fn build_scene(view: &FleetView, config: &SceneConfig, parts: Parts) -> Scen
         let Some(pose) = v.pose else {
             continue;
         };
-        let color = vehicle_color(id);
-        let mut vehicle = SceneEntity::new(t, FRAME, format!("vehicle/{id}"));
-        // Centred on the pose: an Iver2 is about 2 m long.
-        let (s, c) = pose.yaw.sin_cos();
-        vehicle.arrows.push(ArrowPrimitive {
-            pose: pose_at(pose.x - 1.0 * c, pose.y - 1.0 * s, 0.0, pose.yaw),
-            shaft_length: 1.4,
-            shaft_diameter: 0.3,
-            head_length: 0.6,
-            head_diameter: 0.6,
-            color,
-        });
-        let state = v
-            .control
-            .as_ref()
-            .map(|c| c.state)
-            .or(v.reported_state)
-            .map_or("", state_word);
-        vehicle.texts.push(TextPrimitive {
-            pose: pose_at(pose.x, pose.y, 1.5, 0.0),
-            billboard: true,
-            font_size: 14.0,
-            scale_invariant: true,
-            color,
-            text: format!("auv{id} {state}").trim_end().to_string(),
-        });
-        entities.push(vehicle);
-
-        if let Some(center) = tracked_target(view, v) {
-            let radius = config.radii.get(&id).copied().unwrap_or(config.radius);
-            let mut circle = SceneEntity::new(t, FRAME, format!("circle/{id}"));
-            let faded = Color { a: 0.6, ..color };
-            circle.lines.push(line(
-                line_type::LINE_LOOP,
-                circle_points(center, radius),
-                0.1,
-                faded,
-            ));
+        entities.push(vehicle_entity(t, id, v, pose));
+        if let Some(circle) = circle_entity(view, config, t, id, v) {
             entities.push(circle);
         }
-
-        let mut trail = SceneEntity::new(t, FRAME, format!("trail/{id}"));
-        let mut points: Vec<Point3> = v
-            .trail
-            .iter()
-            .map(|p| Point3 {
-                x: p[0],
-                y: p[1],
-                z: 0.0,
-            })
-            .collect();
-        points.push(Point3 {
-            x: pose.x,
-            y: pose.y,
-            z: 0.0,
-        });
-        let faded = Color { a: 0.5, ..color };
-        trail
-            .lines
-            .push(line(line_type::LINE_STRIP, points, 0.08, faded));
-        entities.push(trail);
+        entities.push(trail_entity(t, id, v, pose));
     }
     if parts.particles {
         entities.extend(particle_entities(view, t));
@@ -221,26 +165,109 @@ pub fn build_scene(view: &FleetView, config: &SceneConfig, parts: Parts) -> Scen
         targets.spheres = thinned_spheres(&view.targets, MAX_DRAWN_TARGETS, 0.3, TARGET_COLOR);
         entities.push(targets);
         if !config.region.is_empty() {
-            let mut region = SceneEntity::new(t, FRAME, "region");
-            let points = config
-                .region
-                .iter()
-                .map(|p| Point3 {
-                    x: p[0],
-                    y: p[1],
-                    z: 0.0,
-                })
-                .collect();
-            region
-                .lines
-                .push(line(line_type::LINE_LOOP, points, 0.2, REGION_COLOR));
-            entities.push(region);
+            entities.push(region_entity(config, t));
         }
     }
     SceneUpdate {
         deletions: Vec::new(),
         entities,
     }
+}
+
+/// `vehicle/{id}`: an arrow at `pose` and a label with the vehicle's mission state.
+fn vehicle_entity(t: f64, id: u32, v: &VehicleView, pose: PlanarPose) -> SceneEntity {
+    let color = vehicle_color(id);
+    let mut vehicle = SceneEntity::new(t, FRAME, format!("vehicle/{id}"));
+    // Centred on the pose: an Iver2 is about 2 m long.
+    let (s, c) = pose.yaw.sin_cos();
+    vehicle.arrows.push(ArrowPrimitive {
+        pose: pose_at(pose.x - 1.0 * c, pose.y - 1.0 * s, 0.0, pose.yaw),
+        shaft_length: 1.4,
+        shaft_diameter: 0.3,
+        head_length: 0.6,
+        head_diameter: 0.6,
+        color,
+    });
+    let state = v
+        .control
+        .as_ref()
+        .map(|c| c.state)
+        .or(v.reported_state)
+        .map_or("", state_word);
+    vehicle.texts.push(TextPrimitive {
+        pose: pose_at(pose.x, pose.y, 1.5, 0.0),
+        billboard: true,
+        font_size: 14.0,
+        scale_invariant: true,
+        color,
+        text: format!("auv{id} {state}").trim_end().to_string(),
+    });
+    vehicle
+}
+
+/// `circle/{id}`: the vehicle's R_des circle about the target it tracks (none: no target).
+fn circle_entity(
+    view: &FleetView,
+    config: &SceneConfig,
+    t: f64,
+    id: u32,
+    v: &VehicleView,
+) -> Option<SceneEntity> {
+    let center = tracked_target(view, v)?;
+    let color = vehicle_color(id);
+    let radius = config.radii.get(&id).copied().unwrap_or(config.radius);
+    let mut circle = SceneEntity::new(t, FRAME, format!("circle/{id}"));
+    let faded = Color { a: 0.6, ..color };
+    circle.lines.push(line(
+        line_type::LINE_LOOP,
+        circle_points(center, radius),
+        0.1,
+        faded,
+    ));
+    Some(circle)
+}
+
+/// `trail/{id}`: the vehicle's last positions, up to `pose`.
+fn trail_entity(t: f64, id: u32, v: &VehicleView, pose: PlanarPose) -> SceneEntity {
+    let color = vehicle_color(id);
+    let mut trail = SceneEntity::new(t, FRAME, format!("trail/{id}"));
+    let mut points: Vec<Point3> = v
+        .trail
+        .iter()
+        .map(|p| Point3 {
+            x: p[0],
+            y: p[1],
+            z: 0.0,
+        })
+        .collect();
+    points.push(Point3 {
+        x: pose.x,
+        y: pose.y,
+        z: 0.0,
+    });
+    let faded = Color { a: 0.5, ..color };
+    trail
+        .lines
+        .push(line(line_type::LINE_STRIP, points, 0.08, faded));
+    trail
+}
+
+/// `region`: the operating region's polygon.
+fn region_entity(config: &SceneConfig, t: f64) -> SceneEntity {
+    let mut region = SceneEntity::new(t, FRAME, "region");
+    let points = config
+        .region
+        .iter()
+        .map(|p| Point3 {
+            x: p[0],
+            y: p[1],
+            z: 0.0,
+        })
+        .collect();
+    region
+        .lines
+        .push(line(line_type::LINE_LOOP, points, 0.2, REGION_COLOR));
+    region
 }
 
 /// Spheres of `size` m at `points`, every k-th so that at most about `max` are drawn.
