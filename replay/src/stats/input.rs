@@ -3,6 +3,7 @@
 //! streams several logs, merged by log time in the reader, through the [`StatsEngine`].
 
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use mission::targets::Target;
 use telemetry::{Direction, MissionState, Telemetry};
@@ -376,8 +377,67 @@ pub fn stats_from_logs<P: AsRef<std::path::Path>>(
     options: StatsOptions,
     progress: bool,
 ) -> Result<LogsStats, StatsError> {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    let names: Vec<String> = match names.len() {
+    let names = test_names(logs, names)?;
+    let counter = std::sync::Arc::new(AtomicU64::new(0));
+    let (readers, runs) = open_logs(logs, &counter)?;
+    let mut engine = StatsEngine::new(options);
+    let Slots {
+        order,
+        mut per_log,
+        without_origin,
+    } = add_vehicles(&mut engine, &readers, &names)?;
+    let total: u64 = logs
+        .iter()
+        .filter_map(|p| std::fs::metadata(p).ok())
+        .map(|m| m.len())
+        .sum();
+    let bar = if progress {
+        progress_bar(total)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let mut merged = telemetry::read::MergedReader::new(readers)?;
+    let (undecodable, messages) =
+        push_messages(&mut merged, &mut per_log, &mut engine, &bar, &counter)?;
+    bar.finish_and_clear();
+    for (slot, converter) in &mut per_log {
+        if let Some(fix) = converter.flush() {
+            let t = match fix {
+                Input::Fix { t, .. } => t,
+                _ => 0.0,
+            };
+            engine.push(*slot, t, fix);
+        }
+    }
+    let reports = merged
+        .readers()
+        .iter()
+        .map(|r| r.report().clone())
+        .collect();
+    let stats = engine.finish();
+    let tests = order
+        .into_iter()
+        .map(|(test, slot)| (test, stats[slot].clone()))
+        .collect();
+    Ok(LogsStats {
+        runs,
+        tests,
+        reports,
+        without_origin,
+        undecodable,
+        messages,
+    })
+}
+
+/// A log open for reading.
+type Reader = telemetry::read::LogReader<std::io::BufReader<std::fs::File>>;
+
+/// Each log's test name: its file name, the one name given, or its own of one per log.
+fn test_names<P: AsRef<std::path::Path>>(
+    logs: &[P],
+    names: &[String],
+) -> Result<Vec<String>, StatsError> {
+    Ok(match names.len() {
         0 => logs.iter().map(|p| file_stem(p.as_ref())).collect(),
         1 => vec![names[0].clone(); logs.len()],
         n if n == logs.len() => names.to_vec(),
@@ -387,8 +447,15 @@ pub fn stats_from_logs<P: AsRef<std::path::Path>>(
                 logs: logs.len(),
             })
         }
-    };
-    let counter = std::sync::Arc::new(AtomicU64::new(0));
+    })
+}
+
+/// Opens every log (its bytes counted on `counter`) and the distinct run ids, refusing a log
+/// given twice (by path or as a copy of the same run, vehicle and part) and a ground-truth log.
+fn open_logs<P: AsRef<std::path::Path>>(
+    logs: &[P],
+    counter: &std::sync::Arc<AtomicU64>,
+) -> Result<(Vec<Reader>, Vec<String>), StatsError> {
     let mut readers = Vec::with_capacity(logs.len());
     let mut seen: HashMap<std::path::PathBuf, String> = HashMap::new();
     let mut parts: HashMap<(String, String, u32), String> = HashMap::new();
@@ -424,12 +491,31 @@ pub fn stats_from_logs<P: AsRef<std::path::Path>>(
         }
         readers.push(reader);
     }
-    let mut engine = StatsEngine::new(options);
+    Ok((readers, runs))
+}
+
+/// Where each log's records go in the engine.
+struct Slots {
+    /// (test name, engine slot) per vehicle per test, in the order the logs were given.
+    order: Vec<(String, usize)>,
+    /// Each log's engine slot and converter, in the readers' order.
+    per_log: Vec<(usize, Converter)>,
+    /// Logs without a stored origin.
+    without_origin: Vec<String>,
+}
+
+/// One engine vehicle per test and vehicle (parts of one run share it), with its parameters from
+/// its first log's config.
+fn add_vehicles(
+    engine: &mut StatsEngine,
+    readers: &[Reader],
+    names: &[String],
+) -> Result<Slots, StatsError> {
     let mut slots: HashMap<(String, String), usize> = HashMap::new();
     let mut order: Vec<(String, usize)> = Vec::new();
     let mut per_log = Vec::new();
     let mut without_origin = Vec::new();
-    for (reader, test) in readers.iter().zip(&names) {
+    for (reader, test) in readers.iter().zip(names) {
         let info = reader.info();
         let vehicle = info
             .vehicle
@@ -456,17 +542,22 @@ pub fn stats_from_logs<P: AsRef<std::path::Path>>(
         };
         per_log.push((slot, converter));
     }
-    let total: u64 = logs
-        .iter()
-        .filter_map(|p| std::fs::metadata(p).ok())
-        .map(|m| m.len())
-        .sum();
-    let bar = if progress {
-        progress_bar(total)
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    let mut merged = telemetry::read::MergedReader::new(readers)?;
+    Ok(Slots {
+        order,
+        per_log,
+        without_origin,
+    })
+}
+
+/// Every message of the merged logs on [`STATS_TOPICS`] into the engine, the bar kept at the
+/// bytes read; (undecodable, messages read).
+fn push_messages(
+    merged: &mut telemetry::read::MergedReader<std::io::BufReader<std::fs::File>>,
+    per_log: &mut [(usize, Converter)],
+    engine: &mut StatsEngine,
+    bar: &indicatif::ProgressBar,
+    counter: &AtomicU64,
+) -> Result<(u64, u64), StatsError> {
     let (mut undecodable, mut messages) = (0u64, 0u64);
     while let Some((log, message)) = merged.next_view()? {
         messages += 1;
@@ -485,34 +576,7 @@ pub fn stats_from_logs<P: AsRef<std::path::Path>>(
             Err(_) => undecodable += 1,
         }
     }
-    bar.finish_and_clear();
-    for (slot, converter) in &mut per_log {
-        if let Some(fix) = converter.flush() {
-            let t = match fix {
-                Input::Fix { t, .. } => t,
-                _ => 0.0,
-            };
-            engine.push(*slot, t, fix);
-        }
-    }
-    let reports = merged
-        .readers()
-        .iter()
-        .map(|r| r.report().clone())
-        .collect();
-    let stats = engine.finish();
-    let tests = order
-        .into_iter()
-        .map(|(test, slot)| (test, stats[slot].clone()))
-        .collect();
-    Ok(LogsStats {
-        runs,
-        tests,
-        reports,
-        without_origin,
-        undecodable,
-        messages,
-    })
+    Ok((undecodable, messages))
 }
 
 /// A progress bar over `total_bytes` of logs on stderr, hidden when stderr is not a terminal.
