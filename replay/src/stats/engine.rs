@@ -23,6 +23,10 @@ pub use mission::geometry::Direction;
 use mission::geometry::{self, Pose};
 use mission::targets::{Target, TargetSet};
 
+mod align;
+
+use align::{interpolate, lerp_angle, lerp_point, History};
+
 /// Which part of the log counts.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Window {
@@ -239,87 +243,6 @@ pub struct VehicleStats {
     pub direction: Direction,
 }
 
-/// The items just before and just after a time.
-type Bracket<'a, T> = (Option<&'a (f64, T)>, Option<&'a (f64, T)>);
-
-/// A value at a time, in a short time-ordered history.
-#[derive(Debug, Clone)]
-struct History<T> {
-    items: VecDeque<(f64, T)>,
-}
-
-impl<T> Default for History<T> {
-    fn default() -> Self {
-        History {
-            items: VecDeque::new(),
-        }
-    }
-}
-
-impl<T> History<T> {
-    /// Adds in time order; an out-of-order item is inserted at its place.
-    fn push(&mut self, t: f64, value: T) {
-        if self.items.back().is_none_or(|(last, _)| *last <= t) {
-            self.items.push_back((t, value));
-        } else {
-            let at = self.items.partition_point(|(ti, _)| *ti <= t);
-            self.items.insert(at, (t, value));
-        }
-    }
-
-    /// The latest item at or before `t`, and the first after it.
-    fn bracket(&self, t: f64) -> Bracket<'_, T> {
-        let at = self.items.partition_point(|(ti, _)| *ti <= t);
-        let before = at.checked_sub(1).and_then(|i| self.items.get(i));
-        (before, self.items.get(at))
-    }
-
-    /// The value latest in time.
-    fn latest(&self) -> Option<&T> {
-        self.items.back().map(|(_, v)| v)
-    }
-
-    /// Drops items older than `t`, keeping the latest one at or before it.
-    fn prune_before(&mut self, t: f64) {
-        while self.items.len() > 1 && self.items[1].0 <= t {
-            self.items.pop_front();
-        }
-    }
-}
-
-/// Interpolates between two bracketing values, or holds one; `None` if too far.
-fn interpolate<T: Copy>(
-    t: f64,
-    (before, after): Bracket<'_, T>,
-    max_gap: f64,
-    hold: f64,
-    lerp: impl Fn(T, T, f64) -> T,
-) -> Option<T> {
-    match (before, after) {
-        (Some(&(t0, a)), Some(&(t1, b))) if t1 - t0 <= max_gap => {
-            let s = if t1 > t0 { (t - t0) / (t1 - t0) } else { 0.0 };
-            Some(lerp(a, b, s))
-        }
-        (Some(&(t0, a)), after) => {
-            let held_after = after.filter(|&&(t1, _)| t1 - t <= hold && t1 - t < t - t0);
-            match held_after {
-                Some(&(_, b)) => Some(b),
-                None => (t - t0 <= hold).then_some(a),
-            }
-        }
-        (None, Some(&(t1, b))) => (t1 - t <= hold).then_some(b),
-        (None, None) => None,
-    }
-}
-
-fn lerp_angle(a: f64, b: f64, s: f64) -> f64 {
-    geometry::wrap_pi(a + s * geometry::wrap_pi(b - a))
-}
-
-fn lerp_point(a: (f64, f64), b: (f64, f64), s: f64) -> (f64, f64) {
-    (a.0 + s * (b.0 - a.0), a.1 + s * (b.1 - a.1))
-}
-
 /// A logged target set made ready for lookups: a search structure (the controller's), each
 /// target's cluster (links < 2 R_des, sec. 2.5), and per cluster its centroid and mean velocity,
 /// so the centroid at a later time is one Euler step away (exact for eq. 2-4 targets).
@@ -409,6 +332,18 @@ fn predecessor_of(
         .map(|(name, _)| (distance(name), name.as_str()))
         .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(b.1)))
         .map(|(_, name)| name)
+}
+
+/// Whether a fix `since_start` s into its log, `circumnavigating` or not, is inside `window`.
+fn in_window(window: Window, circumnavigating: bool, since_start: f64) -> bool {
+    match window {
+        Window::Circumnavigating => circumnavigating,
+        Window::CircumnavigatingBetween { from, to } => {
+            circumnavigating && (from..=to).contains(&since_start)
+        }
+        Window::Range { from, to } => (from..=to).contains(&since_start),
+        Window::All => true,
+    }
 }
 
 /// Per-vehicle state of the engine.
@@ -581,14 +516,7 @@ impl StatsEngine {
         let start = state.start.unwrap_or(t);
         let control = state.control.bracket(t).0.map(|(_, c)| *c);
         let circumnavigating = control.is_some_and(|c| c.circumnavigating);
-        let inside = match options.window {
-            Window::Circumnavigating => circumnavigating,
-            Window::CircumnavigatingBetween { from, to } => {
-                circumnavigating && (from..=to).contains(&(t - start))
-            }
-            Window::Range { from, to } => (from..=to).contains(&(t - start)),
-            Window::All => true,
-        };
+        let inside = in_window(options.window, circumnavigating, t - start);
         let heading = interpolate(
             t,
             state.headings.bracket(t),
@@ -602,32 +530,8 @@ impl StatsEngine {
             .0
             .and_then(|(t_set, set)| set.tracked(x, y, t - t_set));
         let params = state.params.clone();
-        let own_order = control.and_then(|c| c.order);
-        let own_cluster = control.and_then(|c| c.cluster);
         let centre = tracked.as_ref().map(|(_, centre)| *centre);
-        let distance_to_centre = |name: &str| {
-            let (Some((cx, cy)), Some(track)) = (centre, self.positions.get(name)) else {
-                return f64::INFINITY;
-            };
-            let (before, after) = track.bracket(t);
-            before
-                .or(after)
-                .map_or(f64::INFINITY, |&(_, (px, py))| (px - cx).hypot(py - cy))
-        };
-        let predecessor = own_order
-            .and_then(|k| k.checked_sub(1))
-            .and_then(|k| predecessor_of(&self.orders, k, own_cluster, distance_to_centre))
-            .map(str::to_string);
-        let neighbour = predecessor.as_ref().and_then(|name| {
-            let track = self.positions.get(name)?;
-            interpolate(
-                t,
-                track.bracket(t),
-                options.peer_max_gap_s,
-                options.peer_hold_s,
-                lerp_point,
-            )
-        });
+        let (predecessor, neighbour) = self.predecessor_at(t, control, centre);
 
         let stats = &mut self.vehicles[index].stats;
         let Some(yaw) = heading else {
@@ -680,6 +584,43 @@ impl StatsEngine {
         }
     }
 
+    /// The vehicle ahead in the order of `control` (its order index less one, in its cluster)
+    /// and where it was at `t`, when its track reaches that far.
+    fn predecessor_at(
+        &self,
+        t: f64,
+        control: Option<ControlState>,
+        centre: Option<(f64, f64)>,
+    ) -> (Option<String>, Option<(f64, f64)>) {
+        let options = &self.options;
+        let own_order = control.and_then(|c| c.order);
+        let own_cluster = control.and_then(|c| c.cluster);
+        let distance_to_centre = |name: &str| {
+            let (Some((cx, cy)), Some(track)) = (centre, self.positions.get(name)) else {
+                return f64::INFINITY;
+            };
+            let (before, after) = track.bracket(t);
+            before
+                .or(after)
+                .map_or(f64::INFINITY, |&(_, (px, py))| (px - cx).hypot(py - cy))
+        };
+        let predecessor = own_order
+            .and_then(|k| k.checked_sub(1))
+            .and_then(|k| predecessor_of(&self.orders, k, own_cluster, distance_to_centre))
+            .map(str::to_string);
+        let neighbour = predecessor.as_ref().and_then(|name| {
+            let track = self.positions.get(name)?;
+            interpolate(
+                t,
+                track.bracket(t),
+                options.peer_max_gap_s,
+                options.peer_hold_s,
+                lerp_point,
+            )
+        });
+        (predecessor, neighbour)
+    }
+
     /// Evaluates what is still pending and returns each vehicle's statistics, in registration order.
     pub fn finish(mut self) -> Vec<VehicleStats> {
         self.evaluate_until(f64::INFINITY);
@@ -700,15 +641,5 @@ mod tests {
         assert_eq!(m.mean(), Some(2.5));
         // population variance of 1..4 = 1.25
         assert!((m.std_population().unwrap() - 1.25f64.sqrt()).abs() < 1e-12);
-    }
-
-    #[test]
-    fn heading_interpolates_across_the_seam() {
-        let mut h = History::default();
-        h.push(0.0, 3.0);
-        h.push(1.0, -3.0);
-        // 3.0 -> -3.0 the short way passes pi; halfway is pi (or -pi).
-        let mid = interpolate(0.5, h.bracket(0.5), 3.0, 1.0, lerp_angle).unwrap();
-        assert!((mid.abs() - std::f64::consts::PI).abs() < 1e-12, "{mid}");
     }
 }
