@@ -109,68 +109,10 @@ pub fn figure_names(inputs: &[PlotInput<'_>]) -> Vec<String> {
 pub fn draw_all(dir: &Path, inputs: &[PlotInput<'_>]) -> Result<Vec<PathBuf>, FigureError> {
     let mut written = Vec::new();
     for input in inputs {
-        let stats = input.stats;
-        if stats.samples.is_empty() {
+        if input.stats.samples.is_empty() {
             continue;
         }
-        let stem = file_stem(input.test, &stats.name);
-        let track = target_track(stats);
-        let trajectory = TrajectoryFigure {
-            title: format!(
-                "{} {}: trajectory, heading every 10 steps",
-                input.test, stats.name
-            ),
-            paths: vec![path_of(stats, &stats.name)],
-            targets_start: stats.first_targets.clone(),
-            targets_end: if stats.last_targets != stats.first_targets {
-                stats.last_targets.clone()
-            } else {
-                Vec::new()
-            },
-            target_tracks: if track.len() > 1 {
-                vec![track]
-            } else {
-                Vec::new()
-            },
-            circles: circles(stats),
-            heading_every: Some(10),
-            heading_length: 0.0,
-        };
-        let out = dir.join(format!("{stem}_trajectory.png"));
-        draw_trajectories(&out, &trajectory, PLAN_SIZE)?;
-        written.push(out);
-
-        let mut panels = vec![
-            Panel {
-                y_label: "ρ (m)".into(),
-                series: vec![series(stats, "ρ", |s| Some(s.rho))],
-                y_range: None,
-                legend: false,
-            },
-            Panel {
-                y_label: "β (rad)".into(),
-                series: vec![series(stats, "β", |s| Some(s.beta))],
-                y_range: None,
-                legend: false,
-            },
-        ];
-        if stats.samples.iter().any(|s| s.e.is_some()) {
-            panels.push(Panel {
-                y_label: "e (rad)".into(),
-                series: vec![series(stats, "e", |s| s.e)],
-                y_range: None,
-                legend: false,
-            });
-        }
-        let out = dir.join(format!("{stem}_errors.png"));
-        draw_time_series(
-            &out,
-            &format!("{} {}: controller variables", input.test, stats.name),
-            "t (s)",
-            &panels,
-            SERIES_SIZE,
-        )?;
-        written.push(out);
+        written.extend(draw_vehicle(dir, input)?);
     }
 
     let drawn: Vec<&PlotInput<'_>> = inputs
@@ -178,56 +120,122 @@ pub fn draw_all(dir: &Path, inputs: &[PlotInput<'_>]) -> Result<Vec<PathBuf>, Fi
         .filter(|i| !i.stats.samples.is_empty())
         .collect();
     if drawn.len() > 1 {
-        let label = |i: &PlotInput<'_>| format!("{} {}", i.test, i.stats.name);
-        let mut targets: Vec<(f64, f64)> = Vec::new();
-        let mut tracks = Vec::new();
-        for i in &drawn {
-            for p in &i.stats.first_targets {
-                if !targets.contains(p) {
-                    targets.push(*p);
-                }
-            }
-            let track = target_track(i.stats);
-            if track.len() > 1 {
-                tracks.push(track);
-            }
-        }
-        let all = TrajectoryFigure {
-            title: "all vehicles".into(),
-            paths: drawn.iter().map(|i| path_of(i.stats, &label(i))).collect(),
-            targets_start: targets,
-            targets_end: Vec::new(),
-            target_tracks: tracks,
-            circles: drawn.iter().flat_map(|i| circles(i.stats)).collect(),
-            heading_every: None,
-            heading_length: 0.0,
-        };
-        let out = dir.join("all_trajectories.png");
-        draw_trajectories(&out, &all, PLAN_SIZE)?;
-        written.push(out);
-        let panel = |y_label: &str, value: fn(&crate::stats::Sample) -> Option<f64>| Panel {
-            y_label: y_label.into(),
-            series: drawn
-                .iter()
-                .map(|i| series(i.stats, &label(i), value))
-                .collect(),
-            y_range: None,
-            legend: true,
-        };
-        let panels = vec![
-            panel("ρ (m)", |s| Some(s.rho)),
-            panel("β (rad)", |s| Some(s.beta)),
-            panel("e (rad)", |s| s.e),
-        ];
-        let out = dir.join("all_errors.png");
-        draw_time_series(
-            &out,
-            "all vehicles: controller variables",
-            "t (s)",
-            &panels,
-            SERIES_SIZE,
-        )?;
-        written.push(out);
+        written.extend(draw_together(dir, &drawn)?);
     }
     Ok(written)
+}
+
+/// One vehicle's trajectory (Fig. 4b) and errors (Fig. 4c); the files written.
+fn draw_vehicle(dir: &Path, input: &PlotInput<'_>) -> Result<[PathBuf; 2], FigureError> {
+    let stats = input.stats;
+    let stem = file_stem(input.test, &stats.name);
+    let track = target_track(stats);
+    let trajectory = TrajectoryFigure {
+        title: format!(
+            "{} {}: trajectory, heading every 10 steps",
+            input.test, stats.name
+        ),
+        paths: vec![path_of(stats, &stats.name)],
+        targets_start: stats.first_targets.clone(),
+        targets_end: if stats.last_targets != stats.first_targets {
+            stats.last_targets.clone()
+        } else {
+            Vec::new()
+        },
+        target_tracks: if track.len() > 1 {
+            vec![track]
+        } else {
+            Vec::new()
+        },
+        circles: circles(stats),
+        heading_every: Some(10),
+        heading_length: 0.0,
+    };
+    let plan = dir.join(format!("{stem}_trajectory.png"));
+    draw_trajectories(&plan, &trajectory, PLAN_SIZE)?;
+
+    let mut panels = vec![
+        Panel {
+            y_label: "ρ (m)".into(),
+            series: vec![series(stats, "ρ", |s| Some(s.rho))],
+            y_range: None,
+            legend: false,
+        },
+        Panel {
+            y_label: "β (rad)".into(),
+            series: vec![series(stats, "β", |s| Some(s.beta))],
+            y_range: None,
+            legend: false,
+        },
+    ];
+    if stats.samples.iter().any(|s| s.e.is_some()) {
+        panels.push(Panel {
+            y_label: "e (rad)".into(),
+            series: vec![series(stats, "e", |s| s.e)],
+            y_range: None,
+            legend: false,
+        });
+    }
+    let errors = dir.join(format!("{stem}_errors.png"));
+    draw_time_series(
+        &errors,
+        &format!("{} {}: controller variables", input.test, stats.name),
+        "t (s)",
+        &panels,
+        SERIES_SIZE,
+    )?;
+    Ok([plan, errors])
+}
+
+/// Every drawn vehicle together (Fig. 5): trajectories and errors; the files written.
+fn draw_together(dir: &Path, drawn: &[&PlotInput<'_>]) -> Result<[PathBuf; 2], FigureError> {
+    let label = |i: &PlotInput<'_>| format!("{} {}", i.test, i.stats.name);
+    let mut targets: Vec<(f64, f64)> = Vec::new();
+    let mut tracks = Vec::new();
+    for i in drawn {
+        for p in &i.stats.first_targets {
+            if !targets.contains(p) {
+                targets.push(*p);
+            }
+        }
+        let track = target_track(i.stats);
+        if track.len() > 1 {
+            tracks.push(track);
+        }
+    }
+    let all = TrajectoryFigure {
+        title: "all vehicles".into(),
+        paths: drawn.iter().map(|i| path_of(i.stats, &label(i))).collect(),
+        targets_start: targets,
+        targets_end: Vec::new(),
+        target_tracks: tracks,
+        circles: drawn.iter().flat_map(|i| circles(i.stats)).collect(),
+        heading_every: None,
+        heading_length: 0.0,
+    };
+    let plan = dir.join("all_trajectories.png");
+    draw_trajectories(&plan, &all, PLAN_SIZE)?;
+    let panel = |y_label: &str, value: fn(&crate::stats::Sample) -> Option<f64>| Panel {
+        y_label: y_label.into(),
+        series: drawn
+            .iter()
+            .map(|i| series(i.stats, &label(i), value))
+            .collect(),
+        y_range: None,
+        legend: true,
+    };
+    let panels = vec![
+        panel("ρ (m)", |s| Some(s.rho)),
+        panel("β (rad)", |s| Some(s.beta)),
+        panel("e (rad)", |s| s.e),
+    ];
+    let errors = dir.join("all_errors.png");
+    draw_time_series(
+        &errors,
+        "all vehicles: controller variables",
+        "t (s)",
+        &panels,
+        SERIES_SIZE,
+    )?;
+    Ok([plan, errors])
 }
