@@ -540,68 +540,15 @@ pub fn fit_stretches(
         needed,
     };
 
-    let mut best_speed: Option<(LinearFit, Vec<StretchVelocity>, Vec<f64>)> = None;
-    let mut best_fin: Option<LinearFit> = None;
-    let mut best_shaped: Option<LinearFit> = None;
+    let mut best = BestFits::default();
     for lag in 1..=options.max_lag {
-        let points: Vec<StretchVelocity> = usable
-            .iter()
-            .filter_map(|s| stretch_velocity(s, lag))
-            .collect();
-        let secants = points.iter().map(|p| p.secants).sum();
-        // The speed map: straight or turning runs alike (the fin barely changes speed), and
-        // only below the top speed (a motor past it would flatten the line).
-        let saturated = saturated_motors(&points);
-        let speed_rows: Vec<(Vec<f64>, f64)> = points
-            .iter()
-            .filter(|p| !saturated.contains(&p.motor))
-            .map(|p| (vec![p.v], p.motor))
-            .collect();
-        if let Some((coefficients, r2)) = least_squares(&speed_rows) {
-            if best_speed.as_ref().is_none_or(|b| r2 > b.0.r2) {
-                let fit = LinearFit {
-                    coefficients,
-                    r2,
-                    lag,
-                    points: speed_rows.len(),
-                    secants,
-                };
-                best_speed = Some((fit, points.clone(), saturated));
-            }
-        }
-        // Turn per speed needs way on: below MIN_SPEED the fins do nothing measurable.
-        let shaped_rows: Vec<(Vec<f64>, f64)> = points
-            .iter()
-            .filter(|p| p.v > MIN_SPEED)
-            .map(|p| (vec![p.omega / p.v], p.fin))
-            .collect();
-        if let Some((coefficients, r2)) = least_squares(&shaped_rows) {
-            if best_shaped.as_ref().is_none_or(|b| r2 > b.r2) {
-                best_shaped = Some(LinearFit {
-                    coefficients,
-                    r2,
-                    lag,
-                    points: shaped_rows.len(),
-                    secants,
-                });
-            }
-        }
-        let fin_rows: Vec<(Vec<f64>, f64)> = points
-            .iter()
-            .map(|p| (vec![p.motor, p.omega], p.fin))
-            .collect();
-        if let Some((coefficients, r2)) = least_squares(&fin_rows) {
-            if best_fin.as_ref().is_none_or(|b| r2 > b.r2) {
-                best_fin = Some(LinearFit {
-                    coefficients,
-                    r2,
-                    lag,
-                    points: fin_rows.len(),
-                    secants,
-                });
-            }
-        }
+        best.try_lag(&usable, lag);
     }
+    let BestFits {
+        speed: best_speed,
+        fin: best_fin,
+        shaped: best_shaped,
+    } = best;
     let (motor_from_speed, points, saturated_motors) = match best_speed {
         Some(best) => best,
         None if usable.len() < 2 => return Err(too_few("v -> motor", 2)),
@@ -640,6 +587,78 @@ pub fn fit_stretches(
         speed_range,
         saturated_motors,
     })
+}
+
+/// The best fit of each map over the lags tried so far, by r^2.
+#[derive(Default)]
+struct BestFits {
+    /// The speed map, with the points and the saturated motors at its lag.
+    speed: Option<(LinearFit, Vec<StretchVelocity>, Vec<f64>)>,
+    fin: Option<LinearFit>,
+    shaped: Option<LinearFit>,
+}
+
+impl BestFits {
+    /// Fits every map to the `usable` stretches at `lag`, keeping each fit that beats the best.
+    fn try_lag(&mut self, usable: &[&Stretch], lag: usize) {
+        let points: Vec<StretchVelocity> = usable
+            .iter()
+            .filter_map(|s| stretch_velocity(s, lag))
+            .collect();
+        let secants = points.iter().map(|p| p.secants).sum();
+        // The speed map: straight or turning runs alike (the fin barely changes speed), and
+        // only below the top speed (a motor past it would flatten the line).
+        let saturated = saturated_motors(&points);
+        let speed_rows: Vec<(Vec<f64>, f64)> = points
+            .iter()
+            .filter(|p| !saturated.contains(&p.motor))
+            .map(|p| (vec![p.v], p.motor))
+            .collect();
+        if let Some((coefficients, r2)) = least_squares(&speed_rows) {
+            if self.speed.as_ref().is_none_or(|b| r2 > b.0.r2) {
+                let fit = LinearFit {
+                    coefficients,
+                    r2,
+                    lag,
+                    points: speed_rows.len(),
+                    secants,
+                };
+                self.speed = Some((fit, points.clone(), saturated));
+            }
+        }
+        // Turn per speed needs way on: below MIN_SPEED the fins do nothing measurable.
+        let shaped_rows: Vec<(Vec<f64>, f64)> = points
+            .iter()
+            .filter(|p| p.v > MIN_SPEED)
+            .map(|p| (vec![p.omega / p.v], p.fin))
+            .collect();
+        if let Some((coefficients, r2)) = least_squares(&shaped_rows) {
+            if self.shaped.as_ref().is_none_or(|b| r2 > b.r2) {
+                self.shaped = Some(LinearFit {
+                    coefficients,
+                    r2,
+                    lag,
+                    points: shaped_rows.len(),
+                    secants,
+                });
+            }
+        }
+        let fin_rows: Vec<(Vec<f64>, f64)> = points
+            .iter()
+            .map(|p| (vec![p.motor, p.omega], p.fin))
+            .collect();
+        if let Some((coefficients, r2)) = least_squares(&fin_rows) {
+            if self.fin.as_ref().is_none_or(|b| r2 > b.r2) {
+                self.fin = Some(LinearFit {
+                    coefficients,
+                    r2,
+                    lag,
+                    points: fin_rows.len(),
+                    secants,
+                });
+            }
+        }
+    }
 }
 
 /// The motor settings past the vehicle's top speed, fastest first: the top motor is saturated
