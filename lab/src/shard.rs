@@ -100,7 +100,57 @@ fn read(path: &Path) -> Result<String, LabError> {
 /// Joins every shard found in `dirs` (their `sweep-shard-*.toml` manifests and CSVs): they must
 /// be of one sweep (the same grid size, shard count and columns), each shard once.
 pub fn merge(dirs: &[PathBuf]) -> Result<Merged, LabError> {
-    let bad = |m: String| LabError::Mission(format!("sweep merge: {m}"));
+    let manifests = read_manifests(dirs)?;
+    let Some((first, first_path)) = manifests.values().next().cloned() else {
+        return Err(bad(format!(
+            "no sweep-shard-*.toml in {}",
+            dirs.iter()
+                .map(|d| d.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )));
+    };
+    let mut rows: Vec<(usize, usize, Vec<String>)> = Vec::new();
+    let mut delivered = BTreeSet::new();
+    let mut failed: BTreeMap<usize, String> = BTreeMap::new();
+    for (m, path) in manifests.values() {
+        check_same_sweep(m, path, &first, &first_path)?;
+        rows.extend(shard_rows(m, path)?);
+        delivered.extend(m.done.iter().copied());
+        for (point, why) in &m.failed {
+            if let Ok(p) = point.parse::<usize>() {
+                failed.insert(p, why.clone());
+            }
+        }
+    }
+    rows.sort_by_key(|(run, order, _)| (*run, *order));
+    let missing = (0..first.points)
+        .filter(|p| !delivered.contains(p))
+        .map(|p| {
+            let why = failed.get(&p).cloned().unwrap_or_else(|| {
+                format!("no files of its shard, {} of {}", p % first.of, first.of)
+            });
+            (p, why)
+        })
+        .collect();
+    Ok(Merged {
+        table_header: first.table_header,
+        csv_header: first.csv_header,
+        rows: rows.into_iter().map(|(_, _, cells)| cells).collect(),
+        shards: manifests.len(),
+        points: first.points,
+        missing,
+    })
+}
+
+/// Why `circum sweep merge` cannot join the shards.
+fn bad(m: String) -> LabError {
+    LabError::Mission(format!("sweep merge: {m}"))
+}
+
+/// Every shard manifest in `dirs` (in name order within each), by shard; a shard found twice is
+/// refused.
+fn read_manifests(dirs: &[PathBuf]) -> Result<BTreeMap<usize, (Manifest, PathBuf)>, LabError> {
     let mut manifests: BTreeMap<usize, (Manifest, PathBuf)> = BTreeMap::new();
     for dir in dirs {
         let entries = std::fs::read_dir(dir).map_err(|source| LabError::Io {
@@ -131,85 +181,65 @@ pub fn merge(dirs: &[PathBuf]) -> Result<Merged, LabError> {
             manifests.insert(manifest.shard, (manifest, path));
         }
     }
-    let Some((first, first_path)) = manifests.values().next().cloned() else {
+    Ok(manifests)
+}
+
+/// Refuses shard `m` (at `path`) when it is of another sweep than `first`.
+fn check_same_sweep(
+    m: &Manifest,
+    path: &Path,
+    first: &Manifest,
+    first_path: &Path,
+) -> Result<(), LabError> {
+    let same = (m.of, m.points, &m.csv_header, &m.table_header)
+        == (
+            first.of,
+            first.points,
+            &first.csv_header,
+            &first.table_header,
+        );
+    if !same {
         return Err(bad(format!(
-            "no sweep-shard-*.toml in {}",
-            dirs.iter()
-                .map(|d| d.display().to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
+            "{} is of another sweep than {} ({} shards of {} points against {} of {}, or \
+             other columns)",
+            path.display(),
+            first_path.display(),
+            m.of,
+            m.points,
+            first.of,
+            first.points
         )));
-    };
-    let mut rows: Vec<(usize, usize, Vec<String>)> = Vec::new();
-    let mut delivered = BTreeSet::new();
-    let mut failed: BTreeMap<usize, String> = BTreeMap::new();
-    for (m, path) in manifests.values() {
-        let same = (m.of, m.points, &m.csv_header, &m.table_header)
-            == (
-                first.of,
-                first.points,
-                &first.csv_header,
-                &first.table_header,
-            );
-        if !same {
-            return Err(bad(format!(
-                "{} is of another sweep than {} ({} shards of {} points against {} of {}, or \
-                 other columns)",
-                path.display(),
-                first_path.display(),
-                m.of,
-                m.points,
-                first.of,
-                first.points
-            )));
-        }
-        let csv_path = path.with_extension("csv");
-        let text = read(&csv_path)?;
-        let mut lines = text.lines();
-        if lines.next() != Some(m.csv_header.as_str()) {
-            return Err(bad(format!(
-                "{}: its header is not its manifest's",
-                csv_path.display()
-            )));
-        }
-        for (order, line) in lines.enumerate() {
-            let cells: Vec<String> = line.split(',').map(str::to_string).collect();
-            let run = cells.first().and_then(|c| c.parse::<usize>().ok());
-            match run {
-                Some(run) if m.done.contains(&run) => rows.push((run, order, cells)),
-                _ => {
-                    return Err(bad(format!(
-                        "{}: the row {line:?} is of no point the shard ran",
-                        csv_path.display()
-                    )))
-                }
-            }
-        }
-        delivered.extend(m.done.iter().copied());
-        for (point, why) in &m.failed {
-            if let Ok(p) = point.parse::<usize>() {
-                failed.insert(p, why.clone());
+    }
+    Ok(())
+}
+
+/// Shard `m`'s rows from its CSV beside `path`: (run, order in the file, cells), each of a
+/// point the shard ran.
+fn shard_rows(m: &Manifest, path: &Path) -> Result<Vec<(usize, usize, Vec<String>)>, LabError> {
+    let mut rows = Vec::new();
+    let csv_path = path.with_extension("csv");
+    let text = read(&csv_path)?;
+    let mut lines = text.lines();
+    if lines.next() != Some(m.csv_header.as_str()) {
+        return Err(bad(format!(
+            "{}: its header is not its manifest's",
+            csv_path.display()
+        )));
+    }
+    for (order, line) in lines.enumerate() {
+        let cells: Vec<String> = line.split(',').map(str::to_string).collect();
+        let run = cells.first().and_then(|c| c.parse::<usize>().ok());
+        match run {
+            Some(run) if m.done.contains(&run) => rows.push((run, order, cells)),
+            _ => {
+                return Err(bad(format!(
+                    "{}: the row {line:?} is of no point the shard ran",
+                    csv_path.display()
+                )))
             }
         }
     }
-    rows.sort_by_key(|(run, order, _)| (*run, *order));
-    let missing = (0..first.points)
-        .filter(|p| !delivered.contains(p))
-        .map(|p| {
-            let why = failed.get(&p).cloned().unwrap_or_else(|| {
-                format!("no files of its shard, {} of {}", p % first.of, first.of)
-            });
-            (p, why)
-        })
-        .collect();
-    Ok(Merged {
-        table_header: first.table_header,
-        csv_header: first.csv_header,
-        rows: rows.into_iter().map(|(_, _, cells)| cells).collect(),
-        shards: manifests.len(),
-        points: first.points,
-        missing,
-    })
+    Ok(rows)
 }
 
 impl Merged {
