@@ -276,18 +276,8 @@ fn a_one_at_a_time_grid_moves_each_key_alone_and_draws_it() {
 
 /// `circum sweep GRID` of Table 2's single target for 200 mission s into `out`, with `extra`.
 fn table2_sweep(grid: &Path, out: &Path, extra: &[&str], dir: &Path) -> (bool, String, String) {
-    let table2 = config("table2-single-target");
-    let mut args = vec![
-        "sweep",
-        grid.to_str().unwrap(),
-        "--config",
-        &table2,
-        "--duration",
-        "200",
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
+    let args = common::table2_sweep_args(grid, out, extra);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
     circum(&args, dir)
 }
 

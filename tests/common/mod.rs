@@ -792,3 +792,20 @@ pub fn circum_in(dir: &Path, args: &[&str], limit: Duration) -> (Option<i32>, St
     let out = out.join().unwrap_or_default();
     (status.code(), out, err.join().unwrap_or_default())
 }
+
+/// The arguments of `circum sweep GRID` of Table 2's single target for 200 mission s into `out`,
+/// then `extra`: the sweep tests' and the hostile suite's one small sweep.
+pub fn table2_sweep_args(grid: &Path, out: &Path, extra: &[&str]) -> Vec<String> {
+    let table2 = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/table2-single-target.toml");
+    let mut args: Vec<String> = ["sweep", path_str(grid), "--config", path_str(&table2)]
+        .into_iter()
+        .chain(["--duration", "200", "--out", path_str(out)])
+        .map(str::to_string)
+        .collect();
+    args.extend(extra.iter().map(|a| a.to_string()));
+    args
+}
+
+fn path_str(p: &Path) -> &str {
+    p.to_str().expect("a UTF-8 path")
+}

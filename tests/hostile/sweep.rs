@@ -5,7 +5,7 @@
 use std::path::Path;
 use std::time::Duration;
 
-use crate::common::circum_in;
+use crate::common::{circum_in, table2_sweep_args};
 
 /// A 200 s sweep of one point takes under 1 s in virtual time (measured 0.27 s); the bound is
 /// for a loaded CI machine.
@@ -13,19 +13,8 @@ const SWEEP_LIMIT: Duration = Duration::from_secs(60);
 
 /// `circum sweep GRID` of Table 2's single target for 200 mission s into `out`, with `extra`.
 fn table2_sweep(dir: &Path, out: &Path, extra: &[&str]) -> (Option<i32>, String, String) {
-    let grid = dir.join("grid.toml");
-    let table2 = crate::config("table2-single-target.toml");
-    let mut args = vec![
-        "sweep",
-        grid.to_str().unwrap(),
-        "--config",
-        &table2,
-        "--duration",
-        "200",
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
+    let args = table2_sweep_args(&dir.join("grid.toml"), out, extra);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
     circum_in(dir, &args, SWEEP_LIMIT)
 }
 
