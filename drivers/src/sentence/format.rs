@@ -40,6 +40,7 @@ fn heading_tenths(deg: f64) -> String {
 }
 
 impl Sentence {
+    // The sentence table: one arm per sentence, long on purpose (issue 29 leaves it whole).
     /// The body (between `$` and `*`).
     pub fn body(&self) -> String {
         let mut b = String::new();
