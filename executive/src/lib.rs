@@ -12,6 +12,7 @@ pub mod live_view;
 pub mod run;
 pub mod safety;
 pub mod targets_config;
+pub mod vehicle;
 
 pub use self::config::{ExecutiveConfig, ExecutiveConfigError};
 pub use self::core::{

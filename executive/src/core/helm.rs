@@ -1,20 +1,14 @@
-//! The control, helm and fuse stages: the agent's (v, omega) mapped to the configured helm
-//! sentence, overridden by the safety verdict, and the command the estimator is told of.
+//! The control, helm and fuse stages: the agent's (v, omega) as an intent the vehicle turns into
+//! its command, overridden by the safety verdict, and the command the estimator is told of.
 
-use drivers::frontseat::{Course, HelmCommand};
-use drivers::sentence::{Actuators, Omp, METRES_PER_FOOT, MPS_PER_KNOT};
-use estimation::heading::yaw_to_compass;
 use estimation::motion::MotionEstimator;
 use mission::agent::{AgentOutput, OwnState};
-
-use drivers::frontseat::{FrontseatEvent, LinkEvent, MissionEvent};
-use drivers::sentence::AckType;
 use telemetry::{LogLevel, Telemetry};
 
 use super::perception::Motion;
 use super::{event, HelmAction};
-use crate::config::{CommandMode, ExecutiveConfig};
-use crate::safety::{SafeCommand, Verdict};
+use crate::safety::Verdict;
+use crate::vehicle::{Commanded, Frontseat, Intent, Observation, StopProgress};
 
 /// Who has the helm after a period.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -53,9 +47,8 @@ pub(super) struct Controlled {
     pub(super) out: AgentOutput,
 }
 
-pub(super) struct HelmInput<'a> {
-    pub(super) exec: &'a ExecutiveConfig,
-    pub(super) declination_deg: f64,
+pub(super) struct HelmInput<'a, F> {
+    pub(super) vehicle: &'a F,
     /// None: no estimate, so no control this period.
     pub(super) control: Option<&'a Controlled>,
     pub(super) verdict: &'a Verdict,
@@ -63,16 +56,20 @@ pub(super) struct HelmInput<'a> {
 
 /// The helm stage's output.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) struct HelmDecision {
-    pub(super) action: HelmAction,
+pub(super) struct HelmDecision<C> {
+    pub(super) action: HelmAction<C>,
     pub(super) state: HelmState,
     /// The (v, omega) the actuators reach with the controller's command (none without control).
     pub(super) reachable: Option<Motion>,
 }
 
-/// The helm stage: the controller's command mapped to the helm, unless the verdict says release,
-/// a safe command or abort; released without control (an abort needs none).
-pub(super) fn decide(input: &HelmInput) -> HelmDecision {
+fn reached(c: &Commanded<impl Copy>) -> Option<Motion> {
+    c.reachable.map(|(v, omega)| Motion { v, omega })
+}
+
+/// The helm stage: the controller's command as the vehicle carries it out, unless the verdict
+/// says release, a safe command or abort; released without control (an abort needs none).
+pub(super) fn decide<F: Frontseat>(input: &HelmInput<F>) -> HelmDecision<F::Command> {
     if *input.verdict == Verdict::Abort {
         return HelmDecision {
             action: HelmAction::Abort,
@@ -87,47 +84,35 @@ pub(super) fn decide(input: &HelmInput) -> HelmDecision {
             reachable: None,
         };
     };
-    let asked = Motion {
+    let mapped = input.vehicle.command(&Intent::Motion {
         v: control.out.v,
         omega: control.out.omega,
-    };
-    let mapped = helm_command(input.exec, input.declination_deg, &control.own, asked);
+        yaw: control.own.pose.theta,
+    });
     let (action, state) = match input.verdict {
         Verdict::Command => (HelmAction::Hold(mapped.command), HelmState::Controller),
         Verdict::Release => (HelmAction::Release, HelmState::Released),
-        Verdict::SafeCommand(c) => (
-            HelmAction::Hold(safe_command(input.exec.command.timeout_s, c)),
-            HelmState::SafeCommand,
-        ),
+        Verdict::SafeCommand(c) => {
+            let safe = input.vehicle.command(&Intent::Safe(c.clone()));
+            (HelmAction::Hold(safe.command), HelmState::SafeCommand)
+        }
         Verdict::Abort => unreachable!("decided above"),
     };
     HelmDecision {
         action,
         state,
-        reachable: Some(mapped.reachable),
+        reachable: reached(&mapped),
     }
-}
-
-/// An `$OMP` of `motor` and one yaw-fin byte for both yaw fins, pitch fins neutral.
-fn omp(motor: u8, fin: u8, timeout_s: u32) -> HelmCommand {
-    HelmCommand::Primitive(Omp {
-        yaw_top: fin,
-        yaw_bottom: fin,
-        pitch_left: Actuators::NEUTRAL_BYTE,
-        pitch_right: Actuators::NEUTRAL_BYTE,
-        motor,
-        timeout_s,
-    })
 }
 
 /// A calibration run's decision: where the controller would command, the schedule's held
 /// setting (released once the schedule is over); whatever the envelope decided stands.
-pub(super) fn calibrating(
-    exec: &ExecutiveConfig,
-    decision: HelmDecision,
+pub(super) fn calibrating<F: Frontseat>(
+    vehicle: &F,
+    decision: HelmDecision<F::Command>,
     run: &mut super::calibration::CalibrationRun,
     now: f64,
-) -> HelmDecision {
+) -> HelmDecision<F::Command> {
     if decision.state != HelmState::Controller {
         return decision;
     }
@@ -138,91 +123,11 @@ pub(super) fn calibrating(
             reachable: None,
         };
     };
-    let command = omp(motor, fin, exec.command.timeout_s);
-    let map = &exec.actuator;
+    let held = vehicle.command(&Intent::Actuators { motor, fin });
     HelmDecision {
-        action: HelmAction::Hold(command),
+        action: HelmAction::Hold(held.command),
         state: HelmState::Controller,
-        reachable: Some(Motion {
-            v: map.speed(motor),
-            omega: map.turn_rate(motor, fin),
-        }),
-    }
-}
-
-/// A helm sentence and the motion it gives.
-struct Mapped {
-    command: HelmCommand,
-    reachable: Motion,
-}
-
-/// (v, omega) as the configured helm sentence, and the (v, omega) the actuators will reach
-/// with it: the speed of the motor byte and the turn rate of the fin byte at that speed
-/// (`$OMP`), or the speed and the turn rate clamped to what the fins can do (`$OMS`).
-fn helm_command(exec: &ExecutiveConfig, declination_deg: f64, own: &OwnState, m: Motion) -> Mapped {
-    let c = &exec.command;
-    let map = &exec.actuator;
-    match c.mode {
-        CommandMode::Omp => {
-            let motor = map.motor_for(m.v);
-            let fin = map.fin_for(motor, m.omega);
-            let command = omp(motor, fin, c.timeout_s);
-            let reachable = Motion {
-                v: map.speed(motor),
-                omega: map.turn_rate(motor, fin),
-            };
-            Mapped { command, reachable }
-        }
-        CommandMode::Oms => {
-            let v = m.v.max(0.0);
-            let limit = map.turn.max_turn_rate(v);
-            let omega = if m.omega.is_finite() {
-                m.omega.clamp(-limit, limit)
-            } else {
-                0.0
-            };
-            let heading = own.pose.theta + omega * c.heading_lead_s;
-            let command = HelmCommand::Course(Course {
-                heading_magnetic_deg: yaw_to_compass(heading, declination_deg),
-                depth_m: c.depth_ft * METRES_PER_FOOT,
-                max_pitch_deg: c.max_pitch_deg,
-                speed_kn: v / MPS_PER_KNOT,
-                timeout_s: c.timeout_s,
-            });
-            let reachable = Motion { v, omega };
-            Mapped { command, reachable }
-        }
-    }
-}
-
-fn safe_command(timeout_s: u32, c: &SafeCommand) -> HelmCommand {
-    match *c {
-        SafeCommand::HeadingSpeed {
-            heading_deg,
-            depth_ft,
-            max_pitch_deg,
-            speed_kn,
-        } => HelmCommand::Course(Course {
-            heading_magnetic_deg: heading_deg,
-            depth_m: depth_ft * METRES_PER_FOOT,
-            max_pitch_deg,
-            speed_kn,
-            timeout_s,
-        }),
-        SafeCommand::Actuators {
-            yaw_top,
-            yaw_bottom,
-            pitch_left,
-            pitch_right,
-            motor,
-        } => HelmCommand::Primitive(Omp {
-            yaw_top,
-            yaw_bottom,
-            pitch_left,
-            pitch_right,
-            motor,
-            timeout_s,
-        }),
+        reachable: reached(&held),
     }
 }
 
@@ -240,7 +145,7 @@ pub(super) enum EstimatorCommand {
 /// The fuse stage. The estimator's command model (and lag compensation) must see what the
 /// actuators can do, not what the controller asked: an unreachable omega predicts a turn that
 /// never happens.
-pub(super) fn fuse(previous: HelmState, decision: &HelmDecision) -> EstimatorCommand {
+pub(super) fn fuse<C>(previous: HelmState, decision: &HelmDecision<C>) -> EstimatorCommand {
     match (decision.state, decision.reachable) {
         (HelmState::Controller, Some(m)) => EstimatorCommand::Ours(m),
         _ if previous == HelmState::Controller => EstimatorCommand::Forget,
@@ -258,13 +163,13 @@ impl EstimatorCommand {
     }
 }
 
-/// How the abort's `$OMSTOP` went, from the frontseat link's mission events.
+/// How the abort's mission stop went, from the frontseat's observations.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub enum AbortProgress {
     /// No abort.
     #[default]
     None,
-    /// `$OMSTOP` sent `attempts` times (0: asked for, none out yet), no ok `$ACK,1` yet.
+    /// The stop sent `attempts` times (0: asked for, none out yet), not acknowledged yet.
     Sending { attempts: u32 },
     /// Acknowledged after `attempts`: the frontseat's mission is stopped.
     Acknowledged { attempts: u32 },
@@ -273,19 +178,29 @@ pub enum AbortProgress {
 }
 
 /// The helm as last decided and as last given to the frontseat.
-#[derive(Debug, Default)]
-pub(super) struct HelmTrack {
+#[derive(Debug)]
+pub(super) struct HelmTrack<C> {
     pub(super) state: HelmState,
     /// What the frontseat was last given on this connection.
-    sent: Option<HelmAction>,
+    sent: Option<HelmAction<C>>,
     pub(super) abort: AbortProgress,
 }
 
-impl HelmTrack {
+impl<C> Default for HelmTrack<C> {
+    fn default() -> Self {
+        HelmTrack {
+            state: HelmState::default(),
+            sent: None,
+            abort: AbortProgress::default(),
+        }
+    }
+}
+
+impl<C: Copy + PartialEq> HelmTrack<C> {
     /// Takes this period's decision; whether its action is new to the frontseat. An abort is new
-    /// once per run: the link keeps its `$OMSTOP` pending across reconnects until acknowledged,
+    /// once per run: the link keeps its stop pending across reconnects until acknowledged,
     /// and a stop once acknowledged is not repeated on a frontseat someone may have restarted.
-    pub(super) fn settle(&mut self, decision: &HelmDecision) -> bool {
+    pub(super) fn settle(&mut self, decision: &HelmDecision<C>) -> bool {
         self.state = decision.state;
         if decision.action == HelmAction::Abort {
             let first = self.abort == AbortProgress::None;
@@ -304,59 +219,55 @@ impl HelmTrack {
         self.sent = None;
     }
 
-    /// Follows the abort's `$OMSTOP` through the link's mission events; the outcome's event.
-    pub(super) fn on_event(&mut self, now: f64, ev: &FrontseatEvent) -> Option<Telemetry> {
+    /// Follows the abort's stop (`stop` its name) through the observations; the outcome's event.
+    pub(super) fn observe(
+        &mut self,
+        now: f64,
+        stop: &str,
+        seen: &Observation,
+    ) -> Option<Telemetry> {
         let AbortProgress::Sending { attempts } = self.abort else {
             return None;
         };
-        let FrontseatEvent::Link(LinkEvent::Mission { event: e, .. }) = ev else {
+        let Observation::Stop(progress) = seen else {
             return None;
         };
         let abort = |level, message: String| Some(event(now, level, "safety.abort", message));
-        match *e {
-            MissionEvent::Sent {
-                command: AckType::OmStop,
-                attempt,
-            } => {
+        match *progress {
+            StopProgress::Sent { attempt } => {
                 self.abort = AbortProgress::Sending { attempts: attempt };
                 None
             }
-            MissionEvent::Acknowledged {
-                command: AckType::OmStop,
-            } => {
+            StopProgress::Acknowledged => {
                 self.abort = AbortProgress::Acknowledged { attempts };
                 abort(
                     LogLevel::Warning,
                     format!(
-                        "$OMSTOP acknowledged after {attempts} attempt(s): the frontseat's \
+                        "{stop} acknowledged after {attempts} attempt(s): the frontseat's \
                          mission is stopped and the helm stays released"
                     ),
                 )
             }
-            MissionEvent::Failed {
-                command: AckType::OmStop,
-                attempts,
-            } => {
+            StopProgress::Failed { attempts } => {
                 self.abort = AbortProgress::Failed { attempts };
                 abort(
                     LogLevel::Error,
                     format!(
-                        "$OMSTOP failed after {attempts} attempt(s): the frontseat's mission \
+                        "{stop} failed after {attempts} attempt(s): the frontseat's mission \
                          may still run; the helm stays released"
                     ),
                 )
             }
-            _ => None,
         }
     }
 
     /// At the run's end: the event of an abort still unacknowledged.
-    pub(super) fn on_end(&self, now: f64) -> Option<Telemetry> {
+    pub(super) fn on_end(&self, now: f64, stop: &str) -> Option<Telemetry> {
         let AbortProgress::Sending { attempts } = self.abort else {
             return None;
         };
         let message = format!(
-            "$OMSTOP not acknowledged after {attempts} attempt(s) when the run ended: the \
+            "{stop} not acknowledged after {attempts} attempt(s) when the run ended: the \
              frontseat's mission may still run"
         );
         Some(event(now, LogLevel::Error, "safety.abort", message))
@@ -366,8 +277,15 @@ impl HelmTrack {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::ExecutiveConfig;
+    use crate::vehicle::iver2::Iver2;
+    use drivers::frontseat::HelmCommand;
 
-    fn decision(state: HelmState) -> HelmDecision {
+    fn iver2(exec: &ExecutiveConfig) -> Iver2 {
+        Iver2::with_modes(exec, Default::default())
+    }
+
+    fn decision(state: HelmState) -> HelmDecision<HelmCommand> {
         HelmDecision {
             action: HelmAction::Release,
             state,
@@ -424,9 +342,14 @@ mod tests {
             HelmState::SafeCommand,
         ] {
             let d = decision(state);
-            assert_eq!(calibrating(&exec, d, &mut run, 0.0), d);
+            assert_eq!(calibrating(&iver2(&exec), d, &mut run, 0.0), d);
         }
-        let d = calibrating(&exec, decision(HelmState::Controller), &mut run, 0.0);
+        let d = calibrating(
+            &iver2(&exec),
+            decision(HelmState::Controller),
+            &mut run,
+            0.0,
+        );
         let HelmAction::Hold(HelmCommand::Primitive(omp)) = d.action else {
             panic!("{d:?}");
         };
@@ -436,7 +359,7 @@ mod tests {
         );
         // past the schedule: released
         let d = calibrating(
-            &exec,
+            &iver2(&exec),
             decision(HelmState::Controller),
             &mut run,
             16.0 * 45.0,
@@ -448,8 +371,7 @@ mod tests {
     fn without_control_the_helm_is_released() {
         let exec: ExecutiveConfig = toml::from_str("").expect("defaults");
         let d = decide(&HelmInput {
-            exec: &exec,
-            declination_deg: 0.0,
+            vehicle: &iver2(&exec),
             control: None,
             verdict: &Verdict::Command,
         });

@@ -8,7 +8,6 @@ pub mod calibration;
 pub mod clock;
 mod frontseat;
 mod helm;
-mod names;
 mod perception;
 mod plausible;
 pub mod progress;
@@ -20,18 +19,19 @@ mod verdict;
 
 use std::collections::BTreeMap;
 
-use drivers::frontseat::HelmCommand;
 use estimation::geodesy::LocalFrame;
 use serde::{Deserialize, Serialize};
 
 use crate::config::ExecutiveConfig;
 use crate::safety::SafetyEnvelope;
+use crate::vehicle::iver2::Iver2;
+use crate::vehicle::Frontseat;
 use mission::agent::{MissionState, VehicleAgent};
 use mission::config::{Facts, MissionConfig};
 use mission::targets::Target;
 use telemetry::{LogEvent, LogLevel, Telemetry};
 
-use self::frontseat::{FrontseatCounters, FrontseatView, Navigation};
+use self::frontseat::{FrontseatView, Navigation};
 use self::helm::{Controlled, HelmInput, HelmTrack};
 use self::perception::{EstimateInput, VirtualPeer, VirtualsInput};
 use self::report::{ReportCadence, ReportInput};
@@ -39,9 +39,7 @@ use self::targets::TargetTrack;
 use self::verdict::SafetyView;
 
 pub use self::clock::{Clock, ManualClock, ScaledUtc, SystemUtc};
-pub use self::frontseat::{command_written, CommandWritten};
 pub use self::helm::{AbortProgress, HelmState};
-pub use self::names::{link_state_name, mode_name, safety_error_name};
 pub use self::report::peer_record;
 pub use self::scheduler::{Lateness, PeriodScheduler, Trigger};
 pub use self::tracking::{FleetPayload, SharedDetection, TrackCondition};
@@ -76,19 +74,20 @@ pub struct FeedTargets {
 
 /// What the helm should do this period.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum HelmAction {
-    Hold(HelmCommand),
+pub enum HelmAction<C = <Iver2 as Frontseat>::Command> {
+    /// Hold the vehicle's command `C`.
+    Hold(C),
     Release,
-    /// Stop the frontseat's mission: release the helm and send `$OMSTOP` until acknowledged
-    /// (`FrontseatClient::stop_mission`). New to the frontseat once per run.
+    /// Stop the frontseat's mission: release the helm and send the protocol's stop until
+    /// acknowledged (the Iver2's `$OMSTOP`). New to the frontseat once per run.
     Abort,
 }
 
 /// One control period's result. Its control record's `compute_us` is the shell's measure of the
 /// period, handed in with [`Period::timed`].
 #[derive(Debug, Clone)]
-pub struct Period {
-    pub helm: HelmAction,
+pub struct Period<C = <Iver2 as Frontseat>::Command> {
+    pub helm: HelmAction<C>,
     /// Whether `helm` differs from what was last given to the frontseat (or the link dropped
     /// since): only then does the shell send it.
     pub helm_changed: bool,
@@ -102,10 +101,10 @@ pub struct Period {
     pub share: Vec<SharedDetection>,
 }
 
-impl Period {
+impl<C> Period<C> {
     /// The period as it took `compute` to run (the shell times [`ExecutiveCore::period`]):
     /// its control record carries that time.
-    pub fn timed(mut self, compute: std::time::Duration) -> Period {
+    pub fn timed(mut self, compute: std::time::Duration) -> Self {
         let compute_us = compute.as_secs_f64() * 1e6;
         for r in &mut self.records {
             if let Telemetry::ControlState(c) = r {
@@ -154,18 +153,19 @@ struct Identity {
     exec: ExecutiveConfig,
 }
 
-/// The executive of one vehicle.
-pub struct ExecutiveCore {
+/// The executive of one vehicle, driving its frontseat through the seam `F`.
+pub struct ExecutiveCore<F: Frontseat = Iver2> {
     id: Identity,
     agent: VehicleAgent,
+    /// The frontseat's protocol: observations out, commands for intents.
+    vehicle: F,
     nav: Navigation,
     frontseat: FrontseatView,
-    counters: FrontseatCounters,
     targets: TargetTrack,
     peers: BTreeMap<u32, FleetReport>,
     virtuals: Vec<VirtualPeer>,
     safety: SafetyEnvelope,
-    helm: HelmTrack,
+    helm: HelmTrack<F::Command>,
     reports: ReportCadence,
     /// The tracker, when `[executive.targets] source = "tracker"`.
     tracking: Option<tracking::Tracking>,
@@ -188,15 +188,29 @@ fn config_error(e: impl std::fmt::Display) -> CoreError {
     CoreError::Config(e.to_string())
 }
 
-impl ExecutiveCore {
-    /// The executive of vehicle `me` for a checked mission, starting at mission time `t0` and
-    /// running for the mission's duration (see [`Self::run_for`]).
+impl ExecutiveCore<Iver2> {
+    /// The executive of vehicle `me` on an Iver2 for a checked mission, starting at mission
+    /// time `t0` and running for the mission's duration (see [`Self::run_for`]).
     pub fn new(
         mission: &MissionConfig,
         facts: &Facts,
         exec: &ExecutiveConfig,
         me: u32,
         t0: f64,
+    ) -> Result<Self, CoreError> {
+        ExecutiveCore::with_frontseat(mission, facts, exec, me, t0, Iver2::new(exec, me))
+    }
+}
+
+impl<F: Frontseat> ExecutiveCore<F> {
+    /// The executive of vehicle `me`, driving `vehicle`'s frontseat.
+    pub fn with_frontseat(
+        mission: &MissionConfig,
+        facts: &Facts,
+        exec: &ExecutiveConfig,
+        me: u32,
+        t0: f64,
+        vehicle: F,
     ) -> Result<Self, CoreError> {
         let agents = facts.agents(mission);
         let Some(index) = agents.iter().position(|a| a.id == me) else {
@@ -230,6 +244,7 @@ impl ExecutiveCore {
                 exec: exec.clone(),
             },
             agent,
+            vehicle,
             nav: Navigation::new(
                 frame,
                 estimator,
@@ -239,8 +254,7 @@ impl ExecutiveCore {
             .with_compass_deviation(exec.compass_deviation_deg)
             .tracking_latency(exec.fix_latency_estimate.as_ref().map(|s| s.options()))
             .map_err(config_error)?,
-            frontseat: FrontseatView::new(mode_policy(exec, me)),
-            counters: FrontseatCounters::default(),
+            frontseat: FrontseatView::default(),
             targets: TargetTrack::configured(mission, facts, t0),
             peers: BTreeMap::new(),
             virtuals,
@@ -316,10 +330,10 @@ impl ExecutiveCore {
     }
 
     /// The run is ending at `now`: what to log of what is left undone (counters changed since
-    /// last logged, an abort whose `$OMSTOP` was never acknowledged).
+    /// last logged, an abort whose stop was never acknowledged).
     pub fn on_end(&mut self, now: f64) -> Vec<Telemetry> {
-        let mut out = self.counters.flush(now);
-        out.extend(self.helm.on_end(now));
+        let mut out = self.vehicle.flush(now);
+        out.extend(self.helm.on_end(now, F::STOP));
         if let Some(short) = self.shortfall() {
             out.push(event(
                 now,
@@ -334,7 +348,7 @@ impl ExecutiveCore {
     /// How many events the frontseat client has dropped so far (its channel to the shell was
     /// full): counted on `/link/counters` and said as an event at the counters' cadence.
     pub fn on_frontseat_dropped(&mut self, total: u64) {
-        self.counters.take_dropped(total);
+        self.vehicle.take_dropped(total);
     }
 
     /// The executive stops before its mission's end (its log failed): the agent aborts, and the
@@ -427,9 +441,9 @@ impl ExecutiveCore {
     }
 
     /// One control period at mission time `now`: the stages in order, each on its own state.
-    pub fn period(&mut self, now: f64) -> Period {
+    pub fn period(&mut self, now: f64) -> Period<F::Command> {
         let mut records = Vec::new();
-        records.extend(self.counters.cadence(now));
+        records.extend(self.vehicle.cadence(now));
         records.extend(self.targets.advance(now));
         let mut seen = self.perceive(now);
         records.append(&mut seen.records);
@@ -453,13 +467,12 @@ impl ExecutiveCore {
             out: self.agent.step(now, &own, &seen.peers, targets),
         });
         let mut decision = helm::decide(&HelmInput {
-            exec: &self.id.exec,
-            declination_deg: self.nav.declination_deg,
+            vehicle: &self.vehicle,
             control: control.as_ref(),
             verdict: &checked.verdict,
         });
         if let Some(run) = &mut self.calibration {
-            decision = helm::calibrating(&self.id.exec, decision, run, now);
+            decision = helm::calibrating(&self.vehicle, decision, run, now);
         }
         self.tally(&decision.action, &checked, control.is_none(), track_lost);
         helm::fuse(self.helm.state, &decision).tell(now, self.nav.estimator.as_mut());
@@ -471,7 +484,7 @@ impl ExecutiveCore {
             decision: &decision,
             present: seen.estimate.present,
         };
-        let mut reported = report::report(&mut self.reports, &input);
+        let mut reported = report::report::<F>(&mut self.reports, &input);
         records.append(&mut reported.records);
         self.last_report = reported.report.or(self.last_report);
         Period {
@@ -487,7 +500,7 @@ impl ExecutiveCore {
     /// The period in the run's progress: commanded or not, and if not, every reason why.
     fn tally(
         &mut self,
-        action: &HelmAction,
+        action: &HelmAction<F::Command>,
         checked: &verdict::Checked,
         no_estimate: bool,
         lost: bool,
@@ -599,6 +612,7 @@ impl ExecutiveCore {
             targets: self.targets.set(),
             reports: &self.peers,
             frontseat: self.frontseat.status(),
+            stop: F::STOP,
         };
         verdict::check(Some(&mut self.safety), &view)
     }
@@ -610,16 +624,6 @@ struct Perceived {
     /// Real peers and virtual ones, carried by the lag.
     peers: Vec<mission::agent::PeerState>,
     records: Vec<Telemetry>,
-}
-
-/// Which modes take commands on vehicle `me`'s frontseat, as its link is configured (the
-/// link's default for a vehicle without a frontseat table).
-fn mode_policy(exec: &ExecutiveConfig, me: u32) -> drivers::frontseat::ModePolicy {
-    exec.vehicle(me)
-        .ok()
-        .and_then(|v| v.frontseat.as_ref())
-        .map(|f| f.link.mode_accepts_commands)
-        .unwrap_or_default()
 }
 
 /// The tracker of vehicle `me`, when the executive's targets come from it.

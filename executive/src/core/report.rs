@@ -1,16 +1,13 @@
 //! The report stage: the control and command records of the period, this vehicle's fleet report,
 //! and whether it is due on the fleet link (at the link's rate).
 
-use drivers::frontseat::HelmCommand;
-use drivers::sentence::METRES_PER_FOOT;
 use estimation::heading::wrap_pi;
 use mission::agent::{AgentOutput, OwnState};
-use telemetry::{
-    ActuatorBytes, Command, CommandKind, ControlState, Direction, OmsValues, PeerReport, Telemetry,
-};
+use telemetry::{Command, CommandKind, ControlState, Direction, PeerReport, Telemetry};
 
 use super::helm::{Controlled, HelmDecision, HelmState};
 use super::{FleetReport, HelmAction};
+use crate::vehicle::{CommandFields, Frontseat};
 
 /// When this vehicle's report goes out on the fleet link.
 #[derive(Debug)]
@@ -38,11 +35,11 @@ impl ReportCadence {
     }
 }
 
-pub(super) struct ReportInput<'a> {
+pub(super) struct ReportInput<'a, C> {
     pub(super) me: u32,
     pub(super) now: f64,
     pub(super) control: Option<&'a Controlled>,
-    pub(super) decision: &'a HelmDecision,
+    pub(super) decision: &'a HelmDecision<C>,
     /// This vehicle now (the controller may have looked ahead).
     pub(super) present: Option<OwnState>,
 }
@@ -56,7 +53,10 @@ pub(super) struct Reported {
 }
 
 /// The report stage: nothing without control; else the records and the report of the pose now.
-pub(super) fn report(cadence: &mut ReportCadence, input: &ReportInput) -> Reported {
+pub(super) fn report<F: Frontseat>(
+    cadence: &mut ReportCadence,
+    input: &ReportInput<F::Command>,
+) -> Reported {
     let Some(Controlled { own, out }) = input.control else {
         return Reported {
             report: None,
@@ -75,7 +75,7 @@ pub(super) fn report(cadence: &mut ReportCadence, input: &ReportInput) -> Report
     };
     let mut records = vec![
         control_record(now, out),
-        Telemetry::Command(command_record(
+        Telemetry::Command(command_record::<F>(
             now,
             &input.decision.action,
             logged.v,
@@ -144,40 +144,28 @@ pub fn peer_record(r: &FleetReport, direction: Direction, simulated: bool) -> Te
     })
 }
 
-fn command_record(t: f64, helm: &HelmAction, v: f64, omega: f64) -> Command {
-    let (kind, omp, oms, timeout_s) = match helm {
-        HelmAction::Hold(HelmCommand::Primitive(o)) => {
-            let bytes = ActuatorBytes {
-                yaw_top: o.yaw_top,
-                yaw_bottom: o.yaw_bottom,
-                pitch_left: o.pitch_left,
-                pitch_right: o.pitch_right,
-                motor: o.motor,
-            };
-            (CommandKind::Omp, Some(bytes), None, Some(o.timeout_s))
-        }
-        HelmAction::Hold(HelmCommand::Servo(o)) => {
-            // as sent: depth in the Remote Helm version's unit
-            let values = OmsValues {
-                heading_deg: o.heading_deg,
-                depth_ft: o.depth,
-                max_pitch_deg: o.max_pitch_deg,
-                speed_kn: o.speed_kn,
-            };
-            (CommandKind::Oms, None, Some(values), Some(o.timeout_s))
-        }
-        HelmAction::Hold(HelmCommand::Course(o)) => {
-            let values = OmsValues {
-                heading_deg: o.heading_magnetic_deg,
-                depth_ft: o.depth_m / METRES_PER_FOOT,
-                max_pitch_deg: o.max_pitch_deg,
-                speed_kn: o.speed_kn,
-            };
-            (CommandKind::Oms, None, Some(values), Some(o.timeout_s))
-        }
-        // An abort commands nothing (its $OMSTOP is mission control): logged as a stop.
-        HelmAction::Release | HelmAction::Abort => (CommandKind::Stop, None, None, None),
+fn command_record<F: Frontseat>(
+    t: f64,
+    helm: &HelmAction<F::Command>,
+    v: f64,
+    omega: f64,
+) -> Command {
+    let fields = match helm {
+        HelmAction::Hold(c) => F::fields(c),
+        // An abort commands nothing (its stop is mission control): logged as a stop.
+        HelmAction::Release | HelmAction::Abort => CommandFields {
+            kind: CommandKind::Stop,
+            actuators: None,
+            course: None,
+            timeout_s: None,
+        },
     };
+    let CommandFields {
+        kind,
+        actuators: omp,
+        course: oms,
+        timeout_s,
+    } = fields;
     Command {
         t,
         kind,
@@ -205,7 +193,7 @@ mod tests {
 
     #[test]
     fn a_release_is_a_stop_record() {
-        let c = command_record(1.0, &HelmAction::Release, 0.5, 0.0);
+        let c = command_record::<crate::vehicle::iver2::Iver2>(1.0, &HelmAction::Release, 0.5, 0.0);
         assert_eq!(c.kind, CommandKind::Stop);
         assert!(c.omp.is_none() && c.oms.is_none() && c.timeout_s.is_none());
     }

@@ -24,6 +24,8 @@ pub(super) struct SafetyView<'a> {
     pub(super) targets: &'a TargetSet,
     pub(super) reports: &'a BTreeMap<u32, FleetReport>,
     pub(super) frontseat: FrontseatStatus,
+    /// The frontseat protocol's name of its mission stop, for the abort's event.
+    pub(super) stop: &'static str,
 }
 
 /// The safety stage's output.
@@ -63,7 +65,7 @@ pub(super) fn check(envelope: Option<&mut SafetyEnvelope>, view: &SafetyView) ->
         frontseat: view.frontseat.clone(),
     });
     Checked {
-        records: transition_records(view.now, &report),
+        records: transition_records(view.now, view.stop, &report),
         breaches: report
             .breaches
             .iter()
@@ -73,7 +75,7 @@ pub(super) fn check(envelope: Option<&mut SafetyEnvelope>, view: &SafetyView) ->
     }
 }
 
-fn transition_records(now: f64, report: &SafetyReport) -> Vec<Telemetry> {
+fn transition_records(now: f64, stop: &str, report: &SafetyReport) -> Vec<Telemetry> {
     let breaches = report.transitions.iter().map(|tr| match tr {
         Transition::Raised(b) => event(now, LogLevel::Error, "safety", format!("breach: {b}")),
         Transition::Cleared(b) => event(now, LogLevel::Info, "safety", format!("cleared: {b}")),
@@ -85,7 +87,7 @@ fn transition_records(now: f64, report: &SafetyReport) -> Vec<Telemetry> {
     let abort = (!report.abort_cause.is_empty()).then(|| {
         let cause: Vec<String> = report.abort_cause.iter().map(|b| b.to_string()).collect();
         let message = format!(
-            "abort: {}; stopping the frontseat's mission ($OMSTOP until acknowledged)",
+            "abort: {}; stopping the frontseat's mission ({stop} until acknowledged)",
             cause.join("; ")
         );
         event(now, LogLevel::Error, "safety.abort", message)
@@ -118,6 +120,7 @@ mod tests {
                     safety_error: None,
                     power_fault: None,
                 },
+                stop: "$OMSTOP",
             },
         );
         assert_eq!(checked.verdict, Verdict::Command);

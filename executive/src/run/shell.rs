@@ -16,9 +16,10 @@ use super::{
 };
 use crate::config::ExecutiveConfig;
 use crate::core::{
-    AbortProgress, Clock, CommandWritten, ExecutiveCore, FeedTargets, FleetReport, HelmAction,
-    PeriodScheduler,
+    AbortProgress, Clock, ExecutiveCore, FeedTargets, FleetReport, HelmAction, PeriodScheduler,
 };
+use crate::vehicle::iver2::Iver2;
+use crate::vehicle::{CommandWritten, Frontseat};
 use mission::config::MissionConfig;
 use telemetry::Telemetry;
 
@@ -233,7 +234,7 @@ impl Shell {
         self.log.records(now.utc, records).await;
         let origin = self.core.frame().map(|f| f.origin());
         self.log.origin(origin).await;
-        if let Some(written) = crate::core::command_written(&ev) {
+        if let Some(written) = Iver2::command_written(&ev) {
             self.latency.on_command(written);
         }
         match ev {
