@@ -14,8 +14,9 @@ use super::config::FrontseatConfig;
 use super::event::{Direction, FrontseatEvent};
 use super::link::{FrontseatLink, LinkEvent};
 use super::settings::HelmCommand;
+use crate::codec::Decoded;
 use crate::sentence::{OmStart, Sentence};
-use crate::transport::FramedTransport;
+use crate::transport::{FramedTransport, TransportError};
 
 /// What the executive sends to the task.
 #[derive(Debug, Clone, PartialEq)]
@@ -180,52 +181,19 @@ pub async fn run(
 ) {
     let mut link = FrontseatLink::new(config.link.clone());
     let target = config.transport.to_string();
-    let connect_timeout = Duration::from_secs_f64(config.connect_timeout_s.max(0.001));
     let mut failures: u32 = 0;
     loop {
         flush_link_events(&mut link, &events);
-        let connect = config
-            .transport
-            .connect_with_max_line(connect_timeout, config.max_line);
-        tokio::pin!(connect);
-        let result = loop {
-            tokio::select! {
-                r = &mut connect => break r,
-                c = commands.recv() => {
-                    if !apply(&mut link, secs(epoch), c) {
-                        return;
-                    }
-                }
-            }
+        let Some(result) = connect(&config, &mut link, &mut commands, epoch).await else {
+            return;
         };
         match result {
-            Ok(mut framed) => {
-                framed.codec_mut().set_checksum_policy(config.checksum);
-                let t = secs(epoch);
-                tracing::info!(%target, "frontseat connected");
-                events.send(FrontseatEvent::Connected {
-                    t,
-                    target: target.clone(),
-                });
-                link.on_connected(t);
-                let mut heard = false;
-                let end = session(
-                    framed,
-                    &mut link,
-                    &mut commands,
-                    &events,
-                    &config,
-                    epoch,
-                    &mut heard,
-                )
-                .await;
+            Ok(framed) => {
+                let (end, heard) =
+                    connected(framed, &mut link, &mut commands, &events, &config, epoch).await;
                 // Only a connection that brought a sentence resets the backoff: a peer that
                 // accepts and hangs up at once (a dead serial bridge) is a failure too.
-                if heard {
-                    failures = 0;
-                } else {
-                    failures += 1;
-                }
+                failures = if heard { 0 } else { failures + 1 };
                 let t = secs(epoch);
                 link.on_disconnected(t);
                 flush_link_events(&mut link, &events);
@@ -242,25 +210,84 @@ pub async fn run(
                 failures += 1;
             }
         }
-        let delay_s = config.backoff_s(failures.saturating_sub(1));
-        let t = secs(epoch);
-        tracing::info!(%target, attempt = failures + 1, delay_s, "frontseat reconnecting");
-        events.send(FrontseatEvent::Reconnecting {
-            t,
-            attempt: failures + 1,
-            delay_s,
-        });
-        let wake = tokio::time::sleep(Duration::from_secs_f64(delay_s.max(0.0)));
-        tokio::pin!(wake);
-        loop {
-            tokio::select! {
-                _ = &mut wake => break,
-                c = commands.recv() => {
-                    if !apply(&mut link, secs(epoch), c) {
-                        return;
-                    }
-                    flush_link_events(&mut link, &events);
+        if !wait_to_reconnect(&config, &mut link, &mut commands, &events, epoch, failures).await {
+            return;
+        }
+    }
+}
+
+/// One connection attempt, taking the executive's commands meanwhile; `None`: shut down.
+async fn connect(
+    config: &FrontseatConfig,
+    link: &mut FrontseatLink,
+    commands: &mut mpsc::Receiver<FrontseatCommand>,
+    epoch: Instant,
+) -> Option<Result<FramedTransport, TransportError>> {
+    let timeout = Duration::from_secs_f64(config.connect_timeout_s.max(0.001));
+    let connect = config
+        .transport
+        .connect_with_max_line(timeout, config.max_line);
+    tokio::pin!(connect);
+    loop {
+        tokio::select! {
+            r = &mut connect => return Some(r),
+            c = commands.recv() => {
+                if !apply(link, secs(epoch), c) {
+                    return None;
                 }
+            }
+        }
+    }
+}
+
+/// A connection from its first byte to its end: how it ended and whether it brought a sentence.
+async fn connected(
+    mut framed: FramedTransport,
+    link: &mut FrontseatLink,
+    commands: &mut mpsc::Receiver<FrontseatCommand>,
+    events: &EventSink,
+    config: &FrontseatConfig,
+    epoch: Instant,
+) -> (SessionEnd, bool) {
+    framed.codec_mut().set_checksum_policy(config.checksum);
+    let t = secs(epoch);
+    let target = config.transport.to_string();
+    tracing::info!(%target, "frontseat connected");
+    events.send(FrontseatEvent::Connected { t, target });
+    link.on_connected(t);
+    let mut heard = false;
+    let end = session(framed, link, commands, events, config, epoch, &mut heard).await;
+    (end, heard)
+}
+
+/// The back-off before the next attempt, taking commands meanwhile; false: shut down.
+async fn wait_to_reconnect(
+    config: &FrontseatConfig,
+    link: &mut FrontseatLink,
+    commands: &mut mpsc::Receiver<FrontseatCommand>,
+    events: &EventSink,
+    epoch: Instant,
+    failures: u32,
+) -> bool {
+    let delay_s = config.backoff_s(failures.saturating_sub(1));
+    let t = secs(epoch);
+    let target = config.transport.to_string();
+    tracing::info!(%target, attempt = failures + 1, delay_s, "frontseat reconnecting");
+    events.send(FrontseatEvent::Reconnecting {
+        t,
+        attempt: failures + 1,
+        delay_s,
+    });
+    let wake = tokio::time::sleep(Duration::from_secs_f64(delay_s.max(0.0)));
+    tokio::pin!(wake);
+    loop {
+        tokio::select! {
+            _ = &mut wake => return true,
+            c = commands.recv() => {
+                if !apply(link, secs(epoch), c) {
+                    return false;
+                }
+                flush_link_events(link, events);
             }
         }
     }
@@ -275,26 +302,11 @@ async fn session(
     epoch: Instant,
     heard: &mut bool,
 ) -> SessionEnd {
-    let write_timeout = Duration::from_secs_f64(config.write_timeout_s.max(0.001));
     let mut last_bytes = secs(epoch);
     link.poll(last_bytes);
     loop {
-        for s in link.take_transmits() {
-            let line = s.to_line();
-            match tokio::time::timeout(write_timeout, framed.send(s)).await {
-                Ok(Ok(())) => events.send(FrontseatEvent::Line {
-                    t: secs(epoch) + config.transport.wire_seconds(line.len()),
-                    direction: Direction::Out,
-                    line: line.trim_end().to_string(),
-                }),
-                Ok(Err(e)) => return SessionEnd::Lost(format!("write failed: {e}")),
-                Err(_) => {
-                    return SessionEnd::Lost(format!(
-                        "write took longer than {} s",
-                        Num(config.write_timeout_s)
-                    ))
-                }
-            }
+        if let Err(end) = write_transmits(&mut framed, link, events, config, epoch).await {
+            return end;
         }
         flush_link_events(link, events);
 
@@ -310,20 +322,7 @@ async fn session(
                 match item {
                     Some(Ok(d)) => {
                         last_bytes = t;
-                        events.send(FrontseatEvent::Line { t, direction: Direction::In, line: d.line });
-                        match d.result {
-                            Ok(s) => {
-                                *heard = true;
-                                link.on_sentence(t, &s);
-                                if let Some(e) = parsed_event(t, s) {
-                                    events.send(e);
-                                }
-                            }
-                            Err(error) => {
-                                tracing::debug!(%error, "frontseat decode error");
-                                events.send(FrontseatEvent::DecodeError { t, error });
-                            }
-                        }
+                        *heard |= on_line(link, events, t, d);
                     }
                     Some(Err(e)) => return SessionEnd::Lost(format!("read failed: {e}")),
                     None => return SessionEnd::Lost("end of stream".to_string()),
@@ -345,6 +344,58 @@ async fn session(
                 flush_link_events(link, events);
                 return SessionEnd::Lost(format!("no bytes for {} s", Num(silence)));
             }
+        }
+    }
+}
+
+/// Writes what the link has to send, each line's event at the time its last byte left.
+async fn write_transmits(
+    framed: &mut FramedTransport,
+    link: &mut FrontseatLink,
+    events: &EventSink,
+    config: &FrontseatConfig,
+    epoch: Instant,
+) -> Result<(), SessionEnd> {
+    let write_timeout = Duration::from_secs_f64(config.write_timeout_s.max(0.001));
+    for s in link.take_transmits() {
+        let line = s.to_line();
+        match tokio::time::timeout(write_timeout, framed.send(s)).await {
+            Ok(Ok(())) => events.send(FrontseatEvent::Line {
+                t: secs(epoch) + config.transport.wire_seconds(line.len()),
+                direction: Direction::Out,
+                line: line.trim_end().to_string(),
+            }),
+            Ok(Err(e)) => return Err(SessionEnd::Lost(format!("write failed: {e}"))),
+            Err(_) => {
+                return Err(SessionEnd::Lost(format!(
+                    "write took longer than {} s",
+                    Num(config.write_timeout_s)
+                )))
+            }
+        }
+    }
+    Ok(())
+}
+
+/// A line read at `t`: its events, and the link told of its sentence; whether it was one.
+fn on_line(link: &mut FrontseatLink, events: &EventSink, t: f64, d: Decoded) -> bool {
+    events.send(FrontseatEvent::Line {
+        t,
+        direction: Direction::In,
+        line: d.line,
+    });
+    match d.result {
+        Ok(s) => {
+            link.on_sentence(t, &s);
+            if let Some(e) = parsed_event(t, s) {
+                events.send(e);
+            }
+            true
+        }
+        Err(error) => {
+            tracing::debug!(%error, "frontseat decode error");
+            events.send(FrontseatEvent::DecodeError { t, error });
+            false
         }
     }
 }

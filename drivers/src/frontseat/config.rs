@@ -99,11 +99,13 @@ impl FrontseatConfig {
     /// Checks the transport's shape and every duration and count.
     pub fn validate(&self) -> Result<(), FrontseatConfigError> {
         self.transport.validate()?;
-        let bad = |key, value: f64, expected| FrontseatConfigError::BadValue {
-            key,
-            value,
-            expected,
-        };
+        self.validate_durations()?;
+        self.validate_link()?;
+        self.validate_sizes()
+    }
+
+    /// The connection's timeouts and back-offs.
+    fn validate_durations(&self) -> Result<(), FrontseatConfigError> {
         // Durations: finite and > 0, at most a day (a longer one is a typo, and would overflow
         // `Instant + Duration` at large time scales).
         let positive = [
@@ -131,6 +133,11 @@ impl FrontseatConfig {
                 ">= reconnect_initial_s",
             ));
         }
+        Ok(())
+    }
+
+    /// The link's command pacing and mission control.
+    fn validate_link(&self) -> Result<(), FrontseatConfigError> {
         let l = &self.link;
         if !(l.min_command_interval_s.is_finite()
             && (0.0..=60.0).contains(&l.min_command_interval_s))
@@ -184,6 +191,11 @@ impl FrontseatConfig {
         if !(l.resend_fraction.is_finite() && l.resend_fraction > 0.0 && l.resend_fraction <= 1.0) {
             return Err(bad("link.resend_fraction", l.resend_fraction, "in (0, 1]"));
         }
+        Ok(())
+    }
+
+    /// The line and channel bounds.
+    fn validate_sizes(&self) -> Result<(), FrontseatConfigError> {
         if !(16..=1 << 20).contains(&self.max_line) {
             return Err(bad(
                 "max_line",
@@ -199,5 +211,14 @@ impl FrontseatConfig {
             ));
         }
         Ok(())
+    }
+}
+
+/// A setting out of its range.
+fn bad(key: &'static str, value: f64, expected: &'static str) -> FrontseatConfigError {
+    FrontseatConfigError::BadValue {
+        key,
+        value,
+        expected,
     }
 }

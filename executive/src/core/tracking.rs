@@ -386,12 +386,6 @@ impl Tracking {
         let keep = estimate
             .as_ref()
             .map(|e| KeepClear::of(&self.tracker, &self.settings, self.r_des, now, e));
-        let mut condition = match status {
-            TrackerStatus::Lost { reason } if self.settings.on_lost == OnLost::Release => {
-                Some(TrackCondition::Lost(reason))
-            }
-            _ => None,
-        };
         let distance = match (&estimate, input.pose) {
             (Some(e), Some(pose)) => Some((e.mean[0] - pose.x).hypot(e.mean[1] - pose.y)),
             _ => None,
@@ -408,37 +402,8 @@ impl Tracking {
         } else {
             keep.map_or(0.0, |k| k.widen_m)
         };
-        let due = now - self.drawn_t >= self.settings.refresh_s
-            || too_close != self.drawn_too_close
-            || (widen - self.drawn_widen_m).abs() > WIDEN_REDRAW_M;
-        // A lost track circled as it was (`circle_last`) is drawn too, so its circle widens.
-        let draws = match status {
-            TrackerStatus::Tracking => true,
-            TrackerStatus::Lost { .. } => self.settings.on_lost == OnLost::CircleLast,
-            TrackerStatus::Waiting => false,
-        };
-        let targets = match &estimate {
-            Some(e) if due && draws => {
-                self.drawn_t = now;
-                self.drawn_too_close = too_close;
-                self.drawn_widen_m = widen;
-                Some(if too_close {
-                    moving_targets(e, std::iter::once(e.mean))
-                } else {
-                    self.draw_targets(now, e, widen)
-                })
-            }
-            _ => None,
-        };
-        if let (Some(distance), None) = (distance, condition) {
-            if status == TrackerStatus::Tracking && too_close {
-                condition = Some(TrackCondition::TooClose {
-                    distance,
-                    min,
-                    region,
-                });
-            }
-        }
+        let targets = self.redraw(now, status, estimate.as_ref(), too_close, widen);
+        let condition = self.condition(status, distance, too_close, region);
         let consistency = estimate
             .as_ref()
             .map(|e| e.consistency)
@@ -464,6 +429,60 @@ impl Tracking {
             standoff_m: too_close.then_some(min + region),
             share,
             records,
+        }
+    }
+
+    /// The target set drawn anew when due (its refresh, or the escape or widening changed),
+    /// and only while the cloud is circled.
+    fn redraw(
+        &mut self,
+        now: f64,
+        status: TrackerStatus,
+        estimate: Option<&Estimate>,
+        too_close: bool,
+        widen: f64,
+    ) -> Option<Vec<Target>> {
+        let due = now - self.drawn_t >= self.settings.refresh_s
+            || too_close != self.drawn_too_close
+            || (widen - self.drawn_widen_m).abs() > WIDEN_REDRAW_M;
+        // A lost track circled as it was (`circle_last`) is drawn too, so its circle widens.
+        let draws = match status {
+            TrackerStatus::Tracking => true,
+            TrackerStatus::Lost { .. } => self.settings.on_lost == OnLost::CircleLast,
+            TrackerStatus::Waiting => false,
+        };
+        let e = estimate.filter(|_| due && draws)?;
+        self.drawn_t = now;
+        self.drawn_too_close = too_close;
+        self.drawn_widen_m = widen;
+        Some(if too_close {
+            moving_targets(e, std::iter::once(e.mean))
+        } else {
+            self.draw_targets(now, e, widen)
+        })
+    }
+
+    /// The track's condition: lost (when a lost track releases the helm), else too close to
+    /// the estimate while tracking.
+    fn condition(
+        &self,
+        status: TrackerStatus,
+        distance: Option<f64>,
+        too_close: bool,
+        region: f64,
+    ) -> Option<TrackCondition> {
+        match status {
+            TrackerStatus::Lost { reason } if self.settings.on_lost == OnLost::Release => {
+                Some(TrackCondition::Lost(reason))
+            }
+            TrackerStatus::Tracking if too_close => {
+                distance.map(|distance| TrackCondition::TooClose {
+                    distance,
+                    min: self.settings.min_distance_m,
+                    region,
+                })
+            }
+            _ => None,
         }
     }
 
