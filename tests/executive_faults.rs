@@ -60,10 +60,10 @@ fn armed_at(messages: &[LogMessage]) -> f64 {
 
 /// Safety breaches raised in [from, to] (log time).
 fn breaches_between(messages: &[LogMessage], from: f64, to: f64) -> Vec<(f64, String)> {
-    events(messages)
+    safety_conditions(messages)
         .into_iter()
-        .filter(|(t, n, m)| *t >= from && *t <= to && n == "safety" && m.starts_with("breach:"))
-        .map(|(t, _, m)| (t, m))
+        .filter(|(t, c)| *t >= from && *t <= to && c.raised)
+        .map(|(t, c)| (t, c.kind))
         .collect()
 }
 
@@ -98,29 +98,25 @@ fn first_command_after(messages: &[LogMessage], kind: &str, t: f64) -> Option<f6
         .map(|c| c.0)
 }
 
-/// The numbers a stale breach was logged with, "breach: fix stale: 4.5 s > 4.0 s", when raised
-/// at `raised` and when cleared at `cleared`: (age raised, age cleared, limit).
+/// The numbers a stale breach of `kind` was logged with (its `/conditions` record's `age_s`
+/// and `limit_s`), when raised at `raised` and when cleared at `cleared`: (age raised, age
+/// cleared, limit).
 fn stale_numbers(
     messages: &[LogMessage],
-    what: &str,
+    kind: &str,
     raised: f64,
     cleared: f64,
 ) -> (f64, f64, f64) {
-    let numbers = |verb: &str, at: f64| {
-        let (_, text) = events_like(messages, "safety", &format!("{verb}: {what}: "), at, at)
-            .pop()
-            .unwrap_or_else(|| panic!("no {verb} {what:?} event at {at}"));
-        let rest = text.rsplit(": ").next().unwrap_or("");
-        let mut it = rest.split(" s > ");
-        let age: f64 = it.next().and_then(|a| a.parse().ok()).expect("age");
-        let limit: f64 = it
-            .next()
-            .and_then(|l| l.trim_end_matches(" s").parse().ok())
-            .expect("limit");
-        (age, limit)
+    let all = safety_conditions(messages);
+    let numbers = |up: bool, at: f64| {
+        let (_, c) = all
+            .iter()
+            .find(|(t, c)| *t == at && c.kind == kind && c.raised == up)
+            .unwrap_or_else(|| panic!("no {kind:?} condition (raised {up}) at {at}: {all:?}"));
+        (c.numbers["age_s"], c.numbers["limit_s"])
     };
-    let (age_raised, limit) = numbers("breach", raised);
-    let (age_cleared, limit_cleared) = numbers("cleared", cleared);
+    let (age_raised, limit) = numbers(true, raised);
+    let (age_cleared, limit_cleared) = numbers(false, cleared);
     assert_eq!(limit, limit_cleared);
     (age_raised, age_cleared, limit)
 }
@@ -157,15 +153,16 @@ fn dropped_connection_stops_commanding_and_resumes_after_reconnect() {
         .first()
         .cloned()
         .expect("no reconnect logged");
-    let (raised, cleared) = breach_window_after(m, "frontseat link down", down - 1.0);
+    let (raised, cleared) = breach_window_after(m, "frontseat_link", down - 1.0);
     let cleared = cleared.expect("link-down breach never cleared");
     // While the link is down the simulator accepts each reconnect and closes it at once: the
     // breach must hold through those (raised once, cleared once), and the client backs off from
     // them as from refused connects (0.5, 1, 2, 4, 8, then every 10 s).
     let reconnects = events_like(m, "frontseat.link", "connected", down, up - 0.5).len();
-    let link_events: Vec<(f64, String)> = events_like(m, "safety", "", down - 1.0, end)
+    let link_events: Vec<(f64, bool)> = safety_conditions(m)
         .into_iter()
-        .filter(|(_, e)| e.ends_with("frontseat link down"))
+        .filter(|(t, c)| *t >= down - 1.0 && *t <= end && c.kind == "frontseat_link")
+        .map(|(t, c)| (t, c.raised))
         .collect();
     let commanded = commands_not(m, "stop", raised, cleared - 0.01);
     let resumed = first_command_after(m, "omp", cleared).expect("never resumed");
@@ -291,9 +288,9 @@ fn garbage_is_counted_and_ignored_and_bad_checksums_stop_commanding_until_they_e
         .filter(|x| x.log_time_s() > b0 + 0.5 && x.log_time_s() < b1 - 0.5)
         .count();
     let bad_inside = events_like(m, "frontseat.decode", "bad checksum", b0 + 0.5, b1 - 0.5).len();
-    let (fix_raised, fix_cleared) = breach_window_after(m, "fix stale", b0);
-    let (hdg_raised, hdg_cleared) = breach_window_after(m, "heading stale", b0);
-    let (data_raised, data_cleared) = breach_window_after(m, "frontseat data stale", b0);
+    let (fix_raised, fix_cleared) = breach_window_after(m, "fix", b0);
+    let (hdg_raised, hdg_cleared) = breach_window_after(m, "heading", b0);
+    let (data_raised, data_cleared) = breach_window_after(m, "frontseat_data", b0);
     let commanded = commands_not(m, "stop", fix_raised, b1);
     let resumed = first_command_after(m, "omp", b1).expect("never resumed");
     let (gap, gap_at) = longest_gap(&control_times(m), armed_at(m), end);
@@ -361,13 +358,13 @@ fn gps_dropout_stops_commanding_while_the_fix_is_stale() {
     let end = assert_log_complete(m, &run.report, &run.stdout, &run.log, duration, PERIOD_S);
     let off = sim_offset(m);
     let (d0, d1) = (130.0 + off, 160.0 + off);
-    let (raised, cleared) = breach_window_after(m, "fix stale", d0);
+    let (raised, cleared) = breach_window_after(m, "fix", d0);
     let cleared = cleared.expect("fix stale never cleared");
     let other = breaches_between(m, armed_at(m) + 1.0, end)
         .into_iter()
-        .filter(|(_, b)| !b.starts_with("breach: fix stale"))
+        .filter(|(_, kind)| kind != "fix")
         .collect::<Vec<_>>();
-    let (age_raised, age_cleared, limit) = stale_numbers(m, "fix stale", raised, cleared);
+    let (age_raised, age_cleared, limit) = stale_numbers(m, "fix", raised, cleared);
     let resumed = first_command_after(m, "omp", cleared).expect("never resumed");
     let (gap, gap_at) = longest_gap(&control_times(m), armed_at(m), end);
     // The simulated vehicle: the last command times out (5 s) and the frontseat idles the motor.

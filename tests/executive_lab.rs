@@ -68,8 +68,12 @@ fn stale_fix_and_frontseat_error_stop_commanding_and_clear() {
     ];
     let safety = safety_table(REGION_ALL, 2.0, "auto");
     let (_, messages, _dir) = lab_run(0.0, "", &safety, 320.0, &faults);
-    for what in ["fix stale", "frontseat safety error"] {
-        let (raised, cleared) = breach_window(&messages, what);
+    for (what, number) in [("fix", "age_s"), ("frontseat_error", "")] {
+        let (raised, cleared) = if number.is_empty() {
+            breach_window(&messages, what)
+        } else {
+            breach_window_with(&messages, what, number)
+        };
         let cleared = cleared.unwrap_or_else(|| panic!("{what:?} never cleared"));
         // The faults last 30 s: the breach must have spanned many periods.
         assert!(
@@ -101,7 +105,7 @@ fn leaving_the_region_stops_commanding_for_good() {
         may_fall_short: true,
         ..LabSpec::default()
     });
-    assert_stopped_for_good(&run.messages, "outside operating region");
+    assert_stopped_for_good(&run.messages, "region");
 }
 
 /// A standoff breach (min standoff 9 m > R_des: the circle itself breaches it) stops commanding.
@@ -120,7 +124,7 @@ fn standoff_breach_stops_commanding() {
     assert_stopped_for_good(&run.messages, "standoff");
 }
 
-/// A latched breach (resume = "never") whose message starts with `what`: only stops after it
+/// A latched breach (resume = "never") of kind `what`: only stops after it
 /// (from a period and a half on), over more than 20 periods.
 fn assert_stopped_for_good(messages: &[telemetry::read::LogMessage], what: &str) {
     let (raised, _) = breach_window(messages, what);

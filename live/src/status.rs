@@ -63,14 +63,26 @@ pub fn status_row(view: &FleetView, id: u32, now: f64, link: LinkSource) -> Vehi
 mod tests {
     use super::*;
     use telemetry::{
-        ControlState, Direction, EnuFix, FrontseatSentence, LinkState, LogEvent, LogLevel,
-        MissionState, PeerReport, Telemetry,
+        Condition, ControlState, Direction, EnuFix, FrontseatSentence, LinkState, LogEvent,
+        LogLevel, MissionState, PeerReport, Telemetry,
     };
 
     fn sentence(body: &str) -> Telemetry {
         Telemetry::FrontseatSentence(FrontseatSentence {
             direction: Direction::Rx,
             text: drivers::sentence::frame(body),
+        })
+    }
+
+    /// A `/conditions` record: `kind` raised or cleared, in the words `text`.
+    fn condition(source: &str, kind: &str, raised: bool, text: &str) -> Telemetry {
+        Telemetry::Condition(Condition {
+            t: 5.0,
+            source: source.into(),
+            kind: kind.into(),
+            raised,
+            numbers: Default::default(),
+            text: text.into(),
         })
     }
 
@@ -145,12 +157,11 @@ mod tests {
                 simulated: false,
             }),
         );
-        let breach =
-            |m: &str| Telemetry::LogEvent(LogEvent::new(5.0, LogLevel::Error, "safety", m));
-        view.ingest(1, 5.0, &breach("breach: fix stale: 4.5 s > 4.0 s"));
-        view.ingest(1, 5.0, &breach("breach: outside the region"));
-        // Cleared with the numbers it had last, not those it was raised with.
-        view.ingest(1, 5.5, &breach("cleared: fix stale: 5.9 s > 4.0 s"));
+        let safety = |kind, raised, text| condition("safety", kind, raised, text);
+        view.ingest(1, 5.0, &safety("fix", true, "fix stale: 4.5 s > 4.0 s"));
+        view.ingest(1, 5.0, &safety("region", true, "outside the region"));
+        // Cleared with the numbers it had last, not those it was raised with: by its kind.
+        view.ingest(1, 5.5, &safety("fix", false, "fix stale: 5.9 s > 4.0 s"));
 
         let row = status_row(&view, 1, 6.0, LinkSource::Frontseat);
         assert_eq!(row.vehicle, 1);
@@ -178,13 +189,11 @@ mod tests {
         let mut view = FleetView::new(10, 1.0);
         view.ingest(1, 1.0, &osi("N", "N"));
         view.ingest(1, 2.0, &sentence("OPI,12.0,500.0,20.0,24.00,-0.80,120,F,1"));
-        let event =
-            |t: f64, m: &str| Telemetry::LogEvent(LogEvent::new(t, LogLevel::Error, "safety", m));
-        view.ingest(
-            1,
-            2.0,
-            &event(2.0, "breach: power fault: leak ($OPI leak flag 1)"),
-        );
+        let fault = |raised| {
+            let text = "power fault: leak ($OPI leak flag 1)";
+            condition("safety", "power_fault", raised, text)
+        };
+        view.ingest(1, 2.0, &fault(true));
         let row = status_row(&view, 1, 3.0, LinkSource::Frontseat);
         assert_eq!(row.leak, Some(true));
         assert_eq!(row.battery_percent, Some(12.0));
@@ -194,11 +203,7 @@ mod tests {
         );
         // the flag and the fault clear with the next $OPI and the executive's event
         view.ingest(1, 4.0, &sentence("OPI,12.0,500.0,20.0,24.00,-0.80,120,D,0"));
-        view.ingest(
-            1,
-            4.0,
-            &event(4.0, "cleared: power fault: leak ($OPI leak flag 1)"),
-        );
+        view.ingest(1, 4.0, &fault(false));
         let row = status_row(&view, 1, 5.0, LinkSource::Frontseat);
         assert_eq!(row.leak, Some(false));
         assert!(row.safety.is_empty(), "{:?}", row.safety);
@@ -207,16 +212,17 @@ mod tests {
     #[test]
     fn the_tracker_s_conditions_show_beside_the_safety_ones_until_cleared() {
         let mut view = FleetView::new(10, 1.0);
-        let event =
-            |name: &str, m: &str| Telemetry::LogEvent(LogEvent::new(5.0, LogLevel::Error, name, m));
-        view.ingest(1, 1.0, &event("safety", "breach: frontseat link down"));
+        let link = |raised| condition("safety", "frontseat_link", raised, "frontseat link down");
+        view.ingest(1, 1.0, &link(true));
+        let close = |raised, text| condition("tracker", "too_close", raised, text);
         view.ingest(
             1,
             2.0,
-            &event("tracker", "breach: too close to the estimate: 3.2 m < 5 m"),
+            &close(true, "too close to the estimate: 3.2 m < 5 m"),
         );
-        // An event of another name in the same words is no condition.
-        view.ingest(1, 2.0, &event("executive", "breach: not a condition"));
+        // An event in a condition's words is no condition: only `/conditions` raises one.
+        let words = LogEvent::new(2.0, LogLevel::Error, "safety", "breach: not a condition");
+        view.ingest(1, 2.0, &Telemetry::LogEvent(words));
         let row = |view: &FleetView| status_row(view, 1, 6.0, LinkSource::Frontseat).safety;
         assert_eq!(
             row(&view),
@@ -228,13 +234,10 @@ mod tests {
         view.ingest(
             1,
             3.0,
-            &event("tracker", "cleared: too close to the estimate: 4.1 m < 5 m"),
+            &close(false, "too close to the estimate: 4.1 m < 5 m"),
         );
-        view.ingest(
-            1,
-            3.0,
-            &event("tracker", "breach: track lost: no detection for 31.0 s"),
-        );
+        let lost = |raised, text| condition("tracker", "track_lost", raised, text);
+        view.ingest(1, 3.0, &lost(true, "track lost: no detection for 31.0 s"));
         assert_eq!(
             row(&view),
             vec![
@@ -242,12 +245,8 @@ mod tests {
                 "track lost: no detection for 31.0 s".to_string()
             ]
         );
-        view.ingest(
-            1,
-            4.0,
-            &event("tracker", "cleared: track lost: no detection for 45.5 s"),
-        );
-        view.ingest(1, 4.0, &event("safety", "cleared: frontseat link down"));
+        view.ingest(1, 4.0, &lost(false, "track lost: no detection for 45.5 s"));
+        view.ingest(1, 4.0, &link(false));
         assert!(row(&view).is_empty());
     }
 

@@ -48,7 +48,7 @@ pub struct VehicleView {
     /// Last time anything came from or about it.
     pub last_heard_t: Option<f64>,
     /// Conditions raised and not yet cleared (the safety envelope's and the tracker's), by
-    /// name, each in its words when raised.
+    /// kind (`/conditions`), each in its words when raised.
     pub safety: BTreeMap<String, String>,
     /// The tracker's particle cloud as last logged (`/tracker/particles`), ENU x, y, whole.
     pub particles: Vec<[f64; 2]>,
@@ -131,13 +131,12 @@ impl FleetView {
             Telemetry::LinkState(l) if l.link == "frontseat" => {
                 self.heard(vehicle, t).frontseat_link = Some(l.state.clone());
             }
-            Telemetry::LogEvent(e) if CONDITION_SOURCES.contains(&e.name.as_str()) => {
+            Telemetry::Condition(c) => {
                 let v = self.heard(vehicle, t);
-                if let Some(what) = e.message.strip_prefix("breach: ") {
-                    v.safety
-                        .insert(condition_name(what).to_string(), what.to_string());
-                } else if let Some(what) = e.message.strip_prefix("cleared: ") {
-                    v.safety.remove(condition_name(what));
+                if c.raised {
+                    v.safety.insert(c.kind.clone(), c.text.clone());
+                } else {
+                    v.safety.remove(&c.kind);
                 }
             }
             Telemetry::FrontseatSentence(s) if s.direction == Direction::Rx => {
@@ -232,16 +231,6 @@ impl FleetView {
             _ => {}
         }
     }
-}
-
-/// The events whose `breach: X` and `cleared: X` raise and clear a condition: the executive's
-/// safety envelope and its tracker.
-pub const CONDITION_SOURCES: [&str; 2] = ["safety", "tracker"];
-
-/// A condition's name in `name` or `name: numbers`: a breach clears with other numbers than it
-/// was raised with (the ages grow while it holds).
-pub fn condition_name(text: &str) -> &str {
-    text.split_once(':').map_or(text, |(name, _)| name).trim()
 }
 
 /// The frontseat mode as the operator reads it.

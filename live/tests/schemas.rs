@@ -13,8 +13,8 @@ use live::view::FleetView;
 use serde_json::Value;
 use telemetry::live::{SceneUpdate, VehicleStatus};
 use telemetry::{
-    ControlState, LocationFix, LogEvent, LogLevel, PoseInFrame, Record, TargetPoint, TargetSet,
-    Telemetry,
+    Condition, ControlState, LocationFix, LogEvent, LogLevel, PoseInFrame, Record, TargetPoint,
+    TargetSet, Telemetry,
 };
 
 fn foxglove_schema(name: &str) -> Value {
@@ -97,12 +97,14 @@ fn view() -> FleetView {
     view.ingest(
         1,
         5.0,
-        &Telemetry::LogEvent(LogEvent::new(
-            5.0,
-            LogLevel::Error,
-            "safety",
-            "breach: outside the operating region",
-        )),
+        &Telemetry::Condition(Condition {
+            t: 5.0,
+            source: "safety".into(),
+            kind: "region".into(),
+            raised: true,
+            numbers: Default::default(),
+            text: "outside the operating region".into(),
+        }),
     );
     view
 }

@@ -289,12 +289,13 @@ pub fn q(x: f64) -> f64 {
 pub fn record(i: usize, t: f64) -> Telemetry {
     let a = q((i as f64 * 0.37).sin() * 50.0);
     let b = q((i as f64 * 0.11).cos() * 50.0);
-    let dir = if i.is_multiple_of(2) {
+    // by cycle of the record kinds, so each kind comes both ways
+    let dir = if (i / 22).is_multiple_of(2) {
         Direction::Rx
     } else {
         Direction::Tx
     };
-    match i % 21 {
+    match i % 22 {
         0 => Telemetry::FrontseatSentence(FrontseatSentence {
             direction: dir,
             text: format!("$OSI,8080808080,N,{i},41.5,-70.6*{:02X}", i % 256),
@@ -479,6 +480,14 @@ pub fn record(i: usize, t: f64) -> Telemetry {
             heading: 0.3,
             speed: 0.25,
         }),
+        21 => Telemetry::Condition(Condition {
+            t,
+            source: "safety".into(),
+            kind: "standoff".into(),
+            raised: i.is_multiple_of(2),
+            numbers: BTreeMap::from([("distance_m".to_string(), a), ("min_m".to_string(), 10.0)]),
+            text: format!("standoff: {a:.1} m from target 0 < 10 m"),
+        }),
         _ => Telemetry::EnuFix(EnuFix {
             t,
             x: b,
@@ -536,6 +545,7 @@ pub fn json_of(rec: &Telemetry) -> Vec<u8> {
         Telemetry::LinkState(r) => serde_json::to_vec(r),
         Telemetry::LinkCounters(r) => serde_json::to_vec(r),
         Telemetry::LogEvent(r) => serde_json::to_vec(r),
+        Telemetry::Condition(r) => serde_json::to_vec(r),
         Telemetry::Truth(r) => serde_json::to_vec(r),
         Telemetry::ReceiverLine(r) => serde_json::to_vec(r),
         Telemetry::TagDetection(r) => serde_json::to_vec(r),

@@ -351,6 +351,7 @@ impl LogWriter {
             Telemetry::LinkState(r) => self.write(l, p, r),
             Telemetry::LinkCounters(r) => self.write(l, p, r),
             Telemetry::LogEvent(r) => self.write(l, p, r),
+            Telemetry::Condition(r) => self.write(l, p, r),
             Telemetry::Truth(r) => self.write(l, p, r),
             Telemetry::ReceiverLine(r) => self.write(l, p, r),
             Telemetry::TagDetection(r) => self.write(l, p, r),

@@ -408,25 +408,55 @@ pub fn safety_table_stale_after(
     )
 }
 
-/// Whether a breach whose message starts with `what` was raised and (if `cleared`) cleared later,
+/// The safety envelope's `/conditions` records with their log times.
+pub fn safety_conditions(messages: &[LogMessage]) -> Vec<(f64, telemetry::Condition)> {
+    messages
+        .iter()
+        .filter(|m| &*m.topic == "/conditions")
+        .filter_map(|m| match m.telemetry().ok()? {
+            telemetry::Telemetry::Condition(c) if c.source == "safety" => Some((m.log_time_s(), c)),
+            _ => None,
+        })
+        .collect()
+}
+
+/// Whether a breach of kind `kind` (`/conditions`) was raised and (if `cleared`) cleared later,
 /// with the commanding stopped in between; returns the raise and clear times.
-pub fn breach_window(messages: &[LogMessage], what: &str) -> (f64, Option<f64>) {
-    breach_window_after(messages, what, f64::NEG_INFINITY)
+pub fn breach_window(messages: &[LogMessage], kind: &str) -> (f64, Option<f64>) {
+    breach_window_after(messages, kind, f64::NEG_INFINITY)
 }
 
 /// `breach_window` for the first such breach raised at or after `after` (log time).
-pub fn breach_window_after(messages: &[LogMessage], what: &str, after: f64) -> (f64, Option<f64>) {
-    let ev = events(messages);
-    let raised = ev
+pub fn breach_window_after(messages: &[LogMessage], kind: &str, after: f64) -> (f64, Option<f64>) {
+    window_of(messages, kind, after, |_| true)
+}
+
+/// `breach_window` for a breach of `kind` that carries the number `number` (a stale fix has
+/// `age_s`; the start's missing fix, of the same kind, has none).
+pub fn breach_window_with(messages: &[LogMessage], kind: &str, number: &str) -> (f64, Option<f64>) {
+    window_of(messages, kind, f64::NEG_INFINITY, |c| {
+        c.numbers.contains_key(number)
+    })
+}
+
+fn window_of(
+    messages: &[LogMessage],
+    kind: &str,
+    after: f64,
+    which: impl Fn(&telemetry::Condition) -> bool,
+) -> (f64, Option<f64>) {
+    let what = kind;
+    let all = safety_conditions(messages);
+    let raised = all
         .iter()
-        .find(|(t, n, m)| *t >= after && n == "safety" && m.starts_with(&format!("breach: {what}")))
-        .unwrap_or_else(|| panic!("no breach {what:?} logged after {after:.1}; events: {ev:?}"))
-        .0;
-    let cleared = ev
-        .iter()
-        .find(|(t, n, m)| {
-            *t >= raised && n == "safety" && m.starts_with(&format!("cleared: {what}"))
+        .find(|(t, c)| *t >= after && c.kind == kind && c.raised && which(c))
+        .unwrap_or_else(|| {
+            panic!("no breach {kind:?} logged after {after:.1}; conditions: {all:?}")
         })
+        .0;
+    let cleared = all
+        .iter()
+        .find(|(t, c)| *t >= raised && c.kind == kind && !c.raised)
         .map(|e| e.0);
     let cmds = commands(messages);
     let during: Vec<&(f64, String)> = cmds

@@ -184,6 +184,35 @@ fn event(t: f64, level: LogLevel, name: &str, message: impl Into<String>) -> Tel
     Telemetry::LogEvent(LogEvent::new(t, level, name, message))
 }
 
+/// A condition raised or cleared, as two records: the event people read (`breach: X`,
+/// `cleared: X`) and the typed record readers key on (`kind`, never the wording).
+fn condition_change(
+    now: f64,
+    source: &str,
+    kind: &str,
+    raised: bool,
+    numbers: BTreeMap<String, f64>,
+    text: String,
+) -> [Telemetry; 2] {
+    let (level, verb) = if raised {
+        (LogLevel::Error, "breach")
+    } else {
+        (LogLevel::Info, "cleared")
+    };
+    let record = telemetry::Condition {
+        t: now,
+        source: source.into(),
+        kind: kind.into(),
+        raised,
+        numbers,
+        text: text.clone(),
+    };
+    [
+        event(now, level, source, format!("{verb}: {text}")),
+        Telemetry::Condition(record),
+    ]
+}
+
 fn config_error(e: impl std::fmt::Display) -> CoreError {
     CoreError::Config(e.to_string())
 }

@@ -25,7 +25,7 @@
 //! as the reach grows, to `max_region_m`); a vehicle too close escapes the mean straight out, its
 //! standoff raised to the disc. The bearings' consistency check is a condition of its own.
 
-use std::collections::VecDeque;
+use std::collections::{BTreeMap, VecDeque};
 
 use drivers::receiver::ReceivedLine;
 use estimation::geodesy::{Enu, LocalFrame};
@@ -41,7 +41,7 @@ use telemetry::{
     TagDetection, Telemetry, TrackerConsistency, TrackerEstimate, TrackerKeepClear, TrackerState,
 };
 
-use super::{event, FleetReport};
+use super::{condition_change, event, FleetReport};
 use crate::targets_config::{OnLost, TargetsSettings};
 
 /// Own detections waiting for a pose, at most (a receiver flooding faster is cut).
@@ -159,7 +159,41 @@ pub enum TrackCondition {
 }
 
 impl TrackCondition {
-    /// The condition's name, the same while it holds (its numbers change).
+    /// The condition's kind, as `/conditions` records it: the same while it holds.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            TrackCondition::Lost(_) => "track_lost",
+            TrackCondition::TooClose { .. } => "too_close",
+            TrackCondition::Inconsistent(_) => "bearings_inconsistent",
+        }
+    }
+
+    /// Its numbers by name, for the `/conditions` record.
+    pub fn numbers(&self) -> BTreeMap<String, f64> {
+        let named: Vec<(&str, f64)> = match *self {
+            TrackCondition::Lost(LostReason::NoDetection { since_s }) => vec![("since_s", since_s)],
+            TrackCondition::Lost(LostReason::EssCollapse { ess }) => vec![("ess", ess)],
+            TrackCondition::TooClose {
+                distance,
+                min,
+                region,
+            } => vec![
+                ("distance_m", distance),
+                ("min_m", min),
+                ("region_m", region),
+            ],
+            TrackCondition::Inconsistent(c) => vec![
+                ("nis_mean", c.nis_mean),
+                ("window", c.window as f64),
+                ("lower", c.lower),
+                ("upper", c.upper),
+                ("inflation", c.inflation),
+            ],
+        };
+        named.into_iter().map(|(k, v)| (k.to_string(), v)).collect()
+    }
+
+    /// The condition's name in words, the same while it holds (its numbers change).
     pub fn name(&self) -> &'static str {
         match self {
             TrackCondition::Lost(_) => "track lost",
@@ -587,24 +621,23 @@ impl Tracking {
     }
 }
 
-/// Events as the safety envelope's: `breach: X` when a condition is raised, `cleared: X` (with
-/// its last numbers) when it clears, both when one condition gives way to another; `raised`
-/// holds the condition in force.
+/// Records as the safety envelope's: `breach: X` and a raised condition when one is raised,
+/// `cleared: X` (with its last numbers) and a cleared one when it clears, both when one condition
+/// gives way to another; `raised` holds the condition in force.
 fn transition(
     raised: &mut Option<TrackCondition>,
     now: f64,
     condition: Option<TrackCondition>,
 ) -> Vec<Telemetry> {
-    let breach =
-        |c: &TrackCondition| event(now, LogLevel::Error, "tracker", format!("breach: {c}"));
-    let cleared =
-        |c: &TrackCondition| event(now, LogLevel::Info, "tracker", format!("cleared: {c}"));
+    let change = |c: &TrackCondition, up| {
+        condition_change(now, "tracker", c.kind(), up, c.numbers(), c.to_string())
+    };
     let records = match (&*raised, &condition) {
         (None, None) => Vec::new(),
-        (Some(was), Some(c)) if was.name() == c.name() => Vec::new(),
-        (None, Some(c)) => vec![breach(c)],
-        (Some(was), None) => vec![cleared(was)],
-        (Some(was), Some(c)) => vec![cleared(was), breach(c)],
+        (Some(was), Some(c)) if was.kind() == c.kind() => Vec::new(),
+        (None, Some(c)) => change(c, true).to_vec(),
+        (Some(was), None) => change(was, false).to_vec(),
+        (Some(was), Some(c)) => [change(was, false), change(c, true)].concat(),
     };
     *raised = condition;
     records
@@ -858,6 +891,10 @@ mod tests {
         assert!(matches!(out.condition, Some(TrackCondition::Lost(_))));
         assert!(out.targets.is_none());
         // One condition gives way to another: the first cleared, then the second raised.
+        assert_eq!(
+            condition_kinds(&out.records),
+            [("too_close", false), ("track_lost", true)]
+        );
         let lost = tracker_events(&out.records);
         assert_eq!(lost.len(), 2, "{lost:?}");
         assert!(
@@ -1087,10 +1124,22 @@ mod tests {
         );
         let mut raised = None;
         let events = transition(&mut raised, 1.0, Some(c));
-        assert!(
-            matches!(&events[..], [Telemetry::LogEvent(e)] if e.message.starts_with("breach: bearings inconsistent: ")),
+        assert_eq!(
+            condition_kinds(&events),
+            [("bearings_inconsistent", true)],
             "{events:?}"
         );
+    }
+
+    /// The `/conditions` records' (kind, raised), in order.
+    fn condition_kinds(records: &[Telemetry]) -> Vec<(&str, bool)> {
+        records
+            .iter()
+            .filter_map(|r| match r {
+                Telemetry::Condition(c) => Some((c.kind.as_str(), c.raised)),
+                _ => None,
+            })
+            .collect()
     }
 
     fn tracker_events(records: &[Telemetry]) -> Vec<String> {

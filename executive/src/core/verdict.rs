@@ -6,7 +6,7 @@ use mission::targets::TargetSet;
 use telemetry::{LogLevel, Telemetry};
 
 use super::progress::HoldReason;
-use super::{event, FleetReport};
+use super::{condition_change, event, FleetReport};
 use crate::safety::Verdict;
 use crate::safety::{
     FixInput, FrontseatStatus, PeerSeen, SafetyEnvelope, SafetyInputs, SafetyReport, Transition,
@@ -76,9 +76,13 @@ pub(super) fn check(envelope: Option<&mut SafetyEnvelope>, view: &SafetyView) ->
 }
 
 fn transition_records(now: f64, stop: &str, report: &SafetyReport) -> Vec<Telemetry> {
-    let breaches = report.transitions.iter().map(|tr| match tr {
-        Transition::Raised(b) => event(now, LogLevel::Error, "safety", format!("breach: {b}")),
-        Transition::Cleared(b) => event(now, LogLevel::Info, "safety", format!("cleared: {b}")),
+    let breaches = report.transitions.iter().flat_map(|tr| {
+        let (b, raised) = match tr {
+            Transition::Raised(b) => (b, true),
+            Transition::Cleared(b) => (b, false),
+        };
+        let kind = b.kind().to_string();
+        condition_change(now, "safety", &kind, raised, b.numbers(), b.to_string())
     });
     let peers = report
         .peer_transitions

@@ -105,6 +105,17 @@ impl BreachKind {
 }
 
 impl Breach {
+    /// Its numbers by field name (`age_s`, `limit_s`, ...), for the `/conditions` record.
+    pub fn numbers(&self) -> std::collections::BTreeMap<String, f64> {
+        let Ok(serde_json::Value::Object(fields)) = serde_json::to_value(self) else {
+            return Default::default();
+        };
+        fields
+            .into_iter()
+            .filter_map(|(k, v)| Some((k, v.as_f64()?)))
+            .collect()
+    }
+
     pub fn kind(&self) -> BreachKind {
         match self {
             Self::OutsideRegion { .. } => BreachKind::Region,

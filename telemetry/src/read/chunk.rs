@@ -367,11 +367,11 @@ mod tests {
             }
             // The CRC covers the records, so what decodes after a flip is the 16 bytes of the two
             // message times and a few frame-header bits that leave the output as it was:
-            // measured 17 of 7564 bytes taken with zstd, 16 of 30179 uncompressed, and 21 of
-            // 10735 with lz4: its last 4 are the frame's own checksum, which the reader leaves to
-            // the chunk's CRC (19 of 10588 when it checked both).
+            // measured 18 of 8757 bytes taken with zstd, 16 of 33960 uncompressed, and 22 of
+            // 12356 with lz4 (the stream with `/conditions`; 21 of 10735 before): its last 4 are
+            // the frame's own checksum, which the reader leaves to the chunk's CRC.
             assert!(
-                (16..=21).contains(&taken),
+                (16..=22).contains(&taken),
                 "{compression:?}: {taken} of {} flips taken ({refused} refused)",
                 chunk.len()
             );

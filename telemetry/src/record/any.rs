@@ -18,6 +18,7 @@ pub enum Telemetry {
     LinkState(LinkState),
     LinkCounters(LinkCounters),
     LogEvent(LogEvent),
+    Condition(Condition),
     Truth(Truth),
     ReceiverLine(ReceiverLine),
     TagDetection(TagDetection),
@@ -68,6 +69,7 @@ impl Telemetry {
             TOPIC_LINK_STATE => T::LinkState(decode_as(topic, json)?),
             TOPIC_LINK_COUNTERS => T::LinkCounters(decode_as(topic, json)?),
             TOPIC_EVENTS => T::LogEvent(decode_as(topic, json)?),
+            TOPIC_CONDITIONS => T::Condition(decode_as(topic, json)?),
             TOPIC_TRUTH => T::Truth(decode_as(topic, json)?),
             TOPIC_RECEIVER_RX => T::ReceiverLine(decode_as(topic, json)?),
             TOPIC_TAG_DETECTIONS => T::TagDetection(decode_as(topic, json)?),
@@ -99,6 +101,7 @@ impl Telemetry {
             Telemetry::LinkState(r) => r.topic(),
             Telemetry::LinkCounters(r) => r.topic(),
             Telemetry::LogEvent(r) => r.topic(),
+            Telemetry::Condition(r) => r.topic(),
             Telemetry::Truth(r) => r.topic(),
             Telemetry::ReceiverLine(r) => r.topic(),
             Telemetry::TagDetection(r) => r.topic(),
@@ -129,6 +132,7 @@ pub fn topic_table() -> Vec<(&'static str, &'static str)> {
     rows::<LinkState>(&mut out);
     rows::<LinkCounters>(&mut out);
     rows::<LogEvent>(&mut out);
+    rows::<Condition>(&mut out);
     rows::<Truth>(&mut out);
     rows::<ReceiverLine>(&mut out);
     rows::<TagDetection>(&mut out);

@@ -23,6 +23,7 @@
 //! | `/link/state` | [`LinkState`] | `circum.LinkState` |
 //! | `/link/counters` | [`LinkCounters`] | `circum.LinkCounters` |
 //! | `/events` | [`LogEvent`] | `foxglove.Log` |
+//! | `/conditions` | [`Condition`] | `circum.Condition` |
 //! | `/truth` | [`Truth`] | `circum.Truth` |
 //! | `/receiver/rx` | [`ReceiverLine`] | `circum.ReceiverLine` |
 //! | `/tag/detections` | [`TagDetection`] | `circum.TagDetection` |
@@ -87,6 +88,7 @@ pub const TOPIC_FLEET_TX: &str = "/fleet/tx";
 pub const TOPIC_FLEET_RX: &str = "/fleet/rx";
 pub const TOPIC_TARGETS: &str = "/targets";
 pub const TOPIC_LINK_STATE: &str = "/link/state";
+pub const TOPIC_CONDITIONS: &str = "/conditions";
 pub const TOPIC_LINK_COUNTERS: &str = "/link/counters";
 pub const TOPIC_EVENTS: &str = "/events";
 pub const TOPIC_TRUTH: &str = "/truth";

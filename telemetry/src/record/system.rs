@@ -26,6 +26,29 @@ impl Record for LinkState {
     const TOPICS: &'static [&'static str] = &[TOPIC_LINK_STATE];
 }
 
+/// A condition raised or cleared (a safety breach, a tracker condition): what a reader keys
+/// on is `kind`, never the wording of `text`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct Condition {
+    /// When it was raised or cleared (mission time).
+    pub t: f64,
+    /// Who holds it: "safety" or "tracker".
+    pub source: String,
+    /// Its stable name ("standoff", "frontseat_link", "track_lost", ...), the same while it holds.
+    pub kind: String,
+    /// Raised (true) or cleared (false).
+    pub raised: bool,
+    /// Its numbers by name (`age_s`, `limit_s`, ...; when cleared: its last ones).
+    pub numbers: BTreeMap<String, f64>,
+    /// The condition with its numbers, as the event says it.
+    pub text: String,
+}
+
+impl Record for Condition {
+    const SCHEMA_NAME: &'static str = "circum.Condition";
+    const TOPICS: &'static [&'static str] = &[TOPIC_CONDITIONS];
+}
+
 /// A link's running counters (accepted, forged, replayed, malformed ...).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct LinkCounters {
