@@ -2,12 +2,14 @@
 //! ([`lab::sweep`]), one table row per run and vehicle. This module parses the arguments and
 //! prints; the lab does the work.
 
-use std::path::PathBuf;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use super::flags;
 use anyhow::{bail, Context};
-use lab::sweep::{parse_grid, Sweep};
+use lab::sweep::{parse_grid, Point, Row, Sweep};
+use mission::config::MissionConfig;
 
 /// Arguments of `circum sweep`.
 #[derive(clap::Args)]
@@ -123,6 +125,55 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bail!("give a GRID file, or `circum sweep merge DIR...`");
     };
     let started = Instant::now();
+    let plan = plan(&args, &grid)?;
+    set_fleet_key(&plan.source, &plan.sweep.mission)?;
+    // Held to the end: a second sweep into --out is refused, not mixed with this one.
+    let _lock = claim_out(&args, &grid, &plan.points)?;
+    outln!(
+        "circum sweep: {} runs of {}, {} mission s each in virtual time",
+        plan.points.len(),
+        plan.source,
+        plan.sweep.duration
+    )?;
+    if args.paper_faithful {
+        outln!("--paper-faithful: {}", executive::config::PAPER_FAITHFUL)?;
+    }
+    let results = plan.sweep.run(&plan.points, plan.jobs)?;
+    let outcome = gather(&plan.points, results);
+    let failed = outcome.failures.len();
+    let convention = args.convention.convention(false);
+    out!(
+        "{}",
+        lab::sweep::table(&plan.keys, &outcome.rows, convention)
+    )?;
+    match args.shard {
+        Some(shard) => write_shard(&args.out, shard, &plan, outcome, convention, started)?,
+        None => write_whole(&args.out, &plan, &outcome.rows, started)?,
+    }
+    if failed > 0 {
+        bail!("{failed} of {} runs failed (above)", plan.points.len());
+    }
+    Ok(())
+}
+
+/// A sweep as the arguments describe it, checked before any file is touched.
+struct Plan {
+    /// Where the mission came from, for messages.
+    source: String,
+    sweep: Sweep,
+    jobs: usize,
+    /// The base model the grid's values go into.
+    model: uvc_sim::ModelParams,
+    /// Points in the whole grid (a shard runs only some of them).
+    grid_points: usize,
+    /// The points this process runs, in the grid's order.
+    points: Vec<Point>,
+    /// The grid's keys, as the table's and the CSV's columns.
+    keys: Vec<String>,
+}
+
+/// Reads the mission, the flags, the base model and the grid into a [`Plan`].
+fn plan(args: &Args, grid: &Path) -> anyhow::Result<Plan> {
     let (source, mission, _) = flags::mission(args.config.as_deref(), args.paper_faithful)?;
     let duration = match args.duration {
         Some(d) => flags::duration("--duration", d)?,
@@ -134,26 +185,82 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(path) => lab::demo::read_sim_model(path)?,
         None => lab::demo::SimWorld::default(),
     };
-    let grid_text = std::fs::read_to_string(&grid)
-        .with_context(|| format!("cannot read {}", grid.display()))?;
-    let all = parse_grid(&grid_text, &base.model, mission.seed)
+    let (grid_points, points) = read_points(grid, args.shard, &base.model, mission.seed)?;
+    let keys: Vec<String> = points[0].settings.iter().map(|(k, _)| k.clone()).collect();
+    let lab::demo::SimWorld {
+        model,
+        actuator,
+        uvc,
+    } = base;
+    let sweep = Sweep {
+        mission,
+        test: test_name(args),
+        duration,
+        settle_s: args.settle,
+        out: args.out.clone(),
+        keep_logs: args.keep_logs,
+        convention: args.convention.convention(false),
+        actuator,
+        uvc,
+    };
+    Ok(Plan {
+        source,
+        sweep,
+        jobs,
+        model,
+        grid_points,
+        points,
+        keys,
+    })
+}
+
+/// The grid file's points (those of `shard` only, if given), and how many the whole grid has.
+fn read_points(
+    grid: &Path,
+    shard: Option<lab::shard::Shard>,
+    model: &uvc_sim::ModelParams,
+    seed: u64,
+) -> anyhow::Result<(usize, Vec<Point>)> {
+    let grid_text =
+        std::fs::read_to_string(grid).with_context(|| format!("cannot read {}", grid.display()))?;
+    let all = parse_grid(&grid_text, model, seed)
         .map_err(|e| anyhow::anyhow!("{}: {e}", grid.display()))?;
     let grid_points = all.len();
-    let points: Vec<_> = match args.shard {
+    let points: Vec<_> = match shard {
         Some(shard) => all.into_iter().filter(|p| shard.has(p.index)).collect(),
         None => all,
     };
     if points.is_empty() {
         bail!("--shard leaves no point of the grid's {grid_points} to this shard");
     }
-    let keys: Vec<String> = points[0].settings.iter().map(|(k, _)| k.clone()).collect();
+    Ok((grid_points, points))
+}
 
+/// The test's name in the figure's title: the mission file's stem, or `demo`.
+fn test_name(args: &Args) -> String {
+    args.config
+        .as_ref()
+        .and_then(|p| p.file_stem())
+        .map_or_else(|| "demo".to_string(), |s| s.to_string_lossy().into_owned())
+}
+
+/// The fleet key the mission names, made up for this sweep.
+fn set_fleet_key(source: &str, mission: &MissionConfig) -> anyhow::Result<()> {
     // The key goes only into this process's environment, before the sweep's threads start.
-    let exec = executive::ExecutiveConfig::from_mission(&mission)
+    let exec = executive::ExecutiveConfig::from_mission(mission)
         .map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
     if let Some(name) = exec.and_then(|e| e.fleet).and_then(|f| f.key_env) {
         std::env::set_var(name, lab::demo::random_key());
     }
+    Ok(())
+}
+
+/// Creates --out and locks it, once no earlier sweep's files there would be replaced unasked.
+fn claim_out(
+    args: &Args,
+    grid: &Path,
+    points: &[Point],
+) -> anyhow::Result<telemetry::lock::DirLock> {
     // An earlier sweep's table, figure and runs are not replaced unasked.
     let mut names: Vec<String> = points
         .iter()
@@ -166,102 +273,105 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ]),
         None => names.extend(["sweep.csv".to_string(), "sweep.png".to_string()]),
     }
-    let inputs: Vec<PathBuf> = [Some(&grid), args.config.as_ref(), args.sim_model.as_ref()]
-        .into_iter()
-        .flatten()
-        .cloned()
-        .collect();
+    let inputs: Vec<PathBuf> = [
+        Some(grid),
+        args.config.as_deref(),
+        args.sim_model.as_deref(),
+    ]
+    .into_iter()
+    .flatten()
+    .map(Path::to_path_buf)
+    .collect();
     super::output::fresh_files_in("--out", &args.out, &names, &inputs, args.force)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
-    // Held to the end: a second sweep into --out is refused, not mixed with this one.
-    let _lock = telemetry::lock::DirLock::acquire(&args.out).context("--out")?;
+    telemetry::lock::DirLock::acquire(&args.out).context("--out")
+}
 
-    let test = args
-        .config
-        .as_ref()
-        .and_then(|p| p.file_stem())
-        .map_or_else(|| "demo".to_string(), |s| s.to_string_lossy().into_owned());
-    let sweep = Sweep {
-        mission,
-        test,
-        duration,
-        settle_s: args.settle,
-        out: args.out.clone(),
-        keep_logs: args.keep_logs,
-        convention: args.convention.convention(false),
-        actuator: base.actuator.clone(),
-        uvc: base.uvc,
+/// What the runs gave: every row, the points that ran, and why each other point failed.
+struct Outcome {
+    rows: Vec<Row>,
+    done: Vec<usize>,
+    /// By point index, as the shard's manifest keeps them.
+    failures: BTreeMap<String, String>,
+}
+
+/// The runs' results joined, each failure reported on standard error as it is met.
+fn gather(points: &[Point], results: Vec<Result<Vec<Row>, lab::demo::LabError>>) -> Outcome {
+    let mut outcome = Outcome {
+        rows: Vec::new(),
+        done: Vec::new(),
+        failures: BTreeMap::new(),
     };
-    outln!(
-        "circum sweep: {} runs of {source}, {duration} mission s each in virtual time",
-        points.len()
-    )?;
-    if args.paper_faithful {
-        outln!("--paper-faithful: {}", executive::config::PAPER_FAITHFUL)?;
-    }
-    let results = sweep.run(&points, jobs)?;
-    let mut rows = Vec::new();
-    let mut done = Vec::new();
-    let mut failures = std::collections::BTreeMap::new();
     for (point, result) in points.iter().zip(results) {
         match result {
             Ok(r) => {
-                rows.extend(r);
-                done.push(point.index);
+                outcome.rows.extend(r);
+                outcome.done.push(point.index);
             }
             Err(e) => {
                 eprintln!("circum sweep: run {} failed: {e}", point.index);
-                failures.insert(point.index.to_string(), e.to_string());
+                outcome
+                    .failures
+                    .insert(point.index.to_string(), e.to_string());
             }
         }
     }
-    let failed = failures.len();
-    let convention = args.convention.convention(false);
-    out!("{}", lab::sweep::table(&keys, &rows, convention))?;
-    if let Some(shard) = args.shard {
-        let csv_path = lab::shard::Manifest::csv_path(&args.out, shard);
-        lab::sweep::write_file(&csv_path, &lab::sweep::csv(&keys, &rows))?;
-        let manifest = lab::shard::Manifest {
-            shard: shard.index,
-            of: shard.count,
-            points: grid_points,
-            table_header: lab::sweep::table_header(convention),
-            csv_header: lab::sweep::header(&keys).join(","),
-            done,
-            failed: failures,
-        };
-        let path = lab::shard::Manifest::path(&args.out, shard);
-        let text = toml::to_string(&manifest).context("cannot write the shard's manifest")?;
-        lab::sweep::write_file(&path, &text)?;
-        outln!(
-            "shard {} of {}: {} of the grid's {grid_points} points, {} rows in {}; manifest {}; \
-             wall time {:.1} s",
-            shard.index,
-            shard.count,
-            points.len(),
-            rows.len(),
-            csv_path.display(),
-            path.display(),
-            started.elapsed().as_secs_f64()
-        )?;
-        if failed > 0 {
-            bail!("{failed} of {} runs failed (above)", points.len());
-        }
-        return Ok(());
-    }
-    let csv_path = args.out.join("sweep.csv");
-    lab::sweep::write_file(&csv_path, &lab::sweep::csv(&keys, &rows))?;
-    let curves = lab::sweep::curves(&keys, &rows, &base.model);
+    outcome
+}
+
+/// A shard's rows and its manifest, for `sweep merge`.
+fn write_shard(
+    out: &Path,
+    shard: lab::shard::Shard,
+    plan: &Plan,
+    outcome: Outcome,
+    convention: replay::stats::Convention,
+    started: Instant,
+) -> anyhow::Result<()> {
+    let csv_path = lab::shard::Manifest::csv_path(out, shard);
+    lab::sweep::write_file(&csv_path, &lab::sweep::csv(&plan.keys, &outcome.rows))?;
+    let manifest = lab::shard::Manifest {
+        shard: shard.index,
+        of: shard.count,
+        points: plan.grid_points,
+        table_header: lab::sweep::table_header(convention),
+        csv_header: lab::sweep::header(&plan.keys).join(","),
+        done: outcome.done,
+        failed: outcome.failures,
+    };
+    let path = lab::shard::Manifest::path(out, shard);
+    let text = toml::to_string(&manifest).context("cannot write the shard's manifest")?;
+    lab::sweep::write_file(&path, &text)?;
+    outln!(
+        "shard {} of {}: {} of the grid's {} points, {} rows in {}; manifest {}; \
+         wall time {:.1} s",
+        shard.index,
+        shard.count,
+        plan.points.len(),
+        plan.grid_points,
+        outcome.rows.len(),
+        csv_path.display(),
+        path.display(),
+        started.elapsed().as_secs_f64()
+    )?;
+    Ok(())
+}
+
+/// A whole sweep's sweep.csv and, when the grid varies one key at a time, its curves.
+fn write_whole(out: &Path, plan: &Plan, rows: &[Row], started: Instant) -> anyhow::Result<()> {
+    let csv_path = out.join("sweep.csv");
+    lab::sweep::write_file(&csv_path, &lab::sweep::csv(&plan.keys, rows))?;
+    let curves = lab::sweep::curves(&plan.keys, rows, &plan.model);
     if !curves.is_empty() {
         outln!(
             "\none at a time, around the base model (mean, and range over seeds and vehicles):"
         )?;
         out!("{}", lab::sweep::curves_table(&curves))?;
-        let figure = args.out.join("sweep.png");
+        let figure = out.join("sweep.png");
         lab::sweep::draw_curves(
             &figure,
-            &format!("{} (one setting at a time)", sweep.test),
+            &format!("{} (one setting at a time)", plan.sweep.test),
             &curves,
         )?;
         outln!("figure: {}", figure.display())?;
@@ -272,9 +382,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         csv_path.display(),
         started.elapsed().as_secs_f64()
     )?;
-    if failed > 0 {
-        bail!("{failed} of {} runs failed (above)", points.len());
-    }
     Ok(())
 }
 
