@@ -10,8 +10,8 @@ use super::flags;
 use replay::calibrate::lags::LagOptions;
 use replay::calibrate::{
     calibration_latency_options, deviation_curve_deg, find_stretches, fit_stretches,
-    in_water_frame, pooled_timing, read_calibration_log, CalibrationLog, CalibrationOptions,
-    LinearFit, MapAssumptions, Timing, MIN_R2,
+    in_water_frame, pooled_timing, read_calibration_log, Calibration, CalibrationLog,
+    CalibrationOptions, ExecutiveSection, LinearFit, MapAssumptions, Stretch, Timing, MIN_R2,
 };
 
 /// Arguments of `circum calibrate`.
@@ -118,44 +118,62 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut stretches = Vec::new();
     let mut timings = Vec::new();
     for log in &args.logs {
-        let data = read_calibration_log(log, true)?;
-        let timing = Timing::of_log(
-            &data,
-            &calibration_latency_options(),
-            &LagOptions::default(),
-        );
-        print_timing(log, &timing)?;
+        let (timing, found) = read_log(log, &options)?;
         timings.push(timing);
-        let CalibrationLog {
-            settings,
-            fixes,
-            headings,
-            report,
-            ..
-        } = data;
-        if !report.is_clean() {
-            eprintln!("{report}");
-        }
-        if settings.is_empty() {
-            anyhow::bail!(
-                "{}: no $OMP commands logged: nothing to calibrate",
-                log.display()
-            );
-        }
-        if headings.is_empty() {
-            anyhow::bail!(
-                "{}: no compass headings logged: the turn rate cannot be measured",
-                log.display()
-            );
-        }
-        // the current the latency fit found: secants then measure the speed through the water
-        let fixes = match &timings.last().and_then(|t| t.latency.as_ref().ok()) {
-            Some(e) => in_water_frame(&fixes, e.current_mps),
-            None => fixes,
-        };
-        stretches.extend(find_stretches(&settings, &fixes, &headings, &options));
+        stretches.extend(found);
     }
     let cal = fit_stretches(&stretches, &options)?;
+    print_calibration(&cal)?;
+    let flag = poor_fit_flag(&cal, args.accept_low_r2)?;
+    let text = calibration_text(&cal, &timings, &flag)?;
+    write_text(&args, &text)
+}
+
+/// One log: its timing (printed), and its stretches of held settings.
+fn read_log(
+    log: &std::path::Path,
+    options: &CalibrationOptions,
+) -> anyhow::Result<(Timing, Vec<Stretch>)> {
+    let data = read_calibration_log(log, true)?;
+    let timing = Timing::of_log(
+        &data,
+        &calibration_latency_options(),
+        &LagOptions::default(),
+    );
+    print_timing(log, &timing)?;
+    let CalibrationLog {
+        settings,
+        fixes,
+        headings,
+        report,
+        ..
+    } = data;
+    if !report.is_clean() {
+        eprintln!("{report}");
+    }
+    if settings.is_empty() {
+        anyhow::bail!(
+            "{}: no $OMP commands logged: nothing to calibrate",
+            log.display()
+        );
+    }
+    if headings.is_empty() {
+        anyhow::bail!(
+            "{}: no compass headings logged: the turn rate cannot be measured",
+            log.display()
+        );
+    }
+    // the current the latency fit found: secants then measure the speed through the water
+    let fixes = match &timing.latency.as_ref().ok() {
+        Some(e) => in_water_frame(&fixes, e.current_mps),
+        None => fixes,
+    };
+    let stretches = find_stretches(&settings, &fixes, &headings, options);
+    Ok((timing, stretches))
+}
+
+/// The points the fits were made from, and the three fits.
+fn print_calibration(cal: &Calibration) -> std::io::Result<()> {
     outln!("{} stretches of held settings used", cal.stretches)?;
     outln!("motor      fin        v (m/s)    omega (rad/s)  secants")?;
     for p in &cal.points {
@@ -173,7 +191,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "fin = c0 + c1 motor + c2 omega",
         &cal.fin_from_motor_and_turn_rate,
     )?;
-    print_fit("fin = c0 + c1 omega / v", &cal.fin_from_turn_per_speed)?;
+    print_fit("fin = c0 + c1 omega / v", &cal.fin_from_turn_per_speed)
+}
+
+/// Refuses a poor fit unless --accept-low-r2; then warns, and returns the TOML's warning line
+/// (empty for a good fit).
+fn poor_fit_flag(cal: &Calibration, accept_low_r2: bool) -> anyhow::Result<String> {
     // The two fits the written map uses.
     let used = [
         ("motor = c0 + c1 v", &cal.motor_from_speed),
@@ -186,7 +209,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .collect();
     let mut flag = String::new();
     if !poor.is_empty() {
-        if !args.accept_low_r2 {
+        if !accept_low_r2 {
             anyhow::bail!(
                 "the fit is too poor to use: {}; calibrate with more or longer held settings, or pass --accept-low-r2 to write it anyway",
                 poor.join("; ")
@@ -201,8 +224,26 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             poor.join("; ")
         );
     }
+    Ok(flag)
+}
+
+/// The written TOML: the `[actuator]` and `[executive]` sections with their comments.
+fn calibration_text(cal: &Calibration, timings: &[Timing], flag: &str) -> anyhow::Result<String> {
     let section = cal.actuator_section(&MapAssumptions::default());
-    let (timing, speed_lag) = pooled_timing(&timings);
+    let (timing, speed_lag) = pooled_timing(timings);
+    let timing_note = timing_note(&timing, speed_lag);
+    let saturated = saturated_note(cal);
+    Ok(format!(
+        "{flag}# circum calibrate: fitted from {} stretches; neutral bytes, deadband, reverse speed, fin travel and\n\
+         # rate cap are not identified by the runs (Iver2 values assumed); max_mps is the fastest run.\n{saturated}{}\n{timing_note}{}",
+        cal.stretches,
+        toml::to_string(&section).context("writing the actuator TOML")?,
+        toml::to_string(&timing).context("writing the executive TOML")?
+    ))
+}
+
+/// The comment above the `[executive]` section: what its timing values are, and which are not.
+fn timing_note(timing: &ExecutiveSection, speed_lag: Option<f64>) -> String {
     let missing: Vec<&str> = [
         ("fix_latency_s", timing.executive.fix_latency_s),
         ("lag_compensation_s", timing.executive.lag_compensation_s),
@@ -232,7 +273,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             missing.join(", ")
         ));
     }
-    let saturated = if cal.saturated_motors.is_empty() {
+    timing_note
+}
+
+/// The comment on motor settings past the top speed (empty when there are none).
+fn saturated_note(cal: &Calibration) -> String {
+    if cal.saturated_motors.is_empty() {
         String::new()
     } else {
         let motors: Vec<String> = cal
@@ -246,14 +292,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             motors.join(", "),
             cal.speed_range.1
         )
-    };
-    let text = format!(
-        "{flag}# circum calibrate: fitted from {} stretches; neutral bytes, deadband, reverse speed, fin travel and\n\
-         # rate cap are not identified by the runs (Iver2 values assumed); max_mps is the fastest run.\n{saturated}{}\n{timing_note}{}",
-        cal.stretches,
-        toml::to_string(&section).context("writing the actuator TOML")?,
-        toml::to_string(&timing).context("writing the executive TOML")?
-    );
+    }
+}
+
+/// The TOML to --out, or to standard output.
+fn write_text(args: &Args, text: &str) -> anyhow::Result<()> {
     match &args.out {
         Some(path) => {
             use std::io::Write as _;
