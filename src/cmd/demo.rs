@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use super::flags;
 use anyhow::{bail, Context};
-use lab::demo::{replay_logs, run_fleet, run_virtual, Demo, Pace};
+use lab::demo::{replay_logs, run_fleet, run_virtual, Demo, Outcome, Pace};
 
 /// Arguments of `circum demo`.
 #[derive(clap::Args)]
@@ -127,25 +127,8 @@ const TEST_NAME: &str = "demo";
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let started = Instant::now();
-    let pace = if args.virtual_time {
-        Pace::Virtual
-    } else {
-        let time_scale = flags::time_scale("--time-scale", args.time_scale)?;
-        Pace::Wall { time_scale }
-    };
-    let (source, mut mission, mut facts) =
-        flags::mission(args.config.as_deref(), args.paper_faithful)?;
-    if let Some(path) = &args.animal {
-        lab::demo::replace_animals(&mut mission, path)
-            .map_err(|e| anyhow::anyhow!("{source}: --animal: {e}"))?;
-    }
-    if args.seed_offset != 0 {
-        lab::demo::offset_seeds(&mut mission, args.seed_offset)
-            .map_err(|e| anyhow::anyhow!("{source}: --seed-offset: {e}"))?;
-        facts = mission
-            .check()
-            .map_err(|e| anyhow::anyhow!("{source}: --seed-offset: {e}"))?;
-    }
+    let pace = pace_of(&args)?;
+    let (source, mission, facts) = read_mission(&args)?;
     if args.paper_faithful {
         outln!("--paper-faithful: {}", executive::config::PAPER_FAITHFUL)?;
     }
@@ -154,64 +137,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => mission.duration,
     };
     flags::offset("--settle", args.settle, duration)?;
-    let mut world = match &args.sim_model {
-        Some(path) => lab::demo::read_sim_model(path)?,
-        None => lab::demo::SimWorld::default(),
-    };
-    if let Some(value) = &args.uvc_profile {
-        world.uvc.profile = uvc_sim::BehaviourProfile::from_name_or_file(value)
-            .with_context(|| format!("--uvc-profile {value}"))?;
-    }
+    let world = read_world(&args)?;
     let mut demo = Demo::with_pace(mission, &facts, pace, world)
         .map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
-    let live = if args.virtual_time {
-        None
-    } else {
-        flags::live("--live", &args.live)?
-    };
-    demo.live = live.map(|bind| {
-        let mut config = demo.executive.live.clone().map_or_else(
-            || live::LiveConfig::new(bind),
-            |c| live::LiveConfig { bind, ..c },
-        );
-        config.raw_sentences |= args.live_raw_sentences;
-        config
-    });
-    // The default port may be another demo's: any free one then (an explicit one must be free).
-    demo.live_any_port_if_taken = args.live == DEFAULT_LIVE;
-
-    // The key goes only into this process's environment, before any other thread starts: a
-    // fresh one, unless the variable holds one already (a shore station's terminal shares it).
-    if let Some(name) = &demo.key_env {
-        if std::env::var(name).is_ok_and(|k| !k.trim().is_empty()) {
-            outln!("fleet key: from ${name}")?;
-        } else {
-            std::env::set_var(name, lab::demo::random_key());
-        }
-    }
-
-    // What the run writes, checked before anything is: no earlier file replaced unasked, no
-    // input written over, and room for it all.
-    let mut names: Vec<String> = demo
-        .ids
-        .iter()
-        .map(|&id| format!("{}-truth.csv", lab::demo::sim_name(id)))
-        .collect();
-    names.extend(["animal1-truth.csv".to_string(), "figures".to_string()]);
-    let inputs: Vec<PathBuf> = (args
-        .config
-        .iter()
-        .chain(&args.sim_model)
-        .chain(&args.animal))
-    .cloned()
-    .collect();
-    super::output::fresh_files_in("--out", &args.out, &names, &inputs, args.force)?;
-    let (need, terms) = demo_bytes(&demo, duration);
-    super::output::room_for("--out", &args.out, need, &terms)?;
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    set_live(&mut demo, &args)?;
+    set_fleet_key(&demo)?;
     // Held to the end: a second demo into --out is refused, not mixed with this one.
-    let _lock = telemetry::lock::DirLock::acquire(&args.out).context("--out")?;
+    let _lock = claim_out(&args, &demo, duration)?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -228,6 +160,114 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         pace_text(pace)
     )?;
     Ok(())
+}
+
+/// Virtual time, or the wall clock at --time-scale.
+fn pace_of(args: &Args) -> anyhow::Result<Pace> {
+    Ok(if args.virtual_time {
+        Pace::Virtual
+    } else {
+        let time_scale = flags::time_scale("--time-scale", args.time_scale)?;
+        Pace::Wall { time_scale }
+    })
+}
+
+/// The mission (where it came from, the config, its facts), with --animal and --seed-offset
+/// applied.
+fn read_mission(
+    args: &Args,
+) -> anyhow::Result<(
+    String,
+    mission::config::MissionConfig,
+    mission::config::Facts,
+)> {
+    let (source, mut mission, mut facts) =
+        flags::mission(args.config.as_deref(), args.paper_faithful)?;
+    if let Some(path) = &args.animal {
+        lab::demo::replace_animals(&mut mission, path)
+            .map_err(|e| anyhow::anyhow!("{source}: --animal: {e}"))?;
+    }
+    if args.seed_offset != 0 {
+        lab::demo::offset_seeds(&mut mission, args.seed_offset)
+            .map_err(|e| anyhow::anyhow!("{source}: --seed-offset: {e}"))?;
+        facts = mission
+            .check()
+            .map_err(|e| anyhow::anyhow!("{source}: --seed-offset: {e}"))?;
+    }
+    Ok((source, mission, facts))
+}
+
+/// What the simulated vehicles really are: --sim-model, with --uvc-profile's profile.
+fn read_world(args: &Args) -> anyhow::Result<lab::demo::SimWorld> {
+    let mut world = match &args.sim_model {
+        Some(path) => lab::demo::read_sim_model(path)?,
+        None => lab::demo::SimWorld::default(),
+    };
+    if let Some(value) = &args.uvc_profile {
+        world.uvc.profile = uvc_sim::BehaviourProfile::from_name_or_file(value)
+            .with_context(|| format!("--uvc-profile {value}"))?;
+    }
+    Ok(world)
+}
+
+/// The live view as --live and --live-raw-sentences say (none in virtual time).
+fn set_live(demo: &mut Demo, args: &Args) -> anyhow::Result<()> {
+    let live = if args.virtual_time {
+        None
+    } else {
+        flags::live("--live", &args.live)?
+    };
+    demo.live = live.map(|bind| {
+        let mut config = demo.executive.live.clone().map_or_else(
+            || live::LiveConfig::new(bind),
+            |c| live::LiveConfig { bind, ..c },
+        );
+        config.raw_sentences |= args.live_raw_sentences;
+        config
+    });
+    // The default port may be another demo's: any free one then (an explicit one must be free).
+    demo.live_any_port_if_taken = args.live == DEFAULT_LIVE;
+    Ok(())
+}
+
+/// The fleet key the mission names, unless its variable holds one already.
+fn set_fleet_key(demo: &Demo) -> std::io::Result<()> {
+    // The key goes only into this process's environment, before any other thread starts: a
+    // fresh one, unless the variable holds one already (a shore station's terminal shares it).
+    if let Some(name) = &demo.key_env {
+        if std::env::var(name).is_ok_and(|k| !k.trim().is_empty()) {
+            outln!("fleet key: from ${name}")?;
+        } else {
+            std::env::set_var(name, lab::demo::random_key());
+        }
+    }
+    Ok(())
+}
+
+/// Creates --out and locks it, once the run's files are known to fit and to replace nothing
+/// unasked.
+fn claim_out(args: &Args, demo: &Demo, duration: f64) -> anyhow::Result<telemetry::lock::DirLock> {
+    // What the run writes, checked before anything is: no earlier file replaced unasked, no
+    // input written over, and room for it all.
+    let mut names: Vec<String> = demo
+        .ids
+        .iter()
+        .map(|&id| format!("{}-truth.csv", lab::demo::sim_name(id)))
+        .collect();
+    names.extend(["animal1-truth.csv".to_string(), "figures".to_string()]);
+    let inputs: Vec<PathBuf> = (args
+        .config
+        .iter()
+        .chain(&args.sim_model)
+        .chain(&args.animal))
+    .cloned()
+    .collect();
+    super::output::fresh_files_in("--out", &args.out, &names, &inputs, args.force)?;
+    let (need, terms) = demo_bytes(demo, duration);
+    super::output::room_for("--out", &args.out, need, &terms)?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    telemetry::lock::DirLock::acquire(&args.out).context("--out")
 }
 
 /// One line per vehicle: its frontseat, its fleet link and its target feed.
@@ -266,6 +306,81 @@ fn pace_text(pace: Pace) -> String {
     }
 }
 
+/// What the header printed once the fleet listens says, taken from the demo before it runs.
+struct Header {
+    pace: Pace,
+    duration: f64,
+    targets: usize,
+    has_fleet: bool,
+    ids: Vec<u32>,
+    key_env: Option<String>,
+    uvc_line: Option<String>,
+    /// The shore station's mission file, as the line suggesting it names it.
+    station_file: &'static str,
+}
+
+impl Header {
+    fn of(demo: &Demo, args: &Args, duration: f64) -> Self {
+        let targets: usize = demo
+            .mission
+            .initial_target_points()
+            .iter()
+            .map(Vec::len)
+            .sum();
+        // every simulated vehicle has the world's UVC
+        let uvc_line = demo.sim.vehicle.first().map(|v| {
+            format!(
+                "  simulated UVC: profile {}, Remote Helm {}\n",
+                v.uvc.profile.name(),
+                v.uvc.remote_helm_version_major
+            )
+        });
+        let station_file = match args.config {
+            None => "configs/station.toml",
+            Some(_) => "STATION.toml",
+        };
+        Header {
+            pace: demo.pace,
+            duration,
+            targets,
+            has_fleet: demo.executive.fleet.is_some(),
+            ids: demo.ids.clone(),
+            key_env: demo.key_env.clone(),
+            uvc_line,
+            station_file,
+        }
+    }
+
+    /// The header: the run, one line per vehicle, the live view and the shore station.
+    fn text(&self, s: &lab::demo::Started) -> String {
+        let (pace, duration, targets) = (self.pace, self.duration, self.targets);
+        let about = match pace {
+            Pace::Wall { time_scale } => format!(" (about {:.0} s)", duration / time_scale),
+            Pace::Virtual => String::new(),
+        };
+        let mut header = format!(
+            "circum demo: {} vehicles around {targets} targets, {duration} mission s {}{about}\n",
+            self.ids.len(),
+            pace_text(pace)
+        );
+        header.push_str(&vehicle_lines(s, &self.ids, pace, self.has_fleet));
+        header.push_str(self.uvc_line.as_deref().unwrap_or_default());
+        if let Some(address) = s.live {
+            header.push_str(&format!("  live view ws://{address}\n"));
+        }
+        if let (Pace::Wall { time_scale }, false) = (pace, s.feeds.is_empty()) {
+            header.push_str(&format!(
+                "  shore station (another terminal, same ${}): circum station {} \
+                 --time-scale {time_scale} --epoch-unix {:.3}\n",
+                self.key_env.as_deref().unwrap_or("fleet key"),
+                self.station_file,
+                s.epoch_unix
+            ));
+        }
+        header
+    }
+}
+
 /// Runs the fleet, prints what it left, then replays the logs; Ctrl-C stops either stage
 /// (the signal handler stays installed once taken, so the replay must listen for it too).
 fn replay_after_run(
@@ -275,50 +390,9 @@ fn replay_after_run(
     duration: f64,
 ) -> anyhow::Result<String> {
     let pace = demo.pace;
-    let targets: usize = demo
-        .mission
-        .initial_target_points()
-        .iter()
-        .map(Vec::len)
-        .sum();
-    let has_fleet = demo.executive.fleet.is_some();
-    let ids = demo.ids.clone();
-    let key_env = demo.key_env.clone();
-    // every simulated vehicle has the world's UVC
-    let uvc_line = demo.sim.vehicle.first().map(|v| {
-        format!(
-            "  simulated UVC: profile {}, Remote Helm {}\n",
-            v.uvc.profile.name(),
-            v.uvc.remote_helm_version_major
-        )
-    });
-    let station_file = match args.config {
-        None => "configs/station.toml",
-        Some(_) => "STATION.toml",
-    };
+    let header = Header::of(&demo, args, duration);
     let started = |s: &lab::demo::Started| {
-        let about = match pace {
-            Pace::Wall { time_scale } => format!(" (about {:.0} s)", duration / time_scale),
-            Pace::Virtual => String::new(),
-        };
-        let mut header = format!(
-            "circum demo: {} vehicles around {targets} targets, {duration} mission s {}{about}\n",
-            ids.len(),
-            pace_text(pace)
-        );
-        header.push_str(&vehicle_lines(s, &ids, pace, has_fleet));
-        header.push_str(uvc_line.as_deref().unwrap_or_default());
-        if let Some(address) = s.live {
-            header.push_str(&format!("  live view ws://{address}\n"));
-        }
-        if let (Pace::Wall { time_scale }, false) = (pace, s.feeds.is_empty()) {
-            header.push_str(&format!(
-                "  shore station (another terminal, same ${}): circum station {station_file} \
-                 --time-scale {time_scale} --epoch-unix {:.3}\n",
-                key_env.as_deref().unwrap_or("fleet key"),
-                s.epoch_unix
-            ));
-        }
+        let header = header.text(s);
         // A closed stdout must not stop the vehicles; the report after the run says so.
         let _ = out!("{header}");
     };
@@ -333,7 +407,19 @@ fn replay_after_run(
         // On a paused runtime of its own, on this thread.
         Pace::Virtual => run_virtual(demo, &args.out, duration, started, interrupt)?,
     };
+    print_outcome(&outcome)?;
+    if outcome.interrupted {
+        bail!("interrupted: stopped every vehicle and closed the logs above");
+    }
+    // Statistics from a run that fell behind would describe another controller: refuse them.
+    outcome.check_pace()?;
+    // Nor is there anything to replay of a vehicle that never commanded or never circled.
+    outcome.check_progress()?;
+    replay(runtime, outcome, args)
+}
 
+/// What the run left: each vehicle's periods and logs, the live view's counts, the truth files.
+fn print_outcome(outcome: &Outcome) -> std::io::Result<()> {
     for (id, report) in &outcome.reports {
         let files: Vec<String> = report
             .log
@@ -363,14 +449,16 @@ fn replay_after_run(
             outcome.sim_epoch_unix
         )?;
     }
-    if outcome.interrupted {
-        bail!("interrupted: stopped every vehicle and closed the logs above");
-    }
-    // Statistics from a run that fell behind would describe another controller: refuse them.
-    outcome.check_pace()?;
-    // Nor is there anything to replay of a vehicle that never commanded or never circled.
-    outcome.check_progress()?;
+    Ok(())
+}
 
+/// Replay's statistics and figures of the run's logs (and the tracker's, with an animal), on a
+/// blocking thread; Ctrl-C stops it.
+fn replay(
+    runtime: &tokio::runtime::Runtime,
+    outcome: Outcome,
+    args: &Args,
+) -> anyhow::Result<String> {
     let logs = outcome.logs();
     // The statistics table names the test after the mission file.
     let test = args
