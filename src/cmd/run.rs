@@ -1,6 +1,6 @@
 //! `circum run`: the mission executive of one vehicle (backseat computer).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::SystemTime;
 
@@ -9,7 +9,7 @@ use anyhow::{bail, Context};
 use super::flags;
 use executive::core::clock::unix_s;
 use executive::core::{Clock, ScaledUtc, SystemUtc};
-use executive::{ExecutiveConfig, RunOptions};
+use executive::{ExecutiveConfig, RunOptions, RunReport};
 use message_text::Num;
 use mission::config::MissionConfig;
 
@@ -52,18 +52,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let text = std::fs::read_to_string(&args.config)
-        .with_context(|| format!("cannot read {}", args.config.display()))?;
-    let mission = MissionConfig::from_toml_str(&text)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", args.config.display()))?;
-    let mut exec = ExecutiveConfig::from_mission(&mission)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", args.config.display()))?
-        .ok_or_else(|| {
-            anyhow::anyhow!(
-                "{}: the mission has no [executive] table",
-                args.config.display()
-            )
-        })?;
+    let (text, mission, mut exec) = read_config(&args.config)?;
     flags::time_scale("--time-scale", args.time_scale)?;
     if let Some(d) = args.duration {
         flags::duration("--duration", d)?;
@@ -75,13 +64,58 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.time_scale,
         args.duration.unwrap_or(mission.duration),
     )?;
+    let run_id = run_id(args.epoch_unix);
+    let duration = calibration_duration(&mut exec, &args)?;
+    if let Some(value) = &args.live {
+        exec.live = flags::live("--live", value)?.map(|bind| match exec.live.take() {
+            Some(configured) => live::LiveConfig { bind, ..configured },
+            None => live::LiveConfig::new(bind),
+        });
+    }
+    let options = RunOptions {
+        vehicle: args.vehicle,
+        time_scale: args.time_scale,
+        duration,
+        log_dir: args.log_dir,
+        config_text: text,
+        clock,
+        run_id,
+        start_mission: args.start_mission.map(start_mission),
+        live: None,
+        datagrams: executive::run::Datagrams::Udp,
+    };
+    let report = execute(&mission, &exec, options, args.vehicle)?;
+    print_report(&report, args.vehicle)
+}
+
+/// The mission file's text, the mission, and its [executive] table (which it must have).
+fn read_config(config: &Path) -> anyhow::Result<(String, MissionConfig, ExecutiveConfig)> {
+    let text = std::fs::read_to_string(config)
+        .with_context(|| format!("cannot read {}", config.display()))?;
+    let mission = MissionConfig::from_toml_str(&text)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", config.display()))?;
+    let exec = ExecutiveConfig::from_mission(&mission)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", config.display()))?
+        .ok_or_else(|| {
+            anyhow::anyhow!("{}: the mission has no [executive] table", config.display())
+        })?;
+    Ok((text, mission, exec))
+}
+
+/// The log's run id.
+fn run_id(epoch_unix: Option<f64>) -> String {
     // Executives given one --epoch-unix are one lab run; each other start is its own.
-    let run_id = match args.epoch_unix {
+    match epoch_unix {
         Some(s) => telemetry::write::epoch_run_id(
             std::time::UNIX_EPOCH + std::time::Duration::from_secs_f64(s.max(0.0)),
         ),
         None => telemetry::write::new_run_id(),
-    };
+    }
+}
+
+/// The run's duration: --duration, or for a calibration run without it the schedule and a
+/// minute (the schedule, default if absent, checked).
+fn calibration_duration(exec: &mut ExecutiveConfig, args: &Args) -> anyhow::Result<Option<f64>> {
     let mut duration = args.duration;
     if args.calibration {
         let settings = exec.calibration.get_or_insert_with(Default::default);
@@ -91,39 +125,34 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let schedule_s = settings.hold_s * settings.settings as f64;
         duration = duration.or(Some(schedule_s + 60.0));
     }
-    if let Some(value) = &args.live {
-        exec.live = flags::live("--live", value)?.map(|bind| match exec.live.take() {
-            Some(configured) => live::LiveConfig { bind, ..configured },
-            None => live::LiveConfig::new(bind),
-        });
+    Ok(duration)
+}
+
+/// --start-mission's `$OMSTART`: the mission file, run as a normal mission.
+fn start_mission(mission: String) -> drivers::sentence::OmStart {
+    drivers::sentence::OmStart {
+        ignore_gps: false,
+        ignore_sounder: false,
+        ignore_pressure_cal: false,
+        mission_type: drivers::sentence::MissionType::Normal,
+        mission,
+        srp: None,
     }
-    let mut options = RunOptions {
-        vehicle: args.vehicle,
-        time_scale: args.time_scale,
-        duration,
-        log_dir: args.log_dir,
-        config_text: text,
-        clock,
-        run_id,
-        start_mission: args
-            .start_mission
-            .map(|mission| drivers::sentence::OmStart {
-                ignore_gps: false,
-                ignore_sounder: false,
-                ignore_pressure_cal: false,
-                mission_type: drivers::sentence::MissionType::Normal,
-                mission,
-                srp: None,
-            }),
-        live: None,
-        datagrams: executive::run::Datagrams::Udp,
-    };
+}
+
+/// Runs the executive to the end (Ctrl-C stops it), with the live view when one is configured.
+fn execute(
+    mission: &MissionConfig,
+    exec: &ExecutiveConfig,
+    mut options: RunOptions,
+    vehicle: u32,
+) -> anyhow::Result<RunReport> {
     let runtime = tokio::runtime::Runtime::new().context("cannot start the tokio runtime")?;
-    let report = runtime.block_on(async {
+    runtime.block_on(async {
         let server = match exec.live.clone() {
             Some(config) => {
-                let name = format!("circum vehicle {}", args.vehicle);
-                let server = executive::live_view::start_live(&mission, &exec, config, &name)
+                let name = format!("circum vehicle {vehicle}");
+                let server = executive::live_view::start_live(mission, exec, config, &name)
                     .await
                     .context("live view")?;
                 // A closed stdout must not stop the vehicle.
@@ -133,13 +162,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }
             None => None,
         };
-        let report = executive::run(&mission, &exec, options, super::signals::interrupted()).await;
+        let report = executive::run(mission, exec, options, super::signals::interrupted()).await;
         if let Some(server) = server {
             let counts = server.stop().await;
             let _ = outln!("live view: {counts}");
         }
         anyhow::Ok(report?)
-    })?;
+    })
+}
+
+/// The run's logs and counts; a shortfall is an error, after them.
+fn print_report(report: &RunReport, vehicle: u32) -> anyhow::Result<()> {
     for f in &report.log.files {
         outln!("log {}", f.display())?;
     }
@@ -163,7 +196,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         report.progress.circling
     )?;
     if let Some(short) = &report.shortfall {
-        bail!("vehicle {}: {short}", args.vehicle);
+        bail!("vehicle {vehicle}: {short}");
     }
     let mut latency = report.answer_to_command_s.clone();
     latency.sort_by(f64::total_cmp);
