@@ -58,6 +58,53 @@ fn parse_fault(text: &str) -> anyhow::Result<Fault> {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    let config = read_config(&args)?;
+    let faults = args
+        .faults
+        .iter()
+        .map(|f| parse_fault(f))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    if let Some(s) = args.stop_after {
+        flags::duration("--stop-after", s)?;
+    }
+    if let Some(scale) = args.time_scale {
+        flags::time_scale("--time-scale", scale)?;
+    }
+    // Held to the end (see lock_truth_dirs).
+    let _locks = lock_truth_dirs(&args, &config)?;
+    let (truth_tx, truth_rx) = tokio::sync::mpsc::unbounded_channel();
+    let truth_log = match &args.truth_mcap {
+        Some(dir) => {
+            let scale = args.time_scale.unwrap_or(config.time_scale);
+            let log = TruthLog::create(dir, &config, std::time::SystemTime::now(), 0.5 * scale)
+                .with_context(|| format!("creating truth logs in {}", dir.display()))?;
+            Some(log)
+        }
+        None => None,
+    };
+    let options = ServeOptions {
+        port: args.port,
+        time_scale: args.time_scale,
+        pty: args.pty,
+        // In-memory listeners serve a backseat in this process only (the lab's virtual time).
+        memory: false,
+        truth_dir: args.truth_dir.clone(),
+        faults,
+        truth_tx: truth_log.as_ref().map(|_| truth_tx),
+        // The animal's truth goes to CSV only for now (no /animal/truth MCAP writer yet).
+        animal_tx: None,
+    };
+    let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+    runtime.block_on(serve(
+        config,
+        options,
+        truth_log.map(|log| (log, truth_rx)),
+        args.stop_after,
+    ))
+}
+
+/// The simulator's config (the file, or the default), with --start-in-mission and --profile.
+fn read_config(args: &Args) -> anyhow::Result<SimConfig> {
     let mut config = match &args.config {
         Some(path) => {
             let text = std::fs::read_to_string(path)
@@ -83,17 +130,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             v.uvc.profile = profile;
         }
     }
-    let faults = args
-        .faults
-        .iter()
-        .map(|f| parse_fault(f))
-        .collect::<anyhow::Result<Vec<_>>>()?;
-    if let Some(s) = args.stop_after {
-        flags::duration("--stop-after", s)?;
-    }
-    if let Some(scale) = args.time_scale {
-        flags::time_scale("--time-scale", scale)?;
-    }
+    Ok(config)
+}
+
+/// Creates and locks every directory that gets truth files (each once).
+fn lock_truth_dirs(
+    args: &Args,
+    config: &SimConfig,
+) -> anyhow::Result<Vec<telemetry::lock::DirLock>> {
     // Every directory that gets truth files is locked to the end: a second simulator writing
     // there is refused, so neither truncates the other's files.
     let mut truth_dirs: Vec<(&str, PathBuf)> = Vec::new();
@@ -126,61 +170,52 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         locks.push(telemetry::lock::DirLock::acquire(&dir).context(option)?);
         locked.push(canonical);
     }
-    let (truth_tx, truth_rx) = tokio::sync::mpsc::unbounded_channel();
-    let truth_log = match &args.truth_mcap {
-        Some(dir) => {
-            let scale = args.time_scale.unwrap_or(config.time_scale);
-            let log = TruthLog::create(dir, &config, std::time::SystemTime::now(), 0.5 * scale)
-                .with_context(|| format!("creating truth logs in {}", dir.display()))?;
-            Some(log)
-        }
-        None => None,
-    };
-    let options = ServeOptions {
-        port: args.port,
-        time_scale: args.time_scale,
-        pty: args.pty,
-        // In-memory listeners serve a backseat in this process only (the lab's virtual time).
-        memory: false,
-        truth_dir: args.truth_dir.clone(),
-        faults,
-        truth_tx: truth_log.as_ref().map(|_| truth_tx),
-        // The animal's truth goes to CSV only for now (no /animal/truth MCAP writer yet).
-        animal_tx: None,
-    };
-    let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
-    runtime.block_on(async move {
-        let server = Server::start(config, options).await?;
-        let truth_task = truth_log.map(|log| tokio::spawn(write_truth(log, truth_rx)));
-        // Each line goes out whole at its newline: a backseat waits for it.
-        for endpoint in server.endpoints() {
-            outln!("{}", endpoint.listening_line())?;
-        }
-        match args.stop_after {
-            Some(s) => {
-                tokio::select! {
-                    _ = tokio::time::sleep(std::time::Duration::from_secs_f64(s)) => {}
-                    _ = super::signals::interrupted() => {}
-                    _ = server.failed() => {}
-                }
-            }
-            None => {
-                tokio::select! {
-                    _ = super::signals::interrupted() => {}
-                    _ = server.failed() => {}
-                }
+    Ok(locks)
+}
+
+/// The server's truth rows, and the MCAP logs they go to.
+type TruthSink = (
+    TruthLog,
+    tokio::sync::mpsc::UnboundedReceiver<(usize, uvc_sim::TruthRow)>,
+);
+
+/// Serves until --stop-after, Ctrl-C or a failed server; then names the truth logs written.
+async fn serve(
+    config: SimConfig,
+    options: ServeOptions,
+    truth: Option<TruthSink>,
+    stop_after: Option<f64>,
+) -> anyhow::Result<()> {
+    let server = Server::start(config, options).await?;
+    let truth_task = truth.map(|(log, rx)| tokio::spawn(write_truth(log, rx)));
+    // Each line goes out whole at its newline: a backseat waits for it.
+    for endpoint in server.endpoints() {
+        outln!("{}", endpoint.listening_line())?;
+    }
+    match stop_after {
+        Some(s) => {
+            tokio::select! {
+                _ = tokio::time::sleep(std::time::Duration::from_secs_f64(s)) => {}
+                _ = super::signals::interrupted() => {}
+                _ = server.failed() => {}
             }
         }
-        server.shutdown().await?;
-        if let Some(task) = truth_task {
-            for summary in task.await.context("truth logger")?? {
-                for f in summary.files {
-                    outln!("truth {}", f.display())?;
-                }
+        None => {
+            tokio::select! {
+                _ = super::signals::interrupted() => {}
+                _ = server.failed() => {}
             }
         }
-        anyhow::Ok(())
-    })
+    }
+    server.shutdown().await?;
+    if let Some(task) = truth_task {
+        for summary in task.await.context("truth logger")?? {
+            for f in summary.files {
+                outln!("truth {}", f.display())?;
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Drains the server's truth rows into the MCAP logs until the server is gone.
