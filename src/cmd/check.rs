@@ -67,8 +67,23 @@ fn check_station(path: &Path, text: &str) -> anyhow::Result<()> {
 /// The derived facts as text.
 pub fn report(path: &str, config: &MissionConfig, facts: &Facts) -> String {
     let mut s = String::new();
-    let c = &config.control;
     let _ = writeln!(s, "{path}: ok");
+    write_sizes(&mut s, config, facts);
+    write_start(&mut s, config);
+    write_clusters(&mut s, config, facts);
+    write_placed(&mut s, config, facts);
+    for line in facts.stability_lines(config) {
+        let _ = writeln!(s, "  {line}");
+    }
+    for w in &facts.warnings {
+        let _ = writeln!(s, "  warning: {w}");
+    }
+    s
+}
+
+/// The mission's name, its vehicles, targets and clusters, its steps and look-ahead.
+fn write_sizes(s: &mut String, config: &MissionConfig, facts: &Facts) {
+    let c = &config.control;
     if let Some(name) = &config.name {
         let _ = writeln!(s, "  mission: {name}");
     }
@@ -97,6 +112,10 @@ pub fn report(path: &str, config: &MissionConfig, facts: &Facts) -> String {
         "  tau = {} steps of look-ahead ({tau_source})",
         config.tau()
     );
+}
+
+/// When a cluster starts circling.
+fn write_start(s: &mut String, config: &MissionConfig) {
     let f = &config.formation;
     let start = match f.start_when {
         StartWhen::AllWaiting => format!(
@@ -114,6 +133,10 @@ pub fn report(path: &str, config: &MissionConfig, facts: &Facts) -> String {
         "  start: {start}, or after wait_timeout = {} s of waiting",
         Num(f.wait_timeout)
     );
+}
+
+/// Each cluster, and the vehicles allocated to it.
+fn write_clusters(s: &mut String, config: &MissionConfig, facts: &Facts) {
     for (k, cl) in facts.allocation.clusters.iter().enumerate() {
         let members: Vec<String> = facts
             .allocation
@@ -145,6 +168,10 @@ pub fn report(path: &str, config: &MissionConfig, facts: &Facts) -> String {
             let _ = writeln!(s, "    {m}");
         }
     }
+}
+
+/// The vehicles the seed placed, and where.
+fn write_placed(s: &mut String, config: &MissionConfig, facts: &Facts) {
     for (i, placed) in facts.placed.iter().enumerate() {
         if *placed {
             let p = facts.initial_poses[i];
@@ -155,11 +182,4 @@ pub fn report(path: &str, config: &MissionConfig, facts: &Facts) -> String {
             );
         }
     }
-    for line in facts.stability_lines(config) {
-        let _ = writeln!(s, "  {line}");
-    }
-    for w in &facts.warnings {
-        let _ = writeln!(s, "  warning: {w}");
-    }
-    s
 }
