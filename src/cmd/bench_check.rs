@@ -9,7 +9,7 @@
 
 pub mod session;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, SystemTime};
 
 use anyhow::{bail, Context};
@@ -108,7 +108,42 @@ impl BenchLog {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     super::flags::time_scale("--time-scale", args.time_scale)?;
-    let transport = match (&args.tcp, &args.serial) {
+    let transport = transport_of(&args)?;
+    let plan = plan_of(&args)?;
+    let profile_out = args
+        .profile_out
+        .clone()
+        .unwrap_or_else(|| args.log_dir.join("bench-profile.toml"));
+    let mut log = open_log(&args, &transport, &plan)?;
+    outln!(
+        "circum bench-check: {transport}; {} steps, at most {:.0} s of the vehicle's time besides your Enter presses",
+        12,
+        plan.longest_session_s()
+    )?;
+    let runtime = tokio::runtime::Runtime::new().context("cannot start the tokio runtime")?;
+    let connect_timeout = Duration::from_secs_f64(args.connect_timeout_s.clamp(0.1, 600.0));
+    let result = runtime.block_on(async {
+        let stream = transport.connect_stream(connect_timeout).await?;
+        outln!("connected to {transport}")?;
+        drive(stream, plan, args.time_scale, &mut log).await
+    });
+    let summary = log.writer.finish();
+    let report = result?;
+    let summary = summary.context("finishing the MCAP log")?;
+    for f in &summary.files {
+        outln!("log {}", f.display())?;
+    }
+    out!("{}", report.text())?;
+    write_profile(&report, &profile_out)?;
+    if !report.stopped {
+        bail!("the last $OMSTOP was never acknowledged: stop the mission on the UVC");
+    }
+    Ok(())
+}
+
+/// The frontseat's link: --tcp or --serial, exactly one.
+fn transport_of(args: &Args) -> anyhow::Result<TransportConfig> {
+    Ok(match (&args.tcp, &args.serial) {
         (Some(address), None) => TransportConfig::Tcp {
             address: address.clone(),
         },
@@ -117,17 +152,26 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             baud: args.baud,
         },
         _ => bail!("give one of --tcp or --serial"),
-    };
+    })
+}
+
+/// The session's plan as the flags say, checked.
+fn plan_of(args: &Args) -> anyhow::Result<BenchPlan> {
     let mut plan = BenchPlan::new(&args.mission);
     plan.interactive = !args.yes;
     plan.lapse_timeout_s = args.lapse_timeout_s;
     plan.small_motor = args.small_motor;
     plan.validate()
         .map_err(|e| anyhow::anyhow!("bench plan: {e}"))?;
-    let profile_out = args
-        .profile_out
-        .clone()
-        .unwrap_or_else(|| args.log_dir.join("bench-profile.toml"));
+    Ok(plan)
+}
+
+/// The session's MCAP log in --log-dir, its config the session's settings.
+fn open_log(
+    args: &Args,
+    transport: &TransportConfig,
+    plan: &BenchPlan,
+) -> anyhow::Result<BenchLog> {
     let settings = format!(
         "# circum bench-check\ntransport = {:?}\nmission = {:?}\nlapse_timeout_s = {}\nsmall_motor = {}\ntime_scale = {}\n",
         transport.to_string(),
@@ -154,26 +198,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let writer = LogWriter::create(log_config, run)
         .with_context(|| format!("--log-dir {}", args.log_dir.display()))?;
-    let mut log = BenchLog { writer };
-    outln!(
-        "circum bench-check: {transport}; {} steps, at most {:.0} s of the vehicle's time besides your Enter presses",
-        12,
-        plan.longest_session_s()
-    )?;
-    let runtime = tokio::runtime::Runtime::new().context("cannot start the tokio runtime")?;
-    let connect_timeout = Duration::from_secs_f64(args.connect_timeout_s.clamp(0.1, 600.0));
-    let result = runtime.block_on(async {
-        let stream = transport.connect_stream(connect_timeout).await?;
-        outln!("connected to {transport}")?;
-        drive(stream, plan, args.time_scale, &mut log).await
-    });
-    let summary = log.writer.finish();
-    let report = result?;
-    let summary = summary.context("finishing the MCAP log")?;
-    for f in &summary.files {
-        outln!("log {}", f.display())?;
-    }
-    out!("{}", report.text())?;
+    Ok(BenchLog { writer })
+}
+
+/// The profile the answers match, to --profile-out; none is an error.
+fn write_profile(report: &Report, profile_out: &Path) -> anyhow::Result<()> {
     let Some(profile) = report.profile() else {
         bail!(
             "no profile written: the vehicle's answers leave a point undetermined (see the report above)"
@@ -190,16 +219,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(dir) = profile_out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    std::fs::write(&profile_out, profile.to_toml(&header))
+    std::fs::write(profile_out, profile.to_toml(&header))
         .with_context(|| format!("--profile-out {}", profile_out.display()))?;
     outln!(
         "profile {} written to {}",
         profile.name(),
         profile_out.display()
     )?;
-    if !report.stopped {
-        bail!("the last $OMSTOP was never acknowledged: stop the mission on the UVC");
-    }
     Ok(())
 }
 
