@@ -27,15 +27,16 @@
 //! acting (none yet, or released by `on_command(t, NAN, NAN)` when the frontseat takes over) v and
 //! omega are random walks; process noise lets the fixes and headings correct an imperfect actuator map.
 
+mod config;
+mod model;
+
 use std::collections::VecDeque;
 
-use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
-use serde::{Deserialize, Serialize};
+use nalgebra::{SMatrix, SVector};
 
-use super::{
-    non_negative, positive, ConfigError, HeadingSample, MotionEstimate, MotionEstimator,
-    PositionFix, Rejected,
-};
+pub use config::{CommandResponse, KalmanConfig};
+
+use super::{ConfigError, HeadingSample, MotionEstimate, MotionEstimator, PositionFix, Rejected};
 use crate::heading::wrap_pi;
 
 /// Longest propagation step (s); longer intervals are split.
@@ -64,173 +65,6 @@ const N: usize = 10;
 
 type State = SVector<f64, N>;
 type Covariance = SMatrix<f64, N, N>;
-
-/// How the vehicle responds to a command (see the module doc).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct CommandResponse {
-    /// Dead time (s) before a command starts to act.
-    pub delay_s: f64,
-    /// First-order time constant (s) of v and omega approaching the command.
-    pub time_constant_s: f64,
-}
-
-impl Default for CommandResponse {
-    fn default() -> Self {
-        Self {
-            delay_s: 0.0,
-            time_constant_s: 3.0,
-        }
-    }
-}
-
-/// Settings of [`Kalman`]. TOML keys are the field names; all have defaults.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct KalmanConfig {
-    /// Standard deviation of a fix, each axis (m).
-    pub fix_sigma_m: f64,
-    /// Standard deviation of a heading (rad).
-    pub heading_sigma_rad: f64,
-    /// Subtracted from a fix's stamp to get its time of validity (s); 0 when stamps are validity times.
-    pub fix_latency_s: f64,
-    /// Subtracted from a heading's stamp to get its time of validity (s).
-    pub heading_latency_s: f64,
-    /// Spectral density of white noise on dv/dt (m^2/s^3).
-    pub speed_noise: f64,
-    /// Spectral density of white noise on d(omega)/dt (rad^2/s^3).
-    pub turn_rate_noise: f64,
-    /// Spectral density of white noise on the position (m^2/s): currents, side slip.
-    pub position_noise: f64,
-    /// Spectral density of white noise on the yaw (rad^2/s).
-    pub yaw_noise: f64,
-    /// Largest believable speed (m/s); sets the initial uncertainty of v.
-    pub max_speed_mps: f64,
-    /// Largest believable turn rate (rad/s); sets the initial uncertainty of omega.
-    pub max_turn_rate_rps: f64,
-    /// A sample further than this many standard deviations from the prediction is rejected (0: no gate).
-    pub gate_sigma: f64,
-    /// After this many consecutive rejected samples of one kind, the next one is taken anyway
-    /// (with the prior widened), so a filter that went wrong recovers.
-    pub reset_after_rejections: u32,
-    /// How far back (s) late samples can still be fused; must exceed the largest latency.
-    pub history_s: f64,
-    /// Whether the filter's own propagation uses the commands (predict always does).
-    pub fuse_commands: bool,
-    pub command: CommandResponse,
-    /// Largest believable water current (m/s); sets the current's initial uncertainty. 0: the
-    /// current is not estimated (taken as zero).
-    pub max_current_mps: f64,
-    /// Spectral density of white noise on the current's rate of change (m^2/s^3).
-    pub current_noise: f64,
-    /// Largest believable compass deviation (deg); sets its initial uncertainty. 0: the
-    /// deviation is not estimated (taken as zero).
-    pub max_compass_deviation_deg: f64,
-    /// Spectral density of white noise on the deviation (rad^2/s): it drifts as the vehicle's
-    /// magnetic field does (batteries, payload), slowly.
-    pub compass_deviation_noise: f64,
-    /// Largest believable error of the command gains (a fraction: 0.5 for 50 %); sets their
-    /// initial uncertainty. 0: the commands act as the map says (gains exactly 1).
-    pub max_gain_error: f64,
-    /// Spectral density of white noise on each gain (1/s).
-    pub gain_noise: f64,
-}
-
-impl Default for KalmanConfig {
-    fn default() -> Self {
-        Self {
-            fix_sigma_m: 1.5,
-            heading_sigma_rad: 0.03,
-            fix_latency_s: 0.0,
-            heading_latency_s: 0.0,
-            speed_noise: 1e-3,
-            turn_rate_noise: 1e-6,
-            position_noise: 0.01,
-            yaw_noise: 1e-6,
-            max_speed_mps: 3.0,
-            max_turn_rate_rps: 0.5,
-            gate_sigma: 5.0,
-            reset_after_rejections: 5,
-            history_s: 10.0,
-            fuse_commands: true,
-            command: CommandResponse::default(),
-            max_current_mps: 0.0,
-            current_noise: 1e-6,
-            max_compass_deviation_deg: 0.0,
-            compass_deviation_noise: 1e-8,
-            max_gain_error: 0.0,
-            gain_noise: 1e-6,
-        }
-    }
-}
-
-impl KalmanConfig {
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        positive("fix_sigma_m", self.fix_sigma_m)?;
-        positive("heading_sigma_rad", self.heading_sigma_rad)?;
-        non_negative("fix_latency_s", self.fix_latency_s)?;
-        non_negative("heading_latency_s", self.heading_latency_s)?;
-        non_negative("speed_noise", self.speed_noise)?;
-        non_negative("turn_rate_noise", self.turn_rate_noise)?;
-        non_negative("position_noise", self.position_noise)?;
-        non_negative("yaw_noise", self.yaw_noise)?;
-        positive("max_speed_mps", self.max_speed_mps)?;
-        positive("max_turn_rate_rps", self.max_turn_rate_rps)?;
-        non_negative("gate_sigma", self.gate_sigma)?;
-        positive("history_s", self.history_s)?;
-        non_negative("command.delay_s", self.command.delay_s)?;
-        positive("command.time_constant_s", self.command.time_constant_s)?;
-        non_negative("max_current_mps", self.max_current_mps)?;
-        non_negative("max_compass_deviation_deg", self.max_compass_deviation_deg)?;
-        if self.max_compass_deviation_deg > 180.0 {
-            return Err(ConfigError {
-                key: "max_compass_deviation_deg",
-                value: self.max_compass_deviation_deg,
-                expected: "at most 180",
-            });
-        }
-        non_negative("compass_deviation_noise", self.compass_deviation_noise)?;
-        non_negative("max_gain_error", self.max_gain_error)?;
-        if self.max_gain_error >= 1.0 {
-            return Err(ConfigError {
-                key: "max_gain_error",
-                value: self.max_gain_error,
-                expected: "below 1 (a gain of 0 would stop the vehicle)",
-            });
-        }
-        non_negative("gain_noise", self.gain_noise)?;
-        non_negative("current_noise", self.current_noise)?;
-        // Bounded where read: the history holds every sample of `history_s`, and a latency
-        // past a minute is a typo whose samples would never be fresh.
-        for (key, value, max, expected) in [
-            ("fix_latency_s", self.fix_latency_s, 60.0, "at most 60 s"),
-            (
-                "heading_latency_s",
-                self.heading_latency_s,
-                60.0,
-                "at most 60 s",
-            ),
-            ("history_s", self.history_s, 600.0, "at most 600 s"),
-        ] {
-            if value > max {
-                return Err(ConfigError {
-                    key,
-                    value,
-                    expected,
-                });
-            }
-        }
-        let latency = self.fix_latency_s.max(self.heading_latency_s);
-        if self.history_s <= latency {
-            return Err(ConfigError {
-                key: "history_s",
-                value: self.history_s,
-                expected: "more than the larger of fix_latency_s and heading_latency_s",
-            });
-        }
-        Ok(())
-    }
-}
 
 /// The filter's mean and covariance at time `t`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -337,90 +171,6 @@ impl Kalman {
         }
     }
 
-    /// Propagates `s` to `t1` (>= s.t) through the unicycle model.
-    fn propagate(&self, s: &Snapshot, t1: f64, use_commands: bool) -> Snapshot {
-        let c = &self.config;
-        let mut out = *s;
-        while out.t < t1 {
-            let dt = (t1 - out.t).min(MAX_STEP_S);
-            if dt < 1e-9 {
-                break;
-            }
-            let cmd = if use_commands {
-                self.command_at(out.t - c.command.delay_s)
-            } else {
-                None
-            };
-            let (x, p) = (&out.x, &out.p);
-            let (yaw, v, omega) = (x[YAW], x[V], x[OMEGA]);
-            let (s_m, c_m) = (yaw + 0.5 * omega * dt).sin_cos();
-            let lag = if cmd.is_some() {
-                (-dt / c.command.time_constant_s).exp()
-            } else {
-                1.0
-            };
-            let (speed_gain, turn_gain) = (x[SPEED_GAIN], x[TURN_GAIN]);
-            let (v_target, omega_target) = cmd.map_or((v, omega), |(v_cmd, omega_cmd)| {
-                (speed_gain * v_cmd, turn_gain * omega_cmd)
-            });
-            let (current_e, current_n) = (x[CURRENT_E], x[CURRENT_N]);
-            let next = State::from([
-                x[X] + (v * c_m + current_e) * dt,
-                x[Y] + (v * s_m + current_n) * dt,
-                wrap_pi(yaw + omega * dt),
-                v_target + (v - v_target) * lag,
-                omega_target + (omega - omega_target) * lag,
-                current_e,
-                current_n,
-                x[DEVIATION],
-                speed_gain,
-                turn_gain,
-            ]);
-            let mut f = Covariance::identity();
-            f[(X, CURRENT_E)] = dt;
-            f[(Y, CURRENT_N)] = dt;
-            f[(X, YAW)] = -v * dt * s_m;
-            f[(X, V)] = dt * c_m;
-            f[(X, OMEGA)] = -0.5 * v * dt * dt * s_m;
-            f[(Y, YAW)] = v * dt * c_m;
-            f[(Y, V)] = dt * s_m;
-            f[(Y, OMEGA)] = 0.5 * v * dt * dt * c_m;
-            f[(YAW, OMEGA)] = dt;
-            f[(V, V)] = lag;
-            f[(OMEGA, OMEGA)] = lag;
-            if let Some((v_cmd, omega_cmd)) = cmd {
-                f[(V, SPEED_GAIN)] = (1.0 - lag) * v_cmd;
-                f[(OMEGA, TURN_GAIN)] = (1.0 - lag) * omega_cmd;
-            }
-            let mut q = Covariance::zeros();
-            q[(X, X)] = c.position_noise * dt;
-            q[(Y, Y)] = c.position_noise * dt;
-            // omega's white noise integrates into the yaw: the usual integrated random-walk block
-            q[(YAW, YAW)] = c.yaw_noise * dt + c.turn_rate_noise * dt * dt * dt / 3.0;
-            q[(YAW, OMEGA)] = c.turn_rate_noise * dt * dt / 2.0;
-            q[(OMEGA, YAW)] = q[(YAW, OMEGA)];
-            q[(V, V)] = c.speed_noise * dt;
-            q[(OMEGA, OMEGA)] = c.turn_rate_noise * dt;
-            if c.max_current_mps > 0.0 {
-                q[(CURRENT_E, CURRENT_E)] = c.current_noise * dt;
-                q[(CURRENT_N, CURRENT_N)] = c.current_noise * dt;
-            }
-            if c.max_compass_deviation_deg > 0.0 {
-                q[(DEVIATION, DEVIATION)] = c.compass_deviation_noise * dt;
-            }
-            if c.max_gain_error > 0.0 {
-                q[(SPEED_GAIN, SPEED_GAIN)] = c.gain_noise * dt;
-                q[(TURN_GAIN, TURN_GAIN)] = c.gain_noise * dt;
-            }
-            out.p = f * p * f.transpose() + q;
-            out.x = next;
-            out.t += dt;
-        }
-        // the summed steps may miss t1 by round-off
-        out.t = out.t.max(t1);
-        out
-    }
-
     /// The initial state at the first fix; the yaw from the newest heading seen before it, if any.
     fn initial(&self, t: f64, x: f64, y: f64) -> Snapshot {
         let c = &self.config;
@@ -451,66 +201,6 @@ impl Kalman {
             x: State::from([x, y, yaw, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0]),
             p,
         }
-    }
-
-    /// Widens the prior on what `m` measures, so a forced acceptance can move the state.
-    fn widen(&self, s: &mut Snapshot, m: &Measurement) {
-        let idx: &[usize] = match m {
-            Measurement::Fix { .. } => &[X, Y],
-            Measurement::Heading { .. } => &[YAW],
-        };
-        for &i in idx {
-            for j in 0..N {
-                s.p[(i, j)] = 0.0;
-                s.p[(j, i)] = 0.0;
-            }
-            s.p[(i, i)] = match m {
-                Measurement::Fix { .. } => 1e4,
-                Measurement::Heading { .. } => std::f64::consts::PI.powi(2),
-            };
-        }
-    }
-
-    /// The Kalman update of `prior` by `m`; returns the posterior and the Mahalanobis distance.
-    fn update(&self, prior: &Snapshot, m: &Measurement) -> (Snapshot, f64) {
-        let c = &self.config;
-        let p = &prior.p;
-        let mut post = *prior;
-        let d = match *m {
-            Measurement::Fix { x, y } => {
-                let mut h = SMatrix::<f64, 2, N>::zeros();
-                h[(0, X)] = 1.0;
-                h[(1, Y)] = 1.0;
-                let r = Matrix2::identity() * c.fix_sigma_m.powi(2);
-                let innovation = Vector2::new(x - prior.x[X], y - prior.x[Y]);
-                let s = h * p * h.transpose() + r;
-                let Some(s_inv) = s.try_inverse() else {
-                    return (post, f64::INFINITY);
-                };
-                let k = p * h.transpose() * s_inv;
-                let ikh = Covariance::identity() - k * h;
-                post.x = prior.x + k * innovation;
-                post.p = ikh * p * ikh.transpose() + k * r * k.transpose();
-                (innovation.transpose() * s_inv * innovation)[(0, 0)]
-                    .max(0.0)
-                    .sqrt()
-            }
-            Measurement::Heading { yaw } => {
-                let mut h = SMatrix::<f64, 1, N>::zeros();
-                h[YAW] = 1.0;
-                h[DEVIATION] = -1.0;
-                let r = c.heading_sigma_rad.powi(2);
-                let innovation = wrap_pi(yaw - (prior.x[YAW] - prior.x[DEVIATION]));
-                let s = (h * p * h.transpose())[(0, 0)] + r;
-                let k = p * h.transpose() / s;
-                let ikh = Covariance::identity() - k * h;
-                post.x = prior.x + k * innovation;
-                post.p = ikh * p * ikh.transpose() + k * k.transpose() * r;
-                innovation.abs() / s.sqrt()
-            }
-        };
-        post.x[YAW] = wrap_pi(post.x[YAW]);
-        (post, d)
     }
 
     /// Fuses `m`, valid at `t`, wherever it falls in the history, then re-fuses the later entries.
