@@ -340,6 +340,37 @@ impl Receiver {
         bytes: &[u8],
         now: f64,
     ) -> Result<Accepted<T>, Dropped> {
+        let (sender, signed) = self.authenticate(bytes)?;
+        let epoch = u64::from_be_bytes(array(&bytes[8..16]));
+        let seq = u64::from_be_bytes(array(&bytes[16..24]));
+        let sent_at = f64::from_bits(u64::from_be_bytes(array(&bytes[24..32])));
+        if !sent_at.is_finite() {
+            return Err(Dropped::BadTimestamp { sender, sent_at });
+        }
+        let age_s = self.check_age(sender, sent_at, now)?;
+        self.check_not_replayed(sender, epoch, seq)?;
+        let payload: T =
+            serde_json::from_slice(&signed[HEADER_LEN..]).map_err(|e| Dropped::BadPayload {
+                sender,
+                reason: e.to_string(),
+            })?;
+        // Only a datagram that decoded moves the sequence on.
+        self.last.insert(sender, (epoch, seq));
+        Ok(Accepted {
+            datagram: Datagram {
+                sender,
+                epoch,
+                seq,
+                sent_at,
+                payload,
+            },
+            age_s,
+        })
+    }
+
+    /// The frame's length, magic, version and tag, then its flags and sender: the sender and the
+    /// signed bytes (header and payload) of a datagram the fleet's key signed.
+    fn authenticate<'a>(&self, bytes: &'a [u8]) -> Result<(u32, &'a [u8]), Dropped> {
         if bytes.len() < MIN_DATAGRAM_LEN {
             return Err(Dropped::TooShort {
                 len: bytes.len(),
@@ -367,12 +398,11 @@ impl Receiver {
         if sender == self.own_id {
             return Err(Dropped::FromSelf { sender });
         }
-        let epoch = u64::from_be_bytes(array(&bytes[8..16]));
-        let seq = u64::from_be_bytes(array(&bytes[16..24]));
-        let sent_at = f64::from_bits(u64::from_be_bytes(array(&bytes[24..32])));
-        if !sent_at.is_finite() {
-            return Err(Dropped::BadTimestamp { sender, sent_at });
-        }
+        Ok((sender, signed))
+    }
+
+    /// The datagram's age at `now` (s), if neither too late nor too far ahead.
+    fn check_age(&self, sender: u32, sent_at: f64, now: f64) -> Result<f64, Dropped> {
         let age_s = now - sent_at;
         let (late_after, ahead_limit) = match self.clock_skew_s {
             Some(skew) => (self.max_age_s + skew, skew),
@@ -392,6 +422,11 @@ impl Receiver {
                 max_age_s: ahead_limit,
             });
         }
+        Ok(age_s)
+    }
+
+    /// Refuses an (epoch, seq) at or before the last one accepted from `sender`.
+    fn check_not_replayed(&self, sender: u32, epoch: u64, seq: u64) -> Result<(), Dropped> {
         if let Some(&(last_epoch, last_seq)) = self.last.get(&sender) {
             if (epoch, seq) <= (last_epoch, last_seq) {
                 return Err(Dropped::Replayed {
@@ -403,23 +438,7 @@ impl Receiver {
                 });
             }
         }
-        let payload: T =
-            serde_json::from_slice(&signed[HEADER_LEN..]).map_err(|e| Dropped::BadPayload {
-                sender,
-                reason: e.to_string(),
-            })?;
-        // Only a datagram that decoded moves the sequence on.
-        self.last.insert(sender, (epoch, seq));
-        Ok(Accepted {
-            datagram: Datagram {
-                sender,
-                epoch,
-                seq,
-                sent_at,
-                payload,
-            },
-            age_s,
-        })
+        Ok(())
     }
 }
 
