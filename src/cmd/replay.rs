@@ -368,83 +368,100 @@ fn export(logs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<()> {
     };
     let mut surveyed = Vec::new();
     for log in logs {
-        let mut columns: HashMap<String, Columns> = HashMap::new();
-        let mut bad = 0u64;
-        let mut reader = LogReader::open(log)?;
-        let bar = progress_bar(total_bytes(std::slice::from_ref(log)));
-        while let Some(m) = reader.next_message()? {
-            match serde_json::from_slice::<serde_json::Value>(&m.data) {
-                Ok(v) => columns.entry(m.topic.to_string()).or_default().observe(&v),
-                Err(_) => bad += 1,
-            }
-            bar.set_position(reader.bytes_read());
-        }
-        bar.finish_and_clear();
-        if !reader.report().is_clean() {
-            eprintln!("{}", reader.report());
-        }
-        if columns.is_empty() {
-            anyhow::bail!(
-                "{}: no message could be read, nothing written to {} ({})",
-                log.display(),
-                dir_of(log).display(),
-                reader.report()
-            );
-        }
-        let mut names: Vec<String> = columns.keys().map(|t| topic_file_name(t)).collect();
+        let found = survey(log, &dir_of(log))?;
+        let mut names: Vec<String> = found.columns.keys().map(|t| topic_file_name(t)).collect();
         names.sort();
         super::output::fresh_files_in("--out", &dir_of(log), &names, logs, force)?;
-        surveyed.push(Surveyed { columns, bad });
+        surveyed.push(found);
     }
-    for (log, Surveyed { columns, bad }) in logs.iter().zip(surveyed) {
-        let dir = dir_of(log);
-        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-        let mut tables: HashMap<String, CsvTable<std::io::BufWriter<File>>> = HashMap::new();
-        let mut reader = LogReader::open(log)?;
-        let bar = progress_bar(total_bytes(std::slice::from_ref(log)));
-        while let Some(m) = reader.next_message()? {
-            let Ok(value) = serde_json::from_slice::<serde_json::Value>(&m.data) else {
-                continue;
-            };
-            let topic = m.topic.to_string();
-            if !tables.contains_key(&topic) {
-                let path = dir.join(topic_file_name(&topic));
-                let file = super::output::create(&path, force)
-                    .with_context(|| format!("creating {}", path.display()))?;
-                let cols = columns.get(&topic).cloned().unwrap_or_default();
-                tables.insert(
-                    topic.clone(),
-                    CsvTable::new(std::io::BufWriter::new(file), cols)?,
-                );
-            }
-            if let Some(table) = tables.get_mut(&topic) {
-                table.write_row(m.log_time_s(), &value)?;
-            }
-            bar.set_position(reader.bytes_read());
+    for (log, found) in logs.iter().zip(surveyed) {
+        write_tables(log, &dir_of(log), found, force)?;
+    }
+    Ok(())
+}
+
+/// The first pass over `log`: each topic's columns; none is an error (naming `dir`, where
+/// nothing is then written).
+fn survey(log: &Path, dir: &Path) -> anyhow::Result<Surveyed> {
+    let mut columns: HashMap<String, Columns> = HashMap::new();
+    let mut bad = 0u64;
+    let mut reader = LogReader::open(log)?;
+    let bar = progress_bar(total_bytes(&[log.to_path_buf()]));
+    while let Some(m) = reader.next_message()? {
+        match serde_json::from_slice::<serde_json::Value>(&m.data) {
+            Ok(v) => columns.entry(m.topic.to_string()).or_default().observe(&v),
+            Err(_) => bad += 1,
         }
-        bar.finish_and_clear();
-        if tables.is_empty() {
-            anyhow::bail!(
-                "{}: no message could be read, nothing written to {} ({})",
-                log.display(),
-                dir.display(),
-                reader.report()
+        bar.set_position(reader.bytes_read());
+    }
+    bar.finish_and_clear();
+    if !reader.report().is_clean() {
+        eprintln!("{}", reader.report());
+    }
+    if columns.is_empty() {
+        anyhow::bail!(
+            "{}: no message could be read, nothing written to {} ({})",
+            log.display(),
+            dir.display(),
+            reader.report()
+        );
+    }
+    Ok(Surveyed { columns, bad })
+}
+
+/// The second pass over `log`: one CSV per topic in `dir`, each path printed once it is whole.
+fn write_tables(
+    log: &Path,
+    dir: &Path,
+    Surveyed { columns, bad }: Surveyed,
+    force: bool,
+) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let mut tables: HashMap<String, CsvTable<std::io::BufWriter<File>>> = HashMap::new();
+    let mut reader = LogReader::open(log)?;
+    let bar = progress_bar(total_bytes(&[log.to_path_buf()]));
+    while let Some(m) = reader.next_message()? {
+        let Ok(value) = serde_json::from_slice::<serde_json::Value>(&m.data) else {
+            continue;
+        };
+        let topic = m.topic.to_string();
+        if !tables.contains_key(&topic) {
+            let path = dir.join(topic_file_name(&topic));
+            let file = super::output::create(&path, force)
+                .with_context(|| format!("creating {}", path.display()))?;
+            let cols = columns.get(&topic).cloned().unwrap_or_default();
+            tables.insert(
+                topic.clone(),
+                CsvTable::new(std::io::BufWriter::new(file), cols)?,
             );
         }
-        let mut topics: Vec<String> = tables.keys().cloned().collect();
-        topics.sort();
-        for topic in topics {
-            if let Some(table) = tables.remove(&topic) {
-                table.finish()?;
-                outln!("{}", dir.join(topic_file_name(&topic)).display())?;
-            }
+        if let Some(table) = tables.get_mut(&topic) {
+            table.write_row(m.log_time_s(), &value)?;
         }
-        if bad > 0 {
-            eprintln!(
-                "{}: {bad} messages were not JSON and were skipped",
-                log.display()
-            );
+        bar.set_position(reader.bytes_read());
+    }
+    bar.finish_and_clear();
+    if tables.is_empty() {
+        anyhow::bail!(
+            "{}: no message could be read, nothing written to {} ({})",
+            log.display(),
+            dir.display(),
+            reader.report()
+        );
+    }
+    let mut topics: Vec<String> = tables.keys().cloned().collect();
+    topics.sort();
+    for topic in topics {
+        if let Some(table) = tables.remove(&topic) {
+            table.finish()?;
+            outln!("{}", dir.join(topic_file_name(&topic)).display())?;
         }
+    }
+    if bad > 0 {
+        eprintln!(
+            "{}: {bad} messages were not JSON and were skipped",
+            log.display()
+        );
     }
     Ok(())
 }
