@@ -1095,3 +1095,44 @@ fn park_true_in_the_link_table_lets_commands_flow_in_park_end_to_end() {
         }
     }
 }
+
+/// The frontseat's state goes on `/frontseat/status` when it changes, from the seam's
+/// observations (the live view reads it, not the sentences): the mode, then the battery.
+#[test]
+fn the_frontseat_state_is_logged_when_it_changes() {
+    let (_, mut core) = core_of(&MissionConfig::from_toml_str(LAB).expect("lab config"));
+    connect(&mut core);
+    let states = |records: Vec<Telemetry>| -> Vec<telemetry::FrontseatState> {
+        records
+            .into_iter()
+            .filter_map(|r| match r {
+                Telemetry::FrontseatState(s) => Some(s),
+                _ => None,
+            })
+            .collect()
+    };
+    let [compass, osi] = answer_in("P", 1.0, 0.0, 0.0, 0.0);
+    assert!(states(core.on_frontseat(1.0, &compass)).is_empty());
+    let parked = states(core.on_frontseat(1.0, &osi));
+    assert_eq!(parked.len(), 1, "{parked:?}");
+    assert_eq!(
+        (parked[0].mode.as_str(), parked[0].accepts_commands),
+        ("Park", false)
+    );
+    let [_, same] = answer_in("P", 2.0, 0.0, 0.0, 0.0);
+    assert!(
+        states(core.on_frontseat(2.0, &same)).is_empty(),
+        "unchanged"
+    );
+    let Ok(Sentence::Opi(opi)) = Sentence::parse_body("OPI,12.0,500.0,20.0,24.00,-0.80,120,F,1")
+    else {
+        panic!("the test's $OPI does not parse");
+    };
+    let power = states(core.on_frontseat(3.0, &FrontseatEvent::Opi { t: 3.0, opi }));
+    assert_eq!(power.len(), 1, "{power:?}");
+    assert_eq!(
+        (power[0].battery_percent, power[0].leak),
+        (Some(12.0), Some(true))
+    );
+    assert!(power[0].power_fault.is_some(), "{power:?}");
+}

@@ -67,7 +67,11 @@ impl Frontseat for Boat {
                     accepts_commands: guided,
                 },
                 Observation::Fault(None),
-                Observation::Power(None),
+                Observation::Power {
+                    fault: None,
+                    battery_percent: Some(87.0),
+                    leak: None,
+                },
             ],
         };
         Observed {

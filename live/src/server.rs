@@ -562,6 +562,7 @@ fn publish_telemetry(f: &mut Feeder, topic: &str, t: f64, record: &Telemetry) {
         Telemetry::LinkCounters(r) => f.publish(topic, t, r),
         Telemetry::LogEvent(r) => f.publish(topic, t, r),
         Telemetry::Condition(r) => f.publish(topic, t, r),
+        Telemetry::FrontseatState(r) => f.publish(topic, t, r),
         Telemetry::Truth(r) => f.publish(topic, t, r),
         Telemetry::ReceiverLine(r) => f.publish(topic, t, r),
         Telemetry::TagDetection(r) => f.publish(topic, t, r),

@@ -23,7 +23,7 @@ pub fn status_row(view: &FleetView, id: u32, now: f64, link: LinkSource) -> Vehi
         LinkSource::Frontseat => (
             match v.frontseat_link.as_deref() {
                 None => LinkHealth::Unknown,
-                // The link's states (`drivers::frontseat::LinkState`) with data flowing.
+                // The frontseat link's states with data flowing.
                 Some("Listening" | "Commanding" | "FrontseatInControl") => LinkHealth::Up,
                 Some(_) => LinkHealth::Down,
             },
@@ -63,14 +63,20 @@ pub fn status_row(view: &FleetView, id: u32, now: f64, link: LinkSource) -> Vehi
 mod tests {
     use super::*;
     use telemetry::{
-        Condition, ControlState, Direction, EnuFix, FrontseatSentence, LinkState, LogEvent,
-        LogLevel, MissionState, PeerReport, Telemetry,
+        Condition, ControlState, Direction, EnuFix, FrontseatState, LinkState, LogEvent, LogLevel,
+        MissionState, PeerReport, Telemetry,
     };
 
-    fn sentence(body: &str) -> Telemetry {
-        Telemetry::FrontseatSentence(FrontseatSentence {
-            direction: Direction::Rx,
-            text: drivers::sentence::frame(body),
+    /// The frontseat's state in mode `mode` with the battery at `battery` % and the leak flag.
+    fn frontseat(mode: &str, battery: f64, leak: bool) -> Telemetry {
+        Telemetry::FrontseatState(FrontseatState {
+            t: 2.0,
+            mode: mode.into(),
+            accepts_commands: true,
+            fault: None,
+            power_fault: None,
+            battery_percent: Some(battery),
+            leak: Some(leak),
         })
     }
 
@@ -86,12 +92,6 @@ mod tests {
         })
     }
 
-    fn osi(mode: &str, error: &str) -> Telemetry {
-        sentence(&format!(
-            "OSI,8080808080,{mode},0,40.3378000,-74.6336000,1.00,0.0,{error},0.0,P0.0,-12.5"
-        ))
-    }
-
     #[test]
     fn the_row_reads_link_frontseat_battery_control_ages_and_safety() {
         let mut view = FleetView::new(10, 1.0);
@@ -105,8 +105,7 @@ mod tests {
                 detail: String::new(),
             }),
         );
-        view.ingest(1, 2.0, &osi("M", "N"));
-        view.ingest(1, 2.0, &sentence("OPI,87.5,500.0,20.0,24.00,-0.80,120,D,0"));
+        view.ingest(1, 2.0, &frontseat("ManualOverride", 87.5, false));
         view.ingest(
             1,
             3.0,
@@ -166,7 +165,7 @@ mod tests {
         let row = status_row(&view, 1, 6.0, LinkSource::Frontseat);
         assert_eq!(row.vehicle, 1);
         assert_eq!(row.link, LinkHealth::Up);
-        assert_eq!(row.frontseat_mode.as_deref(), Some("manual_override"));
+        assert_eq!(row.frontseat_mode.as_deref(), Some("ManualOverride"));
         assert_eq!(row.frontseat_error.as_deref(), Some("none"));
         assert_eq!(row.battery_percent, Some(87.5));
         assert_eq!(row.leak, Some(false));
@@ -182,13 +181,12 @@ mod tests {
         assert_eq!(row.timestamp.as_secs(), 6.0);
     }
 
-    /// A leak and a battery fault reach the row: the leak flag from `$OPI`, and the power fault
-    /// the executive raises on it in the safety list until it clears.
+    /// A leak and a battery fault reach the row: the leak flag from `/frontseat/status`, and the
+    /// power fault the executive raises on it in the safety list until it clears.
     #[test]
     fn a_leak_and_a_battery_fault_show_in_the_row() {
         let mut view = FleetView::new(10, 1.0);
-        view.ingest(1, 1.0, &osi("N", "N"));
-        view.ingest(1, 2.0, &sentence("OPI,12.0,500.0,20.0,24.00,-0.80,120,F,1"));
+        view.ingest(1, 2.0, &frontseat("Normal", 12.0, true));
         let fault = |raised| {
             let text = "power fault: leak ($OPI leak flag 1)";
             condition("safety", "power_fault", raised, text)
@@ -202,7 +200,7 @@ mod tests {
             vec!["power fault: leak ($OPI leak flag 1)".to_string()]
         );
         // the flag and the fault clear with the next $OPI and the executive's event
-        view.ingest(1, 4.0, &sentence("OPI,12.0,500.0,20.0,24.00,-0.80,120,D,0"));
+        view.ingest(1, 4.0, &frontseat("Normal", 12.0, false));
         view.ingest(1, 4.0, &fault(false));
         let row = status_row(&view, 1, 5.0, LinkSource::Frontseat);
         assert_eq!(row.leak, Some(false));

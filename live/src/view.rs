@@ -4,7 +4,6 @@
 
 use std::collections::{BTreeMap, VecDeque};
 
-use drivers::sentence::{Mode, SafetyError, Sentence};
 use telemetry::{Direction, MissionState, Telemetry};
 
 /// A planar pose at a mission time (ENU, yaw counter-clockwise from east).
@@ -139,8 +138,12 @@ impl FleetView {
                     v.safety.remove(&c.kind);
                 }
             }
-            Telemetry::FrontseatSentence(s) if s.direction == Direction::Rx => {
-                self.frontseat_sentence(vehicle, t, &s.text);
+            Telemetry::FrontseatState(s) => {
+                let v = self.heard(vehicle, t);
+                v.frontseat_mode = Some(s.mode.clone());
+                v.frontseat_error = Some(s.fault.clone().unwrap_or_else(|| "none".into()));
+                v.battery_percent = s.battery_percent;
+                v.leak = s.leak;
             }
             Telemetry::PointCloud(cloud) => self.set_particles(vehicle, t, cloud),
             _ => {}
@@ -215,58 +218,6 @@ impl FleetView {
             }
         }
     }
-
-    /// `$OSI` gives the mode and the frontseat's error, `$OPI` the battery; the rest is ignored.
-    fn frontseat_sentence(&mut self, vehicle: u32, t: f64, text: &str) {
-        let v = self.heard(vehicle, t);
-        match Sentence::parse(text.trim_end()) {
-            Ok(Sentence::Osi(osi)) => {
-                v.frontseat_mode = Some(mode_word(&osi.mode));
-                v.frontseat_error = Some(error_word(&osi.error));
-            }
-            Ok(Sentence::Opi(opi)) => {
-                v.battery_percent = Some(opi.battery_percent);
-                v.leak = Some(opi.leak);
-            }
-            _ => {}
-        }
-    }
-}
-
-/// The frontseat mode as the operator reads it.
-pub fn mode_word(mode: &Mode) -> String {
-    match mode {
-        Mode::Normal => "normal",
-        Mode::Stopped => "stopped",
-        Mode::Park => "park",
-        Mode::ManualPark => "manual_park",
-        Mode::ManualOverride => "manual_override",
-        Mode::Servo => "servo",
-        Mode::Mission => "mission",
-        Mode::Unknown(code) => return format!("unknown ({code})"),
-    }
-    .to_string()
-}
-
-/// The frontseat's safety error as the operator reads it.
-pub fn error_word(error: &SafetyError) -> String {
-    match error {
-        SafetyError::None => "none",
-        SafetyError::OverPitch => "over_pitch",
-        SafetyError::TimeExceeded => "time_exceeded",
-        SafetyError::Leak => "leak",
-        SafetyError::NoForwardProgress => "no_forward_progress",
-        SafetyError::MaxDepth => "max_depth",
-        SafetyError::NoUpwardProgress => "no_upward_progress",
-        SafetyError::TowFloat => "tow_float",
-        SafetyError::SafetyReturnPath => "safety_return_path",
-        SafetyError::DepthUnchanged => "depth_unchanged",
-        SafetyError::CompassStopped => "compass_stopped",
-        SafetyError::MinPower => "min_power",
-        SafetyError::StopForIridium => "stop_for_iridium",
-        SafetyError::Other(code) => return format!("other ({code})"),
-    }
-    .to_string()
 }
 
 /// A mission state as the scene labels it (the log's word for it).

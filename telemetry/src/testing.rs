@@ -290,12 +290,12 @@ pub fn record(i: usize, t: f64) -> Telemetry {
     let a = q((i as f64 * 0.37).sin() * 50.0);
     let b = q((i as f64 * 0.11).cos() * 50.0);
     // by cycle of the record kinds, so each kind comes both ways
-    let dir = if (i / 22).is_multiple_of(2) {
+    let dir = if (i / 23).is_multiple_of(2) {
         Direction::Rx
     } else {
         Direction::Tx
     };
-    match i % 22 {
+    match i % 23 {
         0 => Telemetry::FrontseatSentence(FrontseatSentence {
             direction: dir,
             text: format!("$OSI,8080808080,N,{i},41.5,-70.6*{:02X}", i % 256),
@@ -488,6 +488,17 @@ pub fn record(i: usize, t: f64) -> Telemetry {
             numbers: BTreeMap::from([("distance_m".to_string(), a), ("min_m".to_string(), 10.0)]),
             text: format!("standoff: {a:.1} m from target 0 < 10 m"),
         }),
+        22 => Telemetry::FrontseatState(FrontseatState {
+            t,
+            mode: "Normal".into(),
+            accepts_commands: true,
+            fault: None,
+            power_fault: i
+                .is_multiple_of(3)
+                .then(|| "leak ($OPI leak flag 1)".into()),
+            battery_percent: Some(q(80.0 + a / 10.0)),
+            leak: Some(i.is_multiple_of(3)),
+        }),
         _ => Telemetry::EnuFix(EnuFix {
             t,
             x: b,
@@ -546,6 +557,7 @@ pub fn json_of(rec: &Telemetry) -> Vec<u8> {
         Telemetry::LinkCounters(r) => serde_json::to_vec(r),
         Telemetry::LogEvent(r) => serde_json::to_vec(r),
         Telemetry::Condition(r) => serde_json::to_vec(r),
+        Telemetry::FrontseatState(r) => serde_json::to_vec(r),
         Telemetry::Truth(r) => serde_json::to_vec(r),
         Telemetry::ReceiverLine(r) => serde_json::to_vec(r),
         Telemetry::TagDetection(r) => serde_json::to_vec(r),

@@ -352,6 +352,7 @@ impl LogWriter {
             Telemetry::LinkCounters(r) => self.write(l, p, r),
             Telemetry::LogEvent(r) => self.write(l, p, r),
             Telemetry::Condition(r) => self.write(l, p, r),
+            Telemetry::FrontseatState(r) => self.write(l, p, r),
             Telemetry::Truth(r) => self.write(l, p, r),
             Telemetry::ReceiverLine(r) => self.write(l, p, r),
             Telemetry::TagDetection(r) => self.write(l, p, r),

@@ -85,7 +85,7 @@ fn typed_decode_of_one_topic() {
             _ => None,
         })
         .collect();
-    assert_eq!(expected.len(), 14, "300 records cycle through 21 types");
+    assert_eq!(expected.len(), 13, "300 records cycle through 23 types");
     assert_eq!(controls, expected);
 }
 

@@ -160,14 +160,15 @@ fn every_schema_is_an_object_schema_with_its_title() {
     check::<LinkState>();
     check::<LinkCounters>();
     check::<Condition>();
+    check::<FrontseatState>();
     check::<Truth>();
     check::<ReceiverLine>();
     check::<TagDetection>();
     check::<TrackerState>();
     check::<AnimalTruth>();
-    // 17 topics, and the tracking six: /receiver/rx, /tag/detections, /tracker/estimate,
+    // 18 topics, and the tracking six: /receiver/rx, /tag/detections, /tracker/estimate,
     // /tracker/state, /tracker/particles, /animal/truth.
-    assert_eq!(topic_table().len(), 23);
+    assert_eq!(topic_table().len(), 24);
 }
 
 #[test]

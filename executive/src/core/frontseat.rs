@@ -6,7 +6,7 @@ use estimation::heading::compass_to_yaw;
 use estimation::latency::{LatencyError, OnlineLatency, OnlineLatencyOptions};
 use estimation::motion::{HeadingSample, MotionEstimator, PositionFix};
 use message_text::Num;
-use telemetry::{CompassHeading, EnuFix, LocationFix, LogLevel, Telemetry};
+use telemetry::{CompassHeading, EnuFix, FrontseatState, LocationFix, LogLevel, Telemetry};
 
 use super::{event, ExecutiveCore};
 use crate::safety::{FixInput, FrontseatStatus};
@@ -14,10 +14,11 @@ use crate::vehicle::{Frontseat, Observation};
 
 impl<F: Frontseat> ExecutiveCore<F> {
     /// A frontseat event at mission time `now`; returns what to log: the protocol's records of
-    /// it, then the core's of what it observed.
+    /// it, then the core's of what it observed, and the frontseat's state when it changed.
     pub fn on_frontseat(&mut self, now: f64, ev: &F::Event) -> Vec<Telemetry> {
         let observed = self.vehicle.observe(now, ev);
         let mut out = observed.records;
+        let before = self.frontseat.state(now);
         for seen in &observed.observations {
             self.frontseat.observe(seen);
             out.extend(self.nav.observe(now, seen));
@@ -26,6 +27,10 @@ impl<F: Frontseat> ExecutiveCore<F> {
                 // A new connection knows no command of ours: the next period's is new to it.
                 self.helm.forget_sent();
             }
+        }
+        let after = self.frontseat.state(now);
+        if after != before {
+            out.push(Telemetry::FrontseatState(after));
         }
         out
     }
@@ -41,6 +46,8 @@ pub(super) struct FrontseatView {
     safety_error: Option<String>,
     /// The power fault last reported, in words.
     power_fault: Option<String>,
+    battery_percent: Option<f64>,
+    leak: Option<bool>,
 }
 
 impl FrontseatView {
@@ -55,8 +62,30 @@ impl FrontseatView {
                 accepts_commands,
             } => self.mode = Some((name.clone(), *accepts_commands)),
             Observation::Fault(fault) => self.safety_error.clone_from(fault),
-            Observation::Power(fault) => self.power_fault.clone_from(fault),
+            Observation::Power {
+                fault,
+                battery_percent,
+                leak,
+            } => {
+                self.power_fault.clone_from(fault);
+                self.battery_percent = *battery_percent;
+                self.leak = *leak;
+            }
             _ => {}
+        }
+    }
+
+    /// The state `/frontseat/status` logs (at `now`).
+    pub(super) fn state(&self, now: f64) -> FrontseatState {
+        let status = self.status();
+        FrontseatState {
+            t: now,
+            mode: status.mode,
+            accepts_commands: status.mode_allows_commands,
+            fault: status.safety_error,
+            power_fault: status.power_fault,
+            battery_percent: self.battery_percent,
+            leak: self.leak,
         }
     }
 

@@ -82,8 +82,12 @@ pub enum Observation {
     },
     /// The frontseat's own safety fault, by name (`None`: no fault).
     Fault(Option<String>),
-    /// A power fault, in words (`None`: none).
-    Power(Option<String>),
+    /// Power: a fault in words (`None`: none), and the battery and leak sensor where reported.
+    Power {
+        fault: Option<String>,
+        battery_percent: Option<f64>,
+        leak: Option<bool>,
+    },
     /// Data came over the link: it is up.
     LinkUp,
     /// The link dropped: nothing arrives, and a new connection knows no command of ours.

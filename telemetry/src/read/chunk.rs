@@ -367,8 +367,9 @@ mod tests {
             }
             // The CRC covers the records, so what decodes after a flip is the 16 bytes of the two
             // message times and a few frame-header bits that leave the output as it was:
-            // measured 18 of 8757 bytes taken with zstd, 16 of 33960 uncompressed, and 22 of
-            // 12356 with lz4 (the stream with `/conditions`; 21 of 10735 before): its last 4 are
+            // measured 18 of 9057 bytes taken with zstd, 16 of 34556 uncompressed, and 22 of
+            // 12634 with lz4 (the stream with `/conditions` and `/frontseat/status`; 21 of 10735
+            // before them): its last 4 are
             // the frame's own checksum, which the reader leaves to the chunk's CRC.
             assert!(
                 (16..=22).contains(&taken),

@@ -19,6 +19,7 @@ pub enum Telemetry {
     LinkCounters(LinkCounters),
     LogEvent(LogEvent),
     Condition(Condition),
+    FrontseatState(FrontseatState),
     Truth(Truth),
     ReceiverLine(ReceiverLine),
     TagDetection(TagDetection),
@@ -70,6 +71,7 @@ impl Telemetry {
             TOPIC_LINK_COUNTERS => T::LinkCounters(decode_as(topic, json)?),
             TOPIC_EVENTS => T::LogEvent(decode_as(topic, json)?),
             TOPIC_CONDITIONS => T::Condition(decode_as(topic, json)?),
+            TOPIC_FRONTSEAT_STATUS => T::FrontseatState(decode_as(topic, json)?),
             TOPIC_TRUTH => T::Truth(decode_as(topic, json)?),
             TOPIC_RECEIVER_RX => T::ReceiverLine(decode_as(topic, json)?),
             TOPIC_TAG_DETECTIONS => T::TagDetection(decode_as(topic, json)?),
@@ -102,6 +104,7 @@ impl Telemetry {
             Telemetry::LinkCounters(r) => r.topic(),
             Telemetry::LogEvent(r) => r.topic(),
             Telemetry::Condition(r) => r.topic(),
+            Telemetry::FrontseatState(r) => r.topic(),
             Telemetry::Truth(r) => r.topic(),
             Telemetry::ReceiverLine(r) => r.topic(),
             Telemetry::TagDetection(r) => r.topic(),
@@ -133,6 +136,7 @@ pub fn topic_table() -> Vec<(&'static str, &'static str)> {
     rows::<LinkCounters>(&mut out);
     rows::<LogEvent>(&mut out);
     rows::<Condition>(&mut out);
+    rows::<FrontseatState>(&mut out);
     rows::<Truth>(&mut out);
     rows::<ReceiverLine>(&mut out);
     rows::<TagDetection>(&mut out);

@@ -24,6 +24,7 @@
 //! | `/link/counters` | [`LinkCounters`] | `circum.LinkCounters` |
 //! | `/events` | [`LogEvent`] | `foxglove.Log` |
 //! | `/conditions` | [`Condition`] | `circum.Condition` |
+//! | `/frontseat/status` | [`FrontseatState`] | `circum.FrontseatState` |
 //! | `/truth` | [`Truth`] | `circum.Truth` |
 //! | `/receiver/rx` | [`ReceiverLine`] | `circum.ReceiverLine` |
 //! | `/tag/detections` | [`TagDetection`] | `circum.TagDetection` |
@@ -89,6 +90,7 @@ pub const TOPIC_FLEET_RX: &str = "/fleet/rx";
 pub const TOPIC_TARGETS: &str = "/targets";
 pub const TOPIC_LINK_STATE: &str = "/link/state";
 pub const TOPIC_CONDITIONS: &str = "/conditions";
+pub const TOPIC_FRONTSEAT_STATUS: &str = "/frontseat/status";
 pub const TOPIC_LINK_COUNTERS: &str = "/link/counters";
 pub const TOPIC_EVENTS: &str = "/events";
 pub const TOPIC_TRUTH: &str = "/truth";

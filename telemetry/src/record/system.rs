@@ -26,6 +26,29 @@ impl Record for LinkState {
     const TOPICS: &'static [&'static str] = &[TOPIC_LINK_STATE];
 }
 
+/// The frontseat's state as the vehicle seam reports it, logged when it changes: what the live
+/// view shows, with no protocol's sentences to parse.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct FrontseatState {
+    pub t: f64,
+    /// The mode's name ("Normal", "Park", ...; empty before the first).
+    pub mode: String,
+    /// Whether the mode takes the backseat's commands.
+    pub accepts_commands: bool,
+    /// The frontseat's own safety fault, by name (none: no fault).
+    pub fault: Option<String>,
+    /// A power fault, in words.
+    pub power_fault: Option<String>,
+    pub battery_percent: Option<f64>,
+    /// The leak sensor, when the vehicle reports one.
+    pub leak: Option<bool>,
+}
+
+impl Record for FrontseatState {
+    const SCHEMA_NAME: &'static str = "circum.FrontseatState";
+    const TOPICS: &'static [&'static str] = &[TOPIC_FRONTSEAT_STATUS];
+}
+
 /// A condition raised or cleared (a safety breach, a tracker condition): what a reader keys
 /// on is `kind`, never the wording of `text`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]

@@ -246,7 +246,11 @@ impl Frontseat for Iver2 {
                 None
             }
             FrontseatEvent::Opi { opi, .. } => {
-                seen.push(Observation::Power(power_fault(opi)));
+                seen.push(Observation::Power {
+                    fault: power_fault(opi),
+                    battery_percent: Some(opi.battery_percent),
+                    leak: Some(opi.leak),
+                });
                 None
             }
             FrontseatEvent::Ack { ack, .. } => (!ack.is_ok())
