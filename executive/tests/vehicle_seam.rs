@@ -23,8 +23,12 @@ enum BoatEvent {
     Position { lat: f64, lon: f64, unix_s: f64 },
     /// Heading, degrees clockwise from true north.
     Yaw { deg: f64 },
-    /// The autopilot's heartbeat: whether it is in the guided mode that takes setpoints.
-    Heartbeat { guided: bool },
+    /// The autopilot's heartbeat: whether it is in the guided mode that takes setpoints, and
+    /// its failsafe, if one is active.
+    Heartbeat {
+        guided: bool,
+        failsafe: Option<&'static str>,
+    },
 }
 
 /// A speed and yaw-rate setpoint.
@@ -59,14 +63,14 @@ impl Frontseat for Boat {
                 Observation::Declination { deg: 0.0 },
                 Observation::Heading { compass_deg: deg },
             ],
-            BoatEvent::Heartbeat { guided } => vec![
+            BoatEvent::Heartbeat { guided, failsafe } => vec![
                 Observation::LinkUp,
                 Observation::DataFresh(true),
                 Observation::Mode {
                     name: if guided { "GUIDED" } else { "MANUAL" }.into(),
                     accepts_commands: guided,
                 },
-                Observation::Fault(None),
+                Observation::Fault(failsafe.map(String::from)),
                 Observation::Power {
                     fault: None,
                     battery_percent: Some(87.0),
@@ -152,7 +156,11 @@ fn the_core_commands_a_boat_through_the_seam_within_its_limits() {
     let mut held = Vec::new();
     for k in 0..20 {
         let t = T0 + k as f64;
-        core.on_frontseat(t, &BoatEvent::Heartbeat { guided: true });
+        let heartbeat = BoatEvent::Heartbeat {
+            guided: true,
+            failsafe: None,
+        };
+        core.on_frontseat(t, &heartbeat);
         boat_at(
             &mut core,
             t,
@@ -186,7 +194,11 @@ fn a_mode_that_takes_no_setpoints_releases_the_helm() {
     let mut core = boat_core();
     for k in 0..10 {
         let t = T0 + k as f64;
-        core.on_frontseat(t, &BoatEvent::Heartbeat { guided: k < 5 });
+        let heartbeat = BoatEvent::Heartbeat {
+            guided: k < 5,
+            failsafe: None,
+        };
+        core.on_frontseat(t, &heartbeat);
         boat_at(&mut core, t, 0.0, -0.5 * k as f64, 0.0);
         let period = core.period(t);
         if k >= 6 {
@@ -195,4 +207,47 @@ fn a_mode_that_takes_no_setpoints_releases_the_helm() {
         }
     }
     assert!(core.progress().commanded > 0, "it commanded while guided");
+}
+
+/// The boat's own failsafe is a frontseat fault: a `frontseat_error` condition on
+/// `/conditions`, the helm released while it holds, commanding again once it clears.
+#[test]
+fn the_boats_failsafe_is_a_condition_that_releases_the_helm_until_it_clears() {
+    let mut core = boat_core();
+    let mut changes = Vec::new();
+    let mut helm = Vec::new();
+    for k in 0..20 {
+        let t = T0 + k as f64;
+        let failsafe = (8..12).contains(&k).then_some("GEOFENCE");
+        let heartbeat = BoatEvent::Heartbeat {
+            guided: true,
+            failsafe,
+        };
+        changes.extend(core.on_frontseat(t, &heartbeat));
+        boat_at(&mut core, t, 0.0, -0.5 * k as f64, 0.0);
+        let period = core.period(t);
+        helm.push(matches!(period.helm, HelmAction::Hold(_)));
+        changes.extend(period.records);
+    }
+    let conditions: Vec<(String, bool)> = changes
+        .iter()
+        .filter_map(|r| match r {
+            Telemetry::Condition(c) if c.kind == "frontseat_error" => {
+                Some((c.text.clone(), c.raised))
+            }
+            _ => None,
+        })
+        .collect();
+    assert_eq!(conditions.len(), 2, "{conditions:?}");
+    assert!(
+        conditions[0].1 && conditions[0].0.contains("GEOFENCE"),
+        "{conditions:?}"
+    );
+    assert!(!conditions[1].1, "{conditions:?}");
+    assert!(helm[6], "commanding before the failsafe: {helm:?}");
+    assert!(
+        !helm[8..12].iter().any(|&h| h),
+        "held during the failsafe: {helm:?}"
+    );
+    assert!(helm[12..].iter().any(|&h| h), "never resumed: {helm:?}");
 }
