@@ -23,6 +23,16 @@ use telemetry::Telemetry;
 /// loaded 2-core machine (measured 16.9-17.5 s alone).
 const DEMO_LIMIT: Duration = Duration::from_secs(150);
 
+/// One test of this file at a time: a wall-clock demo keeps its pace only with the cores to
+/// itself (2026-12-25 CI: beside a virtual-time draw on 2 cores, the three vehicles' estimate
+/// never came under 10 m, mean 37.04 m; alone it did at 10.2-10.4 s, mean 29.31 m).
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// This file's lock (a test that panicked while holding it leaves it usable).
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 /// Statistics count from this time of the truth (s): the first detections come at 2-30 s, and
 /// the filter's first minute is its start from the release box.
 const FROM_S: f64 = 60.0;
@@ -131,6 +141,7 @@ fn detections_and_sets(log: &Path) -> (usize, usize, usize) {
 
 #[test]
 fn three_vehicles_share_detections_and_track_the_animal() {
+    let _one = one_at_a_time();
     let run = run_tracking("track-three-vehicles");
     assert_eq!(run.tracks.len(), 3);
     let mean = pooled_mean(&run);
@@ -148,7 +159,7 @@ fn three_vehicles_share_detections_and_track_the_animal() {
             "vehicle {}: in the ellipse {inside}",
             t.vehicle
         );
-        // First under 10 m at 4.0-7.0 s in this test's draws (the release box).
+        // First under 10 m at 10.2-10.4 s alone (2026-12-25; 4.0-7.0 s with the random walk).
         let first = t.converged_t.unwrap_or(f64::INFINITY);
         assert!(
             first < 60.0,
@@ -180,6 +191,7 @@ fn three_vehicles_share_detections_and_track_the_animal() {
 
 #[test]
 fn two_vehicles_share_their_detections() {
+    let _one = one_at_a_time();
     // How well two track is judged against one and three on the same draws (below); here, on
     // the wall clock, that both share their detections.
     let run = run_tracking("track-two-vehicles");
@@ -199,6 +211,7 @@ const DRAWS: u64 = 6;
 
 #[test]
 fn over_draws_of_chance_every_vehicle_keeps_the_standoff_and_more_vehicles_track_better() {
+    let _one = one_at_a_time();
     let stems = [
         "track-one-vehicle",
         "track-two-vehicles",
@@ -268,6 +281,7 @@ const ZOO_DRAWS: u64 = 3;
 
 #[test]
 fn three_vehicles_keep_clear_of_animals_that_do_not_swim_like_the_filter_s_model() {
+    let _one = one_at_a_time();
     // Three vehicles on the zoo's first three draws (bench/tracking, 2026-12-25, the
     // multiple-model motion): resting 13.92, 14.29, 12.41 m, turning
     // 15.26, 19.73, 23.14 m, stop-and-go 17.99, 23.70, 19.98 m, waypoints 50.04, 44.48, 41.58 m;
@@ -293,6 +307,7 @@ fn three_vehicles_keep_clear_of_animals_that_do_not_swim_like_the_filter_s_model
 
 #[test]
 fn a_seed_offset_that_cannot_be_taken_is_refused_with_its_numbers() {
+    let _one = one_at_a_time();
     let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/track-one-vehicle.toml");
     let out = tempfile::tempdir().expect("tempdir");
     let demo = |offset: &str| {
@@ -326,6 +341,7 @@ fn a_seed_offset_that_cannot_be_taken_is_refused_with_its_numbers() {
 
 #[test]
 fn replay_tracking_prints_each_vehicle_s_closest_approach_and_the_error_then() {
+    let _one = one_at_a_time();
     let run = run_demo("track-one-vehicle", &["--virtual", "--duration", "120"]);
     let output = Command::new(BIN)
         .args(["replay", "tracking"])
@@ -364,6 +380,7 @@ fn replay_tracking_prints_each_vehicle_s_closest_approach_and_the_error_then() {
 /// draws (0 of 6 with the regimes).
 #[test]
 fn the_shipped_tracking_missions_run_the_multiple_model_motion() {
+    let _one = one_at_a_time();
     for stem in [
         "track-one-vehicle",
         "track-two-vehicles",
