@@ -445,7 +445,6 @@ fn window_of(
     after: f64,
     which: impl Fn(&telemetry::Condition) -> bool,
 ) -> (f64, Option<f64>) {
-    let what = kind;
     let all = safety_conditions(messages);
     let raised = all
         .iter()
@@ -465,7 +464,7 @@ fn window_of(
         .collect();
     assert!(
         during.iter().all(|(_, k)| k == "stop"),
-        "commanded during the {what:?} breach: {during:?}"
+        "commanded during the {kind:?} breach: {during:?}"
     );
     (raised, cleared)
 }

@@ -13,13 +13,6 @@ pub enum ExecutiveConfigError {
     Parse(String),
     #[error("vehicle {id} is not in [[vehicles]] (known: {known:?})")]
     UnknownVehicle { id: u32, known: Vec<u32> },
-    #[error("executive.vehicles: vehicle {id}'s frontseat.{key} = {}: must be {expected}", Num(*.value))]
-    FrontseatValue {
-        id: u32,
-        key: &'static str,
-        value: f64,
-        expected: &'static str,
-    },
     #[error("executive.fleet.{key} = {}: must be {expected}", Num(*.value))]
     FleetValue {
         key: &'static str,

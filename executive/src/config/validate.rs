@@ -1,6 +1,5 @@
 //! The checks of an `[executive]` table against itself and the mission's vehicles.
 
-use drivers::frontseat::FrontseatConfig;
 use estimation::motion::EstimatorConfig;
 
 use super::{ExecutiveConfig, ExecutiveConfigError, MAX_FIX_LATENCY_S, MAX_LAG_COMPENSATION_S};
@@ -208,7 +207,8 @@ impl ExecutiveConfig {
                 return Err(ExecutiveConfigError::NoFrontseat { id: v.id });
             }
             if let Some(f) = &v.frontseat {
-                validate_frontseat(v.id, f)?;
+                f.validate()
+                    .map_err(|source| ExecutiveConfigError::Frontseat { id: v.id, source })?;
             }
             if self.fleet.is_some() && !v.is_virtual && v.fleet_address.is_none() {
                 return Err(ExecutiveConfigError::NoFleetAddress { id: v.id });
@@ -236,10 +236,6 @@ impl ExecutiveConfig {
             }
         }
         for v in &self.vehicles {
-            if let Some(f) = &v.frontseat {
-                f.validate()
-                    .map_err(|source| ExecutiveConfigError::Frontseat { id: v.id, source })?;
-            }
             if let Some(address) = v.fleet_address {
                 let why = if address.port() == 0 {
                     Some("port 0 picks a port at random; peers could not reach it")
@@ -272,89 +268,4 @@ impl ExecutiveConfig {
         }
         Ok(())
     }
-}
-
-/// Longest frontseat timeout or delay accepted (s): a day; longer is a typo, and `inf` would
-/// panic where it becomes a `Duration`.
-const MAX_FRONTSEAT_S: f64 = 86_400.0;
-
-/// A vehicle's frontseat numbers: every time finite, > 0 (or >= 0 where 0 means "none") and at
-/// most [`MAX_FRONTSEAT_S`]; sizes > 0.
-fn validate_frontseat(id: u32, f: &FrontseatConfig) -> Result<(), ExecutiveConfigError> {
-    let l = &f.link;
-    let positive = "finite, > 0 and <= 86400 s";
-    let in_range = |v: f64, zero_ok: bool| {
-        v.is_finite() && v <= MAX_FRONTSEAT_S && (v > 0.0 || (zero_ok && v == 0.0))
-    };
-    let mut checks = vec![
-        (
-            "connect_timeout_s",
-            f.connect_timeout_s,
-            in_range(f.connect_timeout_s, false),
-            positive,
-        ),
-        (
-            "write_timeout_s",
-            f.write_timeout_s,
-            in_range(f.write_timeout_s, false),
-            positive,
-        ),
-        (
-            "reconnect_initial_s",
-            f.reconnect_initial_s,
-            in_range(f.reconnect_initial_s, false),
-            positive,
-        ),
-        (
-            "reconnect_max_s",
-            f.reconnect_max_s,
-            in_range(f.reconnect_max_s, false) && f.reconnect_max_s >= f.reconnect_initial_s,
-            "finite, >= reconnect_initial_s and <= 86400 s",
-        ),
-        (
-            "link.poll_period_s",
-            l.poll_period_s,
-            in_range(l.poll_period_s, false),
-            positive,
-        ),
-        (
-            "link.no_data_timeout_s",
-            l.no_data_timeout_s,
-            in_range(l.no_data_timeout_s, false),
-            positive,
-        ),
-        (
-            "link.resend_fraction",
-            l.resend_fraction,
-            l.resend_fraction.is_finite() && l.resend_fraction > 0.0 && l.resend_fraction <= 1.0,
-            "in (0, 1]",
-        ),
-        (
-            "link.min_command_interval_s",
-            l.min_command_interval_s,
-            in_range(l.min_command_interval_s, true),
-            "finite, >= 0 and <= 86400 s",
-        ),
-        ("max_line", f.max_line as f64, f.max_line > 0, "> 0"),
-        (
-            "event_capacity",
-            f.event_capacity as f64,
-            f.event_capacity > 0,
-            "> 0",
-        ),
-    ];
-    if let Some(s) = f.silence_reconnect_s {
-        checks.push(("silence_reconnect_s", s, in_range(s, false), positive));
-    }
-    for (key, value, ok, expected) in checks {
-        if !ok {
-            return Err(ExecutiveConfigError::FrontseatValue {
-                id,
-                key,
-                value,
-                expected,
-            });
-        }
-    }
-    Ok(())
 }
