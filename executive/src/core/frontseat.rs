@@ -18,6 +18,10 @@ impl<F: Frontseat> ExecutiveCore<F> {
     pub fn on_frontseat(&mut self, now: f64, ev: &F::Event) -> Vec<Telemetry> {
         let observed = self.vehicle.observe(now, ev);
         let mut out = observed.records;
+        // Most events (every line in and out) observe nothing: no state to compare.
+        if observed.observations.is_empty() {
+            return out;
+        }
         let before = self.frontseat.state(now);
         for seen in &observed.observations {
             self.frontseat.observe(seen);
