@@ -58,21 +58,23 @@ fn leaving_the_region_stops_the_frontseat_mission_with_an_acknowledged_omstop() 
     });
     let m = &run.messages;
     assert_log_complete(m, &run.report, &run.stdout, &run.log, duration, 1.75);
-    let aborts: Vec<(f64, String, String)> = events(m)
+    let aborts: Vec<(f64, telemetry::LogEvent)> = events(m)
         .into_iter()
-        .filter(|(_, n, _)| n == "safety.abort")
+        .filter(|(_, e)| e.name == "safety.abort")
         .collect();
     assert_eq!(aborts.len(), 2, "the abort and its outcome: {aborts:?}");
-    let (abort_t, _, said) = &aborts[0];
+    let (abort_t, said) = &aborts[0];
+    assert_eq!(said.kind, "abort", "{}", said.message);
+    let region = safety_conditions(m)
+        .into_iter()
+        .find(|(_, c)| c.raised && c.kind == "region");
     assert!(
-        said.starts_with("abort: outside operating region"),
-        "{said}"
+        region.is_some_and(|(t, _)| t == *abort_t),
+        "no region breach raised with the abort at {abort_t:.2}"
     );
-    let (ack_t, _, outcome) = &aborts[1];
-    assert!(
-        outcome.starts_with("$OMSTOP acknowledged after 1 attempt(s)"),
-        "{outcome}"
-    );
+    let (ack_t, outcome) = &aborts[1];
+    assert_eq!(outcome.kind, "stop_acknowledged", "{}", outcome.message);
+    assert_eq!(outcome.number("attempts"), Some(1.0), "{}", outcome.message);
     let tx = lines(m, "/frontseat/tx");
     let stops: Vec<f64> = tx
         .iter()

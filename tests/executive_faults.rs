@@ -9,6 +9,7 @@ use std::time::Duration;
 
 use common::*;
 use telemetry::read::LogMessage;
+use telemetry::LogEvent;
 
 const SCALE: f64 = 40.0;
 /// A period runs on each `$OSI` answer (1 s) or, with none, after 1.5 to 1.75 s.
@@ -75,18 +76,18 @@ fn commands_not(messages: &[LogMessage], kind: &str, from: f64, to: f64) -> Vec<
         .collect()
 }
 
-/// `/events` of part `name` in [from, to] whose message starts with `prefix`.
+/// `/events` of part `name` in [from, to] of `kind` (any kind when empty).
 fn events_like(
     messages: &[LogMessage],
     name: &str,
-    prefix: &str,
+    kind: &str,
     from: f64,
     to: f64,
-) -> Vec<(f64, String)> {
+) -> Vec<(f64, LogEvent)> {
     events(messages)
         .into_iter()
-        .filter(|(t, n, m)| *t >= from && *t <= to && n == name && m.starts_with(prefix))
-        .map(|(t, _, m)| (t, m))
+        .filter(|(t, e)| *t >= from && *t <= to && e.name == name)
+        .filter(|(_, e)| kind.is_empty() || e.kind == kind)
         .collect()
 }
 
@@ -235,10 +236,7 @@ fn garbage_is_counted_and_ignored_and_bad_checksums_stop_commanding_until_they_e
     // Garbage: one decode error per burst, all of class garbage, none of them lost a sentence.
     let (g0, g1) = (130.0 + off, 210.0 + off);
     let decode = events_like(m, "frontseat.decode", "", g0, g1);
-    let garbage = decode
-        .iter()
-        .filter(|(_, e)| e.starts_with("garbage:"))
-        .count();
+    let garbage = decode.iter().filter(|(_, e)| e.kind == "garbage").count();
     let raw_garbage = m
         .iter()
         .filter(|x| &*x.topic == "/frontseat/rx" && x.log_time_s() >= g0 && x.log_time_s() <= g1)
@@ -279,7 +277,7 @@ fn garbage_is_counted_and_ignored_and_bad_checksums_stop_commanding_until_they_e
     // Bad checksums: nothing decodes, so fix and heading go stale (4 s) and the link raises no
     // data (10 s); commanding stops until good sentences come back.
     let (b0, b1) = (250.0 + off, 275.0 + off);
-    let bad = events_like(m, "frontseat.decode", "bad checksum", b0, b1).len();
+    let bad = events_like(m, "frontseat.decode", "bad_checksum", b0, b1).len();
     // Inside the window (less half a second at each edge for the clock offset's error) every
     // line received failed to decode.
     let rx_inside = m
@@ -287,7 +285,7 @@ fn garbage_is_counted_and_ignored_and_bad_checksums_stop_commanding_until_they_e
         .filter(|x| &*x.topic == "/frontseat/rx")
         .filter(|x| x.log_time_s() > b0 + 0.5 && x.log_time_s() < b1 - 0.5)
         .count();
-    let bad_inside = events_like(m, "frontseat.decode", "bad checksum", b0 + 0.5, b1 - 0.5).len();
+    let bad_inside = events_like(m, "frontseat.decode", "bad_checksum", b0 + 0.5, b1 - 0.5).len();
     let (fix_raised, fix_cleared) = breach_window_after(m, "fix", b0);
     let (hdg_raised, hdg_cleared) = breach_window_after(m, "heading", b0);
     let (data_raised, data_cleared) = breach_window_after(m, "frontseat_data", b0);
@@ -662,12 +660,12 @@ fn silent_peer_is_dropped_and_taken_back() {
     let peer = events_like(&m0, "safety.peer", "", stopped, end0);
     let stale = peer
         .iter()
-        .find(|(_, e)| e.starts_with("peer 1 stale: silent for"))
+        .find(|(_, e)| e.kind == "peer_stale" && e.number("id") == Some(1.0))
         .map(|e| e.0)
         .expect("peer 1 never went stale");
     let back = peer
         .iter()
-        .find(|(t, e)| *t > stale && e.starts_with("peer 1 back"))
+        .find(|(t, e)| *t > stale && e.kind == "peer_back" && e.number("id") == Some(1.0))
         .map(|e| e.0)
         .expect("peer 1 never came back");
     let armed0 = armed_at(&m0);

@@ -199,7 +199,7 @@ fn sigkill_loses_at_most_a_second_and_sigterm_closes_the_log() {
                 commands(&messages).last().is_some_and(|(_, k)| k == "stop")
                     || events(&messages)
                         .iter()
-                        .any(|(_, _, m)| m.contains("stopping: shutdown requested"))
+                        .any(|(_, e)| e.kind == "stopping" && e.message.contains("shutdown"))
             );
         } else {
             assert!(

@@ -153,7 +153,7 @@ fn a_connection_that_brings_no_sentence_leaves_the_link_down() {
         p.records
             .iter()
             .filter_map(|r| match r {
-                Telemetry::LogEvent(e) if e.name == "safety" => Some(e.message.clone()),
+                Telemetry::LogEvent(e) if e.name == "safety" => Some(e.kind.clone()),
                 _ => None,
             })
             .collect()
@@ -174,7 +174,7 @@ fn a_connection_that_brings_no_sentence_leaves_the_link_down() {
     core.on_frontseat(7.5, &disconnected(7.5));
     let p = core.period(8.0);
     assert_eq!(p.helm, HelmAction::Release);
-    assert_eq!(safety_events(&p), ["breach: frontseat link down"]);
+    assert_eq!(safety_events(&p), ["frontseat_link_raised"]);
     // A connection that closes before any sentence: a period in between must not command
     // (the fix, 1.1 s old, and the heading are still fresh: only the link can stop it).
     core.on_frontseat(8.4, &connected(8.4));
@@ -193,7 +193,7 @@ fn a_connection_that_brings_no_sentence_leaves_the_link_down() {
     }
     let p = core.period(9.1);
     assert!(matches!(p.helm, HelmAction::Hold(_)), "did not resume");
-    assert_eq!(safety_events(&p), ["cleared: frontseat link down"]);
+    assert_eq!(safety_events(&p), ["frontseat_link_cleared"]);
 }
 
 /// The frontseat's decode errors are counted by class beside the lines received, and logged
@@ -554,12 +554,25 @@ fn lab_with_north_edge(extra: &str) -> (MissionConfig, executive::ExecutiveConfi
     (mission, exec)
 }
 
-/// The `safety.abort` events of a period's records.
-fn abort_events(records: &[Telemetry]) -> Vec<String> {
+/// The `safety.abort` events of a period's records: each one's kind and attempts.
+fn abort_events(records: &[Telemetry]) -> Vec<(String, Option<f64>)> {
     records
         .iter()
         .filter_map(|r| match r {
-            Telemetry::LogEvent(e) if e.name == "safety.abort" => Some(e.message.clone()),
+            Telemetry::LogEvent(e) if e.name == "safety.abort" => {
+                Some((e.kind.clone(), e.number("attempts")))
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+/// The kinds of the safety conditions raised in `records`.
+fn raised(records: &[Telemetry]) -> Vec<&str> {
+    records
+        .iter()
+        .filter_map(|r| match r {
+            Telemetry::Condition(c) if c.raised && c.source == "safety" => Some(c.kind.as_str()),
             _ => None,
         })
         .collect()
@@ -611,11 +624,8 @@ fn leaving_the_region_aborts_once_and_logs_the_acknowledgement() {
     assert_eq!(changed, [7.0], "the abort is new to the frontseat once");
     let (_, first) = &periods[7];
     let said = abort_events(&first.records);
-    assert_eq!(said.len(), 1, "{said:?}");
-    assert!(
-        said[0].starts_with("abort: outside operating region"),
-        "{said:?}"
-    );
+    assert_eq!(said, [("abort".to_string(), None)]);
+    assert_eq!(raised(&first.records), ["region"]);
     assert_eq!(core.helm_state(), executive::HelmState::Aborted);
     assert_eq!(core.state(), mission::agent::MissionState::Abort);
     assert!(!core.is_commanding());
@@ -668,13 +678,7 @@ fn leaving_the_region_aborts_once_and_logs_the_acknowledgement() {
         ),
     );
     let said = abort_events(&acked);
-    assert_eq!(
-        said,
-        [
-            "$OMSTOP acknowledged after 2 attempt(s): the frontseat's mission is stopped and the \
-          helm stays released"
-        ]
-    );
+    assert_eq!(said, [("stop_acknowledged".to_string(), Some(2.0))]);
     assert_eq!(
         core.abort_progress(),
         executive::AbortProgress::Acknowledged { attempts: 2 }
@@ -700,7 +704,7 @@ fn assert_only_a_shortfall(records: &[Telemetry]) {
     match records {
         [Telemetry::LogEvent(e)] => {
             assert_eq!(e.name, "run.shortfall");
-            assert!(e.message.starts_with("never "), "{}", e.message);
+            assert_eq!(e.kind, "never_circled", "{}", e.message);
         }
         other => panic!("wanted only the shortfall event: {other:?}"),
     }
@@ -733,13 +737,8 @@ fn an_unacknowledged_abort_is_logged_at_the_end_and_abort_on_empty_only_releases
         core.on_frontseat(t, &mission_event(t, sent));
     }
     let said = abort_events(&core.on_end(20.0));
-    assert_eq!(
-        said,
-        [
-            "$OMSTOP not acknowledged after 3 attempt(s) when the run ended: the frontseat's \
-          mission may still run"
-        ]
-    );
+    let unacknowledged = "stop_unacknowledged_at_end".to_string();
+    assert_eq!(said, [(unacknowledged, Some(3.0))]);
 
     let (mission, exec) = lab_with_north_edge("abort_on = []\n");
     let facts = mission.check().expect("checks");
@@ -804,9 +803,7 @@ fn every_latency_up_to_ten_seconds_leaves_fixes_fresh() {
                 first_command.get_or_insert(t);
             }
             fix_breaches.extend(period.records.iter().filter_map(|r| match r {
-                Telemetry::LogEvent(e) if e.message.starts_with("breach: fix") => {
-                    Some(e.message.clone())
-                }
+                Telemetry::Condition(c) if c.raised && c.kind == "fix" => Some(c.text.clone()),
                 _ => None,
             }));
         }
@@ -876,11 +873,14 @@ fn implausible_reports_and_feed_sets_are_refused_and_logged() {
     use executive::{FeedTargets, FleetReport};
     use mission::targets::Target;
     let (_, mut core) = core_of(&MissionConfig::from_toml_str(LAB).expect("lab config"));
-    let events = |records: &[Telemetry]| -> Vec<(String, String)> {
+    let events = |records: &[Telemetry]| -> Vec<(String, String, Option<f64>)> {
         records
             .iter()
             .filter_map(|r| match r {
-                Telemetry::LogEvent(e) => Some((e.name.clone(), e.message.clone())),
+                Telemetry::LogEvent(e) => {
+                    assert_eq!(e.kind, "refused", "{}", e.message);
+                    Some((e.name.clone(), e.message.clone(), e.number("total")))
+                }
                 _ => None,
             })
             .collect()
@@ -904,7 +904,8 @@ fn implausible_reports_and_feed_sets_are_refused_and_logged() {
             "fleet.refused".to_string(),
             "vehicle 7's report refused: (1e308, 0) m is beyond 1000 km of the mission's origin; \
              its last good report stays until it goes stale"
-                .to_string()
+                .to_string(),
+            Some(1.0)
         )]
     );
     assert_eq!(core.refused(), (1, 0));
@@ -975,12 +976,8 @@ fn a_leak_aborts_and_the_link_sends_omstop() {
         if p.helm == HelmAction::Abort && p.helm_changed {
             assert!(aborted.is_none(), "the abort is new once");
             aborted = Some(t);
-            let said = abort_events(&p.records);
-            assert_eq!(said.len(), 1, "{said:?}");
-            assert!(
-                said[0].starts_with("abort: power fault: leak ($OPI leak flag 1)"),
-                "{said:?}"
-            );
+            assert_eq!(abort_events(&p.records), [("abort".to_string(), None)]);
+            assert_eq!(raised(&p.records), ["power_fault"]);
             link.stop_mission(t + 0.1);
         }
     }

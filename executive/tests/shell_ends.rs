@@ -94,7 +94,7 @@ struct Ended {
     /// When the run returned (s since the start).
     returned_s: f64,
     got: Vec<(f64, String)>,
-    events: Vec<String>,
+    events: Vec<telemetry::LogEvent>,
 }
 
 impl Ended {
@@ -105,8 +105,15 @@ impl Ended {
             .map(|(t, _)| *t)
             .collect()
     }
-    fn said(&self, part: &str) -> bool {
-        self.events.iter().any(|e| e.contains(part))
+    /// The attempts of the executive's end-of-run stop event of `kind` ("stop_acknowledged",
+    /// "stop_unacknowledged", ...), if it logged one.
+    fn stop_attempts(&self, kind: &str) -> Option<f64> {
+        let end = self.events.iter().filter(|e| e.name == "executive");
+        end.filter(|e| e.kind == kind)
+            .find_map(|e| e.number("attempts"))
+    }
+    fn kinds(&self) -> Vec<&str> {
+        self.events.iter().map(|e| e.kind.as_str()).collect()
     }
 }
 
@@ -158,8 +165,7 @@ async fn run(
         events = messages
             .iter()
             .filter(|m| &*m.topic == "/events")
-            .filter_map(|m| m.decode::<serde_json::Value>().ok())
-            .map(|v| v["message"].as_str().unwrap_or_default().to_string())
+            .map(|m| m.decode::<telemetry::LogEvent>().expect("an event"))
             .collect();
     }
     Ended {
@@ -186,10 +192,11 @@ async fn the_end_of_a_run_sends_omstop_until_acknowledged() {
     assert_eq!(stops.len(), 2, "{:?}", ended.got);
     assert!(stops[0] >= 6.0 && stops[0] < 6.5, "{stops:?}");
     assert!((stops[1] - stops[0] - 1.0).abs() < 0.1, "{stops:?}");
-    assert!(
-        ended.said("$OMSTOP acknowledged after 2 attempt(s)"),
+    assert_eq!(
+        ended.stop_attempts("stop_acknowledged"),
+        Some(2.0),
         "{:?}",
-        ended.events
+        ended.kinds()
     );
     assert!(ended.returned_s < 6.0 + 1.0 + 1.0, "{}", ended.returned_s);
 }
@@ -207,10 +214,11 @@ async fn a_service_stop_sends_omstop_and_gives_up_after_the_bound() {
     let stops = ended.times("$OMSTOP");
     assert_eq!(stops.len(), 3, "{:?}", ended.got);
     assert!(stops[0] >= 3.0 && stops[0] < 3.5, "{stops:?}");
-    assert!(
-        ended.said("$OMSTOP not acknowledged after 3 attempt(s)"),
+    assert_eq!(
+        ended.stop_attempts("stop_unacknowledged"),
+        Some(3.0),
         "{:?}",
-        ended.events
+        ended.kinds()
     );
     // three sends 1 s apart, given up 1 s after the last: well within the bound and its slack
     assert!(ended.returned_s < 3.0 + 3.0 + 2.5, "{}", ended.returned_s);
@@ -235,15 +243,16 @@ async fn a_failed_start_ends_with_omstop() {
     };
     let ended = run(stopped, 100.0, None, Some(start)).await;
     let err = ended.run.as_ref().expect_err("the start fails");
-    assert!(err.to_string().contains("after 2 $OMSTART"), "{err}");
+    assert!(matches!(err, executive::RunError::MissionStart(_)), "{err}");
     let (starts, stops) = (ended.times("$OMSTART"), ended.times("$OMSTOP"));
     assert_eq!(starts.len(), 2, "{:?}", ended.got);
     assert_eq!(stops.len(), 1, "{:?}", ended.got);
     assert!(stops[0] > starts[1], "{starts:?} {stops:?}");
-    assert!(
-        ended.said("$OMSTOP acknowledged after 1 attempt(s)"),
+    assert_eq!(
+        ended.stop_attempts("stop_acknowledged"),
+        Some(1.0),
         "{:?}",
-        ended.events
+        ended.kinds()
     );
 }
 
@@ -260,9 +269,11 @@ async fn an_abort_sends_omstop_until_acknowledged_and_the_end_not_again() {
     let stops = ended.times("$OMSTOP");
     assert_eq!(stops.len(), 2, "{:?}", ended.got);
     assert!(stops[1] < 8.0, "the abort's, not the end's: {stops:?}");
-    assert!(
-        ended.said("the abort's $OMSTOP was acknowledged already"),
+    // The abort's stop, acknowledged at its second attempt, is not sent again at the end.
+    assert_eq!(
+        ended.stop_attempts("stop_acknowledged_already"),
+        Some(2.0),
         "{:?}",
-        ended.events
+        ended.kinds()
     );
 }

@@ -94,12 +94,13 @@ async fn events_the_frontseat_client_dropped_are_counted_on_link_counters() {
         "{lines} lines and {dropped} dropped of {BURST}"
     );
     // The drops are said once as an event, with the count.
-    let said: Vec<String> = messages
+    let said: Vec<f64> = messages
         .iter()
         .filter(|m| &*m.topic == "/events")
-        .filter_map(|m| m.decode::<serde_json::Value>().ok())
-        .filter(|v| v["name"] == "frontseat.dropped")
-        .map(|v| v["message"].as_str().unwrap_or_default().to_string())
+        .map(|m| m.decode::<telemetry::LogEvent>().expect("an event"))
+        .filter(|e| e.kind == "events_dropped")
+        .filter_map(|e| e.number("total"))
         .collect();
-    assert!(!said.is_empty(), "no frontseat.dropped event");
+    // Said with the running total, which ends at the count /link/counters gives.
+    assert_eq!(said.last(), Some(&(dropped as f64)), "{said:?}");
 }

@@ -3,7 +3,8 @@
 //! core drives it with no Iver2 sentence in sight.
 
 use executive::vehicle::{
-    CommandFields, CommandWritten, Commanded, Frontseat, Intent, Observation, Observed,
+    CommandFields, CommandWritten, Commanded, Frontseat, Intent, MissionRequest, Observation,
+    Observed, RequestProgress,
 };
 use executive::{ExecutiveCore, HelmAction, HelmState};
 use mission::config::MissionConfig;
@@ -45,6 +46,7 @@ impl Frontseat for Boat {
     type Event = BoatEvent;
     type Command = Setpoint;
     const STOP: &'static str = "MAV_CMD_DO_SET_MODE(HOLD)";
+    const START: &'static str = "MAV_CMD_MISSION_START";
 
     fn observe(&mut self, _now: f64, ev: &BoatEvent) -> Observed {
         let seen = match *ev {
@@ -123,6 +125,19 @@ impl Frontseat for Boat {
     }
 
     fn take_dropped(&mut self, _total: u64) {}
+
+    /// The boat's link here reports no command acknowledgements.
+    fn request_progress(_ev: &BoatEvent) -> Option<(MissionRequest, RequestProgress)> {
+        None
+    }
+
+    /// Its positions come at the rate a period runs on.
+    fn answer_t(ev: &BoatEvent) -> Option<f64> {
+        match *ev {
+            BoatEvent::Position { unix_s, .. } => Some(unix_s),
+            _ => None,
+        }
+    }
 }
 
 fn boat_core() -> ExecutiveCore<Boat> {

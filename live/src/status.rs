@@ -219,7 +219,13 @@ mod tests {
             &close(true, "too close to the estimate: 3.2 m < 5 m"),
         );
         // An event in a condition's words is no condition: only `/conditions` raises one.
-        let words = LogEvent::new(2.0, LogLevel::Error, "safety", "breach: not a condition");
+        let words = LogEvent::new(
+            2.0,
+            LogLevel::Error,
+            "safety",
+            "fix_raised",
+            "breach: not a condition",
+        );
         view.ingest(1, 2.0, &Telemetry::LogEvent(words));
         let row = |view: &FleetView| status_row(view, 1, 6.0, LinkSource::Frontseat).safety;
         assert_eq!(

@@ -230,7 +230,7 @@ fn the_logged_records_with_foxglove_names_validate_against_foxglove() {
     check(&telemetry::TrackerEstimate(fix), "LocationFix");
     check(&PoseInFrame::enu(12.5, -3.0, 4.0, 0.7), "PoseInFrame");
     check(
-        &LogEvent::new(12.5, LogLevel::Warning, "safety", "fix stale"),
+        &LogEvent::new(12.5, LogLevel::Warning, "safety", "fix_stale", "fix stale"),
         "Log",
     );
     let cloud = telemetry::PointCloud::from_xy(12.5, "enu", (0..30).map(|i| [f64::from(i), -0.5]));

@@ -92,6 +92,7 @@ async fn a_client_sees_the_logged_schemas_and_bytes_and_the_derived_topics() {
             0.5,
             telemetry::LogLevel::Warning,
             "station",
+            "vehicle_silent",
             "vehicle 2 not heard from",
         )),
     );
@@ -240,6 +241,7 @@ async fn publishing_never_waits_for_a_stalled_client_and_a_full_queue_is_counted
             0.0,
             telemetry::LogLevel::Info,
             "test",
+            "test",
             "first",
         )),
     );
@@ -261,6 +263,7 @@ async fn publishing_never_waits_for_a_stalled_client_and_a_full_queue_is_counted
         let record = Telemetry::LogEvent(telemetry::LogEvent::new(
             t,
             telemetry::LogLevel::Info,
+            "test",
             "test",
             big.clone(),
         ));
@@ -284,7 +287,8 @@ async fn publishing_never_waits_for_a_stalled_client_and_a_full_queue_is_counted
     let mut t = 100.0;
     while tx.counts().slow_client_episodes == Some(0) && Instant::now() < deadline {
         for _ in 0..10 {
-            let event = telemetry::LogEvent::new(t, telemetry::LogLevel::Info, "test", big.clone());
+            let event =
+                telemetry::LogEvent::new(t, telemetry::LogLevel::Info, "test", "test", big.clone());
             tx.publish(Some(1), t, Telemetry::LogEvent(event));
             t += 0.001;
         }

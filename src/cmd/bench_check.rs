@@ -100,8 +100,8 @@ impl BenchLog {
         };
         Ok(self.writer.write_now(t, &record)?)
     }
-    fn event(&mut self, t: f64, text: &str) -> anyhow::Result<()> {
-        let record = LogEvent::new(t, LogLevel::Info, "bench-check", text);
+    fn event(&mut self, t: f64, kind: &str, text: &str) -> anyhow::Result<()> {
+        let record = LogEvent::new(t, LogLevel::Info, "bench-check", kind, text);
         Ok(self.writer.write_now(t, &record)?)
     }
 }
@@ -277,7 +277,7 @@ async fn drive(
                     awaiting = true;
                 }
                 Output::Bytes { outgoing, bytes } => log.bytes(now, outgoing, &bytes)?,
-                Output::Event(text) => log.event(now, &text)?,
+                Output::Event(kind, text) => log.event(now, kind, &text)?,
                 Output::Done(report) => return Ok(report),
             }
         }

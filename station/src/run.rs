@@ -141,8 +141,8 @@ fn wall(utc_s: f64, scale: f64) -> Duration {
 }
 
 /// A log event of the station's own at mission time `t`.
-fn station_event(t: f64, level: LogLevel, message: String) -> Telemetry {
-    Telemetry::LogEvent(tm::LogEvent::new(t, level, "station", message))
+fn station_event(t: f64, level: LogLevel, kind: &str, message: String) -> Telemetry {
+    Telemetry::LogEvent(tm::LogEvent::new(t, level, "station", kind, message))
 }
 
 /// The mission's `[executive]` table, which the station shares with the vehicles.
@@ -331,7 +331,7 @@ impl Session {
             Ok(t) => t,
             Err(why) => {
                 let message = format!("target feed: {why}; sending the last set");
-                let record = station_event(now, LogLevel::Warning, message);
+                let record = station_event(now, LogLevel::Warning, "feed_unreadable", message);
                 self.out.record(now, now, None, record)?;
                 match &self.last_targets {
                     Some(t) => t.clone(),
@@ -353,7 +353,7 @@ impl Session {
                 }
                 Err(e) => {
                     let message = format!("target feed not sent: {e}");
-                    let record = station_event(now, LogLevel::Warning, message);
+                    let record = station_event(now, LogLevel::Warning, "feed_not_sent", message);
                     self.out.record(now, now, None, record)?;
                 }
             }
@@ -380,7 +380,8 @@ impl Session {
         let message = format!(
             "station stopping; reports by vehicle {reports:?}, {feeds_sent} target sets sent"
         );
-        out.record(end, end, None, station_event(end, LogLevel::Info, message))?;
+        let record = station_event(end, LogLevel::Info, "stopping", message);
+        out.record(end, end, None, record)?;
         let live = match server {
             Some(s) => Some(s.stop().await),
             None => None,
@@ -436,7 +437,8 @@ pub async fn run(
         fleet_address,
         Num(scale)
     );
-    out.record(t0, t0, None, station_event(t0, LogLevel::Info, message))?;
+    let record = station_event(t0, LogLevel::Info, "listening", message);
+    out.record(t0, t0, None, record)?;
 
     let mut session = Session {
         out,

@@ -47,14 +47,19 @@ impl SilenceWatch {
                     ),
                     Some(_) => format!("vehicle {id} not heard from for {quiet_s:.0} s"),
                 };
-                out.push(LogEvent::new(now, LogLevel::Warning, EVENT_NAME, message));
-            } else if !is_silent && self.silent.remove(&id) {
-                out.push(LogEvent::new(
+                let numbers = [("id", f64::from(id)), ("quiet_s", quiet_s)];
+                let e = LogEvent::new(
                     now,
-                    LogLevel::Info,
+                    LogLevel::Warning,
                     EVENT_NAME,
-                    format!("vehicle {id} heard again"),
-                ));
+                    "vehicle_silent",
+                    message,
+                );
+                out.push(e.with_numbers(&numbers));
+            } else if !is_silent && self.silent.remove(&id) {
+                let message = format!("vehicle {id} heard again");
+                let e = LogEvent::new(now, LogLevel::Info, EVENT_NAME, "vehicle_heard", message);
+                out.push(e.with_numbers(&[("id", f64::from(id)), ("quiet_s", quiet_s)]));
             }
         }
         out
@@ -81,6 +86,9 @@ mod tests {
         assert_eq!(events.len(), 1);
         assert_eq!(events[0].level, LogLevel::Warning as u8);
         assert_eq!(events[0].message, "vehicle 2 not heard from for 11 s");
+        assert_eq!(events[0].kind, "vehicle_silent");
+        assert_eq!(events[0].number("id"), Some(2.0));
+        assert_eq!(events[0].number("quiet_s"), Some(11.0));
         // Still silent: no second warning.
         assert!(watch.check(15.0).is_empty());
         assert_eq!(watch.silent().iter().copied().collect::<Vec<_>>(), vec![2]);
@@ -88,6 +96,7 @@ mod tests {
         let events = watch.check(16.5);
         assert_eq!(events.len(), 1);
         assert_eq!(events[0].message, "vehicle 2 heard again");
+        assert_eq!(events[0].kind, "vehicle_heard");
         assert!(watch.silent().is_empty());
     }
 

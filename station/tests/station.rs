@@ -180,23 +180,15 @@ fn the_station_hears_the_fleet_warns_on_silence_sends_the_feed_and_logs_it_all()
     assert_eq!(live_counters.len(), 1, "{live_counters:?}");
     assert_eq!(live_counters[0].counts.get("connects"), Some(&0));
     assert!(!live_counters[0].counts.contains_key("slow_client_episodes"));
-    let events: Vec<String> = on("/events")
+    let silent: Vec<f64> = on("/events")
         .iter()
-        .map(|m| m.decode::<telemetry::LogEvent>().unwrap().message)
+        .map(|m| m.decode::<telemetry::LogEvent>().unwrap())
+        .filter(|e| e.kind == "vehicle_silent")
+        .filter_map(|e| e.number("id"))
         .collect();
-    for expected in [
-        "vehicle 2 not heard from since the station started",
-        "vehicle 1 not heard from for",
-    ] {
-        assert!(
-            events.iter().any(|e| e.starts_with(expected)),
-            "{expected:?} not in {events:#?}"
-        );
-    }
-    assert!(
-        events.iter().all(|e| !e.starts_with("vehicle 0 not heard")),
-        "{events:#?}"
-    );
+    // Vehicles 1 and 2 went silent (2 never heard at all); vehicle 0 never did.
+    assert!(silent.contains(&1.0) && silent.contains(&2.0), "{silent:?}");
+    assert!(!silent.contains(&0.0), "{silent:?}");
 }
 
 /// `[target_feed] file`: the station re-reads the file before each send, so an operator's edit
@@ -320,8 +312,9 @@ fn the_feed_from_a_file_follows_the_file_when_it_is_rewritten() {
     let warnings: Vec<String> = messages
         .iter()
         .filter(|m| &*m.topic == "/events")
-        .map(|m| m.decode::<telemetry::LogEvent>().unwrap().message)
-        .filter(|e| e.starts_with("target feed"))
+        .map(|m| m.decode::<telemetry::LogEvent>().unwrap())
+        .filter(|e| e.kind.starts_with("feed_"))
+        .map(|e| e.message)
         .collect();
     assert!(warnings.is_empty(), "{warnings:#?}");
 }

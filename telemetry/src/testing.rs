@@ -397,12 +397,16 @@ pub fn record(i: usize, t: f64) -> Telemetry {
                 ("forged".to_string(), 1),
             ]),
         }),
-        12 => Telemetry::LogEvent(LogEvent::new(
-            t,
-            LogLevel::Warning,
-            "safety",
-            format!("event {i}"),
-        )),
+        12 => Telemetry::LogEvent(
+            LogEvent::new(
+                t,
+                LogLevel::Warning,
+                "safety",
+                "test_event",
+                format!("event {i}"),
+            )
+            .with("i", i as f64),
+        ),
         13 => Telemetry::Truth(Truth {
             t,
             vehicle: "auv1".into(),

@@ -34,7 +34,7 @@ fn finished_file_is_fully_indexed_for_the_mcap_crate() {
             .unwrap();
         n += 2;
         if k % 20 == 0 {
-            w.write_now(t, &LogEvent::new(t, LogLevel::Info, "test", "tick"))
+            w.write_now(t, &LogEvent::new(t, LogLevel::Info, "test", "tick", "tick"))
                 .unwrap();
             n += 1;
         }

@@ -84,7 +84,13 @@ fn log_schema_matches_foxglove_fields() {
     );
     assert!(has_type(&s["properties"]["level"], "integer"));
     assert!(has_type(&s["properties"]["line"], "integer"));
-    let e = LogEvent::new(3.5, LogLevel::Error, "safety", "left the operating region");
+    let e = LogEvent::new(
+        3.5,
+        LogLevel::Error,
+        "safety",
+        "region",
+        "left the operating region",
+    );
     assert_eq!(e.level, 4);
     assert_eq!(
         e.timestamp,
@@ -94,6 +100,18 @@ fn log_schema_matches_foxglove_fields() {
         }
     );
     assert!(e.file.ends_with("record_schema.rs"), "{}", e.file);
+    // The kind and numbers are extra fields Foxglove ignores; a log from before them reads.
+    let e = e.with("distance_m", 212.5);
+    let json = serde_json::to_value(&e).unwrap();
+    assert_eq!(json["kind"], "region");
+    assert_eq!(json["numbers"]["distance_m"], 212.5);
+    let mut old = json.clone();
+    let fields = old.as_object_mut().unwrap();
+    fields.remove("kind");
+    fields.remove("numbers");
+    let old: LogEvent = serde_json::from_value(old).unwrap();
+    assert_eq!((old.kind.as_str(), old.numbers.len()), ("", 0));
+    assert_eq!(old.message, e.message);
 }
 
 #[test]

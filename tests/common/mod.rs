@@ -284,19 +284,12 @@ pub fn topic(messages: &[LogMessage], name: &str) -> Vec<serde_json::Value> {
         .collect()
 }
 
-/// The `/events` messages as (log time, name, message).
-pub fn events(messages: &[LogMessage]) -> Vec<(f64, String, String)> {
+/// The `/events` messages with their log times (readers key on `kind` and `numbers`).
+pub fn events(messages: &[LogMessage]) -> Vec<(f64, telemetry::LogEvent)> {
     messages
         .iter()
         .filter(|m| &*m.topic == "/events")
-        .filter_map(|m| {
-            let v: serde_json::Value = m.decode().ok()?;
-            Some((
-                m.log_time_s(),
-                v["name"].as_str()?.to_string(),
-                v["message"].as_str()?.to_string(),
-            ))
-        })
+        .map(|m| (m.log_time_s(), m.decode().expect("an /events message")))
         .collect()
 }
 
@@ -507,8 +500,8 @@ pub struct LabRun {
 pub fn shortfall(messages: &[LogMessage]) -> Option<String> {
     events(messages)
         .into_iter()
-        .find(|(_, name, _)| name == "run.shortfall")
-        .map(|(_, _, message)| message)
+        .find(|(_, e)| e.name == "run.shortfall")
+        .map(|(_, e)| e.message)
 }
 
 /// Runs `spec`: both processes must exit 0 (the run 1 if it falls short, as `spec` says) and
@@ -657,13 +650,13 @@ pub fn run_span(messages: &[LogMessage]) -> (f64, f64, String) {
     let ev = events(messages);
     let start = ev
         .iter()
-        .find(|(_, n, m)| n == "executive" && m.contains("starting"))
+        .find(|(_, e)| e.name == "executive" && e.kind == "starting")
         .expect("no start event")
         .0;
     let (end, why) = ev
         .iter()
-        .rfind(|(_, n, m)| n == "executive" && m.starts_with("stopping:"))
-        .map(|(t, _, m)| (*t, m.clone()))
+        .rfind(|(_, e)| e.name == "executive" && e.kind == "stopping")
+        .map(|(t, e)| (*t, e.message.clone()))
         .expect("no stopping event");
     (start, end, why)
 }

@@ -287,8 +287,8 @@ fn shore_station_feed_moves_the_target_and_refused_datagrams_do_not() {
 
     let refusals: Vec<(f64, String)> = events(&m)
         .into_iter()
-        .filter(|(_, name, _)| name == "feed.refused")
-        .map(|(t, _, text)| (t, text))
+        .filter(|(_, e)| e.name == "feed.refused" && e.kind == "refused")
+        .map(|(t, e)| (t, e.message))
         .collect();
     assert_eq!(refusals.len(), 3, "{refusals:?}");
     for ((logged, text), (at, says)) in refusals.iter().zip(sent.implausible.iter().zip([
@@ -302,7 +302,7 @@ fn shore_station_feed_moves_the_target_and_refused_datagrams_do_not() {
         );
         assert!(text.contains(says), "wanted {says:?} in {text:?}");
     }
-    crate::assert_no_debug_text(events(&m).iter().map(|(_, _, text)| text.as_str()));
+    crate::assert_no_debug_text(events(&m).iter().map(|(_, e)| e.message.as_str()));
     assert!(
         targets.iter().all(|(_, v)| first_target(v).0.abs() < 1e3),
         "an implausible target set was logged as taken"

@@ -206,7 +206,13 @@ impl Navigation {
                     "GPS latency estimated online: {:.2} s (std error {:.2} s over {} secants); fixes without their own UTC are stamped back by it",
                     e.latency_s, e.std_error_s, e.secants
                 );
-                out.push(event(now, LogLevel::Info, "fix.latency", m));
+                let numbers = [
+                    ("latency_s", e.latency_s),
+                    ("std_error_s", e.std_error_s),
+                    ("secants", e.secants as f64),
+                ];
+                let kind = "latency_estimated";
+                out.push(event(now, LogLevel::Info, "fix.latency", kind, &numbers, m));
             }
         }
     }
@@ -265,6 +271,8 @@ impl Navigation {
                 now,
                 LogLevel::Warning,
                 "estimator.heading",
+                "heading_refused",
+                &[],
                 e.to_string(),
             ));
         }
@@ -289,7 +297,14 @@ impl Navigation {
             FixTime::Own(t) => {
                 if self.fix_time_own != Some(true) {
                     let m = "fix times of validity are the fixes' own UTC";
-                    out.push(event(now, LogLevel::Info, "fix.time", m));
+                    out.push(event(
+                        now,
+                        LogLevel::Info,
+                        "fix.time",
+                        "fix_time_own",
+                        &[],
+                        m,
+                    ));
                 }
                 self.fix_time_own = Some(true);
                 t
@@ -301,7 +316,8 @@ impl Navigation {
                         "{why}: fix times are the receive time minus {} s",
                         Num(latency)
                     );
-                    out.push(event(now, LogLevel::Warning, "fix.time", m));
+                    let (kind, numbers) = ("fix_time_fallback", [("latency_s", latency)]);
+                    out.push(event(now, LogLevel::Warning, "fix.time", kind, &numbers, m));
                 }
                 self.fix_time_own = Some(false);
                 t
@@ -324,6 +340,8 @@ impl Navigation {
                     now,
                     LogLevel::Warning,
                     "estimator.fix",
+                    "fix_refused",
+                    &[("refused", self.fixes_rejected as f64)],
                     e.to_string(),
                 ));
                 false
@@ -357,11 +375,24 @@ impl Navigation {
                         now,
                         LogLevel::Info,
                         "origin",
+                        "origin_from_first_fix",
+                        &[("lat_deg", lat), ("lon_deg", lon)],
                         format!("ENU origin taken from the first fix: lat {lat:.7}, lon {lon:.7}"),
                     ));
                     self.frame = Some(frame);
                 }
-                Err(e) => out.push(event(now, LogLevel::Warning, "origin", e.to_string())),
+                Err(e) => {
+                    let numbers = [("lat_deg", lat), ("lon_deg", lon)];
+                    let kind = "origin_refused";
+                    out.push(event(
+                        now,
+                        LogLevel::Warning,
+                        "origin",
+                        kind,
+                        &numbers,
+                        e.to_string(),
+                    ))
+                }
             }
         }
         self.frame.as_ref().map(|frame| frame.to_enu(&geo))

@@ -8,7 +8,7 @@ use telemetry::{LogLevel, Telemetry};
 use super::perception::Motion;
 use super::{event, HelmAction};
 use crate::safety::Verdict;
-use crate::vehicle::{Commanded, Frontseat, Intent, Observation, StopProgress};
+use crate::vehicle::{Commanded, Frontseat, Intent, Observation, RequestProgress};
 
 /// Who has the helm after a period.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -232,26 +232,33 @@ impl<C: Copy + PartialEq> HelmTrack<C> {
         let Observation::Stop(progress) = seen else {
             return None;
         };
-        let abort = |level, message: String| Some(event(now, level, "safety.abort", message));
+        let abort = |level, kind: &str, attempts: u32, message: String| {
+            let numbers = [("attempts", f64::from(attempts))];
+            Some(event(now, level, "safety.abort", kind, &numbers, message))
+        };
         match *progress {
-            StopProgress::Sent { attempt } => {
+            RequestProgress::Sent { attempt } => {
                 self.abort = AbortProgress::Sending { attempts: attempt };
                 None
             }
-            StopProgress::Acknowledged => {
+            RequestProgress::Confirmed => {
                 self.abort = AbortProgress::Acknowledged { attempts };
                 abort(
                     LogLevel::Warning,
+                    "stop_acknowledged",
+                    attempts,
                     format!(
                         "{stop} acknowledged after {attempts} attempt(s): the frontseat's \
                          mission is stopped and the helm stays released"
                     ),
                 )
             }
-            StopProgress::Failed { attempts } => {
+            RequestProgress::Failed { attempts } => {
                 self.abort = AbortProgress::Failed { attempts };
                 abort(
                     LogLevel::Error,
+                    "stop_failed",
+                    attempts,
                     format!(
                         "{stop} failed after {attempts} attempt(s): the frontseat's mission \
                          may still run; the helm stays released"
@@ -270,7 +277,16 @@ impl<C: Copy + PartialEq> HelmTrack<C> {
             "{stop} not acknowledged after {attempts} attempt(s) when the run ended: the \
              frontseat's mission may still run"
         );
-        Some(event(now, LogLevel::Error, "safety.abort", message))
+        let numbers = [("attempts", f64::from(attempts))];
+        let kind = "stop_unacknowledged_at_end";
+        Some(event(
+            now,
+            LogLevel::Error,
+            "safety.abort",
+            kind,
+            &numbers,
+            message,
+        ))
     }
 }
 

@@ -29,7 +29,7 @@ use crate::vehicle::Frontseat;
 use mission::agent::{MissionState, VehicleAgent};
 use mission::config::{Facts, MissionConfig};
 use mission::targets::Target;
-use telemetry::{LogEvent, LogLevel, Telemetry};
+use telemetry::{event, LogEvent, LogLevel, Telemetry};
 
 use self::frontseat::{FrontseatView, Navigation};
 use self::helm::{Controlled, HelmInput, HelmTrack};
@@ -180,12 +180,8 @@ pub struct ExecutiveCore<F: Frontseat = Iver2> {
     feed_refusals: plausible::Refusals,
 }
 
-fn event(t: f64, level: LogLevel, name: &str, message: impl Into<String>) -> Telemetry {
-    Telemetry::LogEvent(LogEvent::new(t, level, name, message))
-}
-
 /// A condition raised or cleared, as two records: the event people read (`breach: X`,
-/// `cleared: X`) and the typed record readers key on (`kind`, never the wording).
+/// `cleared: X`, of kind `X_raised`/`X_cleared`) and the typed record readers key on.
 fn condition_change(
     now: f64,
     source: &str,
@@ -194,23 +190,23 @@ fn condition_change(
     numbers: BTreeMap<String, f64>,
     text: String,
 ) -> [Telemetry; 2] {
-    let (level, verb) = if raised {
-        (LogLevel::Error, "breach")
+    let (level, verb, change) = if raised {
+        (LogLevel::Error, "breach", "raised")
     } else {
-        (LogLevel::Info, "cleared")
+        (LogLevel::Info, "cleared", "cleared")
     };
+    let mut e = LogEvent::new(now, level, source, &format!("{kind}_{change}"), "");
+    e.message = format!("{verb}: {text}");
+    e.numbers.clone_from(&numbers);
     let record = telemetry::Condition {
         t: now,
         source: source.into(),
         kind: kind.into(),
         raised,
         numbers,
-        text: text.clone(),
+        text,
     };
-    [
-        event(now, level, source, format!("{verb}: {text}")),
-        Telemetry::Condition(record),
-    ]
+    [Telemetry::LogEvent(e), Telemetry::Condition(record)]
 }
 
 fn config_error(e: impl std::fmt::Display) -> CoreError {
@@ -368,6 +364,8 @@ impl<F: Frontseat> ExecutiveCore<F> {
                 now,
                 LogLevel::Error,
                 "run.shortfall",
+                short.kind(),
+                &short.numbers(),
                 short.to_string(),
             ));
         }

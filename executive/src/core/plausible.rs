@@ -131,9 +131,21 @@ impl Refusals {
             1 => String::new(),
             n => format!(" ({n} refused since the last word, {} in all)", self.total),
         };
+        let numbers = [
+            ("since_last", self.unsaid as f64),
+            ("total", self.total as f64),
+        ];
         self.said_t = Some(now);
         self.unsaid = 0;
-        Some(event(now, LogLevel::Warning, name, format!("{what}{more}")))
+        let message = format!("{what}{more}");
+        Some(event(
+            now,
+            LogLevel::Warning,
+            name,
+            "refused",
+            &numbers,
+            message,
+        ))
     }
 }
 
@@ -221,6 +233,11 @@ mod tests {
             panic!("no event after 10 s");
         };
         assert_eq!(e.message, "d (3 refused since the last word, 4 in all)");
+        assert_eq!(
+            (e.kind.as_str(), e.number("since_last")),
+            ("refused", Some(3.0))
+        );
+        assert_eq!(e.number("total"), Some(4.0));
         assert_eq!(r.total, 4);
     }
 }

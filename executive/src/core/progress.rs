@@ -122,6 +122,34 @@ impl Progress {
     }
 }
 
+impl Shortfall {
+    /// Its stable name: "never_commanded" or "never_circled".
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Self::NeverCommanded { .. } => "never_commanded",
+            Self::NeverCircled { .. } => "never_circled",
+        }
+    }
+
+    /// Its numbers by name: the periods run, commanded, and held by the main reason.
+    pub fn numbers(&self) -> Vec<(&'static str, f64)> {
+        let (periods, commanded, held_by) = match self {
+            Self::NeverCommanded { periods, held_by } => (*periods, 0, held_by),
+            Self::NeverCircled {
+                periods,
+                commanded,
+                held_by,
+                ..
+            } => (*periods, *commanded, held_by),
+        };
+        let mut out = vec![("periods", periods as f64), ("commanded", commanded as f64)];
+        if let Some((_, held)) = held_by {
+            out.push(("held_periods", held.periods as f64));
+        }
+        out
+    }
+}
+
 fn held_text(held_by: &Option<(HoldReason, Held)>) -> String {
     match held_by {
         Some((reason, held)) => format!(

@@ -203,7 +203,8 @@ impl TrackCondition {
     }
 }
 
-/// `name: numbers`, as the safety envelope words its breaches (the live view keys by the name).
+/// `name: numbers`, as the safety envelope words its breaches (for people: readers key on the
+/// kind and numbers).
 impl std::fmt::Display for TrackCondition {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let name = self.name();
@@ -387,7 +388,16 @@ impl Tracking {
             let Some(observer) = observer else {
                 self.refused += 1;
                 let message = format!("detection at t = {:.2} s has no pose: dropped", p.t);
-                records.push(event(p.t, LogLevel::Warning, "tracker", message));
+                let numbers = [("detection_t", p.t)];
+                let kind = "detection_without_pose";
+                records.push(event(
+                    p.t,
+                    LogLevel::Warning,
+                    "tracker",
+                    kind,
+                    &numbers,
+                    message,
+                ));
                 continue;
             };
             let shared = SharedDetection {
@@ -524,15 +534,37 @@ impl Tracking {
     /// `WIDEN_LOG_STEP_M` since the last one logged: the choice, with its numbers.
     fn log_widening(&mut self, now: f64, widen: f64, keep: &KeepClear) -> Option<Telemetry> {
         let was = self.logged_widen_m;
-        let message = if widen > 0.0 && (was == 0.0 || (widen - was).abs() > WIDEN_LOG_STEP_M) {
-            format!("circle widened by {widen:.1} m: {keep}")
-        } else if widen == 0.0 && was > 0.0 {
-            format!("circle narrowed back to R_des: {keep}")
-        } else {
-            return None;
-        };
+        let (kind, message) =
+            if widen > 0.0 && (was == 0.0 || (widen - was).abs() > WIDEN_LOG_STEP_M) {
+                (
+                    "circle_widened",
+                    format!("circle widened by {widen:.1} m: {keep}"),
+                )
+            } else if widen == 0.0 && was > 0.0 {
+                (
+                    "circle_narrowed",
+                    format!("circle narrowed back to R_des: {keep}"),
+                )
+            } else {
+                return None;
+            };
         self.logged_widen_m = widen;
-        Some(event(now, LogLevel::Info, "tracker", message))
+        let numbers = [
+            ("widen_m", widen),
+            ("mass", keep.mass),
+            ("credible_m", keep.credible_m),
+            ("since_detection_s", keep.since_detection_s),
+            ("reach_m", keep.reach_m),
+            ("region_m", keep.region_m),
+        ];
+        Some(event(
+            now,
+            LogLevel::Info,
+            "tracker",
+            kind,
+            &numbers,
+            message,
+        ))
     }
 
     /// The estimate's mean, `count` points of its credible set at `now` (mass from
@@ -688,6 +720,7 @@ pub(super) fn credible_mass_of(
 mod tests {
     use super::*;
     use drivers::receiver::{CircumFormat, ReceiverFormat};
+    use telemetry::LogEvent;
 
     fn settings() -> TargetsSettings {
         let mut s: TargetsSettings = toml::from_str("source = \"tracker\"\ncount = 20\n").unwrap();
@@ -876,12 +909,14 @@ mod tests {
             out.condition
         );
         let too_close = tracker_events(&out.records);
-        assert_eq!(too_close.len(), 1, "{too_close:?}");
+        assert_eq!(kinds(&too_close), ["too_close_raised"]);
+        let e = &too_close[0];
+        assert_eq!(e.number("min_m"), Some(100.0), "{}", e.message);
+        let (distance, region) = (e.number("distance_m"), e.number("region_m"));
         assert!(
-            too_close[0].starts_with("breach: too close to the estimate: ")
-                && too_close[0].contains(" m < 100 m + ")
-                && too_close[0].ends_with(" m where the animal may be"),
-            "{too_close:?}"
+            distance.zip(region).is_some_and(|(d, r)| d < 100.0 + r),
+            "{}",
+            e.message
         );
         let out = t.period(&TrackingInput {
             now: 100.0,
@@ -896,15 +931,8 @@ mod tests {
             [("too_close", false), ("track_lost", true)]
         );
         let lost = tracker_events(&out.records);
-        assert_eq!(lost.len(), 2, "{lost:?}");
-        assert!(
-            lost[0].starts_with("cleared: too close to the estimate: "),
-            "{lost:?}"
-        );
-        assert!(
-            lost[1].starts_with("breach: track lost: no detection for "),
-            "{lost:?}"
-        );
+        assert_eq!(kinds(&lost), ["too_close_cleared", "track_lost_raised"]);
+        assert!(lost[1].number("since_s").is_some(), "{}", lost[1].message);
         // Still lost, longer: no event; then no condition: cleared with its last numbers.
         let still = t.period(&TrackingInput {
             now: 110.0,
@@ -1010,10 +1038,9 @@ mod tests {
         assert_eq!(ring.len(), RING_POINTS, "{set:?}");
         let widened = tracker_events(&first.records);
         assert!(
-            widened
-                .iter()
-                .any(|m| m.starts_with("circle widened by ")
-                    && m.contains("95 % of the cloud within ")),
+            widened.iter().any(|e| e.kind == "circle_widened"
+                && e.number("widen_m") == Some(k.widen_m)
+                && e.number("mass") == Some(0.95)),
             "{widened:?}"
         );
         // 60 s without a detection: the reach is 60 s at the top speed, the set re-drawn at
@@ -1032,7 +1059,7 @@ mod tests {
         assert_eq!(on_ring, RING_POINTS, "{k60:?}: {set:?}");
         assert!(tracker_events(&later.records)
             .iter()
-            .any(|m| m.starts_with("circle widened by ")));
+            .any(|e| e.kind == "circle_widened" && e.number("widen_m") == Some(k60.widen_m)));
         // the numbers go to /tracker/state
         let state = later.records.iter().find_map(|r| match r {
             Telemetry::TrackerState(s) => s.keep_clear,
@@ -1142,14 +1169,18 @@ mod tests {
             .collect()
     }
 
-    fn tracker_events(records: &[Telemetry]) -> Vec<String> {
+    fn tracker_events(records: &[Telemetry]) -> Vec<LogEvent> {
         records
             .iter()
             .filter_map(|r| match r {
-                Telemetry::LogEvent(e) if e.name == "tracker" => Some(e.message.clone()),
+                Telemetry::LogEvent(e) if e.name == "tracker" => Some(e.clone()),
                 _ => None,
             })
             .collect()
+    }
+
+    fn kinds(events: &[LogEvent]) -> Vec<&str> {
+        events.iter().map(|e| e.kind.as_str()).collect()
     }
 
     #[test]

@@ -84,17 +84,32 @@ fn transition_records(now: f64, stop: &str, report: &SafetyReport) -> Vec<Teleme
         let kind = b.kind().to_string();
         condition_change(now, "safety", &kind, raised, b.numbers(), b.to_string())
     });
-    let peers = report
-        .peer_transitions
-        .iter()
-        .map(|tr| event(now, LogLevel::Warning, "safety.peer", tr.to_string()));
+    let peers = report.peer_transitions.iter().map(|tr| {
+        let (kind, numbers) = tr.kind_numbers();
+        event(
+            now,
+            LogLevel::Warning,
+            "safety.peer",
+            kind,
+            &numbers,
+            tr.to_string(),
+        )
+    });
     let abort = (!report.abort_cause.is_empty()).then(|| {
         let cause: Vec<String> = report.abort_cause.iter().map(|b| b.to_string()).collect();
         let message = format!(
             "abort: {}; stopping the frontseat's mission ({stop} until acknowledged)",
             cause.join("; ")
         );
-        event(now, LogLevel::Error, "safety.abort", message)
+        let count = [("causes", report.abort_cause.len() as f64)];
+        event(
+            now,
+            LogLevel::Error,
+            "safety.abort",
+            "abort",
+            &count,
+            message,
+        )
     });
     breaches.chain(peers).chain(abort).collect()
 }

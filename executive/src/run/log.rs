@@ -68,7 +68,8 @@ impl PreOriginBuffer {
                 "{dropped} records from before the ENU origin was known were dropped, the \
                  oldest first (at most {cap} are held)"
             );
-            let event = LogEvent::new(t, LogLevel::Warning, "log", message);
+            let event = LogEvent::new(t, LogLevel::Warning, "log", "pre_origin_dropped", message)
+                .with_numbers(&[("dropped", dropped as f64), ("held", cap as f64)]);
             out.push((t, Telemetry::LogEvent(event)));
             let counts = [("pre_origin_dropped".to_string(), dropped)].into();
             let counters = telemetry::LinkCounters {
@@ -285,10 +286,11 @@ impl Logger {
         }
     }
 
-    /// An event of the executive itself.
-    pub(super) async fn event(&self, t: f64, message: String) {
-        let e = LogEvent::new(t, LogLevel::Info, "executive", message);
-        self.record(t, Telemetry::LogEvent(e)).await;
+    /// An event of the executive itself, of `kind` with its numbers.
+    pub(super) async fn event(&self, t: f64, kind: &str, numbers: &[(&str, f64)], message: String) {
+        let e = LogEvent::new(t, LogLevel::Info, "executive", kind, message);
+        self.record(t, Telemetry::LogEvent(e.with_numbers(numbers)))
+            .await;
     }
 
     /// Gives the writer the core's frame origin once it is known.
@@ -324,6 +326,7 @@ mod tests {
         Telemetry::LogEvent(LogEvent::new(
             f64::from(k),
             LogLevel::Info,
+            "test",
             "test",
             k.to_string(),
         ))
@@ -402,18 +405,16 @@ mod tests {
         let summary = sink.finish().expect("finish");
         let path = summary.files.last().expect("a file");
         let (_, messages, _) = telemetry::read::read_all(path).expect("read");
-        let events: Vec<String> = messages
+        let events: Vec<LogEvent> = messages
             .iter()
             .filter(|m| &*m.topic == "/events")
-            .filter_map(|m| m.decode::<serde_json::Value>().ok())
-            .map(|v| v["message"].as_str().unwrap_or_default().to_string())
+            .map(|m| m.decode().expect("an event"))
             .collect();
-        assert_eq!(&events[..4], ["6", "7", "8", "9"]);
-        assert!(
-            events[4].starts_with("6 records from before the ENU origin"),
-            "{events:?}"
-        );
-        assert_eq!(events[5], "10");
+        let said: Vec<&str> = events.iter().map(|e| e.message.as_str()).collect();
+        assert_eq!(&said[..4], ["6", "7", "8", "9"]);
+        assert_eq!(events[4].kind, "pre_origin_dropped", "{said:?}");
+        assert_eq!(events[4].number("dropped"), Some(6.0));
+        assert_eq!(said[5], "10");
         let counters: Vec<serde_json::Value> = messages
             .iter()
             .filter(|m| &*m.topic == "/link/counters")

@@ -3,6 +3,7 @@
 //! It decides nothing the core can: the core says when the helm changed and when a report is
 //! due, and the [`PeriodScheduler`] when a period runs.
 
+mod frontseat_task;
 mod links;
 mod log;
 mod receiver;
@@ -18,6 +19,7 @@ use drivers::transport::TransportConfig;
 use message_text::Num;
 use tokio::time::Instant;
 
+use self::frontseat_task::Iver2Task;
 pub use self::links::Datagrams;
 use self::log::{LogSetup, Logger};
 pub use self::shell::run;
@@ -248,13 +250,14 @@ impl Setup {
             Num(dt),
             Num(duration)
         );
-        logger.event(self.t0, message).await;
+        let numbers = [("scale", scale), ("period_s", dt), ("duration_s", duration)];
+        logger.event(self.t0, "starting", &numbers, message).await;
         Ok(logger)
     }
 
     /// The frontseat task. A period runs on the answer to the poll, so the poll runs at the
     /// control period: a slower poll would stretch the periods the gains and virtual peers assume.
-    async fn start_frontseat(&self, log: &Logger) -> FrontseatClient {
+    async fn start_frontseat(&self, log: &Logger) -> Iver2Task {
         let mut config = self.frontseat.clone();
         if config.link.poll_period_s != self.dt {
             let message = format!(
@@ -262,7 +265,12 @@ impl Setup {
                 Num(config.link.poll_period_s),
                 Num(self.dt)
             );
-            log.event(self.t0, message).await;
+            let numbers = [
+                ("configured_s", config.link.poll_period_s),
+                ("period_s", self.dt),
+            ];
+            log.event(self.t0, "poll_period_set", &numbers, message)
+                .await;
             config.link.poll_period_s = self.dt;
         }
         // A new command each period must not wait: a 0.2 s interval at dt = 0.1 s held every
@@ -275,9 +283,19 @@ impl Setup {
                 Num(config.link.min_command_interval_s),
                 Num(most)
             );
-            log.event(self.t0, message).await;
+            let numbers = [
+                ("configured_s", config.link.min_command_interval_s),
+                ("interval_s", most),
+            ];
+            log.event(self.t0, "min_command_interval_set", &numbers, message)
+                .await;
             config.link.min_command_interval_s = most;
         }
-        FrontseatClient::spawn(scale_frontseat(config, self.scale), Instant::now())
+        let config = scale_frontseat(config, self.scale);
+        let link = config.link.clone();
+        Iver2Task {
+            client: FrontseatClient::spawn(config, Instant::now()),
+            link,
+        }
     }
 }

@@ -4,22 +4,18 @@ use std::future::Future;
 use std::sync::Arc;
 use std::time::Duration;
 
-use drivers::frontseat::{FrontseatClient, FrontseatEvent, LinkConfig, LinkEvent, MissionEvent};
-use drivers::sentence::{AckType, OmStart};
 use message_text::Num;
 use tokio::time::Instant;
 
+use super::frontseat_task::FrontseatTask;
 use super::links::Links;
 use super::log::Logger;
-use super::{
-    scale_frontseat, wall, Checked, RunError, RunOptions, RunReport, Setup, MAX_LATENCY_SAMPLES,
-};
+use super::{wall, Checked, RunError, RunOptions, RunReport, Setup, MAX_LATENCY_SAMPLES};
 use crate::config::ExecutiveConfig;
 use crate::core::{
     AbortProgress, Clock, ExecutiveCore, FeedTargets, FleetReport, HelmAction, PeriodScheduler,
 };
-use crate::vehicle::iver2::Iver2;
-use crate::vehicle::{CommandWritten, Frontseat};
+use crate::vehicle::{CommandWritten, Frontseat, MissionRequest, RequestProgress};
 use mission::config::MissionConfig;
 use telemetry::Telemetry;
 
@@ -51,11 +47,12 @@ struct Now {
 }
 
 /// What woke the main loop.
-enum Wake {
+enum Wake<E> {
     Shutdown,
     LogFailed(String),
-    Frontseat(Option<FrontseatEvent>),
-    Input(Input),
+    Frontseat(Option<E>),
+    /// Boxed: a peer's report or a feed set is far larger than the other wakes.
+    Input(Box<Input>),
     Timer,
 }
 
@@ -74,15 +71,13 @@ struct Due {
     answer_t: Option<f64>,
 }
 
-/// A running executive: the core and everything the shell moves its inputs and outputs with.
-struct Shell {
-    core: ExecutiveCore,
+/// A running executive: the core and everything the shell moves its inputs and outputs with,
+/// for any frontseat protocol `F` whose link task is `T`.
+struct Shell<F: Frontseat, T> {
+    core: ExecutiveCore<F>,
     clock: Arc<dyn Clock>,
     log: Logger,
-    frontseat: FrontseatClient,
-    /// The link settings the frontseat task runs with, scaled as it runs them (mission-control
-    /// timeouts).
-    frontseat_link: LinkConfig,
+    frontseat: T,
     links: Links,
     scheduler: PeriodScheduler,
     /// Monotonic time zero of the scheduler.
@@ -95,6 +90,23 @@ struct Shell {
     live: Option<(live::LiveTx, u32)>,
 }
 
+/// How the end of a run's `$OMSTOP` went: its event's kind, the attempts, and the words.
+struct StopOutcome {
+    kind: &'static str,
+    attempts: u32,
+    message: String,
+}
+
+impl StopOutcome {
+    fn new(kind: &'static str, attempts: u32, message: String) -> StopOutcome {
+        StopOutcome {
+            kind,
+            attempts,
+            message,
+        }
+    }
+}
+
 /// Why the main loop ended.
 enum End {
     /// The log is still written: close it and report.
@@ -103,7 +115,11 @@ enum End {
     LogFailed(String),
 }
 
-impl Shell {
+impl<F, T> Shell<F, T>
+where
+    F: Frontseat,
+    T: FrontseatTask<Event = F::Event, Command = F::Command>,
+{
     /// The time of an event, read once: every record of it has the same time.
     fn now(&self) -> Now {
         Now {
@@ -128,7 +144,7 @@ impl Shell {
                     fallback.map(|_| Due { answer_t: None })
                 }
                 Wake::Input(input) => {
-                    self.on_input(now.utc, input).await;
+                    self.on_input(now.utc, *input).await;
                     None
                 }
             };
@@ -156,7 +172,7 @@ impl Shell {
     }
 
     /// Sleeps until an input comes or the scheduler's timeout (or the mission's end) is up.
-    async fn wait(&mut self, shutdown: &mut (impl Future<Output = ()> + Unpin)) -> Wake {
+    async fn wait(&mut self, shutdown: &mut (impl Future<Output = ()> + Unpin)) -> Wake<F::Event> {
         let fallback = self.started + self.scheduler.poll_timeout().unwrap_or_default();
         // Once passed, the end is checked at each wake; a past deadline would spin.
         let deadline = if self.end_at > Instant::now() {
@@ -169,27 +185,24 @@ impl Shell {
             _ = shutdown => Wake::Shutdown,
             reason = self.log.failed() => Wake::LogFailed(reason),
             ev = self.frontseat.next_event() => Wake::Frontseat(ev),
-            Some(report) = links.peers.recv() => Wake::Input(Input::Peer(report)),
-            Some(feed) = links.feed.recv() => Wake::Input(Input::Feed(feed)),
-            Some(d) = links.detections.recv() => Wake::Input(Input::PeerDetection(d)),
-            Some(line) = links.receiver.recv() => Wake::Input(Input::Receiver(line)),
-            Some(record) = links.counters.recv() => Wake::Input(Input::Counters(record)),
+            Some(report) = links.peers.recv() => Wake::Input(Box::new(Input::Peer(report))),
+            Some(feed) = links.feed.recv() => Wake::Input(Box::new(Input::Feed(feed))),
+            Some(d) = links.detections.recv() => Wake::Input(Box::new(Input::PeerDetection(d))),
+            Some(line) = links.receiver.recv() => Wake::Input(Box::new(Input::Receiver(line))),
+            Some(record) = links.counters.recv() => Wake::Input(Box::new(Input::Counters(record))),
             _ = tokio::time::sleep_until(deadline) => Wake::Timer,
         }
     }
 
-    /// `$OMSTART` and wait (feeding the core every event meanwhile) until it is acknowledged
-    /// or the link gives up; Err with the reason.
-    async fn start_mission(&mut self, start: OmStart) -> Result<(), String> {
-        let name = start.mission.clone();
+    /// Asks the frontseat to start mission `name` and waits (feeding the core every event
+    /// meanwhile) until it is confirmed or the link gives up; Err with the reason.
+    async fn start_mission(&mut self, start: T::Start, name: &str) -> Result<(), String> {
+        let request = F::START;
         self.frontseat
             .start_mission(start)
             .await
             .map_err(|e| format!("start mission {name}: {e}"))?;
-        let link = &self.frontseat_link;
-        let wait = Duration::from_secs_f64(
-            link.omstart_ack_timeout_s * f64::from(link.omstart_attempts.max(1)),
-        ) + START_MISSION_SLACK;
+        let wait = self.frontseat.start_bound() + START_MISSION_SLACK;
         let until = Instant::now() + wait;
         loop {
             let ev = match tokio::time::timeout_at(until, self.frontseat.next_event()).await {
@@ -202,24 +215,14 @@ impl Shell {
                     ))
                 }
             };
-            let outcome = match &ev {
-                FrontseatEvent::Link(LinkEvent::Mission { event, .. }) => match event {
-                    MissionEvent::Acknowledged {
-                        command: AckType::OmStart,
-                    }
-                    | MissionEvent::Running {
-                        command: AckType::OmStart,
-                        ..
-                    } => Some(Ok(())),
-                    MissionEvent::Failed {
-                        command: AckType::OmStart,
-                        attempts,
-                    } => Some(Err(format!(
-                        "start mission {name}: no ok $ACK,3 and no $OSI showing a mission running \
-                         after {attempts} $OMSTART"
-                    ))),
-                    _ => None,
-                },
+            let outcome = match F::request_progress(&ev) {
+                Some((MissionRequest::Start, RequestProgress::Confirmed)) => Some(Ok(())),
+                Some((MissionRequest::Start, RequestProgress::Failed { attempts })) => {
+                    Some(Err(format!(
+                        "start mission {name}: the frontseat confirmed no {request} after \
+                         {attempts} attempt(s) (neither acknowledged nor shown running)"
+                    )))
+                }
                 _ => None,
             };
             let _ = self.on_frontseat(self.now(), ev).await;
@@ -229,21 +232,19 @@ impl Shell {
         }
     }
 
-    async fn on_frontseat(&mut self, now: Now, ev: FrontseatEvent) -> Option<Due> {
+    async fn on_frontseat(&mut self, now: Now, ev: F::Event) -> Option<Due> {
         let records = self.core.on_frontseat(now.utc, &ev);
         self.log.records(now.utc, records).await;
         let origin = self.core.frame().map(|f| f.origin());
         self.log.origin(origin).await;
-        if let Some(written) = Iver2::command_written(&ev) {
+        if let Some(written) = F::command_written(&ev) {
             self.latency.on_command(written);
         }
-        match ev {
-            FrontseatEvent::Osi { t, .. } => {
-                let answer = self.scheduler.on_answer(now.mono);
-                answer.map(|_| Due { answer_t: Some(t) })
-            }
-            _ => None,
-        }
+        let answer_t = F::answer_t(&ev)?;
+        let answer = self.scheduler.on_answer(now.mono);
+        answer.map(|_| Due {
+            answer_t: Some(answer_t),
+        })
     }
 
     /// One period: the core's, timed; its helm to the frontseat when it changed, its records to
@@ -287,66 +288,59 @@ impl Shell {
     }
 
     /// Hands the vehicle back, as every end does (the run's end, an abort's, a failed start, a
-    /// service stop, a failed log): the helm released and `$OMSTOP` through the link until an
-    /// ok `$ACK,1`, or until the link gives up after `omstop_attempts` (every
-    /// `omstop_resend_s`), and never longer than those times plus [`STOP_SLACK`]. An abort's
-    /// stop already acknowledged is not sent again. Each link event goes to the core, and its
-    /// records to the log when `logged`. Returns the outcome in words.
-    async fn stop_frontseat(&mut self, logged: bool) -> String {
+    /// service stop, a failed log): the helm released and the protocol's stop (`F::STOP`, the
+    /// Iver2's `$OMSTOP`) through the link until confirmed, or until the link gives up after its
+    /// own attempts, and never longer than those plus [`STOP_SLACK`]. An abort's stop already
+    /// confirmed is not sent again. Each link event goes to the core, and its records to the
+    /// log when `logged`. Returns the outcome.
+    async fn stop_frontseat(&mut self, logged: bool) -> StopOutcome {
+        let stop = F::STOP;
         if let AbortProgress::Acknowledged { attempts } = self.core.abort_progress() {
-            return format!("the abort's $OMSTOP was acknowledged already ({attempts} attempt(s))");
+            let message =
+                format!("the abort's {stop} was acknowledged already ({attempts} attempt(s))");
+            return StopOutcome::new("stop_acknowledged_already", attempts, message);
         }
         if self.frontseat.stop_mission().await.is_err() {
-            return "$OMSTOP not sent: the frontseat task has ended".into();
+            let message = format!("{stop} not sent: the frontseat task has ended");
+            return StopOutcome::new("stop_not_sent", 0, message);
         }
-        let link = &self.frontseat_link;
-        let bound_s = link.omstop_resend_s * f64::from(link.omstop_attempts.max(1));
         // The link's own times are wall seconds (scaled at the start, as the task's).
-        let wait = Duration::try_from_secs_f64(bound_s).unwrap_or(Duration::MAX) + STOP_SLACK;
+        let bound = self.frontseat.stop_bound();
+        let wait = bound.saturating_add(STOP_SLACK);
         let until = Instant::now() + wait;
         let mut attempts = 0;
+        let unacknowledged = |attempts: u32, why: String| {
+            let message = format!(
+                "{stop} not acknowledged after {attempts} attempt(s){why}: the frontseat's \
+                 mission may still run"
+            );
+            StopOutcome::new("stop_unacknowledged", attempts, message)
+        };
         loop {
             let ev = match tokio::time::timeout_at(until, self.frontseat.next_event()).await {
                 Ok(Some(ev)) => ev,
-                Ok(None) => {
-                    return format!(
-                        "$OMSTOP not acknowledged after {attempts} attempt(s): the frontseat \
-                         task ended; the frontseat's mission may still run"
-                    )
-                }
+                Ok(None) => return unacknowledged(attempts, ", the frontseat task ended".into()),
                 Err(_) => {
-                    return format!(
-                        "$OMSTOP not acknowledged after {attempts} attempt(s) within {} s: the \
-                         frontseat's mission may still run",
-                        Num(wait.as_secs_f64())
-                    )
+                    let within = format!(" within {} s", Num(wait.as_secs_f64()));
+                    return unacknowledged(attempts, within);
                 }
             };
-            let outcome = match &ev {
-                FrontseatEvent::Link(LinkEvent::Mission { event, .. }) => match event {
-                    MissionEvent::Sent {
-                        command: AckType::OmStop,
-                        attempt,
-                    } => {
-                        attempts = *attempt;
-                        None
-                    }
-                    MissionEvent::Acknowledged {
-                        command: AckType::OmStop,
-                    } => Some(format!(
-                        "$OMSTOP acknowledged after {attempts} attempt(s): the frontseat's \
+            let outcome = match F::request_progress(&ev) {
+                Some((MissionRequest::Stop, RequestProgress::Sent { attempt })) => {
+                    attempts = attempt;
+                    None
+                }
+                Some((MissionRequest::Stop, RequestProgress::Confirmed)) => {
+                    let message = format!(
+                        "{stop} acknowledged after {attempts} attempt(s): the frontseat's \
                          mission is stopped"
-                    )),
-                    MissionEvent::Failed {
-                        command: AckType::OmStop,
-                        attempts,
-                    } => Some(format!(
-                        "$OMSTOP not acknowledged after {attempts} attempt(s) in {} s: the \
-                         frontseat's mission may still run",
-                        Num(bound_s)
-                    )),
-                    _ => None,
-                },
+                    );
+                    Some(StopOutcome::new("stop_acknowledged", attempts, message))
+                }
+                Some((MissionRequest::Stop, RequestProgress::Failed { attempts })) => {
+                    let within = format!(" in {} s", Num(bound.as_secs_f64()));
+                    Some(unacknowledged(attempts, within))
+                }
                 _ => None,
             };
             let now = self.clock.now();
@@ -369,12 +363,21 @@ impl Shell {
         let late = self.scheduler.lateness();
         let message = format!(
             "stopping: {end_reason}; commanding released after {periods} periods \
-             ({} late by more than a quarter period, {} missed); sending $OMSTOP",
-            late.late, late.missed
+             ({} late by more than a quarter period, {} missed); sending {}",
+            late.late,
+            late.missed,
+            F::STOP
         );
-        self.log.event(end, message).await;
+        let numbers = [
+            ("periods", periods as f64),
+            ("late", late.late as f64),
+            ("missed", late.missed as f64),
+        ];
+        self.log.event(end, "stopping", &numbers, message).await;
         let stopped = self.stop_frontseat(true).await;
-        self.log.event(self.clock.now(), stopped).await;
+        let numbers = [("attempts", f64::from(stopped.attempts))];
+        let (t, kind) = (self.clock.now(), stopped.kind);
+        self.log.event(t, kind, &numbers, stopped.message).await;
         // Let the stop's last words go out, then drain what the link still reports.
         let drain_until = Instant::now() + SHUTDOWN_DRAIN;
         while let Ok(Some(ev)) =
@@ -411,7 +414,11 @@ impl Shell {
     }
 }
 
-impl Shell {
+impl<F, T> Shell<F, T>
+where
+    F: Frontseat,
+    T: FrontseatTask<Event = F::Event, Command = F::Command>,
+{
     /// The log failed: release the helm first, then say so on every channel still open (the
     /// tracing output, the live view, the fleet as this vehicle's last report in state abort),
     /// drain the link without logging, and fail the run with the reason.
@@ -424,7 +431,8 @@ impl Shell {
         );
         tracing::error!("{message}");
         if let Some((live, me)) = &self.live {
-            let event = telemetry::LogEvent::new(now, telemetry::LogLevel::Error, "log", &message);
+            let level = telemetry::LogLevel::Error;
+            let event = telemetry::LogEvent::new(now, level, "log", "log_failed", &message);
             live.publish(Some(*me), now, Telemetry::LogEvent(event));
         }
         if let (Some(tx), Some(report)) = (self.links.fleet_tx.as_mut(), self.core.stop_report()) {
@@ -433,7 +441,7 @@ impl Shell {
             }
         }
         let stopped = self.stop_frontseat(false).await;
-        tracing::error!("{stopped}");
+        tracing::error!("{}", stopped.message);
         // Let the release go out; what the link still says cannot be logged.
         let drain_until = Instant::now() + SHUTDOWN_DRAIN;
         while let Ok(Some(_)) =
@@ -452,8 +460,9 @@ const SHUTDOWN_DRAIN: Duration = Duration::from_millis(200);
 /// Wall time an end of run waits for the `$OMSTOP`'s outcome beyond the link's own attempts.
 const STOP_SLACK: Duration = Duration::from_secs(2);
 
-/// Runs vehicle `options.vehicle`'s mission until its duration ends or `shutdown` resolves;
-/// then stops commanding and closes the log (with its index).
+/// Runs vehicle `options.vehicle`'s mission on its Iver2 until its duration ends or `shutdown`
+/// resolves; then stops commanding and closes the log (with its index). The vehicle is chosen
+/// here (the Iver2's core and link task); the shell below is any vehicle's.
 pub async fn run(
     mission: &MissionConfig,
     exec: &ExecutiveConfig,
@@ -473,7 +482,7 @@ pub async fn run(
         Ok(links) => links,
         Err(e) => {
             let message = format!("not started: {e}");
-            log.event(setup.t0, message).await;
+            log.event(setup.t0, "not_started", &[], message).await;
             let _ = log.finish().await;
             return Err(e);
         }
@@ -489,7 +498,6 @@ pub async fn run(
         clock,
         log,
         frontseat,
-        frontseat_link: scale_frontseat(setup.frontseat.clone(), scale).link,
         links,
         started,
         periods: 0,
@@ -497,7 +505,8 @@ pub async fn run(
         live: options.live.clone().map(|tx| (tx, setup.me)),
     };
     if let Some(start) = options.start_mission.clone() {
-        if let Err(why) = shell.start_mission(start).await {
+        let name = start.mission.clone();
+        if let Err(why) = shell.start_mission(start, &name).await {
             shell.shut_down(&why).await?;
             return Err(RunError::MissionStart(why));
         }

@@ -132,8 +132,8 @@ impl Breach {
     }
 }
 
-/// `name` or `name: numbers`; the name is the same while the breach holds, the numbers are not
-/// (the live view keys a condition by the text before its first ':').
+/// `name` or `name: numbers`, in words for people; readers key on [`Breach::kind`] and
+/// [`Breach::numbers`], never on this text.
 impl fmt::Display for Breach {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
@@ -190,6 +190,25 @@ pub enum Transition {
 pub enum PeerTransition {
     Stale { id: u32, age_s: f64, limit_s: f64 },
     Back { id: u32, age_s: f64 },
+}
+
+impl PeerTransition {
+    /// Its stable name ("peer_stale", "peer_back") and its numbers by name.
+    pub fn kind_numbers(&self) -> (&'static str, Vec<(&'static str, f64)>) {
+        match *self {
+            Self::Stale { id, age_s, limit_s } => (
+                "peer_stale",
+                vec![
+                    ("id", f64::from(id)),
+                    ("age_s", age_s),
+                    ("limit_s", limit_s),
+                ],
+            ),
+            Self::Back { id, age_s } => {
+                ("peer_back", vec![("id", f64::from(id)), ("age_s", age_s)])
+            }
+        }
+    }
 }
 
 /// `peer 1 stale: silent for 10.4 s > 10 s` or `peer 1 back: last report 0.4 s ago`.

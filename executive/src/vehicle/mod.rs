@@ -48,13 +48,21 @@ pub struct CommandWritten {
     pub kind: CommandKind,
 }
 
-/// How the frontseat's mission stop (the safety envelope's abort) went.
+/// A request to the frontseat's own mission: to start it (`--start-mission`), or to stop it
+/// (the safety envelope's abort, and every end of a run).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum StopProgress {
+pub enum MissionRequest {
+    Start,
+    Stop,
+}
+
+/// How a mission request goes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RequestProgress {
     /// Sent, the `attempt`-th time (1-based).
     Sent { attempt: u32 },
-    /// The frontseat acknowledged the stop.
-    Acknowledged,
+    /// The frontseat confirmed it (acknowledged, or its state shows it done).
+    Confirmed,
     /// The link gave up after `attempts`.
     Failed { attempts: u32 },
 }
@@ -94,8 +102,8 @@ pub enum Observation {
     LinkDown,
     /// Whether data arrives within the link's staleness limit.
     DataFresh(bool),
-    /// The mission stop's progress.
-    Stop(StopProgress),
+    /// The mission stop's progress (the core follows the abort's stop by it).
+    Stop(RequestProgress),
 }
 
 /// What one event of the protocol's link gave: observations for the core, and the protocol's
@@ -114,6 +122,8 @@ pub trait Frontseat {
     type Command: Copy + PartialEq + std::fmt::Debug;
     /// The mission stop's name in the log (the Iver2's `$OMSTOP`).
     const STOP: &'static str;
+    /// The mission start's name in the log (the Iver2's `$OMSTART`).
+    const START: &'static str;
 
     /// What `ev`, at mission time `now`, tells the core.
     fn observe(&mut self, now: f64, ev: &Self::Event) -> Observed;
@@ -129,4 +139,10 @@ pub trait Frontseat {
     fn flush(&mut self, now: f64) -> Vec<Telemetry>;
     /// The link task's count of events it dropped (its channel to the shell full).
     fn take_dropped(&mut self, total: u64);
+    /// The mission request `ev` reports on, and how it goes: what the shell waits on for a
+    /// start and for an end's stop.
+    fn request_progress(ev: &Self::Event) -> Option<(MissionRequest, RequestProgress)>;
+    /// The link time of `ev` when it is the answer a period runs on (the Iver2's `$OSI`, its
+    /// answer to the poll), for the shell's scheduler.
+    fn answer_t(ev: &Self::Event) -> Option<f64>;
 }

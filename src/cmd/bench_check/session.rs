@@ -44,8 +44,8 @@ pub enum Output {
     AwaitOperator,
     /// Record these bytes, as they went out or came in.
     Bytes { outgoing: bool, bytes: Vec<u8> },
-    /// Record this event text.
-    Event(String),
+    /// Record this event: its kind ("step_started", "step_observed") and its text.
+    Event(&'static str, String),
     /// The session is over.
     Done(Report),
 }
@@ -123,11 +123,10 @@ impl BenchSession {
             kind.title(),
             kind.watch(&self.plan)
         )));
-        self.out.push_back(Output::Event(format!(
-            "step {}: {}",
-            self.index + 1,
-            kind.title()
-        )));
+        self.out.push_back(Output::Event(
+            "step_started",
+            format!("step {}: {}", self.index + 1, kind.title()),
+        ));
         // the last stop is not a question: it goes at once
         if self.plan.interactive && kind != StepKind::FinalStop {
             self.out.push_back(Output::AwaitOperator);
@@ -314,7 +313,8 @@ impl BenchSession {
         let observed = self.observe(kind);
         for line in &observed {
             self.out.push_back(Output::Say(format!("  saw {line}")));
-            self.out.push_back(Output::Event(line.clone()));
+            self.out
+                .push_back(Output::Event("step_observed", line.clone()));
         }
         self.steps.push(StepReport {
             title: kind.title(),

@@ -38,7 +38,7 @@ fn run_pure(mut v: SimVehicle, plan: BenchPlan) -> (Report, Vec<String>) {
                     return (report, said);
                 }
                 Output::AwaitOperator => panic!("a --yes session waits for no one"),
-                Output::Bytes { .. } | Output::Event(_) => {}
+                Output::Bytes { .. } | Output::Event(..) => {}
             }
         }
         if !replies.is_empty() {

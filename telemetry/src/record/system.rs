@@ -95,7 +95,8 @@ pub enum LogLevel {
     Fatal = 5,
 }
 
-/// A safety event or fault, exactly `foxglove.Log`.
+/// An event: `foxglove.Log`'s fields (what Foxglove's Log panel shows), and the two a reader
+/// keys on instead of the wording: a stable `kind` and the event's `numbers` by name.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct LogEvent {
     pub timestamp: Timestamp,
@@ -106,12 +107,25 @@ pub struct LogEvent {
     pub name: String,
     pub file: String,
     pub line: u32,
+    /// What happened, as a stable snake_case name ("stop_acknowledged", "fix_time_fallback",
+    /// ...); the same however the message is worded. Empty in logs from before it existed.
+    #[serde(default)]
+    pub kind: String,
+    /// The event's numbers by name (`attempts`, `latency_s`, ...).
+    #[serde(default)]
+    pub numbers: BTreeMap<String, f64>,
 }
 
 impl LogEvent {
-    /// An event at `t` from part `name`, with the source location of the caller.
+    /// An event of `kind` at `t` from part `name`, with the source location of the caller.
     #[track_caller]
-    pub fn new(t: f64, level: LogLevel, name: &str, message: impl Into<String>) -> LogEvent {
+    pub fn new(
+        t: f64,
+        level: LogLevel,
+        name: &str,
+        kind: &str,
+        message: impl Into<String>,
+    ) -> LogEvent {
         let at = std::panic::Location::caller();
         LogEvent {
             timestamp: Timestamp::from_secs(t),
@@ -120,8 +134,39 @@ impl LogEvent {
             name: name.into(),
             file: at.file().into(),
             line: at.line(),
+            kind: kind.into(),
+            numbers: BTreeMap::new(),
         }
     }
+
+    /// The event with `numbers` by name.
+    pub fn with_numbers(self, numbers: &[(&str, f64)]) -> LogEvent {
+        numbers.iter().fold(self, |e, &(n, v)| e.with(n, v))
+    }
+
+    /// The event with `number` named `name`.
+    pub fn with(mut self, name: &str, number: f64) -> LogEvent {
+        self.numbers.insert(name.into(), number);
+        self
+    }
+
+    /// Its number `name`, if it has one.
+    pub fn number(&self, name: &str) -> Option<f64> {
+        self.numbers.get(name).copied()
+    }
+}
+
+/// An event record ([`LogEvent`]) of `kind` from part `name`, with its numbers and its words.
+#[track_caller]
+pub fn event(
+    t: f64,
+    level: LogLevel,
+    name: &str,
+    kind: &str,
+    numbers: &[(&str, f64)],
+    message: impl Into<String>,
+) -> Telemetry {
+    Telemetry::LogEvent(LogEvent::new(t, level, name, kind, message).with_numbers(numbers))
 }
 
 impl Record for LogEvent {

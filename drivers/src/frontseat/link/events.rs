@@ -53,6 +53,25 @@ pub enum Condition {
     CommandRefused { command: AckType, error: AckError },
 }
 
+impl Condition {
+    /// Its stable name, the same however [`Display`](std::fmt::Display) words it.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Condition::LinkDown => "link_down",
+            Condition::NoData => "no_data",
+            Condition::NoStatus => "no_status",
+            Condition::UnknownMode { .. } => "unknown_mode",
+            Condition::BatteryFault => "battery_fault",
+            Condition::Leak => "leak",
+            Condition::DeclinationUnknown => "declination_unknown",
+            Condition::Parked => "parked",
+            Condition::Stopped => "stopped",
+            Condition::SafetyError(_) => "safety_error",
+            Condition::CommandRefused { .. } => "command_refused",
+        }
+    }
+}
+
 /// What the condition is, in words (`no data`, `$OMP refused: bad $OMP values (21)`).
 impl std::fmt::Display for Condition {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -77,6 +96,54 @@ impl std::fmt::Display for Condition {
                 write!(f, "{command} refused: {error}")
             }
         }
+    }
+}
+
+impl MissionEvent {
+    /// Its stable name ("sent", "acknowledged", ...), the same however it is worded.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            MissionEvent::Sent { .. } => "sent",
+            MissionEvent::Acknowledged { .. } => "acknowledged",
+            MissionEvent::Refused { .. } => "refused",
+            MissionEvent::Failed { .. } => "failed",
+            MissionEvent::Ignored { .. } => "ignored",
+            MissionEvent::Running { .. } => "running",
+            MissionEvent::NotStarted { .. } => "not_started",
+            MissionEvent::Unconfirmed { .. } => "unconfirmed",
+        }
+    }
+
+    /// The request it is about.
+    pub fn command(&self) -> AckType {
+        match self {
+            MissionEvent::Sent { command, .. }
+            | MissionEvent::Acknowledged { command }
+            | MissionEvent::Refused { command, .. }
+            | MissionEvent::Failed { command, .. }
+            | MissionEvent::Ignored { command }
+            | MissionEvent::Running { command, .. }
+            | MissionEvent::NotStarted { command, .. }
+            | MissionEvent::Unconfirmed { command, .. } => *command,
+        }
+    }
+
+    /// Its numbers by name: the request's `$ACK` type, and the attempts, error or wait it has.
+    pub fn numbers(&self) -> Vec<(&'static str, f64)> {
+        let mut out = vec![("command", f64::from(self.command().code()))];
+        match self {
+            MissionEvent::Sent { attempt, .. } => out.push(("attempt", f64::from(*attempt))),
+            MissionEvent::Refused { error, .. } => out.push(("error", f64::from(error.code()))),
+            MissionEvent::Failed { attempts, .. } => out.push(("attempts", f64::from(*attempts))),
+            MissionEvent::NotStarted { attempt, max, .. } => {
+                out.extend([("attempt", f64::from(*attempt)), ("max", f64::from(*max))]);
+            }
+            MissionEvent::Unconfirmed { wait_s, .. } => out.push(("wait_s", *wait_s)),
+            MissionEvent::Acknowledged { .. }
+            | MissionEvent::Ignored { .. }
+            | MissionEvent::Running { .. } => {}
+        }
+        out
     }
 }
 

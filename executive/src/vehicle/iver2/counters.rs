@@ -6,9 +6,9 @@ use std::collections::BTreeMap;
 
 use drivers::frontseat::{Direction, FrontseatEvent};
 use drivers::sentence::ErrorClass;
-use telemetry::{FrontseatSentence, LinkCounters, LogLevel, Telemetry};
+use telemetry::{event, FrontseatSentence, LinkCounters, LogLevel, Telemetry};
 
-use super::{event, LINK};
+use super::LINK;
 use crate::core::RECORD_CADENCE_S;
 
 /// Lines received from the frontseat (every decode error among them), the decode errors by
@@ -62,8 +62,16 @@ impl FrontseatCounters {
             FrontseatEvent::DecodeError { error, .. } => {
                 *self.errors.entry(error.class()).or_default() += 1;
                 self.changed = true;
-                let message = error.to_string();
-                Some(event(now, LogLevel::Warning, "frontseat.decode", message))
+                let (kind, message) = (error.class().as_str(), error.to_string());
+                let numbers = [("errors", self.errors.values().sum::<u64>() as f64)];
+                Some(event(
+                    now,
+                    LogLevel::Warning,
+                    "frontseat.decode",
+                    kind,
+                    &numbers,
+                    message,
+                ))
             }
             _ => None,
         }
@@ -110,7 +118,16 @@ impl FrontseatCounters {
             let message = format!(
                 "{new} frontseat events dropped ({total} in all): the executive fell behind the link"
             );
-            out.push(event(now, LogLevel::Warning, "frontseat.dropped", message));
+            let numbers = [("dropped", new as f64), ("total", total as f64)];
+            let kind = "events_dropped";
+            out.push(event(
+                now,
+                LogLevel::Warning,
+                "frontseat.dropped",
+                kind,
+                &numbers,
+                message,
+            ));
             self.dropped_logged = total;
         }
         out

@@ -11,11 +11,11 @@ use drivers::frontseat::{
     Condition, Direction, FrontseatEvent, HelmCommand, LinkEvent, MissionEvent, ModePolicy,
 };
 use drivers::sentence::{AckType, BatteryState, Gprmc, NmeaDate, NmeaTime, Opi, Osi, Sentence};
-use telemetry::{CommandKind, LinkState, LogEvent, LogLevel, Telemetry};
+use telemetry::{event, CommandKind, LinkState, LogLevel, Telemetry};
 
 use super::{
-    CommandFields, CommandWritten, Commanded, Frontseat, Intent, Observation, Observed,
-    StopProgress,
+    CommandFields, CommandWritten, Commanded, Frontseat, Intent, MissionRequest, Observation,
+    Observed, RequestProgress,
 };
 use crate::config::{CommandConfig, ExecutiveConfig};
 
@@ -24,10 +24,6 @@ pub use self::names::{link_state_name, mode_name, safety_error_name};
 
 /// The record name of the frontseat link (counters and link states).
 const LINK: &str = "frontseat";
-
-fn event(t: f64, level: LogLevel, name: &str, message: impl Into<String>) -> Telemetry {
-    Telemetry::LogEvent(LogEvent::new(t, level, name, message))
-}
 
 /// The last `$GPRMC` fix taken: a repeat of it (same place, same time) is not a new fix.
 #[derive(Debug, Clone, Copy)]
@@ -140,12 +136,9 @@ impl Iver2 {
     /// The link's event: its observation, and its record.
     fn on_link(now: f64, link: &LinkEvent, seen: &mut Vec<Observation>) -> Telemetry {
         let condition = |level, what: &str, condition: &Condition| {
-            event(
-                now,
-                level,
-                "frontseat.condition",
-                format!("{what}: {condition}"),
-            )
+            let kind = format!("{}_{what}", condition.kind());
+            let message = format!("{what}: {condition}");
+            event(now, level, "frontseat.condition", &kind, &[], message)
         };
         match link {
             LinkEvent::StateChanged { from, to, .. } => Telemetry::LinkState(LinkState {
@@ -167,29 +160,34 @@ impl Iver2 {
                 condition(LogLevel::Info, "cleared", c)
             }
             LinkEvent::Mission { event: e, .. } => {
-                seen.extend(stop_progress(e).map(Observation::Stop));
-                event(now, LogLevel::Info, "frontseat.mission", e.to_string())
+                let stop = request_progress(e).filter(|(r, _)| *r == MissionRequest::Stop);
+                seen.extend(stop.map(|(_, progress)| Observation::Stop(progress)));
+                let kind = format!("mission_{}", e.kind());
+                let (level, text) = (LogLevel::Info, e.to_string());
+                event(now, level, "frontseat.mission", &kind, &e.numbers(), text)
             }
         }
     }
 }
 
-/// How `$OMSTOP` went, from a mission event of the link (other commands are not the stop).
-fn stop_progress(e: &MissionEvent) -> Option<StopProgress> {
-    match *e {
-        MissionEvent::Sent {
-            command: AckType::OmStop,
-            attempt,
-        } => Some(StopProgress::Sent { attempt }),
-        MissionEvent::Acknowledged {
-            command: AckType::OmStop,
-        } => Some(StopProgress::Acknowledged),
-        MissionEvent::Failed {
-            command: AckType::OmStop,
-            attempts,
-        } => Some(StopProgress::Failed { attempts }),
-        _ => None,
-    }
+/// How `$OMSTART` or `$OMSTOP` went, from a mission event of the link (`$OJW` is neither).
+/// A start is confirmed by its ok `$ACK,3` or by an `$OSI` showing the mission running.
+fn request_progress(e: &MissionEvent) -> Option<(MissionRequest, RequestProgress)> {
+    let request = match e.command() {
+        AckType::OmStart => MissionRequest::Start,
+        AckType::OmStop => MissionRequest::Stop,
+        _ => return None,
+    };
+    let progress = match *e {
+        MissionEvent::Sent { attempt, .. } => RequestProgress::Sent { attempt },
+        MissionEvent::Acknowledged { .. } => RequestProgress::Confirmed,
+        MissionEvent::Running { .. } if request == MissionRequest::Start => {
+            RequestProgress::Confirmed
+        }
+        MissionEvent::Failed { attempts, .. } => RequestProgress::Failed { attempts },
+        _ => return None,
+    };
+    Some((request, progress))
 }
 
 /// The power fault an `$OPI` reports, in words: battery state `F` (a fault, as PeRL reads it)
@@ -221,6 +219,7 @@ impl Frontseat for Iver2 {
     type Event = FrontseatEvent;
     type Command = HelmCommand;
     const STOP: &'static str = "$OMSTOP";
+    const START: &'static str = "$OMSTART";
 
     fn observe(&mut self, now: f64, ev: &FrontseatEvent) -> Observed {
         let mut seen = Vec::new();
@@ -229,7 +228,9 @@ impl Frontseat for Iver2 {
         if is_sentence(ev) {
             seen.push(Observation::LinkUp);
         }
-        let link = |level, message: String| Some(event(now, level, "frontseat.link", message));
+        let link = |level, kind: &str, numbers: &[(&str, f64)], message: String| {
+            Some(event(now, level, "frontseat.link", kind, numbers, message))
+        };
         let record = match ev {
             FrontseatEvent::Osi { osi, .. } => {
                 self.on_osi(osi, &mut seen);
@@ -253,21 +254,31 @@ impl Frontseat for Iver2 {
                 });
                 None
             }
-            FrontseatEvent::Ack { ack, .. } => (!ack.is_ok())
-                .then(|| event(now, LogLevel::Warning, "frontseat.ack", ack.to_string())),
+            FrontseatEvent::Ack { ack, .. } => (!ack.is_ok()).then(|| {
+                let numbers = [
+                    ("command", f64::from(ack.command.code())),
+                    ("error", f64::from(ack.error.code())),
+                ];
+                let (level, text) = (LogLevel::Warning, ack.to_string());
+                event(now, level, "frontseat.ack", "ack_error", &numbers, text)
+            }),
             FrontseatEvent::Link(l) => Some(Iver2::on_link(now, l, &mut seen)),
             FrontseatEvent::Connected { target, .. } => {
                 seen.push(Observation::DataFresh(true));
-                link(LogLevel::Info, format!("connected to {target}"))
+                let message = format!("connected to {target}");
+                link(LogLevel::Info, "connected", &[], message)
             }
             FrontseatEvent::Disconnected { reason, .. } => {
                 seen.push(Observation::LinkDown);
-                link(LogLevel::Warning, format!("disconnected: {reason}"))
+                let message = format!("disconnected: {reason}");
+                link(LogLevel::Warning, "disconnected", &[], message)
             }
             FrontseatEvent::Reconnecting {
                 attempt, delay_s, ..
             } => link(
                 LogLevel::Info,
+                "reconnecting",
+                &[("attempt", f64::from(*attempt)), ("delay_s", *delay_s)],
                 format!("reconnect attempt {attempt} in {delay_s:.1} s"),
             ),
             FrontseatEvent::Line { .. } | FrontseatEvent::DecodeError { .. } => None,
@@ -317,6 +328,20 @@ impl Frontseat for Iver2 {
 
     fn take_dropped(&mut self, total: u64) {
         self.counters.take_dropped(total);
+    }
+
+    fn request_progress(ev: &FrontseatEvent) -> Option<(MissionRequest, RequestProgress)> {
+        match ev {
+            FrontseatEvent::Link(LinkEvent::Mission { event, .. }) => request_progress(event),
+            _ => None,
+        }
+    }
+
+    fn answer_t(ev: &FrontseatEvent) -> Option<f64> {
+        match ev {
+            FrontseatEvent::Osi { t, .. } => Some(*t),
+            _ => None,
+        }
     }
 }
 

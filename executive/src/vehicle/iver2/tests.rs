@@ -118,22 +118,50 @@ fn the_mode_is_judged_by_the_links_setting() {
     }
 }
 
-/// Only the stop's mission events are the stop's progress.
+/// The start's and the stop's mission events are their progress; a start is confirmed by its
+/// `$ACK` or by an `$OSI` showing it running, and `$OJW` is neither.
 #[test]
-fn the_stops_progress_is_read_from_the_links_mission_events() {
-    let sent = MissionEvent::Sent {
-        command: AckType::OmStop,
-        attempt: 2,
-    };
-    assert_eq!(
-        stop_progress(&sent),
-        Some(StopProgress::Sent { attempt: 2 })
-    );
-    let start = MissionEvent::Sent {
-        command: AckType::OmStart,
-        attempt: 1,
-    };
-    assert_eq!(stop_progress(&start), None);
+fn the_requests_progress_is_read_from_the_links_mission_events() {
+    use MissionRequest::{Start, Stop};
+    let cases = [
+        (
+            MissionEvent::Sent {
+                command: AckType::OmStop,
+                attempt: 2,
+            },
+            Some((Stop, RequestProgress::Sent { attempt: 2 })),
+        ),
+        (
+            MissionEvent::Acknowledged {
+                command: AckType::OmStop,
+            },
+            Some((Stop, RequestProgress::Confirmed)),
+        ),
+        (
+            MissionEvent::Failed {
+                command: AckType::OmStart,
+                attempts: 2,
+            },
+            Some((Start, RequestProgress::Failed { attempts: 2 })),
+        ),
+        (
+            MissionEvent::Running {
+                command: AckType::OmStart,
+                mode: "M".into(),
+            },
+            Some((Start, RequestProgress::Confirmed)),
+        ),
+        (
+            MissionEvent::Sent {
+                command: AckType::Ojw,
+                attempt: 1,
+            },
+            None,
+        ),
+    ];
+    for (event, progress) in cases {
+        assert_eq!(request_progress(&event), progress, "{event:?}");
+    }
 }
 
 #[test]

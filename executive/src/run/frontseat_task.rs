@@ -1,0 +1,82 @@
+//! The frontseat's link task as the shell drives it: the protocol's events in, helm commands and
+//! mission requests out, on wall time. The shell knows only this trait and the vehicle seam's
+//! [`Frontseat`](crate::vehicle::Frontseat); the Iver2's task ([`Iver2Task`]) is its first
+//! implementation, and the one place above the seam that names the Iver2's client.
+
+use std::time::Duration;
+
+use drivers::frontseat::{FrontseatClient, FrontseatEvent, HelmCommand, LinkConfig, TaskEnded};
+use drivers::sentence::OmStart;
+
+/// A frontseat protocol's running link task.
+pub(crate) trait FrontseatTask {
+    /// What the task reports (the vehicle seam's `Frontseat::Event`).
+    type Event;
+    /// What holds the helm (the seam's `Frontseat::Command`).
+    type Command;
+    /// What starts the frontseat's own mission (the Iver2's `$OMSTART` fields).
+    type Start;
+
+    /// The next event; `None` once the task has ended.
+    async fn next_event(&mut self) -> Option<Self::Event>;
+    /// Hold `command` until released or replaced.
+    async fn hold(&self, command: Self::Command) -> Result<(), TaskEnded>;
+    /// Stop holding the helm.
+    async fn release(&self) -> Result<(), TaskEnded>;
+    /// Ask the frontseat to start its mission.
+    async fn start_mission(&self, start: Self::Start) -> Result<(), TaskEnded>;
+    /// Ask the frontseat to stop its mission, until confirmed or given up.
+    async fn stop_mission(&self) -> Result<(), TaskEnded>;
+    /// Events dropped so far because the shell fell behind.
+    fn dropped_events(&self) -> u64;
+    /// Wall time the link's own attempts at a start take at most.
+    fn start_bound(&self) -> Duration;
+    /// Wall time the link's own attempts at a stop take at most.
+    fn stop_bound(&self) -> Duration;
+    /// Ends the task.
+    async fn shutdown(self);
+}
+
+/// The Iver2's Remote Helm client, with the (scaled) link settings its attempts run by.
+pub(crate) struct Iver2Task {
+    pub client: FrontseatClient,
+    pub link: LinkConfig,
+}
+
+fn bound(each_s: f64, attempts: u32) -> Duration {
+    Duration::try_from_secs_f64(each_s * f64::from(attempts.max(1))).unwrap_or(Duration::MAX)
+}
+
+impl FrontseatTask for Iver2Task {
+    type Event = FrontseatEvent;
+    type Command = HelmCommand;
+    type Start = OmStart;
+
+    async fn next_event(&mut self) -> Option<FrontseatEvent> {
+        self.client.next_event().await
+    }
+    async fn hold(&self, command: HelmCommand) -> Result<(), TaskEnded> {
+        self.client.hold(command).await
+    }
+    async fn release(&self) -> Result<(), TaskEnded> {
+        self.client.release().await
+    }
+    async fn start_mission(&self, start: OmStart) -> Result<(), TaskEnded> {
+        self.client.start_mission(start).await
+    }
+    async fn stop_mission(&self) -> Result<(), TaskEnded> {
+        self.client.stop_mission().await
+    }
+    fn dropped_events(&self) -> u64 {
+        self.client.dropped_events()
+    }
+    fn start_bound(&self) -> Duration {
+        bound(self.link.omstart_ack_timeout_s, self.link.omstart_attempts)
+    }
+    fn stop_bound(&self) -> Duration {
+        bound(self.link.omstop_resend_s, self.link.omstop_attempts)
+    }
+    async fn shutdown(self) {
+        self.client.shutdown().await
+    }
+}
