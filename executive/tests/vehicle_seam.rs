@@ -101,6 +101,11 @@ impl Frontseat for Boat {
         }
     }
 
+    /// Its rudder servo's centre, as a raw setting.
+    fn turn_neutral(&self) -> u8 {
+        128
+    }
+
     fn fields(command: &Setpoint) -> CommandFields {
         // A setpoint has no Iver2 bytes or course: its speed and turn are the record's v, omega.
         let _ = command;

@@ -237,6 +237,7 @@ impl<F: Frontseat> ExecutiveCore<F> {
         t0: f64,
         vehicle: F,
     ) -> Result<Self, CoreError> {
+        let turn_neutral = vehicle.turn_neutral();
         let agents = facts.agents(mission);
         let Some(index) = agents.iter().position(|a| a.id == me) else {
             let known = agents.iter().map(|a| a.id).collect();
@@ -291,7 +292,7 @@ impl<F: Frontseat> ExecutiveCore<F> {
             calibration: exec
                 .calibration
                 .as_ref()
-                .map(|c| calibration::CalibrationRun::new(c, exec.actuator.turn.neutral)),
+                .map(|c| calibration::CalibrationRun::new(c, turn_neutral)),
             progress: progress::Progress::default(),
             peer_refusals: plausible::Refusals::default(),
             feed_refusals: plausible::Refusals::default(),

@@ -5,8 +5,14 @@
 
 use std::time::Duration;
 
-use drivers::frontseat::{FrontseatClient, FrontseatEvent, HelmCommand, LinkConfig, TaskEnded};
+use drivers::frontseat::{
+    FrontseatClient, FrontseatConfig, FrontseatEvent, HelmCommand, LinkConfig, TaskEnded,
+};
 use drivers::sentence::OmStart;
+use message_text::Num;
+use tokio::time::Instant;
+
+use super::log::Logger;
 
 /// A frontseat protocol's running link task.
 pub(crate) trait FrontseatTask {
@@ -41,6 +47,73 @@ pub(crate) trait FrontseatTask {
 pub(crate) struct Iver2Task {
     pub client: FrontseatClient,
     pub link: LinkConfig,
+}
+
+impl Iver2Task {
+    /// The task for `config`, logging to `log` at `t0`. A period runs on the answer to the
+    /// poll, so the poll runs at the control period `dt`: a slower poll would stretch the
+    /// periods the gains and virtual peers assume.
+    pub async fn start(
+        mut config: FrontseatConfig,
+        dt: f64,
+        scale: f64,
+        t0: f64,
+        log: &Logger,
+    ) -> Iver2Task {
+        if config.link.poll_period_s != dt {
+            let message = format!(
+                "frontseat poll period {} s set to the control period {} s",
+                Num(config.link.poll_period_s),
+                Num(dt)
+            );
+            let numbers = [
+                ("configured_s", config.link.poll_period_s),
+                ("period_s", dt),
+            ];
+            log.event(t0, "poll_period_set", &numbers, message).await;
+            config.link.poll_period_s = dt;
+        }
+        // A new command each period must not wait: a 0.2 s interval at dt = 0.1 s held every
+        // other one up to 0.1 s (the 113 ms p99 answer-to-command). Half a period still spaces
+        // out a burst.
+        let most = dt / 2.0;
+        if config.link.min_command_interval_s > most {
+            let message = format!(
+                "frontseat min command interval {} s set to half the control period, {} s",
+                Num(config.link.min_command_interval_s),
+                Num(most)
+            );
+            let numbers = [
+                ("configured_s", config.link.min_command_interval_s),
+                ("interval_s", most),
+            ];
+            log.event(t0, "min_command_interval_set", &numbers, message)
+                .await;
+            config.link.min_command_interval_s = most;
+        }
+        let config = scale_frontseat(config, scale);
+        let link = config.link.clone();
+        Iver2Task {
+            client: FrontseatClient::spawn(config, Instant::now()),
+            link,
+        }
+    }
+}
+
+/// The frontseat link runs on wall time: at time scale N every duration it keeps is N times shorter,
+/// and the held command is re-sent N times sooner (its timeout is in mission seconds).
+pub(crate) fn scale_frontseat(mut c: FrontseatConfig, scale: f64) -> FrontseatConfig {
+    let l = &mut c.link;
+    l.poll_period_s /= scale;
+    l.no_data_timeout_s /= scale;
+    l.resend_fraction /= scale;
+    l.min_command_interval_s /= scale;
+    // The end of a run waits for the `$OMSTOP`'s answer on this clock too.
+    l.omstop_resend_s /= scale;
+    c.reconnect_initial_s /= scale;
+    c.reconnect_max_s /= scale;
+    c.silence_reconnect_s = c.silence_reconnect_s.map(|s| s / scale);
+    c
 }
 
 fn bound(each_s: f64, attempts: u32) -> Duration {

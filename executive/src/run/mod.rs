@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
 
-use drivers::frontseat::{FrontseatClient, FrontseatConfig};
+use drivers::frontseat::FrontseatConfig;
 use drivers::sentence::OmStart;
 use drivers::transport::TransportConfig;
 use message_text::Num;
@@ -142,22 +142,6 @@ pub(crate) fn wall(mission_s: f64, scale: f64) -> Duration {
     Duration::try_from_secs_f64((mission_s / scale).max(0.0)).unwrap_or(Duration::MAX)
 }
 
-/// The frontseat link runs on wall time: at time scale N every duration it keeps is N times shorter,
-/// and the held command is re-sent N times sooner (its timeout is in mission seconds).
-pub fn scale_frontseat(mut c: FrontseatConfig, scale: f64) -> FrontseatConfig {
-    let l = &mut c.link;
-    l.poll_period_s /= scale;
-    l.no_data_timeout_s /= scale;
-    l.resend_fraction /= scale;
-    l.min_command_interval_s /= scale;
-    // The end of a run waits for the `$OMSTOP`'s answer on this clock too.
-    l.omstop_resend_s /= scale;
-    c.reconnect_initial_s /= scale;
-    c.reconnect_max_s /= scale;
-    c.silence_reconnect_s = c.silence_reconnect_s.map(|s| s / scale);
-    c
-}
-
 /// What a run is started with, checked.
 struct Setup {
     me: u32,
@@ -255,47 +239,8 @@ impl Setup {
         Ok(logger)
     }
 
-    /// The frontseat task. A period runs on the answer to the poll, so the poll runs at the
-    /// control period: a slower poll would stretch the periods the gains and virtual peers assume.
+    /// The Iver2's link task, at the control period and the time scale.
     async fn start_frontseat(&self, log: &Logger) -> Iver2Task {
-        let mut config = self.frontseat.clone();
-        if config.link.poll_period_s != self.dt {
-            let message = format!(
-                "frontseat poll period {} s set to the control period {} s",
-                Num(config.link.poll_period_s),
-                Num(self.dt)
-            );
-            let numbers = [
-                ("configured_s", config.link.poll_period_s),
-                ("period_s", self.dt),
-            ];
-            log.event(self.t0, "poll_period_set", &numbers, message)
-                .await;
-            config.link.poll_period_s = self.dt;
-        }
-        // A new command each period must not wait: a 0.2 s interval at dt = 0.1 s held every
-        // other one up to 0.1 s (the 113 ms p99 answer-to-command). Half a period still spaces
-        // out a burst.
-        let most = self.dt / 2.0;
-        if config.link.min_command_interval_s > most {
-            let message = format!(
-                "frontseat min command interval {} s set to half the control period, {} s",
-                Num(config.link.min_command_interval_s),
-                Num(most)
-            );
-            let numbers = [
-                ("configured_s", config.link.min_command_interval_s),
-                ("interval_s", most),
-            ];
-            log.event(self.t0, "min_command_interval_set", &numbers, message)
-                .await;
-            config.link.min_command_interval_s = most;
-        }
-        let config = scale_frontseat(config, self.scale);
-        let link = config.link.clone();
-        Iver2Task {
-            client: FrontseatClient::spawn(config, Instant::now()),
-            link,
-        }
+        Iver2Task::start(self.frontseat.clone(), self.dt, self.scale, self.t0, log).await
     }
 }

@@ -129,6 +129,9 @@ pub trait Frontseat {
     fn observe(&mut self, now: f64, ev: &Self::Event) -> Observed;
     /// The command for `intent`, and the motion it reaches.
     fn command(&self, intent: &Intent) -> Commanded<Self::Command>;
+    /// The turn actuator's setting that holds a straight course, in the units of
+    /// [`Intent::Actuators`] (the Iver2's fin byte): where a calibration run's turns start.
+    fn turn_neutral(&self) -> u8;
     /// `command` as `/control` records it.
     fn fields(command: &Self::Command) -> CommandFields;
     /// The helm command `ev` wrote, if it is one.

@@ -295,6 +295,10 @@ impl Frontseat for Iver2 {
         helm::command(&self.command, &self.actuator, self.declination_deg, intent)
     }
 
+    fn turn_neutral(&self) -> u8 {
+        self.actuator.turn.neutral
+    }
+
     fn fields(command: &HelmCommand) -> CommandFields {
         helm::fields(command)
     }
