@@ -2,12 +2,10 @@
 //! the water) that asks the vehicle what no public source says, one thing at a time, and writes
 //! the behaviour profile its answers match as a file `circum uvc-sim` loads.
 //!
-//! The steps and their judgement are the sans-IO [`session::BenchSession`]; this shell only
+//! The steps and their judgement are the sans-IO [`bench_check::BenchSession`]; this shell only
 //! connects, moves bytes, reads the clock (scaled by `--time-scale`, for a lab run against
 //! `circum uvc-sim`), waits for the operator's Enter, and records every byte in and out with the
 //! session's events to MCAP (`/frontseat/rx`, `/frontseat/tx`, `/events`).
-
-pub mod session;
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, SystemTime};
@@ -16,8 +14,8 @@ use anyhow::{bail, Context};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::time::Instant;
 
+use bench_check::{BenchPlan, BenchSession, Output, Report};
 use drivers::transport::TransportConfig;
-use session::{BenchPlan, BenchSession, Output, Report};
 use telemetry::write::{GeoOrigin, LogConfig, LogWriter, RunInfo};
 use telemetry::{Direction, FrontseatSentence, LogEvent, LogLevel};
 

@@ -342,3 +342,6 @@ impl BenchSession {
         }
     }
 }
+
+#[cfg(test)]
+mod tests;
