@@ -132,7 +132,9 @@ fn detections_and_sets(log: &Path) -> (usize, usize, usize) {
                 telemetry::DetectionOrigin::Own => own += 1,
                 telemetry::DetectionOrigin::Peer => peer += 1,
             },
-            Ok(Telemetry::TargetSet(s)) if s.source == "tracker" => sets += 1,
+            Ok(Telemetry::TargetSet(s)) if s.source == telemetry::TargetOrigin::Tracker => {
+                sets += 1
+            }
             _ => {}
         }
     }

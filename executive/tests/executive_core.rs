@@ -260,13 +260,11 @@ fn frontseat_decode_errors_are_counted_on_link_counters() {
 }
 
 /// The target sets the core logged in `records`, as (t, source, first x, first y).
-fn target_sets(records: &[Telemetry]) -> Vec<(f64, String, f64, f64)> {
+fn target_sets(records: &[Telemetry]) -> Vec<(f64, &'static str, f64, f64)> {
     records
         .iter()
         .filter_map(|r| match r {
-            Telemetry::TargetSet(s) => {
-                Some((s.t, s.source.clone(), s.targets[0].x, s.targets[0].y))
-            }
+            Telemetry::TargetSet(s) => Some((s.t, s.source.name(), s.targets[0].x, s.targets[0].y)),
             _ => None,
         })
         .collect()
@@ -300,8 +298,8 @@ fn feed_targets_move_from_their_time_of_validity_and_are_logged_every_10_s() {
     };
     let arrived = target_sets(&core.on_target_set(10.0, feed));
     assert_eq!(arrived.len(), 1);
-    let (t, source, x, y) = arrived[0].clone();
-    assert_eq!((t, source.as_str()), (10.0, "feed"));
+    let (t, source, x, y) = arrived[0];
+    assert_eq!((t, source), (10.0, "feed"));
     assert!((x - 5.0).abs() < 1e-9 && y.abs() < 1e-9, "({x}, {y})");
     let later = target_sets(&core.period(20.0).records);
     assert_eq!(later.len(), 1, "{later:?}");
@@ -314,15 +312,12 @@ fn feed_targets_move_from_their_time_of_validity_and_are_logged_every_10_s() {
         targets: vec![Target::at(45.0, 30.0)],
     };
     core.on_target_set(10.0, feed);
-    let logged: Vec<(f64, String, f64, f64)> = (11..=31)
+    let logged: Vec<(f64, &str, f64, f64)> = (11..=31)
         .flat_map(|k| target_sets(&core.period(k as f64).records))
         .collect();
     assert_eq!(
         logged,
-        vec![
-            (20.0, "feed".to_string(), 45.0, 30.0),
-            (30.0, "feed".to_string(), 45.0, 30.0)
-        ]
+        vec![(20.0, "feed", 45.0, 30.0), (30.0, "feed", 45.0, 30.0)]
     );
 }
 
@@ -931,16 +926,17 @@ fn implausible_reports_and_feed_sets_are_refused_and_logged() {
     assert!(events(&core.on_target_set(3.0, far)).is_empty());
     assert_eq!(core.refused(), (1, 2));
     // The configured target stays in use: the next set logged is the configuration's.
-    let configured: Vec<String> = core
+    let configured: Vec<telemetry::TargetOrigin> = core
         .period(4.0)
         .records
         .iter()
         .filter_map(|r| match r {
-            Telemetry::TargetSet(s) => Some(s.source.clone()),
+            Telemetry::TargetSet(s) => Some(s.source),
             _ => None,
         })
         .collect();
-    assert!(configured.iter().all(|s| s == "config"), "{configured:?}");
+    let config = telemetry::TargetOrigin::Config;
+    assert!(configured.iter().all(|&s| s == config), "{configured:?}");
 }
 
 /// An `$OPI` with the leak flag, through the core's frontseat events and the sans-IO link.

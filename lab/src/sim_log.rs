@@ -180,7 +180,11 @@ fn peer_report(row: &Row, (cluster, order): Place) -> Telemetry {
 }
 
 fn target_set(t: f64, targets: &[Target]) -> Telemetry {
-    Telemetry::TargetSet(mission::targets::target_set_record(t, "sim", targets))
+    Telemetry::TargetSet(mission::targets::target_set_record(
+        t,
+        telemetry::TargetOrigin::Sim,
+        targets,
+    ))
 }
 
 /// A vehicle's own records of a step: what its executive would have logged.

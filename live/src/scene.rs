@@ -346,7 +346,7 @@ mod tests {
     fn targets(points: &[[f64; 2]]) -> Telemetry {
         Telemetry::TargetSet(TargetSet::new(
             0.0,
-            "config",
+            telemetry::TargetOrigin::Config,
             points.iter().map(|p| TargetPoint {
                 x: p[0],
                 y: p[1],

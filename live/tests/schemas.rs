@@ -45,7 +45,7 @@ fn view() -> FleetView {
         0.0,
         &Telemetry::TargetSet(TargetSet::new(
             0.0,
-            "config",
+            telemetry::TargetOrigin::Config,
             (0..20).map(|i| TargetPoint {
                 x: f64::from(i) * 0.1,
                 y: -f64::from(i) * 0.05,

@@ -68,7 +68,7 @@ async fn a_client_sees_the_logged_schemas_and_bytes_and_the_derived_topics() {
         0.0,
         Telemetry::TargetSet(TargetSet::new(
             0.0,
-            "config",
+            telemetry::TargetOrigin::Config,
             [TargetPoint {
                 x: 0.0,
                 y: 0.0,

@@ -73,7 +73,11 @@ fn seed(tx: &LiveTx) {
     tx.publish(
         Some(1),
         0.0,
-        Telemetry::TargetSet(TargetSet::new(0.0, "config", [target])),
+        Telemetry::TargetSet(TargetSet::new(
+            0.0,
+            telemetry::TargetOrigin::Config,
+            [target],
+        )),
     );
     tx.publish(
         Some(1),

@@ -44,7 +44,11 @@ impl From<&telemetry::TargetPoint> for Target {
 }
 
 /// The `/targets` record of `targets`, in use from `t` on, from `source`.
-pub fn target_set_record(t: f64, source: &str, targets: &[Target]) -> telemetry::TargetSet {
+pub fn target_set_record(
+    t: f64,
+    source: telemetry::TargetOrigin,
+    targets: &[Target],
+) -> telemetry::TargetSet {
     telemetry::TargetSet::new(t, source, targets.iter().map(telemetry::TargetPoint::from))
 }
 

@@ -348,7 +348,7 @@ impl Session {
                 Ok(_) => {
                     self.feeds_sent += 1;
                     let points = targets.iter().map(tm::TargetPoint::from);
-                    let set = tm::TargetSet::new(now, "station", points);
+                    let set = tm::TargetSet::new(now, tm::TargetOrigin::Station, points);
                     self.out.record(now, now, None, Telemetry::TargetSet(set))?;
                 }
                 Err(e) => {

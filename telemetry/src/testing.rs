@@ -104,7 +104,7 @@ pub fn targets_at_origin(t: f64) -> TargetSet {
         v: 0.0,
         omega: 0.0,
     };
-    TargetSet::new(t, "config", [still])
+    TargetSet::new(t, TargetOrigin::Config, [still])
 }
 
 /// A circling peer's report, received.
@@ -375,7 +375,7 @@ pub fn record(i: usize, t: f64) -> Telemetry {
         }),
         9 => Telemetry::TargetSet(TargetSet::new(
             t,
-            "config",
+            TargetOrigin::Config,
             (0..(i % 4)).map(|k| TargetPoint {
                 x: k as f64,
                 y: a,

@@ -588,7 +588,7 @@ impl<F: Frontseat> ExecutiveCore<F> {
                 targets: targets.clone(),
             };
             // Each draw is logged: replay's rho is against the set the controller circled.
-            let source = targets::TargetSource::Tracker;
+            let source = telemetry::TargetOrigin::Tracker;
             let record = self.targets.take_set(now, self.id.dt, feed, source);
             out.records.push(record);
         }

@@ -4,35 +4,17 @@
 use mission::config::{Facts, MissionConfig};
 use mission::schedule::{Jump, TargetSchedule};
 use mission::targets::TargetSet;
-use telemetry::Telemetry;
+use telemetry::{TargetOrigin, Telemetry};
 
 use super::{FeedTargets, RECORD_CADENCE_S};
 
 /// Control periods a feed is caught up in at most; any rest in one step.
 const MAX_CATCH_UP_STEPS: usize = 1000;
 
-/// Which set is in use.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) enum TargetSource {
-    Config,
-    Feed,
-    Tracker,
-}
-
-impl TargetSource {
-    fn name(self) -> &'static str {
-        match self {
-            TargetSource::Config => "config",
-            TargetSource::Feed => "feed",
-            TargetSource::Tracker => "tracker",
-        }
-    }
-}
-
-fn target_set_record(t: f64, source: TargetSource, set: &TargetSet) -> Telemetry {
+fn target_set_record(t: f64, source: TargetOrigin, set: &TargetSet) -> Telemetry {
     Telemetry::TargetSet(mission::targets::target_set_record(
         t,
-        source.name(),
+        source,
         set.targets(),
     ))
 }
@@ -44,7 +26,7 @@ pub(super) struct TargetTrack {
     /// targets.
     feed: Option<TargetSchedule>,
     /// Who gave `feed`.
-    feed_source: TargetSource,
+    feed_source: TargetOrigin,
     logged_t: f64,
 }
 
@@ -77,7 +59,7 @@ impl TargetTrack {
         TargetTrack {
             schedule,
             feed: None,
-            feed_source: TargetSource::Feed,
+            feed_source: TargetOrigin::Feed,
             logged_t: f64::NEG_INFINITY,
         }
     }
@@ -97,7 +79,7 @@ impl TargetTrack {
         let config_moved = self.schedule.advance_to(now);
         let (moved, source) = match &mut self.feed {
             Some(feed) => (feed.advance_to(now), self.feed_source),
-            None => (config_moved, TargetSource::Config),
+            None => (config_moved, TargetOrigin::Config),
         };
         if !(moved || now - self.logged_t >= RECORD_CADENCE_S) {
             return None;
@@ -108,7 +90,7 @@ impl TargetTrack {
 
     /// Takes a feed's set at `now`, caught up from its time of validity in steps of `dt`.
     pub(super) fn take_feed(&mut self, now: f64, dt: f64, feed: FeedTargets) -> Telemetry {
-        self.take_set(now, dt, feed, TargetSource::Feed)
+        self.take_set(now, dt, feed, TargetOrigin::Feed)
     }
 
     /// [`Self::take_feed`] for a set from `source`; its record names the source.
@@ -117,7 +99,7 @@ impl TargetTrack {
         now: f64,
         dt: f64,
         feed: FeedTargets,
-        source: TargetSource,
+        source: TargetOrigin,
     ) -> Telemetry {
         let n = feed.targets.len();
         let t = if feed.t.is_finite() && feed.t <= now {
@@ -162,9 +144,9 @@ mod tests {
         ))
     }
 
-    fn source_of(r: Option<Telemetry>) -> Option<String> {
+    fn source_of(r: Option<Telemetry>) -> Option<&'static str> {
         match r {
-            Some(Telemetry::TargetSet(s)) => Some(s.source),
+            Some(Telemetry::TargetSet(s)) => Some(s.source.name()),
             Some(other) => panic!("not a target set: {other:?}"),
             None => None,
         }
@@ -173,9 +155,9 @@ mod tests {
     #[test]
     fn a_still_set_is_logged_at_once_then_on_the_cadence() {
         let mut track = still(1.0);
-        assert_eq!(source_of(track.advance(0.0)).as_deref(), Some("config"));
+        assert_eq!(source_of(track.advance(0.0)), Some("config"));
         assert_eq!(source_of(track.advance(9.9)), None);
-        assert_eq!(source_of(track.advance(10.0)).as_deref(), Some("config"));
+        assert_eq!(source_of(track.advance(10.0)), Some("config"));
     }
 
     #[test]
@@ -192,6 +174,6 @@ mod tests {
         ));
         assert_eq!(track.set().targets()[0].x, 7.0);
         assert_eq!(source_of(track.advance(14.9)), None);
-        assert_eq!(source_of(track.advance(15.0)).as_deref(), Some("feed"));
+        assert_eq!(source_of(track.advance(15.0)), Some("feed"));
     }
 }

@@ -176,22 +176,56 @@ pub struct TargetPoint {
     pub omega: f64,
 }
 
+/// Where a target set came from: the one list of them, for the executive, the station and the
+/// simulator alike (in the log as the snake_case name).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum TargetOrigin {
+    /// The mission's `[[targets]]`.
+    Config,
+    /// The shore station's feed, as a vehicle took it.
+    Feed,
+    /// The tracker's cloud.
+    Tracker,
+    /// The shore station's feed, as the station sent it.
+    Station,
+    /// The pure simulator's targets (`circum sim`).
+    Sim,
+}
+
+impl TargetOrigin {
+    /// Its name in the log ("config", "feed", ...).
+    pub fn name(self) -> &'static str {
+        match self {
+            TargetOrigin::Config => "config",
+            TargetOrigin::Feed => "feed",
+            TargetOrigin::Tracker => "tracker",
+            TargetOrigin::Station => "station",
+            TargetOrigin::Sim => "sim",
+        }
+    }
+}
+
 /// The target set in use from `t` on.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct TargetSet {
     /// Time of validity, s.
     pub t: f64,
-    /// Where it came from ("config", "feed", ...).
-    pub source: String,
+    /// Where it came from.
+    pub source: TargetOrigin,
     pub targets: Vec<TargetPoint>,
 }
 
 impl TargetSet {
     /// The record of `targets`, in use from `t` on, from `source`.
-    pub fn new(t: f64, source: &str, targets: impl IntoIterator<Item = TargetPoint>) -> TargetSet {
+    pub fn new(
+        t: f64,
+        source: TargetOrigin,
+        targets: impl IntoIterator<Item = TargetPoint>,
+    ) -> TargetSet {
         TargetSet {
             t,
-            source: source.into(),
+            source,
             targets: targets.into_iter().collect(),
         }
     }
