@@ -24,7 +24,7 @@ use mission::allocation::{Allocation, Assignment};
 use mission::config::MissionConfig;
 use mission::sim::Row;
 use mission::targets::Target;
-use telemetry::write::{GeoOrigin, LogCompression, LogConfig, LogError, LogWriter, RunInfo};
+use telemetry::write::{LogCompression, LogConfig, LogError, LogWriter, RunInfo};
 use telemetry::{
     CompassHeading, ControlState, EnuFix, LocationFix, PeerReport, PoseInFrame, Telemetry, Truth,
 };
@@ -337,11 +337,7 @@ impl SimLog {
                 vehicle: v.id.to_string(),
                 start: stamp.start,
                 config_toml: config_text.to_string(),
-                origin: GeoOrigin {
-                    lat_deg: origin.lat_deg,
-                    lon_deg: origin.lon_deg,
-                    alt_m: origin.alt_m,
-                },
+                origin,
             };
             shares[index % threads].push(VehicleLog {
                 index,

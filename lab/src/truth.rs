@@ -6,7 +6,7 @@ use std::time::SystemTime;
 
 use uvc_sim::{SimConfig, TruthRow};
 
-use telemetry::write::{GeoOrigin, LogConfig, LogError, LogSummary, LogWriter, RunInfo};
+use telemetry::write::{Geodetic, LogConfig, LogError, LogSummary, LogWriter, RunInfo};
 use telemetry::{ActuatorBytes, Truth};
 
 /// The `/truth` record of one simulator step.
@@ -57,7 +57,7 @@ impl TruthLog {
                 vehicle: format!("{}-truth", v.name),
                 start,
                 config_toml: config_toml.clone(),
-                origin: GeoOrigin {
+                origin: Geodetic {
                     lat_deg: v.origin.lat_deg,
                     lon_deg: v.origin.lon_deg,
                     alt_m: 0.0,

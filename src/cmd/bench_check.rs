@@ -16,7 +16,7 @@ use tokio::time::Instant;
 
 use bench_check::{BenchPlan, BenchSession, Output, Report};
 use drivers::transport::TransportConfig;
-use telemetry::write::{GeoOrigin, LogConfig, LogWriter, RunInfo};
+use telemetry::write::{Geodetic, LogConfig, LogWriter, RunInfo};
 use telemetry::{Direction, FrontseatSentence, LogEvent, LogLevel};
 
 /// Arguments of `circum bench-check`.
@@ -187,7 +187,7 @@ fn open_log(
         start: SystemTime::now(),
         config_toml: settings,
         // no mission origin on the bench
-        origin: GeoOrigin {
+        origin: Geodetic {
             lat_deg: 0.0,
             lon_deg: 0.0,
             alt_m: 0.0,

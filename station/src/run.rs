@@ -15,7 +15,7 @@ use live::{LiveOptions, LiveServer, LiveTx, MissionNow};
 use message_text::Num;
 use mission::config::MissionConfig;
 use mission::targets::Target;
-use telemetry::write::{GeoOrigin, LogSummary, LogWriter, RunInfo};
+use telemetry::write::{Geodetic, LogSummary, LogWriter, RunInfo};
 use telemetry::{self as tm, LogLevel, Telemetry};
 use tokio::time::MissedTickBehavior;
 
@@ -200,18 +200,8 @@ fn open_log(
         log_config.dir = dir.clone();
     }
     log_config.flush_interval_s *= options.time_scale;
-    let origin = exec.origin.map_or(
-        GeoOrigin {
-            lat_deg: f64::NAN,
-            lon_deg: f64::NAN,
-            alt_m: f64::NAN,
-        },
-        |o| GeoOrigin {
-            lat_deg: o.lat_deg,
-            lon_deg: o.lon_deg,
-            alt_m: o.alt_m,
-        },
-    );
+    let unknown = Geodetic::new(f64::NAN, f64::NAN, f64::NAN);
+    let origin = exec.origin.unwrap_or(unknown);
     let log = LogWriter::create(
         log_config,
         RunInfo {

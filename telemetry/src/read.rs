@@ -17,7 +17,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
 use crate::record::{ns_to_secs, DecodeError, Telemetry};
-use crate::write::GeoOrigin;
+use crate::write::Geodetic;
 use mcap::sans_io::{LinearReader, LinearReaderOptions};
 use serde::de::DeserializeOwned;
 
@@ -83,7 +83,7 @@ pub struct LogInfo {
     pub part: Option<u32>,
     /// The run the log belongs to (logs older than the key have none).
     pub run_id: Option<String>,
-    pub origin: Option<GeoOrigin>,
+    pub origin: Option<Geodetic>,
     /// The mission config as TOML text.
     pub config_toml: Option<String>,
     /// Every key of the `circum` metadata record.

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, UNIX_EPOCH};
 
 use crate::record::*;
-use crate::write::{GeoOrigin, LogCompression, LogConfig, LogSummary, LogWriter, RunInfo};
+use crate::write::{Geodetic, LogCompression, LogConfig, LogSummary, LogWriter, RunInfo};
 
 /// 2026-12-13T14:15:00Z.
 pub const START_UNIX_S: u64 = 20_800 * 86_400 + 51_300;
@@ -17,7 +17,7 @@ pub const START_UNIX_S: u64 = 20_800 * 86_400 + 51_300;
 /// The config stored by [`run_info`]: enough for the reader, not a mission.
 pub const CONFIG_TOML: &str = "[mission]\nname = \"test\"\nr_des = 20.0\n";
 
-pub const ORIGIN: GeoOrigin = GeoOrigin {
+pub const ORIGIN: Geodetic = Geodetic {
     lat_deg: 41.5249,
     lon_deg: -70.6712,
     alt_m: 0.0,

@@ -17,7 +17,7 @@ mod run;
 mod utc;
 
 pub use config::{LogCompression, LogConfig, MAX_CHUNK_BYTES, MIN_CHUNK_BYTES, MIN_FILE_BYTES};
-pub use run::{epoch_run_id, new_run_id, GeoOrigin, RunInfo};
+pub use run::{epoch_run_id, new_run_id, Geodetic, RunInfo};
 pub use utc::{utc_compact, utc_rfc3339};
 
 use std::collections::{BTreeMap, HashMap};

@@ -15,7 +15,7 @@ use tokio::time::MissedTickBehavior;
 use super::RunError;
 use crate::core::Clock;
 use estimation::geodesy::Geodetic;
-use telemetry::write::{GeoOrigin, LogConfig, LogError, LogFile, LogSummary, LogWriter, RunInfo};
+use telemetry::write::{LogConfig, LogError, LogFile, LogSummary, LogWriter, RunInfo};
 use telemetry::{LogEvent, LogLevel, Telemetry};
 
 /// Records the shell may queue before it waits for the writer.
@@ -88,7 +88,7 @@ impl PreOriginBuffer {
 #[allow(clippy::large_enum_variant)]
 enum LogMsg {
     Record { t: f64, record: Telemetry },
-    Origin(GeoOrigin),
+    Origin(Geodetic),
 }
 
 /// What the log file is opened with, besides its origin.
@@ -97,7 +97,7 @@ pub(super) struct LogSetup {
     pub(super) vehicle: String,
     pub(super) config_text: String,
     /// Known from the configuration; else the first fix gives it.
-    pub(super) origin: Option<GeoOrigin>,
+    pub(super) origin: Option<Geodetic>,
     pub(super) clock: Arc<dyn Clock>,
     /// Shared by the executives of one run (see [`telemetry::write::epoch_run_id`]).
     pub(super) run_id: String,
@@ -120,7 +120,7 @@ struct LogSink {
 
 impl LogSink {
     /// Opens the file at `origin` and writes what was held; a second origin is ignored.
-    fn open(&mut self, origin: GeoOrigin) -> Result<(), LogError> {
+    fn open(&mut self, origin: Geodetic) -> Result<(), LogError> {
         if self.writer.is_some() {
             return Ok(());
         }
@@ -154,11 +154,7 @@ impl LogSink {
 
     fn finish(mut self) -> Result<LogSummary, LogError> {
         // No fix ever came: keep what was seen, with an unknown origin.
-        self.open(GeoOrigin {
-            lat_deg: f64::NAN,
-            lon_deg: f64::NAN,
-            alt_m: f64::NAN,
-        })?;
+        self.open(Geodetic::new(f64::NAN, f64::NAN, f64::NAN))?;
         match self.writer {
             Some(w) => w.finish(),
             None => unreachable!("opened above"),
@@ -299,12 +295,7 @@ impl Logger {
             return;
         };
         self.origin_sent = true;
-        let origin = GeoOrigin {
-            lat_deg: o.lat_deg,
-            lon_deg: o.lon_deg,
-            alt_m: o.alt_m,
-        };
-        let _ = self.tx.send(LogMsg::Origin(origin)).await;
+        let _ = self.tx.send(LogMsg::Origin(o)).await;
     }
 
     /// Closes the log (with its index) once every record queued is written.
@@ -395,7 +386,7 @@ mod tests {
         for k in 0..10 {
             sink.write(f64::from(k), &numbered(k)).expect("held");
         }
-        sink.open(GeoOrigin {
+        sink.open(Geodetic {
             lat_deg: 40.0,
             lon_deg: -74.0,
             alt_m: 0.0,

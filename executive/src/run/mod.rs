@@ -26,7 +26,7 @@ pub use self::shell::run;
 use crate::config::ExecutiveConfig;
 use crate::core::{Clock, ExecutiveCore};
 use mission::config::MissionConfig;
-use telemetry::write::{GeoOrigin, LogSummary};
+use telemetry::write::LogSummary;
 
 /// How one run is started.
 #[derive(Debug, Clone)]
@@ -213,11 +213,7 @@ impl Setup {
             config.dir = dir.clone();
         }
         config.flush_interval_s *= self.scale;
-        let origin = self.exec.origin.map(|o| GeoOrigin {
-            lat_deg: o.lat_deg,
-            lon_deg: o.lon_deg,
-            alt_m: o.alt_m,
-        });
+        let origin = self.exec.origin;
         let logger = Logger::start(LogSetup {
             config,
             vehicle: self.me.to_string(),

@@ -40,7 +40,7 @@ async fn the_shell_against_the_server_on_paused_time() {
             vehicle: "bench-check".into(),
             start: std::time::SystemTime::now(),
             config_toml: String::new(),
-            origin: telemetry::write::GeoOrigin {
+            origin: telemetry::write::Geodetic {
                 lat_deg: 0.0,
                 lon_deg: 0.0,
                 alt_m: 0.0,

@@ -15,7 +15,7 @@ use super::{
     ChannelInfo, LogMessage, LogReader, ReadError, SkipReason, Skipped, MAGIC_LEN, READ_SIZE,
     RECORD_PREFIX,
 };
-use crate::write::{keys, GeoOrigin, CONFIG_ATTACHMENT, METADATA_NAME, PROFILE};
+use crate::write::{keys, Geodetic, CONFIG_ATTACHMENT, METADATA_NAME, PROFILE};
 
 impl<R: Read> LogReader<R> {
     /// Handle one top-level record. False once nothing more can be read.
@@ -264,7 +264,7 @@ impl<R: Read> LogReader<R> {
             num(keys::ORIGIN_LON_DEG),
             num(keys::ORIGIN_ALT_M),
         ) {
-            (Some(lat_deg), Some(lon_deg), Some(alt_m)) => Some(GeoOrigin {
+            (Some(lat_deg), Some(lon_deg), Some(alt_m)) => Some(Geodetic {
                 lat_deg,
                 lon_deg,
                 alt_m,

@@ -2,15 +2,8 @@
 
 use std::time::{SystemTime, UNIX_EPOCH};
 
-use serde::{Deserialize, Serialize};
-
-/// The mission's local ENU origin (WGS84).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct GeoOrigin {
-    pub lat_deg: f64,
-    pub lon_deg: f64,
-    pub alt_m: f64,
-}
+/// The mission's local ENU origin (WGS84) is a [`Geodetic`], the one geodetic position type.
+pub use estimation::geodesy::Geodetic;
 
 /// What a log says about its run, stored in every file.
 #[derive(Debug, Clone, PartialEq)]
@@ -21,7 +14,7 @@ pub struct RunInfo {
     pub start: SystemTime,
     /// The mission config, as TOML text.
     pub config_toml: String,
-    pub origin: GeoOrigin,
+    pub origin: Geodetic,
     /// Names the run: every log of one run (each vehicle's, each part) carries the same id, so a
     /// reader can tell logs of one run from logs of several. See [`new_run_id`].
     pub run_id: String,
