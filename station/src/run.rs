@@ -8,6 +8,7 @@ use std::sync::Arc;
 use std::time::{Duration, UNIX_EPOCH};
 
 use drivers::fleet::{boot_epoch_now, Accepted, Dropped, FleetLink, FleetRx, FleetTx, RxCounters};
+use executive::core::clock::wall;
 use executive::core::{peer_record, Clock};
 use executive::{ExecutiveConfig, FeedTargets, FleetReport};
 use live::status::LinkSource;
@@ -132,12 +133,6 @@ fn feed_targets(
     let parsed: TargetsFile =
         toml::from_str(&text).map_err(|e| format!("{}: {}", path.display(), e.message()))?;
     Ok(parsed.targets)
-}
-
-/// Wall (tokio) time for `utc_s` UTC seconds at time scale `scale`.
-fn wall(utc_s: f64, scale: f64) -> Duration {
-    // Saturating: a feed period of 1 / rate_hz from a tiny rate must not panic the conversion.
-    Duration::try_from_secs_f64((utc_s / scale).max(0.0)).unwrap_or(Duration::MAX)
 }
 
 /// A log event of the station's own at mission time `t`.

@@ -8,7 +8,7 @@
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
-use std::time::{SystemTime, UNIX_EPOCH};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 /// A source of UTC time.
 pub trait Clock: Send + Sync + std::fmt::Debug {
@@ -22,6 +22,13 @@ pub fn unix_s(t: SystemTime) -> f64 {
         Ok(d) => d.as_secs_f64(),
         Err(e) => -e.duration().as_secs_f64(),
     }
+}
+
+/// Wall (tokio) time for `utc_s` UTC seconds at time scale `scale`: the one conversion the
+/// executive's shell and the station use. Saturating, so a period of 1 / rate from a tiny rate
+/// or a negative remainder never panics.
+pub fn wall(utc_s: f64, scale: f64) -> Duration {
+    Duration::try_from_secs_f64((utc_s / scale).max(0.0)).unwrap_or(Duration::MAX)
 }
 
 /// The system's UTC: the vehicle's clock.

@@ -17,8 +17,9 @@ use tokio::task::JoinHandle;
 
 use std::sync::Arc;
 
-use super::{wall, RunError};
+use super::RunError;
 use crate::config::ExecutiveConfig;
+use crate::core::clock::wall;
 use crate::core::Clock;
 use crate::core::{FeedTargets, FleetPayload, FleetReport, SharedDetection};
 use telemetry::{LinkCounters, Telemetry};

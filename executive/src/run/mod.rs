@@ -11,7 +11,6 @@ mod shell;
 
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::time::Duration;
 
 use drivers::frontseat::FrontseatConfig;
 use drivers::sentence::OmStart;
@@ -135,11 +134,6 @@ impl Clock for TokioClock {
     fn now(&self) -> f64 {
         self.start_unix + self.anchor.elapsed().as_secs_f64() * self.scale
     }
-}
-
-/// Wall (tokio) time for `mission_s` UTC seconds at time scale `scale`.
-pub(crate) fn wall(mission_s: f64, scale: f64) -> Duration {
-    Duration::try_from_secs_f64((mission_s / scale).max(0.0)).unwrap_or(Duration::MAX)
 }
 
 /// What a run is started with, checked.

@@ -10,8 +10,9 @@ use tokio::time::Instant;
 use super::frontseat_task::FrontseatTask;
 use super::links::Links;
 use super::log::Logger;
-use super::{wall, Checked, RunError, RunOptions, RunReport, Setup, MAX_LATENCY_SAMPLES};
+use super::{Checked, RunError, RunOptions, RunReport, Setup, MAX_LATENCY_SAMPLES};
 use crate::config::ExecutiveConfig;
+use crate::core::clock::wall;
 use crate::core::{
     AbortProgress, Clock, ExecutiveCore, FeedTargets, FleetReport, HelmAction, PeriodScheduler,
 };
