@@ -181,7 +181,7 @@ fn assert_logs(out: &Path, min_messages: u64) {
             messages += 1;
             if &*m.topic == TOPIC_FLEET_RX {
                 if let Ok(Telemetry::PeerReport(p)) = m.telemetry() {
-                    heard.insert(p.id.parse::<u32>().expect("peer id"));
+                    heard.insert(p.id);
                 }
             }
         }

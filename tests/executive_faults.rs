@@ -672,7 +672,7 @@ fn silent_peer_is_dropped_and_taken_back() {
     let stops0 = commands_not(&m0, "omp", armed0 + 1.0, end0 - 1.0);
     let rx_times: Vec<f64> = messages_on(&m0, "/fleet/rx")
         .into_iter()
-        .filter(|(_, v)| v["simulated"] == false && v["id"] == "1")
+        .filter(|(_, v)| v["simulated"] == false && v["id"] == 1)
         .map(|(t, _)| t)
         .collect();
     let (rx_gap, rx_gap_at) = longest_gap(&rx_times, armed0, end0);

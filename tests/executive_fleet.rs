@@ -213,12 +213,18 @@ fn two_executives_started_apart_share_utc_without_an_epoch_flag() {
     let now = unix_now();
     for (i, logs) in logs.iter().enumerate() {
         let (messages, _) = read_log(logs);
-        let short = shortfall(&messages).unwrap_or_default();
-        assert!(
-            short.starts_with("never reached circumnavigation: commanded "),
-            "vehicle {i}: {short:?}"
+        let short = shortfall(&messages).expect("a shortfall event");
+        assert_eq!(
+            short.kind, "never_circled",
+            "vehicle {i}: {}",
+            short.message
         );
-        let peer = if i == 0 { "1" } else { "0" };
+        assert!(
+            short.number("commanded").is_some_and(|n| n > 0.0),
+            "vehicle {i}: {}",
+            short.message
+        );
+        let peer = if i == 0 { 1 } else { 0 };
         let rx: Vec<(f64, f64)> = messages_on(&messages, "/fleet/rx")
             .into_iter()
             .filter(|(_, v)| v["simulated"] == false && v["id"] == peer)

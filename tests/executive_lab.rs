@@ -119,8 +119,14 @@ fn standoff_breach_stops_commanding() {
         falls_short: true,
         ..LabSpec::default()
     });
-    let short = shortfall(&run.messages).unwrap_or_default();
-    assert!(short.contains("by the standoff breach"), "{short}");
+    let short = shortfall(&run.messages).expect("a shortfall event");
+    // Commanded, then held for good: never circled, with the periods the breach held.
+    assert_eq!(short.kind, "never_circled", "{}", short.message);
+    assert!(
+        short.number("held_periods").is_some_and(|n| n > 20.0),
+        "{}",
+        short.message
+    );
     assert_stopped_for_good(&run.messages, "standoff");
 }
 

@@ -123,7 +123,7 @@ fn stats_convention_paper_prints_the_papers_signs_and_lists_each_difference() {
     let log = SteppedCircleRun {
         vehicle: "iver-2",
         order: 1,
-        leader: "iver-1",
+        leader: 1,
         phi0: 0.7,
         w: 0.06,
         seconds: 200,

@@ -88,7 +88,7 @@ fn one_vehicles_log_alone_gives_its_gamma_from_the_neighbours_it_logged() {
         let mut senders = std::collections::BTreeMap::new();
         for m in &messages {
             if let Ok(telemetry::Telemetry::PeerReport(p)) = m.telemetry() {
-                *senders.entry(p.id.clone()).or_insert(0usize) += 1;
+                *senders.entry(p.id.to_string()).or_insert(0usize) += 1;
             }
         }
         (info.vehicle.unwrap_or_default(), senders)

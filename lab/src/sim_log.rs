@@ -165,7 +165,7 @@ fn chain_neighbours(allocation: &Allocation) -> Vec<Vec<usize>> {
 fn peer_report(row: &Row, (cluster, order): Place) -> Telemetry {
     Telemetry::PeerReport(PeerReport {
         direction: telemetry::Direction::Rx,
-        id: row.vehicle.to_string(),
+        id: row.vehicle,
         t: row.t,
         x: row.x,
         y: row.y,

@@ -477,7 +477,7 @@ mod tests {
         );
         let report = telemetry::PeerReport {
             direction: telemetry::Direction::Rx,
-            id: "1".into(),
+            id: 1,
             t: 4.0,
             x: 0.0,
             y: 0.0,

@@ -143,7 +143,7 @@ mod tests {
             4.5,
             &Telemetry::PeerReport(PeerReport {
                 direction: Direction::Rx,
-                id: "2".into(),
+                id: 2,
                 t: 4.4,
                 x: 1.0,
                 y: 2.0,
@@ -288,7 +288,7 @@ mod tests {
         assert!(never.warning.is_some());
         let report = PeerReport {
             direction: Direction::Rx,
-            id: "2".into(),
+            id: 2,
             t: 1.0,
             x: 0.0,
             y: 0.0,

@@ -98,9 +98,7 @@ impl FleetView {
                 self.set_pose(vehicle, pose, t);
             }
             Telemetry::PeerReport(r) if r.direction == Direction::Rx && !r.simulated => {
-                let Ok(id) = r.id.parse::<u32>() else {
-                    return;
-                };
+                let id = r.id;
                 let pose = PlanarPose {
                     t: r.t,
                     x: r.x,

@@ -95,7 +95,7 @@ fn write_log(dir: &Path, seconds: usize, compression: LogCompression) -> (PathBu
                 v: 0.56,
                 omega: -0.08,
                 simulated: false,
-                ..testing::peer(t, "iver-1", px, py, 0)
+                ..testing::peer(t, 1, px, py, 0)
             };
             w.write(t, t, &peer).unwrap();
         }

@@ -57,7 +57,7 @@ fn a_fixed_phase_offset_to_the_predecessor_gives_that_gamma() {
         phi0: 1.0,
         w: 0.06,
         seconds: 200,
-        leader: Some(("iver-1", lag)),
+        leader: Some((1, lag)),
     }
     .write(dir.path(), &config, 64 * 1024, fix_at);
     let found = stats_from_logs(&[&follower], &[], StatsOptions::default(), false).unwrap();
@@ -166,7 +166,7 @@ fn the_paper_convention_averages_rho_and_beta_absolute_and_flips_gamma() {
     let log = SteppedCircleRun {
         vehicle: "iver-2",
         order: 1,
-        leader: "iver-1",
+        leader: 1,
         phi0: 0.7,
         w: 0.06,
         seconds: 200,

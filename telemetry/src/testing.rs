@@ -108,10 +108,10 @@ pub fn targets_at_origin(t: f64) -> TargetSet {
 }
 
 /// A circling peer's report, received.
-pub fn peer(t: f64, id: &str, x: f64, y: f64, order: u32) -> PeerReport {
+pub fn peer(t: f64, id: u32, x: f64, y: f64, order: u32) -> PeerReport {
     PeerReport {
         direction: Direction::Rx,
-        id: id.into(),
+        id,
         t,
         x,
         y,
@@ -153,7 +153,7 @@ pub struct CircleRun {
     pub w: f64,
     pub seconds: usize,
     /// (id, lead_phase) of the vehicle ahead.
-    pub leader: Option<(&'static str, f64)>,
+    pub leader: Option<(u32, f64)>,
 }
 
 impl CircleRun {
@@ -225,7 +225,7 @@ pub struct SteppedCircleRun {
     pub vehicle: &'static str,
     pub order: u32,
     /// The predecessor's id (its order is `order - 1`).
-    pub leader: &'static str,
+    pub leader: u32,
     pub phi0: f64,
     pub w: f64,
     pub seconds: usize,
@@ -371,7 +371,7 @@ pub fn record(i: usize, t: f64) -> Telemetry {
             omega: 0.07,
             state: MissionState::Wait,
             simulated: i.is_multiple_of(5),
-            ..peer(t, &format!("auv{}", i % 3), a, b, (i % 3) as u32)
+            ..peer(t, (i % 3) as u32, a, b, (i % 3) as u32)
         }),
         9 => Telemetry::TargetSet(TargetSet::new(
             t,

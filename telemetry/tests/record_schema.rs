@@ -216,3 +216,25 @@ fn states_and_guards_keep_the_names_old_logs_carry() {
         assert!(state.contains(&format!("\"{name}\"")), "{state}");
     }
 }
+
+/// A peer report's vehicle id is a number; logs from before hold its text, and read the same.
+#[test]
+fn a_peer_reports_id_reads_as_a_number_or_its_text_and_nothing_else() {
+    let report = telemetry::testing::peer(4.0, 2, 1.0, -1.0, 0);
+    let json = serde_json::to_value(&report).unwrap();
+    assert_eq!(json["id"], 2);
+    let mut old = json.clone();
+    old["id"] = "2".into();
+    let old: PeerReport = serde_json::from_value(old).unwrap();
+    assert_eq!(old, report);
+    for bad in [
+        serde_json::json!("two"),
+        serde_json::json!(-1),
+        serde_json::json!(5e9),
+    ] {
+        let mut wrong = json.clone();
+        wrong["id"] = bad.clone();
+        let err = serde_json::from_value::<PeerReport>(wrong).unwrap_err();
+        assert!(err.to_string().contains("a vehicle id"), "{bad}: {err}");
+    }
+}

@@ -496,12 +496,12 @@ pub struct LabRun {
     pub dir: tempfile::TempDir,
 }
 
-/// The `run.shortfall` event's words, if the log has one.
-pub fn shortfall(messages: &[LogMessage]) -> Option<String> {
+/// The `run.shortfall` event (kind `never_commanded` or `never_circled`), if the log has one.
+pub fn shortfall(messages: &[LogMessage]) -> Option<telemetry::LogEvent> {
     events(messages)
         .into_iter()
         .find(|(_, e)| e.name == "run.shortfall")
-        .map(|(_, e)| e.message)
+        .map(|(_, e)| e)
 }
 
 /// Runs `spec`: both processes must exit 0 (the run 1 if it falls short, as `spec` says) and

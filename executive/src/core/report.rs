@@ -130,7 +130,7 @@ fn control_record(now: f64, out: &AgentOutput) -> Telemetry {
 pub fn peer_record(r: &FleetReport, direction: Direction, simulated: bool) -> Telemetry {
     Telemetry::PeerReport(PeerReport {
         direction,
-        id: r.id.to_string(),
+        id: r.id,
         t: r.t,
         x: r.x,
         y: r.y,

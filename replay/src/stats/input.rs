@@ -136,7 +136,7 @@ impl Converter {
             Telemetry::PeerReport(p) => peer(
                 p.direction,
                 p.t,
-                || p.id.clone(),
+                || p.id.to_string(),
                 p.x,
                 p.y,
                 p.order_index,
@@ -184,7 +184,7 @@ impl Converter {
                 peer(
                     p.direction,
                     p.t,
-                    || p.id.clone().into_owned(),
+                    || p.id.to_string(),
                     p.x,
                     p.y,
                     p.order_index,
@@ -277,8 +277,6 @@ fn peer(
 
 /// The fields of each record the statistics read; serde skips the others without building them.
 mod lean {
-    use std::borrow::Cow;
-
     use serde::Deserialize;
     use telemetry::{Direction, MissionState, TargetPoint, Timestamp};
 
@@ -320,10 +318,10 @@ mod lean {
     }
 
     #[derive(Deserialize)]
-    pub struct Peer<'a> {
+    pub struct Peer {
         pub direction: Direction,
-        #[serde(borrow)]
-        pub id: Cow<'a, str>,
+        #[serde(deserialize_with = "telemetry::vehicle_id")]
+        pub id: u32,
         pub t: f64,
         pub x: f64,
         pub y: f64,

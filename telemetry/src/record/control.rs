@@ -131,8 +131,9 @@ impl Record for Command {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct PeerReport {
     pub direction: Direction,
-    /// Reporting vehicle's id.
-    pub id: String,
+    /// Reporting vehicle's id (the mission's `vehicles[].id`, as the fleet report carries it).
+    #[serde(deserialize_with = "vehicle_id")]
+    pub id: u32,
     /// Time of the report (the sender's), s.
     pub t: f64,
     /// ENU east, m.
@@ -153,6 +154,30 @@ pub struct PeerReport {
     /// True for a virtual peer simulated in-process.
     #[serde(default)]
     pub simulated: bool,
+}
+
+/// A vehicle id, read as a number or as the text of one: logs written before ids were numbers
+/// hold `"id": "1"`. Anything else is an error that says what it got.
+pub fn vehicle_id<'de, D: serde::Deserializer<'de>>(d: D) -> Result<u32, D::Error> {
+    struct Id;
+    impl serde::de::Visitor<'_> for Id {
+        type Value = u32;
+        fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            f.write_str("a vehicle id: a number in 0..=4294967295, or its text")
+        }
+        fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<u32, E> {
+            u32::try_from(v)
+                .map_err(|_| E::invalid_value(serde::de::Unexpected::Unsigned(v), &self))
+        }
+        fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<u32, E> {
+            u32::try_from(v).map_err(|_| E::invalid_value(serde::de::Unexpected::Signed(v), &self))
+        }
+        fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<u32, E> {
+            v.parse()
+                .map_err(|_| E::invalid_value(serde::de::Unexpected::Str(v), &self))
+        }
+    }
+    d.deserialize_any(Id)
 }
 
 impl Record for PeerReport {
