@@ -8,6 +8,7 @@ mod common;
 use std::time::Duration;
 
 use common::*;
+use estimation::heading::wrap_pi;
 use telemetry::read::LogMessage;
 use telemetry::LogEvent;
 
@@ -440,7 +441,7 @@ fn compass_spike_is_gated_out_and_the_vehicle_stays_on_its_circle() {
             let row = truth
                 .iter()
                 .min_by(|a, b| (a.t - sim_t).abs().total_cmp(&(b.t - sim_t).abs()))?;
-            Some(wrap_angle(yaw - row.yaw).abs())
+            Some(wrap_pi(yaw - row.yaw).abs())
         })
         .fold(0.0, f64::max);
     // The compass readings logged that are off the true yaw by more than 80 deg: the spike's.
@@ -453,7 +454,7 @@ fn compass_spike_is_gated_out_and_the_vehicle_stays_on_its_circle() {
             truth
                 .iter()
                 .min_by(|a, b| (a.t - sim_t).abs().total_cmp(&(b.t - sim_t).abs()))
-                .is_some_and(|row| wrap_angle(yaw - row.yaw).abs() > 80f64.to_radians())
+                .is_some_and(|row| wrap_pi(yaw - row.yaw).abs() > 80f64.to_radians())
         })
         .count();
     let rho = true_rho(truth, TARGET, R_DES, 140.0, 210.0);
@@ -706,7 +707,7 @@ fn silent_peer_is_dropped_and_taken_back() {
             .iter()
             .zip(&t1)
             .filter(|(a, _)| a.t >= from && a.t < to)
-            .map(|(a, b)| (wrap_angle(phase(a) - phase(b)).abs() - std::f64::consts::PI).abs())
+            .map(|(a, b)| (wrap_pi(phase(a) - phase(b)).abs() - std::f64::consts::PI).abs())
             .collect();
         mean_sd(&e).0
     };

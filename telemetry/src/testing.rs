@@ -4,12 +4,13 @@
 //! Written with the real writer, so the files are what the executive writes.
 
 use std::collections::BTreeMap;
-use std::f64::consts::{FRAC_PI_2, PI, TAU};
+use std::f64::consts::FRAC_PI_2;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, UNIX_EPOCH};
 
 use crate::record::*;
 use crate::write::{Geodetic, LogCompression, LogConfig, LogSummary, LogWriter, RunInfo};
+use estimation::heading::wrap_pi;
 
 /// 2026-12-13T14:15:00Z.
 pub const START_UNIX_S: u64 = 20_800 * 86_400 + 51_300;
@@ -122,16 +123,6 @@ pub fn peer(t: f64, id: u32, x: f64, y: f64, order: u32) -> PeerReport {
         cluster: None,
         state: MissionState::Circumnavigate,
         simulated: true,
-    }
-}
-
-/// Wraps to (-pi, pi] as mission's `geometry::wrap_pi` does (telemetry uses none of our crates).
-fn wrap_pi(a: f64) -> f64 {
-    let w = a.rem_euclid(TAU);
-    if w > PI {
-        w - TAU
-    } else {
-        w
     }
 }
 

@@ -754,16 +754,6 @@ pub fn free_loopback_udp() -> String {
     s.local_addr().expect("addr").to_string()
 }
 
-/// An angle wrapped to (-pi, pi].
-pub fn wrap_angle(a: f64) -> f64 {
-    let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-    if w <= -std::f64::consts::PI {
-        w + std::f64::consts::TAU
-    } else {
-        w
-    }
-}
-
 /// uvc-sim's config for the two-vehicle fleet tests: auv0 at (0, 0) facing north, auv1 at
 /// (40, 20) facing south, on OS-assigned ports.
 pub const TWO_VEHICLE_SIM: &str = "[[vehicle]]\nname = \"auv0\"\nport = 0\n[vehicle.start]\nx_m = 0.0\ny_m = 0.0\nyaw_deg = 90.0\n\n\

@@ -608,7 +608,6 @@ pub(super) fn credible_mass_of(
 mod tests {
     use super::*;
     use drivers::receiver::{CircumFormat, ReceiverFormat};
-    use estimation::tracker::LostReason;
     use telemetry::LogEvent;
 
     fn settings() -> TargetsSettings {
@@ -861,7 +860,9 @@ mod tests {
             min: 5.0,
             region: 2.0,
         };
-        let lost = |since_s| TrackCondition::Lost(LostReason::NoDetection { since_s });
+        let lost = |since_s| {
+            TrackCondition::Lost(estimation::tracker::LostReason::NoDetection { since_s })
+        };
         assert_eq!(
             step(1.0, Some(close(3.2))),
             ["too close to the estimate: 3.2 m < 5 m + 2.0 m where the animal may be"]
