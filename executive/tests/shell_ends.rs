@@ -4,7 +4,7 @@
 
 use std::sync::Arc;
 
-use drivers::sentence::{MissionType, OmStart, Sentence};
+use drivers::sentence::Sentence;
 use executive::{ExecutiveConfig, RunOptions, TokioClock};
 use mission::config::MissionConfig;
 use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
@@ -123,7 +123,7 @@ async fn run(
     script: Script,
     duration: f64,
     stop_after: Option<f64>,
-    start: Option<OmStart>,
+    start: Option<String>,
 ) -> Ended {
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
         .await
@@ -233,15 +233,7 @@ async fn a_failed_start_ends_with_omstop() {
         leak: false,
         ack_omstop: Some(1),
     };
-    let start = OmStart {
-        ignore_gps: false,
-        ignore_sounder: true,
-        ignore_pressure_cal: false,
-        mission_type: MissionType::Normal,
-        mission: "backseat.mis".into(),
-        srp: None,
-    };
-    let ended = run(stopped, 100.0, None, Some(start)).await;
+    let ended = run(stopped, 100.0, None, Some("backseat.mis".into())).await;
     let err = ended.run.as_ref().expect_err("the start fails");
     assert!(matches!(err, executive::RunError::MissionStart(_)), "{err}");
     let (starts, stops) = (ended.times("$OMSTART"), ended.times("$OMSTOP"));

@@ -80,7 +80,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         config_text: text,
         clock,
         run_id,
-        start_mission: args.start_mission.map(start_mission),
+        start_mission: args.start_mission,
         live: None,
         datagrams: executive::run::Datagrams::Udp,
     };
@@ -126,18 +126,6 @@ fn calibration_duration(exec: &mut ExecutiveConfig, args: &Args) -> anyhow::Resu
         duration = duration.or(Some(schedule_s + 60.0));
     }
     Ok(duration)
-}
-
-/// --start-mission's `$OMSTART`: the mission file, run as a normal mission.
-fn start_mission(mission: String) -> drivers::sentence::OmStart {
-    drivers::sentence::OmStart {
-        ignore_gps: false,
-        ignore_sounder: false,
-        ignore_pressure_cal: false,
-        mission_type: drivers::sentence::MissionType::Normal,
-        mission,
-        srp: None,
-    }
 }
 
 /// Runs the executive to the end (Ctrl-C stops it), with the live view when one is configured.

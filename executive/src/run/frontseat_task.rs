@@ -8,7 +8,7 @@ use std::time::Duration;
 use drivers::frontseat::{
     FrontseatClient, FrontseatConfig, FrontseatEvent, HelmCommand, LinkConfig, TaskEnded,
 };
-use drivers::sentence::OmStart;
+use drivers::sentence::{MissionType, OmStart};
 use message_text::Num;
 use tokio::time::Instant;
 
@@ -20,8 +20,6 @@ pub(crate) trait FrontseatTask {
     type Event;
     /// What holds the helm (the seam's `Frontseat::Command`).
     type Command;
-    /// What starts the frontseat's own mission (the Iver2's `$OMSTART` fields).
-    type Start;
 
     /// The next event; `None` once the task has ended.
     async fn next_event(&mut self) -> Option<Self::Event>;
@@ -29,8 +27,8 @@ pub(crate) trait FrontseatTask {
     async fn hold(&self, command: Self::Command) -> Result<(), TaskEnded>;
     /// Stop holding the helm.
     async fn release(&self) -> Result<(), TaskEnded>;
-    /// Ask the frontseat to start its mission.
-    async fn start_mission(&self, start: Self::Start) -> Result<(), TaskEnded>;
+    /// Ask the frontseat to start its mission named `mission`, as a normal run.
+    async fn start_mission(&self, mission: &str) -> Result<(), TaskEnded>;
     /// Ask the frontseat to stop its mission, until confirmed or given up.
     async fn stop_mission(&self) -> Result<(), TaskEnded>;
     /// Events dropped so far because the shell fell behind.
@@ -123,7 +121,6 @@ fn bound(each_s: f64, attempts: u32) -> Duration {
 impl FrontseatTask for Iver2Task {
     type Event = FrontseatEvent;
     type Command = HelmCommand;
-    type Start = OmStart;
 
     async fn next_event(&mut self) -> Option<FrontseatEvent> {
         self.client.next_event().await
@@ -134,7 +131,16 @@ impl FrontseatTask for Iver2Task {
     async fn release(&self) -> Result<(), TaskEnded> {
         self.client.release().await
     }
-    async fn start_mission(&self, start: OmStart) -> Result<(), TaskEnded> {
+    /// `$OMSTART` of `mission` as a normal mission, with every sensor check on.
+    async fn start_mission(&self, mission: &str) -> Result<(), TaskEnded> {
+        let start = OmStart {
+            ignore_gps: false,
+            ignore_sounder: false,
+            ignore_pressure_cal: false,
+            mission_type: MissionType::Normal,
+            mission: mission.into(),
+            srp: None,
+        };
         self.client.start_mission(start).await
     }
     async fn stop_mission(&self) -> Result<(), TaskEnded> {

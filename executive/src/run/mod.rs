@@ -13,7 +13,6 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use drivers::frontseat::FrontseatConfig;
-use drivers::sentence::OmStart;
 use drivers::transport::TransportConfig;
 use message_text::Num;
 use tokio::time::Instant;
@@ -46,8 +45,9 @@ pub struct RunOptions {
     pub clock: Arc<dyn Clock>,
     /// Shared by the logs of the executives of one run (see [`telemetry::write::epoch_run_id`]).
     pub run_id: String,
-    /// Start this frontseat mission (`$OMSTART`, acknowledged) before taking the helm.
-    pub start_mission: Option<OmStart>,
+    /// Start the frontseat's mission of this name (the Iver2's `$OMSTART`, acknowledged)
+    /// before taking the helm.
+    pub start_mission: Option<String>,
     /// The live view to show this vehicle's records in (see [`crate::live_view`]); none: off.
     pub live: Option<live::LiveTx>,
     /// How the fleet link and the target feed move datagrams (UDP but in the lab's virtual

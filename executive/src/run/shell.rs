@@ -197,10 +197,10 @@ where
 
     /// Asks the frontseat to start mission `name` and waits (feeding the core every event
     /// meanwhile) until it is confirmed or the link gives up; Err with the reason.
-    async fn start_mission(&mut self, start: T::Start, name: &str) -> Result<(), String> {
+    async fn start_mission(&mut self, name: &str) -> Result<(), String> {
         let request = F::START;
         self.frontseat
-            .start_mission(start)
+            .start_mission(name)
             .await
             .map_err(|e| format!("start mission {name}: {e}"))?;
         let wait = self.frontseat.start_bound() + START_MISSION_SLACK;
@@ -505,9 +505,8 @@ pub async fn run(
         latency: LatencyProbe::default(),
         live: options.live.clone().map(|tx| (tx, setup.me)),
     };
-    if let Some(start) = options.start_mission.clone() {
-        let name = start.mission.clone();
-        if let Err(why) = shell.start_mission(start, &name).await {
+    if let Some(name) = options.start_mission.clone() {
+        if let Err(why) = shell.start_mission(&name).await {
             shell.shut_down(&why).await?;
             return Err(RunError::MissionStart(why));
         }
