@@ -195,8 +195,8 @@ fn condition_change(
     } else {
         (LogLevel::Info, "cleared", "cleared")
     };
-    let mut e = LogEvent::new(now, level, source, &format!("{kind}_{change}"), "");
-    e.message = format!("{verb}: {text}");
+    let event_kind = format!("{kind}_{change}");
+    let mut e = LogEvent::new(now, level, source, &event_kind, format!("{verb}: {text}"));
     e.numbers.clone_from(&numbers);
     let record = telemetry::Condition {
         t: now,
